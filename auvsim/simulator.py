@@ -1,0 +1,260 @@
+"""Thin MuJoCo adapter: owns MjModel/MjData, installs the hydrodynamics callback, steps.
+
+MuJoCo callbacks are process-global; :func:`passive_callback` installs one for the
+duration of a ``with`` block and restores the previous one even when the block raises.
+:class:`Simulator` holds the callback installed only while it steps, so several simulators
+can live in one process.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from auvsim import frames, hydrodynamics
+from auvsim.errors import ConfigError, SimulationDiverged
+from auvsim.vehicle import ACTUATORS, BODY_NAME, JOINT_NAME, Vehicle, load_vehicle
+
+
+@contextmanager
+def passive_callback(callback: Callable | None) -> Iterator[None]:
+    """Install ``callback`` as MuJoCo's global ``mjcb_passive`` inside a ``with`` block.
+
+    The previous callback is restored on exit, also when the block raises.
+    """
+    previous = mujoco.get_mjcb_passive()
+    mujoco.set_mjcb_passive(callback)
+    try:
+        yield
+    finally:
+        mujoco.set_mjcb_passive(previous)
+
+
+@dataclass(frozen=True)
+class VehicleState:
+    """Vehicle state read by name from MuJoCo.
+
+    Attributes
+    ----------
+    time_s : float
+    position_ned_m : numpy.ndarray
+        Centre of gravity in NED (z = depth, positive down) [m].
+    euler_rad : numpy.ndarray
+        ZYX Euler angles (roll, pitch, yaw) [rad].
+    nu : numpy.ndarray
+        Body velocity (u, v, w, p, q, r), FRD [m/s, rad/s].
+    rudder_rad, stern_rad : float
+        Actual fin angles (servo outputs) [rad].
+    thrust_n : float
+        Actual thrust [N].
+    """
+
+    time_s: float
+    position_ned_m: np.ndarray
+    euler_rad: np.ndarray
+    nu: np.ndarray
+    rudder_rad: float
+    stern_rad: float
+    thrust_n: float
+
+    @property
+    def yaw_rad(self) -> float:
+        return float(self.euler_rad[2])
+
+    @property
+    def depth_m(self) -> float:
+        return float(self.position_ned_m[2])
+
+    def steering_error(self, yaw_desired_rad: float) -> np.ndarray:
+        """Paper's steering state x = [v, r, psi - psi_d] (yaw error wrapped to (-pi, pi])."""
+        return np.array(
+            [self.nu[1], self.nu[5], frames.wrap_angle(self.euler_rad[2] - yaw_desired_rad)]
+        )
+
+
+class Simulator:
+    """INFANTE in MuJoCo with the exact callback hydrodynamics.
+
+    Parameters
+    ----------
+    vehicle : Vehicle, optional
+        Loaded model (default: ``model/infante.xml``). Its MjModel is copied, not mutated.
+    timestep_s : float, optional
+        Physics step [s]; default the model's ``<option timestep>``.
+    control_period_s : float, optional
+        Control step [s]; must be an integer multiple of ``timestep_s``. Default 0.1 s.
+    current_ned_m_s : array_like, shape (3,)
+        Ocean current, constant in NED [m/s].
+    """
+
+    def __init__(
+        self,
+        vehicle: Vehicle | None = None,
+        *,
+        timestep_s: float | None = None,
+        control_period_s: float = 0.1,
+        current_ned_m_s=(0.0, 0.0, 0.0),
+    ):
+        vehicle = vehicle or load_vehicle()
+        self.vehicle = vehicle
+        self.params = vehicle.params
+        self.model = copy.copy(vehicle.model)
+        if timestep_s is not None:
+            if not (math.isfinite(timestep_s) and timestep_s > 0):
+                raise ConfigError(f"timestep_s = {timestep_s!r}: expected a finite value > 0 s")
+            self.model.opt.timestep = timestep_s
+        self.timestep_s = float(self.model.opt.timestep)
+        self.substeps = control_substeps(control_period_s, self.timestep_s)
+        self.control_period_s = self.substeps * self.timestep_s
+        current = np.asarray(current_ned_m_s, dtype=float)
+        if current.shape != (3,) or not np.all(np.isfinite(current)):
+            raise ConfigError(
+                f"current_ned_m_s = {current_ned_m_s!r}: expected 3 finite values [m/s]"
+            )
+        self.current_ned_m_s = current
+        self.data = mujoco.MjData(self.model)
+
+        self._body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, BODY_NAME)
+        joint = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, JOINT_NAME)
+        self._qpos_adr = int(self.model.jnt_qposadr[joint])
+        self._qvel_adr = int(self.model.jnt_dofadr[joint])
+        actuator_ids = [
+            mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in ACTUATORS
+        ]
+        self._act_adr = [int(self.model.actuator_actadr[i]) for i in actuator_ids]
+        self._ctrl_id = actuator_ids
+        self._warnings = [self.data.warning[i] for i in range(len(self.data.warning))]
+        self._last_good = (0.0, self.data.qpos.copy(), self.data.qvel.copy(), self.data.act.copy())
+        self._callback = self._make_callback()
+        self.forward()
+
+    # ------------------------------------------------------------------ callback
+    def _make_callback(self) -> Callable:
+        params, current = self.params, self.current_ned_m_s
+        body, qv, act = self._body, self._qvel_adr, self._act_adr
+        model = self.model
+
+        def hydrodynamics_callback(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+            if m is not model and m._address != model._address:  # another model's step
+                return
+            rot_nb = d.xmat[body].reshape(3, 3)
+            qvel = d.qvel[qv : qv + 6]
+            nu = frames.body_velocity_from_qvel(qvel, rot_nb)
+            nu_dot = hydrodynamics.body_acceleration(
+                params, nu, rot_nb, d.act[act[0]], d.act[act[1]], d.act[act[2]], current
+            )
+            tau = hydrodynamics.rigid_body_solver_wrench(params, nu, rot_nb, nu_dot)
+            d.qfrc_passive[qv : qv + 3] += rot_nb @ tau[:3]
+            d.qfrc_passive[qv + 3 : qv + 6] += tau[3:]
+
+        return hydrodynamics_callback
+
+    # ------------------------------------------------------------------ state
+    def reset(
+        self,
+        *,
+        position_ned_m=(0.0, 0.0, 0.0),
+        euler_rad=(0.0, 0.0, 0.0),
+        nu=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+        rudder_rad: float = 0.0,
+        stern_rad: float = 0.0,
+        thrust_n: float = 0.0,
+    ) -> VehicleState:
+        """Reset time to 0 and set the state; commands are set equal to the actuator states."""
+        mujoco.mj_resetData(self.model, self.data)
+        rot_nb = frames.rotation_from_euler(*euler_rad)
+        qp, qv = self._qpos_adr, self._qvel_adr
+        self.data.qpos[qp : qp + 3] = position_ned_m
+        self.data.qpos[qp + 3 : qp + 7] = frames.quat_from_euler(*euler_rad)
+        self.data.qvel[qv : qv + 6] = frames.qvel_from_body_velocity(nu, rot_nb)
+        for adr, value in zip(self._act_adr, (rudder_rad, stern_rad, thrust_n)):
+            self.data.act[adr] = value
+        self.set_command(rudder_rad, stern_rad, thrust_n)
+        self.forward()
+        return self.state()
+
+    def set_command(self, rudder_rad: float, stern_rad: float, thrust_n: float) -> None:
+        """Servo commands; MuJoCo clamps them to the actuators' ``ctrlrange``."""
+        ctrl = self.data.ctrl
+        ctrl[self._ctrl_id[0]] = rudder_rad
+        ctrl[self._ctrl_id[1]] = stern_rad
+        ctrl[self._ctrl_id[2]] = thrust_n
+
+    def state(self) -> VehicleState:
+        d = self.data
+        rot_nb = d.xmat[self._body].reshape(3, 3)
+        qp, qv = self._qpos_adr, self._qvel_adr
+        return VehicleState(
+            time_s=float(d.time),
+            position_ned_m=d.qpos[qp : qp + 3].copy(),
+            euler_rad=frames.euler_from_rotation(rot_nb),
+            nu=frames.body_velocity_from_qvel(d.qvel[qv : qv + 6], rot_nb),
+            rudder_rad=float(d.act[self._act_adr[0]]),
+            stern_rad=float(d.act[self._act_adr[1]]),
+            thrust_n=float(d.act[self._act_adr[2]]),
+        )
+
+    def sensor(self, name: str) -> np.ndarray:
+        """Sensor reading by name (gyro, accelerometer, orientation, pressure_position, ...)."""
+        sensor_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SENSOR, name)
+        if sensor_id < 0:
+            names = [self.model.sensor(i).name for i in range(self.model.nsensor)]
+            raise KeyError(f"no sensor named {name!r}; the model has {names}")
+        adr, dim = self.model.sensor_adr[sensor_id], self.model.sensor_dim[sensor_id]
+        return self.data.sensordata[adr : adr + dim].copy()
+
+    # ------------------------------------------------------------------ stepping
+    def forward(self) -> None:
+        """Recompute derived quantities (sensors, accelerations) without stepping."""
+        with passive_callback(self._callback):
+            mujoco.mj_forward(self.model, self.data)
+
+    def step(self, n: int | None = None) -> None:
+        """Advance ``n`` physics steps (default: one control period).
+
+        Raises
+        ------
+        SimulationDiverged
+            On a non-finite state or any MuJoCo warning; carries the last good state.
+        """
+        n = self.substeps if n is None else n
+        m, d = self.model, self.data
+        with passive_callback(self._callback):
+            for _ in range(n):
+                self._last_good = (d.time, d.qpos.copy(), d.qvel.copy(), d.act.copy())
+                mujoco.mj_step(m, d)
+                if any(w.number for w in self._warnings):
+                    self._raise_diverged()
+        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+            self._raise_diverged()
+
+    def _raise_diverged(self) -> None:
+        names = [
+            mujoco.mjtWarning(i).name for i, w in enumerate(self._warnings) if w.number
+        ]
+        reason = f"MuJoCo warning(s) {names}" if names else "non-finite state"
+        time_s, qpos, qvel, act = self._last_good
+        raise SimulationDiverged(reason, time_s, qpos, qvel, act)
+
+
+def control_substeps(control_period_s: float, timestep_s: float) -> int:
+    """Number of physics steps per control step; refuses a non-integer ratio."""
+    if not (math.isfinite(control_period_s) and control_period_s > 0):
+        raise ConfigError(
+            f"control_period_s = {control_period_s!r}: expected a finite value > 0 s"
+        )
+    ratio = control_period_s / timestep_s
+    substeps = round(ratio)
+    if substeps < 1 or abs(ratio - substeps) > 1e-9 * max(1.0, ratio):
+        raise ConfigError(
+            f"control_period_s = {control_period_s} is not an integer multiple of the physics "
+            f"timestep_s = {timestep_s} (ratio {ratio:.6g}); choose e.g. "
+            f"{max(1, substeps) * timestep_s:g} s"
+        )
+    return substeps

@@ -1,0 +1,5 @@
+"""Control laws and their synthesis; imports nothing from :mod:`auvsim`.
+
+Every runtime controller has the same call signature (:class:`controllers.base.Controller`),
+so the simulator never branches on controller type.
+"""

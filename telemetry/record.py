@@ -1,0 +1,113 @@
+"""Run record: named scalar channels sampled on one time base, saved as NPZ.
+
+A :class:`Recorder` appends rows into preallocated arrays that double when full (no
+per-step regrowth); :class:`RunRecord` is the immutable result, written with
+:meth:`RunRecord.save` and read back with :meth:`RunRecord.load`.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+TIME = "t_s"
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    """Channels of one run, each a 1-D float array of the same length.
+
+    Attributes
+    ----------
+    channels : dict[str, numpy.ndarray]
+        Always contains ``"t_s"`` (simulation time [s]); other names carry their unit.
+    metadata : dict
+        JSON-serialisable run description (scenario, seed, outcome, ...).
+    """
+
+    channels: dict[str, np.ndarray]
+    metadata: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if TIME not in self.channels:
+            raise ValueError(f"a run record needs a {TIME!r} channel")
+        lengths = {name: len(values) for name, values in self.channels.items()}
+        if len(set(lengths.values())) > 1:
+            raise ValueError(f"channels have different lengths: {lengths}")
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self.channels[name]
+        except KeyError:
+            raise KeyError(f"no channel {name!r}; channels are {sorted(self.channels)}") from None
+
+    def __len__(self) -> int:
+        return len(self.channels[TIME])
+
+    @property
+    def names(self) -> list[str]:
+        return list(self.channels)
+
+    def save(self, path: str | Path) -> Path:
+        """Write the record as a compressed NPZ (``metadata`` as JSON inside)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savez_compressed(
+            path, __metadata__=np.array(json.dumps(self.metadata)), **self.channels
+        )
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> RunRecord:
+        """Read a record written by :meth:`save`."""
+        with np.load(Path(path), allow_pickle=False) as archive:
+            metadata = json.loads(str(archive["__metadata__"]))
+            channels = {k: archive[k] for k in archive.files if k != "__metadata__"}
+        return cls(channels, metadata)
+
+
+class Recorder:
+    """Append-only recorder of named scalar channels.
+
+    Parameters
+    ----------
+    names : sequence of str
+        Channel names besides ``"t_s"``.
+    capacity : int
+        Initial number of rows; doubles when exceeded.
+    """
+
+    def __init__(self, names: Sequence[str], capacity: int = 1024):
+        self.names = [TIME, *names]
+        if len(set(self.names)) != len(self.names):
+            raise ValueError(f"duplicate channel names in {self.names}")
+        self._index = {name: i for i, name in enumerate(self.names)}
+        self._rows = np.empty((max(1, capacity), len(self.names)))
+        self._count = 0
+
+    def append(self, t_s: float, values: Mapping[str, float] | Sequence[float]) -> None:
+        """Add one row; ``values`` in the order of ``names`` (without t_s) or by name."""
+        if self._count == len(self._rows):
+            self._rows = np.concatenate([self._rows, np.empty_like(self._rows)])
+        row = self._rows[self._count]
+        row[0] = t_s
+        if isinstance(values, Mapping):
+            missing = set(self.names[1:]) - set(values)
+            if missing:
+                raise KeyError(f"row at t = {t_s} s lacks channel(s) {sorted(missing)}")
+            for name, value in values.items():
+                row[self._index[name]] = value
+        else:
+            row[1:] = values
+        self._count += 1
+
+    def __len__(self) -> int:
+        return self._count
+
+    def to_record(self, metadata: dict | None = None) -> RunRecord:
+        rows = self._rows[: self._count]
+        return RunRecord({n: rows[:, i].copy() for n, i in self._index.items()}, metadata or {})
