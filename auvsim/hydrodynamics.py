@@ -23,6 +23,7 @@ import numpy as np
 from auvsim.vehicle import VehicleParams
 
 DOF = ("surge", "sway", "heave", "roll", "pitch", "yaw")
+_NO_WRENCH = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 def hydrodynamic_wrench(
@@ -40,12 +41,12 @@ def hydrodynamic_wrench(
 
     Returns
     -------
-    numpy.ndarray, shape (6,)
+    tuple of 6 float
         (X, Y, Z, K, M, N) about the centre of gravity, body FRD [N, N m].
     """
     c = params.coefficients
     m = params.mass_kg
-    u, v, w, p, q, r = (float(x) for x in nu_r)
+    u, v, w, p, q, r = nu_r
     uu = u * u
     x_force = (
         c["C_Xuu"] * u * abs(u)
@@ -84,7 +85,13 @@ def hydrodynamic_wrench(
         + c["C_Nrr"] * r * abs(r)
         + c["C_Ndr"] * uu * rudder_rad
     )
-    return np.array([x_force, y_force, z_force, k_moment, m_moment, n_moment])
+    return (x_force, y_force, z_force, k_moment, m_moment, n_moment)
+
+
+def _down_axis_in_body(rot_nb) -> tuple[float, float, float]:
+    """The NED down axis expressed in body FRD: the third row of ``rot_nb``."""
+    row = rot_nb[2]
+    return float(row[0]), float(row[1]), float(row[2])
 
 
 def buoyancy_wrench(params: VehicleParams, rot_nb) -> np.ndarray:
@@ -95,30 +102,38 @@ def buoyancy_wrench(params: VehicleParams, rot_nb) -> np.ndarray:
     rot_nb : array_like, shape (3, 3)
         Rotation from body FRD to NED.
     """
-    force = np.asarray(rot_nb).T @ np.array([0.0, 0.0, -params.buoyancy_n])
-    return np.concatenate([force, np.cross(params.r_cb_m, force)])
+    return np.array(_buoyancy(params, _down_axis_in_body(np.asarray(rot_nb))))
+
+
+def _buoyancy(params: VehicleParams, down_b) -> tuple[float, ...]:
+    b = params.buoyancy_n
+    fx, fy, fz = -b * down_b[0], -b * down_b[1], -b * down_b[2]
+    xb, yb, zb = params.r_cb_m
+    return (fx, fy, fz, yb * fz - zb * fy, zb * fx - xb * fz, xb * fy - yb * fx)
 
 
 def weight_wrench(params: VehicleParams, rot_nb) -> np.ndarray:
     """Weight at the centre of gravity (the body origin), body FRD [N, N m]."""
-    force = np.asarray(rot_nb).T @ np.array([0.0, 0.0, params.weight_n])
-    return np.concatenate([force, np.zeros(3)])
+    w = params.weight_n
+    down_b = _down_axis_in_body(np.asarray(rot_nb))
+    return np.array([w * down_b[0], w * down_b[1], w * down_b[2], 0.0, 0.0, 0.0])
 
 
 def rigid_body_coriolis(params: VehicleParams, nu) -> np.ndarray:
     """C_RB(nu) nu for a body with its origin at the centre of gravity [N, N m]."""
-    u, v, w, p, q, r = (float(x) for x in nu)
+    return np.array(_rigid_body_coriolis(params, *(float(x) for x in nu)))
+
+
+def _rigid_body_coriolis(params: VehicleParams, u, v, w, p, q, r) -> tuple[float, ...]:
     m = params.mass_kg
     ix, iy, iz = params.inertia_kg_m2
-    return np.array(
-        [
-            m * (q * w - r * v),
-            m * (r * u - p * w),
-            m * (p * v - q * u),
-            (iz - iy) * q * r,
-            (ix - iz) * r * p,
-            (iy - ix) * p * q,
-        ]
+    return (
+        m * (q * w - r * v),
+        m * (r * u - p * w),
+        m * (p * v - q * u),
+        (iz - iy) * q * r,
+        (ix - iz) * r * p,
+        (iy - ix) * p * q,
     )
 
 
@@ -130,6 +145,7 @@ def body_acceleration(
     stern_rad: float,
     thrust_n: float,
     current_ned_m_s=(0.0, 0.0, 0.0),
+    external_wrench=_NO_WRENCH,
 ) -> np.ndarray:
     """Exact body acceleration nu_dot from the state, added mass included in closed form.
 
@@ -145,28 +161,56 @@ def body_acceleration(
         Propeller thrust along body +x [N].
     current_ned_m_s : array_like, shape (3,)
         Water velocity, constant in NED [m/s].
+    external_wrench : array_like, shape (6,)
+        Any further wrench on the hull, body FRD [N, N m] (e.g. the paper's process
+        disturbance w1 through C_s1, C_s2).
 
     Returns
     -------
     numpy.ndarray, shape (6,)
         d/dt of nu in the body frame [m/s², rad/s²].
     """
-    nu = np.asarray(nu, dtype=float)
     rot_nb = np.asarray(rot_nb, dtype=float)
-    current_body = rot_nb.T @ np.asarray(current_ned_m_s, dtype=float)
-    nu_r = nu.copy()
-    nu_r[:3] -= current_body
-    # d/dt of the body-frame current for a current constant in NED: -omega x nu_c.
-    current_dot = np.concatenate([-np.cross(nu[3:], current_body), np.zeros(3)])
-    tau = (
-        hydrodynamic_wrench(params, nu_r, rudder_rad, stern_rad)
-        + np.array([thrust_n, 0, 0, 0, 0, 0])
-        + buoyancy_wrench(params, rot_nb)
-        + weight_wrench(params, rot_nb)
-        - rigid_body_coriolis(params, nu)
-        + params.added_mass_diag * current_dot
+    current_b = rot_nb.T @ np.asarray(current_ned_m_s, dtype=float)
+    return np.array(
+        _body_acceleration(
+            params,
+            [float(x) for x in nu],
+            _down_axis_in_body(rot_nb),
+            float(rudder_rad),
+            float(stern_rad),
+            float(thrust_n),
+            current_b.tolist(),
+            [float(x) for x in external_wrench],
+        )
     )
-    return tau / params.total_mass_diag
+
+
+def _body_acceleration(
+    params, nu, down_b, rudder, stern, thrust, current_b, external=_NO_WRENCH
+) -> tuple:
+    """Scalar core of :func:`body_acceleration` (lists of floats in, tuple out)."""
+    u, v, w, p, q, r = nu
+    cu, cv, cw = current_b
+    nu_r = (u - cu, v - cv, w - cw, p, q, r)
+    # d/dt of the body-frame current for a current constant in NED: -omega x nu_c.
+    cdot = (-(q * cw - r * cv), -(r * cu - p * cw), -(p * cv - q * cu))
+    hydro = hydrodynamic_wrench(params, nu_r, rudder, stern)
+    buoy = _buoyancy(params, down_b)
+    coriolis = _rigid_body_coriolis(params, u, v, w, p, q, r)
+    weight = params.weight_n
+    added = params.added_mass_tuple
+    total = params.total_mass_tuple
+    e = external
+    tau = (
+        hydro[0] + thrust + buoy[0] + weight * down_b[0] - coriolis[0] + added[0] * cdot[0] + e[0],
+        hydro[1] + buoy[1] + weight * down_b[1] - coriolis[1] + added[1] * cdot[1] + e[1],
+        hydro[2] + buoy[2] + weight * down_b[2] - coriolis[2] + added[2] * cdot[2] + e[2],
+        hydro[3] + buoy[3] - coriolis[3] + e[3],
+        hydro[4] + buoy[4] - coriolis[4] + e[4],
+        hydro[5] + buoy[5] - coriolis[5] + e[5],
+    )
+    return tuple(t / mt for t, mt in zip(tau, total))
 
 
 def rigid_body_solver_wrench(params: VehicleParams, nu, rot_nb, nu_dot) -> np.ndarray:
@@ -177,8 +221,29 @@ def rigid_body_solver_wrench(params: VehicleParams, nu, rot_nb, nu_dot) -> np.nd
     follow the full hydrodynamic model is therefore known in closed form from the state:
     ``tau_applied = M_RB nu_dot + C_RB(nu) nu - g_W``. No acceleration is lagged.
     """
-    return (
-        params.rigid_mass_diag * nu_dot
-        + rigid_body_coriolis(params, nu)
-        - weight_wrench(params, rot_nb)
+    return np.array(
+        _rigid_body_solver_wrench(
+            params,
+            [float(x) for x in nu],
+            _down_axis_in_body(np.asarray(rot_nb)),
+            [float(x) for x in nu_dot],
+        )
     )
+
+
+def _rigid_body_solver_wrench(params, nu, down_b, nu_dot) -> tuple:
+    coriolis = _rigid_body_coriolis(params, *nu)
+    rigid = params.rigid_mass_tuple
+    weight = params.weight_n
+    return tuple(
+        rigid[i] * nu_dot[i] + coriolis[i] - (weight * down_b[i] if i < 3 else 0.0)
+        for i in range(6)
+    )
+
+
+def solver_wrench_from_state(
+    params, nu, down_b, rudder, stern, thrust, current_b, external=_NO_WRENCH
+) -> tuple:
+    """Scalar hot path of the MuJoCo callback: state -> applied body wrench (tuple of 6)."""
+    nu_dot = _body_acceleration(params, nu, down_b, rudder, stern, thrust, current_b, external)
+    return _rigid_body_solver_wrench(params, nu, down_b, nu_dot)

@@ -131,27 +131,55 @@ class Simulator:
         self._ctrl_id = actuator_ids
         self._warnings = [self.data.warning[i] for i in range(len(self.data.warning))]
         self._last_good = (0.0, self.data.qpos.copy(), self.data.qvel.copy(), self.data.act.copy())
+        self._external_wrench = [0.0] * 6  # mutated in place; read by the callback
         self._callback = self._make_callback()
         self.forward()
 
     # ------------------------------------------------------------------ callback
     def _make_callback(self) -> Callable:
-        params, current = self.params, self.current_ned_m_s
+        params = self.params
+        cn, ce, cd = self.current_ned_m_s.tolist()
+        external = self._external_wrench
         body, qv, act = self._body, self._qvel_adr, self._act_adr
         model = self.model
 
         def hydrodynamics_callback(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-            if m is not model and m._address != model._address:  # another model's step
+            if m is not model:  # another model stepping while ours is installed
                 return
-            rot_nb = d.xmat[body].reshape(3, 3)
-            qvel = d.qvel[qv : qv + 6]
-            nu = frames.body_velocity_from_qvel(qvel, rot_nb)
-            nu_dot = hydrodynamics.body_acceleration(
-                params, nu, rot_nb, d.act[act[0]], d.act[act[1]], d.act[act[2]], current
+            rot = d.xmat[body].tolist()  # body FRD -> NED, row-major
+            vx, vy, vz, p, q, r = d.qvel[qv : qv + 6].tolist()
+            # body velocity = rot^T (world linear velocity); angular velocity is already body
+            nu = [
+                rot[0] * vx + rot[3] * vy + rot[6] * vz,
+                rot[1] * vx + rot[4] * vy + rot[7] * vz,
+                rot[2] * vx + rot[5] * vy + rot[8] * vz,
+                p,
+                q,
+                r,
+            ]
+            current_b = [
+                rot[0] * cn + rot[3] * ce + rot[6] * cd,
+                rot[1] * cn + rot[4] * ce + rot[7] * cd,
+                rot[2] * cn + rot[5] * ce + rot[8] * cd,
+            ]
+            a = d.act
+            fx, fy, fz, mx, my, mz = hydrodynamics.solver_wrench_from_state(
+                params,
+                nu,
+                rot[6:9],
+                float(a[act[0]]),
+                float(a[act[1]]),
+                float(a[act[2]]),
+                current_b,
+                external,
             )
-            tau = hydrodynamics.rigid_body_solver_wrench(params, nu, rot_nb, nu_dot)
-            d.qfrc_passive[qv : qv + 3] += rot_nb @ tau[:3]
-            d.qfrc_passive[qv + 3 : qv + 6] += tau[3:]
+            qfrc = d.qfrc_passive
+            qfrc[qv] += rot[0] * fx + rot[1] * fy + rot[2] * fz
+            qfrc[qv + 1] += rot[3] * fx + rot[4] * fy + rot[5] * fz
+            qfrc[qv + 2] += rot[6] * fx + rot[7] * fy + rot[8] * fz
+            qfrc[qv + 3] += mx
+            qfrc[qv + 4] += my
+            qfrc[qv + 5] += mz
 
         return hydrodynamics_callback
 
@@ -168,6 +196,7 @@ class Simulator:
     ) -> VehicleState:
         """Reset time to 0 and set the state; commands are set equal to the actuator states."""
         mujoco.mj_resetData(self.model, self.data)
+        self._external_wrench[:] = [0.0] * 6
         rot_nb = frames.rotation_from_euler(*euler_rad)
         qp, qv = self._qpos_adr, self._qvel_adr
         self.data.qpos[qp : qp + 3] = position_ned_m
@@ -185,6 +214,13 @@ class Simulator:
         ctrl[self._ctrl_id[0]] = rudder_rad
         ctrl[self._ctrl_id[1]] = stern_rad
         ctrl[self._ctrl_id[2]] = thrust_n
+
+    def set_external_wrench(self, wrench_body) -> None:
+        """Extra wrench on the hull, body FRD [N, N m], held until changed (disturbances)."""
+        values = [float(x) for x in wrench_body]
+        if len(values) != 6 or not all(math.isfinite(x) for x in values):
+            raise ConfigError(f"external wrench {wrench_body!r}: expected 6 finite values")
+        self._external_wrench[:] = values
 
     def state(self) -> VehicleState:
         d = self.data
@@ -235,9 +271,7 @@ class Simulator:
             self._raise_diverged()
 
     def _raise_diverged(self) -> None:
-        names = [
-            mujoco.mjtWarning(i).name for i, w in enumerate(self._warnings) if w.number
-        ]
+        names = [mujoco.mjtWarning(i).name for i, w in enumerate(self._warnings) if w.number]
         reason = f"MuJoCo warning(s) {names}" if names else "non-finite state"
         time_s, qpos, qvel, act = self._last_good
         raise SimulationDiverged(reason, time_s, qpos, qvel, act)
@@ -246,9 +280,7 @@ class Simulator:
 def control_substeps(control_period_s: float, timestep_s: float) -> int:
     """Number of physics steps per control step; refuses a non-integer ratio."""
     if not (math.isfinite(control_period_s) and control_period_s > 0):
-        raise ConfigError(
-            f"control_period_s = {control_period_s!r}: expected a finite value > 0 s"
-        )
+        raise ConfigError(f"control_period_s = {control_period_s!r}: expected a finite value > 0 s")
     ratio = control_period_s / timestep_s
     substeps = round(ratio)
     if substeps < 1 or abs(ratio - substeps) > 1e-9 * max(1.0, ratio):

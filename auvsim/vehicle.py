@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import mujoco
@@ -67,48 +68,61 @@ class VehicleParams:
     ----------
     mass_kg : float
         Rigid-body mass m [kg].
-    inertia_kg_m2 : numpy.ndarray
+    inertia_kg_m2 : tuple of 3 float
         Principal rigid-body inertia (I_x, I_y, I_z) about the centre of gravity [kg m²].
     gravity_m_s2 : float
         Gravity magnitude g [m/s²], pointing +z in NED.
     coefficients : dict[str, float]
         The scalar coefficients named in :data:`SCALAR_COEFFICIENTS`.
-    r_cb_m : numpy.ndarray
+    r_cb_m : tuple of 3 float
         Centre of buoyancy relative to the centre of gravity, body FRD [m].
     source : str
         File the parameters were read from.
     """
 
     mass_kg: float
-    inertia_kg_m2: np.ndarray
+    inertia_kg_m2: tuple[float, float, float]
     gravity_m_s2: float
     coefficients: dict[str, float]
-    r_cb_m: np.ndarray
+    r_cb_m: tuple[float, float, float]
     source: str = field(default="<memory>")
 
     def __getitem__(self, name: str) -> float:
         return self.coefficients[name]
 
+    # Float tuples for the per-step hot path (numpy scalars are slow in scalar code).
+    @cached_property
+    def rigid_mass_tuple(self) -> tuple[float, ...]:
+        """Diagonal of M_RB: (m, m, m, I_x, I_y, I_z)."""
+        return (self.mass_kg,) * 3 + tuple(float(i) for i in self.inertia_kg_m2)
+
+    @cached_property
+    def total_mass_tuple(self) -> tuple[float, ...]:
+        """Diagonal of M = M_RB + M_A, e.g. (m - X_udot, ..., I_z - N_rdot)."""
+        return tuple(self.coefficients[n] for n in TOTAL_INERTIA)
+
+    @cached_property
+    def added_mass_tuple(self) -> tuple[float, ...]:
+        """Diagonal of M_A = M - M_RB (non-negative for a physical hull)."""
+        return tuple(t - r for t, r in zip(self.total_mass_tuple, self.rigid_mass_tuple))
+
     @property
     def rigid_mass_diag(self) -> np.ndarray:
-        """Diagonal of M_RB: (m, m, m, I_x, I_y, I_z)."""
-        return np.array([self.mass_kg] * 3 + list(self.inertia_kg_m2))
+        return np.array(self.rigid_mass_tuple)
 
     @property
     def total_mass_diag(self) -> np.ndarray:
-        """Diagonal of M = M_RB + M_A, e.g. (m - X_udot, ..., I_z - N_rdot)."""
-        return np.array([self.coefficients[n] for n in TOTAL_INERTIA])
+        return np.array(self.total_mass_tuple)
 
     @property
     def added_mass_diag(self) -> np.ndarray:
-        """Diagonal of M_A = M - M_RB (non-negative for a physical hull)."""
-        return self.total_mass_diag - self.rigid_mass_diag
+        return np.array(self.added_mass_tuple)
 
-    @property
+    @cached_property
     def weight_n(self) -> float:
         return self.mass_kg * self.gravity_m_s2
 
-    @property
+    @cached_property
     def buoyancy_n(self) -> float:
         return self.coefficients["buoyancy_to_weight"] * self.weight_n
 
@@ -189,8 +203,7 @@ def params_from_model(model: mujoco.MjModel, source: str = "<model>") -> Vehicle
     gravity = np.asarray(model.opt.gravity, dtype=float)
     if not (gravity[0] == 0 and gravity[1] == 0 and gravity[2] > 0):
         raise ModelError(
-            f"{source}: <option gravity={gravity.tolist()}>: expected NED world, '0 0 g' "
-            "with g > 0"
+            f"{source}: <option gravity={gravity.tolist()}>: expected NED world, '0 0 g' with g > 0"
         )
     if np.any(model.body_ipos[body] != 0) or np.any(model.body_iquat[body] != [1, 0, 0, 0]):
         raise ModelError(
@@ -198,19 +211,17 @@ def params_from_model(model: mujoco.MjModel, source: str = "<model>") -> Vehicle
             "axes along the body (origin = centre of gravity)"
         )
     mass = float(model.body_mass[body])
-    inertia = np.array(model.body_inertia[body], dtype=float)
-    if not mass > 0 or np.any(inertia <= 0):
+    inertia = tuple(float(i) for i in model.body_inertia[body])
+    if not mass > 0 or min(inertia) <= 0:
         raise ModelError(f"{source}: body {BODY_NAME!r}: expected mass > 0 and inertia > 0")
 
     coefficients = {name: _numeric(model, name, 1, source)[0] for name in SCALAR_COEFFICIENTS}
-    r_cb = _numeric(model, "r_cb_m", VECTOR_COEFFICIENTS["r_cb_m"], source)
+    r_cb = tuple(_numeric(model, "r_cb_m", VECTOR_COEFFICIENTS["r_cb_m"], source).tolist())
     for name in ("rho_kg_m3", "buoyancy_to_weight", *TOTAL_INERTIA):
         if coefficients[name] <= 0:
             raise ModelError(f"{source}: <numeric name={name!r}>: expected a value > 0")
     params = VehicleParams(mass, inertia, float(gravity[2]), coefficients, r_cb, source)
-    negative = [
-        name for name, added in zip(TOTAL_INERTIA, params.added_mass_diag) if added < 0
-    ]
+    negative = [name for name, added in zip(TOTAL_INERTIA, params.added_mass_diag) if added < 0]
     if negative:
         raise ModelError(
             f"{source}: {negative} smaller than the rigid-body mass/inertia: added mass "

@@ -56,9 +56,7 @@ class RunRecord:
         """Write the record as a compressed NPZ (``metadata`` as JSON inside)."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        np.savez_compressed(
-            path, __metadata__=np.array(json.dumps(self.metadata)), **self.channels
-        )
+        np.savez_compressed(path, __metadata__=np.array(json.dumps(self.metadata)), **self.channels)
         return path
 
     @classmethod

@@ -1,0 +1,5 @@
+import sys
+
+from auvsim.cli import main
+
+sys.exit(main())

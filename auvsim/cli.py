@@ -1,0 +1,41 @@
+"""The ``auvsim`` command line.
+
+Every module in :mod:`auvsim.commands` that defines ``register(subparsers)`` adds one
+subcommand; its handler returns the process exit code. Errors from auvsim are printed as
+one line on stderr with exit code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import pkgutil
+import sys
+
+import auvsim.commands
+from auvsim.errors import AuvsimError
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="auvsim", description="MuJoCo testbed for the INFANTE AUV and its NHSF controller"
+    )
+    subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for info in sorted(pkgutil.iter_modules(auvsim.commands.__path__), key=lambda i: i.name):
+        module = importlib.import_module(f"auvsim.commands.{info.name}")
+        if hasattr(module, "register"):
+            module.register(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except AuvsimError as exc:
+        print(f"auvsim {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

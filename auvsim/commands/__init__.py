@@ -1,0 +1,1 @@
+"""One module per ``auvsim`` subcommand, each with ``register(subparsers)``."""

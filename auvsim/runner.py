@@ -1,0 +1,147 @@
+"""Closed-loop runs: simulator + controllers + recorder, one direction of data flow.
+
+sensors/state -> guidance/reference -> controller -> ``data.ctrl`` -> physics -> recorder.
+The record is kept whatever happens: a diverging or interrupted run still returns (and
+saves) what was recorded until then, with ``metadata["outcome"]`` saying why it stopped.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+from auvsim.errors import AuvsimError, ConfigError
+from auvsim.simulator import Simulator, VehicleState
+from auvsim.vehicle import VehicleParams
+from controllers.base import Controller
+from controllers.speed import SpeedHold
+from telemetry.record import Recorder, RunRecord
+
+#: Channels of every run record, besides ``t_s``.
+STATE_CHANNELS = (
+    "north_m",
+    "east_m",
+    "down_m",
+    "roll_rad",
+    "pitch_rad",
+    "yaw_rad",
+    "u_m_s",
+    "v_m_s",
+    "w_m_s",
+    "p_rad_s",
+    "q_rad_s",
+    "r_rad_s",
+    "rudder_rad",
+    "stern_rad",
+    "thrust_n",
+)
+STEERING_CHANNELS = (*STATE_CHANNELS, "yaw_desired_rad", "rudder_cmd_rad", "thrust_cmd_n")
+
+
+def trim_thrust_n(params: VehicleParams, speed_m_s: float) -> float:
+    """Thrust that holds ``speed_m_s`` in straight flight (paper eq. 1 with u_dot = 0) [N]."""
+    return -params["C_Xuu"] * speed_m_s * abs(speed_m_s)
+
+
+def state_row(state: VehicleState) -> list[float]:
+    """The :data:`STATE_CHANNELS` values of one state, in order."""
+    return [
+        *state.position_ned_m.tolist(),
+        *state.euler_rad.tolist(),
+        *state.nu.tolist(),
+        state.rudder_rad,
+        state.stern_rad,
+        state.thrust_n,
+    ]
+
+
+class RecordedRun:
+    """Context manager that keeps a run's record whatever ends it.
+
+    On exit the record is built with ``metadata["outcome"]`` = ``"completed"``,
+    ``"diverged: ..."`` or ``"interrupted"`` and, if ``path`` is given, saved there;
+    exceptions propagate after the record is saved.
+    """
+
+    def __init__(self, channels, metadata: dict | None = None, path: str | Path | None = None):
+        self.recorder = Recorder(channels)
+        self.metadata = dict(metadata or {})
+        self.path = Path(path) if path is not None else None
+        self.record: RunRecord | None = None
+
+    def __enter__(self) -> Recorder:
+        return self.recorder
+
+    def __exit__(self, exc_type, exc, tb) -> bool:
+        if exc_type is None:
+            outcome = "completed"
+        elif issubclass(exc_type, KeyboardInterrupt):
+            outcome = "interrupted"
+        else:
+            outcome = f"{exc_type.__name__}: {exc}"
+        self.record = self.recorder.to_record({**self.metadata, "outcome": outcome})
+        if self.path is not None:
+            self.record.save(self.path)
+        if isinstance(exc, AuvsimError):
+            exc.record = self.record  # the partial record travels with the error
+        return False
+
+
+def run_steering(
+    controller: Controller,
+    yaw_reference_rad: Callable[[float], float],
+    duration_s: float,
+    *,
+    sim: Simulator | None = None,
+    speed_m_s: float = 2.0,
+    record_path: str | Path | None = None,
+    metadata: dict | None = None,
+) -> RunRecord:
+    """Yaw tracking at constant surge speed (paper §5.1 without disturbances).
+
+    Parameters
+    ----------
+    controller : Controller
+        Steering law, called with x = [v, r, psi - psi_d]; returns the rudder command [rad].
+    yaw_reference_rad : callable
+        psi_d(t) [rad].
+    duration_s : float
+        Simulated time [s].
+    sim : Simulator, optional
+        Default: a new simulator on ``model/infante.xml``.
+    speed_m_s : float
+        Surge speed held by :class:`controllers.speed.SpeedHold` [m/s].
+    record_path : path, optional
+        Where to save the record (NPZ); saved even if the run diverges or is interrupted.
+
+    Returns
+    -------
+    RunRecord
+        Channels :data:`STEERING_CHANNELS` at every control step.
+    """
+    if not (math.isfinite(duration_s) and duration_s > 0):
+        raise ConfigError(f"duration_s = {duration_s!r}: expected a finite value > 0 s")
+    sim = sim or Simulator()
+    trim = trim_thrust_n(sim.params, speed_m_s)
+    speed_hold = SpeedHold(speed_m_s, trim)
+    controller.reset()
+    state = sim.reset(nu=(speed_m_s, 0, 0, 0, 0, 0), thrust_n=trim)
+    steps = round(duration_s / sim.control_period_s)
+    run = RecordedRun(
+        STEERING_CHANNELS,
+        {"kind": "steering", "speed_m_s": speed_m_s, "duration_s": duration_s, **(metadata or {})},
+        record_path,
+    )
+    with run as recorder:
+        for k in range(steps + 1):
+            yaw_desired = yaw_reference_rad(state.time_s)
+            rudder_cmd = controller(state.time_s, state.steering_error(yaw_desired))
+            thrust_cmd = speed_hold(state.time_s, state.nu[0])
+            recorder.append(state.time_s, [*state_row(state), yaw_desired, rudder_cmd, thrust_cmd])
+            if k == steps:
+                break
+            sim.set_command(rudder_cmd, 0.0, thrust_cmd)
+            sim.step()
+            state = sim.state()
+    return run.record
