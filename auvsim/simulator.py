@@ -237,7 +237,13 @@ class Simulator:
         )
 
     def sensor(self, name: str) -> np.ndarray:
-        """Sensor reading by name (gyro, accelerometer, orientation, pressure_position, ...)."""
+        """Sensor reading by name (gyro, accelerometer, orientation, pressure_position, ...).
+
+        Readings are of the current state: ``mj_step`` evaluates sensors before it
+        integrates, so after a step the model is re-evaluated once, on demand.
+        """
+        if self._sensors_stale:
+            self.forward()
         sensor_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SENSOR, name)
         if sensor_id < 0:
             names = [self.model.sensor(i).name for i in range(self.model.nsensor)]
@@ -250,6 +256,7 @@ class Simulator:
         """Recompute derived quantities (sensors, accelerations) without stepping."""
         with passive_callback(self._callback):
             mujoco.mj_forward(self.model, self.data)
+        self._sensors_stale = False
 
     def step(self, n: int | None = None) -> None:
         """Advance ``n`` physics steps (default: one control period).
@@ -261,6 +268,7 @@ class Simulator:
         """
         n = self.substeps if n is None else n
         m, d = self.model, self.data
+        self._sensors_stale = True
         with passive_callback(self._callback):
             for _ in range(n):
                 self._last_good = (d.time, d.qpos.copy(), d.qvel.copy(), d.act.copy())

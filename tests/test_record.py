@@ -1,0 +1,34 @@
+"""Run recorder and record files."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from telemetry.record import Recorder, RunRecord
+
+
+def test_recorder_grows_and_round_trips(tmp_path):
+    recorder = Recorder(["a_m", "b_rad"], capacity=2)
+    for i in range(5):  # forces two doublings
+        recorder.append(0.1 * i, [i, -i])
+    recorder.append(0.5, {"b_rad": -5.0, "a_m": 5.0})
+    record = recorder.to_record({"seed": 3})
+    np.testing.assert_array_equal(record["a_m"], np.arange(6.0))
+    np.testing.assert_array_equal(record["b_rad"], -np.arange(6.0))
+    loaded = RunRecord.load(record.save(tmp_path / "r.npz"))
+    assert loaded.metadata == {"seed": 3}
+    for name in record.names:
+        np.testing.assert_array_equal(loaded[name], record[name])
+
+
+def test_bad_rows_and_channels_are_named():
+    recorder = Recorder(["a_m", "b_rad"])
+    with pytest.raises(KeyError, match="b_rad"):
+        recorder.append(0.0, {"a_m": 1.0})
+    with pytest.raises(ValueError, match="duplicate"):
+        Recorder(["x", "x"])
+    with pytest.raises(KeyError, match=r"no channel 'c'.*a_m"):
+        recorder.to_record()["c"]
+    with pytest.raises(ValueError, match="different lengths"):
+        RunRecord({"t_s": np.zeros(2), "a": np.zeros(3)})
