@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 import scipy.linalg
 
-from auvsim.simulator import Simulator, passive_callback
+from auvsim.simulator import Simulator
 
 
 @dataclass(frozen=True)
@@ -68,7 +68,7 @@ def linearize(sim: Simulator, eps: float = 1e-6) -> Linearization:
 
     a_d = np.zeros((n, n))
     b_d = np.zeros((n, model.nu))
-    with passive_callback(sim._callback):
+    with sim.hydrodynamics_installed():
         for i in range(n):
             dx = np.zeros(n)
             dx[i] = eps

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import copy
 import math
+import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -17,7 +18,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from auvsim import frames, hydrodynamics
+from auvsim import frames, hydrodynamics, native_hydro
 from auvsim.errors import ConfigError, SimulationDiverged
 from auvsim.vehicle import ACTUATORS, BODY_NAME, JOINT_NAME, Vehicle, load_vehicle
 
@@ -91,6 +92,9 @@ class Simulator:
         Control step [s]; must be an integer multiple of ``timestep_s``. Default 0.1 s.
     current_ned_m_s : array_like, shape (3,)
         Ocean current, constant in NED [m/s].
+    backend : {"auto", "native", "python"}
+        Hydrodynamics callback: the compiled twin (``auvsim/native/hydro.c``, about ten
+        times faster), the pure-Python one, or native when a C compiler is available.
     """
 
     def __init__(
@@ -100,6 +104,7 @@ class Simulator:
         timestep_s: float | None = None,
         control_period_s: float = 0.1,
         current_ned_m_s=(0.0, 0.0, 0.0),
+        backend: str = "auto",
     ):
         vehicle = vehicle or load_vehicle()
         self.vehicle = vehicle
@@ -132,7 +137,15 @@ class Simulator:
         self._warnings = [self.data.warning[i] for i in range(len(self.data.warning))]
         self._last_good = (0.0, self.data.qpos.copy(), self.data.qvel.copy(), self.data.act.copy())
         self._external_wrench = [0.0] * 6  # mutated in place; read by the callback
-        self._callback = self._make_callback()
+        self.backend = _choose_backend(backend)
+        self._native = None
+        if self.backend == "native":
+            self._native = native_hydro.NativeCallback(
+                self.params, self.model, self._body, self._qvel_adr, self._act_adr, current
+            )
+            self._callback = self._native.function
+        else:
+            self._callback = self._make_callback()
         self.forward()
 
     # ------------------------------------------------------------------ callback
@@ -252,9 +265,17 @@ class Simulator:
         return self.data.sensordata[adr : adr + dim].copy()
 
     # ------------------------------------------------------------------ stepping
+    @contextmanager
+    def hydrodynamics_installed(self) -> Iterator[None]:
+        """This simulator's hydrodynamics as MuJoCo's ``mjcb_passive`` within the block."""
+        if self._native is not None:
+            self._native.activate(self._external_wrench)
+        with passive_callback(self._callback):
+            yield
+
     def forward(self) -> None:
         """Recompute derived quantities (sensors, accelerations) without stepping."""
-        with passive_callback(self._callback):
+        with self.hydrodynamics_installed():
             mujoco.mj_forward(self.model, self.data)
         self._sensors_stale = False
 
@@ -269,7 +290,7 @@ class Simulator:
         n = self.substeps if n is None else n
         m, d = self.model, self.data
         self._sensors_stale = True
-        with passive_callback(self._callback):
+        with self.hydrodynamics_installed():
             for _ in range(n):
                 self._last_good = (d.time, d.qpos.copy(), d.qvel.copy(), d.act.copy())
                 mujoco.mj_step(m, d)
@@ -283,6 +304,24 @@ class Simulator:
         reason = f"MuJoCo warning(s) {names}" if names else "non-finite state"
         time_s, qpos, qvel, act = self._last_good
         raise SimulationDiverged(reason, time_s, qpos, qvel, act)
+
+
+def _choose_backend(backend: str) -> str:
+    if backend not in ("auto", "native", "python"):
+        raise ConfigError(f"backend = {backend!r}: expected 'auto', 'native' or 'python'")
+    if backend == "python":
+        return "python"
+    try:
+        native_hydro.load_library()
+    except native_hydro.NativeUnavailable as exc:
+        if backend == "native":
+            raise
+        warnings.warn(
+            f"native hydrodynamics unavailable ({exc}); using the Python callback",
+            stacklevel=3,
+        )
+        return "python"
+    return "native"
 
 
 def control_substeps(control_period_s: float, timestep_s: float) -> int:

@@ -181,9 +181,12 @@ def errors(mujoco_samples, reference_samples):
     return position.max(), attitude.max()
 
 
-def test_mujoco_matches_independent_fossen_integration(vehicle, reference):
+@pytest.mark.parametrize("backend", ["native", "python"])
+def test_mujoco_matches_independent_fossen_integration(vehicle, reference, backend):
     times, ref = reference
-    sim = Simulator(vehicle, control_period_s=CONTROL_S, current_ned_m_s=CURRENT_NED)
+    sim = Simulator(
+        vehicle, control_period_s=CONTROL_S, current_ned_m_s=CURRENT_NED, backend=backend
+    )
     position_err, attitude_err = errors(mujoco_trajectory(sim, times), ref)
     # The manoeuvre is not trivial: it turns, dives and changes speed.
     travelled_m = np.sum(np.linalg.norm(np.diff(ref[:, :3], axis=0), axis=1))
@@ -242,7 +245,7 @@ class WorldFrameForceSimulator(Simulator):
 def test_reference_comparison_catches_broken_adapters(vehicle, reference, broken):
     times, ref = reference
     short = times[times <= 80.0]
-    sim = broken(vehicle, control_period_s=CONTROL_S, current_ned_m_s=CURRENT_NED)
+    sim = broken(vehicle, control_period_s=CONTROL_S, current_ned_m_s=CURRENT_NED, backend="python")
     try:
         position_err, attitude_err = errors(mujoco_trajectory(sim, short, 80.0), ref)
     except SimulationDiverged:

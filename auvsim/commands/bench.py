@@ -31,28 +31,35 @@ def best_time_s(function, repeats: int) -> float:
     return best
 
 
-def step_costs(steps: int = 5000, repeats: int = 5) -> dict[str, float]:
-    """Per-step cost [s] of the bare step and of the step with hydrodynamics, same model."""
-    sim = Simulator()
-    sim.reset(nu=(2, 0, 0, 0, 0, 0.01), thrust_n=400)
-    sim.set_command(0.05, 0.02, 400)
+def seconds_per_step(sim: Simulator, installed, steps: int, repeats: int) -> float:
+    """Best per-step time [s] of ``steps`` bare ``mj_step`` calls inside ``installed()``."""
     model, data = sim.model, sim.data
     snapshot = mujoco.MjData(model)
     mujoco.mj_copyData(snapshot, model, data)
 
-    def run(callback):
-        def go():
-            mujoco.mj_copyData(data, model, snapshot)
-            with passive_callback(callback):
-                for _ in range(steps):
-                    mujoco.mj_step(model, data)
+    def go():
+        mujoco.mj_copyData(data, model, snapshot)
+        with installed():
+            for _ in range(steps):
+                mujoco.mj_step(model, data)
 
-        return go
+    cost = best_time_s(go, repeats) / steps
+    mujoco.mj_copyData(data, model, snapshot)
+    return cost
 
-    bare = best_time_s(run(None), repeats) / steps
-    hydro = best_time_s(run(sim._callback), repeats) / steps
-    calls = 4 if model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4 else 1
-    return {"bare": bare, "hydro": hydro, "callbacks_per_step": calls, "sim": sim}
+
+def step_costs(steps: int = 5000, repeats: int = 5) -> dict:
+    """Per-step cost [s]: bare step, and the step with each hydrodynamics backend."""
+    costs = {"bare": float("inf")}
+    for backend in ("python", "native"):
+        sim = Simulator(backend=backend)
+        sim.reset(nu=(2, 0, 0, 0, 0, 0.01), thrust_n=400)
+        sim.set_command(0.05, 0.02, 400)
+        bare = seconds_per_step(sim, lambda: passive_callback(None), steps, repeats)
+        costs["bare"] = min(costs["bare"], bare)
+        costs[backend] = seconds_per_step(sim, sim.hydrodynamics_installed, steps, repeats)
+        costs[f"{backend}_sim"] = sim
+    return costs
 
 
 def callback_profile(sim: Simulator, calls: int = 20000, repeats: int = 5) -> dict[str, float]:
@@ -89,15 +96,22 @@ def callback_profile(sim: Simulator, calls: int = 20000, repeats: int = 5) -> di
 
 def _bench(args) -> int:
     costs = step_costs(args.steps, args.repeats)
-    bare, hydro = costs["bare"], costs["hydro"]
+    sim = costs["python_sim"]
+    calls = 4 if sim.model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4 else 1
+    integrator = mujoco.mjtIntegrator(sim.model.opt.integrator).name
+    bare = costs["bare"]
     print(
-        f"integrator: {mujoco.mjtIntegrator(costs['sim'].model.opt.integrator).name}, "
-        f"{costs['callbacks_per_step']} callback call(s) per step"
+        f"integrator {integrator}, {calls} callback call(s) per step, {args.steps} steps, "
+        f"best of {args.repeats}"
     )
-    print(f"bare mj_step (no callback)   {bare * 1e6:9.2f} us/step")
-    print(f"mj_step with hydrodynamics   {hydro * 1e6:9.2f} us/step")
-    print(f"ratio hydro / bare           {hydro / bare:9.2f}  (goal <= 2.5)")
-    print("callback profile (per call):")
-    for name, cost in callback_profile(costs["sim"], repeats=args.repeats).items():
+    print(f"bare mj_step (no callback)         {bare * 1e6:9.2f} us/step")
+    for backend in ("native", "python"):
+        cost = costs[backend]
+        print(
+            f"mj_step + {backend:6s} hydrodynamics   {cost * 1e6:9.2f} us/step   "
+            f"ratio {cost / bare:6.2f}  (goal <= 2.5)"
+        )
+    print("python callback profile (per call):")
+    for name, cost in callback_profile(sim, repeats=args.repeats).items():
         print(f"  {name:28s} {cost * 1e6:8.2f} us")
     return 0
