@@ -285,18 +285,20 @@ class Simulator:
         Raises
         ------
         SimulationDiverged
-            On a non-finite state or any MuJoCo warning; carries the last good state.
+            On a non-finite state or any MuJoCo warning; carries the state before the
+            ``n`` steps (the last good one).
         """
         n = self.substeps if n is None else n
         m, d = self.model, self.data
         self._sensors_stale = True
         with self.hydrodynamics_installed():
-            for _ in range(n):
-                self._last_good = (d.time, d.qpos.copy(), d.qvel.copy(), d.act.copy())
-                mujoco.mj_step(m, d)
-                if any(w.number for w in self._warnings):
-                    self._raise_diverged()
-        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+            # One batch: MuJoCo resets the data on a bad state and counts a warning, so
+            # the state before the batch is the last good one.
+            self._last_good = (d.time, d.qpos.copy(), d.qvel.copy(), d.act.copy())
+            mujoco.mj_step(m, d, nstep=n)
+        if any(w.number for w in self._warnings) or not (
+            np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))
+        ):
             self._raise_diverged()
 
     def _raise_diverged(self) -> None:

@@ -164,7 +164,7 @@ def test_passive_callback_is_restored_after_an_exception():
 
 def unstable_vehicle():
     base = load_vehicle()
-    return Vehicle(base.model, base.params.with_coefficients(C_Nr=1e7), base.path)
+    return Vehicle(base.model, base.params.with_coefficients(C_Nr=2e4)  # yaw rate grows ~12 /s, base.path)
 
 
 def test_divergence_raises_with_time_and_state_and_restores_callback():
@@ -172,7 +172,8 @@ def test_divergence_raises_with_time_and_state_and_restores_callback():
     sim.reset(nu=(2, 0, 0, 0, 0, 0.01), thrust_n=400)
     mujoco.set_mjcb_passive(None)
     with pytest.raises(SimulationDiverged, match=r"diverged at t = .* s") as info:
-        sim.step(1000)
+        for _ in range(100):
+            sim.step()
     assert mujoco.get_mjcb_passive() is None
     assert 0 < info.value.time_s < 10
     assert np.all(np.isfinite(info.value.qvel))
