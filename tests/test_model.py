@@ -164,7 +164,8 @@ def test_passive_callback_is_restored_after_an_exception():
 
 def unstable_vehicle():
     base = load_vehicle()
-    return Vehicle(base.model, base.params.with_coefficients(C_Nr=2e4)  # yaw rate grows ~12 /s, base.path)
+    # C_Nr > 0: the yaw rate grows at about 12 /s, so the run diverges within seconds.
+    return Vehicle(base.model, base.params.with_coefficients(C_Nr=2e4), base.path)
 
 
 def test_divergence_raises_with_time_and_state_and_restores_callback():
