@@ -201,9 +201,10 @@ def _fit_su(skewness: float, kurtosis: float) -> tuple[float, float]:
     return gamma, delta
 
 
-# S_B moments by quadrature on a fixed grid of z (trapezoid; the Gaussian weight makes it
-# spectrally accurate for the smooth integrands met here).
-_SB_Z = np.linspace(-14.0, 14.0, 28001)
+# S_B moments by quadrature on a fixed grid of z (trapezoid with the Gaussian weight; for
+# an integrand analytic in a strip of half-width ~pi*delta the error is ~exp(-2 pi² delta/h),
+# negligible for delta >= 0.02 at h = 0.005; agrees with a 5x finer, wider grid to 1e-10).
+_SB_Z = np.linspace(-12.0, 12.0, 4801)
 _SB_PHI = np.exp(-0.5 * _SB_Z**2) / math.sqrt(2.0 * math.pi)
 _SB_WEIGHT = _SB_PHI * (_SB_Z[1] - _SB_Z[0])
 _SB_WEIGHT[[0, -1]] *= 0.5

@@ -37,9 +37,10 @@ so a user file needs only what it changes::
     kind = "band_limited"
     psd = 1e-5
 
-Keys per noise kind: band_limited: ``psd``, ``mean``; gaussian: ``mean``, ``variance``;
-non_gaussian: ``mean``, ``variance``, ``skewness``, ``kurtosis`` (non-excess, normal = 3);
-none: no keys.
+Keys per noise kind: band_limited: ``psd`` (default 10 for the process channel, 1e-5 for
+the measurement channel), ``mean`` (default 0); gaussian: ``mean``, ``variance``
+(required); non_gaussian: ``mean``, ``variance``, ``skewness``, ``kurtosis`` (non-excess,
+normal = 3; all but mean required); none: no keys (the channel is off).
 
 :func:`load_scenario` takes a shipped name (``steering``, ``steering_wsu2``, ...; see
 :func:`list_scenarios`) or a path to any TOML file. Every error is an
