@@ -1,7 +1,7 @@
 """Pure metrics of the steering experiments (paper §5.1, DESIGN.md §4, §6).
 
 - :func:`attenuation_ratio` -- the running disturbance attenuation ratio R_a(t) of paper
-  eq. (32), and :func:`final_attenuation_ratio`;
+  eq. (32), :func:`final_attenuation_ratio`, and the penalty :func:`steering_penalty` (eq. 8);
 - :func:`yaw_mse`, :func:`rudder_amplitude`, :func:`step_metrics` -- tracking quality;
 - :func:`closed_loop_yaw_response`, :func:`bandwidth_rad_s` -- the frequency response
   ψ_d → ψ of the linearised steering loop and its −3 dB bandwidth;
@@ -32,6 +32,7 @@ __all__ = [
     "fit_sinusoid",
     "rudder_amplitude",
     "sine_gain_phase",
+    "steering_penalty",
     "step_metrics",
     "wrap_angle",
     "yaw_mse",
@@ -94,6 +95,34 @@ def attenuation_ratio(t_s, p, w) -> np.ndarray:
     den = cumulative_trapezoid(w2, t, initial=0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(den > 0, num / np.where(den > 0, den, 1.0), np.nan)
+
+
+def steering_penalty(x, delta_rad, wsu: float, state_weights=(1.0, 1.0, 1.0)) -> np.ndarray:
+    """Penalty vector ``p = H_s1 x + L_s12 δ = [W1 v, W2 r, W3 (ψ − ψ_d), W_su δ]`` (eq. 8).
+
+    Parameters
+    ----------
+    x : array_like, shape (N, 3)
+        Steering error state ``[v, r, psi - psi_d]`` [m/s, rad/s, rad] per sample.
+    delta_rad : array_like, shape (N,)
+        Rudder angle [rad].
+    wsu : float
+        Control weight W_su.
+    state_weights : sequence of 3 floats, optional
+        ``W_s1, W_s2, W_s3`` (paper Table 2: H_s1 from W_si = I_3, default).
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, 4)
+    """
+    x = np.asarray(x, dtype=float)
+    d = np.asarray(delta_rad, dtype=float).reshape(-1)
+    if x.ndim != 2 or x.shape[1] != 3 or x.shape[0] != d.size:
+        raise ConfigError(f"x: expected shape ({d.size}, 3), got {x.shape}")
+    weights = np.asarray(state_weights, dtype=float)
+    if weights.shape != (3,):
+        raise ConfigError(f"state_weights: expected 3 values, got {state_weights!r}")
+    return np.column_stack([x * weights, wsu * d])
 
 
 def final_attenuation_ratio(t_s, p, w) -> float:

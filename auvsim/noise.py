@@ -20,6 +20,7 @@ queries.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -167,6 +168,7 @@ def _su_moments(w: float, omega: float) -> tuple[float, float, float, float]:
 _OMEGA_MAX = 50.0  # beyond this the S_U curve equals its lognormal limit to machine precision
 
 
+@functools.lru_cache(maxsize=64)
 def _fit_su(skewness: float, kurtosis: float) -> tuple[float, float]:
     """(gamma, delta) of the S_U curve with these standardised moments."""
 
@@ -222,6 +224,7 @@ def _sb_shape(gamma: float, delta: float) -> tuple[float, float]:
     return (_SB_WEIGHT @ (d2 * d)) / var**1.5, (_SB_WEIGHT @ (d2 * d2)) / var**2
 
 
+@functools.lru_cache(maxsize=64)
 def _fit_sb(skewness: float, kurtosis: float) -> tuple[float, float]:
     """(gamma, delta) of the S_B curve with these standardised moments.
 
@@ -502,13 +505,19 @@ class HeldNoise:
         self._values = np.empty(0)
 
     def _ensure(self, n: int) -> None:
-        while self._values.size < n:
-            block = self.distribution.transform(self._rng.standard_normal(self.BLOCK))
-            self._values = np.concatenate([self._values, np.asarray(block, dtype=float)])
+        if self._values.size >= n:
+            return
+        blocks = [self._values]
+        have = self._values.size
+        while have < n:
+            z = self._rng.standard_normal(self.BLOCK)
+            blocks.append(np.asarray(self.distribution.transform(z), dtype=float))
+            have += self.BLOCK
+        self._values = np.concatenate(blocks)
 
     def index(self, t_s) -> np.ndarray:
-        """Hold-interval index ``floor(t / T_s)`` (with a 1e-9 relative guard so that
-        ``t = k * T_s`` computed in floating point lands in interval k)."""
+        """Hold-interval index ``floor(t / T_s)``, with a guard of 1e-9 interval (plus 1e-12
+        relative) so that ``t = k * T_s`` computed in floating point lands in interval k."""
         t = np.asarray(t_s, dtype=float)
         if np.any(~np.isfinite(t)) or np.any(t < 0):
             raise ConfigError(f"t_s = {t_s!r}: expected finite times >= 0 s")

@@ -19,6 +19,7 @@ from auvsim.analysis import (
     fit_sinusoid,
     rudder_amplitude,
     sine_gain_phase,
+    steering_penalty,
     step_metrics,
     wrap_angle,
     yaw_mse,
@@ -67,6 +68,15 @@ def test_attenuation_ratio_vector_norm():
     t = np.sort(np.random.default_rng(0).uniform(0, 5, 300))
     ra = attenuation_ratio(t, np.column_stack([np.sin(3 * t), np.cos(3 * t)]), np.ones_like(t))
     np.testing.assert_allclose(ra[1:], 1.0, rtol=1e-3)
+
+
+def test_steering_penalty_is_eq_8():
+    x = np.array([[0.1, -0.2, 0.3], [1.0, 2.0, 3.0]])
+    delta = np.array([0.05, -0.5])
+    p = steering_penalty(x, delta, wsu=5.0, state_weights=(1.0, 2.0, 3.0))
+    h_s1 = np.vstack([np.diag([1.0, 2.0, 3.0]), np.zeros((1, 3))])
+    l_s12 = np.array([0.0, 0.0, 0.0, 5.0])
+    np.testing.assert_allclose(p, x @ h_s1.T + np.outer(delta, l_s12))
 
 
 def test_attenuation_ratio_bad_shapes():
