@@ -35,6 +35,7 @@ __all__ = [
     "MomentMatched",
     "band_limited_white_noise",
     "band_limited_samples",
+    "lognormal_kurtosis",
     "make_rng",
     "spawn_rngs",
 ]

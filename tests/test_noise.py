@@ -15,6 +15,7 @@ from auvsim.noise import (
     MomentMatched,
     band_limited_samples,
     band_limited_white_noise,
+    lognormal_kurtosis,
     make_rng,
     spawn_rngs,
 )
@@ -59,6 +60,8 @@ def test_case_two_is_johnson_su_and_reaches_its_moments():
         (0.5, 3.0, "SB"),  # below the lognormal line (kurtosis 3.44 at skewness 0.5)
         (0.0, 2.0, "SB"),  # symmetric light tails
         (-0.8, 2.5, "SB"),
+        (1.0, lognormal_kurtosis(1.0), "lognormal"),  # on the S_U / S_B border
+        (-1.0, lognormal_kurtosis(1.0), "lognormal"),
     ],
 )
 def test_moment_matched_other_regions(skewness, kurtosis, family):
@@ -68,6 +71,15 @@ def test_moment_matched_other_regions(skewness, kurtosis, family):
         d.exact_moments(), [-0.3, 1.5, skewness, kurtosis], rtol=1e-7, atol=1e-9
     )
     assert_moments(d.sample(np.random.default_rng(13), N), -0.3, 1.5, skewness, kurtosis)
+
+
+def test_lognormal_border_value():
+    # lognormal with sigma² = ln w: skewness (w+2) sqrt(w-1), kurtosis w⁴+2w³+3w²-3
+    w = 1.3
+    skew = (w + 2) * np.sqrt(w - 1)
+    assert lognormal_kurtosis(skew) == pytest.approx(w**4 + 2 * w**3 + 3 * w**2 - 3, rel=1e-12)
+    s, k = stats.lognorm(np.sqrt(np.log(w))).stats("sk")
+    assert (s, k + 3) == pytest.approx((skew, lognormal_kurtosis(skew)), rel=1e-12)
 
 
 def test_sb_fit_agrees_with_scipy_johnsonsb():
