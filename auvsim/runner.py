@@ -11,6 +11,9 @@ import math
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
+
+from auvsim import frames
 from auvsim.errors import AuvsimError, ConfigError
 from auvsim.simulator import Simulator, VehicleState
 from auvsim.vehicle import VehicleParams
@@ -36,7 +39,19 @@ STATE_CHANNELS = (
     "stern_rad",
     "thrust_n",
 )
-STEERING_CHANNELS = (*STATE_CHANNELS, "yaw_desired_rad", "rudder_cmd_rad", "thrust_cmd_n")
+STEERING_CHANNELS = (
+    *STATE_CHANNELS,
+    "yaw_desired_rad",
+    "yaw_measured_rad",
+    "rudder_cmd_rad",
+    "thrust_cmd_n",
+    "w1",
+    "w2",
+)
+
+
+def _zero(t_s: float) -> float:
+    return 0.0
 
 
 def trim_thrust_n(params: VehicleParams, speed_m_s: float) -> float:
@@ -95,15 +110,19 @@ def run_steering(
     *,
     sim: Simulator | None = None,
     speed_m_s: float = 2.0,
+    process_disturbance: Callable[[float], float] | None = None,
+    measurement_noise: Callable[[float], float] | None = None,
+    input_coefficients: tuple[float, float, float] = (1.0, 1.0, 0.1),
     record_path: str | Path | None = None,
     metadata: dict | None = None,
 ) -> RunRecord:
-    """Yaw tracking at constant surge speed (paper §5.1 without disturbances).
+    """Yaw tracking at constant surge speed under disturbance and noise (paper §5.1).
 
     Parameters
     ----------
     controller : Controller
-        Steering law, called with x = [v, r, psi - psi_d]; returns the rudder command [rad].
+        Steering law, called with the measured x = [v, r, psi_m - psi_d]; returns the
+        rudder command [rad].
     yaw_reference_rad : callable
         psi_d(t) [rad].
     duration_s : float
@@ -112,6 +131,11 @@ def run_steering(
         Default: a new simulator on ``model/infante.xml``.
     speed_m_s : float
         Surge speed held by :class:`controllers.speed.SpeedHold` [m/s].
+    process_disturbance, measurement_noise : callable, optional
+        w1(t) and w2(t), sampled at every control step. w1 enters the hull as a sway force
+        C_s1 w1 [N] and a yaw moment C_s2 w1 [N m]; w2 enters the yaw measurement as
+        psi_m = psi + C_s3 w2 [rad] (paper eqs. 7, 9).
+    input_coefficients : (C_s1, C_s2, C_s3)
     record_path : path, optional
         Where to save the record (NPZ); saved even if the run diverges or is interrupted.
 
@@ -123,6 +147,9 @@ def run_steering(
     if not (math.isfinite(duration_s) and duration_s > 0):
         raise ConfigError(f"duration_s = {duration_s!r}: expected a finite value > 0 s")
     sim = sim or Simulator()
+    w1_of = process_disturbance or _zero
+    w2_of = measurement_noise or _zero
+    c_s1, c_s2, c_s3 = input_coefficients
     trim = trim_thrust_n(sim.params, speed_m_s)
     speed_hold = SpeedHold(speed_m_s, trim)
     controller.reset()
@@ -135,13 +162,21 @@ def run_steering(
     )
     with run as recorder:
         for k in range(steps + 1):
-            yaw_desired = yaw_reference_rad(state.time_s)
-            rudder_cmd = controller(state.time_s, state.steering_error(yaw_desired))
-            thrust_cmd = speed_hold(state.time_s, state.nu[0])
-            recorder.append(state.time_s, [*state_row(state), yaw_desired, rudder_cmd, thrust_cmd])
+            t_s = state.time_s
+            yaw_desired = yaw_reference_rad(t_s)
+            w1, w2 = w1_of(t_s), w2_of(t_s)
+            yaw_measured = state.yaw_rad + c_s3 * w2
+            x = [state.nu[1], state.nu[5], frames.wrap_angle(yaw_measured - yaw_desired)]
+            rudder_cmd = controller(t_s, np.array(x))
+            thrust_cmd = speed_hold(t_s, state.nu[0])
+            recorder.append(
+                t_s,
+                [*state_row(state), yaw_desired, yaw_measured, rudder_cmd, thrust_cmd, w1, w2],
+            )
             if k == steps:
                 break
             sim.set_command(rudder_cmd, 0.0, thrust_cmd)
+            sim.set_external_wrench((0.0, c_s1 * w1, 0.0, 0.0, 0.0, c_s2 * w1))
             sim.step()
             state = sim.state()
     return run.record
