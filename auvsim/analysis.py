@@ -21,6 +21,7 @@ from scipy.integrate import cumulative_trapezoid
 from scipy.optimize import brentq
 
 from auvsim.errors import ConfigError
+from auvsim.frames import wrap_angle
 
 __all__ = [
     "SineFit",
@@ -34,15 +35,8 @@ __all__ = [
     "sine_gain_phase",
     "steering_penalty",
     "step_metrics",
-    "wrap_angle",
     "yaw_mse",
 ]
-
-
-def wrap_angle(angle_rad):
-    """Wrap angles to (-pi, pi] [rad]."""
-    a = np.asarray(angle_rad, dtype=float)
-    return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
 
 
 def _time_axis(t_s) -> np.ndarray:

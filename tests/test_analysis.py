@@ -21,10 +21,10 @@ from auvsim.analysis import (
     sine_gain_phase,
     steering_penalty,
     step_metrics,
-    wrap_angle,
     yaw_mse,
 )
 from auvsim.errors import ConfigError
+from auvsim.frames import wrap_angle
 
 # paper §4, linear model at u0 = 2 m/s, x = [v, r, psi - psi_d]
 F_S = np.array([[-0.1790, -0.9091, 0.0], [-0.4070, -0.8526, 0.0], [0.0, 1.0, 0.0]])
