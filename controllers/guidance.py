@@ -1,0 +1,272 @@
+"""Serret–Frenet path-following guidance (paper §2.2 eq. 10, §3.3 eqs. 26–27; DESIGN §5).
+
+Frames and signs. NED world (x north, y east, z down), yaw ``psi`` measured from north
+towards east. The Serret–Frenet (path) frame sits at the virtual target ``p(s_r)``; its x
+axis is the path tangent (angle ``psi_r``), its y axis points 90° clockwise from it (to
+starboard of the path), like body FRD. The error coordinates ``(x_b/r, y_b/r)`` are the
+vehicle position relative to the virtual target expressed in the path frame:
+
+    [x_b/r, y_b/r] = R(psi_r)^T [x - x_D(s_r), y - y_D(s_r)],
+    R(a) = [[cos a, -sin a], [sin a, cos a]],
+
+so ``y_b/r > 0`` means the vehicle is to starboard (right) of the path. Differentiating
+this with ``dpsi_r/dt = p_c * sdot`` gives exactly eq. (10), where ``sdot`` is the speed of
+the virtual target along the path (horizontal arc length per second) and ``p_c`` its
+curvature per unit arc length.
+
+Guidance (26) and update law (27) with lookahead ``Xi > 0`` make
+``V = (x^2 + y^2)/2`` decrease as ``dV/dt = -U (x^2 + y^2) / sqrt(Xi^2 + x^2 + y^2)`` when
+the heading follows ``psi_D`` (``U = sqrt(u^2 + v^2)``), for any curvature.
+
+``atan(v/u)`` of eq. (26) is computed as ``atan2(v, u)``: identical for ``u > 0`` (the
+paper's case) and defined at ``u = 0``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from controllers.paths import Path
+
+__all__ = [
+    "GuidanceError",
+    "GuidanceOutput",
+    "PathFollower",
+    "check_lookahead",
+    "guidance_heading",
+    "path_frame_errors",
+    "serret_frenet_rates",
+    "update_rate",
+    "wrap_angle",
+]
+
+
+class GuidanceError(ValueError):
+    """Bad guidance input (lookahead, time going backwards, ...); names the field."""
+
+
+def wrap_angle(angle_rad):
+    """Wrap to (-pi, pi] [rad]; works on floats and arrays."""
+    wrapped = np.mod(np.asarray(angle_rad, dtype=float) + np.pi, 2 * np.pi) - np.pi
+    wrapped = np.where(wrapped == -np.pi, np.pi, wrapped)
+    return float(wrapped) if np.ndim(wrapped) == 0 else wrapped
+
+
+def check_lookahead(lookahead_m, field: str = "guidance.lookahead_m") -> float:
+    """Return ``Xi`` as a float, or raise :class:`GuidanceError` unless finite and > 0."""
+    try:
+        value = float(lookahead_m)
+    except (TypeError, ValueError):
+        raise GuidanceError(f"{field} = {lookahead_m!r}: expected a number > 0 [m]") from None
+    if isinstance(lookahead_m, bool) or not (math.isfinite(value) and value > 0):
+        raise GuidanceError(f"{field} = {lookahead_m!r}: expected a finite lookahead > 0 [m]")
+    return value
+
+
+def serret_frenet_rates(x_err_m, y_err_m, u_m_s, v_m_s, psi_rb_rad, s_dot_m_s, curvature_1_m):
+    """Error kinematics, paper eq. (10).
+
+    ``d/dt [x, y] = R(psi_rb) [u, v] - [sdot, 0] - sdot [[0, -p_c], [p_c, 0]] [x, y]``.
+
+    Parameters
+    ----------
+    x_err_m, y_err_m : float or array
+        Error coordinates ``x_b/r``, ``y_b/r`` [m] (path frame).
+    u_m_s, v_m_s : float or array
+        Body surge and sway velocity [m/s].
+    psi_rb_rad : float or array
+        ``psi - psi_r`` [rad].
+    s_dot_m_s : float or array
+        Speed of the virtual target along the path (horizontal arc length rate) [m/s].
+    curvature_1_m : float or array
+        Path curvature ``p_c`` at the target [1/m].
+
+    Returns
+    -------
+    (x_dot, y_dot) : tuple
+        [m/s].
+    """
+    c, s = np.cos(psi_rb_rad), np.sin(psi_rb_rad)
+    x_dot = c * u_m_s - s * v_m_s - s_dot_m_s + s_dot_m_s * curvature_1_m * y_err_m
+    y_dot = s * u_m_s + c * v_m_s - s_dot_m_s * curvature_1_m * x_err_m
+    return x_dot, y_dot
+
+
+def path_frame_errors(position_ned_m, path_position_ned_m, psi_r_rad):
+    """Body-to-path error coordinates ``(x_b/r, y_b/r, z_err)`` [m].
+
+    The horizontal NED offset vehicle minus target is rotated into the path frame
+    (``R(psi_r)^T``); the depth error is ``z - z_D`` (positive: vehicle below the path).
+    """
+    p = np.asarray(position_ned_m, dtype=float)
+    q = np.asarray(path_position_ned_m, dtype=float)
+    dn, de = p[0] - q[0], p[1] - q[1]
+    c, s = math.cos(psi_r_rad), math.sin(psi_r_rad)
+    return c * dn + s * de, -s * dn + c * de, float(p[2] - q[2]) if p.size > 2 else 0.0
+
+
+def guidance_heading(psi_r_rad, x_err_m, y_err_m, u_m_s, v_m_s, lookahead_m):
+    """Desired yaw, paper eq. (26): ``psi_r - atan(v/u) - atan(y / sqrt(Xi^2 + x^2))`` [rad].
+
+    Not wrapped (add :func:`wrap_angle` where needed). ``lookahead_m`` must be > 0.
+    """
+    xi = check_lookahead(lookahead_m)
+    return (
+        psi_r_rad
+        - np.arctan2(v_m_s, u_m_s)
+        - np.arctan(y_err_m / np.sqrt(xi * xi + np.square(x_err_m)))
+    )
+
+
+def update_rate(x_err_m, y_err_m, u_m_s, v_m_s, lookahead_m):
+    """Virtual-target speed, paper eq. (27) [m/s of horizontal arc length].
+
+    ``sdot = sqrt(u^2 + v^2) (sqrt(Xi^2 + x^2) + x) / sqrt(Xi^2 + x^2 + y^2)``; always >= 0,
+    and ``<= 2 U``.
+    """
+    xi = check_lookahead(lookahead_m)
+    speed = np.hypot(u_m_s, v_m_s)
+    root = np.sqrt(xi * xi + np.square(x_err_m))
+    return speed * (root + x_err_m) / np.sqrt(xi * xi + np.square(x_err_m) + np.square(y_err_m))
+
+
+@dataclass(frozen=True)
+class GuidanceOutput:
+    """One guidance step, for the controllers and the recorder.
+
+    Attributes
+    ----------
+    psi_d_rad : float
+        Desired yaw, eq. (26), wrapped to (-pi, pi] [rad].
+    z_d_m : float
+        Desired depth ``z_D(s_r)`` [m, down].
+    x_err_m, y_err_m, z_err_m : float
+        Path-frame errors ``x_b/r``, ``y_b/r`` and ``z - z_D`` [m].
+    s_r : float
+        Path parameter of the virtual target used for this output.
+    s_dot_m_s : float
+        Virtual-target arc-length speed, eq. (27) [m/s].
+    psi_r_rad : float
+        Path angle at ``s_r`` [rad].
+    curvature_1_m : float
+        Path curvature ``p_c(s_r)`` [1/m].
+    """
+
+    psi_d_rad: float
+    z_d_m: float
+    x_err_m: float
+    y_err_m: float
+    z_err_m: float
+    s_r: float
+    s_dot_m_s: float
+    psi_r_rad: float
+    curvature_1_m: float
+
+
+class PathFollower:
+    """The virtual target ``s_r`` and the guidance law around it.
+
+    Integration scheme (documented contract): explicit Euler on the control steps with the
+    rate held from the previous step. A call at time ``t_k`` first advances
+
+        s_r(t_k) = s_r(t_{k-1}) + (t_k - t_{k-1}) * sdot(t_{k-1}) / planar_speed(s_r(t_{k-1})),
+
+    (``sdot`` from eq. 27 is an arc-length rate; dividing by ``|(x', y')|`` turns it into a
+    parameter rate, exact for any parametrisation), then evaluates the path at the new
+    ``s_r``, the errors, eq. (26) and eq. (27) for the next step. The first call after
+    construction or :meth:`reset` does not move ``s_r``. The update law is itself a feedback
+    (a lagging target makes ``x_b/r`` grow and ``sdot`` rise), so the O(dt) Euler error
+    does not accumulate; at 0.1 s steps and 2 m/s the target moves 0.2 m per step.
+
+    Parameters
+    ----------
+    path : controllers.paths.Path
+        The reference path.
+    lookahead_m : float
+        Xi > 0 [m].
+    s0 : float
+        Initial virtual-target parameter.
+
+    Attributes
+    ----------
+    s_r : float
+        Current virtual-target parameter.
+    """
+
+    def __init__(self, path: Path, lookahead_m: float, s0: float = 0.0):
+        if not isinstance(path, Path):
+            raise GuidanceError(f"guidance.path: expected a Path, got {type(path).__name__}")
+        self.path = path
+        self.lookahead_m = check_lookahead(lookahead_m)
+        self.s0 = self._check_s0(s0)
+        self.reset()
+
+    @staticmethod
+    def _check_s0(s0) -> float:
+        value = float(s0)
+        if not math.isfinite(value):
+            raise GuidanceError(f"guidance.s0 = {s0!r}: expected a finite path parameter")
+        return value
+
+    def reset(self, s0: float | None = None) -> None:
+        """Put the target back at ``s0`` (default: the constructor's) and forget time."""
+        if s0 is not None:
+            self.s0 = self._check_s0(s0)
+        self.s_r = self.s0
+        self._t_prev: float | None = None
+        self._param_rate = 0.0
+
+    @property
+    def at_end(self) -> bool:
+        """True once ``s_r`` has passed the end of the path's used range (if bounded)."""
+        rng = self.path.s_range
+        return rng is not None and self.s_r >= rng[1]
+
+    def __call__(self, t_s: float, position_ned_m, u_m_s: float, v_m_s: float):
+        """Advance the target to ``t_s`` and return the guidance for this instant.
+
+        Parameters
+        ----------
+        t_s : float
+            Time [s], non-decreasing between calls.
+        position_ned_m : array_like
+            Vehicle position (x, y, z) NED [m] (z optional, 0 if absent). The vehicle's
+            own yaw is not an input: eq. (26) does not depend on it.
+        u_m_s, v_m_s : float
+            Body surge and sway velocity [m/s].
+
+        Returns
+        -------
+        GuidanceOutput
+        """
+        t = float(t_s)
+        if self._t_prev is not None:
+            dt = t - self._t_prev
+            if dt < 0:
+                raise GuidanceError(
+                    f"guidance.t_s = {t}: time went backwards (previous {self._t_prev})"
+                )
+            self.s_r += dt * self._param_rate
+        self._t_prev = t
+        pt = self.path.point(self.s_r)
+        x_err, y_err, z_err = path_frame_errors(position_ned_m, pt.position_ned_m, pt.psi_r_rad)
+        xi = self.lookahead_m
+        root = math.sqrt(xi * xi + x_err * x_err)
+        psi_d = pt.psi_r_rad - math.atan2(v_m_s, u_m_s) - math.atan(y_err / root)
+        speed = math.hypot(u_m_s, v_m_s)
+        s_dot = speed * (root + x_err) / math.sqrt(root * root + y_err * y_err)
+        self._param_rate = s_dot / pt.planar_speed
+        return GuidanceOutput(
+            psi_d_rad=wrap_angle(psi_d),
+            z_d_m=float(pt.position_ned_m[2]),
+            x_err_m=float(x_err),
+            y_err_m=float(y_err),
+            z_err_m=z_err,
+            s_r=self.s_r,
+            s_dot_m_s=s_dot,
+            psi_r_rad=pt.psi_r_rad,
+            curvature_1_m=pt.curvature_1_m,
+        )
