@@ -313,7 +313,9 @@ class StraightPath(Path):
         if start.size == 2:
             start = np.append(start, 0.0)
         if start.size != 3 or not np.all(np.isfinite(start)):
-            raise PathError(f"{field}.start_ned_m = {start_ned_m!r}: expected 2 or 3 finite numbers")
+            raise PathError(
+                f"{field}.start_ned_m = {start_ned_m!r}: expected 2 or 3 finite numbers"
+            )
         self.angle_rad = float(angle_rad)
         self.start_ned_m = start
         self._dir = np.array([math.cos(angle_rad), math.sin(angle_rad), 0.0])
@@ -411,7 +413,8 @@ class CirclePath(Path):
         R, w = self.radius_m, self.angular_rate_rad
         c, sn = np.cos(a), np.sin(a)
         zeros = np.zeros_like(s)
-        p = np.array([self.center_ned_m[0] + R * c, self.center_ned_m[1] + R * sn, zeros + self.depth_m])
+        cx, cy = self.center_ned_m
+        p = np.array([cx + R * c, cy + R * sn, zeros + self.depth_m])
         d1 = np.array([-R * w * sn, R * w * c, zeros])
         d2 = np.array([-R * w * w * c, -R * w * w * sn, zeros])
         return p, d1, d2
@@ -583,7 +586,8 @@ class ExpressionPath(Path):
         if self.s_range is None:
             raise PathError(f"{field}.s_range: required for a user path")
         exprs = tuple(
-            parse_path_expression(text, f"{field}.{axis}") for axis, text in zip("xyz", (x, y, z))
+            parse_path_expression(text, f"{field}.{axis}")
+            for axis, text in zip("xyz", (x, y, z), strict=True)
         )
         self.expressions = exprs
         d1 = [sympy.diff(e, S) for e in exprs]
