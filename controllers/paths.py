@@ -404,7 +404,10 @@ class CirclePath(Path):
             raise PathError(f"{field}.depth_m = {depth_m}: expected a finite depth")
         self.radius_m = float(radius_m)
         self.depth_m = float(depth_m)
-        self.center_ned_m = np.asarray(center_ned_m, dtype=float).ravel()[:2]
+        center = np.asarray(center_ned_m, dtype=float).ravel()
+        if center.size != 2 or not np.all(np.isfinite(center)):
+            raise PathError(f"{field}.center_ned_m = {center_ned_m!r}: expected 2 finite numbers")
+        self.center_ned_m = center
         self.angular_rate_rad = w
         self.phase_rad = float(phase_rad)
 
@@ -490,11 +493,15 @@ def _to_sympy(node: ast.AST, field: str, text: str):
             )
         return left**right
     if isinstance(node, ast.Call):
-        name = node.func.id if isinstance(node.func, ast.Name) else None
-        if name not in _FUNCTIONS:
-            shown = name if name is not None else ast.dump(node.func)
+        if not isinstance(node.func, ast.Name):
             raise PathError(
-                f"{field}: unknown function {shown!r} in {text!r}; allowed: {sorted(_FUNCTIONS)}"
+                f"{field}: unsupported syntax {type(node.func).__name__} call in {text!r}; "
+                f"only the functions {sorted(_FUNCTIONS)} may be called, by name"
+            )
+        name = node.func.id
+        if name not in _FUNCTIONS:
+            raise PathError(
+                f"{field}: unknown function {name!r} in {text!r}; allowed: {sorted(_FUNCTIONS)}"
             )
         func, nargs = _FUNCTIONS[name]
         if node.keywords or len(node.args) != nargs:
@@ -700,10 +707,10 @@ def path_from_spec(spec: Mapping, field: str = "path") -> Path:
 
     Recognised forms (angles in degrees at this user edge, lengths in m)::
 
-        {kind = "straight", angle_deg = 45, start_m = [0, 0, 0], s_range = [0, 2000]}
+        {kind = "straight", angle_deg = 45, start_ned_m = [0, 0, 0], s_range = [0, 2000]}
         {kind = "spline", x = [c0, c1, ...], y = [d0, d1, ...], z = [z0, ...] or z0,
          s_range = [0, 400]}
-        {kind = "circle", radius_m = 100, depth_m = 30, center_m = [0, 0],
+        {kind = "circle", radius_m = 100, depth_m = 30, center_ned_m = [0, 0],
          angular_rate_rad = 0.01, phase_deg = 0, s_range = [0, 6283]}
         {kind = "expression", x = "100*cos(0.01*s)", y = "100*sin(0.01*s)", z = "30",
          s_range = [0, 6283]}
@@ -718,7 +725,7 @@ def path_from_spec(spec: Mapping, field: str = "path") -> Path:
         s_range = _numbers(s_range, f"{field}.s_range")
     if kind == "straight":
         angle = _number(_get(spec, "angle_deg", field, required=True), f"{field}.angle_deg")
-        start = _numbers(_get(spec, "start_m", field, [0.0, 0.0, 0.0]), f"{field}.start_m")
+        start = _numbers(_get(spec, "start_ned_m", field, [0.0, 0.0, 0.0]), f"{field}.start_ned_m")
         return StraightPath(math.radians(angle), start, s_range=s_range, field=field)
     if kind == "spline":
         x = _numbers(_get(spec, "x", field, required=True), f"{field}.x")
@@ -730,7 +737,7 @@ def path_from_spec(spec: Mapping, field: str = "path") -> Path:
     if kind == "circle":
         radius = _number(_get(spec, "radius_m", field, required=True), f"{field}.radius_m")
         depth = _number(_get(spec, "depth_m", field, 0.0), f"{field}.depth_m")
-        center = _numbers(_get(spec, "center_m", field, [0.0, 0.0]), f"{field}.center_m")
+        center = _numbers(_get(spec, "center_ned_m", field, [0.0, 0.0]), f"{field}.center_ned_m")
         rate = _get(spec, "angular_rate_rad", field)
         rate = None if rate is None else _number(rate, f"{field}.angular_rate_rad")
         phase = math.radians(_number(_get(spec, "phase_deg", field, 0.0), f"{field}.phase_deg"))
