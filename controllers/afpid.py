@@ -9,8 +9,11 @@ self-tuning PID template:
   error ``e`` and its change ``ec``, outputs ``dKp, dKi, dKd``, seven levels
   NB NM NS ZO PS PM PB on each, 49 rules per output. Our tables
   :data:`DELTA_KP_RULES`, :data:`DELTA_KI_RULES`, :data:`DELTA_KD_RULES` are that rule list
-  (rows = e from NB to PB, columns = ec from NB to PB); the same three tables recur in
-  countless embedded fuzzy-PID implementations.
+  (rows = e from NB to PB, columns = ec from NB to PB) as printed in the book and
+  reproduced in many embedded fuzzy-PID implementations. One entry differs between the
+  printed table and the rule list of the book's MATLAB example: dKd at (e = PM,
+  ec = NM) is NS in the table and PS in the rule list; we keep the printed NS
+  (tests/test_afpid.py checks the other entries against the rule list).
 * Mamdani inference: AND = min, implication = min (clipping), aggregation = max,
   centroid defuzzification.
 * Membership functions: triangular, uniformly spaced on the normalised universe
@@ -143,8 +146,8 @@ def mamdani_inference(E, EC, n_output: int = 601) -> np.ndarray:
     With the uniform triangles at most two levels of each input are active, so at most
     four rules fire; the aggregated output set is ``max_r min(w_r, mu_{L_r}(y))`` over
     those rules (rules with zero strength contribute nothing), and its centroid is
-    integrated on ``n_output`` points of the output universe [-3, 3] (the discretisation
-    error of the centroid is below 3e-3 at the default 601 points).
+    integrated by the trapezoid rule on ``n_output`` points of the output universe [-3, 3]
+    (second-order accurate: the centroid error is below 1e-4 at the default 601 points).
 
     Parameters
     ----------
@@ -169,6 +172,8 @@ def mamdani_inference(E, EC, n_output: int = 601) -> np.ndarray:
     mu_e = np.stack([1.0 - fe, fe], axis=1)  # levels i0, i0 + 1
     mu_c = np.stack([1.0 - fc, fc], axis=1)
     y = np.linspace(-3.0, 3.0, n_output)
+    trapezoid = np.ones(n_output)
+    trapezoid[[0, -1]] = 0.5
     mu_levels = np.maximum(0.0, 1.0 - np.abs(y[None, :] - _CENTRES[:, None]))  # (7, ny)
     result = np.empty((e.size, 3))
     agg = np.empty((e.size, n_output))
@@ -181,7 +186,7 @@ def mamdani_inference(E, EC, n_output: int = 601) -> np.ndarray:
                 level = _RULES[k][i0 + a, j0 + b] + 3  # consequent level index
                 np.minimum(w[:, None], mu_levels[level], out=clipped)  # implication = min
                 np.maximum(agg, clipped, out=agg)  # aggregation = max
-        result[:, k] = (agg @ y) / agg.sum(axis=1)
+        result[:, k] = (agg @ (trapezoid * y)) / (agg @ trapezoid)
     return result.reshape(shape + (3,))
 
 
