@@ -29,10 +29,12 @@ Scaling: the normalised inputs are ``E = clip(k_e e, -3, 3)``, ``EC = clip(k_ec 
 magnitudes mapped onto the outer level); the outputs are ``dK = (dK_max / 3) * out`` with
 ``out`` in [-8/3, 8/3] the defuzzified value, and the gains ``K = max(0, K0 + dK)``.
 
-Speed: the inference surface is precomputed once on a (121 x 121) grid of the normalised
-inputs (step 0.05) and read by bilinear interpolation, a few microseconds per call in
-pure Python with no fuzzy-toolkit overhead; :func:`mamdani_inference` is the exact
-reference it is built from (and tested against).
+Speed: the inference surface is precomputed once per process on a (121 x 121) grid of the
+normalised inputs (step 0.05; centroid on 301 output points; ~0.5-2 s depending on load)
+and read by bilinear interpolation: ~6 us per lookup and ~8-10 us per controller call in
+pure Python, no fuzzy-toolkit overhead. :func:`mamdani_inference` is the exact reference
+it is built from; the interpolation error is at most ~0.05 on the normalised output
+range +-8/3 (< 2 % of dK_max; the min-AND surface has kinks between nodes), mean < 0.005.
 
 The PID law (continuous-time, positional):
 
@@ -198,7 +200,7 @@ def _table(step: float) -> np.ndarray:
     out = np.empty((n, n, 3))
     rows = max(1, 2000 // n)
     for i in range(0, n, rows):
-        out[i : i + rows] = mamdani_inference(E[i : i + rows], EC[i : i + rows])
+        out[i : i + rows] = mamdani_inference(E[i : i + rows], EC[i : i + rows], n_output=301)
     out.setflags(write=False)
     return out
 
@@ -210,7 +212,7 @@ class FuzzyGainSchedule:
     ----------
     step : float
         Grid step of the lookup table on [-3, 3] (default 0.05 -> 121 x 121 nodes, built
-        once per process in about a second and cached).
+        once per process and cached per step).
     """
 
     def __init__(self, step: float = 0.05):

@@ -55,6 +55,11 @@ def wrap_angle(angle_rad):
     return float(wrapped) if np.ndim(wrapped) == 0 else wrapped
 
 
+def _wrap_scalar(a: float) -> float:
+    w = math.remainder(a, 2 * math.pi)  # in [-pi, pi]
+    return math.pi if w == -math.pi else w
+
+
 def check_lookahead(lookahead_m, field: str = "guidance.lookahead_m") -> float:
     """Return ``Xi`` as a float, or raise :class:`GuidanceError` unless finite and > 0."""
     try:
@@ -101,11 +106,11 @@ def path_frame_errors(position_ned_m, path_position_ned_m, psi_r_rad):
     The horizontal NED offset vehicle minus target is rotated into the path frame
     (``R(psi_r)^T``); the depth error is ``z - z_D`` (positive: vehicle below the path).
     """
-    p = np.asarray(position_ned_m, dtype=float)
-    q = np.asarray(path_position_ned_m, dtype=float)
-    dn, de = p[0] - q[0], p[1] - q[1]
+    p, q = position_ned_m, path_position_ned_m
+    dn, de = float(p[0]) - float(q[0]), float(p[1]) - float(q[1])
     c, s = math.cos(psi_r_rad), math.sin(psi_r_rad)
-    return c * dn + s * de, -s * dn + c * de, float(p[2] - q[2]) if p.size > 2 else 0.0
+    dz = float(p[2]) - float(q[2]) if len(p) > 2 else 0.0
+    return c * dn + s * de, -s * dn + c * de, dz
 
 
 def guidance_heading(psi_r_rad, x_err_m, y_err_m, u_m_s, v_m_s, lookahead_m):
@@ -260,7 +265,7 @@ class PathFollower:
         s_dot = speed * (root + x_err) / math.sqrt(root * root + y_err * y_err)
         self._param_rate = s_dot / pt.planar_speed
         return GuidanceOutput(
-            psi_d_rad=wrap_angle(psi_d),
+            psi_d_rad=_wrap_scalar(psi_d),
             z_d_m=float(pt.position_ned_m[2]),
             x_err_m=float(x_err),
             y_err_m=float(y_err),

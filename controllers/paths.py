@@ -205,18 +205,27 @@ class Path(ABC):
         scalar, d1, _ = self._planar(s)
         return self._out(np.arctan2(-d1[2], np.hypot(d1[0], d1[1])), scalar)
 
+    def _scalar_derivatives(self, s: float):
+        """``(p, p', p'')`` at one scalar ``s`` as three length-3 sequences of floats.
+
+        Subclasses may override this with a pure-Python fast path (used by :meth:`point`,
+        i.e. once per control step).
+        """
+        p, d1, d2 = self._derivatives(np.array([s]))
+        return p[:, 0], d1[:, 0].tolist(), d2[:, 0].tolist()
+
     def point(self, s: float) -> PathPoint:
         """All the path data at one scalar ``s`` (one derivative evaluation)."""
-        p, d1, d2 = self._derivatives(np.array([float(s)]))
-        dx, dy, dz = float(d1[0, 0]), float(d1[1, 0]), float(d1[2, 0])
-        ddx, ddy = float(d2[0, 0]), float(d2[1, 0])
+        p, d1, d2 = self._scalar_derivatives(float(s))
+        dx, dy, dz = d1
+        ddx, ddy = d2[0], d2[1]
         speed2 = dx * dx + dy * dy
         speed = math.sqrt(speed2)
         cross = dx * ddy - dy * ddx
         rate = cross / speed2 if speed2 > 0 else math.nan
         return PathPoint(
             s=float(s),
-            position_ned_m=p[:, 0].copy(),
+            position_ned_m=np.array(p, dtype=float),
             psi_r_rad=math.atan2(dy, dx),
             path_angle_rate=rate,
             curvature_1_m=rate / speed if speed2 > 0 else math.nan,
@@ -351,7 +360,23 @@ class PolynomialPath(Path):
             self.coeffs.append(arr)
         self._d1 = [npoly.polyder(c) if c.size > 1 else np.zeros(1) for c in self.coeffs]
         self._d2 = [npoly.polyder(c) if c.size > 1 else np.zeros(1) for c in self._d1]
+        self._lists = [[c.tolist() for c in group] for group in (self.coeffs, self._d1, self._d2)]
         self.validate()
+
+    @staticmethod
+    def _horner(coeffs: list[float], s: float) -> float:
+        acc = 0.0
+        for c in reversed(coeffs):
+            acc = acc * s + c
+        return acc
+
+    def _scalar_derivatives(self, s: float):
+        h = self._horner
+        return (
+            [h(c, s) for c in self._lists[0]],
+            [h(c, s) for c in self._lists[1]],
+            [h(c, s) for c in self._lists[2]],
+        )
 
     def _derivatives(self, s):
         p = np.array([npoly.polyval(s, c) for c in self.coeffs])
@@ -408,8 +433,20 @@ class CirclePath(Path):
         if center.size != 2 or not np.all(np.isfinite(center)):
             raise PathError(f"{field}.center_ned_m = {center_ned_m!r}: expected 2 finite numbers")
         self.center_ned_m = center
+        self._center = (float(center[0]), float(center[1]))
         self.angular_rate_rad = w
         self.phase_rad = float(phase_rad)
+
+    def _scalar_derivatives(self, s: float):
+        a = self.angular_rate_rad * s + self.phase_rad
+        R, w = self.radius_m, self.angular_rate_rad
+        c, sn = math.cos(a), math.sin(a)
+        cx, cy = self._center
+        return (
+            [cx + R * c, cy + R * sn, self.depth_m],
+            [-R * w * sn, R * w * c, 0.0],
+            [-R * w * w * c, -R * w * w * sn, 0.0],
+        )
 
     def _derivatives(self, s):
         a = self.angular_rate_rad * s + self.phase_rad

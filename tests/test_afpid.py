@@ -126,9 +126,12 @@ def test_active_rule_inference_equals_the_49_rule_brute_force():
 
 def test_lookup_table_against_exact_inference():
     schedule = FuzzyGainSchedule()
-    # on the nodes it is the exact table
+    # on the nodes it is the inference itself (built with a 301-point output universe)
     for E, EC in [(-3, -3), (0.05, -1.25), (2.5, 3.0)]:
-        np.testing.assert_allclose(schedule(E, EC), mamdani_inference(E, EC), atol=1e-12)
+        np.testing.assert_allclose(
+            schedule(E, EC), mamdani_inference(E, EC, n_output=301), atol=1e-12
+        )
+        np.testing.assert_allclose(schedule(E, EC), mamdani_inference(E, EC), atol=1e-3)
     # between nodes: bilinear error bounded (the min-AND surface has kinks; measured 0.046
     # of the normalised range +-8/3, i.e. < 2 % of dK_max)
     rng = np.random.default_rng(0)
@@ -149,7 +152,7 @@ def test_gains_are_base_plus_scaled_fuzzy_increments():
     pid = AdaptiveFuzzyPID(c)
     e, ec = 0.25 * c.e_full / 3, 0.0  # normalised E = k_e e = 0.25, EC = 0
     pid.step(0.0, e, ec)
-    d = mamdani_inference(0.25, 0.0)
+    d = mamdani_inference(0.25, 0.0, n_output=301)  # the table is built on 301 points
     expected = (c.kp0 + c.delta_kp_max / 3 * d[0], c.ki0 + c.delta_ki_max / 3 * d[1],
                 c.kd0 + c.delta_kd_max / 3 * d[2])  # fmt: skip
     np.testing.assert_allclose(pid.gains, expected, rtol=1e-12)
