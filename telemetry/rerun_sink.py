@@ -1,0 +1,1004 @@
+"""Rerun telemetry sink: a run's state on a sim-time timeline, live or recorded.
+
+Imports nothing from :mod:`auvsim`: the sink takes a :class:`telemetry.record.RunRecord`
+(or any mapping of channel name -> 1-D array with a ``"t_s"`` channel), single rows of
+plain floats, and the vehicle's shape as a plain list of geom dicts (``name``, ``type``
+ellipsoid/box/cylinder/sphere, ``size``, ``pos``, ``quat`` (w, x, y, z), ``rgba``, optional
+``fin`` "rudder"/"stern_plane"; body frame FRD, MuJoCo's field meanings;
+``auvsim.visual_geometry.body_geoms`` builds it from the MJCF model).
+
+Frames (DESIGN.md §2): world NED, body FRD. The world entity declares
+``RIGHT_HAND_Z_DOWN``; positions are logged in NED as they are, the body pose as the
+ZYX-Euler (Fossen) rotation body -> NED.
+
+Entities
+--------
+``world``                    static ``ViewCoordinates.RIGHT_HAND_Z_DOWN``
+``world/vehicle``            pose: ``Transform3D`` (translation north/east/down,
+                             quaternion of roll/pitch/yaw), on ``sim_time``
+``world/vehicle/<geom>``     static ``Mesh3D`` per geom; fins additionally rotate with
+                             ``rudder_rad`` / ``stern_rad`` (see :func:`fin_quaternion_xyzw`)
+``world/trail``              one ``LineStrips3D`` segment per row (previous -> current
+                             position); the 3-D view shows all rows up to the time cursor
+``world/desired_path``       static ``LineStrips3D`` of the desired path
+``world/target``             virtual target: ``Transform3D`` translation + static point
+``plots/<group>/<series>``   ``Scalars`` per channel (:func:`channel_entity`)
+
+Modes (:class:`RerunSink`): ``"spawn"`` a native viewer, ``"save"`` to an ``.rrd`` file,
+``"serve"`` a gRPC server and web viewer (a ``rerun`` CLI subprocess bound to
+127.0.0.1 by default), ``"connect"`` to a running viewer/server URL. An unreachable viewer
+gives exactly one :class:`RerunUnavailableWarning` and the sink turns into a no-op.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+import urllib.parse
+import warnings
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+TIMELINE = "sim_time"
+TIME = "t_s"
+MODES = ("spawn", "save", "serve", "connect")
+DEFAULT_GRPC_PORT = 9876
+DEFAULT_WEB_PORT = 9090
+
+#: Known channels -> (plot group, series name). Every other channel goes to
+#: ``plots/other/<channel>``. Groups name their unit.
+KNOWN_CHANNELS: dict[str, tuple[str, str]] = {
+    "yaw_rad": ("yaw_rad", "yaw"),
+    "yaw_desired_rad": ("yaw_rad", "desired"),
+    "rudder_rad": ("fins_rad", "rudder"),
+    "stern_rad": ("fins_rad", "stern_plane"),
+    "v_m_s": ("sway_m_s", "v"),
+    "r_rad_s": ("yaw_rate_rad_s", "r"),
+    "down_m": ("depth_m", "depth"),
+    "target_down_m": ("depth_m", "target"),
+    "path_z_m": ("depth_m", "path"),
+    "attenuation_ratio": ("attenuation_ratio", "R_a"),
+    "w1": ("disturbance", "w1"),
+    "w2": ("disturbance", "w2"),
+    "north_m": ("position_m", "north"),
+    "east_m": ("position_m", "east"),
+    "target_north_m": ("position_m", "target_north"),
+    "target_east_m": ("position_m", "target_east"),
+    "path_x_m": ("position_m", "path_x"),
+    "path_y_m": ("position_m", "path_y"),
+    "roll_rad": ("attitude_rad", "roll"),
+    "pitch_rad": ("attitude_rad", "pitch"),
+    "u_m_s": ("velocity_m_s", "u"),
+    "w_m_s": ("velocity_m_s", "w"),
+    "p_rad_s": ("rates_rad_s", "p"),
+    "q_rad_s": ("rates_rad_s", "q"),
+    "thrust_n": ("thrust_n", "thrust"),
+}
+#: Plot groups shown in the first ("steering") tab of the default blueprint, in order.
+PRIMARY_GROUPS = (
+    "yaw_rad",
+    "fins_rad",
+    "sway_m_s",
+    "yaw_rate_rad_s",
+    "depth_m",
+    "path_error_m",
+    "attenuation_ratio",
+    "disturbance",
+)
+POSITION = ("north_m", "east_m", "down_m")
+EULER = ("roll_rad", "pitch_rad", "yaw_rad")
+TARGET = ("target_north_m", "target_east_m", "target_down_m")
+PATH = ("path_x_m", "path_y_m", "path_z_m")
+FIN_CHANNELS = {"rudder": "rudder_rad", "stern_plane": "stern_rad"}
+#: Derived path-error series (vehicle minus virtual target, NED [m]) when no channel
+#: carries a path error itself; see :func:`channel_entity` for error channels.
+DERIVED_ERRORS = {"north": 0, "east": 1, "down": 2}
+
+TRAIL_COLOR = (0.10, 0.55, 0.95, 1.0)
+PATH_COLOR = (0.20, 0.80, 0.30, 1.0)
+TARGET_COLOR = (0.90, 0.15, 0.15, 1.0)
+
+
+class RerunUnavailableWarning(RuntimeWarning):
+    """The rerun viewer or server could not be reached; the sink logs nothing further."""
+
+
+# ============================================================================ geometry
+@dataclass(frozen=True)
+class TriangleMesh:
+    """Triangle mesh in a geom's local frame [m].
+
+    Attributes
+    ----------
+    vertices : numpy.ndarray, shape (V, 3)
+    normals : numpy.ndarray, shape (V, 3)
+        Unit outward vertex normals.
+    triangles : numpy.ndarray, shape (T, 3), uint32
+        Vertex indices, counter-clockwise seen from outside (right-handed outward normal).
+    """
+
+    vertices: np.ndarray
+    normals: np.ndarray
+    triangles: np.ndarray
+
+
+def _check_size(geom_type: str, size, count: int) -> np.ndarray:
+    size = np.asarray(size, dtype=float).reshape(-1)
+    if size.size < count or not np.all(np.isfinite(size[:count])) or np.any(size[:count] <= 0):
+        raise ValueError(
+            f"{geom_type} size = {size.tolist()}: expected {count} finite values > 0 m"
+        )
+    return size[:count]
+
+
+def ellipsoid_mesh(semi_axes_m, *, segments: int = 32, rings: int = 16) -> TriangleMesh:
+    """Latitude-longitude triangulation of an ellipsoid centred at the origin.
+
+    Parameters
+    ----------
+    semi_axes_m : array_like, shape (3,)
+        Semi-axes (a, b, c) along local x, y, z [m].
+    segments : int
+        Vertices per latitude ring; a multiple of 4 >= 4, so the extremes in x and y
+        are vertices.
+    rings : int
+        Latitude bands; even and >= 2, so the equator is a vertex ring.
+
+    Returns
+    -------
+    TriangleMesh
+        ``2 + (rings - 1) * segments`` vertices, ``2 * segments * (rings - 1)`` triangles.
+    """
+    a, b, c = _check_size("ellipsoid", semi_axes_m, 3)
+    if segments < 4 or segments % 4 or rings < 2 or rings % 2:
+        raise ValueError(
+            f"segments = {segments}, rings = {rings}: expected segments a multiple of 4 "
+            "(>= 4) and rings even (>= 2)"
+        )
+    theta = np.pi * np.arange(1, rings) / rings  # colatitude of the inner rings
+    phi = 2 * np.pi * np.arange(segments) / segments
+    st, ct = np.sin(theta)[:, None], np.cos(theta)[:, None]
+    unit = np.stack(
+        [st * np.cos(phi), st * np.sin(phi), np.broadcast_to(ct, (rings - 1, segments))],
+        axis=-1,
+    ).reshape(-1, 3)
+    unit = np.vstack([[0.0, 0.0, 1.0], unit, [0.0, 0.0, -1.0]])
+    unit[np.abs(unit) < 1e-15] = 0.0
+    axes = np.array([a, b, c])
+    vertices = unit * axes
+    normals = unit / axes
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+
+    def ring(i):  # index of ring i (0 = first inner ring), segment j
+        return 1 + i * segments + np.arange(segments)
+
+    nxt = np.roll(np.arange(segments), -1)
+    tris = []
+    first = ring(0)
+    tris.append(np.column_stack([np.zeros(segments, int), first, first[nxt]]))
+    for i in range(rings - 2):
+        top, bottom = ring(i), ring(i + 1)
+        tris.append(np.column_stack([top, bottom, bottom[nxt]]))
+        tris.append(np.column_stack([top, bottom[nxt], top[nxt]]))
+    south = len(vertices) - 1
+    last = ring(rings - 2)
+    tris.append(np.column_stack([np.full(segments, south), last[nxt], last]))
+    return TriangleMesh(vertices, normals, np.vstack(tris).astype(np.uint32))
+
+
+def box_mesh(half_extents_m) -> TriangleMesh:
+    """Box centred at the origin, 4 vertices per face (flat normals), 12 triangles.
+
+    Parameters
+    ----------
+    half_extents_m : array_like, shape (3,)
+        Half-lengths along local x, y, z [m] (MuJoCo's box ``size``).
+    """
+    half = _check_size("box", half_extents_m, 3)
+    vertices, normals, tris = [], [], []
+    for axis in range(3):
+        for sign in (1.0, -1.0):
+            n = np.zeros(3)
+            n[axis] = sign
+            u = np.zeros(3)
+            u[(axis + 1) % 3] = 1.0
+            v = np.cross(n, u)  # (u, v, n) right-handed: CCW seen from outside
+            base = len(vertices)
+            for du, dv in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
+                vertices.append((n + du * u + dv * v) * half)
+                normals.append(n)
+            tris += [(base, base + 1, base + 2), (base, base + 2, base + 3)]
+    return TriangleMesh(np.array(vertices), np.array(normals), np.array(tris, dtype=np.uint32))
+
+
+def cylinder_mesh(radius_m: float, half_length_m: float, *, segments: int = 32) -> TriangleMesh:
+    """Capped cylinder along local z, centred at the origin.
+
+    Parameters
+    ----------
+    radius_m, half_length_m : float
+        MuJoCo's cylinder ``size[0]`` and ``size[1]`` [m].
+    segments : int
+        Vertices around the circumference, a multiple of 4 >= 4.
+
+    Returns
+    -------
+    TriangleMesh
+        ``4 * segments + 2`` vertices (side and caps apart, for sharp rims),
+        ``4 * segments`` triangles.
+    """
+    r, h = _check_size("cylinder", [radius_m, half_length_m], 2)
+    if segments < 4 or segments % 4:
+        raise ValueError(f"segments = {segments}: expected a multiple of 4 (>= 4)")
+    phi = 2 * np.pi * np.arange(segments) / segments
+    cos, sin = np.cos(phi), np.sin(phi)
+    cos[np.abs(cos) < 1e-15], sin[np.abs(sin) < 1e-15] = 0.0, 0.0
+    radial = np.column_stack([cos, sin, np.zeros(segments)])
+    k = np.arange(segments)
+    nxt = np.roll(k, -1)
+    top_z, bot_z = np.array([0.0, 0.0, h]), np.array([0.0, 0.0, -h])
+    vertices = [r * radial + top_z, r * radial + bot_z]  # side: top ring, bottom ring
+    normals = [radial, radial]
+    tris = [
+        np.column_stack([k, segments + k, segments + nxt]),
+        np.column_stack([k, segments + nxt, nxt]),
+    ]
+    for z, sign, base in ((top_z, 1.0, 2 * segments), (bot_z, -1.0, 3 * segments + 1)):
+        vertices += [z[None, :], r * radial + z]
+        normals.append(np.tile([0.0, 0.0, sign], (segments + 1, 1)))
+        centre, rim = base, base + 1 + k
+        if sign > 0:
+            tris.append(np.column_stack([np.full(segments, centre), rim, rim[nxt]]))
+        else:
+            tris.append(np.column_stack([np.full(segments, centre), rim[nxt], rim]))
+    return TriangleMesh(np.vstack(vertices), np.vstack(normals), np.vstack(tris).astype(np.uint32))
+
+
+def geom_mesh(geom: Mapping, *, segments: int = 32, rings: int = 16) -> TriangleMesh:
+    """Triangulate one geom dict in its own local frame (``type`` and ``size`` used)."""
+    geom_type = geom.get("type")
+    size = geom.get("size")
+    if geom_type == "ellipsoid":
+        return ellipsoid_mesh(size, segments=segments, rings=rings)
+    if geom_type == "sphere":
+        radius = _check_size("sphere", size, 1)[0]
+        return ellipsoid_mesh([radius] * 3, segments=segments, rings=rings)
+    if geom_type == "box":
+        return box_mesh(size)
+    if geom_type == "cylinder":
+        r, h = _check_size("cylinder", size, 2)
+        return cylinder_mesh(r, h, segments=segments)
+    raise ValueError(
+        f"geom {geom.get('name')!r}: type = {geom_type!r}; expected one of "
+        "'ellipsoid', 'sphere', 'box', 'cylinder'"
+    )
+
+
+# ============================================================================ rotations
+def quat_wxyz_to_xyzw(quat_wxyz) -> np.ndarray:
+    """Reorder scalar-first (MuJoCo) quaternions to scalar-last (rerun), normalised."""
+    q = np.asarray(quat_wxyz, dtype=float)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    return np.concatenate([q[..., 1:], q[..., :1]], axis=-1)
+
+
+def quat_multiply_xyzw(q1, q2) -> np.ndarray:
+    """Hamilton product ``q1 ⊗ q2`` of scalar-last quaternions (broadcasts over rows)."""
+    q1, q2 = np.asarray(q1, dtype=float), np.asarray(q2, dtype=float)
+    x1, y1, z1, w1 = np.moveaxis(q1, -1, 0)
+    x2, y2, z2, w2 = np.moveaxis(q2, -1, 0)
+    return np.stack(
+        [
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+        ],
+        axis=-1,
+    )
+
+
+def euler_zyx_to_quat_xyzw(roll_rad, pitch_rad, yaw_rad) -> np.ndarray:
+    """Quaternion (x, y, z, w) of the body FRD -> NED rotation for ZYX Euler angles.
+
+    ``q = q_z(yaw) ⊗ q_y(pitch) ⊗ q_x(roll)``, the same rotation as Fossen's eq. 2.18
+    matrix. Accepts scalars or equal-length arrays [rad]; returns shape (..., 4).
+    """
+    hr, hp, hy = (np.asarray(a, dtype=float) / 2 for a in (roll_rad, pitch_rad, yaw_rad))
+    cr, sr, cp, sp, cy, sy = np.cos(hr), np.sin(hr), np.cos(hp), np.sin(hp), np.cos(hy), np.sin(hy)
+    return np.stack(
+        [
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+            cr * cp * cy + sr * sp * sy,
+        ],
+        axis=-1,
+    )
+
+
+def axis_angle_quat_xyzw(axis, angle_rad) -> np.ndarray:
+    """Quaternion (x, y, z, w) of a rotation by ``angle_rad`` (scalar or array) about ``axis``."""
+    axis = np.asarray(axis, dtype=float)
+    axis = axis / np.linalg.norm(axis)
+    half = np.asarray(angle_rad, dtype=float)[..., None] / 2
+    return np.concatenate([np.sin(half) * axis, np.cos(half)], axis=-1)
+
+
+#: Hinge of each fin in the body frame FRD and the sign from fin angle to rotation.
+#: Rudder: positive angle gives a positive (starboard) sway force (model/infante.xml), so
+#: the trailing edge swings to port: rotation +delta_r about body z (down).
+#: Stern plane: positive angle gives a downward force at the stern, so the trailing edge
+#: swings up: rotation -delta_s about body y (starboard).
+FIN_HINGES = {"rudder": ((0.0, 0.0, 1.0), 1.0), "stern_plane": ((0.0, 1.0, 0.0), -1.0)}
+
+
+def fin_quaternion_xyzw(fin: str, geom_quat_wxyz, angle_rad) -> np.ndarray:
+    """Orientation (x, y, z, w) of a fin geom in the body frame at fin angle(s) [rad].
+
+    The fin turns about the hinge axis of :data:`FIN_HINGES` through the geom centre:
+    ``q = q_hinge(sign * angle) ⊗ q_geom``.
+    """
+    if fin not in FIN_HINGES:
+        raise ValueError(f"fin = {fin!r}: expected one of {sorted(FIN_HINGES)}")
+    axis, sign = FIN_HINGES[fin]
+    hinge = axis_angle_quat_xyzw(axis, sign * np.asarray(angle_rad, dtype=float))
+    return quat_multiply_xyzw(hinge, quat_wxyz_to_xyzw(geom_quat_wxyz))
+
+
+# ============================================================================ channels
+def _entity_part(name: str) -> str:
+    return rr.escape_entity_path_part(name)
+
+
+def channel_entity(name: str) -> str:
+    """Entity path of the ``Scalars`` series that carries channel ``name``.
+
+    Known channels (:data:`KNOWN_CHANNELS`) go to their plot group; channels whose name
+    contains ``"error"`` go to ``plots/path_error_m/<name>``; anything else to
+    ``plots/other/<name>``.
+    """
+    if name in KNOWN_CHANNELS:
+        group, series = KNOWN_CHANNELS[name]
+        return f"plots/{group}/{series}"
+    if "error" in name:
+        return f"plots/path_error_m/{_entity_part(name)}"
+    return f"plots/other/{_entity_part(name)}"
+
+
+def _has(names: Iterable[str], wanted: Sequence[str]) -> bool:
+    names = set(names)
+    return all(w in names for w in wanted)
+
+
+def _rgba_u8(rgba) -> list[int]:
+    rgba = np.clip(np.asarray(rgba, dtype=float).reshape(-1), 0.0, 1.0)
+    if rgba.size == 3:
+        rgba = np.append(rgba, 1.0)
+    return [int(round(255 * x)) for x in rgba[:4]]
+
+
+def default_blueprint(channel_names: Iterable[str]) -> rrb.Blueprint:
+    """3-D view beside the plots: a "steering" tab (yaw vs desired, fins, sway, yaw rate,
+    depth, path errors, attenuation ratio, disturbances) and an "other" tab for the rest.
+
+    Only groups that some channel feeds are shown; the 3-D view draws all data up to the
+    time cursor, so the per-row trail segments accumulate into the trajectory.
+    """
+    names = [n for n in channel_names if n != TIME]
+    groups: dict[str, None] = {}
+    for name in names:
+        groups[channel_entity(name).split("/")[1]] = None
+    if _has(names, POSITION + TARGET) and not any("error" in n for n in names):
+        groups["path_error_m"] = None
+    primary = [g for g in PRIMARY_GROUPS if g in groups]
+    secondary = [g for g in groups if g not in PRIMARY_GROUPS]
+
+    def plots(group_names):
+        return [rrb.TimeSeriesView(origin=f"plots/{g}", name=g) for g in group_names]
+
+    tabs = []
+    if primary:
+        tabs.append(rrb.Grid(*plots(primary), name="steering"))
+    if secondary:
+        tabs.append(rrb.Grid(*plots(secondary), name="other"))
+    view3d = rrb.Spatial3DView(
+        origin="world",
+        name="vehicle (NED)",
+        time_ranges=rrb.VisibleTimeRange(
+            TIMELINE,
+            start=rrb.TimeRangeBoundary.infinite(),
+            end=rrb.TimeRangeBoundary.cursor_relative(),
+        ),
+    )
+    right = rrb.Tabs(*tabs) if tabs else rrb.TextDocumentView(origin="plots", name="plots")
+    return rrb.Blueprint(
+        rrb.Horizontal(view3d, right, column_shares=[3, 2]),
+        rrb.TimePanel(timeline=TIMELINE),
+        collapse_panels=True,
+    )
+
+
+# ============================================================================ helpers
+def find_rerun_executable() -> str | None:
+    """Path of the ``rerun`` CLI: on ``PATH``, else beside the running Python."""
+    found = shutil.which("rerun")
+    if found:
+        return found
+    beside = Path(sys.executable).parent / "rerun"
+    return str(beside) if beside.exists() else None
+
+
+def free_port(host: str = "127.0.0.1") -> int:
+    """A TCP port that was free on ``host`` a moment ago (for tests and ``port=0``)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind((host, 0))
+        return int(s.getsockname()[1])
+
+
+def _port_open(host: str, port: int, timeout_s: float = 0.5) -> bool:
+    try:
+        with socket.create_connection((host, port), timeout=timeout_s):
+            return True
+    except OSError:
+        return False
+
+
+def grpc_url(host: str, port: int) -> str:
+    """rerun's proxy URL for a gRPC server, e.g. ``rerun+http://127.0.0.1:9876/proxy``."""
+    return f"rerun+http://{host}:{port}/proxy"
+
+
+def web_viewer_url(host: str, web_port: int, grpc_port: int) -> str:
+    """URL that opens the web viewer on ``host:web_port`` streaming from ``grpc_port``."""
+    return f"http://{host}:{web_port}/?url=" + urllib.parse.quote(
+        grpc_url(host, grpc_port), safe=""
+    )
+
+
+def _parse_grpc_url(url: str) -> tuple[str, int]:
+    parsed = urllib.parse.urlparse(url)
+    if parsed.scheme not in ("rerun", "rerun+http", "rerun+https", "http", "https"):
+        raise ValueError(
+            f"connect URL = {url!r}: expected rerun+http://HOST:PORT/proxy (scheme "
+            "rerun, rerun+http or rerun+https)"
+        )
+    if not parsed.hostname:
+        raise ValueError(f"connect URL = {url!r}: no host; expected rerun+http://HOST:PORT/proxy")
+    default = 443 if parsed.scheme.endswith("https") else DEFAULT_GRPC_PORT
+    return parsed.hostname, parsed.port or default
+
+
+class ViewerProcess:
+    """A ``rerun`` CLI subprocess this module started (viewer or server); stop with
+    :meth:`stop`, or use as a context manager."""
+
+    def __init__(self, args: Sequence[str], *, host: str, grpc_port: int, web_port=None):
+        self.args = list(args)
+        self.host, self.grpc_port, self.web_port = host, grpc_port, web_port
+        self._log = open(os.devnull, "wb")  # noqa: SIM115 - closed in stop()
+        self._stderr_path = None
+        self.process = subprocess.Popen(
+            self.args, stdout=self._log, stderr=subprocess.PIPE, start_new_session=True
+        )
+
+    @property
+    def grpc_url(self) -> str:
+        return grpc_url(self.host, self.grpc_port)
+
+    @property
+    def web_url(self) -> str | None:
+        if self.web_port is None:
+            return None
+        return web_viewer_url(self.host, self.web_port, self.grpc_port)
+
+    def wait_ready(self, timeout_s: float, grace_s: float) -> str | None:
+        """Wait for the ports to listen and the process to stay alive ``grace_s``.
+
+        Returns ``None`` when ready, else a reason (exit status, last stderr line).
+        """
+        ports = [self.grpc_port] + ([self.web_port] if self.web_port is not None else [])
+        deadline = time.monotonic() + timeout_s
+        while True:
+            if self.process.poll() is not None:
+                return self._failure()
+            if all(_port_open(self.host, p, 0.2) for p in ports):
+                break
+            if time.monotonic() > deadline:
+                self.stop()
+                return f"ports {ports} on {self.host} not listening after {timeout_s} s"
+            time.sleep(0.05)
+        deadline = time.monotonic() + grace_s
+        while time.monotonic() < deadline:
+            if self.process.poll() is not None:
+                return self._failure()
+            time.sleep(0.05)
+        # Keep the pipe from filling: drain stderr to /dev/null from now on.
+        self._drain()
+        return None
+
+    def _failure(self) -> str:
+        err = self.process.stderr.read().decode(errors="replace") if self.process.stderr else ""
+        lines = [ln for ln in err.splitlines() if ln.strip()]
+        last = lines[-1].strip() if lines else "no output"
+        self.stop()
+        return f"`{' '.join(self.args[:1])}` exited with status {self.process.returncode}: {last}"
+
+    def _drain(self) -> None:
+        import threading
+
+        stream = self.process.stderr
+        if stream is None:
+            return
+
+        def pump():
+            for _ in iter(lambda: stream.read(65536), b""):
+                pass
+
+        threading.Thread(target=pump, daemon=True).start()
+
+    def alive(self) -> bool:
+        return self.process.poll() is None
+
+    def stop(self, timeout_s: float = 5.0) -> None:
+        if self.process.poll() is None:
+            self.process.terminate()
+            try:
+                self.process.wait(timeout=timeout_s)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait(timeout=timeout_s)
+        self._log.close()
+
+    def __enter__(self) -> ViewerProcess:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+
+def serve_recording(
+    path: str | Path,
+    *,
+    bind: str = "127.0.0.1",
+    grpc_port: int = DEFAULT_GRPC_PORT,
+    web_port: int = DEFAULT_WEB_PORT,
+    timeout_s: float = 20.0,
+) -> ViewerProcess:
+    """Serve an ``.rrd`` file to the rerun web viewer (``rerun PATH --serve-web --bind``).
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``path`` or the ``rerun`` executable does not exist.
+    RuntimeError
+        If the server does not come up (the reason names the exit status or timeout).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such .rrd file")
+    exe = find_rerun_executable()
+    if exe is None:
+        raise FileNotFoundError("the `rerun` executable is neither on PATH nor beside Python")
+    proc = ViewerProcess(
+        [exe, str(path), "--serve-web", "--bind", bind, "--port", str(grpc_port),
+         "--web-viewer-port", str(web_port)],
+        host=bind, grpc_port=grpc_port, web_port=web_port,
+    )  # fmt: skip
+    reason = proc.wait_ready(timeout_s, grace_s=0.3)
+    if reason is not None:
+        raise RuntimeError(f"rerun web viewer for {path} did not start: {reason}")
+    return proc
+
+
+# ============================================================================ the sink
+class RerunSink:
+    """Send a run to rerun: a recorded :class:`RunRecord` in columns, or live rows.
+
+    Parameters
+    ----------
+    mode : {"spawn", "save", "serve", "connect"}
+        ``"save"``: write ``target`` (a ``.rrd`` path). ``"connect"``: stream to ``target``
+        (``rerun+http://HOST:PORT/proxy``; default ``127.0.0.1:9876``). ``"spawn"``: start a
+        native viewer on ``grpc_port`` and stream to it. ``"serve"``: start a ``rerun`` CLI
+        gRPC server + web viewer bound to ``bind`` and stream to it (:attr:`viewer_url`).
+    target : str or Path, optional
+        File path (save) or URL (connect).
+    geoms : sequence of dict, optional
+        The vehicle's visual geoms (module docstring); drawn under ``world/vehicle``.
+    rate_hz : float or None
+        Live logging (:meth:`log_row`): at most this many rows per second of *sim time*;
+        ``None`` logs every row. Recorded runs (:meth:`log_record`) log every row.
+    desired_path_ned_m : array_like, shape (N, 3), optional
+        Desired path polyline in NED [m], logged once as ``world/desired_path``.
+    bind : str
+        Address the spawned viewer / served CLI listens on (default loopback only).
+    grpc_port, web_port : int
+        Ports for spawn/serve; 0 picks a free port.
+    application_id, recording_id : str
+        rerun store identity (the recording id defaults to a fresh one).
+    connect_timeout_s : float
+        How long spawn/serve wait for the viewer, and connect probes the server.
+
+    Notes
+    -----
+    Unreachable viewer (spawn fails, no display, port taken, connection refused, flush
+    failing at close): exactly one :class:`RerunUnavailableWarning`; afterwards every
+    method is a no-op and :attr:`enabled` is False. The simulation never sees an exception
+    from the viewer side.
+    """
+
+    def __init__(
+        self,
+        mode: str = "save",
+        target: str | Path | None = None,
+        *,
+        geoms: Sequence[Mapping] | None = None,
+        rate_hz: float | None = 10.0,
+        desired_path_ned_m=None,
+        bind: str = "127.0.0.1",
+        grpc_port: int = DEFAULT_GRPC_PORT,
+        web_port: int = DEFAULT_WEB_PORT,
+        application_id: str = "auvsim",
+        recording_id: str | None = None,
+        connect_timeout_s: float = 10.0,
+    ):
+        if mode not in MODES:
+            raise ValueError(f"rerun mode = {mode!r}: expected one of {MODES}")
+        if rate_hz is not None and not (math.isfinite(rate_hz) and rate_hz > 0):
+            raise ValueError(f"rate_hz = {rate_hz!r}: expected a finite value > 0 rows/s or None")
+        if mode == "save" and target is None:
+            raise ValueError("rerun mode 'save' needs target = PATH.rrd")
+        self.mode = mode
+        self.rate_hz = rate_hz
+        self.geoms = [dict(g) for g in (geoms or [])]
+        for g in self.geoms:
+            geom_mesh(g, segments=4, rings=2)  # validate now, not mid-run
+        self.enabled = True
+        self.path: Path | None = None
+        self.server: ViewerProcess | None = None
+        self.viewer_url: str | None = None
+        self._warned = False
+        self._static_done = False
+        self._blueprint_names: tuple[str, ...] | None = None
+        self._last_t: float | None = None
+        self._last_pos: np.ndarray | None = None
+        self._last_path: np.ndarray | None = None
+        self.rows_logged = 0
+        self.rec = rr.RecordingStream(application_id, recording_id=recording_id)
+        self._open(target, bind, grpc_port, web_port, connect_timeout_s)
+        if self.enabled and desired_path_ned_m is not None:
+            self.log_desired_path(desired_path_ned_m)
+
+    # ------------------------------------------------------------------ opening
+    def _unavailable(self, reason: str) -> None:
+        self.enabled = False
+        if not self._warned:
+            self._warned = True
+            warnings.warn(
+                f"rerun {self.mode}: {reason}; the run continues without the viewer",
+                RerunUnavailableWarning,
+                stacklevel=3,
+            )
+
+    def _open(self, target, bind, grpc_port, web_port, timeout_s) -> None:
+        if self.mode == "save":
+            self.path = Path(target)
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self.rec.save(self.path)
+            return
+        if self.mode == "connect":
+            url = str(target) if target is not None else grpc_url("127.0.0.1", DEFAULT_GRPC_PORT)
+            host, port = _parse_grpc_url(url)
+            if not _port_open(host, port, timeout_s=min(timeout_s, 2.0)):
+                self._unavailable(f"cannot reach {url} (connection refused or timed out)")
+                return
+            self.viewer_url = url
+            self.rec.connect_grpc(url)
+            return
+        exe = find_rerun_executable()
+        if exe is None:
+            self._unavailable("the `rerun` executable is neither on PATH nor beside Python")
+            return
+        grpc_port = grpc_port or free_port(bind)
+        if self.mode == "spawn":
+            if sys.platform.startswith("linux") and not (
+                os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+            ):
+                self._unavailable("no display (neither DISPLAY nor WAYLAND_DISPLAY is set)")
+                return
+            args = [exe, "--port", str(grpc_port), "--bind", bind, "--expect-data-soon"]
+            proc = ViewerProcess(args, host=bind, grpc_port=grpc_port)
+        else:
+            web_port = web_port or free_port(bind)
+            args = [exe, "--serve-web", "--bind", bind, "--port", str(grpc_port),
+                    "--web-viewer-port", str(web_port)]  # fmt: skip
+            proc = ViewerProcess(args, host=bind, grpc_port=grpc_port, web_port=web_port)
+        reason = proc.wait_ready(timeout_s, grace_s=1.0 if self.mode == "spawn" else 0.2)
+        if reason is not None:
+            self._unavailable(reason)
+            return
+        self.server = proc
+        self.viewer_url = proc.web_url or proc.grpc_url
+        self.rec.connect_grpc(proc.grpc_url)
+
+    # ------------------------------------------------------------------ static parts
+    def _log_static(self) -> None:
+        if self._static_done:
+            return
+        self._static_done = True
+        rec = self.rec
+        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_DOWN, static=True)
+        for i, geom in enumerate(self.geoms):
+            entity = self._geom_entity(i, geom)
+            mesh = geom_mesh(geom)
+            rec.log(
+                entity,
+                rr.Mesh3D(
+                    vertex_positions=mesh.vertices,
+                    vertex_normals=mesh.normals,
+                    triangle_indices=mesh.triangles,
+                    albedo_factor=_rgba_u8(geom.get("rgba", (0.7, 0.7, 0.7, 1.0))),
+                ),
+                static=True,
+            )
+            if self._fin(geom) is None:
+                rec.log(
+                    entity,
+                    rr.Transform3D(
+                        translation=np.asarray(geom.get("pos", (0, 0, 0)), dtype=float),
+                        quaternion=quat_wxyz_to_xyzw(geom.get("quat", (1, 0, 0, 0))),
+                    ),
+                    static=True,
+                )
+
+    @staticmethod
+    def _fin(geom: Mapping) -> str | None:
+        fin = geom.get("fin")
+        if fin is None:
+            name = str(geom.get("name", ""))
+            for prefix, which in (("rudder_", "rudder"), ("stern_plane_", "stern_plane")):
+                if name.startswith(prefix):
+                    return which
+        return fin
+
+    @staticmethod
+    def _geom_entity(i: int, geom: Mapping) -> str:
+        name = str(geom.get("name") or f"geom_{i}")
+        return f"world/vehicle/{_entity_part(name)}"
+
+    def _log_target_marker(self) -> None:
+        self.rec.log(
+            "world/target",
+            rr.Points3D([[0.0, 0.0, 0.0]], radii=0.4, colors=[_rgba_u8(TARGET_COLOR)]),
+            static=True,
+        )
+
+    def _log_series_styles(self, names: Iterable[str]) -> None:
+        for name in names:
+            if name == TIME:
+                continue
+            entity = channel_entity(name)
+            self.rec.log(entity, rr.SeriesLines(names=[name]), static=True)
+
+    def _send_blueprint(self, names: Iterable[str]) -> None:
+        names = tuple(names)
+        if self._blueprint_names == names:
+            return
+        self._blueprint_names = names
+        self.rec.send_blueprint(default_blueprint(names), make_active=True, make_default=True)
+
+    def log_desired_path(self, points_ned_m) -> None:
+        """Log the desired path polyline (N, 3) in NED [m] as static ``world/desired_path``."""
+        if not self.enabled:
+            return
+        pts = np.asarray(points_ned_m, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 2 or not np.all(np.isfinite(pts)):
+            raise ValueError(
+                f"desired_path_ned_m has shape {pts.shape}: expected (N >= 2, 3) finite "
+                "NED points [m]"
+            )
+        self._log_static()
+        self.rec.log(
+            "world/desired_path",
+            rr.LineStrips3D([pts], radii=0.08, colors=[_rgba_u8(PATH_COLOR)]),
+            static=True,
+        )
+
+    # ------------------------------------------------------------------ recorded runs
+    def log_record(self, record) -> None:
+        """Log a whole recorded run in columns (``send_columns``), every row.
+
+        Parameters
+        ----------
+        record : RunRecord or Mapping[str, array_like]
+            Channels of equal length with ``"t_s"`` (sim time [s], non-decreasing).
+        """
+        if not self.enabled:
+            return
+        channels = getattr(record, "channels", record)
+        if TIME not in channels:
+            raise ValueError(f"a record needs a {TIME!r} channel; got {sorted(channels)}")
+        data = {k: np.asarray(v, dtype=float).reshape(-1) for k, v in channels.items()}
+        n = len(data[TIME])
+        bad = {k: len(v) for k, v in data.items() if len(v) != n}
+        if bad:
+            raise ValueError(f"channels differ in length from {TIME} ({n} rows): {bad}")
+        if n == 0:
+            return
+        if np.any(np.diff(data[TIME]) < 0):
+            raise ValueError(f"{TIME} must be non-decreasing")
+        self._log_static()
+        self._log_series_styles(data)
+        rec = self.rec
+        times = [rr.TimeColumn(TIMELINE, duration=data[TIME])]
+        for name, values in data.items():
+            if name != TIME:
+                rec.send_columns(channel_entity(name), indexes=times,
+                                 columns=rr.Scalars.columns(scalars=values))  # fmt: skip
+        names = set(data)
+        if _has(names, POSITION):
+            pos = np.column_stack([data[c] for c in POSITION])
+            columns = {"translation": pos}
+            if _has(names, EULER):
+                columns["quaternion"] = euler_zyx_to_quat_xyzw(*(data[c] for c in EULER))
+            rec.send_columns("world/vehicle", indexes=times,
+                             columns=rr.Transform3D.columns(**columns))  # fmt: skip
+            segments = np.stack([np.vstack([pos[:1], pos[:-1]]), pos], axis=1)
+            rec.send_columns("world/trail", indexes=times,
+                             columns=rr.LineStrips3D.columns(strips=segments))  # fmt: skip
+            rec.log("world/trail", rr.LineStrips3D.from_fields(
+                radii=0.06, colors=[_rgba_u8(TRAIL_COLOR)]), static=True)  # fmt: skip
+            if _has(names, TARGET) and not any("error" in c for c in names):
+                target = np.column_stack([data[c] for c in TARGET])
+                for series, k in DERIVED_ERRORS.items():
+                    rec.send_columns(
+                        f"plots/path_error_m/{series}",
+                        indexes=times,
+                        columns=rr.Scalars.columns(scalars=pos[:, k] - target[:, k]),
+                    )
+                    rec.log(
+                        f"plots/path_error_m/{series}",
+                        rr.SeriesLines(names=[f"{series} (vehicle - target)"]),
+                        static=True,
+                    )
+        if _has(names, TARGET):
+            self._log_target_marker()
+            target = np.column_stack([data[c] for c in TARGET])
+            rec.send_columns("world/target", indexes=times,
+                             columns=rr.Transform3D.columns(translation=target))  # fmt: skip
+        if _has(names, PATH):
+            path = np.column_stack([data[c] for c in PATH])
+            rec.log("world/desired_path",
+                    rr.LineStrips3D([path], radii=0.08, colors=[_rgba_u8(PATH_COLOR)]),
+                    static=True)  # fmt: skip
+        for i, geom in enumerate(self.geoms):
+            fin = self._fin(geom)
+            if fin is None:
+                continue
+            angle = data.get(FIN_CHANNELS[fin], np.zeros(n))
+            quat = fin_quaternion_xyzw(fin, geom.get("quat", (1, 0, 0, 0)), angle)
+            pos0 = np.tile(np.asarray(geom.get("pos", (0, 0, 0)), dtype=float), (n, 1))
+            rec.send_columns(
+                self._geom_entity(i, geom),
+                indexes=times,
+                columns=rr.Transform3D.columns(translation=pos0, quaternion=quat),
+            )
+        self.rows_logged += n
+        self._send_blueprint(data)
+
+    # ------------------------------------------------------------------ live rows
+    def log_row(self, t_s: float, values: Mapping[str, float]) -> bool:
+        """Log one row of a running simulation, at most ``rate_hz`` rows per sim second.
+
+        Parameters
+        ----------
+        t_s : float
+            Simulation time [s].
+        values : Mapping[str, float]
+            Channel name -> value (the same names as a record's channels, without t_s).
+
+        Returns
+        -------
+        bool
+            Whether this row was logged (False: decimated, or the sink is disabled).
+        """
+        if not self.enabled:
+            return False
+        t_s = float(t_s)
+        if self._last_t is not None and self.rate_hz is not None:
+            if t_s < self._last_t + 1.0 / self.rate_hz - 1e-9:
+                return False
+        self._last_t = t_s
+        self._log_static()
+        rec = self.rec
+        if self._blueprint_names is None:
+            self._log_series_styles(values)
+        self._send_blueprint((TIME, *values))
+        rec.set_time(TIMELINE, duration=t_s)
+        for name, value in values.items():
+            if name != TIME:
+                rec.log(channel_entity(name), rr.Scalars(float(value)))
+        names = set(values)
+        if _has(names, POSITION):
+            pos = np.array([values[c] for c in POSITION], dtype=float)
+            quat = None
+            if _has(names, EULER):
+                quat = euler_zyx_to_quat_xyzw(*(values[c] for c in EULER))
+            rec.log("world/vehicle", rr.Transform3D(translation=pos, quaternion=quat))
+            prev = pos if self._last_pos is None else self._last_pos
+            if self._last_pos is None:
+                rec.log("world/trail", rr.LineStrips3D.from_fields(
+                    radii=0.06, colors=[_rgba_u8(TRAIL_COLOR)]), static=True)  # fmt: skip
+            rec.log("world/trail", rr.LineStrips3D.from_fields(strips=[[prev, pos]]))
+            self._last_pos = pos
+            if _has(names, TARGET) and not any("error" in c for c in names):
+                target = np.array([values[c] for c in TARGET], dtype=float)
+                for series, k in DERIVED_ERRORS.items():
+                    rec.log(f"plots/path_error_m/{series}", rr.Scalars(pos[k] - target[k]))
+        if _has(names, TARGET):
+            if self.rows_logged == 0:
+                self._log_target_marker()
+            target = np.array([values[c] for c in TARGET], dtype=float)
+            rec.log("world/target", rr.Transform3D(translation=target))
+        if _has(names, PATH):
+            point = np.array([values[c] for c in PATH], dtype=float)
+            prev = point if self._last_path is None else self._last_path
+            rec.log("world/desired_path_trace", rr.LineStrips3D(
+                [[prev, point]], radii=0.08, colors=[_rgba_u8(PATH_COLOR)]))  # fmt: skip
+            self._last_path = point
+        for i, geom in enumerate(self.geoms):
+            fin = self._fin(geom)
+            if fin is None:
+                continue
+            angle = float(values.get(FIN_CHANNELS[fin], 0.0))
+            quat = fin_quaternion_xyzw(fin, geom.get("quat", (1, 0, 0, 0)), angle)
+            rec.log(self._geom_entity(i, geom), rr.Transform3D(
+                translation=np.asarray(geom.get("pos", (0, 0, 0)), dtype=float),
+                quaternion=quat))  # fmt: skip
+        self.rows_logged += 1
+        return True
+
+    # ------------------------------------------------------------------ closing
+    def flush(self, timeout_s: float = 10.0) -> None:
+        """Push buffered data to the sink; a failing viewer gives the one warning."""
+        if not self.enabled:
+            return
+        try:
+            self.rec.flush(timeout_sec=timeout_s)
+        except RuntimeError as exc:  # gRPC sink gave up: the viewer went away
+            self._unavailable(f"flush failed: {exc}")
+
+    def close(self, *, stop_server: bool = True) -> None:
+        """Flush and disconnect; stop a server/viewer this sink started if ``stop_server``
+        (a spawned native viewer is left running for the user)."""
+        self.flush()
+        if self.enabled or self.mode != "save":
+            try:
+                self.rec.disconnect()
+            except RuntimeError as exc:
+                self._unavailable(f"disconnect failed: {exc}")
+        self.enabled = False
+        if self.server is not None and stop_server and self.mode == "serve":
+            self.server.stop()
+
+    def wait_for_viewer_exit(self) -> None:
+        """Block until the served/spawned viewer process exits (e.g. the user's Ctrl-C)."""
+        if self.server is not None:
+            self.server.process.wait()
+
+    def __enter__(self) -> RerunSink:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
