@@ -430,6 +430,11 @@ def default_blueprint(channel_names: Iterable[str]) -> rrb.Blueprint:
 
 
 # ============================================================================ helpers
+def sim_time_ns(t_s):
+    """Sim time [s] as ``numpy.timedelta64`` nanoseconds, rounded (not truncated)."""
+    return np.round(np.asarray(t_s, dtype=float) * 1e9).astype(np.int64).astype("timedelta64[ns]")
+
+
 def find_rerun_executable() -> str | None:
     """Path of the ``rerun`` CLI: on ``PATH``, else beside the running Python."""
     found = shutil.which("rerun")
@@ -676,6 +681,9 @@ class RerunSink:
         self._last_path: np.ndarray | None = None
         self.rows_logged = 0
         self.rec = rr.RecordingStream(application_id, recording_id=recording_id)
+        # One timeline only: sim time (no wall-clock log_time / log_tick on live rows).
+        self.rec.set_log_time_enabled(False)
+        self.rec.set_log_tick_enabled(False)
         self._open(target, bind, grpc_port, web_port, connect_timeout_s)
         if self.enabled and desired_path_ned_m is not None:
             self.log_desired_path(desired_path_ned_m)
@@ -841,7 +849,7 @@ class RerunSink:
         self._log_static()
         self._log_series_styles(data)
         rec = self.rec
-        times = [rr.TimeColumn(TIMELINE, duration=data[TIME])]
+        times = [rr.TimeColumn(TIMELINE, duration=sim_time_ns(data[TIME]))]
         for name, values in data.items():
             if name != TIME:
                 rec.send_columns(channel_entity(name), indexes=times,
@@ -925,7 +933,7 @@ class RerunSink:
         if self._blueprint_names is None:
             self._log_series_styles(values)
         self._send_blueprint((TIME, *values))
-        rec.set_time(TIMELINE, duration=t_s)
+        rec.set_time(TIMELINE, duration=sim_time_ns(t_s))
         for name, value in values.items():
             if name != TIME:
                 rec.log(channel_entity(name), rr.Scalars(float(value)))
