@@ -34,10 +34,12 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import shutil
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 import urllib.parse
 import warnings
@@ -111,6 +113,14 @@ TARGET_COLOR = (0.90, 0.15, 0.15, 1.0)
 
 class RerunUnavailableWarning(RuntimeWarning):
     """The rerun viewer or server could not be reached; the sink logs nothing further."""
+
+
+def _caller_stacklevel() -> int:
+    """``warnings.warn`` stacklevel of the first frame outside this module."""
+    frame, level = sys._getframe(1), 1
+    while frame is not None and frame.f_code.co_filename == __file__:
+        frame, level = frame.f_back, level + 1
+    return level
 
 
 # ============================================================================ geometry
@@ -486,15 +496,18 @@ def _parse_grpc_url(url: str) -> tuple[str, int]:
 
 class ViewerProcess:
     """A ``rerun`` CLI subprocess this module started (viewer or server); stop with
-    :meth:`stop`, or use as a context manager."""
+    :meth:`stop`, or use as a context manager.
+
+    Its output goes to an anonymous temporary file (read back only to explain a failure),
+    so a viewer left running after this process exits never blocks on a full pipe.
+    """
 
     def __init__(self, args: Sequence[str], *, host: str, grpc_port: int, web_port=None):
         self.args = list(args)
         self.host, self.grpc_port, self.web_port = host, grpc_port, web_port
-        self._log = open(os.devnull, "wb")  # noqa: SIM115 - closed in stop()
-        self._stderr_path = None
+        self._output = tempfile.TemporaryFile()  # noqa: SIM115 - closed in stop()
         self.process = subprocess.Popen(
-            self.args, stdout=self._log, stderr=subprocess.PIPE, start_new_session=True
+            self.args, stdout=self._output, stderr=self._output, start_new_session=True
         )
 
     @property
@@ -508,17 +521,16 @@ class ViewerProcess:
         return web_viewer_url(self.host, self.web_port, self.grpc_port)
 
     def wait_ready(self, timeout_s: float, grace_s: float) -> str | None:
-        """Wait for the ports to listen and the process to stay alive ``grace_s``.
+        """Wait for the ports to listen and the process to stay alive ``grace_s`` more.
 
-        Returns ``None`` when ready, else a reason (exit status, last stderr line).
+        Returns ``None`` when ready, else the reason (exit status and last output line,
+        or the timeout); on failure the process is stopped.
         """
         ports = [self.grpc_port] + ([self.web_port] if self.web_port is not None else [])
         deadline = time.monotonic() + timeout_s
-        while True:
+        while not all(_port_open(self.host, p, 0.2) for p in ports):
             if self.process.poll() is not None:
                 return self._failure()
-            if all(_port_open(self.host, p, 0.2) for p in ports):
-                break
             if time.monotonic() > deadline:
                 self.stop()
                 return f"ports {ports} on {self.host} not listening after {timeout_s} s"
@@ -528,29 +540,19 @@ class ViewerProcess:
             if self.process.poll() is not None:
                 return self._failure()
             time.sleep(0.05)
-        # Keep the pipe from filling: drain stderr to /dev/null from now on.
-        self._drain()
         return None
 
+    def output(self) -> str:
+        """Everything the process printed so far (ANSI colour codes removed)."""
+        text = os.pread(self._output.fileno(), 1 << 20, 0).decode(errors="replace")
+        return re.sub(r"\x1b\[[0-9;]*m", "", text)
+
     def _failure(self) -> str:
-        err = self.process.stderr.read().decode(errors="replace") if self.process.stderr else ""
-        lines = [ln for ln in err.splitlines() if ln.strip()]
-        last = lines[-1].strip() if lines else "no output"
+        self.process.wait()
+        lines = [ln.strip() for ln in self.output().splitlines() if ln.strip()]
         self.stop()
-        return f"`{' '.join(self.args[:1])}` exited with status {self.process.returncode}: {last}"
-
-    def _drain(self) -> None:
-        import threading
-
-        stream = self.process.stderr
-        if stream is None:
-            return
-
-        def pump():
-            for _ in iter(lambda: stream.read(65536), b""):
-                pass
-
-        threading.Thread(target=pump, daemon=True).start()
+        last = lines[-1] if lines else "no output"
+        return f"`{Path(self.args[0]).name}` exited with status {self.process.returncode}: {last}"
 
     def alive(self) -> bool:
         return self.process.poll() is None
@@ -563,7 +565,7 @@ class ViewerProcess:
             except subprocess.TimeoutExpired:
                 self.process.kill()
                 self.process.wait(timeout=timeout_s)
-        self._log.close()
+        self._output.close()
 
     def __enter__(self) -> ViewerProcess:
         return self
@@ -696,7 +698,7 @@ class RerunSink:
             warnings.warn(
                 f"rerun {self.mode}: {reason}; the run continues without the viewer",
                 RerunUnavailableWarning,
-                stacklevel=3,
+                stacklevel=_caller_stacklevel(),
             )
 
     def _open(self, target, bind, grpc_port, web_port, timeout_s) -> None:

@@ -449,6 +449,25 @@ def test_spawn_whose_viewer_dies_gives_one_warning(monkeypatch):
     assert not sink.enabled
 
 
+@pytest.mark.skipif(rs.find_rerun_executable() is None, reason="no rerun executable")
+def test_serve_on_a_busy_port_gives_one_warning_at_the_caller():
+    import socket
+
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            sink = rs.RerunSink("serve", grpc_port=port, web_port=rs.free_port())
+            sink.log_row(0.0, {"yaw_rad": 0.0})
+            sink.close()
+    found = _rerun_warnings(caught)
+    assert len(found) == 1 and "exited with status" in str(found[0].message)
+    assert found[0].filename == __file__  # attributed to the caller, not the sink
+    assert not sink.enabled
+
+
 def _listening_addresses(port: int) -> set[str]:
     """Local addresses listening on ``port`` (from /proc/net/tcp{,6})."""
     found = set()
@@ -620,10 +639,16 @@ def test_web_viewer_in_headless_chromium_shows_the_hull(tmp_path, infante_geoms)
 
 
 # ============================================================================ benchmark
-def benchmark_recording_overhead(control_steps: int = 600, rate_hz: float = 10.0, tmp=None):
+def benchmark_recording_overhead(
+    control_steps: int = 600, rate_hz: float = 10.0, repeats: int = 3, tmp=None
+):
     """Headless run with the recorder, with and without writing a ``.rrd``; prints ratios.
 
-    Returns a dict of wall times [s]. Not asserted (wall-clock time on a shared machine).
+    Modes: ``none`` (recorder only), ``columns`` (recorder, then :meth:`RerunSink.log_record`
+    to a file at the end), ``live`` (:meth:`RerunSink.log_row` to a file every control
+    step, decimated to ``rate_hz`` rows per sim second). The modes are interleaved
+    ``repeats`` times and the fastest of each is kept (the machine is shared).
+    Returns a dict of wall times [s]. Not asserted.
     """
     import tempfile
     from pathlib import Path
@@ -659,9 +684,13 @@ def benchmark_recording_overhead(control_steps: int = 600, rate_hz: float = 10.0
             sink.close()
         return time.perf_counter() - start
 
-    times = {mode: run(mode) for mode in ("none", "columns", "live")}
+    times = {"none": math.inf, "columns": math.inf, "live": math.inf}
+    for _ in range(repeats):
+        for mode in times:
+            times[mode] = min(times[mode], run(mode))
     print(
-        f"\nrerun overhead, {control_steps} control steps ({control_steps * 0.1:.0f} s sim): "
+        f"\nrerun overhead, {control_steps} control steps ({control_steps * 0.1:.0f} s sim), "
+        f"best of {repeats}: "
         f"headless {times['none']:.3f} s; + .rrd in columns {times['columns']:.3f} s "
         f"(ratio {times['columns'] / times['none']:.3f}); + live .rrd at {rate_hz:g} rows/s "
         f"{times['live']:.3f} s (ratio {times['live'] / times['none']:.3f})"
@@ -671,7 +700,7 @@ def benchmark_recording_overhead(control_steps: int = 600, rate_hz: float = 10.0
 
 def test_benchmark_recording_overhead_printed(tmp_path, capsys):
     with capsys.disabled():
-        times = benchmark_recording_overhead(control_steps=300, tmp=tmp_path)
+        times = benchmark_recording_overhead(control_steps=200, repeats=2, tmp=tmp_path)
     assert set(times) == {"none", "columns", "live"}
 
 
