@@ -606,9 +606,9 @@ def test_web_viewer_in_headless_chromium_shows_the_hull(tmp_path, infante_geoms)
     shot = tmp_path / "web_viewer.png"
     try:
         target = browser.call("Target.createTarget", {"url": "about:blank"})["targetId"]
-        session = browser.call(
-            "Target.attachToTarget", {"targetId": target, "flatten": True}
-        )["sessionId"]
+        session = browser.call("Target.attachToTarget", {"targetId": target, "flatten": True})[
+            "sessionId"
+        ]
         browser.call("Page.enable", session=session)
         browser.call("Page.navigate", {"url": server.web_url + "&renderer=webgl"},
                      session=session)  # fmt: skip
