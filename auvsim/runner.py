@@ -8,7 +8,7 @@ saves) what was recorded until then, with ``metadata["outcome"]`` saying why it 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -98,7 +98,7 @@ class RecordedRun:
         self.record = self.recorder.to_record({**self.metadata, "outcome": outcome})
         if self.path is not None:
             self.record.save(self.path)
-        if isinstance(exc, AuvsimError):
+        if isinstance(exc, AuvsimError | KeyboardInterrupt):
             exc.record = self.record  # the partial record travels with the error
         return False
 
@@ -115,6 +115,7 @@ def run_steering(
     input_coefficients: tuple[float, float, float] = (1.0, 1.0, 0.1),
     record_path: str | Path | None = None,
     metadata: dict | None = None,
+    observers: Sequence[Callable[[float, dict], object]] = (),
 ) -> RunRecord:
     """Yaw tracking at constant surge speed under disturbance and noise (paper §5.1).
 
@@ -138,6 +139,9 @@ def run_steering(
     input_coefficients : (C_s1, C_s2, C_s3)
     record_path : path, optional
         Where to save the record (NPZ); saved even if the run diverges or is interrupted.
+    observers : sequence of callable, optional
+        Live sinks called every control step as ``observer(t_s, {channel: value})`` (e.g.
+        ``telemetry.rerun_sink.RerunSink.log_row``); their return value is ignored.
 
     Returns
     -------
@@ -169,10 +173,12 @@ def run_steering(
             x = [state.nu[1], state.nu[5], frames.wrap_angle(yaw_measured - yaw_desired)]
             rudder_cmd = controller(t_s, np.array(x))
             thrust_cmd = speed_hold(t_s, state.nu[0])
-            recorder.append(
-                t_s,
-                [*state_row(state), yaw_desired, yaw_measured, rudder_cmd, thrust_cmd, w1, w2],
-            )
+            row = [*state_row(state), yaw_desired, yaw_measured, rudder_cmd, thrust_cmd, w1, w2]
+            recorder.append(t_s, row)
+            if observers:
+                named = dict(zip(STEERING_CHANNELS, row, strict=True))
+                for observer in observers:
+                    observer(t_s, named)
             if k == steps:
                 break
             sim.set_command(rudder_cmd, 0.0, thrust_cmd)

@@ -1,65 +1,122 @@
-"""``auvsim run steering``: a headless yaw-step run that writes its record and a summary."""
+"""``auvsim run SCENARIO``: one scenario headless, its record saved, a short summary printed."""
 
 from __future__ import annotations
 
 import math
 import time
+from contextlib import ExitStack
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from auvsim.runner import run_steering
-from auvsim.simulator import Simulator
+from auvsim import experiments
+from auvsim.errors import AuvsimError, ConfigError
+from auvsim.scenario import list_scenarios, load_scenario
 from auvsim.vehicle import DEFAULT_MODEL, load_vehicle
-from controllers.base import LinearStateFeedback
+from telemetry.record import RunRecord
 
-#: Desired yaw angles of the steering experiment, one every 200 s (paper §5.1) [deg].
-STEERING_YAW_DEG = (30.0, -20.0, 10.0)
-STEERING_SWITCH_S = 200.0
-FIN_LIMIT_RAD = math.radians(45.0)
-#: Paper eq. (29a), u = -1.35 v + 1.95 r + 1.0 (psi - psi_d): placeholder until the
-#: synthesised NHSF law is wired in (issue 3). As u = -K x:
-PAPER_FIRST_ORDER_GAIN = (1.35, -1.95, -1.0)
+RERUN_MODES = ("save", "spawn", "serve", "connect")
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("run", help="run an experiment headless and record it")
-    parser.add_argument("scenario", choices=["steering"], help="experiment to run")
-    parser.add_argument("--duration", type=float, default=600.0, help="simulated time [s]")
+    parser = subparsers.add_parser(
+        "run",
+        help="run one scenario headless and record it",
+        description="Run a shipped scenario (see --list) or a TOML file; the record (NPZ) is "
+        "written to --out even if the run diverges or is interrupted.",
+    )
+    parser.add_argument("scenario", nargs="?", help="scenario name or path to a TOML file")
+    parser.add_argument("--list", action="store_true", help="list the shipped scenarios")
+    parser.add_argument("--seed", type=int, help="noise seed (overrides [run] seed)")
+    parser.add_argument("--duration", type=float, help="simulated time [s] (overrides [run])")
     parser.add_argument("--out", type=Path, default=Path("runs"), help="output directory")
     parser.add_argument("--model", type=Path, default=DEFAULT_MODEL, help="MJCF model file")
+    parser.add_argument(
+        "--rerun",
+        nargs="+",
+        metavar=("MODE", "TARGET"),
+        help="also send the run to rerun: 'save [PATH.rrd]' (default OUT/NAME.rrd), "
+        "'spawn' (native viewer), 'serve' (web viewer on 127.0.0.1), 'connect URL'",
+    )
+    parser.add_argument(
+        "--rerun-rate", type=float, default=10.0, help="live rerun rows per simulated second"
+    )
     parser.set_defaults(func=_run)
 
 
-def step_reference(yaw_deg=STEERING_YAW_DEG, switch_s: float = STEERING_SWITCH_S):
-    """psi_d(t): the listed angles [deg], each held for ``switch_s`` seconds, in rad."""
-    yaw_rad = [math.radians(a) for a in yaw_deg]
+def _rerun_sink(args, name: str, vehicle):
+    """The RerunSink the ``--rerun`` option asks for, or ``None``."""
+    if not args.rerun:
+        return None
+    mode, *rest = args.rerun
+    if mode not in RERUN_MODES or len(rest) > 1 or (mode in ("spawn", "serve") and rest):
+        raise ConfigError(
+            f"--rerun {' '.join(args.rerun)}: expected 'save [PATH.rrd]', 'spawn', 'serve' "
+            "or 'connect URL'"
+        )
+    if mode == "connect" and not rest:
+        raise ConfigError("--rerun connect: expected a URL, e.g. rerun+http://127.0.0.1:9876/proxy")
+    from auvsim.visual_geometry import body_geoms
+    from telemetry.rerun_sink import RerunSink
 
-    def reference(t_s: float) -> float:
-        return yaw_rad[min(int(t_s // switch_s), len(yaw_rad) - 1)]
-
-    return reference
+    target = rest[0] if rest else (args.out / f"{name}.rrd" if mode == "save" else None)
+    return RerunSink(
+        mode, target, geoms=body_geoms(vehicle.model), rate_hz=args.rerun_rate,
+        recording_id=name,
+    )  # fmt: skip
 
 
 def _run(args) -> int:
-    sim = Simulator(load_vehicle(args.model))
-    controller = LinearStateFeedback(PAPER_FIRST_ORDER_GAIN, FIN_LIMIT_RAD)
-    path = args.out / "steering.npz"
+    if args.list:
+        print("\n".join(list_scenarios()))
+        return 0
+    if not args.scenario:
+        raise ConfigError(f"run: expected a scenario name ({', '.join(list_scenarios())}) or path")
+    scenario = load_scenario(args.scenario)
+    if args.duration is not None:
+        if not (math.isfinite(args.duration) and args.duration > 0):
+            raise ConfigError(f"--duration {args.duration}: expected a finite value > 0 s")
+        scenario = replace(scenario, run=replace(scenario.run, duration_s=args.duration))
+    vehicle = load_vehicle(args.model)
+    path = args.out / f"{scenario.name}.npz"
     start = time.perf_counter()
-    record = run_steering(
-        controller,
-        step_reference(),
-        args.duration,
-        sim=sim,
-        record_path=path,
-        metadata={"scenario": "steering", "controller": "paper eq. 29a (linear)"},
-    )
+    with ExitStack() as stack:
+        sink = _rerun_sink(args, scenario.name, vehicle)
+        if sink is not None:
+            stack.enter_context(sink)
+        live = sink is not None and sink.mode != "save"
+        record = None
+        try:
+            record = experiments.run_scenario(
+                scenario,
+                seed=args.seed,
+                vehicle=vehicle,
+                record_path=path,
+                observers=[sink.log_row] if live else (),
+            )
+        except (AuvsimError, KeyboardInterrupt) as exc:
+            record = getattr(exc, "record", None)
+            raise
+        finally:
+            if sink is not None and not live and record is not None:
+                sink.log_record(record)  # a diverged run still leaves its recording
     wall_s = time.perf_counter() - start
-    error_deg = np.degrees(record["yaw_rad"] - record["yaw_desired_rad"])
-    print(f"steering: {len(record)} samples over {record['t_s'][-1]:.1f} s simulated")
+    _summary(scenario.name, record, path, wall_s)
+    if sink is not None and sink.path is not None:
+        print(f"  rerun recording      {sink.path}")
+    elif sink is not None and sink.viewer_url:
+        print(f"  rerun viewer         {sink.viewer_url}")
+    return 0
+
+
+def _summary(name: str, record: RunRecord, path: Path, wall_s: float) -> None:
+    error_deg = np.degrees(experiments.steering_error_state(record)[:, 2])
+    t_end = record["t_s"][-1]
+    print(f"{name}: {len(record)} samples over {t_end:.1f} s simulated")
     print(f"  final yaw error      {error_deg[-1]:+.4f} deg")
+    print(f"  yaw MSE              {np.mean(np.radians(error_deg) ** 2):.3g} rad^2")
     print(f"  max |rudder|         {np.degrees(np.abs(record['rudder_rad']).max()):.2f} deg")
     print(f"  mean surge speed     {record['u_m_s'].mean():.3f} m/s")
-    print(f"  wall time            {wall_s:.2f} s ({record['t_s'][-1] / wall_s:.0f}x real time)")
+    print(f"  wall time            {wall_s:.2f} s ({t_end / wall_s:.0f}x real time)")
     print(f"  record               {path}")
-    return 0

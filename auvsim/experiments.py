@@ -1,0 +1,120 @@
+"""Scenario -> controller -> closed-loop run: what ``auvsim run`` and ``auvsim reproduce`` share."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from auvsim import analysis
+from auvsim.runner import run_steering
+from auvsim.scenario import ControllerConfig, Scenario
+from auvsim.simulator import Simulator
+from auvsim.vehicle import Vehicle, load_vehicle
+from controllers.base import Controller, LinearStateFeedback
+from telemetry.record import RunRecord
+
+
+def steering_controller(config: ControllerConfig, vehicle: Vehicle, speed_m_s: float) -> Controller:
+    """The rudder law a scenario's ``[controller]`` section names.
+
+    ``nhsf``: the synthesised law of Taylor order ``config.order``; ``linear``: its
+    first-order (linear H-infinity) part as a plain gain; ``afpid``: the fuzzy PID baseline.
+    """
+    if config.kind == "afpid":
+        from dataclasses import replace
+
+        from controllers.afpid import INFANTE_YAW_DEFAULTS, AFPIDYaw
+
+        return AFPIDYaw(replace(INFANTE_YAW_DEFAULTS, limit_rad=config.fin_limit_rad))
+    from controllers import nhsf
+
+    order = 1 if config.kind == "linear" else config.order
+    law = nhsf.steering_controller(
+        vehicle.params,
+        speed_m_s=speed_m_s,
+        order=order,
+        wsu=config.wsu,
+        gamma=config.gamma,
+        fin_limit_rad=config.fin_limit_rad,
+    )
+    if config.kind == "linear":
+        return LinearStateFeedback(-np.asarray(law.synthesis.linear_gain), config.fin_limit_rad)
+    return law
+
+
+def run_scenario(
+    scenario: Scenario,
+    *,
+    seed: int | None = None,
+    vehicle: Vehicle | None = None,
+    controller: Controller | None = None,
+    record_path: str | Path | None = None,
+    observers: Sequence[Callable[[float, dict], object]] = (),
+) -> RunRecord:
+    """Run one steering scenario in MuJoCo and return (and optionally save) its record.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        From :func:`auvsim.scenario.load_scenario`.
+    seed : int, optional
+        Overrides ``scenario.run.seed`` (noise streams).
+    vehicle : Vehicle, optional
+        Default: ``model/infante.xml``.
+    controller : Controller, optional
+        Default: :func:`steering_controller` of the scenario.
+    record_path : path, optional
+        NPZ file, written even if the run diverges or is interrupted.
+    observers : sequence of callable
+        Live sinks, see :func:`auvsim.runner.run_steering`.
+    """
+    vehicle = vehicle or load_vehicle()
+    run = scenario.run
+    seed = run.seed if seed is None else seed
+    controller = controller or steering_controller(scenario.controller, vehicle, run.speed_m_s)
+    sim = Simulator(vehicle, timestep_s=run.timestep_s, control_period_s=run.control_period_s)
+    w1, w2 = scenario.disturbance.make_noises(seed)
+    dist = scenario.disturbance
+    return run_steering(
+        controller,
+        scenario.reference.desired_yaw_rad,
+        run.duration_s,
+        sim=sim,
+        speed_m_s=run.speed_m_s,
+        process_disturbance=w1,
+        measurement_noise=w2,
+        input_coefficients=(dist.c_s1, dist.c_s2, dist.c_s3),
+        record_path=record_path,
+        metadata={
+            "scenario": scenario.name,
+            "source": scenario.source,
+            "seed": seed,
+            "controller": scenario.controller.kind,
+            "order": scenario.controller.order,
+            "wsu": scenario.controller.wsu,
+            "gamma": scenario.controller.gamma,
+        },
+        observers=observers,
+    )
+
+
+def steering_error_state(record: RunRecord) -> np.ndarray:
+    """``x = [v, r, psi - psi_d]`` per sample (true yaw, wrapped) [m/s, rad/s, rad]."""
+    from auvsim.frames import wrap_angle
+
+    return np.column_stack(
+        [
+            record["v_m_s"],
+            record["r_rad_s"],
+            wrap_angle(record["yaw_rad"] - record["yaw_desired_rad"]),
+        ]
+    )
+
+
+def attenuation(record: RunRecord, wsu: float) -> np.ndarray:
+    """R_a(t) of a steering record (paper eq. 32): penalty of eq. (8), disturbance [w1, w2]."""
+    p = analysis.steering_penalty(steering_error_state(record), record["rudder_rad"], wsu)
+    w = np.column_stack([record["w1"], record["w2"]])
+    return analysis.attenuation_ratio(record["t_s"], p, w)
