@@ -97,3 +97,12 @@ def _to_body_velocity(rot_nb: np.ndarray, velocity_world: np.ndarray, n: int) ->
     transform[6:9, 6:9] = rot_nb.T
     transform[6:9, 3:6] = [[0, -v_b0[2], v_b0[1]], [v_b0[2], 0, -v_b0[0]], [-v_b0[1], v_b0[0], 0]]
     return transform
+
+
+def straight_flight(vehicle=None, speed_m_s: float = 2.0) -> Linearization:
+    """Linearise in straight, level flight at ``speed_m_s`` [m/s] with the trim thrust."""
+    from auvsim.runner import trim_thrust_n
+
+    sim = Simulator(vehicle)
+    sim.reset(nu=(speed_m_s, 0, 0, 0, 0, 0), thrust_n=trim_thrust_n(sim.params, speed_m_s))
+    return linearize(sim)

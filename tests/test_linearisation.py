@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from auvsim.linearize import linearize
-from auvsim.runner import trim_thrust_n
+from auvsim.linearize import straight_flight
 from auvsim.simulator import Simulator
 
 # Paper §4, at u0 = 2 m/s: F_s over x = [v, r, psi], G_s2 the rudder column.
@@ -16,9 +15,7 @@ STEERING = ["v", "r", "yaw"]
 
 
 def linear_model_at(speed_m_s: float):
-    sim = Simulator()
-    sim.reset(nu=(speed_m_s, 0, 0, 0, 0, 0), thrust_n=trim_thrust_n(sim.params, speed_m_s))
-    lin = linearize(sim)
+    lin = straight_flight(speed_m_s=speed_m_s)
     return lin.block(STEERING), lin.block(STEERING, ["rudder"]).ravel(), lin
 
 

@@ -1,0 +1,105 @@
+"""PNG figures of the steering experiments, laid out like the paper's Figs 6-12 (matplotlib).
+
+Every function takes recorded data (plain arrays or :class:`telemetry.record.RunRecord`) and
+a file path, draws with the non-interactive Agg backend and returns the path written.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+DPI = 110
+
+
+def _save(fig, path: str | Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
+def steering_response(record, attenuation_ratio, wsu: float, path) -> Path:
+    """Figs 6-9: (a) yaw vs desired, (b) rudder, (c) yaw rate, (d) attenuation ratio R_a."""
+    t = record["t_s"]
+    fig, ax = plt.subplots(2, 2, figsize=(10, 6.5), sharex=True)
+    ax[0, 0].plot(t, np.degrees(record["yaw_desired_rad"]), "k--", lw=1, label="ψ_d")
+    ax[0, 0].plot(t, np.degrees(record["yaw_rad"]), lw=1.2, label="ψ")
+    ax[0, 0].set(ylabel="yaw [deg]", title=f"(a) yaw tracking, W_su = {wsu:g}")
+    ax[0, 0].legend(loc="best")
+    ax[0, 1].plot(t, np.degrees(record["rudder_rad"]), lw=0.8)
+    ax[0, 1].set(ylabel="δ_r [deg]", title="(b) rudder angle")
+    ax[1, 0].plot(t, np.degrees(record["r_rad_s"]), lw=0.8)
+    ax[1, 0].set(ylabel="r [deg/s]", xlabel="t [s]", title="(c) yaw rate")
+    ax[1, 1].plot(t, attenuation_ratio, lw=1.2, label="R_a(t)")
+    ax[1, 1].axhline(1.0, color="r", ls=":", label="γ² = 1")
+    ax[1, 1].set(ylabel="R_a", xlabel="t [s]", title="(d) attenuation ratio (eq. 32)")
+    ax[1, 1].set_yscale("log")
+    ax[1, 1].legend(loc="best")
+    for a in ax.flat:
+        a.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def frequency_response(omega_rad_s, responses: dict, sweep: dict, path) -> Path:
+    """Fig. 10: |H(jω)| and phase of ψ_d -> ψ per W_su, with the MuJoCo sine-sweep points.
+
+    Parameters
+    ----------
+    omega_rad_s : array, shape (N,)
+    responses : dict label -> complex array (N,)
+    sweep : dict label -> (omega array, gain array, phase array [rad]) measured in MuJoCo
+    """
+    fig, (mag, ph) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+    for label, h in responses.items():
+        mag.semilogx(omega_rad_s, 20 * np.log10(np.abs(h)), label=label)
+        ph.semilogx(omega_rad_s, np.degrees(np.unwrap(np.angle(h))), label=label)
+    for label, (w, gain, phase) in sweep.items():
+        mag.semilogx(w, 20 * np.log10(gain), "ko", mfc="none", label=label)
+        ph.semilogx(w, np.degrees(phase), "ko", mfc="none", label=label)
+    mag.axhline(-3, color="grey", ls=":", lw=1)
+    mag.axvline(0.1, color="r", ls=":", lw=1, label="0.1 rad/s (paper's requirement)")
+    mag.set(ylabel="|ψ/ψ_d| [dB]", title="Closed-loop frequency response", ylim=(-40, 5))
+    ph.set(ylabel="phase [deg]", xlabel="ω [rad/s]")
+    mag.legend(fontsize=8, loc="lower left")
+    for a in (mag, ph):
+        a.grid(alpha=0.3, which="both")
+    return _save(fig, path)
+
+
+def noise_signals(signals: dict, path, sample_time_s: float, seconds: float = 60.0) -> Path:
+    """Fig. 11: noise signal and its normalised histogram (PDF), one row per signal."""
+    fig, ax = plt.subplots(len(signals), 2, figsize=(10, 3 * len(signals)), squeeze=False)
+    for row, (label, samples) in enumerate(signals.items()):
+        n = max(2, int(seconds / sample_time_s))
+        t = np.arange(n) * sample_time_s
+        ax[row, 0].step(t, samples[:n], where="post", lw=0.8)
+        ax[row, 0].set(title=f"{label}: signal", xlabel="t [s]")
+        ax[row, 1].hist(samples, bins=80, density=True, alpha=0.7)
+        ax[row, 1].set(title=f"{label}: normalised PDF")
+        for a in ax[row]:
+            a.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def robustness(records: dict, path) -> Path:
+    """Fig. 12: yaw tracking and rudder for each noise case (one row per case)."""
+    fig, ax = plt.subplots(len(records), 2, figsize=(10, 3.2 * len(records)), squeeze=False)
+    for row, (label, rec) in enumerate(records.items()):
+        t = rec["t_s"]
+        ax[row, 0].plot(t, np.degrees(rec["yaw_desired_rad"]), "k--", lw=1, label="ψ_d")
+        ax[row, 0].plot(t, np.degrees(rec["yaw_rad"]), lw=1, label="ψ")
+        ax[row, 0].set(title=f"{label}: yaw tracking", ylabel="yaw [deg]", xlabel="t [s]")
+        ax[row, 0].legend(loc="best")
+        ax[row, 1].plot(t, np.degrees(rec["rudder_rad"]), lw=0.6)
+        ax[row, 1].set(title=f"{label}: rudder", ylabel="δ_r [deg]", xlabel="t [s]")
+        for a in ax[row]:
+            a.grid(alpha=0.3)
+    return _save(fig, path)
