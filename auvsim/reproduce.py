@@ -234,7 +234,7 @@ def robustness(ctx: Context) -> list[Row]:
         rows += [
             Row(f"Robustness {label} (Fig. 12)", "yaw MSE [rad²]", f"{paper_mse}", _fmt(mse),
                 _pct(mse, paper_mse) + "; the paper's yaw steps are not given (ours +30/+10/−20°)"),
-            Row(f"Robustness {label} (Fig. 12)", "rudder amplitude, 99th pct. away from steps [deg]",
+            Row(f"Robustness {label} (Fig. 12)", "rudder, 99th pct. off the steps [deg]",
                 f"±{paper_rudder_deg:g}", f"±{math.degrees(p99_steady):.2f}",
                 f"max |δ_r| {math.degrees(peak):.1f}° (at the steps), 99th pct. overall "
                 f"{math.degrees(p99):.1f}°"),
