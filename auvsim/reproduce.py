@@ -172,8 +172,11 @@ def frequency_response(ctx: Context) -> list[Row]:
     from controllers import nhsf
 
     lin = straight_flight(ctx.vehicle, 2.0)
-    a3 = lin.block(["v", "r", "yaw"])
-    b3 = lin.block(["v", "r", "yaw"], ["rudder"]).ravel()
+    # the kinematic row psi_dot = r and the zero psi column are exact; FD leaves ~1e-7 there
+    a3 = np.zeros((3, 3))
+    a3[:2, :2] = lin.block(["v", "r"])
+    a3[2, 1] = 1.0
+    b3 = np.append(lin.block(["v", "r"], ["rudder"]).ravel(), 0.0)
     omega = np.geomspace(1e-3, 3.0, 300)
     responses, rows = {}, []
     for wsu in WSU_SCENARIOS:
