@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+from rerun.chunk import RrdReader
+
 from auvsim.cli import main
 from telemetry.record import RunRecord
 
@@ -24,3 +26,40 @@ def test_bad_model_path_is_one_line_error(tmp_path, capsys):
     assert code == 2
     err = capsys.readouterr().err
     assert "none.xml" in err and "not found" in err and "Traceback" not in err
+
+
+def test_run_list_prints_the_shipped_scenarios(capsys):
+    assert main(["run", "--list"]) == 0
+    names = capsys.readouterr().out.split()
+    assert {"steering", "steering_wsu10", "robust_case1", "robust_case2"} <= set(names)
+
+
+def test_unknown_scenario_names_the_nearest(tmp_path, capsys):
+    assert main(["run", "steerin", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "steerin" in err and "steering" in err and "Traceback" not in err
+
+
+def test_bad_rerun_option_says_the_accepted_forms(tmp_path, capsys):
+    assert main(["run", "steering", "--rerun", "bogus", "--out", str(tmp_path)]) == 2
+    assert "--rerun bogus" in capsys.readouterr().err
+
+
+def test_diverging_run_keeps_its_record_and_rerun_recording(tmp_path, capsys):
+    # A process disturbance of PSD 1e14 (sway force ~ 3e7 N) blows the hull up within
+    # seconds; the run must end with exit code 2, one line of error, and both files.
+    scenario = tmp_path / "blowup.toml"
+    scenario.write_text(
+        '[controller]\nkind = "afpid"\n[run]\nduration_s = 100\n'
+        '[disturbance.process]\nkind = "band_limited"\npsd = 1e14\n'
+    )
+    assert main(["run", str(scenario), "--out", str(tmp_path), "--rerun", "save"]) == 2
+    assert "diverged" in capsys.readouterr().err
+    record = RunRecord.load(tmp_path / "blowup.npz")
+    assert record.metadata["outcome"].startswith("SimulationDiverged")
+    assert 0 < record["t_s"][-1] < 100
+    rows = 0
+    for chunk in RrdReader(tmp_path / "blowup.rrd").stream():
+        if chunk.entity_path == "/plots/yaw_rad/yaw" and not chunk.is_static:
+            rows += chunk.to_record_batch().num_rows
+    assert rows == len(record), "the .rrd holds every recorded row of the diverged run"
