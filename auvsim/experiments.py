@@ -118,3 +118,52 @@ def attenuation(record: RunRecord, wsu: float) -> np.ndarray:
     p = analysis.steering_penalty(steering_error_state(record), record["rudder_rad"], wsu)
     w = np.column_stack([record["w1"], record["w2"]])
     return analysis.attenuation_ratio(record["t_s"], p, w)
+
+
+def servo_loop_response(lin, gain_row, omega_rad_s) -> np.ndarray:
+    """ψ_d -> ψ of the linearised loop including the fin servo, δ_cmd = K [v, r, ψ − ψ_d].
+
+    Parameters
+    ----------
+    lin : auvsim.linearize.Linearization
+        About straight flight; its rudder-activation row carries the servo lag.
+    gain_row : array_like, shape (3,)
+        K in the paper's sign (``u[1] = K x``, e.g. ``synthesis.linear_gain``).
+    omega_rad_s : array_like
+        Frequencies [rad/s].
+    """
+    names = ["v", "r", "yaw", "rudder"]
+    idx = [lin.INDEX[n] for n in names]
+    k = np.asarray(gain_row, dtype=float)
+    b = lin.b[idx, 0]  # rudder command column
+    a_cl = lin.block(names) + np.outer(b, np.append(k, 0.0))
+    b_ref = -b * k[2]
+    eye = np.eye(len(names))
+    return np.array([np.linalg.solve(1j * w * eye - a_cl, b_ref)[2] for w in omega_rad_s])
+
+
+def sine_sweep_point(
+    controller: Controller,
+    vehicle: Vehicle,
+    omega_rad_s: float,
+    amplitude_rad: float,
+    *,
+    settle_s: float = 60.0,
+    periods: int = 3,
+) -> tuple[float, float]:
+    """Gain and phase [rad] of ψ_d -> ψ in MuJoCo for ψ_d = A sin(ω t), u = 2 m/s, no noise.
+
+    The first ``settle_s`` seconds and one period are discarded; the fit uses the last
+    ``periods - 1`` periods (:func:`auvsim.analysis.sine_gain_phase`).
+    """
+    period = 2 * np.pi / omega_rad_s
+    duration = settle_s + periods * period
+    record = run_steering(
+        controller, lambda t: amplitude_rad * np.sin(omega_rad_s * t), duration,
+        sim=Simulator(vehicle),
+    )  # fmt: skip
+    keep = record["t_s"] >= duration - (periods - 1) * period
+    t = record["t_s"][keep]
+    return analysis.sine_gain_phase(
+        t, record["yaw_desired_rad"][keep], record["yaw_rad"][keep], omega_rad_s
+    )

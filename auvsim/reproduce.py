@@ -19,9 +19,7 @@ import numpy as np
 from auvsim import analysis, experiments, figures
 from auvsim.linearize import straight_flight
 from auvsim.report import Row, write_report
-from auvsim.runner import run_steering
 from auvsim.scenario import load_scenario
-from auvsim.simulator import Simulator
 from auvsim.vehicle import Vehicle, load_vehicle
 from telemetry.record import RunRecord
 
@@ -153,20 +151,6 @@ def steering_sweep(ctx: Context) -> list[Row]:
     return rows
 
 
-def _servo_loop(lin, gain_row):
-    """Closed loop [v, r, ψ, δ] with the fin servo, δ_cmd = K [v, r, ψ − ψ_d]."""
-    names = ["v", "r", "yaw", "rudder"]
-    a = lin.block(names)
-    b = lin.b[[lin.INDEX[n] for n in names], 0]
-    k = np.append(np.asarray(gain_row, dtype=float), 0.0)
-    return a + np.outer(b, k), -b * gain_row[2]
-
-
-def _response(a_cl, b_ref, omega_rad_s, out_index: int = 2) -> np.ndarray:
-    eye = np.eye(a_cl.shape[0])
-    return np.array([np.linalg.solve(1j * w * eye - a_cl, b_ref)[out_index] for w in omega_rad_s])
-
-
 def frequency_response(ctx: Context) -> list[Row]:
     """Fig. 10: bandwidth of ψ_d -> ψ per W_su; a sine sweep of the nonlinear MuJoCo loop."""
     from controllers import nhsf
@@ -190,18 +174,10 @@ def frequency_response(ctx: Context) -> list[Row]:
         )  # fmt: skip
     # sine sweep, W_su = 1, second-order law, no noise, against the linear loop with servo
     law = nhsf.steering_controller(ctx.vehicle.params, order=2, wsu=1.0)
-    a_cl, b_ref = _servo_loop(lin, law.synthesis.linear_gain)
-    amp = math.radians(SWEEP_AMPLITUDE_DEG)
     gains, phases = [], []
     for w in SWEEP_OMEGAS_RAD_S:
-        period = 2 * math.pi / w
-        duration = 60.0 + 3 * period
-        record = run_steering(law, lambda t, w=w: amp * math.sin(w * t), duration,
-                              sim=Simulator(ctx.vehicle))  # fmt: skip
-        keep = record["t_s"] >= duration - 2 * period
-        g, p = analysis.sine_gain_phase(record["t_s"][keep], record["yaw_desired_rad"][keep],
-                                        record["yaw_rad"][keep], w)  # fmt: skip
-        h = _response(a_cl, b_ref, [w])[0]
+        g, p = experiments.sine_sweep_point(law, ctx.vehicle, w, math.radians(SWEEP_AMPLITUDE_DEG))
+        h = experiments.servo_loop_response(lin, law.synthesis.linear_gain, [w])[0]
         gains.append(g)
         phases.append(p)
         rows.append(
