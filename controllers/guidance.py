@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from auvsim.frames import wrap_angle
 from controllers.paths import Path
 
 __all__ = [
@@ -40,24 +41,11 @@ __all__ = [
     "path_frame_errors",
     "serret_frenet_rates",
     "update_rate",
-    "wrap_angle",
 ]
 
 
 class GuidanceError(ValueError):
     """Bad guidance input (lookahead, time going backwards, ...); names the field."""
-
-
-def wrap_angle(angle_rad):
-    """Wrap to (-pi, pi] [rad]; works on floats and arrays."""
-    wrapped = np.mod(np.asarray(angle_rad, dtype=float) + np.pi, 2 * np.pi) - np.pi
-    wrapped = np.where(wrapped == -np.pi, np.pi, wrapped)
-    return float(wrapped) if np.ndim(wrapped) == 0 else wrapped
-
-
-def _wrap_scalar(a: float) -> float:
-    w = math.remainder(a, 2 * math.pi)  # in [-pi, pi]
-    return math.pi if w == -math.pi else w
 
 
 def check_lookahead(lookahead_m, field: str = "guidance.lookahead_m") -> float:
@@ -116,7 +104,7 @@ def path_frame_errors(position_ned_m, path_position_ned_m, psi_r_rad):
 def guidance_heading(psi_r_rad, x_err_m, y_err_m, u_m_s, v_m_s, lookahead_m):
     """Desired yaw, paper eq. (26): ``psi_r - atan(v/u) - atan(y / sqrt(Xi^2 + x^2))`` [rad].
 
-    Not wrapped (add :func:`wrap_angle` where needed). ``lookahead_m`` must be > 0.
+    Not wrapped (add :func:`auvsim.frames.wrap_angle` where needed). ``lookahead_m`` must be > 0.
     """
     xi = check_lookahead(lookahead_m)
     return (
@@ -265,7 +253,7 @@ class PathFollower:
         s_dot = speed * (root + x_err) / math.sqrt(root * root + y_err * y_err)
         self._param_rate = s_dot / pt.planar_speed
         return GuidanceOutput(
-            psi_d_rad=_wrap_scalar(psi_d),
+            psi_d_rad=wrap_angle(psi_d),
             z_d_m=float(pt.position_ned_m[2]),
             x_err_m=float(x_err),
             y_err_m=float(y_err),

@@ -10,6 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from auvsim.frames import wrap_angle
 from controllers.guidance import (
     GuidanceError,
     PathFollower,
@@ -18,7 +19,6 @@ from controllers.guidance import (
     path_frame_errors,
     serret_frenet_rates,
     update_rate,
-    wrap_angle,
 )
 from controllers.paths import (
     CirclePath,
