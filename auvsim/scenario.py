@@ -50,13 +50,9 @@ values or the nearest valid name.
 
 from __future__ import annotations
 
-import difflib
 import math
-import tomllib
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -68,6 +64,7 @@ from auvsim.noise import (
     band_limited_white_noise,
     spawn_rngs,
 )
+from auvsim.tomlconfig import Section, nearest, parse_toml, read_scenario_text, shipped_names
 
 __all__ = [
     "ControllerConfig",
@@ -78,6 +75,8 @@ __all__ = [
     "Scenario",
     "list_scenarios",
     "load_scenario",
+    "parse_controller",
+    "parse_run",
     "parse_scenario",
 ]
 
@@ -207,66 +206,8 @@ class Scenario:
 # parsing
 
 
-def _nearest(word: str, valid) -> str:
-    valid = list(valid)
-    best = difflib.get_close_matches(word, valid, n=1, cutoff=0.0)
-    hint = f"did you mean '{best[0]}'? " if best else ""
-    return f"{hint}(valid: {', '.join(valid)})"
-
-
-class _Section:
-    """Reads typed keys out of one TOML table and rejects the ones left over."""
-
-    def __init__(self, source: str, name: str, table: Any, valid: tuple[str, ...]):
-        self.source, self.name = source, name
-        if not isinstance(table, dict):
-            raise ConfigError(f"{source}: [{name}] must be a table, got {type(table).__name__}")
-        for key in table:
-            if key not in valid:
-                raise ConfigError(
-                    f"{source}: unknown key '{key}' in [{name}]; {_nearest(key, valid)}"
-                )
-        self.table = table
-
-    def where(self, key: str) -> str:
-        return f"{self.source}: [{self.name}] {key}"
-
-    def number(self, key: str, default: float) -> float:
-        value = self.table.get(key, default)
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ConfigError(f"{self.where(key)} = {value!r}: expected a number")
-        value = float(value)
-        if not math.isfinite(value):
-            raise ConfigError(f"{self.where(key)} = {value!r}: expected a finite number")
-        return value
-
-    def positive(self, key: str, default: float, unit: str = "") -> float:
-        value = self.number(key, default)
-        if value <= 0:
-            raise ConfigError(f"{self.where(key)} = {value!r}: expected > 0{unit}")
-        return value
-
-    def integer(self, key: str, default: int, minimum: int) -> int:
-        value = self.table.get(key, default)
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"{self.where(key)} = {value!r}: expected an integer >= {minimum}")
-        if value < minimum:
-            raise ConfigError(f"{self.where(key)} = {value!r}: expected an integer >= {minimum}")
-        return value
-
-    def choice(self, key: str, default: str, choices: tuple[str, ...]) -> str:
-        value = self.table.get(key, default)
-        if not isinstance(value, str):
-            raise ConfigError(f"{self.where(key)} = {value!r}: expected one of {choices}")
-        if value not in choices:
-            raise ConfigError(
-                f"{self.where(key)}: unknown value '{value}'; {_nearest(value, choices)}"
-            )
-        return value
-
-
-def _run(source: str, table) -> RunConfig:
-    s = _Section(source, "run", table, tuple(RunConfig.__dataclass_fields__))
+def parse_run(source: str, table) -> RunConfig:
+    s = Section(source, "run", table, tuple(RunConfig.__dataclass_fields__))
     d = RunConfig()
     timestep = s.positive("timestep_s", d.timestep_s, " s")
     period = s.positive("control_period_s", d.control_period_s, " s")
@@ -287,8 +228,8 @@ def _run(source: str, table) -> RunConfig:
     )
 
 
-def _controller(source: str, table) -> ControllerConfig:
-    s = _Section(source, "controller", table, tuple(ControllerConfig.__dataclass_fields__))
+def parse_controller(source: str, table) -> ControllerConfig:
+    s = Section(source, "controller", table, tuple(ControllerConfig.__dataclass_fields__))
     d = ControllerConfig()
     limit = s.number("fin_limit_deg", d.fin_limit_deg)
     if not 0 < limit <= 90:
@@ -303,7 +244,7 @@ def _controller(source: str, table) -> ControllerConfig:
 
 
 def _reference(source: str, table) -> ReferenceConfig:
-    s = _Section(source, "reference", table, tuple(ReferenceConfig.__dataclass_fields__))
+    s = Section(source, "reference", table, tuple(ReferenceConfig.__dataclass_fields__))
     d = ReferenceConfig()
     yaw = s.table.get("yaw_deg", list(d.yaw_deg))
     if (
@@ -322,7 +263,7 @@ def _reference(source: str, table) -> ReferenceConfig:
 
 
 def _noise(source: str, name: str, table, default: NoiseConfig) -> NoiseConfig:
-    s = _Section(source, name, table, tuple(NoiseConfig.__dataclass_fields__))
+    s = Section(source, name, table, tuple(NoiseConfig.__dataclass_fields__))
     kind = s.choice("kind", default.kind, NOISE_KINDS)
     allowed = NOISE_KEYS[kind]
     for key in s.table:
@@ -362,7 +303,7 @@ def _noise(source: str, name: str, table, default: NoiseConfig) -> NoiseConfig:
 
 
 def _disturbance(source: str, table) -> DisturbanceConfig:
-    s = _Section(source, "disturbance", table, tuple(DisturbanceConfig.__dataclass_fields__))
+    s = Section(source, "disturbance", table, tuple(DisturbanceConfig.__dataclass_fields__))
     d = DisturbanceConfig()
     return DisturbanceConfig(
         c_s1=s.number("c_s1", d.c_s1),
@@ -377,8 +318,8 @@ def _disturbance(source: str, table) -> DisturbanceConfig:
 
 
 _SECTIONS = {
-    "run": _run,
-    "controller": _controller,
+    "run": parse_run,
+    "controller": parse_controller,
     "reference": _reference,
     "disturbance": _disturbance,
 }
@@ -390,7 +331,7 @@ def scenario_from_dict(data: dict, name: str = "scenario", source: str = "<dict>
     for key in data:
         if key not in _TOP_KEYS:
             raise ConfigError(
-                f"{source}: unknown section or key '{key}'; {_nearest(key, _TOP_KEYS)}"
+                f"{source}: unknown section or key '{key}'; {nearest(key, _TOP_KEYS)}"
             )
     description = data.get("description", "")
     if not isinstance(description, str):
@@ -408,22 +349,14 @@ def parse_scenario(text: str, name: str = "scenario", source: str = "<string>") 
         Malformed TOML (message has ``source`` and the line and column), unknown key, or a
         value out of range.
     """
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{source}: malformed TOML: {exc}") from exc
+    data = parse_toml(text, source)
     return scenario_from_dict(data, name=name, source=source)
 
 
-def _shipped_dir():
-    return resources.files("auvsim") / "scenarios"
-
-
 def list_scenarios() -> list[str]:
-    """Names of the scenarios shipped in ``auvsim/scenarios/``."""
-    return sorted(
-        p.name[: -len(".toml")] for p in _shipped_dir().iterdir() if p.name.endswith(".toml")
-    )
+    """Names of the steering scenarios shipped in ``auvsim/scenarios/`` (files not starting
+    with ``path_``; those are :mod:`auvsim.path_scenario` ones)."""
+    return shipped_names(path_scenarios=False)
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
@@ -431,24 +364,5 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
 
     A string is taken as a path if it ends in ``.toml`` or contains a path separator.
     """
-    text_form = str(name_or_path)
-    is_path = isinstance(name_or_path, Path) or text_form.endswith(".toml") or "/" in text_form
-    if is_path:
-        path = Path(name_or_path)
-        if not path.is_file():
-            raise ConfigError(f"{path}: scenario file not found")
-        try:
-            text = path.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ConfigError(f"{path}: cannot read scenario file: {exc}") from exc
-        return parse_scenario(text, name=path.stem, source=str(path))
-    names = list_scenarios()
-    if text_form not in names:
-        raise ConfigError(
-            f"unknown scenario '{text_form}'; {_nearest(text_form, names)} "
-            "-- or give a path to a .toml file"
-        )
-    resource = _shipped_dir() / f"{text_form}.toml"
-    return parse_scenario(
-        resource.read_text(encoding="utf-8"), name=text_form, source=str(resource)
-    )
+    text, name, source = read_scenario_text(name_or_path, list_scenarios())
+    return parse_scenario(text, name=name, source=source)
