@@ -146,6 +146,8 @@ class GuidanceOutput:
         Path angle at ``s_r`` [rad].
     curvature_1_m : float
         Path curvature ``p_c(s_r)`` [1/m].
+    target_ned_m : numpy.ndarray
+        Virtual-target position ``p(s_r)``, NED [m].
     """
 
     psi_d_rad: float
@@ -157,6 +159,7 @@ class GuidanceOutput:
     s_dot_m_s: float
     psi_r_rad: float
     curvature_1_m: float
+    target_ned_m: np.ndarray
 
 
 class PathFollower:
@@ -262,4 +265,5 @@ class PathFollower:
             s_dot_m_s=s_dot,
             psi_r_rad=pt.psi_r_rad,
             curvature_1_m=pt.curvature_1_m,
+            target_ned_m=pt.position_ned_m,
         )

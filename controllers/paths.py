@@ -680,7 +680,7 @@ def closest_parameter(path: Path, position_ned_m, s_range=None, n_grid: int = 20
 
 #: Straight path angle. The paper (§5.2.1) gives x_D = s cos(psi_r), y_D = s sin(psi_r) from
 #: the origin but not the angle; we choose 45° (north-east), so the start (-30, 30) lies
-#: 42.4 m to port of the line. An assumption, not the paper's number.
+#: 42.4 m to starboard of the line (y_b/r = +42.4 m). An assumption, not the paper's number.
 PAPER_STRAIGHT_ANGLE_RAD = math.pi / 4
 
 #: Spline path (paper §5.2.2; its Table 3 with c_k, d_k is missing, so these are ours):
