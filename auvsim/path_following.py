@@ -81,6 +81,7 @@ def run_path_following(
     stop_at_path_end: bool = True,
     record_path: str | FilePath | None = None,
     metadata: dict | None = None,
+    observers=(),
 ) -> RunRecord:
     """Follow ``path`` at constant surge speed (paper §5.2).
 
@@ -113,6 +114,8 @@ def run_path_following(
         End the run once ``s_r`` passes the end of the path's used range.
     record_path : path, optional
         Where to save the record (NPZ); saved even if the run diverges or is interrupted.
+    observers : sequence of callable, optional
+        Live sinks called every control step as ``observer(t_s, {channel: value})``.
 
     Returns
     -------
@@ -172,24 +175,26 @@ def run_path_following(
                 xd = np.array([w, q, state.euler_rad[1], g.z_err_m])
                 stern_cmd = depth_controller(t_s, xd)
             thrust_cmd = speed_hold(t_s, u)
-            recorder.append(
-                t_s,
-                [
-                    *state_row(state),
-                    g.psi_d_rad,
-                    g.x_err_m,
-                    g.y_err_m,
-                    g.z_err_m,
-                    g.s_r,
-                    g.s_dot_m_s,
-                    g.psi_r_rad,
-                    *g.target_ned_m.tolist(),
-                    *preview[min(k, len(preview) - 1)].tolist(),
-                    rudder_cmd,
-                    stern_cmd,
-                    thrust_cmd,
-                ],
-            )
+            row = [
+                *state_row(state),
+                g.psi_d_rad,
+                g.x_err_m,
+                g.y_err_m,
+                g.z_err_m,
+                g.s_r,
+                g.s_dot_m_s,
+                g.psi_r_rad,
+                *g.target_ned_m.tolist(),
+                *preview[min(k, len(preview) - 1)].tolist(),
+                rudder_cmd,
+                stern_cmd,
+                thrust_cmd,
+            ]
+            recorder.append(t_s, row)
+            if observers:
+                named = dict(zip(PATH_FOLLOWING_CHANNELS, row, strict=True))
+                for observer in observers:
+                    observer(t_s, named)
             if k == steps:
                 break
             if stop_at_path_end and follower.at_end:
@@ -208,6 +213,7 @@ def run_path_scenario(
     record_path: str | FilePath | None = None,
     controllers: tuple[Controller, Controller | None] | None = None,
     sim: Simulator | None = None,
+    observers=(),
 ) -> RunRecord:
     """Run a :class:`auvsim.path_scenario.PathScenario` (or a name / TOML path of one).
 
@@ -222,6 +228,8 @@ def run_path_scenario(
         Where to save the record (NPZ), also on divergence or interrupt.
     controllers : (steering, depth or None), optional
         Default :func:`auvsim.path_controllers.path_controllers` of ``[controller] kind``.
+    observers : sequence of callable, optional
+        Live sinks, see :func:`run_path_following`.
     sim : Simulator, optional
         Default: a new simulator with the scenario's timestep and control period.
     """
@@ -253,4 +261,5 @@ def run_path_scenario(
             "seed": run.seed if seed is None else int(seed),
             "controller": scenario.controller.kind if controllers is None else "custom",
         },
+        observers=observers,
     )

@@ -224,11 +224,23 @@ def robustness(ctx: Context) -> list[Row]:
     return rows
 
 
+def path_following(ctx: Context) -> list[Row]:
+    """§5.2, Figs 13-15 and Table 4: straight, spline and 3-D circle paths, NHSF and AFPID."""
+    from auvsim import path_experiments
+
+    results = path_experiments.run_all()
+    for (path, kind), record in results.items():
+        ctx.save_run(f"path_{path}_{kind}", record)
+    ctx.figures += path_experiments.plot_all(results, ctx.out_dir)
+    return path_experiments.table4_rows(results)
+
+
 EXPERIMENTS: dict[str, Callable[[Context], list[Row]]] = {
     "synthesis": synthesis,
     "steering": steering_sweep,
     "frequency": frequency_response,
     "robustness": robustness,
+    "paths": path_following,
 }
 
 

@@ -12,7 +12,11 @@ import numpy as np
 
 from auvsim import experiments
 from auvsim.errors import AuvsimError, ConfigError
+from auvsim.path_experiments import path_metrics
+from auvsim.path_following import run_path_scenario
+from auvsim.path_scenario import is_path_scenario, list_path_scenarios, load_path_scenario
 from auvsim.scenario import list_scenarios, load_scenario
+from auvsim.simulator import Simulator
 from auvsim.vehicle import DEFAULT_MODEL, load_vehicle
 from telemetry.record import RunRecord
 
@@ -69,11 +73,13 @@ def _rerun_sink(args, name: str, vehicle):
 
 def _run(args) -> int:
     if args.list:
-        print("\n".join(list_scenarios()))
+        print("\n".join([*list_scenarios(), *list_path_scenarios()]))
         return 0
     if not args.scenario:
-        raise ConfigError(f"run: expected a scenario name ({', '.join(list_scenarios())}) or path")
-    scenario = load_scenario(args.scenario)
+        names = ", ".join([*list_scenarios(), *list_path_scenarios()])
+        raise ConfigError(f"run: expected a scenario name ({names}) or a TOML path")
+    is_path = is_path_scenario(args.scenario)
+    scenario = (load_path_scenario if is_path else load_scenario)(args.scenario)
     if args.duration is not None:
         if not (math.isfinite(args.duration) and args.duration > 0):
             raise ConfigError(f"--duration {args.duration}: expected a finite value > 0 s")
@@ -88,13 +94,7 @@ def _run(args) -> int:
         live = sink is not None and sink.mode != "save"
         record = None
         try:
-            record = experiments.run_scenario(
-                scenario,
-                seed=args.seed,
-                vehicle=vehicle,
-                record_path=path,
-                observers=[sink.log_row] if live else (),
-            )
+            record = _run_any(scenario, is_path, args.seed, vehicle, path, sink if live else None)
         except (AuvsimError, KeyboardInterrupt) as exc:
             record = getattr(exc, "record", None)
             raise
@@ -110,12 +110,33 @@ def _run(args) -> int:
     return 0
 
 
+def _run_any(scenario, is_path: bool, seed, vehicle, path: Path, live_sink) -> RunRecord:
+    observers = [live_sink.log_row] if live_sink is not None else ()
+    if not is_path:
+        return experiments.run_scenario(
+            scenario, seed=seed, vehicle=vehicle, record_path=path, observers=observers
+        )
+    run = scenario.run
+    sim = Simulator(vehicle, timestep_s=run.timestep_s, control_period_s=run.control_period_s)
+    return run_path_scenario(scenario, seed=seed, record_path=path, sim=sim, observers=observers)
+
+
 def _summary(name: str, record: RunRecord, path: Path, wall_s: float) -> None:
-    error_deg = np.degrees(experiments.steering_error_state(record)[:, 2])
     t_end = record["t_s"][-1]
     print(f"{name}: {len(record)} samples over {t_end:.1f} s simulated")
-    print(f"  final yaw error      {error_deg[-1]:+.4f} deg")
-    print(f"  yaw MSE              {np.mean(np.radians(error_deg) ** 2):.3g} rad^2")
+    if "x_error_m" in record.channels:
+        m = path_metrics(record)
+        converged = m["convergence_time_s"]
+        print(
+            f"  path error < 0.5 m   {'never' if converged is None else f'from {converged:.1f} s'}"
+        )
+        print(f"  MSE x/y/z            {m['mse_x_m2']:.3g} / {m['mse_y_m2']:.3g} / "
+              f"{m['mse_z_m2']:.3g} m^2")  # fmt: skip
+        print(f"  max |stern|          {np.degrees(np.abs(record['stern_rad']).max()):.2f} deg")
+    else:
+        error_deg = np.degrees(experiments.steering_error_state(record)[:, 2])
+        print(f"  final yaw error      {error_deg[-1]:+.4f} deg")
+        print(f"  yaw MSE              {np.mean(np.radians(error_deg) ** 2):.3g} rad^2")
     print(f"  max |rudder|         {np.degrees(np.abs(record['rudder_rad']).max()):.2f} deg")
     print(f"  mean surge speed     {record['u_m_s'].mean():.3f} m/s")
     print(f"  wall time            {wall_s:.2f} s ({t_end / wall_s:.0f}x real time)")
