@@ -20,6 +20,7 @@ and the caller's run continues.
 
 from __future__ import annotations
 
+import os
 import select
 import socket
 import sys
@@ -27,13 +28,15 @@ import time
 import warnings
 from dataclasses import dataclass
 
+import pymavlink
 from pymavlink.dialects.v20 import common as mavlink
 
 SCHEMES = ("udpout", "udpin", "tcp")
 ACCEPTED_FORMS = "udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT"
 CONNECT_TIMEOUT_S = 2.0
 _RECV_BYTES = 65535
-_INTERNAL_PATHS = ("/telemetry/", "/pymavlink/")
+#: Source folders whose frames warnings skip, so that they point at the caller's code.
+_INTERNAL_PATHS = (os.path.dirname(__file__), os.path.dirname(pymavlink.__file__))
 
 
 class MavlinkUrlError(ValueError):
@@ -48,7 +51,7 @@ def caller_stacklevel() -> int:
     """``warnings.warn`` stacklevel of the first frame outside telemetry and pymavlink."""
     frame, level = sys._getframe(1), 1
     while frame is not None and any(
-        part in frame.f_code.co_filename.replace("\\", "/") for part in _INTERNAL_PATHS
+        frame.f_code.co_filename.startswith(path) for path in _INTERNAL_PATHS
     ):
         frame, level = frame.f_back, level + 1
     return level

@@ -110,6 +110,9 @@ class ActuatorScaling:
         return normalised * (self.thrust_forward_n if normalised >= 0 else self.thrust_reverse_n)
 
 
+DEFAULT_SCALING = ActuatorScaling()
+
+
 def _clip1(x: float) -> float:
     if not math.isfinite(x):
         return 0.0
@@ -285,7 +288,7 @@ def global_position_int_fields(t_s: float, row: Mapping[str, float], origin=DEFA
 
 
 def vfr_hud_fields(
-    row: Mapping[str, float], origin_alt_m: float = 0.0, scaling=ActuatorScaling()
+    row: Mapping[str, float], origin_alt_m: float = 0.0, scaling=DEFAULT_SCALING
 ) -> dict:
     """VFR_HUD: water speed |(u, v, w)| (no current), ground speed, heading, throttle, alt.
 
@@ -304,9 +307,7 @@ def vfr_hud_fields(
     }
 
 
-def servo_output_raw_fields(
-    t_s: float, row: Mapping[str, float], scaling=ActuatorScaling()
-) -> dict:
+def servo_output_raw_fields(t_s: float, row: Mapping[str, float], scaling=DEFAULT_SCALING) -> dict:
     """SERVO_OUTPUT_RAW: servo1 rudder, servo2 stern plane, servo3 thrust [us PWM].
 
     See :class:`ActuatorScaling`; servos 4..8 are 0 (unused, per the MAVLink spec).
