@@ -419,6 +419,8 @@ class HilBridge:
             self._heard = True
             self._last_reply = now
             self.link_ok = True
+        elif self.link_ok and not self.link.available:
+            self._silent("the link is down")
         elif self.lockstep and self.link_ok:
             self._silent(
                 f"no actuator message within {timeout:.3g} s of HIL_SENSOR at t = {t_s:.3f} s"

@@ -389,6 +389,9 @@ class MavlinkSink:
         self._last_heartbeat = -1
         self._last_t = -math.inf
         self.rows_sent = 0
+        #: The latest messages from the ground station (at most ``keep_received``).
+        self.received: list = []
+        self.keep_received = 100
 
     @property
     def url(self) -> str:
@@ -418,6 +421,8 @@ class MavlinkSink:
     def send_row(self, t_s: float, row: Mapping[str, float]) -> None:
         """Send every telemetry message of one row now (no rate limiting, no heartbeat)."""
         mav = self.link.mav
+        self.received.extend(self.link.receive(0.0))  # udpin: learn the ground station
+        del self.received[: -self.keep_received]
         mav.attitude_send(**attitude_fields(t_s, row))
         mav.local_position_ned_send(**local_position_ned_fields(t_s, row))
         mav.global_position_int_send(**global_position_int_fields(t_s, row, self.origin))

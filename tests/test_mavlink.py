@@ -282,6 +282,22 @@ def test_sink_udp_round_trip_decodes_the_row_at_the_configured_rate():
     )
 
 
+def test_sink_udpin_answers_the_ground_station_that_spoke_first():
+    port = free_port()
+    with MavlinkSink(f"udpin:127.0.0.1:{port}") as sink:
+        sink.log_row(0.0, make_row())  # nobody to send to yet: dropped
+        gcs = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", dialect="common")
+        try:
+            gcs.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            time.sleep(0.05)
+            sink.log_row(0.1, make_row(down_m=3.0))
+            messages = drain(gcs)
+        finally:
+            gcs.close()
+    assert [m.get_type() for m in sink.received] == ["HEARTBEAT"]
+    assert [m.z for m in messages if m.get_type() == "LOCAL_POSITION_NED"] == [3.0]
+
+
 def test_sink_unreachable_endpoint_warns_once_and_keeps_going():
     port = free_port()  # nobody listens: ICMP port unreachable on loopback
     with warnings.catch_warnings(record=True) as caught:
@@ -397,6 +413,32 @@ def test_silent_autopilot_gives_one_warning_fail_safe_and_a_complete_record(tmp_
     assert saved["rudder_cmd_rad"][:5] == pytest.approx([math.radians(-9.0)] * 5)
     assert saved["thrust_cmd_n"][:5] == pytest.approx([750.0] * 5)
     assert np.all(saved["rudder_cmd_rad"][5:] == 0.0) and np.all(saved["thrust_cmd_n"][5:] == 0.0)
+
+
+def test_hil_real_time_run_and_unreachable_autopilot(tmp_path, capsys):
+    controls = [0.0] * 16
+    controls[2] = 0.2
+    with FakeAutopilot(controls) as autopilot:
+        argv = ["hil", "--autopilot", f"tcp:127.0.0.1:{autopilot.port}", "--duration", "0.5"]
+        assert main([*argv, "--rate", "50", "--out", str(tmp_path)]) == 0
+    record = RunRecord.load(tmp_path / "hil.npz")
+    assert len(record) == 26 and record.metadata["lockstep"] is False
+    # Free running: replies arrive a step or so late, then every command is the mapped one.
+    assert record.metadata["replies"] > 0 and record["rudder_cmd_rad"][-1] == pytest.approx(
+        math.radians(-9.0)
+    )
+    port = free_port(socket.SOCK_STREAM)  # nobody listens
+    assert (
+        main(
+            ["hil", "--autopilot", f"tcp:127.0.0.1:{port}", "--duration", "0.2"]
+            + ["--out", str(tmp_path)]
+        )
+        == 0
+    )
+    out = capsys.readouterr().out
+    assert (
+        out.count("warning") == 2 and "link is down" in out and "fail-safe steps      3 of 3" in out
+    )
 
 
 class ManualClock:

@@ -46,6 +46,12 @@ def register(subparsers) -> None:
     parser.add_argument("--model", type=Path, default=DEFAULT_MODEL, help="MJCF model file")
     parser.add_argument("--speed", type=float, default=2.0, help="initial surge speed [m/s]")
     parser.add_argument(
+        "--rate",
+        type=float,
+        default=10.0,
+        help="sensor/actuator exchange rate = control rate [Hz] (PX4 wants >= 100)",
+    )
+    parser.add_argument(
         "--lockstep",
         action="store_true",
         help="wait for the autopilot's reply each step instead of running in real time",
@@ -153,21 +159,29 @@ def _loop(bridge, sim, state, steps, recorder, realtime) -> None:
 
 
 def _run(args) -> int:
+    if not (math.isfinite(args.rate) and args.rate > 0):
+        raise ConfigError(f"--rate = {args.rate!r}: expected a finite value > 0 Hz")
+    vehicle = load_vehicle(args.model)
+    period_s = 1.0 / args.rate
+    timestep_s = period_s if period_s < vehicle.model.opt.timestep else None
     try:
-        bridge = HilBridge(
-            args.autopilot,
-            timeout_s=args.timeout,
-            lockstep=args.lockstep,
-            startup_timeout_s=args.startup_timeout,
-            failsafe=args.failsafe,
-            origin=tuple(args.origin),
-        )
-    except (MavlinkUrlError, ValueError) as exc:
-        raise ConfigError(f"--autopilot/--timeout/--origin: {exc}") from None
-    sim = Simulator(load_vehicle(args.model))
+        sim = Simulator(vehicle, control_period_s=period_s, timestep_s=timestep_s)
+    except ConfigError as exc:
+        raise ConfigError(f"--rate = {args.rate:g} Hz: {exc}") from None
     path = args.out / "hil.npz"
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
+        try:
+            bridge = HilBridge(
+                args.autopilot,
+                timeout_s=args.timeout,
+                lockstep=args.lockstep,
+                startup_timeout_s=args.startup_timeout,
+                failsafe=args.failsafe,
+                origin=tuple(args.origin),
+            )
+        except (MavlinkUrlError, ValueError) as exc:
+            raise ConfigError(f"--autopilot/--timeout/--origin: {exc}") from None
         try:
             record = run_hil(
                 bridge,
