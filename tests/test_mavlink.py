@@ -50,6 +50,7 @@ from telemetry.record import RunRecord
 from telemetry.rerun_sink import euler_zyx_to_quat_xyzw
 
 ORIGIN = (38.6916, -9.2160, 0.0)
+ACCEPT_TIMEOUT_S = 30.0
 SOCKET_TIMEOUT_S = 2.0
 
 
@@ -321,7 +322,9 @@ class FakeAutopilot(threading.Thread):
     def __init__(self, controls=None, answers=None):
         super().__init__(daemon=True)
         self.server = socket.create_server(("127.0.0.1", 0))
-        self.server.settimeout(SOCKET_TIMEOUT_S)
+        # accept() waits while `main` imports every command module (seconds on a loaded
+        # 2-core machine); still bounded
+        self.server.settimeout(ACCEPT_TIMEOUT_S)
         self.port = self.server.getsockname()[1]
         self.controls = controls or [0.0] * 16
         self.answers = math.inf if answers is None else answers

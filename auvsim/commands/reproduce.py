@@ -4,8 +4,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from auvsim.reproduce import EXPERIMENTS, reproduce
-from auvsim.vehicle import DEFAULT_MODEL, load_vehicle
+from auvsim.vehicle import DEFAULT_MODEL
+
+#: Names of auvsim.reproduce.EXPERIMENTS (kept here so that --help needs no heavy import;
+#: tests/test_reproduce.py checks that they agree).
+EXPERIMENT_NAMES = ("synthesis", "steering", "frequency", "robustness", "paths")
 
 
 def register(subparsers) -> None:
@@ -17,7 +20,7 @@ def register(subparsers) -> None:
     )
     parser.add_argument("--out", type=Path, default=Path("reproduction"), help="output directory")
     parser.add_argument(
-        "--only", nargs="+", choices=list(EXPERIMENTS), help="run only these experiments"
+        "--only", nargs="+", choices=EXPERIMENT_NAMES, help="run only these experiments"
     )
     parser.add_argument("--no-rerun", action="store_true", help="skip the .rrd recordings")
     parser.add_argument("--model", type=Path, default=DEFAULT_MODEL, help="MJCF model file")
@@ -25,6 +28,9 @@ def register(subparsers) -> None:
 
 
 def _run(args) -> int:
+    from auvsim.reproduce import reproduce
+    from auvsim.vehicle import load_vehicle
+
     report = reproduce(
         args.out,
         only=tuple(args.only) if args.only else None,

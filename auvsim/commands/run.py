@@ -8,17 +8,11 @@ from contextlib import ExitStack
 from dataclasses import replace
 from pathlib import Path
 
-import numpy as np
-
-from auvsim import experiments
 from auvsim.errors import AuvsimError, ConfigError
-from auvsim.path_experiments import path_metrics
-from auvsim.path_following import run_path_scenario
-from auvsim.path_scenario import is_path_scenario, list_path_scenarios, load_path_scenario
-from auvsim.scenario import list_scenarios, load_scenario
-from auvsim.simulator import Simulator
-from auvsim.vehicle import DEFAULT_MODEL, load_vehicle
-from telemetry.record import RunRecord
+from auvsim.vehicle import DEFAULT_MODEL
+
+# The experiment machinery (sympy, scipy, matplotlib) is imported when the command runs, so
+# that `auvsim --help` and the other commands start fast.
 
 RERUN_MODES = ("save", "spawn", "serve", "connect")
 
@@ -72,6 +66,10 @@ def _rerun_sink(args, name: str, vehicle):
 
 
 def _run(args) -> int:
+    from auvsim.path_scenario import is_path_scenario, list_path_scenarios, load_path_scenario
+    from auvsim.scenario import list_scenarios, load_scenario
+    from auvsim.vehicle import load_vehicle
+
     if args.list:
         print("\n".join([*list_scenarios(), *list_path_scenarios()]))
         return 0
@@ -110,7 +108,11 @@ def _run(args) -> int:
     return 0
 
 
-def _run_any(scenario, is_path: bool, seed, vehicle, path: Path, live_sink) -> RunRecord:
+def _run_any(scenario, is_path: bool, seed, vehicle, path: Path, live_sink):
+    from auvsim import experiments
+    from auvsim.path_following import run_path_scenario
+    from auvsim.simulator import Simulator
+
     observers = [live_sink.log_row] if live_sink is not None else ()
     if not is_path:
         return experiments.run_scenario(
@@ -121,7 +123,12 @@ def _run_any(scenario, is_path: bool, seed, vehicle, path: Path, live_sink) -> R
     return run_path_scenario(scenario, seed=seed, record_path=path, sim=sim, observers=observers)
 
 
-def _summary(name: str, record: RunRecord, path: Path, wall_s: float) -> None:
+def _summary(name: str, record, path: Path, wall_s: float) -> None:
+    import numpy as np
+
+    from auvsim import experiments
+    from auvsim.path_experiments import path_metrics
+
     t_end = record["t_s"][-1]
     print(f"{name}: {len(record)} samples over {t_end:.1f} s simulated")
     if "x_error_m" in record.channels:
