@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import math
+import socket
 
+import pytest
 from rerun.chunk import RrdReader
 
 from auvsim.cli import main
@@ -63,3 +65,36 @@ def test_diverging_run_keeps_its_record_and_rerun_recording(tmp_path, capsys):
         if chunk.entity_path == "/plots/yaw_rad/yaw" and not chunk.is_static:
             rows += chunk.to_record_batch().num_rows
     assert rows == len(record), "the .rrd holds every recorded row of the diverged run"
+
+
+def test_run_streams_mavlink_to_a_loopback_ground_station(tmp_path):
+    from pymavlink.dialects.v20 import common as mavlink
+
+    scenario = tmp_path / "gcs.toml"
+    scenario.write_text('[controller]\nkind = "afpid"\n[run]\nduration_s = 3\n')
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as gcs:
+        gcs.bind(("127.0.0.1", 0))
+        gcs.settimeout(2.0)
+        url = f"udpout:127.0.0.1:{gcs.getsockname()[1]}"
+        assert main(["run", str(scenario), "--out", str(tmp_path), "--mavlink", url]) == 0
+        parser = mavlink.MAVLink(None)
+        messages = []
+        for _ in range(200):  # bounded: at most 200 datagrams or a 2 s silence
+            try:
+                data = gcs.recv(65535)
+            except TimeoutError:
+                break
+            messages += parser.parse_buffer(data) or []
+    record = RunRecord.load(tmp_path / "gcs.npz")
+    attitude = [m for m in messages if m.get_type() == "ATTITUDE"]
+    assert any(m.get_type() == "HEARTBEAT" for m in messages)
+    assert len(attitude) >= 20  # 10 Hz of sim time over 3 s
+    by_time = {round(t * 1000): y for t, y in zip(record["t_s"], record["yaw_rad"])}
+    for m in attitude:
+        assert m.yaw == pytest.approx(by_time[m.time_boot_ms], abs=1e-6)
+
+
+def test_bad_mavlink_url_names_the_accepted_forms(tmp_path, capsys):
+    assert main(["run", "steering", "--mavlink", "bogus:1", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "bogus:1" in err and "udpout:HOST:PORT" in err

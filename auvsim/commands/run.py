@@ -40,6 +40,11 @@ def register(subparsers) -> None:
     parser.add_argument(
         "--rerun-rate", type=float, default=10.0, help="live rerun rows per simulated second"
     )
+    parser.add_argument(
+        "--mavlink",
+        metavar="URL",
+        help="stream telemetry over MAVLink for a ground station, e.g. udpout:127.0.0.1:14550",
+    )
     parser.set_defaults(func=_run)
 
 
@@ -90,9 +95,12 @@ def _run(args) -> int:
         if sink is not None:
             stack.enter_context(sink)
         live = sink is not None and sink.mode != "save"
+        observers = [sink.log_row] if live else []
+        if args.mavlink:
+            observers.append(stack.enter_context(_mavlink_sink(args.mavlink)).log_row)
         record = None
         try:
-            record = _run_any(scenario, is_path, args.seed, vehicle, path, sink if live else None)
+            record = _run_any(scenario, is_path, args.seed, vehicle, path, observers)
         except (AuvsimError, KeyboardInterrupt) as exc:
             record = getattr(exc, "record", None)
             raise
@@ -108,12 +116,20 @@ def _run(args) -> int:
     return 0
 
 
-def _run_any(scenario, is_path: bool, seed, vehicle, path: Path, live_sink):
+def _mavlink_sink(url: str):
+    from telemetry.mavlink_sink import MavlinkSink
+
+    try:
+        return MavlinkSink(url)
+    except ValueError as exc:
+        raise ConfigError(f"--mavlink: {exc}") from exc
+
+
+def _run_any(scenario, is_path: bool, seed, vehicle, path: Path, observers):
     from auvsim import experiments
     from auvsim.path_following import run_path_scenario
     from auvsim.simulator import Simulator
 
-    observers = [live_sink.log_row] if live_sink is not None else ()
     if not is_path:
         return experiments.run_scenario(
             scenario, seed=seed, vehicle=vehicle, record_path=path, observers=observers
