@@ -17,7 +17,7 @@ Imports nothing from :mod:`auvsim`.
 from __future__ import annotations
 
 import math
-from functools import lru_cache
+from functools import cache
 from itertools import combinations_with_replacement
 
 import numpy as np
@@ -35,7 +35,7 @@ __all__ = [
 # ----------------------------------------------------------------------------- basis
 
 
-@lru_cache(maxsize=None)
+@cache
 def _binomial_table(n: int, degree: int) -> np.ndarray:
     """``T[i, s] = C(i + s, i)`` for i < n, s <= degree (int64)."""
     table = np.zeros((n, degree + 1), dtype=np.int64)
@@ -66,11 +66,11 @@ def _partial_rank(exponents, prefix, lo: int, degree: int, n: int) -> np.ndarray
     flat = _binomial_table(n, degree).ravel()
     upper = np.cumsum(exponents, axis=-1)
     upper += np.asarray(prefix)[..., None] if np.ndim(prefix) else prefix
-    upper += (np.arange(lo, lo + width) * (degree + 1))
+    upper += np.arange(lo, lo + width) * (degree + 1)
     return (flat[upper] - flat[upper - exponents]).sum(axis=-1)
 
 
-@lru_cache(maxsize=None)
+@cache
 def monomials(n: int, degree: int) -> np.ndarray:
     """Exponent rows of all monomials of total ``degree`` in ``n`` variables.
 
