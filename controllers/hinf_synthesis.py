@@ -49,6 +49,7 @@ __all__ = [
     "synthesize",
     "solve_game_riccati",
     "gamma_min",
+    "linear_part",
 ]
 
 #: Bumped whenever the numbers a synthesis produces could change (invalidates caches).
@@ -132,6 +133,18 @@ class PolynomialModel:
             state_names=tuple(data["state_names"]),
             order=int(data["order"]),
         )
+
+
+def linear_part(model: PolynomialModel):
+    """(F, G1, G2, H^T H, chi): the linearisation that the Riccati equation (28) uses."""
+    n = model.n
+    eye = np.eye(n, dtype=np.int64)
+    zero = np.zeros(n, dtype=np.int64)
+    f_mat = np.array([[p.coefficient(e) for e in eye] for p in model.f])
+    g1 = np.array([[p.coefficient(zero) for p in row] for row in model.g1])
+    g2 = np.array([[p.coefficient(zero) for p in row] for row in model.g2])
+    h_mat = np.array([[p.coefficient(e) for e in eye] for p in model.h1])
+    return f_mat, g1, g2, h_mat.T @ h_mat, np.asarray(model.chi, dtype=float)
 
 
 def _check_order(order) -> int:
@@ -355,8 +368,9 @@ def solve_game_riccati(f_mat, g1m, g2m, q_mat, chi, gamma: float) -> RiccatiSolu
     theta, why = _riccati_attempt(f_mat, s_mat, q_mat)
     if theta is None:
         raise SynthesisError(f"gamma = {gamma:g}: game Riccati equation (28) unsolvable: {why}")
-    residual = f_mat.T @ theta + theta @ f_mat - theta @ s_mat @ theta + q_mat
-    scale = max(1.0, float(np.max(np.abs(q_mat))))
+    parts = (f_mat.T @ theta, theta @ f_mat, theta @ s_mat @ theta, q_mat)
+    residual = parts[0] + parts[1] - parts[2] + parts[3]
+    scale = max(float(np.max(np.abs(p))) for p in parts)
     return RiccatiSolution(
         theta=theta,
         residual=float(np.max(np.abs(residual))) / scale,
@@ -448,7 +462,7 @@ class SynthesisResult:
     game_eigs : numpy.ndarray
         Eigenvalues of A_cl = F + G1 K_w + G2 K_u (the operator of the higher degrees).
     riccati_residual : float
-        max |residual of (28)| / max(1, max |H^T H|).
+        max |residual of (28)| / the largest entry of its four terms.
     model : PolynomialModel
         The expanded plant (for :meth:`hji`).
     """
@@ -476,10 +490,11 @@ class SynthesisResult:
 
     @property
     def storage_function(self) -> Polynomial:
-        total = self.storage[0]
-        for p in self.storage[1:]:
-            total = total + p
-        return total
+        """V = V[2] + ... + V[q+1]."""
+        return Polynomial(
+            np.vstack([p.exponents for p in self.storage]),
+            np.concatenate([p.coefs for p in self.storage]),
+        )
 
     def hji(self, x) -> np.ndarray:
         """HJI left side (19) of the truncated V at states ``x`` (N, n) for the model."""
@@ -564,8 +579,7 @@ def _unpairs(pairs) -> np.ndarray:
 def hji_values(model: PolynomialModel, storage: Polynomial, gamma: float, x) -> np.ndarray:
     """HJI (19) ``V_x f + |h1|^2 - u^T chi u + gamma^2 |w|^2`` at states ``x`` (N, n)."""
     x = np.atleast_2d(np.asarray(x, dtype=float))
-    n = model.n
-    grad = np.stack([storage.diff(i)(x) for i in range(n)], axis=-1)  # (N, n)
+    grad = gradient_values(storage, x)  # (N, n)
     fx = np.stack([p(x) for p in model.f], axis=-1)
     g1 = np.stack([np.stack([p(x) for p in row], axis=-1) for row in model.g1], axis=-2)
     g2 = np.stack([np.stack([p(x) for p in row], axis=-1) for row in model.g2], axis=-2)
@@ -578,6 +592,38 @@ def hji_values(model: PolynomialModel, storage: Polynomial, gamma: float, x) -> 
         - np.einsum("Ni,ij,Nj->N", u, model.chi, u)
         + gamma**2 * np.einsum("Ni,Ni->N", w, w)
     )
+
+
+def monomial_values(alg: HomogeneousAlgebra, x: np.ndarray, degree: int) -> list[np.ndarray]:
+    """Values (N, size(d)) of every basis monomial of degree d = 0..degree at points x."""
+    x = np.atleast_2d(x)
+    values = [np.ones((x.shape[0], 1))]
+    for d in range(1, degree + 1):
+        table = alg.mul_table(d - 1, 1)  # (size(d-1), n): index of x^alpha * x_j
+        out = np.empty((x.shape[0], alg.size(d)))
+        prev = values[-1]
+        for j in range(alg.n):
+            out[:, table[:, j]] = prev * x[:, j : j + 1]
+        values.append(out)
+    return values
+
+
+def gradient_values(poly: Polynomial, x) -> np.ndarray:
+    """Gradient (N, n) of a polynomial at points x (N, n), through the dense basis.
+
+    Cost ~ N * (number of monomials), instead of evaluating n derivative polynomials
+    term by term.
+    """
+    x = np.atleast_2d(np.asarray(x, dtype=float))
+    n, top = poly.nvars, max(poly.degree, 1)
+    alg = _algebra(n, top)
+    mono = monomial_values(alg, x, top - 1)
+    out = np.zeros((x.shape[0], n))
+    for d in range(1, top + 1):
+        c = alg.from_polynomial(poly, d)
+        if np.any(c):
+            out += mono[d - 1] @ alg.grad(c, d).T
+    return out
 
 
 def default_samples(n: int, count: int = 64, scale: float = 0.1, seed: int = 0) -> np.ndarray:
@@ -762,9 +808,7 @@ def synthesize(
     u_polys = [alg.to_polynomial({d: u[d][i] for d in range(1, q + 1)}) for i in range(m)]
     w_polys = [alg.to_polynomial({d: w[d][i] for d in range(1, q + 1)}) for i in range(r)]
     samples = default_samples(n) if samples is None else np.atleast_2d(samples)
-    total = storage[0]
-    for p in storage[1:]:
-        total = total + p
+    total = alg.to_polynomial({d: v[d] for d in v})
     residual = float(np.max(np.abs(hji_values(model, total, gamma, samples))))
     return SynthesisResult(
         theta=theta,

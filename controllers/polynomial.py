@@ -117,6 +117,7 @@ class HomogeneousAlgebra:
         self.max_degree = max_degree
         self._mul: dict[tuple[int, int], np.ndarray] = {}
         self._diff: dict[int, list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
+        self._order: dict[int, np.ndarray] = {}
 
     # basis ------------------------------------------------------------------
     def size(self, degree: int) -> int:
@@ -140,35 +141,63 @@ class HomogeneousAlgebra:
         if (a, b) not in self._mul:
             if a + b > self.max_degree:
                 raise ValueError(f"product degree {a + b} exceeds max_degree {self.max_degree}")
-            ea, eb = self.exponents(a), self.exponents(b)
-            table = np.empty((ea.shape[0], eb.shape[0]), dtype=np.int64)
-            chunk = max(1, 2_000_000 // max(1, eb.shape[0] * self.n))
-            for s in range(0, ea.shape[0], chunk):
-                table[s : s + chunk] = _rank(ea[s : s + chunk, None, :] + eb[None, :, :], a + b)
-            self._mul[(a, b)] = table
+            if b >= 2:
+                # x^alpha x^beta = (x^alpha x^beta') x_j with beta = beta' + e_j: two gathers
+                parent, var = self._parent(b)
+                inner = self.mul_table(a, b - 1)[:, parent]
+                self._mul[(a, b)] = self.mul_table(a + b - 1, 1)[inner, var[None, :]]
+            else:
+                ea, eb = self.exponents(a), self.exponents(b)
+                table = np.empty((ea.shape[0], eb.shape[0]), dtype=np.int64)
+                chunk = max(1, 2_000_000 // max(1, eb.shape[0] * self.n))
+                for s in range(0, ea.shape[0], chunk):
+                    table[s : s + chunk] = _rank(ea[s : s + chunk, None, :] + eb[None, :, :], a + b)
+                self._mul[(a, b)] = table
         return self._mul[(a, b)]
+
+    def _parent(self, degree: int) -> tuple[np.ndarray, np.ndarray]:
+        """Per degree-``degree`` monomial: index of beta - e_j in degree - 1, and j."""
+        exps = self.exponents(degree)
+        var = np.argmax(exps > 0, axis=1)
+        lowered = exps.copy()
+        lowered[np.arange(exps.shape[0]), var] -= 1
+        return self.rank(lowered), var
 
     def diff_tables(self, degree: int) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """Per variable i: (source index, target index in degree-1 basis, multiplier)."""
         if degree not in self._diff:
             exps = self.exponents(degree)
             tables = []
-            for i in range(self.n):
-                src = np.flatnonzero(exps[:, i] > 0)
-                lowered = exps[src].copy()
-                lowered[:, i] -= 1
-                tables.append((src, self.rank(lowered), exps[src, i].astype(float)))
+            if degree == 0:
+                empty = np.zeros(0, dtype=np.int64)
+                tables = [(empty, empty, np.zeros(0))] * self.n
+            else:
+                # every alpha with alpha_i > 0 is gamma + e_i for exactly one gamma
+                shift = self.mul_table(degree - 1, 1)
+                lowered = np.arange(shift.shape[0])
+                for i in range(self.n):
+                    src = shift[:, i]
+                    tables.append((src, lowered, exps[src, i].astype(float)))
             self._diff[degree] = tables
         return self._diff[degree]
 
     # operations -------------------------------------------------------------
     def mul(self, ca: np.ndarray, a: int, cb: np.ndarray, b: int) -> np.ndarray:
         """Product of a degree-a and a degree-b polynomial (uses only non-zero terms)."""
+        if a > b:  # one table per unordered pair of degrees
+            ca, a, cb, b = cb, b, ca, a
         ia = np.flatnonzero(ca)
         ib = np.flatnonzero(cb)
         size = self.size(a + b)
         if ia.size == 0 or ib.size == 0:
             return np.zeros(size)
+        full = ca.size * cb.size
+        if (a, b) not in self._mul and full > 4_000_000 and ia.size * ib.size * 16 < full:
+            # sparse operand and a large table: rank the few products directly, keep none
+            exps = self.exponents(a)[ia][:, None, :] + self.exponents(b)[ib][None, :, :]
+            idx = _rank(exps.reshape(-1, self.n), a + b)
+            w = np.outer(ca[ia], cb[ib]).ravel()
+            return np.bincount(idx, weights=w, minlength=size)
         table = self.mul_table(a, b)
         if ia.size * 2 > ca.size and ib.size * 2 > cb.size:
             idx, w = table, np.outer(ca, cb)
@@ -194,28 +223,35 @@ class HomogeneousAlgebra:
         """
         from scipy import sparse
 
+        rows, cols, vals = self.operator_coo(a_matrix, degree, upper_only=upper_only)
+        size = self.size(degree)
+        return sparse.csc_matrix((vals, (rows, cols)), shape=(size, size))
+
+    def operator_coo(self, a_matrix: np.ndarray, degree: int, *, upper_only: bool = False):
+        """(rows, cols, values) of :meth:`linear_operator`.
+
+        The monomial x^alpha maps to sum_ij A_ij alpha_i x^(alpha - e_i + e_j); the target
+        index is the product table of (alpha - e_i) with x_j, a gather, no ranking.
+        """
         a_matrix = np.asarray(a_matrix)
-        exps = self.exponents(degree)
         rows, cols, vals = [], [], []
-        for i, (src, _dst, mult) in enumerate(self.diff_tables(degree)):
+        shift = self.mul_table(degree - 1, 1) if degree >= 1 else None
+        for i, (src, dst, mult) in enumerate(self.diff_tables(degree)):
             if src.size == 0:
                 continue
             for j in range(i + 1 if upper_only else 0, self.n):
                 if a_matrix[i, j] == 0:
                     continue
-                target = exps[src].copy()
-                target[:, i] -= 1
-                target[:, j] += 1
-                rows.append(self.rank(target))
+                rows.append(shift[dst, j])
                 cols.append(src)
                 vals.append(mult * a_matrix[i, j])
-        size = self.size(degree)
         if not rows:
-            return sparse.csc_matrix((size, size), dtype=a_matrix.dtype)
-        return sparse.csc_matrix(
-            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-            shape=(size, size),
-        )
+            return (
+                np.zeros(0, dtype=np.int64),
+                np.zeros(0, dtype=np.int64),
+                np.zeros(0, dtype=a_matrix.dtype),
+            )
+        return np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
 
     def evaluate(self, c: np.ndarray, degree: int, x: np.ndarray) -> np.ndarray:
         """Value at points ``x`` of shape (..., n)."""
@@ -223,17 +259,26 @@ class HomogeneousAlgebra:
         mono = np.prod(x[..., None, :] ** self.exponents(degree), axis=-1)
         return mono @ c
 
+    def polynomial_order(self, degree: int) -> np.ndarray:
+        """Permutation of the degree's basis into :class:`Polynomial`'s term order (cached)."""
+        if degree not in self._order:
+            e = self.exponents(degree)
+            self._order[degree] = np.lexsort(tuple(-e[:, i] for i in reversed(range(self.n))))
+        return self._order[degree]
+
     def to_polynomial(self, pieces: dict[int, np.ndarray]) -> Polynomial:
         """Sparse :class:`Polynomial` from {degree: dense coefficient vector}."""
         exps, coefs = [], []
         for degree in sorted(pieces):
             c = np.asarray(pieces[degree], dtype=float)
+            order = self.polynomial_order(degree)
+            c = c[order]
             nz = np.flatnonzero(c)
-            exps.append(self.exponents(degree)[nz])
+            exps.append(self.exponents(degree)[order[nz]])
             coefs.append(c[nz])
         if not exps:
             return Polynomial.zero(self.n)
-        return Polynomial(np.concatenate(exps), np.concatenate(coefs))
+        return Polynomial._canonical(np.concatenate(exps), np.concatenate(coefs))
 
     def from_polynomial(self, poly: Polynomial, degree: int) -> np.ndarray:
         """Dense degree-``degree`` part of a :class:`Polynomial`."""
@@ -299,10 +344,11 @@ class _ShearTables:
         return out
 
 
-def _binomial(a: np.ndarray, t: np.ndarray) -> np.ndarray:
-    from scipy.special import comb
-
-    return comb(a, t, exact=False)
+def _binomial(a: np.ndarray, t: int) -> np.ndarray:
+    """C(a, t) for a small non-negative integer array ``a`` (float)."""
+    top = int(np.max(a)) if np.size(a) else 0
+    row = np.array([math.comb(k, t) for k in range(top + 1)], dtype=float)
+    return row[np.asarray(a, dtype=np.int64)]
 
 
 def linear_substitution(
@@ -399,8 +445,10 @@ def _triangular_solve(alg, rhs, degree, t_matrix):
     order = np.argsort(weight, kind="stable")
     inv = np.empty_like(order)
     inv[order] = np.arange(size)
-    off = alg.linear_operator(t_matrix, degree, upper_only=True)
-    off = off[order][:, order].tocsc()
+    from scipy import sparse
+
+    rows, cols, vals = alg.operator_coo(t_matrix, degree, upper_only=True)
+    off = sparse.csc_matrix((vals, (inv[rows], inv[cols])), shape=(size, size))
     r = np.asarray(rhs, dtype=complex)[order].copy()
     d = diag[order]
     w_sorted = weight[order]
@@ -471,6 +519,20 @@ class Polynomial:
 
     def __setattr__(self, name, value):
         raise AttributeError("Polynomial is immutable")
+
+    @classmethod
+    def _canonical(cls, exponents: np.ndarray, coefs: np.ndarray) -> Polynomial:
+        """Internal: terms already distinct, non-zero, finite and in canonical order."""
+        self = object.__new__(cls)
+        exps = np.ascontiguousarray(exponents, dtype=np.int64)
+        cs = np.array(coefs, dtype=float)
+        exps.setflags(write=False)
+        cs.setflags(write=False)
+        object.__setattr__(self, "exponents", exps)
+        object.__setattr__(self, "coefs", cs)
+        object.__setattr__(self, "_max_power", int(exps.max()) if exps.size else 0)
+        object.__setattr__(self, "_cols", np.arange(exps.shape[1]))
+        return self
 
     @classmethod
     def zero(cls, n: int) -> Polynomial:

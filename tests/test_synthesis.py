@@ -15,6 +15,7 @@ from auvsim.vehicle import load_vehicle
 from controllers.hinf_synthesis import (
     SynthesisError,
     hji_values,
+    linear_part,
     solve_game_riccati,
     synthesize,
     taylor_model,
@@ -215,16 +216,13 @@ def test_gamma_below_gamma_min_names_gamma_min(params, paper):
 
 def test_gamma_min_is_the_riccati_solvability_edge(paper):
     """Just above gamma_min the game closed loop nears the imaginary axis; below: no solution."""
-    model = paper.model
-    f_mat = np.array([[p.coefficient(e) for e in np.eye(3, dtype=int)] for p in model.f])
-    g1 = np.array([[row[0].coefficient((0, 0, 0))] for row in model.g1])
-    g2 = np.array([[row[0].coefficient((0, 0, 0))] for row in model.g2])
+    f_mat, g1, g2, q_mat, chi = linear_part(paper.model)
     g_min = paper.gamma_min
-    near = solve_game_riccati(f_mat, g1, g2, np.eye(3), np.eye(1), g_min * 1.001)
+    near = solve_game_riccati(f_mat, g1, g2, q_mat, chi, g_min * 1.001)
     assert -0.05 < np.max(near.game_eigs.real) < 0
     assert np.max(paper.game_eigs.real) < -0.2
     with pytest.raises(SynthesisError, match="unsolvable"):
-        solve_game_riccati(f_mat, g1, g2, np.eye(3), np.eye(1), g_min * 0.999)
+        solve_game_riccati(f_mat, g1, g2, q_mat, chi, g_min * 0.999)
 
 
 def test_non_stabilisable_model_is_refused(params):

@@ -1,5 +1,7 @@
 """``auvsim bench``: cost of the hydrodynamics callback against the bare MuJoCo step.
 
+``auvsim bench --synthesis`` times the NHSF synthesis instead (:mod:`auvsim.bench_synthesis`).
+
 Both are measured in the same run on the same model (machines here are noisy); only
 ratios are meaningful. Printed, never asserted.
 """
@@ -18,6 +20,11 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser("bench", help="benchmark the physics step")
     parser.add_argument("--steps", type=int, default=5000, help="physics steps per timing")
     parser.add_argument("--repeats", type=int, default=5, help="timings (best is kept)")
+    parser.add_argument(
+        "--synthesis",
+        action="store_true",
+        help="time the NHSF synthesis per Taylor order instead of the physics step",
+    )
     parser.set_defaults(func=_bench)
 
 
@@ -95,6 +102,12 @@ def callback_profile(sim: Simulator, calls: int = 20000, repeats: int = 5) -> di
 
 
 def _bench(args) -> int:
+    if args.synthesis:
+        from auvsim.bench_synthesis import print_report
+        from auvsim.vehicle import load_vehicle
+
+        print_report(load_vehicle().params)
+        return 0
     costs = step_costs(args.steps, args.repeats)
     sim = costs["python_sim"]
     calls = 4 if sim.model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4 else 1
