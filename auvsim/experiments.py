@@ -8,12 +8,26 @@ from pathlib import Path
 import numpy as np
 
 from auvsim import analysis
+from auvsim.errors import ConfigError
 from auvsim.runner import run_steering
 from auvsim.scenario import ControllerConfig, Scenario
 from auvsim.simulator import Simulator
 from auvsim.vehicle import Vehicle, load_vehicle
 from controllers.base import Controller, LinearStateFeedback
 from telemetry.record import RunRecord
+
+
+def synthesised(plane: str, params, **design) -> Controller:
+    """``controllers.nhsf.{plane}_controller(params, **design)``; a design that cannot be
+    synthesised (γ below γ_min, bad weights) becomes a ConfigError naming [controller]."""
+    from controllers import nhsf
+    from controllers.hinf_synthesis import SynthesisError
+
+    factory = {"steering": nhsf.steering_controller, "diving": nhsf.diving_controller}[plane]
+    try:
+        return factory(params, **design)
+    except SynthesisError as exc:
+        raise ConfigError(f"[controller] ({plane} plane): {exc}") from exc
 
 
 def steering_controller(config: ControllerConfig, vehicle: Vehicle, speed_m_s: float) -> Controller:
@@ -28,10 +42,9 @@ def steering_controller(config: ControllerConfig, vehicle: Vehicle, speed_m_s: f
         from controllers.afpid import INFANTE_YAW_DEFAULTS, AFPIDYaw
 
         return AFPIDYaw(replace(INFANTE_YAW_DEFAULTS, limit_rad=config.fin_limit_rad))
-    from controllers import nhsf
-
     order = 1 if config.kind == "linear" else config.order
-    law = nhsf.steering_controller(
+    law = synthesised(
+        "steering",
         vehicle.params,
         speed_m_s=speed_m_s,
         order=order,

@@ -79,15 +79,10 @@ def afpid_controllers(
 
 def nhsf_controllers(params, *, speed_m_s, order, wsu, gamma, fin_limit_rad):
     """NHSF ``(steering, diving)`` from :mod:`controllers.nhsf`."""
-    try:
-        from controllers import nhsf
-    except ImportError as exc:
-        raise ConfigError(
-            f"[controller] kind = 'nhsf': controllers.nhsf is not available ({exc}); "
-            "use kind = 'afpid' or 'linear'"
-        ) from exc
+    from auvsim.experiments import synthesised
+
     kw = dict(speed_m_s=speed_m_s, order=order, wsu=wsu, gamma=gamma, fin_limit_rad=fin_limit_rad)
-    return nhsf.steering_controller(params, **kw), nhsf.diving_controller(params, **kw)
+    return synthesised("steering", params, **kw), synthesised("diving", params, **kw)
 
 
 def controllers_for(kind: str, params, path: Path, *, speed_m_s: float, order: int = 2,

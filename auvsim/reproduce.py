@@ -103,9 +103,9 @@ def synthesis(ctx: Context) -> list[Row]:
                 f"{theta[i, j]:.4f}", _pct(theta[i, j], PAPER_THETA[i, j]))
         )  # fmt: skip
     for label, paper, poly in (
-        ("u[1]", PAPER_U1, syn.u),
+        ("u[1]", PAPER_U1, syn.u[0]),
         ("w1[1]", PAPER_W1, syn.w[0]),
-        ("u[2]", PAPER_U2, syn.u),
+        ("u[2]", PAPER_U2, syn.u[0]),
         ("w1[2]", PAPER_W2, syn.w[0]),
     ):
         for exponent, value in paper.items():

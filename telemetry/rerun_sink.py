@@ -36,6 +36,7 @@ import math
 import os
 import re
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -558,14 +559,22 @@ class ViewerProcess:
         return self.process.poll() is None
 
     def stop(self, timeout_s: float = 5.0) -> None:
-        if self.process.poll() is None:
-            self.process.terminate()
-            try:
-                self.process.wait(timeout=timeout_s)
-            except subprocess.TimeoutExpired:
-                self.process.kill()
-                self.process.wait(timeout=timeout_s)
+        """Stop the process *group*: the ``rerun`` on PATH may be a wrapper whose child
+        (the real viewer/server) would otherwise outlive it."""
+        self._signal_group(signal.SIGTERM)
+        try:
+            self.process.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            self._signal_group(signal.SIGKILL)
+            self.process.wait(timeout=timeout_s)
+        self._signal_group(signal.SIGKILL)  # any child left in the group
         self._output.close()
+
+    def _signal_group(self, sig: int) -> None:
+        try:
+            os.killpg(self.process.pid, sig)  # start_new_session: group id = pid
+        except ProcessLookupError:
+            pass  # the whole group has already exited
 
     def __enter__(self) -> ViewerProcess:
         return self

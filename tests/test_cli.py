@@ -98,3 +98,11 @@ def test_bad_mavlink_url_names_the_accepted_forms(tmp_path, capsys):
     assert main(["run", "steering", "--mavlink", "bogus:1", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "bogus:1" in err and "udpout:HOST:PORT" in err
+
+
+def test_gamma_below_gamma_min_is_refused_with_gamma_min(tmp_path, capsys):
+    scenario = tmp_path / "tight.toml"
+    scenario.write_text("[controller]\ngamma = 0.0001\n")
+    assert main(["run", str(scenario), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "[controller]" in err and "gamma_min = 0.0011" in err and "Traceback" not in err

@@ -41,6 +41,11 @@ def register(subparsers) -> None:
         "--rerun-rate", type=float, default=10.0, help="live rerun rows per simulated second"
     )
     parser.add_argument(
+        "--rerun-bind",
+        default="127.0.0.1",
+        help="address the spawned/served viewer listens on (default loopback only)",
+    )
+    parser.add_argument(
         "--mavlink",
         metavar="URL",
         help="stream telemetry over MAVLink for a ground station, e.g. udpout:127.0.0.1:14550",
@@ -66,7 +71,7 @@ def _rerun_sink(args, name: str, vehicle):
     target = rest[0] if rest else (args.out / f"{name}.rrd" if mode == "save" else None)
     return RerunSink(
         mode, target, geoms=body_geoms(vehicle.model), rate_hz=args.rerun_rate,
-        recording_id=name,
+        recording_id=name, bind=args.rerun_bind,
     )  # fmt: skip
 
 
@@ -107,12 +112,16 @@ def _run(args) -> int:
         finally:
             if sink is not None and not live and record is not None:
                 sink.log_record(record)  # a diverged run still leaves its recording
-    wall_s = time.perf_counter() - start
-    _summary(scenario.name, record, path, wall_s)
-    if sink is not None and sink.path is not None:
-        print(f"  rerun recording      {sink.path}")
-    elif sink is not None and sink.viewer_url:
-        print(f"  rerun viewer         {sink.viewer_url}")
+        wall_s = time.perf_counter() - start
+        _summary(scenario.name, record, path, wall_s)
+        if sink is not None and sink.path is not None:
+            print(f"  rerun recording      {sink.path}")
+        if sink is not None and sink.mode == "serve" and sink.enabled:
+            print(f"  rerun web viewer     {sink.viewer_url}  (serving; Ctrl-C to stop)")
+            try:
+                sink.wait_for_viewer_exit()
+            except KeyboardInterrupt:
+                pass  # the user is done viewing; the sink stops the server on exit
     return 0
 
 
