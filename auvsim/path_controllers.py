@@ -110,3 +110,16 @@ def path_controllers(scenario, params) -> tuple[Controller, Controller | None]:
         c.kind, params, scenario.path, speed_m_s=scenario.run.speed_m_s, order=c.order,
         wsu=c.wsu, gamma=c.gamma, fin_limit_rad=c.fin_limit_rad,
     )  # fmt: skip
+
+
+def turn_feedforward(params, speed_m_s: float):
+    """:class:`controllers.guidance.TurnFeedforward` of the steering plane at ``speed_m_s``,
+    from the same sympy model the NHSF synthesis expands (its linear part)."""
+    from controllers.guidance import TurnFeedforward
+    from controllers.hinf_synthesis import linear_part, taylor_model
+    from controllers.planes import steering_model
+
+    plane = steering_model(params, speed_m_s)
+    model = taylor_model(plane.f, plane.g1, plane.g2, plane.symbols, 1)
+    f_mat, _, g2, _, _ = linear_part(model)
+    return TurnFeedforward.from_linear_model(f_mat, g2[:, 0])

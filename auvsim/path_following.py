@@ -25,8 +25,8 @@ from auvsim import frames
 from auvsim.errors import ConfigError
 from auvsim.runner import STATE_CHANNELS, RecordedRun, state_row, trim_thrust_n
 from auvsim.simulator import Simulator
-from controllers.base import Controller
-from controllers.guidance import PathFollower
+from controllers.base import Controller, saturate
+from controllers.guidance import PathFollower, TurnFeedforward
 from controllers.paths import Path
 from controllers.speed import SpeedHold
 from telemetry.record import RunRecord
@@ -82,6 +82,8 @@ def run_path_following(
     record_path: str | FilePath | None = None,
     metadata: dict | None = None,
     observers=(),
+    turn_feedforward: TurnFeedforward | None = None,
+    fin_limit_rad: float = math.radians(45.0),
 ) -> RunRecord:
     """Follow ``path`` at constant surge speed (paper §5.2).
 
@@ -116,6 +118,11 @@ def run_path_following(
         Where to save the record (NPZ); saved even if the run diverges or is interrupted.
     observers : sequence of callable, optional
         Live sinks called every control step as ``observer(t_s, {channel: value})``.
+    turn_feedforward : controllers.guidance.TurnFeedforward, optional
+        Regulate about the steady turn of the path's curvature (``x`` shifted by
+        ``(v_ss, r_d)``, rudder ``delta_ss + steering(t, x)``); ``None``: the paper's law.
+    fin_limit_rad : float
+        Rudder command limit after the feedforward is added [rad].
 
     Returns
     -------
@@ -154,6 +161,7 @@ def run_path_following(
             "speed_m_s": speed_m_s,
             "duration_s": duration_s,
             "lookahead_m": follower.lookahead_m,
+            "turn_feedforward": turn_feedforward is not None,
             "s0": follower.s_r,
             "start_position_ned_m": start.tolist(),
             "start_yaw_rad": yaw0,
@@ -169,7 +177,12 @@ def run_path_following(
             u, v, w, _, q, r = state.nu.tolist()
             g = follower(t_s, state.position_ned_m, u, v)
             x = np.array([v, r, frames.wrap_angle(state.yaw_rad - g.psi_d_rad)])
-            rudder_cmd = steering(t_s, x)
+            rudder_ff = 0.0
+            if turn_feedforward is not None:
+                r_d = g.curvature_1_m * g.s_dot_m_s
+                v_ss, rudder_ff = turn_feedforward.trim(r_d)
+                x -= (v_ss, r_d, 0.0)
+            rudder_cmd = saturate(rudder_ff + steering(t_s, x), fin_limit_rad)
             stern_cmd = 0.0
             if depth_controller is not None:
                 xd = np.array([w, q, state.euler_rad[1], g.z_err_m])
@@ -233,7 +246,7 @@ def run_path_scenario(
     sim : Simulator, optional
         Default: a new simulator with the scenario's timestep and control period.
     """
-    from auvsim.path_controllers import path_controllers
+    from auvsim.path_controllers import path_controllers, turn_feedforward
     from auvsim.path_scenario import PathScenario, load_path_scenario
 
     if not isinstance(scenario, PathScenario):
@@ -262,4 +275,10 @@ def run_path_scenario(
             "controller": scenario.controller.kind if controllers is None else "custom",
         },
         observers=observers,
+        turn_feedforward=(
+            turn_feedforward(sim.params, run.speed_m_s)
+            if scenario.guidance.turn_feedforward
+            else None
+        ),
+        fin_limit_rad=scenario.controller.fin_limit_rad,
     )

@@ -90,10 +90,13 @@ PATH_KEYS = {
 
 @dataclass(frozen=True)
 class GuidanceConfig:
-    """[guidance]: lookahead Xi [m] and the initial target parameter (``None``: closest)."""
+    """[guidance]: lookahead Xi [m], the initial target parameter (``None``: closest) and
+    whether the steering law regulates about the steady turn the path's curvature asks
+    for (``turn_feedforward``, see :class:`controllers.guidance.TurnFeedforward`)."""
 
     lookahead_m: float = 10.0
     s0: float | None = None
+    turn_feedforward: bool = True
 
 
 @dataclass(frozen=True)
@@ -150,7 +153,11 @@ def _path(source: str, table) -> tuple[Path, dict]:
 def _guidance(source: str, table) -> GuidanceConfig:
     s = Section(source, "guidance", table, tuple(GuidanceConfig.__dataclass_fields__))
     s0 = s.number("s0", 0.0) if "s0" in s.table else None
-    return GuidanceConfig(lookahead_m=s.positive("lookahead_m", 10.0, " m"), s0=s0)
+    return GuidanceConfig(
+        lookahead_m=s.positive("lookahead_m", 10.0, " m"),
+        s0=s0,
+        turn_feedforward=s.boolean("turn_feedforward", True),
+    )
 
 
 def _start(source: str, table) -> StartConfig:

@@ -73,6 +73,12 @@ class Section:
             raise ConfigError(f"{self.where(key)} = {value!r}: expected an integer >= {minimum}")
         return value
 
+    def boolean(self, key: str, default: bool) -> bool:
+        value = self.table.get(key, default)
+        if not isinstance(value, bool):
+            raise ConfigError(f"{self.where(key)} = {value!r}: expected true or false")
+        return value
+
     def choice(self, key: str, default: str, choices: tuple[str, ...]) -> str:
         value = self.table.get(key, default)
         if not isinstance(value, str):

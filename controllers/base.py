@@ -22,7 +22,9 @@ class Controller(Protocol):
 
 
 def saturate(value: float, limit: float) -> float:
-    """Clip ``value`` to ``[-limit, limit]``."""
+    """Clip ``value`` to ``[-limit, limit]``; NaN stays NaN (so the simulator sees it)."""
+    if value != value:  # NaN: min/max would silently turn it into a limit
+        return value
     return max(-limit, min(limit, value))
 
 

@@ -267,3 +267,37 @@ class PathFollower:
             curvature_1_m=pt.curvature_1_m,
             target_ned_m=pt.position_ned_m,
         )
+
+
+@dataclass(frozen=True)
+class TurnFeedforward:
+    """Steady turn of the linear steering model: what holds a yaw rate ``r`` [rad/s].
+
+    The paper's steering law ``delta = u(x)``, ``x = [v, r, psi - psi_d]``, has no integral
+    action: on a curved path it holds the turn's rudder only with a standing heading error
+    (about 5.7 deg, i.e. ~1 m of path error at Xi = 10 m on the 100 m circle). With this
+    feedforward the law regulates the deviation from the steady turn instead::
+
+        x = [v - v_ss, r - r_d, psi - psi_d],   delta = delta_ss + u(x),
+        (v_ss, delta_ss) = (v_per_r, rudder_per_r) * r_d,   r_d = p_c(s_r) * sdot_r,
+
+    from the sway and yaw rows of ``xdot = F x + G delta`` at zero acceleration.
+    """
+
+    v_per_r: float
+    rudder_per_r: float
+
+    @classmethod
+    def from_linear_model(cls, f, g) -> TurnFeedforward:
+        """From F (rows/cols v, r first) and the rudder column G of the steering model."""
+        f = np.asarray(f, dtype=float)
+        g = np.asarray(g, dtype=float).reshape(-1)
+        m = np.array([[f[0, 0], g[0]], [f[1, 0], g[1]]])
+        if abs(np.linalg.det(m)) < 1e-12:
+            raise GuidanceError("turn feedforward: the sway/rudder block is singular")
+        v_per_r, rudder_per_r = np.linalg.solve(m, -f[:2, 1])
+        return cls(float(v_per_r), float(rudder_per_r))
+
+    def trim(self, yaw_rate_rad_s: float) -> tuple[float, float]:
+        """``(v_ss [m/s], delta_ss [rad])`` of the steady turn at ``yaw_rate_rad_s``."""
+        return self.v_per_r * yaw_rate_rad_s, self.rudder_per_r * yaw_rate_rad_s

@@ -64,15 +64,34 @@ def _error(rec):
 
 @pytest.fixture(scope="module")
 def linear_runs():
+    """The paper's structure: eq. (29a) on x = [v, r, psi - psi_d], no turn feedforward."""
     runs = {}
     for name, duration in (
         ("path_straight", 150.0),
         ("path_spline", 250.0),
         ("path_circle", 200.0),
     ):
-        sc = _short(name, duration)
+        sc = _without_feedforward(_short(name, duration))
         runs[name] = run_path_scenario(sc, controllers=_linear(sc))
     return runs
+
+
+def _without_feedforward(sc):
+    return dataclasses.replace(
+        sc, guidance=dataclasses.replace(sc.guidance, turn_feedforward=False)
+    )
+
+
+@pytest.mark.parametrize(("name", "limit_s"), [("path_spline", 60.0), ("path_circle", 100.0)])
+def test_turn_feedforward_removes_the_curved_path_offset(name, limit_s):
+    # Same law, regulating about the steady turn (controllers.guidance.TurnFeedforward):
+    # the standing offset of the test below goes, the 0.5 m criterion is met and kept.
+    sc = _short(name, 250.0 if name == "path_spline" else 200.0)
+    rec = run_path_scenario(sc, controllers=_linear(sc))
+    assert rec.metadata["turn_feedforward"] is True
+    t_conv = convergence_time_s(rec["t_s"], _error(rec))
+    assert t_conv is not None and t_conv <= limit_s  # measured 53.0 s (spline), 88.8 s (circle)
+    assert _error(rec)[rec["t_s"] > limit_s + 20].max() < 0.1
 
 
 @pytest.fixture(scope="module")
