@@ -337,3 +337,17 @@ def test_table4_rows_and_figures(tmp_path):
     figures = plot_all(results, tmp_path, labels={"nhsf": "linear stand-in"})
     assert [f.name for f in figures] == ["path_straight.png", "path_spline.png", "path_circle.png"]
     assert all(f.stat().st_size > 10_000 for f in figures)
+
+
+@pytest.mark.parametrize(
+    ("name", "limit_s"),
+    [("path_straight", 75.0), ("path_spline", 60.0), ("path_circle", 100.0)],
+)
+def test_nhsf_converges_on_each_paper_path_and_stays(name, limit_s):
+    # The synthesised second-order NHSF laws (steering, and diving on the 3-D circle) with
+    # the turn feedforward; measured 67.1 s, 51.8 s, 91.4 s to stay within 0.5 m.
+    rec = run_path_scenario(name)
+    assert rec.metadata["controller"] == "nhsf" and rec.metadata["outcome"] == "completed"
+    t_conv = convergence_time_s(rec["t_s"], _error(rec))
+    assert t_conv is not None and t_conv <= limit_s
+    assert _error(rec)[rec["t_s"] > rec["t_s"][-1] - 50].max() < 0.1
