@@ -10,7 +10,6 @@ comments were measured with these exact runs (u = 2 m/s, Xi = 10 m, 0.1 s contro
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import math
 
 import numpy as np
@@ -233,14 +232,12 @@ def test_shipped_path_scenarios_and_kinds():
     assert load_path_scenario("path_spline").start.position_ned_m[:2] == (20.0, -10.0)
 
 
-def test_nhsf_kind_uses_controllers_nhsf_when_present():
-    sc = load_path_scenario("path_circle")
-    if importlib.util.find_spec("controllers.nhsf") is None:
-        with pytest.raises(ConfigError, match="controllers.nhsf"):
-            path_controllers(sc, Simulator().params)
-    else:
-        steering, depth = path_controllers(sc, Simulator().params)
-        assert callable(steering) and callable(depth)
+def test_nhsf_kind_builds_the_synthesised_steering_and_diving_laws():
+    from controllers.nhsf import NHSFController
+
+    steering, depth = path_controllers(load_path_scenario("path_circle"), Simulator().params)
+    assert isinstance(steering, NHSFController) and isinstance(depth, NHSFController)
+    assert steering.synthesis.order == 2 and depth.synthesis.model.n == 4
 
 
 # ----------------------------------------------------------------------- bad input
@@ -351,3 +348,20 @@ def test_nhsf_converges_on_each_paper_path_and_stays(name, limit_s):
     t_conv = convergence_time_s(rec["t_s"], _error(rec))
     assert t_conv is not None and t_conv <= limit_s
     assert _error(rec)[rec["t_s"] > rec["t_s"][-1] - 50].max() < 0.1
+
+
+def test_nhsf_diving_law_follows_the_descending_helix(tmp_path):
+    # The user helix (3 m above the path at the start, descending 1 m per 50 m) with the
+    # NHSF steering *and* diving laws: the depth loop is exercised (measured: converged
+    # from 41.0 s; |z - z_D| <= 0.127 m after 60 s, a small standing offset of the
+    # integral-free law on the 1.1 deg glide).
+    text = (
+        (shipped_dir() / "path_helix.toml").read_text().replace('kind = "afpid"', 'kind = "nhsf"')
+    )
+    scenario = tmp_path / "helix_nhsf.toml"
+    scenario.write_text(text)
+    rec = run_path_scenario(scenario)
+    assert rec.metadata["controller"] == "nhsf" and rec.metadata["depth_control"] is True
+    assert convergence_time_s(rec["t_s"], _error(rec)) <= 50.0
+    assert np.abs(rec["z_error_m"])[rec["t_s"] > 60].max() < 0.2
+    assert np.abs(rec["stern_rad"]).max() > math.radians(10)  # the stern plane did work
