@@ -218,6 +218,13 @@ def robustness(ctx: Context) -> list[Row]:
                 f"max |δ_r| {math.degrees(peak):.1f}° (at the steps), 99th pct. overall "
                 f"{math.degrees(p99):.1f}°"),
         ]  # fmt: skip
+    rows.append(
+        Row("Robustness case II (Fig. 12)", "why case II's MSE is not 3.4x case I's", "—", "—",
+            "cases I and II give w2 the same mean (0.1) and variance (0.2); w2 reaches the "
+            "loop only through C_s3 = 0.1 on the yaw measurement, and a near-linear loop's "
+            "MSE depends on the first two moments only, so skewness and kurtosis cannot "
+            "triple it; most of our MSE is the three step transients (0.0031 without noise)")
+    )  # fmt: skip
     sample_time = load_scenario("robust_case1").disturbance.sample_time_s
     ctx.figures.append(figures.noise_signals(signals, ctx.out_dir / "fig11_noise.png", sample_time))
     ctx.figures.append(figures.robustness(records, ctx.out_dir / "fig12_robustness.png"))
@@ -232,7 +239,17 @@ def path_following(ctx: Context) -> list[Row]:
     for (path, kind), record in results.items():
         ctx.save_run(f"path_{path}_{kind}", record)
     ctx.figures += path_experiments.plot_all(results, ctx.out_dir)
-    return path_experiments.table4_rows(results)
+    notes = [
+        Row("Path following: setup", "steering law on curved paths", "NHSF on [v, r, ψ−ψ_d]",
+            "NHSF + steady-turn feedforward", "the integral-free law alone keeps a ~1 m "
+            "offset on the spline and circle (a 5.7° heading error holds the turn's rudder); "
+            "[guidance] turn_feedforward = false restores the paper's structure"),
+        Row("Path following: setup", "3-D circle depth error", "Fig. 15f",
+            "0 (start on the path's depth)", "the paper's start (0, 0, 30) is at the path "
+            "depth z_D = 30 m, so the depth loop has nothing to correct; the shipped "
+            "path_helix scenario exercises it"),
+    ]  # fmt: skip
+    return notes + path_experiments.table4_rows(results)
 
 
 EXPERIMENTS: dict[str, Callable[[Context], list[Row]]] = {
