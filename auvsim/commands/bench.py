@@ -25,6 +25,9 @@ def register(subparsers) -> None:
         action="store_true",
         help="time the NHSF synthesis per Taylor order instead of the physics step",
     )
+    parser.add_argument(
+        "--rerun", action="store_true", help="cost of a rerun recording on a headless run"
+    )
     parser.set_defaults(func=_bench)
 
 
@@ -102,6 +105,11 @@ def callback_profile(sim: Simulator, calls: int = 20000, repeats: int = 5) -> di
 
 
 def _bench(args) -> int:
+    if args.rerun:
+        from auvsim.bench_rerun import print_report
+
+        print_report()
+        return 0
     if args.synthesis:
         from auvsim.bench_synthesis import print_report
         from auvsim.vehicle import load_vehicle
