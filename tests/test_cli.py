@@ -106,3 +106,17 @@ def test_gamma_below_gamma_min_is_refused_with_gamma_min(tmp_path, capsys):
     assert main(["run", str(scenario), "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "[controller]" in err and "gamma_min = 0.0011" in err and "Traceback" not in err
+
+
+def test_unreachable_rerun_viewer_warns_once_and_the_run_completes(tmp_path, capsys):
+    from telemetry.rerun_sink import RerunUnavailableWarning, free_port
+
+    scenario = tmp_path / "nobody.toml"
+    scenario.write_text('[controller]\nkind = "afpid"\n[run]\nduration_s = 5\n')
+    url = f"rerun+http://127.0.0.1:{free_port()}/proxy"  # nothing listens there
+    with pytest.warns(RerunUnavailableWarning) as caught:
+        code = main(["run", str(scenario), "--out", str(tmp_path), "--rerun", "connect", url])
+    assert code == 0
+    assert len([w for w in caught if w.category is RerunUnavailableWarning]) == 1
+    record = RunRecord.load(tmp_path / "nobody.npz")
+    assert record.metadata["outcome"] == "completed" and len(record) == 51
