@@ -70,6 +70,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from auvsim.frames import wrap_angle
 from controllers.base import saturate
 
 __all__ = [
@@ -394,10 +395,6 @@ class AdaptiveFuzzyPID:
         return command
 
 
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
-
-
 class AFPIDYaw(AdaptiveFuzzyPID):
     """AFPID steering controller, ``rudder = controller(t_s, [v, r, psi - psi_d])``.
 
@@ -416,7 +413,7 @@ class AFPIDYaw(AdaptiveFuzzyPID):
         super().__init__(config, **kw)
 
     def __call__(self, t_s: float, x) -> float:
-        e = -_wrap(float(x[2]))
+        e = -wrap_angle(float(x[2]))
         ec = -float(x[1]) if self.derivative == "rate" else None
         return self.step(float(t_s), e, ec)
 

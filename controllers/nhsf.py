@@ -14,6 +14,7 @@ import warnings
 
 import numpy as np
 
+from auvsim.frames import wrap_angle
 from controllers import synthesis_cache
 from controllers.base import saturate
 from controllers.hinf_synthesis import (
@@ -31,16 +32,7 @@ __all__ = [
     "steering_controller",
     "diving_controller",
     "synthesize_plane",
-    "wrap_pi",
 ]
-
-_TWO_PI = 2.0 * math.pi
-
-
-def wrap_pi(angle_rad: float) -> float:
-    """Wrap to (-pi, pi] [rad]."""
-    wrapped = math.remainder(angle_rad, _TWO_PI)
-    return wrapped + _TWO_PI if wrapped <= -math.pi else wrapped
 
 
 class NHSFController:
@@ -76,7 +68,7 @@ class NHSFController:
     def __call__(self, t_s: float, x) -> float:
         x = np.array(x, dtype=float)
         if self.yaw_index is not None:
-            x[self.yaw_index] = wrap_pi(x[self.yaw_index])
+            x[self.yaw_index] = wrap_angle(float(x[self.yaw_index]))
         return saturate(self.law(x), self.limit_rad)
 
     def reset(self) -> None:

@@ -8,13 +8,14 @@ import math
 import numpy as np
 import pytest
 
+from auvsim.frames import wrap_angle
 from auvsim.runner import run_steering, trim_thrust_n
 from auvsim.simulator import Simulator
 from auvsim.vehicle import load_vehicle
 from controllers import synthesis_cache
 from controllers.base import LinearStateFeedback
 from controllers.hinf_synthesis import SynthesisError
-from controllers.nhsf import NHSFController, diving_controller, steering_controller, wrap_pi
+from controllers.nhsf import NHSFController, diving_controller, steering_controller
 from controllers.polynomial import Polynomial
 from controllers.speed import SpeedHold
 
@@ -35,11 +36,15 @@ def params():
 # ----------------------------------------------------------------------------- runtime
 
 
-def test_wrap_pi_half_open_interval():
-    assert wrap_pi(math.pi) == pytest.approx(math.pi)
-    assert wrap_pi(-math.pi) == pytest.approx(math.pi)
-    assert wrap_pi(2 * math.pi + 0.1) == pytest.approx(0.1)
-    assert wrap_pi(-3 * math.pi + 0.2) == pytest.approx(-math.pi + 0.2)
+@pytest.mark.parametrize("as_array", [False, True])
+def test_wrap_angle_half_open_interval_scalar_and_array(as_array):
+    def wrap(a):
+        return float(wrap_angle(np.array([a]))[0]) if as_array else wrap_angle(a)
+
+    assert wrap(math.pi) == pytest.approx(math.pi)
+    assert wrap(-math.pi) == pytest.approx(math.pi)
+    assert wrap(2 * math.pi + 0.1) == pytest.approx(0.1)
+    assert wrap(-3 * math.pi + 0.2) == pytest.approx(-math.pi + 0.2)
 
 
 def test_controller_evaluates_wraps_and_saturates():
