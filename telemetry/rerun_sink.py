@@ -645,6 +645,10 @@ class RerunSink:
         rerun store identity (the recording id defaults to a fresh one).
     connect_timeout_s : float
         How long spawn/serve wait for the viewer, and connect probes the server.
+    live_batch_s : float
+        Live rows are buffered and sent in columns at most this often (wall clock [s]),
+        and at :meth:`flush` / :meth:`close`: one ``send_columns`` per entity per batch
+        instead of one ``log`` per entity per row.
 
     Notes
     -----
@@ -668,6 +672,7 @@ class RerunSink:
         application_id: str = "auvsim",
         recording_id: str | None = None,
         connect_timeout_s: float = 10.0,
+        live_batch_s: float = 0.2,
     ):
         if mode not in MODES:
             raise ValueError(f"rerun mode = {mode!r}: expected one of {MODES}")
@@ -690,6 +695,10 @@ class RerunSink:
         self._last_t: float | None = None
         self._last_pos: np.ndarray | None = None
         self._last_path: np.ndarray | None = None
+        self._target_marker_done = False
+        self.live_batch_s = float(live_batch_s)
+        self._pending: list[tuple[float, dict]] = []
+        self._last_send = time.monotonic()
         self.rows_logged = 0
         self.rec = rr.RecordingStream(application_id, recording_id=recording_id)
         # One timeline only: sim time (no wall-clock log_time / log_tick on live rows).
@@ -857,6 +866,12 @@ class RerunSink:
             return
         if np.any(np.diff(data[TIME]) < 0):
             raise ValueError(f"{TIME} must be non-decreasing")
+        self._log_columns(data, live=False)
+
+    def _log_columns(self, data: dict[str, np.ndarray], *, live: bool) -> None:
+        """Send rows in columns; ``live`` continues the trail and path trace of earlier
+        batches (the record path draws the desired path once, statically)."""
+        n = len(data[TIME])
         self._log_static()
         self._log_series_styles(data)
         rec = self.rec
@@ -873,11 +888,14 @@ class RerunSink:
                 columns["quaternion"] = euler_zyx_to_quat_xyzw(*(data[c] for c in EULER))
             rec.send_columns("world/vehicle", indexes=times,
                              columns=rr.Transform3D.columns(**columns))  # fmt: skip
-            segments = np.stack([np.vstack([pos[:1], pos[:-1]]), pos], axis=1)
+            first = pos[:1] if self._last_pos is None else self._last_pos[None, :]
+            segments = np.stack([np.vstack([first, pos[:-1]]), pos], axis=1)
             rec.send_columns("world/trail", indexes=times,
                              columns=rr.LineStrips3D.columns(strips=segments))  # fmt: skip
-            rec.log("world/trail", rr.LineStrips3D.from_fields(
-                radii=0.06, colors=[_rgba_u8(TRAIL_COLOR)]), static=True)  # fmt: skip
+            if self._last_pos is None:
+                rec.log("world/trail", rr.LineStrips3D.from_fields(
+                    radii=0.06, colors=[_rgba_u8(TRAIL_COLOR)]), static=True)  # fmt: skip
+            self._last_pos = pos[-1]
             if _has(names, TARGET) and not any("error" in c for c in names):
                 target = np.column_stack([data[c] for c in TARGET])
                 for series, k in DERIVED_ERRORS.items():
@@ -892,15 +910,27 @@ class RerunSink:
                         static=True,
                     )
         if _has(names, TARGET):
-            self._log_target_marker()
+            if not self._target_marker_done:
+                self._log_target_marker()
+                self._target_marker_done = True
             target = np.column_stack([data[c] for c in TARGET])
             rec.send_columns("world/target", indexes=times,
                              columns=rr.Transform3D.columns(translation=target))  # fmt: skip
         if _has(names, PATH):
             path = np.column_stack([data[c] for c in PATH])
-            rec.log("world/desired_path",
-                    rr.LineStrips3D([path], radii=0.08, colors=[_rgba_u8(PATH_COLOR)]),
-                    static=True)  # fmt: skip
+            if live:
+                first = path[:1] if self._last_path is None else self._last_path[None, :]
+                segments = np.stack([np.vstack([first, path[:-1]]), path], axis=1)
+                if self._last_path is None:
+                    rec.log("world/desired_path_trace", rr.LineStrips3D.from_fields(
+                        radii=0.08, colors=[_rgba_u8(PATH_COLOR)]), static=True)  # fmt: skip
+                rec.send_columns("world/desired_path_trace", indexes=times,
+                                 columns=rr.LineStrips3D.columns(strips=segments))  # fmt: skip
+                self._last_path = path[-1]
+            else:
+                rec.log("world/desired_path",
+                        rr.LineStrips3D([path], radii=0.08, colors=[_rgba_u8(PATH_COLOR)]),
+                        static=True)  # fmt: skip
         for i, geom in enumerate(self.geoms):
             fin = self._fin(geom)
             if fin is None:
@@ -939,60 +969,30 @@ class RerunSink:
             if t_s < self._last_t + 1.0 / self.rate_hz - 1e-9:
                 return False
         self._last_t = t_s
-        self._log_static()
-        rec = self.rec
-        if self._blueprint_names is None:
-            self._log_series_styles(values)
-        self._send_blueprint((TIME, *values))
-        rec.set_time(TIMELINE, duration=sim_time_ns(t_s))
-        for name, value in values.items():
-            if name != TIME:
-                rec.log(channel_entity(name), rr.Scalars(float(value)))
-        names = set(values)
-        if _has(names, POSITION):
-            pos = np.array([values[c] for c in POSITION], dtype=float)
-            quat = None
-            if _has(names, EULER):
-                quat = euler_zyx_to_quat_xyzw(*(values[c] for c in EULER))
-            rec.log("world/vehicle", rr.Transform3D(translation=pos, quaternion=quat))
-            prev = pos if self._last_pos is None else self._last_pos
-            if self._last_pos is None:
-                rec.log("world/trail", rr.LineStrips3D.from_fields(
-                    radii=0.06, colors=[_rgba_u8(TRAIL_COLOR)]), static=True)  # fmt: skip
-            rec.log("world/trail", rr.LineStrips3D.from_fields(strips=[[prev, pos]]))
-            self._last_pos = pos
-            if _has(names, TARGET) and not any("error" in c for c in names):
-                target = np.array([values[c] for c in TARGET], dtype=float)
-                for series, k in DERIVED_ERRORS.items():
-                    rec.log(f"plots/path_error_m/{series}", rr.Scalars(pos[k] - target[k]))
-        if _has(names, TARGET):
-            if self.rows_logged == 0:
-                self._log_target_marker()
-            target = np.array([values[c] for c in TARGET], dtype=float)
-            rec.log("world/target", rr.Transform3D(translation=target))
-        if _has(names, PATH):
-            point = np.array([values[c] for c in PATH], dtype=float)
-            prev = point if self._last_path is None else self._last_path
-            rec.log("world/desired_path_trace", rr.LineStrips3D(
-                [[prev, point]], radii=0.08, colors=[_rgba_u8(PATH_COLOR)]))  # fmt: skip
-            self._last_path = point
-        for i, geom in enumerate(self.geoms):
-            fin = self._fin(geom)
-            if fin is None:
-                continue
-            angle = float(values.get(FIN_CHANNELS[fin], 0.0))
-            quat = fin_quaternion_xyzw(fin, geom.get("quat", (1, 0, 0, 0)), angle)
-            rec.log(self._geom_entity(i, geom), rr.Transform3D(
-                translation=np.asarray(geom.get("pos", (0, 0, 0)), dtype=float),
-                quaternion=quat))  # fmt: skip
-        self.rows_logged += 1
+        self._pending.append((t_s, dict(values)))  # a copy: callers may reuse their dict
+        if time.monotonic() - self._last_send >= self.live_batch_s:
+            self._send_pending()
         return True
+
+    def _send_pending(self) -> None:
+        """Send the buffered live rows as one batch of columns."""
+        self._last_send = time.monotonic()
+        if not self._pending or not self.enabled:
+            self._pending.clear()
+            return
+        rows, self._pending = self._pending, []
+        names = list(dict.fromkeys(k for _, row in rows for k in row if k != TIME))
+        data = {TIME: np.array([t for t, _ in rows])}
+        for name in names:
+            data[name] = np.array([float(row.get(name, np.nan)) for _, row in rows])
+        self._log_columns(data, live=True)
 
     # ------------------------------------------------------------------ closing
     def flush(self, timeout_s: float = 10.0) -> None:
         """Push buffered data to the sink; a failing viewer gives the one warning."""
         if not self.enabled:
             return
+        self._send_pending()
         try:
             self.rec.flush(timeout_sec=timeout_s)
         except RuntimeError as exc:  # gRPC sink gave up: the viewer went away

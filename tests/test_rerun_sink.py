@@ -361,10 +361,13 @@ def test_rrd_round_trip_of_a_simulator_run(tmp_path, infante_geoms):
     assert record["rudder_rad"][-1] > 0.09  # the servo reached the 0.1 rad command
 
 
-def test_live_sink_logs_at_the_configured_sim_rate(tmp_path, infante_geoms):
+@pytest.mark.parametrize("batch_s", [0.0, 0.2, 60.0])  # a batch per row, some, one at close
+def test_live_sink_logs_at_the_configured_sim_rate(tmp_path, infante_geoms, batch_s):
     record = synthetic_record(n=201, dt=0.01)  # 2 s at 100 Hz
     path = tmp_path / "live.rrd"
-    with rs.RerunSink("save", path, geoms=infante_geoms, rate_hz=10.0) as sink:
+    with rs.RerunSink(
+        "save", path, geoms=infante_geoms, rate_hz=10.0, live_batch_s=batch_s
+    ) as sink:
         logged = [
             sink.log_row(t, {n: record[n][k] for n in record.names if n != "t_s"})
             for k, t in enumerate(record["t_s"])
@@ -380,6 +383,12 @@ def test_live_sink_logs_at_the_configured_sim_rate(tmp_path, infante_geoms):
     trail = np.array([r[0] for r in column(data["/world/trail"], "LineStrips3D:strips")])
     np.testing.assert_array_equal(trail[1:, 0], pos[:-1])
     np.testing.assert_array_equal(trail[:, 1], pos)
+    # the desired path is traced live, continuous across batches
+    path_pts = np.column_stack([record[c] for c in rs.PATH])[kept].astype(np.float32)
+    trace = data["/world/desired_path_trace"]
+    segs = np.array([r[0] for r in column(trace, "LineStrips3D:strips")])
+    np.testing.assert_array_equal(segs[1:, 0], path_pts[:-1])
+    np.testing.assert_array_equal(segs[:, 1], path_pts)
     fin = data["/world/vehicle/rudder_port"]
     assert len(fin["rows"]) == len(kept)
     assert len(RrdReader(path).blueprints()) == 1
