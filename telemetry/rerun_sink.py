@@ -34,29 +34,31 @@ from __future__ import annotations
 
 import math
 import os
-import re
-import shutil
-import signal
-import socket
-import subprocess
 import sys
-import tempfile
 import time
-import urllib.parse
 import warnings
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from telemetry.meshes import geom_mesh
+from telemetry.rerun_viewer import (
+    DEFAULT_GRPC_PORT,
+    DEFAULT_WEB_PORT,
+    ViewerProcess,
+    find_rerun_executable,
+    free_port,
+    grpc_url,
+    parse_grpc_url,
+    port_open,
+)
+
 TIMELINE = "sim_time"
 TIME = "t_s"
 MODES = ("spawn", "save", "serve", "connect")
-DEFAULT_GRPC_PORT = 9876
-DEFAULT_WEB_PORT = 9090
 
 #: Known channels -> (plot group, series name). Every other channel goes to
 #: ``plots/other/<channel>``. Groups name their unit.
@@ -122,177 +124,6 @@ def _caller_stacklevel() -> int:
     while frame is not None and frame.f_code.co_filename == __file__:
         frame, level = frame.f_back, level + 1
     return level
-
-
-# ============================================================================ geometry
-@dataclass(frozen=True)
-class TriangleMesh:
-    """Triangle mesh in a geom's local frame [m].
-
-    Attributes
-    ----------
-    vertices : numpy.ndarray, shape (V, 3)
-    normals : numpy.ndarray, shape (V, 3)
-        Unit outward vertex normals.
-    triangles : numpy.ndarray, shape (T, 3), uint32
-        Vertex indices, counter-clockwise seen from outside (right-handed outward normal).
-    """
-
-    vertices: np.ndarray
-    normals: np.ndarray
-    triangles: np.ndarray
-
-
-def _check_size(geom_type: str, size, count: int) -> np.ndarray:
-    size = np.asarray(size, dtype=float).reshape(-1)
-    if size.size < count or not np.all(np.isfinite(size[:count])) or np.any(size[:count] <= 0):
-        raise ValueError(
-            f"{geom_type} size = {size.tolist()}: expected {count} finite values > 0 m"
-        )
-    return size[:count]
-
-
-def ellipsoid_mesh(semi_axes_m, *, segments: int = 32, rings: int = 16) -> TriangleMesh:
-    """Latitude-longitude triangulation of an ellipsoid centred at the origin.
-
-    Parameters
-    ----------
-    semi_axes_m : array_like, shape (3,)
-        Semi-axes (a, b, c) along local x, y, z [m].
-    segments : int
-        Vertices per latitude ring; a multiple of 4 >= 4, so the extremes in x and y
-        are vertices.
-    rings : int
-        Latitude bands; even and >= 2, so the equator is a vertex ring.
-
-    Returns
-    -------
-    TriangleMesh
-        ``2 + (rings - 1) * segments`` vertices, ``2 * segments * (rings - 1)`` triangles.
-    """
-    a, b, c = _check_size("ellipsoid", semi_axes_m, 3)
-    if segments < 4 or segments % 4 or rings < 2 or rings % 2:
-        raise ValueError(
-            f"segments = {segments}, rings = {rings}: expected segments a multiple of 4 "
-            "(>= 4) and rings even (>= 2)"
-        )
-    theta = np.pi * np.arange(1, rings) / rings  # colatitude of the inner rings
-    phi = 2 * np.pi * np.arange(segments) / segments
-    st, ct = np.sin(theta)[:, None], np.cos(theta)[:, None]
-    unit = np.stack(
-        [st * np.cos(phi), st * np.sin(phi), np.broadcast_to(ct, (rings - 1, segments))],
-        axis=-1,
-    ).reshape(-1, 3)
-    unit = np.vstack([[0.0, 0.0, 1.0], unit, [0.0, 0.0, -1.0]])
-    unit[np.abs(unit) < 1e-15] = 0.0
-    axes = np.array([a, b, c])
-    vertices = unit * axes
-    normals = unit / axes
-    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-
-    def ring(i):  # index of ring i (0 = first inner ring), segment j
-        return 1 + i * segments + np.arange(segments)
-
-    nxt = np.roll(np.arange(segments), -1)
-    tris = []
-    first = ring(0)
-    tris.append(np.column_stack([np.zeros(segments, int), first, first[nxt]]))
-    for i in range(rings - 2):
-        top, bottom = ring(i), ring(i + 1)
-        tris.append(np.column_stack([top, bottom, bottom[nxt]]))
-        tris.append(np.column_stack([top, bottom[nxt], top[nxt]]))
-    south = len(vertices) - 1
-    last = ring(rings - 2)
-    tris.append(np.column_stack([np.full(segments, south), last[nxt], last]))
-    return TriangleMesh(vertices, normals, np.vstack(tris).astype(np.uint32))
-
-
-def box_mesh(half_extents_m) -> TriangleMesh:
-    """Box centred at the origin, 4 vertices per face (flat normals), 12 triangles.
-
-    Parameters
-    ----------
-    half_extents_m : array_like, shape (3,)
-        Half-lengths along local x, y, z [m] (MuJoCo's box ``size``).
-    """
-    half = _check_size("box", half_extents_m, 3)
-    vertices, normals, tris = [], [], []
-    for axis in range(3):
-        for sign in (1.0, -1.0):
-            n = np.zeros(3)
-            n[axis] = sign
-            u = np.zeros(3)
-            u[(axis + 1) % 3] = 1.0
-            v = np.cross(n, u)  # (u, v, n) right-handed: CCW seen from outside
-            base = len(vertices)
-            for du, dv in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
-                vertices.append((n + du * u + dv * v) * half)
-                normals.append(n)
-            tris += [(base, base + 1, base + 2), (base, base + 2, base + 3)]
-    return TriangleMesh(np.array(vertices), np.array(normals), np.array(tris, dtype=np.uint32))
-
-
-def cylinder_mesh(radius_m: float, half_length_m: float, *, segments: int = 32) -> TriangleMesh:
-    """Capped cylinder along local z, centred at the origin.
-
-    Parameters
-    ----------
-    radius_m, half_length_m : float
-        MuJoCo's cylinder ``size[0]`` and ``size[1]`` [m].
-    segments : int
-        Vertices around the circumference, a multiple of 4 >= 4.
-
-    Returns
-    -------
-    TriangleMesh
-        ``4 * segments + 2`` vertices (side and caps apart, for sharp rims),
-        ``4 * segments`` triangles.
-    """
-    r, h = _check_size("cylinder", [radius_m, half_length_m], 2)
-    if segments < 4 or segments % 4:
-        raise ValueError(f"segments = {segments}: expected a multiple of 4 (>= 4)")
-    phi = 2 * np.pi * np.arange(segments) / segments
-    cos, sin = np.cos(phi), np.sin(phi)
-    cos[np.abs(cos) < 1e-15], sin[np.abs(sin) < 1e-15] = 0.0, 0.0
-    radial = np.column_stack([cos, sin, np.zeros(segments)])
-    k = np.arange(segments)
-    nxt = np.roll(k, -1)
-    top_z, bot_z = np.array([0.0, 0.0, h]), np.array([0.0, 0.0, -h])
-    vertices = [r * radial + top_z, r * radial + bot_z]  # side: top ring, bottom ring
-    normals = [radial, radial]
-    tris = [
-        np.column_stack([k, segments + k, segments + nxt]),
-        np.column_stack([k, segments + nxt, nxt]),
-    ]
-    for z, sign, base in ((top_z, 1.0, 2 * segments), (bot_z, -1.0, 3 * segments + 1)):
-        vertices += [z[None, :], r * radial + z]
-        normals.append(np.tile([0.0, 0.0, sign], (segments + 1, 1)))
-        centre, rim = base, base + 1 + k
-        if sign > 0:
-            tris.append(np.column_stack([np.full(segments, centre), rim, rim[nxt]]))
-        else:
-            tris.append(np.column_stack([np.full(segments, centre), rim[nxt], rim]))
-    return TriangleMesh(np.vstack(vertices), np.vstack(normals), np.vstack(tris).astype(np.uint32))
-
-
-def geom_mesh(geom: Mapping, *, segments: int = 32, rings: int = 16) -> TriangleMesh:
-    """Triangulate one geom dict in its own local frame (``type`` and ``size`` used)."""
-    geom_type = geom.get("type")
-    size = geom.get("size")
-    if geom_type == "ellipsoid":
-        return ellipsoid_mesh(size, segments=segments, rings=rings)
-    if geom_type == "sphere":
-        radius = _check_size("sphere", size, 1)[0]
-        return ellipsoid_mesh([radius] * 3, segments=segments, rings=rings)
-    if geom_type == "box":
-        return box_mesh(size)
-    if geom_type == "cylinder":
-        r, h = _check_size("cylinder", size, 2)
-        return cylinder_mesh(r, h, segments=segments)
-    raise ValueError(
-        f"geom {geom.get('name')!r}: type = {geom_type!r}; expected one of "
-        "'ellipsoid', 'sphere', 'box', 'cylinder'"
-    )
 
 
 # ============================================================================ rotations
@@ -446,177 +277,6 @@ def sim_time_ns(t_s):
     return np.round(np.asarray(t_s, dtype=float) * 1e9).astype(np.int64).astype("timedelta64[ns]")
 
 
-def find_rerun_executable() -> str | None:
-    """Path of the ``rerun`` CLI: on ``PATH``, else beside the running Python."""
-    found = shutil.which("rerun")
-    if found:
-        return found
-    beside = Path(sys.executable).parent / "rerun"
-    return str(beside) if beside.exists() else None
-
-
-def free_port(host: str = "127.0.0.1") -> int:
-    """A TCP port that was free on ``host`` a moment ago (for tests and ``port=0``)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind((host, 0))
-        return int(s.getsockname()[1])
-
-
-def _port_open(host: str, port: int, timeout_s: float = 0.5) -> bool:
-    try:
-        with socket.create_connection((host, port), timeout=timeout_s):
-            return True
-    except OSError:
-        return False
-
-
-def grpc_url(host: str, port: int) -> str:
-    """rerun's proxy URL for a gRPC server, e.g. ``rerun+http://127.0.0.1:9876/proxy``."""
-    return f"rerun+http://{host}:{port}/proxy"
-
-
-def web_viewer_url(host: str, web_port: int, grpc_port: int) -> str:
-    """URL that opens the web viewer on ``host:web_port`` streaming from ``grpc_port``."""
-    return f"http://{host}:{web_port}/?url=" + urllib.parse.quote(
-        grpc_url(host, grpc_port), safe=""
-    )
-
-
-def _parse_grpc_url(url: str) -> tuple[str, int]:
-    parsed = urllib.parse.urlparse(url)
-    if parsed.scheme not in ("rerun", "rerun+http", "rerun+https", "http", "https"):
-        raise ValueError(
-            f"connect URL = {url!r}: expected rerun+http://HOST:PORT/proxy (scheme "
-            "rerun, rerun+http or rerun+https)"
-        )
-    if not parsed.hostname:
-        raise ValueError(f"connect URL = {url!r}: no host; expected rerun+http://HOST:PORT/proxy")
-    default = 443 if parsed.scheme.endswith("https") else DEFAULT_GRPC_PORT
-    return parsed.hostname, parsed.port or default
-
-
-class ViewerProcess:
-    """A ``rerun`` CLI subprocess this module started (viewer or server); stop with
-    :meth:`stop`, or use as a context manager.
-
-    Its output goes to an anonymous temporary file (read back only to explain a failure),
-    so a viewer left running after this process exits never blocks on a full pipe.
-    """
-
-    def __init__(self, args: Sequence[str], *, host: str, grpc_port: int, web_port=None):
-        self.args = list(args)
-        self.host, self.grpc_port, self.web_port = host, grpc_port, web_port
-        self._output = tempfile.TemporaryFile()  # noqa: SIM115 - closed in stop()
-        self.process = subprocess.Popen(
-            self.args, stdout=self._output, stderr=self._output, start_new_session=True
-        )
-
-    @property
-    def grpc_url(self) -> str:
-        return grpc_url(self.host, self.grpc_port)
-
-    @property
-    def web_url(self) -> str | None:
-        if self.web_port is None:
-            return None
-        return web_viewer_url(self.host, self.web_port, self.grpc_port)
-
-    def wait_ready(self, timeout_s: float, grace_s: float) -> str | None:
-        """Wait for the ports to listen and the process to stay alive ``grace_s`` more.
-
-        Returns ``None`` when ready, else the reason (exit status and last output line,
-        or the timeout); on failure the process is stopped.
-        """
-        ports = [self.grpc_port] + ([self.web_port] if self.web_port is not None else [])
-        deadline = time.monotonic() + timeout_s
-        while not all(_port_open(self.host, p, 0.2) for p in ports):
-            if self.process.poll() is not None:
-                return self._failure()
-            if time.monotonic() > deadline:
-                self.stop()
-                return f"ports {ports} on {self.host} not listening after {timeout_s} s"
-            time.sleep(0.05)
-        deadline = time.monotonic() + grace_s
-        while time.monotonic() < deadline:
-            if self.process.poll() is not None:
-                return self._failure()
-            time.sleep(0.05)
-        return None
-
-    def output(self) -> str:
-        """Everything the process printed so far (ANSI colour codes removed)."""
-        text = os.pread(self._output.fileno(), 1 << 20, 0).decode(errors="replace")
-        return re.sub(r"\x1b\[[0-9;]*m", "", text)
-
-    def _failure(self) -> str:
-        self.process.wait()
-        lines = [ln.strip() for ln in self.output().splitlines() if ln.strip()]
-        self.stop()
-        last = lines[-1] if lines else "no output"
-        return f"`{Path(self.args[0]).name}` exited with status {self.process.returncode}: {last}"
-
-    def alive(self) -> bool:
-        return self.process.poll() is None
-
-    def stop(self, timeout_s: float = 5.0) -> None:
-        """Stop the process *group*: the ``rerun`` on PATH may be a wrapper whose child
-        (the real viewer/server) would otherwise outlive it."""
-        self._signal_group(signal.SIGTERM)
-        try:
-            self.process.wait(timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            self._signal_group(signal.SIGKILL)
-            self.process.wait(timeout=timeout_s)
-        self._signal_group(signal.SIGKILL)  # any child left in the group
-        self._output.close()
-
-    def _signal_group(self, sig: int) -> None:
-        try:
-            os.killpg(self.process.pid, sig)  # start_new_session: group id = pid
-        except ProcessLookupError:
-            pass  # the whole group has already exited
-
-    def __enter__(self) -> ViewerProcess:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.stop()
-
-
-def serve_recording(
-    path: str | Path,
-    *,
-    bind: str = "127.0.0.1",
-    grpc_port: int = DEFAULT_GRPC_PORT,
-    web_port: int = DEFAULT_WEB_PORT,
-    timeout_s: float = 20.0,
-) -> ViewerProcess:
-    """Serve an ``.rrd`` file to the rerun web viewer (``rerun PATH --serve-web --bind``).
-
-    Raises
-    ------
-    FileNotFoundError
-        If ``path`` or the ``rerun`` executable does not exist.
-    RuntimeError
-        If the server does not come up (the reason names the exit status or timeout).
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no such .rrd file")
-    exe = find_rerun_executable()
-    if exe is None:
-        raise FileNotFoundError("the `rerun` executable is neither on PATH nor beside Python")
-    proc = ViewerProcess(
-        [exe, str(path), "--serve-web", "--bind", bind, "--port", str(grpc_port),
-         "--web-viewer-port", str(web_port)],
-        host=bind, grpc_port=grpc_port, web_port=web_port,
-    )  # fmt: skip
-    reason = proc.wait_ready(timeout_s, grace_s=0.3)
-    if reason is not None:
-        raise RuntimeError(f"rerun web viewer for {path} did not start: {reason}")
-    return proc
-
-
 # ============================================================================ the sink
 class RerunSink:
     """Send a run to rerun: a recorded :class:`RunRecord` in columns, or live rows.
@@ -727,8 +387,8 @@ class RerunSink:
             return
         if self.mode == "connect":
             url = str(target) if target is not None else grpc_url("127.0.0.1", DEFAULT_GRPC_PORT)
-            host, port = _parse_grpc_url(url)
-            if not _port_open(host, port, timeout_s=min(timeout_s, 2.0)):
+            host, port = parse_grpc_url(url)
+            if not port_open(host, port, timeout_s=min(timeout_s, 2.0)):
                 self._unavailable(f"cannot reach {url} (connection refused or timed out)")
                 return
             self.viewer_url = url

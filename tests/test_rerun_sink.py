@@ -25,6 +25,7 @@ import pytest
 import rerun as rr
 from rerun.chunk import RrdReader
 
+from telemetry import meshes, rerun_viewer
 from telemetry import rerun_sink as rs
 from telemetry.record import Recorder, RunRecord
 
@@ -142,7 +143,7 @@ def infante_geoms():
 
 
 # ============================================================================ meshes
-def assert_closed_outward(mesh: rs.TriangleMesh):
+def assert_closed_outward(mesh: meshes.TriangleMesh):
     """Every edge shared by exactly two triangles with opposite direction (a closed,
     consistently oriented 2-manifold after welding coincident vertices), and outward."""
     key = np.round(mesh.vertices, 9)
@@ -165,7 +166,7 @@ def assert_closed_outward(mesh: rs.TriangleMesh):
 
 def test_box_mesh_closed_exact_volume_and_bounds():
     half = (0.18, 0.015, 0.25)  # rudder_port in model/infante.xml
-    mesh = rs.box_mesh(half)
+    mesh = meshes.box_mesh(half)
     assert mesh.vertices.shape == (24, 3) and mesh.triangles.shape == (12, 3)
     volume = assert_closed_outward(mesh)
     np.testing.assert_allclose(volume, 8 * np.prod(half), rtol=1e-12)
@@ -175,7 +176,7 @@ def test_box_mesh_closed_exact_volume_and_bounds():
 
 def test_cylinder_mesh_closed_prism_volume_and_bounds():
     r, h, n = 0.09, 0.12, 32  # thruster in model/infante.xml
-    mesh = rs.cylinder_mesh(r, h, segments=n)
+    mesh = meshes.cylinder_mesh(r, h, segments=n)
     assert len(mesh.vertices) == 4 * n + 2 and len(mesh.triangles) == 4 * n
     volume = assert_closed_outward(mesh)
     # An inscribed regular n-gon prism: area n/2 r^2 sin(2 pi / n), height 2h.
@@ -187,7 +188,7 @@ def test_cylinder_mesh_closed_prism_volume_and_bounds():
 @pytest.mark.parametrize("segments, rings", [(32, 16), (8, 4), (4, 2)])
 def test_ellipsoid_mesh_closed_counts_bounds_and_volume(segments, rings):
     axes = np.array([2.25, 0.55, 0.30])  # hull semi-axes, model/infante.xml
-    mesh = rs.ellipsoid_mesh(axes, segments=segments, rings=rings)
+    mesh = meshes.ellipsoid_mesh(axes, segments=segments, rings=rings)
     assert len(mesh.vertices) == 2 + (rings - 1) * segments
     assert len(mesh.triangles) == 2 * segments * (rings - 1)
     volume = assert_closed_outward(mesh)
@@ -203,11 +204,11 @@ def test_ellipsoid_mesh_closed_counts_bounds_and_volume(segments, rings):
 
 def test_mesh_bad_input_names_the_field():
     with pytest.raises(ValueError, match="ellipsoid size"):
-        rs.ellipsoid_mesh([1.0, -1.0, 1.0])
+        meshes.ellipsoid_mesh([1.0, -1.0, 1.0])
     with pytest.raises(ValueError, match="segments"):
-        rs.ellipsoid_mesh([1.0, 1.0, 1.0], segments=6)
+        meshes.ellipsoid_mesh([1.0, 1.0, 1.0], segments=6)
     with pytest.raises(ValueError, match="type = 'capsule'"):
-        rs.geom_mesh({"name": "x", "type": "capsule", "size": (1, 1, 0)})
+        meshes.geom_mesh({"name": "x", "type": "capsule", "size": (1, 1, 0)})
 
 
 # ============================================================================ geoms
@@ -228,7 +229,7 @@ def test_visual_geometry_reads_the_infante_geoms(infante_geoms):
     thr = by_name["thruster_port"]
     assert thr["type"] == "cylinder"
     rot = quat_xyzw_to_matrix(rs.quat_wxyz_to_xyzw(thr["quat"]))
-    body_vertices = rs.geom_mesh(thr).vertices @ rot.T
+    body_vertices = meshes.geom_mesh(thr).vertices @ rot.T
     np.testing.assert_allclose(np.abs(body_vertices).max(0), [0.12, 0.09, 0.09], atol=1e-6)
 
 
@@ -294,7 +295,7 @@ def check_rrd_matches_record(path, record, geoms):
     # The hull mesh and the fins.
     for geom in geoms:
         entry = data[f"/world/vehicle/{geom['name']}"]
-        mesh = rs.geom_mesh(geom)
+        mesh = meshes.geom_mesh(geom)
         np.testing.assert_array_equal(
             np.array(entry["static"]["Mesh3D:vertex_positions"]), mesh.vertices.astype(np.float32)
         )
@@ -415,11 +416,11 @@ def _rerun_warnings(caught):
 
 
 def test_connect_refused_gives_one_warning_and_the_run_continues(tmp_path):
-    port = rs.free_port()  # nothing listens there
+    port = rerun_viewer.free_port()  # nothing listens there
     record = synthetic_record(n=20)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        sink = rs.RerunSink("connect", rs.grpc_url("127.0.0.1", port))
+        sink = rs.RerunSink("connect", rerun_viewer.grpc_url("127.0.0.1", port))
         sink.log_record(record)
         for k in range(5):
             sink.log_row(float(k), {"yaw_rad": 0.0})
@@ -443,7 +444,7 @@ def test_spawn_without_display_gives_one_warning(monkeypatch):
     assert not sink.enabled
 
 
-@pytest.mark.skipif(rs.find_rerun_executable() is None, reason="no rerun executable")
+@pytest.mark.skipif(rerun_viewer.find_rerun_executable() is None, reason="no rerun executable")
 def test_spawn_whose_viewer_dies_gives_one_warning(monkeypatch):
     """A display that does not exist: the viewer process starts, then exits."""
     monkeypatch.setenv("DISPLAY", ":97")
@@ -458,7 +459,7 @@ def test_spawn_whose_viewer_dies_gives_one_warning(monkeypatch):
     assert not sink.enabled
 
 
-@pytest.mark.skipif(rs.find_rerun_executable() is None, reason="no rerun executable")
+@pytest.mark.skipif(rerun_viewer.find_rerun_executable() is None, reason="no rerun executable")
 def test_serve_on_a_busy_port_gives_one_warning_at_the_caller():
     import socket
 
@@ -468,7 +469,7 @@ def test_serve_on_a_busy_port_gives_one_warning_at_the_caller():
         port = busy.getsockname()[1]
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            sink = rs.RerunSink("serve", grpc_port=port, web_port=rs.free_port())
+            sink = rs.RerunSink("serve", grpc_port=port, web_port=rerun_viewer.free_port())
             sink.log_row(0.0, {"yaw_rad": 0.0})
             sink.close()
     found = _rerun_warnings(caught)
@@ -492,9 +493,9 @@ def _listening_addresses(port: int) -> set[str]:
     return found
 
 
-@pytest.mark.skipif(rs.find_rerun_executable() is None, reason="no rerun executable")
+@pytest.mark.skipif(rerun_viewer.find_rerun_executable() is None, reason="no rerun executable")
 def test_serve_binds_loopback_only(infante_geoms):
-    grpc_port, web_port = rs.free_port(), rs.free_port()
+    grpc_port, web_port = rerun_viewer.free_port(), rerun_viewer.free_port()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         sink = rs.RerunSink("serve", geoms=infante_geoms, grpc_port=grpc_port, web_port=web_port)
@@ -590,7 +591,7 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
     reason="chromium is not installed (Debian: apt-get install chromium); the real-browser "
     "test of the rerun web viewer needs it",
 )
-@pytest.mark.skipif(rs.find_rerun_executable() is None, reason="no rerun executable")
+@pytest.mark.skipif(rerun_viewer.find_rerun_executable() is None, reason="no rerun executable")
 def test_web_viewer_in_headless_chromium_shows_the_hull(tmp_path, infante_geoms):
     import matplotlib.image
 
@@ -598,7 +599,9 @@ def test_web_viewer_in_headless_chromium_shows_the_hull(tmp_path, infante_geoms)
     rrd = tmp_path / "browser.rrd"
     with rs.RerunSink("save", rrd, geoms=infante_geoms) as sink:
         sink.log_record(record)
-    server = rs.serve_recording(rrd, grpc_port=rs.free_port(), web_port=rs.free_port())
+    server = rerun_viewer.serve_recording(
+        rrd, grpc_port=rerun_viewer.free_port(), web_port=rerun_viewer.free_port()
+    )
     assert _listening_addresses(server.web_port) == {"0100007F"}
     stderr = open(tmp_path / "chromium.log", "wb")  # noqa: SIM115 - closed below
     browser = _DevToolsPipe(
