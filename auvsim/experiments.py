@@ -180,3 +180,13 @@ def sine_sweep_point(
     return analysis.sine_gain_phase(
         t, record["yaw_desired_rad"][keep], record["yaw_rad"][keep], omega_rad_s
     )
+
+
+def telemetry_channels(record: RunRecord) -> dict[str, np.ndarray]:
+    """The record's channels plus what the viewer shows beside them: for a steering record
+    the attenuation ratio R_a(t) (eq. 32, with the run's ``metadata["wsu"]``)."""
+    channels = dict(record.channels)
+    if "w1" in channels and "wsu" in record.metadata:
+        ratio = attenuation(record, float(record.metadata["wsu"]))
+        channels["attenuation_ratio"] = np.nan_to_num(ratio, nan=0.0)
+    return channels

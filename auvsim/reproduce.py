@@ -74,7 +74,7 @@ class Context:
                 "save", self.out_dir / "rrd" / f"{name}.rrd",
                 geoms=body_geoms(self.vehicle.model), recording_id=name,
             ) as sink:  # fmt: skip
-                sink.log_record(record)
+                sink.log_record(experiments.telemetry_channels(record))
 
 
 def _pct(ours: float, paper: float) -> str:

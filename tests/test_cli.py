@@ -121,3 +121,20 @@ def test_unreachable_rerun_viewer_warns_once_and_the_run_completes(tmp_path, cap
     assert len([w for w in caught if w.category is RerunUnavailableWarning]) == 1
     record = RunRecord.load(tmp_path / "nobody.npz")
     assert record.metadata["outcome"] == "completed" and len(record) == 51
+
+
+def test_saved_recording_carries_the_attenuation_ratio_of_the_run(tmp_path):
+    import numpy as np
+
+    from auvsim import experiments
+
+    argv = ["run", "steering", "--duration", "20", "--out", str(tmp_path), "--rerun", "save"]
+    assert main(argv) == 0
+    record = RunRecord.load(tmp_path / "steering.npz")
+    values = []
+    for chunk in RrdReader(tmp_path / "steering.rrd").stream():
+        if chunk.entity_path == "/plots/attenuation_ratio/R_a" and not chunk.is_static:
+            batch = chunk.to_record_batch().to_pydict()
+            values += [v[0] for v in batch["Scalars:scalars"]]
+    expected = np.nan_to_num(experiments.attenuation(record, 1.0), nan=0.0)
+    np.testing.assert_allclose(values, expected, rtol=1e-12)

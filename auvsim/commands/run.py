@@ -76,6 +76,7 @@ def _rerun_sink(args, name: str, vehicle):
 
 
 def _run(args) -> int:
+    from auvsim import experiments
     from auvsim.path_scenario import is_path_scenario, list_path_scenarios, load_path_scenario
     from auvsim.scenario import list_scenarios, load_scenario
     from auvsim.vehicle import load_vehicle
@@ -111,7 +112,8 @@ def _run(args) -> int:
             raise
         finally:
             if sink is not None and not live and record is not None:
-                sink.log_record(record)  # a diverged run still leaves its recording
+                # a diverged run still leaves its recording
+                sink.log_record(experiments.telemetry_channels(record))
         wall_s = time.perf_counter() - start
         _summary(scenario.name, record, path, wall_s)
         if sink is not None and sink.path is not None:
