@@ -148,6 +148,27 @@ def steering_sweep(ctx: Context) -> list[Row]:
             Row(section, "max |δ_r| [deg]", "≤ 45",
                 f"{math.degrees(np.abs(record['rudder_rad']).max()):.2f}", ""),
         ]  # fmt: skip
+        rows += _step_rows(section, record, scenario)
+    return rows
+
+
+def _step_rows(section: str, record: RunRecord, scenario) -> list[Row]:
+    """Overshoot and 2 % settling time of each yaw step of the run."""
+    rows, t = [], record["t_s"]
+    period = scenario.reference.switch_period_s
+    start_deg = 0.0
+    for i, target_deg in enumerate(scenario.reference.yaw_deg):
+        seg = (t >= i * period) & (t < (i + 1) * period)
+        if not seg.any():
+            break
+        m = analysis.step_metrics(t[seg] - t[seg][0], np.degrees(record["yaw_rad"][seg]),
+                                  start_deg, target_deg)  # fmt: skip
+        rows.append(
+            Row(section, f"step {start_deg:+g}° → {target_deg:+g}°: overshoot, 2 % settling",
+                "—", f"{m.overshoot_pct:.2f} %, {m.settling_time_s:.1f} s",
+                "with the process and measurement noise of the run")
+        )  # fmt: skip
+        start_deg = target_deg
     return rows
 
 
