@@ -3,16 +3,19 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from auvsim import analysis
 from auvsim.errors import ConfigError
+from auvsim.frames import wrap_angle
 from auvsim.runner import run_steering
 from auvsim.scenario import ControllerConfig, Scenario
 from auvsim.simulator import Simulator
 from auvsim.vehicle import Vehicle, load_vehicle
+from controllers.afpid import INFANTE_YAW_DEFAULTS, AFPIDYaw
 from controllers.base import Controller, LinearStateFeedback
 from telemetry.record import RunRecord
 
@@ -37,10 +40,6 @@ def steering_controller(config: ControllerConfig, vehicle: Vehicle, speed_m_s: f
     first-order (linear H-infinity) part as a plain gain; ``afpid``: the fuzzy PID baseline.
     """
     if config.kind == "afpid":
-        from dataclasses import replace
-
-        from controllers.afpid import INFANTE_YAW_DEFAULTS, AFPIDYaw
-
         return AFPIDYaw(replace(INFANTE_YAW_DEFAULTS, limit_rad=config.fin_limit_rad))
     order = 1 if config.kind == "linear" else config.order
     law = synthesised(
@@ -115,8 +114,6 @@ def run_scenario(
 
 def steering_error_state(record: RunRecord) -> np.ndarray:
     """``x = [v, r, psi - psi_d]`` per sample (true yaw, wrapped) [m/s, rad/s, rad]."""
-    from auvsim.frames import wrap_angle
-
     return np.column_stack(
         [
             record["v_m_s"],
