@@ -126,7 +126,10 @@ def synthesize_plane(
     result.info["cache"] = "miss" if cache else "off"
     result.info["key"] = key
     if cache:
-        synthesis_cache.store(key, result.to_dict(), inputs)
+        try:
+            synthesis_cache.store(key, result.to_dict(), inputs)
+        except OSError as exc:  # read-only or full disk: the result is still good
+            warnings.warn(f"synthesis cache not written ({exc}); continuing", stacklevel=2)
     return result
 
 

@@ -181,3 +181,12 @@ def test_depth_step_settles(params, sim):
     assert abs(error[-1]) < 1e-3
     assert np.max(np.abs(stern)) <= LIMIT + 1e-9
     assert abs(state.euler_rad[1]) < 1e-3  # level again
+
+
+def test_unwritable_cache_warns_and_still_synthesises(params, tmp_path, monkeypatch):
+    blocker = tmp_path / "not_a_dir"
+    blocker.write_text("a file where the cache directory should be")
+    monkeypatch.setenv("AUVSIM_CACHE_DIR", str(blocker))
+    with pytest.warns(UserWarning, match="synthesis cache not written"):
+        law = steering_controller(params, order=1, wsu=3.0)
+    assert law.synthesis.linear_gain[2] == pytest.approx(1 / 3.0, rel=1e-4)  # x3 gain ~1/W_su
