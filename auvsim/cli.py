@@ -36,9 +36,12 @@ def main(argv: list[str] | None = None) -> int:
     except AuvsimError as exc:
         print(f"auvsim {args.command}: error: {exc}", file=sys.stderr)
         return 2
-    except BrokenPipeError:  # e.g. `auvsim synth | head`: the reader left, not an error
+    except BrokenPipeError:  # `auvsim synth | head`: the reader left (an OSError, so first)
         sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - no flush error at exit
         return 0
+    except OSError as exc:  # an output directory that cannot be written, a full disk
+        print(f"auvsim {args.command}: error: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

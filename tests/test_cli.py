@@ -138,3 +138,11 @@ def test_saved_recording_carries_the_attenuation_ratio_of_the_run(tmp_path):
             values += [v[0] for v in batch["Scalars:scalars"]]
     expected = np.nan_to_num(experiments.attenuation(record, 1.0), nan=0.0)
     np.testing.assert_allclose(values, expected, rtol=1e-12)
+
+
+def test_unwritable_output_is_a_one_line_error(tmp_path, capsys):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a directory")
+    assert main(["run", "steering", "--duration", "1", "--out", str(blocker)]) == 2
+    err = capsys.readouterr().err
+    assert "a_file" in err and "Traceback" not in err
