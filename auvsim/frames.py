@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 
+from controllers.angles import wrap_angle  # noqa: F401 - part of this module's API
+
 
 def rotation_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
     """Rotation matrix body FRD -> NED for ZYX Euler angles (Fossen eq. 2.18)."""
@@ -48,15 +50,6 @@ def quat_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.nda
             cr * cp * sy - sr * sp * cy,
         ]
     )
-
-
-def wrap_angle(angle_rad):
-    """Wrap an angle (or array of angles) to (-pi, pi] [rad]."""
-    if isinstance(angle_rad, float | int):  # the per-step path: no numpy overhead
-        wrapped = math.remainder(angle_rad, 2 * math.pi)
-        return wrapped + 2 * math.pi if wrapped <= -math.pi else wrapped
-    wrapped = np.pi - np.mod(np.pi - np.asarray(angle_rad, dtype=float), 2 * np.pi)
-    return float(wrapped) if np.ndim(wrapped) == 0 else wrapped
 
 
 def body_velocity_from_qvel(qvel_free, rot_nb) -> np.ndarray:

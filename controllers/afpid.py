@@ -70,7 +70,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from auvsim.frames import wrap_angle
+from controllers.angles import wrap_angle
 from controllers.base import saturate
 
 __all__ = [

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from auvsim.frames import wrap_angle
+from controllers.angles import wrap_angle
 from controllers.paths import Path
 
 __all__ = [

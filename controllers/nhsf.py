@@ -14,8 +14,8 @@ import warnings
 
 import numpy as np
 
-from auvsim.frames import wrap_angle
 from controllers import synthesis_cache
+from controllers.angles import wrap_angle
 from controllers.base import saturate
 from controllers.hinf_synthesis import (
     ALGORITHM_VERSION,
