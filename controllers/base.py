@@ -29,7 +29,7 @@ def saturate(value: float, limit: float) -> float:
 
 
 class LinearStateFeedback:
-    """``u = sat(-K x)``: a stateless linear law (placeholder and reference baseline).
+    """``u = sat(-K x)``: a stateless linear law (the first-order H-infinity law, stand-ins).
 
     Parameters
     ----------
