@@ -103,3 +103,51 @@ def robustness(records: dict, path) -> Path:
         for a in ax[row]:
             a.grid(alpha=0.3)
     return _save(fig, path)
+
+
+def path_following(records: dict, path, *, title: str, three_d: bool = False) -> Path:
+    """Figs 13-15: the path (in plane, or 3-D), fin angles and the error coordinates.
+
+    Parameters
+    ----------
+    records : dict label -> path-following RunRecord (same path)
+    three_d : bool
+        Force the 3-D layout (also chosen when the path's depth varies).
+    """
+    any_rec = next(iter(records.values()))
+    three_d = three_d or any(np.ptp(r["path_z_m"]) > 1e-9 for r in records.values())
+    fig = plt.figure(figsize=(12, 9 if three_d else 8))
+    if three_d:
+        ax_path = fig.add_subplot(3, 2, 1, projection="3d")
+        axes = [fig.add_subplot(3, 2, i) for i in range(2, 7)]
+        panels = [("rudder_rad", "rudder [deg]"), ("stern_rad", "stern plane [deg]"),
+                  ("x_error_m", "x_b/r [m]"), ("y_error_m", "y_b/r [m]"),
+                  ("z_error_m", "z - z_D [m]")]  # fmt: skip
+        ax_path.plot(any_rec["path_y_m"], any_rec["path_x_m"], any_rec["path_z_m"], "k--",
+                     label="desired")  # fmt: skip
+        for label, rec in records.items():
+            ax_path.plot(rec["east_m"], rec["north_m"], rec["down_m"], label=label)
+        ax_path.set(xlabel="east [m]", ylabel="north [m]", zlabel="depth [m]")
+        ax_path.invert_zaxis()
+    else:
+        ax_path = fig.add_subplot(2, 2, 1)
+        axes = [fig.add_subplot(2, 2, i) for i in range(2, 5)]
+        panels = [("rudder_rad", "rudder [deg]"), ("x_error_m", "x_b/r [m]"),
+                  ("y_error_m", "y_b/r [m]")]  # fmt: skip
+        ax_path.plot(any_rec["path_y_m"], any_rec["path_x_m"], "k--", label="desired")
+        for label, rec in records.items():
+            ax_path.plot(rec["east_m"], rec["north_m"], label=label)
+        ax_path.set(xlabel="east [m]", ylabel="north [m]")
+        ax_path.set_aspect("equal", adjustable="datalim")
+        ax_path.grid(alpha=0.3)
+    ax_path.set_title(title)
+    ax_path.legend(fontsize="small")
+    for ax, (channel, ylabel) in zip(axes, panels, strict=True):
+        for label, rec in records.items():
+            values = rec[channel]
+            ax.plot(rec["t_s"], np.degrees(values) if channel.endswith("_rad") else values,
+                    label=label)  # fmt: skip
+        ax.set(xlabel="t [s]", ylabel=ylabel)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize="small")
+    return _save(fig, path)

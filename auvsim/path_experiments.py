@@ -232,76 +232,18 @@ def table4_rows(results: dict, labels: dict | None = None) -> list[Row]:
 
 
 # ------------------------------------------------------------------------------ figures
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def plot_experiment(name: str, records: dict, out_dir: str | FilePath, labels=None) -> FilePath:
-    """One figure like the paper's Fig. 13/14 (2-D) or 15 (3-D) for ``name``; PNG path.
-
-    ``records`` maps controller kind -> RunRecord of this experiment.
-    """
-    plt = _plt()
-    labels = {**LABELS, **(labels or {})}
-    three_d = name == "circle" or any(np.ptp(r["path_z_m"]) > 1e-9 for r in records.values())
-    any_rec = next(iter(records.values()))
-    fig = plt.figure(figsize=(12, 9 if three_d else 8))
-    if three_d:
-        ax_path = fig.add_subplot(3, 2, 1, projection="3d")
-        axes = [fig.add_subplot(3, 2, i) for i in range(2, 7)]
-        panels = [("rudder_rad", "rudder [deg]"), ("stern_rad", "stern plane [deg]"),
-                  ("x_error_m", "x_b/r [m]"), ("y_error_m", "y_b/r [m]"),
-                  ("z_error_m", "z - z_D [m]")]  # fmt: skip
-        ax_path.plot(any_rec["path_y_m"], any_rec["path_x_m"], any_rec["path_z_m"], "k--",
-                     label="desired")  # fmt: skip
-        for kind, rec in records.items():
-            ax_path.plot(rec["east_m"], rec["north_m"], rec["down_m"], label=labels.get(kind, kind))
-        ax_path.set_xlabel("east [m]")
-        ax_path.set_ylabel("north [m]")
-        ax_path.set_zlabel("depth [m]")
-        ax_path.invert_zaxis()
-    else:
-        ax_path = fig.add_subplot(2, 2, 1)
-        axes = [fig.add_subplot(2, 2, i) for i in range(2, 5)]
-        panels = [("rudder_rad", "rudder [deg]"), ("x_error_m", "x_b/r [m]"),
-                  ("y_error_m", "y_b/r [m]")]  # fmt: skip
-        ax_path.plot(any_rec["path_y_m"], any_rec["path_x_m"], "k--", label="desired")
-        for kind, rec in records.items():
-            ax_path.plot(rec["east_m"], rec["north_m"], label=labels.get(kind, kind))
-        ax_path.set_xlabel("east [m]")
-        ax_path.set_ylabel("north [m]")
-        ax_path.set_aspect("equal", adjustable="datalim")
-        ax_path.grid(True)
-    ax_path.set_title(f"{name} path ({PAPER_FIGURES.get(name, '')}a)")
-    ax_path.legend(fontsize="small")
-    for ax, (channel, ylabel) in zip(axes, panels, strict=True):
-        for kind, rec in records.items():
-            values = rec[channel]
-            if channel.endswith("_rad"):
-                values = np.degrees(values)
-            ax.plot(rec["t_s"], values, label=labels.get(kind, kind))
-        ax.set_xlabel("t [s]")
-        ax.set_ylabel(ylabel)
-        ax.grid(True)
-    axes[0].legend(fontsize="small")
-    fig.tight_layout()
-    out = FilePath(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / f"path_{name}.png"
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
-
-
 def plot_all(results: dict, out_dir: str | FilePath, labels=None) -> list[FilePath]:
-    """Figures 13-15 (one PNG per experiment present in ``results``)."""
+    """Figures 13-15 (one PNG ``path_<name>.png`` per experiment present in ``results``)."""
+    from auvsim import figures
+
+    labels = {**LABELS, **(labels or {})}
     names = dict.fromkeys(p for p, _ in results)
     return [
-        plot_experiment(n, {k: r for (p, k), r in results.items() if p == n}, out_dir, labels)
-        for n in names
+        figures.path_following(
+            {labels.get(k, k): r for (p, k), r in results.items() if p == name},
+            FilePath(out_dir) / f"path_{name}.png",
+            title=f"{name} path ({PAPER_FIGURES.get(name, '')}a)",
+            three_d=name == "circle",
+        )
+        for name in names
     ]
