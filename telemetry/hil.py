@@ -45,10 +45,13 @@ import time
 import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from telemetry.autopilot_io import ChannelMap, quaternion_wxyz, specific_force_body
+from telemetry.autopilot_io import command_from_controls as _command_from_controls
 from telemetry.mavlink_link import MavlinkLink, caller_stacklevel
 from telemetry.mavlink_sink import (
     DEFAULT_ORIGIN,
@@ -70,7 +73,6 @@ N_CONTROLS = 16
 #: HIL_SENSOR.fields_updated: accel, gyro, mag (bits 0-8), abs/diff pressure, pressure
 #: altitude, temperature (bits 9-12).
 HIL_SENSOR_ALL_FIELDS = 0x1FFF
-ACCEL_CHANNELS = ("acc_x_m_s2", "acc_y_m_s2", "acc_z_m_s2")
 FAILSAFES = ("zero", "hold")
 ACTUATOR_MESSAGES = ("HIL_ACTUATOR_CONTROLS", "SERVO_OUTPUT_RAW", "RC_CHANNELS_OVERRIDE")
 _PWM_UNUSED = (0, 65535)
@@ -84,31 +86,6 @@ class HilTimeoutWarning(RuntimeWarning):
 def isa_pressure_pa(altitude_m: float) -> float:
     """Pressure of the ICAO standard atmosphere at a geopotential altitude [Pa] (troposphere)."""
     return 101325.0 * (1.0 - 2.25577e-5 * altitude_m) ** 5.25588
-
-
-def quaternion_wxyz(roll_rad: float, pitch_rad: float, yaw_rad: float) -> list[float]:
-    """Unit quaternion (w, x, y, z) of the ZYX-Euler rotation body FRD -> NED."""
-    cr, sr = math.cos(roll_rad / 2), math.sin(roll_rad / 2)
-    cp, sp = math.cos(pitch_rad / 2), math.sin(pitch_rad / 2)
-    cy, sy = math.cos(yaw_rad / 2), math.sin(yaw_rad / 2)
-    return [
-        cr * cp * cy + sr * sp * sy,
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-    ]
-
-
-def specific_force_body(row: Mapping[str, float]) -> np.ndarray:
-    """Accelerometer reading, body FRD [m/s^2].
-
-    The row's ``acc_x_m_s2``, ``acc_y_m_s2``, ``acc_z_m_s2`` if present (e.g. MuJoCo's
-    accelerometer), else the quasi-static value ``-R^T g`` (level and still: (0, 0, -9.81)).
-    """
-    if all(name in row for name in ACCEL_CHANNELS):
-        return np.array([row[name] for name in ACCEL_CHANNELS], dtype=float)
-    rot = rotation_body_to_ned(row["roll_rad"], row["pitch_rad"], row["yaw_rad"])
-    return -rot.T @ np.array([0.0, 0.0, GRAVITY_M_S2])
 
 
 def magnetic_field_body(row: Mapping[str, float], field_ned_gauss) -> np.ndarray:
@@ -203,8 +180,8 @@ def _int16(x: float) -> int:
 
 # ============================================================================ actuators
 @dataclass(frozen=True)
-class HilChannelMap:
-    """Autopilot output index (0-based) and sign of each INFANTE actuator.
+class HilChannelMap(ChannelMap):
+    """:class:`telemetry.autopilot_io.ChannelMap` of the MAVLink HIL outputs.
 
     Index ``i`` is ``HIL_ACTUATOR_CONTROLS.controls[i]``, ``SERVO_OUTPUT_RAW.servo{i+1}_raw``
     or ``RC_CHANNELS_OVERRIDE.chan{i+1}_raw``. Defaults: PX4 fixed-wing AERT order (see the
@@ -214,20 +191,7 @@ class HilChannelMap:
     rudder: int = 2
     stern: int = 1
     thrust: int = 3
-    rudder_sign: float = -1.0
-    stern_sign: float = 1.0
-    thrust_sign: float = 1.0
-
-    def __post_init__(self):
-        indices = (self.rudder, self.stern, self.thrust)
-        if len(set(indices)) != 3 or not all(0 <= i < N_CONTROLS for i in indices):
-            raise ValueError(
-                f"HilChannelMap indices (rudder, stern, thrust) = {indices}: expected three "
-                f"different integers in 0..{N_CONTROLS - 1}"
-            )
-        for name in ("rudder_sign", "stern_sign", "thrust_sign"):
-            if getattr(self, name) not in (1.0, -1.0):
-                raise ValueError(f"HilChannelMap.{name} = {getattr(self, name)!r}: expected +-1")
+    max_channels: ClassVar[int] = N_CONTROLS
 
 
 DEFAULT_CHANNEL_MAP = HilChannelMap()
@@ -257,21 +221,8 @@ def controls_from_message(message) -> tuple[list[float], bool]:
 def command_from_controls(
     controls, armed: bool, channel_map=DEFAULT_CHANNEL_MAP, scaling=DEFAULT_SCALING, previous=None
 ) -> tuple[float, float, float]:
-    """(rudder [rad], stern [rad], thrust [N]) of normalised autopilot outputs.
-
-    A NaN output keeps that actuator's ``previous`` command (default 0); disarmed gives
-    thrust 0.
-    """
-    previous = previous or (0.0, 0.0, 0.0)
-
-    def value(index, sign, convert, old):
-        c = controls[index]
-        return old if not math.isfinite(c) else convert(sign * c)
-
-    rudder = value(channel_map.rudder, channel_map.rudder_sign, scaling.fin_angle_rad, previous[0])
-    stern = value(channel_map.stern, channel_map.stern_sign, scaling.fin_angle_rad, previous[1])
-    thrust = value(channel_map.thrust, channel_map.thrust_sign, scaling.thrust_n, previous[2])
-    return rudder, stern, thrust if armed else 0.0
+    """:func:`telemetry.autopilot_io.command_from_controls` with the PX4 default map."""
+    return _command_from_controls(controls, armed, channel_map, scaling, previous)
 
 
 # ============================================================================ bridge

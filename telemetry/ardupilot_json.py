@@ -1,0 +1,313 @@
+"""ArduPilot JSON SITL physics backend: the simulated vehicle as ArduPilot SITL's world.
+
+Imports nothing from :mod:`auvsim`. ArduPilot has no MAVLink HIL any more; its SITL
+(``sim_vehicle.py --model JSON:127.0.0.1``) talks to an external physics program over UDP
+(``libraries/SITL/examples/JSON/readme.md`` and ``SIM_JSON.cpp`` in ArduPilot):
+
+- SITL -> physics, to our port 9002: binary little-endian ``uint16 magic, uint16
+  frame_rate, uint32 frame_count, uint16 pwm[n]`` -- magic 18458 with 16 PWM values (40
+  bytes) or magic 29569 with 32 (72 bytes, ``SERVO_32_ENABLE = 1``); :func:`parse_servo_packet`.
+- physics -> SITL, to the address the packet came from: one JSON object per frame,
+  preceded and terminated by ``"\\n"`` (:func:`state_json`): ``timestamp`` [s, absolute
+  physics time], ``imu.gyro`` [rad/s, body FRD], ``imu.accel_body`` [m/s^2, body FRD,
+  specific force], ``position`` [m, NED], ``velocity`` [m/s, NED], ``attitude`` [rad, ZYX
+  roll/pitch/yaw] and ``quaternion`` (w, x, y, z, body -> NED). SITL versions that know
+  ``quaternion`` use it; older ones read ``attitude``. The JSON is compact (no space after
+  ``:`` or ``,``): SITL's hand-written parser reads a vector with ``sscanf("[%f, %f, %f]")``
+  right after ``"key":`` and would fail on a space before ``[``.
+
+Lockstep: SITL sends one servo packet, waits for the reply, sends the next. The physics
+advances :func:`physics_steps` steps per new frame -- ``ceil(1 / (frame_rate * dt))``
+physics steps of ``dt``, never fewer than one -- so the reply's ``timestamp`` advances by
+exactly that many ``dt`` (with ``dt`` = 10 ms: 50 Hz -> 20 ms, 400 Hz -> 10 ms; SITL then
+runs at the achieved step, see ``adjust_frame_time`` in ``SIM_JSON.cpp``). :class:`FrameTracker`
+classifies ``frame_count``: a repeat is a duplicate (SITL re-sends when it hears nothing;
+answer with the last state, do not step), a decrease is a SITL restart (reset the vehicle).
+
+Channel map (:data:`SITL_CHANNEL_MAP`, 0-based index ``i`` = ``SERVO{i+1}``): SERVO1 rudder,
+SERVO2 stern plane, SERVO3 thrust (the order of :mod:`telemetry.mavlink_sink`'s
+SERVO_OUTPUT_RAW). PWM -> normalised ``(pwm - 1500) / 500`` -> :class:`telemetry.mavlink_sink.
+ActuatorScaling` (fin = value * 45 deg; thrust = value * 1500 N forward, * 500 N reverse).
+The rudder sign is flipped: PWM above 1500 (ArduPilot's "steer/yaw right") turns the nose
+to starboard, which is a negative INFANTE rudder (DESIGN.md §2). PWM 0 or 65535 (output
+disabled) keeps that actuator's previous command. ArduPilot SERVOn_FUNCTION to match: Rover
+SERVO1_FUNCTION = 26 (GroundSteering, its default) and SERVO3_FUNCTION = 70 (Throttle, its
+default); Plane SERVO1_FUNCTION = 21 (Rudder), SERVO2_FUNCTION = 19 (Elevator),
+SERVO3_FUNCTION = 70 with SERVO3_MIN = 1500 (Plane's throttle is not centred: idle at
+1100 us would be 400 N astern).
+"""
+
+from __future__ import annotations
+
+import errno
+import json
+import math
+import socket
+import struct
+import time
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+from telemetry.autopilot_io import (
+    ChannelMap,
+    command_from_controls,
+    quaternion_wxyz,
+    specific_force_body,
+)
+from telemetry.mavlink_sink import (
+    DEFAULT_SCALING,
+    check_row,
+    ned_velocity_m_s,
+    normalised_from_pwm,
+)
+
+DEFAULT_BIND = "127.0.0.1"
+DEFAULT_PORT = 9002
+MAGIC_16 = 18458
+MAGIC_32 = 29569
+#: magic -> packet layout (little-endian) and number of PWM values.
+PACKET_FORMATS = {
+    MAGIC_16: struct.Struct("<HHI16H"),
+    MAGIC_32: struct.Struct("<HHI32H"),
+}
+_PWM_UNUSED = (0, 65535)
+#: SERVO1 rudder, SERVO2 stern plane, SERVO3 thrust (module docstring).
+SITL_CHANNEL_MAP = ChannelMap(rudder=0, stern=1, thrust=2)
+
+
+class SitlTimeoutWarning(RuntimeWarning):
+    """ArduPilot SITL sent no servo packet within the timeout; fail-safe command used."""
+
+
+class SitlPacketWarning(RuntimeWarning):
+    """A UDP packet that is not an ArduPilot servo packet was ignored."""
+
+
+class SitlEndpointError(ValueError):
+    """The UDP endpoint cannot be opened (bad address, port in use)."""
+
+
+# ============================================================================ protocol
+@dataclass(frozen=True)
+class ServoPacket:
+    """One SITL output frame.
+
+    Attributes
+    ----------
+    frame_rate : int
+        Physics rate SITL asks for [Hz] (``SIM_RATE_HZ``).
+    frame_count : int
+        Increments per frame; repeats on a re-send, restarts with SITL.
+    pwm : tuple of int
+        16 or 32 servo outputs [us].
+    """
+
+    frame_rate: int
+    frame_count: int
+    pwm: tuple[int, ...]
+
+
+def parse_servo_packet(data: bytes) -> ServoPacket:
+    """Decode a SITL servo packet (module docstring).
+
+    Raises
+    ------
+    ValueError
+        Unknown magic, or a length that does not match the magic's layout.
+    """
+    expected = ", ".join(f"{m} ({f.size} bytes)" for m, f in PACKET_FORMATS.items())
+    if len(data) < 2:
+        raise ValueError(f"servo packet of {len(data)} bytes: expected magic {expected}")
+    (magic,) = struct.unpack_from("<H", data)
+    layout = PACKET_FORMATS.get(magic)
+    if layout is None:
+        raise ValueError(f"servo packet magic {magic} ({len(data)} bytes): expected {expected}")
+    if len(data) != layout.size:
+        raise ValueError(
+            f"servo packet magic {magic} has {len(data)} bytes: expected {layout.size} bytes"
+        )
+    _, frame_rate, frame_count, *pwm = layout.unpack(data)
+    return ServoPacket(frame_rate, frame_count, tuple(pwm))
+
+
+def servo_packet_bytes(frame_rate: int, frame_count: int, pwm: Sequence[int]) -> bytes:
+    """Encode a servo packet as SITL does (16 PWM values: magic 18458, 32: magic 29569)."""
+    magic = {16: MAGIC_16, 32: MAGIC_32}.get(len(pwm))
+    if magic is None:
+        raise ValueError(f"{len(pwm)} PWM values: expected 16 or 32")
+    return PACKET_FORMATS[magic].pack(magic, frame_rate, frame_count, *pwm)
+
+
+def state_fields(t_s: float, row: Mapping[str, float]) -> dict:
+    """The JSON object SITL reads for one state row (module docstring).
+
+    ``row`` carries the ``auvsim.runner.STATE_CHANNELS`` names and optionally the
+    accelerometer's ``acc_x_m_s2`` ... (else the quasi-static specific force, see
+    :func:`telemetry.autopilot_io.specific_force_body`). Body velocity (u, v, w) is rotated
+    into NED.
+    """
+    check_row(row)
+    roll, pitch, yaw = (float(row[k]) for k in ("roll_rad", "pitch_rad", "yaw_rad"))
+    return {
+        "timestamp": float(t_s),
+        "imu": {
+            "gyro": [float(row["p_rad_s"]), float(row["q_rad_s"]), float(row["r_rad_s"])],
+            "accel_body": [float(a) for a in specific_force_body(row)],
+        },
+        "position": [float(row["north_m"]), float(row["east_m"]), float(row["down_m"])],
+        "velocity": [float(v) for v in ned_velocity_m_s(row)],
+        "attitude": [roll, pitch, yaw],
+        "quaternion": quaternion_wxyz(roll, pitch, yaw),
+    }
+
+
+def state_json(t_s: float, row: Mapping[str, float]) -> bytes:
+    """One SITL input frame: ``b"\\n" + compact JSON of :func:`state_fields` + b"\\n"``."""
+    text = json.dumps(state_fields(t_s, row), separators=(",", ":"), allow_nan=False)
+    return b"\n" + text.encode("ascii") + b"\n"
+
+
+def command_from_pwm(
+    pwm: Sequence[int],
+    channel_map: ChannelMap = SITL_CHANNEL_MAP,
+    scaling=DEFAULT_SCALING,
+    previous=None,
+) -> tuple[float, float, float]:
+    """(rudder [rad], stern [rad], thrust [N]) of SITL's PWM outputs [us].
+
+    PWM 0 or 65535 keeps that actuator's ``previous`` command (default 0).
+    """
+    highest = max(channel_map.rudder, channel_map.stern, channel_map.thrust)
+    if highest >= len(pwm):
+        raise ValueError(
+            f"channel map uses SERVO{highest + 1} but the packet has {len(pwm)} outputs"
+        )
+    controls = [math.nan if p in _PWM_UNUSED else normalised_from_pwm(p) for p in pwm]
+    return command_from_controls(controls, True, channel_map, scaling, previous)
+
+
+def physics_steps(frame_rate_hz: float, timestep_s: float) -> int:
+    """Physics steps per SITL frame: ``ceil(1 / (frame_rate * dt))``, at least 1.
+
+    A frame rate of 0 (not set) counts as one step.
+    """
+    if not (math.isfinite(timestep_s) and timestep_s > 0):
+        raise ValueError(f"timestep_s = {timestep_s!r}: expected a finite value > 0 s")
+    if frame_rate_hz <= 0:
+        return 1
+    return max(1, math.ceil(1.0 / (frame_rate_hz * timestep_s) - 1e-9))
+
+
+class FrameTracker:
+    """Classify SITL frame counts: ``"new"``, ``"duplicate"`` or ``"reset"``.
+
+    The first frame is new; the same count again is a duplicate; a smaller count is a
+    SITL restart. A jump forward by more than one is new, and the skipped frames are
+    counted in :attr:`lost`.
+    """
+
+    def __init__(self):
+        self.last: int | None = None
+        self.lost = 0
+
+    def update(self, frame_count: int) -> str:
+        last, self.last = self.last, frame_count
+        if last is None:
+            return "new"
+        if frame_count == last:
+            return "duplicate"
+        if frame_count < last:
+            return "reset"
+        self.lost += frame_count - last - 1
+        return "new"
+
+
+# ============================================================================ socket
+class JsonSitlEndpoint:
+    """UDP endpoint SITL's JSON backend talks to: receive servo packets, reply to the sender.
+
+    Parameters
+    ----------
+    bind : str
+        Local address (default loopback; ``0.0.0.0`` for SITL on another machine).
+    port : int
+        UDP port (SITL sends to 9002; 0 picks a free one, see :attr:`port`).
+    timeout_s : float
+        Wall-clock silence after which :meth:`receive` gives up [s].
+
+    Attributes
+    ----------
+    bad_packets : int
+        Datagrams ignored because they were no servo packet (one
+        :class:`SitlPacketWarning` for the first).
+    """
+
+    def __init__(self, bind: str = DEFAULT_BIND, port: int = DEFAULT_PORT, timeout_s: float = 1.0):
+        if not (math.isfinite(timeout_s) and timeout_s > 0):
+            raise SitlEndpointError(f"timeout_s = {timeout_s!r}: expected a finite value > 0 s")
+        if not (isinstance(port, int) and 0 <= port <= 65535):
+            raise SitlEndpointError(f"port = {port!r}: expected an integer in 0..65535")
+        self.timeout_s = float(timeout_s)
+        self.bad_packets = 0
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            sock.bind((bind, port))
+        except OSError as exc:
+            sock.close()
+            reason = exc.strerror or str(exc)
+            hint = (
+                " (another physics backend or `auvsim sitl` already listens there; pick "
+                "another port)"
+                if exc.errno == errno.EADDRINUSE
+                else " (expected an IPv4 address of this machine, e.g. 127.0.0.1 or 0.0.0.0)"
+            )
+            raise SitlEndpointError(f"cannot listen on UDP {bind}:{port}: {reason}{hint}") from None
+        self.sock = sock
+        self.address = sock.getsockname()
+
+    @property
+    def port(self) -> int:
+        return int(self.address[1])
+
+    def receive(self, timeout_s: float | None = None) -> tuple[ServoPacket, tuple] | None:
+        """Next servo packet and its sender, or None after ``timeout_s`` [s] of silence.
+
+        Non-servo datagrams are skipped (they do not restart the timeout).
+        """
+        timeout = self.timeout_s if timeout_s is None else timeout_s
+        deadline = time.monotonic() + timeout
+        while True:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return None
+            self.sock.settimeout(remaining)
+            try:
+                data, sender = self.sock.recvfrom(65535)
+            except TimeoutError:
+                return None
+            except ConnectionResetError:  # an ICMP error of an earlier reply (Windows)
+                continue
+            try:
+                return parse_servo_packet(data), sender
+            except ValueError as exc:
+                self.bad_packets += 1
+                if self.bad_packets == 1:
+                    warnings.warn(
+                        f"ignored a UDP packet from {sender}: {exc}",
+                        SitlPacketWarning,
+                        stacklevel=2,
+                    )
+
+    def reply(self, data: bytes, address) -> None:
+        """Send one state frame to ``address`` (the servo packet's sender)."""
+        self.sock.sendto(data, address)
+
+    def close(self) -> None:
+        self.sock.close()
+
+    def __enter__(self) -> JsonSitlEndpoint:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

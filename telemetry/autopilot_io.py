@@ -1,0 +1,103 @@
+"""What every autopilot bridge shares: IMU quantities of a state row, output -> actuator map.
+
+Imports nothing from :mod:`auvsim`. Used by the PX4 MAVLink HIL bridge
+(:mod:`telemetry.hil`) and the ArduPilot JSON SITL backend (:mod:`telemetry.ardupilot_json`).
+Frames (DESIGN.md §2): world NED, body FRD, as MAVLink and ArduPilot use them.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from telemetry.mavlink_sink import DEFAULT_SCALING, GRAVITY_M_S2, rotation_body_to_ned
+
+ACCEL_CHANNELS = ("acc_x_m_s2", "acc_y_m_s2", "acc_z_m_s2")
+
+
+# ============================================================================ IMU
+def quaternion_wxyz(roll_rad: float, pitch_rad: float, yaw_rad: float) -> list[float]:
+    """Unit quaternion (w, x, y, z) of the ZYX-Euler rotation body FRD -> NED."""
+    cr, sr = math.cos(roll_rad / 2), math.sin(roll_rad / 2)
+    cp, sp = math.cos(pitch_rad / 2), math.sin(pitch_rad / 2)
+    cy, sy = math.cos(yaw_rad / 2), math.sin(yaw_rad / 2)
+    return [
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    ]
+
+
+def specific_force_body(row: Mapping[str, float]) -> np.ndarray:
+    """Accelerometer reading, body FRD [m/s^2].
+
+    The row's ``acc_x_m_s2``, ``acc_y_m_s2``, ``acc_z_m_s2`` if present (e.g. MuJoCo's
+    accelerometer), else the quasi-static value ``-R^T g`` (level and still: (0, 0, -9.81)).
+    """
+    if all(name in row for name in ACCEL_CHANNELS):
+        return np.array([row[name] for name in ACCEL_CHANNELS], dtype=float)
+    rot = rotation_body_to_ned(row["roll_rad"], row["pitch_rad"], row["yaw_rad"])
+    return -rot.T @ np.array([0.0, 0.0, GRAVITY_M_S2])
+
+
+# ============================================================================ actuators
+@dataclass(frozen=True)
+class ChannelMap:
+    """Autopilot output index (0-based) and sign of each INFANTE actuator.
+
+    A sign of -1 on the rudder makes a positive autopilot output (yaw right, nose to
+    starboard in PX4 and ArduPilot) a negative INFANTE rudder angle (DESIGN.md §2: a
+    positive rudder turns the nose to port).
+    """
+
+    rudder: int
+    stern: int
+    thrust: int
+    rudder_sign: float = -1.0
+    stern_sign: float = 1.0
+    thrust_sign: float = 1.0
+    #: Number of outputs the indices may address.
+    max_channels: ClassVar[int] = 32
+
+    def __post_init__(self):
+        indices = (self.rudder, self.stern, self.thrust)
+        n = self.max_channels
+        if len(set(indices)) != 3 or not all(isinstance(i, int) and 0 <= i < n for i in indices):
+            raise ValueError(
+                f"{type(self).__name__} indices (rudder, stern, thrust) = {indices}: expected "
+                f"three different integers in 0..{n - 1}"
+            )
+        for name in ("rudder_sign", "stern_sign", "thrust_sign"):
+            if getattr(self, name) not in (1.0, -1.0):
+                raise ValueError(
+                    f"{type(self).__name__}.{name} = {getattr(self, name)!r}: expected +-1"
+                )
+
+
+def command_from_controls(
+    controls: Sequence[float],
+    armed: bool,
+    channel_map: ChannelMap,
+    scaling=DEFAULT_SCALING,
+    previous=None,
+) -> tuple[float, float, float]:
+    """(rudder [rad], stern [rad], thrust [N]) of normalised autopilot outputs in [-1, 1].
+
+    A NaN output keeps that actuator's ``previous`` command (default 0); disarmed gives
+    thrust 0. ``scaling`` is a :class:`telemetry.mavlink_sink.ActuatorScaling`.
+    """
+    previous = previous or (0.0, 0.0, 0.0)
+
+    def value(index, sign, convert, old):
+        c = controls[index]
+        return old if not math.isfinite(c) else convert(sign * c)
+
+    rudder = value(channel_map.rudder, channel_map.rudder_sign, scaling.fin_angle_rad, previous[0])
+    stern = value(channel_map.stern, channel_map.stern_sign, scaling.fin_angle_rad, previous[1])
+    thrust = value(channel_map.thrust, channel_map.thrust_sign, scaling.thrust_n, previous[2])
+    return rudder, stern, thrust if armed else 0.0
