@@ -250,9 +250,10 @@ def _run(args) -> int:
     except SitlEndpointError as exc:
         raise ConfigError(f"--bind/--port: {exc}") from None
     path = args.out / "sitl.npz"
+    host = args.bind if args.bind not in ("0.0.0.0", "") else "<this machine's IP>"
     print(
         f"sitl: listening on udp:{endpoint.address[0]}:{endpoint.port}; start e.g. "
-        f"`sim_vehicle.py -v Rover --model JSON:{args.bind}`",
+        f"`sim_vehicle.py -v Rover --model JSON:{host}`",
         flush=True,
     )
     with warnings.catch_warnings(record=True) as caught:
@@ -273,7 +274,10 @@ def _run(args) -> int:
         print(f"sitl: warning: {warning.message}")
     meta = record.metadata
     print(f"sitl: {meta['frames']} frames, {len(record)} samples, ended by {meta['end']}")
-    print(f"  SITL                 {meta['sitl_address']} at {meta['frame_rate_hz']} Hz")
+    if meta["sitl_address"] is None:
+        print("  SITL                 never heard")
+    else:
+        print(f"  SITL                 {meta['sitl_address']} at {meta['frame_rate_hz']} Hz")
     print(f"  physics per frame    {meta['steps_per_frame']} x {sim.timestep_s * 1000:g} ms")
     print(f"  duplicates / resets  {meta['duplicates']} / {meta['resets']}")
     print(f"  record               {path}")
