@@ -81,3 +81,14 @@ def test_attenuation_is_eq_32_of_the_recorded_signals(vehicle):
     t = record["t_s"]
     manual = np.trapezoid(p2, t) / np.trapezoid(w2, t)
     assert ratio[-1] == pytest.approx(manual, rel=1e-12)
+
+
+@pytest.mark.parametrize("name", ["steering", "steering_wsu2", "steering_wsu5",
+                                  "steering_wsu10", "robust_case1", "robust_case2"])  # fmt: skip
+def test_every_shipped_steering_scenario_turns_toward_its_first_heading(vehicle, name):
+    # the scenario's own NHSF law (synthesised for its W_su), noise and all, for 30 s
+    record = experiments.run_scenario(_short(name, 30.0), vehicle=vehicle)
+    assert record.metadata["outcome"] == "completed" and record.metadata["scenario"] == name
+    first = math.radians(load_scenario(name).reference.yaw_deg[0])
+    assert abs(record["yaw_rad"][-1] - first) < 0.5 * abs(first)  # more than half-way there
+    assert np.abs(record["rudder_rad"]).max() <= math.radians(45) + 1e-9
