@@ -170,6 +170,7 @@ def run_path_following(
             **(metadata or {}),
         },
         record_path,
+        observers,
     )
     with run as recorder:
         for k in range(steps + 1):
@@ -204,10 +205,6 @@ def run_path_following(
                 thrust_cmd,
             ]
             recorder.append(t_s, row)
-            if observers:
-                named = dict(zip(PATH_FOLLOWING_CHANNELS, row, strict=True))
-                for observer in observers:
-                    observer(t_s, named)
             if k == steps:
                 break
             if stop_at_path_end and follower.at_end:

@@ -76,17 +76,38 @@ class RecordedRun:
 
     On exit the record is built with ``metadata["outcome"]`` = ``"completed"``,
     ``"diverged: ..."`` or ``"interrupted"`` and, if ``path`` is given, saved there;
-    exceptions propagate after the record is saved.
+    exceptions propagate after the record is saved. Inside, ``append(t_s, row)`` records
+    a row and hands it, by channel name, to every live ``observer(t_s, {channel: value})``.
     """
 
-    def __init__(self, channels, metadata: dict | None = None, path: str | Path | None = None):
-        self.recorder = Recorder(channels)
+    def __init__(
+        self,
+        channels,
+        metadata: dict | None = None,
+        path: str | Path | None = None,
+        observers: Sequence[Callable[[float, dict], object]] = (),
+    ):
+        self.channels = tuple(channels)
+        self.recorder = Recorder(self.channels)
         self.metadata = dict(metadata or {})
         self.path = Path(path) if path is not None else None
+        self.observers = tuple(observers)
         self.record: RunRecord | None = None
 
-    def __enter__(self) -> Recorder:
-        return self.recorder
+    def __enter__(self) -> RecordedRun:
+        return self
+
+    def __len__(self) -> int:
+        """Rows recorded so far."""
+        return len(self.recorder)
+
+    def append(self, t_s: float, row) -> None:
+        """Record one row (values in :attr:`channels` order) and notify the observers."""
+        self.recorder.append(t_s, row)
+        if self.observers:
+            named = dict(zip(self.channels, row, strict=True))
+            for observer in self.observers:
+                observer(t_s, named)
 
     def __exit__(self, exc_type, exc, tb) -> bool:
         if exc_type is None:
@@ -163,6 +184,7 @@ def run_steering(
         STEERING_CHANNELS,
         {"kind": "steering", "speed_m_s": speed_m_s, "duration_s": duration_s, **(metadata or {})},
         record_path,
+        observers,
     )
     with run as recorder:
         for k in range(steps + 1):
@@ -175,10 +197,6 @@ def run_steering(
             thrust_cmd = speed_hold(t_s, state.nu[0])
             row = [*state_row(state), yaw_desired, yaw_measured, rudder_cmd, thrust_cmd, w1, w2]
             recorder.append(t_s, row)
-            if observers:
-                named = dict(zip(STEERING_CHANNELS, row, strict=True))
-                for observer in observers:
-                    observer(t_s, named)
             if k == steps:
                 break
             sim.set_command(rudder_cmd, 0.0, thrust_cmd)
