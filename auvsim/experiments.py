@@ -187,3 +187,13 @@ def telemetry_channels(record: RunRecord) -> dict[str, np.ndarray]:
         ratio = attenuation(record, float(record.metadata["wsu"]))
         channels["attenuation_ratio"] = np.nan_to_num(ratio, nan=0.0)
     return channels
+
+
+def write_recording(record: RunRecord, path: str | Path, vehicle: Vehicle, name: str) -> Path:
+    """The run's rerun recording (``.rrd``, in columns, with :func:`telemetry_channels`)."""
+    from auvsim.visual_geometry import body_geoms
+    from telemetry.rerun_sink import RerunSink
+
+    with RerunSink("save", path, geoms=body_geoms(vehicle.model), recording_id=name) as sink:
+        sink.log_record(telemetry_channels(record))
+    return Path(path)

@@ -67,14 +67,8 @@ class Context:
         """Record file (NPZ) and, if enabled, a rerun recording of one run."""
         record.save(self.out_dir / "runs" / f"{name}.npz")
         if self.rerun:
-            from auvsim.visual_geometry import body_geoms
-            from telemetry.rerun_sink import RerunSink
-
-            with RerunSink(
-                "save", self.out_dir / "rrd" / f"{name}.rrd",
-                geoms=body_geoms(self.vehicle.model), recording_id=name,
-            ) as sink:  # fmt: skip
-                sink.log_record(experiments.telemetry_channels(record))
+            experiments.write_recording(record, self.out_dir / "rrd" / f"{name}.rrd",
+                                        self.vehicle, name)  # fmt: skip
 
 
 def _pct(ours: float, paper: float) -> str:
@@ -91,9 +85,7 @@ def _fmt(x: float) -> str:
 
 def synthesis(ctx: Context) -> list[Row]:
     """Θ_s and the first- and second-order terms of u and w1 against the paper (§4)."""
-    from controllers import nhsf
-
-    law = nhsf.steering_controller(ctx.vehicle.params, order=2, wsu=1.0, gamma=1.0)
+    law = experiments.synthesised("steering", ctx.vehicle.params, order=2, wsu=1.0, gamma=1.0)
     syn = law.synthesis
     rows = []
     theta = np.asarray(syn.theta)
@@ -174,8 +166,6 @@ def _step_rows(section: str, record: RunRecord, scenario) -> list[Row]:
 
 def frequency_response(ctx: Context) -> list[Row]:
     """Fig. 10: bandwidth of ψ_d -> ψ per W_su; a sine sweep of the nonlinear MuJoCo loop."""
-    from controllers import nhsf
-
     lin = straight_flight(ctx.vehicle, 2.0)
     # the kinematic row psi_dot = r and the zero psi column are exact; FD leaves ~1e-7 there
     a3 = np.zeros((3, 3))
@@ -185,7 +175,8 @@ def frequency_response(ctx: Context) -> list[Row]:
     omega = np.geomspace(1e-3, 3.0, 300)
     responses, rows = {}, []
     for wsu in WSU_SCENARIOS:
-        gain = nhsf.steering_controller(ctx.vehicle.params, order=1, wsu=wsu).synthesis.linear_gain
+        law = experiments.synthesised("steering", ctx.vehicle.params, order=1, wsu=wsu)
+        gain = law.synthesis.linear_gain
         bw = analysis.bandwidth_rad_s(a3, b3, gain)
         responses[f"W_su = {wsu:g}"] = analysis.closed_loop_yaw_response(a3, b3, gain, omega)
         rows.append(
@@ -194,7 +185,7 @@ def frequency_response(ctx: Context) -> list[Row]:
                 "meets" if bw <= 0.1 else "above 0.1 rad/s: the claim does not hold here")
         )  # fmt: skip
     # sine sweep, W_su = 1, second-order law, no noise, against the linear loop with servo
-    law = nhsf.steering_controller(ctx.vehicle.params, order=2, wsu=1.0)
+    law = experiments.synthesised("steering", ctx.vehicle.params, order=2, wsu=1.0)
     gains, phases = [], []
     for w in SWEEP_OMEGAS_RAD_S:
         g, p = experiments.sine_sweep_point(law, ctx.vehicle, w, math.radians(SWEEP_AMPLITUDE_DEG))

@@ -19,26 +19,8 @@ from auvsim.simulator import Simulator, VehicleState
 from auvsim.vehicle import VehicleParams
 from controllers.base import Controller
 from controllers.speed import SpeedHold
-from telemetry.record import Recorder, RunRecord
+from telemetry.record import STATE_CHANNELS, Recorder, RunRecord
 
-#: Channels of every run record, besides ``t_s``.
-STATE_CHANNELS = (
-    "north_m",
-    "east_m",
-    "down_m",
-    "roll_rad",
-    "pitch_rad",
-    "yaw_rad",
-    "u_m_s",
-    "v_m_s",
-    "w_m_s",
-    "p_rad_s",
-    "q_rad_s",
-    "r_rad_s",
-    "rudder_rad",
-    "stern_rad",
-    "thrust_n",
-)
 STEERING_CHANNELS = (
     *STATE_CHANNELS,
     "yaw_desired_rad",

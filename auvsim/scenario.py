@@ -51,7 +51,7 @@ values or the nearest valid name.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -366,3 +366,12 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     """
     text, name, source = read_scenario_text(name_or_path, list_scenarios())
     return parse_scenario(text, name=name, source=source)
+
+
+def with_duration(scenario, duration_s: float | None, field_name: str = "--duration"):
+    """``scenario`` (steering or path) with ``[run] duration_s`` replaced, if given [s]."""
+    if duration_s is None:
+        return scenario
+    if not (math.isfinite(duration_s) and duration_s > 0):
+        raise ConfigError(f"{field_name} {duration_s}: expected a finite value > 0 s")
+    return replace(scenario, run=replace(scenario.run, duration_s=float(duration_s)))

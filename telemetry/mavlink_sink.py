@@ -36,6 +36,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from telemetry.mavlink_link import MavlinkLink
+from telemetry.record import STATE_CHANNELS
 
 DEFAULT_URL = "udpout:127.0.0.1:14550"
 #: Default geodetic origin of the NED frame: the Tagus estuary off Lisbon (INFANTE was
@@ -50,24 +51,8 @@ GRAVITY_M_S2 = 9.81  # model/infante.xml <option gravity="0 0 9.81">
 ATMOSPHERE_PA = 101325.0
 WATER_TEMPERATURE_CDEG = 1500  # 15 degC, SCALED_PRESSURE.temperature [cdegC]
 
-#: State channels every row must carry (auvsim.runner.STATE_CHANNELS).
-REQUIRED_CHANNELS = (
-    "north_m",
-    "east_m",
-    "down_m",
-    "roll_rad",
-    "pitch_rad",
-    "yaw_rad",
-    "u_m_s",
-    "v_m_s",
-    "w_m_s",
-    "p_rad_s",
-    "q_rad_s",
-    "r_rad_s",
-    "rudder_rad",
-    "stern_rad",
-    "thrust_n",
-)
+#: State channels every row must carry.
+REQUIRED_CHANNELS = STATE_CHANNELS
 
 PWM_NEUTRAL_US = 1500
 PWM_HALF_RANGE_US = 500

@@ -15,6 +15,25 @@ from pathlib import Path
 import numpy as np
 
 TIME = "t_s"
+#: The vehicle state every run record carries besides ``t_s`` (NED position [m], ZYX Euler
+#: angles [rad], Fossen body velocities, fin angles [rad], thrust [N]); the sinks rely on it.
+STATE_CHANNELS = (
+    "north_m",
+    "east_m",
+    "down_m",
+    "roll_rad",
+    "pitch_rad",
+    "yaw_rad",
+    "u_m_s",
+    "v_m_s",
+    "w_m_s",
+    "p_rad_s",
+    "q_rad_s",
+    "r_rad_s",
+    "rudder_rad",
+    "stern_rad",
+    "thrust_n",
+)
 
 
 @dataclass(frozen=True)

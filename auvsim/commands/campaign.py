@@ -8,8 +8,6 @@ from pathlib import Path
 from auvsim.errors import ConfigError
 from auvsim.vehicle import DEFAULT_MODEL
 
-ENGINES = ("serial", "process", "dask")  # auvsim.campaign.ENGINES, without its imports
-
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
@@ -21,7 +19,11 @@ def register(subparsers) -> None:
     parser.add_argument("scenario", help="steering scenario name or TOML path")
     parser.add_argument("--runs", type=int, default=20, help="number of seeds (>= 1)")
     parser.add_argument("--seed0", type=int, default=0, help="first seed")
-    parser.add_argument("--engine", choices=ENGINES, default="process", help="where runs go")
+    parser.add_argument(
+        "--engine",
+        default="process",
+        help="where runs go: serial, process or dask (checked by auvsim.campaign.run_campaign)",
+    )
     parser.add_argument("--workers", type=int, default=2, help="local worker processes")
     parser.add_argument("--address", help="Dask scheduler, e.g. tcp://10.0.0.5:8786 (dask only)")
     parser.add_argument("--duration", type=float, help="simulated time per run [s]")
@@ -35,12 +37,10 @@ def _progress(done: int, total: int) -> None:
 
 
 def _run(args) -> int:
-    import math
-    from dataclasses import replace
 
     from auvsim.campaign import METRICS, run_campaign
     from auvsim.path_scenario import is_path_scenario
-    from auvsim.scenario import load_scenario
+    from auvsim.scenario import load_scenario, with_duration
 
     if is_path_scenario(args.scenario):
         raise ConfigError(
@@ -50,10 +50,7 @@ def _run(args) -> int:
     if args.runs < 1:
         raise ConfigError(f"--runs {args.runs}: expected >= 1")
     scenario = load_scenario(args.scenario)
-    if args.duration is not None:
-        if not (math.isfinite(args.duration) and args.duration > 0):
-            raise ConfigError(f"--duration {args.duration}: expected a finite value > 0 s")
-        scenario = replace(scenario, run=replace(scenario.run, duration_s=args.duration))
+    scenario = with_duration(scenario, args.duration)
     seeds = range(args.seed0, args.seed0 + args.runs)
     campaign = run_campaign(
         scenario, seeds, engine=args.engine, workers=args.workers, address=args.address,

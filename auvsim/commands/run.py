@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-import math
 import time
 from contextlib import ExitStack
-from dataclasses import replace
 from pathlib import Path
 
 from auvsim.errors import AuvsimError, ConfigError
@@ -53,10 +51,10 @@ def register(subparsers) -> None:
     parser.set_defaults(func=_run)
 
 
-def _rerun_sink(args, name: str, vehicle):
-    """The RerunSink the ``--rerun`` option asks for, or ``None``."""
+def _rerun_option(args) -> tuple[str | None, str | None]:
+    """``(mode, target)`` of the ``--rerun`` option, checked; ``(None, None)`` without it."""
     if not args.rerun:
-        return None
+        return None, None
     mode, *rest = args.rerun
     if mode not in RERUN_MODES or len(rest) > 1 or (mode in ("spawn", "serve") and rest):
         raise ConfigError(
@@ -65,10 +63,14 @@ def _rerun_sink(args, name: str, vehicle):
         )
     if mode == "connect" and not rest:
         raise ConfigError("--rerun connect: expected a URL, e.g. rerun+http://127.0.0.1:9876/proxy")
+    return mode, (rest[0] if rest else None)
+
+
+def _live_sink(args, mode: str, target, name: str, vehicle):
+    """A RerunSink streaming the run as it goes (spawn, serve, connect)."""
     from auvsim.visual_geometry import body_geoms
     from telemetry.rerun_sink import RerunSink
 
-    target = rest[0] if rest else (args.out / f"{name}.rrd" if mode == "save" else None)
     return RerunSink(
         mode, target, geoms=body_geoms(vehicle.model), rate_hz=args.rerun_rate,
         recording_id=name, bind=args.rerun_bind,
@@ -78,7 +80,7 @@ def _rerun_sink(args, name: str, vehicle):
 def _run(args) -> int:
     from auvsim import experiments
     from auvsim.path_scenario import is_path_scenario, list_path_scenarios, load_path_scenario
-    from auvsim.scenario import list_scenarios, load_scenario
+    from auvsim.scenario import list_scenarios, load_scenario, with_duration
     from auvsim.vehicle import load_vehicle
 
     if args.list:
@@ -89,19 +91,17 @@ def _run(args) -> int:
         raise ConfigError(f"run: expected a scenario name ({names}) or a TOML path")
     is_path = is_path_scenario(args.scenario)
     scenario = (load_path_scenario if is_path else load_scenario)(args.scenario)
-    if args.duration is not None:
-        if not (math.isfinite(args.duration) and args.duration > 0):
-            raise ConfigError(f"--duration {args.duration}: expected a finite value > 0 s")
-        scenario = replace(scenario, run=replace(scenario.run, duration_s=args.duration))
+    scenario = with_duration(scenario, args.duration)
     vehicle = load_vehicle(args.model)
     path = args.out / f"{scenario.name}.npz"
     start = time.perf_counter()
+    mode, target = _rerun_option(args)
+    rrd_path = Path(target or args.out / f"{scenario.name}.rrd") if mode == "save" else None
     with ExitStack() as stack:
-        sink = _rerun_sink(args, scenario.name, vehicle)
-        if sink is not None:
-            stack.enter_context(sink)
-        live = sink is not None and sink.mode != "save"
-        observers = [sink.log_row] if live else []
+        sink = None
+        if mode not in (None, "save"):
+            sink = stack.enter_context(_live_sink(args, mode, target, scenario.name, vehicle))
+        observers = [sink.log_row] if sink is not None else []
         if args.mavlink:
             observers.append(stack.enter_context(_mavlink_sink(args.mavlink)).log_row)
         record = None
@@ -111,13 +111,13 @@ def _run(args) -> int:
             record = getattr(exc, "record", None)
             raise
         finally:
-            if sink is not None and not live and record is not None:
+            if rrd_path is not None and record is not None:
                 # a diverged run still leaves its recording
-                sink.log_record(experiments.telemetry_channels(record))
+                experiments.write_recording(record, rrd_path, vehicle, scenario.name)
         wall_s = time.perf_counter() - start
         _summary(scenario.name, record, path, wall_s)
-        if sink is not None and sink.path is not None:
-            print(f"  rerun recording      {sink.path}")
+        if rrd_path is not None:
+            print(f"  rerun recording      {rrd_path}")
         if sink is not None and sink.mode == "serve" and sink.enabled:
             print(f"  rerun web viewer     {sink.viewer_url}  (serving; Ctrl-C to stop)")
             try:
