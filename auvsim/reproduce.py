@@ -11,7 +11,7 @@ import math
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +19,7 @@ import numpy as np
 from auvsim import analysis, experiments, figures
 from auvsim.linearize import straight_flight
 from auvsim.report import Row, write_report
-from auvsim.scenario import load_scenario
+from auvsim.scenario import NoiseConfig, load_scenario
 from auvsim.vehicle import Vehicle, load_vehicle
 from telemetry.record import RunRecord
 
@@ -230,12 +230,21 @@ def robustness(ctx: Context) -> list[Row]:
                 f"max |δ_r| {math.degrees(peak):.1f}° (at the steps), 99th pct. overall "
                 f"{math.degrees(p99):.1f}°"),
         ]  # fmt: skip
+    quiet = replace(
+        scenario,
+        disturbance=replace(
+            scenario.disturbance, process=NoiseConfig("none"), measurement=NoiseConfig("none")
+        ),
+    )
+    quiet_record = experiments.run_scenario(quiet, vehicle=ctx.vehicle)
+    quiet_mse = analysis.yaw_mse(quiet_record["yaw_rad"], quiet_record["yaw_desired_rad"])
     rows.append(
         Row("Robustness case II (Fig. 12)", "why case II's MSE is not 3.4x case I's", "—", "—",
             "cases I and II give w2 the same mean (0.1) and variance (0.2); w2 reaches the "
             "loop only through C_s3 = 0.1 on the yaw measurement, and a near-linear loop's "
             "MSE depends on the first two moments only, so skewness and kurtosis cannot "
-            "triple it; most of our MSE is the three step transients (0.0031 without noise)")
+            "triple it; most of our MSE is the three step transients (the same run without "
+            f"noise: {_fmt(quiet_mse)})")
     )  # fmt: skip
     sample_time = load_scenario("robust_case1").disturbance.sample_time_s
     ctx.figures.append(figures.noise_signals(signals, ctx.out_dir / "fig11_noise.png", sample_time))
