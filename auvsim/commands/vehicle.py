@@ -1,0 +1,159 @@
+"""``auvsim vehicle [SCENARIO] --mavlink URL``: the simulated INFANTE as a MAVLink vehicle.
+
+It flies its own NHSF autopilot (:mod:`auvsim.live_vehicle`) in real time (``--speed-factor``
+times faster when asked) until stopped with Ctrl-C or SIGTERM, answering ground stations
+(:mod:`telemetry.mavlink_vehicle`), and saves ``OUT/vehicle.npz`` and ``OUT/vehicle.tlog``.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import time
+from pathlib import Path
+
+from auvsim.errors import ConfigError
+from auvsim.vehicle import DEFAULT_MODEL
+
+DEFAULT_URL = "udpout:127.0.0.1:14550"
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "vehicle",
+        help="the simulated INFANTE as a MAVLink vehicle for ground stations (QGC, MAVProxy)",
+        description="Fly the INFANTE with its NHSF autopilot in real time, commanded over "
+        "MAVLink (heading, depth, speed, missions, parameters), until Ctrl-C / SIGTERM; the "
+        "record and a .tlog of the link are written to --out. The scenario (default "
+        "'steering') gives the speed, the NHSF design and the start position.",
+    )
+    parser.add_argument("scenario", nargs="?", default="steering", help="scenario name or TOML")
+    parser.add_argument(
+        "--mavlink",
+        metavar="URL",
+        default=DEFAULT_URL,
+        help=f"udpout:HOST:PORT (to a ground station; default {DEFAULT_URL}, where QGC and "
+        "MAVProxy listen) or udpin:HOST:PORT (listen for any number of ground stations)",
+    )
+    parser.add_argument(
+        "--speed-factor", type=float, default=1.0, help="simulated seconds per wall second"
+    )
+    parser.add_argument("--out", type=Path, default=Path("runs"), help="output directory")
+    parser.add_argument("--duration", type=float, help="stop after this simulated time [s]")
+    parser.add_argument("--depth", type=float, help="start depth [m] (default: the scenario's)")
+    parser.add_argument("--mission", type=Path, help="fly this .plan / QGC WPL file at start")
+    parser.add_argument(
+        "--signing-passphrase",
+        metavar="TEXT",
+        help="MAVLink 2 signing: key = SHA-256(TEXT), as MAVProxy's 'signing setup TEXT'",
+    )
+    parser.add_argument(
+        "--disarmed", action="store_true", help="start disarmed at rest (default: armed, cruising)"
+    )
+    parser.add_argument("--system-id", type=int, default=1, help="MAVLink system id (1..255)")
+    parser.add_argument("--model", type=Path, default=DEFAULT_MODEL, help="MJCF model file")
+    parser.set_defaults(func=_vehicle)
+
+
+def _start(args):
+    """(speed, design kwargs, start position, start yaw, metadata) from the scenario."""
+    from auvsim.path_scenario import is_path_scenario, load_path_scenario
+    from auvsim.scenario import load_scenario
+
+    if is_path_scenario(args.scenario):
+        sc = load_path_scenario(args.scenario)
+        position = list(sc.start.position_ned_m)
+        yaw = sc.start_yaw_rad
+        yaw = float(sc.path.point(sc.s0).psi_r_rad) if yaw is None else yaw
+    else:
+        sc = load_scenario(args.scenario)
+        position, yaw = [0.0, 0.0, 0.0], 0.0
+    if args.depth is not None:
+        if not (math.isfinite(args.depth) and args.depth >= 0):
+            raise ConfigError(f"--depth {args.depth}: expected a depth >= 0 m")
+        position[2] = float(args.depth)
+    c = sc.controller
+    design = dict(order=c.order, wsu=c.wsu, gamma=c.gamma, fin_limit_rad=c.fin_limit_rad)
+    meta = {"scenario": sc.name, "source": sc.source, "scenario_controller": c.kind}
+    return sc.run, design, position, yaw, meta
+
+
+def _vehicle(args) -> int:
+    from auvsim.live_vehicle import (
+        SimulatedVehicle,
+        mission_items_from_file,
+        run_vehicle,
+        vehicle_endpoint,
+    )
+    from auvsim.simulator import Simulator
+    from auvsim.vehicle import load_vehicle
+    from telemetry.mavlink_vehicle import signing_key_from_passphrase
+
+    if not (math.isfinite(args.speed_factor) and args.speed_factor > 0):
+        raise ConfigError(f"--speed-factor {args.speed_factor}: expected a finite value > 0")
+    if not 0 < args.system_id < 256:
+        raise ConfigError(f"--system-id {args.system_id}: expected 1..255")
+    run, design, position, yaw, meta = _start(args)
+    sim = Simulator(
+        load_vehicle(args.model), timestep_s=run.timestep_s, control_period_s=run.control_period_s
+    )
+    vehicle = SimulatedVehicle(
+        sim, speed_m_s=run.speed_m_s, start_position_ned_m=position, start_yaw_rad=yaw,
+        system_id=args.system_id, armed=not args.disarmed, **design,
+    )  # fmt: skip
+    if args.mission is not None:
+        _preload(vehicle, mission_items_from_file(args.mission), args.mission)
+    args.out.mkdir(parents=True, exist_ok=True)
+    key = None
+    if args.signing_passphrase is not None:
+        key = signing_key_from_passphrase(args.signing_passphrase)
+    endpoint = vehicle_endpoint(
+        vehicle, args.mavlink, signing_key=key, tlog_path=args.out / "vehicle.tlog"
+    )
+    stop = {"signal": None}
+
+    def on_signal(signum, frame):
+        stop["signal"] = signal.Signals(signum).name
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    record_path = args.out / "vehicle.npz"
+    print(
+        f"INFANTE on MAVLink {endpoint.url.scheme}:{endpoint.url.host}:{endpoint.port} "
+        f"(system {args.system_id}{', signed' if key else ''}); {args.speed_factor:g}x real "
+        "time; Ctrl-C to stop",
+        flush=True,
+    )
+    start = time.perf_counter()
+    try:
+        with endpoint:
+            record = run_vehicle(
+                vehicle, endpoint, speed_factor=args.speed_factor, duration_s=args.duration,
+                should_stop=lambda: stop["signal"] is not None, record_path=record_path,
+                metadata=meta,
+            )  # fmt: skip
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    wall_s = time.perf_counter() - start
+    link = record.metadata.get("link", {})
+    t_end = float(record["t_s"][-1]) if len(record) else 0.0
+    why = stop["signal"] or record.metadata.get("stopped")
+    print(f"stopped ({why}) after {t_end:.1f} s simulated in {wall_s:.1f} s")
+    print(
+        f"  link: {link.get('frames_received', 0)} frames received, {link.get('bad_frames', 0)} "
+        f"bad, {link.get('signature_rejects', 0)} signature rejects, "
+        f"{link.get('commands', 0)} commands"
+    )
+    print(f"  record {record_path}\n  tlog   {args.out / 'vehicle.tlog'}", flush=True)
+    return 0
+
+
+def _preload(vehicle, items, path) -> None:
+    """Accept ``items`` as if uploaded, then start the mission (or a ConfigError)."""
+    check = vehicle.mission.check(items)
+    if not check.accepted:
+        raise ConfigError(f"--mission {path}: refused: {check.reason}")
+    vehicle.mission.set_items(tuple(items))
+    refusal = vehicle.start_mission(0, 0)
+    if refusal is not None:
+        raise ConfigError(f"--mission {path}: {refusal.reason}")

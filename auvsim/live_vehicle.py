@@ -1,0 +1,504 @@
+"""The simulated INFANTE as a MAVLink vehicle: it flies its own NHSF autopilot with
+Serret–Frenet guidance, one control step at a time, commanded by ground stations.
+
+:class:`SimulatedVehicle` is the closed loop of :mod:`auvsim.runner` and
+:mod:`auvsim.path_following` cut into steps, plus the vehicle logic MAVLink needs: arming,
+modes (:mod:`telemetry.mavlink_identity`), setpoints, a mission turned into a
+:class:`controllers.waypoint_path.WaypointPath`, and parameters that re-synthesise the
+laws. :func:`run_vehicle` paces it against the wall clock (``speed_factor`` times real
+time) and serves a :class:`telemetry.mavlink_vehicle.VehicleEndpoint` every control step,
+until stopped; the record is saved whatever ends it (:class:`auvsim.runner.RecordedRun`).
+
+Per control step (``sim.control_period_s``), armed:
+
+* HOLD / HEADING_DEPTH: psi_d = the heading setpoint, z_d = the depth setpoint;
+* MISSION: psi_d, z_d from the guidance (eqs. 26-27, look-ahead ``GUID_XI_M``) along the
+  path from where the vehicle was when the mission started (tangent = its heading) through
+  every waypoint; item k counts as reached -- MISSION_ITEM_REACHED(k), then the next item
+  is current -- when the vehicle comes within its acceptance radius (item param2, default
+  ``WP_RADIUS_M``) or the virtual target passes it; after the last one the vehicle goes to
+  HOLD on the path's final heading and depth (MISSION_CURRENT mission_state COMPLETE);
+* rudder = NHSF steering law u([v, r, wrap(psi - psi_d)]), stern plane = NHSF diving law
+  u([w, q, theta, z - z_d]), thrust = :class:`controllers.speed.SpeedHold` at the cruise
+  speed. Disarmed: fins at 0, thrust 0.
+
+A parameter change (or DO_CHANGE_SPEED) is synthesised when it arrives (the synthesis
+cache makes a repeat free); a design the synthesis refuses (gamma < gamma_min) is refused
+with the previous value kept, and an accepted one replaces the laws at the next control step.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from auvsim.errors import ConfigError
+from auvsim.frames import wrap_angle
+from auvsim.runner import STATE_CHANNELS, RecordedRun, state_row, trim_thrust_n
+from auvsim.simulator import Simulator
+from controllers.guidance import PathFollower
+from controllers.paths import PathError
+from controllers.speed import SpeedHold
+from controllers.waypoint_path import WaypointPath
+from telemetry import mavlink_commands as cmds
+from telemetry import mavlink_identity as ident
+from telemetry.mavlink_mission import (
+    MissionCheck,
+    MissionItem,
+    MissionProtocol,
+    check_mission,
+    waypoint_ned_m,
+)
+from telemetry.mavlink_params import ParamProtocol, ParamSpec
+from telemetry.mavlink_sink import DEFAULT_ORIGIN
+
+#: The vehicle's parameters (MAVLink names, <= 16 characters).
+PARAM_SPECS = (
+    ParamSpec("NHSF_WSU", 1.0, 0.01, 100.0, "control weight W_su of both NHSF laws"),
+    ParamSpec("NHSF_GAMMA", 1.0, 1e-4, 100.0, "attenuation gamma (refused below gamma_min)"),
+    ParamSpec("NHSF_ORDER", 2, 1, 7, "Taylor order q of the NHSF laws", integer=True),
+    ParamSpec("FIN_LIMIT_DEG", 45.0, 1.0, 45.0, "rudder and stern-plane limit [deg]"),
+    ParamSpec("GUID_XI_M", 10.0, 1.0, 100.0, "Serret-Frenet look-ahead Xi [m]"),
+    ParamSpec("CRUISE_SPEED", 2.0, 1.0, 3.0, "surge speed [m/s] (DO_CHANGE_SPEED sets it)"),
+    ParamSpec("WP_RADIUS_M", 5.0, 0.5, 50.0, "default waypoint acceptance radius [m]"),
+    ParamSpec("DEPTH_MAX_M", 100.0, 1.0, 500.0, "deepest depth setpoint or waypoint [m]"),
+    ParamSpec("SR_TELEM_HZ", 10.0, 0.1, 50.0, "state message rate [Hz, wall clock]"),
+)
+#: Parameters whose change re-synthesises the laws.
+DESIGN_PARAMS = ("NHSF_WSU", "NHSF_GAMMA", "NHSF_ORDER", "FIN_LIMIT_DEG", "CRUISE_SPEED")
+SPEED_RANGE_M_S = (1.0, 3.0)
+
+VEHICLE_CHANNELS = (
+    *STATE_CHANNELS,
+    "yaw_desired_rad",
+    "depth_desired_m",
+    "rudder_cmd_rad",
+    "stern_cmd_rad",
+    "thrust_cmd_n",
+    "speed_desired_m_s",
+    "mode",
+    "armed",
+    "mission_seq",
+)
+
+
+@dataclass(frozen=True)
+class Design:
+    """Inputs of the two NHSF syntheses."""
+
+    speed_m_s: float
+    order: int
+    wsu: float
+    gamma: float
+    fin_limit_rad: float
+
+
+def synthesise_laws(params, design: Design):
+    """``(steering, diving)`` NHSF laws of a design; ConfigError if the synthesis refuses."""
+    from auvsim.experiments import synthesised
+
+    kw = dict(
+        speed_m_s=design.speed_m_s, order=design.order, wsu=design.wsu, gamma=design.gamma,
+        fin_limit_rad=design.fin_limit_rad,
+    )  # fmt: skip
+    return synthesised("steering", params, **kw), synthesised("diving", params, **kw)
+
+
+@dataclass
+class _MissionRun:
+    items: tuple
+    first: int
+    follower: PathFollower
+    knots_m: np.ndarray  # path parameter of each item's waypoint
+    points_ned_m: np.ndarray
+    radii_m: np.ndarray
+    current: int  # index into items
+    closest_m: np.ndarray
+
+
+class SimulatedVehicle:
+    """One INFANTE flying its own autopilot; see the module docstring.
+
+    Parameters
+    ----------
+    sim : Simulator
+    speed_m_s : float
+        Initial cruise speed [m/s].
+    start_position_ned_m, start_yaw_rad :
+        Initial state (moving at the cruise speed); the heading and depth are held.
+    order, wsu, gamma, fin_limit_rad :
+        Initial NHSF design (the scenario's ``[controller]``).
+    origin : (lat [deg], lon [deg], alt [m])
+        Home / NED origin.
+    system_id, component_id : int
+    armed : bool
+        Start armed and cruising (default) or disarmed at rest.
+    """
+
+    def __init__(
+        self,
+        sim: Simulator | None = None,
+        *,
+        speed_m_s: float = 2.0,
+        start_position_ned_m=(0.0, 0.0, 0.0),
+        start_yaw_rad: float = 0.0,
+        order: int = 2,
+        wsu: float = 1.0,
+        gamma: float = 1.0,
+        fin_limit_rad: float = math.radians(45.0),
+        origin=DEFAULT_ORIGIN,
+        system_id: int = 1,
+        component_id: int = 1,
+        armed: bool = True,
+    ):
+        self.sim = sim or Simulator()
+        self.origin = tuple(float(v) for v in origin)
+        self.params = ParamProtocol(PARAM_SPECS, self._validate_param, system_id, component_id)
+        for name, value in (("NHSF_WSU", wsu), ("NHSF_GAMMA", gamma), ("NHSF_ORDER", order),
+                            ("FIN_LIMIT_DEG", math.degrees(fin_limit_rad)),
+                            ("CRUISE_SPEED", speed_m_s)):  # fmt: skip
+            spec = self.params.specs[name]
+            problem = spec.range_problem(float(value))
+            if problem:
+                raise ConfigError(f"vehicle {name} = {value!r}: {problem}")
+            self.params.values[name] = float(value)
+        self.design = self._design_from(self.params.values)
+        self.steering, self.diving = synthesise_laws(self.sim.params, self.design)
+        self._pending = None
+        self.mission = MissionProtocol(
+            system_id, component_id, check=self._check_mission, on_change=self._mission_changed,
+            on_set_current=self._set_current,
+        )  # fmt: skip
+        self.armed = bool(armed)
+        self.custom_mode = ident.MODE_HOLD
+        self.mission_state = mavlink.MISSION_STATE_NO_MISSION
+        self._run: _MissionRun | None = None
+        self._outbox: list = []
+        self.events: list[dict] = []
+        self.state = self.sim.reset(
+            position_ned_m=np.asarray(start_position_ned_m, dtype=float),
+            euler_rad=(0.0, 0.0, float(start_yaw_rad)),
+            nu=(self.design.speed_m_s if armed else 0.0, 0, 0, 0, 0, 0),
+            thrust_n=trim_thrust_n(self.sim.params, self.design.speed_m_s) if armed else 0.0,
+        )
+        self.speed_hold = self._speed_hold(self.design.speed_m_s)
+        self.yaw_setpoint_rad = float(start_yaw_rad)
+        self.depth_setpoint_m = float(self.state.position_ned_m[2])
+
+    # ------------------------------------------------------------------ design
+    @staticmethod
+    def _design_from(values) -> Design:
+        return Design(
+            speed_m_s=values["CRUISE_SPEED"], order=int(values["NHSF_ORDER"]),
+            wsu=values["NHSF_WSU"], gamma=values["NHSF_GAMMA"],
+            fin_limit_rad=math.radians(values["FIN_LIMIT_DEG"]),
+        )  # fmt: skip
+
+    def _speed_hold(self, speed_m_s: float) -> SpeedHold:
+        return SpeedHold(speed_m_s, trim_thrust_n(self.sim.params, speed_m_s))
+
+    def _try_design(self, values) -> str | None:
+        design = self._design_from(values)
+        try:
+            laws = synthesise_laws(self.sim.params, design)
+        except ConfigError as exc:
+            text = str(exc)  # "[controller] (steering plane): gamma = .. is below gamma_min = .."
+            found = re.search(r"gamma_min = ([0-9.eE+-]+)", text)
+            return f"< gamma_min {float(found.group(1)):.5g}" if found else text[-60:]
+        self._pending = (design, laws)
+        return None
+
+    def _validate_param(self, name: str, value: float) -> str | None:
+        """ParamProtocol callback: synthesise a design change now, apply it next step."""
+        if name in DESIGN_PARAMS:
+            return self._try_design({**self.params.values, name: value})
+        if name == "GUID_XI_M" and self._run is not None:
+            self._run.follower.lookahead_m = float(value)
+        return None
+
+    # ------------------------------------------------------------------ mission
+    def _check_mission(self, items):
+        check = check_mission(
+            items, self.origin, max_depth_m=self.params["DEPTH_MAX_M"],
+            max_items=self.mission.max_items,
+        )  # fmt: skip
+        if check.accepted and len(items) > 1:
+            try:  # the path through them must exist too (e.g. no vertical-only leg)
+                WaypointPath([waypoint_ned_m(i, self.origin) for i in items])
+            except PathError as exc:
+                return MissionCheck(mavlink.MAV_MISSION_INVALID, str(exc))
+        return check
+
+    def _mission_changed(self, items) -> None:
+        if self._run is not None:
+            self._leave_mission("mission replaced" if items else "mission cleared")
+        self.mission_state = (
+            mavlink.MISSION_STATE_NOT_STARTED if items else mavlink.MISSION_STATE_NO_MISSION
+        )
+
+    def _set_current(self, seq: int) -> None:
+        if self._run is not None:
+            self.start_mission(seq, 0)
+
+    def _leave_mission(self, why: str) -> None:
+        self._run = None
+        self.mission_state = mavlink.MISSION_STATE_PAUSED
+        self._hold_here()
+        self.custom_mode = ident.MODE_HOLD
+        self._outbox.append(ident.statustext(f"mission left: {why}", mavlink.MAV_SEVERITY_INFO))
+
+    def _hold_here(self) -> None:
+        self.yaw_setpoint_rad = float(self.state.yaw_rad)
+        self.depth_setpoint_m = float(self.state.position_ned_m[2])
+
+    def start_mission(self, first: int, last: int) -> cmds.Refusal | None:
+        items = self.mission.items
+        if not items:
+            return cmds.Refusal(mavlink.MAV_RESULT_DENIED, "no mission uploaded")
+        last = len(items) - 1 if last == 0 else last
+        if not 0 <= first <= last < len(items):
+            return cmds.Refusal(
+                mavlink.MAV_RESULT_DENIED, f"items {first}..{last} not in 0..{len(items) - 1}"
+            )
+        if not self.armed:
+            return cmds.Refusal(mavlink.MAV_RESULT_DENIED, "disarmed: arm first")
+        chosen = items[first : last + 1]
+        points = np.array([waypoint_ned_m(i, self.origin) for i in chosen])
+        here = self.state.position_ned_m.astype(float)
+        lead = 0 if np.linalg.norm(points[0] - here) < 1.0 else 1
+        if lead:
+            points_all = np.vstack([here, points])
+        else:
+            points_all = points if len(points) > 1 else np.vstack([points, points + (1, 0, 0)])
+        try:
+            path = WaypointPath(points_all, start_heading_rad=float(self.state.yaw_rad))
+        except PathError as exc:
+            return cmds.Refusal(mavlink.MAV_RESULT_DENIED, str(exc))
+        default_r = self.params["WP_RADIUS_M"]
+        radii = np.array([i.params[1] if i.params[1] > 0 else default_r for i in chosen])
+        self._run = _MissionRun(
+            chosen, first, PathFollower(path, self.params["GUID_XI_M"], 0.0),
+            path.knots_m[lead : lead + len(chosen)], points, radii, 0,
+            np.full(len(chosen), np.inf),
+        )  # fmt: skip
+        self.custom_mode = ident.MODE_MISSION
+        self.mission_state = mavlink.MISSION_STATE_ACTIVE
+        self.mission.current_seq = first
+        self.events.append({"t_s": self.state.time_s, "event": "mission start", "first": first,
+                            "last": last})  # fmt: skip
+        return None
+
+    def _mission_guidance(self, t_s: float, u: float, v: float):
+        run = self._run
+        pos = self.state.position_ned_m
+        g = run.follower(t_s, pos, u, v)
+        distances = np.linalg.norm(run.points_ned_m - pos, axis=1)
+        run.closest_m = np.minimum(run.closest_m, distances)
+        while run.current < len(run.items) and (
+            distances[run.current] <= run.radii_m[run.current]
+            or g.s_r >= run.knots_m[run.current]
+        ):  # fmt: skip
+            seq = run.first + run.current
+            self._outbox.append(mavlink.MAVLink_mission_item_reached_message(seq))
+            self.events.append({"t_s": t_s, "event": "reached", "seq": seq,
+                                "distance_m": float(distances[run.current])})  # fmt: skip
+            run.current += 1
+            self.mission.current_seq = run.first + min(run.current, len(run.items) - 1)
+        if run.current >= len(run.items) or run.follower.at_end:
+            end = run.follower.path.point(run.follower.path.s_range[1])
+            self.yaw_setpoint_rad = float(end.psi_r_rad)
+            self.depth_setpoint_m = float(run.points_ned_m[-1][2])
+            self.events.append({"t_s": t_s, "event": "mission complete",
+                                "closest_m": run.closest_m.tolist()})  # fmt: skip
+            self.mission_closest_m = run.closest_m.tolist()
+            self._run = None
+            self.custom_mode = ident.MODE_HOLD
+            self.mission_state = mavlink.MISSION_STATE_COMPLETE
+            self._outbox.append(ident.statustext("mission complete", mavlink.MAV_SEVERITY_INFO))
+            return self.yaw_setpoint_rad, self.depth_setpoint_m
+        return g.psi_d_rad, g.z_d_m
+
+    # ------------------------------------------------------------------ VehicleControl
+    def apply(self, request) -> cmds.Refusal | None:
+        """Carry out a decoded MAVLink request (see :mod:`telemetry.mavlink_commands`)."""
+        if isinstance(request, cmds.Arm):
+            if request.armed and not self.armed:
+                self._hold_here()
+            self.armed = request.armed
+            return None
+        if isinstance(request, cmds.SetMode):
+            if request.custom_mode == ident.MODE_MISSION:
+                return self.start_mission(self.mission.current_seq, 0)
+            if self._run is not None:
+                self._leave_mission(f"mode {ident.MODE_NAMES[request.custom_mode]}")
+            elif request.custom_mode == ident.MODE_HOLD:
+                self._hold_here()
+            self.custom_mode = request.custom_mode
+            return None
+        if isinstance(request, cmds.SetHeading):
+            if request.relative:
+                yaw = self.state.yaw_rad + request.direction * request.yaw_rad
+            else:
+                yaw = request.yaw_rad
+            self._guided()
+            self.yaw_setpoint_rad = wrap_angle(float(yaw))
+            return None
+        if isinstance(request, cmds.SetDepth):
+            if request.depth_m > self.params["DEPTH_MAX_M"]:
+                return cmds.Refusal(mavlink.MAV_RESULT_DENIED, "deeper than DEPTH_MAX_M")
+            self._guided()
+            self.depth_setpoint_m = float(request.depth_m)
+            return None
+        if isinstance(request, cmds.SetSpeed):
+            if request.speed_m_s is None:
+                return None
+            problem = self._try_design({**self.params.values, "CRUISE_SPEED": request.speed_m_s})
+            if problem is not None:
+                return cmds.Refusal(mavlink.MAV_RESULT_DENIED, problem)
+            self.params.values["CRUISE_SPEED"] = float(request.speed_m_s)
+            return None
+        if isinstance(request, cmds.StartMission):
+            return self.start_mission(request.first, request.last)
+        return cmds.Refusal(mavlink.MAV_RESULT_UNSUPPORTED, f"{type(request).__name__}")
+
+    def _guided(self) -> None:
+        """A heading or depth command: leave HOLD/MISSION for HEADING_DEPTH."""
+        if self._run is not None:
+            self._leave_mission("heading/depth command")
+        if self.custom_mode == ident.MODE_HOLD:
+            self._hold_here()
+        self.custom_mode = ident.MODE_HEADING_DEPTH
+
+    def mission_current(self) -> tuple[int, int, int]:
+        return self.mission.current_seq, len(self.mission.items), self.mission_state
+
+    def drain_messages(self) -> list:
+        out, self._outbox = self._outbox, []
+        return out
+
+    # ------------------------------------------------------------------ the loop
+    def step(self) -> tuple[float, list[float]]:
+        """Compute this control step's commands from the current state, step the physics
+        one control period, and return ``(t_s, row)`` of the state *before* the step
+        (:data:`VEHICLE_CHANNELS` order)."""
+        if self._pending is not None:  # an accepted design takes effect now
+            design, (self.steering, self.diving) = self._pending
+            self._pending = None
+            if design.speed_m_s != self.design.speed_m_s:
+                self.speed_hold = self._speed_hold(design.speed_m_s)
+            self.design = design
+        state = self.state
+        t_s = state.time_s
+        u, v, w, _, q, r = state.nu.tolist()
+        if self._run is not None:
+            yaw_d, depth_d = self._mission_guidance(t_s, u, v)
+        else:
+            yaw_d, depth_d = self.yaw_setpoint_rad, self.depth_setpoint_m
+        if self.armed:
+            rudder = self.steering(t_s, np.array([v, r, wrap_angle(state.yaw_rad - yaw_d)]))
+            stern = self.diving(
+                t_s, np.array([w, q, state.euler_rad[1], state.position_ned_m[2] - depth_d])
+            )
+            thrust = self.speed_hold(t_s, u)
+        else:
+            rudder = stern = thrust = 0.0
+        row = [
+            *state_row(state), yaw_d, depth_d, rudder, stern, thrust, self.design.speed_m_s,
+            float(self.custom_mode), float(self.armed), float(self.mission.current_seq),
+        ]  # fmt: skip
+        self.sim.set_command(rudder, stern, thrust)
+        self.sim.step()
+        self.state = self.sim.state()
+        return t_s, row
+
+
+def run_vehicle(
+    vehicle: SimulatedVehicle,
+    endpoint,
+    *,
+    speed_factor: float = 1.0,
+    duration_s: float | None = None,
+    should_stop: Callable[[], bool] = lambda: False,
+    record_path: str | Path | None = None,
+    metadata: dict | None = None,
+    observers=(),
+    clock: Callable[[], float] = time.monotonic,
+    sleep: Callable[[float], object] = time.sleep,
+):
+    """Fly ``vehicle`` in real time (``speed_factor`` x) until ``should_stop()`` or
+    ``duration_s`` of simulated time, serving ``endpoint`` every control step.
+
+    Returns the :class:`telemetry.record.RunRecord` (also saved to ``record_path``), whose
+    metadata holds the mission events and the endpoint's counters.
+    """
+    if not (math.isfinite(speed_factor) and speed_factor > 0):
+        raise ConfigError(f"speed_factor = {speed_factor!r}: expected a finite value > 0")
+    names = VEHICLE_CHANNELS
+    run = RecordedRun(names, {"kind": "vehicle", "speed_factor": speed_factor,
+                              "origin": list(vehicle.origin), "stopped": "signal",
+                              **(metadata or {})}, record_path, observers)  # fmt: skip
+    start = clock()
+    with run as recorder:
+        try:
+            while not should_stop():
+                t_s, row = vehicle.step()
+                recorder.append(t_s, row)
+                if endpoint is not None:
+                    endpoint.service(t_s, dict(zip(names, row, strict=True)))
+                if duration_s is not None and t_s >= duration_s:
+                    run.metadata["stopped"] = "duration"
+                    break
+                wait = start + vehicle.state.time_s / speed_factor - clock()
+                if wait > 0:
+                    sleep(wait)
+        finally:  # also on Ctrl-C or divergence: the record says what happened
+            _finish_metadata(run, vehicle, endpoint)
+    return run.record
+
+
+def _finish_metadata(run, vehicle, endpoint) -> None:
+    run.metadata["events"] = list(vehicle.events)
+    run.metadata["params"] = dict(vehicle.params.values)
+    run.metadata["params_refused"] = [list(r) for r in vehicle.params.refused]
+    if endpoint is not None:
+        s = endpoint.stats
+        run.metadata["link"] = {
+            "frames_received": s.frames_received, "bad_frames": s.bad_frames,
+            "signature_rejects": s.signature_rejects, "commands": s.commands,
+            "uploads_abandoned": vehicle.mission.uploads_abandoned,
+        }  # fmt: skip
+
+
+def mission_items_from_file(path: str | Path) -> list[MissionItem]:
+    """Items of a QGroundControl ``.plan`` or a ``QGC WPL 110`` file."""
+    from telemetry.mavlink_mission import load_plan, load_wpl
+
+    path = Path(path)
+    return load_plan(path) if path.suffix == ".plan" else load_wpl(path)
+
+
+def vehicle_endpoint(vehicle: SimulatedVehicle, url: str, **options):
+    """The :class:`telemetry.mavlink_vehicle.VehicleEndpoint` of ``vehicle`` at ``url``:
+    its parameters, mission, origin, limits and telemetry rate (``SR_TELEM_HZ``)."""
+    from telemetry.mavlink_link import MavlinkUrlError
+    from telemetry.mavlink_vehicle import VehicleEndpoint
+
+    try:
+        return VehicleEndpoint(
+            url, vehicle, vehicle.params, vehicle.mission, origin=vehicle.origin,
+            system_id=vehicle.params.system_id, component_id=vehicle.params.component_id,
+            telemetry_rate_hz=lambda: vehicle.params["SR_TELEM_HZ"],
+            max_depth_m=lambda: vehicle.params["DEPTH_MAX_M"], speed_range_m_s=SPEED_RANGE_M_S,
+            **options,
+        )  # fmt: skip
+    except (MavlinkUrlError, ValueError) as exc:
+        raise ConfigError(f"--mavlink: {exc}") from exc
+    except OSError as exc:
+        raise ConfigError(f"--mavlink {url}: cannot open the socket ({exc})") from exc
