@@ -1,0 +1,125 @@
+"""MAVProxy, started non-interactively (commands on its stdin, hard timeouts), against
+``auvsim vehicle``: detects a submarine, downloads the parameters, uploads a three-waypoint
+mission with ``wp load``, arms, starts it with ``mode AUTO``; the vehicle, stopped with
+SIGTERM, saves a record that passes within ``WP_RADIUS_M`` (5 m) of every waypoint.
+Loopback only; the vehicle runs at 50x real time."""
+
+from __future__ import annotations
+
+import os
+import queue
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from telemetry.mavlink_mission import item_from_ned_m, wpl_text
+from telemetry.mavlink_sink import DEFAULT_ORIGIN
+from telemetry.record import RunRecord
+
+MAVPROXY = shutil.which("mavproxy.py") or shutil.which("mavproxy")
+WAYPOINTS_NED_M = [(100.0, 0.0, 6.0), (100.0, 100.0, 10.0), (0.0, 100.0, 6.0)]
+WP_RADIUS_M = 5.0  # the vehicle's default acceptance radius (parameter WP_RADIUS_M)
+
+pytestmark = pytest.mark.skipif(MAVPROXY is None, reason="MAVProxy is not installed")
+
+
+class Lines:
+    """A subprocess whose stdout lines are read by a thread (never blocks the test)."""
+
+    def __init__(self, argv, **kw):
+        self.proc = subprocess.Popen(
+            argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1, **kw
+        )
+        self.lines: queue.Queue[str] = queue.Queue()
+        self.seen: list[str] = []
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self):
+        for line in self.proc.stdout:
+            self.lines.put(line.rstrip("\n"))
+
+    def expect(self, pattern, timeout_s):
+        """The first line (from now) matching ``pattern``; fails after ``timeout_s``."""
+        deadline = time.monotonic() + timeout_s
+        while (left := deadline - time.monotonic()) > 0:
+            try:
+                line = self.lines.get(timeout=left)
+            except queue.Empty:
+                break
+            self.seen.append(line)
+            if found := re.search(pattern, line):
+                return found
+        tail = "\n".join(self.seen[-30:])
+        raise AssertionError(f"no line matching {pattern!r} within {timeout_s} s:\n{tail}")
+
+    def stop(self, sig=signal.SIGTERM, timeout_s=20.0):
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+            try:
+                self.proc.wait(timeout_s)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(5)
+        return self.proc.returncode
+
+
+def test_mavproxy_flies_a_three_waypoint_mission(tmp_path):
+    mission = tmp_path / "square.waypoints"
+    items = [item_from_ned_m(k, p, DEFAULT_ORIGIN) for k, p in enumerate(WAYPOINTS_NED_M)]
+    mission.write_text(wpl_text(items))
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    vehicle = Lines(
+        [sys.executable, "-m", "auvsim", "vehicle", "--mavlink", "udpin:127.0.0.1:0",
+         "--speed-factor", "50", "--disarmed", "--depth", "6", "--out", str(tmp_path / "out")],
+        env=env,
+    )  # fmt: skip
+    mavproxy = None
+    try:
+        port = int(vehicle.expect(r"MAVLink udpin:127\.0\.0\.1:(\d+)", 60).group(1))
+        mavproxy = Lines(
+            [MAVPROXY, f"--master=udpout:127.0.0.1:{port}", f"--state-basedir={tmp_path}",
+             "--aircraft=infante", "--nowait"],
+            stdin=subprocess.PIPE, cwd=tmp_path, env=env,
+        )  # fmt: skip
+
+        def send(command):
+            mavproxy.proc.stdin.write(command + "\n")
+            mavproxy.proc.stdin.flush()
+
+        mavproxy.expect(r"Detected vehicle 1:1", 60)
+        send("status HEARTBEAT")
+        mavproxy.expect(r"HEARTBEAT \{type : 12,", 20)  # MAV_TYPE_SUBMARINE
+        send("param fetch")
+        mavproxy.expect(r"Received 9 parameters", 30)
+        send("param show NHSF_GAMMA")
+        mavproxy.expect(r"NHSF_GAMMA\s+1\.0", 10)
+        send(f"wp load {mission}")
+        mavproxy.expect(r"MISSION_ACK: TYPE_MISSION: ACCEPTED", 30)
+        send("arm throttle")
+        mavproxy.expect(r"COMPONENT_ARM_DISARM: ACCEPTED", 20)
+        send("mode AUTO")
+        mavproxy.expect(r"Mode AUTO", 20)
+        mavproxy.expect(r"mission complete", 60)  # the vehicle's STATUSTEXT
+        mavproxy.expect(r"Mode ALT_HOLD", 20)  # HOLD after the mission
+        send("exit")
+    finally:
+        if mavproxy is not None:
+            mavproxy.stop(signal.SIGTERM)
+        assert vehicle.stop(signal.SIGTERM) == 0, "\n".join(vehicle.seen[-20:])
+    vehicle.expect(r"stopped \(SIGTERM\)", 10)
+    record = RunRecord.load(tmp_path / "out" / "vehicle.npz")
+    assert record.metadata["outcome"] == "completed"
+    positions = np.column_stack([record["north_m"], record["east_m"], record["down_m"]])
+    closest = [float(np.linalg.norm(positions - p, axis=1).min()) for p in WAYPOINTS_NED_M]
+    print("closest approach to each waypoint [m]:", [f"{d:.2f}" for d in closest])
+    assert max(closest) < WP_RADIUS_M
+    reached = [e["seq"] for e in record.metadata["events"] if e["event"] == "reached"]
+    assert reached == [0, 1, 2]
+    assert (tmp_path / "out" / "vehicle.tlog").stat().st_size > 0
