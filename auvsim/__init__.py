@@ -1,8 +1,8 @@
 """auvsim: a MuJoCo testbed for the INFANTE flat-fish AUV.
 
-Layout: :mod:`auvsim.vehicle` loads the MJCF model and its coefficients,
-:mod:`auvsim.hydrodynamics` is the pure 6-DOF force model, :mod:`auvsim.simulator`
-is the thin MuJoCo adapter, :mod:`auvsim.runner` composes simulator, controllers and
+Layout: :mod:`auvsim.physics.vehicle` loads the MJCF model and its coefficients,
+:mod:`auvsim.physics.hydrodynamics` is the pure 6-DOF force model, :mod:`auvsim.physics.simulator`
+is the thin MuJoCo adapter, :mod:`auvsim.runs.loop` composes simulator, controllers and
 telemetry sinks, :mod:`auvsim.cli` is the command line.
 """
 

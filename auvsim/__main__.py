@@ -1,5 +1,5 @@
 import sys
 
-from auvsim.cli import main
+from auvsim.cli.main import main
 
 sys.exit(main())

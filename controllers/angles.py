@@ -1,4 +1,4 @@
-"""Angle arithmetic shared by the control laws (and re-exported by :mod:`auvsim.frames`)."""
+"""Angle arithmetic shared by the control laws (and re-exported by :mod:`auvsim.physics.frames`)."""
 
 from __future__ import annotations
 

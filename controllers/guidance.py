@@ -104,7 +104,8 @@ def path_frame_errors(position_ned_m, path_position_ned_m, psi_r_rad):
 def guidance_heading(psi_r_rad, x_err_m, y_err_m, u_m_s, v_m_s, lookahead_m):
     """Desired yaw, paper eq. (26): ``psi_r - atan(v/u) - atan(y / sqrt(Xi^2 + x^2))`` [rad].
 
-    Not wrapped (add :func:`auvsim.frames.wrap_angle` where needed). ``lookahead_m`` must be > 0.
+    Not wrapped (add :func:`controllers.angles.wrap_angle` where needed). ``lookahead_m`` must
+    be > 0.
     """
     xi = check_lookahead(lookahead_m)
     return (

@@ -1,8 +1,8 @@
 """Sympy models of the vehicle's steering and diving planes for the NHSF synthesis.
 
 Built from a coefficient container ``params`` (anything with ``params[name]`` returning a
-float, e.g. :class:`auvsim.vehicle.VehicleParams`; nothing is retyped here). The
-equations are those :mod:`auvsim.hydrodynamics` integrates, restricted to one plane at
+float, e.g. :class:`auvsim.physics.vehicle.VehicleParams`; nothing is retyped here). The
+equations are those :mod:`auvsim.physics.hydrodynamics` integrates, restricted to one plane at
 constant surge speed u (paper eqs. 3, 5, 7):
 
 Steering, x = [v, r, psi - psi_d], input rudder delta_r, disturbance w1::
@@ -186,7 +186,7 @@ def diving_model(
     """Diving-plane plant x = [w, q, theta, z - z_d] (m/s, rad/s, rad, m), input stern [rad].
 
     ``params`` also needs ``weight_n``, ``buoyancy_n`` and ``r_cb_m`` attributes (as
-    :class:`auvsim.vehicle.VehicleParams`) for the restoring terms; a vehicle that is not
+    :class:`auvsim.physics.vehicle.VehicleParams`) for the restoring terms; a vehicle that is not
     trimmed (W != B or x_b != 0) has no equilibrium at the origin and is refused by the
     synthesis.
     """

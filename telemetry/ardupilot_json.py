@@ -142,7 +142,7 @@ def servo_packet_bytes(frame_rate: int, frame_count: int, pwm: Sequence[int]) ->
 def state_fields(t_s: float, row: Mapping[str, float]) -> dict:
     """The JSON object SITL reads for one state row (module docstring).
 
-    ``row`` carries the ``auvsim.runner.STATE_CHANNELS`` names and optionally the
+    ``row`` carries the ``auvsim.runs.loop.STATE_CHANNELS`` names and optionally the
     accelerometer's ``acc_x_m_s2`` ... (else the quasi-static specific force, see
     :func:`telemetry.autopilot_io.specific_force_body`). Body velocity (u, v, w) is rotated
     into NED.

@@ -1,7 +1,7 @@
 """MAVLink telemetry sink: the simulated vehicle as a submarine a ground station can watch.
 
 Imports nothing from :mod:`auvsim`. :meth:`MavlinkSink.log_row` takes one row of plain
-floats (channel name -> value, the ``auvsim.runner.STATE_CHANNELS`` names) and, at
+floats (channel name -> value, the ``auvsim.runs.loop.STATE_CHANNELS`` names) and, at
 ``rate_hz`` of *simulation* time, sends:
 
 =====================  ===================================================================

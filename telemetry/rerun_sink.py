@@ -5,7 +5,7 @@ Imports nothing from :mod:`auvsim`: the sink takes a :class:`telemetry.record.Ru
 plain floats, and the vehicle's shape as a plain list of geom dicts (``name``, ``type``
 ellipsoid/box/cylinder/sphere, ``size``, ``pos``, ``quat`` (w, x, y, z), ``rgba``, optional
 ``fin`` "rudder"/"stern_plane"; body frame FRD, MuJoCo's field meanings;
-``auvsim.visual_geometry.body_geoms`` builds it from the MJCF model).
+``auvsim.physics.visual_geometry.body_geoms`` builds it from the MJCF model).
 
 Frames (DESIGN.md §2): world NED, body FRD. The world entity declares
 ``RIGHT_HAND_Z_DOWN``; positions are logged in NED as they are, the body pose as the

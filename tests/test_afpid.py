@@ -271,7 +271,7 @@ def test_open_loop_yaw_plant_is_unstable_so_the_loop_does_work():
 def test_depth_step_settles_on_the_linearised_diving_plane():
     # Linearisation of auvsim/hydrodynamics.py's diving plane at u = 2 m/s with the
     # (assumed) coefficients of model/infante.xml, read from the model itself.
-    from auvsim.vehicle import load_vehicle
+    from auvsim.physics.vehicle import load_vehicle
 
     p = load_vehicle().params
     c, u = p.coefficients, 2.0

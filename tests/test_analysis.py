@@ -11,7 +11,8 @@ import pytest
 from scipy import signal
 from scipy.linalg import solve_continuous_are
 
-from auvsim.analysis import (
+from auvsim.errors import ConfigError
+from auvsim.experiments.analysis import (
     attenuation_ratio,
     bandwidth_rad_s,
     closed_loop_yaw_response,
@@ -23,8 +24,7 @@ from auvsim.analysis import (
     step_metrics,
     yaw_mse,
 )
-from auvsim.errors import ConfigError
-from auvsim.frames import wrap_angle
+from auvsim.physics.frames import wrap_angle
 
 # paper §4, linear model at u0 = 2 m/s, x = [v, r, psi - psi_d]
 F_S = np.array([[-0.1790, -0.9091, 0.0], [-0.4070, -0.8526, 0.0], [0.0, 1.0, 0.0]])

@@ -35,5 +35,5 @@ def test_library_packages_do_not_import_auvsim(package):
 
 def test_the_check_sees_a_violation(tmp_path):
     bad = tmp_path / "bad.py"
-    bad.write_text("def f():\n    from auvsim.frames import wrap_angle\n")
-    assert "auvsim.frames" in _imported_modules(bad)
+    bad.write_text("def f():\n    from auvsim.physics.frames import wrap_angle\n")
+    assert "auvsim.physics.frames" in _imported_modules(bad)

@@ -20,10 +20,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from auvsim.cli import main
-from auvsim.commands.sitl import run_sitl
-from auvsim.runner import STATE_CHANNELS
-from auvsim.simulator import Simulator
+from auvsim.cli.main import main
+from auvsim.cli.sitl import run_sitl
+from auvsim.physics.simulator import Simulator
+from auvsim.runs.loop import STATE_CHANNELS
 from telemetry.ardupilot_json import (
     SITL_CHANNEL_MAP,
     FrameTracker,

@@ -9,12 +9,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from auvsim import analysis, experiments
-from auvsim.campaign import METRICS, Campaign, run_campaign, run_one
-from auvsim.cli import main
+from auvsim.cli.main import main
 from auvsim.errors import ConfigError
-from auvsim.scenario import load_scenario
-from auvsim.vehicle import load_vehicle
+from auvsim.experiments import analysis
+from auvsim.experiments import steering as experiments
+from auvsim.experiments.campaign import METRICS, Campaign, run_campaign, run_one
+from auvsim.physics.vehicle import load_vehicle
+from auvsim.scenarios.steering import load_scenario
 
 
 def _short(name: str = "robust_case2", seconds: float = 30.0):

@@ -8,7 +8,7 @@ import socket
 import pytest
 from rerun.chunk import RrdReader
 
-from auvsim.cli import main
+from auvsim.cli.main import main
 from telemetry.record import RunRecord
 
 
@@ -126,7 +126,7 @@ def test_unreachable_rerun_viewer_warns_once_and_the_run_completes(tmp_path, cap
 def test_saved_recording_carries_the_attenuation_ratio_of_the_run(tmp_path):
     import numpy as np
 
-    from auvsim import experiments
+    from auvsim.experiments import steering as experiments
 
     argv = ["run", "steering", "--duration", "20", "--out", str(tmp_path), "--rerun", "save"]
     assert main(argv) == 0

@@ -8,10 +8,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from auvsim import analysis, experiments
-from auvsim.linearize import straight_flight
-from auvsim.scenario import load_scenario
-from auvsim.vehicle import load_vehicle
+from auvsim.experiments import analysis
+from auvsim.experiments import steering as experiments
+from auvsim.physics.linearize import straight_flight
+from auvsim.physics.vehicle import load_vehicle
+from auvsim.scenarios.steering import load_scenario
 from controllers.base import LinearStateFeedback
 
 #: Paper eq. (29a), u[1] = -1.35 v + 1.95 r + 1.0 (psi - psi_d), in the paper's sign.

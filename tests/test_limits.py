@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from auvsim.simulator import Simulator
-from auvsim.vehicle import Vehicle, load_vehicle
+from auvsim.physics.simulator import Simulator
+from auvsim.physics.vehicle import Vehicle, load_vehicle
 
 
 def test_neutrally_buoyant_vehicle_at_rest_stays_put():

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from auvsim.linearize import straight_flight
-from auvsim.simulator import Simulator
+from auvsim.physics.linearize import straight_flight
+from auvsim.physics.simulator import Simulator
 
 # Paper §4, at u0 = 2 m/s: F_s over x = [v, r, psi], G_s2 the rudder column.
 PAPER_F_S = np.array([[-0.1790, -0.9091, 0.0], [-0.4070, -0.8526, 0.0], [0.0, 1.0, 0.0]])

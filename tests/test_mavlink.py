@@ -17,10 +17,10 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
-from auvsim.cli import main
-from auvsim.commands.hil import run_hil
-from auvsim.runner import STATE_CHANNELS
-from auvsim.simulator import Simulator
+from auvsim.cli.hil import run_hil
+from auvsim.cli.main import main
+from auvsim.physics.simulator import Simulator
+from auvsim.runs.loop import STATE_CHANNELS
 from telemetry.hil import (
     HilBridge,
     HilChannelMap,

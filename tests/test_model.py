@@ -9,11 +9,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from auvsim import hydrodynamics
 from auvsim.errors import ConfigError, ModelError, SimulationDiverged
-from auvsim.runner import run_steering
-from auvsim.simulator import Simulator, control_substeps, passive_callback
-from auvsim.vehicle import DEFAULT_MODEL, MODEL_DIR, Vehicle, load_vehicle
+from auvsim.physics import hydrodynamics
+from auvsim.physics.simulator import Simulator, control_substeps, passive_callback
+from auvsim.physics.vehicle import DEFAULT_MODEL, MODEL_DIR, Vehicle, load_vehicle
+from auvsim.runs.loop import run_steering
 from controllers.base import LinearStateFeedback
 from telemetry.record import RunRecord
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from auvsim import hydrodynamics, native_hydro
 from auvsim.errors import ConfigError
-from auvsim.simulator import Simulator
+from auvsim.physics import hydrodynamics, native_hydro
+from auvsim.physics.simulator import Simulator
 
 
 def test_native_solver_wrench_equals_python_on_random_states():
@@ -31,7 +31,7 @@ def test_native_solver_wrench_equals_python_on_random_states():
 
 
 def sim_down_axis(angles):
-    from auvsim.frames import rotation_from_euler
+    from auvsim.physics.frames import rotation_from_euler
 
     return rotation_from_euler(*angles)[2].tolist()
 

@@ -8,10 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from auvsim.frames import wrap_angle
-from auvsim.runner import run_steering, trim_thrust_n
-from auvsim.simulator import Simulator
-from auvsim.vehicle import load_vehicle
+from auvsim.physics.frames import wrap_angle
+from auvsim.physics.simulator import Simulator
+from auvsim.physics.vehicle import load_vehicle
+from auvsim.runs.loop import run_steering, trim_thrust_n
 from controllers import synthesis_cache
 from controllers.base import LinearStateFeedback
 from controllers.hinf_synthesis import SynthesisError

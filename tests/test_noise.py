@@ -9,7 +9,7 @@ import pytest
 from scipy import stats
 
 from auvsim.errors import ConfigError
-from auvsim.noise import (
+from auvsim.physics.noise import (
     Gaussian,
     HeldNoise,
     MomentMatched,

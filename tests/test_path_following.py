@@ -3,7 +3,7 @@ paper's three paths with the linear stand-ins and with AFPID, a user path from T
 input, divergence, Table 4 and the figures.
 
 Convergence = the first time after which sqrt(x_b/r² + y_b/r² + (z - z_D)²) < 0.5 m holds
-to the end of the run (auvsim.path_experiments.convergence_time_s). Times quoted in the
+to the end of the run (auvsim.experiments.paths.convergence_time_s). Times quoted in the
 comments were measured with these exact runs (u = 2 m/s, Xi = 10 m, 0.1 s control step).
 """
 
@@ -17,8 +17,16 @@ import pytest
 from scipy.linalg import solve_continuous_are
 
 from auvsim.errors import ConfigError, SimulationDiverged
-from auvsim.linearize import linearize
-from auvsim.path_controllers import (
+from auvsim.experiments.paths import (
+    convergence_time_s,
+    path_metrics,
+    plot_all,
+    run_all,
+    table4_rows,
+)
+from auvsim.physics.linearize import linearize
+from auvsim.physics.simulator import Simulator
+from auvsim.runs.controllers import (
     DIVING_STANDIN_GAIN,
     afpid_controllers,
     controllers_for,
@@ -26,24 +34,16 @@ from auvsim.path_controllers import (
     linear_controllers,
     path_controllers,
 )
-from auvsim.path_experiments import (
-    convergence_time_s,
-    path_metrics,
-    plot_all,
-    run_all,
-    table4_rows,
-)
-from auvsim.path_following import PATH_FOLLOWING_CHANNELS, run_path_scenario
-from auvsim.path_scenario import (
+from auvsim.runs.loop import trim_thrust_n
+from auvsim.runs.path_following import PATH_FOLLOWING_CHANNELS, run_path_scenario
+from auvsim.scenarios.path import (
     is_path_scenario,
     list_path_scenarios,
     load_path_scenario,
     parse_path_scenario,
 )
-from auvsim.runner import trim_thrust_n
-from auvsim.scenario import list_scenarios
-from auvsim.simulator import Simulator
-from auvsim.tomlconfig import shipped_dir
+from auvsim.scenarios.steering import list_scenarios
+from auvsim.scenarios.tomlconfig import shipped_dir
 from telemetry.record import RunRecord
 
 

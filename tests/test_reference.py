@@ -2,7 +2,7 @@
 
 The reference below re-writes the 6-DOF model in Fossen's matrix form (J(eta), C_RB(nu)
 with skew matrices, g(eta) of Fossen eq. 4.6, servo lags) without calling
-``auvsim.hydrodynamics``. Two deliberately broken adapters (lagged added mass, forces
+``auvsim.physics.hydrodynamics``. Two deliberately broken adapters (lagged added mass, forces
 applied in the wrong frame) show that the comparison would catch those bugs.
 """
 
@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from auvsim import frames, hydrodynamics
 from auvsim.errors import SimulationDiverged
-from auvsim.simulator import Simulator
-from auvsim.vehicle import load_vehicle
+from auvsim.physics import frames, hydrodynamics
+from auvsim.physics.simulator import Simulator
+from auvsim.physics.vehicle import load_vehicle
 
 DURATION_S = 200.0
 CONTROL_S = 0.1

@@ -7,11 +7,11 @@ import re
 import numpy as np
 import pytest
 
-from auvsim import analysis
-from auvsim.cli import main
-from auvsim.commands.reproduce import EXPERIMENT_NAMES
+from auvsim.cli.main import main
+from auvsim.cli.reproduce import EXPERIMENT_NAMES
 from auvsim.errors import ConfigError
-from auvsim.reproduce import EXPERIMENTS, PAPER_THETA, reproduce
+from auvsim.experiments import analysis
+from auvsim.experiments.reproduce import EXPERIMENTS, PAPER_THETA, reproduce
 from telemetry.record import RunRecord
 
 

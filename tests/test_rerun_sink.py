@@ -136,8 +136,8 @@ def quat_xyzw_to_matrix(q):
 
 @pytest.fixture(scope="module")
 def infante_geoms():
-    from auvsim.vehicle import load_vehicle
-    from auvsim.visual_geometry import body_geoms
+    from auvsim.physics.vehicle import load_vehicle
+    from auvsim.physics.visual_geometry import body_geoms
 
     return body_geoms(load_vehicle().model)
 
@@ -337,7 +337,7 @@ def test_rrd_round_trip_of_a_synthetic_record(tmp_path, infante_geoms):
 
 
 def test_rrd_round_trip_of_a_simulator_run(tmp_path, infante_geoms):
-    from auvsim.simulator import Simulator
+    from auvsim.physics.simulator import Simulator
 
     sim = Simulator()
     sim.reset(nu=(2, 0, 0, 0, 0, 0), thrust_n=400)

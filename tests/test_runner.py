@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from auvsim.runner import run_steering
-from auvsim.simulator import Simulator
+from auvsim.physics.simulator import Simulator
+from auvsim.runs.loop import run_steering
 from controllers.base import LinearStateFeedback
 
 GAIN = np.array([1.35, -1.95, -1.0])  # paper eq. 29a as u = -K x

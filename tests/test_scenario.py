@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from auvsim.errors import ConfigError
-from auvsim.noise import MomentMatched
-from auvsim.scenario import list_scenarios, load_scenario, parse_scenario
+from auvsim.physics.noise import MomentMatched
+from auvsim.scenarios.steering import list_scenarios, load_scenario, parse_scenario
 
 SHIPPED = [
     "robust_case1",

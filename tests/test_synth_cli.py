@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from auvsim.cli import main
+from auvsim.cli.main import main
 
 
 @pytest.fixture(autouse=True)

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from auvsim.vehicle import load_vehicle
+from auvsim.physics.vehicle import load_vehicle
 from controllers.hinf_synthesis import (
     SynthesisError,
     hji_values,

@@ -1,0 +1,69 @@
+"""``auvsim campaign SCENARIO --runs N``: Monte Carlo over noise seeds on a pool of workers."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from auvsim.errors import ConfigError
+from auvsim.physics.vehicle import DEFAULT_MODEL
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "campaign",
+        help="Monte Carlo: one steering scenario over many noise seeds",
+        description="Runs a steering scenario once per seed (seed0, seed0 + 1, ...) on a local "
+        "process pool or a Dask cluster and writes campaign.json and campaign.csv to --out.",
+    )
+    parser.add_argument("scenario", help="steering scenario name or TOML path")
+    parser.add_argument("--runs", type=int, default=20, help="number of seeds (>= 1)")
+    parser.add_argument("--seed0", type=int, default=0, help="first seed")
+    parser.add_argument(
+        "--engine",
+        default="process",
+        help="where runs go: serial, process or dask",
+    )
+    parser.add_argument("--workers", type=int, default=2, help="local worker processes")
+    parser.add_argument("--address", help="Dask scheduler, e.g. tcp://10.0.0.5:8786 (dask only)")
+    parser.add_argument("--duration", type=float, help="simulated time per run [s]")
+    parser.add_argument("--out", type=Path, default=Path("campaigns"), help="output directory")
+    parser.add_argument("--model", type=Path, default=DEFAULT_MODEL, help="MJCF model file")
+    parser.set_defaults(func=_run)
+
+
+def _progress(done: int, total: int) -> None:
+    print(f"\r{done}/{total} runs", end="\n" if done == total else "", file=sys.stderr, flush=True)
+
+
+def _run(args) -> int:
+
+    from auvsim.experiments.campaign import METRICS, run_campaign
+    from auvsim.scenarios.path import is_path_scenario
+    from auvsim.scenarios.steering import load_scenario, with_duration
+
+    if is_path_scenario(args.scenario):
+        raise ConfigError(
+            f"campaign {args.scenario}: a path scenario has no random input; expected a "
+            "steering scenario"
+        )
+    if args.runs < 1:
+        raise ConfigError(f"--runs {args.runs}: expected >= 1")
+    scenario = load_scenario(args.scenario)
+    scenario = with_duration(scenario, args.duration)
+    seeds = range(args.seed0, args.seed0 + args.runs)
+    campaign = run_campaign(
+        scenario, seeds, engine=args.engine, workers=args.workers, address=args.address,
+        model_path=args.model, progress=_progress,
+    )  # fmt: skip
+    out = campaign.save(args.out / scenario.name)
+    stats = campaign.statistics()
+    done = sum(r["outcome"] == "completed" for r in campaign.runs)
+    print(f"{scenario.name}: {done} of {len(campaign.runs)} runs completed on {args.engine} "
+          f"in {campaign.wall_s:.1f} s")  # fmt: skip
+    for name in METRICS:
+        s = stats[name]
+        print(f"  {name:18s} mean {s['mean']:.4g} ± {s['ci95']:.2g} (95 %), "
+              f"std {s['std']:.3g}, range [{s['min']:.4g}, {s['max']:.4g}]")  # fmt: skip
+    print(f"  results            {out}")
+    return 0

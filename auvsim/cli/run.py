@@ -1,0 +1,177 @@
+"""``auvsim run SCENARIO``: one scenario headless, its record saved, a short summary printed."""
+
+from __future__ import annotations
+
+import time
+from contextlib import ExitStack
+from pathlib import Path
+
+from auvsim.errors import AuvsimError, ConfigError
+from auvsim.physics.vehicle import DEFAULT_MODEL
+
+# The experiment machinery (sympy, scipy, matplotlib) is imported when the command runs, so
+# that `auvsim --help` and the other commands start fast.
+
+RERUN_MODES = ("save", "spawn", "serve", "connect")
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "run",
+        help="run one scenario headless and record it",
+        description="Run a shipped scenario (see --list) or a TOML file; the record (NPZ) is "
+        "written to --out even if the run diverges or is interrupted.",
+    )
+    parser.add_argument("scenario", nargs="?", help="scenario name or path to a TOML file")
+    parser.add_argument("--list", action="store_true", help="list the shipped scenarios")
+    parser.add_argument("--seed", type=int, help="noise seed (overrides [run] seed)")
+    parser.add_argument("--duration", type=float, help="simulated time [s] (overrides [run])")
+    parser.add_argument("--out", type=Path, default=Path("runs"), help="output directory")
+    parser.add_argument("--model", type=Path, default=DEFAULT_MODEL, help="MJCF model file")
+    parser.add_argument(
+        "--rerun",
+        nargs="+",
+        metavar=("MODE", "TARGET"),
+        help="also send the run to rerun: 'save [PATH.rrd]' (default OUT/NAME.rrd), "
+        "'spawn' (native viewer), 'serve' (web viewer on 127.0.0.1), 'connect URL'",
+    )
+    parser.add_argument(
+        "--rerun-rate", type=float, default=10.0, help="live rerun rows per simulated second"
+    )
+    parser.add_argument(
+        "--rerun-bind",
+        default="127.0.0.1",
+        help="address the spawned/served viewer listens on (default loopback only)",
+    )
+    parser.add_argument(
+        "--mavlink",
+        metavar="URL",
+        help="stream telemetry over MAVLink for a ground station, e.g. udpout:127.0.0.1:14550",
+    )
+    parser.set_defaults(func=_run)
+
+
+def _rerun_option(args) -> tuple[str | None, str | None]:
+    """``(mode, target)`` of the ``--rerun`` option, checked; ``(None, None)`` without it."""
+    if not args.rerun:
+        return None, None
+    mode, *rest = args.rerun
+    if mode not in RERUN_MODES or len(rest) > 1 or (mode in ("spawn", "serve") and rest):
+        raise ConfigError(
+            f"--rerun {' '.join(args.rerun)}: expected 'save [PATH.rrd]', 'spawn', 'serve' "
+            "or 'connect URL'"
+        )
+    if mode == "connect" and not rest:
+        raise ConfigError("--rerun connect: expected a URL, e.g. rerun+http://127.0.0.1:9876/proxy")
+    return mode, (rest[0] if rest else None)
+
+
+def _live_sink(args, mode: str, target, name: str, vehicle):
+    """A RerunSink streaming the run as it goes (spawn, serve, connect)."""
+    from auvsim.physics.visual_geometry import body_geoms
+    from telemetry.rerun_sink import RerunSink
+
+    return RerunSink(
+        mode, target, geoms=body_geoms(vehicle.model), rate_hz=args.rerun_rate,
+        recording_id=name, bind=args.rerun_bind,
+    )  # fmt: skip
+
+
+def _run(args) -> int:
+    from auvsim.experiments import steering as experiments
+    from auvsim.physics.vehicle import load_vehicle
+    from auvsim.scenarios.path import is_path_scenario, list_path_scenarios, load_path_scenario
+    from auvsim.scenarios.steering import list_scenarios, load_scenario, with_duration
+
+    if args.list:
+        print("\n".join([*list_scenarios(), *list_path_scenarios()]))
+        return 0
+    if not args.scenario:
+        names = ", ".join([*list_scenarios(), *list_path_scenarios()])
+        raise ConfigError(f"run: expected a scenario name ({names}) or a TOML path")
+    is_path = is_path_scenario(args.scenario)
+    scenario = (load_path_scenario if is_path else load_scenario)(args.scenario)
+    scenario = with_duration(scenario, args.duration)
+    vehicle = load_vehicle(args.model)
+    path = args.out / f"{scenario.name}.npz"
+    start = time.perf_counter()
+    mode, target = _rerun_option(args)
+    rrd_path = Path(target or args.out / f"{scenario.name}.rrd") if mode == "save" else None
+    with ExitStack() as stack:
+        sink = None
+        if mode not in (None, "save"):
+            sink = stack.enter_context(_live_sink(args, mode, target, scenario.name, vehicle))
+        observers = [sink.log_row] if sink is not None else []
+        if args.mavlink:
+            observers.append(stack.enter_context(_mavlink_sink(args.mavlink)).log_row)
+        record = None
+        try:
+            record = _run_any(scenario, is_path, args.seed, vehicle, path, observers)
+        except (AuvsimError, KeyboardInterrupt) as exc:
+            record = getattr(exc, "record", None)
+            raise
+        finally:
+            if rrd_path is not None and record is not None:
+                # a diverged run still leaves its recording
+                experiments.write_recording(record, rrd_path, vehicle, scenario.name)
+        wall_s = time.perf_counter() - start
+        _summary(scenario.name, record, path, wall_s)
+        if rrd_path is not None:
+            print(f"  rerun recording      {rrd_path}")
+        if sink is not None and sink.mode == "serve" and sink.enabled:
+            print(f"  rerun web viewer     {sink.viewer_url}  (serving; Ctrl-C to stop)")
+            try:
+                sink.wait_for_viewer_exit()
+            except KeyboardInterrupt:
+                pass  # the user is done viewing; the sink stops the server on exit
+    return 0
+
+
+def _mavlink_sink(url: str):
+    from telemetry.mavlink_sink import MavlinkSink
+
+    try:
+        return MavlinkSink(url)
+    except ValueError as exc:
+        raise ConfigError(f"--mavlink: {exc}") from exc
+
+
+def _run_any(scenario, is_path: bool, seed, vehicle, path: Path, observers):
+    from auvsim.experiments import steering as experiments
+    from auvsim.physics.simulator import Simulator
+    from auvsim.runs.path_following import run_path_scenario
+
+    if not is_path:
+        return experiments.run_scenario(
+            scenario, seed=seed, vehicle=vehicle, record_path=path, observers=observers
+        )
+    run = scenario.run
+    sim = Simulator(vehicle, timestep_s=run.timestep_s, control_period_s=run.control_period_s)
+    return run_path_scenario(scenario, seed=seed, record_path=path, sim=sim, observers=observers)
+
+
+def _summary(name: str, record, path: Path, wall_s: float) -> None:
+    import numpy as np
+
+    from auvsim.experiments import steering as experiments
+    from auvsim.experiments.paths import path_metrics
+
+    t_end = record["t_s"][-1]
+    print(f"{name}: {len(record)} samples over {t_end:.1f} s simulated")
+    if "x_error_m" in record.channels:
+        m = path_metrics(record)
+        converged = m["convergence_time_s"]
+        print(
+            f"  path error < 0.5 m   {'never' if converged is None else f'from {converged:.1f} s'}"
+        )
+        print(f"  MSE x/y/z            {m['mse_x_m2']:.3g} / {m['mse_y_m2']:.3g} / "
+              f"{m['mse_z_m2']:.3g} m^2")  # fmt: skip
+        print(f"  max |stern|          {np.degrees(np.abs(record['stern_rad']).max()):.2f} deg")
+    else:
+        error_deg = np.degrees(experiments.steering_error_state(record)[:, 2])
+        print(f"  final yaw error      {error_deg[-1]:+.4f} deg")
+        print(f"  yaw MSE              {np.mean(np.radians(error_deg) ** 2):.3g} rad^2")
+    print(f"  max |rudder|         {np.degrees(np.abs(record['rudder_rad']).max()):.2f} deg")
+    print(f"  mean surge speed     {record['u_m_s'].mean():.3f} m/s")
+    print(f"  wall time            {wall_s:.2f} s ({t_end / wall_s:.0f}x real time)")
+    print(f"  record               {path}")

@@ -1,1 +1,0 @@
-"""One module per ``auvsim`` subcommand, each with ``register(subparsers)``."""

@@ -1,0 +1,327 @@
+"""``auvsim reproduce``: every experiment of the paper's §5, figures and ``report.md``.
+
+Each experiment is a function ``(context) -> list[Row]`` that runs what it needs, writes its
+figures and run records into the output directory and returns report rows (paper value,
+ours, note). :func:`reproduce` runs them in order with a progress line per experiment.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from auvsim.experiments import analysis, figures
+from auvsim.experiments import steering as experiments
+from auvsim.experiments.report import Row, write_report
+from auvsim.physics.linearize import straight_flight
+from auvsim.physics.vehicle import Vehicle, load_vehicle
+from auvsim.scenarios.steering import NoiseConfig, load_scenario
+from telemetry.record import RunRecord
+
+#: Paper §4, W_su = 1, gamma = 1 (DESIGN.md §4): Θ_s, eqs. (29a), (29b), (31a) and w1[2].
+PAPER_THETA = np.array(
+    [[3.9818, -2.7643, 0.2115], [-2.7643, 5.0947, 3.2261], [0.2115, 3.2261, 4.8898]]
+)
+PAPER_U1 = {(1, 0, 0): -1.35, (0, 1, 0): 1.95, (0, 0, 1): 1.0}
+PAPER_W1 = {(1, 0, 0): 1.83e-4, (0, 1, 0): 8.21e-4, (0, 0, 1): 1.02e-3}
+PAPER_U2 = {
+    (2, 0, 0): 0.736, (1, 1, 0): -0.426, (1, 0, 1): 0.155,
+    (0, 2, 0): -0.131, (0, 1, 1): -0.0997, (0, 0, 2): -1.74e-7,
+}  # fmt: skip
+PAPER_W2 = {
+    (2, 0, 0): -3.87e-4, (1, 1, 0): 4.84e-4, (1, 0, 1): -2.32e-4,
+    (0, 2, 0): -2.02e-4, (0, 1, 1): -5.66e-5, (0, 0, 2): -1.71e-4,
+}  # fmt: skip
+#: Paper §5.1: the W_su sweep and the two robustness cases.
+WSU_SCENARIOS = {
+    1.0: "steering",
+    2.0: "steering_wsu2",
+    5.0: "steering_wsu5",
+    10.0: "steering_wsu10",
+}
+ROBUST_CASES = {
+    "case I": ("robust_case1", 0.0038, 2.5),  # scenario, paper yaw MSE, paper rudder ±deg
+    "case II": ("robust_case2", 0.0129, 6.0),
+}
+#: Sine sweep of the nonlinear MuJoCo loop: amplitude and frequencies [rad/s].
+SWEEP_AMPLITUDE_DEG = 5.0
+SWEEP_OMEGAS_RAD_S = (0.03, 0.1, 0.3)
+STATE_NAMES = ("v", "r", "ψ−ψ_d")
+
+
+@dataclass
+class Context:
+    """What the experiments share: output directory, vehicle, collected figures."""
+
+    out_dir: Path
+    vehicle: Vehicle
+    rerun: bool = True
+    figures: list[Path] = field(default_factory=list)
+
+    def save_run(self, name: str, record: RunRecord) -> None:
+        """Record file (NPZ) and, if enabled, a rerun recording of one run."""
+        record.save(self.out_dir / "runs" / f"{name}.npz")
+        if self.rerun:
+            experiments.write_recording(record, self.out_dir / "rrd" / f"{name}.rrd",
+                                        self.vehicle, name)  # fmt: skip
+
+
+def _pct(ours: float, paper: float) -> str:
+    return f"{100 * (ours - paper) / abs(paper):+.2f} %"
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.4g}"
+
+
+# ---------------------------------------------------------------------------------------
+# experiments
+
+
+def synthesis(ctx: Context) -> list[Row]:
+    """Θ_s and the first- and second-order terms of u and w1 against the paper (§4)."""
+    law = experiments.synthesised("steering", ctx.vehicle.params, order=2, wsu=1.0, gamma=1.0)
+    syn = law.synthesis
+    rows = []
+    theta = np.asarray(syn.theta)
+    for i, j in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)):
+        rows.append(
+            Row("Synthesis (W_su = 1, γ = 1)", f"Θ_s[{i + 1},{j + 1}]", f"{PAPER_THETA[i, j]}",
+                f"{theta[i, j]:.4f}", _pct(theta[i, j], PAPER_THETA[i, j]))
+        )  # fmt: skip
+    for label, paper, poly in (
+        ("u[1]", PAPER_U1, syn.u[0]),
+        ("w1[1]", PAPER_W1, syn.w[0]),
+        ("u[2]", PAPER_U2, syn.u[0]),
+        ("w1[2]", PAPER_W2, syn.w[0]),
+    ):
+        for exponent, value in paper.items():
+            ours = poly.coefficient(exponent)
+            term = "·".join(
+                f"x{k + 1}" + ("²" if e == 2 else "") for k, e in enumerate(exponent) if e
+            )
+            note = _pct(ours, value) if abs(value) > 1e-6 else f"abs. diff {ours - value:+.2e}"
+            rows.append(Row("Synthesis (W_su = 1, γ = 1)", f"{label} coefficient of {term}",
+                            f"{value:g}", f"{ours:.4g}", note))  # fmt: skip
+    rows.append(
+        Row("Synthesis (W_su = 1, γ = 1)", "γ_min (smallest γ with a stabilising Riccati)",
+            "—", f"{syn.gamma_min:.4f}", "paper designs at γ = 1")
+    )  # fmt: skip
+    return rows
+
+
+def steering_sweep(ctx: Context) -> list[Row]:
+    """Figs 6-9: the three-step yaw run for W_su = 1, 2, 5, 10; R_a (eq. 32)."""
+    rows = []
+    for i, (wsu, name) in enumerate(WSU_SCENARIOS.items()):
+        scenario = load_scenario(name)
+        record = experiments.run_scenario(scenario, vehicle=ctx.vehicle)
+        ctx.save_run(name, record)
+        ratio = experiments.attenuation(record, wsu)
+        valid = ratio[np.isfinite(ratio)]
+        ctx.figures.append(
+            figures.steering_response(
+                record, ratio, wsu, ctx.out_dir / f"fig{6 + i}_wsu{wsu:g}.png"
+            )
+        )
+        section = f"Yaw steps, W_su = {wsu:g} (Fig. {6 + i})"
+        holds = bool(np.all(valid <= 1.0))
+        rows += [
+            Row(section, "max R_a(t) over the run", "≤ 1 (γ² = 1)", _fmt(valid.max()),
+                "holds" if holds else "EXCEEDS γ² = 1"),
+            Row(section, "R_a at 600 s", "< 1", _fmt(valid[-1]), ""),
+            Row(section, "yaw MSE [rad²]", "—",
+                _fmt(analysis.yaw_mse(record["yaw_rad"], record["yaw_desired_rad"])), ""),
+            Row(section, "max |δ_r| [deg]", "≤ 45",
+                f"{math.degrees(np.abs(record['rudder_rad']).max()):.2f}", ""),
+        ]  # fmt: skip
+        rows += _step_rows(section, record, scenario)
+    return rows
+
+
+def _step_rows(section: str, record: RunRecord, scenario) -> list[Row]:
+    """Overshoot and 2 % settling time of each yaw step of the run."""
+    rows, t = [], record["t_s"]
+    period = scenario.reference.switch_period_s
+    start_deg = 0.0
+    for i, target_deg in enumerate(scenario.reference.yaw_deg):
+        seg = (t >= i * period) & (t < (i + 1) * period)
+        if not seg.any():
+            break
+        m = analysis.step_metrics(t[seg] - t[seg][0], np.degrees(record["yaw_rad"][seg]),
+                                  start_deg, target_deg)  # fmt: skip
+        rows.append(
+            Row(section, f"step {start_deg:+g}° → {target_deg:+g}°: overshoot, 2 % settling",
+                "—", f"{m.overshoot_pct:.2f} %, {m.settling_time_s:.1f} s",
+                "with the process and measurement noise of the run")
+        )  # fmt: skip
+        start_deg = target_deg
+    return rows
+
+
+def frequency_response(ctx: Context) -> list[Row]:
+    """Fig. 10: bandwidth of ψ_d -> ψ per W_su; a sine sweep of the nonlinear MuJoCo loop."""
+    lin = straight_flight(ctx.vehicle, 2.0)
+    # the kinematic row psi_dot = r and the zero psi column are exact; FD leaves ~1e-7 there
+    a3 = np.zeros((3, 3))
+    a3[:2, :2] = lin.block(["v", "r"])
+    a3[2, 1] = 1.0
+    b3 = np.append(lin.block(["v", "r"], ["rudder"]).ravel(), 0.0)
+    omega = np.geomspace(1e-3, 3.0, 300)
+    responses, rows = {}, []
+    for wsu in WSU_SCENARIOS:
+        law = experiments.synthesised("steering", ctx.vehicle.params, order=1, wsu=wsu)
+        gain = law.synthesis.linear_gain
+        bw = analysis.bandwidth_rad_s(a3, b3, gain)
+        responses[f"W_su = {wsu:g}"] = analysis.closed_loop_yaw_response(a3, b3, gain, omega)
+        rows.append(
+            Row("Frequency response (Fig. 10)", f"−3 dB bandwidth ψ_d→ψ, W_su = {wsu:g} [rad/s]",
+                "within 0.1 (claimed for all four)", f"{bw:.3f}",
+                "meets" if bw <= 0.1 else "above 0.1 rad/s: the claim does not hold here")
+        )  # fmt: skip
+    # sine sweep, W_su = 1, second-order law, no noise, against the linear loop with servo
+    law = experiments.synthesised("steering", ctx.vehicle.params, order=2, wsu=1.0)
+    gains, phases = [], []
+    for w in SWEEP_OMEGAS_RAD_S:
+        g, p = experiments.sine_sweep_point(law, ctx.vehicle, w, math.radians(SWEEP_AMPLITUDE_DEG))
+        h = experiments.servo_loop_response(lin, law.synthesis.linear_gain, [w])[0]
+        gains.append(g)
+        phases.append(p)
+        rows.append(
+            Row("Frequency response (Fig. 10)", f"MuJoCo sine sweep ±{SWEEP_AMPLITUDE_DEG:g}° at "
+                f"{w:g} rad/s: gain (phase)", "—", f"{g:.4f} ({math.degrees(p):.1f}°)",
+                f"linear loop with fin servo: {abs(h):.4f} ({math.degrees(np.angle(h)):.1f}°)")
+        )  # fmt: skip
+    ctx.figures.append(
+        figures.frequency_response(
+            omega, responses,
+            {"MuJoCo sweep, W_su = 1": (np.array(SWEEP_OMEGAS_RAD_S), np.array(gains),
+                                        np.array(phases))},
+            ctx.out_dir / "fig10_frequency_response.png",
+        )
+    )  # fmt: skip
+    return rows
+
+
+def robustness(ctx: Context) -> list[Row]:
+    """Figs 11-12: Gaussian (case I) and non-Gaussian (case II) noise; yaw MSE, rudder."""
+    rows, records, signals = [], {}, {}
+    for label, (name, paper_mse, paper_rudder_deg) in ROBUST_CASES.items():
+        scenario = load_scenario(name)
+        record = experiments.run_scenario(scenario, vehicle=ctx.vehicle)
+        ctx.save_run(name, record)
+        records[label] = record
+        _, w2 = scenario.disturbance.make_noises(scenario.run.seed)
+        signals[f"{label} w2"] = w2.samples(int(scenario.run.duration_s / w2.sample_time_s))
+        mse = analysis.yaw_mse(record["yaw_rad"], record["yaw_desired_rad"])
+        peak, p99 = analysis.rudder_amplitude(record["rudder_rad"])
+        steady = record["t_s"] % scenario.reference.switch_period_s > 60.0
+        _, p99_steady = analysis.rudder_amplitude(record["rudder_rad"][steady])
+        rows += [
+            Row(f"Robustness {label} (Fig. 12)", "yaw MSE [rad²]", f"{paper_mse}", _fmt(mse),
+                _pct(mse, paper_mse) + "; the paper's yaw steps are not given (ours +30/+10/−20°)"),
+            Row(f"Robustness {label} (Fig. 12)", "rudder, 99th pct. off the steps [deg]",
+                f"±{paper_rudder_deg:g}", f"±{math.degrees(p99_steady):.2f}",
+                f"max |δ_r| {math.degrees(peak):.1f}° (at the steps), 99th pct. overall "
+                f"{math.degrees(p99):.1f}°"),
+        ]  # fmt: skip
+    quiet = replace(
+        scenario,
+        disturbance=replace(
+            scenario.disturbance, process=NoiseConfig("none"), measurement=NoiseConfig("none")
+        ),
+    )
+    quiet_record = experiments.run_scenario(quiet, vehicle=ctx.vehicle)
+    quiet_mse = analysis.yaw_mse(quiet_record["yaw_rad"], quiet_record["yaw_desired_rad"])
+    rows.append(
+        Row("Robustness case II (Fig. 12)", "why case II's MSE is not 3.4x case I's", "—", "—",
+            "cases I and II give w2 the same mean (0.1) and variance (0.2); w2 reaches the "
+            "loop only through C_s3 = 0.1 on the yaw measurement, and a near-linear loop's "
+            "MSE depends on the first two moments only, so skewness and kurtosis cannot "
+            "triple it; most of our MSE is the three step transients (the same run without "
+            f"noise: {_fmt(quiet_mse)})")
+    )  # fmt: skip
+    sample_time = load_scenario("robust_case1").disturbance.sample_time_s
+    ctx.figures.append(figures.noise_signals(signals, ctx.out_dir / "fig11_noise.png", sample_time))
+    ctx.figures.append(figures.robustness(records, ctx.out_dir / "fig12_robustness.png"))
+    return rows
+
+
+def path_following(ctx: Context) -> list[Row]:
+    """§5.2, Figs 13-15 and Table 4: straight, spline and 3-D circle paths, NHSF and AFPID."""
+    from auvsim.experiments import paths as path_experiments
+
+    results = path_experiments.run_all()
+    for (path, kind), record in results.items():
+        ctx.save_run(f"path_{path}_{kind}", record)
+    ctx.figures += path_experiments.plot_all(results, ctx.out_dir)
+    notes = [
+        Row("Path following: setup", "steering law on curved paths", "NHSF on [v, r, ψ−ψ_d]",
+            "NHSF + steady-turn feedforward", "the integral-free law alone keeps a ~1 m "
+            "offset on the spline and circle (a 5.7° heading error holds the turn's rudder); "
+            "[guidance] turn_feedforward = false restores the paper's structure"),
+        Row("Path following: setup", "3-D circle depth error", "Fig. 15f",
+            "0 (start on the path's depth)", "the paper's start (0, 0, 30) is at the path "
+            "depth z_D = 30 m, so the depth loop has nothing to correct; the shipped "
+            "path_helix scenario exercises it"),
+    ]  # fmt: skip
+    return notes + path_experiments.table4_rows(results)
+
+
+EXPERIMENTS: dict[str, Callable[[Context], list[Row]]] = {
+    "synthesis": synthesis,
+    "steering": steering_sweep,
+    "frequency": frequency_response,
+    "robustness": robustness,
+    "paths": path_following,
+}
+
+
+def _progress(i: int, n: int, name: str, seconds: float | None) -> None:
+    bar = "#" * i + "." * (n - i)
+    tail = "" if seconds is None else f" done in {seconds:.1f} s"
+    print(f"\r[{bar}] {i}/{n} {name}{tail}", file=sys.stderr, flush=True)
+
+
+def reproduce(
+    out_dir: str | Path,
+    *,
+    only: tuple[str, ...] | None = None,
+    vehicle: Vehicle | None = None,
+    rerun: bool = True,
+    progress: Callable[[int, int, str, float | None], None] = _progress,
+) -> Path:
+    """Run the experiments (all, or the names in ``only``) and write ``OUT/report.md``.
+
+    Returns the report's path. Figures (PNG), run records (``runs/*.npz``) and rerun
+    recordings (``rrd/*.rrd``) are written beside it.
+    """
+    names = tuple(EXPERIMENTS) if only is None else only
+    unknown = [n for n in names if n not in EXPERIMENTS]
+    if unknown:
+        from auvsim.errors import ConfigError
+
+        raise ConfigError(f"experiment {unknown[0]!r}: expected one of {', '.join(EXPERIMENTS)}")
+    ctx = Context(Path(out_dir), vehicle or load_vehicle(), rerun=rerun)
+    rows: list[Row] = []
+    start = time.perf_counter()
+    for i, name in enumerate(names):
+        progress(i, len(names), name, None)
+        t0 = time.perf_counter()
+        rows += EXPERIMENTS[name](ctx)
+        progress(i + 1, len(names), name, time.perf_counter() - t0)
+    preamble = (
+        "Every number in the 'ours' column was measured by `auvsim reproduce` on this run "
+        f"({time.perf_counter() - start:.0f} s wall time); the model is `model/infante.xml` "
+        "with the coefficients derived from the paper (see model/README.md)."
+    )
+    return write_report(
+        ctx.out_dir / "report.md", rows, title="auvsim: reproduction of the NHSF steering paper",
+        preamble=preamble, figures=ctx.figures,
+    )  # fmt: skip

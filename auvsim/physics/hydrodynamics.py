@@ -1,0 +1,249 @@
+"""6-DOF hydrodynamics of the INFANTE hull as pure functions (no MuJoCo inside).
+
+Equations of motion (Fossen form, body FRD, origin at the centre of gravity)::
+
+    M nu_dot + C_RB(nu) nu = tau_h(nu_r, delta) + tau_T + g_B(eta) + g_W(eta) + M_A nu_c_dot
+
+with ``M = M_RB + M_A`` diagonal, ``nu_r = nu - nu_c`` the velocity relative to a current
+constant in NED, ``tau_h`` the hydrodynamic wrench in the coefficient form of the paper
+(eqs. 1, 3, 5; added-mass Coriolis and Munk terms lumped into the velocity coefficients),
+``g_B``, ``g_W`` buoyancy and weight. In the steering plane with p = q = w = 0 and no
+current this is exactly the paper's model, whatever the rigid-body mass: the paper's
+``C_Yr`` includes ``-m`` (its f_s1), so the hydrodynamic sway force carries ``+ m u r``
+to cancel the rigid-body term that ``C_RB`` (and MuJoCo) supplies; likewise ``C_Zq``
+includes ``+m`` in heave.
+
+All angles in rad, velocities in m/s and rad/s, forces in N, moments in N m.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from auvsim.physics.vehicle import VehicleParams
+
+DOF = ("surge", "sway", "heave", "roll", "pitch", "yaw")
+_NO_WRENCH = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def hydrodynamic_wrench(
+    params: VehicleParams, nu_r, rudder_rad: float, stern_rad: float
+) -> np.ndarray:
+    """Hydrodynamic wrench tau_h on the hull from the relative velocity and fin angles.
+
+    Parameters
+    ----------
+    params : VehicleParams
+    nu_r : array_like, shape (6,)
+        Body velocity relative to the water (u, v, w, p, q, r) [m/s, rad/s], FRD.
+    rudder_rad, stern_rad : float
+        Actual fin angles [rad].
+
+    Returns
+    -------
+    tuple of 6 float
+        (X, Y, Z, K, M, N) about the centre of gravity, body FRD [N, N m].
+    """
+    c = params.coefficients
+    m = params.mass_kg
+    u, v, w, p, q, r = nu_r
+    uu = u * u
+    x_force = (
+        c["C_Xuu"] * u * abs(u)
+        + c["C_Xvv"] * v * v
+        + c["C_Xww"] * w * w
+        + c["C_Xrr"] * r * r
+        + c["C_Xqq"] * q * q
+        + uu * (c["C_Xdrdr"] * rudder_rad * rudder_rad + c["C_Xdsds"] * stern_rad * stern_rad)
+    )
+    y_force = (
+        c["C_Yv"] * u * v
+        + (c["C_Yr"] + m) * u * r
+        + c["C_Yvv"] * v * abs(v)
+        + c["C_Yrr"] * r * abs(r)
+        + c["C_Ydr"] * uu * rudder_rad
+    )
+    z_force = (
+        c["C_Zw"] * u * w
+        + (c["C_Zq"] - m) * u * q
+        + c["C_Zww"] * w * abs(w)
+        + c["C_Zqq"] * q * abs(q)
+        + c["C_Zds"] * uu * stern_rad
+    )
+    k_moment = c["C_Kp"] * u * p + c["C_Kpp"] * p * abs(p)
+    m_moment = (
+        c["C_Mw"] * u * w
+        + c["C_Mq"] * u * q
+        + c["C_Mww"] * w * abs(w)
+        + c["C_Mqq"] * q * abs(q)
+        + c["C_Mds"] * uu * stern_rad
+    )
+    n_moment = (
+        c["C_Nv"] * u * v
+        + c["C_Nr"] * u * r
+        + c["C_Nvv"] * v * abs(v)
+        + c["C_Nrr"] * r * abs(r)
+        + c["C_Ndr"] * uu * rudder_rad
+    )
+    return (x_force, y_force, z_force, k_moment, m_moment, n_moment)
+
+
+def _down_axis_in_body(rot_nb) -> tuple[float, float, float]:
+    """The NED down axis expressed in body FRD: the third row of ``rot_nb``."""
+    row = rot_nb[2]
+    return float(row[0]), float(row[1]), float(row[2])
+
+
+def buoyancy_wrench(params: VehicleParams, rot_nb) -> np.ndarray:
+    """Buoyancy force at the centre of buoyancy, body FRD [N, N m].
+
+    Parameters
+    ----------
+    rot_nb : array_like, shape (3, 3)
+        Rotation from body FRD to NED.
+    """
+    return np.array(_buoyancy(params, _down_axis_in_body(np.asarray(rot_nb))))
+
+
+def _buoyancy(params: VehicleParams, down_b) -> tuple[float, ...]:
+    b = params.buoyancy_n
+    fx, fy, fz = -b * down_b[0], -b * down_b[1], -b * down_b[2]
+    xb, yb, zb = params.r_cb_m
+    return (fx, fy, fz, yb * fz - zb * fy, zb * fx - xb * fz, xb * fy - yb * fx)
+
+
+def weight_wrench(params: VehicleParams, rot_nb) -> np.ndarray:
+    """Weight at the centre of gravity (the body origin), body FRD [N, N m]."""
+    w = params.weight_n
+    down_b = _down_axis_in_body(np.asarray(rot_nb))
+    return np.array([w * down_b[0], w * down_b[1], w * down_b[2], 0.0, 0.0, 0.0])
+
+
+def rigid_body_coriolis(params: VehicleParams, nu) -> np.ndarray:
+    """C_RB(nu) nu for a body with its origin at the centre of gravity [N, N m]."""
+    return np.array(_rigid_body_coriolis(params, *(float(x) for x in nu)))
+
+
+def _rigid_body_coriolis(params: VehicleParams, u, v, w, p, q, r) -> tuple[float, ...]:
+    m = params.mass_kg
+    ix, iy, iz = params.inertia_kg_m2
+    return (
+        m * (q * w - r * v),
+        m * (r * u - p * w),
+        m * (p * v - q * u),
+        (iz - iy) * q * r,
+        (ix - iz) * r * p,
+        (iy - ix) * p * q,
+    )
+
+
+def body_acceleration(
+    params: VehicleParams,
+    nu,
+    rot_nb,
+    rudder_rad: float,
+    stern_rad: float,
+    thrust_n: float,
+    current_ned_m_s=(0.0, 0.0, 0.0),
+    external_wrench=_NO_WRENCH,
+) -> np.ndarray:
+    """Exact body acceleration nu_dot from the state, added mass included in closed form.
+
+    Parameters
+    ----------
+    nu : array_like, shape (6,)
+        Body velocity w.r.t. NED (u, v, w, p, q, r), FRD [m/s, rad/s].
+    rot_nb : array_like, shape (3, 3)
+        Rotation from body FRD to NED.
+    rudder_rad, stern_rad : float
+        Actual fin angles [rad].
+    thrust_n : float
+        Propeller thrust along body +x [N].
+    current_ned_m_s : array_like, shape (3,)
+        Water velocity, constant in NED [m/s].
+    external_wrench : array_like, shape (6,)
+        Any further wrench on the hull, body FRD [N, N m] (e.g. the paper's process
+        disturbance w1 through C_s1, C_s2).
+
+    Returns
+    -------
+    numpy.ndarray, shape (6,)
+        d/dt of nu in the body frame [m/s², rad/s²].
+    """
+    rot_nb = np.asarray(rot_nb, dtype=float)
+    current_b = rot_nb.T @ np.asarray(current_ned_m_s, dtype=float)
+    return np.array(
+        _body_acceleration(
+            params,
+            [float(x) for x in nu],
+            _down_axis_in_body(rot_nb),
+            float(rudder_rad),
+            float(stern_rad),
+            float(thrust_n),
+            current_b.tolist(),
+            [float(x) for x in external_wrench],
+        )
+    )
+
+
+def _body_acceleration(
+    params, nu, down_b, rudder, stern, thrust, current_b, external=_NO_WRENCH
+) -> tuple:
+    """Scalar core of :func:`body_acceleration` (lists of floats in, tuple out)."""
+    u, v, w, p, q, r = nu
+    cu, cv, cw = current_b
+    nu_r = (u - cu, v - cv, w - cw, p, q, r)
+    # d/dt of the body-frame current for a current constant in NED: -omega x nu_c.
+    cdot = (-(q * cw - r * cv), -(r * cu - p * cw), -(p * cv - q * cu))
+    hydro = hydrodynamic_wrench(params, nu_r, rudder, stern)
+    buoy = _buoyancy(params, down_b)
+    coriolis = _rigid_body_coriolis(params, u, v, w, p, q, r)
+    weight = params.weight_n
+    added = params.added_mass_tuple
+    total = params.total_mass_tuple
+    e = external
+    tau = (
+        hydro[0] + thrust + buoy[0] + weight * down_b[0] - coriolis[0] + added[0] * cdot[0] + e[0],
+        hydro[1] + buoy[1] + weight * down_b[1] - coriolis[1] + added[1] * cdot[1] + e[1],
+        hydro[2] + buoy[2] + weight * down_b[2] - coriolis[2] + added[2] * cdot[2] + e[2],
+        hydro[3] + buoy[3] - coriolis[3] + e[3],
+        hydro[4] + buoy[4] - coriolis[4] + e[4],
+        hydro[5] + buoy[5] - coriolis[5] + e[5],
+    )
+    return tuple(t / mt for t, mt in zip(tau, total))
+
+
+def rigid_body_solver_wrench(params: VehicleParams, nu, rot_nb, nu_dot) -> np.ndarray:
+    """Wrench to apply to a rigid-body solver so that it follows ``nu_dot``.
+
+    A rigid-body solver with gravity (MuJoCo) integrates
+    ``M_RB nu_dot + C_RB(nu) nu = tau_applied + g_W``; the applied wrench that makes it
+    follow the full hydrodynamic model is therefore known in closed form from the state:
+    ``tau_applied = M_RB nu_dot + C_RB(nu) nu - g_W``. No acceleration is lagged.
+    """
+    return np.array(
+        _rigid_body_solver_wrench(
+            params,
+            [float(x) for x in nu],
+            _down_axis_in_body(np.asarray(rot_nb)),
+            [float(x) for x in nu_dot],
+        )
+    )
+
+
+def _rigid_body_solver_wrench(params, nu, down_b, nu_dot) -> tuple:
+    coriolis = _rigid_body_coriolis(params, *nu)
+    rigid = params.rigid_mass_tuple
+    weight = params.weight_n
+    return tuple(
+        rigid[i] * nu_dot[i] + coriolis[i] - (weight * down_b[i] if i < 3 else 0.0)
+        for i in range(6)
+    )
+
+
+def solver_wrench_from_state(
+    params, nu, down_b, rudder, stern, thrust, current_b, external=_NO_WRENCH
+) -> tuple:
+    """Scalar hot path of the MuJoCo callback: state -> applied body wrench (tuple of 6)."""
+    nu_dot = _body_acceleration(params, nu, down_b, rudder, stern, thrust, current_b, external)
+    return _rigid_body_solver_wrench(params, nu, down_b, nu_dot)

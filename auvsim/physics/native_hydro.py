@@ -1,0 +1,128 @@
+"""The compiled hydrodynamics callback (``auvsim/native/hydro.c``), built on first use.
+
+The C file is compiled with the system C compiler against the headers that the mujoco
+wheel ships, into a cache directory keyed by a hash of the source and the mujoco
+version (``$AUVSIM_CACHE_DIR``, default ``~/.cache/auvsim``), and loaded with ctypes.
+MuJoCo accepts the ctypes function as ``mjcb_passive``, so a step never enters Python.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from functools import cache
+from pathlib import Path
+
+import mujoco
+
+from auvsim.errors import AuvsimError
+from auvsim.physics.vehicle import VehicleParams
+
+SOURCE = Path(__file__).resolve().parent / "native" / "hydro.c"
+
+#: The coefficient order of the C enum in hydro.c.
+COEFFICIENT_ORDER = (
+    "C_Xuu", "C_Xvv", "C_Xww", "C_Xrr", "C_Xqq", "C_Xdrdr", "C_Xdsds",
+    "C_Yv", "C_Yr", "C_Yvv", "C_Yrr", "C_Ydr",
+    "C_Zw", "C_Zq", "C_Zww", "C_Zqq", "C_Zds",
+    "C_Kp", "C_Kpp",
+    "C_Mw", "C_Mq", "C_Mww", "C_Mqq", "C_Mds",
+    "C_Nv", "C_Nr", "C_Nvv", "C_Nrr", "C_Ndr",
+)  # fmt: skip
+
+_D6 = ctypes.c_double * 6
+_D3 = ctypes.c_double * 3
+
+
+class NativeUnavailable(AuvsimError, RuntimeError):
+    """No C compiler, or the build failed; the message says which."""
+
+
+def cache_dir() -> Path:
+    return Path(os.environ.get("AUVSIM_CACHE_DIR", Path.home() / ".cache" / "auvsim"))
+
+
+@cache
+def load_library() -> ctypes.CDLL:
+    """Compile (once per source/mujoco version) and load the native callback library."""
+    source = SOURCE.read_bytes()
+    key = hashlib.sha256(source + mujoco.__version__.encode()).hexdigest()[:16]
+    target = cache_dir() / f"libauvsim_hydro_{key}.so"
+    if not target.exists():
+        compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+        if compiler is None:
+            raise NativeUnavailable("no C compiler (cc/gcc) on PATH")
+        include = Path(mujoco.__file__).resolve().parent / "include"
+        target.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=target.parent) as build:
+            partial = Path(build) / target.name
+            command = [compiler, "-O2", "-shared", "-fPIC", f"-I{include}", str(SOURCE),
+                       "-o", str(partial), "-lm"]  # fmt: skip
+            try:
+                result = subprocess.run(command, capture_output=True, text=True, check=False)
+            except OSError as exc:
+                raise NativeUnavailable(f"cannot run the C compiler {compiler!r}: {exc}") from exc
+            if result.returncode != 0:
+                raise NativeUnavailable(f"compiling {SOURCE.name} failed:\n{result.stderr}")
+            partial.replace(target)  # atomic: concurrent builders never see half a file
+    library = ctypes.CDLL(str(target))
+    library.auvsim_solver_wrench.argtypes = [
+        ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_double),
+        ctypes.c_double, ctypes.c_double, ctypes.c_double,
+        ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_double),
+        ctypes.POINTER(ctypes.c_double),
+    ]  # fmt: skip
+    library.auvsim_configure.argtypes = [
+        ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_double),
+        ctypes.POINTER(ctypes.c_double), ctypes.c_double, ctypes.c_double,
+        ctypes.POINTER(ctypes.c_double), ctypes.c_void_p, ctypes.c_int, ctypes.c_int,
+        ctypes.POINTER(ctypes.c_int), ctypes.POINTER(ctypes.c_double),
+    ]  # fmt: skip
+    library.auvsim_set_external.argtypes = [ctypes.POINTER(ctypes.c_double)]
+    return library
+
+
+class NativeCallback:
+    """The native ``mjcb_passive`` with its configuration for one simulator.
+
+    The C side holds one configuration at a time (MuJoCo's callbacks are global too):
+    :meth:`activate` loads this simulator's before it steps.
+    """
+
+    def __init__(self, params: VehicleParams, model: mujoco.MjModel, body: int,
+                 qvel_adr: int, act_adr, current_ned_m_s):  # fmt: skip
+        self.library = load_library()
+        self.function = self.library.auvsim_passive
+        self._args = (
+            (ctypes.c_double * len(COEFFICIENT_ORDER))(*(params[n] for n in COEFFICIENT_ORDER)),
+            _D6(*params.rigid_mass_tuple),
+            _D6(*params.total_mass_tuple),
+            params.weight_n,
+            params.buoyancy_n,
+            _D3(*params.r_cb_m),
+            ctypes.c_void_p(model._address),
+            int(body),
+            int(qvel_adr),
+            (ctypes.c_int * 3)(*act_adr),
+            _D3(*current_ned_m_s),
+        )
+        self._external = _D6()
+
+    def activate(self, external_wrench) -> None:
+        """Make this simulator's configuration (and disturbance wrench) the C side's."""
+        self.library.auvsim_configure(*self._args)
+        self._external[:] = list(external_wrench)
+        self.library.auvsim_set_external(self._external)
+
+
+def solver_wrench(nu, down_b, rudder, stern, thrust, current_b, external) -> list[float]:
+    """The C ``auvsim_solver_wrench`` for the last activated configuration (for tests)."""
+    out = _D6()
+    load_library().auvsim_solver_wrench(
+        _D6(*nu), _D3(*down_b), rudder, stern, thrust, _D3(*current_b), _D6(*external), out
+    )
+    return list(out)

@@ -1,0 +1,341 @@
+"""Thin MuJoCo adapter: owns MjModel/MjData, installs the hydrodynamics callback, steps.
+
+MuJoCo callbacks are process-global; :func:`passive_callback` installs one for the
+duration of a ``with`` block and restores the previous one even when the block raises.
+:class:`Simulator` holds the callback installed only while it steps, so several simulators
+can live in one process.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import warnings
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from auvsim.errors import ConfigError, SimulationDiverged
+from auvsim.physics import frames, hydrodynamics, native_hydro
+from auvsim.physics.vehicle import ACTUATORS, BODY_NAME, JOINT_NAME, Vehicle, load_vehicle
+
+
+@contextmanager
+def passive_callback(callback: Callable | None) -> Iterator[None]:
+    """Install ``callback`` as MuJoCo's global ``mjcb_passive`` inside a ``with`` block.
+
+    The previous callback is restored on exit, also when the block raises.
+    """
+    previous = mujoco.get_mjcb_passive()
+    mujoco.set_mjcb_passive(callback)
+    try:
+        yield
+    finally:
+        mujoco.set_mjcb_passive(previous)
+
+
+@dataclass(frozen=True)
+class VehicleState:
+    """Vehicle state read by name from MuJoCo.
+
+    Attributes
+    ----------
+    time_s : float
+    position_ned_m : numpy.ndarray
+        Centre of gravity in NED (z = depth, positive down) [m].
+    euler_rad : numpy.ndarray
+        ZYX Euler angles (roll, pitch, yaw) [rad].
+    nu : numpy.ndarray
+        Body velocity (u, v, w, p, q, r), FRD [m/s, rad/s].
+    rudder_rad, stern_rad : float
+        Actual fin angles (servo outputs) [rad].
+    thrust_n : float
+        Actual thrust [N].
+    """
+
+    time_s: float
+    position_ned_m: np.ndarray
+    euler_rad: np.ndarray
+    nu: np.ndarray
+    rudder_rad: float
+    stern_rad: float
+    thrust_n: float
+
+    @property
+    def yaw_rad(self) -> float:
+        return float(self.euler_rad[2])
+
+    @property
+    def depth_m(self) -> float:
+        return float(self.position_ned_m[2])
+
+    def steering_error(self, yaw_desired_rad: float) -> np.ndarray:
+        """Paper's steering state x = [v, r, psi - psi_d] (yaw error wrapped to (-pi, pi])."""
+        return np.array(
+            [self.nu[1], self.nu[5], frames.wrap_angle(self.euler_rad[2] - yaw_desired_rad)]
+        )
+
+
+class Simulator:
+    """INFANTE in MuJoCo with the exact callback hydrodynamics.
+
+    Parameters
+    ----------
+    vehicle : Vehicle, optional
+        Loaded model (default: ``model/infante.xml``). Its MjModel is copied, not mutated.
+    timestep_s : float, optional
+        Physics step [s]; default the model's ``<option timestep>``.
+    control_period_s : float, optional
+        Control step [s]; must be an integer multiple of ``timestep_s``. Default 0.1 s.
+    current_ned_m_s : array_like, shape (3,)
+        Ocean current, constant in NED [m/s].
+    backend : {"auto", "native", "python"}
+        Hydrodynamics callback: the compiled twin (``auvsim/native/hydro.c``, about ten
+        times faster), the pure-Python one, or native when a C compiler is available.
+    """
+
+    def __init__(
+        self,
+        vehicle: Vehicle | None = None,
+        *,
+        timestep_s: float | None = None,
+        control_period_s: float = 0.1,
+        current_ned_m_s=(0.0, 0.0, 0.0),
+        backend: str = "auto",
+    ):
+        vehicle = vehicle or load_vehicle()
+        self.vehicle = vehicle
+        self.params = vehicle.params
+        self.model = copy.copy(vehicle.model)
+        if timestep_s is not None:
+            if not (math.isfinite(timestep_s) and timestep_s > 0):
+                raise ConfigError(f"timestep_s = {timestep_s!r}: expected a finite value > 0 s")
+            self.model.opt.timestep = timestep_s
+        self.timestep_s = float(self.model.opt.timestep)
+        self.substeps = control_substeps(control_period_s, self.timestep_s)
+        self.control_period_s = self.substeps * self.timestep_s
+        current = np.asarray(current_ned_m_s, dtype=float)
+        if current.shape != (3,) or not np.all(np.isfinite(current)):
+            raise ConfigError(
+                f"current_ned_m_s = {current_ned_m_s!r}: expected 3 finite values [m/s]"
+            )
+        self.current_ned_m_s = current
+        self.data = mujoco.MjData(self.model)
+
+        self._body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, BODY_NAME)
+        joint = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, JOINT_NAME)
+        self._qpos_adr = int(self.model.jnt_qposadr[joint])
+        self._qvel_adr = int(self.model.jnt_dofadr[joint])
+        actuator_ids = [
+            mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in ACTUATORS
+        ]
+        self._act_adr = [int(self.model.actuator_actadr[i]) for i in actuator_ids]
+        self._ctrl_id = actuator_ids
+        self._warnings = [self.data.warning[i] for i in range(len(self.data.warning))]
+        self._last_good = (0.0, self.data.qpos.copy(), self.data.qvel.copy(), self.data.act.copy())
+        self._external_wrench = [0.0] * 6  # mutated in place; read by the callback
+        self.backend = _choose_backend(backend)
+        self._native = None
+        if self.backend == "native":
+            self._native = native_hydro.NativeCallback(
+                self.params, self.model, self._body, self._qvel_adr, self._act_adr, current
+            )
+            self._callback = self._native.function
+        else:
+            self._callback = self._make_callback()
+        self.forward()
+
+    # ------------------------------------------------------------------ callback
+    def _make_callback(self) -> Callable:
+        params = self.params
+        cn, ce, cd = self.current_ned_m_s.tolist()
+        external = self._external_wrench
+        body, qv, act = self._body, self._qvel_adr, self._act_adr
+        model = self.model
+
+        def hydrodynamics_callback(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+            if m is not model:  # another model stepping while ours is installed
+                return
+            rot = d.xmat[body].tolist()  # body FRD -> NED, row-major
+            vx, vy, vz, p, q, r = d.qvel[qv : qv + 6].tolist()
+            # body velocity = rot^T (world linear velocity); angular velocity is already body
+            nu = [
+                rot[0] * vx + rot[3] * vy + rot[6] * vz,
+                rot[1] * vx + rot[4] * vy + rot[7] * vz,
+                rot[2] * vx + rot[5] * vy + rot[8] * vz,
+                p,
+                q,
+                r,
+            ]
+            current_b = [
+                rot[0] * cn + rot[3] * ce + rot[6] * cd,
+                rot[1] * cn + rot[4] * ce + rot[7] * cd,
+                rot[2] * cn + rot[5] * ce + rot[8] * cd,
+            ]
+            a = d.act
+            fx, fy, fz, mx, my, mz = hydrodynamics.solver_wrench_from_state(
+                params,
+                nu,
+                rot[6:9],
+                float(a[act[0]]),
+                float(a[act[1]]),
+                float(a[act[2]]),
+                current_b,
+                external,
+            )
+            qfrc = d.qfrc_passive
+            qfrc[qv] += rot[0] * fx + rot[1] * fy + rot[2] * fz
+            qfrc[qv + 1] += rot[3] * fx + rot[4] * fy + rot[5] * fz
+            qfrc[qv + 2] += rot[6] * fx + rot[7] * fy + rot[8] * fz
+            qfrc[qv + 3] += mx
+            qfrc[qv + 4] += my
+            qfrc[qv + 5] += mz
+
+        return hydrodynamics_callback
+
+    # ------------------------------------------------------------------ state
+    def reset(
+        self,
+        *,
+        position_ned_m=(0.0, 0.0, 0.0),
+        euler_rad=(0.0, 0.0, 0.0),
+        nu=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+        rudder_rad: float = 0.0,
+        stern_rad: float = 0.0,
+        thrust_n: float = 0.0,
+    ) -> VehicleState:
+        """Reset time to 0 and set the state; commands are set equal to the actuator states."""
+        mujoco.mj_resetData(self.model, self.data)
+        self._external_wrench[:] = [0.0] * 6
+        rot_nb = frames.rotation_from_euler(*euler_rad)
+        qp, qv = self._qpos_adr, self._qvel_adr
+        self.data.qpos[qp : qp + 3] = position_ned_m
+        self.data.qpos[qp + 3 : qp + 7] = frames.quat_from_euler(*euler_rad)
+        self.data.qvel[qv : qv + 6] = frames.qvel_from_body_velocity(nu, rot_nb)
+        for adr, value in zip(self._act_adr, (rudder_rad, stern_rad, thrust_n)):
+            self.data.act[adr] = value
+        self.set_command(rudder_rad, stern_rad, thrust_n)
+        self.forward()
+        return self.state()
+
+    def set_command(self, rudder_rad: float, stern_rad: float, thrust_n: float) -> None:
+        """Servo commands; MuJoCo clamps them to the actuators' ``ctrlrange``."""
+        ctrl = self.data.ctrl
+        ctrl[self._ctrl_id[0]] = rudder_rad
+        ctrl[self._ctrl_id[1]] = stern_rad
+        ctrl[self._ctrl_id[2]] = thrust_n
+
+    def set_external_wrench(self, wrench_body) -> None:
+        """Extra wrench on the hull, body FRD [N, N m], held until changed (disturbances)."""
+        values = [float(x) for x in wrench_body]
+        if len(values) != 6 or not all(math.isfinite(x) for x in values):
+            raise ConfigError(f"external wrench {wrench_body!r}: expected 6 finite values")
+        self._external_wrench[:] = values
+
+    def state(self) -> VehicleState:
+        d = self.data
+        rot_nb = d.xmat[self._body].reshape(3, 3)
+        qp, qv = self._qpos_adr, self._qvel_adr
+        return VehicleState(
+            time_s=float(d.time),
+            position_ned_m=d.qpos[qp : qp + 3].copy(),
+            euler_rad=frames.euler_from_rotation(rot_nb),
+            nu=frames.body_velocity_from_qvel(d.qvel[qv : qv + 6], rot_nb),
+            rudder_rad=float(d.act[self._act_adr[0]]),
+            stern_rad=float(d.act[self._act_adr[1]]),
+            thrust_n=float(d.act[self._act_adr[2]]),
+        )
+
+    def sensor(self, name: str) -> np.ndarray:
+        """Sensor reading by name (gyro, accelerometer, orientation, pressure_position, ...).
+
+        Readings are of the current state: ``mj_step`` evaluates sensors before it
+        integrates, so after a step the model is re-evaluated once, on demand.
+        """
+        if self._sensors_stale:
+            self.forward()
+        sensor_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SENSOR, name)
+        if sensor_id < 0:
+            names = [self.model.sensor(i).name for i in range(self.model.nsensor)]
+            raise KeyError(f"no sensor named {name!r}; the model has {names}")
+        adr, dim = self.model.sensor_adr[sensor_id], self.model.sensor_dim[sensor_id]
+        return self.data.sensordata[adr : adr + dim].copy()
+
+    # ------------------------------------------------------------------ stepping
+    @contextmanager
+    def hydrodynamics_installed(self) -> Iterator[None]:
+        """This simulator's hydrodynamics as MuJoCo's ``mjcb_passive`` within the block."""
+        if self._native is not None:
+            self._native.activate(self._external_wrench)
+        with passive_callback(self._callback):
+            yield
+
+    def forward(self) -> None:
+        """Recompute derived quantities (sensors, accelerations) without stepping."""
+        with self.hydrodynamics_installed():
+            mujoco.mj_forward(self.model, self.data)
+        self._sensors_stale = False
+
+    def step(self, n: int | None = None) -> None:
+        """Advance ``n`` physics steps (default: one control period).
+
+        Raises
+        ------
+        SimulationDiverged
+            On a non-finite state or any MuJoCo warning; carries the state before the
+            ``n`` steps (the last good one).
+        """
+        n = self.substeps if n is None else n
+        m, d = self.model, self.data
+        self._sensors_stale = True
+        with self.hydrodynamics_installed():
+            # One batch: MuJoCo resets the data on a bad state and counts a warning, so
+            # the state before the batch is the last good one.
+            self._last_good = (d.time, d.qpos.copy(), d.qvel.copy(), d.act.copy())
+            mujoco.mj_step(m, d, nstep=n)
+        if any(w.number for w in self._warnings) or not (
+            np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))
+        ):
+            self._raise_diverged()
+
+    def _raise_diverged(self) -> None:
+        names = [mujoco.mjtWarning(i).name for i, w in enumerate(self._warnings) if w.number]
+        reason = f"MuJoCo warning(s) {names}" if names else "non-finite state"
+        time_s, qpos, qvel, act = self._last_good
+        raise SimulationDiverged(reason, time_s, qpos, qvel, act)
+
+
+def _choose_backend(backend: str) -> str:
+    if backend not in ("auto", "native", "python"):
+        raise ConfigError(f"backend = {backend!r}: expected 'auto', 'native' or 'python'")
+    if backend == "python":
+        return "python"
+    try:
+        native_hydro.load_library()
+    except native_hydro.NativeUnavailable as exc:
+        if backend == "native":
+            raise
+        warnings.warn(
+            f"native hydrodynamics unavailable ({exc}); using the Python callback",
+            stacklevel=3,
+        )
+        return "python"
+    return "native"
+
+
+def control_substeps(control_period_s: float, timestep_s: float) -> int:
+    """Number of physics steps per control step; refuses a non-integer ratio."""
+    if not (math.isfinite(control_period_s) and control_period_s > 0):
+        raise ConfigError(f"control_period_s = {control_period_s!r}: expected a finite value > 0 s")
+    ratio = control_period_s / timestep_s
+    substeps = round(ratio)
+    if substeps < 1 or abs(ratio - substeps) > 1e-9 * max(1.0, ratio):
+        raise ConfigError(
+            f"control_period_s = {control_period_s} is not an integer multiple of the physics "
+            f"timestep_s = {timestep_s} (ratio {ratio:.6g}); choose e.g. "
+            f"{max(1, substeps) * timestep_s:g} s"
+        )
+    return substeps

@@ -1,0 +1,383 @@
+"""Scenario files: a TOML description of one steering experiment (paper §5.1).
+
+A scenario has four sections; every key has a default (the paper's W_su = 1 steering run),
+so a user file needs only what it changes::
+
+    description = "free text"
+
+    [run]
+    duration_s = 600.0          # > 0 [s]
+    speed_m_s = 2.0             # surge speed u > 0 [m/s]
+    timestep_s = 0.01           # physics step > 0 [s]
+    control_period_s = 0.1      # integer multiple of timestep_s [s]
+    seed = 0                    # integer >= 0: same seed, same run
+
+    [controller]
+    kind = "nhsf"               # "nhsf" | "linear" | "afpid"
+    order = 2                   # Taylor order of the NHSF law, integer >= 1
+    wsu = 1.0                   # control weight W_su > 0
+    gamma = 1.0                 # L2-gain bound > 0
+    fin_limit_deg = 45.0        # rudder limit, 0 < . <= 90 [deg]
+
+    [reference]
+    yaw_deg = [30.0, 10.0, -20.0]   # desired yaw angles [deg], one per switch period
+    switch_period_s = 200.0          # > 0 [s]
+
+    [disturbance]
+    c_s1 = 1.0                  # w1 into sway (paper Table 2)
+    c_s2 = 1.0                  # w1 into yaw rate
+    c_s3 = 0.1                  # w2 onto the yaw measurement
+    sample_time_s = 0.1         # noise hold time T_s > 0 [s]
+
+    [disturbance.process]       # w1
+    kind = "band_limited"       # "band_limited" | "gaussian" | "non_gaussian" | "none"
+    psd = 10.0                  # band_limited: PSD >= 0; samples of variance psd / T_s
+
+    [disturbance.measurement]   # w2
+    kind = "band_limited"
+    psd = 1e-5
+
+Keys per noise kind: band_limited: ``psd`` (default 10 for the process channel, 1e-5 for
+the measurement channel), ``mean`` (default 0); gaussian: ``mean``, ``variance``
+(required); non_gaussian: ``mean``, ``variance``, ``skewness``, ``kurtosis`` (non-excess,
+normal = 3; all but mean required); none: no keys (the channel is off).
+
+:func:`load_scenario` takes a shipped name (``steering``, ``steering_wsu2``, ...; see
+:func:`list_scenarios`) or a path to any TOML file. Every error is an
+:class:`auvsim.errors.ConfigError` naming the file, the section and key, and the allowed
+values or the nearest valid name.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from auvsim.errors import ConfigError
+from auvsim.physics.noise import (
+    Gaussian,
+    HeldNoise,
+    MomentMatched,
+    band_limited_white_noise,
+    spawn_rngs,
+)
+from auvsim.scenarios.tomlconfig import (
+    Section,
+    nearest,
+    parse_toml,
+    read_scenario_text,
+    shipped_names,
+)
+
+__all__ = [
+    "ControllerConfig",
+    "DisturbanceConfig",
+    "NoiseConfig",
+    "ReferenceConfig",
+    "RunConfig",
+    "Scenario",
+    "list_scenarios",
+    "load_scenario",
+    "parse_controller",
+    "parse_run",
+    "parse_scenario",
+]
+
+CONTROLLER_KINDS = ("nhsf", "linear", "afpid")
+NOISE_KINDS = ("band_limited", "gaussian", "non_gaussian", "none")
+NOISE_KEYS = {
+    "band_limited": ("psd", "mean"),
+    "gaussian": ("mean", "variance"),
+    "non_gaussian": ("mean", "variance", "skewness", "kurtosis"),
+    "none": (),
+}
+
+
+# ---------------------------------------------------------------------------------------
+# the dataclass tree
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """[run]: timing, speed and seed (see the module docstring for ranges)."""
+
+    duration_s: float = 600.0
+    speed_m_s: float = 2.0
+    timestep_s: float = 0.01
+    control_period_s: float = 0.1
+    seed: int = 0
+
+    @property
+    def control_substeps(self) -> int:
+        """Physics steps per control step (validated to be an integer)."""
+        return round(self.control_period_s / self.timestep_s)
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """[controller]: which law and its design weights."""
+
+    kind: str = "nhsf"
+    order: int = 2
+    wsu: float = 1.0
+    gamma: float = 1.0
+    fin_limit_deg: float = 45.0
+
+    @property
+    def fin_limit_rad(self) -> float:
+        """Rudder limit [rad]."""
+        return math.radians(self.fin_limit_deg)
+
+
+@dataclass(frozen=True)
+class ReferenceConfig:
+    """[reference]: piecewise-constant desired yaw.
+
+    ``yaw_deg[i]`` holds over ``[i T, (i+1) T)`` with ``T = switch_period_s``; the last one
+    holds to the end of the run. The vehicle starts at yaw 0, so the first step is at t = 0.
+    """
+
+    yaw_deg: tuple[float, ...] = (30.0, 10.0, -20.0)
+    switch_period_s: float = 200.0
+
+    def desired_yaw_rad(self, t_s):
+        """Desired yaw ψ_d(t) [rad] (scalar or array of times [s])."""
+        t = np.asarray(t_s, dtype=float)
+        i = np.clip(np.floor(t / self.switch_period_s + 1e-12), 0, len(self.yaw_deg) - 1)
+        out = np.radians(np.asarray(self.yaw_deg, dtype=float))[i.astype(int)]
+        return float(out) if out.ndim == 0 else out
+
+
+@dataclass(frozen=True)
+class NoiseConfig:
+    """[disturbance.process] or [disturbance.measurement]: one noise channel."""
+
+    kind: str = "band_limited"
+    psd: float = 0.0
+    mean: float = 0.0
+    variance: float = 1.0
+    skewness: float = 0.0
+    kurtosis: float = 3.0
+
+    def distribution(self, sample_time_s: float):
+        """The per-sample distribution (see :mod:`auvsim.physics.noise`), ``None`` for kind none."""
+        if self.kind == "none":
+            return None
+        if self.kind == "band_limited":
+            return band_limited_white_noise(self.psd, sample_time_s, self.mean)
+        if self.kind == "gaussian":
+            return Gaussian(self.mean, self.variance)
+        return MomentMatched(self.mean, self.variance, self.skewness, self.kurtosis)
+
+
+@dataclass(frozen=True)
+class DisturbanceConfig:
+    """[disturbance]: input coefficients and the two noise channels w1, w2 (DESIGN.md §6)."""
+
+    c_s1: float = 1.0
+    c_s2: float = 1.0
+    c_s3: float = 0.1
+    sample_time_s: float = 0.1
+    process: NoiseConfig = field(default_factory=lambda: NoiseConfig("band_limited", psd=10.0))
+    measurement: NoiseConfig = field(default_factory=lambda: NoiseConfig("band_limited", psd=1e-5))
+
+    def make_noises(self, seed: int) -> tuple[HeldNoise | None, HeldNoise | None]:
+        """Held noise signals ``(w1, w2)`` from independent streams spawned from ``seed``
+        (``None`` for a channel of kind none); call ``w1(t_s)`` for the value at t."""
+        rngs = spawn_rngs(seed, 2)
+        out = []
+        for spec, rng in zip((self.process, self.measurement), rngs, strict=True):
+            dist = spec.distribution(self.sample_time_s)
+            out.append(None if dist is None else HeldNoise(dist, self.sample_time_s, rng))
+        return out[0], out[1]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One experiment: ``name`` (file stem), ``source`` (file path or "<string>")."""
+
+    name: str
+    source: str
+    description: str = ""
+    run: RunConfig = field(default_factory=RunConfig)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    reference: ReferenceConfig = field(default_factory=ReferenceConfig)
+    disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
+
+
+# ---------------------------------------------------------------------------------------
+# parsing
+
+
+def parse_run(source: str, table) -> RunConfig:
+    s = Section(source, "run", table, tuple(RunConfig.__dataclass_fields__))
+    d = RunConfig()
+    timestep = s.positive("timestep_s", d.timestep_s, " s")
+    period = s.positive("control_period_s", d.control_period_s, " s")
+    ratio = period / timestep
+    n = round(ratio)
+    if n < 1 or abs(ratio - n) > 1e-9 * max(1.0, ratio):
+        raise ConfigError(
+            f"{s.where('control_period_s')} = {period!r}: expected an integer multiple "
+            f"(>= 1) of timestep_s = {timestep!r} s (ratio {ratio:.6g}); e.g. "
+            f"{max(1, n) * timestep:g} s"
+        )
+    return RunConfig(
+        duration_s=s.positive("duration_s", d.duration_s, " s"),
+        speed_m_s=s.positive("speed_m_s", d.speed_m_s, " m/s"),
+        timestep_s=timestep,
+        control_period_s=period,
+        seed=s.integer("seed", d.seed, 0),
+    )
+
+
+def parse_controller(source: str, table) -> ControllerConfig:
+    s = Section(source, "controller", table, tuple(ControllerConfig.__dataclass_fields__))
+    d = ControllerConfig()
+    limit = s.number("fin_limit_deg", d.fin_limit_deg)
+    if not 0 < limit <= 90:
+        raise ConfigError(f"{s.where('fin_limit_deg')} = {limit!r}: expected 0 < . <= 90 deg")
+    return ControllerConfig(
+        kind=s.choice("kind", d.kind, CONTROLLER_KINDS),
+        order=s.integer("order", d.order, 1),
+        wsu=s.positive("wsu", d.wsu),
+        gamma=s.positive("gamma", d.gamma),
+        fin_limit_deg=limit,
+    )
+
+
+def _reference(source: str, table) -> ReferenceConfig:
+    s = Section(source, "reference", table, tuple(ReferenceConfig.__dataclass_fields__))
+    d = ReferenceConfig()
+    yaw = s.table.get("yaw_deg", list(d.yaw_deg))
+    if (
+        not isinstance(yaw, list)
+        or not yaw
+        or any(isinstance(a, bool) or not isinstance(a, int | float) for a in yaw)
+        or not all(math.isfinite(a) for a in yaw)
+    ):
+        raise ConfigError(
+            f"{s.where('yaw_deg')} = {yaw!r}: expected a non-empty list of finite angles [deg]"
+        )
+    return ReferenceConfig(
+        yaw_deg=tuple(float(a) for a in yaw),
+        switch_period_s=s.positive("switch_period_s", d.switch_period_s, " s"),
+    )
+
+
+def _noise(source: str, name: str, table, default: NoiseConfig) -> NoiseConfig:
+    s = Section(source, name, table, tuple(NoiseConfig.__dataclass_fields__))
+    kind = s.choice("kind", default.kind, NOISE_KINDS)
+    allowed = NOISE_KEYS[kind]
+    for key in s.table:
+        if key != "kind" and key not in allowed:
+            raise ConfigError(
+                f"{s.where(key)}: not used by kind '{kind}' (its keys: "
+                f"{', '.join(allowed) or 'none'})"
+            )
+    required = {"gaussian": ("variance",), "non_gaussian": ("variance", "skewness", "kurtosis")}
+    for key in required.get(kind, ()):
+        if key not in s.table:
+            raise ConfigError(f"{s.where(key)}: required for kind '{kind}'")
+    psd_default = default.psd if kind == default.kind else 0.0
+    psd = s.number("psd", psd_default)
+    if psd < 0:
+        raise ConfigError(f"{s.where('psd')} = {psd!r}: expected >= 0 (a power spectral density)")
+    spec = NoiseConfig(
+        kind=kind,
+        psd=psd,
+        mean=s.number("mean", 0.0),
+        variance=s.positive("variance", 1.0) if "variance" in allowed else 1.0,
+        skewness=s.number("skewness", 0.0),
+        kurtosis=s.number("kurtosis", 3.0),
+    )
+    if kind == "non_gaussian":
+        bound = spec.skewness**2 + 1.0
+        if spec.kurtosis <= bound:
+            raise ConfigError(
+                f"{s.where('kurtosis')} = {spec.kurtosis!r}: expected kurtosis > skewness² + 1 "
+                f"= {bound:.6g} (skewness = {spec.skewness!r}; non-excess, normal = 3)"
+            )
+        try:
+            spec.distribution(1.0)  # fit now, so a bad pair fails at load time
+        except ConfigError as exc:
+            raise ConfigError(f"{source}: [{name}]: {exc}") from exc
+    return spec
+
+
+def _disturbance(source: str, table) -> DisturbanceConfig:
+    s = Section(source, "disturbance", table, tuple(DisturbanceConfig.__dataclass_fields__))
+    d = DisturbanceConfig()
+    return DisturbanceConfig(
+        c_s1=s.number("c_s1", d.c_s1),
+        c_s2=s.number("c_s2", d.c_s2),
+        c_s3=s.number("c_s3", d.c_s3),
+        sample_time_s=s.positive("sample_time_s", d.sample_time_s, " s"),
+        process=_noise(source, "disturbance.process", s.table.get("process", {}), d.process),
+        measurement=_noise(
+            source, "disturbance.measurement", s.table.get("measurement", {}), d.measurement
+        ),
+    )
+
+
+_SECTIONS = {
+    "run": parse_run,
+    "controller": parse_controller,
+    "reference": _reference,
+    "disturbance": _disturbance,
+}
+_TOP_KEYS = ("description", *_SECTIONS)
+
+
+def scenario_from_dict(data: dict, name: str = "scenario", source: str = "<dict>") -> Scenario:
+    """Build and validate a :class:`Scenario` from an already-parsed TOML table."""
+    for key in data:
+        if key not in _TOP_KEYS:
+            raise ConfigError(
+                f"{source}: unknown section or key '{key}'; {nearest(key, _TOP_KEYS)}"
+            )
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise ConfigError(f"{source}: description = {description!r}: expected a string")
+    parts = {key: parse(source, data.get(key, {})) for key, parse in _SECTIONS.items()}
+    return Scenario(name=name, source=source, description=description, **parts)
+
+
+def parse_scenario(text: str, name: str = "scenario", source: str = "<string>") -> Scenario:
+    """Parse TOML text into a validated :class:`Scenario`.
+
+    Raises
+    ------
+    auvsim.errors.ConfigError
+        Malformed TOML (message has ``source`` and the line and column), unknown key, or a
+        value out of range.
+    """
+    data = parse_toml(text, source)
+    return scenario_from_dict(data, name=name, source=source)
+
+
+def list_scenarios() -> list[str]:
+    """Names of the steering scenarios shipped in ``auvsim/scenarios/`` (files not starting
+    with ``path_``; those are :mod:`auvsim.scenarios.path` ones)."""
+    return shipped_names(path_scenarios=False)
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Load a shipped scenario by name (e.g. ``"steering"``) or any TOML file by path.
+
+    A string is taken as a path if it ends in ``.toml`` or contains a path separator.
+    """
+    text, name, source = read_scenario_text(name_or_path, list_scenarios())
+    return parse_scenario(text, name=name, source=source)
+
+
+def with_duration(scenario, duration_s: float | None, field_name: str = "--duration"):
+    """``scenario`` (steering or path) with ``[run] duration_s`` replaced, if given [s]."""
+    if duration_s is None:
+        return scenario
+    if not (math.isfinite(duration_s) and duration_s > 0):
+        raise ConfigError(f"{field_name} {duration_s}: expected a finite value > 0 s")
+    return replace(scenario, run=replace(scenario.run, duration_s=float(duration_s)))
