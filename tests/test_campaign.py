@@ -12,10 +12,10 @@ import pytest
 from auvsim.cli.main import main
 from auvsim.errors import ConfigError
 from auvsim.experiments import analysis
-from auvsim.experiments import steering as experiments
 from auvsim.experiments.campaign import METRICS, Campaign, run_campaign, run_one
 from auvsim.physics.vehicle import load_vehicle
-from auvsim.scenarios.steering import load_scenario
+from auvsim.runs.scenario_run import run_scenario
+from auvsim.scenarios.scenario import load_scenario
 
 
 def _short(name: str = "robust_case2", seconds: float = 30.0):
@@ -30,7 +30,7 @@ def serial():
 
 def test_a_run_is_the_scenario_run_of_that_seed(serial):
     # independent: the metrics recomputed from a plain run_scenario of seed 4
-    record = experiments.run_scenario(_short(), seed=4, vehicle=load_vehicle())
+    record = run_scenario(_short(), seed=4, vehicle=load_vehicle())
     run = serial.runs[1]
     assert run["seed"] == 4 and run["outcome"] == "completed"
     mse = analysis.yaw_mse(record["yaw_rad"], record["yaw_desired_rad"])
@@ -109,4 +109,4 @@ def test_unreachable_dask_scheduler_is_a_clear_error():
 
 def test_path_scenarios_are_refused(tmp_path, capsys):
     assert main(["campaign", "path_circle", "--out", str(tmp_path)]) == 2
-    assert "no random input" in capsys.readouterr().err
+    assert "a path-following scenario (it has a [path] table)" in capsys.readouterr().err

@@ -12,7 +12,8 @@ from auvsim.experiments import analysis
 from auvsim.experiments import steering as experiments
 from auvsim.physics.linearize import straight_flight
 from auvsim.physics.vehicle import load_vehicle
-from auvsim.scenarios.steering import load_scenario
+from auvsim.runs.scenario_run import run_scenario
+from auvsim.scenarios.scenario import load_scenario
 from controllers.base import LinearStateFeedback
 
 #: Paper eq. (29a), u[1] = -1.35 v + 1.95 r + 1.0 (psi - psi_d), in the paper's sign.
@@ -55,11 +56,9 @@ def _short(name: str, seconds: float = 60.0):
 
 def test_same_seed_same_record_other_seed_other_noise_same_statistics(vehicle):
     scenario = _short("robust_case2")
-    first = experiments.run_scenario(scenario, vehicle=vehicle, controller=_paper_linear_law())
-    again = experiments.run_scenario(scenario, vehicle=vehicle, controller=_paper_linear_law())
-    other = experiments.run_scenario(
-        scenario, seed=7, vehicle=vehicle, controller=_paper_linear_law()
-    )
+    first = run_scenario(scenario, vehicle=vehicle, controllers=(_paper_linear_law(), None))
+    again = run_scenario(scenario, vehicle=vehicle, controllers=(_paper_linear_law(), None))
+    other = run_scenario(scenario, seed=7, vehicle=vehicle, controllers=(_paper_linear_law(), None))
     for name in first.channels:
         np.testing.assert_array_equal(first[name], again[name], err_msg=name)
     assert not np.array_equal(first["w2"], other["w2"])
@@ -72,8 +71,8 @@ def test_same_seed_same_record_other_seed_other_noise_same_statistics(vehicle):
 
 
 def test_attenuation_is_eq_32_of_the_recorded_signals(vehicle):
-    record = experiments.run_scenario(
-        _short("steering", 30.0), vehicle=vehicle, controller=_paper_linear_law()
+    record = run_scenario(
+        _short("steering", 30.0), vehicle=vehicle, controllers=(_paper_linear_law(), None)
     )
     ratio = experiments.attenuation(record, wsu=1.0)
     x = experiments.steering_error_state(record)
@@ -88,7 +87,7 @@ def test_attenuation_is_eq_32_of_the_recorded_signals(vehicle):
                                   "steering_wsu10", "robust_case1", "robust_case2"])  # fmt: skip
 def test_every_shipped_steering_scenario_turns_toward_its_first_heading(vehicle, name):
     # the scenario's own NHSF law (synthesised for its W_su), noise and all, for 30 s
-    record = experiments.run_scenario(_short(name, 30.0), vehicle=vehicle)
+    record = run_scenario(_short(name, 30.0), vehicle=vehicle)
     assert record.metadata["outcome"] == "completed" and record.metadata["scenario"] == name
     first = math.radians(load_scenario(name).reference.yaw_deg[0])
     assert abs(record["yaw_rad"][-1] - first) < 0.5 * abs(first)  # more than half-way there

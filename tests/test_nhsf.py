@@ -8,11 +8,12 @@ import math
 import numpy as np
 import pytest
 
-from auvsim.physics.frames import wrap_angle
 from auvsim.physics.simulator import Simulator
+from auvsim.physics.trim import trim_thrust_n
 from auvsim.physics.vehicle import load_vehicle
-from auvsim.runs.loop import run_steering, trim_thrust_n
+from auvsim.runs.loop import run_steering
 from controllers import synthesis_cache
+from controllers.angles import wrap_angle
 from controllers.base import LinearStateFeedback
 from controllers.hinf_synthesis import SynthesisError
 from controllers.nhsf import NHSFController, diving_controller, steering_controller

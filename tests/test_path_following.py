@@ -26,35 +26,35 @@ from auvsim.experiments.paths import (
 )
 from auvsim.physics.linearize import linearize
 from auvsim.physics.simulator import Simulator
-from auvsim.runs.controllers import (
-    DIVING_STANDIN_GAIN,
-    afpid_controllers,
-    controllers_for,
-    is_3d,
-    linear_controllers,
-    path_controllers,
-)
-from auvsim.runs.loop import trim_thrust_n
-from auvsim.runs.path_following import PATH_FOLLOWING_CHANNELS, run_path_scenario
-from auvsim.scenarios.path import (
-    is_path_scenario,
-    list_path_scenarios,
-    load_path_scenario,
-    parse_path_scenario,
-)
-from auvsim.scenarios.steering import list_scenarios
+from auvsim.physics.trim import trim_thrust_n
+from auvsim.runs.controllers import DIVING_STANDIN_GAIN, is_3d, scenario_controllers
+from auvsim.runs.loop import PATH_FOLLOWING_CHANNELS
+from auvsim.runs.scenario_run import run_scenario
+from auvsim.scenarios.scenario import list_scenarios, load_scenario, parse_scenario
 from auvsim.scenarios.tomlconfig import shipped_dir
+from controllers.afpid import INFANTE_YAW_DEFAULTS, AFPIDYaw
+from controllers.base import LinearStateFeedback
 from telemetry.record import RunRecord
+
+#: Paper eq. (29a), delta_r = -1.35 v + 1.95 r + 1.0 (psi - psi_d), as u = -K x.
+PAPER_29A_GAIN = (1.35, -1.95, -1.0)
+PATH_SCENARIOS = ["path_circle", "path_helix", "path_spline", "path_straight"]
 
 
 def _short(name: str, duration_s: float):
-    sc = load_path_scenario(name)
+    sc = load_scenario(name)
     return dataclasses.replace(sc, run=dataclasses.replace(sc.run, duration_s=duration_s))
 
 
 def _linear(sc):
-    steering, depth = linear_controllers()
-    return steering, (depth if is_3d(sc.path) else None)
+    """The paper's eq. (29a) and, for a 3-D path, the LQR diving stand-in."""
+    limit = math.radians(45.0)
+    depth = LinearStateFeedback(DIVING_STANDIN_GAIN, limit) if is_3d(sc.path) else None
+    return LinearStateFeedback(PAPER_29A_GAIN, limit), depth
+
+
+def _with_kind(sc, kind):
+    return dataclasses.replace(sc, controller=dataclasses.replace(sc.controller, kind=kind))
 
 
 def _error(rec):
@@ -71,7 +71,7 @@ def linear_runs():
         ("path_circle", 200.0),
     ):
         sc = _without_feedforward(_short(name, duration))
-        runs[name] = run_path_scenario(sc, controllers=_linear(sc))
+        runs[name] = run_scenario(sc, controllers=_linear(sc))
     return runs
 
 
@@ -86,7 +86,7 @@ def test_turn_feedforward_removes_the_curved_path_offset(name, limit_s):
     # Same law, regulating about the steady turn (controllers.guidance.TurnFeedforward):
     # the standing offset of the test below goes, the 0.5 m criterion is met and kept.
     sc = _short(name, 250.0 if name == "path_spline" else 200.0)
-    rec = run_path_scenario(sc, controllers=_linear(sc))
+    rec = run_scenario(sc, controllers=_linear(sc))
     assert rec.metadata["turn_feedforward"] is True
     t_conv = convergence_time_s(rec["t_s"], _error(rec))
     assert t_conv is not None and t_conv <= limit_s  # measured 53.0 s (spline), 88.8 s (circle)
@@ -102,8 +102,9 @@ def afpid_runs():
         ("path_circle", 200.0),
     ):
         sc = _short(name, duration)
-        runs[name] = run_path_scenario(sc, controllers=controllers_for("afpid", None, sc.path,
-                                                                        speed_m_s=2.0))  # fmt: skip
+        runs[name] = run_scenario(
+            sc, controllers=scenario_controllers(_with_kind(sc, "afpid"), None)
+        )
     return runs
 
 
@@ -191,7 +192,8 @@ def test_afpid_with_rate_derivative_limit_cycles_on_the_straight_path():
     # Why the path runs use derivative="difference": ec = -r ignores d(psi_d)/dt, and the
     # loop through the guidance heading settles into a ~22 s limit cycle of ~1.3 m.
     sc = _short("path_straight", 150.0)
-    rec = run_path_scenario(sc, controllers=(afpid_controllers(derivative="rate")[0], None))
+    rate = AFPIDYaw(INFANTE_YAW_DEFAULTS, derivative="rate")
+    rec = run_scenario(sc, controllers=(rate, None))
     tail = _error(rec)[rec["t_s"] > 100]
     assert 1.0 < tail.max() < 1.6
     assert convergence_time_s(rec["t_s"], _error(rec)) is None
@@ -203,9 +205,9 @@ def test_user_helix_toml_runs_end_to_end(tmp_path):
     text = text.replace("duration_s = 300.0", "duration_s = 120.0")
     path = tmp_path / "my_helix.toml"
     path.write_text(text, encoding="utf-8")
-    assert is_path_scenario(path)
+    assert load_scenario(path).follows_path
     record_path = tmp_path / "helix.npz"
-    rec = run_path_scenario(str(path), seed=7, record_path=record_path)
+    rec = run_scenario(str(path), seed=7, record_path=record_path)
     assert rec.metadata["outcome"] == "completed" and rec.metadata["seed"] == 7
     assert rec.metadata["scenario"] == "my_helix" and rec.metadata["controller"] == "afpid"
     assert rec.metadata["depth_control"] is True
@@ -220,22 +222,21 @@ def test_user_helix_toml_runs_end_to_end(tmp_path):
 
 
 def test_shipped_path_scenarios_and_kinds():
-    assert list_path_scenarios() == ["path_circle", "path_helix", "path_spline", "path_straight"]
-    assert not any(n.startswith("path_") for n in list_scenarios())
-    assert is_path_scenario("path_circle") and not is_path_scenario("steering")
-    for name in list_path_scenarios():
-        sc = load_path_scenario(name)
+    # a scenario follows a path because it has a [path] table (the names only say so)
+    assert [n for n in list_scenarios() if load_scenario(n).follows_path] == PATH_SCENARIOS
+    for name in PATH_SCENARIOS:
+        sc = load_scenario(name)
         assert sc.guidance.lookahead_m == 10.0 and sc.run.speed_m_s == 2.0
-    circle = load_path_scenario("path_circle")
+    circle = load_scenario("path_circle")
     assert circle.start.position_ned_m == (0.0, 0.0, 30.0) and circle.s0 == 0.0
-    assert load_path_scenario("path_straight").start.position_ned_m[:2] == (-30.0, 30.0)
-    assert load_path_scenario("path_spline").start.position_ned_m[:2] == (20.0, -10.0)
+    assert load_scenario("path_straight").start.position_ned_m[:2] == (-30.0, 30.0)
+    assert load_scenario("path_spline").start.position_ned_m[:2] == (20.0, -10.0)
 
 
 def test_nhsf_kind_builds_the_synthesised_steering_and_diving_laws():
     from controllers.nhsf import NHSFController
 
-    steering, depth = path_controllers(load_path_scenario("path_circle"), Simulator().params)
+    steering, depth = scenario_controllers(load_scenario("path_circle"), Simulator().params)
     assert isinstance(steering, NHSFController) and isinstance(depth, NHSFController)
     assert steering.synthesis.order == 2 and depth.synthesis.model.n == 4
 
@@ -271,19 +272,20 @@ s_range = [0.0, 100.0]
         (BASE + "[strat]\nyaw_deg = 0\n", r"unknown section or key 'strat'.*'start'"),
         (BASE + "[start]\nposition_ned_m = [1, 2]\n", r"\[start\] position_ned_m"),
         (BASE + '[controller]\nkind = "pid"\n', r"\[controller\] kind"),
-        ("[run]\nduration_s = 10\n", r"\[path\] section missing"),
+        (BASE + "[reference]\nyaw_deg = [10]\n", r"\[reference\] is only for a steering"),
+        ("[guidance]\nlookahead_m = 5\n", r"\[guidance\] is only for a path-following"),
     ],
 )
 def test_bad_input_names_the_field(text, match):
     with pytest.raises(ConfigError, match=match):
-        parse_path_scenario(text, source="bad.toml")
+        parse_scenario(text, source="bad.toml")
 
 
 def test_lookahead_checked_by_the_runner_too():
     sc = _short("path_straight", 1.0)
     bad = dataclasses.replace(sc, guidance=dataclasses.replace(sc.guidance, lookahead_m=0.0))
     with pytest.raises(ConfigError, match="lookahead_m"):
-        run_path_scenario(bad, controllers=_linear(sc))
+        run_scenario(bad, controllers=_linear(sc))
 
 
 # ----------------------------------------------------------------------- divergence
@@ -298,7 +300,7 @@ def test_record_is_kept_on_divergence(tmp_path):
     sc = _short("path_straight", 60.0)
     record_path = tmp_path / "diverged.npz"
     with pytest.raises(SimulationDiverged) as info:
-        run_path_scenario(sc, controllers=(Exploding(), None), record_path=record_path)
+        run_scenario(sc, controllers=(Exploding(), None), record_path=record_path)
     rec = info.value.record
     assert rec.metadata["outcome"].startswith("SimulationDiverged")
     assert 4.9 <= rec["t_s"][-1] <= 5.2
@@ -316,7 +318,7 @@ def test_convergence_time():
 
 def test_table4_rows_and_figures(tmp_path):
     def factory(sc, params):
-        return _linear(sc) if sc.controller.kind == "nhsf" else path_controllers(sc, params)
+        return _linear(sc) if sc.controller.kind == "nhsf" else scenario_controllers(sc, params)
 
     messages = []
     results = run_all(factory, progress=messages.append, duration_s=20.0)
@@ -343,7 +345,7 @@ def test_table4_rows_and_figures(tmp_path):
 def test_nhsf_converges_on_each_paper_path_and_stays(name, limit_s):
     # The synthesised second-order NHSF laws (steering, and diving on the 3-D circle) with
     # the turn feedforward; measured 67.1 s, 51.8 s, 91.4 s to stay within 0.5 m.
-    rec = run_path_scenario(name)
+    rec = run_scenario(name)
     assert rec.metadata["controller"] == "nhsf" and rec.metadata["outcome"] == "completed"
     t_conv = convergence_time_s(rec["t_s"], _error(rec))
     assert t_conv is not None and t_conv <= limit_s
@@ -360,7 +362,7 @@ def test_nhsf_diving_law_follows_the_descending_helix(tmp_path):
     )
     scenario = tmp_path / "helix_nhsf.toml"
     scenario.write_text(text)
-    rec = run_path_scenario(scenario)
+    rec = run_scenario(scenario)
     assert rec.metadata["controller"] == "nhsf" and rec.metadata["depth_control"] is True
     assert convergence_time_s(rec["t_s"], _error(rec)) <= 50.0
     assert np.abs(rec["z_error_m"])[rec["t_s"] > 60].max() < 0.2

@@ -12,7 +12,7 @@ import pytest
 
 from auvsim.errors import ConfigError
 from auvsim.physics.noise import MomentMatched
-from auvsim.scenarios.steering import list_scenarios, load_scenario, parse_scenario
+from auvsim.scenarios.scenario import list_scenarios, load_scenario, parse_scenario
 
 SHIPPED = [
     "robust_case1",
@@ -25,7 +25,23 @@ SHIPPED = [
 
 
 def test_shipped_list():
-    assert list_scenarios() == SHIPPED
+    # one list of every shipped scenario; a path-following one is told by its [path] table
+    steering = [n for n in list_scenarios() if not load_scenario(n).follows_path]
+    assert steering == SHIPPED
+    assert all(load_scenario(n).reference is not None for n in steering)
+
+
+def test_kind_comes_from_the_path_table_not_the_name(tmp_path):
+    path = tmp_path / "path_but_steering.toml"
+    path.write_text("[run]\nduration_s = 10\n")
+    scenario = load_scenario(path)
+    assert not scenario.follows_path and scenario.reference is not None
+    path = tmp_path / "no_prefix.toml"
+    path.write_text('[path]\nkind = "straight"\nangle_deg = 0\nstart_ned_m = [0, 0]\n')
+    scenario = load_scenario(path)
+    assert scenario.follows_path and scenario.reference is None
+    # a path scenario has no random input unless it asks for one
+    assert scenario.disturbance.process.kind == scenario.disturbance.measurement.kind == "none"
 
 
 @pytest.mark.parametrize("name", SHIPPED)

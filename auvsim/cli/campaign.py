@@ -39,17 +39,16 @@ def _progress(done: int, total: int) -> None:
 def _run(args) -> int:
 
     from auvsim.experiments.campaign import METRICS, run_campaign
-    from auvsim.scenarios.path import is_path_scenario
-    from auvsim.scenarios.steering import load_scenario, with_duration
+    from auvsim.scenarios.scenario import load_scenario, with_duration
 
-    if is_path_scenario(args.scenario):
-        raise ConfigError(
-            f"campaign {args.scenario}: a path scenario has no random input; expected a "
-            "steering scenario"
-        )
     if args.runs < 1:
         raise ConfigError(f"--runs {args.runs}: expected >= 1")
     scenario = load_scenario(args.scenario)
+    if scenario.follows_path:
+        raise ConfigError(
+            f"campaign {args.scenario}: a path-following scenario (it has a [path] table); "
+            "the campaign's metrics (yaw MSE, R_a) are those of a steering scenario"
+        )
     scenario = with_duration(scenario, args.duration)
     seeds = range(args.seed0, args.seed0 + args.runs)
     campaign = run_campaign(

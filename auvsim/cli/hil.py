@@ -14,8 +14,9 @@ from pathlib import Path
 
 from auvsim.errors import ConfigError
 from auvsim.physics.simulator import Simulator
+from auvsim.physics.trim import trim_thrust_n
 from auvsim.physics.vehicle import DEFAULT_MODEL, load_vehicle
-from auvsim.runs.loop import STATE_CHANNELS, RecordedRun, state_row, trim_thrust_n
+from auvsim.runs.record import STATE_CHANNELS, RecordedRun, state_row
 from telemetry.hil import FAILSAFES, HilBridge
 from telemetry.mavlink_link import MavlinkUrlError
 from telemetry.mavlink_sink import DEFAULT_ORIGIN

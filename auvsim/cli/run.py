@@ -80,17 +80,16 @@ def _live_sink(args, mode: str, target, name: str, vehicle):
 def _run(args) -> int:
     from auvsim.experiments import steering as experiments
     from auvsim.physics.vehicle import load_vehicle
-    from auvsim.scenarios.path import is_path_scenario, list_path_scenarios, load_path_scenario
-    from auvsim.scenarios.steering import list_scenarios, load_scenario, with_duration
+    from auvsim.runs.scenario_run import run_scenario
+    from auvsim.scenarios.scenario import list_scenarios, load_scenario, with_duration
 
     if args.list:
-        print("\n".join([*list_scenarios(), *list_path_scenarios()]))
+        print("\n".join(list_scenarios()))
         return 0
     if not args.scenario:
-        names = ", ".join([*list_scenarios(), *list_path_scenarios()])
+        names = ", ".join(list_scenarios())
         raise ConfigError(f"run: expected a scenario name ({names}) or a TOML path")
-    is_path = is_path_scenario(args.scenario)
-    scenario = (load_path_scenario if is_path else load_scenario)(args.scenario)
+    scenario = load_scenario(args.scenario)
     scenario = with_duration(scenario, args.duration)
     vehicle = load_vehicle(args.model)
     path = args.out / f"{scenario.name}.npz"
@@ -106,7 +105,9 @@ def _run(args) -> int:
             observers.append(stack.enter_context(_mavlink_sink(args.mavlink)).log_row)
         record = None
         try:
-            record = _run_any(scenario, is_path, args.seed, vehicle, path, observers)
+            record = run_scenario(
+                scenario, seed=args.seed, vehicle=vehicle, record_path=path, observers=observers
+            )
         except (AuvsimError, KeyboardInterrupt) as exc:
             record = getattr(exc, "record", None)
             raise
@@ -134,20 +135,6 @@ def _mavlink_sink(url: str):
         return MavlinkSink(url)
     except ValueError as exc:
         raise ConfigError(f"--mavlink: {exc}") from exc
-
-
-def _run_any(scenario, is_path: bool, seed, vehicle, path: Path, observers):
-    from auvsim.experiments import steering as experiments
-    from auvsim.physics.simulator import Simulator
-    from auvsim.runs.path_following import run_path_scenario
-
-    if not is_path:
-        return experiments.run_scenario(
-            scenario, seed=seed, vehicle=vehicle, record_path=path, observers=observers
-        )
-    run = scenario.run
-    sim = Simulator(vehicle, timestep_s=run.timestep_s, control_period_s=run.control_period_s)
-    return run_path_scenario(scenario, seed=seed, record_path=path, sim=sim, observers=observers)
 
 
 def _summary(name: str, record, path: Path, wall_s: float) -> None:

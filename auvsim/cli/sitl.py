@@ -19,8 +19,9 @@ from pathlib import Path
 
 from auvsim.errors import ConfigError
 from auvsim.physics.simulator import Simulator
+from auvsim.physics.trim import trim_thrust_n
 from auvsim.physics.vehicle import DEFAULT_MODEL, load_vehicle
-from auvsim.runs.loop import STATE_CHANNELS, RecordedRun, state_row, trim_thrust_n
+from auvsim.runs.record import STATE_CHANNELS, RecordedRun, state_row
 from telemetry.ardupilot_json import (
     DEFAULT_BIND,
     DEFAULT_PORT,

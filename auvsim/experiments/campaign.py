@@ -27,7 +27,7 @@ import numpy as np
 
 from auvsim.errors import ConfigError, SimulationDiverged
 from auvsim.experiments import analysis
-from auvsim.scenarios.steering import Scenario
+from auvsim.scenarios.scenario import Scenario
 
 ENGINES = ("serial", "process", "dask")
 METRICS = ("yaw_mse_rad2", "rudder_p99_deg", "rudder_max_deg", "attenuation_max")
@@ -41,6 +41,7 @@ def run_one(scenario: Scenario, seed: int, model_path: str | None = None) -> dic
     """
     from auvsim.experiments import steering as experiments
     from auvsim.physics.vehicle import DEFAULT_MODEL, load_vehicle
+    from auvsim.runs.scenario_run import run_scenario
 
     key = str(model_path or DEFAULT_MODEL)
     if key not in _VEHICLES:
@@ -48,7 +49,7 @@ def run_one(scenario: Scenario, seed: int, model_path: str | None = None) -> dic
     start = time.perf_counter()
     out = {"seed": int(seed), "outcome": "completed"}
     try:
-        record = experiments.run_scenario(scenario, seed=seed, vehicle=_VEHICLES[key])
+        record = run_scenario(scenario, seed=seed, vehicle=_VEHICLES[key])
     except SimulationDiverged as exc:
         out.update(
             outcome=f"diverged at t = {exc.time_s:.1f} s", **dict.fromkeys(METRICS, math.nan)
@@ -123,7 +124,7 @@ def run_campaign(
     Parameters
     ----------
     scenario : Scenario
-        A steering scenario (:func:`auvsim.scenarios.steering.load_scenario`).
+        A steering scenario (:func:`auvsim.scenarios.scenario.load_scenario`).
     seeds : iterable of int
         Noise seeds, one run each (at least one).
     engine : {"serial", "process", "dask"}

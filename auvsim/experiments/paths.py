@@ -25,9 +25,9 @@ import numpy as np
 
 from auvsim.experiments.report import Row
 from auvsim.physics.simulator import Simulator
-from auvsim.runs.controllers import path_controllers
-from auvsim.runs.path_following import run_path_scenario
-from auvsim.scenarios.path import PathScenario, load_path_scenario
+from auvsim.runs.controllers import scenario_controllers
+from auvsim.runs.scenario_run import run_scenario
+from auvsim.scenarios.scenario import Scenario, load_scenario
 from telemetry.record import RunRecord
 
 #: Shipped scenario of each §5.2 experiment.
@@ -109,7 +109,7 @@ def path_metrics(record: RunRecord, threshold_m: float = CONVERGENCE_THRESHOLD_M
     }
 
 
-def with_kind(scenario: PathScenario, kind: str) -> PathScenario:
+def with_kind(scenario: Scenario, kind: str) -> Scenario:
     """The scenario with ``[controller] kind`` replaced."""
     return dataclasses.replace(
         scenario, controller=dataclasses.replace(scenario.controller, kind=kind)
@@ -117,7 +117,7 @@ def with_kind(scenario: PathScenario, kind: str) -> PathScenario:
 
 
 def run_all(
-    factory: Callable = path_controllers,
+    factory: Callable = scenario_controllers,
     *,
     kinds=("nhsf", "afpid"),
     paths=tuple(PAPER_PATHS),
@@ -132,7 +132,7 @@ def run_all(
     factory : callable
         ``factory(scenario, params) -> (steering, depth or None)``; the scenario's
         ``[controller] kind`` is set to each of ``kinds`` first. Default
-        :func:`auvsim.runs.controllers.path_controllers`.
+        :func:`auvsim.runs.controllers.scenario_controllers`.
     kinds, paths : sequences of str
         Controller kinds; experiments (keys of :data:`PAPER_PATHS`).
     progress : callable, optional
@@ -149,7 +149,7 @@ def run_all(
     """
     results = {}
     for name in paths:
-        base = load_path_scenario(PAPER_PATHS[name])
+        base = load_scenario(PAPER_PATHS[name])
         if duration_s is not None:
             base = dataclasses.replace(
                 base, run=dataclasses.replace(base.run, duration_s=float(duration_s))
@@ -162,7 +162,7 @@ def run_all(
             if progress:
                 progress(f"path {name} / {kind}: {scenario.run.duration_s:g} s simulated ...")
             record_path = None if out_dir is None else FilePath(out_dir) / f"{name}_{kind}.npz"
-            record = run_path_scenario(
+            record = run_scenario(
                 scenario, controllers=factory(scenario, sim.params), sim=sim,
                 record_path=record_path,
             )  # fmt: skip

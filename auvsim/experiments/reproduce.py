@@ -21,7 +21,9 @@ from auvsim.experiments import steering as experiments
 from auvsim.experiments.report import Row, write_report
 from auvsim.physics.linearize import straight_flight
 from auvsim.physics.vehicle import Vehicle, load_vehicle
-from auvsim.scenarios.steering import NoiseConfig, load_scenario
+from auvsim.runs.controllers import synthesised
+from auvsim.runs.scenario_run import run_scenario
+from auvsim.scenarios.scenario import NoiseConfig, load_scenario
 from telemetry.record import RunRecord
 
 #: Paper §4, W_su = 1, gamma = 1 (DESIGN.md §4): Θ_s, eqs. (29a), (29b), (31a) and w1[2].
@@ -86,7 +88,7 @@ def _fmt(x: float) -> str:
 
 def synthesis(ctx: Context) -> list[Row]:
     """Θ_s and the first- and second-order terms of u and w1 against the paper (§4)."""
-    law = experiments.synthesised("steering", ctx.vehicle.params, order=2, wsu=1.0, gamma=1.0)
+    law = synthesised("steering", ctx.vehicle.params, order=2, wsu=1.0, gamma=1.0)
     syn = law.synthesis
     rows = []
     theta = np.asarray(syn.theta)
@@ -121,7 +123,7 @@ def steering_sweep(ctx: Context) -> list[Row]:
     rows = []
     for i, (wsu, name) in enumerate(WSU_SCENARIOS.items()):
         scenario = load_scenario(name)
-        record = experiments.run_scenario(scenario, vehicle=ctx.vehicle)
+        record = run_scenario(scenario, vehicle=ctx.vehicle)
         ctx.save_run(name, record)
         ratio = experiments.attenuation(record, wsu)
         valid = ratio[np.isfinite(ratio)]
@@ -176,7 +178,7 @@ def frequency_response(ctx: Context) -> list[Row]:
     omega = np.geomspace(1e-3, 3.0, 300)
     responses, rows = {}, []
     for wsu in WSU_SCENARIOS:
-        law = experiments.synthesised("steering", ctx.vehicle.params, order=1, wsu=wsu)
+        law = synthesised("steering", ctx.vehicle.params, order=1, wsu=wsu)
         gain = law.synthesis.linear_gain
         bw = analysis.bandwidth_rad_s(a3, b3, gain)
         responses[f"W_su = {wsu:g}"] = analysis.closed_loop_yaw_response(a3, b3, gain, omega)
@@ -186,7 +188,7 @@ def frequency_response(ctx: Context) -> list[Row]:
                 "meets" if bw <= 0.1 else "above 0.1 rad/s: the claim does not hold here")
         )  # fmt: skip
     # sine sweep, W_su = 1, second-order law, no noise, against the linear loop with servo
-    law = experiments.synthesised("steering", ctx.vehicle.params, order=2, wsu=1.0)
+    law = synthesised("steering", ctx.vehicle.params, order=2, wsu=1.0)
     gains, phases = [], []
     for w in SWEEP_OMEGAS_RAD_S:
         g, p = experiments.sine_sweep_point(law, ctx.vehicle, w, math.radians(SWEEP_AMPLITUDE_DEG))
@@ -214,7 +216,7 @@ def robustness(ctx: Context) -> list[Row]:
     rows, records, signals = [], {}, {}
     for label, (name, paper_mse, paper_rudder_deg) in ROBUST_CASES.items():
         scenario = load_scenario(name)
-        record = experiments.run_scenario(scenario, vehicle=ctx.vehicle)
+        record = run_scenario(scenario, vehicle=ctx.vehicle)
         ctx.save_run(name, record)
         records[label] = record
         _, w2 = scenario.disturbance.make_noises(scenario.run.seed)
@@ -237,7 +239,7 @@ def robustness(ctx: Context) -> list[Row]:
             scenario.disturbance, process=NoiseConfig("none"), measurement=NoiseConfig("none")
         ),
     )
-    quiet_record = experiments.run_scenario(quiet, vehicle=ctx.vehicle)
+    quiet_record = run_scenario(quiet, vehicle=ctx.vehicle)
     quiet_mse = analysis.yaw_mse(quiet_record["yaw_rad"], quiet_record["yaw_desired_rad"])
     rows.append(
         Row("Robustness case II (Fig. 12)", "why case II's MSE is not 3.4x case I's", "—", "—",

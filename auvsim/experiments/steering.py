@@ -1,115 +1,19 @@
-"""Scenario -> controller -> closed-loop run: what ``auvsim run`` and ``auvsim reproduce`` share."""
+"""Steering experiments (paper §5.1): the error state, attenuation R_a (eq. 32), the
+linearised and MuJoCo frequency responses, and what a recording of a run shows."""
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from auvsim.errors import ConfigError
 from auvsim.experiments import analysis
-from auvsim.physics.frames import wrap_angle
 from auvsim.physics.simulator import Simulator
-from auvsim.physics.vehicle import Vehicle, load_vehicle
+from auvsim.physics.vehicle import Vehicle
 from auvsim.runs.loop import run_steering
-from auvsim.scenarios.steering import ControllerConfig, Scenario
-from controllers.afpid import INFANTE_YAW_DEFAULTS, AFPIDYaw
-from controllers.base import Controller, LinearStateFeedback
+from controllers.angles import wrap_angle
+from controllers.base import Controller
 from telemetry.record import RunRecord
-
-
-def synthesised(plane: str, params, **design) -> Controller:
-    """``controllers.nhsf.{plane}_controller(params, **design)``; a design that cannot be
-    synthesised (γ below γ_min, bad weights) becomes a ConfigError naming [controller]."""
-    from controllers import nhsf
-    from controllers.hinf_synthesis import SynthesisError
-
-    factory = {"steering": nhsf.steering_controller, "diving": nhsf.diving_controller}[plane]
-    try:
-        return factory(params, **design)
-    except SynthesisError as exc:
-        raise ConfigError(f"[controller] ({plane} plane): {exc}") from exc
-
-
-def steering_controller(config: ControllerConfig, vehicle: Vehicle, speed_m_s: float) -> Controller:
-    """The rudder law a scenario's ``[controller]`` section names.
-
-    ``nhsf``: the synthesised law of Taylor order ``config.order``; ``linear``: its
-    first-order (linear H-infinity) part as a plain gain; ``afpid``: the fuzzy PID baseline.
-    """
-    if config.kind == "afpid":
-        return AFPIDYaw(replace(INFANTE_YAW_DEFAULTS, limit_rad=config.fin_limit_rad))
-    order = 1 if config.kind == "linear" else config.order
-    law = synthesised(
-        "steering",
-        vehicle.params,
-        speed_m_s=speed_m_s,
-        order=order,
-        wsu=config.wsu,
-        gamma=config.gamma,
-        fin_limit_rad=config.fin_limit_rad,
-    )
-    if config.kind == "linear":
-        return LinearStateFeedback(-np.asarray(law.synthesis.linear_gain), config.fin_limit_rad)
-    return law
-
-
-def run_scenario(
-    scenario: Scenario,
-    *,
-    seed: int | None = None,
-    vehicle: Vehicle | None = None,
-    controller: Controller | None = None,
-    record_path: str | Path | None = None,
-    observers: Sequence[Callable[[float, dict], object]] = (),
-) -> RunRecord:
-    """Run one steering scenario in MuJoCo and return (and optionally save) its record.
-
-    Parameters
-    ----------
-    scenario : Scenario
-        From :func:`auvsim.scenarios.steering.load_scenario`.
-    seed : int, optional
-        Overrides ``scenario.run.seed`` (noise streams).
-    vehicle : Vehicle, optional
-        Default: ``model/infante.xml``.
-    controller : Controller, optional
-        Default: :func:`steering_controller` of the scenario.
-    record_path : path, optional
-        NPZ file, written even if the run diverges or is interrupted.
-    observers : sequence of callable
-        Live sinks, see :func:`auvsim.runs.loop.run_steering`.
-    """
-    vehicle = vehicle or load_vehicle()
-    run = scenario.run
-    seed = run.seed if seed is None else seed
-    controller = controller or steering_controller(scenario.controller, vehicle, run.speed_m_s)
-    sim = Simulator(vehicle, timestep_s=run.timestep_s, control_period_s=run.control_period_s)
-    w1, w2 = scenario.disturbance.make_noises(seed)
-    dist = scenario.disturbance
-    return run_steering(
-        controller,
-        scenario.reference.desired_yaw_rad,
-        run.duration_s,
-        sim=sim,
-        speed_m_s=run.speed_m_s,
-        process_disturbance=w1,
-        measurement_noise=w2,
-        input_coefficients=(dist.c_s1, dist.c_s2, dist.c_s3),
-        record_path=record_path,
-        metadata={
-            "scenario": scenario.name,
-            "source": scenario.source,
-            "seed": seed,
-            "controller": scenario.controller.kind,
-            "order": scenario.controller.order,
-            "wsu": scenario.controller.wsu,
-            "gamma": scenario.controller.gamma,
-        },
-        observers=observers,
-    )
 
 
 def steering_error_state(record: RunRecord) -> np.ndarray:

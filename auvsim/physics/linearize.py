@@ -101,7 +101,7 @@ def _to_body_velocity(rot_nb: np.ndarray, velocity_world: np.ndarray, n: int) ->
 
 def straight_flight(vehicle=None, speed_m_s: float = 2.0) -> Linearization:
     """Linearise in straight, level flight at ``speed_m_s`` [m/s] with the trim thrust."""
-    from auvsim.runs.loop import trim_thrust_n
+    from auvsim.physics.trim import trim_thrust_n
 
     sim = Simulator(vehicle)
     sim.reset(nu=(speed_m_s, 0, 0, 0, 0, 0), thrust_n=trim_thrust_n(sim.params, speed_m_s))

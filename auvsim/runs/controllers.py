@@ -1,114 +1,111 @@
-"""Steering and depth controllers for path-following runs, by scenario ``[controller] kind``.
+"""The controllers a scenario's ``[controller] kind`` names: one factory for every run.
 
 * ``"nhsf"``: the synthesised nonlinear H-infinity laws of :mod:`controllers.nhsf`
-  (``steering_controller`` and ``diving_controller``), imported when first asked for.
+  (steering, and diving for a 3-D path) of Taylor order ``order``.
+* ``"linear"``: the first-order (linear H-infinity) part of the steering law as a plain
+  gain (paper eq. 29a for W_su = 1), and for a 3-D path an LQR stand-in for the depth law
+  (:data:`DIVING_STANDIN_GAIN`; not the paper's controller).
 * ``"afpid"``: the fuzzy self-tuning PID baseline, :class:`controllers.afpid.AFPIDYaw` and
-  :class:`controllers.afpid.AFPIDDepth` with their INFANTE defaults (fin limit from the
-  scenario) and ``derivative="difference"``: ``ec`` is the backward difference of the
-  error ``e = psi_d - psi`` (``z_d - z``), the PID's own definition. The default
-  ``"rate"`` (``ec = -r``) ignores ``d psi_d/dt``, which is not zero while following a
-  path (psi_d of eq. 26 moves with ``y_b/r`` and ``v``); with it the yaw loop settles
-  into a 22 s limit cycle of +-13° heading error and +-1.3 m cross-track error on the
-  straight path (measured, see tests/test_path_following.py).
-* ``"linear"``: stand-ins with the same call signature, :func:`linear_controllers`: the
-  paper's first-order steering law eq. (29a) and an LQR diving law
-  (:data:`DIVING_STANDIN_GAIN`). They are not the paper's controllers.
+  :class:`controllers.afpid.AFPIDDepth` with their INFANTE defaults and the scenario's fin
+  limit. Its error rate ``ec`` follows the guidance: tracking a yaw schedule, whose psi_d
+  is piecewise constant, ``ec = -r`` (no derivative kick at the steps); following a path,
+  whose psi_d (eq. 26) moves with ``y_b/r`` and ``v``, ``ec`` is the backward difference
+  of the error ``e = psi_d - psi`` (``z_d - z``), the PID's own definition. With ``-r`` on
+  a path the yaw loop settles into a 22 s limit cycle of +-13° heading error and +-1.3 m
+  cross-track error on the straight path (measured, see tests/test_path_following.py).
 
-Both controllers are called as ``controller(t_s, x)`` (see :mod:`auvsim.runs.path_following`);
-the depth controller is ``None`` for a 2-D path (constant depth 0, stern plane held at 0).
+Every controller is called as ``controller(t_s, x)`` (see :mod:`auvsim.runs.loop`); the
+depth controller is ``None`` unless the scenario's path leaves depth 0.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 
 from auvsim.errors import ConfigError
+from auvsim.scenarios.scenario import ControllerConfig, Scenario
 from controllers.afpid import INFANTE_DEPTH_DEFAULTS, INFANTE_YAW_DEFAULTS, AFPIDDepth, AFPIDYaw
 from controllers.base import Controller, LinearStateFeedback
 from controllers.paths import Path
 
-#: Paper eq. (29a), delta_r = -1.35 v + 1.95 r + 1.0 (psi - psi_d), written as u = -K x with
-#: x = [v, r, psi - psi_d].
-STEERING_STANDIN_GAIN = (1.35, -1.95, -1.0)
-
 #: Stand-in diving law u = -K x, x = [w, q, theta, z - z_d]: continuous LQR on the diving
-#: block of ``auvsim.physics.linearize`` of model/infante.xml at u = 2 m/s, 30 m depth (states w,
-#: q, pitch, down; input the stern-plane servo's output), Bryson weights Q = diag(0, 0,
-#: 1/0.3², 1/2²) (0.3 rad pitch, 2 m depth), R = 1/(20°)². Recomputed by
-#: tests/test_path_following.py. Closed-loop poles with the 0.2 s servo (not in the design):
-#: -4.59, -0.44 ± 0.34j, -0.55, -0.23 1/s. Positive stern plane pitches the nose up, so a
-#: vehicle too deep (z - z_d > 0) gets a positive plane (K_z < 0).
+#: block of ``auvsim.physics.linearize`` of model/infante.xml at u = 2 m/s, 30 m depth
+#: (states w, q, pitch, down; input the stern-plane servo's output), Bryson weights
+#: Q = diag(0, 0, 1/0.3², 1/2²) (0.3 rad pitch, 2 m depth), R = 1/(20°)². Recomputed by
+#: tests/test_path_following.py. Closed-loop poles with the 0.2 s servo (not in the
+#: design): -4.59, -0.44 ± 0.34j, -0.55, -0.23 1/s. Positive stern plane pitches the nose
+#: up, so a vehicle too deep (z - z_d > 0) gets a positive plane (K_z < 0).
 DIVING_STANDIN_GAIN = (-0.0941, 1.3489, 1.5166, -0.1745)
 
-CONTROLLER_KINDS = ("nhsf", "afpid", "linear")
+
+def synthesised(plane: str, params, **design) -> Controller:
+    """``controllers.nhsf.{plane}_controller(params, **design)``; a design that cannot be
+    synthesised (γ below γ_min, bad weights) becomes a ConfigError naming [controller]."""
+    from controllers import nhsf
+    from controllers.hinf_synthesis import SynthesisError
+
+    factory = {"steering": nhsf.steering_controller, "diving": nhsf.diving_controller}[plane]
+    try:
+        return factory(params, **design)
+    except SynthesisError as exc:
+        raise ConfigError(f"[controller] ({plane} plane): {exc}") from exc
 
 
-def is_3d(path: Path, n: int = 201) -> bool:
+def is_3d(path: Path | None, n: int = 201) -> bool:
     """True if the path's depth is not identically 0 on its used range (needs depth control)."""
+    if path is None:
+        return False
     rng = path.s_range or (0.0, 1.0)
     return bool(np.any(np.abs(path.position(np.linspace(*rng, n))[:, 2]) > 1e-9))
 
 
-def linear_controllers(fin_limit_rad: float = math.radians(45.0)):
-    """Stand-ins ``(steering, depth)``: eq. (29a) and the LQR diving gain."""
-    return (
-        LinearStateFeedback(STEERING_STANDIN_GAIN, fin_limit_rad),
-        LinearStateFeedback(DIVING_STANDIN_GAIN, fin_limit_rad),
-    )
+def controllers_for(
+    config: ControllerConfig, params, speed_m_s: float, *, follows_path: bool, depth: bool
+) -> tuple[Controller, Controller | None]:
+    """``(steering, depth or None)`` of ``config.kind`` (see the module docstring).
+
+    Parameters
+    ----------
+    config : ControllerConfig
+        The scenario's ``[controller]``.
+    params : auvsim.physics.vehicle.VehicleParams
+        The model the laws are synthesised from.
+    speed_m_s : float
+        Design surge speed [m/s].
+    follows_path : bool
+        The guidance is a path (AFPID's ``ec`` is the error difference).
+    depth : bool
+        Build a depth controller too.
+    """
+    limit = config.fin_limit_rad
+    design = dict(speed_m_s=speed_m_s, wsu=config.wsu, gamma=config.gamma, fin_limit_rad=limit)
+    if config.kind == "afpid":
+        derivative = "difference" if follows_path else "rate"
+        steering = AFPIDYaw(
+            dataclasses.replace(INFANTE_YAW_DEFAULTS, limit_rad=limit), derivative=derivative
+        )
+        depth_law = AFPIDDepth(
+            dataclasses.replace(INFANTE_DEPTH_DEFAULTS, limit_rad=limit),
+            speed_m_s=speed_m_s, derivative=derivative,
+        ) if depth else None  # fmt: skip
+        return steering, depth_law
+    if config.kind == "nhsf":
+        steering = synthesised("steering", params, order=config.order, **design)
+        return steering, synthesised("diving", params, order=config.order, **design) if depth else None
+    if config.kind == "linear":
+        law = synthesised("steering", params, order=1, **design)
+        steering = LinearStateFeedback(-np.asarray(law.synthesis.linear_gain), limit)
+        return steering, LinearStateFeedback(DIVING_STANDIN_GAIN, limit) if depth else None
+    raise ConfigError(f"[controller] kind = {config.kind!r}: expected nhsf, linear or afpid")
 
 
-def afpid_controllers(
-    speed_m_s: float = 2.0, fin_limit_rad: float = math.radians(45.0), derivative="difference"
-):
-    """AFPID ``(yaw, depth)`` with the INFANTE defaults, the given fin limit and ``ec``."""
-    return (
-        AFPIDYaw(
-            dataclasses.replace(INFANTE_YAW_DEFAULTS, limit_rad=fin_limit_rad),
-            derivative=derivative,
-        ),
-        AFPIDDepth(
-            dataclasses.replace(INFANTE_DEPTH_DEFAULTS, limit_rad=fin_limit_rad),
-            speed_m_s=speed_m_s,
-            derivative=derivative,
-        ),
-    )
-
-
-def nhsf_controllers(params, *, speed_m_s, order, wsu, gamma, fin_limit_rad):
-    """NHSF ``(steering, diving)`` from :mod:`controllers.nhsf`."""
-    from auvsim.experiments.steering import synthesised
-
-    kw = dict(speed_m_s=speed_m_s, order=order, wsu=wsu, gamma=gamma, fin_limit_rad=fin_limit_rad)
-    return synthesised("steering", params, **kw), synthesised("diving", params, **kw)
-
-
-def controllers_for(kind: str, params, path: Path, *, speed_m_s: float, order: int = 2,
-                    wsu: float = 1.0, gamma: float = 1.0,
-                    fin_limit_rad: float = math.radians(45.0)):  # fmt: skip
-    """``(steering, depth or None)`` of ``kind`` for ``path`` (depth only for a 3-D path)."""
-    if kind == "nhsf":
-        steering, depth = nhsf_controllers(
-            params, speed_m_s=speed_m_s, order=order, wsu=wsu, gamma=gamma,
-            fin_limit_rad=fin_limit_rad,
-        )  # fmt: skip
-    elif kind == "afpid":
-        steering, depth = afpid_controllers(speed_m_s, fin_limit_rad)
-    elif kind == "linear":
-        steering, depth = linear_controllers(fin_limit_rad)
-    else:
-        raise ConfigError(f"[controller] kind = {kind!r}: expected one of {CONTROLLER_KINDS}")
-    return steering, (depth if is_3d(path) else None)
-
-
-def path_controllers(scenario, params) -> tuple[Controller, Controller | None]:
-    """``(steering, depth)`` controllers for a :class:`auvsim.scenarios.path.PathScenario`."""
-    c = scenario.controller
+def scenario_controllers(scenario: Scenario, params) -> tuple[Controller, Controller | None]:
+    """``(steering, depth or None)`` of a scenario (depth only for a 3-D path)."""
     return controllers_for(
-        c.kind, params, scenario.path, speed_m_s=scenario.run.speed_m_s, order=c.order,
-        wsu=c.wsu, gamma=c.gamma, fin_limit_rad=c.fin_limit_rad,
+        scenario.controller, params, scenario.run.speed_m_s,
+        follows_path=scenario.follows_path, depth=is_3d(scenario.path),
     )  # fmt: skip
 
 

@@ -1,9 +1,8 @@
-"""Shared helpers of the TOML scenario loaders (:mod:`auvsim.scenarios.steering`,
+"""Shared helpers of the TOML scenario loaders (:mod:`auvsim.scenarios.scenario`,
 :mod:`auvsim.scenarios.path`): typed keys with errors naming ``source: [section] key``,
 unknown keys rejected with the nearest valid name, and name-or-path file lookup.
 
-Shipped scenarios live in ``auvsim/scenarios/``; files whose name starts with
-:data:`PATH_PREFIX` are path-following scenarios, the others steering scenarios.
+Shipped scenarios live in ``auvsim/scenarios/``.
 """
 
 from __future__ import annotations
@@ -16,9 +15,6 @@ from pathlib import Path
 from typing import Any
 
 from auvsim.errors import ConfigError
-
-#: File-name prefix of the shipped path-following scenarios.
-PATH_PREFIX = "path_"
 
 
 def nearest(word: str, valid) -> str:
@@ -117,12 +113,10 @@ def shipped_dir():
     return resources.files("auvsim") / "scenarios"
 
 
-def shipped_names(path_scenarios: bool) -> list[str]:
-    """Stems of the shipped ``.toml`` files of one kind (path-following or steering)."""
+def shipped_names() -> list[str]:
+    """Stems of the shipped ``.toml`` files."""
     return sorted(
-        p.name[: -len(".toml")]
-        for p in shipped_dir().iterdir()
-        if p.name.endswith(".toml") and p.name.startswith(PATH_PREFIX) == path_scenarios
+        p.name[: -len(".toml")] for p in shipped_dir().iterdir() if p.name.endswith(".toml")
     )
 
 

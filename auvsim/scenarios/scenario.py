@@ -1,29 +1,30 @@
-"""Scenario files: a TOML description of one steering experiment (paper §5.1).
+"""Scenario files: one TOML format for steering (paper §5.1) and path following (§5.2).
 
-A scenario has four sections; every key has a default (the paper's W_su = 1 steering run),
-so a user file needs only what it changes::
+A scenario follows a path because it has a ``[path]`` table; without one it tracks a yaw
+schedule (``[reference]``). Every key has a default (the paper's W_su = 1 steering run), so
+a user file needs only what it changes::
 
     description = "free text"
 
     [run]
-    duration_s = 600.0          # > 0 [s]
+    duration_s = 600.0          # > 0 [s]; a path run also stops at the path's end
     speed_m_s = 2.0             # surge speed u > 0 [m/s]
     timestep_s = 0.01           # physics step > 0 [s]
     control_period_s = 0.1      # integer multiple of timestep_s [s]
     seed = 0                    # integer >= 0: same seed, same run
 
     [controller]
-    kind = "nhsf"               # "nhsf" | "linear" | "afpid"
+    kind = "nhsf"               # "nhsf" | "linear" | "afpid" (auvsim.runs.controllers)
     order = 2                   # Taylor order of the NHSF law, integer >= 1
     wsu = 1.0                   # control weight W_su > 0
     gamma = 1.0                 # L2-gain bound > 0
-    fin_limit_deg = 45.0        # rudder limit, 0 < . <= 90 [deg]
+    fin_limit_deg = 45.0        # rudder (and stern-plane) limit, 0 < . <= 90 [deg]
 
-    [reference]
+    [reference]                 # steering only (no [path])
     yaw_deg = [30.0, 10.0, -20.0]   # desired yaw angles [deg], one per switch period
     switch_period_s = 200.0          # > 0 [s]
 
-    [disturbance]
+    [disturbance]               # default: the paper's noise for steering, none for a path
     c_s1 = 1.0                  # w1 into sway (paper Table 2)
     c_s2 = 1.0                  # w1 into yaw rate
     c_s3 = 0.1                  # w2 onto the yaw measurement
@@ -37,12 +38,29 @@ so a user file needs only what it changes::
     kind = "band_limited"
     psd = 1e-5
 
+    [path]                      # path following: as controllers.paths.path_from_spec accepts
+    kind = "expression"         # "straight" | "spline" | "circle" | "expression"
+    x = "50*cos(0.02*s)"        # sympy-style expressions in s (expression kind)
+    y = "50*sin(0.02*s)"
+    z = "10 + 0.02*s"           # depth, positive down [m]
+    s_range = [0.0, 600.0]
+
+    [guidance]                  # path following only
+    lookahead_m = 10.0          # Xi of eqs. (26)-(27), > 0 [m]
+    s0 = 0.0                    # initial virtual target; default: the path point
+                                # closest to the start
+    turn_feedforward = true     # regulate about the steady turn of the path's curvature
+
+    [start]
+    position_ned_m = [0.0, 0.0, 0.0]   # [m]
+    yaw_deg = 0.0               # default: 0 (steering), the path angle at s0 (path)
+
 Keys per noise kind: band_limited: ``psd`` (default 10 for the process channel, 1e-5 for
 the measurement channel), ``mean`` (default 0); gaussian: ``mean``, ``variance``
 (required); non_gaussian: ``mean``, ``variance``, ``skewness``, ``kurtosis`` (non-excess,
 normal = 3; all but mean required); none: no keys (the channel is off).
 
-:func:`load_scenario` takes a shipped name (``steering``, ``steering_wsu2``, ...; see
+:func:`load_scenario` takes a shipped name (``steering``, ``path_circle``, ...; see
 :func:`list_scenarios`) or a path to any TOML file. Every error is an
 :class:`auvsim.errors.ConfigError` naming the file, the section and key, and the allowed
 values or the nearest valid name.
@@ -52,7 +70,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from pathlib import Path
+from pathlib import Path as FilePath
 
 import numpy as np
 
@@ -66,19 +84,23 @@ from auvsim.physics.noise import (
 )
 from auvsim.scenarios.tomlconfig import (
     Section,
+    check_keys,
     nearest,
     parse_toml,
     read_scenario_text,
     shipped_names,
 )
+from controllers.paths import Path, PathError, closest_parameter, path_from_spec
 
 __all__ = [
     "ControllerConfig",
     "DisturbanceConfig",
+    "GuidanceConfig",
     "NoiseConfig",
     "ReferenceConfig",
     "RunConfig",
     "Scenario",
+    "StartConfig",
     "list_scenarios",
     "load_scenario",
     "parse_controller",
@@ -93,6 +115,21 @@ NOISE_KEYS = {
     "gaussian": ("mean", "variance"),
     "non_gaussian": ("mean", "variance", "skewness", "kurtosis"),
     "none": (),
+}
+#: Keys of ``[path]`` per kind (see :func:`controllers.paths.path_from_spec`).
+PATH_KEYS = {
+    "straight": ("kind", "angle_deg", "start_ned_m", "s_range"),
+    "spline": ("kind", "x", "y", "z", "s_range"),
+    "circle": (
+        "kind",
+        "radius_m",
+        "depth_m",
+        "center_ned_m",
+        "angular_rate_rad",
+        "phase_deg",
+        "s_range",
+    ),  # fmt: skip
+    "expression": ("kind", "x", "y", "z", "s_range"),
 }
 
 
@@ -195,17 +232,67 @@ class DisturbanceConfig:
         return out[0], out[1]
 
 
+#: The disturbance of a path scenario without a [disturbance] table: no random input.
+QUIET = DisturbanceConfig(process=NoiseConfig("none"), measurement=NoiseConfig("none"))
+
+
+@dataclass(frozen=True)
+class GuidanceConfig:
+    """[guidance]: lookahead Xi [m], the initial target parameter (``None``: closest) and
+    whether the steering law regulates about the steady turn the path's curvature asks
+    for (``turn_feedforward``, see :class:`controllers.guidance.TurnFeedforward`)."""
+
+    lookahead_m: float = 10.0
+    s0: float | None = None
+    turn_feedforward: bool = True
+
+
+@dataclass(frozen=True)
+class StartConfig:
+    """[start]: initial position NED [m] and heading [deg] (``None``: 0 when steering, the
+    path angle at s0 when following a path)."""
+
+    position_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    yaw_deg: float | None = None
+
+
 @dataclass(frozen=True)
 class Scenario:
-    """One experiment: ``name`` (file stem), ``source`` (file path or "<string>")."""
+    """One experiment: ``name`` (file stem), ``source`` (file path or "<string>").
+
+    ``path`` (built and validated, with its TOML table ``path_spec``) is set for a
+    path-following scenario, whose guidance is the Serret-Frenet law; otherwise
+    ``reference`` is the yaw schedule the vehicle tracks.
+    """
 
     name: str
     source: str
     description: str = ""
     run: RunConfig = field(default_factory=RunConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
-    reference: ReferenceConfig = field(default_factory=ReferenceConfig)
+    reference: ReferenceConfig | None = field(default_factory=ReferenceConfig)
     disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
+    path: Path | None = None
+    path_spec: dict | None = None
+    guidance: GuidanceConfig = field(default_factory=GuidanceConfig)
+    start: StartConfig = field(default_factory=StartConfig)
+
+    @property
+    def follows_path(self) -> bool:
+        """True for a path-following scenario (it has a ``[path]`` table)."""
+        return self.path is not None
+
+    @property
+    def s0(self) -> float:
+        """Initial virtual-target parameter: ``[guidance] s0`` or the closest path point."""
+        if self.guidance.s0 is not None:
+            return self.guidance.s0
+        return closest_parameter(self.path, self.start.position_ned_m)
+
+    @property
+    def start_yaw_rad(self) -> float | None:
+        """``[start] yaw_deg`` [rad], ``None`` if not given."""
+        return None if self.start.yaw_deg is None else math.radians(self.start.yaw_deg)
 
 
 # ---------------------------------------------------------------------------------------
@@ -308,9 +395,8 @@ def _noise(source: str, name: str, table, default: NoiseConfig) -> NoiseConfig:
     return spec
 
 
-def _disturbance(source: str, table) -> DisturbanceConfig:
+def _disturbance(source: str, table, d: DisturbanceConfig) -> DisturbanceConfig:
     s = Section(source, "disturbance", table, tuple(DisturbanceConfig.__dataclass_fields__))
-    d = DisturbanceConfig()
     return DisturbanceConfig(
         c_s1=s.number("c_s1", d.c_s1),
         c_s2=s.number("c_s2", d.c_s2),
@@ -323,13 +409,43 @@ def _disturbance(source: str, table) -> DisturbanceConfig:
     )
 
 
-_SECTIONS = {
-    "run": parse_run,
-    "controller": parse_controller,
-    "reference": _reference,
-    "disturbance": _disturbance,
-}
-_TOP_KEYS = ("description", *_SECTIONS)
+def _path(source: str, table) -> tuple[Path, dict]:
+    if not isinstance(table, dict):
+        raise ConfigError(f"{source}: [path] must be a table, got {type(table).__name__}")
+    kind = table.get("kind")
+    if kind is None:
+        raise ConfigError(f"{source}: [path] kind: missing; expected one of {list(PATH_KEYS)}")
+    if kind not in PATH_KEYS:
+        raise ConfigError(
+            f"{source}: [path] kind: unknown value '{kind}'; {nearest(kind, PATH_KEYS)}"
+        )
+    check_keys(source, "[path]", table, PATH_KEYS[kind])
+    try:
+        return path_from_spec(table, field="path"), dict(table)
+    except PathError as exc:
+        raise ConfigError(f"{source}: {exc}") from exc
+
+
+def _guidance(source: str, table) -> GuidanceConfig:
+    s = Section(source, "guidance", table, tuple(GuidanceConfig.__dataclass_fields__))
+    s0 = s.number("s0", 0.0) if "s0" in s.table else None
+    return GuidanceConfig(
+        lookahead_m=s.positive("lookahead_m", 10.0, " m"),
+        s0=s0,
+        turn_feedforward=s.boolean("turn_feedforward", True),
+    )
+
+
+def _start(source: str, table) -> StartConfig:
+    s = Section(source, "start", table, tuple(StartConfig.__dataclass_fields__))
+    yaw = s.number("yaw_deg", 0.0) if "yaw_deg" in s.table else None
+    return StartConfig(s.vector("position_ned_m", [0.0, 0.0, 0.0], 3, " [m]"), yaw)
+
+
+_TOP_KEYS = ("description", "run", "controller", "reference", "disturbance", "path",
+             "guidance", "start")  # fmt: skip
+#: Sections that only one kind of scenario has.
+_STEERING_ONLY, _PATH_ONLY = ("reference",), ("guidance",)
 
 
 def scenario_from_dict(data: dict, name: str = "scenario", source: str = "<dict>") -> Scenario:
@@ -342,7 +458,28 @@ def scenario_from_dict(data: dict, name: str = "scenario", source: str = "<dict>
     description = data.get("description", "")
     if not isinstance(description, str):
         raise ConfigError(f"{source}: description = {description!r}: expected a string")
-    parts = {key: parse(source, data.get(key, {})) for key, parse in _SECTIONS.items()}
+    follows_path = "path" in data
+    for key in _STEERING_ONLY if follows_path else _PATH_ONLY:
+        if key in data:
+            raise ConfigError(
+                f"{source}: [{key}] is only for a "
+                + ("steering scenario (this one has a [path] table)" if follows_path
+                   else "path-following scenario (one with a [path] table)")
+            )  # fmt: skip
+    parts = dict(
+        run=parse_run(source, data.get("run", {})),
+        controller=parse_controller(source, data.get("controller", {})),
+        disturbance=_disturbance(
+            source, data.get("disturbance", {}), QUIET if follows_path else DisturbanceConfig()
+        ),
+        start=_start(source, data.get("start", {})),
+    )
+    if follows_path:
+        path, spec = _path(source, data["path"])
+        parts.update(reference=None, path=path, path_spec=spec,
+                     guidance=_guidance(source, data.get("guidance", {})))  # fmt: skip
+    else:
+        parts.update(reference=_reference(source, data.get("reference", {})))
     return Scenario(name=name, source=source, description=description, **parts)
 
 
@@ -360,12 +497,11 @@ def parse_scenario(text: str, name: str = "scenario", source: str = "<string>") 
 
 
 def list_scenarios() -> list[str]:
-    """Names of the steering scenarios shipped in ``auvsim/scenarios/`` (files not starting
-    with ``path_``; those are :mod:`auvsim.scenarios.path` ones)."""
-    return shipped_names(path_scenarios=False)
+    """Names of the scenarios shipped in ``auvsim/scenarios/`` (steering and path)."""
+    return shipped_names()
 
 
-def load_scenario(name_or_path: str | Path) -> Scenario:
+def load_scenario(name_or_path: str | FilePath) -> Scenario:
     """Load a shipped scenario by name (e.g. ``"steering"``) or any TOML file by path.
 
     A string is taken as a path if it ends in ``.toml`` or contains a path separator.
