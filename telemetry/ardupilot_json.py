@@ -52,7 +52,6 @@ from dataclasses import dataclass
 from telemetry.autopilot_io import (
     ChannelMap,
     command_from_controls,
-    quaternion_wxyz,
     specific_force_body,
 )
 from telemetry.mavlink_sink import (
@@ -61,6 +60,7 @@ from telemetry.mavlink_sink import (
     ned_velocity_m_s,
     normalised_from_pwm,
 )
+from telemetry.record import attitude
 
 DEFAULT_BIND = "127.0.0.1"
 DEFAULT_PORT = 9002
@@ -158,7 +158,7 @@ def state_fields(t_s: float, row: Mapping[str, float]) -> dict:
         "position": [float(row["north_m"]), float(row["east_m"]), float(row["down_m"])],
         "velocity": [float(v) for v in ned_velocity_m_s(row)],
         "attitude": [roll, pitch, yaw],
-        "quaternion": quaternion_wxyz(roll, pitch, yaw),
+        "quaternion": attitude(row).as_quat(scalar_first=True).tolist(),
     }
 
 

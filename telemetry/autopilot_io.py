@@ -14,25 +14,13 @@ from typing import ClassVar
 
 import numpy as np
 
-from telemetry.mavlink_sink import DEFAULT_SCALING, GRAVITY_M_S2, rotation_body_to_ned
+from telemetry.mavlink_sink import DEFAULT_SCALING, GRAVITY_M_S2
+from telemetry.record import attitude
 
 ACCEL_CHANNELS = ("acc_x_m_s2", "acc_y_m_s2", "acc_z_m_s2")
 
 
 # ============================================================================ IMU
-def quaternion_wxyz(roll_rad: float, pitch_rad: float, yaw_rad: float) -> list[float]:
-    """Unit quaternion (w, x, y, z) of the ZYX-Euler rotation body FRD -> NED."""
-    cr, sr = math.cos(roll_rad / 2), math.sin(roll_rad / 2)
-    cp, sp = math.cos(pitch_rad / 2), math.sin(pitch_rad / 2)
-    cy, sy = math.cos(yaw_rad / 2), math.sin(yaw_rad / 2)
-    return [
-        cr * cp * cy + sr * sp * sy,
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-    ]
-
-
 def specific_force_body(row: Mapping[str, float]) -> np.ndarray:
     """Accelerometer reading, body FRD [m/s^2].
 
@@ -41,8 +29,7 @@ def specific_force_body(row: Mapping[str, float]) -> np.ndarray:
     """
     if all(name in row for name in ACCEL_CHANNELS):
         return np.array([row[name] for name in ACCEL_CHANNELS], dtype=float)
-    rot = rotation_body_to_ned(row["roll_rad"], row["pitch_rad"], row["yaw_rad"])
-    return -rot.T @ np.array([0.0, 0.0, GRAVITY_M_S2])
+    return -attitude(row).inv().apply([0.0, 0.0, GRAVITY_M_S2])
 
 
 # ============================================================================ actuators

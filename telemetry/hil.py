@@ -50,7 +50,7 @@ from typing import ClassVar
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from telemetry.autopilot_io import ChannelMap, quaternion_wxyz, specific_force_body
+from telemetry.autopilot_io import ChannelMap, specific_force_body
 from telemetry.autopilot_io import command_from_controls as _command_from_controls
 from telemetry.mavlink_link import MavlinkLink, caller_stacklevel
 from telemetry.mavlink_sink import (
@@ -62,9 +62,9 @@ from telemetry.mavlink_sink import (
     flat_earth_lat_lon,
     ned_velocity_m_s,
     normalised_from_pwm,
-    rotation_body_to_ned,
     time_usec,
 )
+from telemetry.record import attitude
 
 DEFAULT_URL = "tcp:127.0.0.1:4560"  # PX4 SITL's simulator port (PX4 is the server)
 #: Earth field in NED [gauss]; roughly Lisbon (WMM: 0.27 north, -0.01 east, 0.34 down).
@@ -90,8 +90,7 @@ def isa_pressure_pa(altitude_m: float) -> float:
 
 def magnetic_field_body(row: Mapping[str, float], field_ned_gauss) -> np.ndarray:
     """A constant NED magnetic field seen in body FRD [gauss]."""
-    rot = rotation_body_to_ned(row["roll_rad"], row["pitch_rad"], row["yaw_rad"])
-    return rot.T @ np.asarray(field_ned_gauss, dtype=float)
+    return attitude(row).inv().apply(np.asarray(field_ned_gauss, dtype=float))
 
 
 def hil_sensor_fields(
@@ -156,7 +155,7 @@ def hil_state_quaternion_fields(
     acc_mg = specific_force_body(row) / GRAVITY_M_S2 * 1000.0
     return {
         "time_usec": time_usec(t_s),
-        "attitude_quaternion": quaternion_wxyz(row["roll_rad"], row["pitch_rad"], row["yaw_rad"]),
+        "attitude_quaternion": attitude(row).as_quat(scalar_first=True).tolist(),
         "rollspeed": float(row["p_rad_s"]),
         "pitchspeed": float(row["q_rad_s"]),
         "yawspeed": float(row["r_rad_s"]),

@@ -36,7 +36,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from telemetry.mavlink_link import MavlinkLink
-from telemetry.record import STATE_CHANNELS
+from telemetry.record import STATE_CHANNELS, attitude
 
 DEFAULT_URL = "udpout:127.0.0.1:14550"
 #: Default geodetic origin of the NED frame: the Tagus estuary off Lisbon (INFANTE was
@@ -115,29 +115,9 @@ def normalised_from_pwm(pwm_us: float) -> float:
 
 
 # ============================================================================ geometry
-def rotation_body_to_ned(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
-    """ZYX-Euler rotation matrix body FRD -> NED (Fossen eq. 2.18)."""
-    cr, sr = math.cos(roll_rad), math.sin(roll_rad)
-    cp, sp = math.cos(pitch_rad), math.sin(pitch_rad)
-    cy, sy = math.cos(yaw_rad), math.sin(yaw_rad)
-    return np.array(
-        [
-            [cy * cp, -sy * cr + cy * sp * sr, sy * sr + cy * cr * sp],
-            [sy * cp, cy * cr + sr * sp * sy, -cy * sr + sp * sy * cr],
-            [-sp, cp * sr, cp * cr],
-        ]
-    )
-
-
 def ned_velocity_m_s(row: Mapping[str, float]) -> np.ndarray:
     """Velocity over ground in NED [m/s] from the body velocity (u, v, w) and the attitude."""
-    rot = rotation_body_to_ned(row["roll_rad"], row["pitch_rad"], row["yaw_rad"])
-    return rot @ np.array([row["u_m_s"], row["v_m_s"], row["w_m_s"]], dtype=float)
-
-
-def wrap_pi(angle_rad: float) -> float:
-    """Angle wrapped to [-pi, pi) [rad]."""
-    return (angle_rad + math.pi) % (2 * math.pi) - math.pi
+    return attitude(row).apply([row["u_m_s"], row["v_m_s"], row["w_m_s"]])
 
 
 def heading_deg(yaw_rad: float) -> float:
@@ -220,12 +200,12 @@ def heartbeat_fields(mav_type: int = mavlink.MAV_TYPE_SUBMARINE) -> dict:
 
 
 def attitude_fields(t_s: float, row: Mapping[str, float]) -> dict:
-    """ATTITUDE: Euler angles [rad] (yaw wrapped to [-pi, pi)) and body rates [rad/s]."""
+    """ATTITUDE: Euler angles [rad] (yaw wrapped to [-pi, pi]) and body rates [rad/s]."""
     return {
         "time_boot_ms": time_boot_ms(t_s),
         "roll": float(row["roll_rad"]),
         "pitch": float(row["pitch_rad"]),
-        "yaw": wrap_pi(float(row["yaw_rad"])),
+        "yaw": math.remainder(float(row["yaw_rad"]), math.tau),
         "rollspeed": float(row["p_rad_s"]),
         "pitchspeed": float(row["q_rad_s"]),
         "yawspeed": float(row["r_rad_s"]),

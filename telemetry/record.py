@@ -13,8 +13,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 TIME = "t_s"
+#: ZYX Euler channels of the attitude body FRD -> NED, in scipy's "ZYX" order (yaw first).
+EULER_ZYX = ("yaw_rad", "pitch_rad", "roll_rad")
 #: The vehicle state every run record carries besides ``t_s`` (NED position [m], ZYX Euler
 #: angles [rad], Fossen body velocities, fin angles [rad], thrust [N]); the sinks rely on it.
 STATE_CHANNELS = (
@@ -128,3 +131,9 @@ class Recorder:
     def to_record(self, metadata: dict | None = None) -> RunRecord:
         rows = self._rows[: self._count]
         return RunRecord({n: rows[:, i].copy() for n, i in self._index.items()}, metadata or {})
+
+
+def attitude(row: Mapping[str, float]) -> Rotation:
+    """The attitude body FRD -> NED of a row (or of whole channels: one rotation per sample)
+    from its ZYX Euler angles (Fossen eq. 2.18)."""
+    return Rotation.from_euler("ZYX", np.column_stack([row[c] for c in EULER_ZYX]).squeeze())

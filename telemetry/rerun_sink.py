@@ -17,7 +17,7 @@ Entities
 ``world/vehicle``            pose: ``Transform3D`` (translation north/east/down,
                              quaternion of roll/pitch/yaw), on ``sim_time``
 ``world/vehicle/<geom>``     static ``Mesh3D`` per geom; fins additionally rotate with
-                             ``rudder_rad`` / ``stern_rad`` (see :func:`fin_quaternion_xyzw`)
+                             ``rudder_rad`` / ``stern_rad`` (see :func:`fin_orientation_xyzw`)
 ``world/trail``              one ``LineStrips3D`` segment per row (previous -> current
                              position); the 3-D view shows all rows up to the time cursor
 ``world/desired_path``       static ``LineStrips3D`` of the desired path
@@ -43,8 +43,10 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
+from scipy.spatial.transform import Rotation
 
 from telemetry.meshes import geom_mesh
+from telemetry.record import attitude
 from telemetry.rerun_viewer import (
     DEFAULT_GRPC_PORT,
     DEFAULT_WEB_PORT,
@@ -126,57 +128,7 @@ def _caller_stacklevel() -> int:
     return level
 
 
-# ============================================================================ rotations
-def quat_wxyz_to_xyzw(quat_wxyz) -> np.ndarray:
-    """Reorder scalar-first (MuJoCo) quaternions to scalar-last (rerun), normalised."""
-    q = np.asarray(quat_wxyz, dtype=float)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    return np.concatenate([q[..., 1:], q[..., :1]], axis=-1)
-
-
-def quat_multiply_xyzw(q1, q2) -> np.ndarray:
-    """Hamilton product ``q1 ⊗ q2`` of scalar-last quaternions (broadcasts over rows)."""
-    q1, q2 = np.asarray(q1, dtype=float), np.asarray(q2, dtype=float)
-    x1, y1, z1, w1 = np.moveaxis(q1, -1, 0)
-    x2, y2, z2, w2 = np.moveaxis(q2, -1, 0)
-    return np.stack(
-        [
-            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-        ],
-        axis=-1,
-    )
-
-
-def euler_zyx_to_quat_xyzw(roll_rad, pitch_rad, yaw_rad) -> np.ndarray:
-    """Quaternion (x, y, z, w) of the body FRD -> NED rotation for ZYX Euler angles.
-
-    ``q = q_z(yaw) ⊗ q_y(pitch) ⊗ q_x(roll)``, the same rotation as Fossen's eq. 2.18
-    matrix. Accepts scalars or equal-length arrays [rad]; returns shape (..., 4).
-    """
-    hr, hp, hy = (np.asarray(a, dtype=float) / 2 for a in (roll_rad, pitch_rad, yaw_rad))
-    cr, sr, cp, sp, cy, sy = np.cos(hr), np.sin(hr), np.cos(hp), np.sin(hp), np.cos(hy), np.sin(hy)
-    return np.stack(
-        [
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-            cr * cp * cy + sr * sp * sy,
-        ],
-        axis=-1,
-    )
-
-
-def axis_angle_quat_xyzw(axis, angle_rad) -> np.ndarray:
-    """Quaternion (x, y, z, w) of a rotation by ``angle_rad`` (scalar or array) about ``axis``."""
-    axis = np.asarray(axis, dtype=float)
-    axis = axis / np.linalg.norm(axis)
-    half = np.asarray(angle_rad, dtype=float)[..., None] / 2
-    return np.concatenate([np.sin(half) * axis, np.cos(half)], axis=-1)
-
-
+# ============================================================================ fins
 #: Hinge of each fin in the body frame FRD and the sign from fin angle to rotation.
 #: Rudder: positive angle gives a positive (starboard) sway force (model/infante.xml), so
 #: the trailing edge swings to port: rotation +delta_r about body z (down).
@@ -185,17 +137,19 @@ def axis_angle_quat_xyzw(axis, angle_rad) -> np.ndarray:
 FIN_HINGES = {"rudder": ((0.0, 0.0, 1.0), 1.0), "stern_plane": ((0.0, 1.0, 0.0), -1.0)}
 
 
-def fin_quaternion_xyzw(fin: str, geom_quat_wxyz, angle_rad) -> np.ndarray:
-    """Orientation (x, y, z, w) of a fin geom in the body frame at fin angle(s) [rad].
+def fin_orientation_xyzw(fin: str, geom_quat_wxyz, angle_rad) -> np.ndarray:
+    """Orientation quaternion (x, y, z, w) of a fin geom in the body frame at fin angle(s)
+    [rad], shape (..., 4).
 
     The fin turns about the hinge axis of :data:`FIN_HINGES` through the geom centre:
-    ``q = q_hinge(sign * angle) ⊗ q_geom``.
+    ``R = R_hinge(sign * angle) R_geom``.
     """
     if fin not in FIN_HINGES:
         raise ValueError(f"fin = {fin!r}: expected one of {sorted(FIN_HINGES)}")
     axis, sign = FIN_HINGES[fin]
-    hinge = axis_angle_quat_xyzw(axis, sign * np.asarray(angle_rad, dtype=float))
-    return quat_multiply_xyzw(hinge, quat_wxyz_to_xyzw(geom_quat_wxyz))
+    angle = sign * np.asarray(angle_rad, dtype=float)
+    hinge = Rotation.from_rotvec(np.multiply.outer(angle, np.asarray(axis, dtype=float)))
+    return (hinge * Rotation.from_quat(geom_quat_wxyz, scalar_first=True)).as_quat()
 
 
 # ============================================================================ channels
@@ -445,7 +399,9 @@ class RerunSink:
                     entity,
                     rr.Transform3D(
                         translation=np.asarray(geom.get("pos", (0, 0, 0)), dtype=float),
-                        quaternion=quat_wxyz_to_xyzw(geom.get("quat", (1, 0, 0, 0))),
+                        quaternion=Rotation.from_quat(
+                            geom.get("quat", (1, 0, 0, 0)), scalar_first=True
+                        ).as_quat(),
                     ),
                     static=True,
                 )
@@ -545,7 +501,7 @@ class RerunSink:
             pos = np.column_stack([data[c] for c in POSITION])
             columns = {"translation": pos}
             if _has(names, EULER):
-                columns["quaternion"] = euler_zyx_to_quat_xyzw(*(data[c] for c in EULER))
+                columns["quaternion"] = np.atleast_2d(attitude(data).as_quat())
             rec.send_columns("world/vehicle", indexes=times,
                              columns=rr.Transform3D.columns(**columns))  # fmt: skip
             first = pos[:1] if self._last_pos is None else self._last_pos[None, :]
@@ -596,7 +552,7 @@ class RerunSink:
             if fin is None:
                 continue
             angle = data.get(FIN_CHANNELS[fin], np.zeros(n))
-            quat = fin_quaternion_xyzw(fin, geom.get("quat", (1, 0, 0, 0)), angle)
+            quat = fin_orientation_xyzw(fin, geom.get("quat", (1, 0, 0, 0)), angle)
             pos0 = np.tile(np.asarray(geom.get("pos", (0, 0, 0)), dtype=float), (n, 1))
             rec.send_columns(
                 self._geom_entity(i, geom),

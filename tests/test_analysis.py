@@ -24,7 +24,7 @@ from auvsim.experiments.analysis import (
     step_metrics,
     yaw_mse,
 )
-from auvsim.physics.frames import wrap_angle
+from controllers.angles import wrap_angle
 
 # paper §4, linear model at u0 = 2 m/s, x = [v, r, psi - psi_d]
 F_S = np.array([[-0.1790, -0.9091, 0.0], [-0.4070, -0.8526, 0.0], [0.0, 1.0, 0.0]])

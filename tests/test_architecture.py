@@ -1,14 +1,32 @@
-"""The dependency direction of DESIGN.md §1: controllers/ and telemetry/ import nothing
-from auvsim/ (auvsim composes them, never the other way round)."""
+"""The dependency direction of DESIGN.md §1, checked on the sources (lazy imports too).
+
+controllers/ and telemetry/ import nothing from auvsim/; inside auvsim/ each sub-package
+imports only those below it: physics < scenarios < runs < experiments < cli (bench may use
+all but cli). One rotation library: no hand-written rotation, quaternion, Euler or angle-wrap
+helper outside the one angle wrap (controllers.angles) and the free-joint conversions
+(auvsim/physics/frames.py).
+"""
 
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
+#: Sub-packages of auvsim/, lowest first, and what each may not import.
+FORBIDDEN = {
+    "physics": ("scenarios", "runs", "experiments", "cli", "bench"),
+    "scenarios": ("runs", "experiments", "cli", "bench"),
+    "runs": ("experiments", "cli", "bench"),
+    "experiments": ("cli", "bench"),
+    "bench": ("cli",),
+}
+#: The only places allowed to define rotation/angle helpers.
+ROTATION_HOMES = {"controllers/angles.py", "auvsim/physics/frames.py"}
+ROTATION_NAME = re.compile(r"(rotation|quat|euler|wrap|angle_diff)", re.IGNORECASE)
 
 
 def _imported_modules(path: Path) -> set[str]:
@@ -22,18 +40,62 @@ def _imported_modules(path: Path) -> set[str]:
     return names
 
 
+def _sources(folder: str):
+    return sorted((ROOT / folder).rglob("*.py"))
+
+
 @pytest.mark.parametrize("package", ["controllers", "telemetry"])
 def test_library_packages_do_not_import_auvsim(package):
     offenders = {
         f"{path.relative_to(ROOT)}: {name}"
-        for path in sorted((ROOT / package).glob("*.py"))
+        for path in _sources(package)
         for name in _imported_modules(path)
         if name == "auvsim" or name.startswith("auvsim.")
     }
     assert not offenders, f"{package}/ must not import auvsim: {sorted(offenders)}"
 
 
-def test_the_check_sees_a_violation(tmp_path):
+@pytest.mark.parametrize("sub", sorted(FORBIDDEN))
+def test_auvsim_subpackages_import_only_downwards(sub):
+    banned = tuple(f"auvsim.{name}" for name in FORBIDDEN[sub])
+    offenders = {
+        f"{path.relative_to(ROOT)}: {name}"
+        for path in _sources(f"auvsim/{sub}")
+        for name in _imported_modules(path)
+        if name.startswith(banned)
+    }
+    assert not offenders, f"auvsim/{sub} imports upwards: {sorted(offenders)}"
+
+
+def test_auvsim_is_only_subpackages():
+    loose = sorted(
+        p.name for p in (ROOT / "auvsim").glob("*.py")
+        if p.name not in ("__init__.py", "__main__.py", "errors.py")
+    )  # fmt: skip
+    assert not loose, f"auvsim/ modules outside a sub-package: {loose}"
+
+
+def test_no_rotation_helper_outside_its_home():
+    offenders = []
+    for package in ("auvsim", "controllers", "telemetry"):
+        for path in _sources(package):
+            rel = path.relative_to(ROOT).as_posix()
+            if rel in ROTATION_HOMES:
+                continue
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+                if (
+                    isinstance(node, ast.FunctionDef)
+                    and ROTATION_NAME.search(node.name)
+                    and not node.name.endswith(
+                        "_fields"
+                    )  # a message named so, e.g. HIL_STATE_QUATERNION
+                ):
+                    offenders.append(f"{rel}: {node.name}")
+    assert not offenders, f"use scipy.spatial.transform.Rotation instead: {offenders}"
+
+
+def test_the_checks_see_a_violation(tmp_path):
     bad = tmp_path / "bad.py"
-    bad.write_text("def f():\n    from auvsim.physics.frames import wrap_angle\n")
-    assert "auvsim.physics.frames" in _imported_modules(bad)
+    bad.write_text("def f():\n    from auvsim.experiments import reproduce\n")
+    assert "auvsim.experiments" in _imported_modules(bad)
+    assert ROTATION_NAME.search("quat_multiply") and ROTATION_NAME.search("wrap_pi")

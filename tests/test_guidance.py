@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from auvsim.physics.frames import wrap_angle
+from controllers.angles import wrap_angle
 from controllers.guidance import (
     GuidanceError,
     PathFollower,

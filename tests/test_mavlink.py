@@ -30,8 +30,8 @@ from telemetry.hil import (
     controls_from_message,
     hil_gps_fields,
     hil_sensor_fields,
+    hil_state_quaternion_fields,
     isa_pressure_pa,
-    quaternion_wxyz,
 )
 from telemetry.mavlink_link import MavlinkUnavailableWarning, MavlinkUrlError, parse_url
 from telemetry.mavlink_sink import (
@@ -47,7 +47,7 @@ from telemetry.mavlink_sink import (
     vfr_hud_fields,
 )
 from telemetry.record import RunRecord
-from telemetry.rerun_sink import euler_zyx_to_quat_xyzw
+from tests.oracles import fossen_rotation, quat_xyzw_to_matrix
 
 ORIGIN = (38.6916, -9.2160, 0.0)
 ACCEPT_TIMEOUT_S = 30.0
@@ -202,10 +202,12 @@ def test_hil_gps_velocity_and_course():
     assert (f["vn"], f["ve"], f["vd"]) == (-141, 141, 0)
 
 
-def test_quaternion_matches_rerun_sink_convention():
+def test_hil_quaternion_is_fossen_rotation():
     angles = (0.3, -0.4, 2.5)
-    x, y, z, w = euler_zyx_to_quat_xyzw(*angles)
-    assert quaternion_wxyz(*angles) == pytest.approx([w, x, y, z])
+    row = make_row(roll_rad=angles[0], pitch_rad=angles[1], yaw_rad=angles[2])
+    w, x, y, z = hil_state_quaternion_fields(0.0, row)["attitude_quaternion"]
+    rot = quat_xyzw_to_matrix(np.array([x, y, z, w]))
+    np.testing.assert_allclose(rot, fossen_rotation(*angles), atol=1e-12)
 
 
 def test_actuator_messages_map_through_channel_map_and_scaling():

@@ -31,9 +31,9 @@ def test_native_solver_wrench_equals_python_on_random_states():
 
 
 def sim_down_axis(angles):
-    from auvsim.physics.frames import rotation_from_euler
+    from tests.oracles import fossen_rotation
 
-    return rotation_from_euler(*angles)[2].tolist()
+    return fossen_rotation(*angles)[2].tolist()
 
 
 def test_native_and_python_simulators_agree_with_disturbance_and_current():

@@ -14,11 +14,14 @@ import mujoco
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from scipy.spatial.transform import Rotation
 
 from auvsim.errors import SimulationDiverged
 from auvsim.physics import frames, hydrodynamics
 from auvsim.physics.simulator import Simulator
 from auvsim.physics.vehicle import load_vehicle
+from controllers.angles import wrap_angle
+from tests.oracles import fossen_rotation
 
 DURATION_S = 200.0
 CONTROL_S = 0.1
@@ -70,7 +73,7 @@ def fossen_rhs(params, servo_tau_s, command):
         phi, theta, psi = y[3:6]
         nu = y[6:12]
         rudder, stern, thrust = y[12:15]
-        rot = frames.rotation_from_euler(phi, theta, psi)
+        rot = fossen_rotation(phi, theta, psi)
         t_euler = np.array(
             [
                 [1, math.sin(phi) * math.tan(theta), math.cos(phi) * math.tan(theta)],
@@ -176,7 +179,7 @@ def reference(vehicle):
 def errors(mujoco_samples, reference_samples):
     position = np.abs(mujoco_samples[:, :3] - reference_samples[: len(mujoco_samples), :3])
     attitude = np.abs(
-        frames.wrap_angle(mujoco_samples[:, 3:6] - reference_samples[: len(mujoco_samples), 3:6])
+        wrap_angle(mujoco_samples[:, 3:6] - reference_samples[: len(mujoco_samples), 3:6])
     )
     return position.max(), attitude.max()
 
@@ -257,12 +260,12 @@ def test_free_joint_frames_are_pinned():
     """MuJoCo free joint: qvel[:3] is the world-frame linear velocity, qvel[3:] body-frame."""
     vehicle = load_vehicle()
     data = mujoco.MjData(vehicle.model)
-    data.qpos[3:7] = frames.quat_from_euler(0.3, 0.2, 1.2)
+    data.qpos[3:7] = np.roll(Rotation.from_matrix(fossen_rotation(0.3, 0.2, 1.2)).as_quat(), 1)
     data.qvel[:6] = [0.5, 1.0, -0.2, 0.1, -0.3, 0.4]
     mujoco.mj_forward(vehicle.model, data)
     body = mujoco.mj_name2id(vehicle.model, mujoco.mjtObj.mjOBJ_BODY, "infante")
     rot = data.xmat[body].reshape(3, 3)
-    np.testing.assert_allclose(rot, frames.rotation_from_euler(0.3, 0.2, 1.2), atol=1e-12)
+    np.testing.assert_allclose(rot, fossen_rotation(0.3, 0.2, 1.2), atol=1e-12)
     local, world = np.zeros(6), np.zeros(6)  # [angular, linear]
     mujoco.mj_objectVelocity(vehicle.model, data, mujoco.mjtObj.mjOBJ_BODY, body, local, 1)
     mujoco.mj_objectVelocity(vehicle.model, data, mujoco.mjtObj.mjOBJ_BODY, body, world, 0)

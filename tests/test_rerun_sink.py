@@ -27,7 +27,8 @@ from rerun.chunk import RrdReader
 
 from telemetry import meshes, rerun_viewer
 from telemetry import rerun_sink as rs
-from telemetry.record import Recorder, RunRecord
+from telemetry.record import Recorder, RunRecord, attitude
+from tests.oracles import fossen_rotation, quat_xyzw_to_matrix
 
 STATE_CHANNELS = [
     "north_m", "east_m", "down_m", "roll_rad", "pitch_rad", "yaw_rad",
@@ -106,32 +107,6 @@ def synthetic_record(n=120, dt=0.1, extra=True) -> RunRecord:
         ch["attenuation_ratio"] = np.linspace(0.0, 0.3, n)
         ch["battery_v"] = np.linspace(48, 47, n)  # unknown channel -> plots/other
     return RunRecord(ch, {"scenario": "synthetic"})
-
-
-def fossen_rotation(roll, pitch, yaw):
-    """Fossen (2011) eq. 2.18, body -> NED, written out independently of the sink."""
-    cf, sf, ct, st, cp, sp = (
-        math.cos(roll), math.sin(roll), math.cos(pitch),
-        math.sin(pitch), math.cos(yaw), math.sin(yaw),
-    )  # fmt: skip
-    return np.array(
-        [
-            [cp * ct, -sp * cf + cp * st * sf, sp * sf + cp * cf * st],
-            [sp * ct, cp * cf + sf * st * sp, -cp * sf + st * sp * cf],
-            [-st, ct * sf, ct * cf],
-        ]
-    )
-
-
-def quat_xyzw_to_matrix(q):
-    x, y, z, w = q / np.linalg.norm(q)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
 
 
 @pytest.fixture(scope="module")
@@ -228,15 +203,16 @@ def test_visual_geometry_reads_the_infante_geoms(infante_geoms):
     # The thruster cylinder is turned (euler 0 pi/2 0) so its axis is body x.
     thr = by_name["thruster_port"]
     assert thr["type"] == "cylinder"
-    rot = quat_xyzw_to_matrix(rs.quat_wxyz_to_xyzw(thr["quat"]))
+    rot = quat_xyzw_to_matrix(np.roll(np.asarray(thr["quat"], dtype=float), -1))
     body_vertices = meshes.geom_mesh(thr).vertices @ rot.T
     np.testing.assert_allclose(np.abs(body_vertices).max(0), [0.12, 0.09, 0.09], atol=1e-6)
 
 
 # ============================================================================ frames
 @pytest.mark.parametrize("euler", [(0.0, 0.0, 0.0), (0.3, -0.2, 2.5), (-1.0, 1.2, -3.0)])
-def test_euler_quaternion_is_fossen_rotation(euler):
-    q = rs.euler_zyx_to_quat_xyzw(*euler)
+def test_row_attitude_is_fossen_rotation(euler):
+    row = dict(zip(("roll_rad", "pitch_rad", "yaw_rad"), euler, strict=True))
+    q = attitude(row).as_quat()  # scalar last, as rerun takes it
     np.testing.assert_allclose(quat_xyzw_to_matrix(q), fossen_rotation(*euler), atol=1e-12)
 
 
@@ -244,8 +220,8 @@ def test_fin_hinge_signs_follow_the_model():
     """model/infante.xml: positive rudder -> positive sway force (trailing edge to port,
     -y); positive stern plane -> downward force at the stern (trailing edge up, -z)."""
     trailing_edge = np.array([-0.18, 0.0, 0.0])  # fin geom frame, half chord aft
-    rudder = quat_xyzw_to_matrix(rs.fin_quaternion_xyzw("rudder", (1, 0, 0, 0), 0.3))
-    stern = quat_xyzw_to_matrix(rs.fin_quaternion_xyzw("stern_plane", (1, 0, 0, 0), 0.3))
+    rudder = quat_xyzw_to_matrix(rs.fin_orientation_xyzw("rudder", (1, 0, 0, 0), 0.3))
+    stern = quat_xyzw_to_matrix(rs.fin_orientation_xyzw("stern_plane", (1, 0, 0, 0), 0.3))
     np.testing.assert_allclose(rudder @ trailing_edge, [-0.18 * math.cos(0.3),
                                                         -0.18 * math.sin(0.3), 0.0])  # fmt: skip
     np.testing.assert_allclose(stern @ trailing_edge, [-0.18 * math.cos(0.3), 0.0,
@@ -305,7 +281,7 @@ def check_rrd_matches_record(path, record, geoms):
         assert len(entry["rows"]) == n
         angle = record[rs.FIN_CHANNELS[geom["fin"]]]
         quats = np.array([r[0] for r in column(entry, "Transform3D:quaternion")])
-        expected = rs.fin_quaternion_xyzw(geom["fin"], geom["quat"], angle)
+        expected = rs.fin_orientation_xyzw(geom["fin"], geom["quat"], angle)
         np.testing.assert_allclose(quats, expected, atol=1e-7)
     return data
 

@@ -21,7 +21,7 @@ from scipy.integrate import cumulative_trapezoid
 from scipy.optimize import brentq
 
 from auvsim.errors import ConfigError
-from auvsim.physics.frames import wrap_angle
+from controllers.angles import wrap_angle
 
 __all__ = [
     "SineFit",

@@ -17,10 +17,12 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from auvsim.errors import ConfigError, SimulationDiverged
 from auvsim.physics import frames, hydrodynamics, native_hydro
 from auvsim.physics.vehicle import ACTUATORS, BODY_NAME, JOINT_NAME, Vehicle, load_vehicle
+from controllers.angles import wrap_angle
 
 
 @contextmanager
@@ -74,9 +76,7 @@ class VehicleState:
 
     def steering_error(self, yaw_desired_rad: float) -> np.ndarray:
         """Paper's steering state x = [v, r, psi - psi_d] (yaw error wrapped to (-pi, pi])."""
-        return np.array(
-            [self.nu[1], self.nu[5], frames.wrap_angle(self.euler_rad[2] - yaw_desired_rad)]
-        )
+        return np.array([self.nu[1], self.nu[5], wrap_angle(self.euler_rad[2] - yaw_desired_rad)])
 
 
 class Simulator:
@@ -210,11 +210,12 @@ class Simulator:
         """Reset time to 0 and set the state; commands are set equal to the actuator states."""
         mujoco.mj_resetData(self.model, self.data)
         self._external_wrench[:] = [0.0] * 6
-        rot_nb = frames.rotation_from_euler(*euler_rad)
+        roll, pitch, yaw = euler_rad
+        rot = Rotation.from_euler("ZYX", [yaw, pitch, roll])
         qp, qv = self._qpos_adr, self._qvel_adr
         self.data.qpos[qp : qp + 3] = position_ned_m
-        self.data.qpos[qp + 3 : qp + 7] = frames.quat_from_euler(*euler_rad)
-        self.data.qvel[qv : qv + 6] = frames.qvel_from_body_velocity(nu, rot_nb)
+        self.data.qpos[qp + 3 : qp + 7] = rot.as_quat(scalar_first=True)
+        self.data.qvel[qv : qv + 6] = frames.qvel_from_body_velocity(nu, rot.as_matrix())
         for adr, value in zip(self._act_adr, (rudder_rad, stern_rad, thrust_n)):
             self.data.act[adr] = value
         self.set_command(rudder_rad, stern_rad, thrust_n)
