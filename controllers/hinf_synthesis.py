@@ -52,10 +52,6 @@ __all__ = [
     "linear_part",
 ]
 
-#: Bumped whenever the numbers a synthesis produces could change (invalidates caches).
-ALGORITHM_VERSION = 1
-
-
 class SynthesisError(ValueError):
     """A synthesis input is invalid or the problem has no solution; the message says why."""
 
@@ -825,5 +821,5 @@ def synthesize(
         game_eigs=ric.game_eigs,
         riccati_residual=ric.residual,
         model=model,
-        info={"operator_solve_residual": solve_residual, "algorithm_version": ALGORITHM_VERSION},
+        info={"operator_solve_residual": solve_residual},
     )

@@ -18,7 +18,6 @@ from controllers import synthesis_cache
 from controllers.angles import wrap_angle
 from controllers.base import saturate
 from controllers.hinf_synthesis import (
-    ALGORITHM_VERSION,
     SynthesisError,
     SynthesisResult,
     synthesize,
@@ -79,7 +78,7 @@ def _plane_inputs(plane: PlaneModel, params, order: int, gamma: float) -> dict:
     """Everything the synthesis result depends on (the cache key's content)."""
     every = dict(getattr(params, "coefficients", {}))
     return {
-        "algorithm_version": ALGORITHM_VERSION,
+        "synthesis_sources": synthesis_cache.source_digest(),
         "model": plane.key,
         "all_coefficients": every,
         "state_weights": list(plane.state_weights),

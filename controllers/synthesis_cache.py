@@ -3,13 +3,15 @@
 One JSON file per key in ``$AUVSIM_CACHE_DIR`` (default ``~/.cache/auvsim``, the same
 convention as the native hydrodynamics build), under ``synthesis/``. The key hashes a
 canonical JSON of the inputs (plane, every model coefficient, speed, weights, gamma,
-order, algorithm version), so a changed model or setting is a different file and is
-synthesised afresh. A file that cannot be read back is reported with a warning and
-treated as a miss (then overwritten).
+order) and of the synthesis code itself (:func:`source_digest` of
+:data:`SYNTHESIS_SOURCES`, as the native build hashes its C source), so a changed model,
+setting or algorithm is a different file and is synthesised afresh. A file that cannot be
+read back is reported with a warning and treated as a miss (then overwritten).
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -17,7 +19,27 @@ import tempfile
 import warnings
 from pathlib import Path
 
-__all__ = ["cache_dir", "cache_key", "load", "store"]
+__all__ = ["SYNTHESIS_SOURCES", "cache_dir", "cache_key", "load", "source_digest", "store"]
+
+#: The modules whose code decides a synthesis result (the sympy plane models, the Taylor
+#: expansion and HJI solve, the polynomial algebra, the runtime law's wrapper).
+SYNTHESIS_SOURCES = tuple(
+    Path(__file__).resolve().parent / name
+    for name in ("hinf_synthesis.py", "planes.py", "polynomial.py", "nhsf.py")
+)
+
+
+def source_digest(sources=None) -> str:
+    """Hex digest of the synthesis code (default :data:`SYNTHESIS_SOURCES`)."""
+    return _digest(tuple(sources or SYNTHESIS_SOURCES))
+
+
+@functools.lru_cache(maxsize=8)
+def _digest(sources: tuple[Path, ...]) -> str:
+    sha = hashlib.sha256()
+    for path in sources:
+        sha.update(Path(path).read_bytes())
+    return sha.hexdigest()[:32]
 
 
 def cache_dir() -> Path:

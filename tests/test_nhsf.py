@@ -113,6 +113,28 @@ def test_changed_model_or_setting_resynthesises(params, private_cache):
     assert len(list(private_cache.glob("nhsf_*.json"))) == 4
 
 
+def test_changed_synthesis_code_does_not_serve_the_old_cache_entry(
+    params, private_cache, tmp_path, monkeypatch
+):
+    first = steering_controller(params)
+    assert steering_controller(params).synthesis.info["cache"] == "hit"
+    # the same synthesis code with one line changed, in a temporary copy
+    copies = []
+    for source in synthesis_cache.SYNTHESIS_SOURCES:
+        copy = tmp_path / "src" / source.name
+        copy.parent.mkdir(exist_ok=True)
+        text = source.read_text(encoding="utf-8")
+        if source.name == "hinf_synthesis.py":
+            text += "\n# a changed line of the synthesis\n"
+        copy.write_text(text, encoding="utf-8")
+        copies.append(copy)
+    monkeypatch.setattr(synthesis_cache, "SYNTHESIS_SOURCES", tuple(copies))
+    again = steering_controller(params)
+    assert again.synthesis.info["cache"] == "miss"
+    assert again.synthesis.info["key"] != first.synthesis.info["key"]
+    assert len(list(private_cache.glob("nhsf_*.json"))) == 2
+
+
 @pytest.mark.parametrize("garbage", ["{not json", '{"key": "x", "result": {}}', "[]"])
 def test_corrupt_cache_file_warns_and_resynthesises(params, private_cache, garbage):
     good = steering_controller(params)
