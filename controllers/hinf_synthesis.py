@@ -52,6 +52,7 @@ __all__ = [
     "linear_part",
 ]
 
+
 class SynthesisError(ValueError):
     """A synthesis input is invalid or the problem has no solution; the message says why."""
 

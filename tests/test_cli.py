@@ -109,16 +109,15 @@ def test_gamma_below_gamma_min_is_refused_with_gamma_min(tmp_path, capsys):
 
 
 def test_unreachable_rerun_viewer_warns_once_and_the_run_completes(tmp_path, capsys):
-    from telemetry.rerun_sink import RerunUnavailableWarning
     from telemetry.rerun_viewer import free_port
 
     scenario = tmp_path / "nobody.toml"
     scenario.write_text('[controller]\nkind = "afpid"\n[run]\nduration_s = 5\n')
     url = f"rerun+http://127.0.0.1:{free_port()}/proxy"  # nothing listens there
-    with pytest.warns(RerunUnavailableWarning) as caught:
-        code = main(["run", str(scenario), "--out", str(tmp_path), "--rerun", "connect", url])
+    code = main(["run", str(scenario), "--out", str(tmp_path), "--rerun", "connect", url])
     assert code == 0
-    assert len([w for w in caught if w.category is RerunUnavailableWarning]) == 1
+    warned = [line for line in capsys.readouterr().err.splitlines() if "warning" in line]
+    assert len(warned) == 1 and warned[0].startswith("auvsim run: warning: rerun connect")
     record = RunRecord.load(tmp_path / "nobody.npz")
     assert record.metadata["outcome"] == "completed" and len(record) == 51
 
@@ -146,3 +145,56 @@ def test_unwritable_output_is_a_one_line_error(tmp_path, capsys):
     assert main(["run", "steering", "--duration", "1", "--out", str(blocker)]) == 2
     err = capsys.readouterr().err
     assert "a_file" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["bench", "--steps", "0"], "argument --steps: expected an integer >= 1, got '0'"),
+        (["bench", "--repeats", "0"], "argument --repeats: expected an integer >= 1"),
+        (["run", "steering", "--rerun-rate", "0"], "argument --rerun-rate: expected a finite"),
+        (["run", "steering", "--duration", "inf"], "argument --duration: expected a finite"),
+        (["campaign", "steering", "--runs", "0"], "argument --runs: expected an integer >= 1"),
+    ],
+)
+def test_bad_numbers_are_refused_before_anything_runs(argv, message, capsys):
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+
+
+def test_unwritable_out_is_refused_before_the_run(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    assert main(["run", "steering", "--out", str(blocker / "sub")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("auvsim run: error: --out") and "writable" in err
+    assert "samples over" not in capsys.readouterr().out  # nothing was run
+
+
+def test_a_run_too_long_to_record_is_refused_with_the_memory_it_needs(tmp_path, capsys):
+    assert main(["run", "steering", "--duration", "1e12", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "GiB in memory" in err and "duration_s <=" in err
+    assert not (tmp_path / "steering.npz").exists()
+
+
+def test_every_command_has_a_description_and_shows_defaults(capsys):
+    for command in ("run", "synth", "bench", "campaign", "hil", "sitl", "reproduce"):
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        out = capsys.readouterr().out
+        assert out.split("\n\n")[1].strip(), f"{command} --help has no description"
+        assert "(default:" in out, f"{command} --help shows no defaults"
+
+
+def test_library_warnings_are_one_line_naming_the_command(tmp_path, capsys):
+    # an unreachable MAVLink ground station is a warning, not an error
+    code = main(["run", "steering", "--duration", "1", "--out", str(tmp_path),
+                 "--mavlink", "tcp:127.0.0.1:9"])  # fmt: skip
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if "warning" in line]
+    assert code == 0 and lines and all(line.startswith("auvsim run: warning:") for line in lines)
+    assert ".py:" not in err

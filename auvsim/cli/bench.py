@@ -12,14 +12,15 @@ import time
 
 import mujoco
 
+from auvsim.cli.arguments import positive_int
 from auvsim.physics import hydrodynamics
 from auvsim.physics.simulator import Simulator, passive_callback
 
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser("bench", help="benchmark the physics step")
-    parser.add_argument("--steps", type=int, default=5000, help="physics steps per timing")
-    parser.add_argument("--repeats", type=int, default=5, help="timings (best is kept)")
+    parser.add_argument("--steps", type=positive_int, default=5000, help="physics steps per timing")
+    parser.add_argument("--repeats", type=positive_int, default=5, help="timings (best is kept)")
     parser.add_argument(
         "--synthesis",
         action="store_true",

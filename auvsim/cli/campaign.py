@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from auvsim.cli.arguments import positive_float, positive_int
 from auvsim.errors import ConfigError
 from auvsim.physics.vehicle import DEFAULT_MODEL
 
@@ -17,16 +18,16 @@ def register(subparsers) -> None:
         "process pool or a Dask cluster and writes campaign.json and campaign.csv to --out.",
     )
     parser.add_argument("scenario", help="steering scenario name or TOML path")
-    parser.add_argument("--runs", type=int, default=20, help="number of seeds (>= 1)")
+    parser.add_argument("--runs", type=positive_int, default=20, help="number of seeds (>= 1)")
     parser.add_argument("--seed0", type=int, default=0, help="first seed")
     parser.add_argument(
         "--engine",
         default="process",
         help="where runs go: serial, process or dask",
     )
-    parser.add_argument("--workers", type=int, default=2, help="local worker processes")
+    parser.add_argument("--workers", type=positive_int, default=2, help="local worker processes")
     parser.add_argument("--address", help="Dask scheduler, e.g. tcp://10.0.0.5:8786 (dask only)")
-    parser.add_argument("--duration", type=float, help="simulated time per run [s]")
+    parser.add_argument("--duration", type=positive_float, help="simulated time per run [s]")
     parser.add_argument("--out", type=Path, default=Path("campaigns"), help="output directory")
     parser.add_argument("--model", type=Path, default=DEFAULT_MODEL, help="MJCF model file")
     parser.set_defaults(func=_run)
@@ -41,8 +42,6 @@ def _run(args) -> int:
     from auvsim.experiments.campaign import METRICS, run_campaign
     from auvsim.scenarios.scenario import load_scenario, with_duration
 
-    if args.runs < 1:
-        raise ConfigError(f"--runs {args.runs}: expected >= 1")
     scenario = load_scenario(args.scenario)
     if scenario.follows_path:
         raise ConfigError(

@@ -12,8 +12,11 @@ import importlib
 import os
 import pkgutil
 import sys
+import warnings
+from pathlib import Path
 
 import auvsim.cli
+from auvsim.cli.arguments import check_output_dir
 from auvsim.errors import AuvsimError
 
 
@@ -26,13 +29,25 @@ def build_parser() -> argparse.ArgumentParser:
         module = importlib.import_module(f"auvsim.cli.{info.name}")
         if hasattr(module, "register"):
             module.register(subparsers)
+    for action in subparsers._choices_actions:  # every command: description and defaults
+        command = subparsers.choices[action.dest]
+        command.formatter_class = argparse.ArgumentDefaultsHelpFormatter
+        command.description = command.description or f"{action.help[:1].upper()}{action.help[1:]}."
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+
+    def one_line(message, category, filename, lineno, file=None, line=None):
+        print(f"auvsim {args.command}: warning: {message}", file=sys.stderr)
+
     try:
-        return int(args.func(args) or 0)
+        with warnings.catch_warnings():
+            warnings.showwarning = one_line
+            if isinstance(getattr(args, "out", None), Path):
+                check_output_dir(args.out)
+            return int(args.func(args) or 0)
     except AuvsimError as exc:
         print(f"auvsim {args.command}: error: {exc}", file=sys.stderr)
         return 2

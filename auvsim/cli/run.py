@@ -6,6 +6,7 @@ import time
 from contextlib import ExitStack
 from pathlib import Path
 
+from auvsim.cli.arguments import positive_float
 from auvsim.errors import AuvsimError, ConfigError
 from auvsim.physics.vehicle import DEFAULT_MODEL
 
@@ -25,7 +26,9 @@ def register(subparsers) -> None:
     parser.add_argument("scenario", nargs="?", help="scenario name or path to a TOML file")
     parser.add_argument("--list", action="store_true", help="list the shipped scenarios")
     parser.add_argument("--seed", type=int, help="noise seed (overrides [run] seed)")
-    parser.add_argument("--duration", type=float, help="simulated time [s] (overrides [run])")
+    parser.add_argument(
+        "--duration", type=positive_float, help="simulated time [s] (overrides [run])"
+    )
     parser.add_argument("--out", type=Path, default=Path("runs"), help="output directory")
     parser.add_argument("--model", type=Path, default=DEFAULT_MODEL, help="MJCF model file")
     parser.add_argument(
@@ -36,7 +39,10 @@ def register(subparsers) -> None:
         "'spawn' (native viewer), 'serve' (web viewer on 127.0.0.1), 'connect URL'",
     )
     parser.add_argument(
-        "--rerun-rate", type=float, default=10.0, help="live rerun rows per simulated second"
+        "--rerun-rate",
+        type=positive_float,
+        default=10.0,
+        help="live rerun rows per simulated second",
     )
     parser.add_argument(
         "--rerun-bind",

@@ -33,6 +33,9 @@ from controllers.paths import Path as ReferencePath
 from controllers.speed import SpeedHold
 from telemetry.record import RunRecord
 
+#: Largest record a run may hold in memory [bytes] (float64 rows; the recorder's doubling
+#: may briefly hold twice this): a longer run is refused before it starts.
+MAX_RECORD_BYTES = 2 * 1024**3
 #: Channels before and after the guidance's own (see :func:`run_closed_loop`).
 HEAD_CHANNELS = (*STATE_CHANNELS, "yaw_desired_rad", "yaw_measured_rad")
 TAIL_CHANNELS = ("rudder_cmd_rad", "stern_cmd_rad", "thrust_cmd_n", "w1", "w2")
@@ -129,8 +132,17 @@ def run_closed_loop(
         thrust_n=trim,
     )  # fmt: skip
     steps = round(duration_s / sim.control_period_s)
+    channels = (*HEAD_CHANNELS, *guidance.channels, *TAIL_CHANNELS)
+    record_bytes = (steps + 1) * (len(channels) + 1) * 8
+    if record_bytes > MAX_RECORD_BYTES:
+        raise ConfigError(
+            f"duration_s = {duration_s!r}: the record would need {record_bytes / 1024**3:.3g} "
+            f"GiB in memory ({steps + 1} rows of {len(channels) + 1} float64 channels); "
+            f"at most {MAX_RECORD_BYTES / 1024**3:g} GiB, i.e. duration_s <= "
+            f"{MAX_RECORD_BYTES // ((len(channels) + 1) * 8) * sim.control_period_s:.4g} s"
+        )
     run = RecordedRun(
-        (*HEAD_CHANNELS, *guidance.channels, *TAIL_CHANNELS),
+        channels,
         {
             "kind": guidance.kind,
             "speed_m_s": speed_m_s,
