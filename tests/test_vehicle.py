@@ -20,7 +20,7 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
-from auvsim.live_vehicle import SimulatedVehicle, run_vehicle, vehicle_endpoint
+from auvsim.runs.vehicle import SimulatedVehicle, run_vehicle, vehicle_endpoint
 from telemetry import mavlink_identity as ident
 from telemetry.mavlink_mission import item_from_ned_m
 from telemetry.mavlink_sink import water_pressure_pa

@@ -1,0 +1,37 @@
+"""MuJoCo free-joint conversions: world NED, body FRD, Euler angles ZYX (Fossen).
+
+Rotations themselves are ``scipy.spatial.transform.Rotation`` (``from_euler("ZYX", [yaw,
+pitch, roll])`` is Fossen's eq. 2.18 body -> NED). MuJoCo's free joint stores the
+body-origin linear velocity in the *world* frame and the angular velocity in the *body*
+frame (pinned by ``tests/test_reference.py``); every conversion between those and Fossen's
+body velocity ``nu`` lives here, with the Euler angles of the body's rotation matrix that
+the simulator reads every control step (closed form: scipy's ``as_euler`` costs ~50x more
+on that path; ``tests/test_frames.py`` pins them against scipy).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def euler_from_rotation(rot_nb) -> np.ndarray:
+    """ZYX Euler angles (roll, pitch, yaw) [rad] of a body FRD -> NED rotation."""
+    rot_nb = np.asarray(rot_nb)
+    roll = math.atan2(rot_nb[2, 1], rot_nb[2, 2])
+    pitch = -math.asin(max(-1.0, min(1.0, rot_nb[2, 0])))
+    yaw = math.atan2(rot_nb[1, 0], rot_nb[0, 0])
+    return np.array([roll, pitch, yaw])
+
+
+def body_velocity_from_qvel(qvel_free, rot_nb) -> np.ndarray:
+    """Fossen nu (u, v, w, p, q, r), body FRD, from a free joint's qvel (world lin, body ang)."""
+    qvel_free = np.asarray(qvel_free)
+    return np.concatenate([np.asarray(rot_nb).T @ qvel_free[:3], qvel_free[3:6]])
+
+
+def qvel_from_body_velocity(nu, rot_nb) -> np.ndarray:
+    """Free-joint qvel (world linear, body angular) from Fossen nu."""
+    nu = np.asarray(nu, dtype=float)
+    return np.concatenate([np.asarray(rot_nb) @ nu[:3], nu[3:6]])
