@@ -76,7 +76,8 @@ def test_run_streams_mavlink_to_a_loopback_ground_station(tmp_path):
         gcs.bind(("127.0.0.1", 0))
         gcs.settimeout(2.0)
         url = f"udpout:127.0.0.1:{gcs.getsockname()[1]}"
-        assert main(["run", str(scenario), "--out", str(tmp_path), "--mavlink", url]) == 0
+        argv = ["run", str(scenario), "--out", str(tmp_path), "--mavlink", url, "--no-pacing"]
+        assert main(argv) == 0
         parser = mavlink.MAVLink(None)
         messages = []
         for _ in range(200):  # bounded: at most 200 datagrams or a 2 s silence
@@ -182,7 +183,7 @@ def test_a_run_too_long_to_record_is_refused_with_the_memory_it_needs(tmp_path, 
 
 
 def test_every_command_has_a_description_and_shows_defaults(capsys):
-    for command in ("run", "synth", "bench", "campaign", "hil", "sitl", "reproduce"):
+    for command in ("run", "synth", "bench", "campaign", "hil", "sitl", "reproduce", "vehicle"):
         with pytest.raises(SystemExit):
             main([command, "--help"])
         out = capsys.readouterr().out

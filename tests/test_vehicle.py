@@ -6,6 +6,7 @@ time; every check of an effect reads the vehicle's own record after it stopped).
 
 from __future__ import annotations
 
+import json
 import math
 import socket
 import subprocess
@@ -25,6 +26,7 @@ from telemetry import mavlink_identity as ident
 from telemetry.mavlink_mission import item_from_ned_m
 from telemetry.mavlink_sink import water_pressure_pa
 from telemetry.mavlink_vehicle import signing_key_from_passphrase
+from telemetry.record import RunRecord
 
 M = mavlink
 SPEED_FACTOR = 40.0
@@ -164,7 +166,9 @@ def test_heading_and_depth_commands_are_flown_and_refusals_change_nothing():
     k = at(r, t_refused)
     assert r["yaw_desired_rad"][k] == 0.0 and r["depth_desired_m"][k] == 10.0
     assert r["speed_desired_m_s"][k] == 2.0
-    k = at(r, t_turn) - 1  # heading reached, depth held, before the relative turn
+    # the step before the relative turn took effect (the ack arrives later in sim time)
+    k = int(np.argmax(np.isclose(r["yaw_desired_rad"], math.radians(45.0)))) - 1
+    assert at(r, t_cmd) + 1000 < k <= at(r, t_turn)
     assert math.degrees(r["yaw_rad"][k]) == pytest.approx(90.0, abs=1.0)
     assert r["down_m"][k] == pytest.approx(15.0, abs=0.3)
     window = slice(at(r, t_turn - 30.0), k)
@@ -367,3 +371,97 @@ def test_garbage_truncated_frames_half_uploads_and_two_ground_stations(tmp_path)
     ).stdout  # fmt: skip
     assert "COMMAND_LONG" in out and "COMMAND_ACK" in out and "MISSION_ITEM_INT" in out
     assert "type : 12" in out and "type : 6" in out  # the vehicle's and the GCS' heartbeats
+
+
+# ----------------------------------------------------------------------------- command line
+def test_vehicle_command_flies_a_qgc_plan_as_planned(tmp_path, capsys):
+    from auvsim.cli.main import main
+    from telemetry.mavlink_sink import DEFAULT_ORIGIN, flat_earth_lat_lon
+
+    waypoints = [(80.0, 0.0, 5.0), (80.0, 80.0, 8.0)]
+    items = []
+    for k, (north, east, down) in enumerate(waypoints):
+        lat, lon = flat_earth_lat_lon(north, east, *DEFAULT_ORIGIN)
+        items.append({"type": "SimpleItem", "command": 16, "frame": 3, "autoContinue": True,
+                      "doJumpId": k + 1, "params": [0, 0, 0, None, lat, lon, -down]})  # fmt: skip
+    plan = tmp_path / "two.plan"
+    plan.write_text(json.dumps({"fileType": "Plan", "version": 1, "groundStation": "QGC",
+                                "mission": {"version": 2, "items": items}}))  # fmt: skip
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as gcs:  # a listening GCS
+        gcs.bind(("127.0.0.1", 0))
+        gcs.settimeout(2.0)
+        code = main(["vehicle", "--mission", str(plan), "--duration", "150", "--speed-factor",
+                     "300", "--mavlink", f"udpout:127.0.0.1:{gcs.getsockname()[1]}",
+                     "--depth", "5", "--out", str(tmp_path / "out")])  # fmt: skip
+        parsed = M.MAVLink(None).parse_buffer(gcs.recv(65535)) or []
+    assert code == 0
+    out = capsys.readouterr().out
+    assert "stopped (duration)" in out and "vehicle.tlog" in out
+    assert any(m.get_type() == "HEARTBEAT" and m.type == M.MAV_TYPE_SUBMARINE for m in parsed)
+    r = RunRecord.load(tmp_path / "out" / "vehicle.npz")
+    positions = np.column_stack([r["north_m"], r["east_m"], r["down_m"]])
+    for point in waypoints:
+        assert np.linalg.norm(positions - point, axis=1).min() < 5.0
+    assert [e["event"] for e in r.metadata["events"]][-1] == "mission complete"
+    assert (tmp_path / "out" / "vehicle.tlog").stat().st_size > 0
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--mavlink", "tcp:127.0.0.1:5760"], "udpin:HOST:PORT"),
+        (["--mavlink", "udpin:nonsense"], "accepted forms"),
+        (["--speed-factor", "0"], "--speed-factor"),
+        (["--system-id", "300"], "--system-id 300"),
+    ],
+)
+def test_vehicle_command_bad_options_are_one_line_errors(argv, message, tmp_path, capsys):
+    from auvsim.cli.main import main
+
+    try:
+        code = main(["vehicle", *argv, "--out", str(tmp_path)])
+    except SystemExit as exc:  # argparse type errors
+        code = exc.code
+    assert code == 2
+    err = capsys.readouterr().err
+    assert message in err.strip().splitlines()[-1]  # one line says what is wrong
+
+
+def test_run_with_mavlink_is_paced_in_real_time_unless_no_pacing(tmp_path, monkeypatch):
+    from auvsim.cli.main import main
+    from auvsim.runs import vehicle as live
+
+    now, pacers = [0.0], []
+
+    def fake_pacer(speed_factor):  # a wall clock that only sleeping advances
+        pacer = real(speed_factor, clock=lambda: now[0],
+                     sleep=lambda s: now.__setitem__(0, now[0] + s))  # fmt: skip
+        pacers.append(pacer)
+        return pacer
+
+    real = live.RealTimePacer
+    monkeypatch.setattr(live, "RealTimePacer", fake_pacer)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as gcs:
+        gcs.bind(("127.0.0.1", 0))
+        url = f"udpout:127.0.0.1:{gcs.getsockname()[1]}"
+        base = ["run", "steering", "--duration", "20", "--out", str(tmp_path), "--mavlink", url]
+        assert main(base) == 0
+        assert len(pacers) == 1 and pacers[0].speed_factor == 1.0
+        assert now[0] == pytest.approx(20.0, abs=1e-6)  # 20 s simulated = 20 s of wall clock
+        assert main([*base, "--no-pacing"]) == 0
+    assert len(pacers) == 1
+
+
+def test_real_time_pacer_keeps_simulated_time_at_k_times_the_clock():
+    from auvsim.runs.vehicle import RealTimePacer
+
+    now = [100.0]
+    pacer = RealTimePacer(4.0, clock=lambda: now[0], sleep=lambda s: now.__setitem__(0, now[0] + s))
+    for k in range(41):
+        now[0] += 0.001  # computing one step costs 1 ms of wall time
+        pacer(0.1 * k)
+    assert now[0] - 100.0 == pytest.approx(4.0 / 4.0 + 0.001, abs=1e-9)
+    restart = now[0]
+    pacer(0.0)  # time going backwards: a new run restarts the schedule
+    pacer(2.0)
+    assert now[0] - restart == pytest.approx(0.5, abs=1e-9)

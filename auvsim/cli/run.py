@@ -52,7 +52,13 @@ def register(subparsers) -> None:
     parser.add_argument(
         "--mavlink",
         metavar="URL",
-        help="stream telemetry over MAVLink for a ground station, e.g. udpout:127.0.0.1:14550",
+        help="stream telemetry over MAVLink for a ground station, e.g. udpout:127.0.0.1:14550; "
+        "paced in real time unless --no-pacing",
+    )
+    parser.add_argument(
+        "--no-pacing",
+        action="store_true",
+        help="with --mavlink: run as fast as possible instead of in real time",
     )
     parser.set_defaults(func=_run)
 
@@ -109,6 +115,10 @@ def _run(args) -> int:
         observers = [sink.log_row] if sink is not None else []
         if args.mavlink:
             observers.append(stack.enter_context(_mavlink_sink(args.mavlink)).log_row)
+            if not args.no_pacing:  # a ground station follows a run in real time
+                from auvsim.runs.vehicle import RealTimePacer
+
+                observers.append(RealTimePacer(1.0))
         record = None
         try:
             record = run_scenario(

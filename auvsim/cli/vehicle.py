@@ -12,6 +12,7 @@ import signal
 import time
 from pathlib import Path
 
+from auvsim.cli.arguments import positive_float
 from auvsim.errors import ConfigError
 from auvsim.physics.vehicle import DEFAULT_MODEL
 
@@ -36,10 +37,13 @@ def register(subparsers) -> None:
         "MAVProxy listen) or udpin:HOST:PORT (listen for any number of ground stations)",
     )
     parser.add_argument(
-        "--speed-factor", type=float, default=1.0, help="simulated seconds per wall second"
-    )
+        "--speed-factor", type=positive_float, default=1.0,
+        help="simulated seconds per wall second",
+    )  # fmt: skip
     parser.add_argument("--out", type=Path, default=Path("runs"), help="output directory")
-    parser.add_argument("--duration", type=float, help="stop after this simulated time [s]")
+    parser.add_argument(
+        "--duration", type=positive_float, help="stop after this simulated time [s]"
+    )
     parser.add_argument("--depth", type=float, help="start depth [m] (default: the scenario's)")
     parser.add_argument("--mission", type=Path, help="fly this .plan / QGC WPL file at start")
     parser.add_argument(
@@ -85,8 +89,6 @@ def _vehicle(args) -> int:
     )
     from telemetry.mavlink_vehicle import signing_key_from_passphrase
 
-    if not (math.isfinite(args.speed_factor) and args.speed_factor > 0):
-        raise ConfigError(f"--speed-factor {args.speed_factor}: expected a finite value > 0")
     if not 0 < args.system_id < 256:
         raise ConfigError(f"--system-id {args.system_id}: expected 1..255")
     run, design, position, yaw, meta = _start(args)
