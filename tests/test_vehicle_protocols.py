@@ -395,3 +395,20 @@ def test_waypoint_path_refuses_degenerate_legs():
 def test_mission_check_dataclass():
     assert MissionCheck(M.MAV_MISSION_ACCEPTED).accepted
     assert not MissionCheck(M.MAV_MISSION_DENIED, "x").accepted
+
+
+def test_float_mission_items_in_the_amsl_frame_are_accepted_too():
+    """A GCS answering MISSION_REQUEST_INT with MISSION_ITEM (float lat/lon, MAV_FRAME_GLOBAL,
+    altitude AMSL) uploads the same waypoints."""
+    proto = protocol()
+    proto.handle(wire(M.MAVLink_mission_count_message(1, 1, 3)), "g", 0.0)
+    for seq, (north, east, down) in enumerate(SQUARE):
+        lat, lon = flat_earth_lat_lon(north, east, ORIGIN[0], ORIGIN[1])
+        item = M.MAVLink_mission_item_message(
+            1, 1, seq, M.MAV_FRAME_GLOBAL, 16, 0, 1, 0, 0, 0, 0, lat, lon, ORIGIN[2] - down
+        )
+        replies = proto.handle(wire(item), "g", 0.1)
+    assert replies[-1][1].type == M.MAV_MISSION_ACCEPTED
+    got = [waypoint_ned_m(i, ORIGIN) for i in proto.items]
+    # float32 degrees near 38.7 N resolve 2^-18 deg ~ 0.4 m: the reason MISSION_ITEM_INT exists
+    assert got == [pytest.approx(p, abs=1.0) for p in SQUARE]
