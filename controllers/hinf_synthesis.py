@@ -321,22 +321,22 @@ class RiccatiSolution:
     game_eigs: np.ndarray
 
 
-def _riccati_attempt(f_mat, s_mat, q_mat):
-    """Stabilising X of ``F^T X + X F - X S X + Q = 0`` or the reason there is none."""
-    n = f_mat.shape[0]
-    ham = np.block([[f_mat, -s_mat], [-q_mat, -f_mat.T]])
-    eigs = np.linalg.eigvals(ham)
-    scale = max(1.0, np.linalg.norm(ham, 1))
-    if np.min(np.abs(eigs.real)) < 1e-9 * scale:
-        return None, "the Hamiltonian matrix has eigenvalues on the imaginary axis"
-    _t, z, sdim = linalg.schur(ham, output="real", sort="lhp")
-    if sdim != n:
-        return None, f"{sdim} stable Hamiltonian eigenvalues, expected {n}"
-    u11, u21 = z[:n, :n], z[n:, :n]
-    if np.linalg.cond(u11) > 1e12:
-        return None, "the stable invariant subspace is not a graph (no finite solution)"
-    x = np.linalg.solve(u11.T, u21.T).T
+def _riccati_attempt(f_mat, g1m, g2m, q_mat, chi, gamma):
+    """Stabilising positive semidefinite X of ``F^T X + X F - X S X + Q = 0`` or the reason
+    there is none: ``scipy.linalg.solve_continuous_are`` with the indefinite weight
+    ``R = diag(chi, -gamma^2 I)`` on ``B = [G2, G1]`` (so ``B R^-1 B^T = S``)."""
+    m1 = g1m.shape[1] if g1m.size else 0
+    b = np.hstack([g2m, g1m]) if m1 else g2m
+    r = linalg.block_diag(chi, -(gamma**2) * np.eye(m1)) if m1 else chi
+    try:
+        x = linalg.solve_continuous_are(f_mat, b, q_mat, r)
+    except (linalg.LinAlgError, ValueError) as exc:
+        return None, str(exc)
     x = 0.5 * (x + x.T)
+    s_mat = _s_matrix(g1m, g2m, chi, gamma)
+    closed = np.linalg.eigvals(f_mat - s_mat @ x)
+    if np.max(closed.real) >= 0:
+        return None, f"the solution does not stabilise F - S X (eigenvalues {closed})"
     min_eig = float(np.min(np.linalg.eigvalsh(x)))
     if min_eig < -1e-9 * max(1.0, float(np.max(np.abs(x)))):
         return (
@@ -354,7 +354,7 @@ def _s_matrix(g1m, g2m, chi, gamma):
 
 
 def solve_game_riccati(f_mat, g1m, g2m, q_mat, chi, gamma: float) -> RiccatiSolution:
-    """Stabilising Theta of eq. (28) via the ordered real Schur form of the Hamiltonian.
+    """Stabilising Theta of eq. (28) (``scipy.linalg.solve_continuous_are``, indefinite R).
 
     Raises
     ------
@@ -362,7 +362,7 @@ def solve_game_riccati(f_mat, g1m, g2m, q_mat, chi, gamma: float) -> RiccatiSolu
         No stabilising positive definite solution at this gamma.
     """
     s_mat = _s_matrix(g1m, g2m, chi, gamma)
-    theta, why = _riccati_attempt(f_mat, s_mat, q_mat)
+    theta, why = _riccati_attempt(f_mat, g1m, g2m, q_mat, chi, gamma)
     if theta is None:
         raise SynthesisError(f"gamma = {gamma:g}: game Riccati equation (28) unsolvable: {why}")
     parts = (f_mat.T @ theta, theta @ f_mat, theta @ s_mat @ theta, q_mat)
@@ -376,7 +376,7 @@ def solve_game_riccati(f_mat, g1m, g2m, q_mat, chi, gamma: float) -> RiccatiSolu
 
 
 def _feasible(f_mat, g1m, g2m, q_mat, chi, gamma) -> bool:
-    return _riccati_attempt(f_mat, _s_matrix(g1m, g2m, chi, gamma), q_mat)[0] is not None
+    return _riccati_attempt(f_mat, g1m, g2m, q_mat, chi, gamma)[0] is not None
 
 
 def gamma_min(f_mat, g1m, g2m, q_mat, chi, *, rtol: float = 1e-6) -> float:

@@ -272,13 +272,22 @@ def closed_loop_yaw_response(a, b, k, omega_rad_s) -> np.ndarray:
     numpy.ndarray (complex), shape of ``omega_rad_s``
     """
     a, b, k = _plant(a, b, k)
-    acl = a + np.outer(b, k)
-    bcl = -b * k[2]
+    return output_response(a + np.outer(b, k), -b * k[2], 2, omega_rad_s)
+
+
+def output_response(a_cl, b_in, output_index: int, omega_rad_s) -> np.ndarray:
+    """Frequency response ``H(jω) = e_iᵀ (jωI − A)⁻¹ b`` of a single-input system to its
+    state ``output_index``; complex, shape of ``omega_rad_s``.
+
+    Solved per frequency in state space: ``scipy.signal.freqresp`` converts a StateSpace
+    to a transfer function first, which is badly conditioned for these loops (it warns).
+    """
+    a_cl = np.asarray(a_cl, dtype=float)
     w = np.asarray(omega_rad_s, dtype=float)
-    flat = w.reshape(-1)
-    eye = np.eye(3)
-    out = np.array([np.linalg.solve(1j * wi * eye - acl, bcl)[2] for wi in flat])
-    return out.reshape(w.shape)
+    eye = np.eye(len(a_cl))
+    pencil = 1j * w.reshape(-1, 1, 1) * eye - a_cl  # one (n, n) matrix per frequency
+    rhs = np.broadcast_to(np.asarray(b_in, dtype=complex), (pencil.shape[0], len(a_cl)))
+    return np.linalg.solve(pencil, rhs[..., None])[:, output_index, 0].reshape(w.shape)
 
 
 def bandwidth_rad_s(a, b, k, drop_db: float = -3.0, omega_max_rad_s: float = 1e3) -> float:

@@ -51,9 +51,7 @@ def servo_loop_response(lin, gain_row, omega_rad_s) -> np.ndarray:
     k = np.asarray(gain_row, dtype=float)
     b = lin.b[idx, 0]  # rudder command column
     a_cl = lin.block(names) + np.outer(b, np.append(k, 0.0))
-    b_ref = -b * k[2]
-    eye = np.eye(len(names))
-    return np.array([np.linalg.solve(1j * w * eye - a_cl, b_ref)[2] for w in omega_rad_s])
+    return analysis.output_response(a_cl, -b * k[2], names.index("yaw"), omega_rad_s)
 
 
 def sine_sweep_point(
