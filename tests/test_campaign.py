@@ -60,7 +60,10 @@ def test_statistics_are_those_of_the_completed_runs():
     mse = stats["yaw_mse_rad2"]
     assert mse["mean"] == 2.0 and mse["min"] == 1.0 and mse["max"] == 3.0
     assert mse["std"] == pytest.approx(math.sqrt(2.0))  # sample std of (1, 3)
-    assert mse["ci95"] == pytest.approx(1.96 * math.sqrt(2.0) / math.sqrt(2))
+    # Student t, 1 degree of freedom: t_0.975(1) = 12.7062 (any t table), not the normal 1.96
+    assert mse["ci95"] == pytest.approx(12.7062 * math.sqrt(2.0) / math.sqrt(2), rel=1e-5)
+    single = Campaign("x", "serial", runs[:1], 0.0).statistics()["yaw_mse_rad2"]
+    assert single["mean"] == 1.0 and math.isnan(single["ci95"])
 
 
 def test_a_diverging_seed_is_a_result_not_a_failure():

@@ -15,6 +15,7 @@ The result for a seed does not depend on the engine or the worker (tests check i
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 import time
@@ -24,6 +25,7 @@ from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
+from scipy.stats import t as student_t
 
 from auvsim.errors import ConfigError, SimulationDiverged
 from auvsim.experiments import analysis
@@ -79,7 +81,8 @@ class Campaign:
 
     def statistics(self) -> dict[str, dict[str, float]]:
         """Per metric over the completed runs: mean, std, min, max and the half-width of
-        the normal 95 % confidence interval of the mean (1.96 std / sqrt(n))."""
+        the 95 % confidence interval of the mean, Student t with n - 1 degrees of freedom
+        (``t_0.975(n-1) std / sqrt(n)``; NaN for a single run)."""
         done = [r for r in self.runs if r["outcome"] == "completed"]
         stats = {}
         for name in METRICS:
@@ -87,10 +90,11 @@ class Campaign:
             if x.size == 0:
                 stats[name] = dict.fromkeys(("mean", "std", "min", "max", "ci95"), math.nan)
                 continue
-            std = float(x.std(ddof=1)) if x.size > 1 else 0.0
+            std = float(x.std(ddof=1)) if x.size > 1 else math.nan
+            t975 = float(student_t.ppf(0.975, x.size - 1)) if x.size > 1 else math.nan
             stats[name] = {
                 "mean": float(x.mean()), "std": std, "min": float(x.min()),
-                "max": float(x.max()), "ci95": 1.96 * std / math.sqrt(x.size),
+                "max": float(x.max()), "ci95": t975 * std / math.sqrt(x.size),
             }  # fmt: skip
         return stats
 
@@ -102,9 +106,10 @@ class Campaign:
                 "statistics": self.statistics(), "runs": self.runs}  # fmt: skip
         (out_dir / "campaign.json").write_text(json.dumps(body, indent=1), encoding="utf-8")
         columns = ("seed", "outcome", *METRICS, "wall_s")
-        lines = [",".join(columns)]
-        lines += [",".join(str(r[c]) for c in columns) for r in self.runs]
-        (out_dir / "campaign.csv").write_text("\n".join(lines) + "\n", encoding="utf-8")
+        with open(out_dir / "campaign.csv", "w", newline="", encoding="utf-8") as fh:
+            writer = csv.DictWriter(fh, columns, extrasaction="ignore")
+            writer.writeheader()
+            writer.writerows(self.runs)
         return out_dir / "campaign.json"
 
 
