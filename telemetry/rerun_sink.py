@@ -16,7 +16,8 @@ Entities
 ``world``                    static ``ViewCoordinates.RIGHT_HAND_Z_DOWN``
 ``world/vehicle``            pose: ``Transform3D`` (translation north/east/down,
                              quaternion of roll/pitch/yaw), on ``sim_time``
-``world/vehicle/<geom>``     static ``Mesh3D`` per geom; fins additionally rotate with
+``world/vehicle/<geom>``     static shape per geom (``Ellipsoids3D``, ``Boxes3D``,
+                             ``Cylinders3D``); fins additionally rotate with
                              ``rudder_rad`` / ``stern_rad`` (see :func:`fin_orientation_xyzw`)
 ``world/trail``              one ``LineStrips3D`` segment per row (previous -> current
                              position); the 3-D view shows all rows up to the time cursor
@@ -45,7 +46,6 @@ import rerun as rr
 import rerun.blueprint as rrb
 from scipy.spatial.transform import Rotation
 
-from telemetry.meshes import geom_mesh
 from telemetry.record import attitude
 from telemetry.rerun_viewer import (
     DEFAULT_GRPC_PORT,
@@ -126,6 +126,38 @@ def _caller_stacklevel() -> int:
     while frame is not None and frame.f_code.co_filename == __file__:
         frame, level = frame.f_back, level + 1
     return level
+
+
+# ============================================================================ geoms
+def _size(geom: Mapping, count: int) -> np.ndarray:
+    size = np.asarray(geom.get("size", ()), dtype=float).reshape(-1)
+    if size.size < count or not np.all(np.isfinite(size[:count])) or np.any(size[:count] <= 0):
+        raise ValueError(
+            f"geom {geom.get('name')!r}: {geom.get('type')} size = {size.tolist()}: expected "
+            f"{count} finite values > 0 m"
+        )
+    return size[:count]
+
+
+def geom_shape(geom: Mapping):
+    """The rerun archetype of one MJCF primitive geom dict (``type``, ``size`` in MuJoCo's
+    meaning, optional ``rgba``) in its own local frame, solid: ellipsoid and sphere ->
+    ``Ellipsoids3D``, box -> ``Boxes3D``, cylinder (axis local z) -> ``Cylinders3D``."""
+    style = dict(colors=[_rgba_u8(geom.get("rgba", (0.7, 0.7, 0.7, 1.0)))], fill_mode="solid")
+    kind = geom.get("type")
+    if kind == "ellipsoid":
+        return rr.Ellipsoids3D(half_sizes=[_size(geom, 3)], **style)
+    if kind == "sphere":
+        return rr.Ellipsoids3D(half_sizes=[np.repeat(_size(geom, 1), 3)], **style)
+    if kind == "box":
+        return rr.Boxes3D(half_sizes=[_size(geom, 3)], **style)
+    if kind == "cylinder":
+        radius, half_length = _size(geom, 2)
+        return rr.Cylinders3D(lengths=[2 * half_length], radii=[radius], **style)
+    raise ValueError(
+        f"geom {geom.get('name')!r}: type = {kind!r}; expected one of 'ellipsoid', "
+        "'sphere', 'box', 'cylinder'"
+    )
 
 
 # ============================================================================ fins
@@ -298,7 +330,7 @@ class RerunSink:
         self.rate_hz = rate_hz
         self.geoms = [dict(g) for g in (geoms or [])]
         for g in self.geoms:
-            geom_mesh(g, segments=4, rings=2)  # validate now, not mid-run
+            geom_shape(g)  # validate now, not mid-run
         self.enabled = True
         self.path: Path | None = None
         self.server: ViewerProcess | None = None
@@ -383,17 +415,7 @@ class RerunSink:
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_DOWN, static=True)
         for i, geom in enumerate(self.geoms):
             entity = self._geom_entity(i, geom)
-            mesh = geom_mesh(geom)
-            rec.log(
-                entity,
-                rr.Mesh3D(
-                    vertex_positions=mesh.vertices,
-                    vertex_normals=mesh.normals,
-                    triangle_indices=mesh.triangles,
-                    albedo_factor=_rgba_u8(geom.get("rgba", (0.7, 0.7, 0.7, 1.0))),
-                ),
-                static=True,
-            )
+            rec.log(entity, geom_shape(geom), static=True)
             if self._fin(geom) is None:
                 rec.log(
                     entity,

@@ -1,4 +1,4 @@
-"""Rerun sink: .rrd round trip against the run record, mesh triangulation, frames,
+"""Rerun sink: .rrd round trip against the run record, geom shapes, frames,
 unreachable viewers, loopback serving, a real browser, and a printed overhead benchmark.
 
 Independent references used here: Fossen's ZYX rotation matrix (eq. 2.18, written out
@@ -25,8 +25,8 @@ import pytest
 import rerun as rr
 from rerun.chunk import RrdReader
 
-from telemetry import meshes, rerun_viewer
 from telemetry import rerun_sink as rs
+from telemetry import rerun_viewer
 from telemetry.record import Recorder, RunRecord, attitude
 from tests.oracles import fossen_rotation, quat_xyzw_to_matrix
 
@@ -117,73 +117,34 @@ def infante_geoms():
     return body_geoms(load_vehicle().model)
 
 
-# ============================================================================ meshes
-def assert_closed_outward(mesh: meshes.TriangleMesh):
-    """Every edge shared by exactly two triangles with opposite direction (a closed,
-    consistently oriented 2-manifold after welding coincident vertices), and outward."""
-    key = np.round(mesh.vertices, 9)
-    _, weld = np.unique(key, axis=0, return_inverse=True)
-    tris = weld.reshape(-1)[mesh.triangles]
-    assert np.all(tris[:, 0] != tris[:, 1]) and np.all(tris[:, 1] != tris[:, 2])
-    directed = {}
-    for a, b, c in tris:
-        for e in ((a, b), (b, c), (c, a)):
-            directed[e] = directed.get(e, 0) + 1
-    assert all(count == 1 for count in directed.values()), "an edge is used twice one way"
-    assert all((b, a) in directed for a, b in directed), "an open edge (hole in the surface)"
-    v = mesh.vertices[mesh.triangles]
-    volume = np.einsum("ij,ij->i", v[:, 0], np.cross(v[:, 1], v[:, 2])).sum() / 6
-    assert volume > 0, "triangles wound inward"
-    np.testing.assert_allclose(np.linalg.norm(mesh.normals, axis=1), 1.0, atol=1e-12)
-    assert np.all(np.einsum("ij,ij->i", mesh.normals, mesh.vertices) > 0), "normal points in"
-    return volume
+# ============================================================================ shapes
+def _component(archetype, name):
+    return getattr(archetype, name).as_arrow_array().to_pylist()
 
 
-def test_box_mesh_closed_exact_volume_and_bounds():
-    half = (0.18, 0.015, 0.25)  # rudder_port in model/infante.xml
-    mesh = meshes.box_mesh(half)
-    assert mesh.vertices.shape == (24, 3) and mesh.triangles.shape == (12, 3)
-    volume = assert_closed_outward(mesh)
-    np.testing.assert_allclose(volume, 8 * np.prod(half), rtol=1e-12)
-    np.testing.assert_allclose(mesh.vertices.max(0), half)
-    np.testing.assert_allclose(mesh.vertices.min(0), -np.array(half))
+def test_geom_shapes_carry_mujoco_sizes():
+    # MuJoCo sizes: ellipsoid semi-axes, box half extents, cylinder (radius, half length)
+    ellipsoid = rs.geom_shape(
+        {"type": "ellipsoid", "size": (2.25, 0.55, 0.3), "rgba": (1, 0, 0, 1)}
+    )
+    assert isinstance(ellipsoid, rr.Ellipsoids3D)
+    np.testing.assert_allclose(_component(ellipsoid, "half_sizes"), [[2.25, 0.55, 0.3]])
+    sphere = rs.geom_shape({"type": "sphere", "size": (0.4,)})
+    np.testing.assert_allclose(_component(sphere, "half_sizes"), [[0.4, 0.4, 0.4]])
+    box = rs.geom_shape({"type": "box", "size": (0.18, 0.015, 0.25)})
+    assert isinstance(box, rr.Boxes3D)
+    np.testing.assert_allclose(_component(box, "half_sizes"), [[0.18, 0.015, 0.25]])
+    cylinder = rs.geom_shape({"type": "cylinder", "size": (0.09, 0.12)})
+    assert isinstance(cylinder, rr.Cylinders3D)
+    np.testing.assert_allclose(_component(cylinder, "lengths"), [0.24])
+    np.testing.assert_allclose(_component(cylinder, "radii"), [0.09])
 
 
-def test_cylinder_mesh_closed_prism_volume_and_bounds():
-    r, h, n = 0.09, 0.12, 32  # thruster in model/infante.xml
-    mesh = meshes.cylinder_mesh(r, h, segments=n)
-    assert len(mesh.vertices) == 4 * n + 2 and len(mesh.triangles) == 4 * n
-    volume = assert_closed_outward(mesh)
-    # An inscribed regular n-gon prism: area n/2 r^2 sin(2 pi / n), height 2h.
-    np.testing.assert_allclose(volume, n / 2 * r**2 * math.sin(2 * math.pi / n) * 2 * h)
-    np.testing.assert_allclose(mesh.vertices.max(0), [r, r, h], atol=1e-15)
-    np.testing.assert_allclose(mesh.vertices.min(0), [-r, -r, -h], atol=1e-15)
-
-
-@pytest.mark.parametrize("segments, rings", [(32, 16), (8, 4), (4, 2)])
-def test_ellipsoid_mesh_closed_counts_bounds_and_volume(segments, rings):
-    axes = np.array([2.25, 0.55, 0.30])  # hull semi-axes, model/infante.xml
-    mesh = meshes.ellipsoid_mesh(axes, segments=segments, rings=rings)
-    assert len(mesh.vertices) == 2 + (rings - 1) * segments
-    assert len(mesh.triangles) == 2 * segments * (rings - 1)
-    volume = assert_closed_outward(mesh)
-    np.testing.assert_allclose(mesh.vertices.max(0), axes, rtol=1e-12)
-    np.testing.assert_allclose(mesh.vertices.min(0), -axes, rtol=1e-12)
-    # Every vertex lies on the ellipsoid; the inscribed polyhedron has less volume.
-    np.testing.assert_allclose(((mesh.vertices / axes) ** 2).sum(1), 1.0, atol=1e-12)
-    exact = 4 / 3 * math.pi * axes.prod()
-    assert volume < exact
-    if segments == 32:
-        assert volume > 0.97 * exact
-
-
-def test_mesh_bad_input_names_the_field():
-    with pytest.raises(ValueError, match="ellipsoid size"):
-        meshes.ellipsoid_mesh([1.0, -1.0, 1.0])
-    with pytest.raises(ValueError, match="segments"):
-        meshes.ellipsoid_mesh([1.0, 1.0, 1.0], segments=6)
+def test_geom_shape_bad_input_names_the_field():
+    with pytest.raises(ValueError, match=r"'hull': ellipsoid size = \[1.0, -1.0, 1.0\]"):
+        rs.geom_shape({"name": "hull", "type": "ellipsoid", "size": (1.0, -1.0, 1.0)})
     with pytest.raises(ValueError, match="type = 'capsule'"):
-        meshes.geom_mesh({"name": "x", "type": "capsule", "size": (1, 1, 0)})
+        rs.geom_shape({"name": "x", "type": "capsule", "size": (1, 1, 0)})
 
 
 # ============================================================================ geoms
@@ -204,8 +165,9 @@ def test_visual_geometry_reads_the_infante_geoms(infante_geoms):
     thr = by_name["thruster_port"]
     assert thr["type"] == "cylinder"
     rot = quat_xyzw_to_matrix(np.roll(np.asarray(thr["quat"], dtype=float), -1))
-    body_vertices = meshes.geom_mesh(thr).vertices @ rot.T
-    np.testing.assert_allclose(np.abs(body_vertices).max(0), [0.12, 0.09, 0.09], atol=1e-6)
+    radius, half_length = thr["size"][:2]
+    assert (radius, half_length) == pytest.approx((0.09, 0.12))
+    np.testing.assert_allclose(np.abs(rot @ [0.0, 0.0, 1.0]), [1.0, 0.0, 0.0], atol=1e-6)
 
 
 # ============================================================================ frames
@@ -268,13 +230,14 @@ def check_rrd_matches_record(path, record, geoms):
     assert trail.shape == (n, 2, 3)
     np.testing.assert_array_equal(trail[1:, 0], pos[:-1].astype(np.float32))
     np.testing.assert_array_equal(trail[:, 1], pos.astype(np.float32))
-    # The hull mesh and the fins.
+    # The hull, fins and thrusters as rerun shapes of the MuJoCo sizes.
+    shape_keys = {"ellipsoid": "Ellipsoids3D:half_sizes", "box": "Boxes3D:half_sizes",
+                  "cylinder": "Cylinders3D:radii"}  # fmt: skip
     for geom in geoms:
         entry = data[f"/world/vehicle/{geom['name']}"]
-        mesh = meshes.geom_mesh(geom)
-        np.testing.assert_array_equal(
-            np.array(entry["static"]["Mesh3D:vertex_positions"]), mesh.vertices.astype(np.float32)
-        )
+        stored = np.array(entry["static"][shape_keys[geom["type"]]]).reshape(-1)
+        expected = geom["size"][:1] if geom["type"] == "cylinder" else geom["size"][:3]
+        np.testing.assert_allclose(stored, expected, rtol=1e-6)
         if geom["fin"] is None:
             assert not entry["rows"]
             continue
@@ -296,7 +259,7 @@ def test_rrd_round_trip_of_a_synthetic_record(tmp_path, infante_geoms):
     assert len(reader.blueprints()) == 1, "the default blueprint is stored in the file"
     data = check_rrd_matches_record(path, record, infante_geoms)
     hull = data["/world/vehicle/hull"]["static"]
-    assert hull["Mesh3D:albedo_factor"] == [rr.components.AlbedoFactor(
+    assert hull["Ellipsoids3D:colors"] == [rr.components.Color(
         [round(255 * c) for c in (*HULL_RGB, 1.0)]).as_arrow_array().to_pylist()[0]]  # fmt: skip
     # Path following: desired path (static, from path_*), moving target, derived errors.
     path_pts = np.column_stack([record[c] for c in rs.PATH])
