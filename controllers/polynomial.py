@@ -509,7 +509,12 @@ class Polynomial:
             keys = tuple(-uniq[:, i] for i in reversed(range(uniq.shape[1])))
             order = np.lexsort(keys + (uniq.sum(axis=1),))
             exps, cs = uniq[order], summed[order]
-        exps = np.ascontiguousarray(exps)
+        self._freeze(exps, cs)
+
+    def _freeze(self, exponents: np.ndarray, coefs: np.ndarray) -> None:
+        """Store canonical terms read-only (the object is immutable from here on)."""
+        exps = np.ascontiguousarray(exponents, dtype=np.int64)
+        cs = np.array(coefs, dtype=float)
         exps.setflags(write=False)
         cs.setflags(write=False)
         object.__setattr__(self, "exponents", exps)
@@ -524,14 +529,7 @@ class Polynomial:
     def _canonical(cls, exponents: np.ndarray, coefs: np.ndarray) -> Polynomial:
         """Internal: terms already distinct, non-zero, finite and in canonical order."""
         self = object.__new__(cls)
-        exps = np.ascontiguousarray(exponents, dtype=np.int64)
-        cs = np.array(coefs, dtype=float)
-        exps.setflags(write=False)
-        cs.setflags(write=False)
-        object.__setattr__(self, "exponents", exps)
-        object.__setattr__(self, "coefs", cs)
-        object.__setattr__(self, "_max_power", int(exps.max()) if exps.size else 0)
-        object.__setattr__(self, "_cols", np.arange(exps.shape[1]))
+        self._freeze(exponents, coefs)
         return self
 
     @classmethod

@@ -177,11 +177,12 @@ def test_unknown_names_suggest_nearest(text, message):
         ("[run]\nduration_s = 0\n", r"duration_s = 0.0: expected > 0 s"),
         (
             "[run]\ntimestep_s = 0.01\ncontrol_period_s = 0.025\n",
-            r"control_period_s = 0.025: expected an integer multiple \(>= 1\) of timestep_s = 0.01",
+            r"\[run\] control_period_s = 0.025 is not an integer multiple of the physics "
+            r"timestep_s = 0.01",
         ),
         (
             "[run]\ntimestep_s = 0.01\ncontrol_period_s = 0.005\n",
-            r"control_period_s = 0.005: expected an integer multiple",
+            r"\[run\] control_period_s = 0.005 is not an integer multiple",
         ),
         ("[run]\nseed = -1\n", r"seed = -1: expected an integer >= 0"),
         ("[run]\nseed = 1.5\n", r"seed = 1.5: expected an integer >= 0"),

@@ -82,6 +82,7 @@ from auvsim.physics.noise import (
     band_limited_white_noise,
     spawn_rngs,
 )
+from auvsim.physics.simulator import control_substeps
 from auvsim.scenarios.tomlconfig import (
     Section,
     check_keys,
@@ -304,14 +305,10 @@ def parse_run(source: str, table) -> RunConfig:
     d = RunConfig()
     timestep = s.positive("timestep_s", d.timestep_s, " s")
     period = s.positive("control_period_s", d.control_period_s, " s")
-    ratio = period / timestep
-    n = round(ratio)
-    if n < 1 or abs(ratio - n) > 1e-9 * max(1.0, ratio):
-        raise ConfigError(
-            f"{s.where('control_period_s')} = {period!r}: expected an integer multiple "
-            f"(>= 1) of timestep_s = {timestep!r} s (ratio {ratio:.6g}); e.g. "
-            f"{max(1, n) * timestep:g} s"
-        )
+    try:
+        control_substeps(period, timestep)
+    except ConfigError as exc:
+        raise ConfigError(f"{source}: [run] {exc}") from exc
     return RunConfig(
         duration_s=s.positive("duration_s", d.duration_s, " s"),
         speed_m_s=s.positive("speed_m_s", d.speed_m_s, " m/s"),
