@@ -1,0 +1,109 @@
+"""Cost of the hydrodynamics callback against the bare MuJoCo step, measured in the same run
+on the same model (machines here are noisy; only ratios are meaningful). Printed, never
+asserted."""
+
+from __future__ import annotations
+
+import time
+
+import mujoco
+
+from auvsim.physics import hydrodynamics
+from auvsim.physics.simulator import Simulator, passive_callback
+
+
+def best_time_s(function, repeats: int) -> float:
+    """Best of ``repeats`` wall-clock timings of ``function()`` [s]."""
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        function()
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
+def seconds_per_step(sim: Simulator, installed, steps: int, repeats: int) -> float:
+    """Best per-step time [s] of ``steps`` bare ``mj_step`` calls inside ``installed()``."""
+    model, data = sim.model, sim.data
+    snapshot = mujoco.MjData(model)
+    mujoco.mj_copyData(snapshot, model, data)
+
+    def go():
+        mujoco.mj_copyData(data, model, snapshot)
+        with installed():
+            for _ in range(steps):
+                mujoco.mj_step(model, data)
+
+    cost = best_time_s(go, repeats) / steps
+    mujoco.mj_copyData(data, model, snapshot)
+    return cost
+
+
+def step_costs(steps: int = 5000, repeats: int = 5) -> dict:
+    """Per-step cost [s]: bare step, and the step with each hydrodynamics backend."""
+    costs = {"bare": float("inf")}
+    for backend in ("python", "native"):
+        sim = Simulator(backend=backend)
+        sim.reset(nu=(2, 0, 0, 0, 0, 0.01), thrust_n=400)
+        sim.set_command(0.05, 0.02, 400)
+        bare = seconds_per_step(sim, lambda: passive_callback(None), steps, repeats)
+        costs["bare"] = min(costs["bare"], bare)
+        costs[backend] = seconds_per_step(sim, sim.hydrodynamics_installed, steps, repeats)
+        costs[f"{backend}_sim"] = sim
+    return costs
+
+
+def callback_profile(sim: Simulator, calls: int = 20000, repeats: int = 5) -> dict[str, float]:
+    """Per-call cost [s] of the callback and of its parts."""
+    model, data = sim.model, sim.data
+    mujoco.mj_forward(model, data)
+    params = sim.params
+    rot = data.xmat[sim._body].tolist()
+    nu = [2.0, 0.01, 0.0, 0.0, 0.0, 0.01]
+    args = (params, nu, rot[6:9], 0.05, 0.02, 400.0, [0.0, 0.0, 0.0])
+
+    def loop(function):
+        def go():
+            for _ in range(calls):
+                function()
+
+        return go
+
+    def whole():
+        sim._callback(model, data)
+
+    def read_state():
+        data.xmat[sim._body].tolist()
+        data.qvel[0:6].tolist()
+
+    parts = {
+        "whole callback": whole,
+        "read state (xmat, qvel)": read_state,
+        "hydrodynamic_wrench": lambda: hydrodynamics.hydrodynamic_wrench(params, nu, 0.05, 0.02),
+        "solver_wrench_from_state": lambda: hydrodynamics.solver_wrench_from_state(*args),
+    }
+    return {name: best_time_s(loop(f), repeats) / calls for name, f in parts.items()}
+
+
+def print_report(steps: int = 5000, repeats: int = 5) -> None:
+    """Print the step costs of each backend, their ratios to the bare step and the Python
+    callback's per-call profile."""
+    costs = step_costs(steps, repeats)
+    sim = costs["python_sim"]
+    calls = 4 if sim.model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4 else 1
+    integrator = mujoco.mjtIntegrator(sim.model.opt.integrator).name
+    bare = costs["bare"]
+    print(
+        f"integrator {integrator}, {calls} callback call(s) per step, {steps} steps, "
+        f"best of {repeats}"
+    )
+    print(f"bare mj_step (no callback)         {bare * 1e6:9.2f} us/step")
+    for backend in ("native", "python"):
+        cost = costs[backend]
+        print(
+            f"mj_step + {backend:6s} hydrodynamics   {cost * 1e6:9.2f} us/step   "
+            f"ratio {cost / bare:6.2f}  (goal <= 2.5)"
+        )
+    print("python callback profile (per call):")
+    for name, cost in callback_profile(sim, repeats=repeats).items():
+        print(f"  {name:28s} {cost * 1e6:8.2f} us")
