@@ -146,28 +146,30 @@ def _timed(function) -> float:
     return time.perf_counter() - start
 
 
+def _print_table(header: str, rows: list[dict], columns: list[tuple[str, str]]) -> None:
+    """One row per order: ``columns`` (key, format) then the warm time's growth ratio."""
+    print(header)
+    previous = None
+    for row in rows:
+        ratio = "" if previous is None else f"{row['warm_s'] / previous:8.2f}"
+        print("  " + "  ".join(format(row[key], fmt) for key, fmt in columns) + f"     {ratio}")
+        previous = row["warm_s"]
+
+
 def print_report(params) -> None:
     """Run every case and print times and growth ratios."""
     print(f"import sympy (fresh interpreter): {sympy_import_s():.3f} s (not in 'cold' below)")
     print("steering, 3 states (goals: q=2 cold < 0.5 s, q=7 < 1 s)")
-    print("   q    cold [s]    warm [s]   cache hit [s]   warm ratio q/q-1")
-    previous = None
-    for row in steering_times(params):
-        ratio = "" if previous is None else f"{row['warm_s'] / previous:8.2f}"
-        print(
-            f"  {row['order']:2d}  {row['cold_s']:10.4f}  {row['warm_s']:10.4f}  "
-            f"{row['cache_hit_s']:12.4f}     {ratio}"
-        )
-        previous = row["warm_s"]
+    _print_table(
+        "   q    cold [s]    warm [s]   cache hit [s]   warm ratio q/q-1",
+        steering_times(params),
+        [("order", "2d"), ("cold_s", "10.4f"), ("warm_s", "10.4f"), ("cache_hit_s", "12.4f")],
+    )
     for n in (6, 12):
         goal = " (goal: q=7 < 5 s)" if n == 12 else ""
         print(f"random polynomial plant, {n} states, 2 inputs, gamma = 2 gamma_min{goal}")
-        print("   q   unknowns V[q+1]    cold [s]    warm [s]   warm ratio q/q-1")
-        previous = None
-        for row in random_times(n):
-            ratio = "" if previous is None else f"{row['warm_s'] / previous:8.2f}"
-            print(
-                f"  {row['order']:2d}  {row['unknowns']:14d}  {row['cold_s']:10.4f}  "
-                f"{row['warm_s']:10.4f}     {ratio}"
-            )
-            previous = row["warm_s"]
+        _print_table(
+            "   q   unknowns V[q+1]    cold [s]    warm [s]   warm ratio q/q-1",
+            random_times(n),
+            [("order", "2d"), ("unknowns", "14d"), ("cold_s", "10.4f"), ("warm_s", "10.4f")],
+        )

@@ -93,7 +93,8 @@ def controllers_for(
         return steering, depth_law
     if config.kind == "nhsf":
         steering = synthesised("steering", params, order=config.order, **design)
-        return steering, synthesised("diving", params, order=config.order, **design) if depth else None
+        diving = synthesised("diving", params, order=config.order, **design) if depth else None
+        return steering, diving
     if config.kind == "linear":
         law = synthesised("steering", params, order=1, **design)
         steering = LinearStateFeedback(-np.asarray(law.synthesis.linear_gain), limit)
