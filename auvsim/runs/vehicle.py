@@ -1,13 +1,13 @@
 """The simulated INFANTE as a MAVLink vehicle: it flies its own NHSF autopilot with
 Serret–Frenet guidance, one control step at a time, commanded by ground stations.
 
-:class:`SimulatedVehicle` is the closed loop of :func:`auvsim.runs.loop.run_closed_loop` cut into
-steps, plus the vehicle logic MAVLink needs: arming,
-modes (:mod:`telemetry.mavlink_identity`), setpoints, a mission turned into a
-:class:`controllers.waypoint_path.WaypointPath`, and parameters that re-synthesise the
-laws. :func:`run_vehicle` paces it against the wall clock (``speed_factor`` times real
-time) and serves a :class:`telemetry.mavlink_vehicle.VehicleEndpoint` every control step,
-until stopped; the record is saved whatever ends it (:class:`auvsim.runs.record.RecordedRun`).
+:class:`SimulatedVehicle` is the closed loop of :func:`auvsim.runs.loop.run_closed_loop`
+cut into steps, plus the vehicle logic MAVLink needs: arming, modes
+(:mod:`telemetry.mavlink_identity`), setpoints, a mission turned into a
+:class:`controllers.waypoint_path.WaypointPath`, and parameters that re-synthesise the laws.
+:func:`run_vehicle` paces it against the wall clock (``speed_factor`` times real time) and
+serves a :class:`telemetry.mavlink_vehicle.VehicleEndpoint` every control step, until
+stopped; the record is saved whatever ends it (:class:`auvsim.runs.record.RecordedRun`).
 
 Per control step (``sim.control_period_s``), armed:
 
