@@ -221,6 +221,7 @@ class VehicleEndpoint:
     def send(self, msg, peer=None) -> None:
         """Send a message to one peer address, or to every live peer (``None``)."""
         data = bytes(msg.pack(self.encoder))
+        self.encoder.seq = (self.encoder.seq + 1) % 256  # as MAVLink.send does; pack does not
         self._log(data)
         addresses = [peer] if peer is not None else self._addresses()
         for address in addresses:

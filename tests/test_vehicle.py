@@ -128,6 +128,13 @@ def test_identity_messages_and_water_pressure_at_depth():
         assert (home.latitude, home.longitude) == (386916000, -92160000)
         status = gcs.wait("SYS_STATUS")
         assert status.onboard_control_sensors_health & M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+        # one sequence number per frame: a ground station counts no link loss on loopback
+        seqs = [gcs.wait("ATTITUDE").get_seq()]
+        while len(seqs) < 60:
+            msg = gcs.conn.recv_match(blocking=True, timeout=WAIT_S)
+            if msg is not None and msg.get_srcSystem() == 1:
+                seqs.append(msg.get_seq())
+        assert np.all(np.diff(seqs) % 256 == 1), seqs
         pressure = gcs.wait("SCALED_PRESSURE")
         depth = gcs.wait("LOCAL_POSITION_NED").z
         assert pressure.press_abs == pytest.approx(water_pressure_pa(depth) / 100, abs=0.05)
