@@ -101,6 +101,7 @@ class _Peer:
     last_heard_s: float
     system_id: int = 0
     component_id: int = 0
+    valid: bool = False  # sent at least one good frame: a ground station, not noise
 
 
 @dataclass
@@ -188,7 +189,7 @@ class VehicleEndpoint:
         self.intervals_s: dict[int, float | None] = dict(DEFAULT_STREAMS)
         self._next_due: dict[int, float] = {}
         self.peers: dict[tuple, _Peer] = {}
-        self._tlog = open(tlog_path, "ab") if tlog_path is not None else None  # noqa: SIM115
+        self._tlog = open(tlog_path, "wb") if tlog_path is not None else None  # noqa: SIM115
         self._row: Mapping[str, float] | None = None
         self._t_s = 0.0
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -229,7 +230,13 @@ class VehicleEndpoint:
 
     def _addresses(self) -> list:
         now = self.clock()
-        live = [a for a, p in self.peers.items() if now - p.last_heard_s <= self.peer_timeout_s]
+        for address in [a for a, p in self.peers.items() if now - p.last_heard_s > 60.0]:
+            del self.peers[address]  # silent for a minute: forget it (and its parser)
+        live = [
+            a
+            for a, p in self.peers.items()
+            if p.valid and now - p.last_heard_s <= self.peer_timeout_s
+        ]
         if self._target is not None and self._target not in live:
             live.append(self._target)
         return live
@@ -274,6 +281,7 @@ class VehicleEndpoint:
                 self.stats.by_type[kind] = self.stats.by_type.get(kind, 0) + 1
                 self._log(bytes(msg.get_msgbuf()))
                 peer.system_id, peer.component_id = msg.get_srcSystem(), msg.get_srcComponent()
+                peer.valid = True
                 out.append((address, msg))
             if parser.buf_len() > 0:
                 self.stats.bad_frames += 1  # a truncated frame at the end of the datagram

@@ -245,6 +245,9 @@ def test_parameters_list_set_and_the_synthesis_refusal():
         assert float(text.text.split()[-1]) > 0.0005  # gamma_min of the W_su = 5 design
         gcs.mav.param_request_read_send(1, 1, b"NHSF_GAMMA", -1)
         assert gcs.wait("PARAM_VALUE", lambda m: m.param_id == "NHSF_GAMMA").param_value == 1.0
+        gcs.mav.param_set_send(1, 1, b"SR_TELEM_HZ", 2.0, M.MAV_PARAM_TYPE_REAL32)
+        assert gcs.wait("PARAM_VALUE", lambda m: m.param_id == "SR_TELEM_HZ").param_value == 2.0
+        assert box.endpoint.interval_s(M.MAVLINK_MSG_ID_ATTITUDE) == 0.5
         assert gcs.command(M.MAV_CMD_CONDITION_YAW, 30) == 0
         wait_sim(box, box.vehicle.state.time_s + 5.0)
         gcs.close()

@@ -412,3 +412,11 @@ def test_float_mission_items_in_the_amsl_frame_are_accepted_too():
     got = [waypoint_ned_m(i, ORIGIN) for i in proto.items]
     # float32 degrees near 38.7 N resolve 2^-18 deg ~ 0.4 m: the reason MISSION_ITEM_INT exists
     assert got == [pytest.approx(p, abs=1.0) for p in SQUARE]
+
+
+def test_command_int_carries_params_5_to_7_in_x_y_z():
+    long = M.MAVLink_command_long_message(1, 1, 115, 0, 1, 2, 3, 4, 5, 6, 7)
+    short = M.MAVLink_command_int_message(1, 1, 0, 115, 0, 0, 1, 2, 3, 4, 5, 6, 7)
+    assert (
+        cmds.command_params(wire(long)) == cmds.command_params(wire(short)) == [1, 2, 3, 4, 5, 6, 7]
+    )

@@ -260,6 +260,8 @@ class SimulatedVehicle:
         self.depth_setpoint_m = float(self.state.position_ned_m[2])
 
     def start_mission(self, first: int, last: int) -> cmds.Refusal | None:
+        """Fly items ``first..last`` (``last`` 0: to the end) from here; None or a Refusal
+        (no mission, items out of range, disarmed, no path through the points)."""
         items = self.mission.items
         if not items:
             return cmds.Refusal(mavlink.MAV_RESULT_DENIED, "no mission uploaded")
