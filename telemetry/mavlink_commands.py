@@ -26,6 +26,8 @@ GET_HOME_POSITION (410)        :class:`Request     (never)
                                Message`
 MISSION_START (300)            :class:`Start       first/last not whole numbers >= 0
                                Mission`            (the vehicle refuses an empty mission)
+DO_SET_MISSION_CURRENT (224)   :class:`SetMission  seq not a whole number >= 0 (the vehicle
+                               Current`            refuses one past the mission's end)
 anything else                  --                  MAV_RESULT_UNSUPPORTED
 =============================  ==================  ==========================================
 
@@ -92,6 +94,11 @@ class StartMission:
 
 
 @dataclass(frozen=True)
+class SetMissionCurrent:
+    seq: int
+
+
+@dataclass(frozen=True)
 class Refusal:
     result: int
     reason: str
@@ -99,7 +106,7 @@ class Refusal:
 
 Request = (
     Arm | SetMode | SetHeading | SetSpeed | SetDepth | SetMessageInterval | RequestMessage
-    | StartMission
+    | StartMission | SetMissionCurrent
 )  # fmt: skip
 
 DEFAULT_SPEED_RANGE_M_S = (1.0, 3.0)
@@ -202,6 +209,10 @@ def decode_command(
         if not (_whole(p[0]) and _whole(p[1]) and p[0] >= 0 and p[1] >= 0):
             return _denied("MISSION_START: first/last items must be whole numbers >= 0")
         return StartMission(int(p[0]), int(p[1]))
+    if command == mavlink.MAV_CMD_DO_SET_MISSION_CURRENT:
+        if not (_whole(p[0]) and p[0] >= 0):
+            return _denied(f"DO_SET_MISSION_CURRENT seq {p[0]:g}: expected a whole number >= 0")
+        return SetMissionCurrent(int(p[0]))
     name = getattr(mavlink.enums["MAV_CMD"].get(command), "name", str(command))
     return Refusal(mavlink.MAV_RESULT_UNSUPPORTED, f"command {name} unsupported")
 

@@ -68,6 +68,7 @@ DEFAULT_STREAMS: dict[int, float | None] = {
 }
 REQUESTABLE = (*DEFAULT_STREAMS, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
 PEER_TIMEOUT_S = 10.0
+MAX_DATAGRAMS_PER_SERVICE = 500
 _RECV_BYTES = 65535
 #: Seconds from the Unix epoch to the MAVLink signing epoch (2015-01-01).
 SIGNING_EPOCH_S = 1420070400
@@ -253,10 +254,13 @@ class VehicleEndpoint:
         return peer
 
     def receive(self) -> list[tuple[tuple, object]]:
-        """``(address, message)`` of every frame waiting, decoded and signature-checked."""
+        """``(address, message)`` of the frames waiting (at most
+        :data:`MAX_DATAGRAMS_PER_SERVICE` datagrams), decoded and signature-checked."""
         out = []
         now = self.clock()
-        while select.select([self.sock], [], [], 0.0)[0]:
+        for _ in range(MAX_DATAGRAMS_PER_SERVICE):  # a flood cannot stall the control loop
+            if not select.select([self.sock], [], [], 0.0)[0]:
+                break
             try:
                 data, address = self.sock.recvfrom(_RECV_BYTES)
             except (BlockingIOError, ConnectionRefusedError):

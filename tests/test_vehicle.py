@@ -298,6 +298,8 @@ def test_mission_upload_download_refusal_and_flight_through_every_waypoint():
         deep = [item_from_ned_m(k, p, origin) for k, p in enumerate([(50, 0, 10), (90, 0, 300)])]
         assert upload(gcs, deep) == M.MAV_MISSION_INVALID_PARAM7
         assert len(download(gcs)) == 3  # the accepted mission is still there
+        assert gcs.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 3) == M.MAV_RESULT_DENIED
+        assert gcs.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 0) == M.MAV_RESULT_ACCEPTED
         assert gcs.command(M.MAV_CMD_MISSION_START, 0, 0, use_int=True) == 0
         reached = []
         while len(reached) < 3 and (m := gcs.wait("MISSION_ITEM_REACHED", timeout_s=20)):

@@ -292,6 +292,7 @@ def decode(command, *params):
         (M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, (1,), cmds.RequestMessage(148)),
         (M.MAV_CMD_GET_HOME_POSITION, (), cmds.RequestMessage(M.MAVLINK_MSG_ID_HOME_POSITION)),
         (M.MAV_CMD_MISSION_START, (0, 0), cmds.StartMission(0, 0)),
+        (M.MAV_CMD_DO_SET_MISSION_CURRENT, (2,), cmds.SetMissionCurrent(2)),
     ],
 )
 def test_commands_decode_to_requests(command, params, expected):
@@ -321,6 +322,7 @@ def test_commands_decode_to_requests(command, params, expected):
         (M.MAV_CMD_SET_MESSAGE_INTERVAL, (30, -5)),
         (M.MAV_CMD_REQUEST_MESSAGE, (999,)),
         (M.MAV_CMD_MISSION_START, (-1, 0)),
+        (M.MAV_CMD_DO_SET_MISSION_CURRENT, (1.5,)),
     ],
 )
 def test_out_of_range_commands_are_denied_with_a_reason(command, params):

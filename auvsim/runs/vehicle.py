@@ -369,6 +369,16 @@ class SimulatedVehicle:
             return None
         if isinstance(request, cmds.StartMission):
             return self.start_mission(request.first, request.last)
+        if isinstance(request, cmds.SetMissionCurrent):
+            if request.seq >= len(self.mission.items):
+                return cmds.Refusal(
+                    mavlink.MAV_RESULT_DENIED,
+                    f"item {request.seq} not in 0..{len(self.mission.items) - 1}",
+                )
+            self.mission.current_seq = request.seq
+            if self._run is not None:
+                return self.start_mission(request.seq, 0)
+            return None
         return cmds.Refusal(mavlink.MAV_RESULT_UNSUPPORTED, f"{type(request).__name__}")
 
     def _guided(self) -> None:
