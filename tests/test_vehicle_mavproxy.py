@@ -27,7 +27,9 @@ MAVPROXY = shutil.which("mavproxy.py") or shutil.which("mavproxy")
 WAYPOINTS_NED_M = [(100.0, 0.0, 6.0), (100.0, 100.0, 10.0), (0.0, 100.0, 6.0)]
 WP_RADIUS_M = 5.0  # the vehicle's default acceptance radius (parameter WP_RADIUS_M)
 
-pytestmark = pytest.mark.skipif(MAVPROXY is None, reason="MAVProxy is not installed")
+needs_mavproxy = pytest.mark.skipif(
+    MAVPROXY is None, reason="MAVProxy is not installed (pip install -e '.[test]')"
+)
 
 
 class Lines:
@@ -70,6 +72,7 @@ class Lines:
         return self.proc.returncode
 
 
+@needs_mavproxy
 def test_mavproxy_flies_a_three_waypoint_mission(tmp_path):
     mission = tmp_path / "square.waypoints"
     items = [item_from_ned_m(k, p, DEFAULT_ORIGIN) for k, p in enumerate(WAYPOINTS_NED_M)]
@@ -123,3 +126,22 @@ def test_mavproxy_flies_a_three_waypoint_mission(tmp_path):
     reached = [e["seq"] for e in record.metadata["events"] if e["event"] == "reached"]
     assert reached == [0, 1, 2]
     assert (tmp_path / "out" / "vehicle.tlog").stat().st_size > 0
+
+
+def test_ctrl_c_stops_the_vehicle_and_saves_its_record(tmp_path):
+    out = tmp_path / "out"
+    vehicle = Lines(
+        [sys.executable, "-m", "auvsim", "vehicle", "--mavlink", "udpin:127.0.0.1:0",
+         "--speed-factor", "20", "--out", str(out)],
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )  # fmt: skip
+    try:
+        vehicle.expect(r"Ctrl-C to stop", 60)
+        time.sleep(1.0)  # let it fly ~20 s of simulated time
+    finally:
+        code = vehicle.stop(signal.SIGINT)
+    assert code == 0
+    vehicle.expect(r"stopped \(SIGINT\) after", 10)
+    record = RunRecord.load(out / "vehicle.npz")
+    assert record.metadata["outcome"] == "completed" and record.metadata["stopped"] == "signal"
+    assert record["t_s"][-1] > 1.0 and (out / "vehicle.tlog").exists()
