@@ -2,7 +2,7 @@
 ``auvsim vehicle``: detects a submarine, downloads the parameters, uploads a three-waypoint
 mission with ``wp load``, arms, starts it with ``mode AUTO``; the vehicle, stopped with
 SIGTERM, saves a record that passes within ``WP_RADIUS_M`` (5 m) of every waypoint.
-Loopback only; the vehicle runs at 50x real time."""
+Loopback only; the vehicle runs at 80x real time."""
 
 from __future__ import annotations
 
@@ -19,6 +19,7 @@ import time
 import numpy as np
 import pytest
 
+from telemetry import mavlink_identity as ident
 from telemetry.mavlink_mission import item_from_ned_m, wpl_text
 from telemetry.mavlink_sink import DEFAULT_ORIGIN
 from telemetry.record import RunRecord
@@ -80,7 +81,7 @@ def test_mavproxy_flies_a_three_waypoint_mission(tmp_path):
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     vehicle = Lines(
         [sys.executable, "-m", "auvsim", "vehicle", "--mavlink", "udpin:127.0.0.1:0",
-         "--speed-factor", "50", "--disarmed", "--depth", "6", "--out", str(tmp_path / "out")],
+         "--speed-factor", "80", "--disarmed", "--depth", "6", "--out", str(tmp_path / "out")],
         env=env,
     )  # fmt: skip
     mavproxy = None
@@ -107,10 +108,9 @@ def test_mavproxy_flies_a_three_waypoint_mission(tmp_path):
         mavproxy.expect(r"MISSION_ACK: TYPE_MISSION: ACCEPTED", 30)
         send("arm throttle")
         mavproxy.expect(r"COMPONENT_ARM_DISARM: ACCEPTED", 20)
-        send("mode AUTO")
-        mavproxy.expect(r"Mode AUTO", 20)
+        send("mode AUTO")  # MAVProxy maps AUTO to custom mode 3 (MISSION) for a submarine
+        mavproxy.expect(r"DO_SET_MODE: ACCEPTED", 20)
         mavproxy.expect(r"mission complete", 60)  # the vehicle's STATUSTEXT
-        mavproxy.expect(r"Mode ALT_HOLD", 20)  # HOLD after the mission
         send("exit")
     finally:
         if mavproxy is not None:
@@ -125,6 +125,8 @@ def test_mavproxy_flies_a_three_waypoint_mission(tmp_path):
     assert max(closest) < WP_RADIUS_M
     reached = [e["seq"] for e in record.metadata["events"] if e["event"] == "reached"]
     assert reached == [0, 1, 2]
+    modes = set(record["mode"].tolist())
+    assert {ident.MODE_MISSION, ident.MODE_HOLD} <= modes and record["mode"][-1] == ident.MODE_HOLD
     assert (tmp_path / "out" / "vehicle.tlog").stat().st_size > 0
 
 
