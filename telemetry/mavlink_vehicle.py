@@ -16,10 +16,12 @@ SERVO_OUTPUT_RAW, SCALED_PRESSURE at ``telemetry_rate_hz`` (field mapping of
 :mod:`telemetry.mavlink_sink`). Replies go to the ground station that asked; telemetry
 to every ground station heard from in the last ``peer_timeout_s``.
 
-URLs: ``udpin:HOST:PORT`` listens (ground stations connect to it, any number; e.g.
-``mavproxy.py --master udpout:HOST:PORT``); ``udpout:HOST:PORT`` sends to a ground station
-listening there (QGroundControl and MAVProxy listen on 127.0.0.1:14550 by default) and
-answers it and anyone else who writes to the vehicle's socket.
+URLs (:func:`parse_endpoint_url`): ``udpin:HOST:PORT`` listens (ground stations connect to
+it, any number; e.g. ``mavproxy.py --master udpout:HOST:PORT``); ``udpout:HOST:PORT`` sends
+to a ground station listening there (QGroundControl listens on 127.0.0.1:14550 by default)
+and answers it and anyone else who writes to the vehicle's socket; ``tcpin:HOST:PORT`` is a
+TCP server for any number of ground stations (``mavproxy.py --master tcp:HOST:PORT``, a
+QGroundControl TCP link). Give HOST as 127.0.0.1 to listen on loopback only.
 
 Signing (``signing_key``, 32 bytes; :func:`signing_key_from_passphrase` gives MAVProxy's
 ``signing setup PASSPHRASE`` key): outgoing frames are signed, and incoming frames that
@@ -68,10 +70,31 @@ DEFAULT_STREAMS: dict[int, float | None] = {
 }
 REQUESTABLE = (*DEFAULT_STREAMS, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
 PEER_TIMEOUT_S = 10.0
+TCP_SEND_TIMEOUT_S = 0.5
 MAX_DATAGRAMS_PER_SERVICE = 500
 _RECV_BYTES = 65535
 #: Seconds from the Unix epoch to the MAVLink signing epoch (2015-01-01).
 SIGNING_EPOCH_S = 1420070400
+
+
+def parse_endpoint_url(url: str) -> MavlinkUrl:
+    """``udpin:HOST:PORT``, ``udpout:HOST:PORT`` or ``tcpin:HOST:PORT`` (PORT 0 with
+    udpin/tcpin: an ephemeral port); :class:`MavlinkUrlError` names the accepted forms."""
+    text = str(url)
+    scheme, _, rest = text.partition(":")
+    if scheme in ("udpin", "udpout", "tcpin"):
+        host, _, port = rest.rpartition(":")
+        if port == "0" and scheme != "udpout" and host:
+            return MavlinkUrl(scheme, host, 0)
+        try:
+            parsed = parse_url(f"udpin:{rest}")  # the HOST:PORT checks of the other links
+            return MavlinkUrl(scheme, parsed.host, parsed.port)
+        except MavlinkUrlError:
+            pass
+    raise MavlinkUrlError(
+        f"MAVLink url = {url!r}: the vehicle endpoint takes udpin:HOST:PORT (listen), "
+        "udpout:HOST:PORT (send to a ground station) or tcpin:HOST:PORT (TCP server)"
+    )
 
 
 def signing_key_from_passphrase(passphrase: str) -> bytes:
@@ -103,6 +126,7 @@ class _Peer:
     system_id: int = 0
     component_id: int = 0
     valid: bool = False  # sent at least one good frame: a ground station, not noise
+    conn: socket.socket | None = None  # tcpin: the accepted connection
 
 
 @dataclass
@@ -159,15 +183,7 @@ class VehicleEndpoint:
         peer_timeout_s: float = PEER_TIMEOUT_S,
         clock: Callable[[], float] = time.monotonic,
     ):
-        ephemeral = str(url).startswith("udpin:") and str(url).endswith(":0")
-        self.url = parse_url(str(url)[:-1] + "1" if ephemeral else url)
-        if ephemeral:  # udpin:HOST:0 binds an ephemeral port (tests)
-            self.url = MavlinkUrl("udpin", self.url.host, 0)
-        if self.url.scheme not in ("udpin", "udpout"):
-            raise MavlinkUrlError(
-                f"MAVLink url = {url!r}: the vehicle endpoint takes udpin:HOST:PORT (listen) "
-                "or udpout:HOST:PORT (send to a ground station)"
-            )
+        self.url = parse_endpoint_url(url)
         if signing_key is not None and len(signing_key) != 32:
             raise ValueError(f"signing_key: expected 32 bytes, got {len(signing_key)}")
         self.vehicle, self.params, self.mission = vehicle, params, mission
@@ -193,12 +209,19 @@ class VehicleEndpoint:
         self._tlog = open(tlog_path, "wb") if tlog_path is not None else None  # noqa: SIM115
         self._row: Mapping[str, float] | None = None
         self._t_s = 0.0
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._target = None
+        if self.url.scheme == "tcpin":
+            self.sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            self.sock.bind((self.url.host, self.url.port))
+            self.sock.listen(8)
+        else:
+            self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         if self.url.scheme == "udpin":
             self.sock.bind((self.url.host, self.url.port))
-        else:
+        elif self.url.scheme == "udpout":
             self._target = (socket.gethostbyname(self.url.host), self.url.port)
+            # replies come back to this ephemeral port; loopback only for a loopback target
             self.sock.bind(("127.0.0.1" if self._target[0].startswith("127.") else "", 0))
         self.sock.setblocking(False)
 
@@ -209,6 +232,13 @@ class VehicleEndpoint:
 
     # ------------------------------------------------------------------ sending
     def _write(self, data: bytes, address) -> None:
+        peer = self.peers.get(address)
+        if peer is not None and peer.conn is not None:  # a TCP ground station
+            try:
+                peer.conn.sendall(data)  # blocking, bounded by TCP_SEND_TIMEOUT_S
+            except OSError:
+                self._drop(address)  # gone or stuck: a partial frame would corrupt it
+            return
         try:
             self.sock.sendto(data, address)
         except (BlockingIOError, ConnectionRefusedError):
@@ -231,31 +261,39 @@ class VehicleEndpoint:
 
     def _addresses(self) -> list:
         now = self.clock()
-        for address in [a for a, p in self.peers.items() if now - p.last_heard_s > 60.0]:
-            del self.peers[address]  # silent for a minute: forget it (and its parser)
+        for address, peer in list(self.peers.items()):
+            if peer.conn is None and now - peer.last_heard_s > 60.0:
+                del self.peers[address]  # silent for a minute: forget it (and its parser)
         live = [
             a
             for a, p in self.peers.items()
-            if p.valid and now - p.last_heard_s <= self.peer_timeout_s
+            if p.conn is not None or (p.valid and now - p.last_heard_s <= self.peer_timeout_s)
         ]
         if self._target is not None and self._target not in live:
             live.append(self._target)
         return live
 
     # ------------------------------------------------------------------ receiving
-    def _peer(self, address, now_s) -> _Peer:
+    def _peer(self, address, now_s, conn=None) -> _Peer:
         peer = self.peers.get(address)
         if peer is None:
             parser = mavlink.MAVLink(None, self.system_id, self.component_id)
             parser.robust_parsing = True
             parser.signing = self.signing
-            peer = self.peers[address] = _Peer(address, parser, now_s)
+            peer = self.peers[address] = _Peer(address, parser, now_s, conn=conn)
         peer.last_heard_s = now_s
         return peer
 
+    def _drop(self, address) -> None:
+        peer = self.peers.pop(address, None)
+        if peer is not None and peer.conn is not None:
+            peer.conn.close()
+
     def receive(self) -> list[tuple[tuple, object]]:
         """``(address, message)`` of the frames waiting (at most
-        :data:`MAX_DATAGRAMS_PER_SERVICE` datagrams), decoded and signature-checked."""
+        :data:`MAX_DATAGRAMS_PER_SERVICE` reads), decoded and signature-checked."""
+        if self.url.scheme == "tcpin":
+            return self._receive_tcp()
         out = []
         now = self.clock()
         for _ in range(MAX_DATAGRAMS_PER_SERVICE):  # a flood cannot stall the control loop
@@ -271,24 +309,58 @@ class VehicleEndpoint:
             parser = peer.parser  # each datagram holds whole frames: drop any leftover
             parser.buf, parser.buf_index = bytearray(), 0
             parser.expected_length = mavlink.HEADER_LEN_V1 + 2
-            rejects_before = self.signing.reject_count + self.signing.badsig_count
-            messages = parser.parse_buffer(data) or []
-            rejected = self.signing.reject_count + self.signing.badsig_count - rejects_before
-            self.stats.signature_rejects += rejected
-            for msg in messages:
-                if msg.get_type() == "BAD_DATA":
-                    if "signature" not in str(getattr(msg, "reason", "")).lower():
-                        self.stats.bad_frames += 1
-                    continue
-                self.stats.frames_received += 1
-                kind = msg.get_type()
-                self.stats.by_type[kind] = self.stats.by_type.get(kind, 0) + 1
-                self._log(bytes(msg.get_msgbuf()))
-                peer.system_id, peer.component_id = msg.get_srcSystem(), msg.get_srcComponent()
-                peer.valid = True
-                out.append((address, msg))
+            out += self._parse(peer, data)
             if parser.buf_len() > 0:
                 self.stats.bad_frames += 1  # a truncated frame at the end of the datagram
+        return out
+
+    def _receive_tcp(self) -> list:
+        """Accept new TCP ground stations, read the connected ones (a byte stream: frames
+        may span reads, so each connection keeps its parser's buffer)."""
+        now = self.clock()
+        while select.select([self.sock], [], [], 0.0)[0]:
+            try:
+                conn, addr = self.sock.accept()
+            except OSError:
+                break
+            conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            conn.settimeout(TCP_SEND_TIMEOUT_S)
+            self._peer(("tcp", *addr), now, conn=conn).valid = True
+        out = []
+        for address, peer in list(self.peers.items()):
+            for _ in range(MAX_DATAGRAMS_PER_SERVICE):
+                if not select.select([peer.conn], [], [], 0.0)[0]:
+                    break
+                try:
+                    data = peer.conn.recv(_RECV_BYTES)
+                except OSError:
+                    data = b""
+                if not data:  # closed by the ground station
+                    self._drop(address)
+                    break
+                peer.last_heard_s = now
+                out += self._parse(peer, data)
+        return out
+
+    def _parse(self, peer: _Peer, data: bytes) -> list:
+        """Decode ``data`` with the peer's parser; count bad frames and signature rejects."""
+        rejects_before = self.signing.reject_count + self.signing.badsig_count
+        messages = peer.parser.parse_buffer(data) or []
+        rejected = self.signing.reject_count + self.signing.badsig_count - rejects_before
+        self.stats.signature_rejects += rejected
+        out = []
+        for msg in messages:
+            if msg.get_type() == "BAD_DATA":
+                if "signature" not in str(getattr(msg, "reason", "")).lower():
+                    self.stats.bad_frames += 1
+                continue
+            self.stats.frames_received += 1
+            kind = msg.get_type()
+            self.stats.by_type[kind] = self.stats.by_type.get(kind, 0) + 1
+            self._log(bytes(msg.get_msgbuf()))
+            peer.system_id, peer.component_id = msg.get_srcSystem(), msg.get_srcComponent()
+            peer.valid = True
+            out.append((peer.address, msg))
         return out
 
     # ------------------------------------------------------------------ dispatch
@@ -441,6 +513,8 @@ class VehicleEndpoint:
         self._send_due(now)
 
     def close(self) -> None:
+        for address in list(self.peers):
+            self._drop(address)
         self.sock.close()
         if self._tlog is not None:
             self._tlog.close()

@@ -35,13 +35,14 @@ CUSTOM = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
 
 
 @contextmanager
-def flying(tmp_path=None, speed_factor=SPEED_FACTOR, vehicle_kw=None, **endpoint_kw):
+def flying(tmp_path=None, speed_factor=SPEED_FACTOR, vehicle_kw=None, url="udpin:127.0.0.1:0",
+           **endpoint_kw):  # fmt: skip
     """A vehicle flying in a thread; yields a namespace with ``port``, ``vehicle``,
     ``endpoint`` and, after the block, ``record``."""
     vehicle = SimulatedVehicle(start_position_ned_m=(0.0, 0.0, 10.0), **(vehicle_kw or {}))
     if tmp_path is not None:
         endpoint_kw.setdefault("tlog_path", tmp_path / "vehicle.tlog")
-    endpoint = vehicle_endpoint(vehicle, "udpin:127.0.0.1:0", **endpoint_kw)
+    endpoint = vehicle_endpoint(vehicle, url, **endpoint_kw)
     stop = threading.Event()
     box = SimpleNamespace(vehicle=vehicle, endpoint=endpoint, port=endpoint.port, record=None)
 
@@ -68,9 +69,9 @@ def flying(tmp_path=None, speed_factor=SPEED_FACTOR, vehicle_kw=None, **endpoint
 class Gcs:
     """A pymavlink ground station talking to the vehicle's UDP port."""
 
-    def __init__(self, port, system_id=255, key=None):
+    def __init__(self, port, system_id=255, key=None, scheme="udpout"):
         self.conn = mavutil.mavlink_connection(
-            f"udpout:127.0.0.1:{port}", source_system=system_id, source_component=190
+            f"{scheme}:127.0.0.1:{port}", source_system=system_id, source_component=190
         )
         if key is not None:
             self.conn.setup_signing(key, sign_outgoing=True)
@@ -385,6 +386,22 @@ def test_garbage_truncated_frames_half_uploads_and_two_ground_stations(tmp_path)
     assert "type : 12" in out and "type : 6" in out  # the vehicle's and the GCS' heartbeats
 
 
+def test_tcp_ground_stations_connect_command_and_leave():
+    with flying(url="tcpin:127.0.0.1:0") as box:
+        first, second = Gcs(box.port, scheme="tcp"), Gcs(box.port, 254, scheme="tcp")
+        for gcs in (first, second):
+            assert gcs.wait("HEARTBEAT", lambda m: m.type == M.MAV_TYPE_SUBMARINE) is not None
+        assert first.command(M.MAV_CMD_CONDITION_YAW, 45) == M.MAV_RESULT_ACCEPTED
+        second.mav.param_request_read_send(1, 1, b"GUID_XI_M", -1)
+        assert second.wait("PARAM_VALUE", lambda m: m.param_id == "GUID_XI_M").param_value == 10
+        first.close()  # one leaves; the vehicle and the other go on
+        wait_sim(box, box.vehicle.state.time_s + 2.0)
+        assert second.command(M.MAV_CMD_CONDITION_YAW, 60) == M.MAV_RESULT_ACCEPTED
+        assert len(box.endpoint.peers) == 1
+        second.close()
+    assert box.vehicle.yaw_setpoint_rad == pytest.approx(math.radians(60))
+
+
 # ----------------------------------------------------------------------------- command line
 def test_vehicle_command_flies_a_qgc_plan_as_planned(tmp_path, capsys):
     from auvsim.cli.main import main
@@ -422,7 +439,8 @@ def test_vehicle_command_flies_a_qgc_plan_as_planned(tmp_path, capsys):
     "argv, message",
     [
         (["--mavlink", "tcp:127.0.0.1:5760"], "udpin:HOST:PORT"),
-        (["--mavlink", "udpin:nonsense"], "accepted forms"),
+        (["--mavlink", "udpin:nonsense"], "tcpin:HOST:PORT (TCP server)"),
+        (["--mavlink", "udpout:127.0.0.1:0"], "udpout:HOST:PORT"),
         (["--speed-factor", "0"], "--speed-factor"),
         (["--system-id", "300"], "--system-id 300"),
     ],

@@ -33,8 +33,9 @@ def register(subparsers) -> None:
         "--mavlink",
         metavar="URL",
         default=DEFAULT_URL,
-        help=f"udpout:HOST:PORT (to a ground station; default {DEFAULT_URL}, where QGC and "
-        "MAVProxy listen) or udpin:HOST:PORT (listen for any number of ground stations)",
+        help=f"udpout:HOST:PORT (to a ground station; {DEFAULT_URL} is where QGroundControl "
+        "listens), udpin:HOST:PORT or tcpin:HOST:PORT (listen for any number of ground "
+        "stations)",
     )
     parser.add_argument(
         "--speed-factor", type=positive_float, default=1.0,
