@@ -4,6 +4,10 @@
  * Python functions on random states and tests/test_reference.py against an independent
  * integration. Configuration is global, like MuJoCo's callbacks: auvsim_configure()
  * before stepping. Body frame FRD, world NED, SI units.
+ *
+ * The fleet entry points (auvsim_fleet_configure, auvsim_fleet_passive) apply the same
+ * per-body force code to N independent free bodies of one model, each with its own
+ * parameters, current and disturbance wrench (auvsim/fleet/native.py).
  */
 #include <math.h>
 #include <string.h>
@@ -20,10 +24,13 @@ enum {
   N_COEFFICIENTS
 };
 
+/* All doubles, no padding: the fleet passes an (N, AUVSIM_PARAMS_DOUBLES) array of them. */
 typedef struct {
   double c[N_COEFFICIENTS];
   double mass, inertia[3], total[6], weight, buoyancy, r_cb[3];
 } Params;
+
+int auvsim_params_doubles(void) { return (int)(sizeof(Params) / sizeof(double)); }
 
 typedef struct {
   Params p;
@@ -60,10 +67,9 @@ void auvsim_set_external(const double* wrench) {
 }
 
 /* nu[6] body velocity, down[3] NED down axis in body, current_b[3]; out[6] solver wrench. */
-void auvsim_solver_wrench(const double* nu, const double* down, double rudder, double stern,
-                          double thrust, const double* current_b, const double* external,
-                          double* out) {
-  const Params* P = &config.p;
+static void solver_wrench(const Params* P, const double* nu, const double* down, double rudder,
+                          double stern, double thrust, const double* current_b,
+                          const double* external, double* out) {
   const double* c = P->c;
   const double m = P->mass, ix = P->inertia[0], iy = P->inertia[1], iz = P->inertia[2];
   double u = nu[0], v = nu[1], w = nu[2], p = nu[3], q = nu[4], r = nu[5];
@@ -102,22 +108,86 @@ void auvsim_solver_wrench(const double* nu, const double* down, double rudder, d
   }
 }
 
-void auvsim_passive(const mjModel* m, mjData* d) {
-  if (m != config.model) return;
-  const mjtNum* R = d->xmat + 9 * config.body;  /* body FRD -> NED, row-major */
-  const mjtNum* qv = d->qvel + config.qvel_adr;
-  const double* cn = config.current_ned;
+void auvsim_solver_wrench(const double* nu, const double* down, double rudder, double stern,
+                          double thrust, const double* current_b, const double* external,
+                          double* out) {
+  solver_wrench(&config.p, nu, down, rudder, stern, thrust, current_b, external, out);
+}
+
+/* The solver wrench of one free body into qfrc_passive; R = its xmat (FRD -> NED), qv its
+ * qvel, act its (rudder, stern, thrust) activations. Returns 0 if the wrench is not finite
+ * or beyond `limit` (nothing is then applied), 1 otherwise. */
+static int apply_body(const Params* P, const mjtNum* R, const mjtNum* qv, double rudder,
+                      double stern, double thrust, const double* cn, const double* external,
+                      double limit, mjtNum* f) {
   double nu[6], current_b[3], down[3] = {R[6], R[7], R[8]}, out[6];
   for (int i = 0; i < 3; i++) {
     nu[i] = R[i] * qv[0] + R[3 + i] * qv[1] + R[6 + i] * qv[2];
     current_b[i] = R[i] * cn[0] + R[3 + i] * cn[1] + R[6 + i] * cn[2];
     nu[3 + i] = qv[3 + i];
   }
-  auvsim_solver_wrench(nu, down, d->act[config.act_adr[0]], d->act[config.act_adr[1]],
-                       d->act[config.act_adr[2]], current_b, config.external, out);
-  mjtNum* f = d->qfrc_passive + config.qvel_adr;
+  solver_wrench(P, nu, down, rudder, stern, thrust, current_b, external, out);
+  if (limit > 0) {
+    for (int i = 0; i < 6; i++)
+      if (!(fabs(out[i]) <= limit)) return 0;  /* also catches NaN */
+  }
   for (int i = 0; i < 3; i++) {
     f[i] += R[3 * i] * out[0] + R[3 * i + 1] * out[1] + R[3 * i + 2] * out[2];
     f[3 + i] += out[3 + i];
+  }
+  return 1;
+}
+
+void auvsim_passive(const mjModel* m, mjData* d) {
+  if (m != config.model) return;
+  const int* a = config.act_adr;
+  apply_body(&config.p, d->xmat + 9 * config.body, d->qvel + config.qvel_adr, d->act[a[0]],
+             d->act[a[1]], d->act[a[2]], config.current_ned, config.external, 0.0,
+             d->qfrc_passive + config.qvel_adr);
+}
+
+/* ---------------------------------------------------------------- fleet: N bodies */
+typedef struct {
+  const mjModel* model;
+  int n;
+  const Params* params;     /* n */
+  const int* body;          /* n: body id */
+  const int* qvel_adr;      /* n: first dof of the free joint */
+  const int* act_adr;       /* 3n: rudder, stern, thrust activation addresses */
+  const double* current;    /* 3n: NED current [m/s] */
+  const double* external;   /* 6n: body-frame disturbance wrench [N, N m] */
+  int* active;              /* n: 1 = apply forces; set to 0 here when a wrench blows up */
+  double limit;             /* |solver wrench| bound [N, N m] beyond which a body diverged */
+} Fleet;
+
+static Fleet fleet;
+
+/* Arrays are borrowed, not copied: the caller keeps them alive and may change their
+ * contents between steps (external wrench, active flags). */
+void auvsim_fleet_configure(const mjModel* model, int n, const double* params, const int* body,
+                            const int* qvel_adr, const int* act_adr, const double* current,
+                            const double* external, int* active, double limit) {
+  fleet.model = model;
+  fleet.n = n;
+  fleet.params = (const Params*)params;
+  fleet.body = body;
+  fleet.qvel_adr = qvel_adr;
+  fleet.act_adr = act_adr;
+  fleet.current = current;
+  fleet.external = external;
+  fleet.active = active;
+  fleet.limit = limit;
+}
+
+void auvsim_fleet_passive(const mjModel* m, mjData* d) {
+  if (m != fleet.model) return;
+  for (int k = 0; k < fleet.n; k++) {
+    if (!fleet.active[k]) continue;
+    const int* a = fleet.act_adr + 3 * k;
+    int adr = fleet.qvel_adr[k];
+    if (!apply_body(fleet.params + k, d->xmat + 9 * fleet.body[k], d->qvel + adr,
+                    d->act[a[0]], d->act[a[1]], d->act[a[2]], fleet.current + 3 * k,
+                    fleet.external + 6 * k, fleet.limit, d->qfrc_passive + adr))
+      fleet.active[k] = 0;
   }
 }

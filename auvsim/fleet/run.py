@@ -1,0 +1,267 @@
+"""The steering closed loop (paper §5.1) for N vehicles per step.
+
+Same data flow and order of operations as :func:`auvsim.runner.run_steering`, with every
+quantity an array over vehicles: state -> reference -> law (all N at once) -> servo
+commands -> physics (one ``mj_step`` for all N) -> metrics. Metrics are accumulated as the
+run goes (a 600 s run of 1000 vehicles keeps no trajectory unless ``record=True``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from auvsim import frames
+from auvsim.errors import ConfigError
+from auvsim.fleet.control import PolynomialLaws, SpeedHolds
+from auvsim.fleet.physics import FleetSimulator
+from auvsim.runner import STEERING_CHANNELS, trim_thrust_n
+from auvsim.scenario import Scenario
+from auvsim.vehicle import Vehicle, VehicleParams
+from controllers.angles import wrap_angle
+from telemetry.record import Recorder, RunRecord
+
+#: Per-run result columns of :func:`run_fleet`, beside the sampled parameters.
+METRICS = (
+    "yaw_mse_rad2",
+    "rudder_max_deg",
+    "saturation_time_s",
+    "settling_time_s",
+    "attenuation_max",
+    "diverged",
+    "diverged_at_s",
+)
+
+
+@dataclass(frozen=True)
+class VehicleSetup:
+    """One vehicle of a fleet run.
+
+    Attributes
+    ----------
+    params : VehicleParams
+        The plant (e.g. perturbed coefficients).
+    controller : NHSFController or LinearStateFeedback
+        The rudder law (designed on whatever model the study says, usually the nominal).
+    noise_seed : int
+        Seed of the scenario's w1/w2 streams (:meth:`DisturbanceConfig.make_noises`).
+    speed_m_s : float
+        Surge speed held [m/s]; the vehicle starts at it with the trim thrust.
+    current_ned_m_s : tuple of 3 float
+        Constant current, NED [m/s].
+    position_ned_m : tuple of 3 float
+        Initial position [m].
+    yaw_rad : float
+        Initial heading [rad].
+    wsu : float
+        W_su of the penalty in the attenuation ratio (eq. 8).
+    """
+
+    params: VehicleParams
+    controller: object
+    noise_seed: int = 0
+    speed_m_s: float = 2.0
+    current_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    position_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    yaw_rad: float = 0.0
+    wsu: float = 1.0
+
+
+@dataclass
+class FleetResult:
+    """Per-vehicle metrics (arrays of N, :data:`METRICS`) and, with ``record=True``, the
+    :class:`RunRecord` of each vehicle (channels :data:`auvsim.runner.STEERING_CHANNELS`)."""
+
+    metrics: dict[str, np.ndarray]
+    records: list[RunRecord] | None = None
+    physics_steps: int = 0
+    extra: dict = field(default_factory=dict)
+
+
+def run_fleet(
+    setups: Sequence[VehicleSetup],
+    scenario: Scenario,
+    vehicle: Vehicle,
+    *,
+    record: bool = False,
+    settle_band_fraction: float = 0.05,
+) -> FleetResult:
+    """Run the scenario's steering experiment for every vehicle of ``setups`` together.
+
+    Parameters
+    ----------
+    setups : sequence of VehicleSetup
+        One per vehicle (N >= 1).
+    scenario : Scenario
+        Timing, reference and disturbance shared by all (``[run]`` speed and seed are
+        replaced by each setup's).
+    vehicle : Vehicle
+        Rigid body and servos of every vehicle.
+    record : bool
+        Keep each vehicle's full record (memory: N x steps x 20 doubles).
+    settle_band_fraction : float
+        Settling band per reference step: ``fraction * |step|`` [rad].
+
+    Returns
+    -------
+    FleetResult
+        ``yaw_mse_rad2`` (true yaw, wrapped, mean over samples, as
+        :func:`auvsim.analysis.yaw_mse`), ``rudder_max_deg`` (actual fin), time the rudder
+        command sat at its limit [s], settling time (worst reference step; ``inf`` if a
+        step never settles) [s], max of R_a(t) (eq. 32), and whether/when it diverged.
+        Metrics of a diverged vehicle are NaN.
+    """
+    n = len(setups)
+    if n < 1:
+        raise ConfigError("run_fleet: expected at least one vehicle (N >= 1)")
+    run = scenario.run
+    dist = scenario.disturbance
+    c_s1, c_s2, c_s3 = dist.c_s1, dist.c_s2, dist.c_s3
+    speed = np.array([s.speed_m_s for s in setups], dtype=float)
+    sim = FleetSimulator(
+        vehicle,
+        [s.params for s in setups],
+        timestep_s=run.timestep_s,
+        control_period_s=run.control_period_s,
+        current_ned_m_s=[s.current_ned_m_s for s in setups],
+    )
+    laws = PolynomialLaws([s.controller for s in setups])
+    trim = np.array([trim_thrust_n(s.params, s.speed_m_s) for s in setups])
+    holds = SpeedHolds(speed, trim)
+    steps = round(run.duration_s / sim.control_period_s)
+    dt = sim.control_period_s
+
+    quat = np.array([frames.quat_from_euler(0.0, 0.0, s.yaw_rad) for s in setups])
+    qvel = np.array(
+        [
+            frames.qvel_from_body_velocity(
+                (s.speed_m_s, 0, 0, 0, 0, 0), frames.rotation_from_euler(0.0, 0.0, s.yaw_rad)
+            )
+            for s in setups
+        ]
+    )
+    act = np.column_stack([np.zeros(n), np.zeros(n), trim])
+    sim.reset(
+        position_ned_m=[s.position_ned_m for s in setups], quat_wxyz=quat, nu_world=qvel, act=act
+    )
+
+    # Noise: each vehicle's held samples, precomputed; all share the hold time.
+    noises = [dist.make_noises(int(s.noise_seed)) for s in setups]
+    count = int(np.floor((steps + 1) * dt / dist.sample_time_s)) + 2
+    w1_table = np.array([np.zeros(count) if a is None else a.samples(count) for a, _ in noises])
+    w2_table = np.array([np.zeros(count) if b is None else b.samples(count) for _, b in noises])
+    clock = next((x for pair in noises for x in pair if x is not None), None)
+
+    wsu = np.array([s.wsu for s in setups], dtype=float)
+    sq_err = np.zeros(n)
+    rudder_peak = np.zeros(n)
+    saturated = np.zeros(n)
+    num = np.zeros(n)
+    den = np.zeros(n)
+    ratio_max = np.full(n, -np.inf)
+    prev_p2 = prev_w2 = None
+    settle_worst = np.zeros(n)
+    seg_start, seg_band, last_out = 0.0, None, None
+    prev_ref = None
+    t_prev_ref_end = 0.0
+    recorders = [Recorder(STEERING_CHANNELS) for _ in range(n)] if record else None
+    alive = np.ones(n, dtype=bool)
+
+    def close_segment(t_end_s: float) -> None:
+        nonlocal settle_worst
+        settle = np.where(np.isnan(last_out), 0.0, last_out + dt - seg_start)
+        settle = np.where(last_out >= t_end_s, np.inf, settle)  # outside at the last sample
+        settle_worst = np.maximum(settle_worst, settle)
+
+    state = sim.state()
+    yaw0 = np.array([s.yaw_rad for s in setups])
+    t_prev = 0.0
+    for k in range(steps + 1):
+        t_s = state.time_s
+        yaw_desired = scenario.reference.desired_yaw_rad(t_s)
+        if clock is None:
+            w1 = w2 = np.zeros(n)
+        else:
+            i = int(clock.index(t_s))
+            w1, w2 = w1_table[:, i], w2_table[:, i]
+        yaw = state.euler_rad[:, 2]
+        v, r = state.nu[:, 1], state.nu[:, 5]
+        yaw_measured = yaw + c_s3 * w2
+        x = np.column_stack([v, r, wrap_angle(yaw_measured - yaw_desired)])
+        rudder_cmd = laws(x)
+        thrust_cmd = holds(state.nu[:, 0])
+        # metrics (true yaw error, actual rudder)
+        e = wrap_angle(yaw - yaw_desired)
+        rudder = state.actuators[:, 0]
+        sq_err += e * e
+        np.maximum(rudder_peak, np.abs(rudder), out=rudder_peak)
+        saturated += np.abs(rudder_cmd) >= laws.limit_rad
+        p2 = v * v + r * r + e * e + (wsu * rudder) ** 2
+        w2sum = w1 * w1 + w2 * w2
+        if prev_p2 is not None:
+            num += 0.5 * (t_s - t_prev) * (prev_p2 + p2)
+            den += 0.5 * (t_s - t_prev) * (prev_w2 + w2sum)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                ratio_max = np.where(den > 0, np.fmax(ratio_max, num / den), ratio_max)
+        prev_p2, prev_w2, t_prev = p2, w2sum, t_s
+        if prev_ref is None or yaw_desired != prev_ref:
+            if prev_ref is not None:
+                close_segment(t_prev_ref_end)
+            start_yaw = yaw0 if prev_ref is None else np.full(n, prev_ref)
+            seg_band = settle_band_fraction * np.abs(wrap_angle(yaw_desired - start_yaw))
+            seg_start, last_out, prev_ref = t_s, np.full(n, np.nan), yaw_desired
+        last_out = np.where(np.abs(e) > seg_band, t_s, last_out)
+        t_prev_ref_end = t_s
+        if recorders is not None:
+            pos, eul, nu, acts = state.position_ned_m, state.euler_rad, state.nu, state.actuators
+            for j in np.flatnonzero(alive):
+                recorders[j].append(
+                    t_s,
+                    [*pos[j], *eul[j], *nu[j], *acts[j], yaw_desired, yaw_measured[j],
+                     rudder_cmd[j], thrust_cmd[j], w1[j], w2[j]],
+                )  # fmt: skip
+        if k == steps:
+            break
+        sim.ctrl[:, 0] = rudder_cmd
+        sim.ctrl[:, 1] = 0.0
+        sim.ctrl[:, 2] = thrust_cmd
+        sim.external[:, 1] = c_s1 * w1
+        sim.external[:, 5] = c_s2 * w1
+        newly = sim.step()
+        alive &= ~newly
+        state = sim.state()
+    close_segment(t_prev_ref_end)
+
+    samples = steps + 1
+    dead = sim.diverged
+    metrics = {
+        "yaw_mse_rad2": sq_err / samples,
+        "rudder_max_deg": np.degrees(rudder_peak),
+        "saturation_time_s": saturated * dt,
+        "settling_time_s": settle_worst,
+        "attenuation_max": np.where(np.isfinite(ratio_max), ratio_max, np.nan),
+    }
+    for name in metrics:
+        metrics[name] = np.where(dead, np.nan, metrics[name])
+    metrics["diverged"] = dead.copy()
+    metrics["diverged_at_s"] = sim.diverged_at_s.copy()
+    records = None
+    if recorders is not None:
+        records = []
+        for j, rec in enumerate(recorders):
+            outcome = f"diverged at t = {sim.diverged_at_s[j]:.1f} s" if dead[j] else "completed"
+            meta = {"kind": "steering", "fleet_index": j, "outcome": outcome,
+                    "speed_m_s": float(speed[j]), "duration_s": run.duration_s}  # fmt: skip
+            records.append(rec.to_record(meta))
+    return FleetResult(metrics, records, physics_steps=steps * sim.substeps * n)
+
+
+def nominal_setups(scenario: Scenario, vehicle: Vehicle, controller, seeds) -> list[VehicleSetup]:
+    """One setup per noise seed on the nominal plant with ``controller`` (the old campaign)."""
+    wsu = float(scenario.controller.wsu)
+    return [
+        VehicleSetup(vehicle.params, controller, int(seed), scenario.run.speed_m_s, wsu=wsu)
+        for seed in seeds
+    ]

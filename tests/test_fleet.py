@@ -1,0 +1,119 @@
+"""Fleets: N vehicles per step give what N single runs give (issue 13).
+
+The reference is the single-vehicle pipeline (``experiments.run_scenario`` ->
+``runner.run_steering`` -> ``Simulator``), an independent implementation of the loop:
+its own model (site-transmission actuators, visual geoms, sensors), its own callback
+configuration and scalar (not vectorised) law evaluation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from auvsim import analysis, experiments
+from auvsim.errors import SimulationDiverged
+from auvsim.fleet.control import PolynomialLaws
+from auvsim.fleet.run import VehicleSetup, nominal_setups, run_fleet
+from auvsim.scenario import load_scenario, with_duration
+from auvsim.vehicle import Vehicle, load_vehicle
+
+CHANNELS = ("north_m", "east_m", "yaw_rad", "u_m_s", "v_m_s", "r_rad_s", "rudder_rad",
+            "thrust_n", "rudder_cmd_rad", "thrust_cmd_n", "w1", "w2")  # fmt: skip
+TOL = 1e-9  # float tolerance on a 60 s run (measured differences are ~1e-15)
+
+
+@pytest.fixture(scope="module")
+def setting():
+    scenario = with_duration(load_scenario("steering"), 60.0)
+    vehicle = load_vehicle()
+    controller = experiments.steering_controller(scenario.controller, vehicle, 2.0)
+    return scenario, vehicle, controller
+
+
+def _single(scenario, vehicle, controller, seed, params=None):
+    plant = vehicle if params is None else Vehicle(vehicle.model, params, vehicle.path)
+    return experiments.run_scenario(scenario, seed=seed, vehicle=plant, controller=controller)
+
+
+def _assert_same(record, single):
+    assert len(record["t_s"]) == len(single["t_s"])
+    np.testing.assert_allclose(record["t_s"], single["t_s"], rtol=0, atol=1e-12)
+    for name in CHANNELS:
+        np.testing.assert_allclose(record[name], single[name], rtol=0, atol=TOL, err_msg=name)
+
+
+def test_a_batch_of_one_is_the_single_run(setting):
+    scenario, vehicle, controller = setting
+    result = run_fleet(nominal_setups(scenario, vehicle, controller, [3]), scenario, vehicle,
+                       record=True)  # fmt: skip
+    single = _single(scenario, vehicle, controller, 3)
+    _assert_same(result.records[0], single)
+    # and the metrics are those of the campaign's definitions on the single record
+    m = result.metrics
+    assert m["yaw_mse_rad2"][0] == pytest.approx(
+        analysis.yaw_mse(single["yaw_rad"], single["yaw_desired_rad"]), rel=1e-12
+    )
+    assert m["rudder_max_deg"][0] == pytest.approx(
+        math.degrees(np.abs(single["rudder_rad"]).max()), rel=1e-12
+    )
+    ratio = experiments.attenuation(single, scenario.controller.wsu)
+    assert m["attenuation_max"][0] == pytest.approx(np.nanmax(ratio), rel=1e-9)
+    assert not m["diverged"][0]
+
+
+def test_a_batch_of_n_is_n_single_runs_with_their_own_parameters(setting):
+    scenario, vehicle, controller = setting
+    linear = experiments.steering_controller(replace(scenario.controller, kind="linear"),
+                                             vehicle, 2.0)  # fmt: skip
+    nominal = vehicle.params
+    plants = [
+        nominal,
+        nominal.with_coefficients(C_Nr=1.2 * nominal["C_Nr"], C_Yv=0.9 * nominal["C_Yv"]),
+        nominal.with_coefficients(m_minus_Y_vdot_kg=1.1 * nominal["m_minus_Y_vdot_kg"]),
+        nominal.with_coefficients(C_Ndr=0.8 * nominal["C_Ndr"]),
+    ]
+    laws = [controller, controller, linear, controller]
+    setups = [VehicleSetup(p, law, seed) for seed, (p, law) in enumerate(zip(plants, laws))]
+    result = run_fleet(setups, scenario, vehicle, record=True)
+    for k, setup in enumerate(setups):
+        single = _single(scenario, vehicle, setup.controller, setup.noise_seed, setup.params)
+        _assert_same(result.records[k], single)
+    # the perturbations matter: vehicles 0 and 1 (same law) do differ
+    assert abs(result.metrics["yaw_mse_rad2"][0] - result.metrics["yaw_mse_rad2"][1]) > 1e-5
+
+
+def test_a_diverging_vehicle_is_frozen_and_the_others_go_on(setting):
+    scenario, vehicle, controller = setting
+    # C_Xuu > 0: "drag" that pushes forward, u' ~ +u², a finite-time blow-up
+    bad = vehicle.params.with_coefficients(C_Xuu=300.0)
+    with pytest.raises(SimulationDiverged) as single_bad:
+        _single(scenario, vehicle, controller, 1, bad)
+    setups = [VehicleSetup(vehicle.params, controller, 0), VehicleSetup(bad, controller, 1),
+              VehicleSetup(vehicle.params, controller, 2)]  # fmt: skip
+    result = run_fleet(setups, scenario, vehicle, record=True)
+    m = result.metrics
+    assert m["diverged"].tolist() == [False, True, False]
+    assert m["diverged_at_s"][1] == pytest.approx(single_bad.value.time_s, abs=1e-9)
+    assert math.isnan(m["yaw_mse_rad2"][1]) and not math.isnan(m["yaw_mse_rad2"][2])
+    assert result.records[1].metadata["outcome"].startswith("diverged")
+    assert result.records[1]["t_s"][-1] == pytest.approx(single_bad.value.time_s, abs=1e-9)
+    for k in (0, 2):
+        _assert_same(result.records[k], _single(scenario, vehicle, controller, k))
+
+
+def test_vectorised_laws_equal_each_controller(setting):
+    scenario, vehicle, controller = setting
+    third = experiments.steering_controller(replace(scenario.controller, order=3), vehicle, 2.0)
+    linear = experiments.steering_controller(replace(scenario.controller, kind="linear"),
+                                             vehicle, 2.0)  # fmt: skip
+    controllers = [controller, third, linear] * 5
+    x = np.random.default_rng(0).normal(scale=[0.3, 0.1, 2.5], size=(15, 3))
+    x[0, 2] = 7.0  # beyond pi: the NHSF laws wrap it
+    x[1] = [5.0, 5.0, 0.0]  # saturates
+    got = PolynomialLaws(controllers)(x)
+    want = [c(0.0, row) for c, row in zip(controllers, x)]
+    np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-15)
