@@ -1,0 +1,193 @@
+/* Compiled twin of auvsim/hydrodynamics.py for MuJoCo's mjcb_passive.
+ *
+ * Same equations, same order of operations; tests/test_native.py checks it against the
+ * Python functions on random states and tests/test_reference.py against an independent
+ * integration. Configuration is global, like MuJoCo's callbacks: auvsim_configure()
+ * before stepping. Body frame FRD, world NED, SI units.
+ *
+ * The fleet entry points (auvsim_fleet_configure, auvsim_fleet_passive) apply the same
+ * per-body force code to N independent free bodies of one model, each with its own
+ * parameters, current and disturbance wrench (auvsim/fleet/native.py).
+ */
+#include <math.h>
+#include <string.h>
+#include <mujoco/mujoco.h>
+
+/* Coefficient indices: keep in the order of auvsim.physics.native_hydro.COEFFICIENT_ORDER. */
+enum {
+  C_Xuu, C_Xvv, C_Xww, C_Xrr, C_Xqq, C_Xdrdr, C_Xdsds,
+  C_Yv, C_Yr, C_Yvv, C_Yrr, C_Ydr,
+  C_Zw, C_Zq, C_Zww, C_Zqq, C_Zds,
+  C_Kp, C_Kpp,
+  C_Mw, C_Mq, C_Mww, C_Mqq, C_Mds,
+  C_Nv, C_Nr, C_Nvv, C_Nrr, C_Ndr,
+  N_COEFFICIENTS
+};
+
+/* All doubles, no padding: the fleet passes an (N, AUVSIM_PARAMS_DOUBLES) array of them. */
+typedef struct {
+  double c[N_COEFFICIENTS];
+  double mass, inertia[3], total[6], weight, buoyancy, r_cb[3];
+} Params;
+
+int auvsim_params_doubles(void) { return (int)(sizeof(Params) / sizeof(double)); }
+
+typedef struct {
+  Params p;
+  const mjModel* model;
+  int body, qvel_adr, act_adr[3];
+  double current_ned[3];
+  double external[6];
+} Config;
+
+static Config config;
+
+static double sgnsq(double x) { return x * fabs(x); }
+
+void auvsim_configure(const double* c, const double* rigid, const double* total,
+                      double weight, double buoyancy, const double* r_cb,
+                      const mjModel* model, int body, int qvel_adr, const int* act_adr,
+                      const double* current_ned) {
+  memcpy(config.p.c, c, sizeof(config.p.c));
+  config.p.mass = rigid[0];
+  memcpy(config.p.inertia, rigid + 3, 3 * sizeof(double));
+  memcpy(config.p.total, total, 6 * sizeof(double));
+  config.p.weight = weight;
+  config.p.buoyancy = buoyancy;
+  memcpy(config.p.r_cb, r_cb, 3 * sizeof(double));
+  config.model = model;
+  config.body = body;
+  config.qvel_adr = qvel_adr;
+  memcpy(config.act_adr, act_adr, 3 * sizeof(int));
+  memcpy(config.current_ned, current_ned, 3 * sizeof(double));
+}
+
+void auvsim_set_external(const double* wrench) {
+  memcpy(config.external, wrench, 6 * sizeof(double));
+}
+
+/* nu[6] body velocity, down[3] NED down axis in body, current_b[3]; out[6] solver wrench. */
+static void solver_wrench(const Params* P, const double* nu, const double* down, double rudder,
+                          double stern, double thrust, const double* current_b,
+                          const double* external, double* out) {
+  const double* c = P->c;
+  const double m = P->mass, ix = P->inertia[0], iy = P->inertia[1], iz = P->inertia[2];
+  double u = nu[0], v = nu[1], w = nu[2], p = nu[3], q = nu[4], r = nu[5];
+  double cu = current_b[0], cv = current_b[1], cw = current_b[2];
+  double ur = u - cu, vr = v - cv, wr = w - cw, uu = ur * ur;
+
+  double hydro[6];
+  hydro[0] = c[C_Xuu] * sgnsq(ur) + c[C_Xvv] * vr * vr + c[C_Xww] * wr * wr
+           + c[C_Xrr] * r * r + c[C_Xqq] * q * q
+           + uu * (c[C_Xdrdr] * rudder * rudder + c[C_Xdsds] * stern * stern);
+  hydro[1] = c[C_Yv] * ur * vr + (c[C_Yr] + m) * ur * r + c[C_Yvv] * sgnsq(vr)
+           + c[C_Yrr] * sgnsq(r) + c[C_Ydr] * uu * rudder;
+  hydro[2] = c[C_Zw] * ur * wr + (c[C_Zq] - m) * ur * q + c[C_Zww] * sgnsq(wr)
+           + c[C_Zqq] * sgnsq(q) + c[C_Zds] * uu * stern;
+  hydro[3] = c[C_Kp] * ur * p + c[C_Kpp] * sgnsq(p);
+  hydro[4] = c[C_Mw] * ur * wr + c[C_Mq] * ur * q + c[C_Mww] * sgnsq(wr)
+           + c[C_Mqq] * sgnsq(q) + c[C_Mds] * uu * stern;
+  hydro[5] = c[C_Nv] * ur * vr + c[C_Nr] * ur * r + c[C_Nvv] * sgnsq(vr)
+           + c[C_Nrr] * sgnsq(r) + c[C_Ndr] * uu * rudder;
+
+  double b = P->buoyancy, xb = P->r_cb[0], yb = P->r_cb[1], zb = P->r_cb[2];
+  double fx = -b * down[0], fy = -b * down[1], fz = -b * down[2];
+  double buoy[6] = {fx, fy, fz, yb * fz - zb * fy, zb * fx - xb * fz, xb * fy - yb * fx};
+
+  double cor[6] = {m * (q * w - r * v), m * (r * u - p * w), m * (p * v - q * u),
+                   (iz - iy) * q * r, (ix - iz) * r * p, (iy - ix) * p * q};
+  double rigid[6] = {m, m, m, ix, iy, iz};
+  double cdot[3] = {-(q * cw - r * cv), -(r * cu - p * cw), -(p * cv - q * cu)};
+
+  for (int i = 0; i < 6; i++) {
+    double tau = hydro[i] + buoy[i] - cor[i] + external[i];
+    if (i < 3) tau += P->weight * down[i] + (P->total[i] - rigid[i]) * cdot[i];
+    if (i == 0) tau += thrust;
+    double nu_dot = tau / P->total[i];
+    out[i] = rigid[i] * nu_dot + cor[i] - (i < 3 ? P->weight * down[i] : 0.0);
+  }
+}
+
+void auvsim_solver_wrench(const double* nu, const double* down, double rudder, double stern,
+                          double thrust, const double* current_b, const double* external,
+                          double* out) {
+  solver_wrench(&config.p, nu, down, rudder, stern, thrust, current_b, external, out);
+}
+
+/* The solver wrench of one free body into qfrc_passive; R = its xmat (FRD -> NED), qv its
+ * qvel, act its (rudder, stern, thrust) activations. Returns 0 if the wrench is not finite
+ * or beyond `limit` (nothing is then applied), 1 otherwise. */
+static int apply_body(const Params* P, const mjtNum* R, const mjtNum* qv, double rudder,
+                      double stern, double thrust, const double* cn, const double* external,
+                      double limit, mjtNum* f) {
+  double nu[6], current_b[3], down[3] = {R[6], R[7], R[8]}, out[6];
+  for (int i = 0; i < 3; i++) {
+    nu[i] = R[i] * qv[0] + R[3 + i] * qv[1] + R[6 + i] * qv[2];
+    current_b[i] = R[i] * cn[0] + R[3 + i] * cn[1] + R[6 + i] * cn[2];
+    nu[3 + i] = qv[3 + i];
+  }
+  solver_wrench(P, nu, down, rudder, stern, thrust, current_b, external, out);
+  if (limit > 0) {
+    for (int i = 0; i < 6; i++)
+      if (!(fabs(out[i]) <= limit)) return 0;  /* also catches NaN */
+  }
+  for (int i = 0; i < 3; i++) {
+    f[i] += R[3 * i] * out[0] + R[3 * i + 1] * out[1] + R[3 * i + 2] * out[2];
+    f[3 + i] += out[3 + i];
+  }
+  return 1;
+}
+
+void auvsim_passive(const mjModel* m, mjData* d) {
+  if (m != config.model) return;
+  const int* a = config.act_adr;
+  apply_body(&config.p, d->xmat + 9 * config.body, d->qvel + config.qvel_adr, d->act[a[0]],
+             d->act[a[1]], d->act[a[2]], config.current_ned, config.external, 0.0,
+             d->qfrc_passive + config.qvel_adr);
+}
+
+/* ---------------------------------------------------------------- fleet: N bodies */
+typedef struct {
+  const mjModel* model;
+  int n;
+  const Params* params;     /* n */
+  const int* body;          /* n: body id */
+  const int* qvel_adr;      /* n: first dof of the free joint */
+  const int* act_adr;       /* 3n: rudder, stern, thrust activation addresses */
+  const double* current;    /* 3n: NED current [m/s] */
+  const double* external;   /* 6n: body-frame disturbance wrench [N, N m] */
+  int* active;              /* n: 1 = apply forces; set to 0 here when a wrench blows up */
+  double limit;             /* |solver wrench| bound [N, N m] beyond which a body diverged */
+} Fleet;
+
+static Fleet fleet;
+
+/* Arrays are borrowed, not copied: the caller keeps them alive and may change their
+ * contents between steps (external wrench, active flags). */
+void auvsim_fleet_configure(const mjModel* model, int n, const double* params, const int* body,
+                            const int* qvel_adr, const int* act_adr, const double* current,
+                            const double* external, int* active, double limit) {
+  fleet.model = model;
+  fleet.n = n;
+  fleet.params = (const Params*)params;
+  fleet.body = body;
+  fleet.qvel_adr = qvel_adr;
+  fleet.act_adr = act_adr;
+  fleet.current = current;
+  fleet.external = external;
+  fleet.active = active;
+  fleet.limit = limit;
+}
+
+void auvsim_fleet_passive(const mjModel* m, mjData* d) {
+  if (m != fleet.model) return;
+  for (int k = 0; k < fleet.n; k++) {
+    if (!fleet.active[k]) continue;
+    const int* a = fleet.act_adr + 3 * k;
+    int adr = fleet.qvel_adr[k];
+    if (!apply_body(fleet.params + k, d->xmat + 9 * fleet.body[k], d->qvel + adr,
+                    d->act[a[0]], d->act[a[1]], d->act[a[2]], fleet.current + 3 * k,
+                    fleet.external + 6 * k, fleet.limit, d->qfrc_passive + adr))
+      fleet.active[k] = 0;
+  }
+}
