@@ -14,12 +14,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from auvsim import analysis, experiments
 from auvsim.errors import SimulationDiverged
-from auvsim.fleet.control import PolynomialLaws
-from auvsim.fleet.run import VehicleSetup, nominal_setups, run_fleet
-from auvsim.scenario import load_scenario, with_duration
-from auvsim.vehicle import Vehicle, load_vehicle
+from auvsim.experiments import analysis
+from auvsim.experiments import steering as experiments
+from auvsim.physics.vehicle import Vehicle, load_vehicle
+from auvsim.runs.fleet import VehicleSetup, nominal_setups, run_fleet
+from auvsim.runs.fleet_laws import PolynomialLaws
+from auvsim.scenarios.steering import load_scenario, with_duration
 
 CHANNELS = ("north_m", "east_m", "yaw_rad", "u_m_s", "v_m_s", "r_rad_s", "rudder_rad",
             "thrust_n", "rudder_cmd_rad", "thrust_cmd_n", "w1", "w2")  # fmt: skip

@@ -7,7 +7,7 @@
  *
  * The fleet entry points (auvsim_fleet_configure, auvsim_fleet_passive) apply the same
  * per-body force code to N independent free bodies of one model, each with its own
- * parameters, current and disturbance wrench (auvsim/fleet/native.py).
+ * parameters, current and disturbance wrench (auvsim/physics/fleet.py).
  */
 #include <math.h>
 #include <string.h>

@@ -8,7 +8,7 @@ one free body per vehicle with the vehicle's rigid-body inertia and the three se
 filters (rudder, stern plane, thrust) as zero-gain actuators on the free joint. (The single
 model's site transmissions would make every actuator's moment arm a dense row of the
 whole model, quadratic in N.) The hydrodynamic wrench is ``auvsim_fleet_passive`` in
-``auvsim/native/hydro.c``: the same per-body code as the single vehicle's callback, with
+``auvsim/physics/native/hydro.c``: the same per-body code as the single vehicle's callback, with
 per-vehicle parameters, current and disturbance wrench.
 
 A vehicle whose wrench leaves ``wrench_limit`` (or turns non-finite) is switched off by the
@@ -25,10 +25,10 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from auvsim import native_hydro
 from auvsim.errors import ConfigError
-from auvsim.simulator import control_substeps, passive_callback
-from auvsim.vehicle import ACTUATORS, Vehicle, VehicleParams
+from auvsim.physics import native_hydro
+from auvsim.physics.simulator import control_substeps, passive_callback
+from auvsim.physics.vehicle import ACTUATORS, Vehicle, VehicleParams
 
 #: Solver wrench bound [N, N m]: far beyond any physical load on INFANTE (thrust 1.5 kN),
 #: below where MuJoCo's own checks (|qacc| > 1e10) would reset the whole fleet.

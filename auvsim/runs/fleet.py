@@ -13,13 +13,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from auvsim import frames
+from auvsim.physics import frames
 from auvsim.errors import ConfigError
-from auvsim.fleet.control import PolynomialLaws, SpeedHolds
-from auvsim.fleet.physics import FleetSimulator
-from auvsim.runner import STEERING_CHANNELS, trim_thrust_n
-from auvsim.scenario import Scenario
-from auvsim.vehicle import Vehicle, VehicleParams
+from auvsim.runs.fleet_laws import PolynomialLaws, SpeedHolds
+from auvsim.physics.fleet import FleetSimulator
+from auvsim.runs.loop import STEERING_CHANNELS, trim_thrust_n
+from auvsim.scenarios.steering import Scenario
+from auvsim.physics.vehicle import Vehicle, VehicleParams
 from controllers.angles import wrap_angle
 from telemetry.record import Recorder, RunRecord
 
