@@ -1,6 +1,7 @@
 """``auvsim bench``: cost of the hydrodynamics callback against the bare MuJoCo step.
 
-``auvsim bench --synthesis`` times the NHSF synthesis instead (:mod:`auvsim.bench.synthesis`).
+``auvsim bench --synthesis`` times the NHSF synthesis instead (:mod:`auvsim.bench.synthesis`),
+``auvsim bench --fleet`` N vehicles per step (:mod:`auvsim.bench.fleet`).
 
 Both are measured in the same run on the same model (machines here are noisy); only
 ratios are meaningful. Printed, never asserted.
@@ -27,6 +28,11 @@ def register(subparsers) -> None:
     )
     parser.add_argument(
         "--rerun", action="store_true", help="cost of a rerun recording on a headless run"
+    )
+    parser.add_argument(
+        "--fleet",
+        action="store_true",
+        help="vehicle-steps/s for N = 1, 10, 100, 1000 vehicles per step beside bare stepping",
     )
     parser.set_defaults(func=_bench)
 
@@ -105,6 +111,11 @@ def callback_profile(sim: Simulator, calls: int = 20000, repeats: int = 5) -> di
 
 
 def _bench(args) -> int:
+    if args.fleet:
+        from auvsim.bench.fleet import print_report
+
+        print_report()
+        return 0
     if args.rerun:
         from auvsim.bench.rerun import print_report
 

@@ -196,16 +196,17 @@ class FleetSimulator:
         #: Time of the last good state of each diverged vehicle [s] (NaN otherwise).
         self.diverged_at_s = np.full(n, np.nan)
         self._frozen = (self.qpos.copy(), self.qvel.copy(), self.act.copy())
-
-    def _configure(self) -> None:
-        dp = ctypes.POINTER(ctypes.c_double)
-        ip = ctypes.POINTER(ctypes.c_int)
-        self._lib.auvsim_fleet_configure(
-            ctypes.c_void_p(self.model._address), self.n, self._params.ctypes.data_as(dp),
+        self._warnings = [d.warning[i] for i in range(len(d.warning))]
+        dp, ip = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int)
+        self._configure_args = (
+            ctypes.c_void_p(self.model._address), n, self._params.ctypes.data_as(dp),
             self._body.ctypes.data_as(ip), self._qvel_adr.ctypes.data_as(ip),
             self._act_adr.ctypes.data_as(ip), self.current_ned_m_s.ctypes.data_as(dp),
             self.external.ctypes.data_as(dp), self._active.ctypes.data_as(ip), self._limit,
         )  # fmt: skip
+
+    def _configure(self) -> None:
+        self._lib.auvsim_fleet_configure(*self._configure_args)
 
     def reset(self, *, position_ned_m, quat_wxyz, nu_world, act) -> None:
         """Time 0 and the given states (arrays of N rows); commands = actuator states.
@@ -238,7 +239,7 @@ class FleetSimulator:
         from scipy.spatial.transform import Rotation
 
         rot = self.xmat
-        euler = Rotation.from_matrix(rot).as_euler("ZYX")[:, ::-1]
+        euler = Rotation.from_matrix(rot, assume_valid=True).as_euler("ZYX")[:, ::-1]
         linear = np.einsum("kji,kj->ki", rot, self.qvel[:, :3])
         return FleetState(
             time_s=float(self.data.time),
@@ -260,8 +261,8 @@ class FleetSimulator:
         self._configure()
         with passive_callback(self._callback):
             mujoco.mj_step(self.model, d, nstep=self.substeps)
-        if any(w.number for w in d.warning):
-            names = [mujoco.mjtWarning(i).name for i, w in enumerate(d.warning) if w.number]
+        if any(w.number for w in self._warnings):
+            names = [mujoco.mjtWarning(i).name for i, w in enumerate(self._warnings) if w.number]
             raise RuntimeError(f"MuJoCo warning(s) {names} in the fleet step at t = {d.time}")
         finite = np.isfinite(self.qpos).all(axis=1) & np.isfinite(self.qvel).all(axis=1)
         new = ~self.diverged & ((self._active == 0) | ~finite)

@@ -1,0 +1,123 @@
+"""``auvsim bench --fleet``: vehicle-steps per second of N vehicles per step.
+
+For each N, in the same run and on the same N-body model
+(:class:`auvsim.physics.fleet.FleetSimulator`): bare ``mj_step`` (no callback), the step
+with the compiled fleet hydrodynamics, and the whole closed loop (NHSF law and speed hold
+at the control rate, :func:`auvsim.runs.fleet.run_fleet`). Then one 600 s run: the
+single-vehicle pipeline (``experiments.run_scenario``), the fleet loop with N = 1, and bare
+stepping of the single model. Only ratios are meaningful (shared machines); printed,
+never asserted.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import mujoco
+
+from auvsim.physics.fleet import FleetSimulator
+from auvsim.physics.simulator import Simulator, passive_callback
+from auvsim.physics.vehicle import load_vehicle
+from auvsim.runs.fleet import nominal_setups, run_fleet
+from auvsim.runs.loop import trim_thrust_n
+
+SIZES = (1, 10, 100, 1000)
+
+
+def _stepping_rate(sim: FleetSimulator, steps: int, callback) -> float:
+    """Vehicle-steps/s of ``steps`` physics steps of every vehicle (best of 3)."""
+    best = float("inf")
+    for _ in range(3):
+        mujoco.mj_resetData(sim.model, sim.data)
+        sim.qpos[:, 3] = 1.0
+        sim.qvel[:, 0] = 2.0
+        sim.act[:, 2] = sim.ctrl[:, 2] = trim_thrust_n(sim.params[0], 2.0)
+        sim._configure()
+        start = time.perf_counter()
+        with passive_callback(callback):
+            mujoco.mj_step(sim.model, sim.data, nstep=steps)
+        best = min(best, time.perf_counter() - start)
+    return sim.n * steps / best
+
+
+def fleet_rates(sizes=SIZES, vehicle_steps: float = 3e5, scenario=None) -> list[dict]:
+    """Per N: vehicle-steps/s bare, with hydrodynamics, and closed loop; 600 s runs/s."""
+    from auvsim.experiments.steering import steering_controller
+    from auvsim.scenarios.steering import load_scenario
+
+    vehicle = load_vehicle()
+    scenario = scenario or load_scenario("steering")
+    controller = steering_controller(scenario.controller, vehicle, scenario.run.speed_m_s)
+    rows = []
+    for n in sizes:
+        sim = FleetSimulator(vehicle, [vehicle.params] * n)
+        period_steps = sim.substeps
+        steps = max(period_steps, round(vehicle_steps / n / period_steps) * period_steps)
+        bare = _stepping_rate(sim, steps, None)
+        hydro = _stepping_rate(sim, steps, sim._callback)
+        duration = steps * sim.timestep_s
+        short = replace(scenario, run=replace(scenario.run, duration_s=duration))
+        setups = nominal_setups(short, vehicle, controller, range(n))
+        start = time.perf_counter()
+        result = run_fleet(setups, short, vehicle)
+        wall = time.perf_counter() - start
+        loop = result.physics_steps / wall
+        rows.append(
+            {"n": n, "steps": steps, "bare": bare, "hydro": hydro, "loop": loop,
+             "runs_600s_per_s": loop / (600.0 / sim.timestep_s)}
+        )  # fmt: skip
+    return rows
+
+
+def single_run_costs(duration_s: float = 600.0) -> dict[str, float]:
+    """Wall time [s] of one run: single pipeline, fleet N = 1, bare single-model stepping."""
+    from auvsim.experiments.steering import run_scenario, steering_controller
+    from auvsim.scenarios.steering import load_scenario
+
+    vehicle = load_vehicle()
+    scenario = load_scenario("steering")
+    scenario = replace(scenario, run=replace(scenario.run, duration_s=duration_s))
+    controller = steering_controller(scenario.controller, vehicle, scenario.run.speed_m_s)
+    start = time.perf_counter()
+    run_scenario(scenario, vehicle=vehicle, controller=controller)
+    single = time.perf_counter() - start
+    setups = nominal_setups(scenario, vehicle, controller, [scenario.run.seed])
+    start = time.perf_counter()
+    run_fleet(setups, scenario, vehicle)
+    fleet = time.perf_counter() - start
+    sim = Simulator(vehicle)
+    sim.reset(nu=(2.0, 0, 0, 0, 0, 0), thrust_n=trim_thrust_n(sim.params, 2.0))
+    steps = round(duration_s / sim.timestep_s)
+    start = time.perf_counter()
+    with passive_callback(None):
+        mujoco.mj_step(sim.model, sim.data, nstep=steps)
+    bare = time.perf_counter() - start
+    start = time.perf_counter()
+    sim.reset(nu=(2.0, 0, 0, 0, 0, 0), thrust_n=trim_thrust_n(sim.params, 2.0))
+    with sim.hydrodynamics_installed():
+        mujoco.mj_step(sim.model, sim.data, nstep=steps)
+    hydro = time.perf_counter() - start
+    return {"single": single, "fleet": fleet, "bare": bare, "hydro": hydro}
+
+
+def print_report(sizes=SIZES, vehicle_steps: float = 3e5) -> None:
+    print(f"fleet: N vehicles per mj_step (RK4, 10 ms), ~{vehicle_steps:.0e} vehicle-steps each")
+    print(f"{'N':>6} {'bare':>11} {'+hydro':>11} {'closed loop':>12} "
+          f"{'loop/bare':>10} {'hydro/bare':>10} {'600 s runs/s':>13}")  # fmt: skip
+    for r in fleet_rates(sizes, vehicle_steps):
+        print(
+            f"{r['n']:6d} {r['bare']:11.3g} {r['hydro']:11.3g} {r['loop']:12.3g} "
+            f"{r['bare'] / r['loop']:9.2f}x {r['bare'] / r['hydro']:9.2f}x "
+            f"{r['runs_600s_per_s']:13.3g}"
+        )
+    print("  (vehicle-steps/s; 'loop/bare' = bare rate / closed-loop rate, i.e. the cost ratio)")
+    c = single_run_costs()
+    print("one 600 s run (wall s):")
+    for key, label in (
+        ("single", "single pipeline (run_scenario)"),
+        ("fleet", "fleet loop, N = 1"),
+        ("hydro", "single model + native hydrodynamics"),
+        ("bare", "single model, bare mj_step"),
+    ):
+        print(f"  {label:36s} {c[key]:7.2f}  {c[key] / c['bare']:5.2f}x bare")
