@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import time
 from pathlib import Path
 
 from auvsim.errors import ConfigError
@@ -16,8 +17,14 @@ def register(subparsers) -> None:
         description="Runs a steering scenario once per seed (seed0, seed0 + 1, ...) on a local "
         "process pool or a Dask cluster and writes campaign.json and campaign.csv to --out.",
     )
-    parser.add_argument("scenario", help="steering scenario name or TOML path")
-    parser.add_argument("--runs", type=int, default=20, help="number of seeds (>= 1)")
+    parser.add_argument(
+        "scenario",
+        help="steering scenario name or TOML path, or a robustness campaign spec (TOML with "
+        "[parameters]; see auvsim/scenarios/campaigns/robustness.toml)",
+    )
+    parser.add_argument(
+        "--runs", type=int, help="number of seeds (>= 1, default 20; a spec sets its own)"
+    )
     parser.add_argument("--seed0", type=int, default=0, help="first seed")
     parser.add_argument(
         "--engine",
@@ -37,6 +44,12 @@ def _progress(done: int, total: int) -> None:
 
 
 def _run(args) -> int:
+    from auvsim.scenarios.campaign import is_campaign_spec
+
+    if is_campaign_spec(args.scenario):
+        return _run_spec(args)
+    if args.runs is None:
+        args.runs = 20
 
     from auvsim.experiments.campaign import METRICS, run_campaign
     from auvsim.scenarios.path import is_path_scenario
@@ -66,4 +79,28 @@ def _run(args) -> int:
         print(f"  {name:18s} mean {s['mean']:.4g} ± {s['ci95']:.2g} (95 %), "
               f"std {s['std']:.3g}, range [{s['min']:.4g}, {s['max']:.4g}]")  # fmt: skip
     print(f"  results            {out}")
+    return 0
+
+
+def _run_spec(args) -> int:
+    """A robustness spec: N vehicles per step, resumable Parquet results in --out/NAME."""
+    from auvsim.experiments.robustness import format_summary, run_robustness
+    from auvsim.scenarios.campaign import load_campaign_spec
+
+    for flag, value in (("--runs", args.runs), ("--duration", args.duration)):
+        if value is not None:
+            raise ConfigError(f"{flag}: a campaign spec sets it ({args.scenario}); edit the spec")
+    engine = "serial" if args.engine == "process" else args.engine  # process: the default
+    spec, _ = load_campaign_spec(args.scenario)
+    out = args.out / Path(args.scenario).stem
+    start = time.perf_counter()
+    path = run_robustness(spec, out, engine=engine, workers=args.workers, address=args.address,
+                          model_path=args.model, progress=True)  # fmt: skip
+    import json
+
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    print(f"{Path(args.scenario).name}: {spec.runs} runs on {engine} in "
+          f"{time.perf_counter() - start:.1f} s")  # fmt: skip
+    print(format_summary(summary))
+    print(f"  results {path}")
     return 0

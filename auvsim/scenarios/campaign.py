@@ -1,0 +1,352 @@
+"""Robustness campaign specs: which parameters vary, how, over how many runs (TOML).
+
+A spec names a steering scenario and the parameters to sample or sweep::
+
+    scenario = "steering"          # shipped name or TOML path (relative to this file)
+    design = "latin_hypercube"     # "latin_hypercube" (scipy.stats.qmc) | "grid"
+    runs = 200                     # latin_hypercube: number of runs >= 1 (grid: optional,
+                                   # must equal the grid size if given)
+    seed = 0                       # sampler seed (integer >= 0)
+    noise_seed0 = 0                # run i's noise seed is noise_seed0 + i unless sampled
+    duration_s = 600.0             # optional: replaces the scenario's [run] duration_s
+    chunk_size = 100               # vehicles per batch (one task on Dask)
+
+    [parameters]
+    C_Nr = { relative = 0.2 }                          # uniform, nominal ±20 %
+    C_Yv = { distribution = "normal", sigma_relative = 0.05 }
+    added_mass_Y = { relative = 0.1 }                  # m_Y = (m - Y_vdot) - m, ±10 %
+    speed_m_s = { low = 1.5, high = 2.5 }
+    current_speed_m_s = { low = 0.0, high = 0.3 }
+    current_direction_deg = { low = 0.0, high = 360.0 }  # towards, clockwise from north
+    initial_east_m = { low = -5.0, high = 5.0 }
+    initial_yaw_deg = { low = -10.0, high = 10.0 }
+    gamma = { values = [1.0, 1.5] }                    # controller settings: order, wsu, gamma
+
+A parameter's table has exactly one of: ``relative = x`` (uniform, nominal ·(1 ± x)),
+``low``/``high`` (uniform), ``distribution = "normal"`` with ``sigma`` or
+``sigma_relative`` (and optional ``mean``, default the nominal), or ``values = [...]``. On a
+grid, a uniform range also needs ``points = k`` (k evenly spaced values, ends included);
+normal parameters cannot be swept.
+
+Parameter names: every hydrodynamic coefficient (``C_Xuu`` ... ``C_Ndr``), the added mass
+``added_mass_X|Y|Z|K|M|N`` [kg or kg m²], ``speed_m_s``, ``current_speed_m_s``,
+``current_direction_deg``, ``initial_north_m``, ``initial_east_m``, ``initial_yaw_deg``,
+``noise_seed``, and the controller's ``order``, ``wsu`` and ``gamma``. Every error is a
+:class:`~auvsim.errors.ConfigError` naming the file and the key.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from auvsim.errors import ConfigError
+from auvsim.physics.native_hydro import COEFFICIENT_ORDER
+from auvsim.physics.vehicle import TOTAL_INERTIA, VehicleParams
+from auvsim.scenarios.tomlconfig import nearest, parse_toml
+
+DESIGNS = ("latin_hypercube", "grid")
+ADDED_MASS = {f"added_mass_{axis}": total for axis, total in zip("XYZKMN", TOTAL_INERTIA)}
+RUN_PARAMETERS = (
+    "speed_m_s", "current_speed_m_s", "current_direction_deg", "initial_north_m",
+    "initial_east_m", "initial_yaw_deg", "noise_seed", "order", "wsu", "gamma",
+)  # fmt: skip
+PARAMETERS = (*COEFFICIENT_ORDER, *ADDED_MASS, *RUN_PARAMETERS)
+INTEGER_PARAMETERS = ("noise_seed", "order")
+_TOP_KEYS = ("scenario", "design", "runs", "seed", "noise_seed0", "duration_s", "chunk_size",
+             "parameters", "description")  # fmt: skip
+_PARAM_KEYS = ("relative", "low", "high", "distribution", "sigma", "sigma_relative", "mean",
+               "values", "points")  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """How one parameter varies: ``kind`` "uniform" (low, high), "normal" (mean, sigma) or
+    "values"; ``points`` for a swept uniform range."""
+
+    name: str
+    kind: str
+    low: float = math.nan
+    high: float = math.nan
+    mean: float = math.nan
+    sigma: float = math.nan
+    values: tuple = ()
+    points: int = 0
+
+    def from_unit(self, u: np.ndarray) -> np.ndarray:
+        """Map uniform samples in [0, 1) to this parameter's values (inverse CDF)."""
+        if self.kind == "uniform":
+            out = self.low + u * (self.high - self.low)
+        elif self.kind == "normal":
+            from scipy.stats import norm
+
+            out = self.mean + self.sigma * norm.ppf(u)
+        else:
+            index = np.minimum((u * len(self.values)).astype(int), len(self.values) - 1)
+            out = np.asarray(self.values)[index]
+        return out.astype(int) if self.name in INTEGER_PARAMETERS else out
+
+    def grid_values(self) -> tuple:
+        if self.kind == "values":
+            return self.values
+        values = np.linspace(self.low, self.high, self.points)
+        return tuple(int(v) for v in values) if self.name in INTEGER_PARAMETERS else tuple(values)
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    """A validated campaign spec (see the module docstring)."""
+
+    source: str
+    scenario: str
+    design: str = "latin_hypercube"
+    runs: int = 0
+    seed: int = 0
+    noise_seed0: int = 0
+    duration_s: float | None = None
+    chunk_size: int = 100
+    parameters: tuple[Parameter, ...] = ()
+    description: str = ""
+    text: str = field(default="", repr=False)
+
+    @property
+    def digest(self) -> str:
+        """Hash of everything that decides the results (for safe resuming)."""
+        keys = ("scenario", "design", "runs", "seed", "noise_seed0", "duration_s", "chunk_size")
+        body = {k: getattr(self, k) for k in keys}
+        body["parameters"] = [p.__dict__ for p in self.parameters]
+        return hashlib.sha256(json.dumps(body, sort_keys=True, default=str).encode()).hexdigest()
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(p.name for p in self.parameters)
+
+
+def nominal_value(name: str, params: VehicleParams, scenario) -> float:
+    """The value a parameter has when it is not varied."""
+    if name in COEFFICIENT_ORDER:
+        return float(params[name])
+    if name in ADDED_MASS:
+        i = TOTAL_INERTIA.index(ADDED_MASS[name])
+        return float(params.added_mass_tuple[i])
+    return {
+        "speed_m_s": scenario.run.speed_m_s, "noise_seed": scenario.run.seed,
+        "order": scenario.controller.order, "wsu": scenario.controller.wsu,
+        "gamma": scenario.controller.gamma,
+    }.get(name, 0.0)  # fmt: skip
+
+
+def _number(where: str, value, positive: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ConfigError(f"{where} = {value!r}: expected a finite number")
+    if positive and value <= 0:
+        raise ConfigError(f"{where} = {value!r}: expected > 0")
+    return float(value)
+
+
+def _parameter(source: str, name: str, table, design: str, nominal: float) -> Parameter:
+    where = f"{source}: [parameters] {name}"
+    if name not in PARAMETERS:
+        raise ConfigError(f"{where}: unknown parameter; {nearest(name, PARAMETERS)}")
+    if not isinstance(table, dict):
+        raise ConfigError(f"{where} = {table!r}: expected a table, e.g. {{ relative = 0.1 }}")
+    for key in table:
+        if key not in _PARAM_KEYS:
+            raise ConfigError(f"{where}.{key}: unknown key; {nearest(key, _PARAM_KEYS)}")
+    points = table.get("points", 0)
+    if "points" in table and (
+        isinstance(points, bool) or not isinstance(points, int) or points < 1
+    ):
+        raise ConfigError(f"{where}.points = {points!r}: expected an integer >= 1")
+    kind = table.get("distribution", "uniform")
+    if kind not in ("uniform", "normal"):
+        raise ConfigError(f"{where}.distribution = {kind!r}: expected 'uniform' or 'normal'")
+    ways = [k for k in ("relative", "low", "values") if k in table]
+    ways += ["distribution = 'normal'"] if kind == "normal" else []
+    if len(ways) != 1:
+        raise ConfigError(
+            f"{where}: expected exactly one of relative, low/high, distribution = 'normal', "
+            f"values (got {ways or 'none'})"
+        )
+    way = "distribution" if kind == "normal" else ways[0]
+    allowed = {
+        "relative": ("relative", "points"),
+        "low": ("low", "high", "points"),
+        "values": ("values",),
+        "distribution": ("sigma", "sigma_relative", "mean"),
+    }[way]
+    for key in table:
+        if key != "distribution" and key not in allowed:
+            raise ConfigError(
+                f"{where}.{key}: not used with {ways[0]} (expected exactly one way; its keys: "
+                f"{', '.join(allowed)})"
+            )
+    if way == "values":
+        values = table["values"]
+        if not isinstance(values, list) or not values:
+            raise ConfigError(
+                f"{where}.values = {values!r}: empty range, expected a non-empty list"
+            )
+        numbers = [_number(f"{where}.values", v) for v in values]
+        if name in INTEGER_PARAMETERS:
+            if any(v != int(v) for v in numbers):
+                raise ConfigError(f"{where}.values = {values!r}: expected integers")
+            numbers = [int(v) for v in numbers]
+        return Parameter(name, "values", values=tuple(numbers))
+    if way == "distribution":
+        if design == "grid":
+            raise ConfigError(f"{where}: a normal parameter cannot be swept on a grid")
+        if ("sigma" in table) == ("sigma_relative" in table):
+            raise ConfigError(f"{where}: expected one of sigma or sigma_relative")
+        mean = _number(f"{where}.mean", table.get("mean", nominal))
+        if "sigma" in table:
+            sigma = _number(f"{where}.sigma", table["sigma"], positive=True)
+        else:
+            sigma = _number(f"{where}.sigma_relative", table["sigma_relative"], True) * abs(mean)
+            if sigma == 0:
+                raise ConfigError(f"{where}: sigma_relative of a zero mean is an empty range")
+        return Parameter(name, "normal", mean=mean, sigma=sigma)
+    if way == "relative":
+        x = _number(f"{where}.relative", table["relative"], positive=True)
+        low, high = sorted((nominal * (1 - x), nominal * (1 + x)))
+        if low == high:
+            raise ConfigError(f"{where}.relative: the nominal value is 0, an empty range")
+    else:
+        if "low" not in table or "high" not in table:
+            raise ConfigError(f"{where}: expected both low and high")
+        low = _number(f"{where}.low", table["low"])
+        high = _number(f"{where}.high", table["high"])
+        if not low < high:
+            raise ConfigError(f"{where}: low = {low!r}, high = {high!r}: empty range (low < high)")
+    if design == "grid" and not points:
+        raise ConfigError(f"{where}: a swept range needs points = k on a grid")
+    return Parameter(name, "uniform", low=low, high=high, points=int(points))
+
+
+def parse_campaign_spec(text: str, source: str = "<string>", base_dir: Path | None = None):
+    """Parse and validate a spec; the nominal values come from its scenario and the
+    default model. Returns ``(CampaignSpec, Scenario)``."""
+    from auvsim.physics.vehicle import load_vehicle
+    from auvsim.scenarios.steering import load_scenario, with_duration
+
+    data = parse_toml(text, source)
+    for key in data:
+        if key not in _TOP_KEYS:
+            raise ConfigError(f"{source}: unknown key '{key}'; {nearest(key, _TOP_KEYS)}")
+    name = data.get("scenario", "steering")
+    if not isinstance(name, str):
+        raise ConfigError(f"{source}: scenario = {name!r}: expected a name or a TOML path")
+    if base_dir is not None and (name.endswith(".toml") or "/" in name):
+        name = str((base_dir / name).resolve()) if not Path(name).is_absolute() else name
+    design = data.get("design", "latin_hypercube")
+    if design not in DESIGNS:
+        raise ConfigError(f"{source}: design = {design!r}: expected one of {', '.join(DESIGNS)}")
+
+    def integer(key, default, minimum):
+        value = data.get(key, default)
+        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+            raise ConfigError(f"{source}: {key} = {value!r}: expected an integer >= {minimum}")
+        return value
+
+    runs = data.get("runs")
+    if design == "latin_hypercube" and runs is None:
+        raise ConfigError(f"{source}: runs: required for design 'latin_hypercube' (N >= 1)")
+    if runs is not None and (isinstance(runs, bool) or not isinstance(runs, int) or runs <= 0):
+        raise ConfigError(f"{source}: runs = {runs!r}: expected an integer N >= 1")
+    duration = data.get("duration_s")
+    if duration is not None:
+        duration = _number(f"{source}: duration_s", duration, positive=True)
+    scenario = with_duration(load_scenario(name), duration, f"{source}: duration_s")
+    table = data.get("parameters", {})
+    if not isinstance(table, dict):
+        raise ConfigError(f"{source}: [parameters] must be a table")
+    params = load_vehicle().params
+    parameters = tuple(
+        _parameter(source, key, value, design, nominal_value(key, params, scenario))
+        for key, value in table.items()
+    )
+    if design == "grid":
+        size = math.prod(len(p.grid_values()) for p in parameters)
+        if runs is not None and runs != size:
+            raise ConfigError(f"{source}: runs = {runs}: the grid has {size} points")
+        runs = size
+    spec = CampaignSpec(
+        source=source, scenario=name, design=design, runs=int(runs),
+        seed=integer("seed", 0, 0), noise_seed0=integer("noise_seed0", 0, 0),
+        duration_s=duration, chunk_size=integer("chunk_size", 100, 1), parameters=parameters,
+        description=str(data.get("description", "")), text=text,
+    )  # fmt: skip
+    return spec, scenario
+
+
+def is_campaign_spec(name_or_path: str | Path) -> bool:
+    """True for an existing TOML file with a top-level ``[parameters]``, ``design`` or
+    ``runs`` (keys no scenario file has)."""
+    path = Path(name_or_path)
+    if path.suffix != ".toml" or not path.is_file():
+        return False
+    try:
+        data = parse_toml(path.read_text(encoding="utf-8"), str(path))
+    except ConfigError:
+        return False
+    return any(key in data for key in ("parameters", "design", "runs"))
+
+
+def load_campaign_spec(path: str | Path):
+    """Read a spec file: ``(CampaignSpec, Scenario)``; errors name the file and key."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"{path}: campaign spec not found (expected a TOML file)")
+    return parse_campaign_spec(path.read_text(encoding="utf-8"), str(path), path.parent)
+
+
+def sample(spec: CampaignSpec) -> list[dict]:
+    """One dict per run: ``run`` (index), ``noise_seed`` and every varied parameter.
+
+    Latin hypercube: ``scipy.stats.qmc.LatinHypercube(d, seed=spec.seed)``, one dimension
+    per parameter mapped through its inverse CDF; grid: the Cartesian product in the
+    parameters' order (the last varies fastest).
+    """
+    names = spec.names
+    if spec.design == "grid":
+        columns = list(zip(*itertools.product(*(p.grid_values() for p in spec.parameters))))
+        if not names:
+            columns = []
+    else:
+        from scipy.stats import qmc
+
+        if names:
+            u = qmc.LatinHypercube(d=len(names), seed=spec.seed).random(spec.runs)
+            columns = [p.from_unit(u[:, j]) for j, p in enumerate(spec.parameters)]
+        else:
+            columns = []
+    rows = []
+    for i in range(spec.runs):
+        row = {"run": i, "noise_seed": spec.noise_seed0 + i}
+        for name, column in zip(names, columns, strict=True):
+            value = column[i]
+            row[name] = int(value) if name in INTEGER_PARAMETERS else float(value)
+        rows.append(row)
+    return rows
+
+
+def plant_params(row: dict, nominal: VehicleParams, source: str = "campaign") -> VehicleParams:
+    """``nominal`` with the row's coefficients and added masses applied."""
+    changes = {k: float(v) for k, v in row.items() if k in COEFFICIENT_ORDER}
+    for name, total in ADDED_MASS.items():
+        if name in row:
+            i = TOTAL_INERTIA.index(total)
+            value = float(row[name])
+            if value < 0:
+                raise ConfigError(
+                    f"{source}: run {row['run']}: {name} = {value:.6g}: added mass must be "
+                    ">= 0 (narrow its range)"
+                )
+            changes[total] = nominal.rigid_mass_tuple[i] + value
+    return nominal.with_coefficients(**changes) if changes else nominal
