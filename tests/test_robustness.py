@@ -6,6 +6,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -170,3 +171,37 @@ def test_a_directory_of_another_spec_is_refused(tmp_path):
     other = _spec(SMALL.replace("seed", "seed").replace("runs = 8", "runs = 6"))
     with pytest.raises(ConfigError, match="another spec"):
         run_robustness(other, tmp_path)
+
+
+def test_dask_with_a_worker_killed_mid_task_gives_the_serial_table(tmp_path, uninterrupted):
+    distributed = pytest.importorskip("distributed")
+    cluster = distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+        dashboard_address=None,
+    )  # fmt: skip
+    killed: list[str] = []
+    stop = threading.Event()
+
+    def kill_a_busy_worker() -> None:
+        with distributed.Client(cluster) as client:
+            pids = client.run(os.getpid)  # worker address -> process id
+            deadline = time.monotonic() + 60
+            while not stop.is_set() and time.monotonic() < deadline:
+                busy = [w for w, keys in client.processing().items()
+                        if any("auvsim-chunk" in str(k) for k in keys) and w in pids]  # fmt: skip
+                if busy:
+                    os.kill(pids[busy[0]], signal.SIGKILL)
+                    killed.append(busy[0])
+                    return
+                time.sleep(0.005)
+
+    killer = threading.Thread(target=kill_a_busy_worker)
+    try:
+        killer.start()
+        path = run_robustness(_spec(), tmp_path, engine="dask", address=cluster.scheduler_address)
+    finally:
+        stop.set()
+        killer.join(timeout=30)
+        cluster.close()
+    assert killed, "no worker was caught with a chunk in progress"
+    _assert_identical(pq.read_table(path), uninterrupted)

@@ -19,6 +19,7 @@ its chunk re-run by the scheduler.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import sys
@@ -288,11 +289,11 @@ def _dask_chunks(args, todo, model, workers, address, finished, timeout_s) -> No
             f"campaign address = {address!r}: no Dask scheduler answered ({exc}); start one "
             "with `dask scheduler` and workers with `dask worker ADDRESS`"
         ) from exc
+    # Keys name the spec's content: a chunk of the same spec is the same result.
+    prefix = f"auvsim-chunk-{hashlib.sha256(args[0].encode()).hexdigest()[:12]}"
     try:
         futures = {
-            client.submit(
-                run_chunk, *args, c, model, key=f"auvsim-chunk-{c}-{args[1]}", pure=False, retries=2
-            ): c  # fmt: skip
+            client.submit(run_chunk, *args, c, model, key=f"{prefix}-{c}", pure=False, retries=2): c
             for c in todo
         }
         for future in as_completed(futures):
