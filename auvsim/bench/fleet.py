@@ -41,7 +41,7 @@ def _stepping_rate(sim: FleetSimulator, steps: int, callback) -> float:
     return sim.n * steps / best
 
 
-def fleet_rates(sizes=SIZES, vehicle_steps: float = 3e5, scenario=None) -> list[dict]:
+def fleet_rates(sizes=SIZES, vehicle_steps: float = 1e6, scenario=None) -> list[dict]:
     """Per N: vehicle-steps/s bare, with hydrodynamics, and closed loop; 600 s runs/s."""
     from auvsim.experiments.steering import steering_controller
     from auvsim.scenarios.steering import load_scenario
@@ -59,12 +59,11 @@ def fleet_rates(sizes=SIZES, vehicle_steps: float = 3e5, scenario=None) -> list[
         duration = steps * sim.timestep_s
         short = replace(scenario, run=replace(scenario.run, duration_s=duration))
         setups = nominal_setups(short, vehicle, controller, range(n))
-        start = time.perf_counter()
         result = run_fleet(setups, short, vehicle)
-        wall = time.perf_counter() - start
-        loop = result.physics_steps / wall
+        loop = result.physics_steps / result.extra["loop_s"]
         rows.append(
             {"n": n, "steps": steps, "bare": bare, "hydro": hydro, "loop": loop,
+             "setup_s": result.extra["setup_s"],
              "runs_600s_per_s": loop / (600.0 / sim.timestep_s)}
         )  # fmt: skip
     return rows
@@ -101,17 +100,49 @@ def single_run_costs(duration_s: float = 600.0) -> dict[str, float]:
     return {"single": single, "fleet": fleet, "bare": bare, "hydro": hydro}
 
 
-def print_report(sizes=SIZES, vehicle_steps: float = 3e5) -> None:
+WORKER_SPEC = """
+scenario = "steering"
+runs = {runs}
+chunk_size = {chunk}
+duration_s = {duration}
+[parameters]
+C_Nr = {{ relative = 0.2 }}
+C_Yv = {{ relative = 0.2 }}
+"""
+
+
+def worker_scaling(runs: int = 200, chunk: int = 50, duration_s: float = 60.0) -> dict:
+    """Wall time [s] of one campaign: serial, and on an embedded Dask cluster of 1 and 2
+    workers (cluster start-up included)."""
+    import tempfile
+
+    from auvsim.experiments.robustness import run_robustness
+    from auvsim.scenarios.campaign import parse_campaign_spec
+
+    text = WORKER_SPEC.format(runs=runs, chunk=chunk, duration=duration_s)
+    spec, _ = parse_campaign_spec(text, "<bench>")
+    out = {}
+    for label, engine, workers in (("serial", "serial", 1), ("dask 1 worker", "dask", 1),
+                                   ("dask 2 workers", "dask", 2)):  # fmt: skip
+        with tempfile.TemporaryDirectory() as tmp:
+            start = time.perf_counter()
+            run_robustness(spec, tmp, engine=engine, workers=workers)
+            out[label] = time.perf_counter() - start
+    return out
+
+
+def print_report(sizes=SIZES, vehicle_steps: float = 1e6, workers: bool = True) -> None:
     print(f"fleet: N vehicles per mj_step (RK4, 10 ms), ~{vehicle_steps:.0e} vehicle-steps each")
     print(f"{'N':>6} {'bare':>11} {'+hydro':>11} {'closed loop':>12} "
-          f"{'loop/bare':>10} {'hydro/bare':>10} {'600 s runs/s':>13}")  # fmt: skip
+          f"{'loop/bare':>10} {'hydro/bare':>10} {'600 s runs/s':>13} {'set-up s':>9}")  # fmt: skip
     for r in fleet_rates(sizes, vehicle_steps):
         print(
             f"{r['n']:6d} {r['bare']:11.3g} {r['hydro']:11.3g} {r['loop']:12.3g} "
             f"{r['bare'] / r['loop']:9.2f}x {r['bare'] / r['hydro']:9.2f}x "
-            f"{r['runs_600s_per_s']:13.3g}"
+            f"{r['runs_600s_per_s']:13.3g} {r['setup_s']:9.2f}"
         )
-    print("  (vehicle-steps/s; 'loop/bare' = bare rate / closed-loop rate, i.e. the cost ratio)")
+    print("  (vehicle-steps/s; 'x' columns: bare rate / that rate, i.e. cost ratios; the closed")
+    print("   loop excludes its set-up, printed apart: model compile + noise tables, once a run)")
     c = single_run_costs()
     print("one 600 s run (wall s):")
     for key, label in (
@@ -121,3 +152,8 @@ def print_report(sizes=SIZES, vehicle_steps: float = 3e5) -> None:
         ("bare", "single model, bare mj_step"),
     ):
         print(f"  {label:36s} {c[key]:7.2f}  {c[key] / c['bare']:5.2f}x bare")
+    if workers:
+        runs, chunk, duration = 200, 50, 60.0
+        print(f"campaign of {runs} runs x {duration:g} s in chunks of {chunk} (wall s, runs/s):")
+        for label, wall in worker_scaling(runs, chunk, duration).items():
+            print(f"  {label:16s} {wall:7.2f}  {runs / wall:7.1f} runs/s")

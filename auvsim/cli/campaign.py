@@ -90,7 +90,7 @@ def _run_spec(args) -> int:
     for flag, value in (("--runs", args.runs), ("--duration", args.duration)):
         if value is not None:
             raise ConfigError(f"{flag}: a campaign spec sets it ({args.scenario}); edit the spec")
-    engine = "serial" if args.engine == "process" else args.engine  # process: the default
+    engine = args.engine
     spec, _ = load_campaign_spec(args.scenario)
     out = args.out / Path(args.scenario).stem
     start = time.perf_counter()

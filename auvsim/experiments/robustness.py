@@ -12,7 +12,8 @@ A chunk's results depend only on its runs (the vehicles of a batch are independe
 chunk always holds the same runs), so serial, resumed and Dask campaigns give identical
 tables.
 
-Engines: ``serial`` (this process) and ``dask`` (chunks as tasks on an embedded
+Engines: ``serial`` (this process), ``process`` (a local pool of worker processes) and
+``dask`` (chunks as tasks on an embedded
 ``LocalCluster`` on 127.0.0.1, or the scheduler at ``address``). A worker lost mid-task has
 its chunk re-run by the scheduler.
 """
@@ -37,7 +38,7 @@ from auvsim.scenarios.campaign import (
     sample,
 )
 
-ENGINES = ("serial", "dask")
+ENGINES = ("serial", "process", "dask")
 _CACHE: dict = {}  # per process: spec digest -> (spec, scenario, rows); model -> Vehicle
 
 
@@ -213,9 +214,9 @@ def run_robustness(
     out_dir : path
         Holds ``campaign.json``, ``parts/`` and at the end ``results.parquet`` and
         ``summary.json``. Re-running with the same spec resumes; another spec is refused.
-    engine : {"serial", "dask"}
+    engine : {"serial", "process", "dask"}
     workers : int
-        Workers of the embedded Dask cluster.
+        Worker processes of the local pool or the embedded Dask cluster.
     address : str, optional
         Dask scheduler (``tcp://HOST:PORT``) instead of an embedded cluster.
     progress : bool or callable
@@ -260,6 +261,14 @@ def run_robustness(
             if stop_after_chunks is not None and count >= stop_after_chunks:
                 return None
             finished(c, run_chunk(*args, c, model))
+    elif engine == "process" and todo:
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+        from multiprocessing import get_context
+
+        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+            futures = {pool.submit(run_chunk, *args, c, model): c for c in todo}
+            for future in as_completed(futures):
+                finished(futures[future], future.result())
     elif todo:
         _dask_chunks(args, todo, model, workers, address, finished, connect_timeout_s)
     return _join(out_dir, n_chunks, spec, schema)

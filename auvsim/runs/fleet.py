@@ -8,6 +8,7 @@ run goes (a 600 s run of 1000 vehicles keeps no trajectory unless ``record=True`
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -72,7 +73,8 @@ class VehicleSetup:
 @dataclass
 class FleetResult:
     """Per-vehicle metrics (arrays of N, :data:`METRICS`) and, with ``record=True``, the
-    :class:`RunRecord` of each vehicle (channels :data:`auvsim.runner.STEERING_CHANNELS`)."""
+    :class:`RunRecord` of each vehicle (channels :data:`auvsim.runner.STEERING_CHANNELS`);
+    ``extra``: wall time of the set-up (model, noise tables) and of the loop [s]."""
 
     metrics: dict[str, np.ndarray]
     records: list[RunRecord] | None = None
@@ -113,6 +115,7 @@ def run_fleet(
         step never settles) [s], max of R_a(t) (eq. 32), and whether/when it diverged.
         Metrics of a diverged vehicle are NaN.
     """
+    started = time.perf_counter()
     n = len(setups)
     if n < 1:
         raise ConfigError("run_fleet: expected at least one vehicle (N >= 1)")
@@ -177,6 +180,7 @@ def run_fleet(
 
     state = sim.state()
     yaw0 = np.array([s.yaw_rad for s in setups])
+    loop_started = time.perf_counter()
     t_prev = 0.0
     for k in range(steps + 1):
         t_s = state.time_s
@@ -255,7 +259,8 @@ def run_fleet(
             meta = {"kind": "steering", "fleet_index": j, "outcome": outcome,
                     "speed_m_s": float(speed[j]), "duration_s": run.duration_s}  # fmt: skip
             records.append(rec.to_record(meta))
-    return FleetResult(metrics, records, physics_steps=steps * sim.substeps * n)
+    timing = {"setup_s": loop_started - started, "loop_s": time.perf_counter() - loop_started}
+    return FleetResult(metrics, records, physics_steps=steps * sim.substeps * n, extra=timing)
 
 
 def nominal_setups(scenario: Scenario, vehicle: Vehicle, controller, seeds) -> list[VehicleSetup]:
