@@ -15,7 +15,14 @@ import pyarrow.parquet as pq
 import pytest
 
 from auvsim.errors import ConfigError
-from auvsim.experiments.robustness import done_chunks, run_robustness, summarise
+from auvsim.experiments.robustness import (
+    SUMMARY_METRICS,
+    done_chunks,
+    run_robustness,
+    sensitivity,
+    summarise,
+    write_figures,
+)
 from auvsim.physics.linearize import straight_flight
 from auvsim.physics.vehicle import Vehicle, load_vehicle
 from auvsim.scenarios.campaign import parse_campaign_spec, plant_params, sample
@@ -126,7 +133,7 @@ def uninterrupted(tmp_path_factory):
     return pq.read_table(path)
 
 
-def test_results_have_one_row_per_run(uninterrupted):
+def test_results_have_one_row_per_run(uninterrupted, tmp_path):
     rows = uninterrupted.to_pylist()
     assert [r["run"] for r in rows] == list(range(8))
     assert not any(r["diverged"] for r in rows)
@@ -135,6 +142,26 @@ def test_results_have_one_row_per_run(uninterrupted):
     assert summary["runs"] == 8 and summary["failure_rate"] == 0.0
     lo, hi = summary["failure_rate_ci95"]
     assert lo == 0.0 and 0.2 < hi < 0.45  # Wilson: 0 of 8 is still up to ~32 %
+    # independent: the t interval from its textbook formula, t_0.975(7) = 2.3646 (tables)
+    x = np.array([r["yaw_mse_rad2"] for r in rows])
+    half = 2.3646 * x.std(ddof=1) / np.sqrt(8)
+    a, b = summary["metrics"]["yaw_mse_rad2"]["mean_ci95"]
+    assert a == pytest.approx(x.mean() - half, rel=1e-4)
+    assert b == pytest.approx(x.mean() + half, rel=1e-4)
+    paths = write_figures(rows, ["C_Nr", "gamma"], tmp_path)
+    assert [p.name for p in paths] == ["histograms.png", "sensitivity.png"]
+    assert all(p.stat().st_size > 1000 for p in paths)
+
+
+def test_sensitivity_is_the_rank_correlation():
+    rows = [{"diverged": False, "p": float(i), **dict.fromkeys(SUMMARY_METRICS, float(i) ** 3)}
+            for i in range(10)]  # fmt: skip
+    rows[0]["yaw_mse_rad2"] = 1e9  # one outlier: ranks 1..9 then the largest
+    rho = sensitivity(rows, ["p"])["p"]
+    assert rho["rudder_max_deg"] == pytest.approx(1.0)  # monotonic, not linear
+    # Spearman of ranks [9, 0, 1, ..., 8] with [0..9]: 1 - 6 sum(d^2) / (n (n^2 - 1))
+    d = np.array([9, 0, 1, 2, 3, 4, 5, 6, 7, 8]) - np.arange(10)
+    assert rho["yaw_mse_rad2"] == pytest.approx(1 - 6 * np.sum(d**2) / (10 * 99))
 
 
 def test_a_killed_campaign_resumes_with_no_run_lost_or_repeated(tmp_path, uninterrupted):

@@ -6,7 +6,9 @@ The runs of a spec (:func:`auvsim.scenarios.campaign.sample`) are cut into fixed
 ``OUT/parts/chunk-NNNNN.parquet`` (atomically: written aside, then renamed), so a killed
 campaign loses at most the chunks in flight; restarted with the same spec and ``OUT`` it
 runs only the missing chunks. When all are there they are joined, in run order, into
-``OUT/results.parquet`` (one row per run) and ``OUT/summary.json``.
+``OUT/results.parquet`` (one row per run), ``OUT/summary.json`` (statistics, failure rate,
+Spearman sensitivity of each metric to each parameter) and the figures
+``histograms.png`` and ``sensitivity.png``.
 
 A chunk's results depend only on its runs (the vehicles of a batch are independent and a
 chunk always holds the same runs), so serial, resumed and Dask campaigns give identical
@@ -326,7 +328,11 @@ def _join(out_dir: Path, n_chunks: int, spec: CampaignSpec, schema) -> Path:
     partial = path.with_suffix(".partial")
     pq.write_table(table, partial)
     partial.replace(path)
-    summary = summarise(table.to_pylist())
+    rows = table.to_pylist()
+    summary = summarise(rows)
+    varied = [n for n in spec.names if n != "noise_seed"]
+    summary["sensitivity_spearman"] = sensitivity(rows, varied)
+    write_figures(rows, varied, out_dir)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=1), encoding="utf-8")
     return path
 
@@ -345,6 +351,69 @@ def wilson_interval(failures: int, n: int, z: float = 1.959964) -> tuple[float, 
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
     return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def sensitivity(rows: list[dict], parameters) -> dict[str, dict[str, float]]:
+    """Spearman rank correlation of each varied parameter with each metric, over the runs
+    that did not diverge (NaN where a column is constant)."""
+    from scipy import stats
+
+    alive = [r for r in rows if not r["diverged"]]
+    out = {}
+    for name in parameters:
+        x = np.array([r[name] for r in alive], dtype=float)
+        out[name] = {}
+        for metric in SUMMARY_METRICS:
+            y = np.array([r[metric] for r in alive], dtype=float)
+            ok = np.isfinite(x) & np.isfinite(y)
+            if ok.sum() < 3 or np.ptp(x[ok]) == 0 or np.ptp(y[ok]) == 0:
+                out[name][metric] = math.nan
+                continue
+            out[name][metric] = float(stats.spearmanr(x[ok], y[ok]).statistic)
+    return out
+
+
+def write_figures(rows: list[dict], parameters, out_dir: str | Path) -> list[Path]:
+    """``histograms.png`` (each metric over the runs that did not diverge) and
+    ``sensitivity.png`` (yaw MSE against each varied parameter, with Spearman's rho)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir = Path(out_dir)
+    alive = [r for r in rows if not r["diverged"]]
+    paths = []
+    fig, axes = plt.subplots(1, len(SUMMARY_METRICS), figsize=(3.2 * len(SUMMARY_METRICS), 3))
+    for ax, name in zip(axes, SUMMARY_METRICS, strict=True):
+        x = np.array([r[name] for r in alive], dtype=float)
+        x = x[np.isfinite(x)]
+        if x.size:
+            ax.hist(x, bins=min(30, max(5, x.size // 5)))
+        ax.set_title(name, fontsize=9)
+    fig.suptitle(f"{len(rows)} runs, {len(rows) - len(alive)} diverged")
+    fig.tight_layout()
+    paths.append(out_dir / "histograms.png")
+    fig.savefig(paths[-1], dpi=90)
+    plt.close(fig)
+    parameters = list(parameters)
+    if parameters:
+        rho = sensitivity(rows, parameters)
+        cols = min(4, len(parameters))
+        nrows = math.ceil(len(parameters) / cols)
+        fig, axes = plt.subplots(nrows, cols, figsize=(3.2 * cols, 2.8 * nrows), squeeze=False)
+        y = np.array([r["yaw_mse_rad2"] for r in alive], dtype=float)
+        for ax, name in zip(axes.flat, parameters):
+            ax.plot([r[name] for r in alive], y, ".", ms=3)
+            ax.set_title(f"{name}  rho = {rho[name]['yaw_mse_rad2']:.2f}", fontsize=9)
+            ax.set_ylabel("yaw MSE [rad²]", fontsize=8)
+        for ax in list(axes.flat)[len(parameters) :]:
+            ax.set_visible(False)
+        fig.tight_layout()
+        paths.append(out_dir / "sensitivity.png")
+        fig.savefig(paths[-1], dpi=90)
+        plt.close(fig)
+    return paths
 
 
 def summarise(rows: list[dict]) -> dict:
