@@ -17,9 +17,11 @@ import pytest
 from auvsim.errors import SimulationDiverged
 from auvsim.experiments import analysis
 from auvsim.experiments import steering as experiments
+from auvsim.physics.simulator import Simulator
 from auvsim.physics.vehicle import Vehicle, load_vehicle
 from auvsim.runs.fleet import VehicleSetup, nominal_setups, run_fleet
 from auvsim.runs.fleet_laws import PolynomialLaws
+from auvsim.runs.loop import run_steering
 from auvsim.scenarios.steering import load_scenario, with_duration
 
 CHANNELS = ("north_m", "east_m", "yaw_rad", "u_m_s", "v_m_s", "r_rad_s", "rudder_rad",
@@ -35,9 +37,18 @@ def setting():
     return scenario, vehicle, controller
 
 
-def _single(scenario, vehicle, controller, seed, params=None):
+def _single(scenario, vehicle, controller, seed, params=None, current=(0.0, 0.0, 0.0)):
+    """Today's single run (runner.run_steering on a Simulator) of one vehicle."""
     plant = vehicle if params is None else Vehicle(vehicle.model, params, vehicle.path)
-    return experiments.run_scenario(scenario, seed=seed, vehicle=plant, controller=controller)
+    run, dist = scenario.run, scenario.disturbance
+    sim = Simulator(plant, timestep_s=run.timestep_s, control_period_s=run.control_period_s,
+                    current_ned_m_s=current)  # fmt: skip
+    w1, w2 = dist.make_noises(seed)
+    return run_steering(
+        controller, scenario.reference.desired_yaw_rad, run.duration_s, sim=sim,
+        speed_m_s=run.speed_m_s, process_disturbance=w1, measurement_noise=w2,
+        input_coefficients=(dist.c_s1, dist.c_s2, dist.c_s3),
+    )  # fmt: skip
 
 
 def _assert_same(record, single):
@@ -77,11 +88,17 @@ def test_a_batch_of_n_is_n_single_runs_with_their_own_parameters(setting):
         nominal.with_coefficients(m_minus_Y_vdot_kg=1.1 * nominal["m_minus_Y_vdot_kg"]),
         nominal.with_coefficients(C_Ndr=0.8 * nominal["C_Ndr"]),
     ]
-    laws = [controller, controller, linear, controller]
-    setups = [VehicleSetup(p, law, seed) for seed, (p, law) in enumerate(zip(plants, laws))]
+    plants.append(nominal)
+    laws = [controller, controller, linear, controller, controller]
+    currents = [(0.0, 0.0, 0.0)] * 4 + [(0.1, 0.25, 0.0)]  # the last in a cross current
+    setups = [
+        VehicleSetup(p, law, seed, current_ned_m_s=current)
+        for seed, (p, law, current) in enumerate(zip(plants, laws, currents))
+    ]
     result = run_fleet(setups, scenario, vehicle, record=True)
     for k, setup in enumerate(setups):
-        single = _single(scenario, vehicle, setup.controller, setup.noise_seed, setup.params)
+        single = _single(scenario, vehicle, setup.controller, setup.noise_seed, setup.params,
+                         setup.current_ned_m_s)  # fmt: skip
         _assert_same(result.records[k], single)
     # the perturbations matter: vehicles 0 and 1 (same law) do differ
     assert abs(result.metrics["yaw_mse_rad2"][0] - result.metrics["yaw_mse_rad2"][1]) > 1e-5

@@ -232,3 +232,12 @@ def test_dask_with_a_worker_killed_mid_task_gives_the_serial_table(tmp_path, uni
         cluster.close()
     assert killed, "no worker was caught with a chunk in progress"
     _assert_identical(pq.read_table(path), uninterrupted)
+
+
+def test_the_cli_refuses_runs_beside_a_spec(tmp_path, capsys):
+    from auvsim.cli.main import main
+
+    spec_file = tmp_path / "s.toml"
+    spec_file.write_text(SMALL, encoding="utf-8")
+    assert main(["campaign", str(spec_file), "--runs", "3", "--out", str(tmp_path)]) == 2
+    assert "--runs" in capsys.readouterr().err
