@@ -1,7 +1,7 @@
 """Fleets: N vehicles per step give what N single runs give (issue 13).
 
-The reference is the single-vehicle pipeline (``experiments.run_scenario`` ->
-``runner.run_steering`` -> ``Simulator``), an independent implementation of the loop:
+The reference is the single-vehicle pipeline (``runs.loop.run_steering`` on a
+``physics.simulator.Simulator``), an independent implementation of the loop:
 its own model (site-transmission actuators, visual geoms, sensors), its own callback
 configuration and scalar (not vectorised) law evaluation.
 """
@@ -16,28 +16,34 @@ import pytest
 
 from auvsim.errors import SimulationDiverged
 from auvsim.experiments import analysis
-from auvsim.experiments import steering as experiments
+from auvsim.experiments.steering import attenuation
 from auvsim.physics.simulator import Simulator
 from auvsim.physics.vehicle import Vehicle, load_vehicle
+from auvsim.runs.controllers import controllers_for
 from auvsim.runs.fleet import VehicleSetup, nominal_setups, run_fleet
 from auvsim.runs.fleet_laws import PolynomialLaws
 from auvsim.runs.loop import run_steering
-from auvsim.scenarios.steering import load_scenario, with_duration
+from auvsim.scenarios.scenario import load_scenario, with_duration
 
-CHANNELS = ("north_m", "east_m", "yaw_rad", "u_m_s", "v_m_s", "r_rad_s", "rudder_rad",
+CHANNELS = ("north_m", "east_m", "down_m", "yaw_rad", "u_m_s", "v_m_s", "r_rad_s", "rudder_rad",
             "thrust_n", "rudder_cmd_rad", "thrust_cmd_n", "w1", "w2")  # fmt: skip
 TOL = 1e-9  # float tolerance on a 60 s run (measured differences are ~1e-15)
+
+
+def _law(config, vehicle):
+    return controllers_for(config, vehicle.params, 2.0, follows_path=False, depth=False)[0]
 
 
 @pytest.fixture(scope="module")
 def setting():
     scenario = with_duration(load_scenario("steering"), 60.0)
     vehicle = load_vehicle()
-    controller = experiments.steering_controller(scenario.controller, vehicle, 2.0)
+    controller = _law(scenario.controller, vehicle)
     return scenario, vehicle, controller
 
 
-def _single(scenario, vehicle, controller, seed, params=None, current=(0.0, 0.0, 0.0)):
+def _single(scenario, vehicle, controller, seed, params=None, current=(0.0, 0.0, 0.0),
+            position=(0.0, 0.0, 0.0), yaw_rad=0.0):  # fmt: skip
     """Today's single run (runner.run_steering on a Simulator) of one vehicle."""
     plant = vehicle if params is None else Vehicle(vehicle.model, params, vehicle.path)
     run, dist = scenario.run, scenario.disturbance
@@ -47,7 +53,8 @@ def _single(scenario, vehicle, controller, seed, params=None, current=(0.0, 0.0,
     return run_steering(
         controller, scenario.reference.desired_yaw_rad, run.duration_s, sim=sim,
         speed_m_s=run.speed_m_s, process_disturbance=w1, measurement_noise=w2,
-        input_coefficients=(dist.c_s1, dist.c_s2, dist.c_s3),
+        input_coefficients=(dist.c_s1, dist.c_s2, dist.c_s3), start_position_ned_m=position,
+        start_yaw_rad=yaw_rad,
     )  # fmt: skip
 
 
@@ -72,15 +79,14 @@ def test_a_batch_of_one_is_the_single_run(setting):
     assert m["rudder_max_deg"][0] == pytest.approx(
         math.degrees(np.abs(single["rudder_rad"]).max()), rel=1e-12
     )
-    ratio = experiments.attenuation(single, scenario.controller.wsu)
+    ratio = attenuation(single, scenario.controller.wsu)
     assert m["attenuation_max"][0] == pytest.approx(np.nanmax(ratio), rel=1e-9)
     assert not m["diverged"][0]
 
 
 def test_a_batch_of_n_is_n_single_runs_with_their_own_parameters(setting):
     scenario, vehicle, controller = setting
-    linear = experiments.steering_controller(replace(scenario.controller, kind="linear"),
-                                             vehicle, 2.0)  # fmt: skip
+    linear = _law(replace(scenario.controller, kind="linear"), vehicle)
     nominal = vehicle.params
     plants = [
         nominal,
@@ -88,17 +94,18 @@ def test_a_batch_of_n_is_n_single_runs_with_their_own_parameters(setting):
         nominal.with_coefficients(m_minus_Y_vdot_kg=1.1 * nominal["m_minus_Y_vdot_kg"]),
         nominal.with_coefficients(C_Ndr=0.8 * nominal["C_Ndr"]),
     ]
-    plants.append(nominal)
-    laws = [controller, controller, linear, controller, controller]
-    currents = [(0.0, 0.0, 0.0)] * 4 + [(0.1, 0.25, 0.0)]  # the last in a cross current
+    plants += [nominal, nominal]
+    laws = [controller, controller, linear, controller, controller, controller]
+    currents = [(0.0, 0.0, 0.0)] * 4 + [(0.1, 0.25, 0.0), (0.0, 0.0, 0.0)]  # a cross current
+    starts = [((0.0, 0.0, 0.0), 0.0)] * 5 + [((3.0, -4.0, 1.0), math.radians(-12.0))]
     setups = [
-        VehicleSetup(p, law, seed, current_ned_m_s=current)
-        for seed, (p, law, current) in enumerate(zip(plants, laws, currents))
+        VehicleSetup(p, law, seed, current_ned_m_s=current, position_ned_m=pos, yaw_rad=yaw)
+        for seed, (p, law, current, (pos, yaw)) in enumerate(zip(plants, laws, currents, starts))
     ]
     result = run_fleet(setups, scenario, vehicle, record=True)
     for k, setup in enumerate(setups):
         single = _single(scenario, vehicle, setup.controller, setup.noise_seed, setup.params,
-                         setup.current_ned_m_s)  # fmt: skip
+                         setup.current_ned_m_s, setup.position_ned_m, setup.yaw_rad)  # fmt: skip
         _assert_same(result.records[k], single)
     # the perturbations matter: vehicles 0 and 1 (same law) do differ
     assert abs(result.metrics["yaw_mse_rad2"][0] - result.metrics["yaw_mse_rad2"][1]) > 1e-5
@@ -125,9 +132,8 @@ def test_a_diverging_vehicle_is_frozen_and_the_others_go_on(setting):
 
 def test_vectorised_laws_equal_each_controller(setting):
     scenario, vehicle, controller = setting
-    third = experiments.steering_controller(replace(scenario.controller, order=3), vehicle, 2.0)
-    linear = experiments.steering_controller(replace(scenario.controller, kind="linear"),
-                                             vehicle, 2.0)  # fmt: skip
+    third = _law(replace(scenario.controller, order=3), vehicle)
+    linear = _law(replace(scenario.controller, kind="linear"), vehicle)
     controllers = [controller, third, linear] * 5
     x = np.random.default_rng(0).normal(scale=[0.3, 0.1, 2.5], size=(15, 3))
     x[0, 2] = 7.0  # beyond pi: the NHSF laws wrap it

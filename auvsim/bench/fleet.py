@@ -18,9 +18,9 @@ import mujoco
 
 from auvsim.physics.fleet import FleetSimulator
 from auvsim.physics.simulator import Simulator, passive_callback
+from auvsim.physics.trim import trim_thrust_n
 from auvsim.physics.vehicle import load_vehicle
 from auvsim.runs.fleet import nominal_setups, run_fleet
-from auvsim.runs.loop import trim_thrust_n
 
 SIZES = (1, 10, 100, 1000)
 
@@ -43,12 +43,12 @@ def _stepping_rate(sim: FleetSimulator, steps: int, callback) -> float:
 
 def fleet_rates(sizes=SIZES, vehicle_steps: float = 1e6, scenario=None) -> list[dict]:
     """Per N: vehicle-steps/s bare, with hydrodynamics, and closed loop; 600 s runs/s."""
-    from auvsim.experiments.steering import steering_controller
-    from auvsim.scenarios.steering import load_scenario
+    from auvsim.runs.controllers import scenario_controllers
+    from auvsim.scenarios.scenario import load_scenario
 
     vehicle = load_vehicle()
     scenario = scenario or load_scenario("steering")
-    controller = steering_controller(scenario.controller, vehicle, scenario.run.speed_m_s)
+    controller, _ = scenario_controllers(scenario, vehicle.params)
     rows = []
     for n in sizes:
         sim = FleetSimulator(vehicle, [vehicle.params] * n)
@@ -71,15 +71,16 @@ def fleet_rates(sizes=SIZES, vehicle_steps: float = 1e6, scenario=None) -> list[
 
 def single_run_costs(duration_s: float = 600.0) -> dict[str, float]:
     """Wall time [s] of one run: single pipeline, fleet N = 1, bare single-model stepping."""
-    from auvsim.experiments.steering import run_scenario, steering_controller
-    from auvsim.scenarios.steering import load_scenario
+    from auvsim.runs.controllers import scenario_controllers
+    from auvsim.runs.scenario_run import run_scenario
+    from auvsim.scenarios.scenario import load_scenario
 
     vehicle = load_vehicle()
     scenario = load_scenario("steering")
     scenario = replace(scenario, run=replace(scenario.run, duration_s=duration_s))
-    controller = steering_controller(scenario.controller, vehicle, scenario.run.speed_m_s)
+    controller, _ = scenario_controllers(scenario, vehicle.params)
     start = time.perf_counter()
-    run_scenario(scenario, vehicle=vehicle, controller=controller)
+    run_scenario(scenario, vehicle=vehicle, controllers=(controller, None))
     single = time.perf_counter() - start
     setups = nominal_setups(scenario, vehicle, controller, [scenario.run.seed])
     start = time.perf_counter()

@@ -68,13 +68,15 @@ def _controller(scenario, vehicle, order: int, wsu: float, gamma: float):
     speed (the robustness question: the plant varies, the design does not)."""
     from dataclasses import replace
 
-    from auvsim.experiments.steering import steering_controller
+    from auvsim.runs.controllers import controllers_for
 
     key = ("law", id(vehicle), scenario.controller.kind, order, wsu, gamma,
            scenario.run.speed_m_s, scenario.controller.fin_limit_deg)  # fmt: skip
     if key not in _CACHE:
         config = replace(scenario.controller, order=order, wsu=wsu, gamma=gamma)
-        _CACHE[key] = steering_controller(config, vehicle, scenario.run.speed_m_s)
+        _CACHE[key] = controllers_for(
+            config, vehicle.params, scenario.run.speed_m_s, follows_path=False, depth=False
+        )[0]
     return _CACHE[key]
 
 

@@ -1,6 +1,6 @@
 """The steering closed loop (paper §5.1) for N vehicles per step.
 
-Same data flow and order of operations as :func:`auvsim.runner.run_steering`, with every
+Same data flow and order of operations as :func:`auvsim.runs.loop.run_steering`, with every
 quantity an array over vehicles: state -> reference -> law (all N at once) -> servo
 commands -> physics (one ``mj_step`` for all N) -> metrics. Metrics are accumulated as the
 run goes (a 600 s run of 1000 vehicles keeps no trajectory unless ``record=True``).
@@ -13,14 +13,16 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
-from auvsim.physics import frames
 from auvsim.errors import ConfigError
-from auvsim.runs.fleet_laws import PolynomialLaws, SpeedHolds
+from auvsim.physics import frames
 from auvsim.physics.fleet import FleetSimulator
-from auvsim.runs.loop import STEERING_CHANNELS, trim_thrust_n
-from auvsim.scenarios.steering import Scenario
+from auvsim.physics.trim import trim_thrust_n
 from auvsim.physics.vehicle import Vehicle, VehicleParams
+from auvsim.runs.fleet_laws import PolynomialLaws, SpeedHolds
+from auvsim.runs.loop import STEERING_CHANNELS
+from auvsim.scenarios.scenario import Scenario
 from controllers.angles import wrap_angle
 from telemetry.record import Recorder, RunRecord
 
@@ -73,7 +75,7 @@ class VehicleSetup:
 @dataclass
 class FleetResult:
     """Per-vehicle metrics (arrays of N, :data:`METRICS`) and, with ``record=True``, the
-    :class:`RunRecord` of each vehicle (channels :data:`auvsim.runner.STEERING_CHANNELS`);
+    :class:`RunRecord` of each vehicle (channels :data:`auvsim.runs.loop.STEERING_CHANNELS`);
     ``extra``: wall time of the set-up (model, noise tables) and of the loop [s]."""
 
     metrics: dict[str, np.ndarray]
@@ -136,13 +138,13 @@ def run_fleet(
     steps = round(run.duration_s / sim.control_period_s)
     dt = sim.control_period_s
 
-    quat = np.array([frames.quat_from_euler(0.0, 0.0, s.yaw_rad) for s in setups])
+    # as Simulator.reset: Rotation.from_euler("ZYX", [yaw, pitch, roll]), level start
+    rot = Rotation.from_euler("ZYX", [[s.yaw_rad, 0.0, 0.0] for s in setups])
+    quat = rot.as_quat(scalar_first=True)
     qvel = np.array(
         [
-            frames.qvel_from_body_velocity(
-                (s.speed_m_s, 0, 0, 0, 0, 0), frames.rotation_from_euler(0.0, 0.0, s.yaw_rad)
-            )
-            for s in setups
+            frames.qvel_from_body_velocity((s.speed_m_s, 0, 0, 0, 0, 0), mat)
+            for s, mat in zip(setups, rot.as_matrix(), strict=True)
         ]
     )
     act = np.column_stack([np.zeros(n), np.zeros(n), trim])
@@ -224,7 +226,7 @@ def run_fleet(
                 recorders[j].append(
                     t_s,
                     [*pos[j], *eul[j], *nu[j], *acts[j], yaw_desired, yaw_measured[j],
-                     rudder_cmd[j], thrust_cmd[j], w1[j], w2[j]],
+                     rudder_cmd[j], 0.0, thrust_cmd[j], w1[j], w2[j]],
                 )  # fmt: skip
         if k == steps:
             break

@@ -233,7 +233,7 @@ def parse_campaign_spec(text: str, source: str = "<string>", base_dir: Path | No
     """Parse and validate a spec; the nominal values come from its scenario and the
     default model. Returns ``(CampaignSpec, Scenario)``."""
     from auvsim.physics.vehicle import load_vehicle
-    from auvsim.scenarios.steering import load_scenario, with_duration
+    from auvsim.scenarios.scenario import load_scenario, with_duration
 
     data = parse_toml(text, source)
     for key in data:
