@@ -141,3 +141,43 @@ def test_vectorised_laws_equal_each_controller(setting):
     got = PolynomialLaws(controllers)(x)
     want = [c(0.0, row) for c, row in zip(controllers, x)]
     np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-15)
+
+
+def _settling_from_record(record, yaw0, fraction, dt):
+    """Worst settling time over the reference steps, by a plain loop over the samples."""
+    t, ref = record["t_s"], record["yaw_desired_rad"]
+    e = np.angle(np.exp(1j * (record["yaw_rad"] - ref)))  # wrapped error
+    worst, start, previous = 0.0, 0, yaw0
+    bounds = [i for i in range(1, len(t)) if ref[i] != ref[i - 1]] + [len(t)]
+    for end in bounds:
+        step = abs(np.angle(np.exp(1j * (ref[start] - previous))))
+        outside = [i for i in range(start, end) if abs(e[i]) > fraction * step]
+        if outside and outside[-1] == end - 1:
+            return math.inf
+        settle = t[outside[-1]] + dt - t[start] if outside else 0.0
+        worst, start, previous = max(worst, settle), end, ref[start]
+    return worst
+
+
+def test_metrics_are_their_definitions_on_the_record(setting, monkeypatch):
+    scenario, vehicle, _ = setting
+    scenario = with_duration(scenario, 450.0)  # three reference steps
+    tight = replace(scenario.controller, fin_limit_deg=6.0)  # saturates on the 30 deg step
+    law = _law(tight, vehicle)
+    setups = [VehicleSetup(vehicle.params, law, 0), VehicleSetup(vehicle.params, law, 1,
+              yaw_rad=math.radians(8.0))]  # fmt: skip
+    result = run_fleet(setups, scenario, vehicle, record=True)
+    limit = math.radians(6.0)
+    for k, record in enumerate(result.records):
+        m = {name: values[k] for name, values in result.metrics.items()}
+        saturated = np.sum(np.abs(record["rudder_cmd_rad"]) >= limit) * 0.1
+        assert saturated > 1.0 and m["saturation_time_s"] == pytest.approx(saturated)
+        want = _settling_from_record(record, setups[k].yaw_rad, 0.05, 0.1)
+        assert math.isfinite(want) and m["settling_time_s"] == pytest.approx(want, abs=1e-9)
+    # blocks of one control step (the incremental form) give the same numbers
+    import auvsim.runs.fleet as fleet_module
+
+    monkeypatch.setattr(fleet_module, "BLOCK_VALUES", 1)
+    again = run_fleet(setups, scenario, vehicle)
+    for name, values in result.metrics.items():
+        np.testing.assert_allclose(again.metrics[name], values, rtol=1e-12, err_msg=name)

@@ -26,7 +26,7 @@ import mujoco
 import numpy as np
 
 from auvsim.errors import ConfigError
-from auvsim.physics import native_hydro
+from auvsim.physics import frames, native_hydro
 from auvsim.physics.simulator import control_substeps, passive_callback
 from auvsim.physics.vehicle import ACTUATORS, Vehicle, VehicleParams
 
@@ -236,10 +236,8 @@ class FleetSimulator:
         Euler angles and body velocity come from ``xmat`` as the single simulator reads
         them (:meth:`auvsim.simulator.Simulator.state`).
         """
-        from scipy.spatial.transform import Rotation
-
         rot = self.xmat
-        euler = Rotation.from_matrix(rot, assume_valid=True).as_euler("ZYX")[:, ::-1]
+        euler = frames.euler_from_rotation(rot)
         linear = np.einsum("kji,kj->ki", rot, self.qvel[:, :3])
         return FleetState(
             time_s=float(self.data.time),

@@ -17,8 +17,20 @@ import numpy as np
 
 
 def euler_from_rotation(rot_nb) -> np.ndarray:
-    """ZYX Euler angles (roll, pitch, yaw) [rad] of a body FRD -> NED rotation."""
+    """ZYX Euler angles (roll, pitch, yaw) [rad] of a body FRD -> NED rotation.
+
+    ``rot_nb`` of shape (3, 3) gives shape (3,); a stack (N, 3, 3) gives (N, 3) (the fleet's
+    N vehicles), with the same closed form element by element.
+    """
     rot_nb = np.asarray(rot_nb)
+    if rot_nb.ndim == 3:
+        return np.column_stack(
+            [
+                np.arctan2(rot_nb[:, 2, 1], rot_nb[:, 2, 2]),
+                -np.arcsin(np.clip(rot_nb[:, 2, 0], -1.0, 1.0)),
+                np.arctan2(rot_nb[:, 1, 0], rot_nb[:, 0, 0]),
+            ]
+        )
     roll = math.atan2(rot_nb[2, 1], rot_nb[2, 2])
     pitch = -math.asin(max(-1.0, min(1.0, rot_nb[2, 0])))
     yaw = math.atan2(rot_nb[1, 0], rot_nb[0, 0])

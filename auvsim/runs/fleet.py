@@ -160,35 +160,24 @@ def run_fleet(
     clock = next((x for pair in noises for x in pair if x is not None), None)
 
     wsu = np.array([s.wsu for s in setups], dtype=float)
-    sq_err = np.zeros(n)
-    rudder_peak = np.zeros(n)
-    saturated = np.zeros(n)
-    num = np.zeros(n)
-    den = np.zeros(n)
-    ratio_max = np.full(n, -np.inf)
-    prev_p2 = prev_w2 = None
-    settle_worst = np.zeros(n)
-    seg_start, seg_band, last_out = 0.0, None, None
-    prev_ref = None
-    t_prev_ref_end = 0.0
+    yaw0 = np.array([s.yaw_rad for s in setups])
+    metrics = SteeringMetrics(yaw0, wsu, laws.limit_rad, dt, settle_band_fraction)
     recorders = [Recorder(STEERING_CHANNELS) for _ in range(n)] if record else None
     alive = np.ones(n, dtype=bool)
-
-    def close_segment(t_end_s: float) -> None:
-        nonlocal settle_worst
-        settle = np.where(np.isnan(last_out), 0.0, last_out + dt - seg_start)
-        settle = np.where(last_out >= t_end_s, np.inf, settle)  # outside at the last sample
-        settle_worst = np.maximum(settle_worst, settle)
+    # Metric inputs are buffered and reduced a block of control steps at a time.
+    rows = max(1, min(steps + 1, BLOCK_VALUES // n))
+    t_buf, ref_buf = np.empty(rows), np.empty(rows)
+    buf = np.empty((7, rows, n))  # yaw, v, r, rudder, rudder_cmd, w1, w2
+    used = 0
+    zeros = np.zeros(n)
 
     state = sim.state()
-    yaw0 = np.array([s.yaw_rad for s in setups])
     loop_started = time.perf_counter()
-    t_prev = 0.0
     for k in range(steps + 1):
         t_s = state.time_s
         yaw_desired = scenario.reference.desired_yaw_rad(t_s)
         if clock is None:
-            w1 = w2 = np.zeros(n)
+            w1 = w2 = zeros
         else:
             i = int(clock.index(t_s))
             w1, w2 = w1_table[:, i], w2_table[:, i]
@@ -198,28 +187,13 @@ def run_fleet(
         x = np.column_stack([v, r, wrap_angle(yaw_measured - yaw_desired)])
         rudder_cmd = laws(x)
         thrust_cmd = holds(state.nu[:, 0])
-        # metrics (true yaw error, actual rudder)
-        e = wrap_angle(yaw - yaw_desired)
-        rudder = state.actuators[:, 0]
-        sq_err += e * e
-        np.maximum(rudder_peak, np.abs(rudder), out=rudder_peak)
-        saturated += np.abs(rudder_cmd) >= laws.limit_rad
-        p2 = v * v + r * r + e * e + (wsu * rudder) ** 2
-        w2sum = w1 * w1 + w2 * w2
-        if prev_p2 is not None:
-            num += 0.5 * (t_s - t_prev) * (prev_p2 + p2)
-            den += 0.5 * (t_s - t_prev) * (prev_w2 + w2sum)
-            with np.errstate(invalid="ignore", divide="ignore"):
-                ratio_max = np.where(den > 0, np.fmax(ratio_max, num / den), ratio_max)
-        prev_p2, prev_w2, t_prev = p2, w2sum, t_s
-        if prev_ref is None or yaw_desired != prev_ref:
-            if prev_ref is not None:
-                close_segment(t_prev_ref_end)
-            start_yaw = yaw0 if prev_ref is None else np.full(n, prev_ref)
-            seg_band = settle_band_fraction * np.abs(wrap_angle(yaw_desired - start_yaw))
-            seg_start, last_out, prev_ref = t_s, np.full(n, np.nan), yaw_desired
-        last_out = np.where(np.abs(e) > seg_band, t_s, last_out)
-        t_prev_ref_end = t_s
+        t_buf[used], ref_buf[used] = t_s, yaw_desired
+        for row, value in zip(buf, (yaw, v, r, state.actuators[:, 0], rudder_cmd, w1, w2)):
+            row[used] = value
+        used += 1
+        if used == rows or k == steps:
+            metrics.add(t_buf[:used], ref_buf[:used], *buf[:, :used])
+            used = 0
         if recorders is not None:
             pos, eul, nu, acts = state.position_ned_m, state.euler_rad, state.nu, state.actuators
             for j in np.flatnonzero(alive):
@@ -238,17 +212,9 @@ def run_fleet(
         newly = sim.step()
         alive &= ~newly
         state = sim.state()
-    close_segment(t_prev_ref_end)
 
-    samples = steps + 1
     dead = sim.diverged
-    metrics = {
-        "yaw_mse_rad2": sq_err / samples,
-        "rudder_max_deg": np.degrees(rudder_peak),
-        "saturation_time_s": saturated * dt,
-        "settling_time_s": settle_worst,
-        "attenuation_max": np.where(np.isfinite(ratio_max), ratio_max, np.nan),
-    }
+    metrics = metrics.result()
     for name in metrics:
         metrics[name] = np.where(dead, np.nan, metrics[name])
     metrics["diverged"] = dead.copy()
@@ -272,3 +238,94 @@ def nominal_setups(scenario: Scenario, vehicle: Vehicle, controller, seeds) -> l
         VehicleSetup(vehicle.params, controller, int(seed), scenario.run.speed_m_s, wsu=wsu)
         for seed in seeds
     ]
+
+
+#: Metric buffer size (control steps x vehicles) reduced at once.
+BLOCK_VALUES = 1 << 18
+
+
+class SteeringMetrics:
+    """Steering metrics of N vehicles, accumulated over blocks of control steps.
+
+    Definitions (per vehicle, over all samples of the run): ``yaw_mse_rad2`` the mean of
+    ``wrap(psi - psi_d)^2`` (as :func:`auvsim.experiments.analysis.yaw_mse`);
+    ``rudder_max_deg`` max |actual rudder|; ``saturation_time_s`` control steps whose
+    rudder command sat at the limit x the control period; ``attenuation_max`` max over t of
+    R_a(t) (eq. 32, trapezoid integrals of |[v, r, e, W_su delta]|^2 and |[w1, w2]|^2);
+    ``settling_time_s`` the worst over reference steps of the time from the step until the
+    error stays within ``band_fraction * |step|`` (``inf`` if outside at the step's last
+    sample). The first step is from the vehicle's initial heading.
+    """
+
+    def __init__(self, yaw0_rad, wsu, limit_rad, dt_s: float, band_fraction: float):
+        n = len(yaw0_rad)
+        self.yaw0 = np.asarray(yaw0_rad, dtype=float)
+        self.wsu, self.limit, self.dt = np.asarray(wsu), np.asarray(limit_rad), dt_s
+        self.band_fraction = band_fraction
+        self.samples = 0
+        self.sq_err, self.peak, self.saturated = np.zeros(n), np.zeros(n), np.zeros(n)
+        self.num, self.den = np.zeros(n), np.zeros(n)
+        self.ratio_max = np.full(n, -np.inf)
+        self.last = None  # (t, p2, w2) of the previous sample
+        self.settle_worst = np.zeros(n)
+        self.ref = None  # current reference step: value, start time, band, last outside
+        self.ref_start = self.ref_end = 0.0
+        self.band = self.last_out = None
+
+    def add(self, t_s, yaw_desired, yaw, v, r, rudder, rudder_cmd, w1, w2) -> None:
+        """One block: ``t_s``, ``yaw_desired`` shape (B,), the rest (B, N)."""
+        e = wrap_angle(yaw - yaw_desired[:, None])
+        self.samples += len(t_s)
+        self.sq_err += np.sum(e * e, axis=0)
+        np.maximum(self.peak, np.abs(rudder).max(axis=0), out=self.peak)
+        self.saturated += np.sum(np.abs(rudder_cmd) >= self.limit, axis=0)
+        p2 = v * v + r * r + e * e + (self.wsu * rudder) ** 2
+        w2sum = w1 * w1 + w2 * w2
+        if self.last is not None:
+            t_s = np.concatenate([[self.last[0]], t_s])
+            p2 = np.vstack([self.last[1], p2])
+            w2sum = np.vstack([self.last[2], w2sum])
+        if len(t_s) > 1:
+            half_dt = 0.5 * np.diff(t_s)[:, None]
+            num = self.num + np.cumsum(half_dt * (p2[:-1] + p2[1:]), axis=0)
+            den = self.den + np.cumsum(half_dt * (w2sum[:-1] + w2sum[1:]), axis=0)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                ratio = np.where(den > 0, num / den, -np.inf)
+            self.ratio_max = np.fmax(self.ratio_max, ratio.max(axis=0))
+            self.num, self.den = num[-1], den[-1]
+        self.last = (t_s[-1], p2[-1], w2sum[-1])
+        t_s = t_s[-len(yaw_desired) :]
+        # reference steps: runs of equal psi_d
+        cuts = np.flatnonzero(np.diff(yaw_desired) != 0) + 1
+        for a, b in zip(np.r_[0, cuts], np.r_[cuts, len(yaw_desired)], strict=True):
+            ref = yaw_desired[a]
+            if self.ref is None or ref != self.ref:
+                start_yaw = self.yaw0 if self.ref is None else self.ref
+                if self.ref is not None:
+                    self._close()
+                self.ref, self.ref_start = ref, t_s[a]
+                self.band = self.band_fraction * np.abs(wrap_angle(ref - start_yaw))
+                self.last_out = np.full(e.shape[1], np.nan)
+            outside = np.where(np.abs(e[a:b]) > self.band, t_s[a:b, None], np.nan)
+            with np.errstate(invalid="ignore"):
+                self.last_out = np.fmax(self.last_out, np.nanmax(outside, axis=0, initial=-np.inf))
+            self.last_out[np.isneginf(self.last_out)] = np.nan
+            self.ref_end = t_s[b - 1]
+
+    def _close(self) -> None:
+        out = self.last_out
+        settle = np.where(np.isnan(out), 0.0, out + self.dt - self.ref_start)
+        settle = np.where(out >= self.ref_end, np.inf, settle)  # outside at the last sample
+        self.settle_worst = np.maximum(self.settle_worst, settle)
+
+    def result(self) -> dict[str, np.ndarray]:
+        if self.ref is not None:
+            self._close()
+            self.ref = None
+        return {
+            "yaw_mse_rad2": self.sq_err / self.samples,
+            "rudder_max_deg": np.degrees(self.peak),
+            "saturation_time_s": self.saturated * self.dt,
+            "settling_time_s": self.settle_worst,
+            "attenuation_max": np.where(np.isfinite(self.ratio_max), self.ratio_max, np.nan),
+        }

@@ -57,24 +57,30 @@ class PolynomialLaws:
             np.add.at(self.coefs[k], inverse.ravel()[start : start + len(c)], c)
             start += len(c)
         self.limit_rad = np.asarray(limits, dtype=float)
-        self._wrap = np.asarray(wrap)
+        wrap = np.asarray(wrap)
+        # (angle column, rows whose law wraps it): a slice when every law wraps the same one
+        self._wrap_groups = [
+            (int(i), slice(None) if np.all(wrap == i) else np.flatnonzero(wrap == i))
+            for i in np.unique(wrap[wrap >= 0])
+        ]
         self._max_power = int(union.max()) if union.size else 0
+        self._columns = [self.exponents[:, i] for i in range(self.exponents.shape[1])]
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         """Rudder commands [rad] for states ``x`` of shape (N, n)."""
         x = np.array(x, dtype=float)
-        for index in np.unique(self._wrap[self._wrap >= 0]):
-            rows = self._wrap == index
+        for index, rows in self._wrap_groups:
             x[rows, index] = wrap_angle(x[rows, index])
         # powers[k, i, p] = x_ki^p, then one gather per variable (no float pow per term)
-        powers = np.ones((*x.shape, self._max_power + 1))
+        powers = np.empty((*x.shape, self._max_power + 1))
+        powers[..., 0] = 1.0
         for p in range(1, self._max_power + 1):
-            powers[..., p] = powers[..., p - 1] * x
-        mono = np.ones((x.shape[0], self.exponents.shape[0]))
-        for i in range(x.shape[1]):
-            mono *= powers[:, i, self.exponents[:, i]]
+            np.multiply(powers[..., p - 1], x, out=powers[..., p])
+        mono = powers[:, 0, self._columns[0]]
+        for i in range(1, x.shape[1]):
+            mono *= powers[:, i, self._columns[i]]
         u = np.einsum("kt,kt->k", self.coefs, mono)
-        return np.where(np.isnan(u), u, np.clip(u, -self.limit_rad, self.limit_rad))
+        return np.clip(u, -self.limit_rad, self.limit_rad)  # NaN stays NaN, as saturate()
 
 
 class SpeedHolds:
