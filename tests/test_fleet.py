@@ -119,9 +119,18 @@ def test_a_diverging_vehicle_is_frozen_and_the_others_go_on(setting):
         _single(scenario, vehicle, controller, 1, bad)
     setups = [VehicleSetup(vehicle.params, controller, 0), VehicleSetup(bad, controller, 1),
               VehicleSetup(vehicle.params, controller, 2)]  # fmt: skip
-    result = run_fleet(setups, scenario, vehicle, record=True)
+    result = run_fleet(setups, scenario, vehicle, record=True, trace_every=5)
     m = result.metrics
     assert m["diverged"].tolist() == [False, True, False]
+    trace, trace_t = result.extra["trace_yaw_error_rad"], result.extra["trace_t_s"]
+    first = result.records[0]
+    np.testing.assert_allclose(trace_t, first["t_s"][::5], atol=1e-12)
+    np.testing.assert_allclose(
+        trace[0],
+        np.angle(np.exp(1j * (first["yaw_rad"] - first["yaw_desired_rad"])))[::5],
+        atol=1e-12,
+    )
+    assert np.all(np.isnan(trace[1][trace_t > m["diverged_at_s"][1]]))
     assert m["diverged_at_s"][1] == pytest.approx(single_bad.value.time_s, abs=1e-9)
     assert math.isnan(m["yaw_mse_rad2"][1]) and not math.isnan(m["yaw_mse_rad2"][2])
     assert result.records[1].metadata["outcome"].startswith("diverged")

@@ -123,7 +123,8 @@ def test_added_mass_is_applied_on_top_of_the_rigid_body():
 def _assert_identical(a, b) -> None:
     assert a.schema.equals(b.schema)
     for name in a.column_names:  # NaN == NaN here (diverged_at_s of completed runs)
-        np.testing.assert_array_equal(a.column(name).to_numpy(), b.column(name).to_numpy(), name)
+        x, y = a.column(name).to_pylist(), b.column(name).to_pylist()
+        np.testing.assert_array_equal(np.array(x, dtype=float), np.array(y, dtype=float), name)
 
 
 @pytest.fixture(scope="module")
@@ -149,7 +150,8 @@ def test_results_have_one_row_per_run(uninterrupted, tmp_path):
     assert a == pytest.approx(x.mean() - half, rel=1e-4)
     assert b == pytest.approx(x.mean() + half, rel=1e-4)
     paths = write_figures(rows, ["C_Nr", "gamma"], tmp_path)
-    assert [p.name for p in paths] == ["histograms.png", "sensitivity.png"]
+    assert [p.name for p in paths] == ["histograms.png", "envelope.png", "sensitivity.png"]
+    assert all(len(r["yaw_error_trace_rad"]) == 41 for r in rows)  # 40 s at 1 s, both ends
     assert all(p.stat().st_size > 1000 for p in paths)
 
 

@@ -8,7 +8,8 @@ campaign loses at most the chunks in flight; restarted with the same spec and ``
 runs only the missing chunks. When all are there they are joined, in run order, into
 ``OUT/results.parquet`` (one row per run), ``OUT/summary.json`` (statistics, failure rate,
 Spearman sensitivity of each metric to each parameter) and the figures
-``histograms.png`` and ``sensitivity.png``.
+``histograms.png``, ``envelope.png`` and ``sensitivity.png``. Each row also holds the
+run's yaw error every :data:`TRACE_PERIOD_S` (``yaw_error_trace_rad``) for envelopes.
 
 A chunk's results depend only on its runs (the vehicles of a batch are independent and a
 chunk always holds the same runs), so serial, resumed and Dask campaigns give identical
@@ -41,6 +42,8 @@ from auvsim.scenarios.campaign import (
 )
 
 ENGINES = ("serial", "process", "dask")
+#: Sample period of each run's yaw-error trace in the results (for the envelope figure) [s].
+TRACE_PERIOD_S = 1.0
 _CACHE: dict = {}  # per process: spec digest -> (spec, scenario, rows); model -> Vehicle
 
 
@@ -122,11 +125,14 @@ def run_chunk(spec_text: str, source: str, base_dir: str | None, chunk: int,
     if not mine:
         raise ConfigError(f"chunk {chunk}: out of range for {spec.runs} runs of {size}")
     vehicle = _vehicle(model_path)
-    result = run_fleet(setups_for(mine, scenario, vehicle, source), scenario, vehicle)
+    every = max(1, round(TRACE_PERIOD_S / scenario.run.control_period_s))
+    result = run_fleet(setups_for(mine, scenario, vehicle, source), scenario, vehicle,
+                       trace_every=every)  # fmt: skip
+    traces = result.extra["trace_yaw_error_rad"]
     out = []
     for j, row in enumerate(mine):
         values = {name: result.metrics[name][j].item() for name in METRICS}
-        out.append({**row, **values})
+        out.append({**row, **values, "yaw_error_trace_rad": traces[j].tolist()})
     return out
 
 
@@ -145,6 +151,7 @@ def _schema(spec: CampaignSpec):
         fields.append(pa.field(name, pa.int64() if name in INTEGER_PARAMETERS else pa.float64()))
     for name in METRICS:
         fields.append(pa.field(name, pa.bool_() if name == "diverged" else pa.float64()))
+    fields.append(pa.field("yaw_error_trace_rad", pa.list_(pa.float64())))
     return pa.schema(fields)
 
 
@@ -376,7 +383,8 @@ def sensitivity(rows: list[dict], parameters) -> dict[str, dict[str, float]]:
 
 
 def write_figures(rows: list[dict], parameters, out_dir: str | Path) -> list[Path]:
-    """``histograms.png`` (each metric over the runs that did not diverge) and
+    """``histograms.png`` (each metric over the runs that did not diverge),
+    ``envelope.png`` (yaw error over time: median, 5-95 % and min-max over the runs) and
     ``sensitivity.png`` (yaw MSE against each varied parameter, with Spearman's rho)."""
     import matplotlib
 
@@ -398,6 +406,25 @@ def write_figures(rows: list[dict], parameters, out_dir: str | Path) -> list[Pat
     paths.append(out_dir / "histograms.png")
     fig.savefig(paths[-1], dpi=90)
     plt.close(fig)
+    traces = [r["yaw_error_trace_rad"] for r in rows if r.get("yaw_error_trace_rad")]
+    if traces:
+        e = np.degrees(np.array(traces, dtype=float))
+        t = np.arange(e.shape[1]) * TRACE_PERIOD_S
+        with np.errstate(all="ignore"):
+            low, mid, high = np.nanpercentile(e, [5, 50, 95], axis=0)
+            lo_all, hi_all = np.nanmin(e, axis=0), np.nanmax(e, axis=0)
+        fig, ax = plt.subplots(figsize=(8, 3))
+        ax.fill_between(t, lo_all, hi_all, alpha=0.2, label="min-max")
+        ax.fill_between(t, low, high, alpha=0.4, label="5-95 %")
+        ax.plot(t, mid, lw=1, label="median")
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("yaw error [deg]")
+        ax.legend(fontsize=8)
+        ax.set_title(f"yaw error envelope over {len(traces)} runs", fontsize=9)
+        fig.tight_layout()
+        paths.append(out_dir / "envelope.png")
+        fig.savefig(paths[-1], dpi=90)
+        plt.close(fig)
     parameters = list(parameters)
     if parameters:
         rho = sensitivity(rows, parameters)

@@ -76,7 +76,8 @@ class VehicleSetup:
 class FleetResult:
     """Per-vehicle metrics (arrays of N, :data:`METRICS`) and, with ``record=True``, the
     :class:`RunRecord` of each vehicle (channels :data:`auvsim.runs.loop.STEERING_CHANNELS`);
-    ``extra``: wall time of the set-up (model, noise tables) and of the loop [s]."""
+    ``extra``: wall time of the set-up (model, noise tables) and of the loop [s], and the
+    yaw-error traces if asked for (``trace_every``)."""
 
     metrics: dict[str, np.ndarray]
     records: list[RunRecord] | None = None
@@ -91,6 +92,7 @@ def run_fleet(
     *,
     record: bool = False,
     settle_band_fraction: float = 0.05,
+    trace_every: int = 0,
 ) -> FleetResult:
     """Run the scenario's steering experiment for every vehicle of ``setups`` together.
 
@@ -105,6 +107,10 @@ def run_fleet(
         Rigid body and servos of every vehicle.
     record : bool
         Keep each vehicle's full record (memory: N x steps x 20 doubles).
+    trace_every : int
+        If > 0, keep the true yaw error of every vehicle every ``trace_every`` control steps
+        (``extra["trace_t_s"]``, ``extra["trace_yaw_error_rad"]`` of shape (N, T); NaN
+        from a vehicle's divergence on), e.g. for envelopes over a campaign.
     settle_band_fraction : float
         Settling band per reference step: ``fraction * |step|`` [rad].
 
@@ -164,6 +170,7 @@ def run_fleet(
     metrics = SteeringMetrics(yaw0, wsu, laws.limit_rad, dt, settle_band_fraction)
     recorders = [Recorder(STEERING_CHANNELS) for _ in range(n)] if record else None
     alive = np.ones(n, dtype=bool)
+    trace_t, trace = [], []
     # Metric inputs are buffered and reduced a block of control steps at a time.
     rows = max(1, min(steps + 1, BLOCK_VALUES // n))
     t_buf, ref_buf = np.empty(rows), np.empty(rows)
@@ -194,6 +201,9 @@ def run_fleet(
         if used == rows or k == steps:
             metrics.add(t_buf[:used], ref_buf[:used], *buf[:, :used])
             used = 0
+        if trace_every > 0 and k % trace_every == 0:
+            trace_t.append(t_s)
+            trace.append(np.where(alive, wrap_angle(yaw - yaw_desired), np.nan))
         if recorders is not None:
             pos, eul, nu, acts = state.position_ned_m, state.euler_rad, state.nu, state.actuators
             for j in np.flatnonzero(alive):
@@ -228,6 +238,9 @@ def run_fleet(
                     "speed_m_s": float(speed[j]), "duration_s": run.duration_s}  # fmt: skip
             records.append(rec.to_record(meta))
     timing = {"setup_s": loop_started - started, "loop_s": time.perf_counter() - loop_started}
+    if trace_every > 0:
+        timing["trace_t_s"] = np.array(trace_t)
+        timing["trace_yaw_error_rad"] = np.array(trace).T
     return FleetResult(metrics, records, physics_steps=steps * sim.substeps * n, extra=timing)
 
 
