@@ -25,7 +25,7 @@ from auvsim.experiments.robustness import (
 )
 from auvsim.physics.linearize import straight_flight
 from auvsim.physics.vehicle import Vehicle, load_vehicle
-from auvsim.scenarios.campaign import parse_campaign_spec, plant_params, sample
+from auvsim.scenarios.campaign import load_campaign_spec, parse_campaign_spec, plant_params, sample
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -243,3 +243,27 @@ def test_the_cli_refuses_runs_beside_a_spec(tmp_path, capsys):
     spec_file.write_text(SMALL, encoding="utf-8")
     assert main(["campaign", str(spec_file), "--runs", "3", "--out", str(tmp_path)]) == 2
     assert "--runs" in capsys.readouterr().err
+
+
+def test_a_scenario_path_is_relative_to_the_spec_file(tmp_path):
+    (tmp_path / "quiet.toml").write_text(
+        "[run]\nduration_s = 20.0\n[disturbance.process]\nkind = 'none'\n"
+        "[disturbance.measurement]\nkind = 'none'\n",
+        encoding="utf-8",
+    )
+    spec_file = tmp_path / "spec.toml"
+    spec_file.write_text('scenario = "quiet.toml"\nruns = 2\n', encoding="utf-8")
+    spec, scenario = load_campaign_spec(spec_file)
+    assert scenario.run.duration_s == 20.0 and scenario.disturbance.process.kind == "none"
+    rows = pq.read_table(run_robustness(spec, tmp_path / "out")).to_pylist()
+    # no noise, no varied parameter: both runs are the same nominal run
+    assert rows[0]["yaw_mse_rad2"] == rows[1]["yaw_mse_rad2"] > 0
+
+
+def test_an_unreachable_scheduler_is_a_clear_error(tmp_path):
+    pytest.importorskip("distributed")
+    from telemetry.rerun_viewer import free_port
+
+    address = f"tcp://127.0.0.1:{free_port()}"  # nothing listens there
+    with pytest.raises(ConfigError, match="no Dask scheduler answered"):
+        run_robustness(_spec(), tmp_path, engine="dask", address=address, connect_timeout_s=2.0)
