@@ -26,23 +26,24 @@ SIZES = (1, 10, 100, 1000)
 
 
 def _stepping_rate(sim: FleetSimulator, steps: int, callback) -> float:
-    """Vehicle-steps/s of ``steps`` physics steps of every vehicle (best of 3)."""
-    best = float("inf")
-    for _ in range(3):
-        mujoco.mj_resetData(sim.model, sim.data)
-        sim.qpos[:, 3] = 1.0
-        sim.qvel[:, 0] = 2.0
-        sim.act[:, 2] = sim.ctrl[:, 2] = trim_thrust_n(sim.params[0], 2.0)
-        sim._configure()
-        start = time.perf_counter()
-        with passive_callback(callback):
-            mujoco.mj_step(sim.model, sim.data, nstep=steps)
-        best = min(best, time.perf_counter() - start)
-    return sim.n * steps / best
+    """Vehicle-steps/s of ``steps`` physics steps of every vehicle (one timing)."""
+    mujoco.mj_resetData(sim.model, sim.data)
+    sim.qpos[:, 3] = 1.0
+    sim.qvel[:, 0] = 2.0
+    sim.act[:, 2] = sim.ctrl[:, 2] = trim_thrust_n(sim.params[0], 2.0)
+    sim._configure()
+    start = time.perf_counter()
+    with passive_callback(callback):
+        mujoco.mj_step(sim.model, sim.data, nstep=steps)
+    return sim.n * steps / (time.perf_counter() - start)
 
 
-def fleet_rates(sizes=SIZES, vehicle_steps: float = 1e6, scenario=None) -> list[dict]:
-    """Per N: vehicle-steps/s bare, with hydrodynamics, and closed loop; 600 s runs/s."""
+def fleet_rates(sizes=SIZES, vehicle_steps: float = 5e5, scenario=None, rounds: int = 3):
+    """Per N: vehicle-steps/s bare, with hydrodynamics, and closed loop; 600 s runs/s.
+
+    The three are timed in turn, ``rounds`` times, and the best of each kept, so that a
+    change of machine load hits all three alike.
+    """
     from auvsim.runs.controllers import scenario_controllers
     from auvsim.scenarios.scenario import load_scenario
 
@@ -54,23 +55,27 @@ def fleet_rates(sizes=SIZES, vehicle_steps: float = 1e6, scenario=None) -> list[
         sim = FleetSimulator(vehicle, [vehicle.params] * n)
         period_steps = sim.substeps
         steps = max(period_steps, round(vehicle_steps / n / period_steps) * period_steps)
-        bare = _stepping_rate(sim, steps, None)
-        hydro = _stepping_rate(sim, steps, sim._callback)
         duration = steps * sim.timestep_s
         short = replace(scenario, run=replace(scenario.run, duration_s=duration))
         setups = nominal_setups(short, vehicle, controller, range(n))
-        result = run_fleet(setups, short, vehicle)
-        loop = result.physics_steps / result.extra["loop_s"]
+        bare = hydro = loop = 0.0
+        setup_s = float("inf")
+        for _ in range(rounds):
+            bare = max(bare, _stepping_rate(sim, steps, None))
+            hydro = max(hydro, _stepping_rate(sim, steps, sim._callback))
+            result = run_fleet(setups, short, vehicle)
+            loop = max(loop, result.physics_steps / result.extra["loop_s"])
+            setup_s = min(setup_s, result.extra["setup_s"])
         rows.append(
             {"n": n, "steps": steps, "bare": bare, "hydro": hydro, "loop": loop,
-             "setup_s": result.extra["setup_s"],
-             "runs_600s_per_s": loop / (600.0 / sim.timestep_s)}
+             "setup_s": setup_s, "runs_600s_per_s": loop / (600.0 / sim.timestep_s)}
         )  # fmt: skip
     return rows
 
 
-def single_run_costs(duration_s: float = 600.0) -> dict[str, float]:
-    """Wall time [s] of one run: single pipeline, fleet N = 1, bare single-model stepping."""
+def single_run_costs(duration_s: float = 600.0, rounds: int = 2) -> dict[str, float]:
+    """Wall time [s] of one run: single pipeline, fleet N = 1, single model bare and with
+    the native hydrodynamics; timed in turn ``rounds`` times, best of each."""
     from auvsim.runs.controllers import scenario_controllers
     from auvsim.runs.scenario_run import run_scenario
     from auvsim.scenarios.scenario import load_scenario
@@ -79,26 +84,28 @@ def single_run_costs(duration_s: float = 600.0) -> dict[str, float]:
     scenario = load_scenario("steering")
     scenario = replace(scenario, run=replace(scenario.run, duration_s=duration_s))
     controller, _ = scenario_controllers(scenario, vehicle.params)
-    start = time.perf_counter()
-    run_scenario(scenario, vehicle=vehicle, controllers=(controller, None))
-    single = time.perf_counter() - start
     setups = nominal_setups(scenario, vehicle, controller, [scenario.run.seed])
-    start = time.perf_counter()
-    run_fleet(setups, scenario, vehicle)
-    fleet = time.perf_counter() - start
     sim = Simulator(vehicle)
-    sim.reset(nu=(2.0, 0, 0, 0, 0, 0), thrust_n=trim_thrust_n(sim.params, 2.0))
     steps = round(duration_s / sim.timestep_s)
-    start = time.perf_counter()
-    with passive_callback(None):
-        mujoco.mj_step(sim.model, sim.data, nstep=steps)
-    bare = time.perf_counter() - start
-    start = time.perf_counter()
-    sim.reset(nu=(2.0, 0, 0, 0, 0, 0), thrust_n=trim_thrust_n(sim.params, 2.0))
-    with sim.hydrodynamics_installed():
-        mujoco.mj_step(sim.model, sim.data, nstep=steps)
-    hydro = time.perf_counter() - start
-    return {"single": single, "fleet": fleet, "bare": bare, "hydro": hydro}
+
+    def stepping(installed):
+        sim.reset(nu=(2.0, 0, 0, 0, 0, 0), thrust_n=trim_thrust_n(sim.params, 2.0))
+        with installed():
+            mujoco.mj_step(sim.model, sim.data, nstep=steps)
+
+    cases = {
+        "single": lambda: run_scenario(scenario, vehicle=vehicle, controllers=(controller, None)),
+        "fleet": lambda: run_fleet(setups, scenario, vehicle),
+        "hydro": lambda: stepping(sim.hydrodynamics_installed),
+        "bare": lambda: stepping(lambda: passive_callback(None)),
+    }
+    best = dict.fromkeys(cases, float("inf"))
+    for _ in range(rounds):
+        for name, case in cases.items():
+            start = time.perf_counter()
+            case()
+            best[name] = min(best[name], time.perf_counter() - start)
+    return best
 
 
 WORKER_SPEC = """
@@ -132,7 +139,7 @@ def worker_scaling(runs: int = 200, chunk: int = 50, duration_s: float = 60.0) -
     return out
 
 
-def print_report(sizes=SIZES, vehicle_steps: float = 1e6, workers: bool = True) -> None:
+def print_report(sizes=SIZES, vehicle_steps: float = 5e5, workers: bool = True) -> None:
     print(f"fleet: N vehicles per mj_step (RK4, 10 ms), ~{vehicle_steps:.0e} vehicle-steps each")
     print(f"{'N':>6} {'bare':>11} {'+hydro':>11} {'closed loop':>12} "
           f"{'loop/bare':>10} {'hydro/bare':>10} {'600 s runs/s':>13} {'set-up s':>9}")  # fmt: skip
