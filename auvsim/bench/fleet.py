@@ -1,7 +1,8 @@
 """``auvsim bench --fleet``: vehicle-steps per second of N vehicles per step.
 
-For each N, in the same run and on the same N-body model
-(:class:`auvsim.physics.fleet.FleetSimulator`): bare ``mj_step`` (no callback), the step
+For each N, in the same run: ``mujoco.rollout`` over N single-vehicle MjData (the
+alternative design, bare), and on the N-body model
+(:class:`auvsim.physics.fleet.FleetSimulator`) bare ``mj_step`` (no callback), the step
 with the compiled fleet hydrodynamics, and the whole closed loop (NHSF law and speed hold
 at the control rate, :func:`auvsim.runs.fleet.run_fleet`). Then one 600 s run: the
 single-vehicle pipeline (``experiments.run_scenario``), the fleet loop with N = 1, and bare
@@ -15,6 +16,7 @@ import time
 from dataclasses import replace
 
 import mujoco
+import numpy as np
 
 from auvsim.physics.fleet import FleetSimulator
 from auvsim.physics.simulator import Simulator, passive_callback
@@ -38,6 +40,29 @@ def _stepping_rate(sim: FleetSimulator, steps: int, callback) -> float:
     return sim.n * steps / (time.perf_counter() - start)
 
 
+def rollout_rate(vehicle, n: int, steps: int, period_steps: int) -> float:
+    """Vehicle-steps/s of the alternative: ``mujoco.rollout`` over N MjData of the single
+    vehicle model (bare, no callback), one control period per call, as a closed loop
+    would need it."""
+    from mujoco import rollout
+
+    model = vehicle.model
+    kind = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    data = mujoco.MjData(model)
+    data.qvel[0] = 2.0
+    state = np.zeros(mujoco.mj_stateSize(model, kind))
+    mujoco.mj_getState(model, data, state, kind)
+    states = np.tile(state, (n, 1))
+    calls = max(1, steps // period_steps)
+    with rollout.Rollout(nthread=0) as runner:
+        start = time.perf_counter()
+        for _ in range(calls):
+            out, _ = runner.rollout([model] * n, [data], states, nstep=period_steps)
+            states = out[:, -1, :]
+        wall = time.perf_counter() - start
+    return n * calls * period_steps / wall
+
+
 def fleet_rates(sizes=SIZES, vehicle_steps: float = 5e5, scenario=None, rounds: int = 3):
     """Per N: vehicle-steps/s bare, with hydrodynamics, and closed loop; 600 s runs/s.
 
@@ -58,16 +83,17 @@ def fleet_rates(sizes=SIZES, vehicle_steps: float = 5e5, scenario=None, rounds: 
         duration = steps * sim.timestep_s
         short = replace(scenario, run=replace(scenario.run, duration_s=duration))
         setups = nominal_setups(short, vehicle, controller, range(n))
-        bare = hydro = loop = 0.0
+        bare = hydro = loop = roll = 0.0
         setup_s = float("inf")
         for _ in range(rounds):
+            roll = max(roll, rollout_rate(vehicle, n, steps, period_steps))
             bare = max(bare, _stepping_rate(sim, steps, None))
             hydro = max(hydro, _stepping_rate(sim, steps, sim._callback))
             result = run_fleet(setups, short, vehicle)
             loop = max(loop, result.physics_steps / result.extra["loop_s"])
             setup_s = min(setup_s, result.extra["setup_s"])
         rows.append(
-            {"n": n, "steps": steps, "bare": bare, "hydro": hydro, "loop": loop,
+            {"n": n, "steps": steps, "bare": bare, "hydro": hydro, "loop": loop, "rollout": roll,
              "setup_s": setup_s, "runs_600s_per_s": loop / (600.0 / sim.timestep_s)}
         )  # fmt: skip
     return rows
@@ -141,15 +167,19 @@ def worker_scaling(runs: int = 200, chunk: int = 50, duration_s: float = 60.0) -
 
 def print_report(sizes=SIZES, vehicle_steps: float = 5e5, workers: bool = True) -> None:
     print(f"fleet: N vehicles per mj_step (RK4, 10 ms), ~{vehicle_steps:.0e} vehicle-steps each")
-    print(f"{'N':>6} {'bare':>11} {'+hydro':>11} {'closed loop':>12} "
+    print(f"{'N':>6} {'rollout':>11} {'bare':>11} {'+hydro':>11} {'closed loop':>12} "
           f"{'loop/bare':>10} {'hydro/bare':>10} {'600 s runs/s':>13} {'set-up s':>9}")  # fmt: skip
     for r in fleet_rates(sizes, vehicle_steps):
         print(
-            f"{r['n']:6d} {r['bare']:11.3g} {r['hydro']:11.3g} {r['loop']:12.3g} "
+            f"{r['n']:6d} {r['rollout']:11.3g} {r['bare']:11.3g} {r['hydro']:11.3g} "
+            f"{r['loop']:12.3g} "
             f"{r['bare'] / r['loop']:9.2f}x {r['bare'] / r['hydro']:9.2f}x "
             f"{r['runs_600s_per_s']:13.3g} {r['setup_s']:9.2f}"
         )
-    print("  (vehicle-steps/s; 'x' columns: bare rate / that rate, i.e. cost ratios; the closed")
+    print("  (vehicle-steps/s; 'rollout': mujoco.rollout over N single-vehicle MjData, bare;")
+    print(
+        "   'bare'/'+hydro': the N-body fleet model; 'x' columns: bare rate / that rate; the closed"
+    )
     print("   loop excludes its set-up, printed apart: model compile + noise tables, once a run)")
     c = single_run_costs()
     print("one 600 s run (wall s):")
