@@ -495,3 +495,33 @@ def test_real_time_pacer_keeps_simulated_time_at_k_times_the_clock():
     pacer(0.0)  # time going backwards: a new run restarts the schedule
     pacer(2.0)
     assert now[0] - restart == pytest.approx(0.5, abs=1e-9)
+
+
+def test_vehicle_flies_its_scenario_path_until_a_ground_station_takes_over(tmp_path):
+    from auvsim.cli.main import main
+
+    out = tmp_path / "out"
+    argv = ["vehicle", "path_straight", "--task", "--duration", "200", "--speed-factor", "1000",
+            "--mavlink", "udpin:127.0.0.1:0", "--out", str(out)]  # fmt: skip
+    assert main(argv) == 0
+    r = RunRecord.load(out / "vehicle.npz")
+    # path_straight: the 45 deg line through the origin, the vehicle starting 42 m off it
+    cross_track = (r["east_m"] - r["north_m"]) / math.sqrt(2.0)
+    assert abs(cross_track[0]) == pytest.approx(60 / math.sqrt(2.0), abs=0.1)
+    assert np.abs(cross_track[r["t_s"] > 150.0]).max() < 0.5
+    assert r.metadata["events"][0]["event"] == "task start"
+
+
+def test_a_heading_command_ends_the_scenario_task():
+    from auvsim.runs.guidance import YawSchedule
+    from telemetry import mavlink_commands as cmds
+
+    vehicle = SimulatedVehicle(start_position_ned_m=(0.0, 0.0, 10.0))
+    vehicle.fly_task(YawSchedule(lambda t: math.radians(30.0)))
+    r = run_vehicle(vehicle, None, speed_factor=1e6, duration_s=60.0)
+    assert math.degrees(r["yaw_rad"][-1]) == pytest.approx(30.0, abs=1.0)
+    assert vehicle.custom_mode == ident.MODE_HEADING_DEPTH
+    assert vehicle.apply(cmds.SetHeading(math.radians(90.0))) is None
+    assert vehicle.task is None and vehicle.yaw_setpoint_rad == pytest.approx(math.pi / 2)
+    r = run_vehicle(vehicle, None, speed_factor=1e6, duration_s=120.0)
+    assert math.degrees(r["yaw_rad"][-1]) == pytest.approx(90.0, abs=1.0)

@@ -48,6 +48,12 @@ def register(subparsers) -> None:
     parser.add_argument("--depth", type=float, help="start depth [m] (default: the scenario's)")
     parser.add_argument("--mission", type=Path, help="fly this .plan / QGC WPL file at start")
     parser.add_argument(
+        "--task",
+        action="store_true",
+        help="fly the scenario's yaw schedule or path until a ground station takes over "
+        "(default: hold the start heading and depth)",
+    )
+    parser.add_argument(
         "--signing-passphrase",
         metavar="TEXT",
         help="MAVLink 2 signing: key = SHA-256(TEXT), as MAVProxy's 'signing setup TEXT'",
@@ -76,7 +82,16 @@ def _start(args):
     c = sc.controller
     design = dict(order=c.order, wsu=c.wsu, gamma=c.gamma, fin_limit_rad=c.fin_limit_rad)
     meta = {"scenario": sc.name, "source": sc.source, "scenario_controller": c.kind}
-    return sc.run, design, position, yaw, meta
+    return sc, design, position, yaw, meta
+
+
+def _task(scenario):
+    """The scenario's guidance: its path (Serret-Frenet) or its yaw schedule."""
+    from auvsim.runs.guidance import PathGuidance, YawSchedule
+
+    if scenario.follows_path:
+        return PathGuidance(scenario.path, scenario.guidance.lookahead_m, scenario.s0)
+    return YawSchedule(scenario.reference.desired_yaw_rad)
 
 
 def _vehicle(args) -> int:
@@ -92,7 +107,8 @@ def _vehicle(args) -> int:
 
     if not 0 < args.system_id < 256:
         raise ConfigError(f"--system-id {args.system_id}: expected 1..255")
-    run, design, position, yaw, meta = _start(args)
+    scenario, design, position, yaw, meta = _start(args)
+    run = scenario.run
     sim = Simulator(
         load_vehicle(args.model), timestep_s=run.timestep_s, control_period_s=run.control_period_s
     )
@@ -100,8 +116,12 @@ def _vehicle(args) -> int:
         sim, speed_m_s=run.speed_m_s, start_position_ned_m=position, start_yaw_rad=yaw,
         system_id=args.system_id, armed=not args.disarmed, **design,
     )  # fmt: skip
+    if args.mission is not None and args.task:
+        raise ConfigError("--mission and --task: give one, the vehicle flies one at a time")
     if args.mission is not None:
         _preload(vehicle, mission_items_from_file(args.mission), args.mission)
+    if args.task:
+        vehicle.fly_task(_task(scenario))
     args.out.mkdir(parents=True, exist_ok=True)
     key = None
     if args.signing_passphrase is not None:

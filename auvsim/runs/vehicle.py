@@ -12,6 +12,11 @@ stopped; the record is saved whatever ends it (:class:`auvsim.runs.record.Record
 Per control step (``sim.control_period_s``), armed:
 
 * HOLD / HEADING_DEPTH: psi_d = the heading setpoint, z_d = the depth setpoint;
+* HEADING_DEPTH flying the scenario's task (:meth:`SimulatedVehicle.fly_task`): psi_d
+  (and z_d for a 3-D path) from the scenario's guidance, a
+  :class:`auvsim.runs.guidance.YawSchedule` or :class:`auvsim.runs.guidance.PathGuidance`,
+  until it finishes (then HOLD) or a ground station sends a heading, depth, mode or mission
+  command;
 * MISSION: psi_d, z_d from the guidance (eqs. 26-27, look-ahead ``GUID_XI_M``) along the
   path from where the vehicle was when the mission started (tangent = its heading) through
   every waypoint; item k counts as reached -- MISSION_ITEM_REACHED(k), then the next item
@@ -181,6 +186,8 @@ class SimulatedVehicle:
         self.custom_mode = ident.MODE_HOLD
         self.mission_state = mavlink.MISSION_STATE_NO_MISSION
         self._run: _MissionRun | None = None
+        self.task = None  # the scenario's guidance, while the vehicle flies it
+        self._k = 0
         self._outbox: list = []
         self.events: list[dict] = []
         self.state = self.sim.reset(
@@ -328,9 +335,28 @@ class SimulatedVehicle:
             return self.yaw_setpoint_rad, self.depth_setpoint_m
         return g.psi_d_rad, g.z_d_m
 
+    def fly_task(self, guidance) -> None:
+        """Fly a scenario's guidance (``guidance(k, t_s, state) -> GuidanceStep``, e.g.
+        :class:`auvsim.runs.guidance.PathGuidance`) in HEADING_DEPTH until it finishes or a
+        ground station takes over."""
+        guidance.start(1, 1.0)
+        self.task = guidance
+        self.custom_mode = ident.MODE_HEADING_DEPTH
+        kind = getattr(guidance, "kind", type(guidance).__name__)
+        self.events.append({"t_s": self.state.time_s, "event": "task start", "kind": kind})
+
+    def _end_task(self, why: str) -> None:
+        if self.task is not None:
+            self.task = None
+            self.events.append({"t_s": self.state.time_s, "event": "task end", "why": why})
+
     # ------------------------------------------------------------------ VehicleControl
     def apply(self, request) -> cmds.Refusal | None:
         """Carry out a decoded MAVLink request (see :mod:`telemetry.mavlink_commands`)."""
+        if isinstance(
+            request, cmds.SetMode | cmds.SetHeading | cmds.SetDepth | cmds.StartMission
+        ):  # a ground station takes over from the scenario's task
+            self._end_task(type(request).__name__)
         if isinstance(request, cmds.Arm):
             if request.armed and not self.armed:
                 self._hold_here()
@@ -389,6 +415,18 @@ class SimulatedVehicle:
             self._hold_here()
         self.custom_mode = ident.MODE_HEADING_DEPTH
 
+    def _task_guidance(self, t_s: float) -> tuple[float, float]:
+        g = self.task(self._k, t_s, self.state)
+        self.yaw_setpoint_rad = float(g.yaw_desired_rad)
+        if g.depth_error_m is not None:
+            self.depth_setpoint_m = float(self.state.position_ned_m[2] - g.depth_error_m)
+        if self.task.finished:
+            self._end_task("finished")
+            self._hold_here()
+            self.custom_mode = ident.MODE_HOLD
+            self._outbox.append(ident.statustext("scenario task done", mavlink.MAV_SEVERITY_INFO))
+        return self.yaw_setpoint_rad, self.depth_setpoint_m
+
     def mission_current(self) -> tuple[int, int, int]:
         return self.mission.current_seq, len(self.mission.items), self.mission_state
 
@@ -412,8 +450,11 @@ class SimulatedVehicle:
         u, v, w, _, q, r = state.nu.tolist()
         if self._run is not None:
             yaw_d, depth_d = self._mission_guidance(t_s, u, v)
+        elif self.task is not None:
+            yaw_d, depth_d = self._task_guidance(t_s)
         else:
             yaw_d, depth_d = self.yaw_setpoint_rad, self.depth_setpoint_m
+        self._k += 1
         if self.armed:
             rudder = self.steering(t_s, np.array([v, r, wrap_angle(state.yaw_rad - yaw_d)]))
             stern = self.diving(
