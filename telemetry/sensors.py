@@ -1,0 +1,346 @@
+"""Sensor models for the autopilot bridges: IMU, magnetometer, water-pressure depth sensor.
+
+Imports nothing from :mod:`auvsim`. Pure classes driven by one seeded
+``numpy.random.Generator``: the same seed and the same inputs give the same samples, bit
+for bit. Frames (DESIGN.md §2): world NED, body FRD.
+
+- **IMU** (:class:`ImuModel`): gyro [rad/s] and accelerometer (specific force) [m/s^2]
+  with white noise of a given density, a turn-on bias drawn once per :meth:`reset`, and a
+  bias random walk (the usual continuous-time model, e.g. Gazebo's IMU plugin and the
+  Kalibr/"Allan" parameters). Per sample of length ``dt``: ``y = x + b + n``, ``n ~
+  N(0, (noise_density)^2 / dt)``; ``b <- b + N(0, (random_walk)^2 dt)``.
+- **Magnetometer** (:class:`MagnetometerModel`): a constant Earth field in NED rotated
+  into the body, plus white noise [gauss]. The field comes from the World Magnetic Model
+  2025 at a geodetic point (:func:`wmm_field_ned_gauss`, through ``pygeomag``) or from a
+  declination / inclination / strength given by hand (:func:`field_from_angles_gauss`).
+  PX4 flags a sensor whose value repeats 100 times as stale, so a noise-free magnetometer
+  or barometer fails there: use :data:`TYPICAL` for PX4.
+- **Depth** (:class:`PressureDepthSensor`): absolute water pressure ``p_atm + rho g
+  depth`` [Pa] plus white noise, rounded to the sensor's resolution, and the depth it
+  implies [m].
+
+:data:`OFF` (all zero) is the default of every class and what the paper's experiments use
+(they do not go through these models at all).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+#: Mean sea-level pressure [Pa] and the density of sea water [kg/m^3].
+ATMOSPHERE_PA = 101325.0
+SEA_WATER_DENSITY_KG_M3 = 1025.0
+GRAVITY_M_S2 = 9.81
+NANOTESLA_PER_GAUSS = 1e5
+#: Decimal year at which the WMM is evaluated by default: fixed, so a run does not depend
+#: on the day it is made.
+DEFAULT_DECIMAL_YEAR = 2026.0
+
+
+# ============================================================================ config
+@dataclass(frozen=True)
+class SensorNoise:
+    """Noise parameters of every sensor; all zero means perfect sensors.
+
+    Attributes
+    ----------
+    gyro_noise_density : float
+        Gyro white noise [rad/s/sqrt(Hz)].
+    gyro_bias_sigma : float
+        Standard deviation of the gyro turn-on bias [rad/s] (each axis).
+    gyro_bias_walk : float
+        Gyro bias random walk [rad/s^2/sqrt(Hz)].
+    accel_noise_density, accel_bias_sigma, accel_bias_walk : float
+        The same for the accelerometer [m/s^2/sqrt(Hz)], [m/s^2], [m/s^3/sqrt(Hz)].
+    mag_noise_gauss : float
+        Magnetometer white noise, standard deviation per sample [gauss].
+    pressure_noise_pa : float
+        Pressure sensor white noise, standard deviation per sample [Pa].
+    pressure_resolution_pa : float
+        Pressure quantisation step [Pa] (0: none).
+    """
+
+    gyro_noise_density: float = 0.0
+    gyro_bias_sigma: float = 0.0
+    gyro_bias_walk: float = 0.0
+    accel_noise_density: float = 0.0
+    accel_bias_sigma: float = 0.0
+    accel_bias_walk: float = 0.0
+    mag_noise_gauss: float = 0.0
+    pressure_noise_pa: float = 0.0
+    pressure_resolution_pa: float = 0.0
+
+    def __post_init__(self):
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"SensorNoise.{f.name} = {value!r}: expected a finite value >= 0")
+
+    @classmethod
+    def from_mapping(cls, values: dict, where: str = "sensor noise") -> SensorNoise:
+        """Build from a mapping (e.g. a TOML table), starting from :data:`TYPICAL` if
+        ``values["preset"] == "typical"``, else from :data:`OFF`.
+
+        Raises
+        ------
+        ValueError
+            Naming ``where`` and the unknown key or the bad value.
+        """
+        values = dict(values)
+        preset = values.pop("preset", "off")
+        if preset not in PRESETS:
+            raise ValueError(f"{where}: preset = {preset!r}: expected one of {sorted(PRESETS)}")
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"{where}: unknown key(s) {unknown}; expected some of {sorted(known)}")
+        try:
+            return replace(PRESETS[preset], **{k: float(v) for k, v in values.items()})
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{where}: {exc}") from None
+
+
+#: Perfect sensors.
+OFF = SensorNoise()
+#: A MEMS IMU (the Gazebo/PX4 SITL IMU defaults: gyro 3.4e-4 rad/s/sqrt(Hz), 8.7e-3 rad/s
+#: turn-on bias, 3.9e-5 rad/s^2/sqrt(Hz) walk; accel 4e-3 m/s^2/sqrt(Hz), 0.196 m/s^2,
+#: 6e-3 m/s^3/sqrt(Hz)), a magnetometer with 2 mgauss of noise and a pressure sensor with
+#: 20 Pa (2 mm of water) of noise at 2 Pa resolution (the MS5837-30BA's 0.2 mbar at its
+#: finest oversampling is 20 Pa; 2 Pa keeps more of the noise visible).
+TYPICAL = SensorNoise(
+    gyro_noise_density=3.394e-4,
+    gyro_bias_sigma=8.7e-3,
+    gyro_bias_walk=3.8785e-5,
+    accel_noise_density=4.0e-3,
+    accel_bias_sigma=0.196,
+    accel_bias_walk=6.0e-3,
+    mag_noise_gauss=2.0e-3,
+    pressure_noise_pa=20.0,
+    pressure_resolution_pa=2.0,
+)
+PRESETS = {"off": OFF, "typical": TYPICAL}
+
+
+def noise_preset(name: str) -> SensorNoise:
+    """:data:`OFF` or :data:`TYPICAL` by name."""
+    if name not in PRESETS:
+        raise ValueError(f"sensor noise {name!r}: expected one of {sorted(PRESETS)}")
+    return PRESETS[name]
+
+
+# ============================================================================ geometry
+def rotation_body_to_ned(roll_rad: float, pitch_rad: float, yaw_rad: float) -> Rotation:
+    """The ZYX-Euler attitude as a :class:`scipy.spatial.transform.Rotation` (body -> NED)."""
+    return Rotation.from_euler("ZYX", [yaw_rad, pitch_rad, roll_rad])
+
+
+# ============================================================================ magnetic field
+def field_from_angles_gauss(
+    declination_deg: float, inclination_deg: float, strength_gauss: float
+) -> np.ndarray:
+    """NED field [gauss] of a declination (east of true north), inclination (down) and
+    total intensity."""
+    d, i = math.radians(declination_deg), math.radians(inclination_deg)
+    horizontal = strength_gauss * math.cos(i)
+    return np.array(
+        [horizontal * math.cos(d), horizontal * math.sin(d), strength_gauss * math.sin(i)]
+    )
+
+
+def wmm_field_ned_gauss(
+    lat_deg: float,
+    lon_deg: float,
+    alt_m: float = 0.0,
+    decimal_year: float = DEFAULT_DECIMAL_YEAR,
+) -> np.ndarray:
+    """Earth's main field in NED [gauss] from the World Magnetic Model 2025 (NOAA/BGS).
+
+    Geodetic (WGS84) latitude/longitude [deg], height above the ellipsoid [m]; the model
+    is valid 2025.0 to 2030.0 (``decimal_year`` outside that raises ValueError).
+    """
+    if not 2025.0 <= decimal_year < 2030.0:
+        raise ValueError(f"decimal_year = {decimal_year!r}: WMM2025 is valid 2025.0 to 2030.0")
+    result = _wmm().calculate(
+        glat=float(lat_deg), glon=float(lon_deg), alt=float(alt_m) / 1000.0, time=decimal_year
+    )
+    return np.array([result.x, result.y, result.z]) / NANOTESLA_PER_GAUSS
+
+
+_WMM_CACHE: list = []
+
+
+def _wmm():
+    if not _WMM_CACHE:
+        from pygeomag import GeoMag  # pure-Python WMM; imported only where it is needed
+
+        _WMM_CACHE.append(GeoMag(coefficients_file="wmm/WMM_2025.COF"))
+    return _WMM_CACHE[0]
+
+
+def declination_deg(field_ned) -> float:
+    """Declination [deg, east of true north] of a NED field vector."""
+    return math.degrees(math.atan2(field_ned[1], field_ned[0]))
+
+
+def inclination_deg(field_ned) -> float:
+    """Inclination [deg, positive down] of a NED field vector."""
+    return math.degrees(math.atan2(field_ned[2], math.hypot(field_ned[0], field_ned[1])))
+
+
+# ============================================================================ models
+def _generator(seed_or_rng) -> np.random.Generator:
+    if isinstance(seed_or_rng, np.random.Generator):
+        return seed_or_rng
+    return np.random.default_rng(seed_or_rng)
+
+
+def _check_dt(dt_s: float) -> float:
+    if not (math.isfinite(dt_s) and dt_s > 0):
+        raise ValueError(f"dt_s = {dt_s!r}: expected the sample interval, a finite value > 0 s")
+    return float(dt_s)
+
+
+class ImuModel:
+    """Gyro and accelerometer with white noise, turn-on bias and bias random walk.
+
+    Parameters
+    ----------
+    noise : SensorNoise
+    rng : int or numpy.random.Generator
+        Seed or generator.
+
+    Attributes
+    ----------
+    gyro_bias_rad_s, accel_bias_m_s2 : ndarray, shape (3,)
+        Current biases (body FRD).
+    """
+
+    def __init__(self, noise: SensorNoise = OFF, rng=0):
+        self.noise = noise
+        self.rng = _generator(rng)
+        self.reset()
+
+    def reset(self) -> None:
+        """Draw new turn-on biases."""
+        n = self.noise
+        self.gyro_bias_rad_s = self.rng.normal(0.0, 1.0, 3) * n.gyro_bias_sigma
+        self.accel_bias_m_s2 = self.rng.normal(0.0, 1.0, 3) * n.accel_bias_sigma
+
+    def measure(self, gyro_rad_s, accel_m_s2, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """One sample of true angular rate [rad/s] and specific force [m/s^2] (body FRD)
+        over ``dt_s`` [s]; the biases then walk by one step."""
+        dt = _check_dt(dt_s)
+        n = self.noise
+        white = self.rng.normal(0.0, 1.0, 6)
+        gyro = np.asarray(gyro_rad_s, float) + self.gyro_bias_rad_s
+        gyro = gyro + white[:3] * (n.gyro_noise_density / math.sqrt(dt))
+        accel = np.asarray(accel_m_s2, float) + self.accel_bias_m_s2
+        accel = accel + white[3:] * (n.accel_noise_density / math.sqrt(dt))
+        walk = self.rng.normal(0.0, 1.0, 6) * math.sqrt(dt)
+        self.gyro_bias_rad_s = self.gyro_bias_rad_s + walk[:3] * n.gyro_bias_walk
+        self.accel_bias_m_s2 = self.accel_bias_m_s2 + walk[3:] * n.accel_bias_walk
+        return gyro, accel
+
+
+class MagnetometerModel:
+    """A constant NED field seen in the body, plus white noise [gauss]."""
+
+    def __init__(self, field_ned_gauss, noise: SensorNoise = OFF, rng=0):
+        field = np.asarray(field_ned_gauss, dtype=float)
+        if field.shape != (3,) or not np.all(np.isfinite(field)):
+            raise ValueError(f"field_ned_gauss = {field_ned_gauss!r}: expected 3 finite values")
+        self.field_ned_gauss = field
+        self.noise = noise
+        self.rng = _generator(rng)
+
+    def measure(self, attitude: Rotation) -> np.ndarray:
+        """Field in body FRD [gauss] at an attitude (body -> NED rotation)."""
+        body = attitude.inv().apply(self.field_ned_gauss)
+        return body + self.rng.normal(0.0, 1.0, 3) * self.noise.mag_noise_gauss
+
+
+class PressureDepthSensor:
+    """Absolute water pressure at a depth, with white noise and quantisation.
+
+    Parameters
+    ----------
+    noise : SensorNoise
+        ``pressure_noise_pa``, ``pressure_resolution_pa``.
+    rng : int or numpy.random.Generator
+    density_kg_m3, atmosphere_pa, gravity_m_s2 : float
+        Water density, pressure at the surface, gravity.
+    """
+
+    def __init__(
+        self,
+        noise: SensorNoise = OFF,
+        rng=0,
+        *,
+        density_kg_m3: float = SEA_WATER_DENSITY_KG_M3,
+        atmosphere_pa: float = ATMOSPHERE_PA,
+        gravity_m_s2: float = GRAVITY_M_S2,
+    ):
+        self.noise = noise
+        self.rng = _generator(rng)
+        self.density_kg_m3 = float(density_kg_m3)
+        self.atmosphere_pa = float(atmosphere_pa)
+        self.gravity_m_s2 = float(gravity_m_s2)
+
+    def pressure_pa(self, depth_m: float) -> float:
+        """Noise-free absolute pressure [Pa] at ``depth_m`` (above the surface: the air's)."""
+        return self.atmosphere_pa + self.density_kg_m3 * self.gravity_m_s2 * max(0.0, depth_m)
+
+    def depth_from_pressure_m(self, pressure_pa: float) -> float:
+        """Depth [m] a pressure reading implies."""
+        return (pressure_pa - self.atmosphere_pa) / (self.density_kg_m3 * self.gravity_m_s2)
+
+    def measure(self, depth_m: float) -> tuple[float, float]:
+        """(pressure [Pa], depth [m]) read at a true depth."""
+        p = self.pressure_pa(depth_m) + self.rng.normal() * self.noise.pressure_noise_pa
+        step = self.noise.pressure_resolution_pa
+        if step > 0:
+            p = round(p / step) * step
+        return p, self.depth_from_pressure_m(p)
+
+
+@dataclass
+class SensorSample:
+    """One reading of every sensor (body FRD; SI units, field in gauss)."""
+
+    gyro_rad_s: np.ndarray
+    accel_m_s2: np.ndarray
+    mag_gauss: np.ndarray
+    pressure_pa: float
+    depth_m: float
+
+
+class SensorSuite:
+    """IMU + magnetometer + depth sensor from one seed (independent streams per sensor).
+
+    Parameters
+    ----------
+    noise : SensorNoise
+    field_ned_gauss : array_like, shape (3,)
+        Earth field [gauss], e.g. :func:`wmm_field_ned_gauss` at the origin.
+    seed : int
+    """
+
+    def __init__(self, noise: SensorNoise, field_ned_gauss, seed: int = 0):
+        self.noise = noise
+        self.seed = int(seed)
+        imu, mag, depth = np.random.SeedSequence(self.seed).spawn(3)
+        self.imu = ImuModel(noise, np.random.default_rng(imu))
+        self.magnetometer = MagnetometerModel(field_ned_gauss, noise, np.random.default_rng(mag))
+        self.depth = PressureDepthSensor(noise, np.random.default_rng(depth))
+
+    def sample(self, row, accel_m_s2, dt_s: float) -> SensorSample:
+        """Read every sensor at a state row (``roll_rad`` ... ``r_rad_s``, ``down_m``)."""
+        attitude = rotation_body_to_ned(row["roll_rad"], row["pitch_rad"], row["yaw_rad"])
+        gyro = (row["p_rad_s"], row["q_rad_s"], row["r_rad_s"])
+        gyro_m, accel_m = self.imu.measure(gyro, accel_m_s2, dt_s)
+        pressure, depth = self.depth.measure(float(row["down_m"]))
+        return SensorSample(gyro_m, accel_m, self.magnetometer.measure(attitude), pressure, depth)
