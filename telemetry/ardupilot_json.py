@@ -24,8 +24,17 @@ runs at the achieved step, see ``adjust_frame_time`` in ``SIM_JSON.cpp``). :clas
 classifies ``frame_count``: a repeat is a duplicate (SITL re-sends when it hears nothing;
 answer with the last state, do not step), a decrease is a SITL restart (reset the vehicle).
 
-Channel map (:data:`SITL_CHANNEL_MAP`, 0-based index ``i`` = ``SERVO{i+1}``): SERVO1 rudder,
-SERVO2 stern plane, SERVO3 thrust (the order of :mod:`telemetry.mavlink_sink`'s
+ArduSub (:class:`SubMixer`, ``telemetry/autopilots/ardusub/infante.parm``): ArduSub has
+only thruster frames, so auvsim demixes one. With ``FRAME_CONFIG 4`` (SimpleROV-3,
+``AP_Motors6DOF.cpp``: motor 1 = forward - yaw, motor 2 = forward + yaw, motor 3 =
+-throttle) each motor output ``n_i`` normalised from its PWM range (1100..1500..1900 us:
+(pwm - 1500) / 400) gives forward ``(n1 + n2) / 2`` -> thrust, yaw ``(n2 - n1) / 2`` ->
+rudder (sign -1: ArduSub's yaw right turns the nose to starboard) and climb ``-n3`` ->
+stern plane (sign +1: climb = nose up), each with its own sign and scale.
+
+Channel map for Rover / Plane (:data:`SITL_CHANNEL_MAP`, 0-based index ``i`` =
+``SERVO{i+1}``): SERVO1 rudder, SERVO2 stern plane, SERVO3 thrust (the order of
+:mod:`telemetry.mavlink_sink`'s
 SERVO_OUTPUT_RAW). PWM -> normalised ``(pwm - 1500) / 500`` -> :class:`telemetry.mavlink_sink.
 ActuatorScaling` (fin = value * 45 deg; thrust = value * 1500 N forward, * 500 N reverse).
 The rudder sign is flipped: PWM above 1500 (ArduPilot's "steer/yaw right") turns the nose
@@ -74,6 +83,103 @@ PACKET_FORMATS = {
 _PWM_UNUSED = (0, 65535)
 #: SERVO1 rudder, SERVO2 stern plane, SERVO3 thrust (module docstring).
 SITL_CHANNEL_MAP = ChannelMap(rudder=0, stern=1, thrust=2)
+
+
+@dataclass(frozen=True)
+class PwmRange:
+    """One output's PWM range [us]: ``(pwm - trim) / (max - trim)`` above trim, ``/ (trim -
+    min)`` below, clipped to [-1, 1]; 0 and 65535 (output off) give NaN."""
+
+    min_us: float = 1100.0
+    trim_us: float = 1500.0
+    max_us: float = 1900.0
+
+    def __post_init__(self):
+        if not (0 < self.min_us < self.trim_us < self.max_us < 65535):
+            raise ValueError(
+                f"PWM range {self.min_us:g} / {self.trim_us:g} / {self.max_us:g} us: expected "
+                "0 < min < trim < max"
+            )
+
+    def normalised(self, pwm_us: float) -> float:
+        if pwm_us in _PWM_UNUSED:
+            return math.nan
+        if pwm_us >= self.trim_us:
+            value = (pwm_us - self.trim_us) / (self.max_us - self.trim_us)
+        else:
+            value = (pwm_us - self.trim_us) / (self.trim_us - self.min_us)
+        return max(-1.0, min(1.0, value))
+
+
+#: ArduSub's motor range (``MOT_PWM_MIN`` / ``MOT_PWM_MAX`` defaults).
+ARDUSUB_PWM = PwmRange()
+
+
+@dataclass(frozen=True)
+class SubMixer:
+    """INFANTE's rudder, stern plane and thrust from ArduSub SimpleROV-3 motor outputs.
+
+    Module docstring for the frame. ``motors`` are the 0-based SERVO indices of motors 1,
+    2, 3; ``*_sign`` (+-1) and ``*_scale`` (> 0) apply to the demixed yaw, climb and forward
+    values in [-1, 1] before :class:`telemetry.mavlink_sink.ActuatorScaling` (fin = value *
+    45 deg, thrust = value * 1500 N forward / 500 N astern).
+    """
+
+    motors: tuple[int, int, int] = (0, 1, 2)
+    pwm: PwmRange = ARDUSUB_PWM
+    rudder_sign: float = -1.0
+    stern_sign: float = 1.0
+    thrust_sign: float = 1.0
+    rudder_scale: float = 1.0
+    stern_scale: float = 1.0
+    thrust_scale: float = 1.0
+
+    def __post_init__(self):
+        if len(set(self.motors)) != 3 or not all(
+            isinstance(i, int) and 0 <= i < 32 for i in self.motors
+        ):
+            raise ValueError(f"SubMixer.motors = {self.motors!r}: three different SERVO indices")
+        for name in ("rudder", "stern", "thrust"):
+            sign, scale = getattr(self, f"{name}_sign"), getattr(self, f"{name}_scale")
+            if sign not in (1.0, -1.0):
+                raise ValueError(f"SubMixer.{name}_sign = {sign!r}: expected +-1")
+            if not (math.isfinite(scale) and scale > 0):
+                raise ValueError(f"SubMixer.{name}_scale = {scale!r}: expected a value > 0")
+
+    def demix(self, pwm: Sequence[int]) -> tuple[float, float, float]:
+        """(yaw, climb, forward) in [-1, 1] of the motor PWM outputs (NaN: output off)."""
+        if max(self.motors) >= len(pwm):
+            raise ValueError(
+                f"mixer uses SERVO{max(self.motors) + 1} but the packet has {len(pwm)} outputs"
+            )
+        n1, n2, n3 = (self.pwm.normalised(pwm[i]) for i in self.motors)
+        return (n2 - n1) / 2.0, -n3, (n1 + n2) / 2.0
+
+    def command(
+        self, pwm: Sequence[int], scaling=DEFAULT_SCALING, previous=None
+    ) -> tuple[float, float, float]:
+        """(rudder [rad], stern [rad], thrust [N]); an output that is off keeps ``previous``."""
+        previous = previous or (0.0, 0.0, 0.0)
+        yaw, climb, forward = self.demix(pwm)
+
+        def value(x, sign, scale, convert, old):
+            return old if not math.isfinite(x) else convert(sign * scale * x)
+
+        return (
+            value(yaw, self.rudder_sign, self.rudder_scale, scaling.fin_angle_rad, previous[0]),
+            value(climb, self.stern_sign, self.stern_scale, scaling.fin_angle_rad, previous[1]),
+            value(forward, self.thrust_sign, self.thrust_scale, scaling.thrust_n, previous[2]),
+        )
+
+
+@dataclass(frozen=True)
+class DirectMap:
+    """Rover / Plane: one servo output per actuator (:data:`SITL_CHANNEL_MAP`)."""
+
+    channel_map: ChannelMap
+
+    def command(self, pwm, scaling=DEFAULT_SCALING, previous=None):
+        return command_from_pwm(pwm, self.channel_map, scaling, previous)
 
 
 class SitlTimeoutWarning(RuntimeWarning):
@@ -250,6 +356,8 @@ class JsonSitlEndpoint:
             raise SitlEndpointError(f"port = {port!r}: expected an integer in 0..65535")
         self.timeout_s = float(timeout_s)
         self.bad_packets = 0
+        self.drained = 0
+        self.replies = 0
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             sock.bind((bind, port))
@@ -299,9 +407,28 @@ class JsonSitlEndpoint:
                         stacklevel=2,
                     )
 
+    def receive_latest(self, timeout_s: float | None = None) -> tuple[ServoPacket, tuple] | None:
+        """Like :meth:`receive`, then drain the packets already queued and return the newest
+        (stale re-sends after a stall are skipped; :attr:`drained` counts them)."""
+        received = self.receive(timeout_s)
+        if received is None:
+            return None
+        while True:
+            self.sock.setblocking(False)
+            try:
+                data, sender = self.sock.recvfrom(65535)
+            except (BlockingIOError, ConnectionResetError):
+                return received
+            try:
+                received = (parse_servo_packet(data), sender)
+                self.drained += 1
+            except ValueError:
+                self.bad_packets += 1
+
     def reply(self, data: bytes, address) -> None:
         """Send one state frame to ``address`` (the servo packet's sender)."""
         self.sock.sendto(data, address)
+        self.replies += 1
 
     def close(self) -> None:
         self.sock.close()

@@ -1,41 +1,54 @@
 """Hardware-in-the-loop bridge: the simulated vehicle as the sensors of a real autopilot.
 
-Imports nothing from :mod:`auvsim`. PX4's MAVLink HIL/SITL simulator convention
-(``simulator_mavlink``): every :meth:`HilBridge.exchange` sends, stamped with simulation
-time,
+Imports nothing from :mod:`auvsim`. PX4's simulator MAVLink API (``simulator_mavlink``,
+``src/modules/simulation/simulator_mavlink/SimulatorMavlink.cpp`` in PX4):
 
-- ``HIL_SENSOR``: specific force [m/s^2] and angular rate [rad/s] in body FRD, magnetic
-  field [gauss] (a constant NED field rotated into the body), barometric pressure [hPa]
-  of the standard atmosphere at altitude ``origin_alt - down`` (PX4 turns baro into
-  altitude with the ISA; :func:`isa_pressure_pa`), ``pressure_alt`` [m], 15 degC;
-- ``HIL_GPS``: 3-D fix, flat-earth lat/lon [degE7] (:func:`telemetry.mavlink_sink.
-  flat_earth_lat_lon`), alt [mm], NED velocity [cm/s], course [cdeg] (a simulator's
-  convenience: a real submerged vehicle has no GPS);
-- ``HIL_STATE_QUATERNION`` (``send_ground_truth``): the true state, for logging;
-- ``HEARTBEAT`` at 1 Hz of simulation time (so that a ``udpin`` autopilot learns our address);
+- **Connection.** PX4 SITL is a TCP *client* of 127.0.0.1:4560, so the bridge listens
+  (default ``tcpin:127.0.0.1:4560``) and :meth:`HilBridge.connect` waits for it; with
+  ``simulator_mavlink start -u PORT`` PX4 binds a UDP port and waits for the simulator's
+  first datagram instead (``udpout:127.0.0.1:PORT``). A real board behind a serial bridge
+  is ``tcp:`` or ``udpin:``. Never heard within ``connect_timeout_s``:
+  :class:`AutopilotNotHeardError`.
+- **Start rule** (Gazebo's): PX4's clock advances only on HIL_SENSOR and it sends no
+  HIL_ACTUATOR_CONTROLS until its actuator outputs exist (seconds of sensor data after
+  boot), so until the first actuator message every exchange sends the sensors and returns
+  the *initial* command without waiting (:attr:`HilBridge.started` is False; the caller
+  paces these steps to wall-clock time). No actuator message within
+  ``startup_timeout_s`` of the connection: :class:`AutopilotSilentError`.
+- **Lockstep** (``lockstep=True``, default) from the first actuator message on: every
+  HIL_SENSOR waits up to ``timeout_s`` for its HIL_ACTUATOR_CONTROLS. ``lockstep=False``
+  (a real board in real time) never waits. Silent longer than ``timeout_s``: one
+  :class:`HilTimeoutWarning` and the fail-safe command, ``"zero"`` (fins 0, thrust 0) or
+  ``"hold"``, until the next actuator message.
+- **Time.** ``time_usec`` = (sim time + ``time_offset_s``) [us]: PX4 rejects 0, so the
+  default offset is 1 s; PX4's ``time_boot_ms`` then reads sim time + 1 s.
+- **Messages and rates** (sim time), changed by MAV_CMD_SET_MESSAGE_INTERVAL from the
+  autopilot (answered with COMMAND_ACK; PX4 asks for HIL_STATE_QUATERNION every 5 ms):
+  HIL_SENSOR every exchange (the lockstep clock; its interval cannot be changed);
+  HIL_GPS at ``gps_rate_hz`` (10 Hz), and with ``gps="surface"`` only while the antenna
+  is out of the water (``down_m <= gps_max_depth_m``; ``"always"``, ``"off"``);
+  HIL_STATE_QUATERNION (ground truth) off unless asked for or ``send_ground_truth``;
+  HEARTBEAT at 1 Hz.
+- **Sensors** (:class:`telemetry.sensors.SensorSuite`, seeded): HIL_SENSOR carries the
+  IMU's angular rate [rad/s] and specific force [m/s^2] in body FRD, the magnetometer
+  [gauss] (WMM2025 at the origin unless a field is given), and the depth sensor's depth
+  as the ICAO standard-atmosphere pressure [hPa] of altitude ``origin_alt - depth`` (PX4
+  turns baro into altitude with the ISA: its altitude is then minus the measured depth);
+  ``pressure_alt`` [m], 15 degC. PX4 flags a value that repeats 100 times as stale, so
+  the default noise is :data:`telemetry.sensors.TYPICAL`.
 
-and takes the autopilot's actuator outputs from whichever of these arrives last:
+Actuators come from whichever of these arrives: ``HIL_ACTUATOR_CONTROLS`` (``controls[i]``
+is PX4 output ``i`` as assigned by ``PWM_MAIN_FUNC{i+1}``: reversible outputs in [-1, 1],
+motors in [0, 1], thrust 0 when ``mode`` lacks ``MAV_MODE_FLAG_SAFETY_ARMED``),
+``SERVO_OUTPUT_RAW`` / ``RC_CHANNELS_OVERRIDE`` (PWM, (pwm - 1500) / 500; 0 and 65535 mean
+"no value", the actuator keeps its previous command).
 
-- ``HIL_ACTUATOR_CONTROLS``: ``controls[i]`` normalised in [-1, 1]; when ``mode`` lacks
-  ``MAV_MODE_FLAG_SAFETY_ARMED`` the thrust is 0 (disarmed), the fins still follow;
-- ``SERVO_OUTPUT_RAW`` / ``RC_CHANNELS_OVERRIDE``: PWM ``servo{i+1}_raw`` /
-  ``chan{i+1}_raw`` [us], normalised as (pwm - 1500) / 500; 0 and 65535 mean "no value"
-  (that channel keeps its previous value).
-
-Channel map (:class:`HilChannelMap`, 0-based output index ``i``): by default PX4's
-fixed-wing output order AERT -- 1 elevator -> stern plane, 2 rudder -> rudder, 3 throttle
--> thrust -- with the rudder sign flipped so that a positive output turns the nose to
-starboard (PX4's yaw sign; the INFANTE rudder's positive angle turns it to port,
-DESIGN.md §2), and a positive elevator output pitches the nose up (positive stern plane).
-Scaling (:class:`telemetry.mavlink_sink.ActuatorScaling`): fin [rad] = value * 45 deg,
-thrust [N] = value * 1500 N (value >= 0) or value * 500 N (value < 0).
-
-Timeouts are wall clock. ``lockstep=True`` waits up to ``timeout_s`` for an actuator
-message after each sensor message (the autopilot sets the pace, as PX4 SITL lockstep).
-If the autopilot stays silent longer than ``timeout_s``, one :class:`HilTimeoutWarning`
-is given and the command becomes the fail-safe: ``"zero"`` (fins 0, thrust 0) or
-``"hold"`` (last command). While silent, lockstep stops waiting (it polls each step, so a
-dead autopilot cannot stall a run); the first actuator message ends the fail-safe.
+Channel map (:class:`HilChannelMap`, 0-based output index, per-channel sign): by default
+the shipped INFANTE airframe's (``telemetry/autopilots/px4/``): output 1 elevator -> stern
+plane, 2 rudder -> rudder, 3 motor -> thrust, the rudder sign flipped so that a positive
+output turns the nose to starboard (PX4's yaw sign; a positive INFANTE rudder turns it to
+port, DESIGN.md §2). Scaling (:class:`telemetry.mavlink_sink.ActuatorScaling`): fin [rad] =
+value * 45 deg, thrust [N] = value * 1500 N (value >= 0) or value * 500 N (value < 0).
 """
 
 from __future__ import annotations
@@ -49,7 +62,9 @@ from typing import ClassVar
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
+from scipy.spatial.transform import Rotation
 
+from telemetry import sensors
 from telemetry.autopilot_io import ChannelMap, quaternion_wxyz, specific_force_body
 from telemetry.autopilot_io import command_from_controls as _command_from_controls
 from telemetry.mavlink_link import MavlinkLink, caller_stacklevel
@@ -62,24 +77,35 @@ from telemetry.mavlink_sink import (
     flat_earth_lat_lon,
     ned_velocity_m_s,
     normalised_from_pwm,
-    rotation_body_to_ned,
-    time_usec,
 )
 
-DEFAULT_URL = "tcp:127.0.0.1:4560"  # PX4 SITL's simulator port (PX4 is the server)
-#: Earth field in NED [gauss]; roughly Lisbon (WMM: 0.27 north, -0.01 east, 0.34 down).
-DEFAULT_MAGNETIC_FIELD_NED_GAUSS = (0.27, -0.01, 0.34)
+DEFAULT_URL = "tcpin:127.0.0.1:4560"  # PX4 SITL's simulator_mavlink connects here
 N_CONTROLS = 16
 #: HIL_SENSOR.fields_updated: accel, gyro, mag (bits 0-8), abs/diff pressure, pressure
 #: altitude, temperature (bits 9-12).
 HIL_SENSOR_ALL_FIELDS = 0x1FFF
 FAILSAFES = ("zero", "hold")
+GPS_MODES = ("surface", "always", "off")
 ACTUATOR_MESSAGES = ("HIL_ACTUATOR_CONTROLS", "SERVO_OUTPUT_RAW", "RC_CHANNELS_OVERRIDE")
+DEFAULT_TIME_OFFSET_S = 1.0
+DEFAULT_GPS_RATE_HZ = 10.0
+DEFAULT_GPS_MAX_DEPTH_M = 0.3
 _PWM_UNUSED = (0, 65535)
+_MSG_SENSOR = mavlink.MAVLINK_MSG_ID_HIL_SENSOR
+_MSG_GPS = mavlink.MAVLINK_MSG_ID_HIL_GPS
+_MSG_TRUTH = mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
 
 
 class HilTimeoutWarning(RuntimeWarning):
     """The autopilot sent no actuator message within the timeout; fail-safe command used."""
+
+
+class AutopilotNotHeardError(RuntimeError):
+    """No autopilot connected (or spoke) within the connection timeout."""
+
+
+class AutopilotSilentError(RuntimeError):
+    """The autopilot connected but sent no actuator message within the start-up timeout."""
 
 
 # ============================================================================ sensors
@@ -88,33 +114,45 @@ def isa_pressure_pa(altitude_m: float) -> float:
     return 101325.0 * (1.0 - 2.25577e-5 * altitude_m) ** 5.25588
 
 
-def magnetic_field_body(row: Mapping[str, float], field_ned_gauss) -> np.ndarray:
-    """A constant NED magnetic field seen in body FRD [gauss]."""
-    rot = rotation_body_to_ned(row["roll_rad"], row["pitch_rad"], row["yaw_rad"])
-    return rot.T @ np.asarray(field_ned_gauss, dtype=float)
+def time_usec(t_s: float, offset_s: float = DEFAULT_TIME_OFFSET_S) -> int:
+    """HIL ``time_usec`` [us] of sim time ``t_s`` [s]: positive from the first message."""
+    return int(round((t_s + offset_s) * 1e6))
 
 
 def hil_sensor_fields(
     t_s: float,
     row: Mapping[str, float],
     origin=DEFAULT_ORIGIN,
-    field_ned_gauss=DEFAULT_MAGNETIC_FIELD_NED_GAUSS,
+    field_ned_gauss=(0.27, -0.01, 0.34),
+    sample: sensors.SensorSample | None = None,
+    time_offset_s: float = 0.0,
 ) -> dict:
-    """HIL_SENSOR keyword arguments of one row (see the module docstring)."""
-    acc = specific_force_body(row)
-    mag = magnetic_field_body(row, field_ned_gauss)
-    altitude = origin[2] - float(row["down_m"])
+    """HIL_SENSOR keyword arguments of one row (module docstring).
+
+    ``sample`` is a :class:`telemetry.sensors.SensorSample` (noisy sensors); without it
+    the readings are the truth of ``row`` in a field ``field_ned_gauss`` [gauss].
+    """
+    if sample is None:
+        attitude = Rotation.from_euler("ZYX", [row["yaw_rad"], row["pitch_rad"], row["roll_rad"]])
+        sample = sensors.SensorSample(
+            gyro_rad_s=np.array([row["p_rad_s"], row["q_rad_s"], row["r_rad_s"]], dtype=float),
+            accel_m_s2=specific_force_body(row),
+            mag_gauss=attitude.inv().apply(np.asarray(field_ned_gauss, dtype=float)),
+            pressure_pa=math.nan,
+            depth_m=float(row["down_m"]),
+        )
+    altitude = origin[2] - sample.depth_m
     return {
-        "time_usec": time_usec(t_s),
-        "xacc": acc[0],
-        "yacc": acc[1],
-        "zacc": acc[2],
-        "xgyro": float(row["p_rad_s"]),
-        "ygyro": float(row["q_rad_s"]),
-        "zgyro": float(row["r_rad_s"]),
-        "xmag": mag[0],
-        "ymag": mag[1],
-        "zmag": mag[2],
+        "time_usec": time_usec(t_s, time_offset_s),
+        "xacc": float(sample.accel_m_s2[0]),
+        "yacc": float(sample.accel_m_s2[1]),
+        "zacc": float(sample.accel_m_s2[2]),
+        "xgyro": float(sample.gyro_rad_s[0]),
+        "ygyro": float(sample.gyro_rad_s[1]),
+        "zgyro": float(sample.gyro_rad_s[2]),
+        "xmag": float(sample.mag_gauss[0]),
+        "ymag": float(sample.mag_gauss[1]),
+        "zmag": float(sample.mag_gauss[2]),
         "abs_pressure": isa_pressure_pa(altitude) / 100.0,
         "diff_pressure": 0.0,
         "pressure_alt": altitude,
@@ -123,14 +161,16 @@ def hil_sensor_fields(
     }
 
 
-def hil_gps_fields(t_s: float, row: Mapping[str, float], origin=DEFAULT_ORIGIN) -> dict:
+def hil_gps_fields(
+    t_s: float, row: Mapping[str, float], origin=DEFAULT_ORIGIN, time_offset_s: float = 0.0
+) -> dict:
     """HIL_GPS keyword arguments: 3-D fix, HDOP/VDOP 1.0, 10 satellites."""
     lat, lon = flat_earth_lat_lon(row["north_m"], row["east_m"], *origin)
     vn, ve, vd = ned_velocity_m_s(row).tolist()
     speed = math.hypot(vn, ve)
     course = int(round(math.degrees(math.atan2(ve, vn)) % 360.0 * 100.0)) % 36000
     return {
-        "time_usec": time_usec(t_s),
+        "time_usec": time_usec(t_s, time_offset_s),
         "fix_type": 3,
         "lat": int(round(lat * 1e7)),
         "lon": int(round(lon * 1e7)),
@@ -147,7 +187,7 @@ def hil_gps_fields(t_s: float, row: Mapping[str, float], origin=DEFAULT_ORIGIN) 
 
 
 def hil_state_quaternion_fields(
-    t_s: float, row: Mapping[str, float], origin=DEFAULT_ORIGIN
+    t_s: float, row: Mapping[str, float], origin=DEFAULT_ORIGIN, time_offset_s: float = 0.0
 ) -> dict:
     """HIL_STATE_QUATERNION keyword arguments: the true state (ground truth)."""
     lat, lon = flat_earth_lat_lon(row["north_m"], row["east_m"], *origin)
@@ -155,7 +195,7 @@ def hil_state_quaternion_fields(
     speed = math.sqrt(row["u_m_s"] ** 2 + row["v_m_s"] ** 2 + row["w_m_s"] ** 2)
     acc_mg = specific_force_body(row) / GRAVITY_M_S2 * 1000.0
     return {
-        "time_usec": time_usec(t_s),
+        "time_usec": time_usec(t_s, time_offset_s),
         "attitude_quaternion": quaternion_wxyz(row["roll_rad"], row["pitch_rad"], row["yaw_rad"]),
         "rollspeed": float(row["p_rad_s"]),
         "pitchspeed": float(row["q_rad_s"]),
@@ -184,8 +224,8 @@ class HilChannelMap(ChannelMap):
     """:class:`telemetry.autopilot_io.ChannelMap` of the MAVLink HIL outputs.
 
     Index ``i`` is ``HIL_ACTUATOR_CONTROLS.controls[i]``, ``SERVO_OUTPUT_RAW.servo{i+1}_raw``
-    or ``RC_CHANNELS_OVERRIDE.chan{i+1}_raw``. Defaults: PX4 fixed-wing AERT order (see the
-    module docstring).
+    or ``RC_CHANNELS_OVERRIDE.chan{i+1}_raw``. Defaults: the shipped INFANTE airframe (see
+    the module docstring).
     """
 
     rudder: int = 2
@@ -225,6 +265,48 @@ def command_from_controls(
     return _command_from_controls(controls, armed, channel_map, scaling, previous)
 
 
+# ============================================================================ rates
+class MessageSchedule:
+    """Which sensor messages go out at a sim time: intervals [s] per MAVLink message id.
+
+    ``None`` = off, 0 = every exchange. :meth:`set_interval` applies
+    MAV_CMD_SET_MESSAGE_INTERVAL's ``param2`` [us] (-1 off, 0 the default).
+    """
+
+    CHANGEABLE = (_MSG_GPS, _MSG_TRUTH)
+
+    def __init__(self, defaults: Mapping[int, float | None]):
+        self.defaults = dict(defaults)
+        self.intervals = dict(defaults)
+        self._last: dict[int, float] = {}
+
+    def reset(self) -> None:
+        self._last.clear()
+
+    def set_interval(self, message_id: int, interval_us: float) -> bool:
+        """Apply a requested interval; False (refused) for messages not in CHANGEABLE."""
+        if message_id not in self.CHANGEABLE:
+            return False
+        if interval_us < 0:
+            self.intervals[message_id] = None
+        elif interval_us == 0:
+            self.intervals[message_id] = self.defaults.get(message_id)
+        else:
+            self.intervals[message_id] = interval_us * 1e-6
+        return True
+
+    def due(self, message_id: int, t_s: float) -> bool:
+        """True if ``message_id`` is due at ``t_s`` (and then counts it as sent)."""
+        interval = self.intervals.get(message_id)
+        if interval is None:
+            return False
+        last = self._last.get(message_id)
+        if last is not None and t_s - last < interval - 1e-9:
+            return False
+        self._last[message_id] = t_s
+        return True
+
+
 # ============================================================================ bridge
 class HilBridge:
     """Exchange sim state for autopilot actuator commands over MAVLink (module docstring).
@@ -232,24 +314,33 @@ class HilBridge:
     Parameters
     ----------
     url : str
-        Autopilot endpoint (``tcp:``, ``udpout:``, ``udpin:``; default PX4 SITL's TCP 4560).
+        Autopilot endpoint (default ``tcpin:127.0.0.1:4560``, where PX4 SITL connects).
     timeout_s : float
         Silence [s, wall clock] after which the fail-safe applies; in lockstep also the
-        wait per step. At most a few seconds.
+        wait per step once started.
     lockstep : bool
-        Wait for an actuator reply to every sensor message.
-    startup_timeout_s : float, optional
-        Lockstep wait for the very first reply [s] (an autopilot booting); default
-        ``timeout_s``.
+        From the first actuator message on, wait for a reply to every HIL_SENSOR.
+    connect_timeout_s : float
+        Wait for the autopilot to connect / speak [s, wall clock].
+    startup_timeout_s : float
+        Wait, after connecting, for the first actuator message [s, wall clock].
     failsafe : {"zero", "hold"}
     channel_map, scaling
         :class:`HilChannelMap`, :class:`telemetry.mavlink_sink.ActuatorScaling`.
     origin : (lat [deg], lon [deg], alt [m AMSL])
+    magnetic_field_ned_gauss : array_like, optional
+        Earth field [gauss]; default the WMM2025 at ``origin`` (:mod:`telemetry.sensors`).
+    sensor_noise : telemetry.sensors.SensorNoise
+        Default :data:`telemetry.sensors.TYPICAL` (PX4 rejects noise-free baro and mag).
+    seed : int
+        Sensor noise seed.
+    gps : {"surface", "always", "off"}
+    gps_rate_hz, gps_max_depth_m : float
     send_ground_truth : bool
-        Also send HIL_STATE_QUATERNION.
+        Send HIL_STATE_QUATERNION every exchange from the start.
+    time_offset_s : float
+        Added to sim time in ``time_usec`` (> 0: PX4 rejects 0).
     system_id, component_id : int
-        Our ids (default 1 / ``MAV_COMP_ID_USER1``, so that ground stations do not take
-        the bridge for a second autopilot).
     clock : callable
         Monotonic wall clock [s] (replaceable in tests).
 
@@ -257,10 +348,15 @@ class HilBridge:
     ----------
     command : (float, float, float)
         Last (rudder [rad], stern [rad], thrust [N]) returned.
+    started : bool
+        An actuator message has arrived (lockstep runs from then on).
+    started_at_s : float or None
+        Sim time of the exchange that got the first actuator message.
     link_ok : bool
         False while the fail-safe applies.
-    silent_steps, replies : int
-        Exchanges answered by the fail-safe; actuator messages received.
+    startup_steps, silent_steps, replies : int
+        Exchanges before the first actuator message; exchanges answered by the fail-safe;
+        actuator messages received.
     """
 
     def __init__(
@@ -268,34 +364,64 @@ class HilBridge:
         url: str = DEFAULT_URL,
         *,
         timeout_s: float = 1.0,
-        lockstep: bool = False,
-        startup_timeout_s: float | None = None,
+        lockstep: bool = True,
+        connect_timeout_s: float = 60.0,
+        startup_timeout_s: float = 60.0,
         failsafe: str = "zero",
         channel_map: HilChannelMap | None = None,
         scaling: ActuatorScaling | None = None,
         origin=DEFAULT_ORIGIN,
-        magnetic_field_ned_gauss=DEFAULT_MAGNETIC_FIELD_NED_GAUSS,
-        send_ground_truth: bool = True,
+        magnetic_field_ned_gauss=None,
+        sensor_noise: sensors.SensorNoise = sensors.TYPICAL,
+        seed: int = 0,
+        gps: str = "surface",
+        gps_rate_hz: float = DEFAULT_GPS_RATE_HZ,
+        gps_max_depth_m: float = DEFAULT_GPS_MAX_DEPTH_M,
+        send_ground_truth: bool = False,
+        time_offset_s: float = DEFAULT_TIME_OFFSET_S,
         system_id: int = 1,
         component_id: int = mavlink.MAV_COMP_ID_USER1,
         clock: Callable[[], float] = time.monotonic,
     ):
-        for name, value in (("timeout_s", timeout_s), ("startup_timeout_s", startup_timeout_s)):
-            if value is not None and not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} = {value!r}: expected a finite value > 0 s")
+        for name, value in (
+            ("timeout_s", timeout_s),
+            ("connect_timeout_s", connect_timeout_s),
+            ("startup_timeout_s", startup_timeout_s),
+            ("gps_rate_hz", gps_rate_hz),
+            ("time_offset_s", time_offset_s),
+        ):
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} = {value!r}: expected a finite value > 0")
         if failsafe not in FAILSAFES:
             raise ValueError(f"failsafe = {failsafe!r}: expected one of {FAILSAFES}")
+        if gps not in GPS_MODES:
+            raise ValueError(f"gps = {gps!r}: expected one of {GPS_MODES}")
         self.timeout_s = float(timeout_s)
-        self.startup_timeout_s = float(startup_timeout_s or timeout_s)
+        self.connect_timeout_s = float(connect_timeout_s)
+        self.startup_timeout_s = float(startup_timeout_s)
         self.lockstep = bool(lockstep)
         self.failsafe = failsafe
         self.channel_map = channel_map or HilChannelMap()
         self.scaling = scaling or ActuatorScaling()
         self.origin = tuple(float(v) for v in origin)
+        if magnetic_field_ned_gauss is None:
+            magnetic_field_ned_gauss = sensors.wmm_field_ned_gauss(*self.origin)
         self.magnetic_field_ned_gauss = tuple(float(v) for v in magnetic_field_ned_gauss)
-        self.send_ground_truth = bool(send_ground_truth)
+        self.sensor_noise = sensor_noise
+        self.seed = int(seed)
+        self.gps = gps
+        self.gps_max_depth_m = float(gps_max_depth_m)
+        self.time_offset_s = float(time_offset_s)
+        self.schedule = MessageSchedule(
+            {
+                _MSG_SENSOR: 0.0,
+                _MSG_GPS: None if gps == "off" else 1.0 / gps_rate_hz,
+                _MSG_TRUTH: 0.0 if send_ground_truth else None,
+            }
+        )
         self._clock = clock
         self.link = MavlinkLink(url, system_id=system_id, component_id=component_id)
+        self.heard = False
         self.reset()
 
     @property
@@ -303,43 +429,123 @@ class HilBridge:
         return str(self.link.url)
 
     def reset(self) -> None:
-        """Forget the last command and the link history (a new run)."""
+        """Forget the last command, the link history and the sensor state (a new run)."""
         self.command = (0.0, 0.0, 0.0)
         self.link_ok = True
+        self.started = False
+        self.started_at_s: float | None = None
+        self.startup_steps = 0
         self.silent_steps = 0
         self.replies = 0
+        self.gps_messages = 0
         self.warned = False
-        self._heard = False
+        self._connected_at = self._clock()
         self._last_reply = self._clock()
         self._last_heartbeat = -1
+        self._last_t_s: float | None = None
+        self.schedule.reset()
+        self.sensors = sensors.SensorSuite(
+            self.sensor_noise, self.magnetic_field_ned_gauss, self.seed
+        )
+
+    def hold(self, command) -> None:
+        """The command returned until the first actuator message (the initial one)."""
+        self.command = tuple(float(c) for c in command)
+
+    # ------------------------------------------------------------------ connection
+    def connect(self, timeout_s: float | None = None) -> None:
+        """Wait for the autopilot: a TCP client to connect (``tcpin``) or, on the other
+        schemes, its first message (heartbeats are sent meanwhile, so that a UDP
+        autopilot learns our address).
+
+        Raises
+        ------
+        AutopilotNotHeardError
+            Naming the endpoint and how long we waited.
+        """
+        timeout = self.connect_timeout_s if timeout_s is None else timeout_s
+        deadline = self._clock() + timeout
+        if self.link.url.scheme == "tcpin":
+            ok = self.link.accept(timeout)
+        else:
+            ok = False
+            while not ok and self.link.available:
+                self._send_heartbeat()
+                messages = self.link.receive(min(0.5, max(0.0, deadline - self._clock())))
+                self._apply(messages)
+                ok = bool(messages)
+                if self._clock() >= deadline:
+                    break
+        if not ok:
+            self.close()
+            raise AutopilotNotHeardError(
+                f"no autopilot on {self.url} within {timeout:.3g} s (start PX4 SITL against "
+                "it: see the README's 'PX4 SITL' section)"
+            )
+        self.heard = True
+        self._connected_at = self._last_reply = self._clock()
+
+    def _send_heartbeat(self) -> None:
+        self.link.mav.heartbeat_send(
+            mavlink.MAV_TYPE_GENERIC, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0
+        )
 
     # ------------------------------------------------------------------ exchange
-    def send_state(self, t_s: float, row: Mapping[str, float]) -> None:
-        """Send the sensor messages of one row (and a heartbeat each second of sim time)."""
+    def send_state(self, t_s: float, row: Mapping[str, float], dt_s: float | None = None) -> None:
+        """Send the due sensor messages of one row (and a heartbeat each second of sim time).
+
+        ``dt_s`` is the time since the previous exchange [s] (the IMU noise is per sample);
+        default the difference of successive ``t_s``, or 4 ms for the first.
+        """
         check_row(row)
-        mav = self.link.mav
+        if dt_s is None:
+            dt_s = (
+                0.004 if self._last_t_s is None or t_s <= self._last_t_s else t_s - self._last_t_s
+            )
+        self._last_t_s = t_s
         second = math.floor(t_s + 1e-9)
         if second != self._last_heartbeat:
             self._last_heartbeat = second
-            mav.heartbeat_send(mavlink.MAV_TYPE_GENERIC, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
-        mav.hil_sensor_send(
-            **hil_sensor_fields(t_s, row, self.origin, self.magnetic_field_ned_gauss)
-        )
-        mav.hil_gps_send(**hil_gps_fields(t_s, row, self.origin))
-        if self.send_ground_truth:
-            mav.hil_state_quaternion_send(**hil_state_quaternion_fields(t_s, row, self.origin))
+            self._send_heartbeat()
+        mav = self.link.mav
+        sample = self.sensors.sample(row, specific_force_body(row), dt_s)
+        off = self.time_offset_s
+        if self.schedule.due(_MSG_SENSOR, t_s):
+            mav.hil_sensor_send(
+                **hil_sensor_fields(t_s, row, self.origin, sample=sample, time_offset_s=off)
+            )
+        gps_ok = self.gps == "always" or row["down_m"] <= self.gps_max_depth_m
+        if gps_ok and self.schedule.due(_MSG_GPS, t_s):
+            mav.hil_gps_send(**hil_gps_fields(t_s, row, self.origin, off))
+            self.gps_messages += 1
+        if self.schedule.due(_MSG_TRUTH, t_s):
+            mav.hil_state_quaternion_send(**hil_state_quaternion_fields(t_s, row, self.origin, off))
 
     def _apply(self, messages) -> bool:
         got = False
         for message in messages:
-            if message.get_type() in ACTUATOR_MESSAGES:
+            kind = message.get_type()
+            if kind in ACTUATOR_MESSAGES:
                 controls, armed = controls_from_message(message)
                 self.command = command_from_controls(
                     controls, armed, self.channel_map, self.scaling, self.command
                 )
                 self.replies += 1
                 got = True
+            elif kind == "COMMAND_LONG":
+                self._command(message)
         return got
+
+    def _command(self, message) -> None:
+        if message.command != mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+            result = mavlink.MAV_RESULT_UNSUPPORTED
+        elif self.schedule.set_interval(int(message.param1), float(message.param2)):
+            result = mavlink.MAV_RESULT_ACCEPTED
+        else:
+            result = mavlink.MAV_RESULT_DENIED
+        self.link.mav.command_ack_send(
+            message.command, result, 0, 0, message.get_srcSystem(), message.get_srcComponent()
+        )
 
     def _wait_for_reply(self, timeout_s: float) -> bool:
         deadline = self._clock() + timeout_s
@@ -350,31 +556,53 @@ class HilBridge:
             if remaining <= 0 or not self.link.available:
                 return False
 
-    def exchange(self, t_s: float, row: Mapping[str, float]) -> tuple[float, float, float]:
+    def exchange(
+        self, t_s: float, row: Mapping[str, float], dt_s: float | None = None
+    ) -> tuple[float, float, float]:
         """Send the state of ``row`` at sim time ``t_s`` [s], return the autopilot's command.
 
         Returns
         -------
         (rudder_rad, stern_rad, thrust_n)
-            From the latest actuator message, or the fail-safe when the autopilot has
-            been silent longer than ``timeout_s``.
+            Before the first actuator message the held initial command; then the latest
+            actuator message's, or the fail-safe when the autopilot has been silent longer
+            than ``timeout_s``.
+
+        Raises
+        ------
+        AutopilotSilentError
+            No actuator message within ``startup_timeout_s`` of the connection.
         """
-        self.send_state(t_s, row)
+        self.send_state(t_s, row, dt_s)
+        if not self.started:
+            got = self._apply(self.link.receive(0.0))
+            if got:
+                self.started, self.started_at_s = True, t_s
+                self._last_reply = self._clock()
+            else:
+                self.startup_steps += 1
+                waited = self._clock() - self._connected_at
+                if waited > self.startup_timeout_s or not self.link.available:
+                    raise AutopilotSilentError(
+                        f"autopilot {self.url} sent no actuator message within "
+                        f"{waited:.3g} s of connecting ({self.startup_steps} sensor messages; "
+                        "is its airframe's output mapped, e.g. PWM_MAIN_FUNCn?)"
+                    )
+            return self.command
         if self.lockstep and self.link_ok:
-            timeout = self.timeout_s if self._heard else self.startup_timeout_s
-            got = self._wait_for_reply(timeout)
+            got = self._wait_for_reply(self.timeout_s)
         else:
             got = self._apply(self.link.receive(0.0))
         now = self._clock()
         if got:
-            self._heard = True
             self._last_reply = now
             self.link_ok = True
         elif self.link_ok and not self.link.available:
             self._silent("the link is down")
         elif self.lockstep and self.link_ok:
             self._silent(
-                f"no actuator message within {timeout:.3g} s of HIL_SENSOR at t = {t_s:.3f} s"
+                f"no actuator message within {self.timeout_s:.3g} s of HIL_SENSOR at "
+                f"t = {t_s:.3f} s"
             )
         elif self.link_ok and now - self._last_reply > self.timeout_s:
             self._silent(
@@ -406,25 +634,3 @@ class HilBridge:
 
     def __exit__(self, *exc) -> None:
         self.close()
-
-
-class HilController:
-    """The project's controller signature over the bridge: ``rudder = controller(t_s, x)``.
-
-    The autopilot needs the whole state, not the error state ``x``, so the adapter takes a
-    ``row_of()`` callable returning the current state row; ``x`` is ignored. The stern
-    plane and thrust commands of the same exchange are in :attr:`command`.
-    """
-
-    def __init__(self, bridge: HilBridge, row_of: Callable[[], Mapping[str, float]]):
-        self.bridge = bridge
-        self.row_of = row_of
-        self.command = (0.0, 0.0, 0.0)
-
-    def __call__(self, t_s: float, x) -> float:
-        self.command = self.bridge.exchange(t_s, self.row_of())
-        return self.command[0]
-
-    def reset(self) -> None:
-        self.bridge.reset()
-        self.command = (0.0, 0.0, 0.0)

@@ -11,7 +11,10 @@ URL forms (:func:`parse_url`)
                       QGroundControl on 14550); replies from that address are received.
 ``udpin:HOST:PORT``   bind HOST:PORT and talk to whoever sent the last datagram (nothing is
                       sent before the first one arrives).
-``tcp:HOST:PORT``     connect to a TCP server (e.g. PX4 SITL's simulator port 4560).
+``tcp:HOST:PORT``     connect to a TCP server.
+``tcpin:HOST:PORT``   listen on HOST:PORT and talk to the first client that connects (PX4
+                      SITL's ``simulator_mavlink`` is a TCP client of 127.0.0.1:4560);
+                      :meth:`MavlinkLink.accept` waits for it, nothing is sent before.
 
 A peer that cannot be reached (connection refused, ICMP port unreachable, reset) gives one
 :class:`MavlinkUnavailableWarning`; sending then carries on silently (UDP) or stops (TCP),
@@ -31,8 +34,8 @@ from dataclasses import dataclass
 import pymavlink
 from pymavlink.dialects.v20 import common as mavlink
 
-SCHEMES = ("udpout", "udpin", "tcp")
-ACCEPTED_FORMS = "udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT"
+SCHEMES = ("udpout", "udpin", "tcp", "tcpin")
+ACCEPTED_FORMS = "udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT"
 CONNECT_TIMEOUT_S = 2.0
 _RECV_BYTES = 65535
 #: Source folders whose frames warnings skip, so that they point at the caller's code.
@@ -41,6 +44,10 @@ _INTERNAL_PATHS = (os.path.dirname(__file__), os.path.dirname(pymavlink.__file__
 
 class MavlinkUrlError(ValueError):
     """A MAVLink URL is not one of :data:`ACCEPTED_FORMS`."""
+
+
+class MavlinkBindError(ValueError):
+    """A listening endpoint (``tcpin``) cannot be opened: bad address or port in use."""
 
 
 class MavlinkUnavailableWarning(RuntimeWarning):
@@ -70,7 +77,7 @@ class MavlinkUrl:
 
 
 def parse_url(url: str) -> MavlinkUrl:
-    """Parse ``udpout:HOST:PORT``, ``udpin:HOST:PORT`` or ``tcp:HOST:PORT``.
+    """Parse ``udpout:HOST:PORT``, ``udpin:HOST:PORT``, ``tcp:HOST:PORT``, ``tcpin:HOST:PORT``.
 
     Raises
     ------
@@ -85,8 +92,10 @@ def parse_url(url: str) -> MavlinkUrl:
         problem = f"unknown scheme {parts[0]!r}"
     elif not parts[1]:
         problem = "empty host"
-    elif not parts[2].isdigit() or not 0 < int(parts[2]) < 65536:
-        problem = f"port {parts[2]!r} is not an integer in 1..65535"
+    elif not parts[2].isdigit() or not 0 <= int(parts[2]) < 65536:
+        problem = f"port {parts[2]!r} is not an integer in 0..65535"
+    elif int(parts[2]) == 0 and parts[0] not in ("udpin", "tcpin"):
+        problem = "port 0 (any free port) is only for udpin/tcpin"
     if problem:
         raise MavlinkUrlError(
             f"MAVLink url = {url!r}: {problem}; accepted forms are {ACCEPTED_FORMS}"
@@ -132,12 +141,51 @@ class MavlinkLink:
         self.warned = False
         self._peer: tuple[str, int] | None = None
         self._sock: socket.socket | None = None
+        self._listener: socket.socket | None = None
+        self._timeout_s = connect_timeout_s
         self._open(connect_timeout_s)
+
+    @property
+    def local_port(self) -> int | None:
+        """The port bound by ``udpin``/``tcpin`` (useful with port 0), else None."""
+        sock = self._listener or (self._sock if self.url.scheme == "udpin" else None)
+        return None if sock is None else int(sock.getsockname()[1])
+
+    @property
+    def connected(self) -> bool:
+        """A ``tcpin`` client has connected (always True for the other schemes)."""
+        return self.url.scheme != "tcpin" or self._sock is not None
+
+    def accept(self, timeout_s: float) -> bool:
+        """``tcpin``: wait up to ``timeout_s`` [s] for the client; True once connected."""
+        if self.connected or self._listener is None:
+            return self.connected
+        if not select.select([self._listener], [], [], max(0.0, timeout_s))[0]:
+            return False
+        sock, self._peer = self._listener.accept()
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        sock.settimeout(self._timeout_s)
+        self._sock = sock
+        return True
 
     # ------------------------------------------------------------------ socket
     def _open(self, timeout_s: float) -> None:
         host, port = self.url.host, self.url.port
         try:
+            if self.url.scheme == "tcpin":
+                listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+                listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+                try:
+                    listener.bind((host, port))
+                    listener.listen(1)
+                except OSError as exc:
+                    listener.close()
+                    raise MavlinkBindError(
+                        f"cannot listen on {self.url}: {exc.strerror or exc} (another simulator "
+                        "may hold the port; pick another with tcpin:HOST:PORT)"
+                    ) from None
+                self._listener = listener
+                return
             if self.url.scheme == "tcp":
                 sock = socket.create_connection((host, port), timeout=timeout_s)
                 sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
@@ -157,7 +205,7 @@ class MavlinkLink:
             self._unavailable(f"cannot open {self.url}: {exc}")
 
     def _unavailable(self, reason: str) -> None:
-        if self.url.scheme == "tcp" or self._sock is None:
+        if self.url.scheme in ("tcp", "tcpin") or (self._sock is None and self._listener is None):
             self.available = False
         if not self.warned:
             self.warned = True
@@ -172,7 +220,7 @@ class MavlinkLink:
         if not self.available or self._sock is None:
             return
         try:
-            if self.url.scheme == "tcp":
+            if self.url.scheme in ("tcp", "tcpin"):
                 self._sock.sendall(buf)
             elif self.url.scheme == "udpout":
                 self._sock.send(buf)
@@ -194,7 +242,7 @@ class MavlinkLink:
             if not select.select([self._sock], [], [], 0.0)[0]:
                 break
             try:
-                if self.url.scheme == "tcp":
+                if self.url.scheme in ("tcp", "tcpin"):
                     data = self._sock.recv(_RECV_BYTES)
                     if not data:
                         self._unavailable("connection closed by peer")
@@ -229,9 +277,10 @@ class MavlinkLink:
 
     # ------------------------------------------------------------------ lifetime
     def close(self) -> None:
-        if self._sock is not None:
-            self._sock.close()
-            self._sock = None
+        for sock in (self._sock, self._listener):
+            if sock is not None:
+                sock.close()
+        self._sock = self._listener = None
         self.available = False
 
     def __enter__(self) -> MavlinkLink:

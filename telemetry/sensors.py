@@ -106,14 +106,16 @@ class SensorNoise:
 
 #: Perfect sensors.
 OFF = SensorNoise()
-#: A MEMS IMU (the Gazebo/PX4 SITL IMU defaults: gyro 3.4e-4 rad/s/sqrt(Hz), 8.7e-3 rad/s
-#: turn-on bias, 3.9e-5 rad/s^2/sqrt(Hz) walk; accel 4e-3 m/s^2/sqrt(Hz), 0.196 m/s^2,
-#: 6e-3 m/s^3/sqrt(Hz)), a magnetometer with 2 mgauss of noise and a pressure sensor with
+#: A MEMS IMU (the Gazebo/PX4 SITL IMU noise: gyro 3.4e-4 rad/s/sqrt(Hz), 3.9e-5
+#: rad/s^2/sqrt(Hz) bias walk; accel 4e-3 m/s^2/sqrt(Hz), 0.196 m/s^2 turn-on bias, 6e-3
+#: m/s^3/sqrt(Hz) walk) with a gyro turn-on bias of 1e-3 rad/s (Gazebo's 8.7e-3 rad/s left
+#: PX4's heading 16 deg RMS off in a 70 s run, see the README), a magnetometer with 2
+#: mgauss of noise and a pressure sensor with
 #: 20 Pa (2 mm of water) of noise at 2 Pa resolution (the MS5837-30BA's 0.2 mbar at its
 #: finest oversampling is 20 Pa; 2 Pa keeps more of the noise visible).
 TYPICAL = SensorNoise(
     gyro_noise_density=3.394e-4,
-    gyro_bias_sigma=8.7e-3,
+    gyro_bias_sigma=1.0e-3,
     gyro_bias_walk=3.8785e-5,
     accel_noise_density=4.0e-3,
     accel_bias_sigma=0.196,
@@ -130,12 +132,6 @@ def noise_preset(name: str) -> SensorNoise:
     if name not in PRESETS:
         raise ValueError(f"sensor noise {name!r}: expected one of {sorted(PRESETS)}")
     return PRESETS[name]
-
-
-# ============================================================================ geometry
-def rotation_body_to_ned(roll_rad: float, pitch_rad: float, yaw_rad: float) -> Rotation:
-    """The ZYX-Euler attitude as a :class:`scipy.spatial.transform.Rotation` (body -> NED)."""
-    return Rotation.from_euler("ZYX", [yaw_rad, pitch_rad, roll_rad])
 
 
 # ============================================================================ magnetic field
@@ -339,7 +335,7 @@ class SensorSuite:
 
     def sample(self, row, accel_m_s2, dt_s: float) -> SensorSample:
         """Read every sensor at a state row (``roll_rad`` ... ``r_rad_s``, ``down_m``)."""
-        attitude = rotation_body_to_ned(row["roll_rad"], row["pitch_rad"], row["yaw_rad"])
+        attitude = Rotation.from_euler("ZYX", [row["yaw_rad"], row["pitch_rad"], row["roll_rad"]])
         gyro = (row["p_rad_s"], row["q_rad_s"], row["r_rad_s"])
         gyro_m, accel_m = self.imu.measure(gyro, accel_m_s2, dt_s)
         pressure, depth = self.depth.measure(float(row["down_m"]))

@@ -21,14 +21,16 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from auvsim.cli.main import main
-from auvsim.cli.sitl import run_sitl
 from auvsim.physics.simulator import Simulator
 from auvsim.runs.loop import STATE_CHANNELS
+from auvsim.runs.sitl import run_sitl
 from telemetry.ardupilot_json import (
     SITL_CHANNEL_MAP,
     FrameTracker,
     JsonSitlEndpoint,
+    PwmRange,
     SitlTimeoutWarning,
+    SubMixer,
     command_from_pwm,
     parse_servo_packet,
     physics_steps,
@@ -152,7 +154,8 @@ def wait_until_bound(port: int, deadline_s: float) -> bool:
 class FakeSitl(threading.Thread):
     """ArduPilot SITL in lockstep: a servo packet, then wait for the JSON reply.
 
-    ``script`` is a list of (frame_count, pwm) sent in order; afterwards it falls silent.
+    ``script`` is a list of (frame_count, pwm) sent in order, or (frame_count, pwm,
+    False) for a re-send that expects no reply of its own; afterwards it falls silent.
     """
 
     def __init__(self, port, script, frame_rate=50):
@@ -168,9 +171,10 @@ class FakeSitl(threading.Thread):
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
             sock.settimeout(SOCKET_TIMEOUT_S)
             try:
-                for count, pwm in self.script:
+                for count, pwm, *answered in self.script:
                     sock.sendto(packet(self.frame_rate, count, pwm), ("127.0.0.1", self.port))
-                    self.replies.append(sock.recv(65535))
+                    if not answered or answered[0]:
+                        self.replies.append(sock.recv(65535))
             except OSError as exc:
                 self.error = f"after {len(self.replies)} replies: {exc!r}"
 
@@ -189,21 +193,24 @@ PWM32 = PWM + [1500] * 16
 
 def test_sitl_command_closes_the_lockstep_loop(tmp_path, capsys):
     # 100 frames, SITL re-sends frame 99, 50 more, SITL restarts (32 outputs), 25 frames.
-    script = [(k, PWM) for k in range(100)] + [(99, PWM)] + [(k, PWM) for k in range(100, 150)]
-    script += [(k, PWM32) for k in range(25)]
+    script = [(k, PWM) for k in range(100)] + [(99, PWM, False)]
+    script += [(k, PWM) for k in range(100, 150)] + [(k, PWM32) for k in range(25)]
     port = free_port()
     with FakeSitl(port, script) as sitl:
         argv = ["sitl", "--port", str(port), "--timeout", "0.5", "--startup-timeout", "30"]
+        argv += ["--frame", "direct"]  # Rover's map
         assert main([*argv, "--out", str(tmp_path)]) == 0
-    assert sitl.error is None and len(sitl.replies) == len(script)
+    assert sitl.error is None and len(sitl.replies) == len(script) - 1
     out = capsys.readouterr().out
     # Silent SITL: one warning, fail-safe, the run ends with its record saved.
     assert out.count("warning") == 1 and "SITL silent" in out and "fins and thrust zero" in out
     record = RunRecord.load(tmp_path / "sitl.npz")
     meta = record.metadata
     assert meta["outcome"] == "completed" and meta["end"] == "sitl silent"
-    assert (meta["frames"], meta["duplicates"], meta["resets"]) == (175, 1, 1)
-    assert (meta["frame_rate_hz"], meta["steps_per_frame"], meta["lost_frames"]) == (50, 2, 0)
+    assert (meta["frames"], meta["resets"]) == (175, 1)
+    assert meta["duplicates"] + meta["drained"] == 1  # skipped, or drained behind frame 100
+    # Default step 1/400 s: 8 steps per 50 Hz frame.
+    assert (meta["frame_rate_hz"], meta["steps_per_frame"], meta["lost_frames"]) == (50, 8, 0)
     assert len(record) == 176  # one row per stepped frame + the final fail-safe row
     # The commands are the mapped PWMs (ActuatorScaling: 500 us = 45 deg, 1500 N forward).
     link = record["sitl_link_ok"] == 1.0
@@ -212,15 +219,13 @@ def test_sitl_command_closes_the_lockstep_loop(tmp_path, capsys):
     assert np.all(record["stern_cmd_rad"][link] == pytest.approx(math.radians(-9.0)))
     assert np.all(record["thrust_cmd_n"][link] == pytest.approx(750.0))
     assert (record["rudder_cmd_rad"][-1], record["thrust_cmd_n"][-1]) == (0.0, 0.0)
-    # Replies: timestamps advance by 2 x 10 ms per new frame; the duplicate is the same
-    # reply again (no step); the restart begins a new episode from t = 0.
+    # Replies: timestamps advance by 8 x 2.5 ms per new frame; the duplicate is skipped (no
+    # reply, no step); the restart begins a new episode from t = 0.
     frames = [json.loads(r) for r in sitl.replies]
     stamps = [f["timestamp"] for f in frames]
-    expected = [0.02 * (k + 1) for k in range(100)] + [2.0]
-    expected += [0.02 * (k + 1) for k in range(100, 150)] + [0.02 * (k + 1) for k in range(25)]
+    expected = [0.02 * (k + 1) for k in range(150)] + [0.02 * (k + 1) for k in range(25)]
     assert stamps == pytest.approx(expected, abs=1e-9)
-    assert sitl.replies[100] == sitl.replies[99]
-    assert frames[151]["position"][0] < 0.1 < frames[150]["position"][0]  # reset to the origin
+    assert frames[150]["position"][0] < 0.1 < frames[149]["position"][0]  # reset to the origin
     episode = record["episode"]
     assert episode.tolist() == [0.0] * 150 + [1.0] * 26
     first = int(np.argmax(episode == 1.0))
@@ -231,6 +236,51 @@ def test_sitl_command_closes_the_lockstep_loop(tmp_path, capsys):
     assert frames[0]["imu"]["accel_body"][2] == pytest.approx(-9.81, abs=0.5)
     # The rudder servo follows the command (first order, 0.2 s): after 3 s it is there.
     assert record["rudder_rad"][first - 1] == pytest.approx(math.radians(-9.0), abs=1e-4)
+
+
+def test_submixer_demixes_simplerov3_motor_outputs():
+    mixer = SubMixer()
+    # AP_Motors6DOF SimpleROV-3: m1 = forward - yaw, m2 = forward + yaw, m3 = -throttle, each
+    # 400 us full scale about 1500 us. forward 0.5, yaw right 0.25, climb 0.5:
+    pwm = [1500 + 400 * (0.5 - 0.25), 1500 + 400 * (0.5 + 0.25), 1500 - 400 * 0.5] + [0] * 13
+    assert mixer.demix(pwm) == pytest.approx((0.25, 0.5, 0.5))
+    rudder, stern, thrust = mixer.command(pwm)
+    # yaw right = nose to starboard = negative INFANTE rudder; climb = nose-up stern plane.
+    assert (rudder, stern, thrust) == pytest.approx(
+        (math.radians(-45 * 0.25), math.radians(45 * 0.5), 750.0)
+    )
+    assert mixer.command([1100, 1100, 1500] + [0] * 13)[2] == pytest.approx(-500.0)  # astern
+    assert mixer.command([1900, 1900, 1500] + [0] * 13)[2] == pytest.approx(1500.0)
+    # Output off (0) keeps the previous command; custom signs, scales and range.
+    assert mixer.command([0, 0, 0] + [0] * 13, previous=(0.1, 0.2, 3.0)) == (0.1, 0.2, 3.0)
+    custom = SubMixer(pwm=PwmRange(1000, 1500, 2000), rudder_sign=1.0, thrust_scale=0.5)
+    assert custom.command([1500, 2000, 1500] + [0] * 13) == pytest.approx(
+        (math.radians(22.5), 0.0, 375.0)
+    )
+    with pytest.raises(ValueError, match="0 < min < trim < max"):
+        PwmRange(1500, 1500, 1900)
+    with pytest.raises(ValueError, match="rudder_sign"):
+        SubMixer(rudder_sign=0.5)
+    with pytest.raises(ValueError, match="SERVO3"):
+        mixer.demix([1500, 1500])
+
+
+def test_stall_leaves_a_one_frame_lag_not_more(tmp_path):
+    """SITL stalls (its 1 s re-sends pile up while the backend is slow): the backend drains
+    them and answers only the newest, so afterwards each reply is the state after that
+    frame, as before the stall."""
+    endpoint = JsonSitlEndpoint("127.0.0.1", 0, timeout_s=0.5)
+    script = [(k, PWM) for k in range(20)]
+    script += [(20, PWM)] + [(20, PWM, False)] * 3  # the stalled frame and three re-sends
+    script += [(k, PWM) for k in range(21, 40)]
+    sim = Simulator(timestep_s=0.0025, control_period_s=0.0025)
+    with FakeSitl(endpoint.port, script) as sitl, pytest.warns(SitlTimeoutWarning):
+        record = run_sitl(endpoint, None, sim=sim, startup_timeout_s=SOCKET_TIMEOUT_S)
+    assert sitl.error is None
+    stamps = [json.loads(r)["timestamp"] for r in sitl.replies]
+    assert stamps == pytest.approx([0.02 * (k + 1) for k in range(40)], abs=1e-9)
+    meta = record.metadata
+    assert meta["frames"] == 40 and meta["duplicates"] + meta["drained"] == 3
 
 
 def test_sitl_silent_from_the_start_warns_once_and_saves(tmp_path):

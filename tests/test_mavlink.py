@@ -17,15 +17,17 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
-from auvsim.cli.hil import run_hil
 from auvsim.cli.main import main
 from auvsim.physics.simulator import Simulator
+from auvsim.runs.hil import VehicleStart, run_hil
 from auvsim.runs.loop import STATE_CHANNELS
+from auvsim.runs.pacing import Pacer
 from telemetry.hil import (
+    AutopilotNotHeardError,
     HilBridge,
     HilChannelMap,
-    HilController,
     HilTimeoutWarning,
+    MessageSchedule,
     command_from_controls,
     controls_from_message,
     hil_gps_fields,
@@ -315,32 +317,53 @@ def test_sink_unreachable_endpoint_warns_once_and_keeps_going():
     assert unavailable[0].filename == __file__  # points at the caller, not at pymavlink
 
 
-class FakeAutopilot(threading.Thread):
-    """A PX4-like TCP server: answers the first ``answers`` HIL_SENSOR messages (default
-    all) with fixed HIL_ACTUATOR_CONTROLS, then falls silent."""
+class FakePx4(threading.Thread):
+    """A PX4-like simulator_mavlink: a TCP *client* of the bridge that sends a HEARTBEAT and
+    SET_MESSAGE_INTERVAL(HIL_STATE_QUATERNION, 5 ms) on connecting, stays quiet for the
+    first ``boot`` HIL_SENSOR messages (booting), then answers each HIL_SENSOR with fixed
+    HIL_ACTUATOR_CONTROLS, ``answers`` times (default forever)."""
 
-    def __init__(self, controls=None, answers=None):
+    def __init__(self, port, controls=None, boot=0, answers=None):
         super().__init__(daemon=True)
-        self.server = socket.create_server(("127.0.0.1", 0))
-        # accept() waits while `main` imports every command module (seconds on a loaded
-        # 2-core machine); still bounded
-        self.server.settimeout(ACCEPT_TIMEOUT_S)
-        self.port = self.server.getsockname()[1]
+        self.port = port
         self.controls = controls or [0.0] * 16
+        self.boot = boot
         self.answers = math.inf if answers is None else answers
-        self.sensors = []
+        self.sensors, self.gps, self.truth, self.acks = [], [], [], []
         self.received = []
         self.stop = threading.Event()
 
     def run(self):
         mav = mavlink.MAVLink(None, 1, 1)
         mav.robust_parsing = True
-        try:
-            conn, _ = self.server.accept()
-        except TimeoutError:
+        deadline = time.monotonic() + ACCEPT_TIMEOUT_S
+        while not self.stop.is_set():  # PX4 retries connect() until the simulator listens
+            try:
+                conn = socket.create_connection(("127.0.0.1", self.port), timeout=0.5)
+                break
+            except OSError:
+                if time.monotonic() > deadline:
+                    return
+                time.sleep(0.05)
+        else:
             return
         conn.settimeout(0.2)
         with conn:
+            conn.sendall(mav.heartbeat_encode(12, 12, 0, 0, 0).pack(mav))
+            request = mav.command_long_encode(
+                0,
+                0,
+                mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+                0,
+                mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION,
+                5000,
+                0,
+                0,
+                0,
+                0,
+                0,
+            )
+            conn.sendall(request.pack(mav))
             while not self.stop.is_set():
                 try:
                     data = conn.recv(65535)
@@ -351,10 +374,18 @@ class FakeAutopilot(threading.Thread):
                 if not data:
                     return
                 for msg in mav.parse_buffer(data) or []:
-                    self.received.append(msg.get_type())
-                    if msg.get_type() == "HIL_SENSOR":
+                    kind = msg.get_type()
+                    self.received.append(kind)
+                    if kind == "HIL_GPS":
+                        self.gps.append(msg)
+                    elif kind == "HIL_STATE_QUATERNION":
+                        self.truth.append(msg)
+                    elif kind == "COMMAND_ACK":
+                        self.acks.append((msg.command, msg.result))
+                    elif kind == "HIL_SENSOR":
                         self.sensors.append(msg)
-                        if len(self.sensors) <= self.answers:
+                        n = len(self.sensors) - self.boot
+                        if 0 < n <= self.answers:
                             reply = mav.hil_actuator_controls_encode(
                                 msg.time_usec, self.controls, mavlink.MAV_MODE_FLAG_SAFETY_ARMED, 0
                             )
@@ -367,81 +398,147 @@ class FakeAutopilot(threading.Thread):
     def __exit__(self, *exc):
         self.stop.set()
         self.join(SOCKET_TIMEOUT_S)
-        self.server.close()
 
 
-def test_hil_command_closes_the_loop_through_a_fake_autopilot(tmp_path, capsys):
+def test_hil_listens_holds_the_start_command_until_px4_answers_then_lockstep(tmp_path, capsys):
     controls = [0.0] * 16
-    controls[1], controls[2], controls[3] = -0.1, 0.2, 0.5  # elevator, rudder, throttle
-    with FakeAutopilot(controls) as autopilot:
-        argv = ["hil", "--autopilot", f"tcp:127.0.0.1:{autopilot.port}", "--duration", "3"]
-        argv += ["--lockstep", "--timeout", "1", "--out", str(tmp_path)]
+    controls[1], controls[2], controls[3] = -0.1, 0.2, 0.5  # elevator, rudder, motor
+    port = free_port(socket.SOCK_STREAM)
+    with FakePx4(port, controls, boot=5) as px4:
+        argv = ["hil", "--autopilot", f"tcpin:127.0.0.1:{port}", "--duration", "3"]
+        argv += [
+            "--rate",
+            "10",
+            "--timeout",
+            "1",
+            "--out",
+            str(tmp_path),
+            "--connect-timeout",
+            "20",
+        ]
         assert main(argv) == 0
     out = capsys.readouterr().out
     assert "fail-safe steps      0 of 31" in out
     record = RunRecord.load(tmp_path / "hil.npz")
-    assert record.metadata["outcome"] == "completed" and record.metadata["replies"] == 31
-    assert len(record) == 31 and math.isclose(record["t_s"][-1], 3.0)
-    # Lockstep: every step's command is the mapped reply to that step's HIL_SENSOR.
-    assert np.all(record["rudder_cmd_rad"] == pytest.approx(math.radians(-9.0)))
-    assert np.all(record["stern_cmd_rad"] == pytest.approx(math.radians(-4.5)))
-    assert np.all(record["thrust_cmd_n"] == pytest.approx(750.0))
-    assert np.all(record["hil_link_ok"] == 1.0)
-    # The fin servo (first order, 0.2 s) has reached the command after 3 s.
-    assert record["rudder_rad"][-1] == pytest.approx(math.radians(-9.0), abs=1e-5)
-    # What the autopilot saw: sim-time stamps 0.1 s apart, level specific force.
-    stamps = [m.time_usec for m in autopilot.sensors]
-    assert stamps == [100_000 * k for k in range(31)]
-    assert autopilot.sensors[0].zacc == pytest.approx(-9.81, abs=1e-3)
-    assert "HIL_GPS" in autopilot.received and "HEARTBEAT" in autopilot.received
+    meta = record.metadata
+    assert meta["outcome"] == "completed" and meta["startup_steps"] == 5
+    assert meta["started_at_s"] == pytest.approx(0.5) and meta["replies"] == 26
+    # Start-up: the trim thrust of 2 m/s is held, fins 0; then every command is the mapped
+    # reply to that step's HIL_SENSOR (lockstep).
+    trim = record["thrust_cmd_n"][0]
+    assert trim > 0 and np.all(record["thrust_cmd_n"][:5] == trim)
+    assert record["hil_started"].tolist() == [0.0] * 5 + [1.0] * 26
+    assert np.all(record["rudder_cmd_rad"][5:] == pytest.approx(math.radians(-9.0)))
+    assert np.all(record["stern_cmd_rad"][5:] == pytest.approx(math.radians(-4.5)))
+    assert np.all(record["thrust_cmd_n"][5:] == pytest.approx(750.0))
+    # What PX4 saw: time_usec from 1 s (0 is rejected), 0.1 s apart; level specific force
+    # (noisy: the default sensors are TYPICAL); HIL_GPS at 10 Hz of sim time at the surface;
+    # ground truth at the interval PX4 asked for (5 ms: every exchange at 10 Hz), ACKed.
+    assert [m.time_usec for m in px4.sensors] == [1_000_000 + 100_000 * k for k in range(31)]
+    assert px4.sensors[0].zacc == pytest.approx(-9.81, abs=0.8)
+    assert (
+        len({m.xmag for m in px4.sensors}) == 31 and len({m.abs_pressure for m in px4.sensors}) > 20
+    )
+    assert len(px4.gps) == 31 and px4.gps[0].time_usec == 1_000_000
+    assert len(px4.truth) >= 20 and px4.truth[-1].time_usec == 4_000_000
+    assert (mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAV_RESULT_ACCEPTED) in px4.acks
+    assert "HEARTBEAT" in px4.received
+
+
+def test_gps_only_at_the_surface_at_its_rate_and_schedule_follows_requests():
+    schedule = MessageSchedule({1: 0.1, 2: None})
+    due = [t for t in np.arange(0, 0.5, 0.004) if schedule.due(1, t)]
+    assert due == pytest.approx([0.0, 0.1, 0.2, 0.3, 0.4], abs=0.004)
+    assert not schedule.due(2, 0.0)
+    assert not schedule.set_interval(mavlink.MAVLINK_MSG_ID_HIL_SENSOR, 1000)  # the clock
+    schedule = MessageSchedule({mavlink.MAVLINK_MSG_ID_HIL_GPS: 0.1})
+    assert schedule.set_interval(mavlink.MAVLINK_MSG_ID_HIL_GPS, 200_000)
+    assert schedule.due(mavlink.MAVLINK_MSG_ID_HIL_GPS, 0.0)
+    assert not schedule.due(mavlink.MAVLINK_MSG_ID_HIL_GPS, 0.1)
+    assert schedule.set_interval(mavlink.MAVLINK_MSG_ID_HIL_GPS, -1)
+    assert not schedule.due(mavlink.MAVLINK_MSG_ID_HIL_GPS, 1.0)
+    # Submerged, no GPS; surfaced, GPS again.
+    port = free_port(socket.SOCK_STREAM)
+    with FakePx4(port) as px4:
+        bridge = HilBridge(f"tcpin:127.0.0.1:{port}", connect_timeout_s=20)
+        bridge.connect()
+        for k in range(20):
+            bridge.send_state(k * 0.1, make_row(down_m=5.0 if k < 10 else 0.0))
+        _wait_for(lambda: len(px4.sensors) == 20)
+        bridge.close()
+    assert len(px4.gps) == 10 and px4.gps[0].time_usec == 2_000_000
 
 
 def test_silent_autopilot_gives_one_warning_fail_safe_and_a_complete_record(tmp_path):
     controls = [0.0] * 16
     controls[2], controls[3] = 0.2, 0.5
-    with FakeAutopilot(controls, answers=5) as autopilot:
-        bridge = HilBridge(
-            f"tcp:127.0.0.1:{autopilot.port}", lockstep=True, timeout_s=0.3, failsafe="zero"
-        )
+    port = free_port(socket.SOCK_STREAM)
+    with FakePx4(port, controls, answers=5):
+        bridge = HilBridge(f"tcpin:127.0.0.1:{port}", timeout_s=0.3, connect_timeout_s=20)
         with pytest.warns(HilTimeoutWarning, match="silent") as caught:
-            record = run_hil(
-                bridge, 2.0, sim=Simulator(), realtime=False, record_path=tmp_path / "h.npz"
-            )
+            record = run_hil(bridge, 2.0, sim=Simulator(), record_path=tmp_path / "h.npz")
     assert len([w for w in caught if w.category is HilTimeoutWarning]) == 1
     saved = RunRecord.load(tmp_path / "h.npz")
     assert saved.metadata["outcome"] == "completed" and len(saved) == 21 == len(record)
-    assert saved.metadata["silent_steps"] == 16 and saved.metadata["replies"] == 5
-    # Five answered steps, then fail-safe "zero": fins and thrust 0 until the end.
-    assert saved["hil_link_ok"].tolist() == [1.0] * 5 + [0.0] * 16
-    assert saved["rudder_cmd_rad"][:5] == pytest.approx([math.radians(-9.0)] * 5)
-    assert saved["thrust_cmd_n"][:5] == pytest.approx([750.0] * 5)
-    assert np.all(saved["rudder_cmd_rad"][5:] == 0.0) and np.all(saved["thrust_cmd_n"][5:] == 0.0)
+    meta = saved.metadata
+    # The first reply may arrive after the first (non-waiting) start-up exchange: then one
+    # start-up step more; then lockstep, five answers, and the fail-safe "zero" to the end.
+    assert meta["replies"] == 5 and meta["startup_steps"] in (0, 1, 2)
+    good = 21 - meta["silent_steps"]
+    assert good == meta["startup_steps"] + 5 + 1 or good == meta["startup_steps"] + 5
+    assert saved["hil_link_ok"].tolist() == [1.0] * good + [0.0] * (21 - good)
+    started = np.flatnonzero(saved["hil_started"])[0]
+    assert saved["rudder_cmd_rad"][started:good] == pytest.approx(
+        [math.radians(-9.0)] * (good - started)
+    )
+    assert np.all(saved["rudder_cmd_rad"][good:] == 0.0)
+    assert np.all(saved["thrust_cmd_n"][good:] == 0.0)
 
 
-def test_hil_real_time_run_and_unreachable_autopilot(tmp_path, capsys):
-    controls = [0.0] * 16
-    controls[2] = 0.2
-    with FakeAutopilot(controls) as autopilot:
-        argv = ["hil", "--autopilot", f"tcp:127.0.0.1:{autopilot.port}", "--duration", "0.5"]
-        assert main([*argv, "--rate", "50", "--out", str(tmp_path)]) == 0
-    record = RunRecord.load(tmp_path / "hil.npz")
-    assert len(record) == 26 and record.metadata["lockstep"] is False
-    # Free running: replies arrive a step or so late, then every command is the mapped one.
-    assert record.metadata["replies"] > 0 and record["rudder_cmd_rad"][-1] == pytest.approx(
-        math.radians(-9.0)
-    )
-    port = free_port(socket.SOCK_STREAM)  # nobody listens
-    assert (
-        main(
-            ["hil", "--autopilot", f"tcp:127.0.0.1:{port}", "--duration", "0.2"]
-            + ["--out", str(tmp_path)]
-        )
-        == 0
-    )
+def test_never_heard_or_never_answering_autopilot_exits_non_zero(tmp_path, capsys):
+    port = free_port(socket.SOCK_STREAM)
+    argv = ["hil", "--autopilot", f"tcpin:127.0.0.1:{port}", "--duration", "1"]
+    assert main([*argv, "--connect-timeout", "0.3", "--out", str(tmp_path)]) == 1
     out = capsys.readouterr().out
+    assert "no autopilot on tcpin:127.0.0.1" in out and "within 0.3 s" in out
     assert (
-        out.count("warning") == 2 and "link is down" in out and "fail-safe steps      3 of 3" in out
+        RunRecord.load(tmp_path / "hil.npz")
+        .metadata["outcome"]
+        .startswith("AutopilotNotHeardError")
     )
+    with FakePx4(port, boot=10**6):  # connects, never sends actuator messages
+        argv2 = [*argv, "--duration", "60", "--connect-timeout", "20", "--startup-timeout", "0.5"]
+        assert main([*argv2, "--out", str(tmp_path)]) == 1
+    out = capsys.readouterr().out
+    assert "sent no actuator message within" in out and "PWM_MAIN_FUNC" in out
+    with pytest.raises(AutopilotNotHeardError), warnings.catch_warnings():
+        warnings.simplefilter("ignore", MavlinkUnavailableWarning)  # nobody on that port
+        HilBridge(f"udpout:127.0.0.1:{free_port()}").connect(0.2)
+
+
+def test_start_options_and_pacer():
+    sim = Simulator()
+    state, command = VehicleStart((0, 0, 7.0), math.radians(30), 2.0, at_rest=True).reset(sim)
+    assert state.position_ned_m[2] == 7.0 and state.nu[0] == 0.0 and command == (0, 0, 0)
+    assert state.euler_rad[2] == pytest.approx(math.radians(30))
+    _, command = VehicleStart(speed_m_s=2.0).reset(sim)
+    assert command[2] > 0  # trim thrust
+    wall = [0.0]
+    slept = []
+
+    def sleep(dt):
+        slept.append(dt)
+        wall[0] += dt
+
+    pacer = Pacer(4.0, clock=lambda: wall[0], sleep=sleep)
+    pacer.rebase(10.0)
+    pacer.wait(12.0)  # 2 s of sim time at 4x: 0.5 s of wall time
+    assert wall[0] == pytest.approx(0.5)
+    wall[0] += 1.0  # the loop was slow: no sleep, never catches up by running faster
+    assert pacer.wait(13.0) == 0.0
+    assert Pacer(None).wait(100.0) == 0.0
+    with pytest.raises(ValueError, match="max speed factor"):
+        Pacer(0.0)
 
 
 class ManualClock:
@@ -453,15 +550,18 @@ class ManualClock:
 
 
 def test_non_lockstep_timeout_holds_last_command_and_recovers():
-    """Free-running bridge on UDP; the test plays the autopilot by hand, the clock is fake."""
+    """A real board in real time on UDP; the test plays the autopilot, the clock is fake."""
     autopilot = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     autopilot.bind(("127.0.0.1", 0))
     autopilot.settimeout(SOCKET_TIMEOUT_S)
     mav = mavlink.MAVLink(None, 1, 1)
     clock = ManualClock()
     url = f"udpout:127.0.0.1:{autopilot.getsockname()[1]}"
-    bridge = HilBridge(url, timeout_s=0.5, failsafe="hold", clock=clock)
-    controller = HilController(bridge, lambda: make_row(u_m_s=2.0))
+    bridge = HilBridge(url, timeout_s=0.5, failsafe="hold", clock=clock, lockstep=False)
+    row = make_row(u_m_s=2.0)
+
+    def exchange(t):
+        return bridge.exchange(t, row, 0.1)[0]
 
     def reply(rudder_output):
         controls = [0.0] * 16
@@ -470,22 +570,22 @@ def test_non_lockstep_timeout_holds_last_command_and_recovers():
         autopilot.sendto(msg.pack(mav), bridge_address)
 
     try:
-        assert controller(0.0, np.zeros(3)) == 0.0  # nothing heard yet, within the timeout
+        assert exchange(0.0) == 0.0  # nothing heard yet: the held start command
         _, bridge_address = autopilot.recvfrom(65535)
         reply(0.5)
-        assert _wait_for(lambda: controller(0.1, None)) == pytest.approx(math.radians(-22.5))
-        assert bridge.link_ok
+        assert _wait_for(lambda: exchange(0.1)) == pytest.approx(math.radians(-22.5))
+        assert bridge.link_ok and bridge.started
         clock.now = 0.6  # silent for longer than the timeout: hold the last command
         with pytest.warns(HilTimeoutWarning, match="holding last command"):
-            assert controller(0.2, None) == pytest.approx(math.radians(-22.5))
+            assert exchange(0.2) == pytest.approx(math.radians(-22.5))
         assert not bridge.link_ok and bridge.silent_steps == 1
         clock.now = 5.0
         with warnings.catch_warnings():
             warnings.simplefilter("error")  # no second warning
-            controller(0.3, None)
+            exchange(0.3)
             reply(-1.0)  # the autopilot is back: the fail-safe ends
-            assert _wait_for(lambda: (controller(0.4, None), bridge.link_ok)[1])
-        assert controller.command[0] == pytest.approx(math.radians(45.0))
+            assert _wait_for(lambda: (exchange(0.4), bridge.link_ok)[1])
+        assert bridge.command[0] == pytest.approx(math.radians(45.0))
     finally:
         bridge.close()
         autopilot.close()
@@ -506,3 +606,5 @@ def test_hil_bad_autopilot_url_is_one_line_error(tmp_path, capsys):
     assert main(["hil", "--autopilot", "com3", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "'com3'" in err and "udpout:HOST:PORT" in err and "Traceback" not in err
+    assert main(["hil", "--channels", "1", "1", "2", "--out", str(tmp_path)]) == 2
+    assert "three different integers" in capsys.readouterr().err

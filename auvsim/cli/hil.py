@@ -1,68 +1,102 @@
-"""``auvsim hil``: a closed loop in which a MAVLink autopilot supplies the actuator commands.
+"""``auvsim hil``: PX4 (SITL or a HITL board) flies the simulated vehicle over MAVLink.
 
-Each control step the simulator's state goes to the autopilot as HIL_SENSOR / HIL_GPS
-(:class:`telemetry.hil.HilBridge`) and the autopilot's actuator outputs come back as the
-rudder, stern plane and thrust commands. The record is kept however the run ends.
+auvsim listens on TCP 127.0.0.1:4560 (PX4 SITL's ``simulator_mavlink`` connects there),
+sends sensors holding the initial command until PX4's first actuator message, then runs
+lockstep (:mod:`auvsim.runs.hil`, :class:`telemetry.hil.HilBridge`). Exit status 0 when the
+run completes, 1 when the autopilot never connects or never sends an actuator message
+(the record is saved either way).
 """
 
 from __future__ import annotations
 
 import math
-import time
 import warnings
 from pathlib import Path
 
 from auvsim.errors import ConfigError
 from auvsim.physics.simulator import Simulator
 from auvsim.physics.vehicle import DEFAULT_MODEL, load_vehicle
-from auvsim.runs.loop import STATE_CHANNELS, RecordedRun, state_row, trim_thrust_n
-from telemetry.hil import FAILSAFES, HilBridge
-from telemetry.mavlink_link import MavlinkUrlError
-from telemetry.mavlink_sink import DEFAULT_ORIGIN
-from telemetry.record import RunRecord
-
-HIL_CHANNELS = (
-    *STATE_CHANNELS,
-    "rudder_cmd_rad",
-    "stern_cmd_rad",
-    "thrust_cmd_n",
-    "hil_link_ok",
+from auvsim.runs.hil import HIL_CHANNELS, VehicleStart, run_hil
+from telemetry import sensors
+from telemetry.hil import (
+    DEFAULT_GPS_RATE_HZ,
+    DEFAULT_URL,
+    FAILSAFES,
+    GPS_MODES,
+    AutopilotNotHeardError,
+    AutopilotSilentError,
+    HilBridge,
+    HilChannelMap,
 )
+from telemetry.mavlink_link import MavlinkBindError, MavlinkUrlError
+from telemetry.mavlink_sink import DEFAULT_ORIGIN
+
+__all__ = ["HIL_CHANNELS", "register", "run_hil"]
 
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
-        "hil", help="hardware in the loop: a MAVLink autopilot steers the simulated vehicle"
+        "hil", help="hardware in the loop: PX4 (SITL or a board) steers the simulated vehicle"
     )
     parser.add_argument(
         "--autopilot",
-        required=True,
+        default=DEFAULT_URL,
         metavar="URL",
-        help="autopilot endpoint: tcp:HOST:PORT (PX4 SITL: tcp:127.0.0.1:4560), "
-        "udpout:HOST:PORT or udpin:HOST:PORT",
+        help=f"endpoint (default {DEFAULT_URL}, where PX4 SITL connects); udpout:HOST:PORT "
+        "for PX4 started with simulator_mavlink -u; tcp:/udpin: for a board behind a bridge",
     )
     parser.add_argument("--duration", type=float, default=60.0, help="simulated time [s]")
     parser.add_argument("--out", type=Path, default=Path("runs"), help="output directory")
     parser.add_argument("--model", type=Path, default=DEFAULT_MODEL, help="MJCF model file")
-    parser.add_argument("--speed", type=float, default=2.0, help="initial surge speed [m/s]")
+    add_start_arguments(parser)
     parser.add_argument(
-        "--rate",
-        type=float,
-        default=10.0,
-        help="sensor/actuator exchange rate = control rate [Hz] (PX4 wants >= 100)",
+        "--rate", type=float, default=250.0, help="HIL_SENSOR rate = control rate [Hz]"
     )
     parser.add_argument(
-        "--lockstep",
+        "--realtime",
         action="store_true",
-        help="wait for the autopilot's reply each step instead of running in real time",
+        help="a real board: never wait for replies, run at wall-clock speed (default lockstep)",
+    )
+    parser.add_argument(
+        "--max-speed-factor",
+        type=float,
+        default=None,
+        metavar="K",
+        help="lockstep at most K times real time (default: as fast as PX4 answers)",
     )
     parser.add_argument(
         "--timeout", type=float, default=1.0, help="autopilot silence before fail-safe [s]"
     )
     parser.add_argument(
-        "--startup-timeout", type=float, default=10.0, help="lockstep wait for the first reply [s]"
+        "--connect-timeout", type=float, default=60.0, help="wait for PX4 to connect [s]"
+    )
+    parser.add_argument(
+        "--startup-timeout",
+        type=float,
+        default=60.0,
+        help="wait after connecting for the first actuator message [s]",
     )
     parser.add_argument("--failsafe", choices=FAILSAFES, default="zero", help="silent autopilot")
+    parser.add_argument(
+        "--channels",
+        type=int,
+        nargs=3,
+        default=None,
+        metavar=("RUDDER", "STERN", "THRUST"),
+        help="0-based output indices (default 2 1 3: the shipped INFANTE airframe)",
+    )
+    parser.add_argument(
+        "--signs",
+        type=float,
+        nargs=3,
+        default=None,
+        metavar=("RUDDER", "STERN", "THRUST"),
+        help="per-channel signs (default -1 1 1: positive output = nose to starboard)",
+    )
+    parser.add_argument("--gps", choices=GPS_MODES, default="surface", help="when HIL_GPS is sent")
+    parser.add_argument("--gps-rate", type=float, default=DEFAULT_GPS_RATE_HZ, help="[Hz]")
+    parser.add_argument("--ground-truth", action="store_true", help="send HIL_STATE_QUATERNION")
+    add_sensor_arguments(parser, default="typical")
     parser.add_argument(
         "--origin",
         type=float,
@@ -74,88 +108,59 @@ def register(subparsers) -> None:
     parser.set_defaults(func=_run)
 
 
-def run_hil(
-    bridge: HilBridge,
-    duration_s: float,
-    *,
-    sim: Simulator | None = None,
-    speed_m_s: float = 2.0,
-    realtime: bool = True,
-    record_path: str | Path | None = None,
-    metadata: dict | None = None,
-) -> RunRecord:
-    """Run ``duration_s`` of simulated time with the autopilot behind ``bridge`` in the loop.
-
-    Parameters
-    ----------
-    bridge : telemetry.hil.HilBridge
-    duration_s : float
-        Simulated time [s].
-    sim : Simulator, optional
-        Default: a new simulator on ``model/infante.xml``.
-    speed_m_s : float
-        Initial surge speed [m/s], starting at trim thrust.
-    realtime : bool
-        Pace the loop to wall-clock time (a real autopilot's clock); otherwise run as fast
-        as the exchanges allow (lockstep).
-    record_path : path, optional
-        Saved there even if the run fails or is interrupted.
-
-    Returns
-    -------
-    RunRecord
-        :data:`HIL_CHANNELS` at every control step; ``hil_link_ok`` is 0 where the
-        fail-safe command was used. Metadata carries the bridge's reply counts.
-    """
-    if not (math.isfinite(duration_s) and duration_s > 0):
-        raise ConfigError(f"duration_s = {duration_s!r}: expected a finite value > 0 s")
-    sim = sim or Simulator()
-    state = sim.reset(nu=(speed_m_s, 0, 0, 0, 0, 0), thrust_n=trim_thrust_n(sim.params, speed_m_s))
-    bridge.reset()
-    steps = round(duration_s / sim.control_period_s)
-    run = RecordedRun(
-        HIL_CHANNELS,
-        {
-            "kind": "hil",
-            "autopilot": bridge.url,
-            "lockstep": bridge.lockstep,
-            "timeout_s": bridge.timeout_s,
-            "failsafe": bridge.failsafe,
-            "duration_s": duration_s,
-            **(metadata or {}),
-        },
-        record_path,
+def add_start_arguments(parser, depth_m: float = 0.0) -> None:
+    """``--speed``, ``--depth``, ``--yaw``, ``--at-rest`` (a :class:`VehicleStart`)."""
+    parser.add_argument("--speed", type=float, default=2.0, help="initial surge speed [m/s]")
+    parser.add_argument(
+        "--depth", type=float, default=depth_m, help=f"initial depth [m] (default {depth_m:g})"
     )
+    parser.add_argument("--yaw", type=float, default=0.0, help="initial heading [deg]")
+    parser.add_argument(
+        "--at-rest", action="store_true", help="start still with zero thrust (ignores --speed)"
+    )
+
+
+def start_from_args(args) -> VehicleStart:
+    return VehicleStart(
+        position_ned_m=(0.0, 0.0, args.depth),
+        yaw_rad=math.radians(args.yaw),
+        speed_m_s=args.speed,
+        at_rest=args.at_rest,
+    )
+
+
+def add_sensor_arguments(parser, default: str) -> None:
+    parser.add_argument(
+        "--sensor-noise",
+        choices=sorted(sensors.PRESETS),
+        default=default,
+        help=f"sensor noise preset (default {default}; PX4 rejects noise-free baro and mag)",
+    )
+    parser.add_argument(
+        "--noise",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override one telemetry.sensors.SensorNoise field of the preset (repeatable), "
+        "e.g. --noise gyro_bias_sigma=0",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="sensor noise seed")
+
+
+def noise_from_args(args) -> sensors.SensorNoise:
+    values = {"preset": args.sensor_noise}
+    for item in args.noise:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ConfigError(f"--noise {item!r}: expected KEY=VALUE")
+        try:
+            values[key.strip()] = float(value)
+        except ValueError:
+            raise ConfigError(f"--noise {item!r}: {value!r} is not a number") from None
     try:
-        with run as recorder:
-            try:
-                _loop(bridge, sim, state, steps, recorder, realtime)
-            finally:
-                run.metadata.update(
-                    replies=bridge.replies, silent_steps=bridge.silent_steps, steps=len(recorder)
-                )
-    finally:
-        bridge.close()
-    return run.record
-
-
-def _loop(bridge, sim, state, steps, recorder, realtime) -> None:
-    start = time.monotonic()
-    for k in range(steps + 1):
-        t_s = state.time_s
-        values = state_row(state)
-        row = dict(zip(STATE_CHANNELS, values))
-        acc = sim.sensor("accelerometer")  # imu site at the CG, body axes
-        row.update(acc_x_m_s2=acc[0], acc_y_m_s2=acc[1], acc_z_m_s2=acc[2])
-        command = bridge.exchange(t_s, row)
-        recorder.append(t_s, [*values, *command, float(bridge.link_ok)])
-        if k == steps:
-            break
-        sim.set_command(*command)
-        sim.step()
-        state = sim.state()
-        if realtime:
-            time.sleep(max(0.0, start + state.time_s - time.monotonic()))
+        return sensors.SensorNoise.from_mapping(values, "--noise")
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
 
 
 def _run(args) -> int:
@@ -168,6 +173,13 @@ def _run(args) -> int:
         sim = Simulator(vehicle, control_period_s=period_s, timestep_s=timestep_s)
     except ConfigError as exc:
         raise ConfigError(f"--rate = {args.rate:g} Hz: {exc}") from None
+    try:
+        defaults = HilChannelMap()
+        indices = args.channels or (defaults.rudder, defaults.stern, defaults.thrust)
+        signs = args.signs or (defaults.rudder_sign, defaults.stern_sign, defaults.thrust_sign)
+        channel_map = HilChannelMap(*indices, *signs)
+    except ValueError as exc:
+        raise ConfigError(f"--channels/--signs: {exc}") from None
     path = args.out / "hil.npz"
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -175,22 +187,35 @@ def _run(args) -> int:
             bridge = HilBridge(
                 args.autopilot,
                 timeout_s=args.timeout,
-                lockstep=args.lockstep,
+                lockstep=not args.realtime,
+                connect_timeout_s=args.connect_timeout,
                 startup_timeout_s=args.startup_timeout,
                 failsafe=args.failsafe,
+                channel_map=channel_map,
                 origin=tuple(args.origin),
+                sensor_noise=noise_from_args(args),
+                seed=args.seed,
+                gps=args.gps,
+                gps_rate_hz=args.gps_rate,
+                send_ground_truth=args.ground_truth,
             )
-        except (MavlinkUrlError, ValueError) as exc:
-            raise ConfigError(f"--autopilot/--timeout/--origin: {exc}") from None
+        except (MavlinkUrlError, MavlinkBindError, ValueError) as exc:
+            raise ConfigError(f"--autopilot/--timeout/--origin/--gps-rate: {exc}") from None
+        print(f"hil: waiting for the autopilot on {bridge.url}", flush=True)
+        speed = 1.0 if args.realtime else args.max_speed_factor
         try:
             record = run_hil(
                 bridge,
                 args.duration,
                 sim=sim,
-                speed_m_s=args.speed,
-                realtime=not args.lockstep,
+                start=start_from_args(args),
+                max_speed_factor=speed,
                 record_path=path,
+                metadata={"command": "hil", "sensor_noise": args.sensor_noise},
             )
+        except (AutopilotNotHeardError, AutopilotSilentError) as exc:
+            print(f"hil: error: {exc}; record saved to {path}")
+            return 1
         except KeyboardInterrupt:
             print(f"hil: interrupted; record saved to {path}")
             return 130
@@ -199,7 +224,11 @@ def _run(args) -> int:
     meta = record.metadata
     print(f"hil: {len(record)} samples over {record['t_s'][-1]:.1f} s simulated")
     print(f"  autopilot            {meta['autopilot']} ({meta['replies']} actuator messages)")
+    print(
+        f"  lockstep from        t = {meta['started_at_s']:.3f} s ({meta['startup_steps']} steps)"
+    )
     print(f"  fail-safe steps      {meta['silent_steps']} of {meta['steps']}")
+    print(f"  HIL_GPS messages     {meta['gps_messages']}")
     print(f"  max |rudder|         {math.degrees(abs(record['rudder_rad']).max()):.2f} deg")
     print(f"  record               {path}")
     return 0

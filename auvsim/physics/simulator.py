@@ -228,6 +228,21 @@ class Simulator:
         ctrl[self._ctrl_id[1]] = stern_rad
         ctrl[self._ctrl_id[2]] = thrust_n
 
+    def clamp_to_surface(self, surface_down_m: float = 0.0) -> bool:
+        """Keep the hull's reference point at or below the free surface (no free-surface
+        physics: above it buoyancy and drag would change, and a water barometer lies).
+
+        If ``down < surface_down_m`` the position is set to the surface and any upward
+        velocity (world, NED ``vz < 0``) removed. Returns True if it clamped.
+        """
+        qp, qv = self._qpos_adr, self._qvel_adr
+        if self.data.qpos[qp + 2] >= surface_down_m:
+            return False
+        self.data.qpos[qp + 2] = surface_down_m
+        self.data.qvel[qv + 2] = max(0.0, float(self.data.qvel[qv + 2]))
+        self.forward()
+        return True
+
     def set_external_wrench(self, wrench_body) -> None:
         """Extra wrench on the hull, body FRD [N, N m], held until changed (disturbances)."""
         values = [float(x) for x in wrench_body]

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from auvsim.physics import frames
 from auvsim.errors import AuvsimError, ConfigError
+from auvsim.physics import frames
 from auvsim.physics.simulator import Simulator, VehicleState
 from auvsim.physics.vehicle import VehicleParams
 from controllers.base import Controller

@@ -21,10 +21,10 @@ from pathlib import Path as FilePath
 
 import numpy as np
 
-from auvsim.physics import frames
 from auvsim.errors import ConfigError
-from auvsim.runs.loop import STATE_CHANNELS, RecordedRun, state_row, trim_thrust_n
+from auvsim.physics import frames
 from auvsim.physics.simulator import Simulator
+from auvsim.runs.loop import STATE_CHANNELS, RecordedRun, state_row, trim_thrust_n
 from controllers.base import Controller, saturate
 from controllers.guidance import PathFollower, TurnFeedforward
 from controllers.paths import Path

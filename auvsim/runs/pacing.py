@@ -1,0 +1,51 @@
+"""Pacing a loop against the wall clock: at most K times real time."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+
+
+class Pacer:
+    """Sleep so that simulated time runs at most ``factor`` times wall-clock time.
+
+    Parameters
+    ----------
+    factor : float or None
+        Maximum ratio sim time / wall time (1 = real time); None or inf: never sleep.
+    clock, sleep : callables
+        Monotonic wall clock [s] and sleep (replaceable in tests).
+    """
+
+    def __init__(
+        self,
+        factor: float | None = None,
+        clock: Callable[[], float] = time.monotonic,
+        sleep: Callable[[float], None] = time.sleep,
+    ):
+        if factor is not None and not (factor > 0 and not math.isnan(factor)):
+            raise ValueError(f"max speed factor = {factor!r}: expected a value > 0 (or none)")
+        self.factor = None if factor is None or math.isinf(factor) else float(factor)
+        self._clock, self._sleep = clock, sleep
+        self._origin: tuple[float, float] | None = None
+
+    def rebase(self, t_s: float, factor: float | None = ...) -> None:
+        """Start pacing afresh from sim time ``t_s`` now (optionally with a new factor)."""
+        if factor is not ...:
+            self.factor = None if factor is None or math.isinf(factor) else float(factor)
+        self._origin = (t_s, self._clock())
+
+    def wait(self, t_s: float) -> float:
+        """Sleep until sim time ``t_s`` is due; returns the time slept [s]."""
+        if self.factor is None:
+            return 0.0
+        if self._origin is None:
+            self.rebase(t_s)
+            return 0.0
+        t0, wall0 = self._origin
+        delay = wall0 + (t_s - t0) / self.factor - self._clock()
+        if delay > 0:
+            self._sleep(delay)
+            return delay
+        return 0.0

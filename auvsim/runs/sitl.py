@@ -1,0 +1,246 @@
+"""The ArduPilot SITL run: auvsim as the physics backend of SITL's JSON interface.
+
+Lockstep, SITL sets the pace: for each new servo packet the mixer
+(:class:`telemetry.ardupilot_json.SubMixer` for ArduSub, ``DirectMap`` for Rover / Plane)
+turns the PWM outputs into rudder, stern plane and thrust, the simulator advances
+``ceil(1 / (frame_rate * dt))`` physics steps (one at the default dt = 1 / 400 s, SITL's
+rate), and the new state goes back as one JSON frame. Queued packets are drained and only
+the newest is answered; a repeated frame count (SITL re-sends after a second of silence) is
+skipped without reply, as ArduPilot's own example backends do, so that a stall cannot leave
+stale replies queued; a smaller count (SITL restarted) resets the vehicle. The hull is kept
+at or below the free surface (one warning). When SITL falls silent for ``timeout`` seconds
+the command becomes the fail-safe (fins 0, thrust 0), one warning is given and the run ends;
+the record is kept however the run ends.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from pathlib import Path
+
+from auvsim.errors import ConfigError
+from auvsim.physics.simulator import Simulator
+from auvsim.runs.hil import VehicleStart
+from auvsim.runs.loop import STATE_CHANNELS, RecordedRun, state_row
+from auvsim.runs.pacing import Pacer
+from telemetry import sensors
+from telemetry.ardupilot_json import (
+    FrameTracker,
+    JsonSitlEndpoint,
+    SitlTimeoutWarning,
+    SubMixer,
+    physics_steps,
+    state_json,
+)
+from telemetry.record import RunRecord
+
+#: Record channels: the state at the start of each frame, the command SITL sent for it,
+#: the frame count, the episode (incremented when SITL restarts: ``t_s`` starts again at 0)
+#: and whether the link was up (0 only in the final fail-safe row).
+SITL_CHANNELS = (
+    *STATE_CHANNELS,
+    "rudder_cmd_rad",
+    "stern_cmd_rad",
+    "thrust_cmd_n",
+    "frame_count",
+    "episode",
+    "sitl_link_ok",
+)
+FAILSAFE_COMMAND = (0.0, 0.0, 0.0)
+#: SITL's default physics rate (``SIM_RATE_HZ``) and so the default step.
+SITL_RATE_HZ = 400
+#: 2 m/s at 2 m depth: below the surface, where ArduSub's water barometer is right.
+DEFAULT_START = VehicleStart(position_ned_m=(0.0, 0.0, 2.0))
+
+
+class SurfaceWarning(RuntimeWarning):
+    """The hull reached the free surface and was held there (no free-surface physics)."""
+
+
+def run_sitl(
+    endpoint: JsonSitlEndpoint,
+    duration_s: float | None = None,
+    *,
+    sim: Simulator | None = None,
+    start: VehicleStart | None = None,
+    mixer=None,
+    sensor_noise: sensors.SensorNoise = sensors.OFF,
+    seed: int = 0,
+    startup_timeout_s: float | None = None,
+    max_speed_factor: float | None = None,
+    record_path: str | Path | None = None,
+    metadata: dict | None = None,
+) -> RunRecord:
+    """Serve ArduPilot SITL from ``endpoint`` until ``duration_s`` or until SITL is silent.
+
+    Parameters
+    ----------
+    endpoint : telemetry.ardupilot_json.JsonSitlEndpoint
+        Closed when the run ends.
+    duration_s : float, optional
+        Simulated time [s] of the current episode after which the run ends; None: until
+        SITL falls silent (or Ctrl-C).
+    sim : Simulator, optional
+        Default: a new simulator on ``model/infante.xml`` at dt = 1/400 s.
+    start : auvsim.runs.hil.VehicleStart, optional
+        Initial state (also after a SITL restart); default 2 m/s at 2 m depth
+        (:data:`DEFAULT_START`).
+    mixer : SubMixer or DirectMap, optional
+        PWM -> (rudder, stern, thrust); default :class:`SubMixer` (ArduSub SimpleROV-3).
+    sensor_noise, seed
+        IMU noise (:mod:`telemetry.sensors`) on the JSON ``imu`` fields; default off (SITL
+        adds its own sensor noise, e.g. ``SIM_BARO_RND``).
+    startup_timeout_s : float, optional
+        Wait for the first packet [s]; default ``endpoint.timeout_s``.
+    max_speed_factor : float, optional
+        At most this many times real time (None: as fast as SITL asks).
+    record_path : path, optional
+        Saved there even if the run fails or is interrupted.
+
+    Returns
+    -------
+    RunRecord
+        :data:`SITL_CHANNELS`, one row per stepped frame plus a final row (the last state;
+        on silence with the fail-safe command and ``sitl_link_ok`` = 0).
+    """
+    if duration_s is not None and not (math.isfinite(duration_s) and duration_s > 0):
+        raise ConfigError(f"duration_s = {duration_s!r}: expected a finite value > 0 s")
+    if sim is None:
+        dt = 1.0 / SITL_RATE_HZ
+        sim = Simulator(timestep_s=dt, control_period_s=dt)
+    startup = endpoint.timeout_s if startup_timeout_s is None else startup_timeout_s
+    run = RecordedRun(
+        SITL_CHANNELS,
+        {
+            "kind": "sitl",
+            "endpoint": f"udp:{endpoint.address[0]}:{endpoint.port}",
+            "timeout_s": endpoint.timeout_s,
+            "startup_timeout_s": startup,
+            "duration_s": duration_s,
+            "timestep_s": sim.timestep_s,
+            "max_speed_factor": max_speed_factor,
+            "mixer": repr(mixer or SubMixer()),
+            **(metadata or {}),
+        },
+        record_path,
+    )
+    loop = _SitlLoop(endpoint, sim, start or DEFAULT_START, mixer or SubMixer(), sensor_noise, seed)
+    try:
+        with run as recorder:
+            try:
+                loop.run(recorder, duration_s, startup, Pacer(max_speed_factor))
+            finally:
+                run.metadata.update(loop.summary())
+    finally:
+        endpoint.close()
+    return run.record
+
+
+class _SitlLoop:
+    """The lockstep exchange; counters end up in the record's metadata."""
+
+    def __init__(self, endpoint, sim, start, mixer, sensor_noise, seed):
+        self.endpoint, self.sim, self.start, self.mixer = endpoint, sim, start, mixer
+        self.imu = sensors.ImuModel(sensor_noise, seed)
+        self.tracker = FrameTracker()
+        self.frames = self.duplicates = self.resets = self.episode = 0
+        self.frame_rate_hz = self.steps_per_frame = 0
+        self.surface_clamps = 0
+        self.sender = None
+        self.end = "interrupted"
+
+    def reset_vehicle(self):
+        self.imu.reset()
+        state, _ = self.start.reset(self.sim)
+        return state
+
+    def state_frame(self, state, dt_s: float) -> bytes:
+        row = dict(zip(STATE_CHANNELS, state_row(state)))
+        acc = self.sim.sensor("accelerometer")  # imu site at the CG, body axes
+        gyro, acc = self.imu.measure((row["p_rad_s"], row["q_rad_s"], row["r_rad_s"]), acc, dt_s)
+        row.update(acc_x_m_s2=acc[0], acc_y_m_s2=acc[1], acc_z_m_s2=acc[2])
+        row.update(p_rad_s=gyro[0], q_rad_s=gyro[1], r_rad_s=gyro[2])
+        return state_json(state.time_s, row)
+
+    def run(self, recorder, duration_s, startup_timeout_s, pacer) -> None:
+        state = self.reset_vehicle()
+        command = FAILSAFE_COMMAND
+        frame_count = -1.0
+        while True:
+            timeout = self.endpoint.timeout_s if self.sender else startup_timeout_s
+            received = self.endpoint.receive_latest(timeout)
+            if received is None:
+                self.end = "sitl silent"
+                what = "servo packet" if self.sender else "servo packet yet (is SITL running?)"
+                warnings.warn(
+                    f"ArduPilot SITL silent: no {what} within {timeout:.3g} s on "
+                    f"udp:{self.endpoint.address[0]}:{self.endpoint.port} at t = "
+                    f"{state.time_s:.3f} s; fail-safe: fins and thrust zero, run ends",
+                    SitlTimeoutWarning,
+                    stacklevel=3,
+                )
+                self.sim.set_command(*FAILSAFE_COMMAND)
+                row = [*state_row(state), *FAILSAFE_COMMAND, frame_count, self.episode, 0.0]
+                recorder.append(state.time_s, row)
+                return
+            packet, self.sender = received
+            kind = self.tracker.update(packet.frame_count)
+            if kind == "duplicate":
+                self.duplicates += 1  # a re-send: its answer is already on its way
+                continue
+            if kind == "reset":
+                self.resets += 1
+                self.episode += 1
+                state = self.reset_vehicle()
+                command = FAILSAFE_COMMAND
+                pacer.rebase(state.time_s)
+            frame_count = float(packet.frame_count)
+            command = self.mixer.command(packet.pwm, previous=command)
+            self.frame_rate_hz = packet.frame_rate
+            self.steps_per_frame = physics_steps(packet.frame_rate, self.sim.timestep_s)
+            recorder.append(
+                state.time_s, [*state_row(state), *command, frame_count, self.episode, 1.0]
+            )
+            self.sim.set_command(*command)
+            self.sim.step(self.steps_per_frame)
+            self._clamp(state.time_s)
+            state = self.sim.state()
+            self.frames += 1
+            pacer.wait(state.time_s)
+            self.endpoint.reply(
+                self.state_frame(state, self.steps_per_frame * self.sim.timestep_s), self.sender
+            )
+            if duration_s is not None and state.time_s >= duration_s - 1e-9:
+                self.end = "duration"
+                row = [*state_row(state), *command, frame_count, self.episode, 1.0]
+                recorder.append(state.time_s, row)
+                return
+
+    def _clamp(self, t_s: float) -> None:
+        if self.sim.clamp_to_surface():
+            self.surface_clamps += 1
+            if self.surface_clamps == 1:
+                warnings.warn(
+                    f"the hull reached the free surface at t = {t_s:.2f} s and is held there "
+                    "(auvsim has no free-surface physics; a water barometer would be wrong "
+                    "above it)",
+                    SurfaceWarning,
+                    stacklevel=4,
+                )
+
+    def summary(self) -> dict:
+        return {
+            "end": self.end,
+            "frames": self.frames,
+            "duplicates": self.duplicates,
+            "drained": self.endpoint.drained,
+            "replies": self.endpoint.replies,
+            "resets": self.resets,
+            "lost_frames": self.tracker.lost,
+            "bad_packets": self.endpoint.bad_packets,
+            "frame_rate_hz": self.frame_rate_hz,
+            "steps_per_frame": self.steps_per_frame,
+            "surface_clamps": self.surface_clamps,
+            "sitl_address": None if self.sender is None else f"{self.sender[0]}:{self.sender[1]}",
+        }

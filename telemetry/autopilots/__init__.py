@@ -1,0 +1,77 @@
+"""Autopilot configuration files shipped with auvsim, and installing them.
+
+- ``px4/22001_auvsim_infante``: a PX4 SITL airframe for INFANTE (fixed-wing control
+  allocation: stern plane on output 2, rudder on output 3, propeller on output 4), the
+  outputs :class:`telemetry.hil.HilChannelMap` expects by default.
+- ``ardusub/infante.parm``: ArduSub parameters (SimpleROV-3 frame, see
+  :mod:`telemetry.ardupilot_json`).
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+PX4_AIRFRAME = HERE / "px4" / "22001_auvsim_infante"
+PX4_AUTOSTART = 22001
+ARDUSUB_PARAMS = HERE / "ardusub" / "infante.parm"
+
+
+def install_px4_airframe(px4_etc: str | Path, dest: str | Path) -> Path:
+    """Copy PX4's ROMFS ``etc`` to ``dest/etc`` and add the INFANTE airframe to it.
+
+    Returns the new ``etc`` directory.
+
+    Raises
+    ------
+    FileNotFoundError
+        ``px4_etc`` has no ``init.d-posix/airframes`` folder.
+    """
+    source = Path(px4_etc)
+    if not (source / "init.d-posix" / "airframes").is_dir():
+        raise FileNotFoundError(
+            f"{source} is not PX4's etc folder: it has no init.d-posix/airframes"
+        )
+    etc = Path(dest) / "etc"
+    if etc.exists():
+        _writable(etc)
+        shutil.rmtree(etc)
+    shutil.copytree(source, etc)
+    _writable(etc)
+    shutil.copy(PX4_AIRFRAME, etc / "init.d-posix" / "airframes" / PX4_AIRFRAME.name)
+    return etc
+
+
+def prepare_px4(px4_dir: str | Path, dest: str | Path) -> tuple[Path, Path]:
+    """A scratch PX4 SITL installation in ``dest``: ``etc`` with the INFANTE airframe and
+    ``bin`` with the ``px4`` binary and its ``px4-<module>`` command links (PX4's startup
+    script calls them through ``PATH``).
+
+    ``px4_dir`` holds ``bin/px4`` and ``etc`` (a ``px4_sitl`` build's ``build/px4_sitl_*``
+    folder, or ``../shared/autopilots/px4``). Returns ``(bin, etc)``; start PX4 with
+    ``PATH=BIN:$PATH PX4_SYS_AUTOSTART=22001 BIN/px4 -d ETC`` from a scratch directory.
+    """
+    px4_dir = Path(px4_dir)
+    binary = px4_dir / "bin" / "px4"
+    if not binary.is_file():
+        raise FileNotFoundError(f"{px4_dir} has no bin/px4 (expected a PX4 SITL build folder)")
+    etc = install_px4_airframe(px4_dir / "etc", dest)
+    bin_dir = Path(dest) / "bin"
+    if bin_dir.exists():
+        shutil.rmtree(bin_dir)
+    bin_dir.mkdir(parents=True)
+    (bin_dir / "px4").symlink_to(binary.resolve())
+    for command in px4_dir.joinpath("bin").glob("px4-*"):
+        if command.suffix == ".sh":
+            shutil.copy(command, bin_dir / command.name)
+        else:
+            (bin_dir / command.name).symlink_to(binary.resolve())
+    return bin_dir, etc
+
+
+def _writable(root: Path) -> None:
+    """Add the owner's write bit everywhere below ``root`` (copies of read-only trees)."""
+    for path in [root, *root.rglob("*")]:
+        if not path.is_symlink():
+            path.chmod(path.stat().st_mode | 0o200)

@@ -1,0 +1,211 @@
+"""Start the real autopilot SITL binaries against auvsim and talk to them as a ground station.
+
+Used by tests/test_autopilots_sitl.py (skipped unless AUVSIM_PX4_SITL / AUVSIM_ARDUSUB_SITL
+point at the binaries) and by the measurements in the notes. Every process started here is
+ended by its own handle.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+from pymavlink import mavutil
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+class Process:
+    """A child process with its output in a file; ended (by its pid) on :meth:`stop`."""
+
+    def __init__(self, argv, cwd, log_path, env=None):
+        self.log_path = Path(log_path)
+        self._log = open(self.log_path, "wb")  # noqa: SIM115 (closed in stop)
+        self.proc = subprocess.Popen(
+            argv,
+            cwd=cwd,
+            env=env,
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+        )
+
+    @property
+    def pid(self) -> int:
+        return self.proc.pid
+
+    def wait(self, timeout_s: float) -> int | None:
+        try:
+            return self.proc.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            return None
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            if self.wait(5.0) is None:
+                self.proc.kill()
+                self.proc.wait(5.0)
+        self._log.close()
+
+    def output(self) -> str:
+        if not self._log.closed:
+            self._log.flush()
+        return self.log_path.read_text(errors="replace")
+
+
+def auvsim(args, cwd, log_path) -> Process:
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    return Process([sys.executable, "-m", "auvsim", *args], cwd, log_path, env)
+
+
+def start_px4(px4_dir, scratch: Path) -> Process:
+    """PX4 SITL with the shipped INFANTE airframe, from a scratch copy in ``scratch``."""
+    from telemetry.autopilots import PX4_AUTOSTART, prepare_px4
+
+    bin_dir, etc = prepare_px4(px4_dir, scratch)
+    work = scratch / "work"
+    work.mkdir(exist_ok=True)
+    env = {
+        **os.environ,
+        "PATH": f"{bin_dir}:{os.environ.get('PATH', '')}",
+        "PX4_SYS_AUTOSTART": str(PX4_AUTOSTART),
+    }
+    return Process([str(bin_dir / "px4"), "-d", str(etc)], work, scratch / "px4.log", env)
+
+
+def start_ardusub(ardusub_dir, scratch: Path, speedup: float = 1.0) -> Process:
+    """ArduSub SITL (JSON backend to 127.0.0.1:9002) with ArduPilot's sub.parm and the
+    shipped infante.parm, writing its eeprom and logs in ``scratch``."""
+    import shutil
+
+    from telemetry.autopilots import ARDUSUB_PARAMS
+
+    ardusub_dir = Path(ardusub_dir)
+    shutil.copy(ardusub_dir / "sub.parm", scratch / "sub.parm")
+    shutil.copy(ARDUSUB_PARAMS, scratch / "infante.parm")
+    argv = [str(ardusub_dir / "ardusub"), "--model", "JSON:127.0.0.1", "--speedup", str(speedup)]
+    argv += ["--defaults", "sub.parm,infante.parm", "-I0", "-w", "--home", "38.6916,-9.2160,0,0"]
+    return Process(argv, scratch, scratch / "ardusub.log")
+
+
+class GroundStation(threading.Thread):
+    """A MAVLink ground station on a pymavlink connection, recording what it hears.
+
+    Attributes
+    ----------
+    attitude : list of (time_boot_ms, roll, pitch, yaw)
+    heartbeats : list of (wall time, base_mode, custom_mode)
+    texts : list of STATUSTEXT strings
+    """
+
+    def __init__(self, url: str, source_system: int = 255):
+        super().__init__(daemon=True)
+        self.conn = mavutil.mavlink_connection(url, source_system=source_system, dialect="common")
+        self.attitude: list[tuple[int, float, float, float]] = []
+        self.heartbeats: list[tuple[float, int, int]] = []
+        self.texts: list[str] = []
+        self.acks: list[tuple[int, int]] = []
+        self.stop_event = threading.Event()
+        self.manual: tuple[int, int, int, int] | None = None
+        self.rc_override: list[int] | None = None
+        self.lock = threading.Lock()
+        self.last_message = {}
+
+    def run(self):
+        next_stick = time.monotonic()
+        while not self.stop_event.is_set():
+            msg = self.conn.recv_match(blocking=True, timeout=0.01)
+            now = time.monotonic()
+            if msg is not None:
+                self._handle(msg, now)
+            if now >= next_stick:
+                next_stick = now + 0.02  # 50 Hz of wall time
+                with self.lock:
+                    manual, override = self.manual, self.rc_override
+                if manual is not None and self.conn.target_system:
+                    self.conn.mav.manual_control_send(self.conn.target_system, *manual, 0)
+                if override is not None and self.conn.target_system:
+                    self.conn.mav.rc_channels_override_send(
+                        self.conn.target_system, self.conn.target_component, *override
+                    )
+
+    def _handle(self, msg, now):
+        kind = msg.get_type()
+        self.last_message[kind] = msg
+        if kind == "HEARTBEAT" and msg.get_srcComponent() == 1:
+            if not self.conn.target_system:
+                self.conn.target_system = msg.get_srcSystem()
+                self.conn.target_component = msg.get_srcComponent()
+            self.heartbeats.append((now, msg.base_mode, msg.custom_mode))
+        elif kind == "ATTITUDE":
+            self.attitude.append((msg.time_boot_ms, msg.roll, msg.pitch, msg.yaw))
+        elif kind == "STATUSTEXT":
+            self.texts.append(msg.text)
+        elif kind == "COMMAND_ACK":
+            self.acks.append((msg.command, msg.result))
+
+    def wait_for(self, predicate, timeout_s: float, what: str):
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if predicate():
+                return
+            time.sleep(0.05)
+        raise TimeoutError(f"{what} not within {timeout_s} s; autopilot said: {self.texts[-15:]}")
+
+    def command(self, command, *params):
+        p = [float(x) for x in params] + [0.0] * (7 - len(params))
+        self.conn.mav.command_long_send(
+            self.conn.target_system, self.conn.target_component, command, 0, *p
+        )
+
+    def command_until_accepted(self, command, *params, timeout_s=30.0, what="command"):
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            n = len(self.acks)
+            self.command(command, *params)
+            t = time.monotonic() + 1.0
+            while time.monotonic() < t:
+                for c, r in self.acks[n:]:
+                    if c == command and r == mavutil.mavlink.MAV_RESULT_ACCEPTED:
+                        return
+                time.sleep(0.02)
+        raise TimeoutError(f"{what} not accepted within {timeout_s} s: {self.texts[-15:]}")
+
+    def set_interval(self, message_id: int, rate_hz: float):
+        self.command(mavutil.mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, message_id, 1e6 / rate_hz)
+
+    @property
+    def armed(self) -> bool:
+        return bool(
+            self.heartbeats and self.heartbeats[-1][1] & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+        )
+
+    def close(self):
+        self.stop_event.set()
+        self.join(2.0)
+        self.conn.close()
+
+
+def attitude_error_rms_deg(attitude, record, time_offset_s: float, t_from_s: float):
+    """RMS of autopilot minus truth [deg] for roll, pitch, yaw, at the autopilot's samples
+    with sim time >= ``t_from_s`` (``time_boot_ms`` = (sim time + offset) * 1000)."""
+    import numpy as np
+
+    t = record["t_s"]
+    errs = []
+    for ms, roll, pitch, yaw in attitude:
+        ts = ms / 1000.0 - time_offset_s
+        if ts < t_from_s or ts > t[-1]:
+            continue
+        truth = [np.interp(ts, t, record[k]) for k in ("roll_rad", "pitch_rad")]
+        yaw_t = np.interp(ts, t, np.unwrap(record["yaw_rad"]))
+        d = [roll - truth[0], pitch - truth[1], yaw - yaw_t]
+        errs.append([math.degrees((x + math.pi) % (2 * math.pi) - math.pi) for x in d])
+    errs = np.array(errs)
+    return np.sqrt(np.mean(errs**2, axis=0)), len(errs)

@@ -1,0 +1,163 @@
+"""The real autopilots fly the simulated INFANTE: PX4 SITL (`auvsim hil`) and ArduSub SITL
+(`auvsim sitl`), started from the binaries that AUVSIM_PX4_SITL (a folder with bin/px4 and
+etc/) and AUVSIM_ARDUSUB_SITL (a folder with ardusub and sub.parm) point at; skipped
+otherwise. `.ci/run` sets both when ../shared/autopilots/ exists.
+
+Each test: auvsim and the autopilot boot, the estimator aligns (arming is refused before),
+the vehicle arms, a stabilised mode takes a yaw-right stick (MANUAL_CONTROL / RC override)
+and the vehicle turns to starboard; the autopilot's attitude agrees with auvsim's truth
+within 2 deg RMS; no fail-safe step after the first actuator message. Ports: PX4 4560
+(simulator) and 14550 (its GCS link); ArduSub 9002 (JSON) and 5760 (MAVLink).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import sitl_helpers as h
+from pymavlink import mavutil
+
+from telemetry.record import RunRecord
+
+PX4 = os.environ.get("AUVSIM_PX4_SITL")
+ARDUSUB = os.environ.get("AUVSIM_ARDUSUB_SITL")
+MAV = mavutil.mavlink
+PX4_STABILIZED = 7  # PX4 custom main mode (px4_custom_mode.h)
+SUB_STABILIZE = 0  # ArduSub mode number
+RMS_LIMIT_DEG = 2.0
+
+
+def _need(path, what, var):
+    if not path:
+        pytest.skip(f"{var} is not set (path to the {what} SITL build); see .ci/run")
+    if not Path(path).is_dir():
+        pytest.skip(f"{var} = {path!r} is not a folder")
+
+
+@pytest.mark.slow
+def test_px4_flies_infante_in_lockstep(tmp_path):
+    _need(PX4, "PX4", "AUVSIM_PX4_SITL")
+    argv = ["hil", "--duration", "40", "--out", str(tmp_path), "--at-rest"]
+    argv += ["--max-speed-factor", "4", "--connect-timeout", "30"]
+    sim = h.auvsim(argv, tmp_path, tmp_path / "auvsim.log")
+    px4 = gcs = None
+    try:
+        time.sleep(1.0)
+        px4 = h.start_px4(PX4, tmp_path)
+        gcs = h.GroundStation("udpin:127.0.0.1:14550")
+        gcs.start()
+        gcs.wait_for(lambda: gcs.conn.target_system, 40, "PX4 heartbeat")
+        gcs.set_interval(MAV.MAVLINK_MSG_ID_ATTITUDE, 50)
+        gcs.wait_for(lambda: len(gcs.attitude) > 10, 40, "PX4 attitude")
+        with gcs.lock:
+            gcs.manual = (0, 0, 500, 0)  # sticks centred, throttle 0 (z 0..1000)
+        gcs.command_until_accepted(MAV.MAV_CMD_DO_SET_MODE, 1, PX4_STABILIZED, what="mode")
+        gcs.command_until_accepted(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, what="arming")
+        gcs.wait_for(lambda: gcs.armed, 10, "armed heartbeat")
+        with gcs.lock:
+            gcs.manual = (0, 0, 800, 0)  # ahead
+        time.sleep(2.0)
+        yaw_command_ms = gcs.attitude[-1][0]
+        with gcs.lock:
+            gcs.manual = (0, 0, 800, 500)  # and yaw right
+        assert sim.wait(60.0) == 0, sim.output()
+    finally:
+        for p in (gcs, px4):
+            if p is not None:
+                p.close() if p is gcs else p.stop()
+        sim.stop()
+    record = RunRecord.load(tmp_path / "hil.npz")
+    meta = record.metadata
+    assert meta["outcome"] == "completed" and meta["silent_steps"] == 0, meta
+    assert meta["replies"] == meta["steps"] - meta["startup_steps"]  # lockstep, one per step
+    # The turn: after the command the heading swings to starboard (NED: positive) by more
+    # than 10 deg and never to port (STABILIZED holds a heading offset, so it settles).
+    t_cmd = yaw_command_ms / 1000.0 - 1.0  # time_boot_ms = sim time + 1 s
+    after = record["t_s"] > t_cmd
+    yaw = np.degrees(np.unwrap(record["yaw_rad"]))[after] - np.degrees(record["yaw_rad"][0])
+    assert yaw.max() > 10.0 and yaw.min() > -2.0, (yaw.max(), yaw.min())
+    rms, n = h.attitude_error_rms_deg(gcs.attitude, record, 1.0, meta["started_at_s"] + 2.0)
+    assert n > 500 and np.all(rms < RMS_LIMIT_DEG), (rms, n)
+
+
+def _sub_run(tmp_path, duration_s, speedup, stall=None):
+    """ArduSub STABILIZE, ahead and yaw right; ``stall`` = (wall delay, pause) SIGSTOPs it."""
+    argv = ["sitl", "--duration", str(duration_s), "--out", str(tmp_path), "--timeout", "6"]
+    sim = h.auvsim(argv, tmp_path, tmp_path / "auvsim.log")
+    sub = gcs = None
+    marks = {}
+    try:
+        time.sleep(1.0)
+        sub = h.start_ardusub(ARDUSUB, tmp_path, speedup)
+        time.sleep(1.0)
+        gcs = h.GroundStation("tcp:127.0.0.1:5760")
+        gcs.start()
+        gcs.wait_for(lambda: gcs.conn.target_system, 40, "ArduSub heartbeat")
+        gcs.set_interval(MAV.MAVLINK_MSG_ID_ATTITUDE, 50)
+        gcs.wait_for(lambda: len(gcs.attitude) > 10, 40, "ArduSub attitude")
+        with gcs.lock:
+            gcs.rc_override = [1500] * 8
+        gcs.command_until_accepted(MAV.MAV_CMD_DO_SET_MODE, 1, SUB_STABILIZE, what="mode")
+        gcs.command_until_accepted(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, timeout_s=60, what="arm")
+        with gcs.lock:  # RC5 forward, then RC4 yaw right
+            gcs.rc_override = [1500, 1500, 1500, 1500, 1800, 1500, 1500, 1500]
+        time.sleep(2.0 / speedup)
+        marks["yaw_ms"] = gcs.attitude[-1][0]
+        with gcs.lock:
+            gcs.rc_override = [1500, 1500, 1500, 1700, 1800, 1500, 1500, 1500]
+        if stall:
+            time.sleep(stall[0])
+            marks["stop_ms"] = gcs.attitude[-1][0]
+            os.kill(sub.pid, signal.SIGSTOP)  # our own child, by its pid
+            time.sleep(stall[1])
+            os.kill(sub.pid, signal.SIGCONT)
+        assert sim.wait(90.0) == 0, sim.output()
+    finally:
+        if gcs is not None:
+            gcs.close()
+        if sub is not None:
+            sub.stop()
+        sim.stop()
+    return RunRecord.load(tmp_path / "sitl.npz"), gcs, marks
+
+
+@pytest.mark.slow
+def test_ardusub_flies_infante_through_the_simplerov3_mixer(tmp_path):
+    _need(ARDUSUB, "ArduSub", "AUVSIM_ARDUSUB_SITL")
+    record, gcs, marks = _sub_run(tmp_path, 40, speedup=4)
+    meta = record.metadata
+    assert meta["outcome"] == "completed" and meta["end"] == "duration"
+    assert meta["frame_rate_hz"] == 400 and meta["steps_per_frame"] == 1
+    assert meta["lost_frames"] == 0 and meta["replies"] == meta["frames"]
+    assert np.all(record["sitl_link_ok"] == 1.0)
+    t_cmd = marks["yaw_ms"] / 1000.0
+    after = record["t_s"] > t_cmd
+    yaw = np.degrees(np.unwrap(record["yaw_rad"]))
+    assert yaw[-1] - yaw[after][0] > 30.0  # to starboard
+    assert np.all(np.degrees(record["rudder_cmd_rad"][after][-100:]) < -5.0)  # nose-right rudder
+    rms, n = h.attitude_error_rms_deg(gcs.attitude, record, 0.0, 10.0)
+    assert n > 500 and np.all(rms < RMS_LIMIT_DEG), (rms, n)
+
+
+@pytest.mark.slow
+def test_ardusub_paused_for_3_s_keeps_one_frame_lag(tmp_path):
+    """SIGSTOP ArduSub for 3 s mid-turn: afterwards every new frame is answered exactly once
+    (re-sent frames skipped or drained), so ArduSub keeps reading the state of its latest
+    frame -- the one-frame lag of lockstep -- and its attitude still agrees with the truth."""
+    _need(ARDUSUB, "ArduSub", "AUVSIM_ARDUSUB_SITL")
+    record, gcs, marks = _sub_run(tmp_path, 30, speedup=1, stall=(3.0, 3.0))
+    meta = record.metadata
+    assert meta["outcome"] == "completed" and meta["end"] == "duration"
+    assert meta["replies"] == meta["frames"] and meta["lost_frames"] == 0
+    counts = record["frame_count"][:-1]
+    assert np.all(np.diff(counts) == 1)  # every frame once, in order, before and after
+    t_stop = marks["stop_ms"] / 1000.0
+    rms, n = h.attitude_error_rms_deg(gcs.attitude, record, 0.0, t_stop + 1.0)
+    assert n > 200 and np.all(rms < RMS_LIMIT_DEG), (rms, n)
+    assert math.isfinite(rms[2])
