@@ -12,6 +12,7 @@ within 2 deg RMS; no fail-safe step after the first actuator message. Ports: PX4
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import signal
@@ -31,6 +32,15 @@ MAV = mavutil.mavlink
 PX4_STABILIZED = 7  # PX4 custom main mode (px4_custom_mode.h)
 SUB_STABILIZE = 0  # ArduSub mode number
 RMS_LIMIT_DEG = 2.0
+
+
+def _summary(tmp_path, name, record, rms, n, **extra):
+    """What the test measured, beside its record (quoted in the notes)."""
+    keep = ("replies", "silent_steps", "startup_steps", "started_at_s", "gps_messages", "steps")
+    keep += ("frames", "duplicates", "drained", "lost_frames", "frame_rate_hz", "surface_clamps")
+    meta = {k: record.metadata[k] for k in keep if k in record.metadata}
+    text = {"test": name, "rms_roll_pitch_yaw_deg": [float(x) for x in rms], "samples": n}
+    (tmp_path / "summary.json").write_text(json.dumps({**text, **meta, **extra}, indent=1))
 
 
 def _need(path, what, var):
@@ -83,6 +93,7 @@ def test_px4_flies_infante_in_lockstep(tmp_path):
     yaw = np.degrees(np.unwrap(record["yaw_rad"]))[after] - np.degrees(record["yaw_rad"][0])
     assert yaw.max() > 10.0 and yaw.min() > -2.0, (yaw.max(), yaw.min())
     rms, n = h.attitude_error_rms_deg(gcs.attitude, record, 1.0, meta["started_at_s"] + 2.0)
+    _summary(tmp_path, "px4", record, rms, n, yaw_max_deg=float(yaw.max()))
     assert n > 500 and np.all(rms < RMS_LIMIT_DEG), (rms, n)
 
 
@@ -142,6 +153,7 @@ def test_ardusub_flies_infante_through_the_simplerov3_mixer(tmp_path):
     assert yaw[-1] - yaw[after][0] > 30.0  # to starboard
     assert np.all(np.degrees(record["rudder_cmd_rad"][after][-100:]) < -5.0)  # nose-right rudder
     rms, n = h.attitude_error_rms_deg(gcs.attitude, record, 0.0, 10.0)
+    _summary(tmp_path, "ardusub", record, rms, n, yaw_turn_deg=float(yaw[-1] - yaw[after][0]))
     assert n > 500 and np.all(rms < RMS_LIMIT_DEG), (rms, n)
 
 
@@ -159,5 +171,6 @@ def test_ardusub_paused_for_3_s_keeps_one_frame_lag(tmp_path):
     assert np.all(np.diff(counts) == 1)  # every frame once, in order, before and after
     t_stop = marks["stop_ms"] / 1000.0
     rms, n = h.attitude_error_rms_deg(gcs.attitude, record, 0.0, t_stop + 1.0)
+    _summary(tmp_path, "ardusub_stall", record, rms, n, stop_at_s=t_stop)
     assert n > 200 and np.all(rms < RMS_LIMIT_DEG), (rms, n)
     assert math.isfinite(rms[2])
