@@ -85,7 +85,8 @@ def test_px4_flies_infante_in_lockstep(tmp_path):
     record = RunRecord.load(tmp_path / "hil.npz")
     meta = record.metadata
     assert meta["outcome"] == "completed" and meta["silent_steps"] == 0, meta
-    assert meta["replies"] == meta["steps"] - meta["startup_steps"]  # lockstep, one per step
+    # Lockstep, one reply per step (PX4 may have two in flight when lockstep starts).
+    assert 0 <= meta["replies"] - (meta["steps"] - meta["startup_steps"]) <= 1, meta
     # The turn: after the command the heading swings to starboard (NED: positive) by more
     # than 10 deg and never to port (STABILIZED holds a heading offset, so it settles).
     t_cmd = yaw_command_ms / 1000.0 - 1.0  # time_boot_ms = sim time + 1 s
@@ -116,12 +117,13 @@ def _sub_run(tmp_path, duration_s, speedup, stall=None):
             gcs.rc_override = [1500] * 8
         gcs.command_until_accepted(MAV.MAV_CMD_DO_SET_MODE, 1, SUB_STABILIZE, what="mode")
         gcs.command_until_accepted(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, timeout_s=60, what="arm")
-        with gcs.lock:  # RC5 forward, then RC4 yaw right
-            gcs.rc_override = [1500, 1500, 1500, 1500, 1800, 1500, 1500, 1500]
+        with gcs.lock:  # RC5 forward, then RC4 yaw right (a gentle turn: ArduSub's AHRS
+            # tilt error grows with the centripetal acceleration of a tight one)
+            gcs.rc_override = [1500, 1500, 1500, 1500, 1700, 1500, 1500, 1500]
         time.sleep(2.0 / speedup)
         marks["yaw_ms"] = gcs.attitude[-1][0]
         with gcs.lock:
-            gcs.rc_override = [1500, 1500, 1500, 1700, 1800, 1500, 1500, 1500]
+            gcs.rc_override = [1500, 1500, 1500, 1600, 1700, 1500, 1500, 1500]
         if stall:
             time.sleep(stall[0])
             marks["stop_ms"] = gcs.attitude[-1][0]
