@@ -62,10 +62,9 @@ from typing import ClassVar
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
-from scipy.spatial.transform import Rotation
 
 from telemetry import sensors
-from telemetry.autopilot_io import ChannelMap, quaternion_wxyz, specific_force_body
+from telemetry.autopilot_io import ChannelMap, specific_force_body
 from telemetry.autopilot_io import command_from_controls as _command_from_controls
 from telemetry.mavlink_link import MavlinkLink, caller_stacklevel
 from telemetry.mavlink_sink import (
@@ -78,6 +77,7 @@ from telemetry.mavlink_sink import (
     ned_velocity_m_s,
     normalised_from_pwm,
 )
+from telemetry.record import attitude
 
 DEFAULT_URL = "tcpin:127.0.0.1:4560"  # PX4 SITL's simulator_mavlink connects here
 N_CONTROLS = 16
@@ -133,11 +133,10 @@ def hil_sensor_fields(
     the readings are the truth of ``row`` in a field ``field_ned_gauss`` [gauss].
     """
     if sample is None:
-        attitude = Rotation.from_euler("ZYX", [row["yaw_rad"], row["pitch_rad"], row["roll_rad"]])
         sample = sensors.SensorSample(
             gyro_rad_s=np.array([row["p_rad_s"], row["q_rad_s"], row["r_rad_s"]], dtype=float),
             accel_m_s2=specific_force_body(row),
-            mag_gauss=attitude.inv().apply(np.asarray(field_ned_gauss, dtype=float)),
+            mag_gauss=attitude(row).inv().apply(np.asarray(field_ned_gauss, dtype=float)),
             pressure_pa=math.nan,
             depth_m=float(row["down_m"]),
         )
@@ -196,7 +195,7 @@ def hil_state_quaternion_fields(
     acc_mg = specific_force_body(row) / GRAVITY_M_S2 * 1000.0
     return {
         "time_usec": time_usec(t_s, time_offset_s),
-        "attitude_quaternion": quaternion_wxyz(row["roll_rad"], row["pitch_rad"], row["yaw_rad"]),
+        "attitude_quaternion": attitude(row).as_quat(scalar_first=True).tolist(),
         "rollspeed": float(row["p_rad_s"]),
         "pitchspeed": float(row["q_rad_s"]),
         "yawspeed": float(row["r_rad_s"]),

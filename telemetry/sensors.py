@@ -31,6 +31,8 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from telemetry.record import attitude
+
 #: Mean sea-level pressure [Pa] and the density of sea water [kg/m^3].
 ATMOSPHERE_PA = 101325.0
 SEA_WATER_DENSITY_KG_M3 = 1025.0
@@ -335,8 +337,9 @@ class SensorSuite:
 
     def sample(self, row, accel_m_s2, dt_s: float) -> SensorSample:
         """Read every sensor at a state row (``roll_rad`` ... ``r_rad_s``, ``down_m``)."""
-        attitude = Rotation.from_euler("ZYX", [row["yaw_rad"], row["pitch_rad"], row["roll_rad"]])
         gyro = (row["p_rad_s"], row["q_rad_s"], row["r_rad_s"])
         gyro_m, accel_m = self.imu.measure(gyro, accel_m_s2, dt_s)
         pressure, depth = self.depth.measure(float(row["down_m"]))
-        return SensorSample(gyro_m, accel_m, self.magnetometer.measure(attitude), pressure, depth)
+        return SensorSample(
+            gyro_m, accel_m, self.magnetometer.measure(attitude(row)), pressure, depth
+        )

@@ -22,7 +22,7 @@ from scipy.spatial.transform import Rotation
 
 from auvsim.cli.main import main
 from auvsim.physics.simulator import Simulator
-from auvsim.runs.loop import STATE_CHANNELS
+from auvsim.runs.record import STATE_CHANNELS
 from auvsim.runs.sitl import run_sitl
 from telemetry.ardupilot_json import (
     SITL_CHANNEL_MAP,

@@ -16,8 +16,9 @@ from pathlib import Path
 
 from auvsim.errors import ConfigError
 from auvsim.physics.simulator import Simulator
-from auvsim.runs.loop import STATE_CHANNELS, RecordedRun, state_row, trim_thrust_n
+from auvsim.physics.trim import trim_thrust_n
 from auvsim.runs.pacing import Pacer
+from auvsim.runs.record import STATE_CHANNELS, RecordedRun, state_row
 from telemetry.hil import HilBridge
 from telemetry.record import RunRecord
 

@@ -22,8 +22,8 @@ from pathlib import Path
 from auvsim.errors import ConfigError
 from auvsim.physics.simulator import Simulator
 from auvsim.runs.hil import VehicleStart
-from auvsim.runs.loop import STATE_CHANNELS, RecordedRun, state_row
 from auvsim.runs.pacing import Pacer
+from auvsim.runs.record import STATE_CHANNELS, RecordedRun, state_row
 from telemetry import sensors
 from telemetry.ardupilot_json import (
     FrameTracker,
