@@ -50,13 +50,13 @@ def _need(path, what, var):
         pytest.skip(f"{var} = {path!r} is not a folder")
 
 
-@pytest.mark.slow
-def test_px4_flies_infante_in_lockstep(tmp_path):
-    _need(PX4, "PX4", "AUVSIM_PX4_SITL")
-    argv = ["hil", "--duration", "40", "--out", str(tmp_path), "--at-rest"]
+def _px4_run(tmp_path, duration_s, stall=None):
+    """PX4 STABILIZED, ahead and yaw right; ``stall`` = (wall delay, pause) SIGSTOPs PX4."""
+    argv = ["hil", "--duration", str(duration_s), "--out", str(tmp_path), "--at-rest"]
     argv += ["--max-speed-factor", "4", "--connect-timeout", "30"]
     sim = h.auvsim(argv, tmp_path, tmp_path / "auvsim.log")
     px4 = gcs = None
+    marks = {}
     try:
         time.sleep(1.0)
         px4 = h.start_px4(PX4, tmp_path)
@@ -73,29 +73,61 @@ def test_px4_flies_infante_in_lockstep(tmp_path):
         with gcs.lock:
             gcs.manual = (0, 0, 800, 0)  # ahead
         time.sleep(2.0)
-        yaw_command_ms = gcs.attitude[-1][0]
+        marks["yaw_ms"] = gcs.attitude[-1][0]
         with gcs.lock:
             gcs.manual = (0, 0, 800, 500)  # and yaw right
+        if stall:
+            time.sleep(stall[0])
+            marks["stop_ms"] = gcs.attitude[-1][0]
+            os.kill(px4.pid, signal.SIGSTOP)  # our own child, by its pid
+            time.sleep(stall[1])
+            os.kill(px4.pid, signal.SIGCONT)
         assert sim.wait(60.0) == 0, sim.output()
     finally:
-        for p in (gcs, px4):
-            if p is not None:
-                p.close() if p is gcs else p.stop()
+        if gcs is not None:
+            gcs.close()
+        if px4 is not None:
+            px4.stop()
         sim.stop()
-    record = RunRecord.load(tmp_path / "hil.npz")
+    return RunRecord.load(tmp_path / "hil.npz"), gcs, marks
+
+
+def _check_px4_lockstep(record):
     meta = record.metadata
     assert meta["outcome"] == "completed" and meta["silent_steps"] == 0, meta
     # Lockstep, one reply per step (PX4 may have two in flight when lockstep starts).
     assert 0 <= meta["replies"] - (meta["steps"] - meta["startup_steps"]) <= 1, meta
+    assert np.all(record["hil_link_ok"] == 1.0)
+
+
+@pytest.mark.slow
+def test_px4_flies_infante_in_lockstep(tmp_path):
+    _need(PX4, "PX4", "AUVSIM_PX4_SITL")
+    record, gcs, marks = _px4_run(tmp_path, 40)
+    _check_px4_lockstep(record)
     # The turn: after the command the heading swings to starboard (NED: positive) by more
     # than 10 deg and never to port (STABILIZED holds a heading offset, so it settles).
-    t_cmd = yaw_command_ms / 1000.0 - 1.0  # time_boot_ms = sim time + 1 s
+    t_cmd = marks["yaw_ms"] / 1000.0 - 1.0  # time_boot_ms = sim time + 1 s
     after = record["t_s"] > t_cmd
     yaw = np.degrees(np.unwrap(record["yaw_rad"]))[after] - np.degrees(record["yaw_rad"][0])
     assert yaw.max() > 10.0 and yaw.min() > -2.0, (yaw.max(), yaw.min())
-    rms, n = h.attitude_error_rms_deg(gcs.attitude, record, 1.0, meta["started_at_s"] + 2.0)
+    started = record.metadata["started_at_s"]
+    rms, n = h.attitude_error_rms_deg(gcs.attitude, record, 1.0, started + 2.0)
     _summary(tmp_path, "px4", record, rms, n, yaw_max_deg=float(yaw.max()))
     assert n > 500 and np.all(rms < RMS_LIMIT_DEG), (rms, n)
+
+
+@pytest.mark.slow
+def test_px4_paused_for_3_s_pauses_the_simulation(tmp_path):
+    """SIGSTOP PX4 for 3 s mid-turn: lockstep waits for it (the simulation pauses), no
+    fail-safe step, one reply per step afterwards as before, attitude still within 2 deg."""
+    _need(PX4, "PX4", "AUVSIM_PX4_SITL")
+    record, gcs, marks = _px4_run(tmp_path, 40, stall=(1.0, 3.0))
+    _check_px4_lockstep(record)
+    t_stop = marks["stop_ms"] / 1000.0 - 1.0
+    rms, n = h.attitude_error_rms_deg(gcs.attitude, record, 1.0, t_stop)
+    _summary(tmp_path, "px4_stall", record, rms, n, stop_at_s=t_stop)
+    assert n > 300 and np.all(rms < RMS_LIMIT_DEG), (rms, n)
 
 
 def _sub_run(tmp_path, duration_s, speedup, stall=None):

@@ -536,8 +536,9 @@ def test_start_options_and_pacer():
     pacer.rebase(10.0)
     pacer.wait(12.0)  # 2 s of sim time at 4x: 0.5 s of wall time
     assert wall[0] == pytest.approx(0.5)
-    wall[0] += 1.0  # the loop was slow: no sleep, never catches up by running faster
+    wall[0] += 1.0  # the loop stalled for 1 s: no sleep, and no catching up afterwards
     assert pacer.wait(13.0) == 0.0
+    assert pacer.wait(14.0) == pytest.approx(0.25)  # paced at 4x from where it is
     assert Pacer(None).wait(100.0) == 0.0
     with pytest.raises(ValueError, match="max speed factor"):
         Pacer(0.0)

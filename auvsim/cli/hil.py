@@ -65,7 +65,11 @@ def register(subparsers) -> None:
         help="lockstep at most K times real time (default: as fast as PX4 answers)",
     )
     parser.add_argument(
-        "--timeout", type=float, default=1.0, help="autopilot silence before fail-safe [s]"
+        "--timeout",
+        type=float,
+        default=None,
+        help="autopilot silence before the fail-safe [s]; lockstep waits this long for each "
+        "reply, so a paused autopilot pauses the simulation (default 10 s; --realtime 1 s)",
     )
     parser.add_argument(
         "--connect-timeout", type=float, default=60.0, help="wait for PX4 to connect [s]"
@@ -181,12 +185,15 @@ def _run(args) -> int:
     except ValueError as exc:
         raise ConfigError(f"--channels/--signs: {exc}") from None
     path = args.out / "hil.npz"
+    timeout_s = args.timeout
+    if timeout_s is None:
+        timeout_s = 1.0 if args.realtime else 10.0
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
             bridge = HilBridge(
                 args.autopilot,
-                timeout_s=args.timeout,
+                timeout_s=timeout_s,
                 lockstep=not args.realtime,
                 connect_timeout_s=args.connect_timeout,
                 startup_timeout_s=args.startup_timeout,

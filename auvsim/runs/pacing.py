@@ -16,6 +16,10 @@ class Pacer:
         Maximum ratio sim time / wall time (1 = real time); None or inf: never sleep.
     clock, sleep : callables
         Monotonic wall clock [s] and sleep (replaceable in tests).
+    max_lag_s : float
+        A loop that falls further behind its schedule than this [s, wall] (a stalled
+        autopilot, a slow step) is paced afresh from where it is: it never runs faster than
+        ``factor`` to catch up.
     """
 
     def __init__(
@@ -23,11 +27,13 @@ class Pacer:
         factor: float | None = None,
         clock: Callable[[], float] = time.monotonic,
         sleep: Callable[[float], None] = time.sleep,
+        max_lag_s: float = 0.05,
     ):
         if factor is not None and not (factor > 0 and not math.isnan(factor)):
             raise ValueError(f"max speed factor = {factor!r}: expected a value > 0 (or none)")
         self.factor = None if factor is None or math.isinf(factor) else float(factor)
         self._clock, self._sleep = clock, sleep
+        self.max_lag_s = float(max_lag_s)
         self._origin: tuple[float, float] | None = None
 
     def rebase(self, t_s: float, factor: float | None = ...) -> None:
@@ -44,8 +50,11 @@ class Pacer:
             self.rebase(t_s)
             return 0.0
         t0, wall0 = self._origin
-        delay = wall0 + (t_s - t0) / self.factor - self._clock()
+        now = self._clock()
+        delay = wall0 + (t_s - t0) / self.factor - now
         if delay > 0:
             self._sleep(delay)
             return delay
+        if delay < -self.max_lag_s:
+            self._origin = (t_s, now)
         return 0.0
