@@ -235,6 +235,9 @@ def _run(args) -> int:
         f"  lockstep from        t = {meta['started_at_s']:.3f} s ({meta['startup_steps']} steps)"
     )
     print(f"  fail-safe steps      {meta['silent_steps']} of {meta['steps']}")
+    if meta.get("lockstep_wall_s"):
+        speed = meta["lockstep_sim_s"] / meta["lockstep_wall_s"]
+        print(f"  lockstep speed       {speed:.2f} x real time")
     print(f"  HIL_GPS messages     {meta['gps_messages']}")
     print(f"  max |rudder|         {math.degrees(abs(record['rudder_rad']).max()):.2f} deg")
     print(f"  record               {path}")

@@ -11,6 +11,7 @@ record is kept however the run ends.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -140,7 +141,7 @@ def run_hil(
                 bridge.hold(initial)
                 if connect:
                     bridge.connect()
-                _loop(bridge, sim, state, steps, recorder, max_speed_factor)
+                run.metadata.update(_loop(bridge, sim, state, steps, recorder, max_speed_factor))
             finally:
                 run.metadata.update(
                     replies=bridge.replies,
@@ -155,9 +156,11 @@ def run_hil(
     return run.record
 
 
-def _loop(bridge, sim, state, steps, recorder, max_speed_factor) -> None:
+def _loop(bridge, sim, state, steps, recorder, max_speed_factor) -> dict:
+    """The exchange loop; returns the lockstep phase's sim and wall durations [s]."""
     pacer = Pacer(1.0)
     lockstep_paced = False
+    t0 = wall0 = None
     dt = sim.control_period_s
     for k in range(steps + 1):
         t_s = state.time_s
@@ -169,6 +172,7 @@ def _loop(bridge, sim, state, steps, recorder, max_speed_factor) -> None:
         if bridge.started and bridge.lockstep and not lockstep_paced:
             lockstep_paced = True
             pacer.rebase(t_s, max_speed_factor)
+            t0, wall0 = t_s, time.monotonic()
         recorder.append(t_s, [*values, *command, float(bridge.link_ok), float(bridge.started)])
         if k == steps:
             break
@@ -176,3 +180,6 @@ def _loop(bridge, sim, state, steps, recorder, max_speed_factor) -> None:
         sim.step()
         state = sim.state()
         pacer.wait(state.time_s)
+    if t0 is None:
+        return {}
+    return {"lockstep_sim_s": state.time_s - t0, "lockstep_wall_s": time.monotonic() - wall0}
