@@ -197,6 +197,14 @@ def attitude_error_rms_deg(attitude, record, time_offset_s: float, t_from_s: flo
     with sim time >= ``t_from_s`` (``time_boot_ms`` = (sim time + offset) * 1000)."""
     import numpy as np
 
+    errs = attitude_errors_deg(attitude, record, time_offset_s, t_from_s)
+    return np.sqrt(np.mean(errs**2, axis=0)), len(errs)
+
+
+def attitude_errors_deg(attitude, record, time_offset_s: float, t_from_s: float):
+    """Autopilot minus truth [deg], one row (roll, pitch, yaw) per autopilot sample."""
+    import numpy as np
+
     t = record["t_s"]
     errs = []
     for ms, roll, pitch, yaw in attitude:
@@ -207,5 +215,4 @@ def attitude_error_rms_deg(attitude, record, time_offset_s: float, t_from_s: flo
         yaw_t = np.interp(ts, t, np.unwrap(record["yaw_rad"]))
         d = [roll - truth[0], pitch - truth[1], yaw - yaw_t]
         errs.append([math.degrees((x + math.pi) % (2 * math.pi) - math.pi) for x in d])
-    errs = np.array(errs)
-    return np.sqrt(np.mean(errs**2, axis=0)), len(errs)
+    return np.array(errs).reshape(-1, 3)

@@ -34,12 +34,15 @@ SUB_STABILIZE = 0  # ArduSub mode number
 RMS_LIMIT_DEG = 2.0
 
 
-def _summary(tmp_path, name, record, rms, n, **extra):
+def _summary(tmp_path, name, record, rms, n, errors=None, **extra):
     """What the test measured, beside its record (quoted in the notes)."""
     keep = ("replies", "silent_steps", "startup_steps", "started_at_s", "gps_messages", "steps")
     keep += ("frames", "duplicates", "drained", "lost_frames", "frame_rate_hz", "surface_clamps")
+    keep += ("lockstep_sim_s", "lockstep_wall_s")
     meta = {k: record.metadata[k] for k in keep if k in record.metadata}
     text = {"test": name, "rms_roll_pitch_yaw_deg": [float(x) for x in rms], "samples": n}
+    if errors is not None and len(errors):
+        text["mean_roll_pitch_yaw_deg"] = [float(x) for x in errors.mean(axis=0)]
     (tmp_path / "summary.json").write_text(json.dumps({**text, **meta, **extra}, indent=1))
 
 
@@ -52,8 +55,8 @@ def _need(path, what, var):
 
 def _px4_run(tmp_path, duration_s, stall=None):
     """PX4 STABILIZED, ahead and yaw right; ``stall`` = (wall delay, pause) SIGSTOPs PX4."""
-    argv = ["hil", "--duration", str(duration_s), "--out", str(tmp_path), "--at-rest"]
-    argv += ["--max-speed-factor", "4", "--connect-timeout", "30"]
+    argv = ["hil", "--scenario", "px4_infante", "--duration", str(duration_s)]
+    argv += ["--out", str(tmp_path), "--connect-timeout", "30"]  # at rest, 4x real time
     sim = h.auvsim(argv, tmp_path, tmp_path / "auvsim.log")
     px4 = gcs = None
     marks = {}
@@ -113,7 +116,8 @@ def test_px4_flies_infante_in_lockstep(tmp_path):
     assert yaw.max() > 10.0 and yaw.min() > -2.0, (yaw.max(), yaw.min())
     started = record.metadata["started_at_s"]
     rms, n = h.attitude_error_rms_deg(gcs.attitude, record, 1.0, started + 2.0)
-    _summary(tmp_path, "px4", record, rms, n, yaw_max_deg=float(yaw.max()))
+    errors = h.attitude_errors_deg(gcs.attitude, record, 1.0, started + 2.0)
+    _summary(tmp_path, "px4", record, rms, n, errors, yaw_max_deg=float(yaw.max()))
     assert n > 500 and np.all(rms < RMS_LIMIT_DEG), (rms, n)
 
 
@@ -132,7 +136,8 @@ def test_px4_paused_for_3_s_pauses_the_simulation(tmp_path):
 
 def _sub_run(tmp_path, duration_s, speedup, stall=None):
     """ArduSub STABILIZE, ahead and yaw right; ``stall`` = (wall delay, pause) SIGSTOPs it."""
-    argv = ["sitl", "--duration", str(duration_s), "--out", str(tmp_path), "--timeout", "6"]
+    argv = ["sitl", "--scenario", "ardusub_infante", "--duration", str(duration_s)]
+    argv += ["--out", str(tmp_path), "--timeout", "6"]
     sim = h.auvsim(argv, tmp_path, tmp_path / "auvsim.log")
     sub = gcs = None
     marks = {}
@@ -187,7 +192,9 @@ def test_ardusub_flies_infante_through_the_simplerov3_mixer(tmp_path):
     assert yaw[-1] - yaw[after][0] > 30.0  # to starboard
     assert np.all(np.degrees(record["rudder_cmd_rad"][after][-100:]) < -5.0)  # nose-right rudder
     rms, n = h.attitude_error_rms_deg(gcs.attitude, record, 0.0, 10.0)
-    _summary(tmp_path, "ardusub", record, rms, n, yaw_turn_deg=float(yaw[-1] - yaw[after][0]))
+    errors = h.attitude_errors_deg(gcs.attitude, record, 0.0, 10.0)
+    turn = float(yaw[-1] - yaw[after][0])
+    _summary(tmp_path, "ardusub", record, rms, n, errors, yaw_turn_deg=turn)
     assert n > 500 and np.all(rms < RMS_LIMIT_DEG), (rms, n)
 
 

@@ -17,6 +17,7 @@ from auvsim.errors import ConfigError
 from auvsim.physics.simulator import Simulator
 from auvsim.physics.vehicle import DEFAULT_MODEL, load_vehicle
 from auvsim.runs.hil import HIL_CHANNELS, VehicleStart, run_hil
+from auvsim.scenarios.bridged import apply_scenario, load_bridged_scenario
 from telemetry import sensors
 from telemetry.hil import (
     DEFAULT_GPS_RATE_HZ,
@@ -45,6 +46,7 @@ def register(subparsers) -> None:
         help=f"endpoint (default {DEFAULT_URL}, where PX4 SITL connects); udpout:HOST:PORT "
         "for PX4 started with simulator_mavlink -u; tcp:/udpin: for a board behind a bridge",
     )
+    add_scenario_argument(parser, "px4_infante")
     parser.add_argument("--duration", type=float, default=60.0, help="simulated time [s]")
     parser.add_argument("--out", type=Path, default=Path("runs"), help="output directory")
     parser.add_argument("--model", type=Path, default=DEFAULT_MODEL, help="MJCF model file")
@@ -109,7 +111,29 @@ def register(subparsers) -> None:
         metavar=("LAT", "LON", "ALT"),
         help="geodetic origin of the NED frame [deg deg m]",
     )
-    parser.set_defaults(func=_run)
+    parser.set_defaults(func=_run, defaults=_defaults(parser))
+
+
+def add_scenario_argument(parser, example: str) -> None:
+    parser.add_argument(
+        "--scenario",
+        default=None,
+        metavar="NAME_OR_TOML",
+        help=f"HIL scenario file (shipped: {example}); flags given here win over its keys",
+    )
+
+
+def _defaults(parser) -> dict:
+    return {a.dest: a.default for a in parser._actions if a.dest != "help"}
+
+
+def scenario_from_args(args, command: str) -> str | None:
+    """Apply ``--scenario`` to ``args``; returns its name (for the record)."""
+    if args.scenario is None:
+        return None
+    scenario = load_bridged_scenario(args.scenario)
+    apply_scenario(args, scenario, args.defaults, command)
+    return scenario.name
 
 
 def add_start_arguments(parser, depth_m: float = 0.0) -> None:
@@ -168,6 +192,7 @@ def noise_from_args(args) -> sensors.SensorNoise:
 
 
 def _run(args) -> int:
+    scenario = scenario_from_args(args, "hil")
     if not (math.isfinite(args.rate) and args.rate > 0):
         raise ConfigError(f"--rate = {args.rate!r}: expected a finite value > 0 Hz")
     vehicle = load_vehicle(args.model)
@@ -218,7 +243,12 @@ def _run(args) -> int:
                 start=start_from_args(args),
                 max_speed_factor=speed,
                 record_path=path,
-                metadata={"command": "hil", "sensor_noise": args.sensor_noise},
+                metadata={
+                    "command": "hil",
+                    "scenario": scenario,
+                    "sensor_noise": args.sensor_noise,
+                    "sensor_noise_overrides": list(args.noise),
+                },
             )
         except (AutopilotNotHeardError, AutopilotSilentError) as exc:
             print(f"hil: error: {exc}; record saved to {path}")

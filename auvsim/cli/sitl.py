@@ -13,9 +13,12 @@ import warnings
 from pathlib import Path
 
 from auvsim.cli.hil import (
+    _defaults,
+    add_scenario_argument,
     add_sensor_arguments,
     add_start_arguments,
     noise_from_args,
+    scenario_from_args,
     start_from_args,
 )
 from auvsim.errors import ConfigError
@@ -40,6 +43,7 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "sitl", help="physics backend of ArduPilot SITL (ArduSub --model JSON)"
     )
+    add_scenario_argument(parser, "ardusub_infante")
     parser.add_argument(
         "--bind", default=DEFAULT_BIND, help="local address to listen on (0.0.0.0: all)"
     )
@@ -103,7 +107,7 @@ def register(subparsers) -> None:
         help="at most K times real time (default: as fast as SITL asks)",
     )
     add_sensor_arguments(parser, default="off")
-    parser.set_defaults(func=_run)
+    parser.set_defaults(func=_run, defaults=_defaults(parser))
 
 
 def _positive(name: str, value: float | None) -> None:
@@ -112,6 +116,7 @@ def _positive(name: str, value: float | None) -> None:
 
 
 def _run(args) -> int:
+    scenario = scenario_from_args(args, "sitl")
     for name in ("duration", "timeout", "startup_timeout", "timestep"):
         _positive(f"--{name.replace('_', '-')}", getattr(args, name))
     vehicle = load_vehicle(args.model)
@@ -158,7 +163,7 @@ def _run(args) -> int:
                 startup_timeout_s=args.startup_timeout,
                 max_speed_factor=args.max_speed_factor,
                 record_path=path,
-                metadata={"command": "sitl", "frame": args.frame},
+                metadata={"command": "sitl", "frame": args.frame, "scenario": scenario},
             )
         except KeyboardInterrupt:
             print(f"sitl: interrupted; record saved to {path}")
