@@ -154,13 +154,13 @@ def _sub_run(tmp_path, duration_s, speedup, stall=None):
             gcs.rc_override = [1500] * 8
         gcs.command_until_accepted(MAV.MAV_CMD_DO_SET_MODE, 1, SUB_STABILIZE, what="mode")
         gcs.command_until_accepted(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, timeout_s=60, what="arm")
-        with gcs.lock:  # RC5 forward, then RC4 yaw right (a gentle turn: ArduSub's AHRS
-            # tilt error grows with the centripetal acceleration of a tight one)
-            gcs.rc_override = [1500, 1500, 1500, 1500, 1700, 1500, 1500, 1500]
+        with gcs.lock:  # RC5 forward, slowly, then RC4 yaw right: ArduSub's AHRS tilt error
+            # grows with the centripetal acceleration of the turn (u r, about u^2 here)
+            gcs.rc_override = [1500, 1500, 1500, 1500, 1600, 1500, 1500, 1500]
         time.sleep(2.0 / speedup)
         marks["yaw_ms"] = gcs.attitude[-1][0]
         with gcs.lock:
-            gcs.rc_override = [1500, 1500, 1500, 1600, 1700, 1500, 1500, 1500]
+            gcs.rc_override = [1500, 1500, 1500, 1600, 1600, 1500, 1500, 1500]
         if stall:
             time.sleep(stall[0])
             marks["stop_ms"] = gcs.attitude[-1][0]
