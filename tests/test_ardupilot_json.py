@@ -198,8 +198,9 @@ def test_sitl_command_closes_the_lockstep_loop(tmp_path, capsys):
     port = free_port()
     with FakeSitl(port, script) as sitl:
         argv = ["sitl", "--port", str(port), "--timeout", "0.5", "--startup-timeout", "30"]
-        argv += ["--frame", "direct"]  # Rover's map
+        argv += ["--frame", "direct", "--rerun", "save", str(tmp_path / "s.rrd")]  # Rover's map
         assert main([*argv, "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "s.rrd").stat().st_size > 1000
     assert sitl.error is None and len(sitl.replies) == len(script) - 1
     out = capsys.readouterr().out
     # Silent SITL: one warning, fail-safe, the run ends with its record saved.

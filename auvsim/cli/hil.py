@@ -47,6 +47,7 @@ def register(subparsers) -> None:
         "for PX4 started with simulator_mavlink -u; tcp:/udpin: for a board behind a bridge",
     )
     add_scenario_argument(parser, "px4_infante")
+    add_rerun_argument(parser, "hil")
     parser.add_argument("--duration", type=float, default=60.0, help="simulated time [s]")
     parser.add_argument("--out", type=Path, default=Path("runs"), help="output directory")
     parser.add_argument("--model", type=Path, default=DEFAULT_MODEL, help="MJCF model file")
@@ -112,6 +113,35 @@ def register(subparsers) -> None:
         help="geodetic origin of the NED frame [deg deg m]",
     )
     parser.set_defaults(func=_run, defaults=_defaults(parser))
+
+
+def add_rerun_argument(parser, default_name: str) -> None:
+    parser.add_argument(
+        "--rerun",
+        nargs="+",
+        default=None,
+        metavar="save [PATH.rrd]",
+        help=f"also write a rerun recording of the run (default OUT/{default_name}.rrd)",
+    )
+
+
+def rerun_path(args, default_name: str) -> Path | None:
+    """The ``--rerun save [PATH]`` target, checked; None without the option."""
+    if args.rerun is None:
+        return None
+    if args.rerun[0] != "save" or len(args.rerun) > 2:
+        raise ConfigError(f"--rerun {' '.join(args.rerun)}: expected 'save [PATH.rrd]'")
+    return Path(args.rerun[1]) if len(args.rerun) == 2 else args.out / f"{default_name}.rrd"
+
+
+def write_rerun(record, path: Path | None, vehicle, name: str) -> None:
+    """Write the recording of a finished run (in columns, after the run)."""
+    if path is None:
+        return
+    from auvsim.experiments.steering import write_recording
+
+    write_recording(record, path, vehicle, name)
+    print(f"  rerun recording      {path}")
 
 
 def add_scenario_argument(parser, example: str) -> None:
@@ -210,6 +240,7 @@ def _run(args) -> int:
     except ValueError as exc:
         raise ConfigError(f"--channels/--signs: {exc}") from None
     path = args.out / "hil.npz"
+    rrd = rerun_path(args, "hil")
     timeout_s = args.timeout
     if timeout_s is None:
         timeout_s = 1.0 if args.realtime else 10.0
@@ -271,4 +302,5 @@ def _run(args) -> int:
     print(f"  HIL_GPS messages     {meta['gps_messages']}")
     print(f"  max |rudder|         {math.degrees(abs(record['rudder_rad']).max()):.2f} deg")
     print(f"  record               {path}")
+    write_rerun(record, rrd, vehicle, scenario or "hil")
     return 0

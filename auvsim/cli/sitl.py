@@ -14,12 +14,15 @@ from pathlib import Path
 
 from auvsim.cli.hil import (
     _defaults,
+    add_rerun_argument,
     add_scenario_argument,
     add_sensor_arguments,
     add_start_arguments,
     noise_from_args,
+    rerun_path,
     scenario_from_args,
     start_from_args,
+    write_rerun,
 )
 from auvsim.errors import ConfigError
 from auvsim.physics.simulator import Simulator
@@ -44,6 +47,7 @@ def register(subparsers) -> None:
         "sitl", help="physics backend of ArduPilot SITL (ArduSub --model JSON)"
     )
     add_scenario_argument(parser, "ardusub_infante")
+    add_rerun_argument(parser, "sitl")
     parser.add_argument(
         "--bind", default=DEFAULT_BIND, help="local address to listen on (0.0.0.0: all)"
     )
@@ -110,6 +114,17 @@ def register(subparsers) -> None:
     parser.set_defaults(func=_run, defaults=_defaults(parser))
 
 
+def last_episode(record):
+    """The rows of the last SITL episode (a restart starts ``t_s`` again at 0; a recording
+    needs non-decreasing time)."""
+    episode = record["episode"]
+    keep = episode == episode[-1]
+    if keep.all():
+        return record
+    channels = {name: values[keep] for name, values in record.channels.items()}
+    return type(record)(channels, {**record.metadata, "episode_recorded": float(episode[-1])})
+
+
 def _positive(name: str, value: float | None) -> None:
     if value is not None and not (math.isfinite(value) and value > 0):
         raise ConfigError(f"{name} = {value!r}: expected a finite value > 0 s")
@@ -143,6 +158,7 @@ def _run(args) -> int:
     except SitlEndpointError as exc:
         raise ConfigError(f"--bind/--port: {exc}") from None
     path = args.out / "sitl.npz"
+    rrd = rerun_path(args, "sitl")
     host = args.bind if args.bind not in ("0.0.0.0", "") else "<this machine's IP>"
     print(
         f"sitl: listening on udp:{endpoint.address[0]}:{endpoint.port}; start e.g. "
@@ -181,4 +197,5 @@ def _run(args) -> int:
     print(f"  drained / lost       {meta['drained']} / {meta['lost_frames']}")
     print(f"  surface clamps       {meta['surface_clamps']}")
     print(f"  record               {path}")
+    write_rerun(last_episode(record), rrd, vehicle, scenario or "sitl")
     return 0
