@@ -1,7 +1,8 @@
 """``auvsim bench``: cost of the hydrodynamics callback against the bare MuJoCo step.
 
 ``--synthesis`` times the NHSF synthesis instead (:mod:`auvsim.bench.synthesis`), ``--rerun``
-the cost of a rerun recording (:mod:`auvsim.bench.rerun`); the physics step is
+the cost of a rerun recording (:mod:`auvsim.bench.rerun`), ``--fleet`` N vehicles per step
+(:mod:`auvsim.bench.fleet`); the physics step is
 :mod:`auvsim.bench.physics`.
 
 Both are measured in the same run on the same model (machines here are noisy); only
@@ -25,10 +26,20 @@ def register(subparsers) -> None:
     parser.add_argument(
         "--rerun", action="store_true", help="cost of a rerun recording on a headless run"
     )
+    parser.add_argument(
+        "--fleet",
+        action="store_true",
+        help="vehicle-steps/s for N = 1, 10, 100, 1000 vehicles per step beside bare stepping",
+    )
     parser.set_defaults(func=_bench)
 
 
 def _bench(args) -> int:
+    if args.fleet:
+        from auvsim.bench.fleet import print_report
+
+        print_report()
+        return 0
     if args.rerun:
         from auvsim.bench.rerun import print_report
 
