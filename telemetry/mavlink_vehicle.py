@@ -80,17 +80,12 @@ SIGNING_EPOCH_S = 1420070400
 def parse_endpoint_url(url: str) -> MavlinkUrl:
     """``udpin:HOST:PORT``, ``udpout:HOST:PORT`` or ``tcpin:HOST:PORT`` (PORT 0 with
     udpin/tcpin: an ephemeral port); :class:`MavlinkUrlError` names the accepted forms."""
-    text = str(url)
-    scheme, _, rest = text.partition(":")
-    if scheme in ("udpin", "udpout", "tcpin"):
-        host, _, port = rest.rpartition(":")
-        if port == "0" and scheme != "udpout" and host:
-            return MavlinkUrl(scheme, host, 0)
-        try:
-            parsed = parse_url(f"udpin:{rest}")  # the HOST:PORT checks of the other links
-            return MavlinkUrl(scheme, parsed.host, parsed.port)
-        except MavlinkUrlError:
-            pass
+    try:
+        parsed = parse_url(url)  # the HOST:PORT checks of every link
+    except MavlinkUrlError:
+        parsed = None
+    if parsed is not None and parsed.scheme in ("udpin", "udpout", "tcpin"):
+        return parsed
     raise MavlinkUrlError(
         f"MAVLink url = {url!r}: the vehicle endpoint takes udpin:HOST:PORT (listen), "
         "udpout:HOST:PORT (send to a ground station) or tcpin:HOST:PORT (TCP server)"

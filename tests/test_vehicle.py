@@ -449,7 +449,7 @@ def test_vehicle_command_bad_options_are_one_line_errors(argv, message, tmp_path
     from auvsim.cli.main import main
 
     try:
-        code = main(["vehicle", *argv, "--out", str(tmp_path)])
+        code = main(["vehicle", *argv, "--duration", "1", "--out", str(tmp_path)])  # bounded
     except SystemExit as exc:  # argparse type errors
         code = exc.code
     assert code == 2
