@@ -15,9 +15,9 @@ import pytest
 from scipy import signal
 from scipy.optimize import minimize_scalar
 
-from auvsim import experiments
-from auvsim import gain_experiment as ge
-from auvsim.vehicle import load_vehicle
+from auvsim.experiments import gain as ge
+from auvsim.experiments import steering as experiments
+from auvsim.physics.vehicle import load_vehicle
 
 
 @pytest.fixture(scope="module")
