@@ -126,3 +126,29 @@ def test_worst_case_dissipation_in_mujoco(vehicle):
     assert result.v0 == pytest.approx(law.synthesis.storage_function(np.array([result.x0]))[0])
     assert result.storage_change < 0
     assert abs(result.relative_slack) < 0.05  # fin servo lag: a few % of V(x0), see note
+
+
+def test_reproduce_gain_section_rows_are_the_measured_ones(tmp_path, monkeypatch, vehicle):
+    """``reproduce --only gain`` on a reduced grid: the rows carry the measured numbers."""
+    from auvsim.cli.main import main
+
+    monkeypatch.setattr(ge, "AMPLITUDES_N", (10.0,))
+    monkeypatch.setattr(ge, "ORDERS", (2,))
+    assert main(["reproduce", "--only", "gain", "--no-rerun", "--out", str(tmp_path)]) == 0
+    report = (tmp_path / "report.md").read_text()
+    rows = {}
+    for line in report.splitlines():
+        cells = [c.strip() for c in line.strip("|").split(" | ")]
+        if line.startswith("| ") and len(cells) == 4:
+            rows[cells[0]] = cells[1:]
+    g_min = float(rows["γ_min (W_su = 1, smallest γ with a stabilising Riccati)"][1])
+    gamma = 1.2 * g_min
+    for design, g in (("γ = 1 (paper)", 1.0), (f"γ = 1.2 γ_min = {gamma:.4g}", gamma)):
+        ours = float(rows[f"‖T(w1→p)‖∞ of the linear closed loop, {design}"][1])
+        ref, _ = scipy_hinf(ge.linear_loop(_law(vehicle, 1, g).synthesis))
+        assert ours == pytest.approx(ref, rel=0.01)  # the report row against scipy, 1 %
+    key = next(k for k in rows if k.startswith("ratio ÷ γ² at γ = 1.2 γ_min"))
+    assert 0.5 <= float(rows[key][1]) <= 1.0 and "tight" in rows[key][2]
+    assert rows["runs above γ² with the fins unsaturated"][1:] == ["0", "holds"]
+    png = (tmp_path / "fig_l2_gain.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000

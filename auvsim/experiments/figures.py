@@ -151,3 +151,33 @@ def path_following(records: dict, path, *, title: str, three_d: bool = False) ->
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize="small")
     return _save(fig, path)
+
+
+def l2_gain(study, path) -> Path:
+    """L2-gain experiment: ∫‖p‖²/∫‖w‖² ÷ γ² against the amplitude of w1, one panel per
+    design (γ = 1; γ near γ_min), a line per order and signal; hollow markers: fins
+    saturated; the bound (1) dashed."""
+    gammas = study.gammas
+    fig, axes = plt.subplots(1, len(gammas), figsize=(6.5 * len(gammas), 6.5), squeeze=False)
+    markers = {"peak": "o", "chirp": "s", "pulse": "^"}
+    for ax, gamma in zip(axes[0], gammas, strict=True):
+        pts = [p for p in study.points if p.gamma == gamma]
+        for order in sorted({p.order for p in pts}):
+            for sig in dict.fromkeys(p.signal for p in pts):
+                line = [p for p in pts if p.order == order and p.signal == sig]
+                if not line:
+                    continue
+                amp = np.array([p.amplitude_n for p in line])
+                ratio = np.array([p.ratio_over_gamma_sq for p in line])
+                (h,) = ax.loglog(amp, ratio, marker=markers.get(line[0].kind, "o"), lw=1,
+                                 label=f"order {order}, {sig}")  # fmt: skip
+                sat = np.array([p.saturated for p in line])
+                ax.loglog(amp[sat], ratio[sat], ls="none", marker="o", ms=11, mfc="none",
+                          color=h.get_color())  # fmt: skip
+        ax.axhline(1.0, color="r", ls="--", lw=1, label="γ² (eq. 14)")
+        label = "γ = 1 (paper)" if gamma == 1.0 else f"γ = {gamma / study.gamma_min:g} γ_min"
+        ax.set(title=f"L2 gain, {label}", xlabel="amplitude of w1 [N]",
+               ylabel="∫‖p‖² dt / ∫‖w‖² dt ÷ γ²")  # fmt: skip
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
+    return _save(fig, path)

@@ -57,7 +57,7 @@ __all__ = [
 
 #: Amplitudes of w1 [N] swept by the experiment (C_s1 = C_s2 = 1: sway force [N] and yaw
 #: moment [N m] per unit w1). Fins saturate (±45°) near 1000 N for a constant pulse.
-AMPLITUDES_N = (1.0, 10.0, 100.0, 300.0, 600.0, 1000.0, 2000.0)
+AMPLITUDES_N = (10.0, 100.0, 300.0, 600.0, 1000.0, 2000.0)
 #: Length of the long signals (pulse, sinusoid, chirp) and of the zero tail after every
 #: signal, so the response's energy after the disturbance counts too [s].
 LONG_S = 200.0
@@ -305,17 +305,31 @@ def _result(syn, x0, v0, v_end, supply, max_fin_deg, outcome) -> DissipationResu
     )  # fmt: skip
 
 
+def rudder_servo_tau_s(sim: Simulator) -> float:
+    """Time constant of the rudder servo (first-order filter ``dynprm[0]``) [s]."""
+    return float(sim.model.actuator_dynprm[sim._ctrl_id[0], 0])
+
+
 def dissipation(
-    controller, vehicle, yaw_error0_rad: float, duration_s: float = 60.0, *, wsu: float = 1.0
+    controller,
+    vehicle,
+    yaw_error0_rad: float,
+    duration_s: float = 60.0,
+    *,
+    wsu: float = 1.0,
+    servo_tau_s: float | None = None,
 ) -> DissipationResult:
     """The dissipation inequality in MuJoCo from x(0) = [0, 0, ψ(0) − ψ_d] under w*(x).
 
     x(0) is set by a constant reference ψ_d = −yaw_error0_rad with the vehicle at ψ = 0;
     w1 = w*(x) (the synthesis's worst case, eq. 18) of the current state at every control
-    step, held over the step.
+    step, held over the step. ``servo_tau_s`` replaces the rudder servo's time constant
+    (the synthesis's model has none: δ = u(x) at once).
     """
     syn = controller.synthesis
     sim = Simulator(vehicle)
+    if servo_tau_s is not None:
+        sim.model.actuator_dynprm[sim._ctrl_id[0], 0] = float(servo_tau_s)
     yaw_desired = -float(yaw_error0_rad)
 
     def worst_case(t_s: float) -> float:
@@ -370,3 +384,167 @@ def model_dissipation(synthesis, x0, duration_s: float = 60.0) -> DissipationRes
     supply = gamma**2 * end[n + 1] - end[n]
     return _result(synthesis, x0, float(v[0]), float(v[1]), supply, math.nan,
                    "completed" if sol.success else sol.message)  # fmt: skip
+
+
+# ---------------------------------------------------------------------------------------
+# the whole study (``auvsim reproduce --only gain``)
+
+#: Designs: the paper's γ = 1 and one near γ_min, where the bound is tight.
+GAMMA_MIN_FACTOR = 1.2
+ORDERS = (1, 2, 3)
+#: Yaw error of x(0) for the dissipation runs [rad], and their length [s].
+DISSIPATION_YAW_ERROR_RAD = math.radians(5.0)
+DISSIPATION_S = 60.0
+#: Amplitude of the headline check (small: the linear regime) [N].
+SMALL_AMPLITUDE_N = 10.0
+
+
+@dataclass
+class GainStudy:
+    """Everything the report's L2-gain section and figure show.
+
+    ``norms[gamma] = (‖T‖∞, ω_peak, grid maximum)``; ``points`` every run;
+    ``dissipation[(gamma, order)] = (MuJoCo result, polynomial-model result)``.
+    """
+
+    gamma_min: float
+    gammas: tuple
+    norms: dict
+    points: list
+    dissipation: dict
+    servo_tau_s: float = math.nan
+    fast_servo: tuple = ()
+
+
+#: Rudder servo time constant of the control run that shows what the servo costs [s].
+FAST_SERVO_TAU_S = 0.01
+
+
+def study(vehicle, *, synthesised, amplitudes=None, orders=None) -> GainStudy:
+    """Run the L2-gain experiment for γ = 1 and γ = 1.2 γ_min, orders ``orders``.
+
+    ``synthesised(order=, gamma=)`` returns the NHSF controller (W_su = 1). At γ = 1 only
+    the peak-frequency signal is run (its ratio is ~1e-6 γ²); near γ_min all three.
+    Default ``amplitudes`` :data:`AMPLITUDES_N` [N], ``orders`` :data:`ORDERS`.
+    """
+    amplitudes = AMPLITUDES_N if amplitudes is None else tuple(amplitudes)
+    orders = ORDERS if orders is None else tuple(orders)
+    g_min = synthesised(order=1, gamma=1.0).synthesis.gamma_min
+    gammas = (1.0, GAMMA_MIN_FACTOR * g_min)
+    norms, points, diss = {}, [], {}
+    for gamma in gammas:
+        for order in orders:
+            law = synthesised(order=order, gamma=gamma)
+            if gamma not in norms:
+                loop = linear_loop(law.synthesis)
+                norm, omega = hinf_norm(loop)
+                grid = max(loop.gain(w) for w in np.concatenate([[0], np.geomspace(1e-3, 10, 400)]))
+                norms[gamma] = (norm, omega, grid)
+            omega = norms[gamma][1]
+            for amplitude in amplitudes:
+                signals = disturbance_signals(omega, amplitude)
+                for signal_ in signals if gamma != 1.0 else signals[:1]:
+                    points.append(gain_point(law, signal_, vehicle))
+            x0 = (0.0, 0.0, DISSIPATION_YAW_ERROR_RAD)
+            diss[(gamma, order)] = (
+                dissipation(law, vehicle, DISSIPATION_YAW_ERROR_RAD, DISSIPATION_S),
+                model_dissipation(law.synthesis, x0, DISSIPATION_S),
+            )
+    law = synthesised(order=max(orders), gamma=1.0)
+    fast = dissipation(law, vehicle, DISSIPATION_YAW_ERROR_RAD, DISSIPATION_S,
+                       servo_tau_s=FAST_SERVO_TAU_S)  # fmt: skip
+    tau = rudder_servo_tau_s(Simulator(vehicle))
+    return GainStudy(g_min, gammas, norms, points, diss, tau, (FAST_SERVO_TAU_S, fast))
+
+
+def _fmt(x: float) -> str:
+    """4 significant digits; |x| < 1e-12 prints as 0."""
+    return "0" if abs(x) < 1e-12 else f"{x:.4g}"
+
+
+def _design(gamma: float, g_min: float) -> str:
+    return "γ = 1 (paper)" if gamma == 1.0 else f"γ = {gamma / g_min:g} γ_min = {gamma:.4g}"
+
+
+def report_rows(s: GainStudy) -> list:
+    """Report rows of the L2-gain section (see :func:`study`)."""
+    from auvsim.experiments.report import Row
+
+    sec = "L2 gain (eq. 14): finite-energy w1 through the nonlinear MuJoCo loop, x(0) = 0"
+    rows = [
+        Row(sec, "γ_min (W_su = 1, smallest γ with a stabilising Riccati)", "—",
+            f"{s.gamma_min:.4g}", "from the synthesis's bisection on eq. (28)"),
+    ]  # fmt: skip
+    for gamma in s.gammas:
+        norm, omega, grid = s.norms[gamma]
+        rows.append(
+            Row(sec, f"‖T(w1→p)‖∞ of the linear closed loop, {_design(gamma, s.gamma_min)}",
+                "≤ γ", _fmt(norm),
+                f"Hamiltonian bisection; peak at ω = {_fmt(omega)} rad/s; max over a "
+                f"400-point frequency grid {_fmt(grid)}; (‖T‖∞/γ)² = {_fmt((norm / gamma) ** 2)}")
+        )  # fmt: skip
+    for gamma in s.gammas:
+        design = _design(gamma, s.gamma_min)
+        for order in sorted({p.order for p in s.points}):
+            for sig in dict.fromkeys(p.signal for p in s.points if p.gamma == gamma):
+                pts = [p for p in s.points if (p.gamma, p.order, p.signal) == (gamma, order, sig)]
+                free = [p for p in pts if not p.saturated]
+                best = max(free, key=lambda p: p.ratio_over_gamma_sq) if free else None
+                first = first_exceedance(pts)
+                listing = ", ".join(
+                    f"{p.amplitude_n:g} N: {_fmt(p.ratio_over_gamma_sq)}" + "*" * p.saturated
+                    for p in pts
+                )
+                where = ("none exceeds γ²" if first is None else
+                         f"first > γ² at {first.amplitude_n:g} N (fins "
+                         f"{'saturated' if first.saturated else 'unsaturated'}, "
+                         f"max {first.max_fin_deg:.1f}°)")  # fmt: skip
+                rows.append(
+                    Row(sec, f"max ∫‖p‖²/∫‖w‖² ÷ γ², fins unsaturated, {design}, order {order}, "
+                        f"{sig}", "≤ 1",
+                        "—" if best is None else
+                        f"{_fmt(best.ratio_over_gamma_sq)} (at {best.amplitude_n:g} N)",
+                        f"{where}; per amplitude (* = fins saturated): {listing}")
+                )  # fmt: skip
+    near = s.gammas[-1]
+    small = [p for p in s.points if p.gamma == near and p.kind == "peak"
+             and p.amplitude_n == SMALL_AMPLITUDE_N]  # fmt: skip
+    for p in small:
+        tight = 0.5 <= p.ratio_over_gamma_sq <= 1.0
+        rows.append(
+            Row(sec, f"ratio ÷ γ² at {_design(near, s.gamma_min)}, order {p.order}, "
+                f"{p.signal}, {p.amplitude_n:g} N", "≤ 1 (tight near γ_min)",
+                _fmt(p.ratio_over_gamma_sq),
+                "within [0.5, 1]: the bound is tight, not vacuous" if tight
+                else "outside [0.5, 1]")
+        )  # fmt: skip
+    bad = [p for p in s.points if not p.saturated and p.ratio_over_gamma_sq > 1.0]
+    rows.append(
+        Row(sec, "runs above γ² with the fins unsaturated", "none (eq. 14)",
+            str(len(bad)), "holds" if not bad else
+            "does not hold: " + "; ".join(f"{p.signal} {p.amplitude_n:g} N order {p.order}"
+                                          for p in bad))
+    )  # fmt: skip
+    sec_d = "L2 gain: dissipation V(x(T)) − V(x(0)) ≤ ∫(γ²‖w‖² − ‖p‖²)dt along w = w*(x)"
+    for (gamma, order), (mj, model) in s.dissipation.items():
+        holds = mj.slack >= 0
+        rows.append(
+            Row(sec_d, f"(supply − ΔV) / V(x(0)), {_design(gamma, s.gamma_min)}, order {order}, "
+                f"x(0) = [0, 0, {math.degrees(mj.x0[2]):g}°], {DISSIPATION_S:g} s", "≥ 0",
+                _fmt(mj.relative_slack),
+                ("holds" if holds else "violated") + f" in MuJoCo (ΔV = {_fmt(mj.storage_change)}, "
+                f"supply {_fmt(mj.supply)}, max fin {mj.max_fin_deg:.1f}°, {mj.outcome}); on the "
+                f"synthesis's polynomial model {_fmt(model.relative_slack)} (0 for an exact V "
+                "along its worst case: the integrated HJI residual)")
+        )  # fmt: skip
+    if s.fast_servo:
+        tau, fast = s.fast_servo
+        rows.append(
+            Row(sec_d, f"the same with a {tau:g} s rudder servo (model: {s.servo_tau_s:g} s), "
+                f"{_design(fast.gamma, s.gamma_min)}, order {fast.order}", "≥ 0",
+                _fmt(fast.relative_slack),
+                "along w* the inequality is an equality for the synthesis's model (δ = u(x) "
+                "at once); what MuJoCo leaves beyond it is mostly the fin servo's lag, "
+                "which the synthesis does not model")
+        )  # fmt: skip
+    return rows

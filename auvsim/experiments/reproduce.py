@@ -274,12 +274,25 @@ def path_following(ctx: Context) -> list[Row]:
     return notes + path_experiments.table4_rows(results)
 
 
+def l2_gain(ctx: Context) -> list[Row]:
+    """The L2-gain experiment (eq. 14) where it can fail: γ = 1 and 1.2 γ_min, orders 1-3."""
+    from functools import partial
+
+    from auvsim.experiments import gain
+
+    design = partial(experiments.synthesised, "steering", ctx.vehicle.params, wsu=1.0)
+    result = gain.study(ctx.vehicle, synthesised=design)
+    ctx.figures.append(figures.l2_gain(result, ctx.out_dir / "fig_l2_gain.png"))
+    return gain.report_rows(result)
+
+
 EXPERIMENTS: dict[str, Callable[[Context], list[Row]]] = {
     "synthesis": synthesis,
     "steering": steering_sweep,
     "frequency": frequency_response,
     "robustness": robustness,
     "paths": path_following,
+    "gain": l2_gain,
 }
 
 
