@@ -330,7 +330,10 @@ def test_table4_rows_and_figures(tmp_path):
     m = path_metrics(results[("straight", "nhsf")])
     assert any(r.ours == f"{m['mse_y_m2']:.4g}" and "straight" in r.quantity for r in mse)
     claims = [r for r in rows if r.section.endswith("comparison")]
-    assert len(claims) == 5 and all(r.note.startswith(("agrees", "disagrees")) for r in claims)
+    # 5 claims over the whole run, the 3 MSE claims again after convergence
+    assert len(claims) == 8
+    assert all(r.ours in ("holds", "does not hold", "within noise", "not comparable")
+               for r in claims)  # fmt: skip
     figures = plot_all(results, tmp_path, labels={"nhsf": "linear stand-in"})
     assert [f.name for f in figures] == ["path_straight.png", "path_spline.png", "path_circle.png"]
     assert all(f.stat().st_size > 10_000 for f in figures)

@@ -5,10 +5,13 @@ straight path from (-30, 30), spline from (20, -10) (our coefficients, the paper
 Table 3 is missing; see ``path_spline.toml``), circle of radius 100 m at 30 m depth from
 (0, 0, 30). Each is run with every controller kind asked for (default NHSF and AFPID).
 
-Metrics per run: the mean square of the path-frame errors x_b/r, y_b/r, z - z_D over the
-whole run (Table 4; the paper does not say over which window, we take the full run,
-transient included), and the convergence time: the first time after which the error norm
-sqrt(x² + y² + z²) stays below 0.5 m to the end of the run (``None`` if it never does).
+Metrics per run: the mean square of the path-frame errors x_b/r, y_b/r, z - z_D, and the
+convergence time: the first time after which the error norm sqrt(x² + y² + z²) stays below
+0.5 m to the end of the run (``None`` if it never does). The two controllers of a path are
+compared over the same duration (up to the earlier end of their runs), twice: the whole
+run (Table 4's sense; the paper does not say which window, the transient is included) and
+after convergence (from the later of the two convergence times). A verdict is "holds",
+"does not hold" or "within noise" (values less than :data:`NOISE_MARGIN` apart).
 
 The copy of the paper in ``/work/shared/paper`` has the text of §5.2 but not the numbers of
 Table 4 (nor Table 3), so the "paper" column holds the text's qualitative claims.
@@ -23,7 +26,7 @@ from pathlib import Path as FilePath
 
 import numpy as np
 
-from auvsim.experiments.report import Row
+from auvsim.experiments.report import Row, fmt_number
 from auvsim.physics.simulator import Simulator
 from auvsim.runs.controllers import path_controllers
 from auvsim.runs.path_following import run_path_scenario
@@ -37,43 +40,51 @@ PAPER_FIGURES = {"straight": "Fig. 13", "spline": "Fig. 14", "circle": "Fig. 15"
 CONVERGENCE_THRESHOLD_M = 0.5
 LABELS = {"nhsf": "NHSF", "afpid": "AFPID", "linear": "linear stand-in"}
 
+#: Relative difference under which a comparison's verdict is "within noise": the two
+#: values differ by less than this fraction of the larger.
+NOISE_MARGIN = 0.02
+
 #: What the paper's text (§5.2.1-5.2.3) says about each comparison; Table 4 values are not
-#: in our copy. Each claim: (description, predicate on our metrics {kind: metrics}).
+#: in our copy. Each claim: (description, metric of :func:`path_metrics`, the kind the
+#: paper says is lower, the other kind, whether it is compared after convergence too).
 PAPER_CLAIMS = {
     "straight": [
-        (
-            "MSE of y_b/r lower for AFPID than NHSF (§5.2.1)",
-            lambda m: m["afpid"]["mse_y_m2"] < m["nhsf"]["mse_y_m2"],
-        ),
-        (
-            "errors approach zero faster with NHSF (§5.2.1, Fig. 13c-d)",
-            lambda m: _faster(m["nhsf"], m["afpid"]),
-        ),
+        ("MSE of y_b/r lower for AFPID than NHSF (§5.2.1)", "mse_y_m2", "afpid", "nhsf", True),
+        ("errors approach zero faster with NHSF (§5.2.1, Fig. 13c-d)", "convergence_time_s",
+         "nhsf", "afpid", False),
     ],
     "spline": [
-        (
-            "MSE lower for NHSF than AFPID (§5.2.2)",
-            lambda m: m["nhsf"]["mse_xy_m2"] < m["afpid"]["mse_xy_m2"],
-        ),
-        (
-            "errors approach zero faster with NHSF (§5.2.2, Fig. 14c-d)",
-            lambda m: _faster(m["nhsf"], m["afpid"]),
-        ),
+        ("MSE lower for NHSF than AFPID (§5.2.2)", "mse_xy_m2", "nhsf", "afpid", True),
+        ("errors approach zero faster with NHSF (§5.2.2, Fig. 14c-d)", "convergence_time_s",
+         "nhsf", "afpid", False),
     ],
     "circle": [
-        (
-            "MSE lower for NHSF than AFPID (§5.2.3, Table 4)",
-            lambda m: m["nhsf"]["mse_xyz_m2"] < m["afpid"]["mse_xyz_m2"],
-        ),
+        ("MSE lower for NHSF than AFPID (§5.2.3, Table 4)", "mse_xyz_m2", "nhsf", "afpid", True),
     ],
-}
+}  # fmt: skip
 
 
-def _faster(a: dict, b: dict) -> bool:
-    ta, tb = a["convergence_time_s"], b["convergence_time_s"]
-    if ta is None:
-        return False
-    return tb is None or ta < tb
+def verdict(claimed_lower: float | None, other: float | None, margin: float = NOISE_MARGIN):
+    """``("holds" | "does not hold" | "within noise", relative difference)`` of the claim
+    ``claimed_lower < other``; ``None`` (never converged) counts as +inf, and two of them
+    are "not comparable".
+
+    The relative difference is ``(other - claimed_lower) / max(|claimed_lower|, |other|)``
+    (> 0 when the claim holds); under ``margin`` in magnitude the verdict is "within noise".
+    """
+    a = math.inf if claimed_lower is None else float(claimed_lower)
+    b = math.inf if other is None else float(other)
+    if math.isinf(a) and math.isinf(b):
+        return "not comparable", 0.0
+    if a == b:
+        return "within noise", 0.0
+    if math.isinf(a) or math.isinf(b):
+        return ("holds" if a < b else "does not hold"), math.copysign(1.0, b - a)
+    scale = max(abs(a), abs(b))
+    rel = (b - a) / scale
+    if abs(rel) < margin:
+        return "within noise", rel
+    return ("holds" if rel > 0 else "does not hold"), rel
 
 
 def convergence_time_s(t_s, error_m, threshold_m: float = CONVERGENCE_THRESHOLD_M):
@@ -87,24 +98,39 @@ def convergence_time_s(t_s, error_m, threshold_m: float = CONVERGENCE_THRESHOLD_
     return float(t_s[bad[-1] + 1])
 
 
-def path_metrics(record: RunRecord, threshold_m: float = CONVERGENCE_THRESHOLD_M) -> dict:
-    """MSEs of x_b/r, y_b/r, z - z_D [m²], convergence time [s], final error [m], fin peaks."""
+def path_metrics(
+    record: RunRecord,
+    threshold_m: float = CONVERGENCE_THRESHOLD_M,
+    *,
+    t_start_s: float = 0.0,
+    t_end_s: float | None = None,
+) -> dict:
+    """MSEs of x_b/r, y_b/r, z - z_D [m²], convergence time [s], final error [m], fin peaks.
+
+    Over the window ``t_start_s <= t <= t_end_s`` (default the whole record); the
+    convergence time is that of the samples up to ``t_end_s``.
+    """
+    t_all = np.asarray(record["t_s"])
+    end = t_all[-1] if t_end_s is None else float(t_end_s)
+    upto = t_all <= end + 1e-9
+    keep = upto & (t_all >= t_start_s - 1e-9)
     x, y, z = (np.asarray(record[c]) for c in ("x_error_m", "y_error_m", "z_error_m"))
     norm = np.sqrt(x * x + y * y + z * z)
-    t = np.asarray(record["t_s"])
-    tail = t >= t[-1] - 50.0
-    mse = [float(np.mean(a * a)) for a in (x, y, z)]
+    t = t_all[keep]
+    tail = keep & (t_all >= t[-1] - 50.0)
+    mse = [float(np.mean(a[keep] ** 2)) for a in (x, y, z)]
     return {
         "mse_x_m2": mse[0],
         "mse_y_m2": mse[1],
         "mse_z_m2": mse[2],
         "mse_xy_m2": mse[0] + mse[1],
         "mse_xyz_m2": sum(mse),
-        "convergence_time_s": convergence_time_s(t, norm, threshold_m),
+        "convergence_time_s": convergence_time_s(t_all[upto], norm[upto], threshold_m),
         "max_error_last_50s_m": float(norm[tail].max()),
-        "duration_s": float(t[-1]),
-        "max_rudder_deg": math.degrees(float(np.abs(record["rudder_rad"]).max())),
-        "max_stern_deg": math.degrees(float(np.abs(record["stern_rad"]).max())),
+        "duration_s": float(t[-1] - t[0]),
+        "window_s": (float(t[0]), float(t[-1])),
+        "max_rudder_deg": math.degrees(float(np.abs(record["rudder_rad"][keep]).max())),
+        "max_stern_deg": math.degrees(float(np.abs(record["stern_rad"][keep]).max())),
         "outcome": record.metadata.get("outcome", ""),
     }
 
@@ -182,53 +208,92 @@ def _fmt_time(t) -> str:
     return "never" if t is None else f"{t:.1f} s"
 
 
+def comparison_windows(records: dict) -> tuple[float, float | None]:
+    """(common end [s], start of the after-convergence window [s] or None) for one path.
+
+    Both controllers are compared over the same duration, up to the earlier end of their
+    runs; the after-convergence window starts at the later of their convergence times
+    (both have converged there) and is ``None`` if either never converges.
+    """
+    end = min(float(r["t_s"][-1]) for r in records.values())
+    times = [path_metrics(r, t_end_s=end)["convergence_time_s"] for r in records.values()]
+    return end, (None if any(t is None for t in times) else max(times))
+
+
 def table4_rows(results: dict, labels: dict | None = None) -> list[Row]:
-    """Table 4 (MSE of the path errors per controller per path), convergence times, and the
-    paper's qualitative claims checked against our numbers, as report rows."""
+    """Table 4 (MSE of the path errors per controller per path) over the same duration for
+    both controllers, whole run and after convergence; convergence times; the paper's
+    qualitative claims with a verdict per window (:func:`verdict`), as report rows."""
     labels = {**LABELS, **(labels or {})}
-    metrics = {key: path_metrics(rec) for key, rec in results.items()}
     rows = []
     for name in PAPER_PATHS:
-        kinds = [k for (p, k) in metrics if p == name]
-        for kind in kinds:
-            m = metrics[(name, kind)]
+        recs = {k: rec for (p, k), rec in results.items() if p == name}
+        if not recs:
+            continue
+        end, start = comparison_windows(recs)
+        whole = {k: path_metrics(r, t_end_s=end) for k, r in recs.items()}
+        after = (
+            {k: path_metrics(r, t_start_s=start, t_end_s=end) for k, r in recs.items()}
+            if start is not None
+            else None
+        )
+        for kind, m in whole.items():
             who = f"{name}, {labels.get(kind, kind)}"
             for axis, key in (("x_b/r", "mse_x_m2"), ("y_b/r", "mse_y_m2"), ("z", "mse_z_m2")):
                 rows.append(
-                    Row(
-                        "Path following: Table 4 (MSE)",
-                        f"MSE {axis} [m²], {who}",
-                        "— (Table 4 values not in our copy)",
-                        f"{m[key]:.4g}",
-                        f"whole run of {m['duration_s']:.0f} s, transient included",
-                    )
-                )
+                    Row("Path following: Table 4 (MSE)", f"MSE {axis} [m²], {who}",
+                        "— (Table 4 values not in our copy)", fmt_number(m[key]),
+                        f"whole run 0–{end:.1f} s (both controllers), transient included")
+                )  # fmt: skip
+                if after is not None:
+                    rows.append(
+                        Row("Path following: MSE after convergence",
+                            f"MSE {axis} [m²], {who}", "—", fmt_number(after[kind][key]),
+                            f"window {start:.1f}–{end:.1f} s: both controllers within "
+                            f"{CONVERGENCE_THRESHOLD_M:g} m for good")
+                    )  # fmt: skip
             rows.append(
-                Row(
-                    "Path following: convergence",
-                    f"time to |error| < {CONVERGENCE_THRESHOLD_M} m for good [s], {who}",
-                    "—",
+                Row("Path following: convergence",
+                    f"time to |error| < {CONVERGENCE_THRESHOLD_M:g} m for good [s], {who}", "—",
                     _fmt_time(m["convergence_time_s"]),
                     f"max |error| over the last 50 s: {m['max_error_last_50s_m']:.3g} m; "
                     f"max rudder {m['max_rudder_deg']:.1f}°, stern {m['max_stern_deg']:.1f}°; "
-                    f"{m['outcome']}",
-                )
-            )
-        by_kind = {k: metrics[(name, k)] for k in kinds}
-        for claim, check in PAPER_CLAIMS[name]:
-            if not {"nhsf", "afpid"} <= set(by_kind):
+                    f"run of {recs[kind]['t_s'][-1]:.1f} s, compared up to {end:.1f} s; "
+                    f"{m['outcome']}")
+            )  # fmt: skip
+        for claim, key, lower, other, windowed in PAPER_CLAIMS[name]:
+            if not {lower, other} <= set(recs):
                 continue
-            ok = check(by_kind)
-            rows.append(
-                Row(
-                    "Path following: paper's comparison",
-                    f"{name}: {claim}",
-                    "claimed",
-                    "holds" if ok else "does not hold",
-                    ("agrees" if ok else "disagrees") + f" ({labels['nhsf']} vs {labels['afpid']})",
-                )
-            )
+            sense = ("" if key == "convergence_time_s" else
+                     ", the paper's Table 4 sense: its sentence is about this window")
+            windows = [("whole run", whole, f"0–{end:.1f} s{sense}")]  # fmt: skip
+            if windowed:
+                windows.append(("after convergence", after, "" if start is None else
+                                f"{start:.1f}–{end:.1f} s, both within "
+                                f"{CONVERGENCE_THRESHOLD_M:g} m"))  # fmt: skip
+            for label, metrics, window in windows:
+                if metrics is None:
+                    rows.append(
+                        Row("Path following: paper's comparison", f"{name}: {claim}, {label}",
+                            "claimed", "not comparable", "a controller never converges")
+                    )  # fmt: skip
+                    continue
+                a, b = metrics[lower][key], metrics[other][key]
+                result, rel = verdict(a, b)
+                unit = "s" if key == "convergence_time_s" else "m²"
+                rows.append(
+                    Row("Path following: paper's comparison", f"{name}: {claim}, {label}",
+                        "claimed", result,
+                        f"{labels.get(lower, lower)} {_fmt_value(a)} vs "
+                        f"{labels.get(other, other)} {_fmt_value(b)} {unit} "
+                        f"({100 * rel:+.2f} %; within noise = under "
+                        f"{100 * NOISE_MARGIN:g} % of the larger); window {window}")
+                )  # fmt: skip
     return rows
+
+
+def _fmt_value(x) -> str:
+    return "never" if x is None else fmt_number(x)
 
 
 # ------------------------------------------------------------------------------ figures

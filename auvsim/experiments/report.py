@@ -31,6 +31,18 @@ class Row:
     note: str = ""
 
 
+#: Magnitudes below this print as 0 (round-off of a numerically zero quantity).
+ZERO_BELOW = 1e-12
+
+
+def fmt_number(x: float, digits: int = 4) -> str:
+    """``x`` to ``digits`` significant digits; ``|x| < 1e-12`` prints as ``0``."""
+    x = float(x)
+    if abs(x) < ZERO_BELOW:
+        return "0"
+    return f"{x:.{digits}g}"
+
+
 def _cell(text: str) -> str:
     return str(text).replace("|", "\\|").replace("\n", " ")
 
