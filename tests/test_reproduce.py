@@ -57,6 +57,19 @@ def test_robustness_report_matches_its_saved_records(tmp_path, capsys):
         mse = analysis.yaw_mse(record["yaw_rad"], record["yaw_desired_rad"])
         assert paper == paper_mse and float(ours) == pytest.approx(mse, rel=1e-3)
         assert (tmp_path / "rrd" / f"{name}.rrd").stat().st_size > 10_000
+        # rudder activity in steady state, recomputed from the record over the stated windows
+        sec = f"Robustness case {case} (Fig. 12)"
+        note = rows[(sec, r"rudder, 99th pct. of \|δ_r\| in steady state [deg]")][2]
+        windows = [(float(a), float(b)) for a, b in re.findall(r"([\d.]+)–([\d.]+) s", note)]
+        assert len(windows) == 3 and all(20 < b - a < 200 for a, b in windows)
+        t, d = record["t_s"], np.degrees(record["rudder_rad"])
+        segs = [d[(t >= a - 0.05) & (t < b)] for a, b in windows]
+        swept = rows[(sec, "rudder range swept in steady state between steps, ± half "
+                      "peak-to-peak [deg]")][1]  # fmt: skip
+        assert swept == " / ".join(f"±{np.ptp(g) / 2:.2f}" for g in segs)
+        pooled = np.sqrt(sum(np.sum((g - g.mean()) ** 2) for g in segs) / sum(map(len, segs)))
+        std = rows[(sec, "rudder standard deviation in steady state [deg]")][1]
+        assert float(std) == pytest.approx(pooled, abs=0.01)
     for figure in ("fig11_noise.png", "fig12_robustness.png"):
         png = (tmp_path / figure).read_bytes()
         assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
@@ -69,3 +82,36 @@ def test_robustness_report_matches_its_saved_records(tmp_path, capsys):
 def test_unknown_experiment_names_the_valid_ones(tmp_path):
     with pytest.raises(ConfigError, match="synthesis, steering"):
         reproduce(tmp_path, only=("bogus",))
+
+
+def test_steering_rows_use_each_runs_own_wsu(tmp_path):
+    """max R_a (eq. 32) per W_su from the saved record with that W_su in p (eq. 8)."""
+    from auvsim.experiments.reproduce import WSU_SCENARIOS
+
+    rows = _rows(reproduce(tmp_path, only=("steering",), rerun=False).read_text())
+    for wsu, name in WSU_SCENARIOS.items():
+        rec = RunRecord.load(tmp_path / "runs" / f"{name}.npz")
+        t = rec["t_s"]
+        e = np.angle(np.exp(1j * (rec["yaw_rad"] - rec["yaw_desired_rad"])))
+        p2 = rec["v_m_s"] ** 2 + rec["r_rad_s"] ** 2 + e**2
+        w2 = rec["w1"] ** 2 + rec["w2"] ** 2
+
+        def running(p2, t=t, w2=w2):
+            num = np.concatenate([[0], np.cumsum(np.diff(t) * 0.5 * (p2[1:] + p2[:-1]))])
+            den = np.concatenate([[0], np.cumsum(np.diff(t) * 0.5 * (w2[1:] + w2[:-1]))])
+            return np.max(num[1:] / den[1:])
+
+        expected = running(p2 + wsu**2 * rec["rudder_rad"] ** 2)
+        section = f"Yaw steps, W_su = {wsu:g} (Fig. {6 + list(WSU_SCENARIOS).index(wsu)})"
+        ours = float(rows[(section, "max R_a(t) of eq. (32) over the run")][1])
+        assert ours == pytest.approx(expected, rel=1e-3), wsu
+        if wsu >= 5:  # the rudder term matters: W_su = 1 in p would be visibly off
+            assert abs(running(p2 + rec["rudder_rad"] ** 2) / expected - 1) > 0.01
+
+
+def test_bandwidth_rows_are_those_of_each_wsu_design(tmp_path):
+    """DESIGN.md §4: −3 dB bandwidths 0.234, 0.163, 0.085, 0.046 rad/s for W_su 1, 2, 5, 10."""
+    rows = _rows(reproduce(tmp_path, only=("frequency",), rerun=False).read_text())
+    for wsu, golden in ((1, 0.234), (2, 0.163), (5, 0.085), (10, 0.046)):
+        key = ("Frequency response (Fig. 10)", f"−3 dB bandwidth ψ_d→ψ, W_su = {wsu} [rad/s]")
+        assert float(rows[key][1]) == pytest.approx(golden, abs=1.5e-3), wsu

@@ -390,3 +390,51 @@ def sine_gain_phase(t_s, u, y, omega_rad_s: float, trend: bool = False) -> tuple
     if fu.amplitude == 0:
         raise ConfigError("sine_gain_phase: the input has no component at omega_rad_s")
     return fy.amplitude / fu.amplitude, float(wrap_angle(fy.phase_rad - fu.phase_rad))
+
+
+@dataclass(frozen=True)
+class RudderSweep:
+    """Rudder activity in steady state (the paper's "the rudder moves around ±x°").
+
+    Attributes
+    ----------
+    half_ranges_rad : tuple of float
+        Half the peak-to-peak range swept in each window [rad] ("±" that value).
+    std_rad : float
+        Standard deviation about each window's own mean, pooled over the windows [rad].
+    """
+
+    half_ranges_rad: tuple
+    std_rad: float
+
+
+def rudder_sweep(t_s, delta_rad, windows) -> RudderSweep:
+    """Range swept and standard deviation of the rudder over the windows ``[(t0, t1), ...]``
+    [s] (each ``t0 <= t < t1``), e.g. from each step's settling to the next step.
+
+    Raises
+    ------
+    ConfigError
+        A window holds fewer than two samples.
+    """
+    t = _time_axis(t_s)
+    d = np.asarray(delta_rad, dtype=float)
+    if d.shape != t.shape:
+        raise ConfigError(f"delta_rad: expected shape {t.shape}, got {d.shape}")
+    halves, squares, count = [], 0.0, 0
+    for t0, t1 in windows:
+        seg = d[(t >= t0) & (t < t1)]
+        if seg.size < 2:
+            raise ConfigError(f"rudder_sweep: window [{t0}, {t1}) s holds {seg.size} samples")
+        halves.append(0.5 * float(np.ptp(seg)))
+        squares += float(np.sum((seg - seg.mean()) ** 2))
+        count += seg.size
+    return RudderSweep(tuple(halves), math.sqrt(squares / count))
+
+
+def held_noise_through_lag(sample_time_s: float, tau_s: float) -> float:
+    """Std ratio of a first-order lag's output (time constant ``tau_s``) to its input, white
+    samples held for ``sample_time_s`` each, at the sample instants: √((1 − a)/(1 + a)),
+    a = exp(−T_s/τ) (stationary variance of y⁺ = a y + (1 − a) u)."""
+    a = math.exp(-sample_time_s / tau_s)
+    return math.sqrt((1.0 - a) / (1.0 + a))

@@ -18,7 +18,7 @@ import numpy as np
 
 from auvsim.experiments import analysis, figures
 from auvsim.experiments import steering as experiments
-from auvsim.experiments.report import Row, write_report
+from auvsim.experiments.report import Row, fmt_number, write_report
 from auvsim.physics.linearize import straight_flight
 from auvsim.physics.vehicle import Vehicle, load_vehicle
 from auvsim.scenarios.steering import NoiseConfig, load_scenario
@@ -77,7 +77,7 @@ def _pct(ours: float, paper: float) -> str:
 
 
 def _fmt(x: float) -> str:
-    return f"{x:.4g}"
+    return fmt_number(x)
 
 
 # ---------------------------------------------------------------------------------------
@@ -133,9 +133,13 @@ def steering_sweep(ctx: Context) -> list[Row]:
         section = f"Yaw steps, W_su = {wsu:g} (Fig. {6 + i})"
         holds = bool(np.all(valid <= 1.0))
         rows += [
-            Row(section, "max R_a(t) over the run", "≤ 1 (γ² = 1)", _fmt(valid.max()),
-                "holds" if holds else "EXCEEDS γ² = 1"),
-            Row(section, "R_a at 600 s", "< 1", _fmt(valid[-1]), ""),
+            Row(section, "max R_a(t) of eq. (32) over the run", "≤ 1 (γ² = 1)",
+                _fmt(valid.max()), ("holds" if holds else "EXCEEDS γ² = 1") + "; the paper's "
+                "figure: p of eq. (8) with this run's W_su, w = [w1, w2]; its numerator is "
+                "mostly the reference-step error, so it cannot test the L2 gain (see the L2 "
+                "gain section)"),
+            Row(section, f"R_a of eq. (32) at {record['t_s'][-1]:g} s", "< 1",
+                _fmt(valid[-1]), ""),
             Row(section, "yaw MSE [rad²]", "—",
                 _fmt(analysis.yaw_mse(record["yaw_rad"], record["yaw_desired_rad"])), ""),
             Row(section, "max |δ_r| [deg]", "≤ 45",
@@ -209,48 +213,145 @@ def frequency_response(ctx: Context) -> list[Row]:
     return rows
 
 
+def _quiet(scenario):
+    """The scenario without process and measurement noise."""
+    none = NoiseConfig("none")
+    return replace(scenario, disturbance=replace(scenario.disturbance, process=none,
+                                                 measurement=none))  # fmt: skip
+
+
+def _steady_windows(scenario, quiet_record) -> list[tuple[float, float]]:
+    """From each yaw step's 2 % settling time (measured on the noise-free run) to the next
+    step [s]."""
+    t, period = quiet_record["t_s"], scenario.reference.switch_period_s
+    windows, start_deg = [], 0.0
+    for i, target_deg in enumerate(scenario.reference.yaw_deg):
+        seg = (t >= i * period) & (t < (i + 1) * period)
+        if not seg.any():
+            break
+        m = analysis.step_metrics(t[seg] - t[seg][0], np.degrees(quiet_record["yaw_rad"][seg]),
+                                  start_deg, target_deg)  # fmt: skip
+        windows.append((i * period + m.settling_time_s, (i + 1) * period))
+        start_deg = target_deg
+    return windows
+
+
+def _steps_text(scenario) -> str:
+    return "/".join(f"{a:+g}" for a in scenario.reference.yaw_deg) + "°"
+
+
 def robustness(ctx: Context) -> list[Row]:
     """Figs 11-12: Gaussian (case I) and non-Gaussian (case II) noise; yaw MSE, rudder."""
+    from auvsim.experiments.gain import rudder_servo_tau_s
+    from auvsim.physics.simulator import Simulator
+
     rows, records, signals = [], {}, {}
+    servo_tau = rudder_servo_tau_s(Simulator(ctx.vehicle))
     for label, (name, paper_mse, paper_rudder_deg) in ROBUST_CASES.items():
         scenario = load_scenario(name)
         record = experiments.run_scenario(scenario, vehicle=ctx.vehicle)
+        quiet_record = experiments.run_scenario(_quiet(scenario), vehicle=ctx.vehicle)
         ctx.save_run(name, record)
         records[label] = record
-        _, w2 = scenario.disturbance.make_noises(scenario.run.seed)
+        dist = scenario.disturbance
+        _, w2 = dist.make_noises(scenario.run.seed)
         signals[f"{label} w2"] = w2.samples(int(scenario.run.duration_s / w2.sample_time_s))
         mse = analysis.yaw_mse(record["yaw_rad"], record["yaw_desired_rad"])
+        quiet_mse = analysis.yaw_mse(quiet_record["yaw_rad"], quiet_record["yaw_desired_rad"])
         peak, p99 = analysis.rudder_amplitude(record["rudder_rad"])
-        steady = record["t_s"] % scenario.reference.switch_period_s > 60.0
+        windows = _steady_windows(scenario, quiet_record)
+        t = record["t_s"]
+        steady = np.zeros(t.shape, dtype=bool)
+        for t0, t1 in windows:
+            steady |= (t >= t0) & (t < t1)
         _, p99_steady = analysis.rudder_amplitude(record["rudder_rad"][steady])
+        fin = analysis.rudder_sweep(t, record["rudder_rad"], windows)
+        cmd = analysis.rudder_sweep(t, record["rudder_cmd_rad"], windows)
+        k3 = abs(float(np.asarray(experiments.steering_controller(
+            scenario.controller, ctx.vehicle, scenario.run.speed_m_s).synthesis.linear_gain)[2]))
+        sigma_w2 = math.sqrt(dist.measurement.variance)
+        from_w2 = k3 * dist.c_s3 * sigma_w2
+        through_servo = analysis.held_noise_through_lag(dist.sample_time_s, servo_tau)
+        windows_text = ", ".join(f"{a:.1f}–{b:.0f} s" for a, b in windows)
+        sec = f"Robustness {label} (Fig. 12)"
         rows += [
-            Row(f"Robustness {label} (Fig. 12)", "yaw MSE [rad²]", f"{paper_mse}", _fmt(mse),
-                _pct(mse, paper_mse) + "; the paper's yaw steps are not given (ours +30/+10/−20°)"),
-            Row(f"Robustness {label} (Fig. 12)", "rudder, 99th pct. off the steps [deg]",
+            Row(sec, "yaw MSE [rad²]", f"{paper_mse}", _fmt(mse),
+                _pct(mse, paper_mse) + "; the paper's yaw steps are not given (ours "
+                f"{_steps_text(scenario)}); the same run without noise: {_fmt(quiet_mse)}"),
+            Row(sec, "rudder, 99th pct. of |δ_r| in steady state [deg]",
                 f"±{paper_rudder_deg:g}", f"±{math.degrees(p99_steady):.2f}",
                 f"max |δ_r| {math.degrees(peak):.1f}° (at the steps), 99th pct. overall "
-                f"{math.degrees(p99):.1f}°"),
+                f"{math.degrees(p99):.1f}°; steady state = {windows_text} (from each step's 2 % "
+                "settling in the noise-free run to the next step)"),
+            Row(sec, "rudder range swept in steady state between steps, ± half peak-to-peak "
+                "[deg]", f"±{paper_rudder_deg:g}",
+                " / ".join(f"±{math.degrees(h):.2f}" for h in fin.half_ranges_rad),
+                f"fin angle (servo output) per window {windows_text}; the command sweeps "
+                + " / ".join(f"±{math.degrees(h):.2f}" for h in cmd.half_ranges_rad)),
+            Row(sec, "rudder standard deviation in steady state [deg]", f"±{paper_rudder_deg:g}",
+                f"{math.degrees(fin.std_rad):.2f}",
+                f"commanded {math.degrees(cmd.std_rad):.2f}°; w2 alone through the yaw gain: "
+                f"|K3| C_s3 σ_w2 = {k3:.3f} × {dist.c_s3:g} × {sigma_w2:.4g} rad = "
+                f"{math.degrees(from_w2):.2f}° commanded, × {through_servo:.3f} through the "
+                f"{servo_tau:g} s fin servo (held {dist.sample_time_s:g} s samples) = "
+                f"{math.degrees(from_w2 * through_servo):.2f}° at the fin: the rudder's "
+                "steady-state activity is the measurement noise"),
         ]  # fmt: skip
-    quiet = replace(
-        scenario,
-        disturbance=replace(
-            scenario.disturbance, process=NoiseConfig("none"), measurement=NoiseConfig("none")
-        ),
-    )
-    quiet_record = experiments.run_scenario(quiet, vehicle=ctx.vehicle)
-    quiet_mse = analysis.yaw_mse(quiet_record["yaw_rad"], quiet_record["yaw_desired_rad"])
+    case1, case2 = (load_scenario(v[0]) for v in ROBUST_CASES.values())
+    m1, m2 = case1.disturbance.measurement, case2.disturbance.measurement
+    paper_ratio = ROBUST_CASES["case II"][1] / ROBUST_CASES["case I"][1]
     rows.append(
-        Row("Robustness case II (Fig. 12)", "why case II's MSE is not 3.4x case I's", "—", "—",
-            "cases I and II give w2 the same mean (0.1) and variance (0.2); w2 reaches the "
-            "loop only through C_s3 = 0.1 on the yaw measurement, and a near-linear loop's "
-            "MSE depends on the first two moments only, so skewness and kurtosis cannot "
-            "triple it; most of our MSE is the three step transients (the same run without "
-            f"noise: {_fmt(quiet_mse)})")
+        Row("Robustness case II (Fig. 12)",
+            f"why case II's MSE is not {paper_ratio:.1f}x case I's", "—", "—",
+            f"w2 has mean {m1.mean:g} and variance {m1.variance:g} in case I, mean {m2.mean:g} "
+            f"and variance {m2.variance:g} in case II (scenario files); w2 reaches the loop "
+            f"only through C_s3 = {case2.disturbance.c_s3:g} on the yaw measurement, and a "
+            "near-linear loop's MSE depends on the first two moments only, so skewness and "
+            f"kurtosis cannot multiply it by {paper_ratio:.1f}; most of our MSE is the step "
+            "transients (the noise-free MSE in each case's row); the same variance gives the "
+            "same rudder std in both cases, so the paper's ±6° of case II is not a std either: "
+            "heavier tails widen only the range swept")
     )  # fmt: skip
-    sample_time = load_scenario("robust_case1").disturbance.sample_time_s
+    sample_time = case1.disturbance.sample_time_s
     ctx.figures.append(figures.noise_signals(signals, ctx.out_dir / "fig11_noise.png", sample_time))
     ctx.figures.append(figures.robustness(records, ctx.out_dir / "fig12_robustness.png"))
     return rows
+
+
+def _path_setup_rows(ctx: Context) -> list[Row]:
+    """The setup notes of §5.2, every number from the circle scenario or the model."""
+    from auvsim.runs.controllers import turn_feedforward
+    from auvsim.scenarios.path import load_path_scenario
+
+    circle = load_path_scenario("path_circle")
+    speed, radius = circle.run.speed_m_s, float(circle.path_spec["radius_m"])
+    lookahead = circle.guidance.lookahead_m
+    c = circle.controller
+    law = experiments.synthesised("steering", ctx.vehicle.params, speed_m_s=speed,
+                                  order=c.order, wsu=c.wsu, gamma=c.gamma)  # fmt: skip
+    k = np.asarray(law.synthesis.linear_gain, dtype=float)
+    ff = turn_feedforward(ctx.vehicle.params, speed)
+    rate = speed / radius  # steady turn on the circle [rad/s]
+    v_ss, delta_ss = ff.trim(rate)
+    # delta = K1 v + K2 r + K3 e holds the turn's rudder only with this heading error
+    heading = (delta_ss - k[0] * v_ss - k[1] * rate) / k[2]
+    offset = lookahead * math.tan(abs(heading))
+    start = circle.start.position_ned_m
+    depth = float(circle.path_spec["depth_m"])
+    start_text = "(" + ", ".join(f"{a:g}" for a in start) + ")"
+    return [
+        Row("Path following: setup", "steering law on curved paths", "NHSF on [v, r, ψ−ψ_d]",
+            "NHSF + steady-turn feedforward", f"on the {radius:g} m circle at {speed:g} m/s "
+            f"(r = {rate:.4g} rad/s, rudder {math.degrees(delta_ss):.2f}°) the integral-free "
+            f"law alone holds the turn's rudder only with a {math.degrees(abs(heading)):.2f}° "
+            f"heading error, i.e. {offset:.2f} m of path offset at Ξ = {lookahead:g} m "
+            "(linear steady turn of the design model); [guidance] turn_feedforward = false "
+            "restores the paper's structure"),
+        Row("Path following: setup", "3-D circle depth error", "Fig. 15f",
+            "0 (start on the path's depth)", f"the paper's start {start_text} is at the path "
+            f"depth z_D = {depth:g} m, so the depth loop has nothing to correct; the shipped "
+            "path_helix scenario exercises it"),
+    ]  # fmt: skip
 
 
 def path_following(ctx: Context) -> list[Row]:
@@ -261,16 +362,7 @@ def path_following(ctx: Context) -> list[Row]:
     for (path, kind), record in results.items():
         ctx.save_run(f"path_{path}_{kind}", record)
     ctx.figures += path_experiments.plot_all(results, ctx.out_dir)
-    notes = [
-        Row("Path following: setup", "steering law on curved paths", "NHSF on [v, r, ψ−ψ_d]",
-            "NHSF + steady-turn feedforward", "the integral-free law alone keeps a ~1 m "
-            "offset on the spline and circle (a 5.7° heading error holds the turn's rudder); "
-            "[guidance] turn_feedforward = false restores the paper's structure"),
-        Row("Path following: setup", "3-D circle depth error", "Fig. 15f",
-            "0 (start on the path's depth)", "the paper's start (0, 0, 30) is at the path "
-            "depth z_D = 30 m, so the depth loop has nothing to correct; the shipped "
-            "path_helix scenario exercises it"),
-    ]  # fmt: skip
+    notes = _path_setup_rows(ctx)
     return notes + path_experiments.table4_rows(results)
 
 
