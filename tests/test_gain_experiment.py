@@ -89,7 +89,7 @@ def test_near_gamma_min_the_peak_signal_ratio_is_tight(vehicle, gamma_min):
     assert point.outcome == "completed" and not point.saturated
     assert 0.5 <= point.ratio_over_gamma_sq <= 1.0
     assert point.ratio_over_gamma_sq == pytest.approx(point.ratio / law.synthesis.gamma**2)
-    # a 200 s pulse through a loop with a ~3 s time constant: a few % under the sup
+    # a 150 s pulse through a loop with a ~3 s time constant: a few % under the sup
     linear = (norm / law.synthesis.gamma) ** 2
     assert 0.9 * linear < point.ratio_over_gamma_sq < linear
 

@@ -15,6 +15,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 DPI = 110
+#: Magnitudes below this are drawn as 0 (as :data:`auvsim.experiments.report.ZERO_BELOW`).
+ZERO_BELOW = 1e-12
 
 
 def _save(fig, path: str | Path) -> Path:
@@ -67,26 +69,33 @@ def frequency_response(omega_rad_s, responses: dict, sweep: dict, path) -> Path:
     mag.axhline(-3, color="grey", ls=":", lw=1)
     mag.axvline(0.1, color="r", ls=":", lw=1, label="0.1 rad/s (paper's requirement)")
     mag.set(ylabel="|ψ/ψ_d| [dB]", title="Closed-loop frequency response", ylim=(-40, 5))
-    ph.set(ylabel="phase [deg]", xlabel="ω [rad/s]")
+    ph.set(ylabel="phase [deg]", xlabel="ω [rad/s]", title="Phase of ψ/ψ_d")
     mag.legend(fontsize=8, loc="lower left")
     for a in (mag, ph):
         a.grid(alpha=0.3, which="both")
     return _save(fig, path)
 
 
-def noise_signals(signals: dict, path, sample_time_s: float, seconds: float = 60.0) -> Path:
-    """Fig. 11: noise signal and its normalised histogram (PDF), one row per signal."""
+def noise_signals_figure(signals: dict, sample_time_s: float, seconds: float = 60.0):
+    """Fig. 11 as a matplotlib Figure: signal and normalised histogram, one row per signal."""
     fig, ax = plt.subplots(len(signals), 2, figsize=(10, 3 * len(signals)), squeeze=False)
     for row, (label, samples) in enumerate(signals.items()):
         n = max(2, int(seconds / sample_time_s))
         t = np.arange(n) * sample_time_s
         ax[row, 0].step(t, samples[:n], where="post", lw=0.8)
-        ax[row, 0].set(title=f"{label}: signal", xlabel="t [s]")
+        ax[row, 0].set(title=f"{label}: signal (first {seconds:g} s)", xlabel="t [s]",
+                       ylabel=f"{label} [-]")  # fmt: skip
         ax[row, 1].hist(samples, bins=80, density=True, alpha=0.7)
-        ax[row, 1].set(title=f"{label}: normalised PDF")
+        ax[row, 1].set(title=f"{label}: normalised PDF", xlabel=f"{label} [-]",
+                       ylabel="probability density")  # fmt: skip
         for a in ax[row]:
             a.grid(alpha=0.3)
-    return _save(fig, path)
+    return fig
+
+
+def noise_signals(signals: dict, path, sample_time_s: float, seconds: float = 60.0) -> Path:
+    """Fig. 11: noise signal and its normalised histogram (PDF), one row per signal."""
+    return _save(noise_signals_figure(signals, sample_time_s, seconds), path)
 
 
 def robustness(records: dict, path) -> Path:
@@ -114,15 +123,28 @@ def path_following(records: dict, path, *, title: str, three_d: bool = False) ->
     three_d : bool
         Force the 3-D layout (also chosen when the path's depth varies).
     """
+    return _save(path_following_figure(records, title=title, three_d=three_d), path)
+
+
+def _numerically_zero_as_zero(values) -> np.ndarray:
+    """Round-off (|x| < 1e-12) drawn as the zero it is, not as autoscaled noise."""
+    values = np.asarray(values, dtype=float)
+    return np.where(np.abs(values) < ZERO_BELOW, 0.0, values)
+
+
+def path_following_figure(records: dict, *, title: str, three_d: bool = False):
+    """The Figure of :func:`path_following` (titled panels; no legend on the 3-D axis)."""
     any_rec = next(iter(records.values()))
     three_d = three_d or any(np.ptp(r["path_z_m"]) > 1e-9 for r in records.values())
     fig = plt.figure(figsize=(12, 9 if three_d else 8))
     if three_d:
         ax_path = fig.add_subplot(3, 2, 1, projection="3d")
         axes = [fig.add_subplot(3, 2, i) for i in range(2, 7)]
-        panels = [("rudder_rad", "rudder [deg]"), ("stern_rad", "stern plane [deg]"),
-                  ("x_error_m", "x_b/r [m]"), ("y_error_m", "y_b/r [m]"),
-                  ("z_error_m", "z - z_D [m]")]  # fmt: skip
+        panels = [("rudder_rad", "rudder [deg]", "rudder angle"),
+                  ("stern_rad", "stern plane [deg]", "stern plane angle"),
+                  ("x_error_m", "x_b/r [m]", "along-track error"),
+                  ("y_error_m", "y_b/r [m]", "cross-track error"),
+                  ("z_error_m", "z - z_D [m]", "depth error")]  # fmt: skip
         ax_path.plot(any_rec["path_y_m"], any_rec["path_x_m"], any_rec["path_z_m"], "k--",
                      label="desired")  # fmt: skip
         for label, rec in records.items():
@@ -132,8 +154,9 @@ def path_following(records: dict, path, *, title: str, three_d: bool = False) ->
     else:
         ax_path = fig.add_subplot(2, 2, 1)
         axes = [fig.add_subplot(2, 2, i) for i in range(2, 5)]
-        panels = [("rudder_rad", "rudder [deg]"), ("x_error_m", "x_b/r [m]"),
-                  ("y_error_m", "y_b/r [m]")]  # fmt: skip
+        panels = [("rudder_rad", "rudder [deg]", "rudder angle"),
+                  ("x_error_m", "x_b/r [m]", "along-track error"),
+                  ("y_error_m", "y_b/r [m]", "cross-track error")]  # fmt: skip
         ax_path.plot(any_rec["path_y_m"], any_rec["path_x_m"], "k--", label="desired")
         for label, rec in records.items():
             ax_path.plot(rec["east_m"], rec["north_m"], label=label)
@@ -141,16 +164,20 @@ def path_following(records: dict, path, *, title: str, three_d: bool = False) ->
         ax_path.set_aspect("equal", adjustable="datalim")
         ax_path.grid(alpha=0.3)
     ax_path.set_title(title)
-    ax_path.legend(fontsize="small")
-    for ax, (channel, ylabel) in zip(axes, panels, strict=True):
+    for ax, (channel, ylabel, panel_title) in zip(axes, panels, strict=True):
         for label, rec in records.items():
-            values = rec[channel]
+            values = _numerically_zero_as_zero(rec[channel])
             ax.plot(rec["t_s"], np.degrees(values) if channel.endswith("_rad") else values,
                     label=label)  # fmt: skip
-        ax.set(xlabel="t [s]", ylabel=ylabel)
+        ax.set(xlabel="t [s]", ylabel=ylabel, title=panel_title)
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize="small")
-    return _save(fig, path)
+    if three_d:  # a legend would hide part of the 3-D view: the path's lines go on panel 2
+        handles, labels = ax_path.get_legend_handles_labels()
+        axes[0].legend(handles, labels, fontsize="small")
+    else:
+        ax_path.legend(fontsize="small")
+        axes[0].legend(fontsize="small")
+    return fig
 
 
 def l2_gain(study, path) -> Path:

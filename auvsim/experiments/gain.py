@@ -60,9 +60,9 @@ __all__ = [
 AMPLITUDES_N = (10.0, 100.0, 300.0, 600.0, 1000.0, 2000.0)
 #: Length of the long signals (pulse, sinusoid, chirp) and of the zero tail after every
 #: signal, so the response's energy after the disturbance counts too [s].
-LONG_S = 200.0
+LONG_S = 150.0
 SHORT_PULSE_S = 5.0
-TAIL_S = 40.0
+TAIL_S = 30.0
 #: Chirp band [rad/s] (linear in frequency over LONG_S).
 CHIRP_BAND_RAD_S = (0.01, 1.0)
 
