@@ -132,12 +132,20 @@ def steering_sweep(ctx: Context) -> list[Row]:
         )
         section = f"Yaw steps, W_su = {wsu:g} (Fig. {6 + i})"
         holds = bool(np.all(valid <= 1.0))
+        p = analysis.steering_penalty(experiments.steering_error_state(record),
+                                      record["rudder_rad"], wsu)  # fmt: skip
+        p2, t = np.sum(p * p, axis=1), record["t_s"]
+        transient = np.zeros(t.shape, dtype=bool)
+        for t0, t1 in _step_transients(record, scenario):
+            transient |= (t >= t0) & (t < t1)
+        share = float(np.sum(p2[transient]) / np.sum(p2))
         rows += [
             Row(section, "max R_a(t) of eq. (32) over the run", "≤ 1 (γ² = 1)",
                 _fmt(valid.max()), ("holds" if holds else "EXCEEDS γ² = 1") + "; the paper's "
-                "figure: p of eq. (8) with this run's W_su, w = [w1, w2]; its numerator is "
-                "mostly the reference-step error, so it cannot test the L2 gain (see the L2 "
-                "gain section)"),
+                "figure: p of eq. (8) with this run's W_su, w = [w1, w2]; "
+                f"{100 * share:.1f} % of its numerator accrues in the step transients (each "
+                "step to its 2 % settling), so it does not test the L2 gain (see the L2 gain "
+                "section)"),
             Row(section, f"R_a of eq. (32) at {record['t_s'][-1]:g} s", "< 1",
                 _fmt(valid[-1]), ""),
             Row(section, "yaw MSE [rad²]", "—",
@@ -147,6 +155,21 @@ def steering_sweep(ctx: Context) -> list[Row]:
         ]  # fmt: skip
         rows += _step_rows(section, record, scenario)
     return rows
+
+
+def _step_transients(record: RunRecord, scenario) -> list[tuple[float, float]]:
+    """``[(step time, step time + 2 % settling time)]`` of each yaw step of the run [s]."""
+    out, t = [], record["t_s"]
+    period, start_deg = scenario.reference.switch_period_s, 0.0
+    for i, target_deg in enumerate(scenario.reference.yaw_deg):
+        seg = (t >= i * period) & (t < (i + 1) * period)
+        if not seg.any():
+            break
+        m = analysis.step_metrics(t[seg] - t[seg][0], np.degrees(record["yaw_rad"][seg]),
+                                  start_deg, target_deg)  # fmt: skip
+        out.append((i * period, i * period + min(m.settling_time_s, period)))
+        start_deg = target_deg
+    return out
 
 
 def _step_rows(section: str, record: RunRecord, scenario) -> list[Row]:
