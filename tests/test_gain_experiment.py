@@ -16,8 +16,8 @@ from scipy import signal
 from scipy.optimize import minimize_scalar
 
 from auvsim.experiments import gain as ge
-from auvsim.experiments import steering as experiments
 from auvsim.physics.vehicle import load_vehicle
+from auvsim.runs.controllers import synthesised
 
 
 @pytest.fixture(scope="module")
@@ -27,11 +27,11 @@ def vehicle():
 
 @pytest.fixture(scope="module")
 def gamma_min(vehicle):
-    return experiments.synthesised("steering", vehicle.params, order=1).synthesis.gamma_min
+    return synthesised("steering", vehicle.params, order=1).synthesis.gamma_min
 
 
 def _law(vehicle, order, gamma):
-    return experiments.synthesised("steering", vehicle.params, order=order, gamma=gamma)
+    return synthesised("steering", vehicle.params, order=order, gamma=gamma)
 
 
 def scipy_hinf(loop: ge.LinearLoop) -> tuple[float, float]:

@@ -8,11 +8,12 @@ import math
 import numpy as np
 import pytest
 
-from auvsim.physics.frames import wrap_angle
 from auvsim.physics.simulator import Simulator
+from auvsim.physics.trim import trim_thrust_n
 from auvsim.physics.vehicle import load_vehicle
-from auvsim.runs.loop import run_steering, trim_thrust_n
+from auvsim.runs.loop import run_steering
 from controllers import synthesis_cache
+from controllers.angles import wrap_angle
 from controllers.base import LinearStateFeedback
 from controllers.hinf_synthesis import SynthesisError
 from controllers.nhsf import NHSFController, diving_controller, steering_controller
@@ -110,6 +111,28 @@ def test_changed_model_or_setting_resynthesises(params, private_cache):
     assert steering_controller(params, order=3).synthesis.info["cache"] == "miss"
     assert steering_controller(params, gamma=0.5).synthesis.info["cache"] == "miss"
     assert len(list(private_cache.glob("nhsf_*.json"))) == 4
+
+
+def test_changed_synthesis_code_does_not_serve_the_old_cache_entry(
+    params, private_cache, tmp_path, monkeypatch
+):
+    first = steering_controller(params)
+    assert steering_controller(params).synthesis.info["cache"] == "hit"
+    # the same synthesis code with one line changed, in a temporary copy
+    copies = []
+    for source in synthesis_cache.SYNTHESIS_SOURCES:
+        copy = tmp_path / "src" / source.name
+        copy.parent.mkdir(exist_ok=True)
+        text = source.read_text(encoding="utf-8")
+        if source.name == "hinf_synthesis.py":
+            text += "\n# a changed line of the synthesis\n"
+        copy.write_text(text, encoding="utf-8")
+        copies.append(copy)
+    monkeypatch.setattr(synthesis_cache, "SYNTHESIS_SOURCES", tuple(copies))
+    again = steering_controller(params)
+    assert again.synthesis.info["cache"] == "miss"
+    assert again.synthesis.info["key"] != first.synthesis.info["key"]
+    assert len(list(private_cache.glob("nhsf_*.json"))) == 2
 
 
 @pytest.mark.parametrize("garbage", ["{not json", '{"key": "x", "result": {}}', "[]"])

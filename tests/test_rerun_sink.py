@@ -1,4 +1,4 @@
-"""Rerun sink: .rrd round trip against the run record, mesh triangulation, frames,
+"""Rerun sink: .rrd round trip against the run record, geom shapes, frames,
 unreachable viewers, loopback serving, a real browser, and a printed overhead benchmark.
 
 Independent references used here: Fossen's ZYX rotation matrix (eq. 2.18, written out
@@ -25,9 +25,10 @@ import pytest
 import rerun as rr
 from rerun.chunk import RrdReader
 
-from telemetry import meshes, rerun_viewer
 from telemetry import rerun_sink as rs
-from telemetry.record import Recorder, RunRecord
+from telemetry import rerun_viewer
+from telemetry.record import Recorder, RunRecord, attitude
+from tests.oracles import fossen_rotation, quat_xyzw_to_matrix
 
 STATE_CHANNELS = [
     "north_m", "east_m", "down_m", "roll_rad", "pitch_rad", "yaw_rad",
@@ -108,32 +109,6 @@ def synthetic_record(n=120, dt=0.1, extra=True) -> RunRecord:
     return RunRecord(ch, {"scenario": "synthetic"})
 
 
-def fossen_rotation(roll, pitch, yaw):
-    """Fossen (2011) eq. 2.18, body -> NED, written out independently of the sink."""
-    cf, sf, ct, st, cp, sp = (
-        math.cos(roll), math.sin(roll), math.cos(pitch),
-        math.sin(pitch), math.cos(yaw), math.sin(yaw),
-    )  # fmt: skip
-    return np.array(
-        [
-            [cp * ct, -sp * cf + cp * st * sf, sp * sf + cp * cf * st],
-            [sp * ct, cp * cf + sf * st * sp, -cp * sf + st * sp * cf],
-            [-st, ct * sf, ct * cf],
-        ]
-    )
-
-
-def quat_xyzw_to_matrix(q):
-    x, y, z, w = q / np.linalg.norm(q)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
 @pytest.fixture(scope="module")
 def infante_geoms():
     from auvsim.physics.vehicle import load_vehicle
@@ -142,73 +117,34 @@ def infante_geoms():
     return body_geoms(load_vehicle().model)
 
 
-# ============================================================================ meshes
-def assert_closed_outward(mesh: meshes.TriangleMesh):
-    """Every edge shared by exactly two triangles with opposite direction (a closed,
-    consistently oriented 2-manifold after welding coincident vertices), and outward."""
-    key = np.round(mesh.vertices, 9)
-    _, weld = np.unique(key, axis=0, return_inverse=True)
-    tris = weld.reshape(-1)[mesh.triangles]
-    assert np.all(tris[:, 0] != tris[:, 1]) and np.all(tris[:, 1] != tris[:, 2])
-    directed = {}
-    for a, b, c in tris:
-        for e in ((a, b), (b, c), (c, a)):
-            directed[e] = directed.get(e, 0) + 1
-    assert all(count == 1 for count in directed.values()), "an edge is used twice one way"
-    assert all((b, a) in directed for a, b in directed), "an open edge (hole in the surface)"
-    v = mesh.vertices[mesh.triangles]
-    volume = np.einsum("ij,ij->i", v[:, 0], np.cross(v[:, 1], v[:, 2])).sum() / 6
-    assert volume > 0, "triangles wound inward"
-    np.testing.assert_allclose(np.linalg.norm(mesh.normals, axis=1), 1.0, atol=1e-12)
-    assert np.all(np.einsum("ij,ij->i", mesh.normals, mesh.vertices) > 0), "normal points in"
-    return volume
+# ============================================================================ shapes
+def _component(archetype, name):
+    return getattr(archetype, name).as_arrow_array().to_pylist()
 
 
-def test_box_mesh_closed_exact_volume_and_bounds():
-    half = (0.18, 0.015, 0.25)  # rudder_port in model/infante.xml
-    mesh = meshes.box_mesh(half)
-    assert mesh.vertices.shape == (24, 3) and mesh.triangles.shape == (12, 3)
-    volume = assert_closed_outward(mesh)
-    np.testing.assert_allclose(volume, 8 * np.prod(half), rtol=1e-12)
-    np.testing.assert_allclose(mesh.vertices.max(0), half)
-    np.testing.assert_allclose(mesh.vertices.min(0), -np.array(half))
+def test_geom_shapes_carry_mujoco_sizes():
+    # MuJoCo sizes: ellipsoid semi-axes, box half extents, cylinder (radius, half length)
+    ellipsoid = rs.geom_shape(
+        {"type": "ellipsoid", "size": (2.25, 0.55, 0.3), "rgba": (1, 0, 0, 1)}
+    )
+    assert isinstance(ellipsoid, rr.Ellipsoids3D)
+    np.testing.assert_allclose(_component(ellipsoid, "half_sizes"), [[2.25, 0.55, 0.3]])
+    sphere = rs.geom_shape({"type": "sphere", "size": (0.4,)})
+    np.testing.assert_allclose(_component(sphere, "half_sizes"), [[0.4, 0.4, 0.4]])
+    box = rs.geom_shape({"type": "box", "size": (0.18, 0.015, 0.25)})
+    assert isinstance(box, rr.Boxes3D)
+    np.testing.assert_allclose(_component(box, "half_sizes"), [[0.18, 0.015, 0.25]])
+    cylinder = rs.geom_shape({"type": "cylinder", "size": (0.09, 0.12)})
+    assert isinstance(cylinder, rr.Cylinders3D)
+    np.testing.assert_allclose(_component(cylinder, "lengths"), [0.24])
+    np.testing.assert_allclose(_component(cylinder, "radii"), [0.09])
 
 
-def test_cylinder_mesh_closed_prism_volume_and_bounds():
-    r, h, n = 0.09, 0.12, 32  # thruster in model/infante.xml
-    mesh = meshes.cylinder_mesh(r, h, segments=n)
-    assert len(mesh.vertices) == 4 * n + 2 and len(mesh.triangles) == 4 * n
-    volume = assert_closed_outward(mesh)
-    # An inscribed regular n-gon prism: area n/2 r^2 sin(2 pi / n), height 2h.
-    np.testing.assert_allclose(volume, n / 2 * r**2 * math.sin(2 * math.pi / n) * 2 * h)
-    np.testing.assert_allclose(mesh.vertices.max(0), [r, r, h], atol=1e-15)
-    np.testing.assert_allclose(mesh.vertices.min(0), [-r, -r, -h], atol=1e-15)
-
-
-@pytest.mark.parametrize("segments, rings", [(32, 16), (8, 4), (4, 2)])
-def test_ellipsoid_mesh_closed_counts_bounds_and_volume(segments, rings):
-    axes = np.array([2.25, 0.55, 0.30])  # hull semi-axes, model/infante.xml
-    mesh = meshes.ellipsoid_mesh(axes, segments=segments, rings=rings)
-    assert len(mesh.vertices) == 2 + (rings - 1) * segments
-    assert len(mesh.triangles) == 2 * segments * (rings - 1)
-    volume = assert_closed_outward(mesh)
-    np.testing.assert_allclose(mesh.vertices.max(0), axes, rtol=1e-12)
-    np.testing.assert_allclose(mesh.vertices.min(0), -axes, rtol=1e-12)
-    # Every vertex lies on the ellipsoid; the inscribed polyhedron has less volume.
-    np.testing.assert_allclose(((mesh.vertices / axes) ** 2).sum(1), 1.0, atol=1e-12)
-    exact = 4 / 3 * math.pi * axes.prod()
-    assert volume < exact
-    if segments == 32:
-        assert volume > 0.97 * exact
-
-
-def test_mesh_bad_input_names_the_field():
-    with pytest.raises(ValueError, match="ellipsoid size"):
-        meshes.ellipsoid_mesh([1.0, -1.0, 1.0])
-    with pytest.raises(ValueError, match="segments"):
-        meshes.ellipsoid_mesh([1.0, 1.0, 1.0], segments=6)
+def test_geom_shape_bad_input_names_the_field():
+    with pytest.raises(ValueError, match=r"'hull': ellipsoid size = \[1.0, -1.0, 1.0\]"):
+        rs.geom_shape({"name": "hull", "type": "ellipsoid", "size": (1.0, -1.0, 1.0)})
     with pytest.raises(ValueError, match="type = 'capsule'"):
-        meshes.geom_mesh({"name": "x", "type": "capsule", "size": (1, 1, 0)})
+        rs.geom_shape({"name": "x", "type": "capsule", "size": (1, 1, 0)})
 
 
 # ============================================================================ geoms
@@ -228,15 +164,17 @@ def test_visual_geometry_reads_the_infante_geoms(infante_geoms):
     # The thruster cylinder is turned (euler 0 pi/2 0) so its axis is body x.
     thr = by_name["thruster_port"]
     assert thr["type"] == "cylinder"
-    rot = quat_xyzw_to_matrix(rs.quat_wxyz_to_xyzw(thr["quat"]))
-    body_vertices = meshes.geom_mesh(thr).vertices @ rot.T
-    np.testing.assert_allclose(np.abs(body_vertices).max(0), [0.12, 0.09, 0.09], atol=1e-6)
+    rot = quat_xyzw_to_matrix(np.roll(np.asarray(thr["quat"], dtype=float), -1))
+    radius, half_length = thr["size"][:2]
+    assert (radius, half_length) == pytest.approx((0.09, 0.12))
+    np.testing.assert_allclose(np.abs(rot @ [0.0, 0.0, 1.0]), [1.0, 0.0, 0.0], atol=1e-6)
 
 
 # ============================================================================ frames
 @pytest.mark.parametrize("euler", [(0.0, 0.0, 0.0), (0.3, -0.2, 2.5), (-1.0, 1.2, -3.0)])
-def test_euler_quaternion_is_fossen_rotation(euler):
-    q = rs.euler_zyx_to_quat_xyzw(*euler)
+def test_row_attitude_is_fossen_rotation(euler):
+    row = dict(zip(("roll_rad", "pitch_rad", "yaw_rad"), euler, strict=True))
+    q = attitude(row).as_quat()  # scalar last, as rerun takes it
     np.testing.assert_allclose(quat_xyzw_to_matrix(q), fossen_rotation(*euler), atol=1e-12)
 
 
@@ -244,8 +182,8 @@ def test_fin_hinge_signs_follow_the_model():
     """model/infante.xml: positive rudder -> positive sway force (trailing edge to port,
     -y); positive stern plane -> downward force at the stern (trailing edge up, -z)."""
     trailing_edge = np.array([-0.18, 0.0, 0.0])  # fin geom frame, half chord aft
-    rudder = quat_xyzw_to_matrix(rs.fin_quaternion_xyzw("rudder", (1, 0, 0, 0), 0.3))
-    stern = quat_xyzw_to_matrix(rs.fin_quaternion_xyzw("stern_plane", (1, 0, 0, 0), 0.3))
+    rudder = quat_xyzw_to_matrix(rs.fin_orientation_xyzw("rudder", (1, 0, 0, 0), 0.3))
+    stern = quat_xyzw_to_matrix(rs.fin_orientation_xyzw("stern_plane", (1, 0, 0, 0), 0.3))
     np.testing.assert_allclose(rudder @ trailing_edge, [-0.18 * math.cos(0.3),
                                                         -0.18 * math.sin(0.3), 0.0])  # fmt: skip
     np.testing.assert_allclose(stern @ trailing_edge, [-0.18 * math.cos(0.3), 0.0,
@@ -292,20 +230,21 @@ def check_rrd_matches_record(path, record, geoms):
     assert trail.shape == (n, 2, 3)
     np.testing.assert_array_equal(trail[1:, 0], pos[:-1].astype(np.float32))
     np.testing.assert_array_equal(trail[:, 1], pos.astype(np.float32))
-    # The hull mesh and the fins.
+    # The hull, fins and thrusters as rerun shapes of the MuJoCo sizes.
+    shape_keys = {"ellipsoid": "Ellipsoids3D:half_sizes", "box": "Boxes3D:half_sizes",
+                  "cylinder": "Cylinders3D:radii"}  # fmt: skip
     for geom in geoms:
         entry = data[f"/world/vehicle/{geom['name']}"]
-        mesh = meshes.geom_mesh(geom)
-        np.testing.assert_array_equal(
-            np.array(entry["static"]["Mesh3D:vertex_positions"]), mesh.vertices.astype(np.float32)
-        )
+        stored = np.array(entry["static"][shape_keys[geom["type"]]]).reshape(-1)
+        expected = geom["size"][:1] if geom["type"] == "cylinder" else geom["size"][:3]
+        np.testing.assert_allclose(stored, expected, rtol=1e-6)
         if geom["fin"] is None:
             assert not entry["rows"]
             continue
         assert len(entry["rows"]) == n
         angle = record[rs.FIN_CHANNELS[geom["fin"]]]
         quats = np.array([r[0] for r in column(entry, "Transform3D:quaternion")])
-        expected = rs.fin_quaternion_xyzw(geom["fin"], geom["quat"], angle)
+        expected = rs.fin_orientation_xyzw(geom["fin"], geom["quat"], angle)
         np.testing.assert_allclose(quats, expected, atol=1e-7)
     return data
 
@@ -320,7 +259,7 @@ def test_rrd_round_trip_of_a_synthetic_record(tmp_path, infante_geoms):
     assert len(reader.blueprints()) == 1, "the default blueprint is stored in the file"
     data = check_rrd_matches_record(path, record, infante_geoms)
     hull = data["/world/vehicle/hull"]["static"]
-    assert hull["Mesh3D:albedo_factor"] == [rr.components.AlbedoFactor(
+    assert hull["Ellipsoids3D:colors"] == [rr.components.Color(
         [round(255 * c) for c in (*HULL_RGB, 1.0)]).as_arrow_array().to_pylist()[0]]  # fmt: skip
     # Path following: desired path (static, from path_*), moving target, derived errors.
     path_pts = np.column_stack([record[c] for c in rs.PATH])

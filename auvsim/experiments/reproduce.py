@@ -21,7 +21,9 @@ from auvsim.experiments import steering as experiments
 from auvsim.experiments.report import Row, fmt_number, write_report
 from auvsim.physics.linearize import straight_flight
 from auvsim.physics.vehicle import Vehicle, load_vehicle
-from auvsim.scenarios.steering import NoiseConfig, load_scenario
+from auvsim.runs.controllers import synthesised
+from auvsim.runs.scenario_run import run_scenario
+from auvsim.scenarios.scenario import NoiseConfig, load_scenario
 from telemetry.record import RunRecord
 
 #: Paper §4, W_su = 1, gamma = 1 (DESIGN.md §4): Θ_s, eqs. (29a), (29b), (31a) and w1[2].
@@ -86,7 +88,7 @@ def _fmt(x: float) -> str:
 
 def synthesis(ctx: Context) -> list[Row]:
     """Θ_s and the first- and second-order terms of u and w1 against the paper (§4)."""
-    law = experiments.synthesised("steering", ctx.vehicle.params, order=2, wsu=1.0, gamma=1.0)
+    law = synthesised("steering", ctx.vehicle.params, order=2, wsu=1.0, gamma=1.0)
     syn = law.synthesis
     rows = []
     theta = np.asarray(syn.theta)
@@ -121,7 +123,7 @@ def steering_sweep(ctx: Context) -> list[Row]:
     rows = []
     for i, (wsu, name) in enumerate(WSU_SCENARIOS.items()):
         scenario = load_scenario(name)
-        record = experiments.run_scenario(scenario, vehicle=ctx.vehicle)
+        record = run_scenario(scenario, vehicle=ctx.vehicle)
         ctx.save_run(name, record)
         ratio = experiments.attenuation(record, wsu)
         valid = ratio[np.isfinite(ratio)]
@@ -203,7 +205,7 @@ def frequency_response(ctx: Context) -> list[Row]:
     omega = np.geomspace(1e-3, 3.0, 300)
     responses, rows = {}, []
     for wsu in WSU_SCENARIOS:
-        law = experiments.synthesised("steering", ctx.vehicle.params, order=1, wsu=wsu)
+        law = synthesised("steering", ctx.vehicle.params, order=1, wsu=wsu)
         gain = law.synthesis.linear_gain
         bw = analysis.bandwidth_rad_s(a3, b3, gain)
         responses[f"W_su = {wsu:g}"] = analysis.closed_loop_yaw_response(a3, b3, gain, omega)
@@ -213,7 +215,7 @@ def frequency_response(ctx: Context) -> list[Row]:
                 "meets" if bw <= 0.1 else "above 0.1 rad/s: the claim does not hold here")
         )  # fmt: skip
     # sine sweep, W_su = 1, second-order law, no noise, against the linear loop with servo
-    law = experiments.synthesised("steering", ctx.vehicle.params, order=2, wsu=1.0)
+    law = synthesised("steering", ctx.vehicle.params, order=2, wsu=1.0)
     gains, phases = [], []
     for w in SWEEP_OMEGAS_RAD_S:
         g, p = experiments.sine_sweep_point(law, ctx.vehicle, w, math.radians(SWEEP_AMPLITUDE_DEG))
@@ -272,8 +274,8 @@ def robustness(ctx: Context) -> list[Row]:
     servo_tau = rudder_servo_tau_s(Simulator(ctx.vehicle))
     for label, (name, paper_mse, paper_rudder_deg) in ROBUST_CASES.items():
         scenario = load_scenario(name)
-        record = experiments.run_scenario(scenario, vehicle=ctx.vehicle)
-        quiet_record = experiments.run_scenario(_quiet(scenario), vehicle=ctx.vehicle)
+        record = run_scenario(scenario, vehicle=ctx.vehicle)
+        quiet_record = run_scenario(_quiet(scenario), vehicle=ctx.vehicle)
         ctx.save_run(name, record)
         records[label] = record
         dist = scenario.disturbance
@@ -290,8 +292,10 @@ def robustness(ctx: Context) -> list[Row]:
         _, p99_steady = analysis.rudder_amplitude(record["rudder_rad"][steady])
         fin = analysis.rudder_sweep(t, record["rudder_rad"], windows)
         cmd = analysis.rudder_sweep(t, record["rudder_cmd_rad"], windows)
-        k3 = abs(float(np.asarray(experiments.steering_controller(
-            scenario.controller, ctx.vehicle, scenario.run.speed_m_s).synthesis.linear_gain)[2]))
+        c = scenario.controller
+        law = synthesised("steering", ctx.vehicle.params, speed_m_s=scenario.run.speed_m_s,
+                          order=c.order, wsu=c.wsu, gamma=c.gamma)  # fmt: skip
+        k3 = abs(float(np.asarray(law.synthesis.linear_gain)[2]))
         sigma_w2 = math.sqrt(dist.measurement.variance)
         from_w2 = k3 * dist.c_s3 * sigma_w2
         through_servo = analysis.held_noise_through_lag(dist.sample_time_s, servo_tau)
@@ -344,13 +348,11 @@ def robustness(ctx: Context) -> list[Row]:
 def _path_setup_rows(ctx: Context) -> list[Row]:
     """The setup notes of §5.2, every number from the circle scenario or the model."""
     from auvsim.runs.controllers import turn_feedforward
-    from auvsim.scenarios.path import load_path_scenario
-
-    circle = load_path_scenario("path_circle")
+    circle = load_scenario("path_circle")
     speed, radius = circle.run.speed_m_s, float(circle.path_spec["radius_m"])
     lookahead = circle.guidance.lookahead_m
     c = circle.controller
-    law = experiments.synthesised("steering", ctx.vehicle.params, speed_m_s=speed,
+    law = synthesised("steering", ctx.vehicle.params, speed_m_s=speed,
                                   order=c.order, wsu=c.wsu, gamma=c.gamma)  # fmt: skip
     k = np.asarray(law.synthesis.linear_gain, dtype=float)
     ff = turn_feedforward(ctx.vehicle.params, speed)
@@ -395,7 +397,7 @@ def l2_gain(ctx: Context) -> list[Row]:
 
     from auvsim.experiments import gain
 
-    design = partial(experiments.synthesised, "steering", ctx.vehicle.params, wsu=1.0)
+    design = partial(synthesised, "steering", ctx.vehicle.params, wsu=1.0)
     result = gain.study(ctx.vehicle, synthesised=design)
     ctx.figures.append(figures.l2_gain(result, ctx.out_dir / "fig_l2_gain.png"))
     return gain.report_rows(result)
