@@ -264,8 +264,11 @@ def table4_rows(results: dict, labels: dict | None = None) -> list[Row]:
         for claim, key, lower, other, windowed in PAPER_CLAIMS[name]:
             if not {lower, other} <= set(recs):
                 continue
-            sense = ("" if key == "convergence_time_s" else
-                     ", the paper's Table 4 sense: its sentence is about this window")
+            sense = (
+                ""
+                if key == "convergence_time_s"
+                else ", the paper's Table 4 sense: its sentence is about this window"
+            )
             windows = [("whole run", whole, f"0–{end:.1f} s{sense}")]  # fmt: skip
             if windowed:
                 windows.append(("after convergence", after, "" if start is None else

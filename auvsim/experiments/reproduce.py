@@ -348,6 +348,7 @@ def robustness(ctx: Context) -> list[Row]:
 def _path_setup_rows(ctx: Context) -> list[Row]:
     """The setup notes of §5.2, every number from the circle scenario or the model."""
     from auvsim.runs.controllers import turn_feedforward
+
     circle = load_scenario("path_circle")
     speed, radius = circle.run.speed_m_s, float(circle.path_spec["radius_m"])
     lookahead = circle.guidance.lookahead_m
