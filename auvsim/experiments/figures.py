@@ -194,16 +194,17 @@ def l2_gain(study, path) -> Path:
                 line = [p for p in pts if p.order == order and p.signal == sig]
                 if not line:
                     continue
-                amp = np.array([p.amplitude_n for p in line])
+                amp = np.abs([p.amplitude_n for p in line])
                 ratio = np.array([p.ratio_over_gamma_sq for p in line])
-                (h,) = ax.loglog(amp, ratio, marker=markers.get(line[0].kind, "o"), lw=1,
+                marker = "v" if line[0].amplitude_n < 0 else markers.get(line[0].kind, "o")
+                (h,) = ax.loglog(amp, ratio, marker=marker, lw=1,
                                  label=f"order {order}, {sig}")  # fmt: skip
                 sat = np.array([p.saturated for p in line])
                 ax.loglog(amp[sat], ratio[sat], ls="none", marker="o", ms=11, mfc="none",
                           color=h.get_color())  # fmt: skip
         ax.axhline(1.0, color="r", ls="--", lw=1, label="γ² (eq. 14)")
         label = "γ = 1 (paper)" if gamma == 1.0 else f"γ = {gamma / study.gamma_min:g} γ_min"
-        ax.set(title=f"L2 gain, {label}", xlabel="amplitude of w1 [N]",
+        ax.set(title=f"L2 gain, {label}", xlabel="|amplitude| of w1 [N]",
                ylabel="∫‖p‖² dt / ∫‖w‖² dt ÷ γ²")  # fmt: skip
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)

@@ -173,7 +173,9 @@ class Disturbance:
 
 
 def disturbance_signals(omega_peak_rad_s: float, amplitude_n: float) -> list[Disturbance]:
-    """The three signals of the experiment at one amplitude [N].
+    """The signals of the experiment at one amplitude [N]: the peak-frequency signal, the
+    same with the opposite sign (the nonlinear loop is not odd: the paper's v|v| = v²
+    makes the even terms of u[2] act one way), a chirp and a short pulse.
 
     The peak-frequency signal is a long constant pulse when the peak is at 0 rad/s (below
     1e-6 rad/s), else a sinusoid of at least 20 periods.
@@ -186,8 +188,11 @@ def disturbance_signals(omega_peak_rad_s: float, amplitude_n: float) -> list[Dis
         peak = Disturbance(f"sinusoid at the peak {omega_peak_rad_s:.3g} rad/s", "peak",
                            amplitude_n, length, omega_peak_rad_s)  # fmt: skip
     w0, w1 = CHIRP_BAND_RAD_S
+    negative = Disturbance(f"{peak.name}, negative", peak.kind, -amplitude_n,
+                           peak.duration_s, peak.omega_rad_s)  # fmt: skip
     return [
         peak,
+        negative,
         Disturbance(f"chirp {w0:g}–{w1:g} rad/s, {LONG_S:g} s", "chirp", amplitude_n, LONG_S),
         Disturbance(f"pulse {SHORT_PULSE_S:g} s", "pulse", amplitude_n, SHORT_PULSE_S),
     ]
@@ -266,9 +271,9 @@ def gain_point(controller, disturbance: Disturbance, vehicle, *, wsu: float = 1.
 
 
 def first_exceedance(points) -> GainPoint | None:
-    """The smallest-amplitude point whose ratio exceeds γ² (``None`` if none does)."""
+    """The point of smallest |amplitude| whose ratio exceeds γ² (``None`` if none does)."""
     over = [p for p in points if p.ratio_over_gamma_sq > 1.0]
-    return min(over, key=lambda p: p.amplitude_n) if over else None
+    return min(over, key=lambda p: abs(p.amplitude_n)) if over else None
 
 
 # ---------------------------------------------------------------------------------------
