@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 from scipy import linalg
 from scipy.integrate import solve_ivp
@@ -310,9 +311,13 @@ def _result(syn, x0, v0, v_end, supply, max_fin_deg, outcome) -> DissipationResu
     )  # fmt: skip
 
 
+def _rudder_actuator(sim: Simulator) -> int:
+    return mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_ACTUATOR, "rudder")
+
+
 def rudder_servo_tau_s(sim: Simulator) -> float:
     """Time constant of the rudder servo (first-order filter ``dynprm[0]``) [s]."""
-    return float(sim.model.actuator_dynprm[sim._ctrl_id[0], 0])
+    return float(sim.model.actuator_dynprm[_rudder_actuator(sim), 0])
 
 
 def dissipation(
@@ -334,7 +339,7 @@ def dissipation(
     syn = controller.synthesis
     sim = Simulator(vehicle)
     if servo_tau_s is not None:
-        sim.model.actuator_dynprm[sim._ctrl_id[0], 0] = float(servo_tau_s)
+        sim.model.actuator_dynprm[_rudder_actuator(sim), 0] = float(servo_tau_s)
     yaw_desired = -float(yaw_error0_rad)
 
     def worst_case(t_s: float) -> float:
