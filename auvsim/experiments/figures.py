@@ -183,7 +183,7 @@ def path_following_figure(records: dict, *, title: str, three_d: bool = False):
 def l2_gain(study, path) -> Path:
     """L2-gain experiment: ∫‖p‖²/∫‖w‖² ÷ γ² against the amplitude of w1, one panel per
     design (γ = 1; γ near γ_min), a line per order and signal; hollow markers: fins
-    saturated; the bound (1) dashed."""
+    saturated; the bound (1) dashed. Colour: the order; marker: the signal."""
     gammas = study.gammas
     fig, axes = plt.subplots(1, len(gammas), figsize=(6.5 * len(gammas), 6.5), squeeze=False)
     markers = {"peak": "o", "chirp": "s", "pulse": "^"}
@@ -197,7 +197,7 @@ def l2_gain(study, path) -> Path:
                 amp = np.abs([p.amplitude_n for p in line])
                 ratio = np.array([p.ratio_over_gamma_sq for p in line])
                 marker = "v" if line[0].amplitude_n < 0 else markers.get(line[0].kind, "o")
-                (h,) = ax.loglog(amp, ratio, marker=marker, lw=1,
+                (h,) = ax.loglog(amp, ratio, marker=marker, lw=1, color=f"C{order - 1}",
                                  label=f"order {order}, {sig}")  # fmt: skip
                 sat = np.array([p.saturated for p in line])
                 ax.loglog(amp[sat], ratio[sat], ls="none", marker="o", ms=11, mfc="none",
