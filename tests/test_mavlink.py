@@ -543,7 +543,7 @@ def test_start_options_and_pacer():
     assert pacer.wait(13.0) == 0.0
     assert pacer.wait(14.0) == pytest.approx(0.25)  # paced at 4x from where it is
     assert Pacer(None).wait(100.0) == 0.0
-    with pytest.raises(ValueError, match="max speed factor"):
+    with pytest.raises(ValueError, match="speed factor"):
         Pacer(0.0)
 
 

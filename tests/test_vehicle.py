@@ -459,7 +459,7 @@ def test_vehicle_command_bad_options_are_one_line_errors(argv, message, tmp_path
 
 def test_run_with_mavlink_is_paced_in_real_time_unless_no_pacing(tmp_path, monkeypatch):
     from auvsim.cli.main import main
-    from auvsim.runs import vehicle as live
+    from auvsim.runs import pacing
 
     now, pacers = [0.0], []
 
@@ -469,24 +469,24 @@ def test_run_with_mavlink_is_paced_in_real_time_unless_no_pacing(tmp_path, monke
         pacers.append(pacer)
         return pacer
 
-    real = live.RealTimePacer
-    monkeypatch.setattr(live, "RealTimePacer", fake_pacer)
+    real = pacing.Pacer
+    monkeypatch.setattr(pacing, "Pacer", fake_pacer)
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as gcs:
         gcs.bind(("127.0.0.1", 0))
         url = f"udpout:127.0.0.1:{gcs.getsockname()[1]}"
         base = ["run", "steering", "--duration", "20", "--out", str(tmp_path), "--mavlink", url]
         assert main(base) == 0
-        assert len(pacers) == 1 and pacers[0].speed_factor == 1.0
+        assert len(pacers) == 1 and pacers[0].factor == 1.0
         assert now[0] == pytest.approx(20.0, abs=1e-6)  # 20 s simulated = 20 s of wall clock
         assert main([*base, "--no-pacing"]) == 0
     assert len(pacers) == 1
 
 
 def test_real_time_pacer_keeps_simulated_time_at_k_times_the_clock():
-    from auvsim.runs.vehicle import RealTimePacer
+    from auvsim.runs.pacing import Pacer
 
     now = [100.0]
-    pacer = RealTimePacer(4.0, clock=lambda: now[0], sleep=lambda s: now.__setitem__(0, now[0] + s))
+    pacer = Pacer(4.0, clock=lambda: now[0], sleep=lambda s: now.__setitem__(0, now[0] + s))
     for k in range(41):
         now[0] += 0.001  # computing one step costs 1 ms of wall time
         pacer(0.1 * k)

@@ -116,9 +116,9 @@ def _run(args) -> int:
         if args.mavlink:
             observers.append(stack.enter_context(_mavlink_sink(args.mavlink)).log_row)
             if not args.no_pacing:  # a ground station follows a run in real time
-                from auvsim.runs.vehicle import RealTimePacer
+                from auvsim.runs.pacing import Pacer
 
-                observers.append(RealTimePacer(1.0))
+                observers.append(Pacer(1.0))
         record = None
         try:
             record = run_scenario(

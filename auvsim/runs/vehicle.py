@@ -47,6 +47,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from auvsim.errors import ConfigError
 from auvsim.physics.simulator import Simulator
 from auvsim.physics.trim import trim_thrust_n
+from auvsim.runs.pacing import Pacer
 from auvsim.runs.record import STATE_CHANNELS, RecordedRun, state_row
 from controllers.angles import wrap_angle
 from controllers.guidance import PathFollower
@@ -473,41 +474,6 @@ class SimulatedVehicle:
         return t_s, row
 
 
-class RealTimePacer:
-    """Keeps simulated time at ``speed_factor`` x the wall clock by sleeping.
-
-    Call it with each row's simulated time (a run observer: ``pacer(t_s, row)``); the first
-    call starts the clock; simulated time going backwards (a new run) restarts it. A step
-    that took longer than its share of wall time is caught up by not sleeping until the
-    run is back on schedule.
-    """
-
-    def __init__(
-        self,
-        speed_factor: float = 1.0,
-        clock: Callable[[], float] | None = None,
-        sleep: Callable[[float], object] | None = None,
-    ):
-        if not (math.isfinite(speed_factor) and speed_factor > 0):
-            raise ConfigError(f"speed_factor = {speed_factor!r}: expected a finite value > 0")
-        self.speed_factor = float(speed_factor)
-        self.clock, self.sleep = clock or time.monotonic, sleep or time.sleep
-        self._origin: tuple[float, float] | None = None  # (wall, sim) at the first call
-        self._last_t_s = -math.inf
-
-    def __call__(self, t_s: float, row=None) -> None:
-        now = self.clock()
-        restart = t_s < self._last_t_s
-        self._last_t_s = float(t_s)
-        if self._origin is None or restart:
-            self._origin = (now, float(t_s))
-            return
-        wall0, sim0 = self._origin
-        wait = wall0 + (t_s - sim0) / self.speed_factor - now
-        if wait > 0:
-            self.sleep(wait)
-
-
 def run_vehicle(
     vehicle: SimulatedVehicle,
     endpoint,
@@ -527,7 +493,7 @@ def run_vehicle(
     Returns the :class:`telemetry.record.RunRecord` (also saved to ``record_path``), whose
     metadata holds the mission events and the endpoint's counters.
     """
-    pacer = RealTimePacer(speed_factor, clock, sleep)
+    pacer = Pacer(speed_factor, clock or time.monotonic, sleep or time.sleep)
     names = VEHICLE_CHANNELS
     run = RecordedRun(names, {"kind": "vehicle", "speed_factor": speed_factor,
                               "origin": list(vehicle.origin), "stopped": "signal",
