@@ -29,6 +29,7 @@ from scipy.stats import t as student_t
 
 from auvsim.errors import ConfigError, SimulationDiverged
 from auvsim.experiments import analysis
+from auvsim.experiments.dask_engine import dask_client
 from auvsim.scenarios.scenario import Scenario
 
 ENGINES = ("serial", "process", "dask")
@@ -175,37 +176,12 @@ def run_campaign(
 
 
 def _dask_map(scenario, seeds, model, workers, address, progress, timeout_s) -> list[dict]:
-    try:
-        from distributed import Client, LocalCluster, as_completed
-    except ImportError as exc:
-        raise ConfigError(
-            "campaign engine 'dask' needs Dask distributed: pip install -e '.[distributed]'"
-        ) from exc
-    cluster = None
-    try:
-        if address is None:
-            cluster = LocalCluster(
-                n_workers=workers, threads_per_worker=1, processes=True,
-                host="127.0.0.1", dashboard_address=None,
-            )  # fmt: skip
-            client = Client(cluster)
-        else:
-            client = Client(address, timeout=f"{timeout_s}s")
-    except (OSError, TimeoutError) as exc:
-        if cluster is not None:
-            cluster.close()
-        raise ConfigError(
-            f"campaign address = {address!r}: no Dask scheduler answered ({exc}); start one "
-            "with `dask scheduler` and workers with `dask worker ADDRESS`"
-        ) from exc
-    try:
+    from distributed import as_completed
+
+    with dask_client(workers, address, timeout_s) as client:
         futures = client.map(run_one, [scenario] * len(seeds), seeds, [model] * len(seeds),
                              pure=False)  # fmt: skip
         for i, _ in enumerate(as_completed(futures)):
             if progress:
                 progress(i + 1, len(seeds))
         return client.gather(futures)
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()

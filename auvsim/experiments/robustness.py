@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from auvsim.errors import ConfigError
+from auvsim.experiments.dask_engine import dask_client
 from auvsim.runs.fleet import METRICS, VehicleSetup, run_fleet
 from auvsim.scenarios.campaign import (
     CampaignSpec,
@@ -286,42 +287,17 @@ def run_robustness(
 
 
 def _dask_chunks(args, todo, model, workers, address, finished, timeout_s) -> None:
-    try:
-        from distributed import Client, LocalCluster, as_completed
-    except ImportError as exc:
-        raise ConfigError(
-            "campaign engine 'dask' needs Dask distributed: pip install -e '.[distributed]'"
-        ) from exc
-    cluster = None
-    try:
-        if address is None:
-            cluster = LocalCluster(
-                n_workers=workers, threads_per_worker=1, processes=True,
-                host="127.0.0.1", dashboard_address=None,
-            )  # fmt: skip
-            client = Client(cluster)
-        else:
-            client = Client(address, timeout=f"{timeout_s}s")
-    except (OSError, TimeoutError) as exc:
-        if cluster is not None:
-            cluster.close()
-        raise ConfigError(
-            f"campaign address = {address!r}: no Dask scheduler answered ({exc}); start one "
-            "with `dask scheduler` and workers with `dask worker ADDRESS`"
-        ) from exc
+    from distributed import as_completed
+
     # Keys name the spec's content: a chunk of the same spec is the same result.
     prefix = f"auvsim-chunk-{hashlib.sha256(args[0].encode()).hexdigest()[:12]}"
-    try:
+    with dask_client(workers, address, timeout_s) as client:
         futures = {
             client.submit(run_chunk, *args, c, model, key=f"{prefix}-{c}", pure=False, retries=2): c
             for c in todo
         }
         for future in as_completed(futures):
             finished(futures[future], future.result())
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
 
 
 def _join(out_dir: Path, n_chunks: int, spec: CampaignSpec, schema) -> Path:
