@@ -159,39 +159,33 @@ def steering_sweep(ctx: Context) -> list[Row]:
     return rows
 
 
-def _step_transients(record: RunRecord, scenario) -> list[tuple[float, float]]:
-    """``[(step time, step time + 2 % settling time)]`` of each yaw step of the run [s]."""
-    out, t = [], record["t_s"]
-    period, start_deg = scenario.reference.switch_period_s, 0.0
+def _steps(record: RunRecord, scenario):
+    """``(step time [s], from [deg], to [deg], StepMetrics)`` of each yaw step of the run."""
+    t, period, start_deg = record["t_s"], scenario.reference.switch_period_s, 0.0
     for i, target_deg in enumerate(scenario.reference.yaw_deg):
         seg = (t >= i * period) & (t < (i + 1) * period)
         if not seg.any():
-            break
+            return
         m = analysis.step_metrics(t[seg] - t[seg][0], np.degrees(record["yaw_rad"][seg]),
                                   start_deg, target_deg)  # fmt: skip
-        out.append((i * period, i * period + min(m.settling_time_s, period)))
+        yield i * period, start_deg, target_deg, m
         start_deg = target_deg
-    return out
+
+
+def _step_transients(record: RunRecord, scenario) -> list[tuple[float, float]]:
+    """``[(step time, step time + 2 % settling time)]`` of each yaw step of the run [s]."""
+    period = scenario.reference.switch_period_s
+    return [(t0, t0 + min(m.settling_time_s, period)) for t0, _, _, m in _steps(record, scenario)]
 
 
 def _step_rows(section: str, record: RunRecord, scenario) -> list[Row]:
     """Overshoot and 2 % settling time of each yaw step of the run."""
-    rows, t = [], record["t_s"]
-    period = scenario.reference.switch_period_s
-    start_deg = 0.0
-    for i, target_deg in enumerate(scenario.reference.yaw_deg):
-        seg = (t >= i * period) & (t < (i + 1) * period)
-        if not seg.any():
-            break
-        m = analysis.step_metrics(t[seg] - t[seg][0], np.degrees(record["yaw_rad"][seg]),
-                                  start_deg, target_deg)  # fmt: skip
-        rows.append(
-            Row(section, f"step {start_deg:+g}° → {target_deg:+g}°: overshoot, 2 % settling",
-                "—", f"{m.overshoot_pct:.2f} %, {m.settling_time_s:.1f} s",
-                "with the process and measurement noise of the run")
-        )  # fmt: skip
-        start_deg = target_deg
-    return rows
+    return [
+        Row(section, f"step {start_deg:+g}° → {target_deg:+g}°: overshoot, 2 % settling",
+            "—", f"{m.overshoot_pct:.2f} %, {m.settling_time_s:.1f} s",
+            "with the process and measurement noise of the run")
+        for _, start_deg, target_deg, m in _steps(record, scenario)
+    ]  # fmt: skip
 
 
 def frequency_response(ctx: Context) -> list[Row]:
