@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 import subprocess
 import sys
 import threading
@@ -190,6 +191,17 @@ class GroundStation(threading.Thread):
         self.stop_event.set()
         self.join(2.0)
         self.conn.close()
+
+
+def pause(process: Process, gcs, after_s: float, for_s: float) -> int:
+    """Wait ``after_s``, then SIGSTOP our own child ``process`` for ``for_s`` [s] and resume
+    it; returns the autopilot's last ATTITUDE time [ms] before the pause."""
+    time.sleep(after_s)
+    stop_ms = gcs.attitude[-1][0]
+    os.kill(process.pid, signal.SIGSTOP)  # our own child, by its pid
+    time.sleep(for_s)
+    os.kill(process.pid, signal.SIGCONT)
+    return stop_ms
 
 
 def attitude_error_rms_deg(attitude, record, time_offset_s: float, t_from_s: float):

@@ -15,7 +15,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import signal
 import time
 from pathlib import Path
 
@@ -80,11 +79,7 @@ def _px4_run(tmp_path, duration_s, stall=None):
         with gcs.lock:
             gcs.manual = (0, 0, 800, 500)  # and yaw right
         if stall:
-            time.sleep(stall[0])
-            marks["stop_ms"] = gcs.attitude[-1][0]
-            os.kill(px4.pid, signal.SIGSTOP)  # our own child, by its pid
-            time.sleep(stall[1])
-            os.kill(px4.pid, signal.SIGCONT)
+            marks["stop_ms"] = h.pause(px4, gcs, *stall)
         assert sim.wait(60.0) == 0, sim.output()
     finally:
         if gcs is not None:
@@ -162,11 +157,7 @@ def _sub_run(tmp_path, duration_s, speedup, stall=None):
         with gcs.lock:
             gcs.rc_override = [1500, 1500, 1500, 1600, 1600, 1500, 1500, 1500]
         if stall:
-            time.sleep(stall[0])
-            marks["stop_ms"] = gcs.attitude[-1][0]
-            os.kill(sub.pid, signal.SIGSTOP)  # our own child, by its pid
-            time.sleep(stall[1])
-            os.kill(sub.pid, signal.SIGCONT)
+            marks["stop_ms"] = h.pause(sub, gcs, *stall)
         assert sim.wait(90.0) == 0, sim.output()
     finally:
         if gcs is not None:
