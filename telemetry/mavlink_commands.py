@@ -257,3 +257,13 @@ def decode_position_target(
     if not requests:
         return _denied("position target: neither z nor yaw set")
     return requests
+
+
+def denied(reason: str) -> Refusal:
+    """A request the vehicle understood and will not carry out (``MAV_RESULT_DENIED``)."""
+    return Refusal(mavlink.MAV_RESULT_DENIED, reason)
+
+
+def unsupported(reason: str) -> Refusal:
+    """A request the vehicle does not implement (``MAV_RESULT_UNSUPPORTED``)."""
+    return Refusal(mavlink.MAV_RESULT_UNSUPPORTED, reason)

@@ -140,3 +140,8 @@ def ftp_reply(request):
     return mavlink.MAVLink_file_transfer_protocol_message(
         0, request.get_srcSystem(), request.get_srcComponent(), reply
     )
+
+
+def notice(text: str):
+    """STATUSTEXT at severity INFO (what the vehicle reports, not a warning)."""
+    return statustext(text, mavlink.MAV_SEVERITY_INFO)

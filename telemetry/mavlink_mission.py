@@ -470,3 +470,23 @@ class MissionProtocol:
         self.current_seq = 0
         if self.on_change is not None:
             self.on_change(self.items)
+
+
+class MissionState:
+    """``MISSION_CURRENT.mission_state`` values, by name."""
+
+    NO_MISSION = mavlink.MISSION_STATE_NO_MISSION
+    NOT_STARTED = mavlink.MISSION_STATE_NOT_STARTED
+    ACTIVE = mavlink.MISSION_STATE_ACTIVE
+    PAUSED = mavlink.MISSION_STATE_PAUSED
+    COMPLETE = mavlink.MISSION_STATE_COMPLETE
+
+
+def invalid_mission(reason: str) -> MissionCheck:
+    """A mission refused as a whole (``MAV_MISSION_INVALID``)."""
+    return MissionCheck(mavlink.MAV_MISSION_INVALID, reason)
+
+
+def item_reached(seq: int):
+    """MISSION_ITEM_REACHED of item ``seq``."""
+    return mavlink.MAVLink_mission_item_reached_message(seq)

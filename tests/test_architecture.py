@@ -99,3 +99,49 @@ def test_the_checks_see_a_violation(tmp_path):
     bad.write_text("def f():\n    from auvsim.experiments import reproduce\n")
     assert "auvsim.experiments" in _imported_modules(bad)
     assert ROTATION_NAME.search("quat_multiply") and ROTATION_NAME.search("wrap_pi")
+
+
+#: Where MuJoCo is stepped: the physics adapters, the one stepping core of a single vehicle,
+#: its vectorised twin (the fleet) and the benchmarks (which time bare ``mj_step`` on purpose).
+STEPPING_HOMES = ("auvsim/physics/", "auvsim/runs/core.py", "auvsim/runs/fleet.py", "auvsim/bench/")
+
+
+def _stepping_calls(path: Path, root: Path = ROOT) -> list[str]:
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    found = []
+    for node in ast.walk(tree):
+        if not (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)):
+            continue
+        receiver = ast.unparse(node.func.value)
+        if node.func.attr in ("mj_step", "mj_step1", "mj_step2", "rollout") or (
+            node.func.attr == "step" and re.search(r"sim|fleet", receiver, re.IGNORECASE)
+        ):
+            found.append(f"{path.relative_to(root)}:{node.lineno}: {receiver}.{node.func.attr}")
+    return found
+
+
+def test_one_place_steps_a_single_vehicle():
+    offenders = [
+        call
+        for folder in ("auvsim", "controllers", "telemetry")
+        for path in _sources(folder)
+        if not str(path.relative_to(ROOT)).startswith(STEPPING_HOMES)
+        for call in _stepping_calls(path)
+    ]
+    assert not offenders, f"MuJoCo stepped outside auvsim/runs/core.py: {offenders}"
+
+
+def test_stepping_check_sees_a_stepping_call(tmp_path):
+    probe = tmp_path / "probe.py"
+    probe.write_text("def f(self):\n    self.sim.step(4)\n    mujoco.mj_step(m, d)\n")
+    assert len(_stepping_calls(probe, tmp_path)) == 2
+
+
+def test_runs_do_not_speak_mavlink():
+    offenders = {
+        f"{path.relative_to(ROOT)}: {name}"
+        for path in _sources("auvsim/runs")
+        for name in _imported_modules(path)
+        if name.split(".")[0] == "pymavlink"
+    }
+    assert not offenders, f"auvsim/runs/ must leave MAVLink to telemetry/: {sorted(offenders)}"

@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 
 def euler_from_rotation(rot_nb) -> np.ndarray:
@@ -47,3 +48,11 @@ def qvel_from_body_velocity(nu, rot_nb) -> np.ndarray:
     """Free-joint qvel (world linear, body angular) from Fossen nu."""
     nu = np.asarray(nu, dtype=float)
     return np.concatenate([np.asarray(rot_nb) @ nu[:3], nu[3:6]])
+
+
+def free_joint_pose(euler_rad, nu) -> tuple[np.ndarray, np.ndarray]:
+    """Free-joint orientation ``quat_wxyz`` (4,) and velocity ``qvel`` (6,) of a body at
+    ZYX Euler angles (roll, pitch, yaw) [rad] moving with Fossen ``nu`` (body FRD)."""
+    roll, pitch, yaw = euler_rad
+    rot = Rotation.from_euler("ZYX", [yaw, pitch, roll])
+    return rot.as_quat(scalar_first=True), qvel_from_body_velocity(nu, rot.as_matrix())

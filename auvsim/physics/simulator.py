@@ -17,7 +17,6 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from auvsim.errors import ConfigError, SimulationDiverged
 from auvsim.physics import frames, hydrodynamics, native_hydro
@@ -210,12 +209,11 @@ class Simulator:
         """Reset time to 0 and set the state; commands are set equal to the actuator states."""
         mujoco.mj_resetData(self.model, self.data)
         self._external_wrench[:] = [0.0] * 6
-        roll, pitch, yaw = euler_rad
-        rot = Rotation.from_euler("ZYX", [yaw, pitch, roll])
+        quat_wxyz, qvel = frames.free_joint_pose(euler_rad, nu)
         qp, qv = self._qpos_adr, self._qvel_adr
         self.data.qpos[qp : qp + 3] = position_ned_m
-        self.data.qpos[qp + 3 : qp + 7] = rot.as_quat(scalar_first=True)
-        self.data.qvel[qv : qv + 6] = frames.qvel_from_body_velocity(nu, rot.as_matrix())
+        self.data.qpos[qp + 3 : qp + 7] = quat_wxyz
+        self.data.qvel[qv : qv + 6] = qvel
         for adr, value in zip(self._act_adr, (rudder_rad, stern_rad, thrust_n)):
             self.data.act[adr] = value
         self.set_command(rudder_rad, stern_rad, thrust_n)

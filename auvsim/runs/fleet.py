@@ -13,12 +13,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from auvsim.errors import ConfigError
-from auvsim.physics import frames
 from auvsim.physics.fleet import FleetSimulator
-from auvsim.physics.trim import trim_thrust_n
+from auvsim.physics.start import VehicleStart
 from auvsim.physics.vehicle import Vehicle, VehicleParams
 from auvsim.runs.fleet_laws import PolynomialLaws, SpeedHolds
 from auvsim.runs.loop import STEERING_CHANNELS
@@ -70,6 +68,11 @@ class VehicleSetup:
     position_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     yaw_rad: float = 0.0
     wsu: float = 1.0
+
+    @property
+    def start(self) -> VehicleStart:
+        """Where this vehicle starts (the single vehicle's start definition)."""
+        return VehicleStart(self.position_ned_m, self.yaw_rad, self.speed_m_s)
 
 
 @dataclass
@@ -139,24 +142,13 @@ def run_fleet(
         current_ned_m_s=[s.current_ned_m_s for s in setups],
     )
     laws = PolynomialLaws([s.controller for s in setups])
-    trim = np.array([trim_thrust_n(s.params, s.speed_m_s) for s in setups])
-    holds = SpeedHolds(speed, trim)
+    holds = SpeedHolds(speed, np.array([s.start.thrust_n(s.params) for s in setups]))
     steps = round(run.duration_s / sim.control_period_s)
     dt = sim.control_period_s
 
-    # as Simulator.reset: Rotation.from_euler("ZYX", [yaw, pitch, roll]), level start
-    rot = Rotation.from_euler("ZYX", [[s.yaw_rad, 0.0, 0.0] for s in setups])
-    quat = rot.as_quat(scalar_first=True)
-    qvel = np.array(
-        [
-            frames.qvel_from_body_velocity((s.speed_m_s, 0, 0, 0, 0, 0), mat)
-            for s, mat in zip(setups, rot.as_matrix(), strict=True)
-        ]
-    )
-    act = np.column_stack([np.zeros(n), np.zeros(n), trim])
-    sim.reset(
-        position_ned_m=[s.position_ned_m for s in setups], quat_wxyz=quat, nu_world=qvel, act=act
-    )
+    starts = [s.start.free_joint(s.params) for s in setups]
+    position, quat, qvel, act = (np.array(column) for column in zip(*starts, strict=True))
+    sim.reset(position_ned_m=position, quat_wxyz=quat, nu_world=qvel, act=act)
 
     # Noise: each vehicle's held samples, precomputed; all share the hold time.
     noises = [dist.make_noises(int(s.noise_seed)) for s in setups]

@@ -10,16 +10,14 @@ record is kept however the run ends.
 
 from __future__ import annotations
 
-import math
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
-from auvsim.errors import ConfigError
 from auvsim.physics.simulator import Simulator
-from auvsim.physics.trim import trim_thrust_n
+from auvsim.physics.start import VehicleStart
+from auvsim.runs.core import Command, SteppingCore
 from auvsim.runs.pacing import Pacer
-from auvsim.runs.record import STATE_CHANNELS, RecordedRun, state_row
+from auvsim.runs.record import STATE_CHANNELS, state_row
 from telemetry.hil import HilBridge
 from telemetry.record import RunRecord
 
@@ -31,45 +29,6 @@ HIL_CHANNELS = (
     "hil_link_ok",
     "hil_started",
 )
-
-
-@dataclass(frozen=True)
-class VehicleStart:
-    """Initial state of a bridged run.
-
-    Attributes
-    ----------
-    position_ned_m : (north, east, down) [m]
-    yaw_rad : float
-    speed_m_s : float
-        Initial surge speed [m/s]; the initial thrust holds it (trim), unless ``at_rest``.
-    at_rest : bool
-        Start still with zero thrust (the autopilot boots on a quiet vehicle).
-    """
-
-    position_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    yaw_rad: float = 0.0
-    speed_m_s: float = 2.0
-    at_rest: bool = False
-
-    def __post_init__(self):
-        values = (*self.position_ned_m, self.yaw_rad, self.speed_m_s)
-        if len(self.position_ned_m) != 3 or not all(math.isfinite(v) for v in values):
-            raise ConfigError(
-                f"vehicle start {self!r}: expected a finite position (3 values), yaw and speed"
-            )
-
-    def reset(self, sim: Simulator):
-        """Reset ``sim`` to this start; returns (state, initial command)."""
-        speed = 0.0 if self.at_rest else self.speed_m_s
-        thrust = trim_thrust_n(sim.params, speed)
-        state = sim.reset(
-            position_ned_m=self.position_ned_m,
-            euler_rad=(0.0, 0.0, self.yaw_rad),
-            nu=(speed, 0, 0, 0, 0, 0),
-            thrust_n=thrust,
-        )
-        return state, (0.0, 0.0, thrust)
 
 
 def run_hil(
@@ -113,73 +72,74 @@ def run_hil(
     telemetry.hil.AutopilotNotHeardError, telemetry.hil.AutopilotSilentError
         The autopilot never connected, or never sent an actuator message.
     """
-    if not (math.isfinite(duration_s) and duration_s > 0):
-        raise ConfigError(f"duration_s = {duration_s!r}: expected a finite value > 0 s")
-    sim = sim or Simulator()
-    start = start or VehicleStart()
-    state, initial = start.reset(sim)
-    steps = round(duration_s / sim.control_period_s)
-    run = RecordedRun(
-        HIL_CHANNELS,
-        {
-            "kind": "hil",
-            "autopilot": bridge.url,
-            "lockstep": bridge.lockstep,
-            "timeout_s": bridge.timeout_s,
-            "failsafe": bridge.failsafe,
-            "duration_s": duration_s,
-            "max_speed_factor": max_speed_factor,
-            "sensor_noise_seed": bridge.seed,
-            **(metadata or {}),
-        },
-        record_path,
-    )
+    core = SteppingCore(sim, start, pacer=Pacer(1.0))
     try:
-        with run as recorder:
-            try:
-                bridge.reset()
-                bridge.hold(initial)
-                if connect:
-                    bridge.connect()
-                run.metadata.update(_loop(bridge, sim, state, steps, recorder, max_speed_factor))
-            finally:
-                run.metadata.update(
-                    replies=bridge.replies,
-                    silent_steps=bridge.silent_steps,
-                    startup_steps=bridge.startup_steps,
-                    started_at_s=bridge.started_at_s,
-                    gps_messages=bridge.gps_messages,
-                    steps=len(recorder),
-                )
+        return core.run(
+            HilExchange(bridge, connect, max_speed_factor),
+            duration_s,
+            record_path=record_path,
+            metadata={
+                "kind": "hil",
+                "autopilot": bridge.url,
+                "lockstep": bridge.lockstep,
+                "timeout_s": bridge.timeout_s,
+                "failsafe": bridge.failsafe,
+                "duration_s": duration_s,
+                "max_speed_factor": max_speed_factor,
+                "sensor_noise_seed": bridge.seed,
+                **(metadata or {}),
+            },
+        )
     finally:
         bridge.close()
-    return run.record
 
 
-def _loop(bridge, sim, state, steps, recorder, max_speed_factor) -> dict:
-    """The exchange loop; returns the lockstep phase's sim and wall durations [s]."""
-    pacer = Pacer(1.0)
-    lockstep_paced = False
-    t0 = wall0 = None
-    dt = sim.control_period_s
-    for k in range(steps + 1):
-        t_s = state.time_s
-        values = state_row(state)
-        row = dict(zip(STATE_CHANNELS, values))
+class HilExchange:
+    """Command source of a PX4 HIL run: each cycle the state goes to the autopilot and its
+    actuator outputs come back (:meth:`telemetry.hil.HilBridge.exchange`). Paced in real
+    time until the autopilot's first actuator message, then (lockstep) at most
+    ``max_speed_factor`` times real time."""
+
+    channels = HIL_CHANNELS[len(STATE_CHANNELS) :]
+
+    def __init__(self, bridge: HilBridge, connect: bool, max_speed_factor: float | None):
+        self.bridge, self.connect, self.max_speed_factor = bridge, connect, max_speed_factor
+        self.lockstep_from = None  # (sim time [s], wall time [s]) when lockstep began
+        self.state = None
+        self.rows = 0
+
+    def begin(self, core) -> None:
+        self.core = core
+        self.bridge.reset()
+        self.bridge.hold((0.0, 0.0, core.start.thrust_n(core.sim.params)))
+        if self.connect:
+            self.bridge.connect()
+
+    def command(self, k: int, state, final: bool) -> Command:
+        sim, bridge = self.core.sim, self.bridge
+        self.state = state
+        self.rows += 1
+        row = dict(zip(STATE_CHANNELS, state_row(state)))
         acc = sim.sensor("accelerometer")  # imu site at the CG, body axes
         row.update(acc_x_m_s2=acc[0], acc_y_m_s2=acc[1], acc_z_m_s2=acc[2])
-        command = bridge.exchange(t_s, row, dt)
-        if bridge.started and bridge.lockstep and not lockstep_paced:
-            lockstep_paced = True
-            pacer.rebase(t_s, max_speed_factor)
-            t0, wall0 = t_s, time.monotonic()
-        recorder.append(t_s, [*values, *command, float(bridge.link_ok), float(bridge.started)])
-        if k == steps:
-            break
-        sim.set_command(*command)
-        sim.step()
-        state = sim.state()
-        pacer.wait(state.time_s)
-    if t0 is None:
-        return {}
-    return {"lockstep_sim_s": state.time_s - t0, "lockstep_wall_s": time.monotonic() - wall0}
+        command = bridge.exchange(state.time_s, row, sim.control_period_s)
+        if bridge.started and bridge.lockstep and self.lockstep_from is None:
+            self.core.pacer.rebase(state.time_s, self.max_speed_factor)
+            self.lockstep_from = (state.time_s, time.monotonic())
+        values = (*command, float(bridge.link_ok), float(bridge.started))
+        return Command(*command, values=values)
+
+    def after_step(self, state) -> None:
+        self.state = state
+
+    def finish(self) -> dict:
+        b = self.bridge
+        summary = dict(
+            replies=b.replies, silent_steps=b.silent_steps, startup_steps=b.startup_steps,
+            started_at_s=b.started_at_s, gps_messages=b.gps_messages, steps=self.rows,
+        )  # fmt: skip
+        if self.lockstep_from is not None and self.state is not None:
+            t0, wall0 = self.lockstep_from
+            summary.update(lockstep_sim_s=self.state.time_s - t0,
+                           lockstep_wall_s=time.monotonic() - wall0)  # fmt: skip
+        return summary

@@ -23,9 +23,11 @@ import numpy as np
 
 from auvsim.errors import ConfigError
 from auvsim.physics.simulator import Simulator
+from auvsim.physics.start import VehicleStart
 from auvsim.physics.trim import trim_thrust_n
+from auvsim.runs.core import Command, SteppingCore
 from auvsim.runs.guidance import PathGuidance, YawSchedule
-from auvsim.runs.record import STATE_CHANNELS, RecordedRun, state_row
+from auvsim.runs.record import STATE_CHANNELS
 from controllers.angles import wrap_angle
 from controllers.base import Controller, saturate
 from controllers.guidance import TurnFeedforward
@@ -33,9 +35,6 @@ from controllers.paths import Path as ReferencePath
 from controllers.speed import SpeedHold
 from telemetry.record import RunRecord
 
-#: Largest record a run may hold in memory [bytes] (float64 rows; the recorder's doubling
-#: may briefly hold twice this): a longer run is refused before it starts.
-MAX_RECORD_BYTES = 2 * 1024**3
 #: Channels before and after the guidance's own (see :func:`run_closed_loop`).
 HEAD_CHANNELS = (*STATE_CHANNELS, "yaw_desired_rad", "yaw_measured_rad")
 TAIL_CHANNELS = ("rudder_cmd_rad", "stern_cmd_rad", "thrust_cmd_n", "w1", "w2")
@@ -46,6 +45,74 @@ PATH_FOLLOWING_CHANNELS = (*HEAD_CHANNELS, *PathGuidance.channels, *TAIL_CHANNEL
 
 def _zero(t_s: float) -> float:
     return 0.0
+
+
+class OnboardLaws:
+    """Command source of the onboard control laws: guidance -> steering (and depth) law,
+    speed hold, disturbances (see the module docstring and :func:`run_closed_loop`)."""
+
+    def __init__(
+        self,
+        guidance,
+        steering: Controller,
+        speed_hold: SpeedHold,
+        *,
+        depth_controller: Controller | None = None,
+        process_disturbance: Callable[[float], float] | None = None,
+        measurement_noise: Callable[[float], float] | None = None,
+        input_coefficients: tuple[float, float, float] = (1.0, 1.0, 0.1),
+        turn_feedforward: TurnFeedforward | None = None,
+        fin_limit_rad: float = math.radians(45.0),
+        preview: tuple[int, float] = (1, 1.0),
+    ):
+        self.guidance, self.steering, self.depth = guidance, steering, depth_controller
+        self.preview = preview
+        self.speed_hold = speed_hold
+        self.w1_of = process_disturbance or _zero
+        self.w2_of = measurement_noise or _zero
+        self.c_s1, self.c_s2, self.c_s3 = input_coefficients
+        self.feedforward = turn_feedforward
+        self.fin_limit_rad = fin_limit_rad
+        self.channels = (*HEAD_CHANNELS[len(STATE_CHANNELS) :], *guidance.channels,
+                         *TAIL_CHANNELS)  # fmt: skip
+
+    def begin(self, core) -> None:
+        core.metadata.update(self.guidance.start(*self.preview))
+        self.steering.reset()
+        if self.depth is not None:
+            self.depth.reset()
+
+    def command(self, k: int, state, final: bool) -> Command:
+        t_s = state.time_s
+        w1, w2 = self.w1_of(t_s), self.w2_of(t_s)
+        u, v, w, _, q, r = state.nu.tolist()
+        g = self.guidance(k, t_s, state)
+        yaw_measured = state.yaw_rad + self.c_s3 * w2
+        x = np.array([v, r, wrap_angle(yaw_measured - g.yaw_desired_rad)])
+        rudder_ff = 0.0
+        if self.feedforward is not None:
+            v_ss, rudder_ff = self.feedforward.trim(g.yaw_rate_desired_rad_s)
+            x -= (v_ss, g.yaw_rate_desired_rad_s, 0.0)
+        rudder_cmd = saturate(rudder_ff + self.steering(t_s, x), self.fin_limit_rad)
+        stern_cmd = 0.0
+        if self.depth is not None:
+            if g.depth_error_m is None:
+                raise ConfigError(f"depth_controller: {self.guidance.kind} has no depth reference")
+            stern_cmd = self.depth(t_s, np.array([w, q, state.euler_rad[1], g.depth_error_m]))
+        thrust_cmd = self.speed_hold(t_s, u)
+        return Command(
+            rudder_cmd, stern_cmd, thrust_cmd,
+            values=(g.yaw_desired_rad, yaw_measured, *g.values, rudder_cmd, stern_cmd,
+                    thrust_cmd, w1, w2),
+            wrench_body=(0.0, self.c_s1 * w1, 0.0, 0.0, 0.0, self.c_s2 * w1),
+            stop="path end" if self.guidance.finished else None,
+        )  # fmt: skip
+
+    def after_step(self, state) -> None:
+        pass
+
+    def finish(self) -> dict:
+        return {}
 
 
 def run_closed_loop(
@@ -68,6 +135,8 @@ def run_closed_loop(
     observers: Sequence[Callable[[float, dict], object]] = (),
 ) -> RunRecord:
     """Run the closed loop at constant surge speed and return its record.
+
+    The :class:`OnboardLaws` source on the :class:`~auvsim.runs.core.SteppingCore`.
 
     Parameters
     ----------
@@ -118,32 +187,20 @@ def run_closed_loop(
             f"start_position_ned_m = {start_position_ned_m!r}: expected 3 finite values [m]"
         )
     sim = sim or Simulator()
-    w1_of = process_disturbance or _zero
-    w2_of = measurement_noise or _zero
-    c_s1, c_s2, c_s3 = input_coefficients
     yaw0 = guidance.initial_yaw_rad() if start_yaw_rad is None else float(start_yaw_rad)
-    trim = trim_thrust_n(sim.params, speed_m_s)
-    speed_hold = SpeedHold(speed_m_s, trim)
-    steering.reset()
-    if depth_controller is not None:
-        depth_controller.reset()
-    state = sim.reset(
-        position_ned_m=start, euler_rad=(0.0, 0.0, yaw0), nu=(speed_m_s, 0, 0, 0, 0, 0),
-        thrust_n=trim,
+    source = OnboardLaws(
+        guidance, steering, SpeedHold(speed_m_s, trim_thrust_n(sim.params, speed_m_s)),
+        depth_controller=depth_controller, process_disturbance=process_disturbance,
+        measurement_noise=measurement_noise, input_coefficients=input_coefficients,
+        turn_feedforward=turn_feedforward, fin_limit_rad=fin_limit_rad,
+        preview=(round(duration_s / sim.control_period_s) + 1, 1.2 * speed_m_s * duration_s),
     )  # fmt: skip
-    steps = round(duration_s / sim.control_period_s)
-    channels = (*HEAD_CHANNELS, *guidance.channels, *TAIL_CHANNELS)
-    record_bytes = (steps + 1) * (len(channels) + 1) * 8
-    if record_bytes > MAX_RECORD_BYTES:
-        raise ConfigError(
-            f"duration_s = {duration_s!r}: the record would need {record_bytes / 1024**3:.3g} "
-            f"GiB in memory ({steps + 1} rows of {len(channels) + 1} float64 channels); "
-            f"at most {MAX_RECORD_BYTES / 1024**3:g} GiB, i.e. duration_s <= "
-            f"{MAX_RECORD_BYTES // ((len(channels) + 1) * 8) * sim.control_period_s:.4g} s"
-        )
-    run = RecordedRun(
-        channels,
-        {
+    core = SteppingCore(sim, VehicleStart(tuple(start), yaw0, speed_m_s))
+    return core.run(
+        source,
+        duration_s,
+        record_path=record_path,
+        metadata={
             "kind": guidance.kind,
             "speed_m_s": speed_m_s,
             "duration_s": duration_s,
@@ -151,48 +208,10 @@ def run_closed_loop(
             "start_yaw_rad": yaw0,
             "turn_feedforward": turn_feedforward is not None,
             "depth_control": depth_controller is not None,
-            "stopped": "duration",
-            **guidance.start(steps + 1, 1.2 * speed_m_s * duration_s),
             **(metadata or {}),
         },
-        record_path,
-        observers,
+        observers=observers,
     )
-    with run as recorder:
-        for k in range(steps + 1):
-            t_s = state.time_s
-            w1, w2 = w1_of(t_s), w2_of(t_s)
-            u, v, w, _, q, r = state.nu.tolist()
-            g = guidance(k, t_s, state)
-            yaw_measured = state.yaw_rad + c_s3 * w2
-            x = np.array([v, r, wrap_angle(yaw_measured - g.yaw_desired_rad)])
-            rudder_ff = 0.0
-            if turn_feedforward is not None:
-                v_ss, rudder_ff = turn_feedforward.trim(g.yaw_rate_desired_rad_s)
-                x -= (v_ss, g.yaw_rate_desired_rad_s, 0.0)
-            rudder_cmd = saturate(rudder_ff + steering(t_s, x), fin_limit_rad)
-            stern_cmd = 0.0
-            if depth_controller is not None:
-                if g.depth_error_m is None:
-                    raise ConfigError(f"depth_controller: {guidance.kind} has no depth reference")
-                xd = np.array([w, q, state.euler_rad[1], g.depth_error_m])
-                stern_cmd = depth_controller(t_s, xd)
-            thrust_cmd = speed_hold(t_s, u)
-            recorder.append(
-                t_s,
-                [*state_row(state), g.yaw_desired_rad, yaw_measured, *g.values,
-                 rudder_cmd, stern_cmd, thrust_cmd, w1, w2],
-            )  # fmt: skip
-            if k == steps:
-                break
-            if guidance.finished:
-                run.metadata["stopped"] = "path end"
-                break
-            sim.set_command(rudder_cmd, stern_cmd, thrust_cmd)
-            sim.set_external_wrench((0.0, c_s1 * w1, 0.0, 0.0, 0.0, c_s2 * w1))
-            sim.step()
-            state = sim.state()
-    return run.record
 
 
 def run_steering(

@@ -15,15 +15,14 @@ the record is kept however the run ends.
 
 from __future__ import annotations
 
-import math
 import warnings
 from pathlib import Path
 
-from auvsim.errors import ConfigError
 from auvsim.physics.simulator import Simulator
-from auvsim.runs.hil import VehicleStart
+from auvsim.physics.start import VehicleStart
+from auvsim.runs.core import Command, SteppingCore
 from auvsim.runs.pacing import Pacer
-from auvsim.runs.record import STATE_CHANNELS, RecordedRun, state_row
+from auvsim.runs.record import STATE_CHANNELS, state_row
 from telemetry import sensors
 from telemetry.ardupilot_json import (
     FrameTracker,
@@ -54,10 +53,6 @@ SITL_RATE_HZ = 400
 DEFAULT_START = VehicleStart(position_ned_m=(0.0, 0.0, 2.0))
 
 
-class SurfaceWarning(RuntimeWarning):
-    """The hull reached the free surface and was held there (no free-surface physics)."""
-
-
 def run_sitl(
     endpoint: JsonSitlEndpoint,
     duration_s: float | None = None,
@@ -83,7 +78,7 @@ def run_sitl(
         SITL falls silent (or Ctrl-C).
     sim : Simulator, optional
         Default: a new simulator on ``model/infante.xml`` at dt = 1/400 s.
-    start : auvsim.runs.hil.VehicleStart, optional
+    start : auvsim.physics.start.VehicleStart, optional
         Initial state (also after a SITL restart); default 2 m/s at 2 m depth
         (:data:`DEFAULT_START`).
     mixer : SubMixer or DirectMap, optional
@@ -104,58 +99,110 @@ def run_sitl(
         :data:`SITL_CHANNELS`, one row per stepped frame plus a final row (the last state;
         on silence with the fail-safe command and ``sitl_link_ok`` = 0).
     """
-    if duration_s is not None and not (math.isfinite(duration_s) and duration_s > 0):
-        raise ConfigError(f"duration_s = {duration_s!r}: expected a finite value > 0 s")
     if sim is None:
         dt = 1.0 / SITL_RATE_HZ
         sim = Simulator(timestep_s=dt, control_period_s=dt)
     startup = endpoint.timeout_s if startup_timeout_s is None else startup_timeout_s
-    run = RecordedRun(
-        SITL_CHANNELS,
-        {
-            "kind": "sitl",
-            "endpoint": f"udp:{endpoint.address[0]}:{endpoint.port}",
-            "timeout_s": endpoint.timeout_s,
-            "startup_timeout_s": startup,
-            "duration_s": duration_s,
-            "timestep_s": sim.timestep_s,
-            "max_speed_factor": max_speed_factor,
-            "mixer": repr(mixer or SubMixer()),
-            **(metadata or {}),
-        },
-        record_path,
+    mixer = mixer or SubMixer()
+    core = SteppingCore(
+        sim, start or DEFAULT_START, pacer=Pacer(max_speed_factor), hold_at_surface=True
     )
-    loop = _SitlLoop(endpoint, sim, start or DEFAULT_START, mixer or SubMixer(), sensor_noise, seed)
     try:
-        with run as recorder:
-            try:
-                loop.run(recorder, duration_s, startup, Pacer(max_speed_factor))
-            finally:
-                run.metadata.update(loop.summary())
+        return core.run(
+            SitlExchange(endpoint, mixer, sensor_noise, seed, startup),
+            duration_s,
+            record_path=record_path,
+            metadata={
+                "kind": "sitl",
+                "endpoint": f"udp:{endpoint.address[0]}:{endpoint.port}",
+                "timeout_s": endpoint.timeout_s,
+                "startup_timeout_s": startup,
+                "duration_s": duration_s,
+                "timestep_s": sim.timestep_s,
+                "max_speed_factor": max_speed_factor,
+                "mixer": repr(mixer),
+                **(metadata or {}),
+            },
+        )
     finally:
         endpoint.close()
-    return run.record
 
 
-class _SitlLoop:
-    """The lockstep exchange; counters end up in the record's metadata."""
+class SitlExchange:
+    """Command source of an ArduPilot SITL run: one servo packet in, the mixer's command,
+    one JSON state frame back per frame (see the module docstring); counters end up in the
+    record's metadata."""
 
-    def __init__(self, endpoint, sim, start, mixer, sensor_noise, seed):
-        self.endpoint, self.sim, self.start, self.mixer = endpoint, sim, start, mixer
+    channels = SITL_CHANNELS[len(STATE_CHANNELS) :]
+
+    def __init__(self, endpoint, mixer, sensor_noise, seed, startup_timeout_s):
+        self.endpoint, self.mixer = endpoint, mixer
+        self.startup_timeout_s = startup_timeout_s
         self.imu = sensors.ImuModel(sensor_noise, seed)
         self.tracker = FrameTracker()
         self.frames = self.duplicates = self.resets = self.episode = 0
         self.frame_rate_hz = self.steps_per_frame = 0
-        self.surface_clamps = 0
         self.sender = None
         self.end = "interrupted"
+        self.command_now = FAILSAFE_COMMAND
+        self.frame_count = -1.0
 
-    def reset_vehicle(self):
+    def begin(self, core) -> None:
+        self.sim = core.sim
         self.imu.reset()
-        state, _ = self.start.reset(self.sim)
-        return state
 
-    def state_frame(self, state, dt_s: float) -> bytes:
+    def _row(self, link_ok: float) -> tuple:
+        return (*self.command_now, self.frame_count, self.episode, link_ok)
+
+    def command(self, k: int, state, final: bool) -> Command:
+        if final:
+            self.end = "duration"
+            return Command(*self.command_now, values=self._row(1.0))
+        while True:
+            timeout = self.endpoint.timeout_s if self.sender else self.startup_timeout_s
+            received = self.endpoint.receive_latest(timeout)
+            if received is None:
+                return self._silent(state, timeout)
+            packet, self.sender = received
+            kind = self.tracker.update(packet.frame_count)
+            if kind != "duplicate":
+                break
+            self.duplicates += 1  # a re-send: its answer is already on its way
+        restart = kind == "reset"
+        if restart:  # SITL restarted: the core puts the vehicle back at its start
+            self.resets += 1
+            self.episode += 1
+            self.imu.reset()
+            self.command_now = FAILSAFE_COMMAND
+        self.frame_count = float(packet.frame_count)
+        self.command_now = self.mixer.command(packet.pwm, previous=self.command_now)
+        self.frame_rate_hz = packet.frame_rate
+        self.steps_per_frame = physics_steps(packet.frame_rate, self.sim.timestep_s)
+        return Command(
+            *self.command_now, values=self._row(1.0), physics_steps=self.steps_per_frame,
+            restart=restart,
+        )  # fmt: skip
+
+    def _silent(self, state, timeout: float) -> Command:
+        self.end = "sitl silent"
+        what = "servo packet" if self.sender else "servo packet yet (is SITL running?)"
+        warnings.warn(
+            f"ArduPilot SITL silent: no {what} within {timeout:.3g} s on "
+            f"udp:{self.endpoint.address[0]}:{self.endpoint.port} at t = "
+            f"{state.time_s:.3f} s; fail-safe: fins and thrust zero, run ends",
+            SitlTimeoutWarning,
+            stacklevel=4,
+        )
+        self.command_now = FAILSAFE_COMMAND
+        return Command(*FAILSAFE_COMMAND, values=self._row(0.0), stop="sitl silent")
+
+    def after_step(self, state) -> None:
+        self.frames += 1
+        self.endpoint.reply(self.state_frame(state), self.sender)
+
+    def state_frame(self, state) -> bytes:
+        """The JSON frame of ``state``: truth, with the IMU model's gyro and accelerometer."""
+        dt_s = self.steps_per_frame * self.sim.timestep_s
         row = dict(zip(STATE_CHANNELS, state_row(state)))
         acc = self.sim.sensor("accelerometer")  # imu site at the CG, body axes
         gyro, acc = self.imu.measure((row["p_rad_s"], row["q_rad_s"], row["r_rad_s"]), acc, dt_s)
@@ -163,73 +210,7 @@ class _SitlLoop:
         row.update(p_rad_s=gyro[0], q_rad_s=gyro[1], r_rad_s=gyro[2])
         return state_json(state.time_s, row)
 
-    def run(self, recorder, duration_s, startup_timeout_s, pacer) -> None:
-        state = self.reset_vehicle()
-        command = FAILSAFE_COMMAND
-        frame_count = -1.0
-        while True:
-            timeout = self.endpoint.timeout_s if self.sender else startup_timeout_s
-            received = self.endpoint.receive_latest(timeout)
-            if received is None:
-                self.end = "sitl silent"
-                what = "servo packet" if self.sender else "servo packet yet (is SITL running?)"
-                warnings.warn(
-                    f"ArduPilot SITL silent: no {what} within {timeout:.3g} s on "
-                    f"udp:{self.endpoint.address[0]}:{self.endpoint.port} at t = "
-                    f"{state.time_s:.3f} s; fail-safe: fins and thrust zero, run ends",
-                    SitlTimeoutWarning,
-                    stacklevel=3,
-                )
-                self.sim.set_command(*FAILSAFE_COMMAND)
-                row = [*state_row(state), *FAILSAFE_COMMAND, frame_count, self.episode, 0.0]
-                recorder.append(state.time_s, row)
-                return
-            packet, self.sender = received
-            kind = self.tracker.update(packet.frame_count)
-            if kind == "duplicate":
-                self.duplicates += 1  # a re-send: its answer is already on its way
-                continue
-            if kind == "reset":
-                self.resets += 1
-                self.episode += 1
-                state = self.reset_vehicle()
-                command = FAILSAFE_COMMAND
-                pacer.rebase(state.time_s)
-            frame_count = float(packet.frame_count)
-            command = self.mixer.command(packet.pwm, previous=command)
-            self.frame_rate_hz = packet.frame_rate
-            self.steps_per_frame = physics_steps(packet.frame_rate, self.sim.timestep_s)
-            recorder.append(
-                state.time_s, [*state_row(state), *command, frame_count, self.episode, 1.0]
-            )
-            self.sim.set_command(*command)
-            self.sim.step(self.steps_per_frame)
-            self._clamp(state.time_s)
-            state = self.sim.state()
-            self.frames += 1
-            pacer.wait(state.time_s)
-            self.endpoint.reply(
-                self.state_frame(state, self.steps_per_frame * self.sim.timestep_s), self.sender
-            )
-            if duration_s is not None and state.time_s >= duration_s - 1e-9:
-                self.end = "duration"
-                row = [*state_row(state), *command, frame_count, self.episode, 1.0]
-                recorder.append(state.time_s, row)
-                return
-
-    def _clamp(self, t_s: float) -> None:
-        if self.sim.clamp_to_surface():
-            self.surface_clamps += 1
-            if self.surface_clamps == 1:
-                warnings.warn(
-                    f"the hull reached the free surface at t = {t_s:.2f} s and is held there "
-                    "(auvsim has no free-surface physics; a water barometer would be wrong "
-                    "above it)",
-                    SurfaceWarning,
-                    stacklevel=4,
-                )
-
-    def summary(self) -> dict:
+    def finish(self) -> dict:
         return {
             "end": self.end,
             "frames": self.frames,
@@ -241,6 +222,5 @@ class _SitlLoop:
             "bad_packets": self.endpoint.bad_packets,
             "frame_rate_hz": self.frame_rate_hz,
             "steps_per_frame": self.steps_per_frame,
-            "surface_clamps": self.surface_clamps,
             "sitl_address": None if self.sender is None else f"{self.sender[0]}:{self.sender[1]}",
         }

@@ -42,13 +42,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from pymavlink.dialects.v20 import common as mavlink
 
 from auvsim.errors import ConfigError
 from auvsim.physics.simulator import Simulator
+from auvsim.physics.start import VehicleStart
 from auvsim.physics.trim import trim_thrust_n
+from auvsim.runs.core import Command, SteppingCore
 from auvsim.runs.pacing import Pacer
-from auvsim.runs.record import STATE_CHANNELS, RecordedRun, state_row
+from auvsim.runs.record import STATE_CHANNELS
 from controllers.angles import wrap_angle
 from controllers.guidance import PathFollower
 from controllers.paths import PathError
@@ -57,10 +58,12 @@ from controllers.waypoint_path import WaypointPath
 from telemetry import mavlink_commands as cmds
 from telemetry import mavlink_identity as ident
 from telemetry.mavlink_mission import (
-    MissionCheck,
     MissionItem,
     MissionProtocol,
+    MissionState,
     check_mission,
+    invalid_mission,
+    item_reached,
     waypoint_ned_m,
 )
 from telemetry.mavlink_params import ParamProtocol, ParamSpec
@@ -185,18 +188,17 @@ class SimulatedVehicle:
         )  # fmt: skip
         self.armed = bool(armed)
         self.custom_mode = ident.MODE_HOLD
-        self.mission_state = mavlink.MISSION_STATE_NO_MISSION
+        self.mission_state = MissionState.NO_MISSION
         self._run: _MissionRun | None = None
         self.task = None  # the scenario's guidance, while the vehicle flies it
-        self._k = 0
         self._outbox: list = []
         self.events: list[dict] = []
-        self.state = self.sim.reset(
-            position_ned_m=np.asarray(start_position_ned_m, dtype=float),
-            euler_rad=(0.0, 0.0, float(start_yaw_rad)),
-            nu=(self.design.speed_m_s if armed else 0.0, 0, 0, 0, 0, 0),
-            thrust_n=trim_thrust_n(self.sim.params, self.design.speed_m_s) if armed else 0.0,
-        )
+        self.start = VehicleStart(
+            tuple(start_position_ned_m), float(start_yaw_rad), self.design.speed_m_s,
+            at_rest=not armed,
+        )  # fmt: skip
+        self.state, _ = self.start.reset(self.sim)
+        self.endpoint = None  # the ground-station endpoint of the run (run_vehicle)
         self.speed_hold = self._speed_hold(self.design.speed_m_s)
         self.yaw_setpoint_rad = float(start_yaw_rad)
         self.depth_setpoint_m = float(self.state.position_ned_m[2])
@@ -242,14 +244,14 @@ class SimulatedVehicle:
             try:  # the path through them must exist too (e.g. no vertical-only leg)
                 WaypointPath([waypoint_ned_m(i, self.origin) for i in items])
             except PathError as exc:
-                return MissionCheck(mavlink.MAV_MISSION_INVALID, str(exc))
+                return invalid_mission(str(exc))
         return check
 
     def _mission_changed(self, items) -> None:
         if self._run is not None:
             self._leave_mission("mission replaced" if items else "mission cleared")
         self.mission_state = (
-            mavlink.MISSION_STATE_NOT_STARTED if items else mavlink.MISSION_STATE_NO_MISSION
+            MissionState.NOT_STARTED if items else MissionState.NO_MISSION
         )
 
     def _set_current(self, seq: int) -> None:
@@ -258,10 +260,10 @@ class SimulatedVehicle:
 
     def _leave_mission(self, why: str) -> None:
         self._run = None
-        self.mission_state = mavlink.MISSION_STATE_PAUSED
+        self.mission_state = MissionState.PAUSED
         self._hold_here()
         self.custom_mode = ident.MODE_HOLD
-        self._outbox.append(ident.statustext(f"mission left: {why}", mavlink.MAV_SEVERITY_INFO))
+        self._outbox.append(ident.notice(f"mission left: {why}"))
 
     def _hold_here(self) -> None:
         self.yaw_setpoint_rad = float(self.state.yaw_rad)
@@ -272,14 +274,12 @@ class SimulatedVehicle:
         (no mission, items out of range, disarmed, no path through the points)."""
         items = self.mission.items
         if not items:
-            return cmds.Refusal(mavlink.MAV_RESULT_DENIED, "no mission uploaded")
+            return cmds.denied("no mission uploaded")
         last = len(items) - 1 if last == 0 else last
         if not 0 <= first <= last < len(items):
-            return cmds.Refusal(
-                mavlink.MAV_RESULT_DENIED, f"items {first}..{last} not in 0..{len(items) - 1}"
-            )
+            return cmds.denied(f"items {first}..{last} not in 0..{len(items) - 1}")
         if not self.armed:
-            return cmds.Refusal(mavlink.MAV_RESULT_DENIED, "disarmed: arm first")
+            return cmds.denied("disarmed: arm first")
         chosen = items[first : last + 1]
         points = np.array([waypoint_ned_m(i, self.origin) for i in chosen])
         here = self.state.position_ned_m.astype(float)
@@ -291,7 +291,7 @@ class SimulatedVehicle:
         try:
             path = WaypointPath(points_all, start_heading_rad=float(self.state.yaw_rad))
         except PathError as exc:
-            return cmds.Refusal(mavlink.MAV_RESULT_DENIED, str(exc))
+            return cmds.denied(str(exc))
         default_r = self.params["WP_RADIUS_M"]
         radii = np.array([i.params[1] if i.params[1] > 0 else default_r for i in chosen])
         self._run = _MissionRun(
@@ -300,7 +300,7 @@ class SimulatedVehicle:
             np.full(len(chosen), np.inf),
         )  # fmt: skip
         self.custom_mode = ident.MODE_MISSION
-        self.mission_state = mavlink.MISSION_STATE_ACTIVE
+        self.mission_state = MissionState.ACTIVE
         self.mission.current_seq = first
         self.events.append({"t_s": self.state.time_s, "event": "mission start", "first": first,
                             "last": last})  # fmt: skip
@@ -317,7 +317,7 @@ class SimulatedVehicle:
             or g.s_r >= run.knots_m[run.current]
         ):  # fmt: skip
             seq = run.first + run.current
-            self._outbox.append(mavlink.MAVLink_mission_item_reached_message(seq))
+            self._outbox.append(item_reached(seq))
             self.events.append({"t_s": t_s, "event": "reached", "seq": seq,
                                 "distance_m": float(distances[run.current])})  # fmt: skip
             run.current += 1
@@ -331,8 +331,8 @@ class SimulatedVehicle:
             self.mission_closest_m = run.closest_m.tolist()
             self._run = None
             self.custom_mode = ident.MODE_HOLD
-            self.mission_state = mavlink.MISSION_STATE_COMPLETE
-            self._outbox.append(ident.statustext("mission complete", mavlink.MAV_SEVERITY_INFO))
+            self.mission_state = MissionState.COMPLETE
+            self._outbox.append(ident.notice("mission complete"))
             return self.yaw_setpoint_rad, self.depth_setpoint_m
         return g.psi_d_rad, g.z_d_m
 
@@ -382,7 +382,7 @@ class SimulatedVehicle:
             return None
         if isinstance(request, cmds.SetDepth):
             if request.depth_m > self.params["DEPTH_MAX_M"]:
-                return cmds.Refusal(mavlink.MAV_RESULT_DENIED, "deeper than DEPTH_MAX_M")
+                return cmds.denied("deeper than DEPTH_MAX_M")
             self._guided()
             self.depth_setpoint_m = float(request.depth_m)
             return None
@@ -391,22 +391,19 @@ class SimulatedVehicle:
                 return None
             problem = self._try_design({**self.params.values, "CRUISE_SPEED": request.speed_m_s})
             if problem is not None:
-                return cmds.Refusal(mavlink.MAV_RESULT_DENIED, problem)
+                return cmds.denied(problem)
             self.params.values["CRUISE_SPEED"] = float(request.speed_m_s)
             return None
         if isinstance(request, cmds.StartMission):
             return self.start_mission(request.first, request.last)
         if isinstance(request, cmds.SetMissionCurrent):
             if request.seq >= len(self.mission.items):
-                return cmds.Refusal(
-                    mavlink.MAV_RESULT_DENIED,
-                    f"item {request.seq} not in 0..{len(self.mission.items) - 1}",
-                )
+                return cmds.denied(f"item {request.seq} not in 0..{len(self.mission.items) - 1}")
             self.mission.current_seq = request.seq
             if self._run is not None:
                 return self.start_mission(request.seq, 0)
             return None
-        return cmds.Refusal(mavlink.MAV_RESULT_UNSUPPORTED, f"{type(request).__name__}")
+        return cmds.unsupported(f"{type(request).__name__}")
 
     def _guided(self) -> None:
         """A heading or depth command: leave HOLD/MISSION for HEADING_DEPTH."""
@@ -416,8 +413,8 @@ class SimulatedVehicle:
             self._hold_here()
         self.custom_mode = ident.MODE_HEADING_DEPTH
 
-    def _task_guidance(self, t_s: float) -> tuple[float, float]:
-        g = self.task(self._k, t_s, self.state)
+    def _task_guidance(self, k: int, t_s: float) -> tuple[float, float]:
+        g = self.task(k, t_s, self.state)
         self.yaw_setpoint_rad = float(g.yaw_desired_rad)
         if g.depth_error_m is not None:
             self.depth_setpoint_m = float(self.state.position_ned_m[2] - g.depth_error_m)
@@ -425,7 +422,7 @@ class SimulatedVehicle:
             self._end_task("finished")
             self._hold_here()
             self.custom_mode = ident.MODE_HOLD
-            self._outbox.append(ident.statustext("scenario task done", mavlink.MAV_SEVERITY_INFO))
+            self._outbox.append(ident.notice("scenario task done"))
         return self.yaw_setpoint_rad, self.depth_setpoint_m
 
     def mission_current(self) -> tuple[int, int, int]:
@@ -435,27 +432,30 @@ class SimulatedVehicle:
         out, self._outbox = self._outbox, []
         return out
 
-    # ------------------------------------------------------------------ the loop
-    def step(self) -> tuple[float, list[float]]:
-        """Compute this control step's commands from the current state, step the physics
-        one control period, and return ``(t_s, row)`` of the state *before* the step
-        (:data:`VEHICLE_CHANNELS` order)."""
+    # ------------------------------------------------------------------ CommandSource
+    channels = VEHICLE_CHANNELS[len(STATE_CHANNELS) :]
+
+    def begin(self, core) -> None:
+        pass
+
+    def command(self, k: int, state, final: bool) -> Command:
+        """This control step's commands from ``state`` (:data:`VEHICLE_CHANNELS` after the
+        state's own)."""
         if self._pending is not None:  # an accepted design takes effect now
             design, (self.steering, self.diving) = self._pending
             self._pending = None
             if design.speed_m_s != self.design.speed_m_s:
                 self.speed_hold = self._speed_hold(design.speed_m_s)
             self.design = design
-        state = self.state
+        self.state = state
         t_s = state.time_s
         u, v, w, _, q, r = state.nu.tolist()
         if self._run is not None:
             yaw_d, depth_d = self._mission_guidance(t_s, u, v)
         elif self.task is not None:
-            yaw_d, depth_d = self._task_guidance(t_s)
+            yaw_d, depth_d = self._task_guidance(k, t_s)
         else:
             yaw_d, depth_d = self.yaw_setpoint_rad, self.depth_setpoint_m
-        self._k += 1
         if self.armed:
             rudder = self.steering(t_s, np.array([v, r, wrap_angle(state.yaw_rad - yaw_d)]))
             stern = self.diving(
@@ -464,14 +464,29 @@ class SimulatedVehicle:
             thrust = self.speed_hold(t_s, u)
         else:
             rudder = stern = thrust = 0.0
-        row = [
-            *state_row(state), yaw_d, depth_d, rudder, stern, thrust, self.design.speed_m_s,
+        values = (
+            yaw_d, depth_d, rudder, stern, thrust, self.design.speed_m_s,
             float(self.custom_mode), float(self.armed), float(self.mission.current_seq),
-        ]  # fmt: skip
-        self.sim.set_command(rudder, stern, thrust)
-        self.sim.step()
-        self.state = self.sim.state()
-        return t_s, row
+        )  # fmt: skip
+        return Command(rudder, stern, thrust, values=values)
+
+    def after_step(self, state) -> None:
+        self.state = state
+
+    def finish(self) -> dict:
+        summary = {
+            "events": list(self.events),
+            "params": dict(self.params.values),
+            "params_refused": [list(r) for r in self.params.refused],
+        }
+        if self.endpoint is not None:
+            s = self.endpoint.stats
+            summary["link"] = {
+                "frames_received": s.frames_received, "bad_frames": s.bad_frames,
+                "signature_rejects": s.signature_rejects, "commands": s.commands,
+                "uploads_abandoned": self.mission.uploads_abandoned,
+            }  # fmt: skip
+        return summary
 
 
 def run_vehicle(
@@ -490,41 +505,23 @@ def run_vehicle(
     """Fly ``vehicle`` in real time (``speed_factor`` x) until ``should_stop()`` or
     ``duration_s`` of simulated time, serving ``endpoint`` every control step.
 
+    The vehicle is the command source of a :class:`~auvsim.runs.core.SteppingCore` started
+    at ``vehicle.start``; the endpoint sees every row after the other ``observers``.
     Returns the :class:`telemetry.record.RunRecord` (also saved to ``record_path``), whose
     metadata holds the mission events and the endpoint's counters.
     """
     pacer = Pacer(speed_factor, clock or time.monotonic, sleep or time.sleep)
-    names = VEHICLE_CHANNELS
-    run = RecordedRun(names, {"kind": "vehicle", "speed_factor": speed_factor,
-                              "origin": list(vehicle.origin), "stopped": "signal",
-                              **(metadata or {})}, record_path, observers)  # fmt: skip
-    with run as recorder:
-        try:
-            while not should_stop():
-                t_s, row = vehicle.step()
-                recorder.append(t_s, row)
-                if endpoint is not None:
-                    endpoint.service(t_s, dict(zip(names, row, strict=True)))
-                if duration_s is not None and t_s >= duration_s:
-                    run.metadata["stopped"] = "duration"
-                    break
-                pacer(vehicle.state.time_s)
-        finally:  # also on Ctrl-C or divergence: the record says what happened
-            _finish_metadata(run, vehicle, endpoint)
-    return run.record
-
-
-def _finish_metadata(run, vehicle, endpoint) -> None:
-    run.metadata["events"] = list(vehicle.events)
-    run.metadata["params"] = dict(vehicle.params.values)
-    run.metadata["params_refused"] = [list(r) for r in vehicle.params.refused]
-    if endpoint is not None:
-        s = endpoint.stats
-        run.metadata["link"] = {
-            "frames_received": s.frames_received, "bad_frames": s.bad_frames,
-            "signature_rejects": s.signature_rejects, "commands": s.commands,
-            "uploads_abandoned": vehicle.mission.uploads_abandoned,
-        }  # fmt: skip
+    core = SteppingCore(vehicle.sim, vehicle.start, pacer=pacer)
+    vehicle.endpoint = endpoint
+    return core.run(
+        vehicle,
+        duration_s,
+        record_path=record_path,
+        metadata={"kind": "vehicle", "speed_factor": speed_factor,
+                  "origin": list(vehicle.origin), **(metadata or {})},  # fmt: skip
+        observers=(*observers, *(() if endpoint is None else (endpoint.service,))),
+        should_stop=should_stop,
+    )
 
 
 def mission_items_from_file(path: str | Path) -> list[MissionItem]:
