@@ -37,7 +37,10 @@ class WaypointPath(Path):
     waypoints_ned_m : array_like, shape (n, 3), n >= 2
         Waypoints in NED [m] (z = depth, positive down).
     start_heading_rad : float, optional
-        Tangent direction at the first waypoint [rad, NED yaw]; default natural end.
+        Tangent direction at the first waypoint [rad, NED yaw], honoured when the first leg
+        points ahead of it (within 90 deg; :attr:`start_clamped`): a clamped cubic cannot
+        turn back on itself without a cusp, so a first leg behind the heading starts natural
+        (the guidance turns the vehicle onto the path). Default: natural end.
     min_leg_m : float
         Smallest allowed distance between consecutive waypoints [m].
     field : str
@@ -64,11 +67,12 @@ class WaypointPath(Path):
         super().__init__((0.0, float(knots[-1])), field)
         self.waypoints_ned_m = points
         self.knots_m = knots
-        if start_heading_rad is None:
-            bc = "natural"
-        else:
+        bc = "natural"
+        if start_heading_rad is not None:
             d0 = np.array([math.cos(start_heading_rad), math.sin(start_heading_rad)])
-            bc = ((1, d0), (2, np.zeros(2)))
+            if d0 @ (points[1, :2] - points[0, :2]) > 0:  # else the clamp makes a cusp
+                bc = ((1, d0), (2, np.zeros(2)))
+        self.start_clamped = bc != "natural"
         self._xy = CubicSpline(knots, points[:, :2], bc_type=bc)
         self._z = PchipInterpolator(knots, points[:, 2])
         self._dxy, self._ddxy = self._xy.derivative(1), self._xy.derivative(2)

@@ -525,3 +525,24 @@ def test_a_heading_command_ends_the_scenario_task():
     assert vehicle.task is None and vehicle.yaw_setpoint_rad == pytest.approx(math.pi / 2)
     r = run_vehicle(vehicle, None, speed_factor=1e6, duration_s=120.0)
     assert math.degrees(r["yaw_rad"][-1]) == pytest.approx(90.0, abs=1.0)
+
+
+@pytest.mark.parametrize("fly_first_s", [0.0, 30.0])
+def test_a_mission_whose_first_waypoint_is_the_start_position(fly_first_s):
+    """QGC plans begin at home, the start position: at the start it is where the vehicle is,
+    and after 30 s of cruising north (60 m) it lies behind the vehicle; the next waypoint is
+    behind the start heading too. The path cannot then leave along the heading (a cusp):
+    it starts along its first leg and the guidance turns the vehicle onto it."""
+    from telemetry.mavlink_mission import item_from_ned_m
+
+    start = (0.0, 0.0, 10.0)
+    vehicle = SimulatedVehicle(start_position_ned_m=start)
+    if fly_first_s:
+        run_vehicle(vehicle, None, speed_factor=1e6, duration_s=fly_first_s)
+    points = [start, (-80.0, 0.0, 12.0)]  # the leg: straight behind the start heading
+    vehicle.mission.set_items([item_from_ned_m(k, p, vehicle.origin) for k, p in enumerate(points)])
+    assert vehicle.start_mission(0, 0) is None
+    r = run_vehicle(vehicle, None, speed_factor=1e6, duration_s=400.0)
+    reached = [e["seq"] for e in r.metadata["events"] if e["event"] == "reached"]
+    assert reached == [0, 1] and r.metadata["events"][-1]["event"] == "mission complete"
+    assert max(r.metadata["events"][-1]["closest_m"]) < 5.0  # WP_RADIUS_M default

@@ -141,6 +141,7 @@ class SteppingCore:
         metadata: dict | None = None,
         observers: Sequence[Callable[[float, dict], object]] = (),
         should_stop: Callable[[], bool] | None = None,
+        resume: bool = False,
     ) -> RunRecord:
         """Run ``source`` from the start for ``duration_s`` of simulated time.
 
@@ -159,6 +160,9 @@ class SteppingCore:
             Called with every row as ``observer(t_s, {channel: value})``.
         should_stop : callable, optional
             Checked before every cycle; True ends the run (``stopped = "signal"``).
+        resume : bool
+            Go on from the simulator's present state (and time) instead of the start;
+            ``duration_s`` then counts from the present time.
 
         Returns
         -------
@@ -167,6 +171,7 @@ class SteppingCore:
             before the cycle's physics advance.
         """
         sim = self.sim
+        t0_s = float(sim.data.time) if resume else 0.0
         channels = (*STATE_CHANNELS, *source.channels)
         end_s = None
         if duration_s is not None:
@@ -174,14 +179,14 @@ class SteppingCore:
                 raise ConfigError(f"duration_s = {duration_s!r}: expected a finite value > 0 s")
             steps = math.ceil(duration_s / sim.control_period_s - 1e-9)
             _check_record_size(duration_s, steps, len(channels), sim.control_period_s)
-            end_s = duration_s - 0.5 * sim.timestep_s  # t_s accumulates rounding
+            end_s = t0_s + duration_s - 0.5 * sim.timestep_s  # t_s accumulates rounding
         self.surface_clamps = 0
         stopped = "duration" if duration_s is not None else "signal"
         run = RecordedRun(
             channels, {"stopped": stopped, **(metadata or {})}, record_path, observers
         )
         self.metadata = run.metadata  # sources may add to it while the run goes
-        state = self.reset()
+        state = sim.state() if resume else self.reset()
         with run as recorder:
             try:
                 source.begin(self)

@@ -505,8 +505,9 @@ def run_vehicle(
     """Fly ``vehicle`` in real time (``speed_factor`` x) until ``should_stop()`` or
     ``duration_s`` of simulated time, serving ``endpoint`` every control step.
 
-    The vehicle is the command source of a :class:`~auvsim.runs.core.SteppingCore` started
-    at ``vehicle.start``; the endpoint sees every row after the other ``observers``.
+    The vehicle is the command source of a :class:`~auvsim.runs.core.SteppingCore` that goes
+    on from where the vehicle is (at ``vehicle.start`` when built); ``duration_s`` counts
+    from there. The endpoint sees every row after the other ``observers``.
     Returns the :class:`telemetry.record.RunRecord` (also saved to ``record_path``), whose
     metadata holds the mission events and the endpoint's counters.
     """
@@ -521,6 +522,7 @@ def run_vehicle(
                   "origin": list(vehicle.origin), **(metadata or {})},  # fmt: skip
         observers=(*observers, *(() if endpoint is None else (endpoint.service,))),
         should_stop=should_stop,
+        resume=True,  # the vehicle is at its start when built, and flies on from there
     )
 
 
