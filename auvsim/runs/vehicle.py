@@ -250,9 +250,7 @@ class SimulatedVehicle:
     def _mission_changed(self, items) -> None:
         if self._run is not None:
             self._leave_mission("mission replaced" if items else "mission cleared")
-        self.mission_state = (
-            MissionState.NOT_STARTED if items else MissionState.NO_MISSION
-        )
+        self.mission_state = MissionState.NOT_STARTED if items else MissionState.NO_MISSION
 
     def _set_current(self, seq: int) -> None:
         if self._run is not None:
@@ -518,8 +516,12 @@ def run_vehicle(
         vehicle,
         duration_s,
         record_path=record_path,
-        metadata={"kind": "vehicle", "speed_factor": speed_factor,
-                  "origin": list(vehicle.origin), **(metadata or {})},  # fmt: skip
+        metadata={
+            "kind": "vehicle",
+            "speed_factor": speed_factor,
+            "origin": list(vehicle.origin),
+            **(metadata or {}),
+        },  # fmt: skip
         observers=(*observers, *(() if endpoint is None else (endpoint.service,))),
         should_stop=should_stop,
         resume=True,  # the vehicle is at its start when built, and flies on from there
