@@ -115,6 +115,10 @@ class NativeCallback:
     def activate(self, external_wrench) -> None:
         """Make this simulator's configuration (and disturbance wrench) the C side's."""
         self.library.auvsim_configure(*self._args)
+        self.set_external(external_wrench)
+
+    def set_external(self, external_wrench) -> None:
+        """The disturbance wrench (body FRD [N, N m]) of the active configuration."""
         self._external[:] = list(external_wrench)
         self.library.auvsim_set_external(self._external)
 

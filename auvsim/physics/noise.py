@@ -538,5 +538,12 @@ class HeldNoise:
         return self._values[k]
 
     def __call__(self, t_s: float) -> float:
-        """The held value at time ``t_s`` [s]."""
-        return float(self.sample(float(t_s)))
+        """The held value at time ``t_s`` [s] (the scalar path of :meth:`sample`, without
+        array allocation: it runs every control step)."""
+        t = float(t_s)
+        if not (math.isfinite(t) and t >= 0):
+            raise ConfigError(f"t_s = {t_s!r}: expected finite times >= 0 s")
+        k = math.floor(t / self.sample_time_s * (1.0 + 1e-12) + 1e-9)  # as index()
+        if k >= self._values.size:
+            self._ensure(k + 1)
+        return float(self._values[k])

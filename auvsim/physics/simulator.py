@@ -134,8 +134,10 @@ class Simulator:
         self._act_adr = [int(self.model.actuator_actadr[i]) for i in actuator_ids]
         self._ctrl_id = actuator_ids
         self._warnings = [self.data.warning[i] for i in range(len(self.data.warning))]
-        self._last_good = (0.0, self.data.qpos.copy(), self.data.qvel.copy(), self.data.act.copy())
+        self._good_time_s = 0.0
         self._external_wrench = [0.0] * 6  # mutated in place; read by the callback
+        self._installed = False  # inside hydrodynamics_installed()
+        self._good_state = (self.data.qpos.copy(), self.data.qvel.copy(), self.data.act.copy())
         self.backend = _choose_backend(backend)
         self._native = None
         if self.backend == "native":
@@ -248,6 +250,8 @@ class Simulator:
         if len(values) != 6 or not all(math.isfinite(x) for x in values):
             raise ConfigError(f"external wrench {wrench_body!r}: expected 6 finite values")
         self._external_wrench[:] = values
+        if self._installed and self._native is not None:
+            self._native.set_external(values)
 
     def state(self) -> VehicleState:
         d = self.data
@@ -281,11 +285,23 @@ class Simulator:
     # ------------------------------------------------------------------ stepping
     @contextmanager
     def hydrodynamics_installed(self) -> Iterator[None]:
-        """This simulator's hydrodynamics as MuJoCo's ``mjcb_passive`` within the block."""
+        """This simulator's hydrodynamics as MuJoCo's ``mjcb_passive`` within the block.
+
+        Re-entrant: :meth:`step` and :meth:`forward` install it themselves, and a loop that
+        holds it over a whole run (:class:`auvsim.runs.core.SteppingCore`) spares them the
+        install per step. Inside, no other model may step (MuJoCo's callback is global).
+        """
+        if self._installed:
+            yield
+            return
         if self._native is not None:
             self._native.activate(self._external_wrench)
-        with passive_callback(self._callback):
-            yield
+        self._installed = True
+        try:
+            with passive_callback(self._callback):
+                yield
+        finally:
+            self._installed = False
 
     def forward(self) -> None:
         """Recompute derived quantities (sensors, accelerations) without stepping."""
@@ -305,21 +321,24 @@ class Simulator:
         n = self.substeps if n is None else n
         m, d = self.model, self.data
         self._sensors_stale = True
+        # One batch: MuJoCo resets the data on a bad state and counts a warning, so the
+        # state before the batch is the last good one (kept in place, no allocation).
+        qpos, qvel, act = self._good_state
+        qpos[:], qvel[:], act[:] = d.qpos, d.qvel, d.act
+        self._good_time_s = d.time
         with self.hydrodynamics_installed():
-            # One batch: MuJoCo resets the data on a bad state and counts a warning, so
-            # the state before the batch is the last good one.
-            self._last_good = (d.time, d.qpos.copy(), d.qvel.copy(), d.act.copy())
             mujoco.mj_step(m, d, nstep=n)
+        # A sum is non-finite iff an element is (or it overflows: a diverged state anyway).
         if any(w.number for w in self._warnings) or not (
-            np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))
+            math.isfinite(d.qpos.sum()) and math.isfinite(d.qvel.sum())
         ):
             self._raise_diverged()
 
     def _raise_diverged(self) -> None:
         names = [mujoco.mjtWarning(i).name for i, w in enumerate(self._warnings) if w.number]
         reason = f"MuJoCo warning(s) {names}" if names else "non-finite state"
-        time_s, qpos, qvel, act = self._last_good
-        raise SimulationDiverged(reason, time_s, qpos, qvel, act)
+        qpos, qvel, act = (a.copy() for a in self._good_state)
+        raise SimulationDiverged(reason, self._good_time_s, qpos, qvel, act)
 
 
 def _choose_backend(backend: str) -> str:

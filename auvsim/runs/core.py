@@ -187,7 +187,7 @@ class SteppingCore:
         )
         self.metadata = run.metadata  # sources may add to it while the run goes
         state = sim.state() if resume else self.reset()
-        with run as recorder:
+        with run as recorder, sim.hydrodynamics_installed():
             try:
                 source.begin(self)
                 k = 0

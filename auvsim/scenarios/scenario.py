@@ -183,6 +183,9 @@ class ReferenceConfig:
 
     def desired_yaw_rad(self, t_s):
         """Desired yaw ψ_d(t) [rad] (scalar or array of times [s])."""
+        if isinstance(t_s, float):  # the per-control-step path, without arrays
+            i = min(max(math.floor(t_s / self.switch_period_s + 1e-12), 0), len(self.yaw_deg) - 1)
+            return math.radians(self.yaw_deg[i])
         t = np.asarray(t_s, dtype=float)
         i = np.clip(np.floor(t / self.switch_period_s + 1e-12), 0, len(self.yaw_deg) - 1)
         out = np.radians(np.asarray(self.yaw_deg, dtype=float))[i.astype(int)]
