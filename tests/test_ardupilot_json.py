@@ -24,7 +24,7 @@ from auvsim.cli.main import main
 from auvsim.physics.simulator import Simulator
 from auvsim.runs.record import STATE_CHANNELS
 from auvsim.runs.sitl import run_sitl
-from telemetry.ardupilot_json import (
+from telemetry.autopilots.ardupilot_json import (
     SITL_CHANNEL_MAP,
     FrameTracker,
     JsonSitlEndpoint,
@@ -36,7 +36,7 @@ from telemetry.ardupilot_json import (
     physics_steps,
     state_json,
 )
-from telemetry.autopilot_io import ChannelMap
+from telemetry.autopilots.autopilot_io import ChannelMap
 from telemetry.record import RunRecord
 
 SOCKET_TIMEOUT_S = 2.0
@@ -44,7 +44,7 @@ PORT_WAIT_S = 30.0  # `main` imports every command module first (seconds on a bu
 
 
 def packet(frame_rate, frame_count, pwm):
-    """SITL's servo packet, packed independently of telemetry.ardupilot_json."""
+    """SITL's servo packet, packed independently of telemetry.autopilots.ardupilot_json."""
     magic = 18458 if len(pwm) == 16 else 29569
     return struct.pack(f"<HHI{len(pwm)}H", magic, frame_rate, frame_count, *pwm)
 

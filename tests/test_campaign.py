@@ -103,7 +103,7 @@ def test_bad_campaign_input(kwargs, message):
 
 def test_unreachable_dask_scheduler_is_a_clear_error():
     pytest.importorskip("distributed")
-    from telemetry.rerun_viewer import free_port
+    from telemetry.mavlink.transport import free_port
 
     address = f"tcp://127.0.0.1:{free_port()}"  # nothing listens there
     with pytest.raises(ConfigError, match="no Dask scheduler answered"):

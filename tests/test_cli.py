@@ -110,7 +110,7 @@ def test_gamma_below_gamma_min_is_refused_with_gamma_min(tmp_path, capsys):
 
 
 def test_unreachable_rerun_viewer_warns_once_and_the_run_completes(tmp_path, capsys):
-    from telemetry.rerun_viewer import free_port
+    from telemetry.mavlink.transport import free_port
 
     scenario = tmp_path / "nobody.toml"
     scenario.write_text('[controller]\nkind = "afpid"\n[run]\nduration_s = 5\n')

@@ -1,7 +1,7 @@
 """MAVLink telemetry sink and HIL bridge: pure message mapping, loopback round trips.
 
 Network: loopback only, socket timeouts <= 2 s. The fake autopilot is a thread speaking
-MAVLink 2 through pymavlink's own parser, independent of telemetry.mavlink_link.
+MAVLink 2 through pymavlink's own parser, independent of telemetry.mavlink.transport.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from auvsim.physics.simulator import Simulator
 from auvsim.runs.hil import VehicleStart, run_hil
 from auvsim.runs.pacing import Pacer
 from auvsim.runs.record import STATE_CHANNELS
-from telemetry.hil import (
+from telemetry.autopilots.px4_hil import (
     AutopilotNotHeardError,
     HilBridge,
     HilChannelMap,
@@ -33,21 +33,19 @@ from telemetry.hil import (
     hil_gps_fields,
     hil_sensor_fields,
     hil_state_quaternion_fields,
-    isa_pressure_pa,
 )
-from telemetry.mavlink_link import MavlinkUnavailableWarning, MavlinkUrlError, parse_url
-from telemetry.mavlink_sink import (
+from telemetry.gcs.stream import MavlinkSink
+from telemetry.mavlink.geodesy import depth_from_pressure_m, flat_earth_lat_lon, isa_pressure_pa
+from telemetry.mavlink.messages import (
     ActuatorScaling,
-    MavlinkSink,
     attitude_fields,
-    depth_from_pressure_m,
-    flat_earth_lat_lon,
     global_position_int_fields,
     local_position_ned_fields,
     scaled_pressure_fields,
     servo_output_raw_fields,
     vfr_hud_fields,
 )
+from telemetry.mavlink.transport import MavlinkUnavailableWarning, MavlinkUrlError, parse_url
 from telemetry.record import RunRecord
 from tests.oracles import fossen_rotation, quat_xyzw_to_matrix
 

@@ -110,7 +110,7 @@ def afpid_runs():
 
 # ----------------------------------------------------------------------- channels, gains
 def test_record_channels_are_the_ones_the_rerun_sink_draws():
-    from telemetry import rerun_sink
+    from telemetry.rerun import sink as rerun_sink
 
     names = set(PATH_FOLLOWING_CHANNELS)
     assert set(rerun_sink.TARGET) <= names and set(rerun_sink.PATH) <= names

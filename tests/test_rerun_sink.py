@@ -25,9 +25,10 @@ import pytest
 import rerun as rr
 from rerun.chunk import RrdReader
 
-from telemetry import rerun_sink as rs
-from telemetry import rerun_viewer
+from telemetry.mavlink.transport import free_port
 from telemetry.record import Recorder, RunRecord, attitude
+from telemetry.rerun import sink as rs
+from telemetry.rerun import viewer as rerun_viewer
 from tests.oracles import fossen_rotation, quat_xyzw_to_matrix
 
 STATE_CHANNELS = [
@@ -355,7 +356,7 @@ def _rerun_warnings(caught):
 
 
 def test_connect_refused_gives_one_warning_and_the_run_continues(tmp_path):
-    port = rerun_viewer.free_port()  # nothing listens there
+    port = free_port()  # nothing listens there
     record = synthetic_record(n=20)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -408,7 +409,7 @@ def test_serve_on_a_busy_port_gives_one_warning_at_the_caller():
         port = busy.getsockname()[1]
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            sink = rs.RerunSink("serve", grpc_port=port, web_port=rerun_viewer.free_port())
+            sink = rs.RerunSink("serve", grpc_port=port, web_port=free_port())
             sink.log_row(0.0, {"yaw_rad": 0.0})
             sink.close()
     found = _rerun_warnings(caught)
@@ -434,7 +435,7 @@ def _listening_addresses(port: int) -> set[str]:
 
 @pytest.mark.skipif(rerun_viewer.find_rerun_executable() is None, reason="no rerun executable")
 def test_serve_binds_loopback_only(infante_geoms):
-    grpc_port, web_port = rerun_viewer.free_port(), rerun_viewer.free_port()
+    grpc_port, web_port = free_port(), free_port()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         sink = rs.RerunSink("serve", geoms=infante_geoms, grpc_port=grpc_port, web_port=web_port)
@@ -538,9 +539,7 @@ def test_web_viewer_in_headless_chromium_shows_the_hull(tmp_path, infante_geoms)
     rrd = tmp_path / "browser.rrd"
     with rs.RerunSink("save", rrd, geoms=infante_geoms) as sink:
         sink.log_record(record)
-    server = rerun_viewer.serve_recording(
-        rrd, grpc_port=rerun_viewer.free_port(), web_port=rerun_viewer.free_port()
-    )
+    server = rerun_viewer.serve_recording(rrd, grpc_port=free_port(), web_port=free_port())
     assert _listening_addresses(server.web_port) == {"0100007F"}
     stderr = open(tmp_path / "chromium.log", "wb")  # noqa: SIM115 - closed below
     browser = _DevToolsPipe(

@@ -262,7 +262,7 @@ def test_a_scenario_path_is_relative_to_the_spec_file(tmp_path):
 
 def test_an_unreachable_scheduler_is_a_clear_error(tmp_path):
     pytest.importorskip("distributed")
-    from telemetry.rerun_viewer import free_port
+    from telemetry.mavlink.transport import free_port
 
     address = f"tcp://127.0.0.1:{free_port()}"  # nothing listens there
     with pytest.raises(ConfigError, match="no Dask scheduler answered"):

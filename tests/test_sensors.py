@@ -1,4 +1,4 @@
-"""Sensor models of the autopilot bridges (telemetry.sensors): statistics against their
+"""Sensor models of the autopilot bridges (auvsim.physics.sensors): statistics against their
 definitions, the WMM against NOAA's published test value."""
 
 import math
@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from telemetry import sensors
-from telemetry.sensors import (
+from auvsim.physics import sensors
+from auvsim.physics.sensors import (
     OFF,
     TYPICAL,
     ImuModel,

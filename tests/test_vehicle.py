@@ -22,10 +22,10 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
 from auvsim.runs.vehicle import SimulatedVehicle, run_vehicle, vehicle_endpoint
-from telemetry import mavlink_identity as ident
-from telemetry.mavlink_mission import item_from_ned_m
-from telemetry.mavlink_sink import water_pressure_pa
-from telemetry.mavlink_vehicle import signing_key_from_passphrase
+from telemetry.gcs import identity as ident
+from telemetry.gcs.mission import item_from_ned_m
+from telemetry.gcs.vehicle_endpoint import signing_key_from_passphrase
+from telemetry.mavlink.geodesy import water_pressure_pa
 from telemetry.record import RunRecord
 
 M = mavlink
@@ -405,7 +405,7 @@ def test_tcp_ground_stations_connect_command_and_leave():
 # ----------------------------------------------------------------------------- command line
 def test_vehicle_command_flies_a_qgc_plan_as_planned(tmp_path, capsys):
     from auvsim.cli.main import main
-    from telemetry.mavlink_sink import DEFAULT_ORIGIN, flat_earth_lat_lon
+    from telemetry.mavlink.geodesy import DEFAULT_ORIGIN, flat_earth_lat_lon
 
     waypoints = [(80.0, 0.0, 5.0), (80.0, 80.0, 8.0)]
     items = []
@@ -514,7 +514,7 @@ def test_vehicle_flies_its_scenario_path_until_a_ground_station_takes_over(tmp_p
 
 def test_a_heading_command_ends_the_scenario_task():
     from auvsim.runs.guidance import YawSchedule
-    from telemetry import mavlink_commands as cmds
+    from telemetry.gcs import commands as cmds
 
     vehicle = SimulatedVehicle(start_position_ned_m=(0.0, 0.0, 10.0))
     vehicle.fly_task(YawSchedule(lambda t: math.radians(30.0)))

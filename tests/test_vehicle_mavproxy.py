@@ -19,9 +19,9 @@ import time
 import numpy as np
 import pytest
 
-from telemetry import mavlink_identity as ident
-from telemetry.mavlink_mission import item_from_ned_m, wpl_text
-from telemetry.mavlink_sink import DEFAULT_ORIGIN
+from telemetry.gcs import identity as ident
+from telemetry.gcs.mission import item_from_ned_m, wpl_text
+from telemetry.mavlink.geodesy import DEFAULT_ORIGIN
 from telemetry.record import RunRecord
 
 MAVPROXY = shutil.which("mavproxy.py") or shutil.which("mavproxy")

@@ -12,9 +12,9 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from controllers.paths import PathError
 from controllers.waypoint_path import WaypointPath
-from telemetry import mavlink_commands as cmds
-from telemetry import mavlink_identity as ident
-from telemetry.mavlink_mission import (
+from telemetry.gcs import commands as cmds
+from telemetry.gcs import identity as ident
+from telemetry.gcs.mission import (
     MissionCheck,
     MissionFileError,
     MissionItem,
@@ -27,8 +27,8 @@ from telemetry.mavlink_mission import (
     waypoint_ned_m,
     wpl_text,
 )
-from telemetry.mavlink_params import ParamProtocol, ParamSpec
-from telemetry.mavlink_sink import flat_earth_lat_lon
+from telemetry.gcs.params import ParamProtocol, ParamSpec
+from telemetry.mavlink.geodesy import flat_earth_lat_lon
 
 ORIGIN = (38.6916, -9.2160, 0.0)
 GCS = (255, 190)

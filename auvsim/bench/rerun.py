@@ -18,7 +18,7 @@ from auvsim.physics.vehicle import load_vehicle
 from auvsim.physics.visual_geometry import body_geoms
 from auvsim.runs.loop import run_steering
 from controllers.base import LinearStateFeedback
-from telemetry.rerun_sink import RerunSink
+from telemetry.rerun.sink import RerunSink
 
 #: Paper eq. (29a) as u = -K x: a cheap controller, so the ratio shows the sink's cost.
 GAIN = (1.35, -1.95, -1.0)

@@ -2,9 +2,9 @@
 
 auvsim listens on TCP 127.0.0.1:4560 (PX4 SITL's ``simulator_mavlink`` connects there),
 sends sensors holding the initial command until PX4's first actuator message, then runs
-lockstep (:mod:`auvsim.runs.hil`, :class:`telemetry.hil.HilBridge`). Exit status 0 when the
-run completes, 1 when the autopilot never connects or never sends an actuator message
-(the record is saved either way).
+lockstep (:mod:`auvsim.runs.hil`, :class:`telemetry.autopilots.px4_hil.HilBridge`). Exit
+status 0 when the run completes, 1 when the autopilot never connects or never sends an
+actuator message (the record is saved either way).
 """
 
 from __future__ import annotations
@@ -14,14 +14,13 @@ import warnings
 from pathlib import Path
 
 from auvsim.errors import ConfigError
+from auvsim.physics import sensors
 from auvsim.physics.simulator import Simulator
 from auvsim.physics.vehicle import DEFAULT_MODEL, load_vehicle
 from auvsim.runs.hil import HIL_CHANNELS, VehicleStart, run_hil
 from auvsim.scenarios.bridged import apply_scenario, load_bridged_scenario
-from telemetry import sensors
-from telemetry.hil import (
+from telemetry.autopilots.px4_hil import (
     DEFAULT_GPS_RATE_HZ,
-    DEFAULT_URL,
     FAILSAFES,
     GPS_MODES,
     AutopilotNotHeardError,
@@ -29,8 +28,9 @@ from telemetry.hil import (
     HilBridge,
     HilChannelMap,
 )
-from telemetry.mavlink_link import MavlinkBindError, MavlinkUrlError
-from telemetry.mavlink_sink import DEFAULT_ORIGIN
+from telemetry.mavlink.geodesy import DEFAULT_ORIGIN
+from telemetry.mavlink.transport import DEFAULT_PX4_SIMULATOR_URL as DEFAULT_URL
+from telemetry.mavlink.transport import MavlinkBindError, MavlinkUrlError
 
 __all__ = ["HIL_CHANNELS", "register", "run_hil"]
 
@@ -138,9 +138,10 @@ def write_rerun(record, path: Path | None, vehicle, name: str) -> None:
     """Write the recording of a finished run (in columns, after the run)."""
     if path is None:
         return
-    from auvsim.experiments.steering import write_recording
+    from auvsim.physics.visual_geometry import body_geoms
+    from telemetry.rerun.sink import save_recording
 
-    write_recording(record, path, vehicle, name)
+    save_recording(record, path, geoms=body_geoms(vehicle.model), name=name)
     print(f"  rerun recording      {path}")
 
 
@@ -199,7 +200,7 @@ def add_sensor_arguments(parser, default: str) -> None:
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="override one telemetry.sensors.SensorNoise field of the preset (repeatable), "
+        help="override one auvsim.physics.sensors.SensorNoise field of the preset (repeatable), "
         "e.g. --noise gyro_bias_sigma=0",
     )
     parser.add_argument("--seed", type=int, default=0, help="sensor noise seed")
@@ -256,8 +257,9 @@ def _run(args) -> int:
                 failsafe=args.failsafe,
                 channel_map=channel_map,
                 origin=tuple(args.origin),
-                sensor_noise=noise_from_args(args),
-                seed=args.seed,
+                sensors=sensors.SensorSuite(
+                    noise_from_args(args), sensors.wmm_field_ned_gauss(*args.origin), args.seed
+                ),
                 gps=args.gps,
                 gps_rate_hz=args.gps_rate,
                 send_ground_truth=args.ground_truth,

@@ -81,7 +81,7 @@ def _rerun_option(args) -> tuple[str | None, str | None]:
 def _live_sink(args, mode: str, target, name: str, vehicle):
     """A RerunSink streaming the run as it goes (spawn, serve, connect)."""
     from auvsim.physics.visual_geometry import body_geoms
-    from telemetry.rerun_sink import RerunSink
+    from telemetry.rerun.sink import RerunSink
 
     return RerunSink(
         mode, target, geoms=body_geoms(vehicle.model), rate_hz=args.rerun_rate,
@@ -145,7 +145,7 @@ def _run(args) -> int:
 
 
 def _mavlink_sink(url: str):
-    from telemetry.mavlink_sink import MavlinkSink
+    from telemetry.gcs.stream import MavlinkSink
 
     try:
         return MavlinkSink(url)

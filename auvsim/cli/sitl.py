@@ -2,7 +2,7 @@
 
 Start ``auvsim sitl``, then ArduSub SITL with ``--model JSON:127.0.0.1`` and the shipped
 parameters (``telemetry/autopilots/ardusub/infante.parm``: SimpleROV-3 frame, demixed by
-:class:`telemetry.ardupilot_json.SubMixer`); ``--frame direct`` for Rover / Plane (SERVO1
+:class:`telemetry.autopilots.ardupilot_json.SubMixer`); ``--frame direct`` for Rover / Plane (SERVO1
 rudder, SERVO2 stern plane, SERVO3 thrust). The loop is :mod:`auvsim.runs.sitl`.
 """
 
@@ -28,7 +28,7 @@ from auvsim.errors import ConfigError
 from auvsim.physics.simulator import Simulator
 from auvsim.physics.vehicle import DEFAULT_MODEL, load_vehicle
 from auvsim.runs.sitl import SITL_CHANNELS, SITL_RATE_HZ, run_sitl
-from telemetry.ardupilot_json import (
+from telemetry.autopilots.ardupilot_json import (
     DEFAULT_BIND,
     DEFAULT_PORT,
     SITL_CHANNEL_MAP,

@@ -2,7 +2,7 @@
 
 It flies its own NHSF autopilot (:mod:`auvsim.runs.vehicle`) in real time (``--speed-factor``
 times faster when asked) until stopped with Ctrl-C or SIGTERM, answering ground stations
-(:mod:`telemetry.mavlink_vehicle`), and saves ``OUT/vehicle.npz`` and ``OUT/vehicle.tlog``.
+(:mod:`telemetry.gcs.vehicle_endpoint`), and saves ``OUT/vehicle.npz`` and ``OUT/vehicle.tlog``.
 """
 
 from __future__ import annotations
@@ -15,8 +15,7 @@ from pathlib import Path
 from auvsim.cli.arguments import positive_float
 from auvsim.errors import ConfigError
 from auvsim.physics.vehicle import DEFAULT_MODEL
-
-DEFAULT_URL = "udpout:127.0.0.1:14550"
+from telemetry.mavlink.transport import DEFAULT_GCS_URL as DEFAULT_URL
 
 
 def register(subparsers) -> None:
@@ -103,7 +102,7 @@ def _vehicle(args) -> int:
         run_vehicle,
         vehicle_endpoint,
     )
-    from telemetry.mavlink_vehicle import signing_key_from_passphrase
+    from telemetry.gcs.vehicle_endpoint import signing_key_from_passphrase
 
     if not 0 < args.system_id < 256:
         raise ConfigError(f"--system-id {args.system_id}: expected 1..255")

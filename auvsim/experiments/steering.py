@@ -94,8 +94,8 @@ def telemetry_channels(record: RunRecord) -> dict[str, np.ndarray]:
 def write_recording(record: RunRecord, path: str | Path, vehicle: Vehicle, name: str) -> Path:
     """The run's rerun recording (``.rrd``, in columns, with :func:`telemetry_channels`)."""
     from auvsim.physics.visual_geometry import body_geoms
-    from telemetry.rerun_sink import RerunSink
+    from telemetry.rerun.sink import save_recording
 
-    with RerunSink("save", path, geoms=body_geoms(vehicle.model), recording_id=name) as sink:
-        sink.log_record(telemetry_channels(record))
-    return Path(path)
+    return save_recording(
+        telemetry_channels(record), path, geoms=body_geoms(vehicle.model), name=name
+    )

@@ -1,6 +1,6 @@
 """Plain visual-geometry list of the vehicle body, read from a compiled MuJoCo model.
 
-The rerun sink (:mod:`telemetry.rerun_sink`) imports nothing from :mod:`auvsim`; it takes
+The rerun sink (:mod:`telemetry.rerun.sink`) imports nothing from :mod:`auvsim`; it takes
 the vehicle's shape as a plain list of geoms. This module is the thin adapter that reads
 that list from a :class:`mujoco.MjModel`.
 

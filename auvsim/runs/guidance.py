@@ -21,9 +21,9 @@ from controllers.paths import Path
 #: Path-frame errors x_b/r, y_b/r (eq. 10) and z - z_D [m]; "error" in the name puts them
 #: under the rerun sink's ``plots/path_error_m``.
 ERROR_CHANNELS = ("x_error_m", "y_error_m", "z_error_m")
-#: Virtual-target position channels, as :data:`telemetry.rerun_sink.TARGET` (NED [m]).
+#: Virtual-target position channels, as :data:`telemetry.rerun.sink.TARGET` (NED [m]).
 TARGET_CHANNELS = ("target_north_m", "target_east_m", "target_down_m")
-#: Desired-path polyline channels, as :data:`telemetry.rerun_sink.PATH` (NED [m]). The
+#: Desired-path polyline channels, as :data:`telemetry.rerun.sink.PATH` (NED [m]). The
 #: path sampled uniformly in s over its used range, one point per row: a polyline for
 #: viewers, not a function of time (the point the vehicle chases at time t is ``target_*``).
 PATH_CHANNELS = ("path_x_m", "path_y_m", "path_z_m")

@@ -1,7 +1,8 @@
 """The PX4 hardware-in-the-loop run: a MAVLink autopilot supplies the actuator commands.
 
 Each control step the simulator's state goes to the autopilot as HIL_SENSOR (+ HIL_GPS at
-its own rate) through :class:`telemetry.hil.HilBridge` and the autopilot's actuator outputs
+its own rate) through :class:`telemetry.autopilots.px4_hil.HilBridge` and the autopilot's
+actuator outputs
 come back as the rudder, stern plane and thrust commands. Until the first actuator message
 the vehicle holds its initial command and the loop runs in real time (the autopilot is
 booting on our clock); then lockstep, at most ``max_speed_factor`` times real time. The
@@ -20,7 +21,7 @@ from auvsim.physics.simulator import Simulator
 from auvsim.physics.trim import trim_thrust_n
 from auvsim.runs.pacing import Pacer
 from auvsim.runs.record import STATE_CHANNELS, RecordedRun, state_row
-from telemetry.hil import HilBridge
+from telemetry.autopilots.px4_hil import HilBridge
 from telemetry.record import RunRecord
 
 HIL_CHANNELS = (
@@ -87,7 +88,7 @@ def run_hil(
 
     Parameters
     ----------
-    bridge : telemetry.hil.HilBridge
+    bridge : telemetry.autopilots.px4_hil.HilBridge
         Closed when the run ends.
     duration_s : float
         Simulated time [s], counted from the start of the run (start-up included).
@@ -100,7 +101,7 @@ def run_hil(
     record_path : path, optional
         Saved there even if the run fails or is interrupted.
     connect : bool
-        Wait for the autopilot first (:meth:`telemetry.hil.HilBridge.connect`).
+        Wait for the autopilot first (:meth:`telemetry.autopilots.px4_hil.HilBridge.connect`).
 
     Returns
     -------
@@ -110,7 +111,8 @@ def run_hil(
 
     Raises
     ------
-    telemetry.hil.AutopilotNotHeardError, telemetry.hil.AutopilotSilentError
+    telemetry.autopilots.px4_hil.AutopilotNotHeardError
+    telemetry.autopilots.px4_hil.AutopilotSilentError
         The autopilot never connected, or never sent an actuator message.
     """
     if not (math.isfinite(duration_s) and duration_s > 0):
@@ -129,7 +131,7 @@ def run_hil(
             "failsafe": bridge.failsafe,
             "duration_s": duration_s,
             "max_speed_factor": max_speed_factor,
-            "sensor_noise_seed": bridge.seed,
+            "sensor_noise_seed": getattr(bridge.sensors, "seed", None),
             **(metadata or {}),
         },
         record_path,

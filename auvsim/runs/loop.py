@@ -103,7 +103,7 @@ def run_closed_loop(
         Where to save the record (NPZ); saved even if the run diverges or is interrupted.
     observers : sequence of callable, optional
         Live sinks called every control step as ``observer(t_s, {channel: value})`` (e.g.
-        ``telemetry.rerun_sink.RerunSink.log_row``); their return value is ignored.
+        ``telemetry.rerun.sink.RerunSink.log_row``); their return value is ignored.
 
     Returns
     -------

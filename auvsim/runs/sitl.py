@@ -1,7 +1,7 @@
 """The ArduPilot SITL run: auvsim as the physics backend of SITL's JSON interface.
 
 Lockstep, SITL sets the pace: for each new servo packet the mixer
-(:class:`telemetry.ardupilot_json.SubMixer` for ArduSub, ``DirectMap`` for Rover / Plane)
+(:class:`telemetry.autopilots.ardupilot_json.SubMixer` for ArduSub, ``DirectMap`` for Rover / Plane)
 turns the PWM outputs into rudder, stern plane and thrust, the simulator advances
 ``ceil(1 / (frame_rate * dt))`` physics steps (one at the default dt = 1 / 400 s, SITL's
 rate), and the new state goes back as one JSON frame. Queued packets are drained and only
@@ -20,12 +20,12 @@ import warnings
 from pathlib import Path
 
 from auvsim.errors import ConfigError
+from auvsim.physics import sensors
 from auvsim.physics.simulator import Simulator
 from auvsim.runs.hil import VehicleStart
 from auvsim.runs.pacing import Pacer
 from auvsim.runs.record import STATE_CHANNELS, RecordedRun, state_row
-from telemetry import sensors
-from telemetry.ardupilot_json import (
+from telemetry.autopilots.ardupilot_json import (
     FrameTracker,
     JsonSitlEndpoint,
     SitlTimeoutWarning,
@@ -76,7 +76,7 @@ def run_sitl(
 
     Parameters
     ----------
-    endpoint : telemetry.ardupilot_json.JsonSitlEndpoint
+    endpoint : telemetry.autopilots.ardupilot_json.JsonSitlEndpoint
         Closed when the run ends.
     duration_s : float, optional
         Simulated time [s] of the current episode after which the run ends; None: until
@@ -89,7 +89,7 @@ def run_sitl(
     mixer : SubMixer or DirectMap, optional
         PWM -> (rudder, stern, thrust); default :class:`SubMixer` (ArduSub SimpleROV-3).
     sensor_noise, seed
-        IMU noise (:mod:`telemetry.sensors`) on the JSON ``imu`` fields; default off (SITL
+        IMU noise (:mod:`auvsim.physics.sensors`) on the JSON ``imu`` fields; default off (SITL
         adds its own sensor noise, e.g. ``SIM_BARO_RND``).
     startup_timeout_s : float, optional
         Wait for the first packet [s]; default ``endpoint.timeout_s``.

@@ -3,10 +3,10 @@ Serret–Frenet guidance, one control step at a time, commanded by ground statio
 
 :class:`SimulatedVehicle` is the closed loop of :func:`auvsim.runs.loop.run_closed_loop`
 cut into steps, plus the vehicle logic MAVLink needs: arming, modes
-(:mod:`telemetry.mavlink_identity`), setpoints, a mission turned into a
+(:mod:`telemetry.gcs.identity`), setpoints, a mission turned into a
 :class:`controllers.waypoint_path.WaypointPath`, and parameters that re-synthesise the laws.
 :func:`run_vehicle` paces it against the wall clock (``speed_factor`` times real time) and
-serves a :class:`telemetry.mavlink_vehicle.VehicleEndpoint` every control step, until
+serves a :class:`telemetry.gcs.vehicle_endpoint.VehicleEndpoint` every control step, until
 stopped; the record is saved whatever ends it (:class:`auvsim.runs.record.RecordedRun`).
 
 Per control step (``sim.control_period_s``), armed:
@@ -54,17 +54,17 @@ from controllers.guidance import PathFollower
 from controllers.paths import PathError
 from controllers.speed import SpeedHold
 from controllers.waypoint_path import WaypointPath
-from telemetry import mavlink_commands as cmds
-from telemetry import mavlink_identity as ident
-from telemetry.mavlink_mission import (
+from telemetry.gcs import commands as cmds
+from telemetry.gcs import identity as ident
+from telemetry.gcs.mission import (
     MissionCheck,
     MissionItem,
     MissionProtocol,
     check_mission,
     waypoint_ned_m,
 )
-from telemetry.mavlink_params import ParamProtocol, ParamSpec
-from telemetry.mavlink_sink import DEFAULT_ORIGIN
+from telemetry.gcs.params import ParamProtocol, ParamSpec
+from telemetry.mavlink.geodesy import DEFAULT_ORIGIN
 
 #: The vehicle's parameters (MAVLink names, <= 16 characters).
 PARAM_SPECS = (
@@ -353,7 +353,7 @@ class SimulatedVehicle:
 
     # ------------------------------------------------------------------ VehicleControl
     def apply(self, request) -> cmds.Refusal | None:
-        """Carry out a decoded MAVLink request (see :mod:`telemetry.mavlink_commands`)."""
+        """Carry out a decoded MAVLink request (see :mod:`telemetry.gcs.commands`)."""
         if isinstance(
             request, cmds.SetMode | cmds.SetHeading | cmds.SetDepth | cmds.StartMission
         ):  # a ground station takes over from the scenario's task
@@ -529,17 +529,17 @@ def _finish_metadata(run, vehicle, endpoint) -> None:
 
 def mission_items_from_file(path: str | Path) -> list[MissionItem]:
     """Items of a QGroundControl ``.plan`` or a ``QGC WPL 110`` file."""
-    from telemetry.mavlink_mission import load_plan, load_wpl
+    from telemetry.gcs.mission import load_plan, load_wpl
 
     path = Path(path)
     return load_plan(path) if path.suffix == ".plan" else load_wpl(path)
 
 
 def vehicle_endpoint(vehicle: SimulatedVehicle, url: str, **options):
-    """The :class:`telemetry.mavlink_vehicle.VehicleEndpoint` of ``vehicle`` at ``url``:
+    """The :class:`telemetry.gcs.vehicle_endpoint.VehicleEndpoint` of ``vehicle`` at ``url``:
     its parameters, mission, origin, limits and telemetry rate (``SR_TELEM_HZ``)."""
-    from telemetry.mavlink_link import MavlinkUrlError
-    from telemetry.mavlink_vehicle import VehicleEndpoint
+    from telemetry.gcs.vehicle_endpoint import VehicleEndpoint
+    from telemetry.mavlink.transport import MavlinkUrlError
 
     try:
         return VehicleEndpoint(

@@ -9,7 +9,7 @@ command line wins over the file. Tables and keys (units in the names):
   ``port`` (ardusub), ``duration_s``, ``max_speed_factor``, ``timeout_s``, ``rate_hz`` (px4).
 - ``[start]`` ``depth_m``, ``yaw_deg``, ``speed_m_s``, ``at_rest``.
 - ``[sensors]`` ``preset`` ("typical" | "off"), ``seed`` and any
-  :class:`telemetry.sensors.SensorNoise` field (e.g. ``gyro_bias_sigma``).
+  :class:`auvsim.physics.sensors.SensorNoise` field (e.g. ``gyro_bias_sigma``).
 - ``[channels]`` px4: ``rudder``, ``stern``, ``thrust`` (0-based output indices) and
   ``rudder_sign``, ``stern_sign``, ``thrust_sign``; ardusub: ``frame`` ("simplerov3" |
   "direct"), the three signs, ``rudder_scale``, ``stern_scale``, ``thrust_scale``,
@@ -23,6 +23,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 from auvsim.errors import ConfigError
+from auvsim.physics.sensors import SensorNoise
 from auvsim.scenarios.tomlconfig import (
     Section,
     check_keys,
@@ -30,7 +31,6 @@ from auvsim.scenarios.tomlconfig import (
     nearest,
     parse_toml,
 )
-from telemetry.sensors import SensorNoise
 
 KINDS = ("px4", "ardusub")
 SHIPPED_DIR = Path(__file__).resolve().parent / "hil"

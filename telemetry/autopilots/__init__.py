@@ -2,9 +2,9 @@
 
 - ``px4/22001_auvsim_infante``: a PX4 SITL airframe for INFANTE (fixed-wing control
   allocation: stern plane on output 2, rudder on output 3, propeller on output 4), the
-  outputs :class:`telemetry.hil.HilChannelMap` expects by default.
+  outputs :class:`telemetry.autopilots.px4_hil.HilChannelMap` expects by default.
 - ``ardusub/infante.parm``: ArduSub parameters (SimpleROV-3 frame, see
-  :mod:`telemetry.ardupilot_json`).
+  :mod:`telemetry.autopilots.ardupilot_json`).
 """
 
 from __future__ import annotations

@@ -44,8 +44,8 @@ from pathlib import Path
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from telemetry.mavlink_identity import statustext
-from telemetry.mavlink_sink import flat_earth_lat_lon, wgs84_radii_m
+from telemetry.gcs.identity import statustext
+from telemetry.mavlink.geodesy import flat_earth_lat_lon, flat_earth_north_east_m
 
 MISSION = mavlink.MAV_MISSION_TYPE_MISSION
 AMSL_FRAMES = (mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT)
@@ -60,7 +60,7 @@ DEFAULT_MAX_ITEMS = 100
 DEFAULT_MAX_DEPTH_M = 100.0
 DEFAULT_MIN_LEG_M = 1.0
 #: Farthest waypoint from the origin [m]: the flat-earth map is good to 0.1 m at 1 km and
-#: ~10 m at 10 km (:func:`telemetry.mavlink_sink.flat_earth_lat_lon`).
+#: ~10 m at 10 km (:func:`telemetry.mavlink.geodesy.flat_earth_lat_lon`).
 DEFAULT_MAX_RANGE_M = 10_000.0
 #: Wall-clock time without the next item before the vehicle asks again [s]; after
 #: ``UPLOAD_RETRIES`` asks the upload is abandoned and the previous mission kept.
@@ -129,18 +129,6 @@ class MissionItem:
             target_system, target_component, self.seq, self.frame, self.command, current,
             self.autocontinue, *self.params, self.lat_deg, self.lon_deg, self.alt_m, MISSION,
         )  # fmt: skip
-
-
-def flat_earth_north_east_m(
-    lat_deg: float, lon_deg: float, origin_lat_deg: float, origin_lon_deg: float, origin_alt_m=0.0
-) -> tuple[float, float]:
-    """North, east offset [m] of a point from the origin: the inverse of
-    :func:`telemetry.mavlink_sink.flat_earth_lat_lon` (same first-order map)."""
-    meridian, prime = wgs84_radii_m(origin_lat_deg)
-    north = math.radians(lat_deg - origin_lat_deg) * (meridian + origin_alt_m)
-    dlon = (lon_deg - origin_lon_deg + 180.0) % 360.0 - 180.0
-    coslat = max(math.cos(math.radians(origin_lat_deg)), 1e-9)
-    return north, math.radians(dlon) * (prime + origin_alt_m) * coslat
 
 
 def depth_m(item: MissionItem, origin_alt_m: float = 0.0) -> float:

@@ -46,16 +46,15 @@ import rerun as rr
 import rerun.blueprint as rrb
 from scipy.spatial.transform import Rotation
 
+from telemetry.mavlink.transport import free_port, port_open
 from telemetry.record import attitude
-from telemetry.rerun_viewer import (
+from telemetry.rerun.viewer import (
     DEFAULT_GRPC_PORT,
     DEFAULT_WEB_PORT,
     ViewerProcess,
     find_rerun_executable,
-    free_port,
     grpc_url,
     parse_grpc_url,
-    port_open,
 )
 
 TIMELINE = "sim_time"
@@ -659,3 +658,24 @@ class RerunSink:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def save_recording(
+    channels, path: str | Path, *, geoms: Sequence[Mapping] | None = None, name: str | None = None
+) -> Path:
+    """Write a finished run as a rerun recording (``.rrd``, in columns, every row).
+
+    Parameters
+    ----------
+    channels : RunRecord or Mapping[str, array_like]
+        See :meth:`RerunSink.log_record`.
+    path : path
+        The ``.rrd`` file.
+    geoms : sequence of mapping, optional
+        The hull's visual geometry (``auvsim.physics.visual_geometry.body_geoms``).
+    name : str, optional
+        Recording id (e.g. the scenario name).
+    """
+    with RerunSink("save", path, geoms=geoms, recording_id=name) as sink:
+        sink.log_record(channels)
+    return Path(path)

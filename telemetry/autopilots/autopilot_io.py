@@ -1,7 +1,8 @@
 """What every autopilot bridge shares: IMU quantities of a state row, output -> actuator map.
 
 Imports nothing from :mod:`auvsim`. Used by the PX4 MAVLink HIL bridge
-(:mod:`telemetry.hil`) and the ArduPilot JSON SITL backend (:mod:`telemetry.ardupilot_json`).
+(:mod:`telemetry.autopilots.px4_hil`) and the ArduPilot JSON SITL backend
+(:mod:`telemetry.autopilots.ardupilot_json`).
 Frames (DESIGN.md §2): world NED, body FRD, as MAVLink and ArduPilot use them.
 """
 
@@ -14,7 +15,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from telemetry.mavlink_sink import DEFAULT_SCALING, GRAVITY_M_S2
+from telemetry.mavlink.geodesy import GRAVITY_M_S2
+from telemetry.mavlink.messages import DEFAULT_SCALING
 from telemetry.record import attitude
 
 ACCEL_CHANNELS = ("acc_x_m_s2", "acc_y_m_s2", "acc_z_m_s2")
@@ -76,7 +78,7 @@ def command_from_controls(
     """(rudder [rad], stern [rad], thrust [N]) of normalised autopilot outputs in [-1, 1].
 
     A NaN output keeps that actuator's ``previous`` command (default 0); disarmed gives
-    thrust 0. ``scaling`` is a :class:`telemetry.mavlink_sink.ActuatorScaling`.
+    thrust 0. ``scaling`` is a :class:`telemetry.mavlink.messages.ActuatorScaling`.
     """
     previous = previous or (0.0, 0.0, 0.0)
 

@@ -43,7 +43,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from telemetry.mavlink_identity import MODE_NAMES
+from telemetry.gcs.identity import MODE_NAMES
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from telemetry.mavlink_identity import statustext
+from telemetry.gcs.identity import statustext
 
 PARAM_ID_CHARS = 16
 

@@ -1,19 +1,20 @@
-"""The simulated vehicle's MAVLink endpoint: the one socket loop of a ground-station link.
+"""The simulated vehicle's MAVLink endpoint: the one service loop of a ground-station link.
 
-Imports nothing from :mod:`auvsim`. :class:`VehicleEndpoint` owns the UDP socket and,
+Imports nothing from :mod:`auvsim`. :class:`VehicleEndpoint` owns a many-peer
+:class:`telemetry.mavlink.transport.Transport` (its sockets) and,
 once per call of :meth:`VehicleEndpoint.service` (the vehicle calls it every control
 step), reads every waiting datagram, decodes it with a parser per ground station (so a
 truncated frame or garbage from one never corrupts another), checks MAVLink 2 signatures
 when a key is set, and dispatches: mission messages to a
-:class:`telemetry.mavlink_mission.MissionProtocol`, parameter messages to a
-:class:`telemetry.mavlink_params.ParamProtocol`, commands through
-:func:`telemetry.mavlink_commands.decode_command` to the vehicle's ``apply``. Then it sends
+:class:`telemetry.gcs.mission.MissionProtocol`, parameter messages to a
+:class:`telemetry.gcs.params.ParamProtocol`, commands through
+:func:`telemetry.gcs.commands.decode_command` to the vehicle's ``apply``. Then it sends
 the telemetry that is due (wall-clock intervals, changeable with SET_MESSAGE_INTERVAL).
 
 Streamed messages and default intervals: HEARTBEAT, SYS_STATUS, MISSION_CURRENT 1 Hz;
 HOME_POSITION 0.2 Hz; ATTITUDE, LOCAL_POSITION_NED, GLOBAL_POSITION_INT, VFR_HUD,
 SERVO_OUTPUT_RAW, SCALED_PRESSURE at ``telemetry_rate_hz`` (field mapping of
-:mod:`telemetry.mavlink_sink`). Replies go to the ground station that asked; telemetry
+:mod:`telemetry.mavlink.messages`). Replies go to the ground station that asked; telemetry
 to every ground station heard from in the last ``peer_timeout_s``.
 
 URLs (:func:`parse_endpoint_url`): ``udpin:HOST:PORT`` listens (ground stations connect to
@@ -36,8 +37,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import select
-import socket
 import struct
 import time
 from collections.abc import Callable, Mapping
@@ -47,12 +46,19 @@ from typing import Protocol
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from telemetry import mavlink_commands as cmds
-from telemetry import mavlink_identity as ident
-from telemetry import mavlink_sink as fields
-from telemetry.mavlink_link import MavlinkUrl, MavlinkUrlError, parse_url
-from telemetry.mavlink_mission import MissionProtocol
-from telemetry.mavlink_params import ParamProtocol
+from telemetry.gcs import commands as cmds
+from telemetry.gcs import identity as ident
+from telemetry.gcs.mission import MissionProtocol
+from telemetry.gcs.params import ParamProtocol
+from telemetry.mavlink import messages as fields
+from telemetry.mavlink.geodesy import DEFAULT_ORIGIN
+from telemetry.mavlink.transport import (
+    MAX_READS,
+    MavlinkUrl,
+    MavlinkUrlError,
+    Transport,
+    parse_url,
+)
 
 M = mavlink
 #: Messages streamed by default, message id -> default interval [s] (None: telemetry rate).
@@ -71,8 +77,6 @@ DEFAULT_STREAMS: dict[int, float | None] = {
 REQUESTABLE = (*DEFAULT_STREAMS, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
 PEER_TIMEOUT_S = 10.0
 TCP_SEND_TIMEOUT_S = 0.5
-MAX_DATAGRAMS_PER_SERVICE = 500
-_RECV_BYTES = 65535
 #: Seconds from the Unix epoch to the MAVLink signing epoch (2015-01-01).
 SIGNING_EPOCH_S = 1420070400
 
@@ -104,7 +108,7 @@ class VehicleControl(Protocol):
     custom_mode: int
 
     def apply(self, request) -> cmds.Refusal | None:
-        """Carry out a decoded request (:mod:`telemetry.mavlink_commands`); None = done."""
+        """Carry out a decoded request (:mod:`telemetry.gcs.commands`); None = done."""
 
     def mission_current(self) -> tuple[int, int, int]:
         """``(seq, total, MISSION_STATE)`` for MISSION_CURRENT."""
@@ -121,7 +125,7 @@ class _Peer:
     system_id: int = 0
     component_id: int = 0
     valid: bool = False  # sent at least one good frame: a ground station, not noise
-    conn: socket.socket | None = None  # tcpin: the accepted connection
+    stream: bool = False  # tcpin: an accepted TCP connection of the transport
 
 
 @dataclass
@@ -167,7 +171,7 @@ class VehicleEndpoint:
         params: ParamProtocol,
         mission: MissionProtocol,
         *,
-        origin=fields.DEFAULT_ORIGIN,
+        origin=DEFAULT_ORIGIN,
         system_id: int = 1,
         component_id: int = 1,
         telemetry_rate_hz: float | Callable[[], float] = 10.0,
@@ -204,42 +208,26 @@ class VehicleEndpoint:
         self._tlog = open(tlog_path, "wb") if tlog_path is not None else None  # noqa: SIM115
         self._row: Mapping[str, float] | None = None
         self._t_s = 0.0
-        self._target = None
-        if self.url.scheme == "tcpin":
-            self.sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-            self.sock.bind((self.url.host, self.url.port))
-            self.sock.listen(8)
-        else:
-            self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        if self.url.scheme == "udpin":
-            self.sock.bind((self.url.host, self.url.port))
-        elif self.url.scheme == "udpout":
-            self._target = (socket.gethostbyname(self.url.host), self.url.port)
-            # replies come back to this ephemeral port; loopback only for a loopback target
-            self.sock.bind(("127.0.0.1" if self._target[0].startswith("127.") else "", 0))
-        self.sock.setblocking(False)
+        # udpout: an ephemeral port (loopback for a loopback target) that also answers
+        # whoever writes to it; lost TCP ground stations are forgotten with their parser;
+        # UDP errors (nobody listening yet, network unreachable) are ignored: telemetry
+        # is lossy by nature and the vehicle keeps flying.
+        self.transport = Transport(
+            self.url,
+            many_peers=True,
+            send_timeout_s=TCP_SEND_TIMEOUT_S,
+            on_error=lambda address, reason: self._forget(address),
+        )
+        self._target = self.transport.target
 
     @property
     def port(self) -> int:
         """Local port of the socket (the one to connect to for ``udpin:HOST:0``)."""
-        return self.sock.getsockname()[1]
+        return self.transport.local_port
 
     # ------------------------------------------------------------------ sending
     def _write(self, data: bytes, address) -> None:
-        peer = self.peers.get(address)
-        if peer is not None and peer.conn is not None:  # a TCP ground station
-            try:
-                peer.conn.sendall(data)  # blocking, bounded by TCP_SEND_TIMEOUT_S
-            except OSError:
-                self._drop(address)  # gone or stuck: a partial frame would corrupt it
-            return
-        try:
-            self.sock.sendto(data, address)
-        except (BlockingIOError, ConnectionRefusedError):
-            pass  # full buffer / nobody listening (yet): telemetry is lossy by nature
-        except OSError:
-            pass  # e.g. network unreachable; the vehicle keeps flying
+        self.transport.send(data, address)
 
     def _log(self, data: bytes) -> None:
         if self._tlog is not None:
@@ -257,84 +245,56 @@ class VehicleEndpoint:
     def _addresses(self) -> list:
         now = self.clock()
         for address, peer in list(self.peers.items()):
-            if peer.conn is None and now - peer.last_heard_s > 60.0:
+            if not peer.stream and now - peer.last_heard_s > 60.0:
                 del self.peers[address]  # silent for a minute: forget it (and its parser)
         live = [
             a
             for a, p in self.peers.items()
-            if p.conn is not None or (p.valid and now - p.last_heard_s <= self.peer_timeout_s)
+            if p.stream or (p.valid and now - p.last_heard_s <= self.peer_timeout_s)
         ]
         if self._target is not None and self._target not in live:
             live.append(self._target)
         return live
 
     # ------------------------------------------------------------------ receiving
-    def _peer(self, address, now_s, conn=None) -> _Peer:
+    def _peer(self, address, now_s, stream=False) -> _Peer:
         peer = self.peers.get(address)
         if peer is None:
             parser = mavlink.MAVLink(None, self.system_id, self.component_id)
             parser.robust_parsing = True
             parser.signing = self.signing
-            peer = self.peers[address] = _Peer(address, parser, now_s, conn=conn)
+            peer = self.peers[address] = _Peer(address, parser, now_s, stream=stream)
         peer.last_heard_s = now_s
         return peer
 
     def _drop(self, address) -> None:
-        peer = self.peers.pop(address, None)
-        if peer is not None and peer.conn is not None:
-            peer.conn.close()
+        """Forget a ground station (and close its TCP connection)."""
+        self.transport.drop(address)
+        self._forget(address)
+
+    def _forget(self, address) -> None:
+        if address is not None:
+            self.peers.pop(address, None)
 
     def receive(self) -> list[tuple[tuple, object]]:
         """``(address, message)`` of the frames waiting (at most
-        :data:`MAX_DATAGRAMS_PER_SERVICE` reads), decoded and signature-checked."""
-        if self.url.scheme == "tcpin":
-            return self._receive_tcp()
-        out = []
+        :data:`telemetry.mavlink.transport.MAX_READS` reads per socket), decoded and
+        signature-checked. New TCP ground stations are accepted first."""
         now = self.clock()
-        for _ in range(MAX_DATAGRAMS_PER_SERVICE):  # a flood cannot stall the control loop
-            if not select.select([self.sock], [], [], 0.0)[0]:
-                break
-            try:
-                data, address = self.sock.recvfrom(_RECV_BYTES)
-            except (BlockingIOError, ConnectionRefusedError):
-                break
-            except OSError:
-                break
-            peer = self._peer(address, now)
+        for address in self.transport.accept(0.0):
+            self._peer(address, now, stream=True).valid = True
+        out = []
+        for address, data in self.transport.receive(MAX_READS):  # a flood cannot stall
+            peer = self._peer(address, now, stream=self.transport.stream)
+            if peer.stream:  # a byte stream: frames may span reads, keep the buffer
+                out += self._parse(peer, data)
+                continue
             parser = peer.parser  # each datagram holds whole frames: drop any leftover
             parser.buf, parser.buf_index = bytearray(), 0
             parser.expected_length = mavlink.HEADER_LEN_V1 + 2
             out += self._parse(peer, data)
             if parser.buf_len() > 0:
                 self.stats.bad_frames += 1  # a truncated frame at the end of the datagram
-        return out
-
-    def _receive_tcp(self) -> list:
-        """Accept new TCP ground stations, read the connected ones (a byte stream: frames
-        may span reads, so each connection keeps its parser's buffer)."""
-        now = self.clock()
-        while select.select([self.sock], [], [], 0.0)[0]:
-            try:
-                conn, addr = self.sock.accept()
-            except OSError:
-                break
-            conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-            conn.settimeout(TCP_SEND_TIMEOUT_S)
-            self._peer(("tcp", *addr), now, conn=conn).valid = True
-        out = []
-        for address, peer in list(self.peers.items()):
-            for _ in range(MAX_DATAGRAMS_PER_SERVICE):
-                if not select.select([peer.conn], [], [], 0.0)[0]:
-                    break
-                try:
-                    data = peer.conn.recv(_RECV_BYTES)
-                except OSError:
-                    data = b""
-                if not data:  # closed by the ground station
-                    self._drop(address)
-                    break
-                peer.last_heard_s = now
-                out += self._parse(peer, data)
         return out
 
     def _parse(self, peer: _Peer, data: bytes) -> list:
@@ -510,7 +470,7 @@ class VehicleEndpoint:
     def close(self) -> None:
         for address in list(self.peers):
             self._drop(address)
-        self.sock.close()
+        self.transport.close()
         if self._tlog is not None:
             self._tlog.close()
             self._tlog = None

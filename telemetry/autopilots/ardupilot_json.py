@@ -34,8 +34,8 @@ stern plane (sign +1: climb = nose up), each with its own sign and scale.
 
 Channel map for Rover / Plane (:data:`SITL_CHANNEL_MAP`, 0-based index ``i`` =
 ``SERVO{i+1}``): SERVO1 rudder, SERVO2 stern plane, SERVO3 thrust (the order of
-:mod:`telemetry.mavlink_sink`'s
-SERVO_OUTPUT_RAW). PWM -> normalised ``(pwm - 1500) / 500`` -> :class:`telemetry.mavlink_sink.
+:mod:`telemetry.mavlink.messages`'s
+SERVO_OUTPUT_RAW). PWM -> normalised ``(pwm - 1500) / 500`` -> :class:`telemetry.mavlink.messages.
 ActuatorScaling` (fin = value * 45 deg; thrust = value * 1500 N forward, * 500 N reverse).
 The rudder sign is flipped: PWM above 1500 (ArduPilot's "steer/yaw right") turns the nose
 to starboard, which is a negative INFANTE rudder (DESIGN.md §2). PWM 0 or 65535 (output
@@ -58,12 +58,12 @@ import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from telemetry.autopilot_io import (
+from telemetry.autopilots.autopilot_io import (
     ChannelMap,
     command_from_controls,
     specific_force_body,
 )
-from telemetry.mavlink_sink import (
+from telemetry.mavlink.messages import (
     DEFAULT_SCALING,
     check_row,
     ned_velocity_m_s,
@@ -121,7 +121,7 @@ class SubMixer:
 
     Module docstring for the frame. ``motors`` are the 0-based SERVO indices of motors 1,
     2, 3; ``*_sign`` (+-1) and ``*_scale`` (> 0) apply to the demixed yaw, climb and forward
-    values in [-1, 1] before :class:`telemetry.mavlink_sink.ActuatorScaling` (fin = value *
+    values in [-1, 1] before :class:`telemetry.mavlink.messages.ActuatorScaling` (fin = value *
     45 deg, thrust = value * 1500 N forward / 500 N astern).
     """
 
@@ -250,8 +250,8 @@ def state_fields(t_s: float, row: Mapping[str, float]) -> dict:
 
     ``row`` carries the ``auvsim.runs.loop.STATE_CHANNELS`` names and optionally the
     accelerometer's ``acc_x_m_s2`` ... (else the quasi-static specific force, see
-    :func:`telemetry.autopilot_io.specific_force_body`). Body velocity (u, v, w) is rotated
-    into NED.
+    :func:`telemetry.autopilots.autopilot_io.specific_force_body`). Body velocity (u, v, w)
+    is rotated into NED.
     """
     check_row(row)
     roll, pitch, yaw = (float(row[k]) for k in ("roll_rad", "pitch_rad", "yaw_rad"))

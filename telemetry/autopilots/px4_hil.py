@@ -29,13 +29,15 @@ Imports nothing from :mod:`auvsim`. PX4's simulator MAVLink API (``simulator_mav
   is out of the water (``down_m <= gps_max_depth_m``; ``"always"``, ``"off"``);
   HIL_STATE_QUATERNION (ground truth) off unless asked for or ``send_ground_truth``;
   HEARTBEAT at 1 Hz.
-- **Sensors** (:class:`telemetry.sensors.SensorSuite`, seeded): HIL_SENSOR carries the
-  IMU's angular rate [rad/s] and specific force [m/s^2] in body FRD, the magnetometer
-  [gauss] (WMM2025 at the origin unless a field is given), and the depth sensor's depth
-  as the ICAO standard-atmosphere pressure [hPa] of altitude ``origin_alt - depth`` (PX4
+- **Sensors**: the bridge encodes readings, it does not model instruments. Its
+  ``sensors`` (:class:`SensorModel`, e.g. ``auvsim.physics.sensors.SensorSuite``, handed
+  in by the caller) reads a row; without one the readings are the row's truth in a
+  constant magnetic field. HIL_SENSOR carries the IMU's angular rate [rad/s] and specific
+  force [m/s^2] in body FRD, the magnetometer [gauss], and the depth sensor's depth as
+  the ICAO standard-atmosphere pressure [hPa] of altitude ``origin_alt - depth`` (PX4
   turns baro into altitude with the ISA: its altitude is then minus the measured depth);
   ``pressure_alt`` [m], 15 degC. PX4 flags a value that repeats 100 times as stale, so
-  the default noise is :data:`telemetry.sensors.TYPICAL`.
+  PX4 needs noisy sensors (``auvsim.physics.sensors.TYPICAL``).
 
 Actuators come from whichever of these arrives: ``HIL_ACTUATOR_CONTROLS`` (``controls[i]``
 is PX4 output ``i`` as assigned by ``PWM_MAIN_FUNC{i+1}``: reversible outputs in [-1, 1],
@@ -47,7 +49,7 @@ Channel map (:class:`HilChannelMap`, 0-based output index, per-channel sign): by
 the shipped INFANTE airframe's (``telemetry/autopilots/px4/``): output 1 elevator -> stern
 plane, 2 rudder -> rudder, 3 motor -> thrust, the rudder sign flipped so that a positive
 output turns the nose to starboard (PX4's yaw sign; a positive INFANTE rudder turns it to
-port, DESIGN.md §2). Scaling (:class:`telemetry.mavlink_sink.ActuatorScaling`): fin [rad] =
+port, DESIGN.md §2). Scaling (:class:`telemetry.mavlink.messages.ActuatorScaling`): fin [rad] =
 value * 45 deg, thrust [N] = value * 1500 N (value >= 0) or value * 500 N (value < 0).
 """
 
@@ -58,28 +60,35 @@ import time
 import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import ClassVar, Protocol
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from telemetry import sensors
-from telemetry.autopilot_io import ChannelMap, specific_force_body
-from telemetry.autopilot_io import command_from_controls as _command_from_controls
-from telemetry.mavlink_link import MavlinkLink, caller_stacklevel
-from telemetry.mavlink_sink import (
+from telemetry.autopilots.autopilot_io import ChannelMap, specific_force_body
+from telemetry.autopilots.autopilot_io import command_from_controls as _command_from_controls
+from telemetry.mavlink.geodesy import (
     DEFAULT_ORIGIN,
-    DEFAULT_SCALING,
     GRAVITY_M_S2,
+    flat_earth_lat_lon,
+    isa_pressure_pa,
+)
+from telemetry.mavlink.messages import (
+    DEFAULT_SCALING,
     ActuatorScaling,
     check_row,
-    flat_earth_lat_lon,
+    heartbeat,
+    int16,
     ned_velocity_m_s,
     normalised_from_pwm,
+    time_usec,
 )
+from telemetry.mavlink.transport import DEFAULT_PX4_SIMULATOR_URL, MavlinkLink, caller_stacklevel
 from telemetry.record import attitude
 
-DEFAULT_URL = "tcpin:127.0.0.1:4560"  # PX4 SITL's simulator_mavlink connects here
+#: A fixed Earth field [gauss, NED] for truth readings without a sensor model (about the
+#: WMM2025 field off Lisbon).
+DEFAULT_FIELD_NED_GAUSS = (0.27, -0.01, 0.34)
 N_CONTROLS = 16
 #: HIL_SENSOR.fields_updated: accel, gyro, mag (bits 0-8), abs/diff pressure, pressure
 #: altitude, temperature (bits 9-12).
@@ -109,37 +118,62 @@ class AutopilotSilentError(RuntimeError):
 
 
 # ============================================================================ sensors
-def isa_pressure_pa(altitude_m: float) -> float:
-    """Pressure of the ICAO standard atmosphere at a geopotential altitude [Pa] (troposphere)."""
-    return 101325.0 * (1.0 - 2.25577e-5 * altitude_m) ** 5.25588
+class SensorReadings(Protocol):
+    """What HIL_SENSOR encodes of one sample (body FRD; SI units, field in gauss)."""
+
+    gyro_rad_s: np.ndarray  # angular rate [rad/s], shape (3,)
+    accel_m_s2: np.ndarray  # specific force [m/s^2], shape (3,)
+    mag_gauss: np.ndarray  # magnetic field [gauss], shape (3,)
+    depth_m: float  # measured depth [m]
 
 
-def time_usec(t_s: float, offset_s: float = DEFAULT_TIME_OFFSET_S) -> int:
-    """HIL ``time_usec`` [us] of sim time ``t_s`` [s]: positive from the first message."""
-    return int(round((t_s + offset_s) * 1e6))
+class SensorModel(Protocol):
+    """The instruments the bridge reads (``auvsim.physics.sensors.SensorSuite``)."""
+
+    def sample(self, row: Mapping[str, float], accel_m_s2, dt_s: float) -> SensorReadings:
+        """Read every sensor at a state row, given the true specific force [m/s^2] and the
+        sample interval [s]."""
+
+    def reset(self) -> None:
+        """Restart the noise streams (a new run)."""
+
+
+@dataclass
+class TruthReadings:
+    """Noise-free :class:`SensorReadings` of a row (see :func:`truth_readings`)."""
+
+    gyro_rad_s: np.ndarray
+    accel_m_s2: np.ndarray
+    mag_gauss: np.ndarray
+    depth_m: float
+
+
+def truth_readings(row: Mapping[str, float], field_ned_gauss=DEFAULT_FIELD_NED_GAUSS):
+    """The row's true rates, specific force (:func:`specific_force_body`), depth, and the
+    NED field ``field_ned_gauss`` [gauss] seen in the body."""
+    return TruthReadings(
+        gyro_rad_s=np.array([row["p_rad_s"], row["q_rad_s"], row["r_rad_s"]], dtype=float),
+        accel_m_s2=specific_force_body(row),
+        mag_gauss=attitude(row).inv().apply(np.asarray(field_ned_gauss, dtype=float)),
+        depth_m=float(row["down_m"]),
+    )
 
 
 def hil_sensor_fields(
     t_s: float,
     row: Mapping[str, float],
     origin=DEFAULT_ORIGIN,
-    field_ned_gauss=(0.27, -0.01, 0.34),
-    sample: sensors.SensorSample | None = None,
+    field_ned_gauss=DEFAULT_FIELD_NED_GAUSS,
+    sample: SensorReadings | None = None,
     time_offset_s: float = 0.0,
 ) -> dict:
     """HIL_SENSOR keyword arguments of one row (module docstring).
 
-    ``sample`` is a :class:`telemetry.sensors.SensorSample` (noisy sensors); without it
-    the readings are the truth of ``row`` in a field ``field_ned_gauss`` [gauss].
+    ``sample`` holds the measured readings (:class:`SensorReadings`); without it the
+    readings are the truth of ``row`` in a field ``field_ned_gauss`` [gauss].
     """
     if sample is None:
-        sample = sensors.SensorSample(
-            gyro_rad_s=np.array([row["p_rad_s"], row["q_rad_s"], row["r_rad_s"]], dtype=float),
-            accel_m_s2=specific_force_body(row),
-            mag_gauss=attitude(row).inv().apply(np.asarray(field_ned_gauss, dtype=float)),
-            pressure_pa=math.nan,
-            depth_m=float(row["down_m"]),
-        )
+        sample = truth_readings(row, field_ned_gauss)
     altitude = origin[2] - sample.depth_m
     return {
         "time_usec": time_usec(t_s, time_offset_s),
@@ -177,9 +211,9 @@ def hil_gps_fields(
         "eph": 100,
         "epv": 100,
         "vel": int(min(65534, round(speed * 100.0))),
-        "vn": _int16(vn * 100.0),
-        "ve": _int16(ve * 100.0),
-        "vd": _int16(vd * 100.0),
+        "vn": int16(vn * 100.0),
+        "ve": int16(ve * 100.0),
+        "vd": int16(vd * 100.0),
         "cog": course if speed > 0.01 else 65535,
         "satellites_visible": 10,
     }
@@ -202,25 +236,21 @@ def hil_state_quaternion_fields(
         "lat": int(round(lat * 1e7)),
         "lon": int(round(lon * 1e7)),
         "alt": int(round((origin[2] - row["down_m"]) * 1000.0)),
-        "vx": _int16(vn * 100.0),
-        "vy": _int16(ve * 100.0),
-        "vz": _int16(vd * 100.0),
+        "vx": int16(vn * 100.0),
+        "vy": int16(ve * 100.0),
+        "vz": int16(vd * 100.0),
         "ind_airspeed": int(min(65535, round(speed * 100.0))),
         "true_airspeed": int(min(65535, round(speed * 100.0))),
-        "xacc": _int16(acc_mg[0]),
-        "yacc": _int16(acc_mg[1]),
-        "zacc": _int16(acc_mg[2]),
+        "xacc": int16(acc_mg[0]),
+        "yacc": int16(acc_mg[1]),
+        "zacc": int16(acc_mg[2]),
     }
-
-
-def _int16(x: float) -> int:
-    return int(max(-32768, min(32767, round(x))))
 
 
 # ============================================================================ actuators
 @dataclass(frozen=True)
 class HilChannelMap(ChannelMap):
-    """:class:`telemetry.autopilot_io.ChannelMap` of the MAVLink HIL outputs.
+    """:class:`telemetry.autopilots.autopilot_io.ChannelMap` of the MAVLink HIL outputs.
 
     Index ``i`` is ``HIL_ACTUATOR_CONTROLS.controls[i]``, ``SERVO_OUTPUT_RAW.servo{i+1}_raw``
     or ``RC_CHANNELS_OVERRIDE.chan{i+1}_raw``. Defaults: the shipped INFANTE airframe (see
@@ -260,7 +290,7 @@ def controls_from_message(message) -> tuple[list[float], bool]:
 def command_from_controls(
     controls, armed: bool, channel_map=DEFAULT_CHANNEL_MAP, scaling=DEFAULT_SCALING, previous=None
 ) -> tuple[float, float, float]:
-    """:func:`telemetry.autopilot_io.command_from_controls` with the PX4 default map."""
+    """:func:`telemetry.autopilots.autopilot_io.command_from_controls` with the PX4 default map."""
     return _command_from_controls(controls, armed, channel_map, scaling, previous)
 
 
@@ -325,14 +355,15 @@ class HilBridge:
         Wait, after connecting, for the first actuator message [s, wall clock].
     failsafe : {"zero", "hold"}
     channel_map, scaling
-        :class:`HilChannelMap`, :class:`telemetry.mavlink_sink.ActuatorScaling`.
+        :class:`HilChannelMap`, :class:`telemetry.mavlink.messages.ActuatorScaling`.
     origin : (lat [deg], lon [deg], alt [m AMSL])
-    magnetic_field_ned_gauss : array_like, optional
-        Earth field [gauss]; default the WMM2025 at ``origin`` (:mod:`telemetry.sensors`).
-    sensor_noise : telemetry.sensors.SensorNoise
-        Default :data:`telemetry.sensors.TYPICAL` (PX4 rejects noise-free baro and mag).
-    seed : int
-        Sensor noise seed.
+    sensors : SensorModel, optional
+        The instruments read at every exchange (e.g.
+        ``auvsim.physics.sensors.SensorSuite(TYPICAL, wmm_field_ned_gauss(*origin), seed)``:
+        PX4 rejects noise-free baro and mag); reset with the bridge. None: the truth of
+        each row in ``magnetic_field_ned_gauss``.
+    magnetic_field_ned_gauss : array_like
+        Earth field [gauss, NED] of the truth readings (without ``sensors``).
     gps : {"surface", "always", "off"}
     gps_rate_hz, gps_max_depth_m : float
     send_ground_truth : bool
@@ -360,7 +391,7 @@ class HilBridge:
 
     def __init__(
         self,
-        url: str = DEFAULT_URL,
+        url: str = DEFAULT_PX4_SIMULATOR_URL,
         *,
         timeout_s: float = 1.0,
         lockstep: bool = True,
@@ -370,9 +401,8 @@ class HilBridge:
         channel_map: HilChannelMap | None = None,
         scaling: ActuatorScaling | None = None,
         origin=DEFAULT_ORIGIN,
-        magnetic_field_ned_gauss=None,
-        sensor_noise: sensors.SensorNoise = sensors.TYPICAL,
-        seed: int = 0,
+        sensors: SensorModel | None = None,
+        magnetic_field_ned_gauss=DEFAULT_FIELD_NED_GAUSS,
         gps: str = "surface",
         gps_rate_hz: float = DEFAULT_GPS_RATE_HZ,
         gps_max_depth_m: float = DEFAULT_GPS_MAX_DEPTH_M,
@@ -403,11 +433,8 @@ class HilBridge:
         self.channel_map = channel_map or HilChannelMap()
         self.scaling = scaling or ActuatorScaling()
         self.origin = tuple(float(v) for v in origin)
-        if magnetic_field_ned_gauss is None:
-            magnetic_field_ned_gauss = sensors.wmm_field_ned_gauss(*self.origin)
         self.magnetic_field_ned_gauss = tuple(float(v) for v in magnetic_field_ned_gauss)
-        self.sensor_noise = sensor_noise
-        self.seed = int(seed)
+        self.sensors = sensors
         self.gps = gps
         self.gps_max_depth_m = float(gps_max_depth_m)
         self.time_offset_s = float(time_offset_s)
@@ -443,9 +470,8 @@ class HilBridge:
         self._last_heartbeat = -1
         self._last_t_s: float | None = None
         self.schedule.reset()
-        self.sensors = sensors.SensorSuite(
-            self.sensor_noise, self.magnetic_field_ned_gauss, self.seed
-        )
+        if self.sensors is not None:
+            self.sensors.reset()
 
     def hold(self, command) -> None:
         """The command returned until the first actuator message (the initial one)."""
@@ -485,9 +511,7 @@ class HilBridge:
         self._connected_at = self._last_reply = self._clock()
 
     def _send_heartbeat(self) -> None:
-        self.link.mav.heartbeat_send(
-            mavlink.MAV_TYPE_GENERIC, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0
-        )
+        self.link.send(heartbeat(mavlink.MAV_TYPE_GENERIC, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0))
 
     # ------------------------------------------------------------------ exchange
     def send_state(self, t_s: float, row: Mapping[str, float], dt_s: float | None = None) -> None:
@@ -507,7 +531,10 @@ class HilBridge:
             self._last_heartbeat = second
             self._send_heartbeat()
         mav = self.link.mav
-        sample = self.sensors.sample(row, specific_force_body(row), dt_s)
+        if self.sensors is None:
+            sample = truth_readings(row, self.magnetic_field_ned_gauss)
+        else:
+            sample = self.sensors.sample(row, specific_force_body(row), dt_s)
         off = self.time_offset_s
         if self.schedule.due(_MSG_SENSOR, t_s):
             mav.hil_sensor_send(

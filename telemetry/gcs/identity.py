@@ -24,6 +24,8 @@ from __future__ import annotations
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from telemetry.mavlink.messages import heartbeat as heartbeat_message
+
 MODE_HOLD = 2
 MODE_MISSION = 3
 MODE_HEADING_DEPTH = 4
@@ -68,13 +70,12 @@ def base_mode(armed: bool, custom_mode: int) -> int:
 
 def heartbeat(armed: bool, custom_mode: int):
     """HEARTBEAT of the submarine (``MAV_TYPE_SUBMARINE``, ``MAV_AUTOPILOT_GENERIC``)."""
-    return mavlink.MAVLink_heartbeat_message(
+    return heartbeat_message(
         mavlink.MAV_TYPE_SUBMARINE,
         mavlink.MAV_AUTOPILOT_GENERIC,
         base_mode(armed, custom_mode),
-        int(custom_mode),
+        custom_mode,
         mavlink.MAV_STATE_ACTIVE if armed else mavlink.MAV_STATE_STANDBY,
-        3,
     )
 
 

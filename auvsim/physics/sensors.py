@@ -1,8 +1,11 @@
-"""Sensor models for the autopilot bridges: IMU, magnetometer, water-pressure depth sensor.
+"""Instrument models: IMU, magnetometer, water-pressure depth sensor.
 
-Imports nothing from :mod:`auvsim`. Pure classes driven by one seeded
-``numpy.random.Generator``: the same seed and the same inputs give the same samples, bit
-for bit. Frames (DESIGN.md §2): world NED, body FRD.
+Models of instruments, on the physics side (DESIGN.md §1): the autopilot bridges of
+:mod:`telemetry.autopilots` only encode their readings, and the compositions in
+:mod:`auvsim.runs` / :mod:`auvsim.cli` hand a model to them (a :class:`SensorSuite` is the
+``sensors`` of :class:`telemetry.autopilots.px4_hil.HilBridge`). Pure classes driven by one
+seeded ``numpy.random.Generator``: the same seed and the same inputs give the same
+samples, bit for bit. Frames (DESIGN.md §2): world NED, body FRD.
 
 - **IMU** (:class:`ImuModel`): gyro [rad/s] and accelerometer (specific force) [m/s^2]
   with white noise of a given density, a turn-on bias drawn once per :meth:`reset`, and a
@@ -31,12 +34,15 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from telemetry.mavlink.geodesy import (
+    ATMOSPHERE_PA,
+    GRAVITY_M_S2,
+    SEA_WATER_DENSITY_KG_M3,
+    depth_from_pressure_m,
+    water_pressure_pa,
+)
 from telemetry.record import attitude
 
-#: Mean sea-level pressure [Pa] and the density of sea water [kg/m^3].
-ATMOSPHERE_PA = 101325.0
-SEA_WATER_DENSITY_KG_M3 = 1025.0
-GRAVITY_M_S2 = 9.81
 NANOTESLA_PER_GAUSS = 1e5
 #: Decimal year at which the WMM is evaluated by default: fixed, so a run does not depend
 #: on the day it is made.
@@ -290,11 +296,15 @@ class PressureDepthSensor:
 
     def pressure_pa(self, depth_m: float) -> float:
         """Noise-free absolute pressure [Pa] at ``depth_m`` (above the surface: the air's)."""
-        return self.atmosphere_pa + self.density_kg_m3 * self.gravity_m_s2 * max(0.0, depth_m)
+        return water_pressure_pa(
+            max(0.0, depth_m), self.density_kg_m3, self.gravity_m_s2, self.atmosphere_pa
+        )
 
     def depth_from_pressure_m(self, pressure_pa: float) -> float:
         """Depth [m] a pressure reading implies."""
-        return (pressure_pa - self.atmosphere_pa) / (self.density_kg_m3 * self.gravity_m_s2)
+        return depth_from_pressure_m(
+            pressure_pa, self.density_kg_m3, self.gravity_m_s2, self.atmosphere_pa
+        )
 
     def measure(self, depth_m: float) -> tuple[float, float]:
         """(pressure [Pa], depth [m]) read at a true depth."""
@@ -330,10 +340,17 @@ class SensorSuite:
     def __init__(self, noise: SensorNoise, field_ned_gauss, seed: int = 0):
         self.noise = noise
         self.seed = int(seed)
+        self.field_ned_gauss = np.asarray(field_ned_gauss, dtype=float)
+        self.reset()
+
+    def reset(self) -> None:
+        """Restart every noise stream from the seed (new turn-on biases, same as a new suite)."""
         imu, mag, depth = np.random.SeedSequence(self.seed).spawn(3)
-        self.imu = ImuModel(noise, np.random.default_rng(imu))
-        self.magnetometer = MagnetometerModel(field_ned_gauss, noise, np.random.default_rng(mag))
-        self.depth = PressureDepthSensor(noise, np.random.default_rng(depth))
+        self.imu = ImuModel(self.noise, np.random.default_rng(imu))
+        self.magnetometer = MagnetometerModel(
+            self.field_ned_gauss, self.noise, np.random.default_rng(mag)
+        )
+        self.depth = PressureDepthSensor(self.noise, np.random.default_rng(depth))
 
     def sample(self, row, accel_m_s2, dt_s: float) -> SensorSample:
         """Read every sensor at a state row (``roll_rad`` ... ``r_rad_s``, ``down_m``)."""

@@ -1,29 +1,33 @@
-"""MAVLink telemetry sink: the simulated vehicle as a submarine a ground station can watch.
+"""MAVLink message builders of a state row: the fields a ground station watches.
 
-Imports nothing from :mod:`auvsim`. :meth:`MavlinkSink.log_row` takes one row of plain
-floats (channel name -> value, the ``auvsim.runs.loop.STATE_CHANNELS`` names) and, at
-``rate_hz`` of *simulation* time, sends:
+Imports nothing from :mod:`auvsim`. A row is plain floats by channel name (the
+:data:`telemetry.record.STATE_CHANNELS` names). The GCS stream
+(:class:`telemetry.gcs.stream.MavlinkSink`) and the vehicle endpoint
+(:mod:`telemetry.gcs.vehicle_endpoint`) send, from these builders:
 
 =====================  ===================================================================
 HEARTBEAT              1 Hz; ``MAV_TYPE_SUBMARINE``, ``MAV_AUTOPILOT_GENERIC``, armed, active
 ATTITUDE               roll/pitch/yaw [rad] (ZYX Euler, body FRD -> NED) and p/q/r [rad/s]
 LOCAL_POSITION_NED     north/east/down [m]; NED velocity = R(roll, pitch, yaw) (u, v, w)
-GLOBAL_POSITION_INT    flat-earth lat/lon from the origin (:func:`flat_earth_lat_lon`);
+GLOBAL_POSITION_INT    flat-earth lat/lon from the origin
+                       (:func:`telemetry.mavlink.geodesy.flat_earth_lat_lon`);
                        alt = origin_alt - down [mm AMSL], relative_alt = -down [mm]
 VFR_HUD                airspeed = |(u, v, w)|, groundspeed = horizontal NED speed [m/s],
                        heading [deg], throttle = forward thrust / thrust_forward_n [%]
 SERVO_OUTPUT_RAW       servo1 rudder, servo2 stern plane, servo3 thrust, PWM [us]
                        (:class:`ActuatorScaling`)
 SCALED_PRESSURE        absolute hydrostatic pressure at the depth [hPa]
-                       (:func:`water_pressure_pa`; :func:`depth_from_pressure_m` inverts it)
+                       (:func:`telemetry.mavlink.geodesy.water_pressure_pa`)
 =====================  ===================================================================
 
 Frames (DESIGN.md §2): world NED, body FRD -- MAVLink's own, so no axis flips anywhere.
 Message times are simulation time (``time_boot_ms`` = t_s in ms).
 
 The mapping row -> message fields is a set of pure functions (``*_fields``) returning the
-keyword arguments of the pymavlink ``<message>_encode`` call; :class:`MavlinkSink` is the
-thin adapter that schedules and sends them over a :class:`telemetry.mavlink_link.MavlinkLink`.
+keyword arguments of the pymavlink ``<message>_encode`` call. Shared by every MAVLink user
+of :mod:`telemetry`: the one HEARTBEAT builder (:func:`heartbeat`), the one sim time ->
+``time_usec`` (:func:`time_usec`), the one int16 packing (:func:`int16`), the actuator
+<-> normalised <-> PWM scaling (:class:`ActuatorScaling`).
 """
 
 from __future__ import annotations
@@ -35,20 +39,15 @@ from dataclasses import dataclass
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from telemetry.mavlink_link import MavlinkLink
+from telemetry.mavlink.geodesy import (
+    DEFAULT_ORIGIN,
+    SEA_WATER_DENSITY_KG_M3,
+    flat_earth_lat_lon,
+    heading_deg,
+    water_pressure_pa,
+)
 from telemetry.record import STATE_CHANNELS, attitude
 
-DEFAULT_URL = "udpout:127.0.0.1:14550"
-#: Default geodetic origin of the NED frame: the Tagus estuary off Lisbon (INFANTE was
-#: built and trialled by IST Lisbon), on the sea surface [deg, deg, m AMSL].
-DEFAULT_ORIGIN = (38.6916, -9.2160, 0.0)
-
-#: WGS84 semi-major axis [m] and first eccentricity squared.
-WGS84_A_M = 6378137.0
-WGS84_E2 = 6.69437999014e-3
-SEA_WATER_DENSITY_KG_M3 = 1025.0
-GRAVITY_M_S2 = 9.81  # model/infante.xml <option gravity="0 0 9.81">
-ATMOSPHERE_PA = 101325.0
 WATER_TEMPERATURE_CDEG = 1500  # 15 degC, SCALED_PRESSURE.temperature [cdegC]
 
 #: State channels every row must carry.
@@ -120,56 +119,6 @@ def ned_velocity_m_s(row: Mapping[str, float]) -> np.ndarray:
     return attitude(row).apply([row["u_m_s"], row["v_m_s"], row["w_m_s"]])
 
 
-def heading_deg(yaw_rad: float) -> float:
-    """Compass heading in [0, 360) [deg] of a yaw angle (NED, 0 = north, clockwise)."""
-    return math.degrees(yaw_rad) % 360.0
-
-
-def wgs84_radii_m(lat_deg: float) -> tuple[float, float]:
-    """Meridian and prime-vertical radii of curvature of WGS84 at ``lat_deg`` [m]."""
-    s2 = math.sin(math.radians(lat_deg)) ** 2
-    w = math.sqrt(1.0 - WGS84_E2 * s2)
-    return WGS84_A_M * (1.0 - WGS84_E2) / w**3, WGS84_A_M / w
-
-
-def flat_earth_lat_lon(
-    north_m: float, east_m: float, origin_lat_deg: float, origin_lon_deg: float, origin_alt_m=0.0
-) -> tuple[float, float]:
-    """Latitude and longitude [deg] of a small NED offset from a geodetic origin.
-
-    First-order (flat-earth) map with the WGS84 radii of curvature at the origin:
-    ``lat = lat0 + north / (M + h0)``, ``lon = lon0 + east / ((N + h0) cos lat0)``. Its error
-    against the exact ellipsoid grows as offset^2 / R: about 1 mm (1e-8 deg) at 100 m,
-    0.1 m at 1 km. Longitude is wrapped to [-180, 180).
-    """
-    meridian, prime = wgs84_radii_m(origin_lat_deg)
-    lat = origin_lat_deg + math.degrees(north_m / (meridian + origin_alt_m))
-    coslat = math.cos(math.radians(origin_lat_deg))
-    lon = origin_lon_deg + math.degrees(east_m / ((prime + origin_alt_m) * max(coslat, 1e-9)))
-    return lat, (lon + 180.0) % 360.0 - 180.0
-
-
-def water_pressure_pa(
-    depth_m: float,
-    density_kg_m3: float = SEA_WATER_DENSITY_KG_M3,
-    gravity_m_s2: float = GRAVITY_M_S2,
-    surface_pa: float = ATMOSPHERE_PA,
-) -> float:
-    """Absolute hydrostatic pressure at ``depth_m`` below the surface [Pa] (p0 + rho g z)."""
-    return surface_pa + density_kg_m3 * gravity_m_s2 * depth_m
-
-
-def depth_from_pressure_m(
-    pressure_pa: float,
-    density_kg_m3: float = SEA_WATER_DENSITY_KG_M3,
-    gravity_m_s2: float = GRAVITY_M_S2,
-    surface_pa: float = ATMOSPHERE_PA,
-) -> float:
-    """Depth below the surface [m] of an absolute pressure [Pa]; inverse of
-    :func:`water_pressure_pa` (what a depth sensor driver such as ArduSub's computes)."""
-    return (pressure_pa - surface_pa) / (density_kg_m3 * gravity_m_s2)
-
-
 # ============================================================================ messages
 def check_row(row: Mapping[str, float], required=REQUIRED_CHANNELS) -> None:
     """Raise ``KeyError`` naming every required channel that ``row`` lacks."""
@@ -183,20 +132,28 @@ def time_boot_ms(t_s: float) -> int:
     return int(round(t_s * 1000.0)) % 2**32
 
 
-def time_usec(t_s: float) -> int:
-    """Simulation time as a uint64 ``time_usec`` [us]."""
-    return int(round(t_s * 1e6)) % 2**64
+def time_usec(t_s: float, offset_s: float = 0.0) -> int:
+    """Simulation time ``t_s`` + ``offset_s`` [s] as a uint64 ``time_usec`` [us]."""
+    return int(round((t_s + offset_s) * 1e6)) % 2**64
 
 
-def heartbeat_fields(mav_type: int = mavlink.MAV_TYPE_SUBMARINE) -> dict:
-    """HEARTBEAT of a running (armed, active, auto-mode) generic-autopilot vehicle."""
-    return {
-        "type": mav_type,
-        "autopilot": mavlink.MAV_AUTOPILOT_GENERIC,
-        "base_mode": mavlink.MAV_MODE_FLAG_SAFETY_ARMED | mavlink.MAV_MODE_FLAG_AUTO_ENABLED,
-        "custom_mode": 0,
-        "system_status": mavlink.MAV_STATE_ACTIVE,
-    }
+def int16(x: float) -> int:
+    """``x`` rounded and saturated to an int16 field (-32768..32767)."""
+    return int(max(-32768, min(32767, round(x))))
+
+
+def heartbeat(
+    mav_type: int = mavlink.MAV_TYPE_SUBMARINE,
+    autopilot: int = mavlink.MAV_AUTOPILOT_GENERIC,
+    base_mode: int = mavlink.MAV_MODE_FLAG_SAFETY_ARMED | mavlink.MAV_MODE_FLAG_AUTO_ENABLED,
+    custom_mode: int = 0,
+    system_status: int = mavlink.MAV_STATE_ACTIVE,
+):
+    """HEARTBEAT message (MAVLink 2, ``mavlink_version`` 3); the defaults are a running
+    (armed, active, auto-mode) generic-autopilot submarine, the GCS stream's."""
+    return mavlink.MAVLink_heartbeat_message(
+        int(mav_type), int(autopilot), int(base_mode), int(custom_mode), int(system_status), 3
+    )
 
 
 def attitude_fields(t_s: float, row: Mapping[str, float]) -> dict:
@@ -226,10 +183,6 @@ def local_position_ned_fields(t_s: float, row: Mapping[str, float]) -> dict:
     }
 
 
-def _int16(x: float) -> int:
-    return int(max(-32768, min(32767, round(x))))
-
-
 def global_position_int_fields(t_s: float, row: Mapping[str, float], origin=DEFAULT_ORIGIN) -> dict:
     """GLOBAL_POSITION_INT: lat/lon [degE7], alt [mm AMSL], relative_alt [mm], v [cm/s], hdg.
 
@@ -245,9 +198,9 @@ def global_position_int_fields(t_s: float, row: Mapping[str, float], origin=DEFA
         "lon": int(round(lon * 1e7)),
         "alt": int(round((alt0 - row["down_m"]) * 1000.0)),
         "relative_alt": int(round(-row["down_m"] * 1000.0)),
-        "vx": _int16(vn * 100.0),
-        "vy": _int16(ve * 100.0),
-        "vz": _int16(vd * 100.0),
+        "vx": int16(vn * 100.0),
+        "vy": int16(ve * 100.0),
+        "vz": int16(vd * 100.0),
         "hdg": int(round(heading_deg(row["yaw_rad"]) * 100.0)) % 36000,
     }
 
@@ -300,107 +253,3 @@ def scaled_pressure_fields(
         "press_diff": 0.0,
         "temperature": WATER_TEMPERATURE_CDEG,
     }
-
-
-# ============================================================================ sink
-class MavlinkSink:
-    """Stream rows of a run as MAVLink 2 telemetry (see the module docstring).
-
-    Parameters
-    ----------
-    url : str
-        ``udpout:HOST:PORT`` (default: QGroundControl on this machine, 14550),
-        ``udpin:HOST:PORT`` or ``tcp:HOST:PORT``. A bad URL raises
-        :class:`telemetry.mavlink_link.MavlinkUrlError` (a ``ValueError``); an unreachable
-        peer gives one :class:`telemetry.mavlink_link.MavlinkUnavailableWarning`.
-    system_id, component_id : int
-        MAVLink ids of the simulated vehicle (1..255).
-    rate_hz : float
-        Telemetry rate in simulation time [Hz]; HEARTBEAT is always 1 Hz.
-    origin_lat_deg, origin_lon_deg, origin_alt_m : float
-        Geodetic position of the NED origin (WGS84 [deg], [m AMSL]).
-    scaling : ActuatorScaling
-        Fin/thrust -> PWM scaling of SERVO_OUTPUT_RAW.
-    water_density_kg_m3 : float
-        For SCALED_PRESSURE.
-    """
-
-    def __init__(
-        self,
-        url: str = DEFAULT_URL,
-        *,
-        system_id: int = 1,
-        component_id: int = 1,
-        rate_hz: float = 10.0,
-        origin_lat_deg: float = DEFAULT_ORIGIN[0],
-        origin_lon_deg: float = DEFAULT_ORIGIN[1],
-        origin_alt_m: float = DEFAULT_ORIGIN[2],
-        scaling: ActuatorScaling | None = None,
-        water_density_kg_m3: float = SEA_WATER_DENSITY_KG_M3,
-    ):
-        if not (math.isfinite(rate_hz) and rate_hz > 0):
-            raise ValueError(f"rate_hz = {rate_hz!r}: expected a finite value > 0 Hz")
-        if not (-90.0 < origin_lat_deg < 90.0 and -180.0 <= origin_lon_deg <= 180.0):
-            raise ValueError(
-                f"origin = ({origin_lat_deg!r}, {origin_lon_deg!r}) deg: expected latitude in "
-                "(-90, 90) and longitude in [-180, 180]"
-            )
-        self.rate_hz = float(rate_hz)
-        self.origin = (float(origin_lat_deg), float(origin_lon_deg), float(origin_alt_m))
-        self.scaling = scaling or ActuatorScaling()
-        self.water_density_kg_m3 = float(water_density_kg_m3)
-        self.link = MavlinkLink(url, system_id=system_id, component_id=component_id)
-        self._last_tick = -1
-        self._last_heartbeat = -1
-        self._last_t = -math.inf
-        self.rows_sent = 0
-        #: The latest messages from the ground station (at most ``keep_received``).
-        self.received: list = []
-        self.keep_received = 100
-
-    @property
-    def url(self) -> str:
-        return str(self.link.url)
-
-    def log_row(self, t_s: float, row: Mapping[str, float]) -> None:
-        """Send the row's messages if a ``1 / rate_hz`` tick of sim time has passed.
-
-        The first row is always sent; simulation time running backwards (a new run)
-        restarts the schedule.
-        """
-        check_row(row)
-        if t_s < self._last_t:
-            self._last_tick = self._last_heartbeat = -1
-        self._last_t = t_s
-        mav = self.link.mav
-        second = math.floor(t_s + 1e-9)
-        if second > self._last_heartbeat:
-            self._last_heartbeat = second
-            mav.heartbeat_send(**heartbeat_fields())
-        tick = math.floor(t_s * self.rate_hz + 1e-6)
-        if tick <= self._last_tick:
-            return
-        self._last_tick = tick
-        self.send_row(t_s, row)
-
-    def send_row(self, t_s: float, row: Mapping[str, float]) -> None:
-        """Send every telemetry message of one row now (no rate limiting, no heartbeat)."""
-        mav = self.link.mav
-        self.received.extend(self.link.receive(0.0))  # udpin: learn the ground station
-        del self.received[: -self.keep_received]
-        mav.attitude_send(**attitude_fields(t_s, row))
-        mav.local_position_ned_send(**local_position_ned_fields(t_s, row))
-        mav.global_position_int_send(**global_position_int_fields(t_s, row, self.origin))
-        mav.vfr_hud_send(**vfr_hud_fields(row, self.origin[2], self.scaling))
-        mav.servo_output_raw_send(**servo_output_raw_fields(t_s, row, self.scaling))
-        mav.scaled_pressure_send(**scaled_pressure_fields(t_s, row, self.water_density_kg_m3))
-        self.rows_sent += 1
-
-    def close(self) -> None:
-        self.link.close()
-
-    def __enter__(self) -> MavlinkSink:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()

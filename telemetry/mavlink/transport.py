@@ -1,0 +1,479 @@
+"""MAVLink 2 over UDP or TCP: the one socket layer of :mod:`telemetry` (issue 16).
+
+Imports nothing from :mod:`auvsim`. :class:`Transport` owns the sockets of one endpoint --
+UDP or TCP, client or server, one peer or many -- and moves bytes; :class:`MavlinkLink` is
+a single-peer MAVLink 2 link on top of it (the ``run --mavlink`` stream, the PX4 HIL
+bridge), and :class:`telemetry.gcs.vehicle_endpoint.VehicleEndpoint` a many-peer one
+(every ground station heard from). Messages are encoded and decoded by
+``pymavlink.dialects.v20.common``; the sockets are plain :mod:`socket` ones so that every
+failure mode is explicit (pymavlink's ``mavutil`` swallows UDP errors and retries TCP
+connects for seconds). Listeners on 127.0.0.1 by default (:data:`DEFAULT_GCS_URL`,
+:data:`DEFAULT_PX4_SIMULATOR_URL`). :func:`free_port` and :func:`port_open` also serve
+the rerun viewer (:mod:`telemetry.rerun.viewer` probes its gRPC and web ports), so that
+no other module of :mod:`telemetry` holds socket code; the ArduPilot JSON backend, which
+is not MAVLink, keeps its own UDP socket in :mod:`telemetry.autopilots.ardupilot_json`.
+
+URL forms (:func:`parse_url`)
+-----------------------------
+``udpout:HOST:PORT``  send datagrams to HOST:PORT (a ground station listening there, e.g.
+                      QGroundControl on 14550); replies from that address are received.
+``udpin:HOST:PORT``   bind HOST:PORT and talk to whoever sent the last datagram (nothing is
+                      sent before the first one arrives).
+``tcp:HOST:PORT``     connect to a TCP server.
+``tcpin:HOST:PORT``   listen on HOST:PORT and talk to the first client that connects (PX4
+                      SITL's ``simulator_mavlink`` is a TCP client of 127.0.0.1:4560);
+                      :meth:`MavlinkLink.accept` waits for it, nothing is sent before.
+
+A peer that cannot be reached (connection refused, ICMP port unreachable, reset) gives one
+:class:`MavlinkUnavailableWarning`; sending then carries on silently (UDP) or stops (TCP),
+and the caller's run continues.
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import socket
+import sys
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import pymavlink
+from pymavlink.dialects.v20 import common as mavlink
+
+#: Where a ground station listens: QGroundControl's default UDP port on this machine. The
+#: default of the ``run --mavlink`` stream and of the ground-station vehicle endpoint.
+DEFAULT_GCS_URL = "udpout:127.0.0.1:14550"
+#: Where PX4 SITL's ``simulator_mavlink`` connects (a TCP client of 127.0.0.1:4560): the
+#: default of the PX4 HIL bridge.
+DEFAULT_PX4_SIMULATOR_URL = "tcpin:127.0.0.1:4560"
+
+SCHEMES = ("udpout", "udpin", "tcp", "tcpin")
+ACCEPTED_FORMS = "udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT"
+CONNECT_TIMEOUT_S = 2.0
+_RECV_BYTES = 65535
+#: Reads per socket and call of :meth:`Transport.receive`: a flood cannot stall a loop.
+MAX_READS = 500
+#: Source folders whose frames warnings skip, so that they point at the caller's code.
+_INTERNAL_PATHS = (
+    os.path.dirname(os.path.dirname(__file__)),  # telemetry/
+    os.path.dirname(pymavlink.__file__),
+)
+
+
+class MavlinkUrlError(ValueError):
+    """A MAVLink URL is not one of :data:`ACCEPTED_FORMS`."""
+
+
+class MavlinkBindError(ValueError):
+    """A listening endpoint (``tcpin``) cannot be opened: bad address or port in use."""
+
+
+class MavlinkUnavailableWarning(RuntimeWarning):
+    """The MAVLink peer could not be reached; the run continues without it."""
+
+
+def caller_stacklevel() -> int:
+    """``warnings.warn`` stacklevel of the first frame outside telemetry and pymavlink."""
+    frame, level = sys._getframe(1), 1
+    while frame is not None and any(
+        frame.f_code.co_filename.startswith(path) for path in _INTERNAL_PATHS
+    ):
+        frame, level = frame.f_back, level + 1
+    return level
+
+
+@dataclass(frozen=True)
+class MavlinkUrl:
+    """A parsed MAVLink endpoint: ``scheme`` in :data:`SCHEMES`, ``host``, ``port``."""
+
+    scheme: str
+    host: str
+    port: int
+
+    def __str__(self) -> str:
+        return f"{self.scheme}:{self.host}:{self.port}"
+
+
+def parse_url(url: str) -> MavlinkUrl:
+    """Parse ``udpout:HOST:PORT``, ``udpin:HOST:PORT``, ``tcp:HOST:PORT``, ``tcpin:HOST:PORT``.
+
+    Raises
+    ------
+    MavlinkUrlError
+        Naming ``url`` and the accepted forms.
+    """
+    parts = str(url).split(":")
+    problem = None
+    if len(parts) != 3:
+        problem = "expected SCHEME:HOST:PORT"
+    elif parts[0] not in SCHEMES:
+        problem = f"unknown scheme {parts[0]!r}"
+    elif not parts[1]:
+        problem = "empty host"
+    elif not parts[2].isdigit() or not 0 <= int(parts[2]) < 65536:
+        problem = f"port {parts[2]!r} is not an integer in 0..65535"
+    elif int(parts[2]) == 0 and parts[0] not in ("udpin", "tcpin"):
+        problem = "port 0 (any free port) is only for udpin/tcpin"
+    if problem:
+        raise MavlinkUrlError(
+            f"MAVLink url = {url!r}: {problem}; accepted forms are {ACCEPTED_FORMS}"
+        )
+    return MavlinkUrl(parts[0], parts[1], int(parts[2]))
+
+
+def free_port(host: str = "127.0.0.1", kind: int = socket.SOCK_STREAM) -> int:
+    """A port of ``host`` that was free a moment ago (bind to port 0, read it, close), for
+    ``kind`` ``socket.SOCK_STREAM`` (TCP) or ``socket.SOCK_DGRAM`` (UDP); for tests and the
+    rerun viewer's ``port=0``."""
+    with socket.socket(socket.AF_INET, kind) as sock:
+        sock.bind((host, 0))
+        return int(sock.getsockname()[1])
+
+
+def port_open(host: str, port: int, timeout_s: float = 0.5) -> bool:
+    """True if a TCP server accepts connections on ``host:port`` within ``timeout_s`` [s]."""
+    try:
+        with socket.create_connection((host, port), timeout=timeout_s):
+            return True
+    except OSError:
+        return False
+
+
+#: The address of a peer: ``(ip, port)`` for UDP, ``("tcp", ip, port)`` for a TCP connection.
+Address = tuple
+
+
+class Transport:
+    """The sockets of one MAVLink endpoint; moves bytes, never decodes.
+
+    Parameters
+    ----------
+    url : MavlinkUrl
+        See :func:`parse_url`.
+    many_peers : bool
+        False (a link): ``udpout`` is a connected UDP socket (ICMP "port unreachable" is
+        reported), ``tcpin`` accepts one client. True (the vehicle endpoint):
+        ``udpout`` binds an ephemeral port (loopback for a loopback target) and also
+        answers anyone who writes to it, ``tcpin`` accepts any number of clients.
+    connect_timeout_s : float
+        TCP connect timeout [s, wall clock] (``tcp``).
+    send_timeout_s : float
+        Blocking TCP sends are bounded by this [s] (a partial frame would corrupt the
+        stream); UDP sockets never block (a full buffer drops the datagram).
+    on_error : callable, optional
+        ``on_error(address, reason)``: a TCP connection was closed or failed (it has been
+        dropped; ``address`` is its key) or a UDP socket reported an error (``address``
+        None, e.g. ECONNREFUSED). Default: ignore.
+
+    Raises
+    ------
+    MavlinkBindError
+        ``udpin``/``tcpin`` cannot bind (bad address, port in use).
+    OSError
+        ``tcp`` cannot connect, or the host does not resolve.
+    """
+
+    def __init__(
+        self,
+        url: MavlinkUrl,
+        *,
+        many_peers: bool = False,
+        connect_timeout_s: float = CONNECT_TIMEOUT_S,
+        send_timeout_s: float = CONNECT_TIMEOUT_S,
+        on_error: Callable[[Address | None, str], None] | None = None,
+    ):
+        self.url = url
+        self.many_peers = bool(many_peers)
+        self.stream = url.scheme in ("tcp", "tcpin")
+        self.send_timeout_s = float(send_timeout_s)
+        self.on_error = on_error or (lambda address, reason: None)
+        #: udpout: where datagrams go; udpin (one peer): the last sender.
+        self.target: Address | None = None
+        #: TCP connections by address.
+        self.connections: dict[Address, socket.socket] = {}
+        self.listener: socket.socket | None = None
+        self.sock: socket.socket | None = None  # the UDP socket
+        host, port = url.host, url.port
+        if url.scheme in ("udpin", "tcpin"):
+            self._listen(host, port)
+        elif url.scheme == "tcp":
+            conn = socket.create_connection((host, port), timeout=connect_timeout_s)
+            self._add_connection(conn, ("tcp", host, port))
+        else:  # udpout
+            sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            try:
+                self.target = (socket.gethostbyname(host), port)
+                if self.many_peers:  # replies come back to this ephemeral port
+                    sock.bind(("127.0.0.1" if self.target[0].startswith("127.") else "", 0))
+                else:
+                    sock.connect(self.target)
+            except OSError:
+                sock.close()
+                raise
+            sock.setblocking(False)
+            self.sock = sock
+
+    def _listen(self, host: str, port: int) -> None:
+        kind = socket.SOCK_STREAM if self.stream else socket.SOCK_DGRAM
+        sock = socket.socket(socket.AF_INET, kind)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            sock.bind((host, port))
+            if self.stream:
+                sock.listen(8 if self.many_peers else 1)
+        except OSError as exc:
+            sock.close()
+            raise MavlinkBindError(
+                f"cannot listen on {self.url}: {exc.strerror or exc} (another program "
+                f"may hold the port; pick another with {self.url.scheme}:HOST:PORT)"
+            ) from None
+        sock.setblocking(False)
+        if self.stream:
+            self.listener = sock
+        else:
+            self.sock = sock
+
+    def _add_connection(self, conn: socket.socket, address: Address) -> None:
+        conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        conn.settimeout(self.send_timeout_s)
+        self.connections[address] = conn
+
+    @property
+    def local_port(self) -> int | None:
+        """The local port of the listening or UDP socket (the one chosen for port 0)."""
+        sock = self.listener or self.sock
+        return None if sock is None else int(sock.getsockname()[1])
+
+    # ------------------------------------------------------------------ connections
+    def accept(self, timeout_s: float = 0.0) -> list[Address]:
+        """``tcpin``: accept the clients waiting (the first within ``timeout_s`` [s]);
+        returns the addresses of the new connections (one client at most for a link)."""
+        new: list[Address] = []
+        if self.listener is None:
+            return new
+        wait = max(0.0, timeout_s)
+        while self.many_peers or not self.connections:
+            if not select.select([self.listener], [], [], wait)[0]:
+                break
+            wait = 0.0
+            try:
+                conn, peer = self.listener.accept()
+            except OSError:
+                break
+            address = ("tcp", *peer)
+            self._add_connection(conn, address)
+            new.append(address)
+        return new
+
+    def drop(self, address: Address) -> None:
+        """Close and forget one TCP connection (no-op for anything else)."""
+        conn = self.connections.pop(address, None)
+        if conn is not None:
+            conn.close()
+
+    # ------------------------------------------------------------------ bytes
+    def send(self, data: bytes, address: Address | None = None) -> None:
+        """Send ``data`` to ``address`` or, with None, to the default peer (``udpout``: the
+        target, ``udpin``: the last sender, TCP: the connection); nothing if there is none.
+
+        Errors never raise: a TCP connection that fails is dropped and reported, a UDP
+        error is reported (:attr:`on_error`), a full UDP buffer drops the datagram.
+        """
+        if address is None:
+            address = self.target if not self.stream else next(iter(self.connections), None)
+            if address is None:
+                return
+        if self.stream:
+            conn = self.connections.get(address)
+            if conn is None:
+                return
+            try:
+                conn.sendall(data)  # blocking, bounded by send_timeout_s
+            except OSError as exc:
+                self.drop(address)  # gone or stuck: a partial frame would corrupt it
+                self.on_error(address, str(exc))
+            return
+        if self.sock is None:
+            return
+        try:
+            if not self.many_peers and self.url.scheme == "udpout":
+                self.sock.send(data)  # connected: ICMP errors come back to us
+            else:
+                self.sock.sendto(data, address)
+        except BlockingIOError:
+            pass  # socket buffer full: drop this datagram, telemetry is lossy by nature
+        except OSError as exc:
+            self.on_error(None, str(exc))
+
+    def receive(self, max_reads: int = MAX_READS) -> list[tuple[Address, bytes]]:
+        """``(address, data)`` of what is waiting, without blocking: one entry per UDP
+        datagram (whole frames) or per TCP read (a byte stream: frames may span reads).
+
+        At most ``max_reads`` reads per socket. A TCP connection closed by its peer is
+        dropped and reported (:attr:`on_error`).
+        """
+        out: list[tuple[Address, bytes]] = []
+        if self.sock is not None:
+            for _ in range(max_reads):
+                if not select.select([self.sock], [], [], 0.0)[0]:
+                    break
+                try:
+                    data, sender = self.sock.recvfrom(_RECV_BYTES)
+                except BlockingIOError:
+                    break
+                except OSError as exc:  # e.g. ECONNREFUSED reported on a UDP socket
+                    self.on_error(None, str(exc))
+                    break
+                if self.url.scheme == "udpin" and not self.many_peers:
+                    self.target = sender
+                out.append((sender, data))
+        for address, conn in list(self.connections.items()):
+            for _ in range(max_reads):
+                if not select.select([conn], [], [], 0.0)[0]:
+                    break
+                try:
+                    data = conn.recv(_RECV_BYTES)
+                    reason = "connection closed by peer"
+                except OSError as exc:
+                    data, reason = b"", str(exc)
+                if not data:
+                    self.drop(address)
+                    self.on_error(address, reason)
+                    break
+                out.append((address, data))
+        return out
+
+    def wait(self, timeout_s: float) -> None:
+        """Block up to ``timeout_s`` [s] until a socket is readable (or nothing to wait on)."""
+        sockets = [s for s in (self.sock, *self.connections.values()) if s is not None]
+        if sockets:
+            select.select(sockets, [], [], max(0.0, timeout_s))
+
+    def close(self) -> None:
+        for address in list(self.connections):
+            self.drop(address)
+        for sock in (self.sock, self.listener):
+            if sock is not None:
+                sock.close()
+        self.sock = self.listener = None
+
+
+class MavlinkLink:
+    """A MAVLink 2 endpoint with one peer: encode/send messages, receive and decode.
+
+    Parameters
+    ----------
+    url : str
+        See :func:`parse_url`.
+    system_id, component_id : int
+        Our MAVLink source ids.
+    connect_timeout_s : float
+        TCP connect timeout [s] (wall clock); also bounds TCP sends.
+
+    Attributes
+    ----------
+    mav : pymavlink.dialects.v20.common.MAVLink
+        Encoder/decoder; ``link.mav.<message>_send(...)`` sends through this link.
+    available : bool
+        False after the peer was found unreachable (TCP: nothing is sent any more).
+    """
+
+    def __init__(
+        self,
+        url: str,
+        *,
+        system_id: int = 1,
+        component_id: int = 1,
+        connect_timeout_s: float = CONNECT_TIMEOUT_S,
+    ):
+        self.url = parse_url(url)
+        for name, value in (("system_id", system_id), ("component_id", component_id)):
+            if not 0 < int(value) < 256:
+                raise MavlinkUrlError(f"{name} = {value!r}: expected an integer in 1..255")
+        self.mav = mavlink.MAVLink(self, int(system_id), int(component_id))
+        self.mav.robust_parsing = True
+        self.available = True
+        self.warned = False
+        self.transport: Transport | None = None
+        try:
+            self.transport = Transport(
+                self.url,
+                connect_timeout_s=connect_timeout_s,
+                send_timeout_s=connect_timeout_s,
+                on_error=lambda address, reason: self._unavailable(reason),
+            )
+        except MavlinkBindError as exc:
+            if self.url.scheme == "tcpin":
+                raise
+            self._unavailable(str(exc))
+        except OSError as exc:
+            self._unavailable(f"cannot open {self.url}: {exc}")
+
+    @property
+    def local_port(self) -> int | None:
+        """The port bound by ``udpin``/``tcpin`` (useful with port 0), else None."""
+        if self.transport is None or self.url.scheme not in ("udpin", "tcpin"):
+            return None
+        return self.transport.local_port
+
+    @property
+    def connected(self) -> bool:
+        """A ``tcpin`` client has connected (always True for the other schemes)."""
+        return self.url.scheme != "tcpin" or bool(self.transport and self.transport.connections)
+
+    def accept(self, timeout_s: float) -> bool:
+        """``tcpin``: wait up to ``timeout_s`` [s] for the client; True once connected."""
+        if not self.connected and self.transport is not None:
+            self.transport.accept(timeout_s)
+        return self.connected
+
+    def _unavailable(self, reason: str) -> None:
+        if self.url.scheme in ("tcp", "tcpin") or self.transport is None:
+            self.available = False
+        if not self.warned:
+            self.warned = True
+            warnings.warn(
+                f"MAVLink peer {self.url} unavailable ({reason}); the run continues without it",
+                MavlinkUnavailableWarning,
+                stacklevel=caller_stacklevel(),
+            )
+
+    def write(self, buf: bytes) -> None:
+        """Send one encoded packet (called by ``self.mav``); errors warn once, never raise."""
+        if self.available and self.transport is not None:
+            self.transport.send(buf)
+
+    def send(self, message) -> None:
+        """Send a pymavlink message object."""
+        self.mav.send(message)
+
+    def receive(self, timeout_s: float = 0.0) -> list:
+        """Messages that arrive within ``timeout_s`` [s, wall clock] (0: only those waiting).
+
+        Returns as soon as at least one message has been decoded, or at the timeout.
+        """
+        deadline = time.monotonic() + max(0.0, timeout_s)
+        messages: list = []
+        while True:
+            live = self.transport is not None and self.available and self.connected
+            if live:
+                for _, data in self.transport.receive():
+                    messages.extend(self.mav.parse_buffer(data) or [])
+            remaining = deadline - time.monotonic()
+            if messages or remaining <= 0 or not live or not self.available:
+                return [m for m in messages if m.get_type() != "BAD_DATA"]
+            self.transport.wait(remaining)
+
+    def close(self) -> None:
+        if self.transport is not None:
+            self.transport.close()
+        self.available = False
+
+    def __enter__(self) -> MavlinkLink:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
