@@ -99,3 +99,35 @@ def test_the_checks_see_a_violation(tmp_path):
     bad.write_text("def f():\n    from auvsim.experiments import reproduce\n")
     assert "auvsim.experiments" in _imported_modules(bad)
     assert ROTATION_NAME.search("quat_multiply") and ROTATION_NAME.search("wrap_pi")
+
+
+#: The only homes of socket code (issue 16): the MAVLink wire layer, and the ArduPilot JSON
+#: backend's own UDP socket (its protocol is not MAVLink).
+SOCKET_HOMES = ("telemetry/mavlink/", "telemetry/autopilots/ardupilot_json.py")
+#: Imports that are socket code: the socket modules, and pymavlink's own connections.
+SOCKET_MODULES = ("socket", "socketserver", "selectors", "asyncio", "pymavlink.mavutil")
+
+
+def _socket_imports(path: Path) -> set[str]:
+    names = _imported_modules(path)
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    for node in ast.walk(tree):  # ``from pymavlink import mavutil``
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names |= {f"{node.module}.{alias.name}" for alias in node.names}
+    return {n for n in names if any(n == m or n.startswith(f"{m}.") for m in SOCKET_MODULES)}
+
+
+def test_no_socket_code_outside_the_wire_layer(tmp_path):
+    offenders = {
+        f"{path.relative_to(ROOT).as_posix()}: {name}"
+        for package in ("auvsim", "controllers", "telemetry")
+        for path in _sources(package)
+        if not path.relative_to(ROOT).as_posix().startswith(SOCKET_HOMES)
+        for name in _socket_imports(path)
+    }
+    assert not offenders, f"socket code belongs in telemetry/mavlink/: {sorted(offenders)}"
+    # the check sees a violation, lazy or not, and the homes hold the sockets
+    bad = tmp_path / "bad.py"
+    bad.write_text("def f():\n    import socket\n    from pymavlink import mavutil\n")
+    assert _socket_imports(bad) == {"socket", "pymavlink.mavutil"}
+    assert "socket" in _socket_imports(ROOT / "telemetry/mavlink/transport.py")

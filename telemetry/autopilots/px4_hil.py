@@ -57,7 +57,6 @@ from __future__ import annotations
 
 import math
 import time
-import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import ClassVar, Protocol
@@ -83,8 +82,9 @@ from telemetry.mavlink.messages import (
     normalised_from_pwm,
     time_usec,
 )
-from telemetry.mavlink.transport import DEFAULT_PX4_SIMULATOR_URL, MavlinkLink, caller_stacklevel
+from telemetry.mavlink.transport import DEFAULT_PX4_SIMULATOR_URL, MavlinkLink
 from telemetry.record import attitude
+from telemetry.warn_once import WarnOnce
 
 #: A fixed Earth field [gauss, NED] for truth readings without a sensor model (about the
 #: WMM2025 field off Lisbon).
@@ -464,7 +464,7 @@ class HilBridge:
         self.silent_steps = 0
         self.replies = 0
         self.gps_messages = 0
-        self.warned = False
+        self._warn = WarnOnce()
         self._connected_at = self._clock()
         self._last_reply = self._clock()
         self._last_heartbeat = -1
@@ -642,14 +642,8 @@ class HilBridge:
 
     def _silent(self, reason: str) -> None:
         self.link_ok = False
-        if not self.warned:
-            self.warned = True
-            action = "fins and thrust zero" if self.failsafe == "zero" else "holding last command"
-            warnings.warn(
-                f"autopilot {self.url} silent: {reason}; fail-safe: {action}",
-                HilTimeoutWarning,
-                stacklevel=caller_stacklevel(),
-            )
+        action = "fins and thrust zero" if self.failsafe == "zero" else "holding last command"
+        self._warn(f"autopilot {self.url} silent: {reason}; fail-safe: {action}", HilTimeoutWarning)
 
     # ------------------------------------------------------------------ lifetime
     def close(self) -> None:

@@ -31,17 +31,15 @@ and the caller's run continues.
 
 from __future__ import annotations
 
-import os
 import select
 import socket
-import sys
 import time
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import pymavlink
 from pymavlink.dialects.v20 import common as mavlink
+
+from telemetry.warn_once import WarnOnce
 
 #: Where a ground station listens: QGroundControl's default UDP port on this machine. The
 #: default of the ``run --mavlink`` stream and of the ground-station vehicle endpoint.
@@ -56,11 +54,6 @@ CONNECT_TIMEOUT_S = 2.0
 _RECV_BYTES = 65535
 #: Reads per socket and call of :meth:`Transport.receive`: a flood cannot stall a loop.
 MAX_READS = 500
-#: Source folders whose frames warnings skip, so that they point at the caller's code.
-_INTERNAL_PATHS = (
-    os.path.dirname(os.path.dirname(__file__)),  # telemetry/
-    os.path.dirname(pymavlink.__file__),
-)
 
 
 class MavlinkUrlError(ValueError):
@@ -73,16 +66,6 @@ class MavlinkBindError(ValueError):
 
 class MavlinkUnavailableWarning(RuntimeWarning):
     """The MAVLink peer could not be reached; the run continues without it."""
-
-
-def caller_stacklevel() -> int:
-    """``warnings.warn`` stacklevel of the first frame outside telemetry and pymavlink."""
-    frame, level = sys._getframe(1), 1
-    while frame is not None and any(
-        frame.f_code.co_filename.startswith(path) for path in _INTERNAL_PATHS
-    ):
-        frame, level = frame.f_back, level + 1
-    return level
 
 
 @dataclass(frozen=True)
@@ -396,7 +379,7 @@ class MavlinkLink:
         self.mav = mavlink.MAVLink(self, int(system_id), int(component_id))
         self.mav.robust_parsing = True
         self.available = True
-        self.warned = False
+        self._warn = WarnOnce()
         self.transport: Transport | None = None
         try:
             self.transport = Transport(
@@ -433,13 +416,10 @@ class MavlinkLink:
     def _unavailable(self, reason: str) -> None:
         if self.url.scheme in ("tcp", "tcpin") or self.transport is None:
             self.available = False
-        if not self.warned:
-            self.warned = True
-            warnings.warn(
-                f"MAVLink peer {self.url} unavailable ({reason}); the run continues without it",
-                MavlinkUnavailableWarning,
-                stacklevel=caller_stacklevel(),
-            )
+        self._warn(
+            f"MAVLink peer {self.url} unavailable ({reason}); the run continues without it",
+            MavlinkUnavailableWarning,
+        )
 
     def write(self, buf: bytes) -> None:
         """Send one encoded packet (called by ``self.mav``); errors warn once, never raise."""

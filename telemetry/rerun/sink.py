@@ -37,7 +37,6 @@ import math
 import os
 import sys
 import time
-import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
@@ -56,6 +55,7 @@ from telemetry.rerun.viewer import (
     grpc_url,
     parse_grpc_url,
 )
+from telemetry.warn_once import WarnOnce
 
 TIMELINE = "sim_time"
 TIME = "t_s"
@@ -117,14 +117,6 @@ TARGET_COLOR = (0.90, 0.15, 0.15, 1.0)
 
 class RerunUnavailableWarning(RuntimeWarning):
     """The rerun viewer or server could not be reached; the sink logs nothing further."""
-
-
-def _caller_stacklevel() -> int:
-    """``warnings.warn`` stacklevel of the first frame outside this module."""
-    frame, level = sys._getframe(1), 1
-    while frame is not None and frame.f_code.co_filename == __file__:
-        frame, level = frame.f_back, level + 1
-    return level
 
 
 # ============================================================================ geoms
@@ -334,7 +326,7 @@ class RerunSink:
         self.path: Path | None = None
         self.server: ViewerProcess | None = None
         self.viewer_url: str | None = None
-        self._warned = False
+        self._warn = WarnOnce()
         self._static_done = False
         self._blueprint_names: tuple[str, ...] | None = None
         self._last_t: float | None = None
@@ -356,13 +348,10 @@ class RerunSink:
     # ------------------------------------------------------------------ opening
     def _unavailable(self, reason: str) -> None:
         self.enabled = False
-        if not self._warned:
-            self._warned = True
-            warnings.warn(
-                f"rerun {self.mode}: {reason}; the run continues without the viewer",
-                RerunUnavailableWarning,
-                stacklevel=_caller_stacklevel(),
-            )
+        self._warn(
+            f"rerun {self.mode}: {reason}; the run continues without the viewer",
+            RerunUnavailableWarning,
+        )
 
     def _open(self, target, bind, grpc_port, web_port, timeout_s) -> None:
         if self.mode == "save":
