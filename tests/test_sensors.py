@@ -134,3 +134,131 @@ def test_noise_from_mapping_names_bad_keys():
         SensorNoise.from_mapping({"gyro_noise": 1.0}, "[sensors]")
     with pytest.raises(ValueError, match="gyro_bias_walk = -1.0"):
         SensorNoise(gyro_bias_walk=-1.0)
+
+
+# ============================================================================ every channel
+# Issue 16 item 8: every channel of the suite the PX4 bridge reads, against the noise model's
+# own definitions written out here (not the model's code). The discrete IMU model of Kalibr's
+# "IMU Noise Model" wiki page (github.com/ethz-asl/kalibr/wiki/IMU-Noise-Model), as in
+# Gazebo's IMU plugin: a sample k of period dt reads y_k = x + b_k + n_k with white noise
+# n_k ~ N(0, N^2 / dt) (N the noise density), a turn-on bias b_0 ~ N(0, sigma_b^2) and a
+# bias random walk b_{k+1} = b_k + N(0, K^2 dt). Then, across seeds, the error e_k = y_k - x
+# has the covariance Cov(e_i, e_j) = sigma_b^2 + min(i, j) K^2 dt + [i == j] N^2 / dt.
+SUITE_DT = 0.01
+SUITE_STEPS = 30
+SUITE_SEEDS = 800
+#: Each of the three IMU terms is 1e-4 (rad/s)^2 for the gyro (x 100 for the accel, in
+#: (m/s^2)^2) at the last step: sigma_b^2 = N^2 / dt = 30 K^2 dt, so none hides another.
+SUITE_NOISE = SensorNoise(
+    gyro_noise_density=1e-3,
+    gyro_bias_sigma=1e-2,
+    gyro_bias_walk=math.sqrt(1e-4 / (SUITE_STEPS * SUITE_DT)),
+    accel_noise_density=1e-2,
+    accel_bias_sigma=1e-1,
+    accel_bias_walk=math.sqrt(1e-2 / (SUITE_STEPS * SUITE_DT)),
+    mag_noise_gauss=5e-3,
+    pressure_noise_pa=20.0,
+    pressure_resolution_pa=20.0,
+)
+SUITE_ROW = dict(
+    roll_rad=0.2, pitch_rad=-0.1, yaw_rad=2.0, p_rad_s=0.05, q_rad_s=-0.02, r_rad_s=0.1,
+    down_m=12.0,
+)  # fmt: skip
+SUITE_ACCEL = np.array([0.3, -0.1, -9.7])
+SUITE_FIELD = np.array([0.27, -0.01, 0.34])
+
+
+@pytest.fixture(scope="module")
+def suite_errors():
+    return every_channel_error()
+
+
+def every_channel_error() -> dict:
+    """Errors of every channel, shape (seeds, steps, ...), from one suite per seed."""
+    from tests.oracles import fossen_rotation
+
+    r = SUITE_ROW
+    gyro_true = np.array([r["p_rad_s"], r["q_rad_s"], r["r_rad_s"]])
+    mag_true = fossen_rotation(r["roll_rad"], r["pitch_rad"], r["yaw_rad"]).T @ SUITE_FIELD
+    pressure_true = 101325.0 + 1025.0 * 9.81 * r["down_m"]  # p_atm + rho g z
+    out = {name: [] for name in ("gyro", "accel", "mag", "pressure", "depth")}
+    for seed in range(SUITE_SEEDS):
+        suite = SensorSuite(SUITE_NOISE, SUITE_FIELD, seed)
+        samples = [suite.sample(SUITE_ROW, SUITE_ACCEL, SUITE_DT) for _ in range(SUITE_STEPS)]
+        out["gyro"].append([s.gyro_rad_s - gyro_true for s in samples])
+        out["accel"].append([s.accel_m_s2 - SUITE_ACCEL for s in samples])
+        out["mag"].append([s.mag_gauss - mag_true for s in samples])
+        out["pressure"].append([s.pressure_pa - pressure_true for s in samples])
+        out["depth"].append([s.depth_m - r["down_m"] for s in samples])
+    return {name: np.array(values) for name, values in out.items()}
+
+
+def _imu_terms(errors):
+    """(sigma_b^2, K^2 dt, N^2 / dt) fitted to the ensemble covariance of ``errors``
+    (seeds, steps, 3): off the diagonal Cov(e_i, e_j) = sigma_b^2 + i K^2 dt (i < j), on it
+    that plus N^2 / dt; pooled over the three axes."""
+    steps = errors.shape[1]
+    cov = np.mean([np.cov(errors[:, :, axis], rowvar=False) for axis in range(3)], axis=0)
+    i, j = np.triu_indices(steps, k=1)
+    slope, intercept = np.polyfit(i, cov[i, j], 1)
+    k = np.arange(steps)
+    white = np.mean(np.diag(cov) - (intercept + slope * k))
+    return intercept, slope, white
+
+
+@pytest.mark.parametrize(
+    "channel, density, bias_sigma, walk",
+    [
+        ("gyro", "gyro_noise_density", "gyro_bias_sigma", "gyro_bias_walk"),
+        ("accel", "accel_noise_density", "accel_bias_sigma", "accel_bias_walk"),
+    ],
+)
+def test_each_imu_channel_has_its_bias_walk_and_white_noise(
+    suite_errors, channel, density, bias_sigma, walk
+):
+    errors = suite_errors[channel]
+    bias_var, walk_var_per_step, white_var = _imu_terms(errors)
+    n = SUITE_NOISE
+    # bounds of 5 standard errors of these fits at 800 seeds x 30 steps x 3 axes: 2.6 %,
+    # 5.8 % and 0.9 %, measured on 40 ensembles drawn straight from the definition above
+    assert bias_var == pytest.approx(getattr(n, bias_sigma) ** 2, rel=0.13)
+    assert walk_var_per_step == pytest.approx(getattr(n, walk) ** 2 * SUITE_DT, rel=0.3)
+    assert white_var == pytest.approx(getattr(n, density) ** 2 / SUITE_DT, rel=0.05)
+    assert abs(errors.mean()) < 5 * getattr(n, bias_sigma) / math.sqrt(errors.shape[0] * 3)
+
+
+def test_the_magnetometer_channel_is_white_noise_of_its_sigma(suite_errors):
+    errors = suite_errors["mag"].reshape(-1, 3)  # no bias, no memory: every sample alike
+    sigma = SUITE_NOISE.mag_noise_gauss
+    # 24000 samples an axis: the std has a standard error of 1 / sqrt(2 n) = 0.46 %
+    assert errors.std(axis=0) == pytest.approx([sigma] * 3, rel=0.025)
+    assert abs(errors.mean(axis=0)).max() < 5 * sigma / math.sqrt(len(errors))
+    later, earlier = suite_errors["mag"][:, 1:].ravel(), suite_errors["mag"][:, :-1].ravel()
+    assert abs(np.corrcoef(later, earlier)[0, 1]) < 5 / math.sqrt(later.size)  # no memory
+
+
+def test_the_pressure_channel_is_white_noise_plus_its_quantisation(suite_errors):
+    # Sheppard: rounding to a step q adds q^2 / 12 of variance when the noise spans steps
+    # (here sigma = q = 20 Pa: 433 Pa^2, 8 % above the noise alone; 24000 samples give the
+    # variance a standard error of sqrt(2 / n) = 0.9 %, the bounds are 5 of them)
+    errors = suite_errors["pressure"].ravel()
+    n = SUITE_NOISE
+    expected_var = n.pressure_noise_pa**2 + n.pressure_resolution_pa**2 / 12.0
+    assert errors.var() == pytest.approx(expected_var, rel=0.045)
+    assert errors.var() > 1.03 * n.pressure_noise_pa**2
+    assert abs(errors.mean()) < 5 * math.sqrt(expected_var / errors.size)
+    # the depth channel is the same reading through p = p_atm + rho g z
+    depth = suite_errors["depth"].ravel()
+    assert depth == pytest.approx(errors / (1025.0 * 9.81), abs=1e-9)
+
+
+def test_the_suite_streams_are_independent(suite_errors):
+    # one seed, three spawned streams: the gyro, magnetometer and pressure errors of a
+    # sample are uncorrelated across seeds
+    gyro = suite_errors["gyro"][:, 0, 0]
+    mag = suite_errors["mag"][:, 0, 0]
+    pressure = suite_errors["pressure"][:, 0]
+    bound = 5 / math.sqrt(SUITE_SEEDS)
+    assert abs(np.corrcoef(gyro, mag)[0, 1]) < bound
+    assert abs(np.corrcoef(gyro, pressure)[0, 1]) < bound
+    assert abs(np.corrcoef(mag, pressure)[0, 1]) < bound
