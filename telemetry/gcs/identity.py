@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from telemetry.mavlink.messages import deg_e7, time_usec
 from telemetry.mavlink.messages import heartbeat as heartbeat_message
 
 MODE_HOLD = 2
@@ -101,8 +102,8 @@ def home_position(origin, t_s: float = 0.0):
     """HOME_POSITION at the NED origin on the surface: (lat, lon [deg], alt [m AMSL])."""
     lat, lon, alt = origin
     return mavlink.MAVLink_home_position_message(
-        int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000.0)),
-        0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(round(t_s * 1e6)),
+        deg_e7(lat), deg_e7(lon), int(round(alt * 1000.0)),
+        0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, time_usec(t_s),
     )  # fmt: skip
 
 

@@ -46,6 +46,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from telemetry.gcs.identity import statustext
 from telemetry.mavlink.geodesy import flat_earth_lat_lon, flat_earth_north_east_m
+from telemetry.mavlink.messages import deg_e7
 
 MISSION = mavlink.MAV_MISSION_TYPE_MISSION
 AMSL_FRAMES = (mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT)
@@ -119,8 +120,8 @@ class MissionItem:
         """MISSION_ITEM_INT of this item (frame as stored)."""
         return mavlink.MAVLink_mission_item_int_message(
             target_system, target_component, self.seq, self.frame, self.command, current,
-            self.autocontinue, *self.params, int(round(self.lat_deg * 1e7)),
-            int(round(self.lon_deg * 1e7)), self.alt_m, MISSION,
+            self.autocontinue, *self.params, deg_e7(self.lat_deg),
+            deg_e7(self.lon_deg), self.alt_m, MISSION,
         )  # fmt: skip
 
     def to_item(self, target_system: int, target_component: int, current: int = 0):

@@ -142,6 +142,11 @@ def int16(x: float) -> int:
     return int(max(-32768, min(32767, round(x))))
 
 
+def deg_e7(angle_deg: float) -> int:
+    """An angle [deg] as a MAVLink ``degE7`` integer (latitude, longitude)."""
+    return int(round(angle_deg * 1e7))
+
+
 def heartbeat(
     mav_type: int = mavlink.MAV_TYPE_SUBMARINE,
     autopilot: int = mavlink.MAV_AUTOPILOT_GENERIC,
@@ -194,8 +199,8 @@ def global_position_int_fields(t_s: float, row: Mapping[str, float], origin=DEFA
     vn, ve, vd = ned_velocity_m_s(row).tolist()
     return {
         "time_boot_ms": time_boot_ms(t_s),
-        "lat": int(round(lat * 1e7)),
-        "lon": int(round(lon * 1e7)),
+        "lat": deg_e7(lat),
+        "lon": deg_e7(lon),
         "alt": int(round((alt0 - row["down_m"]) * 1000.0)),
         "relative_alt": int(round(-row["down_m"] * 1000.0)),
         "vx": int16(vn * 100.0),
