@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 
 from auvsim.errors import ConfigError
+from auvsim.physics import sensors
 from auvsim.physics.simulator import Simulator
 from auvsim.physics.start import VehicleStart
 from auvsim.runs.core import Command, SteppingCore
 from auvsim.runs.sitl import SitlExchange
-from telemetry import sensors
-from telemetry.ardupilot_json import ServoPacket, SitlTimeoutWarning, SubMixer
+from telemetry.autopilots.ardupilot_json import ServoPacket, SitlTimeoutWarning, SubMixer
 
 
 class Scripted:

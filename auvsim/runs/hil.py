@@ -1,7 +1,8 @@
 """The PX4 hardware-in-the-loop run: a MAVLink autopilot supplies the actuator commands.
 
 Each control step the simulator's state goes to the autopilot as HIL_SENSOR (+ HIL_GPS at
-its own rate) through :class:`telemetry.hil.HilBridge` and the autopilot's actuator outputs
+its own rate) through :class:`telemetry.autopilots.px4_hil.HilBridge` and the autopilot's
+actuator outputs
 come back as the rudder, stern plane and thrust commands. Until the first actuator message
 the vehicle holds its initial command and the loop runs in real time (the autopilot is
 booting on our clock); then lockstep, at most ``max_speed_factor`` times real time. The
@@ -18,7 +19,7 @@ from auvsim.physics.start import VehicleStart
 from auvsim.runs.core import Command, SteppingCore
 from auvsim.runs.pacing import Pacer
 from auvsim.runs.record import STATE_CHANNELS, state_row
-from telemetry.hil import HilBridge
+from telemetry.autopilots.px4_hil import HilBridge
 from telemetry.record import RunRecord
 
 HIL_CHANNELS = (
@@ -46,7 +47,7 @@ def run_hil(
 
     Parameters
     ----------
-    bridge : telemetry.hil.HilBridge
+    bridge : telemetry.autopilots.px4_hil.HilBridge
         Closed when the run ends.
     duration_s : float
         Simulated time [s], counted from the start of the run (start-up included).
@@ -59,7 +60,7 @@ def run_hil(
     record_path : path, optional
         Saved there even if the run fails or is interrupted.
     connect : bool
-        Wait for the autopilot first (:meth:`telemetry.hil.HilBridge.connect`).
+        Wait for the autopilot first (:meth:`telemetry.autopilots.px4_hil.HilBridge.connect`).
 
     Returns
     -------
@@ -69,7 +70,8 @@ def run_hil(
 
     Raises
     ------
-    telemetry.hil.AutopilotNotHeardError, telemetry.hil.AutopilotSilentError
+    telemetry.autopilots.px4_hil.AutopilotNotHeardError
+    telemetry.autopilots.px4_hil.AutopilotSilentError
         The autopilot never connected, or never sent an actuator message.
     """
     core = SteppingCore(sim, start, pacer=Pacer(1.0))
@@ -86,7 +88,7 @@ def run_hil(
                 "failsafe": bridge.failsafe,
                 "duration_s": duration_s,
                 "max_speed_factor": max_speed_factor,
-                "sensor_noise_seed": bridge.seed,
+                "sensor_noise_seed": getattr(bridge.sensors, "seed", None),
                 **(metadata or {}),
             },
         )
@@ -96,9 +98,9 @@ def run_hil(
 
 class HilExchange:
     """Command source of a PX4 HIL run: each cycle the state goes to the autopilot and its
-    actuator outputs come back (:meth:`telemetry.hil.HilBridge.exchange`). Paced in real
-    time until the autopilot's first actuator message, then (lockstep) at most
-    ``max_speed_factor`` times real time."""
+    actuator outputs come back (:meth:`telemetry.autopilots.px4_hil.HilBridge.exchange`).
+    Paced in real time until the autopilot's first actuator message, then (lockstep) at
+    most ``max_speed_factor`` times real time."""
 
     channels = HIL_CHANNELS[len(STATE_CHANNELS) :]
 
