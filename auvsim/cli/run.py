@@ -32,6 +32,12 @@ def register(subparsers) -> None:
     parser.add_argument("--out", type=Path, default=Path("runs"), help="output directory")
     parser.add_argument("--model", type=Path, default=DEFAULT_MODEL, help="MJCF model file")
     parser.add_argument(
+        "--controller",
+        metavar="MODULE:FUNCTION",
+        help="your own law: factory(params, scenario) -> Controller, imported from an "
+        "importable module (see controllers.base); overrides [controller] kind",
+    )
+    parser.add_argument(
         "--rerun",
         nargs="+",
         metavar=("MODE", "TARGET"),
@@ -92,6 +98,7 @@ def _live_sink(args, mode: str, target, name: str, vehicle):
 def _run(args) -> int:
     from auvsim.experiments import steering as experiments
     from auvsim.physics.vehicle import load_vehicle
+    from auvsim.runs.controllers import with_controller_factory
     from auvsim.runs.scenario_run import run_scenario
     from auvsim.scenarios.scenario import list_scenarios, load_scenario, with_duration
 
@@ -103,6 +110,7 @@ def _run(args) -> int:
         raise ConfigError(f"run: expected a scenario name ({names}) or a TOML path")
     scenario = load_scenario(args.scenario)
     scenario = with_duration(scenario, args.duration)
+    scenario = with_controller_factory(scenario, args.controller, "--controller")
     vehicle = load_vehicle(args.model)
     path = args.out / f"{scenario.name}.npz"
     start = time.perf_counter()

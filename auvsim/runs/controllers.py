@@ -13,6 +13,14 @@
   of the error ``e = psi_d - psi`` (``z_d - z``), the PID's own definition. With ``-r`` on
   a path the yaw loop settles into a 22 s limit cycle of +-13° heading error and +-1.3 m
   cross-track error on the straight path (measured, see tests/test_path_following.py).
+* ``"python"``: the user's own law, by import path: ``factory = "package.module:function"``
+  (or ``auvsim run --controller package.module:function``, :func:`with_controller_factory`)
+  is imported and called as ``factory(params, scenario)``; it returns the steering
+  :class:`controllers.base.Controller` or the pair ``(steering, depth)`` (the signature is
+  documented in :mod:`controllers.base`). :func:`load_factory` and
+  :func:`python_controllers` raise a ConfigError naming the key or option for a reference
+  without ``:``, a module that cannot be found, a missing attribute, one that is not
+  callable, and a factory that returns something other than a Controller.
 
 Every controller is called as ``controller(t_s, x)`` (see :mod:`auvsim.runs.loop`); the
 depth controller is ``None`` unless the scenario's path leaves depth 0.
@@ -21,11 +29,14 @@ depth controller is ``None`` unless the scenario's path leaves depth 0.
 from __future__ import annotations
 
 import dataclasses
+import difflib
+import importlib
+from collections.abc import Callable
 
 import numpy as np
 
 from auvsim.errors import ConfigError
-from auvsim.scenarios.scenario import ControllerConfig, Scenario
+from auvsim.scenarios.scenario import ControllerConfig, Scenario, parse_factory_reference
 from controllers.afpid import INFANTE_DEPTH_DEFAULTS, INFANTE_YAW_DEFAULTS, AFPIDDepth, AFPIDYaw
 from controllers.base import Controller, LinearStateFeedback
 from controllers.paths import Path
@@ -61,8 +72,146 @@ def is_3d(path: Path | None, n: int = 201) -> bool:
     return bool(np.any(np.abs(path.position(np.linspace(*rng, n))[:, 2]) > 1e-9))
 
 
+_EXPECTED_FACTORY = "expected a function factory(params, scenario) -> Controller"
+_EXPECTED_LAW = (
+    "expected a Controller (callable as controller(t_s, x) -> float, with a reset() method; "
+    "see controllers.base) or a pair (steering, depth)"
+)
+
+
+def load_factory(reference: str, field_name: str) -> Callable:
+    """The controller factory named ``"package.module:function"``, imported.
+
+    Parameters
+    ----------
+    reference : str
+        ``"package.module:function"``; the function part may be dotted (``Class.create``).
+    field_name : str
+        The key or option that gave ``reference``, named in every error.
+
+    Raises
+    ------
+    auvsim.errors.ConfigError
+        No ``:``, the module (or a package on its path) not found, the attribute missing,
+        or the attribute not callable. An import error raised inside the module for
+        another module names that one; other errors of the user's module propagate as
+        they are (its traceback points at its own code).
+    """
+    module_name, attribute = parse_factory_reference(reference, field_name)
+    where = f"{field_name} = {reference!r}"
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        parts = module_name.split(".")
+        if exc.name in {".".join(parts[:i]) for i in range(1, len(parts) + 1)}:
+            raise ConfigError(
+                f"{where}: no module named {exc.name!r} (is the folder that holds it on "
+                "sys.path, e.g. in PYTHONPATH?)"
+            ) from exc
+        raise ConfigError(
+            f"{where}: importing {module_name!r} failed: it imports {exc.name!r}, "
+            "which is not installed"
+        ) from exc
+    target = module
+    for i, name in enumerate(attribute.split(".")):
+        if not hasattr(target, name):
+            owner = module_name if i == 0 else f"{module_name}:{'.'.join(attribute.split('.')[:i])}"
+            names = [n for n in dir(target) if not n.startswith("_")]
+            best = difflib.get_close_matches(name, names, n=1)
+            hint = f"; did you mean {best[0]!r}?" if best else ""
+            raise ConfigError(
+                f"{where}: {owner!r} ({getattr(module, '__file__', None) or 'no file'}) has no "
+                f"attribute {name!r}{hint}"
+            )
+        target = getattr(target, name)
+    if not callable(target):
+        raise ConfigError(
+            f"{where}: {attribute!r} is a {type(target).__name__}, not callable; "
+            f"{_EXPECTED_FACTORY}"
+        )
+    return target
+
+
+def _is_controller(law) -> bool:
+    return isinstance(law, Controller) and callable(law) and callable(law.reset)
+
+
+def python_controllers(
+    config: ControllerConfig, params, scenario: Scenario, *, depth: bool
+) -> tuple[Controller, Controller | None]:
+    """``(steering, depth or None)`` of the user's factory of a ``kind = "python"`` config.
+
+    Parameters
+    ----------
+    config : ControllerConfig
+        Kind ``"python"``, with ``factory`` set.
+    params : auvsim.physics.vehicle.VehicleParams
+        Handed to the factory.
+    scenario : Scenario
+        Handed to the factory.
+    depth : bool
+        The run needs a depth law (a 3-D path): the factory must return one. When False a
+        returned depth law is not used.
+
+    Raises
+    ------
+    auvsim.errors.ConfigError
+        See :func:`load_factory`; the factory's result is not a Controller or a pair of
+        them; a depth law is needed and none was returned.
+    """
+    if config.kind != "python" or config.factory is None:
+        raise ConfigError(
+            f"[controller] kind = {config.kind!r}, factory = {config.factory!r}: expected "
+            "kind 'python' with a factory"
+        )
+    where = f"{config.factory_field} = {config.factory!r}"
+    factory = load_factory(config.factory, config.factory_field)
+    result = factory(params, scenario)
+    if isinstance(result, tuple | list):
+        if len(result) != 2:
+            raise ConfigError(f"{where}: the factory returned {len(result)} items; {_EXPECTED_LAW}")
+        steering, depth_law = result
+    else:
+        steering, depth_law = result, None
+    for law, plane in ((steering, "steering"), (depth_law, "depth")):
+        if law is not None and not _is_controller(law):
+            raise ConfigError(
+                f"{where}: the factory's {plane} law is a {type(law).__name__}; {_EXPECTED_LAW}"
+            )
+    if steering is None:
+        raise ConfigError(f"{where}: the factory returned no steering law; {_EXPECTED_LAW}")
+    if depth and depth_law is None:
+        raise ConfigError(
+            f"{where}: the scenario's path leaves depth 0, so the factory must return the "
+            "pair (steering, depth) with a depth law"
+        )
+    return steering, (depth_law if depth else None)
+
+
+def with_controller_factory(
+    scenario: Scenario, reference: str | None, field_name: str = "--controller"
+) -> Scenario:
+    """``scenario`` with its ``[controller]`` replaced by kind ``"python"`` and the factory
+    ``reference`` (``None``: unchanged). The reference is imported now, so that a bad one
+    is reported against ``field_name`` before the run starts; the fin limit and the other
+    ``[controller]`` keys stay the scenario's."""
+    if reference is None:
+        return scenario
+    load_factory(reference, field_name)
+    config = dataclasses.replace(
+        scenario.controller, kind="python", factory=reference, factory_field=field_name
+    )
+    return dataclasses.replace(scenario, controller=config)
+
+
 def controllers_for(
-    config: ControllerConfig, params, speed_m_s: float, *, follows_path: bool, depth: bool
+    config: ControllerConfig,
+    params,
+    speed_m_s: float,
+    *,
+    follows_path: bool,
+    depth: bool,
+    scenario: Scenario | None = None,
 ) -> tuple[Controller, Controller | None]:
     """``(steering, depth or None)`` of ``config.kind`` (see the module docstring).
 
@@ -78,7 +227,16 @@ def controllers_for(
         The guidance is a path (AFPID's ``ec`` is the error difference).
     depth : bool
         Build a depth controller too.
+    scenario : Scenario, optional
+        The run's scenario, handed to a ``kind = "python"`` factory (required for it).
     """
+    if config.kind == "python":
+        if scenario is None:
+            raise ConfigError(
+                f"{config.factory_field} = {config.factory!r}: a python controller factory "
+                "needs the scenario (pass scenario=, or use scenario_controllers)"
+            )
+        return python_controllers(config, params, scenario, depth=depth)
     limit = config.fin_limit_rad
     design = dict(speed_m_s=speed_m_s, wsu=config.wsu, gamma=config.gamma, fin_limit_rad=limit)
     if config.kind == "afpid":
@@ -99,14 +257,16 @@ def controllers_for(
         law = synthesised("steering", params, order=1, **design)
         steering = LinearStateFeedback(-np.asarray(law.synthesis.linear_gain), limit)
         return steering, LinearStateFeedback(DIVING_STANDIN_GAIN, limit) if depth else None
-    raise ConfigError(f"[controller] kind = {config.kind!r}: expected nhsf, linear or afpid")
+    raise ConfigError(
+        f"[controller] kind = {config.kind!r}: expected nhsf, linear, afpid or python"
+    )
 
 
 def scenario_controllers(scenario: Scenario, params) -> tuple[Controller, Controller | None]:
     """``(steering, depth or None)`` of a scenario (depth only for a 3-D path)."""
     return controllers_for(
         scenario.controller, params, scenario.run.speed_m_s,
-        follows_path=scenario.follows_path, depth=is_3d(scenario.path),
+        follows_path=scenario.follows_path, depth=is_3d(scenario.path), scenario=scenario,
     )  # fmt: skip
 
 

@@ -14,7 +14,9 @@ a user file needs only what it changes::
     seed = 0                    # integer >= 0: same seed, same run
 
     [controller]
-    kind = "nhsf"               # "nhsf" | "linear" | "afpid" (auvsim.runs.controllers)
+    kind = "nhsf"               # "nhsf" | "linear" | "afpid" | "python" (auvsim.runs.controllers)
+    factory = "my_laws:make"    # kind "python" only, and required there: the user's
+                                # factory "package.module:function" (controllers.base)
     order = 2                   # Taylor order of the NHSF law, integer >= 1
     wsu = 1.0                   # control weight W_su > 0
     gamma = 1.0                 # L2-gain bound > 0
@@ -105,11 +107,12 @@ __all__ = [
     "list_scenarios",
     "load_scenario",
     "parse_controller",
+    "parse_factory_reference",
     "parse_run",
     "parse_scenario",
 ]
 
-CONTROLLER_KINDS = ("nhsf", "linear", "afpid")
+CONTROLLER_KINDS = ("nhsf", "linear", "afpid", "python")
 NOISE_KINDS = ("band_limited", "gaussian", "non_gaussian", "none")
 NOISE_KEYS = {
     "band_limited": ("psd", "mean"),
@@ -156,13 +159,21 @@ class RunConfig:
 
 @dataclass(frozen=True)
 class ControllerConfig:
-    """[controller]: which law and its design weights."""
+    """[controller]: which law and its design weights.
+
+    ``factory`` is set for kind ``"python"`` only: the user's controller factory as
+    ``"package.module:function"`` (see :mod:`controllers.base` for its signature), and
+    ``factory_field`` says where it was given, for error messages (``"FILE: [controller]
+    factory"`` or a command-line option).
+    """
 
     kind: str = "nhsf"
     order: int = 2
     wsu: float = 1.0
     gamma: float = 1.0
     fin_limit_deg: float = 45.0
+    factory: str | None = None
+    factory_field: str = field(default="[controller] factory", compare=False)
 
     @property
     def fin_limit_rad(self) -> float:
@@ -318,18 +329,62 @@ def parse_run(source: str, table) -> RunConfig:
     )
 
 
+def parse_factory_reference(reference, field_name: str) -> tuple[str, str]:
+    """``(module, attribute)`` of a controller factory ``"package.module:function"``.
+
+    ``attribute`` may be dotted (``"module:Class.create"``). ``field_name`` names the key or
+    option in the error, e.g. ``"steering.toml: [controller] factory"`` or
+    ``"--controller"``.
+
+    Raises
+    ------
+    auvsim.errors.ConfigError
+        Not a string, no ``:``, or either side not a dotted Python name.
+    """
+    expected = "expected 'package.module:function' (an importable module, ':', the factory's name)"
+    if not isinstance(reference, str):
+        raise ConfigError(f"{field_name} = {reference!r}: {expected}")
+    if ":" not in reference:
+        raise ConfigError(f"{field_name} = {reference!r}: no ':' between module and function; "
+                          f"{expected}")  # fmt: skip
+    module, _, attribute = reference.partition(":")
+    for part, what in ((module, "module"), (attribute, "function")):
+        if not part or not all(name.isidentifier() for name in part.split(".")):
+            raise ConfigError(
+                f"{field_name} = {reference!r}: {what} {part!r} is not a dotted Python name; "
+                f"{expected}"
+            )
+    return module, attribute
+
+
 def parse_controller(source: str, table) -> ControllerConfig:
-    s = Section(source, "controller", table, tuple(ControllerConfig.__dataclass_fields__))
+    fields_ = tuple(f for f in ControllerConfig.__dataclass_fields__ if f != "factory_field")
+    s = Section(source, "controller", table, fields_)
     d = ControllerConfig()
     limit = s.number("fin_limit_deg", d.fin_limit_deg)
     if not 0 < limit <= 90:
         raise ConfigError(f"{s.where('fin_limit_deg')} = {limit!r}: expected 0 < . <= 90 deg")
+    kind = s.choice("kind", d.kind, CONTROLLER_KINDS)
+    factory = s.table.get("factory")
+    if kind == "python":
+        if factory is None:
+            raise ConfigError(
+                f"{s.where('factory')}: required for kind 'python' (expected "
+                "'package.module:function', see controllers.base)"
+            )
+        parse_factory_reference(factory, s.where("factory"))
+    elif factory is not None:
+        raise ConfigError(
+            f"{s.where('factory')}: only for kind 'python' (this [controller] has kind '{kind}')"
+        )
     return ControllerConfig(
-        kind=s.choice("kind", d.kind, CONTROLLER_KINDS),
+        kind=kind,
         order=s.integer("order", d.order, 1),
         wsu=s.positive("wsu", d.wsu),
         gamma=s.positive("gamma", d.gamma),
         fin_limit_deg=limit,
+        factory=factory,
+        factory_field=s.where("factory"),
     )
 
 
