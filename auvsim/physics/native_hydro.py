@@ -1,9 +1,11 @@
-"""The compiled hydrodynamics callback (``auvsim/native/hydro.c``), built on first use.
+"""The compiled hydrodynamics callback (``auvsim/physics/native/hydro.c``), built on first use.
 
-The C file is compiled with the system C compiler against the headers that the mujoco
-wheel ships, into a cache directory keyed by a hash of the source and the mujoco
-version (``$AUVSIM_CACHE_DIR``, default ``~/.cache/auvsim``), and loaded with ctypes.
-MuJoCo accepts the ctypes function as ``mjcb_passive``, so a step never enters Python.
+The C file is package data (read through :mod:`importlib.resources`, so an installed wheel
+has it too). It is compiled with the system C compiler against the headers that the mujoco
+wheel ships, into a per-user cache directory keyed by a hash of the source and the mujoco
+version (``$AUVSIM_CACHE_DIR``, default ``~/.cache/auvsim``; never the package's own
+folder, which may be a read-only site-packages), and loaded with ctypes. MuJoCo accepts the
+ctypes function as ``mjcb_passive``, so a step never enters Python.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import shutil
 import subprocess
 import tempfile
 from functools import cache
+from importlib import resources
 from pathlib import Path
 
 import mujoco
@@ -22,7 +25,8 @@ import mujoco
 from auvsim.errors import AuvsimError
 from auvsim.physics.vehicle import VehicleParams
 
-SOURCE = Path(__file__).resolve().parent / "native" / "hydro.c"
+#: The C source, package data of ``auvsim.physics`` (compiled by :func:`load_library`).
+SOURCE = resources.files("auvsim.physics") / "native" / "hydro.c"
 
 #: The coefficient order of the C enum in hydro.c.
 COEFFICIENT_ORDER = (
@@ -43,6 +47,7 @@ class NativeUnavailable(AuvsimError, RuntimeError):
 
 
 def cache_dir() -> Path:
+    """Where the built library goes: ``$AUVSIM_CACHE_DIR``, default ``~/.cache/auvsim``."""
     return Path(os.environ.get("AUVSIM_CACHE_DIR", Path.home() / ".cache" / "auvsim"))
 
 
@@ -57,10 +62,17 @@ def load_library() -> ctypes.CDLL:
         if compiler is None:
             raise NativeUnavailable("no C compiler (cc/gcc) on PATH")
         include = Path(mujoco.__file__).resolve().parent / "include"
-        target.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=target.parent) as build:
+        try:
+            target.parent.mkdir(parents=True, exist_ok=True)
+            build_dir = tempfile.TemporaryDirectory(dir=target.parent)
+        except OSError as exc:
+            raise NativeUnavailable(
+                f"cannot write the build cache {target.parent} ({exc}); set AUVSIM_CACHE_DIR "
+                "to a writable folder"
+            ) from exc
+        with build_dir as build, resources.as_file(SOURCE) as source_path:
             partial = Path(build) / target.name
-            command = [compiler, "-O2", "-shared", "-fPIC", f"-I{include}", str(SOURCE),
+            command = [compiler, "-O2", "-shared", "-fPIC", f"-I{include}", str(source_path),
                        "-o", str(partial), "-lm"]  # fmt: skip
             try:
                 result = subprocess.run(command, capture_output=True, text=True, check=False)

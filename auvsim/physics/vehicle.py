@@ -11,6 +11,7 @@ import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from functools import cached_property
+from importlib import resources
 from pathlib import Path
 
 import mujoco
@@ -18,7 +19,23 @@ import numpy as np
 
 from auvsim.errors import ModelError
 
-MODEL_DIR = Path(__file__).resolve().parents[2] / "model"
+
+def _model_dir() -> Path:
+    """The shipped model folder, ``model/`` of the repository, as the package data of
+    ``auvsim.model`` (``setup.py`` maps that package onto the folder; editable installs and
+    wheels alike). MuJoCo reads files, so it must be a folder on disk, as a wheel installs
+    it (not inside a zip archive)."""
+    folder = resources.files("auvsim.model")
+    if not isinstance(folder, Path) or not folder.is_dir():
+        raise ModelError(
+            f"auvsim.model: the model folder {folder} is not a directory on disk "
+            "(expected auvsim installed from a wheel or a source tree, not zipped)"
+        )
+    return folder
+
+
+#: The shipped model folder (``model/`` in the source tree, ``auvsim/model/`` installed).
+MODEL_DIR = _model_dir()
 DEFAULT_MODEL = MODEL_DIR / "infante.xml"
 
 BODY_NAME = "infante"
