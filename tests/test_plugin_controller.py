@@ -168,9 +168,7 @@ def test_module_not_found_names_it_and_the_search_path(tmp_path, capsys):
 
 def test_a_missing_import_inside_the_user_module_is_named_as_such(tmp_path, monkeypatch):
     name = user_module(tmp_path, "needs_dep", "import not_installed_dep_xyz\n", monkeypatch)
-    with pytest.raises(
-        ConfigError, match="imports 'not_installed_dep_xyz', which is not installed"
-    ):
+    with pytest.raises(ConfigError, match="imports 'not_installed_dep_xyz', which cannot be found"):
         load_factory(f"{name}:make", "--controller")
 
 

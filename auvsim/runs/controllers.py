@@ -110,7 +110,7 @@ def load_factory(reference: str, field_name: str) -> Callable:
             ) from exc
         raise ConfigError(
             f"{where}: importing {module_name!r} failed: it imports {exc.name!r}, "
-            "which is not installed"
+            "which cannot be found"
         ) from exc
     target = module
     for i, name in enumerate(attribute.split(".")):
