@@ -87,6 +87,7 @@ def run_scenario(
             "source": scenario.source,
             "seed": seed,
             "controller": c.kind if controllers is None else "custom",
+            "controller_factory": c.factory if controllers is None else None,
             "order": c.order,
             "wsu": c.wsu,
             "gamma": c.gamma,
