@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,6 +18,7 @@ from auvsim.physics.start import VehicleStart
 from auvsim.runs.core import Command, SteppingCore
 from auvsim.runs.sitl import SitlExchange
 from telemetry.autopilots.ardupilot_json import ServoPacket, SitlTimeoutWarning, SubMixer
+from telemetry.record import RunRecord
 
 
 class Scripted:
@@ -127,3 +129,18 @@ def test_sitl_source_skips_a_duplicate_frame_without_reply():
     stamps = [frame["timestamp"] for frame in endpoint.sent]
     assert np.diff(stamps) == pytest.approx([1 / 400, 1 / 400]) and len(stamps) == 3
     assert math.isclose(stamps[0], 1 / 400)
+
+
+def test_the_readme_command_source_runs_on_the_core(tmp_path, monkeypatch):
+    """The README's own command source (its 'Using it from Python' block), run as written."""
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text(encoding="utf-8")
+    block = next(b for b in readme.split("```python\n")[1:] if "class ConstantTurn" in b)
+    monkeypatch.chdir(tmp_path)
+    scope: dict = {}
+    exec(compile(block.split("```")[0], "README.md", "exec"), scope)
+    record = RunRecord.load(tmp_path / "turn.npz")
+    assert record.metadata["law"] == "constant turn" and record["t_s"][-1] == pytest.approx(60)
+    assert np.all(record["rudder_cmd_rad"] == math.radians(5.0))
+    # positive rudder: negative yaw moment (DESIGN §2), so the heading falls from 0.5 rad
+    assert record["yaw_rad"][0] == pytest.approx(0.5) and record["yaw_rad"][-1] < 0.0
+    assert record["down_m"][0] == 10.0
