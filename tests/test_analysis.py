@@ -13,18 +13,11 @@ from scipy.linalg import solve_continuous_are
 
 from auvsim.errors import ConfigError
 from auvsim.experiments.analysis import (
-    attenuation_ratio,
     bandwidth_rad_s,
     closed_loop_yaw_response,
-    final_attenuation_ratio,
     fit_sinusoid,
-    rudder_amplitude,
     sine_gain_phase,
-    steering_penalty,
-    step_metrics,
-    yaw_mse,
 )
-from controllers.angles import wrap_angle
 
 # paper §4, linear model at u0 = 2 m/s, x = [v, r, psi - psi_d]
 F_S = np.array([[-0.1790, -0.9091, 0.0], [-0.4070, -0.8526, 0.0], [0.0, 1.0, 0.0]])
@@ -39,108 +32,6 @@ GAINS = {
     10: [-0.9531, 0.9212, 0.1],
 }
 BANDWIDTH = {1: 0.234, 2: 0.163, 5: 0.085, 10: 0.046}  # DESIGN §4 [rad/s]
-
-
-# --- attenuation ratio, eq. (32) -----------------------------------------------------------
-
-
-def test_attenuation_ratio_constant_signals():
-    t = np.linspace(0.0, 10.0, 101)
-    w = np.full((t.size, 2), [1.0, -2.0])  # ‖w‖² = 5
-    p = np.full((t.size, 4), 0.5)  # ‖p‖² = 1
-    ra = attenuation_ratio(t, p, w)
-    assert math.isnan(ra[0])  # 0 / 0 at t0
-    np.testing.assert_allclose(ra[1:], 1.0 / 5.0, rtol=1e-14)
-    assert final_attenuation_ratio(t, p, w) == pytest.approx(0.2, rel=1e-14)
-
-
-def test_attenuation_ratio_sine_cosine_closed_form():
-    # ∫₀ᵗ cos² / ∫₀ᵗ sin² = (2t + sin 2t) / (2t − sin 2t)
-    t = np.linspace(0.0, 20.0, 200_001)
-    ra = attenuation_ratio(t, np.cos(t), np.sin(t))
-    sel = t >= 0.5
-    exact = (2 * t[sel] + np.sin(2 * t[sel])) / (2 * t[sel] - np.sin(2 * t[sel]))
-    np.testing.assert_allclose(ra[sel], exact, rtol=1e-6)
-
-
-def test_attenuation_ratio_vector_norm():
-    # p = [sin, cos]: ‖p‖² = 1, w = 1 → R_a = 1 exactly, whatever the grid
-    t = np.sort(np.random.default_rng(0).uniform(0, 5, 300))
-    ra = attenuation_ratio(t, np.column_stack([np.sin(3 * t), np.cos(3 * t)]), np.ones_like(t))
-    np.testing.assert_allclose(ra[1:], 1.0, rtol=1e-3)
-
-
-def test_steering_penalty_is_eq_8():
-    x = np.array([[0.1, -0.2, 0.3], [1.0, 2.0, 3.0]])
-    delta = np.array([0.05, -0.5])
-    p = steering_penalty(x, delta, wsu=5.0, state_weights=(1.0, 2.0, 3.0))
-    h_s1 = np.vstack([np.diag([1.0, 2.0, 3.0]), np.zeros((1, 3))])
-    l_s12 = np.array([0.0, 0.0, 0.0, 5.0])
-    np.testing.assert_allclose(p, x @ h_s1.T + np.outer(delta, l_s12))
-
-
-def test_attenuation_ratio_bad_shapes():
-    t = np.linspace(0, 1, 10)
-    with pytest.raises(ConfigError, match="p: expected shape"):
-        attenuation_ratio(t, np.ones(9), np.ones(10))
-    with pytest.raises(ConfigError, match="strictly increasing"):
-        attenuation_ratio(t[::-1], np.ones(10), np.ones(10))
-
-
-# --- tracking metrics ---------------------------------------------------------------------
-
-
-def test_yaw_mse_wraps_the_error():
-    psi = np.array([math.pi - 0.1, 0.0, 0.3])
-    psi_d = np.array([-math.pi + 0.1, 0.0, 0.0])
-    # errors: -0.2 (across ±pi), 0, 0.3
-    assert yaw_mse(psi, psi_d) == pytest.approx((0.04 + 0.09) / 3)
-    assert yaw_mse(psi, psi_d, wrap=False) == pytest.approx(((2 * math.pi - 0.2) ** 2 + 0.09) / 3)
-    np.testing.assert_allclose(
-        wrap_angle([math.pi, -math.pi, 3 * math.pi / 2]), [math.pi, math.pi, -math.pi / 2]
-    )
-
-
-def test_rudder_amplitude():
-    delta = np.radians(np.concatenate([np.full(99, 2.0), [-10.0]]))  # one spike
-    peak, p99 = rudder_amplitude(delta)
-    assert peak == pytest.approx(math.radians(10.0))
-    assert p99 < math.radians(2.1)
-
-
-@pytest.mark.parametrize(("y0", "y1"), [(0.0, 0.5), (0.3, -0.2)])
-def test_step_metrics_first_order(y0, y1):
-    # y = y1 + (y0 - y1) e^{-t/tau}: no overshoot, 2 % settling at tau ln 50
-    tau = 7.0
-    t = np.linspace(0, 100, 1_000_001)
-    y = y1 + (y0 - y1) * np.exp(-t / tau)
-    m = step_metrics(t, y, y0, y1)
-    assert m.overshoot_pct == 0.0
-    assert m.settling_time_s == pytest.approx(tau * math.log(50.0), abs=2e-4)
-
-
-def test_step_metrics_second_order_overshoot():
-    # underdamped: overshoot exp(-pi zeta / sqrt(1 - zeta²)); settles within the envelope bound
-    zeta, wn = 0.3, 0.5
-    wd = wn * math.sqrt(1 - zeta**2)
-    t = np.linspace(0, 200, 400_001)
-    y = 1 - np.exp(-zeta * wn * t) * (
-        np.cos(wd * t) + zeta / math.sqrt(1 - zeta**2) * np.sin(wd * t)
-    )
-    m = step_metrics(t, 2.0 * y, 0.0, 2.0)
-    assert m.overshoot_pct == pytest.approx(
-        100 * math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2)), rel=1e-6
-    )
-    envelope_bound = -math.log(0.02 * math.sqrt(1 - zeta**2)) / (zeta * wn)
-    assert 0.8 * envelope_bound < m.settling_time_s <= envelope_bound
-    assert abs(y[t >= t[0] + m.settling_time_s] - 1).max() <= 0.02
-
-
-def test_step_metrics_not_settled_is_inf():
-    t = np.linspace(0, 1, 11)
-    assert step_metrics(t, t * 0.5, 0.0, 1.0).settling_time_s == math.inf
-    with pytest.raises(ConfigError, match="no step"):
-        step_metrics(t, t, 1.0, 1.0)
 
 
 # --- frequency response and bandwidth ------------------------------------------------------

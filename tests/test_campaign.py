@@ -1,21 +1,38 @@
-"""Monte Carlo campaigns: the same seed gives the same result on every engine."""
+"""Campaigns: the seed sampler, how a row becomes a vehicle, engines, resume, Ctrl-C.
+
+The references are independent of the engine: a plain ``run_scenario`` of the same seed,
+inputs computed by hand from a row, and a campaign run without interruption.
+"""
 
 from __future__ import annotations
 
 import json
 import math
+import os
+import shlex
+import shutil
+import signal
+import subprocess
+import sys
+import time
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
+import pyarrow.parquet as pq
 import pytest
 
 from auvsim.cli.main import main
 from auvsim.errors import ConfigError
-from auvsim.experiments import analysis
-from auvsim.experiments.campaign import METRICS, Campaign, run_campaign, run_one
+from auvsim.experiments.campaign import done_chunks, run_campaign, setups_for
 from auvsim.physics.vehicle import load_vehicle
+from auvsim.runs import metrics
+from auvsim.runs.metrics import METRICS, VALUE_METRICS
 from auvsim.runs.scenario_run import run_scenario
+from auvsim.scenarios.campaign import parse_campaign_spec, run_inputs, sample, seed_campaign_spec
 from auvsim.scenarios.scenario import load_scenario
+
+REPO = Path(__file__).resolve().parent.parent
 
 
 def _short(name: str = "robust_case2", seconds: float = 30.0):
@@ -23,93 +40,276 @@ def _short(name: str = "robust_case2", seconds: float = 30.0):
     return replace(scenario, run=replace(scenario.run, duration_s=seconds))
 
 
+def _seeds(runs=3, seed0=3, chunk_size=2, name="robust_case2", seconds=30.0):
+    return seed_campaign_spec(name, runs, seed0=seed0, duration_s=seconds,
+                              chunk_size=chunk_size)[0]  # fmt: skip
+
+
+def _rows(path) -> list[dict]:
+    return pq.read_table(path).to_pylist()
+
+
 @pytest.fixture(scope="module")
-def serial():
-    return run_campaign(_short(), [3, 4, 5], engine="serial")
+def serial(tmp_path_factory):
+    return _rows(run_campaign(_seeds(), tmp_path_factory.mktemp("serial"), engine="serial"))
+
+
+def test_the_seed_sampler_is_seed0_plus_run():
+    spec = _seeds(runs=5, seed0=7)
+    assert spec.design == "seeds" and spec.names == ()
+    assert sample(spec) == [{"run": i, "noise_seed": 7 + i} for i in range(5)]
 
 
 def test_a_run_is_the_scenario_run_of_that_seed(serial):
-    # independent: the metrics recomputed from a plain run_scenario of seed 4
+    # independent: the metrics recomputed from a plain run_scenario of seed 4 (the fleet
+    # evaluates the same law vectorised: equal to rounding, not bit for bit)
     record = run_scenario(_short(), seed=4, vehicle=load_vehicle())
-    run = serial.runs[1]
-    assert run["seed"] == 4 and run["outcome"] == "completed"
-    mse = analysis.yaw_mse(record["yaw_rad"], record["yaw_desired_rad"])
-    assert run["yaw_mse_rad2"] == mse
-    assert run["rudder_max_deg"] == math.degrees(np.abs(record["rudder_rad"]).max())
+    run = serial[1]
+    assert run["noise_seed"] == 4 and not run["diverged"]
+    mse = metrics.yaw_mse(record["yaw_rad"], record["yaw_desired_rad"])
+    assert run["yaw_mse_rad2"] == pytest.approx(mse, rel=1e-12)
+    assert run["rudder_max_deg"] == pytest.approx(
+        math.degrees(np.abs(record["rudder_rad"]).max()), rel=1e-12
+    )
 
 
 @pytest.mark.parametrize("engine", ["process", "dask"])
-def test_every_engine_gives_the_serial_results(serial, engine):
+def test_every_engine_gives_the_serial_results(serial, engine, tmp_path):
     if engine == "dask":
         pytest.importorskip("distributed")
-    other = run_campaign(_short(), [3, 4, 5], engine=engine, workers=2)
-    assert other.engine == engine
-    for a, b in zip(serial.runs, other.runs, strict=True):
-        assert a["seed"] == b["seed"]
+    other = _rows(run_campaign(_seeds(), tmp_path, engine=engine, workers=2))
+    for a, b in zip(serial, other, strict=True):
+        assert a["noise_seed"] == b["noise_seed"]
         for name in METRICS:
-            assert a[name] == b[name], (engine, a["seed"], name)
+            assert a[name] == b[name] or (math.isnan(a[name]) and math.isnan(b[name])), name
 
 
-def test_statistics_are_those_of_the_completed_runs():
-    runs = [
-        {"seed": 0, "outcome": "completed", **dict(zip(METRICS, (1.0, 2.0, 3.0, 4.0)))},
-        {"seed": 1, "outcome": "completed", **dict(zip(METRICS, (3.0, 2.0, 5.0, 0.0)))},
-        {"seed": 2, "outcome": "diverged at t = 1.0 s", **dict.fromkeys(METRICS, math.nan)},
-    ]
-    stats = Campaign("x", "serial", runs, 0.0).statistics()
-    mse = stats["yaw_mse_rad2"]
-    assert mse["mean"] == 2.0 and mse["min"] == 1.0 and mse["max"] == 3.0
-    assert mse["std"] == pytest.approx(math.sqrt(2.0))  # sample std of (1, 3)
-    # Student t, 1 degree of freedom: t_0.975(1) = 12.7062 (any t table), not the normal 1.96
-    assert mse["ci95"] == pytest.approx(12.7062 * math.sqrt(2.0) / math.sqrt(2), rel=1e-5)
-    single = Campaign("x", "serial", runs[:1], 0.0).statistics()["yaw_mse_rad2"]
-    assert single["mean"] == 1.0 and math.isnan(single["ci95"])
+def test_a_diverging_seed_is_a_result_not_a_failure(tmp_path):
+    scenario = tmp_path / "wild.toml"
+    scenario.write_text(
+        "[run]\nduration_s = 100.0\n[disturbance.process]\nkind = 'band_limited'\npsd = 1e14\n",
+        encoding="utf-8",
+    )
+    spec = seed_campaign_spec(scenario, 1)[0]
+    (row,) = _rows(run_campaign(spec, tmp_path / "out"))
+    assert row["diverged"] and 0 < row["diverged_at_s"] < 100.0
+    assert all(math.isnan(row[m]) for m in VALUE_METRICS)
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["diverged"] == 1 and summary["failure_rate"] == 1.0
 
 
-def test_a_diverging_seed_is_a_result_not_a_failure():
-    scenario = _short("steering", 100.0)
-    process = replace(scenario.disturbance.process, psd=1e14)
-    scenario = replace(scenario, disturbance=replace(scenario.disturbance, process=process))
-    run = run_one(scenario, 0)
-    assert run["outcome"].startswith("diverged at t =")
-    assert all(math.isnan(run[m]) for m in METRICS)
-
-
-def test_cli_writes_json_and_csv(tmp_path, capsys):
+def test_cli_writes_the_table_and_the_summary(tmp_path, capsys):
     argv = ["campaign", "robust_case1", "--runs", "2", "--duration", "20", "--engine",
-            "serial", "--out", str(tmp_path)]  # fmt: skip
+            "serial", "--format", "csv", "--out", str(tmp_path)]  # fmt: skip
     assert main(argv) == 0
     assert "2 of 2 runs completed" in capsys.readouterr().out
     body = json.loads((tmp_path / "robust_case1" / "campaign.json").read_text())
-    assert [r["seed"] for r in body["runs"]] == [0, 1]
-    csv = (tmp_path / "robust_case1" / "campaign.csv").read_text().splitlines()
-    assert csv[0].startswith("seed,outcome,yaw_mse_rad2") and len(csv) == 3
+    assert body["design"] == "seeds" and body["runs"] == 2
+    csv = (tmp_path / "robust_case1" / "results.csv").read_text().splitlines()
+    assert csv[0].startswith("run,noise_seed,yaw_mse_rad2") and len(csv) == 3
+    assert [line.split(",")[1] for line in csv[1:]] == ["0", "1"]
+    summary = json.loads((tmp_path / "robust_case1" / "summary.json").read_text())
+    assert summary["runs"] == 2 and summary["metrics"]["yaw_mse_rad2"]["n"] == 2
 
 
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
-        ({"seeds": []}, "at least one seed"),
         ({"engine": "spark"}, "expected one of serial, process, dask"),
         ({"workers": 0}, "workers = 0"),
         ({"address": "tcp://127.0.0.1:1", "engine": "process"}, "only the dask engine"),
+        ({"results_format": "xlsx"}, "expected parquet or csv"),
     ],
 )
-def test_bad_campaign_input(kwargs, message):
-    args = {"seeds": [0], **kwargs}
+def test_bad_campaign_input(kwargs, message, tmp_path):
     with pytest.raises(ConfigError, match=message):
-        run_campaign(_short(), **args)
+        run_campaign(_seeds(runs=1), tmp_path, **kwargs)
 
 
-def test_unreachable_dask_scheduler_is_a_clear_error():
+def test_no_seed_is_refused():
+    with pytest.raises(ConfigError, match="runs = 0"):
+        seed_campaign_spec("robust_case1", 0)
+
+
+def test_unreachable_dask_scheduler_is_a_clear_error(tmp_path):
     pytest.importorskip("distributed")
     from telemetry.rerun_viewer import free_port
 
     address = f"tcp://127.0.0.1:{free_port()}"  # nothing listens there
     with pytest.raises(ConfigError, match="no Dask scheduler answered"):
-        run_campaign(_short(), [0], engine="dask", address=address, connect_timeout_s=2.0)
+        run_campaign(_seeds(runs=1), tmp_path, engine="dask", address=address,
+                     connect_timeout_s=2.0)  # fmt: skip
 
 
 def test_path_scenarios_are_refused(tmp_path, capsys):
     assert main(["campaign", "path_circle", "--out", str(tmp_path)]) == 2
     assert "a path-following scenario (it has a [path] table)" in capsys.readouterr().err
+
+
+def test_engine_has_choices(capsys):
+    with pytest.raises(SystemExit):
+        main(["campaign", "steering", "--engine", "spark"])
+    assert "invalid choice: 'spark'" in capsys.readouterr().err
+
+
+def test_help_describes_both_forms_and_prints_each_default_once(capsys):
+    with pytest.raises(SystemExit):
+        main(["campaign", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "noise seed" in text and "campaign spec" in text and "Latin hypercube" in text
+    for option in ("--runs", "--seed0", "--engine", "--workers", "--format", "--out"):
+        after = text.split(option, 2)[-1].split(" --")[0]  # the option's own help
+        assert after.count("default") <= 1, (option, after)
+    assert "(default: None)" not in text
+
+
+# ------------------------------------------------------------------- a row -> a vehicle
+
+
+def test_a_row_becomes_the_vehicle_inputs_computed_by_hand():
+    scenario = load_scenario("steering")
+    vehicle = load_vehicle()
+    row = {"run": 0, "noise_seed": 41, "C_Nr": 1.1 * vehicle.params["C_Nr"],
+           "added_mass_Y": 1000.0, "speed_m_s": 1.5, "current_speed_m_s": 0.3,
+           "current_direction_deg": 120.0, "initial_east_m": -4.0, "initial_yaw_deg": 10.0,
+           "gamma": 1.5}  # fmt: skip
+    given = run_inputs(row, scenario, vehicle.params)
+    # 0.3 m/s towards 120 deg clockwise from north: north 0.3 cos 120 = -0.15,
+    # east 0.3 sin 120 = 0.3 sqrt(3)/2 = 0.259808, no vertical component
+    assert given.current_ned_m_s == pytest.approx((-0.15, 0.3 * math.sqrt(3) / 2, 0.0), abs=1e-15)
+    assert given.position_ned_m == (0.0, -4.0, 0.0)  # north and down from [start]
+    assert given.yaw_rad == pytest.approx(10.0 * math.pi / 180.0, abs=1e-15)
+    assert given.speed_m_s == 1.5 and given.noise_seed == 41
+    assert (given.order, given.wsu, given.gamma) == (2, 1.0, 1.5)  # order, wsu: scenario's
+    assert given.params["C_Nr"] == row["C_Nr"]
+    assert given.params["C_Yv"] == vehicle.params["C_Yv"]  # not sampled: nominal
+    assert given.params["m_minus_Y_vdot_kg"] == pytest.approx(vehicle.params.mass_kg + 1000.0)
+    # and the fleet's setup is what run_inputs says
+    (setup,) = setups_for([row], scenario, vehicle)
+    assert setup.current_ned_m_s == given.current_ned_m_s and setup.noise_seed == 41
+    assert setup.position_ned_m == given.position_ned_m and setup.yaw_rad == given.yaw_rad
+    assert setup.speed_m_s == 1.5 and setup.wsu == 1.0 and setup.params["C_Nr"] == row["C_Nr"]
+
+
+def test_a_current_towards_east_is_the_ned_vector_0_1_0():
+    given = run_inputs({"run": 0, "noise_seed": 0, "current_speed_m_s": 0.2,
+                        "current_direction_deg": 90.0}, load_scenario("steering"),
+                       load_vehicle().params)  # fmt: skip
+    assert given.current_ned_m_s == pytest.approx((0.0, 0.2, 0.0), abs=1e-15)
+
+
+def test_an_unsampled_row_keeps_the_scenario_start(tmp_path):
+    path = tmp_path / "start.toml"
+    path.write_text("[start]\nposition_ned_m = [5.0, -3.0, 2.0]\nyaw_deg = 15.0\n", "utf-8")
+    given = run_inputs({"run": 0, "noise_seed": 0}, load_scenario(path), load_vehicle().params)
+    assert given.position_ned_m == (5.0, -3.0, 2.0)
+    assert given.yaw_rad == pytest.approx(math.radians(15.0))
+    assert given.current_ned_m_s == (0.0, 0.0, 0.0)
+
+
+def test_a_listed_values_design_takes_row_i_of_every_list():
+    text = ("design = 'list'\n[parameters]\nspeed_m_s = { values = [1.5, 2.0, 2.5] }\n"
+            "noise_seed = { values = [7, 8, 9] }\n")  # fmt: skip
+    spec = parse_campaign_spec(text, "list.toml")[0]
+    rows = sample(spec)
+    assert spec.runs == 3
+    assert [(r["speed_m_s"], r["noise_seed"]) for r in rows] == [(1.5, 7), (2.0, 8), (2.5, 9)]
+    with pytest.raises(ConfigError, match="lists of one length"):
+        parse_campaign_spec(text.replace("[7, 8, 9]", "[7, 8]"), "list.toml")
+
+
+def test_afpid_runs_singly_with_the_record_metrics(tmp_path):
+    # afpid has state: each row is a plain run_scenario of its seed (independent reference)
+    path = tmp_path / "afpid.toml"
+    path.write_text("[run]\nduration_s = 20.0\n[controller]\nkind = 'afpid'\n", "utf-8")
+    rows = _rows(run_campaign(seed_campaign_spec(path, 2, seed0=5)[0], tmp_path / "out"))
+    scenario = load_scenario(path)
+    for row in rows:
+        record = run_scenario(scenario, seed=row["noise_seed"])
+        limit = scenario.controller.fin_limit_rad
+        want = metrics.steering_metrics(record, wsu=1.0, limit_rad=limit, dt_s=0.1, yaw0_rad=0.0)
+        for name in VALUE_METRICS:
+            assert row[name] == want[name], name
+    assert rows[0]["yaw_mse_rad2"] != rows[1]["yaw_mse_rad2"]  # the seeds differ
+
+
+# ------------------------------------------------------------------- resume, Ctrl-C
+
+SMALL = """
+scenario = "steering"
+runs = 8
+chunk_size = 2
+duration_s = 40.0
+[parameters]
+C_Nr = { relative = 0.2 }
+current_speed_m_s = { low = 0.0, high = 0.3 }
+initial_yaw_deg = { low = -10.0, high = 10.0 }
+"""
+
+
+@pytest.fixture(scope="module")
+def whole(tmp_path_factory):
+    out = tmp_path_factory.mktemp("whole")
+    spec = parse_campaign_spec(SMALL, "small.toml")[0]
+    return out, pq.read_table(run_campaign(spec, out))
+
+
+def _assert_identical(a, b) -> None:
+    assert a.schema.equals(b.schema)
+    for name in a.column_names:  # NaN == NaN here (diverged_at_s of completed runs)
+        x, y = a.column(name).to_pylist(), b.column(name).to_pylist()
+        np.testing.assert_array_equal(np.array(x, dtype=float), np.array(y, dtype=float), name)
+
+
+def test_resume_with_a_chunk_missing_in_the_middle(whole, tmp_path):
+    # as an out-of-order engine leaves it: chunks 0, 2, 3 on disk, 1 not
+    source, table = whole
+    out = tmp_path / "gap"
+    out.mkdir()
+    shutil.copy(source / "campaign.json", out / "campaign.json")
+    shutil.copytree(source / "parts", out / "parts")
+    (out / "parts" / "chunk-00001.parquet").unlink()
+    kept = {p.name: p.stat().st_mtime_ns for p in (out / "parts").iterdir()}
+    assert done_chunks(out) == {0, 2, 3}
+    spec = parse_campaign_spec(SMALL, "small.toml")[0]
+    path = run_campaign(spec, out, engine="process", workers=2)
+    _assert_identical(pq.read_table(path), table)
+    assert done_chunks(out) == {0, 1, 2, 3}
+    for name, mtime in kept.items():  # only the missing chunk was run
+        assert (out / "parts" / name).stat().st_mtime_ns == mtime
+
+
+def test_ctrl_c_keeps_the_finished_chunks_and_says_how_to_resume(whole, tmp_path):
+    spec_file = tmp_path / "small.toml"
+    spec_file.write_text(SMALL.replace("runs = 8", "runs = 12"), encoding="utf-8")
+    out = tmp_path / "campaigns" / "small"
+    command = [sys.executable, "-m", "auvsim", "campaign", str(spec_file), "--engine",
+               "process", "--workers", "2", "--out", str(tmp_path / "campaigns")]  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    process = subprocess.Popen(command, cwd=REPO, env=env, stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)  # fmt: skip
+    deadline = time.monotonic() + 120
+    while not (out / "parts").is_dir() or not done_chunks(out):
+        assert process.poll() is None, process.communicate()
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    process.send_signal(signal.SIGINT)
+    stdout, stderr = process.communicate(timeout=30)
+    assert process.returncode == 130, stderr
+    assert "Traceback" not in stderr
+    lines = [line for line in stderr.replace("\r", "\n").splitlines() if "interrupted" in line]
+    assert len(lines) == 1, stderr
+    kept = len(done_chunks(out))
+    assert 1 <= kept < 6 and f"{kept} of 6 chunks kept in {out}" in lines[0]
+    resume = lines[0].split("resume with: ", 1)[1]
+    assert resume.startswith("auvsim campaign ") and str(spec_file) in resume
+    assert not (out / "results.parquet").exists()
+    again = subprocess.run([sys.executable, "-m", "auvsim", *shlex.split(resume)[1:]], cwd=REPO,
+                           env=env, capture_output=True, text=True, timeout=180)  # fmt: skip
+    assert again.returncode == 0, again.stderr
+    table = pq.read_table(out / "results.parquet")
+    assert table.column("run").to_pylist() == list(range(12))
+    # the first 8 runs of the 12 are not those of the 8-run spec (another hypercube), so
+    # compare with a campaign of the same spec run without interruption
+    spec = parse_campaign_spec(spec_file.read_text(), str(spec_file))[0]
+    _assert_identical(table, pq.read_table(run_campaign(spec, tmp_path / "whole")))

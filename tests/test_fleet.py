@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 
 from auvsim.errors import SimulationDiverged
-from auvsim.experiments import analysis
 from auvsim.experiments.steering import attenuation
 from auvsim.physics.simulator import Simulator
 from auvsim.physics.vehicle import Vehicle, load_vehicle
+from auvsim.runs import metrics
 from auvsim.runs.controllers import controllers_for
 from auvsim.runs.fleet import VehicleSetup, nominal_setups, run_fleet
 from auvsim.runs.fleet_laws import PolynomialLaws
@@ -74,7 +74,7 @@ def test_a_batch_of_one_is_the_single_run(setting):
     # and the metrics are those of the campaign's definitions on the single record
     m = result.metrics
     assert m["yaw_mse_rad2"][0] == pytest.approx(
-        analysis.yaw_mse(single["yaw_rad"], single["yaw_desired_rad"]), rel=1e-12
+        metrics.yaw_mse(single["yaw_rad"], single["yaw_desired_rad"]), rel=1e-12
     )
     assert m["rudder_max_deg"][0] == pytest.approx(
         math.degrees(np.abs(single["rudder_rad"]).max()), rel=1e-12

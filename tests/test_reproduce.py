@@ -10,8 +10,8 @@ import pytest
 from auvsim.cli.main import main
 from auvsim.cli.reproduce import EXPERIMENT_NAMES
 from auvsim.errors import ConfigError
-from auvsim.experiments import analysis
 from auvsim.experiments.reproduce import EXPERIMENTS, PAPER_THETA, reproduce
+from auvsim.runs import metrics
 from telemetry.record import RunRecord
 
 
@@ -54,7 +54,7 @@ def test_robustness_report_matches_its_saved_records(tmp_path, capsys):
         assert record.metadata["outcome"] == "completed"
         assert record["t_s"][-1] == pytest.approx(600.0)
         paper, ours, _ = rows[(f"Robustness case {case} (Fig. 12)", "yaw MSE [rad²]")]
-        mse = analysis.yaw_mse(record["yaw_rad"], record["yaw_desired_rad"])
+        mse = metrics.yaw_mse(record["yaw_rad"], record["yaw_desired_rad"])
         assert paper == paper_mse and float(ours) == pytest.approx(mse, rel=1e-3)
         assert (tmp_path / "rrd" / f"{name}.rrd").stat().st_size > 10_000
         # rudder activity in steady state, recomputed from the record over the stated windows

@@ -15,10 +15,10 @@ import pyarrow.parquet as pq
 import pytest
 
 from auvsim.errors import ConfigError
-from auvsim.experiments.robustness import (
+from auvsim.experiments.campaign import (
     SUMMARY_METRICS,
     done_chunks,
-    run_robustness,
+    run_campaign,
     sensitivity,
     summarise,
     write_figures,
@@ -130,7 +130,7 @@ def _assert_identical(a, b) -> None:
 @pytest.fixture(scope="module")
 def uninterrupted(tmp_path_factory):
     out = tmp_path_factory.mktemp("whole")
-    path = run_robustness(_spec(), out)
+    path = run_campaign(_spec(), out)
     return pq.read_table(path)
 
 
@@ -196,10 +196,10 @@ def test_a_killed_campaign_resumes_with_no_run_lost_or_repeated(tmp_path, uninte
 
 
 def test_a_directory_of_another_spec_is_refused(tmp_path):
-    run_robustness(_spec(), tmp_path, stop_after_chunks=1)
+    run_campaign(_spec(), tmp_path, stop_after_chunks=1)
     other = _spec(SMALL.replace("seed", "seed").replace("runs = 8", "runs = 6"))
     with pytest.raises(ConfigError, match="another spec"):
-        run_robustness(other, tmp_path)
+        run_campaign(other, tmp_path)
 
 
 def test_dask_with_a_worker_killed_mid_task_gives_the_serial_table(tmp_path, uninterrupted):
@@ -227,7 +227,7 @@ def test_dask_with_a_worker_killed_mid_task_gives_the_serial_table(tmp_path, uni
     killer = threading.Thread(target=kill_a_busy_worker)
     try:
         killer.start()
-        path = run_robustness(_spec(), tmp_path, engine="dask", address=cluster.scheduler_address)
+        path = run_campaign(_spec(), tmp_path, engine="dask", address=cluster.scheduler_address)
     finally:
         stop.set()
         killer.join(timeout=30)
@@ -255,7 +255,7 @@ def test_a_scenario_path_is_relative_to_the_spec_file(tmp_path):
     spec_file.write_text('scenario = "quiet.toml"\nruns = 2\n', encoding="utf-8")
     spec, scenario = load_campaign_spec(spec_file)
     assert scenario.run.duration_s == 20.0 and scenario.disturbance.process.kind == "none"
-    rows = pq.read_table(run_robustness(spec, tmp_path / "out")).to_pylist()
+    rows = pq.read_table(run_campaign(spec, tmp_path / "out")).to_pylist()
     # no noise, no varied parameter: both runs are the same nominal run
     assert rows[0]["yaw_mse_rad2"] == rows[1]["yaw_mse_rad2"] > 0
 
@@ -266,4 +266,4 @@ def test_an_unreachable_scheduler_is_a_clear_error(tmp_path):
 
     address = f"tcp://127.0.0.1:{free_port()}"  # nothing listens there
     with pytest.raises(ConfigError, match="no Dask scheduler answered"):
-        run_robustness(_spec(), tmp_path, engine="dask", address=address, connect_timeout_s=2.0)
+        run_campaign(_spec(), tmp_path, engine="dask", address=address, connect_timeout_s=2.0)

@@ -150,7 +150,7 @@ def worker_scaling(runs: int = 200, chunk: int = 50, duration_s: float = 60.0) -
     workers (cluster start-up included)."""
     import tempfile
 
-    from auvsim.experiments.robustness import run_robustness
+    from auvsim.experiments.campaign import run_campaign
     from auvsim.scenarios.campaign import parse_campaign_spec
 
     text = WORKER_SPEC.format(runs=runs, chunk=chunk, duration=duration_s)
@@ -160,7 +160,7 @@ def worker_scaling(runs: int = 200, chunk: int = 50, duration_s: float = 60.0) -
                                    ("dask 2 workers", "dask", 2)):  # fmt: skip
         with tempfile.TemporaryDirectory() as tmp:
             start = time.perf_counter()
-            run_robustness(spec, tmp, engine=engine, workers=workers)
+            run_campaign(spec, tmp, engine=engine, workers=workers)
             out[label] = time.perf_counter() - start
     return out
 

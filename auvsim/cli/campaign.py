@@ -1,7 +1,18 @@
-"""``auvsim campaign SCENARIO --runs N``: Monte Carlo over noise seeds on a pool of workers."""
+"""``auvsim campaign``: a steering scenario over a sampler of runs, chunked and resumable.
+
+Two forms, one engine (:mod:`auvsim.experiments.campaign`):
+
+- ``auvsim campaign SCENARIO --runs N [--seed0 S]``: the seed sampler, run i with noise seed
+  S + i on the nominal vehicle;
+- ``auvsim campaign SPEC.toml``: a campaign spec (its own sampler, runs and duration; see
+  ``auvsim/scenarios/campaign.py``).
+"""
 
 from __future__ import annotations
 
+import argparse
+import json
+import shlex
 import sys
 import time
 from pathlib import Path
@@ -10,94 +21,142 @@ from auvsim.cli.arguments import positive_float, positive_int
 from auvsim.errors import ConfigError
 from auvsim.physics.vehicle import DEFAULT_MODEL
 
+#: Exit status of a campaign stopped by Ctrl-C (128 + SIGINT, as shells report it).
+INTERRUPTED_STATUS = 130
+#: Runs of a seed campaign when ``--runs`` is not given.
+DEFAULT_RUNS = 20
+#: Vehicles per chunk of a seed campaign when ``--chunk-size`` is not given.
+DEFAULT_SEED_CHUNK = 10
+
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "campaign",
-        help="Monte Carlo: one steering scenario over many noise seeds",
-        description="Runs a steering scenario once per seed (seed0, seed0 + 1, ...) on a local "
-        "process pool or a Dask cluster and writes campaign.json and campaign.csv to --out.",
+        help="Monte Carlo: a steering scenario over seeds, or a campaign spec over sampled "
+        "parameters",
+        description="Runs a steering scenario many times and writes one row per run and "
+        "their statistics to --out/NAME. With a scenario (name or TOML path) run i differs "
+        "only by its noise seed, --seed0 + i (--runs N of them); with a campaign spec (TOML "
+        "with design, runs and [parameters]; see auvsim/scenarios/campaigns/robustness.toml) "
+        "the runs are the spec's: seeds, a Latin hypercube, a grid or listed values of plant "
+        "coefficients, added masses, speed, current, start and controller setting. Runs go "
+        "in chunks, a batch of vehicles per MuJoCo step for the nhsf and linear laws, single "
+        "runs for afpid; finished chunks are kept, so running the same command again "
+        "resumes a stopped campaign (Ctrl-C keeps them and prints the command).",
     )
     parser.add_argument(
         "scenario",
-        help="steering scenario name or TOML path, or a robustness campaign spec (TOML with "
-        "[parameters]; see auvsim/scenarios/campaigns/robustness.toml)",
+        help="steering scenario name or TOML path (a seed campaign), or a campaign spec TOML",
     )
     parser.add_argument(
-        "--runs", type=positive_int, help="number of seeds (>= 1, default 20; a spec sets its own)"
+        "--runs",
+        type=positive_int,
+        default=argparse.SUPPRESS,
+        help=f"seed campaign: number of seeds, >= 1 (default: {DEFAULT_RUNS}; a spec sets its own)",
     )
-    parser.add_argument("--seed0", type=int, default=0, help="first seed")
+    parser.add_argument(
+        "--seed0", type=int, default=argparse.SUPPRESS,
+        help="seed campaign: noise seed of the first run (default: 0)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--duration",
+        type=positive_float,
+        default=argparse.SUPPRESS,
+        help="seed campaign: simulated time per run [s] (default: the scenario's)",
+    )
+    parser.add_argument(
+        "--chunk-size",
+        type=positive_int,
+        default=argparse.SUPPRESS,
+        help=f"seed campaign: runs per chunk, one batch or task (default: {DEFAULT_SEED_CHUNK})",
+    )
     parser.add_argument(
         "--engine",
+        choices=("serial", "process", "dask"),
         default="process",
-        help="where runs go: serial, process or dask",
+        help="where chunks run: this process, a local process pool, or a Dask cluster",
     )
     parser.add_argument("--workers", type=positive_int, default=2, help="local worker processes")
-    parser.add_argument("--address", help="Dask scheduler, e.g. tcp://10.0.0.5:8786 (dask only)")
-    parser.add_argument("--duration", type=positive_float, help="simulated time per run [s]")
+    parser.add_argument(
+        "--address",
+        default=argparse.SUPPRESS,
+        help="Dask scheduler instead of an embedded cluster, e.g. tcp://10.0.0.5:8786 "
+        "(--engine dask only)",
+    )
+    parser.add_argument(
+        "--format",
+        choices=("parquet", "csv"),
+        default="parquet",
+        dest="results_format",
+        help="format of the results table (CSV leaves out the yaw-error traces)",
+    )
     parser.add_argument("--out", type=Path, default=Path("campaigns"), help="output directory")
     parser.add_argument("--model", type=Path, default=DEFAULT_MODEL, help="MJCF model file")
     parser.set_defaults(func=_run)
 
 
-def _progress(done: int, total: int) -> None:
-    print(f"\r{done}/{total} runs", end="\n" if done == total else "", file=sys.stderr, flush=True)
+def _resume_command(args) -> str:
+    """The command line that resumes this campaign."""
+    words = ["auvsim", "campaign", args.scenario]
+    for flag, key in (("--runs", "runs"), ("--seed0", "seed0"), ("--duration", "duration"),
+                      ("--chunk-size", "chunk_size"), ("--address", "address")):  # fmt: skip
+        if hasattr(args, key):
+            words += [flag, str(getattr(args, key))]
+    words += ["--engine", args.engine, "--workers", str(args.workers), "--out", str(args.out)]
+    if args.results_format != "parquet":
+        words += ["--format", args.results_format]
+    if Path(args.model) != Path(DEFAULT_MODEL):
+        words += ["--model", str(args.model)]
+    return shlex.join(words)
 
 
-def _run(args) -> int:
-    from auvsim.scenarios.campaign import is_campaign_spec
+def _spec_of(args):
+    """``(CampaignSpec, output directory)`` of either form."""
+    from auvsim.scenarios.campaign import is_campaign_spec, load_campaign_spec, seed_campaign_spec
+    from auvsim.scenarios.scenario import load_scenario
 
     if is_campaign_spec(args.scenario):
-        return _run_spec(args)
-    if args.runs is None:
-        args.runs = 20
-
-    from auvsim.experiments.campaign import METRICS, run_campaign
-    from auvsim.scenarios.scenario import load_scenario, with_duration
-
+        for flag, key in (("--runs", "runs"), ("--seed0", "seed0"), ("--duration", "duration"),
+                          ("--chunk-size", "chunk_size")):  # fmt: skip
+            if hasattr(args, key):
+                raise ConfigError(
+                    f"{flag}: a campaign spec sets it ({args.scenario}); edit the spec"
+                )
+        spec, _ = load_campaign_spec(args.scenario)
+        return spec, args.out / Path(args.scenario).stem
     scenario = load_scenario(args.scenario)
     if scenario.follows_path:
         raise ConfigError(
             f"campaign {args.scenario}: a path-following scenario (it has a [path] table); "
             "the campaign's metrics (yaw MSE, R_a) are those of a steering scenario"
         )
-    scenario = with_duration(scenario, args.duration)
-    seeds = range(args.seed0, args.seed0 + args.runs)
-    campaign = run_campaign(
-        scenario, seeds, engine=args.engine, workers=args.workers, address=args.address,
-        model_path=args.model, progress=_progress,
-    )  # fmt: skip
-    out = campaign.save(args.out / scenario.name)
-    stats = campaign.statistics()
-    done = sum(r["outcome"] == "completed" for r in campaign.runs)
-    print(f"{scenario.name}: {done} of {len(campaign.runs)} runs completed on {args.engine} "
-          f"in {campaign.wall_s:.1f} s")  # fmt: skip
-    for name in METRICS:
-        s = stats[name]
-        print(f"  {name:18s} mean {s['mean']:.4g} ± {s['ci95']:.2g} (95 %), "
-              f"std {s['std']:.3g}, range [{s['min']:.4g}, {s['max']:.4g}]")  # fmt: skip
-    print(f"  results            {out}")
-    return 0
+    spec, _ = seed_campaign_spec(
+        args.scenario,
+        getattr(args, "runs", DEFAULT_RUNS),
+        seed0=getattr(args, "seed0", 0),
+        duration_s=getattr(args, "duration", None),
+        chunk_size=getattr(args, "chunk_size", DEFAULT_SEED_CHUNK),
+    )
+    return spec, args.out / scenario.name
 
 
-def _run_spec(args) -> int:
-    """A robustness spec: N vehicles per step, resumable Parquet results in --out/NAME."""
-    from auvsim.experiments.robustness import format_summary, run_robustness
-    from auvsim.scenarios.campaign import load_campaign_spec
+def _run(args) -> int:
+    from auvsim.experiments.campaign import CampaignInterrupted, format_summary, run_campaign
 
-    for flag, value in (("--runs", args.runs), ("--duration", args.duration)):
-        if value is not None:
-            raise ConfigError(f"{flag}: a campaign spec sets it ({args.scenario}); edit the spec")
-    engine = args.engine
-    spec, _ = load_campaign_spec(args.scenario)
-    out = args.out / Path(args.scenario).stem
+    spec, out = _spec_of(args)
     start = time.perf_counter()
-    path = run_robustness(spec, out, engine=engine, workers=args.workers, address=args.address,
-                          model_path=args.model, progress=True)  # fmt: skip
-    import json
-
+    try:
+        path = run_campaign(
+            spec, out, engine=args.engine, workers=args.workers,
+            address=getattr(args, "address", None), model_path=args.model, progress=True,
+            results_format=args.results_format,
+        )  # fmt: skip
+    except CampaignInterrupted as stop:
+        print(f"\rauvsim campaign: interrupted; {stop}; resume with: {_resume_command(args)}",
+              file=sys.stderr)  # fmt: skip
+        return INTERRUPTED_STATUS
     summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
-    print(f"{Path(args.scenario).name}: {spec.runs} runs on {engine} in "
+    print(f"{Path(args.scenario).name}: {spec.runs} runs ({spec.design}) on {args.engine} in "
           f"{time.perf_counter() - start:.1f} s")  # fmt: skip
     print(format_summary(summary))
     print(f"  results {path}")

@@ -1,14 +1,14 @@
-"""Pure metrics of the steering experiments (paper §5.1, DESIGN.md §4, §6).
+"""Linear-loop and sine-fit analysis of the steering experiments (paper §5.1, DESIGN.md §4).
 
-- :func:`attenuation_ratio` -- the running disturbance attenuation ratio R_a(t) of paper
-  eq. (32), :func:`final_attenuation_ratio`, and the penalty :func:`steering_penalty` (eq. 8);
-- :func:`yaw_mse`, :func:`rudder_amplitude`, :func:`step_metrics` -- tracking quality;
 - :func:`closed_loop_yaw_response`, :func:`bandwidth_rad_s` -- the frequency response
   ψ_d → ψ of the linearised steering loop and its −3 dB bandwidth;
 - :func:`fit_sinusoid`, :func:`sine_gain_phase` -- amplitude and phase of a sine response
-  measured from a time series (for a sine sweep of the nonlinear loop).
+  measured from a time series (for a sine sweep of the nonlinear loop);
+- :func:`held_noise_through_lag` -- the std ratio of held white noise through a first-order lag.
 
-Everything is numpy/scipy on plain arrays; times in s, angles in rad.
+The metrics of a run (yaw MSE, rudder amplitude, R_a of eq. 32, settling) are defined once,
+in :mod:`auvsim.runs.metrics`. Everything is numpy/scipy on plain arrays; times in s,
+angles in rad.
 """
 
 from __future__ import annotations
@@ -17,211 +17,21 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import cumulative_trapezoid
 from scipy.optimize import brentq
 
 from auvsim.errors import ConfigError
+from auvsim.runs.metrics import check_time_axis
 from controllers.angles import wrap_angle
 
 __all__ = [
     "SineFit",
-    "StepMetrics",
-    "attenuation_ratio",
     "bandwidth_rad_s",
     "closed_loop_yaw_response",
-    "final_attenuation_ratio",
     "fit_sinusoid",
-    "rudder_amplitude",
+    "held_noise_through_lag",
+    "output_response",
     "sine_gain_phase",
-    "steering_penalty",
-    "step_metrics",
-    "yaw_mse",
 ]
-
-
-def _time_axis(t_s) -> np.ndarray:
-    t = np.asarray(t_s, dtype=float)
-    if t.ndim != 1 or t.size < 2:
-        raise ConfigError(f"t_s: expected a 1-D array of >= 2 times, got shape {t.shape}")
-    if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-        raise ConfigError("t_s: expected finite, strictly increasing times [s]")
-    return t
-
-
-def _rows(name: str, x, n: int) -> np.ndarray:
-    a = np.asarray(x, dtype=float)
-    if a.ndim == 1:
-        a = a[:, None]
-    if a.ndim != 2 or a.shape[0] != n:
-        raise ConfigError(f"{name}: expected shape ({n},) or ({n}, m), got {np.shape(x)}")
-    return a
-
-
-# ---------------------------------------------------------------------------------------
-# attenuation ratio, paper eq. (32)
-
-
-def attenuation_ratio(t_s, p, w) -> np.ndarray:
-    """Running attenuation ratio ``R_a(t) = ∫₀ᵗ ‖p‖² dτ / ∫₀ᵗ ‖w‖² dτ`` (paper eq. 32).
-
-    Both integrals by the trapezoid rule on the samples' own time axis, as plotted in the
-    paper's Figs 6d–9d. The L2-gain bound γ of the H∞ design promises ``R_a(t) <= γ²``
-    for every t (from a zero initial state).
-
-    Parameters
-    ----------
-    t_s : array_like, shape (N,)
-        Strictly increasing sample times [s].
-    p : array_like, shape (N,) or (N, m)
-        Penalty signal, e.g. ``[W1 v, W2 r, W3 (psi - psi_d), W_su delta_r]`` (eq. 8).
-    w : array_like, shape (N,) or (N, q)
-        Disturbance signal, e.g. ``[w1, w2]``.
-
-    Returns
-    -------
-    numpy.ndarray, shape (N,)
-        R_a at every sample time; ``nan`` while ``∫‖w‖²`` is still 0 (always at t_0).
-    """
-    t = _time_axis(t_s)
-    p2 = np.sum(_rows("p", p, t.size) ** 2, axis=1)
-    w2 = np.sum(_rows("w", w, t.size) ** 2, axis=1)
-    num = cumulative_trapezoid(p2, t, initial=0.0)
-    den = cumulative_trapezoid(w2, t, initial=0.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(den > 0, num / np.where(den > 0, den, 1.0), np.nan)
-
-
-def steering_penalty(x, delta_rad, wsu: float, state_weights=(1.0, 1.0, 1.0)) -> np.ndarray:
-    """Penalty vector ``p = H_s1 x + L_s12 δ = [W1 v, W2 r, W3 (ψ − ψ_d), W_su δ]`` (eq. 8).
-
-    Parameters
-    ----------
-    x : array_like, shape (N, 3)
-        Steering error state ``[v, r, psi - psi_d]`` [m/s, rad/s, rad] per sample.
-    delta_rad : array_like, shape (N,)
-        Rudder angle [rad].
-    wsu : float
-        Control weight W_su.
-    state_weights : sequence of 3 floats, optional
-        ``W_s1, W_s2, W_s3`` (paper Table 2: H_s1 from W_si = I_3, default).
-
-    Returns
-    -------
-    numpy.ndarray, shape (N, 4)
-    """
-    x = np.asarray(x, dtype=float)
-    d = np.asarray(delta_rad, dtype=float).reshape(-1)
-    if x.ndim != 2 or x.shape[1] != 3 or x.shape[0] != d.size:
-        raise ConfigError(f"x: expected shape ({d.size}, 3), got {x.shape}")
-    weights = np.asarray(state_weights, dtype=float)
-    if weights.shape != (3,):
-        raise ConfigError(f"state_weights: expected 3 values, got {state_weights!r}")
-    return np.column_stack([x * weights, wsu * d])
-
-
-def final_attenuation_ratio(t_s, p, w) -> float:
-    """R_a over the whole record, ``R_a(t_N)`` of :func:`attenuation_ratio`."""
-    return float(attenuation_ratio(t_s, p, w)[-1])
-
-
-# ---------------------------------------------------------------------------------------
-# tracking metrics
-
-
-def yaw_mse(psi_rad, psi_desired_rad, wrap: bool = True) -> float:
-    """Mean square yaw tracking error [rad²], the mean over the samples.
-
-    Parameters
-    ----------
-    psi_rad, psi_desired_rad : array_like, shape (N,)
-        Yaw and desired yaw [rad], sampled on a uniform grid (the paper's MSE is the
-        sample mean of a fixed-step simulation).
-    wrap : bool, optional
-        Wrap the error to (-pi, pi] first (default True).
-    """
-    e = np.asarray(psi_rad, dtype=float) - np.asarray(psi_desired_rad, dtype=float)
-    if e.size == 0:
-        raise ConfigError("yaw_mse: empty signals")
-    if wrap:
-        e = wrap_angle(e)
-    return float(np.mean(e * e))
-
-
-def rudder_amplitude(delta_rad, percentile: float = 99.0) -> tuple[float, float]:
-    """Rudder amplitude: ``(max |δ|, percentile of |δ|)`` [rad].
-
-    The percentile (default 99th) is robust to single spikes, closer to what one reads as
-    "the rudder moves about ±x°" off a plot (paper §5.1: ±2.5° case I, ±6° case II).
-    """
-    d = np.abs(np.asarray(delta_rad, dtype=float))
-    if d.size == 0:
-        raise ConfigError("rudder_amplitude: empty signal")
-    if not 0.0 <= percentile <= 100.0:
-        raise ConfigError(f"percentile = {percentile}: expected 0 .. 100")
-    return float(d.max()), float(np.percentile(d, percentile))
-
-
-@dataclass(frozen=True)
-class StepMetrics:
-    """Step response figures.
-
-    Attributes
-    ----------
-    overshoot_pct : float
-        Peak excursion beyond the final value, in % of the step size (0 if none).
-    settling_time_s : float
-        Time from the first sample until the response enters, and stays within, the band
-        ``±band_fraction·|step|`` about the final value [s]; ``inf`` if it is outside the
-        band at the last sample.
-    peak : float
-        The extreme value reached in the step's direction.
-    """
-
-    overshoot_pct: float
-    settling_time_s: float
-    peak: float
-
-
-def step_metrics(t_s, y, y_initial: float, y_final: float, band_fraction: float = 0.02):
-    """Overshoot [%] and settling time [s] of one step response.
-
-    Parameters
-    ----------
-    t_s : array_like, shape (N,)
-        Times from the step onwards [s]; the step happens at ``t_s[0]``.
-    y : array_like, shape (N,)
-        Response (e.g. yaw [rad]).
-    y_initial, y_final : float
-        Value before the step and the commanded final value.
-    band_fraction : float, optional
-        Settling band as a fraction of ``|y_final - y_initial|`` (default 0.02: 2 %).
-
-    Returns
-    -------
-    StepMetrics
-    """
-    t = _time_axis(t_s)
-    y = np.asarray(y, dtype=float)
-    if y.shape != t.shape:
-        raise ConfigError(f"y: expected shape {t.shape}, got {y.shape}")
-    step = float(y_final) - float(y_initial)
-    if step == 0.0:
-        raise ConfigError("step_metrics: y_final == y_initial, no step to measure")
-    if not 0.0 < band_fraction < 1.0:
-        raise ConfigError(f"band_fraction = {band_fraction}: expected 0 < band_fraction < 1")
-    direction = math.copysign(1.0, step)
-    excursion = (y - y_final) * direction  # > 0 beyond the target
-    peak_index = int(np.argmax(excursion))
-    overshoot = max(0.0, float(excursion[peak_index]) / abs(step) * 100.0)
-    outside = np.abs(y - y_final) > band_fraction * abs(step)
-    if outside[-1]:
-        settling = math.inf
-    elif not outside.any():
-        settling = 0.0
-    else:
-        last_out = int(np.nonzero(outside)[0][-1])
-        settling = float(t[last_out + 1] - t[0])
-    return StepMetrics(overshoot_pct=overshoot, settling_time_s=settling, peak=float(y[peak_index]))
 
 
 # ---------------------------------------------------------------------------------------
@@ -363,7 +173,7 @@ def fit_sinusoid(t_s, y, omega_rad_s: float, trend: bool = False) -> SineFit:
     SineFit
         Amplitude >= 0, phase wrapped to (-pi, pi].
     """
-    t = _time_axis(t_s)
+    t = check_time_axis(t_s)
     y = np.asarray(y, dtype=float)
     if y.shape != t.shape:
         raise ConfigError(f"y: expected shape {t.shape}, got {y.shape}")
@@ -399,46 +209,6 @@ def sine_gain_phase(t_s, u, y, omega_rad_s: float, trend: bool = False) -> tuple
     if fu.amplitude == 0:
         raise ConfigError("sine_gain_phase: the input has no component at omega_rad_s")
     return fy.amplitude / fu.amplitude, float(wrap_angle(fy.phase_rad - fu.phase_rad))
-
-
-@dataclass(frozen=True)
-class RudderSweep:
-    """Rudder activity in steady state (the paper's "the rudder moves around ±x°").
-
-    Attributes
-    ----------
-    half_ranges_rad : tuple of float
-        Half the peak-to-peak range swept in each window [rad] ("±" that value).
-    std_rad : float
-        Standard deviation about each window's own mean, pooled over the windows [rad].
-    """
-
-    half_ranges_rad: tuple
-    std_rad: float
-
-
-def rudder_sweep(t_s, delta_rad, windows) -> RudderSweep:
-    """Range swept and standard deviation of the rudder over the windows ``[(t0, t1), ...]``
-    [s] (each ``t0 <= t < t1``), e.g. from each step's settling to the next step.
-
-    Raises
-    ------
-    ConfigError
-        A window holds fewer than two samples.
-    """
-    t = _time_axis(t_s)
-    d = np.asarray(delta_rad, dtype=float)
-    if d.shape != t.shape:
-        raise ConfigError(f"delta_rad: expected shape {t.shape}, got {d.shape}")
-    halves, squares, count = [], 0.0, 0
-    for t0, t1 in windows:
-        seg = d[(t >= t0) & (t < t1)]
-        if seg.size < 2:
-            raise ConfigError(f"rudder_sweep: window [{t0}, {t1}) s holds {seg.size} samples")
-        halves.append(0.5 * float(np.ptp(seg)))
-        squares += float(np.sum((seg - seg.mean()) ** 2))
-        count += seg.size
-    return RudderSweep(tuple(halves), math.sqrt(squares / count))
 
 
 def held_noise_through_lag(sample_time_s: float, tau_s: float) -> float:

@@ -34,9 +34,9 @@ from scipy import linalg
 from scipy.integrate import solve_ivp
 
 from auvsim.errors import AuvsimError, ConfigError
-from auvsim.experiments import analysis
 from auvsim.experiments.steering import steering_error_state
 from auvsim.physics.simulator import Simulator
+from auvsim.runs import metrics
 from auvsim.runs.loop import run_steering
 from controllers.angles import wrap_angle
 from controllers.hinf_synthesis import linear_part
@@ -206,7 +206,7 @@ def disturbance_signals(omega_peak_rad_s: float, amplitude_n: float) -> list[Dis
 def _energies(record, wsu: float, state_weights=(1.0, 1.0, 1.0)):
     """(∫‖p‖² dt, ∫‖w‖² dt) of a steering record; see the module docstring for the rules."""
     t = np.asarray(record["t_s"])
-    p = analysis.steering_penalty(steering_error_state(record), record["rudder_rad"], wsu,
+    p = metrics.steering_penalty(steering_error_state(record), record["rudder_rad"], wsu,
                                   state_weights)  # fmt: skip
     p_energy = float(np.trapezoid(np.sum(p * p, axis=1), t))
     w = np.asarray(record["w1"])

@@ -21,6 +21,7 @@ from auvsim.experiments import steering as experiments
 from auvsim.experiments.report import Row, fmt_number, write_report
 from auvsim.physics.linearize import straight_flight
 from auvsim.physics.vehicle import Vehicle, load_vehicle
+from auvsim.runs import metrics
 from auvsim.runs.controllers import synthesised
 from auvsim.runs.scenario_run import run_scenario
 from auvsim.scenarios.scenario import NoiseConfig, load_scenario
@@ -134,7 +135,7 @@ def steering_sweep(ctx: Context) -> list[Row]:
         )
         section = f"Yaw steps, W_su = {wsu:g} (Fig. {6 + i})"
         holds = bool(np.all(valid <= 1.0))
-        p = analysis.steering_penalty(experiments.steering_error_state(record),
+        p = metrics.steering_penalty(experiments.steering_error_state(record),
                                       record["rudder_rad"], wsu)  # fmt: skip
         p2, t = np.sum(p * p, axis=1), record["t_s"]
         transient = np.zeros(t.shape, dtype=bool)
@@ -151,7 +152,7 @@ def steering_sweep(ctx: Context) -> list[Row]:
             Row(section, f"R_a of eq. (32) at {record['t_s'][-1]:g} s", "< 1",
                 _fmt(valid[-1]), ""),
             Row(section, "yaw MSE [rad²]", "—",
-                _fmt(analysis.yaw_mse(record["yaw_rad"], record["yaw_desired_rad"])), ""),
+                _fmt(metrics.yaw_mse(record["yaw_rad"], record["yaw_desired_rad"])), ""),
             Row(section, "max |δ_r| [deg]", "≤ 45",
                 f"{math.degrees(np.abs(record['rudder_rad']).max()):.2f}", ""),
         ]  # fmt: skip
@@ -166,7 +167,7 @@ def _steps(record: RunRecord, scenario):
         seg = (t >= i * period) & (t < (i + 1) * period)
         if not seg.any():
             return
-        m = analysis.step_metrics(t[seg] - t[seg][0], np.degrees(record["yaw_rad"][seg]),
+        m = metrics.step_metrics(t[seg] - t[seg][0], np.degrees(record["yaw_rad"][seg]),
                                   start_deg, target_deg)  # fmt: skip
         yield i * period, start_deg, target_deg, m
         start_deg = target_deg
@@ -248,7 +249,7 @@ def _steady_windows(scenario, quiet_record) -> list[tuple[float, float]]:
         seg = (t >= i * period) & (t < (i + 1) * period)
         if not seg.any():
             break
-        m = analysis.step_metrics(t[seg] - t[seg][0], np.degrees(quiet_record["yaw_rad"][seg]),
+        m = metrics.step_metrics(t[seg] - t[seg][0], np.degrees(quiet_record["yaw_rad"][seg]),
                                   start_deg, target_deg)  # fmt: skip
         windows.append((i * period + m.settling_time_s, (i + 1) * period))
         start_deg = target_deg
@@ -275,17 +276,17 @@ def robustness(ctx: Context) -> list[Row]:
         dist = scenario.disturbance
         _, w2 = dist.make_noises(scenario.run.seed)
         signals[f"{label} w2"] = w2.samples(int(scenario.run.duration_s / w2.sample_time_s))
-        mse = analysis.yaw_mse(record["yaw_rad"], record["yaw_desired_rad"])
-        quiet_mse = analysis.yaw_mse(quiet_record["yaw_rad"], quiet_record["yaw_desired_rad"])
-        peak, p99 = analysis.rudder_amplitude(record["rudder_rad"])
+        mse = metrics.yaw_mse(record["yaw_rad"], record["yaw_desired_rad"])
+        quiet_mse = metrics.yaw_mse(quiet_record["yaw_rad"], quiet_record["yaw_desired_rad"])
+        peak, p99 = metrics.rudder_amplitude(record["rudder_rad"])
         windows = _steady_windows(scenario, quiet_record)
         t = record["t_s"]
         steady = np.zeros(t.shape, dtype=bool)
         for t0, t1 in windows:
             steady |= (t >= t0) & (t < t1)
-        _, p99_steady = analysis.rudder_amplitude(record["rudder_rad"][steady])
-        fin = analysis.rudder_sweep(t, record["rudder_rad"], windows)
-        cmd = analysis.rudder_sweep(t, record["rudder_cmd_rad"], windows)
+        _, p99_steady = metrics.rudder_amplitude(record["rudder_rad"][steady])
+        fin = metrics.rudder_sweep(t, record["rudder_rad"], windows)
+        cmd = metrics.rudder_sweep(t, record["rudder_cmd_rad"], windows)
         c = scenario.controller
         law = synthesised("steering", ctx.vehicle.params, speed_m_s=scenario.run.speed_m_s,
                           order=c.order, wsu=c.wsu, gamma=c.gamma)  # fmt: skip

@@ -10,6 +10,7 @@ import numpy as np
 from auvsim.experiments import analysis
 from auvsim.physics.simulator import Simulator
 from auvsim.physics.vehicle import Vehicle
+from auvsim.runs import metrics
 from auvsim.runs.loop import run_steering
 from controllers.angles import wrap_angle
 from controllers.base import Controller
@@ -29,9 +30,9 @@ def steering_error_state(record: RunRecord) -> np.ndarray:
 
 def attenuation(record: RunRecord, wsu: float) -> np.ndarray:
     """R_a(t) of a steering record (paper eq. 32): penalty of eq. (8), disturbance [w1, w2]."""
-    p = analysis.steering_penalty(steering_error_state(record), record["rudder_rad"], wsu)
+    p = metrics.steering_penalty(steering_error_state(record), record["rudder_rad"], wsu)
     w = np.column_stack([record["w1"], record["w2"]])
-    return analysis.attenuation_ratio(record["t_s"], p, w)
+    return metrics.attenuation_ratio(record["t_s"], p, w)
 
 
 def servo_loop_response(lin, gain_row, omega_rad_s) -> np.ndarray:

@@ -2,8 +2,10 @@
 
 Same data flow and order of operations as :func:`auvsim.runs.loop.run_steering`, with every
 quantity an array over vehicles: state -> reference -> law (all N at once) -> servo
-commands -> physics (one ``mj_step`` for all N) -> metrics. Metrics are accumulated as the
-run goes (a 600 s run of 1000 vehicles keeps no trajectory unless ``record=True``).
+commands -> physics (one ``mj_step`` for all N) -> metrics. Metrics
+(:class:`auvsim.runs.metrics.SteeringMetrics`, the definitions of :mod:`auvsim.runs.metrics`)
+are accumulated as the run goes (a 600 s run of 1000 vehicles keeps no trajectory unless
+``record=True``; only |rudder| per sample, for its percentile).
 """
 
 from __future__ import annotations
@@ -22,20 +24,13 @@ from auvsim.physics.trim import trim_thrust_n
 from auvsim.physics.vehicle import Vehicle, VehicleParams
 from auvsim.runs.fleet_laws import PolynomialLaws, SpeedHolds
 from auvsim.runs.loop import STEERING_CHANNELS
+from auvsim.runs.metrics import SteeringMetrics
 from auvsim.scenarios.scenario import Scenario
 from controllers.angles import wrap_angle
 from telemetry.record import Recorder, RunRecord
 
-#: Per-run result columns of :func:`run_fleet`, beside the sampled parameters.
-METRICS = (
-    "yaw_mse_rad2",
-    "rudder_max_deg",
-    "saturation_time_s",
-    "settling_time_s",
-    "attenuation_max",
-    "diverged",
-    "diverged_at_s",
-)
+#: Metric buffer size (control steps x vehicles) reduced at once.
+BLOCK_VALUES = 1 << 18
 
 
 @dataclass(frozen=True)
@@ -74,8 +69,9 @@ class VehicleSetup:
 
 @dataclass
 class FleetResult:
-    """Per-vehicle metrics (arrays of N, :data:`METRICS`) and, with ``record=True``, the
-    :class:`RunRecord` of each vehicle (channels :data:`auvsim.runs.loop.STEERING_CHANNELS`);
+    """Per-vehicle metrics (arrays of N, :data:`auvsim.runs.metrics.METRICS`) and, with
+    ``record=True``, the :class:`RunRecord` of each vehicle (channels
+    :data:`auvsim.runs.loop.STEERING_CHANNELS`);
     ``extra``: wall time of the set-up (model, noise tables) and of the loop [s], and the
     yaw-error traces if asked for (``trace_every``)."""
 
@@ -117,11 +113,12 @@ def run_fleet(
     Returns
     -------
     FleetResult
-        ``yaw_mse_rad2`` (true yaw, wrapped, mean over samples, as
-        :func:`auvsim.analysis.yaw_mse`), ``rudder_max_deg`` (actual fin), time the rudder
-        command sat at its limit [s], settling time (worst reference step; ``inf`` if a
-        step never settles) [s], max of R_a(t) (eq. 32), and whether/when it diverged.
-        Metrics of a diverged vehicle are NaN.
+        Every :data:`auvsim.runs.metrics.METRICS` (definitions in
+        :mod:`auvsim.runs.metrics`): ``yaw_mse_rad2`` (true yaw, wrapped, mean over samples),
+        ``rudder_max_deg`` and ``rudder_p99_deg`` (actual fin), time the rudder command sat
+        at its limit [s], settling time (worst reference step; ``inf`` if a step never
+        settles) [s], max of R_a(t) (eq. 32), and whether/when it diverged. Metrics of a
+        diverged vehicle are NaN.
     """
     started = time.perf_counter()
     n = len(setups)
@@ -251,94 +248,3 @@ def nominal_setups(scenario: Scenario, vehicle: Vehicle, controller, seeds) -> l
         VehicleSetup(vehicle.params, controller, int(seed), scenario.run.speed_m_s, wsu=wsu)
         for seed in seeds
     ]
-
-
-#: Metric buffer size (control steps x vehicles) reduced at once.
-BLOCK_VALUES = 1 << 18
-
-
-class SteeringMetrics:
-    """Steering metrics of N vehicles, accumulated over blocks of control steps.
-
-    Definitions (per vehicle, over all samples of the run): ``yaw_mse_rad2`` the mean of
-    ``wrap(psi - psi_d)^2`` (as :func:`auvsim.experiments.analysis.yaw_mse`);
-    ``rudder_max_deg`` max |actual rudder|; ``saturation_time_s`` control steps whose
-    rudder command sat at the limit x the control period; ``attenuation_max`` max over t of
-    R_a(t) (eq. 32, trapezoid integrals of |[v, r, e, W_su delta]|^2 and |[w1, w2]|^2);
-    ``settling_time_s`` the worst over reference steps of the time from the step until the
-    error stays within ``band_fraction * |step|`` (``inf`` if outside at the step's last
-    sample). The first step is from the vehicle's initial heading.
-    """
-
-    def __init__(self, yaw0_rad, wsu, limit_rad, dt_s: float, band_fraction: float):
-        n = len(yaw0_rad)
-        self.yaw0 = np.asarray(yaw0_rad, dtype=float)
-        self.wsu, self.limit, self.dt = np.asarray(wsu), np.asarray(limit_rad), dt_s
-        self.band_fraction = band_fraction
-        self.samples = 0
-        self.sq_err, self.peak, self.saturated = np.zeros(n), np.zeros(n), np.zeros(n)
-        self.num, self.den = np.zeros(n), np.zeros(n)
-        self.ratio_max = np.full(n, -np.inf)
-        self.last = None  # (t, p2, w2) of the previous sample
-        self.settle_worst = np.zeros(n)
-        self.ref = None  # current reference step: value, start time, band, last outside
-        self.ref_start = self.ref_end = 0.0
-        self.band = self.last_out = None
-
-    def add(self, t_s, yaw_desired, yaw, v, r, rudder, rudder_cmd, w1, w2) -> None:
-        """One block: ``t_s``, ``yaw_desired`` shape (B,), the rest (B, N)."""
-        e = wrap_angle(yaw - yaw_desired[:, None])
-        self.samples += len(t_s)
-        self.sq_err += np.sum(e * e, axis=0)
-        np.maximum(self.peak, np.abs(rudder).max(axis=0), out=self.peak)
-        self.saturated += np.sum(np.abs(rudder_cmd) >= self.limit, axis=0)
-        p2 = v * v + r * r + e * e + (self.wsu * rudder) ** 2
-        w2sum = w1 * w1 + w2 * w2
-        if self.last is not None:
-            t_s = np.concatenate([[self.last[0]], t_s])
-            p2 = np.vstack([self.last[1], p2])
-            w2sum = np.vstack([self.last[2], w2sum])
-        if len(t_s) > 1:
-            half_dt = 0.5 * np.diff(t_s)[:, None]
-            num = self.num + np.cumsum(half_dt * (p2[:-1] + p2[1:]), axis=0)
-            den = self.den + np.cumsum(half_dt * (w2sum[:-1] + w2sum[1:]), axis=0)
-            with np.errstate(invalid="ignore", divide="ignore"):
-                ratio = np.where(den > 0, num / den, -np.inf)
-            self.ratio_max = np.fmax(self.ratio_max, ratio.max(axis=0))
-            self.num, self.den = num[-1], den[-1]
-        self.last = (t_s[-1], p2[-1], w2sum[-1])
-        t_s = t_s[-len(yaw_desired) :]
-        # reference steps: runs of equal psi_d
-        cuts = np.flatnonzero(np.diff(yaw_desired) != 0) + 1
-        for a, b in zip(np.r_[0, cuts], np.r_[cuts, len(yaw_desired)], strict=True):
-            ref = yaw_desired[a]
-            if self.ref is None or ref != self.ref:
-                start_yaw = self.yaw0 if self.ref is None else self.ref
-                if self.ref is not None:
-                    self._close()
-                self.ref, self.ref_start = ref, t_s[a]
-                self.band = self.band_fraction * np.abs(wrap_angle(ref - start_yaw))
-                self.last_out = np.full(e.shape[1], np.nan)
-            outside = np.where(np.abs(e[a:b]) > self.band, t_s[a:b, None], np.nan)
-            with np.errstate(invalid="ignore"):
-                self.last_out = np.fmax(self.last_out, np.nanmax(outside, axis=0, initial=-np.inf))
-            self.last_out[np.isneginf(self.last_out)] = np.nan
-            self.ref_end = t_s[b - 1]
-
-    def _close(self) -> None:
-        out = self.last_out
-        settle = np.where(np.isnan(out), 0.0, out + self.dt - self.ref_start)
-        settle = np.where(out >= self.ref_end, np.inf, settle)  # outside at the last sample
-        self.settle_worst = np.maximum(self.settle_worst, settle)
-
-    def result(self) -> dict[str, np.ndarray]:
-        if self.ref is not None:
-            self._close()
-            self.ref = None
-        return {
-            "yaw_mse_rad2": self.sq_err / self.samples,
-            "rudder_max_deg": np.degrees(self.peak),
-            "saturation_time_s": self.saturated * self.dt,
-            "settling_time_s": self.settle_worst,
-            "attenuation_max": np.where(np.isfinite(self.ratio_max), self.ratio_max, np.nan),
-        }

@@ -1,11 +1,23 @@
-"""Robustness campaign specs: which parameters vary, how, over how many runs (TOML).
+"""Campaigns: a steering scenario plus a sampler of its runs (spec files in TOML).
 
-A spec names a steering scenario and the parameters to sample or sweep::
+A campaign names a steering scenario and how its runs differ: the **sampler** (``design``)
+draws one row per run, and :func:`run_inputs` turns a row into what a vehicle gets (plant,
+speed, current vector, start, controller setting, noise seed). Samplers:
+
+- ``seeds``: run i differs only by its noise seed ``noise_seed0 + i`` (no parameters);
+  ``auvsim campaign SCENARIO --runs N --seed0 S`` is this spec (:func:`seed_campaign_spec`);
+- ``latin_hypercube``: ``runs`` rows of a Latin hypercube (``scipy.stats.qmc``), one
+  dimension per parameter through its inverse CDF;
+- ``grid``: the Cartesian product of each parameter's values;
+- ``list``: listed values, row i takes the i-th value of every parameter (each parameter
+  ``values = [...]``, all of the same length).
+
+A spec file::
 
     scenario = "steering"          # shipped name or TOML path (relative to this file)
-    design = "latin_hypercube"     # "latin_hypercube" (scipy.stats.qmc) | "grid"
-    runs = 200                     # latin_hypercube: number of runs >= 1 (grid: optional,
-                                   # must equal the grid size if given)
+    design = "latin_hypercube"     # "seeds" | "latin_hypercube" | "grid" | "list"
+    runs = 200                     # seeds, latin_hypercube: number of runs >= 1 (grid,
+                                   # list: optional, must equal their size if given)
     seed = 0                       # sampler seed (integer >= 0)
     noise_seed0 = 0                # run i's noise seed is noise_seed0 + i unless sampled
     duration_s = 600.0             # optional: replaces the scenario's [run] duration_s
@@ -51,7 +63,7 @@ from auvsim.physics.native_hydro import COEFFICIENT_ORDER
 from auvsim.physics.vehicle import TOTAL_INERTIA, VehicleParams
 from auvsim.scenarios.tomlconfig import nearest, parse_toml
 
-DESIGNS = ("latin_hypercube", "grid")
+DESIGNS = ("seeds", "latin_hypercube", "grid", "list")
 ADDED_MASS = {f"added_mass_{axis}": total for axis, total in zip("XYZKMN", TOTAL_INERTIA)}
 RUN_PARAMETERS = (
     "speed_m_s", "current_speed_m_s", "current_direction_deg", "initial_north_m",
@@ -135,10 +147,12 @@ def nominal_value(name: str, params: VehicleParams, scenario) -> float:
     if name in ADDED_MASS:
         i = TOTAL_INERTIA.index(ADDED_MASS[name])
         return float(params.added_mass_tuple[i])
+    north, east, _ = scenario.start.position_ned_m
     return {
         "speed_m_s": scenario.run.speed_m_s, "noise_seed": scenario.run.seed,
         "order": scenario.controller.order, "wsu": scenario.controller.wsu,
-        "gamma": scenario.controller.gamma,
+        "gamma": scenario.controller.gamma, "initial_north_m": north, "initial_east_m": east,
+        "initial_yaw_deg": scenario.start.yaw_deg or 0.0,
     }.get(name, 0.0)  # fmt: skip
 
 
@@ -255,8 +269,8 @@ def parse_campaign_spec(text: str, source: str = "<string>", base_dir: Path | No
         return value
 
     runs = data.get("runs")
-    if design == "latin_hypercube" and runs is None:
-        raise ConfigError(f"{source}: runs: required for design 'latin_hypercube' (N >= 1)")
+    if design in ("seeds", "latin_hypercube") and runs is None:
+        raise ConfigError(f"{source}: runs: required for design {design!r} (N >= 1)")
     if runs is not None and (isinstance(runs, bool) or not isinstance(runs, int) or runs <= 0):
         raise ConfigError(f"{source}: runs = {runs!r}: expected an integer N >= 1")
     duration = data.get("duration_s")
@@ -271,11 +285,18 @@ def parse_campaign_spec(text: str, source: str = "<string>", base_dir: Path | No
         _parameter(source, key, value, design, nominal_value(key, params, scenario))
         for key, value in table.items()
     )
+    if design == "seeds" and parameters:
+        raise ConfigError(
+            f"{source}: [parameters] {parameters[0].name}: design 'seeds' varies only the noise "
+            "seed; expected no [parameters] (or design 'latin_hypercube', 'grid' or 'list')"
+        )
     if design == "grid":
         size = math.prod(len(p.grid_values()) for p in parameters)
         if runs is not None and runs != size:
             raise ConfigError(f"{source}: runs = {runs}: the grid has {size} points")
         runs = size
+    if design == "list":
+        runs = _list_size(source, parameters, runs)
     spec = CampaignSpec(
         source=source, scenario=name, design=design, runs=int(runs),
         seed=integer("seed", 0, 0), noise_seed0=integer("noise_seed0", 0, 0),
@@ -283,6 +304,45 @@ def parse_campaign_spec(text: str, source: str = "<string>", base_dir: Path | No
         description=str(data.get("description", "")), text=text,
     )  # fmt: skip
     return spec, scenario
+
+
+def _list_size(source: str, parameters, runs) -> int:
+    """Runs of a ``list`` design: the common length of every parameter's ``values``."""
+    if not parameters:
+        raise ConfigError(f"{source}: [parameters]: design 'list' needs at least one parameter")
+    for p in parameters:
+        if p.kind != "values":
+            raise ConfigError(
+                f"{source}: [parameters] {p.name}: design 'list' takes values = [...] only"
+            )
+    sizes = {p.name: len(p.values) for p in parameters}
+    if len(set(sizes.values())) != 1:
+        raise ConfigError(
+            f"{source}: [parameters]: design 'list' needs lists of one length, got "
+            + ", ".join(f"{k} {v}" for k, v in sizes.items())
+        )
+    size = next(iter(sizes.values()))
+    if runs is not None and runs != size:
+        raise ConfigError(f"{source}: runs = {runs}: the lists have {size} values")
+    return size
+
+
+def seed_campaign_spec(scenario: str | Path, runs: int, *, seed0: int = 0,
+                       duration_s: float | None = None, chunk_size: int = 10):  # fmt: skip
+    """The spec of ``auvsim campaign SCENARIO --runs N``: design ``seeds``, run i with noise
+    seed ``seed0 + i``. Returns ``(CampaignSpec, Scenario)``; its text is a spec file.
+
+    A scenario given as a file path is made absolute (the spec travels to Dask workers).
+    """
+    name = str(scenario)
+    if name.endswith(".toml") or "/" in name:
+        name = str(Path(name).resolve())
+    lines = [f"scenario = {json.dumps(name)}", 'design = "seeds"', f"runs = {int(runs)}",
+             f"noise_seed0 = {int(seed0)}", f"chunk_size = {int(chunk_size)}"]  # fmt: skip
+    if duration_s is not None:
+        lines.append(f"duration_s = {float(duration_s)!r}")
+    source = f"campaign {scenario}"
+    return parse_campaign_spec("\n".join(lines) + "\n", source)
 
 
 def is_campaign_spec(name_or_path: str | Path) -> bool:
@@ -309,12 +369,15 @@ def load_campaign_spec(path: str | Path):
 def sample(spec: CampaignSpec) -> list[dict]:
     """One dict per run: ``run`` (index), ``noise_seed`` and every varied parameter.
 
-    Latin hypercube: ``scipy.stats.qmc.LatinHypercube(d, seed=spec.seed)``, one dimension
-    per parameter mapped through its inverse CDF; grid: the Cartesian product in the
-    parameters' order (the last varies fastest).
+    Seeds: no parameter, ``noise_seed = noise_seed0 + run``; Latin hypercube:
+    ``scipy.stats.qmc.LatinHypercube(d, seed=spec.seed)``, one dimension per parameter
+    mapped through its inverse CDF; grid: the Cartesian product in the parameters' order (the
+    last varies fastest); list: row i takes every parameter's i-th value.
     """
     names = spec.names
-    if spec.design == "grid":
+    if spec.design == "list":
+        columns = [p.values for p in spec.parameters]
+    elif spec.design == "grid":
         columns = list(zip(*itertools.product(*(p.grid_values() for p in spec.parameters))))
         if not names:
             columns = []
@@ -350,3 +413,60 @@ def plant_params(row: dict, nominal: VehicleParams, source: str = "campaign") ->
                 )
             changes[total] = nominal.rigid_mass_tuple[i] + value
     return nominal.with_coefficients(**changes) if changes else nominal
+
+
+@dataclass(frozen=True)
+class RunInputs:
+    """What one vehicle of a campaign gets from its sampled row (:func:`run_inputs`).
+
+    Attributes
+    ----------
+    params : VehicleParams
+        The plant (the row's coefficients and added masses on the nominal ones).
+    noise_seed : int
+        Seed of the scenario's w1/w2 streams.
+    speed_m_s : float
+        Surge speed held [m/s].
+    current_ned_m_s : tuple of 3 float
+        Constant current, NED [m/s]: ``current_speed_m_s`` towards
+        ``current_direction_deg`` (clockwise from north), horizontal.
+    position_ned_m : tuple of 3 float
+        Initial position, NED [m] (the scenario's ``[start]`` unless sampled).
+    yaw_rad : float
+        Initial heading [rad] (the scenario's ``[start] yaw_deg`` unless sampled).
+    order, wsu, gamma : int, float, float
+        Controller setting (the scenario's ``[controller]`` unless sampled).
+    """
+
+    params: VehicleParams
+    noise_seed: int
+    speed_m_s: float
+    current_ned_m_s: tuple[float, float, float]
+    position_ned_m: tuple[float, float, float]
+    yaw_rad: float
+    order: int
+    wsu: float
+    gamma: float
+
+
+def run_inputs(row: dict, scenario, nominal: VehicleParams, source: str = "campaign") -> RunInputs:
+    """The one place a sampled row becomes a vehicle's inputs (see :class:`RunInputs`)."""
+    c, start = scenario.controller, scenario.start
+    north, east, down = start.position_ned_m
+    speed = float(row.get("current_speed_m_s", 0.0))
+    towards = math.radians(float(row.get("current_direction_deg", 0.0)))
+    return RunInputs(
+        params=plant_params(row, nominal, source),
+        noise_seed=int(row["noise_seed"]),
+        speed_m_s=float(row.get("speed_m_s", scenario.run.speed_m_s)),
+        current_ned_m_s=(speed * math.cos(towards), speed * math.sin(towards), 0.0),
+        position_ned_m=(
+            float(row.get("initial_north_m", north)),
+            float(row.get("initial_east_m", east)),
+            float(down),
+        ),  # fmt: skip
+        yaw_rad=math.radians(float(row.get("initial_yaw_deg", start.yaw_deg or 0.0))),
+        order=int(row.get("order", c.order)),
+        wsu=float(row.get("wsu", c.wsu)),
+        gamma=float(row.get("gamma", c.gamma)),
+    )
