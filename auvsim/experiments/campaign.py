@@ -48,6 +48,7 @@ import math
 import signal
 import sys
 import time
+import warnings
 from dataclasses import replace
 from functools import partial
 from pathlib import Path
@@ -232,7 +233,8 @@ def run_chunk(spec_text: str, source: str, base_dir: str | None, chunk: int,
 
 def _chunk_task(args: tuple, chunk: int) -> tuple[int, list[dict]]:
     """``(chunk, rows)``: :func:`run_chunk` for a pool (picklable through ``partial``)."""
-    return chunk, run_chunk(*args, chunk)
+    spec_text, source, base_dir, model_path = args
+    return chunk, run_chunk(spec_text, source, base_dir, chunk, model_path)
 
 
 def _ignore_sigint() -> None:
@@ -505,7 +507,8 @@ def write_figures(rows: list[dict], parameters, out_dir: str | Path) -> list[Pat
     if traces:
         e = np.degrees(np.array(traces, dtype=float))
         t = np.arange(e.shape[1]) * TRACE_PERIOD_S
-        with np.errstate(all="ignore"):
+        with warnings.catch_warnings():  # all-NaN columns: every run diverged by then
+            warnings.simplefilter("ignore", RuntimeWarning)
             low, mid, high = np.nanpercentile(e, [5, 50, 95], axis=0)
             lo_all, hi_all = np.nanmin(e, axis=0), np.nanmax(e, axis=0)
         fig, ax = plt.subplots(figsize=(8, 3))
