@@ -279,29 +279,41 @@ def test_resume_with_a_chunk_missing_in_the_middle(whole, tmp_path):
         assert (out / "parts" / name).stat().st_mtime_ns == mtime
 
 
-def test_ctrl_c_keeps_the_finished_chunks_and_says_how_to_resume(whole, tmp_path):
+@pytest.fixture(scope="module")
+def whole12(tmp_path_factory):
+    spec = parse_campaign_spec(SMALL.replace("runs = 8", "runs = 12"), "small.toml")[0]
+    return pq.read_table(run_campaign(spec, tmp_path_factory.mktemp("whole12")))
+
+
+@pytest.mark.parametrize("engine", ["serial", "process", "dask"])
+def test_ctrl_c_keeps_the_finished_chunks_and_says_how_to_resume(whole12, tmp_path, engine):
+    if engine == "dask":
+        pytest.importorskip("distributed")
     spec_file = tmp_path / "small.toml"
     spec_file.write_text(SMALL.replace("runs = 8", "runs = 12"), encoding="utf-8")
     out = tmp_path / "campaigns" / "small"
-    command = [sys.executable, "-m", "auvsim", "campaign", str(spec_file), "--engine",
-               "process", "--workers", "2", "--out", str(tmp_path / "campaigns")]  # fmt: skip
+    command = [sys.executable, "-m", "auvsim", "campaign", str(spec_file), "--engine", engine,
+               "--workers", "2", "--out", str(tmp_path / "campaigns")]  # fmt: skip
     env = {**os.environ, "PYTHONPATH": str(REPO)}
-    process = subprocess.Popen(command, cwd=REPO, env=env, stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True)  # fmt: skip
+    # its own process group, which gets the SIGINT, as a terminal's Ctrl-C reaches the
+    # command and every worker process it started
+    pipes = {"stdout": subprocess.PIPE, "stderr": subprocess.PIPE, "text": True}
+    process = subprocess.Popen(command, cwd=REPO, env=env, start_new_session=True, **pipes)
     deadline = time.monotonic() + 120
     while not (out / "parts").is_dir() or not done_chunks(out):
         assert process.poll() is None, process.communicate()
         assert time.monotonic() < deadline
         time.sleep(0.01)
-    process.send_signal(signal.SIGINT)
-    stdout, stderr = process.communicate(timeout=30)
+    os.killpg(process.pid, signal.SIGINT)
+    stdout, stderr = process.communicate(timeout=60)
     assert process.returncode == 130, stderr
-    assert "Traceback" not in stderr
-    lines = [line for line in stderr.replace("\r", "\n").splitlines() if "interrupted" in line]
-    assert len(lines) == 1, stderr
+    assert "Traceback" not in stderr and "WARNING" not in stderr, stderr
+    lines = [line for line in stderr.replace("\r", "\n").splitlines() if line.strip()]
+    assert "runs/s" in lines[0]  # the progress line, then the one line that says it all
+    assert len(lines) == 2 and lines[1].startswith("auvsim campaign: interrupted; "), stderr
     kept = len(done_chunks(out))
-    assert 1 <= kept < 6 and f"{kept} of 6 chunks kept in {out}" in lines[0]
-    resume = lines[0].split("resume with: ", 1)[1]
+    assert 1 <= kept < 6 and f"{kept} of 6 chunks kept in {out}" in lines[1]
+    resume = lines[1].split("resume with: ", 1)[1]
     assert resume.startswith("auvsim campaign ") and str(spec_file) in resume
     assert not (out / "results.parquet").exists()
     again = subprocess.run([sys.executable, "-m", "auvsim", *shlex.split(resume)[1:]], cwd=REPO,
@@ -309,7 +321,4 @@ def test_ctrl_c_keeps_the_finished_chunks_and_says_how_to_resume(whole, tmp_path
     assert again.returncode == 0, again.stderr
     table = pq.read_table(out / "results.parquet")
     assert table.column("run").to_pylist() == list(range(12))
-    # the first 8 runs of the 12 are not those of the 8-run spec (another hypercube), so
-    # compare with a campaign of the same spec run without interruption
-    spec = parse_campaign_spec(spec_file.read_text(), str(spec_file))[0]
-    _assert_identical(table, pq.read_table(run_campaign(spec, tmp_path / "whole")))
+    _assert_identical(table, whole12)  # as the same spec run without interruption

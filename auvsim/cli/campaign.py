@@ -76,7 +76,12 @@ def register(subparsers) -> None:
         default="process",
         help="where chunks run: this process, a local process pool, or a Dask cluster",
     )
-    parser.add_argument("--workers", type=positive_int, default=2, help="local worker processes")
+    parser.add_argument(
+        "--workers",
+        type=positive_int,
+        default=2,
+        help="worker processes of the local pool or the embedded Dask cluster",
+    )
     parser.add_argument(
         "--address",
         default=argparse.SUPPRESS,

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import logging
+import signal
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 
@@ -12,6 +15,10 @@ from auvsim.errors import ConfigError
 def dask_client(workers: int, address: str | None, timeout_s: float) -> Iterator:
     """A ``distributed.Client`` of an embedded ``LocalCluster`` (``workers`` processes of one
     thread, on 127.0.0.1, no dashboard) or of the scheduler at ``address``; closed on exit.
+
+    The embedded workers are started with Ctrl-C ignored (a terminal sends it to the whole
+    process group): the caller gets the ``KeyboardInterrupt`` and closes the cluster, whose
+    log lines about the tasks it cancels are then left out.
 
     Raises
     ------
@@ -28,11 +35,13 @@ def dask_client(workers: int, address: str | None, timeout_s: float) -> Iterator
     cluster = None
     try:
         if address is None:
-            cluster = LocalCluster(
-                n_workers=workers, threads_per_worker=1, processes=True,
-                host="127.0.0.1", dashboard_address=None,
-            )  # fmt: skip
+            with _sigint_ignored():  # inherited by the worker processes started here
+                cluster = LocalCluster(
+                    n_workers=workers, threads_per_worker=1, processes=True,
+                    host="127.0.0.1", dashboard_address=None,
+                )  # fmt: skip
             client = Client(cluster)
+            client.run(_quiet_worker_log)  # the embedded workers are ours: errors only
         else:
             client = Client(address, timeout=f"{timeout_s}s")
     except (OSError, TimeoutError) as exc:
@@ -44,7 +53,28 @@ def dask_client(workers: int, address: str | None, timeout_s: float) -> Iterator
         ) from exc
     try:
         yield client
+    except KeyboardInterrupt:
+        logging.getLogger("distributed").setLevel(logging.CRITICAL)  # closing busy workers
+        raise
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def _quiet_worker_log() -> None:
+    """On an embedded worker: log errors only (not the cancellations of a Ctrl-C)."""
+    logging.getLogger("distributed.worker").setLevel(logging.ERROR)
+
+
+@contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """SIGINT ignored for the block (main thread only; elsewhere a no-op)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
