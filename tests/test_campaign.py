@@ -322,3 +322,33 @@ def test_ctrl_c_keeps_the_finished_chunks_and_says_how_to_resume(whole12, tmp_pa
     table = pq.read_table(out / "results.parquet")
     assert table.column("run").to_pylist() == list(range(12))
     _assert_identical(table, whole12)  # as the same spec run without interruption
+
+
+def test_latin_hypercube_has_one_sample_per_stratum_in_every_dimension():
+    # McKay, Beckman and Conover (1979): each of the n equal-probability strata of every
+    # dimension holds exactly one sample; checked through each parameter's own CDF
+    from scipy.stats import norm
+
+    text = """runs = 40
+seed = 11
+[parameters]
+C_Yv = { relative = 0.2 }
+current_speed_m_s = { low = 0.0, high = 0.3 }
+added_mass_N = { distribution = "normal", sigma = 50.0, mean = 400.0 }
+initial_yaw_deg = { low = -10.0, high = 10.0 }
+"""
+    spec = parse_campaign_spec(text, "lhs.toml")[0]
+    rows = sample(spec)
+    nominal = load_vehicle().params["C_Yv"]
+    low, high = sorted((0.8 * nominal, 1.2 * nominal))
+    cdfs = {
+        "C_Yv": lambda x: (x - low) / (high - low),
+        "current_speed_m_s": lambda x: x / 0.3,
+        "added_mass_N": lambda x: norm.cdf((x - 400.0) / 50.0),
+        "initial_yaw_deg": lambda x: (x + 10.0) / 20.0,
+    }
+    for name, cdf in cdfs.items():
+        u = np.array([cdf(r[name]) for r in rows])
+        assert sorted(np.floor(u * 40).astype(int)) == list(range(40)), name
+    other = sample(replace(spec, seed=12))
+    assert [r["C_Yv"] for r in other] != [r["C_Yv"] for r in rows]  # the seed decides
