@@ -207,7 +207,7 @@ def _energies(record, wsu: float, state_weights=(1.0, 1.0, 1.0)):
     """(∫‖p‖² dt, ∫‖w‖² dt) of a steering record; see the module docstring for the rules."""
     t = np.asarray(record["t_s"])
     p = metrics.steering_penalty(steering_error_state(record), record["rudder_rad"], wsu,
-                                  state_weights)  # fmt: skip
+                                 state_weights)  # fmt: skip
     p_energy = float(np.trapezoid(np.sum(p * p, axis=1), t))
     w = np.asarray(record["w1"])
     w_energy = float(np.sum(w[:-1] ** 2 * np.diff(t)))  # held over each control period

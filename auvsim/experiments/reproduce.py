@@ -136,7 +136,7 @@ def steering_sweep(ctx: Context) -> list[Row]:
         section = f"Yaw steps, W_su = {wsu:g} (Fig. {6 + i})"
         holds = bool(np.all(valid <= 1.0))
         p = metrics.steering_penalty(experiments.steering_error_state(record),
-                                      record["rudder_rad"], wsu)  # fmt: skip
+                                     record["rudder_rad"], wsu)  # fmt: skip
         p2, t = np.sum(p * p, axis=1), record["t_s"]
         transient = np.zeros(t.shape, dtype=bool)
         for t0, t1 in _step_transients(record, scenario):
@@ -168,7 +168,7 @@ def _steps(record: RunRecord, scenario):
         if not seg.any():
             return
         m = metrics.step_metrics(t[seg] - t[seg][0], np.degrees(record["yaw_rad"][seg]),
-                                  start_deg, target_deg)  # fmt: skip
+                                 start_deg, target_deg)  # fmt: skip
         yield i * period, start_deg, target_deg, m
         start_deg = target_deg
 
@@ -250,7 +250,7 @@ def _steady_windows(scenario, quiet_record) -> list[tuple[float, float]]:
         if not seg.any():
             break
         m = metrics.step_metrics(t[seg] - t[seg][0], np.degrees(quiet_record["yaw_rad"][seg]),
-                                  start_deg, target_deg)  # fmt: skip
+                                 start_deg, target_deg)  # fmt: skip
         windows.append((i * period + m.settling_time_s, (i + 1) * period))
         start_deg = target_deg
     return windows
