@@ -43,7 +43,9 @@ normal parameters cannot be swept.
 Parameter names: every hydrodynamic coefficient (``C_Xuu`` ... ``C_Ndr``), the added mass
 ``added_mass_X|Y|Z|K|M|N`` [kg or kg m²], ``speed_m_s``, ``current_speed_m_s``,
 ``current_direction_deg``, ``initial_north_m``, ``initial_east_m``, ``initial_yaw_deg``,
-``noise_seed``, and the controller's ``order``, ``wsu`` and ``gamma``. Every error is a
+``noise_seed``, and the controller's ``order``, ``wsu`` and ``gamma``. What a row does not
+sample keeps the scenario's value (``[run] speed_m_s``, ``[start]``, ``[controller]``, the
+nominal plant); the current is zero unless sampled. Every error is a
 :class:`~auvsim.errors.ConfigError` naming the file and the key.
 """
 
