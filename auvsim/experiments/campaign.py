@@ -128,7 +128,12 @@ def _controller(scenario, vehicle, order: int, wsu: float, gamma: float):
 
     def design():
         return controllers_for(
-            config, vehicle.params, scenario.run.speed_m_s, follows_path=False, depth=False
+            config,
+            vehicle.params,
+            scenario.run.speed_m_s,
+            follows_path=False,
+            depth=False,
+            scenario=scenario,
         )[0]
 
     if config.kind not in BATCHED_KINDS:
