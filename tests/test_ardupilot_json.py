@@ -197,7 +197,7 @@ def test_sitl_command_closes_the_lockstep_loop(tmp_path, capsys):
     script += [(k, PWM) for k in range(100, 150)] + [(k, PWM32) for k in range(25)]
     port = free_port()
     with FakeSitl(port, script) as sitl:
-        argv = ["sitl", "--port", str(port), "--timeout", "0.5", "--startup-timeout", "30"]
+        argv = ["sitl", "--autopilot", f"udpin:127.0.0.1:{port}", "--timeout", "0.5", "--startup-timeout", "30"]
         argv += ["--frame", "direct", "--rerun", "save", str(tmp_path / "s.rrd")]  # Rover's map
         assert main([*argv, "--out", str(tmp_path)]) == 0
     assert (tmp_path / "s.rrd").stat().st_size > 1000
@@ -307,11 +307,12 @@ def test_port_in_use_and_bad_bind_address_are_one_line_errors(tmp_path, capsys):
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as busy:
         busy.bind(("127.0.0.1", 0))
         port = busy.getsockname()[1]
-        assert main(["sitl", "--port", str(port), "--out", str(tmp_path)]) == 2
+        assert main(["sitl", "--autopilot", f"udpin:127.0.0.1:{port}", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
-    assert f"127.0.0.1:{port}" in err and "already listens" in err and "--port" in err
-    assert main(["sitl", "--bind", "999.1.1.1", "--port", "0", "--out", str(tmp_path)]) == 2
+    assert f"127.0.0.1:{port}" in err and "already listens" in err and "--autopilot" in err
+    assert main(["sitl", "--autopilot", "udpin:999.1.1.1:0", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "999.1.1.1" in err and "IPv4 address" in err and "Traceback" not in err
-    assert main(["sitl", "--duration", "-1", "--out", str(tmp_path)]) == 2
-    assert "--duration" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as refused:  # argparse: before anything runs
+        main(["sitl", "--duration", "-1", "--out", str(tmp_path)])
+    assert refused.value.code == 2 and "--duration" in capsys.readouterr().err

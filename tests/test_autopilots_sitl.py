@@ -54,7 +54,7 @@ def _need(path, what, var):
 
 def _px4_run(tmp_path, duration_s, stall=None):
     """PX4 STABILIZED, ahead and yaw right; ``stall`` = (wall delay, pause) SIGSTOPs PX4."""
-    argv = ["hil", "--scenario", "px4_infante", "--duration", str(duration_s)]
+    argv = ["hil", "px4_infante", "--duration", str(duration_s)]
     argv += ["--out", str(tmp_path), "--connect-timeout", "30"]  # at rest, 4x real time
     sim = h.auvsim(argv, tmp_path, tmp_path / "auvsim.log")
     px4 = gcs = None
@@ -131,7 +131,7 @@ def test_px4_paused_for_3_s_pauses_the_simulation(tmp_path):
 
 def _sub_run(tmp_path, duration_s, speedup, stall=None):
     """ArduSub STABILIZE, ahead and yaw right; ``stall`` = (wall delay, pause) SIGSTOPs it."""
-    argv = ["sitl", "--scenario", "ardusub_infante", "--duration", str(duration_s)]
+    argv = ["sitl", "ardusub_infante", "--duration", str(duration_s)]
     argv += ["--out", str(tmp_path), "--timeout", "6"]
     sim = h.auvsim(argv, tmp_path, tmp_path / "auvsim.log")
     sub = gcs = None

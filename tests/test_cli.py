@@ -76,7 +76,7 @@ def test_run_streams_mavlink_to_a_loopback_ground_station(tmp_path):
         gcs.bind(("127.0.0.1", 0))
         gcs.settimeout(2.0)
         url = f"udpout:127.0.0.1:{gcs.getsockname()[1]}"
-        argv = ["run", str(scenario), "--out", str(tmp_path), "--mavlink", url, "--no-pacing"]
+        argv = ["run", str(scenario), "--out", str(tmp_path), "--gcs", url, "--speed-factor", "max"]
         assert main(argv) == 0
         parser = mavlink.MAVLink(None)
         messages = []
@@ -96,7 +96,7 @@ def test_run_streams_mavlink_to_a_loopback_ground_station(tmp_path):
 
 
 def test_bad_mavlink_url_names_the_accepted_forms(tmp_path, capsys):
-    assert main(["run", "steering", "--mavlink", "bogus:1", "--out", str(tmp_path)]) == 2
+    assert main(["run", "steering", "--gcs", "bogus:1", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "bogus:1" in err and "udpout:HOST:PORT" in err
 
@@ -194,7 +194,7 @@ def test_every_command_has_a_description_and_shows_defaults(capsys):
 def test_library_warnings_are_one_line_naming_the_command(tmp_path, capsys):
     # an unreachable MAVLink ground station is a warning, not an error
     code = main(["run", "steering", "--duration", "1", "--out", str(tmp_path),
-                 "--mavlink", "tcp:127.0.0.1:9"])  # fmt: skip
+                 "--gcs", "tcp:127.0.0.1:9"])  # fmt: skip
     err = capsys.readouterr().err
     lines = [line for line in err.splitlines() if "warning" in line]
     assert code == 0 and lines and all(line.startswith("auvsim run: warning:") for line in lines)

@@ -420,7 +420,7 @@ def test_vehicle_command_flies_a_qgc_plan_as_planned(tmp_path, capsys):
         gcs.bind(("127.0.0.1", 0))
         gcs.settimeout(2.0)
         code = main(["vehicle", "--mission", str(plan), "--duration", "150", "--speed-factor",
-                     "300", "--mavlink", f"udpout:127.0.0.1:{gcs.getsockname()[1]}",
+                     "300", "--gcs", f"udpout:127.0.0.1:{gcs.getsockname()[1]}",
                      "--depth", "5", "--out", str(tmp_path / "out")])  # fmt: skip
         parsed = M.MAVLink(None).parse_buffer(gcs.recv(65535)) or []
     assert code == 0
@@ -438,9 +438,9 @@ def test_vehicle_command_flies_a_qgc_plan_as_planned(tmp_path, capsys):
 @pytest.mark.parametrize(
     "argv, message",
     [
-        (["--mavlink", "tcp:127.0.0.1:5760"], "udpin:HOST:PORT"),
-        (["--mavlink", "udpin:nonsense"], "tcpin:HOST:PORT (TCP server)"),
-        (["--mavlink", "udpout:127.0.0.1:0"], "udpout:HOST:PORT"),
+        (["--gcs", "tcp:127.0.0.1:5760"], "udpin:HOST:PORT"),
+        (["--gcs", "udpin:nonsense"], "tcpin:HOST:PORT (TCP server)"),
+        (["--gcs", "udpout:127.0.0.1:0"], "udpout:HOST:PORT"),
         (["--speed-factor", "0"], "--speed-factor"),
         (["--system-id", "300"], "--system-id 300"),
     ],
@@ -474,11 +474,11 @@ def test_run_with_mavlink_is_paced_in_real_time_unless_no_pacing(tmp_path, monke
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as gcs:
         gcs.bind(("127.0.0.1", 0))
         url = f"udpout:127.0.0.1:{gcs.getsockname()[1]}"
-        base = ["run", "steering", "--duration", "20", "--out", str(tmp_path), "--mavlink", url]
+        base = ["run", "steering", "--duration", "20", "--out", str(tmp_path), "--gcs", url]
         assert main(base) == 0
         assert len(pacers) == 1 and pacers[0].factor == 1.0
         assert now[0] == pytest.approx(20.0, abs=1e-6)  # 20 s simulated = 20 s of wall clock
-        assert main([*base, "--no-pacing"]) == 0
+        assert main([*base, "--speed-factor", "max"]) == 0
     assert len(pacers) == 1
 
 
@@ -502,7 +502,7 @@ def test_vehicle_flies_its_scenario_path_until_a_ground_station_takes_over(tmp_p
 
     out = tmp_path / "out"
     argv = ["vehicle", "path_straight", "--task", "--duration", "200", "--speed-factor", "1000",
-            "--mavlink", "udpin:127.0.0.1:0", "--out", str(out)]  # fmt: skip
+            "--gcs", "udpin:127.0.0.1:0", "--out", str(out)]  # fmt: skip
     assert main(argv) == 0
     r = RunRecord.load(out / "vehicle.npz")
     # path_straight: the 45 deg line through the origin, the vehicle starting 42 m off it

@@ -80,7 +80,7 @@ def test_mavproxy_flies_a_three_waypoint_mission(tmp_path):
     mission.write_text(wpl_text(items))
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     vehicle = Lines(
-        [sys.executable, "-m", "auvsim", "vehicle", "--mavlink", "udpin:127.0.0.1:0",
+        [sys.executable, "-m", "auvsim", "vehicle", "--gcs", "udpin:127.0.0.1:0",
          "--speed-factor", "80", "--disarmed", "--depth", "6", "--out", str(tmp_path / "out")],
         env=env,
     )  # fmt: skip
@@ -133,7 +133,7 @@ def test_mavproxy_flies_a_three_waypoint_mission(tmp_path):
 def test_ctrl_c_stops_the_vehicle_and_saves_its_record(tmp_path):
     out = tmp_path / "out"
     vehicle = Lines(
-        [sys.executable, "-m", "auvsim", "vehicle", "--mavlink", "udpin:127.0.0.1:0",
+        [sys.executable, "-m", "auvsim", "vehicle", "--gcs", "udpin:127.0.0.1:0",
          "--speed-factor", "20", "--out", str(out)],
         env={**os.environ, "PYTHONUNBUFFERED": "1"},
     )  # fmt: skip

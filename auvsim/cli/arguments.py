@@ -1,14 +1,48 @@
-"""Argument types and checks shared by the commands: each bad value is one line that names
-the option and what was expected, before anything runs."""
+"""The options the commands share, with their types and checks: each bad value is one line
+that names the option and what was expected, before anything runs.
+
+One vocabulary across ``run``, ``hil``, ``sitl`` and ``vehicle``:
+
+- the scenario is the positional argument;
+- ``--speed-factor K`` paces a run at most K times real time; ``max`` runs as fast as the
+  computation (or the autopilot) allows;
+- endpoints are named by what is at the other end: ``--autopilot URL`` (hil, sitl),
+  ``--gcs URL`` (the ground station of run and vehicle);
+- ``--seed`` is the scenario's noise seed (process disturbance and yaw measurement noise,
+  ``[run] seed``); ``--sensor-seed`` the seed of the simulated instruments' noise;
+- ``--out DIR`` is created only for the files a command writes (see
+  :func:`prepare_output_dir`).
+"""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
+import os
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 from auvsim.errors import ConfigError
+from auvsim.physics.vehicle import DEFAULT_MODEL
+from auvsim.scenarios.bridged import (
+    NOISE_KEYS,
+    SENSOR_PRESETS,
+    BridgedScenario,
+    SensorSettings,
+    StartSettings,
+    check_kind,
+    load_bridged_scenario,
+    merged,
+)
+from auvsim.scenarios.tomlconfig import nearest
+
+MAX_SPEED = "max"
+#: Exit status of a command ended by Ctrl-C (128 + SIGINT, as a shell reports it).
+EXIT_INTERRUPTED = 130
+#: Exit status of a bridged run whose autopilot never connected or never answered.
+EXIT_AUTOPILOT_ABSENT = 1
 
 
 def positive_int(text: str) -> int:
@@ -33,13 +67,318 @@ def positive_float(text: str) -> float:
     return value
 
 
-def check_output_dir(path: Path, option: str = "--out") -> Path:
-    """Create ``path`` if needed and prove it writable, so that a run does not end in an
-    unwritable directory; raises :class:`ConfigError` naming ``option``."""
+def finite_float(text: str) -> float:
+    """Any finite number (angles, depths, signs)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def speed_factor(text: str) -> float:
+    """``--speed-factor``: a finite number > 0, or ``max`` (returned as ``math.inf``)."""
+    if text == MAX_SPEED:
+        return math.inf
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(
+            f"expected a number > 0 (times real time) or 'max', got {text!r}"
+        )
+    return value
+
+
+def pacing(factor: float) -> float | None:
+    """The ``auvsim.runs`` form of a speed factor: None for as fast as possible."""
+    return None if math.isinf(factor) else float(factor)
+
+
+def describe_speed(factor: float) -> str:
+    return "as fast as possible" if math.isinf(factor) else f"{factor:g}x real time"
+
+
+def add_speed_factor_argument(parser, default_text: str) -> None:
+    """``--speed-factor K|max`` (argparse default None: the command resolves it)."""
+    parser.add_argument(
+        "--speed-factor",
+        type=speed_factor,
+        default=None,
+        metavar="K|max",
+        help=f"at most K times real time; 'max': as fast as possible (default: {default_text})",
+    )
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    """A checked ``SCHEME:HOST:PORT`` (``str()`` gives it back)."""
+
+    scheme: str
+    host: str
+    port: int
+
+    def __str__(self) -> str:
+        return f"{self.scheme}:{self.host}:{self.port}"
+
+
+def parse_endpoint(text: str, forms: dict[str, str]) -> Endpoint:
+    """``SCHEME:HOST:PORT`` with ``SCHEME`` one of ``forms`` (scheme -> what it means,
+    listed in the error); port 0 (any free port) only for ``udpin`` and ``tcpin``.
+
+    Raises
+    ------
+    ValueError
+        Quoting ``text`` and saying what was expected.
+    """
+    accepted = ", ".join(f"{scheme}:HOST:PORT ({meaning})" for scheme, meaning in forms.items())
+    scheme, _, rest = text.partition(":")
+    host, _, port_text = rest.rpartition(":")
+    if scheme not in forms or not host or not port_text:
+        raise ValueError(f"{text!r}: expected {accepted}")
+    try:
+        port = int(port_text)
+    except ValueError:
+        raise ValueError(f"{text!r}: port {port_text!r}: expected an integer 1..65535") from None
+    listening = scheme in ("udpin", "tcpin")
+    if port == 0 and not listening:
+        raise ValueError(
+            f"{text!r}: port 0 (any free port) is only for a listening udpin/tcpin; expected "
+            f"{scheme}:HOST:PORT with a port 1..65535"
+        )
+    if not 0 <= port <= 65535:
+        free = " (or 0: any free port)" if listening else ""
+        raise ValueError(f"{text!r}: port {port}: expected 1..65535{free}")
+    return Endpoint(scheme, host, port)
+
+
+def endpoint_type(forms: dict[str, str]):
+    """An argparse type for :func:`parse_endpoint`."""
+
+    def parse(text: str) -> Endpoint:
+        try:
+            return parse_endpoint(text, forms)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    return parse
+
+
+def add_model_argument(parser) -> None:
+    parser.add_argument(
+        "--model",
+        type=Path,
+        default=None,
+        help="MJCF model file (default: the shipped INFANTE model)",
+    )
+
+
+def model_path(args) -> Path:
+    return DEFAULT_MODEL if args.model is None else args.model
+
+
+def add_out_argument(parser, default: str = "runs") -> None:
+    parser.add_argument("--out", type=Path, default=Path(default), help="output directory")
+
+
+# ---------------------------------------------------------------------------- output files
+def prepare_output_dir(path: Path, option: str = "--out") -> list[Path]:
+    """Create ``path`` (and missing parents) and prove it writable, before a command runs.
+
+    Returns the directories created, deepest first, for :func:`remove_empty_dirs` once the
+    command ends (a command that wrote nothing leaves no empty directory behind).
+
+    Raises
+    ------
+    ConfigError
+        Naming ``option``: ``path`` is not a directory or cannot be written.
+    """
+    missing = [p for p in (path, *path.parents) if not p.exists()]
     try:
         path.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryFile(dir=path):
             pass
     except OSError as exc:
+        remove_empty_dirs([p for p in missing if p.exists()])
         raise ConfigError(f"{option} {path}: not a writable directory ({exc.strerror})") from exc
+    return missing
+
+
+def remove_empty_dirs(created: list[Path]) -> None:
+    """Remove those of ``created`` (deepest first) that are still empty."""
+    for directory in created:
+        try:
+            directory.rmdir()
+        except OSError:  # not empty (the command wrote there) or already gone: keep it
+            break
+
+
+def check_writable_file(path: Path, option: str) -> Path:
+    """Refuse, before a run, a file path that cannot be written: a directory, or one below
+    a file or an unwritable directory. Creates nothing."""
+    if path.is_dir():
+        raise ConfigError(f"{option} {path}: a directory; expected a file path")
+    parent = next(p for p in path.absolute().parents if p.exists())
+    if not parent.is_dir():
+        raise ConfigError(f"{option} {path}: {parent} is a file; expected a directory there")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ConfigError(f"{option} {path}: {parent} is not writable")
     return path
+
+
+# --------------------------------------------------------------------------- rerun (saved)
+def add_rerun_save_argument(parser, default_name: str) -> None:
+    parser.add_argument(
+        "--rerun",
+        nargs="+",
+        default=None,
+        metavar=("save", "PATH.rrd"),
+        help=f"also write a rerun recording of the run: 'save [PATH.rrd]' (PATH default: "
+        f"OUT/{default_name}.rrd)",
+    )
+
+
+def rerun_save_path(args, default_name: str) -> Path | None:
+    """The ``--rerun save [PATH]`` target, checked writable; None without the option."""
+    if args.rerun is None:
+        return None
+    if args.rerun[0] != "save" or len(args.rerun) > 2:
+        raise ConfigError(f"--rerun {' '.join(args.rerun)}: expected 'save [PATH.rrd]'")
+    if len(args.rerun) == 1:
+        return args.out / f"{default_name}.rrd"
+    return check_writable_file(Path(args.rerun[1]), "--rerun save")
+
+
+def write_rerun_recording(record, path: Path, vehicle, name: str, record_path: Path) -> None:
+    """Write the recording of a finished (or failed) run, after its record is saved.
+
+    Raises
+    ------
+    ConfigError
+        The recording cannot be written; the message says where the record is.
+    """
+    from auvsim.experiments.steering import write_recording
+
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_recording(record, path, vehicle, name)
+    except (OSError, RuntimeError) as exc:  # rerun raises RuntimeError for a file error
+        raise ConfigError(
+            f"--rerun save {path}: cannot write the recording ({exc}); the record is saved "
+            f"at {record_path}"
+        ) from exc
+
+
+# ----------------------------------------------------------- runs with an autopilot (bridged)
+def add_bridged_scenario_argument(parser, example: str) -> None:
+    parser.add_argument(
+        "scenario",
+        nargs="?",
+        default=None,
+        metavar="SCENARIO",
+        help=f"autopilot scenario: a shipped name ({example}) or a TOML path; flags given "
+        "here win over its keys (default: none, the defaults below)",
+    )
+
+
+def add_start_arguments(parser, start: StartSettings) -> None:
+    """``--speed``, ``--depth``, ``--yaw``, ``--at-rest`` (defaults: ``start``)."""
+    parser.add_argument(
+        "--speed",
+        type=finite_float,
+        help=f"initial surge speed [m/s] (default: {start.speed_m_s:g})",
+    )
+    parser.add_argument(
+        "--depth", type=finite_float, help=f"initial depth [m] (default: {start.depth_m:g})"
+    )
+    parser.add_argument(
+        "--yaw", type=finite_float, help=f"initial heading [deg] (default: {start.yaw_deg:g})"
+    )
+    parser.add_argument(
+        "--at-rest",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="start still with zero thrust, ignoring --speed (default: "
+        f"{'at rest' if start.at_rest else 'cruising at --speed'})",
+    )
+
+
+def noise_override(text: str) -> tuple[str, float]:
+    """``--noise KEY=VALUE``: one :class:`telemetry.sensors.SensorNoise` field."""
+    key, sep, value = text.partition("=")
+    key = key.strip()
+    if not sep:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected KEY=VALUE")
+    if key not in NOISE_KEYS:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: unknown field {key!r}; {nearest(key, NOISE_KEYS)}"
+        )
+    try:
+        number = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: {value!r} is not a number") from None
+    if not math.isfinite(number):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a finite number")
+    return key, number
+
+
+def add_sensor_arguments(parser, sensors: SensorSettings, why: str) -> None:
+    """``--sensor-noise``, ``--noise KEY=VALUE``, ``--sensor-seed`` (defaults: ``sensors``)."""
+    parser.add_argument(
+        "--sensor-noise",
+        choices=SENSOR_PRESETS,
+        default=None,
+        help=f"sensor noise preset ({why}) (default: {sensors.preset})",
+    )
+    parser.add_argument(
+        "--noise",
+        action="append",
+        type=noise_override,
+        default=None,
+        metavar="KEY=VALUE",
+        help="override one telemetry.sensors.SensorNoise field of the preset (repeatable), "
+        "e.g. --noise gyro_bias_sigma=0",
+    )
+    parser.add_argument(
+        "--sensor-seed",
+        type=int,
+        default=None,
+        help=f"seed of the sensor noise (IMU, compass, pressure) (default: {sensors.seed})",
+    )
+
+
+def sensor_flags(args) -> SensorSettings:
+    return SensorSettings(
+        preset=args.sensor_noise, seed=args.sensor_seed, overrides=dict(args.noise or ())
+    )
+
+
+def start_flags(args) -> StartSettings:
+    return StartSettings(
+        depth_m=args.depth, yaw_deg=args.yaw, speed_m_s=args.speed, at_rest=args.at_rest
+    )
+
+
+def bridged_settings(args, defaults: BridgedScenario, flags: BridgedScenario, command: str):
+    """``defaults`` <- the scenario file (if any) <- ``flags``: the settings of the run."""
+    settings = defaults
+    if args.scenario is not None:
+        scenario = load_bridged_scenario(args.scenario)
+        check_kind(scenario, command)
+        settings = dataclasses.replace(merged(settings, scenario), name=scenario.name)
+    return merged(settings, flags)
+
+
+def vehicle_start(start: StartSettings):
+    """The :class:`auvsim.runs.hil.VehicleStart` of resolved start settings."""
+    from auvsim.runs.hil import VehicleStart
+
+    return VehicleStart(
+        position_ned_m=(0.0, 0.0, start.depth_m),
+        yaw_rad=math.radians(start.yaw_deg),
+        speed_m_s=start.speed_m_s,
+        at_rest=bool(start.at_rest),
+    )

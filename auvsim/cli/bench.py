@@ -1,40 +1,58 @@
-"""``auvsim bench``: cost of the hydrodynamics callback against the bare MuJoCo step.
+"""``auvsim bench``: one benchmark per run, chosen by a mode flag (mutually exclusive).
 
-``--synthesis`` times the NHSF synthesis instead (:mod:`auvsim.bench.synthesis`), ``--rerun``
-the cost of a rerun recording (:mod:`auvsim.bench.rerun`), ``--fleet`` N vehicles per step
-(:mod:`auvsim.bench.fleet`); the physics step is
-:mod:`auvsim.bench.physics`.
-
-Both are measured in the same run on the same model (machines here are noisy); only
-ratios are meaningful. Printed, never asserted.
+Without a flag, the cost of the hydrodynamics callback against the bare MuJoCo step
+(:mod:`auvsim.bench.physics`, both measured in the same run on the same model: machines here
+are noisy, only ratios are meaningful); ``--synthesis`` times the NHSF synthesis
+(:mod:`auvsim.bench.synthesis`), ``--rerun`` the cost of a rerun recording
+(:mod:`auvsim.bench.rerun`), ``--fleet`` N vehicles per step (:mod:`auvsim.bench.fleet`).
+Printed, never asserted.
 """
 
 from __future__ import annotations
 
 from auvsim.cli.arguments import positive_int
+from auvsim.errors import ConfigError
+
+STEPS, REPEATS = 5000, 5
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("bench", help="benchmark the physics step")
-    parser.add_argument("--steps", type=positive_int, default=5000, help="physics steps per timing")
-    parser.add_argument("--repeats", type=positive_int, default=5, help="timings (best is kept)")
-    parser.add_argument(
+    parser = subparsers.add_parser(
+        "bench",
+        help="benchmarks: the physics step (default), the NHSF synthesis, a rerun recording "
+        "or a fleet of vehicles",
+    )
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument(
         "--synthesis",
         action="store_true",
         help="time the NHSF synthesis per Taylor order instead of the physics step",
     )
-    parser.add_argument(
+    mode.add_argument(
         "--rerun", action="store_true", help="cost of a rerun recording on a headless run"
     )
-    parser.add_argument(
+    mode.add_argument(
         "--fleet",
         action="store_true",
         help="vehicle-steps/s for N = 1, 10, 100, 1000 vehicles per step beside bare stepping",
+    )
+    parser.add_argument(
+        "--steps",
+        type=positive_int,
+        help=f"physics step benchmark: steps per timing (default: {STEPS})",
+    )
+    parser.add_argument(
+        "--repeats",
+        type=positive_int,
+        help=f"physics step benchmark: timings, the best is kept (default: {REPEATS})",
     )
     parser.set_defaults(func=_bench)
 
 
 def _bench(args) -> int:
+    mode = next((m for m in ("synthesis", "rerun", "fleet") if getattr(args, m)), None)
+    if mode is not None and (args.steps is not None or args.repeats is not None):
+        raise ConfigError(f"--steps/--repeats: only for the physics step benchmark, not --{mode}")
     if args.fleet:
         from auvsim.bench.fleet import print_report
 
@@ -52,5 +70,5 @@ def _bench(args) -> int:
     else:
         from auvsim.bench.physics import print_report
 
-        print_report(args.steps, args.repeats)
+        print_report(args.steps or STEPS, args.repeats or REPEATS)
     return 0

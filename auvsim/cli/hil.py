@@ -1,292 +1,284 @@
-"""``auvsim hil``: PX4 (SITL or a HITL board) flies the simulated vehicle over MAVLink.
+"""``auvsim hil [SCENARIO]``: PX4 (SITL or a HITL board) flies the simulated vehicle over
+MAVLink.
 
 auvsim listens on TCP 127.0.0.1:4560 (PX4 SITL's ``simulator_mavlink`` connects there),
 sends sensors holding the initial command until PX4's first actuator message, then runs
 lockstep (:mod:`auvsim.runs.hil`, :class:`telemetry.hil.HilBridge`). Exit status 0 when the
 run completes, 1 when the autopilot never connects or never sends an actuator message
-(the record is saved either way).
+(the record is saved either way), 130 on Ctrl-C.
 """
 
 from __future__ import annotations
 
 import math
 import warnings
-from pathlib import Path
 
-from auvsim.errors import ConfigError
-from auvsim.physics.simulator import Simulator
-from auvsim.physics.vehicle import DEFAULT_MODEL, load_vehicle
-from auvsim.runs.hil import HIL_CHANNELS, VehicleStart, run_hil
-from auvsim.scenarios.bridged import apply_scenario, load_bridged_scenario
-from telemetry import sensors
-from telemetry.hil import (
-    DEFAULT_GPS_RATE_HZ,
-    DEFAULT_URL,
-    FAILSAFES,
-    GPS_MODES,
-    AutopilotNotHeardError,
-    AutopilotSilentError,
-    HilBridge,
-    HilChannelMap,
+from auvsim.cli.arguments import (
+    EXIT_AUTOPILOT_ABSENT,
+    EXIT_INTERRUPTED,
+    add_bridged_scenario_argument,
+    add_model_argument,
+    add_out_argument,
+    add_rerun_save_argument,
+    add_sensor_arguments,
+    add_speed_factor_argument,
+    add_start_arguments,
+    bridged_settings,
+    describe_speed,
+    endpoint_type,
+    finite_float,
+    model_path,
+    pacing,
+    positive_float,
+    rerun_save_path,
+    sensor_flags,
+    start_flags,
+    vehicle_start,
+    write_rerun_recording,
 )
-from telemetry.mavlink_link import MavlinkBindError, MavlinkUrlError
+from auvsim.errors import ConfigError
+from auvsim.scenarios.bridged import (
+    GPS_MODES,
+    AutopilotSettings,
+    BridgedScenario,
+    ChannelSettings,
+    GpsSettings,
+    SensorSettings,
+    StartSettings,
+)
+from telemetry.hil import DEFAULT_GPS_RATE_HZ, DEFAULT_URL, FAILSAFES
 from telemetry.mavlink_sink import DEFAULT_ORIGIN
 
-__all__ = ["HIL_CHANNELS", "register", "run_hil"]
+#: What ``auvsim hil`` uses where neither the scenario file nor a flag sets a value.
+DEFAULTS = BridgedScenario(
+    "hil",
+    "px4",
+    AutopilotSettings(url=DEFAULT_URL, duration_s=60.0, speed_factor=math.inf, rate_hz=250.0),
+    StartSettings(depth_m=0.0, yaw_deg=0.0, speed_m_s=2.0, at_rest=False),
+    SensorSettings(preset="typical", seed=0),
+    ChannelSettings(outputs=(2, 1, 3), signs=(-1.0, 1.0, 1.0)),
+    GpsSettings(mode="surface", rate_hz=DEFAULT_GPS_RATE_HZ),
+)
+#: Lockstep waits this long for each reply [s]; a board (--hitl) this long of silence.
+TIMEOUT_LOCKSTEP_S, TIMEOUT_HITL_S = 10.0, 1.0
+AUTOPILOT_FORMS = {
+    "tcpin": "PX4 SITL connects here",
+    "udpout": "PX4 started with simulator_mavlink -u PORT",
+    "tcp": "a board behind a serial-TCP bridge",
+    "udpin": "a board behind mavlink-routerd",
+}
 
 
 def register(subparsers) -> None:
+    d = DEFAULTS
     parser = subparsers.add_parser(
         "hil", help="hardware in the loop: PX4 (SITL or a board) steers the simulated vehicle"
     )
+    add_bridged_scenario_argument(parser, "px4_infante")
     parser.add_argument(
         "--autopilot",
-        default=DEFAULT_URL,
+        type=endpoint_type(AUTOPILOT_FORMS),
         metavar="URL",
-        help=f"endpoint (default {DEFAULT_URL}, where PX4 SITL connects); udpout:HOST:PORT "
-        "for PX4 started with simulator_mavlink -u; tcp:/udpin: for a board behind a bridge",
-    )
-    add_scenario_argument(parser, "px4_infante")
-    add_rerun_argument(parser, "hil")
-    parser.add_argument("--duration", type=float, default=60.0, help="simulated time [s]")
-    parser.add_argument("--out", type=Path, default=Path("runs"), help="output directory")
-    parser.add_argument("--model", type=Path, default=DEFAULT_MODEL, help="MJCF model file")
-    add_start_arguments(parser)
-    parser.add_argument(
-        "--rate", type=float, default=250.0, help="HIL_SENSOR rate = control rate [Hz]"
+        help="where PX4 is: "
+        + ", ".join(f"{s}:HOST:PORT ({m})" for s, m in AUTOPILOT_FORMS.items())
+        + f" (default: {d.autopilot.url})",
     )
     parser.add_argument(
-        "--realtime",
+        "--duration",
+        type=positive_float,
+        help=f"simulated time [s] (default: {d.autopilot.duration_s:g})",
+    )
+    add_speed_factor_argument(parser, "max: lockstep as fast as PX4 answers")
+    parser.add_argument(
+        "--hitl",
         action="store_true",
-        help="a real board: never wait for replies, run at wall-clock speed (default lockstep)",
+        help="a real board (PX4 HITL): no lockstep, never wait for replies, run in real time",
     )
+    add_out_argument(parser)
+    add_model_argument(parser)
+    add_rerun_save_argument(parser, "hil")
+    add_start_arguments(parser, d.start)
     parser.add_argument(
-        "--max-speed-factor",
-        type=float,
-        default=None,
-        metavar="K",
-        help="lockstep at most K times real time (default: as fast as PX4 answers)",
+        "--rate",
+        type=positive_float,
+        help=f"HIL_SENSOR rate = control rate [Hz] (default: {d.autopilot.rate_hz:g})",
     )
     parser.add_argument(
         "--timeout",
-        type=float,
-        default=None,
+        type=positive_float,
         help="autopilot silence before the fail-safe [s]; lockstep waits this long for each "
-        "reply, so a paused autopilot pauses the simulation (default 10 s; --realtime 1 s)",
+        "reply, so a paused autopilot pauses the simulation (default: "
+        f"{TIMEOUT_LOCKSTEP_S:g}; with --hitl {TIMEOUT_HITL_S:g})",
     )
     parser.add_argument(
-        "--connect-timeout", type=float, default=60.0, help="wait for PX4 to connect [s]"
+        "--connect-timeout", type=positive_float, default=60.0, help="wait for PX4 to connect [s]"
     )
     parser.add_argument(
         "--startup-timeout",
-        type=float,
+        type=positive_float,
         default=60.0,
         help="wait after connecting for the first actuator message [s]",
     )
-    parser.add_argument("--failsafe", choices=FAILSAFES, default="zero", help="silent autopilot")
+    parser.add_argument(
+        "--failsafe",
+        choices=FAILSAFES,
+        default="zero",
+        help="command when the autopilot falls silent: zero fins and thrust, or hold the last",
+    )
     parser.add_argument(
         "--channels",
         type=int,
         nargs=3,
-        default=None,
         metavar=("RUDDER", "STERN", "THRUST"),
-        help="0-based output indices (default 2 1 3: the shipped INFANTE airframe)",
+        help="0-based output indices (default: 2 1 3, the shipped INFANTE airframe)",
     )
     parser.add_argument(
         "--signs",
-        type=float,
+        type=finite_float,
         nargs=3,
-        default=None,
         metavar=("RUDDER", "STERN", "THRUST"),
-        help="per-channel signs (default -1 1 1: positive output = nose to starboard)",
+        help="per-channel signs (default: -1 1 1, positive output = nose to starboard)",
     )
-    parser.add_argument("--gps", choices=GPS_MODES, default="surface", help="when HIL_GPS is sent")
-    parser.add_argument("--gps-rate", type=float, default=DEFAULT_GPS_RATE_HZ, help="[Hz]")
-    parser.add_argument("--ground-truth", action="store_true", help="send HIL_STATE_QUATERNION")
-    add_sensor_arguments(parser, default="typical")
+    parser.add_argument(
+        "--gps",
+        choices=GPS_MODES,
+        help=f"when HIL_GPS is sent (default: {d.gps.mode}: at the surface only)",
+    )
+    parser.add_argument(
+        "--gps-rate", type=positive_float, help=f"HIL_GPS rate [Hz] (default: {d.gps.rate_hz:g})"
+    )
+    parser.add_argument(
+        "--ground-truth", action="store_true", help="send HIL_STATE_QUATERNION from the start"
+    )
+    add_sensor_arguments(parser, d.sensors, "PX4 rejects noise-free baro and mag")
     parser.add_argument(
         "--origin",
-        type=float,
+        type=finite_float,
         nargs=3,
         default=DEFAULT_ORIGIN,
         metavar=("LAT", "LON", "ALT"),
-        help="geodetic origin of the NED frame [deg deg m]",
+        help="geodetic origin of the NED frame [deg deg m] (default: "
+        + " ".join(f"{v:g}" for v in DEFAULT_ORIGIN)
+        + ")",
     )
-    parser.set_defaults(func=_run, defaults=_defaults(parser))
+    parser.set_defaults(func=_run)
 
 
-def add_rerun_argument(parser, default_name: str) -> None:
-    parser.add_argument(
-        "--rerun",
-        nargs="+",
-        default=None,
-        metavar="save [PATH.rrd]",
-        help=f"also write a rerun recording of the run (default OUT/{default_name}.rrd)",
-    )
-
-
-def rerun_path(args, default_name: str) -> Path | None:
-    """The ``--rerun save [PATH]`` target, checked; None without the option."""
-    if args.rerun is None:
-        return None
-    if args.rerun[0] != "save" or len(args.rerun) > 2:
-        raise ConfigError(f"--rerun {' '.join(args.rerun)}: expected 'save [PATH.rrd]'")
-    return Path(args.rerun[1]) if len(args.rerun) == 2 else args.out / f"{default_name}.rrd"
-
-
-def write_rerun(record, path: Path | None, vehicle, name: str) -> None:
-    """Write the recording of a finished run (in columns, after the run)."""
-    if path is None:
-        return
-    from auvsim.experiments.steering import write_recording
-
-    write_recording(record, path, vehicle, name)
-    print(f"  rerun recording      {path}")
-
-
-def add_scenario_argument(parser, example: str) -> None:
-    parser.add_argument(
-        "--scenario",
-        default=None,
-        metavar="NAME_OR_TOML",
-        help=f"HIL scenario file (shipped: {example}); flags given here win over its keys",
+def _flags(args) -> BridgedScenario:
+    """The settings given on the command line (None where a flag is absent)."""
+    return BridgedScenario(
+        "hil",
+        "px4",
+        AutopilotSettings(
+            url=None if args.autopilot is None else str(args.autopilot),
+            duration_s=args.duration,
+            speed_factor=args.speed_factor,
+            timeout_s=args.timeout,
+            rate_hz=args.rate,
+        ),
+        start_flags(args),
+        sensor_flags(args),
+        ChannelSettings(
+            outputs=None if args.channels is None else tuple(args.channels),
+            signs=None if args.signs is None else tuple(args.signs),
+        ),
+        GpsSettings(mode=args.gps, rate_hz=args.gps_rate),
     )
 
 
-def _defaults(parser) -> dict:
-    return {a.dest: a.default for a in parser._actions if a.dest != "help"}
-
-
-def scenario_from_args(args, command: str) -> str | None:
-    """Apply ``--scenario`` to ``args``; returns its name (for the record)."""
-    if args.scenario is None:
-        return None
-    scenario = load_bridged_scenario(args.scenario)
-    apply_scenario(args, scenario, args.defaults, command)
-    return scenario.name
-
-
-def add_start_arguments(parser, depth_m: float = 0.0) -> None:
-    """``--speed``, ``--depth``, ``--yaw``, ``--at-rest`` (a :class:`VehicleStart`)."""
-    parser.add_argument("--speed", type=float, default=2.0, help="initial surge speed [m/s]")
-    parser.add_argument(
-        "--depth", type=float, default=depth_m, help=f"initial depth [m] (default {depth_m:g})"
-    )
-    parser.add_argument("--yaw", type=float, default=0.0, help="initial heading [deg]")
-    parser.add_argument(
-        "--at-rest", action="store_true", help="start still with zero thrust (ignores --speed)"
-    )
-
-
-def start_from_args(args) -> VehicleStart:
-    return VehicleStart(
-        position_ned_m=(0.0, 0.0, args.depth),
-        yaw_rad=math.radians(args.yaw),
-        speed_m_s=args.speed,
-        at_rest=args.at_rest,
-    )
-
-
-def add_sensor_arguments(parser, default: str) -> None:
-    parser.add_argument(
-        "--sensor-noise",
-        choices=sorted(sensors.PRESETS),
-        default=default,
-        help=f"sensor noise preset (default {default}; PX4 rejects noise-free baro and mag)",
-    )
-    parser.add_argument(
-        "--noise",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override one telemetry.sensors.SensorNoise field of the preset (repeatable), "
-        "e.g. --noise gyro_bias_sigma=0",
-    )
-    parser.add_argument("--seed", type=int, default=0, help="sensor noise seed")
-
-
-def noise_from_args(args) -> sensors.SensorNoise:
-    values = {"preset": args.sensor_noise}
-    for item in args.noise:
-        key, sep, value = item.partition("=")
-        if not sep:
-            raise ConfigError(f"--noise {item!r}: expected KEY=VALUE")
-        try:
-            values[key.strip()] = float(value)
-        except ValueError:
-            raise ConfigError(f"--noise {item!r}: {value!r} is not a number") from None
-    try:
-        return sensors.SensorNoise.from_mapping(values, "--noise")
-    except ValueError as exc:
-        raise ConfigError(str(exc)) from None
+def _check_origin(origin) -> tuple[float, float, float]:
+    lat, lon, alt = origin
+    if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+        raise ConfigError(
+            f"--origin {lat:g} {lon:g} {alt:g}: expected latitude -90..90 and longitude "
+            "-180..180 [deg]"
+        )
+    return (lat, lon, alt)
 
 
 def _run(args) -> int:
-    scenario = scenario_from_args(args, "hil")
-    if not (math.isfinite(args.rate) and args.rate > 0):
-        raise ConfigError(f"--rate = {args.rate!r}: expected a finite value > 0 Hz")
-    vehicle = load_vehicle(args.model)
-    period_s = 1.0 / args.rate
+    from auvsim.physics.simulator import Simulator
+    from auvsim.physics.vehicle import load_vehicle
+    from auvsim.runs.hil import run_hil
+    from telemetry.hil import (
+        AutopilotNotHeardError,
+        AutopilotSilentError,
+        HilBridge,
+        HilChannelMap,
+    )
+    from telemetry.mavlink_link import MavlinkBindError
+
+    settings = bridged_settings(args, DEFAULTS, _flags(args), "hil")
+    a, c = settings.autopilot, settings.channels
+    speed = a.speed_factor
+    if args.hitl:
+        if args.speed_factor not in (None, 1.0):
+            raise ConfigError(
+                f"--speed-factor {args.speed_factor:g} with --hitl: a board runs in real time"
+            )
+        speed = 1.0
+    origin = _check_origin(args.origin)
+    vehicle = load_vehicle(model_path(args))
+    period_s = 1.0 / a.rate_hz
     timestep_s = period_s if period_s < vehicle.model.opt.timestep else None
     try:
         sim = Simulator(vehicle, control_period_s=period_s, timestep_s=timestep_s)
     except ConfigError as exc:
-        raise ConfigError(f"--rate = {args.rate:g} Hz: {exc}") from None
+        raise ConfigError(f"--rate {a.rate_hz:g} Hz: {exc}") from None
     try:
-        defaults = HilChannelMap()
-        indices = args.channels or (defaults.rudder, defaults.stern, defaults.thrust)
-        signs = args.signs or (defaults.rudder_sign, defaults.stern_sign, defaults.thrust_sign)
-        channel_map = HilChannelMap(*indices, *signs)
+        channel_map = HilChannelMap(*c.outputs, *c.signs)
     except ValueError as exc:
         raise ConfigError(f"--channels/--signs: {exc}") from None
     path = args.out / "hil.npz"
-    rrd = rerun_path(args, "hil")
-    timeout_s = args.timeout
+    rrd = rerun_save_path(args, "hil")
+    timeout_s = a.timeout_s
     if timeout_s is None:
-        timeout_s = 1.0 if args.realtime else 10.0
+        timeout_s = TIMEOUT_HITL_S if args.hitl else TIMEOUT_LOCKSTEP_S
+    noise = settings.sensors.noise("--noise")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
             bridge = HilBridge(
-                args.autopilot,
+                a.url,
                 timeout_s=timeout_s,
-                lockstep=not args.realtime,
+                lockstep=not args.hitl,
                 connect_timeout_s=args.connect_timeout,
                 startup_timeout_s=args.startup_timeout,
                 failsafe=args.failsafe,
                 channel_map=channel_map,
-                origin=tuple(args.origin),
-                sensor_noise=noise_from_args(args),
-                seed=args.seed,
-                gps=args.gps,
-                gps_rate_hz=args.gps_rate,
+                origin=origin,
+                sensor_noise=noise,
+                seed=settings.sensors.seed,
+                gps=settings.gps.mode,
+                gps_rate_hz=settings.gps.rate_hz,
                 send_ground_truth=args.ground_truth,
             )
-        except (MavlinkUrlError, MavlinkBindError, ValueError) as exc:
-            raise ConfigError(f"--autopilot/--timeout/--origin/--gps-rate: {exc}") from None
-        print(f"hil: waiting for the autopilot on {bridge.url}", flush=True)
-        speed = 1.0 if args.realtime else args.max_speed_factor
+        except (MavlinkBindError, ValueError) as exc:
+            raise ConfigError(f"--autopilot {a.url}: {exc}") from None
+        print(
+            f"hil: waiting for the autopilot on {bridge.url} ({describe_speed(speed)})", flush=True
+        )
         try:
             record = run_hil(
                 bridge,
-                args.duration,
+                a.duration_s,
                 sim=sim,
-                start=start_from_args(args),
-                max_speed_factor=speed,
+                start=vehicle_start(settings.start),
+                max_speed_factor=pacing(speed),
                 record_path=path,
                 metadata={
                     "command": "hil",
-                    "scenario": scenario,
-                    "sensor_noise": args.sensor_noise,
-                    "sensor_noise_overrides": list(args.noise),
+                    "scenario": args.scenario and settings.name,
+                    "sensor_noise": settings.sensors.preset,
+                    "sensor_noise_overrides": dict(settings.sensors.overrides),
                 },
             )
         except (AutopilotNotHeardError, AutopilotSilentError) as exc:
             print(f"hil: error: {exc}; record saved to {path}")
-            return 1
+            return EXIT_AUTOPILOT_ABSENT
         except KeyboardInterrupt:
             print(f"hil: interrupted; record saved to {path}")
-            return 130
+            return EXIT_INTERRUPTED
     for warning in caught:
         print(f"hil: warning: {warning.message}")
     meta = record.metadata
@@ -297,10 +289,12 @@ def _run(args) -> int:
     )
     print(f"  fail-safe steps      {meta['silent_steps']} of {meta['steps']}")
     if meta.get("lockstep_wall_s"):
-        speed = meta["lockstep_sim_s"] / meta["lockstep_wall_s"]
-        print(f"  lockstep speed       {speed:.2f} x real time")
+        ratio = meta["lockstep_sim_s"] / meta["lockstep_wall_s"]
+        print(f"  lockstep speed       {ratio:.2f} x real time")
     print(f"  HIL_GPS messages     {meta['gps_messages']}")
     print(f"  max |rudder|         {math.degrees(abs(record['rudder_rad']).max()):.2f} deg")
     print(f"  record               {path}")
-    write_rerun(record, rrd, vehicle, scenario or "hil")
+    if rrd is not None:
+        write_rerun_recording(record, rrd, vehicle, settings.name, path)
+        print(f"  rerun recording      {rrd}")
     return 0

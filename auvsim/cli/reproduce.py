@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from auvsim.physics.vehicle import DEFAULT_MODEL
+from auvsim.cli.arguments import add_model_argument, model_path
 
 #: Names of auvsim.experiments.reproduce.EXPERIMENTS, kept here so that --help needs no heavy
 #: import (tests/test_reproduce.py checks that they agree).
@@ -23,7 +23,7 @@ def register(subparsers) -> None:
         "--only", nargs="+", choices=EXPERIMENT_NAMES, help="run only these experiments"
     )
     parser.add_argument("--no-rerun", action="store_true", help="skip the .rrd recordings")
-    parser.add_argument("--model", type=Path, default=DEFAULT_MODEL, help="MJCF model file")
+    add_model_argument(parser)
     parser.set_defaults(func=_run)
 
 
@@ -34,7 +34,7 @@ def _run(args) -> int:
     report = reproduce(
         args.out,
         only=tuple(args.only) if args.only else None,
-        vehicle=load_vehicle(args.model),
+        vehicle=load_vehicle(model_path(args)),
         rerun=not args.no_rerun,
     )
     print(f"report: {report}")

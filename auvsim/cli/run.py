@@ -2,13 +2,24 @@
 
 from __future__ import annotations
 
+import math
+import sys
 import time
 from contextlib import ExitStack
 from pathlib import Path
 
-from auvsim.cli.arguments import positive_float
+from auvsim.cli.arguments import (
+    EXIT_INTERRUPTED,
+    add_model_argument,
+    add_out_argument,
+    add_speed_factor_argument,
+    check_writable_file,
+    endpoint_type,
+    model_path,
+    positive_float,
+    write_rerun_recording,
+)
 from auvsim.errors import AuvsimError, ConfigError
-from auvsim.physics.vehicle import DEFAULT_MODEL
 
 # The experiment machinery (sympy, scipy, matplotlib) is imported when the command runs, so
 # that `auvsim --help` and the other commands start fast.
@@ -16,26 +27,44 @@ from auvsim.physics.vehicle import DEFAULT_MODEL
 RERUN_MODES = ("save", "spawn", "serve", "connect")
 
 
+#: URL forms of ``--gcs`` (telemetry.mavlink_sink.MavlinkSink).
+GCS_FORMS = {
+    "udpout": "send to a ground station listening there",
+    "udpin": "listen for one",
+    "tcp": "connect to one",
+    "tcpin": "TCP server",
+}
+
+
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "run",
         help="run one scenario headless and record it",
         description="Run a shipped scenario (see --list) or a TOML file; the record (NPZ) is "
-        "written to --out even if the run diverges or is interrupted.",
+        "written to --out even if the run diverges or is interrupted (Ctrl-C: exit 130).",
     )
-    parser.add_argument("scenario", nargs="?", help="scenario name or path to a TOML file")
-    parser.add_argument("--list", action="store_true", help="list the shipped scenarios")
-    parser.add_argument("--seed", type=int, help="noise seed (overrides [run] seed)")
     parser.add_argument(
-        "--duration", type=positive_float, help="simulated time [s] (overrides [run])"
+        "scenario", nargs="?", metavar="SCENARIO", help="scenario name or path to a TOML file"
     )
-    parser.add_argument("--out", type=Path, default=Path("runs"), help="output directory")
-    parser.add_argument("--model", type=Path, default=DEFAULT_MODEL, help="MJCF model file")
+    parser.add_argument("--list", action="store_true", help="list the shipped scenarios")
+    parser.add_argument(
+        "--seed",
+        type=int,
+        help="seed of the scenario's noise: process disturbance and yaw measurement noise "
+        "(default: the scenario's [run] seed)",
+    )
+    parser.add_argument(
+        "--duration",
+        type=positive_float,
+        help="simulated time [s] (default: the scenario's [run] duration_s)",
+    )
+    add_out_argument(parser)
+    add_model_argument(parser)
     parser.add_argument(
         "--rerun",
         nargs="+",
         metavar=("MODE", "TARGET"),
-        help="also send the run to rerun: 'save [PATH.rrd]' (default OUT/NAME.rrd), "
+        help="also send the run to rerun: 'save [PATH.rrd]' (PATH default: OUT/NAME.rrd), "
         "'spawn' (native viewer), 'serve' (web viewer on 127.0.0.1), 'connect URL'",
     )
     parser.add_argument(
@@ -47,19 +76,16 @@ def register(subparsers) -> None:
     parser.add_argument(
         "--rerun-bind",
         default="127.0.0.1",
-        help="address the spawned/served viewer listens on (default loopback only)",
+        help="address the spawned/served viewer listens on (127.0.0.1: this machine only)",
     )
     parser.add_argument(
-        "--mavlink",
+        "--gcs",
         metavar="URL",
-        help="stream telemetry over MAVLink for a ground station, e.g. udpout:127.0.0.1:14550; "
-        "paced in real time unless --no-pacing",
+        type=endpoint_type(GCS_FORMS),
+        help="stream telemetry over MAVLink to a ground station, e.g. udpout:127.0.0.1:14550 "
+        "(where QGroundControl listens)",
     )
-    parser.add_argument(
-        "--no-pacing",
-        action="store_true",
-        help="with --mavlink: run as fast as possible instead of in real time",
-    )
+    add_speed_factor_argument(parser, "max; 1 with --gcs, so that a ground station follows")
     parser.set_defaults(func=_run)
 
 
@@ -90,7 +116,6 @@ def _live_sink(args, mode: str, target, name: str, vehicle):
 
 
 def _run(args) -> int:
-    from auvsim.experiments import steering as experiments
     from auvsim.physics.vehicle import load_vehicle
     from auvsim.runs.scenario_run import run_scenario
     from auvsim.scenarios.scenario import list_scenarios, load_scenario, with_duration
@@ -103,34 +128,55 @@ def _run(args) -> int:
         raise ConfigError(f"run: expected a scenario name ({names}) or a TOML path")
     scenario = load_scenario(args.scenario)
     scenario = with_duration(scenario, args.duration)
-    vehicle = load_vehicle(args.model)
-    path = args.out / f"{scenario.name}.npz"
-    start = time.perf_counter()
     mode, target = _rerun_option(args)
-    rrd_path = Path(target or args.out / f"{scenario.name}.rrd") if mode == "save" else None
+    rrd_path = None
+    if mode == "save":
+        rrd_path = args.out / f"{scenario.name}.rrd"
+        if target is not None:
+            rrd_path = check_writable_file(Path(target), "--rerun save")
+    vehicle = load_vehicle(model_path(args))
+    path = args.out / f"{scenario.name}.npz"
+    factor = args.speed_factor
+    if factor is None:
+        factor = 1.0 if args.gcs else math.inf  # a ground station follows in real time
+    start = time.perf_counter()
     with ExitStack() as stack:
         sink = None
         if mode not in (None, "save"):
             sink = stack.enter_context(_live_sink(args, mode, target, scenario.name, vehicle))
         observers = [sink.log_row] if sink is not None else []
-        if args.mavlink:
-            observers.append(stack.enter_context(_mavlink_sink(args.mavlink)).log_row)
-            if not args.no_pacing:  # a ground station follows a run in real time
-                from auvsim.runs.pacing import Pacer
+        if args.gcs:
+            observers.append(stack.enter_context(_gcs_sink(str(args.gcs))).log_row)
+        if not math.isinf(factor):
+            from auvsim.runs import pacing
 
-                observers.append(Pacer(1.0))
+            observers.append(pacing.Pacer(factor))
         record = None
         try:
             record = run_scenario(
                 scenario, seed=args.seed, vehicle=vehicle, record_path=path, observers=observers
             )
-        except (AuvsimError, KeyboardInterrupt) as exc:
+        except KeyboardInterrupt as exc:
             record = getattr(exc, "record", None)
+            if record is None:
+                print(
+                    "auvsim run: interrupted before the run started; nothing saved", file=sys.stderr
+                )
+            else:
+                t_s = record["t_s"][-1] if len(record) else 0.0
+                print(
+                    f"auvsim run: interrupted at t = {t_s:.1f} s of {scenario.run.duration_s:g} "
+                    f"s; the partial record is saved at {path}",
+                    file=sys.stderr,
+                )
+                _write_recording(record, rrd_path, vehicle, scenario.name, path)
+            return EXIT_INTERRUPTED
+        except AuvsimError as exc:
+            record = getattr(exc, "record", None)
+            if record is not None:  # a diverged run still leaves its recording
+                _write_recording(record, rrd_path, vehicle, scenario.name, path)
             raise
-        finally:
-            if rrd_path is not None and record is not None:
-                # a diverged run still leaves its recording
-                experiments.write_recording(record, rrd_path, vehicle, scenario.name)
+        _write_recording(record, rrd_path, vehicle, scenario.name, path)
         wall_s = time.perf_counter() - start
         _summary(scenario.name, record, path, wall_s)
         if rrd_path is not None:
@@ -144,13 +190,18 @@ def _run(args) -> int:
     return 0
 
 
-def _mavlink_sink(url: str):
+def _write_recording(record, rrd_path, vehicle, name, record_path) -> None:
+    if rrd_path is not None:
+        write_rerun_recording(record, rrd_path, vehicle, name, record_path)
+
+
+def _gcs_sink(url: str):
     from telemetry.mavlink_sink import MavlinkSink
 
     try:
         return MavlinkSink(url)
     except ValueError as exc:
-        raise ConfigError(f"--mavlink: {exc}") from exc
+        raise ConfigError(f"--gcs: {exc}") from exc
 
 
 def _summary(name: str, record, path: Path, wall_s: float) -> None:

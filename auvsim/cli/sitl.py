@@ -1,117 +1,168 @@
-"""``auvsim sitl``: auvsim as the physics backend of ArduPilot SITL (JSON interface).
+"""``auvsim sitl [SCENARIO]``: auvsim as the physics backend of ArduPilot SITL (JSON
+interface).
 
 Start ``auvsim sitl``, then ArduSub SITL with ``--model JSON:127.0.0.1`` and the shipped
 parameters (``telemetry/autopilots/ardusub/infante.parm``: SimpleROV-3 frame, demixed by
 :class:`telemetry.ardupilot_json.SubMixer`); ``--frame direct`` for Rover / Plane (SERVO1
-rudder, SERVO2 stern plane, SERVO3 thrust). The loop is :mod:`auvsim.runs.sitl`.
+rudder, SERVO2 stern plane, SERVO3 thrust). The loop is :mod:`auvsim.runs.sitl`. Exit
+status 0 when SITL was served, 1 when it never sent a packet (the record is saved either
+way), 130 on Ctrl-C.
 """
 
 from __future__ import annotations
 
 import math
 import warnings
-from pathlib import Path
 
-from auvsim.cli.hil import (
-    _defaults,
-    add_rerun_argument,
-    add_scenario_argument,
+from auvsim.cli.arguments import (
+    EXIT_AUTOPILOT_ABSENT,
+    EXIT_INTERRUPTED,
+    add_bridged_scenario_argument,
+    add_model_argument,
+    add_out_argument,
+    add_rerun_save_argument,
     add_sensor_arguments,
+    add_speed_factor_argument,
     add_start_arguments,
-    noise_from_args,
-    rerun_path,
-    scenario_from_args,
-    start_from_args,
-    write_rerun,
+    bridged_settings,
+    describe_speed,
+    endpoint_type,
+    finite_float,
+    model_path,
+    pacing,
+    parse_endpoint,
+    positive_float,
+    rerun_save_path,
+    sensor_flags,
+    start_flags,
+    vehicle_start,
+    write_rerun_recording,
 )
 from auvsim.errors import ConfigError
-from auvsim.physics.simulator import Simulator
-from auvsim.physics.vehicle import DEFAULT_MODEL, load_vehicle
-from auvsim.runs.sitl import SITL_CHANNELS, SITL_RATE_HZ, run_sitl
-from telemetry.ardupilot_json import (
-    DEFAULT_BIND,
-    DEFAULT_PORT,
-    SITL_CHANNEL_MAP,
-    DirectMap,
-    JsonSitlEndpoint,
-    PwmRange,
-    SitlEndpointError,
-    SubMixer,
+from auvsim.scenarios.bridged import (
+    FRAMES,
+    AutopilotSettings,
+    BridgedScenario,
+    ChannelSettings,
+    SensorSettings,
+    StartSettings,
 )
 
-__all__ = ["SITL_CHANNELS", "register", "run_sitl"]
+#: ArduPilot SITL's JSON backend: one frame per physics step at this rate [Hz]
+#: (auvsim.runs.sitl.SITL_RATE_HZ, kept here so that --help needs no heavy import).
+SITL_RATE_HZ = 400
+#: What ``auvsim sitl`` uses where neither the scenario file nor a flag sets a value.
+DEFAULTS = BridgedScenario(
+    "sitl",
+    "ardusub",
+    AutopilotSettings(url="udpin:127.0.0.1:9002", speed_factor=math.inf, timeout_s=5.0),
+    StartSettings(depth_m=2.0, yaw_deg=0.0, speed_m_s=2.0, at_rest=False),
+    SensorSettings(preset="off", seed=0),
+    ChannelSettings(
+        signs=(-1.0, 1.0, 1.0),
+        scales=(1.0, 1.0, 1.0),
+        pwm_range_us=(1100.0, 1500.0, 1900.0),
+        frame="simplerov3",
+    ),
+)
+AUTOPILOT_FORMS = {"udpin": "listen there for SITL's servo packets"}
 
 
 def register(subparsers) -> None:
+    d = DEFAULTS
     parser = subparsers.add_parser(
         "sitl", help="physics backend of ArduPilot SITL (ArduSub --model JSON)"
     )
-    add_scenario_argument(parser, "ardusub_infante")
-    add_rerun_argument(parser, "sitl")
+    add_bridged_scenario_argument(parser, "ardusub_infante")
     parser.add_argument(
-        "--bind", default=DEFAULT_BIND, help="local address to listen on (0.0.0.0: all)"
+        "--autopilot",
+        type=endpoint_type(AUTOPILOT_FORMS),
+        metavar="URL",
+        help="where SITL sends to: udpin:HOST:PORT, 0.0.0.0 for every interface, port 0 for "
+        f"any free port (default: {d.autopilot.url}, ArduSub's --sim-port-out)",
     )
-    parser.add_argument("--port", type=int, default=DEFAULT_PORT, help="UDP port SITL sends to")
     parser.add_argument(
         "--duration",
-        type=float,
-        default=None,
-        help="simulated time [s] (default: until SITL stops)",
+        type=positive_float,
+        help="simulated time [s] of an episode (default: until SITL stops)",
+    )
+    add_speed_factor_argument(parser, "max: as fast as SITL asks")
+    parser.add_argument(
+        "--timeout",
+        type=positive_float,
+        help=f"SITL silence that ends the run [s] (default: {d.autopilot.timeout_s:g})",
     )
     parser.add_argument(
-        "--timeout", type=float, default=5.0, help="SITL silence that ends the run [s]"
+        "--startup-timeout",
+        type=positive_float,
+        default=120.0,
+        help="wait for SITL's first packet [s]",
     )
-    parser.add_argument(
-        "--startup-timeout", type=float, default=120.0, help="wait for SITL's first packet [s]"
-    )
-    parser.add_argument("--out", type=Path, default=Path("runs"), help="output directory")
-    parser.add_argument("--model", type=Path, default=DEFAULT_MODEL, help="MJCF model file")
-    add_start_arguments(parser, depth_m=2.0)
+    add_out_argument(parser)
+    add_model_argument(parser)
+    add_rerun_save_argument(parser, "sitl")
+    add_start_arguments(parser, d.start)
     parser.add_argument(
         "--timestep",
-        type=float,
-        default=None,
-        help=f"physics step [s] (default 1/{SITL_RATE_HZ}: one step per SITL frame)",
+        type=positive_float,
+        help=f"physics step [s] (default: 1/{SITL_RATE_HZ}, one step per SITL frame)",
     )
     parser.add_argument(
         "--frame",
-        choices=("simplerov3", "direct"),
-        default="simplerov3",
-        help="ArduSub SimpleROV-3 demixer (default) or one servo per actuator (Rover/Plane)",
+        choices=FRAMES,
+        help="ArduSub's SimpleROV-3 demixer, or one servo per actuator for Rover/Plane "
+        f"(default: {d.channels.frame})",
     )
     parser.add_argument(
         "--signs",
-        type=float,
+        type=finite_float,
         nargs=3,
-        default=(-1.0, 1.0, 1.0),
         metavar=("RUDDER", "STERN", "THRUST"),
-        help="simplerov3: signs of the demixed yaw, climb, forward (default -1 1 1)",
+        help="simplerov3: signs of the demixed yaw, climb, forward (default: -1 1 1)",
     )
     parser.add_argument(
         "--scales",
-        type=float,
+        type=positive_float,
         nargs=3,
-        default=(1.0, 1.0, 1.0),
         metavar=("RUDDER", "STERN", "THRUST"),
-        help="simplerov3: scales of the demixed yaw, climb, forward (default 1 1 1)",
+        help="simplerov3: scales of the demixed yaw, climb, forward (default: 1 1 1)",
     )
     parser.add_argument(
         "--pwm-range",
-        type=float,
+        type=positive_float,
         nargs=3,
-        default=(1100.0, 1500.0, 1900.0),
         metavar=("MIN", "TRIM", "MAX"),
-        help="simplerov3: motor PWM range [us] (ArduSub MOT_PWM_MIN/MAX, default 1100 1500 1900)",
+        help="simplerov3: motor PWM range [us], ArduSub's MOT_PWM_MIN/MAX (default: "
+        "1100 1500 1900)",
     )
-    parser.add_argument(
-        "--max-speed-factor",
-        type=float,
-        default=None,
-        metavar="K",
-        help="at most K times real time (default: as fast as SITL asks)",
+    add_sensor_arguments(parser, d.sensors, "SITL adds its own noise")
+    parser.set_defaults(func=_run)
+
+
+def _flags(args) -> BridgedScenario:
+    """The settings given on the command line (None where a flag is absent)."""
+
+    def triple(values):
+        return None if values is None else tuple(values)
+
+    return BridgedScenario(
+        "sitl",
+        "ardusub",
+        AutopilotSettings(
+            url=None if args.autopilot is None else str(args.autopilot),
+            duration_s=args.duration,
+            speed_factor=args.speed_factor,
+            timeout_s=args.timeout,
+        ),
+        start_flags(args),
+        sensor_flags(args),
+        ChannelSettings(
+            signs=triple(args.signs),
+            scales=triple(args.scales),
+            pwm_range_us=triple(args.pwm_range),
+            frame=args.frame,
+        ),
     )
-    add_sensor_arguments(parser, default="off")
-    parser.set_defaults(func=_run, defaults=_defaults(parser))
 
 
 def last_episode(record):
@@ -125,43 +176,52 @@ def last_episode(record):
     return type(record)(channels, {**record.metadata, "episode_recorded": float(episode[-1])})
 
 
-def _positive(name: str, value: float | None) -> None:
-    if value is not None and not (math.isfinite(value) and value > 0):
-        raise ConfigError(f"{name} = {value!r}: expected a finite value > 0 s")
+def _mixer(channels: ChannelSettings):
+    from telemetry.ardupilot_json import SITL_CHANNEL_MAP, DirectMap, PwmRange, SubMixer
+
+    if channels.frame == "direct":
+        return DirectMap(SITL_CHANNEL_MAP)
+    (rs, ss, ts), (rk, sk, tk) = channels.signs, channels.scales
+    try:
+        return SubMixer(
+            pwm=PwmRange(*channels.pwm_range_us),
+            rudder_sign=rs,
+            stern_sign=ss,
+            thrust_sign=ts,
+            rudder_scale=rk,
+            stern_scale=sk,
+            thrust_scale=tk,
+        )
+    except ValueError as exc:
+        raise ConfigError(f"--signs/--scales/--pwm-range: {exc}") from None
 
 
 def _run(args) -> int:
-    scenario = scenario_from_args(args, "sitl")
-    for name in ("duration", "timeout", "startup_timeout", "timestep"):
-        _positive(f"--{name.replace('_', '-')}", getattr(args, name))
-    vehicle = load_vehicle(args.model)
+    from auvsim.physics.simulator import Simulator
+    from auvsim.physics.vehicle import load_vehicle
+    from auvsim.runs.sitl import run_sitl
+    from telemetry.ardupilot_json import JsonSitlEndpoint, SitlEndpointError
+
+    settings = bridged_settings(args, DEFAULTS, _flags(args), "sitl")
+    a = settings.autopilot
+    try:  # a scenario's url is checked here, a flag's by argparse
+        autopilot = parse_endpoint(a.url, AUTOPILOT_FORMS)
+    except ValueError as exc:
+        raise ConfigError(f"autopilot url {exc}") from None
+    vehicle = load_vehicle(model_path(args))
     timestep_s = args.timestep or 1.0 / SITL_RATE_HZ
     sim = Simulator(vehicle, timestep_s=timestep_s, control_period_s=timestep_s)
+    mixer = _mixer(settings.channels)
+    rrd = rerun_save_path(args, "sitl")
     try:
-        if args.frame == "direct":
-            mixer = DirectMap(SITL_CHANNEL_MAP)
-        else:
-            (rs, ss, ts), (rk, sk, tk) = args.signs, args.scales
-            mixer = SubMixer(
-                pwm=PwmRange(*args.pwm_range),
-                rudder_sign=rs,
-                stern_sign=ss,
-                thrust_sign=ts,
-                rudder_scale=rk,
-                stern_scale=sk,
-                thrust_scale=tk,
-            )
-    except ValueError as exc:
-        raise ConfigError(f"--signs/--scales/--pwm-range: {exc}") from None
-    try:
-        endpoint = JsonSitlEndpoint(args.bind, args.port, timeout_s=args.timeout)
+        endpoint = JsonSitlEndpoint(autopilot.host, autopilot.port, timeout_s=a.timeout_s)
     except SitlEndpointError as exc:
-        raise ConfigError(f"--bind/--port: {exc}") from None
+        raise ConfigError(f"--autopilot {autopilot}: {exc}") from None
     path = args.out / "sitl.npz"
-    rrd = rerun_path(args, "sitl")
-    host = args.bind if args.bind not in ("0.0.0.0", "") else "<this machine's IP>"
+    host = autopilot.host if autopilot.host not in ("0.0.0.0", "") else "<this machine's IP>"
     print(
-        f"sitl: listening on udp:{endpoint.address[0]}:{endpoint.port}; start e.g. "
+        f"sitl: listening on udp:{endpoint.address[0]}:{endpoint.port} "
+        f"({describe_speed(a.speed_factor)}); start e.g. "
         f"`ardusub --model JSON:{host} --defaults infante.parm` (see the README)",
         flush=True,
     )
@@ -170,32 +230,43 @@ def _run(args) -> int:
         try:
             record = run_sitl(
                 endpoint,
-                args.duration,
+                a.duration_s,
                 sim=sim,
-                start=start_from_args(args),
+                start=vehicle_start(settings.start),
                 mixer=mixer,
-                sensor_noise=noise_from_args(args),
-                seed=args.seed,
+                sensor_noise=settings.sensors.noise("--noise"),
+                seed=settings.sensors.seed,
                 startup_timeout_s=args.startup_timeout,
-                max_speed_factor=args.max_speed_factor,
+                max_speed_factor=pacing(a.speed_factor),
                 record_path=path,
-                metadata={"command": "sitl", "frame": args.frame, "scenario": scenario},
+                metadata={
+                    "command": "sitl",
+                    "frame": settings.channels.frame,
+                    "scenario": args.scenario and settings.name,
+                },
             )
         except KeyboardInterrupt:
             print(f"sitl: interrupted; record saved to {path}")
-            return 130
+            return EXIT_INTERRUPTED
     for warning in caught:
         print(f"sitl: warning: {warning.message}")
     meta = record.metadata
-    print(f"sitl: {meta['frames']} frames, {len(record)} samples, ended by {meta['end']}")
     if meta["sitl_address"] is None:
-        print("  SITL                 never heard")
-    else:
-        print(f"  SITL                 {meta['sitl_address']} at {meta['frame_rate_hz']} Hz")
+        print(
+            f"sitl: error: no SITL packet on udp:{endpoint.address[0]}:{endpoint.port} within "
+            f"--startup-timeout {args.startup_timeout:g} s (start ArduPilot SITL with "
+            f"--model JSON:{host}: see the README's 'ArduSub SITL' section); record saved to "
+            f"{path}"
+        )
+        return EXIT_AUTOPILOT_ABSENT
+    print(f"sitl: {meta['frames']} frames, {len(record)} samples, ended by {meta['end']}")
+    print(f"  SITL                 {meta['sitl_address']} at {meta['frame_rate_hz']} Hz")
     print(f"  physics per frame    {meta['steps_per_frame']} x {sim.timestep_s * 1000:g} ms")
     print(f"  duplicates / resets  {meta['duplicates']} / {meta['resets']}")
     print(f"  drained / lost       {meta['drained']} / {meta['lost_frames']}")
     print(f"  surface clamps       {meta['surface_clamps']}")
     print(f"  record               {path}")
-    write_rerun(last_episode(record), rrd, vehicle, scenario or "sitl")
+    if rrd is not None:
+        write_rerun_recording(last_episode(record), rrd, vehicle, settings.name, path)
+        print(f"  rerun recording      {rrd}")
     return 0

@@ -12,25 +12,30 @@ plus ``plane``, ``speed_m_s``, ``wsu``, ``state`` (component names) and ``linear
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 
+from auvsim.cli.arguments import add_model_argument, model_path
 from auvsim.errors import ConfigError
-from auvsim.physics.vehicle import DEFAULT_MODEL, load_vehicle
+from auvsim.physics.vehicle import load_vehicle
 from controllers.hinf_synthesis import SynthesisError
 from controllers.nhsf import diving_controller, steering_controller
 
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser("synth", help="NHSF synthesis for the steering/diving plane")
-    parser.add_argument("--plane", choices=["steering", "diving"], default="steering")
+    parser.add_argument(
+        "--plane",
+        choices=["steering", "diving"],
+        default="steering",
+        help="steering (sway, yaw) or diving (heave, pitch) plane",
+    )
     parser.add_argument("--speed", type=float, default=2.0, help="surge speed u0 [m/s]")
     parser.add_argument("--order", type=int, default=2, help="Taylor order q >= 1")
     parser.add_argument("--wsu", type=float, default=1.0, help="control weight W_su > 0")
     parser.add_argument("--gamma", type=float, default=1.0, help="attenuation level gamma")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.add_argument("--model", type=Path, default=DEFAULT_MODEL, help="MJCF model file")
+    add_model_argument(parser)
     parser.add_argument("--no-cache", action="store_true", help="ignore the disk cache")
     parser.set_defaults(func=_synth)
 
@@ -56,7 +61,7 @@ def synth_json(controller, plane: str, speed_m_s: float, wsu: float) -> dict:
 
 
 def _synth(args) -> int:
-    params = load_vehicle(args.model).params
+    params = load_vehicle(model_path(args)).params
     factory = steering_controller if args.plane == "steering" else diving_controller
     try:
         controller = factory(

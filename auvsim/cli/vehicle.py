@@ -7,16 +7,30 @@ times faster when asked) until stopped with Ctrl-C or SIGTERM, answering ground 
 
 from __future__ import annotations
 
-import math
 import signal
 import time
 from pathlib import Path
 
-from auvsim.cli.arguments import positive_float
+from auvsim.cli.arguments import (
+    add_model_argument,
+    add_out_argument,
+    add_speed_factor_argument,
+    describe_speed,
+    endpoint_type,
+    finite_float,
+    model_path,
+    pacing,
+    positive_float,
+)
 from auvsim.errors import ConfigError
-from auvsim.physics.vehicle import DEFAULT_MODEL
 
-DEFAULT_URL = "udpout:127.0.0.1:14550"
+DEFAULT_GCS = "udpout:127.0.0.1:14550"
+#: URL forms of ``--gcs`` (telemetry.mavlink_vehicle.VehicleEndpoint).
+GCS_FORMS = {
+    "udpout": "send to a ground station listening there",
+    "udpin": "listen for any number of ground stations",
+    "tcpin": "TCP server",
+}
 
 
 def register(subparsers) -> None:
@@ -25,28 +39,39 @@ def register(subparsers) -> None:
         help="the simulated INFANTE as a MAVLink vehicle for ground stations (QGC, MAVProxy)",
         description="Fly the INFANTE with its NHSF autopilot in real time, commanded over "
         "MAVLink (heading, depth, speed, missions, parameters), until Ctrl-C / SIGTERM; the "
-        "record and a .tlog of the link are written to --out. The scenario (default "
-        "'steering') gives the speed, the NHSF design and the start position.",
+        "record and a .tlog of the link are written to --out. The scenario gives the speed, "
+        "the NHSF design and the start position.",
     )
-    parser.add_argument("scenario", nargs="?", default="steering", help="scenario name or TOML")
     parser.add_argument(
-        "--mavlink",
+        "scenario",
+        nargs="?",
+        default="steering",
+        metavar="SCENARIO",
+        help="scenario name or TOML path",
+    )
+    parser.add_argument(
+        "--gcs",
         metavar="URL",
-        default=DEFAULT_URL,
-        help=f"udpout:HOST:PORT (to a ground station; {DEFAULT_URL} is where QGroundControl "
-        "listens), udpin:HOST:PORT or tcpin:HOST:PORT (listen for any number of ground "
-        "stations)",
+        type=endpoint_type(GCS_FORMS),
+        default=endpoint_type(GCS_FORMS)(DEFAULT_GCS),
+        help="the ground station: "
+        + ", ".join(f"{s}:HOST:PORT ({m})" for s, m in GCS_FORMS.items())
+        + f" (default: {DEFAULT_GCS}, where QGroundControl listens)",
     )
-    parser.add_argument(
-        "--speed-factor", type=positive_float, default=1.0,
-        help="simulated seconds per wall second",
-    )  # fmt: skip
-    parser.add_argument("--out", type=Path, default=Path("runs"), help="output directory")
+    add_speed_factor_argument(parser, "1, real time")
+    add_out_argument(parser)
     parser.add_argument(
         "--duration", type=positive_float, help="stop after this simulated time [s]"
     )
-    parser.add_argument("--depth", type=float, help="start depth [m] (default: the scenario's)")
-    parser.add_argument("--mission", type=Path, help="fly this .plan / QGC WPL file at start")
+    parser.add_argument(
+        "--depth", type=finite_float, help="start depth [m] (default: the scenario's)"
+    )
+    parser.add_argument(
+        "--mission",
+        type=Path,
+        metavar="FILE",
+        help="fly this QGroundControl .plan or QGC WPL 110 file at start",
+    )
     parser.add_argument(
         "--task",
         action="store_true",
@@ -62,7 +87,7 @@ def register(subparsers) -> None:
         "--disarmed", action="store_true", help="start disarmed at rest (default: armed, cruising)"
     )
     parser.add_argument("--system-id", type=int, default=1, help="MAVLink system id (1..255)")
-    parser.add_argument("--model", type=Path, default=DEFAULT_MODEL, help="MJCF model file")
+    add_model_argument(parser)
     parser.set_defaults(func=_vehicle)
 
 
@@ -76,7 +101,7 @@ def _start(args):
     if yaw is None:
         yaw = float(sc.path.point(sc.s0).psi_r_rad) if sc.follows_path else 0.0
     if args.depth is not None:
-        if not (math.isfinite(args.depth) and args.depth >= 0):
+        if args.depth < 0:
             raise ConfigError(f"--depth {args.depth}: expected a depth >= 0 m")
         position[2] = float(args.depth)
     c = sc.controller
@@ -110,7 +135,9 @@ def _vehicle(args) -> int:
     scenario, design, position, yaw, meta = _start(args)
     run = scenario.run
     sim = Simulator(
-        load_vehicle(args.model), timestep_s=run.timestep_s, control_period_s=run.control_period_s
+        load_vehicle(model_path(args)),
+        timestep_s=run.timestep_s,
+        control_period_s=run.control_period_s,
     )
     vehicle = SimulatedVehicle(
         sim, speed_m_s=run.speed_m_s, start_position_ned_m=position, start_yaw_rad=yaw,
@@ -119,15 +146,14 @@ def _vehicle(args) -> int:
     if args.mission is not None and args.task:
         raise ConfigError("--mission and --task: give one, the vehicle flies one at a time")
     if args.mission is not None:
-        _preload(vehicle, mission_items_from_file(args.mission), args.mission)
+        _preload(vehicle, _mission_items(args.mission, mission_items_from_file), args.mission)
     if args.task:
         vehicle.fly_task(_task(scenario))
-    args.out.mkdir(parents=True, exist_ok=True)
     key = None
     if args.signing_passphrase is not None:
         key = signing_key_from_passphrase(args.signing_passphrase)
     endpoint = vehicle_endpoint(
-        vehicle, args.mavlink, signing_key=key, tlog_path=args.out / "vehicle.tlog"
+        vehicle, str(args.gcs), signing_key=key, tlog_path=args.out / "vehicle.tlog"
     )
     stop = {"signal": None}
 
@@ -136,17 +162,17 @@ def _vehicle(args) -> int:
 
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     record_path = args.out / "vehicle.npz"
+    factor = 1.0 if args.speed_factor is None else args.speed_factor
     print(
-        f"INFANTE on MAVLink {endpoint.url.scheme}:{endpoint.url.host}:{endpoint.port} "
-        f"(system {args.system_id}{', signed' if key else ''}); {args.speed_factor:g}x real "
-        "time; Ctrl-C to stop",
+        f"INFANTE on MAVLink {_where(args.gcs, endpoint.port)} (system {args.system_id}"
+        f"{', signed' if key else ''}); {describe_speed(factor)}; Ctrl-C to stop",
         flush=True,
     )
     start = time.perf_counter()
     try:
         with endpoint:
             record = run_vehicle(
-                vehicle, endpoint, speed_factor=args.speed_factor, duration_s=args.duration,
+                vehicle, endpoint, speed_factor=pacing(factor), duration_s=args.duration,
                 should_stop=lambda: stop["signal"] is not None, record_path=record_path,
                 metadata=meta,
             )  # fmt: skip
@@ -165,6 +191,28 @@ def _vehicle(args) -> int:
     )
     print(f"  record {record_path}\n  tlog   {args.out / 'vehicle.tlog'}", flush=True)
     return 0
+
+
+def _where(gcs, local_port: int) -> str:
+    """What the banner says: where the vehicle sends (udpout) or listens (the bound port,
+    which port 0 leaves to the system)."""
+    if gcs.scheme == "udpout":
+        return f"{gcs} (sending to the ground station there)"
+    return f"{gcs.scheme}:{gcs.host}:{local_port} (listening)"
+
+
+def _mission_items(path: Path, read):
+    """The items of the ``--mission`` file, or one ConfigError naming it."""
+    expected = "expected a QGroundControl .plan or a QGC WPL 110 file"
+    if not path.is_file():
+        what = "a directory" if path.is_dir() else "no such file"
+        raise ConfigError(f"--mission {path}: {what}; {expected}")
+    try:
+        return read(path)
+    except ValueError as exc:  # telemetry's MissionFileError names the file and the item
+        raise ConfigError(f"--mission: {exc}; {expected}") from None
+    except OSError as exc:
+        raise ConfigError(f"--mission {path}: cannot read it ({exc.strerror})") from None
 
 
 def _preload(vehicle, items, path) -> None:

@@ -1,24 +1,32 @@
-"""HIL / SITL scenario files: one TOML file for a run with a real autopilot in the loop.
+"""Bridged scenario files: one TOML file for a run with a real autopilot in the loop.
 
-Shipped: ``auvsim/scenarios/hil/px4_infante.toml`` (``auvsim hil --scenario px4_infante``)
-and ``hil/ardusub_infante.toml`` (``auvsim sitl --scenario ardusub_infante``). Every key is
-optional; a key the file sets replaces the command's default, and a flag given on the
+Shipped in ``auvsim/scenarios/autopilot/``: ``px4_infante.toml`` (``auvsim hil
+px4_infante``) and ``ardusub_infante.toml`` (``auvsim sitl ardusub_infante``). Every key is
+optional: a key the file sets replaces the command's default, and a flag given on the
 command line wins over the file. Tables and keys (units in the names):
 
-- ``[autopilot]`` ``kind`` ("px4" | "ardusub", must match the command), ``url`` (px4),
-  ``port`` (ardusub), ``duration_s``, ``max_speed_factor``, ``timeout_s``, ``rate_hz`` (px4).
+- ``[autopilot]`` ``kind`` ("px4" | "ardusub", must match the command), ``url`` (where the
+  autopilot is: px4 ``tcpin:``/``udpin:``/``tcp:``/``udpout:HOST:PORT``, ardusub
+  ``udpin:HOST:PORT``), ``duration_s``, ``speed_factor`` (at most this many times real
+  time, or ``"max"``: as fast as the autopilot answers), ``timeout_s``, ``rate_hz`` (px4).
 - ``[start]`` ``depth_m``, ``yaw_deg``, ``speed_m_s``, ``at_rest``.
-- ``[sensors]`` ``preset`` ("typical" | "off"), ``seed`` and any
+- ``[sensors]`` ``preset`` ("typical" | "off"), ``seed`` (of the sensor noise) and any
   :class:`telemetry.sensors.SensorNoise` field (e.g. ``gyro_bias_sigma``).
 - ``[channels]`` px4: ``rudder``, ``stern``, ``thrust`` (0-based output indices) and
   ``rudder_sign``, ``stern_sign``, ``thrust_sign``; ardusub: ``frame`` ("simplerov3" |
   "direct"), the three signs, ``rudder_scale``, ``stern_scale``, ``thrust_scale``,
   ``pwm_min_us``, ``pwm_trim_us``, ``pwm_max_us``.
 - ``[gps]`` (px4) ``mode`` ("surface" | "always" | "off"), ``rate_hz``.
+
+:func:`load_bridged_scenario` returns a :class:`BridgedScenario` of typed settings, each
+None where the file is silent; :func:`merged` lays one such set over another (the command
+line's over the file's over the command's defaults).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
@@ -29,15 +37,20 @@ from auvsim.scenarios.tomlconfig import (
     is_file_reference,
     nearest,
     parse_toml,
+    shipped_dir,
 )
 from telemetry.sensors import SensorNoise
 
 KINDS = ("px4", "ardusub")
-SHIPPED_DIR = Path(__file__).resolve().parent / "hil"
-_NOISE_KEYS = tuple(f.name for f in fields(SensorNoise))
+#: The command that flies each kind.
+COMMANDS = {"px4": "hil", "ardusub": "sitl"}
+FRAMES = ("simplerov3", "direct")
+GPS_MODES = ("surface", "always", "off")
+SENSOR_PRESETS = ("off", "typical")
+NOISE_KEYS = tuple(f.name for f in fields(SensorNoise))
 _AUTOPILOT = {
-    "px4": ("kind", "url", "duration_s", "max_speed_factor", "timeout_s", "rate_hz"),
-    "ardusub": ("kind", "port", "duration_s", "max_speed_factor", "timeout_s"),
+    "px4": ("kind", "url", "duration_s", "speed_factor", "timeout_s", "rate_hz"),
+    "ardusub": ("kind", "url", "duration_s", "speed_factor", "timeout_s"),
 }
 _CHANNELS = {
     "px4": ("rudder", "stern", "thrust", "rudder_sign", "stern_sign", "thrust_sign"),
@@ -46,20 +59,114 @@ _CHANNELS = {
         "thrust_scale", "pwm_min_us", "pwm_trim_us", "pwm_max_us",
     ),
 }  # fmt: skip
+_ACTUATORS = ("rudder", "stern", "thrust")
+
+
+@dataclass(frozen=True)
+class AutopilotSettings:
+    """``[autopilot]``: where the autopilot is and how long and fast the run goes.
+
+    ``speed_factor`` is at most that many times real time; ``math.inf`` is as fast as the
+    autopilot answers. ``timeout_s`` is the autopilot silence before the fail-safe [s],
+    ``rate_hz`` the sensor (= control) rate of a PX4 run.
+    """
+
+    url: str | None = None
+    duration_s: float | None = None
+    speed_factor: float | None = None
+    timeout_s: float | None = None
+    rate_hz: float | None = None
+
+
+@dataclass(frozen=True)
+class StartSettings:
+    """``[start]``: depth [m], heading [deg], surge speed [m/s], at rest (zero thrust)."""
+
+    depth_m: float | None = None
+    yaw_deg: float | None = None
+    speed_m_s: float | None = None
+    at_rest: bool | None = None
+
+
+@dataclass(frozen=True)
+class SensorSettings:
+    """``[sensors]``: noise preset, seed of the sensor noise and per-field overrides
+    (:class:`telemetry.sensors.SensorNoise` field name -> value, merged key by key)."""
+
+    preset: str | None = None
+    seed: int | None = None
+    overrides: dict[str, float] = field(default_factory=dict)
+
+    def noise(self, where: str = "[sensors]") -> SensorNoise:
+        """The :class:`SensorNoise` of the preset with the overrides applied."""
+        try:
+            return SensorNoise.from_mapping(
+                {"preset": self.preset or "off", **self.overrides}, where
+            )
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+
+
+@dataclass(frozen=True)
+class ChannelSettings:
+    """``[channels]``: the actuator map, each triple in (rudder, stern plane, thrust) order.
+
+    ``outputs`` are PX4's 0-based output indices, ``signs`` and ``scales`` multiply each
+    channel, ``pwm_range_us`` is ArduSub's motor (min, trim, max) [us], ``frame`` its mixer.
+    """
+
+    outputs: tuple[int, int, int] | None = None
+    signs: tuple[float, float, float] | None = None
+    scales: tuple[float, float, float] | None = None
+    pwm_range_us: tuple[float, float, float] | None = None
+    frame: str | None = None
+
+
+@dataclass(frozen=True)
+class GpsSettings:
+    """``[gps]``: when HIL_GPS is sent (``mode``) and how often [Hz]."""
+
+    mode: str | None = None
+    rate_hz: float | None = None
 
 
 @dataclass(frozen=True)
 class BridgedScenario:
-    """A parsed HIL/SITL scenario: its autopilot kind and the command arguments it sets
-    (``argparse`` destination names of ``auvsim hil`` / ``auvsim sitl``)."""
+    """A run with an autopilot in the loop; every setting None where it is not set."""
 
     name: str
     kind: str
-    arguments: dict = field(default_factory=dict)
+    autopilot: AutopilotSettings = AutopilotSettings()
+    start: StartSettings = StartSettings()
+    sensors: SensorSettings = SensorSettings()
+    channels: ChannelSettings = ChannelSettings()
+    gps: GpsSettings = GpsSettings()
+
+
+def merged(base, override):
+    """``base`` with every setting of ``override`` that is not None (recursively through
+    the tables; sensor overrides key by key). Used as ``merged(merged(defaults, file),
+    flags)``: flags win over the file, the file over the defaults."""
+    changes = {}
+    for f in fields(override):
+        if f.name in ("name", "kind"):
+            continue
+        value, old = getattr(override, f.name), getattr(base, f.name)
+        if dataclasses.is_dataclass(value):
+            changes[f.name] = merged(old, value)
+        elif isinstance(value, dict):
+            changes[f.name] = {**old, **value}
+        elif value is not None:
+            changes[f.name] = value
+    return dataclasses.replace(base, **changes)
 
 
 def shipped_names() -> list[str]:
-    return sorted(p.stem for p in SHIPPED_DIR.glob("*.toml"))
+    return sorted(p.name[: -len(".toml")] for p in _shipped().iterdir() if p.name.endswith(".toml"))
+
+
+def _shipped():
+    return shipped_dir() / "autopilot"
 
 
 def load_bridged_scenario(name_or_path: str | Path) -> BridgedScenario:
@@ -71,82 +178,96 @@ def load_bridged_scenario(name_or_path: str | Path) -> BridgedScenario:
         Unknown name, unreadable file, or a bad table/key/value (naming file, table, key).
     """
     if is_file_reference(name_or_path):
-        text_path = Path(name_or_path)
-    elif str(name_or_path) in shipped_names():
-        text_path = SHIPPED_DIR / f"{name_or_path}.toml"
-    else:
+        path = Path(name_or_path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            reason = exc.strerror if isinstance(exc, OSError) else exc
+            raise ConfigError(f"{path}: cannot read the scenario file ({reason})") from None
+        return parse_bridged_scenario(text, path.stem, str(path))
+    name = str(name_or_path)
+    if name not in shipped_names():
         raise ConfigError(
-            f"unknown HIL scenario {str(name_or_path)!r}; "
-            f"{nearest(str(name_or_path), shipped_names())} or a path to a .toml file"
+            f"unknown autopilot scenario {name!r}; {nearest(name, shipped_names())} "
+            "or a path to a .toml file"
         )
-    try:
-        text = text_path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{text_path}: cannot read HIL scenario: {exc}") from None
-    return parse_bridged_scenario(text, text_path.stem, str(text_path))
+    resource = _shipped() / f"{name}.toml"
+    return parse_bridged_scenario(resource.read_text(encoding="utf-8"), name, str(resource))
 
 
 def parse_bridged_scenario(text: str, name: str = "scenario", source: str = "<string>"):
+    """The :class:`BridgedScenario` of TOML ``text`` (``source`` names it in errors)."""
     data = parse_toml(text, source)
     check_keys(source, "the file", data, ("autopilot", "start", "sensors", "channels", "gps"))
-    autopilot = data.get("autopilot", {})
-    kind = autopilot.get("kind") if isinstance(autopilot, dict) else None
+    table = data.get("autopilot", {})
+    kind = table.get("kind") if isinstance(table, dict) else None
     if kind not in KINDS:
         raise ConfigError(f"{source}: [autopilot] kind = {kind!r}: expected one of {KINDS}")
-    args: dict = {}
-    a = Section(source, "autopilot", autopilot, _AUTOPILOT[kind])
-    if "url" in a.table:
-        args["autopilot"] = _string(a, "url")
-    if "port" in a.table:
-        args["port"] = int(a.number("port", 9002))
-    for key, dest in (("duration_s", "duration"), ("max_speed_factor", "max_speed_factor")):
-        if key in a.table:
-            args[dest] = a.positive(key, 1.0)
-    if "timeout_s" in a.table:
-        args["timeout"] = a.positive("timeout_s", 1.0)
-    if "rate_hz" in a.table:
-        args["rate"] = a.positive("rate_hz", 250.0)
+    a = Section(source, "autopilot", table, _AUTOPILOT[kind])
+    autopilot = AutopilotSettings(
+        url=_string(a, "url") if "url" in a.table else None,
+        duration_s=_positive(a, "duration_s"),
+        speed_factor=_speed_factor(a) if "speed_factor" in a.table else None,
+        timeout_s=_positive(a, "timeout_s"),
+        rate_hz=_positive(a, "rate_hz"),
+    )
     s = Section(
         source, "start", data.get("start", {}), ("depth_m", "yaw_deg", "speed_m_s", "at_rest")
     )
-    for key, dest in (("depth_m", "depth"), ("yaw_deg", "yaw"), ("speed_m_s", "speed")):
-        if key in s.table:
-            args[dest] = s.number(key, 0.0)
-    if "at_rest" in s.table:
-        args["at_rest"] = _bool(s, "at_rest")
-    n = Section(source, "sensors", data.get("sensors", {}), ("preset", "seed", *_NOISE_KEYS))
-    if "preset" in n.table:
-        args["sensor_noise"] = _choice(n, "preset", ("off", "typical"))
-    if "seed" in n.table:
-        args["seed"] = int(n.number("seed", 0))
-    noise = [f"{k}={n.number(k, 0.0)!r}" for k in _NOISE_KEYS if k in n.table]
-    if noise:
-        args["noise"] = noise
-    c = Section(source, "channels", data.get("channels", {}), _CHANNELS[kind])
-    _channels(c, kind, args)
+    start = StartSettings(
+        depth_m=_number(s, "depth_m"),
+        yaw_deg=_number(s, "yaw_deg"),
+        speed_m_s=_number(s, "speed_m_s"),
+        at_rest=s.boolean("at_rest", False) if "at_rest" in s.table else None,
+    )
+    n = Section(source, "sensors", data.get("sensors", {}), ("preset", "seed", *NOISE_KEYS))
+    sensors = SensorSettings(
+        preset=n.choice("preset", "off", SENSOR_PRESETS) if "preset" in n.table else None,
+        seed=n.integer("seed", 0, 0) if "seed" in n.table else None,
+        overrides={k: n.number(k, 0.0) for k in NOISE_KEYS if k in n.table},
+    )
+    channels = _channels(Section(source, "channels", data.get("channels", {}), _CHANNELS[kind]))
     g = Section(source, "gps", data.get("gps", {}), ("mode", "rate_hz") if kind == "px4" else ())
-    if "mode" in g.table:
-        args["gps"] = _choice(g, "mode", ("surface", "always", "off"))
-    if "rate_hz" in g.table:
-        args["gps_rate"] = g.positive("rate_hz", 10.0)
-    return BridgedScenario(name, kind, args)
+    gps = GpsSettings(
+        mode=g.choice("mode", "surface", GPS_MODES) if "mode" in g.table else None,
+        rate_hz=_positive(g, "rate_hz"),
+    )
+    return BridgedScenario(name, kind, autopilot, start, sensors, channels, gps)
 
 
-def _channels(c: Section, kind: str, args: dict) -> None:
-    names = ("rudder", "stern", "thrust")
-    if kind == "px4" and any(k in c.table for k in names):
-        defaults = (2, 1, 3)
-        args["channels"] = [int(c.number(k, d)) for k, d in zip(names, defaults)]
-    if any(f"{k}_sign" in c.table for k in names):
-        args["signs"] = [c.number(f"{k}_sign", -1.0 if k == "rudder" else 1.0) for k in names]
-    if kind == "ardusub":
-        if "frame" in c.table:
-            args["frame"] = _choice(c, "frame", ("simplerov3", "direct"))
-        if any(f"{k}_scale" in c.table for k in names):
-            args["scales"] = [c.positive(f"{k}_scale", 1.0) for k in names]
-        pwm = ("pwm_min_us", "pwm_trim_us", "pwm_max_us")
-        if any(k in c.table for k in pwm):
-            args["pwm_range"] = [c.positive(k, d) for k, d in zip(pwm, (1100, 1500, 1900))]
+def _channels(c: Section) -> ChannelSettings:
+    def triple(keys, defaults, read):
+        if not any(k in c.table for k in keys):
+            return None
+        return tuple(read(k, d) for k, d in zip(keys, defaults, strict=True))
+
+    outputs = triple(_ACTUATORS, (2, 1, 3), lambda k, d: c.integer(k, d, 0))
+    signs = triple([f"{k}_sign" for k in _ACTUATORS], (-1.0, 1.0, 1.0), c.number)
+    scales = triple([f"{k}_scale" for k in _ACTUATORS], (1.0, 1.0, 1.0), c.positive)
+    pwm = triple(("pwm_min_us", "pwm_trim_us", "pwm_max_us"), (1100, 1500, 1900), c.positive)
+    frame = c.choice("frame", "simplerov3", FRAMES) if "frame" in c.table else None
+    return ChannelSettings(outputs, signs, scales, pwm, frame)
+
+
+def _number(section: Section, key: str) -> float | None:
+    return section.number(key, 0.0) if key in section.table else None
+
+
+def _positive(section: Section, key: str) -> float | None:
+    return section.positive(key, 1.0) if key in section.table else None
+
+
+def _speed_factor(section: Section) -> float:
+    """A number > 0 or ``"max"`` (-> inf: as fast as the autopilot answers)."""
+    if section.table["speed_factor"] == "max":
+        return math.inf
+    try:
+        return section.positive("speed_factor", 1.0)
+    except ConfigError:
+        value = section.table["speed_factor"]
+        raise ConfigError(
+            f'{section.where("speed_factor")} = {value!r}: expected a number > 0 or "max"'
+        ) from None
 
 
 def _string(section: Section, key: str) -> str:
@@ -156,28 +277,10 @@ def _string(section: Section, key: str) -> str:
     return value
 
 
-def _bool(section: Section, key: str) -> bool:
-    value = section.table[key]
-    if not isinstance(value, bool):
-        raise ConfigError(f"{section.where(key)} = {value!r}: expected true or false")
-    return value
-
-
-def _choice(section: Section, key: str, valid) -> str:
-    value = section.table[key]
-    if value not in valid:
-        raise ConfigError(f"{section.where(key)} = {value!r}: expected one of {valid}")
-    return value
-
-
-def apply_scenario(args, scenario: BridgedScenario, defaults: dict, command: str) -> None:
-    """Set ``args`` from ``scenario`` where the command line left the default."""
-    expected = {"hil": "px4", "sitl": "ardusub"}[command]
-    if scenario.kind != expected:
+def check_kind(scenario: BridgedScenario, command: str) -> None:
+    """Refuse a scenario for another autopilot than ``command``'s."""
+    if COMMANDS[scenario.kind] != command:
         raise ConfigError(
-            f"HIL scenario {scenario.name!r} is for {scenario.kind}: run it with "
-            f"`auvsim {'hil' if scenario.kind == 'px4' else 'sitl'} --scenario ...`"
+            f"scenario {scenario.name!r} is for {scenario.kind}: run it with "
+            f"`auvsim {COMMANDS[scenario.kind]} {scenario.name}`"
         )
-    for dest, value in scenario.arguments.items():
-        if getattr(args, dest) == defaults.get(dest):
-            setattr(args, dest, value)
