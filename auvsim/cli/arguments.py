@@ -155,16 +155,13 @@ def parse_endpoint(text: str, forms: dict[str, str]) -> Endpoint:
     return Endpoint(scheme, host, port)
 
 
-def endpoint_type(forms: dict[str, str]):
-    """An argparse type for :func:`parse_endpoint`."""
-
-    def parse(text: str) -> Endpoint:
-        try:
-            return parse_endpoint(text, forms)
-        except ValueError as exc:
-            raise argparse.ArgumentTypeError(str(exc)) from None
-
-    return parse
+def endpoint_option(text: str, forms: dict[str, str], option: str) -> Endpoint:
+    """:func:`parse_endpoint` of an option's value (``--gcs``, ``--autopilot``), or a
+    :class:`ConfigError` naming ``option``."""
+    try:
+        return parse_endpoint(str(text), forms)
+    except ValueError as exc:
+        raise ConfigError(f"{option} {exc}") from None
 
 
 def add_model_argument(parser) -> None:
@@ -280,7 +277,7 @@ def add_bridged_scenario_argument(parser, example: str) -> None:
         default=None,
         metavar="SCENARIO",
         help=f"autopilot scenario: a shipped name ({example}) or a TOML path; flags given "
-        "here win over its keys (default: none, the defaults below)",
+        "here win over its keys (default: none; each option as below)",
     )
 
 
@@ -360,6 +357,13 @@ def start_flags(args) -> StartSettings:
     return StartSettings(
         depth_m=args.depth, yaw_deg=args.yaw, speed_m_s=args.speed, at_rest=args.at_rest
     )
+
+
+def autopilot_endpoint(args, settings: BridgedScenario, forms: dict[str, str]) -> Endpoint:
+    """The checked ``[autopilot] url`` of resolved settings; an error names where it came
+    from (the ``--autopilot`` flag, the scenario file, or the default)."""
+    where = "--autopilot" if args.autopilot is not None else f"{settings.name}: [autopilot] url"
+    return endpoint_option(settings.autopilot.url, forms, where)
 
 
 def bridged_settings(args, defaults: BridgedScenario, flags: BridgedScenario, command: str):

@@ -23,9 +23,9 @@ from auvsim.cli.arguments import (
     add_sensor_arguments,
     add_speed_factor_argument,
     add_start_arguments,
+    autopilot_endpoint,
     bridged_settings,
     describe_speed,
-    endpoint_type,
     finite_float,
     model_path,
     pacing,
@@ -77,7 +77,6 @@ def register(subparsers) -> None:
     add_bridged_scenario_argument(parser, "px4_infante")
     parser.add_argument(
         "--autopilot",
-        type=endpoint_type(AUTOPILOT_FORMS),
         metavar="URL",
         help="where PX4 is: "
         + ", ".join(f"{s}:HOST:PORT ({m})" for s, m in AUTOPILOT_FORMS.items())
@@ -210,6 +209,7 @@ def _run(args) -> int:
 
     settings = bridged_settings(args, DEFAULTS, _flags(args), "hil")
     a, c = settings.autopilot, settings.channels
+    autopilot = autopilot_endpoint(args, settings, AUTOPILOT_FORMS)
     speed = a.speed_factor
     if args.hitl:
         if args.speed_factor not in (None, 1.0):
@@ -239,7 +239,7 @@ def _run(args) -> int:
         warnings.simplefilter("always")
         try:
             bridge = HilBridge(
-                a.url,
+                str(autopilot),
                 timeout_s=timeout_s,
                 lockstep=not args.hitl,
                 connect_timeout_s=args.connect_timeout,
@@ -254,7 +254,7 @@ def _run(args) -> int:
                 send_ground_truth=args.ground_truth,
             )
         except (MavlinkBindError, ValueError) as exc:
-            raise ConfigError(f"--autopilot {a.url}: {exc}") from None
+            raise ConfigError(f"--autopilot {autopilot}: {exc}") from None
         print(
             f"hil: waiting for the autopilot on {bridge.url} ({describe_speed(speed)})", flush=True
         )

@@ -14,7 +14,8 @@ from auvsim.cli.arguments import (
     add_out_argument,
     add_speed_factor_argument,
     check_writable_file,
-    endpoint_type,
+    describe_speed,
+    endpoint_option,
     model_path,
     positive_float,
     write_rerun_recording,
@@ -81,7 +82,6 @@ def register(subparsers) -> None:
     parser.add_argument(
         "--gcs",
         metavar="URL",
-        type=endpoint_type(GCS_FORMS),
         help="stream telemetry over MAVLink to a ground station, e.g. udpout:127.0.0.1:14550 "
         "(where QGroundControl listens)",
     )
@@ -126,6 +126,7 @@ def _run(args) -> int:
     if not args.scenario:
         names = ", ".join(list_scenarios())
         raise ConfigError(f"run: expected a scenario name ({names}) or a TOML path")
+    gcs = None if args.gcs is None else endpoint_option(args.gcs, GCS_FORMS, "--gcs")
     scenario = load_scenario(args.scenario)
     scenario = with_duration(scenario, args.duration)
     mode, target = _rerun_option(args)
@@ -138,19 +139,24 @@ def _run(args) -> int:
     path = args.out / f"{scenario.name}.npz"
     factor = args.speed_factor
     if factor is None:
-        factor = 1.0 if args.gcs else math.inf  # a ground station follows in real time
+        factor = 1.0 if gcs else math.inf  # a ground station follows in real time
     start = time.perf_counter()
     with ExitStack() as stack:
         sink = None
         if mode not in (None, "save"):
             sink = stack.enter_context(_live_sink(args, mode, target, scenario.name, vehicle))
         observers = [sink.log_row] if sink is not None else []
-        if args.gcs:
-            observers.append(stack.enter_context(_gcs_sink(str(args.gcs))).log_row)
+        if gcs:
+            observers.append(stack.enter_context(_gcs_sink(str(gcs))).log_row)
         if not math.isinf(factor):
             from auvsim.runs import pacing
 
             observers.append(pacing.Pacer(factor))
+            banner = (
+                f"{scenario.name}: running {scenario.run.duration_s:g} s simulated at "
+                f"{describe_speed(factor)}; Ctrl-C stops it and keeps the record"
+            )
+            observers.insert(0, _OnFirstRow(lambda: print(banner, flush=True)))
         record = None
         try:
             record = run_scenario(
@@ -188,6 +194,19 @@ def _run(args) -> int:
             except KeyboardInterrupt:
                 pass  # the user is done viewing; the sink stops the server on exit
     return 0
+
+
+class _OnFirstRow:
+    """Run observer that calls ``action()`` once, at the first recorded row (the loop is
+    running: the controllers are built, the record is being kept)."""
+
+    def __init__(self, action):
+        self.action = action
+
+    def __call__(self, t_s: float, row) -> None:
+        if self.action is not None:
+            self.action()
+            self.action = None
 
 
 def _write_recording(record, rrd_path, vehicle, name, record_path) -> None:

@@ -24,13 +24,12 @@ from auvsim.cli.arguments import (
     add_sensor_arguments,
     add_speed_factor_argument,
     add_start_arguments,
+    autopilot_endpoint,
     bridged_settings,
     describe_speed,
-    endpoint_type,
     finite_float,
     model_path,
     pacing,
-    parse_endpoint,
     positive_float,
     rerun_save_path,
     sensor_flags,
@@ -76,7 +75,6 @@ def register(subparsers) -> None:
     add_bridged_scenario_argument(parser, "ardusub_infante")
     parser.add_argument(
         "--autopilot",
-        type=endpoint_type(AUTOPILOT_FORMS),
         metavar="URL",
         help="where SITL sends to: udpin:HOST:PORT, 0.0.0.0 for every interface, port 0 for "
         f"any free port (default: {d.autopilot.url}, ArduSub's --sim-port-out)",
@@ -204,10 +202,7 @@ def _run(args) -> int:
 
     settings = bridged_settings(args, DEFAULTS, _flags(args), "sitl")
     a = settings.autopilot
-    try:  # a scenario's url is checked here, a flag's by argparse
-        autopilot = parse_endpoint(a.url, AUTOPILOT_FORMS)
-    except ValueError as exc:
-        raise ConfigError(f"autopilot url {exc}") from None
+    autopilot = autopilot_endpoint(args, settings, AUTOPILOT_FORMS)
     vehicle = load_vehicle(model_path(args))
     timestep_s = args.timestep or 1.0 / SITL_RATE_HZ
     sim = Simulator(vehicle, timestep_s=timestep_s, control_period_s=timestep_s)

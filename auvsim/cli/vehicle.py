@@ -16,7 +16,7 @@ from auvsim.cli.arguments import (
     add_out_argument,
     add_speed_factor_argument,
     describe_speed,
-    endpoint_type,
+    endpoint_option,
     finite_float,
     model_path,
     pacing,
@@ -52,8 +52,7 @@ def register(subparsers) -> None:
     parser.add_argument(
         "--gcs",
         metavar="URL",
-        type=endpoint_type(GCS_FORMS),
-        default=endpoint_type(GCS_FORMS)(DEFAULT_GCS),
+        default=DEFAULT_GCS,
         help="the ground station: "
         + ", ".join(f"{s}:HOST:PORT ({m})" for s, m in GCS_FORMS.items())
         + f" (default: {DEFAULT_GCS}, where QGroundControl listens)",
@@ -130,6 +129,7 @@ def _vehicle(args) -> int:
     )
     from telemetry.mavlink_vehicle import signing_key_from_passphrase
 
+    gcs = endpoint_option(args.gcs, GCS_FORMS, "--gcs")
     if not 0 < args.system_id < 256:
         raise ConfigError(f"--system-id {args.system_id}: expected 1..255")
     scenario, design, position, yaw, meta = _start(args)
@@ -153,7 +153,7 @@ def _vehicle(args) -> int:
     if args.signing_passphrase is not None:
         key = signing_key_from_passphrase(args.signing_passphrase)
     endpoint = vehicle_endpoint(
-        vehicle, str(args.gcs), signing_key=key, tlog_path=args.out / "vehicle.tlog"
+        vehicle, str(gcs), signing_key=key, tlog_path=args.out / "vehicle.tlog"
     )
     stop = {"signal": None}
 
@@ -164,7 +164,7 @@ def _vehicle(args) -> int:
     record_path = args.out / "vehicle.npz"
     factor = 1.0 if args.speed_factor is None else args.speed_factor
     print(
-        f"INFANTE on MAVLink {_where(args.gcs, endpoint.port)} (system {args.system_id}"
+        f"INFANTE on MAVLink {_where(gcs, endpoint.port)} (system {args.system_id}"
         f"{', signed' if key else ''}); {describe_speed(factor)}; Ctrl-C to stop",
         flush=True,
     )
