@@ -38,6 +38,7 @@ from auvsim.cli.arguments import (
     write_rerun_recording,
 )
 from auvsim.errors import ConfigError
+from auvsim.runs.sitl import SITL_RATE_HZ
 from auvsim.scenarios.bridged import (
     FRAMES,
     AutopilotSettings,
@@ -47,9 +48,6 @@ from auvsim.scenarios.bridged import (
     StartSettings,
 )
 
-#: ArduPilot SITL's JSON backend: one frame per physics step at this rate [Hz]
-#: (auvsim.runs.sitl.SITL_RATE_HZ, kept here so that --help needs no heavy import).
-SITL_RATE_HZ = 400
 #: What ``auvsim sitl`` uses where neither the scenario file nor a flag sets a value.
 DEFAULTS = BridgedScenario(
     "sitl",

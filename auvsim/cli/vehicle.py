@@ -1,8 +1,9 @@
-"""``auvsim vehicle [SCENARIO] --mavlink URL``: the simulated INFANTE as a MAVLink vehicle.
+"""``auvsim vehicle [SCENARIO] --gcs URL``: the simulated INFANTE as a MAVLink vehicle.
 
-It flies its own NHSF autopilot (:mod:`auvsim.runs.vehicle`) in real time (``--speed-factor``
-times faster when asked) until stopped with Ctrl-C or SIGTERM, answering ground stations
-(:mod:`telemetry.mavlink_vehicle`), and saves ``OUT/vehicle.npz`` and ``OUT/vehicle.tlog``.
+It flies its own NHSF autopilot (:mod:`auvsim.runs.vehicle`) in real time (at most
+``--speed-factor`` times real time when asked, ``max``: as fast as it computes) until
+stopped with Ctrl-C or SIGTERM, answering ground stations (:mod:`telemetry.mavlink_vehicle`),
+and saves ``OUT/vehicle.npz`` and ``OUT/vehicle.tlog``.
 """
 
 from __future__ import annotations
@@ -37,7 +38,8 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "vehicle",
         help="the simulated INFANTE as a MAVLink vehicle for ground stations (QGC, MAVProxy)",
-        description="Fly the INFANTE with its NHSF autopilot in real time, commanded over "
+        description="Fly the INFANTE with its NHSF autopilot in real time (or --speed-factor "
+        "times real time), commanded over "
         "MAVLink (heading, depth, speed, missions, parameters), until Ctrl-C / SIGTERM; the "
         "record and a .tlog of the link are written to --out. The scenario gives the speed, "
         "the NHSF design and the start position.",
