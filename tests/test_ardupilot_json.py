@@ -197,7 +197,8 @@ def test_sitl_command_closes_the_lockstep_loop(tmp_path, capsys):
     script += [(k, PWM) for k in range(100, 150)] + [(k, PWM32) for k in range(25)]
     port = free_port()
     with FakeSitl(port, script) as sitl:
-        argv = ["sitl", "--autopilot", f"udpin:127.0.0.1:{port}", "--timeout", "0.5", "--startup-timeout", "30"]
+        argv = ["sitl", "--autopilot", f"udpin:127.0.0.1:{port}", "--timeout", "0.5"]
+        argv += ["--startup-timeout", "30"]
         argv += ["--frame", "direct", "--rerun", "save", str(tmp_path / "s.rrd")]  # Rover's map
         assert main([*argv, "--out", str(tmp_path)]) == 0
     assert (tmp_path / "s.rrd").stat().st_size > 1000
