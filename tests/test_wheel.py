@@ -115,7 +115,7 @@ def test_wheel_carries_every_package_file_and_the_model(wheel):
     for data in ("auvsim/model/infante.xml", "auvsim/model/scene.xml", "auvsim/model/README.md",
                  "auvsim/physics/native/hydro.c", "auvsim/scenarios/steering.toml",
                  "auvsim/scenarios/campaigns/robustness.toml",
-                 "auvsim/scenarios/hil/px4_infante.toml",
+                 "auvsim/scenarios/autopilot/px4_infante.toml",
                  "telemetry/autopilots/px4/22001_auvsim_infante",
                  "telemetry/autopilots/ardusub/infante.parm"):  # fmt: skip
         assert data in names
