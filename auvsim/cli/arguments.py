@@ -257,12 +257,14 @@ def write_rerun_recording(record, path: Path, vehicle, name: str, record_path: P
     ConfigError
         The recording cannot be written; the message says where the record is.
     """
+    from auvsim.experiments.steering import telemetry_channels
     from auvsim.physics.visual_geometry import body_geoms
     from telemetry.rerun.sink import save_recording
 
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        save_recording(record, path, geoms=body_geoms(vehicle.model), name=name)
+        channels = telemetry_channels(record)  # a steering record's R_a(t) beside its channels
+        save_recording(channels, path, geoms=body_geoms(vehicle.model), name=name)
     except (OSError, RuntimeError) as exc:  # rerun raises RuntimeError for a file error
         raise ConfigError(
             f"--rerun save {path}: cannot write the recording ({exc}); the record is saved "

@@ -4,8 +4,8 @@ MAVLink.
 auvsim listens on TCP 127.0.0.1:4560 (PX4 SITL's ``simulator_mavlink`` connects there),
 sends sensors holding the initial command until PX4's first actuator message, then runs
 lockstep (:mod:`auvsim.runs.hil`, :class:`telemetry.autopilots.px4_hil.HilBridge`). Exit
-status 0 when the run completes, 1 when the autopilot never connects or never sends an actuator message
-(the record is saved either way), 130 on Ctrl-C.
+status 0 when the run completes, 1 when the autopilot never connects or never sends an
+actuator message (the record is saved either way), 130 on Ctrl-C.
 """
 
 from __future__ import annotations

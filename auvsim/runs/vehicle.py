@@ -551,6 +551,6 @@ def vehicle_endpoint(vehicle: SimulatedVehicle, url: str, **options):
             **options,
         )  # fmt: skip
     except (MavlinkUrlError, ValueError) as exc:
-        raise ConfigError(f"--mavlink: {exc}") from exc
+        raise ConfigError(f"--gcs: {exc}") from exc
     except OSError as exc:
-        raise ConfigError(f"--mavlink {url}: cannot open the socket ({exc})") from exc
+        raise ConfigError(f"--gcs {url}: cannot open the socket ({exc})") from exc
