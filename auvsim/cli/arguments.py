@@ -257,14 +257,11 @@ def write_rerun_recording(record, path: Path, vehicle, name: str, record_path: P
     ConfigError
         The recording cannot be written; the message says where the record is.
     """
-    from auvsim.experiments.steering import telemetry_channels
-    from auvsim.physics.visual_geometry import body_geoms
-    from telemetry.rerun.sink import save_recording
+    from auvsim.experiments import steering  # a steering record's R_a(t) beside its channels
 
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        channels = telemetry_channels(record)  # a steering record's R_a(t) beside its channels
-        save_recording(channels, path, geoms=body_geoms(vehicle.model), name=name)
+        steering.write_recording(record, path, vehicle, name)
     except (OSError, RuntimeError) as exc:  # rerun raises RuntimeError for a file error
         raise ConfigError(
             f"--rerun save {path}: cannot write the recording ({exc}); the record is saved "

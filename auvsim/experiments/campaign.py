@@ -393,10 +393,10 @@ def run_campaign(
 
     def finished(c: int, rows: list[dict]) -> None:
         nonlocal done_runs
-        _write_part(out_dir / "parts" / f"chunk-{c:05d}.parquet", rows, schema)
         done_runs += len(rows)
-        if report:
+        if report:  # first, so that a part on disk has always been reported
             report(done_runs)
+        _write_part(out_dir / "parts" / f"chunk-{c:05d}.parquet", rows, schema)
 
     try:
         if engine == "serial":

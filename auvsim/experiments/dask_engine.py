@@ -14,7 +14,8 @@ from auvsim.errors import ConfigError
 @contextmanager
 def dask_client(workers: int, address: str | None, timeout_s: float) -> Iterator:
     """A ``distributed.Client`` of an embedded ``LocalCluster`` (``workers`` processes of one
-    thread, on 127.0.0.1, no dashboard) or of the scheduler at ``address``; closed on exit.
+    thread, on 127.0.0.1, its dashboard on an ephemeral loopback port) or of the scheduler at
+    ``address``; closed on exit.
 
     The embedded workers are started with Ctrl-C ignored (a terminal sends it to the whole
     process group): the caller gets the ``KeyboardInterrupt`` and closes the cluster, whose
@@ -38,7 +39,9 @@ def dask_client(workers: int, address: str | None, timeout_s: float) -> Iterator
             with _sigint_ignored():  # inherited by the worker processes started here
                 cluster = LocalCluster(
                     n_workers=workers, threads_per_worker=1, processes=True,
-                    host="127.0.0.1", dashboard_address=None,
+                    # None does not disable it (distributed 2026.11): an ephemeral loopback
+                    # port, so that no cluster warns about another's 8787
+                    host="127.0.0.1", dashboard_address="127.0.0.1:0",
                 )  # fmt: skip
             client = Client(cluster)
             client.run(_quiet_worker_log)  # the embedded workers are ours: errors only
