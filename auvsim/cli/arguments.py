@@ -21,7 +21,6 @@ import dataclasses
 import math
 import os
 import tempfile
-from dataclasses import dataclass
 from pathlib import Path
 
 from auvsim.errors import ConfigError
@@ -37,6 +36,7 @@ from auvsim.scenarios.bridged import (
     merged,
 )
 from auvsim.scenarios.tomlconfig import nearest
+from telemetry.mavlink.transport import MavlinkUrl, MavlinkUrlError, parse_url
 
 MAX_SPEED = "max"
 #: Exit status of a command ended by Ctrl-C (128 + SIGINT, as a shell reports it).
@@ -113,49 +113,25 @@ def add_speed_factor_argument(parser, default_text: str) -> None:
     )
 
 
-@dataclass(frozen=True)
-class Endpoint:
-    """A checked ``SCHEME:HOST:PORT`` (``str()`` gives it back)."""
-
-    scheme: str
-    host: str
-    port: int
-
-    def __str__(self) -> str:
-        return f"{self.scheme}:{self.host}:{self.port}"
-
-
-def parse_endpoint(text: str, forms: dict[str, str]) -> Endpoint:
+def parse_endpoint(text: str, forms: dict[str, str]) -> MavlinkUrl:
     """``SCHEME:HOST:PORT`` with ``SCHEME`` one of ``forms`` (scheme -> what it means,
-    listed in the error); port 0 (any free port) only for ``udpin`` and ``tcpin``.
+    listed in the error), by the one URL parser (:func:`telemetry.mavlink.transport.parse_url`;
+    ``scheme``, ``host``, ``port``, and ``str()`` gives it back).
 
     Raises
     ------
     ValueError
         Quoting ``text`` and saying what was expected.
     """
-    accepted = ", ".join(f"{scheme}:HOST:PORT ({meaning})" for scheme, meaning in forms.items())
-    scheme, _, rest = text.partition(":")
-    host, _, port_text = rest.rpartition(":")
-    if scheme not in forms or not host or not port_text:
-        raise ValueError(f"{text!r}: expected {accepted}")
     try:
-        port = int(port_text)
-    except ValueError:
-        raise ValueError(f"{text!r}: port {port_text!r}: expected an integer 1..65535") from None
-    listening = scheme in ("udpin", "tcpin")
-    if port == 0 and not listening:
-        raise ValueError(
-            f"{text!r}: port 0 (any free port) is only for a listening udpin/tcpin; expected "
-            f"{scheme}:HOST:PORT with a port 1..65535"
-        )
-    if not 0 <= port <= 65535:
-        free = " (or 0: any free port)" if listening else ""
-        raise ValueError(f"{text!r}: port {port}: expected 1..65535{free}")
-    return Endpoint(scheme, host, port)
+        return parse_url(text, tuple(forms))
+    except MavlinkUrlError as exc:
+        accepted = ", ".join(f"{name}:HOST:PORT ({meaning})" for name, meaning in forms.items())
+        port_problem = f"{exc.problem}; " if exc.problem.startswith("port") else ""
+        raise ValueError(f"{text!r}: {port_problem}expected {accepted}") from None
 
 
-def endpoint_option(text: str, forms: dict[str, str], option: str) -> Endpoint:
+def endpoint_option(text: str, forms: dict[str, str], option: str) -> MavlinkUrl:
     """:func:`parse_endpoint` of an option's value (``--gcs``, ``--autopilot``), or a
     :class:`ConfigError` naming ``option``."""
     try:
@@ -359,7 +335,7 @@ def start_flags(args) -> StartSettings:
     )
 
 
-def autopilot_endpoint(args, settings: BridgedScenario, forms: dict[str, str]) -> Endpoint:
+def autopilot_endpoint(args, settings: BridgedScenario, forms: dict[str, str]) -> MavlinkUrl:
     """The checked ``[autopilot] url`` of resolved settings; an error names where it came
     from (the ``--autopilot`` flag, the scenario file, or the default)."""
     where = "--autopilot" if args.autopilot is not None else f"{settings.name}: [autopilot] url"

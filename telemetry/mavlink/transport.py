@@ -49,7 +49,6 @@ DEFAULT_GCS_URL = "udpout:127.0.0.1:14550"
 DEFAULT_PX4_SIMULATOR_URL = "tcpin:127.0.0.1:4560"
 
 SCHEMES = ("udpout", "udpin", "tcp", "tcpin")
-ACCEPTED_FORMS = "udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT"
 CONNECT_TIMEOUT_S = 2.0
 _RECV_BYTES = 65535
 #: Reads per socket and call of :meth:`Transport.receive`: a flood cannot stall a loop.
@@ -57,7 +56,11 @@ MAX_READS = 500
 
 
 class MavlinkUrlError(ValueError):
-    """A MAVLink URL is not one of :data:`ACCEPTED_FORMS`."""
+    """A MAVLink URL is not one of the accepted forms; ``problem`` says what is wrong."""
+
+    def __init__(self, message: str, problem: str = ""):
+        super().__init__(message)
+        self.problem = problem
 
 
 class MavlinkBindError(ValueError):
@@ -80,31 +83,37 @@ class MavlinkUrl:
         return f"{self.scheme}:{self.host}:{self.port}"
 
 
-def parse_url(url: str) -> MavlinkUrl:
-    """Parse ``udpout:HOST:PORT``, ``udpin:HOST:PORT``, ``tcp:HOST:PORT``, ``tcpin:HOST:PORT``.
+def parse_url(url: str, schemes: tuple[str, ...] = SCHEMES) -> MavlinkUrl:
+    """Parse ``SCHEME:HOST:PORT`` with ``SCHEME`` one of ``schemes`` (default: ``udpout``,
+    ``udpin``, ``tcp``, ``tcpin``); port 0 (any free port) only for ``udpin`` and ``tcpin``.
+    The one URL parser of the project (the CLI's endpoint options use it too).
 
     Raises
     ------
     MavlinkUrlError
-        Naming ``url`` and the accepted forms.
+        Naming ``url`` and the accepted forms; ``.problem`` says what is wrong alone.
     """
-    parts = str(url).split(":")
+    scheme, _, rest = str(url).partition(":")
+    host, _, port_text = rest.rpartition(":")
     problem = None
-    if len(parts) != 3:
+    if scheme not in schemes or not host or not port_text:
         problem = "expected SCHEME:HOST:PORT"
-    elif parts[0] not in SCHEMES:
-        problem = f"unknown scheme {parts[0]!r}"
-    elif not parts[1]:
-        problem = "empty host"
-    elif not parts[2].isdigit() or not 0 <= int(parts[2]) < 65536:
-        problem = f"port {parts[2]!r} is not an integer in 0..65535"
-    elif int(parts[2]) == 0 and parts[0] not in ("udpin", "tcpin"):
-        problem = "port 0 (any free port) is only for udpin/tcpin"
+    elif not port_text.lstrip("-").isdigit():
+        problem = f"port {port_text!r}: expected an integer 1..65535"
+    else:
+        port, listening = int(port_text), scheme in ("udpin", "tcpin")
+        if port == 0 and not listening:
+            problem = "port 0 (any free port) is only for a listening udpin/tcpin"
+        elif not 0 <= port <= 65535:
+            problem = f"port {port}: expected 1..65535" + (
+                " (or 0: any free port)" if listening else ""
+            )
     if problem:
+        forms = ", ".join(f"{name}:HOST:PORT" for name in schemes)
         raise MavlinkUrlError(
-            f"MAVLink url = {url!r}: {problem}; accepted forms are {ACCEPTED_FORMS}"
+            f"MAVLink url = {url!r}: {problem}; accepted forms are {forms}", problem
         )
-    return MavlinkUrl(parts[0], parts[1], int(parts[2]))
+    return MavlinkUrl(scheme, host, int(port_text))
 
 
 def free_port(host: str = "127.0.0.1", kind: int = socket.SOCK_STREAM) -> int:
