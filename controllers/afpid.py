@@ -13,7 +13,7 @@ self-tuning PID template:
   reproduced in many embedded fuzzy-PID implementations. One entry differs between the
   printed table and the rule list of the book's MATLAB example: dKd at (e = PM,
   ec = NM) is NS in the table and PS in the rule list; we keep the printed NS
-  (tests/test_afpid.py checks the other entries against the rule list).
+  (tests/controllers/test_afpid.py checks the other entries against the rule list).
 * Mamdani inference: AND = min, implication = min (clipping), aggregation = max,
   centroid defuzzification.
 * Membership functions: triangular, uniformly spaced on the normalised universe
@@ -294,7 +294,7 @@ class FuzzyPIDConfig:
 
 
 #: INFANTE yaw at u = 2 m/s, tuned on the paper's linear model (F_s, G_s2 of §4) with the
-#: 0.2 s fin servo of model/infante.xml and a 0.1 s control step (tests/test_afpid.py):
+#: 0.2 s fin servo of model/infante.xml and a 0.1 s control step (tests/controllers/test_afpid.py):
 #: a +-30° step settles to 2 % in about 19 s with about 5.5° overshoot, rudder <= 45°.
 #: A plain PD with the NHSF-like gains (Kp 1, Kd 2) overshoots 16° on this plant (it
 #: lacks the NHSF's sway feedback), hence the stronger derivative. The integral is kept
@@ -314,7 +314,7 @@ INFANTE_YAW_DEFAULTS = FuzzyPIDConfig(
 
 #: Depth defaults for the *assumed* diving plane of model/infante.xml (heave/pitch
 #: coefficients, BG = 5 cm) at u = 2 m/s, e in m, ec in m/s; tuned on its linearisation
-#: (tests/test_afpid.py): a 10 m depth step settles to 0.2 m in about 70 s with pitch
+#: (tests/controllers/test_afpid.py): a 10 m depth step settles to 0.2 m in about 70 s with pitch
 #: <= 18° and stern plane <= 17°. Larger Kp pitches the vehicle beyond 30° on such a step.
 #: Integral separation (|e| <= 0.5 m) keeps the integral from winding up on the descent.
 #: Retune if the diving-plane coefficients change.

@@ -20,10 +20,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import sitl_helpers as h
 from pymavlink import mavutil
 
 from telemetry.record import RunRecord
+from tests import sitl_helpers as h
 
 PX4 = os.environ.get("AUVSIM_PX4_SITL")
 ARDUSUB = os.environ.get("AUVSIM_ARDUSUB_SITL")

@@ -7,7 +7,7 @@ from pathlib import Path
 from auvsim.cli.arguments import add_model_argument, model_path
 
 #: Names of auvsim.experiments.reproduce.EXPERIMENTS, kept here so that --help needs no heavy
-#: import (tests/test_reproduce.py checks that they agree).
+#: import (tests/experiments/test_reproduce.py checks that they agree).
 EXPERIMENT_NAMES = ("synthesis", "steering", "frequency", "robustness", "paths", "gain")
 
 

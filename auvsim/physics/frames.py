@@ -3,10 +3,10 @@
 Rotations themselves are ``scipy.spatial.transform.Rotation`` (``from_euler("ZYX", [yaw,
 pitch, roll])`` is Fossen's eq. 2.18 body -> NED). MuJoCo's free joint stores the
 body-origin linear velocity in the *world* frame and the angular velocity in the *body*
-frame (pinned by ``tests/test_reference.py``); every conversion between those and Fossen's
+frame (pinned by ``tests/physics/test_reference.py``); every conversion between those and Fossen's
 body velocity ``nu`` lives here, with the Euler angles of the body's rotation matrix that
 the simulator reads every control step (closed form: scipy's ``as_euler`` costs ~50x more
-on that path; ``tests/test_frames.py`` pins them against scipy).
+on that path; ``tests/physics/test_frames.py`` pins them against scipy).
 """
 
 from __future__ import annotations

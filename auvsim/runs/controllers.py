@@ -12,7 +12,7 @@
   whose psi_d (eq. 26) moves with ``y_b/r`` and ``v``, ``ec`` is the backward difference
   of the error ``e = psi_d - psi`` (``z_d - z``), the PID's own definition. With ``-r`` on
   a path the yaw loop settles into a 22 s limit cycle of +-13° heading error and +-1.3 m
-  cross-track error on the straight path (measured, see tests/test_path_following.py).
+  cross-track error on the straight path (measured, see tests/runs/test_path_following.py).
 * ``"python"``: the user's own law, by import path: ``factory = "package.module:function"``
   (or ``auvsim run --controller package.module:function``, :func:`with_controller_factory`)
   is imported and called as ``factory(params, scenario)``; it returns the steering
@@ -45,7 +45,7 @@ from controllers.paths import Path
 #: block of ``auvsim.physics.linearize`` of model/infante.xml at u = 2 m/s, 30 m depth
 #: (states w, q, pitch, down; input the stern-plane servo's output), Bryson weights
 #: Q = diag(0, 0, 1/0.3², 1/2²) (0.3 rad pitch, 2 m depth), R = 1/(20°)². Recomputed by
-#: tests/test_path_following.py. Closed-loop poles with the 0.2 s servo (not in the
+#: tests/runs/test_path_following.py. Closed-loop poles with the 0.2 s servo (not in the
 #: design): -4.59, -0.44 ± 0.34j, -0.55, -0.23 1/s. Positive stern plane pitches the nose
 #: up, so a vehicle too deep (z - z_d > 0) gets a positive plane (K_z < 0).
 DIVING_STANDIN_GAIN = (-0.0941, 1.3489, 1.5166, -0.1745)

@@ -14,7 +14,7 @@ Two forms of the same definitions:
 
 Both build on the same pieces (:func:`yaw_error_rad`, the squared penalty and disturbance
 norms, the trapezoid rule on the samples' own time axis) and agree to rounding on the same
-run (``tests/test_metrics.py``).
+run (``tests/runs/test_metrics.py``).
 
 Everything is numpy on plain arrays; times in s, angles in rad (degrees only in the names
 that say so).

@@ -32,7 +32,7 @@ from auvsim.runs.scenario_run import run_scenario
 from auvsim.scenarios.campaign import parse_campaign_spec, run_inputs, sample, seed_campaign_spec
 from auvsim.scenarios.scenario import load_scenario
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 
 
 def _short(name: str = "robust_case2", seconds: float = 30.0):

@@ -29,7 +29,7 @@ from controllers.angles import wrap_angle
 from controllers.base import Controller
 from telemetry.record import RunRecord
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+README = Path(__file__).resolve().parents[2] / "README.md"
 #: The README's PID gains (make_pid): kp, ki [1/s], kd [s] on the yaw error and yaw rate.
 KP, KI, KD = 1.0, 0.02, 2.0
 

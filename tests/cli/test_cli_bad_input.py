@@ -18,7 +18,7 @@ import pytest
 from auvsim.cli.main import main
 from telemetry.record import RunRecord
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 def one_error_line(err: str) -> str:

@@ -27,7 +27,7 @@ from auvsim.physics.linearize import straight_flight
 from auvsim.physics.vehicle import Vehicle, load_vehicle
 from auvsim.scenarios.campaign import load_campaign_spec, parse_campaign_spec, plant_params, sample
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 
 SMALL = """
 scenario = "steering"

@@ -133,7 +133,7 @@ def test_sitl_source_skips_a_duplicate_frame_without_reply():
 
 def test_the_readme_command_source_runs_on_the_core(tmp_path, monkeypatch):
     """The README's own command source (its 'Using it from Python' block), run as written."""
-    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text(encoding="utf-8")
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
     block = next(b for b in readme.split("```python\n")[1:] if "class ConstantTurn" in b)
     monkeypatch.chdir(tmp_path)
     scope: dict = {}
