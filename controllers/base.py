@@ -17,7 +17,7 @@ used, only when the scenario's path leaves depth 0. Each law follows :class:`Con
 it is called once per control period with the plane's error state and returns its fin
 command, and :meth:`Controller.reset` is called before the run. (This package imports
 nothing from ``auvsim``, so the two types are named here, not imported;
-:mod:`auvsim.runs.controllers` loads and checks the factory.)
+:mod:`auvsim.runs.controller_factory` loads and checks the factory.)
 """
 
 from __future__ import annotations

@@ -69,7 +69,7 @@ def fleet_rates(sizes=SIZES, vehicle_steps: float = 5e5, scenario=None, rounds: 
     The three are timed in turn, ``rounds`` times, and the best of each kept, so that a
     change of machine load hits all three alike.
     """
-    from auvsim.runs.controllers import scenario_controllers
+    from auvsim.runs.controller_factory import scenario_controllers
     from auvsim.scenarios.scenario import load_scenario
 
     vehicle = load_vehicle()
@@ -102,7 +102,7 @@ def fleet_rates(sizes=SIZES, vehicle_steps: float = 5e5, scenario=None, rounds: 
 def single_run_costs(duration_s: float = 600.0, rounds: int = 2) -> dict[str, float]:
     """Wall time [s] of one run: single pipeline, fleet N = 1, single model bare and with
     the native hydrodynamics; timed in turn ``rounds`` times, best of each."""
-    from auvsim.runs.controllers import scenario_controllers
+    from auvsim.runs.controller_factory import scenario_controllers
     from auvsim.runs.scenario_run import run_scenario
     from auvsim.scenarios.scenario import load_scenario
 
@@ -151,7 +151,7 @@ def worker_scaling(runs: int = 200, chunk: int = 50, duration_s: float = 60.0) -
     import tempfile
 
     from auvsim.experiments.campaign import run_campaign
-    from auvsim.scenarios.campaign import parse_campaign_spec
+    from auvsim.scenarios.campaign_spec import parse_campaign_spec
 
     text = WORKER_SPEC.format(runs=runs, chunk=chunk, duration=duration_s)
     spec, _ = parse_campaign_spec(text, "<bench>")

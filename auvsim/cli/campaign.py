@@ -5,7 +5,7 @@ Two forms, one engine (:mod:`auvsim.experiments.campaign`):
 - ``auvsim campaign SCENARIO --runs N [--seed0 S]``: the seed sampler, run i with noise seed
   S + i on the nominal vehicle;
 - ``auvsim campaign SPEC.toml``: a campaign spec (its own sampler, runs and duration; see
-  ``auvsim/scenarios/campaign.py``).
+  ``auvsim/scenarios/campaign_spec.py``).
 """
 
 from __future__ import annotations
@@ -117,7 +117,11 @@ def _resume_command(args) -> str:
 
 def _spec_of(args):
     """``(CampaignSpec, output directory)`` of either form."""
-    from auvsim.scenarios.campaign import is_campaign_spec, load_campaign_spec, seed_campaign_spec
+    from auvsim.scenarios.campaign_spec import (
+        is_campaign_spec,
+        load_campaign_spec,
+        seed_campaign_spec,
+    )
     from auvsim.scenarios.scenario import load_scenario
 
     if is_campaign_spec(args.scenario):

@@ -123,7 +123,7 @@ def _live_sink(args, mode: str, target, name: str, vehicle):
 
 def _run(args) -> int:
     from auvsim.physics.vehicle import load_vehicle
-    from auvsim.runs.controllers import with_controller_factory
+    from auvsim.runs.controller_factory import with_controller_factory
     from auvsim.runs.scenario_run import run_scenario
     from auvsim.scenarios.scenario import list_scenarios, load_scenario, with_duration
 

@@ -1,6 +1,6 @@
 """``auvsim vehicle [SCENARIO] --gcs URL``: the simulated INFANTE as a MAVLink vehicle.
 
-It flies its own NHSF autopilot (:mod:`auvsim.runs.vehicle`) in real time (at most
+It flies its own NHSF autopilot (:mod:`auvsim.runs.gcs_vehicle`) in real time (at most
 ``--speed-factor`` times real time when asked, ``max``: as fast as it computes) until
 stopped with Ctrl-C or SIGTERM, answering ground stations (:mod:`telemetry.gcs.vehicle_endpoint`),
 and saves ``OUT/vehicle.npz`` and ``OUT/vehicle.tlog``.
@@ -123,7 +123,7 @@ def _task(scenario):
 def _vehicle(args) -> int:
     from auvsim.physics.simulator import Simulator
     from auvsim.physics.vehicle import load_vehicle
-    from auvsim.runs.vehicle import (
+    from auvsim.runs.gcs_vehicle import (
         SimulatedVehicle,
         mission_items_from_file,
         run_vehicle,

@@ -1,9 +1,9 @@
 """Campaigns: a steering scenario plus a sampler, run in chunks, resumable, on any engine.
 
-A campaign (:class:`auvsim.scenarios.campaign.CampaignSpec`) is a scenario and a sampler
+A campaign (:class:`auvsim.scenarios.campaign_spec.CampaignSpec`) is a scenario and a sampler
 of its runs (seeds, Latin hypercube, grid, listed values); ``auvsim campaign SCENARIO --runs
-N`` is the seed sampler (:func:`auvsim.scenarios.campaign.seed_campaign_spec`), ``auvsim
-campaign SPEC.toml`` any other. The sampled rows (:func:`auvsim.scenarios.campaign.sample`)
+N`` is the seed sampler (:func:`auvsim.scenarios.campaign_spec.seed_campaign_spec`), ``auvsim
+campaign SPEC.toml`` any other. The sampled rows (:func:`auvsim.scenarios.campaign_spec.sample`)
 are cut into fixed chunks of ``chunk_size`` consecutive runs. A chunk is one task:
 
 - a **batch of vehicles** in one fleet run (:func:`auvsim.runs.fleet.run_fleet`) when the
@@ -11,7 +11,7 @@ are cut into fixed chunks of ``chunk_size`` consecutive runs. A chunk is one tas
 - **single runs** (:func:`auvsim.runs.scenario_run.run_scenario`) otherwise (``afpid``,
   whose fuzzy adaptation has state).
 
-Either way each run gets the inputs of its row (:func:`auvsim.scenarios.campaign.run_inputs`)
+Either way each run gets the inputs of its row (:func:`auvsim.scenarios.campaign_spec.run_inputs`)
 and the metrics of :mod:`auvsim.runs.metrics` (incremental in the fleet, on the record for a
 single run; the same definitions). The law is designed on the nominal model at the
 scenario's speed, once per controller setting (the robustness question: the plant varies,
@@ -59,7 +59,7 @@ from auvsim.errors import ConfigError, SimulationDiverged
 from auvsim.experiments import statistics
 from auvsim.experiments.dask_engine import dask_client
 from auvsim.runs.metrics import METRICS, VALUE_METRICS, steering_metrics
-from auvsim.scenarios.campaign import (
+from auvsim.scenarios.campaign_spec import (
     INTEGER_PARAMETERS,
     CampaignSpec,
     parse_campaign_spec,
@@ -122,7 +122,7 @@ def _vehicle(model_path: str | None):
 def _controller(scenario, vehicle, order: int, wsu: float, gamma: float):
     """The law of one controller setting, designed on the nominal model at the scenario's
     speed; cached for the batched (stateless) kinds, new for every run otherwise."""
-    from auvsim.runs.controllers import controllers_for
+    from auvsim.runs.controller_factory import controllers_for
 
     config = replace(scenario.controller, order=order, wsu=wsu, gamma=gamma)
 
@@ -342,8 +342,8 @@ def run_campaign(
     Parameters
     ----------
     spec : CampaignSpec
-        From :func:`auvsim.scenarios.campaign.load_campaign_spec` or
-        :func:`auvsim.scenarios.campaign.seed_campaign_spec`.
+        From :func:`auvsim.scenarios.campaign_spec.load_campaign_spec` or
+        :func:`auvsim.scenarios.campaign_spec.seed_campaign_spec`.
     out_dir : path
         Holds ``campaign.json``, ``parts/`` and at the end ``results.parquet`` (or
         ``results.csv``) and ``summary.json``. Re-running with the same spec resumes;

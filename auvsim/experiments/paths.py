@@ -28,7 +28,7 @@ import numpy as np
 
 from auvsim.experiments.report import Row, fmt_number
 from auvsim.physics.simulator import Simulator
-from auvsim.runs.controllers import scenario_controllers
+from auvsim.runs.controller_factory import scenario_controllers
 from auvsim.runs.scenario_run import run_scenario
 from auvsim.scenarios.scenario import Scenario, load_scenario
 from telemetry.record import RunRecord
@@ -158,7 +158,7 @@ def run_all(
     factory : callable
         ``factory(scenario, params) -> (steering, depth or None)``; the scenario's
         ``[controller] kind`` is set to each of ``kinds`` first. Default
-        :func:`auvsim.runs.controllers.scenario_controllers`.
+        :func:`auvsim.runs.controller_factory.scenario_controllers`.
     kinds, paths : sequences of str
         Controller kinds; experiments (keys of :data:`PAPER_PATHS`).
     progress : callable, optional

@@ -22,7 +22,7 @@ from auvsim.experiments.report import Row, fmt_number, write_report
 from auvsim.physics.linearize import straight_flight
 from auvsim.physics.vehicle import Vehicle, load_vehicle
 from auvsim.runs import metrics
-from auvsim.runs.controllers import synthesised
+from auvsim.runs.controller_factory import synthesised
 from auvsim.runs.scenario_run import run_scenario
 from auvsim.scenarios.scenario import NoiseConfig, load_scenario
 from telemetry.record import RunRecord
@@ -342,7 +342,7 @@ def robustness(ctx: Context) -> list[Row]:
 
 def _path_setup_rows(ctx: Context) -> list[Row]:
     """The setup notes of §5.2, every number from the circle scenario or the model."""
-    from auvsim.runs.controllers import turn_feedforward
+    from auvsim.runs.controller_factory import turn_feedforward
 
     circle = load_scenario("path_circle")
     speed, radius = circle.run.speed_m_s, float(circle.path_spec["radius_m"])

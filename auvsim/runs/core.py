@@ -14,7 +14,7 @@ physics stepping at the physics rate, the record (kept whatever ends the run,
 A :class:`CommandSource` is anything with that protocol: the onboard laws and their guidance
 (:mod:`auvsim.runs.loop`), the PX4 HIL bridge (:mod:`auvsim.runs.hil`), the ArduPilot JSON
 backend (:mod:`auvsim.runs.sitl`), the ground-station vehicle's mode machine
-(:mod:`auvsim.runs.vehicle`). This module is the only place outside ``auvsim/physics``
+(:mod:`auvsim.runs.gcs_vehicle`). This module is the only place outside ``auvsim/physics``
 that steps MuJoCo for a single vehicle (``tests/test_architecture.py``); the fleet
 (:mod:`auvsim.runs.fleet`) is its vectorised twin.
 """

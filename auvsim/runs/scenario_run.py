@@ -8,7 +8,7 @@ from pathlib import Path
 
 from auvsim.physics.simulator import Simulator
 from auvsim.physics.vehicle import Vehicle, load_vehicle
-from auvsim.runs.controllers import scenario_controllers, turn_feedforward
+from auvsim.runs.controller_factory import scenario_controllers, turn_feedforward
 from auvsim.runs.guidance import PathGuidance, YawSchedule
 from auvsim.runs.loop import run_closed_loop
 from auvsim.scenarios.scenario import Scenario, load_scenario
@@ -41,7 +41,7 @@ def run_scenario(
         Default: a new simulator of ``vehicle`` with the scenario's timestep and control
         period.
     controllers : (steering, depth or None), optional
-        Default :func:`auvsim.runs.controllers.scenario_controllers` of the scenario.
+        Default :func:`auvsim.runs.controller_factory.scenario_controllers` of the scenario.
     record_path : path, optional
         NPZ file, written even if the run diverges or is interrupted.
     observers : sequence of callable

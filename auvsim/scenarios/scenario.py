@@ -14,7 +14,7 @@ a user file needs only what it changes::
     seed = 0                    # integer >= 0: same seed, same run
 
     [controller]
-    kind = "nhsf"               # "nhsf" | "linear" | "afpid" | "python" (auvsim.runs.controllers)
+    kind = "nhsf"               # "nhsf" | "linear" | "afpid" | "python" (runs.controller_factory)
     factory = "my_laws:make"    # kind "python" only, and required there: the user's
                                 # factory "package.module:function" (controllers.base)
     order = 2                   # Taylor order of the NHSF law, integer >= 1

@@ -29,7 +29,12 @@ from auvsim.physics.vehicle import load_vehicle
 from auvsim.runs import metrics
 from auvsim.runs.metrics import METRICS, VALUE_METRICS
 from auvsim.runs.scenario_run import run_scenario
-from auvsim.scenarios.campaign import parse_campaign_spec, run_inputs, sample, seed_campaign_spec
+from auvsim.scenarios.campaign_spec import (
+    parse_campaign_spec,
+    run_inputs,
+    sample,
+    seed_campaign_spec,
+)
 from auvsim.scenarios.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parents[2]

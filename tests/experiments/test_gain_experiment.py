@@ -17,7 +17,7 @@ from scipy.optimize import minimize_scalar
 
 from auvsim.experiments import gain as ge
 from auvsim.physics.vehicle import load_vehicle
-from auvsim.runs.controllers import synthesised
+from auvsim.runs.controller_factory import synthesised
 
 
 @pytest.fixture(scope="module")

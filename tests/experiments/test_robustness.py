@@ -25,7 +25,12 @@ from auvsim.experiments.campaign import (
 )
 from auvsim.physics.linearize import straight_flight
 from auvsim.physics.vehicle import Vehicle, load_vehicle
-from auvsim.scenarios.campaign import load_campaign_spec, parse_campaign_spec, plant_params, sample
+from auvsim.scenarios.campaign_spec import (
+    load_campaign_spec,
+    parse_campaign_spec,
+    plant_params,
+    sample,
+)
 
 REPO = Path(__file__).resolve().parents[2]
 

@@ -19,7 +19,7 @@ from auvsim.experiments.steering import attenuation
 from auvsim.physics.simulator import Simulator
 from auvsim.physics.vehicle import Vehicle, load_vehicle
 from auvsim.runs import metrics
-from auvsim.runs.controllers import controllers_for
+from auvsim.runs.controller_factory import controllers_for
 from auvsim.runs.fleet import VehicleSetup, nominal_setups, run_fleet
 from auvsim.runs.fleet_laws import PolynomialLaws
 from auvsim.runs.loop import run_steering

@@ -11,7 +11,7 @@ import pytest
 
 from auvsim.errors import ConfigError
 from auvsim.physics.vehicle import load_vehicle
-from auvsim.runs.controllers import controllers_for
+from auvsim.runs.controller_factory import controllers_for
 from auvsim.runs.fleet import VehicleSetup, run_fleet
 from auvsim.runs.metrics import (
     VALUE_METRICS,

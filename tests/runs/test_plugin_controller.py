@@ -17,7 +17,7 @@ import pytest
 from auvsim.cli.main import main
 from auvsim.errors import ConfigError
 from auvsim.physics.vehicle import load_vehicle
-from auvsim.runs.controllers import (
+from auvsim.runs.controller_factory import (
     controllers_for,
     load_factory,
     scenario_controllers,

@@ -21,7 +21,7 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
-from auvsim.runs.vehicle import SimulatedVehicle, run_vehicle, vehicle_endpoint
+from auvsim.runs.gcs_vehicle import SimulatedVehicle, run_vehicle, vehicle_endpoint
 from telemetry.gcs import identity as ident
 from telemetry.gcs.mission import item_from_ned_m
 from telemetry.gcs.vehicle_endpoint import signing_key_from_passphrase

@@ -112,7 +112,7 @@ class Design:
 
 def synthesise_laws(params, design: Design):
     """``(steering, diving)`` NHSF laws of a design; ConfigError if the synthesis refuses."""
-    from auvsim.runs.controllers import synthesised
+    from auvsim.runs.controller_factory import synthesised
 
     kw = dict(
         speed_m_s=design.speed_m_s, order=design.order, wsu=design.wsu, gamma=design.gamma,
