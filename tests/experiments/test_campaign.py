@@ -314,10 +314,12 @@ def test_ctrl_c_keeps_the_finished_chunks_and_says_how_to_resume(whole12, tmp_pa
     assert process.returncode == 130, stderr
     assert "Traceback" not in stderr and "WARNING" not in stderr, stderr
     lines = [line for line in stderr.replace("\r", "\n").splitlines() if line.strip()]
-    assert "runs/s" in lines[0]  # the progress line, then the one line that says it all
-    assert len(lines) == 2 and lines[1].startswith("auvsim campaign: interrupted; "), stderr
+    # the progress line (rewritten in place with "\r", once per finished chunk), then the one
+    # line that says it all
+    assert len(lines) >= 2 and all("runs/s" in line for line in lines[:-1]), stderr
+    assert lines[-1].startswith("auvsim campaign: interrupted; "), stderr
     kept = len(done_chunks(out))
-    assert 1 <= kept < 6 and f"{kept} of 6 chunks kept in {out}" in lines[1]
+    assert 1 <= kept < 6 and f"{kept} of 6 chunks kept in {out}" in lines[-1]
     resume = lines[1].split("resume with: ", 1)[1]
     assert resume.startswith("auvsim campaign ") and str(spec_file) in resume
     assert not (out / "results.parquet").exists()
