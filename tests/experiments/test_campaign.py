@@ -320,7 +320,7 @@ def test_ctrl_c_keeps_the_finished_chunks_and_says_how_to_resume(whole12, tmp_pa
     assert lines[-1].startswith("auvsim campaign: interrupted; "), stderr
     kept = len(done_chunks(out))
     assert 1 <= kept < 6 and f"{kept} of 6 chunks kept in {out}" in lines[-1]
-    resume = lines[1].split("resume with: ", 1)[1]
+    resume = lines[-1].split("resume with: ", 1)[1]
     assert resume.startswith("auvsim campaign ") and str(spec_file) in resume
     assert not (out / "results.parquet").exists()
     again = subprocess.run([sys.executable, "-m", "auvsim", *shlex.split(resume)[1:]], cwd=REPO,
