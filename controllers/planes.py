@@ -29,6 +29,27 @@ The terms ``a|a|`` are not analytic at a = 0. The paper expands at v0 = 0.01 > 0
 choice (its f_s^[2] has v^2 and r^2 terms). ``abs_terms="drop"`` is the symmetric
 alternative: the odd function a|a| has no polynomial Taylor term of degree >= 2 common to
 both sides of 0, so it is left out of the design model (the physics keeps it).
+``abs_terms="odd"`` expands a smooth odd surrogate instead (issue 19 item 3)::
+
+    a|a|  ~  s_eps(a) = a (sqrt(a^2 + eps^2) - eps) = a^3/(2 eps) - a^5/(8 eps^3) + ...
+
+odd like the drag, so no even Taylor term appears (the order-2 law has no v^2 term acting
+one way only), with zero slope at 0, so the linear model, Theta and u[1] stay the paper's;
+``|s_eps(a) - a|a|| <= eps |a|`` everywhere. Its series converges for ``|a| < eps``:
+:data:`ODD_EPSILON` (0.1 in the unit of the variable, m/s for v, rad/s for r) is chosen so
+that the cubic ``a^3 / (2 eps)`` equals ``a|a|`` at ``|a| = 2 eps = 0.2``, the sway
+velocity of a 0.5 m/s current across the hull at the heading error of the paper's law.
+
+Augmentations (issue 19), applied to a :class:`PlaneModel` and giving another one:
+
+- :func:`with_integral`: integral action, the state ``xi = integral of the error state``
+  (steering ``psi - psi_d``, diving ``z - z_d``) appended, ``xi_dot = e``, penalised with
+  weight ``W_i`` in h1 (a constant current's steady error then needs ``xi`` to hold the
+  fin, and the law's equilibrium has ``e = 0``);
+- :func:`with_servo`: the fin servo ``delta_dot = (u - delta) / tau`` as a state, the law's
+  output now the servo command u; the actual fin angle delta enters the hull through the
+  plane's old input column and is penalised with the plane's ``W_su`` (what the paper's
+  ``L_s12 delta`` penalises), the command with ``W_cmd`` (chi = W_cmd^2).
 """
 
 from __future__ import annotations
@@ -37,9 +58,21 @@ from dataclasses import dataclass
 
 from controllers.hinf_synthesis import SynthesisError
 
-__all__ = ["PlaneModel", "steering_model", "diving_model", "ABS_TERMS"]
+__all__ = [
+    "PlaneModel",
+    "steering_model",
+    "diving_model",
+    "with_integral",
+    "with_servo",
+    "ABS_TERMS",
+    "ODD_EPSILON",
+]
 
-ABS_TERMS = ("square", "drop")
+ABS_TERMS = ("square", "drop", "odd")
+#: eps of the odd surrogate ``a (sqrt(a^2 + eps^2) - eps)`` of a|a| (unit of a).
+ODD_EPSILON = 0.1
+#: Default penalty weight W_i on the integral state (h1 = W_i xi).
+INTEGRAL_WEIGHT = 0.1
 
 #: Coefficients each plane reads (the cache key hashes their values).
 STEERING_COEFFICIENTS = (
@@ -78,6 +111,14 @@ class PlaneModel:
         Index of the state that is an angle error to wrap at run time (yaw error).
     key : dict
         Every number the model was built from (for cache keys).
+    integral_index : int or None
+        Index of the integral state (:func:`with_integral`), ``None`` without one.
+    integrated_index : int or None
+        Index of the error state it integrates.
+    servo_index : int or None
+        Index of the fin-angle state (:func:`with_servo`), ``None`` without one.
+    servo_tau_s : float or None
+        Servo time constant of the model [s].
     """
 
     plane: str
@@ -90,12 +131,40 @@ class PlaneModel:
     state_names: tuple
     angle_index: int | None
     key: dict
+    integral_index: int | None = None
+    integrated_index: int | None = None
+    servo_index: int | None = None
+    servo_tau_s: float | None = None
+
+    @property
+    def plant_states(self) -> int:
+        """Number of the plane's own states (before any augmentation)."""
+        return (
+            len(self.symbols) - (self.integral_index is not None) - (self.servo_index is not None)
+        )
 
 
-def _abs_square(a, abs_terms: str):
+def _abs_square(a, abs_terms: str, eps: float = ODD_EPSILON):
+    import sympy as sp
+
     if abs_terms == "square":
         return a**2
+    if abs_terms == "odd":
+        e = sp.Float(eps)
+        return a * (sp.sqrt(a**2 + e**2) - e)
     return 0
+
+
+def _check_epsilon(eps) -> float:
+    import math
+
+    if (
+        isinstance(eps, bool)
+        or not isinstance(eps, (int, float))
+        or not (math.isfinite(eps) and eps > 0)
+    ):
+        raise SynthesisError(f"abs_epsilon = {eps!r}: expected a finite value > 0")
+    return float(eps)
 
 
 def _check(speed_m_s, abs_terms, state_weights, n, wsu):
@@ -119,6 +188,7 @@ def steering_model(
     c_s2: float = 1.0,
     *,
     abs_terms: str = "square",
+    abs_epsilon: float = ODD_EPSILON,
 ) -> PlaneModel:
     """Steering-plane plant x = [v, r, psi - psi_d] (m/s, rad/s, rad), input rudder [rad].
 
@@ -132,17 +202,20 @@ def steering_model(
         W_su; state_weights : W_s1..W_s3 (paper Table 2: all 1).
     c_s1, c_s2 : float
         Disturbance input coefficients (sway force [N], yaw moment [N m] per unit w1).
-    abs_terms : {"square", "drop"}
+    abs_terms : {"square", "drop", "odd"}
         Treatment of v|v|, r|r| (see the module docstring).
+    abs_epsilon : float
+        eps of the odd surrogate (``abs_terms="odd"`` only), > 0, unit of the variable.
     """
     import sympy as sp
 
     speed, weights, wsu = _check(speed_m_s, abs_terms, state_weights, 3, wsu)
+    eps = _check_epsilon(abs_epsilon)
     c = {name: float(params[name]) for name in STEERING_COEFFICIENTS}
     v, r, e = sp.symbols("v r psi_e")
     u = sp.Float(speed)
     m_y, i_z = sp.Float(c["m_minus_Y_vdot_kg"]), sp.Float(c["Iz_minus_N_rdot_kg_m2"])
-    vv, rr = _abs_square(v, abs_terms), _abs_square(r, abs_terms)
+    vv, rr = _abs_square(v, abs_terms, eps), _abs_square(r, abs_terms, eps)
     f = sp.Matrix(
         [
             (c["C_Yv"] * u * v + c["C_Yr"] * u * r + c["C_Yvv"] * vv + c["C_Yrr"] * rr) / m_y,
@@ -158,6 +231,7 @@ def steering_model(
         "speed_m_s": speed,
         "c_s": [float(c_s1), float(c_s2)],
         "abs_terms": abs_terms,
+        **({"abs_epsilon": eps} if abs_terms == "odd" else {}),
     }
     return PlaneModel(
         plane="steering",
@@ -182,6 +256,7 @@ def diving_model(
     c_s2: float = 1.0,
     *,
     abs_terms: str = "square",
+    abs_epsilon: float = ODD_EPSILON,
 ) -> PlaneModel:
     """Diving-plane plant x = [w, q, theta, z - z_d] (m/s, rad/s, rad, m), input stern [rad].
 
@@ -193,13 +268,14 @@ def diving_model(
     import sympy as sp
 
     speed, weights, wsu = _check(speed_m_s, abs_terms, state_weights, 4, wsu)
+    eps = _check_epsilon(abs_epsilon)
     c = {name: float(params[name]) for name in DIVING_COEFFICIENTS}
     weight, buoyancy = float(params.weight_n), float(params.buoyancy_n)
     x_b, _y_b, z_b = (float(a) for a in params.r_cb_m)
     w, q, th, dz = sp.symbols("w q theta z_e")
     u = sp.Float(speed)
     m_z, i_y = sp.Float(c["m_minus_Z_wdot_kg"]), sp.Float(c["Iy_minus_M_qdot_kg_m2"])
-    ww, qq = _abs_square(w, abs_terms), _abs_square(q, abs_terms)
+    ww, qq = _abs_square(w, abs_terms, eps), _abs_square(q, abs_terms, eps)
     heave = (
         c["C_Zw"] * u * w
         + c["C_Zq"] * u * q
@@ -224,6 +300,7 @@ def diving_model(
         "speed_m_s": speed,
         "c_s": [float(c_s1), float(c_s2)],
         "abs_terms": abs_terms,
+        **({"abs_epsilon": eps} if abs_terms == "odd" else {}),
     }
     return PlaneModel(
         plane="diving",
@@ -236,4 +313,112 @@ def diving_model(
         state_names=("w", "q", "theta", "z_e"),
         angle_index=None,
         key=key,
+    )
+
+
+def _positive(name: str, value) -> float:
+    import math
+
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, float))
+        or not (math.isfinite(value) and value > 0)
+    ):
+        raise SynthesisError(f"{name} = {value!r}: expected a finite value > 0")
+    return float(value)
+
+
+def with_integral(plane: PlaneModel, weight: float = INTEGRAL_WEIGHT) -> PlaneModel:
+    """``plane`` with integral action: ``xi = integral of the error state`` appended.
+
+    The error state is steering ``psi - psi_d`` [rad] (xi in rad s) or diving ``z - z_d``
+    [m] (xi in m s). ``xi_dot = e``; xi is penalised as ``W_i xi`` (h1 gets one more row);
+    w1 and the fin do not act on it. Apply before :func:`with_servo`.
+
+    Parameters
+    ----------
+    plane : PlaneModel
+        A steering or diving model without augmentation.
+    weight : float
+        W_i > 0 [1/s of the error's unit].
+
+    Raises
+    ------
+    SynthesisError
+        ``plane`` already augmented, or ``weight`` not a finite value > 0.
+    """
+    import sympy as sp
+
+    if plane.integral_index is not None or plane.servo_index is not None:
+        raise SynthesisError("with_integral: the plane is already augmented (apply it first, once)")
+    weight = _positive("integral weight W_i", weight)
+    error = {"steering": 2, "diving": 3}[plane.plane]
+    name = {"steering": "psi_i", "diving": "z_i"}[plane.plane]
+    xi = sp.Symbol(name)
+    n = len(plane.symbols)
+    return PlaneModel(
+        plane=plane.plane,
+        symbols=(*plane.symbols, xi),
+        f=plane.f.col_join(sp.Matrix([plane.symbols[error]])),
+        g1=plane.g1.col_join(sp.zeros(1, plane.g1.shape[1])),
+        g2=plane.g2.col_join(sp.zeros(1, plane.g2.shape[1])),
+        state_weights=(*plane.state_weights, weight),
+        wsu=plane.wsu,
+        state_names=(*plane.state_names, name),
+        angle_index=plane.angle_index,
+        key={**plane.key, "integral_weight": weight},
+        integral_index=n,
+        integrated_index=error,
+    )
+
+
+def with_servo(plane: PlaneModel, tau_s: float, command_weight: float | None = None) -> PlaneModel:
+    """``plane`` with its fin servo ``delta_dot = (u - delta) / tau`` as the last state.
+
+    The fin angle delta [rad] drives the hull through the plane's input column; the new
+    input u is the servo command [rad]. Penalty: delta with the plane's ``W_su`` (a state
+    weight now), u with ``command_weight`` (chi = W_cmd^2).
+
+    Parameters
+    ----------
+    plane : PlaneModel
+        A plane model, with or without :func:`with_integral`.
+    tau_s : float
+        Servo time constant tau > 0 [s] (model/infante.xml: 0.2 s).
+    command_weight : float, optional
+        W_cmd > 0; default the plane's W_su (the fin and its command weighted alike; a
+        cheaper command, e.g. 0.1, gives ~10x the gains and a servo pole near -50 1/s,
+        which the ±45° fin limit and the 0.1 s control period do not follow).
+
+    Raises
+    ------
+    SynthesisError
+        ``plane`` already has a servo state, or a value not finite and > 0.
+    """
+    import sympy as sp
+
+    if plane.servo_index is not None:
+        raise SynthesisError("with_servo: the plane already has a servo state")
+    tau = _positive("servo time constant tau_s", tau_s)
+    command_weight = _positive(
+        "servo command weight W_cmd", plane.wsu if command_weight is None else command_weight
+    )
+    delta = sp.Symbol("delta")
+    n = len(plane.symbols)
+    tau_f = sp.Float(tau)
+    return PlaneModel(
+        plane=plane.plane,
+        symbols=(*plane.symbols, delta),
+        f=(plane.f + plane.g2 * delta).col_join(sp.Matrix([-delta / tau_f])),
+        g1=plane.g1.col_join(sp.zeros(1, plane.g1.shape[1])),
+        g2=sp.zeros(n, 1).col_join(sp.Matrix([1 / tau_f])),
+        state_weights=(*plane.state_weights, plane.wsu),
+        wsu=command_weight,
+        state_names=(*plane.state_names, "delta"),
+        angle_index=plane.angle_index,
+        key={**plane.key, "servo_tau_s": tau, "servo_command_weight": command_weight},
+        integral_index=plane.integral_index,
+        integrated_index=plane.integrated_index,
+        servo_index=n,
+        servo_tau_s=tau,
     )

@@ -1,7 +1,9 @@
 """The controllers a scenario's ``[controller] kind`` names: one factory for every run.
 
 * ``"nhsf"``: the synthesised nonlinear H-infinity laws of :mod:`controllers.nhsf`
-  (steering, and diving for a 3-D path) of Taylor order ``order``.
+  (steering, and diving for a 3-D path) of Taylor order ``order``; with the options beyond
+  the paper (``integral``, ``servo_in_model``, ``abs_terms``:
+  :attr:`auvsim.scenarios.scenario.ControllerConfig.beyond_paper`) for both planes.
 * ``"linear"``: the first-order (linear H-infinity) part of the steering law as a plain
   gain (paper eq. 29a for W_su = 1), and for a 3-D path an LQR stand-in for the depth law
   (:data:`DIVING_STANDIN_GAIN`; not the paper's controller).
@@ -250,6 +252,7 @@ def controllers_for(
         ) if depth else None  # fmt: skip
         return steering, depth_law
     if config.kind == "nhsf":
+        design.update(config.beyond_paper)
         steering = synthesised("steering", params, order=config.order, **design)
         diving = synthesised("diving", params, order=config.order, **design) if depth else None
         return steering, diving

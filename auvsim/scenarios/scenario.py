@@ -21,6 +21,15 @@ a user file needs only what it changes::
     wsu = 1.0                   # control weight W_su > 0
     gamma = 1.0                 # L2-gain bound > 0
     fin_limit_deg = 45.0        # rudder (and stern-plane) limit, 0 < . <= 90 [deg]
+    # beyond the paper (issue 19; kind "nhsf" only, all off by default):
+    integral = false            # integral action: the law also feeds back the integral of
+                                # psi - psi_d (and of z - z_d on a 3-D path), anti-windup
+    integral_weight = 0.1       # W_i > 0, penalty on that integral [1/s]
+    servo_in_model = false      # the fin servo (first order) as a state of the synthesis
+    servo_tau_s = 0.2           # its time constant > 0 [s] (model/infante.xml's servo)
+    abs_terms = "square"        # v|v|, r|r| in the synthesis: "square" (paper: v^2),
+                                # "drop", or "odd" (a (sqrt(a^2 + eps^2) - eps))
+    abs_epsilon = 0.1           # eps of "odd" > 0 (m/s for v, rad/s for r)
 
     [reference]                 # steering only (no [path])
     yaw_deg = [30.0, 10.0, -20.0]   # desired yaw angles [deg], one per switch period
@@ -49,6 +58,8 @@ a user file needs only what it changes::
 
     [guidance]                  # path following only
     lookahead_m = 10.0          # Xi of eqs. (26)-(27), > 0 [m]
+    integral_gain = 0.0         # >= 0: integral line-of-sight (Borhaug, Pavlov and
+                                # Pettersen 2008) on the cross-track error; 0 = eq. (26)
     s0 = 0.0                    # initial virtual target; default: the path point
                                 # closest to the start
     turn_feedforward = true     # regulate about the steady turn of the path's curvature
@@ -174,6 +185,32 @@ class ControllerConfig:
     fin_limit_deg: float = 45.0
     factory: str | None = None
     factory_field: str = field(default="[controller] factory", compare=False)
+    integral: bool = False
+    integral_weight: float = 0.1
+    servo_in_model: bool = False
+    servo_tau_s: float = 0.2
+    abs_terms: str = "square"
+    abs_epsilon: float = 0.1
+
+    @property
+    def beyond_paper(self) -> dict:
+        """The synthesis options beyond the paper, as keywords of
+        :func:`controllers.nhsf.steering_controller` (empty when all are off)."""
+        out = {}
+        if self.integral:
+            out.update(integral=True, integral_weight=self.integral_weight)
+        if self.servo_in_model:
+            out["servo_tau_s"] = self.servo_tau_s
+        if self.abs_terms != "square":
+            out["abs_terms"] = self.abs_terms
+            if self.abs_terms == "odd":
+                out["abs_epsilon"] = self.abs_epsilon
+        return out
+
+    @property
+    def stateful(self) -> bool:
+        """The law keeps state between control steps (integral or servo estimate)."""
+        return self.integral or self.servo_in_model
 
     @property
     def fin_limit_rad(self) -> float:
@@ -253,13 +290,16 @@ QUIET = DisturbanceConfig(process=NoiseConfig("none"), measurement=NoiseConfig("
 
 @dataclass(frozen=True)
 class GuidanceConfig:
-    """[guidance]: lookahead Xi [m], the initial target parameter (``None``: closest) and
+    """[guidance]: lookahead Xi [m], the initial target parameter (``None``: closest),
     whether the steering law regulates about the steady turn the path's curvature asks
-    for (``turn_feedforward``, see :class:`controllers.guidance.TurnFeedforward`)."""
+    for (``turn_feedforward``, see :class:`controllers.guidance.TurnFeedforward`) and the
+    integral line-of-sight gain sigma (``integral_gain``, 0: the paper's eq. 26; see
+    :class:`controllers.guidance.PathFollower`)."""
 
     lookahead_m: float = 10.0
     s0: float | None = None
     turn_feedforward: bool = True
+    integral_gain: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -380,6 +420,13 @@ def parse_controller(source: str, table) -> ControllerConfig:
         raise ConfigError(
             f"{s.where('factory')}: only for kind 'python' (this [controller] has kind '{kind}')"
         )
+    beyond = ("integral", "integral_weight", "servo_in_model", "servo_tau_s", "abs_terms",
+              "abs_epsilon")  # fmt: skip
+    given = [key for key in beyond if key in s.table]
+    if given and kind != "nhsf":
+        raise ConfigError(
+            f"{s.where(given[0])}: only for kind 'nhsf' (this [controller] has kind '{kind}')"
+        )
     return ControllerConfig(
         kind=kind,
         order=s.integer("order", d.order, 1),
@@ -388,6 +435,12 @@ def parse_controller(source: str, table) -> ControllerConfig:
         fin_limit_deg=limit,
         factory=factory,
         factory_field=s.where("factory"),
+        integral=s.boolean("integral", d.integral),
+        integral_weight=s.positive("integral_weight", d.integral_weight, " 1/s"),
+        servo_in_model=s.boolean("servo_in_model", d.servo_in_model),
+        servo_tau_s=s.positive("servo_tau_s", d.servo_tau_s, " s"),
+        abs_terms=s.choice("abs_terms", d.abs_terms, ("square", "drop", "odd")),
+        abs_epsilon=s.positive("abs_epsilon", d.abs_epsilon),
     )
 
 
@@ -488,7 +541,15 @@ def _guidance(source: str, table) -> GuidanceConfig:
         lookahead_m=s.positive("lookahead_m", 10.0, " m"),
         s0=s0,
         turn_feedforward=s.boolean("turn_feedforward", True),
+        integral_gain=_non_negative(s, "integral_gain", 0.0),
     )
+
+
+def _non_negative(s: Section, key: str, default: float) -> float:
+    value = s.number(key, default)
+    if value < 0:
+        raise ConfigError(f"{s.where(key)} = {value!r}: expected >= 0")
+    return value
 
 
 def _start(source: str, table) -> StartConfig:
