@@ -178,6 +178,22 @@ class PathFollower:
     (a lagging target makes ``x_b/r`` grow and ``sdot`` rise), so the O(dt) Euler error
     does not accumulate; at 0.1 s steps and 2 m/s the target moves 0.2 m per step.
 
+    Integral line-of-sight (``integral_gain`` sigma > 0; Børhaug, Pavlov & Pettersen 2008,
+    "Integral LOS control for path following of underactuated marine surface vessels in
+    the presence of constant ocean currents", CDC): the cross-track term of eq. (26) uses
+    ``y + sigma y_int`` with
+
+        y_int_dot = Xi y / ((y + sigma y_int)^2 + Xi^2),
+
+    integrated by the same explicit Euler step as ``s_r``; a constant current that eq. (26)
+    leaves as a steady ``y`` is then taken up by ``y_int`` (the desired heading turns into
+    the current and the hull crabs). As in Børhaug et al., the integral replaces eq. (26)'s
+    sideslip term ``atan(v/u)`` (``sigma > 0``: ``psi_d = psi_r - atan((y + sigma y_int) /
+    sqrt(Xi^2 + x^2))``): with the ground sway v in the heading reference and a heading law
+    with integral action, the straight path in a 0.5 m/s cross current at Xi = 10 m goes
+    into a saturated ~320 s limit cycle of ±6 m (measured in MuJoCo; stable at Xi = 30 m),
+    while the Børhaug form settles to |y| < 1 mm. ``sigma = 0`` is eq. (26) exactly.
+
     Parameters
     ----------
     path : controllers.paths.Path
@@ -186,19 +202,30 @@ class PathFollower:
         Xi > 0 [m].
     s0 : float
         Initial virtual-target parameter.
+    integral_gain : float
+        sigma >= 0 [-] (0: no integral).
 
     Attributes
     ----------
     s_r : float
         Current virtual-target parameter.
+    y_int_m : float
+        Integral state of the integral LOS [m].
     """
 
-    def __init__(self, path: Path, lookahead_m: float, s0: float = 0.0):
+    def __init__(self, path: Path, lookahead_m: float, s0: float = 0.0,
+                 integral_gain: float = 0.0):  # fmt: skip
         if not isinstance(path, Path):
             raise GuidanceError(f"guidance.path: expected a Path, got {type(path).__name__}")
         self.path = path
         self.lookahead_m = check_lookahead(lookahead_m)
         self.s0 = self._check_s0(s0)
+        sigma = float(integral_gain)
+        if isinstance(integral_gain, bool) or not (math.isfinite(sigma) and sigma >= 0):
+            raise GuidanceError(
+                f"guidance.integral_gain = {integral_gain!r}: expected a finite value >= 0"
+            )
+        self.integral_gain = sigma
         self.reset()
 
     @staticmethod
@@ -215,6 +242,8 @@ class PathFollower:
         self.s_r = self.s0
         self._t_prev: float | None = None
         self._param_rate = 0.0
+        self.y_int_m = 0.0
+        self._y_int_rate = 0.0
 
     @property
     def at_end(self) -> bool:
@@ -247,12 +276,19 @@ class PathFollower:
                     f"guidance.t_s = {t}: time went backwards (previous {self._t_prev})"
                 )
             self.s_r += dt * self._param_rate
+            self.y_int_m += dt * self._y_int_rate
         self._t_prev = t
         pt = self.path.point(self.s_r)
         x_err, y_err, z_err = path_frame_errors(position_ned_m, pt.position_ned_m, pt.psi_r_rad)
         xi = self.lookahead_m
         root = math.sqrt(xi * xi + x_err * x_err)
-        psi_d = pt.psi_r_rad - math.atan2(v_m_s, u_m_s) - math.atan(y_err / root)
+        if self.integral_gain > 0:
+            y_los = y_err + self.integral_gain * self.y_int_m
+            self._y_int_rate = xi * y_err / (y_los * y_los + xi * xi)
+        else:
+            y_los = y_err
+        slip = math.atan2(v_m_s, u_m_s) if self.integral_gain == 0 else 0.0
+        psi_d = pt.psi_r_rad - slip - math.atan(y_los / root)
         speed = math.hypot(u_m_s, v_m_s)
         s_dot = speed * (root + x_err) / math.sqrt(root * root + y_err * y_err)
         self._param_rate = s_dot / pt.planar_speed

@@ -7,6 +7,10 @@ planes have one, w1), ``gamma``, ``gamma_min``, ``order``, ``hji_residual`` (max
 64 states uniform in [-0.1, 0.1]^n against the plant expanded to order q + 2),
 ``closed_loop_eigs`` (eigenvalues of the linear closed loop F + G2 K as [re, im] pairs),
 plus ``plane``, ``speed_m_s``, ``wsu``, ``state`` (component names) and ``linear_gain``.
+
+Beyond the paper (issue 19): ``--integral`` (state ``psi_i`` / ``z_i``, the integral of the
+error, weight ``--integral-weight``), ``--servo-in-model`` (state ``delta``, the fin; u is
+then the servo command; ``--servo-tau``), ``--abs-terms odd`` (``--abs-epsilon``).
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ from auvsim.errors import ConfigError
 from auvsim.physics.vehicle import DEFAULT_MODEL, load_vehicle
 from controllers.hinf_synthesis import SynthesisError
 from controllers.nhsf import diving_controller, steering_controller
+from controllers.planes import ABS_TERMS, INTEGRAL_WEIGHT, ODD_EPSILON
 
 
 def register(subparsers) -> None:
@@ -29,6 +34,35 @@ def register(subparsers) -> None:
     parser.add_argument("--order", type=int, default=2, help="Taylor order q >= 1")
     parser.add_argument("--wsu", type=float, default=1.0, help="control weight W_su > 0")
     parser.add_argument("--gamma", type=float, default=1.0, help="attenuation level gamma")
+    parser.add_argument(
+        "--integral", action="store_true",
+        help="integral action: augment the plane with the integral of its error state",
+    )  # fmt: skip
+    parser.add_argument("--integral-weight", type=float, default=INTEGRAL_WEIGHT,
+                        help="penalty weight W_i > 0 on the integral [1/s]")  # fmt: skip
+    parser.add_argument(
+        "--servo-in-model",
+        action="store_true",
+        help="the fin servo as a first-order state of the synthesis model",
+    )
+    parser.add_argument(
+        "--servo-tau",
+        type=float,
+        default=0.2,
+        help="servo time constant > 0 [s] (with --servo-in-model)",
+    )
+    parser.add_argument(
+        "--abs-terms",
+        choices=list(ABS_TERMS),
+        default="square",
+        help="v|v|, r|r| in the model: square (paper), drop, odd surrogate",
+    )
+    parser.add_argument(
+        "--abs-epsilon",
+        type=float,
+        default=ODD_EPSILON,
+        help="eps of the odd surrogate a(sqrt(a^2+eps^2)-eps) > 0",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--model", type=Path, default=DEFAULT_MODEL, help="MJCF model file")
     parser.add_argument("--no-cache", action="store_true", help="ignore the disk cache")
@@ -66,6 +100,7 @@ def _synth(args) -> int:
             wsu=args.wsu,
             gamma=args.gamma,
             cache=not args.no_cache,
+            **_beyond(args),
         )
     except SynthesisError as exc:
         raise ConfigError(f"synth --plane {args.plane}: {exc}") from exc
@@ -75,6 +110,27 @@ def _synth(args) -> int:
         return 0
     _print_summary(controller, data)
     return 0
+
+
+def _beyond(args) -> dict:
+    """Keywords of the options beyond the paper (empty: the paper's synthesis)."""
+    out = {}
+    for name, value in (
+        ("--integral-weight", args.integral_weight),
+        ("--servo-tau", args.servo_tau),
+        ("--abs-epsilon", args.abs_epsilon),
+    ):
+        if not (np.isfinite(value) and value > 0):
+            raise ConfigError(f"synth {name} {value!r}: expected a finite value > 0")
+    if args.integral:
+        out.update(integral=True, integral_weight=args.integral_weight)
+    if args.servo_in_model:
+        out["servo_tau_s"] = args.servo_tau
+    if args.abs_terms != "square":
+        out["abs_terms"] = args.abs_terms
+        if args.abs_terms == "odd":
+            out["abs_epsilon"] = args.abs_epsilon
+    return out
 
 
 def _print_summary(controller, data) -> None:

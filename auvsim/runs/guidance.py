@@ -75,7 +75,8 @@ class PathGuidance:
     by :class:`controllers.guidance.PathFollower`), heading psi_d (eq. 26), depth z_D(s_r).
 
     ``finished`` turns true once ``s_r`` passes the end of the path's used range (when
-    ``stop_at_path_end``).
+    ``stop_at_path_end``). ``integral_gain`` > 0 makes it integral line-of-sight
+    (:class:`controllers.guidance.PathFollower`).
     """
 
     kind = "path_following"
@@ -83,9 +84,9 @@ class PathGuidance:
                 *PATH_CHANNELS)  # fmt: skip
 
     def __init__(self, path: Path, lookahead_m: float, s0: float = 0.0,
-                 stop_at_path_end: bool = True):  # fmt: skip
+                 stop_at_path_end: bool = True, integral_gain: float = 0.0):  # fmt: skip
         try:
-            self.follower = PathFollower(path, lookahead_m, s0)
+            self.follower = PathFollower(path, lookahead_m, s0, integral_gain)
         except ValueError as exc:  # GuidanceError names the field
             raise ConfigError(str(exc)) from exc
         self.path = path
@@ -98,8 +99,11 @@ class PathGuidance:
 
     def start(self, n_rows: int, reach_m: float) -> dict:
         self._preview = path_preview(self.path, n_rows, self.follower.s_r, reach_m)
-        return {"path": repr(self.path), "lookahead_m": self.follower.lookahead_m,
+        meta = {"path": repr(self.path), "lookahead_m": self.follower.lookahead_m,
                 "s0": self.follower.s_r}  # fmt: skip
+        if self.follower.integral_gain > 0:
+            meta["los_integral_gain"] = self.follower.integral_gain
+        return meta
 
     def initial_yaw_rad(self) -> float:
         """The path angle at the initial target [rad]."""

@@ -58,7 +58,8 @@ def run_scenario(
         )  # fmt: skip
     steering, depth = controllers or scenario_controllers(scenario, sim.params)
     if scenario.follows_path:
-        guidance = PathGuidance(scenario.path, scenario.guidance.lookahead_m, scenario.s0)
+        guidance = PathGuidance(scenario.path, scenario.guidance.lookahead_m, scenario.s0,
+                                integral_gain=scenario.guidance.integral_gain)  # fmt: skip
         feedforward = (
             turn_feedforward(sim.params, run.speed_m_s)
             if scenario.guidance.turn_feedforward
