@@ -35,10 +35,12 @@ both sides of 0, so it is left out of the design model (the physics keeps it).
 
 odd like the drag, so no even Taylor term appears (the order-2 law has no v^2 term acting
 one way only), with zero slope at 0, so the linear model, Theta and u[1] stay the paper's;
-``|s_eps(a) - a|a|| <= eps |a|`` everywhere. Its series converges for ``|a| < eps``:
-:data:`ODD_EPSILON` (0.1 in the unit of the variable, m/s for v, rad/s for r) is chosen so
-that the cubic ``a^3 / (2 eps)`` equals ``a|a|`` at ``|a| = 2 eps = 0.2``, the sway
-velocity of a 0.5 m/s current across the hull at the heading error of the paper's law.
+``|s_eps(a) - a|a|| <= eps |a|`` everywhere. Its series converges only for ``|a| < eps``,
+so :data:`ODD_EPSILON` = 1 (m/s for v, rad/s for r) puts the whole operating range inside
+it; the price is a softer drag for small |a| (``s_1(0.5) = 0.24 * 0.5|0.5|``). Measured
+(MuJoCo, +-600 N constant sway force, gamma = 1.2 gamma_min): the order-3 law with
+eps = 1 keeps its equilibrium for both signs, with eps = 0.1, 0.3 or 0.5 it loses it for
+both (its cubic terms ~ 1/eps act far outside the radius of convergence).
 
 Augmentations (issue 19), applied to a :class:`PlaneModel` and giving another one:
 
@@ -70,7 +72,7 @@ __all__ = [
 
 ABS_TERMS = ("square", "drop", "odd")
 #: eps of the odd surrogate ``a (sqrt(a^2 + eps^2) - eps)`` of a|a| (unit of a).
-ODD_EPSILON = 0.1
+ODD_EPSILON = 1.0
 #: Default penalty weight W_i on the integral state (h1 = W_i xi).
 INTEGRAL_WEIGHT = 0.1
 

@@ -341,10 +341,13 @@ def dissipation(
     if servo_tau_s is not None:
         sim.model.actuator_dynprm[_rudder_actuator(sim), 0] = float(servo_tau_s)
     yaw_desired = -float(yaw_error0_rad)
+    servo = _servo_aware(syn)
 
     def worst_case(t_s: float) -> float:
         s = sim.state()
         x = np.array([s.nu[1], s.nu[5], wrap_angle(s.yaw_rad - yaw_desired)])
+        if servo:
+            x = np.append(x, s.rudder_rad)
         return float(syn.w[0](x))
 
     storage = syn.storage_function
@@ -355,11 +358,35 @@ def dissipation(
     except AuvsimError as exc:
         record, outcome = exc.record, f"diverged ({type(exc).__name__})"
     x = steering_error_state(record)
-    p_energy, w_energy = _energies(record, wsu)
+    if servo:
+        x = np.column_stack([x, record["rudder_rad"]])
+        p_energy, w_energy = _servo_energies(record, syn, x)
+    else:
+        p_energy, w_energy = _energies(record, wsu)
     v = storage(x[[0, -1]])
     fin = math.degrees(float(np.abs(record["rudder_cmd_rad"]).max()))
     supply = syn.gamma**2 * w_energy - p_energy
     return _result(syn, x[0], float(v[0]), float(v[1]), supply, fin, outcome)
+
+
+def _servo_aware(synthesis) -> bool:
+    """The synthesis's model has the rudder servo as its last state (``delta``), the law's
+    output its command (:func:`controllers.planes.with_servo`)."""
+    return tuple(synthesis.model.state_names) == ("v", "r", "psi_e", "delta")
+
+
+def _servo_energies(record, synthesis, z):
+    """(∫‖p‖² dt, ∫‖w‖² dt) for a servo-aware design: p = [h1(z); l12 u_cmd] with z =
+    [v, r, ψ − ψ_d, δ] (δ the actual fin, a state, by the trapezoid rule) and u_cmd the
+    servo command (held over each control period: the exact sum, as for w1)."""
+    t = np.asarray(record["t_s"])
+    h = np.stack([p(z) for p in synthesis.model.h1], axis=-1)
+    cmd = np.asarray(record["rudder_cmd_rad"], dtype=float)
+    chi = float(np.asarray(synthesis.model.chi).reshape(-1)[0])
+    held = float(np.sum(chi * cmd[:-1] ** 2 * np.diff(t)))  # the command is held, as w1
+    w = np.asarray(record["w1"])
+    p_energy = float(np.trapezoid(np.sum(h * h, axis=1), t)) + held
+    return p_energy, float(np.sum(w[:-1] ** 2 * np.diff(t)))
 
 
 def model_dissipation(synthesis, x0, duration_s: float = 60.0) -> DissipationResult:

@@ -29,7 +29,7 @@ a user file needs only what it changes::
     servo_tau_s = 0.2           # its time constant > 0 [s] (model/infante.xml's servo)
     abs_terms = "square"        # v|v|, r|r| in the synthesis: "square" (paper: v^2),
                                 # "drop", or "odd" (a (sqrt(a^2 + eps^2) - eps))
-    abs_epsilon = 0.1           # eps of "odd" > 0 (m/s for v, rad/s for r)
+    abs_epsilon = 1.0           # eps of "odd" > 0 (m/s for v, rad/s for r)
 
     [reference]                 # steering only (no [path])
     yaw_deg = [30.0, 10.0, -20.0]   # desired yaw angles [deg], one per switch period
@@ -190,7 +190,7 @@ class ControllerConfig:
     servo_in_model: bool = False
     servo_tau_s: float = 0.2
     abs_terms: str = "square"
-    abs_epsilon: float = 0.1
+    abs_epsilon: float = 1.0
 
     @property
     def beyond_paper(self) -> dict:
