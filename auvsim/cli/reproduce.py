@@ -8,7 +8,8 @@ from auvsim.physics.vehicle import DEFAULT_MODEL
 
 #: Names of auvsim.experiments.reproduce.EXPERIMENTS, kept here so that --help needs no heavy
 #: import (tests/test_reproduce.py checks that they agree).
-EXPERIMENT_NAMES = ("synthesis", "steering", "frequency", "robustness", "paths", "gain")
+EXPERIMENT_NAMES = ("synthesis", "steering", "frequency", "robustness", "paths", "gain",
+                    "beyond")  # fmt: skip
 
 
 def register(subparsers) -> None:

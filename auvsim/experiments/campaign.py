@@ -9,7 +9,8 @@ are cut into fixed chunks of ``chunk_size`` consecutive runs. A chunk is one tas
 - a **batch of vehicles** in one fleet run (:func:`auvsim.runs.fleet.run_fleet`) when the
   controller batches (the stateless ``nhsf`` and ``linear`` laws);
 - **single runs** (:func:`auvsim.runs.scenario_run.run_scenario`) otherwise (``afpid``,
-  whose fuzzy adaptation has state).
+  whose fuzzy adaptation has state, and an ``nhsf`` law with integral action or the servo
+  in its model, which keep their integral and fin estimate).
 
 Either way each run gets the inputs of its row (:func:`auvsim.scenarios.campaign.run_inputs`)
 and the metrics of :mod:`auvsim.runs.metrics` (incremental in the fleet, on the record for a
@@ -131,7 +132,7 @@ def _controller(scenario, vehicle, order: int, wsu: float, gamma: float):
             config, vehicle.params, scenario.run.speed_m_s, follows_path=False, depth=False
         )[0]
 
-    if config.kind not in BATCHED_KINDS:
+    if config.kind not in BATCHED_KINDS or config.stateful:
         return design()
     key = ("law", id(vehicle), config.kind, order, wsu, gamma, scenario.run.speed_m_s,
            config.fin_limit_deg)  # fmt: skip
@@ -224,7 +225,7 @@ def run_chunk(spec_text: str, source: str, base_dir: str | None, chunk: int,
         raise ConfigError(f"chunk {chunk}: out of range for {spec.runs} runs of {size}")
     vehicle = _vehicle(model_path)
     every = max(1, round(TRACE_PERIOD_S / scenario.run.control_period_s))
-    if scenario.controller.kind in BATCHED_KINDS:
+    if scenario.controller.kind in BATCHED_KINDS and not scenario.controller.stateful:
         results = _batched(mine, scenario, vehicle, source, every)
     else:
         results = [_single(row, scenario, vehicle, source, every) for row in mine]

@@ -399,6 +399,14 @@ def l2_gain(ctx: Context) -> list[Row]:
     return gain.report_rows(result)
 
 
+def beyond_paper(ctx: Context) -> list[Row]:
+    """Beyond the paper (issue 19): integral action in currents, the servo in the model,
+    the odd surrogate of v|v| (:mod:`auvsim.experiments.beyond`)."""
+    from auvsim.experiments import beyond
+
+    return beyond.section(ctx)
+
+
 EXPERIMENTS: dict[str, Callable[[Context], list[Row]]] = {
     "synthesis": synthesis,
     "steering": steering_sweep,
@@ -406,6 +414,7 @@ EXPERIMENTS: dict[str, Callable[[Context], list[Row]]] = {
     "robustness": robustness,
     "paths": path_following,
     "gain": l2_gain,
+    "beyond": beyond_paper,
 }
 
 
