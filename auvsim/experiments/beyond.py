@@ -92,8 +92,10 @@ def campaign_spec_text(scenario: str, runs: int = CAMPAIGN_RUNS,
         "chunk_size = 25",
         "",
         "[parameters]",
-        *(f"{c} = {{ relative = 0.2 }}" for c in ("C_Yv", "C_Yr", "C_Nv", "C_Nr", "C_Ydr",
-                                                   "C_Ndr")),  # fmt: skip
+        *(
+            f"{c} = {{ relative = 0.2 }}"
+            for c in ("C_Yv", "C_Yr", "C_Nv", "C_Nr", "C_Ydr", "C_Ndr")
+        ),  # fmt: skip
         "current_speed_m_s = { low = 0.0, high = 1.0 }",
         "current_direction_deg = { low = 0.0, high = 360.0 }",
     ]
@@ -222,17 +224,31 @@ def _current_rows(checks: dict) -> list[Row]:
         t, yaw = np.asarray(rec["t_s"]), np.degrees(np.asarray(rec["yaw_rad"]))
         late = float(np.max(np.abs(yaw[t >= HEADING_DEADLINE_S])))
         target = "< 0.5 (issue 19)" if "integral" in label else "24.7 (issue 19, measured)"
-        rows.append(Row(sec, f"heading held at 0°, current at 90°: max |ψ| after "
-                        f"{HEADING_DEADLINE_S:g} s [deg], {label}", target, f"{late:.3g}",
-                        f"rudder at the end {math.degrees(rec['rudder_rad'][-1]):.2g}°"))
+        rows.append(
+            Row(
+                sec,
+                f"heading held at 0°, current at 90°: max |ψ| after "
+                f"{HEADING_DEADLINE_S:g} s [deg], {label}",
+                target,
+                f"{late:.3g}",
+                f"rudder at the end {math.degrees(rec['rudder_rad'][-1]):.2g}°",
+            )
+        )
     for label, rec in checks["path"].items():
         t, y = np.asarray(rec["t_s"]), np.asarray(rec["y_error_m"])
         late = float(np.max(np.abs(y[t >= t[-1] - PATH_STEADY_S])))
         target = "< 0.5 (issue 19)" if "integral" in label else "4.8 (issue 19, measured)"
         crab = math.degrees(float(np.mean(rec["yaw_rad"][-100:])) - math.pi / 4)
-        rows.append(Row(sec, f"straight path at 45°, current towards 135°: max |y_b/r| over the "
-                        f"last {PATH_STEADY_S:g} s of {PATH_CHECK_S:g} s [m], {label}", target,
-                        f"{late:.3g}", f"heading − path angle at the end {crab:+.1f}° (crab)"))
+        rows.append(
+            Row(
+                sec,
+                f"straight path at 45°, current towards 135°: max |y_b/r| over the "
+                f"last {PATH_STEADY_S:g} s of {PATH_CHECK_S:g} s [m], {label}",
+                target,
+                f"{late:.3g}",
+                f"heading − path angle at the end {crab:+.1f}° (crab)",
+            )
+        )
     return rows
 
 
@@ -268,8 +284,9 @@ def dissipation_table(vehicle, orders=(1, 2, 3)) -> dict:
             law = synthesised("steering", vehicle.params, order=order, **opts)
             x0 = (0.0, 0.0, gain.DISSIPATION_YAW_ERROR_RAD) + ((0.0,) if servo else ())
             out[(order, servo)] = (
-                gain.dissipation(law, vehicle, gain.DISSIPATION_YAW_ERROR_RAD,
-                                 gain.DISSIPATION_S),  # fmt: skip
+                gain.dissipation(
+                    law, vehicle, gain.DISSIPATION_YAW_ERROR_RAD, gain.DISSIPATION_S
+                ),  # fmt: skip
                 gain.model_dissipation(law.synthesis, x0, gain.DISSIPATION_S),
             )
     return out
@@ -282,9 +299,16 @@ def _dissipation_rows(table: dict) -> list[Row]:
     for (order, servo), (mj, model) in table.items():
         label = "servo in the model" if servo else "paper model (δ = u at once)"
         target = "within ±0.005 (issue 19)" if servo else "−0.015 … −0.05 (issue 19)"
-        rows.append(Row(sec, f"order {order}, {label}", target, f"{mj.relative_slack:+.4f}",
-                        f"on the synthesis's polynomial model {model.relative_slack:+.2e}; "
-                        f"max fin {mj.max_fin_deg:.1f}°, {mj.outcome}"))
+        rows.append(
+            Row(
+                sec,
+                f"order {order}, {label}",
+                target,
+                f"{mj.relative_slack:+.4f}",
+                f"on the synthesis's polynomial model {model.relative_slack:+.2e}; "
+                f"max fin {mj.max_fin_deg:.1f}°, {mj.outcome}",
+            )
+        )
     return rows
 
 
@@ -316,21 +340,32 @@ def _holds(rec) -> bool:
 
 
 def _equilibrium_rows(table: dict) -> list[Row]:
-    sec = (f"{SECTION}: ±{EQUILIBRIUM_FORCE_N:g} N constant sway force, γ = "
-           f"{GAMMA_MIN_FACTOR:g} γ_min, {EQUILIBRIUM_S:g} s, heading reference 0")
+    sec = (
+        f"{SECTION}: ±{EQUILIBRIUM_FORCE_N:g} N constant sway force, γ = "
+        f"{GAMMA_MIN_FACTOR:g} γ_min, {EQUILIBRIUM_S:g} s, heading reference 0"
+    )
     rows = []
     for label, order in dict.fromkeys((k[0], k[1]) for k in table):
         cells, notes = [], []
         for force in (EQUILIBRIUM_FORCE_N, -EQUILIBRIUM_FORCE_N):
             rec = table[(label, order, force)]
             cells.append(f"{force:+g} N: {'holds' if _holds(rec) else 'lost'}")
-            notes.append(f"{force:+g} N: r = {float(rec['r_rad_s'][-1]):.3g} rad/s, ψ = "
-                         f"{math.degrees(float(rec['yaw_rad'][-1])):.1f}°, rudder "
-                         f"{math.degrees(float(rec['rudder_cmd_rad'][-1])):.1f}°")
+            notes.append(
+                f"{force:+g} N: r = {float(rec['r_rad_s'][-1]):.3g} rad/s, ψ = "
+                f"{math.degrees(float(rec['yaw_rad'][-1])):.1f}°, rudder "
+                f"{math.degrees(float(rec['rudder_cmd_rad'][-1])):.1f}°"
+            )
         paper = ("lost at +600 N only (issue 19)" if (label.startswith("v|v|") and order == 2)
                  else "—")  # fmt: skip
-        rows.append(Row(sec, f"order {order}, {label}: equilibrium", paper, ", ".join(cells),
-                        "; ".join(notes)))
+        rows.append(
+            Row(
+                sec,
+                f"order {order}, {label}: equilibrium",
+                paper,
+                ", ".join(cells),
+                "; ".join(notes),
+            )
+        )
     return rows
 
 
@@ -365,8 +400,12 @@ def _figures(out_dir: Path, campaigns, checks, diss, equilibrium) -> list[Path]:
     axes[0].set(xlabel="t [s]", ylabel="ψ [deg]", title=f"heading 0, {CURRENT_M_S:g} m/s at 90°")
     for label, rec in checks["path"].items():
         axes[1].plot(rec["t_s"], rec["y_error_m"], label=label)
-    axes[1].set(xlabel="t [s]", ylabel="y_b/r [m]", ylim=(-10, 45),
-                title=f"straight path, {CURRENT_M_S:g} m/s across")
+    axes[1].set(
+        xlabel="t [s]",
+        ylabel="y_b/r [m]",
+        ylim=(-10, 45),
+        title=f"straight path, {CURRENT_M_S:g} m/s across",
+    )
     for ax in axes:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
