@@ -289,3 +289,41 @@ def test_synth_cli_integral_and_servo(capsys):
     assert data["linear_gain"][3] == pytest.approx(0.1, rel=1e-4)  # K_i = W_i / W_cmd
     assert main(["synth", "--integral", "--integral-weight", "0"]) != 0
     assert "synth --integral-weight 0.0: expected a finite value > 0" in capsys.readouterr().err
+
+
+def test_diving_plane_integral_design(vehicle):
+    from controllers.nhsf import diving_controller
+
+    law = diving_controller(vehicle.params, integral=True)
+    syn = law.synthesis
+    assert syn.model.state_names == ("w", "q", "theta", "z_e", "z_i")
+    assert law.plane.integrated_index == 3 and law.yaw_index is None
+    a, b, c = _loop(syn)
+    assert _grid_norm(a, b, c) < 1.0 and _hamiltonian_below(a, b, c, 1.0)
+    assert syn.linear_gain[4] == pytest.approx(0.1, rel=1e-4)
+
+
+def test_campaign_runs_a_stateful_law_row_by_row(vehicle):
+    from auvsim.experiments import beyond
+    from auvsim.experiments.campaign import run_chunk
+
+    text = beyond.campaign_spec_text(f"{BEYOND}/steering_integral.toml", runs=2,
+                                     duration_s=20.0)  # fmt: skip
+    rows = run_chunk(text, "test", None, 0)
+    assert len(rows) == 2 and not any(r["diverged"] for r in rows)
+    assert all(len(r["yaw_error_trace_rad"]) == 21 for r in rows)
+    assert all(0.0 <= r["current_speed_m_s"] <= 1.0 for r in rows)
+
+
+def test_steady_yaw_error_takes_the_worst_segment_mean():
+    from auvsim.experiments.beyond import steady_yaw_error_deg
+    from auvsim.scenarios.scenario import ReferenceConfig
+
+    ref = ReferenceConfig(yaw_deg=(30.0, 10.0), switch_period_s=200.0)
+    trace = np.zeros(401)
+    trace[150:200] = math.radians(2.0)  # last 50 s of segment 1
+    trace[350:] = math.radians(-0.5) + 0.01 * np.sin(np.arange(51))  # noise averages out
+    assert steady_yaw_error_deg(trace, ref) == pytest.approx(2.0)
+    trace[150:200] = 0.0
+    assert steady_yaw_error_deg(trace, ref) == pytest.approx(0.5, abs=0.02)
+    assert math.isnan(steady_yaw_error_deg(np.full(401, np.nan), ref))
