@@ -89,7 +89,8 @@ def _task(scenario):
     from auvsim.runs.guidance import PathGuidance, YawSchedule
 
     if scenario.follows_path:
-        return PathGuidance(scenario.path, scenario.guidance.lookahead_m, scenario.s0)
+        return PathGuidance(scenario.path, scenario.guidance.lookahead_m, scenario.s0,
+                            integral_gain=scenario.guidance.integral_gain)  # fmt: skip
     return YawSchedule(scenario.reference.desired_yaw_rad)
 
 
