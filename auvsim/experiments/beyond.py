@@ -437,16 +437,14 @@ def _figures(out_dir: Path, campaigns, checks, diss, equilibrium) -> list[Path]:
 def section(ctx, *, campaign: bool = True, runs: int = CAMPAIGN_RUNS) -> list[Row]:
     """All rows of the section; figures into ``ctx.out_dir`` (``ctx.figures`` extended)."""
     vehicle = ctx.vehicle
-    rows = synthesis_rows(vehicle)
+    head = synthesis_rows(vehicle)
     checks = current_checks(vehicle)
-    rows += _current_rows(checks)
-    campaigns = []
+    head += _current_rows(checks)
+    diss = dissipation_table(vehicle)
+    equilibrium = equilibrium_table(vehicle)
+    tail = _dissipation_rows(diss) + _equilibrium_rows(equilibrium)
+    campaigns = []  # last: the longest part, resumable (finished chunks are kept)
     if campaign:
         campaigns = cross_current_campaigns(ctx.out_dir / "beyond_campaign", runs=runs)
-        rows += _campaign_rows(campaigns)
-    diss = dissipation_table(vehicle)
-    rows += _dissipation_rows(diss)
-    equilibrium = equilibrium_table(vehicle)
-    rows += _equilibrium_rows(equilibrium)
     ctx.figures += _figures(ctx.out_dir, campaigns, checks, diss, equilibrium)
-    return rows
+    return head + (_campaign_rows(campaigns) if campaigns else []) + tail
