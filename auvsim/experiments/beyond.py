@@ -80,7 +80,8 @@ SECTION = "Beyond the paper"
 
 def campaign_spec_text(scenario: str, runs: int = CAMPAIGN_RUNS,
                        duration_s: float = CAMPAIGN_DURATION_S) -> str:  # fmt: skip
-    """The cross-current campaign of one law as spec text (:mod:`auvsim.scenarios.campaign_spec`)."""
+    """The cross-current campaign of one law as spec text
+    (:mod:`auvsim.scenarios.campaign_spec`)."""
     lines = [
         'description = "cross-current robustness (issue 19): current 0-1 m/s, any direction, '
         '+-20 % on the linear steering coefficients"',
