@@ -281,7 +281,14 @@ def decode(command, *params):
     [
         (M.MAV_CMD_COMPONENT_ARM_DISARM, (1,), cmds.Arm(True)),
         (M.MAV_CMD_COMPONENT_ARM_DISARM, (0,), cmds.Arm(False)),
-        (M.MAV_CMD_DO_SET_MODE, (CUSTOM, ident.MODE_MISSION), cmds.SetMode(ident.MODE_MISSION)),
+        # PX4's AUTO / MISSION, as MAVSDK and QGroundControl send it (param1 129 when armed)
+        (M.MAV_CMD_DO_SET_MODE, (129, 4, 4), cmds.SetMode(ident.MODE_MISSION)),
+        (M.MAV_CMD_DO_SET_MODE, (CUSTOM, 4, 3), cmds.SetMode(ident.MODE_HOLD)),
+        (M.MAV_CMD_DO_SET_MODE, (CUSTOM, 6, 0), cmds.SetMode(ident.MODE_HEADING_DEPTH)),
+        (M.MAV_CMD_DO_SET_MODE, (M.MAV_MODE_AUTO_ARMED,), cmds.SetMode(ident.MODE_MISSION)),
+        (M.MAV_CMD_DO_SET_MODE, (M.MAV_MODE_GUIDED_ARMED,), cmds.SetMode(ident.MODE_HEADING_DEPTH)),
+        (M.MAV_CMD_DO_SET_MODE, (M.MAV_MODE_STABILIZE_DISARMED,), cmds.SetMode(ident.MODE_HOLD)),
+        (M.MAV_CMD_NAV_RETURN_TO_LAUNCH, (), cmds.SetMode(ident.MODE_RTL)),
         (M.MAV_CMD_CONDITION_YAW, (90, 0, 0, 0), cmds.SetHeading(math.pi / 2, False, 1)),
         (M.MAV_CMD_CONDITION_YAW, (30, 5, -1, 1), cmds.SetHeading(math.pi / 6, True, -1)),
         (M.MAV_CMD_DO_CHANGE_SPEED, (0, 2.5), cmds.SetSpeed(2.5)),
@@ -308,8 +315,12 @@ def test_commands_decode_to_requests(command, params, expected):
     "command, params",
     [
         (M.MAV_CMD_COMPONENT_ARM_DISARM, (2,)),
-        (M.MAV_CMD_DO_SET_MODE, (128, ident.MODE_MISSION)),  # no custom-mode flag
+        (M.MAV_CMD_DO_SET_MODE, (128, 4, 4)),  # no custom-mode flag, no mode flag: manual
         (M.MAV_CMD_DO_SET_MODE, (CUSTOM, 99)),
+        (M.MAV_CMD_DO_SET_MODE, (CUSTOM, 4)),  # the ArduSub number of AUTO: PX4 AUTO.(none)
+        (M.MAV_CMD_DO_SET_MODE, (CUSTOM, 1)),  # PX4 MANUAL: no manual control here
+        (M.MAV_CMD_DO_SET_MODE, (CUSTOM, 3)),  # PX4 POSCTL
+        (M.MAV_CMD_DO_SET_MODE, (CUSTOM, 4, 2)),  # PX4 AUTO.TAKEOFF
         (M.MAV_CMD_CONDITION_YAW, (400, 0, 0, 0)),
         (M.MAV_CMD_CONDITION_YAW, (90, -1, 0, 0)),
         (M.MAV_CMD_CONDITION_YAW, (90, 0, 2, 0)),
@@ -348,23 +359,28 @@ def test_position_target_with_only_z_is_a_depth_setpoint():
 
 
 # ------------------------------------------------------------------------- identity
-def test_heartbeat_is_a_submarine_with_the_documented_modes():
+def test_heartbeat_is_a_px4_submarine_whose_modes_pymavlink_names_as_documented():
+    from pymavlink import mavutil
+
     hb = ident.heartbeat(True, ident.MODE_MISSION)
-    assert (hb.type, hb.autopilot) == (M.MAV_TYPE_SUBMARINE, M.MAV_AUTOPILOT_GENERIC)
+    assert (hb.type, hb.autopilot) == (M.MAV_TYPE_SUBMARINE, M.MAV_AUTOPILOT_PX4)
     assert (
         hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED and hb.base_mode & M.MAV_MODE_FLAG_AUTO_ENABLED
     )
-    assert hb.custom_mode == 3 and hb.system_status == M.MAV_STATE_ACTIVE
+    assert hb.custom_mode == 4 << 16 | 4 << 24 and hb.system_status == M.MAV_STATE_ACTIVE
     idle = ident.heartbeat(False, ident.MODE_HOLD)
     assert not idle.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
     assert idle.system_status == M.MAV_STATE_STANDBY
-    # ArduSub's names for the same numbers (what pymavlink/MAVProxy show)
-    from pymavlink.mavutil import mode_mapping_bynumber
-
-    names = mode_mapping_bynumber(M.MAV_TYPE_SUBMARINE)
-    assert [names[m] for m in (ident.MODE_HOLD, ident.MODE_MISSION, ident.MODE_HEADING_DEPTH)] == [
-        "ALT_HOLD", "AUTO", "GUIDED"
-    ]  # fmt: skip
+    # pymavlink's PX4 decoder (what MAVProxy shows) and its px4_map (what `mode X` sends)
+    expected = {ident.MODE_HOLD: "LOITER", ident.MODE_MISSION: "MISSION",
+                ident.MODE_RTL: "RTL", ident.MODE_SURFACE: "LAND",
+                ident.MODE_HEADING_DEPTH: "OFFBOARD"}  # fmt: skip
+    for mode, name in expected.items():
+        hb = ident.heartbeat(True, mode)
+        assert mavutil.interpret_px4_mode(hb.base_mode, hb.custom_mode) == name
+        base, main, sub = mavutil.px4_map[name]
+        assert ident.requested_mode(base, main, sub) == (mode, None)
+        assert ident.base_mode(True, mode) | M.MAV_MODE_FLAG_SAFETY_ARMED == hb.base_mode
 
 
 def test_autopilot_version_announces_the_capabilities():

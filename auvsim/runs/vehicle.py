@@ -11,21 +11,35 @@ stopped; the record is saved whatever ends it (:class:`auvsim.runs.record.Record
 
 Per control step (``sim.control_period_s``), armed:
 
-* HOLD / HEADING_DEPTH: psi_d = the heading setpoint, z_d = the depth setpoint;
+* HOLD / HEADING_DEPTH: psi_d = the heading setpoint, z_d = the depth setpoint; SURFACE:
+  the same with z_d = 0;
 * HEADING_DEPTH flying the scenario's task (:meth:`SimulatedVehicle.fly_task`): psi_d
   (and z_d for a 3-D path) from the scenario's guidance, a
   :class:`auvsim.runs.guidance.YawSchedule` or :class:`auvsim.runs.guidance.PathGuidance`,
   until it finishes (then HOLD) or a ground station sends a heading, depth, mode or mission
   command;
-* MISSION: psi_d, z_d from the guidance (eqs. 26-27, look-ahead ``GUID_XI_M``) along the
-  path from where the vehicle was when the mission started (tangent = its heading) through
-  every waypoint; item k counts as reached -- MISSION_ITEM_REACHED(k), then the next item
-  is current -- when the vehicle comes within its acceptance radius (item param2, default
-  ``WP_RADIUS_M``) or the virtual target passes it; after the last one the vehicle goes to
-  HOLD on the path's final heading and depth (MISSION_CURRENT mission_state COMPLETE);
+* MISSION: the items in the order flown (:func:`telemetry.gcs.mission.flight_sequence`,
+  DO_JUMPs unrolled). Each leg -- the position items up to the next loiter or RTL -- is a
+  path from where the vehicle is when the leg starts (tangent = its heading) through its
+  points; psi_d, z_d from the guidance (eqs. 26-27, look-ahead ``GUID_XI_M``) along it.
+  A position item counts as reached -- MISSION_ITEM_REACHED(seq), then the next item is
+  current -- when the vehicle comes within its acceptance radius (item param2, default
+  ``WP_RADIUS_M``) or the virtual target passes it; a DO_CHANGE_SPEED or DO_JUMP when its
+  turn comes; a NAV_LOITER_TIME after circling its point for param1 s; an RTL (home at the
+  surface) ends the mission. After the last one the vehicle goes to HOLD on the final
+  heading and depth (MISSION_CURRENT mission_state COMPLETE). RTL mode flies the RTL leg
+  alone;
 * rudder = NHSF steering law u([v, r, wrap(psi - psi_d)]), stern plane = NHSF diving law
   u([w, q, theta, z - z_d]), thrust = :class:`controllers.speed.SpeedHold` at the cruise
   speed. Disarmed: fins at 0, thrust 0.
+
+Energy: the battery (``BATT_CAPACITY_WH``) drains by P = ``BATT_HOTEL_W`` + max(0, T u) /
+``BATT_ETA`` (thrust power through the propulsive efficiency). Failsafes, each once per
+event with a STATUSTEXT and an action (0 none, 1 HOLD, 2 SURFACE, 3 RTL): the battery at
+``BATT_LOW_PCT`` (``FS_BATT_ACTION``); the geofence (``FENCE_ENABLE``: deeper than
+``FENCE_DEPTH_MAX`` or farther than ``FENCE_RADIUS`` from home; ``FENCE_ACTION``); no
+frame from any ground station for ``FS_GCS_TIMEOUT`` s of wall-clock time after one was
+heard (``FS_GCS_ACTION``, default 0: the mission goes on).
 
 A parameter change (or DO_CHANGE_SPEED) is synthesised when it arrives (the synthesis
 cache makes a repeat free); a design the synthesis refuses (gamma < gamma_min) is refused
@@ -52,16 +66,18 @@ from auvsim.runs.pacing import Pacer
 from auvsim.runs.record import STATE_CHANNELS
 from controllers.angles import wrap_angle
 from controllers.guidance import PathFollower
-from controllers.paths import PathError
+from controllers.paths import CirclePath, PathError
 from controllers.speed import SpeedHold
 from controllers.waypoint_path import WaypointPath
 from telemetry.gcs import commands as cmds
 from telemetry.gcs import identity as ident
 from telemetry.gcs.mission import (
+    POSITION_COMMANDS,
     MissionItem,
     MissionProtocol,
     MissionState,
     check_mission,
+    flight_sequence,
     invalid_mission,
     item_reached,
     waypoint_ned_m,
@@ -80,10 +96,32 @@ PARAM_SPECS = (
     ParamSpec("WP_RADIUS_M", 5.0, 0.5, 50.0, "default waypoint acceptance radius [m]"),
     ParamSpec("DEPTH_MAX_M", 100.0, 1.0, 500.0, "deepest depth setpoint or waypoint [m]"),
     ParamSpec("SR_TELEM_HZ", 10.0, 0.1, 50.0, "state message rate [Hz, wall clock]"),
+    ParamSpec("LOITER_RAD_M", 25.0, 15.0, 500.0, "default NAV_LOITER_TIME radius [m]"),
+    ParamSpec("BATT_CAPACITY_WH", 10_000.0, 1.0, 1e6, "battery energy when full [Wh]"),
+    ParamSpec("BATT_HOTEL_W", 50.0, 0.0, 5000.0, "electronics and sensors power [W]"),
+    ParamSpec("BATT_ETA", 0.5, 0.05, 1.0, "propulsive efficiency: thrust power / battery"),
+    ParamSpec("BATT_LOW_PCT", 15.0, 0.0, 50.0, "battery-low failsafe threshold [%]"),
+    ParamSpec("FS_BATT_ACTION", 2, 0, 3, "battery low: 0 none 1 HOLD 2 SURFACE 3 RTL",
+              integer=True),
+    ParamSpec("FS_GCS_TIMEOUT", 10.0, 1.0, 600.0, "ground-station silence = lost [s, wall]"),
+    ParamSpec("FS_GCS_ACTION", 0, 0, 3, "link lost: 0 continue 1 HOLD 2 SURFACE 3 RTL",
+              integer=True),
+    ParamSpec("FENCE_ENABLE", 0, 0, 1, "geofence on (1) or off (0)", integer=True),
+    ParamSpec("FENCE_ACTION", 2, 0, 3, "fence breach: 0 none 1 HOLD 2 SURFACE 3 RTL",
+              integer=True),
+    ParamSpec("FENCE_RADIUS", 1000.0, 10.0, 10_000.0, "geofence radius from home [m]"),
+    ParamSpec("FENCE_DEPTH_MAX", 50.0, 1.0, 500.0, "geofence depth limit [m]"),
 )
+#: Failsafe action values -> mode (0: none).
+FAILSAFE_MODES = {1: ident.MODE_HOLD, 2: ident.MODE_SURFACE, 3: ident.MODE_RTL}
 #: Parameters whose change re-synthesises the laws.
 DESIGN_PARAMS = ("NHSF_WSU", "NHSF_GAMMA", "NHSF_ORDER", "FIN_LIMIT_DEG", "CRUISE_SPEED")
 SPEED_RANGE_M_S = (1.0, 3.0)
+
+M_WAYPOINT = 16  # MAV_CMD_NAV_WAYPOINT
+M_LOITER = 19  # MAV_CMD_NAV_LOITER_TIME
+M_RTL = 20  # MAV_CMD_NAV_RETURN_TO_LAUNCH
+M_SPEED = 178  # MAV_CMD_DO_CHANGE_SPEED
 
 VEHICLE_CHANNELS = (
     *STATE_CHANNELS,
@@ -96,6 +134,8 @@ VEHICLE_CHANNELS = (
     "mode",
     "armed",
     "mission_seq",
+    "battery_remaining",
+    "power_w",
 )
 
 
@@ -122,15 +162,35 @@ def synthesise_laws(params, design: Design):
 
 
 @dataclass
+class _Step:
+    """One item as flown (a DO_JUMP unrolled gives several steps of one item)."""
+
+    seq: int | None  # None: not a mission item (the RTL mode)
+    command: int
+    point_ned_m: np.ndarray | None = None  # position items and RTL
+    radius_m: float = 0.0  # acceptance radius [m]
+    value: float = 0.0  # DO_CHANGE_SPEED speed [m/s], NAV_LOITER_TIME time [s]
+    loiter_radius_m: float = 0.0  # signed: negative = counter-clockwise
+
+
+@dataclass
+class _Leg:
+    follower: PathFollower | None  # None: every point already within reach
+    knots_m: dict  # step index -> path parameter of its point
+    end: int  # index of the leg's last step
+
+
+@dataclass
 class _MissionRun:
-    items: tuple
+    steps: list
     first: int
-    follower: PathFollower
-    knots_m: np.ndarray  # path parameter of each item's waypoint
-    points_ned_m: np.ndarray
-    radii_m: np.ndarray
-    current: int  # index into items
-    closest_m: np.ndarray
+    last: int
+    mode: int
+    index: int = 0
+    leg: _Leg | None = None
+    loiter: PathFollower | None = None
+    loiter_end_s: float = math.inf
+    closest_m: dict | None = None
 
 
 class SimulatedVehicle:
@@ -202,6 +262,13 @@ class SimulatedVehicle:
         self.speed_hold = self._speed_hold(self.design.speed_m_s)
         self.yaw_setpoint_rad = float(start_yaw_rad)
         self.depth_setpoint_m = float(self.state.position_ned_m[2])
+        self.consumed_wh = 0.0
+        self.power_w = 0.0
+        #: Wall-clock seconds since a ground station was last heard (None: never); set by
+        #: :func:`run_vehicle` from the endpoint.
+        self.link_silence_s: Callable[[], float | None] = lambda: None
+        self._alarms: set[str] = set()  # failsafes in force (battery, fence, link)
+        self._t_prev: float | None = None
 
     # ------------------------------------------------------------------ design
     @staticmethod
@@ -238,38 +305,62 @@ class SimulatedVehicle:
     def _check_mission(self, items):
         check = check_mission(
             items, self.origin, max_depth_m=self.params["DEPTH_MAX_M"],
-            max_items=self.mission.max_items,
+            max_items=self.mission.max_items, speed_range_m_s=SPEED_RANGE_M_S,
         )  # fmt: skip
-        if check.accepted and len(items) > 1:
+        points = [
+            (i.seq, waypoint_ned_m(i, self.origin)) for i in items if i.command in POSITION_COMMANDS
+        ]
+        if check.accepted and self.params["FENCE_ENABLE"]:
+            for seq, (north, east, down) in points:
+                if down > self.params["FENCE_DEPTH_MAX"] or math.hypot(north, east) > self.params[
+                    "FENCE_RADIUS"
+                ]:
+                    return invalid_mission(f"item {seq}: outside the geofence (FENCE_*)")
+        if check.accepted and len(points) > 1:
             try:  # the path through them must exist too (e.g. no vertical-only leg)
-                WaypointPath([waypoint_ned_m(i, self.origin) for i in items])
+                WaypointPath([p for _, p in points])
             except PathError as exc:
                 return invalid_mission(str(exc))
         return check
 
     def _mission_changed(self, items) -> None:
-        if self._run is not None:
+        if self._run is not None and self._run.mode == ident.MODE_MISSION:
             self._leave_mission("mission replaced" if items else "mission cleared")
         self.mission_state = MissionState.NOT_STARTED if items else MissionState.NO_MISSION
 
     def _set_current(self, seq: int) -> None:
-        if self._run is not None:
+        if self._run is not None and self._run.mode == ident.MODE_MISSION:
             self.start_mission(seq, 0)
 
     def _leave_mission(self, why: str) -> None:
+        was_mission = self._run is not None and self._run.mode == ident.MODE_MISSION
         self._run = None
-        self.mission_state = MissionState.PAUSED
+        if was_mission:
+            self.mission_state = MissionState.PAUSED
+            self._outbox.append(ident.notice(f"mission left: {why}"))
         self._hold_here()
         self.custom_mode = ident.MODE_HOLD
-        self._outbox.append(ident.notice(f"mission left: {why}"))
 
     def _hold_here(self) -> None:
         self.yaw_setpoint_rad = float(self.state.yaw_rad)
         self.depth_setpoint_m = float(self.state.position_ned_m[2])
 
+    def _step(self, seq: int) -> _Step:
+        item = self.mission.items[seq]
+        c = item.command
+        p1, p2, p3, _ = item.params
+        if c in POSITION_COMMANDS:
+            point = np.array(waypoint_ned_m(item, self.origin))
+            radius = p2 if c == M_WAYPOINT and p2 > 0 else self.params["WP_RADIUS_M"]
+            loiter = p3 if p3 != 0 else self.params["LOITER_RAD_M"]
+            return _Step(seq, c, point, radius, p1, loiter)
+        if c == M_RTL:
+            return _Step(seq, c, np.zeros(3), self.params["WP_RADIUS_M"])
+        return _Step(seq, c, value=p2)
+
     def start_mission(self, first: int, last: int) -> cmds.Refusal | None:
         """Fly items ``first..last`` (``last`` 0: to the end) from here; None or a Refusal
-        (no mission, items out of range, disarmed, no path through the points)."""
+        (no mission, items out of range, disarmed)."""
         items = self.mission.items
         if not items:
             return cmds.denied("no mission uploaded")
@@ -278,25 +369,12 @@ class SimulatedVehicle:
             return cmds.denied(f"items {first}..{last} not in 0..{len(items) - 1}")
         if not self.armed:
             return cmds.denied("disarmed: arm first")
-        chosen = items[first : last + 1]
-        points = np.array([waypoint_ned_m(i, self.origin) for i in chosen])
-        here = self.state.position_ned_m.astype(float)
-        lead = 0 if np.linalg.norm(points[0] - here) < 1.0 else 1
-        if lead:
-            points_all = np.vstack([here, points])
-        else:
-            points_all = points if len(points) > 1 else np.vstack([points, points + (1, 0, 0)])
         try:
-            path = WaypointPath(points_all, start_heading_rad=float(self.state.yaw_rad))
-        except PathError as exc:
+            order = flight_sequence(items, first, last)
+        except ValueError as exc:
             return cmds.denied(str(exc))
-        default_r = self.params["WP_RADIUS_M"]
-        radii = np.array([i.params[1] if i.params[1] > 0 else default_r for i in chosen])
-        self._run = _MissionRun(
-            chosen, first, PathFollower(path, self.params["GUID_XI_M"], 0.0),
-            path.knots_m[lead : lead + len(chosen)], points, radii, 0,
-            np.full(len(chosen), np.inf),
-        )  # fmt: skip
+        self._run = _MissionRun([self._step(k) for k in order], first, last, ident.MODE_MISSION)
+        self._run.closest_m = {}
         self.custom_mode = ident.MODE_MISSION
         self.mission_state = MissionState.ACTIVE
         self.mission.current_seq = first
@@ -304,35 +382,137 @@ class SimulatedVehicle:
                             "last": last})  # fmt: skip
         return None
 
+    def _return_to_launch(self) -> cmds.Refusal | None:
+        if not self.armed:
+            return cmds.denied("disarmed: arm first")
+        if self._run is not None and self._run.mode == ident.MODE_MISSION:
+            self._leave_mission("RTL")
+        rtl = _Step(None, M_RTL, np.zeros(3), self.params["WP_RADIUS_M"])
+        self._run = _MissionRun([rtl], 0, 0, ident.MODE_RTL, closest_m={})
+        self.custom_mode = ident.MODE_RTL
+        self.events.append({"t_s": self.state.time_s, "event": "rtl start"})
+        return None
+
+    def _build_leg(self, start: int) -> _Leg:
+        """The path from here through the points of steps ``start..`` up to the next loiter
+        or RTL (inclusive)."""
+        run = self._run
+        here = self.state.position_ned_m.astype(float)
+        points, knots_of, end = [here], {}, start
+        for k in range(start, len(run.steps)):
+            step = run.steps[k]
+            end = k
+            if step.point_ned_m is None:
+                continue
+            if np.linalg.norm(step.point_ned_m - points[-1]) >= 1.0:
+                points.append(step.point_ned_m)
+            knots_of[k] = len(points) - 1
+            if step.command != M_WAYPOINT:
+                break
+        if len(points) < 2:
+            return _Leg(None, {}, end)
+        path = WaypointPath(np.array(points), start_heading_rad=float(self.state.yaw_rad))
+        knots = {k: float(path.knots_m[n]) for k, n in knots_of.items()}
+        return _Leg(PathFollower(path, self.params["GUID_XI_M"], 0.0), knots, end)
+
+    def _reached(self, step: _Step, t_s: float, distance_m: float | None = None) -> None:
+        run = self._run
+        if step.seq is not None:
+            self._outbox.append(item_reached(step.seq))
+            event = {"t_s": t_s, "event": "reached", "seq": step.seq}
+            if distance_m is not None:
+                event["distance_m"] = float(distance_m)
+            self.events.append(event)
+        run.index += 1
+        if run.index < len(run.steps) and run.steps[run.index].seq is not None:
+            self.mission.current_seq = run.steps[run.index].seq
+
+    def _finish_run(self, t_s: float):
+        run = self._run
+        self._run = None
+        self.custom_mode = ident.MODE_HOLD
+        if run.mode == ident.MODE_MISSION:
+            seqs = sorted(k for k in run.closest_m if isinstance(k, int))
+            self.mission_closest_m = [run.closest_m[k] for k in seqs]
+            self.events.append({"t_s": t_s, "event": "mission complete",
+                                "closest_m": self.mission_closest_m})  # fmt: skip
+            self.mission_state = MissionState.COMPLETE
+            self._outbox.append(ident.notice("mission complete"))
+        else:
+            self.events.append({"t_s": t_s, "event": "rtl complete"})
+            self._outbox.append(ident.notice("returned to launch"))
+        return self.yaw_setpoint_rad, self.depth_setpoint_m
+
     def _mission_guidance(self, t_s: float, u: float, v: float):
         run = self._run
         pos = self.state.position_ned_m
-        g = run.follower(t_s, pos, u, v)
-        distances = np.linalg.norm(run.points_ned_m - pos, axis=1)
-        run.closest_m = np.minimum(run.closest_m, distances)
-        while run.current < len(run.items) and (
-            distances[run.current] <= run.radii_m[run.current]
-            or g.s_r >= run.knots_m[run.current]
-        ):  # fmt: skip
-            seq = run.first + run.current
-            self._outbox.append(item_reached(seq))
-            self.events.append({"t_s": t_s, "event": "reached", "seq": seq,
-                                "distance_m": float(distances[run.current])})  # fmt: skip
-            run.current += 1
-            self.mission.current_seq = run.first + min(run.current, len(run.items) - 1)
-        if run.current >= len(run.items) or run.follower.at_end:
-            end = run.follower.path.point(run.follower.path.s_range[1])
-            self.yaw_setpoint_rad = float(end.psi_r_rad)
-            self.depth_setpoint_m = float(run.points_ned_m[-1][2])
-            self.events.append({"t_s": t_s, "event": "mission complete",
-                                "closest_m": run.closest_m.tolist()})  # fmt: skip
-            self.mission_closest_m = run.closest_m.tolist()
-            self._run = None
-            self.custom_mode = ident.MODE_HOLD
-            self.mission_state = MissionState.COMPLETE
-            self._outbox.append(ident.notice("mission complete"))
-            return self.yaw_setpoint_rad, self.depth_setpoint_m
-        return g.psi_d_rad, g.z_d_m
+        for _ in range(len(run.steps) + 2):  # each pass completes a step or returns
+            if run.index >= len(run.steps):
+                return self._finish_run(t_s)
+            step = run.steps[run.index]
+            if step.point_ned_m is None:  # DO_CHANGE_SPEED, DO_JUMP: done when their turn comes
+                if step.command == M_SPEED and step.value != -1.0:
+                    self._change_speed(step.value)
+                self._reached(step, t_s)
+                continue
+            if run.loiter is not None:
+                if t_s >= run.loiter_end_s:
+                    run.loiter, run.leg = None, None
+                    self._reached(step, t_s)
+                    continue
+                g = run.loiter(t_s, pos, u, v)
+                return g.psi_d_rad, g.z_d_m
+            if run.leg is None or run.index > run.leg.end:
+                try:
+                    run.leg = self._build_leg(run.index)
+                except PathError as exc:
+                    self._outbox.append(ident.statustext(f"mission aborted: {exc}"))
+                    self._leave_mission(str(exc))
+                    return self.yaw_setpoint_rad, self.depth_setpoint_m
+            leg = run.leg
+            g = None if leg.follower is None else leg.follower(t_s, pos, u, v)
+            distance = float(np.linalg.norm(step.point_ned_m - pos))
+            key = step.seq if step.seq is not None else "rtl"
+            run.closest_m[key] = min(run.closest_m.get(key, math.inf), distance)
+            passed = g is not None and (
+                g.s_r >= leg.knots_m.get(run.index, math.inf) or leg.follower.at_end
+            )
+            if g is None or distance <= step.radius_m or passed:
+                self.yaw_setpoint_rad = float(
+                    self.state.yaw_rad if g is None else g.psi_r_rad
+                )
+                self.depth_setpoint_m = float(step.point_ned_m[2])
+                if step.command == M_LOITER:
+                    self._start_loiter(step, t_s)
+                    continue
+                self._reached(step, t_s, distance)
+                if step.command == M_RTL:  # RTL ends the mission
+                    run.index = len(run.steps)
+                continue
+            return g.psi_d_rad, g.z_d_m
+        return self.yaw_setpoint_rad, self.depth_setpoint_m
+
+    def _start_loiter(self, step: _Step, t_s: float) -> None:
+        """Circle the loiter point at its depth, entering at the vehicle's bearing."""
+        run = self._run
+        radius = abs(step.loiter_radius_m)
+        rate = (1.0 if step.loiter_radius_m > 0 else -1.0) / radius
+        north, east, depth = step.point_ned_m
+        pos = self.state.position_ned_m
+        phase = math.atan2(pos[1] - east, pos[0] - north)
+        circle = CirclePath(radius, depth, (north, east), rate, phase)
+        run.loiter = PathFollower(circle, self.params["GUID_XI_M"], 0.0)
+        run.loiter_end_s = t_s + step.value
+        self.events.append({"t_s": t_s, "event": "loiter", "seq": step.seq,
+                            "until_s": run.loiter_end_s})  # fmt: skip
+
+    def _change_speed(self, speed_m_s: float) -> str | None:
+        problem = self._try_design({**self.params.values, "CRUISE_SPEED": speed_m_s})
+        if problem is not None:
+            self._outbox.append(ident.statustext(f"speed {speed_m_s:g} m/s refused: {problem}"))
+            return problem
+        self.params.values["CRUISE_SPEED"] = float(speed_m_s)
+        return None
 
     def fly_task(self, guidance) -> None:
         """Fly a scenario's guidance (``guidance(k, t_s, state) -> GuidanceStep``, e.g.
@@ -362,14 +542,7 @@ class SimulatedVehicle:
             self.armed = request.armed
             return None
         if isinstance(request, cmds.SetMode):
-            if request.custom_mode == ident.MODE_MISSION:
-                return self.start_mission(self.mission.current_seq, 0)
-            if self._run is not None:
-                self._leave_mission(f"mode {ident.MODE_NAMES[request.custom_mode]}")
-            elif request.custom_mode == ident.MODE_HOLD:
-                self._hold_here()
-            self.custom_mode = request.custom_mode
-            return None
+            return self._set_mode(request.custom_mode)
         if isinstance(request, cmds.SetHeading):
             if request.relative:
                 yaw = self.state.yaw_rad + request.direction * request.yaw_rad
@@ -403,11 +576,30 @@ class SimulatedVehicle:
             return None
         return cmds.unsupported(f"{type(request).__name__}")
 
+    def _set_mode(self, mode: int) -> cmds.Refusal | None:
+        """Enter a mode of :data:`telemetry.gcs.identity.MODE_NAMES` (the one path every
+        mode request takes: DO_SET_MODE, SET_MODE, MISSION_START, NAV_RETURN_TO_LAUNCH,
+        the failsafes)."""
+        if mode == ident.MODE_MISSION:
+            first = 0 if self.mission_state == MissionState.COMPLETE else self.mission.current_seq
+            return self.start_mission(first, 0)
+        if mode == ident.MODE_RTL:
+            return self._return_to_launch()
+        if self._run is not None:
+            self._leave_mission(f"mode {ident.MODE_NAMES[mode]}")
+        elif mode == ident.MODE_HOLD:
+            self._hold_here()
+        if mode == ident.MODE_SURFACE:
+            self.yaw_setpoint_rad = float(self.state.yaw_rad)
+            self.depth_setpoint_m = 0.0
+        self.custom_mode = mode
+        return None
+
     def _guided(self) -> None:
-        """A heading or depth command: leave HOLD/MISSION for HEADING_DEPTH."""
+        """A heading or depth command: leave HOLD/MISSION/RTL/SURFACE for HEADING_DEPTH."""
         if self._run is not None:
             self._leave_mission("heading/depth command")
-        if self.custom_mode == ident.MODE_HOLD:
+        if self.custom_mode in (ident.MODE_HOLD, ident.MODE_SURFACE):
             self._hold_here()
         self.custom_mode = ident.MODE_HEADING_DEPTH
 
@@ -422,6 +614,64 @@ class SimulatedVehicle:
             self.custom_mode = ident.MODE_HOLD
             self._outbox.append(ident.notice("scenario task done"))
         return self.yaw_setpoint_rad, self.depth_setpoint_m
+
+    # ------------------------------------------------------------------ energy, failsafes
+    @property
+    def battery_remaining(self) -> float:
+        """State of charge, 0..1."""
+        return max(0.0, 1.0 - self.consumed_wh / self.params["BATT_CAPACITY_WH"])
+
+    def battery(self) -> tuple[float, float, float, float, bool]:
+        """``(remaining 0..1, power [W], consumed [Wh], capacity [Wh], low)``."""
+        return (self.battery_remaining, self.power_w, self.consumed_wh,
+                self.params["BATT_CAPACITY_WH"], "battery" in self._alarms)  # fmt: skip
+
+    def fence_ok(self) -> bool | None:
+        """None with no geofence enabled, else whether the vehicle is inside it."""
+        if not self.params["FENCE_ENABLE"]:
+            return None
+        return "fence" not in self._alarms
+
+    def _fence_breach(self) -> str | None:
+        if not self.params["FENCE_ENABLE"]:
+            return None
+        north, east, down = self.state.position_ned_m.tolist()
+        if down > self.params["FENCE_DEPTH_MAX"]:
+            return f"depth {down:.1f} m > FENCE_DEPTH_MAX {self.params['FENCE_DEPTH_MAX']:g}"
+        if math.hypot(north, east) > self.params["FENCE_RADIUS"]:
+            return (f"{math.hypot(north, east):.0f} m from home > FENCE_RADIUS "
+                    f"{self.params['FENCE_RADIUS']:g}")  # fmt: skip
+        return None
+
+    def _failsafes(self) -> None:
+        """Raise each failsafe once when its condition starts, clear it when it ends."""
+        silence = self.link_silence_s()
+        lost = silence is not None and silence > self.params["FS_GCS_TIMEOUT"]
+        breach = self._fence_breach()
+        low = 100.0 * self.battery_remaining <= self.params["BATT_LOW_PCT"]
+        for name, on, action, text in (
+            ("battery", low, "FS_BATT_ACTION", f"battery low {100 * self.battery_remaining:.0f}%"),
+            ("fence", breach is not None, "FENCE_ACTION", f"geofence breach: {breach}"),
+            ("link", lost, "FS_GCS_ACTION", f"ground station lost ({silence or 0:.0f} s)"),
+        ):
+            if on and name not in self._alarms:
+                self._alarms.add(name)
+                self._failsafe(name, int(self.params[action]), text)
+            elif not on and name in self._alarms and name != "battery":
+                self._alarms.discard(name)
+                self._outbox.append(ident.notice(f"{name} failsafe cleared"))
+
+    def _failsafe(self, name: str, action: int, text: str) -> None:
+        mode = FAILSAFE_MODES.get(action)
+        what = "no action" if mode is None else ident.MODE_NAMES[mode]
+        if mode is not None and self.armed:
+            self._end_task(f"{name} failsafe")
+            self._set_mode(mode)
+            if name == "fence" and mode == ident.MODE_HOLD:
+                self.depth_setpoint_m = min(self.depth_setpoint_m, self.params["FENCE_DEPTH_MAX"])
+        self._outbox.append(ident.alarm(f"{text}: {what}"))
+        self.events.append({"t_s": self.state.time_s, "event": f"{name} failsafe",
+                            "action": what})  # fmt: skip
 
     def mission_current(self) -> tuple[int, int, int]:
         return self.mission.current_seq, len(self.mission.items), self.mission_state
@@ -448,6 +698,9 @@ class SimulatedVehicle:
         self.state = state
         t_s = state.time_s
         u, v, w, _, q, r = state.nu.tolist()
+        self._failsafes()
+        if self.custom_mode == ident.MODE_SURFACE:
+            self.depth_setpoint_m = 0.0
         if self._run is not None:
             yaw_d, depth_d = self._mission_guidance(t_s, u, v)
         elif self.task is not None:
@@ -462,9 +715,14 @@ class SimulatedVehicle:
             thrust = self.speed_hold(t_s, u)
         else:
             rudder = stern = thrust = 0.0
+        dt = 0.0 if self._t_prev is None else t_s - self._t_prev
+        self._t_prev = t_s
+        self.consumed_wh += self.power_w * dt / 3600.0  # the power of the previous step
+        self.power_w = self.params["BATT_HOTEL_W"] + max(0.0, thrust * u) / self.params["BATT_ETA"]
         values = (
             yaw_d, depth_d, rudder, stern, thrust, self.design.speed_m_s,
             float(self.custom_mode), float(self.armed), float(self.mission.current_seq),
+            self.battery_remaining, self.power_w,
         )  # fmt: skip
         return Command(rudder, stern, thrust, values=values)
 
@@ -512,6 +770,8 @@ def run_vehicle(
     pacer = Pacer(speed_factor, clock or time.monotonic, sleep or time.sleep)
     core = SteppingCore(vehicle.sim, vehicle.start, pacer=pacer)
     vehicle.endpoint = endpoint
+    if endpoint is not None:
+        vehicle.link_silence_s = endpoint.silence_s
     return core.run(
         vehicle,
         duration_s,

@@ -8,7 +8,11 @@ one of the request dataclasses below, or a :class:`Refusal` carrying the MAV_RES
 command                        request             refused with MAV_RESULT_DENIED when
 =============================  ==================  ==========================================
 COMPONENT_ARM_DISARM (400)     :class:`Arm`        param1 not 0 or 1
-DO_SET_MODE (176)              :class:`SetMode`    custom-mode flag missing, unknown mode
+DO_SET_MODE (176)              :class:`SetMode`    a mode the INFANTE does not fly
+                                                   (:func:`telemetry.gcs.identity.
+                                                   requested_mode`: PX4 main/sub modes or
+                                                   base-mode flags)
+NAV_RETURN_TO_LAUNCH (20)      :class:`SetMode`    (never): the RTL mode
 CONDITION_YAW (115)            :class:`SetHeading` angle outside 0..360 deg, rate < 0,
                                                    direction not -1/0/1, param4 not 0/1
 DO_CHANGE_SPEED (178)          :class:`SetSpeed`   speed type not 0/1 (water speed), speed
@@ -43,7 +47,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from telemetry.gcs.identity import MODE_NAMES
+from telemetry.gcs.identity import MODE_RTL, requested_mode
 
 
 @dataclass(frozen=True)
@@ -152,11 +156,10 @@ def decode_command(
             return _denied(f"arm param1 = {p[0]:g}: expected 0 (disarm) or 1 (arm)")
         return Arm(p[0] == 1.0)
     if command == mavlink.MAV_CMD_DO_SET_MODE:
-        if not int(p[0]) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-            return _denied("set mode: param1 lacks MAV_MODE_FLAG_CUSTOM_MODE_ENABLED")
-        if not _whole(p[1]) or int(p[1]) not in MODE_NAMES:
-            return _denied(f"set mode: custom mode {p[1]:g} unknown, expected {MODE_NAMES}")
-        return SetMode(int(p[1]))
+        mode, problem = requested_mode(p[0], p[1], p[2])
+        return _denied(problem) if mode is None else SetMode(mode)
+    if command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+        return SetMode(MODE_RTL)
     if command == mavlink.MAV_CMD_CONDITION_YAW:
         angle, rate, direction, relative = p[:4]
         if not (math.isfinite(angle) and 0.0 <= angle <= 360.0):

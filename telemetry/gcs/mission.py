@@ -8,22 +8,42 @@ vehicle can fly), :func:`load_plan` / :func:`load_wpl` (QGroundControl ``.plan``
 (https://mavlink.io/en/services/mission.html), fed messages and a clock; it returns the
 replies and owns no socket.
 
-Waypoints and depth
--------------------
-A flyable mission is a sequence of ``MAV_CMD_NAV_WAYPOINT`` items in one of the frames
+Items flown
+-----------
+==============================  ===========================================================
+``NAV_WAYPOINT`` (16)           fly through (lat, lon, alt); param2 acceptance radius [m]
+                                (0: the vehicle's default)
+``NAV_LOITER_TIME`` (19)        fly to (lat, lon, alt) and circle it at that depth for
+                                param1 [s], radius param3 [m] (0: the vehicle's default;
+                                negative: counter-clockwise)
+``NAV_RETURN_TO_LAUNCH`` (20)   fly home (the origin) rising to the surface
+``DO_CHANGE_SPEED`` (178)       param2 = cruise speed [m/s] (param1 0/1: water speed; -1:
+                                no change), from this point on
+``DO_JUMP`` (177)               param1 = seq of the item to jump to, param2 = how many
+                                times (0..``MAX_JUMP_REPEAT``); then go on past it
+==============================  ===========================================================
+
+A position item is in one of the frames
 ``MAV_FRAME_GLOBAL`` / ``MAV_FRAME_GLOBAL_INT`` (altitude AMSL [m]) or
 ``MAV_FRAME_GLOBAL_RELATIVE_ALT`` / ``MAV_FRAME_GLOBAL_RELATIVE_ALT_INT`` (altitude
 relative to home, which is the NED origin on the sea surface). Altitude is negative below
 the surface: depth = -relative altitude = origin altitude - AMSL altitude [m]. Every item,
-seq 0 included, is a waypoint (no ArduPilot-style home item). ``param2`` of a waypoint is
-its acceptance radius [m] (0: the vehicle's default).
+seq 0 included, is a mission item (PX4's convention: no ArduPilot-style home item);
+RTL and the DO_ items take any frame (QGroundControl sends ``MAV_FRAME_MISSION``).
+:func:`flight_sequence` unrolls the DO_JUMPs into the order the items are flown.
 
 Refusals (:func:`check_mission`), each with the MAV_MISSION_RESULT a ground station shows:
 
 =================================  =========================================================
 more items than ``max_items``      ``MAV_MISSION_NO_SPACE`` (already at MISSION_COUNT)
-a command other than NAV_WAYPOINT  ``MAV_MISSION_UNSUPPORTED``
-a frame not listed above           ``MAV_MISSION_UNSUPPORTED_FRAME``
+a command not in the table above   ``MAV_MISSION_UNSUPPORTED`` (named in the STATUSTEXT)
+a position item's frame not above  ``MAV_MISSION_UNSUPPORTED_FRAME``
+a loiter shorter than 0 s or a     ``MAV_MISSION_INVALID_PARAM1`` / ``..._PARAM3``
+radius below ``min_loiter_m``
+a speed outside the speed range    ``MAV_MISSION_INVALID_PARAM2``
+a jump to itself, out of the       ``MAV_MISSION_INVALID_PARAM1`` / ``..._PARAM2``
+mission, or repeat < 0 (forever)
+or > ``MAX_JUMP_REPEAT``
 latitude/longitude out of range    ``MAV_MISSION_INVALID_PARAM5_X`` / ``..._PARAM6_Y``
 point too far from the origin      ``MAV_MISSION_INVALID_PARAM5_X`` (flat-earth map)
 above the surface or too deep      ``MAV_MISSION_INVALID_PARAM7``
@@ -58,6 +78,22 @@ WAYPOINT_FRAMES = AMSL_FRAMES + RELATIVE_FRAMES
 INT_FRAMES = (mavlink.MAV_FRAME_GLOBAL_INT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
 
 DEFAULT_MAX_ITEMS = 100
+#: Commands flown, by name (the STATUSTEXT of a refusal lists them).
+FLOWN = {
+    mavlink.MAV_CMD_NAV_WAYPOINT: "NAV_WAYPOINT",
+    mavlink.MAV_CMD_NAV_LOITER_TIME: "NAV_LOITER_TIME",
+    mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH: "NAV_RETURN_TO_LAUNCH",
+    mavlink.MAV_CMD_DO_CHANGE_SPEED: "DO_CHANGE_SPEED",
+    mavlink.MAV_CMD_DO_JUMP: "DO_JUMP",
+}
+#: Items with a position (lat, lon, alt).
+POSITION_COMMANDS = (mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_TIME)
+MAX_JUMP_REPEAT = 100
+#: Longest unrolled mission (:func:`flight_sequence`) [items].
+MAX_SEQUENCE = 10_000
+#: Smallest loiter radius [m]: the INFANTE's turn at 2 m/s needs about that (assumption:
+#: the steady turn of the NHSF law at the 45 deg rudder limit is ~10 m, with margin).
+DEFAULT_MIN_LOITER_M = 15.0
 DEFAULT_MAX_DEPTH_M = 100.0
 DEFAULT_MIN_LEG_M = 1.0
 #: Farthest waypoint from the origin [m]: the flat-earth map is good to 0.1 m at 1 km and
@@ -167,6 +203,13 @@ class MissionCheck:
         return self.result == mavlink.MAV_MISSION_ACCEPTED
 
 
+def command_name(command: int) -> str:
+    """``NAME (id)`` of a ``MAV_CMD`` (``MAV_CMD_`` dropped)."""
+    entry = mavlink.enums["MAV_CMD"].get(command)
+    name = entry.name.removeprefix("MAV_CMD_") if entry is not None else "unknown"
+    return f"{name} ({command})"
+
+
 def check_mission(
     items: Sequence[MissionItem],
     origin,
@@ -175,6 +218,8 @@ def check_mission(
     max_depth_m: float = DEFAULT_MAX_DEPTH_M,
     min_leg_m: float = DEFAULT_MIN_LEG_M,
     max_range_m: float = DEFAULT_MAX_RANGE_M,
+    speed_range_m_s: tuple[float, float] = (1.0, 3.0),
+    min_loiter_m: float = DEFAULT_MIN_LOITER_M,
 ) -> MissionCheck:
     """Can the vehicle fly ``items``? See the module docstring for every refusal."""
     if len(items) > max_items:
@@ -184,11 +229,49 @@ def check_mission(
     previous = None
     for item in items:
         where = f"item {item.seq}"
-        if item.command != mavlink.MAV_CMD_NAV_WAYPOINT:
+        if item.command not in FLOWN:
             return MissionCheck(
                 mavlink.MAV_MISSION_UNSUPPORTED,
-                f"{where}: command {item.command} unsupported, only NAV_WAYPOINT (16)",
+                f"{where}: {command_name(item.command)} unsupported; flown: "
+                + ", ".join(FLOWN.values()),
             )
+        p1, p2, p3, _ = item.params
+        if item.command == mavlink.MAV_CMD_DO_CHANGE_SPEED:
+            lo, hi = speed_range_m_s
+            if p1 not in (0.0, 1.0) or not (p2 == -1.0 or lo <= p2 <= hi):
+                return MissionCheck(
+                    mavlink.MAV_MISSION_INVALID_PARAM2,
+                    f"{where}: DO_CHANGE_SPEED type {p1:g} speed {p2:g}: expected type 0/1, "
+                    f"speed {lo:g}..{hi:g} m/s or -1",
+                )
+            continue
+        if item.command == mavlink.MAV_CMD_DO_JUMP:
+            target, repeat = p1, p2
+            if not (target == round(target) and 0 <= target < len(items) and target != item.seq):
+                return MissionCheck(
+                    mavlink.MAV_MISSION_INVALID_PARAM1,
+                    f"{where}: DO_JUMP to {target:g}: expected another item 0..{len(items) - 1}",
+                )
+            if not (repeat == round(repeat) and 0 <= repeat <= MAX_JUMP_REPEAT):
+                return MissionCheck(
+                    mavlink.MAV_MISSION_INVALID_PARAM2,
+                    f"{where}: DO_JUMP repeat {repeat:g}: expected 0..{MAX_JUMP_REPEAT} "
+                    "(-1, forever, is not flown)",
+                )
+            continue
+        if item.command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            continue
+        if item.command == mavlink.MAV_CMD_NAV_LOITER_TIME:
+            if not (math.isfinite(p1) and p1 >= 0):
+                return MissionCheck(
+                    mavlink.MAV_MISSION_INVALID_PARAM1, f"{where}: loiter time {p1:g} s < 0"
+                )
+            if not (math.isfinite(p3) and (p3 == 0 or abs(p3) >= min_loiter_m)):
+                return MissionCheck(
+                    mavlink.MAV_MISSION_INVALID_PARAM3,
+                    f"{where}: loiter radius {p3:g} m: expected 0 (default) or at least "
+                    f"{min_loiter_m:g} m",
+                )
         if item.frame not in WAYPOINT_FRAMES:
             return MissionCheck(
                 mavlink.MAV_MISSION_UNSUPPORTED_FRAME,
@@ -210,13 +293,46 @@ def check_mission(
                 f"{where}: depth {down:g} m outside 0..{max_depth_m:g} m (altitude = -depth)",
             )
         point = (north, east, down)
-        if previous is not None and math.dist(point, previous) < min_leg_m:
+        if previous is not None and math.dist(point, previous[1]) < min_leg_m:
             return MissionCheck(
                 mavlink.MAV_MISSION_INVALID_PARAM5_X,
-                f"{where}: same point as item {item.seq - 1} (closer than {min_leg_m:g} m)",
+                f"{where}: same point as item {previous[0]} (closer than {min_leg_m:g} m)",
             )
-        previous = point
+        previous = (item.seq, point)
     return MissionCheck(mavlink.MAV_MISSION_ACCEPTED)
+
+
+def flight_sequence(items: Sequence[MissionItem], first: int = 0, last: int | None = None):
+    """Seqs of ``items[first..last]`` in the order they are flown, DO_JUMPs unrolled.
+
+    A DO_JUMP (param1 target, param2 repeat) sends the mission back (or on) to its target
+    ``repeat`` times, then is passed; each pass appears in the sequence. A jump whose target
+    lies outside ``first..last`` ends the sequence there (nothing outside is flown).
+
+    Raises
+    ------
+    ValueError
+        The unrolled mission would exceed :data:`MAX_SEQUENCE` items.
+    """
+    last = len(items) - 1 if last is None else last
+    jumps_left = {
+        k: int(items[k].params[1])
+        for k in range(first, last + 1)
+        if items[k].command == mavlink.MAV_CMD_DO_JUMP
+    }
+    out, k = [], first
+    while first <= k <= last:
+        if len(out) >= MAX_SEQUENCE:
+            raise ValueError(f"the unrolled mission exceeds {MAX_SEQUENCE} items")
+        out.append(k)
+        if k in jumps_left and jumps_left[k] > 0:
+            jumps_left[k] -= 1
+            k = int(items[k].params[0])
+            if not first <= k <= last:
+                break
+            continue
+        k += 1
+    return out
 
 
 # ============================================================================ files
@@ -248,6 +364,17 @@ def load_plan(path: str | Path) -> list[MissionItem]:
             )  # fmt: skip
         except (KeyError, TypeError, ValueError, IndexError) as exc:
             raise MissionFileError(f"{path}: mission.items[{k}]: {exc!r}") from None
+    # QGroundControl writes a DO_JUMP's target as the target's doJumpId; MAVLink wants its seq
+    seq_of = {entry.get("doJumpId"): k for k, entry in enumerate(raw)}
+    for k, item in enumerate(items):
+        if item.command == mavlink.MAV_CMD_DO_JUMP:
+            target = seq_of.get(int(item.params[0]))
+            if target is None:
+                raise MissionFileError(
+                    f"{path}: mission.items[{k}]: DO_JUMP to doJumpId {item.params[0]:g}, "
+                    "which no item has"
+                )
+            items[k] = replace(item, params=(float(target), *item.params[1:]))
     return items
 
 

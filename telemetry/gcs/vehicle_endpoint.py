@@ -11,7 +11,8 @@ when a key is set, and dispatches: mission messages to a
 :func:`telemetry.gcs.commands.decode_command` to the vehicle's ``apply``. Then it sends
 the telemetry that is due (wall-clock intervals, changeable with SET_MESSAGE_INTERVAL).
 
-Streamed messages and default intervals: HEARTBEAT, SYS_STATUS, MISSION_CURRENT 1 Hz;
+Streamed messages and default intervals: HEARTBEAT, SYS_STATUS, EXTENDED_SYS_STATE,
+BATTERY_STATUS, MISSION_CURRENT 1 Hz;
 HOME_POSITION 0.2 Hz; ATTITUDE, LOCAL_POSITION_NED, GLOBAL_POSITION_INT, VFR_HUD,
 SERVO_OUTPUT_RAW, SCALED_PRESSURE at ``telemetry_rate_hz`` (field mapping of
 :mod:`telemetry.mavlink.messages`). Replies go to the ground station that asked; telemetry
@@ -65,6 +66,8 @@ M = mavlink
 DEFAULT_STREAMS: dict[int, float | None] = {
     M.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
     M.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
+    M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
+    M.MAVLINK_MSG_ID_BATTERY_STATUS: 1.0,
     M.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
     M.MAVLINK_MSG_ID_HOME_POSITION: 5.0,
     M.MAVLINK_MSG_ID_ATTITUDE: None,
@@ -115,6 +118,12 @@ class VehicleControl(Protocol):
 
     def drain_messages(self) -> list:
         """Messages the vehicle wants broadcast (MISSION_ITEM_REACHED, STATUSTEXT)."""
+
+    def battery(self) -> tuple[float, float, float, float, bool]:
+        """``(remaining 0..1, power [W], consumed [Wh], capacity [Wh], low)``."""
+
+    def fence_ok(self) -> bool | None:
+        """None with no geofence enabled, else whether the vehicle is inside it."""
 
 
 @dataclass
@@ -208,6 +217,7 @@ class VehicleEndpoint:
         self._tlog = open(tlog_path, "wb") if tlog_path is not None else None  # noqa: SIM115
         self._row: Mapping[str, float] | None = None
         self._t_s = 0.0
+        self._last_gcs_s: float | None = None  # wall clock of the last good frame
         # udpout: an ephemeral port (loopback for a loopback target) that also answers
         # whoever writes to it; lost TCP ground stations are forgotten with their parser;
         # UDP errors (nobody listening yet, network unreachable) are ignored: telemetry
@@ -315,8 +325,14 @@ class VehicleEndpoint:
             self._log(bytes(msg.get_msgbuf()))
             peer.system_id, peer.component_id = msg.get_srcSystem(), msg.get_srcComponent()
             peer.valid = True
+            self._last_gcs_s = self.clock()
             out.append((peer.address, msg))
         return out
+
+    def silence_s(self) -> float | None:
+        """Wall-clock seconds since the last good frame from any ground station (None:
+        none heard yet): the vehicle's link-loss failsafe reads it."""
+        return None if self._last_gcs_s is None else self.clock() - self._last_gcs_s
 
     # ------------------------------------------------------------------ dispatch
     def _for_us(self, msg) -> bool:
@@ -343,9 +359,8 @@ class VehicleEndpoint:
             return
         if kind == "SET_MODE":
             if msg.target_system == self.system_id:
-                request = cmds.decode_command(
-                    M.MAV_CMD_DO_SET_MODE, [msg.base_mode, msg.custom_mode]
-                )
+                main, sub = ident.px4_main_sub(msg.custom_mode)
+                request = cmds.decode_command(M.MAV_CMD_DO_SET_MODE, [msg.base_mode, main, sub])
                 refusal = request if isinstance(request, cmds.Refusal) else None
                 refusal = refusal or self.vehicle.apply(request)
                 if refusal is not None:
@@ -410,7 +425,13 @@ class VehicleEndpoint:
             s = self.stats
             drops = s.bad_frames + s.signature_rejects
             total = max(1, s.frames_received + drops)
-            return ident.sys_status(drops, int(round(10000 * drops / total)))
+            remaining, power_w, _, _, low = v.battery()
+            return ident.sys_status(
+                drops, int(round(10000 * drops / total)), battery=(remaining, power_w, low),
+                fence=v.fence_ok(),
+            )  # fmt: skip
+        if message_id == M.MAVLINK_MSG_ID_BATTERY_STATUS:
+            return ident.battery_status(*v.battery())
         if message_id == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             return ident.autopilot_version(self.system_id)
         if message_id == M.MAVLINK_MSG_ID_HOME_POSITION:
@@ -421,6 +442,8 @@ class VehicleEndpoint:
         row = self._row
         if row is None:
             return None
+        if message_id == M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
+            return ident.extended_sys_state(float(row["down_m"]), float(row["u_m_s"]))
         if message_id == M.MAVLINK_MSG_ID_ATTITUDE:
             return M.MAVLink_attitude_message(**fields.attitude_fields(t, row))
         if message_id == M.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
