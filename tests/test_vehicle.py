@@ -195,7 +195,8 @@ def test_arm_disarm_mode_speed_and_message_interval():
         assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == 0
         assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 3) == M.MAV_RESULT_DENIED
         assert gcs.command(M.MAV_CMD_DO_SET_MODE, CUSTOM, 42) == M.MAV_RESULT_DENIED
-        assert gcs.command(M.MAV_CMD_DO_SET_MODE, CUSTOM, ident.MODE_HEADING_DEPTH) == 0
+        heading_depth = ident.px4_main_sub(ident.MODE_HEADING_DEPTH)  # PX4 OFFBOARD: 6, 0
+        assert gcs.command(M.MAV_CMD_DO_SET_MODE, CUSTOM, *heading_depth) == 0
         assert gcs.wait("HEARTBEAT", lambda m: m.custom_mode == ident.MODE_HEADING_DEPTH)
         assert gcs.command(M.MAV_CMD_DO_CHANGE_SPEED, 1, 2.5, use_int=True) == 0
         t_speed = box.vehicle.state.time_s
