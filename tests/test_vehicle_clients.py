@@ -3,8 +3,8 @@ each starting the mission its own way and waiting until the client itself report
 finished: MAVSDK (``mission_raw``: import the plan, upload, ``action.arm``,
 ``mission_raw.start_mission`` -> DO_SET_MODE PX4 AUTO/MISSION; finished when its
 ``mission_progress`` says current == total) and MAVProxy (``wp load``, ``arm throttle``,
-``mode MISSION``; finished when its ``status MISSION_CURRENT`` shows mission_state
-COMPLETE). Loopback only, every wait bounded in wall time; the vehicle runs at 40x.
+``long MISSION_START 0 0``; finished when it shows the vehicle's "mission complete" and
+its ``status MISSION_CURRENT`` shows mission_state COMPLETE). Loopback only, every wait bounded in wall time; the vehicle runs at 40x.
 
 The plan (QGC ``.plan`` JSON, as QGroundControl writes it: ``doJumpId`` from 1, DO_ items
 in ``MAV_FRAME_MISSION``): waypoint 0, DO_CHANGE_SPEED 2.5 m/s, waypoint 2, NAV_LOITER_TIME
@@ -14,6 +14,7 @@ in ``MAV_FRAME_MISSION``): waypoint 0, DO_CHANGE_SPEED 2.5 m/s, waypoint 2, NAV_
 from __future__ import annotations
 
 import json
+import os
 import threading
 import time
 from types import SimpleNamespace
@@ -23,8 +24,9 @@ import pytest
 from pymavlink.dialects.v20 import common as M
 
 from auvsim.runs.vehicle import SimulatedVehicle, run_vehicle, vehicle_endpoint
-from telemetry.gcs import identity as ident
+from telemetry.gcs.mission import load_plan, wpl_text
 from telemetry.mavlink.geodesy import DEFAULT_ORIGIN, flat_earth_lat_lon
+from tests.test_vehicle_mavproxy import MAVPROXY, Lines, needs_mavproxy
 
 SPEED_FACTOR = 40.0
 PLAN_POINTS = {0: (80.0, 0.0, 6.0), 2: (80.0, 120.0, 10.0), 3: (160.0, 160.0, 10.0),
@@ -52,7 +54,7 @@ def write_plan(path):
             "rallyPoints": {"points": [], "version": 2},
             "mission": {"version": 2, "firmwareType": 12, "vehicleType": 12,
                         "cruiseSpeed": 2, "hoverSpeed": 2, "items": items,
-                        "plannedHomePosition": [DEFAULT_ORIGIN[0], DEFAULT_ORIGIN[1], 0]}}  # fmt: skip
+                        "plannedHomePosition": [*DEFAULT_ORIGIN[:2], 0]}}  # fmt: skip
     path.write_text(json.dumps(plan, indent=2))
     return path
 
@@ -73,8 +75,9 @@ class Flying:
 
     def _fly(self):
         try:
-            self.box.record = run_vehicle(self.vehicle, self.endpoint,
-                                          speed_factor=SPEED_FACTOR, should_stop=self.stop.is_set)  # fmt: skip
+            self.box.record = run_vehicle(
+                self.vehicle, self.endpoint, speed_factor=SPEED_FACTOR, should_stop=self.stop.is_set
+            )
         except BaseException as exc:  # surfaced by close()
             self.box.error = exc
 
@@ -166,11 +169,72 @@ def test_mavsdk_flies_a_qgc_plan_and_reports_it_finished(tmp_path):
         client.destroy()
     finally:
         record = fly.close()
-    print(f"MAVSDK {mavsdk.__version__}: start DO_SET_MODE {set_modes_in_tlog(tmp_path / 'vehicle.tlog')}"
-          f", modes seen {sorted(modes)}, finished at t = {finished_at:.1f} s sim, "
-          f"landed {landed}, battery {battery.remaining_percent:.1f} %")  # fmt: skip
-    assert set_modes_in_tlog(tmp_path / "vehicle.tlog")[0][1:] == (4.0, 4.0)  # AUTO, MISSION
+    sent = set_modes_in_tlog(tmp_path / "vehicle.tlog")
+    print(f"MAVSDK {mavsdk.__version__}: start DO_SET_MODE {sent}, modes seen {sorted(modes)}, "
+          f"finished at t = {finished_at:.1f} s sim, landed {landed}, "
+          f"battery {battery.remaining_percent:.1f} %")  # fmt: skip
+    assert sent[0][1:] == (4.0, 4.0)  # PX4 AUTO, MISSION
     assert "MISSION" in modes and final_mode == "HOLD"  # MAVSDK's names of AUTO.MISSION/LOITER
     assert landed == "IN_AIR"
     assert 0.0 < 100.0 - battery.remaining_percent < 5.0
+    check_flight(record, record.metadata["events"])
+
+
+# ----------------------------------------------------------------------------- MAVProxy
+@needs_mavproxy
+def test_mavproxy_flies_the_qgc_plan_and_shows_the_mission_complete(tmp_path):
+    """MAVProxy reads no ``.plan``: the plan goes through :func:`load_plan` into the
+    ``QGC WPL 110`` file ``wp load`` reads (the same five items)."""
+    import signal
+    import subprocess
+
+    plan = write_plan(tmp_path / "qgc.plan")
+    wpl = tmp_path / "qgc.waypoints"
+    wpl.write_text(wpl_text(load_plan(plan)))
+    fly = Flying(tmp_path)
+    mavproxy = None
+    try:
+        mavproxy = Lines(
+            [MAVPROXY, f"--master=udpout:127.0.0.1:{fly.endpoint.port}",
+             f"--state-basedir={tmp_path}", "--aircraft=infante", "--nowait"],
+            stdin=subprocess.PIPE, cwd=tmp_path,
+            env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        )  # fmt: skip
+
+        def send(command):
+            mavproxy.proc.stdin.write(command + "\n")
+            mavproxy.proc.stdin.flush()
+
+        mavproxy.expect(r"Detected vehicle 1:1", 60)
+        send(f"wp load {wpl}")
+        mavproxy.expect(r"MISSION_ACK: TYPE_MISSION: ACCEPTED", 30)
+        assert [i.command for i in fly.vehicle.mission.items] == [16, 178, 16, 19, 16]
+        send("arm throttle")
+        mavproxy.expect(r"COMPONENT_ARM_DISARM: ACCEPTED", 20)
+        # MAVProxy 1.8's `mode MISSION` on PX4 passes pymavlink's px4_map tuple where a
+        # float goes ("required argument is not a float"): its mission start here is
+        # `long MISSION_START` (the command `mode 4` path is in test_vehicle_mavproxy.py)
+        send("long MISSION_START 0 0")
+        mavproxy.expect(r"MISSION_START: ACCEPTED", 20)
+        mavproxy.expect(r"mission complete", 120)  # the vehicle's STATUSTEXT, shown by MAVProxy
+        t_seen = fly.vehicle.state.time_s
+        for _ in range(20):  # MISSION_CURRENT comes at 1 Hz: ask until MAVProxy has the new one
+            send("status MISSION_CURRENT")
+            state = mavproxy.expect(r"mission_state : (\d+)", 20)
+            if int(state.group(1)) == M.MISSION_STATE_COMPLETE:
+                break
+            time.sleep(0.25)
+        send("status HEARTBEAT")
+        hb = mavproxy.expect(r"custom_mode : (\d+)", 20)
+        send("exit")
+    finally:
+        if mavproxy is not None:
+            mavproxy.stop(signal.SIGTERM)
+        record = fly.close()
+    print(
+        f"MAVProxy: start MISSION_START 0 0, mission_state {state.group(1)}, "
+        f"custom_mode {hb.group(1)}, finished seen at t = {t_seen:.1f} s sim"
+    )
+    assert int(state.group(1)) == M.MISSION_STATE_COMPLETE
+    assert int(hb.group(1)) == 4 << 16 | 3 << 24  # AUTO.LOITER: HOLD
     check_flight(record, record.metadata["events"])

@@ -1,6 +1,6 @@
 """MAVProxy, started non-interactively (commands on its stdin, hard timeouts), against
 ``auvsim vehicle``: detects a submarine, downloads the parameters, uploads a three-waypoint
-mission with ``wp load``, arms, starts it with ``mode AUTO``; the vehicle, stopped with
+mission with ``wp load``, arms, starts it with ``mode 4`` (the AUTO base-mode flag); the vehicle, stopped with
 SIGTERM, saves a record that passes within ``WP_RADIUS_M`` (5 m) of every waypoint.
 Loopback only; the vehicle runs at 80x real time."""
 
@@ -101,14 +101,17 @@ def test_mavproxy_flies_a_three_waypoint_mission(tmp_path):
         send("status HEARTBEAT")
         mavproxy.expect(r"HEARTBEAT \{type : 12,", 20)  # MAV_TYPE_SUBMARINE
         send("param fetch")
-        mavproxy.expect(r"Received 9 parameters", 30)
+        mavproxy.expect(r"Received 21 parameters", 30)
         send("param show NHSF_GAMMA")
         mavproxy.expect(r"NHSF_GAMMA\s+1\.0", 10)
         send(f"wp load {mission}")
         mavproxy.expect(r"MISSION_ACK: TYPE_MISSION: ACCEPTED", 30)
         send("arm throttle")
         mavproxy.expect(r"COMPONENT_ARM_DISARM: ACCEPTED", 20)
-        send("mode AUTO")  # MAVProxy maps AUTO to custom mode 3 (MISSION) for a submarine
+        # a PX4 vehicle: MAVProxy 1.8's `mode MISSION` fails on PX4 (it hands pymavlink's
+        # px4_map tuple to set_mode_px4); `mode 4` sends DO_SET_MODE with base mode 4 =
+        # MAV_MODE_FLAG_AUTO_ENABLED, which the vehicle flies as MISSION
+        send("mode 4")
         mavproxy.expect(r"DO_SET_MODE: ACCEPTED", 20)
         mavproxy.expect(r"mission complete", 60)  # the vehicle's STATUSTEXT
         send("exit")

@@ -187,7 +187,8 @@ def sys_status(
     ``errors_comm`` counts frames the vehicle dropped (bad CRC, garbage, bad signature).
     ``battery``: ``(remaining 0..1, power [W], low)`` of the energy model, or None (no
     battery: -1 / UINT16_MAX as the spec says). ``fence``: None when no geofence is enabled
-    (the GEOFENCE bit is then not present at all), else True while inside it. The battery
+    (the GEOFENCE bit is then not present, but healthy: MAVProxy announces a "fence
+    breach" from the health bit alone), else True while inside it. The battery
     bit is healthy unless low; ``PREARM_CHECK`` (QGroundControl's "Ready") is healthy while
     the battery is not low and the vehicle is inside its fence.
     """
@@ -204,7 +205,9 @@ def sys_status(
         remaining_pct = int(round(100 * remaining))
         if low:
             healthy &= ~mavlink.MAV_SYS_STATUS_PREARM_CHECK
-    if fence is not None:
+    if fence is None:  # not present, and not breached: MAVProxy reads health alone
+        healthy |= mavlink.MAV_SYS_STATUS_GEOFENCE
+    else:
         present |= mavlink.MAV_SYS_STATUS_GEOFENCE
         healthy |= mavlink.MAV_SYS_STATUS_GEOFENCE if fence else 0
         if not fence:
