@@ -4,7 +4,8 @@ finished: MAVSDK (``mission_raw``: import the plan, upload, ``action.arm``,
 ``mission_raw.start_mission`` -> DO_SET_MODE PX4 AUTO/MISSION; finished when its
 ``mission_progress`` says current == total) and MAVProxy (``wp load``, ``arm throttle``,
 ``long MISSION_START 0 0``; finished when it shows the vehicle's "mission complete" and
-its ``status MISSION_CURRENT`` shows mission_state COMPLETE). Loopback only, every wait bounded in wall time; the vehicle runs at 40x.
+its ``status MISSION_CURRENT`` shows mission_state COMPLETE). Loopback only, every wait
+bounded in wall time; the vehicle runs at 40x.
 
 The plan (QGC ``.plan`` JSON, as QGroundControl writes it: ``doJumpId`` from 1, DO_ items
 in ``MAV_FRAME_MISSION``): waypoint 0, DO_CHANGE_SPEED 2.5 m/s, waypoint 2, NAV_LOITER_TIME

@@ -1,7 +1,8 @@
 """MAVProxy, started non-interactively (commands on its stdin, hard timeouts), against
 ``auvsim vehicle``: detects a submarine, downloads the parameters, uploads a three-waypoint
-mission with ``wp load``, arms, starts it with ``mode 4`` (the AUTO base-mode flag); the vehicle, stopped with
-SIGTERM, saves a record that passes within ``WP_RADIUS_M`` (5 m) of every waypoint.
+mission with ``wp load``, arms, starts it with ``mode 4`` (the AUTO base-mode flag); the
+vehicle, stopped with SIGTERM, saves a record that passes within ``WP_RADIUS_M`` (5 m) of
+every waypoint.
 Loopback only; the vehicle runs at 80x real time."""
 
 from __future__ import annotations
