@@ -639,8 +639,7 @@ class SimulatedVehicle:
         if down > self.params["FENCE_DEPTH_MAX"]:
             return f"depth {down:.1f} m > FENCE_DEPTH_MAX {self.params['FENCE_DEPTH_MAX']:g}"
         if math.hypot(north, east) > self.params["FENCE_RADIUS"]:
-            return (f"{math.hypot(north, east):.0f} m from home > FENCE_RADIUS "
-                    f"{self.params['FENCE_RADIUS']:g}")  # fmt: skip
+            return f"{math.hypot(north, east):.0f} m > FENCE_RADIUS {self.params['FENCE_RADIUS']:g}"
         return None
 
     def _failsafes(self) -> None:
@@ -651,7 +650,7 @@ class SimulatedVehicle:
         low = 100.0 * self.battery_remaining <= self.params["BATT_LOW_PCT"]
         for name, on, action, text in (
             ("battery", low, "FS_BATT_ACTION", f"battery low {100 * self.battery_remaining:.0f}%"),
-            ("fence", breach is not None, "FENCE_ACTION", f"geofence breach: {breach}"),
+            ("fence", breach is not None, "FENCE_ACTION", f"fence: {breach}"),
             ("link", lost, "FS_GCS_ACTION", f"ground station lost ({silence or 0:.0f} s)"),
         ):
             if on and name not in self._alarms:
