@@ -148,7 +148,8 @@ def test_do_jump_repeats_the_loop_then_goes_on():
     o = vehicle.origin
     items = [item_from_ned_m(0, (120.0, 0.0, 10.0), o),
              item_from_ned_m(1, (120.0, 120.0, 10.0), o),
-             do_item(2, M.MAV_CMD_DO_JUMP, 0, 1), item_from_ned_m(3, (0.0, 200.0, 10.0), o)]  # fmt: skip
+             do_item(2, M.MAV_CMD_DO_JUMP, 0, 1),
+             item_from_ned_m(3, (0.0, 200.0, 10.0), o)]  # fmt: skip
     assert upload(vehicle, items) == M.MAV_MISSION_ACCEPTED
     assert vehicle.start_mission(0, 0) is None
     r = run_vehicle(vehicle, None, speed_factor=FAST, duration_s=900.0)
