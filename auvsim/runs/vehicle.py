@@ -101,14 +101,15 @@ PARAM_SPECS = (
     ParamSpec("BATT_HOTEL_W", 50.0, 0.0, 5000.0, "electronics and sensors power [W]"),
     ParamSpec("BATT_ETA", 0.5, 0.05, 1.0, "propulsive efficiency: thrust power / battery"),
     ParamSpec("BATT_LOW_PCT", 15.0, 0.0, 50.0, "battery-low failsafe threshold [%]"),
-    ParamSpec("FS_BATT_ACTION", 2, 0, 3, "battery low: 0 none 1 HOLD 2 SURFACE 3 RTL",
-              integer=True),
+    ParamSpec(
+        "FS_BATT_ACTION", 2, 0, 3, "battery low: 0 none 1 HOLD 2 SURFACE 3 RTL", integer=True
+    ),
     ParamSpec("FS_GCS_TIMEOUT", 10.0, 1.0, 600.0, "ground-station silence = lost [s, wall]"),
-    ParamSpec("FS_GCS_ACTION", 0, 0, 3, "link lost: 0 continue 1 HOLD 2 SURFACE 3 RTL",
-              integer=True),
+    ParamSpec(
+        "FS_GCS_ACTION", 0, 0, 3, "link lost: 0 continue 1 HOLD 2 SURFACE 3 RTL", integer=True
+    ),
     ParamSpec("FENCE_ENABLE", 0, 0, 1, "geofence on (1) or off (0)", integer=True),
-    ParamSpec("FENCE_ACTION", 2, 0, 3, "fence breach: 0 none 1 HOLD 2 SURFACE 3 RTL",
-              integer=True),
+    ParamSpec("FENCE_ACTION", 2, 0, 3, "fence breach: 0 none 1 HOLD 2 SURFACE 3 RTL", integer=True),
     ParamSpec("FENCE_RADIUS", 1000.0, 10.0, 10_000.0, "geofence radius from home [m]"),
     ParamSpec("FENCE_DEPTH_MAX", 50.0, 1.0, 500.0, "geofence depth limit [m]"),
 )
@@ -312,9 +313,10 @@ class SimulatedVehicle:
         ]
         if check.accepted and self.params["FENCE_ENABLE"]:
             for seq, (north, east, down) in points:
-                if down > self.params["FENCE_DEPTH_MAX"] or math.hypot(north, east) > self.params[
-                    "FENCE_RADIUS"
-                ]:
+                if (
+                    down > self.params["FENCE_DEPTH_MAX"]
+                    or math.hypot(north, east) > self.params["FENCE_RADIUS"]
+                ):
                     return invalid_mission(f"item {seq}: outside the geofence (FENCE_*)")
         if check.accepted and len(points) > 1:
             try:  # the path through them must exist too (e.g. no vertical-only leg)
@@ -478,9 +480,7 @@ class SimulatedVehicle:
                 g.s_r >= leg.knots_m.get(run.index, math.inf) or leg.follower.at_end
             )
             if g is None or distance <= step.radius_m or passed:
-                self.yaw_setpoint_rad = float(
-                    self.state.yaw_rad if g is None else g.psi_r_rad
-                )
+                self.yaw_setpoint_rad = float(self.state.yaw_rad if g is None else g.psi_r_rad)
                 self.depth_setpoint_m = float(step.point_ned_m[2])
                 if step.command == M_LOITER:
                     self._start_loiter(step, t_s)
