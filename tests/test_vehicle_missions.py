@@ -368,3 +368,37 @@ def test_telemetry_at_depth_and_heading():
     assert battery.energy_consumed > 0 and battery.current_battery > 0
     used_pct = battery.energy_consumed * 100.0 / (10_000 * 3600.0) * 100.0
     assert abs(100 - battery.battery_remaining - used_pct) <= 1.0
+
+
+# ----------------------------------------------------------------------------- command line
+@pytest.mark.parametrize(
+    "param, message",
+    [
+        ("FENCE_RADIUS=9.99", "--param FENCE_RADIUS=9.99: outside 10..10000"),  # just below
+        ("NOPE=1", "--param NOPE: unknown parameter"),
+        ("FENCE_ENABLE", "expected NAME=VALUE"),
+    ],
+)
+def test_vehicle_param_option_refuses_bad_values_in_one_line(param, message, tmp_path, capsys):
+    from auvsim.cli.main import main
+
+    code = main(["vehicle", "--param", param, "--duration", "1", "--out", str(tmp_path),
+                 "--gcs", "udpin:127.0.0.1:0"])  # fmt: skip
+    assert code == 2
+    assert message in capsys.readouterr().err.strip().splitlines()[-1]
+
+
+def test_vehicle_param_option_sets_the_fence_that_then_acts(tmp_path):
+    from auvsim.cli.main import main
+    from telemetry.record import RunRecord
+
+    out = tmp_path / "out"
+    code = main(["vehicle", "--param", "FENCE_ENABLE=1", "--param", "FENCE_RADIUS=50",
+                 "--duration", "60", "--speed-factor", "max", "--depth", "5",
+                 "--gcs", "udpin:127.0.0.1:0", "--out", str(out)])  # fmt: skip
+    assert code == 0
+    r = RunRecord.load(out / "vehicle.npz")
+    (event,) = [e for e in r.metadata["events"] if e["event"] == "fence failsafe"]
+    k = int(np.searchsorted(r["t_s"], event["t_s"]))
+    assert math.hypot(r["north_m"][k], r["east_m"][k]) == pytest.approx(50.0, abs=0.3)
+    assert r["mode"][-1] == ident.MODE_SURFACE and r.metadata["params"]["FENCE_RADIUS"] == 50

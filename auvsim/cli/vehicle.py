@@ -87,6 +87,14 @@ def register(subparsers) -> None:
     parser.add_argument(
         "--disarmed", action="store_true", help="start disarmed at rest (default: armed, cruising)"
     )
+    parser.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="set a vehicle parameter at start, as PARAM_SET would (repeatable; e.g. "
+        "FENCE_ENABLE=1, FS_GCS_ACTION=2, BATT_CAPACITY_WH=500)",
+    )
     parser.add_argument("--system-id", type=int, default=1, help="MAVLink system id (1..255)")
     add_model_argument(parser)
     parser.set_defaults(func=_vehicle)
@@ -145,6 +153,7 @@ def _vehicle(args) -> int:
         sim, speed_m_s=run.speed_m_s, start_position_ned_m=position, start_yaw_rad=yaw,
         system_id=args.system_id, armed=not args.disarmed, **design,
     )  # fmt: skip
+    _set_params(vehicle, args.param)
     if args.mission is not None and args.task:
         raise ConfigError("--mission and --task: give one, the vehicle flies one at a time")
     if args.mission is not None:
@@ -215,6 +224,27 @@ def _mission_items(path: Path, read):
         raise ConfigError(f"--mission: {exc}; {expected}") from None
     except OSError as exc:
         raise ConfigError(f"--mission {path}: cannot read it ({exc.strerror})") from None
+
+
+def _set_params(vehicle, assignments) -> None:
+    """``--param NAME=VALUE`` each, or one ConfigError naming the option and the range."""
+    for text in assignments:
+        name, sep, value = text.partition("=")
+        try:
+            number = float(value)
+        except ValueError:
+            number = None
+        if not sep or number is None:
+            raise ConfigError(f"--param {text!r}: expected NAME=VALUE with a number")
+        spec = vehicle.params.specs.get(name)
+        if spec is None:
+            known = ", ".join(vehicle.params.names)
+            raise ConfigError(f"--param {name}: unknown parameter; expected one of {known}")
+        problem = vehicle.params.set(name, number)
+        if problem is not None:
+            raise ConfigError(
+                f"--param {name}={value}: {problem} (range {spec.minimum:g}..{spec.maximum:g})"
+            )
 
 
 def _preload(vehicle, items, path) -> None:
