@@ -198,7 +198,8 @@ def test_arm_disarm_mode_speed_and_message_interval():
         heading_depth = ident.px4_main_sub(ident.MODE_HEADING_DEPTH)  # PX4 OFFBOARD: 6, 0
         assert gcs.command(M.MAV_CMD_DO_SET_MODE, CUSTOM, *heading_depth) == 0
         assert gcs.wait("HEARTBEAT", lambda m: m.custom_mode == ident.MODE_HEADING_DEPTH)
-        assert gcs.command(M.MAV_CMD_DO_CHANGE_SPEED, 1, 2.5, use_int=True) == 0
+        # a new speed is synthesised before the ACK (~4 s on a loaded 2-core machine)
+        assert gcs.command(M.MAV_CMD_DO_CHANGE_SPEED, 1, 2.5, use_int=True, timeout_s=30) == 0
         t_speed = box.vehicle.state.time_s
         # SET_MESSAGE_INTERVAL: ATTITUDE at 40 Hz (25 ms), then off
         attitude = M.MAVLINK_MSG_ID_ATTITUDE
@@ -239,7 +240,8 @@ def test_parameters_list_set_and_the_synthesis_refusal():
         assert {"NHSF_WSU", "NHSF_GAMMA", "NHSF_ORDER", "GUID_XI_M", "SR_TELEM_HZ"} <= names
         law_before = box.vehicle.steering
         gcs.mav.param_set_send(1, 1, b"NHSF_WSU", 5.0, M.MAV_PARAM_TYPE_REAL32)
-        assert gcs.wait("PARAM_VALUE", lambda m: m.param_id == "NHSF_WSU").param_value == 5.0
+        wsu = gcs.wait("PARAM_VALUE", lambda m: m.param_id == "NHSF_WSU", timeout_s=30)
+        assert wsu.param_value == 5.0  # (synthesised before the answer: ~4 s when loaded)
         gcs.mav.param_set_send(1, 1, b"NHSF_GAMMA", 0.0005, M.MAV_PARAM_TYPE_REAL32)
         kept = gcs.wait("PARAM_VALUE", lambda m: m.param_id == "NHSF_GAMMA")
         text = gcs.wait("STATUSTEXT", lambda m: "NHSF_GAMMA" in m.text)

@@ -95,7 +95,9 @@ def check_flight(record, events):
     flown, the loiter held for 60 s near its point and depth."""
     reached = [e["seq"] for e in events if e["event"] == "reached"]
     assert reached == [0, 1, 2, 3, 4]
-    assert events[-1]["event"] == "mission complete"
+    kinds = [e["event"] for e in events]
+    assert kinds.index("mission complete") > len(kinds) - 1 - kinds[::-1].index("reached")
+    # (a "link failsafe" may follow: the client leaves; FS_GCS_ACTION 0 changes nothing)
     positions = np.column_stack([record["north_m"], record["east_m"], record["down_m"]])
     for seq, point in PLAN_POINTS.items():
         if seq != 3:
