@@ -402,3 +402,29 @@ def test_vehicle_param_option_sets_the_fence_that_then_acts(tmp_path):
     k = int(np.searchsorted(r["t_s"], event["t_s"]))
     assert math.hypot(r["north_m"][k], r["east_m"][k]) == pytest.approx(50.0, abs=0.3)
     assert r["mode"][-1] == ident.MODE_SURFACE and r.metadata["params"]["FENCE_RADIUS"] == 50
+
+
+def test_a_qgc_plan_do_jump_targets_a_doJumpId_which_becomes_the_seq(tmp_path):
+    """QGroundControl writes a DO_JUMP's param1 as the target's doJumpId (its items count
+    from 1); MAVLink's DO_JUMP param1 is the target's seq."""
+    import json
+
+    from telemetry.gcs.mission import MissionFileError, load_plan
+
+    def plan(target):
+        items = [
+            {"type": "SimpleItem", "command": 16, "frame": 3, "doJumpId": 7,
+             "params": [0, 0, 0, None, 38.70, -9.21, -5]},
+            {"type": "SimpleItem", "command": 16, "frame": 3, "doJumpId": 8,
+             "params": [0, 0, 0, None, 38.701, -9.21, -5]},
+            {"type": "SimpleItem", "command": 177, "frame": 2, "doJumpId": 9,
+             "params": [target, 2, 0, 0, 0, 0, 0]},
+        ]  # fmt: skip
+        path = tmp_path / f"jump{target}.plan"
+        path.write_text(json.dumps({"fileType": "Plan", "mission": {"items": items}}))
+        return path
+
+    items = load_plan(plan(8))
+    assert items[2].params[:2] == (1.0, 2.0)  # doJumpId 8 is seq 1; repeat 2 kept
+    with pytest.raises(MissionFileError, match="doJumpId 4"):
+        load_plan(plan(4))
