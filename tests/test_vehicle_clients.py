@@ -165,6 +165,7 @@ def test_mavsdk_flies_a_qgc_plan_and_reports_it_finished(tmp_path):
             time.sleep(0.05)
         assert finished_at is not None, f"MAVSDK never saw the mission finish: {progress}"
         landed = telemetry.landed_state().name
+        health = telemetry.health()
         battery = telemetry.battery()
         until = time.monotonic() + 10.0  # the next HEARTBEAT (1 Hz) shows the mode after it
         while (final_mode := telemetry.flight_mode().name) != "HOLD" and time.monotonic() < until:
@@ -175,10 +176,13 @@ def test_mavsdk_flies_a_qgc_plan_and_reports_it_finished(tmp_path):
     sent = set_modes_in_tlog(tmp_path / "vehicle.tlog")
     print(f"MAVSDK {mavsdk.__version__}: start DO_SET_MODE {sent}, modes seen {sorted(modes)}, "
           f"finished at t = {finished_at:.1f} s sim, landed {landed}, "
-          f"battery {battery.remaining_percent:.1f} %")  # fmt: skip
+          f"battery {battery.remaining_percent:.1f} %, health {health}")  # fmt: skip
     assert sent[0][1:] == (4.0, 4.0)  # PX4 AUTO, MISSION
     assert "MISSION" in modes and final_mode == "HOLD"  # MAVSDK's names of AUTO.MISSION/LOITER
     assert landed == "IN_AIR"
+    # ready as MAVSDK sees it; no global-position health: no GPS is claimed underwater
+    assert health.is_armable and health.is_local_position_ok and health.is_home_position_ok
+    assert health.is_gyrometer_calibration_ok and not health.is_global_position_ok
     assert 0.0 < 100.0 - battery.remaining_percent < 5.0
     check_flight(record, record.metadata["events"])
 
