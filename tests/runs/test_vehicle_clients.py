@@ -27,7 +27,7 @@ from pymavlink.dialects.v20 import common as M
 from auvsim.runs.gcs_vehicle import SimulatedVehicle, run_vehicle, vehicle_endpoint
 from telemetry.gcs.mission import load_plan, wpl_text
 from telemetry.mavlink.geodesy import DEFAULT_ORIGIN, flat_earth_lat_lon
-from tests.test_vehicle_mavproxy import MAVPROXY, Lines, needs_mavproxy
+from tests.runs.test_vehicle_mavproxy import MAVPROXY, Lines, needs_mavproxy
 
 SPEED_FACTOR = 40.0
 PLAN_POINTS = {0: (80.0, 0.0, 6.0), 2: (80.0, 120.0, 10.0), 3: (160.0, 160.0, 10.0),

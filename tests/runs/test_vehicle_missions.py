@@ -21,7 +21,7 @@ from auvsim.runs.gcs_vehicle import SimulatedVehicle, run_vehicle
 from telemetry.gcs import commands as cmds
 from telemetry.gcs import identity as ident
 from telemetry.gcs.mission import MissionItem, MissionState, item_from_ned_m
-from tests.test_vehicle import Gcs, flying
+from tests.runs.test_vehicle import Gcs, flying
 
 FAST = 1e6  # speed factor: as fast as it computes
 
