@@ -13,6 +13,12 @@ current this is exactly the paper's model, whatever the rigid-body mass: the pap
 to cancel the rigid-body term that ``C_RB`` (and MuJoCo) supplies; likewise ``C_Zq``
 includes ``+m`` in heave.
 
+With an ocean (:mod:`auvsim.physics.ocean`) the water velocity varies in space and time;
+its :class:`OceanTerms` add the rate of the water velocity along the hull's path to the
+added-mass term, the Froude-Krylov force of the waves' acceleration, and scale buoyancy and
+the hydrodynamic wrench by the submerged fraction of the hull (the centre of buoyancy moves
+to the submerged part's centroid).
+
 All angles in rad, velocities in m/s and rad/s, forces in N, moments in N m.
 """
 
@@ -20,10 +26,34 @@ from __future__ import annotations
 
 import numpy as np
 
+from typing import NamedTuple
+
 from auvsim.physics.vehicle import VehicleParams
 
 DOF = ("surge", "sway", "heave", "roll", "pitch", "yaw")
 _NO_WRENCH = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+class OceanTerms(NamedTuple):
+    """What the ocean adds to the wrench of one hull (body FRD).
+
+    Attributes
+    ----------
+    cdot : 3 floats
+        Rate of the water velocity along the hull's path, R^T dc/dt [m/s^2] (added to the
+        rotation term -omega x nu_c of the body-frame current's derivative).
+    fk : 3 floats
+        Froude-Krylov force of the fluid acceleration, (B/g) f R^T a_f [N].
+    fraction : float
+        Submerged fraction f of the hull (scales buoyancy and tau_h).
+    cb : 3 floats
+        Offset of the submerged part's centroid from the centre of buoyancy [m].
+    """
+
+    cdot: tuple
+    fk: tuple
+    fraction: float
+    cb: tuple
 
 
 def hydrodynamic_wrench(
@@ -105,10 +135,13 @@ def buoyancy_wrench(params: VehicleParams, rot_nb) -> np.ndarray:
     return np.array(_buoyancy(params, _down_axis_in_body(np.asarray(rot_nb))))
 
 
-def _buoyancy(params: VehicleParams, down_b) -> tuple[float, ...]:
+def _buoyancy(params: VehicleParams, down_b, terms: OceanTerms | None = None) -> tuple[float, ...]:
     b = params.buoyancy_n
-    fx, fy, fz = -b * down_b[0], -b * down_b[1], -b * down_b[2]
     xb, yb, zb = params.r_cb_m
+    if terms is not None:
+        b *= terms.fraction
+        xb, yb, zb = xb + terms.cb[0], yb + terms.cb[1], zb + terms.cb[2]
+    fx, fy, fz = -b * down_b[0], -b * down_b[1], -b * down_b[2]
     return (fx, fy, fz, yb * fz - zb * fy, zb * fx - xb * fz, xb * fy - yb * fx)
 
 
@@ -187,16 +220,22 @@ def body_acceleration(
 
 
 def _body_acceleration(
-    params, nu, down_b, rudder, stern, thrust, current_b, external=_NO_WRENCH
+    params, nu, down_b, rudder, stern, thrust, current_b, external=_NO_WRENCH, terms=None
 ) -> tuple:
-    """Scalar core of :func:`body_acceleration` (lists of floats in, tuple out)."""
+    """Scalar core of :func:`body_acceleration` (lists of floats in, tuple out);
+    ``terms`` (:class:`OceanTerms`) for a varying ocean, None for a constant current."""
     u, v, w, p, q, r = nu
     cu, cv, cw = current_b
     nu_r = (u - cu, v - cv, w - cw, p, q, r)
     # d/dt of the body-frame current for a current constant in NED: -omega x nu_c.
     cdot = (-(q * cw - r * cv), -(r * cu - p * cw), -(p * cv - q * cu))
     hydro = hydrodynamic_wrench(params, nu_r, rudder, stern)
-    buoy = _buoyancy(params, down_b)
+    if terms is not None:
+        cdot = tuple(c + x for c, x in zip(cdot, terms.cdot))
+        hydro = tuple(h * terms.fraction for h in hydro)
+        e = external
+        external = (e[0] + terms.fk[0], e[1] + terms.fk[1], e[2] + terms.fk[2], *e[3:])
+    buoy = _buoyancy(params, down_b, terms)
     coriolis = _rigid_body_coriolis(params, u, v, w, p, q, r)
     weight = params.weight_n
     added = params.added_mass_tuple
@@ -242,8 +281,10 @@ def _rigid_body_solver_wrench(params, nu, down_b, nu_dot) -> tuple:
 
 
 def solver_wrench_from_state(
-    params, nu, down_b, rudder, stern, thrust, current_b, external=_NO_WRENCH
+    params, nu, down_b, rudder, stern, thrust, current_b, external=_NO_WRENCH, terms=None
 ) -> tuple:
     """Scalar hot path of the MuJoCo callback: state -> applied body wrench (tuple of 6)."""
-    nu_dot = _body_acceleration(params, nu, down_b, rudder, stern, thrust, current_b, external)
+    nu_dot = _body_acceleration(
+        params, nu, down_b, rudder, stern, thrust, current_b, external, terms
+    )
     return _rigid_body_solver_wrench(params, nu, down_b, nu_dot)

@@ -21,6 +21,7 @@ from importlib import resources
 from pathlib import Path
 
 import mujoco
+import numpy as np
 
 from auvsim.errors import AuvsimError
 from auvsim.physics.vehicle import VehicleParams
@@ -40,6 +41,57 @@ COEFFICIENT_ORDER = (
 
 _D6 = ctypes.c_double * 6
 _D3 = ctypes.c_double * 3
+
+
+_PD = ctypes.POINTER(ctypes.c_double)
+
+
+class OceanStruct(ctypes.Structure):
+    """The C ``Ocean`` of hydro.c (same fields, same order)."""
+
+    _fields_ = [
+        ("base", _PD),
+        ("profile", ctypes.c_int),
+        ("ntable", ctypes.c_int),
+        ("exponent", ctypes.c_double),
+        ("reference_depth", ctypes.c_double),
+        ("table", _PD),
+        ("gradient", ctypes.c_double * 4),
+        ("nwaves", ctypes.c_int),
+        ("free_surface", ctypes.c_int),
+        ("waves", _PD),
+        ("semi", ctypes.c_double * 3),
+        ("displaced_mass", ctypes.c_double),
+    ]
+
+
+def fill_ocean_struct(struct: OceanStruct, ocean) -> list:
+    """Fill ``struct`` from an :class:`auvsim.physics.ocean.Ocean`; returns the arrays the
+    C side borrows (keep them referenced as long as the struct is in use). The base current
+    is the ocean's own ``base`` array, read in place (its Gauss-Markov updates)."""
+    from auvsim.physics.ocean import PROFILES
+
+    keep = [ocean.base]
+    struct.base = ocean.base.ctypes.data_as(_PD)
+    c = ocean.config.current
+    if c is not None:
+        struct.profile = PROFILES.index(c.profile)
+        struct.exponent = c.exponent
+        struct.reference_depth = c.reference_depth_m
+        table = np.ascontiguousarray([*c.table_depth_m, *c.table_factor], dtype=float)
+        keep.append(table)
+        struct.ntable = len(c.table_depth_m)
+        struct.table = table.ctypes.data_as(_PD) if table.size else None
+        struct.gradient[:] = [x for row in c.gradient_per_s for x in row]
+    if ocean.waves is not None:
+        waves = ocean.waves.packed()
+        keep.append(waves)
+        struct.nwaves = waves.shape[0]
+        struct.waves = waves.ctypes.data_as(_PD)
+    struct.free_surface = int(ocean.config.free_surface)
+    struct.semi[:] = list(ocean.hull_semi_axes_m)
+    struct.displaced_mass = ocean.displaced_mass_kg
+    return keep
 
 
 class NativeUnavailable(AuvsimError, RuntimeError):
@@ -95,6 +147,10 @@ def load_library() -> ctypes.CDLL:
         ctypes.POINTER(ctypes.c_int), ctypes.POINTER(ctypes.c_double),
     ]  # fmt: skip
     library.auvsim_set_external.argtypes = [ctypes.POINTER(ctypes.c_double)]
+    library.auvsim_set_ocean.argtypes = [ctypes.POINTER(OceanStruct)]
+    library.auvsim_ocean_wrench.argtypes = [_PD, _PD, _PD, ctypes.c_double, _PD,
+                                            ctypes.c_double, ctypes.c_double, ctypes.c_double,
+                                            _PD, _PD, _PD, _PD]  # fmt: skip
     return library
 
 
@@ -106,8 +162,12 @@ class NativeCallback:
     """
 
     def __init__(self, params: VehicleParams, model: mujoco.MjModel, body: int,
-                 qvel_adr: int, act_adr, current_ned_m_s):  # fmt: skip
+                 qvel_adr: int, act_adr, current_ned_m_s, ocean=None):  # fmt: skip
         self.library = load_library()
+        self._ocean = None
+        if ocean is not None:
+            self._ocean = OceanStruct()
+            self._ocean_keep = fill_ocean_struct(self._ocean, ocean)
         self.function = self.library.auvsim_passive
         self._args = (
             (ctypes.c_double * len(COEFFICIENT_ORDER))(*(params[n] for n in COEFFICIENT_ORDER)),
@@ -127,6 +187,9 @@ class NativeCallback:
     def activate(self, external_wrench) -> None:
         """Make this simulator's configuration (and disturbance wrench) the C side's."""
         self.library.auvsim_configure(*self._args)
+        self.library.auvsim_set_ocean(
+            None if self._ocean is None else ctypes.byref(self._ocean)
+        )
         self.set_external(external_wrench)
 
     def set_external(self, external_wrench) -> None:
@@ -142,3 +205,16 @@ def solver_wrench(nu, down_b, rudder, stern, thrust, current_b, external) -> lis
         _D6(*nu), _D3(*down_b), rudder, stern, thrust, _D3(*current_b), _D6(*external), out
     )
     return list(out)
+
+
+def ocean_wrench(rot_nb, position, velocity, t_s, qvel, rudder, stern, thrust, external):
+    """The C ocean terms and solver wrench of the last activated configuration (for tests):
+    ``(current_b (3), terms (10: cdot, fk, fraction, cb), wrench (6))``."""
+    d = ctypes.c_double
+    current_b, terms, out = _D3(), (d * 10)(), _D6()
+    load_library().auvsim_ocean_wrench(
+        (d * 9)(*np.ravel(rot_nb).tolist()),
+        _D3(*position), _D3(*velocity), t_s, _D6(*qvel), rudder, stern, thrust,
+        _D6(*external), current_b, terms, out,
+    )  # fmt: skip
+    return list(current_b), list(terms), list(out)

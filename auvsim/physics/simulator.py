@@ -20,6 +20,7 @@ import numpy as np
 
 from auvsim.errors import ConfigError, SimulationDiverged
 from auvsim.physics import frames, hydrodynamics, native_hydro
+from auvsim.physics.ocean import CurrentConfig, Ocean, OceanConfig, Seafloor
 from auvsim.physics.vehicle import ACTUATORS, BODY_NAME, JOINT_NAME, Vehicle, load_vehicle
 from controllers.angles import wrap_angle
 
@@ -94,6 +95,13 @@ class Simulator:
     backend : {"auto", "native", "python"}
         Hydrodynamics callback: the compiled twin (``auvsim/native/hydro.c``, about ten
         times faster), the pure-Python one, or native when a C compiler is available.
+    ocean : OceanConfig, optional
+        Currents that vary, waves, the free surface, the seafloor
+        (:mod:`auvsim.physics.ocean`); None (default): still water with the constant
+        ``current_ned_m_s``. With an ocean that has no current, ``current_ned_m_s`` becomes
+        its uniform current; with one that has, ``current_ned_m_s`` must be zero. The
+        ocean's state (Gauss-Markov processes) advances with :meth:`step` and restarts with
+        :meth:`reset`; a seafloor adds a MuJoCo plane or height field that the hull hits.
     """
 
     def __init__(
@@ -104,11 +112,17 @@ class Simulator:
         control_period_s: float = 0.1,
         current_ned_m_s=(0.0, 0.0, 0.0),
         backend: str = "auto",
+        ocean: OceanConfig | None = None,
     ):
         vehicle = vehicle or load_vehicle()
         self.vehicle = vehicle
         self.params = vehicle.params
-        self.model = copy.copy(vehicle.model)
+        seafloor = None
+        if ocean is not None and ocean.seafloor is not None:
+            seafloor = Seafloor.from_config(ocean.seafloor)
+        self.model = (
+            copy.copy(vehicle.model) if seafloor is None else _model_with_seafloor(vehicle, seafloor)
+        )
         if timestep_s is not None:
             if not (math.isfinite(timestep_s) and timestep_s > 0):
                 raise ConfigError(f"timestep_s = {timestep_s!r}: expected a finite value > 0 s")
@@ -121,6 +135,10 @@ class Simulator:
             raise ConfigError(
                 f"current_ned_m_s = {current_ned_m_s!r}: expected 3 finite values [m/s]"
             )
+        self.ocean: Ocean | None = None
+        if ocean is not None:
+            self.ocean = _make_ocean(ocean, current, self.model, self.params, seafloor)
+            current = np.zeros(3)
         self.current_ned_m_s = current
         self.data = mujoco.MjData(self.model)
 
@@ -142,8 +160,9 @@ class Simulator:
         self._native = None
         if self.backend == "native":
             self._native = native_hydro.NativeCallback(
-                self.params, self.model, self._body, self._qvel_adr, self._act_adr, current
-            )
+                self.params, self.model, self._body, self._qvel_adr, self._act_adr, current,
+                self.ocean,
+            )  # fmt: skip
             self._callback = self._native.function
         else:
             self._callback = self._make_callback()
@@ -156,6 +175,7 @@ class Simulator:
         external = self._external_wrench
         body, qv, act = self._body, self._qvel_adr, self._act_adr
         model = self.model
+        ocean = self.ocean
 
         def hydrodynamics_callback(m: mujoco.MjModel, d: mujoco.MjData) -> None:
             if m is not model:  # another model stepping while ours is installed
@@ -171,11 +191,15 @@ class Simulator:
                 q,
                 r,
             ]
-            current_b = [
-                rot[0] * cn + rot[3] * ce + rot[6] * cd,
-                rot[1] * cn + rot[4] * ce + rot[7] * cd,
-                rot[2] * cn + rot[5] * ce + rot[8] * cd,
-            ]
+            terms = None
+            if ocean is None:
+                current_b = [
+                    rot[0] * cn + rot[3] * ce + rot[6] * cd,
+                    rot[1] * cn + rot[4] * ce + rot[7] * cd,
+                    rot[2] * cn + rot[5] * ce + rot[8] * cd,
+                ]
+            else:
+                current_b, terms = ocean.terms(rot, d.xpos[body], (vx, vy, vz), float(d.time))
             a = d.act
             fx, fy, fz, mx, my, mz = hydrodynamics.solver_wrench_from_state(
                 params,
@@ -186,6 +210,7 @@ class Simulator:
                 float(a[act[2]]),
                 current_b,
                 external,
+                terms,
             )
             qfrc = d.qfrc_passive
             qfrc[qv] += rot[0] * fx + rot[1] * fy + rot[2] * fz
@@ -211,6 +236,8 @@ class Simulator:
         """Reset time to 0 and set the state; commands are set equal to the actuator states."""
         mujoco.mj_resetData(self.model, self.data)
         self._external_wrench[:] = [0.0] * 6
+        if self.ocean is not None:
+            self.ocean.reset()
         quat_wxyz, qvel = frames.free_joint_pose(euler_rad, nu)
         qp, qv = self._qpos_adr, self._qvel_adr
         self.data.qpos[qp : qp + 3] = position_ned_m
@@ -243,6 +270,30 @@ class Simulator:
         self.data.qvel[qv + 2] = max(0.0, float(self.data.qvel[qv + 2]))
         self.forward()
         return True
+
+    def altitude_m(self, position_ned_m=None) -> float | None:
+        """Height above the seafloor of a point (default: the hull's centre), as a DVL
+        reads it [m]; None without a seafloor. See :func:`auvsim.physics.ocean.altitude_m`."""
+        if self.ocean is None or self.ocean.seafloor is None:
+            return None
+        if position_ned_m is None:
+            position_ned_m = self.data.qpos[self._qpos_adr : self._qpos_adr + 3]
+        return self.ocean.altitude_m(position_ned_m)
+
+    def surface_elevation_m(self, north_m: float, east_m: float) -> float:
+        """Free-surface elevation (up positive) at (north, east) now [m]; 0 in still water."""
+        if self.ocean is None:
+            return 0.0
+        return float(self.ocean.elevation_m(north_m, east_m, float(self.data.time)))
+
+    def water_velocity_ned_m_s(self, position_ned_m=None) -> np.ndarray:
+        """Velocity of the water (current and wave orbital velocity) at a point (default:
+        the hull's centre) now, NED [m/s]."""
+        p = self.data.qpos[self._qpos_adr : self._qpos_adr + 3]
+        p = p if position_ned_m is None else np.asarray(position_ned_m, dtype=float)
+        if self.ocean is None:
+            return self.current_ned_m_s.copy()
+        return self.ocean.water(p, np.zeros(3), float(self.data.time))[0]
 
     def set_external_wrench(self, wrench_body) -> None:
         """Extra wrench on the hull, body FRD [N, N m], held until changed (disturbances)."""
@@ -328,6 +379,8 @@ class Simulator:
         self._good_time_s = d.time
         with self.hydrodynamics_installed():
             mujoco.mj_step(m, d, nstep=n)
+        if self.ocean is not None:
+            self.ocean.advance(n * self.timestep_s)
         # A sum is non-finite iff an element is (or it overflows: a diverged state anyway).
         if any(w.number for w in self._warnings) or not (
             math.isfinite(d.qpos.sum()) and math.isfinite(d.qvel.sum())
@@ -339,6 +392,82 @@ class Simulator:
         reason = f"MuJoCo warning(s) {names}" if names else "non-finite state"
         qpos, qvel, act = (a.copy() for a in self._good_state)
         raise SimulationDiverged(reason, self._good_time_s, qpos, qvel, act)
+
+
+#: The hull geom whose ellipsoid is the free-surface shape and collides with the seafloor.
+HULL_GEOM = "hull"
+#: Thickness of the seafloor height field's base below its deepest point [m].
+HFIELD_BASE_M = 1.0
+
+
+def _hull_semi_axes(model: mujoco.MjModel) -> tuple[float, float, float]:
+    geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, HULL_GEOM)
+    if geom < 0 or model.geom_type[geom] != mujoco.mjtGeom.mjGEOM_ELLIPSOID:
+        raise ConfigError(
+            f"ocean: the model needs an ellipsoid geom named {HULL_GEOM!r} (the hull shape "
+            "for the free surface and the seafloor contact)"
+        )
+    return tuple(float(x) for x in model.geom_size[geom])
+
+
+def _make_ocean(config: OceanConfig, current, model, params, seafloor) -> Ocean:
+    if config.current is not None and np.any(current != 0):
+        raise ConfigError(
+            f"current_ned_m_s = {current.tolist()} and an [ocean.current]: give the current "
+            "in one place (the ocean's)"
+        )
+    if config.current is None and np.any(current[:2] != 0):
+        speed = math.hypot(current[0], current[1])
+        config = OceanConfig(
+            CurrentConfig(speed_m_s=speed, direction_rad=math.atan2(current[1], current[0])),
+            config.waves, config.seafloor, config.free_surface, config.seed,
+        )  # fmt: skip
+    return Ocean(
+        config,
+        hull_semi_axes_m=_hull_semi_axes(model),
+        displaced_mass_kg=params.buoyancy_n / params.gravity_m_s2,
+        seafloor=seafloor,
+        vertical_m_s=float(current[2]),
+    )
+
+
+def _model_with_seafloor(vehicle: Vehicle, floor: Seafloor) -> mujoco.MjModel:
+    """The vehicle's model plus the seafloor: a plane (flat) or a height field (grid),
+    their normal pointing up (-z in NED), colliding with the hull ellipsoid."""
+    spec = mujoco.MjSpec.from_file(str(vehicle.path))
+    hull = spec.geom(HULL_GEOM)
+    if hull is None:
+        raise ConfigError(f"ocean.seafloor: the model has no geom named {HULL_GEOM!r}")
+    if floor.contact:
+        hull.contype, hull.conaffinity = 1, 0
+    flip = [0.0, 1.0, 0.0, 0.0]  # 180 deg about north: geom +z = up = NED -z
+    kind = dict(contype=0, conaffinity=1 if floor.contact else 0, rgba=[0.35, 0.32, 0.25, 1])
+    if floor.flat:
+        spec.worldbody.add_geom(
+            name="seafloor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1],
+            pos=[0, 0, float(floor.depth_m[0, 0])], quat=flip, **kind,
+        )  # fmt: skip
+        return spec.compile()
+    deepest = float(floor.depth_m.max())
+    rise = max(deepest - float(floor.depth_m.min()), 1e-6)
+    # Height above the deepest point, normalised; MuJoCo's rows run along the geom's y
+    # (= -east here), its columns along x (= north).
+    heights = ((deepest - floor.depth_m) / rise).T[::-1, :]
+    nrow, ncol = heights.shape
+    half_n = 0.5 * (floor.north_m[-1] - floor.north_m[0])
+    half_e = 0.5 * (floor.east_m[-1] - floor.east_m[0])
+    spec.add_hfield(
+        name="bathymetry", nrow=nrow, ncol=ncol, size=[half_n, half_e, rise, HFIELD_BASE_M],
+        userdata=heights.ravel().tolist(),
+    )  # fmt: skip
+    centre = [float(floor.north_m[0] + half_n), float(floor.east_m[0] + half_e), deepest]
+    spec.worldbody.add_geom(
+        name="seafloor", type=mujoco.mjtGeom.mjGEOM_HFIELD, hfieldname="bathymetry",
+        pos=centre, quat=flip, **kind,
+    )  # fmt: skip
+    model = spec.compile()
+    model.hfield_data[:] = heights.ravel()  # exactly these heights, whatever the compiler did
+    return model
 
 
 def _choose_backend(backend: str) -> str:

@@ -8,6 +8,12 @@
  * The fleet entry points (auvsim_fleet_configure, auvsim_fleet_passive) apply the same
  * per-body force code to N independent free bodies of one model, each with its own
  * parameters, current and disturbance wrench (auvsim/physics/fleet.py).
+ *
+ * The ocean (auvsim/physics/ocean.py, its Python reference): a current with a depth profile
+ * and a horizontal gradient around a base vector that Python's Gauss-Markov processes
+ * update between steps, Airy wave components, the free surface (submerged fraction of the
+ * ellipsoid hull, closed form). Without an Ocean (NULL) the arithmetic is the still-water
+ * code's, operation for operation.
  */
 #include <math.h>
 #include <string.h>
@@ -32,9 +38,34 @@ typedef struct {
 
 int auvsim_params_doubles(void) { return (int)(sizeof(Params) / sizeof(double)); }
 
+/* Keep in the field order of auvsim.physics.native_hydro.OceanStruct. */
+typedef struct {
+  const double* base;      /* 3: NED current, horizontal part at profile factor 1 [m/s] (borrowed) */
+  int profile;             /* 0 uniform, 1 power law, 2 table */
+  int ntable;
+  double exponent, reference_depth;
+  const double* table;     /* 2 ntable: depths [m], then factors */
+  double gradient[4];      /* d(cn, ce)/d(n, e), row-major [1/s] */
+  int nwaves;
+  int free_surface;
+  const double* waves;     /* 6 nwaves: a, omega, k, cos beta, sin beta, phase */
+  double semi[3];          /* hull ellipsoid semi-axes, body [m] */
+  double displaced_mass;   /* B / g [kg] (Froude-Krylov) */
+} Ocean;
+
+/* What the ocean adds to one body's wrench: body-frame extra rate of the water velocity
+ * along the path, Froude-Krylov force, submerged fraction and centroid offset. */
+typedef struct {
+  double cdot[3], fk[3], fraction, cb[3];
+} Terms;
+
+#define POWER_LAW_FLOOR 1e-3
+#define GRAVITY 9.81
+
 typedef struct {
   Params p;
   const mjModel* model;
+  const Ocean* ocean;
   int body, qvel_adr, act_adr[3];
   double current_ned[3];
   double external[6];
@@ -69,7 +100,7 @@ void auvsim_set_external(const double* wrench) {
 /* nu[6] body velocity, down[3] NED down axis in body, current_b[3]; out[6] solver wrench. */
 static void solver_wrench(const Params* P, const double* nu, const double* down, double rudder,
                           double stern, double thrust, const double* current_b,
-                          const double* external, double* out) {
+                          const double* external, const Terms* T, double* out) {
   const double* c = P->c;
   const double m = P->mass, ix = P->inertia[0], iy = P->inertia[1], iz = P->inertia[2];
   double u = nu[0], v = nu[1], w = nu[2], p = nu[3], q = nu[4], r = nu[5];
@@ -91,6 +122,13 @@ static void solver_wrench(const Params* P, const double* nu, const double* down,
            + c[C_Nrr] * sgnsq(r) + c[C_Ndr] * uu * rudder;
 
   double b = P->buoyancy, xb = P->r_cb[0], yb = P->r_cb[1], zb = P->r_cb[2];
+  if (T) {
+    for (int i = 0; i < 6; i++) hydro[i] *= T->fraction;
+    b *= T->fraction;
+    xb += T->cb[0];
+    yb += T->cb[1];
+    zb += T->cb[2];
+  }
   double fx = -b * down[0], fy = -b * down[1], fz = -b * down[2];
   double buoy[6] = {fx, fy, fz, yb * fz - zb * fy, zb * fx - xb * fz, xb * fy - yb * fx};
 
@@ -98,11 +136,15 @@ static void solver_wrench(const Params* P, const double* nu, const double* down,
                    (iz - iy) * q * r, (ix - iz) * r * p, (iy - ix) * p * q};
   double rigid[6] = {m, m, m, ix, iy, iz};
   double cdot[3] = {-(q * cw - r * cv), -(r * cu - p * cw), -(p * cv - q * cu)};
+  if (T) {
+    for (int i = 0; i < 3; i++) cdot[i] += T->cdot[i];
+  }
 
   for (int i = 0; i < 6; i++) {
     double tau = hydro[i] + buoy[i] - cor[i] + external[i];
     if (i < 3) tau += P->weight * down[i] + (P->total[i] - rigid[i]) * cdot[i];
     if (i == 0) tau += thrust;
+    if (T && i < 3) tau += T->fk[i];
     double nu_dot = tau / P->total[i];
     out[i] = rigid[i] * nu_dot + cor[i] - (i < 3 ? P->weight * down[i] : 0.0);
   }
@@ -111,7 +153,107 @@ static void solver_wrench(const Params* P, const double* nu, const double* down,
 void auvsim_solver_wrench(const double* nu, const double* down, double rudder, double stern,
                           double thrust, const double* current_b, const double* external,
                           double* out) {
-  solver_wrench(&config.p, nu, down, rudder, stern, thrust, current_b, external, out);
+  solver_wrench(&config.p, nu, down, rudder, stern, thrust, current_b, external, NULL, out);
+}
+
+/* ---------------------------------------------------------------- ocean */
+static void profile_factor(const Ocean* O, double d, double* f, double* df) {
+  *f = 1.0;
+  *df = 0.0;
+  if (O->profile == 1) {
+    double D = O->reference_depth, a = O->exponent, ratio = (D - d) / D;
+    if (ratio > 1.0) ratio = 1.0;
+    if (ratio < 0.0) ratio = 0.0;
+    *f = pow(ratio, a);
+    if (d > 0 && d < D) *df = -a / D * pow(ratio > POWER_LAW_FLOOR ? ratio : POWER_LAW_FLOOR, a - 1.0);
+  } else if (O->profile == 2) {
+    int n = O->ntable;
+    const double *z = O->table, *v = O->table + n;
+    if (d <= z[0]) {
+      *f = v[0];
+    } else if (d >= z[n - 1]) {
+      *f = v[n - 1];
+    } else {
+      int i = 0;
+      while (i < n - 2 && d >= z[i + 1]) i++;
+      double slope = (v[i + 1] - v[i]) / (z[i + 1] - z[i]);
+      *f = v[i] + (d - z[i]) * slope;
+      *df = slope;
+    }
+  }
+}
+
+/* Water velocity c (NED) at position pos and time t, the hull moving at vel (NED); the
+ * terms the body's wrench needs (body frame via R, FRD -> NED row-major). */
+static void ocean_terms(const Ocean* O, const mjtNum* R, const mjtNum* pos, const mjtNum* vel,
+                        double t, double* current_b, Terms* T) {
+  double c[3] = {0, 0, O->base[2]}, rate[3] = {0, 0, 0}, acc[3] = {0, 0, 0}, eta = 0.0;
+  double n = pos[0], e = pos[1], d = pos[2];
+  double f, df;
+  profile_factor(O, d, &f, &df);
+  const double* g = O->gradient;
+  c[0] = O->base[0] * f + (g[0] * n + g[1] * e);
+  c[1] = O->base[1] * f + (g[2] * n + g[3] * e);
+  rate[0] = O->base[0] * df * vel[2] + (g[0] * vel[0] + g[1] * vel[1]);
+  rate[1] = O->base[1] * df * vel[2] + (g[2] * vel[0] + g[3] * vel[1]);
+  double dpos = d > 0 ? d : 0.0;
+  for (int i = 0; i < O->nwaves; i++) {
+    const double* W = O->waves + 6 * i;
+    double a = W[0], w = W[1], k = W[2], cb = W[3], sb = W[4];
+    double theta = k * (n * cb + e * sb) - (w * t - W[5]);
+    double ct = cos(theta), st = sin(theta);
+    double s = w * a * exp(-k * dpos), sa = w * s;
+    c[0] += s * ct * cb;
+    c[1] += s * ct * sb;
+    c[2] -= s * st;
+    acc[0] += sa * st * cb;
+    acc[1] += sa * st * sb;
+    acc[2] += sa * ct;
+    eta += a * ct;
+  }
+  for (int i = 0; i < 3; i++) rate[i] += acc[i];
+  double fraction = 1.0;
+  for (int i = 0; i < 3; i++) T->cb[i] = 0.0;
+  if (O->free_surface) {
+    double w2 = 0.0, a2[3];
+    for (int i = 0; i < 3; i++) {
+      a2[i] = O->semi[i] * O->semi[i];
+      w2 += a2[i] * R[6 + i] * R[6 + i];
+    }
+    double w = sqrt(w2), tt = (d + eta) / w;
+    if (tt > 1.0) tt = 1.0;
+    if (tt < -1.0) tt = -1.0;
+    double volume = 2.0 + 3.0 * tt - tt * tt * tt;
+    fraction = volume / 4.0;
+    double zbar = volume <= 0 ? 0.0 : 3.0 * (1.0 - tt * tt) * (1.0 - tt * tt) / (4.0 * volume);
+    for (int i = 0; i < 3; i++) T->cb[i] = zbar * a2[i] * R[6 + i] / w;
+  }
+  T->fraction = fraction;
+  double mfk = O->displaced_mass * fraction;
+  for (int i = 0; i < 3; i++) {
+    current_b[i] = R[i] * c[0] + R[3 + i] * c[1] + R[6 + i] * c[2];
+    T->cdot[i] = R[i] * rate[0] + R[3 + i] * rate[1] + R[6 + i] * rate[2];
+    T->fk[i] = mfk * (R[i] * acc[0] + R[3 + i] * acc[1] + R[6 + i] * acc[2]);
+  }
+}
+
+void auvsim_set_ocean(const Ocean* ocean) { config.ocean = ocean; }
+
+/* For tests: the ocean terms and the solver wrench of the active configuration's ocean at a
+ * given pose (R row-major FRD -> NED), position, world velocity, time. */
+void auvsim_ocean_wrench(const double* R, const double* pos, const double* vel, double t,
+                         const double* qv, double rudder, double stern, double thrust,
+                         const double* external, double* current_b, double* terms,
+                         double* out) {
+  double nu[6], down[3] = {R[6], R[7], R[8]};
+  Terms T;
+  ocean_terms(config.ocean, R, pos, vel, t, current_b, &T);
+  for (int i = 0; i < 3; i++) {
+    nu[i] = R[i] * qv[0] + R[3 + i] * qv[1] + R[6 + i] * qv[2];
+    nu[3 + i] = qv[3 + i];
+  }
+  solver_wrench(&config.p, nu, down, rudder, stern, thrust, current_b, external, &T, out);
+  memcpy(terms, &T, sizeof(T));
 }
 
 /* The solver wrench of one free body into qfrc_passive; R = its xmat (FRD -> NED), qv its
@@ -119,14 +261,20 @@ void auvsim_solver_wrench(const double* nu, const double* down, double rudder, d
  * or beyond `limit` (nothing is then applied), 1 otherwise. */
 static int apply_body(const Params* P, const mjtNum* R, const mjtNum* qv, double rudder,
                       double stern, double thrust, const double* cn, const double* external,
-                      double limit, mjtNum* f) {
+                      const Ocean* ocean, const mjtNum* pos, double time, double limit,
+                      mjtNum* f) {
   double nu[6], current_b[3], down[3] = {R[6], R[7], R[8]}, out[6];
+  Terms terms, *T = NULL;
   for (int i = 0; i < 3; i++) {
     nu[i] = R[i] * qv[0] + R[3 + i] * qv[1] + R[6 + i] * qv[2];
     current_b[i] = R[i] * cn[0] + R[3 + i] * cn[1] + R[6 + i] * cn[2];
     nu[3 + i] = qv[3 + i];
   }
-  solver_wrench(P, nu, down, rudder, stern, thrust, current_b, external, out);
+  if (ocean) {
+    ocean_terms(ocean, R, pos, qv, time, current_b, &terms);
+    T = &terms;
+  }
+  solver_wrench(P, nu, down, rudder, stern, thrust, current_b, external, T, out);
   if (limit > 0) {
     for (int i = 0; i < 6; i++)
       if (!(fabs(out[i]) <= limit)) return 0;  /* also catches NaN */
@@ -142,8 +290,8 @@ void auvsim_passive(const mjModel* m, mjData* d) {
   if (m != config.model) return;
   const int* a = config.act_adr;
   apply_body(&config.p, d->xmat + 9 * config.body, d->qvel + config.qvel_adr, d->act[a[0]],
-             d->act[a[1]], d->act[a[2]], config.current_ned, config.external, 0.0,
-             d->qfrc_passive + config.qvel_adr);
+             d->act[a[1]], d->act[a[2]], config.current_ned, config.external, config.ocean,
+             d->xpos + 3 * config.body, d->time, 0.0, d->qfrc_passive + config.qvel_adr);
 }
 
 /* ---------------------------------------------------------------- fleet: N bodies */
@@ -158,6 +306,7 @@ typedef struct {
   const double* external;   /* 6n: body-frame disturbance wrench [N, N m] */
   int* active;              /* n: 1 = apply forces; set to 0 here when a wrench blows up */
   double limit;             /* |solver wrench| bound [N, N m] beyond which a body diverged */
+  const Ocean* ocean;       /* n or NULL: each vehicle's ocean (auvsim_fleet_set_ocean) */
 } Fleet;
 
 static Fleet fleet;
@@ -177,7 +326,11 @@ void auvsim_fleet_configure(const mjModel* model, int n, const double* params, c
   fleet.external = external;
   fleet.active = active;
   fleet.limit = limit;
+  fleet.ocean = NULL;
 }
+
+/* After auvsim_fleet_configure: n Ocean structs (borrowed), or NULL for still water. */
+void auvsim_fleet_set_ocean(const Ocean* ocean) { fleet.ocean = ocean; }
 
 void auvsim_fleet_passive(const mjModel* m, mjData* d) {
   if (m != fleet.model) return;
@@ -187,7 +340,8 @@ void auvsim_fleet_passive(const mjModel* m, mjData* d) {
     int adr = fleet.qvel_adr[k];
     if (!apply_body(fleet.params + k, d->xmat + 9 * fleet.body[k], d->qvel + adr,
                     d->act[a[0]], d->act[a[1]], d->act[a[2]], fleet.current + 3 * k,
-                    fleet.external + 6 * k, fleet.limit, d->qfrc_passive + adr))
+                    fleet.external + 6 * k, fleet.ocean ? fleet.ocean + k : NULL,
+                    d->xpos + 3 * fleet.body[k], d->time, fleet.limit, d->qfrc_passive + adr))
       fleet.active[k] = 0;
   }
 }

@@ -1,0 +1,673 @@
+"""The ocean around the hull: currents that vary, Airy waves, the free surface, the seafloor.
+
+Everything here is the Python reference of what the compiled callback
+(``auvsim/physics/native/hydro.c``) evaluates per physics step; ``tests/test_ocean.py``
+pins the two equal. World frame NED (z = depth, positive down), SI units, angles in rad
+inside (directions are given in degrees at the user's edge, *towards* which the water or
+the waves go, clockwise from north).
+
+Water velocity at a point p = (n, e, d) and time t::
+
+    c(p, t) = s(t) f(d) [cos psi(t), sin psi(t), 0] + G [n, e] + u_w(p, t)
+
+- ``s(t)``, ``psi(t)``: the current's speed and direction, each constant or a first-order
+  Gauss-Markov process (:class:`GaussMarkov`) advanced once per :meth:`Ocean.advance`;
+- ``f(d)``: the depth profile (:class:`CurrentConfig`: uniform, power law, table);
+- ``G``: an optional horizontal gradient (2 x 2, [1/s]) about the NED origin;
+- ``u_w``: the orbital velocity of linear (Airy) deep-water waves (:class:`WaveField`),
+  decaying as ``exp(-k d)``.
+
+The free surface is the wave elevation eta(n, e, t) (up positive). The hull is an
+ellipsoid (semi-axes ``a, b, c``, body FRD, centred on the centre of gravity); the fraction
+of it below the surface and the centroid of that part are closed form for any attitude
+(:func:`submerged_ellipsoid`). The seafloor (:class:`Seafloor`) is a flat depth or a
+regular bathymetry grid; :func:`altitude_m` is the reading a DVL takes.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from auvsim.errors import ConfigError
+
+#: Standard gravity for the deep-water dispersion omega^2 = g k [m/s^2].
+GRAVITY_M_S2 = 9.81
+#: Floor of (D - d) / D where the power-law profile's derivative is evaluated (it is
+#: singular at the reference depth D).
+POWER_LAW_FLOOR = 1e-3
+PROFILES = ("uniform", "power", "table")
+SPECTRA = ("jonswap", "pierson_moskowitz")
+
+
+# ---------------------------------------------------------------------------------------
+# Gauss-Markov process
+
+
+@dataclass(frozen=True)
+class GaussMarkov:
+    """A first-order Gauss-Markov process, the current model of UUV Simulator and DAVE.
+
+    UUV Simulator (``uuv_world_plugins/GaussMarkovProcess.cc``) integrates
+    ``x' = -mu x + w`` with forward Euler, ``mu`` in [0, 1], uniform noise of amplitude
+    ``noiseAmp`` and the value clamped to ``[min, max]``; it starts at the mean. We keep its
+    parameters (mean, bounds, ``mu = 1 / correlation_time_s``) but relax towards the mean
+    (UUV Simulator's Euler step relaxes towards 0) and discretise exactly, with Gaussian
+    noise scaled so that the stationary standard deviation is ``sigma`` whatever the step::
+
+        x_{k+1} = mean + phi (x_k - mean) + sigma sqrt(1 - phi^2) xi,  phi = exp(-dt / tau)
+
+    then clamped to ``[low, high]``.
+
+    Attributes
+    ----------
+    mean, sigma : float
+        Stationary mean and standard deviation (units of the process: m/s or rad).
+    correlation_time_s : float
+        tau = 1 / mu [s] (autocorrelation exp(-|lag| / tau)).
+    low, high : float
+        Bounds (default unbounded).
+    """
+
+    mean: float
+    sigma: float
+    correlation_time_s: float
+    low: float = -math.inf
+    high: float = math.inf
+
+    def __post_init__(self):
+        if not (math.isfinite(self.mean) and math.isfinite(self.sigma) and self.sigma >= 0):
+            raise ConfigError(f"Gauss-Markov {self!r}: expected a finite mean and sigma >= 0")
+        if not (math.isfinite(self.correlation_time_s) and self.correlation_time_s > 0):
+            raise ConfigError(
+                f"Gauss-Markov correlation_time_s = {self.correlation_time_s!r}: expected > 0 s"
+            )
+        if not self.low <= self.mean <= self.high:
+            raise ConfigError(
+                f"Gauss-Markov bounds [{self.low}, {self.high}]: expected low <= mean "
+                f"({self.mean}) <= high"
+            )
+
+    def step(self, value: float, dt_s: float, rng: np.random.Generator) -> float:
+        """The value ``dt_s`` later (one normal draw from ``rng``)."""
+        phi = math.exp(-dt_s / self.correlation_time_s)
+        noise = self.sigma * math.sqrt(max(0.0, 1.0 - phi * phi)) * float(rng.standard_normal())
+        x = self.mean + phi * (value - self.mean) + noise
+        return min(self.high, max(self.low, x))
+
+
+# ---------------------------------------------------------------------------------------
+# configuration
+
+
+@dataclass(frozen=True)
+class CurrentConfig:
+    """[ocean.current]: the water's own motion (waves apart).
+
+    Attributes
+    ----------
+    speed_m_s : float
+        Speed at the surface (profile factor 1) [m/s]; the mean if ``speed_process``.
+    direction_rad : float
+        Direction the water flows towards, clockwise from north [rad].
+    speed_process, direction_process : GaussMarkov, optional
+        Gauss-Markov speed [m/s] and direction [rad] (replace the constants).
+    profile : {"uniform", "power", "table"}
+        Depth profile f(d): 1; ``((D - d) / D) ** exponent`` for 0 <= d <= D (1 above the
+        surface, 0 below D = ``reference_depth_m``); or linear interpolation of
+        ``table_factor`` over ``table_depth_m`` (held beyond its ends).
+    gradient_per_s : 2 x 2 tuple
+        d(c_north, c_east) / d(north, east) [1/s], about the NED origin.
+    """
+
+    speed_m_s: float = 0.0
+    direction_rad: float = 0.0
+    speed_process: GaussMarkov | None = None
+    direction_process: GaussMarkov | None = None
+    profile: str = "uniform"
+    exponent: float = 1.0 / 7.0
+    reference_depth_m: float = 100.0
+    table_depth_m: tuple[float, ...] = ()
+    table_factor: tuple[float, ...] = ()
+    gradient_per_s: tuple[tuple[float, float], tuple[float, float]] = ((0.0, 0.0), (0.0, 0.0))
+
+    def __post_init__(self):
+        if self.profile not in PROFILES:
+            raise ConfigError(f"current profile {self.profile!r}: expected one of {PROFILES}")
+        if self.profile == "table":
+            d, f = self.table_depth_m, self.table_factor
+            if len(d) < 2 or len(d) != len(f) or any(b <= a for a, b in zip(d, d[1:])):
+                raise ConfigError(
+                    f"current table depth_m = {list(d)}, factor = {list(f)}: expected two "
+                    "lists of the same length >= 2, depths strictly increasing [m]"
+                )
+
+    def profile_factor(self, depth_m):
+        """f(d) and df/dd [1/m] at depths ``depth_m`` (array)."""
+        d = np.asarray(depth_m, dtype=float)
+        if self.profile == "uniform":
+            return np.ones_like(d), np.zeros_like(d)
+        if self.profile == "power":
+            big_d, alpha = self.reference_depth_m, self.exponent
+            ratio = np.clip((big_d - d) / big_d, 0.0, 1.0)
+            inside = (d > 0) & (d < big_d)
+            slope = np.where(
+                inside,
+                -alpha / big_d * np.maximum(ratio, POWER_LAW_FLOOR) ** (alpha - 1.0),
+                0.0,
+            )
+            return ratio**alpha, slope
+        depths, factors = np.asarray(self.table_depth_m), np.asarray(self.table_factor)
+        value = np.interp(d, depths, factors)
+        i = np.clip(np.searchsorted(depths, d, side="right") - 1, 0, len(depths) - 2)
+        slope = (factors[i + 1] - factors[i]) / (depths[i + 1] - depths[i])
+        slope = np.where((d >= depths[0]) & (d < depths[-1]), slope, 0.0)
+        return value, slope
+
+
+@dataclass(frozen=True)
+class WavesConfig:
+    """[ocean.waves]: a linear sea from a JONSWAP or Pierson-Moskowitz spectrum.
+
+    Attributes
+    ----------
+    hs_m : float
+        Significant wave height Hs [m].
+    tp_s : float
+        Peak period Tp [s].
+    gamma : float
+        JONSWAP peak enhancement (1 = Pierson-Moskowitz).
+    direction_rad : float
+        Mean direction the waves travel towards, clockwise from north [rad].
+    spreading : float
+        Exponent s of the cos^(2s) directional spreading; 0 = long-crested.
+    components : int
+        Number of frequencies (one direction each).
+    seed : int
+        Seed of the random phases and directions.
+    """
+
+    hs_m: float = 1.0
+    tp_s: float = 8.0
+    gamma: float = 3.3
+    spectrum: str = "jonswap"
+    direction_rad: float = 0.0
+    spreading: float = 0.0
+    components: int = 50
+    seed: int = 0
+
+    def __post_init__(self):
+        if self.spectrum not in SPECTRA:
+            raise ConfigError(f"wave spectrum {self.spectrum!r}: expected one of {SPECTRA}")
+        if not (self.hs_m >= 0 and self.tp_s > 0 and self.gamma >= 1 and self.components >= 1):
+            raise ConfigError(
+                f"waves {self!r}: expected hs_m >= 0, tp_s > 0, gamma >= 1, components >= 1"
+            )
+
+    @property
+    def peak_gamma(self) -> float:
+        return 1.0 if self.spectrum == "pierson_moskowitz" else self.gamma
+
+
+@dataclass(frozen=True)
+class SeafloorConfig:
+    """[ocean.seafloor]: a flat bottom at ``depth_m`` or a bathymetry grid file.
+
+    Attributes
+    ----------
+    depth_m : float
+        Flat bottom depth [m] (ignored with ``grid``).
+    grid : Path, optional
+        ``.npz`` file with ``north_m`` (1-D, evenly spaced, increasing), ``east_m`` (idem)
+        and ``depth_m`` (2-D, shape ``(len(north_m), len(east_m))``, positive down) [m]
+        (see :func:`load_bathymetry`).
+    contact : bool
+        Collide the hull with it (MuJoCo contact).
+    """
+
+    depth_m: float = 50.0
+    grid: Path | None = None
+    contact: bool = True
+
+
+@dataclass(frozen=True)
+class OceanConfig:
+    """[ocean]: which parts of the ocean are on (None = off).
+
+    ``free_surface``: buoyancy and hydrodynamic forces scale with the submerged fraction of
+    the hull under the local surface elevation. ``seed`` seeds the Gauss-Markov noise.
+    """
+
+    current: CurrentConfig | None = None
+    waves: WavesConfig | None = None
+    seafloor: SeafloorConfig | None = None
+    free_surface: bool = False
+    seed: int = 0
+
+    @property
+    def varies(self) -> bool:
+        """True if the water velocity is anything but a constant uniform current."""
+        c = self.current
+        return self.waves is not None or (
+            c is not None
+            and (
+                c.speed_process is not None
+                or c.direction_process is not None
+                or c.profile != "uniform"
+                or any(any(row) for row in c.gradient_per_s)
+            )
+        )
+
+
+# ---------------------------------------------------------------------------------------
+# waves
+
+
+def wave_spectrum(omega_rad_s, hs_m: float, tp_s: float, gamma: float = 3.3):
+    """JONSWAP spectral density S(omega) [m^2 s / rad] (gamma = 1: Pierson-Moskowitz).
+
+    DNV-RP-C205 (2010) §3.5.5: ``S_PM = 5/16 Hs^2 wp^4 w^-5 exp(-5/4 (w/wp)^-4)``,
+    ``S_J = A_gamma S_PM gamma^exp(-(w - wp)^2 / (2 sigma^2 wp^2))``, ``A_gamma =
+    1 - 0.287 ln(gamma)``, sigma = 0.07 (w <= wp) or 0.09.
+    """
+    w = np.asarray(omega_rad_s, dtype=float)
+    wp = 2 * math.pi / tp_s
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        s_pm = 5.0 / 16.0 * hs_m**2 * wp**4 * w**-5.0 * np.exp(-1.25 * (w / wp) ** -4.0)
+    s_pm = np.where(w > 0, s_pm, 0.0)
+    sigma = np.where(w <= wp, 0.07, 0.09)
+    peak = gamma ** np.exp(-((w - wp) ** 2) / (2 * sigma**2 * wp**2))
+    return (1 - 0.287 * math.log(gamma)) * s_pm * peak
+
+
+@dataclass(frozen=True)
+class WaveField:
+    """Discrete Airy components; arrays of length N.
+
+    ``amplitude_m`` a_i, ``omega_rad_s`` w_i, ``wavenumber_rad_m`` k_i = w_i^2 / g,
+    ``direction_rad`` beta_i (towards, from north), ``phase_rad`` phi_i. Phase at (n, e, t)
+    is ``k (n cos beta + e sin beta) - w t + phi``; elevation ``eta = sum a cos(phase)``.
+    """
+
+    amplitude_m: np.ndarray
+    omega_rad_s: np.ndarray
+    wavenumber_rad_m: np.ndarray
+    direction_rad: np.ndarray
+    phase_rad: np.ndarray
+
+    @classmethod
+    def from_config(cls, cfg: WavesConfig) -> WaveField:
+        """Equal frequency bins over [0.5, 4] wp, one random direction and phase each.
+
+        Bin i's frequency is drawn uniformly inside its bin (so the record does not repeat
+        with period 2 pi / dw), its amplitude is sqrt(2 S(w_i) dw); directions follow
+        cos^(2s)(beta - beta_0) on (-pi/2, pi/2) by rejection sampling.
+        """
+        rng = np.random.default_rng(cfg.seed)
+        n = cfg.components
+        wp = 2 * math.pi / cfg.tp_s
+        edges = np.linspace(0.5 * wp, 4.0 * wp, n + 1)
+        dw = edges[1] - edges[0]
+        omega = edges[:-1] + rng.uniform(0.0, 1.0, n) * dw
+        amplitude = np.sqrt(2 * wave_spectrum(omega, cfg.hs_m, cfg.tp_s, cfg.peak_gamma) * dw)
+        phase = rng.uniform(0.0, 2 * math.pi, n)
+        spread = np.zeros(n)
+        if cfg.spreading > 0:
+            for i in range(n):
+                while True:
+                    x = rng.uniform(-math.pi / 2, math.pi / 2)
+                    if rng.uniform() <= math.cos(x) ** (2 * cfg.spreading):
+                        spread[i] = x
+                        break
+        return cls(amplitude, omega, omega**2 / GRAVITY_M_S2, cfg.direction_rad + spread, phase)
+
+    def packed(self) -> np.ndarray:
+        """(N, 6) rows (a, w, k, cos beta, sin beta, phi): the C side's layout."""
+        return np.ascontiguousarray(
+            np.column_stack(
+                [
+                    self.amplitude_m,
+                    self.omega_rad_s,
+                    self.wavenumber_rad_m,
+                    np.cos(self.direction_rad),
+                    np.sin(self.direction_rad),
+                    self.phase_rad,
+                ]
+            )
+        )
+
+    def _phase(self, north_m, east_m, t_s):
+        n = np.asarray(north_m, dtype=float)[..., None]
+        e = np.asarray(east_m, dtype=float)[..., None]
+        k = self.wavenumber_rad_m
+        return k * (n * np.cos(self.direction_rad) + e * np.sin(self.direction_rad)) - (
+            self.omega_rad_s * t_s - self.phase_rad
+        )
+
+    def elevation_m(self, north_m, east_m, t_s: float):
+        """Surface elevation eta (up positive) [m]."""
+        return np.sum(self.amplitude_m * np.cos(self._phase(north_m, east_m, t_s)), axis=-1)
+
+    def orbital(self, position_ned_m, t_s: float):
+        """Orbital velocity and its local time derivative at NED points, (…, 3) each.
+
+        Deep water, depth d = max(z, 0) below the mean surface: horizontal speed
+        ``w a e^{-k d} cos(phase)`` along beta, vertical (down) ``-w a e^{-k d} sin(phase)``
+        [m/s]; accelerations ``w^2 a e^{-k d} sin(phase)`` and ``w^2 a e^{-k d} cos(phase)``
+        [m/s^2].
+        """
+        p = np.asarray(position_ned_m, dtype=float)
+        theta = self._phase(p[..., 0], p[..., 1], t_s)
+        decay = np.exp(-self.wavenumber_rad_m * np.maximum(p[..., 2], 0.0)[..., None])
+        w = self.omega_rad_s
+        speed = w * self.amplitude_m * decay
+        cos_t, sin_t = np.cos(theta), np.sin(theta)
+        cb, sb = np.cos(self.direction_rad), np.sin(self.direction_rad)
+        velocity = np.stack(
+            [
+                np.sum(speed * cos_t * cb, -1),
+                np.sum(speed * cos_t * sb, -1),
+                np.sum(-speed * sin_t, -1),
+            ],
+            -1,
+        )
+        accel = w * speed
+        acceleration = np.stack(
+            [
+                np.sum(accel * sin_t * cb, -1),
+                np.sum(accel * sin_t * sb, -1),
+                np.sum(accel * cos_t, -1),
+            ],
+            -1,
+        )
+        return velocity, acceleration
+
+
+# ---------------------------------------------------------------------------------------
+# free surface
+
+
+def submerged_ellipsoid(semi_axes_m, down_b, depth_below_surface_m):
+    """Submerged fraction of an ellipsoid and the centroid of its submerged part.
+
+    An ellipsoid is the affine image ``x = A s`` (A = diag(a, b, c)) of the unit ball, and a
+    plane stays a plane, so the fraction below a horizontal surface is that of a ball cut at
+    signed distance t = h / w, with h the centre's depth below the surface and
+    w = |A d_b| the ellipsoid's half-height along the vertical (d_b: NED down in body)::
+
+        f = (2 + 3 t - t^3) / 4,   centroid = zbar A^2 d_b / w,
+        zbar = 3 (1 - t^2)^2 / (4 (2 + 3 t - t^3))   (t clipped to [-1, 1])
+
+    Parameters
+    ----------
+    semi_axes_m : (a, b, c) [m], body FRD.
+    down_b : (3,) NED down axis in body.
+    depth_below_surface_m : float
+        Depth of the centre below the local surface (negative: above it) [m].
+
+    Returns
+    -------
+    fraction : float in [0, 1]
+    centroid_b : (3,) offset of the submerged part's centroid from the centre, body [m].
+    """
+    a2 = [s * s for s in semi_axes_m]
+    w = math.sqrt(sum(ai * di * di for ai, di in zip(a2, down_b)))
+    t = min(1.0, max(-1.0, depth_below_surface_m / w))
+    volume = 2.0 + 3.0 * t - t * t * t
+    fraction = volume / 4.0
+    zbar = 0.0 if volume <= 0 else 3.0 * (1.0 - t * t) ** 2 / (4.0 * volume)
+    return fraction, [zbar * ai * di / w for ai, di in zip(a2, down_b)]
+
+
+# ---------------------------------------------------------------------------------------
+# seafloor
+
+
+@dataclass(frozen=True)
+class Seafloor:
+    """Bottom depth as a function of (north, east): flat or a regular grid (bilinear).
+
+    Attributes
+    ----------
+    north_m, east_m : numpy.ndarray
+        Grid axes, evenly spaced and increasing [m] (a single 0 each for a flat floor).
+    depth_m : numpy.ndarray, shape (len(north_m), len(east_m))
+        Bottom depth, positive down [m]; held constant beyond the grid's edges.
+    contact : bool
+    """
+
+    north_m: np.ndarray
+    east_m: np.ndarray
+    depth_m: np.ndarray
+    contact: bool = True
+
+    @classmethod
+    def from_config(cls, cfg: SeafloorConfig) -> Seafloor:
+        if cfg.grid is None:
+            if not (math.isfinite(cfg.depth_m) and cfg.depth_m > 0):
+                raise ConfigError(f"seafloor depth_m = {cfg.depth_m!r}: expected > 0 m")
+            return cls(np.zeros(1), np.zeros(1), np.full((1, 1), float(cfg.depth_m)), cfg.contact)
+        north, east, depth = load_bathymetry(cfg.grid)
+        return cls(north, east, depth, cfg.contact)
+
+    @property
+    def flat(self) -> bool:
+        return self.depth_m.size == 1
+
+    def depth_at(self, north_m, east_m):
+        """Bottom depth under (north, east) [m] (arrays broadcast)."""
+        n = np.asarray(north_m, dtype=float)
+        e = np.asarray(east_m, dtype=float)
+        if self.flat:
+            return np.broadcast_to(self.depth_m[0, 0], np.broadcast(n, e).shape).astype(float)
+        gi = _grid_index(self.north_m, n)
+        gj = _grid_index(self.east_m, e)
+        i, fi = gi
+        j, fj = gj
+        z = self.depth_m
+        return (
+            z[i, j] * (1 - fi) * (1 - fj)
+            + z[i + 1, j] * fi * (1 - fj)
+            + z[i, j + 1] * (1 - fi) * fj
+            + z[i + 1, j + 1] * fi * fj
+        )
+
+
+def _grid_index(axis: np.ndarray, x):
+    step = axis[1] - axis[0]
+    u = np.clip((x - axis[0]) / step, 0.0, len(axis) - 1.0)
+    i = np.minimum(np.floor(u).astype(int), len(axis) - 2)
+    return i, u - i
+
+
+def load_bathymetry(path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Read a bathymetry grid: ``np.savez(path, north_m=..., east_m=..., depth_m=...)``.
+
+    ``north_m`` (length R >= 2) and ``east_m`` (length C >= 2) evenly spaced and increasing
+    [m]; ``depth_m`` shape (R, C), finite, > 0 (positive down) [m].
+
+    Raises
+    ------
+    ConfigError
+        Missing file or array, wrong shape, uneven axes, non-positive depth.
+    """
+    path = Path(path)
+    where = f"seafloor grid {path}"
+    if not path.is_file():
+        raise ConfigError(f"{where}: file not found (expected a .npz made with numpy.savez)")
+    try:
+        with np.load(path) as data:
+            arrays = {k: np.asarray(data[k], dtype=float) for k in ("north_m", "east_m", "depth_m")}
+    except KeyError as exc:
+        raise ConfigError(
+            f"{where}: missing array {exc}; expected north_m, east_m, depth_m"
+        ) from None
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"{where}: not a numpy .npz file ({exc})") from exc
+    north, east, depth = arrays["north_m"], arrays["east_m"], arrays["depth_m"]
+    for name, axis in (("north_m", north), ("east_m", east)):
+        steps = np.diff(axis)
+        if axis.ndim != 1 or axis.size < 2 or not np.all(steps > 0) or (
+            not np.allclose(steps, steps[0], rtol=1e-9, atol=0)
+        ):  # fmt: skip
+            raise ConfigError(
+                f"{where}: {name}: expected a 1-D axis of >= 2 evenly spaced increasing values"
+            )
+    if depth.shape != (north.size, east.size):
+        raise ConfigError(
+            f"{where}: depth_m has shape {depth.shape}, expected (len(north_m), len(east_m)) = "
+            f"({north.size}, {east.size})"
+        )
+    if not (np.all(np.isfinite(depth)) and np.all(depth > 0)):
+        raise ConfigError(f"{where}: depth_m: expected finite depths > 0 m (positive down)")
+    return north, east, depth
+
+
+def altitude_m(seafloor: Seafloor, position_ned_m):
+    """Height of a point above the bottom, as a DVL reads it [m].
+
+    Parameters
+    ----------
+    seafloor : Seafloor
+    position_ned_m : array_like, (..., 3)
+        Sensor position NED [m] (e.g. a site's ``xpos``).
+
+    Returns
+    -------
+    float or numpy.ndarray
+        Bottom depth under the point minus the point's depth (negative: below the bottom).
+    """
+    p = np.asarray(position_ned_m, dtype=float)
+    out = seafloor.depth_at(p[..., 0], p[..., 1]) - p[..., 2]
+    return float(out) if np.ndim(out) == 0 else out
+
+
+# ---------------------------------------------------------------------------------------
+# runtime state
+
+
+@dataclass
+class Ocean:
+    """The ocean of one vehicle (or one fleet member) as it advances with simulated time.
+
+    The Gauss-Markov state lives in :attr:`base` (NED current [m/s], its horizontal part at
+    profile factor 1, its vertical part :attr:`vertical_m_s` constant), which the compiled callback reads in place; :meth:`reset` restarts it from the
+    seed, :meth:`advance` moves it on by ``dt``.
+    """
+
+    config: OceanConfig
+    hull_semi_axes_m: tuple[float, float, float] = (2.25, 0.55, 0.30)
+    waves: WaveField | None = None
+    seafloor: Seafloor | None = None
+    displaced_mass_kg: float = 0.0
+    base: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    vertical_m_s: float = 0.0
+
+    def __post_init__(self):
+        cfg = self.config
+        if cfg.waves is not None and self.waves is None:
+            self.waves = WaveField.from_config(cfg.waves)
+        if cfg.seafloor is not None and self.seafloor is None:
+            self.seafloor = Seafloor.from_config(cfg.seafloor)
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to t = 0: Gauss-Markov at the means, its noise stream re-seeded."""
+        c = self.config.current
+        self._rng = np.random.default_rng(self.config.seed)
+        self.speed_m_s = 0.0 if c is None else c.speed_m_s
+        self.direction_rad = 0.0 if c is None else c.direction_rad
+        if c is not None and c.speed_process is not None:
+            self.speed_m_s = c.speed_process.mean
+        if c is not None and c.direction_process is not None:
+            self.direction_rad = c.direction_process.mean
+        self._write_base()
+
+    def advance(self, dt_s: float) -> None:
+        """Advance the Gauss-Markov processes by ``dt_s`` [s]."""
+        c = self.config.current
+        if c is None:
+            return
+        if c.speed_process is not None:
+            self.speed_m_s = c.speed_process.step(self.speed_m_s, dt_s, self._rng)
+        if c.direction_process is not None:
+            self.direction_rad = c.direction_process.step(self.direction_rad, dt_s, self._rng)
+        self._write_base()
+
+    def _write_base(self) -> None:
+        self.base[0] = self.speed_m_s * math.cos(self.direction_rad)
+        self.base[1] = self.speed_m_s * math.sin(self.direction_rad)
+        self.base[2] = self.vertical_m_s
+
+    # -- the water at a point ----------------------------------------------------------
+    def water(self, position_ned_m, velocity_ned_m_s, t_s: float):
+        """Water velocity, its rate along the hull's path and the fluid acceleration.
+
+        Parameters
+        ----------
+        position_ned_m, velocity_ned_m_s : (3,)
+            The hull's centre and its velocity, NED [m, m/s].
+        t_s : float
+
+        Returns
+        -------
+        velocity : (3,) c(p, t), NED [m/s]
+        path_rate : (3,) d/dt c(p(t), t) = dc/dt + J v, NED [m/s^2]
+        fluid_acceleration : (3,) dc/dt of the waves (Froude-Krylov), NED [m/s^2]
+        """
+        p = np.asarray(position_ned_m, dtype=float)
+        v = np.asarray(velocity_ned_m_s, dtype=float)
+        velocity = np.array([0.0, 0.0, self.base[2]])
+        rate = np.zeros(3)
+        accel = np.zeros(3)
+        c = self.config.current
+        if c is not None:
+            f, df = (float(x) for x in c.profile_factor(p[2]))
+            g = c.gradient_per_s
+            velocity[0] = self.base[0] * f + (g[0][0] * p[0] + g[0][1] * p[1])
+            velocity[1] = self.base[1] * f + (g[1][0] * p[0] + g[1][1] * p[1])
+            rate[0] = self.base[0] * df * v[2] + (g[0][0] * v[0] + g[0][1] * v[1])
+            rate[1] = self.base[1] * df * v[2] + (g[1][0] * v[0] + g[1][1] * v[1])
+        if self.waves is not None:
+            orbital, local = self.waves.orbital(p, t_s)
+            velocity += orbital
+            rate += local
+            accel += local
+        return velocity, rate, accel
+
+    def elevation_m(self, north_m, east_m, t_s: float):
+        """Free-surface elevation (up positive) [m]; 0 without waves."""
+        if self.waves is None:
+            return np.zeros(np.broadcast(np.asarray(north_m), np.asarray(east_m)).shape)
+        return self.waves.elevation_m(north_m, east_m, t_s)
+
+    def submerged(self, position_ned_m, down_b, t_s: float):
+        """``(fraction, centroid_b)`` of the hull under the local surface (1, 0 if the
+        free surface is off)."""
+        if not self.config.free_surface:
+            return 1.0, [0.0, 0.0, 0.0]
+        p = position_ned_m
+        eta = float(self.elevation_m(p[0], p[1], t_s))
+        return submerged_ellipsoid(self.hull_semi_axes_m, down_b, float(p[2]) + eta)
+
+    def terms(self, rot_nb, position_ned_m, velocity_ned_m_s, t_s: float):
+        """The water velocity in body axes and the :class:`~auvsim.physics.hydrodynamics.
+        OceanTerms` of a hull at this pose (``rot_nb``: FRD -> NED, 3 x 3) [SI]."""
+        from auvsim.physics.hydrodynamics import OceanTerms
+
+        rot = np.asarray(rot_nb, dtype=float).reshape(3, 3)
+        velocity, rate, accel = self.water(position_ned_m, velocity_ned_m_s, t_s)
+        fraction, centroid = self.submerged(position_ned_m, rot[2], t_s)
+        fk = self.displaced_mass_kg * fraction * (rot.T @ accel)
+        terms = OceanTerms(
+            tuple((rot.T @ rate).tolist()), tuple(fk.tolist()), float(fraction),
+            tuple(float(x) for x in centroid),
+        )  # fmt: skip
+        return (rot.T @ velocity).tolist(), terms
+
+    def altitude_m(self, position_ned_m):
+        """:func:`altitude_m` of this ocean's seafloor (None if it has none)."""
+        return None if self.seafloor is None else altitude_m(self.seafloor, position_ned_m)
