@@ -36,7 +36,7 @@ RMS_LIMIT_DEG = 2.0
 def _summary(tmp_path, name, record, rms, n, errors=None, **extra):
     """What the test measured, beside its record (quoted in the notes)."""
     keep = ("replies", "silent_steps", "startup_steps", "started_at_s", "gps_messages", "steps")
-    keep += ("frames", "duplicates", "drained", "lost_frames", "frame_rate_hz", "surface_clamps")
+    keep += ("frames", "duplicates", "drained", "lost_frames", "frame_rate_hz", "surface_breaches")
     keep += ("lockstep_sim_s", "lockstep_wall_s")
     meta = {k: record.metadata[k] for k in keep if k in record.metadata}
     text = {"test": name, "rms_roll_pitch_yaw_deg": [float(x) for x in rms], "samples": n}

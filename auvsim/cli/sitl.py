@@ -257,7 +257,7 @@ def _run(args) -> int:
     print(f"  physics per frame    {meta['steps_per_frame']} x {sim.timestep_s * 1000:g} ms")
     print(f"  duplicates / resets  {meta['duplicates']} / {meta['resets']}")
     print(f"  drained / lost       {meta['drained']} / {meta['lost_frames']}")
-    print(f"  surface clamps       {meta['surface_clamps']}")
+    print(f"  surface breaches     {meta['surface_breaches']}")
     print(f"  record               {path}")
     if rrd is not None:
         write_rerun_recording(last_episode(record), rrd, vehicle, settings.name, path)

@@ -24,9 +24,9 @@ All angles in rad, velocities in m/s and rad/s, forces in N, moments in N m.
 
 from __future__ import annotations
 
-import numpy as np
-
 from typing import NamedTuple
+
+import numpy as np
 
 from auvsim.physics.vehicle import VehicleParams
 

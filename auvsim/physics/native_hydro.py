@@ -187,9 +187,7 @@ class NativeCallback:
     def activate(self, external_wrench) -> None:
         """Make this simulator's configuration (and disturbance wrench) the C side's."""
         self.library.auvsim_configure(*self._args)
-        self.library.auvsim_set_ocean(
-            None if self._ocean is None else ctypes.byref(self._ocean)
-        )
+        self.library.auvsim_set_ocean(None if self._ocean is None else ctypes.byref(self._ocean))
         self.set_external(external_wrench)
 
     def set_external(self, external_wrench) -> None:

@@ -554,8 +554,9 @@ class Ocean:
     """The ocean of one vehicle (or one fleet member) as it advances with simulated time.
 
     The Gauss-Markov state lives in :attr:`base` (NED current [m/s], its horizontal part at
-    profile factor 1, its vertical part :attr:`vertical_m_s` constant), which the compiled callback reads in place; :meth:`reset` restarts it from the
-    seed, :meth:`advance` moves it on by ``dt``.
+    profile factor 1, its vertical part :attr:`vertical_m_s` constant), which the compiled
+    callback reads in place; :meth:`reset` restarts it from the seed, :meth:`advance` moves
+    it on by ``dt``.
     """
 
     config: OceanConfig

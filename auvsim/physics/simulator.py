@@ -9,6 +9,7 @@ can live in one process.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import warnings
 from collections.abc import Callable, Iterator
@@ -121,7 +122,9 @@ class Simulator:
         if ocean is not None and ocean.seafloor is not None:
             seafloor = Seafloor.from_config(ocean.seafloor)
         self.model = (
-            copy.copy(vehicle.model) if seafloor is None else _model_with_seafloor(vehicle, seafloor)
+            copy.copy(vehicle.model)
+            if seafloor is None
+            else _model_with_seafloor(vehicle, seafloor)
         )
         if timestep_s is not None:
             if not (math.isfinite(timestep_s) and timestep_s > 0):
@@ -256,20 +259,38 @@ class Simulator:
         ctrl[self._ctrl_id[1]] = stern_rad
         ctrl[self._ctrl_id[2]] = thrust_n
 
-    def clamp_to_surface(self, surface_down_m: float = 0.0) -> bool:
-        """Keep the hull's reference point at or below the free surface (no free-surface
-        physics: above it buoyancy and drag would change, and a water barometer lies).
-
-        If ``down < surface_down_m`` the position is set to the surface and any upward
-        velocity (world, NED ``vz < 0``) removed. Returns True if it clamped.
-        """
-        qp, qv = self._qpos_adr, self._qvel_adr
-        if self.data.qpos[qp + 2] >= surface_down_m:
-            return False
-        self.data.qpos[qp + 2] = surface_down_m
-        self.data.qvel[qv + 2] = max(0.0, float(self.data.qvel[qv + 2]))
+    def enable_free_surface(self) -> None:
+        """Turn the free surface on (keeping the rest of the ocean, or still water with the
+        constant current): buoyancy and tau_h then scale with the submerged hull fraction,
+        so the hull floats at its waterline instead of flying out of the water."""
+        if self.ocean is not None and self.ocean.config.free_surface:
+            return
+        if self._installed:
+            raise RuntimeError("enable_free_surface() while the hydrodynamics are installed")
+        config = self.ocean.config if self.ocean is not None else OceanConfig()
+        config = dataclasses.replace(config, current=None) if self.ocean is None else config
+        config = dataclasses.replace(config, free_surface=True)
+        current = self.current_ned_m_s if self.ocean is None else np.zeros(3)
+        seafloor = None if self.ocean is None else self.ocean.seafloor
+        self.ocean = _make_ocean(config, current, self.model, self.params, seafloor)
+        self.current_ned_m_s = np.zeros(3)
+        if self._native is not None:
+            self._native = native_hydro.NativeCallback(
+                self.params, self.model, self._body, self._qvel_adr, self._act_adr,
+                self.current_ned_m_s, self.ocean,
+            )  # fmt: skip
+            self._callback = self._native.function
+        else:
+            self._callback = self._make_callback()
         self.forward()
-        return True
+
+    def submerged_fraction(self) -> float:
+        """Fraction of the hull below the local free surface now (1 without one)."""
+        if self.ocean is None:
+            return 1.0
+        rot = self.data.xmat[self._body].reshape(3, 3)
+        p = self.data.qpos[self._qpos_adr : self._qpos_adr + 3]
+        return float(self.ocean.submerged(p, rot[2], float(self.data.time))[0])
 
     def altitude_m(self, position_ned_m=None) -> float | None:
         """Height above the seafloor of a point (default: the hull's centre), as a DVL

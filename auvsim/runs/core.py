@@ -22,7 +22,6 @@ that steps MuJoCo for a single vehicle (``tests/test_architecture.py``); the fle
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -91,10 +90,6 @@ class CommandSource(Protocol):
         """Metadata of the source, merged into the record however the run ended."""
 
 
-class SurfaceWarning(RuntimeWarning):
-    """The hull reached the free surface and was held there (no free-surface physics)."""
-
-
 class SteppingCore:
     """One vehicle in MuJoCo, stepped for a :class:`CommandSource`.
 
@@ -107,9 +102,10 @@ class SteppingCore:
     pacer : Pacer, optional
         Paces simulated time against the wall clock after every physics advance; None:
         as fast as possible. Sources may rebase it (:attr:`pacer`).
-    hold_at_surface : bool
-        Keep the hull at or below the free surface (z >= 0) after each advance, with one
-        :class:`SurfaceWarning` (for autopilots whose water barometer would lie above it).
+    free_surface : bool
+        Turn the simulator's free surface on (:meth:`Simulator.enable_free_surface`): a hull
+        that reaches the surface floats at its waterline, as a real one does; the record's
+        ``surface_breaches`` counts the cycles on which it came out of full submergence.
     """
 
     def __init__(
@@ -118,13 +114,15 @@ class SteppingCore:
         start: VehicleStart | None = None,
         *,
         pacer: Pacer | None = None,
-        hold_at_surface: bool = False,
+        free_surface: bool = False,
     ):
         self.sim = sim or Simulator()
         self.start = start or VehicleStart()
         self.pacer = pacer
-        self.hold_at_surface = bool(hold_at_surface)
-        self.surface_clamps = 0
+        if free_surface:
+            self.sim.enable_free_surface()
+        self.surface_breaches = 0
+        self._watch_surface = self.sim.ocean is not None and self.sim.ocean.config.free_surface
         self.metadata: dict = {}
 
     def reset(self) -> VehicleState:
@@ -180,7 +178,8 @@ class SteppingCore:
             steps = math.ceil(duration_s / sim.control_period_s - 1e-9)
             _check_record_size(duration_s, steps, len(channels), sim.control_period_s)
             end_s = t0_s + duration_s - 0.5 * sim.timestep_s  # t_s accumulates rounding
-        self.surface_clamps = 0
+        self.surface_breaches = 0
+        submerged = True
         stopped = "duration" if duration_s is not None else "signal"
         run = RecordedRun(
             channels, {"stopped": stopped, **(metadata or {})}, record_path, observers
@@ -211,28 +210,18 @@ class SteppingCore:
                     if command.wrench_body is not None:
                         sim.set_external_wrench(command.wrench_body)
                     sim.step(command.physics_steps)
-                    if self.hold_at_surface:
-                        self._hold_at_surface(state.time_s)
+                    if self._watch_surface:
+                        below = sim.submerged_fraction() >= 1.0
+                        self.surface_breaches += submerged and not below
+                        submerged = below
                     if self.pacer is not None:
                         self.pacer.wait(float(sim.data.time))
                     state = sim.state()
                     source.after_step(state)
                     k += 1
             finally:
-                run.metadata.update(source.finish(), surface_clamps=self.surface_clamps)
+                run.metadata.update(source.finish(), surface_breaches=self.surface_breaches)
         return run.record
-
-    def _hold_at_surface(self, t_s: float) -> None:
-        if self.sim.clamp_to_surface():
-            self.surface_clamps += 1
-            if self.surface_clamps == 1:
-                warnings.warn(
-                    f"the hull reached the free surface at t = {t_s:.2f} s and is held there "
-                    "(auvsim has no free-surface physics; a water barometer would be wrong "
-                    "above it)",
-                    SurfaceWarning,
-                    stacklevel=4,
-                )
 
 
 def _check_record_size(duration_s, steps, n_channels, control_period_s) -> None:

@@ -54,7 +54,7 @@ def run_scenario(
     if sim is None:
         sim = Simulator(
             vehicle or load_vehicle(), timestep_s=run.timestep_s,
-            control_period_s=run.control_period_s,
+            control_period_s=run.control_period_s, ocean=scenario.ocean,
         )  # fmt: skip
     steering, depth = controllers or scenario_controllers(scenario, sim.params)
     if scenario.follows_path:

@@ -105,7 +105,7 @@ def run_sitl(
     startup = endpoint.timeout_s if startup_timeout_s is None else startup_timeout_s
     mixer = mixer or SubMixer()
     core = SteppingCore(
-        sim, start or DEFAULT_START, pacer=Pacer(max_speed_factor), hold_at_surface=True
+        sim, start or DEFAULT_START, pacer=Pacer(max_speed_factor), free_surface=True
     )
     try:
         return core.run(
