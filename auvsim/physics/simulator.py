@@ -417,6 +417,8 @@ class Simulator:
 
 #: The hull geom whose ellipsoid is the free-surface shape and collides with the seafloor.
 HULL_GEOM = "hull"
+#: Seafloor friction (sliding, torsional [m], rolling [m]): assumed, a muddy bottom.
+SEAFLOOR_FRICTION = [0.8, 0.05, 0.05]
 #: Thickness of the seafloor height field's base below its deepest point [m].
 HFIELD_BASE_M = 1.0
 
@@ -462,7 +464,9 @@ def _model_with_seafloor(vehicle: Vehicle, floor: Seafloor) -> mujoco.MjModel:
     if floor.contact:
         hull.contype, hull.conaffinity = 1, 0
     flip = [0.0, 1.0, 0.0, 0.0]  # 180 deg about north: geom +z = up = NED -z
-    kind = dict(contype=0, conaffinity=1 if floor.contact else 0, rgba=[0.35, 0.32, 0.25, 1])
+    # Sliding, torsional and rolling friction (condim 6): a hull lying on mud stops rocking.
+    kind = dict(contype=0, conaffinity=1 if floor.contact else 0, condim=6,
+                friction=SEAFLOOR_FRICTION, rgba=[0.35, 0.32, 0.25, 1])  # fmt: skip
     if floor.flat:
         spec.worldbody.add_geom(
             name="seafloor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1],

@@ -1,0 +1,459 @@
+"""The ocean (issue 18) against independent references: Galilean invariance and a closed-form
+drift, Gauss-Markov sample statistics, Airy orbital velocities, the JONSWAP significant
+height, the ellipsoid's closed-form waterline, the seafloor contact and altitude, and the
+compiled callback against the Python twin."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+from auvsim.errors import ConfigError
+from auvsim.physics import hydrodynamics, native_hydro
+from auvsim.physics.ocean import (
+    CurrentConfig,
+    GaussMarkov,
+    Ocean,
+    OceanConfig,
+    Seafloor,
+    SeafloorConfig,
+    WaveField,
+    WavesConfig,
+    altitude_m,
+    submerged_ellipsoid,
+)
+from auvsim.physics.simulator import Simulator
+from auvsim.physics.vehicle import Vehicle, load_vehicle
+from auvsim.scenarios.scenario import parse_scenario
+
+HULL = (2.25, 0.55, 0.30)  # model/infante.xml geom "hull"
+
+
+def _vehicle(buoyancy_to_weight: float) -> Vehicle:
+    v = load_vehicle()
+    return Vehicle(v.model, v.params.with_coefficients(buoyancy_to_weight=buoyancy_to_weight),
+                   v.path)  # fmt: skip
+
+
+# ----------------------------------------------------------------------- Galilean check
+@pytest.mark.parametrize("through_ocean", [False, True])
+def test_uniform_current_is_the_still_water_run_seen_from_the_water(through_ocean):
+    """Seen from the water, a manoeuvre in a uniform current is the still-water manoeuvre:
+    p_c(t) - c t = p_0(t), same attitude, nu_c - R^T c = nu_0 (to integration tolerance)."""
+    c = np.array([0.4, -0.3, 0.0])
+    if through_ocean:
+        ocean = OceanConfig(CurrentConfig(speed_m_s=0.5, direction_rad=math.atan2(-0.3, 0.4)))
+        current = Simulator(ocean=ocean)
+    else:
+        current = Simulator(current_ned_m_s=c)
+    still = Simulator()
+    yaw = 0.3
+    rot = np.array([[math.cos(yaw), -math.sin(yaw), 0], [math.sin(yaw), math.cos(yaw), 0],
+                    [0, 0, 1]])  # fmt: skip
+    c_b = rot.T @ c
+    still.reset(euler_rad=(0, 0, yaw), nu=(2, 0, 0, 0, 0, 0), thrust_n=400)
+    current.reset(euler_rad=(0, 0, yaw), nu=(2 + c_b[0], c_b[1], 0, 0, 0, 0), thrust_n=400)
+    worst = 0.0
+    for k in range(600):  # 60 s: rudder and stern-plane steps
+        command = (0.2 if k < 300 else -0.1, 0.05, 600.0)
+        for sim in (still, current):
+            sim.set_command(*command)
+            sim.step()
+        a, b = still.state(), current.state()
+        worst = max(worst, float(np.abs(b.position_ned_m - c * b.time_s - a.position_ned_m).max()))
+        r = current.data.xmat[current._body].reshape(3, 3)
+        np.testing.assert_allclose(b.euler_rad, a.euler_rad, atol=1e-8)
+        np.testing.assert_allclose(b.nu[:3] - r.T @ c, a.nu[:3], atol=1e-8)
+    assert worst < 1e-6, worst
+
+
+def test_unpowered_neutral_hull_drifts_with_the_current():
+    """At rest in a current c along the body axis, surge obeys (m - X_udot) u_r' =
+    C_Xuu u_r |u_r|: u_r(t) = -c / (1 + k c t), x(t) = c t - ln(1 + k c t) / k,
+    k = -C_Xuu / (m - X_udot) (closed form)."""
+    c = 0.5
+    sim = Simulator(ocean=OceanConfig(CurrentConfig(speed_m_s=c)))
+    sim.reset(position_ned_m=(0, 0, 10))
+    p = sim.params
+    k = -p["C_Xuu"] / p["m_minus_X_udot_kg"]
+    for _ in range(3000):  # 300 s
+        sim.step()
+    s = sim.state()
+    t = s.time_s
+    assert s.nu[0] - c == pytest.approx(-c / (1 + k * c * t), abs=1e-5)
+    assert s.position_ned_m[0] == pytest.approx(c * t - math.log(1 + k * c * t) / k, abs=1e-4)
+    assert abs(s.position_ned_m[1]) < 1e-9 and abs(s.position_ned_m[2] - 10) < 1e-9
+
+
+# ----------------------------------------------------------------------- Gauss-Markov
+def test_gauss_markov_statistics_within_their_95_percent_intervals():
+    """Sample mean, variance and correlation time of a long record against the stated
+    values, with AR(1) large-sample variances (Bartlett): var(mean) = s^2 (1+phi)/(N(1-phi)),
+    var(s^2) = 2 s^4 (1+phi^2)/(N(1-phi^2)), var(phi_hat) = (1-phi^2)/N."""
+    mean, sigma, tau, dt, n = 0.3, 0.05, 20.0, 1.0, 200_000
+    process = GaussMarkov(mean, sigma, tau)
+    ocean = Ocean(OceanConfig(CurrentConfig(speed_m_s=mean, speed_process=process), seed=7))
+    x = np.empty(n)
+    for i in range(n):
+        ocean.advance(dt)
+        x[i] = math.hypot(ocean.base[0], ocean.base[1])
+    phi = math.exp(-dt / tau)
+    z = 1.959964
+    half_mean = z * sigma * math.sqrt((1 + phi) / (n * (1 - phi)))
+    assert abs(x.mean() - mean) < half_mean
+    half_var = z * sigma**2 * math.sqrt(2 * (1 + phi**2) / (n * (1 - phi**2)))
+    assert abs(x.var() - sigma**2) < half_var
+    d = x - x.mean()
+    phi_hat = float(d[1:] @ d[:-1] / (d @ d))
+    half_phi = z * math.sqrt((1 - phi**2) / n)
+    lo, hi = -dt / math.log(phi - half_phi), -dt / math.log(phi + half_phi)
+    assert lo < -dt / math.log(phi_hat) < hi
+    # seeded: the same seed gives the same record; reset restarts it
+    ocean.reset()
+    again = [ocean.advance(dt) or math.hypot(*ocean.base[:2]) for _ in range(5)]
+    np.testing.assert_array_equal(again, x[:5])
+
+
+def test_gauss_markov_bounds_and_bad_parameters():
+    g = GaussMarkov(0.2, 1.0, 5.0, low=0.0, high=0.4)
+    rng = np.random.default_rng(0)
+    v = 0.2
+    values = []
+    for _ in range(1000):
+        v = g.step(v, 1.0, rng)
+        values.append(v)
+    assert min(values) >= 0.0 and max(values) <= 0.4
+    with pytest.raises(ConfigError, match="correlation_time_s"):
+        GaussMarkov(0.0, 1.0, 0.0)
+    with pytest.raises(ConfigError, match="low <= mean"):
+        GaussMarkov(1.0, 1.0, 5.0, low=0.0, high=0.5)
+
+
+def test_gauss_markov_current_reaches_the_hull_and_restarts_with_the_run():
+    ocean = OceanConfig(
+        CurrentConfig(speed_m_s=0.3, speed_process=GaussMarkov(0.3, 0.1, 10.0),
+                      direction_process=GaussMarkov(1.0, 0.3, 10.0)), seed=3,
+    )  # fmt: skip
+    sim = Simulator(ocean=ocean)
+    runs = []
+    for _ in range(2):
+        sim.reset(position_ned_m=(0, 0, 10))
+        seen = []
+        for _ in range(50):
+            sim.step()
+            seen.append(sim.water_velocity_ned_m_s().copy())
+        runs.append((np.array(seen), sim.state().position_ned_m))
+    np.testing.assert_array_equal(runs[0][0], runs[1][0])
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])
+    assert np.std(runs[0][0][:, 0]) > 0.01  # it does vary
+
+
+# ----------------------------------------------------------------------- profiles
+def test_depth_profiles_and_gradient():
+    power = CurrentConfig(speed_m_s=1.0, profile="power", exponent=1 / 7, reference_depth_m=40)
+    f, _ = power.profile_factor(np.array([-1.0, 0.0, 20.0, 40.0, 50.0]))
+    np.testing.assert_allclose(f, [1.0, 1.0, 0.5 ** (1 / 7), 0.0, 0.0])
+    table = CurrentConfig(profile="table", table_depth_m=(0, 10, 30), table_factor=(1, 0.5, 0))
+    f, df = table.profile_factor(np.array([5.0, 20.0, 40.0]))
+    np.testing.assert_allclose(f, [0.75, 0.25, 0.0])
+    np.testing.assert_allclose(df, [-0.05, -0.025, 0.0])
+    grad = OceanConfig(CurrentConfig(speed_m_s=0.2, gradient_per_s=((0.0, 0.01), (0.0, 0.0))))
+    velocity = Ocean(grad).water([0.0, 30.0, 5.0], np.zeros(3), 0.0)[0]
+    np.testing.assert_allclose(velocity, [0.2 + 0.3, 0.0, 0.0])
+
+
+# ----------------------------------------------------------------------- waves
+def test_significant_height_of_the_sampled_elevation():
+    """4 sqrt(m0) of a 3-hour elevation record at one point within 5 % of Hs."""
+    hs = 2.0
+    field = WaveField.from_config(WavesConfig(hs_m=hs, tp_s=8.0, gamma=3.3, components=50))
+    t = np.arange(0.0, 3 * 3600.0, 0.25)
+    phase = field.omega_rad_s[None, :] * t[:, None] - field.phase_rad
+    eta = (field.amplitude_m * np.cos(-phase)).sum(axis=1)  # at the origin
+    np.testing.assert_allclose(eta[:100], [field.elevation_m(0.0, 0.0, s) for s in t[:100]])
+    assert 4 * math.sqrt(np.var(eta)) == pytest.approx(hs, rel=0.05)
+
+
+@pytest.mark.parametrize("depth", [0.0, 3.0, 17.5])
+def test_orbital_velocity_of_one_component(depth):
+    """Deep-water Airy: |u| = omega a exp(-k d), in quadrature with the elevation; the C
+    side gives the same water velocity."""
+    a, omega, beta = 0.8, 2 * math.pi / 7.0, 0.6
+    k = omega**2 / 9.81
+    field = WaveField(*(np.array([x]) for x in (a, omega, k, beta, 0.3)))
+    expected = omega * a * math.exp(-k * depth)
+    times = np.linspace(0, 7.0, 71)
+    vel = np.array([field.orbital([10.0, -4.0, depth], s)[0] for s in times])
+    np.testing.assert_allclose(np.linalg.norm(vel, axis=1), expected, rtol=1e-6, atol=0)
+    horizontal = vel[:, 0] * math.cos(beta) + vel[:, 1] * math.sin(beta)
+    eta = np.array([field.elevation_m(10.0, -4.0, s) for s in times])
+    np.testing.assert_allclose(horizontal, omega * math.exp(-k * depth) * eta, atol=1e-12)
+    ocean = Ocean(OceanConfig(waves=WavesConfig()), waves=field)
+    sim = Simulator(ocean=OceanConfig(waves=WavesConfig()), backend="native")
+    sim.ocean.waves = field
+    native = native_hydro.NativeCallback(sim.params, sim.model, sim._body, sim._qvel_adr,
+                                         sim._act_adr, (0, 0, 0), ocean)  # fmt: skip
+    native.activate([0.0] * 6)
+    for s in times[:10]:
+        current_b, _, _ = native_hydro.ocean_wrench(np.eye(3), [10.0, -4.0, depth], [0, 0, 0], s,
+                                                    [0] * 6, 0, 0, 0, [0] * 6)  # fmt: skip
+        np.testing.assert_allclose(current_b, field.orbital([10.0, -4.0, depth], s)[0],
+                                   rtol=1e-12, atol=1e-15)  # fmt: skip
+
+
+def test_wave_forces_fade_below_half_a_wavelength():
+    """Below lambda/2 the wave-induced wrench is under 5 % of its value at the surface
+    (exp(-pi) = 4.3 % for one component)."""
+    field = WaveField.from_config(WavesConfig(hs_m=2.0, tp_s=8.0, components=1))
+    lam = 2 * math.pi / field.wavenumber_rad_m[0]
+    ocean = Ocean(OceanConfig(waves=WavesConfig()), waves=field, displaced_mass_kg=2000.0)
+    still = Ocean(OceanConfig(), displaced_mass_kg=2000.0)
+    params = load_vehicle().params
+    down = (0.0, 0.0, 1.0)
+    nu = [2.0, 0, 0, 0, 0, 0]
+
+    def wave_wrench(depth, t):
+        out = []
+        for o in (ocean, still):
+            current_b, terms = o.terms(np.eye(3), [0, 0, depth], [2.0, 0, 0], t)
+            out.append(hydrodynamics.solver_wrench_from_state(
+                params, nu, down, 0, 0, 400, current_b, (0,) * 6, terms))  # fmt: skip
+        return np.abs(np.subtract(*out)).max()
+
+    times = np.linspace(0, 8.0, 33)
+    surface = max(wave_wrench(0.0, t) for t in times)
+    deep = max(wave_wrench(lam / 2, t) for t in times)
+    assert deep < 0.05 * surface
+
+
+# ----------------------------------------------------------------------- free surface
+def test_submerged_ellipsoid_fraction_against_a_sampled_volume():
+    """Closed-form fraction and centroid against a Monte Carlo of a tilted ellipsoid."""
+    rng = np.random.default_rng(1)
+    s = rng.normal(size=(400_000, 3))
+    s *= (rng.uniform(size=(len(s), 1)) ** (1 / 3)) / np.linalg.norm(s, axis=1, keepdims=True)
+    x = s * np.array(HULL)
+    down = np.array([0.3, -0.2, 0.9])
+    down /= np.linalg.norm(down)
+    h = 0.2
+    below = x @ down >= -h  # points deeper than the surface, centre h below it
+    fraction, centroid = submerged_ellipsoid(HULL, down, h)
+    assert fraction == pytest.approx(below.mean(), abs=3e-3)
+    np.testing.assert_allclose(centroid, x[below].mean(axis=0), atol=5e-3)
+
+
+def test_positively_buoyant_hull_floats_at_its_waterline():
+    """B = 1.01 W: the ellipsoid floats where (2 + 3t - t^3)/4 = 1/1.01, t = depth / c; the
+    net vertical force is zero there and the hull settles at it."""
+    ratio = 1.01
+    t = brentq(lambda t: (2 + 3 * t - t**3) / 4 - 1 / ratio, -1, 1)
+    waterline = t * HULL[2]
+    sim = Simulator(_vehicle(ratio), ocean=OceanConfig(free_surface=True))
+    sim.reset(position_ned_m=(0, 0, waterline))
+    assert abs(sim.data.qacc[2]) < 1e-9  # net vertical force zero at the closed form
+    sim.reset(position_ned_m=(0, 0, waterline - 0.1))
+    assert sim.data.qacc[2] > 0.1  # too high: it falls back
+    # Released at rest 2 cm below it, the hull oscillates about it with a shrinking envelope
+    # (heave has only quadratic damping, C_Zww w|w|, and no wave radiation: it settles
+    # slowly) and its mean is the closed-form waterline.
+    sim.reset(position_ned_m=(0, 0, waterline + 0.02))
+    depth = []
+    for _ in range(6000):  # 600 s
+        sim.step()
+        depth.append(sim.state().depth_m - waterline)
+    envelope = [np.abs(chunk).max() for chunk in np.split(np.array(depth), 6)]
+    assert all(b < a for a, b in zip(envelope, envelope[1:])) and envelope[-1] < 0.01
+    assert abs(np.mean(depth[-1000:])) < 1e-3
+    assert max(depth) <= 0.02 + 1e-6  # energy: never deeper than released
+
+
+def test_free_surface_core_option_keeps_a_neutral_hull_in_the_water():
+    """The stepping core's free surface (what ``auvsim sitl`` uses instead of a clamp): a
+    neutral hull pushed up through the surface comes back to full submergence."""
+    from auvsim.runs.core import Command, SteppingCore
+
+    class Up:
+        channels = ()
+
+        def begin(self, core):
+            pass
+
+        def command(self, k, state, final):
+            return Command(0.0, 0.0, 0.0)
+
+        def after_step(self, state):
+            pass
+
+        def finish(self):
+            return {}
+
+    sim = Simulator()
+    core = SteppingCore(sim, free_surface=True)
+    core.reset()
+    sim.reset(position_ned_m=(0, 0, 0.5), nu=(0, 0, -1.0, 0, 0, 0))
+    record = core.run(Up(), 120.0, resume=True)
+    assert record.metadata["surface_breaches"] >= 1
+    assert sim.submerged_fraction() == 1.0
+    assert sim.state().depth_m >= HULL[2] - 1e-3
+
+
+# ----------------------------------------------------------------------- seafloor
+def test_sinking_hull_rests_on_a_flat_floor_and_altitude():
+    floor = 20.0
+    sim = Simulator(_vehicle(0.98), ocean=OceanConfig(seafloor=SeafloorConfig(depth_m=floor)))
+    sim.reset(position_ned_m=(0, 0, 15.0))
+    deepest = 0.0
+    for _ in range(3000):
+        sim.step()
+        deepest = max(deepest, sim.state().depth_m)
+        assert sim.altitude_m() == pytest.approx(floor - sim.state().depth_m, abs=1e-12)
+    s = sim.state()
+    assert deepest + HULL[2] < floor + 0.02  # never through it (soft contact: < 2 cm)
+    assert s.depth_m == pytest.approx(floor - HULL[2], abs=0.02)
+    assert np.abs(s.nu).max() < 1e-3
+    assert sim.altitude_m((0, 0, 12.5)) == pytest.approx(7.5)
+
+
+def _sloped_grid(tmp_path):
+    north = np.linspace(-50.0, 50.0, 21)
+    east = np.linspace(-30.0, 30.0, 13)
+    depth = 30.0 + 0.1 * north[:, None] - 0.05 * east[None, :]  # a plane: exact for any
+    path = tmp_path / "bathymetry.npz"  # triangulation
+    np.savez(path, north_m=north, east_m=east, depth_m=depth)
+    return path, lambda n, e: 30.0 + 0.1 * n - 0.05 * e
+
+
+def test_bathymetry_grid_is_the_height_field_mujoco_collides_with(tmp_path):
+    """Rays cast by MuJoCo onto the height field hit the grid's depth; a sinking hull rests
+    on it; the altitude is the grid depth minus the sensor's depth."""
+    path, depth = _sloped_grid(tmp_path)
+    floor = Seafloor.from_config(SeafloorConfig(grid=path))
+    sim = Simulator(_vehicle(0.98), ocean=OceanConfig(seafloor=SeafloorConfig(grid=path)))
+    geomid = np.array([-1], dtype=np.int32)
+    for n, e in [(0.0, 0.0), (20.0, 10.0), (-35.0, -22.0), (41.0, 5.5)]:
+        sim.reset(position_ned_m=(n, e, 0.0))
+        distance = mujoco.mj_ray(sim.model, sim.data, np.array([n, e, -5.0]),
+                                 np.array([0.0, 0.0, 1.0]), None, 1, sim._body, geomid)  # fmt: skip
+        assert distance - 5.0 == pytest.approx(depth(n, e), abs=1e-6)
+        assert float(floor.depth_at(n, e)) == pytest.approx(depth(n, e), abs=1e-12)
+        assert altitude_m(floor, (n, e, 12.0)) == pytest.approx(depth(n, e) - 12.0, abs=1e-12)
+    sim.reset(position_ned_m=(10.0, -10.0, 25.0))
+    for _ in range(3000):
+        sim.step()
+    s = sim.state()
+    under = depth(*s.position_ned_m[:2])
+    assert s.depth_m < under  # above the bottom, resting on it (tilted with the slope)
+    assert sim.altitude_m() == pytest.approx(under - s.depth_m, abs=1e-12)
+    assert sim.altitude_m() < HULL[2] + 0.05
+    assert np.abs(s.nu[:3]).max() < 0.05
+
+
+def test_bad_bathymetry_files(tmp_path):
+    with pytest.raises(ConfigError, match="not found"):
+        Seafloor.from_config(SeafloorConfig(grid=tmp_path / "none.npz"))
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, north_m=np.arange(3.0), east_m=np.arange(4.0), depth_m=np.ones((4, 3)))
+    with pytest.raises(ConfigError, match="shape"):
+        Seafloor.from_config(SeafloorConfig(grid=bad))
+    np.savez(bad, north_m=np.arange(3.0), east_m=np.arange(4.0))
+    with pytest.raises(ConfigError, match="missing array"):
+        Seafloor.from_config(SeafloorConfig(grid=bad))
+
+
+# ----------------------------------------------------------------------- C == Python
+def test_native_ocean_terms_equal_the_python_twin():
+    ocean_cfg = OceanConfig(
+        CurrentConfig(speed_m_s=0.4, direction_rad=0.7, profile="power", reference_depth_m=40,
+                      gradient_per_s=((0.001, -0.002), (0.003, 0.0005))),
+        WavesConfig(hs_m=2.0, tp_s=8.0, components=30, spreading=3.0), free_surface=True, seed=2,
+    )  # fmt: skip
+    sim = Simulator(ocean=ocean_cfg, backend="native")
+    ocean = sim.ocean
+    native = native_hydro.NativeCallback(sim.params, sim.model, sim._body, sim._qvel_adr,
+                                         sim._act_adr, (0, 0, 0), ocean)  # fmt: skip
+    native.activate([0.0] * 6)
+    rng = np.random.default_rng(5)
+    from scipy.spatial.transform import Rotation
+
+    for _ in range(200):
+        rot = Rotation.from_euler("xyz", rng.uniform(-0.6, 0.6, 3)).as_matrix()
+        pos = [*rng.uniform(-100, 100, 2), rng.uniform(-1.0, 45.0)]
+        vel = rng.uniform(-2, 2, 3)
+        qv = [*vel, *rng.uniform(-0.3, 0.3, 3)]
+        t = rng.uniform(0, 500)
+        ext = rng.uniform(-50, 50, 6)
+        fins = rng.uniform(-0.5, 0.5, 2)
+        cb, terms, wrench = native_hydro.ocean_wrench(rot, pos, vel, t, qv, *fins, 500.0, ext)
+        current_b, py_terms = ocean.terms(rot, pos, vel, t)
+        np.testing.assert_allclose(cb, current_b, rtol=1e-10, atol=1e-12)
+        flat = [*py_terms.cdot, *py_terms.fk, py_terms.fraction, *py_terms.cb]
+        np.testing.assert_allclose(terms, flat, rtol=1e-10, atol=1e-10)
+        nu = [*(rot.T @ vel), *qv[3:]]
+        py = hydrodynamics.solver_wrench_from_state(
+            sim.params, nu, rot[2], *fins, 500.0, current_b, ext, py_terms
+        )
+        np.testing.assert_allclose(wrench, py, rtol=1e-9, atol=1e-7)
+
+
+def test_native_and_python_runs_agree_with_the_whole_ocean(tmp_path):
+    path, _ = _sloped_grid(tmp_path)
+    cfg = OceanConfig(
+        CurrentConfig(speed_m_s=0.3, speed_process=GaussMarkov(0.3, 0.05, 30.0), profile="table",
+                      table_depth_m=(0, 20, 40), table_factor=(1, 0.6, 0.1)),
+        WavesConfig(hs_m=2.0, tp_s=8.0, components=20), SeafloorConfig(grid=path),
+        free_surface=True, seed=1,
+    )  # fmt: skip
+    out = []
+    for backend in ("native", "python"):
+        sim = Simulator(ocean=cfg, backend=backend)
+        sim.reset(position_ned_m=(0, 0, 1.0), nu=(2, 0, 0, 0, 0, 0), thrust_n=400)
+        for _ in range(30):
+            sim.set_command(0.1, -0.05, 400)
+            sim.step()
+        out.append(sim.state())
+    np.testing.assert_allclose(out[0].position_ned_m, out[1].position_ned_m, atol=1e-9)
+    np.testing.assert_allclose(out[0].nu, out[1].nu, atol=1e-9)
+
+
+# ----------------------------------------------------------------------- scenario tables
+def test_ocean_tables_parse_and_bad_input_names_the_key():
+    text = """
+[ocean]
+seed = 4
+free_surface = true
+[ocean.current]
+speed_m_s = 0.3
+direction_deg = 90.0
+profile = "power"
+reference_depth_m = 40.0
+[ocean.current.speed]
+sigma = 0.05
+correlation_time_s = 60.0
+max = 1.0
+[ocean.waves]
+hs_m = 2.0
+tp_s = 9.0
+[ocean.seafloor]
+depth_m = 40.0
+"""
+    s = parse_scenario(text)
+    assert s.ocean.seed == 4 and s.ocean.free_surface
+    assert s.ocean.current.direction_rad == pytest.approx(math.pi / 2)
+    assert s.ocean.current.speed_process == GaussMarkov(0.3, 0.05, 60.0, 0.0, 1.0)
+    assert s.ocean.waves.tp_s == 9.0 and s.ocean.seafloor.depth_m == 40.0
+    assert parse_scenario("").ocean is None
+    for bad, match in [
+        ('[ocean.current]\nprofile = "log"', r"\[ocean.current\] profile"),
+        ("[ocean.current]\nexponent = 0.2", r"\[ocean.current\] exponent: only for profile"),
+        ("[ocean.waves]\nhs_m = -1.0", r"\[ocean.waves\] hs_m"),
+        ("[ocean.current]\nspeed_m_s = 2.0\n[ocean.current.speed]\nmax = 1.0",
+         r"\[ocean.current.speed\] min"),
+        ('[ocean.seafloor]\ngrid = "nothere.npz"', "not found"),
+        ("[ocean]\nwavez = 1", "did you mean 'waves'"),
+    ]:  # fmt: skip
+        with pytest.raises(ConfigError, match=match):
+            parse_scenario(bad)
