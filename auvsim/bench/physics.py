@@ -9,6 +9,7 @@ import time
 import mujoco
 
 from auvsim.physics import hydrodynamics
+from auvsim.physics.ocean import CurrentConfig, GaussMarkov, OceanConfig, WavesConfig
 from auvsim.physics.simulator import Simulator, passive_callback
 
 
@@ -51,6 +52,36 @@ def step_costs(steps: int = 5000, repeats: int = 5) -> dict:
         costs[backend] = seconds_per_step(sim, sim.hydrodynamics_installed, steps, repeats)
         costs[f"{backend}_sim"] = sim
     return costs
+
+
+#: The ocean whose cost ``auvsim bench`` reports: 50 wave components plus a Gauss-Markov
+#: current (issue 18: at most 1.3 x the still-water step).
+BENCH_OCEAN = OceanConfig(
+    current=CurrentConfig(speed_m_s=0.3, speed_process=GaussMarkov(0.3, 0.05, 60.0),
+                          direction_process=GaussMarkov(1.0, 0.1, 120.0)),
+    waves=WavesConfig(hs_m=2.0, tp_s=8.0, components=50),
+)  # fmt: skip
+
+
+def ocean_cost(steps: int = 5000, repeats: int = 5, substeps: int = 10) -> dict[str, float]:
+    """Per-physics-step cost [s] of :meth:`Simulator.step` (native callback, control period
+    of ``substeps`` steps, the Gauss-Markov update once per period) in still water and in
+    :data:`BENCH_OCEAN`, measured in the same run."""
+    out = {}
+    for name, ocean in (("still", None), ("ocean", BENCH_OCEAN)):
+        sim = Simulator(backend="native", ocean=ocean)
+        sim.reset(position_ned_m=(0, 0, 10), nu=(2, 0, 0, 0, 0, 0.01), thrust_n=400)
+        sim.set_command(0.05, 0.02, 400)
+        periods = max(1, steps // substeps)
+
+        def go(sim=sim, periods=periods):
+            sim.reset(position_ned_m=(0, 0, 10), nu=(2, 0, 0, 0, 0, 0.01), thrust_n=400)
+            with sim.hydrodynamics_installed():
+                for _ in range(periods):
+                    sim.step(substeps)
+
+        out[name] = best_time_s(go, repeats) / (periods * substeps)
+    return out
 
 
 def callback_profile(sim: Simulator, calls: int = 20000, repeats: int = 5) -> dict[str, float]:
@@ -104,6 +135,12 @@ def print_report(steps: int = 5000, repeats: int = 5) -> None:
             f"mj_step + {backend:6s} hydrodynamics   {cost * 1e6:9.2f} us/step   "
             f"ratio {cost / bare:6.2f}  (goal <= 2.5)"
         )
+    ocean = ocean_cost(steps, repeats)
+    print(
+        f"ocean: Simulator.step still water {ocean['still'] * 1e6:8.2f} us/step, 50 waves + "
+        f"Gauss-Markov current {ocean['ocean'] * 1e6:8.2f} us/step   ratio "
+        f"{ocean['ocean'] / ocean['still']:5.2f}  (goal <= 1.3)"
+    )
     print("python callback profile (per call):")
     for name, cost in callback_profile(sim, repeats=repeats).items():
         print(f"  {name:28s} {cost * 1e6:8.2f} us")
