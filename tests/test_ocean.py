@@ -457,3 +457,53 @@ depth_m = 40.0
     ]:  # fmt: skip
         with pytest.raises(ConfigError, match=match):
             parse_scenario(bad)
+
+
+# ----------------------------------------------------------------------- transect, drawing
+def test_ocean_transect_scenario_runs_with_the_ocean_channels():
+    """The shipped transect: the NHSF laws hold the 10 m deep line in the seaway; the record
+    carries the water at the hull and the altitude (= 40 m floor - depth)."""
+    from auvsim.runs.scenario_run import run_scenario
+    from auvsim.scenarios.scenario import load_scenario, with_duration
+
+    scenario = load_scenario("ocean_transect")
+    assert scenario.ocean.waves.hs_m == 2.0 and scenario.ocean.seafloor.depth_m == 40.0
+    assert scenario.ocean.current.profile == "power"
+    assert scenario.ocean.current.speed_process is not None
+    record = run_scenario(with_duration(scenario, 60.0))
+    np.testing.assert_allclose(record["altitude_m"], 40.0 - record["down_m"], atol=1e-12)
+    assert np.abs(record["north_m"]).max() < 10.0  # cross track, current towards south
+    assert np.abs(record["down_m"] - 10.0).max() < 3.0
+    eta = record["surface_elevation_m"]
+    assert 0.2 < np.std(eta) < 1.0  # Hs / 4 = 0.5 m
+    # at 10 m the 1/7 profile gives 0.3 (3/4)^(1/7) = 0.288 m/s of mean current southward
+    assert np.mean(record["water_north_m_s"]) == pytest.approx(-0.288, abs=0.1)
+
+
+def test_rerun_draws_the_sea_surface_the_seafloor_and_the_current(tmp_path):
+    from rerun.chunk import RrdReader
+
+    from auvsim.physics.ocean import ocean_drawing
+    from telemetry.rerun.sink import grid_mesh, save_recording, wave_elevation
+
+    field = WaveField.from_config(WavesConfig(components=10))
+    north, east = np.array([0.0, 3.0, 7.0]), np.array([-1.0, 2.0])
+    np.testing.assert_allclose(
+        wave_elevation(field.packed(), north[:, None], east[None, :], 12.5),
+        field.elevation_m(north[:, None], east[None, :], 12.5), atol=1e-12,
+    )  # fmt: skip
+    vertices, triangles = grid_mesh(north, east, np.ones((3, 2)))
+    assert vertices.shape == (6, 3) and triangles.shape == (4, 3) and triangles.max() == 5
+    ocean = Ocean(OceanConfig(waves=WavesConfig(components=10), seafloor=SeafloorConfig(30.0)))
+    drawing = ocean_drawing(ocean)
+    t = np.arange(0.0, 5.0, 0.1)
+    zero = 0 * t
+    channels = {"t_s": t, "north_m": 2 * t, "east_m": zero, "down_m": zero + 5,
+                "roll_rad": zero, "pitch_rad": zero, "yaw_rad": zero,
+                "water_north_m_s": zero + 0.3, "water_east_m_s": zero, "water_down_m_s": zero}  # fmt: skip
+    path = save_recording(channels, tmp_path / "ocean.rrd", ocean=drawing)
+    seen = {}
+    for chunk in RrdReader(path).stream():
+        seen.setdefault(chunk.entity_path, []).append(chunk.is_static)
+    assert all(seen["/world/seafloor"]) and not any(seen["/world/sea_surface"])
+    assert not any(seen["/world/current"])

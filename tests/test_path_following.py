@@ -38,7 +38,7 @@ from telemetry.record import RunRecord
 
 #: Paper eq. (29a), delta_r = -1.35 v + 1.95 r + 1.0 (psi - psi_d), as u = -K x.
 PAPER_29A_GAIN = (1.35, -1.95, -1.0)
-PATH_SCENARIOS = ["path_circle", "path_helix", "path_spline", "path_straight"]
+PATH_SCENARIOS = ["ocean_transect", "path_circle", "path_helix", "path_spline", "path_straight"]
 
 
 def _short(name: str, duration_s: float):

@@ -249,8 +249,11 @@ def rerun_save_path(args, default_name: str) -> Path | None:
     return check_writable_file(Path(args.rerun[1]), "--rerun save")
 
 
-def write_rerun_recording(record, path: Path, vehicle, name: str, record_path: Path) -> None:
-    """Write the recording of a finished (or failed) run, after its record is saved.
+def write_rerun_recording(
+    record, path: Path, vehicle, name: str, record_path: Path, ocean=None
+) -> None:
+    """Write the recording of a finished (or failed) run, after its record is saved;
+    ``ocean``: the waves and seafloor to draw (``auvsim.physics.ocean.ocean_drawing``).
 
     Raises
     ------
@@ -264,7 +267,7 @@ def write_rerun_recording(record, path: Path, vehicle, name: str, record_path: P
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         channels = telemetry_channels(record)  # a steering record's R_a(t) beside its channels
-        save_recording(channels, path, geoms=body_geoms(vehicle.model), name=name)
+        save_recording(channels, path, geoms=body_geoms(vehicle.model), name=name, ocean=ocean)
     except (OSError, RuntimeError) as exc:  # rerun raises RuntimeError for a file error
         raise ConfigError(
             f"--rerun save {path}: cannot write the recording ({exc}); the record is saved "

@@ -110,15 +110,22 @@ def _rerun_option(args) -> tuple[str | None, str | None]:
     return mode, (rest[0] if rest else None)
 
 
-def _live_sink(args, mode: str, target, name: str, vehicle):
+def _live_sink(args, mode: str, target, name: str, vehicle, ocean=None):
     """A RerunSink streaming the run as it goes (spawn, serve, connect)."""
     from auvsim.physics.visual_geometry import body_geoms
     from telemetry.rerun.sink import RerunSink
 
     return RerunSink(
         mode, target, geoms=body_geoms(vehicle.model), rate_hz=args.rerun_rate,
-        recording_id=name, bind=args.rerun_bind,
+        recording_id=name, bind=args.rerun_bind, ocean=ocean,
     )  # fmt: skip
+
+
+def _ocean_drawing(scenario):
+    """The sink's ``ocean=`` for a scenario's ``[ocean]`` (None without one)."""
+    from auvsim.physics.ocean import Ocean, ocean_drawing
+
+    return None if scenario.ocean is None else ocean_drawing(Ocean(scenario.ocean))
 
 
 def _run(args) -> int:
@@ -152,7 +159,9 @@ def _run(args) -> int:
     with ExitStack() as stack:
         sink = None
         if mode not in (None, "save"):
-            sink = stack.enter_context(_live_sink(args, mode, target, scenario.name, vehicle))
+            sink = stack.enter_context(
+                _live_sink(args, mode, target, scenario.name, vehicle, _ocean_drawing(scenario))
+            )
         observers = [sink.log_row] if sink is not None else []
         if gcs:
             observers.append(stack.enter_context(_gcs_sink(str(gcs))).log_row)
@@ -183,14 +192,14 @@ def _run(args) -> int:
                     f"s; the partial record is saved at {path}",
                     file=sys.stderr,
                 )
-                _write_recording(record, rrd_path, vehicle, scenario.name, path)
+                _write_recording(record, rrd_path, vehicle, scenario, path)
             return EXIT_INTERRUPTED
         except AuvsimError as exc:
             record = getattr(exc, "record", None)
             if record is not None:  # a diverged run still leaves its recording
-                _write_recording(record, rrd_path, vehicle, scenario.name, path)
+                _write_recording(record, rrd_path, vehicle, scenario, path)
             raise
-        _write_recording(record, rrd_path, vehicle, scenario.name, path)
+        _write_recording(record, rrd_path, vehicle, scenario, path)
         wall_s = time.perf_counter() - start
         _summary(scenario.name, record, path, wall_s)
         if rrd_path is not None:
@@ -217,9 +226,10 @@ class _OnFirstRow:
             self.action = None
 
 
-def _write_recording(record, rrd_path, vehicle, name, record_path) -> None:
+def _write_recording(record, rrd_path, vehicle, scenario, record_path) -> None:
     if rrd_path is not None:
-        write_rerun_recording(record, rrd_path, vehicle, name, record_path)
+        write_rerun_recording(record, rrd_path, vehicle, scenario.name, record_path,
+                              ocean=_ocean_drawing(scenario))  # fmt: skip
 
 
 def _gcs_sink(url: str):

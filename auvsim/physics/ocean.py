@@ -672,3 +672,21 @@ class Ocean:
     def altitude_m(self, position_ned_m):
         """:func:`altitude_m` of this ocean's seafloor (None if it has none)."""
         return None if self.seafloor is None else altitude_m(self.seafloor, position_ned_m)
+
+
+def ocean_drawing(ocean: Ocean | None) -> dict | None:
+    """What :class:`telemetry.rerun.sink.RerunSink` draws of an ocean (its ``ocean=``):
+    the packed wave components and the seafloor grid (a flat floor as a 400 m square)."""
+    if ocean is None:
+        return None
+    out = {}
+    if ocean.waves is not None:
+        out["waves"] = ocean.waves.packed()
+    floor = ocean.seafloor
+    if floor is not None:
+        if floor.flat:
+            axis = np.array([-200.0, 200.0])
+            out["seafloor"] = (axis, axis, np.full((2, 2), float(floor.depth_m[0, 0])))
+        else:
+            out["seafloor"] = (floor.north_m, floor.east_m, floor.depth_m)
+    return out

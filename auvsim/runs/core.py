@@ -34,6 +34,13 @@ from auvsim.runs.pacing import Pacer
 from auvsim.runs.record import STATE_CHANNELS, RecordedRun, state_row
 from telemetry.record import RunRecord
 
+#: Record channels of a run with an ocean, after the source's (absent in still water):
+#: water velocity at the hull (current and waves, NED [m/s]), the free-surface elevation
+#: above it (up [m]), its altitude above the seafloor ([m], NaN without one) and the
+#: submerged fraction of the hull.
+OCEAN_CHANNELS = ("water_north_m_s", "water_east_m_s", "water_down_m_s",
+                  "surface_elevation_m", "altitude_m", "submerged_fraction")  # fmt: skip
+
 #: Largest record a run of known duration may hold in memory [bytes] (float64 rows; the
 #: recorder's doubling may briefly hold twice this): a longer run is refused before it starts.
 MAX_RECORD_BYTES = 2 * 1024**3
@@ -165,12 +172,13 @@ class SteppingCore:
         Returns
         -------
         RunRecord
-            Channels ``STATE_CHANNELS + source.channels``, one row per cycle, the state
-            before the cycle's physics advance.
+            Channels ``STATE_CHANNELS + source.channels`` (and :data:`OCEAN_CHANNELS` with
+            an ocean), one row per cycle, the state before the cycle's physics advance.
         """
         sim = self.sim
         t0_s = float(sim.data.time) if resume else 0.0
-        channels = (*STATE_CHANNELS, *source.channels)
+        ocean = sim.ocean is not None
+        channels = (*STATE_CHANNELS, *source.channels, *(OCEAN_CHANNELS if ocean else ()))
         end_s = None
         if duration_s is not None:
             if not (math.isfinite(duration_s) and duration_s > 0):
@@ -200,7 +208,8 @@ class SteppingCore:
                         state = self.reset()
                         if self.pacer is not None:
                             self.pacer.rebase(state.time_s)
-                    recorder.append(state.time_s, [*state_row(state), *command.values])
+                    row = [*state_row(state), *command.values]
+                    recorder.append(state.time_s, row + _ocean_row(sim, state) if ocean else row)
                     if final:
                         break
                     if command.stop is not None:
@@ -222,6 +231,18 @@ class SteppingCore:
             finally:
                 run.metadata.update(source.finish(), surface_breaches=self.surface_breaches)
         return run.record
+
+
+def _ocean_row(sim: Simulator, state: VehicleState) -> list[float]:
+    """The :data:`OCEAN_CHANNELS` values at ``state``."""
+    n, e, _ = state.position_ned_m
+    altitude = sim.altitude_m()
+    return [
+        *sim.water_velocity_ned_m_s().tolist(),
+        sim.surface_elevation_m(n, e),
+        math.nan if altitude is None else altitude,
+        sim.submerged_fraction(),
+    ]
 
 
 def _check_record_size(duration_s, steps, n_channels, control_period_s) -> None:

@@ -24,6 +24,17 @@ Entities
 ``world/desired_path``       static ``LineStrips3D`` of the desired path
 ``world/target``             virtual target: ``Transform3D`` translation + static point
 ``plots/<group>/<series>``   ``Scalars`` per channel (:func:`channel_entity`)
+``world/seafloor``           static ``Mesh3D`` of the bottom (``ocean["seafloor"]``)
+``world/sea_surface``        ``Mesh3D`` of the free surface around the vehicle, moving with
+                             the waves (``ocean["waves"]``), every ``1 / surface_rate_hz``
+``world/current``            ``Arrows3D``: the water velocity at the vehicle (channels
+                             ``water_north_m_s``, ``water_east_m_s``, ``water_down_m_s``)
+
+The ocean (``ocean=`` of :class:`RerunSink`) is a mapping of plain arrays: ``waves`` (N, 6)
+rows ``(a [m], omega [rad/s], k [rad/m], cos beta, sin beta, phase [rad])`` of Airy
+components, elevation ``sum a cos(k (n cos beta + e sin beta) - omega t + phase)`` (up);
+``seafloor`` ``(north_m (R,), east_m (C,), depth_m (R, C))``; optional
+``surface_half_size_m`` (default 40), ``surface_cells`` (24), ``surface_rate_hz`` (2).
 
 Modes (:class:`RerunSink`): ``"spawn"`` a native viewer, ``"save"`` to an ``.rrd`` file,
 ``"serve"`` a gRPC server and web viewer (a ``rerun`` CLI subprocess bound to
@@ -110,6 +121,12 @@ FIN_CHANNELS = {"rudder": "rudder_rad", "stern_plane": "stern_rad"}
 #: carries a path error itself; see :func:`channel_entity` for error channels.
 DERIVED_ERRORS = {"north": 0, "east": 1, "down": 2}
 
+WATER = ("water_north_m_s", "water_east_m_s", "water_down_m_s")
+#: Length of the current arrow per m/s of water speed [m].
+CURRENT_ARROW_M_PER_M_S = 10.0
+SEAFLOOR_COLOR = (0.45, 0.38, 0.25, 1.0)
+SURFACE_COLOR = (0.15, 0.45, 0.75, 0.6)
+CURRENT_COLOR = (0.95, 0.55, 0.10, 1.0)
 TRAIL_COLOR = (0.10, 0.55, 0.95, 1.0)
 PATH_COLOR = (0.20, 0.80, 0.30, 1.0)
 TARGET_COLOR = (0.90, 0.15, 0.15, 1.0)
@@ -249,6 +266,52 @@ def default_blueprint(channel_names: Iterable[str]) -> rrb.Blueprint:
 
 
 # ============================================================================ helpers
+def _check_ocean(ocean: Mapping | None) -> dict:
+    ocean = dict(ocean or {})
+    unknown = set(ocean) - {"waves", "seafloor", "surface_half_size_m", "surface_cells",
+                            "surface_rate_hz"}  # fmt: skip
+    if unknown:
+        raise ValueError(f"ocean: unknown key(s) {sorted(unknown)}")
+    waves = ocean.get("waves")
+    if waves is not None:
+        waves = np.asarray(waves, dtype=float)
+        if waves.ndim != 2 or waves.shape[1] != 6 or not np.all(np.isfinite(waves)):
+            raise ValueError(f"ocean waves: shape {waves.shape}, expected (N, 6) finite rows")
+        ocean["waves"] = waves
+    floor = ocean.get("seafloor")
+    if floor is not None:
+        north, east, depth = (np.asarray(x, dtype=float) for x in floor)
+        if depth.shape != (north.size, east.size):
+            raise ValueError(
+                f"ocean seafloor: depth_m shape {depth.shape}, expected ({north.size}, "
+                f"{east.size}) = (len(north_m), len(east_m))"
+            )
+        ocean["seafloor"] = (north, east, depth)
+    return ocean
+
+
+def wave_elevation(waves: np.ndarray, north_m, east_m, t_s: float) -> np.ndarray:
+    """Elevation (up) [m] of Airy components ``waves`` (N, 6) at (north, east) points."""
+    n = np.asarray(north_m, dtype=float)[..., None]
+    e = np.asarray(east_m, dtype=float)[..., None]
+    a, w, k, cb, sb, ph = waves.T
+    return np.sum(a * np.cos(k * (n * cb + e * sb) - (w * t_s - ph)), axis=-1)
+
+
+def grid_mesh(north_m, east_m, down_m) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (R C, 3) NED and triangles (2 (R-1)(C-1), 3) of a grid surface
+    ``down_m[i, j]`` over ``north_m[i]``, ``east_m[j]``."""
+    north, east = np.meshgrid(north_m, east_m, indexing="ij")
+    down = np.broadcast_to(down_m, north.shape)
+    vertices = np.column_stack([north.ravel(), east.ravel(), down.ravel()])
+    rows, cols = north.shape
+    idx = np.arange(rows * cols).reshape(rows, cols)
+    a, b = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel()
+    c, d = idx[:-1, 1:].ravel(), idx[1:, 1:].ravel()
+    triangles = np.concatenate([np.column_stack([a, b, d]), np.column_stack([a, d, c])])
+    return vertices, triangles.astype(np.uint32)
+
+
 def sim_time_ns(t_s):
     """Sim time [s] as ``numpy.timedelta64`` nanoseconds, rounded (not truncated)."""
     return np.round(np.asarray(t_s, dtype=float) * 1e9).astype(np.int64).astype("timedelta64[ns]")
@@ -310,6 +373,7 @@ class RerunSink:
         recording_id: str | None = None,
         connect_timeout_s: float = 10.0,
         live_batch_s: float = 0.2,
+        ocean: Mapping | None = None,
     ):
         if mode not in MODES:
             raise ValueError(f"rerun mode = {mode!r}: expected one of {MODES}")
@@ -319,6 +383,8 @@ class RerunSink:
             raise ValueError("rerun mode 'save' needs target = PATH.rrd")
         self.mode = mode
         self.rate_hz = rate_hz
+        self.ocean = _check_ocean(ocean)
+        self._last_surface_t: float | None = None
         self.geoms = [dict(g) for g in (geoms or [])]
         for g in self.geoms:
             geom_shape(g)  # validate now, not mid-run
@@ -401,6 +467,12 @@ class RerunSink:
         self._static_done = True
         rec = self.rec
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_DOWN, static=True)
+        if self.ocean.get("seafloor") is not None:
+            north, east, depth = self.ocean["seafloor"]
+            vertices, triangles = grid_mesh(north, east, depth)
+            rec.log("world/seafloor", rr.Mesh3D(vertex_positions=vertices,
+                    triangle_indices=triangles, albedo_factor=_rgba_u8(SEAFLOOR_COLOR)),
+                    static=True)  # fmt: skip
         for i, geom in enumerate(self.geoms):
             entity = self._geom_entity(i, geom)
             rec.log(entity, geom_shape(geom), static=True)
@@ -569,8 +641,43 @@ class RerunSink:
                 indexes=times,
                 columns=rr.Transform3D.columns(translation=pos0, quaternion=quat),
             )
+        if self.ocean or _has(names, WATER):
+            self._log_ocean_rows(data)
         self.rows_logged += n
         self._send_blueprint(data)
+
+    def _log_ocean_rows(self, data: dict[str, np.ndarray]) -> None:
+        """The moving sea surface around the vehicle and the current arrow, every
+        ``1 / surface_rate_hz`` of sim time."""
+        if not _has(set(data), POSITION):
+            return
+        rec, ocean = self.rec, self.ocean
+        period = 1.0 / float(ocean.get("surface_rate_hz", 2.0))
+        half = float(ocean.get("surface_half_size_m", 40.0))
+        cells = int(ocean.get("surface_cells", 24))
+        waves = ocean.get("waves")
+        for i, t in enumerate(data[TIME]):
+            if self._last_surface_t is not None and t < self._last_surface_t + period - 1e-9:
+                continue
+            self._last_surface_t = float(t)
+            rec.set_time(TIMELINE, duration=sim_time_ns(t))
+            n, e, d = (float(data[c][i]) for c in POSITION)
+            if waves is not None:
+                step = 2 * half / cells  # snapped to the cell size: the sea does not swim
+                n0, e0 = round(n / step) * step, round(e / step) * step
+                north = np.linspace(n0 - half, n0 + half, cells + 1)
+                east = np.linspace(e0 - half, e0 + half, cells + 1)
+                eta = wave_elevation(waves, north[:, None], east[None, :], float(t))
+                vertices, triangles = grid_mesh(north, east, -eta)
+                surface = rr.Mesh3D(vertex_positions=vertices, triangle_indices=triangles,
+                                    albedo_factor=_rgba_u8(SURFACE_COLOR))  # fmt: skip
+                rec.log("world/sea_surface", surface)
+            if _has(set(data), WATER):
+                water = np.array([float(data[c][i]) for c in WATER])
+                rec.log("world/current", rr.Arrows3D(origins=[[n, e, d]],
+                        vectors=[water * CURRENT_ARROW_M_PER_M_S],
+                        colors=[_rgba_u8(CURRENT_COLOR)], radii=0.08))  # fmt: skip
+        rec.reset_time()
 
     # ------------------------------------------------------------------ live rows
     def log_row(self, t_s: float, values: Mapping[str, float]) -> bool:
@@ -650,7 +757,12 @@ class RerunSink:
 
 
 def save_recording(
-    channels, path: str | Path, *, geoms: Sequence[Mapping] | None = None, name: str | None = None
+    channels,
+    path: str | Path,
+    *,
+    geoms: Sequence[Mapping] | None = None,
+    name: str | None = None,
+    ocean: Mapping | None = None,
 ) -> Path:
     """Write a finished run as a rerun recording (``.rrd``, in columns, every row).
 
@@ -664,7 +776,9 @@ def save_recording(
         The hull's visual geometry (``auvsim.physics.visual_geometry.body_geoms``).
     name : str, optional
         Recording id (e.g. the scenario name).
+    ocean : mapping, optional
+        Waves and seafloor to draw (see the module docstring).
     """
-    with RerunSink("save", path, geoms=geoms, recording_id=name) as sink:
+    with RerunSink("save", path, geoms=geoms, recording_id=name, ocean=ocean) as sink:
         sink.log_record(channels)
     return Path(path)
