@@ -500,7 +500,8 @@ def test_rerun_draws_the_sea_surface_the_seafloor_and_the_current(tmp_path):
     zero = 0 * t
     channels = {"t_s": t, "north_m": 2 * t, "east_m": zero, "down_m": zero + 5,
                 "roll_rad": zero, "pitch_rad": zero, "yaw_rad": zero,
-                "water_north_m_s": zero + 0.3, "water_east_m_s": zero, "water_down_m_s": zero}  # fmt: skip
+                "water_north_m_s": zero + 0.3, "water_east_m_s": zero,
+                "water_down_m_s": zero}  # fmt: skip
     path = save_recording(channels, tmp_path / "ocean.rrd", ocean=drawing)
     seen = {}
     for chunk in RrdReader(path).stream():
