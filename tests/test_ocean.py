@@ -508,3 +508,35 @@ def test_rerun_draws_the_sea_surface_the_seafloor_and_the_current(tmp_path):
         seen.setdefault(chunk.entity_path, []).append(chunk.is_static)
     assert all(seen["/world/seafloor"]) and not any(seen["/world/sea_surface"])
     assert not any(seen["/world/current"])
+
+
+# ----------------------------------------------------------------------- campaigns, fleet
+def test_campaign_samples_the_ocean_and_the_fleet_runs_it_as_the_single_vehicle(tmp_path):
+    """Ocean parameters of a spec reach each run's ocean; the batched (fleet) run of a row
+    equals its single-vehicle run (same compiled ocean code, same seeds)."""
+    from auvsim.experiments.campaign import _batched, _single
+    from auvsim.scenarios.campaign import parse_campaign_spec, run_inputs, sample
+
+    scenario = tmp_path / "steer.toml"
+    scenario.write_text("[run]\nduration_s = 20.0\n[ocean]\nfree_surface = true\n"
+                        "[ocean.current]\nspeed_m_s = 0.2\ndirection_deg = 90.0\n")  # fmt: skip
+    spec, sc = parse_campaign_spec(
+        'scenario = "steer.toml"\ndesign = "list"\n[parameters]\n'
+        "wave_hs_m = { values = [1.0, 3.0] }\ncurrent_sigma_m_s = { values = [0.02, 0.1] }\n"
+        "current_speed_m_s = { values = [0.1, 0.4] }\nocean_seed = { values = [1, 2] }\n",
+        "spec", tmp_path,
+    )  # fmt: skip
+    rows = sample(spec)
+    vehicle = load_vehicle()
+    given = [run_inputs(r, sc, vehicle.params) for r in rows]
+    assert [g.ocean.waves.hs_m for g in given] == [1.0, 3.0]
+    assert [g.ocean.current.speed_process.sigma for g in given] == [0.02, 0.1]
+    assert [g.ocean.current.speed_m_s for g in given] == [0.1, 0.4]
+    assert [g.ocean.seed for g in given] == [1, 2] and given[0].ocean.free_surface
+    assert all(g.current_ned_m_s == (0.0, 0.0, 0.0) for g in given)  # the ocean carries it
+    batched = _batched(rows, sc, vehicle, "spec", 1)
+    for row, fleet_result in zip(rows, batched, strict=True):
+        single = _single(row, sc, vehicle, "spec", 1)
+        np.testing.assert_allclose(fleet_result["yaw_error_trace_rad"],
+                                   single["yaw_error_trace_rad"], atol=1e-9)  # fmt: skip
+    assert batched[0]["yaw_error_trace_rad"] != batched[1]["yaw_error_trace_rad"]

@@ -162,6 +162,7 @@ def setups_for(rows: list[dict], scenario, vehicle, source: str = "campaign"):
                 position_ned_m=given.position_ned_m,
                 yaw_rad=given.yaw_rad,
                 wsu=given.wsu,
+                ocean=given.ocean,
             )
         )
     return setups
@@ -198,7 +199,7 @@ def _single(row, scenario, vehicle, source, every) -> dict:
     this = replace(scenario, run=run, start=start, controller=config)
     plant = Vehicle(vehicle.model, given.params, vehicle.path)
     sim = Simulator(plant, timestep_s=run.timestep_s, control_period_s=run.control_period_s,
-                    current_ned_m_s=given.current_ned_m_s)  # fmt: skip
+                    current_ned_m_s=given.current_ned_m_s, ocean=given.ocean)  # fmt: skip
     law = _controller(this, vehicle, given.order, given.wsu, given.gamma)
     samples = round(run.duration_s / run.control_period_s) // every + 1  # as the fleet's
     try:

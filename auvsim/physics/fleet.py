@@ -27,7 +27,12 @@ import numpy as np
 
 from auvsim.errors import ConfigError
 from auvsim.physics import frames, native_hydro
-from auvsim.physics.simulator import control_substeps, passive_callback
+from auvsim.physics.ocean import Ocean, OceanConfig, Seafloor
+from auvsim.physics.simulator import (
+    control_substeps,
+    make_ocean,
+    passive_callback,
+)
 from auvsim.physics.vehicle import ACTUATORS, Vehicle, VehicleParams
 
 #: Solver wrench bound [N, N m]: far beyond any physical load on INFANTE (thrust 1.5 kN),
@@ -41,6 +46,7 @@ def _library() -> ctypes.CDLL:
     lib = native_hydro.load_library()
     if not getattr(lib, "_fleet_ready", False):
         lib.auvsim_params_doubles.restype = ctypes.c_int
+        lib.auvsim_fleet_set_ocean.argtypes = [ctypes.c_void_p]
         lib.auvsim_fleet_configure.argtypes = [
             ctypes.c_void_p, ctypes.c_int, _P(ctypes.c_double), _P(ctypes.c_int),
             _P(ctypes.c_int), _P(ctypes.c_int), _P(ctypes.c_double), _P(ctypes.c_double),
@@ -138,6 +144,12 @@ class FleetSimulator:
         Physics and control steps [s] (integer ratio).
     current_ned_m_s : array_like, shape (N, 3) or (3,)
         Constant ocean current per vehicle, NED [m/s].
+    oceans : sequence of OceanConfig or None, length N, optional
+        Each vehicle's ocean (:mod:`auvsim.physics.ocean`; None: still water with its
+        constant current). Currents, waves and the free surface act as on the single
+        vehicle, in the same compiled code; each vehicle's Gauss-Markov processes advance
+        with :meth:`step` from its own seed. The fleet model has no contacts: a seafloor
+        gives an altitude (:meth:`altitude_m`), not a collision.
     """
 
     def __init__(
@@ -149,6 +161,7 @@ class FleetSimulator:
         control_period_s: float = 0.1,
         current_ned_m_s=(0.0, 0.0, 0.0),
         wrench_limit: float = WRENCH_LIMIT,
+        oceans: Sequence[OceanConfig | None] | None = None,
     ):
         n = len(params)
         if n < 1:
@@ -179,7 +192,7 @@ class FleetSimulator:
         self._body = np.arange(1, n + 1, dtype=np.int32)
         self._qvel_adr = np.arange(0, 6 * n, 6, dtype=np.int32)
         self._act_adr = np.arange(3 * n, dtype=np.int32)
-        self.current_ned_m_s = np.ascontiguousarray(current)
+        self.current_ned_m_s = np.array(current, dtype=float, order="C")  # writable
         self.external = np.zeros((n, 6))  # body-frame wrench, mutated in place
         self._active = np.ones(n, dtype=np.int32)
         self._limit = float(wrench_limit)
@@ -198,6 +211,23 @@ class FleetSimulator:
         self._frozen = (self.qpos.copy(), self.qvel.copy(), self.act.copy())
         self._warnings = [d.warning[i] for i in range(len(d.warning))]
         dp, ip = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int)
+        self.oceans: list[Ocean] | None = None
+        self._ocean_structs = None
+        if oceans is not None and any(o is not None for o in oceans):
+            if len(oceans) != n:
+                raise ConfigError(f"oceans: {len(oceans)} given for a fleet of N = {n}")
+            self.oceans = [
+                make_ocean(o or OceanConfig(), self.current_ned_m_s[k], vehicle.model, params[k],
+                            None if o is None or o.seafloor is None
+                            else Seafloor.from_config(o.seafloor))
+                for k, o in enumerate(oceans)
+            ]  # fmt: skip
+            self.current_ned_m_s[:] = 0.0  # the oceans carry it
+            self._ocean_structs = (native_hydro.OceanStruct * n)()
+            self._ocean_keep = [
+                native_hydro.fill_ocean_struct(self._ocean_structs[k], o)
+                for k, o in enumerate(self.oceans)
+            ]
         self._configure_args = (
             ctypes.c_void_p(self.model._address), n, self._params.ctypes.data_as(dp),
             self._body.ctypes.data_as(ip), self._qvel_adr.ctypes.data_as(ip),
@@ -207,6 +237,16 @@ class FleetSimulator:
 
     def _configure(self) -> None:
         self._lib.auvsim_fleet_configure(*self._configure_args)
+        structs = self._ocean_structs
+        self._lib.auvsim_fleet_set_ocean(None if structs is None else ctypes.addressof(structs))
+
+    def altitude_m(self) -> np.ndarray:
+        """Each vehicle's height above its seafloor [m] (NaN without one)."""
+        out = np.full(self.n, np.nan)
+        for k, o in enumerate(self.oceans or []):
+            if o.seafloor is not None:
+                out[k] = o.altitude_m(self.qpos[k, :3])
+        return out
 
     def reset(self, *, position_ned_m, quat_wxyz, nu_world, act) -> None:
         """Time 0 and the given states (arrays of N rows); commands = actuator states.
@@ -223,6 +263,8 @@ class FleetSimulator:
         self.qvel[:] = nu_world
         self.act[:] = act
         self.ctrl[:] = act
+        for o in self.oceans or []:
+            o.reset()
         self.forward()
 
     def forward(self) -> None:
@@ -259,6 +301,8 @@ class FleetSimulator:
         self._configure()
         with passive_callback(self._callback):
             mujoco.mj_step(self.model, d, nstep=self.substeps)
+        for o in self.oceans or []:
+            o.advance(self.control_period_s)
         if any(w.number for w in self._warnings):
             names = [mujoco.mjtWarning(i).name for i, w in enumerate(self._warnings) if w.number]
             raise RuntimeError(f"MuJoCo warning(s) {names} in the fleet step at t = {d.time}")

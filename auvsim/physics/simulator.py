@@ -140,7 +140,7 @@ class Simulator:
             )
         self.ocean: Ocean | None = None
         if ocean is not None:
-            self.ocean = _make_ocean(ocean, current, self.model, self.params, seafloor)
+            self.ocean = make_ocean(ocean, current, self.model, self.params, seafloor)
             current = np.zeros(3)
         self.current_ned_m_s = current
         self.data = mujoco.MjData(self.model)
@@ -272,7 +272,7 @@ class Simulator:
         config = dataclasses.replace(config, free_surface=True)
         current = self.current_ned_m_s if self.ocean is None else np.zeros(3)
         seafloor = None if self.ocean is None else self.ocean.seafloor
-        self.ocean = _make_ocean(config, current, self.model, self.params, seafloor)
+        self.ocean = make_ocean(config, current, self.model, self.params, seafloor)
         self.current_ned_m_s = np.zeros(3)
         if self._native is not None:
             self._native = native_hydro.NativeCallback(
@@ -423,7 +423,8 @@ SEAFLOOR_FRICTION = [0.8, 0.05, 0.05]
 HFIELD_BASE_M = 1.0
 
 
-def _hull_semi_axes(model: mujoco.MjModel) -> tuple[float, float, float]:
+def hull_semi_axes(model: mujoco.MjModel) -> tuple[float, float, float]:
+    """Semi-axes (a, b, c) of the model's hull ellipsoid, body FRD [m]."""
     geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, HULL_GEOM)
     if geom < 0 or model.geom_type[geom] != mujoco.mjtGeom.mjGEOM_ELLIPSOID:
         raise ConfigError(
@@ -433,7 +434,9 @@ def _hull_semi_axes(model: mujoco.MjModel) -> tuple[float, float, float]:
     return tuple(float(x) for x in model.geom_size[geom])
 
 
-def _make_ocean(config: OceanConfig, current, model, params, seafloor) -> Ocean:
+def make_ocean(config: OceanConfig, current, model, params, seafloor) -> Ocean:
+    """The runtime :class:`Ocean` of a vehicle: its hull shape and displaced mass from the
+    model, a constant ``current`` (NED [m/s]) folded in when the ocean has no current."""
     if config.current is not None and np.any(current != 0):
         raise ConfigError(
             f"current_ned_m_s = {current.tolist()} and an [ocean.current]: give the current "
@@ -447,7 +450,7 @@ def _make_ocean(config: OceanConfig, current, model, params, seafloor) -> Ocean:
         )  # fmt: skip
     return Ocean(
         config,
-        hull_semi_axes_m=_hull_semi_axes(model),
+        hull_semi_axes_m=hull_semi_axes(model),
         displaced_mass_kg=params.buoyancy_n / params.gravity_m_s2,
         seafloor=seafloor,
         vertical_m_s=float(current[2]),

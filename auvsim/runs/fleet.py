@@ -18,6 +18,7 @@ import numpy as np
 
 from auvsim.errors import ConfigError
 from auvsim.physics.fleet import FleetSimulator
+from auvsim.physics.ocean import OceanConfig
 from auvsim.physics.start import VehicleStart
 from auvsim.physics.vehicle import Vehicle, VehicleParams
 from auvsim.runs.fleet_laws import PolynomialLaws, SpeedHolds
@@ -53,6 +54,8 @@ class VehicleSetup:
         Initial heading [rad].
     wsu : float
         W_su of the penalty in the attenuation ratio (eq. 8).
+    ocean : OceanConfig, optional
+        This vehicle's ocean (:class:`auvsim.physics.fleet.FleetSimulator` ``oceans``).
     """
 
     params: VehicleParams
@@ -63,6 +66,7 @@ class VehicleSetup:
     position_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     yaw_rad: float = 0.0
     wsu: float = 1.0
+    ocean: OceanConfig | None = None
 
     @property
     def start(self) -> VehicleStart:
@@ -137,6 +141,7 @@ def run_fleet(
         timestep_s=run.timestep_s,
         control_period_s=run.control_period_s,
         current_ned_m_s=[s.current_ned_m_s for s in setups],
+        oceans=[s.ocean for s in setups],
     )
     laws = PolynomialLaws([s.controller for s in setups])
     holds = SpeedHolds(speed, np.array([s.start.thrust_n(s.params) for s in setups]))

@@ -34,6 +34,18 @@ A spec file::
     initial_yaw_deg = { low = -10.0, high = 10.0 }
     gamma = { values = [1.0, 1.5] }                    # controller settings: order, wsu, gamma
 
+Ocean parameters (:mod:`auvsim.physics.ocean`; the nominal value is the scenario's
+``[ocean]`` table, or the ocean module's default where the scenario has none): with an
+``[ocean.current]`` in the scenario, ``current_speed_m_s`` and ``current_direction_deg``
+set its (Gauss-Markov mean) speed and direction; ``current_sigma_m_s``,
+``current_correlation_time_s`` (speed process), ``current_direction_sigma_deg``,
+``current_direction_correlation_time_s`` (direction process), ``current_exponent``,
+``current_reference_depth_m`` (power-law profile), ``wave_hs_m``, ``wave_tp_s``,
+``wave_gamma``, ``wave_direction_deg``, ``wave_spreading``, ``wave_seed``,
+``seafloor_depth_m``, ``ocean_seed``. Sampling any of them gives the run an ocean (waves,
+a Gauss-Markov process, a power-law profile or a flat floor appear where the scenario
+has none).
+
 A parameter's table has exactly one of: ``relative = x`` (uniform, nominal ·(1 ± x)),
 ``low``/``high`` (uniform), ``distribution = "normal"`` with ``sigma`` or
 ``sigma_relative`` (and optional ``mean``, default the nominal), or ``values = [...]``. On a
@@ -55,13 +67,20 @@ import hashlib
 import itertools
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from auvsim.errors import ConfigError
 from auvsim.physics.native_hydro import COEFFICIENT_ORDER
+from auvsim.physics.ocean import (
+    CurrentConfig,
+    GaussMarkov,
+    OceanConfig,
+    SeafloorConfig,
+    WavesConfig,
+)
 from auvsim.physics.vehicle import TOTAL_INERTIA, VehicleParams
 from auvsim.scenarios.tomlconfig import nearest, parse_toml
 
@@ -71,8 +90,14 @@ RUN_PARAMETERS = (
     "speed_m_s", "current_speed_m_s", "current_direction_deg", "initial_north_m",
     "initial_east_m", "initial_yaw_deg", "noise_seed", "order", "wsu", "gamma",
 )  # fmt: skip
-PARAMETERS = (*COEFFICIENT_ORDER, *ADDED_MASS, *RUN_PARAMETERS)
-INTEGER_PARAMETERS = ("noise_seed", "order")
+OCEAN_PARAMETERS = (
+    "current_sigma_m_s", "current_correlation_time_s", "current_direction_sigma_deg",
+    "current_direction_correlation_time_s", "current_exponent", "current_reference_depth_m",
+    "wave_hs_m", "wave_tp_s", "wave_gamma", "wave_direction_deg", "wave_spreading",
+    "wave_seed", "seafloor_depth_m", "ocean_seed",
+)  # fmt: skip
+PARAMETERS = (*COEFFICIENT_ORDER, *ADDED_MASS, *RUN_PARAMETERS, *OCEAN_PARAMETERS)
+INTEGER_PARAMETERS = ("noise_seed", "order", "wave_seed", "ocean_seed")
 _TOP_KEYS = ("scenario", "design", "runs", "seed", "noise_seed0", "duration_s", "chunk_size",
              "parameters", "description")  # fmt: skip
 _PARAM_KEYS = ("relative", "low", "high", "distribution", "sigma", "sigma_relative", "mean",
@@ -149,6 +174,13 @@ def nominal_value(name: str, params: VehicleParams, scenario) -> float:
     if name in ADDED_MASS:
         i = TOTAL_INERTIA.index(ADDED_MASS[name])
         return float(params.added_mass_tuple[i])
+    if name in OCEAN_PARAMETERS:
+        return _ocean_nominal(name, scenario.ocean)
+    if name in ("current_speed_m_s", "current_direction_deg") and scenario.ocean is not None:
+        current = scenario.ocean.current or CurrentConfig()
+        if name == "current_speed_m_s":
+            return current.speed_m_s
+        return math.degrees(current.direction_rad)
     north, east, _ = scenario.start.position_ned_m
     return {
         "speed_m_s": scenario.run.speed_m_s, "noise_seed": scenario.run.seed,
@@ -156,6 +188,98 @@ def nominal_value(name: str, params: VehicleParams, scenario) -> float:
         "gamma": scenario.controller.gamma, "initial_north_m": north, "initial_east_m": east,
         "initial_yaw_deg": scenario.start.yaw_deg or 0.0,
     }.get(name, 0.0)  # fmt: skip
+
+
+def _ocean_nominal(name: str, ocean: OceanConfig | None) -> float:
+    ocean = ocean or OceanConfig()
+    current = ocean.current or CurrentConfig()
+    speed = current.speed_process or GaussMarkov(current.speed_m_s, 0.0, 60.0)
+    direction = current.direction_process or GaussMarkov(current.direction_rad, 0.0, 60.0)
+    waves = ocean.waves or WavesConfig()
+    floor = ocean.seafloor or SeafloorConfig()
+    return {
+        "current_sigma_m_s": speed.sigma,
+        "current_correlation_time_s": speed.correlation_time_s,
+        "current_direction_sigma_deg": math.degrees(direction.sigma),
+        "current_direction_correlation_time_s": direction.correlation_time_s,
+        "current_exponent": current.exponent,
+        "current_reference_depth_m": current.reference_depth_m,
+        "wave_hs_m": waves.hs_m, "wave_tp_s": waves.tp_s, "wave_gamma": waves.gamma,
+        "wave_direction_deg": math.degrees(waves.direction_rad),
+        "wave_spreading": waves.spreading, "wave_seed": waves.seed,
+        "seafloor_depth_m": floor.depth_m, "ocean_seed": ocean.seed,
+    }[name]  # fmt: skip
+
+
+def ocean_for(row: dict, scenario, source: str = "campaign") -> OceanConfig | None:
+    """The ocean of one run: the scenario's ``[ocean]`` with the row's ocean parameters
+    (and, when the scenario has an ``[ocean.current]``, its speed and direction) applied;
+    None if neither has an ocean."""
+    ocean = scenario.ocean
+    given = [k for k in OCEAN_PARAMETERS if k in row]
+    if ocean is not None and ocean.current is not None:
+        given += [k for k in ("current_speed_m_s", "current_direction_deg") if k in row]
+    if not given:
+        return ocean
+    ocean = ocean or OceanConfig()
+    try:
+        return _apply_ocean(row, ocean, given)
+    except ConfigError as exc:
+        raise ConfigError(f"{source}: run {row['run']}: {exc} (narrow its range)") from exc
+
+
+def _apply_ocean(row: dict, ocean: OceanConfig, given) -> OceanConfig:
+    current = ocean.current
+    if any(k.startswith("current_") for k in given):
+        current = current or CurrentConfig()
+        speed = float(row.get("current_speed_m_s", current.speed_m_s))
+        direction = math.radians(float(row.get("current_direction_deg",
+                                               math.degrees(current.direction_rad))))  # fmt: skip
+        speed_gm, dir_gm = current.speed_process, current.direction_process
+        if speed_gm is not None or "current_sigma_m_s" in row or (
+            "current_correlation_time_s" in row
+        ):  # fmt: skip
+            base = speed_gm or GaussMarkov(speed, 0.0, 60.0)
+            speed_gm = GaussMarkov(speed, float(row.get("current_sigma_m_s", base.sigma)),
+                                   float(row.get("current_correlation_time_s",
+                                                 base.correlation_time_s)),
+                                   base.low, base.high)  # fmt: skip
+        if dir_gm is not None or "current_direction_sigma_deg" in row or (
+            "current_direction_correlation_time_s" in row
+        ):  # fmt: skip
+            base = dir_gm or GaussMarkov(direction, 0.0, 60.0)
+            sigma = math.radians(float(row.get("current_direction_sigma_deg",
+                                               math.degrees(base.sigma))))  # fmt: skip
+            tau = float(row.get("current_direction_correlation_time_s", base.correlation_time_s))
+            dir_gm = GaussMarkov(direction, sigma, tau, base.low, base.high)
+        profile = current.profile
+        if "current_exponent" in row or "current_reference_depth_m" in row:
+            profile = "power"
+        current = replace(
+            current, speed_m_s=speed, direction_rad=direction, speed_process=speed_gm,
+            direction_process=dir_gm, profile=profile,
+            exponent=float(row.get("current_exponent", current.exponent)),
+            reference_depth_m=float(row.get("current_reference_depth_m",
+                                            current.reference_depth_m)),
+        )  # fmt: skip
+    waves = ocean.waves
+    if any(k.startswith("wave_") for k in given):
+        waves = waves or WavesConfig()
+        waves = replace(
+            waves, hs_m=float(row.get("wave_hs_m", waves.hs_m)),
+            tp_s=float(row.get("wave_tp_s", waves.tp_s)),
+            gamma=float(row.get("wave_gamma", waves.gamma)),
+            direction_rad=math.radians(float(row.get("wave_direction_deg",
+                                                     math.degrees(waves.direction_rad)))),
+            spreading=float(row.get("wave_spreading", waves.spreading)),
+            seed=int(row.get("wave_seed", waves.seed)),
+        )  # fmt: skip
+    floor = ocean.seafloor
+    if "seafloor_depth_m" in row:
+        floor = replace(floor or SeafloorConfig(), depth_m=float(row["seafloor_depth_m"]),
+                        grid=None)  # fmt: skip
+    return OceanConfig(current, waves, floor, ocean.free_surface,
+                       int(row.get("ocean_seed", ocean.seed)))  # fmt: skip
 
 
 def _number(where: str, value, positive: bool = False) -> float:
@@ -438,6 +562,9 @@ class RunInputs:
         Initial heading [rad] (the scenario's ``[start] yaw_deg`` unless sampled).
     order, wsu, gamma : int, float, float
         Controller setting (the scenario's ``[controller]`` unless sampled).
+    ocean : OceanConfig or None
+        The run's ocean (:func:`ocean_for`); its current replaces ``current_ned_m_s``
+        (then zero).
     """
 
     params: VehicleParams
@@ -449,13 +576,16 @@ class RunInputs:
     order: int
     wsu: float
     gamma: float
+    ocean: OceanConfig | None = None
 
 
 def run_inputs(row: dict, scenario, nominal: VehicleParams, source: str = "campaign") -> RunInputs:
     """The one place a sampled row becomes a vehicle's inputs (see :class:`RunInputs`)."""
     c, start = scenario.controller, scenario.start
     north, east, down = start.position_ned_m
-    speed = float(row.get("current_speed_m_s", 0.0))
+    ocean = ocean_for(row, scenario, source)
+    in_ocean = ocean is not None and ocean.current is not None
+    speed = 0.0 if in_ocean else float(row.get("current_speed_m_s", 0.0))
     towards = math.radians(float(row.get("current_direction_deg", 0.0)))
     return RunInputs(
         params=plant_params(row, nominal, source),
@@ -471,4 +601,5 @@ def run_inputs(row: dict, scenario, nominal: VehicleParams, source: str = "campa
         order=int(row.get("order", c.order)),
         wsu=float(row.get("wsu", c.wsu)),
         gamma=float(row.get("gamma", c.gamma)),
+        ocean=ocean,
     )
