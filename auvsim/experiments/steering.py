@@ -92,11 +92,14 @@ def telemetry_channels(record: RunRecord) -> dict[str, np.ndarray]:
     return channels
 
 
-def write_recording(record: RunRecord, path: str | Path, vehicle: Vehicle, name: str) -> Path:
-    """The run's rerun recording (``.rrd``, in columns, with :func:`telemetry_channels`)."""
+def write_recording(
+    record: RunRecord, path: str | Path, vehicle: Vehicle, name: str, ocean=None
+) -> Path:
+    """The run's rerun recording (``.rrd``, in columns, with :func:`telemetry_channels`);
+    ``ocean``: the waves and seafloor to draw (``auvsim.physics.ocean.ocean_drawing``)."""
     from auvsim.physics.visual_geometry import body_geoms
     from telemetry.rerun.sink import save_recording
 
     return save_recording(
-        telemetry_channels(record), path, geoms=body_geoms(vehicle.model), name=name
+        telemetry_channels(record), path, geoms=body_geoms(vehicle.model), name=name, ocean=ocean
     )

@@ -22,7 +22,6 @@ that steps MuJoCo for a single vehicle (``tests/test_architecture.py``); the fle
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,6 +33,13 @@ from auvsim.physics.start import VehicleStart
 from auvsim.runs.pacing import Pacer
 from auvsim.runs.record import STATE_CHANNELS, RecordedRun, state_row
 from telemetry.record import RunRecord
+
+#: Record channels of a run with an ocean, after the source's (absent in still water):
+#: water velocity at the hull (current and waves, NED [m/s]), the free-surface elevation
+#: above it (up [m]), its altitude above the seafloor ([m], NaN without one) and the
+#: submerged fraction of the hull.
+OCEAN_CHANNELS = ("water_north_m_s", "water_east_m_s", "water_down_m_s",
+                  "surface_elevation_m", "altitude_m", "submerged_fraction")  # fmt: skip
 
 #: Largest record a run of known duration may hold in memory [bytes] (float64 rows; the
 #: recorder's doubling may briefly hold twice this): a longer run is refused before it starts.
@@ -91,10 +97,6 @@ class CommandSource(Protocol):
         """Metadata of the source, merged into the record however the run ended."""
 
 
-class SurfaceWarning(RuntimeWarning):
-    """The hull reached the free surface and was held there (no free-surface physics)."""
-
-
 class SteppingCore:
     """One vehicle in MuJoCo, stepped for a :class:`CommandSource`.
 
@@ -107,9 +109,10 @@ class SteppingCore:
     pacer : Pacer, optional
         Paces simulated time against the wall clock after every physics advance; None:
         as fast as possible. Sources may rebase it (:attr:`pacer`).
-    hold_at_surface : bool
-        Keep the hull at or below the free surface (z >= 0) after each advance, with one
-        :class:`SurfaceWarning` (for autopilots whose water barometer would lie above it).
+    free_surface : bool
+        Turn the simulator's free surface on (:meth:`Simulator.enable_free_surface`): a hull
+        that reaches the surface floats at its waterline, as a real one does; the record's
+        ``surface_breaches`` counts the cycles on which it came out of full submergence.
     """
 
     def __init__(
@@ -118,13 +121,15 @@ class SteppingCore:
         start: VehicleStart | None = None,
         *,
         pacer: Pacer | None = None,
-        hold_at_surface: bool = False,
+        free_surface: bool = False,
     ):
         self.sim = sim or Simulator()
         self.start = start or VehicleStart()
         self.pacer = pacer
-        self.hold_at_surface = bool(hold_at_surface)
-        self.surface_clamps = 0
+        if free_surface:
+            self.sim.enable_free_surface()
+        self.surface_breaches = 0
+        self._watch_surface = self.sim.ocean is not None and self.sim.ocean.config.free_surface
         self.metadata: dict = {}
 
     def reset(self) -> VehicleState:
@@ -167,12 +172,13 @@ class SteppingCore:
         Returns
         -------
         RunRecord
-            Channels ``STATE_CHANNELS + source.channels``, one row per cycle, the state
-            before the cycle's physics advance.
+            Channels ``STATE_CHANNELS + source.channels`` (and :data:`OCEAN_CHANNELS` with
+            an ocean), one row per cycle, the state before the cycle's physics advance.
         """
         sim = self.sim
         t0_s = float(sim.data.time) if resume else 0.0
-        channels = (*STATE_CHANNELS, *source.channels)
+        ocean = sim.ocean is not None
+        channels = (*STATE_CHANNELS, *source.channels, *(OCEAN_CHANNELS if ocean else ()))
         end_s = None
         if duration_s is not None:
             if not (math.isfinite(duration_s) and duration_s > 0):
@@ -180,7 +186,8 @@ class SteppingCore:
             steps = math.ceil(duration_s / sim.control_period_s - 1e-9)
             _check_record_size(duration_s, steps, len(channels), sim.control_period_s)
             end_s = t0_s + duration_s - 0.5 * sim.timestep_s  # t_s accumulates rounding
-        self.surface_clamps = 0
+        self.surface_breaches = 0
+        submerged = True
         stopped = "duration" if duration_s is not None else "signal"
         run = RecordedRun(
             channels, {"stopped": stopped, **(metadata or {})}, record_path, observers
@@ -201,7 +208,8 @@ class SteppingCore:
                         state = self.reset()
                         if self.pacer is not None:
                             self.pacer.rebase(state.time_s)
-                    recorder.append(state.time_s, [*state_row(state), *command.values])
+                    row = [*state_row(state), *command.values]
+                    recorder.append(state.time_s, row + _ocean_row(sim, state) if ocean else row)
                     if final:
                         break
                     if command.stop is not None:
@@ -211,28 +219,30 @@ class SteppingCore:
                     if command.wrench_body is not None:
                         sim.set_external_wrench(command.wrench_body)
                     sim.step(command.physics_steps)
-                    if self.hold_at_surface:
-                        self._hold_at_surface(state.time_s)
+                    if self._watch_surface:
+                        below = sim.submerged_fraction() >= 1.0
+                        self.surface_breaches += submerged and not below
+                        submerged = below
                     if self.pacer is not None:
                         self.pacer.wait(float(sim.data.time))
                     state = sim.state()
                     source.after_step(state)
                     k += 1
             finally:
-                run.metadata.update(source.finish(), surface_clamps=self.surface_clamps)
+                run.metadata.update(source.finish(), surface_breaches=self.surface_breaches)
         return run.record
 
-    def _hold_at_surface(self, t_s: float) -> None:
-        if self.sim.clamp_to_surface():
-            self.surface_clamps += 1
-            if self.surface_clamps == 1:
-                warnings.warn(
-                    f"the hull reached the free surface at t = {t_s:.2f} s and is held there "
-                    "(auvsim has no free-surface physics; a water barometer would be wrong "
-                    "above it)",
-                    SurfaceWarning,
-                    stacklevel=4,
-                )
+
+def _ocean_row(sim: Simulator, state: VehicleState) -> list[float]:
+    """The :data:`OCEAN_CHANNELS` values at ``state``."""
+    n, e, _ = state.position_ned_m
+    altitude = sim.altitude_m()
+    return [
+        *sim.water_velocity_ned_m_s().tolist(),
+        sim.surface_elevation_m(n, e),
+        math.nan if altitude is None else altitude,
+        sim.submerged_fraction(),
+    ]
 
 
 def _check_record_size(duration_s, steps, n_channels, control_period_s) -> None:
