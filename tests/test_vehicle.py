@@ -306,7 +306,9 @@ def test_mission_upload_download_refusal_and_flight_through_every_waypoint():
         assert gcs.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 0) == M.MAV_RESULT_ACCEPTED
         assert gcs.command(M.MAV_CMD_MISSION_START, 0, 0, use_int=True) == 0
         reached = []
-        while len(reached) < 3 and (m := gcs.wait("MISSION_ITEM_REACHED", timeout_s=20)):
+        # 60 s of wall time per waypoint: at a load average of 13-20 on 2 cores the vehicle
+        # falls well behind its 40x (one 120 m leg is 60 s simulated)
+        while len(reached) < 3 and (m := gcs.wait("MISSION_ITEM_REACHED", timeout_s=60)):
             reached.append(m.seq)
         done = gcs.wait("MISSION_CURRENT", lambda m: m.mission_state == M.MISSION_STATE_COMPLETE)
         hb = gcs.wait("HEARTBEAT", lambda m: m.custom_mode == ident.MODE_HOLD)
