@@ -350,6 +350,38 @@ def add_sensor_arguments(parser, sensors: SensorSettings, why: str) -> None:
     )
 
 
+def add_navigation_arguments(parser, link: bool = False) -> None:
+    """``--dvl``, ``--usbl``, ``--seafloor-depth`` (and with ``link`` ``--nav-link URL``):
+    the underwater navigation instruments (``[navigation]`` of a bridged scenario)."""
+    from auvsim.scenarios.bridged import DVL_MODELS, USBL_MODELS
+
+    parser.add_argument("--dvl", choices=DVL_MODELS, help="DVL model (default: the scenario's)")
+    parser.add_argument("--usbl", choices=USBL_MODELS, help="USBL model (default: the scenario's)")
+    parser.add_argument(
+        "--seafloor-depth",
+        type=positive_float,
+        metavar="M",
+        help="depth of the (flat) seafloor [m], for the DVL's altitude range",
+    )
+    if link:
+        parser.add_argument(
+            "--nav-link",
+            metavar="URL",
+            help="MAVLink port of the autopilot the DVL/USBL go to (default: tcp:127.0.0.1:5762)",
+        )
+
+
+def navigation_flags(args):
+    from auvsim.scenarios.bridged import NavigationSettings
+
+    return NavigationSettings(
+        dvl=args.dvl,
+        usbl=args.usbl,
+        seafloor_depth_m=args.seafloor_depth,
+        url=getattr(args, "nav_link", None),
+    )
+
+
 def sensor_flags(args) -> SensorSettings:
     return SensorSettings(
         preset=args.sensor_noise, seed=args.sensor_seed, overrides=dict(args.noise or ())

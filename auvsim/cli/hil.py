@@ -18,6 +18,7 @@ from auvsim.cli.arguments import (
     EXIT_INTERRUPTED,
     add_bridged_scenario_argument,
     add_model_argument,
+    add_navigation_arguments,
     add_out_argument,
     add_rerun_save_argument,
     add_sensor_arguments,
@@ -28,6 +29,7 @@ from auvsim.cli.arguments import (
     describe_speed,
     finite_float,
     model_path,
+    navigation_flags,
     pacing,
     positive_float,
     rerun_save_path,
@@ -43,6 +45,7 @@ from auvsim.scenarios.bridged import (
     BridgedScenario,
     ChannelSettings,
     GpsSettings,
+    NavigationSettings,
     SensorSettings,
     StartSettings,
 )
@@ -59,6 +62,7 @@ DEFAULTS = BridgedScenario(
     SensorSettings(preset="typical", seed=0),
     ChannelSettings(outputs=(2, 1, 3), signs=(-1.0, 1.0, 1.0)),
     GpsSettings(mode="surface", rate_hz=DEFAULT_GPS_RATE_HZ),
+    NavigationSettings(dvl="off", usbl="off"),
 )
 #: Lockstep waits this long for each reply [s]; a board (--hitl) this long of silence.
 TIMEOUT_LOCKSTEP_S, TIMEOUT_HITL_S = 10.0, 1.0
@@ -151,6 +155,7 @@ def register(subparsers) -> None:
         "--ground-truth", action="store_true", help="send HIL_STATE_QUATERNION from the start"
     )
     add_sensor_arguments(parser, d.sensors, "PX4 rejects noise-free baro and mag")
+    add_navigation_arguments(parser)
     parser.add_argument(
         "--origin",
         type=finite_float,
@@ -183,6 +188,7 @@ def _flags(args) -> BridgedScenario:
             signs=None if args.signs is None else tuple(args.signs),
         ),
         GpsSettings(mode=args.gps, rate_hz=args.gps_rate),
+        navigation_flags(args),
     )
 
 
@@ -252,6 +258,7 @@ def _run(args) -> int:
                 sensors=sensors.SensorSuite(
                     noise, sensors.wmm_field_ned_gauss(*origin), settings.sensors.seed
                 ),
+                navigation=settings.navigation.suite(settings.sensors.seed),
                 gps=settings.gps.mode,
                 gps_rate_hz=settings.gps.rate_hz,
                 send_ground_truth=args.ground_truth,
@@ -294,7 +301,8 @@ def _run(args) -> int:
     if meta.get("lockstep_wall_s"):
         ratio = meta["lockstep_sim_s"] / meta["lockstep_wall_s"]
         print(f"  lockstep speed       {ratio:.2f} x real time")
-    print(f"  HIL_GPS messages     {meta['gps_messages']}")
+    print(f"  HIL_GPS messages     {meta['gps_messages']} (+ {meta['usbl_messages']} USBL fixes)")
+    print(f"  ODOMETRY (DVL)       {meta['odometry_messages']}")
     print(f"  max |rudder|         {math.degrees(abs(record['rudder_rad']).max()):.2f} deg")
     print(f"  record               {path}")
     if rrd is not None:

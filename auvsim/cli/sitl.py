@@ -19,6 +19,7 @@ from auvsim.cli.arguments import (
     EXIT_INTERRUPTED,
     add_bridged_scenario_argument,
     add_model_argument,
+    add_navigation_arguments,
     add_out_argument,
     add_rerun_save_argument,
     add_sensor_arguments,
@@ -29,6 +30,7 @@ from auvsim.cli.arguments import (
     describe_speed,
     finite_float,
     model_path,
+    navigation_flags,
     pacing,
     positive_float,
     rerun_save_path,
@@ -44,6 +46,7 @@ from auvsim.scenarios.bridged import (
     AutopilotSettings,
     BridgedScenario,
     ChannelSettings,
+    NavigationSettings,
     SensorSettings,
     StartSettings,
 )
@@ -61,6 +64,7 @@ DEFAULTS = BridgedScenario(
         pwm_range_us=(1100.0, 1500.0, 1900.0),
         frame="simplerov3",
     ),
+    navigation=NavigationSettings(dvl="off", usbl="off", url="tcp:127.0.0.1:5762"),
 )
 AUTOPILOT_FORMS = {"udpin": "listen there for SITL's servo packets"}
 
@@ -132,6 +136,7 @@ def register(subparsers) -> None:
         "1100 1500 1900)",
     )
     add_sensor_arguments(parser, d.sensors, "SITL adds its own noise")
+    add_navigation_arguments(parser, link=True)
     parser.set_defaults(func=_run)
 
 
@@ -158,6 +163,7 @@ def _flags(args) -> BridgedScenario:
             pwm_range_us=triple(args.pwm_range),
             frame=args.frame,
         ),
+        navigation=navigation_flags(args),
     )
 
 
@@ -210,6 +216,16 @@ def _run(args) -> int:
         endpoint = JsonSitlEndpoint(autopilot.host, autopilot.port, timeout_s=a.timeout_s)
     except SitlEndpointError as exc:
         raise ConfigError(f"--autopilot {autopilot}: {exc}") from None
+    navigation = settings.navigation.suite(settings.sensors.seed)
+    navigation_link = None
+    if navigation is not None:
+        from telemetry.autopilots.navigation import ArduSubNavigationLink
+        from telemetry.mavlink.transport import MavlinkUrlError
+
+        try:
+            navigation_link = ArduSubNavigationLink(settings.navigation.url)
+        except MavlinkUrlError as exc:
+            raise ConfigError(f"--nav-link / [navigation] url: {exc}") from None
     path = args.out / "sitl.npz"
     host = autopilot.host if autopilot.host not in ("0.0.0.0", "") else "<this machine's IP>"
     print(
@@ -232,6 +248,8 @@ def _run(args) -> int:
                 startup_timeout_s=args.startup_timeout,
                 max_speed_factor=pacing(a.speed_factor),
                 record_path=path,
+                navigation=navigation,
+                navigation_link=navigation_link,
                 metadata={
                     "command": "sitl",
                     "frame": settings.channels.frame,
@@ -258,6 +276,12 @@ def _run(args) -> int:
     print(f"  duplicates / resets  {meta['duplicates']} / {meta['resets']}")
     print(f"  drained / lost       {meta['drained']} / {meta['lost_frames']}")
     print(f"  surface clamps       {meta['surface_clamps']}")
+    if meta.get("navigation"):
+        nav = meta["navigation"]
+        print(
+            f"  navigation           {nav['url']}: {nav['vision_position_delta']} "
+            f"VISION_POSITION_DELTA, {nav['gps_input']} GPS_INPUT ({nav['usbl_fixes']} USBL fixes)"
+        )
     print(f"  record               {path}")
     if rrd is not None:
         write_rerun_recording(last_episode(record), rrd, vehicle, settings.name, path)

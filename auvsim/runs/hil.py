@@ -139,6 +139,7 @@ class HilExchange:
         summary = dict(
             replies=b.replies, silent_steps=b.silent_steps, startup_steps=b.startup_steps,
             started_at_s=b.started_at_s, gps_messages=b.gps_messages, steps=self.rows,
+            odometry_messages=b.odometry_messages, usbl_messages=b.usbl_messages,
         )  # fmt: skip
         if self.lockstep_from is not None and self.state is not None:
             t0, wall0 = self.lockstep_from

@@ -18,6 +18,7 @@ from __future__ import annotations
 import warnings
 from pathlib import Path
 
+from auvsim.errors import ConfigError
 from auvsim.physics import sensors
 from auvsim.physics.simulator import Simulator
 from auvsim.physics.start import VehicleStart
@@ -32,6 +33,7 @@ from telemetry.autopilots.ardupilot_json import (
     physics_steps,
     state_json,
 )
+from telemetry.autopilots.navigation import ArduSubNavigationLink
 from telemetry.record import RunRecord
 
 #: Record channels: the state at the start of each frame, the command SITL sent for it,
@@ -66,6 +68,8 @@ def run_sitl(
     max_speed_factor: float | None = None,
     record_path: str | Path | None = None,
     metadata: dict | None = None,
+    navigation: sensors.NavigationSuite | None = None,
+    navigation_link: ArduSubNavigationLink | None = None,
 ) -> RunRecord:
     """Serve ArduPilot SITL from ``endpoint`` until ``duration_s`` or until SITL is silent.
 
@@ -92,6 +96,11 @@ def run_sitl(
         At most this many times real time (None: as fast as SITL asks).
     record_path : path, optional
         Saved there even if the run fails or is interrupted.
+    navigation : auvsim.physics.sensors.NavigationSuite, optional
+        DVL and USBL read after every frame; their readings go to ArduSub over
+        ``navigation_link`` (both or neither; closed when the run ends).
+    navigation_link : telemetry.autopilots.navigation.ArduSubNavigationLink, optional
+        The MAVLink link to ArduSub's serial port (VISION_POSITION_DELTA, GPS_INPUT).
 
     Returns
     -------
@@ -107,9 +116,13 @@ def run_sitl(
     core = SteppingCore(
         sim, start or DEFAULT_START, pacer=Pacer(max_speed_factor), hold_at_surface=True
     )
+    if (navigation is None) != (navigation_link is None):
+        raise ConfigError("run_sitl: give navigation and navigation_link together, or neither")
+    exchange = SitlExchange(endpoint, mixer, sensor_noise, seed, startup)
+    exchange.navigation, exchange.navigation_link = navigation, navigation_link
     try:
         return core.run(
-            SitlExchange(endpoint, mixer, sensor_noise, seed, startup),
+            exchange,
             duration_s,
             record_path=record_path,
             metadata={
@@ -126,6 +139,8 @@ def run_sitl(
         )
     finally:
         endpoint.close()
+        if navigation_link is not None:
+            navigation_link.close()
 
 
 class SitlExchange:
@@ -146,10 +161,17 @@ class SitlExchange:
         self.end = "interrupted"
         self.command_now = FAILSAFE_COMMAND
         self.frame_count = -1.0
+        self.navigation = self.navigation_link = None
 
     def begin(self, core) -> None:
         self.sim = core.sim
         self.imu.reset()
+        self._reset_navigation()
+
+    def _reset_navigation(self) -> None:
+        if self.navigation is not None:
+            self.navigation.reset()
+            self.navigation_link.reset()
 
     def _row(self, link_ok: float) -> tuple:
         return (*self.command_now, self.frame_count, self.episode, link_ok)
@@ -173,6 +195,7 @@ class SitlExchange:
             self.resets += 1
             self.episode += 1
             self.imu.reset()
+            self._reset_navigation()
             self.command_now = FAILSAFE_COMMAND
         self.frame_count = float(packet.frame_count)
         self.command_now = self.mixer.command(packet.pwm, previous=self.command_now)
@@ -199,6 +222,10 @@ class SitlExchange:
     def after_step(self, state) -> None:
         self.frames += 1
         self.endpoint.reply(self.state_frame(state), self.sender)
+        if self.navigation is not None:
+            row = dict(zip(STATE_CHANNELS, state_row(state)))
+            readings = self.navigation.sample(state.time_s, row)
+            self.navigation_link.send(state.time_s, readings, row)
 
     def state_frame(self, state) -> bytes:
         """The JSON frame of ``state``: truth, with the IMU model's gyro and accelerometer."""
@@ -223,4 +250,7 @@ class SitlExchange:
             "frame_rate_hz": self.frame_rate_hz,
             "steps_per_frame": self.steps_per_frame,
             "sitl_address": None if self.sender is None else f"{self.sender[0]}:{self.sender[1]}",
+            "navigation": None
+            if self.navigation_link is None
+            else {"url": self.navigation_link.url, **self.navigation_link.counts},
         }

@@ -17,6 +17,11 @@ command line wins over the file. Tables and keys (units in the names):
   "direct"), the three signs, ``rudder_scale``, ``stern_scale``, ``thrust_scale``,
   ``pwm_min_us``, ``pwm_trim_us``, ``pwm_max_us``.
 - ``[gps]`` (px4) ``mode`` ("surface" | "always" | "off"), ``rate_hz``.
+- ``[navigation]`` the underwater navigation instruments (:mod:`auvsim.physics.sensors`,
+  fed as :mod:`telemetry.autopilots.navigation` says): ``dvl`` ("a50" | "off"),
+  ``usbl`` ("ugps_g2" | "off"), ``seafloor_depth_m`` (a flat seafloor, for the DVL's
+  altitude gate) and (ardusub) ``url``, the MAVLink port of SITL they go to
+  (``tcp:127.0.0.1:5762``, SERIAL1).
 
 :func:`load_bridged_scenario` returns a :class:`BridgedScenario` of typed settings, each
 None where the file is silent; :func:`merged` lays one such set over another (the command
@@ -47,6 +52,8 @@ COMMANDS = {"px4": "hil", "ardusub": "sitl"}
 FRAMES = ("simplerov3", "direct")
 GPS_MODES = ("surface", "always", "off")
 SENSOR_PRESETS = ("off", "typical")
+DVL_MODELS = ("a50", "off")
+USBL_MODELS = ("ugps_g2", "off")
 NOISE_KEYS = tuple(f.name for f in fields(SensorNoise))
 _AUTOPILOT = {
     "px4": ("kind", "url", "duration_s", "speed_factor", "timeout_s", "rate_hz"),
@@ -131,6 +138,42 @@ class GpsSettings:
 
 
 @dataclass(frozen=True)
+class NavigationSettings:
+    """``[navigation]``: DVL and USBL models (``"off"``: none), the seafloor depth [m] and,
+    for ArduSub, the MAVLink URL the readings go to."""
+
+    dvl: str | None = None
+    usbl: str | None = None
+    seafloor_depth_m: float | None = None
+    url: str | None = None
+
+    @property
+    def enabled(self) -> bool:
+        return (self.dvl or "off") != "off" or (self.usbl or "off") != "off"
+
+    def suite(self, seed: int, gps_max_depth_m: float = 0.3):
+        """The :class:`auvsim.physics.sensors.NavigationSuite` of these settings (None if
+        both instruments are off)."""
+        from auvsim.physics import sensors
+
+        if not self.enabled:
+            return None
+        depth = self.seafloor_depth_m
+        if depth is None or not (math.isfinite(depth) and depth > 0):
+            raise ConfigError(
+                f"[navigation] seafloor_depth_m = {depth!r}: expected the seafloor depth > 0 m "
+                "(--seafloor-depth) when a DVL or USBL is on"
+            )
+        return sensors.NavigationSuite(
+            depth,
+            seed,
+            dvl=sensors.DVL_A50 if self.dvl == "a50" else None,
+            usbl=sensors.USBL_UGPS_G2 if self.usbl == "ugps_g2" else None,
+            gps_max_depth_m=gps_max_depth_m,
+        )
+
+
+@dataclass(frozen=True)
 class BridgedScenario:
     """A run with an autopilot in the loop; every setting None where it is not set."""
 
@@ -141,6 +184,7 @@ class BridgedScenario:
     sensors: SensorSettings = SensorSettings()
     channels: ChannelSettings = ChannelSettings()
     gps: GpsSettings = GpsSettings()
+    navigation: NavigationSettings = NavigationSettings()
 
 
 def merged(base, override):
@@ -198,7 +242,9 @@ def load_bridged_scenario(name_or_path: str | Path) -> BridgedScenario:
 def parse_bridged_scenario(text: str, name: str = "scenario", source: str = "<string>"):
     """The :class:`BridgedScenario` of TOML ``text`` (``source`` names it in errors)."""
     data = parse_toml(text, source)
-    check_keys(source, "the file", data, ("autopilot", "start", "sensors", "channels", "gps"))
+    check_keys(
+        source, "the file", data, ("autopilot", "start", "sensors", "channels", "gps", "navigation")
+    )
     table = data.get("autopilot", {})
     kind = table.get("kind") if isinstance(table, dict) else None
     if kind not in KINDS:
@@ -232,7 +278,15 @@ def parse_bridged_scenario(text: str, name: str = "scenario", source: str = "<st
         mode=g.choice("mode", "surface", GPS_MODES) if "mode" in g.table else None,
         rate_hz=_positive(g, "rate_hz"),
     )
-    return BridgedScenario(name, kind, autopilot, start, sensors, channels, gps)
+    keys = ("dvl", "usbl", "seafloor_depth_m", *(("url",) if kind == "ardusub" else ()))
+    v = Section(source, "navigation", data.get("navigation", {}), keys)
+    navigation = NavigationSettings(
+        dvl=v.choice("dvl", "off", DVL_MODELS) if "dvl" in v.table else None,
+        usbl=v.choice("usbl", "off", USBL_MODELS) if "usbl" in v.table else None,
+        seafloor_depth_m=_positive(v, "seafloor_depth_m"),
+        url=_string(v, "url") if "url" in v.table else None,
+    )
+    return BridgedScenario(name, kind, autopilot, start, sensors, channels, gps, navigation)
 
 
 def _channels(c: Section) -> ChannelSettings:

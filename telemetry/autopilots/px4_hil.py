@@ -66,6 +66,11 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from telemetry.autopilots.autopilot_io import ChannelMap, specific_force_body
 from telemetry.autopilots.autopilot_io import command_from_controls as _command_from_controls
+from telemetry.autopilots.navigation import (
+    FixRepeater,
+    odometry_velocity_fields,
+    usbl_hil_gps_fields,
+)
 from telemetry.mavlink.geodesy import (
     DEFAULT_ORIGIN,
     GRAVITY_M_S2,
@@ -134,6 +139,19 @@ class SensorModel(Protocol):
     def sample(self, row: Mapping[str, float], accel_m_s2, dt_s: float) -> SensorReadings:
         """Read every sensor at a state row, given the true specific force [m/s^2] and the
         sample interval [s]."""
+
+    def reset(self) -> None:
+        """Restart the noise streams (a new run)."""
+
+
+class NavigationModel(Protocol):
+    """The navigation instruments (``auvsim.physics.sensors.NavigationSuite``): DVL samples
+    and acoustic fixes of a row (see :mod:`telemetry.autopilots.navigation`)."""
+
+    def sample(self, t_s: float, row: Mapping[str, float]):
+        """``NavigationReadings``: ``dvl`` (None or a reading with ``t_s``, ``valid``,
+        ``velocity_body_m_s``, ``sigma_m_s``), ``usbl`` (fixes with ``t_s``,
+        ``position_ned_m``, ``sigma_m``), ``gps_surface``."""
 
     def reset(self) -> None:
         """Restart the noise streams (a new run)."""
@@ -367,6 +385,12 @@ class HilBridge:
         Earth field [gauss, NED] of the truth readings (without ``sensors``).
     gps : {"surface", "always", "off"}
     gps_rate_hz, gps_max_depth_m : float
+    navigation : NavigationModel, optional
+        DVL and USBL (``auvsim.physics.sensors.NavigationSuite``): each valid DVL sample goes
+        out as ODOMETRY (body-frame velocity), and below the surface (``gps="surface"``)
+        the latest acoustic fix as HIL_GPS with its sigma as ``eph``/``epv``, repeated at
+        :data:`telemetry.autopilots.navigation.GPS_REPEAT_HZ`
+        (:mod:`telemetry.autopilots.navigation`). None: neither.
     send_ground_truth : bool
         Send HIL_STATE_QUATERNION every exchange from the start.
     time_offset_s : float
@@ -407,6 +431,7 @@ class HilBridge:
         gps: str = "surface",
         gps_rate_hz: float = DEFAULT_GPS_RATE_HZ,
         gps_max_depth_m: float = DEFAULT_GPS_MAX_DEPTH_M,
+        navigation: NavigationModel | None = None,
         send_ground_truth: bool = False,
         time_offset_s: float = DEFAULT_TIME_OFFSET_S,
         system_id: int = 1,
@@ -436,6 +461,8 @@ class HilBridge:
         self.origin = tuple(float(v) for v in origin)
         self.magnetic_field_ned_gauss = tuple(float(v) for v in magnetic_field_ned_gauss)
         self.sensors = sensors
+        self.navigation = navigation
+        self.usbl_repeater = FixRepeater()
         self.gps = gps
         self.gps_max_depth_m = float(gps_max_depth_m)
         self.time_offset_s = float(time_offset_s)
@@ -465,6 +492,9 @@ class HilBridge:
         self.silent_steps = 0
         self.replies = 0
         self.gps_messages = 0
+        self.odometry_messages = 0
+        self.usbl_messages = 0
+        self.usbl_repeater.reset()
         self._warn = WarnOnce()
         self._connected_at = self._clock()
         self._last_reply = self._clock()
@@ -473,6 +503,8 @@ class HilBridge:
         self.schedule.reset()
         if self.sensors is not None:
             self.sensors.reset()
+        if self.navigation is not None:
+            self.navigation.reset()
 
     def hold(self, command) -> None:
         """The command returned until the first actuator message (the initial one)."""
@@ -545,8 +577,30 @@ class HilBridge:
         if gps_ok and self.schedule.due(_MSG_GPS, t_s):
             mav.hil_gps_send(**hil_gps_fields(t_s, row, self.origin, off))
             self.gps_messages += 1
+        if self.navigation is not None:
+            self._send_navigation(t_s, row, gps_ok)
         if self.schedule.due(_MSG_TRUTH, t_s):
             mav.hil_state_quaternion_send(**hil_state_quaternion_fields(t_s, row, self.origin, off))
+
+    def _send_navigation(self, t_s: float, row, gps_ok: bool) -> None:
+        readings = self.navigation.sample(t_s, row)
+        mav, off = self.link.mav, self.time_offset_s
+        dvl = readings.dvl
+        if dvl is not None and dvl.valid:
+            mav.odometry_send(
+                **odometry_velocity_fields(dvl.t_s, dvl.velocity_body_m_s, dvl.sigma_m_s, off)
+            )
+            self.odometry_messages += 1
+        for fix in readings.usbl:
+            self.usbl_repeater.new(fix)
+        if self.gps == "surface" and not gps_ok:
+            fix = self.usbl_repeater.due(t_s)
+            if fix is not None:
+                mav.hil_gps_send(
+                    **usbl_hil_gps_fields(fix.t_s, fix.position_ned_m, fix.sigma_m,
+                                          origin=self.origin, time_offset_s=off)
+                )  # fmt: skip
+                self.usbl_messages += 1
 
     def _apply(self, messages) -> bool:
         got = False
