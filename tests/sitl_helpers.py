@@ -109,6 +109,8 @@ class GroundStation(threading.Thread):
         super().__init__(daemon=True)
         self.conn = mavutil.mavlink_connection(url, source_system=source_system, dialect="common")
         self.attitude: list[tuple[int, float, float, float]] = []
+        #: GLOBAL_POSITION_INT: (time_boot_ms, lat [degE7], lon [degE7], vx, vy [cm/s])
+        self.positions: list[tuple[int, int, int, int, int]] = []
         self.heartbeats: list[tuple[float, int, int]] = []
         self.texts: list[str] = []
         self.acks: list[tuple[int, int]] = []
@@ -119,12 +121,17 @@ class GroundStation(threading.Thread):
         self.last_message = {}
 
     def run(self):
-        next_stick = time.monotonic()
+        next_stick = next_heartbeat = time.monotonic()
         while not self.stop_event.is_set():
             msg = self.conn.recv_match(blocking=True, timeout=0.01)
             now = time.monotonic()
             if msg is not None:
                 self._handle(msg, now)
+            if now >= next_heartbeat:  # a ground station says it is there (GCS failsafe)
+                next_heartbeat = now + 1.0
+                self.conn.mav.heartbeat_send(
+                    mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0
+                )
             if now >= next_stick:
                 next_stick = now + 0.02  # 50 Hz of wall time
                 with self.lock:
@@ -146,6 +153,8 @@ class GroundStation(threading.Thread):
             self.heartbeats.append((now, msg.base_mode, msg.custom_mode))
         elif kind == "ATTITUDE":
             self.attitude.append((msg.time_boot_ms, msg.roll, msg.pitch, msg.yaw))
+        elif kind == "GLOBAL_POSITION_INT":
+            self.positions.append((msg.time_boot_ms, msg.lat, msg.lon, msg.vx, msg.vy))
         elif kind == "STATUSTEXT":
             self.texts.append(msg.text)
         elif kind == "COMMAND_ACK":

@@ -31,6 +31,7 @@ MAV = mavutil.mavlink
 PX4_STABILIZED = 7  # PX4 custom main mode (px4_custom_mode.h)
 SUB_STABILIZE = 0  # ArduSub mode number
 RMS_LIMIT_DEG = 2.0
+SITL_RATE = 400  # ArduSub SITL frames per second of sim time (one record row each)
 
 
 def _summary(tmp_path, name, record, rms, n, errors=None, **extra):
@@ -181,7 +182,12 @@ def test_ardusub_flies_infante_through_the_simplerov3_mixer(tmp_path):
     after = record["t_s"] > t_cmd
     yaw = np.degrees(np.unwrap(record["yaw_rad"]))
     assert yaw[-1] - yaw[after][0] > 30.0  # to starboard
-    assert np.all(np.degrees(record["rudder_cmd_rad"][after][-100:]) < -5.0)  # nose-right rudder
+    # The turn starts on nose-right rudder. (Once the heading loop is stable -- the gains of
+    # infante.parm, issue 17 -- the steady turn is held on a few degrees of counter-rudder:
+    # the hull is directionally unstable, its steady-state r/delta gain at 2 m/s is +0.48
+    # (s)^-1 against the -1.589 (s + 0.331) of the onset; README "Heading hold".)
+    onset = after & (record["t_s"] < t_cmd + 3.0)
+    assert np.degrees(record["rudder_cmd_rad"][onset]).min() < -5.0  # nose-right rudder
     rms, n = h.attitude_error_rms_deg(gcs.attitude, record, 0.0, 10.0)
     errors = h.attitude_errors_deg(gcs.attitude, record, 0.0, 10.0)
     turn = float(yaw[-1] - yaw[after][0])
@@ -206,3 +212,229 @@ def test_ardusub_paused_for_3_s_keeps_one_frame_lag(tmp_path):
     _summary(tmp_path, "ardusub_stall", record, rms, n, stop_at_s=t_stop)
     assert n > 200 and np.all(rms < RMS_LIMIT_DEG), (rms, n)
     assert math.isfinite(rms[2])
+
+
+# ============================================================================ navigation
+def _navigation_errors(gcs, record, time_offset_s, t_from_s):
+    """Autopilot estimate minus truth at the autopilot's GLOBAL_POSITION_INT samples after
+    ``t_from_s``: rows (sim time, north error [m], east error [m], v_north error, v_east
+    error [m/s])."""
+    from telemetry.mavlink.geodesy import DEFAULT_ORIGIN, flat_earth_north_east_m
+    from telemetry.mavlink.messages import ned_velocity_m_s
+
+    t = record["t_s"]
+    rows = []
+    for ms, lat, lon, vx, vy in gcs.positions:
+        ts = ms / 1000.0 - time_offset_s
+        if ts < t_from_s or ts > t[-1]:
+            continue
+        north, east = flat_earth_north_east_m(lat * 1e-7, lon * 1e-7, *DEFAULT_ORIGIN)
+        truth = {k: float(np.interp(ts, t, record[k])) for k in record.channels if k != "t_s"}
+        v = ned_velocity_m_s(truth)
+        rows.append(
+            (ts, north - truth["north_m"], east - truth["east_m"], vx / 100 - v[0], vy / 100 - v[1])
+        )
+    return np.array(rows).reshape(-1, 5)
+
+
+def _nav_summary(tmp_path, name, errors, record, **extra):
+    meta = {k: record.metadata.get(k) for k in ("navigation", "odometry_messages", "usbl_messages")}
+    rms = np.sqrt(np.mean(errors[:, 1:] ** 2, axis=0)) if len(errors) else [math.nan] * 4
+    text = {"test": name, "samples": len(errors)}
+    text["rms_north_east_m_vn_ve_m_s"] = [float(x) for x in rms]
+    (tmp_path / "summary.json").write_text(json.dumps({**text, **meta, **extra}, indent=1))
+    return rms
+
+
+@pytest.mark.slow
+def test_ardusub_navigates_underwater_on_the_dvl_and_usbl(tmp_path):
+    """2 m deep, heading east at 2 m/s and coasting, no SITL GPS (GPS1_TYPE 14): EKF3 fuses
+    the DVL (VISION_POSITION_DELTA) and takes the USBL fixes (GPS_INPUT) over auvsim's
+    second MAVLink link, and its global position and velocity follow the truth."""
+    _need(ARDUSUB, "ArduSub", "AUVSIM_ARDUSUB_SITL")
+    argv = ["sitl", "ardusub_infante", "--duration", "70", "--yaw", "90"]
+    argv += ["--out", str(tmp_path), "--timeout", "6"]
+    sim = h.auvsim(argv, tmp_path, tmp_path / "auvsim.log")
+    sub = gcs = None
+    try:
+        time.sleep(1.0)
+        sub = h.start_ardusub(ARDUSUB, tmp_path, 4)
+        time.sleep(1.0)
+        gcs = h.GroundStation("tcp:127.0.0.1:5760")
+        gcs.start()
+        gcs.wait_for(lambda: gcs.conn.target_system, 40, "ArduSub heartbeat")
+        gcs.set_interval(MAV.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 10)
+        assert sim.wait(90.0) == 0, sim.output()
+    finally:
+        if gcs is not None:
+            gcs.close()
+        if sub is not None:
+            sub.stop()
+        sim.stop()
+    record = RunRecord.load(tmp_path / "sitl.npz")
+    texts = " | ".join(gcs.texts)
+    assert "EKF3 IMU0 fusing odometry" in texts and "EKF3 IMU0 is using GPS" in texts, texts
+    nav = record.metadata["navigation"]
+    assert nav["vision_position_delta"] > 250 and nav["gps_input"] > 250, nav  # 5 Hz, 70 s
+    assert record["down_m"].min() > 1.0  # underwater all along
+    errors = _navigation_errors(gcs, record, 0.0, 50.0)  # EKF3 takes the GPS at about 40 s
+    rms = _nav_summary(tmp_path, "ardusub_navigation", errors, record)
+    assert len(errors) > 50, errors
+    # USBL 1-sigma at 30-100 m: 0.3-1 m per axis; DVL 1 % of 2 m/s = 2 cm/s.
+    assert np.all(rms[:2] < 1.5) and np.all(rms[2:] < 0.15), rms
+
+
+@pytest.mark.slow
+def test_px4_navigates_underwater_on_the_dvl_and_usbl(tmp_path):
+    """6 m deep, heading east at 2 m/s and coasting while PX4 boots: no HIL_GPS from the
+    surface, EKF2 fuses the DVL (ODOMETRY, body-frame velocity) and the USBL (HIL_GPS with
+    the fix's eph), and its global position and velocity follow the truth."""
+    _need(PX4, "PX4", "AUVSIM_PX4_SITL")
+    argv = ["hil", "px4_infante", "--duration", "60", "--depth", "6", "--yaw", "90"]
+    argv += ["--no-at-rest", "--speed", "2", "--out", str(tmp_path), "--connect-timeout", "30"]
+    sim = h.auvsim(argv, tmp_path, tmp_path / "auvsim.log")
+    px4 = gcs = None
+    try:
+        time.sleep(1.0)
+        px4 = h.start_px4(PX4, tmp_path)
+        gcs = h.GroundStation("udpin:127.0.0.1:14550")
+        gcs.start()
+        gcs.wait_for(lambda: gcs.conn.target_system, 40, "PX4 heartbeat")
+        gcs.set_interval(MAV.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 10)
+        assert sim.wait(120.0) == 0, sim.output()
+    finally:
+        if gcs is not None:
+            gcs.close()
+        if px4 is not None:
+            px4.stop()
+        sim.stop()
+    record = RunRecord.load(tmp_path / "hil.npz")
+    meta = record.metadata
+    assert meta["gps_messages"] == 0 and meta["usbl_messages"] > 200, meta
+    assert meta["odometry_messages"] > 200, meta
+    errors = _navigation_errors(gcs, record, 1.0, 30.0)
+    rms = _nav_summary(tmp_path, "px4_navigation", errors, record)
+    assert len(errors) > 50, errors
+    assert np.all(rms[:2] < 1.5) and np.all(rms[2:] < 0.15), rms
+
+
+# ============================================================================ heading hold
+@pytest.mark.slow
+def test_ardusub_holds_the_heading_and_settles_after_a_yaw_stick(tmp_path):
+    """STABILIZE at 2 m/s (RC5 forward 1600: about 375 N, the 2 m/s trim), sticks centred:
+    the shipped gains (infante.parm, derived in the README) hold the heading within 2 deg
+    of its mean for 120 s with the rudder far from its limit; after a 5 s yaw stick and
+    release the heading settles within 2 deg in <= 30 s and stays (no growing oscillation).
+    ArduSub's default yaw gains give a growing 19 s oscillation on this hull."""
+    _need(ARDUSUB, "ArduSub", "AUVSIM_ARDUSUB_SITL")
+    argv = ["sitl", "ardusub_infante", "--duration", "200", "--out", str(tmp_path)]
+    sim = h.auvsim([*argv, "--timeout", "6"], tmp_path, tmp_path / "auvsim.log")
+    sub = gcs = None
+    centred = [1500, 1500, 1500, 1500, 1600, 1500, 1500, 1500]
+    marks = {}
+    try:
+        time.sleep(1.0)
+        sub = h.start_ardusub(ARDUSUB, tmp_path, 4)
+        time.sleep(1.0)
+        gcs = h.GroundStation("tcp:127.0.0.1:5760")
+        gcs.start()
+        gcs.wait_for(lambda: gcs.conn.target_system, 40, "ArduSub heartbeat")
+        gcs.set_interval(MAV.MAVLINK_MSG_ID_ATTITUDE, 20)
+        gcs.wait_for(lambda: len(gcs.attitude) > 10, 40, "ArduSub attitude")
+        with gcs.lock:
+            gcs.rc_override = [1500] * 8
+        gcs.command_until_accepted(MAV.MAV_CMD_DO_SET_MODE, 1, SUB_STABILIZE, what="mode")
+        gcs.command_until_accepted(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, timeout_s=60, what="arm")
+        with gcs.lock:
+            gcs.rc_override = centred
+        marks["armed"] = gcs.attitude[-1][0] / 1000.0
+        gcs.wait_for(lambda: gcs.attitude[-1][0] / 1000.0 > marks["armed"] + 130, 120, "hold")
+        marks["stick"] = gcs.attitude[-1][0] / 1000.0
+        with gcs.lock:
+            gcs.rc_override = [*centred[:3], 1600, *centred[4:]]  # yaw right
+        gcs.wait_for(lambda: gcs.attitude[-1][0] / 1000.0 > marks["stick"] + 5, 30, "stick")
+        marks["release"] = gcs.attitude[-1][0] / 1000.0
+        with gcs.lock:
+            gcs.rc_override = centred
+        assert sim.wait(120.0) == 0, sim.output()
+    finally:
+        if gcs is not None:
+            gcs.close()
+        if sub is not None:
+            sub.stop()
+        sim.stop()
+    record = RunRecord.load(tmp_path / "sitl.npz")
+    t = record["t_s"]
+    yaw = np.degrees(np.unwrap(record["yaw_rad"]))
+    hold = (t > marks["armed"] + 10.0) & (t < marks["stick"])
+    deviation = np.abs(yaw[hold] - yaw[hold].mean()).max()
+    rudder_hold = np.degrees(np.abs(record["rudder_cmd_rad"][hold])).max()
+    after = t > marks["release"]
+    final = yaw[after][-int(20 * SITL_RATE) :].mean()
+    outside = np.flatnonzero(np.abs(yaw[after] - final) > 2.0)
+    settle = float(t[after][outside[-1]] - marks["release"]) if len(outside) else 0.0
+    turn = float(final - yaw[t < marks["stick"]][-1])
+    tail_std = float(yaw[after][-int(20 * SITL_RATE) :].std())
+    (tmp_path / "summary.json").write_text(json.dumps({
+        "test": "ardusub_heading", "hold_s": float(t[hold][-1] - t[hold][0]),
+        "hold_max_deviation_deg": float(deviation), "hold_max_rudder_deg": float(rudder_hold),
+        "hold_yaw_range_deg": [float(yaw[hold].min()), float(yaw[hold].max())],
+        "turn_deg": turn, "settle_s": settle, "tail_std_deg": tail_std,
+        "mean_surge_m_s": float(record["u_m_s"][hold].mean()),
+    }, indent=1))  # fmt: skip
+    assert t[hold][-1] - t[hold][0] > 119.0
+    assert deviation < 2.0 and rudder_hold < 20.0, (deviation, rudder_hold)
+    assert turn > 10.0  # the stick turned it to starboard
+    assert settle <= 30.0 and tail_std < 1.0, (settle, tail_std)
+
+
+# ============================================================================ depth hold
+SUB_ALT_HOLD = 2  # ArduSub mode number
+
+
+@pytest.mark.slow
+def test_ardusub_alt_hold_holds_the_depth_through_the_stern_plane(tmp_path):
+    """ALT_HOLD at 6 m and 2 m/s (RC5 forward 1600): the shipped PSC gains (infante.parm,
+    derived in the README; sub.parm's bang-bang the plane) hold the depth within 0.3 m of
+    its mean for 120 s with the stern plane far from its 45 deg limit."""
+    _need(ARDUSUB, "ArduSub", "AUVSIM_ARDUSUB_SITL")
+    argv = ["sitl", "ardusub_infante", "--duration", "170", "--depth", "6"]
+    sim = h.auvsim([*argv, "--out", str(tmp_path), "--timeout", "6"], tmp_path, tmp_path / "a.log")
+    sub = gcs = None
+    try:
+        time.sleep(1.0)
+        sub = h.start_ardusub(ARDUSUB, tmp_path, 4)
+        time.sleep(1.0)
+        gcs = h.GroundStation("tcp:127.0.0.1:5760")
+        gcs.start()
+        gcs.wait_for(lambda: gcs.conn.target_system, 40, "ArduSub heartbeat")
+        gcs.set_interval(MAV.MAVLINK_MSG_ID_ATTITUDE, 20)
+        gcs.wait_for(lambda: len(gcs.attitude) > 10, 40, "ArduSub attitude")
+        with gcs.lock:
+            gcs.rc_override = [1500] * 8
+        gcs.command_until_accepted(MAV.MAV_CMD_DO_SET_MODE, 1, SUB_ALT_HOLD, what="mode")
+        gcs.command_until_accepted(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, timeout_s=60, what="arm")
+        with gcs.lock:
+            gcs.rc_override = [1500, 1500, 1500, 1500, 1600, 1500, 1500, 1500]
+        armed = gcs.attitude[-1][0] / 1000.0
+        assert sim.wait(400.0) == 0, sim.output()
+    finally:
+        if gcs is not None:
+            gcs.close()
+        if sub is not None:
+            sub.stop()
+        sim.stop()
+    record = RunRecord.load(tmp_path / "sitl.npz")
+    t = record["t_s"]
+    hold = (t > armed + 30.0) & (t <= armed + 150.0)
+    depth = record["down_m"][hold]
+    stern = np.degrees(np.abs(record["stern_cmd_rad"][hold])).max()
+    deviation = float(np.abs(depth - depth.mean()).max())
+    (tmp_path / "summary.json").write_text(json.dumps({
+        "test": "ardusub_depth", "hold_s": float(t[hold][-1] - t[hold][0]),
+        "mean_depth_m": float(depth.mean()), "max_deviation_m": deviation,
+        "max_stern_deg": float(stern), "mean_surge_m_s": float(record["u_m_s"][hold].mean()),
+    }, indent=1))  # fmt: skip
+    assert t[hold][-1] - t[hold][0] > 119.0
+    assert deviation < 0.3 and stern < 20.0, (deviation, stern)
+    assert abs(depth.mean() - 6.0) < 0.5
