@@ -13,31 +13,7 @@ from __future__ import annotations
 import math
 import warnings
 
-from auvsim.cli.arguments import (
-    EXIT_AUTOPILOT_ABSENT,
-    EXIT_INTERRUPTED,
-    add_bridged_scenario_argument,
-    add_model_argument,
-    add_navigation_arguments,
-    add_out_argument,
-    add_rerun_save_argument,
-    add_sensor_arguments,
-    add_speed_factor_argument,
-    add_start_arguments,
-    autopilot_endpoint,
-    bridged_settings,
-    describe_speed,
-    finite_float,
-    model_path,
-    navigation_flags,
-    pacing,
-    positive_float,
-    rerun_save_path,
-    sensor_flags,
-    start_flags,
-    vehicle_start,
-    write_rerun_recording,
-)
+from auvsim.cli import arguments as cli
 from auvsim.errors import ConfigError
 from auvsim.scenarios.bridged import (
     GPS_MODES,
@@ -79,7 +55,7 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "hil", help="hardware in the loop: PX4 (SITL or a board) steers the simulated vehicle"
     )
-    add_bridged_scenario_argument(parser, "px4_infante")
+    cli.add_bridged_scenario_argument(parser, "px4_infante")
     parser.add_argument(
         "--autopilot",
         metavar="URL",
@@ -89,37 +65,40 @@ def register(subparsers) -> None:
     )
     parser.add_argument(
         "--duration",
-        type=positive_float,
+        type=cli.positive_float,
         help=f"simulated time [s] (default: {d.autopilot.duration_s:g})",
     )
-    add_speed_factor_argument(parser, "max: lockstep as fast as PX4 answers")
+    cli.add_speed_factor_argument(parser, "max: lockstep as fast as PX4 answers")
     parser.add_argument(
         "--hitl",
         action="store_true",
         help="a real board (PX4 HITL): no lockstep, never wait for replies, run in real time",
     )
-    add_out_argument(parser)
-    add_model_argument(parser)
-    add_rerun_save_argument(parser, "hil")
-    add_start_arguments(parser, d.start)
+    cli.add_out_argument(parser)
+    cli.add_model_argument(parser)
+    cli.add_rerun_save_argument(parser, "hil")
+    cli.add_start_arguments(parser, d.start)
     parser.add_argument(
         "--rate",
-        type=positive_float,
+        type=cli.positive_float,
         help=f"HIL_SENSOR rate = control rate [Hz] (default: {d.autopilot.rate_hz:g})",
     )
     parser.add_argument(
         "--timeout",
-        type=positive_float,
+        type=cli.positive_float,
         help="autopilot silence before the fail-safe [s]; lockstep waits this long for each "
         "reply, so a paused autopilot pauses the simulation (default: "
         f"{TIMEOUT_LOCKSTEP_S:g}; with --hitl {TIMEOUT_HITL_S:g})",
     )
     parser.add_argument(
-        "--connect-timeout", type=positive_float, default=60.0, help="wait for PX4 to connect [s]"
+        "--connect-timeout",
+        type=cli.positive_float,
+        default=60.0,
+        help="wait for PX4 to connect [s]",
     )
     parser.add_argument(
         "--startup-timeout",
-        type=positive_float,
+        type=cli.positive_float,
         default=60.0,
         help="wait after connecting for the first actuator message [s]",
     )
@@ -138,7 +117,7 @@ def register(subparsers) -> None:
     )
     parser.add_argument(
         "--signs",
-        type=finite_float,
+        type=cli.finite_float,
         nargs=3,
         metavar=("RUDDER", "STERN", "THRUST"),
         help="per-channel signs (default: -1 1 1, positive output = nose to starboard)",
@@ -149,16 +128,18 @@ def register(subparsers) -> None:
         help=f"when HIL_GPS is sent (default: {d.gps.mode}: at the surface only)",
     )
     parser.add_argument(
-        "--gps-rate", type=positive_float, help=f"HIL_GPS rate [Hz] (default: {d.gps.rate_hz:g})"
+        "--gps-rate",
+        type=cli.positive_float,
+        help=f"HIL_GPS rate [Hz] (default: {d.gps.rate_hz:g})",
     )
     parser.add_argument(
         "--ground-truth", action="store_true", help="send HIL_STATE_QUATERNION from the start"
     )
-    add_sensor_arguments(parser, d.sensors, "PX4 rejects noise-free baro and mag")
-    add_navigation_arguments(parser)
+    cli.add_sensor_arguments(parser, d.sensors, "PX4 rejects noise-free baro and mag")
+    cli.add_navigation_arguments(parser)
     parser.add_argument(
         "--origin",
-        type=finite_float,
+        type=cli.finite_float,
         nargs=3,
         default=DEFAULT_ORIGIN,
         metavar=("LAT", "LON", "ALT"),
@@ -181,14 +162,14 @@ def _flags(args) -> BridgedScenario:
             timeout_s=args.timeout,
             rate_hz=args.rate,
         ),
-        start_flags(args),
-        sensor_flags(args),
+        cli.start_flags(args),
+        cli.sensor_flags(args),
         ChannelSettings(
             outputs=None if args.channels is None else tuple(args.channels),
             signs=None if args.signs is None else tuple(args.signs),
         ),
         GpsSettings(mode=args.gps, rate_hz=args.gps_rate),
-        navigation_flags(args),
+        cli.navigation_flags(args),
     )
 
 
@@ -215,9 +196,9 @@ def _run(args) -> int:
     )
     from telemetry.mavlink.transport import MavlinkBindError
 
-    settings = bridged_settings(args, DEFAULTS, _flags(args), "hil")
+    settings = cli.bridged_settings(args, DEFAULTS, _flags(args), "hil")
     a, c = settings.autopilot, settings.channels
-    autopilot = autopilot_endpoint(args, settings, AUTOPILOT_FORMS)
+    autopilot = cli.autopilot_endpoint(args, settings, AUTOPILOT_FORMS)
     speed = a.speed_factor
     if args.hitl:
         if args.speed_factor not in (None, 1.0):
@@ -226,7 +207,7 @@ def _run(args) -> int:
             )
         speed = 1.0
     origin = _check_origin(args.origin)
-    vehicle = load_vehicle(model_path(args))
+    vehicle = load_vehicle(cli.model_path(args))
     period_s = 1.0 / a.rate_hz
     timestep_s = period_s if period_s < vehicle.model.opt.timestep else None
     try:
@@ -238,7 +219,7 @@ def _run(args) -> int:
     except ValueError as exc:
         raise ConfigError(f"--channels/--signs: {exc}") from None
     path = args.out / "hil.npz"
-    rrd = rerun_save_path(args, "hil")
+    rrd = cli.rerun_save_path(args, "hil")
     timeout_s = a.timeout_s
     if timeout_s is None:
         timeout_s = TIMEOUT_HITL_S if args.hitl else TIMEOUT_LOCKSTEP_S
@@ -267,15 +248,16 @@ def _run(args) -> int:
         except (MavlinkBindError, ValueError) as exc:
             raise ConfigError(f"--autopilot {autopilot}: {exc}") from None
         print(
-            f"hil: waiting for the autopilot on {bridge.url} ({describe_speed(speed)})", flush=True
+            f"hil: waiting for the autopilot on {bridge.url} ({cli.describe_speed(speed)})",
+            flush=True,
         )
         try:
             record = run_hil(
                 bridge,
                 a.duration_s,
                 sim=sim,
-                start=vehicle_start(settings.start),
-                max_speed_factor=pacing(speed),
+                start=cli.vehicle_start(settings.start),
+                max_speed_factor=cli.pacing(speed),
                 record_path=path,
                 metadata={
                     "command": "hil",
@@ -286,10 +268,10 @@ def _run(args) -> int:
             )
         except (AutopilotNotHeardError, AutopilotSilentError) as exc:
             print(f"hil: error: {exc}; record saved to {path}")
-            return EXIT_AUTOPILOT_ABSENT
+            return cli.EXIT_AUTOPILOT_ABSENT
         except KeyboardInterrupt:
             print(f"hil: interrupted; record saved to {path}")
-            return EXIT_INTERRUPTED
+            return cli.EXIT_INTERRUPTED
     for warning in caught:
         print(f"hil: warning: {warning.message}")
     meta = record.metadata
@@ -307,6 +289,6 @@ def _run(args) -> int:
     print(f"  max |rudder|         {math.degrees(abs(record['rudder_rad']).max()):.2f} deg")
     print(f"  record               {path}")
     if rrd is not None:
-        write_rerun_recording(record, rrd, vehicle, settings.name, path)
+        cli.write_rerun_recording(record, rrd, vehicle, settings.name, path)
         print(f"  rerun recording      {rrd}")
     return 0

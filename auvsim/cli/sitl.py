@@ -14,31 +14,7 @@ from __future__ import annotations
 import math
 import warnings
 
-from auvsim.cli.arguments import (
-    EXIT_AUTOPILOT_ABSENT,
-    EXIT_INTERRUPTED,
-    add_bridged_scenario_argument,
-    add_model_argument,
-    add_navigation_arguments,
-    add_out_argument,
-    add_rerun_save_argument,
-    add_sensor_arguments,
-    add_speed_factor_argument,
-    add_start_arguments,
-    autopilot_endpoint,
-    bridged_settings,
-    describe_speed,
-    finite_float,
-    model_path,
-    navigation_flags,
-    pacing,
-    positive_float,
-    rerun_save_path,
-    sensor_flags,
-    start_flags,
-    vehicle_start,
-    write_rerun_recording,
-)
+from auvsim.cli import arguments as cli
 from auvsim.errors import ConfigError
 from auvsim.runs.sitl import SITL_RATE_HZ
 from auvsim.scenarios.bridged import (
@@ -74,7 +50,7 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "sitl", help="physics backend of ArduPilot SITL (ArduSub --model JSON)"
     )
-    add_bridged_scenario_argument(parser, "ardusub_infante")
+    cli.add_bridged_scenario_argument(parser, "ardusub_infante")
     parser.add_argument(
         "--autopilot",
         metavar="URL",
@@ -83,28 +59,28 @@ def register(subparsers) -> None:
     )
     parser.add_argument(
         "--duration",
-        type=positive_float,
+        type=cli.positive_float,
         help="simulated time [s] of an episode (default: until SITL stops)",
     )
-    add_speed_factor_argument(parser, "max: as fast as SITL asks")
+    cli.add_speed_factor_argument(parser, "max: as fast as SITL asks")
     parser.add_argument(
         "--timeout",
-        type=positive_float,
+        type=cli.positive_float,
         help=f"SITL silence that ends the run [s] (default: {d.autopilot.timeout_s:g})",
     )
     parser.add_argument(
         "--startup-timeout",
-        type=positive_float,
+        type=cli.positive_float,
         default=120.0,
         help="wait for SITL's first packet [s]",
     )
-    add_out_argument(parser)
-    add_model_argument(parser)
-    add_rerun_save_argument(parser, "sitl")
-    add_start_arguments(parser, d.start)
+    cli.add_out_argument(parser)
+    cli.add_model_argument(parser)
+    cli.add_rerun_save_argument(parser, "sitl")
+    cli.add_start_arguments(parser, d.start)
     parser.add_argument(
         "--timestep",
-        type=positive_float,
+        type=cli.positive_float,
         help=f"physics step [s] (default: 1/{SITL_RATE_HZ}, one step per SITL frame)",
     )
     parser.add_argument(
@@ -115,28 +91,28 @@ def register(subparsers) -> None:
     )
     parser.add_argument(
         "--signs",
-        type=finite_float,
+        type=cli.finite_float,
         nargs=3,
         metavar=("RUDDER", "STERN", "THRUST"),
         help="simplerov3: signs of the demixed yaw, climb, forward (default: -1 1 1)",
     )
     parser.add_argument(
         "--scales",
-        type=positive_float,
+        type=cli.positive_float,
         nargs=3,
         metavar=("RUDDER", "STERN", "THRUST"),
         help="simplerov3: scales of the demixed yaw, climb, forward (default: 1 1 1)",
     )
     parser.add_argument(
         "--pwm-range",
-        type=positive_float,
+        type=cli.positive_float,
         nargs=3,
         metavar=("MIN", "TRIM", "MAX"),
         help="simplerov3: motor PWM range [us], ArduSub's MOT_PWM_MIN/MAX (default: "
         "1100 1500 1900)",
     )
-    add_sensor_arguments(parser, d.sensors, "SITL adds its own noise")
-    add_navigation_arguments(parser, link=True)
+    cli.add_sensor_arguments(parser, d.sensors, "SITL adds its own noise")
+    cli.add_navigation_arguments(parser, link=True)
     parser.set_defaults(func=_run)
 
 
@@ -155,15 +131,15 @@ def _flags(args) -> BridgedScenario:
             speed_factor=args.speed_factor,
             timeout_s=args.timeout,
         ),
-        start_flags(args),
-        sensor_flags(args),
+        cli.start_flags(args),
+        cli.sensor_flags(args),
         ChannelSettings(
             signs=triple(args.signs),
             scales=triple(args.scales),
             pwm_range_us=triple(args.pwm_range),
             frame=args.frame,
         ),
-        navigation=navigation_flags(args),
+        navigation=cli.navigation_flags(args),
     )
 
 
@@ -204,14 +180,14 @@ def _run(args) -> int:
     from auvsim.runs.sitl import run_sitl
     from telemetry.autopilots.ardupilot_json import JsonSitlEndpoint, SitlEndpointError
 
-    settings = bridged_settings(args, DEFAULTS, _flags(args), "sitl")
+    settings = cli.bridged_settings(args, DEFAULTS, _flags(args), "sitl")
     a = settings.autopilot
-    autopilot = autopilot_endpoint(args, settings, AUTOPILOT_FORMS)
-    vehicle = load_vehicle(model_path(args))
+    autopilot = cli.autopilot_endpoint(args, settings, AUTOPILOT_FORMS)
+    vehicle = load_vehicle(cli.model_path(args))
     timestep_s = args.timestep or 1.0 / SITL_RATE_HZ
     sim = Simulator(vehicle, timestep_s=timestep_s, control_period_s=timestep_s)
     mixer = _mixer(settings.channels)
-    rrd = rerun_save_path(args, "sitl")
+    rrd = cli.rerun_save_path(args, "sitl")
     try:
         endpoint = JsonSitlEndpoint(autopilot.host, autopilot.port, timeout_s=a.timeout_s)
     except SitlEndpointError as exc:
@@ -230,7 +206,7 @@ def _run(args) -> int:
     host = autopilot.host if autopilot.host not in ("0.0.0.0", "") else "<this machine's IP>"
     print(
         f"sitl: listening on udp:{endpoint.address[0]}:{endpoint.port} "
-        f"({describe_speed(a.speed_factor)}); start e.g. "
+        f"({cli.describe_speed(a.speed_factor)}); start e.g. "
         f"`ardusub --model JSON:{host} --defaults infante.parm` (see the README)",
         flush=True,
     )
@@ -241,12 +217,12 @@ def _run(args) -> int:
                 endpoint,
                 a.duration_s,
                 sim=sim,
-                start=vehicle_start(settings.start),
+                start=cli.vehicle_start(settings.start),
                 mixer=mixer,
                 sensor_noise=settings.sensors.noise("--noise"),
                 seed=settings.sensors.seed,
                 startup_timeout_s=args.startup_timeout,
-                max_speed_factor=pacing(a.speed_factor),
+                max_speed_factor=cli.pacing(a.speed_factor),
                 record_path=path,
                 navigation=navigation,
                 navigation_link=navigation_link,
@@ -258,7 +234,7 @@ def _run(args) -> int:
             )
         except KeyboardInterrupt:
             print(f"sitl: interrupted; record saved to {path}")
-            return EXIT_INTERRUPTED
+            return cli.EXIT_INTERRUPTED
     for warning in caught:
         print(f"sitl: warning: {warning.message}")
     meta = record.metadata
@@ -269,7 +245,7 @@ def _run(args) -> int:
             f"--model JSON:{host}: see the README's 'ArduSub SITL' section); record saved to "
             f"{path}"
         )
-        return EXIT_AUTOPILOT_ABSENT
+        return cli.EXIT_AUTOPILOT_ABSENT
     print(f"sitl: {meta['frames']} frames, {len(record)} samples, ended by {meta['end']}")
     print(f"  SITL                 {meta['sitl_address']} at {meta['frame_rate_hz']} Hz")
     print(f"  physics per frame    {meta['steps_per_frame']} x {sim.timestep_s * 1000:g} ms")
@@ -284,6 +260,6 @@ def _run(args) -> int:
         )
     print(f"  record               {path}")
     if rrd is not None:
-        write_rerun_recording(last_episode(record), rrd, vehicle, settings.name, path)
+        cli.write_rerun_recording(last_episode(record), rrd, vehicle, settings.name, path)
         print(f"  rerun recording      {rrd}")
     return 0
