@@ -109,6 +109,8 @@ class GroundStation(threading.Thread):
         super().__init__(daemon=True)
         self.conn = mavutil.mavlink_connection(url, source_system=source_system, dialect="common")
         self.attitude: list[tuple[int, float, float, float]] = []
+        #: GLOBAL_POSITION_INT: (time_boot_ms, lat [degE7], lon [degE7], vx, vy [cm/s])
+        self.positions: list[tuple[int, int, int, int, int]] = []
         self.heartbeats: list[tuple[float, int, int]] = []
         self.texts: list[str] = []
         self.acks: list[tuple[int, int]] = []
@@ -146,6 +148,8 @@ class GroundStation(threading.Thread):
             self.heartbeats.append((now, msg.base_mode, msg.custom_mode))
         elif kind == "ATTITUDE":
             self.attitude.append((msg.time_boot_ms, msg.roll, msg.pitch, msg.yaw))
+        elif kind == "GLOBAL_POSITION_INT":
+            self.positions.append((msg.time_boot_ms, msg.lat, msg.lon, msg.vx, msg.vy))
         elif kind == "STATUSTEXT":
             self.texts.append(msg.text)
         elif kind == "COMMAND_ACK":

@@ -206,3 +206,107 @@ def test_ardusub_paused_for_3_s_keeps_one_frame_lag(tmp_path):
     _summary(tmp_path, "ardusub_stall", record, rms, n, stop_at_s=t_stop)
     assert n > 200 and np.all(rms < RMS_LIMIT_DEG), (rms, n)
     assert math.isfinite(rms[2])
+
+
+# ============================================================================ navigation
+def _navigation_errors(gcs, record, time_offset_s, t_from_s):
+    """Autopilot estimate minus truth at the autopilot's GLOBAL_POSITION_INT samples after
+    ``t_from_s``: rows (sim time, north error [m], east error [m], v_north error, v_east
+    error [m/s])."""
+    from telemetry.mavlink.geodesy import DEFAULT_ORIGIN, flat_earth_north_east_m
+    from telemetry.mavlink.messages import ned_velocity_m_s
+
+    t = record["t_s"]
+    rows = []
+    for ms, lat, lon, vx, vy in gcs.positions:
+        ts = ms / 1000.0 - time_offset_s
+        if ts < t_from_s or ts > t[-1]:
+            continue
+        north, east = flat_earth_north_east_m(lat * 1e-7, lon * 1e-7, *DEFAULT_ORIGIN)
+        truth = {k: float(np.interp(ts, t, record[k])) for k in record.channels if k != "t_s"}
+        v = ned_velocity_m_s(truth)
+        rows.append(
+            (ts, north - truth["north_m"], east - truth["east_m"], vx / 100 - v[0], vy / 100 - v[1])
+        )
+    return np.array(rows).reshape(-1, 5)
+
+
+def _nav_summary(tmp_path, name, errors, record, **extra):
+    meta = {k: record.metadata.get(k) for k in ("navigation", "odometry_messages", "usbl_messages")}
+    rms = np.sqrt(np.mean(errors[:, 1:] ** 2, axis=0)) if len(errors) else [math.nan] * 4
+    text = {"test": name, "samples": len(errors)}
+    text["rms_north_east_m_vn_ve_m_s"] = [float(x) for x in rms]
+    (tmp_path / "summary.json").write_text(json.dumps({**text, **meta, **extra}, indent=1))
+    return rms
+
+
+@pytest.mark.slow
+def test_ardusub_navigates_underwater_on_the_dvl_and_usbl(tmp_path):
+    """2 m deep, heading east at 2 m/s and coasting, no SITL GPS (GPS1_TYPE 14): EKF3 fuses
+    the DVL (VISION_POSITION_DELTA) and takes the USBL fixes (GPS_INPUT) over auvsim's
+    second MAVLink link, and its global position and velocity follow the truth."""
+    _need(ARDUSUB, "ArduSub", "AUVSIM_ARDUSUB_SITL")
+    argv = ["sitl", "ardusub_infante", "--duration", "70", "--yaw", "90"]
+    argv += ["--out", str(tmp_path), "--timeout", "6"]
+    sim = h.auvsim(argv, tmp_path, tmp_path / "auvsim.log")
+    sub = gcs = None
+    try:
+        time.sleep(1.0)
+        sub = h.start_ardusub(ARDUSUB, tmp_path, 4)
+        time.sleep(1.0)
+        gcs = h.GroundStation("tcp:127.0.0.1:5760")
+        gcs.start()
+        gcs.wait_for(lambda: gcs.conn.target_system, 40, "ArduSub heartbeat")
+        gcs.set_interval(MAV.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 10)
+        assert sim.wait(90.0) == 0, sim.output()
+    finally:
+        if gcs is not None:
+            gcs.close()
+        if sub is not None:
+            sub.stop()
+        sim.stop()
+    record = RunRecord.load(tmp_path / "sitl.npz")
+    texts = " | ".join(gcs.texts)
+    assert "EKF3 IMU0 fusing odometry" in texts and "EKF3 IMU0 is using GPS" in texts, texts
+    nav = record.metadata["navigation"]
+    assert nav["vision_position_delta"] > 250 and nav["gps_input"] > 250, nav  # 5 Hz, 70 s
+    assert record["down_m"].min() > 1.0  # underwater all along
+    errors = _navigation_errors(gcs, record, 0.0, 50.0)  # EKF3 takes the GPS at about 40 s
+    rms = _nav_summary(tmp_path, "ardusub_navigation", errors, record)
+    assert len(errors) > 50, errors
+    # USBL 1-sigma at 30-100 m: 0.3-1 m per axis; DVL 1 % of 2 m/s = 2 cm/s.
+    assert np.all(rms[:2] < 1.5) and np.all(rms[2:] < 0.15), rms
+
+
+@pytest.mark.slow
+def test_px4_navigates_underwater_on_the_dvl_and_usbl(tmp_path):
+    """6 m deep, heading east at 2 m/s and coasting while PX4 boots: no HIL_GPS from the
+    surface, EKF2 fuses the DVL (ODOMETRY, body-frame velocity) and the USBL (HIL_GPS with
+    the fix's eph), and its global position and velocity follow the truth."""
+    _need(PX4, "PX4", "AUVSIM_PX4_SITL")
+    argv = ["hil", "px4_infante", "--duration", "60", "--depth", "6", "--yaw", "90"]
+    argv += ["--no-at-rest", "--speed", "2", "--out", str(tmp_path), "--connect-timeout", "30"]
+    sim = h.auvsim(argv, tmp_path, tmp_path / "auvsim.log")
+    px4 = gcs = None
+    try:
+        time.sleep(1.0)
+        px4 = h.start_px4(PX4, tmp_path)
+        gcs = h.GroundStation("udpin:127.0.0.1:14550")
+        gcs.start()
+        gcs.wait_for(lambda: gcs.conn.target_system, 40, "PX4 heartbeat")
+        gcs.set_interval(MAV.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 10)
+        assert sim.wait(120.0) == 0, sim.output()
+    finally:
+        if gcs is not None:
+            gcs.close()
+        if px4 is not None:
+            px4.stop()
+        sim.stop()
+    record = RunRecord.load(tmp_path / "hil.npz")
+    meta = record.metadata
+    assert meta["gps_messages"] == 0 and meta["usbl_messages"] > 200, meta
+    assert meta["odometry_messages"] > 200, meta
+    errors = _navigation_errors(gcs, record, 1.0, 30.0)
+    rms = _nav_summary(tmp_path, "px4_navigation", errors, record)
+    assert len(errors) > 50, errors
+    assert np.all(rms[:2] < 1.5) and np.all(rms[2:] < 0.15), rms

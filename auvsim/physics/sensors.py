@@ -428,7 +428,9 @@ class DvlSpec:
 
 #: Water Linked DVL A50 (the DVL of the BlueOS/ArduSub integration). Datasheet
 #: (waterlinked.com, "DVL A50 datasheet", 2023): altitude 0.05-50 m, velocity update rate
-#: 2-15 Hz (altitude dependent: 5 Hz taken), long-term accuracy +-1.01 %, maximum velocity
+#: 2-15 Hz (altitude dependent; 8 Hz taken: PX4's EKF2 starts external-vision fusion only
+#: on samples less than 200 ms apart, EV_MAX_INTERVAL in its ev_control.cpp, so 5 Hz never
+#: starts it), long-term accuracy +-1.01 %, maximum velocity
 #: 3 m/s, resolution 0.1 mm/s. Assumptions (the datasheet is silent): the 1.01 % is taken as
 #: the 1-sigma noise per component, a 1 mm/s floor (ten times the resolution) and 2 % of
 #: samples without bottom lock inside the range.
@@ -436,7 +438,7 @@ DVL_A50 = DvlSpec(
     min_altitude_m=0.05,
     max_altitude_m=50.0,
     max_speed_m_s=3.0,
-    rate_hz=5.0,
+    rate_hz=8.0,
     noise_fraction=0.0101,
     noise_floor_m_s=1.0e-3,
     dropout_probability=0.02,
