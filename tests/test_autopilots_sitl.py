@@ -31,6 +31,7 @@ MAV = mavutil.mavlink
 PX4_STABILIZED = 7  # PX4 custom main mode (px4_custom_mode.h)
 SUB_STABILIZE = 0  # ArduSub mode number
 RMS_LIMIT_DEG = 2.0
+SITL_RATE = 400  # ArduSub SITL frames per second of sim time (one record row each)
 
 
 def _summary(tmp_path, name, record, rms, n, errors=None, **extra):
@@ -310,3 +311,73 @@ def test_px4_navigates_underwater_on_the_dvl_and_usbl(tmp_path):
     rms = _nav_summary(tmp_path, "px4_navigation", errors, record)
     assert len(errors) > 50, errors
     assert np.all(rms[:2] < 1.5) and np.all(rms[2:] < 0.15), rms
+
+
+# ============================================================================ heading hold
+@pytest.mark.slow
+def test_ardusub_holds_the_heading_and_settles_after_a_yaw_stick(tmp_path):
+    """STABILIZE at 2 m/s (RC5 forward 1600: about 375 N, the 2 m/s trim), sticks centred:
+    the shipped gains (infante.parm, derived in the README) hold the heading within 2 deg
+    of its mean for 120 s with the rudder far from its limit; after a 5 s yaw stick and
+    release the heading settles within 2 deg in <= 30 s and stays (no growing oscillation).
+    ArduSub's default yaw gains give a growing 19 s oscillation on this hull."""
+    _need(ARDUSUB, "ArduSub", "AUVSIM_ARDUSUB_SITL")
+    argv = ["sitl", "ardusub_infante", "--duration", "200", "--out", str(tmp_path)]
+    sim = h.auvsim([*argv, "--timeout", "6"], tmp_path, tmp_path / "auvsim.log")
+    sub = gcs = None
+    centred = [1500, 1500, 1500, 1500, 1600, 1500, 1500, 1500]
+    marks = {}
+    try:
+        time.sleep(1.0)
+        sub = h.start_ardusub(ARDUSUB, tmp_path, 4)
+        time.sleep(1.0)
+        gcs = h.GroundStation("tcp:127.0.0.1:5760")
+        gcs.start()
+        gcs.wait_for(lambda: gcs.conn.target_system, 40, "ArduSub heartbeat")
+        gcs.set_interval(MAV.MAVLINK_MSG_ID_ATTITUDE, 20)
+        gcs.wait_for(lambda: len(gcs.attitude) > 10, 40, "ArduSub attitude")
+        with gcs.lock:
+            gcs.rc_override = [1500] * 8
+        gcs.command_until_accepted(MAV.MAV_CMD_DO_SET_MODE, 1, SUB_STABILIZE, what="mode")
+        gcs.command_until_accepted(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, timeout_s=60, what="arm")
+        with gcs.lock:
+            gcs.rc_override = centred
+        marks["armed"] = gcs.attitude[-1][0] / 1000.0
+        gcs.wait_for(lambda: gcs.attitude[-1][0] / 1000.0 > marks["armed"] + 130, 120, "hold")
+        marks["stick"] = gcs.attitude[-1][0] / 1000.0
+        with gcs.lock:
+            gcs.rc_override = [*centred[:3], 1600, *centred[4:]]  # yaw right
+        gcs.wait_for(lambda: gcs.attitude[-1][0] / 1000.0 > marks["stick"] + 5, 30, "stick")
+        marks["release"] = gcs.attitude[-1][0] / 1000.0
+        with gcs.lock:
+            gcs.rc_override = centred
+        assert sim.wait(120.0) == 0, sim.output()
+    finally:
+        if gcs is not None:
+            gcs.close()
+        if sub is not None:
+            sub.stop()
+        sim.stop()
+    record = RunRecord.load(tmp_path / "sitl.npz")
+    t = record["t_s"]
+    yaw = np.degrees(np.unwrap(record["yaw_rad"]))
+    hold = (t > marks["armed"] + 10.0) & (t < marks["stick"])
+    deviation = np.abs(yaw[hold] - yaw[hold].mean()).max()
+    rudder_hold = np.degrees(np.abs(record["rudder_cmd_rad"][hold])).max()
+    after = t > marks["release"]
+    final = yaw[after][-int(20 * SITL_RATE) :].mean()
+    outside = np.flatnonzero(np.abs(yaw[after] - final) > 2.0)
+    settle = float(t[after][outside[-1]] - marks["release"]) if len(outside) else 0.0
+    turn = float(final - yaw[t < marks["stick"]][-1])
+    tail_std = float(yaw[after][-int(20 * SITL_RATE) :].std())
+    (tmp_path / "summary.json").write_text(json.dumps({
+        "test": "ardusub_heading", "hold_s": float(t[hold][-1] - t[hold][0]),
+        "hold_max_deviation_deg": float(deviation), "hold_max_rudder_deg": float(rudder_hold),
+        "hold_yaw_range_deg": [float(yaw[hold].min()), float(yaw[hold].max())],
+        "turn_deg": turn, "settle_s": settle, "tail_std_deg": tail_std,
+        "mean_surge_m_s": float(record["u_m_s"][hold].mean()),
+    }, indent=1))  # fmt: skip
+    assert t[hold][-1] - t[hold][0] > 119.0
+    assert deviation < 2.0 and rudder_hold < 20.0, (deviation, rudder_hold)
+    assert turn > 10.0  # the stick turned it to starboard
+    assert settle <= 30.0 and tail_std < 1.0, (settle, tail_std)
