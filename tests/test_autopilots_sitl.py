@@ -182,7 +182,12 @@ def test_ardusub_flies_infante_through_the_simplerov3_mixer(tmp_path):
     after = record["t_s"] > t_cmd
     yaw = np.degrees(np.unwrap(record["yaw_rad"]))
     assert yaw[-1] - yaw[after][0] > 30.0  # to starboard
-    assert np.all(np.degrees(record["rudder_cmd_rad"][after][-100:]) < -5.0)  # nose-right rudder
+    # The turn starts on nose-right rudder. (Once the heading loop is stable -- the gains of
+    # infante.parm, issue 17 -- the steady turn is held on a few degrees of counter-rudder:
+    # the hull is directionally unstable, its steady-state r/delta gain at 2 m/s is +0.48
+    # (s)^-1 against the -1.589 (s + 0.331) of the onset; README "Heading hold".)
+    onset = after & (record["t_s"] < t_cmd + 3.0)
+    assert np.degrees(record["rudder_cmd_rad"][onset]).min() < -5.0  # nose-right rudder
     rms, n = h.attitude_error_rms_deg(gcs.attitude, record, 0.0, 10.0)
     errors = h.attitude_errors_deg(gcs.attitude, record, 0.0, 10.0)
     turn = float(yaw[-1] - yaw[after][0])
