@@ -386,3 +386,55 @@ def test_ardusub_holds_the_heading_and_settles_after_a_yaw_stick(tmp_path):
     assert deviation < 2.0 and rudder_hold < 20.0, (deviation, rudder_hold)
     assert turn > 10.0  # the stick turned it to starboard
     assert settle <= 30.0 and tail_std < 1.0, (settle, tail_std)
+
+
+# ============================================================================ depth hold
+SUB_ALT_HOLD = 2  # ArduSub mode number
+
+
+@pytest.mark.slow
+def test_ardusub_alt_hold_holds_the_depth_through_the_stern_plane(tmp_path):
+    """ALT_HOLD at 6 m and 2 m/s (RC5 forward 1600): the shipped PSC gains (infante.parm,
+    derived in the README; sub.parm's bang-bang the plane) hold the depth within 0.3 m of
+    its mean for 120 s with the stern plane far from its 45 deg limit."""
+    _need(ARDUSUB, "ArduSub", "AUVSIM_ARDUSUB_SITL")
+    argv = ["sitl", "ardusub_infante", "--duration", "170", "--depth", "6"]
+    sim = h.auvsim([*argv, "--out", str(tmp_path), "--timeout", "6"], tmp_path, tmp_path / "a.log")
+    sub = gcs = None
+    try:
+        time.sleep(1.0)
+        sub = h.start_ardusub(ARDUSUB, tmp_path, 4)
+        time.sleep(1.0)
+        gcs = h.GroundStation("tcp:127.0.0.1:5760")
+        gcs.start()
+        gcs.wait_for(lambda: gcs.conn.target_system, 40, "ArduSub heartbeat")
+        gcs.set_interval(MAV.MAVLINK_MSG_ID_ATTITUDE, 20)
+        gcs.wait_for(lambda: len(gcs.attitude) > 10, 40, "ArduSub attitude")
+        with gcs.lock:
+            gcs.rc_override = [1500] * 8
+        gcs.command_until_accepted(MAV.MAV_CMD_DO_SET_MODE, 1, SUB_ALT_HOLD, what="mode")
+        gcs.command_until_accepted(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, timeout_s=60, what="arm")
+        with gcs.lock:
+            gcs.rc_override = [1500, 1500, 1500, 1500, 1600, 1500, 1500, 1500]
+        armed = gcs.attitude[-1][0] / 1000.0
+        assert sim.wait(400.0) == 0, sim.output()
+    finally:
+        if gcs is not None:
+            gcs.close()
+        if sub is not None:
+            sub.stop()
+        sim.stop()
+    record = RunRecord.load(tmp_path / "sitl.npz")
+    t = record["t_s"]
+    hold = (t > armed + 30.0) & (t <= armed + 150.0)
+    depth = record["down_m"][hold]
+    stern = np.degrees(np.abs(record["stern_cmd_rad"][hold])).max()
+    deviation = float(np.abs(depth - depth.mean()).max())
+    (tmp_path / "summary.json").write_text(json.dumps({
+        "test": "ardusub_depth", "hold_s": float(t[hold][-1] - t[hold][0]),
+        "mean_depth_m": float(depth.mean()), "max_deviation_m": deviation,
+        "max_stern_deg": float(stern), "mean_surge_m_s": float(record["u_m_s"][hold].mean()),
+    }, indent=1))  # fmt: skip
+    assert t[hold][-1] - t[hold][0] > 119.0
+    assert deviation < 0.3 and stern < 20.0, (deviation, stern)
+    assert abs(depth.mean() - 6.0) < 0.5
