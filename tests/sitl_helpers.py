@@ -121,12 +121,17 @@ class GroundStation(threading.Thread):
         self.last_message = {}
 
     def run(self):
-        next_stick = time.monotonic()
+        next_stick = next_heartbeat = time.monotonic()
         while not self.stop_event.is_set():
             msg = self.conn.recv_match(blocking=True, timeout=0.01)
             now = time.monotonic()
             if msg is not None:
                 self._handle(msg, now)
+            if now >= next_heartbeat:  # a ground station says it is there (GCS failsafe)
+                next_heartbeat = now + 1.0
+                self.conn.mav.heartbeat_send(
+                    mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0
+                )
             if now >= next_stick:
                 next_stick = now + 0.02  # 50 Hz of wall time
                 with self.lock:
