@@ -279,3 +279,12 @@ def test_navigation_table_refuses_bad_values():
     settings = parse_bridged_scenario(base + 'dvl = "a50"\n').navigation
     with pytest.raises(ConfigError, match="seafloor_depth_m"):
         settings.suite(0)
+
+
+def test_cli_refuses_a_dvl_without_a_seafloor_before_opening_any_port(tmp_path, capsys):
+    from auvsim.cli import main
+
+    assert main(["hil", "--dvl", "a50", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "seafloor_depth_m" in err[0] and "--seafloor-depth" in err[0]
+    assert err[0].startswith("auvsim hil: error: [navigation]")

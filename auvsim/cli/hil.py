@@ -243,6 +243,7 @@ def _run(args) -> int:
     if timeout_s is None:
         timeout_s = TIMEOUT_HITL_S if args.hitl else TIMEOUT_LOCKSTEP_S
     noise = settings.sensors.noise("--noise")
+    navigation = settings.navigation.suite(settings.sensors.seed)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
@@ -258,7 +259,7 @@ def _run(args) -> int:
                 sensors=sensors.SensorSuite(
                     noise, sensors.wmm_field_ned_gauss(*origin), settings.sensors.seed
                 ),
-                navigation=settings.navigation.suite(settings.sensors.seed),
+                navigation=navigation,
                 gps=settings.gps.mode,
                 gps_rate_hz=settings.gps.rate_hz,
                 send_ground_truth=args.ground_truth,
