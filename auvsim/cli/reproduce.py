@@ -21,7 +21,11 @@ def register(subparsers) -> None:
     )
     parser.add_argument("--out", type=Path, default=Path("reproduction"), help="output directory")
     parser.add_argument(
-        "--only", nargs="+", choices=EXPERIMENT_NAMES, help="run only these experiments"
+        "--only",
+        nargs="+",
+        choices=EXPERIMENT_NAMES,
+        help="run only these experiments (default: every section of the paper; 'beyond', the "
+        "design beyond the paper, runs only when named)",
     )
     parser.add_argument("--no-rerun", action="store_true", help="skip the .rrd recordings")
     add_model_argument(parser)

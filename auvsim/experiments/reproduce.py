@@ -416,6 +416,9 @@ EXPERIMENTS: dict[str, Callable[[Context], list[Row]]] = {
     "gain": l2_gain,
     "beyond": beyond_paper,
 }
+#: What ``auvsim reproduce`` runs by default: the paper's own sections. ``beyond`` (three
+#: 200-run campaigns, minutes of CPU) runs when named in ``only``.
+PAPER_SECTIONS = tuple(name for name in EXPERIMENTS if name != "beyond")
 
 
 def _progress(i: int, n: int, name: str, seconds: float | None) -> None:
@@ -432,12 +435,13 @@ def reproduce(
     rerun: bool = True,
     progress: Callable[[int, int, str, float | None], None] = _progress,
 ) -> Path:
-    """Run the experiments (all, or the names in ``only``) and write ``OUT/report.md``.
+    """Run the experiments (the paper's, :data:`PAPER_SECTIONS`, or the names in ``only``)
+    and write ``OUT/report.md``.
 
     Returns the report's path. Figures (PNG), run records (``runs/*.npz``) and rerun
     recordings (``rrd/*.rrd``) are written beside it.
     """
-    names = tuple(EXPERIMENTS) if only is None else only
+    names = PAPER_SECTIONS if only is None else only
     unknown = [n for n in names if n not in EXPERIMENTS]
     if unknown:
         from auvsim.errors import ConfigError

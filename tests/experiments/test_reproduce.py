@@ -115,3 +115,10 @@ def test_bandwidth_rows_are_those_of_each_wsu_design(tmp_path):
     for wsu, golden in ((1, 0.234), (2, 0.163), (5, 0.085), (10, 0.046)):
         key = ("Frequency response (Fig. 10)", f"−3 dB bandwidth ψ_d→ψ, W_su = {wsu} [rad/s]")
         assert float(rows[key][1]) == pytest.approx(golden, abs=1.5e-3), wsu
+
+
+def test_the_default_run_is_the_papers_sections_and_beyond_is_asked_for():
+    from auvsim.experiments.reproduce import PAPER_SECTIONS
+
+    assert "beyond" in EXPERIMENTS and "beyond" not in PAPER_SECTIONS
+    assert PAPER_SECTIONS == ("synthesis", "steering", "frequency", "robustness", "paths", "gain")
