@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -50,7 +51,7 @@ __all__ = [
 ]
 
 #: The scenarios of this section (package data).
-BEYOND_DIR = Path(__file__).resolve().parents[1] / "scenarios" / "beyond"
+BEYOND_DIR = Path(str(resources.files("auvsim.scenarios") / "beyond"))
 #: Laws of the campaign: label -> steering scenario (shipped name or file).
 CAMPAIGN_LAWS = {
     "NHSF order 2 (paper)": "steering",
