@@ -1,0 +1,68 @@
+"""``auvsim missions``: one waypoint mission flown by several fliers, side by side.
+
+auvsim's own NHSF vehicle flies the mission here (as ``auvsim vehicle`` does); flights of
+the same mission by PX4 or ArduSub (``FLIGHT.json``, written by the SITL tests or by
+:func:`auvsim.experiments.missions.save_flight`) are read and put beside it: a Markdown
+table (``DIR/missions.md``) and a figure of the tracks (``DIR/tracks.png``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from auvsim.errors import ConfigError
+from auvsim.experiments import missions
+
+
+def _waypoint(text: str) -> tuple[float, float, float]:
+    try:
+        north, east, depth = (float(v) for v in text.split(","))
+    except ValueError:
+        raise ConfigError(f"--waypoint {text!r}: expected NORTH,EAST,DEPTH in metres") from None
+    return north, east, depth
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "missions", help="fly a waypoint mission with auvsim's vehicle beside autopilot flights"
+    )
+    parser.add_argument(
+        "flights", nargs="*", type=Path, metavar="FLIGHT.json",
+        help="flights of the same mission by other fliers (PX4, ArduSub)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--waypoint", action="append", type=str, metavar="N,E,D",
+        help="a waypoint, NED [m] from the origin (repeat; default: issue 17's three, "
+        + " ".join(",".join(f"{v:g}" for v in wp) for wp in missions.DEFAULT_WAYPOINTS_NED_M)
+        + ")",
+    )  # fmt: skip
+    parser.add_argument("--depth", type=float, default=6.0, help="auvsim's start depth [m]")
+    parser.add_argument("--speed", type=float, default=2.0, help="cruise speed [m/s]")
+    parser.add_argument("--max-duration", type=float, default=600.0,
+                        help="longest flight of auvsim's vehicle [s]")  # fmt: skip
+    parser.add_argument("--out", type=Path, default=Path("runs/missions"), help="output folder")
+    parser.set_defaults(func=_missions)
+
+
+def _missions(args) -> int:
+    waypoints = (
+        missions.DEFAULT_WAYPOINTS_NED_M
+        if args.waypoint is None
+        else tuple(_waypoint(w) for w in args.waypoint)
+    )
+    if args.max_duration <= 0:
+        raise ConfigError(f"--max-duration {args.max_duration}: expected > 0 s")
+    others = [missions.load_flight(path) for path in args.flights]
+    own, record = missions.fly_with_auvsim(
+        waypoints, start_depth_m=args.depth, speed_m_s=args.speed,
+        max_duration_s=args.max_duration,
+    )  # fmt: skip
+    missions.save_flight(own, record, args.out / "auvsim.json")
+    flights = [own, *others]
+    table = missions.comparison_table(flights, waypoints)
+    (args.out / "missions.md").write_text(table + "\n")
+    figure = missions.plot_tracks(flights, args.out / "tracks.png", waypoints)
+    print(table)
+    print(f"\n  table  {args.out / 'missions.md'}\n  figure {figure}\n"
+          f"  flight {args.out / 'auvsim.json'}")  # fmt: skip
+    return 0

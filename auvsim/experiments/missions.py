@@ -1,0 +1,303 @@
+"""One mission, several fliers, side by side: auvsim's own NHSF vehicle, PX4, ArduSub.
+
+A :class:`MissionFlight` is what one flier did with a waypoint mission: auvsim's truth
+(position, fins) from its run record, the waypoints the flier reported reached
+(MISSION_ITEM_REACHED, record time) and, for an autopilot, its own position estimate
+(GLOBAL_POSITION_INT turned into the origin's NED, record time). :func:`flight_metrics`
+scores it against the planned track -- the straight legs from where the flight starts
+through the waypoints, depth linear along each leg -- and :func:`comparison_table` /
+:func:`plot_tracks` put several flights side by side.
+
+Frames: NED [m] from the mission origin, down positive (depth); angles in radians inside,
+degrees in the table.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from auvsim.errors import ConfigError
+from telemetry.record import RunRecord
+
+#: The mission issue 17 names: three waypoints 5-10 m deep, 60 m legs, NED [m].
+DEFAULT_WAYPOINTS_NED_M = ((60.0, 0.0, 6.0), (60.0, 60.0, 8.0), (0.0, 60.0, 6.0))
+
+#: Issue 17's acceptance: the truth passes within these of every waypoint [m].
+HORIZONTAL_TOLERANCE_M = 5.0
+DEPTH_TOLERANCE_M = 1.0
+
+
+@dataclass(frozen=True)
+class MissionFlight:
+    """One flier's mission, in record time [s] and NED [m] from the origin.
+
+    Attributes
+    ----------
+    name : str
+        Who flew it (a table row, a legend entry).
+    t_s, north_m, east_m, down_m, rudder_rad, stern_rad : numpy.ndarray
+        The truth, from auvsim's record.
+    reached : tuple of (int, float)
+        (waypoint index 0.., record time [s]) as the flier reported them.
+    estimate : dict of numpy.ndarray, optional
+        The flier's own navigation, ``t_s``, ``north_m``, ``east_m``, ``down_m``.
+    """
+
+    name: str
+    t_s: np.ndarray
+    north_m: np.ndarray
+    east_m: np.ndarray
+    down_m: np.ndarray
+    rudder_rad: np.ndarray
+    stern_rad: np.ndarray
+    reached: tuple[tuple[int, float], ...] = ()
+    estimate: dict | None = field(default=None)
+
+
+def flight_from_record(name: str, record: RunRecord, reached=(), estimate=None) -> MissionFlight:
+    """A :class:`MissionFlight` from a run record (any of ``auvsim run/vehicle/hil/sitl``)."""
+    return MissionFlight(
+        name,
+        *(np.asarray(record[c], dtype=float) for c in
+          ("t_s", "north_m", "east_m", "down_m", "rudder_rad", "stern_rad")),
+        reached=tuple((int(i), float(t)) for i, t in reached),
+        estimate=None if estimate is None else {k: np.asarray(v, float)
+                                                for k, v in estimate.items()},
+    )  # fmt: skip
+
+
+def load_flight(path: str | Path) -> MissionFlight:
+    """A flight from a JSON file: ``{"name", "record": NPZ (relative to the file),
+    "reached": [[index, t_s], ...], "estimate": {"t_s": [...], "north_m": [...], ...}}``."""
+    path = Path(path)
+    try:
+        spec = json.loads(path.read_text())
+        record = RunRecord.load(path.parent / spec["record"])
+        return flight_from_record(
+            spec["name"], record, spec.get("reached", ()), spec.get("estimate")
+        )
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ConfigError(
+            f"{path}: not a mission flight ({exc}); expected JSON with 'name', 'record' "
+            "(a run record .npz beside it), 'reached' [[index, t_s]] and optional 'estimate'"
+        ) from None
+
+
+def save_flight(flight: MissionFlight, record: RunRecord, path: str | Path) -> Path:
+    """Write ``flight`` as :func:`load_flight` reads it (the record beside it)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    record_path = path.with_suffix(".npz")
+    record.save(record_path)
+    spec = {"name": flight.name, "record": record_path.name,
+            "reached": [list(r) for r in flight.reached]}  # fmt: skip
+    if flight.estimate is not None:
+        spec["estimate"] = {k: v.tolist() for k, v in flight.estimate.items()}
+    path.write_text(json.dumps(spec))
+    return path
+
+
+def _segment_distances(points, a, b):
+    """Distance [m] from each of ``points`` (n, 2) to segment a-b and the fraction along it."""
+    ab = b - a
+    length2 = float(ab @ ab)
+    f = np.clip(((points - a) @ ab) / length2, 0.0, 1.0) if length2 > 0 else np.zeros(len(points))
+    return np.linalg.norm(points - (a + f[:, None] * ab), axis=1), f
+
+
+def track_errors(flight: MissionFlight, waypoints_ned_m, t_end_s: float | None = None):
+    """Cross-track distance [m] and depth error [m] (truth minus plan, down positive) of each
+    record row up to ``t_end_s``, against the planned legs: from the flight's first position
+    through the waypoints, the depth linear along each leg; each row is scored against the
+    leg it is flying (the one after the last waypoint it reached) -- or, with no reports,
+    the nearest leg."""
+    wps = np.asarray(waypoints_ned_m, dtype=float)
+    start = np.array([flight.north_m[0], flight.east_m[0], flight.down_m[0]])
+    corners = np.vstack([start, wps])
+    keep = slice(None) if t_end_s is None else flight.t_s <= t_end_s
+    t = flight.t_s[keep]
+    xy = np.column_stack([flight.north_m[keep], flight.east_m[keep]])
+    down = flight.down_m[keep]
+    per_leg = [_segment_distances(xy, corners[i, :2], corners[i + 1, :2])
+               for i in range(len(wps))]  # fmt: skip
+    distances = np.column_stack([d for d, _ in per_leg])
+    depths = np.column_stack([corners[i, 2] + f * (corners[i + 1, 2] - corners[i, 2])
+                              for i, (_, f) in enumerate(per_leg)])  # fmt: skip
+    if flight.reached:
+        times = sorted(tr for _, tr in flight.reached)
+        leg = np.minimum(np.searchsorted(times, t, side="right"), len(wps) - 1)
+    else:
+        leg = np.argmin(distances, axis=1)
+    rows = np.arange(len(t))
+    return distances[rows, leg], down - depths[rows, leg]
+
+
+def closest_approaches(flight: MissionFlight, waypoints_ned_m):
+    """Per waypoint: (horizontal distance [m] at the closest pass, |depth error| [m] there,
+    record time [s]). The closest pass of waypoint i is searched after the closest pass of
+    waypoint i-1, so a track that crosses an earlier point later does not count twice."""
+    out, k0 = [], 0
+    for n, e, d in np.asarray(waypoints_ned_m, dtype=float):
+        horizontal = np.hypot(flight.north_m[k0:] - n, flight.east_m[k0:] - e)
+        k = k0 + int(np.argmin(horizontal))
+        out.append(
+            (float(horizontal[k - k0]), float(abs(flight.down_m[k] - d)), float(flight.t_s[k]))
+        )
+        k0 = k
+    return out
+
+
+def _rms(x) -> float:
+    x = np.asarray(x, dtype=float)
+    return float(np.sqrt(np.mean(x * x))) if len(x) else math.nan
+
+
+def flight_metrics(flight: MissionFlight, waypoints_ned_m=DEFAULT_WAYPOINTS_NED_M) -> dict:
+    """The side-by-side numbers of one flight.
+
+    Returns
+    -------
+    dict
+        ``finished`` (every waypoint reported reached), ``time_to_finish_s`` (the last
+        report, record time; NaN if not finished), ``cross_track_rms_m``,
+        ``depth_rms_m`` (both up to the finish or the record's end), ``closest`` (per
+        waypoint: horizontal m, depth m, t_s), ``all_within_tolerance`` (every closest pass
+        within 5 m horizontally and 1 m in depth), ``rudder_rms_deg``,
+        ``rudder_rate_rms_deg_s``, ``stern_rms_deg``, ``stern_rate_rms_deg_s`` (activity),
+        ``navigation_rms_m`` (horizontal |estimate - truth|; NaN without an estimate).
+    """
+    n_wp = len(waypoints_ned_m)
+    reported = {i for i, _ in flight.reached}
+    finished = reported >= set(range(n_wp))
+    t_finish = max(t for _, t in flight.reached) if finished else math.nan
+    cross, depth = track_errors(flight, waypoints_ned_m, None if not finished else t_finish)
+    closest = closest_approaches(flight, waypoints_ned_m)
+    dt = np.diff(flight.t_s)
+    ok = dt > 0
+
+    def activity(angle):
+        return _rms(np.degrees(angle)), _rms(np.degrees(np.diff(angle)[ok] / dt[ok]))
+
+    rudder_rms, rudder_rate = activity(flight.rudder_rad)
+    stern_rms, stern_rate = activity(flight.stern_rad)
+    nav = math.nan
+    if flight.estimate is not None and len(flight.estimate["t_s"]):
+        est = flight.estimate
+        inside = (est["t_s"] >= flight.t_s[0]) & (est["t_s"] <= flight.t_s[-1])
+        tn = est["t_s"][inside]
+        north = est["north_m"][inside] - np.interp(tn, flight.t_s, flight.north_m)
+        east = est["east_m"][inside] - np.interp(tn, flight.t_s, flight.east_m)
+        nav = _rms(np.hypot(north, east))
+    return {
+        "finished": finished,
+        "time_to_finish_s": t_finish,
+        "cross_track_rms_m": _rms(cross),
+        "depth_rms_m": _rms(depth),
+        "closest": closest,
+        "all_within_tolerance": all(
+            h <= HORIZONTAL_TOLERANCE_M and d <= DEPTH_TOLERANCE_M for h, d, _ in closest
+        ),  # fmt: skip
+        "rudder_rms_deg": rudder_rms,
+        "rudder_rate_rms_deg_s": rudder_rate,
+        "stern_rms_deg": stern_rms,
+        "stern_rate_rms_deg_s": stern_rate,
+        "navigation_rms_m": nav,
+    }
+
+
+def comparison_table(flights, waypoints_ned_m=DEFAULT_WAYPOINTS_NED_M) -> str:
+    """A Markdown table, one row per flight, of :func:`flight_metrics`."""
+    head = ("| flier | reached | finish [s] | closest pass per waypoint: horizontal / depth [m] "
+            "| cross-track RMS [m] | depth RMS [m] | rudder RMS [°] / rate RMS [°/s] "
+            "| stern RMS [°] / rate RMS [°/s] | navigation RMS [m] |")  # fmt: skip
+    lines = [head, "|" + "---|" * 9]
+    for flight in flights:
+        m = flight_metrics(flight, waypoints_ned_m)
+        passes = ", ".join(f"{h:.1f} / {d:.2f}" for h, d, _ in m["closest"])
+        nav = "truth" if math.isnan(m["navigation_rms_m"]) else f"{m['navigation_rms_m']:.2f}"
+        lines.append(
+            f"| {flight.name} | {len({i for i, _ in flight.reached})}/{len(waypoints_ned_m)} "
+            f"| {m['time_to_finish_s']:.1f} | {passes} | {m['cross_track_rms_m']:.2f} "
+            f"| {m['depth_rms_m']:.2f} "
+            f"| {m['rudder_rms_deg']:.1f} / {m['rudder_rate_rms_deg_s']:.1f} "
+            f"| {m['stern_rms_deg']:.1f} / {m['stern_rate_rms_deg_s']:.1f} | {nav} |"
+        )
+    return "\n".join(lines)
+
+
+def plot_tracks(flights, path: str | Path, waypoints_ned_m=DEFAULT_WAYPOINTS_NED_M) -> Path:
+    """A figure of the flights' tracks (east right, north up) over the waypoints and their
+    depth against time; written to ``path`` (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    wps = np.asarray(waypoints_ned_m, dtype=float)
+    fig, (top, side) = plt.subplots(1, 2, figsize=(11, 4.8), width_ratios=(1, 1.3))
+    for flight in flights:
+        top.plot(flight.east_m, flight.north_m, label=flight.name)
+        side.plot(flight.t_s - flight.t_s[0], flight.down_m, label=flight.name)
+    for i, (n, e, d) in enumerate(wps):
+        top.add_patch(plt.Circle((e, n), HORIZONTAL_TOLERANCE_M, fill=False, ls="--", color="k"))
+        top.annotate(f"wp{i + 1} ({d:g} m)", (e, n), textcoords="offset points", xytext=(6, 6))
+    top.plot(wps[:, 1], wps[:, 0], "k+")
+    top.set(xlabel="east [m]", ylabel="north [m]", aspect="equal", title="tracks (truth)")
+    side.invert_yaxis()
+    side.set(xlabel="time from start [s]", ylabel="depth [m]", title="depth (truth)")
+    top.legend(fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def fly_with_auvsim(
+    waypoints_ned_m=DEFAULT_WAYPOINTS_NED_M,
+    *,
+    start_depth_m: float = 0.0,
+    start_yaw_rad: float = 0.0,
+    speed_m_s: float = 2.0,
+    max_duration_s: float = 600.0,
+    origin=None,
+):
+    """auvsim's own vehicle (:class:`auvsim.runs.gcs_vehicle.SimulatedVehicle`, the NHSF
+    laws and Serret-Frenet guidance) flies the mission from (0, 0, ``start_depth_m``), as
+    fast as it computes, until the mission completes or ``max_duration_s``.
+
+    Returns (:class:`MissionFlight`, its :class:`telemetry.record.RunRecord`); its
+    navigation is the truth (no estimate).
+    """
+    from auvsim.physics.simulator import Simulator
+    from auvsim.physics.vehicle import load_vehicle
+    from auvsim.runs.gcs_vehicle import SimulatedVehicle, run_vehicle
+    from telemetry.gcs.mission import MissionState, item_from_ned_m
+    from telemetry.mavlink.geodesy import DEFAULT_ORIGIN
+
+    origin = DEFAULT_ORIGIN if origin is None else origin
+    vehicle = SimulatedVehicle(
+        Simulator(load_vehicle()), speed_m_s=speed_m_s,
+        start_position_ned_m=(0.0, 0.0, start_depth_m), start_yaw_rad=start_yaw_rad,
+        origin=origin,
+    )  # fmt: skip
+    items = [item_from_ned_m(i, wp, origin) for i, wp in enumerate(waypoints_ned_m)]
+    check = vehicle.mission.check(items)
+    if not check.accepted:
+        raise ConfigError(f"mission refused: {check.reason}")
+    vehicle.mission.set_items(tuple(items))
+    refusal = vehicle.start_mission(0, 0)
+    if refusal is not None:
+        raise ConfigError(f"mission not started: {refusal.reason}")
+    record = run_vehicle(
+        vehicle, None, speed_factor=None, duration_s=max_duration_s,
+        should_stop=lambda: vehicle.mission_state == MissionState.COMPLETE,
+    )  # fmt: skip
+    reached = [(e["seq"], e["t_s"]) for e in record.metadata["events"] if e["event"] == "reached"]
+    return flight_from_record("auvsim NHSF (auvsim vehicle)", record, reached), record

@@ -1,0 +1,120 @@
+"""Mission scores against hand-built flights whose answers are known by construction,
+and auvsim's own vehicle flying issue 17's mission."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from auvsim.cli.main import main
+from auvsim.errors import ConfigError
+from auvsim.experiments import missions
+from telemetry.record import RunRecord
+
+WAYPOINTS = ((60.0, 0.0, 6.0), (60.0, 60.0, 8.0), (0.0, 60.0, 6.0))
+
+
+def _along_legs(offset_m=0.0, depth_offset_m=0.0, speed=2.0, dt=0.1):
+    """A flight exactly on the legs from (0, 0, 6), shifted ``offset_m`` to the right of
+    each leg and ``depth_offset_m`` deeper, depth linear along each leg."""
+    corners = np.array([(0.0, 0.0, 6.0), *WAYPOINTS])
+    rows, reached, t = [(-dt, 0.0, 0.0, 6.0)], [], 0.0  # the planned legs start here
+    for i in range(3):
+        a, b = corners[i], corners[i + 1]
+        d = b[:2] - a[:2]
+        length = float(np.hypot(*d))
+        right = np.array([-d[1], d[0]]) / length * -1.0  # NED: right of travel = (−dE, dN)
+        steps = int(round(length / speed / dt))
+        for k in range(steps):
+            f = k / steps
+            xy = a[:2] + f * d + offset_m * right
+            rows.append((t, *xy, a[2] + f * (b[2] - a[2]) + depth_offset_m))
+            t += dt
+        reached.append((i, t))
+    rows.append((t, *(corners[-1][:2] + offset_m * right), corners[-1][2] + depth_offset_m))
+    a = np.array(rows)
+    n = len(a)
+    rudder = np.radians(2.0) * np.sin(a[:, 0])  # rate amplitude 2 deg/s
+    record = RunRecord({"t_s": a[:, 0], "north_m": a[:, 1], "east_m": a[:, 2], "down_m": a[:, 3],
+                        "rudder_rad": rudder, "stern_rad": np.zeros(n)})  # fmt: skip
+    return record, reached
+
+
+def test_a_flight_on_the_legs_scores_zero_and_an_offset_scores_the_offset():
+    record, reached = _along_legs()
+    exact = missions.flight_metrics(missions.flight_from_record("x", record, reached), WAYPOINTS)
+    assert exact["finished"] and exact["all_within_tolerance"]
+    assert exact["cross_track_rms_m"] < 1e-9 and exact["depth_rms_m"] < 1e-9
+    assert exact["time_to_finish_s"] == pytest.approx(reached[-1][1])
+    record, reached = _along_legs(offset_m=3.0, depth_offset_m=0.5)
+    off = missions.flight_metrics(missions.flight_from_record("y", record, reached), WAYPOINTS)
+    # every row but the first (at the start, on the plan) is off by exactly the offsets
+    assert off["cross_track_rms_m"] == pytest.approx(3.0, rel=2e-3)
+    assert off["depth_rms_m"] == pytest.approx(0.5, rel=2e-3)
+    # the shifted legs end 3 m to the right of each waypoint (one 0.2 m step short)
+    assert [h for h, _, _ in off["closest"]] == pytest.approx([3.0, 3.0, 3.0], abs=0.25)
+    assert all(d == pytest.approx(0.5) for _, d, _ in off["closest"])
+    assert off["all_within_tolerance"]
+
+
+def test_beyond_the_tolerances_is_not_within():
+    record, reached = _along_legs(offset_m=5.5)
+    far = missions.flight_metrics(missions.flight_from_record("z", record, reached), WAYPOINTS)
+    assert not far["all_within_tolerance"]
+    record, reached = _along_legs(depth_offset_m=1.2)
+    deep = missions.flight_metrics(missions.flight_from_record("z", record, reached), WAYPOINTS)
+    assert not deep["all_within_tolerance"]
+
+
+def test_unfinished_flights_and_activity_and_navigation_error():
+    record, reached = _along_legs()
+    flight = missions.flight_from_record("x", record, reached[:2])
+    m = missions.flight_metrics(flight, WAYPOINTS)
+    assert not m["finished"] and math.isnan(m["time_to_finish_s"])
+    # rudder = 2° sin t: RMS 2/√2 °, rate 2 cos t °/s: RMS 2/√2 °/s (many periods)
+    assert m["rudder_rms_deg"] == pytest.approx(math.sqrt(2.0), rel=0.01)
+    assert m["rudder_rate_rms_deg_s"] == pytest.approx(math.sqrt(2.0), rel=0.01)
+    assert math.isnan(m["navigation_rms_m"])
+    estimate = {"t_s": record["t_s"][::5], "north_m": record["north_m"][::5] + 3.0,
+                "east_m": record["east_m"][::5] - 4.0, "down_m": record["down_m"][::5]}  # fmt: skip
+    flight = missions.flight_from_record("x", record, reached, estimate)
+    assert missions.flight_metrics(flight, WAYPOINTS)["navigation_rms_m"] == pytest.approx(5.0)
+
+
+def test_a_flight_file_round_trips_and_a_bad_one_names_itself(tmp_path):
+    record, reached = _along_legs()
+    estimate = {"t_s": [0.0, 1.0], "north_m": [0.0, 2.0], "east_m": [0.0, 0.0], "down_m": [6, 6]}
+    flight = missions.flight_from_record("ArduSub", record, reached, estimate)
+    path = missions.save_flight(flight, record, tmp_path / "sub.json")
+    back = missions.load_flight(path)
+    assert back.name == "ArduSub" and back.reached == flight.reached
+    np.testing.assert_array_equal(back.north_m, flight.north_m)
+    np.testing.assert_array_equal(back.estimate["north_m"], [0.0, 2.0])
+    (tmp_path / "bad.json").write_text(json.dumps({"name": "x"}))
+    with pytest.raises(ConfigError, match=r"bad\.json: not a mission flight.*'record'"):
+        missions.load_flight(tmp_path / "bad.json")
+
+
+def test_auvsim_vehicle_flies_issue_17s_mission_within_its_tolerances(tmp_path, capsys):
+    """The acceptance of issue 17 item 4 (5 m / 1 m of each waypoint, every one reported),
+    met by auvsim's own NHSF vehicle, through the command a user runs."""
+    other, reached = _along_legs(offset_m=1.0)
+    missions.save_flight(missions.flight_from_record("stand-in", other, reached), other,
+                         tmp_path / "in" / "other.json")  # fmt: skip
+    out = tmp_path / "out"
+    assert main(["missions", str(tmp_path / "in" / "other.json"), "--out", str(out)]) == 0
+    table = (out / "missions.md").read_text()
+    assert "| auvsim NHSF (auvsim vehicle) | 3/3 |" in table and "| stand-in | 3/3 |" in table
+    assert (out / "tracks.png").stat().st_size > 10_000
+    own = missions.load_flight(out / "auvsim.json")
+    m = missions.flight_metrics(own, WAYPOINTS)
+    assert m["finished"] and m["all_within_tolerance"], m["closest"]
+    # the legs are 60 m at 2 m/s: about 30 s each, the corners cut by the spline
+    assert 80.0 < m["time_to_finish_s"] < 120.0
+    assert "missions.md" in capsys.readouterr().out
+
+
+def test_a_bad_waypoint_is_named(tmp_path, capsys):
+    assert main(["missions", "--waypoint", "60,0", "--out", str(tmp_path / "o")]) == 2
+    assert "--waypoint '60,0': expected NORTH,EAST,DEPTH" in capsys.readouterr().err
