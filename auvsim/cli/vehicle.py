@@ -158,7 +158,9 @@ def _vehicle(args) -> int:
     if args.mission is not None and args.task:
         raise ConfigError("--mission and --task: give one, the vehicle flies one at a time")
     if args.mission is not None:
-        _preload(vehicle, _mission_items(args.mission, mission_items_from_file), args.mission)
+        vehicle.fly_mission(
+            _mission_items(args.mission, mission_items_from_file), f"--mission {args.mission}"
+        )
     if args.task:
         vehicle.fly_task(_task(scenario))
     key = None
@@ -246,14 +248,3 @@ def _set_params(vehicle, assignments) -> None:
             raise ConfigError(
                 f"--param {name}={value}: {problem} (range {spec.minimum:g}..{spec.maximum:g})"
             )
-
-
-def _preload(vehicle, items, path) -> None:
-    """Accept ``items`` as if uploaded, then start the mission (or a ConfigError)."""
-    check = vehicle.mission.check(items)
-    if not check.accepted:
-        raise ConfigError(f"--mission {path}: refused: {check.reason}")
-    vehicle.mission.set_items(tuple(items))
-    refusal = vehicle.start_mission(0, 0)
-    if refusal is not None:
-        raise ConfigError(f"--mission {path}: {refusal.reason}")

@@ -288,13 +288,7 @@ def fly_with_auvsim(
         origin=origin,
     )  # fmt: skip
     items = [item_from_ned_m(i, wp, origin) for i, wp in enumerate(waypoints_ned_m)]
-    check = vehicle.mission.check(items)
-    if not check.accepted:
-        raise ConfigError(f"mission refused: {check.reason}")
-    vehicle.mission.set_items(tuple(items))
-    refusal = vehicle.start_mission(0, 0)
-    if refusal is not None:
-        raise ConfigError(f"mission not started: {refusal.reason}")
+    vehicle.fly_mission(items, "the mission")
     record = run_vehicle(
         vehicle, None, speed_factor=None, duration_s=max_duration_s,
         should_stop=lambda: vehicle.mission_state == MissionState.COMPLETE,

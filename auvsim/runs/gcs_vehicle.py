@@ -384,6 +384,17 @@ class SimulatedVehicle:
                             "last": last})  # fmt: skip
         return None
 
+    def fly_mission(self, items, what: str = "mission") -> None:
+        """Accept ``items`` as if a ground station uploaded them and fly them from here, or
+        raise :class:`~auvsim.errors.ConfigError` naming ``what`` and the reason."""
+        check = self.mission.check(items)
+        if not check.accepted:
+            raise ConfigError(f"{what}: refused: {check.reason}")
+        self.mission.set_items(tuple(items))
+        refusal = self.start_mission(0, 0)
+        if refusal is not None:
+            raise ConfigError(f"{what}: {refusal.reason}")
+
     def _return_to_launch(self) -> cmds.Refusal | None:
         if not self.armed:
             return cmds.denied("disarmed: arm first")

@@ -306,10 +306,13 @@ def test_mission_upload_download_refusal_and_flight_through_every_waypoint():
         assert gcs.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 0) == M.MAV_RESULT_ACCEPTED
         assert gcs.command(M.MAV_CMD_MISSION_START, 0, 0, use_int=True) == 0
         reached = []
-        # 60 s of wall time per waypoint: at a load average of 13-20 on 2 cores the vehicle
-        # falls well behind its 40x (one 120 m leg is 60 s simulated)
-        while len(reached) < 3 and (m := gcs.wait("MISSION_ITEM_REACHED", timeout_s=60)):
-            reached.append(m.seq)
+        # bounded by simulated time from the start (three 120 m legs: ~190 s at 2 m/s), with
+        # a wall cap for a vehicle that stopped: under load it falls far behind its 40x
+        wall_cap, t_end = time.monotonic() + 600.0, box.vehicle.state.time_s + 400.0
+        while len(reached) < 3 and box.vehicle.state.time_s < t_end:
+            assert time.monotonic() < wall_cap, f"no progress: reached {reached}"
+            if m := gcs.wait("MISSION_ITEM_REACHED", timeout_s=5):
+                reached.append(m.seq)
         done = gcs.wait("MISSION_CURRENT", lambda m: m.mission_state == M.MISSION_STATE_COMPLETE)
         hb = gcs.wait("HEARTBEAT", lambda m: m.custom_mode == ident.MODE_HOLD)
         gcs.close()
