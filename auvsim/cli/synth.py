@@ -22,6 +22,7 @@ import numpy as np
 from auvsim.cli.arguments import add_model_argument, model_path
 from auvsim.errors import ConfigError
 from auvsim.physics.vehicle import load_vehicle
+from auvsim.scenarios.scenario import ControllerConfig
 from controllers.hinf_synthesis import SynthesisError
 from controllers.nhsf import diving_controller, steering_controller
 from controllers.planes import ABS_TERMS, INTEGRAL_WEIGHT, ODD_EPSILON
@@ -119,7 +120,6 @@ def _synth(args) -> int:
 
 def _beyond(args) -> dict:
     """Keywords of the options beyond the paper (empty: the paper's synthesis)."""
-    out = {}
     for name, value in (
         ("--integral-weight", args.integral_weight),
         ("--servo-tau", args.servo_tau),
@@ -127,15 +127,11 @@ def _beyond(args) -> dict:
     ):
         if not (np.isfinite(value) and value > 0):
             raise ConfigError(f"synth {name} {value!r}: expected a finite value > 0")
-    if args.integral:
-        out.update(integral=True, integral_weight=args.integral_weight)
-    if args.servo_in_model:
-        out["servo_tau_s"] = args.servo_tau
-    if args.abs_terms != "square":
-        out["abs_terms"] = args.abs_terms
-        if args.abs_terms == "odd":
-            out["abs_epsilon"] = args.abs_epsilon
-    return out
+    return ControllerConfig(
+        integral=args.integral, integral_weight=args.integral_weight,
+        servo_in_model=args.servo_in_model, servo_tau_s=args.servo_tau,
+        abs_terms=args.abs_terms, abs_epsilon=args.abs_epsilon,
+    ).beyond_paper  # fmt: skip
 
 
 def _print_summary(controller, data) -> None:
