@@ -85,12 +85,17 @@ class NHSFController:
         self.limit_rad = float(limit_rad)
         self.yaw_index = yaw_index
         self.synthesis: SynthesisResult | None = None
+        self._evaluate = law.scalar_evaluator()
 
     def __call__(self, t_s: float, x) -> float:
-        x = np.array(x, dtype=float)
+        # Scalar path (Polynomial.scalar_evaluator): the same bits as
+        # saturate(law(x with its angle wrapped)), tests/controllers/test_law_fast_path.py.
+        values = np.asarray(x, dtype=float).tolist()
+        if len(values) != self.law.nvars:
+            raise ValueError(f"x has {len(values)} components, expected {self.law.nvars}")
         if self.yaw_index is not None:
-            x[self.yaw_index] = wrap_angle(float(x[self.yaw_index]))
-        return saturate(self.law(x), self.limit_rad)
+            values[self.yaw_index] = wrap_angle(values[self.yaw_index])
+        return saturate(self._evaluate(values), self.limit_rad)
 
     def reset(self) -> None:
         """Stateless: nothing to forget."""
@@ -138,6 +143,7 @@ class AugmentedNHSFController:
         self.n_plant = plane.plant_states
         self.integral_gain = float(integral_gain)
         self.synthesis: SynthesisResult | None = None
+        self._scalar_law = law.scalar_evaluator()  # the bits of law(z), without its table
         self.reset()
 
     def reset(self) -> None:
@@ -149,7 +155,7 @@ class AugmentedNHSFController:
         self._u_prev = 0.0
 
     def _evaluate(self, z: np.ndarray) -> float:
-        return float(self.law(z))
+        return self._scalar_law(z)
 
     def __call__(self, t_s: float, x) -> float:
         plane = self.plane

@@ -486,7 +486,7 @@ class Polynomial:
     coefs : array_like of float, shape (terms,)
     """
 
-    __slots__ = ("exponents", "coefs", "_max_power", "_cols")
+    __slots__ = ("exponents", "coefs", "_max_power", "_cols", "_scalar")
 
     def __init__(self, exponents, coefs):
         exps = np.asarray(exponents, dtype=np.int64)
@@ -521,6 +521,7 @@ class Polynomial:
         object.__setattr__(self, "coefs", cs)
         object.__setattr__(self, "_max_power", int(exps.max()) if exps.size else 0)
         object.__setattr__(self, "_cols", np.arange(exps.shape[1]))
+        object.__setattr__(self, "_scalar", None)
 
     def __setattr__(self, name, value):
         raise AttributeError("Polynomial is immutable")
@@ -564,6 +565,21 @@ class Polynomial:
             return float(mono @ self.coefs)
         mono = np.prod(x[..., None, :] ** self.exponents, axis=-1)
         return mono @ self.coefs
+
+    def scalar_evaluator(self):
+        """``f(x) -> float``, the value at one point, bit for bit :meth:`__call__`'s, without
+        the power table: the run loop's per-call path.
+
+        Each monomial is the product of its variables' powers in column order, a power
+        ``x**p`` as the chain ``x*x*...*x`` (the table's, exact where a factor is 1), so
+        every monomial has :meth:`__call__`'s bits; they go into one preallocated buffer and
+        the same ``numpy.dot`` with the coefficients sums them (its summation order is
+        BLAS's, not Python's). ``x``: a sequence of ``nvars`` floats (list, tuple or array).
+        Built once per polynomial (the monomials' source is generated, then compiled).
+        """
+        if self._scalar is None:
+            object.__setattr__(self, "_scalar", _compile_evaluator(self.exponents, self.coefs))
+        return self._scalar
 
     def coefficient(self, exponent) -> float:
         """Coefficient of one monomial (0 if absent)."""
@@ -700,3 +716,23 @@ class Polynomial:
         if exps.ndim != 2 or (nvars is not None and exps.shape[1] != nvars):
             raise ValueError(f"polynomial JSON: exponent rows of unequal length or != {nvars}")
         return cls(exps, coefs)
+
+
+def _compile_evaluator(exponents: np.ndarray, coefs: np.ndarray):
+    """The function of :meth:`Polynomial.scalar_evaluator` for these terms."""
+    n = exponents.shape[1]
+    names = [f"x{i}" for i in range(n)]
+
+    def power(i: int, p: int) -> str:
+        return "(" + "*".join([names[i]] * p) + ")"
+
+    monomials = [
+        "*".join(power(i, int(p)) for i, p in enumerate(row) if p) or "1.0" for row in exponents
+    ]
+    source = (
+        f"def evaluate(x):\n    {', '.join(names)}, = x\n"
+        f"    buffer[:] = ({', '.join(monomials)},)\n    return float(dot(buffer, coefs))\n"
+    )
+    scope = {"buffer": np.empty(len(monomials)), "coefs": coefs, "dot": np.dot}
+    exec(compile(source, "<polynomial evaluator>", "exec"), scope)
+    return scope["evaluate"]

@@ -18,8 +18,9 @@ from dataclasses import replace
 import mujoco
 import numpy as np
 
+from auvsim.bench.physics import best_in_turn, one_run_cases
 from auvsim.physics.fleet import FleetSimulator
-from auvsim.physics.simulator import Simulator, passive_callback
+from auvsim.physics.simulator import passive_callback
 from auvsim.physics.trim import trim_thrust_n
 from auvsim.physics.vehicle import load_vehicle
 from auvsim.runs.fleet import nominal_setups, run_fleet
@@ -100,38 +101,16 @@ def fleet_rates(sizes=SIZES, vehicle_steps: float = 5e5, scenario=None, rounds: 
 
 
 def single_run_costs(duration_s: float = 600.0, rounds: int = 2) -> dict[str, float]:
-    """Wall time [s] of one run: single pipeline, fleet N = 1, single model bare and with
-    the native hydrodynamics; timed in turn ``rounds`` times, best of each."""
+    """Wall time [s] of one run: :func:`auvsim.bench.physics.one_run_cases` and the fleet
+    loop with N = 1; timed in turn ``rounds`` times, best of each."""
     from auvsim.runs.controller_factory import scenario_controllers
-    from auvsim.runs.scenario_run import run_scenario
-    from auvsim.scenarios.scenario import load_scenario
 
     vehicle = load_vehicle()
-    scenario = load_scenario("steering")
-    scenario = replace(scenario, run=replace(scenario.run, duration_s=duration_s))
+    cases, scenario = one_run_cases(duration_s, vehicle)
     controller, _ = scenario_controllers(scenario, vehicle.params)
     setups = nominal_setups(scenario, vehicle, controller, [scenario.run.seed])
-    sim = Simulator(vehicle)
-    steps = round(duration_s / sim.timestep_s)
-
-    def stepping(installed):
-        sim.reset(nu=(2.0, 0, 0, 0, 0, 0), thrust_n=trim_thrust_n(sim.params, 2.0))
-        with installed():
-            mujoco.mj_step(sim.model, sim.data, nstep=steps)
-
-    cases = {
-        "single": lambda: run_scenario(scenario, vehicle=vehicle, controllers=(controller, None)),
-        "fleet": lambda: run_fleet(setups, scenario, vehicle),
-        "hydro": lambda: stepping(sim.hydrodynamics_installed),
-        "bare": lambda: stepping(lambda: passive_callback(None)),
-    }
-    best = dict.fromkeys(cases, float("inf"))
-    for _ in range(rounds):
-        for name, case in cases.items():
-            start = time.perf_counter()
-            case()
-            best[name] = min(best[name], time.perf_counter() - start)
-    return best
+    cases["fleet"] = lambda: run_fleet(setups, scenario, vehicle)
+    return best_in_turn(cases, rounds)
 
 
 WORKER_SPEC = """

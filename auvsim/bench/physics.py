@@ -23,6 +23,51 @@ def best_time_s(function, repeats: int) -> float:
     return best
 
 
+def best_in_turn(cases: dict, rounds: int) -> dict[str, float]:
+    """Best wall time [s] of each ``cases[name]()``, timed in turn ``rounds`` times (a
+    change of machine load hits every case alike)."""
+    best = dict.fromkeys(cases, float("inf"))
+    for _ in range(rounds):
+        for name, case in cases.items():
+            start = time.perf_counter()
+            case()
+            best[name] = min(best[name], time.perf_counter() - start)
+    return best
+
+
+def one_run_cases(duration_s: float = 600.0, vehicle=None) -> tuple[dict, object]:
+    """``({name: callable}, scenario)``: one run of the shipped ``steering`` scenario
+    (``"single"``: the NHSF law, noise, record, through :func:`run_scenario`), and the
+    same number of physics steps of its model stepped bare (``"bare"``) and with the
+    native hydrodynamics alone (``"hydro"``: ``mj_step`` in one call, no loop)."""
+    from dataclasses import replace
+
+    from auvsim.physics.trim import trim_thrust_n
+    from auvsim.physics.vehicle import load_vehicle
+    from auvsim.runs.controller_factory import scenario_controllers
+    from auvsim.runs.scenario_run import run_scenario
+    from auvsim.scenarios.scenario import load_scenario
+
+    vehicle = vehicle or load_vehicle()
+    scenario = load_scenario("steering")
+    scenario = replace(scenario, run=replace(scenario.run, duration_s=duration_s))
+    controller, _ = scenario_controllers(scenario, vehicle.params)
+    sim = Simulator(vehicle, timestep_s=scenario.run.timestep_s)
+    steps = round(duration_s / sim.timestep_s)
+
+    def stepping(installed):
+        sim.reset(nu=(2.0, 0, 0, 0, 0, 0), thrust_n=trim_thrust_n(sim.params, 2.0))
+        with installed():
+            mujoco.mj_step(sim.model, sim.data, nstep=steps)
+
+    cases = {
+        "single": lambda: run_scenario(scenario, vehicle=vehicle, controllers=(controller, None)),
+        "hydro": lambda: stepping(sim.hydrodynamics_installed),
+        "bare": lambda: stepping(lambda: passive_callback(None)),
+    }
+    return cases, scenario
+
+
 def seconds_per_step(sim: Simulator, installed, steps: int, repeats: int) -> float:
     """Best per-step time [s] of ``steps`` bare ``mj_step`` calls inside ``installed()``."""
     model, data = sim.model, sim.data
@@ -140,6 +185,12 @@ def print_report(steps: int = 5000, repeats: int = 5) -> None:
         f"ocean: Simulator.step still water {ocean['still'] * 1e6:8.2f} us/step, 50 waves + "
         f"Gauss-Markov current {ocean['ocean'] * 1e6:8.2f} us/step   ratio "
         f"{ocean['ocean'] / ocean['still']:5.2f}  (goal <= 1.3)"
+    )
+    run = best_in_turn(one_run_cases()[0], repeats)
+    print(
+        f"one 600 s run (steering, NHSF) {run['single']:6.3f} s / hydrodynamics step alone "
+        f"(60000 mj_step + native) {run['hydro']:6.3f} s = ratio "
+        f"{run['single'] / run['hydro']:5.2f}  (goal <= 1.3; bare mj_step {run['bare']:6.3f} s)"
     )
     print("python callback profile (per call):")
     for name, cost in callback_profile(sim, repeats=repeats).items():

@@ -155,6 +155,11 @@ class Simulator:
         self._act_adr = [int(self.model.actuator_actadr[i]) for i in actuator_ids]
         self._ctrl_id = actuator_ids
         self._warnings = [self.data.warning[i] for i in range(len(self.data.warning))]
+        # Views into MjData read every control step (the data's memory never moves).
+        self._warning_counts = self.data.warning.number
+        self._xmat_body = self.data.xmat[self._body]
+        self._position = self.data.qpos[self._qpos_adr : self._qpos_adr + 3]
+        self._qvel_free = self.data.qvel[self._qvel_adr : self._qvel_adr + 6]
         self._good_time_s = 0.0
         self._external_wrench = [0.0] * 6  # mutated in place; read by the callback
         self._installed = False  # inside hydrodynamics_installed()
@@ -327,16 +332,17 @@ class Simulator:
 
     def state(self) -> VehicleState:
         d = self.data
-        rot_nb = d.xmat[self._body].reshape(3, 3)
-        qp, qv = self._qpos_adr, self._qvel_adr
+        rot_nb = self._xmat_body.reshape(3, 3)
+        act = d.act.tolist()
+        rudder, stern, thrust = self._act_adr
         return VehicleState(
             time_s=float(d.time),
-            position_ned_m=d.qpos[qp : qp + 3].copy(),
+            position_ned_m=self._position.copy(),
             euler_rad=frames.euler_from_rotation(rot_nb),
-            nu=frames.body_velocity_from_qvel(d.qvel[qv : qv + 6], rot_nb),
-            rudder_rad=float(d.act[self._act_adr[0]]),
-            stern_rad=float(d.act[self._act_adr[1]]),
-            thrust_n=float(d.act[self._act_adr[2]]),
+            nu=frames.body_velocity_from_qvel(self._qvel_free, rot_nb),
+            rudder_rad=act[rudder],
+            stern_rad=act[stern],
+            thrust_n=act[thrust],
         )
 
     def sensor(self, name: str) -> np.ndarray:
@@ -403,7 +409,7 @@ class Simulator:
         if self.ocean is not None:
             self.ocean.advance(n * self.timestep_s)
         # A sum is non-finite iff an element is (or it overflows: a diverged state anyway).
-        if any(w.number for w in self._warnings) or not (
+        if self._warning_counts.any() or not (
             math.isfinite(d.qpos.sum()) and math.isfinite(d.qvel.sum())
         ):
             self._raise_diverged()
