@@ -4,16 +4,20 @@ Without a flag, the cost of the hydrodynamics callback against the bare MuJoCo s
 (:mod:`auvsim.bench.physics`, both measured in the same run on the same model: machines here
 are noisy, only ratios are meaningful); ``--synthesis`` times the NHSF synthesis
 (:mod:`auvsim.bench.synthesis`), ``--rerun`` the cost of a rerun recording
-(:mod:`auvsim.bench.rerun`), ``--fleet`` N vehicles per step (:mod:`auvsim.bench.fleet`).
+(:mod:`auvsim.bench.rerun`), ``--fleet`` N vehicles per step (:mod:`auvsim.bench.fleet`),
+``--convergence`` the physics step's integrator and size against a 1 ms RK4 reference and
+speed at equal accuracy beside PythonVehicleSimulator (:mod:`auvsim.bench.convergence`).
 Printed, never asserted.
 """
 
 from __future__ import annotations
 
+from auvsim.bench.peer import ENV
 from auvsim.cli.arguments import positive_int
 from auvsim.errors import ConfigError
 
 STEPS, REPEATS = 5000, 5
+CONVERGENCE_REPEATS = 3
 
 
 def register(subparsers) -> None:
@@ -36,6 +40,13 @@ def register(subparsers) -> None:
         action="store_true",
         help="vehicle-steps/s for N = 1, 10, 100, 1000 vehicles per step beside bare stepping",
     )
+    mode.add_argument(
+        "--convergence",
+        action="store_true",
+        help="trajectory error of the 600 s steering run per integrator and physics step "
+        "against RK4 at 1 ms, and speed at equal accuracy beside PythonVehicleSimulator "
+        f"(its folder from ${ENV} or ../shared/benchmarks/)",
+    )
     parser.add_argument(
         "--steps",
         type=positive_int,
@@ -44,15 +55,25 @@ def register(subparsers) -> None:
     parser.add_argument(
         "--repeats",
         type=positive_int,
-        help=f"physics step benchmark: timings, the best is kept (default: {REPEATS})",
+        help=f"physics step and convergence benchmarks: timings, the best is kept "
+        f"(default: {REPEATS})",
     )
     parser.set_defaults(func=_bench)
 
 
 def _bench(args) -> int:
-    mode = next((m for m in ("synthesis", "rerun", "fleet") if getattr(args, m)), None)
-    if mode is not None and (args.steps is not None or args.repeats is not None):
+    mode = next(
+        (m for m in ("synthesis", "rerun", "fleet", "convergence") if getattr(args, m)), None
+    )
+    if mode == "convergence" and args.steps is not None:
+        raise ConfigError("--steps: only for the physics step benchmark, not --convergence")
+    if mode not in (None, "convergence") and (args.steps is not None or args.repeats is not None):
         raise ConfigError(f"--steps/--repeats: only for the physics step benchmark, not --{mode}")
+    if args.convergence:
+        from auvsim.bench.convergence import print_report
+
+        print_report(args.repeats or CONVERGENCE_REPEATS)
+        return 0
     if args.fleet:
         from auvsim.bench.fleet import print_report
 

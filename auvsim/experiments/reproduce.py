@@ -127,37 +127,44 @@ def steering_sweep(ctx: Context) -> list[Row]:
         record = run_scenario(scenario, vehicle=ctx.vehicle)
         ctx.save_run(name, record)
         ratio = experiments.attenuation(record, wsu)
-        valid = ratio[np.isfinite(ratio)]
         ctx.figures.append(
             figures.steering_response(
                 record, ratio, wsu, ctx.out_dir / f"fig{6 + i}_wsu{wsu:g}.png"
             )
         )
-        section = f"Yaw steps, W_su = {wsu:g} (Fig. {6 + i})"
-        holds = bool(np.all(valid <= 1.0))
-        p = metrics.steering_penalty(experiments.steering_error_state(record),
-                                     record["rudder_rad"], wsu)  # fmt: skip
-        p2, t = np.sum(p * p, axis=1), record["t_s"]
-        transient = np.zeros(t.shape, dtype=bool)
-        for t0, t1 in _step_transients(record, scenario):
-            transient |= (t >= t0) & (t < t1)
-        share = float(np.sum(p2[transient]) / np.sum(p2))
-        rows += [
-            Row(section, "max R_a(t) of eq. (32) over the run", "≤ 1 (γ² = 1)",
-                _fmt(valid.max()), ("holds" if holds else "EXCEEDS γ² = 1") + "; the paper's "
-                "figure: p of eq. (8) with this run's W_su, w = [w1, w2]; "
-                f"{100 * share:.1f} % of its numerator accrues in the step transients (each "
-                "step to its 2 % settling), so it does not test the L2 gain (see the L2 gain "
-                "section)"),
-            Row(section, f"R_a of eq. (32) at {record['t_s'][-1]:g} s", "< 1",
-                _fmt(valid[-1]), ""),
-            Row(section, "yaw MSE [rad²]", "—",
-                _fmt(metrics.yaw_mse(record["yaw_rad"], record["yaw_desired_rad"])), ""),
-            Row(section, "max |δ_r| [deg]", "≤ 45",
-                f"{math.degrees(np.abs(record['rudder_rad']).max()):.2f}", ""),
-        ]  # fmt: skip
-        rows += _step_rows(section, record, scenario)
+        rows += steering_rows(f"Yaw steps, W_su = {wsu:g} (Fig. {6 + i})", record, scenario, wsu)
     return rows
+
+
+def steering_rows(section: str, record: RunRecord, scenario, wsu: float) -> list[Row]:
+    """The report's rows of one yaw-step run (R_a of eq. 32, yaw MSE, max rudder, each
+    step's overshoot and settling), as printed; also what ``auvsim bench --convergence``
+    compares between physics steps."""
+    ratio = experiments.attenuation(record, wsu)
+    valid = ratio[np.isfinite(ratio)]
+    holds = bool(np.all(valid <= 1.0))
+    p = metrics.steering_penalty(experiments.steering_error_state(record),
+                                 record["rudder_rad"], wsu)  # fmt: skip
+    p2, t = np.sum(p * p, axis=1), record["t_s"]
+    transient = np.zeros(t.shape, dtype=bool)
+    for t0, t1 in _step_transients(record, scenario):
+        transient |= (t >= t0) & (t < t1)
+    share = float(np.sum(p2[transient]) / np.sum(p2))
+    rows = [
+        Row(section, "max R_a(t) of eq. (32) over the run", "≤ 1 (γ² = 1)",
+            _fmt(valid.max()), ("holds" if holds else "EXCEEDS γ² = 1") + "; the paper's "
+            "figure: p of eq. (8) with this run's W_su, w = [w1, w2]; "
+            f"{100 * share:.1f} % of its numerator accrues in the step transients (each "
+            "step to its 2 % settling), so it does not test the L2 gain (see the L2 gain "
+            "section)"),
+        Row(section, f"R_a of eq. (32) at {record['t_s'][-1]:g} s", "< 1",
+            _fmt(valid[-1]), ""),
+        Row(section, "yaw MSE [rad²]", "—",
+            _fmt(metrics.yaw_mse(record["yaw_rad"], record["yaw_desired_rad"])), ""),
+        Row(section, "max |δ_r| [deg]", "≤ 45",
+            f"{math.degrees(np.abs(record['rudder_rad']).max()):.2f}", ""),
+    ]  # fmt: skip
+    return rows + _step_rows(section, record, scenario)
 
 
 def _steps(record: RunRecord, scenario):
