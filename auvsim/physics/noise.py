@@ -43,6 +43,13 @@ __all__ = [
 # ---------------------------------------------------------------------------------------
 # random generators
 
+#: Guard of hold-interval and schedule lookups, in intervals. MuJoCo's time is a sum of
+#: physics steps, so the instant t = k T arrives early by rounding (2.5e-9 s at t = 400 s
+#: with 1 ms steps, 2.5e-8 of a 0.1 s interval; it grows with the number of steps) and
+#: must still land in interval k; 1e-9, the guard before, let 1 ms runs fall one noise
+#: sample and 10 ms runs one yaw step (at 400 s) behind (``auvsim bench --convergence``).
+INTERVAL_GUARD = 1e-6
+
 
 def make_rng(seed: int | np.random.Generator | None) -> np.random.Generator:
     """A :class:`numpy.random.Generator` from a seed (int >= 0) or an existing generator.
@@ -517,12 +524,13 @@ class HeldNoise:
         self._values = np.concatenate(blocks)
 
     def index(self, t_s) -> np.ndarray:
-        """Hold-interval index ``floor(t / T_s)``, with a guard of 1e-9 interval (plus 1e-12
-        relative) so that ``t = k * T_s`` computed in floating point lands in interval k."""
+        """Hold-interval index ``floor(t / T_s)``, with a guard of :data:`INTERVAL_GUARD`
+        (plus 1e-12 relative) so that ``t = k * T_s`` computed in floating point lands in
+        interval k."""
         t = np.asarray(t_s, dtype=float)
         if np.any(~np.isfinite(t)) or np.any(t < 0):
             raise ConfigError(f"t_s = {t_s!r}: expected finite times >= 0 s")
-        return np.floor(t / self.sample_time_s * (1.0 + 1e-12) + 1e-9).astype(np.int64)
+        return np.floor(t / self.sample_time_s * (1.0 + 1e-12) + INTERVAL_GUARD).astype(np.int64)
 
     def samples(self, n: int) -> np.ndarray:
         """The first ``n`` held values (one per interval), a copy."""
@@ -543,7 +551,7 @@ class HeldNoise:
         t = float(t_s)
         if not (math.isfinite(t) and t >= 0):
             raise ConfigError(f"t_s = {t_s!r}: expected finite times >= 0 s")
-        k = math.floor(t / self.sample_time_s * (1.0 + 1e-12) + 1e-9)  # as index()
+        k = math.floor(t / self.sample_time_s * (1.0 + 1e-12) + INTERVAL_GUARD)  # as index()
         if k >= self._values.size:
             self._ensure(k + 1)
         return float(self._values[k])

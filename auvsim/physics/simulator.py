@@ -404,8 +404,11 @@ class Simulator:
         qpos, qvel, act = self._good_state
         qpos[:], qvel[:], act[:] = d.qpos, d.qvel, d.act
         self._good_time_s = d.time
-        with self.hydrodynamics_installed():
+        if self._installed:  # the stepping core holds it over the run
             mujoco.mj_step(m, d, nstep=n)
+        else:
+            with self.hydrodynamics_installed():
+                mujoco.mj_step(m, d, nstep=n)
         if self.ocean is not None:
             self.ocean.advance(n * self.timestep_s)
         # A sum is non-finite iff an element is (or it overflows: a diverged state anyway).

@@ -130,6 +130,7 @@ import numpy as np
 
 from auvsim.errors import ConfigError
 from auvsim.physics.noise import (
+    INTERVAL_GUARD,
     Gaussian,
     HeldNoise,
     MomentMatched,
@@ -282,10 +283,13 @@ class ReferenceConfig:
     def desired_yaw_rad(self, t_s):
         """Desired yaw ψ_d(t) [rad] (scalar or array of times [s])."""
         if isinstance(t_s, float):  # the per-control-step path, without arrays
-            i = min(max(math.floor(t_s / self.switch_period_s + 1e-12), 0), len(self.yaw_deg) - 1)
+            i = min(
+                max(math.floor(t_s / self.switch_period_s + INTERVAL_GUARD), 0),
+                len(self.yaw_deg) - 1,
+            )
             return math.radians(self.yaw_deg[i])
         t = np.asarray(t_s, dtype=float)
-        i = np.clip(np.floor(t / self.switch_period_s + 1e-12), 0, len(self.yaw_deg) - 1)
+        i = np.clip(np.floor(t / self.switch_period_s + INTERVAL_GUARD), 0, len(self.yaw_deg) - 1)
         out = np.radians(np.asarray(self.yaw_deg, dtype=float))[i.astype(int)]
         return float(out) if out.ndim == 0 else out
 

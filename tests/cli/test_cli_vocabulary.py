@@ -131,3 +131,10 @@ def test_bench_modes_are_mutually_exclusive(capsys):
     assert "not allowed with argument" in capsys.readouterr().err
     assert main(["bench", "--fleet", "--steps", "10"]) == 2
     assert "--steps/--repeats: only for the physics step benchmark" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["bench", "--convergence", "--fleet"])
+    capsys.readouterr()
+    assert main(["bench", "--convergence", "--steps", "10"]) == 2
+    assert "--steps: only for the physics step benchmark, not --convergence" in (
+        capsys.readouterr().err
+    )

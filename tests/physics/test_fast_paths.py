@@ -56,3 +56,20 @@ def test_a_wrench_set_while_the_callback_stays_installed_acts_as_one_set_before_
     assert np.array_equal(held.data.qpos, stepped.data.qpos)
     assert np.array_equal(held.data.qvel, stepped.data.qvel)
     assert stepped.state().nu[1] > 0.01  # the wrench did act (sway pushed to starboard)
+
+
+def test_instants_of_an_accumulated_clock_land_in_their_interval():
+    # MuJoCo's time is a sum of steps: at 1 ms, t = 400 s arrives 2.5e-9 s early, which a
+    # guard of 1e-9 interval missed (one noise sample and, at 10 ms, the 400 s yaw step late).
+    reference = ReferenceConfig(yaw_deg=(30.0, 10.0, -20.0), switch_period_s=200.0)
+    for step_s in (0.001, 0.0025, 0.01, 0.02):
+        noise = HeldNoise(band_limited_white_noise(10.0, 0.1), 0.1, seed=3)
+        per_period, t, late = round(0.1 / step_s), 0.0, []
+        for k in range(1, 6001):
+            for _ in range(per_period):
+                t += step_s
+            if noise.index(t) != k:
+                late.append(k)
+            if k in (2000, 4000):
+                assert reference.desired_yaw_rad(t) == math.radians((10.0, -20.0)[k // 2000 - 1])
+        assert not late, (step_s, late[:3])
