@@ -411,9 +411,10 @@ class Simulator:
                 mujoco.mj_step(m, d, nstep=n)
         if self.ocean is not None:
             self.ocean.advance(n * self.timestep_s)
-        # A sum is non-finite iff an element is (or it overflows: a diverged state anyway).
-        if self._warning_counts.any() or not (
-            math.isfinite(d.qpos.sum()) and math.isfinite(d.qvel.sum())
+        # A sum is non-finite iff an element is (or it overflows: a diverged state anyway);
+        # Python sums of the few values cost less than numpy reductions.
+        if any(self._warning_counts.tolist()) or not math.isfinite(
+            sum(d.qpos.tolist()) + sum(d.qvel.tolist())
         ):
             self._raise_diverged()
 
