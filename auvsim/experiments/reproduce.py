@@ -20,6 +20,7 @@ from auvsim.experiments import analysis, figures
 from auvsim.experiments import steering as experiments
 from auvsim.experiments.report import Row, fmt_number, write_report
 from auvsim.physics.linearize import straight_flight
+from auvsim.physics.noise import INTERVAL_GUARD
 from auvsim.physics.vehicle import Vehicle, load_vehicle
 from auvsim.runs import metrics
 from auvsim.runs.controller_factory import synthesised
@@ -167,11 +168,20 @@ def steering_rows(section: str, record: RunRecord, scenario, wsu: float) -> list
     return rows + _step_rows(section, record, scenario)
 
 
+def _segment_index(t_s: np.ndarray, period_s: float) -> np.ndarray:
+    """Reference segment of each record time, as the yaw schedule assigns it (the guard of
+    :data:`auvsim.physics.noise.INTERVAL_GUARD`: a record's t = k T is MuJoCo's sum of
+    steps, a little early or late, and ``t >= k T`` put a step's first row in the segment
+    before at 10 ms, its settling 0.1 s short)."""
+    return np.floor(np.asarray(t_s) / period_s + INTERVAL_GUARD)
+
+
 def _steps(record: RunRecord, scenario):
     """``(step time [s], from [deg], to [deg], StepMetrics)`` of each yaw step of the run."""
     t, period, start_deg = record["t_s"], scenario.reference.switch_period_s, 0.0
+    index = _segment_index(t, period)
     for i, target_deg in enumerate(scenario.reference.yaw_deg):
-        seg = (t >= i * period) & (t < (i + 1) * period)
+        seg = index == i
         if not seg.any():
             return
         m = metrics.step_metrics(t[seg] - t[seg][0], np.degrees(record["yaw_rad"][seg]),
@@ -252,8 +262,9 @@ def _steady_windows(scenario, quiet_record) -> list[tuple[float, float]]:
     step [s]."""
     t, period = quiet_record["t_s"], scenario.reference.switch_period_s
     windows, start_deg = [], 0.0
+    index = _segment_index(t, period)
     for i, target_deg in enumerate(scenario.reference.yaw_deg):
-        seg = (t >= i * period) & (t < (i + 1) * period)
+        seg = index == i
         if not seg.any():
             break
         m = metrics.step_metrics(t[seg] - t[seg][0], np.degrees(quiet_record["yaw_rad"][seg]),

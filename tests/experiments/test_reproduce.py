@@ -122,3 +122,17 @@ def test_the_default_run_is_the_papers_sections_and_beyond_is_asked_for():
 
     assert "beyond" in EXPERIMENTS and "beyond" not in PAPER_SECTIONS
     assert PAPER_SECTIONS == ("synthesis", "steering", "frequency", "robustness", "paths", "gain")
+
+
+def test_a_steps_first_row_is_where_the_schedule_switched_on_an_accumulated_clock():
+    from auvsim.experiments.reproduce import _segment_index
+
+    t, times = 0.0, [0.0]
+    for _ in range(6000):  # 10 ms steps, 10 per record row, summed as MuJoCo sums its time
+        for _ in range(10):
+            t += 0.01
+        times.append(t)
+    times = np.array(times)
+    assert times[4000] < 400.0  # the row of the 400 s step comes a little early
+    index = _segment_index(times, 200.0)
+    assert [int(np.flatnonzero(index == i)[0]) for i in range(3)] == [0, 2000, 4000]
