@@ -12,7 +12,9 @@ never asserted.
 
 from __future__ import annotations
 
+import math
 import time
+from contextlib import ExitStack
 from dataclasses import replace
 
 import mujoco
@@ -134,35 +136,73 @@ def single_run_costs(duration_s: float = 600.0, rounds: int = 2) -> dict[str, fl
     return best
 
 
-WORKER_SPEC = """
-scenario = "steering"
-runs = {runs}
-chunk_size = {chunk}
-duration_s = {duration}
-[parameters]
-C_Nr = {{ relative = 0.2 }}
-C_Yv = {{ relative = 0.2 }}
-"""
-
-
-def worker_scaling(runs: int = 200, chunk: int = 50, duration_s: float = 60.0) -> dict:
-    """Wall time [s] of one campaign: serial, and on an embedded Dask cluster of 1 and 2
-    workers (cluster start-up included)."""
+def _campaign_seconds(spec, engine: str, **engine_args) -> float:
+    """Wall time [s] from the start of :func:`auvsim.experiments.campaign.run_campaign` to
+    its last chunk on disk (the join, summary and figures after it are the same work on
+    every engine and left out), into a fresh directory."""
     import tempfile
 
     from auvsim.experiments.campaign import run_campaign
-    from auvsim.scenarios.campaign_spec import parse_campaign_spec
 
-    text = WORKER_SPEC.format(runs=runs, chunk=chunk, duration=duration_s)
-    spec, _ = parse_campaign_spec(text, "<bench>")
-    out = {}
-    for label, engine, workers in (("serial", "serial", 1), ("dask 1 worker", "dask", 1),
-                                   ("dask 2 workers", "dask", 2)):  # fmt: skip
-        with tempfile.TemporaryDirectory() as tmp:
+    last = [0.0]
+
+    def chunk_done(_runs: int) -> None:
+        last[0] = time.perf_counter()
+
+    with tempfile.TemporaryDirectory(prefix="auvsim-bench-") as tmp:
+        start = time.perf_counter()
+        run_campaign(spec, tmp, engine=engine, progress=chunk_done, **engine_args)
+    return last[0] - start
+
+
+def engine_walls(spec, workers: int = 2, rounds: int = 2,
+                 engines=("serial", "process", "dask")) -> dict[str, list[float]]:  # fmt: skip
+    """Wall times [s] of the campaign ``spec`` (its chunk size as given) on each of
+    ``engines``, ``rounds`` times each, in turn: ``serial`` (this process), ``process`` (one
+    pool of ``workers`` spawned processes kept over the rounds) and ``dask`` (an embedded
+    ``LocalCluster`` of ``workers`` on loopback kept over the rounds); plus the pool's and
+    the cluster's start-up (``process_start``, ``dask_start``), timed apart. The first round
+    of a pool or cluster includes its workers' imports and law designs; later rounds reuse
+    them."""
+    from auvsim.experiments.campaign import process_pool
+    from auvsim.experiments.dask_engine import dask_client
+
+    out = {name: [] for name in engines}
+    with ExitStack() as stack:
+        args = {"serial": {}}
+        if "process" in engines:
             start = time.perf_counter()
-            run_campaign(spec, tmp, engine=engine, workers=workers)
-            out[label] = time.perf_counter() - start
+            pool = stack.enter_context(process_pool(workers))
+            out["process_start"] = time.perf_counter() - start
+            args["process"] = {"workers": workers, "pool": pool}
+        if "dask" in engines:
+            start = time.perf_counter()
+            client = stack.enter_context(dask_client(workers, None, 10.0))
+            out["dask_start"] = time.perf_counter() - start
+            args["dask"] = {"address": client.scheduler.address}
+        for _ in range(rounds):
+            for name in engines:
+                out[name].append(_campaign_seconds(spec, name, **args[name]))
     return out
+
+
+def split_fleet(n: int = 1000, duration_s: float = 30.0, workers: int = 2, rounds: int = 2):
+    """Vehicle-steps/s of N vehicles of the steering scenario for ``duration_s`` [s]: one
+    fleet of N in this process (a campaign of one chunk, serial engine) against the same N
+    split into ``workers`` chunks of N / ``workers`` on the process and Dask engines
+    (:func:`engine_walls`); best of ``rounds``, and the first round of each engine."""
+    from auvsim.scenarios.campaign_spec import seed_campaign_spec
+    from auvsim.scenarios.scenario import load_scenario
+
+    timestep = load_scenario("steering").run.timestep_s
+    vehicle_steps = n * round(duration_s / timestep)
+    whole, _ = seed_campaign_spec("steering", n, duration_s=duration_s, chunk_size=n)
+    split, _ = seed_campaign_spec(
+        "steering", n, duration_s=duration_s, chunk_size=math.ceil(n / workers)
+    )
+    walls = engine_walls(split, workers, rounds, engines=("process", "dask"))
+    walls.update(engine_walls(whole, workers, rounds, engines=("serial",)))
+    return vehicle_steps, walls
 
 
 def print_report(sizes=SIZES, vehicle_steps: float = 5e5, workers: bool = True) -> None:
@@ -191,7 +231,41 @@ def print_report(sizes=SIZES, vehicle_steps: float = 5e5, workers: bool = True) 
     ):
         print(f"  {label:36s} {c[key]:7.2f}  {c[key] / c['bare']:5.2f}x bare")
     if workers:
-        runs, chunk, duration = 200, 50, 60.0
-        print(f"campaign of {runs} runs x {duration:g} s in chunks of {chunk} (wall s, runs/s):")
-        for label, wall in worker_scaling(runs, chunk, duration).items():
-            print(f"  {label:16s} {wall:7.2f}  {runs / wall:7.1f} runs/s")
+        _print_engines()
+
+
+def _print_engines(workers: int = 2, rounds: int = 2) -> None:
+    """The split fleet at N = 1000 and a 200 x 60 s campaign, serial against ``workers``
+    processes and Dask workers."""
+    from auvsim.scenarios.campaign_spec import seed_campaign_spec
+
+    def line(label, walls, steps):
+        best = min(walls)
+        print(f"  {label:34s} {best:7.2f} s (first {walls[0]:6.2f})  {steps / best:9.3g} "
+              f"vehicle-steps/s  {serial / best:5.2f}x serial")  # fmt: skip
+
+    n, duration = 1000, 30.0
+    steps, walls = split_fleet(n, duration, workers, rounds)
+    serial = min(walls["serial"])
+    print(f"N = {n} vehicles x {duration:g} s ({steps:.3g} vehicle-steps), wall to the last "
+          f"chunk, best of {rounds} (first round apart), started apart: pool "
+          f"{walls['process_start']:.2f} s, Dask cluster {walls['dask_start']:.2f} s")  # fmt: skip
+    line(f"serial, one fleet of {n}", walls["serial"], steps)
+    line(f"process, {workers} x {n // workers} (warm pool)", walls["process"], steps)
+    line(f"dask, {workers} x {n // workers} (warm cluster)", walls["dask"], steps)
+    runs, chunk, duration = 200, 50, 60.0
+    spec, _ = seed_campaign_spec("steering", runs, duration_s=duration, chunk_size=chunk)
+    walls = engine_walls(spec, workers, rounds)
+    serial = min(walls["serial"])
+    steps = runs * round(duration / spec_timestep())
+    print(f"campaign of {runs} runs x {duration:g} s in chunks of {chunk}, same timing:")
+    line("serial", walls["serial"], steps)
+    line(f"process, {workers} workers", walls["process"], steps)
+    line(f"dask, {workers} workers", walls["dask"], steps)
+
+
+def spec_timestep() -> float:
+    """Physics step of the steering scenario [s]."""
+    from auvsim.scenarios.scenario import load_scenario
+
+    return load_scenario("steering").run.timestep_s

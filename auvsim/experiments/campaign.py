@@ -80,6 +80,18 @@ SETTLE_BAND_FRACTION = 0.05
 #: Metrics of the summary and the figures.
 SUMMARY_METRICS = VALUE_METRICS
 _CACHE: dict = {}  # per process: spec -> (spec, scenario, rows); model -> Vehicle; laws
+_DESIGNS = [0]  # laws designed by this process (each a synthesis, or a disk-cache lookup)
+
+
+def designs_made() -> int:
+    """Laws this process has designed so far (:func:`auvsim.runs.controller_factory.controllers_for`
+    calls; each is an NHSF synthesis or its disk-cache lookup).
+
+    A worker (pool process or Dask worker) keeps its designs in a module-level memo keyed by
+    the controller setting, so over a campaign this grows by one per setting and worker, not
+    per chunk; ``client.run(designs_made)`` reads it on every Dask worker.
+    """
+    return _DESIGNS[0]
 
 
 class CampaignInterrupted(KeyboardInterrupt):
@@ -128,6 +140,7 @@ def _controller(scenario, vehicle, order: int, wsu: float, gamma: float):
     config = replace(scenario.controller, order=order, wsu=wsu, gamma=gamma)
 
     def design():
+        _DESIGNS[0] += 1
         return controllers_for(
             config,
             vehicle.params,
@@ -338,6 +351,7 @@ def run_campaign(
     results_format: str = "parquet",
     stop_after_chunks: int | None = None,
     connect_timeout_s: float = 10.0,
+    pool=None,
 ) -> Path | None:
     """Run (or resume) a campaign into ``out_dir``; returns the results table when done.
 
@@ -365,6 +379,11 @@ def run_campaign(
         Serial engine: stop after this many new chunks (returns None), as a kill would.
     connect_timeout_s : float
         How long to wait for the Dask scheduler at ``address`` [s].
+    pool : multiprocessing.pool.Pool, optional
+        Process engine: run the chunks on this pool (from :func:`process_pool`, kept
+        warm between campaigns: its workers keep their designed laws and compiled fleet
+        models) instead of a new one of ``workers`` processes. It is left open, or
+        terminated if the campaign fails or is interrupted (its chunks in flight stop).
 
     Raises
     ------
@@ -372,6 +391,8 @@ def run_campaign(
         Ctrl-C: the finished chunks are on disk, the ones in flight are dropped.
     """
     _check_engine(engine, workers, address)
+    if pool is not None and engine != "process":
+        raise ConfigError(f"campaign pool: only the process engine takes one, not {engine!r}")
     if results_format not in FORMATS:
         raise ConfigError(f"results format = {results_format!r}: expected parquet or csv")
     out_dir = Path(out_dir)
@@ -407,7 +428,7 @@ def run_campaign(
                     return None
                 finished(*_chunk_task(args, c))
         elif engine == "process" and todo:
-            _pool_chunks(args, todo, workers, finished)
+            _pool_chunks(args, todo, workers, finished, pool)
         elif todo:
             _dask_chunks(args, todo, workers, address, finished, connect_timeout_s)
     except KeyboardInterrupt:
@@ -415,18 +436,26 @@ def run_campaign(
     return _join(out_dir, n_chunks, spec, schema, results_format)
 
 
-def _pool_chunks(args, todo, workers, finished) -> None:
+def process_pool(workers: int):
+    """The process engine's pool: ``workers`` spawned processes that leave Ctrl-C to the
+    parent. Pass it to :func:`run_campaign` (``pool=``) to keep it between campaigns;
+    close it with ``pool.close(); pool.join()`` (or use it as a context manager)."""
     from multiprocessing import get_context
 
-    pool = get_context("spawn").Pool(min(workers, len(todo)), initializer=_ignore_sigint)
+    return get_context("spawn").Pool(workers, initializer=_ignore_sigint)
+
+
+def _pool_chunks(args, todo, workers, finished, given=None) -> None:
+    pool = given or process_pool(min(workers, len(todo)))
     try:
         for c, rows in pool.imap_unordered(partial(_chunk_task, args), todo):
             finished(c, rows)
-        pool.close()
     except BaseException:
         pool.terminate()  # Ctrl-C or a failed chunk: stop the others now
+        pool.join()
         raise
-    finally:
+    if given is None:
+        pool.close()
         pool.join()
 
 

@@ -107,6 +107,23 @@ def fleet_xml(vehicle: Vehicle, n: int, timestep_s: float) -> str:
     )
 
 
+#: Compiled fleet models of this process, by MJCF text (a campaign worker's chunks of one
+#: size share one; the model is only read while stepping, the state is each MjData's).
+_MODELS: dict[str, mujoco.MjModel] = {}
+_MODELS_KEPT = 4
+
+
+def compiled_fleet_model(xml: str) -> mujoco.MjModel:
+    """``MjModel.from_xml_string(xml)``, memoised for the process (the last
+    :data:`_MODELS_KEPT` texts): compiling N = 1000 bodies costs a second or so of a
+    campaign chunk."""
+    model = _MODELS.pop(xml, None) or mujoco.MjModel.from_xml_string(xml)
+    _MODELS[xml] = model  # most recent last
+    while len(_MODELS) > _MODELS_KEPT:
+        del _MODELS[next(iter(_MODELS))]
+    return model
+
+
 @dataclass(frozen=True)
 class FleetState:
     """States of all N vehicles (row k = vehicle k).
@@ -176,7 +193,7 @@ class FleetSimulator:
         self.vehicle = vehicle
         self.params = list(params)
         timestep_s = float(vehicle.model.opt.timestep) if timestep_s is None else timestep_s
-        self.model = mujoco.MjModel.from_xml_string(fleet_xml(vehicle, n, timestep_s))
+        self.model = compiled_fleet_model(fleet_xml(vehicle, n, timestep_s))
         self.data = mujoco.MjData(self.model)
         self.timestep_s = float(self.model.opt.timestep)
         self.substeps = control_substeps(control_period_s, self.timestep_s)

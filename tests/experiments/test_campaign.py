@@ -24,7 +24,13 @@ import pytest
 
 from auvsim.cli.main import main
 from auvsim.errors import ConfigError
-from auvsim.experiments.campaign import done_chunks, run_campaign, setups_for
+from auvsim.experiments.campaign import (
+    designs_made,
+    done_chunks,
+    process_pool,
+    run_campaign,
+    setups_for,
+)
 from auvsim.physics.vehicle import load_vehicle
 from auvsim.runs import metrics
 from auvsim.runs.metrics import METRICS, VALUE_METRICS
@@ -359,3 +365,62 @@ initial_yaw_deg = { low = -10.0, high = 10.0 }
         assert sorted(np.floor(u * 40).astype(int)) == list(range(40)), name
     other = sample(replace(spec, seed=12))
     assert [r["C_Yv"] for r in other] != [r["C_Yv"] for r in rows]  # the seed decides
+
+
+# ------------------------------------------------------------- fleets split over cores
+
+
+def test_a_fleet_split_over_two_processes_gives_the_single_fleet_results(tmp_path):
+    # the reference: the 8 vehicles as one fleet (one MjModel of 8 bodies) in this process;
+    # the candidate: the same rows as 2 fleets of 4 on a pool of 2 processes (each worker
+    # steps a model of 4 bodies). The vehicles of a fleet are independent free bodies, so
+    # each vehicle's floating-point operations do not depend on its neighbours: bit-identical.
+    one = parse_campaign_spec(SMALL.replace("chunk_size = 2", "chunk_size = 8"), "one.toml")[0]
+    two = parse_campaign_spec(SMALL.replace("chunk_size = 2", "chunk_size = 4"), "two.toml")[0]
+    reference = pq.read_table(run_campaign(one, tmp_path / "one", engine="serial"))
+    split = pq.read_table(run_campaign(two, tmp_path / "two", engine="process", workers=2))
+    assert done_chunks(tmp_path / "two") == {0, 1}
+    _assert_identical(split, reference)
+
+
+def test_a_kept_pool_runs_campaign_after_campaign_and_stays_open(tmp_path):
+    spec = parse_campaign_spec(SMALL.replace("runs = 8", "runs = 4"), "small.toml")[0]
+    with process_pool(2) as pool:
+        first = pq.read_table(run_campaign(spec, tmp_path / "a", engine="process", pool=pool))
+        second = pq.read_table(run_campaign(spec, tmp_path / "b", engine="process", pool=pool))
+        assert pool.apply(designs_made) <= 1  # kept workers: at most one design each
+    _assert_identical(first, second)
+    with pytest.raises(ConfigError, match="only the process engine takes one"):
+        run_campaign(spec, tmp_path / "c", engine="serial", pool=pool)
+
+
+def test_a_dask_worker_designs_each_law_once_across_tasks_and_campaigns(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    spec = parse_campaign_spec(SMALL, "small.toml")[0]  # 4 chunks (tasks) of 2 runs
+    cluster = distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+        dashboard_address="127.0.0.1:0",
+    )  # fmt: skip
+    with cluster, distributed.Client(cluster) as client:
+        address = cluster.scheduler_address
+        assert set(client.run(designs_made).values()) == {0}
+        first = pq.read_table(run_campaign(spec, tmp_path / "a", engine="dask", address=address))
+        after_first = client.run(designs_made)
+        second = pq.read_table(run_campaign(spec, tmp_path / "b", engine="dask", address=address))
+        after_second = client.run(designs_made)
+    # one controller setting: each worker that ran a chunk designed its law once (without
+    # the worker-level memo every one of the 4 tasks would design it)
+    assert sum(after_first.values()) in (1, 2) and max(after_first.values()) == 1
+    assert after_second == after_first  # the second campaign designed nothing
+    _assert_identical(first, second)
+
+
+def test_the_10k_study_is_the_shipped_robustness_spec_at_10000_runs():
+    from auvsim.scenarios.campaign_spec import load_campaign_spec
+
+    folder = REPO / "auvsim" / "scenarios" / "campaigns"
+    base = load_campaign_spec(folder / "robustness.toml")[0]
+    big = load_campaign_spec(folder / "robustness_10k.toml")[0]
+    assert (big.runs, big.chunk_size) == (10_000, 500)
+    same = ("scenario", "design", "seed", "noise_seed0", "duration_s", "parameters")
+    assert [getattr(big, k) for k in same] == [getattr(base, k) for k in same]
