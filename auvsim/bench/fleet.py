@@ -6,8 +6,11 @@ alternative design, bare), and on the N-body model
 with the compiled fleet hydrodynamics, and the whole closed loop (NHSF law and speed hold
 at the control rate, :func:`auvsim.runs.fleet.run_fleet`). Then one 600 s run: the
 single-vehicle pipeline (``experiments.run_scenario``), the fleet loop with N = 1, and bare
-stepping of the single model. Only ratios are meaningful (shared machines); printed,
-never asserted.
+stepping of the single model. Then the engines of :mod:`auvsim.experiments.campaign` on
+this machine's cores: N = 1000 vehicles as one fleet in this process against the same N
+split into a chunk per worker process (the process pool and an embedded Dask cluster, both
+kept warm over the rounds), and a 200 x 60 s campaign, serial against both. Only ratios
+are meaningful (shared machines); printed, never asserted.
 """
 
 from __future__ import annotations
@@ -160,20 +163,17 @@ def engine_walls(spec, workers: int = 2, rounds: int = 2,
     """Wall times [s] of the campaign ``spec`` (its chunk size as given) on each of
     ``engines``, ``rounds`` times each, in turn: ``serial`` (this process), ``process`` (one
     pool of ``workers`` spawned processes kept over the rounds) and ``dask`` (an embedded
-    ``LocalCluster`` of ``workers`` on loopback kept over the rounds); plus the pool's and
-    the cluster's start-up (``process_start``, ``dask_start``), timed apart. The first round
-    of a pool or cluster includes its workers' imports and law designs; later rounds reuse
-    them."""
+    ``LocalCluster`` of ``workers`` on loopback kept over the rounds); plus the cluster's
+    start-up (``dask_start``), timed apart. The first round of a pool or cluster includes its
+    workers' start-up, imports and law designs; later rounds reuse them."""
     from auvsim.experiments.campaign import process_pool
     from auvsim.experiments.dask_engine import dask_client
 
     out = {name: [] for name in engines}
     with ExitStack() as stack:
         args = {"serial": {}}
-        if "process" in engines:
-            start = time.perf_counter()
+        if "process" in engines:  # its processes start in the background, so no start time
             pool = stack.enter_context(process_pool(workers))
-            out["process_start"] = time.perf_counter() - start
             args["process"] = {"workers": workers, "pool": pool}
         if "dask" in engines:
             start = time.perf_counter()
@@ -192,10 +192,8 @@ def split_fleet(n: int = 1000, duration_s: float = 30.0, workers: int = 2, round
     split into ``workers`` chunks of N / ``workers`` on the process and Dask engines
     (:func:`engine_walls`); best of ``rounds``, and the first round of each engine."""
     from auvsim.scenarios.campaign_spec import seed_campaign_spec
-    from auvsim.scenarios.scenario import load_scenario
 
-    timestep = load_scenario("steering").run.timestep_s
-    vehicle_steps = n * round(duration_s / timestep)
+    vehicle_steps = n * round(duration_s / steering_timestep_s())
     whole, _ = seed_campaign_spec("steering", n, duration_s=duration_s, chunk_size=n)
     split, _ = seed_campaign_spec(
         "steering", n, duration_s=duration_s, chunk_size=math.ceil(n / workers)
@@ -235,36 +233,32 @@ def print_report(sizes=SIZES, vehicle_steps: float = 5e5, workers: bool = True) 
 
 
 def _print_engines(workers: int = 2, rounds: int = 2) -> None:
-    """The split fleet at N = 1000 and a 200 x 60 s campaign, serial against ``workers``
-    processes and Dask workers."""
+    """The fleet of N = 1000 split over ``workers`` processes and Dask workers, and a
+    200 x 60 s campaign, each against serial (:func:`engine_walls`)."""
     from auvsim.scenarios.campaign_spec import seed_campaign_spec
 
-    def line(label, walls, steps):
-        best = min(walls)
-        print(f"  {label:34s} {best:7.2f} s (first {walls[0]:6.2f})  {steps / best:9.3g} "
-              f"vehicle-steps/s  {serial / best:5.2f}x serial")  # fmt: skip
+    def table(title, walls, steps):
+        serial = min(walls["serial"])
+        print(f"{title}: wall to the last chunk, best of {rounds} (first round in brackets; "
+              f"Dask cluster started apart in {walls['dask_start']:.1f} s)")  # fmt: skip
+        for name in ("serial", "process", "dask"):
+            best = min(walls[name])
+            label = name if name == "serial" else f"{name}, {workers} workers"
+            print(f"  {label:18s} {best:7.2f} s ({walls[name][0]:6.2f})  {steps / best:9.3g} "
+                  f"vehicle-steps/s  {serial / best:5.2f}x serial")  # fmt: skip
 
     n, duration = 1000, 30.0
     steps, walls = split_fleet(n, duration, workers, rounds)
-    serial = min(walls["serial"])
-    print(f"N = {n} vehicles x {duration:g} s ({steps:.3g} vehicle-steps), wall to the last "
-          f"chunk, best of {rounds} (first round apart), started apart: pool "
-          f"{walls['process_start']:.2f} s, Dask cluster {walls['dask_start']:.2f} s")  # fmt: skip
-    line(f"serial, one fleet of {n}", walls["serial"], steps)
-    line(f"process, {workers} x {n // workers} (warm pool)", walls["process"], steps)
-    line(f"dask, {workers} x {n // workers} (warm cluster)", walls["dask"], steps)
+    table(f"N = {n} vehicles x {duration:g} s, serial one fleet of {n}, split {workers} x "
+          f"{math.ceil(n / workers)}", walls, steps)  # fmt: skip
     runs, chunk, duration = 200, 50, 60.0
     spec, _ = seed_campaign_spec("steering", runs, duration_s=duration, chunk_size=chunk)
-    walls = engine_walls(spec, workers, rounds)
-    serial = min(walls["serial"])
-    steps = runs * round(duration / spec_timestep())
-    print(f"campaign of {runs} runs x {duration:g} s in chunks of {chunk}, same timing:")
-    line("serial", walls["serial"], steps)
-    line(f"process, {workers} workers", walls["process"], steps)
-    line(f"dask, {workers} workers", walls["dask"], steps)
+    steps = runs * round(duration / steering_timestep_s())
+    table(f"campaign of {runs} runs x {duration:g} s in chunks of {chunk}",
+          engine_walls(spec, workers, rounds), steps)  # fmt: skip
 
 
-def spec_timestep() -> float:
+def steering_timestep_s() -> float:
     """Physics step of the steering scenario [s]."""
     from auvsim.scenarios.scenario import load_scenario
 

@@ -16,6 +16,7 @@ import pytest
 
 from auvsim.errors import SimulationDiverged
 from auvsim.experiments.steering import attenuation
+from auvsim.physics.fleet import FleetSimulator
 from auvsim.physics.simulator import Simulator
 from auvsim.physics.vehicle import Vehicle, load_vehicle
 from auvsim.runs import metrics
@@ -190,3 +191,22 @@ def test_metrics_are_their_definitions_on_the_record(setting, monkeypatch):
     again = run_fleet(setups, scenario, vehicle)
     for name, values in result.metrics.items():
         np.testing.assert_allclose(again.metrics[name], values, rtol=1e-12, err_msg=name)
+
+
+def test_fleets_of_one_size_share_the_compiled_model_not_the_state(setting):
+    scenario, vehicle, controller = setting
+    setups = nominal_setups(with_duration(scenario, 5.0), vehicle, controller, [0, 1])
+    first = run_fleet(setups, with_duration(scenario, 5.0), vehicle, record=True)
+    a = FleetSimulator(vehicle, [vehicle.params] * 2)
+    b = FleetSimulator(vehicle, [vehicle.params] * 2)
+    assert a.model is b.model and a.data is not b.data  # compiled once per process
+    assert FleetSimulator(vehicle, [vehicle.params] * 3).model is not a.model
+    a.qvel[:, 0] = 2.0
+    b.forward()
+    a.step()
+    assert np.all(b.qvel == 0.0) and np.all(a.qpos[:, 0] > 0.0)
+    # a run on the shared model after all that is the first run again, bit for bit
+    again = run_fleet(setups, with_duration(scenario, 5.0), vehicle, record=True)
+    for x, y in zip(first.records, again.records, strict=True):
+        for name in CHANNELS:
+            np.testing.assert_array_equal(x[name], y[name], err_msg=name)
