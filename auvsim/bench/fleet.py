@@ -229,12 +229,13 @@ def print_report(sizes=SIZES, vehicle_steps: float = 5e5, workers: bool = True) 
     ):
         print(f"  {label:36s} {c[key]:7.2f}  {c[key] / c['bare']:5.2f}x bare")
     if workers:
-        _print_engines()
+        print_engines()
 
 
-def _print_engines(workers: int = 2, rounds: int = 2) -> None:
-    """The fleet of N = 1000 split over ``workers`` processes and Dask workers, and a
-    200 x 60 s campaign, each against serial (:func:`engine_walls`)."""
+def print_engines(n: int = 1000, duration_s: float = 30.0, workers: int = 2,
+                  rounds: int = 2) -> None:  # fmt: skip
+    """A fleet of ``n`` vehicles x ``duration_s`` [s] split over ``workers`` processes and
+    Dask workers, and a 200 x 60 s campaign, each against serial (:func:`engine_walls`)."""
     from auvsim.scenarios.campaign_spec import seed_campaign_spec
 
     def table(title, walls, steps):
@@ -247,9 +248,8 @@ def _print_engines(workers: int = 2, rounds: int = 2) -> None:
             print(f"  {label:18s} {best:7.2f} s ({walls[name][0]:6.2f})  {steps / best:9.3g} "
                   f"vehicle-steps/s  {serial / best:5.2f}x serial")  # fmt: skip
 
-    n, duration = 1000, 30.0
-    steps, walls = split_fleet(n, duration, workers, rounds)
-    table(f"N = {n} vehicles x {duration:g} s, serial one fleet of {n}, split {workers} x "
+    steps, walls = split_fleet(n, duration_s, workers, rounds)
+    table(f"N = {n} vehicles x {duration_s:g} s, serial one fleet of {n}, split {workers} x "
           f"{math.ceil(n / workers)}", walls, steps)  # fmt: skip
     runs, chunk, duration = 200, 50, 60.0
     spec, _ = seed_campaign_spec("steering", runs, duration_s=duration, chunk_size=chunk)

@@ -439,7 +439,7 @@ def run_campaign(
 def process_pool(workers: int):
     """The process engine's pool: ``workers`` spawned processes that leave Ctrl-C to the
     parent. Pass it to :func:`run_campaign` (``pool=``) to keep it between campaigns;
-    close it with ``pool.close(); pool.join()`` (or use it as a context manager)."""
+    close it with ``pool.close(); pool.join()`` (a ``with`` block terminates it on exit)."""
     from multiprocessing import get_context
 
     return get_context("spawn").Pool(workers, initializer=_ignore_sigint)

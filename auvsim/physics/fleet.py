@@ -115,8 +115,8 @@ _MODELS_KEPT = 4
 
 def compiled_fleet_model(xml: str) -> mujoco.MjModel:
     """``MjModel.from_xml_string(xml)``, memoised for the process (the last
-    :data:`_MODELS_KEPT` texts): compiling N = 1000 bodies costs a second or so of a
-    campaign chunk."""
+    :data:`_MODELS_KEPT` texts): compiling N = 1000 bodies took 0.9 s (2026-12-17, load
+    average ~9), paid once per worker and chunk size instead of once per chunk."""
     model = _MODELS.pop(xml, None) or mujoco.MjModel.from_xml_string(xml)
     _MODELS[xml] = model  # most recent last
     while len(_MODELS) > _MODELS_KEPT:
