@@ -4,13 +4,16 @@ Without a flag, the cost of the hydrodynamics callback against the bare MuJoCo s
 (:mod:`auvsim.bench.physics`, both measured in the same run on the same model: machines here
 are noisy, only ratios are meaningful); ``--synthesis`` times the NHSF synthesis
 (:mod:`auvsim.bench.synthesis`), ``--rerun`` the cost of a rerun recording
-(:mod:`auvsim.bench.rerun`), ``--fleet`` N vehicles per step (:mod:`auvsim.bench.fleet`).
+(:mod:`auvsim.bench.rerun`), ``--fleet`` N vehicles per step (:mod:`auvsim.bench.fleet`),
+``--lockstep`` the real autopilots' lockstep runs (:mod:`auvsim.bench.lockstep`).
 Printed, never asserted.
 """
 
 from __future__ import annotations
 
-from auvsim.cli.arguments import positive_int
+import os
+
+from auvsim.cli.arguments import positive_float, positive_int
 from auvsim.errors import ConfigError
 
 STEPS, REPEATS = 5000, 5
@@ -19,8 +22,8 @@ STEPS, REPEATS = 5000, 5
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "bench",
-        help="benchmarks: the physics step (default), the NHSF synthesis, a rerun recording "
-        "or a fleet of vehicles",
+        help="benchmarks: the physics step (default), the NHSF synthesis, a rerun recording, "
+        "a fleet of vehicles or the autopilots' lockstep",
     )
     mode = parser.add_mutually_exclusive_group()
     mode.add_argument(
@@ -36,6 +39,30 @@ def register(subparsers) -> None:
         action="store_true",
         help="vehicle-steps/s for N = 1, 10, 100, 1000 vehicles per step beside bare stepping",
     )
+    mode.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="real-time factor and wall-time split of PX4 (250 Hz) and ArduSub (400 Hz) SITL "
+        "in lockstep, beside an instant echo peer; run one SITL at a time",
+    )
+    parser.add_argument(
+        "--px4",
+        metavar="DIR",
+        help="--lockstep: PX4 SITL build folder (bin/px4, etc/); default $AUVSIM_PX4_SITL",
+    )
+    parser.add_argument(
+        "--ardusub",
+        metavar="DIR",
+        help="--lockstep: ArduSub SITL folder (ardusub, sub.parm); default $AUVSIM_ARDUSUB_SITL",
+    )
+    parser.add_argument(
+        "--sim-time",
+        type=positive_float,
+        nargs=2,
+        metavar=("PX4_S", "ARDUSUB_S"),
+        help="--lockstep: simulated time of each run [s] (default: 60 30; PX4's includes its "
+        "start-up, about 10 s of real time)",
+    )
     parser.add_argument(
         "--steps",
         type=positive_int,
@@ -50,9 +77,25 @@ def register(subparsers) -> None:
 
 
 def _bench(args) -> int:
-    mode = next((m for m in ("synthesis", "rerun", "fleet") if getattr(args, m)), None)
+    modes = ("synthesis", "rerun", "fleet", "lockstep")
+    mode = next((m for m in modes if getattr(args, m)), None)
     if mode is not None and (args.steps is not None or args.repeats is not None):
         raise ConfigError(f"--steps/--repeats: only for the physics step benchmark, not --{mode}")
+    given = [f for f in ("px4", "ardusub", "sim_time") if getattr(args, f) is not None]
+    if given and not args.lockstep:
+        flag = "--" + given[0].replace("_", "-")
+        raise ConfigError(f"{flag}: only with --lockstep")
+    if args.lockstep:
+        from auvsim.bench.lockstep import ARDUSUB_SIM_S, PX4_SIM_S, print_report
+
+        px4_s, sub_s = args.sim_time or (PX4_SIM_S, ARDUSUB_SIM_S)
+        print_report(
+            args.px4 or os.environ.get("AUVSIM_PX4_SITL"),
+            args.ardusub or os.environ.get("AUVSIM_ARDUSUB_SITL"),
+            px4_s,
+            sub_s,
+        )
+        return 0
     if args.fleet:
         from auvsim.bench.fleet import print_report
 

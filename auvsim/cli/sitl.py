@@ -113,6 +113,12 @@ def register(subparsers) -> None:
     )
     cli.add_sensor_arguments(parser, d.sensors, "SITL adds its own noise")
     cli.add_navigation_arguments(parser, link=True)
+    parser.add_argument(
+        "--profile",
+        action="store_true",
+        help="print where the wall time of the lockstep steps went: auvsim (physics, "
+        "sensors, encoding, decoding), the link (socket calls) and the wait for the autopilot",
+    )
     parser.set_defaults(func=_run)
 
 
@@ -258,8 +264,21 @@ def _run(args) -> int:
             f"  navigation           {nav['url']}: {nav['vision_position_delta']} "
             f"VISION_POSITION_DELTA, {nav['gps_input']} GPS_INPUT ({nav['usbl_fixes']} USBL fixes)"
         )
+    if args.profile:
+        _print_profile(meta.get("profile"))
     print(f"  record               {path}")
     if rrd is not None:
         cli.write_rerun_recording(last_episode(record), rrd, vehicle, settings.name, path)
         print(f"  rerun recording      {rrd}")
     return 0
+
+
+def _print_profile(profile) -> None:
+    from telemetry.step_profile import format_summary
+
+    if profile is None:
+        print("  profile              none (no lockstep step)")
+        return
+    print("  profile (per lockstep step, wall clock)")
+    for line in format_summary(profile, "    "):
+        print(line)

@@ -100,7 +100,8 @@ class HilExchange:
     """Command source of a PX4 HIL run: each cycle the state goes to the autopilot and its
     actuator outputs come back (:meth:`telemetry.autopilots.px4_hil.HilBridge.exchange`).
     Paced in real time until the autopilot's first actuator message, then (lockstep) at
-    most ``max_speed_factor`` times real time."""
+    most ``max_speed_factor`` times real time. The lockstep steps are profiled on the
+    link's :class:`telemetry.step_profile.StepProfile` (``metadata["profile"]``)."""
 
     channels = HIL_CHANNELS[len(STATE_CHANNELS) :]
 
@@ -119,17 +120,27 @@ class HilExchange:
 
     def command(self, k: int, state, final: bool) -> Command:
         sim, bridge = self.core.sim, self.bridge
+        profile = bridge.link.profile
+        if self.lockstep_from is not None:
+            profile.lap("core")
+            profile.step()
         self.state = state
         self.rows += 1
         row = dict(zip(STATE_CHANNELS, state_row(state)))
         acc = sim.sensor("accelerometer")  # imu site at the CG, body axes
         row.update(acc_x_m_s2=acc[0], acc_y_m_s2=acc[1], acc_z_m_s2=acc[2])
         command = bridge.exchange(state.time_s, row, sim.control_period_s)
-        if bridge.started and bridge.lockstep and self.lockstep_from is None:
+        values = (*command, float(bridge.link_ok), float(bridge.started))
+        result = Command(*command, values=values)
+        if self.lockstep_from is not None:
+            profile.lap("decode")
+            self.profiled_to_s = state.time_s
+        elif bridge.started and bridge.lockstep:
             self.core.pacer.rebase(state.time_s, self.max_speed_factor)
             self.lockstep_from = (state.time_s, time.monotonic())
-        values = (*command, float(bridge.link_ok), float(bridge.started))
-        return Command(*command, values=values)
+            self.profiled_to_s = state.time_s
+            profile.start()
+        return result
 
     def after_step(self, state) -> None:
         self.state = state
@@ -145,4 +156,5 @@ class HilExchange:
             t0, wall0 = self.lockstep_from
             summary.update(lockstep_sim_s=self.state.time_s - t0,
                            lockstep_wall_s=time.monotonic() - wall0)  # fmt: skip
+            summary["profile"] = self.bridge.link.profile.summary(self.profiled_to_s - t0)
         return summary

@@ -146,7 +146,8 @@ def run_sitl(
 class SitlExchange:
     """Command source of an ArduPilot SITL run: one servo packet in, the mixer's command,
     one JSON state frame back per frame (see the module docstring); counters end up in the
-    record's metadata."""
+    record's metadata, and the wall time of the frames after the first, split by phase, in
+    ``metadata["profile"]`` (the endpoint's :class:`telemetry.step_profile.StepProfile`)."""
 
     channels = SITL_CHANNELS[len(STATE_CHANNELS) :]
 
@@ -162,6 +163,7 @@ class SitlExchange:
         self.command_now = FAILSAFE_COMMAND
         self.frame_count = -1.0
         self.navigation = self.navigation_link = None
+        self.profiled_s = 0.0  # sim time of the profiled frames [s]
 
     def begin(self, core) -> None:
         self.sim = core.sim
@@ -177,6 +179,9 @@ class SitlExchange:
         return (*self.command_now, self.frame_count, self.episode, link_ok)
 
     def command(self, k: int, state, final: bool) -> Command:
+        profile = self.endpoint.profile
+        if profile.started:
+            profile.lap("core")
         if final:
             self.end = "duration"
             return Command(*self.command_now, values=self._row(1.0))
@@ -201,10 +206,17 @@ class SitlExchange:
         self.command_now = self.mixer.command(packet.pwm, previous=self.command_now)
         self.frame_rate_hz = packet.frame_rate
         self.steps_per_frame = physics_steps(packet.frame_rate, self.sim.timestep_s)
-        return Command(
+        result = Command(
             *self.command_now, values=self._row(1.0), physics_steps=self.steps_per_frame,
             restart=restart,
         )  # fmt: skip
+        if not profile.started:
+            profile.start()
+        else:
+            profile.lap("decode")
+            profile.step()
+            self.profiled_s += self.steps_per_frame * self.sim.timestep_s
+        return result
 
     def _silent(self, state, timeout: float) -> Command:
         self.end = "sitl silent"
@@ -220,12 +232,16 @@ class SitlExchange:
         return Command(*FAILSAFE_COMMAND, values=self._row(0.0), stop="sitl silent")
 
     def after_step(self, state) -> None:
+        profile = self.endpoint.profile
+        profile.lap("core")
         self.frames += 1
         self.endpoint.reply(self.state_frame(state), self.sender)
         if self.navigation is not None:
             row = dict(zip(STATE_CHANNELS, state_row(state)))
             readings = self.navigation.sample(state.time_s, row)
+            profile.lap("sensors")
             self.navigation_link.send(state.time_s, readings, row)
+            profile.lap("encode")  # the navigation link's messages, sent without waiting
 
     def state_frame(self, state) -> bytes:
         """The JSON frame of ``state``: truth, with the IMU model's gyro and accelerometer."""
@@ -235,6 +251,7 @@ class SitlExchange:
         gyro, acc = self.imu.measure((row["p_rad_s"], row["q_rad_s"], row["r_rad_s"]), acc, dt_s)
         row.update(acc_x_m_s2=acc[0], acc_y_m_s2=acc[1], acc_z_m_s2=acc[2])
         row.update(p_rad_s=gyro[0], q_rad_s=gyro[1], r_rad_s=gyro[2])
+        self.endpoint.profile.lap("sensors")
         return state_json(state.time_s, row)
 
     def finish(self) -> dict:
@@ -253,4 +270,7 @@ class SitlExchange:
             "navigation": None
             if self.navigation_link is None
             else {"url": self.navigation_link.url, **self.navigation_link.counts},
+            "profile": self.endpoint.profile.summary(self.profiled_s)
+            if self.endpoint.profile.started
+            else None,
         }

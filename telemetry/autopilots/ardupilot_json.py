@@ -70,6 +70,7 @@ from telemetry.mavlink.messages import (
     normalised_from_pwm,
 )
 from telemetry.record import attitude
+from telemetry.step_profile import StepProfile
 
 DEFAULT_BIND = "127.0.0.1"
 DEFAULT_PORT = 9002
@@ -347,6 +348,9 @@ class JsonSitlEndpoint:
     bad_packets : int
         Datagrams ignored because they were no servo packet (one
         :class:`SitlPacketWarning` for the first).
+    profile : telemetry.step_profile.StepProfile
+        Laps ``wait`` (the blocking read of the next packet), ``decode``, ``receive`` (the
+        drain) and ``encode`` / ``send`` of each reply.
     """
 
     def __init__(self, bind: str = DEFAULT_BIND, port: int = DEFAULT_PORT, timeout_s: float = 1.0):
@@ -358,6 +362,7 @@ class JsonSitlEndpoint:
         self.bad_packets = 0
         self.drained = 0
         self.replies = 0
+        self.profile = StepProfile()
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             sock.bind((bind, port))
@@ -396,8 +401,11 @@ class JsonSitlEndpoint:
                 return None
             except ConnectionResetError:  # an ICMP error of an earlier reply (Windows)
                 continue
+            self.profile.lap("wait")
             try:
-                return parse_servo_packet(data), sender
+                packet = parse_servo_packet(data)
+                self.profile.lap("decode")
+                return packet, sender
             except ValueError as exc:
                 self.bad_packets += 1
                 if self.bad_packets == 1:
@@ -418,6 +426,7 @@ class JsonSitlEndpoint:
             try:
                 data, sender = self.sock.recvfrom(65535)
             except (BlockingIOError, ConnectionResetError):
+                self.profile.lap("receive")
                 return received
             try:
                 received = (parse_servo_packet(data), sender)
@@ -427,8 +436,10 @@ class JsonSitlEndpoint:
 
     def reply(self, data: bytes, address) -> None:
         """Send one state frame to ``address`` (the servo packet's sender)."""
+        self.profile.lap("encode")
         self.sock.sendto(data, address)
         self.replies += 1
+        self.profile.lap("send")
 
     def close(self) -> None:
         self.sock.close()

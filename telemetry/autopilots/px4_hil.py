@@ -568,6 +568,7 @@ class HilBridge:
             sample = truth_readings(row, self.magnetic_field_ned_gauss)
         else:
             sample = self.sensors.sample(row, specific_force_body(row), dt_s)
+        self.link.profile.lap("sensors")
         off = self.time_offset_s
         if self.schedule.due(_MSG_SENSOR, t_s):
             mav.hil_sensor_send(
@@ -584,6 +585,7 @@ class HilBridge:
 
     def _send_navigation(self, t_s: float, row, gps_ok: bool) -> None:
         readings = self.navigation.sample(t_s, row)
+        self.link.profile.lap("sensors")
         mav, off = self.link.mav, self.time_offset_s
         dvl = readings.dvl
         if dvl is not None and dvl.valid:
@@ -615,6 +617,7 @@ class HilBridge:
                 got = True
             elif kind == "COMMAND_LONG":
                 self._command(message)
+        self.link.profile.lap("decode")
         return got
 
     def _command(self, message) -> None:

@@ -39,6 +39,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from telemetry.step_profile import StepProfile
 from telemetry.warn_once import WarnOnce
 
 #: Where a ground station listens: QGroundControl's default UDP port on this machine. The
@@ -371,6 +372,9 @@ class MavlinkLink:
         Encoder/decoder; ``link.mav.<message>_send(...)`` sends through this link.
     available : bool
         False after the peer was found unreachable (TCP: nothing is sent any more).
+    profile : telemetry.step_profile.StepProfile
+        Laps ``encode`` (whatever preceded a send), ``send``, ``receive``, ``decode`` and
+        ``wait`` (the lockstep profile of a bridge on this link).
     """
 
     def __init__(
@@ -388,6 +392,7 @@ class MavlinkLink:
         self.mav = mavlink.MAVLink(self, int(system_id), int(component_id))
         self.mav.robust_parsing = True
         self.available = True
+        self.profile = StepProfile()
         self._warn = WarnOnce()
         self.transport: Transport | None = None
         try:
@@ -433,7 +438,9 @@ class MavlinkLink:
     def write(self, buf: bytes) -> None:
         """Send one encoded packet (called by ``self.mav``); errors warn once, never raise."""
         if self.available and self.transport is not None:
+            self.profile.lap("encode")
             self.transport.send(buf)
+            self.profile.lap("send")
 
     def send(self, message) -> None:
         """Send a pymavlink message object."""
@@ -446,15 +453,20 @@ class MavlinkLink:
         """
         deadline = time.monotonic() + max(0.0, timeout_s)
         messages: list = []
+        lap = self.profile.lap
         while True:
             live = self.transport is not None and self.available and self.connected
             if live:
-                for _, data in self.transport.receive():
+                received = self.transport.receive()
+                lap("receive")
+                for _, data in received:
                     messages.extend(self.mav.parse_buffer(data) or [])
+                lap("decode")
             remaining = deadline - time.monotonic()
             if messages or remaining <= 0 or not live or not self.available:
                 return [m for m in messages if m.get_type() != "BAD_DATA"]
             self.transport.wait(remaining)
+            lap("wait")
 
     def close(self) -> None:
         if self.transport is not None:
