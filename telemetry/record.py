@@ -133,7 +133,36 @@ class Recorder:
         return RunRecord({n: rows[:, i].copy() for n, i in self._index.items()}, metadata or {})
 
 
+#: The last scalar row's ZYX angles, its attitude and that attitude's matrix: the bridges
+#: read one row's attitude several times per step (sensors, messages), scipy takes tens of
+#: microseconds to build one.
+_LAST_ATTITUDE: list = [None, None, None]
+
+
 def attitude(row: Mapping[str, float]) -> Rotation:
     """The attitude body FRD -> NED of a row (or of whole channels: one rotation per sample)
-    from its ZYX Euler angles (Fossen eq. 2.18)."""
-    return Rotation.from_euler("ZYX", np.column_stack([row[c] for c in EULER_ZYX]).squeeze())
+    from its ZYX Euler angles (Fossen eq. 2.18).
+
+    A row of Python floats with the same angles as the previous one gets the same (immutable)
+    rotation back.
+    """
+    angles = tuple(row[c] for c in EULER_ZYX)
+    if not all(type(a) is float for a in angles):
+        return Rotation.from_euler("ZYX", np.column_stack(angles).squeeze())
+    if angles != _LAST_ATTITUDE[0]:
+        _LAST_ATTITUDE[:] = (angles, Rotation.from_euler("ZYX", np.array(angles)), None)
+    return _LAST_ATTITUDE[1]
+
+
+def attitude_matrix(row: Mapping[str, float]) -> np.ndarray:
+    """The matrix body FRD -> NED of a scalar row's :func:`attitude` (read-only; ``m @ v``
+    is bit for bit ``attitude(row).apply(v)``, ``m.T.copy() @ v`` its inverse's, as
+    ``tests/telemetry/test_lockstep_fast_paths.py`` checks)."""
+    rotation = attitude(row)
+    if _LAST_ATTITUDE[1] is not rotation:
+        return rotation.as_matrix()
+    if _LAST_ATTITUDE[2] is None:
+        matrix = rotation.as_matrix()
+        matrix.flags.writeable = False
+        _LAST_ATTITUDE[2] = matrix
+    return _LAST_ATTITUDE[2]

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import os
 import shutil
-import socket
 import subprocess
 import sys
 import tempfile
@@ -37,6 +36,7 @@ from telemetry.autopilots.ardupilot_json import JsonSitlEndpoint
 from telemetry.autopilots.navigation import ArduSubNavigationLink
 from telemetry.autopilots.px4_hil import AutopilotNotHeardError, AutopilotSilentError, HilBridge
 from telemetry.mavlink.geodesy import DEFAULT_ORIGIN
+from telemetry.mavlink.transport import Transport, parse_url
 from telemetry.step_profile import format_summary
 
 PX4_RATE_HZ, ARDUSUB_RATE_HZ = 250.0, 400.0
@@ -117,31 +117,25 @@ def run_px4(peer: str, sim_s: float, scratch: Path, px4_dir: Path | None = None)
 # ============================================================================ ArduSub
 class _Listener(threading.Thread):
     """Holds a TCP connection to ArduSub's SERIAL0 (SITL waits for one) and discards its
-    MAVLink stream."""
+    MAVLink stream (bytes only: nothing is decoded in auvsim's process)."""
 
     def __init__(self, port: int, timeout_s: float):
         super().__init__(daemon=True)
-        self.port, self.timeout_s = port, timeout_s
+        self.url, self.timeout_s = parse_url(f"tcp:127.0.0.1:{port}"), timeout_s
         self.done = threading.Event()
 
     def run(self):
         deadline = time.monotonic() + self.timeout_s
         while not self.done.is_set() and time.monotonic() < deadline:
             try:
-                conn = socket.create_connection(("127.0.0.1", self.port), timeout=1.0)
+                transport = Transport(self.url)
             except OSError:
                 time.sleep(0.2)
                 continue
-            with conn:
-                conn.settimeout(0.5)
-                while not self.done.is_set():
-                    try:
-                        if not conn.recv(65535):
-                            return
-                    except TimeoutError:
-                        continue
-                    except OSError:
-                        return
+            while not self.done.is_set() and transport.connections:
+                transport.wait(0.5)
+                transport.receive()
+            transport.close()
             return
 
 

@@ -41,7 +41,7 @@ from telemetry.mavlink.geodesy import (
     depth_from_pressure_m,
     water_pressure_pa,
 )
-from telemetry.record import attitude
+from telemetry.record import attitude, attitude_matrix
 
 NANOTESLA_PER_GAUSS = 1e5
 #: Decimal year at which the WMM is evaluated by default: fixed, so a run does not depend
@@ -239,12 +239,13 @@ class ImuModel:
         over ``dt_s`` [s]; the biases then walk by one step."""
         dt = _check_dt(dt_s)
         n = self.noise
-        white = self.rng.normal(0.0, 1.0, 6)
+        draws = self.rng.normal(0.0, 1.0, 12)  # the white noise, then the walk's 6 steps
+        white = draws[:6]
         gyro = np.asarray(gyro_rad_s, float) + self.gyro_bias_rad_s
         gyro = gyro + white[:3] * (n.gyro_noise_density / math.sqrt(dt))
         accel = np.asarray(accel_m_s2, float) + self.accel_bias_m_s2
         accel = accel + white[3:] * (n.accel_noise_density / math.sqrt(dt))
-        walk = self.rng.normal(0.0, 1.0, 6) * math.sqrt(dt)
+        walk = draws[6:] * math.sqrt(dt)
         self.gyro_bias_rad_s = self.gyro_bias_rad_s + walk[:3] * n.gyro_bias_walk
         self.accel_bias_m_s2 = self.accel_bias_m_s2 + walk[3:] * n.accel_bias_walk
         return gyro, accel
@@ -261,9 +262,11 @@ class MagnetometerModel:
         self.noise = noise
         self.rng = _generator(rng)
 
-    def measure(self, attitude: Rotation) -> np.ndarray:
-        """Field in body FRD [gauss] at an attitude (body -> NED rotation)."""
-        body = attitude.inv().apply(self.field_ned_gauss)
+    def measure(self, attitude: Rotation, matrix: np.ndarray | None = None) -> np.ndarray:
+        """Field in body FRD [gauss] at an attitude (body -> NED rotation); ``matrix``, its
+        matrix if already at hand."""
+        matrix = attitude.as_matrix() if matrix is None else matrix
+        body = matrix.T.copy() @ self.field_ned_gauss  # attitude.inv().apply(), bit for bit
         return body + self.rng.normal(0.0, 1.0, 3) * self.noise.mag_noise_gauss
 
 
@@ -357,9 +360,8 @@ class SensorSuite:
         gyro = (row["p_rad_s"], row["q_rad_s"], row["r_rad_s"])
         gyro_m, accel_m = self.imu.measure(gyro, accel_m_s2, dt_s)
         pressure, depth = self.depth.measure(float(row["down_m"]))
-        return SensorSample(
-            gyro_m, accel_m, self.magnetometer.measure(attitude(row)), pressure, depth
-        )
+        mag = self.magnetometer.measure(attitude(row), attitude_matrix(row))
+        return SensorSample(gyro_m, accel_m, mag, pressure, depth)
 
 
 # ============================================================================ navigation

@@ -49,7 +49,6 @@ SERVO3_FUNCTION = 70 with SERVO3_MIN = 1500 (Plane's throttle is not centred: id
 from __future__ import annotations
 
 import errno
-import json
 import math
 import socket
 import struct
@@ -269,10 +268,38 @@ def state_fields(t_s: float, row: Mapping[str, float]) -> dict:
     }
 
 
+#: The text of :func:`state_json`, field by field in :func:`state_fields`' order.
+_STATE_TEMPLATE = (
+    '\n{"timestamp":%s,"imu":{"gyro":[%s,%s,%s],"accel_body":[%s,%s,%s]},'
+    '"position":[%s,%s,%s],"velocity":[%s,%s,%s],"attitude":[%s,%s,%s],'
+    '"quaternion":[%s,%s,%s,%s]}\n'
+)
+_STATE_NAMES = (
+    "timestamp", *(f"imu.gyro[{i}]" for i in range(3)), *(f"imu.accel_body[{i}]" for i in range(3)),
+    *(f"{k}[{i}]" for k in ("position", "velocity", "attitude") for i in range(3)),
+    *(f"quaternion[{i}]" for i in range(4)),
+)  # fmt: skip
+
+
 def state_json(t_s: float, row: Mapping[str, float]) -> bytes:
-    """One SITL input frame: ``b"\\n" + compact JSON of :func:`state_fields` + b"\\n"``."""
-    text = json.dumps(state_fields(t_s, row), separators=(",", ":"), allow_nan=False)
-    return b"\n" + text.encode("ascii") + b"\n"
+    """One SITL input frame: ``b"\\n" + compact JSON of :func:`state_fields` + b"\\n"``.
+
+    The text is ``json.dumps(state_fields(t_s, row), separators=(",", ":"))``'s, written
+    directly (each float as its ``repr``, as :mod:`json` writes it) at a fraction of its cost.
+
+    Raises
+    ------
+    ValueError
+        A value is not finite (JSON has no NaN or infinity); names the field.
+    """
+    f = state_fields(t_s, row)
+    imu = f["imu"]
+    values = (f["timestamp"], *imu["gyro"], *imu["accel_body"], *f["position"],
+              *f["velocity"], *f["attitude"], *f["quaternion"])  # fmt: skip
+    if not all(map(math.isfinite, values)):
+        bad = next(n for n, v in zip(_STATE_NAMES, values, strict=True) if not math.isfinite(v))
+        raise ValueError(f"state JSON field {bad} at t = {t_s!r} s is not finite: {values!r}")
+    return (_STATE_TEMPLATE % tuple(map(float.__repr__, values))).encode("ascii")
 
 
 def command_from_pwm(

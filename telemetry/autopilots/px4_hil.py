@@ -71,6 +71,7 @@ from telemetry.autopilots.navigation import (
     odometry_velocity_fields,
     usbl_hil_gps_fields,
 )
+from telemetry.mavlink.fast_frames import FramePacker
 from telemetry.mavlink.geodesy import (
     DEFAULT_ORIGIN,
     GRAVITY_M_S2,
@@ -109,6 +110,10 @@ _PWM_UNUSED = (0, 65535)
 _MSG_SENSOR = mavlink.MAVLINK_MSG_ID_HIL_SENSOR
 _MSG_GPS = mavlink.MAVLINK_MSG_ID_HIL_GPS
 _MSG_TRUTH = mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
+_PACK_SENSOR = FramePacker(mavlink.MAVLink_hil_sensor_message)
+_PACK_GPS = FramePacker(mavlink.MAVLink_hil_gps_message)
+_PACK_TRUTH = FramePacker(mavlink.MAVLink_hil_state_quaternion_message)
+_PACK_ODOMETRY = FramePacker(mavlink.MAVLink_odometry_message)
 
 
 class HilTimeoutWarning(RuntimeWarning):
@@ -563,34 +568,34 @@ class HilBridge:
         if second != self._last_heartbeat:
             self._last_heartbeat = second
             self._send_heartbeat()
-        mav = self.link.mav
         if self.sensors is None:
             sample = truth_readings(row, self.magnetic_field_ned_gauss)
         else:
             sample = self.sensors.sample(row, specific_force_body(row), dt_s)
         self.link.profile.lap("sensors")
         off = self.time_offset_s
+        link = self.link
         if self.schedule.due(_MSG_SENSOR, t_s):
-            mav.hil_sensor_send(
-                **hil_sensor_fields(t_s, row, self.origin, sample=sample, time_offset_s=off)
-            )
+            fields = hil_sensor_fields(t_s, row, self.origin, sample=sample, time_offset_s=off)
+            link.send_fields(_PACK_SENSOR, fields)
         gps_ok = self.gps == "always" or row["down_m"] <= self.gps_max_depth_m
         if gps_ok and self.schedule.due(_MSG_GPS, t_s):
-            mav.hil_gps_send(**hil_gps_fields(t_s, row, self.origin, off))
+            link.send_fields(_PACK_GPS, hil_gps_fields(t_s, row, self.origin, off))
             self.gps_messages += 1
         if self.navigation is not None:
             self._send_navigation(t_s, row, gps_ok)
         if self.schedule.due(_MSG_TRUTH, t_s):
-            mav.hil_state_quaternion_send(**hil_state_quaternion_fields(t_s, row, self.origin, off))
+            link.send_fields(_PACK_TRUTH, hil_state_quaternion_fields(t_s, row, self.origin, off))
 
     def _send_navigation(self, t_s: float, row, gps_ok: bool) -> None:
         readings = self.navigation.sample(t_s, row)
         self.link.profile.lap("sensors")
-        mav, off = self.link.mav, self.time_offset_s
+        off = self.time_offset_s
         dvl = readings.dvl
         if dvl is not None and dvl.valid:
-            mav.odometry_send(
-                **odometry_velocity_fields(dvl.t_s, dvl.velocity_body_m_s, dvl.sigma_m_s, off)
+            self.link.send_fields(
+                _PACK_ODOMETRY,
+                odometry_velocity_fields(dvl.t_s, dvl.velocity_body_m_s, dvl.sigma_m_s, off),
             )
             self.odometry_messages += 1
         for fix in readings.usbl:
@@ -598,9 +603,10 @@ class HilBridge:
         if self.gps == "surface" and not gps_ok:
             fix = self.usbl_repeater.due(t_s)
             if fix is not None:
-                mav.hil_gps_send(
-                    **usbl_hil_gps_fields(fix.t_s, fix.position_ned_m, fix.sigma_m,
-                                          origin=self.origin, time_offset_s=off)
+                self.link.send_fields(
+                    _PACK_GPS,
+                    usbl_hil_gps_fields(fix.t_s, fix.position_ned_m, fix.sigma_m,
+                                        origin=self.origin, time_offset_s=off),
                 )  # fmt: skip
                 self.usbl_messages += 1
 

@@ -46,7 +46,7 @@ from telemetry.mavlink.geodesy import (
     heading_deg,
     water_pressure_pa,
 )
-from telemetry.record import STATE_CHANNELS, attitude
+from telemetry.record import STATE_CHANNELS, attitude_matrix
 
 WATER_TEMPERATURE_CDEG = 1500  # 15 degC, SCALED_PRESSURE.temperature [cdegC]
 
@@ -116,7 +116,8 @@ def normalised_from_pwm(pwm_us: float) -> float:
 # ============================================================================ geometry
 def ned_velocity_m_s(row: Mapping[str, float]) -> np.ndarray:
     """Velocity over ground in NED [m/s] from the body velocity (u, v, w) and the attitude."""
-    return attitude(row).apply([row["u_m_s"], row["v_m_s"], row["w_m_s"]])
+    uvw = np.array([row["u_m_s"], row["v_m_s"], row["w_m_s"]], dtype=float)
+    return attitude_matrix(row) @ uvw  # = attitude(row).apply(uvw), bit for bit
 
 
 # ============================================================================ messages

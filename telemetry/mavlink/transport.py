@@ -39,6 +39,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from telemetry.mavlink.fast_frames import FramePacker, split_frames
 from telemetry.step_profile import StepProfile
 from telemetry.warn_once import WarnOnce
 
@@ -446,6 +447,20 @@ class MavlinkLink:
         """Send a pymavlink message object."""
         self.mav.send(message)
 
+    def send_fields(self, packer: FramePacker, fields: dict) -> None:
+        """Send one message from its fields, packed by ``packer``
+        (:class:`telemetry.mavlink.fast_frames.FramePacker`): the bytes and the sequence
+        number of ``self.mav.<message>_send(**fields)``, at a fraction of its cost."""
+        mav = self.mav
+        if mav.signing.sign_outgoing:
+            mav.send(packer.message_class(**fields))
+            return
+        frame = packer.frame(mav, fields)
+        self.write(frame)
+        mav.seq = (mav.seq + 1) % 256
+        mav.total_packets_sent += 1
+        mav.total_bytes_sent += len(frame)
+
     def receive(self, timeout_s: float = 0.0) -> list:
         """Messages that arrive within ``timeout_s`` [s, wall clock] (0: only those waiting).
 
@@ -460,7 +475,7 @@ class MavlinkLink:
                 received = self.transport.receive()
                 lap("receive")
                 for _, data in received:
-                    messages.extend(self.mav.parse_buffer(data) or [])
+                    messages.extend(split_frames(self.mav, data))
                 lap("decode")
             remaining = deadline - time.monotonic()
             if messages or remaining <= 0 or not live or not self.available:

@@ -19,6 +19,7 @@ from auvsim.runs.core import Command, SteppingCore
 from auvsim.runs.sitl import SitlExchange
 from telemetry.autopilots.ardupilot_json import ServoPacket, SitlTimeoutWarning, SubMixer
 from telemetry.record import RunRecord
+from telemetry.step_profile import StepProfile
 
 
 class Scripted:
@@ -100,6 +101,7 @@ class ScriptedSitlEndpoint:
         pwm = (1500,) * 16
         self.queue = [ServoPacket(400, count, pwm) for count in frame_counts]
         self.sent = []
+        self.profile = StepProfile()
 
     @property
     def replies(self):
