@@ -239,15 +239,20 @@ class ImuModel:
         over ``dt_s`` [s]; the biases then walk by one step."""
         dt = _check_dt(dt_s)
         n = self.noise
-        draws = self.rng.normal(0.0, 1.0, 12)  # the white noise, then the walk's 6 steps
-        white = draws[:6]
-        gyro = np.asarray(gyro_rad_s, float) + self.gyro_bias_rad_s
-        gyro = gyro + white[:3] * (n.gyro_noise_density / math.sqrt(dt))
-        accel = np.asarray(accel_m_s2, float) + self.accel_bias_m_s2
-        accel = accel + white[3:] * (n.accel_noise_density / math.sqrt(dt))
-        walk = draws[6:] * math.sqrt(dt)
-        self.gyro_bias_rad_s = self.gyro_bias_rad_s + walk[:3] * n.gyro_bias_walk
-        self.accel_bias_m_s2 = self.accel_bias_m_s2 + walk[3:] * n.accel_bias_walk
+        # One draw of 12: the white noise (6), then the bias walk's steps (6). Element by
+        # element in Python floats: the same IEEE operations as numpy's on 3-vectors, a
+        # tenth of the cost.
+        draws = self.rng.normal(0.0, 1.0, 12).tolist()
+        root = math.sqrt(dt)
+        kg, ka = n.gyro_noise_density / root, n.accel_noise_density / root
+        gb, ab = self.gyro_bias_rad_s.tolist(), self.accel_bias_m_s2.tolist()
+        g = np.asarray(gyro_rad_s, float).tolist()
+        a = np.asarray(accel_m_s2, float).tolist()
+        gyro = np.array([g[i] + gb[i] + draws[i] * kg for i in range(3)])
+        accel = np.array([a[i] + ab[i] + draws[3 + i] * ka for i in range(3)])
+        wg, wa = n.gyro_bias_walk, n.accel_bias_walk
+        self.gyro_bias_rad_s = np.array([gb[i] + draws[6 + i] * root * wg for i in range(3)])
+        self.accel_bias_m_s2 = np.array([ab[i] + draws[9 + i] * root * wa for i in range(3)])
         return gyro, accel
 
 
