@@ -241,12 +241,10 @@ class ReactiveSitl(threading.Thread):
 
     def run(self):
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-            sock.settimeout(2.0)
             pwm = [1500] * 16
             try:
                 for k in range(self.frames):
-                    sock.sendto(servo_packet_bytes(400, k, pwm), ("127.0.0.1", self.port))
-                    reply = sock.recv(65535)
+                    reply = self._exchange(sock, servo_packet_bytes(400, k, pwm), k == 0)
                     self.replies.append(reply)
                     state = json.loads(reply)
                     turn = int(np.clip(1500 + 4e4 * state["imu"]["gyro"][2], 1100, 1900))
@@ -254,6 +252,19 @@ class ReactiveSitl(threading.Thread):
                     pwm[0], pwm[1], pwm[2] = 1650 - (turn - 1500), 1650 + (turn - 1500), dive
             except OSError as exc:
                 self.error = f"after {len(self.replies)} replies: {exc!r}"
+
+    def _exchange(self, sock, packet, first):
+        """Send ``packet``, return the reply; the first is re-sent every 0.2 s for 5 s
+        (auvsim may not listen yet; a re-send that arrives is a duplicate, not answered)."""
+        sock.settimeout(0.2 if first else 2.0)
+        for _ in range(25 if first else 1):
+            sock.sendto(packet, ("127.0.0.1", self.port))
+            try:
+                return sock.recv(65535)
+            except TimeoutError:
+                if not first:
+                    raise
+        raise TimeoutError("auvsim never answered the first servo packet")
 
 
 def _sitl_run(frames=400):
@@ -294,6 +305,21 @@ def test_sitl_run_gives_the_same_record_and_bytes_as_the_reference_paths(monkeyp
     assert np.ptp(fast["rudder_cmd_rad"]) > 0.01  # the replies steered the run
     profile = fast.metadata["profile"]
     assert profile["steps"] == 399 and profile["sim_s"] == pytest.approx(399 / 400)
+
+
+def test_sitl_profile_flag_prints_the_split(tmp_path, capsys):
+    from auvsim.cli.main import main
+
+    port = transport.free_port(kind=socket.SOCK_DGRAM)
+    peer = ReactiveSitl(port, 40)
+    peer.start()
+    argv = ["sitl", "--autopilot", f"udpin:127.0.0.1:{port}", "--duration", "0.1"]
+    argv += ["--startup-timeout", "5", "--profile", "--out", str(tmp_path), "--dvl", "off"]
+    assert main([*argv, "--usbl", "off"]) == 0
+    peer.join(2.0)
+    out = capsys.readouterr().out
+    assert "profile (per lockstep step, wall clock)" in out
+    assert "39 lockstep steps, 0.10 s simulated" in out and "off-CPU" in out
 
 
 # ============================================================================ profile

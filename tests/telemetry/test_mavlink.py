@@ -415,10 +415,12 @@ def test_hil_listens_holds_the_start_command_until_px4_answers_then_lockstep(tmp
             str(tmp_path),
             "--connect-timeout",
             "20",
+            "--profile",
         ]
         assert main(argv) == 0
     out = capsys.readouterr().out
     assert "fail-safe steps      0 of 31" in out
+    assert "profile (per lockstep step, wall clock)" in out and "x real time" in out
     record = RunRecord.load(tmp_path / "hil.npz")
     meta = record.metadata
     # PX4 stays quiet for 5 sensor messages; its first reply may land an exchange or two
