@@ -133,10 +133,11 @@ class Recorder:
         return RunRecord({n: rows[:, i].copy() for n, i in self._index.items()}, metadata or {})
 
 
-#: The last scalar row's ZYX angles, its attitude and that attitude's matrix: the bridges
-#: read one row's attitude several times per step (sensors, messages), scipy takes tens of
-#: microseconds to build one.
-_LAST_ATTITUDE: list = [None, None, None]
+#: The last scalar row's ZYX angles, its attitude and a slot for that attitude's matrix: the
+#: bridges read one row's attitude several times per step (sensors, messages), and scipy
+#: takes tens of microseconds to build one. Replaced whole (one assignment), so that a
+#: reader in another thread sees angles and rotation that belong together.
+_last_attitude: tuple = (None, None, [None])
 
 
 def attitude(row: Mapping[str, float]) -> Rotation:
@@ -146,12 +147,16 @@ def attitude(row: Mapping[str, float]) -> Rotation:
     A row of Python floats with the same angles as the previous one gets the same (immutable)
     rotation back.
     """
+    global _last_attitude
     angles = tuple(row[c] for c in EULER_ZYX)
     if not all(type(a) is float for a in angles):
         return Rotation.from_euler("ZYX", np.column_stack(angles).squeeze())
-    if angles != _LAST_ATTITUDE[0]:
-        _LAST_ATTITUDE[:] = (angles, Rotation.from_euler("ZYX", np.array(angles)), None)
-    return _LAST_ATTITUDE[1]
+    last = _last_attitude
+    if angles == last[0]:
+        return last[1]
+    rotation = Rotation.from_euler("ZYX", np.array(angles))
+    _last_attitude = (angles, rotation, [None])
+    return rotation
 
 
 def attitude_matrix(row: Mapping[str, float]) -> np.ndarray:
@@ -159,10 +164,11 @@ def attitude_matrix(row: Mapping[str, float]) -> np.ndarray:
     is bit for bit ``attitude(row).apply(v)``, ``m.T.copy() @ v`` its inverse's, as
     ``tests/telemetry/test_lockstep_fast_paths.py`` checks)."""
     rotation = attitude(row)
-    if _LAST_ATTITUDE[1] is not rotation:
+    last = _last_attitude
+    if last[1] is not rotation:
         return rotation.as_matrix()
-    if _LAST_ATTITUDE[2] is None:
+    if last[2][0] is None:
         matrix = rotation.as_matrix()
         matrix.flags.writeable = False
-        _LAST_ATTITUDE[2] = matrix
-    return _LAST_ATTITUDE[2]
+        last[2][0] = matrix
+    return last[2][0]
