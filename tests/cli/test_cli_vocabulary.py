@@ -131,3 +131,7 @@ def test_bench_modes_are_mutually_exclusive(capsys):
     assert "not allowed with argument" in capsys.readouterr().err
     assert main(["bench", "--fleet", "--steps", "10"]) == 2
     assert "--steps/--repeats: only for the physics step benchmark" in capsys.readouterr().err
+    assert main(["bench", "--px4", "/nowhere"]) == 2
+    assert "--px4: only with --lockstep" in capsys.readouterr().err
+    assert main(["bench", "--lockstep", "--repeats", "2"]) == 2
+    assert "not --lockstep" in capsys.readouterr().err
