@@ -60,6 +60,9 @@ def test_attitude_matrix_products_are_scipys_bit_for_bit():
         assert np.array_equal(matrix @ v, rotation.apply(v))
         assert np.array_equal(matrix.T.copy() @ v, rotation.inv().apply(v))
         assert np.array_equal(ned_velocity_m_s(row), rotation.apply(v))
+        wxyz = rotation.as_quat(scalar_first=True).tolist()
+        assert ardupilot_json.state_fields(0.0, row)["quaternion"] == wxyz
+        assert hil_state_quaternion_fields(0.0, row)["attitude_quaternion"] == wxyz
     fresh = dict(row)  # same angles: the same rotation; the matrix cannot be written
     assert attitude(fresh) is rotation and not attitude_matrix(fresh).flags.writeable
     channels = {k: np.array([0.1, 0.2]) for k in ("roll_rad", "pitch_rad", "yaw_rad")}
