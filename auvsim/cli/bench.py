@@ -6,14 +6,17 @@ are noisy, only ratios are meaningful); ``--synthesis`` times the NHSF synthesis
 (:mod:`auvsim.bench.synthesis`), ``--rerun`` the cost of a rerun recording
 (:mod:`auvsim.bench.rerun`), ``--fleet`` N vehicles per step (:mod:`auvsim.bench.fleet`),
 ``--convergence`` the physics step's integrator and size against a 1 ms RK4 reference and
-speed at equal accuracy beside PythonVehicleSimulator (:mod:`auvsim.bench.convergence`).
+speed at equal accuracy beside PythonVehicleSimulator (:mod:`auvsim.bench.convergence`),
+``--lockstep`` the real autopilots' lockstep runs (:mod:`auvsim.bench.lockstep`).
 Printed, never asserted.
 """
 
 from __future__ import annotations
 
+import os
+
 from auvsim.bench.peer import ENV
-from auvsim.cli.arguments import positive_int
+from auvsim.cli.arguments import positive_float, positive_int
 from auvsim.errors import ConfigError
 
 STEPS, REPEATS = 5000, 5
@@ -23,8 +26,8 @@ CONVERGENCE_REPEATS = 3
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "bench",
-        help="benchmarks: the physics step (default), the NHSF synthesis, a rerun recording "
-        "or a fleet of vehicles",
+        help="benchmarks: the physics step (default), the NHSF synthesis, a rerun recording, "
+        "a fleet of vehicles, the physics step's convergence or the autopilots' lockstep",
     )
     mode = parser.add_mutually_exclusive_group()
     mode.add_argument(
@@ -47,6 +50,30 @@ def register(subparsers) -> None:
         "against RK4 at 1 ms, and speed at equal accuracy beside PythonVehicleSimulator "
         f"(its folder from ${ENV} or ../shared/benchmarks/)",
     )
+    mode.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="real-time factor and wall-time split of PX4 (250 Hz) and ArduSub (400 Hz) SITL "
+        "in lockstep, beside an instant echo peer; run one SITL at a time",
+    )
+    parser.add_argument(
+        "--px4",
+        metavar="DIR",
+        help="--lockstep: PX4 SITL build folder (bin/px4, etc/); default $AUVSIM_PX4_SITL",
+    )
+    parser.add_argument(
+        "--ardusub",
+        metavar="DIR",
+        help="--lockstep: ArduSub SITL folder (ardusub, sub.parm); default $AUVSIM_ARDUSUB_SITL",
+    )
+    parser.add_argument(
+        "--sim-time",
+        type=positive_float,
+        nargs=2,
+        metavar=("PX4_S", "ARDUSUB_S"),
+        help="--lockstep: simulated time of each run [s] (default: 60 30; PX4's includes its "
+        "start-up, about 10 s of real time)",
+    )
     parser.add_argument(
         "--steps",
         type=positive_int,
@@ -62,13 +89,27 @@ def register(subparsers) -> None:
 
 
 def _bench(args) -> int:
-    mode = next(
-        (m for m in ("synthesis", "rerun", "fleet", "convergence") if getattr(args, m)), None
-    )
+    modes = ("synthesis", "rerun", "fleet", "convergence", "lockstep")
+    mode = next((m for m in modes if getattr(args, m)), None)
     if mode == "convergence" and args.steps is not None:
         raise ConfigError("--steps: only for the physics step benchmark, not --convergence")
     if mode not in (None, "convergence") and (args.steps is not None or args.repeats is not None):
         raise ConfigError(f"--steps/--repeats: only for the physics step benchmark, not --{mode}")
+    given = [f for f in ("px4", "ardusub", "sim_time") if getattr(args, f) is not None]
+    if given and not args.lockstep:
+        flag = "--" + given[0].replace("_", "-")
+        raise ConfigError(f"{flag}: only with --lockstep")
+    if args.lockstep:
+        from auvsim.bench.lockstep import ARDUSUB_SIM_S, PX4_SIM_S, print_report
+
+        px4_s, sub_s = args.sim_time or (PX4_SIM_S, ARDUSUB_SIM_S)
+        print_report(
+            args.px4 or os.environ.get("AUVSIM_PX4_SITL"),
+            args.ardusub or os.environ.get("AUVSIM_ARDUSUB_SITL"),
+            px4_s,
+            sub_s,
+        )
+        return 0
     if args.convergence:
         from auvsim.bench.convergence import print_report
 

@@ -49,7 +49,6 @@ SERVO3_FUNCTION = 70 with SERVO3_MIN = 1500 (Plane's throttle is not centred: id
 from __future__ import annotations
 
 import errno
-import json
 import math
 import socket
 import struct
@@ -70,6 +69,7 @@ from telemetry.mavlink.messages import (
     normalised_from_pwm,
 )
 from telemetry.record import attitude
+from telemetry.step_profile import StepProfile
 
 DEFAULT_BIND = "127.0.0.1"
 DEFAULT_PORT = 9002
@@ -255,6 +255,7 @@ def state_fields(t_s: float, row: Mapping[str, float]) -> dict:
     """
     check_row(row)
     roll, pitch, yaw = (float(row[k]) for k in ("roll_rad", "pitch_rad", "yaw_rad"))
+    x, y, z, w = attitude(row).as_quat().tolist()  # as_quat(scalar_first=True), 7x cheaper
     return {
         "timestamp": float(t_s),
         "imu": {
@@ -264,14 +265,42 @@ def state_fields(t_s: float, row: Mapping[str, float]) -> dict:
         "position": [float(row["north_m"]), float(row["east_m"]), float(row["down_m"])],
         "velocity": [float(v) for v in ned_velocity_m_s(row)],
         "attitude": [roll, pitch, yaw],
-        "quaternion": attitude(row).as_quat(scalar_first=True).tolist(),
+        "quaternion": [w, x, y, z],
     }
 
 
+#: The text of :func:`state_json`, field by field in :func:`state_fields`' order.
+_STATE_TEMPLATE = (
+    '\n{"timestamp":%s,"imu":{"gyro":[%s,%s,%s],"accel_body":[%s,%s,%s]},'
+    '"position":[%s,%s,%s],"velocity":[%s,%s,%s],"attitude":[%s,%s,%s],'
+    '"quaternion":[%s,%s,%s,%s]}\n'
+)
+_STATE_NAMES = (
+    "timestamp", *(f"imu.gyro[{i}]" for i in range(3)), *(f"imu.accel_body[{i}]" for i in range(3)),
+    *(f"{k}[{i}]" for k in ("position", "velocity", "attitude") for i in range(3)),
+    *(f"quaternion[{i}]" for i in range(4)),
+)  # fmt: skip
+
+
 def state_json(t_s: float, row: Mapping[str, float]) -> bytes:
-    """One SITL input frame: ``b"\\n" + compact JSON of :func:`state_fields` + b"\\n"``."""
-    text = json.dumps(state_fields(t_s, row), separators=(",", ":"), allow_nan=False)
-    return b"\n" + text.encode("ascii") + b"\n"
+    """One SITL input frame: ``b"\\n" + compact JSON of :func:`state_fields` + b"\\n"``.
+
+    The text is ``json.dumps(state_fields(t_s, row), separators=(",", ":"))``'s, written
+    directly (each float as its ``repr``, as :mod:`json` writes it) at a fraction of its cost.
+
+    Raises
+    ------
+    ValueError
+        A value is not finite (JSON has no NaN or infinity); names the field.
+    """
+    f = state_fields(t_s, row)
+    imu = f["imu"]
+    values = (f["timestamp"], *imu["gyro"], *imu["accel_body"], *f["position"],
+              *f["velocity"], *f["attitude"], *f["quaternion"])  # fmt: skip
+    if not all(map(math.isfinite, values)):
+        bad = next(n for n, v in zip(_STATE_NAMES, values, strict=True) if not math.isfinite(v))
+        raise ValueError(f"state JSON field {bad} at t = {t_s!r} s is not finite: {values!r}")
+    return (_STATE_TEMPLATE % tuple(map(float.__repr__, values))).encode("ascii")
 
 
 def command_from_pwm(
@@ -347,6 +376,9 @@ class JsonSitlEndpoint:
     bad_packets : int
         Datagrams ignored because they were no servo packet (one
         :class:`SitlPacketWarning` for the first).
+    profile : telemetry.step_profile.StepProfile
+        Laps ``wait`` (the blocking read of the next packet), ``decode``, ``receive`` (the
+        drain) and ``encode`` / ``send`` of each reply.
     """
 
     def __init__(self, bind: str = DEFAULT_BIND, port: int = DEFAULT_PORT, timeout_s: float = 1.0):
@@ -358,6 +390,7 @@ class JsonSitlEndpoint:
         self.bad_packets = 0
         self.drained = 0
         self.replies = 0
+        self.profile = StepProfile()
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             sock.bind((bind, port))
@@ -396,8 +429,11 @@ class JsonSitlEndpoint:
                 return None
             except ConnectionResetError:  # an ICMP error of an earlier reply (Windows)
                 continue
+            self.profile.lap("wait")
             try:
-                return parse_servo_packet(data), sender
+                packet = parse_servo_packet(data)
+                self.profile.lap("decode")
+                return packet, sender
             except ValueError as exc:
                 self.bad_packets += 1
                 if self.bad_packets == 1:
@@ -418,6 +454,7 @@ class JsonSitlEndpoint:
             try:
                 data, sender = self.sock.recvfrom(65535)
             except (BlockingIOError, ConnectionResetError):
+                self.profile.lap("receive")
                 return received
             try:
                 received = (parse_servo_packet(data), sender)
@@ -427,8 +464,10 @@ class JsonSitlEndpoint:
 
     def reply(self, data: bytes, address) -> None:
         """Send one state frame to ``address`` (the servo packet's sender)."""
+        self.profile.lap("encode")
         self.sock.sendto(data, address)
         self.replies += 1
+        self.profile.lap("send")
 
     def close(self) -> None:
         self.sock.close()

@@ -39,6 +39,8 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from telemetry.mavlink.fast_frames import FramePacker, split_frames
+from telemetry.step_profile import StepProfile
 from telemetry.warn_once import WarnOnce
 
 #: Where a ground station listens: QGroundControl's default UDP port on this machine. The
@@ -371,6 +373,9 @@ class MavlinkLink:
         Encoder/decoder; ``link.mav.<message>_send(...)`` sends through this link.
     available : bool
         False after the peer was found unreachable (TCP: nothing is sent any more).
+    profile : telemetry.step_profile.StepProfile
+        Laps ``encode`` (whatever preceded a send), ``send``, ``receive``, ``decode`` and
+        ``wait`` (the lockstep profile of a bridge on this link).
     """
 
     def __init__(
@@ -388,6 +393,7 @@ class MavlinkLink:
         self.mav = mavlink.MAVLink(self, int(system_id), int(component_id))
         self.mav.robust_parsing = True
         self.available = True
+        self.profile = StepProfile()
         self._warn = WarnOnce()
         self.transport: Transport | None = None
         try:
@@ -433,11 +439,27 @@ class MavlinkLink:
     def write(self, buf: bytes) -> None:
         """Send one encoded packet (called by ``self.mav``); errors warn once, never raise."""
         if self.available and self.transport is not None:
+            self.profile.lap("encode")
             self.transport.send(buf)
+            self.profile.lap("send")
 
     def send(self, message) -> None:
         """Send a pymavlink message object."""
         self.mav.send(message)
+
+    def send_fields(self, packer: FramePacker, fields: dict) -> None:
+        """Send one message from its fields, packed by ``packer``
+        (:class:`telemetry.mavlink.fast_frames.FramePacker`): the bytes and the sequence
+        number of ``self.mav.<message>_send(**fields)``, at a fraction of its cost."""
+        mav = self.mav
+        if mav.signing.sign_outgoing:
+            mav.send(packer.message_class(**fields))
+            return
+        frame = packer.frame(mav, fields)
+        self.write(frame)
+        mav.seq = (mav.seq + 1) % 256
+        mav.total_packets_sent += 1
+        mav.total_bytes_sent += len(frame)
 
     def receive(self, timeout_s: float = 0.0) -> list:
         """Messages that arrive within ``timeout_s`` [s, wall clock] (0: only those waiting).
@@ -446,15 +468,20 @@ class MavlinkLink:
         """
         deadline = time.monotonic() + max(0.0, timeout_s)
         messages: list = []
+        lap = self.profile.lap
         while True:
             live = self.transport is not None and self.available and self.connected
             if live:
-                for _, data in self.transport.receive():
-                    messages.extend(self.mav.parse_buffer(data) or [])
+                received = self.transport.receive()
+                lap("receive")
+                for _, data in received:
+                    messages.extend(split_frames(self.mav, data))
+                lap("decode")
             remaining = deadline - time.monotonic()
             if messages or remaining <= 0 or not live or not self.available:
                 return [m for m in messages if m.get_type() != "BAD_DATA"]
             self.transport.wait(remaining)
+            lap("wait")
 
     def close(self) -> None:
         if self.transport is not None:

@@ -138,3 +138,7 @@ def test_bench_modes_are_mutually_exclusive(capsys):
     assert "--steps: only for the physics step benchmark, not --convergence" in (
         capsys.readouterr().err
     )
+    assert main(["bench", "--px4", "/nowhere"]) == 2
+    assert "--px4: only with --lockstep" in capsys.readouterr().err
+    assert main(["bench", "--lockstep", "--repeats", "2"]) == 2
+    assert "not --lockstep" in capsys.readouterr().err
