@@ -183,7 +183,7 @@ def _print_peer(peer, best_in_turn, cases, ref, scenario, controller, vehicle, r
         return
     pvs = peer.load(folder)
     horizon = PEER_HORIZON_S
-    euler, _ = peer.euler_run(pvs, horizon)
+    euler, _ = peer.shipped_run(pvs, horizon)
     pvs_error = peer.eta_error(euler, peer.rk4_run(pvs, horizon, substeps=1))
     print(
         f"PythonVehicleSimulator remus100 (depthHeadingAutopilot, its simulate), first "
@@ -204,7 +204,7 @@ def _print_peer(peer, best_in_turn, cases, ref, scenario, controller, vehicle, r
         f"{e['position_max_m']:.3g} m, yaw max {e['yaw_max_deg']:.3g} deg"
     )
     default = next((c for c in cases if (c.integrator, c.timestep_s) == ("RK4", 0.01)), None)
-    contenders = {"peer": lambda: peer.euler_run(pvs, horizon)}
+    contenders = {"peer": lambda: peer.shipped_run(pvs, horizon)}
     chosen = {"auvsim": best} | ({"auvsim default": default} if default else {})
     for name, case in chosen.items():
         contenders[name] = (lambda c=case: run_case(scenario, vehicle, controller,

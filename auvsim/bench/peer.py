@@ -12,7 +12,8 @@ difference (position, yaw) at the 0.02 s samples. It is another vehicle (1.6 m, 
 against INFANTE's 4.4 m), so equal accuracy is equal absolute error in m and deg.
 
 The folder is found through :data:`ENV` or as ``../shared/benchmarks/PythonVehicleSimulator``
-beside the working directory or the repository; :func:`find_folder` says why not otherwise.
+from the working directory (a clone beside ``shared/``); :func:`find_folder` says why not
+otherwise.
 It is imported only here, only when a benchmark asks for it.
 """
 
@@ -53,13 +54,12 @@ def find_folder() -> tuple[Path | None, str]:
                 "a copy of cybergalactic/PythonVehicleSimulator)"
             )
         return folder, ""
-    roots = (Path.cwd().parent, Path(__file__).resolve().parents[3])
-    for root in roots:
-        if (root / SIBLING / "src" / "python_vehicle_simulator").is_dir():
-            return root / SIBLING, ""
+    sibling = Path.cwd().parent / SIBLING
+    if (sibling / "src" / "python_vehicle_simulator").is_dir():
+        return sibling, ""
     return None, (
-        f"PythonVehicleSimulator not found: set {ENV} to its folder or place it at "
-        f"../{SIBLING} ({' or '.join(str(r / SIBLING) for r in roots)} absent)"
+        f"PythonVehicleSimulator not found: set {ENV} to its folder, or run from a "
+        f"directory beside shared/ ({sibling} absent)"
     )
 
 
@@ -75,7 +75,7 @@ def load(folder: Path) -> SimpleNamespace:
     return SimpleNamespace(remus100=remus100, simulate=simulate, attitude_euler=attitudeEuler)
 
 
-def euler_run(pvs: SimpleNamespace, duration_s: float) -> tuple[np.ndarray, float]:
+def shipped_run(pvs: SimpleNamespace, duration_s: float) -> tuple[np.ndarray, float]:
     """Its own loop as shipped: ``simulate(N, 0.02, remus100(...))``.
 
     Returns
@@ -111,7 +111,7 @@ def derivative(pvs, vehicle, x: np.ndarray, u_control: np.ndarray) -> np.ndarray
 def rk4_run(pvs: SimpleNamespace, duration_s: float, substeps: int) -> np.ndarray:
     """Its closed loop (autopilot every 0.02 s, as in ``simulate``) with the vehicle
     integrated by classical RK4 at ``0.02 / substeps`` s; eta at t = i * 0.02 s, shape
-    (N + 1, 6), as :func:`euler_run`."""
+    (N + 1, 6), as :func:`shipped_run`."""
     vehicle = pvs.remus100(*REMUS_ARGS)
     steps = round(duration_s / SAMPLE_S)
     x = np.concatenate([np.zeros(6), vehicle.nu, vehicle.u_actual]).astype(float)

@@ -96,7 +96,7 @@ def test_the_peers_euler_is_first_order_against_its_rk4():
     horizon = 4.0
     fine = peer.rk4_run(pvs, horizon, substeps=2)
     coarse = peer.rk4_run(pvs, horizon, substeps=1)
-    euler, _ = peer.euler_run(pvs, horizon)
+    euler, _ = peer.shipped_run(pvs, horizon)
     rk4_error = peer.eta_error(coarse, fine)["position_max_m"]
     euler_error = peer.eta_error(euler, fine)["position_max_m"]
     assert np.isfinite(euler_error) and euler_error > 0
