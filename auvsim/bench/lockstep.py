@@ -69,8 +69,7 @@ def _stop(process: subprocess.Popen, log) -> None:
 
 def _echo(kind: str, port: int, seconds: float, log) -> subprocess.Popen:
     argv = [sys.executable, "-m", "auvsim.bench.echo_peer", kind, str(port), f"{seconds:g}"]
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
-    return subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env)
+    return subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT)  # auvsim importable
 
 
 # ============================================================================ PX4
