@@ -187,7 +187,7 @@ class SteppingCore:
             _check_record_size(duration_s, steps, len(channels), sim.control_period_s)
             end_s = t0_s + duration_s - 0.5 * sim.timestep_s  # t_s accumulates rounding
         self.surface_breaches = 0
-        submerged = True
+        submerged, fraction = True, None  # fraction: of this state, once the surface is watched
         stopped = "duration" if duration_s is not None else "signal"
         run = RecordedRun(
             channels, {"stopped": stopped, **(metadata or {})}, record_path, observers
@@ -205,11 +205,13 @@ class SteppingCore:
                     final = end_s is not None and state.time_s >= end_s
                     command = source.command(k, state, final)
                     if command.restart:
-                        state = self.reset()
+                        state, fraction = self.reset(), None
                         if self.pacer is not None:
                             self.pacer.rebase(state.time_s)
                     row = [*state_row(state), *command.values]
-                    recorder.append(state.time_s, row + _ocean_row(sim, state) if ocean else row)
+                    recorder.append(
+                        state.time_s, row + _ocean_row(sim, state, fraction) if ocean else row
+                    )
                     if final:
                         break
                     if command.stop is not None:
@@ -220,7 +222,8 @@ class SteppingCore:
                         sim.set_external_wrench(command.wrench_body)
                     sim.step(command.physics_steps)
                     if self._watch_surface:
-                        below = sim.submerged_fraction() >= 1.0
+                        fraction = sim.submerged_fraction()
+                        below = fraction >= 1.0
                         self.surface_breaches += submerged and not below
                         submerged = below
                     if self.pacer is not None:
@@ -233,15 +236,16 @@ class SteppingCore:
         return run.record
 
 
-def _ocean_row(sim: Simulator, state: VehicleState) -> list[float]:
-    """The :data:`OCEAN_CHANNELS` values at ``state``."""
+def _ocean_row(sim: Simulator, state: VehicleState, fraction: float | None) -> list[float]:
+    """The :data:`OCEAN_CHANNELS` values at ``state`` (``fraction``: its submerged fraction,
+    when already computed)."""
     n, e, _ = state.position_ned_m
     altitude = sim.altitude_m()
     return [
         *sim.water_velocity_ned_m_s().tolist(),
         sim.surface_elevation_m(n, e),
         math.nan if altitude is None else altitude,
-        sim.submerged_fraction(),
+        sim.submerged_fraction() if fraction is None else fraction,
     ]
 
 

@@ -299,6 +299,18 @@ def test_free_surface_core_option_keeps_a_neutral_hull_in_the_water():
     assert record.metadata["surface_breaches"] >= 1
     assert sim.submerged_fraction() == 1.0
     assert sim.state().depth_m >= HULL[2] - 1e-3
+    # the recorded fraction is the one of each row's own state (the core reuses the value it
+    # computed for the breach count): recomputed from the recorded pose
+    from scipy.spatial.transform import Rotation
+
+    rows = np.flatnonzero(record["submerged_fraction"] < 1.0)
+    assert len(rows) > 10
+    for k in rows[:: max(1, len(rows) // 40)]:
+        pose = [record[c][k] for c in ("yaw_rad", "pitch_rad", "roll_rad")]
+        z_row = Rotation.from_euler("ZYX", pose).as_matrix()[2]
+        p = np.array([record[c][k] for c in ("north_m", "east_m", "down_m")])
+        want = sim.ocean.submerged(p, z_row, float(record["t_s"][k]))[0]
+        assert record["submerged_fraction"][k] == pytest.approx(want, abs=1e-9)
 
 
 # ----------------------------------------------------------------------- seafloor
