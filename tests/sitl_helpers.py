@@ -14,6 +14,8 @@ import subprocess
 import sys
 import threading
 import time
+from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 
 from pymavlink import mavutil
@@ -111,9 +113,15 @@ class GroundStation(threading.Thread):
         self.attitude: list[tuple[int, float, float, float]] = []
         #: GLOBAL_POSITION_INT: (time_boot_ms, lat [degE7], lon [degE7], vx, vy [cm/s])
         self.positions: list[tuple[int, int, int, int, int]] = []
+        #: GLOBAL_POSITION_INT: (time_boot_ms, relative_alt [mm], vz [cm/s])
+        self.altitudes: list[tuple[int, int, int]] = []
         self.heartbeats: list[tuple[float, int, int]] = []
         self.texts: list[str] = []
         self.acks: list[tuple[int, int]] = []
+        #: MISSION_ITEM_REACHED: (time_boot_ms of the latest ATTITUDE, seq)
+        self.reached: list[tuple[int, int]] = []
+        self.mission_requests: list[int] = []
+        self.mission_acks: list[int] = []
         self.stop_event = threading.Event()
         self.manual: tuple[int, int, int, int] | None = None
         self.rc_override: list[int] | None = None
@@ -155,10 +163,17 @@ class GroundStation(threading.Thread):
             self.attitude.append((msg.time_boot_ms, msg.roll, msg.pitch, msg.yaw))
         elif kind == "GLOBAL_POSITION_INT":
             self.positions.append((msg.time_boot_ms, msg.lat, msg.lon, msg.vx, msg.vy))
+            self.altitudes.append((msg.time_boot_ms, msg.relative_alt, msg.vz))
         elif kind == "STATUSTEXT":
             self.texts.append(msg.text)
         elif kind == "COMMAND_ACK":
             self.acks.append((msg.command, msg.result))
+        elif kind == "MISSION_ITEM_REACHED":
+            self.reached.append((self.attitude[-1][0] if self.attitude else 0, msg.seq))
+        elif kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
+            self.mission_requests.append(msg.seq)
+        elif kind == "MISSION_ACK":
+            self.mission_acks.append(msg.type)
 
     def wait_for(self, predicate, timeout_s: float, what: str):
         deadline = time.monotonic() + timeout_s
@@ -187,6 +202,28 @@ class GroundStation(threading.Thread):
                 time.sleep(0.02)
         raise TimeoutError(f"{what} not accepted within {timeout_s} s: {self.texts[-15:]}")
 
+    def upload_mission(self, items, timeout_s: float = 30.0):
+        """Upload ``items`` (:class:`telemetry.gcs.mission.MissionItem`, item 0 = ArduPilot's
+        home) as MISSION_ITEM_INT; raises on a refusal or when the upload does not finish
+        within ``timeout_s``."""
+        n_acks = len(self.mission_acks)
+        self.mission_requests.clear()
+        mav, target = self.conn.mav, (self.conn.target_system, self.conn.target_component)
+        mav.mission_count_send(*target, len(items), 0)
+        deadline = time.monotonic() + timeout_s
+        sent = 0
+        while len(self.mission_acks) == n_acks:
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"mission upload: {sent} items answered, {self.texts[-5:]}")
+            for seq in list(self.mission_requests):
+                mav.send(items[seq].to_item_int(*target))
+                sent = max(sent, seq + 1)
+            self.mission_requests.clear()
+            time.sleep(0.05)
+        result = self.mission_acks[-1]
+        if result != mavutil.mavlink.MAV_MISSION_ACCEPTED:
+            raise RuntimeError(f"mission refused: MAV_MISSION_RESULT {result}, {self.texts[-5:]}")
+
     def set_interval(self, message_id: int, rate_hz: float):
         self.command(mavutil.mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, message_id, 1e6 / rate_hz)
 
@@ -200,6 +237,52 @@ class GroundStation(threading.Thread):
         self.stop_event.set()
         self.join(2.0)
         self.conn.close()
+
+
+@dataclass
+class ArduSubSession:
+    """What :func:`boot_ardusub` started: auvsim, ArduSub SITL and the ground station."""
+
+    sim: Process
+    sub: Process
+    gcs: GroundStation
+
+
+@contextmanager
+def boot_ardusub(
+    ardusub_dir, scratch: Path, auvsim_args, *, speedup: float = 4.0, mode: int | None = 0,
+    attitude_hz: float = 20.0, arm_timeout_s: float = 60.0,
+):  # fmt: skip
+    """``auvsim sitl *auvsim_args`` and ArduSub SITL in ``scratch``, a ground station on TCP
+    5760 that heard its heartbeat; with ``mode`` (ArduSub mode number, 0 STABILIZE) it also
+    waits for ATTITUDE at ``attitude_hz``, centres the sticks (RC override 1500), sets the
+    mode and arms. Yields an :class:`ArduSubSession`; every process is ended on exit."""
+    sim = auvsim(auvsim_args, scratch, scratch / "auvsim.log")
+    sub = gcs = None
+    try:
+        time.sleep(1.0)
+        sub = start_ardusub(ardusub_dir, scratch, speedup)
+        time.sleep(1.0)
+        gcs = GroundStation("tcp:127.0.0.1:5760")
+        gcs.start()
+        gcs.wait_for(lambda: gcs.conn.target_system, 40, "ArduSub heartbeat")
+        if mode is not None:
+            gcs.set_interval(mavutil.mavlink.MAVLINK_MSG_ID_ATTITUDE, attitude_hz)
+            gcs.wait_for(lambda: len(gcs.attitude) > 10, 40, "ArduSub attitude")
+            with gcs.lock:
+                gcs.rc_override = [1500] * 8
+            gcs.command_until_accepted(mavutil.mavlink.MAV_CMD_DO_SET_MODE, 1, mode, what="mode")
+            gcs.command_until_accepted(
+                mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, timeout_s=arm_timeout_s,
+                what="arm",
+            )  # fmt: skip
+        yield ArduSubSession(sim, sub, gcs)
+    finally:
+        if gcs is not None:
+            gcs.close()
+        if sub is not None:
+            sub.stop()
+        sim.stop()
 
 
 def pause(process: Process, gcs, after_s: float, for_s: float) -> int:

@@ -29,7 +29,7 @@ PX4 = os.environ.get("AUVSIM_PX4_SITL")
 ARDUSUB = os.environ.get("AUVSIM_ARDUSUB_SITL")
 MAV = mavutil.mavlink
 PX4_STABILIZED = 7  # PX4 custom main mode (px4_custom_mode.h)
-SUB_STABILIZE = 0  # ArduSub mode number
+SUB_STABILIZE, SUB_ALT_HOLD, SUB_AUTO = 0, 2, 3  # ArduSub mode numbers (Sub/mode.h)
 RMS_LIMIT_DEG = 2.0
 SITL_RATE = 400  # ArduSub SITL frames per second of sim time (one record row each)
 
@@ -134,22 +134,11 @@ def _sub_run(tmp_path, duration_s, speedup, stall=None):
     """ArduSub STABILIZE, ahead and yaw right; ``stall`` = (wall delay, pause) SIGSTOPs it."""
     argv = ["sitl", "ardusub_infante", "--duration", str(duration_s)]
     argv += ["--out", str(tmp_path), "--timeout", "6"]
-    sim = h.auvsim(argv, tmp_path, tmp_path / "auvsim.log")
-    sub = gcs = None
     marks = {}
-    try:
-        time.sleep(1.0)
-        sub = h.start_ardusub(ARDUSUB, tmp_path, speedup)
-        time.sleep(1.0)
-        gcs = h.GroundStation("tcp:127.0.0.1:5760")
-        gcs.start()
-        gcs.wait_for(lambda: gcs.conn.target_system, 40, "ArduSub heartbeat")
-        gcs.set_interval(MAV.MAVLINK_MSG_ID_ATTITUDE, 50)
-        gcs.wait_for(lambda: len(gcs.attitude) > 10, 40, "ArduSub attitude")
-        with gcs.lock:
-            gcs.rc_override = [1500] * 8
-        gcs.command_until_accepted(MAV.MAV_CMD_DO_SET_MODE, 1, SUB_STABILIZE, what="mode")
-        gcs.command_until_accepted(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, timeout_s=60, what="arm")
+    with h.boot_ardusub(
+        ARDUSUB, tmp_path, argv, speedup=speedup, mode=SUB_STABILIZE, attitude_hz=50
+    ) as run:
+        sim, sub, gcs = run.sim, run.sub, run.gcs
         with gcs.lock:  # RC5 forward, slowly, then RC4 yaw right: ArduSub's AHRS tilt error
             # grows with the centripetal acceleration of the turn (u r, about u^2 here)
             gcs.rc_override = [1500, 1500, 1500, 1500, 1600, 1500, 1500, 1500]
@@ -160,12 +149,6 @@ def _sub_run(tmp_path, duration_s, speedup, stall=None):
         if stall:
             marks["stop_ms"] = h.pause(sub, gcs, *stall)
         assert sim.wait(90.0) == 0, sim.output()
-    finally:
-        if gcs is not None:
-            gcs.close()
-        if sub is not None:
-            sub.stop()
-        sim.stop()
     return RunRecord.load(tmp_path / "sitl.npz"), gcs, marks
 
 
@@ -254,23 +237,10 @@ def test_ardusub_navigates_underwater_on_the_dvl_and_usbl(tmp_path):
     _need(ARDUSUB, "ArduSub", "AUVSIM_ARDUSUB_SITL")
     argv = ["sitl", "ardusub_infante", "--duration", "70", "--yaw", "90"]
     argv += ["--out", str(tmp_path), "--timeout", "6"]
-    sim = h.auvsim(argv, tmp_path, tmp_path / "auvsim.log")
-    sub = gcs = None
-    try:
-        time.sleep(1.0)
-        sub = h.start_ardusub(ARDUSUB, tmp_path, 4)
-        time.sleep(1.0)
-        gcs = h.GroundStation("tcp:127.0.0.1:5760")
-        gcs.start()
-        gcs.wait_for(lambda: gcs.conn.target_system, 40, "ArduSub heartbeat")
+    with h.boot_ardusub(ARDUSUB, tmp_path, argv, mode=None) as run:
+        gcs = run.gcs
         gcs.set_interval(MAV.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 10)
-        assert sim.wait(90.0) == 0, sim.output()
-    finally:
-        if gcs is not None:
-            gcs.close()
-        if sub is not None:
-            sub.stop()
-        sim.stop()
+        assert run.sim.wait(90.0) == 0, run.sim.output()
     record = RunRecord.load(tmp_path / "sitl.npz")
     texts = " | ".join(gcs.texts)
     assert "EKF3 IMU0 fusing odometry" in texts and "EKF3 IMU0 is using GPS" in texts, texts
@@ -328,23 +298,10 @@ def test_ardusub_holds_the_heading_and_settles_after_a_yaw_stick(tmp_path):
     ArduSub's default yaw gains give a growing 19 s oscillation on this hull."""
     _need(ARDUSUB, "ArduSub", "AUVSIM_ARDUSUB_SITL")
     argv = ["sitl", "ardusub_infante", "--duration", "200", "--out", str(tmp_path)]
-    sim = h.auvsim([*argv, "--timeout", "6"], tmp_path, tmp_path / "auvsim.log")
-    sub = gcs = None
     centred = [1500, 1500, 1500, 1500, 1600, 1500, 1500, 1500]
     marks = {}
-    try:
-        time.sleep(1.0)
-        sub = h.start_ardusub(ARDUSUB, tmp_path, 4)
-        time.sleep(1.0)
-        gcs = h.GroundStation("tcp:127.0.0.1:5760")
-        gcs.start()
-        gcs.wait_for(lambda: gcs.conn.target_system, 40, "ArduSub heartbeat")
-        gcs.set_interval(MAV.MAVLINK_MSG_ID_ATTITUDE, 20)
-        gcs.wait_for(lambda: len(gcs.attitude) > 10, 40, "ArduSub attitude")
-        with gcs.lock:
-            gcs.rc_override = [1500] * 8
-        gcs.command_until_accepted(MAV.MAV_CMD_DO_SET_MODE, 1, SUB_STABILIZE, what="mode")
-        gcs.command_until_accepted(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, timeout_s=60, what="arm")
+    with h.boot_ardusub(ARDUSUB, tmp_path, [*argv, "--timeout", "6"], mode=SUB_STABILIZE) as run:
+        gcs = run.gcs
         with gcs.lock:
             gcs.rc_override = centred
         marks["armed"] = gcs.attitude[-1][0] / 1000.0
@@ -356,13 +313,7 @@ def test_ardusub_holds_the_heading_and_settles_after_a_yaw_stick(tmp_path):
         marks["release"] = gcs.attitude[-1][0] / 1000.0
         with gcs.lock:
             gcs.rc_override = centred
-        assert sim.wait(120.0) == 0, sim.output()
-    finally:
-        if gcs is not None:
-            gcs.close()
-        if sub is not None:
-            sub.stop()
-        sim.stop()
+        assert run.sim.wait(120.0) == 0, run.sim.output()
     record = RunRecord.load(tmp_path / "sitl.npz")
     t = record["t_s"]
     yaw = np.degrees(np.unwrap(record["yaw_rad"]))
@@ -389,9 +340,6 @@ def test_ardusub_holds_the_heading_and_settles_after_a_yaw_stick(tmp_path):
 
 
 # ============================================================================ depth hold
-SUB_ALT_HOLD = 2  # ArduSub mode number
-
-
 @pytest.mark.slow
 def test_ardusub_alt_hold_holds_the_depth_through_the_stern_plane(tmp_path):
     """ALT_HOLD at 6 m and 2 m/s (RC5 forward 1600): the shipped PSC gains (infante.parm,
@@ -399,31 +347,13 @@ def test_ardusub_alt_hold_holds_the_depth_through_the_stern_plane(tmp_path):
     its mean for 120 s with the stern plane far from its 45 deg limit."""
     _need(ARDUSUB, "ArduSub", "AUVSIM_ARDUSUB_SITL")
     argv = ["sitl", "ardusub_infante", "--duration", "170", "--depth", "6"]
-    sim = h.auvsim([*argv, "--out", str(tmp_path), "--timeout", "6"], tmp_path, tmp_path / "a.log")
-    sub = gcs = None
-    try:
-        time.sleep(1.0)
-        sub = h.start_ardusub(ARDUSUB, tmp_path, 4)
-        time.sleep(1.0)
-        gcs = h.GroundStation("tcp:127.0.0.1:5760")
-        gcs.start()
-        gcs.wait_for(lambda: gcs.conn.target_system, 40, "ArduSub heartbeat")
-        gcs.set_interval(MAV.MAVLINK_MSG_ID_ATTITUDE, 20)
-        gcs.wait_for(lambda: len(gcs.attitude) > 10, 40, "ArduSub attitude")
-        with gcs.lock:
-            gcs.rc_override = [1500] * 8
-        gcs.command_until_accepted(MAV.MAV_CMD_DO_SET_MODE, 1, SUB_ALT_HOLD, what="mode")
-        gcs.command_until_accepted(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, timeout_s=60, what="arm")
+    argv += ["--out", str(tmp_path), "--timeout", "6"]
+    with h.boot_ardusub(ARDUSUB, tmp_path, argv, mode=SUB_ALT_HOLD) as run:
+        gcs = run.gcs
         with gcs.lock:
             gcs.rc_override = [1500, 1500, 1500, 1500, 1600, 1500, 1500, 1500]
         armed = gcs.attitude[-1][0] / 1000.0
-        assert sim.wait(400.0) == 0, sim.output()
-    finally:
-        if gcs is not None:
-            gcs.close()
-        if sub is not None:
-            sub.stop()
-        sim.stop()
+        assert run.sim.wait(400.0) == 0, run.sim.output()
     record = RunRecord.load(tmp_path / "sitl.npz")
     t = record["t_s"]
     hold = (t > armed + 30.0) & (t <= armed + 150.0)
@@ -438,3 +368,91 @@ def test_ardusub_alt_hold_holds_the_depth_through_the_stern_plane(tmp_path):
     assert t[hold][-1] - t[hold][0] > 119.0
     assert deviation < 0.3 and stern < 20.0, (deviation, stern)
     assert abs(depth.mean() - 6.0) < 0.5
+
+
+# ============================================================================ mission
+#: The shipped mission (telemetry/autopilots/ardusub/infante_mission.waypoints), NED [m].
+MISSION_NED_M = ((60.0, 0.0, 6.0), (60.0, 60.0, 8.0), (0.0, 60.0, 6.0))
+MISSION_OUT = Path("/tmp/ardusub-mission")  # the flight kept for the comparison with auvsim
+
+
+def test_shipped_mission_file_is_the_three_waypoints():
+    from telemetry.autopilots import ARDUSUB_MISSION
+    from telemetry.gcs.mission import load_wpl, waypoint_ned_m
+    from telemetry.mavlink.geodesy import DEFAULT_ORIGIN
+
+    items = load_wpl(ARDUSUB_MISSION)
+    assert [i.seq for i in items] == [0, 1, 2, 3]
+    assert items[0].frame == MAV.MAV_FRAME_GLOBAL  # ArduPilot's home item, overwritten
+    for item, ned in zip(items[1:], MISSION_NED_M, strict=True):
+        assert item.command == MAV.MAV_CMD_NAV_WAYPOINT
+        assert item.frame == MAV.MAV_FRAME_GLOBAL_RELATIVE_ALT  # Sub: ABOVE_HOME only
+        assert item.params[0] == 0.0  # no hold: a fast waypoint (commands_logic.cpp)
+        assert waypoint_ned_m(item, DEFAULT_ORIGIN) == pytest.approx(ned, abs=0.01)
+
+
+def _passes(record, ned_m):
+    """Closest horizontal approach [m] of the truth to a waypoint, and the depth there."""
+    t = record["t_s"]
+    horizontal = np.hypot(record["north_m"] - ned_m[0], record["east_m"] - ned_m[1])
+    i = int(np.argmin(horizontal))
+    return float(horizontal[i]), float(record["down_m"][i]), float(t[i])
+
+
+@pytest.mark.slow
+def test_ardusub_flies_the_mission_on_its_own_mission_engine(tmp_path):
+    """A ground station uploads the shipped three-waypoint mission (5-10 m deep, 60 m legs)
+    to ArduSub SITL, arms at the surface in ALT_HOLD and, once EKF3 uses the (USBL) GPS,
+    sets AUTO. ArduSub's AP_Mission reports MISSION_ITEM_REACHED for each waypoint and
+    auvsim's truth passes within 5 m horizontally and 1 m in depth of each."""
+    _need(ARDUSUB, "ArduSub", "AUVSIM_ARDUSUB_SITL")
+    from telemetry.autopilots import ARDUSUB_MISSION
+    from telemetry.gcs.mission import load_wpl
+
+    argv = ["sitl", "ardusub_mission", "--out", str(tmp_path), "--timeout", "6"]
+    marks = {}
+    with h.boot_ardusub(ARDUSUB, tmp_path, argv, mode=SUB_ALT_HOLD) as run:
+        gcs = run.gcs
+        gcs.set_interval(MAV.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 10)
+        gcs.upload_mission(load_wpl(ARDUSUB_MISSION))
+        gcs.wait_for(lambda: any("is using GPS" in x for x in gcs.texts), 120, "EKF3 GPS")
+        gcs.command_until_accepted(MAV.MAV_CMD_DO_SET_MODE, 1, SUB_AUTO, what="AUTO")
+        marks["auto_s"] = gcs.attitude[-1][0] / 1000.0
+        gcs.wait_for(lambda: len(gcs.reached) >= 3, 240, "MISSION_ITEM_REACHED 1..3")
+        run.sub.stop()  # auvsim ends on SITL's silence (--timeout) and saves its record
+        assert run.sim.wait(60.0) is not None, run.sim.output()
+    record = RunRecord.load(tmp_path / "sitl.npz")
+    passes = [_passes(record, ned) for ned in MISSION_NED_M]
+    _save_mission_flight(tmp_path, record, gcs, passes, marks)
+    assert [seq for _, seq in gcs.reached[:3]] == [1, 2, 3], gcs.reached
+    for ned, (horizontal, depth, _) in zip(MISSION_NED_M, passes, strict=True):
+        assert horizontal < 5.0 and abs(depth - ned[2]) < 1.0, (ned, horizontal, depth)
+
+
+def _save_mission_flight(tmp_path, record, gcs, passes, marks):
+    """The flight for the lead's comparison with auvsim's own vehicle: sitl.npz and
+    mission.json (waypoints, reached events, ArduSub's GLOBAL_POSITION_INT) in
+    ``tmp_path`` and copied to :data:`MISSION_OUT`."""
+    import shutil
+
+    summary = {
+        "test": "ardusub_mission",
+        "waypoints_ned_m": MISSION_NED_M,
+        "auto_at_s": marks["auto_s"],
+        "reached_time_boot_ms_seq": gcs.reached,
+        "closest_horizontal_m_depth_m_t_s": passes,
+        "global_position_int": {
+            "fields": ["time_boot_ms", "lat_degE7", "lon_degE7", "vx_cm_s", "vy_cm_s"],
+            "rows": gcs.positions,
+        },
+        "global_position_int_alt": {
+            "fields": ["time_boot_ms", "relative_alt_mm", "vz_cm_s"],
+            "rows": gcs.altitudes,
+        },
+        "texts": gcs.texts,
+        "surface_breaches": record.metadata.get("surface_breaches"),
+    }
+    (tmp_path / "mission.json").write_text(json.dumps(summary, indent=1))
+    MISSION_OUT.mkdir(parents=True, exist_ok=True)
+    for name in ("sitl.npz", "mission.json"):
+        shutil.copy(tmp_path / name, MISSION_OUT / name)

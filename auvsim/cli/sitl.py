@@ -38,7 +38,7 @@ DEFAULTS = BridgedScenario(
         signs=(-1.0, 1.0, 1.0),
         scales=(1.0, 1.0, 1.0),
         pwm_range_us=(1100.0, 1500.0, 1900.0),
-        frame="simplerov3",
+        frame="simplerov5",
     ),
     navigation=NavigationSettings(dvl="off", usbl="off", url="tcp:127.0.0.1:5762"),
 )
@@ -155,13 +155,20 @@ def last_episode(record):
 
 
 def _mixer(channels: ChannelSettings):
-    from telemetry.autopilots.ardupilot_json import SITL_CHANNEL_MAP, DirectMap, PwmRange, SubMixer
+    from telemetry.autopilots.ardupilot_json import (
+        SITL_CHANNEL_MAP,
+        DirectMap,
+        PwmRange,
+        SubFinMixer,
+        SubMixer,
+    )
 
     if channels.frame == "direct":
         return DirectMap(SITL_CHANNEL_MAP)
     (rs, ss, ts), (rk, sk, tk) = channels.signs, channels.scales
+    kind = SubFinMixer if channels.frame == "simplerov5" else SubMixer
     try:
-        return SubMixer(
+        return kind(
             pwm=PwmRange(*channels.pwm_range_us),
             rudder_sign=rs,
             stern_sign=ss,

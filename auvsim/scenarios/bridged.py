@@ -13,8 +13,8 @@ command line wins over the file. Tables and keys (units in the names):
 - ``[sensors]`` ``preset`` ("typical" | "off"), ``seed`` (of the sensor noise) and any
   :class:`auvsim.physics.sensors.SensorNoise` field (e.g. ``gyro_bias_sigma``).
 - ``[channels]`` px4: ``rudder``, ``stern``, ``thrust`` (0-based output indices) and
-  ``rudder_sign``, ``stern_sign``, ``thrust_sign``; ardusub: ``frame`` ("simplerov3" |
-  "direct"), the three signs, ``rudder_scale``, ``stern_scale``, ``thrust_scale``,
+  ``rudder_sign``, ``stern_sign``, ``thrust_sign``; ardusub: ``frame`` ("simplerov5" |
+  "simplerov3" | "direct"), the three signs, ``rudder_scale``, ``stern_scale``, ``thrust_scale``,
   ``pwm_min_us``, ``pwm_trim_us``, ``pwm_max_us``.
 - ``[gps]`` (px4) ``mode`` ("surface" | "always" | "off"), ``rate_hz``.
 - ``[navigation]`` the underwater navigation instruments (:mod:`auvsim.physics.sensors`,
@@ -49,7 +49,7 @@ from auvsim.scenarios.tomlconfig import (
 KINDS = ("px4", "ardusub")
 #: The command that flies each kind.
 COMMANDS = {"px4": "hil", "ardusub": "sitl"}
-FRAMES = ("simplerov3", "direct")
+FRAMES = ("simplerov5", "simplerov3", "direct")
 GPS_MODES = ("surface", "always", "off")
 SENSOR_PRESETS = ("off", "typical")
 DVL_MODELS = ("a50", "off")

@@ -3,8 +3,10 @@
 - ``px4/22001_auvsim_infante``: a PX4 SITL airframe for INFANTE (fixed-wing control
   allocation: stern plane on output 2, rudder on output 3, propeller on output 4), the
   outputs :class:`telemetry.autopilots.px4_hil.HilChannelMap` expects by default.
-- ``ardusub/infante.parm``: ArduSub parameters (SimpleROV-3 frame, see
-  :mod:`telemetry.autopilots.ardupilot_json`).
+- ``ardusub/infante.parm``: ArduSub parameters (SimpleROV-5 frame, demixed by
+  :class:`telemetry.autopilots.ardupilot_json.SubFinMixer`).
+- ``ardusub/infante_mission.waypoints``: three waypoints 6-8 m deep, 60 m legs, from the
+  default origin (README, "ArduSub missions").
 """
 
 from __future__ import annotations
@@ -16,6 +18,8 @@ HERE = Path(__file__).resolve().parent
 PX4_AIRFRAME = HERE / "px4" / "22001_auvsim_infante"
 PX4_AUTOSTART = 22001
 ARDUSUB_PARAMS = HERE / "ardusub" / "infante.parm"
+#: The three-waypoint mission of issue 17 (QGC WPL 110, MAVProxy's ``wp load``).
+ARDUSUB_MISSION = HERE / "ardusub" / "infante_mission.waypoints"
 
 
 def install_px4_airframe(px4_etc: str | Path, dest: str | Path) -> Path:

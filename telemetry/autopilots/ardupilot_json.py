@@ -135,25 +135,29 @@ class SubMixer:
     thrust_scale: float = 1.0
 
     def __post_init__(self):
-        if len(set(self.motors)) != 3 or not all(
+        kind, count = type(self).__name__, len(type(self).motors)
+        if len(set(self.motors)) != count or not all(
             isinstance(i, int) and 0 <= i < 32 for i in self.motors
         ):
-            raise ValueError(f"SubMixer.motors = {self.motors!r}: three different SERVO indices")
+            raise ValueError(f"{kind}.motors = {self.motors!r}: {count} different SERVO indices")
         for name in ("rudder", "stern", "thrust"):
             sign, scale = getattr(self, f"{name}_sign"), getattr(self, f"{name}_scale")
             if sign not in (1.0, -1.0):
-                raise ValueError(f"SubMixer.{name}_sign = {sign!r}: expected +-1")
+                raise ValueError(f"{kind}.{name}_sign = {sign!r}: expected +-1")
             if not (math.isfinite(scale) and scale > 0):
-                raise ValueError(f"SubMixer.{name}_scale = {scale!r}: expected a value > 0")
+                raise ValueError(f"{kind}.{name}_scale = {scale!r}: expected a value > 0")
 
     def demix(self, pwm: Sequence[int]) -> tuple[float, float, float]:
         """(yaw, climb, forward) in [-1, 1] of the motor PWM outputs (NaN: output off)."""
+        self._check_outputs(pwm)
+        n1, n2, n3 = (self.pwm.normalised(pwm[i]) for i in self.motors)
+        return (n2 - n1) / 2.0, -n3, (n1 + n2) / 2.0
+
+    def _check_outputs(self, pwm: Sequence[int]) -> None:
         if max(self.motors) >= len(pwm):
             raise ValueError(
                 f"mixer uses SERVO{max(self.motors) + 1} but the packet has {len(pwm)} outputs"
             )
-        n1, n2, n3 = (self.pwm.normalised(pwm[i]) for i in self.motors)
-        return (n2 - n1) / 2.0, -n3, (n1 + n2) / 2.0
 
     def command(
         self, pwm: Sequence[int], scaling=DEFAULT_SCALING, previous=None
@@ -170,6 +174,48 @@ class SubMixer:
             value(climb, self.stern_sign, self.stern_scale, scaling.fin_angle_rad, previous[1]),
             value(forward, self.thrust_sign, self.thrust_scale, scaling.thrust_n, previous[2]),
         )
+
+
+@dataclass(frozen=True)
+class SubFinMixer(SubMixer):
+    """INFANTE's fins and propeller from ArduSub SimpleROV-5 motor outputs (``FRAME_CONFIG``
+    6), for AUTO and GUIDED, whose position controller asks for lateral force.
+
+    SimpleROV-5 (``AP_Motors6DOF.cpp``): motor 1 = forward - yaw, motor 2 = forward + yaw,
+    motors 3 and 4 = -throttle +- roll, motor 5 = lateral. A fin-steered hull makes a
+    lateral force only by turning toward it while it moves, so with ``g`` =
+    ``lateral_gain``, ``lat`` = n5 and ``fwd`` = (n1 + n2) / 2 (all in [-1, 1]):
+
+    - yaw = (n2 - n1) / 2 + g lat -> rudder (clipped to [-1, 1]);
+    - climb = -(n3 + n4) / 2 -> stern plane (the roll difference has no actuator);
+    - forward = hypot(max(fwd, 0), lat) + min(fwd, 0) -> propeller: the magnitude of the
+      requested horizontal force while it is not astern, so that the hull keeps the way it
+      needs to turn (ArduSub's request at a 90 deg corner is all lateral).
+
+    With ``lat`` = 0 (every pilot mode: STABILIZE, ALT_HOLD) it is :class:`SubMixer`.
+    ``motors`` are the 0-based SERVO indices of motors 1..5.
+    """
+
+    motors: tuple[int, int, int, int, int] = (0, 1, 2, 3, 4)
+    lateral_gain: float = 4.0
+
+    def __post_init__(self):
+        super().__post_init__()
+        if not (math.isfinite(self.lateral_gain) and self.lateral_gain >= 0):
+            raise ValueError(f"SubFinMixer.lateral_gain = {self.lateral_gain!r}: expected >= 0")
+
+    def demix(self, pwm: Sequence[int]) -> tuple[float, float, float]:
+        """(yaw, climb, forward) in [-1, 1] of the motor PWM outputs (NaN: output off)."""
+        self._check_outputs(pwm)
+        n1, n2, n3, n4, lat = (self.pwm.normalised(pwm[i]) for i in self.motors)
+        fwd = (n1 + n2) / 2.0
+        yaw = (n2 - n1) / 2.0 + self.lateral_gain * lat
+        forward = math.hypot(max(fwd, 0.0), lat) + min(fwd, 0.0)
+        return _clip1(yaw), -(n3 + n4) / 2.0, _clip1(forward)
+
+
+def _clip1(x: float) -> float:
+    return x if not math.isfinite(x) else max(-1.0, min(1.0, x))
 
 
 @dataclass(frozen=True)

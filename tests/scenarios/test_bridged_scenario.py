@@ -29,7 +29,7 @@ def settings(command, argv):
 
 
 def test_shipped_px4_scenario_sets_the_hil_settings_and_flags_win():
-    assert shipped_names() == ["ardusub_infante", "px4_infante"]
+    assert shipped_names() == ["ardusub_infante", "ardusub_mission", "px4_infante"]
     scenario = load_bridged_scenario("px4_infante")
     assert scenario.kind == "px4" and scenario.autopilot.speed_factor == 4.0
     s = settings("hil", ["px4_infante", "--duration", "30"])
@@ -64,11 +64,19 @@ def test_noise_overrides_merge_key_by_key_and_the_flag_wins():
 
 def test_shipped_ardusub_scenario_sets_the_mixer():
     s = settings("sitl", ["ardusub_infante"])
-    assert s.channels.frame == "simplerov3" and s.channels.pwm_range_us == (1100.0, 1500.0, 1900.0)
+    assert s.channels.frame == "simplerov5" and s.channels.pwm_range_us == (1100.0, 1500.0, 1900.0)
     assert s.channels.scales == (1.0, 1.0, 1.0) and s.autopilot.url == "udpin:127.0.0.1:9002"
     assert s.start.depth_m == 2.0
     with pytest.raises(ConfigError, match="is for ardusub: run it with `auvsim sitl"):
         settings("hil", ["ardusub_infante"])
+
+
+def test_shipped_ardusub_mission_scenario_starts_at_rest_at_the_surface():
+    """ArduSub zeroes its barometer at boot: the mission's depths are below the surface
+    only if it boots there (README, "ArduSub missions")."""
+    s = settings("sitl", ["ardusub_mission"])
+    assert s.start.depth_m == 0.0 and s.start.at_rest and s.channels.frame == "simplerov5"
+    assert s.navigation.dvl == "a50" and s.navigation.usbl == "ugps_g2"
 
 
 def test_a_user_file_needs_only_its_keys(tmp_path):

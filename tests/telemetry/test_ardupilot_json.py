@@ -30,6 +30,7 @@ from telemetry.autopilots.ardupilot_json import (
     JsonSitlEndpoint,
     PwmRange,
     SitlTimeoutWarning,
+    SubFinMixer,
     SubMixer,
     command_from_pwm,
     parse_servo_packet,
@@ -265,6 +266,33 @@ def test_submixer_demixes_simplerov3_motor_outputs():
         SubMixer(rudder_sign=0.5)
     with pytest.raises(ValueError, match="SERVO3"):
         mixer.demix([1500, 1500])
+
+
+def test_subfinmixer_turns_lateral_requests_into_rudder_and_keeps_the_propeller():
+    mixer = SubFinMixer(lateral_gain=2.0)
+
+    def pwm(fwd, yaw, climb, roll, lat):  # AP_Motors6DOF SimpleROV-5 factors, 400 us scale
+        motors = (fwd - yaw, fwd + yaw, -climb + roll, -climb - roll, lat)
+        return [1500 + 400 * m for m in motors] + [0] * 11
+
+    # No lateral request (every pilot mode): SimpleROV-3's demix; roll has no actuator.
+    assert mixer.demix(pwm(0.5, 0.25, 0.5, 0.2, 0.0)) == pytest.approx((0.25, 0.5, 0.5))
+    # A request to the right at rest (a 90 deg corner in AUTO): yaw right g * lat, and the
+    # propeller pushes ahead with the request's magnitude so that the rudder can act.
+    assert mixer.demix(pwm(0.0, 0.0, 0.0, 0.0, 0.1)) == pytest.approx((0.2, 0.0, 0.1))
+    rudder, _, thrust = mixer.command(pwm(0.0, 0.0, 0.0, 0.0, 0.1))
+    assert rudder == pytest.approx(math.radians(-45 * 0.2)) and thrust == pytest.approx(150.0)
+    # Ahead 0.3 and left 0.4: |(0.3, 0.4)| = 0.5 ahead; yaw clipped at full left.
+    assert mixer.demix(pwm(0.3, -0.5, 0.0, 0.0, -0.4)) == pytest.approx((-1.0, 0.0, 0.5))
+    # Astern (braking) stays astern, less by the lateral request's magnitude.
+    assert mixer.demix(pwm(-0.5, 0.0, 0.0, 0.0, 0.0))[2] == pytest.approx(-0.5)
+    assert mixer.demix(pwm(-0.5, 0.0, 0.0, 0.0, 0.2))[2] == pytest.approx(-0.3)
+    with pytest.raises(ValueError, match="lateral_gain"):
+        SubFinMixer(lateral_gain=-1.0)
+    with pytest.raises(ValueError, match="5 different SERVO indices"):
+        SubFinMixer(motors=(0, 1, 2, 3, 3))
+    with pytest.raises(ValueError, match="SERVO5"):
+        mixer.demix([1500] * 4)
 
 
 def test_stall_leaves_a_one_frame_lag_not_more(tmp_path):
