@@ -82,18 +82,22 @@ def start_px4(px4_dir, scratch: Path) -> Process:
     return Process([str(bin_dir / "px4"), "-d", str(etc)], work, scratch / "px4.log", env)
 
 
-def start_ardusub(ardusub_dir, scratch: Path, speedup: float = 1.0) -> Process:
-    """ArduSub SITL (JSON backend to 127.0.0.1:9002) with ArduPilot's sub.parm and the
-    shipped infante.parm, writing its eeprom and logs in ``scratch``."""
+def start_ardusub(ardusub_dir, scratch: Path, speedup: float = 1.0, params=()) -> Process:
+    """ArduSub SITL (JSON backend to 127.0.0.1:9002) with ArduPilot's sub.parm, the shipped
+    infante.parm and then the parameter files ``params``, writing its eeprom and logs in
+    ``scratch``."""
     import shutil
 
     from telemetry.autopilots import ARDUSUB_PARAMS
 
     ardusub_dir = Path(ardusub_dir)
     shutil.copy(ardusub_dir / "sub.parm", scratch / "sub.parm")
-    shutil.copy(ARDUSUB_PARAMS, scratch / "infante.parm")
+    names = ["sub.parm"]
+    for path in (ARDUSUB_PARAMS, *params):
+        shutil.copy(path, scratch / Path(path).name)
+        names.append(Path(path).name)
     argv = [str(ardusub_dir / "ardusub"), "--model", "JSON:127.0.0.1", "--speedup", str(speedup)]
-    argv += ["--defaults", "sub.parm,infante.parm", "-I0", "-w", "--home", "38.6916,-9.2160,0,0"]
+    argv += ["--defaults", ",".join(names), "-I0", "-w", "--home", "38.6916,-9.2160,0,0"]
     return Process(argv, scratch, scratch / "ardusub.log")
 
 
@@ -251,17 +255,18 @@ class ArduSubSession:
 @contextmanager
 def boot_ardusub(
     ardusub_dir, scratch: Path, auvsim_args, *, speedup: float = 4.0, mode: int | None = 0,
-    attitude_hz: float = 20.0, arm_timeout_s: float = 60.0,
+    attitude_hz: float = 20.0, arm_timeout_s: float = 60.0, params=(),
 ):  # fmt: skip
     """``auvsim sitl *auvsim_args`` and ArduSub SITL in ``scratch``, a ground station on TCP
     5760 that heard its heartbeat; with ``mode`` (ArduSub mode number, 0 STABILIZE) it also
     waits for ATTITUDE at ``attitude_hz``, centres the sticks (RC override 1500), sets the
-    mode and arms. Yields an :class:`ArduSubSession`; every process is ended on exit."""
+    mode and arms; ``params``: parameter files loaded after infante.parm. Yields an
+    :class:`ArduSubSession`; every process is ended on exit."""
     sim = auvsim(auvsim_args, scratch, scratch / "auvsim.log")
     sub = gcs = None
     try:
         time.sleep(1.0)
-        sub = start_ardusub(ardusub_dir, scratch, speedup)
+        sub = start_ardusub(ardusub_dir, scratch, speedup, params)
         time.sleep(1.0)
         gcs = GroundStation("tcp:127.0.0.1:5760")
         gcs.start()

@@ -406,12 +406,13 @@ def test_ardusub_flies_the_mission_on_its_own_mission_engine(tmp_path):
     sets AUTO. ArduSub's AP_Mission reports MISSION_ITEM_REACHED for each waypoint and
     auvsim's truth passes within 5 m horizontally and 1 m in depth of each."""
     _need(ARDUSUB, "ArduSub", "AUVSIM_ARDUSUB_SITL")
-    from telemetry.autopilots import ARDUSUB_MISSION
+    from telemetry.autopilots import ARDUSUB_MISSION, ARDUSUB_MISSION_PARAMS
     from telemetry.gcs.mission import load_wpl
 
     argv = ["sitl", "ardusub_mission", "--out", str(tmp_path), "--timeout", "6"]
     marks = {}
-    with h.boot_ardusub(ARDUSUB, tmp_path, argv, mode=SUB_ALT_HOLD) as run:
+    mission_params = [ARDUSUB_MISSION_PARAMS]
+    with h.boot_ardusub(ARDUSUB, tmp_path, argv, mode=SUB_ALT_HOLD, params=mission_params) as run:
         gcs = run.gcs
         gcs.set_interval(MAV.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 10)
         gcs.upload_mission(load_wpl(ARDUSUB_MISSION))

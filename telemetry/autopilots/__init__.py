@@ -5,6 +5,8 @@
   outputs :class:`telemetry.autopilots.px4_hil.HilChannelMap` expects by default.
 - ``ardusub/infante.parm``: ArduSub parameters (SimpleROV-5 frame, demixed by
   :class:`telemetry.autopilots.ardupilot_json.SubFinMixer`).
+- ``ardusub/infante_mission.parm``: ArduSub's yaw and horizontal position gains for AUTO,
+  loaded after ``infante.parm``.
 - ``ardusub/infante_mission.waypoints``: three waypoints 6-8 m deep, 60 m legs, from the
   default origin (README, "ArduSub missions").
 """
@@ -18,6 +20,8 @@ HERE = Path(__file__).resolve().parent
 PX4_AIRFRAME = HERE / "px4" / "22001_auvsim_infante"
 PX4_AUTOSTART = 22001
 ARDUSUB_PARAMS = HERE / "ardusub" / "infante.parm"
+#: Parameters for AUTO missions, loaded after ARDUSUB_PARAMS.
+ARDUSUB_MISSION_PARAMS = HERE / "ardusub" / "infante_mission.parm"
 #: The three-waypoint mission of issue 17 (QGC WPL 110, MAVProxy's ``wp load``).
 ARDUSUB_MISSION = HERE / "ardusub" / "infante_mission.waypoints"
 
