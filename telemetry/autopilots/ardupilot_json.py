@@ -193,7 +193,10 @@ class SubFinMixer(SubMixer):
       needs to turn (ArduSub's request at a 90 deg corner is all lateral).
 
     With ``lat`` = 0 (every pilot mode: STABILIZE, ALT_HOLD) it is :class:`SubMixer`.
-    ``motors`` are the 0-based SERVO indices of motors 1..5.
+    ``motors`` are the 0-based SERVO indices of motors 1..5. ``lateral_gain`` 4: against
+    ArduSub's yaw loop of ``infante.parm`` (angle P 1.3, rate P 6, no rate integrator in
+    ``infante_mission.parm``) a full lateral request holds the heading 4 / (6 * 1.3) = 0.51
+    rad off the track direction (README, "ArduSub missions").
     """
 
     motors: tuple[int, int, int, int, int] = (0, 1, 2, 3, 4)
