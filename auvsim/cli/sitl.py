@@ -86,7 +86,8 @@ def register(subparsers) -> None:
     parser.add_argument(
         "--frame",
         choices=FRAMES,
-        help="ArduSub's SimpleROV-3 demixer, or one servo per actuator for Rover/Plane "
+        help="ArduSub's SimpleROV-5 (lateral -> rudder) or SimpleROV-3 demixer, or one servo per "
+        "actuator for Rover/Plane "
         f"(default: {d.channels.frame})",
     )
     parser.add_argument(
@@ -94,21 +95,21 @@ def register(subparsers) -> None:
         type=cli.finite_float,
         nargs=3,
         metavar=("RUDDER", "STERN", "THRUST"),
-        help="simplerov3: signs of the demixed yaw, climb, forward (default: -1 1 1)",
+        help="simplerov5/3: signs of the demixed yaw, climb, forward (default: -1 1 1)",
     )
     parser.add_argument(
         "--scales",
         type=cli.positive_float,
         nargs=3,
         metavar=("RUDDER", "STERN", "THRUST"),
-        help="simplerov3: scales of the demixed yaw, climb, forward (default: 1 1 1)",
+        help="simplerov5/3: scales of the demixed yaw, climb, forward (default: 1 1 1)",
     )
     parser.add_argument(
         "--pwm-range",
         type=cli.positive_float,
         nargs=3,
         metavar=("MIN", "TRIM", "MAX"),
-        help="simplerov3: motor PWM range [us], ArduSub's MOT_PWM_MIN/MAX (default: "
+        help="simplerov5/3: motor PWM range [us], ArduSub's MOT_PWM_MIN/MAX (default: "
         "1100 1500 1900)",
     )
     cli.add_sensor_arguments(parser, d.sensors, "SITL adds its own noise")

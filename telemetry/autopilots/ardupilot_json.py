@@ -30,7 +30,9 @@ only thruster frames, so auvsim demixes one. With ``FRAME_CONFIG 4`` (SimpleROV-
 -throttle) each motor output ``n_i`` normalised from its PWM range (1100..1500..1900 us:
 (pwm - 1500) / 400) gives forward ``(n1 + n2) / 2`` -> thrust, yaw ``(n2 - n1) / 2`` ->
 rudder (sign -1: ArduSub's yaw right turns the nose to starboard) and climb ``-n3`` ->
-stern plane (sign +1: climb = nose up), each with its own sign and scale.
+stern plane (sign +1: climb = nose up), each with its own sign and scale. The shipped
+``infante.parm`` uses SimpleROV-5 (``FRAME_CONFIG`` 6, :class:`SubFinMixer`): the same three
+plus AUTO's lateral request on motor 5, turned into rudder and propeller.
 
 Channel map for Rover / Plane (:data:`SITL_CHANNEL_MAP`, 0-based index ``i`` =
 ``SERVO{i+1}``): SERVO1 rudder, SERVO2 stern plane, SERVO3 thrust (the order of
