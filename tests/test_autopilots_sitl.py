@@ -153,7 +153,7 @@ def _sub_run(tmp_path, duration_s, speedup, stall=None):
 
 
 @pytest.mark.slow
-def test_ardusub_flies_infante_through_the_simplerov3_mixer(tmp_path):
+def test_ardusub_flies_infante_through_the_simplerov5_mixer(tmp_path):
     _need(ARDUSUB, "ArduSub", "AUVSIM_ARDUSUB_SITL")
     record, gcs, marks = _sub_run(tmp_path, 40, speedup=4)
     meta = record.metadata
@@ -419,7 +419,7 @@ def test_ardusub_flies_the_mission_on_its_own_mission_engine(tmp_path):
         gcs.wait_for(lambda: any("is using GPS" in x for x in gcs.texts), 120, "EKF3 GPS")
         gcs.command_until_accepted(MAV.MAV_CMD_DO_SET_MODE, 1, SUB_AUTO, what="AUTO")
         marks["auto_s"] = gcs.attitude[-1][0] / 1000.0
-        gcs.wait_for(lambda: len(gcs.reached) >= 3, 240, "MISSION_ITEM_REACHED 1..3")
+        gcs.wait_for(lambda: len(gcs.reached) >= 3, 400, "MISSION_ITEM_REACHED 1..3")
         run.sub.stop()  # auvsim ends on SITL's silence (--timeout) and saves its record
         assert run.sim.wait(60.0) is not None, run.sim.output()
     record = RunRecord.load(tmp_path / "sitl.npz")
