@@ -38,7 +38,7 @@ DEFAULTS = BridgedScenario(
         signs=(-1.0, 1.0, 1.0),
         scales=(1.0, 1.0, 1.0),
         pwm_range_us=(1100.0, 1500.0, 1900.0),
-        frame="simplerov3",
+        frame="simplerov5",
     ),
     navigation=NavigationSettings(dvl="off", usbl="off", url="tcp:127.0.0.1:5762"),
 )
@@ -86,7 +86,8 @@ def register(subparsers) -> None:
     parser.add_argument(
         "--frame",
         choices=FRAMES,
-        help="ArduSub's SimpleROV-3 demixer, or one servo per actuator for Rover/Plane "
+        help="ArduSub's SimpleROV-5 (lateral -> rudder) or SimpleROV-3 demixer, or one servo per "
+        "actuator for Rover/Plane "
         f"(default: {d.channels.frame})",
     )
     parser.add_argument(
@@ -94,21 +95,21 @@ def register(subparsers) -> None:
         type=cli.finite_float,
         nargs=3,
         metavar=("RUDDER", "STERN", "THRUST"),
-        help="simplerov3: signs of the demixed yaw, climb, forward (default: -1 1 1)",
+        help="simplerov5/3: signs of the demixed yaw, climb, forward (default: -1 1 1)",
     )
     parser.add_argument(
         "--scales",
         type=cli.positive_float,
         nargs=3,
         metavar=("RUDDER", "STERN", "THRUST"),
-        help="simplerov3: scales of the demixed yaw, climb, forward (default: 1 1 1)",
+        help="simplerov5/3: scales of the demixed yaw, climb, forward (default: 1 1 1)",
     )
     parser.add_argument(
         "--pwm-range",
         type=cli.positive_float,
         nargs=3,
         metavar=("MIN", "TRIM", "MAX"),
-        help="simplerov3: motor PWM range [us], ArduSub's MOT_PWM_MIN/MAX (default: "
+        help="simplerov5/3: motor PWM range [us], ArduSub's MOT_PWM_MIN/MAX (default: "
         "1100 1500 1900)",
     )
     cli.add_sensor_arguments(parser, d.sensors, "SITL adds its own noise")
@@ -161,13 +162,20 @@ def last_episode(record):
 
 
 def _mixer(channels: ChannelSettings):
-    from telemetry.autopilots.ardupilot_json import SITL_CHANNEL_MAP, DirectMap, PwmRange, SubMixer
+    from telemetry.autopilots.ardupilot_json import (
+        SITL_CHANNEL_MAP,
+        DirectMap,
+        PwmRange,
+        SubFinMixer,
+        SubMixer,
+    )
 
     if channels.frame == "direct":
         return DirectMap(SITL_CHANNEL_MAP)
     (rs, ss, ts), (rk, sk, tk) = channels.signs, channels.scales
+    kind = SubFinMixer if channels.frame == "simplerov5" else SubMixer
     try:
-        return SubMixer(
+        return kind(
             pwm=PwmRange(*channels.pwm_range_us),
             rudder_sign=rs,
             stern_sign=ss,
