@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 from pymavlink import mavutil
 
+from auvsim.experiments import missions
 from telemetry.record import RunRecord
 from tests import sitl_helpers as h
 
@@ -373,7 +374,6 @@ def test_ardusub_alt_hold_holds_the_depth_through_the_stern_plane(tmp_path):
 # ============================================================================ mission
 #: The shipped mission (telemetry/autopilots/ardusub/infante_mission.waypoints), NED [m].
 MISSION_NED_M = ((60.0, 0.0, 6.0), (60.0, 60.0, 8.0), (0.0, 60.0, 6.0))
-MISSION_OUT = Path("/tmp/ardusub-mission")  # the flight kept for the comparison with auvsim
 
 
 def test_shipped_mission_file_is_the_three_waypoints():
@@ -389,14 +389,6 @@ def test_shipped_mission_file_is_the_three_waypoints():
         assert item.frame == MAV.MAV_FRAME_GLOBAL_RELATIVE_ALT  # Sub: ABOVE_HOME only
         assert item.params[0] == 0.0  # no hold: a fast waypoint (commands_logic.cpp)
         assert waypoint_ned_m(item, DEFAULT_ORIGIN) == pytest.approx(ned, abs=0.01)
-
-
-def _passes(record, ned_m):
-    """Closest horizontal approach [m] of the truth to a waypoint, and the depth there."""
-    t = record["t_s"]
-    horizontal = np.hypot(record["north_m"] - ned_m[0], record["east_m"] - ned_m[1])
-    i = int(np.argmin(horizontal))
-    return float(horizontal[i]), float(record["down_m"][i]), float(t[i])
 
 
 @pytest.mark.slow
@@ -423,37 +415,43 @@ def test_ardusub_flies_the_mission_on_its_own_mission_engine(tmp_path):
         run.sub.stop()  # auvsim ends on SITL's silence (--timeout) and saves its record
         assert run.sim.wait(60.0) is not None, run.sim.output()
     record = RunRecord.load(tmp_path / "sitl.npz")
-    passes = [_passes(record, ned) for ned in MISSION_NED_M]
-    _save_mission_flight(tmp_path, record, gcs, passes, marks)
+    flight = _save_mission_flight(tmp_path, record, gcs, marks["auto_s"])
     assert [seq for _, seq in gcs.reached[:3]] == [1, 2, 3], gcs.reached
-    for ned, (horizontal, depth, _) in zip(MISSION_NED_M, passes, strict=True):
-        assert horizontal < 5.0 and abs(depth - ned[2]) < 1.0, (ned, horizontal, depth)
+    passes = missions.closest_approaches(flight, MISSION_NED_M)
+    for ned, (horizontal, depth_error, _) in zip(MISSION_NED_M, passes, strict=True):
+        assert horizontal < 5.0 and depth_error < 1.0, (ned, horizontal, depth_error)
+    # ArduSub's own navigation (DVL + USBL through EKF3) against the truth, from AUTO on
+    nav = missions.flight_metrics(flight, MISSION_NED_M)["navigation_rms_m"]
+    assert nav < 1.0, nav
 
 
-def _save_mission_flight(tmp_path, record, gcs, passes, marks):
-    """The flight for the lead's comparison with auvsim's own vehicle: sitl.npz and
-    mission.json (waypoints, reached events, ArduSub's GLOBAL_POSITION_INT) in
-    ``tmp_path`` and copied to :data:`MISSION_OUT`."""
+def _save_mission_flight(tmp_path, record, gcs, t_from_s):
+    """The flight as ``auvsim missions`` reads it (``tmp_path/ardusub.json`` + its record),
+    also copied to ``$AUVSIM_FLIGHTS_DIR`` when set: the truth, the waypoints ArduSub
+    reported (its seq 1.. is waypoint 0..; seq 0 is home) and its GLOBAL_POSITION_INT in the
+    origin's NED from ``t_from_s`` on (time_boot_ms = record time: SITL's clock is
+    auvsim's)."""
+    import os
     import shutil
 
-    summary = {
-        "test": "ardusub_mission",
-        "waypoints_ned_m": MISSION_NED_M,
-        "auto_at_s": marks["auto_s"],
-        "reached_time_boot_ms_seq": gcs.reached,
-        "closest_horizontal_m_depth_m_t_s": passes,
-        "global_position_int": {
-            "fields": ["time_boot_ms", "lat_degE7", "lon_degE7", "vx_cm_s", "vy_cm_s"],
-            "rows": gcs.positions,
-        },
-        "global_position_int_alt": {
-            "fields": ["time_boot_ms", "relative_alt_mm", "vz_cm_s"],
-            "rows": gcs.altitudes,
-        },
-        "texts": gcs.texts,
-        "surface_breaches": record.metadata.get("surface_breaches"),
+    from telemetry.mavlink.geodesy import DEFAULT_ORIGIN, flat_earth_north_east_m
+
+    positions = [row for row in gcs.positions if row[0] / 1000.0 >= t_from_s]
+    ne = [flat_earth_north_east_m(lat / 1e7, lon / 1e7, *DEFAULT_ORIGIN[:2])
+          for _, lat, lon, *_ in positions]  # fmt: skip
+    t_alt = np.array([row[0] for row in gcs.altitudes]) / 1000.0
+    t_pos = np.array([row[0] for row in positions]) / 1000.0
+    estimate = {
+        "t_s": t_pos,
+        "north_m": np.array([n for n, _ in ne]),
+        "east_m": np.array([e for _, e in ne]),
+        "down_m": np.interp(t_pos, t_alt, [-row[1] / 1000.0 for row in gcs.altitudes]),
     }
-    (tmp_path / "mission.json").write_text(json.dumps(summary, indent=1))
-    MISSION_OUT.mkdir(parents=True, exist_ok=True)
-    for name in ("sitl.npz", "mission.json"):
-        shutil.copy(tmp_path / name, MISSION_OUT / name)
+    reached = [(seq - 1, ms / 1000.0) for ms, seq in gcs.reached]
+    flight = missions.flight_from_record("ArduSub (AUTO)", record, reached, estimate, t_from_s)
+    path = missions.save_flight(flight, record, tmp_path / "flight" / "ardusub.json")
+    if out := os.environ.get("AUVSIM_FLIGHTS_DIR"):
+        Path(out).mkdir(parents=True, exist_ok=True)
+        for f in (path, path.with_suffix(".npz")):
+            shutil.copy(f, Path(out) / f.name)
+    return flight

@@ -59,11 +59,18 @@ class MissionFlight:
     estimate: dict | None = field(default=None)
 
 
-def flight_from_record(name: str, record: RunRecord, reached=(), estimate=None) -> MissionFlight:
-    """A :class:`MissionFlight` from a run record (any of ``auvsim run/vehicle/hil/sitl``)."""
+def flight_from_record(
+    name: str, record: RunRecord, reached=(), estimate=None, start_s: float | None = None
+) -> MissionFlight:
+    """A :class:`MissionFlight` from a run record (any of ``auvsim run/vehicle/hil/sitl``),
+    from ``start_s`` (record time [s]: when the mission was started; default the first row)."""
+    t = np.asarray(record["t_s"], dtype=float)
+    keep = slice(None) if start_s is None else t >= start_s
+    if not np.any(t[keep]):
+        raise ConfigError(f"{name}: no record rows at or after the mission start {start_s} s")
     return MissionFlight(
         name,
-        *(np.asarray(record[c], dtype=float) for c in
+        *(np.asarray(record[c], dtype=float)[keep] for c in
           ("t_s", "north_m", "east_m", "down_m", "rudder_rad", "stern_rad")),
         reached=tuple((int(i), float(t)) for i, t in reached),
         estimate=None if estimate is None else {k: np.asarray(v, float)
@@ -73,14 +80,16 @@ def flight_from_record(name: str, record: RunRecord, reached=(), estimate=None) 
 
 def load_flight(path: str | Path) -> MissionFlight:
     """A flight from a JSON file: ``{"name", "record": NPZ (relative to the file),
-    "reached": [[index, t_s], ...], "estimate": {"t_s": [...], "north_m": [...], ...}}``."""
+    "start_s": mission start (record time), "reached": [[index, t_s], ...],
+    "estimate": {"t_s": [...], "north_m": [...], ...}}``."""
     path = Path(path)
     try:
         spec = json.loads(path.read_text())
         record = RunRecord.load(path.parent / spec["record"])
         return flight_from_record(
-            spec["name"], record, spec.get("reached", ()), spec.get("estimate")
-        )
+            spec["name"], record, spec.get("reached", ()), spec.get("estimate"),
+            spec.get("start_s"),
+        )  # fmt: skip
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise ConfigError(
             f"{path}: not a mission flight ({exc}); expected JSON with 'name', 'record' "
@@ -94,7 +103,7 @@ def save_flight(flight: MissionFlight, record: RunRecord, path: str | Path) -> P
     path.parent.mkdir(parents=True, exist_ok=True)
     record_path = path.with_suffix(".npz")
     record.save(record_path)
-    spec = {"name": flight.name, "record": record_path.name,
+    spec = {"name": flight.name, "record": record_path.name, "start_s": float(flight.t_s[0]),
             "reached": [list(r) for r in flight.reached]}  # fmt: skip
     if flight.estimate is not None:
         spec["estimate"] = {k: v.tolist() for k, v in flight.estimate.items()}
@@ -164,7 +173,8 @@ def flight_metrics(flight: MissionFlight, waypoints_ned_m=DEFAULT_WAYPOINTS_NED_
     -------
     dict
         ``finished`` (every waypoint reported reached), ``time_to_finish_s`` (the last
-        report, record time; NaN if not finished), ``cross_track_rms_m``,
+        report, from the flight's first row, the mission start; NaN if not finished),
+        ``cross_track_rms_m``,
         ``depth_rms_m`` (both up to the finish or the record's end), ``closest`` (per
         waypoint: horizontal m, depth m, t_s), ``all_within_tolerance`` (every closest pass
         within 5 m horizontally and 1 m in depth), ``rudder_rms_deg``,
@@ -175,6 +185,7 @@ def flight_metrics(flight: MissionFlight, waypoints_ned_m=DEFAULT_WAYPOINTS_NED_
     reported = {i for i, _ in flight.reached}
     finished = reported >= set(range(n_wp))
     t_finish = max(t for _, t in flight.reached) if finished else math.nan
+    t_finish_from_start = t_finish - flight.t_s[0]
     cross, depth = track_errors(flight, waypoints_ned_m, None if not finished else t_finish)
     closest = closest_approaches(flight, waypoints_ned_m)
     dt = np.diff(flight.t_s)
@@ -195,7 +206,7 @@ def flight_metrics(flight: MissionFlight, waypoints_ned_m=DEFAULT_WAYPOINTS_NED_
         nav = _rms(np.hypot(north, east))
     return {
         "finished": finished,
-        "time_to_finish_s": t_finish,
+        "time_to_finish_s": float(t_finish_from_start),
         "cross_track_rms_m": _rms(cross),
         "depth_rms_m": _rms(depth),
         "closest": closest,

@@ -46,7 +46,7 @@ def test_a_flight_on_the_legs_scores_zero_and_an_offset_scores_the_offset():
     exact = missions.flight_metrics(missions.flight_from_record("x", record, reached), WAYPOINTS)
     assert exact["finished"] and exact["all_within_tolerance"]
     assert exact["cross_track_rms_m"] < 1e-9 and exact["depth_rms_m"] < 1e-9
-    assert exact["time_to_finish_s"] == pytest.approx(reached[-1][1])
+    assert exact["time_to_finish_s"] == pytest.approx(reached[-1][1] - record["t_s"][0])
     record, reached = _along_legs(offset_m=3.0, depth_offset_m=0.5)
     off = missions.flight_metrics(missions.flight_from_record("y", record, reached), WAYPOINTS)
     # every row but the first (at the start, on the plan) is off by exactly the offsets
@@ -89,6 +89,11 @@ def test_a_flight_file_round_trips_and_a_bad_one_names_itself(tmp_path):
     path = missions.save_flight(flight, record, tmp_path / "sub.json")
     back = missions.load_flight(path)
     assert back.name == "ArduSub" and back.reached == flight.reached
+    late = missions.save_flight(
+        missions.flight_from_record("late", record, reached, start_s=10.0), record,
+        tmp_path / "late.json",
+    )  # fmt: skip
+    assert 10.0 <= missions.load_flight(late).t_s[0] < 10.2  # the mission start kept
     np.testing.assert_array_equal(back.north_m, flight.north_m)
     np.testing.assert_array_equal(back.estimate["north_m"], [0.0, 2.0])
     (tmp_path / "bad.json").write_text(json.dumps({"name": "x"}))
