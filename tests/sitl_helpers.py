@@ -117,6 +117,13 @@ class GroundStation(threading.Thread):
         self.stop_event = threading.Event()
         self.manual: tuple[int, int, int, int] | None = None
         self.rc_override: list[int] | None = None
+        #: (type_mask, x, y, z [m, NED], yaw [rad]) streamed as SET_POSITION_TARGET_LOCAL_NED
+        self.position_target: tuple[int, float, float, float, float] | None = None
+        #: PARAM_VALUE by name, as the autopilot reported it
+        self.params: dict[str, float] = {}
+        self.mission_requests: list[int] = []
+        self.mission_acks: list[int] = []
+        self.reached: list[int] = []
         self.lock = threading.Lock()
         self.last_message = {}
 
@@ -136,6 +143,14 @@ class GroundStation(threading.Thread):
                 next_stick = now + 0.02  # 50 Hz of wall time
                 with self.lock:
                     manual, override = self.manual, self.rc_override
+                    target = self.position_target
+                if target is not None and self.conn.target_system:
+                    mask, x, y, z, yaw = target
+                    self.conn.mav.set_position_target_local_ned_send(
+                        0, self.conn.target_system, self.conn.target_component,
+                        mavutil.mavlink.MAV_FRAME_LOCAL_NED, mask, x, y, z,
+                        0, 0, 0, 0, 0, 0, yaw, 0,
+                    )  # fmt: skip
                 if manual is not None and self.conn.target_system:
                     self.conn.mav.manual_control_send(self.conn.target_system, *manual, 0)
                 if override is not None and self.conn.target_system:
@@ -159,6 +174,14 @@ class GroundStation(threading.Thread):
             self.texts.append(msg.text)
         elif kind == "COMMAND_ACK":
             self.acks.append((msg.command, msg.result))
+        elif kind == "PARAM_VALUE":
+            self.params[msg.param_id] = msg.param_value
+        elif kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
+            self.mission_requests.append(msg.seq)
+        elif kind == "MISSION_ACK":
+            self.mission_acks.append(msg.type)
+        elif kind == "MISSION_ITEM_REACHED":
+            self.reached.append(msg.seq)
 
     def wait_for(self, predicate, timeout_s: float, what: str):
         deadline = time.monotonic() + timeout_s
@@ -186,6 +209,31 @@ class GroundStation(threading.Thread):
                         return
                 time.sleep(0.02)
         raise TimeoutError(f"{what} not accepted within {timeout_s} s: {self.texts[-15:]}")
+
+    def set_param(self, name: str, value: float, timeout_s: float = 10.0):
+        """PARAM_SET ``name`` (REAL32 or INT32 by Python type) until the autopilot reports it."""
+        kind = mavutil.mavlink.MAV_PARAM_TYPE_INT32 if isinstance(value, int) else None
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if kind is None:
+                self.conn.mav.param_set_send(
+                    self.conn.target_system, self.conn.target_component, name.encode(),
+                    float(value), mavutil.mavlink.MAV_PARAM_TYPE_REAL32,
+                )  # fmt: skip
+            else:  # PX4 sends INT32 parameters as their bytes in the float field
+                import struct
+
+                raw = struct.unpack("<f", struct.pack("<i", value))[0]
+                self.conn.mav.param_set_send(
+                    self.conn.target_system, self.conn.target_component, name.encode(), raw, kind
+                )
+            t = time.monotonic() + 1.0
+            while time.monotonic() < t:
+                got = self.params.get(name)
+                if got is not None and (kind is not None or abs(got - value) < 1e-6):
+                    return
+                time.sleep(0.02)
+        raise TimeoutError(f"parameter {name} not set within {timeout_s} s: {self.texts[-15:]}")
 
     def set_interval(self, message_id: int, rate_hz: float):
         self.command(mavutil.mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, message_id, 1e6 / rate_hz)

@@ -438,3 +438,268 @@ def test_ardusub_alt_hold_holds_the_depth_through_the_stern_plane(tmp_path):
     assert t[hold][-1] - t[hold][0] > 119.0
     assert deviation < 0.3 and stern < 20.0, (deviation, stern)
     assert abs(depth.mean() - 6.0) < 0.5
+
+
+# ====================================================================== PX4 heading / depth
+PX4_OFFBOARD = 6  # PX4 custom main mode
+PX4_AUTO, PX4_AUTO_MISSION = 4, 4  # main mode, sub mode
+#: MANUAL_CONTROL z for about 375 N (the 2 m/s trim): PX4 maps z 0..1000 to throttle
+#: -1..1, STABILIZED thrust = throttle * UUV_SGM_THRTL (1.0), 1 = 1500 N in auvsim.
+PX4_CRUISE_Z = 625
+
+
+def _px4_session(tmp_path, argv, body, params=None):
+    """auvsim hil + PX4 + a ground station on 14550; ``body(gcs, marks)`` flies it after
+    boot (with ``params`` set over MAVLink first); returns (record, gcs, marks)."""
+    sim = h.auvsim(["hil", "px4_infante", *argv, "--out", str(tmp_path), "--connect-timeout", "30"],
+                   tmp_path, tmp_path / "auvsim.log")  # fmt: skip
+    px4 = gcs = None
+    marks = {}
+    try:
+        time.sleep(1.0)
+        px4 = h.start_px4(PX4, tmp_path)
+        gcs = h.GroundStation("udpin:127.0.0.1:14550")
+        gcs.start()
+        gcs.wait_for(lambda: gcs.conn.target_system, 40, "PX4 heartbeat")
+        gcs.set_interval(MAV.MAVLINK_MSG_ID_ATTITUDE, 20)
+        gcs.wait_for(lambda: len(gcs.attitude) > 10, 40, "PX4 attitude")
+        for name, value in (params or {}).items():
+            gcs.set_param(name, value)
+        body(gcs, marks)
+        assert sim.wait(240.0) == 0, sim.output()
+    finally:
+        if gcs is not None:
+            gcs.close()
+        if px4 is not None:
+            px4.stop()
+        sim.stop()
+    return RunRecord.load(tmp_path / "hil.npz"), gcs, marks
+
+
+def _sim_s(gcs) -> float:
+    """The autopilot's latest ATTITUDE time as auvsim sim time [s] (time_boot = sim + 1 s)."""
+    return gcs.attitude[-1][0] / 1000.0 - 1.0
+
+
+def _wait_sim(gcs, t_s, what):
+    gcs.wait_for(lambda: _sim_s(gcs) > t_s, 300.0, what)
+
+
+#: The hold window opens this long after arming [s]: the throttle step at arming kicks the
+#: heading by about 1.5 deg for 15 s (measured).
+HOLD_FROM_S = 20.0
+
+
+def _heading_metrics(record, marks, yaw_deg=None, t_s=None):
+    """Heading hold and yaw-stick settle numbers, as in the issue, of auvsim's truth or of
+    ``yaw_deg`` at ``t_s`` [sim s] (the autopilot's own estimate)."""
+    t = record["t_s"] if t_s is None else t_s
+    yaw = np.degrees(np.unwrap(record["yaw_rad"])) if yaw_deg is None else yaw_deg
+    hold = (t > marks["armed"] + HOLD_FROM_S) & (t < marks["stick"])
+    held = yaw[hold][0]  # the heading at the start of the hold window
+    after = t > marks["release"]
+    tail = after & (t > t[-1] - 20.0)
+    final = float(yaw[tail].mean())
+    outside = np.flatnonzero(np.abs(yaw[after] - final) > 2.0)
+    settle = float(t[after][outside[-1]] - marks["release"]) if len(outside) else 0.0
+    # Growing oscillation: the peak |error| in the last 20 s against the 20 s before.
+    late = np.abs(yaw[tail] - final).max()
+    before = after & (t > t[-1] - 40.0) & (t <= t[-1] - 20.0)
+    m = {
+        "hold_s": float(t[hold][-1] - t[hold][0]),
+        "hold_max_deviation_deg": float(np.abs(yaw[hold] - held).max()),
+        "hold_max_deviation_from_mean_deg": float(np.abs(yaw[hold] - yaw[hold].mean()).max()),
+        "turn_deg": float(final - yaw[t < marks["stick"]][-1]),
+        "settle_s": settle,
+        "tail_peak_deg": float(late),
+        "previous_peak_deg": float(np.abs(yaw[before] - final).max()),
+    }
+    if yaw_deg is None:
+        rt, rudder = record["t_s"], np.degrees(np.abs(record["rudder_cmd_rad"]))
+        m["hold_max_rudder_deg"] = float(
+            rudder[(rt > marks["armed"] + HOLD_FROM_S) & (rt < marks["stick"])].max()
+        )
+        m["max_rudder_after_deg"] = float(rudder[rt > marks["release"]].max())
+        m["mean_surge_m_s"] = float(
+            record["u_m_s"][(rt > marks["armed"] + HOLD_FROM_S) & (rt < marks["stick"])].mean()
+        )
+    return m
+
+
+def _px4_heading_estimate(gcs):
+    """PX4's own heading [deg, unwrapped] and its time [sim s] from ATTITUDE."""
+    att = np.array(gcs.attitude)
+    return np.degrees(np.unwrap(att[:, 3])), att[:, 0] / 1000.0 - 1.0
+
+
+def px4_heading_run(tmp_path, params=None, stick_r=500):
+    """STABILIZED at 6 m and 2 m/s: 130 s sticks centred, a 5 s yaw stick, 60 s centred."""
+
+    def fly(gcs, marks):
+        with gcs.lock:
+            gcs.manual = (0, 0, 500, 0)
+        gcs.command_until_accepted(MAV.MAV_CMD_DO_SET_MODE, 1, PX4_STABILIZED, what="mode")
+        gcs.command_until_accepted(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, what="arming")
+        with gcs.lock:
+            gcs.manual = (0, 0, PX4_CRUISE_Z, 0)
+        marks["armed"] = _sim_s(gcs)
+        _wait_sim(gcs, marks["armed"] + HOLD_FROM_S + 125.0, "heading hold")
+        marks["stick"] = _sim_s(gcs)
+        with gcs.lock:
+            gcs.manual = (0, 0, PX4_CRUISE_Z, stick_r)  # yaw right
+        _wait_sim(gcs, marks["stick"] + 5.0, "yaw stick")
+        marks["release"] = _sim_s(gcs)
+        with gcs.lock:
+            gcs.manual = (0, 0, PX4_CRUISE_Z, 0)
+
+    argv = [
+        "--duration",
+        "245",
+        "--depth",
+        "6",
+        "--no-at-rest",
+        "--speed",
+        "2",
+        "--speed-factor",
+        "8",
+    ]
+    record, gcs, marks = _px4_session(tmp_path, argv, fly, params)
+    estimate = _heading_metrics(record, marks, *_px4_heading_estimate(gcs))
+    return record, gcs, marks, {"truth": _heading_metrics(record, marks), "px4": estimate}
+
+
+@pytest.mark.slow
+def test_px4_holds_the_heading_and_settles_after_a_yaw_stick(tmp_path):
+    """STABILIZED at 2 m/s with the airframe's yaw gains (derived in the README, "Heading
+    hold (PX4)"): PX4's heading within 2 deg of the held one for 120 s with the rudder far
+    from its limit; after a 5 s yaw stick and release, settled within 2 deg in <= 30 s with
+    no growing oscillation. The truth follows PX4's heading up to EKF2's heading error
+    (1.5-2.7 deg RMS measured with the "typical" sensors), so it gets the looser bound."""
+    _need(PX4, "PX4", "AUVSIM_PX4_SITL")
+    record, gcs, marks, m = px4_heading_run(tmp_path)
+    _check_px4_lockstep(record)
+    (tmp_path / "summary.json").write_text(json.dumps({"test": "px4_heading", **m}, indent=1))
+    px4, truth = m["px4"], m["truth"]
+    assert px4["hold_s"] > 119.0, m
+    assert px4["hold_max_deviation_deg"] < 2.0 and truth["hold_max_rudder_deg"] < 20.0, m
+    assert px4["turn_deg"] > 10.0 and truth["turn_deg"] > 10.0, m  # turned to starboard
+    assert px4["settle_s"] <= 30.0 and truth["settle_s"] <= 30.0, m
+    for k in (px4, truth):  # no growing oscillation
+        assert k["tail_peak_deg"] < 2.0 and k["tail_peak_deg"] <= k["previous_peak_deg"] + 0.5, m
+    assert truth["hold_max_deviation_deg"] < 6.0, m  # EKF2's heading error, see the README
+
+
+#: SET_POSITION_TARGET_LOCAL_NED type_mask: z position only (x, y, velocity, acceleration,
+#: yaw rate ignored; yaw used), as PX4's mavlink_receiver reads it.
+Z_ONLY_MASK = 0b0000_1101_1111_1011
+
+
+def px4_depth_run(tmp_path, params=None, depth_target_m=8.0, offboard_s=60.0):
+    """6 m deep at 2 m/s: STABILIZED with pitch held level for 130 s, then OFFBOARD with a
+    depth setpoint ``depth_target_m`` (SET_POSITION_TARGET_LOCAL_NED, z only) for
+    ``offboard_s``. marks: armed, offboard [sim s], offboard_ack (MAV_RESULT)."""
+
+    def fly(gcs, marks):
+        with gcs.lock:
+            gcs.manual = (0, 0, 500, 0)
+        gcs.command_until_accepted(MAV.MAV_CMD_DO_SET_MODE, 1, PX4_STABILIZED, what="mode")
+        gcs.command_until_accepted(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, what="arming")
+        with gcs.lock:
+            gcs.manual = (0, 0, PX4_CRUISE_Z, 0)
+        marks["armed"] = _sim_s(gcs)
+        _wait_sim(gcs, marks["armed"] + 130.0, "pitch hold")
+        with gcs.lock:  # PX4 enters OFFBOARD only with a setpoint stream already there
+            gcs.position_target = (Z_ONLY_MASK, 0.0, 0.0, depth_target_m, 0.0)
+        time.sleep(1.0)
+        n = len(gcs.acks)
+        gcs.command(MAV.MAV_CMD_DO_SET_MODE, 1, PX4_OFFBOARD)
+        gcs.wait_for(lambda: any(c == MAV.MAV_CMD_DO_SET_MODE for c, _ in gcs.acks[n:]), 10, "ack")
+        marks["offboard_ack"] = [r for c, r in gcs.acks[n:] if c == MAV.MAV_CMD_DO_SET_MODE][0]
+        marks["offboard"] = _sim_s(gcs)
+        _wait_sim(gcs, marks["offboard"] + offboard_s, "offboard")
+        marks["modes"] = sorted({(b, c) for _, b, c in gcs.heartbeats})
+
+    argv = ["--duration", str(150 + offboard_s), "--depth", "6", "--no-at-rest", "--speed", "2"]
+    record, gcs, marks = _px4_session(tmp_path, [*argv, "--speed-factor", "8"], fly, params)
+    t = record["t_s"]
+    hold = (t > marks["armed"] + 10.0) & (t <= marks["armed"] + 130.0)
+    off = t > marks["offboard"]
+    depth = record["down_m"]
+    m = {
+        "hold_s": float(t[hold][-1] - t[hold][0]),
+        "hold_depth_range_m": [float(depth[hold].min()), float(depth[hold].max())],
+        "hold_max_deviation_m": float(np.abs(depth[hold] - depth[hold][0]).max()),
+        "hold_max_stern_deg": float(np.degrees(np.abs(record["stern_cmd_rad"][hold])).max()),
+        "offboard_ack": int(marks["offboard_ack"]),
+        "offboard_depth_range_m": [float(depth[off].min()), float(depth[off].max())],
+        "offboard_stern_range_deg": [float(np.degrees(record["stern_cmd_rad"][off].min())),
+                                     float(np.degrees(record["stern_cmd_rad"][off].max()))],
+        "offboard_thrust_range_n": [float(record["thrust_cmd_n"][off].min()),
+                                    float(record["thrust_cmd_n"][off].max())],
+        "offboard_final_surge_m_s": float(record["u_m_s"][-1]),
+    }  # fmt: skip
+    return record, gcs, marks, m
+
+
+#: The issue's mission, (north, east, depth) [m] from the start point.
+PX4_MISSION_NED = ((60.0, 0.0, 6.0), (60.0, 60.0, 8.0), (0.0, 60.0, 6.0))
+
+
+def upload_mission(gcs, points_ned, timeout_s=30.0) -> int:
+    """Upload NAV_WAYPOINTs (frame GLOBAL_RELATIVE_ALT_INT, altitude = -depth) at NED offsets
+    from auvsim's origin with PX4's mission protocol; returns the MISSION_ACK type."""
+    from telemetry.mavlink.geodesy import DEFAULT_ORIGIN, flat_earth_lat_lon
+
+    items = []
+    for seq, (north, east, depth) in enumerate(points_ned):
+        lat, lon = flat_earth_lat_lon(north, east, *DEFAULT_ORIGIN[:2])
+        items.append((seq, int(round(lat * 1e7)), int(round(lon * 1e7)), -depth))
+    n_acks = len(gcs.mission_acks)
+    gcs.mission_requests.clear()
+    gcs.conn.mav.mission_count_send(
+        gcs.conn.target_system, gcs.conn.target_component, len(items), 0
+    )
+    sent = set()
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline and len(gcs.mission_acks) == n_acks:
+        for seq in list(gcs.mission_requests):
+            gcs.mission_requests.remove(seq)
+            _, lat, lon, alt = items[seq]
+            gcs.conn.mav.mission_item_int_send(
+                gcs.conn.target_system, gcs.conn.target_component, seq,
+                MAV.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, MAV.MAV_CMD_NAV_WAYPOINT,
+                0, 1, 0.0, 3.0, 0.0, math.nan, lat, lon, alt, 0,
+            )  # fmt: skip
+            sent.add(seq)
+        time.sleep(0.02)
+    if len(gcs.mission_acks) == n_acks:
+        raise TimeoutError(f"no MISSION_ACK within {timeout_s} s (items sent: {sorted(sent)})")
+    return gcs.mission_acks[-1]
+
+
+def px4_mission_run(tmp_path, mission_s=90.0):
+    """At the surface at 2 m/s (GPS fix): upload the issue's mission, arm in STABILIZED, set
+    AUTO.MISSION and fly ``mission_s`` of sim time. marks: mission_ack, mode_ack, start."""
+
+    def fly(gcs, marks):
+        gcs.set_interval(MAV.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 5)
+        gcs.set_interval(MAV.MAVLINK_MSG_ID_POSITION_TARGET_GLOBAL_INT, 5)
+        gcs.set_interval(MAV.MAVLINK_MSG_ID_MISSION_CURRENT, 2)
+        gcs.wait_for(lambda: gcs.positions and gcs.positions[-1][1] != 0, 120, "global position")
+        marks["mission_ack"] = upload_mission(gcs, PX4_MISSION_NED)
+        with gcs.lock:
+            gcs.manual = (0, 0, 500, 0)
+        gcs.command_until_accepted(MAV.MAV_CMD_DO_SET_MODE, 1, PX4_STABILIZED, what="mode")
+        gcs.command_until_accepted(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, what="arming")
+        n = len(gcs.acks)
+        gcs.command(MAV.MAV_CMD_DO_SET_MODE, 1, PX4_AUTO, PX4_AUTO_MISSION)
+        gcs.wait_for(lambda: any(c == MAV.MAV_CMD_DO_SET_MODE for c, _ in gcs.acks[n:]), 10, "ack")
+        marks["mode_ack"] = [r for c, r in gcs.acks[n:] if c == MAV.MAV_CMD_DO_SET_MODE][0]
+        marks["start"] = _sim_s(gcs)
+        _wait_sim(gcs, marks["start"] + mission_s, "mission")
+        marks["modes"] = sorted({(b, c) for _, b, c in gcs.heartbeats})
+        marks["target"] = gcs.last_message.get("POSITION_TARGET_GLOBAL_INT")
+        marks["mission_current"] = gcs.last_message.get("MISSION_CURRENT")
+
+    argv = ["--duration", str(60 + mission_s), "--depth", "0", "--no-at-rest", "--speed", "2"]
+    return _px4_session(tmp_path, [*argv, "--speed-factor", "8"], fly)
