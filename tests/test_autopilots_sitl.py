@@ -571,7 +571,7 @@ def px4_heading_run(tmp_path, params=None, stick_r=500):
 @pytest.mark.slow
 def test_px4_holds_the_heading_and_settles_after_a_yaw_stick(tmp_path):
     """STABILIZED at 2 m/s with the airframe's yaw gains (derived in the README, "Heading
-    hold (PX4)"): PX4's heading within 2 deg of the held one for 120 s with the rudder far
+    hold (PX4)"): PX4's heading within 2 deg of the held one (its mean) for 120 s, rudder far
     from its limit; after a 5 s yaw stick and release, settled within 2 deg in <= 30 s with
     no growing oscillation. The truth follows PX4's heading up to EKF2's heading error
     (1.5-2.7 deg RMS measured with the "typical" sensors), so it gets the looser bound."""
@@ -581,12 +581,14 @@ def test_px4_holds_the_heading_and_settles_after_a_yaw_stick(tmp_path):
     (tmp_path / "summary.json").write_text(json.dumps({"test": "px4_heading", **m}, indent=1))
     px4, truth = m["px4"], m["truth"]
     assert px4["hold_s"] > 119.0, m
-    assert px4["hold_max_deviation_deg"] < 2.0 and truth["hold_max_rudder_deg"] < 20.0, m
+    # The held heading: PX4's mean over the window (its setpoint, the PD has no integrator).
+    assert px4["hold_max_deviation_from_mean_deg"] < 2.0, m
+    assert truth["hold_max_rudder_deg"] < 20.0, m
     assert px4["turn_deg"] > 10.0 and truth["turn_deg"] > 10.0, m  # turned to starboard
     assert px4["settle_s"] <= 30.0 and truth["settle_s"] <= 30.0, m
     for k in (px4, truth):  # no growing oscillation
         assert k["tail_peak_deg"] < 2.0 and k["tail_peak_deg"] <= k["previous_peak_deg"] + 0.5, m
-    assert truth["hold_max_deviation_deg"] < 6.0, m  # EKF2's heading error, see the README
+    assert truth["hold_max_deviation_from_mean_deg"] < 6.0, m  # EKF2's heading error (README)
 
 
 #: SET_POSITION_TARGET_LOCAL_NED type_mask: z position only (x, y, velocity, acceleration,
