@@ -705,3 +705,29 @@ def px4_mission_run(tmp_path, mission_s=90.0):
 
     argv = ["--duration", str(60 + mission_s), "--depth", "0", "--no-at-rest", "--speed", "2"]
     return _px4_session(tmp_path, [*argv, "--speed-factor", "8"], fly)
+
+
+@pytest.mark.slow
+def test_px4_holds_pitch_but_no_mode_closes_a_depth_loop_on_the_fins(tmp_path):
+    """What the shipped PX4 does with depth on a fin-steered hull (README "Depth (PX4)"):
+    STABILIZED holds the pitch level with the stern plane far from its limit, so the depth
+    only drifts with PX4's pitch error; OFFBOARD with a depth setpoint 2 m deeper (PX4's
+    SET_POSITION_TARGET_LOCAL_NED, z only) is accepted, but uuv_pos_control's depth command
+    is a body z thrust that the fixed-wing allocation puts on no actuator: the stern plane
+    stays near 0 and the hull does not go deeper. A build that dives here needs the README
+    updated."""
+    _need(PX4, "PX4", "AUVSIM_PX4_SITL")
+    record, gcs, marks, m = px4_depth_run(tmp_path, depth_target_m=8.0, offboard_s=60.0)
+    _check_px4_lockstep(record)
+    (tmp_path / "summary.json").write_text(json.dumps({"test": "px4_depth", **m}, indent=1))
+    t = record["t_s"]
+    hold = (t > marks["armed"] + 10.0) & (t <= marks["armed"] + 130.0)
+    assert m["hold_s"] > 119.0, m
+    assert np.degrees(np.abs(record["pitch_rad"][hold])).max() < 1.0, m  # pitch held level
+    assert m["hold_max_stern_deg"] < 20.0, m
+    assert m["offboard_ack"] == MAV.MAV_RESULT_ACCEPTED, m
+    assert (MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | MAV.MAV_MODE_FLAG_SAFETY_ARMED) & max(
+        b for b, c in marks["modes"] if c == PX4_OFFBOARD << 16
+    ), marks["modes"]  # PX4 reported OFFBOARD, armed
+    assert max(abs(x) for x in m["offboard_stern_range_deg"]) < 5.0, m  # no dive on the plane
+    assert m["offboard_depth_range_m"][1] < 8.0 - 1.5, m  # nowhere near the setpoint
