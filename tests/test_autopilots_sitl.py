@@ -726,8 +726,8 @@ def test_px4_holds_pitch_but_no_mode_closes_a_depth_loop_on_the_fins(tmp_path):
     assert np.degrees(np.abs(record["pitch_rad"][hold])).max() < 1.0, m  # pitch held level
     assert m["hold_max_stern_deg"] < 20.0, m
     assert m["offboard_ack"] == MAV.MAV_RESULT_ACCEPTED, m
-    assert (MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | MAV.MAV_MODE_FLAG_SAFETY_ARMED) & max(
-        b for b, c in marks["modes"] if c == PX4_OFFBOARD << 16
-    ), marks["modes"]  # PX4 reported OFFBOARD, armed
+    armed = MAV.MAV_MODE_FLAG_SAFETY_ARMED
+    offboard = [b for b, c in marks["modes"] if c == PX4_OFFBOARD << 16]  # px4_custom_mode.h
+    assert any(b & armed for b in offboard), marks["modes"]  # PX4 reported OFFBOARD, armed
     assert max(abs(x) for x in m["offboard_stern_range_deg"]) < 5.0, m  # no dive on the plane
     assert m["offboard_depth_range_m"][1] < 8.0 - 1.5, m  # nowhere near the setpoint
