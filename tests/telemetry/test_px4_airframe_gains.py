@@ -1,0 +1,66 @@
+"""The shipped PX4 airframe's heading gains against INFANTE's own linearised yaw dynamics.
+
+PX4's STABILIZED yaw (uuv_att_control) is ``u = -UUV_YAW_P e_yaw - UUV_YAW_D r``; the fixed-wing
+allocation puts u on the rudder 1:1 and auvsim turns output 1 into 45 deg of nose-right
+rudder. The plant is ``physics.linearize.straight_flight`` at 2 m/s (README "Heading hold
+(PX4)"), independent of PX4; the poles are those of the closed loop's characteristic
+polynomial ``s den(s) + num(s) (D s + P)``.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+
+import numpy as np
+import pytest
+import scipy.signal
+
+from auvsim.physics.linearize import straight_flight
+from telemetry.autopilots import PX4_AIRFRAME
+
+RUDDER_RAD_PER_OUTPUT = math.radians(45.0)
+
+
+def _airframe_params() -> dict[str, float]:
+    text = PX4_AIRFRAME.read_text()
+    return {k: float(v) for k, v in re.findall(r"param set-default (\w+) (\S+)", text)}
+
+
+@pytest.fixture(scope="module")
+def yaw_plant():
+    """(num, den) of yaw rate r [rad/s] over PX4's yaw output u (rudder = -45 deg u)."""
+    lin = straight_flight(speed_m_s=2.0)
+    idx = [lin.INDEX[n] for n in ("v", "r", "yaw", "rudder")]
+    a = lin.a[np.ix_(idx, idx)]
+    b = lin.b[idx][:, [0]]
+    c = np.zeros((1, 4))
+    c[0, 1] = 1.0
+    num, den = scipy.signal.ss2tf(a, b, c, np.zeros((1, 1)))
+    # The yaw state adds a pole at 0 and a zero at 0 (r does not depend on yaw): drop both.
+    return -RUDDER_RAD_PER_OUTPUT * num[0][-3:-1], den[:-1]
+
+
+def _poles(plant, p, d):
+    num, den = plant
+    return np.roots(np.polyadd(np.polymul([1.0, 0.0], den), np.polymul(num, [d, p])))
+
+
+def test_the_hull_alone_is_directionally_unstable(yaw_plant):
+    # The paper's +0.18 pole of the open-loop yaw dynamics at 2 m/s.
+    assert np.roots(yaw_plant[1]).real.max() == pytest.approx(0.1795, abs=2e-3)
+
+
+def test_shipped_yaw_gains_place_every_pole_well_damped(yaw_plant):
+    params = _airframe_params()
+    poles = _poles(yaw_plant, params["UUV_YAW_P"], params["UUV_YAW_D"])
+    damping = min(-z.real / abs(z) for z in poles)
+    assert poles.real.max() < -0.7 and damping >= 0.7, poles
+
+
+def test_previous_gains_leave_the_slow_oscillation_the_run_showed(yaw_plant):
+    # UUV_YAW_P 1, UUV_YAW_D 2 (the airframe before): -0.046 +- 0.24j, a 26 s oscillation
+    # with damping 0.19 -- measured 57 s to settle after a yaw stick.
+    poles = _poles(yaw_plant, 1.0, 2.0)
+    slow = poles[np.argmax(poles.real)]
+    assert -0.06 < slow.real < -0.03 and abs(slow.imag) == pytest.approx(0.242, abs=0.01)
