@@ -693,10 +693,12 @@ def px4_mission_run(tmp_path, mission_s=90.0):
             gcs.manual = (0, 0, 500, 0)
         gcs.command_until_accepted(MAV.MAV_CMD_DO_SET_MODE, 1, PX4_STABILIZED, what="mode")
         gcs.command_until_accepted(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, what="arming")
+        time.sleep(2.0)  # the STABILIZED request's late acks have arrived
         n = len(gcs.acks)
         gcs.command(MAV.MAV_CMD_DO_SET_MODE, 1, PX4_AUTO, PX4_AUTO_MISSION)
         gcs.wait_for(lambda: any(c == MAV.MAV_CMD_DO_SET_MODE for c, _ in gcs.acks[n:]), 10, "ack")
         marks["mode_ack"] = [r for c, r in gcs.acks[n:] if c == MAV.MAV_CMD_DO_SET_MODE][0]
+        marks["mode_texts"] = list(gcs.texts)
         marks["start"] = _sim_s(gcs)
         _wait_sim(gcs, marks["start"] + mission_s, "mission")
         marks["modes"] = sorted({(b, c) for _, b, c in gcs.heartbeats})
