@@ -443,6 +443,7 @@ def test_ardusub_alt_hold_holds_the_depth_through_the_stern_plane(tmp_path):
 # ====================================================================== PX4 heading / depth
 PX4_OFFBOARD = 6  # PX4 custom main mode
 PX4_AUTO, PX4_AUTO_MISSION = 4, 4  # main mode, sub mode
+PX4_MISSION_MODE = PX4_AUTO << 16 | PX4_AUTO_MISSION << 24  # HEARTBEAT custom_mode
 #: MANUAL_CONTROL z for about 375 N (the 2 m/s trim): PX4 maps z 0..1000 to throttle
 #: -1..1, STABILIZED thrust = throttle * UUV_SGM_THRTL (1.0), 1 = 1500 N in auvsim.
 PX4_CRUISE_Z = 625
@@ -681,7 +682,7 @@ def upload_mission(gcs, points_ned, timeout_s=30.0) -> int:
 
 def px4_mission_run(tmp_path, mission_s=90.0):
     """At the surface at 2 m/s (GPS fix): upload the issue's mission, arm in STABILIZED, set
-    AUTO.MISSION and fly ``mission_s`` of sim time. marks: mission_ack, mode_ack, start."""
+    AUTO.MISSION and fly ``mission_s`` of sim time. marks: mission_ack, mode_acks, start."""
 
     def fly(gcs, marks):
         gcs.set_interval(MAV.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 5)
@@ -694,10 +695,14 @@ def px4_mission_run(tmp_path, mission_s=90.0):
         gcs.command_until_accepted(MAV.MAV_CMD_DO_SET_MODE, 1, PX4_STABILIZED, what="mode")
         gcs.command_until_accepted(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, what="arming")
         time.sleep(2.0)  # the STABILIZED request's late acks have arrived
-        n = len(gcs.acks)
-        gcs.command(MAV.MAV_CMD_DO_SET_MODE, 1, PX4_AUTO, PX4_AUTO_MISSION)
-        gcs.wait_for(lambda: any(c == MAV.MAV_CMD_DO_SET_MODE for c, _ in gcs.acks[n:]), 10, "ack")
-        marks["mode_ack"] = [r for c, r in gcs.acks[n:] if c == MAV.MAV_CMD_DO_SET_MODE][0]
+        # Asked again until the heartbeat says AUTO.MISSION: in one of two runs the first
+        # request was acknowledged (an ack of the earlier request?) and PX4 stayed STABILIZED.
+        deadline = time.monotonic() + 20.0
+        while gcs.heartbeats[-1][2] != PX4_MISSION_MODE and time.monotonic() < deadline:
+            n = len(gcs.acks)
+            gcs.command(MAV.MAV_CMD_DO_SET_MODE, 1, PX4_AUTO, PX4_AUTO_MISSION)
+            time.sleep(2.0)
+            marks["mode_acks"] = [r for c, r in gcs.acks[n:] if c == MAV.MAV_CMD_DO_SET_MODE]
         marks["mode_texts"] = list(gcs.texts)
         marks["start"] = _sim_s(gcs)
         _wait_sim(gcs, marks["start"] + mission_s, "mission")
@@ -733,3 +738,29 @@ def test_px4_holds_pitch_but_no_mode_closes_a_depth_loop_on_the_fins(tmp_path):
     assert any(b & armed for b in offboard), marks["modes"]  # PX4 reported OFFBOARD, armed
     assert max(abs(x) for x in m["offboard_stern_range_deg"]) < 5.0, m  # no dive on the plane
     assert m["offboard_depth_range_m"][1] < 8.0 - 1.5, m  # nowhere near the setpoint
+
+
+@pytest.mark.slow
+def test_px4_accepts_the_mission_but_nothing_flies_it(tmp_path):
+    """The issue's mission on the shipped build (README "Missions (PX4)"): PX4 accepts the
+    upload, enters AUTO.MISSION ("Executing Mission") and its navigator's setpoint is the
+    first waypoint, but no module turns that into a trajectory_setpoint: uuv_pos_control
+    steers for its zero-initialised setpoint instead and asks for thrust astern, which the
+    propeller cannot give, so the commanded thrust is 0 and no waypoint is reached. A build
+    that flies it needs the README updated."""
+    _need(PX4, "PX4", "AUVSIM_PX4_SITL")
+    from telemetry.mavlink.geodesy import DEFAULT_ORIGIN, flat_earth_lat_lon
+
+    record, gcs, marks = px4_mission_run(tmp_path, mission_s=60.0)
+    _check_px4_lockstep(record)
+    assert marks["mission_ack"] == MAV.MAV_MISSION_ACCEPTED, marks
+    armed = MAV.MAV_MODE_FLAG_SAFETY_ARMED
+    assert any(c == PX4_MISSION_MODE and b & armed for b, c in marks["modes"]), marks["modes"]
+    assert "Executing Mission" in " ".join(gcs.texts), gcs.texts
+    target = marks["target"]
+    lat, lon = flat_earth_lat_lon(*PX4_MISSION_NED[0][:2], *DEFAULT_ORIGIN[:2])
+    assert target is not None and abs(target.lat_int - lat * 1e7) < 20, target  # ~0.2 m
+    assert abs(target.lon_int - lon * 1e7) < 20 and target.alt == pytest.approx(-6.0), target
+    after = record["t_s"] > marks["start"] + 1.0
+    assert np.all(record["thrust_cmd_n"][after] == 0.0)
+    assert gcs.reached == [], gcs.reached
