@@ -760,7 +760,8 @@ def test_px4_accepts_the_mission_but_nothing_flies_it(tmp_path):
     target = marks["target"]
     lat, lon = flat_earth_lat_lon(*PX4_MISSION_NED[0][:2], *DEFAULT_ORIGIN[:2])
     assert target is not None and abs(target.lat_int - lat * 1e7) < 20, target  # ~0.2 m
-    assert abs(target.lon_int - lon * 1e7) < 20 and target.alt == pytest.approx(-6.0), target
+    # The altitude: -6 m from home's, as PX4 set home from its barometer (-6.016 measured).
+    assert abs(target.lon_int - lon * 1e7) < 20 and abs(target.alt + 6.0) < 0.1, target
     after = record["t_s"] > marks["start"] + 1.0
     assert np.all(record["thrust_cmd_n"][after] == 0.0)
     assert gcs.reached == [], gcs.reached
