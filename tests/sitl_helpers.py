@@ -69,17 +69,10 @@ def auvsim(args, cwd, log_path) -> Process:
 
 def start_px4(px4_dir, scratch: Path) -> Process:
     """PX4 SITL with the shipped INFANTE airframe, from a scratch copy in ``scratch``."""
-    from telemetry.autopilots import PX4_AUTOSTART, prepare_px4
+    from telemetry.autopilots import px4_launch
 
-    bin_dir, etc = prepare_px4(px4_dir, scratch)
-    work = scratch / "work"
-    work.mkdir(exist_ok=True)
-    env = {
-        **os.environ,
-        "PATH": f"{bin_dir}:{os.environ.get('PATH', '')}",
-        "PX4_SYS_AUTOSTART": str(PX4_AUTOSTART),
-    }
-    return Process([str(bin_dir / "px4"), "-d", str(etc)], work, scratch / "px4.log", env)
+    argv, work, env = px4_launch(px4_dir, scratch)
+    return Process(argv, work, scratch / "px4.log", env)
 
 
 def start_ardusub(ardusub_dir, scratch: Path, speedup: float = 1.0, params=()) -> Process:

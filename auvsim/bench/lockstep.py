@@ -31,7 +31,7 @@ from auvsim.physics.simulator import Simulator
 from auvsim.physics.start import VehicleStart
 from auvsim.runs.hil import run_hil
 from auvsim.runs.sitl import DEFAULT_START, run_sitl
-from telemetry.autopilots import ARDUSUB_PARAMS, PX4_AUTOSTART, prepare_px4
+from telemetry.autopilots import ARDUSUB_PARAMS, px4_launch
 from telemetry.autopilots.ardupilot_json import JsonSitlEndpoint
 from telemetry.autopilots.navigation import ArduSubNavigationLink
 from telemetry.autopilots.px4_hil import AutopilotNotHeardError, AutopilotSilentError, HilBridge
@@ -90,17 +90,10 @@ def run_px4(peer: str, sim_s: float, scratch: Path, px4_dir: Path | None = None)
     )
     log = _log(scratch / f"{peer}-px4.log")
     if peer == "px4":
-        bin_dir, etc = prepare_px4(px4_dir, scratch)
-        work = scratch / "work"
-        work.mkdir(exist_ok=True)
-        env = {
-            **os.environ,
-            "PATH": f"{bin_dir}:{os.environ.get('PATH', '')}",
-            "PX4_SYS_AUTOSTART": str(PX4_AUTOSTART),
-        }
+        argv, work, env = px4_launch(px4_dir, scratch)
         process = subprocess.Popen(
-            [str(bin_dir / "px4"), "-d", str(etc)], cwd=work, env=env, stdout=log,
-            stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+            argv, cwd=work, env=env, stdout=log, stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
         )  # fmt: skip
     else:
         process = _echo("px4", bridge.link.local_port, sim_s + 60.0, log)

@@ -397,3 +397,15 @@ def vehicle_start(start: StartSettings):
         speed_m_s=start.speed_m_s,
         at_rest=bool(start.at_rest),
     )
+
+
+def print_profile(profile) -> None:
+    """The lockstep profile of ``auvsim hil/sitl --profile`` (:mod:`telemetry.step_profile`)."""
+    from telemetry.step_profile import format_summary
+
+    if profile is None:
+        print("  profile              none (no lockstep step)")
+        return
+    print("  profile (per lockstep step, wall clock)")
+    for line in format_summary(profile, "    "):
+        print(line)

@@ -294,20 +294,9 @@ def _run(args) -> int:
     print(f"  ODOMETRY (DVL)       {meta['odometry_messages']}")
     print(f"  max |rudder|         {math.degrees(abs(record['rudder_rad']).max()):.2f} deg")
     if args.profile:
-        _print_profile(meta.get("profile"))
+        cli.print_profile(meta.get("profile"))
     print(f"  record               {path}")
     if rrd is not None:
         cli.write_rerun_recording(record, rrd, vehicle, settings.name, path)
         print(f"  rerun recording      {rrd}")
     return 0
-
-
-def _print_profile(profile) -> None:
-    from telemetry.step_profile import format_summary
-
-    if profile is None:
-        print("  profile              none (no lockstep step)")
-        return
-    print("  profile (per lockstep step, wall clock)")
-    for line in format_summary(profile, "    "):
-        print(line)

@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 from pathlib import Path
 
@@ -83,3 +84,18 @@ def _writable(root: Path) -> None:
     for path in [root, *root.rglob("*")]:
         if not path.is_symlink():
             path.chmod(path.stat().st_mode | 0o200)
+
+
+def px4_launch(px4_dir: str | Path, scratch: str | Path) -> tuple[list[str], Path, dict]:
+    """How to start PX4 SITL with the INFANTE airframe from a scratch installation in
+    ``scratch`` (:func:`prepare_px4`): ``(argv, cwd, env)`` for :class:`subprocess.Popen`
+    (``cwd`` = ``scratch/work``, where PX4 writes its parameters and logs)."""
+    bin_dir, etc = prepare_px4(px4_dir, scratch)
+    work = Path(scratch) / "work"
+    work.mkdir(exist_ok=True)
+    env = {
+        **os.environ,
+        "PATH": f"{bin_dir}:{os.environ.get('PATH', '')}",
+        "PX4_SYS_AUTOSTART": str(PX4_AUTOSTART),
+    }
+    return [str(bin_dir / "px4"), "-d", str(etc)], work, env
