@@ -91,6 +91,13 @@ def register(subparsers) -> None:
         f"{TIMEOUT_LOCKSTEP_S:g}; with --hitl {TIMEOUT_HITL_S:g})",
     )
     parser.add_argument(
+        "--depth-hold",
+        type=cli.finite_float,
+        metavar="M",
+        help="the split for a PX4 build that cannot hold depth on the fins: PX4 steers and "
+        "drives the propeller, auvsim's NHSF diving law holds M metres on the stern plane",
+    )
+    parser.add_argument(
         "--connect-timeout",
         type=cli.positive_float,
         default=60.0,
@@ -257,10 +264,18 @@ def _run(args) -> int:
             f"hil: waiting for the autopilot on {bridge.url} ({cli.describe_speed(speed)})",
             flush=True,
         )
+        depth_hold = None
+        if args.depth_hold is not None:
+            from auvsim.runs.depth_split import NhsfDepthHold
+
+            depth_hold = NhsfDepthHold(
+                args.depth_hold, sim.params, speed_m_s=settings.start.speed_m_s or 2.0
+            )
         try:
             record = run_hil(
                 bridge,
                 a.duration_s,
+                depth_hold=depth_hold,
                 sim=sim,
                 start=cli.vehicle_start(settings.start),
                 max_speed_factor=cli.pacing(speed),
@@ -293,6 +308,8 @@ def _run(args) -> int:
     print(f"  HIL_GPS messages     {meta['gps_messages']} (+ {meta['usbl_messages']} USBL fixes)")
     print(f"  ODOMETRY (DVL)       {meta['odometry_messages']}")
     print(f"  max |rudder|         {math.degrees(abs(record['rudder_rad']).max()):.2f} deg")
+    if depth_hold is not None:
+        print(f"  depth hold           {depth_hold.depth_m:g} m by auvsim's NHSF diving law")
     if args.profile:
         cli.print_profile(meta.get("profile"))
     print(f"  record               {path}")

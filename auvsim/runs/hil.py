@@ -42,6 +42,7 @@ def run_hil(
     record_path: str | Path | None = None,
     metadata: dict | None = None,
     connect: bool = True,
+    depth_hold=None,
 ) -> RunRecord:
     """Run ``duration_s`` of simulated time with the autopilot behind ``bridge`` in the loop.
 
@@ -61,6 +62,10 @@ def run_hil(
         Saved there even if the run fails or is interrupted.
     connect : bool
         Wait for the autopilot first (:meth:`telemetry.autopilots.px4_hil.HilBridge.connect`).
+    depth_hold : auvsim.runs.depth_split.NhsfDepthHold, optional
+        The split for an autopilot that cannot hold this hull's depth: the autopilot steers
+        and drives the propeller, this law drives the stern plane once the autopilot's
+        outputs arrive (its own stern output is recorded as ``autopilot_stern_rad``).
 
     Returns
     -------
@@ -77,7 +82,7 @@ def run_hil(
     core = SteppingCore(sim, start, pacer=Pacer(1.0))
     try:
         return core.run(
-            HilExchange(bridge, connect, max_speed_factor),
+            HilExchange(bridge, connect, max_speed_factor, depth_hold),
             duration_s,
             record_path=record_path,
             metadata={
@@ -89,6 +94,7 @@ def run_hil(
                 "duration_s": duration_s,
                 "max_speed_factor": max_speed_factor,
                 "sensor_noise_seed": getattr(bridge.sensors, "seed", None),
+                **({} if depth_hold is None else {"depth_hold": depth_hold.describe()}),
                 **(metadata or {}),
             },
         )
@@ -105,8 +111,13 @@ class HilExchange:
 
     channels = HIL_CHANNELS[len(STATE_CHANNELS) :]
 
-    def __init__(self, bridge: HilBridge, connect: bool, max_speed_factor: float | None):
+    def __init__(
+        self, bridge: HilBridge, connect: bool, max_speed_factor: float | None, depth_hold=None
+    ):
         self.bridge, self.connect, self.max_speed_factor = bridge, connect, max_speed_factor
+        self.depth_hold = depth_hold
+        if depth_hold is not None:
+            self.channels = (*HilExchange.channels, "autopilot_stern_rad")
         self.lockstep_from = None  # (sim time [s], wall time [s]) when lockstep began
         self.state = None
         self.rows = 0
@@ -130,7 +141,13 @@ class HilExchange:
         acc = sim.sensor("accelerometer")  # imu site at the CG, body axes
         row.update(acc_x_m_s2=acc[0], acc_y_m_s2=acc[1], acc_z_m_s2=acc[2])
         command = bridge.exchange(state.time_s, row, sim.control_period_s)
+        if self.depth_hold is not None:
+            rudder, autopilot_stern, thrust = command
+            stern = self.depth_hold.stern_rad(state) if bridge.started else autopilot_stern
+            command = (rudder, stern, thrust)
         values = (*command, float(bridge.link_ok), float(bridge.started))
+        if self.depth_hold is not None:
+            values = (*values, autopilot_stern)
         result = Command(*command, values=values)
         if self.lockstep_from is not None:
             profile.lap("decode")

@@ -614,3 +614,42 @@ def test_hil_bad_autopilot_url_is_one_line_error(tmp_path, capsys):
     assert "'com3'" in err and "udpout:HOST:PORT" in err and "Traceback" not in err
     assert main(["hil", "--channels", "1", "1", "2", "--out", str(tmp_path)]) == 2
     assert "three different integers" in capsys.readouterr().err
+
+
+def test_depth_hold_split_puts_the_nhsf_diving_law_on_the_stern_plane(tmp_path, capsys):
+    """``--depth-hold``: PX4's rudder and propeller are applied as it sends them, the stern
+    plane is auvsim's NHSF diving law for the setpoint (PX4's own elevator is recorded
+    apart). 2 m above the setpoint the law pitches the nose down: a negative stern angle,
+    as the linearised diving plane has up/delta_s > 0 at steady state (README)."""
+    from auvsim.physics.vehicle import load_vehicle
+    from auvsim.runs.controller_factory import synthesised
+
+    controls = [0.0] * 16
+    controls[1], controls[2], controls[3] = -0.1, 0.2, 0.5  # elevator, rudder, motor
+    port = free_port(socket.SOCK_STREAM)
+    with FakePx4(port, controls, boot=3):
+        argv = ["hil", "--autopilot", f"tcpin:127.0.0.1:{port}", "--duration", "3", "--rate",
+                "10", "--timeout", "1", "--out", str(tmp_path), "--connect-timeout", "20",
+                "--depth", "6", "--depth-hold", "8"]  # fmt: skip
+        assert main(argv) == 0
+    assert "depth hold           8 m by auvsim's NHSF diving law" in capsys.readouterr().out
+    record = RunRecord.load(tmp_path / "hil.npz")
+    assert record.metadata["depth_hold"]["depth_m"] == 8.0
+    on = record["hil_started"] == 1.0
+    assert on.sum() >= 20
+    assert np.all(record["rudder_cmd_rad"][on] == pytest.approx(math.radians(-9.0)))
+    assert np.all(record["thrust_cmd_n"][on] == pytest.approx(750.0))
+    assert np.all(record["autopilot_stern_rad"][on] == pytest.approx(math.radians(-4.5)))
+    law = synthesised("diving", load_vehicle().params, speed_m_s=2.0, order=2, wsu=1.0,
+                      gamma=1.0, fin_limit_rad=math.radians(45.0))  # fmt: skip
+    for k in np.flatnonzero(on):
+        x = [record[c][k] for c in ("w_m_s", "q_rad_s", "pitch_rad")]
+        want = law(record["t_s"][k], np.array([*x, record["down_m"][k] - 8.0]))
+        assert record["stern_cmd_rad"][k] == pytest.approx(want, abs=1e-12)
+    assert record["stern_cmd_rad"][np.flatnonzero(on)[0]] < 0.0  # nose down, to go deeper
+
+
+def test_depth_hold_refuses_a_negative_depth(tmp_path, capsys):
+    argv = ["hil", "--autopilot", "tcpin:127.0.0.1:0", "--depth-hold", "-1", "--out", str(tmp_path)]
+    assert main(argv) == 2
+    assert "depth hold -1.0 m: expected a finite depth >= 0 m" in capsys.readouterr().err
