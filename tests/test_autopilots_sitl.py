@@ -756,3 +756,46 @@ def test_px4_accepts_the_mission_but_nothing_flies_it(tmp_path):
     after = record["t_s"] > marks["start"] + 1.0
     assert np.all(record["thrust_cmd_n"][after] == 0.0)
     assert gcs.reached == [], gcs.reached
+
+
+@pytest.mark.slow
+def test_px4_steers_while_auvsim_holds_the_depth_split(tmp_path):
+    """The split for the shipped PX4 (README "Depth (PX4)"): ``auvsim hil --depth-hold 8``.
+    PX4 flies STABILIZED from 6 m deep (its yaw loop on the rudder, the propeller from the
+    throttle); auvsim's NHSF diving law takes the hull to 8 m on the stern plane and holds
+    it within 0.3 m for 120 s with the plane far from its limit, while PX4's elevator
+    output goes unused (recorded)."""
+    _need(PX4, "PX4", "AUVSIM_PX4_SITL")
+
+    def fly(gcs, marks):
+        with gcs.lock:
+            gcs.manual = (0, 0, 500, 0)
+        gcs.command_until_accepted(MAV.MAV_CMD_DO_SET_MODE, 1, PX4_STABILIZED, what="mode")
+        gcs.command_until_accepted(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, what="arming")
+        with gcs.lock:
+            gcs.manual = (0, 0, PX4_CRUISE_Z, 0)
+        marks["armed"] = _sim_s(gcs)
+        _wait_sim(gcs, marks["armed"] + 170.0, "depth hold")
+
+    argv = ["--duration", "200", "--depth", "6", "--no-at-rest", "--speed", "2",
+            "--depth-hold", "8", "--speed-factor", "8"]  # fmt: skip
+    record, gcs, marks = _px4_session(tmp_path, argv, fly)
+    _check_px4_lockstep(record)
+    t, depth = record["t_s"], record["down_m"]
+    hold = (t > marks["armed"] + 45.0) & (t <= marks["armed"] + 165.0)
+    stern = np.degrees(np.abs(record["stern_cmd_rad"][hold]))
+    m = {
+        "hold_s": float(t[hold][-1] - t[hold][0]),
+        "hold_depth_range_m": [float(depth[hold].min()), float(depth[hold].max())],
+        "hold_max_error_m": float(np.abs(depth[hold] - 8.0).max()),
+        "hold_max_stern_deg": float(stern.max()),
+        "hold_surge_m_s": float(record["u_m_s"][hold].mean()),
+        "hold_yaw_range_deg": float(np.ptp(np.degrees(np.unwrap(record["yaw_rad"][hold])))),
+        "autopilot_stern_range_deg": [float(np.degrees(record["autopilot_stern_rad"][hold].min())),
+                                      float(np.degrees(record["autopilot_stern_rad"][hold].max()))],
+    }  # fmt: skip
+    (tmp_path / "summary.json").write_text(json.dumps({"test": "px4_depth_split", **m}, indent=1))
+    assert m["hold_s"] > 119.0, m
+    assert m["hold_max_error_m"] < 0.3, m
+    assert m["hold_max_stern_deg"] < 10.0, m  # far from the 45 deg limit
+    assert m["hold_surge_m_s"] > 1.5, m  # PX4's propeller kept the speed
