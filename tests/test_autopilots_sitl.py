@@ -56,19 +56,8 @@ def _need(path, what, var):
 
 def _px4_run(tmp_path, duration_s, stall=None):
     """PX4 STABILIZED, ahead and yaw right; ``stall`` = (wall delay, pause) SIGSTOPs PX4."""
-    argv = ["hil", "px4_infante", "--duration", str(duration_s)]
-    argv += ["--out", str(tmp_path), "--connect-timeout", "30"]  # at rest, 4x real time
-    sim = h.auvsim(argv, tmp_path, tmp_path / "auvsim.log")
-    px4 = gcs = None
-    marks = {}
-    try:
-        time.sleep(1.0)
-        px4 = h.start_px4(PX4, tmp_path)
-        gcs = h.GroundStation("udpin:127.0.0.1:14550")
-        gcs.start()
-        gcs.wait_for(lambda: gcs.conn.target_system, 40, "PX4 heartbeat")
-        gcs.set_interval(MAV.MAVLINK_MSG_ID_ATTITUDE, 50)
-        gcs.wait_for(lambda: len(gcs.attitude) > 10, 40, "PX4 attitude")
+
+    def fly(gcs, marks, px4):
         with gcs.lock:
             gcs.manual = (0, 0, 500, 0)  # sticks centred, throttle 0 (z 0..1000)
         gcs.command_until_accepted(MAV.MAV_CMD_DO_SET_MODE, 1, PX4_STABILIZED, what="mode")
@@ -82,14 +71,9 @@ def _px4_run(tmp_path, duration_s, stall=None):
             gcs.manual = (0, 0, 800, 500)  # and yaw right
         if stall:
             marks["stop_ms"] = h.pause(px4, gcs, *stall)
-        assert sim.wait(60.0) == 0, sim.output()
-    finally:
-        if gcs is not None:
-            gcs.close()
-        if px4 is not None:
-            px4.stop()
-        sim.stop()
-    return RunRecord.load(tmp_path / "hil.npz"), gcs, marks
+
+    # at rest, 4x real time (the scenario's defaults)
+    return _px4_session(tmp_path, ["--duration", str(duration_s)], fly, attitude_hz=50, wait_s=60)
 
 
 def _check_px4_lockstep(record):
@@ -466,9 +450,10 @@ PX4_MISSION_MODE = PX4_AUTO << 16 | PX4_AUTO_MISSION << 24  # HEARTBEAT custom_m
 PX4_CRUISE_Z = 625
 
 
-def _px4_session(tmp_path, argv, body, params=None):
-    """auvsim hil + PX4 + a ground station on 14550; ``body(gcs, marks)`` flies it after
-    boot (with ``params`` set over MAVLink first); returns (record, gcs, marks)."""
+def _px4_session(tmp_path, argv, body, params=None, attitude_hz=20, wait_s=240.0):
+    """auvsim hil + PX4 + a ground station on 14550 (ATTITUDE at ``attitude_hz``);
+    ``body(gcs, marks, px4)`` flies it after boot (with ``params`` set over MAVLink first),
+    then auvsim has ``wait_s`` to end; returns (record, gcs, marks)."""
     sim = h.auvsim(["hil", "px4_infante", *argv, "--out", str(tmp_path), "--connect-timeout", "30"],
                    tmp_path, tmp_path / "auvsim.log")  # fmt: skip
     px4 = gcs = None
@@ -479,12 +464,12 @@ def _px4_session(tmp_path, argv, body, params=None):
         gcs = h.GroundStation("udpin:127.0.0.1:14550")
         gcs.start()
         gcs.wait_for(lambda: gcs.conn.target_system, 40, "PX4 heartbeat")
-        gcs.set_interval(MAV.MAVLINK_MSG_ID_ATTITUDE, 20)
+        gcs.set_interval(MAV.MAVLINK_MSG_ID_ATTITUDE, attitude_hz)
         gcs.wait_for(lambda: len(gcs.attitude) > 10, 40, "PX4 attitude")
         for name, value in (params or {}).items():
             gcs.set_param(name, value)
-        body(gcs, marks)
-        assert sim.wait(240.0) == 0, sim.output()
+        body(gcs, marks, px4)
+        assert sim.wait(wait_s) == 0, sim.output()
     finally:
         if gcs is not None:
             gcs.close()
@@ -553,7 +538,7 @@ def _px4_heading_estimate(gcs):
 def px4_heading_run(tmp_path, params=None, stick_r=500):
     """STABILIZED at 6 m and 2 m/s: 130 s sticks centred, a 5 s yaw stick, 60 s centred."""
 
-    def fly(gcs, marks):
+    def fly(gcs, marks, px4):
         with gcs.lock:
             gcs.manual = (0, 0, 500, 0)
         gcs.command_until_accepted(MAV.MAV_CMD_DO_SET_MODE, 1, PX4_STABILIZED, what="mode")
@@ -619,7 +604,7 @@ def px4_depth_run(tmp_path, params=None, depth_target_m=8.0, offboard_s=60.0):
     depth setpoint ``depth_target_m`` (SET_POSITION_TARGET_LOCAL_NED, z only) for
     ``offboard_s``. marks: armed, offboard [sim s], offboard_ack (MAV_RESULT)."""
 
-    def fly(gcs, marks):
+    def fly(gcs, marks, px4):
         with gcs.lock:
             gcs.manual = (0, 0, 500, 0)
         gcs.command_until_accepted(MAV.MAV_CMD_DO_SET_MODE, 1, PX4_STABILIZED, what="mode")
@@ -675,7 +660,7 @@ def px4_mission_run(tmp_path, mission_s=90.0):
     """At the surface at 2 m/s (GPS fix): upload the issue's mission, arm in STABILIZED, set
     AUTO.MISSION and fly ``mission_s`` of sim time. marks: mission_ack, mode_acks, start."""
 
-    def fly(gcs, marks):
+    def fly(gcs, marks, px4):
         gcs.set_interval(MAV.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 5)
         gcs.set_interval(MAV.MAVLINK_MSG_ID_POSITION_TARGET_GLOBAL_INT, 5)
         gcs.set_interval(MAV.MAVLINK_MSG_ID_MISSION_CURRENT, 2)
@@ -767,7 +752,7 @@ def test_px4_steers_while_auvsim_holds_the_depth_split(tmp_path):
     output goes unused (recorded)."""
     _need(PX4, "PX4", "AUVSIM_PX4_SITL")
 
-    def fly(gcs, marks):
+    def fly(gcs, marks, px4):
         with gcs.lock:
             gcs.manual = (0, 0, 500, 0)
         gcs.command_until_accepted(MAV.MAV_CMD_DO_SET_MODE, 1, PX4_STABILIZED, what="mode")
