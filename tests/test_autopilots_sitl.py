@@ -539,13 +539,7 @@ def px4_heading_run(tmp_path, params=None, stick_r=500):
     """STABILIZED at 6 m and 2 m/s: 130 s sticks centred, a 5 s yaw stick, 60 s centred."""
 
     def fly(gcs, marks, px4):
-        with gcs.lock:
-            gcs.manual = (0, 0, 500, 0)
-        gcs.command_until_accepted(MAV.MAV_CMD_DO_SET_MODE, 1, PX4_STABILIZED, what="mode")
-        gcs.command_until_accepted(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, what="arming")
-        with gcs.lock:
-            gcs.manual = (0, 0, PX4_CRUISE_Z, 0)
-        marks["armed"] = _sim_s(gcs)
+        _arm_stabilized_at_cruise(gcs, marks)
         _wait_sim(gcs, marks["armed"] + HOLD_FROM_S + 125.0, "heading hold")
         marks["stick"] = _sim_s(gcs)
         with gcs.lock:
@@ -599,19 +593,24 @@ def test_px4_holds_the_heading_and_settles_after_a_yaw_stick(tmp_path):
 Z_ONLY_MASK = 0b0000_1101_1111_1011
 
 
+def _arm_stabilized_at_cruise(gcs, marks):
+    """Sticks centred, STABILIZED, armed, then the cruise throttle; marks["armed"] [sim s]."""
+    with gcs.lock:
+        gcs.manual = (0, 0, 500, 0)
+    gcs.command_until_accepted(MAV.MAV_CMD_DO_SET_MODE, 1, PX4_STABILIZED, what="mode")
+    gcs.command_until_accepted(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, what="arming")
+    with gcs.lock:
+        gcs.manual = (0, 0, PX4_CRUISE_Z, 0)
+    marks["armed"] = _sim_s(gcs)
+
+
 def px4_depth_run(tmp_path, params=None, depth_target_m=8.0, offboard_s=60.0):
     """6 m deep at 2 m/s: STABILIZED with pitch held level for 130 s, then OFFBOARD with a
     depth setpoint ``depth_target_m`` (SET_POSITION_TARGET_LOCAL_NED, z only) for
     ``offboard_s``. marks: armed, offboard [sim s], offboard_ack (MAV_RESULT)."""
 
     def fly(gcs, marks, px4):
-        with gcs.lock:
-            gcs.manual = (0, 0, 500, 0)
-        gcs.command_until_accepted(MAV.MAV_CMD_DO_SET_MODE, 1, PX4_STABILIZED, what="mode")
-        gcs.command_until_accepted(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, what="arming")
-        with gcs.lock:
-            gcs.manual = (0, 0, PX4_CRUISE_Z, 0)
-        marks["armed"] = _sim_s(gcs)
+        _arm_stabilized_at_cruise(gcs, marks)
         _wait_sim(gcs, marks["armed"] + 130.0, "pitch hold")
         with gcs.lock:  # PX4 enters OFFBOARD only with a setpoint stream already there
             gcs.position_target = (Z_ONLY_MASK, 0.0, 0.0, depth_target_m, 0.0)
@@ -753,13 +752,7 @@ def test_px4_steers_while_auvsim_holds_the_depth_split(tmp_path):
     _need(PX4, "PX4", "AUVSIM_PX4_SITL")
 
     def fly(gcs, marks, px4):
-        with gcs.lock:
-            gcs.manual = (0, 0, 500, 0)
-        gcs.command_until_accepted(MAV.MAV_CMD_DO_SET_MODE, 1, PX4_STABILIZED, what="mode")
-        gcs.command_until_accepted(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, what="arming")
-        with gcs.lock:
-            gcs.manual = (0, 0, PX4_CRUISE_Z, 0)
-        marks["armed"] = _sim_s(gcs)
+        _arm_stabilized_at_cruise(gcs, marks)
         _wait_sim(gcs, marks["armed"] + 170.0, "depth hold")
 
     argv = ["--duration", "200", "--depth", "6", "--no-at-rest", "--speed", "2",
