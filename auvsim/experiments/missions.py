@@ -66,7 +66,7 @@ def flight_from_record(
     from ``start_s`` (record time [s]: when the mission was started; default the first row)."""
     t = np.asarray(record["t_s"], dtype=float)
     keep = slice(None) if start_s is None else t >= start_s
-    if not np.any(t[keep]):
+    if t[keep].size == 0:
         raise ConfigError(f"{name}: no record rows at or after the mission start {start_s} s")
     return MissionFlight(
         name,
