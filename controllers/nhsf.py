@@ -86,13 +86,14 @@ class NHSFController:
         self.yaw_index = yaw_index
         self.synthesis: SynthesisResult | None = None
         self._evaluate = law.scalar_evaluator()
+        self._nvars = law.nvars
 
     def __call__(self, t_s: float, x) -> float:
         # Scalar path (Polynomial.scalar_evaluator): the same bits as
         # saturate(law(x with its angle wrapped)), tests/controllers/test_law_fast_path.py.
         values = np.asarray(x, dtype=float).tolist()
-        if len(values) != self.law.nvars:
-            raise ValueError(f"x has {len(values)} components, expected {self.law.nvars}")
+        if len(values) != self._nvars:
+            raise ValueError(f"x has {len(values)} components, expected {self._nvars}")
         if self.yaw_index is not None:
             values[self.yaw_index] = wrap_angle(values[self.yaw_index])
         return saturate(self._evaluate(values), self.limit_rad)

@@ -115,7 +115,9 @@ class Recorder:
             self._rows = np.concatenate([self._rows, np.empty_like(self._rows)])
         row = self._rows[self._count]
         row[0] = t_s
-        if isinstance(values, Mapping):
+        if isinstance(values, list | tuple):  # the per-step path: no ABC check
+            row[1:] = values
+        elif isinstance(values, Mapping):
             missing = set(self.names[1:]) - set(values)
             if missing:
                 raise KeyError(f"row at t = {t_s} s lacks channel(s) {sorted(missing)}")

@@ -245,25 +245,12 @@ def test_px4_navigates_underwater_on_the_dvl_and_usbl(tmp_path):
     surface, EKF2 fuses the DVL (ODOMETRY, body-frame velocity) and the USBL (HIL_GPS with
     the fix's eph), and its global position and velocity follow the truth."""
     _need(PX4, "PX4", "AUVSIM_PX4_SITL")
-    argv = ["hil", "px4_infante", "--duration", "60", "--depth", "6", "--yaw", "90"]
-    argv += ["--no-at-rest", "--speed", "2", "--out", str(tmp_path), "--connect-timeout", "30"]
-    sim = h.auvsim(argv, tmp_path, tmp_path / "auvsim.log")
-    px4 = gcs = None
-    try:
-        time.sleep(1.0)
-        px4 = h.start_px4(PX4, tmp_path)
-        gcs = h.GroundStation("udpin:127.0.0.1:14550")
-        gcs.start()
-        gcs.wait_for(lambda: gcs.conn.target_system, 40, "PX4 heartbeat")
+
+    def watch(gcs, marks, px4):
         gcs.set_interval(MAV.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 10)
-        assert sim.wait(120.0) == 0, sim.output()
-    finally:
-        if gcs is not None:
-            gcs.close()
-        if px4 is not None:
-            px4.stop()
-        sim.stop()
-    record = RunRecord.load(tmp_path / "hil.npz")
+
+    argv = ["--duration", "60", "--depth", "6", "--yaw", "90", "--no-at-rest", "--speed", "2"]
+    record, gcs, _ = _px4_session(tmp_path, argv, watch, wait_s=120.0)
     meta = record.metadata
     assert meta["gps_messages"] == 0 and meta["usbl_messages"] > 200, meta
     assert meta["odometry_messages"] > 200, meta

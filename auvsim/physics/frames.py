@@ -32,16 +32,35 @@ def euler_from_rotation(rot_nb) -> np.ndarray:
                 np.arctan2(rot_nb[:, 1, 0], rot_nb[:, 0, 0]),
             ]
         )
-    roll = math.atan2(rot_nb[2, 1], rot_nb[2, 2])
-    pitch = -math.asin(max(-1.0, min(1.0, rot_nb[2, 0])))
-    yaw = math.atan2(rot_nb[1, 0], rot_nb[0, 0])
-    return np.array([roll, pitch, yaw])
+    return np.array(euler_from_matrix_row_major(rot_nb.ravel().tolist()))
+
+
+def euler_from_matrix_row_major(r: list[float]) -> tuple[float, float, float]:
+    """ZYX Euler angles (roll, pitch, yaw) [rad] of a body FRD -> NED rotation given as its
+    9 elements row-major (the per-step path: floats, no arrays)."""
+    roll = math.atan2(r[7], r[8])
+    pitch = -math.asin(max(-1.0, min(1.0, r[6])))
+    return roll, pitch, math.atan2(r[3], r[0])
 
 
 def body_velocity_from_qvel(qvel_free, rot_nb) -> np.ndarray:
     """Fossen nu (u, v, w, p, q, r), body FRD, from a free joint's qvel (world lin, body ang)."""
-    qvel_free = np.asarray(qvel_free)
-    return np.concatenate([np.asarray(rot_nb).T @ qvel_free[:3], qvel_free[3:6]])
+    rot = np.asarray(rot_nb, dtype=float).ravel().tolist()
+    return np.array(body_velocity_row_major(np.asarray(qvel_free)[:6].tolist(), rot))
+
+
+def body_velocity_row_major(qvel_free: list[float], r: list[float]) -> list[float]:
+    """:func:`body_velocity_from_qvel` on floats: ``qvel_free`` 6 values, ``r`` the rotation's
+    9 elements row-major; the same bits as numpy's ``rot.T @ v`` (tests/physics/test_frames.py)."""
+    vx, vy, vz, p, q, rr = qvel_free
+    return [
+        r[0] * vx + r[3] * vy + r[6] * vz,
+        r[1] * vx + r[4] * vy + r[7] * vz,
+        r[2] * vx + r[5] * vy + r[8] * vz,
+        p,
+        q,
+        rr,
+    ]
 
 
 def qvel_from_body_velocity(nu, rot_nb) -> np.ndarray:

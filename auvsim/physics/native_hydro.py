@@ -146,7 +146,7 @@ def load_library() -> ctypes.CDLL:
         ctypes.POINTER(ctypes.c_double), ctypes.c_void_p, ctypes.c_int, ctypes.c_int,
         ctypes.POINTER(ctypes.c_int), ctypes.POINTER(ctypes.c_double),
     ]  # fmt: skip
-    library.auvsim_set_external.argtypes = [ctypes.POINTER(ctypes.c_double)]
+    library.auvsim_external_slot.restype = _PD
     library.auvsim_set_ocean.argtypes = [ctypes.POINTER(OceanStruct)]
     library.auvsim_ocean_wrench.argtypes = [_PD, _PD, _PD, ctypes.c_double, _PD,
                                             ctypes.c_double, ctypes.c_double, ctypes.c_double,
@@ -182,7 +182,10 @@ class NativeCallback:
             (ctypes.c_int * 3)(*act_adr),
             _D3(*current_ned_m_s),
         )
-        self._external = _D6()
+        # The C side's wrench itself (one configuration is active at a time).
+        self._external = _D6.from_address(
+            ctypes.addressof(self.library.auvsim_external_slot().contents)
+        )
 
     def activate(self, external_wrench) -> None:
         """Make this simulator's configuration (and disturbance wrench) the C side's."""
@@ -193,7 +196,6 @@ class NativeCallback:
     def set_external(self, external_wrench) -> None:
         """The disturbance wrench (body FRD [N, N m]) of the active configuration."""
         self._external[:] = list(external_wrench)
-        self.library.auvsim_set_external(self._external)
 
 
 def solver_wrench(nu, down_b, rudder, stern, thrust, current_b, external) -> list[float]:

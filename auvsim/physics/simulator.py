@@ -14,7 +14,7 @@ import math
 import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -40,9 +40,9 @@ def passive_callback(callback: Callable | None) -> Iterator[None]:
         mujoco.set_mjcb_passive(previous)
 
 
-@dataclass(frozen=True)
-class VehicleState:
-    """Vehicle state read by name from MuJoCo.
+class VehicleState(NamedTuple):
+    """Vehicle state read by name from MuJoCo (immutable; a named tuple: one is read every
+    control step).
 
     Attributes
     ----------
@@ -160,6 +160,9 @@ class Simulator:
         self._xmat_body = self.data.xmat[self._body]
         self._position = self.data.qpos[self._qpos_adr : self._qpos_adr + 3]
         self._qvel_free = self.data.qvel[self._qvel_adr : self._qvel_adr + 6]
+        d = self.data
+        self._qpos_all, self._qvel_all, self._act_all = d.qpos, d.qvel, d.act
+        self._ctrl_all = d.ctrl
         self._good_time_s = 0.0
         self._external_wrench = [0.0] * 6  # mutated in place; read by the callback
         self._installed = False  # inside hydrodynamics_installed()
@@ -259,7 +262,7 @@ class Simulator:
 
     def set_command(self, rudder_rad: float, stern_rad: float, thrust_n: float) -> None:
         """Servo commands; MuJoCo clamps them to the actuators' ``ctrlrange``."""
-        ctrl = self.data.ctrl
+        ctrl = self._ctrl_all
         ctrl[self._ctrl_id[0]] = rudder_rad
         ctrl[self._ctrl_id[1]] = stern_rad
         ctrl[self._ctrl_id[2]] = thrust_n
@@ -323,26 +326,30 @@ class Simulator:
 
     def set_external_wrench(self, wrench_body) -> None:
         """Extra wrench on the hull, body FRD [N, N m], held until changed (disturbances)."""
-        values = [float(x) for x in wrench_body]
-        if len(values) != 6 or not all(math.isfinite(x) for x in values):
+        values = list(map(float, wrench_body))
+        if len(values) != 6 or not (
+            math.isfinite(sum(values)) or all(map(math.isfinite, values))  # a sum may overflow
+        ):
             raise ConfigError(f"external wrench {wrench_body!r}: expected 6 finite values")
+        if values == self._external_wrench:
+            return
         self._external_wrench[:] = values
         if self._installed and self._native is not None:
             self._native.set_external(values)
 
     def state(self) -> VehicleState:
         d = self.data
-        rot_nb = self._xmat_body.reshape(3, 3)
+        rot = self._xmat_body.tolist()  # row-major, body FRD -> NED
         act = d.act.tolist()
         rudder, stern, thrust = self._act_adr
         return VehicleState(
-            time_s=float(d.time),
-            position_ned_m=self._position.copy(),
-            euler_rad=frames.euler_from_rotation(rot_nb),
-            nu=frames.body_velocity_from_qvel(self._qvel_free, rot_nb),
-            rudder_rad=act[rudder],
-            stern_rad=act[stern],
-            thrust_n=act[thrust],
+            float(d.time),
+            self._position.copy(),
+            np.array(frames.euler_from_matrix_row_major(rot)),
+            np.array(frames.body_velocity_row_major(self._qvel_free.tolist(), rot)),
+            act[rudder],
+            act[stern],
+            act[thrust],
         )
 
     def sensor(self, name: str) -> np.ndarray:
@@ -402,7 +409,7 @@ class Simulator:
         # One batch: MuJoCo resets the data on a bad state and counts a warning, so the
         # state before the batch is the last good one (kept in place, no allocation).
         qpos, qvel, act = self._good_state
-        qpos[:], qvel[:], act[:] = d.qpos, d.qvel, d.act
+        qpos[:], qvel[:], act[:] = self._qpos_all, self._qvel_all, self._act_all
         self._good_time_s = d.time
         if self._installed:  # the stepping core holds it over the run
             mujoco.mj_step(m, d, nstep=n)
@@ -414,7 +421,7 @@ class Simulator:
         # A sum is non-finite iff an element is (or it overflows: a diverged state anyway);
         # Python sums of the few values cost less than numpy reductions.
         if any(self._warning_counts.tolist()) or not math.isfinite(
-            sum(d.qpos.tolist()) + sum(d.qvel.tolist())
+            sum(self._qpos_all.tolist()) + sum(self._qvel_all.tolist())
         ):
             self._raise_diverged()
 

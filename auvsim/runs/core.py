@@ -23,9 +23,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 from auvsim.errors import ConfigError
 from auvsim.physics.simulator import Simulator, VehicleState
@@ -46,9 +45,9 @@ OCEAN_CHANNELS = ("water_north_m_s", "water_east_m_s", "water_down_m_s",
 MAX_RECORD_BYTES = 2 * 1024**3
 
 
-@dataclass(frozen=True)
-class Command:
-    """What a command source decides for one cycle.
+class Command(NamedTuple):
+    """What a command source decides for one cycle (immutable; a named tuple because one is
+    built every control step).
 
     Attributes
     ----------

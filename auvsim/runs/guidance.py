@@ -9,7 +9,7 @@ its own record channels (:attr:`channels`, in order).
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -29,9 +29,9 @@ TARGET_CHANNELS = ("target_north_m", "target_east_m", "target_down_m")
 PATH_CHANNELS = ("path_x_m", "path_y_m", "path_z_m")
 
 
-@dataclass(frozen=True)
-class GuidanceStep:
-    """One guidance output: references [rad, rad/s, m] and the guidance's channel values."""
+class GuidanceStep(NamedTuple):
+    """One guidance output: references [rad, rad/s, m] and the guidance's channel values
+    (a named tuple: one is built every control step)."""
 
     yaw_desired_rad: float
     yaw_rate_desired_rad_s: float

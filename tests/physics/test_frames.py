@@ -46,3 +46,15 @@ def test_free_joint_pose_is_scipys_quaternion_scalar_first():
     )
     forward = Rotation.from_euler("ZYX", euler[::-1]).apply([2.0, 0.0, 0.0])
     assert np.allclose(qvel[:3], forward) and qvel[5] == 0.3
+
+
+def test_the_per_step_float_paths_give_numpys_bits(rotations):
+    """The simulator reads its state through the float paths every control step; they must
+    be numpy's ``rot.T @ v`` bit for bit (records stay the same to the last bit)."""
+    rot, _ = rotations
+    rng = np.random.default_rng(9)
+    for matrix in rot.as_matrix():
+        qvel = rng.normal(size=6) * 3.0
+        want = np.concatenate([matrix.T @ qvel[:3], qvel[3:]])
+        got = frames.body_velocity_row_major(qvel.tolist(), matrix.ravel().tolist())
+        assert np.array_equal(got, want)

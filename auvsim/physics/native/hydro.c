@@ -93,9 +93,9 @@ void auvsim_configure(const double* c, const double* rigid, const double* total,
   memcpy(config.current_ned, current_ned, 3 * sizeof(double));
 }
 
-void auvsim_set_external(const double* wrench) {
-  memcpy(config.external, wrench, 6 * sizeof(double));
-}
+/* The active configuration's disturbance wrench, written in place from Python between
+ * steps (one slice assignment per control step instead of a call). */
+double* auvsim_external_slot(void) { return config.external; }
 
 /* nu[6] body velocity, down[3] NED down axis in body, current_b[3]; out[6] solver wrench. */
 static void solver_wrench(const Params* P, const double* nu, const double* down, double rudder,
