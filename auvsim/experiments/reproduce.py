@@ -146,7 +146,8 @@ def steering_rows(section: str, record: RunRecord, scenario, wsu: float) -> list
     holds = bool(np.all(valid <= 1.0))
     p = metrics.steering_penalty(experiments.steering_error_state(record),
                                  record["rudder_rad"], wsu)  # fmt: skip
-    p2, t = np.sum(p * p, axis=1), record["t_s"]
+    p2 = np.sum(p * p, axis=1)
+    t = _schedule_time(record["t_s"], scenario.reference.switch_period_s)
     transient = np.zeros(t.shape, dtype=bool)
     for t0, t1 in _step_transients(record, scenario):
         transient |= (t >= t0) & (t < t1)
@@ -174,6 +175,14 @@ def _segment_index(t_s: np.ndarray, period_s: float) -> np.ndarray:
     steps, a little early or late, and ``t >= k T`` put a step's first row in the segment
     before at 10 ms, its settling 0.1 s short)."""
     return np.floor(np.asarray(t_s) / period_s + INTERVAL_GUARD)
+
+
+def _schedule_time(t_s: np.ndarray, period_s: float) -> np.ndarray:
+    """Record times as the yaw schedule reads them (shifted by the guard of
+    :func:`_segment_index`), for windows that end or start at a step: the row at a step's
+    t = k T belongs to the step whichever side of k T MuJoCo's summed time fell (at 10 ms
+    it fell early, and ``t < k T`` put the step's first command into the window before)."""
+    return np.asarray(t_s) + INTERVAL_GUARD * period_s
 
 
 def _steps(record: RunRecord, scenario):
@@ -298,7 +307,7 @@ def robustness(ctx: Context) -> list[Row]:
         quiet_mse = metrics.yaw_mse(quiet_record["yaw_rad"], quiet_record["yaw_desired_rad"])
         peak, p99 = metrics.rudder_amplitude(record["rudder_rad"])
         windows = _steady_windows(scenario, quiet_record)
-        t = record["t_s"]
+        t = _schedule_time(record["t_s"], scenario.reference.switch_period_s)
         steady = np.zeros(t.shape, dtype=bool)
         for t0, t1 in windows:
             steady |= (t >= t0) & (t < t1)

@@ -63,7 +63,8 @@ def test_robustness_report_matches_its_saved_records(tmp_path, capsys):
         windows = [(float(a), float(b)) for a, b in re.findall(r"([\d.]+)–([\d.]+) s", note)]
         assert len(windows) == 3 and all(20 < b - a < 200 for a, b in windows)
         t, d = record["t_s"], np.degrees(record["rudder_rad"])
-        segs = [d[(t >= a - 0.05) & (t < b)] for a, b in windows]
+        # from the settling row to the last row before the next step's (rows 0.1 s apart)
+        segs = [d[(t >= a - 0.05) & (t < b - 0.05)] for a, b in windows]
         swept = rows[(sec, "rudder range swept in steady state between steps, ± half "
                       "peak-to-peak [deg]")][1]  # fmt: skip
         assert swept == " / ".join(f"±{np.ptp(g) / 2:.2f}" for g in segs)
@@ -136,3 +137,25 @@ def test_a_steps_first_row_is_where_the_schedule_switched_on_an_accumulated_cloc
     assert times[4000] < 400.0  # the row of the 400 s step comes a little early
     index = _segment_index(times, 200.0)
     assert [int(np.flatnonzero(index == i)[0]) for i in range(3)] == [0, 2000, 4000]
+
+
+def test_a_window_that_ends_at_a_step_leaves_out_the_steps_first_command():
+    """Steady-state windows end at the next step (k T): on MuJoCo's summed clock the step's
+    first row comes a little early, and its command (the step's first, large one) must not
+    count as the window's steady-state rudder activity."""
+    from auvsim.experiments.reproduce import _schedule_time
+
+    t, times = 0.0, [0.0]
+    for _ in range(3000):
+        for _ in range(10):
+            t += 0.01
+        times.append(t)
+    times = np.array(times)
+    assert times[2000] < 200.0  # the step's row, early
+    command = np.zeros(times.size)
+    command[2000] = 0.5  # the step's first command [rad]
+    command[1500:2000] = np.resize([-0.01, 0.01], 500)  # steady-state activity
+    sweep = metrics.rudder_sweep(_schedule_time(times, 200.0), command, [(20.5, 200.0)])
+    assert sweep.half_ranges_rad == (pytest.approx(0.01),)
+    later = metrics.rudder_sweep(_schedule_time(times, 200.0), command, [(200.0, 300.0)])
+    assert later.half_ranges_rad == (pytest.approx(0.25),)  # it opens the next window
