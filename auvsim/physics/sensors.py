@@ -41,7 +41,7 @@ from telemetry.mavlink.geodesy import (
     depth_from_pressure_m,
     water_pressure_pa,
 )
-from telemetry.record import attitude, attitude_matrix
+from telemetry.record import attitude_matrix
 
 NANOTESLA_PER_GAUSS = 1e5
 #: Decimal year at which the WMM is evaluated by default: fixed, so a run does not depend
@@ -202,6 +202,45 @@ def _generator(seed_or_rng) -> np.random.Generator:
     return np.random.default_rng(seed_or_rng)
 
 
+#: Standard normal deviates a :class:`NormalStream` draws ahead at once.
+NORMAL_BLOCK = 1024
+
+
+class NormalStream:
+    """The standard normal deviates of one generator, handed out in order.
+
+    ``take(n)`` gives the values ``rng.normal(0.0, 1.0, n)`` would give at this point of the
+    stream: numpy's ``Generator.normal`` draws each value in turn from the bit generator, so
+    one draw of ``N`` values is the concatenation of successive smaller draws. A stream
+    built from a seed owns its generator and draws :data:`NORMAL_BLOCK` values ahead (one
+    numpy call per block instead of one per sample); one built on a generator handed in
+    draws exactly what is asked for when it is asked (another user of that generator sees
+    it where it would be without the stream).
+
+    Parameters
+    ----------
+    seed_or_rng : int, numpy.random.SeedSequence or numpy.random.Generator
+    """
+
+    def __init__(self, seed_or_rng):
+        self.owned = not isinstance(seed_or_rng, np.random.Generator)
+        self.rng = _generator(seed_or_rng)
+        self._values: list[float] = []
+        self._next = 0
+
+    def take(self, n: int) -> list[float]:
+        """The next ``n`` deviates, as Python floats."""
+        if not self.owned:
+            return self.rng.normal(0.0, 1.0, n).tolist()
+        start, end = self._next, self._next + n
+        if end > len(self._values):
+            rest = self._values[start:]
+            self._values = rest + self.rng.normal(0.0, 1.0, max(NORMAL_BLOCK, n)).tolist()
+            start, end = 0, n
+        self._next = end
+        return self._values[start:end]
+
+
 def _check_dt(dt_s: float) -> float:
     if not (math.isfinite(dt_s) and dt_s > 0):
         raise ValueError(f"dt_s = {dt_s!r}: expected the sample interval, a finite value > 0 s")
@@ -214,8 +253,9 @@ class ImuModel:
     Parameters
     ----------
     noise : SensorNoise
-    rng : int or numpy.random.Generator
-        Seed or generator.
+    rng : int, numpy.random.SeedSequence or numpy.random.Generator
+        Seed or generator (:class:`NormalStream`: a seed's stream is drawn ahead in blocks,
+        with the same values).
 
     Attributes
     ----------
@@ -225,39 +265,51 @@ class ImuModel:
 
     def __init__(self, noise: SensorNoise = OFF, rng=0):
         self.noise = noise
-        self.rng = _generator(rng)
+        self.normals = NormalStream(rng)
         self.reset()
+
+    @property
+    def gyro_bias_rad_s(self) -> np.ndarray:
+        return np.array(self._gyro_bias)
+
+    @property
+    def accel_bias_m_s2(self) -> np.ndarray:
+        return np.array(self._accel_bias)
 
     def reset(self) -> None:
         """Draw new turn-on biases."""
         n = self.noise
-        self.gyro_bias_rad_s = self.rng.normal(0.0, 1.0, 3) * n.gyro_bias_sigma
-        self.accel_bias_m_s2 = self.rng.normal(0.0, 1.0, 3) * n.accel_bias_sigma
+        draws = self.normals.take(6)
+        self._gyro_bias = [d * n.gyro_bias_sigma for d in draws[:3]]
+        self._accel_bias = [d * n.accel_bias_sigma for d in draws[3:]]
 
     def measure(self, gyro_rad_s, accel_m_s2, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
         """One sample of true angular rate [rad/s] and specific force [m/s^2] (body FRD)
         over ``dt_s`` [s]; the biases then walk by one step."""
         dt = _check_dt(dt_s)
         n = self.noise
-        # One draw of 12: the white noise (6), then the bias walk's steps (6). Element by
-        # element in Python floats: the same IEEE operations as numpy's on 3-vectors, a
-        # tenth of the cost.
-        draws = self.rng.normal(0.0, 1.0, 12).tolist()
+        # 12 deviates: the white noise (6), then the bias walk's steps (6). Element by
+        # element in Python floats: the same IEEE operations as numpy's on 3-vectors
+        # ((x + b) + w k), a tenth of the cost.
+        d = self.normals.take(12)
         root = math.sqrt(dt)
         kg, ka = n.gyro_noise_density / root, n.accel_noise_density / root
-        gb, ab = self.gyro_bias_rad_s.tolist(), self.accel_bias_m_s2.tolist()
-        g = np.asarray(gyro_rad_s, float).tolist()
-        a = np.asarray(accel_m_s2, float).tolist()
-        gyro = np.array([g[i] + gb[i] + draws[i] * kg for i in range(3)])
-        accel = np.array([a[i] + ab[i] + draws[3 + i] * ka for i in range(3)])
+        gb, ab = self._gyro_bias, self._accel_bias
+        g0, g1, g2 = (float(x) for x in gyro_rad_s)
+        a0, a1, a2 = (float(x) for x in accel_m_s2)
+        gyro = np.array([g0 + gb[0] + d[0] * kg, g1 + gb[1] + d[1] * kg, g2 + gb[2] + d[2] * kg])
+        accel = np.array([a0 + ab[0] + d[3] * ka, a1 + ab[1] + d[4] * ka, a2 + ab[2] + d[5] * ka])
         wg, wa = n.gyro_bias_walk, n.accel_bias_walk
-        self.gyro_bias_rad_s = np.array([gb[i] + draws[6 + i] * root * wg for i in range(3)])
-        self.accel_bias_m_s2 = np.array([ab[i] + draws[9 + i] * root * wa for i in range(3)])
+        self._gyro_bias = [gb[i] + d[6 + i] * root * wg for i in range(3)]
+        self._accel_bias = [ab[i] + d[9 + i] * root * wa for i in range(3)]
         return gyro, accel
 
 
 class MagnetometerModel:
-    """A constant NED field seen in the body, plus white noise [gauss]."""
+    """A constant NED field seen in the body, plus white noise [gauss].
+
+    ``rng``: a seed, seed sequence or generator (:class:`NormalStream`).
+    """
 
     def __init__(self, field_ned_gauss, noise: SensorNoise = OFF, rng=0):
         field = np.asarray(field_ned_gauss, dtype=float)
@@ -265,14 +317,19 @@ class MagnetometerModel:
             raise ValueError(f"field_ned_gauss = {field_ned_gauss!r}: expected 3 finite values")
         self.field_ned_gauss = field
         self.noise = noise
-        self.rng = _generator(rng)
+        self.normals = NormalStream(rng)
 
-    def measure(self, attitude: Rotation, matrix: np.ndarray | None = None) -> np.ndarray:
-        """Field in body FRD [gauss] at an attitude (body -> NED rotation); ``matrix``, its
-        matrix if already at hand."""
-        matrix = attitude.as_matrix() if matrix is None else matrix
-        body = matrix.T.copy() @ self.field_ned_gauss  # attitude.inv().apply(), bit for bit
-        return body + self.rng.normal(0.0, 1.0, 3) * self.noise.mag_noise_gauss
+    def measure(
+        self, attitude: Rotation | None = None, ned_to_body: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Field in body FRD [gauss] at an attitude (body -> NED rotation), or given the
+        C-contiguous matrix NED -> body (``telemetry.record.attitude_matrix(row, True)``)."""
+        if ned_to_body is None:
+            ned_to_body = attitude.as_matrix().T.copy()
+        body = (ned_to_body @ self.field_ned_gauss).tolist()  # attitude.inv().apply()'s bits
+        k = self.noise.mag_noise_gauss
+        d = self.normals.take(3)
+        return np.array([body[0] + d[0] * k, body[1] + d[1] * k, body[2] + d[2] * k])
 
 
 class PressureDepthSensor:
@@ -282,7 +339,8 @@ class PressureDepthSensor:
     ----------
     noise : SensorNoise
         ``pressure_noise_pa``, ``pressure_resolution_pa``.
-    rng : int or numpy.random.Generator
+    rng : int, numpy.random.SeedSequence or numpy.random.Generator
+        :class:`NormalStream`.
     density_kg_m3, atmosphere_pa, gravity_m_s2 : float
         Water density, pressure at the surface, gravity.
     """
@@ -297,7 +355,7 @@ class PressureDepthSensor:
         gravity_m_s2: float = GRAVITY_M_S2,
     ):
         self.noise = noise
-        self.rng = _generator(rng)
+        self.normals = NormalStream(rng)
         self.density_kg_m3 = float(density_kg_m3)
         self.atmosphere_pa = float(atmosphere_pa)
         self.gravity_m_s2 = float(gravity_m_s2)
@@ -316,7 +374,8 @@ class PressureDepthSensor:
 
     def measure(self, depth_m: float) -> tuple[float, float]:
         """(pressure [Pa], depth [m]) read at a true depth."""
-        p = self.pressure_pa(depth_m) + self.rng.normal() * self.noise.pressure_noise_pa
+        (d,) = self.normals.take(1)
+        p = self.pressure_pa(depth_m) + d * self.noise.pressure_noise_pa
         step = self.noise.pressure_resolution_pa
         if step > 0:
             p = round(p / step) * step
@@ -353,19 +412,17 @@ class SensorSuite:
 
     def reset(self) -> None:
         """Restart every noise stream from the seed (new turn-on biases, same as a new suite)."""
-        imu, mag, depth = np.random.SeedSequence(self.seed).spawn(3)
-        self.imu = ImuModel(self.noise, np.random.default_rng(imu))
-        self.magnetometer = MagnetometerModel(
-            self.field_ned_gauss, self.noise, np.random.default_rng(mag)
-        )
-        self.depth = PressureDepthSensor(self.noise, np.random.default_rng(depth))
+        imu, mag, depth = np.random.SeedSequence(self.seed).spawn(3)  # each its own stream
+        self.imu = ImuModel(self.noise, imu)
+        self.magnetometer = MagnetometerModel(self.field_ned_gauss, self.noise, mag)
+        self.depth = PressureDepthSensor(self.noise, depth)
 
     def sample(self, row, accel_m_s2, dt_s: float) -> SensorSample:
         """Read every sensor at a state row (``roll_rad`` ... ``r_rad_s``, ``down_m``)."""
         gyro = (row["p_rad_s"], row["q_rad_s"], row["r_rad_s"])
         gyro_m, accel_m = self.imu.measure(gyro, accel_m_s2, dt_s)
         pressure, depth = self.depth.measure(float(row["down_m"]))
-        mag = self.magnetometer.measure(attitude(row), attitude_matrix(row))
+        mag = self.magnetometer.measure(ned_to_body=attitude_matrix(row, transposed=True))
         return SensorSample(gyro_m, accel_m, mag, pressure, depth)
 
 

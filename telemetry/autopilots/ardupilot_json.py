@@ -70,7 +70,7 @@ from telemetry.mavlink.messages import (
     ned_velocity_m_s,
     normalised_from_pwm,
 )
-from telemetry.record import attitude
+from telemetry.record import attitude_quaternion
 from telemetry.step_profile import StepProfile
 
 DEFAULT_BIND = "127.0.0.1"
@@ -306,7 +306,7 @@ def state_fields(t_s: float, row: Mapping[str, float]) -> dict:
     """
     check_row(row)
     roll, pitch, yaw = (float(row[k]) for k in ("roll_rad", "pitch_rad", "yaw_rad"))
-    x, y, z, w = attitude(row).as_quat().tolist()  # as_quat(scalar_first=True), 7x cheaper
+    x, y, z, w = attitude_quaternion(row)
     return {
         "timestamp": float(t_s),
         "imu": {

@@ -17,9 +17,10 @@ import numpy as np
 
 from telemetry.mavlink.geodesy import GRAVITY_M_S2
 from telemetry.mavlink.messages import DEFAULT_SCALING
-from telemetry.record import attitude
+from telemetry.record import attitude_matrix
 
 ACCEL_CHANNELS = ("acc_x_m_s2", "acc_y_m_s2", "acc_z_m_s2")
+_GRAVITY_NED = np.array([0.0, 0.0, GRAVITY_M_S2])
 
 
 # ============================================================================ IMU
@@ -31,7 +32,7 @@ def specific_force_body(row: Mapping[str, float]) -> np.ndarray:
     """
     if all(name in row for name in ACCEL_CHANNELS):
         return np.array([row[name] for name in ACCEL_CHANNELS], dtype=float)
-    return -attitude(row).inv().apply([0.0, 0.0, GRAVITY_M_S2])
+    return -(attitude_matrix(row, transposed=True) @ _GRAVITY_NED)
 
 
 # ============================================================================ actuators

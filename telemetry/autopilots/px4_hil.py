@@ -90,7 +90,7 @@ from telemetry.mavlink.messages import (
     time_usec,
 )
 from telemetry.mavlink.transport import DEFAULT_PX4_SIMULATOR_URL, MavlinkLink
-from telemetry.record import attitude
+from telemetry.record import attitude_matrix, attitude_quaternion
 from telemetry.warn_once import WarnOnce
 
 #: A fixed Earth field [gauss, NED] for truth readings without a sensor model (about the
@@ -178,7 +178,7 @@ def truth_readings(row: Mapping[str, float], field_ned_gauss=DEFAULT_FIELD_NED_G
     return TruthReadings(
         gyro_rad_s=np.array([row["p_rad_s"], row["q_rad_s"], row["r_rad_s"]], dtype=float),
         accel_m_s2=specific_force_body(row),
-        mag_gauss=attitude(row).inv().apply(np.asarray(field_ned_gauss, dtype=float)),
+        mag_gauss=attitude_matrix(row, transposed=True) @ np.asarray(field_ned_gauss, float),
         depth_m=float(row["down_m"]),
     )
 
@@ -251,7 +251,7 @@ def hil_state_quaternion_fields(
     vn, ve, vd = ned_velocity_m_s(row).tolist()
     speed = math.sqrt(row["u_m_s"] ** 2 + row["v_m_s"] ** 2 + row["w_m_s"] ** 2)
     acc_mg = specific_force_body(row) / GRAVITY_M_S2 * 1000.0
-    x, y, z, w = attitude(row).as_quat().tolist()  # as_quat(scalar_first=True), 7x cheaper
+    x, y, z, w = attitude_quaternion(row)
     return {
         "time_usec": time_usec(t_s, time_offset_s),
         "attitude_quaternion": [w, x, y, z],

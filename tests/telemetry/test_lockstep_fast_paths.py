@@ -32,7 +32,14 @@ from telemetry.autopilots.px4_hil import (
 from telemetry.mavlink import transport
 from telemetry.mavlink.fast_frames import FramePacker, split_frames
 from telemetry.mavlink.messages import ned_velocity_m_s
-from telemetry.record import STATE_CHANNELS, attitude, attitude_matrix
+from telemetry.record import (
+    STATE_CHANNELS,
+    attitude,
+    attitude_matrix,
+    attitude_quaternion,
+    euler_zyx_quaternion,
+    quaternion_matrix,
+)
 from telemetry.step_profile import PHASES, StepProfile
 
 RNG_SEED = 21
@@ -52,26 +59,62 @@ def _rows(n, seed=RNG_SEED):
 
 
 # ============================================================================ rotations
+def _angle_triples(n, seed=RNG_SEED):
+    """(yaw, pitch, roll) [rad]: random over every range, tiny, zero (both signs) and the
+    gimbal-lock and +-pi edges."""
+    rng = np.random.default_rng(seed)
+    triples = np.column_stack(
+        [rng.uniform(-7, 7, n), rng.uniform(-1.6, 1.6, n), rng.uniform(-7, 7, n)]
+    )
+    triples[: n // 10] = rng.normal(0.0, 1e-6, (n // 10, 3))
+    edges = [0.0, -0.0, math.pi, -math.pi, math.pi / 2, -math.pi / 2, 1e-300, 2 * math.pi]
+    grid = [(y, p, r) for y in edges for p in edges for r in edges]
+    return np.vstack([triples, grid])
+
+
+def test_euler_quaternion_and_matrix_are_scipys_bit_for_bit():
+    triples = _angle_triples(20000)
+    rotations = Rotation.from_euler("ZYX", triples)  # scipy's own, as the bridges used it
+    quats, matrices = rotations.as_quat(), rotations.as_matrix()
+    for (yaw, pitch, roll), quat, matrix in zip(triples.tolist(), quats, matrices):
+        ours = euler_zyx_quaternion(yaw, pitch, roll)
+        assert np.array(ours).tobytes() == quat.tobytes(), (yaw, pitch, roll)  # signed zeros
+        assert quaternion_matrix(ours).tobytes() == matrix.tobytes(), (yaw, pitch, roll)
+    single = Rotation.from_euler("ZYX", triples[5])  # one rotation: the same as in a batch
+    assert single.as_quat().tobytes() == quats[5].tobytes()
+
+
 def test_attitude_matrix_products_are_scipys_bit_for_bit():
     for row in _rows(2000):
         v = np.array([row["u_m_s"], row["v_m_s"], row["w_m_s"]])
-        matrix = attitude_matrix(row)
+        matrix, transposed = attitude_matrix(row), attitude_matrix(row, transposed=True)
         rotation = attitude(row)
         assert np.array_equal(matrix @ v, rotation.apply(v))
-        assert np.array_equal(matrix.T.copy() @ v, rotation.inv().apply(v))
+        assert np.array_equal(transposed @ v, rotation.inv().apply(v))
         assert np.array_equal(ned_velocity_m_s(row), rotation.apply(v))
+        assert attitude_quaternion(row) == tuple(rotation.as_quat().tolist())
         wxyz = rotation.as_quat(scalar_first=True).tolist()
         assert ardupilot_json.state_fields(0.0, row)["quaternion"] == wxyz
         assert hil_state_quaternion_fields(0.0, row)["attitude_quaternion"] == wxyz
-    fresh = dict(row)  # same angles: the same rotation; the matrix cannot be written
-    assert attitude(fresh) is rotation and not attitude_matrix(fresh).flags.writeable
+    fresh = dict(row)  # same angles: the same matrices, which cannot be written
+    assert attitude_matrix(fresh) is matrix and attitude_matrix(fresh, True) is transposed
+    assert not matrix.flags.writeable and not transposed.flags.writeable
+    assert transposed.flags.c_contiguous
     channels = {k: np.array([0.1, 0.2]) for k in ("roll_rad", "pitch_rad", "yaw_rad")}
-    assert attitude(channels).as_quat().shape == (2, 4)  # whole channels: not memoised
+    assert attitude(channels).as_quat().shape == (2, 4)  # whole channels
 
 
 # ============================================================================ sensors
-class ReferenceImu(sensors.ImuModel):
-    """The IMU model as written before (two draws of 6 per sample)."""
+class ReferenceImu:
+    """The IMU model as first written (numpy 3-vectors, two draws of 6 per sample)."""
+
+    def __init__(self, noise, rng):
+        self.noise, self.rng = noise, np.random.default_rng(rng)
+        self.reset()
+
+    def reset(self):
+        self.gyro_bias_rad_s = self.rng.normal(0.0, 1.0, 3) * self.noise.gyro_bias_sigma
+        self.accel_bias_m_s2 = self.rng.normal(0.0, 1.0, 3) * self.noise.accel_bias_sigma
 
     def measure(self, gyro_rad_s, accel_m_s2, dt_s):
         n, dt = self.noise, dt_s
@@ -86,22 +129,88 @@ class ReferenceImu(sensors.ImuModel):
         return gyro, accel
 
 
-def test_sensor_suite_reads_what_the_reference_models_read():
-    field = sensors.wmm_field_ned_gauss(38.6916, -9.2160, 0.0)
-    suite = sensors.SensorSuite(sensors.TYPICAL, field, seed=3)
-    imu_seq, mag_seq, _ = np.random.SeedSequence(3).spawn(3)  # as the suite spawns them
-    imu = ReferenceImu(sensors.TYPICAL, np.random.default_rng(imu_seq))
-    mag_rng = np.random.default_rng(mag_seq)
-    for row in _rows(500):
+class ReferenceMagnetometer(sensors.MagnetometerModel):
+    """The magnetometer as first written: scipy's inverse rotation, one draw of 3."""
+
+    def __init__(self, field_ned_gauss, noise, rng):
+        super().__init__(field_ned_gauss, noise)
+        self.rng = np.random.default_rng(rng)
+
+    def measure_row(self, row):
+        body = _reference_rotation(row).inv().apply(self.field_ned_gauss)
+        return body + self.rng.normal(0.0, 1.0, 3) * self.noise.mag_noise_gauss
+
+
+class ReferenceDepth(sensors.PressureDepthSensor):
+    """The depth sensor as first written: one scalar draw per sample."""
+
+    def __init__(self, noise, rng):
+        super().__init__(noise)
+        self.rng = np.random.default_rng(rng)
+
+    def measure(self, depth_m):
+        p = self.pressure_pa(depth_m) + self.rng.normal() * self.noise.pressure_noise_pa
+        step = self.noise.pressure_resolution_pa
+        if step > 0:
+            p = round(p / step) * step
+        return p, self.depth_from_pressure_m(p)
+
+
+def _reference_sample(self, row, accel_m_s2, dt_s):
+    """``SensorSuite.sample`` on the reference models."""
+    gyro = (row["p_rad_s"], row["q_rad_s"], row["r_rad_s"])
+    gyro_m, accel_m = self.imu.measure(gyro, accel_m_s2, dt_s)
+    pressure, depth = self.depth.measure(float(row["down_m"]))
+    return sensors.SensorSample(gyro_m, accel_m, self.magnetometer.measure_row(row), pressure,
+                                depth)  # fmt: skip
+
+
+def _reference_rotation(row):
+    return Rotation.from_euler("ZYX", [row["yaw_rad"], row["pitch_rad"], row["roll_rad"]])
+
+
+def _reference_quaternion(row):
+    return tuple(_reference_rotation(row).as_quat().tolist())
+
+
+def _use_reference_sensors(monkeypatch):
+    monkeypatch.setattr(sensors, "ImuModel", ReferenceImu)
+    monkeypatch.setattr(sensors, "MagnetometerModel", ReferenceMagnetometer)
+    monkeypatch.setattr(sensors, "PressureDepthSensor", ReferenceDepth)
+    monkeypatch.setattr(sensors.SensorSuite, "sample", _reference_sample)
+
+
+def _suite_readings(suite, rows, resets=(137, 333)):
+    out = []
+    for k, row in enumerate(rows):
+        if k in resets:  # new turn-on biases mid-stream: drawn where the stream stands
+            suite.reset() if k == 137 else suite.imu.reset()
         acc = np.array([row["acc_x_m_s2"], row["acc_y_m_s2"], row["acc_z_m_s2"]])
-        sample = suite.sample(row, acc, 0.004)
-        gyro, accel = imu.measure((row["p_rad_s"], row["q_rad_s"], row["r_rad_s"]), acc, 0.004)
-        mag = attitude(row).inv().apply(field) + mag_rng.normal(0.0, 1.0, 3) * (
-            sensors.TYPICAL.mag_noise_gauss
-        )
-        assert np.array_equal(sample.gyro_rad_s, gyro)
-        assert np.array_equal(sample.accel_m_s2, accel)
-        assert np.array_equal(sample.mag_gauss, mag)
+        s = suite.sample(row, acc, 0.004 if k % 7 else 0.0025)
+        out.append(np.concatenate([s.gyro_rad_s, s.accel_m_s2, s.mag_gauss,
+                                   [s.pressure_pa, s.depth_m]]))  # fmt: skip
+    return np.array(out)
+
+
+def test_sensor_suite_reads_what_the_reference_models_read(monkeypatch):
+    field = sensors.wmm_field_ned_gauss(38.6916, -9.2160, 0.0)
+    rows = list(_rows(500))  # 500 x 12 IMU deviates: several of NormalStream's blocks
+    fast = _suite_readings(sensors.SensorSuite(sensors.TYPICAL, field, seed=3), rows)
+    _use_reference_sensors(monkeypatch)
+    reference = _suite_readings(sensors.SensorSuite(sensors.TYPICAL, field, seed=3), rows)
+    assert fast.tobytes() == reference.tobytes()
+    assert np.ptp(fast[:, 9]) > 0  # the pressure noise is there
+
+
+def test_a_stream_on_a_shared_generator_draws_only_what_is_asked():
+    shared, alone = np.random.default_rng(4), np.random.default_rng(4)
+    stream = sensors.NormalStream(shared)
+    assert stream.take(5) == alone.normal(0.0, 1.0, 5).tolist()
+    assert shared.random() == alone.random()  # the other user sees the generator unmoved
+    owned, reference = sensors.NormalStream(9), np.random.default_rng(9)
+    sizes = (3, 1, sensors.NORMAL_BLOCK, 12, 2000)
+    taken = [owned.take(n) for n in sizes]
+    assert sum(taken, []) == reference.normal(0.0, 1.0, sum(sizes)).tolist()
 
 
 # ============================================================================ MAVLink out
@@ -299,6 +408,7 @@ def test_sitl_run_gives_the_same_record_and_bytes_as_the_reference_paths(monkeyp
     fast, fast_replies = _sitl_run()
     monkeypatch.setattr("auvsim.runs.sitl.state_json", _reference_state_json)
     monkeypatch.setattr(ardupilot_json, "ned_velocity_m_s", _reference_ned_velocity)
+    monkeypatch.setattr(ardupilot_json, "attitude_quaternion", _reference_quaternion)
     monkeypatch.setattr(sensors, "ImuModel", ReferenceImu)
     reference, reference_replies = _sitl_run()
     assert fast_replies == reference_replies and len(fast_replies) == 400
