@@ -247,6 +247,11 @@ def _check_dt(dt_s: float) -> float:
     return float(dt_s)
 
 
+def _values3(vector) -> list:
+    """The three components of a 3-vector (an array's as Python floats)."""
+    return vector.tolist() if isinstance(vector, np.ndarray) else list(vector)
+
+
 class ImuModel:
     """Gyro and accelerometer with white noise, turn-on bias and bias random walk.
 
@@ -294,14 +299,18 @@ class ImuModel:
         d = self.normals.take(12)
         root = math.sqrt(dt)
         kg, ka = n.gyro_noise_density / root, n.accel_noise_density / root
+        wg, wa = n.gyro_bias_walk, n.accel_bias_walk
         gb, ab = self._gyro_bias, self._accel_bias
-        g0, g1, g2 = (float(x) for x in gyro_rad_s)
-        a0, a1, a2 = (float(x) for x in accel_m_s2)
+        g0, g1, g2 = _values3(gyro_rad_s)
+        a0, a1, a2 = _values3(accel_m_s2)
         gyro = np.array([g0 + gb[0] + d[0] * kg, g1 + gb[1] + d[1] * kg, g2 + gb[2] + d[2] * kg])
         accel = np.array([a0 + ab[0] + d[3] * ka, a1 + ab[1] + d[4] * ka, a2 + ab[2] + d[5] * ka])
-        wg, wa = n.gyro_bias_walk, n.accel_bias_walk
-        self._gyro_bias = [gb[i] + d[6 + i] * root * wg for i in range(3)]
-        self._accel_bias = [ab[i] + d[9 + i] * root * wa for i in range(3)]
+        self._gyro_bias = [
+            gb[0] + d[6] * root * wg, gb[1] + d[7] * root * wg, gb[2] + d[8] * root * wg,
+        ]  # fmt: skip
+        self._accel_bias = [
+            ab[0] + d[9] * root * wa, ab[1] + d[10] * root * wa, ab[2] + d[11] * root * wa,
+        ]  # fmt: skip
         return gyro, accel
 
 

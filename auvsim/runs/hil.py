@@ -138,8 +138,8 @@ class HilExchange:
         self.state = state
         self.rows += 1
         row = dict(zip(STATE_CHANNELS, state_row(state)))
-        acc = sim.sensor("accelerometer")  # imu site at the CG, body axes
-        row.update(acc_x_m_s2=acc[0], acc_y_m_s2=acc[1], acc_z_m_s2=acc[2])
+        ax, ay, az = sim.sensor("accelerometer").tolist()  # imu site at the CG, body axes
+        row.update(acc_x_m_s2=ax, acc_y_m_s2=ay, acc_z_m_s2=az)
         command = bridge.exchange(state.time_s, row, sim.control_period_s)
         if self.depth_hold is not None:
             rudder, autopilot_stern, thrust = command

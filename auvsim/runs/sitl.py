@@ -235,18 +235,18 @@ class SitlExchange:
         profile = self.endpoint.profile
         profile.lap("core")
         self.frames += 1
-        self.endpoint.reply(self.state_frame(state), self.sender)
+        row = dict(zip(STATE_CHANNELS, state_row(state)))
+        self.endpoint.reply(self.state_frame(state, dict(row)), self.sender)
         if self.navigation is not None:
-            row = dict(zip(STATE_CHANNELS, state_row(state)))
             readings = self.navigation.sample(state.time_s, row)
             profile.lap("sensors")
             self.navigation_link.send(state.time_s, readings, row)
             profile.lap("encode")  # the navigation link's messages, sent without waiting
 
-    def state_frame(self, state) -> bytes:
-        """The JSON frame of ``state``: truth, with the IMU model's gyro and accelerometer."""
+    def state_frame(self, state, row: dict) -> bytes:
+        """The JSON frame of ``state`` (``row``: its :data:`STATE_CHANNELS`, updated here):
+        truth, with the IMU model's gyro and accelerometer."""
         dt_s = self.steps_per_frame * self.sim.timestep_s
-        row = dict(zip(STATE_CHANNELS, state_row(state)))
         acc = self.sim.sensor("accelerometer")  # imu site at the CG, body axes
         gyro, acc = self.imu.measure((row["p_rad_s"], row["q_rad_s"], row["r_rad_s"]), acc, dt_s)
         row.update(acc_x_m_s2=acc[0], acc_y_m_s2=acc[1], acc_z_m_s2=acc[2])

@@ -152,7 +152,8 @@ class SubMixer:
     def demix(self, pwm: Sequence[int]) -> tuple[float, float, float]:
         """(yaw, climb, forward) in [-1, 1] of the motor PWM outputs (NaN: output off)."""
         self._check_outputs(pwm)
-        n1, n2, n3 = (self.pwm.normalised(pwm[i]) for i in self.motors)
+        normalised, (i1, i2, i3) = self.pwm.normalised, self.motors
+        n1, n2, n3 = normalised(pwm[i1]), normalised(pwm[i2]), normalised(pwm[i3])
         return (n2 - n1) / 2.0, -n3, (n1 + n2) / 2.0
 
     def _check_outputs(self, pwm: Sequence[int]) -> None:
@@ -165,16 +166,16 @@ class SubMixer:
         self, pwm: Sequence[int], scaling=DEFAULT_SCALING, previous=None
     ) -> tuple[float, float, float]:
         """(rudder [rad], stern [rad], thrust [N]); an output that is off keeps ``previous``."""
-        previous = previous or (0.0, 0.0, 0.0)
+        old = previous or (0.0, 0.0, 0.0)
         yaw, climb, forward = self.demix(pwm)
-
-        def value(x, sign, scale, convert, old):
-            return old if not math.isfinite(x) else convert(sign * scale * x)
-
+        fin = scaling.fin_angle_rad
+        finite = math.isfinite
         return (
-            value(yaw, self.rudder_sign, self.rudder_scale, scaling.fin_angle_rad, previous[0]),
-            value(climb, self.stern_sign, self.stern_scale, scaling.fin_angle_rad, previous[1]),
-            value(forward, self.thrust_sign, self.thrust_scale, scaling.thrust_n, previous[2]),
+            fin(self.rudder_sign * self.rudder_scale * yaw) if finite(yaw) else old[0],
+            fin(self.stern_sign * self.stern_scale * climb) if finite(climb) else old[1],
+            scaling.thrust_n(self.thrust_sign * self.thrust_scale * forward)
+            if finite(forward)
+            else old[2],
         )
 
 
@@ -212,7 +213,8 @@ class SubFinMixer(SubMixer):
     def demix(self, pwm: Sequence[int]) -> tuple[float, float, float]:
         """(yaw, climb, forward) in [-1, 1] of the motor PWM outputs (NaN: output off)."""
         self._check_outputs(pwm)
-        n1, n2, n3, n4, lat = (self.pwm.normalised(pwm[i]) for i in self.motors)
+        normalised = self.pwm.normalised
+        n1, n2, n3, n4, lat = [normalised(pwm[i]) for i in self.motors]
         fwd = (n1 + n2) / 2.0
         yaw = (n2 - n1) / 2.0 + self.lateral_gain * lat
         forward = math.hypot(max(fwd, 0.0), lat) + min(fwd, 0.0)
@@ -273,14 +275,15 @@ def parse_servo_packet(data: bytes) -> ServoPacket:
     ValueError
         Unknown magic, or a length that does not match the magic's layout.
     """
-    expected = ", ".join(f"{m} ({f.size} bytes)" for m, f in PACKET_FORMATS.items())
-    if len(data) < 2:
-        raise ValueError(f"servo packet of {len(data)} bytes: expected magic {expected}")
-    (magic,) = struct.unpack_from("<H", data)
-    layout = PACKET_FORMATS.get(magic)
+    layout = PACKET_FORMATS.get(data[0] | data[1] << 8) if len(data) >= 2 else None
     if layout is None:
+        expected = ", ".join(f"{m} ({f.size} bytes)" for m, f in PACKET_FORMATS.items())
+        if len(data) < 2:
+            raise ValueError(f"servo packet of {len(data)} bytes: expected magic {expected}")
+        (magic,) = struct.unpack_from("<H", data)
         raise ValueError(f"servo packet magic {magic} ({len(data)} bytes): expected {expected}")
     if len(data) != layout.size:
+        (magic,) = struct.unpack_from("<H", data)
         raise ValueError(
             f"servo packet magic {magic} has {len(data)} bytes: expected {layout.size} bytes"
         )
