@@ -187,8 +187,9 @@ def _suite_readings(suite, rows, resets=(137, 333)):
             suite.reset() if k == 137 else suite.imu.reset()
         acc = np.array([row["acc_x_m_s2"], row["acc_y_m_s2"], row["acc_z_m_s2"]])
         s = suite.sample(row, acc, 0.004 if k % 7 else 0.0025)
+        biases = (suite.imu.gyro_bias_rad_s, suite.imu.accel_bias_m_s2)
         out.append(np.concatenate([s.gyro_rad_s, s.accel_m_s2, s.mag_gauss,
-                                   [s.pressure_pa, s.depth_m]]))  # fmt: skip
+                                   [s.pressure_pa, s.depth_m], *biases]))  # fmt: skip
     return np.array(out)
 
 
@@ -449,3 +450,111 @@ def test_step_profile_attributes_every_instant_to_one_phase():
     assert summary["cpu_s"] == 4.0 and summary["groups_us"]["off_cpu"] == 4e6
     assert summary["groups_us"]["auvsim"] == 2e6 and summary["groups_us"]["link"] == 1e6
     assert summary["real_time_factor"] == 0.5 and set(summary["cpu_us"]) == set(PHASES)
+
+
+# ============================================================================ whole HIL runs
+class ReactivePx4(threading.Thread):
+    """PX4-like simulator_mavlink whose every HIL_ACTUATOR_CONTROLS depends on the HIL_SENSOR
+    it answers (yaw rate, magnetometer and pressure altitude steer the rudder and the stern
+    plane), so that any change in auvsim's sensor values or bytes changes the run. Its first
+    reply goes out on connecting, ahead of the first HIL_SENSOR (which it then leaves
+    unanswered): lockstep from the first step, one reply per HIL_SENSOR. Keeps every byte
+    received."""
+
+    def __init__(self, port):
+        super().__init__(daemon=True)
+        self.port = port
+        self.received = bytearray()
+        self.sensors = 0
+        self.error = None
+
+    @staticmethod
+    def _reply(mav, sensor=None):
+        controls = [0.0] * 16
+        if sensor is not None:
+            turn = 0.3 - 20.0 * sensor.zgyro + 0.5 * sensor.xmag
+            controls[1] = max(-1.0, min(1.0, 0.4 * (sensor.pressure_alt + 3.0)))
+            controls[2] = max(-1.0, min(1.0, turn))
+        controls[3] = 0.6
+        return mav.hil_actuator_controls_encode(0, controls, 128, 0).pack(mav)
+
+    def run(self):
+        mav = mavlink.MAVLink(None, 1, 1)
+        mav.robust_parsing = True
+        try:
+            conn = socket.create_connection(("127.0.0.1", self.port), timeout=2.0)
+        except OSError as exc:
+            self.error = f"connect: {exc!r}"
+            return
+        with conn:
+            conn.sendall(self._reply(mav))
+            while True:
+                try:
+                    data = conn.recv(65535)
+                except OSError:
+                    return
+                if not data:
+                    return
+                self.received += data
+                for message in mav.parse_buffer(data) or []:
+                    if message.get_type() == "HIL_SENSOR":
+                        self.sensors += 1
+                        if self.sensors > 1:
+                            conn.sendall(self._reply(mav, message))
+
+
+def _hil_run(steps=500):
+    from auvsim.physics.start import VehicleStart
+    from auvsim.runs.hil import run_hil
+    from telemetry.autopilots.px4_hil import HilBridge
+
+    bridge = HilBridge(
+        "tcpin:127.0.0.1:0", timeout_s=2.0, connect_timeout_s=2.0, startup_timeout_s=2.0,
+        sensors=sensors.SensorSuite(sensors.TYPICAL, sensors.wmm_field_ned_gauss(38.69, -9.22), 7),
+        navigation=sensors.NavigationSuite(30.0, 7), send_ground_truth=True,
+    )  # fmt: skip
+    peer = ReactivePx4(bridge.link.local_port)
+    peer.start()
+    bridge.connect()
+    bridge.link.transport.wait(2.0)  # the first reply is waiting: started at the first step
+    period = 1.0 / 250.0
+    record = run_hil(
+        bridge, steps * period, sim=Simulator(control_period_s=period, timestep_s=period),
+        start=VehicleStart(position_ned_m=(0.0, 0.0, 0.2), yaw_rad=2.5), connect=False,
+    )  # fmt: skip
+    peer.join(2.0)
+    assert peer.error is None and not peer.is_alive()
+    return record, bytes(peer.received)
+
+
+def _reference_matrix(row, transposed=False):
+    matrix = _reference_rotation(row).as_matrix()
+    return matrix.T.copy() if transposed else matrix
+
+
+def _send_with_pymavlink(link, packer, fields):
+    link.mav.send(packer.message_class(**fields))
+
+
+def test_hil_run_gives_the_same_record_and_bytes_as_the_reference_paths(monkeypatch):
+    from telemetry.autopilots import autopilot_io, px4_hil
+    from telemetry.mavlink import messages
+
+    fast, fast_bytes = _hil_run()
+    for module in (px4_hil, messages, autopilot_io, sensors):
+        monkeypatch.setattr(module, "attitude_matrix", _reference_matrix)
+    monkeypatch.setattr(px4_hil, "attitude_quaternion", _reference_quaternion)
+    monkeypatch.setattr(px4_hil, "ned_velocity_m_s", _reference_ned_velocity)
+    monkeypatch.setattr(transport.MavlinkLink, "send_fields", _send_with_pymavlink)
+    monkeypatch.setattr(transport, "split_frames", lambda mav, data: mav.parse_buffer(data) or [])
+    _use_reference_sensors(monkeypatch)
+    reference, reference_bytes = _hil_run()
+    assert fast_bytes == reference_bytes
+    assert list(fast.channels) == list(reference.channels)
+    for channel in fast.channels:
+        assert np.array_equal(fast[channel], reference[channel], equal_nan=True), channel
+    meta = fast.metadata
+    assert meta["startup_steps"] == 0 and meta["silent_steps"] == 0 and len(fast) == 501
+    assert meta["gps_messages"] > 0 and meta["odometry_messages"] > 0  # surface GPS, DVL
+    assert np.ptp(fast["yaw_rad"]) > 0.01 and np.ptp(fast["down_m"]) > 0.01  # turns, dives
+    assert np.ptp(fast["rudder_cmd_rad"]) > 0.01 and np.ptp(fast["stern_cmd_rad"]) > 0.01
