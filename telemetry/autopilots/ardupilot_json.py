@@ -52,6 +52,7 @@ from __future__ import annotations
 
 import errno
 import math
+import select
 import socket
 import struct
 import time
@@ -458,6 +459,7 @@ class JsonSitlEndpoint:
                 else " (expected an IPv4 address of this machine, e.g. 127.0.0.1 or 0.0.0.0)"
             )
             raise SitlEndpointError(f"cannot listen on UDP {bind}:{port}: {reason}{hint}") from None
+        sock.setblocking(False)  # reads are one system call; waits are select()'s
         self.sock = sock
         self.address = sock.getsockname()
 
@@ -474,14 +476,11 @@ class JsonSitlEndpoint:
         deadline = time.monotonic() + timeout
         while True:
             remaining = deadline - time.monotonic()
-            if remaining <= 0:
+            if remaining <= 0 or not select.select([self.sock], [], [], remaining)[0]:
                 return None
-            self.sock.settimeout(remaining)
             try:
                 data, sender = self.sock.recvfrom(65535)
-            except TimeoutError:
-                return None
-            except ConnectionResetError:  # an ICMP error of an earlier reply (Windows)
+            except (BlockingIOError, ConnectionResetError):  # ICMP error of a reply (Windows)
                 continue
             self.profile.lap("wait")
             try:
@@ -504,7 +503,6 @@ class JsonSitlEndpoint:
         if received is None:
             return None
         while True:
-            self.sock.setblocking(False)
             try:
                 data, sender = self.sock.recvfrom(65535)
             except (BlockingIOError, ConnectionResetError):

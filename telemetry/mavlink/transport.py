@@ -232,7 +232,9 @@ class Transport:
 
     def _add_connection(self, conn: socket.socket, address: Address) -> None:
         conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-        conn.settimeout(self.send_timeout_s)
+        # Non-blocking: a read is one system call (no poll first, as a socket with a
+        # timeout does), and a send waits for room itself (:meth:`_send_all`).
+        conn.setblocking(False)
         self.connections[address] = conn
 
     @property
@@ -285,7 +287,7 @@ class Transport:
             if conn is None:
                 return
             try:
-                conn.sendall(data)  # blocking, bounded by send_timeout_s
+                self._send_all(conn, data)
             except OSError as exc:
                 self.drop(address)  # gone or stuck: a partial frame would corrupt it
                 self.on_error(address, str(exc))
@@ -302,6 +304,22 @@ class Transport:
         except OSError as exc:
             self.on_error(None, str(exc))
 
+    def _send_all(self, conn: socket.socket, data: bytes) -> None:
+        """All of ``data`` on a TCP connection, waiting for room at most ``send_timeout_s``
+        [s] in all (``TimeoutError`` after that)."""
+        view, deadline = memoryview(data), None
+        while view:
+            try:
+                view = view[conn.send(view) :]
+            except BlockingIOError:
+                pass
+            if view:
+                if deadline is None:
+                    deadline = time.monotonic() + self.send_timeout_s
+                remaining = deadline - time.monotonic()
+                if remaining <= 0 or not select.select([], [conn], [], remaining)[1]:
+                    raise TimeoutError(f"send blocked for {self.send_timeout_s:g} s")
+
     def receive(self, max_reads: int = MAX_READS) -> list[tuple[Address, bytes]]:
         """``(address, data)`` of what is waiting, without blocking: one entry per UDP
         datagram (whole frames) or per TCP read (a byte stream: frames may span reads).
@@ -312,8 +330,6 @@ class Transport:
         out: list[tuple[Address, bytes]] = []
         if self.sock is not None:
             for _ in range(max_reads):
-                if not select.select([self.sock], [], [], 0.0)[0]:
-                    break
                 try:
                     data, sender = self.sock.recvfrom(_RECV_BYTES)
                 except BlockingIOError:
@@ -326,11 +342,11 @@ class Transport:
                 out.append((sender, data))
         for address, conn in list(self.connections.items()):
             for _ in range(max_reads):
-                if not select.select([conn], [], [], 0.0)[0]:
-                    break
                 try:
                     data = conn.recv(_RECV_BYTES)
                     reason = "connection closed by peer"
+                except BlockingIOError:
+                    break
                 except OSError as exc:
                     data, reason = b"", str(exc)
                 if not data:
@@ -338,6 +354,8 @@ class Transport:
                     self.on_error(address, reason)
                     break
                 out.append((address, data))
+                if len(data) < _RECV_BYTES:
+                    break  # a stream read returns what is there: nothing is left now
         return out
 
     def wait(self, timeout_s: float) -> None:
@@ -471,6 +489,9 @@ class MavlinkLink:
         lap = self.profile.lap
         while True:
             live = self.transport is not None and self.available and self.connected
+            if live and timeout_s > 0:  # returns at once if bytes are already waiting
+                self.transport.wait(deadline - time.monotonic())
+                lap("wait")
             if live:
                 received = self.transport.receive()
                 lap("receive")
@@ -480,8 +501,6 @@ class MavlinkLink:
             remaining = deadline - time.monotonic()
             if messages or remaining <= 0 or not live or not self.available:
                 return [m for m in messages if m.get_type() != "BAD_DATA"]
-            self.transport.wait(remaining)
-            lap("wait")
 
     def close(self) -> None:
         if self.transport is not None:
