@@ -81,13 +81,10 @@ def command_from_controls(
     A NaN output keeps that actuator's ``previous`` command (default 0); disarmed gives
     thrust 0. ``scaling`` is a :class:`telemetry.mavlink.messages.ActuatorScaling`.
     """
-    previous = previous or (0.0, 0.0, 0.0)
-
-    def value(index, sign, convert, old):
-        c = controls[index]
-        return old if not math.isfinite(c) else convert(sign * c)
-
-    rudder = value(channel_map.rudder, channel_map.rudder_sign, scaling.fin_angle_rad, previous[0])
-    stern = value(channel_map.stern, channel_map.stern_sign, scaling.fin_angle_rad, previous[1])
-    thrust = value(channel_map.thrust, channel_map.thrust_sign, scaling.thrust_n, previous[2])
+    old = previous or (0.0, 0.0, 0.0)
+    m, finite = channel_map, math.isfinite
+    r, s, t = controls[m.rudder], controls[m.stern], controls[m.thrust]
+    rudder = scaling.fin_angle_rad(m.rudder_sign * r) if finite(r) else old[0]
+    stern = scaling.fin_angle_rad(m.stern_sign * s) if finite(s) else old[1]
+    thrust = scaling.thrust_n(m.thrust_sign * t) if finite(t) else old[2]
     return rudder, stern, thrust if armed else 0.0

@@ -44,9 +44,16 @@ def _layout(message_class) -> tuple[tuple[int, int], ...]:
 _LAYOUTS = {msg_id: _layout(cls) for msg_id, cls in FAST_DECODED.items()}
 
 
+#: pymavlink's CRC-16/MCRF4XX function (``fastcrc``'s, None without it).
+_MCRF4XX = getattr(mavlink, "mcrf4xx", None)
+_EXTRA = [bytes((extra,)) for extra in range(256)]
+
+
 def _crc(frame_without_magic: bytes, crc_extra: int) -> int:
+    if _MCRF4XX is not None:  # what mavlink.x25crc computes, without its objects
+        return _MCRF4XX(_EXTRA[crc_extra], _MCRF4XX(frame_without_magic, 0xFFFF))
     crc = mavlink.x25crc(frame_without_magic)
-    crc.accumulate(bytes((crc_extra,)))
+    crc.accumulate(_EXTRA[crc_extra])
     return crc.crc
 
 
