@@ -174,19 +174,18 @@ def euler_zyx_quaternion(yaw: float, pitch: float, roll: float) -> tuple:
     return _compose(_compose(yaw_q, pitch_q), roll_q)
 
 
-def quaternion_matrix(q: tuple) -> np.ndarray:
-    """The 3x3 matrix of an (x, y, z, w) quaternion: scipy's ``as_matrix`` formulas, term
-    for term."""
+def quaternion_matrix(q: tuple, transposed: bool = False) -> np.ndarray:
+    """The 3x3 matrix of an (x, y, z, w) quaternion (C-contiguous; or its transpose):
+    scipy's ``as_matrix`` formulas, term for term."""
     x, y, z, w = q
     x2, y2, z2, w2 = x * x, y * y, z * z, w * w
     xy, zw, xz, yw, yz, xw = x * y, z * w, x * z, y * w, y * z, x * w
-    return np.array(
-        [
-            [x2 - y2 - z2 + w2, 2 * (xy - zw), 2 * (xz + yw)],
-            [2 * (xy + zw), -x2 + y2 - z2 + w2, 2 * (yz - xw)],
-            [2 * (xz - yw), 2 * (yz + xw), -x2 - y2 + z2 + w2],
-        ]
-    )
+    m00, m01, m02 = x2 - y2 - z2 + w2, 2 * (xy - zw), 2 * (xz + yw)
+    m10, m11, m12 = 2 * (xy + zw), -x2 + y2 - z2 + w2, 2 * (yz - xw)
+    m20, m21, m22 = 2 * (xz - yw), 2 * (yz + xw), -x2 - y2 + z2 + w2
+    if transposed:
+        return np.array([[m00, m10, m20], [m01, m11, m21], [m02, m12, m22]])
+    return np.array([[m00, m01, m02], [m10, m11, m12], [m20, m21, m22]])
 
 
 #: The last scalar row's ZYX angles, its quaternion and slots for its matrix and that
@@ -221,9 +220,7 @@ def attitude_matrix(row: Mapping[str, float], transposed: bool = False) -> np.nd
     slots = entry[2]
     index = 1 if transposed else 0
     if slots[index] is None:
-        matrix = quaternion_matrix(entry[1])
-        if transposed:
-            matrix = matrix.T.copy()
+        matrix = quaternion_matrix(entry[1], transposed)
         matrix.flags.writeable = False
         slots[index] = matrix
     return slots[index]

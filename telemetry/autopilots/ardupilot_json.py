@@ -348,10 +348,15 @@ def state_json(t_s: float, row: Mapping[str, float]) -> bytes:
     ValueError
         A value is not finite (JSON has no NaN or infinity); names the field.
     """
-    f = state_fields(t_s, row)
-    imu = f["imu"]
-    values = (f["timestamp"], *imu["gyro"], *imu["accel_body"], *f["position"],
-              *f["velocity"], *f["attitude"], *f["quaternion"])  # fmt: skip
+    check_row(row)  # the values of state_fields(t_s, row), in its order, without the dict
+    x, y, z, w = attitude_quaternion(row)
+    values = (
+        float(t_s), float(row["p_rad_s"]), float(row["q_rad_s"]), float(row["r_rad_s"]),
+        *specific_force_body(row).tolist(),
+        float(row["north_m"]), float(row["east_m"]), float(row["down_m"]),
+        *ned_velocity_m_s(row).tolist(),
+        float(row["roll_rad"]), float(row["pitch_rad"]), float(row["yaw_rad"]), w, x, y, z,
+    )  # fmt: skip
     if not all(map(math.isfinite, values)):
         bad = next(n for n, v in zip(_STATE_NAMES, values, strict=True) if not math.isfinite(v))
         raise ValueError(f"state JSON field {bad} at t = {t_s!r} s is not finite: {values!r}")

@@ -80,6 +80,7 @@ def test_euler_quaternion_and_matrix_are_scipys_bit_for_bit():
         ours = euler_zyx_quaternion(yaw, pitch, roll)
         assert np.array(ours).tobytes() == quat.tobytes(), (yaw, pitch, roll)  # signed zeros
         assert quaternion_matrix(ours).tobytes() == matrix.tobytes(), (yaw, pitch, roll)
+        assert quaternion_matrix(ours, True).tobytes() == matrix.T.copy().tobytes()
     single = Rotation.from_euler("ZYX", triples[5])  # one rotation: the same as in a batch
     assert single.as_quat().tobytes() == quats[5].tobytes()
 
