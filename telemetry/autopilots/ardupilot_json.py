@@ -52,6 +52,7 @@ from __future__ import annotations
 
 import errno
 import math
+import select
 import socket
 import struct
 import time
@@ -70,7 +71,7 @@ from telemetry.mavlink.messages import (
     ned_velocity_m_s,
     normalised_from_pwm,
 )
-from telemetry.record import attitude
+from telemetry.record import attitude_quaternion
 from telemetry.step_profile import StepProfile
 
 DEFAULT_BIND = "127.0.0.1"
@@ -152,7 +153,8 @@ class SubMixer:
     def demix(self, pwm: Sequence[int]) -> tuple[float, float, float]:
         """(yaw, climb, forward) in [-1, 1] of the motor PWM outputs (NaN: output off)."""
         self._check_outputs(pwm)
-        n1, n2, n3 = (self.pwm.normalised(pwm[i]) for i in self.motors)
+        normalised, (i1, i2, i3) = self.pwm.normalised, self.motors
+        n1, n2, n3 = normalised(pwm[i1]), normalised(pwm[i2]), normalised(pwm[i3])
         return (n2 - n1) / 2.0, -n3, (n1 + n2) / 2.0
 
     def _check_outputs(self, pwm: Sequence[int]) -> None:
@@ -165,16 +167,16 @@ class SubMixer:
         self, pwm: Sequence[int], scaling=DEFAULT_SCALING, previous=None
     ) -> tuple[float, float, float]:
         """(rudder [rad], stern [rad], thrust [N]); an output that is off keeps ``previous``."""
-        previous = previous or (0.0, 0.0, 0.0)
+        old = previous or (0.0, 0.0, 0.0)
         yaw, climb, forward = self.demix(pwm)
-
-        def value(x, sign, scale, convert, old):
-            return old if not math.isfinite(x) else convert(sign * scale * x)
-
+        fin = scaling.fin_angle_rad
+        finite = math.isfinite
         return (
-            value(yaw, self.rudder_sign, self.rudder_scale, scaling.fin_angle_rad, previous[0]),
-            value(climb, self.stern_sign, self.stern_scale, scaling.fin_angle_rad, previous[1]),
-            value(forward, self.thrust_sign, self.thrust_scale, scaling.thrust_n, previous[2]),
+            fin(self.rudder_sign * self.rudder_scale * yaw) if finite(yaw) else old[0],
+            fin(self.stern_sign * self.stern_scale * climb) if finite(climb) else old[1],
+            scaling.thrust_n(self.thrust_sign * self.thrust_scale * forward)
+            if finite(forward)
+            else old[2],
         )
 
 
@@ -212,7 +214,8 @@ class SubFinMixer(SubMixer):
     def demix(self, pwm: Sequence[int]) -> tuple[float, float, float]:
         """(yaw, climb, forward) in [-1, 1] of the motor PWM outputs (NaN: output off)."""
         self._check_outputs(pwm)
-        n1, n2, n3, n4, lat = (self.pwm.normalised(pwm[i]) for i in self.motors)
+        normalised = self.pwm.normalised
+        n1, n2, n3, n4, lat = [normalised(pwm[i]) for i in self.motors]
         fwd = (n1 + n2) / 2.0
         yaw = (n2 - n1) / 2.0 + self.lateral_gain * lat
         forward = math.hypot(max(fwd, 0.0), lat) + min(fwd, 0.0)
@@ -273,14 +276,15 @@ def parse_servo_packet(data: bytes) -> ServoPacket:
     ValueError
         Unknown magic, or a length that does not match the magic's layout.
     """
-    expected = ", ".join(f"{m} ({f.size} bytes)" for m, f in PACKET_FORMATS.items())
-    if len(data) < 2:
-        raise ValueError(f"servo packet of {len(data)} bytes: expected magic {expected}")
-    (magic,) = struct.unpack_from("<H", data)
-    layout = PACKET_FORMATS.get(magic)
+    layout = PACKET_FORMATS.get(data[0] | data[1] << 8) if len(data) >= 2 else None
     if layout is None:
+        expected = ", ".join(f"{m} ({f.size} bytes)" for m, f in PACKET_FORMATS.items())
+        if len(data) < 2:
+            raise ValueError(f"servo packet of {len(data)} bytes: expected magic {expected}")
+        (magic,) = struct.unpack_from("<H", data)
         raise ValueError(f"servo packet magic {magic} ({len(data)} bytes): expected {expected}")
     if len(data) != layout.size:
+        (magic,) = struct.unpack_from("<H", data)
         raise ValueError(
             f"servo packet magic {magic} has {len(data)} bytes: expected {layout.size} bytes"
         )
@@ -306,7 +310,7 @@ def state_fields(t_s: float, row: Mapping[str, float]) -> dict:
     """
     check_row(row)
     roll, pitch, yaw = (float(row[k]) for k in ("roll_rad", "pitch_rad", "yaw_rad"))
-    x, y, z, w = attitude(row).as_quat().tolist()  # as_quat(scalar_first=True), 7x cheaper
+    x, y, z, w = attitude_quaternion(row)
     return {
         "timestamp": float(t_s),
         "imu": {
@@ -344,10 +348,15 @@ def state_json(t_s: float, row: Mapping[str, float]) -> bytes:
     ValueError
         A value is not finite (JSON has no NaN or infinity); names the field.
     """
-    f = state_fields(t_s, row)
-    imu = f["imu"]
-    values = (f["timestamp"], *imu["gyro"], *imu["accel_body"], *f["position"],
-              *f["velocity"], *f["attitude"], *f["quaternion"])  # fmt: skip
+    check_row(row)  # the values of state_fields(t_s, row), in its order, without the dict
+    x, y, z, w = attitude_quaternion(row)
+    values = (
+        float(t_s), float(row["p_rad_s"]), float(row["q_rad_s"]), float(row["r_rad_s"]),
+        *specific_force_body(row).tolist(),
+        float(row["north_m"]), float(row["east_m"]), float(row["down_m"]),
+        *ned_velocity_m_s(row).tolist(),
+        float(row["roll_rad"]), float(row["pitch_rad"]), float(row["yaw_rad"]), w, x, y, z,
+    )  # fmt: skip
     if not all(map(math.isfinite, values)):
         bad = next(n for n, v in zip(_STATE_NAMES, values, strict=True) if not math.isfinite(v))
         raise ValueError(f"state JSON field {bad} at t = {t_s!r} s is not finite: {values!r}")
@@ -455,6 +464,7 @@ class JsonSitlEndpoint:
                 else " (expected an IPv4 address of this machine, e.g. 127.0.0.1 or 0.0.0.0)"
             )
             raise SitlEndpointError(f"cannot listen on UDP {bind}:{port}: {reason}{hint}") from None
+        sock.setblocking(False)  # reads are one system call; waits are select()'s
         self.sock = sock
         self.address = sock.getsockname()
 
@@ -471,14 +481,11 @@ class JsonSitlEndpoint:
         deadline = time.monotonic() + timeout
         while True:
             remaining = deadline - time.monotonic()
-            if remaining <= 0:
+            if remaining <= 0 or not select.select([self.sock], [], [], remaining)[0]:
                 return None
-            self.sock.settimeout(remaining)
             try:
                 data, sender = self.sock.recvfrom(65535)
-            except TimeoutError:
-                return None
-            except ConnectionResetError:  # an ICMP error of an earlier reply (Windows)
+            except (BlockingIOError, ConnectionResetError):  # ICMP error of a reply (Windows)
                 continue
             self.profile.lap("wait")
             try:
@@ -501,7 +508,6 @@ class JsonSitlEndpoint:
         if received is None:
             return None
         while True:
-            self.sock.setblocking(False)
             try:
                 data, sender = self.sock.recvfrom(65535)
             except (BlockingIOError, ConnectionResetError):

@@ -32,7 +32,14 @@ from telemetry.autopilots.px4_hil import (
 from telemetry.mavlink import transport
 from telemetry.mavlink.fast_frames import FramePacker, split_frames
 from telemetry.mavlink.messages import ned_velocity_m_s
-from telemetry.record import STATE_CHANNELS, attitude, attitude_matrix
+from telemetry.record import (
+    STATE_CHANNELS,
+    attitude,
+    attitude_matrix,
+    attitude_quaternion,
+    euler_zyx_quaternion,
+    quaternion_matrix,
+)
 from telemetry.step_profile import PHASES, StepProfile
 
 RNG_SEED = 21
@@ -52,26 +59,63 @@ def _rows(n, seed=RNG_SEED):
 
 
 # ============================================================================ rotations
+def _angle_triples(n, seed=RNG_SEED):
+    """(yaw, pitch, roll) [rad]: random over every range, tiny, zero (both signs) and the
+    gimbal-lock and +-pi edges."""
+    rng = np.random.default_rng(seed)
+    triples = np.column_stack(
+        [rng.uniform(-7, 7, n), rng.uniform(-1.6, 1.6, n), rng.uniform(-7, 7, n)]
+    )
+    triples[: n // 10] = rng.normal(0.0, 1e-6, (n // 10, 3))
+    edges = [0.0, -0.0, math.pi, -math.pi, math.pi / 2, -math.pi / 2, 1e-300, 2 * math.pi]
+    grid = [(y, p, r) for y in edges for p in edges for r in edges]
+    return np.vstack([triples, grid])
+
+
+def test_euler_quaternion_and_matrix_are_scipys_bit_for_bit():
+    triples = _angle_triples(20000)
+    rotations = Rotation.from_euler("ZYX", triples)  # scipy's own, as the bridges used it
+    quats, matrices = rotations.as_quat(), rotations.as_matrix()
+    for (yaw, pitch, roll), quat, matrix in zip(triples.tolist(), quats, matrices):
+        ours = euler_zyx_quaternion(yaw, pitch, roll)
+        assert np.array(ours).tobytes() == quat.tobytes(), (yaw, pitch, roll)  # signed zeros
+        assert quaternion_matrix(ours).tobytes() == matrix.tobytes(), (yaw, pitch, roll)
+        assert quaternion_matrix(ours, True).tobytes() == matrix.T.copy().tobytes()
+    single = Rotation.from_euler("ZYX", triples[5])  # one rotation: the same as in a batch
+    assert single.as_quat().tobytes() == quats[5].tobytes()
+
+
 def test_attitude_matrix_products_are_scipys_bit_for_bit():
     for row in _rows(2000):
         v = np.array([row["u_m_s"], row["v_m_s"], row["w_m_s"]])
-        matrix = attitude_matrix(row)
+        matrix, transposed = attitude_matrix(row), attitude_matrix(row, transposed=True)
         rotation = attitude(row)
         assert np.array_equal(matrix @ v, rotation.apply(v))
-        assert np.array_equal(matrix.T.copy() @ v, rotation.inv().apply(v))
+        assert np.array_equal(transposed @ v, rotation.inv().apply(v))
         assert np.array_equal(ned_velocity_m_s(row), rotation.apply(v))
+        assert attitude_quaternion(row) == tuple(rotation.as_quat().tolist())
         wxyz = rotation.as_quat(scalar_first=True).tolist()
         assert ardupilot_json.state_fields(0.0, row)["quaternion"] == wxyz
         assert hil_state_quaternion_fields(0.0, row)["attitude_quaternion"] == wxyz
-    fresh = dict(row)  # same angles: the same rotation; the matrix cannot be written
-    assert attitude(fresh) is rotation and not attitude_matrix(fresh).flags.writeable
+    fresh = dict(row)  # same angles: the same matrices, which cannot be written
+    assert attitude_matrix(fresh) is matrix and attitude_matrix(fresh, True) is transposed
+    assert not matrix.flags.writeable and not transposed.flags.writeable
+    assert transposed.flags.c_contiguous
     channels = {k: np.array([0.1, 0.2]) for k in ("roll_rad", "pitch_rad", "yaw_rad")}
-    assert attitude(channels).as_quat().shape == (2, 4)  # whole channels: not memoised
+    assert attitude(channels).as_quat().shape == (2, 4)  # whole channels
 
 
 # ============================================================================ sensors
-class ReferenceImu(sensors.ImuModel):
-    """The IMU model as written before (two draws of 6 per sample)."""
+class ReferenceImu:
+    """The IMU model as first written (numpy 3-vectors, two draws of 6 per sample)."""
+
+    def __init__(self, noise, rng):
+        self.noise, self.rng = noise, np.random.default_rng(rng)
+        self.reset()
+
+    def reset(self):
+        self.gyro_bias_rad_s = self.rng.normal(0.0, 1.0, 3) * self.noise.gyro_bias_sigma
+        self.accel_bias_m_s2 = self.rng.normal(0.0, 1.0, 3) * self.noise.accel_bias_sigma
 
     def measure(self, gyro_rad_s, accel_m_s2, dt_s):
         n, dt = self.noise, dt_s
@@ -86,22 +130,89 @@ class ReferenceImu(sensors.ImuModel):
         return gyro, accel
 
 
-def test_sensor_suite_reads_what_the_reference_models_read():
-    field = sensors.wmm_field_ned_gauss(38.6916, -9.2160, 0.0)
-    suite = sensors.SensorSuite(sensors.TYPICAL, field, seed=3)
-    imu_seq, mag_seq, _ = np.random.SeedSequence(3).spawn(3)  # as the suite spawns them
-    imu = ReferenceImu(sensors.TYPICAL, np.random.default_rng(imu_seq))
-    mag_rng = np.random.default_rng(mag_seq)
-    for row in _rows(500):
+class ReferenceMagnetometer(sensors.MagnetometerModel):
+    """The magnetometer as first written: scipy's inverse rotation, one draw of 3."""
+
+    def __init__(self, field_ned_gauss, noise, rng):
+        super().__init__(field_ned_gauss, noise)
+        self.rng = np.random.default_rng(rng)
+
+    def measure_row(self, row):
+        body = _reference_rotation(row).inv().apply(self.field_ned_gauss)
+        return body + self.rng.normal(0.0, 1.0, 3) * self.noise.mag_noise_gauss
+
+
+class ReferenceDepth(sensors.PressureDepthSensor):
+    """The depth sensor as first written: one scalar draw per sample."""
+
+    def __init__(self, noise, rng):
+        super().__init__(noise)
+        self.rng = np.random.default_rng(rng)
+
+    def measure(self, depth_m):
+        p = self.pressure_pa(depth_m) + self.rng.normal() * self.noise.pressure_noise_pa
+        step = self.noise.pressure_resolution_pa
+        if step > 0:
+            p = round(p / step) * step
+        return p, self.depth_from_pressure_m(p)
+
+
+def _reference_sample(self, row, accel_m_s2, dt_s):
+    """``SensorSuite.sample`` on the reference models."""
+    gyro = (row["p_rad_s"], row["q_rad_s"], row["r_rad_s"])
+    gyro_m, accel_m = self.imu.measure(gyro, accel_m_s2, dt_s)
+    pressure, depth = self.depth.measure(float(row["down_m"]))
+    return sensors.SensorSample(gyro_m, accel_m, self.magnetometer.measure_row(row), pressure,
+                                depth)  # fmt: skip
+
+
+def _reference_rotation(row):
+    return Rotation.from_euler("ZYX", [row["yaw_rad"], row["pitch_rad"], row["roll_rad"]])
+
+
+def _reference_quaternion(row):
+    return tuple(_reference_rotation(row).as_quat().tolist())
+
+
+def _use_reference_sensors(monkeypatch):
+    monkeypatch.setattr(sensors, "ImuModel", ReferenceImu)
+    monkeypatch.setattr(sensors, "MagnetometerModel", ReferenceMagnetometer)
+    monkeypatch.setattr(sensors, "PressureDepthSensor", ReferenceDepth)
+    monkeypatch.setattr(sensors.SensorSuite, "sample", _reference_sample)
+
+
+def _suite_readings(suite, rows, resets=(137, 333)):
+    out = []
+    for k, row in enumerate(rows):
+        if k in resets:  # new turn-on biases mid-stream: drawn where the stream stands
+            suite.reset() if k == 137 else suite.imu.reset()
         acc = np.array([row["acc_x_m_s2"], row["acc_y_m_s2"], row["acc_z_m_s2"]])
-        sample = suite.sample(row, acc, 0.004)
-        gyro, accel = imu.measure((row["p_rad_s"], row["q_rad_s"], row["r_rad_s"]), acc, 0.004)
-        mag = attitude(row).inv().apply(field) + mag_rng.normal(0.0, 1.0, 3) * (
-            sensors.TYPICAL.mag_noise_gauss
-        )
-        assert np.array_equal(sample.gyro_rad_s, gyro)
-        assert np.array_equal(sample.accel_m_s2, accel)
-        assert np.array_equal(sample.mag_gauss, mag)
+        s = suite.sample(row, acc, 0.004 if k % 7 else 0.0025)
+        biases = (suite.imu.gyro_bias_rad_s, suite.imu.accel_bias_m_s2)
+        out.append(np.concatenate([s.gyro_rad_s, s.accel_m_s2, s.mag_gauss,
+                                   [s.pressure_pa, s.depth_m], *biases]))  # fmt: skip
+    return np.array(out)
+
+
+def test_sensor_suite_reads_what_the_reference_models_read(monkeypatch):
+    field = sensors.wmm_field_ned_gauss(38.6916, -9.2160, 0.0)
+    rows = list(_rows(500))  # 500 x 12 IMU deviates: several of NormalStream's blocks
+    fast = _suite_readings(sensors.SensorSuite(sensors.TYPICAL, field, seed=3), rows)
+    _use_reference_sensors(monkeypatch)
+    reference = _suite_readings(sensors.SensorSuite(sensors.TYPICAL, field, seed=3), rows)
+    assert fast.tobytes() == reference.tobytes()
+    assert np.ptp(fast[:, 9]) > 0  # the pressure noise is there
+
+
+def test_a_stream_on_a_shared_generator_draws_only_what_is_asked():
+    shared, alone = np.random.default_rng(4), np.random.default_rng(4)
+    stream = sensors.NormalStream(shared)
+    assert stream.take(5) == alone.normal(0.0, 1.0, 5).tolist()
+    assert shared.random() == alone.random()  # the other user sees the generator unmoved
+    owned, reference = sensors.NormalStream(9), np.random.default_rng(9)
+    sizes = (3, 1, sensors.NORMAL_BLOCK, 12, 2000)
+    taken = [owned.take(n) for n in sizes]
+    assert sum(taken, []) == reference.normal(0.0, 1.0, sum(sizes)).tolist()
 
 
 # ============================================================================ MAVLink out
@@ -299,6 +410,7 @@ def test_sitl_run_gives_the_same_record_and_bytes_as_the_reference_paths(monkeyp
     fast, fast_replies = _sitl_run()
     monkeypatch.setattr("auvsim.runs.sitl.state_json", _reference_state_json)
     monkeypatch.setattr(ardupilot_json, "ned_velocity_m_s", _reference_ned_velocity)
+    monkeypatch.setattr(ardupilot_json, "attitude_quaternion", _reference_quaternion)
     monkeypatch.setattr(sensors, "ImuModel", ReferenceImu)
     reference, reference_replies = _sitl_run()
     assert fast_replies == reference_replies and len(fast_replies) == 400
@@ -339,3 +451,111 @@ def test_step_profile_attributes_every_instant_to_one_phase():
     assert summary["cpu_s"] == 4.0 and summary["groups_us"]["off_cpu"] == 4e6
     assert summary["groups_us"]["auvsim"] == 2e6 and summary["groups_us"]["link"] == 1e6
     assert summary["real_time_factor"] == 0.5 and set(summary["cpu_us"]) == set(PHASES)
+
+
+# ============================================================================ whole HIL runs
+class ReactivePx4(threading.Thread):
+    """PX4-like simulator_mavlink whose every HIL_ACTUATOR_CONTROLS depends on the HIL_SENSOR
+    it answers (yaw rate, magnetometer and pressure altitude steer the rudder and the stern
+    plane), so that any change in auvsim's sensor values or bytes changes the run. Its first
+    reply goes out on connecting, ahead of the first HIL_SENSOR (which it then leaves
+    unanswered): lockstep from the first step, one reply per HIL_SENSOR. Keeps every byte
+    received."""
+
+    def __init__(self, port):
+        super().__init__(daemon=True)
+        self.port = port
+        self.received = bytearray()
+        self.sensors = 0
+        self.error = None
+
+    @staticmethod
+    def _reply(mav, sensor=None):
+        controls = [0.0] * 16
+        if sensor is not None:
+            turn = 0.3 - 20.0 * sensor.zgyro + 0.5 * sensor.xmag
+            controls[1] = max(-1.0, min(1.0, 0.4 * (sensor.pressure_alt + 3.0)))
+            controls[2] = max(-1.0, min(1.0, turn))
+        controls[3] = 0.6
+        return mav.hil_actuator_controls_encode(0, controls, 128, 0).pack(mav)
+
+    def run(self):
+        mav = mavlink.MAVLink(None, 1, 1)
+        mav.robust_parsing = True
+        try:
+            conn = socket.create_connection(("127.0.0.1", self.port), timeout=2.0)
+        except OSError as exc:
+            self.error = f"connect: {exc!r}"
+            return
+        with conn:
+            conn.sendall(self._reply(mav))
+            while True:
+                try:
+                    data = conn.recv(65535)
+                except OSError:
+                    return
+                if not data:
+                    return
+                self.received += data
+                for message in mav.parse_buffer(data) or []:
+                    if message.get_type() == "HIL_SENSOR":
+                        self.sensors += 1
+                        if self.sensors > 1:
+                            conn.sendall(self._reply(mav, message))
+
+
+def _hil_run(steps=500):
+    from auvsim.physics.start import VehicleStart
+    from auvsim.runs.hil import run_hil
+    from telemetry.autopilots.px4_hil import HilBridge
+
+    bridge = HilBridge(
+        "tcpin:127.0.0.1:0", timeout_s=2.0, connect_timeout_s=2.0, startup_timeout_s=2.0,
+        sensors=sensors.SensorSuite(sensors.TYPICAL, sensors.wmm_field_ned_gauss(38.69, -9.22), 7),
+        navigation=sensors.NavigationSuite(30.0, 7), send_ground_truth=True,
+    )  # fmt: skip
+    peer = ReactivePx4(bridge.link.local_port)
+    peer.start()
+    bridge.connect()
+    bridge.link.transport.wait(2.0)  # the first reply is waiting: started at the first step
+    period = 1.0 / 250.0
+    record = run_hil(
+        bridge, steps * period, sim=Simulator(control_period_s=period, timestep_s=period),
+        start=VehicleStart(position_ned_m=(0.0, 0.0, 0.2), yaw_rad=2.5), connect=False,
+    )  # fmt: skip
+    peer.join(2.0)
+    assert peer.error is None and not peer.is_alive()
+    return record, bytes(peer.received)
+
+
+def _reference_matrix(row, transposed=False):
+    matrix = _reference_rotation(row).as_matrix()
+    return matrix.T.copy() if transposed else matrix
+
+
+def _send_with_pymavlink(link, packer, fields):
+    link.mav.send(packer.message_class(**fields))
+
+
+def test_hil_run_gives_the_same_record_and_bytes_as_the_reference_paths(monkeypatch):
+    from telemetry.autopilots import autopilot_io, px4_hil
+    from telemetry.mavlink import messages
+
+    fast, fast_bytes = _hil_run()
+    for module in (px4_hil, messages, autopilot_io, sensors):
+        monkeypatch.setattr(module, "attitude_matrix", _reference_matrix)
+    monkeypatch.setattr(px4_hil, "attitude_quaternion", _reference_quaternion)
+    monkeypatch.setattr(px4_hil, "ned_velocity_m_s", _reference_ned_velocity)
+    monkeypatch.setattr(transport.MavlinkLink, "send_fields", _send_with_pymavlink)
+    monkeypatch.setattr(transport, "split_frames", lambda mav, data: mav.parse_buffer(data) or [])
+    _use_reference_sensors(monkeypatch)
+    reference, reference_bytes = _hil_run()
+    assert fast_bytes == reference_bytes
+    assert list(fast.channels) == list(reference.channels)
+    for channel in fast.channels:
+        assert np.array_equal(fast[channel], reference[channel], equal_nan=True), channel
+    meta = fast.metadata
+    assert meta["startup_steps"] == 0 and meta["silent_steps"] == 0 and len(fast) == 501
+    assert meta["gps_messages"] > 0 and meta["odometry_messages"] > 0  # surface GPS, DVL
+    assert np.ptp(fast["yaw_rad"]) > 0.01 and np.ptp(fast["down_m"]) > 0.01  # turns, dives
+    assert np.ptp(fast["rudder_cmd_rad"]) > 0.01 and np.ptp(fast["stern_cmd_rad"]) > 0.01
