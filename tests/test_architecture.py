@@ -24,11 +24,11 @@ FORBIDDEN = {
     "experiments": ("cli", "bench"),
     "bench": ("cli",),
 }
-#: The only places allowed to define rotation/angle helpers; ``telemetry/record.py`` holds
-#: the attitude of a state row for the lockstep bridges, scipy's ``from_euler`` /
-#: ``as_matrix`` redone in Python floats and checked bit for bit against scipy
-#: (``tests/telemetry/test_lockstep_fast_paths.py``).
-ROTATION_HOMES = {"controllers/angles.py", "auvsim/physics/frames.py", "telemetry/record.py"}
+#: The only places allowed to define rotation/angle helpers; ``telemetry/attitude.py`` holds
+#: the attitude of a state row for the sinks and the lockstep bridges (telemetry imports
+#: nothing from auvsim), scipy's ``from_euler`` / ``as_matrix`` redone in Python floats and
+#: checked bit for bit against scipy (``tests/telemetry/test_lockstep_fast_paths.py``).
+ROTATION_HOMES = {"controllers/angles.py", "auvsim/physics/frames.py", "telemetry/attitude.py"}
 ROTATION_NAME = re.compile(r"(rotation|quat|euler|wrap|angle_diff)", re.IGNORECASE)
 
 

@@ -34,6 +34,7 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from telemetry.attitude import attitude_matrix
 from telemetry.mavlink.geodesy import (
     ATMOSPHERE_PA,
     GRAVITY_M_S2,
@@ -41,7 +42,6 @@ from telemetry.mavlink.geodesy import (
     depth_from_pressure_m,
     water_pressure_pa,
 )
-from telemetry.record import attitude_matrix
 
 NANOTESLA_PER_GAUSS = 1e5
 #: Decimal year at which the WMM is evaluated by default: fixed, so a run does not depend
@@ -332,7 +332,7 @@ class MagnetometerModel:
         self, attitude: Rotation | None = None, ned_to_body: np.ndarray | None = None
     ) -> np.ndarray:
         """Field in body FRD [gauss] at an attitude (body -> NED rotation), or given the
-        C-contiguous matrix NED -> body (``telemetry.record.attitude_matrix(row, True)``)."""
+        C-contiguous matrix NED -> body (``telemetry.attitude.attitude_matrix(row, True)``)."""
         if ned_to_body is None:
             ned_to_body = attitude.as_matrix().T.copy()
         body = (ned_to_body @ self.field_ned_gauss).tolist()  # attitude.inv().apply()'s bits

@@ -60,6 +60,7 @@ import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
+from telemetry.attitude import attitude_quaternion
 from telemetry.autopilots.autopilot_io import (
     ChannelMap,
     command_from_controls,
@@ -71,7 +72,6 @@ from telemetry.mavlink.messages import (
     ned_velocity_m_s,
     normalised_from_pwm,
 )
-from telemetry.record import attitude_quaternion
 from telemetry.step_profile import StepProfile
 
 DEFAULT_BIND = "127.0.0.1"

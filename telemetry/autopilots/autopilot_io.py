@@ -15,9 +15,9 @@ from typing import ClassVar
 
 import numpy as np
 
+from telemetry.attitude import attitude_matrix
 from telemetry.mavlink.geodesy import GRAVITY_M_S2
 from telemetry.mavlink.messages import DEFAULT_SCALING
-from telemetry.record import attitude_matrix
 
 ACCEL_CHANNELS = ("acc_x_m_s2", "acc_y_m_s2", "acc_z_m_s2")
 _GRAVITY_NED = np.array([0.0, 0.0, GRAVITY_M_S2])

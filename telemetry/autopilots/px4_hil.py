@@ -64,6 +64,7 @@ from typing import ClassVar, Protocol
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from telemetry.attitude import attitude_matrix, attitude_quaternion
 from telemetry.autopilots.autopilot_io import ChannelMap, specific_force_body
 from telemetry.autopilots.autopilot_io import command_from_controls as _command_from_controls
 from telemetry.autopilots.navigation import (
@@ -90,7 +91,6 @@ from telemetry.mavlink.messages import (
     time_usec,
 )
 from telemetry.mavlink.transport import DEFAULT_PX4_SIMULATOR_URL, MavlinkLink
-from telemetry.record import attitude_matrix, attitude_quaternion
 from telemetry.warn_once import WarnOnce
 
 #: A fixed Earth field [gauss, NED] for truth readings without a sensor model (about the

@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from telemetry.attitude import attitude_matrix
 from telemetry.mavlink.geodesy import (
     DEFAULT_ORIGIN,
     SEA_WATER_DENSITY_KG_M3,
@@ -46,7 +47,7 @@ from telemetry.mavlink.geodesy import (
     heading_deg,
     water_pressure_pa,
 )
-from telemetry.record import STATE_CHANNELS, attitude_matrix
+from telemetry.record import STATE_CHANNELS
 
 WATER_TEMPERATURE_CDEG = 1500  # 15 degC, SCALED_PRESSURE.temperature [cdegC]
 

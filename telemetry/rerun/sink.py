@@ -56,8 +56,8 @@ import rerun as rr
 import rerun.blueprint as rrb
 from scipy.spatial.transform import Rotation
 
+from telemetry.attitude import attitude
 from telemetry.mavlink.transport import free_port, port_open
-from telemetry.record import attitude
 from telemetry.rerun.viewer import (
     DEFAULT_GRPC_PORT,
     DEFAULT_WEB_PORT,

@@ -21,6 +21,13 @@ from scipy.spatial.transform import Rotation
 from auvsim.physics import sensors
 from auvsim.physics.simulator import Simulator
 from auvsim.runs.sitl import SITL_RATE_HZ, run_sitl
+from telemetry.attitude import (
+    attitude,
+    attitude_matrix,
+    attitude_quaternion,
+    euler_zyx_quaternion,
+    quaternion_matrix,
+)
 from telemetry.autopilots import ardupilot_json
 from telemetry.autopilots.ardupilot_json import JsonSitlEndpoint, servo_packet_bytes
 from telemetry.autopilots.navigation import odometry_velocity_fields, usbl_hil_gps_fields
@@ -32,14 +39,7 @@ from telemetry.autopilots.px4_hil import (
 from telemetry.mavlink import transport
 from telemetry.mavlink.fast_frames import FramePacker, split_frames
 from telemetry.mavlink.messages import ned_velocity_m_s
-from telemetry.record import (
-    STATE_CHANNELS,
-    attitude,
-    attitude_matrix,
-    attitude_quaternion,
-    euler_zyx_quaternion,
-    quaternion_matrix,
-)
+from telemetry.record import STATE_CHANNELS
 from telemetry.step_profile import PHASES, StepProfile
 
 RNG_SEED = 21

@@ -25,8 +25,9 @@ import pytest
 import rerun as rr
 from rerun.chunk import RrdReader
 
+from telemetry.attitude import attitude
 from telemetry.mavlink.transport import free_port
-from telemetry.record import Recorder, RunRecord, attitude
+from telemetry.record import Recorder, RunRecord
 from telemetry.rerun import sink as rs
 from telemetry.rerun import viewer as rerun_viewer
 from tests.oracles import fossen_rotation, quat_xyzw_to_matrix
