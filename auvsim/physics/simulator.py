@@ -163,6 +163,7 @@ class Simulator:
         d = self.data
         self._qpos_all, self._qvel_all, self._act_all = d.qpos, d.qvel, d.act
         self._ctrl_all = d.ctrl
+        self._sensor_views: dict[str, np.ndarray] = {}  # by name, into sensordata
         self._good_time_s = 0.0
         self._external_wrench = [0.0] * 6  # mutated in place; read by the callback
         self._installed = False  # inside hydrodynamics_installed()
@@ -359,13 +360,20 @@ class Simulator:
         integrates, so after a step the model is re-evaluated once, on demand.
         """
         if self._sensors_stale:
-            self.forward()
-        sensor_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SENSOR, name)
-        if sensor_id < 0:
-            names = [self.model.sensor(i).name for i in range(self.model.nsensor)]
-            raise KeyError(f"no sensor named {name!r}; the model has {names}")
-        adr, dim = self.model.sensor_adr[sensor_id], self.model.sensor_dim[sensor_id]
-        return self.data.sensordata[adr : adr + dim].copy()
+            if self._installed:  # the stepping core holds the callback over the run
+                mujoco.mj_forward(self.model, self.data)
+                self._sensors_stale = False
+            else:
+                self.forward()
+        reading = self._sensor_views.get(name)
+        if reading is None:
+            sensor_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SENSOR, name)
+            if sensor_id < 0:
+                names = [self.model.sensor(i).name for i in range(self.model.nsensor)]
+                raise KeyError(f"no sensor named {name!r}; the model has {names}")
+            adr, dim = self.model.sensor_adr[sensor_id], self.model.sensor_dim[sensor_id]
+            reading = self._sensor_views[name] = self.data.sensordata[adr : adr + dim]
+        return reading.copy()
 
     # ------------------------------------------------------------------ stepping
     @contextmanager
