@@ -7,7 +7,9 @@ are noisy, only ratios are meaningful); ``--synthesis`` times the NHSF synthesis
 (:mod:`auvsim.bench.rerun`), ``--fleet`` N vehicles per step (:mod:`auvsim.bench.fleet`),
 ``--convergence`` the physics step's integrator and size against a 1 ms RK4 reference and
 speed at equal accuracy beside PythonVehicleSimulator (:mod:`auvsim.bench.convergence`),
-``--lockstep`` the real autopilots' lockstep runs (:mod:`auvsim.bench.lockstep`).
+``--campaign-steps SPEC`` a campaign's per-run metrics at 10, 20 and 50 ms physics steps
+(:mod:`auvsim.bench.campaign_steps`), ``--lockstep`` the real autopilots' lockstep runs
+(:mod:`auvsim.bench.lockstep`).
 Printed, never asserted.
 """
 
@@ -51,6 +53,12 @@ def register(subparsers) -> None:
         f"(its folder from ${ENV} or ../shared/benchmarks/)",
     )
     mode.add_argument(
+        "--campaign-steps",
+        metavar="SPEC",
+        help="a campaign spec's first chunk at physics steps of 10, 20 and 50 ms: every "
+        "per-run metric's difference from the 10 ms run (the evidence for its timestep_s)",
+    )
+    mode.add_argument(
         "--lockstep",
         action="store_true",
         help="real-time factor and wall-time split of PX4 (250 Hz) and ArduSub (400 Hz) SITL "
@@ -89,12 +97,13 @@ def register(subparsers) -> None:
 
 
 def _bench(args) -> int:
-    modes = ("synthesis", "rerun", "fleet", "convergence", "lockstep")
+    modes = ("synthesis", "rerun", "fleet", "convergence", "campaign_steps", "lockstep")
     mode = next((m for m in modes if getattr(args, m)), None)
     if mode == "convergence" and args.steps is not None:
         raise ConfigError("--steps: only for the physics step benchmark, not --convergence")
     if mode not in (None, "convergence") and (args.steps is not None or args.repeats is not None):
-        raise ConfigError(f"--steps/--repeats: only for the physics step benchmark, not --{mode}")
+        flag = mode.replace("_", "-")
+        raise ConfigError(f"--steps/--repeats: only for the physics step benchmark, not --{flag}")
     given = [f for f in ("px4", "ardusub", "sim_time") if getattr(args, f) is not None]
     if given and not args.lockstep:
         flag = "--" + given[0].replace("_", "-")
@@ -114,6 +123,11 @@ def _bench(args) -> int:
         from auvsim.bench.convergence import print_report
 
         print_report(args.repeats or CONVERGENCE_REPEATS)
+        return 0
+    if args.campaign_steps:
+        from auvsim.bench.campaign_steps import print_report
+
+        print_report(args.campaign_steps)
         return 0
     if args.fleet:
         from auvsim.bench.fleet import print_report

@@ -242,13 +242,18 @@ def run_chunk(spec_text: str, source: str, base_dir: str | None, chunk: int,
     mine = rows[chunk * size : (chunk + 1) * size]
     if not mine:
         raise ConfigError(f"chunk {chunk}: out of range for {spec.runs} runs of {size}")
-    vehicle = _vehicle(model_path)
+    return rows_results(mine, scenario, _vehicle(model_path), source)
+
+
+def rows_results(rows: list[dict], scenario, vehicle, source: str = "campaign") -> list[dict]:
+    """Results of sampled ``rows`` on ``scenario`` (one batch or single runs, as a chunk):
+    one dict per run, its row + :data:`auvsim.runs.metrics.METRICS` + its yaw-error trace."""
     every = max(1, round(TRACE_PERIOD_S / scenario.run.control_period_s))
     if scenario.controller.kind in BATCHED_KINDS and not scenario.controller.stateful:
-        results = _batched(mine, scenario, vehicle, source, every)
+        results = _batched(rows, scenario, vehicle, source, every)
     else:
-        results = [_single(row, scenario, vehicle, source, every) for row in mine]
-    return [{**row, **values} for row, values in zip(mine, results, strict=True)]
+        results = [_single(row, scenario, vehicle, source, every) for row in rows]
+    return [{**row, **values} for row, values in zip(rows, results, strict=True)]
 
 
 def _chunk_task(args: tuple, chunk: int) -> tuple[int, list[dict]]:
@@ -289,10 +294,19 @@ def _write_part(path: Path, rows: list[dict], schema) -> None:
     partial_path.replace(path)  # atomic: a part on disk is always complete
 
 
-def _check_out_dir(out_dir: Path, spec: CampaignSpec) -> None:
+def _check_out_dir(out_dir: Path, spec: CampaignSpec, run) -> None:
+    """Refuse an ``out_dir`` that holds another campaign (another digest, or the same spec
+    at another physics step); record this one's spec and step in ``campaign.json``."""
     meta = out_dir / "campaign.json"
     if meta.exists():
         stored = json.loads(meta.read_text(encoding="utf-8"))
+        step = stored.get("timestep_s")
+        if step is not None and step != run.timestep_s:
+            raise ConfigError(
+                f"{out_dir}: holds a campaign run at timestep_s = {step} s; this spec runs at "
+                f"{run.timestep_s} s ({spec.source}: timestep_s, or its scenario's [run]); "
+                "use another --out or delete it to start over"
+            )
         if stored.get("digest") != spec.digest:
             raise ConfigError(
                 f"{out_dir}: holds a campaign of another spec ({stored.get('source')}); "
@@ -302,7 +316,8 @@ def _check_out_dir(out_dir: Path, spec: CampaignSpec) -> None:
         out_dir.mkdir(parents=True, exist_ok=True)
         body = {"source": spec.source, "scenario": spec.scenario, "design": spec.design,
                 "digest": spec.digest, "runs": spec.runs, "chunk_size": spec.chunk_size,
-                "spec": spec.text}  # fmt: skip
+                "timestep_s": run.timestep_s, "control_period_s": run.control_period_s,
+                "duration_s": run.duration_s, "spec": spec.text}  # fmt: skip
         meta.write_text(json.dumps(body, indent=1), encoding="utf-8")
 
 
@@ -396,7 +411,10 @@ def run_campaign(
     if results_format not in FORMATS:
         raise ConfigError(f"results format = {results_format!r}: expected parquet or csv")
     out_dir = Path(out_dir)
-    _check_out_dir(out_dir, spec)
+    source_path = Path(spec.source)
+    base_dir = str(source_path.parent) if source_path.is_file() else None
+    run = _prepared(spec.text, spec.source, base_dir)[1].run
+    _check_out_dir(out_dir, spec, run)
     (out_dir / "parts").mkdir(exist_ok=True)
     schema = _schema(spec)
     n_chunks = math.ceil(spec.runs / spec.chunk_size)
@@ -410,8 +428,6 @@ def run_campaign(
     report = (
         progress if callable(progress) else Progress(spec.runs, done_runs) if progress else None
     )
-    source_path = Path(spec.source)
-    base_dir = str(source_path.parent) if source_path.is_file() else None
     args = (spec.text, spec.source, base_dir, None if model_path is None else str(model_path))
 
     def finished(c: int, rows: list[dict]) -> None:
@@ -433,7 +449,7 @@ def run_campaign(
             _dask_chunks(args, todo, workers, address, finished, connect_timeout_s)
     except KeyboardInterrupt:
         raise CampaignInterrupted(out_dir, len(done_chunks(out_dir)), n_chunks) from None
-    return _join(out_dir, n_chunks, spec, schema, results_format)
+    return _join(out_dir, n_chunks, spec, schema, results_format, run)
 
 
 def process_pool(workers: int):
@@ -474,7 +490,8 @@ def _dask_chunks(args, todo, workers, address, finished, timeout_s) -> None:
             finished(futures[future], future.result())
 
 
-def _join(out_dir: Path, n_chunks: int, spec: CampaignSpec, schema, results_format: str) -> Path:
+def _join(out_dir: Path, n_chunks: int, spec: CampaignSpec, schema, results_format: str,
+          run) -> Path:  # fmt: skip
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -499,6 +516,8 @@ def _join(out_dir: Path, n_chunks: int, spec: CampaignSpec, schema, results_form
     partial_path.replace(path)
     varied = [n for n in spec.names if n != "noise_seed"]
     summary = summarise(rows)
+    summary["timing"] = {"timestep_s": run.timestep_s, "control_period_s": run.control_period_s,
+                         "duration_s": run.duration_s}  # fmt: skip
     summary["sensitivity_spearman"] = sensitivity(rows, varied)
     write_figures(rows, varied, out_dir)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=1), encoding="utf-8")

@@ -21,6 +21,8 @@ A spec file::
     seed = 0                       # sampler seed (integer >= 0)
     noise_seed0 = 0                # run i's noise seed is noise_seed0 + i unless sampled
     duration_s = 600.0             # optional: replaces the scenario's [run] duration_s
+    timestep_s = 0.05              # optional: replaces the scenario's [run] timestep_s (an
+                                   # integer fraction of its control_period_s)
     chunk_size = 100               # vehicles per batch (one task on Dask)
 
     [parameters]
@@ -98,8 +100,8 @@ OCEAN_PARAMETERS = (
 )  # fmt: skip
 PARAMETERS = (*COEFFICIENT_ORDER, *ADDED_MASS, *RUN_PARAMETERS, *OCEAN_PARAMETERS)
 INTEGER_PARAMETERS = ("noise_seed", "order", "wave_seed", "ocean_seed")
-_TOP_KEYS = ("scenario", "design", "runs", "seed", "noise_seed0", "duration_s", "chunk_size",
-             "parameters", "description")  # fmt: skip
+_TOP_KEYS = ("scenario", "design", "runs", "seed", "noise_seed0", "duration_s", "timestep_s",
+             "chunk_size", "parameters", "description")  # fmt: skip
 _PARAM_KEYS = ("relative", "low", "high", "distribution", "sigma", "sigma_relative", "mean",
                "values", "points")  # fmt: skip
 
@@ -149,6 +151,7 @@ class CampaignSpec:
     seed: int = 0
     noise_seed0: int = 0
     duration_s: float | None = None
+    timestep_s: float | None = None
     chunk_size: int = 100
     parameters: tuple[Parameter, ...] = ()
     description: str = ""
@@ -157,7 +160,8 @@ class CampaignSpec:
     @property
     def digest(self) -> str:
         """Hash of everything that decides the results (for safe resuming)."""
-        keys = ("scenario", "design", "runs", "seed", "noise_seed0", "duration_s", "chunk_size")
+        keys = ("scenario", "design", "runs", "seed", "noise_seed0", "duration_s", "timestep_s",
+                "chunk_size")  # fmt: skip
         body = {k: getattr(self, k) for k in keys}
         body["parameters"] = [p.__dict__ for p in self.parameters]
         return hashlib.sha256(json.dumps(body, sort_keys=True, default=str).encode()).hexdigest()
@@ -373,7 +377,7 @@ def parse_campaign_spec(text: str, source: str = "<string>", base_dir: Path | No
     """Parse and validate a spec; the nominal values come from its scenario and the
     default model. Returns ``(CampaignSpec, Scenario)``."""
     from auvsim.physics.vehicle import load_vehicle
-    from auvsim.scenarios.scenario import load_scenario, with_duration
+    from auvsim.scenarios.scenario import load_scenario, with_duration, with_timestep
 
     data = parse_toml(text, source)
     for key in data:
@@ -403,6 +407,10 @@ def parse_campaign_spec(text: str, source: str = "<string>", base_dir: Path | No
     if duration is not None:
         duration = _number(f"{source}: duration_s", duration, positive=True)
     scenario = with_duration(load_scenario(name), duration, f"{source}: duration_s")
+    timestep = data.get("timestep_s")
+    if timestep is not None:
+        timestep = _number(f"{source}: timestep_s", timestep, positive=True)
+    scenario = with_timestep(scenario, timestep, f"{source}: timestep_s")
     table = data.get("parameters", {})
     if not isinstance(table, dict):
         raise ConfigError(f"{source}: [parameters] must be a table")
@@ -426,7 +434,8 @@ def parse_campaign_spec(text: str, source: str = "<string>", base_dir: Path | No
     spec = CampaignSpec(
         source=source, scenario=name, design=design, runs=int(runs),
         seed=integer("seed", 0, 0), noise_seed0=integer("noise_seed0", 0, 0),
-        duration_s=duration, chunk_size=integer("chunk_size", 100, 1), parameters=parameters,
+        duration_s=duration, timestep_s=timestep, chunk_size=integer("chunk_size", 100, 1),
+        parameters=parameters,
         description=str(data.get("description", "")), text=text,
     )  # fmt: skip
     return spec, scenario

@@ -816,6 +816,24 @@ def load_scenario(name_or_path: str | FilePath) -> Scenario:
     return parse_scenario(text, name=name, source=source)
 
 
+def with_timestep(scenario, timestep_s: float | None, field_name: str = "timestep_s"):
+    """``scenario`` (steering or path) with ``[run] timestep_s`` replaced, if given [s].
+
+    The step is checked as the scenario's own (:func:`parse_run`): finite, > 0, and an
+    integer fraction of ``[run] control_period_s``
+    (:func:`auvsim.physics.simulator.control_substeps`); ``field_name`` leads the error.
+    """
+    if timestep_s is None:
+        return scenario
+    if not (math.isfinite(timestep_s) and timestep_s > 0):
+        raise ConfigError(f"{field_name} = {timestep_s}: expected a finite value > 0 s")
+    try:
+        control_substeps(scenario.run.control_period_s, timestep_s)
+    except ConfigError as exc:
+        raise ConfigError(f"{field_name}: {exc}") from exc
+    return replace(scenario, run=replace(scenario.run, timestep_s=float(timestep_s)))
+
+
 def with_duration(scenario, duration_s: float | None, field_name: str = "--duration"):
     """``scenario`` (steering or path) with ``[run] duration_s`` replaced, if given [s]."""
     if duration_s is None:

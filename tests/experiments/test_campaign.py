@@ -421,6 +421,50 @@ def test_the_10k_study_is_the_shipped_robustness_spec_at_10000_runs():
     folder = REPO / "auvsim" / "scenarios" / "campaigns"
     base = load_campaign_spec(folder / "robustness.toml")[0]
     big = load_campaign_spec(folder / "robustness_10k.toml")[0]
-    assert (big.runs, big.chunk_size) == (10_000, 500)
+    assert (big.runs, big.chunk_size, big.timestep_s) == (10_000, 500, 0.05)
     same = ("scenario", "design", "seed", "noise_seed0", "duration_s", "parameters")
     assert [getattr(big, k) for k in same] == [getattr(base, k) for k in same]
+
+
+# ------------------------------------------------------------------- the physics step
+
+
+def test_timestep_s_replaces_the_scenario_step_and_is_recorded(tmp_path):
+    spec, scenario = parse_campaign_spec("timestep_s = 0.05\n" + SMALL, "step.toml")
+    assert spec.timestep_s == 0.05 and scenario.run.timestep_s == 0.05
+    assert scenario.run.control_period_s == 0.1  # the scenario's, unchanged
+    default = parse_campaign_spec(SMALL, "small.toml")
+    assert default[0].timestep_s is None and default[1].run.timestep_s == 0.01
+    assert spec.digest != default[0].digest  # the step decides the results
+    short = spec.text.replace("runs = 8", "runs = 2").replace("duration_s = 40.0",
+                                                              "duration_s = 5.0")  # fmt: skip
+    path = run_campaign(parse_campaign_spec(short, "step.toml")[0], tmp_path)
+    body = json.loads((tmp_path / "campaign.json").read_text())
+    assert (body["timestep_s"], body["control_period_s"]) == (0.05, 0.1)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["timing"]["timestep_s"] == 0.05
+    assert len(_rows(path)) == 2
+
+
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [
+        ("0.03", r"step.toml: timestep_s: control_period_s = 0.1 is not an integer multiple "
+                 r"of the physics timestep_s = 0.03"),
+        ("0.2", "step.toml: timestep_s: control_period_s = 0.1 is not an integer multiple"),
+        ("-0.01", r"step.toml: timestep_s = -0.01: expected > 0"),
+        ("'fast'", r"step.toml: timestep_s = 'fast': expected a finite number"),
+    ],
+)  # fmt: skip
+def test_a_bad_timestep_s_names_the_key(value, message):
+    with pytest.raises(ConfigError, match=message):
+        parse_campaign_spec(f"timestep_s = {value}\n" + SMALL, "step.toml")
+
+
+def test_resuming_at_another_step_is_refused(tmp_path):
+    short = SMALL.replace("runs = 8", "runs = 2").replace("duration_s = 40.0", "duration_s = 5.0")
+    spec = parse_campaign_spec(short, "small.toml")[0]
+    assert run_campaign(spec, tmp_path, engine="serial", stop_after_chunks=0) is None
+    other = parse_campaign_spec("timestep_s = 0.05\n" + short, "small.toml")[0]
+    with pytest.raises(ConfigError, match=r"timestep_s = 0.01 s; this spec runs at 0.05 s"):
+        run_campaign(other, tmp_path)
