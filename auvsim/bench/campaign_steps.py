@@ -23,7 +23,7 @@ import numpy as np
 from auvsim.experiments.campaign import rows_results
 from auvsim.physics.vehicle import load_vehicle
 from auvsim.runs.metrics import METRICS
-from auvsim.scenarios.campaign_spec import parse_campaign_spec, sample
+from auvsim.scenarios.campaign_spec import load_campaign_spec, sample
 from auvsim.scenarios.scenario import with_duration, with_timestep
 
 #: Steps compared by default [s]: the scenario default, then 20 and 50 ms.
@@ -38,7 +38,7 @@ def chunk_at_steps(spec_path: str | Path, steps_s=STEPS_S, *, runs: int | None =
     ``timestep_s`` is replaced by each step; each step is validated as that key is.
     """
     path = Path(spec_path)
-    spec, scenario = parse_campaign_spec(path.read_text(encoding="utf-8"), str(path), path.parent)
+    spec, scenario = load_campaign_spec(path)
     rows = sample(spec)[: spec.chunk_size if runs is None else runs]
     scenario = with_duration(scenario, duration_s, "duration_s")
     vehicle = load_vehicle()

@@ -142,3 +142,7 @@ def test_bench_modes_are_mutually_exclusive(capsys):
     assert "--px4: only with --lockstep" in capsys.readouterr().err
     assert main(["bench", "--lockstep", "--repeats", "2"]) == 2
     assert "not --lockstep" in capsys.readouterr().err
+    assert main(["bench", "--campaign-steps", "study.toml", "--repeats", "2"]) == 2
+    assert "not --campaign-steps" in capsys.readouterr().err
+    assert main(["bench", "--campaign-steps", "/nowhere/study.toml"]) == 2
+    assert "/nowhere/study.toml: campaign spec not found" in capsys.readouterr().err
