@@ -18,6 +18,9 @@ single run; the same definitions). The law is designed on the nominal model at t
 scenario's speed, once per controller setting (the robustness question: the plant varies,
 the design does not).
 
+``OUT/campaign.json`` records the spec, its digest and the run's physics step, control
+period and duration (the spec's ``timestep_s`` and ``duration_s`` or the scenario's
+``[run]``); ``OUT`` holding another spec, or the same at another step, is refused.
 Each finished chunk is written as ``OUT/parts/chunk-NNNNN.parquet`` (atomically: written
 aside, then renamed), in whatever order the engine finishes them; a stopped campaign
 (Ctrl-C: :class:`CampaignInterrupted`, or a kill) keeps every finished chunk, and run again
@@ -27,8 +30,8 @@ are there they are joined, in run order, into ``OUT/results.parquet`` (or
 :data:`auvsim.runs.metrics.METRICS` and the yaw error every :data:`TRACE_PERIOD_S`
 (``yaw_error_trace_rad``, Parquet only); ``OUT/summary.json`` (statistics of
 :mod:`auvsim.experiments.statistics`: failure rate, per metric mean with its t interval,
-Spearman sensitivity to each parameter) and the figures ``histograms.png``,
-``envelope.png`` and ``sensitivity.png``.
+Spearman sensitivity to each parameter; ``"timing"``: the step, period and duration run)
+and the figures ``histograms.png``, ``envelope.png`` and ``sensitivity.png``.
 
 A chunk's results depend only on its runs (the vehicles of a batch are independent and a
 chunk always holds the same runs), so serial, process, resumed and Dask campaigns give
