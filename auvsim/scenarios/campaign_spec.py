@@ -160,9 +160,10 @@ class CampaignSpec:
     @property
     def digest(self) -> str:
         """Hash of everything that decides the results (for safe resuming)."""
-        keys = ("scenario", "design", "runs", "seed", "noise_seed0", "duration_s", "timestep_s",
-                "chunk_size")  # fmt: skip
+        keys = ("scenario", "design", "runs", "seed", "noise_seed0", "duration_s", "chunk_size")
         body = {k: getattr(self, k) for k in keys}
+        if self.timestep_s is not None:  # absent: the digest of a spec written before the key
+            body["timestep_s"] = self.timestep_s
         body["parameters"] = [p.__dict__ for p in self.parameters]
         return hashlib.sha256(json.dumps(body, sort_keys=True, default=str).encode()).hexdigest()
 

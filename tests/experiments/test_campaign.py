@@ -468,3 +468,13 @@ def test_resuming_at_another_step_is_refused(tmp_path):
     other = parse_campaign_spec("timestep_s = 0.05\n" + short, "small.toml")[0]
     with pytest.raises(ConfigError, match=r"timestep_s = 0.01 s; this spec runs at 0.05 s"):
         run_campaign(other, tmp_path)
+
+
+def test_a_spec_without_timestep_s_keeps_the_digest_it_had_before_the_key():
+    """Folders of campaigns started before ``timestep_s`` existed still resume: the digest
+    of the shipped robustness spec as the code at commit ee447e1 computed it."""
+    from auvsim.scenarios.campaign_spec import load_campaign_spec
+
+    spec, _ = load_campaign_spec(REPO / "auvsim" / "scenarios" / "campaigns" / "robustness.toml")
+    assert spec.timestep_s is None
+    assert spec.digest == "9ab69cc9a6a5bb6b3f287d1bcf8e00cbc7bb67b2c99a6e671efb63346e3e813f"
