@@ -610,13 +610,16 @@ def px4_depth_run(tmp_path, params=None, depth_target_m=8.0, offboard_s=60.0):
         _wait_sim(gcs, marks["offboard"] + offboard_s, "offboard")
         marks["modes"] = sorted({(b, c) for _, b, c in gcs.heartbeats})
 
-    argv = ["--duration", str(150 + offboard_s), "--depth", "6", "--no-at-rest", "--speed", "2"]
+    # PX4 arms when its preflight passes, which its retries (wall seconds, several simulated
+    # seconds each in fast lockstep) may put 20-100 s into the run: the run leaves room.
+    argv = ["--duration", str(250 + offboard_s), "--depth", "6", "--no-at-rest", "--speed", "2"]
     record, gcs, marks = _px4_session(tmp_path, [*argv, "--speed-factor", "8"], fly, params)
     t = record["t_s"]
     hold = (t > marks["armed"] + 10.0) & (t <= marks["armed"] + 130.0)
-    off = t > marks["offboard"]
+    off = (t > marks["offboard"]) & (t <= marks["offboard"] + offboard_s)
     depth = record["down_m"]
     m = {
+        "armed_s": float(marks["armed"]),
         "hold_s": float(t[hold][-1] - t[hold][0]),
         "hold_depth_range_m": [float(depth[hold].min()), float(depth[hold].max())],
         "hold_max_deviation_m": float(np.abs(depth[hold] - depth[hold][0]).max()),
@@ -627,7 +630,7 @@ def px4_depth_run(tmp_path, params=None, depth_target_m=8.0, offboard_s=60.0):
                                      float(np.degrees(record["stern_cmd_rad"][off].max()))],
         "offboard_thrust_range_n": [float(record["thrust_cmd_n"][off].min()),
                                     float(record["thrust_cmd_n"][off].max())],
-        "offboard_final_surge_m_s": float(record["u_m_s"][-1]),
+        "offboard_final_surge_m_s": float(record["u_m_s"][off][-1]),
     }  # fmt: skip
     return record, gcs, marks, m
 
