@@ -413,13 +413,15 @@ def submerged_ellipsoid(semi_axes_m, down_b, depth_below_surface_m):
     fraction : float in [0, 1]
     centroid_b : (3,) offset of the submerged part's centroid from the centre, body [m].
     """
-    a2 = [s * s for s in semi_axes_m]
-    w = math.sqrt(sum(ai * di * di for ai, di in zip(a2, down_b)))
+    a, b, c = semi_axes_m
+    a2, b2, c2 = a * a, b * b, c * c
+    dx, dy, dz = down_b
+    w = math.sqrt(a2 * dx * dx + b2 * dy * dy + c2 * dz * dz)
     t = min(1.0, max(-1.0, depth_below_surface_m / w))
     volume = 2.0 + 3.0 * t - t * t * t
     fraction = volume / 4.0
     zbar = 0.0 if volume <= 0 else 3.0 * (1.0 - t * t) ** 2 / (4.0 * volume)
-    return fraction, [zbar * ai * di / w for ai, di in zip(a2, down_b)]
+    return fraction, [zbar * a2 * dx / w, zbar * b2 * dy / w, zbar * c2 * dz / w]
 
 
 # ---------------------------------------------------------------------------------------
@@ -628,8 +630,7 @@ class Ocean:
         if c is not None:
             f, df = (float(x) for x in c.profile_factor(p[2]))
             g = c.gradient_per_s
-            velocity[0] = self.base[0] * f + (g[0][0] * p[0] + g[0][1] * p[1])
-            velocity[1] = self.base[1] * f + (g[1][0] * p[0] + g[1][1] * p[1])
+            velocity[:2] = self._current_horizontal(f, float(p[0]), float(p[1]))
             rate[0] = self.base[0] * df * v[2] + (g[0][0] * v[0] + g[0][1] * v[1])
             rate[1] = self.base[1] * df * v[2] + (g[1][0] * v[0] + g[1][1] * v[1])
         if self.waves is not None:
@@ -638,6 +639,27 @@ class Ocean:
             rate += local
             accel += local
         return velocity, rate, accel
+
+    def _current_horizontal(self, factor: float, north_m: float, east_m: float) -> tuple:
+        """The current's (north, east) velocity at a point whose depth gives the profile
+        ``factor`` [m/s]: the base scaled, plus the horizontal gradient."""
+        g = self.config.current.gradient_per_s
+        base_n, base_e, _ = self.base.tolist()
+        return (base_n * factor + (g[0][0] * north_m + g[0][1] * east_m),
+                base_e * factor + (g[1][0] * north_m + g[1][1] * east_m))  # fmt: skip
+
+    def water_velocity(self, position_ned_m, t_s: float) -> list[float]:
+        """c(p, t), NED [m/s], as floats: the first value of :meth:`water` (the same
+        numbers), without its rates and, in still water or a uniform current without waves,
+        without arrays (it is recorded every control step)."""
+        c = self.config.current
+        if self.waves is not None or (c is not None and c.profile != "uniform"):
+            return self.water(position_ned_m, np.zeros(3), t_s)[0].tolist()
+        vertical = float(self.base[2])
+        if c is None:
+            return [0.0, 0.0, vertical]
+        north, east = float(position_ned_m[0]), float(position_ned_m[1])
+        return [*self._current_horizontal(1.0, north, east), vertical]
 
     def elevation_m(self, north_m, east_m, t_s: float):
         """Free-surface elevation (up positive) [m]; 0 without waves."""
@@ -651,7 +673,7 @@ class Ocean:
         if not self.config.free_surface:
             return 1.0, [0.0, 0.0, 0.0]
         p = position_ned_m
-        eta = float(self.elevation_m(p[0], p[1], t_s))
+        eta = 0.0 if self.waves is None else float(self.elevation_m(p[0], p[1], t_s))
         return submerged_ellipsoid(self.hull_semi_axes_m, down_b, float(p[2]) + eta)
 
     def terms(self, rot_nb, position_ned_m, velocity_ned_m_s, t_s: float):

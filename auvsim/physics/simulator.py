@@ -297,9 +297,9 @@ class Simulator:
         """Fraction of the hull below the local free surface now (1 without one)."""
         if self.ocean is None:
             return 1.0
-        rot = self.data.xmat[self._body].reshape(3, 3)
-        p = self.data.qpos[self._qpos_adr : self._qpos_adr + 3]
-        return float(self.ocean.submerged(p, rot[2], float(self.data.time))[0])
+        down_b = self._xmat_body[6:9].tolist()  # NED down in body: the matrix's last row
+        p = self._position.tolist()
+        return float(self.ocean.submerged(p, down_b, float(self.data.time))[0])
 
     def altitude_m(self, position_ned_m=None) -> float | None:
         """Height above the seafloor of a point (default: the hull's centre), as a DVL
@@ -312,18 +312,23 @@ class Simulator:
 
     def surface_elevation_m(self, north_m: float, east_m: float) -> float:
         """Free-surface elevation (up positive) at (north, east) now [m]; 0 in still water."""
-        if self.ocean is None:
+        if self.ocean is None or self.ocean.waves is None:
             return 0.0
         return float(self.ocean.elevation_m(north_m, east_m, float(self.data.time)))
 
     def water_velocity_ned_m_s(self, position_ned_m=None) -> np.ndarray:
         """Velocity of the water (current and wave orbital velocity) at a point (default:
         the hull's centre) now, NED [m/s]."""
-        p = self.data.qpos[self._qpos_adr : self._qpos_adr + 3]
-        p = p if position_ned_m is None else np.asarray(position_ned_m, dtype=float)
         if self.ocean is None:
             return self.current_ned_m_s.copy()
-        return self.ocean.water(p, np.zeros(3), float(self.data.time))[0]
+        return np.array(self.water_velocity_list(position_ned_m))
+
+    def water_velocity_list(self, position_ned_m=None) -> list[float]:
+        """:meth:`water_velocity_ned_m_s` as floats (recorded every control step)."""
+        if self.ocean is None:
+            return self.current_ned_m_s.tolist()
+        p = self._position.tolist() if position_ned_m is None else position_ned_m
+        return self.ocean.water_velocity(p, float(self.data.time))
 
     def set_external_wrench(self, wrench_body) -> None:
         """Extra wrench on the hull, body FRD [N, N m], held until changed (disturbances)."""

@@ -241,7 +241,7 @@ def _ocean_row(sim: Simulator, state: VehicleState, fraction: float | None) -> l
     n, e, _ = state.position_ned_m
     altitude = sim.altitude_m()
     return [
-        *sim.water_velocity_ned_m_s().tolist(),
+        *sim.water_velocity_list(),
         sim.surface_elevation_m(n, e),
         math.nan if altitude is None else altitude,
         sim.submerged_fraction() if fraction is None else fraction,

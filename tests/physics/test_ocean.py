@@ -166,6 +166,30 @@ def test_depth_profiles_and_gradient():
     np.testing.assert_allclose(velocity, [0.2 + 0.3, 0.0, 0.0])
 
 
+@pytest.mark.parametrize(
+    "config",
+    [
+        OceanConfig(),
+        OceanConfig(CurrentConfig(speed_m_s=0.4, direction_rad=-2.1)),
+        OceanConfig(CurrentConfig(speed_m_s=0.3, direction_rad=0.7,
+                                  gradient_per_s=((0.001, -0.002), (0.003, 0.0005)))),
+        OceanConfig(CurrentConfig(speed_m_s=0.5, profile="power", exponent=1 / 7,
+                                  reference_depth_m=40)),
+        OceanConfig(CurrentConfig(speed_m_s=0.2), WavesConfig(hs_m=1.5, tp_s=8.0)),
+    ],
+    ids=["still", "uniform", "gradient", "power", "waves"],
+)  # fmt: skip
+def test_water_velocity_is_the_first_value_of_water_bit_for_bit(config):
+    ocean = Ocean(config, vertical_m_s=-0.05)
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        p = rng.uniform([-500, -500, -1], [500, 500, 60]).tolist()
+        t_s = float(rng.uniform(0, 600))
+        reference = ocean.water(np.array(p), np.zeros(3), t_s)[0]
+        fast = ocean.water_velocity(p, t_s)
+        assert type(fast) is list and np.array_equal(fast, reference)
+
+
 # ----------------------------------------------------------------------- waves
 def test_significant_height_of_the_sampled_elevation():
     """4 sqrt(m0) of a 3-hour elevation record at one point within 5 % of Hs."""
