@@ -345,8 +345,8 @@ def state_json(t_s: float, row: Mapping[str, float]) -> bytes:
     same keys in the same order and every number the same double once parsed, written
     directly at a fraction of its cost: each float as ``%.16e`` (17 significant digits:
     any double reads back exactly, as a float, a zero with its sign) instead of its
-    shortest ``repr``, which cost half the frame (SITL parses the vectors as 32-bit floats, ``sscanf("[%f, %f, %f]")``
-    in ``SIM_JSON.cpp``, and the timestamp as a double).
+    shortest ``repr``, which cost half the frame. (SITL parses the vectors as 32-bit
+    floats, ``sscanf("[%f, %f, %f]")`` in ``SIM_JSON.cpp``, and the timestamp as a double.)
 
     Raises
     ------
