@@ -130,6 +130,12 @@ class GroundStation(threading.Thread):
         self.mission_acks: list[int] = []
         self.lock = threading.Lock()
         self.last_message = {}
+        #: (name, Process) that must run while :meth:`wait_for` waits
+        self.watched: list[tuple[str, Process]] = []
+
+    def watch(self, name: str, process: Process) -> None:
+        """Make :meth:`wait_for` fail at once, with ``process``'s last output, when it ends."""
+        self.watched.append((name, process))
 
     def run(self):
         next_stick = next_heartbeat = time.monotonic()
@@ -189,10 +195,19 @@ class GroundStation(threading.Thread):
             self.mission_acks.append(msg.type)
 
     def wait_for(self, predicate, timeout_s: float, what: str):
+        """Wait until ``predicate()`` (checked every 50 ms); fail after ``timeout_s`` [s], or
+        as soon as a :meth:`watch`-ed process has ended (the run cannot get there)."""
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             if predicate():
                 return
+            for name, process in self.watched:
+                code = process.proc.poll()
+                if code is not None:
+                    tail = process.output()[-2000:]
+                    raise RuntimeError(
+                        f"waiting for {what}: {name} ended (exit {code}); its output ends:\n{tail}"
+                    )
             time.sleep(0.05)
         raise TimeoutError(f"{what} not within {timeout_s} s; autopilot said: {self.texts[-15:]}")
 
@@ -305,6 +320,8 @@ def boot_ardusub(
         sub = start_ardusub(ardusub_dir, scratch, speedup, params)
         time.sleep(1.0)
         gcs = GroundStation("tcp:127.0.0.1:5760")
+        gcs.watch("auvsim", sim)
+        gcs.watch("ArduSub SITL", sub)
         gcs.start()
         gcs.wait_for(lambda: gcs.conn.target_system, 40, "ArduSub heartbeat")
         if mode is not None:

@@ -449,6 +449,8 @@ def _px4_session(tmp_path, argv, body, params=None, attitude_hz=20, wait_s=240.0
         time.sleep(1.0)
         px4 = h.start_px4(PX4, tmp_path)
         gcs = h.GroundStation("udpin:127.0.0.1:14550")
+        gcs.watch("auvsim", sim)
+        gcs.watch("PX4 SITL", px4)
         gcs.start()
         gcs.wait_for(lambda: gcs.conn.target_system, 40, "PX4 heartbeat")
         gcs.set_interval(MAV.MAVLINK_MSG_ID_ATTITUDE, attitude_hz)
