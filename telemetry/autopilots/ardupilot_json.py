@@ -326,10 +326,9 @@ def state_fields(t_s: float, row: Mapping[str, float]) -> dict:
 
 #: The text of :func:`state_json`, field by field in :func:`state_fields`' order.
 _STATE_TEMPLATE = (
-    '\n{"timestamp":%.16e,"imu":{"gyro":[%.16e,%.16e,%.16e],'
-    '"accel_body":[%.16e,%.16e,%.16e]},"position":[%.16e,%.16e,%.16e],'
-    '"velocity":[%.16e,%.16e,%.16e],"attitude":[%.16e,%.16e,%.16e],'
-    '"quaternion":[%.16e,%.16e,%.16e,%.16e]}\n'
+    '\n{"timestamp":%s,"imu":{"gyro":[%s,%s,%s],"accel_body":[%s,%s,%s]},'
+    '"position":[%s,%s,%s],"velocity":[%s,%s,%s],"attitude":[%s,%s,%s],'
+    '"quaternion":[%s,%s,%s,%s]}\n'
 )
 _STATE_NAMES = (
     "timestamp", *(f"imu.gyro[{i}]" for i in range(3)), *(f"imu.accel_body[{i}]" for i in range(3)),
@@ -341,12 +340,8 @@ _STATE_NAMES = (
 def state_json(t_s: float, row: Mapping[str, float]) -> bytes:
     """One SITL input frame: ``b"\\n" + compact JSON of :func:`state_fields` + b"\\n"``.
 
-    The object of ``json.dumps(state_fields(t_s, row), separators=(",", ":"))``, with the
-    same keys in the same order and every number the same double once parsed, written
-    directly at a fraction of its cost: each float as ``%.16e`` (17 significant digits:
-    any double reads back exactly, as a float, a zero with its sign) instead of its
-    shortest ``repr``, which cost half the frame. (SITL parses the vectors as 32-bit
-    floats, ``sscanf("[%f, %f, %f]")`` in ``SIM_JSON.cpp``, and the timestamp as a double.)
+    The text is ``json.dumps(state_fields(t_s, row), separators=(",", ":"))``'s, written
+    directly (each float as its ``repr``, as :mod:`json` writes it) at a fraction of its cost.
 
     Raises
     ------
@@ -365,7 +360,7 @@ def state_json(t_s: float, row: Mapping[str, float]) -> bytes:
     if not all(map(math.isfinite, values)):
         bad = next(n for n, v in zip(_STATE_NAMES, values, strict=True) if not math.isfinite(v))
         raise ValueError(f"state JSON field {bad} at t = {t_s!r} s is not finite: {values!r}")
-    return (_STATE_TEMPLATE % values).encode("ascii")
+    return (_STATE_TEMPLATE % tuple(map(float.__repr__, values))).encode("ascii")
 
 
 def command_from_pwm(

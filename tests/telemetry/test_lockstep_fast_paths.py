@@ -329,29 +329,13 @@ def test_split_frames_gives_pymavlinks_messages_in_order():
 
 
 # ============================================================================ JSON
-def _same_doubles(parsed, expected) -> bool:
-    """Equal structure and keys in the same order, every number the same double."""
-    if isinstance(expected, dict):
-        return list(parsed) == list(expected) and all(
-            _same_doubles(parsed[k], v) for k, v in expected.items()
-        )
-    if isinstance(expected, list):
-        return len(parsed) == len(expected) and all(map(_same_doubles, parsed, expected))
-    return float(parsed).hex() == float(expected).hex()  # the sign of a zero too
-
-
-def test_state_json_reads_back_as_the_same_doubles_as_json_dumps():
+def test_state_json_is_json_dumps_text():
     for k, row in enumerate(_rows(1000)):
         t = 0.0025 * k
-        fields = ardupilot_json.state_fields(t, row)
-        text = ardupilot_json.state_json(t, row)
-        assert text.startswith(b"\n{") and text.endswith(b"}\n") and b" " not in text
-        assert _same_doubles(json.loads(text), fields)
-        reference = json.dumps(fields, separators=(",", ":"), allow_nan=False)
-        assert _same_doubles(json.loads(text), json.loads(reference))
-    for value in (-0.0, 5e-324, 1.7976931348623157e308, 2.0, 1e16, 0.1):
-        row["north_m"] = value
-        assert json.loads(ardupilot_json.state_json(t, row))["position"][0] == value
+        reference = json.dumps(
+            ardupilot_json.state_fields(t, row), separators=(",", ":"), allow_nan=False
+        )
+        assert ardupilot_json.state_json(t, row) == b"\n" + reference.encode("ascii") + b"\n"
     row["down_m"] = math.nan
     with pytest.raises(ValueError, match=r"position\[2\] at t = 2.4975 s is not finite"):
         ardupilot_json.state_json(t, row)
@@ -429,9 +413,7 @@ def test_sitl_run_gives_the_same_record_and_bytes_as_the_reference_paths(monkeyp
     monkeypatch.setattr(ardupilot_json, "attitude_quaternion", _reference_quaternion)
     monkeypatch.setattr(sensors, "ImuModel", ReferenceImu)
     reference, reference_replies = _sitl_run()
-    assert len(fast_replies) == len(reference_replies) == 400
-    for k, (ours, theirs) in enumerate(zip(fast_replies, reference_replies, strict=True)):
-        assert _same_doubles(json.loads(ours), json.loads(theirs)), (k, ours, theirs)
+    assert fast_replies == reference_replies and len(fast_replies) == 400
     assert list(fast.channels) == list(reference.channels)
     for channel in fast.channels:
         assert np.array_equal(fast[channel], reference[channel], equal_nan=True), channel
