@@ -270,6 +270,29 @@ def test_submerged_ellipsoid_fraction_against_a_sampled_volume():
     np.testing.assert_allclose(centroid, x[below].mean(axis=0), atol=5e-3)
 
 
+@pytest.mark.parametrize("waves", [None, WavesConfig(hs_m=2.0, tp_s=8.0)], ids=["flat", "waves"])
+def test_simulator_surface_readings_are_the_oceans_own(waves):
+    """The simulator's per-step readings (floats, no elevation evaluated without waves) are
+    the ocean's array functions at the hull's pose: fraction, elevation, water velocity."""
+    sim = Simulator(ocean=OceanConfig(CurrentConfig(speed_m_s=0.3), waves, free_surface=True))
+    ocean = sim.ocean
+    rng = np.random.default_rng(11)
+    for _ in range(50):
+        euler = rng.uniform([-0.5, -0.7, -np.pi], [0.5, 0.7, np.pi])
+        position = rng.uniform([-50, -50, -0.6], [50, 50, 0.6])
+        sim.reset(position_ned_m=position, euler_rad=euler)
+        sim.data.time = float(rng.uniform(0, 100))
+        t_s = float(sim.data.time)
+        rot = sim.data.xmat[sim._body].reshape(3, 3)
+        eta = float(ocean.elevation_m(position[0], position[1], t_s))
+        fraction, _ = submerged_ellipsoid(HULL, rot[2], float(position[2]) + eta)
+        assert sim.submerged_fraction() == fraction
+        assert sim.surface_elevation_m(position[0], position[1]) == eta
+        water = ocean.water(position, np.zeros(3), t_s)[0]
+        assert np.array_equal(sim.water_velocity_ned_m_s(), water)
+        assert sim.water_velocity_list() == water.tolist()
+
+
 def test_positively_buoyant_hull_floats_at_its_waterline():
     """B = 1.01 W: the ellipsoid floats where (2 + 3t - t^3)/4 = 1/1.01, t = depth / c; the
     net vertical force is zero there and the hull settles at it."""
