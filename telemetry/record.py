@@ -92,6 +92,10 @@ class RunRecord:
 class Recorder:
     """Append-only recorder of named scalar channels.
 
+    Rows given as a list or tuple (the per-step path) are kept as Python tuples and moved
+    into the float64 array :attr:`BLOCK` rows at a time (one conversion per block instead
+    of one per row: the same values); rows by name are written at once.
+
     Parameters
     ----------
     names : sequence of str
@@ -100,23 +104,35 @@ class Recorder:
         Initial number of rows; doubles when exceeded.
     """
 
+    #: Rows buffered before they are moved into the array.
+    BLOCK = 256
+
     def __init__(self, names: Sequence[str], capacity: int = 1024):
         self.names = [TIME, *names]
         if len(set(self.names)) != len(self.names):
             raise ValueError(f"duplicate channel names in {self.names}")
         self._index = {name: i for i, name in enumerate(self.names)}
+        self._width = len(self.names) - 1
         self._rows = np.empty((max(1, capacity), len(self.names)))
-        self._count = 0
+        self._count = 0  # rows in the array
+        self._pending: list[tuple] = []  # rows (t_s, *values) not yet in the array
 
     def append(self, t_s: float, values: Mapping[str, float] | Sequence[float]) -> None:
         """Add one row; ``values`` in the order of ``names`` (without t_s) or by name."""
-        if self._count == len(self._rows):
-            self._rows = np.concatenate([self._rows, np.empty_like(self._rows)])
-        row = self._rows[self._count]
-        row[0] = t_s
         if isinstance(values, list | tuple):  # the per-step path: no ABC check
-            row[1:] = values
-        elif isinstance(values, Mapping):
+            if len(values) != self._width:
+                raise ValueError(
+                    f"row at t = {t_s} s has {len(values)} values, expected {self._width} "
+                    f"({self.names[1:]})"
+                )
+            self._pending.append((t_s, *values))
+            if len(self._pending) >= self.BLOCK:
+                self._flush()
+            return
+        self._flush()
+        row = self._next_row()
+        row[0] = t_s
+        if isinstance(values, Mapping):
             missing = set(self.names[1:]) - set(values)
             if missing:
                 raise KeyError(f"row at t = {t_s} s lacks channel(s) {sorted(missing)}")
@@ -126,9 +142,26 @@ class Recorder:
             row[1:] = values
         self._count += 1
 
+    def _next_row(self) -> np.ndarray:
+        if self._count == len(self._rows):
+            self._rows = np.concatenate([self._rows, np.empty_like(self._rows)])
+        return self._rows[self._count]
+
+    def _flush(self) -> None:
+        """Move the buffered rows into the array."""
+        if not self._pending:
+            return
+        block = np.array(self._pending, dtype=float)
+        self._pending.clear()
+        while self._count + len(block) > len(self._rows):
+            self._rows = np.concatenate([self._rows, np.empty_like(self._rows)])
+        self._rows[self._count : self._count + len(block)] = block
+        self._count += len(block)
+
     def __len__(self) -> int:
-        return self._count
+        return self._count + len(self._pending)
 
     def to_record(self, metadata: dict | None = None) -> RunRecord:
+        self._flush()
         rows = self._rows[: self._count]
         return RunRecord({n: rows[:, i].copy() for n, i in self._index.items()}, metadata or {})

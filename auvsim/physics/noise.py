@@ -511,6 +511,7 @@ class HeldNoise:
         self.sample_time_s = _check_sample_time(sample_time_s)
         self._rng = make_rng(seed)
         self._values = np.empty(0)
+        self._floats: list[float] = []  # the same values as Python floats (scalar path)
 
     def _ensure(self, n: int) -> None:
         if self._values.size >= n:
@@ -522,6 +523,8 @@ class HeldNoise:
             blocks.append(np.asarray(self.distribution.transform(z), dtype=float))
             have += self.BLOCK
         self._values = np.concatenate(blocks)
+        for block in blocks[1:]:
+            self._floats.extend(block.tolist())
 
     def index(self, t_s) -> np.ndarray:
         """Hold-interval index ``floor(t / T_s)``, with a guard of :data:`INTERVAL_GUARD`
@@ -552,6 +555,8 @@ class HeldNoise:
         if not (math.isfinite(t) and t >= 0):
             raise ConfigError(f"t_s = {t_s!r}: expected finite times >= 0 s")
         k = math.floor(t / self.sample_time_s * (1.0 + 1e-12) + INTERVAL_GUARD)  # as index()
-        if k >= self._values.size:
+        floats = self._floats
+        if k >= len(floats):
             self._ensure(k + 1)
-        return float(self._values[k])
+            floats = self._floats
+        return floats[k]

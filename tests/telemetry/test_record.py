@@ -22,10 +22,29 @@ def test_recorder_grows_and_round_trips(tmp_path):
         np.testing.assert_array_equal(loaded[name], record[name])
 
 
+def test_buffered_rows_keep_their_order_bits_and_count_across_blocks():
+    rng = np.random.default_rng(4)
+    values = rng.normal(size=(3 * Recorder.BLOCK + 7, 3)) * 10.0 ** rng.integers(-300, 300, 3)
+    recorder = Recorder(["a", "b", "c"], capacity=3)
+    for k, row in enumerate(values):
+        if k % 100 == 50:  # a row by name between the buffered ones
+            recorder.append(float(k), dict(zip("abc", row.tolist(), strict=True)))
+        elif k % 2:
+            recorder.append(float(k), tuple(row.tolist()))
+        else:
+            recorder.append(float(k), row.tolist())
+        assert len(recorder) == k + 1
+    record = recorder.to_record()
+    assert np.array_equal(record["t_s"], np.arange(len(values), dtype=float))
+    assert np.array_equal(np.column_stack([record[c] for c in "abc"]), values)
+
+
 def test_bad_rows_and_channels_are_named():
     recorder = Recorder(["a_m", "b_rad"])
     with pytest.raises(KeyError, match="b_rad"):
         recorder.append(0.0, {"a_m": 1.0})
+    with pytest.raises(ValueError, match=r"row at t = 0.5 s has 3 values, expected 2"):
+        recorder.append(0.5, [1.0, 2.0, 3.0])
     with pytest.raises(ValueError, match="duplicate"):
         Recorder(["x", "x"])
     with pytest.raises(KeyError, match=r"no channel 'c'.*a_m"):
