@@ -4,6 +4,7 @@ asserted."""
 
 from __future__ import annotations
 
+import math
 import time
 
 import mujoco
@@ -11,6 +12,7 @@ import mujoco
 from auvsim.physics import hydrodynamics
 from auvsim.physics.ocean import CurrentConfig, GaussMarkov, OceanConfig, WavesConfig
 from auvsim.physics.simulator import Simulator, passive_callback
+from auvsim.physics.vehicle import ACTUATORS, BODY_NAME, JOINT_NAME
 
 
 def best_time_s(function, repeats: int) -> float:
@@ -38,8 +40,11 @@ def best_in_turn(cases: dict, rounds: int) -> dict[str, float]:
 def one_run_cases(duration_s: float = 600.0, vehicle=None) -> tuple[dict, object]:
     """``({name: callable}, scenario)``: one run of the shipped ``steering`` scenario
     (``"single"``: the NHSF law, noise, record, through :func:`run_scenario`), and the
-    same number of physics steps of its model stepped bare (``"bare"``) and with the
-    native hydrodynamics alone (``"hydro"``: ``mj_step`` in one call, no loop)."""
+    same number of physics steps of its model stepped bare (``"bare"``), with the
+    native hydrodynamics alone (``"hydro"``: ``mj_step`` in one call, no loop), and under
+    the least Python a control cycle can have (``"floor"``: read v, r and the yaw, evaluate
+    the same law, set the rudder, step one control period; no noise, guidance, record or
+    divergence check): what a Python loop costs before it does any of the run's work."""
     from dataclasses import replace
 
     from auvsim.physics.trim import trim_thrust_n
@@ -60,10 +65,26 @@ def one_run_cases(duration_s: float = 600.0, vehicle=None) -> tuple[dict, object
         with installed():
             mujoco.mj_step(sim.model, sim.data, nstep=steps)
 
+    def floor():
+        sim.reset(nu=(2.0, 0, 0, 0, 0, 0), thrust_n=trim_thrust_n(sim.params, 2.0))
+        model, data = sim.model, sim.data
+        evaluate, limit = controller.law.scalar_evaluator(), controller.limit_rad
+        dof = model.jnt_dofadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, JOINT_NAME)]
+        xmat = data.xmat[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, BODY_NAME)]
+        qvel, ctrl = data.qvel[dof : dof + 6], data.ctrl
+        rudder = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, ACTUATORS[0])
+        with sim.hydrodynamics_installed():
+            for _ in range(round(duration_s / sim.control_period_s)):
+                r, q = xmat.tolist(), qvel.tolist()
+                v = r[1] * q[0] + r[4] * q[1] + r[7] * q[2]  # body sway (R^T v)
+                ctrl[rudder] = max(-limit, min(limit, evaluate([v, q[5], math.atan2(r[3], r[0])])))
+                mujoco.mj_step(model, data, nstep=sim.substeps)
+
     cases = {
         "single": lambda: run_scenario(scenario, vehicle=vehicle, controllers=(controller, None)),
         "hydro": lambda: stepping(sim.hydrodynamics_installed),
         "bare": lambda: stepping(lambda: passive_callback(None)),
+        "floor": floor,
     }
     return cases, scenario
 
@@ -191,6 +212,10 @@ def print_report(steps: int = 5000, repeats: int = 5) -> None:
         f"one 600 s run (steering, NHSF) {run['single']:6.3f} s / hydrodynamics step alone "
         f"(60000 mj_step + native) {run['hydro']:6.3f} s = ratio "
         f"{run['single'] / run['hydro']:5.2f}  (goal <= 1.3; bare mj_step {run['bare']:6.3f} s)"
+    )
+    print(
+        f"  floor of a Python control loop (read 3 values, the law, the rudder, step) "
+        f"{run['floor']:6.3f} s = ratio {run['floor'] / run['hydro']:5.2f}"
     )
     print("python callback profile (per call):")
     for name, cost in callback_profile(sim, repeats=repeats).items():
