@@ -194,9 +194,14 @@ class SubFinMixer(SubMixer):
     - climb = -(n3 + n4) / 2 -> stern plane (the roll difference has no actuator);
     - forward = hypot(max(fwd, 0), lat) + min(fwd, 0) -> propeller: the magnitude of the
       requested horizontal force while it is not astern, so that the hull keeps the way it
-      needs to turn (ArduSub's request at a 90 deg corner is all lateral).
+      needs to turn (ArduSub's request at a 90 deg corner is all lateral); and while a
+      lateral force is asked for, never less than ``|lat|`` ahead: an astern request with a
+      lateral part (braking after the hull overshot a waypoint, the next one abeam or
+      behind) would stop the hull, and a stopped hull cannot turn (its fins need way on),
+      so the request would never be met (test flights: stuck at a waypoint in 2 of 6).
 
-    With ``lat`` = 0 (every pilot mode: STABILIZE, ALT_HOLD) it is :class:`SubMixer`.
+    With ``lat`` = 0 (every pilot mode: STABILIZE, ALT_HOLD) it is :class:`SubMixer`,
+    astern included.
     ``motors`` are the 0-based SERVO indices of motors 1..5. ``lateral_gain`` 4: against
     ArduSub's yaw loop of ``infante.parm`` (angle P 1.3, rate P 6, no rate integrator in
     ``infante_mission.parm``) a full lateral request holds the heading 4 / (6 * 1.3) = 0.51
@@ -219,6 +224,8 @@ class SubFinMixer(SubMixer):
         fwd = (n1 + n2) / 2.0
         yaw = (n2 - n1) / 2.0 + self.lateral_gain * lat
         forward = math.hypot(max(fwd, 0.0), lat) + min(fwd, 0.0)
+        if lat != 0.0:
+            forward = max(forward, abs(lat))
         return _clip1(yaw), -(n3 + n4) / 2.0, _clip1(forward)
 
 

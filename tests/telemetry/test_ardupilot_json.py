@@ -284,9 +284,13 @@ def test_subfinmixer_turns_lateral_requests_into_rudder_and_keeps_the_propeller(
     assert rudder == pytest.approx(math.radians(-45 * 0.2)) and thrust == pytest.approx(150.0)
     # Ahead 0.3 and left 0.4: |(0.3, 0.4)| = 0.5 ahead; yaw clipped at full left.
     assert mixer.demix(pwm(0.3, -0.5, 0.0, 0.0, -0.4)) == pytest.approx((-1.0, 0.0, 0.5))
-    # Astern (braking) stays astern, less by the lateral request's magnitude.
+    # Astern (braking) stays astern without a lateral request (the pilot modes')...
     assert mixer.demix(pwm(-0.5, 0.0, 0.0, 0.0, 0.0))[2] == pytest.approx(-0.5)
-    assert mixer.demix(pwm(-0.5, 0.0, 0.0, 0.0, 0.2))[2] == pytest.approx(-0.3)
+    # ...but with one the propeller pushes ahead with at least its magnitude: a stopped hull
+    # cannot turn toward a waypoint abeam or behind it.
+    assert mixer.demix(pwm(-0.5, 0.0, 0.0, 0.0, 0.2))[2] == pytest.approx(0.2)
+    assert mixer.demix(pwm(-0.5, 0.0, 0.0, 0.0, -0.2))[2] == pytest.approx(0.2)
+    assert mixer.demix(pwm(-0.1, 0.0, 0.0, 0.0, 0.4))[2] == pytest.approx(0.4)  # not 0.3
     with pytest.raises(ValueError, match="lateral_gain"):
         SubFinMixer(lateral_gain=-1.0)
     with pytest.raises(ValueError, match="5 different SERVO indices"):
