@@ -130,7 +130,8 @@ class Recorder:
                 self._flush()
             return
         self._flush()
-        row = self._next_row()
+        self._reserve(1)
+        row = self._rows[self._count]
         row[0] = t_s
         if isinstance(values, Mapping):
             missing = set(self.names[1:]) - set(values)
@@ -142,10 +143,10 @@ class Recorder:
             row[1:] = values
         self._count += 1
 
-    def _next_row(self) -> np.ndarray:
-        if self._count == len(self._rows):
+    def _reserve(self, n: int) -> None:
+        """Room for ``n`` more rows in the array (doubling it as often as needed)."""
+        while self._count + n > len(self._rows):
             self._rows = np.concatenate([self._rows, np.empty_like(self._rows)])
-        return self._rows[self._count]
 
     def _flush(self) -> None:
         """Move the buffered rows into the array."""
@@ -153,8 +154,7 @@ class Recorder:
             return
         block = np.array(self._pending, dtype=float)
         self._pending.clear()
-        while self._count + len(block) > len(self._rows):
-            self._rows = np.concatenate([self._rows, np.empty_like(self._rows)])
+        self._reserve(len(block))
         self._rows[self._count : self._count + len(block)] = block
         self._count += len(block)
 

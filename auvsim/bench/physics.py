@@ -37,14 +37,17 @@ def best_in_turn(cases: dict, rounds: int) -> dict[str, float]:
     return best
 
 
-def one_run_cases(duration_s: float = 600.0, vehicle=None) -> tuple[dict, object]:
+def one_run_cases(
+    duration_s: float = 600.0, vehicle=None, floor: bool = False
+) -> tuple[dict, object]:
     """``({name: callable}, scenario)``: one run of the shipped ``steering`` scenario
     (``"single"``: the NHSF law, noise, record, through :func:`run_scenario`), and the
     same number of physics steps of its model stepped bare (``"bare"``), with the
-    native hydrodynamics alone (``"hydro"``: ``mj_step`` in one call, no loop), and under
-    the least Python a control cycle can have (``"floor"``: read v, r and the yaw, evaluate
-    the same law, set the rudder, step one control period; no noise, guidance, record or
-    divergence check): what a Python loop costs before it does any of the run's work."""
+    native hydrodynamics alone (``"hydro"``: ``mj_step`` in one call, no loop), and with
+    ``floor`` under the least Python a control cycle can have (``"floor"``: read v, r and
+    the yaw, evaluate the same law, set the rudder, step one control period; no noise,
+    guidance, record or divergence check): what a Python loop costs before it does any of
+    the run's work."""
     from dataclasses import replace
 
     from auvsim.physics.trim import trim_thrust_n
@@ -65,7 +68,7 @@ def one_run_cases(duration_s: float = 600.0, vehicle=None) -> tuple[dict, object
         with installed():
             mujoco.mj_step(sim.model, sim.data, nstep=steps)
 
-    def floor():
+    def python_floor():
         sim.reset(nu=(2.0, 0, 0, 0, 0, 0), thrust_n=trim_thrust_n(sim.params, 2.0))
         model, data = sim.model, sim.data
         evaluate, limit = controller.law.scalar_evaluator(), controller.limit_rad
@@ -84,8 +87,9 @@ def one_run_cases(duration_s: float = 600.0, vehicle=None) -> tuple[dict, object
         "single": lambda: run_scenario(scenario, vehicle=vehicle, controllers=(controller, None)),
         "hydro": lambda: stepping(sim.hydrodynamics_installed),
         "bare": lambda: stepping(lambda: passive_callback(None)),
-        "floor": floor,
     }
+    if floor:
+        cases["floor"] = python_floor
     return cases, scenario
 
 
@@ -207,7 +211,7 @@ def print_report(steps: int = 5000, repeats: int = 5) -> None:
         f"Gauss-Markov current {ocean['ocean'] * 1e6:8.2f} us/step   ratio "
         f"{ocean['ocean'] / ocean['still']:5.2f}  (goal <= 1.3)"
     )
-    run = best_in_turn(one_run_cases()[0], repeats)
+    run = best_in_turn(one_run_cases(floor=True)[0], repeats)
     print(
         f"one 600 s run (steering, NHSF) {run['single']:6.3f} s / hydrodynamics step alone "
         f"(60000 mj_step + native) {run['hydro']:6.3f} s = ratio "

@@ -319,8 +319,6 @@ class Simulator:
     def water_velocity_ned_m_s(self, position_ned_m=None) -> np.ndarray:
         """Velocity of the water (current and wave orbital velocity) at a point (default:
         the hull's centre) now, NED [m/s]."""
-        if self.ocean is None:
-            return self.current_ned_m_s.copy()
         return np.array(self.water_velocity_list(position_ned_m))
 
     def water_velocity_list(self, position_ned_m=None) -> list[float]:
@@ -365,11 +363,7 @@ class Simulator:
         integrates, so after a step the model is re-evaluated once, on demand.
         """
         if self._sensors_stale:
-            if self._installed:  # the stepping core holds the callback over the run
-                mujoco.mj_forward(self.model, self.data)
-                self._sensors_stale = False
-            else:
-                self.forward()
+            self.forward()
         reading = self._sensor_views.get(name)
         if reading is None:
             sensor_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SENSOR, name)
@@ -403,8 +397,11 @@ class Simulator:
 
     def forward(self) -> None:
         """Recompute derived quantities (sensors, accelerations) without stepping."""
-        with self.hydrodynamics_installed():
+        if self._installed:  # the stepping core holds it over the run
             mujoco.mj_forward(self.model, self.data)
+        else:
+            with self.hydrodynamics_installed():
+                mujoco.mj_forward(self.model, self.data)
         self._sensors_stale = False
 
     def step(self, n: int | None = None) -> None:

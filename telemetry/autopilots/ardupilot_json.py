@@ -192,13 +192,13 @@ class SubFinMixer(SubMixer):
 
     - yaw = (n2 - n1) / 2 + g lat -> rudder (clipped to [-1, 1]);
     - climb = -(n3 + n4) / 2 -> stern plane (the roll difference has no actuator);
-    - forward = hypot(max(fwd, 0), lat) + min(fwd, 0) -> propeller: the magnitude of the
-      requested horizontal force while it is not astern, so that the hull keeps the way it
-      needs to turn (ArduSub's request at a 90 deg corner is all lateral); and while a
-      lateral force is asked for, never less than ``|lat|`` ahead: an astern request with a
-      lateral part (braking after the hull overshot a waypoint, the next one abeam or
-      behind) would stop the hull, and a stopped hull cannot turn (its fins need way on),
-      so the request would never be met (test flights: stuck at a waypoint in 2 of 6).
+    - forward = hypot(max(fwd, 0), lat) while a lateral force is asked for, else fwd ->
+      propeller: ahead with the magnitude of the requested horizontal force, so that the
+      hull keeps the way it needs to turn (ArduSub's request at a 90 deg corner is all
+      lateral), and never astern then: an astern request with a lateral part (braking
+      after the hull overshot a waypoint, the next one abeam or behind) would stop the
+      hull, and a stopped hull cannot turn (its fins need way on), so the request would
+      never be met (test flights: stuck at a waypoint in 2 of 6).
 
     With ``lat`` = 0 (every pilot mode: STABILIZE, ALT_HOLD) it is :class:`SubMixer`,
     astern included.
@@ -223,9 +223,7 @@ class SubFinMixer(SubMixer):
         n1, n2, n3, n4, lat = [normalised(pwm[i]) for i in self.motors]
         fwd = (n1 + n2) / 2.0
         yaw = (n2 - n1) / 2.0 + self.lateral_gain * lat
-        forward = math.hypot(max(fwd, 0.0), lat) + min(fwd, 0.0)
-        if lat != 0.0:
-            forward = max(forward, abs(lat))
+        forward = math.hypot(max(fwd, 0.0), lat) if lat != 0.0 else fwd
         return _clip1(yaw), -(n3 + n4) / 2.0, _clip1(forward)
 
 
