@@ -34,8 +34,8 @@ import numpy as np
 from auvsim.errors import SimulationDiverged
 from auvsim.physics.simulator import Simulator
 from auvsim.physics.vehicle import load_vehicle
+from auvsim.runs.compose import run_scenario
 from auvsim.runs.controller_factory import scenario_controllers
-from auvsim.runs.scenario_run import run_scenario
 from auvsim.scenarios.scenario import load_scenario
 from controllers.angles import wrap_angle
 from telemetry.record import RunRecord

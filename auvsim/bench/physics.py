@@ -52,8 +52,8 @@ def one_run_cases(
 
     from auvsim.physics.trim import trim_thrust_n
     from auvsim.physics.vehicle import load_vehicle
+    from auvsim.runs.compose import run_scenario
     from auvsim.runs.controller_factory import scenario_controllers
-    from auvsim.runs.scenario_run import run_scenario
     from auvsim.scenarios.scenario import load_scenario
 
     vehicle = vehicle or load_vehicle()

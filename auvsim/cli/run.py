@@ -130,8 +130,8 @@ def _ocean_drawing(scenario):
 
 def _run(args) -> int:
     from auvsim.physics.vehicle import load_vehicle
+    from auvsim.runs.compose import run_scenario
     from auvsim.runs.controller_factory import with_controller_factory
-    from auvsim.runs.scenario_run import run_scenario
     from auvsim.scenarios.scenario import list_scenarios, load_scenario, with_duration
 
     if args.list:

@@ -33,9 +33,9 @@ import numpy as np
 from auvsim.experiments import gain
 from auvsim.experiments.report import Row
 from auvsim.physics.simulator import Simulator
+from auvsim.runs.compose import run_scenario
 from auvsim.runs.controller_factory import synthesised
 from auvsim.runs.loop import run_steering
-from auvsim.runs.scenario_run import run_scenario
 from auvsim.scenarios.scenario import load_scenario
 
 __all__ = [

@@ -8,7 +8,7 @@ are cut into fixed chunks of ``chunk_size`` consecutive runs. A chunk is one tas
 
 - a **batch of vehicles** in one fleet run (:func:`auvsim.runs.fleet.run_fleet`) when the
   controller batches (the stateless ``nhsf`` and ``linear`` laws);
-- **single runs** (:func:`auvsim.runs.scenario_run.run_scenario`) otherwise (``afpid``,
+- **single runs** (:func:`auvsim.runs.compose.run_scenario`) otherwise (``afpid``,
   whose fuzzy adaptation has state, and an ``nhsf`` law with integral action or the servo
   in its model, which keep their integral and fin estimate).
 
@@ -201,26 +201,25 @@ def _batched(rows, scenario, vehicle, source, every) -> list[dict]:
 
 
 def _single(row, scenario, vehicle, source, every) -> dict:
-    """One run of a row through :func:`auvsim.runs.scenario_run.run_scenario` (a diverged
+    """One run of a row composed by :func:`auvsim.runs.compose.compose_run` (a diverged
     run has NaN metrics and a NaN trace throughout: its record is not kept)."""
-    from auvsim.physics.simulator import Simulator
     from auvsim.physics.vehicle import Vehicle
+    from auvsim.runs.compose import compose_run
     from auvsim.runs.metrics import yaw_error_rad
-    from auvsim.runs.scenario_run import run_scenario
 
     given = run_inputs(row, scenario, vehicle.params, source)
     run = replace(scenario.run, speed_m_s=given.speed_m_s)
     start = replace(scenario.start, position_ned_m=given.position_ned_m,
                     yaw_deg=math.degrees(given.yaw_rad))  # fmt: skip
     config = replace(scenario.controller, order=given.order, wsu=given.wsu, gamma=given.gamma)
-    this = replace(scenario, run=run, start=start, controller=config)
+    this = replace(scenario, run=run, start=start, controller=config, ocean=given.ocean)
     plant = Vehicle(vehicle.model, given.params, vehicle.path)
-    sim = Simulator(plant, timestep_s=run.timestep_s, control_period_s=run.control_period_s,
-                    current_ned_m_s=given.current_ned_m_s, ocean=given.ocean)  # fmt: skip
     law = _controller(this, vehicle, given.order, given.wsu, given.gamma)
     samples = round(run.duration_s / run.control_period_s) // every + 1  # as the fleet's
+    composed = compose_run(this, seed=given.noise_seed, vehicle=plant, controllers=(law, None),
+                           current_ned_m_s=given.current_ned_m_s)  # fmt: skip
     try:
-        record = run_scenario(this, seed=given.noise_seed, sim=sim, controllers=(law, None))
+        record = composed.run()
     except SimulationDiverged as exc:
         out = dict.fromkeys(VALUE_METRICS, math.nan)
         out.update(diverged=True, diverged_at_s=exc.time_s,

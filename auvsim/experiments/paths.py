@@ -28,8 +28,8 @@ import numpy as np
 
 from auvsim.experiments.report import Row, fmt_number
 from auvsim.physics.simulator import Simulator
+from auvsim.runs.compose import run_scenario
 from auvsim.runs.controller_factory import scenario_controllers
-from auvsim.runs.scenario_run import run_scenario
 from auvsim.scenarios.scenario import Scenario, load_scenario
 from telemetry.record import RunRecord
 

@@ -23,8 +23,8 @@ from auvsim.physics.linearize import straight_flight
 from auvsim.physics.noise import INTERVAL_GUARD
 from auvsim.physics.vehicle import Vehicle, load_vehicle
 from auvsim.runs import metrics
+from auvsim.runs.compose import run_scenario
 from auvsim.runs.controller_factory import synthesised
-from auvsim.runs.scenario_run import run_scenario
 from auvsim.scenarios.scenario import NoiseConfig, load_scenario
 from telemetry.record import RunRecord
 

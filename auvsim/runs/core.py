@@ -1,15 +1,21 @@
 """The one stepping core of a single vehicle; what commands its actuators plugs in.
 
 :class:`SteppingCore` owns the run: the start state (:class:`~auvsim.physics.start.VehicleStart`),
-physics stepping at the physics rate, the record (kept whatever ends the run,
-:class:`auvsim.runs.record.RecordedRun`), the live observers, one
-:class:`~auvsim.runs.pacing.Pacer`, divergence and Ctrl-C. Each cycle::
+the world (:class:`auvsim.runs.world.World`: disturbances and measurement model, sampled
+before every control period), physics stepping at the physics rate, the record (kept
+whatever ends the run, :class:`auvsim.runs.record.RecordedRun`), the live observers, one
+:class:`~auvsim.runs.pacing.Pacer`, divergence and Ctrl-C. It can be stepped from outside
+one control period at a time (:meth:`SteppingCore.reset`, :meth:`SteppingCore.step`,
+:meth:`SteppingCore.finish`: a Gymnasium environment, a co-simulation, a user's own outer
+loop); :meth:`SteppingCore.run` is that step in a loop. Each cycle::
 
     command = source.command(k, state, final)   # the source decides (and may block)
-    record  [state, *command.values]            # observers see the row
-    stop if final, or if the source said so
-    ctrl <- command; physics <- command.physics_steps (default: one control period)
-    pace; state <- physics; source.after_step(state)
+    stop if final, or if the source said so (the row is recorded)
+    step(command):
+        record  [state, *command.values, w1, w2]    # observers see the row
+        ctrl <- command; physics <- command.physics_steps (default: one control period)
+        pace; state <- physics; the world samples w1, w2 at the new time
+    source.after_step(state)
 
 A :class:`CommandSource` is anything with that protocol: the onboard laws and their guidance
 (:mod:`auvsim.runs.loop`), the PX4 HIL bridge (:mod:`auvsim.runs.hil`), the ArduPilot JSON
@@ -23,6 +29,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple, Protocol
 
@@ -31,6 +38,7 @@ from auvsim.physics.simulator import Simulator, VehicleState
 from auvsim.physics.start import VehicleStart
 from auvsim.runs.pacing import Pacer
 from auvsim.runs.record import STATE_CHANNELS, RecordedRun, state_row
+from auvsim.runs.world import World
 from telemetry.record import RunRecord
 
 #: Record channels of a run with an ocean, after the source's (absent in still water):
@@ -55,9 +63,6 @@ class Command(NamedTuple):
         Actuator commands (MuJoCo clamps them to the servos' ranges).
     values : sequence of float
         The source's record channels (:attr:`CommandSource.channels`), in order.
-    wrench_body : 6 floats, optional
-        External wrench on the hull, body FRD [N, N m] (disturbances), held until changed;
-        None: unchanged.
     physics_steps : int, optional
         Physics steps to advance; None: one control period of the simulator.
     stop : str, optional
@@ -70,7 +75,6 @@ class Command(NamedTuple):
     stern_rad: float
     thrust_n: float
     values: Sequence[float] = ()
-    wrench_body: Sequence[float] | None = None
     physics_steps: int | None = None
     stop: str | None = None
     restart: bool = False
@@ -97,7 +101,7 @@ class CommandSource(Protocol):
 
 
 class SteppingCore:
-    """One vehicle in MuJoCo, stepped for a :class:`CommandSource`.
+    """One vehicle in MuJoCo, in its world, stepped for a :class:`CommandSource` or by hand.
 
     Parameters
     ----------
@@ -105,6 +109,9 @@ class SteppingCore:
         Default: a new simulator on ``model/infante.xml``.
     start : VehicleStart, optional
         Where every run (and a restart) begins; default 2 m/s at the origin, heading north.
+    world : World, optional
+        The disturbances and measurement model (:class:`auvsim.runs.world.World`), sampled
+        before every control period; default a quiet world (no disturbance, no noise).
     pacer : Pacer, optional
         Paces simulated time against the wall clock after every physics advance; None:
         as fast as possible. Sources may rebase it (:attr:`pacer`).
@@ -112,6 +119,16 @@ class SteppingCore:
         Turn the simulator's free surface on (:meth:`Simulator.enable_free_surface`): a hull
         that reaches the surface floats at its waterline, as a real one does; the record's
         ``surface_breaches`` counts the cycles on which it came out of full submergence.
+
+    Examples
+    --------
+    Stepped by hand, one control period at a time (:meth:`run` is this loop)::
+
+        state = core.reset(seed=0, channels=laws.channels)
+        laws.begin(core)
+        while state.time_s < 60.0 - 1e-9:
+            state = core.step(laws.command(core.k, state, False))
+        record = core.finish(laws.command(core.k, state, True))
     """
 
     def __init__(
@@ -119,23 +136,140 @@ class SteppingCore:
         sim: Simulator | None = None,
         start: VehicleStart | None = None,
         *,
+        world: World | None = None,
         pacer: Pacer | None = None,
         free_surface: bool = False,
     ):
         self.sim = sim or Simulator()
         self.start = start or VehicleStart()
+        self.world = world or World()
         self.pacer = pacer
         if free_surface:
             self.sim.enable_free_surface()
         self.surface_breaches = 0
         self._watch_surface = self.sim.ocean is not None and self.sim.ocean.config.free_surface
         self.metadata: dict = {}
+        self.state: VehicleState | None = None
+        self.k = 0  # control periods stepped in this episode
+        self._episode: RecordedRun | None = None
+        self._before_close: list[Callable[[], object]] = []
 
-    def reset(self) -> VehicleState:
-        """Put the vehicle at its start (time 0); returns the state."""
-        state, _ = self.start.reset(self.sim)
-        return state
+    # ------------------------------------------------------------------ stepping by hand
+    def reset(
+        self,
+        seed: int | None = None,
+        *,
+        channels: Sequence[str] = (),
+        record_path: str | Path | None = None,
+        metadata: dict | None = None,
+        observers: Sequence[Callable[[float, dict], object]] = (),
+        resume: bool = False,
+    ) -> VehicleState:
+        """Begin an episode: the vehicle at its start (time 0), the world's streams from
+        ``seed`` (None: the world's own), a new record; returns the state.
 
+        Parameters
+        ----------
+        seed : int, optional
+            Seed of the world's disturbance streams.
+        channels : sequence of str
+            Names of the command's ``values`` (:attr:`CommandSource.channels`).
+        record_path : path, optional
+            NPZ file, written however the episode ends (:meth:`finish`, divergence, Ctrl-C).
+        metadata : dict, optional
+            The record's metadata (``stopped``: ``"duration"`` unless changed; ``outcome``:
+            see :class:`~auvsim.runs.record.RecordedRun`).
+        observers : sequence of callable
+            Called with every row as ``observer(t_s, {channel: value})``.
+        resume : bool
+            Go on from the simulator's present state (and time) instead of the start.
+        """
+        sim = self.sim
+        self.world.reset(seed)
+        names = (*STATE_CHANNELS, *channels, *World.channels)
+        self._ocean = sim.ocean is not None
+        if self._ocean:
+            names = (*names, *OCEAN_CHANNELS)
+        self._episode = RecordedRun(
+            names, {"stopped": "duration", **(metadata or {})}, record_path, observers
+        )
+        self.metadata = self._episode.metadata  # sources may add to it while the run goes
+        self._before_close = []
+        self.surface_breaches = 0
+        self._submerged, self._fraction = True, None  # fraction of this state, if watched
+        self.k = 0
+        self.state = sim.state() if resume else self.start.reset(sim)[0]
+        self._sample_world()
+        return self.state
+
+    def step(self, command: Command) -> VehicleState:
+        """Record the present state with ``command`` and advance one control period (or
+        ``command.physics_steps``) under it; returns the new state.
+
+        Raises
+        ------
+        SimulationDiverged
+            The record so far is kept (saved, and carried as the error's ``record``).
+        """
+        try:
+            self._record(command)
+            sim = self.sim
+            sim.set_command(command.rudder_rad, command.stern_rad, command.thrust_n)
+            sim.step(command.physics_steps)
+            if self._watch_surface:
+                fraction = self._fraction = sim.submerged_fraction()
+                below = fraction >= 1.0
+                self.surface_breaches += self._submerged and not below
+                self._submerged = below
+            if self.pacer is not None:
+                self.pacer.wait(float(sim.data.time))
+            self.state = sim.state()
+            self.k += 1
+            self._sample_world()
+            return self.state
+        except BaseException as exc:
+            self._close(exc)
+            raise
+
+    def finish(self, command: Command | None = None, *, stopped: str | None = None) -> RunRecord:
+        """End the episode: record the present state with ``command`` (None: no final row)
+        and return the record (saved to the episode's ``record_path``); ``stopped``
+        overrides the metadata's ``"stopped"``."""
+        if command is not None:
+            self._record(command)
+        if stopped is not None:
+            self.metadata["stopped"] = stopped
+        return self._close(None)
+
+    def restart(self) -> VehicleState:
+        """Put the vehicle back at its start within the episode (the other side restarted)."""
+        self.state, self._fraction = self.start.reset(self.sim)[0], None
+        if self.pacer is not None:
+            self.pacer.rebase(self.state.time_s)
+        self._sample_world()
+        return self.state
+
+    def _sample_world(self) -> None:
+        self._world_values = self.world.sample(self.sim, self.state.time_s)
+
+    def _record(self, command: Command) -> None:
+        state = self.state
+        row = [*state_row(state), *command.values, *self._world_values]
+        if self._ocean:
+            row += _ocean_row(self.sim, state, self._fraction)
+        self._episode.append(state.time_s, row)
+
+    def _close(self, exc: BaseException | None) -> RunRecord:
+        """Build (and save) the record once, however the episode ended."""
+        episode = self._episode
+        if episode.record is None:
+            for hook in self._before_close:
+                hook()
+            episode.metadata["surface_breaches"] = self.surface_breaches
+            episode.close(exc)
+        return episode.record
+
+    # ------------------------------------------------------------------ a whole run
     def run(
         self,
         source: CommandSource,
@@ -146,6 +280,7 @@ class SteppingCore:
         observers: Sequence[Callable[[float, dict], object]] = (),
         should_stop: Callable[[], bool] | None = None,
         resume: bool = False,
+        seed: int | None = None,
     ) -> RunRecord:
         """Run ``source`` from the start for ``duration_s`` of simulated time.
 
@@ -155,84 +290,105 @@ class SteppingCore:
         duration_s : float or None
             Simulated time [s]: the last row is the first at or after it.
             None: until the source stops the run, ``should_stop()`` or Ctrl-C.
-        record_path : path, optional
-            NPZ file, written however the run ends (divergence, Ctrl-C, a source's error).
-        metadata : dict, optional
-            Merged into the record's metadata (``stopped``: ``"duration"``, ``"signal"`` or
-            the source's reason; ``outcome``: see :class:`~auvsim.runs.record.RecordedRun`).
-        observers : sequence of callable
-            Called with every row as ``observer(t_s, {channel: value})``.
+        record_path, metadata, observers, resume, seed
+            As :meth:`reset` (``stopped``: ``"duration"``, ``"signal"`` or the source's
+            reason).
         should_stop : callable, optional
             Checked before every cycle; True ends the run (``stopped = "signal"``).
-        resume : bool
-            Go on from the simulator's present state (and time) instead of the start;
-            ``duration_s`` then counts from the present time.
 
         Returns
         -------
         RunRecord
-            Channels ``STATE_CHANNELS + source.channels`` (and :data:`OCEAN_CHANNELS` with
-            an ocean), one row per cycle, the state before the cycle's physics advance.
+            Channels ``STATE_CHANNELS + source.channels + World.channels`` (and
+            :data:`OCEAN_CHANNELS` with an ocean), one row per cycle, the state before the
+            cycle's physics advance.
         """
         sim = self.sim
         t0_s = float(sim.data.time) if resume else 0.0
-        ocean = sim.ocean is not None
-        channels = (*STATE_CHANNELS, *source.channels, *(OCEAN_CHANNELS if ocean else ()))
         end_s = None
         if duration_s is not None:
             if not (math.isfinite(duration_s) and duration_s > 0):
                 raise ConfigError(f"duration_s = {duration_s!r}: expected a finite value > 0 s")
             steps = math.ceil(duration_s / sim.control_period_s - 1e-9)
-            _check_record_size(duration_s, steps, len(channels), sim.control_period_s)
+            width = len(STATE_CHANNELS) + len(source.channels) + len(World.channels)
+            width += len(OCEAN_CHANNELS) if sim.ocean is not None else 0
+            _check_record_size(duration_s, steps, width, sim.control_period_s)
             end_s = t0_s + duration_s - 0.5 * sim.timestep_s  # t_s accumulates rounding
-        self.surface_breaches = 0
-        submerged, fraction = True, None  # fraction: of this state, once the surface is watched
-        stopped = "duration" if duration_s is not None else "signal"
-        run = RecordedRun(
-            channels, {"stopped": stopped, **(metadata or {})}, record_path, observers
-        )
-        self.metadata = run.metadata  # sources may add to it while the run goes
-        state = sim.state() if resume else self.reset()
-        with run as recorder, sim.hydrodynamics_installed():
-            try:
+        meta = {"stopped": "duration" if duration_s is not None else "signal", **(metadata or {})}
+        state = self.reset(seed, channels=source.channels, record_path=record_path,
+                           metadata=meta, observers=observers, resume=resume)  # fmt: skip
+        self._before_close.append(lambda: self.metadata.update(source.finish()))
+        command = None
+        try:
+            with sim.hydrodynamics_installed():
                 source.begin(self)
                 k = 0
                 while True:
                     if should_stop is not None and should_stop():
-                        run.metadata["stopped"] = "signal"
+                        self.metadata["stopped"] = "signal"
+                        command = None
                         break
                     final = end_s is not None and state.time_s >= end_s
                     command = source.command(k, state, final)
                     if command.restart:
-                        state, fraction = self.reset(), None
-                        if self.pacer is not None:
-                            self.pacer.rebase(state.time_s)
-                    row = [*state_row(state), *command.values]
-                    recorder.append(
-                        state.time_s, row + _ocean_row(sim, state, fraction) if ocean else row
-                    )
+                        state = self.restart()
                     if final:
                         break
                     if command.stop is not None:
-                        run.metadata["stopped"] = command.stop
+                        self.metadata["stopped"] = command.stop
                         break
-                    sim.set_command(command.rudder_rad, command.stern_rad, command.thrust_n)
-                    if command.wrench_body is not None:
-                        sim.set_external_wrench(command.wrench_body)
-                    sim.step(command.physics_steps)
-                    if self._watch_surface:
-                        fraction = sim.submerged_fraction()
-                        below = fraction >= 1.0
-                        self.surface_breaches += submerged and not below
-                        submerged = below
-                    if self.pacer is not None:
-                        self.pacer.wait(float(sim.data.time))
-                    state = sim.state()
+                    state = self.step(command)
                     source.after_step(state)
                     k += 1
-            finally:
-                run.metadata.update(source.finish(), surface_breaches=self.surface_breaches)
-        return run.record
+        except BaseException as exc:
+            self._close(exc)
+            raise
+        return self.finish(command)
+
+
+@dataclass
+class Composition:
+    """A run as composed (:mod:`auvsim.runs.compose`): the core in its world, the command
+    source, how long, what the record's metadata says, and what to close afterwards.
+
+    :meth:`run` runs it whole; or step :attr:`core` by hand with :attr:`source`
+    (:meth:`SteppingCore.reset` with ``channels=source.channels``).
+    """
+
+    core: SteppingCore
+    source: CommandSource
+    duration_s: float | None
+    metadata: dict = field(default_factory=dict)
+    #: Called once the run has ended, however it ended (sockets, links).
+    closers: list[Callable[[], object]] = field(default_factory=list)
+
+    @property
+    def sim(self) -> Simulator:
+        return self.core.sim
+
+    @property
+    def world(self) -> World:
+        return self.core.world
+
+    def run(
+        self,
+        *,
+        record_path: str | Path | None = None,
+        observers: Sequence[Callable[[float, dict], object]] = (),
+        should_stop: Callable[[], bool] | None = None,
+        resume: bool = False,
+        metadata: dict | None = None,
+    ) -> RunRecord:
+        """:meth:`SteppingCore.run` of the source for :attr:`duration_s`; then the closers."""
+        try:
+            return self.core.run(
+                self.source, self.duration_s, record_path=record_path,
+                metadata={**self.metadata, **(metadata or {})}, observers=observers,
+                should_stop=should_stop, resume=resume,
+            )  # fmt: skip
+        finally:
+            for close in self.closers:
+                close()
 
 
 def _ocean_row(sim: Simulator, state: VehicleState, fraction: float | None) -> list[float]:

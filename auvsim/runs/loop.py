@@ -1,12 +1,13 @@
-"""The one closed loop: state -> guidance -> controllers -> actuators -> physics -> record.
+"""The onboard laws: state -> guidance -> controllers -> actuators, one command source.
 
-Per control step (``sim.control_period_s``): the disturbances w1(t), w2(t) are sampled;
-the guidance (:mod:`auvsim.runs.guidance`: a yaw schedule or a path) gives the desired yaw
-psi_d (and, following a path, the depth error z - z_D); the steering law gets
-``x = [v, r, wrap(psi_m - psi_d)]`` with the measured yaw ``psi_m = psi + C_s3 w2`` and
-returns the rudder; an optional depth law gets ``[w, q, theta, z - z_D]`` and returns the
-stern plane; :class:`controllers.speed.SpeedHold` the thrust; the row is recorded and the
-commands and the disturbance wrench (C_s1 w1, C_s2 w1) go to MuJoCo.
+Per control step (``sim.control_period_s``): the guidance (:mod:`auvsim.runs.guidance`: a
+yaw schedule or a path) gives the desired yaw psi_d (and, following a path, the depth
+error z - z_D); the steering law gets ``x = [v, r, wrap(psi_m - psi_d)]`` with the yaw
+as the world's measurement model gives it (``psi_m = psi + C_s3 w2``,
+:meth:`auvsim.runs.world.World.measured_yaw_rad`) and returns the rudder; an optional
+depth law gets ``[w, q, theta, z - z_D]`` and returns the stern plane;
+:class:`controllers.speed.SpeedHold` the thrust. The disturbances are the world's
+(:mod:`auvsim.runs.world`), applied by the core whatever commands the actuators.
 
 The record is kept whatever happens: a diverging or interrupted run still returns (and
 saves) what was recorded until then, with ``metadata["outcome"]`` saying why it stopped
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -25,9 +27,11 @@ from auvsim.errors import ConfigError
 from auvsim.physics.simulator import Simulator
 from auvsim.physics.start import VehicleStart
 from auvsim.physics.trim import trim_thrust_n
-from auvsim.runs.core import Command, SteppingCore
+from auvsim.runs.core import Command, Composition, SteppingCore
 from auvsim.runs.guidance import PathGuidance, YawSchedule
 from auvsim.runs.record import STATE_CHANNELS
+from auvsim.runs.world import World
+from auvsim.scenarios.scenario import QUIET
 from controllers.angles import wrap_angle
 from controllers.base import Controller, saturate
 from controllers.guidance import TurnFeedforward
@@ -35,21 +39,34 @@ from controllers.paths import Path as ReferencePath
 from controllers.speed import SpeedHold
 from telemetry.record import RunRecord
 
-#: Channels before and after the guidance's own (see :func:`run_closed_loop`).
-HEAD_CHANNELS = (*STATE_CHANNELS, "yaw_desired_rad", "yaw_measured_rad")
-TAIL_CHANNELS = ("rudder_cmd_rad", "stern_cmd_rad", "thrust_cmd_n", "w1", "w2")
-#: Channels of a steering record and of a path-following record.
-STEERING_CHANNELS = (*HEAD_CHANNELS, *YawSchedule.channels, *TAIL_CHANNELS)
-PATH_FOLLOWING_CHANNELS = (*HEAD_CHANNELS, *PathGuidance.channels, *TAIL_CHANNELS)
-
-
-def _zero(t_s: float) -> float:
-    return 0.0
+#: Channels of the laws before and after the guidance's own (see :func:`run_closed_loop`).
+HEAD_CHANNELS = ("yaw_desired_rad", "yaw_measured_rad")
+TAIL_CHANNELS = ("rudder_cmd_rad", "stern_cmd_rad", "thrust_cmd_n")
+#: Channels of a steering record and of a path-following record (still water).
+STEERING_CHANNELS = (*STATE_CHANNELS, *HEAD_CHANNELS, *YawSchedule.channels, *TAIL_CHANNELS,
+                     *World.channels)  # fmt: skip
+PATH_FOLLOWING_CHANNELS = (*STATE_CHANNELS, *HEAD_CHANNELS, *PathGuidance.channels,
+                           *TAIL_CHANNELS, *World.channels)  # fmt: skip
 
 
 class OnboardLaws:
     """Command source of the onboard control laws: guidance -> steering (and depth) law,
-    speed hold, disturbances (see the module docstring and :func:`run_closed_loop`)."""
+    speed hold (see the module docstring and :func:`run_closed_loop`).
+
+    Parameters
+    ----------
+    guidance : YawSchedule or PathGuidance
+    steering : Controller
+        ``steering(t_s, [v, r, wrap(psi_m - psi_d)])`` -> rudder [rad].
+    speed_hold : SpeedHold
+    depth_controller : Controller, optional
+        ``depth(t_s, [w, q, theta, z - z_D])`` -> stern plane [rad].
+    turn_feedforward : TurnFeedforward, optional
+    fin_limit_rad : float
+        Rudder command limit after the feedforward [rad].
+    preview : (rows, path length [m])
+        What the guidance prepares for (its ``start``).
+    """
 
     def __init__(
         self,
@@ -58,9 +75,6 @@ class OnboardLaws:
         speed_hold: SpeedHold,
         *,
         depth_controller: Controller | None = None,
-        process_disturbance: Callable[[float], float] | None = None,
-        measurement_noise: Callable[[float], float] | None = None,
-        input_coefficients: tuple[float, float, float] = (1.0, 1.0, 0.1),
         turn_feedforward: TurnFeedforward | None = None,
         fin_limit_rad: float = math.radians(45.0),
         preview: tuple[int, float] = (1, 1.0),
@@ -68,15 +82,13 @@ class OnboardLaws:
         self.guidance, self.steering, self.depth = guidance, steering, depth_controller
         self.preview = preview
         self.speed_hold = speed_hold
-        self.w1_of = process_disturbance or _zero
-        self.w2_of = measurement_noise or _zero
-        self.c_s1, self.c_s2, self.c_s3 = input_coefficients
         self.feedforward = turn_feedforward
         self.fin_limit_rad = fin_limit_rad
-        self.channels = (*HEAD_CHANNELS[len(STATE_CHANNELS) :], *guidance.channels,
-                         *TAIL_CHANNELS)  # fmt: skip
+        self.channels = (*HEAD_CHANNELS, *guidance.channels, *TAIL_CHANNELS)
+        self.world = World()
 
     def begin(self, core) -> None:
+        self.world = core.world
         core.metadata.update(self.guidance.start(*self.preview))
         self.steering.reset()
         if self.depth is not None:
@@ -84,10 +96,9 @@ class OnboardLaws:
 
     def command(self, k: int, state, final: bool) -> Command:
         t_s = state.time_s
-        w1, w2 = self.w1_of(t_s), self.w2_of(t_s)
         u, v, w, _, q, r = state.nu.tolist()
         g = self.guidance(k, t_s, state)
-        yaw_measured = state.yaw_rad + self.c_s3 * w2
+        yaw_measured = self.world.measured_yaw_rad(state.yaw_rad)
         x = np.array([v, r, wrap_angle(yaw_measured - g.yaw_desired_rad)])
         rudder_ff = 0.0
         if self.feedforward is not None:
@@ -103,8 +114,7 @@ class OnboardLaws:
         return Command(
             rudder_cmd, stern_cmd, thrust_cmd,
             values=(g.yaw_desired_rad, yaw_measured, *g.values, rudder_cmd, stern_cmd,
-                    thrust_cmd, w1, w2),
-            wrench_body=(0.0, self.c_s1 * w1, 0.0, 0.0, 0.0, self.c_s2 * w1),
+                    thrust_cmd),
             stop="path end" if self.guidance.finished else None,
         )  # fmt: skip
 
@@ -115,13 +125,14 @@ class OnboardLaws:
         return {}
 
 
-def run_closed_loop(
+def closed_loop(
     guidance,
     steering: Controller,
     duration_s: float,
     *,
     depth_controller: Controller | None = None,
     sim: Simulator | None = None,
+    world: World | None = None,
     speed_m_s: float = 2.0,
     start_position_ned_m=(0.0, 0.0, 0.0),
     start_yaw_rad: float | None = None,
@@ -130,13 +141,11 @@ def run_closed_loop(
     input_coefficients: tuple[float, float, float] = (1.0, 1.0, 0.1),
     turn_feedforward: TurnFeedforward | None = None,
     fin_limit_rad: float = math.radians(45.0),
-    record_path: str | Path | None = None,
     metadata: dict | None = None,
-    observers: Sequence[Callable[[float, dict], object]] = (),
-) -> RunRecord:
-    """Run the closed loop at constant surge speed and return its record.
+) -> Composition:
+    """The closed loop at constant surge speed, composed and ready to run or step.
 
-    The :class:`OnboardLaws` source on the :class:`~auvsim.runs.core.SteppingCore`.
+    The :class:`OnboardLaws` source on a :class:`~auvsim.runs.core.SteppingCore`.
 
     Parameters
     ----------
@@ -152,6 +161,9 @@ def run_closed_loop(
         returns the stern-plane command [rad]. ``None``: stern plane held at 0.
     sim : Simulator, optional
         Default: a new simulator on ``model/infante.xml``.
+    world : World, optional
+        The disturbances (:class:`auvsim.runs.world.World`); default one of
+        ``process_disturbance``, ``measurement_noise`` and ``input_coefficients``.
     speed_m_s : float
         Surge speed held by :class:`controllers.speed.SpeedHold`; the vehicle starts at it.
     start_position_ned_m : array_like, shape (3,)
@@ -159,25 +171,17 @@ def run_closed_loop(
     start_yaw_rad : float, optional
         Initial heading [rad]; default the guidance's (0, or the path angle at s0).
     process_disturbance, measurement_noise : callable, optional
-        w1(t) and w2(t), sampled at every control step. w1 enters the hull as a sway force
-        C_s1 w1 [N] and a yaw moment C_s2 w1 [N m]; w2 enters the yaw measurement as
-        psi_m = psi + C_s3 w2 [rad] (paper eqs. 7, 9).
+        w1(t) and w2(t), sampled at every control step (without ``world``). w1 enters the
+        hull as a sway force C_s1 w1 [N] and a yaw moment C_s2 w1 [N m]; w2 enters the yaw
+        measurement as psi_m = psi + C_s3 w2 [rad] (paper eqs. 7, 9).
     input_coefficients : (C_s1, C_s2, C_s3)
     turn_feedforward : controllers.guidance.TurnFeedforward, optional
         Regulate about the steady turn of the desired yaw rate (``x`` shifted by
         ``(v_ss, r_d)``, rudder ``delta_ss + steering(t, x)``); ``None``: the paper's law.
     fin_limit_rad : float
         Rudder command limit after the feedforward is added [rad].
-    record_path : path, optional
-        Where to save the record (NPZ); saved even if the run diverges or is interrupted.
-    observers : sequence of callable, optional
-        Live sinks called every control step as ``observer(t_s, {channel: value})`` (e.g.
-        ``telemetry.rerun.sink.RerunSink.log_row``); their return value is ignored.
-
-    Returns
-    -------
-    RunRecord
-        Channels ``HEAD_CHANNELS + guidance.channels + TAIL_CHANNELS`` every control step.
+    metadata : dict, optional
+        Merged into the record's metadata.
     """
     if not (math.isfinite(duration_s) and duration_s > 0):
         raise ConfigError(f"duration_s = {duration_s!r}: expected a finite value > 0 s")
@@ -187,31 +191,59 @@ def run_closed_loop(
             f"start_position_ned_m = {start_position_ned_m!r}: expected 3 finite values [m]"
         )
     sim = sim or Simulator()
+    if world is None:
+        c_s1, c_s2, c_s3 = input_coefficients
+        world = World(replace(QUIET, c_s1=c_s1, c_s2=c_s2, c_s3=c_s3),
+                      w1=process_disturbance, w2=measurement_noise)  # fmt: skip
     yaw0 = guidance.initial_yaw_rad() if start_yaw_rad is None else float(start_yaw_rad)
     source = OnboardLaws(
         guidance, steering, SpeedHold(speed_m_s, trim_thrust_n(sim.params, speed_m_s)),
-        depth_controller=depth_controller, process_disturbance=process_disturbance,
-        measurement_noise=measurement_noise, input_coefficients=input_coefficients,
-        turn_feedforward=turn_feedforward, fin_limit_rad=fin_limit_rad,
+        depth_controller=depth_controller, turn_feedforward=turn_feedforward,
+        fin_limit_rad=fin_limit_rad,
         preview=(round(duration_s / sim.control_period_s) + 1, 1.2 * speed_m_s * duration_s),
     )  # fmt: skip
-    core = SteppingCore(sim, VehicleStart(tuple(start), yaw0, speed_m_s))
-    return core.run(
-        source,
-        duration_s,
-        record_path=record_path,
-        metadata={
-            "kind": guidance.kind,
-            "speed_m_s": speed_m_s,
-            "duration_s": duration_s,
-            "start_position_ned_m": start.tolist(),
-            "start_yaw_rad": yaw0,
-            "turn_feedforward": turn_feedforward is not None,
-            "depth_control": depth_controller is not None,
-            **(metadata or {}),
-        },
-        observers=observers,
-    )
+    core = SteppingCore(sim, VehicleStart(tuple(start), yaw0, speed_m_s), world=world)
+    meta = {
+        "kind": guidance.kind,
+        "speed_m_s": speed_m_s,
+        "duration_s": duration_s,
+        "start_position_ned_m": start.tolist(),
+        "start_yaw_rad": yaw0,
+        "turn_feedforward": turn_feedforward is not None,
+        "depth_control": depth_controller is not None,
+        "world": world.describe(),
+        **(metadata or {}),
+    }
+    return Composition(core, source, duration_s, meta)
+
+
+def run_closed_loop(
+    guidance,
+    steering: Controller,
+    duration_s: float,
+    *,
+    record_path: str | Path | None = None,
+    observers: Sequence[Callable[[float, dict], object]] = (),
+    **loop,
+) -> RunRecord:
+    """Run :func:`closed_loop` (keywords as there) and return its record.
+
+    Parameters
+    ----------
+    record_path : path, optional
+        Where to save the record (NPZ); saved even if the run diverges or is interrupted.
+    observers : sequence of callable, optional
+        Live sinks called every control step as ``observer(t_s, {channel: value})`` (e.g.
+        ``telemetry.rerun.sink.RerunSink.log_row``); their return value is ignored.
+
+    Returns
+    -------
+    RunRecord
+        Channels ``STATE_CHANNELS + HEAD_CHANNELS + guidance.channels + TAIL_CHANNELS +
+        World.channels`` every control step.
+    """
+    composition = closed_loop(guidance, steering, duration_s, **loop)
+    return composition.run(record_path=record_path, observers=observers)
 
 
 def run_steering(

@@ -63,15 +63,21 @@ class RecordedRun:
                 observer(t_s, named)
 
     def __exit__(self, exc_type, exc, tb) -> bool:
-        if exc_type is None:
+        self.close(exc)
+        return False
+
+    def close(self, exc: BaseException | None = None) -> RunRecord:
+        """Build the record (``outcome`` from ``exc``: None is ``"completed"``), save it,
+        attach it to ``exc`` (an auvsim error or Ctrl-C); returns it."""
+        if exc is None:
             outcome = "completed"
-        elif issubclass(exc_type, KeyboardInterrupt):
+        elif isinstance(exc, KeyboardInterrupt):
             outcome = "interrupted"
         else:
-            outcome = f"{exc_type.__name__}: {exc}"
+            outcome = f"{type(exc).__name__}: {exc}"
         self.record = self.recorder.to_record({**self.metadata, "outcome": outcome})
         if self.path is not None:
             self.record.save(self.path)
         if isinstance(exc, AuvsimError | KeyboardInterrupt):
             exc.record = self.record  # the partial record travels with the error
-        return False
+        return self.record

@@ -25,9 +25,9 @@ from scipy import linalg
 from auvsim.errors import ConfigError
 from auvsim.experiments import gain as ge
 from auvsim.physics.simulator import Simulator
+from auvsim.runs.compose import run_scenario
 from auvsim.runs.controller_factory import controllers_for
 from auvsim.runs.loop import run_steering
-from auvsim.runs.scenario_run import run_scenario
 from auvsim.scenarios.scenario import load_scenario, parse_scenario
 from controllers.guidance import PathFollower
 from controllers.hinf_synthesis import linear_part

@@ -33,8 +33,8 @@ from auvsim.experiments.campaign import (
 )
 from auvsim.physics.vehicle import load_vehicle
 from auvsim.runs import metrics
+from auvsim.runs.compose import run_scenario
 from auvsim.runs.metrics import METRICS, VALUE_METRICS
-from auvsim.runs.scenario_run import run_scenario
 from auvsim.scenarios.campaign_spec import (
     parse_campaign_spec,
     run_inputs,

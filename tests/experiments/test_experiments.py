@@ -12,7 +12,7 @@ from auvsim.experiments import analysis
 from auvsim.experiments import steering as experiments
 from auvsim.physics.linearize import straight_flight
 from auvsim.physics.vehicle import load_vehicle
-from auvsim.runs.scenario_run import run_scenario
+from auvsim.runs.compose import run_scenario
 from auvsim.scenarios.scenario import load_scenario
 from controllers.base import LinearStateFeedback
 

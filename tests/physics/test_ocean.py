@@ -522,7 +522,7 @@ depth_m = 40.0
 def test_ocean_transect_scenario_runs_with_the_ocean_channels():
     """The shipped transect: the NHSF laws hold the 10 m deep line in the seaway; the record
     carries the water at the hull and the altitude (= 40 m floor - depth)."""
-    from auvsim.runs.scenario_run import run_scenario
+    from auvsim.runs.compose import run_scenario
     from auvsim.scenarios.scenario import load_scenario, with_duration
 
     scenario = load_scenario("ocean_transect")

@@ -11,6 +11,7 @@ import pytest
 
 from auvsim.errors import ConfigError
 from auvsim.physics.vehicle import load_vehicle
+from auvsim.runs.compose import run_scenario
 from auvsim.runs.controller_factory import controllers_for
 from auvsim.runs.fleet import VehicleSetup, run_fleet
 from auvsim.runs.metrics import (
@@ -26,7 +27,6 @@ from auvsim.runs.metrics import (
     worst_settling_time_s,
     yaw_mse,
 )
-from auvsim.runs.scenario_run import run_scenario
 from auvsim.scenarios.scenario import load_scenario, with_duration
 from controllers.angles import wrap_angle
 

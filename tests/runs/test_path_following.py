@@ -27,9 +27,9 @@ from auvsim.experiments.paths import (
 from auvsim.physics.linearize import linearize
 from auvsim.physics.simulator import Simulator
 from auvsim.physics.trim import trim_thrust_n
+from auvsim.runs.compose import run_scenario
 from auvsim.runs.controller_factory import DIVING_STANDIN_GAIN, is_3d, scenario_controllers
 from auvsim.runs.loop import PATH_FOLLOWING_CHANNELS
-from auvsim.runs.scenario_run import run_scenario
 from auvsim.scenarios.scenario import list_scenarios, load_scenario, parse_scenario
 from auvsim.scenarios.tomlconfig import shipped_dir
 from controllers.afpid import INFANTE_YAW_DEFAULTS, AFPIDYaw

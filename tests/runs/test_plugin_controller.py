@@ -17,13 +17,13 @@ import pytest
 from auvsim.cli.main import main
 from auvsim.errors import ConfigError
 from auvsim.physics.vehicle import load_vehicle
+from auvsim.runs.compose import run_scenario
 from auvsim.runs.controller_factory import (
     controllers_for,
     load_factory,
     scenario_controllers,
     with_controller_factory,
 )
-from auvsim.runs.scenario_run import run_scenario
 from auvsim.scenarios.scenario import load_scenario, parse_scenario
 from controllers.angles import wrap_angle
 from controllers.base import Controller

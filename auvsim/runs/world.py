@@ -1,0 +1,108 @@
+"""The world around one vehicle: what no command source chooses, applied by the core.
+
+A :class:`World` is the scenario's ocean (handed to the
+:class:`~auvsim.physics.simulator.Simulator`, which steps it with the hull), the paper's
+disturbances and the measurement model (docs/design.md §6). Each control period, before
+the command source decides (as dm_control's ``before_step``), :meth:`World.sample` draws
+
+- the process disturbance w1(t), applied to the hull as the body wrench
+  (0, C_s1 w1, 0, 0, 0, C_s2 w1) [N, N m] (sway force, yaw moment; paper eq. 7) for the
+  whole period, whatever commands the actuators (onboard laws, PX4, ArduSub, the
+  ground-station vehicle);
+- the measurement noise w2(t): every source reads the yaw as psi + C_s3 w2 (eq. 9,
+  :meth:`World.measured_yaw_rad`): the onboard laws and the ground-station vehicle in
+  their state feedback, the PX4 bridge in its magnetometer and attitude.
+
+``w1`` and ``w2`` are recorded in every run (:data:`World.channels`), in the paper's units
+of the signals (the wrench above is C_s1 w1 [N] and C_s2 w1 [N m] with C_s1 = C_s2 = 1 in
+the paper; the yaw error C_s3 w2 [rad]).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from auvsim.physics.ocean import OceanConfig
+from auvsim.scenarios.scenario import QUIET, DisturbanceConfig
+
+
+class World:
+    """The ocean, disturbances and measurement model of one run (see the module docstring).
+
+    Parameters
+    ----------
+    disturbance : DisturbanceConfig
+        The scenario's ``[disturbance]`` (default :data:`~auvsim.scenarios.scenario.QUIET`:
+        no process disturbance, no measurement noise).
+    seed : int
+        Seed of the w1 and w2 streams (:meth:`DisturbanceConfig.make_noises`); a new one
+        with :meth:`reset`.
+    ocean : OceanConfig, optional
+        The scenario's ``[ocean]`` (None: still water); the simulator built for this
+        world carries it (:func:`auvsim.runs.compose.simulator_for`).
+    w1, w2 : callable, optional
+        Signals ``w(t_s)`` that replace the streams of ``disturbance`` (an experiment's
+        pulse, chirp or worst case); kept by :meth:`reset`. The coefficients C_s1..C_s3
+        stay ``disturbance``'s.
+    """
+
+    #: Record channels of the world, after the command source's.
+    channels = ("w1", "w2")
+
+    def __init__(
+        self,
+        disturbance: DisturbanceConfig = QUIET,
+        seed: int = 0,
+        ocean: OceanConfig | None = None,
+        *,
+        w1: Callable[[float], float] | None = None,
+        w2: Callable[[float], float] | None = None,
+    ):
+        self.disturbance = disturbance
+        self.ocean = ocean
+        self._signals = (w1, w2)
+        self.c_s1, self.c_s2, self.c_s3 = disturbance.c_s1, disturbance.c_s2, disturbance.c_s3
+        self.seed = int(seed)
+        self.w1 = self.w2 = 0.0
+        self.reset(seed)
+
+    @property
+    def disturbed(self) -> bool:
+        """A process disturbance acts on the hull (w1 is not identically zero)."""
+        return self._w1 is not None
+
+    def reset(self, seed: int | None = None) -> None:
+        """Start the disturbance streams again (from ``seed`` when given)."""
+        if seed is not None:
+            self.seed = int(seed)
+        w1, w2 = self.disturbance.make_noises(self.seed)
+        self._w1 = self._signals[0] or w1
+        self._w2 = self._signals[1] or w2
+        self.w1 = self.w2 = 0.0
+
+    def sample(self, sim, t_s: float) -> tuple[float, float]:
+        """Draw ``(w1, w2)`` at ``t_s`` [s] and put the w1 wrench on ``sim``'s hull for the
+        coming control period."""
+        w1 = 0.0 if self._w1 is None else self._w1(t_s)
+        self.w2 = 0.0 if self._w2 is None else self._w2(t_s)
+        if self._w1 is not None:
+            sim.set_external_wrench((0.0, self.c_s1 * w1, 0.0, 0.0, 0.0, self.c_s2 * w1))
+        self.w1 = w1
+        return w1, self.w2
+
+    def measured_yaw_rad(self, yaw_rad: float) -> float:
+        """The yaw a source reads [rad]: ``psi + C_s3 w2`` at the last :meth:`sample`."""
+        return yaw_rad + self.c_s3 * self.w2
+
+    def describe(self) -> dict:
+        """What the record's metadata says of the world."""
+        d = self.disturbance
+        return {
+            "disturbance": {
+                "process": "signal" if self._signals[0] else d.process.kind,
+                "measurement": "signal" if self._signals[1] else d.measurement.kind,
+                "c_s": [d.c_s1, d.c_s2, d.c_s3],
+                "seed": self.seed,
+            },
+            "ocean": self.ocean is not None,
+        }
