@@ -100,75 +100,35 @@ def register(subparsers) -> None:
     parser.set_defaults(func=_vehicle)
 
 
-def _start(args):
-    """(speed, design kwargs, start position, start yaw, metadata) from the scenario."""
-    from auvsim.scenarios.scenario import load_scenario
-
-    sc = load_scenario(args.scenario)
-    position = [float(v) for v in sc.start.position_ned_m]
-    yaw = sc.start_yaw_rad
-    if yaw is None:
-        yaw = float(sc.path.point(sc.s0).psi_r_rad) if sc.follows_path else 0.0
-    if args.depth is not None:
-        if args.depth < 0:
-            raise ConfigError(f"--depth {args.depth}: expected a depth >= 0 m")
-        position[2] = float(args.depth)
-    c = sc.controller
-    design = dict(order=c.order, wsu=c.wsu, gamma=c.gamma, fin_limit_rad=c.fin_limit_rad)
-    meta = {"scenario": sc.name, "source": sc.source, "scenario_controller": c.kind}
-    return sc, design, position, yaw, meta
-
-
-def _task(scenario):
-    """The scenario's guidance: its path (Serret-Frenet) or its yaw schedule."""
-    from auvsim.runs.guidance import PathGuidance, YawSchedule
-
-    if scenario.follows_path:
-        return PathGuidance(scenario.path, scenario.guidance.lookahead_m, scenario.s0,
-                            integral_gain=scenario.guidance.integral_gain)  # fmt: skip
-    return YawSchedule(scenario.reference.desired_yaw_rad)
-
-
 def _vehicle(args) -> int:
-    from auvsim.physics.simulator import Simulator
     from auvsim.physics.vehicle import load_vehicle
-    from auvsim.runs.gcs_vehicle import (
-        SimulatedVehicle,
-        mission_items_from_file,
-        run_vehicle,
-        vehicle_endpoint,
-    )
+    from auvsim.runs.compose import compose_vehicle
+    from auvsim.runs.gcs_vehicle import mission_items_from_file
     from telemetry.gcs.vehicle_endpoint import signing_key_from_passphrase
 
     gcs = endpoint_option(args.gcs, GCS_FORMS, "--gcs")
     if not 0 < args.system_id < 256:
         raise ConfigError(f"--system-id {args.system_id}: expected 1..255")
-    scenario, design, position, yaw, meta = _start(args)
-    run = scenario.run
-    sim = Simulator(
-        load_vehicle(model_path(args)),
-        timestep_s=run.timestep_s,
-        control_period_s=run.control_period_s,
-    )
-    vehicle = SimulatedVehicle(
-        sim, speed_m_s=run.speed_m_s, start_position_ned_m=position, start_yaw_rad=yaw,
-        system_id=args.system_id, armed=not args.disarmed, **design,
-    )  # fmt: skip
-    _set_params(vehicle, args.param)
+    if args.depth is not None and args.depth < 0:
+        raise ConfigError(f"--depth {args.depth}: expected a depth >= 0 m")
     if args.mission is not None and args.task:
         raise ConfigError("--mission and --task: give one, the vehicle flies one at a time")
+    items = None
     if args.mission is not None:
-        vehicle.fly_mission(
-            _mission_items(args.mission, mission_items_from_file), f"--mission {args.mission}"
-        )
-    if args.task:
-        vehicle.fly_task(_task(scenario))
+        items = _mission_items(args.mission, mission_items_from_file)
     key = None
     if args.signing_passphrase is not None:
         key = signing_key_from_passphrase(args.signing_passphrase)
-    endpoint = vehicle_endpoint(
-        vehicle, str(gcs), signing_key=key, tlog_path=args.out / "vehicle.tlog"
-    )
+    factor = 1.0 if args.speed_factor is None else args.speed_factor
+    composition = compose_vehicle(
+        args.scenario, vehicle=load_vehicle(model_path(args)), depth_m=args.depth,
+        system_id=args.system_id, armed=not args.disarmed, params=_params(args.param),
+        params_field="--param", mission_items=items, mission_what=f"--mission {args.mission}",
+        task=args.task, gcs_url=str(gcs),
+        endpoint_options={"signing_key": key, "tlog_path": args.out / "vehicle.tlog"},
+        speed_factor=pacing(factor), duration_s=args.duration,
+    )  # fmt: skip
+    endpoint = composition.source.endpoint
     stop = {"signal": None}
 
     def on_signal(signum, frame):
@@ -176,7 +136,6 @@ def _vehicle(args) -> int:
 
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     record_path = args.out / "vehicle.npz"
-    factor = 1.0 if args.speed_factor is None else args.speed_factor
     print(
         f"INFANTE on MAVLink {_where(gcs, endpoint.port)} (system {args.system_id}"
         f"{', signed' if key else ''}); {describe_speed(factor)}; Ctrl-C to stop",
@@ -184,12 +143,9 @@ def _vehicle(args) -> int:
     )
     start = time.perf_counter()
     try:
-        with endpoint:
-            record = run_vehicle(
-                vehicle, endpoint, speed_factor=pacing(factor), duration_s=args.duration,
-                should_stop=lambda: stop["signal"] is not None, record_path=record_path,
-                metadata=meta,
-            )  # fmt: skip
+        record = composition.run(
+            should_stop=lambda: stop["signal"] is not None, record_path=record_path, resume=True
+        )
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
@@ -229,8 +185,9 @@ def _mission_items(path: Path, read):
         raise ConfigError(f"--mission {path}: cannot read it ({exc.strerror})") from None
 
 
-def _set_params(vehicle, assignments) -> None:
-    """``--param NAME=VALUE`` each, or one ConfigError naming the option and the range."""
+def _params(assignments) -> list[tuple[str, float]]:
+    """``--param NAME=VALUE`` each as ``(NAME, VALUE)``, or one ConfigError naming it."""
+    out = []
     for text in assignments:
         name, sep, value = text.partition("=")
         try:
@@ -239,12 +196,5 @@ def _set_params(vehicle, assignments) -> None:
             number = None
         if not sep or number is None:
             raise ConfigError(f"--param {text!r}: expected NAME=VALUE with a number")
-        spec = vehicle.params.specs.get(name)
-        if spec is None:
-            known = ", ".join(vehicle.params.names)
-            raise ConfigError(f"--param {name}: unknown parameter; expected one of {known}")
-        problem = vehicle.params.set(name, number)
-        if problem is not None:
-            raise ConfigError(
-                f"--param {name}={value}: {problem} (range {spec.minimum:g}..{spec.maximum:g})"
-            )
+        out.append((name, number))
+    return out

@@ -26,9 +26,11 @@ world at the scenario's rates), :func:`task_for` (its yaw schedule or path) and
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from auvsim.errors import ConfigError
 from auvsim.physics.simulator import Simulator
 from auvsim.physics.vehicle import Vehicle, load_vehicle
 from auvsim.runs.controller_factory import scenario_controllers, turn_feedforward
@@ -163,3 +165,102 @@ def run_scenario(
         Live sinks, called with every row as ``observer(t_s, {channel: value})``.
     """
     return compose_run(scenario, **options).run(record_path=record_path, observers=observers)
+
+
+def compose_vehicle(
+    scenario: Scenario | str | Path,
+    *,
+    vehicle: Vehicle | None = None,
+    seed: int | None = None,
+    depth_m: float | None = None,
+    system_id: int = 1,
+    armed: bool = True,
+    params: Sequence[tuple[str, float]] = (),
+    params_field: str = "parameter",
+    mission_items=None,
+    mission_what: str = "mission",
+    task: bool = False,
+    gcs_url: str | None = None,
+    endpoint_options: dict | None = None,
+    speed_factor: float = 1.0,
+    duration_s: float | None = None,
+) -> Composition:
+    """The scenario's vehicle as a MAVLink vehicle (``auvsim vehicle``): the
+    :class:`~auvsim.runs.gcs_vehicle.SimulatedVehicle` in the scenario's world, flying
+    the laws of its ``[controller]`` (any kind, re-designed when a ground station changes
+    NHSF_* parameters), from its start, at its speed.
+
+    Parameters
+    ----------
+    scenario : Scenario or str or pathlib.Path
+    vehicle : Vehicle, optional
+        The model; default ``model/infante.xml``.
+    seed : int, optional
+        Overrides ``[run] seed`` (the disturbance streams).
+    depth_m : float, optional
+        Start depth [m] instead of the scenario's (>= 0).
+    system_id : int
+        MAVLink system id (1..255).
+    armed : bool
+        Start armed and cruising, or disarmed at rest.
+    params : sequence of (name, value)
+        Vehicle parameters set at start, as PARAM_SET would (checked against their ranges;
+        ``params_field`` names where they were given in errors).
+    mission_items : list of telemetry.gcs.mission.MissionItem, optional
+        A mission flown from the start (``mission_what`` names it in errors).
+    task : bool
+        Fly the scenario's yaw schedule or path until a ground station takes over.
+    gcs_url : str, optional
+        The ground-station endpoint (:func:`~auvsim.runs.gcs_vehicle.vehicle_endpoint`
+        with ``endpoint_options``); None: no link (closed with the run).
+    speed_factor : float
+        At most this many times real time (``math.inf``: as fast as it computes).
+    duration_s : float, optional
+        Simulated time [s]; None: until stopped.
+    """
+    from auvsim.runs.controller_factory import design_laws
+    from auvsim.runs.gcs_vehicle import SimulatedVehicle, vehicle_composition, vehicle_endpoint
+
+    scenario = scenario_of(scenario)
+    run, c = scenario.run, scenario.controller
+    if not 0 < system_id < 256:
+        raise ConfigError(f"system id {system_id}: expected 1..255")
+    if mission_items is not None and task:
+        raise ConfigError("mission and task: give one, the vehicle flies one at a time")
+    position = [float(v) for v in scenario.start.position_ned_m]
+    if depth_m is not None:
+        if not (math.isfinite(depth_m) and depth_m >= 0):
+            raise ConfigError(f"start depth {depth_m!r}: expected a depth >= 0 m")
+        position[2] = float(depth_m)
+    yaw = scenario.start_yaw_rad
+    if yaw is None:
+        yaw = task_for(scenario).initial_yaw_rad()
+    world = world_for(scenario, seed)
+    sim = simulator_for(world, vehicle, timestep_s=run.timestep_s,
+                        control_period_s=run.control_period_s)  # fmt: skip
+    feedforward = None
+    if scenario.follows_path and scenario.guidance.turn_feedforward:
+        feedforward = turn_feedforward(sim.params, run.speed_m_s)
+    laws = design_laws(c, sim.params, follows_path=scenario.follows_path, scenario=scenario)
+    simulated = SimulatedVehicle(
+        sim, speed_m_s=run.speed_m_s, start_position_ned_m=position, start_yaw_rad=yaw,
+        order=c.order, wsu=c.wsu, gamma=c.gamma, fin_limit_rad=c.fin_limit_rad,
+        system_id=system_id, armed=armed, laws=laws, turn_feedforward=feedforward,
+    )  # fmt: skip
+    for name, value in params:
+        simulated.set_param(name, value, params_field)
+    if mission_items is not None:
+        simulated.fly_mission(mission_items, mission_what)
+    if task:
+        simulated.fly_task(task_for(scenario))
+    endpoint = None
+    if gcs_url is not None:
+        endpoint = vehicle_endpoint(simulated, gcs_url, **(endpoint_options or {}))
+    composition = vehicle_composition(
+        simulated, endpoint, world=world, speed_factor=speed_factor, duration_s=duration_s,
+        metadata={"scenario": scenario.name, "source": scenario.source,
+                  "scenario_controller": c.kind},
+    )  # fmt: skip
+    if endpoint is not None:
+        composition.closers.append(endpoint.close)
+    return composition

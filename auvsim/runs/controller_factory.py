@@ -33,7 +33,9 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import importlib
+import math
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -271,6 +273,51 @@ def scenario_controllers(scenario: Scenario, params) -> tuple[Controller, Contro
         scenario.controller, params, scenario.run.speed_m_s,
         follows_path=scenario.follows_path, depth=is_3d(scenario.path), scenario=scenario,
     )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Design:
+    """The design inputs a vehicle can change in flight (its parameters): surge speed
+    [m/s], Taylor order, W_su, gamma, fin limit [deg]."""
+
+    speed_m_s: float
+    order: int
+    wsu: float
+    gamma: float
+    fin_limit_deg: float
+
+    @property
+    def fin_limit_rad(self) -> float:
+        return math.radians(self.fin_limit_deg)
+
+
+def design_laws(
+    config: ControllerConfig,
+    params,
+    *,
+    follows_path: bool = False,
+    scenario: Scenario | None = None,
+) -> Callable[[Design], tuple[Controller, Controller]]:
+    """``laws(design) -> (steering, depth)``: the laws of ``config.kind`` for a design,
+    what the ground-station vehicle builds at start and again when its parameters change.
+
+    The design replaces ``config``'s order, W_su, gamma and fin limit (the beyond-the-paper
+    options and a plug-in factory stay); the depth law is the kind's own, or the NHSF
+    diving law where the kind has none (a plug-in factory that returns a steering law only).
+    """
+
+    def laws(design: Design) -> tuple[Controller, Controller]:
+        c = dataclasses.replace(config, order=design.order, wsu=design.wsu, gamma=design.gamma,
+                                fin_limit_deg=design.fin_limit_deg)  # fmt: skip
+        steering, depth = controllers_for(c, params, design.speed_m_s, follows_path=follows_path,
+                                          depth=True, scenario=scenario)  # fmt: skip
+        if depth is None:
+            depth = synthesised("diving", params, speed_m_s=design.speed_m_s, order=design.order,
+                                wsu=design.wsu, gamma=design.gamma,
+                                fin_limit_rad=c.fin_limit_rad)  # fmt: skip
+        return steering, depth
+
+    return laws
 
 
 def turn_feedforward(params, speed_m_s: float):

@@ -359,6 +359,8 @@ class Composition:
     source: CommandSource
     duration_s: float | None
     metadata: dict = field(default_factory=dict)
+    #: Observers of every run of it, after the run's own (e.g. a ground-station endpoint).
+    observers: list[Callable[[float, dict], object]] = field(default_factory=list)
     #: Called once the run has ended, however it ended (sockets, links).
     closers: list[Callable[[], object]] = field(default_factory=list)
 
@@ -383,7 +385,8 @@ class Composition:
         try:
             return self.core.run(
                 self.source, self.duration_s, record_path=record_path,
-                metadata={**self.metadata, **(metadata or {})}, observers=observers,
+                metadata={**self.metadata, **(metadata or {})},
+                observers=(*observers, *self.observers),
                 should_stop=should_stop, resume=resume,
             )  # fmt: skip
         finally:

@@ -61,10 +61,14 @@ from auvsim.errors import ConfigError
 from auvsim.physics.simulator import Simulator
 from auvsim.physics.start import VehicleStart
 from auvsim.physics.trim import trim_thrust_n
-from auvsim.runs.core import Command, SteppingCore
+from auvsim.runs.controller_factory import Design, design_laws
+from auvsim.runs.core import Command, Composition, SteppingCore
 from auvsim.runs.pacing import Pacer
 from auvsim.runs.record import STATE_CHANNELS
+from auvsim.runs.world import World
+from auvsim.scenarios.scenario import ControllerConfig
 from controllers.angles import wrap_angle
+from controllers.base import saturate
 from controllers.guidance import PathFollower
 from controllers.paths import CirclePath, PathError
 from controllers.speed import SpeedHold
@@ -140,28 +144,6 @@ VEHICLE_CHANNELS = (
 )
 
 
-@dataclass(frozen=True)
-class Design:
-    """Inputs of the two NHSF syntheses."""
-
-    speed_m_s: float
-    order: int
-    wsu: float
-    gamma: float
-    fin_limit_rad: float
-
-
-def synthesise_laws(params, design: Design):
-    """``(steering, diving)`` NHSF laws of a design; ConfigError if the synthesis refuses."""
-    from auvsim.runs.controller_factory import synthesised
-
-    kw = dict(
-        speed_m_s=design.speed_m_s, order=design.order, wsu=design.wsu, gamma=design.gamma,
-        fin_limit_rad=design.fin_limit_rad,
-    )  # fmt: skip
-    return synthesised("steering", params, **kw), synthesised("diving", params, **kw)
-
-
 @dataclass
 class _Step:
     """One item as flown (a DO_JUMP unrolled gives several steps of one item)."""
@@ -205,7 +187,15 @@ class SimulatedVehicle:
     start_position_ned_m, start_yaw_rad :
         Initial state (moving at the cruise speed); the heading and depth are held.
     order, wsu, gamma, fin_limit_rad :
-        Initial NHSF design (the scenario's ``[controller]``).
+        Initial design (the scenario's ``[controller]``), parameters NHSF_ORDER, NHSF_WSU,
+        NHSF_GAMMA, FIN_LIMIT_DEG.
+    laws : callable, optional
+        ``laws(design) -> (steering, depth)`` for a
+        :class:`~auvsim.runs.controller_factory.Design` (the scenario's ``[controller]
+        kind``, :func:`~auvsim.runs.controller_factory.design_laws`); default the NHSF laws.
+    turn_feedforward : controllers.guidance.TurnFeedforward, optional
+        Regulate about the steady turn of the task's desired yaw rate while flying the
+        scenario's path (as ``auvsim run`` does with ``[guidance] turn_feedforward``).
     origin : (lat [deg], lon [deg], alt [m])
         Home / NED origin.
     system_id, component_id : int
@@ -228,8 +218,14 @@ class SimulatedVehicle:
         system_id: int = 1,
         component_id: int = 1,
         armed: bool = True,
+        laws: Callable | None = None,
+        turn_feedforward=None,
     ):
         self.sim = sim or Simulator()
+        self.laws = laws or design_laws(ControllerConfig(), self.sim.params)
+        self.feedforward = turn_feedforward
+        self._yaw_rate_desired = None  # of the task's last guidance step [rad/s]
+        self.world = World()  # the run's (begin)
         self.origin = tuple(float(v) for v in origin)
         self.params = ParamProtocol(PARAM_SPECS, self._validate_param, system_id, component_id)
         for name, value in (("NHSF_WSU", wsu), ("NHSF_GAMMA", gamma), ("NHSF_ORDER", order),
@@ -241,7 +237,7 @@ class SimulatedVehicle:
                 raise ConfigError(f"vehicle {name} = {value!r}: {problem}")
             self.params.values[name] = float(value)
         self.design = self._design_from(self.params.values)
-        self.steering, self.diving = synthesise_laws(self.sim.params, self.design)
+        self.steering, self.diving = self.laws(self.design)
         self._pending = None
         self.mission = MissionProtocol(
             system_id, component_id, check=self._check_mission, on_change=self._mission_changed,
@@ -277,7 +273,7 @@ class SimulatedVehicle:
         return Design(
             speed_m_s=values["CRUISE_SPEED"], order=int(values["NHSF_ORDER"]),
             wsu=values["NHSF_WSU"], gamma=values["NHSF_GAMMA"],
-            fin_limit_rad=math.radians(values["FIN_LIMIT_DEG"]),
+            fin_limit_deg=values["FIN_LIMIT_DEG"],
         )  # fmt: skip
 
     def _speed_hold(self, speed_m_s: float) -> SpeedHold:
@@ -286,13 +282,26 @@ class SimulatedVehicle:
     def _try_design(self, values) -> str | None:
         design = self._design_from(values)
         try:
-            laws = synthesise_laws(self.sim.params, design)
+            laws = self.laws(design)
         except ConfigError as exc:
             text = str(exc)  # "[controller] (steering plane): gamma = .. is below gamma_min = .."
             found = re.search(r"gamma_min = ([0-9.eE+-]+)", text)
             return f"< gamma_min {float(found.group(1)):.5g}" if found else text[-60:]
         self._pending = (design, laws)
         return None
+
+    def set_param(self, name: str, value: float, where: str = "parameter") -> None:
+        """Set a parameter as PARAM_SET would, or raise a ConfigError naming it (``where``
+        says how it was given, e.g. ``--param``) with its range."""
+        spec = self.params.specs.get(name)
+        if spec is None:
+            known = ", ".join(self.params.names)
+            raise ConfigError(f"{where} {name}: unknown parameter; expected one of {known}")
+        problem = self.params.set(name, float(value))
+        if problem is not None:
+            raise ConfigError(
+                f"{where} {name}={value:g}: {problem} (range {spec.minimum:g}..{spec.maximum:g})"
+            )
 
     def _validate_param(self, name: str, value: float) -> str | None:
         """ParamProtocol callback: synthesise a design change now, apply it next step."""
@@ -616,6 +625,7 @@ class SimulatedVehicle:
 
     def _task_guidance(self, k: int, t_s: float) -> tuple[float, float]:
         g = self.task(k, t_s, self.state)
+        self._yaw_rate_desired = g.yaw_rate_desired_rad_s
         self.yaw_setpoint_rad = float(g.yaw_desired_rad)
         if g.depth_error_m is not None:
             self.depth_setpoint_m = float(self.state.position_ned_m[2] - g.depth_error_m)
@@ -694,7 +704,7 @@ class SimulatedVehicle:
     channels = VEHICLE_CHANNELS[len(STATE_CHANNELS) :]
 
     def begin(self, core) -> None:
-        pass
+        self.world = core.world
 
     def command(self, k: int, state, final: bool) -> Command:
         """This control step's commands from ``state`` (:data:`VEHICLE_CHANNELS` after the
@@ -711,6 +721,7 @@ class SimulatedVehicle:
         self._failsafes()
         if self.custom_mode == ident.MODE_SURFACE:
             self.depth_setpoint_m = 0.0
+        self._yaw_rate_desired = None
         if self._run is not None:
             yaw_d, depth_d = self._mission_guidance(t_s, u, v)
         elif self.task is not None:
@@ -718,7 +729,15 @@ class SimulatedVehicle:
         else:
             yaw_d, depth_d = self.yaw_setpoint_rad, self.depth_setpoint_m
         if self.armed:
-            rudder = self.steering(t_s, np.array([v, r, wrap_angle(state.yaw_rad - yaw_d)]))
+            yaw_measured = self.world.measured_yaw_rad(state.yaw_rad)
+            x = np.array([v, r, wrap_angle(yaw_measured - yaw_d)])
+            rudder_ff = 0.0
+            if self.feedforward is not None and self._yaw_rate_desired is not None:
+                v_ss, rudder_ff = self.feedforward.trim(self._yaw_rate_desired)
+                x -= (v_ss, self._yaw_rate_desired, 0.0)
+            rudder = self.steering(t_s, x)
+            if rudder_ff:
+                rudder = saturate(rudder_ff + rudder, self.design.fin_limit_rad)
             stern = self.diving(
                 t_s, np.array([w, q, state.euler_rad[1], state.position_ned_m[2] - depth_d])
             )
@@ -755,46 +774,55 @@ class SimulatedVehicle:
         return summary
 
 
+def vehicle_composition(
+    vehicle: SimulatedVehicle,
+    endpoint=None,
+    *,
+    world: World | None = None,
+    speed_factor: float = 1.0,
+    duration_s: float | None = None,
+    metadata: dict | None = None,
+    clock: Callable[[], float] | None = None,
+    sleep: Callable[[float], object] | None = None,
+) -> Composition:
+    """``vehicle`` as the command source of a core in ``world``, paced at ``speed_factor``
+    times real time, serving ``endpoint`` every control step (run it with ``resume=True``:
+    the vehicle is at its start when built and flies on from there)."""
+    pacer = Pacer(speed_factor, clock or time.monotonic, sleep or time.sleep)
+    core = SteppingCore(vehicle.sim, vehicle.start, world=world, pacer=pacer)
+    vehicle.endpoint = endpoint
+    if endpoint is not None:
+        vehicle.link_silence_s = endpoint.silence_s
+    meta = {
+        "kind": "vehicle",
+        "speed_factor": speed_factor,
+        "origin": list(vehicle.origin),
+        "world": core.world.describe(),
+        **(metadata or {}),
+    }
+    observers = [] if endpoint is None else [endpoint.service]
+    return Composition(core, vehicle, duration_s, meta, observers=observers)
+
+
 def run_vehicle(
     vehicle: SimulatedVehicle,
     endpoint,
     *,
-    speed_factor: float = 1.0,
-    duration_s: float | None = None,
     should_stop: Callable[[], bool] = lambda: False,
     record_path: str | Path | None = None,
-    metadata: dict | None = None,
     observers=(),
-    clock: Callable[[], float] | None = None,
-    sleep: Callable[[float], object] | None = None,
+    **options,
 ):
     """Fly ``vehicle`` in real time (``speed_factor`` x) until ``should_stop()`` or
-    ``duration_s`` of simulated time, serving ``endpoint`` every control step.
+    ``duration_s`` of simulated time, serving ``endpoint`` every control step
+    (:func:`vehicle_composition`, keywords as there).
 
-    The vehicle is the command source of a :class:`~auvsim.runs.core.SteppingCore` that goes
-    on from where the vehicle is (at ``vehicle.start`` when built); ``duration_s`` counts
-    from there. The endpoint sees every row after the other ``observers``.
-    Returns the :class:`telemetry.record.RunRecord` (also saved to ``record_path``), whose
-    metadata holds the mission events and the endpoint's counters.
+    The endpoint sees every row after the other ``observers``. Returns the
+    :class:`telemetry.record.RunRecord` (also saved to ``record_path``), whose metadata
+    holds the mission events and the endpoint's counters.
     """
-    pacer = Pacer(speed_factor, clock or time.monotonic, sleep or time.sleep)
-    core = SteppingCore(vehicle.sim, vehicle.start, pacer=pacer)
-    vehicle.endpoint = endpoint
-    if endpoint is not None:
-        vehicle.link_silence_s = endpoint.silence_s
-    return core.run(
-        vehicle,
-        duration_s,
-        record_path=record_path,
-        metadata={
-            "kind": "vehicle",
-            "speed_factor": speed_factor,
-            "origin": list(vehicle.origin),
-            **(metadata or {}),
-        },  # fmt: skip
-        observers=(*observers, *(() if endpoint is None else (endpoint.service,))),
-        should_stop=should_stop,
-        resume=True,  # the vehicle is at its start when built, and flies on from there
+    return vehicle_composition(vehicle, endpoint, **options).run(
+        record_path=record_path, observers=observers, should_stop=should_stop, resume=True
     )
 
 
