@@ -370,11 +370,16 @@ def start_flags(args) -> StartSettings:
     )
 
 
+def autopilot_field(args, settings: BridgedScenario) -> str:
+    """Where the autopilot URL came from: the ``--autopilot`` flag, or the scenario file
+    (or the command's default)."""
+    return "--autopilot" if args.autopilot is not None else f"{settings.name}: [autopilot] url"
+
+
 def autopilot_endpoint(args, settings: BridgedScenario, forms: dict[str, str]) -> MavlinkUrl:
     """The checked ``[autopilot] url`` of resolved settings; an error names where it came
-    from (the ``--autopilot`` flag, the scenario file, or the default)."""
-    where = "--autopilot" if args.autopilot is not None else f"{settings.name}: [autopilot] url"
-    return endpoint_option(settings.autopilot.url, forms, where)
+    from (:func:`autopilot_field`)."""
+    return endpoint_option(settings.autopilot.url, forms, autopilot_field(args, settings))
 
 
 def bridged_settings(args, defaults: BridgedScenario, flags: BridgedScenario, command: str):
@@ -385,18 +390,6 @@ def bridged_settings(args, defaults: BridgedScenario, flags: BridgedScenario, co
         check_kind(scenario, command)
         settings = dataclasses.replace(merged(settings, scenario), name=scenario.name)
     return merged(settings, flags)
-
-
-def vehicle_start(start: StartSettings):
-    """The :class:`auvsim.runs.hil.VehicleStart` of resolved start settings."""
-    from auvsim.runs.hil import VehicleStart
-
-    return VehicleStart(
-        position_ned_m=(0.0, 0.0, start.depth_m),
-        yaw_rad=math.radians(start.yaw_deg),
-        speed_m_s=start.speed_m_s,
-        at_rest=bool(start.at_rest),
-    )
 
 
 def print_profile(profile) -> None:

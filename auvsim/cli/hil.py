@@ -10,6 +10,7 @@ actuator message (the record is saved either way), 130 on Ctrl-C.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 
@@ -197,96 +198,47 @@ def _check_origin(origin) -> tuple[float, float, float]:
 
 
 def _run(args) -> int:
-    from auvsim.physics import sensors
-    from auvsim.physics.simulator import Simulator
     from auvsim.physics.vehicle import load_vehicle
-    from auvsim.runs.hil import run_hil
-    from telemetry.autopilots.px4_hil import (
-        AutopilotNotHeardError,
-        AutopilotSilentError,
-        HilBridge,
-        HilChannelMap,
-    )
-    from telemetry.mavlink.transport import MavlinkBindError
+    from auvsim.runs.compose import compose_hil
+    from telemetry.autopilots.px4_hil import AutopilotNotHeardError, AutopilotSilentError
 
     settings = cli.bridged_settings(args, DEFAULTS, _flags(args), "hil")
-    a, c = settings.autopilot, settings.channels
     autopilot = cli.autopilot_endpoint(args, settings, AUTOPILOT_FORMS)
-    speed = a.speed_factor
+    speed = settings.autopilot.speed_factor
     if args.hitl:
         if args.speed_factor not in (None, 1.0):
             raise ConfigError(
                 f"--speed-factor {args.speed_factor:g} with --hitl: a board runs in real time"
             )
         speed = 1.0
-    origin = _check_origin(args.origin)
-    vehicle = load_vehicle(cli.model_path(args))
-    period_s = 1.0 / a.rate_hz
-    timestep_s = period_s if period_s < vehicle.model.opt.timestep else None
-    try:
-        sim = Simulator(vehicle, control_period_s=period_s, timestep_s=timestep_s)
-    except ConfigError as exc:
-        raise ConfigError(f"--rate {a.rate_hz:g} Hz: {exc}") from None
-    try:
-        channel_map = HilChannelMap(*c.outputs, *c.signs)
-    except ValueError as exc:
-        raise ConfigError(f"--channels/--signs: {exc}") from None
-    path = args.out / "hil.npz"
-    rrd = cli.rerun_save_path(args, "hil")
-    timeout_s = a.timeout_s
+    timeout_s = settings.autopilot.timeout_s
     if timeout_s is None:
         timeout_s = TIMEOUT_HITL_S if args.hitl else TIMEOUT_LOCKSTEP_S
-    noise = settings.sensors.noise("--noise")
-    navigation = settings.navigation.suite(settings.sensors.seed)
+    settings = dataclasses.replace(
+        settings,
+        autopilot=dataclasses.replace(settings.autopilot, url=str(autopilot), timeout_s=timeout_s),
+    )
+    vehicle = load_vehicle(cli.model_path(args))
+    path = args.out / "hil.npz"
+    rrd = cli.rerun_save_path(args, "hil")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        try:
-            bridge = HilBridge(
-                str(autopilot),
-                timeout_s=timeout_s,
-                lockstep=not args.hitl,
-                connect_timeout_s=args.connect_timeout,
-                startup_timeout_s=args.startup_timeout,
-                failsafe=args.failsafe,
-                channel_map=channel_map,
-                origin=origin,
-                sensors=sensors.SensorSuite(
-                    noise, sensors.wmm_field_ned_gauss(*origin), settings.sensors.seed
-                ),
-                navigation=navigation,
-                gps=settings.gps.mode,
-                gps_rate_hz=settings.gps.rate_hz,
-                send_ground_truth=args.ground_truth,
-            )
-        except (MavlinkBindError, ValueError) as exc:
-            raise ConfigError(f"--autopilot {autopilot}: {exc}") from None
+        composition = compose_hil(
+            settings, vehicle=vehicle, hitl=args.hitl, connect_timeout_s=args.connect_timeout,
+            startup_timeout_s=args.startup_timeout, failsafe=args.failsafe,
+            origin=_check_origin(args.origin), ground_truth=args.ground_truth,
+            depth_hold_m=args.depth_hold, speed_factor=cli.pacing(speed),
+            metadata={"scenario": args.scenario and settings.name},
+        autopilot_field=cli.autopilot_field(args, settings),
+        )  # fmt: skip
+        depth_hold = composition.source.depth_hold
         print(
-            f"hil: waiting for the autopilot on {bridge.url} ({cli.describe_speed(speed)})",
+            f"hil: waiting for the autopilot on {composition.source.bridge.url} "
+            f"({cli.describe_speed(speed)})",
             flush=True,
         )
-        depth_hold = None
-        if args.depth_hold is not None:
-            from auvsim.runs.depth_split import NhsfDepthHold
-
-            depth_hold = NhsfDepthHold(
-                args.depth_hold, sim.params, speed_m_s=settings.start.speed_m_s or 2.0
-            )
         try:
-            record = run_hil(
-                bridge,
-                a.duration_s,
-                depth_hold=depth_hold,
-                sim=sim,
-                start=cli.vehicle_start(settings.start),
-                max_speed_factor=cli.pacing(speed),
-                record_path=path,
-                metadata={
-                    "command": "hil",
-                    "scenario": args.scenario and settings.name,
-                    "sensor_noise": settings.sensors.preset,
-                    "sensor_noise_overrides": dict(settings.sensors.overrides),
-                },
-            )
+            record = composition.run(record_path=path)
         except (AutopilotNotHeardError, AutopilotSilentError) as exc:
             print(f"hil: error: {exc}; record saved to {path}")
             return cli.EXIT_AUTOPILOT_ABSENT

@@ -11,11 +11,11 @@ way), 130 on Ctrl-C.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 
 from auvsim.cli import arguments as cli
-from auvsim.errors import ConfigError
 from auvsim.runs.sitl import SITL_RATE_HZ
 from auvsim.scenarios.bridged import (
     FRAMES,
@@ -161,61 +161,25 @@ def last_episode(record):
     return type(record)(channels, {**record.metadata, "episode_recorded": float(episode[-1])})
 
 
-def _mixer(channels: ChannelSettings):
-    from telemetry.autopilots.ardupilot_json import (
-        SITL_CHANNEL_MAP,
-        DirectMap,
-        PwmRange,
-        SubFinMixer,
-        SubMixer,
-    )
-
-    if channels.frame == "direct":
-        return DirectMap(SITL_CHANNEL_MAP)
-    (rs, ss, ts), (rk, sk, tk) = channels.signs, channels.scales
-    kind = SubFinMixer if channels.frame == "simplerov5" else SubMixer
-    try:
-        return kind(
-            pwm=PwmRange(*channels.pwm_range_us),
-            rudder_sign=rs,
-            stern_sign=ss,
-            thrust_sign=ts,
-            rudder_scale=rk,
-            stern_scale=sk,
-            thrust_scale=tk,
-        )
-    except ValueError as exc:
-        raise ConfigError(f"--signs/--scales/--pwm-range: {exc}") from None
-
-
 def _run(args) -> int:
-    from auvsim.physics.simulator import Simulator
     from auvsim.physics.vehicle import load_vehicle
-    from auvsim.runs.sitl import run_sitl
-    from telemetry.autopilots.ardupilot_json import JsonSitlEndpoint, SitlEndpointError
+    from auvsim.runs.compose import compose_sitl
 
     settings = cli.bridged_settings(args, DEFAULTS, _flags(args), "sitl")
     a = settings.autopilot
     autopilot = cli.autopilot_endpoint(args, settings, AUTOPILOT_FORMS)
+    settings = dataclasses.replace(
+        settings, autopilot=dataclasses.replace(settings.autopilot, url=str(autopilot))
+    )
     vehicle = load_vehicle(cli.model_path(args))
-    timestep_s = args.timestep or 1.0 / SITL_RATE_HZ
-    sim = Simulator(vehicle, timestep_s=timestep_s, control_period_s=timestep_s)
-    mixer = _mixer(settings.channels)
     rrd = cli.rerun_save_path(args, "sitl")
-    try:
-        endpoint = JsonSitlEndpoint(autopilot.host, autopilot.port, timeout_s=a.timeout_s)
-    except SitlEndpointError as exc:
-        raise ConfigError(f"--autopilot {autopilot}: {exc}") from None
-    navigation = settings.navigation.suite(settings.sensors.seed)
-    navigation_link = None
-    if navigation is not None:
-        from telemetry.autopilots.navigation import ArduSubNavigationLink
-        from telemetry.mavlink.transport import MavlinkUrlError
-
-        try:
-            navigation_link = ArduSubNavigationLink(settings.navigation.url)
-        except MavlinkUrlError as exc:
-            raise ConfigError(f"--nav-link / [navigation] url: {exc}") from None
+    composition = compose_sitl(
+        settings, vehicle=vehicle, timestep_s=args.timestep,
+        startup_timeout_s=args.startup_timeout, speed_factor=cli.pacing(a.speed_factor),
+        metadata={"scenario": args.scenario and settings.name},
+        autopilot_field=cli.autopilot_field(args, settings),
+    )  # fmt: skip
+    sim, endpoint = composition.sim, composition.source.endpoint
     path = args.out / "sitl.npz"
     host = autopilot.host if autopilot.host not in ("0.0.0.0", "") else "<this machine's IP>"
     print(
@@ -227,25 +191,7 @@ def _run(args) -> int:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            record = run_sitl(
-                endpoint,
-                a.duration_s,
-                sim=sim,
-                start=cli.vehicle_start(settings.start),
-                mixer=mixer,
-                sensor_noise=settings.sensors.noise("--noise"),
-                seed=settings.sensors.seed,
-                startup_timeout_s=args.startup_timeout,
-                max_speed_factor=cli.pacing(a.speed_factor),
-                record_path=path,
-                navigation=navigation,
-                navigation_link=navigation_link,
-                metadata={
-                    "command": "sitl",
-                    "frame": settings.channels.frame,
-                    "scenario": args.scenario and settings.name,
-                },
-            )
+            record = composition.run(record_path=path)
         except KeyboardInterrupt:
             print(f"sitl: interrupted; record saved to {path}")
             return cli.EXIT_INTERRUPTED

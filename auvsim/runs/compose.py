@@ -264,3 +264,197 @@ def compose_vehicle(
     if endpoint is not None:
         composition.closers.append(endpoint.close)
     return composition
+
+
+def bridged_world(settings) -> World:
+    """The world of a bridged scenario (:class:`auvsim.scenarios.bridged.BridgedScenario`):
+    its ``[disturbance]`` (none without one) with streams from its ``[sensors] seed``, and
+    its ``[ocean]``."""
+    from auvsim.scenarios.scenario import QUIET
+
+    return World(settings.disturbance or QUIET, settings.sensors.seed or 0, settings.ocean)
+
+
+def compose_hil(
+    settings,
+    *,
+    vehicle: Vehicle | None = None,
+    hitl: bool = False,
+    connect_timeout_s: float = 60.0,
+    startup_timeout_s: float = 60.0,
+    failsafe: str = "zero",
+    origin=None,
+    ground_truth: bool = False,
+    depth_hold_m: float | None = None,
+    speed_factor: float | None = None,
+    metadata: dict | None = None,
+    autopilot_field: str = "[autopilot] url",
+) -> Composition:
+    """PX4 (SITL, or a board with ``hitl``) flies the vehicle over MAVLink HIL in the world
+    of ``settings`` (``auvsim hil``).
+
+    Parameters
+    ----------
+    settings : auvsim.scenarios.bridged.BridgedScenario
+        Resolved settings (every value set: the command's defaults <- the file <- flags).
+    vehicle : Vehicle, optional
+        The model; default ``model/infante.xml``.
+    hitl : bool
+        A real board: no lockstep, never wait for replies, real time.
+    connect_timeout_s, startup_timeout_s : float
+        Wait for PX4 to connect, then for its first actuator message [s].
+    failsafe : str
+        Command when the autopilot falls silent (:data:`telemetry.autopilots.px4_hil.FAILSAFES`).
+    origin : (lat [deg], lon [deg], alt [m]), optional
+        Geodetic origin of the NED frame; default :data:`telemetry.mavlink.geodesy.DEFAULT_ORIGIN`.
+    ground_truth : bool
+        Send HIL_STATE_QUATERNION from the start.
+    depth_hold_m : float, optional
+        The depth split: auvsim's NHSF diving law holds this depth [m] on the stern plane.
+    speed_factor : float, optional
+        Lockstep at most this many times real time (None: as fast as PX4 answers).
+    autopilot_field : str
+        Where the autopilot URL came from, for errors (e.g. ``--autopilot``).
+    """
+    from auvsim.physics import sensors
+    from auvsim.runs.hil import hil_composition
+    from telemetry.autopilots.px4_hil import HilBridge, HilChannelMap
+    from telemetry.mavlink.geodesy import DEFAULT_ORIGIN
+    from telemetry.mavlink.transport import MavlinkBindError
+
+    a, c, s = settings.autopilot, settings.channels, settings.sensors
+    origin = tuple(DEFAULT_ORIGIN if origin is None else origin)
+    world = bridged_world(settings)
+    vehicle = vehicle or load_vehicle()
+    period_s = 1.0 / a.rate_hz
+    timestep_s = period_s if period_s < vehicle.model.opt.timestep else None
+    try:
+        sim = simulator_for(world, vehicle, timestep_s=timestep_s, control_period_s=period_s)
+    except ConfigError as exc:
+        raise ConfigError(f"[autopilot] rate_hz = {a.rate_hz:g} Hz: {exc}") from None
+    try:
+        channel_map = HilChannelMap(*c.outputs, *c.signs)
+    except ValueError as exc:
+        raise ConfigError(f"[channels] (--channels/--signs): {exc}") from None
+    navigation = settings.navigation.suite(s.seed)
+    try:
+        bridge = HilBridge(
+            a.url, timeout_s=a.timeout_s, lockstep=not hitl, connect_timeout_s=connect_timeout_s,
+            startup_timeout_s=startup_timeout_s, failsafe=failsafe, channel_map=channel_map,
+            origin=origin,
+            sensors=sensors.SensorSuite(s.noise("[sensors]"), sensors.wmm_field_ned_gauss(*origin),
+                                        s.seed),
+            navigation=navigation, gps=settings.gps.mode,
+            gps_rate_hz=settings.gps.rate_hz, send_ground_truth=ground_truth,
+        )  # fmt: skip
+    except (MavlinkBindError, ValueError) as exc:
+        raise ConfigError(f"{autopilot_field} {a.url}: {exc}") from None
+    depth_hold = None
+    if depth_hold_m is not None:
+        from auvsim.runs.depth_split import NhsfDepthHold
+
+        depth_hold = NhsfDepthHold(depth_hold_m, sim.params,
+                                   speed_m_s=settings.start.speed_m_s or 2.0)  # fmt: skip
+    return hil_composition(
+        bridge, a.duration_s, sim=sim, start=vehicle_start(settings.start), world=world,
+        max_speed_factor=speed_factor, depth_hold=depth_hold,
+        metadata={"command": "hil", "scenario": settings.name,
+                  "sensor_noise": s.preset, "sensor_noise_overrides": dict(s.overrides),
+                  **(metadata or {})},
+    )  # fmt: skip
+
+
+def compose_sitl(
+    settings,
+    *,
+    vehicle: Vehicle | None = None,
+    timestep_s: float | None = None,
+    startup_timeout_s: float = 120.0,
+    speed_factor: float | None = None,
+    metadata: dict | None = None,
+    autopilot_field: str = "[autopilot] url",
+) -> Composition:
+    """The vehicle as the physics backend of ArduPilot SITL (JSON) in the world of
+    ``settings`` (``auvsim sitl``).
+
+    Parameters
+    ----------
+    settings : auvsim.scenarios.bridged.BridgedScenario
+        Resolved settings (every value set: the command's defaults <- the file <- flags).
+    vehicle : Vehicle, optional
+        The model; default ``model/infante.xml``.
+    timestep_s : float, optional
+        Physics step [s]; default 1/400 s (:data:`auvsim.runs.sitl.SITL_RATE_HZ`).
+    startup_timeout_s : float
+        Wait for SITL's first packet [s].
+    speed_factor : float, optional
+        At most this many times real time (None: as fast as SITL asks).
+    autopilot_field : str
+        Where the autopilot URL came from, for errors (e.g. ``--autopilot``).
+    """
+    from auvsim.runs.sitl import SITL_RATE_HZ, sitl_composition
+    from telemetry.autopilots.ardupilot_json import JsonSitlEndpoint, SitlEndpointError
+    from telemetry.mavlink.transport import MavlinkUrlError, parse_url
+
+    a, s = settings.autopilot, settings.sensors
+    world = bridged_world(settings)
+    timestep_s = timestep_s or 1.0 / SITL_RATE_HZ
+    sim = simulator_for(world, vehicle, timestep_s=timestep_s, control_period_s=timestep_s)
+    mixer = sitl_mixer(settings.channels)
+    url = parse_url(a.url)
+    try:
+        endpoint = JsonSitlEndpoint(url.host, url.port, timeout_s=a.timeout_s)
+    except SitlEndpointError as exc:
+        raise ConfigError(f"{autopilot_field} {a.url}: {exc}") from None
+    navigation = settings.navigation.suite(s.seed)
+    navigation_link = None
+    if navigation is not None:
+        from telemetry.autopilots.navigation import ArduSubNavigationLink
+
+        try:
+            navigation_link = ArduSubNavigationLink(settings.navigation.url)
+        except MavlinkUrlError as exc:
+            endpoint.close()
+            raise ConfigError(f"[navigation] url (--nav-link): {exc}") from None
+    return sitl_composition(
+        endpoint, a.duration_s, sim=sim, start=vehicle_start(settings.start), world=world,
+        mixer=mixer, sensor_noise=s.noise("[sensors]"), seed=s.seed,
+        startup_timeout_s=startup_timeout_s, max_speed_factor=speed_factor,
+        navigation=navigation, navigation_link=navigation_link,
+        metadata={"command": "sitl", "frame": settings.channels.frame,
+                  "scenario": settings.name, **(metadata or {})},
+    )  # fmt: skip
+
+
+def vehicle_start(start):
+    """The :class:`~auvsim.physics.start.VehicleStart` of resolved ``[start]`` settings."""
+    from auvsim.physics.start import VehicleStart
+
+    return VehicleStart(
+        position_ned_m=(0.0, 0.0, start.depth_m), yaw_rad=math.radians(start.yaw_deg),
+        speed_m_s=start.speed_m_s, at_rest=bool(start.at_rest),
+    )  # fmt: skip
+
+
+def sitl_mixer(channels):
+    """The PWM -> actuator map of resolved ``[channels]`` settings (ArduSub's SimpleROV-5
+    fin demixer, SimpleROV-3, or one servo per actuator)."""
+    from telemetry.autopilots.ardupilot_json import (
+        SITL_CHANNEL_MAP,
+        DirectMap,
+        PwmRange,
+        SubFinMixer,
+        SubMixer,
+    )
+
+    if channels.frame == "direct":
+        return DirectMap(SITL_CHANNEL_MAP)
+    (rs, ss, ts), (rk, sk, tk) = channels.signs, channels.scales
+    kind = SubFinMixer if channels.frame == "simplerov5" else SubMixer
+    try:
+        return kind(
+            pwm=PwmRange(*channels.pwm_range_us), rudder_sign=rs, stern_sign=ss,
+            thrust_sign=ts, rudder_scale=rk, stern_scale=sk, thrust_scale=tk,
+        )  # fmt: skip
+    except ValueError as exc:
+        raise ConfigError(f"[channels] (--signs/--scales/--pwm-range): {exc}") from None

@@ -12,13 +12,13 @@ record is kept however the run ends.
 from __future__ import annotations
 
 import time
-from pathlib import Path
 
 from auvsim.physics.simulator import Simulator
 from auvsim.physics.start import VehicleStart
-from auvsim.runs.core import Command, SteppingCore
+from auvsim.runs.core import Command, Composition, SteppingCore
 from auvsim.runs.pacing import Pacer
 from auvsim.runs.record import STATE_CHANNELS, state_row
+from auvsim.runs.world import World
 from telemetry.autopilots.px4_hil import HilBridge
 from telemetry.record import RunRecord
 
@@ -32,34 +32,36 @@ HIL_CHANNELS = (
 )
 
 
-def run_hil(
+def hil_composition(
     bridge: HilBridge,
     duration_s: float,
     *,
     sim: Simulator | None = None,
     start: VehicleStart | None = None,
+    world: World | None = None,
     max_speed_factor: float | None = None,
-    record_path: str | Path | None = None,
     metadata: dict | None = None,
     connect: bool = True,
     depth_hold=None,
-) -> RunRecord:
-    """Run ``duration_s`` of simulated time with the autopilot behind ``bridge`` in the loop.
+) -> Composition:
+    """The autopilot behind ``bridge`` as the command source of a core in ``world``, for
+    ``duration_s`` of simulated time (start-up included); the bridge is closed when the
+    run ends.
 
     Parameters
     ----------
     bridge : telemetry.autopilots.px4_hil.HilBridge
-        Closed when the run ends.
     duration_s : float
         Simulated time [s], counted from the start of the run (start-up included).
     sim : Simulator, optional
         Default: a new simulator on ``model/infante.xml``; one exchange per control period.
     start : VehicleStart, optional
+    world : World, optional
+        The disturbances (w1 on the hull; w2 in the yaw the magnetometer and attitude
+        messages are computed from); default quiet.
     max_speed_factor : float, optional
         Lockstep at most this many times real time (None: as fast as the autopilot
         answers). A non-lockstep bridge (a real board) always runs in real time.
-    record_path : path, optional
-        Saved there even if the run fails or is interrupted.
     connect : bool
         Wait for the autopilot first (:meth:`telemetry.autopilots.px4_hil.HilBridge.connect`).
     depth_hold : auvsim.runs.depth_split.NhsfDepthHold, optional
@@ -67,39 +69,35 @@ def run_hil(
         and drives the propeller, this law drives the stern plane once the autopilot's
         outputs arrive (its own stern output is recorded as ``autopilot_stern_rad``).
 
-    Returns
-    -------
-    RunRecord
-        :data:`HIL_CHANNELS` at every control step; ``hil_link_ok`` is 0 where the
-        fail-safe command was used, ``hil_started`` 0 before the first actuator message.
-
-    Raises
-    ------
-    telemetry.autopilots.px4_hil.AutopilotNotHeardError
-    telemetry.autopilots.px4_hil.AutopilotSilentError
-        The autopilot never connected, or never sent an actuator message.
+    Its run's record has :data:`HIL_CHANNELS` (+ the world's) at every control step;
+    ``hil_link_ok`` is 0 where the fail-safe command was used, ``hil_started`` 0 before the
+    first actuator message. The run raises
+    :class:`~telemetry.autopilots.px4_hil.AutopilotNotHeardError` or
+    :class:`~telemetry.autopilots.px4_hil.AutopilotSilentError` when the autopilot never
+    connected or never sent an actuator message (the record is kept).
     """
-    core = SteppingCore(sim, start, pacer=Pacer(1.0))
-    try:
-        return core.run(
-            HilExchange(bridge, connect, max_speed_factor, depth_hold),
-            duration_s,
-            record_path=record_path,
-            metadata={
-                "kind": "hil",
-                "autopilot": bridge.url,
-                "lockstep": bridge.lockstep,
-                "timeout_s": bridge.timeout_s,
-                "failsafe": bridge.failsafe,
-                "duration_s": duration_s,
-                "max_speed_factor": max_speed_factor,
-                "sensor_noise_seed": getattr(bridge.sensors, "seed", None),
-                **({} if depth_hold is None else {"depth_hold": depth_hold.describe()}),
-                **(metadata or {}),
-            },
-        )
-    finally:
-        bridge.close()
+    core = SteppingCore(sim, start, world=world, pacer=Pacer(1.0))
+    meta = {
+        "kind": "hil",
+        "autopilot": bridge.url,
+        "lockstep": bridge.lockstep,
+        "timeout_s": bridge.timeout_s,
+        "failsafe": bridge.failsafe,
+        "duration_s": duration_s,
+        "max_speed_factor": max_speed_factor,
+        "sensor_noise_seed": getattr(bridge.sensors, "seed", None),
+        "world": core.world.describe(),
+        **({} if depth_hold is None else {"depth_hold": depth_hold.describe()}),
+        **(metadata or {}),
+    }
+    source = HilExchange(bridge, connect, max_speed_factor, depth_hold)
+    return Composition(core, source, duration_s, meta, closers=[bridge.close])
+
+
+def run_hil(bridge: HilBridge, duration_s: float, *, record_path=None, **options) -> RunRecord:
+    """Run :func:`hil_composition` (keywords as there) whole; the record is saved to
+    ``record_path`` however the run ends."""
+    return hil_composition(bridge, duration_s, **options).run(record_path=record_path)
 
 
 class HilExchange:
@@ -124,6 +122,7 @@ class HilExchange:
 
     def begin(self, core) -> None:
         self.core = core
+        self.world = core.world
         self.bridge.reset()
         self.bridge.hold((0.0, 0.0, core.start.thrust_n(core.sim.params)))
         if self.connect:
@@ -138,6 +137,8 @@ class HilExchange:
         self.state = state
         self.rows += 1
         row = dict(zip(STATE_CHANNELS, state_row(state)))
+        if self.world.measures_noise:  # the compass reads the world's measured yaw
+            row["yaw_rad"] = self.world.measured_yaw_rad(row["yaw_rad"])
         ax, ay, az = sim.sensor("accelerometer").tolist()  # imu site at the CG, body axes
         row.update(acc_x_m_s2=ax, acc_y_m_s2=ay, acc_z_m_s2=az)
         command = bridge.exchange(state.time_s, row, sim.control_period_s)

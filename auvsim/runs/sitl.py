@@ -22,9 +22,10 @@ from auvsim.errors import ConfigError
 from auvsim.physics import sensors
 from auvsim.physics.simulator import Simulator
 from auvsim.physics.start import VehicleStart
-from auvsim.runs.core import Command, SteppingCore
+from auvsim.runs.core import Command, Composition, SteppingCore
 from auvsim.runs.pacing import Pacer
 from auvsim.runs.record import STATE_CHANNELS, state_row
+from auvsim.runs.world import World
 from telemetry.autopilots.ardupilot_json import (
     FrameTracker,
     JsonSitlEndpoint,
@@ -55,28 +56,29 @@ SITL_RATE_HZ = 400
 DEFAULT_START = VehicleStart(position_ned_m=(0.0, 0.0, 2.0))
 
 
-def run_sitl(
+def sitl_composition(
     endpoint: JsonSitlEndpoint,
     duration_s: float | None = None,
     *,
     sim: Simulator | None = None,
     start: VehicleStart | None = None,
+    world: World | None = None,
     mixer=None,
     sensor_noise: sensors.SensorNoise = sensors.OFF,
     seed: int = 0,
     startup_timeout_s: float | None = None,
     max_speed_factor: float | None = None,
-    record_path: str | Path | None = None,
     metadata: dict | None = None,
     navigation: sensors.NavigationSuite | None = None,
     navigation_link: ArduSubNavigationLink | None = None,
-) -> RunRecord:
-    """Serve ArduPilot SITL from ``endpoint`` until ``duration_s`` or until SITL is silent.
+) -> Composition:
+    """ArduPilot SITL behind ``endpoint`` as the command source of a core in ``world``,
+    until ``duration_s`` or until SITL is silent; the endpoint and the navigation link are
+    closed when the run ends.
 
     Parameters
     ----------
     endpoint : telemetry.autopilots.ardupilot_json.JsonSitlEndpoint
-        Closed when the run ends.
     duration_s : float, optional
         Simulated time [s] of the current episode after which the run ends; None: until
         SITL falls silent (or Ctrl-C).
@@ -85,6 +87,9 @@ def run_sitl(
     start : auvsim.physics.start.VehicleStart, optional
         Initial state (also after a SITL restart); default 2 m/s at 2 m depth
         (:data:`DEFAULT_START`).
+    world : World, optional
+        The disturbances (w1 on the hull; w2 in the yaw of the JSON attitude, from which
+        SITL computes its compass); default quiet.
     mixer : SubMixer or DirectMap, optional
         PWM -> (rudder, stern, thrust); default :class:`SubMixer` (ArduSub SimpleROV-3).
     sensor_noise, seed
@@ -94,53 +99,53 @@ def run_sitl(
         Wait for the first packet [s]; default ``endpoint.timeout_s``.
     max_speed_factor : float, optional
         At most this many times real time (None: as fast as SITL asks).
-    record_path : path, optional
-        Saved there even if the run fails or is interrupted.
     navigation : auvsim.physics.sensors.NavigationSuite, optional
         DVL and USBL read after every frame; their readings go to ArduSub over
-        ``navigation_link`` (both or neither; closed when the run ends).
+        ``navigation_link`` (both or neither).
     navigation_link : telemetry.autopilots.navigation.ArduSubNavigationLink, optional
         The MAVLink link to ArduSub's serial port (VISION_POSITION_DELTA, GPS_INPUT).
 
-    Returns
-    -------
-    RunRecord
-        :data:`SITL_CHANNELS`, one row per stepped frame plus a final row (the last state;
-        on silence with the fail-safe command and ``sitl_link_ok`` = 0).
+    Its run's record has :data:`SITL_CHANNELS` (+ the world's and the ocean's), one row per
+    stepped frame plus a final row (the last state; on silence with the fail-safe command
+    and ``sitl_link_ok`` = 0).
     """
+    if (navigation is None) != (navigation_link is None):
+        raise ConfigError("run_sitl: give navigation and navigation_link together, or neither")
     if sim is None:
         dt = 1.0 / SITL_RATE_HZ
         sim = Simulator(timestep_s=dt, control_period_s=dt)
     startup = endpoint.timeout_s if startup_timeout_s is None else startup_timeout_s
     mixer = mixer or SubMixer()
-    core = SteppingCore(
-        sim, start or DEFAULT_START, pacer=Pacer(max_speed_factor), free_surface=True
-    )
-    if (navigation is None) != (navigation_link is None):
-        raise ConfigError("run_sitl: give navigation and navigation_link together, or neither")
+    core = SteppingCore(sim, start or DEFAULT_START, world=world, pacer=Pacer(max_speed_factor),
+                        free_surface=True)  # fmt: skip
     exchange = SitlExchange(endpoint, mixer, sensor_noise, seed, startup)
     exchange.navigation, exchange.navigation_link = navigation, navigation_link
-    try:
-        return core.run(
-            exchange,
-            duration_s,
-            record_path=record_path,
-            metadata={
-                "kind": "sitl",
-                "endpoint": f"udp:{endpoint.address[0]}:{endpoint.port}",
-                "timeout_s": endpoint.timeout_s,
-                "startup_timeout_s": startup,
-                "duration_s": duration_s,
-                "timestep_s": sim.timestep_s,
-                "max_speed_factor": max_speed_factor,
-                "mixer": repr(mixer),
-                **(metadata or {}),
-            },
-        )
-    finally:
-        endpoint.close()
-        if navigation_link is not None:
-            navigation_link.close()
+    meta = {
+        "kind": "sitl",
+        "endpoint": f"udp:{endpoint.address[0]}:{endpoint.port}",
+        "timeout_s": endpoint.timeout_s,
+        "startup_timeout_s": startup,
+        "duration_s": duration_s,
+        "timestep_s": sim.timestep_s,
+        "max_speed_factor": max_speed_factor,
+        "mixer": repr(mixer),
+        "world": core.world.describe(),
+        **(metadata or {}),
+    }
+    closers = [endpoint.close, *(() if navigation_link is None else (navigation_link.close,))]
+    return Composition(core, exchange, duration_s, meta, closers=closers)
+
+
+def run_sitl(
+    endpoint: JsonSitlEndpoint,
+    duration_s: float | None = None,
+    *,
+    record_path: str | Path | None = None,
+    **options,
+) -> RunRecord:
+    """Serve ArduPilot SITL from ``endpoint``: :func:`sitl_composition` (keywords as there)
+    run whole; the record is saved to ``record_path`` however the run ends."""
+    return sitl_composition(endpoint, duration_s, **options).run(record_path=record_path)
 
 
 class SitlExchange:
@@ -167,6 +172,7 @@ class SitlExchange:
 
     def begin(self, core) -> None:
         self.sim = core.sim
+        self.world = core.world
         self.imu.reset()
         self._reset_navigation()
 
@@ -236,6 +242,8 @@ class SitlExchange:
         profile.lap("core")
         self.frames += 1
         row = dict(zip(STATE_CHANNELS, state_row(state)))
+        if self.world.measures_noise:  # SITL's compass comes from the attitude sent
+            row["yaw_rad"] = self.world.measured_yaw_rad(row["yaw_rad"])
         self.endpoint.reply(self.state_frame(state, dict(row)), self.sender)
         if self.navigation is not None:
             readings = self.navigation.sample(state.time_s, row)

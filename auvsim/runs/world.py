@@ -71,6 +71,11 @@ class World:
         """A process disturbance acts on the hull (w1 is not identically zero)."""
         return self._w1 is not None
 
+    @property
+    def measures_noise(self) -> bool:
+        """The yaw measurement carries noise (w2 is not identically zero)."""
+        return self._w2 is not None
+
     def reset(self, seed: int | None = None) -> None:
         """Start the disturbance streams again (from ``seed`` when given)."""
         if seed is not None:

@@ -17,6 +17,10 @@ command line wins over the file. Tables and keys (units in the names):
   "simplerov3" | "direct"), the three signs, ``rudder_scale``, ``stern_scale``, ``thrust_scale``,
   ``pwm_min_us``, ``pwm_trim_us``, ``pwm_max_us``.
 - ``[gps]`` (px4) ``mode`` ("surface" | "always" | "off"), ``rate_hz``.
+- ``[disturbance]`` and ``[ocean]``: the world, as in every scenario
+  (:mod:`auvsim.scenarios.scenario`): the paper's w1 on the hull and w2 in the yaw the
+  autopilot's compass reads; currents, waves, the free surface and the seafloor (whose
+  depth the DVL's bottom lock sees). Without them: no disturbance, still water.
 - ``[navigation]`` the underwater navigation instruments (:mod:`auvsim.physics.sensors`,
   fed as :mod:`telemetry.autopilots.navigation` says): ``dvl`` ("a50" | "off"),
   ``usbl`` ("ugps_g2" | "off"), ``seafloor_depth_m`` (a flat seafloor, for the DVL's
@@ -36,7 +40,9 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 from auvsim.errors import ConfigError
+from auvsim.physics.ocean import OceanConfig
 from auvsim.physics.sensors import SensorNoise
+from auvsim.scenarios.scenario import QUIET, DisturbanceConfig, parse_disturbance, parse_ocean
 from auvsim.scenarios.tomlconfig import (
     Section,
     check_keys,
@@ -185,6 +191,12 @@ class BridgedScenario:
     channels: ChannelSettings = ChannelSettings()
     gps: GpsSettings = GpsSettings()
     navigation: NavigationSettings = NavigationSettings()
+    disturbance: DisturbanceConfig | None = None
+    ocean: OceanConfig | None = None
+
+
+#: Settings replaced as a whole by a later layer (not merged key by key).
+_WHOLE = ("disturbance", "ocean")
 
 
 def merged(base, override):
@@ -196,7 +208,10 @@ def merged(base, override):
         if f.name in ("name", "kind"):
             continue
         value, old = getattr(override, f.name), getattr(base, f.name)
-        if dataclasses.is_dataclass(value):
+        if f.name in _WHOLE:
+            if value is not None:
+                changes[f.name] = value
+        elif dataclasses.is_dataclass(value):
             changes[f.name] = merged(old, value)
         elif isinstance(value, dict):
             changes[f.name] = {**old, **value}
@@ -243,8 +258,9 @@ def parse_bridged_scenario(text: str, name: str = "scenario", source: str = "<st
     """The :class:`BridgedScenario` of TOML ``text`` (``source`` names it in errors)."""
     data = parse_toml(text, source)
     check_keys(
-        source, "the file", data, ("autopilot", "start", "sensors", "channels", "gps", "navigation")
-    )
+        source, "the file", data,
+        ("autopilot", "start", "sensors", "channels", "gps", "navigation", "disturbance", "ocean"),
+    )  # fmt: skip
     table = data.get("autopilot", {})
     kind = table.get("kind") if isinstance(table, dict) else None
     if kind not in KINDS:
@@ -286,7 +302,12 @@ def parse_bridged_scenario(text: str, name: str = "scenario", source: str = "<st
         seafloor_depth_m=_positive(v, "seafloor_depth_m"),
         url=_string(v, "url") if "url" in v.table else None,
     )
-    return BridgedScenario(name, kind, autopilot, start, sensors, channels, gps, navigation)
+    disturbance = None
+    if "disturbance" in data:
+        disturbance = parse_disturbance(source, data["disturbance"], QUIET)
+    ocean = parse_ocean(source, data["ocean"]) if "ocean" in data else None
+    return BridgedScenario(name, kind, autopilot, start, sensors, channels, gps, navigation,
+                           disturbance, ocean)  # fmt: skip
 
 
 def _channels(c: Section) -> ChannelSettings:

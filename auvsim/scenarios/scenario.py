@@ -558,7 +558,8 @@ def _noise(source: str, name: str, table, default: NoiseConfig) -> NoiseConfig:
     return spec
 
 
-def _disturbance(source: str, table, d: DisturbanceConfig) -> DisturbanceConfig:
+def parse_disturbance(source: str, table, d: DisturbanceConfig) -> DisturbanceConfig:
+    """[disturbance] and its sub-tables over the defaults ``d`` -> :class:`DisturbanceConfig`."""
     s = Section(source, "disturbance", table, tuple(DisturbanceConfig.__dataclass_fields__))
     return DisturbanceConfig(
         c_s1=s.number("c_s1", d.c_s1),
@@ -774,7 +775,7 @@ def scenario_from_dict(data: dict, name: str = "scenario", source: str = "<dict>
     parts = dict(
         run=parse_run(source, data.get("run", {})),
         controller=parse_controller(source, data.get("controller", {})),
-        disturbance=_disturbance(
+        disturbance=parse_disturbance(
             source, data.get("disturbance", {}), QUIET if follows_path else DisturbanceConfig()
         ),
         start=_start(source, data.get("start", {})),

@@ -6,9 +6,10 @@ import math
 import pytest
 
 from auvsim.cli import hil, sitl
-from auvsim.cli.arguments import bridged_settings, vehicle_start
+from auvsim.cli.arguments import bridged_settings
 from auvsim.cli.main import build_parser
 from auvsim.errors import ConfigError
+from auvsim.runs.compose import vehicle_start
 from auvsim.scenarios.bridged import (
     AutopilotSettings,
     BridgedScenario,
