@@ -35,8 +35,8 @@ from auvsim.physics.simulator import Simulator
 from auvsim.physics.vehicle import Vehicle, load_vehicle
 from auvsim.runs.controller_factory import scenario_controllers, turn_feedforward
 from auvsim.runs.core import Composition
-from auvsim.runs.guidance import PathGuidance, YawSchedule
 from auvsim.runs.loop import closed_loop
+from auvsim.runs.tasks import PathGuidance, YawSchedule
 from auvsim.runs.world import World
 from auvsim.scenarios.scenario import Scenario, load_scenario, with_duration
 from controllers.base import Controller

@@ -15,7 +15,7 @@ Per control step (``sim.control_period_s``), armed:
   the same with z_d = 0;
 * HEADING_DEPTH flying the scenario's task (:meth:`SimulatedVehicle.fly_task`): psi_d
   (and z_d for a 3-D path) from the scenario's guidance, a
-  :class:`auvsim.runs.guidance.YawSchedule` or :class:`auvsim.runs.guidance.PathGuidance`,
+  :class:`auvsim.runs.tasks.YawSchedule` or :class:`auvsim.runs.tasks.PathGuidance`,
   until it finishes (then HOLD) or a ground station sends a heading, depth, mode or mission
   command;
 * MISSION: the items in the order flown (:func:`telemetry.gcs.mission.flight_sequence`,
@@ -536,7 +536,7 @@ class SimulatedVehicle:
 
     def fly_task(self, guidance) -> None:
         """Fly a scenario's guidance (``guidance(k, t_s, state) -> GuidanceStep``, e.g.
-        :class:`auvsim.runs.guidance.PathGuidance`) in HEADING_DEPTH until it finishes or a
+        :class:`auvsim.runs.tasks.PathGuidance`) in HEADING_DEPTH until it finishes or a
         ground station takes over."""
         guidance.start(1, 1.0)
         self.task = guidance

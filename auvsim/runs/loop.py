@@ -1,6 +1,6 @@
 """The onboard laws: state -> guidance -> controllers -> actuators, one command source.
 
-Per control step (``sim.control_period_s``): the guidance (:mod:`auvsim.runs.guidance`: a
+Per control step (``sim.control_period_s``): the guidance (:mod:`auvsim.runs.tasks`: a
 yaw schedule or a path) gives the desired yaw psi_d (and, following a path, the depth
 error z - z_D); the steering law gets ``x = [v, r, wrap(psi_m - psi_d)]`` with the yaw
 as the world's measurement model gives it (``psi_m = psi + C_s3 w2``,
@@ -28,8 +28,8 @@ from auvsim.physics.simulator import Simulator
 from auvsim.physics.start import VehicleStart
 from auvsim.physics.trim import trim_thrust_n
 from auvsim.runs.core import Command, Composition, SteppingCore
-from auvsim.runs.guidance import PathGuidance, YawSchedule
 from auvsim.runs.record import STATE_CHANNELS
+from auvsim.runs.tasks import PathGuidance, YawSchedule
 from auvsim.runs.world import World
 from auvsim.scenarios.scenario import QUIET
 from controllers.angles import wrap_angle
@@ -150,7 +150,7 @@ def closed_loop(
     Parameters
     ----------
     guidance : YawSchedule or PathGuidance
-        What the vehicle steers towards (:mod:`auvsim.runs.guidance`).
+        What the vehicle steers towards (:mod:`auvsim.runs.tasks`).
     steering : Controller
         Called as ``steering(t_s, [v, r, wrap(psi_m - psi_d)])`` (m/s, rad/s, rad); returns
         the rudder command [rad].
@@ -253,7 +253,7 @@ def run_steering(
     **loop,
 ) -> RunRecord:
     """Yaw tracking of ``psi_d = yaw_reference_rad(t)`` (paper §5.1): :func:`run_closed_loop`
-    with a :class:`~auvsim.runs.guidance.YawSchedule`; keywords as there."""
+    with a :class:`~auvsim.runs.tasks.YawSchedule`; keywords as there."""
     return run_closed_loop(YawSchedule(yaw_reference_rad), controller, duration_s, **loop)
 
 
@@ -268,7 +268,7 @@ def run_path_following(
     **loop,
 ) -> RunRecord:
     """Follow ``path`` (paper §5.2): :func:`run_closed_loop` with a
-    :class:`~auvsim.runs.guidance.PathGuidance` of lookahead Xi = ``lookahead_m`` [m] from
+    :class:`~auvsim.runs.tasks.PathGuidance` of lookahead Xi = ``lookahead_m`` [m] from
     the target parameter ``s0``, ending at the path's end if ``stop_at_path_end``."""
     guidance = PathGuidance(path, lookahead_m, s0, stop_at_path_end)
     return run_closed_loop(guidance, steering, duration_s, **loop)

@@ -521,7 +521,7 @@ def test_vehicle_flies_its_scenario_path_until_a_ground_station_takes_over(tmp_p
 
 
 def test_a_heading_command_ends_the_scenario_task():
-    from auvsim.runs.guidance import YawSchedule
+    from auvsim.runs.tasks import YawSchedule
     from telemetry.gcs import commands as cmds
 
     vehicle = SimulatedVehicle(start_position_ned_m=(0.0, 0.0, 10.0))

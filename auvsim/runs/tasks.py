@@ -1,6 +1,9 @@
-"""What the run loop steers towards: a yaw schedule (steering) or a path (Serret-Frenet).
+"""The tasks a vehicle is given: a yaw schedule (steering) or a path (Serret-Frenet).
 
-Each guidance is called once per control step as ``guidance(k, t_s, state)`` and returns a
+A task is what the onboard laws (and the ground-station vehicle flying a scenario's task)
+steer towards; the laws that turn a path into a desired yaw live in
+:mod:`controllers.guidance`. Each task is called once per control step as
+``guidance(k, t_s, state)`` and returns a
 :class:`GuidanceStep`: the desired yaw, the desired yaw rate (for the turn feedforward),
 the depth error for the depth controller (``None``: no depth reference) and the values of
 its own record channels (:attr:`channels`, in order).
