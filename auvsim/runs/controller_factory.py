@@ -141,7 +141,7 @@ def _is_controller(law) -> bool:
 
 
 def python_controllers(
-    config: ControllerConfig, params, scenario: Scenario, *, depth: bool
+    config: ControllerConfig, params, scenario: Scenario, *, depth: bool | None
 ) -> tuple[Controller, Controller | None]:
     """``(steering, depth or None)`` of the user's factory of a ``kind = "python"`` config.
 
@@ -153,9 +153,9 @@ def python_controllers(
         Handed to the factory.
     scenario : Scenario
         Handed to the factory.
-    depth : bool
+    depth : bool or None
         The run needs a depth law (a 3-D path): the factory must return one. When False a
-        returned depth law is not used.
+        returned depth law is not used; None: the depth law as returned (or None).
 
     Raises
     ------
@@ -189,7 +189,7 @@ def python_controllers(
             f"{where}: the scenario's path leaves depth 0, so the factory must return the "
             "pair (steering, depth) with a depth law"
         )
-    return steering, (depth_law if depth else None)
+    return steering, (depth_law if depth or depth is None else None)
 
 
 def with_controller_factory(
@@ -309,8 +309,11 @@ def design_laws(
     def laws(design: Design) -> tuple[Controller, Controller]:
         c = dataclasses.replace(config, order=design.order, wsu=design.wsu, gamma=design.gamma,
                                 fin_limit_deg=design.fin_limit_deg)  # fmt: skip
-        steering, depth = controllers_for(c, params, design.speed_m_s, follows_path=follows_path,
-                                          depth=True, scenario=scenario)  # fmt: skip
+        if c.kind == "python":  # the factory's depth law if it gives one
+            steering, depth = python_controllers(c, params, scenario, depth=None)
+        else:
+            steering, depth = controllers_for(c, params, design.speed_m_s,
+                                              follows_path=follows_path, depth=True)  # fmt: skip
         if depth is None:
             depth = synthesised("diving", params, speed_m_s=design.speed_m_s, order=design.order,
                                 wsu=design.wsu, gamma=design.gamma,
