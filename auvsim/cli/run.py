@@ -135,7 +135,9 @@ def _run(args) -> int:
     from auvsim.scenarios.scenario import list_scenarios, load_scenario, with_duration
 
     if args.list:
-        print("\n".join(list_scenarios()))
+        from auvsim.scenarios.catalogue import catalogue, format_catalogue
+
+        print(format_catalogue(catalogue()))
         return 0
     if not args.scenario:
         names = ", ".join(list_scenarios())

@@ -5,6 +5,7 @@ px4_infante``) and ``ardusub_infante.toml`` (``auvsim sitl ardusub_infante``). E
 optional: a key the file sets replaces the command's default, and a flag given on the
 command line wins over the file. Tables and keys (units in the names):
 
+- ``description``: one line, shown by ``auvsim run --list``.
 - ``[autopilot]`` ``kind`` ("px4" | "ardusub", must match the command), ``url`` (where the
   autopilot is: px4 ``tcpin:``/``udpin:``/``tcp:``/``udpout:HOST:PORT``, ardusub
   ``udpin:HOST:PORT``), ``duration_s``, ``speed_factor`` (at most this many times real
@@ -259,7 +260,8 @@ def parse_bridged_scenario(text: str, name: str = "scenario", source: str = "<st
     data = parse_toml(text, source)
     check_keys(
         source, "the file", data,
-        ("autopilot", "start", "sensors", "channels", "gps", "navigation", "disturbance", "ocean"),
+        ("description", "autopilot", "start", "sensors", "channels", "gps", "navigation",
+         "disturbance", "ocean"),
     )  # fmt: skip
     table = data.get("autopilot", {})
     kind = table.get("kind") if isinstance(table, dict) else None

@@ -809,11 +809,15 @@ def list_scenarios() -> list[str]:
 
 
 def load_scenario(name_or_path: str | FilePath) -> Scenario:
-    """Load a shipped scenario by name (e.g. ``"steering"``) or any TOML file by path.
+    """Load a shipped scenario by name (e.g. ``"steering"``, ``"beyond/steering_servo"``:
+    :func:`auvsim.scenarios.catalogue.onboard_names`) or any TOML file by path.
 
-    A string is taken as a path if it ends in ``.toml`` or contains a path separator.
+    Any other string is taken as a path if it ends in ``.toml`` or contains a path
+    separator.
     """
-    text, name, source = read_scenario_text(name_or_path, list_scenarios())
+    from auvsim.scenarios.catalogue import onboard_names
+
+    text, name, source = read_scenario_text(name_or_path, onboard_names())
     return parse_scenario(text, name=name, source=source)
 
 

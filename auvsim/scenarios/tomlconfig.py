@@ -129,7 +129,7 @@ def is_file_reference(name_or_path: str | Path) -> bool:
 def read_scenario_text(name_or_path: str | Path, names: list[str]) -> tuple[str, str, str]:
     """``(text, name, source)`` of a shipped scenario (one of ``names``) or a TOML file."""
     text_form = str(name_or_path)
-    if is_file_reference(name_or_path):
+    if is_file_reference(name_or_path) and text_form not in names:
         path = Path(name_or_path)
         if not path.is_file():
             raise ConfigError(f"{path}: scenario file not found")
