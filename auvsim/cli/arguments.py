@@ -28,7 +28,9 @@ from auvsim.physics.vehicle import DEFAULT_MODEL
 from auvsim.scenarios.bridged import (
     NOISE_KEYS,
     SENSOR_PRESETS,
+    AutopilotSettings,
     BridgedScenario,
+    GpsSettings,
     SensorSettings,
     StartSettings,
     check_kind,
@@ -356,6 +358,18 @@ def navigation_flags(args):
         seafloor_depth_m=args.seafloor_depth,
         url=getattr(args, "nav_link", None),
     )
+
+
+def bridged_flags(args, command: str, kind: str, channels, gps=None) -> BridgedScenario:
+    """The settings of a bridged command's flags (None where a flag is absent): the
+    options every bridged command has, with its own ``channels`` and ``gps``."""
+    autopilot = AutopilotSettings(
+        url=None if args.autopilot is None else str(args.autopilot),
+        duration_s=args.duration, speed_factor=args.speed_factor, timeout_s=args.timeout,
+        rate_hz=getattr(args, "rate", None),
+    )  # fmt: skip
+    return BridgedScenario(command, kind, autopilot, start_flags(args), sensor_flags(args),
+                           channels, gps or GpsSettings(), navigation_flags(args))  # fmt: skip
 
 
 def sensor_flags(args) -> SensorSettings:

@@ -166,25 +166,11 @@ def register(subparsers) -> None:
 
 def _flags(args) -> BridgedScenario:
     """The settings given on the command line (None where a flag is absent)."""
-    return BridgedScenario(
-        "hil",
-        "px4",
-        AutopilotSettings(
-            url=None if args.autopilot is None else str(args.autopilot),
-            duration_s=args.duration,
-            speed_factor=args.speed_factor,
-            timeout_s=args.timeout,
-            rate_hz=args.rate,
-        ),
-        cli.start_flags(args),
-        cli.sensor_flags(args),
-        ChannelSettings(
-            outputs=None if args.channels is None else tuple(args.channels),
-            signs=None if args.signs is None else tuple(args.signs),
-        ),
-        GpsSettings(mode=args.gps, rate_hz=args.gps_rate),
-        cli.navigation_flags(args),
+    channels = ChannelSettings(
+        outputs=None if args.channels is None else tuple(args.channels),
+        signs=None if args.signs is None else tuple(args.signs),
     )
+    return cli.bridged_flags(args, "hil", "px4", channels, GpsSettings(args.gps, args.gps_rate))
 
 
 def _check_origin(origin) -> tuple[float, float, float]:

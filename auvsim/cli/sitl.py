@@ -129,25 +129,9 @@ def _flags(args) -> BridgedScenario:
     def triple(values):
         return None if values is None else tuple(values)
 
-    return BridgedScenario(
-        "sitl",
-        "ardusub",
-        AutopilotSettings(
-            url=None if args.autopilot is None else str(args.autopilot),
-            duration_s=args.duration,
-            speed_factor=args.speed_factor,
-            timeout_s=args.timeout,
-        ),
-        cli.start_flags(args),
-        cli.sensor_flags(args),
-        ChannelSettings(
-            signs=triple(args.signs),
-            scales=triple(args.scales),
-            pwm_range_us=triple(args.pwm_range),
-            frame=args.frame,
-        ),
-        navigation=cli.navigation_flags(args),
-    )
+    channels = ChannelSettings(signs=triple(args.signs), scales=triple(args.scales),
+                               pwm_range_us=triple(args.pwm_range), frame=args.frame)  # fmt: skip
+    return cli.bridged_flags(args, "sitl", "ardusub", channels)
 
 
 def last_episode(record):

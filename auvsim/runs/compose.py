@@ -375,22 +375,17 @@ def compose_sitl(
     autopilot_field: str = "[autopilot] url",
 ) -> Composition:
     """The vehicle as the physics backend of ArduPilot SITL (JSON) in the world of
-    ``settings`` (``auvsim sitl``).
+    ``settings`` (``auvsim sitl``); ``settings``, ``vehicle``, ``metadata`` and
+    ``autopilot_field`` as :func:`compose_hil`.
 
     Parameters
     ----------
-    settings : auvsim.scenarios.bridged.BridgedScenario
-        Resolved settings (every value set: the command's defaults <- the file <- flags).
-    vehicle : Vehicle, optional
-        The model; default ``model/infante.xml``.
     timestep_s : float, optional
         Physics step [s]; default 1/400 s (:data:`auvsim.runs.sitl.SITL_RATE_HZ`).
     startup_timeout_s : float
         Wait for SITL's first packet [s].
     speed_factor : float, optional
         At most this many times real time (None: as fast as SITL asks).
-    autopilot_field : str
-        Where the autopilot URL came from, for errors (e.g. ``--autopilot``).
     """
     from auvsim.runs.sitl import SITL_RATE_HZ, sitl_composition
     from telemetry.autopilots.ardupilot_json import JsonSitlEndpoint, SitlEndpointError
