@@ -209,7 +209,7 @@ def _energies(record, wsu: float, state_weights=(1.0, 1.0, 1.0)):
     p = metrics.steering_penalty(steering_error_state(record), record["rudder_rad"], wsu,
                                  state_weights)  # fmt: skip
     p_energy = float(np.trapezoid(np.sum(p * p, axis=1), t))
-    w = np.asarray(record["w1"])
+    w = np.asarray(record["w1_n"])
     w_energy = float(np.sum(w[:-1] ** 2 * np.diff(t)))  # held over each control period
     return p_energy, w_energy
 
@@ -384,7 +384,7 @@ def _servo_energies(record, synthesis, z):
     cmd = np.asarray(record["rudder_cmd_rad"], dtype=float)
     chi = float(np.asarray(synthesis.model.chi).reshape(-1)[0])
     held = float(np.sum(chi * cmd[:-1] ** 2 * np.diff(t)))  # the command is held, as w1
-    w = np.asarray(record["w1"])
+    w = np.asarray(record["w1_n"])
     p_energy = float(np.trapezoid(np.sum(h * h, axis=1), t)) + held
     return p_energy, float(np.sum(w[:-1] ** 2 * np.diff(t)))
 

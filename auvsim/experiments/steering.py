@@ -31,7 +31,7 @@ def steering_error_state(record: RunRecord) -> np.ndarray:
 def attenuation(record: RunRecord, wsu: float) -> np.ndarray:
     """R_a(t) of a steering record (paper eq. 32): penalty of eq. (8), disturbance [w1, w2]."""
     p = metrics.steering_penalty(steering_error_state(record), record["rudder_rad"], wsu)
-    w = np.column_stack([record["w1"], record["w2"]])
+    w = np.column_stack([record["w1_n"], record["w2_rad"]])
     return metrics.attenuation_ratio(record["t_s"], p, w)
 
 
@@ -86,7 +86,7 @@ def telemetry_channels(record: RunRecord) -> dict[str, np.ndarray]:
     """The record's channels plus what the viewer shows beside them: for a steering record
     the attenuation ratio R_a(t) (eq. 32, with the run's ``metadata["wsu"]``)."""
     channels = dict(record.channels)
-    if "w1" in channels and "wsu" in record.metadata:
+    if "w1_n" in channels and "wsu" in record.metadata:
         ratio = attenuation(record, float(record.metadata["wsu"]))
         channels["attenuation_ratio"] = np.nan_to_num(ratio, nan=0.0)
     return channels

@@ -371,8 +371,10 @@ def steering_metrics(
     """
     yaw, ref = record["yaw_rad"], record["yaw_desired_rad"]
     peak, p99 = rudder_amplitude(record["rudder_rad"], RUDDER_PERCENTILE)
-    ratio = steering_attenuation(record["t_s"], record["v_m_s"], record["r_rad_s"], yaw, ref,
-                                 record["rudder_rad"], record["w1"], record["w2"], wsu)  # fmt: skip
+    ratio = steering_attenuation(
+        record["t_s"], record["v_m_s"], record["r_rad_s"], yaw, ref, record["rudder_rad"],
+        record["w1_n"], record["w2_rad"], wsu,
+    )  # fmt: skip
     finite = ratio[np.isfinite(ratio)]
     return {
         "yaw_mse_rad2": yaw_mse(yaw, ref),

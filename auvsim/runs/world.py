@@ -13,9 +13,10 @@ the command source decides (as dm_control's ``before_step``), :meth:`World.sampl
   :meth:`World.measured_yaw_rad`): the onboard laws and the ground-station vehicle in
   their state feedback, the PX4 bridge in its magnetometer and attitude.
 
-``w1`` and ``w2`` are recorded in every run (:data:`World.channels`), in the paper's units
-of the signals (the wrench above is C_s1 w1 [N] and C_s2 w1 [N m] with C_s1 = C_s2 = 1 in
-the paper; the yaw error C_s3 w2 [rad]).
+Both are recorded in every run (:data:`World.channels`): ``w1_n``, the process disturbance
+in newtons (C_s1 is dimensionless and C_s2 a lever arm [m]: the sway force C_s1 w1 [N], the
+yaw moment C_s2 w1 [N m]; C_s1 = C_s2 = 1 in the paper), and ``w2_rad``, the measurement
+noise in radians (C_s3 dimensionless: the yaw error C_s3 w2 [rad]).
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ class World:
     """
 
     #: Record channels of the world, after the command source's.
-    channels = ("w1", "w2")
+    channels = ("w1_n", "w2_rad")
 
     def __init__(
         self,

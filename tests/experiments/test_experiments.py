@@ -61,13 +61,13 @@ def test_same_seed_same_record_other_seed_other_noise_same_statistics(vehicle):
     other = run_scenario(scenario, seed=7, vehicle=vehicle, controllers=(_paper_linear_law(), None))
     for name in first.channels:
         np.testing.assert_array_equal(first[name], again[name], err_msg=name)
-    assert not np.array_equal(first["w2"], other["w2"])
+    assert not np.array_equal(first["w2_rad"], other["w2_rad"])
     assert other.metadata["seed"] == 7
     # held samples (T_s = 0.1 s = control period): one value per row; case II w2 has
     # mean 0.1, variance 0.2 (paper §5.1); 600 samples -> standard error of the mean 0.018
     for rec in (first, other):
-        assert np.mean(rec["w2"]) == pytest.approx(0.1, abs=0.06)
-        assert np.var(rec["w2"]) == pytest.approx(0.2, rel=0.25)
+        assert np.mean(rec["w2_rad"]) == pytest.approx(0.1, abs=0.06)
+        assert np.var(rec["w2_rad"]) == pytest.approx(0.2, rel=0.25)
 
 
 def test_attenuation_is_eq_32_of_the_recorded_signals(vehicle):
@@ -77,7 +77,7 @@ def test_attenuation_is_eq_32_of_the_recorded_signals(vehicle):
     ratio = experiments.attenuation(record, wsu=1.0)
     x = experiments.steering_error_state(record)
     p2 = np.sum(x**2, axis=1) + record["rudder_rad"] ** 2
-    w2 = record["w1"] ** 2 + record["w2"] ** 2
+    w2 = record["w1_n"] ** 2 + record["w2_rad"] ** 2
     t = record["t_s"]
     manual = np.trapezoid(p2, t) / np.trapezoid(w2, t)
     assert ratio[-1] == pytest.approx(manual, rel=1e-12)

@@ -75,7 +75,7 @@ def test_robustness_report_matches_its_saved_records(tmp_path, capsys):
         png = (tmp_path / figure).read_bytes()
         assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
     # case II's measurement noise has the paper's skewness (0.5) in the saved run
-    w2 = record["w2"]
+    w2 = record["w2_rad"]
     skew = np.mean((w2 - w2.mean()) ** 3) / w2.std() ** 3
     assert skew == pytest.approx(0.5, abs=0.25)
 
@@ -95,7 +95,7 @@ def test_steering_rows_use_each_runs_own_wsu(tmp_path):
         t = rec["t_s"]
         e = np.angle(np.exp(1j * (rec["yaw_rad"] - rec["yaw_desired_rad"])))
         p2 = rec["v_m_s"] ** 2 + rec["r_rad_s"] ** 2 + e**2
-        w2 = rec["w1"] ** 2 + rec["w2"] ** 2
+        w2 = rec["w1_n"] ** 2 + rec["w2_rad"] ** 2
 
         def running(p2, t=t, w2=w2):
             num = np.concatenate([[0], np.cumsum(np.diff(t) * 0.5 * (p2[1:] + p2[:-1]))])

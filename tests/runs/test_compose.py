@@ -223,8 +223,8 @@ def test_the_world_applies_w1_whatever_commands_the_actuators():
         state = core.step(Command(0.0, 0.0, thrust))
     record = core.finish(Command(0.0, 0.0, thrust))
     w1_stream, w2_stream = scenario.disturbance.make_noises(scenario.run.seed)
-    np.testing.assert_array_equal(record["w1"], [w1_stream(t) for t in record["t_s"]])
-    np.testing.assert_array_equal(record["w2"], [w2_stream(t) for t in record["t_s"]])
+    np.testing.assert_array_equal(record["w1_n"], [w1_stream(t) for t in record["t_s"]])
+    np.testing.assert_array_equal(record["w2_rad"], [w2_stream(t) for t in record["t_s"]])
     assert np.abs(record["v_m_s"]).max() > 1e-3  # pushed sideways by C_s1 w1 alone
     quiet = compose.compose_run(dataclasses.replace(scenario, disturbance=World().disturbance),
                                 duration_s=20.0)  # fmt: skip

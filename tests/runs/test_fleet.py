@@ -27,7 +27,7 @@ from auvsim.runs.loop import run_steering
 from auvsim.scenarios.scenario import load_scenario, with_duration
 
 CHANNELS = ("north_m", "east_m", "down_m", "yaw_rad", "u_m_s", "v_m_s", "r_rad_s", "rudder_rad",
-            "thrust_n", "rudder_cmd_rad", "thrust_cmd_n", "w1", "w2")  # fmt: skip
+            "thrust_n", "rudder_cmd_rad", "thrust_cmd_n", "w1_n", "w2_rad")  # fmt: skip
 TOL = 1e-9  # float tolerance on a 60 s run (measured differences are ~1e-15)
 
 

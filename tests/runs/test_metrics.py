@@ -172,7 +172,7 @@ def test_blocks_of_any_size_give_the_same_metrics(fleet_run):
     scenario, setups, result = fleet_run
     record = result.records[1]
     columns = [record[c] for c in ("yaw_rad", "v_m_s", "r_rad_s", "rudder_rad", "rudder_cmd_rad",
-                                   "w1", "w2")]  # fmt: skip
+                                   "w1_n", "w2_rad")]  # fmt: skip
     t, ref = record["t_s"], record["yaw_desired_rad"]
     sums = {}
     for block in (1, 7, 333, len(t)):

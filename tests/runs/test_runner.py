@@ -46,4 +46,4 @@ def test_constant_measurement_noise_biases_the_heading():
     )
     assert record["yaw_rad"][-1] == pytest.approx(math.radians(10) - 0.1 * w2, abs=1e-5)
     assert record["yaw_measured_rad"][-1] == pytest.approx(math.radians(10), abs=1e-5)
-    np.testing.assert_array_equal(record["w2"], np.full(len(record), w2))
+    np.testing.assert_array_equal(record["w2_rad"], np.full(len(record), w2))

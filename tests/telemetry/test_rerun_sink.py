@@ -104,8 +104,8 @@ def synthetic_record(n=120, dt=0.1, extra=True) -> RunRecord:
         ch["target_north_m"] = ch["path_x_m"] + 0.2
         ch["target_east_m"] = ch["path_y_m"] - 0.1
         ch["target_down_m"] = ch["path_z_m"]
-        ch["w1"] = rng.normal(size=n)
-        ch["w2"] = 1e-3 * rng.normal(size=n)
+        ch["w1_n"] = rng.normal(size=n)
+        ch["w2_rad"] = 1e-3 * rng.normal(size=n)
         ch["attenuation_ratio"] = np.linspace(0.0, 0.3, n)
         ch["battery_v"] = np.linspace(48, 47, n)  # unknown channel -> plots/other
     return RunRecord(ch, {"scenario": "synthetic"})
@@ -317,7 +317,7 @@ def test_live_sink_logs_at_the_configured_sim_rate(tmp_path, infante_geoms, batc
     kept = np.flatnonzero(logged)
     np.testing.assert_array_equal(kept, np.arange(0, 201, 10))  # 10 rows per sim second
     data = read_rrd(path)
-    for name in ("yaw_rad", "rudder_rad", "w1", "battery_v"):
+    for name in ("yaw_rad", "rudder_rad", "w1_n", "battery_v"):
         entry = data["/" + rs.channel_entity(name)]
         np.testing.assert_allclose(times_of(entry), record["t_s"][kept], atol=1e-9)
         np.testing.assert_array_equal(scalars_of(entry), record[name][kept])
