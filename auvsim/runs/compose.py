@@ -268,11 +268,13 @@ def compose_vehicle(
 
 def bridged_world(settings) -> World:
     """The world of a bridged scenario (:class:`auvsim.scenarios.bridged.BridgedScenario`):
-    its ``[disturbance]`` (none without one) with streams from its ``[sensors] seed``, and
-    its ``[ocean]``."""
+    its ``[disturbance]`` (none without one) with streams from its ``[sensors] seed``, its
+    ``[ocean]`` and its instruments' ``[sensors]`` noise."""
     from auvsim.scenarios.scenario import QUIET
 
-    return World(settings.disturbance or QUIET, settings.sensors.seed or 0, settings.ocean)
+    s = settings.sensors
+    return World(settings.disturbance or QUIET, s.seed or 0, settings.ocean,
+                 sensor_noise=s.noise("[sensors]"), sensor_seed=s.seed or 0)  # fmt: skip
 
 
 def compose_hil(
@@ -342,8 +344,8 @@ def compose_hil(
             a.url, timeout_s=a.timeout_s, lockstep=not hitl, connect_timeout_s=connect_timeout_s,
             startup_timeout_s=startup_timeout_s, failsafe=failsafe, channel_map=channel_map,
             origin=origin,
-            sensors=sensors.SensorSuite(s.noise("[sensors]"), sensors.wmm_field_ned_gauss(*origin),
-                                        s.seed),
+            sensors=sensors.SensorSuite(world.sensor_noise, sensors.wmm_field_ned_gauss(*origin),
+                                        world.sensor_seed),
             navigation=navigation, gps=settings.gps.mode,
             gps_rate_hz=settings.gps.rate_hz, send_ground_truth=ground_truth,
         )  # fmt: skip
@@ -413,7 +415,7 @@ def compose_sitl(
             raise ConfigError(f"[navigation] url (--nav-link): {exc}") from None
     return sitl_composition(
         endpoint, a.duration_s, sim=sim, start=vehicle_start(settings.start), world=world,
-        mixer=mixer, sensor_noise=s.noise("[sensors]"), seed=s.seed,
+        mixer=mixer, sensor_noise=world.sensor_noise, seed=world.sensor_seed,
         startup_timeout_s=startup_timeout_s, max_speed_factor=speed_factor,
         navigation=navigation, navigation_link=navigation_link,
         metadata={"command": "sitl", "frame": settings.channels.frame,

@@ -11,7 +11,13 @@ the command source decides (as dm_control's ``before_step``), :meth:`World.sampl
   ground-station vehicle);
 - the measurement noise w2(t): every source reads the yaw as psi + C_s3 w2 (eq. 9,
   :meth:`World.measured_yaw_rad`): the onboard laws and the ground-station vehicle in
-  their state feedback, the PX4 bridge in its magnetometer and attitude.
+  their state feedback, the PX4 bridge in its magnetometer and attitude, the ArduPilot
+  backend in the attitude SITL computes its compass from.
+
+The measurement model is one thing: w2 on the yaw and the instruments' own noise
+(:attr:`World.sensor_noise`, a bridged scenario's ``[sensors]``: IMU, magnetometer and
+pressure noise and biases, :class:`auvsim.physics.sensors.SensorNoise`), both in the world,
+read by whatever encodes what the command source sees.
 
 Both are recorded in every run (:data:`World.channels`): ``w1_n``, the process disturbance
 in newtons (C_s1 is dimensionless and C_s2 a lever arm [m]: the sway force C_s1 w1 [N], the
@@ -24,6 +30,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from auvsim.physics.ocean import OceanConfig
+from auvsim.physics.sensors import OFF, SensorNoise
 from auvsim.scenarios.scenario import QUIET, DisturbanceConfig
 
 
@@ -45,6 +52,10 @@ class World:
         Signals ``w(t_s)`` that replace the streams of ``disturbance`` (an experiment's
         pulse, chirp or worst case); kept by :meth:`reset`. The coefficients C_s1..C_s3
         stay ``disturbance``'s.
+    sensor_noise : SensorNoise, optional
+        Noise and biases of the instruments a bridged autopilot reads (default none).
+    sensor_seed : int
+        Seed of the instruments' noise streams.
     """
 
     #: Record channels of the world, after the command source's.
@@ -58,8 +69,11 @@ class World:
         *,
         w1: Callable[[float], float] | None = None,
         w2: Callable[[float], float] | None = None,
+        sensor_noise: SensorNoise = OFF,
+        sensor_seed: int = 0,
     ):
         self.disturbance = disturbance
+        self.sensor_noise, self.sensor_seed = sensor_noise, int(sensor_seed)
         self.ocean = ocean
         self._signals = (w1, w2)
         self.c_s1, self.c_s2, self.c_s3 = disturbance.c_s1, disturbance.c_s2, disturbance.c_s3
@@ -111,4 +125,6 @@ class World:
                 "seed": self.seed,
             },
             "ocean": self.ocean is not None,
-        }
+            "sensor_noise": {"seed": self.sensor_seed,
+                             **{k: v for k, v in vars(self.sensor_noise).items() if v}},
+        }  # fmt: skip
