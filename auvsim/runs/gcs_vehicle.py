@@ -52,7 +52,6 @@ import math
 import re
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -65,68 +64,23 @@ from auvsim.runs.controller_factory import Design, design_laws
 from auvsim.runs.core import Command, Composition, SteppingCore
 from auvsim.runs.pacing import Pacer
 from auvsim.runs.record import STATE_CHANNELS
+from auvsim.runs.vehicle_failsafes import Failsafes
+from auvsim.runs.vehicle_mission import MissionFlying
+from auvsim.runs.vehicle_params import DESIGN_PARAMS, PARAM_SPECS, SPEED_RANGE_M_S
 from auvsim.runs.world import World
 from auvsim.scenarios.scenario import ControllerConfig
 from controllers.angles import wrap_angle
 from controllers.base import saturate
-from controllers.guidance import PathFollower
-from controllers.paths import CirclePath, PathError
 from controllers.speed import SpeedHold
-from controllers.waypoint_path import WaypointPath
 from telemetry.gcs import commands as cmds
 from telemetry.gcs import identity as ident
 from telemetry.gcs.mission import (
-    POSITION_COMMANDS,
     MissionItem,
     MissionProtocol,
     MissionState,
-    check_mission,
-    flight_sequence,
-    invalid_mission,
-    item_reached,
-    waypoint_ned_m,
 )
-from telemetry.gcs.params import ParamProtocol, ParamSpec
+from telemetry.gcs.params import ParamProtocol
 from telemetry.mavlink.geodesy import DEFAULT_ORIGIN
-
-#: The vehicle's parameters (MAVLink names, <= 16 characters).
-PARAM_SPECS = (
-    ParamSpec("NHSF_WSU", 1.0, 0.01, 100.0, "control weight W_su of both NHSF laws"),
-    ParamSpec("NHSF_GAMMA", 1.0, 1e-4, 100.0, "attenuation gamma (refused below gamma_min)"),
-    ParamSpec("NHSF_ORDER", 2, 1, 7, "Taylor order q of the NHSF laws", integer=True),
-    ParamSpec("FIN_LIMIT_DEG", 45.0, 1.0, 45.0, "rudder and stern-plane limit [deg]"),
-    ParamSpec("GUID_XI_M", 10.0, 1.0, 100.0, "Serret-Frenet look-ahead Xi [m]"),
-    ParamSpec("CRUISE_SPEED", 2.0, 1.0, 3.0, "surge speed [m/s] (DO_CHANGE_SPEED sets it)"),
-    ParamSpec("WP_RADIUS_M", 5.0, 0.5, 50.0, "default waypoint acceptance radius [m]"),
-    ParamSpec("DEPTH_MAX_M", 100.0, 1.0, 500.0, "deepest depth setpoint or waypoint [m]"),
-    ParamSpec("SR_TELEM_HZ", 10.0, 0.1, 50.0, "state message rate [Hz, wall clock]"),
-    ParamSpec("LOITER_RAD_M", 25.0, 15.0, 500.0, "default NAV_LOITER_TIME radius [m]"),
-    ParamSpec("BATT_CAPACITY_WH", 10_000.0, 1.0, 1e6, "battery energy when full [Wh]"),
-    ParamSpec("BATT_HOTEL_W", 50.0, 0.0, 5000.0, "electronics and sensors power [W]"),
-    ParamSpec("BATT_ETA", 0.5, 0.05, 1.0, "propulsive efficiency: thrust power / battery"),
-    ParamSpec("BATT_LOW_PCT", 15.0, 0.0, 50.0, "battery-low failsafe threshold [%]"),
-    ParamSpec(
-        "FS_BATT_ACTION", 2, 0, 3, "battery low: 0 none 1 HOLD 2 SURFACE 3 RTL", integer=True
-    ),
-    ParamSpec("FS_GCS_TIMEOUT", 10.0, 1.0, 600.0, "ground-station silence = lost [s, wall]"),
-    ParamSpec(
-        "FS_GCS_ACTION", 0, 0, 3, "link lost: 0 continue 1 HOLD 2 SURFACE 3 RTL", integer=True
-    ),
-    ParamSpec("FENCE_ENABLE", 0, 0, 1, "geofence on (1) or off (0)", integer=True),
-    ParamSpec("FENCE_ACTION", 2, 0, 3, "fence breach: 0 none 1 HOLD 2 SURFACE 3 RTL", integer=True),
-    ParamSpec("FENCE_RADIUS", 1000.0, 10.0, 10_000.0, "geofence radius from home [m]"),
-    ParamSpec("FENCE_DEPTH_MAX", 50.0, 1.0, 500.0, "geofence depth limit [m]"),
-)
-#: Failsafe action values -> mode (0: none).
-FAILSAFE_MODES = {1: ident.MODE_HOLD, 2: ident.MODE_SURFACE, 3: ident.MODE_RTL}
-#: Parameters whose change re-synthesises the laws.
-DESIGN_PARAMS = ("NHSF_WSU", "NHSF_GAMMA", "NHSF_ORDER", "FIN_LIMIT_DEG", "CRUISE_SPEED")
-SPEED_RANGE_M_S = (1.0, 3.0)
-
-M_WAYPOINT = 16  # MAV_CMD_NAV_WAYPOINT
-M_LOITER = 19  # MAV_CMD_NAV_LOITER_TIME
-M_RTL = 20  # MAV_CMD_NAV_RETURN_TO_LAUNCH
-M_SPEED = 178  # MAV_CMD_DO_CHANGE_SPEED
 
 VEHICLE_CHANNELS = (
     *STATE_CHANNELS,
@@ -144,39 +98,7 @@ VEHICLE_CHANNELS = (
 )
 
 
-@dataclass
-class _Step:
-    """One item as flown (a DO_JUMP unrolled gives several steps of one item)."""
-
-    seq: int | None  # None: not a mission item (the RTL mode)
-    command: int
-    point_ned_m: np.ndarray | None = None  # position items and RTL
-    radius_m: float = 0.0  # acceptance radius [m]
-    value: float = 0.0  # DO_CHANGE_SPEED speed [m/s], NAV_LOITER_TIME time [s]
-    loiter_radius_m: float = 0.0  # signed: negative = counter-clockwise
-
-
-@dataclass
-class _Leg:
-    follower: PathFollower | None  # None: every point already within reach
-    knots_m: dict  # step index -> path parameter of its point
-    end: int  # index of the leg's last step
-
-
-@dataclass
-class _MissionRun:
-    steps: list
-    first: int
-    last: int
-    mode: int
-    index: int = 0
-    leg: _Leg | None = None
-    loiter: PathFollower | None = None
-    loiter_end_s: float = math.inf
-    closest_m: dict | None = None
-
-
-class SimulatedVehicle:
+class SimulatedVehicle(MissionFlying, Failsafes):
     """One INFANTE flying its own autopilot; see the module docstring.
 
     Parameters
@@ -246,7 +168,7 @@ class SimulatedVehicle:
         self.armed = bool(armed)
         self.custom_mode = ident.MODE_HOLD
         self.mission_state = MissionState.NO_MISSION
-        self._run: _MissionRun | None = None
+        self._run = None  # the mission or RTL being flown (vehicle_mission)
         self.task = None  # the scenario's guidance, while the vehicle flies it
         self._outbox: list = []
         self.events: list[dict] = []
@@ -311,221 +233,6 @@ class SimulatedVehicle:
             self._run.follower.lookahead_m = float(value)
         return None
 
-    # ------------------------------------------------------------------ mission
-    def _check_mission(self, items):
-        check = check_mission(
-            items, self.origin, max_depth_m=self.params["DEPTH_MAX_M"],
-            max_items=self.mission.max_items, speed_range_m_s=SPEED_RANGE_M_S,
-        )  # fmt: skip
-        points = [
-            (i.seq, waypoint_ned_m(i, self.origin)) for i in items if i.command in POSITION_COMMANDS
-        ]
-        if check.accepted and self.params["FENCE_ENABLE"]:
-            for seq, (north, east, down) in points:
-                if (
-                    down > self.params["FENCE_DEPTH_MAX"]
-                    or math.hypot(north, east) > self.params["FENCE_RADIUS"]
-                ):
-                    return invalid_mission(f"item {seq}: outside the geofence (FENCE_*)")
-        if check.accepted and len(points) > 1:
-            try:  # the path through them must exist too (e.g. no vertical-only leg)
-                WaypointPath([p for _, p in points])
-            except PathError as exc:
-                return invalid_mission(str(exc))
-        return check
-
-    def _mission_changed(self, items) -> None:
-        if self._run is not None and self._run.mode == ident.MODE_MISSION:
-            self._leave_mission("mission replaced" if items else "mission cleared")
-        self.mission_state = MissionState.NOT_STARTED if items else MissionState.NO_MISSION
-
-    def _set_current(self, seq: int) -> None:
-        if self._run is not None and self._run.mode == ident.MODE_MISSION:
-            self.start_mission(seq, 0)
-
-    def _leave_mission(self, why: str) -> None:
-        was_mission = self._run is not None and self._run.mode == ident.MODE_MISSION
-        self._run = None
-        if was_mission:
-            self.mission_state = MissionState.PAUSED
-            self._outbox.append(ident.notice(f"mission left: {why}"))
-        self._hold_here()
-        self.custom_mode = ident.MODE_HOLD
-
-    def _hold_here(self) -> None:
-        self.yaw_setpoint_rad = float(self.state.yaw_rad)
-        self.depth_setpoint_m = float(self.state.position_ned_m[2])
-
-    def _step(self, seq: int) -> _Step:
-        item = self.mission.items[seq]
-        c = item.command
-        p1, p2, p3, _ = item.params
-        if c in POSITION_COMMANDS:
-            point = np.array(waypoint_ned_m(item, self.origin))
-            radius = p2 if c == M_WAYPOINT and p2 > 0 else self.params["WP_RADIUS_M"]
-            loiter = p3 if p3 != 0 else self.params["LOITER_RAD_M"]
-            return _Step(seq, c, point, radius, p1, loiter)
-        if c == M_RTL:
-            return _Step(seq, c, np.zeros(3), self.params["WP_RADIUS_M"])
-        return _Step(seq, c, value=p2)
-
-    def start_mission(self, first: int, last: int) -> cmds.Refusal | None:
-        """Fly items ``first..last`` (``last`` 0: to the end) from here; None or a Refusal
-        (no mission, items out of range, disarmed)."""
-        items = self.mission.items
-        if not items:
-            return cmds.denied("no mission uploaded")
-        last = len(items) - 1 if last == 0 else last
-        if not 0 <= first <= last < len(items):
-            return cmds.denied(f"items {first}..{last} not in 0..{len(items) - 1}")
-        if not self.armed:
-            return cmds.denied("disarmed: arm first")
-        try:
-            order = flight_sequence(items, first, last)
-        except ValueError as exc:
-            return cmds.denied(str(exc))
-        self._run = _MissionRun([self._step(k) for k in order], first, last, ident.MODE_MISSION)
-        self._run.closest_m = {}
-        self.custom_mode = ident.MODE_MISSION
-        self.mission_state = MissionState.ACTIVE
-        self.mission.current_seq = first
-        self.events.append({"t_s": self.state.time_s, "event": "mission start", "first": first,
-                            "last": last})  # fmt: skip
-        return None
-
-    def fly_mission(self, items, what: str = "mission") -> None:
-        """Accept ``items`` as if a ground station uploaded them and fly them from here, or
-        raise :class:`~auvsim.errors.ConfigError` naming ``what`` and the reason."""
-        check = self.mission.check(items)
-        if not check.accepted:
-            raise ConfigError(f"{what}: refused: {check.reason}")
-        self.mission.set_items(tuple(items))
-        refusal = self.start_mission(0, 0)
-        if refusal is not None:
-            raise ConfigError(f"{what}: {refusal.reason}")
-
-    def _return_to_launch(self) -> cmds.Refusal | None:
-        if not self.armed:
-            return cmds.denied("disarmed: arm first")
-        if self._run is not None and self._run.mode == ident.MODE_MISSION:
-            self._leave_mission("RTL")
-        rtl = _Step(None, M_RTL, np.zeros(3), self.params["WP_RADIUS_M"])
-        self._run = _MissionRun([rtl], 0, 0, ident.MODE_RTL, closest_m={})
-        self.custom_mode = ident.MODE_RTL
-        self.events.append({"t_s": self.state.time_s, "event": "rtl start"})
-        return None
-
-    def _build_leg(self, start: int) -> _Leg:
-        """The path from here through the points of steps ``start..`` up to the next loiter
-        or RTL (inclusive)."""
-        run = self._run
-        here = self.state.position_ned_m.astype(float)
-        points, knots_of, end = [here], {}, start
-        for k in range(start, len(run.steps)):
-            step = run.steps[k]
-            end = k
-            if step.point_ned_m is None:
-                continue
-            if np.linalg.norm(step.point_ned_m - points[-1]) >= 1.0:
-                points.append(step.point_ned_m)
-            knots_of[k] = len(points) - 1
-            if step.command != M_WAYPOINT:
-                break
-        if len(points) < 2:
-            return _Leg(None, {}, end)
-        path = WaypointPath(np.array(points), start_heading_rad=float(self.state.yaw_rad))
-        knots = {k: float(path.knots_m[n]) for k, n in knots_of.items()}
-        return _Leg(PathFollower(path, self.params["GUID_XI_M"], 0.0), knots, end)
-
-    def _reached(self, step: _Step, t_s: float, distance_m: float | None = None) -> None:
-        run = self._run
-        if step.seq is not None:
-            self._outbox.append(item_reached(step.seq))
-            event = {"t_s": t_s, "event": "reached", "seq": step.seq}
-            if distance_m is not None:
-                event["distance_m"] = float(distance_m)
-            self.events.append(event)
-        run.index += 1
-        if run.index < len(run.steps) and run.steps[run.index].seq is not None:
-            self.mission.current_seq = run.steps[run.index].seq
-
-    def _finish_run(self, t_s: float):
-        run = self._run
-        self._run = None
-        self.custom_mode = ident.MODE_HOLD
-        if run.mode == ident.MODE_MISSION:
-            seqs = sorted(k for k in run.closest_m if isinstance(k, int))
-            self.mission_closest_m = [run.closest_m[k] for k in seqs]
-            self.events.append({"t_s": t_s, "event": "mission complete",
-                                "closest_m": self.mission_closest_m})  # fmt: skip
-            self.mission_state = MissionState.COMPLETE
-            self._outbox.append(ident.notice("mission complete"))
-        else:
-            self.events.append({"t_s": t_s, "event": "rtl complete"})
-            self._outbox.append(ident.notice("returned to launch"))
-        return self.yaw_setpoint_rad, self.depth_setpoint_m
-
-    def _mission_guidance(self, t_s: float, u: float, v: float):
-        run = self._run
-        pos = self.state.position_ned_m
-        for _ in range(len(run.steps) + 2):  # each pass completes a step or returns
-            if run.index >= len(run.steps):
-                return self._finish_run(t_s)
-            step = run.steps[run.index]
-            if step.point_ned_m is None:  # DO_CHANGE_SPEED, DO_JUMP: done when their turn comes
-                if step.command == M_SPEED and step.value != -1.0:
-                    self._change_speed(step.value)
-                self._reached(step, t_s)
-                continue
-            if run.loiter is not None:
-                if t_s >= run.loiter_end_s:
-                    run.loiter, run.leg = None, None
-                    self._reached(step, t_s)
-                    continue
-                g = run.loiter(t_s, pos, u, v)
-                return g.psi_d_rad, g.z_d_m
-            if run.leg is None or run.index > run.leg.end:
-                try:
-                    run.leg = self._build_leg(run.index)
-                except PathError as exc:
-                    self._outbox.append(ident.statustext(f"mission aborted: {exc}"))
-                    self._leave_mission(str(exc))
-                    return self.yaw_setpoint_rad, self.depth_setpoint_m
-            leg = run.leg
-            g = None if leg.follower is None else leg.follower(t_s, pos, u, v)
-            distance = float(np.linalg.norm(step.point_ned_m - pos))
-            key = step.seq if step.seq is not None else "rtl"
-            run.closest_m[key] = min(run.closest_m.get(key, math.inf), distance)
-            passed = g is not None and (
-                g.s_r >= leg.knots_m.get(run.index, math.inf) or leg.follower.at_end
-            )
-            if g is None or distance <= step.radius_m or passed:
-                self.yaw_setpoint_rad = float(self.state.yaw_rad if g is None else g.psi_r_rad)
-                self.depth_setpoint_m = float(step.point_ned_m[2])
-                if step.command == M_LOITER:
-                    self._start_loiter(step, t_s)
-                    continue
-                self._reached(step, t_s, distance)
-                if step.command == M_RTL:  # RTL ends the mission
-                    run.index = len(run.steps)
-                continue
-            return g.psi_d_rad, g.z_d_m
-        return self.yaw_setpoint_rad, self.depth_setpoint_m
-
-    def _start_loiter(self, step: _Step, t_s: float) -> None:
-        """Circle the loiter point at its depth, entering at the vehicle's bearing."""
-        run = self._run
-        radius = abs(step.loiter_radius_m)
-        rate = (1.0 if step.loiter_radius_m > 0 else -1.0) / radius
-        north, east, depth = step.point_ned_m
-        pos = self.state.position_ned_m
-        phase = math.atan2(pos[1] - east, pos[0] - north)
-        circle = CirclePath(radius, depth, (north, east), rate, phase)
-        run.loiter = PathFollower(circle, self.params["GUID_XI_M"], 0.0)
-        run.loiter_end_s = t_s + step.value
-        self.events.append({"t_s": t_s, "event": "loiter", "seq": step.seq,
-                            "until_s": run.loiter_end_s})  # fmt: skip
-
     def _change_speed(self, speed_m_s: float) -> str | None:
         problem = self._try_design({**self.params.values, "CRUISE_SPEED": speed_m_s})
         if problem is not None:
@@ -533,6 +240,10 @@ class SimulatedVehicle:
             return problem
         self.params.values["CRUISE_SPEED"] = float(speed_m_s)
         return None
+
+    def _hold_here(self) -> None:
+        self.yaw_setpoint_rad = float(self.state.yaw_rad)
+        self.depth_setpoint_m = float(self.state.position_ned_m[2])
 
     def fly_task(self, guidance) -> None:
         """Fly a scenario's guidance (``guidance(k, t_s, state) -> GuidanceStep``, e.g.
@@ -635,63 +346,6 @@ class SimulatedVehicle:
             self.custom_mode = ident.MODE_HOLD
             self._outbox.append(ident.notice("scenario task done"))
         return self.yaw_setpoint_rad, self.depth_setpoint_m
-
-    # ------------------------------------------------------------------ energy, failsafes
-    @property
-    def battery_remaining(self) -> float:
-        """State of charge, 0..1."""
-        return max(0.0, 1.0 - self.consumed_wh / self.params["BATT_CAPACITY_WH"])
-
-    def battery(self) -> tuple[float, float, float, float, bool]:
-        """``(remaining 0..1, power [W], consumed [Wh], capacity [Wh], low)``."""
-        return (self.battery_remaining, self.power_w, self.consumed_wh,
-                self.params["BATT_CAPACITY_WH"], "battery" in self._alarms)  # fmt: skip
-
-    def fence_ok(self) -> bool | None:
-        """None with no geofence enabled, else whether the vehicle is inside it."""
-        if not self.params["FENCE_ENABLE"]:
-            return None
-        return "fence" not in self._alarms
-
-    def _fence_breach(self) -> str | None:
-        if not self.params["FENCE_ENABLE"]:
-            return None
-        north, east, down = self.state.position_ned_m.tolist()
-        if down > self.params["FENCE_DEPTH_MAX"]:
-            return f"depth {down:.1f} m > FENCE_DEPTH_MAX {self.params['FENCE_DEPTH_MAX']:g}"
-        if math.hypot(north, east) > self.params["FENCE_RADIUS"]:
-            return f"{math.hypot(north, east):.0f} m > FENCE_RADIUS {self.params['FENCE_RADIUS']:g}"
-        return None
-
-    def _failsafes(self) -> None:
-        """Raise each failsafe once when its condition starts, clear it when it ends."""
-        silence = self.link_silence_s()
-        lost = silence is not None and silence > self.params["FS_GCS_TIMEOUT"]
-        breach = self._fence_breach()
-        low = 100.0 * self.battery_remaining <= self.params["BATT_LOW_PCT"]
-        for name, on, action, text in (
-            ("battery", low, "FS_BATT_ACTION", f"battery low {100 * self.battery_remaining:.0f}%"),
-            ("fence", breach is not None, "FENCE_ACTION", f"fence: {breach}"),
-            ("link", lost, "FS_GCS_ACTION", f"ground station lost ({silence or 0:.0f} s)"),
-        ):
-            if on and name not in self._alarms:
-                self._alarms.add(name)
-                self._failsafe(name, int(self.params[action]), text)
-            elif not on and name in self._alarms and name != "battery":
-                self._alarms.discard(name)
-                self._outbox.append(ident.notice(f"{name} failsafe cleared"))
-
-    def _failsafe(self, name: str, action: int, text: str) -> None:
-        mode = FAILSAFE_MODES.get(action)
-        what = "no action" if mode is None else ident.MODE_NAMES[mode]
-        if mode is not None and self.armed:
-            self._end_task(f"{name} failsafe")
-            self._set_mode(mode)
-            if name == "fence" and mode == ident.MODE_HOLD:
-                self.depth_setpoint_m = min(self.depth_setpoint_m, self.params["FENCE_DEPTH_MAX"])
-        self._outbox.append(ident.alarm(f"{text}: {what}"))
-        self.events.append({"t_s": self.state.time_s, "event": f"{name} failsafe",
-                            "action": what})  # fmt: skip
 
     def mission_current(self) -> tuple[int, int, int]:
         return self.mission.current_seq, len(self.mission.items), self.mission_state
