@@ -1,10 +1,13 @@
-"""The simulated INFANTE as a MAVLink vehicle: it flies its own NHSF autopilot with
-Serret–Frenet guidance, one control step at a time, commanded by ground stations.
+"""The simulated INFANTE as a MAVLink vehicle: it flies its own autopilot (the scenario's
+``[controller]``, NHSF by default) with Serret–Frenet guidance, one control step at a time,
+commanded by ground stations.
 
-:class:`SimulatedVehicle` is the closed loop of :func:`auvsim.runs.loop.run_closed_loop`
-cut into steps, plus the vehicle logic MAVLink needs: arming, modes
-(:mod:`telemetry.gcs.identity`), setpoints, a mission turned into a
-:class:`controllers.waypoint_path.WaypointPath`, and parameters that re-synthesise the laws.
+:class:`SimulatedVehicle` is a command source of the stepping core (composed by
+:func:`auvsim.runs.compose.compose_vehicle`), plus the vehicle logic MAVLink needs: arming,
+modes (:mod:`telemetry.gcs.identity`), setpoints, a mission turned into a
+:class:`controllers.waypoint_path.WaypointPath` (:mod:`auvsim.runs.vehicle_mission`),
+failsafes (:mod:`auvsim.runs.vehicle_failsafes`), and parameters that re-synthesise the
+laws (:mod:`auvsim.runs.vehicle_params`).
 :func:`run_vehicle` paces it against the wall clock (``speed_factor`` times real time) and
 serves a :class:`telemetry.gcs.vehicle_endpoint.VehicleEndpoint` every control step, until
 stopped; the record is saved whatever ends it (:class:`auvsim.runs.record.RecordedRun`).
@@ -29,7 +32,8 @@ Per control step (``sim.control_period_s``), armed:
   surface) ends the mission. After the last one the vehicle goes to HOLD on the final
   heading and depth (MISSION_CURRENT mission_state COMPLETE). RTL mode flies the RTL leg
   alone;
-* rudder = NHSF steering law u([v, r, wrap(psi - psi_d)]), stern plane = NHSF diving law
+* rudder = steering law u([v, r, wrap(psi_m - psi_d)]) with the yaw the world measures
+  (:meth:`auvsim.runs.world.World.measured_yaw_rad`), stern plane = diving law
   u([w, q, theta, z - z_d]), thrust = :class:`controllers.speed.SpeedHold` at the cruise
   speed. Disarmed: fins at 0, thrust 0.
 
