@@ -1,4 +1,4 @@
-"""Serret–Frenet path-following guidance (paper §2.2 eq. 10, §3.3 eqs. 26–27; DESIGN §5).
+"""Serret–Frenet path-following guidance (paper §2.2 eq. 10, §3.3 eqs. 26–27; docs/design.md §5).
 
 Frames and signs. NED world (x north, y east, z down), yaw ``psi`` measured from north
 towards east. The Serret–Frenet (path) frame sits at the virtual target ``p(s_r)``; its x

@@ -1,4 +1,4 @@
-"""Reference paths for Serret–Frenet path following (paper §2.2, §5.2; DESIGN.md §5).
+"""Reference paths for Serret–Frenet path following (paper §2.2, §5.2; docs/design.md §5).
 
 A :class:`Path` maps a path parameter ``s`` to a point ``p(s) = (x, y, z)`` in the NED world
 frame [m] (x north, y east, z down). From its first and second derivatives it gives:

@@ -1,4 +1,4 @@
-"""The dependency direction of DESIGN.md §1, checked on the sources (lazy imports too).
+"""The dependency direction of docs/design.md §1, checked on the sources (lazy imports too).
 
 controllers/ and telemetry/ import nothing from auvsim/; inside auvsim/ each sub-package
 imports only those below it: physics < scenarios < runs < experiments < cli (bench may use

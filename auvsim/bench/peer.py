@@ -2,7 +2,7 @@
 --convergence`` times and measures beside auvsim: its ``remus100`` AUV under its
 ``depthHeadingAutopilot`` (dive to 30 m, heading 50 deg, 1525 rpm, a 0.5 m/s current from
 170 deg), stepped by its own ``lib/mainLoop.simulate`` with forward Euler at its shipped
-0.02 s (``/work/shared/benchmarks/README.md``).
+0.02 s (upstream cybergalactic/PythonVehicleSimulator at c717e073d7, unmodified).
 
 Its error is measured the way auvsim's is: the same closed loop (its autopilot called every
 0.02 s on the state it is given, commands held between calls) integrated by a reference

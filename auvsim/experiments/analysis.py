@@ -1,4 +1,4 @@
-"""Linear-loop and sine-fit analysis of the steering experiments (paper §5.1, DESIGN.md §4).
+"""Linear-loop and sine-fit analysis of the steering experiments (paper §5.1, docs/design.md §4).
 
 - :func:`closed_loop_yaw_response`, :func:`bandwidth_rad_s` -- the frequency response
   ψ_d → ψ of the linearised steering loop and its −3 dB bandwidth;

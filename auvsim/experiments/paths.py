@@ -13,7 +13,7 @@ run (Table 4's sense; the paper does not say which window, the transient is incl
 after convergence (from the later of the two convergence times). A verdict is "holds",
 "does not hold" or "within noise" (values less than :data:`NOISE_MARGIN` apart).
 
-The copy of the paper in ``/work/shared/paper`` has the text of §5.2 but not the numbers of
+The copy of the paper we work from (a text extraction) has the text of §5.2 but not the numbers of
 Table 4 (nor Table 3), so the "paper" column holds the text's qualitative claims.
 """
 

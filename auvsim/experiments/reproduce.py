@@ -28,7 +28,7 @@ from auvsim.runs.controller_factory import synthesised
 from auvsim.scenarios.scenario import NoiseConfig, load_scenario
 from telemetry.record import RunRecord
 
-#: Paper §4, W_su = 1, gamma = 1 (DESIGN.md §4): Θ_s, eqs. (29a), (29b), (31a) and w1[2].
+#: Paper §4, W_su = 1, gamma = 1 (docs/design.md §4): Θ_s, eqs. (29a), (29b), (31a) and w1[2].
 PAPER_THETA = np.array(
     [[3.9818, -2.7643, 0.2115], [-2.7643, 5.0947, 3.2261], [0.2115, 3.2261, 4.8898]]
 )

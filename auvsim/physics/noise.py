@@ -1,4 +1,4 @@
-"""Seeded noise sources for the steering experiments (paper §5.1, DESIGN.md §6).
+"""Seeded noise sources for the steering experiments (paper §5.1, docs/design.md §6).
 
 Three sample distributions and one time-domain process:
 
@@ -55,7 +55,7 @@ def make_rng(seed: int | np.random.Generator | None) -> np.random.Generator:
     """A :class:`numpy.random.Generator` from a seed (int >= 0) or an existing generator.
 
     ``None`` is refused: every random quantity in auvsim takes an explicit seed
-    (DESIGN.md §2), so that a run can be repeated bit for bit.
+    (docs/design.md §2), so that a run can be repeated bit for bit.
     """
     if isinstance(seed, np.random.Generator):
         return seed
@@ -433,7 +433,7 @@ def band_limited_white_noise(psd: float, sample_time_s: float, mean: float = 0.0
 
     Simulink draws ``sqrt(PSD / T_s) * N(0, 1)`` every ``T_s`` and holds it, so that the
     held signal's two-sided power spectral density is ``PSD`` at low frequency
-    (DESIGN.md §6). Wrap the result in :class:`HeldNoise` for the time signal.
+    (docs/design.md §6). Wrap the result in :class:`HeldNoise` for the time signal.
 
     Parameters
     ----------

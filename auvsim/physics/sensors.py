@@ -1,11 +1,11 @@
 """Instrument models: IMU, magnetometer, water-pressure depth sensor.
 
-Models of instruments, on the physics side (DESIGN.md §1): the autopilot bridges of
+Models of instruments, on the physics side (docs/design.md §1): the autopilot bridges of
 :mod:`telemetry.autopilots` only encode their readings, and the compositions in
 :mod:`auvsim.runs` / :mod:`auvsim.cli` hand a model to them (a :class:`SensorSuite` is the
 ``sensors`` of :class:`telemetry.autopilots.px4_hil.HilBridge`). Pure classes driven by one
 seeded ``numpy.random.Generator``: the same seed and the same inputs give the same
-samples, bit for bit. Frames (DESIGN.md §2): world NED, body FRD.
+samples, bit for bit. Frames (docs/design.md §2): world NED, body FRD.
 
 - **IMU** (:class:`ImuModel`): gyro [rad/s] and accelerometer (specific force) [m/s^2]
   with white noise of a given density, a turn-on bias drawn once per :meth:`reset`, and a

@@ -1,4 +1,4 @@
-"""Metrics of a steering run, each defined once (paper §5.1, eqs. 8 and 32; DESIGN.md §4, §6).
+"""Metrics of a steering run, each defined once (paper §5.1, eqs. 8 and 32; docs/design.md §4, §6).
 
 Two forms of the same definitions:
 

@@ -318,7 +318,7 @@ class NoiseConfig:
 
 @dataclass(frozen=True)
 class DisturbanceConfig:
-    """[disturbance]: input coefficients and the two noise channels w1, w2 (DESIGN.md §6)."""
+    """[disturbance]: input coefficients and the two noise channels w1, w2 (docs/design.md §6)."""
 
     c_s1: float = 1.0
     c_s2: float = 1.0

@@ -40,7 +40,7 @@ Channel map for Rover / Plane (:data:`SITL_CHANNEL_MAP`, 0-based index ``i`` =
 SERVO_OUTPUT_RAW). PWM -> normalised ``(pwm - 1500) / 500`` -> :class:`telemetry.mavlink.messages.
 ActuatorScaling` (fin = value * 45 deg; thrust = value * 1500 N forward, * 500 N reverse).
 The rudder sign is flipped: PWM above 1500 (ArduPilot's "steer/yaw right") turns the nose
-to starboard, which is a negative INFANTE rudder (DESIGN.md §2). PWM 0 or 65535 (output
+to starboard, which is a negative INFANTE rudder (docs/design.md §2). PWM 0 or 65535 (output
 disabled) keeps that actuator's previous command. ArduPilot SERVOn_FUNCTION to match: Rover
 SERVO1_FUNCTION = 26 (GroundSteering, its default) and SERVO3_FUNCTION = 70 (Throttle, its
 default); Plane SERVO1_FUNCTION = 21 (Rudder), SERVO2_FUNCTION = 19 (Elevator),

@@ -3,7 +3,7 @@
 Imports nothing from :mod:`auvsim`. Used by the PX4 MAVLink HIL bridge
 (:mod:`telemetry.autopilots.px4_hil`) and the ArduPilot JSON SITL backend
 (:mod:`telemetry.autopilots.ardupilot_json`).
-Frames (DESIGN.md §2): world NED, body FRD, as MAVLink and ArduPilot use them.
+Frames (docs/design.md §2): world NED, body FRD, as MAVLink and ArduPilot use them.
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ class ChannelMap:
     """Autopilot output index (0-based) and sign of each INFANTE actuator.
 
     A sign of -1 on the rudder makes a positive autopilot output (yaw right, nose to
-    starboard in PX4 and ArduPilot) a negative INFANTE rudder angle (DESIGN.md §2: a
+    starboard in PX4 and ArduPilot) a negative INFANTE rudder angle (docs/design.md §2: a
     positive rudder turns the nose to port).
     """
 

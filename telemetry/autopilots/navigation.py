@@ -2,7 +2,7 @@
 
 Imports nothing from :mod:`auvsim`; the instrument models are
 ``auvsim.physics.sensors`` (``DvlModel``, ``UsblModel``), this module only encodes their
-readings (DESIGN.md §1, §7). Frames (DESIGN.md §2): world NED, body FRD, MAVLink's own.
+readings (docs/design.md §1, §7). Frames (docs/design.md §2): world NED, body FRD, MAVLink's own.
 
 ArduSub (ArduPilot), over a MAVLink port of SITL (a second link beside the JSON backend,
 :class:`ArduSubNavigationLink`):

@@ -49,7 +49,7 @@ Channel map (:class:`HilChannelMap`, 0-based output index, per-channel sign): by
 the shipped INFANTE airframe's (``telemetry/autopilots/px4/``): output 1 elevator -> stern
 plane, 2 rudder -> rudder, 3 motor -> thrust, the rudder sign flipped so that a positive
 output turns the nose to starboard (PX4's yaw sign; a positive INFANTE rudder turns it to
-port, DESIGN.md §2). Scaling (:class:`telemetry.mavlink.messages.ActuatorScaling`): fin [rad] =
+port, docs/design.md §2). Scaling (:class:`telemetry.mavlink.messages.ActuatorScaling`): fin [rad] =
 value * 45 deg, thrust [N] = value * 1500 N (value >= 0) or value * 500 N (value < 0).
 """
 

@@ -3,7 +3,7 @@
 Imports nothing from :mod:`auvsim`. The one flat-earth map of :mod:`telemetry` (the GCS
 stream, the vehicle endpoint's missions, the PX4 HIL bridge's GPS) and the hydrostatic
 pressure that the GCS stream sends and the depth sensor model (``auvsim.physics.sensors``)
-reads. Frames (DESIGN.md §2): world NED, z down; depth is ``down_m``.
+reads. Frames (docs/design.md §2): world NED, z down; depth is ``down_m``.
 """
 
 from __future__ import annotations

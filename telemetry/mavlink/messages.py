@@ -20,7 +20,7 @@ SCALED_PRESSURE        absolute hydrostatic pressure at the depth [hPa]
                        (:func:`telemetry.mavlink.geodesy.water_pressure_pa`)
 =====================  ===================================================================
 
-Frames (DESIGN.md §2): world NED, body FRD -- MAVLink's own, so no axis flips anywhere.
+Frames (docs/design.md §2): world NED, body FRD -- MAVLink's own, so no axis flips anywhere.
 Message times are simulation time (``time_boot_ms`` = t_s in ms).
 
 The mapping row -> message fields is a set of pure functions (``*_fields``) returning the

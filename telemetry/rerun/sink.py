@@ -7,7 +7,7 @@ ellipsoid/box/cylinder/sphere, ``size``, ``pos``, ``quat`` (w, x, y, z), ``rgba`
 ``fin`` "rudder"/"stern_plane"; body frame FRD, MuJoCo's field meanings;
 ``auvsim.physics.visual_geometry.body_geoms`` builds it from the MJCF model).
 
-Frames (DESIGN.md §2): world NED, body FRD. The world entity declares
+Frames (docs/design.md §2): world NED, body FRD. The world entity declares
 ``RIGHT_HAND_Z_DOWN``; positions are logged in NED as they are, the body pose as the
 ZYX-Euler (Fossen) rotation body -> NED.
 

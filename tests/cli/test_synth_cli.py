@@ -42,7 +42,7 @@ def test_json_steering_paper_case(capsys):
 def test_json_options_reach_the_synthesis(capsys):
     data = run_json(capsys, "--wsu", "2", "--order", "1", "--speed", "2")
     u = {tuple(t["exponents"]): t["coef"] for t in data["u"]}
-    assert u[(0, 0, 1)] == pytest.approx(0.5, rel=1e-4)  # DESIGN §4: W_su = 2
+    assert u[(0, 0, 1)] == pytest.approx(0.5, rel=1e-4)  # docs/design.md §4: W_su = 2
     assert all(sum(t["exponents"]) == 1 for t in data["u"])
     diving = run_json(capsys, "--plane", "diving", "--order", "3", "--gamma", "0.5")
     assert diving["state"] == ["w", "q", "theta", "z_e"]

@@ -263,7 +263,7 @@ def test_yaw_step_settles_on_the_linear_model(step_deg, derivative):
 
 
 def test_open_loop_yaw_plant_is_unstable_so_the_loop_does_work():
-    # DESIGN §3: eigenvalues +0.1795, -1.2111 of the sway/yaw block
+    # docs/design.md §3: eigenvalues +0.1795, -1.2111 of the sway/yaw block
     ev = np.sort(np.linalg.eigvals(F_S[:2, :2]).real)
     np.testing.assert_allclose(ev, [-1.2111, 0.1795], atol=1e-4)
 

@@ -1,5 +1,5 @@
 """Serret–Frenet guidance: eq. (10) against the geometry, the Lyapunov property of laws
-(26)–(27) (DESIGN §5), and kinematic convergence on the paper's three paths (§5.2)."""
+(26)–(27) (docs/design.md §5), and kinematic convergence on the paper's three paths (§5.2)."""
 
 from __future__ import annotations
 

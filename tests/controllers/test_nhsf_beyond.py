@@ -3,7 +3,7 @@
 Golden values and their sources:
 
 - the paper's design (W_su = 1, γ = 1): u[1] = −1.35 v + 1.95 r + 1.0 ψ_e (paper eq. 29a;
-  DESIGN.md §4), γ_min = 0.0011985 (our bisection on eq. 28, as the reproduce report);
+  docs/design.md §4), γ_min = 0.0011985 (our bisection on eq. 28, as the reproduce report);
 - the H∞ norm of each augmented linear closed loop is computed here independently of
   ``auvsim.experiments.gain.hinf_norm``: a 2000-point frequency grid and the Hamiltonian
   test (no imaginary-axis eigenvalue of [[A, B Bᵀ/γ²], [−Cᵀ C, −Aᵀ]] ⇔ ‖T‖∞ < γ for a

@@ -1,5 +1,5 @@
 """Paths: angles and curvature against closed forms and finite differences, user strings
-against the built-in kinds, and the errors for bad definitions (paper §5.2, DESIGN §5)."""
+against the built-in kinds, and the errors for bad definitions (paper §5.2, docs/design.md §5)."""
 
 from __future__ import annotations
 

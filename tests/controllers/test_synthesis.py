@@ -1,7 +1,7 @@
 """NHSF synthesis: the paper's numbers from the model's coefficients, and checks beyond it.
 
-Golden values: paper §4 (Theta_s, eqs. 29a, 29b, 31a, 31b) as quoted in DESIGN.md §4;
-the W_su sweep gains are DESIGN.md §4's exact solve. Independent oracles: a closed-form
+Golden values: paper §4 (Theta_s, eqs. 29a, 29b, 31a, 31b) as quoted in docs/design.md §4;
+the W_su sweep gains are docs/design.md §4's exact solve. Independent oracles: a closed-form
 scalar HJI solution and an exact-rational ``sympy.solve`` of the degree-3 equation.
 """
 

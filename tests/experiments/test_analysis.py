@@ -1,6 +1,6 @@
 """Analysis metrics against closed forms and independent computations.
 
-Golden numbers: paper §4 (F_s, G_s2, G_s1, eq. 29a), DESIGN.md §4 (first-order gains for
+Golden numbers: paper §4 (F_s, G_s2, G_s1, eq. 29a), docs/design.md §4 (first-order gains for
 W_su = 2, 5, 10 and the bandwidths 0.234, 0.163, 0.085, 0.046 rad/s).
 """
 
@@ -24,14 +24,14 @@ F_S = np.array([[-0.1790, -0.9091, 0.0], [-0.4070, -0.8526, 0.0], [0.0, 1.0, 0.0
 G_S2 = np.array([0.1187, -0.3178, 0.0])
 G_S1 = np.array([0.2532e-3, 0.2985e-3, 0.0])
 
-# u = K x (paper sign): W_su = 1 from eq. (29a), 2, 5, 10 from DESIGN §4
+# u = K x (paper sign): W_su = 1 from eq. (29a), 2, 5, 10 from docs/design.md §4
 GAINS = {
     1: [-1.35, 1.95, 1.0],
     2: [-1.1367, 1.3944, 0.5],
     5: [-1.0015, 1.0439, 0.2],
     10: [-0.9531, 0.9212, 0.1],
 }
-BANDWIDTH = {1: 0.234, 2: 0.163, 5: 0.085, 10: 0.046}  # DESIGN §4 [rad/s]
+BANDWIDTH = {1: 0.234, 2: 0.163, 5: 0.085, 10: 0.046}  # docs/design.md §4 [rad/s]
 
 
 # --- frequency response and bandwidth ------------------------------------------------------

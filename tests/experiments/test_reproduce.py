@@ -37,7 +37,7 @@ def test_synthesis_rows_hold_the_paper_and_our_theta(tmp_path):
     for i, j in ((0, 0), (0, 1), (1, 2), (2, 2)):
         paper, ours, note = rows[("Synthesis (W_su = 1, γ = 1)", f"Θ_s[{i + 1},{j + 1}]")]
         assert float(paper) == PAPER_THETA[i, j]
-        assert abs(float(re.match(r"([+-][\d.]+) %", note).group(1))) < 0.1  # DESIGN §4
+        assert abs(float(re.match(r"([+-][\d.]+) %", note).group(1))) < 0.1  # docs/design.md §4
         assert float(ours) == pytest.approx(PAPER_THETA[i, j], rel=1e-3)
     assert ("Synthesis (W_su = 1, γ = 1)", "u[2] coefficient of x3²") in rows
 
@@ -111,7 +111,7 @@ def test_steering_rows_use_each_runs_own_wsu(tmp_path):
 
 
 def test_bandwidth_rows_are_those_of_each_wsu_design(tmp_path):
-    """DESIGN.md §4: −3 dB bandwidths 0.234, 0.163, 0.085, 0.046 rad/s for W_su 1, 2, 5, 10."""
+    """docs/design.md §4: −3 dB bandwidths 0.234, 0.163, 0.085, 0.046 rad/s for W_su 1, 2, 5, 10."""
     rows = _rows(reproduce(tmp_path, only=("frequency",), rerun=False).read_text())
     for wsu, golden in ((1, 0.234), (2, 0.163), (5, 0.085), (10, 0.046)):
         key = ("Frequency response (Fig. 10)", f"−3 dB bandwidth ψ_d→ψ, W_su = {wsu} [rad/s]")

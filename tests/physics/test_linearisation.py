@@ -34,7 +34,7 @@ def test_steering_block_equals_paper_at_2_m_s():
 
 def test_open_loop_sway_yaw_is_directionally_unstable():
     f_s, _, _ = linear_model_at(2.0)
-    # DESIGN §3: eigenvalues +0.1795, -1.2111 of the paper's sway/yaw block.
+    # docs/design.md §3: eigenvalues +0.1795, -1.2111 of the paper's sway/yaw block.
     np.testing.assert_allclose(
         sorted(np.linalg.eigvals(f_s[:2, :2]).real), [-1.2111, 0.1795], atol=2e-3
     )
@@ -42,7 +42,7 @@ def test_open_loop_sway_yaw_is_directionally_unstable():
 
 @pytest.mark.parametrize("speed_m_s", [1.5, 3.0])
 def test_linear_model_scales_with_speed(speed_m_s):
-    """F is proportional to u and G_u to u² (DESIGN §3)."""
+    """F is proportional to u and G_u to u² (docs/design.md §3)."""
     f_s, g_s2, _ = linear_model_at(speed_m_s)
     ratio = speed_m_s / 2.0
     expected_f = PAPER_F_S.copy()

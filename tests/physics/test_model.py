@@ -56,7 +56,7 @@ def test_ctrl_range_of_rudder_is_45_degrees():
 
 # ---------------------------------------------------------------- signs
 def test_rudder_sign_convention():
-    """Positive rudder -> positive sway force, negative yaw moment (paper, DESIGN §2)."""
+    """Positive rudder -> positive sway force, negative yaw moment (paper, docs/design.md §2)."""
     params = load_vehicle().params
     wrench = hydrodynamics.hydrodynamic_wrench(params, (2.0, 0, 0, 0, 0, 0), 0.1, 0.0)
     assert wrench[1] > 0 and wrench[5] < 0

@@ -1,6 +1,6 @@
 """Noise generators: moments, Simulink band-limited white noise, hold, seeding.
 
-Sources: DESIGN.md §6 (PSD convention, case II moments), paper §5.1 (cases I and II).
+Sources: docs/design.md §6 (PSD convention, case II moments), paper §5.1 (cases I and II).
 Sample statistics use scipy.stats (an independent implementation); 1e6 samples each.
 """
 
@@ -43,7 +43,7 @@ def test_gaussian_case_one_moments():
 
 
 def test_case_two_is_johnson_su_and_reaches_its_moments():
-    # paper §5.1 case II / DESIGN §6: mean 0.1, variance 0.2, skewness 0.5, kurtosis 5
+    # paper §5.1 case II / docs/design.md §6: mean 0.1, variance 0.2, skewness 0.5, kurtosis 5
     d = MomentMatched(0.1, 0.2, 0.5, 5.0)
     assert d.family == "SU"
     # independent check of the fit: scipy's own Johnson S_U with the fitted parameters
@@ -112,7 +112,7 @@ def test_non_positive_variance_is_refused(variance):
         Gaussian(0.1, variance)
 
 
-# --- band-limited white noise (Simulink convention, DESIGN §6) --------------------------
+# --- band-limited white noise (Simulink convention, docs/design.md §6) --------------------------
 
 
 @pytest.mark.parametrize(("psd", "ts"), [(10.0, 0.1), (1e-5, 0.01)])

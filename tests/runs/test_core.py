@@ -143,6 +143,6 @@ def test_the_readme_command_source_runs_on_the_core(tmp_path, monkeypatch):
     record = RunRecord.load(tmp_path / "turn.npz")
     assert record.metadata["law"] == "constant turn" and record["t_s"][-1] == pytest.approx(60)
     assert np.all(record["rudder_cmd_rad"] == math.radians(5.0))
-    # positive rudder: negative yaw moment (DESIGN §2), so the heading falls from 0.5 rad
+    # positive rudder: negative yaw moment (docs/design.md §2), so the heading falls from 0.5 rad
     assert record["yaw_rad"][0] == pytest.approx(0.5) and record["yaw_rad"][-1] < 0.0
     assert record["down_m"][0] == 10.0

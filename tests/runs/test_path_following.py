@@ -1,4 +1,4 @@
-"""Closed-loop path following in MuJoCo (paper §5.2; DESIGN.md §5): convergence on the
+"""Closed-loop path following in MuJoCo (paper §5.2; docs/design.md §5): convergence on the
 paper's three paths with the linear stand-ins and with AFPID, a user path from TOML, bad
 input, divergence, Table 4 and the figures.
 

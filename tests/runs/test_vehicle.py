@@ -257,7 +257,7 @@ def test_parameters_list_set_and_the_synthesis_refusal():
         gcs.close()
     law = box.vehicle.steering
     assert law is not law_before and law.synthesis.gamma == 1.0
-    # the paper's first-order gain for W_su = 5 (DESIGN.md §4): [-1.0015, 1.0439, 0.2]
+    # the paper's first-order gain for W_su = 5 (docs/design.md §4): [-1.0015, 1.0439, 0.2]
     assert law.synthesis.linear_gain == pytest.approx([-1.0015, 1.0439, 0.2], abs=2e-3)
     assert box.record.metadata["params"]["NHSF_WSU"] == 5.0
     name, value, _ = box.record.metadata["params_refused"][0]

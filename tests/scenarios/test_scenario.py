@@ -2,7 +2,7 @@
 
 Paper §5.1: 600 s, three yaw angles one per 200 s, u = 2 m/s, fin limit 45°, W_su = 1, 2, 5,
 10; PSD 10 (w1) and 1e-5 (w2); C_s1 = C_s2 = 1, C_s3 = 0.1 (Table 2); robustness cases I
-and II (DESIGN.md §6).
+and II (docs/design.md §6).
 """
 
 import math
