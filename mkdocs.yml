@@ -4,6 +4,9 @@
 site_name: auvsim
 site_description: MuJoCo testbed for the INFANTE AUV with nonlinear H-infinity steering control
 docs_dir: docs
+# docs/griffe_sphinx_roles.py renders the docstrings' Sphinx roles; it is code, not a page.
+exclude_docs: |
+  *.py
 strict: true
 theme:
   name: material
@@ -33,6 +36,8 @@ plugins:
         python:
           paths: [.]
           options:
+            extensions:
+              - docs/griffe_sphinx_roles.py:SphinxRoles
             docstring_style: numpy
             show_source: false
             show_root_heading: false

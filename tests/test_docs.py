@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import re
 import shlex
@@ -327,3 +328,13 @@ def test_the_readme_links_to_pages_and_anchors_that_exist():
             if anchor not in {toc.slugify(h, "-") for h in headings}:
                 broken.append(target)
     assert not broken, f"README links to nothing: {broken}"
+
+
+def test_the_api_reference_shows_sphinx_roles_as_code():
+    griffe = pytest.importorskip("griffe", reason="the docs extra is not installed")
+    assert griffe  # the extension module imports it
+    spec = importlib.util.spec_from_file_location("roles", ROOT / "docs" / "griffe_sphinx_roles.py")
+    roles = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(roles)
+    text = "Runs :class:`~auvsim.runs.core.SteppingCore` (:mod:`auvsim.runs.loop`). Each cycle::"
+    assert roles.markdown_of(text) == "Runs `SteppingCore` (`auvsim.runs.loop`). Each cycle:"
