@@ -153,7 +153,7 @@ def test_ardusub_flies_infante_through_the_simplerov5_mixer(tmp_path):
     # The turn starts on nose-right rudder. (Once the heading loop is stable -- the gains of
     # infante.parm, issue 17 -- the steady turn is held on a few degrees of counter-rudder:
     # the hull is directionally unstable, its steady-state r/delta gain at 2 m/s is +0.48
-    # (s)^-1 against the -1.589 (s + 0.331) of the onset; README "Heading hold".)
+    # (s)^-1 against the -1.589 (s + 0.331) of the onset; docs/ardusub.md "Heading hold".)
     onset = after & (record["t_s"] < t_cmd + 3.0)
     assert np.degrees(record["rudder_cmd_rad"][onset]).min() < -5.0  # nose-right rudder
     rms, n = h.attitude_error_rms_deg(gcs.attitude, record, 0.0, 10.0)
@@ -264,7 +264,7 @@ def test_px4_navigates_underwater_on_the_dvl_and_usbl(tmp_path):
 @pytest.mark.slow
 def test_ardusub_holds_the_heading_and_settles_after_a_yaw_stick(tmp_path):
     """STABILIZE at 2 m/s (RC5 forward 1600: about 375 N, the 2 m/s trim), sticks centred:
-    the shipped gains (infante.parm, derived in the README) hold the heading within 2 deg
+    the shipped gains (infante.parm, derived in docs/ardusub.md) hold the heading within 2 deg
     of its mean for 120 s with the rudder far from its limit; after a 5 s yaw stick and
     release the heading settles within 2 deg in <= 30 s and stays (no growing oscillation).
     ArduSub's default yaw gains give a growing 19 s oscillation on this hull."""
@@ -315,7 +315,7 @@ def test_ardusub_holds_the_heading_and_settles_after_a_yaw_stick(tmp_path):
 @pytest.mark.slow
 def test_ardusub_alt_hold_holds_the_depth_through_the_stern_plane(tmp_path):
     """ALT_HOLD at 6 m and 2 m/s (RC5 forward 1600): the shipped PSC gains (infante.parm,
-    derived in the README; sub.parm's bang-bang the plane) hold the depth within 0.3 m of
+    derived in docs/ardusub.md; sub.parm's bang-bang the plane) hold the depth within 0.3 m of
     its mean for 120 s with the stern plane far from its 45 deg limit."""
     _need(ARDUSUB, "ArduSub", "AUVSIM_ARDUSUB_SITL")
     argv = ["sitl", "ardusub_infante", "--duration", "170", "--depth", "6"]
@@ -556,7 +556,7 @@ def px4_heading_run(tmp_path, params=None, stick_r=500):
 
 @pytest.mark.slow
 def test_px4_holds_the_heading_and_settles_after_a_yaw_stick(tmp_path):
-    """STABILIZED at 2 m/s with the airframe's yaw gains (derived in the README, "Heading
+    """STABILIZED at 2 m/s with the airframe's yaw gains (derived in docs/px4.md, "Heading
     hold (PX4)"): PX4's heading within 2 deg of the held one (its mean) for 120 s, rudder far
     from its limit; after a 5 s yaw stick and release, settled within 2 deg in <= 30 s with
     no growing oscillation. The truth follows PX4's heading up to EKF2's heading error
@@ -574,7 +574,7 @@ def test_px4_holds_the_heading_and_settles_after_a_yaw_stick(tmp_path):
     assert px4["settle_s"] <= 30.0 and truth["settle_s"] <= 30.0, m
     for k in (px4, truth):  # no growing oscillation
         assert k["tail_peak_deg"] < 2.0 and k["tail_peak_deg"] <= k["previous_peak_deg"] + 0.5, m
-    assert truth["hold_max_deviation_from_mean_deg"] < 6.0, m  # EKF2's heading error (README)
+    assert truth["hold_max_deviation_from_mean_deg"] < 6.0, m  # EKF2's heading error (docs/px4.md)
 
 
 #: SET_POSITION_TARGET_LOCAL_NED type_mask: z position only (x, y, velocity, acceleration,
@@ -683,12 +683,12 @@ def px4_mission_run(tmp_path, mission_s=90.0):
 
 @pytest.mark.slow
 def test_px4_holds_pitch_but_no_mode_closes_a_depth_loop_on_the_fins(tmp_path):
-    """What the shipped PX4 does with depth on a fin-steered hull (README "Depth (PX4)"):
+    """What the shipped PX4 does with depth on a fin-steered hull (docs/px4.md "Depth"):
     STABILIZED holds the pitch level with the stern plane far from its limit, so the depth
     only drifts with PX4's pitch error; OFFBOARD with a depth setpoint 2 m deeper (PX4's
     SET_POSITION_TARGET_LOCAL_NED, z only) is accepted, but uuv_pos_control's depth command
     is a body z thrust that the fixed-wing allocation puts on no actuator: the stern plane
-    stays near 0 and the hull does not go deeper. A build that dives here needs the README
+    stays near 0 and the hull does not go deeper. A build that dives here needs docs/px4.md
     updated."""
     _need(PX4, "PX4", "AUVSIM_PX4_SITL")
     record, gcs, marks, m = px4_depth_run(tmp_path, depth_target_m=8.0, offboard_s=60.0)
@@ -709,12 +709,12 @@ def test_px4_holds_pitch_but_no_mode_closes_a_depth_loop_on_the_fins(tmp_path):
 
 @pytest.mark.slow
 def test_px4_accepts_the_mission_but_nothing_flies_it(tmp_path):
-    """The issue's mission on the shipped build (README "Missions (PX4)"): PX4 accepts the
+    """The issue's mission on the shipped build (docs/px4.md "Missions"): PX4 accepts the
     upload, enters AUTO.MISSION ("Executing Mission") and its navigator's setpoint is the
     first waypoint, but no module turns that into a trajectory_setpoint: uuv_pos_control
     steers for its zero-initialised setpoint instead and asks for thrust astern, which the
     propeller cannot give, so the commanded thrust is 0 and no waypoint is reached. A build
-    that flies it needs the README updated."""
+    that flies it needs docs/px4.md updated."""
     _need(PX4, "PX4", "AUVSIM_PX4_SITL")
     from telemetry.mavlink.geodesy import DEFAULT_ORIGIN, flat_earth_lat_lon
 
@@ -736,7 +736,7 @@ def test_px4_accepts_the_mission_but_nothing_flies_it(tmp_path):
 
 @pytest.mark.slow
 def test_px4_steers_while_auvsim_holds_the_depth_split(tmp_path):
-    """The split for the shipped PX4 (README "Depth (PX4)"): ``auvsim hil --depth-hold 8``.
+    """The split for the shipped PX4 (docs/px4.md "Depth"): ``auvsim hil --depth-hold 8``.
     PX4 flies STABILIZED from 6 m deep (its yaw loop on the rudder, the propeller from the
     throttle); auvsim's NHSF diving law takes the hull to 8 m on the stern plane and holds
     it within 0.3 m for 120 s with the plane far from its limit, while PX4's elevator

@@ -169,7 +169,7 @@ def _run(args) -> int:
     print(
         f"sitl: listening on udp:{endpoint.address[0]}:{endpoint.port} "
         f"({cli.describe_speed(a.speed_factor)}); start e.g. "
-        f"`ardusub --model JSON:{host} --defaults infante.parm` (see the README)",
+        f"`ardusub --model JSON:{host} --defaults infante.parm` (see docs/ardusub.md)",
         flush=True,
     )
     with warnings.catch_warnings(record=True) as caught:
@@ -186,7 +186,7 @@ def _run(args) -> int:
         print(
             f"sitl: error: no SITL packet on udp:{endpoint.address[0]}:{endpoint.port} within "
             f"--startup-timeout {args.startup_timeout:g} s (start ArduPilot SITL with "
-            f"--model JSON:{host}: see the README's 'ArduSub SITL' section); record saved to "
+            f"--model JSON:{host}: see docs/ardusub.md); record saved to "
             f"{path}"
         )
         return cli.EXIT_AUTOPILOT_ABSENT

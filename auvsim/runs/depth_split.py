@@ -2,7 +2,7 @@
 the depth.
 
 A fin-steered hull changes depth through pitch. The shipped PX4 build has no loop that
-turns a depth error into a stern-plane angle (README "Depth (PX4)"), so, as issue 17
+turns a depth error into a stern-plane angle (docs/px4.md "Depth"), so, as issue 17
 names it, the autopilot keeps the rudder and the propeller and auvsim's NHSF diving law
 (the paper's synthesis of the diving plane, :func:`auvsim.runs.controller_factory.synthesised`)
 drives the stern plane to ``depth_m``: delta_s = u([w, q, theta, z - depth_m]).

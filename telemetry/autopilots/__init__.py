@@ -8,7 +8,7 @@
 - ``ardusub/infante_mission.parm``: ArduSub's yaw and horizontal position gains for AUTO,
   loaded after ``infante.parm``.
 - ``ardusub/infante_mission.waypoints``: three waypoints 6-8 m deep, 60 m legs, from the
-  default origin (README, "ArduSub missions").
+  default origin (docs/ardusub.md, "Missions").
 """
 
 from __future__ import annotations

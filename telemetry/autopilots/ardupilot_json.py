@@ -205,7 +205,7 @@ class SubFinMixer(SubMixer):
     ``motors`` are the 0-based SERVO indices of motors 1..5. ``lateral_gain`` 4: against
     ArduSub's yaw loop of ``infante.parm`` (angle P 1.3, rate P 6, no rate integrator in
     ``infante_mission.parm``) a full lateral request holds the heading 4 / (6 * 1.3) = 0.51
-    rad off the track direction (README, "ArduSub missions").
+    rad off the track direction (docs/ardusub.md, "Missions").
     """
 
     motors: tuple[int, int, int, int, int] = (0, 1, 2, 3, 4)

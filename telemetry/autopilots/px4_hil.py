@@ -544,7 +544,7 @@ class HilBridge:
             self.close()
             raise AutopilotNotHeardError(
                 f"no autopilot on {self.url} within {timeout:.3g} s (start PX4 SITL against "
-                "it: see the README's 'PX4 SITL' section)"
+                "it: see docs/px4.md, 'PX4 SITL')"
             )
         self.heard = True
         self._connected_at = self._last_reply = self._clock()

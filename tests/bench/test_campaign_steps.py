@@ -1,11 +1,11 @@
 """``auvsim bench --campaign-steps``: the robustness study's metrics at 10 and 50 ms.
 
-The convergence study (``auvsim bench --convergence``, README "Performance") puts RK4 at
+The convergence study (``auvsim bench --convergence``, docs/performance.md) puts RK4 at
 50 ms within 2.6e-6 m and 4.2e-4 deg of RK4 at 1 ms over the 600 s steering run, and at
 10 ms within 1.0e-8 m and 2.4e-6 deg: the two steps differ by about 1e-5 rad in yaw, 1e-4
 of the yaw error's size here (degrees), so a metric that is a smooth function of the
 trajectory moves by about that relative amount. The tolerances below leave a factor ~10
-over what the first chunk of the 10⁴ study showed (README); the settling time, read at
+over what the first chunk of the 10⁴ study showed (docs/performance.md); the settling time, read at
 control instants, may only move by whole control periods. No timing is asserted.
 """
 

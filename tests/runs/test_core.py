@@ -134,12 +134,13 @@ def test_sitl_source_skips_a_duplicate_frame_without_reply():
 
 
 def test_the_readme_command_source_runs_on_the_core(tmp_path, monkeypatch):
-    """The README's own command source (its 'Using it from Python' block), run as written."""
-    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
+    """The docs' own command source (docs/python-api.md's block), run as written."""
+    page = Path(__file__).resolve().parents[2] / "docs" / "python-api.md"
+    readme = page.read_text(encoding="utf-8")
     block = next(b for b in readme.split("```python\n")[1:] if "class ConstantTurn" in b)
     monkeypatch.chdir(tmp_path)
     scope: dict = {}
-    exec(compile(block.split("```")[0], "README.md", "exec"), scope)
+    exec(compile(block.split("```")[0], "docs/python-api.md", "exec"), scope)
     record = RunRecord.load(tmp_path / "turn.npz")
     assert record.metadata["law"] == "constant turn" and record["t_s"][-1] == pytest.approx(60)
     assert np.all(record["rudder_cmd_rad"] == math.radians(5.0))

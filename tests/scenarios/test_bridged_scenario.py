@@ -74,7 +74,7 @@ def test_shipped_ardusub_scenario_sets_the_mixer():
 
 def test_shipped_ardusub_mission_scenario_starts_at_rest_at_the_surface():
     """ArduSub zeroes its barometer at boot: the mission's depths are below the surface
-    only if it boots there (README, "ArduSub missions")."""
+    only if it boots there (docs/ardusub.md, "Missions")."""
     s = settings("sitl", ["ardusub_mission"])
     assert s.start.depth_m == 0.0 and s.start.at_rest and s.channels.frame == "simplerov5"
     assert s.navigation.dvl == "a50" and s.navigation.usbl == "ugps_g2"

@@ -620,7 +620,7 @@ def test_depth_hold_split_puts_the_nhsf_diving_law_on_the_stern_plane(tmp_path, 
     """``--depth-hold``: PX4's rudder and propeller are applied as it sends them, the stern
     plane is auvsim's NHSF diving law for the setpoint (PX4's own elevator is recorded
     apart). 2 m above the setpoint the law pitches the nose down: a negative stern angle,
-    as the linearised diving plane has up/delta_s > 0 at steady state (README)."""
+    as the linearised diving plane has up/delta_s > 0 at steady state (docs/ardusub.md)."""
     from auvsim.physics.vehicle import load_vehicle
     from auvsim.runs.controller_factory import synthesised
 

@@ -2,7 +2,7 @@
 
 PX4's STABILIZED yaw (uuv_att_control) is ``u = -UUV_YAW_P e_yaw - UUV_YAW_D r``; the fixed-wing
 allocation puts u on the rudder 1:1 and auvsim turns output 1 into 45 deg of nose-right
-rudder. The plant is ``physics.linearize.straight_flight`` at 2 m/s (README "Heading hold
+rudder. The plant is ``physics.linearize.straight_flight`` at 2 m/s (docs/px4.md "Heading hold
 (PX4)"), independent of PX4; the poles are those of the closed loop's characteristic
 polynomial ``s den(s) + num(s) (D s + P)``.
 """
