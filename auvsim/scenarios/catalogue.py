@@ -2,7 +2,7 @@
 
 ``auvsim run --list`` prints :func:`catalogue`. Names are what the commands accept:
 ``steering``, ``path_circle``, ``beyond/steering_integral`` (the onboard-law scenarios:
-``run``, ``vehicle``, a campaign spec's ``scenario``), ``px4_infante`` (``hil``),
+``run``, ``vehicle``, and for the steering ones ``campaign``), ``px4_infante`` (``hil``),
 ``ardusub_mission`` (``sitl``).
 """
 
@@ -55,7 +55,9 @@ def catalogue() -> list[Entry]:
             group = "ocean"
         else:
             group = "path" if "path" in data else "steering"
-        out.append(Entry(name, group, data.get("description", ""), ("run", "vehicle", "campaign")))
+        # campaigns sample steering scenarios only (auvsim/experiments/campaign.py)
+        commands = ("run", "vehicle") if "path" in data else ("run", "vehicle", "campaign")
+        out.append(Entry(name, group, data.get("description", ""), commands))
     autopilot = shipped_dir() / "autopilot"
     for path in sorted(p for p in autopilot.iterdir() if p.name.endswith(".toml")):
         name = path.name[:-5]

@@ -32,8 +32,10 @@ def test_the_catalogue_lists_every_shipped_scenario_once_with_a_description():
             assert load_bridged_scenario(e.name).name == e.name
             assert e.commands in (("hil",), ("sitl",))
         else:
-            assert load_scenario(e.name).name == e.name
-            assert e.commands == ("run", "vehicle", "campaign")
+            scenario = load_scenario(e.name)
+            assert scenario.name == e.name
+            campaign = () if scenario.follows_path else ("campaign",)  # campaigns steer only
+            assert e.commands == ("run", "vehicle", *campaign)
 
 
 def test_run_list_prints_every_name_and_a_beyond_scenario_runs_by_name(tmp_path, capsys):

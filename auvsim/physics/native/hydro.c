@@ -1,4 +1,4 @@
-/* Compiled twin of auvsim/hydrodynamics.py for MuJoCo's mjcb_passive.
+/* The INFANTE hydrodynamics callback: compiled twin of auvsim/physics/hydrodynamics.py.
  *
  * Same equations, same order of operations; tests/test_native.py checks it against the
  * Python functions on random states and tests/test_reference.py against an independent
