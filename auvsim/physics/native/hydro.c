@@ -1,7 +1,7 @@
-/* The INFANTE hydrodynamics callback: compiled twin of auvsim/physics/hydrodynamics.py.
+/* Compiled twin of auvsim/physics/hydrodynamics.py for MuJoCo's mjcb_passive.
  *
- * Same equations, same order of operations; tests/test_native.py checks it against the
- * Python functions on random states and tests/test_reference.py against an independent
+ * Same equations, same order of operations; tests/physics/test_native.py checks it against the
+ * Python functions on random states and tests/physics/test_reference.py against an independent
  * integration. Configuration is global, like MuJoCo's callbacks: auvsim_configure()
  * before stepping. Body frame FRD, world NED, SI units.
  *
