@@ -10,5 +10,6 @@
   actuator maps and the shipped autopilot files.
 
 Sinks and bridges take plain arrays, rows and :class:`telemetry.record.RunRecord` objects;
-instrument models live in ``auvsim.physics.sensors`` and are handed in.
+instrument models live in ``auvsim.physics.inertial_sensors`` and
+``auvsim.physics.navigation_sensors`` and are handed in.
 """

@@ -26,7 +26,7 @@ import threading
 import time
 from pathlib import Path
 
-from auvsim.physics import sensors
+from auvsim.physics import inertial_sensors, navigation_sensors
 from auvsim.physics.simulator import Simulator
 from auvsim.physics.start import VehicleStart
 from auvsim.runs.hil import run_hil
@@ -47,8 +47,10 @@ SEAFLOOR_M = 30.0
 ARDUSUB_SPEEDUP = 100.0
 
 
-def _navigation(seed: int = 0) -> sensors.NavigationSuite:
-    return sensors.NavigationSuite(SEAFLOOR_M, seed, dvl=sensors.DVL_A50, usbl=sensors.USBL_UGPS_G2)
+def _navigation(seed: int = 0) -> navigation_sensors.NavigationSuite:
+    return navigation_sensors.NavigationSuite(
+        SEAFLOOR_M, seed, dvl=navigation_sensors.DVL_A50, usbl=navigation_sensors.USBL_UGPS_G2
+    )
 
 
 def _log(path: Path):
@@ -83,8 +85,8 @@ def run_px4(peer: str, sim_s: float, scratch: Path, px4_dir: Path | None = None)
         connect_timeout_s=60.0,
         startup_timeout_s=60.0,
         origin=DEFAULT_ORIGIN,
-        sensors=sensors.SensorSuite(
-            sensors.TYPICAL, sensors.wmm_field_ned_gauss(*DEFAULT_ORIGIN), 0
+        sensors=inertial_sensors.SensorSuite(
+            inertial_sensors.TYPICAL, inertial_sensors.wmm_field_ned_gauss(*DEFAULT_ORIGIN), 0
         ),
         navigation=_navigation(),
     )

@@ -285,7 +285,7 @@ def add_start_arguments(parser, start: StartSettings) -> None:
 
 
 def noise_override(text: str) -> tuple[str, float]:
-    """``--noise KEY=VALUE``: one :class:`auvsim.physics.sensors.SensorNoise` field."""
+    """``--noise KEY=VALUE``: one :class:`auvsim.physics.inertial_sensors.SensorNoise` field."""
     key, sep, value = text.partition("=")
     key = key.strip()
     if not sep:
@@ -317,8 +317,8 @@ def add_sensor_arguments(parser, sensors: SensorSettings, why: str) -> None:
         type=noise_override,
         default=None,
         metavar="KEY=VALUE",
-        help="override one auvsim.physics.sensors.SensorNoise field of the preset (repeatable), "
-        "e.g. --noise gyro_bias_sigma=0",
+        help="override one auvsim.physics.inertial_sensors.SensorNoise field of the preset "
+        "(repeatable), e.g. --noise gyro_bias_sigma=0",
     )
     parser.add_argument(
         "--sensor-seed",

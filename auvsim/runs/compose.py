@@ -318,7 +318,7 @@ def compose_hil(
     autopilot_field : str
         Where the autopilot URL came from, for errors (e.g. ``--autopilot``).
     """
-    from auvsim.physics import sensors
+    from auvsim.physics.inertial_sensors import SensorSuite, wmm_field_ned_gauss
     from auvsim.runs.hil import hil_composition
     from telemetry.autopilots.px4_hil import HilBridge, HilChannelMap
     from telemetry.mavlink.geodesy import DEFAULT_ORIGIN
@@ -344,8 +344,8 @@ def compose_hil(
             a.url, timeout_s=a.timeout_s, lockstep=not hitl, connect_timeout_s=connect_timeout_s,
             startup_timeout_s=startup_timeout_s, failsafe=failsafe, channel_map=channel_map,
             origin=origin,
-            sensors=sensors.SensorSuite(world.sensor_noise, sensors.wmm_field_ned_gauss(*origin),
-                                        world.sensor_seed),
+            sensors=SensorSuite(world.sensor_noise, wmm_field_ned_gauss(*origin),
+                                world.sensor_seed),
             navigation=navigation, gps=settings.gps.mode,
             gps_rate_hz=settings.gps.rate_hz, send_ground_truth=ground_truth,
         )  # fmt: skip

@@ -19,7 +19,7 @@ import warnings
 from pathlib import Path
 
 from auvsim.errors import ConfigError
-from auvsim.physics import sensors
+from auvsim.physics import inertial_sensors, navigation_sensors
 from auvsim.physics.simulator import Simulator
 from auvsim.physics.start import VehicleStart
 from auvsim.runs.core import Command, Composition, SteppingCore
@@ -64,12 +64,12 @@ def sitl_composition(
     start: VehicleStart | None = None,
     world: World | None = None,
     mixer=None,
-    sensor_noise: sensors.SensorNoise = sensors.OFF,
+    sensor_noise: inertial_sensors.SensorNoise = inertial_sensors.OFF,
     seed: int = 0,
     startup_timeout_s: float | None = None,
     max_speed_factor: float | None = None,
     metadata: dict | None = None,
-    navigation: sensors.NavigationSuite | None = None,
+    navigation: navigation_sensors.NavigationSuite | None = None,
     navigation_link: ArduSubNavigationLink | None = None,
 ) -> Composition:
     """ArduPilot SITL behind ``endpoint`` as the command source of a core in ``world``,
@@ -93,13 +93,13 @@ def sitl_composition(
     mixer : SubMixer or DirectMap, optional
         PWM -> (rudder, stern, thrust); default :class:`SubMixer` (ArduSub SimpleROV-3).
     sensor_noise, seed
-        IMU noise (:mod:`auvsim.physics.sensors`) on the JSON ``imu`` fields; default off (SITL
-        adds its own sensor noise, e.g. ``SIM_BARO_RND``).
+        IMU noise (:mod:`auvsim.physics.inertial_sensors`) on the JSON ``imu`` fields; default
+        off (SITL adds its own sensor noise, e.g. ``SIM_BARO_RND``).
     startup_timeout_s : float, optional
         Wait for the first packet [s]; default ``endpoint.timeout_s``.
     max_speed_factor : float, optional
         At most this many times real time (None: as fast as SITL asks).
-    navigation : auvsim.physics.sensors.NavigationSuite, optional
+    navigation : auvsim.physics.navigation_sensors.NavigationSuite, optional
         DVL and USBL read after every frame; their readings go to ArduSub over
         ``navigation_link`` (both or neither).
     navigation_link : telemetry.autopilots.navigation.ArduSubNavigationLink, optional
@@ -159,7 +159,7 @@ class SitlExchange:
     def __init__(self, endpoint, mixer, sensor_noise, seed, startup_timeout_s):
         self.endpoint, self.mixer = endpoint, mixer
         self.startup_timeout_s = startup_timeout_s
-        self.imu = sensors.ImuModel(sensor_noise, seed)
+        self.imu = inertial_sensors.ImuModel(sensor_noise, seed)
         self.tracker = FrameTracker()
         self.frames = self.duplicates = self.resets = self.episode = 0
         self.frame_rate_hz = self.steps_per_frame = 0

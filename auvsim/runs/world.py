@@ -16,8 +16,8 @@ the command source decides (as dm_control's ``before_step``), :meth:`World.sampl
 
 The measurement model is one thing: w2 on the yaw and the instruments' own noise
 (:attr:`World.sensor_noise`, a bridged scenario's ``[sensors]``: IMU, magnetometer and
-pressure noise and biases, :class:`auvsim.physics.sensors.SensorNoise`), both in the world,
-read by whatever encodes what the command source sees.
+pressure noise and biases, :class:`auvsim.physics.inertial_sensors.SensorNoise`), both in the
+world, read by whatever encodes what the command source sees.
 
 Both are recorded in every run (:data:`World.channels`): ``w1_n``, the process disturbance
 in newtons (C_s1 is dimensionless and C_s2 a lever arm [m]: the sway force C_s1 w1 [N], the
@@ -29,8 +29,8 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+from auvsim.physics.inertial_sensors import OFF, SensorNoise
 from auvsim.physics.ocean import OceanConfig
-from auvsim.physics.sensors import OFF, SensorNoise
 from auvsim.scenarios.scenario import QUIET, DisturbanceConfig
 
 

@@ -12,7 +12,7 @@ command line wins over the file. Tables and keys (units in the names):
   time, or ``"max"``: as fast as the autopilot answers), ``timeout_s``, ``rate_hz`` (px4).
 - ``[start]`` ``depth_m``, ``yaw_deg``, ``speed_m_s``, ``at_rest``.
 - ``[sensors]`` ``preset`` ("typical" | "off"), ``seed`` (of the sensor noise) and any
-  :class:`auvsim.physics.sensors.SensorNoise` field (e.g. ``gyro_bias_sigma``).
+  :class:`auvsim.physics.inertial_sensors.SensorNoise` field (e.g. ``gyro_bias_sigma``).
 - ``[channels]`` px4: ``rudder``, ``stern``, ``thrust`` (0-based output indices) and
   ``rudder_sign``, ``stern_sign``, ``thrust_sign``; ardusub: ``frame`` ("simplerov5" |
   "simplerov3" | "direct"), the three signs, ``rudder_scale``, ``stern_scale``, ``thrust_scale``,
@@ -22,7 +22,7 @@ command line wins over the file. Tables and keys (units in the names):
   (:mod:`auvsim.scenarios.scenario`): the paper's w1 on the hull and w2 in the yaw the
   autopilot's compass reads; currents, waves, the free surface and the seafloor (whose
   depth the DVL's bottom lock sees). Without them: no disturbance, still water.
-- ``[navigation]`` the underwater navigation instruments (:mod:`auvsim.physics.sensors`,
+- ``[navigation]`` the underwater navigation instruments (:mod:`auvsim.physics.navigation_sensors`,
   fed as :mod:`telemetry.autopilots.navigation` says): ``dvl`` ("a50" | "off"),
   ``usbl`` ("ugps_g2" | "off"), ``seafloor_depth_m`` (a flat seafloor, for the DVL's
   altitude gate) and (ardusub) ``url``, the MAVLink port of SITL they go to
@@ -41,8 +41,8 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 from auvsim.errors import ConfigError
+from auvsim.physics.inertial_sensors import SensorNoise
 from auvsim.physics.ocean import OceanConfig
-from auvsim.physics.sensors import SensorNoise
 from auvsim.scenarios.scenario import QUIET, DisturbanceConfig, parse_disturbance, parse_ocean
 from auvsim.scenarios.tomlconfig import (
     Section,
@@ -105,7 +105,8 @@ class StartSettings:
 @dataclass(frozen=True)
 class SensorSettings:
     """``[sensors]``: noise preset, seed of the sensor noise and per-field overrides
-    (:class:`auvsim.physics.sensors.SensorNoise` field name -> value, merged key by key)."""
+    (:class:`auvsim.physics.inertial_sensors.SensorNoise` field name -> value, merged key by
+    key)."""
 
     preset: str | None = None
     seed: int | None = None
@@ -159,9 +160,9 @@ class NavigationSettings:
         return (self.dvl or "off") != "off" or (self.usbl or "off") != "off"
 
     def suite(self, seed: int, gps_max_depth_m: float = 0.3):
-        """The :class:`auvsim.physics.sensors.NavigationSuite` of these settings (None if
+        """The :class:`auvsim.physics.navigation_sensors.NavigationSuite` of these settings (None if
         both instruments are off)."""
-        from auvsim.physics import sensors
+        from auvsim.physics import navigation_sensors
 
         if not self.enabled:
             return None
@@ -171,11 +172,11 @@ class NavigationSettings:
                 f"[navigation] seafloor_depth_m = {depth!r}: expected the seafloor depth > 0 m "
                 "(--seafloor-depth) when a DVL or USBL is on"
             )
-        return sensors.NavigationSuite(
+        return navigation_sensors.NavigationSuite(
             depth,
             seed,
-            dvl=sensors.DVL_A50 if self.dvl == "a50" else None,
-            usbl=sensors.USBL_UGPS_G2 if self.usbl == "ugps_g2" else None,
+            dvl=navigation_sensors.DVL_A50 if self.dvl == "a50" else None,
+            usbl=navigation_sensors.USBL_UGPS_G2 if self.usbl == "ugps_g2" else None,
             gps_max_depth_m=gps_max_depth_m,
         )
 

@@ -1,8 +1,8 @@
 """Navigation messages: a DVL and acoustic fixes fed to the autopilots as real vehicles feed them.
 
 Imports nothing from :mod:`auvsim`; the instrument models are
-``auvsim.physics.sensors`` (``DvlModel``, ``UsblModel``), this module only encodes their
-readings (DESIGN.md §1, §7). Frames (DESIGN.md §2): world NED, body FRD, MAVLink's own.
+``auvsim.physics.navigation_sensors`` (``DvlModel``, ``UsblModel``), this module only encodes
+their readings (DESIGN.md §1, §7). Frames (DESIGN.md §2): world NED, body FRD, MAVLink's own.
 
 ArduSub (ArduPilot), over a MAVLink port of SITL (a second link beside the JSON backend,
 :class:`ArduSubNavigationLink`):
@@ -337,7 +337,7 @@ class ArduSubNavigationLink:
         return False
 
     def send(self, t_s: float, readings, row) -> None:
-        """Encode one instant's navigation readings (``auvsim.physics.sensors.
+        """Encode one instant's navigation readings (``auvsim.physics.navigation_sensors.
         NavigationReadings``) at sim time ``t_s`` [s]; ``row`` the state (surface GPS and
         the DVL's angle delta from its body rates)."""
         dvl = readings.dvl

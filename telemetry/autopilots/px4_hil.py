@@ -30,14 +30,14 @@ Imports nothing from :mod:`auvsim`. PX4's simulator MAVLink API (``simulator_mav
   HIL_STATE_QUATERNION (ground truth) off unless asked for or ``send_ground_truth``;
   HEARTBEAT at 1 Hz.
 - **Sensors**: the bridge encodes readings, it does not model instruments. Its
-  ``sensors`` (:class:`SensorModel`, e.g. ``auvsim.physics.sensors.SensorSuite``, handed
+  ``sensors`` (:class:`SensorModel`, e.g. ``auvsim.physics.inertial_sensors.SensorSuite``, handed
   in by the caller) reads a row; without one the readings are the row's truth in a
   constant magnetic field. HIL_SENSOR carries the IMU's angular rate [rad/s] and specific
   force [m/s^2] in body FRD, the magnetometer [gauss], and the depth sensor's depth as
   the ICAO standard-atmosphere pressure [hPa] of altitude ``origin_alt - depth`` (PX4
   turns baro into altitude with the ISA: its altitude is then minus the measured depth);
   ``pressure_alt`` [m], 15 degC. PX4 flags a value that repeats 100 times as stale, so
-  PX4 needs noisy sensors (``auvsim.physics.sensors.TYPICAL``).
+  PX4 needs noisy sensors (``auvsim.physics.inertial_sensors.TYPICAL``).
 
 Actuators come from whichever of these arrives: ``HIL_ACTUATOR_CONTROLS`` (``controls[i]``
 is PX4 output ``i`` as assigned by ``PWM_MAIN_FUNC{i+1}``: reversible outputs in [-1, 1],
@@ -139,7 +139,7 @@ class SensorReadings(Protocol):
 
 
 class SensorModel(Protocol):
-    """The instruments the bridge reads (``auvsim.physics.sensors.SensorSuite``)."""
+    """The instruments the bridge reads (``auvsim.physics.inertial_sensors.SensorSuite``)."""
 
     def sample(self, row: Mapping[str, float], accel_m_s2, dt_s: float) -> SensorReadings:
         """Read every sensor at a state row, given the true specific force [m/s^2] and the
@@ -150,8 +150,8 @@ class SensorModel(Protocol):
 
 
 class NavigationModel(Protocol):
-    """The navigation instruments (``auvsim.physics.sensors.NavigationSuite``): DVL samples
-    and acoustic fixes of a row (see :mod:`telemetry.autopilots.navigation`)."""
+    """The navigation instruments (``auvsim.physics.navigation_sensors.NavigationSuite``): DVL
+    samples and acoustic fixes of a row (see :mod:`telemetry.autopilots.navigation`)."""
 
     def sample(self, t_s: float, row: Mapping[str, float]):
         """``NavigationReadings``: ``dvl`` (None or a reading with ``t_s``, ``valid``,
@@ -383,19 +383,19 @@ class HilBridge:
         :class:`HilChannelMap`, :class:`telemetry.mavlink.messages.ActuatorScaling`.
     origin : (lat [deg], lon [deg], alt [m AMSL])
     sensors : SensorModel, optional
-        The instruments read at every exchange (e.g.
-        ``auvsim.physics.sensors.SensorSuite(TYPICAL, wmm_field_ned_gauss(*origin), seed)``:
-        PX4 rejects noise-free baro and mag); reset with the bridge. None: the truth of
+        The instruments read at every exchange (e.g. ``auvsim.physics.inertial_sensors.
+        SensorSuite(TYPICAL, wmm_field_ned_gauss(*origin), seed)``: PX4 rejects noise-free
+        baro and mag); reset with the bridge. None: the truth of
         each row in ``magnetic_field_ned_gauss``.
     magnetic_field_ned_gauss : array_like
         Earth field [gauss, NED] of the truth readings (without ``sensors``).
     gps : {"surface", "always", "off"}
     gps_rate_hz, gps_max_depth_m : float
     navigation : NavigationModel, optional
-        DVL and USBL (``auvsim.physics.sensors.NavigationSuite``): each valid DVL sample goes
-        out as ODOMETRY (body-frame velocity), and below the surface (``gps="surface"``)
-        the latest acoustic fix as HIL_GPS with its sigma as ``eph``/``epv``, repeated at
-        :data:`telemetry.autopilots.navigation.GPS_REPEAT_HZ`
+        DVL and USBL (``auvsim.physics.navigation_sensors.NavigationSuite``): each valid DVL
+        sample goes out as ODOMETRY (body-frame velocity), and below the surface
+        (``gps="surface"``) the latest acoustic fix as HIL_GPS with its sigma as
+        ``eph``/``epv``, repeated at :data:`telemetry.autopilots.navigation.GPS_REPEAT_HZ`
         (:mod:`telemetry.autopilots.navigation`). None: neither.
     send_ground_truth : bool
         Send HIL_STATE_QUATERNION every exchange from the start.

@@ -2,8 +2,9 @@
 
 Imports nothing from :mod:`auvsim`. The one flat-earth map of :mod:`telemetry` (the GCS
 stream, the vehicle endpoint's missions, the PX4 HIL bridge's GPS) and the hydrostatic
-pressure that the GCS stream sends and the depth sensor model (``auvsim.physics.sensors``)
-reads. Frames (DESIGN.md §2): world NED, z down; depth is ``down_m``.
+pressure that the GCS stream sends and the depth sensor model
+(``auvsim.physics.inertial_sensors``) reads. Frames (DESIGN.md §2): world NED, z down; depth is
+``down_m``.
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
-"""Sensor models of the autopilot bridges (auvsim.physics.sensors): statistics against their
-definitions, the WMM against NOAA's published test value."""
+"""Sensor models of the autopilot bridges (auvsim.physics.inertial_sensors): statistics against
+their definitions, the WMM against NOAA's published test value."""
 
 import math
 
@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from auvsim.physics import sensors
-from auvsim.physics.sensors import (
+from auvsim.physics import inertial_sensors
+from auvsim.physics.inertial_sensors import (
     OFF,
     TYPICAL,
     ImuModel,
@@ -75,7 +75,7 @@ def test_same_seed_same_samples_bit_for_bit():
     row = dict(
         roll_rad=0.1, pitch_rad=0.0, yaw_rad=1.0, p_rad_s=0, q_rad_s=0, r_rad_s=0.1, down_m=3.0
     )
-    field = sensors.field_from_angles_gauss(-1.3, 52.6, 0.44)
+    field = inertial_sensors.field_from_angles_gauss(-1.3, 52.6, 0.44)
     a = [SensorSuite(TYPICAL, field, 5).sample(row, [0, 0, -9.81], DT) for _ in range(2)]
     assert a[0].gyro_rad_s.tolist() == a[1].gyro_rad_s.tolist()
     assert a[0].mag_gauss.tolist() == a[1].mag_gauss.tolist()
@@ -87,18 +87,18 @@ def test_same_seed_same_samples_bit_for_bit():
 def test_wmm_matches_noaa_published_test_value():
     # NOAA NCEI WMM2025 test values (WMM2025_TestValues.txt in WMM2025COF.zip): 2025.0,
     # 65 km, 43 N 93 E: X 24299.852822 nT, Y 210.517066, Z 50037.923998, D 0.50, I 64.10.
-    field = sensors.wmm_field_ned_gauss(43.0, 93.0, 65_000.0, 2025.0)
+    field = inertial_sensors.wmm_field_ned_gauss(43.0, 93.0, 65_000.0, 2025.0)
     assert field * 1e5 == pytest.approx([24299.852822, 210.517066, 50037.923998], abs=0.5)
-    assert sensors.declination_deg(field) == pytest.approx(0.50, abs=0.005)
-    assert sensors.inclination_deg(field) == pytest.approx(64.10, abs=0.005)
+    assert inertial_sensors.declination_deg(field) == pytest.approx(0.50, abs=0.005)
+    assert inertial_sensors.inclination_deg(field) == pytest.approx(64.10, abs=0.005)
     with pytest.raises(ValueError, match="valid 2025.0 to 2030.0"):
-        sensors.wmm_field_ned_gauss(0, 0, 0, 2031.0)
+        inertial_sensors.wmm_field_ned_gauss(0, 0, 0, 2031.0)
 
 
 def test_field_from_angles_round_trips():
-    field = sensors.field_from_angles_gauss(-1.3, 52.6, 0.44)
-    assert sensors.declination_deg(field) == pytest.approx(-1.3)
-    assert sensors.inclination_deg(field) == pytest.approx(52.6)
+    field = inertial_sensors.field_from_angles_gauss(-1.3, 52.6, 0.44)
+    assert inertial_sensors.declination_deg(field) == pytest.approx(-1.3)
+    assert inertial_sensors.inclination_deg(field) == pytest.approx(52.6)
     assert np.linalg.norm(field) == pytest.approx(0.44)
 
 
@@ -128,7 +128,7 @@ def test_pressure_is_quantised_noisy_and_unbiased():
 
 def test_noise_from_mapping_names_bad_keys():
     assert SensorNoise.from_mapping({"preset": "typical", "mag_noise_gauss": 0.0}) == (
-        sensors.replace(TYPICAL, mag_noise_gauss=0.0)
+        inertial_sensors.replace(TYPICAL, mag_noise_gauss=0.0)
     )
     with pytest.raises(ValueError, match=r"\[sensors\]: unknown key\(s\) \['gyro_noise'\]"):
         SensorNoise.from_mapping({"gyro_noise": 1.0}, "[sensors]")

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from auvsim.errors import ConfigError
-from auvsim.physics import sensors
+from auvsim.physics import inertial_sensors
 from auvsim.physics.simulator import Simulator
 from auvsim.physics.start import VehicleStart
 from auvsim.runs.core import Command, SteppingCore
@@ -117,7 +117,7 @@ class ScriptedSitlEndpoint:
 def test_sitl_source_skips_a_duplicate_frame_without_reply():
     # Frames 0, 1, a re-send of 1, 2, then silence (the JsonSitlEndpoint stand-in).
     endpoint = ScriptedSitlEndpoint([0, 1, 1, 2])
-    source = SitlExchange(endpoint, SubMixer(), sensors.OFF, 0, 1.0)
+    source = SitlExchange(endpoint, SubMixer(), inertial_sensors.OFF, 0, 1.0)
     sim = Simulator(timestep_s=1 / 400, control_period_s=1 / 400)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

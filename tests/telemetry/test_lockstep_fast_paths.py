@@ -18,7 +18,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 from scipy.spatial.transform import Rotation
 
-from auvsim.physics import sensors
+from auvsim.physics import inertial_sensors, navigation_sensors
 from auvsim.physics.simulator import Simulator
 from auvsim.runs.sitl import SITL_RATE_HZ, run_sitl
 from telemetry.attitude import (
@@ -130,7 +130,7 @@ class ReferenceImu:
         return gyro, accel
 
 
-class ReferenceMagnetometer(sensors.MagnetometerModel):
+class ReferenceMagnetometer(inertial_sensors.MagnetometerModel):
     """The magnetometer as first written: scipy's inverse rotation, one draw of 3."""
 
     def __init__(self, field_ned_gauss, noise, rng):
@@ -142,7 +142,7 @@ class ReferenceMagnetometer(sensors.MagnetometerModel):
         return body + self.rng.normal(0.0, 1.0, 3) * self.noise.mag_noise_gauss
 
 
-class ReferenceDepth(sensors.PressureDepthSensor):
+class ReferenceDepth(inertial_sensors.PressureDepthSensor):
     """The depth sensor as first written: one scalar draw per sample."""
 
     def __init__(self, noise, rng):
@@ -162,8 +162,8 @@ def _reference_sample(self, row, accel_m_s2, dt_s):
     gyro = (row["p_rad_s"], row["q_rad_s"], row["r_rad_s"])
     gyro_m, accel_m = self.imu.measure(gyro, accel_m_s2, dt_s)
     pressure, depth = self.depth.measure(float(row["down_m"]))
-    return sensors.SensorSample(gyro_m, accel_m, self.magnetometer.measure_row(row), pressure,
-                                depth)  # fmt: skip
+    mag = self.magnetometer.measure_row(row)
+    return inertial_sensors.SensorSample(gyro_m, accel_m, mag, pressure, depth)
 
 
 def _reference_rotation(row):
@@ -175,10 +175,10 @@ def _reference_quaternion(row):
 
 
 def _use_reference_sensors(monkeypatch):
-    monkeypatch.setattr(sensors, "ImuModel", ReferenceImu)
-    monkeypatch.setattr(sensors, "MagnetometerModel", ReferenceMagnetometer)
-    monkeypatch.setattr(sensors, "PressureDepthSensor", ReferenceDepth)
-    monkeypatch.setattr(sensors.SensorSuite, "sample", _reference_sample)
+    monkeypatch.setattr(inertial_sensors, "ImuModel", ReferenceImu)
+    monkeypatch.setattr(inertial_sensors, "MagnetometerModel", ReferenceMagnetometer)
+    monkeypatch.setattr(inertial_sensors, "PressureDepthSensor", ReferenceDepth)
+    monkeypatch.setattr(inertial_sensors.SensorSuite, "sample", _reference_sample)
 
 
 def _suite_readings(suite, rows, resets=(137, 333)):
@@ -195,22 +195,26 @@ def _suite_readings(suite, rows, resets=(137, 333)):
 
 
 def test_sensor_suite_reads_what_the_reference_models_read(monkeypatch):
-    field = sensors.wmm_field_ned_gauss(38.6916, -9.2160, 0.0)
+    field = inertial_sensors.wmm_field_ned_gauss(38.6916, -9.2160, 0.0)
     rows = list(_rows(500))  # 500 x 12 IMU deviates: several of NormalStream's blocks
-    fast = _suite_readings(sensors.SensorSuite(sensors.TYPICAL, field, seed=3), rows)
+    fast = _suite_readings(
+        inertial_sensors.SensorSuite(inertial_sensors.TYPICAL, field, seed=3), rows
+    )
     _use_reference_sensors(monkeypatch)
-    reference = _suite_readings(sensors.SensorSuite(sensors.TYPICAL, field, seed=3), rows)
+    reference = _suite_readings(
+        inertial_sensors.SensorSuite(inertial_sensors.TYPICAL, field, seed=3), rows
+    )
     assert fast.tobytes() == reference.tobytes()
     assert np.ptp(fast[:, 9]) > 0  # the pressure noise is there
 
 
 def test_a_stream_on_a_shared_generator_draws_only_what_is_asked():
     shared, alone = np.random.default_rng(4), np.random.default_rng(4)
-    stream = sensors.NormalStream(shared)
+    stream = inertial_sensors.NormalStream(shared)
     assert stream.take(5) == alone.normal(0.0, 1.0, 5).tolist()
     assert shared.random() == alone.random()  # the other user sees the generator unmoved
-    owned, reference = sensors.NormalStream(9), np.random.default_rng(9)
-    sizes = (3, 1, sensors.NORMAL_BLOCK, 12, 2000)
+    owned, reference = inertial_sensors.NormalStream(9), np.random.default_rng(9)
+    sizes = (3, 1, inertial_sensors.NORMAL_BLOCK, 12, 2000)
     taken = [owned.take(n) for n in sizes]
     assert sum(taken, []) == reference.normal(0.0, 1.0, sum(sizes)).tolist()
 
@@ -218,7 +222,7 @@ def test_a_stream_on_a_shared_generator_draws_only_what_is_asked():
 # ============================================================================ MAVLink out
 def _fields_of_every_message(n=300):
     """(packer, fields) of the messages the PX4 bridge sends, from random rows."""
-    suite = sensors.SensorSuite(sensors.TYPICAL, (0.27, -0.01, 0.34), seed=1)
+    suite = inertial_sensors.SensorSuite(inertial_sensors.TYPICAL, (0.27, -0.01, 0.34), seed=1)
     packers = {
         "HIL_SENSOR": FramePacker(mavlink.MAVLink_hil_sensor_message),
         "HIL_GPS": FramePacker(mavlink.MAVLink_hil_gps_message),
@@ -388,7 +392,7 @@ def _sitl_run(frames=400):
     peer = ReactiveSitl(endpoint.port, frames)
     peer.start()
     record = run_sitl(
-        endpoint, frames * dt, sim=sim, sensor_noise=sensors.TYPICAL, seed=5,
+        endpoint, frames * dt, sim=sim, sensor_noise=inertial_sensors.TYPICAL, seed=5,
         startup_timeout_s=2.0,
     )  # fmt: skip
     peer.join(2.0)
@@ -411,7 +415,7 @@ def test_sitl_run_gives_the_same_record_and_bytes_as_the_reference_paths(monkeyp
     monkeypatch.setattr("auvsim.runs.sitl.state_json", _reference_state_json)
     monkeypatch.setattr(ardupilot_json, "ned_velocity_m_s", _reference_ned_velocity)
     monkeypatch.setattr(ardupilot_json, "attitude_quaternion", _reference_quaternion)
-    monkeypatch.setattr(sensors, "ImuModel", ReferenceImu)
+    monkeypatch.setattr(inertial_sensors, "ImuModel", ReferenceImu)
     reference, reference_replies = _sitl_run()
     assert fast_replies == reference_replies and len(fast_replies) == 400
     assert list(fast.channels) == list(reference.channels)
@@ -511,8 +515,10 @@ def _hil_run(steps=500):
 
     bridge = HilBridge(
         "tcpin:127.0.0.1:0", timeout_s=2.0, connect_timeout_s=2.0, startup_timeout_s=2.0,
-        sensors=sensors.SensorSuite(sensors.TYPICAL, sensors.wmm_field_ned_gauss(38.69, -9.22), 7),
-        navigation=sensors.NavigationSuite(30.0, 7), send_ground_truth=True,
+        sensors=inertial_sensors.SensorSuite(
+            inertial_sensors.TYPICAL, inertial_sensors.wmm_field_ned_gauss(38.69, -9.22), 7
+        ),
+        navigation=navigation_sensors.NavigationSuite(30.0, 7), send_ground_truth=True,
     )  # fmt: skip
     peer = ReactivePx4(bridge.link.local_port)
     peer.start()
@@ -542,7 +548,7 @@ def test_hil_run_gives_the_same_record_and_bytes_as_the_reference_paths(monkeypa
     from telemetry.mavlink import messages
 
     fast, fast_bytes = _hil_run()
-    for module in (px4_hil, messages, autopilot_io, sensors):
+    for module in (px4_hil, messages, autopilot_io, inertial_sensors):
         monkeypatch.setattr(module, "attitude_matrix", _reference_matrix)
     monkeypatch.setattr(px4_hil, "attitude_quaternion", _reference_quaternion)
     monkeypatch.setattr(px4_hil, "ned_velocity_m_s", _reference_ned_velocity)

@@ -1,5 +1,5 @@
 """Underwater navigation (issue 17): the DVL and USBL models against their stated statistics
-(auvsim.physics.sensors), and their MAVLink encodings against the autopilots' own field
+(auvsim.physics.navigation_sensors), and their MAVLink encodings against the autopilots' own field
 definitions (telemetry.autopilots.navigation): decoded by pymavlink, read as ArduPilot's
 AP_VisualOdom / AP_GPS_MAV and PX4's SimulatorMavlink read them."""
 
@@ -15,7 +15,7 @@ from pymavlink.dialects.v20 import ardupilotmega as apm
 from pymavlink.dialects.v20 import common as mavlink
 
 from auvsim.errors import ConfigError
-from auvsim.physics.sensors import (
+from auvsim.physics.navigation_sensors import (
     DVL_A50,
     USBL_UGPS_G2,
     DvlModel,
