@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers.angles import wrap_angle
-from controllers.paths import Path
+from controllers.paths import ReferencePath
 
 __all__ = [
     "GuidanceError",
@@ -196,7 +196,7 @@ class PathFollower:
 
     Parameters
     ----------
-    path : controllers.paths.Path
+    path : controllers.paths.ReferencePath
         The reference path.
     lookahead_m : float
         Xi > 0 [m].
@@ -213,10 +213,12 @@ class PathFollower:
         Integral state of the integral LOS [m].
     """
 
-    def __init__(self, path: Path, lookahead_m: float, s0: float = 0.0,
+    def __init__(self, path: ReferencePath, lookahead_m: float, s0: float = 0.0,
                  integral_gain: float = 0.0):  # fmt: skip
-        if not isinstance(path, Path):
-            raise GuidanceError(f"guidance.path: expected a Path, got {type(path).__name__}")
+        if not isinstance(path, ReferencePath):
+            raise GuidanceError(
+                f"guidance.path: expected a ReferencePath, got {type(path).__name__}"
+            )
         self.path = path
         self.lookahead_m = check_lookahead(lookahead_m)
         self.s0 = self._check_s0(s0)

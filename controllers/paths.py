@@ -1,7 +1,7 @@
 """Reference paths for Serret–Frenet path following (paper §2.2, §5.2; DESIGN.md §5).
 
-A :class:`Path` maps a path parameter ``s`` to a point ``p(s) = (x, y, z)`` in the NED world
-frame [m] (x north, y east, z down). From its first and second derivatives it gives:
+A :class:`ReferencePath` maps a path parameter ``s`` to a point ``p(s) = (x, y, z)`` in the NED
+world frame [m] (x north, y east, z down). From its first and second derivatives it gives:
 
 * the path angle ``psi_r(s) = atan2(y'(s), x'(s))`` [rad] (paper §5.2), NED heading
   convention (0 = north, +pi/2 = east);
@@ -20,8 +20,9 @@ frame [m] (x north, y east, z down). From its first and second derivatives it gi
 
 Kinds: :class:`StraightPath`, :class:`PolynomialPath` (the paper's "spline"),
 :class:`CirclePath`, and :class:`ExpressionPath` (user strings such as ``"100*cos(0.01*s)"``,
-parsed without ``eval``, differentiated symbolically with sympy and lambdified to numpy
-once). :func:`path_from_spec` builds any of them from a plain mapping (e.g. a TOML table).
+parsed without ``eval`` by :mod:`controllers.path_expressions`, differentiated symbolically
+with sympy and lambdified to numpy once). :func:`path_from_spec` builds any of them from a
+plain mapping (e.g. a TOML table).
 
 Every path has a *used range* ``s_range = (s_min, s_max)`` of the parameter. Paths whose
 tangent could vanish (polynomial, user) are checked on a dense grid over that range, with a
@@ -31,16 +32,17 @@ local refinement at every grid minimum of the tangent, and a degenerate path rai
 
 from __future__ import annotations
 
-import ast
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import sympy
 from numpy.polynomial import polynomial as npoly
 from scipy.optimize import minimize_scalar
+
+from controllers.path_expressions import PathError, S, parse_path_expression
 
 __all__ = [
     "PAPER_SPLINE_S_RANGE",
@@ -49,25 +51,17 @@ __all__ = [
     "PAPER_STRAIGHT_ANGLE_RAD",
     "CirclePath",
     "ExpressionPath",
-    "Path",
     "PathError",
     "PathPoint",
     "PolynomialPath",
+    "ReferencePath",
     "StraightPath",
     "closest_parameter",
     "paper_circle_path",
     "paper_spline_path",
     "paper_straight_path",
-    "parse_path_expression",
     "path_from_spec",
 ]
-
-
-class PathError(ValueError):
-    """A path definition is invalid: unparsable, uses a foreign symbol, degenerate, ...
-
-    The message starts with the field at fault (``"path.x: ..."``).
-    """
 
 
 @dataclass(frozen=True)
@@ -121,7 +115,7 @@ def _check_range(s_range, field: str) -> tuple[float, float] | None:
     return lo, hi
 
 
-class Path(ABC):
+class ReferencePath(ABC):
     """A parametric path ``s -> (x, y, z)`` in NED [m]; see the module docstring.
 
     Subclasses implement :meth:`_derivatives`. Every public method takes a scalar or an
@@ -301,7 +295,7 @@ class Path(ABC):
 
 
 # ---------------------------------------------------------------------------------------
-class StraightPath(Path):
+class StraightPath(ReferencePath):
     """``p(s) = start + s (cos a, sin a, 0)``; ``s`` is arc length [m].
 
     Parameters
@@ -335,7 +329,7 @@ class StraightPath(Path):
         return p, d1, np.zeros_like(p)
 
 
-class PolynomialPath(Path):
+class PolynomialPath(ReferencePath):
     """Polynomial ("spline") path of paper §5.2.2: ``x = sum c_k s^k``, ``y = sum d_k s^k``.
 
     Parameters
@@ -385,7 +379,7 @@ class PolynomialPath(Path):
         return p, np.broadcast_to(d1, p.shape), np.broadcast_to(d2, p.shape)
 
 
-class CirclePath(Path):
+class CirclePath(ReferencePath):
     """``x = cx + R cos(w s + phi)``, ``y = cy + R sin(w s + phi)``, ``z = depth``.
 
     With the default ``w = 1/R``, ``s`` is arc length and the circle is flown clockwise
@@ -460,149 +454,7 @@ class CirclePath(Path):
         return p, d1, d2
 
 
-# ---------------------------------------------------------------------------------------
-# User paths: a whitelisted expression grammar converted to sympy without eval.
-
-S = sympy.Symbol("s", real=True)
-
-_FUNCTIONS: dict[str, tuple[Callable, int]] = {
-    "sin": (sympy.sin, 1),
-    "cos": (sympy.cos, 1),
-    "tan": (sympy.tan, 1),
-    "asin": (sympy.asin, 1),
-    "acos": (sympy.acos, 1),
-    "atan": (sympy.atan, 1),
-    "atan2": (sympy.atan2, 2),
-    "sinh": (sympy.sinh, 1),
-    "cosh": (sympy.cosh, 1),
-    "tanh": (sympy.tanh, 1),
-    "exp": (sympy.exp, 1),
-    "log": (sympy.log, 1),
-    "sqrt": (sympy.sqrt, 1),
-    "abs": (sympy.Abs, 1),
-    "Abs": (sympy.Abs, 1),
-}
-_CONSTANTS = {"pi": sympy.pi, "E": sympy.E}
-_MAX_EXPRESSION_CHARS = 2000
-_MAX_CONSTANT_EXPONENT = 100
-
-
-def _to_sympy(node: ast.AST, field: str, text: str):
-    """Convert a validated AST node into a sympy expression (no eval anywhere)."""
-    rec = lambda n: _to_sympy(n, field, text)  # noqa: E731
-    if isinstance(node, ast.Expression):
-        return rec(node.body)
-    if isinstance(node, ast.Constant):
-        v = node.value
-        if isinstance(v, bool) or not isinstance(v, int | float):
-            raise PathError(f"{field}: constant {v!r} in {text!r} is not a real number")
-        return sympy.Integer(v) if isinstance(v, int) else sympy.Float(v)
-    if isinstance(node, ast.Name):
-        if node.id == "s":
-            return S
-        if node.id in _CONSTANTS:
-            return _CONSTANTS[node.id]
-        raise PathError(
-            f"{field}: unknown symbol {node.id!r} in {text!r}; only the path parameter 's', "
-            f"the constants {sorted(_CONSTANTS)} and the functions {sorted(_FUNCTIONS)} "
-            "are allowed"
-        )
-    if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub | ast.UAdd):
-        operand = rec(node.operand)
-        return -operand if isinstance(node.op, ast.USub) else operand
-    if isinstance(node, ast.BinOp) and isinstance(
-        node.op, ast.Add | ast.Sub | ast.Mult | ast.Div | ast.Pow
-    ):
-        left, right = rec(node.left), rec(node.right)
-        if isinstance(node.op, ast.Add):
-            return left + right
-        if isinstance(node.op, ast.Sub):
-            return left - right
-        if isinstance(node.op, ast.Mult):
-            return left * right
-        if isinstance(node.op, ast.Div):
-            return left / right
-        # guard against 9**9**9-style blow-ups: a constant exponent must be small
-        if right.is_number and (not right.is_real or abs(float(right)) > _MAX_CONSTANT_EXPONENT):
-            raise PathError(
-                f"{field}: exponent {right} in {text!r} is out of range "
-                f"(|exponent| <= {_MAX_CONSTANT_EXPONENT} for a constant exponent)"
-            )
-        return left**right
-    if isinstance(node, ast.Call):
-        if not isinstance(node.func, ast.Name):
-            raise PathError(
-                f"{field}: unsupported syntax {type(node.func).__name__} call in {text!r}; "
-                f"only the functions {sorted(_FUNCTIONS)} may be called, by name"
-            )
-        name = node.func.id
-        if name not in _FUNCTIONS:
-            raise PathError(
-                f"{field}: unknown function {name!r} in {text!r}; allowed: {sorted(_FUNCTIONS)}"
-            )
-        func, nargs = _FUNCTIONS[name]
-        if node.keywords or len(node.args) != nargs:
-            raise PathError(f"{field}: {name}() takes {nargs} argument(s) in {text!r}")
-        return func(*(rec(a) for a in node.args))
-    raise PathError(
-        f"{field}: unsupported syntax {type(node).__name__} in {text!r}; use numbers, s, "
-        "+ - * / ** (or ^), parentheses and the allowed functions"
-    )
-
-
-def parse_path_expression(text, field: str = "path.x") -> sympy.Expr:
-    """Parse a user expression in the path parameter ``s`` into a sympy expression.
-
-    The grammar is the arithmetic subset of :func:`sympy.sympify` (numbers, ``s``, ``pi``,
-    ``E``, ``+ - * / **``, ``^`` meaning power as in sympify, and the functions in
-    ``_FUNCTIONS``). The string is parsed with :mod:`ast` and converted node by node, so no
-    ``eval`` is ever run on user text (``sympify`` itself evaluates its input).
-
-    Parameters
-    ----------
-    text : str or number
-        E.g. ``"100*cos(0.01*s)"``. A plain number is accepted (constant coordinate).
-    field : str
-        Name used in error messages, e.g. ``"scenario.path.y"``.
-
-    Raises
-    ------
-    PathError
-        The text does not parse, uses a name other than ``s``/``pi``/``E``/an allowed
-        function, or has an out-of-range constant exponent.
-    """
-    if isinstance(text, bool):
-        raise PathError(f"{field}: expected an expression string, got {text!r}")
-    if isinstance(text, int | float):
-        if not math.isfinite(text):
-            raise PathError(f"{field}: constant {text!r} is not finite")
-        return sympy.Float(text) if isinstance(text, float) else sympy.Integer(text)
-    if not isinstance(text, str):
-        raise PathError(f"{field}: expected an expression string, got {type(text).__name__}")
-    if not text.strip():
-        raise PathError(f"{field}: empty expression")
-    if len(text) > _MAX_EXPRESSION_CHARS:
-        raise PathError(f"{field}: expression longer than {_MAX_EXPRESSION_CHARS} characters")
-    source = text.strip().replace("^", "**")
-    try:
-        tree = ast.parse(source, mode="eval")
-    except SyntaxError as exc:
-        raise PathError(f"{field}: cannot parse {text!r}: {exc.msg}") from None
-    try:
-        expr = _to_sympy(tree, field, text)
-    except (TypeError, ValueError, ZeroDivisionError, OverflowError) as exc:
-        if isinstance(exc, PathError):
-            raise
-        raise PathError(f"{field}: cannot build {text!r}: {exc}") from None
-    extra = expr.free_symbols - {S}
-    if extra:
-        raise PathError(f"{field}: symbols {sorted(map(str, extra))} other than s in {text!r}")
-    if expr.has(sympy.zoo, sympy.nan, sympy.oo, -sympy.oo) or (expr.is_number and not expr.is_real):
-        raise PathError(f"{field}: {text!r} is not a finite real expression")
-    return expr
-
-
-class ExpressionPath(Path):
+class ExpressionPath(ReferencePath):
     """A user path ``x(s), y(s), z(s)`` given as expression strings (sympy).
 
     The derivatives are taken symbolically and the nine functions ``p, p', p''`` are
@@ -653,7 +505,9 @@ class ExpressionPath(Path):
 
 
 # ---------------------------------------------------------------------------------------
-def closest_parameter(path: Path, position_ned_m, s_range=None, n_grid: int = 2001) -> float:
+def closest_parameter(
+    path: ReferencePath, position_ned_m, s_range=None, n_grid: int = 2001
+) -> float:
     """Parameter of the path point horizontally closest to ``position_ned_m``.
 
     A grid search over ``s_range`` (default the path's used range) refined by a bounded
@@ -739,7 +593,7 @@ def _numbers(value, field: str) -> list[float]:
 _KINDS = ("straight", "spline", "circle", "expression")
 
 
-def path_from_spec(spec: Mapping, field: str = "path") -> Path:
+def path_from_spec(spec: Mapping, field: str = "path") -> ReferencePath:
     """Build a path from a plain mapping (a TOML table), naming ``field.key`` in errors.
 
     Recognised forms (angles in degrees at this user edge, lengths in m)::

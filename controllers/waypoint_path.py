@@ -14,7 +14,7 @@ waypoints [m]; the knot of waypoint k is :attr:`WaypointPath.knots_m` ``[k]``.
 
 Two consecutive waypoints closer than ``min_leg_m`` raise :class:`PathError`; so does a
 spline whose planar tangent vanishes (e.g. two waypoints one above the other), found by
-:meth:`controllers.paths.Path.validate`.
+:meth:`controllers.paths.ReferencePath.validate`.
 """
 
 from __future__ import annotations
@@ -24,12 +24,12 @@ import math
 import numpy as np
 from scipy.interpolate import CubicSpline, PchipInterpolator
 
-from controllers.paths import Path, PathError
+from controllers.paths import PathError, ReferencePath
 
 __all__ = ["WaypointPath"]
 
 
-class WaypointPath(Path):
+class WaypointPath(ReferencePath):
     """See the module docstring.
 
     Parameters

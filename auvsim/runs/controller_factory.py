@@ -43,7 +43,7 @@ from auvsim.errors import ConfigError
 from auvsim.scenarios.scenario import ControllerConfig, Scenario, parse_factory_reference
 from controllers.afpid import INFANTE_DEPTH_DEFAULTS, INFANTE_YAW_DEFAULTS, AFPIDDepth, AFPIDYaw
 from controllers.base import Controller, LinearStateFeedback
-from controllers.paths import Path
+from controllers.paths import ReferencePath
 
 #: Stand-in diving law u = -K x, x = [w, q, theta, z - z_d]: continuous LQR on the diving
 #: block of ``auvsim.physics.linearize`` of model/infante.xml at u = 2 m/s, 30 m depth
@@ -68,7 +68,7 @@ def synthesised(plane: str, params, **design) -> Controller:
         raise ConfigError(f"[controller] ({plane} plane): {exc}") from exc
 
 
-def is_3d(path: Path | None, n: int = 201) -> bool:
+def is_3d(path: ReferencePath | None, n: int = 201) -> bool:
     """True if the path's depth is not identically 0 on its used range (needs depth control)."""
     if path is None:
         return False

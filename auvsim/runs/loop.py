@@ -35,7 +35,7 @@ from auvsim.scenarios.scenario import QUIET
 from controllers.angles import wrap_angle
 from controllers.base import Controller, saturate
 from controllers.guidance import TurnFeedforward
-from controllers.paths import Path as ReferencePath
+from controllers.paths import ReferencePath
 from controllers.speed import SpeedHold
 from telemetry.record import RunRecord
 

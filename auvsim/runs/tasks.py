@@ -19,7 +19,7 @@ import numpy as np
 from auvsim.errors import ConfigError
 from auvsim.physics.simulator import VehicleState
 from controllers.guidance import PathFollower
-from controllers.paths import Path
+from controllers.paths import ReferencePath
 
 #: Path-frame errors x_b/r, y_b/r (eq. 10) and z - z_D [m]; "error" in the name puts them
 #: under the rerun sink's ``plots/path_error_m``.
@@ -63,7 +63,7 @@ class YawSchedule:
         return GuidanceStep(float(self.yaw_desired_rad(t_s)), 0.0, None, ())
 
 
-def path_preview(path: Path, n: int, s0: float, reach_m: float) -> np.ndarray:
+def path_preview(path: ReferencePath, n: int, s0: float, reach_m: float) -> np.ndarray:
     """``(n, 3)`` points of ``path`` uniform in s: its used range, or, for an unbounded
     path, ``[s0, s0 + reach]`` with the reach in parameter units at ``s0``."""
     if path.s_range is not None:
@@ -86,7 +86,7 @@ class PathGuidance:
     channels = (*ERROR_CHANNELS, "s_r", "s_dot_m_s", "path_angle_rad", *TARGET_CHANNELS,
                 *PATH_CHANNELS)  # fmt: skip
 
-    def __init__(self, path: Path, lookahead_m: float, s0: float = 0.0,
+    def __init__(self, path: ReferencePath, lookahead_m: float, s0: float = 0.0,
                  stop_at_path_end: bool = True, integral_gain: float = 0.0):  # fmt: skip
         try:
             self.follower = PathFollower(path, lookahead_m, s0, integral_gain)

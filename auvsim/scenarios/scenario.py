@@ -155,7 +155,7 @@ from auvsim.scenarios.tomlconfig import (
     read_scenario_text,
     shipped_names,
 )
-from controllers.paths import Path, PathError, closest_parameter, path_from_spec
+from controllers.paths import PathError, ReferencePath, closest_parameter, path_from_spec
 
 __all__ = [
     "ControllerConfig",
@@ -381,7 +381,7 @@ class Scenario:
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     reference: ReferenceConfig | None = field(default_factory=ReferenceConfig)
     disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
-    path: Path | None = None
+    path: ReferencePath | None = None
     path_spec: dict | None = None
     guidance: GuidanceConfig = field(default_factory=GuidanceConfig)
     start: StartConfig = field(default_factory=StartConfig)
@@ -573,7 +573,7 @@ def parse_disturbance(source: str, table, d: DisturbanceConfig) -> DisturbanceCo
     )
 
 
-def _path(source: str, table) -> tuple[Path, dict]:
+def _path(source: str, table) -> tuple[ReferencePath, dict]:
     if not isinstance(table, dict):
         raise ConfigError(f"{source}: [path] must be a table, got {type(table).__name__}")
     kind = table.get("kind")

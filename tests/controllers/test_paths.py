@@ -9,19 +9,18 @@ import re
 import numpy as np
 import pytest
 
+from controllers.path_expressions import S, parse_path_expression
 from controllers.paths import (
     PAPER_SPLINE_S_RANGE,
     CirclePath,
     ExpressionPath,
     PathError,
     PolynomialPath,
-    S,
     StraightPath,
     closest_parameter,
     paper_circle_path,
     paper_spline_path,
     paper_straight_path,
-    parse_path_expression,
     path_from_spec,
 )
 
