@@ -2,10 +2,8 @@
 
 Imports nothing from :mod:`auvsim`: the sink takes a :class:`telemetry.record.RunRecord`
 (or any mapping of channel name -> 1-D array with a ``"t_s"`` channel), single rows of
-plain floats, and the vehicle's shape as a plain list of geom dicts (``name``, ``type``
-ellipsoid/box/cylinder/sphere, ``size``, ``pos``, ``quat`` (w, x, y, z), ``rgba``, optional
-``fin`` "rudder"/"stern_plane"; body frame FRD, MuJoCo's field meanings;
-``auvsim.physics.visual_geometry.body_geoms`` builds it from the MJCF model).
+plain floats, the vehicle's shape as a plain list of geom dicts and the ocean as a mapping
+of plain arrays (both described, and drawn, by :mod:`telemetry.rerun.geometry`).
 
 Frames (DESIGN.md §2): world NED, body FRD. The world entity declares
 ``RIGHT_HAND_Z_DOWN``; positions are logged in NED as they are, the body pose as the
@@ -18,7 +16,8 @@ Entities
                              quaternion of roll/pitch/yaw), on ``sim_time``
 ``world/vehicle/<geom>``     static shape per geom (``Ellipsoids3D``, ``Boxes3D``,
                              ``Cylinders3D``); fins additionally rotate with
-                             ``rudder_rad`` / ``stern_rad`` (see :func:`fin_orientation_xyzw`)
+                             ``rudder_rad`` / ``stern_rad`` (see
+                             :func:`telemetry.rerun.geometry.fin_orientation_xyzw`)
 ``world/trail``              one ``LineStrips3D`` segment per row (previous -> current
                              position); the 3-D view shows all rows up to the time cursor
 ``world/desired_path``       static ``LineStrips3D`` of the desired path
@@ -29,12 +28,6 @@ Entities
                              the waves (``ocean["waves"]``), every ``1 / surface_rate_hz``
 ``world/current``            ``Arrows3D``: the water velocity at the vehicle (channels
                              ``water_north_m_s``, ``water_east_m_s``, ``water_down_m_s``)
-
-The ocean (``ocean=`` of :class:`RerunSink`) is a mapping of plain arrays: ``waves`` (N, 6)
-rows ``(a [m], omega [rad/s], k [rad/m], cos beta, sin beta, phase [rad])`` of Airy
-components, elevation ``sum a cos(k (n cos beta + e sin beta) - omega t + phase)`` (up);
-``seafloor`` ``(north_m (R,), east_m (C,), depth_m (R, C))``; optional
-``surface_half_size_m`` (default 40), ``surface_cells`` (24), ``surface_rate_hz`` (2).
 
 Modes (:class:`RerunSink`): ``"spawn"`` a native viewer, ``"save"`` to an ``.rrd`` file,
 ``"serve"`` a gRPC server and web viewer (a ``rerun`` CLI subprocess bound to
@@ -54,10 +47,20 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
-from scipy.spatial.transform import Rotation
 
 from telemetry.attitude import attitude
 from telemetry.mavlink.transport import free_port, port_open
+from telemetry.rerun.geometry import (
+    check_ocean,
+    current_arrow,
+    fin_of,
+    fin_transform_columns,
+    geom_pose,
+    geom_shape,
+    rgba_u8,
+    sea_surface_mesh,
+    seafloor_mesh,
+)
 from telemetry.rerun.viewer import (
     DEFAULT_GRPC_PORT,
     DEFAULT_WEB_PORT,
@@ -122,11 +125,6 @@ FIN_CHANNELS = {"rudder": "rudder_rad", "stern_plane": "stern_rad"}
 DERIVED_ERRORS = {"north": 0, "east": 1, "down": 2}
 
 WATER = ("water_north_m_s", "water_east_m_s", "water_down_m_s")
-#: Length of the current arrow per m/s of water speed [m].
-CURRENT_ARROW_M_PER_M_S = 10.0
-SEAFLOOR_COLOR = (0.45, 0.38, 0.25, 1.0)
-SURFACE_COLOR = (0.15, 0.45, 0.75, 0.6)
-CURRENT_COLOR = (0.95, 0.55, 0.10, 1.0)
 TRAIL_COLOR = (0.10, 0.55, 0.95, 1.0)
 PATH_COLOR = (0.20, 0.80, 0.30, 1.0)
 TARGET_COLOR = (0.90, 0.15, 0.15, 1.0)
@@ -134,62 +132,6 @@ TARGET_COLOR = (0.90, 0.15, 0.15, 1.0)
 
 class RerunUnavailableWarning(RuntimeWarning):
     """The rerun viewer or server could not be reached; the sink logs nothing further."""
-
-
-# ============================================================================ geoms
-def _size(geom: Mapping, count: int) -> np.ndarray:
-    size = np.asarray(geom.get("size", ()), dtype=float).reshape(-1)
-    if size.size < count or not np.all(np.isfinite(size[:count])) or np.any(size[:count] <= 0):
-        raise ValueError(
-            f"geom {geom.get('name')!r}: {geom.get('type')} size = {size.tolist()}: expected "
-            f"{count} finite values > 0 m"
-        )
-    return size[:count]
-
-
-def geom_shape(geom: Mapping):
-    """The rerun archetype of one MJCF primitive geom dict (``type``, ``size`` in MuJoCo's
-    meaning, optional ``rgba``) in its own local frame, solid: ellipsoid and sphere ->
-    ``Ellipsoids3D``, box -> ``Boxes3D``, cylinder (axis local z) -> ``Cylinders3D``."""
-    style = dict(colors=[_rgba_u8(geom.get("rgba", (0.7, 0.7, 0.7, 1.0)))], fill_mode="solid")
-    kind = geom.get("type")
-    if kind == "ellipsoid":
-        return rr.Ellipsoids3D(half_sizes=[_size(geom, 3)], **style)
-    if kind == "sphere":
-        return rr.Ellipsoids3D(half_sizes=[np.repeat(_size(geom, 1), 3)], **style)
-    if kind == "box":
-        return rr.Boxes3D(half_sizes=[_size(geom, 3)], **style)
-    if kind == "cylinder":
-        radius, half_length = _size(geom, 2)
-        return rr.Cylinders3D(lengths=[2 * half_length], radii=[radius], **style)
-    raise ValueError(
-        f"geom {geom.get('name')!r}: type = {kind!r}; expected one of 'ellipsoid', "
-        "'sphere', 'box', 'cylinder'"
-    )
-
-
-# ============================================================================ fins
-#: Hinge of each fin in the body frame FRD and the sign from fin angle to rotation.
-#: Rudder: positive angle gives a positive (starboard) sway force (model/infante.xml), so
-#: the trailing edge swings to port: rotation +delta_r about body z (down).
-#: Stern plane: positive angle gives a downward force at the stern, so the trailing edge
-#: swings up: rotation -delta_s about body y (starboard).
-FIN_HINGES = {"rudder": ((0.0, 0.0, 1.0), 1.0), "stern_plane": ((0.0, 1.0, 0.0), -1.0)}
-
-
-def fin_orientation_xyzw(fin: str, geom_quat_wxyz, angle_rad) -> np.ndarray:
-    """Orientation quaternion (x, y, z, w) of a fin geom in the body frame at fin angle(s)
-    [rad], shape (..., 4).
-
-    The fin turns about the hinge axis of :data:`FIN_HINGES` through the geom centre:
-    ``R = R_hinge(sign * angle) R_geom``.
-    """
-    if fin not in FIN_HINGES:
-        raise ValueError(f"fin = {fin!r}: expected one of {sorted(FIN_HINGES)}")
-    axis, sign = FIN_HINGES[fin]
-    angle = sign * np.asarray(angle_rad, dtype=float)
-    hinge = Rotation.from_rotvec(np.multiply.outer(angle, np.asarray(axis, dtype=float)))
-    return (hinge * Rotation.from_quat(geom_quat_wxyz, scalar_first=True)).as_quat()
 
 
 # ============================================================================ channels
@@ -215,13 +157,6 @@ def channel_entity(name: str) -> str:
 def _has(names: Iterable[str], wanted: Sequence[str]) -> bool:
     names = set(names)
     return all(w in names for w in wanted)
-
-
-def _rgba_u8(rgba) -> list[int]:
-    rgba = np.clip(np.asarray(rgba, dtype=float).reshape(-1), 0.0, 1.0)
-    if rgba.size == 3:
-        rgba = np.append(rgba, 1.0)
-    return [int(round(255 * x)) for x in rgba[:4]]
 
 
 def default_blueprint(channel_names: Iterable[str]) -> rrb.Blueprint:
@@ -266,52 +201,6 @@ def default_blueprint(channel_names: Iterable[str]) -> rrb.Blueprint:
 
 
 # ============================================================================ helpers
-def _check_ocean(ocean: Mapping | None) -> dict:
-    ocean = dict(ocean or {})
-    unknown = set(ocean) - {"waves", "seafloor", "surface_half_size_m", "surface_cells",
-                            "surface_rate_hz"}  # fmt: skip
-    if unknown:
-        raise ValueError(f"ocean: unknown key(s) {sorted(unknown)}")
-    waves = ocean.get("waves")
-    if waves is not None:
-        waves = np.asarray(waves, dtype=float)
-        if waves.ndim != 2 or waves.shape[1] != 6 or not np.all(np.isfinite(waves)):
-            raise ValueError(f"ocean waves: shape {waves.shape}, expected (N, 6) finite rows")
-        ocean["waves"] = waves
-    floor = ocean.get("seafloor")
-    if floor is not None:
-        north, east, depth = (np.asarray(x, dtype=float) for x in floor)
-        if depth.shape != (north.size, east.size):
-            raise ValueError(
-                f"ocean seafloor: depth_m shape {depth.shape}, expected ({north.size}, "
-                f"{east.size}) = (len(north_m), len(east_m))"
-            )
-        ocean["seafloor"] = (north, east, depth)
-    return ocean
-
-
-def wave_elevation(waves: np.ndarray, north_m, east_m, t_s: float) -> np.ndarray:
-    """Elevation (up) [m] of Airy components ``waves`` (N, 6) at (north, east) points."""
-    n = np.asarray(north_m, dtype=float)[..., None]
-    e = np.asarray(east_m, dtype=float)[..., None]
-    a, w, k, cb, sb, ph = waves.T
-    return np.sum(a * np.cos(k * (n * cb + e * sb) - (w * t_s - ph)), axis=-1)
-
-
-def grid_mesh(north_m, east_m, down_m) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices (R C, 3) NED and triangles (2 (R-1)(C-1), 3) of a grid surface
-    ``down_m[i, j]`` over ``north_m[i]``, ``east_m[j]``."""
-    north, east = np.meshgrid(north_m, east_m, indexing="ij")
-    down = np.broadcast_to(down_m, north.shape)
-    vertices = np.column_stack([north.ravel(), east.ravel(), down.ravel()])
-    rows, cols = north.shape
-    idx = np.arange(rows * cols).reshape(rows, cols)
-    a, b = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel()
-    c, d = idx[:-1, 1:].ravel(), idx[1:, 1:].ravel()
-    triangles = np.concatenate([np.column_stack([a, b, d]), np.column_stack([a, d, c])])
-    return vertices, triangles.astype(np.uint32)
-
-
 def sim_time_ns(t_s):
     """Sim time [s] as ``numpy.timedelta64`` nanoseconds, rounded (not truncated)."""
     return np.round(np.asarray(t_s, dtype=float) * 1e9).astype(np.int64).astype("timedelta64[ns]")
@@ -383,7 +272,7 @@ class RerunSink:
             raise ValueError("rerun mode 'save' needs target = PATH.rrd")
         self.mode = mode
         self.rate_hz = rate_hz
-        self.ocean = _check_ocean(ocean)
+        self.ocean = check_ocean(ocean)
         self._last_surface_t: float | None = None
         self.geoms = [dict(g) for g in (geoms or [])]
         for g in self.geoms:
@@ -468,35 +357,12 @@ class RerunSink:
         rec = self.rec
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_DOWN, static=True)
         if self.ocean.get("seafloor") is not None:
-            north, east, depth = self.ocean["seafloor"]
-            vertices, triangles = grid_mesh(north, east, depth)
-            rec.log("world/seafloor", rr.Mesh3D(vertex_positions=vertices,
-                    triangle_indices=triangles, albedo_factor=_rgba_u8(SEAFLOOR_COLOR)),
-                    static=True)  # fmt: skip
+            rec.log("world/seafloor", seafloor_mesh(self.ocean["seafloor"]), static=True)
         for i, geom in enumerate(self.geoms):
             entity = self._geom_entity(i, geom)
             rec.log(entity, geom_shape(geom), static=True)
-            if self._fin(geom) is None:
-                rec.log(
-                    entity,
-                    rr.Transform3D(
-                        translation=np.asarray(geom.get("pos", (0, 0, 0)), dtype=float),
-                        quaternion=Rotation.from_quat(
-                            geom.get("quat", (1, 0, 0, 0)), scalar_first=True
-                        ).as_quat(),
-                    ),
-                    static=True,
-                )
-
-    @staticmethod
-    def _fin(geom: Mapping) -> str | None:
-        fin = geom.get("fin")
-        if fin is None:
-            name = str(geom.get("name", ""))
-            for prefix, which in (("rudder_", "rudder"), ("stern_plane_", "stern_plane")):
-                if name.startswith(prefix):
-                    return which
-        return fin
+            if fin_of(geom) is None:
+                rec.log(entity, geom_pose(geom), static=True)
 
     @staticmethod
     def _geom_entity(i: int, geom: Mapping) -> str:
@@ -506,7 +372,7 @@ class RerunSink:
     def _log_target_marker(self) -> None:
         self.rec.log(
             "world/target",
-            rr.Points3D([[0.0, 0.0, 0.0]], radii=0.4, colors=[_rgba_u8(TARGET_COLOR)]),
+            rr.Points3D([[0.0, 0.0, 0.0]], radii=0.4, colors=[rgba_u8(TARGET_COLOR)]),
             static=True,
         )
 
@@ -537,7 +403,7 @@ class RerunSink:
         self._log_static()
         self.rec.log(
             "world/desired_path",
-            rr.LineStrips3D([pts], radii=0.08, colors=[_rgba_u8(PATH_COLOR)]),
+            rr.LineStrips3D([pts], radii=0.08, colors=[rgba_u8(PATH_COLOR)]),
             static=True,
         )
 
@@ -592,7 +458,7 @@ class RerunSink:
                              columns=rr.LineStrips3D.columns(strips=segments))  # fmt: skip
             if self._last_pos is None:
                 rec.log("world/trail", rr.LineStrips3D.from_fields(
-                    radii=0.06, colors=[_rgba_u8(TRAIL_COLOR)]), static=True)  # fmt: skip
+                    radii=0.06, colors=[rgba_u8(TRAIL_COLOR)]), static=True)  # fmt: skip
             self._last_pos = pos[-1]
             if _has(names, TARGET) and not any("error" in c for c in names):
                 target = np.column_stack([data[c] for c in TARGET])
@@ -621,26 +487,21 @@ class RerunSink:
                 segments = np.stack([np.vstack([first, path[:-1]]), path], axis=1)
                 if self._last_path is None:
                     rec.log("world/desired_path_trace", rr.LineStrips3D.from_fields(
-                        radii=0.08, colors=[_rgba_u8(PATH_COLOR)]), static=True)  # fmt: skip
+                        radii=0.08, colors=[rgba_u8(PATH_COLOR)]), static=True)  # fmt: skip
                 rec.send_columns("world/desired_path_trace", indexes=times,
                                  columns=rr.LineStrips3D.columns(strips=segments))  # fmt: skip
                 self._last_path = path[-1]
             else:
                 rec.log("world/desired_path",
-                        rr.LineStrips3D([path], radii=0.08, colors=[_rgba_u8(PATH_COLOR)]),
+                        rr.LineStrips3D([path], radii=0.08, colors=[rgba_u8(PATH_COLOR)]),
                         static=True)  # fmt: skip
         for i, geom in enumerate(self.geoms):
-            fin = self._fin(geom)
+            fin = fin_of(geom)
             if fin is None:
                 continue
             angle = data.get(FIN_CHANNELS[fin], np.zeros(n))
-            quat = fin_orientation_xyzw(fin, geom.get("quat", (1, 0, 0, 0)), angle)
-            pos0 = np.tile(np.asarray(geom.get("pos", (0, 0, 0)), dtype=float), (n, 1))
-            rec.send_columns(
-                self._geom_entity(i, geom),
-                indexes=times,
-                columns=rr.Transform3D.columns(translation=pos0, quaternion=quat),
-            )
+            rec.send_columns(self._geom_entity(i, geom), indexes=times,
+                             columns=fin_transform_columns(fin, geom, angle))  # fmt: skip
         if self.ocean or _has(names, WATER):
             self._log_ocean_rows(data)
         self.rows_logged += n
@@ -663,20 +524,10 @@ class RerunSink:
             rec.set_time(TIMELINE, duration=sim_time_ns(t))
             n, e, d = (float(data[c][i]) for c in POSITION)
             if waves is not None:
-                step = 2 * half / cells  # snapped to the cell size: the sea does not swim
-                n0, e0 = round(n / step) * step, round(e / step) * step
-                north = np.linspace(n0 - half, n0 + half, cells + 1)
-                east = np.linspace(e0 - half, e0 + half, cells + 1)
-                eta = wave_elevation(waves, north[:, None], east[None, :], float(t))
-                vertices, triangles = grid_mesh(north, east, -eta)
-                surface = rr.Mesh3D(vertex_positions=vertices, triangle_indices=triangles,
-                                    albedo_factor=_rgba_u8(SURFACE_COLOR))  # fmt: skip
-                rec.log("world/sea_surface", surface)
+                rec.log("world/sea_surface", sea_surface_mesh(waves, n, e, t, half, cells))
             if _has(set(data), WATER):
                 water = np.array([float(data[c][i]) for c in WATER])
-                rec.log("world/current", rr.Arrows3D(origins=[[n, e, d]],
-                        vectors=[water * CURRENT_ARROW_M_PER_M_S],
-                        colors=[_rgba_u8(CURRENT_COLOR)], radii=0.08))  # fmt: skip
+                rec.log("world/current", current_arrow((n, e, d), water))
         rec.reset_time()
 
     # ------------------------------------------------------------------ live rows

@@ -543,7 +543,8 @@ def test_rerun_draws_the_sea_surface_the_seafloor_and_the_current(tmp_path):
     from rerun.chunk import RrdReader
 
     from auvsim.physics.ocean import ocean_drawing
-    from telemetry.rerun.sink import grid_mesh, save_recording, wave_elevation
+    from telemetry.rerun.geometry import grid_mesh, wave_elevation
+    from telemetry.rerun.sink import save_recording
 
     field = WaveField.from_config(WavesConfig(components=10))
     north, east = np.array([0.0, 3.0, 7.0]), np.array([-1.0, 2.0])

@@ -28,6 +28,7 @@ from rerun.chunk import RrdReader
 from telemetry.attitude import attitude
 from telemetry.mavlink.transport import free_port
 from telemetry.record import Recorder, RunRecord
+from telemetry.rerun import geometry
 from telemetry.rerun import sink as rs
 from telemetry.rerun import viewer as rerun_viewer
 from tests.oracles import fossen_rotation, quat_xyzw_to_matrix
@@ -126,17 +127,17 @@ def _component(archetype, name):
 
 def test_geom_shapes_carry_mujoco_sizes():
     # MuJoCo sizes: ellipsoid semi-axes, box half extents, cylinder (radius, half length)
-    ellipsoid = rs.geom_shape(
+    ellipsoid = geometry.geom_shape(
         {"type": "ellipsoid", "size": (2.25, 0.55, 0.3), "rgba": (1, 0, 0, 1)}
     )
     assert isinstance(ellipsoid, rr.Ellipsoids3D)
     np.testing.assert_allclose(_component(ellipsoid, "half_sizes"), [[2.25, 0.55, 0.3]])
-    sphere = rs.geom_shape({"type": "sphere", "size": (0.4,)})
+    sphere = geometry.geom_shape({"type": "sphere", "size": (0.4,)})
     np.testing.assert_allclose(_component(sphere, "half_sizes"), [[0.4, 0.4, 0.4]])
-    box = rs.geom_shape({"type": "box", "size": (0.18, 0.015, 0.25)})
+    box = geometry.geom_shape({"type": "box", "size": (0.18, 0.015, 0.25)})
     assert isinstance(box, rr.Boxes3D)
     np.testing.assert_allclose(_component(box, "half_sizes"), [[0.18, 0.015, 0.25]])
-    cylinder = rs.geom_shape({"type": "cylinder", "size": (0.09, 0.12)})
+    cylinder = geometry.geom_shape({"type": "cylinder", "size": (0.09, 0.12)})
     assert isinstance(cylinder, rr.Cylinders3D)
     np.testing.assert_allclose(_component(cylinder, "lengths"), [0.24])
     np.testing.assert_allclose(_component(cylinder, "radii"), [0.09])
@@ -144,9 +145,9 @@ def test_geom_shapes_carry_mujoco_sizes():
 
 def test_geom_shape_bad_input_names_the_field():
     with pytest.raises(ValueError, match=r"'hull': ellipsoid size = \[1.0, -1.0, 1.0\]"):
-        rs.geom_shape({"name": "hull", "type": "ellipsoid", "size": (1.0, -1.0, 1.0)})
+        geometry.geom_shape({"name": "hull", "type": "ellipsoid", "size": (1.0, -1.0, 1.0)})
     with pytest.raises(ValueError, match="type = 'capsule'"):
-        rs.geom_shape({"name": "x", "type": "capsule", "size": (1, 1, 0)})
+        geometry.geom_shape({"name": "x", "type": "capsule", "size": (1, 1, 0)})
 
 
 # ============================================================================ geoms
@@ -184,8 +185,8 @@ def test_fin_hinge_signs_follow_the_model():
     """model/infante.xml: positive rudder -> positive sway force (trailing edge to port,
     -y); positive stern plane -> downward force at the stern (trailing edge up, -z)."""
     trailing_edge = np.array([-0.18, 0.0, 0.0])  # fin geom frame, half chord aft
-    rudder = quat_xyzw_to_matrix(rs.fin_orientation_xyzw("rudder", (1, 0, 0, 0), 0.3))
-    stern = quat_xyzw_to_matrix(rs.fin_orientation_xyzw("stern_plane", (1, 0, 0, 0), 0.3))
+    rudder = quat_xyzw_to_matrix(geometry.fin_orientation_xyzw("rudder", (1, 0, 0, 0), 0.3))
+    stern = quat_xyzw_to_matrix(geometry.fin_orientation_xyzw("stern_plane", (1, 0, 0, 0), 0.3))
     np.testing.assert_allclose(rudder @ trailing_edge, [-0.18 * math.cos(0.3),
                                                         -0.18 * math.sin(0.3), 0.0])  # fmt: skip
     np.testing.assert_allclose(stern @ trailing_edge, [-0.18 * math.cos(0.3), 0.0,
@@ -246,7 +247,7 @@ def check_rrd_matches_record(path, record, geoms):
         assert len(entry["rows"]) == n
         angle = record[rs.FIN_CHANNELS[geom["fin"]]]
         quats = np.array([r[0] for r in column(entry, "Transform3D:quaternion")])
-        expected = rs.fin_orientation_xyzw(geom["fin"], geom["quat"], angle)
+        expected = geometry.fin_orientation_xyzw(geom["fin"], geom["quat"], angle)
         np.testing.assert_allclose(quats, expected, atol=1e-7)
     return data
 
