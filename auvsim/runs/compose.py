@@ -320,7 +320,8 @@ def compose_hil(
     """
     from auvsim.physics.inertial_sensors import SensorSuite, wmm_field_ned_gauss
     from auvsim.runs.hil import hil_composition
-    from telemetry.autopilots.px4_hil import HilBridge, HilChannelMap
+    from telemetry.autopilots.px4_hil import HilBridge
+    from telemetry.autopilots.px4_hil_actuators import HilChannelMap
     from telemetry.mavlink.geodesy import DEFAULT_ORIGIN
     from telemetry.mavlink.transport import MavlinkBindError
 

@@ -2,7 +2,7 @@
 
 - ``px4/22001_auvsim_infante``: a PX4 SITL airframe for INFANTE (fixed-wing control
   allocation: stern plane on output 2, rudder on output 3, propeller on output 4), the
-  outputs :class:`telemetry.autopilots.px4_hil.HilChannelMap` expects by default.
+  outputs :class:`telemetry.autopilots.px4_hil_actuators.HilChannelMap` expects by default.
 - ``ardusub/infante.parm``: ArduSub parameters (SimpleROV-5 frame, demixed by
   :class:`telemetry.autopilots.ardupilot_json.SubFinMixer`).
 - ``ardusub/infante_mission.parm``: ArduSub's yaw and horizontal position gains for AUTO,

@@ -29,28 +29,10 @@ Imports nothing from :mod:`auvsim`. PX4's simulator MAVLink API (``simulator_mav
   is out of the water (``down_m <= gps_max_depth_m``; ``"always"``, ``"off"``);
   HIL_STATE_QUATERNION (ground truth) off unless asked for or ``send_ground_truth``;
   HEARTBEAT at 1 Hz.
-- **Sensors**: the bridge encodes readings, it does not model instruments. Its
-  ``sensors`` (:class:`SensorModel`, e.g. ``auvsim.physics.inertial_sensors.SensorSuite``, handed
-  in by the caller) reads a row; without one the readings are the row's truth in a
-  constant magnetic field. HIL_SENSOR carries the IMU's angular rate [rad/s] and specific
-  force [m/s^2] in body FRD, the magnetometer [gauss], and the depth sensor's depth as
-  the ICAO standard-atmosphere pressure [hPa] of altitude ``origin_alt - depth`` (PX4
-  turns baro into altitude with the ISA: its altitude is then minus the measured depth);
-  ``pressure_alt`` [m], 15 degC. PX4 flags a value that repeats 100 times as stale, so
-  PX4 needs noisy sensors (``auvsim.physics.inertial_sensors.TYPICAL``).
 
-Actuators come from whichever of these arrives: ``HIL_ACTUATOR_CONTROLS`` (``controls[i]``
-is PX4 output ``i`` as assigned by ``PWM_MAIN_FUNC{i+1}``: reversible outputs in [-1, 1],
-motors in [0, 1], thrust 0 when ``mode`` lacks ``MAV_MODE_FLAG_SAFETY_ARMED``),
-``SERVO_OUTPUT_RAW`` / ``RC_CHANNELS_OVERRIDE`` (PWM, (pwm - 1500) / 500; 0 and 65535 mean
-"no value", the actuator keeps its previous command).
-
-Channel map (:class:`HilChannelMap`, 0-based output index, per-channel sign): by default
-the shipped INFANTE airframe's (``telemetry/autopilots/px4/``): output 1 elevator -> stern
-plane, 2 rudder -> rudder, 3 motor -> thrust, the rudder sign flipped so that a positive
-output turns the nose to starboard (PX4's yaw sign; a positive INFANTE rudder turns it to
-port, DESIGN.md §2). Scaling (:class:`telemetry.mavlink.messages.ActuatorScaling`): fin [rad] =
-value * 45 deg, thrust [N] = value * 1500 N (value >= 0) or value * 500 N (value < 0).
+What goes out is encoded by :mod:`telemetry.autopilots.px4_hil_messages` (the sensor
+readings, GPS, ground truth); what comes back is read by
+:mod:`telemetry.autopilots.px4_hil_actuators` (the channel map and the actuator messages).
 """
 
 from __future__ import annotations
@@ -58,55 +40,41 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
-from typing import ClassVar, Protocol
+from typing import Protocol
 
-import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from telemetry.attitude import attitude_matrix, attitude_quaternion
-from telemetry.autopilots.autopilot_io import ChannelMap, specific_force_body
-from telemetry.autopilots.autopilot_io import command_from_controls as _command_from_controls
+from telemetry.autopilots.autopilot_io import specific_force_body
 from telemetry.autopilots.navigation import (
     FixRepeater,
     odometry_velocity_fields,
     usbl_hil_gps_fields,
 )
+from telemetry.autopilots.px4_hil_actuators import (
+    ACTUATOR_MESSAGES,
+    HilChannelMap,
+    command_from_controls,
+    controls_from_message,
+)
+from telemetry.autopilots.px4_hil_messages import (
+    DEFAULT_FIELD_NED_GAUSS,
+    SensorReadings,
+    hil_gps_fields,
+    hil_sensor_fields,
+    hil_state_quaternion_fields,
+    truth_readings,
+)
 from telemetry.mavlink.fast_frames import FramePacker
-from telemetry.mavlink.geodesy import (
-    DEFAULT_ORIGIN,
-    GRAVITY_M_S2,
-    flat_earth_lat_lon,
-    isa_pressure_pa,
-)
-from telemetry.mavlink.messages import (
-    DEFAULT_SCALING,
-    ActuatorScaling,
-    check_row,
-    deg_e7,
-    heartbeat,
-    int16,
-    ned_velocity_m_s,
-    normalised_from_pwm,
-    time_usec,
-)
+from telemetry.mavlink.geodesy import DEFAULT_ORIGIN
+from telemetry.mavlink.messages import ActuatorScaling, check_row, heartbeat
 from telemetry.mavlink.transport import DEFAULT_PX4_SIMULATOR_URL, MavlinkLink
 from telemetry.warn_once import WarnOnce
 
-#: A fixed Earth field [gauss, NED] for truth readings without a sensor model (about the
-#: WMM2025 field off Lisbon).
-DEFAULT_FIELD_NED_GAUSS = (0.27, -0.01, 0.34)
-N_CONTROLS = 16
-#: HIL_SENSOR.fields_updated: accel, gyro, mag (bits 0-8), abs/diff pressure, pressure
-#: altitude, temperature (bits 9-12).
-HIL_SENSOR_ALL_FIELDS = 0x1FFF
 FAILSAFES = ("zero", "hold")
 GPS_MODES = ("surface", "always", "off")
-ACTUATOR_MESSAGES = ("HIL_ACTUATOR_CONTROLS", "SERVO_OUTPUT_RAW", "RC_CHANNELS_OVERRIDE")
 DEFAULT_TIME_OFFSET_S = 1.0
 DEFAULT_GPS_RATE_HZ = 10.0
 DEFAULT_GPS_MAX_DEPTH_M = 0.3
-_PWM_UNUSED = (0, 65535)
 _MSG_SENSOR = mavlink.MAVLINK_MSG_ID_HIL_SENSOR
 _MSG_GPS = mavlink.MAVLINK_MSG_ID_HIL_GPS
 _MSG_TRUTH = mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
@@ -128,16 +96,7 @@ class AutopilotSilentError(RuntimeError):
     """The autopilot connected but sent no actuator message within the start-up timeout."""
 
 
-# ============================================================================ sensors
-class SensorReadings(Protocol):
-    """What HIL_SENSOR encodes of one sample (body FRD; SI units, field in gauss)."""
-
-    gyro_rad_s: np.ndarray  # angular rate [rad/s], shape (3,)
-    accel_m_s2: np.ndarray  # specific force [m/s^2], shape (3,)
-    mag_gauss: np.ndarray  # magnetic field [gauss], shape (3,)
-    depth_m: float  # measured depth [m]
-
-
+# ============================================================================ instruments
 class SensorModel(Protocol):
     """The instruments the bridge reads (``auvsim.physics.inertial_sensors.SensorSuite``)."""
 
@@ -160,163 +119,6 @@ class NavigationModel(Protocol):
 
     def reset(self) -> None:
         """Restart the noise streams (a new run)."""
-
-
-@dataclass
-class TruthReadings:
-    """Noise-free :class:`SensorReadings` of a row (see :func:`truth_readings`)."""
-
-    gyro_rad_s: np.ndarray
-    accel_m_s2: np.ndarray
-    mag_gauss: np.ndarray
-    depth_m: float
-
-
-def truth_readings(row: Mapping[str, float], field_ned_gauss=DEFAULT_FIELD_NED_GAUSS):
-    """The row's true rates, specific force (:func:`specific_force_body`), depth, and the
-    NED field ``field_ned_gauss`` [gauss] seen in the body."""
-    return TruthReadings(
-        gyro_rad_s=np.array([row["p_rad_s"], row["q_rad_s"], row["r_rad_s"]], dtype=float),
-        accel_m_s2=specific_force_body(row),
-        mag_gauss=attitude_matrix(row, transposed=True) @ np.asarray(field_ned_gauss, float),
-        depth_m=float(row["down_m"]),
-    )
-
-
-def hil_sensor_fields(
-    t_s: float,
-    row: Mapping[str, float],
-    origin=DEFAULT_ORIGIN,
-    field_ned_gauss=DEFAULT_FIELD_NED_GAUSS,
-    sample: SensorReadings | None = None,
-    time_offset_s: float = 0.0,
-) -> dict:
-    """HIL_SENSOR keyword arguments of one row (module docstring).
-
-    ``sample`` holds the measured readings (:class:`SensorReadings`); without it the
-    readings are the truth of ``row`` in a field ``field_ned_gauss`` [gauss].
-    """
-    if sample is None:
-        sample = truth_readings(row, field_ned_gauss)
-    altitude = origin[2] - sample.depth_m
-    return {
-        "time_usec": time_usec(t_s, time_offset_s),
-        "xacc": float(sample.accel_m_s2[0]),
-        "yacc": float(sample.accel_m_s2[1]),
-        "zacc": float(sample.accel_m_s2[2]),
-        "xgyro": float(sample.gyro_rad_s[0]),
-        "ygyro": float(sample.gyro_rad_s[1]),
-        "zgyro": float(sample.gyro_rad_s[2]),
-        "xmag": float(sample.mag_gauss[0]),
-        "ymag": float(sample.mag_gauss[1]),
-        "zmag": float(sample.mag_gauss[2]),
-        "abs_pressure": isa_pressure_pa(altitude) / 100.0,
-        "diff_pressure": 0.0,
-        "pressure_alt": altitude,
-        "temperature": 15.0,
-        "fields_updated": HIL_SENSOR_ALL_FIELDS,
-    }
-
-
-def hil_gps_fields(
-    t_s: float, row: Mapping[str, float], origin=DEFAULT_ORIGIN, time_offset_s: float = 0.0
-) -> dict:
-    """HIL_GPS keyword arguments: 3-D fix, HDOP/VDOP 1.0, 10 satellites."""
-    lat, lon = flat_earth_lat_lon(row["north_m"], row["east_m"], *origin)
-    vn, ve, vd = ned_velocity_m_s(row).tolist()
-    speed = math.hypot(vn, ve)
-    course = int(round(math.degrees(math.atan2(ve, vn)) % 360.0 * 100.0)) % 36000
-    return {
-        "time_usec": time_usec(t_s, time_offset_s),
-        "fix_type": 3,
-        "lat": deg_e7(lat),
-        "lon": deg_e7(lon),
-        "alt": int(round((origin[2] - row["down_m"]) * 1000.0)),
-        "eph": 100,
-        "epv": 100,
-        "vel": int(min(65534, round(speed * 100.0))),
-        "vn": int16(vn * 100.0),
-        "ve": int16(ve * 100.0),
-        "vd": int16(vd * 100.0),
-        "cog": course if speed > 0.01 else 65535,
-        "satellites_visible": 10,
-    }
-
-
-def hil_state_quaternion_fields(
-    t_s: float, row: Mapping[str, float], origin=DEFAULT_ORIGIN, time_offset_s: float = 0.0
-) -> dict:
-    """HIL_STATE_QUATERNION keyword arguments: the true state (ground truth)."""
-    lat, lon = flat_earth_lat_lon(row["north_m"], row["east_m"], *origin)
-    vn, ve, vd = ned_velocity_m_s(row).tolist()
-    speed = math.sqrt(row["u_m_s"] ** 2 + row["v_m_s"] ** 2 + row["w_m_s"] ** 2)
-    acc_mg = specific_force_body(row) / GRAVITY_M_S2 * 1000.0
-    x, y, z, w = attitude_quaternion(row)
-    return {
-        "time_usec": time_usec(t_s, time_offset_s),
-        "attitude_quaternion": [w, x, y, z],
-        "rollspeed": float(row["p_rad_s"]),
-        "pitchspeed": float(row["q_rad_s"]),
-        "yawspeed": float(row["r_rad_s"]),
-        "lat": deg_e7(lat),
-        "lon": deg_e7(lon),
-        "alt": int(round((origin[2] - row["down_m"]) * 1000.0)),
-        "vx": int16(vn * 100.0),
-        "vy": int16(ve * 100.0),
-        "vz": int16(vd * 100.0),
-        "ind_airspeed": int(min(65535, round(speed * 100.0))),
-        "true_airspeed": int(min(65535, round(speed * 100.0))),
-        "xacc": int16(acc_mg[0]),
-        "yacc": int16(acc_mg[1]),
-        "zacc": int16(acc_mg[2]),
-    }
-
-
-# ============================================================================ actuators
-@dataclass(frozen=True)
-class HilChannelMap(ChannelMap):
-    """:class:`telemetry.autopilots.autopilot_io.ChannelMap` of the MAVLink HIL outputs.
-
-    Index ``i`` is ``HIL_ACTUATOR_CONTROLS.controls[i]``, ``SERVO_OUTPUT_RAW.servo{i+1}_raw``
-    or ``RC_CHANNELS_OVERRIDE.chan{i+1}_raw``. Defaults: the shipped INFANTE airframe (see
-    the module docstring).
-    """
-
-    rudder: int = 2
-    stern: int = 1
-    thrust: int = 3
-    max_channels: ClassVar[int] = N_CONTROLS
-
-
-DEFAULT_CHANNEL_MAP = HilChannelMap()
-
-
-def controls_from_message(message) -> tuple[list[float], bool]:
-    """Normalised outputs (``N_CONTROLS`` values, NaN = no value) and the armed flag.
-
-    Accepts HIL_ACTUATOR_CONTROLS, SERVO_OUTPUT_RAW or RC_CHANNELS_OVERRIDE; PWM messages
-    count as armed.
-    """
-    kind = message.get_type()
-    if kind == "HIL_ACTUATOR_CONTROLS":
-        values = [float(c) if math.isfinite(c) else math.nan for c in message.controls]
-        armed = bool(message.mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-        return (values + [math.nan] * N_CONTROLS)[:N_CONTROLS], armed
-    prefix = {"SERVO_OUTPUT_RAW": "servo{}_raw", "RC_CHANNELS_OVERRIDE": "chan{}_raw"}.get(kind)
-    if prefix is None:
-        raise ValueError(f"{kind} is not an actuator message; expected one of {ACTUATOR_MESSAGES}")
-    values = []
-    for i in range(1, N_CONTROLS + 1):
-        pwm = getattr(message, prefix.format(i), 0)
-        values.append(math.nan if pwm in _PWM_UNUSED else normalised_from_pwm(pwm))
-    return values, True
-
-
-def command_from_controls(
-    controls, armed: bool, channel_map=DEFAULT_CHANNEL_MAP, scaling=DEFAULT_SCALING, previous=None
-) -> tuple[float, float, float]:
-    """:func:`telemetry.autopilots.autopilot_io.command_from_controls` with the PX4 default map."""
-    return _command_from_controls(controls, armed, channel_map, scaling, previous)
 
 
 # ============================================================================ rates

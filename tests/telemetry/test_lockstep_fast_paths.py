@@ -31,7 +31,7 @@ from telemetry.attitude import (
 from telemetry.autopilots import ardupilot_json
 from telemetry.autopilots.ardupilot_json import JsonSitlEndpoint, servo_packet_bytes
 from telemetry.autopilots.navigation import odometry_velocity_fields, usbl_hil_gps_fields
-from telemetry.autopilots.px4_hil import (
+from telemetry.autopilots.px4_hil_messages import (
     hil_gps_fields,
     hil_sensor_fields,
     hil_state_quaternion_fields,
@@ -544,14 +544,14 @@ def _send_with_pymavlink(link, packer, fields):
 
 
 def test_hil_run_gives_the_same_record_and_bytes_as_the_reference_paths(monkeypatch):
-    from telemetry.autopilots import autopilot_io, px4_hil
+    from telemetry.autopilots import autopilot_io, px4_hil_messages
     from telemetry.mavlink import messages
 
     fast, fast_bytes = _hil_run()
-    for module in (px4_hil, messages, autopilot_io, inertial_sensors):
+    for module in (px4_hil_messages, messages, autopilot_io, inertial_sensors):
         monkeypatch.setattr(module, "attitude_matrix", _reference_matrix)
-    monkeypatch.setattr(px4_hil, "attitude_quaternion", _reference_quaternion)
-    monkeypatch.setattr(px4_hil, "ned_velocity_m_s", _reference_ned_velocity)
+    monkeypatch.setattr(px4_hil_messages, "attitude_quaternion", _reference_quaternion)
+    monkeypatch.setattr(px4_hil_messages, "ned_velocity_m_s", _reference_ned_velocity)
     monkeypatch.setattr(transport.MavlinkLink, "send_fields", _send_with_pymavlink)
     monkeypatch.setattr(transport, "split_frames", lambda mav, data: mav.parse_buffer(data) or [])
     _use_reference_sensors(monkeypatch)

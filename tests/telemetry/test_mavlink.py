@@ -25,11 +25,15 @@ from auvsim.runs.record import STATE_CHANNELS
 from telemetry.autopilots.px4_hil import (
     AutopilotNotHeardError,
     HilBridge,
-    HilChannelMap,
     HilTimeoutWarning,
     MessageSchedule,
+)
+from telemetry.autopilots.px4_hil_actuators import (
+    HilChannelMap,
     command_from_controls,
     controls_from_message,
+)
+from telemetry.autopilots.px4_hil_messages import (
     hil_gps_fields,
     hil_sensor_fields,
     hil_state_quaternion_fields,
