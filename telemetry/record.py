@@ -1,8 +1,9 @@
 """Run record: named scalar channels sampled on one time base, saved as NPZ.
 
-A :class:`Recorder` appends rows into preallocated arrays that double when full (no
-per-step regrowth); :class:`RunRecord` is the immutable result, written with
-:meth:`RunRecord.save` and read back with :meth:`RunRecord.load`.
+A :class:`RecordBuffer` appends a run's rows while it goes, into preallocated arrays that
+double when full (no per-step regrowth); :class:`RunRecord` is the finished, immutable
+record it gives, written with :meth:`RunRecord.save` and read back with
+:meth:`RunRecord.load`.
 """
 
 from __future__ import annotations
@@ -89,8 +90,9 @@ class RunRecord:
         return cls(channels, metadata)
 
 
-class Recorder:
-    """Append-only recorder of named scalar channels.
+class RecordBuffer:
+    """Append-only buffer of the rows of named scalar channels; :meth:`to_record` gives the
+    :class:`RunRecord`.
 
     Rows given as a list or tuple (the per-step path) are kept as Python tuples and moved
     into the float64 array :attr:`BLOCK` rows at a time (one conversion per block instead
@@ -162,6 +164,7 @@ class Recorder:
         return self._count + len(self._pending)
 
     def to_record(self, metadata: dict | None = None) -> RunRecord:
+        """The rows so far as a :class:`RunRecord` (copies: appending may go on)."""
         self._flush()
         rows = self._rows[: self._count]
         return RunRecord({n: rows[:, i].copy() for n, i in self._index.items()}, metadata or {})

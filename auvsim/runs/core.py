@@ -3,7 +3,7 @@
 :class:`SteppingCore` owns the run: the start state (:class:`~auvsim.physics.start.VehicleStart`),
 the world (:class:`auvsim.runs.world.World`: disturbances and measurement model, sampled
 before every control period), physics stepping at the physics rate, the record (kept
-whatever ends the run, :class:`auvsim.runs.record.RecordedRun`), the live observers, one
+whatever ends the run, :class:`auvsim.runs.record.RecordKeeper`), the live observers, one
 :class:`~auvsim.runs.pacing.Pacer`, divergence and Ctrl-C. It can be stepped from outside
 one control period at a time (:meth:`SteppingCore.reset`, :meth:`SteppingCore.step`,
 :meth:`SteppingCore.finish`: a Gymnasium environment, a co-simulation, a user's own outer
@@ -37,7 +37,7 @@ from auvsim.errors import ConfigError
 from auvsim.physics.simulator import Simulator, VehicleState
 from auvsim.physics.start import VehicleStart
 from auvsim.runs.pacing import Pacer
-from auvsim.runs.record import STATE_CHANNELS, RecordedRun, state_row
+from auvsim.runs.record import STATE_CHANNELS, RecordKeeper, state_row
 from auvsim.runs.world import World
 from telemetry.record import RunRecord
 
@@ -151,7 +151,7 @@ class SteppingCore:
         self.metadata: dict = {}
         self.state: VehicleState | None = None
         self.k = 0  # control periods stepped in this episode
-        self._episode: RecordedRun | None = None
+        self._episode: RecordKeeper | None = None
         self._before_close: list[Callable[[], object]] = []
 
     # ------------------------------------------------------------------ stepping by hand
@@ -178,7 +178,7 @@ class SteppingCore:
             NPZ file, written however the episode ends (:meth:`finish`, divergence, Ctrl-C).
         metadata : dict, optional
             The record's metadata (``stopped``: ``"duration"`` unless changed; ``outcome``:
-            see :class:`~auvsim.runs.record.RecordedRun`).
+            see :class:`~auvsim.runs.record.RecordKeeper`).
         observers : sequence of callable
             Called with every row as ``observer(t_s, {channel: value})``.
         resume : bool
@@ -190,7 +190,7 @@ class SteppingCore:
         self._ocean = sim.ocean is not None
         if self._ocean:
             names = (*names, *OCEAN_CHANNELS)
-        self._episode = RecordedRun(
+        self._episode = RecordKeeper(
             names, {"stopped": "duration", **(metadata or {})}, record_path, observers
         )
         self.metadata = self._episode.metadata  # sources may add to it while the run goes

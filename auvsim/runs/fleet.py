@@ -26,7 +26,7 @@ from auvsim.runs.loop import STEERING_CHANNELS
 from auvsim.runs.metrics import SteeringMetrics
 from auvsim.scenarios.scenario import Scenario
 from controllers.angles import wrap_angle
-from telemetry.record import Recorder, RunRecord
+from telemetry.record import RecordBuffer, RunRecord
 
 #: Metric buffer size (control steps x vehicles) reduced at once.
 BLOCK_VALUES = 1 << 18
@@ -162,7 +162,7 @@ def run_fleet(
     wsu = np.array([s.wsu for s in setups], dtype=float)
     yaw0 = np.array([s.yaw_rad for s in setups])
     metrics = SteeringMetrics(yaw0, wsu, laws.limit_rad, dt, settle_band_fraction)
-    recorders = [Recorder(STEERING_CHANNELS) for _ in range(n)] if record else None
+    recorders = [RecordBuffer(STEERING_CHANNELS) for _ in range(n)] if record else None
     alive = np.ones(n, dtype=bool)
     trace_t, trace = [], []
     # Metric inputs are buffered and reduced a block of control steps at a time.

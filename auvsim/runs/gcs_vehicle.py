@@ -7,7 +7,7 @@ cut into steps, plus the vehicle logic MAVLink needs: arming, modes
 :class:`controllers.waypoint_path.WaypointPath`, and parameters that re-synthesise the laws.
 :func:`run_vehicle` paces it against the wall clock (``speed_factor`` times real time) and
 serves a :class:`telemetry.gcs.vehicle_endpoint.VehicleEndpoint` every control step, until
-stopped; the record is saved whatever ends it (:class:`auvsim.runs.record.RecordedRun`).
+stopped; the record is saved whatever ends it (:class:`auvsim.runs.record.RecordKeeper`).
 
 Per control step (``sim.control_period_s``), armed:
 

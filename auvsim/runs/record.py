@@ -7,9 +7,9 @@ from pathlib import Path
 
 from auvsim.errors import AuvsimError
 from auvsim.physics.simulator import VehicleState
-from telemetry.record import STATE_CHANNELS, Recorder, RunRecord
+from telemetry.record import STATE_CHANNELS, RecordBuffer, RunRecord
 
-__all__ = ["STATE_CHANNELS", "RecordedRun", "state_row"]
+__all__ = ["STATE_CHANNELS", "RecordKeeper", "state_row"]
 
 
 def state_row(state: VehicleState) -> list[float]:
@@ -24,7 +24,7 @@ def state_row(state: VehicleState) -> list[float]:
     ]
 
 
-class RecordedRun:
+class RecordKeeper:
     """Context manager that keeps a run's record whatever ends it.
 
     On exit the record is built with ``metadata["outcome"]`` = ``"completed"``,
@@ -41,22 +41,22 @@ class RecordedRun:
         observers: Sequence[Callable[[float, dict], object]] = (),
     ):
         self.channels = tuple(channels)
-        self.recorder = Recorder(self.channels)
+        self.buffer = RecordBuffer(self.channels)
         self.metadata = dict(metadata or {})
         self.path = Path(path) if path is not None else None
         self.observers = tuple(observers)
         self.record: RunRecord | None = None
 
-    def __enter__(self) -> RecordedRun:
+    def __enter__(self) -> RecordKeeper:
         return self
 
     def __len__(self) -> int:
         """Rows recorded so far."""
-        return len(self.recorder)
+        return len(self.buffer)
 
     def append(self, t_s: float, row) -> None:
         """Record one row (values in :attr:`channels` order) and notify the observers."""
-        self.recorder.append(t_s, row)
+        self.buffer.append(t_s, row)
         if self.observers:
             named = dict(zip(self.channels, row, strict=True))
             for observer in self.observers:
@@ -75,7 +75,7 @@ class RecordedRun:
             outcome = "interrupted"
         else:
             outcome = f"{type(exc).__name__}: {exc}"
-        self.record = self.recorder.to_record({**self.metadata, "outcome": outcome})
+        self.record = self.buffer.to_record({**self.metadata, "outcome": outcome})
         if self.path is not None:
             self.record.save(self.path)
         if isinstance(exc, AuvsimError | KeyboardInterrupt):

@@ -27,7 +27,7 @@ from rerun.chunk import RrdReader
 
 from telemetry.attitude import attitude
 from telemetry.mavlink.transport import free_port
-from telemetry.record import Recorder, RunRecord
+from telemetry.record import RecordBuffer, RunRecord
 from telemetry.rerun import geometry
 from telemetry.rerun import sink as rs
 from telemetry.rerun import viewer as rerun_viewer
@@ -284,7 +284,7 @@ def test_rrd_round_trip_of_a_simulator_run(tmp_path, infante_geoms):
     sim = Simulator()
     sim.reset(nu=(2, 0, 0, 0, 0, 0), thrust_n=400)
     sim.set_command(0.1, 0, 400)
-    recorder = Recorder(STATE_CHANNELS)
+    recorder = RecordBuffer(STATE_CHANNELS)
 
     def append(s):
         recorder.append(
