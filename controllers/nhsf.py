@@ -271,7 +271,8 @@ def _augmented(plane: PlaneModel, integral, integral_weight, servo_tau_s) -> Pla
     return plane
 
 
-def steering_controller(
+def _plane_controller(
+    plane_model,
     params,
     *,
     speed_m_s: float = 2.0,
@@ -286,57 +287,51 @@ def steering_controller(
     abs_terms: str = "square",
     abs_epsilon: float = ODD_EPSILON,
 ):
+    """The NHSF law of ``plane_model`` (:func:`steering_model` or :func:`diving_model`) with
+    the options of :func:`steering_controller`."""
+    plane = plane_model(
+        params, speed_m_s=speed_m_s, wsu=wsu, abs_terms=abs_terms, abs_epsilon=abs_epsilon
+    )
+    _weights_ok(wsu)
+    plane = _augmented(plane, integral, integral_weight, servo_tau_s)
+    return _controller(plane, params, order, gamma, fin_limit_rad, cache)
+
+
+def steering_controller(params, **options):
     """NHSF rudder law for x = [v, r, psi - psi_d] (paper §4: order 2, W_su = 1, gamma = 1).
 
     ``.synthesis`` holds theta, linear_gain (u[1] = linear_gain @ x), gamma_min, the storage
     terms, the HJI residual and the closed-loop eigenvalues.
 
-    Parameters beyond the paper (issue 19; all off by default, giving the paper's law):
-    ``integral`` adds xi = integral of (psi - psi_d) [rad s] with weight ``integral_weight``
-    (:func:`controllers.planes.with_integral`); ``servo_tau_s`` [s] puts the fin servo in the
-    model (:func:`controllers.planes.with_servo`); ``abs_terms``/``abs_epsilon`` choose the
-    expansion of v|v|, r|r| (:mod:`controllers.planes`). With either augmentation the law is
-    an :class:`AugmentedNHSFController`, otherwise an :class:`NHSFController`.
+    Options (keywords; the defaults give the paper's law): ``speed_m_s`` [m/s] = 2.0,
+    ``order`` = 2, ``wsu`` = 1.0, ``gamma`` = 1.0, ``fin_limit_rad`` = 45 deg, ``cache`` = True
+    (the synthesis cache, :mod:`controllers.synthesis_cache`).
+
+    Options beyond the paper (issue 19; all off by default): ``integral`` = False adds xi =
+    integral of (psi - psi_d) [rad s] with weight ``integral_weight`` = ``INTEGRAL_WEIGHT``
+    (:func:`controllers.planes.with_integral`); ``servo_tau_s`` [s] = None puts the fin servo
+    in the model (:func:`controllers.planes.with_servo`); ``abs_terms`` = "square" /
+    ``abs_epsilon`` = ``ODD_EPSILON`` choose the expansion of v|v|, r|r|
+    (:mod:`controllers.planes`). With either augmentation the law is an
+    :class:`AugmentedNHSFController`, otherwise an :class:`NHSFController`.
 
     Raises
     ------
     SynthesisError
         Bad order/weights/gamma (gamma below gamma_min names it).
+    TypeError
+        An unknown option.
     """
-    plane = steering_model(
-        params, speed_m_s=speed_m_s, wsu=wsu, abs_terms=abs_terms, abs_epsilon=abs_epsilon
-    )
-    _weights_ok(wsu)
-    plane = _augmented(plane, integral, integral_weight, servo_tau_s)
-    return _controller(plane, params, order, gamma, fin_limit_rad, cache)
+    return _plane_controller(steering_model, params, **options)
 
 
-def diving_controller(
-    params,
-    *,
-    speed_m_s: float = 2.0,
-    order: int = 2,
-    wsu: float = 1.0,
-    gamma: float = 1.0,
-    fin_limit_rad: float = math.radians(45),
-    cache: bool = True,
-    integral: bool = False,
-    integral_weight: float = INTEGRAL_WEIGHT,
-    servo_tau_s: float | None = None,
-    abs_terms: str = "square",
-    abs_epsilon: float = ODD_EPSILON,
-):
+def diving_controller(params, **options):
     """NHSF stern-plane law for x = [w, q, theta, z - z_d] (m/s, rad/s, rad, m).
 
-    The options beyond the paper are those of :func:`steering_controller`; the integral
-    state is xi = integral of (z - z_d) [m s].
+    The options are those of :func:`steering_controller`; the integral state is xi =
+    integral of (z - z_d) [m s].
     """
-    plane = diving_model(
-        params, speed_m_s=speed_m_s, wsu=wsu, abs_terms=abs_terms, abs_epsilon=abs_epsilon
-    )
-    _weights_ok(wsu)
-    plane = _augmented(plane, integral, integral_weight, servo_tau_s)
-    return _controller(plane, params, order, gamma, fin_limit_rad, cache)
+    return _plane_controller(diving_model, params, **options)
 
 
 def _weights_ok(wsu) -> None:

@@ -372,10 +372,7 @@ def _equilibrium_rows(table: dict) -> list[Row]:
 
 
 def _figures(out_dir: Path, campaigns, checks, diss, equilibrium) -> list[Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from auvsim.experiments.figures import plt, save_figure  # pyplot on the Agg backend
 
     paths = []
     if campaigns:
@@ -392,10 +389,7 @@ def _figures(out_dir: Path, campaigns, checks, diss, equilibrium) -> list[Path]:
         axes[0].axvline(1.0, color="k", lw=0.8, ls="--")
         axes[1].set(yscale="log", xlabel="current speed [m/s]", ylabel="steady yaw error [deg]")
         axes[0].legend(fontsize=8)
-        fig.tight_layout()
-        paths.append(out_dir / "fig_beyond_campaign.png")
-        fig.savefig(paths[-1], dpi=110)
-        plt.close(fig)
+        paths.append(save_figure(fig, out_dir / "fig_beyond_campaign.png"))
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for label, rec in checks["heading"].items():
         axes[0].plot(rec["t_s"], np.degrees(rec["yaw_rad"]), label=label)
@@ -411,10 +405,7 @@ def _figures(out_dir: Path, campaigns, checks, diss, equilibrium) -> list[Path]:
     for ax in axes:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    fig.tight_layout()
-    paths.append(out_dir / "fig_beyond_current.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    paths.append(save_figure(fig, out_dir / "fig_beyond_current.png"))
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     orders = sorted({k[0] for k in diss})
     for j, servo in enumerate((False, True)):
@@ -429,10 +420,7 @@ def _figures(out_dir: Path, campaigns, checks, diss, equilibrium) -> list[Path]:
             axes[1].plot(rec["t_s"], rec["r_rad_s"], label=f"{label}, q={order}, {force:+g} N")
     axes[1].set(xlabel="t [s]", ylabel="r [rad/s]", title="±600 N constant sway force")
     axes[1].legend(fontsize=6)
-    fig.tight_layout()
-    paths.append(out_dir / "fig_beyond_servo_vv.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    paths.append(save_figure(fig, out_dir / "fig_beyond_servo_vv.png"))
     return paths
 
 

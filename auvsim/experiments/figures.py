@@ -19,11 +19,12 @@ DPI = 110
 ZERO_BELOW = 1e-12
 
 
-def _save(fig, path: str | Path) -> Path:
+def save_figure(fig, path: str | Path, dpi: int = DPI) -> Path:
+    """Lay out ``fig``, write it to ``path`` (PNG; folders made) and close it."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
-    fig.savefig(path, dpi=DPI)
+    fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path
 
@@ -47,7 +48,7 @@ def steering_response(record, attenuation_ratio, wsu: float, path) -> Path:
     ax[1, 1].legend(loc="best")
     for a in ax.flat:
         a.grid(alpha=0.3)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def frequency_response(omega_rad_s, responses: dict, sweep: dict, path) -> Path:
@@ -73,7 +74,7 @@ def frequency_response(omega_rad_s, responses: dict, sweep: dict, path) -> Path:
     mag.legend(fontsize=8, loc="lower left")
     for a in (mag, ph):
         a.grid(alpha=0.3, which="both")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def noise_signals_figure(signals: dict, sample_time_s: float, seconds: float = 60.0):
@@ -95,7 +96,7 @@ def noise_signals_figure(signals: dict, sample_time_s: float, seconds: float = 6
 
 def noise_signals(signals: dict, path, sample_time_s: float, seconds: float = 60.0) -> Path:
     """Fig. 11: noise signal and its normalised histogram (PDF), one row per signal."""
-    return _save(noise_signals_figure(signals, sample_time_s, seconds), path)
+    return save_figure(noise_signals_figure(signals, sample_time_s, seconds), path)
 
 
 def robustness(records: dict, path) -> Path:
@@ -111,7 +112,7 @@ def robustness(records: dict, path) -> Path:
         ax[row, 1].set(title=f"{label}: rudder", ylabel="δ_r [deg]", xlabel="t [s]")
         for a in ax[row]:
             a.grid(alpha=0.3)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def path_following(records: dict, path, *, title: str, three_d: bool = False) -> Path:
@@ -123,7 +124,7 @@ def path_following(records: dict, path, *, title: str, three_d: bool = False) ->
     three_d : bool
         Force the 3-D layout (also chosen when the path's depth varies).
     """
-    return _save(path_following_figure(records, title=title, three_d=three_d), path)
+    return save_figure(path_following_figure(records, title=title, three_d=three_d), path)
 
 
 def _numerically_zero_as_zero(values) -> np.ndarray:
@@ -208,4 +209,4 @@ def l2_gain(study, path) -> Path:
                ylabel="∫‖p‖² dt / ∫‖w‖² dt ÷ γ²")  # fmt: skip
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
-    return _save(fig, path)
+    return save_figure(fig, path)

@@ -244,10 +244,7 @@ def comparison_table(flights, waypoints_ned_m=DEFAULT_WAYPOINTS_NED_M) -> str:
 def plot_tracks(flights, path: str | Path, waypoints_ned_m=DEFAULT_WAYPOINTS_NED_M) -> Path:
     """A figure of the flights' tracks (east right, north up) over the waypoints and their
     depth against time; written to ``path`` (PNG)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from auvsim.experiments.figures import plt, save_figure  # pyplot on the Agg backend
 
     wps = np.asarray(waypoints_ned_m, dtype=float)
     fig, (top, side) = plt.subplots(1, 2, figsize=(11, 4.8), width_ratios=(1, 1.3))
@@ -262,12 +259,7 @@ def plot_tracks(flights, path: str | Path, waypoints_ned_m=DEFAULT_WAYPOINTS_NED
     side.invert_yaxis()
     side.set(xlabel="time from start [s]", ylabel="depth [m]", title="depth (truth)")
     top.legend(fontsize=8)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def fly_with_auvsim(

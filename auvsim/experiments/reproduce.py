@@ -269,18 +269,11 @@ def _quiet(scenario):
 def _steady_windows(scenario, quiet_record) -> list[tuple[float, float]]:
     """From each yaw step's 2 % settling time (measured on the noise-free run) to the next
     step [s]."""
-    t, period = quiet_record["t_s"], scenario.reference.switch_period_s
-    windows, start_deg = [], 0.0
-    index = _segment_index(t, period)
-    for i, target_deg in enumerate(scenario.reference.yaw_deg):
-        seg = index == i
-        if not seg.any():
-            break
-        m = metrics.step_metrics(t[seg] - t[seg][0], np.degrees(quiet_record["yaw_rad"][seg]),
-                                 start_deg, target_deg)  # fmt: skip
-        windows.append((i * period + m.settling_time_s, (i + 1) * period))
-        start_deg = target_deg
-    return windows
+    period = scenario.reference.switch_period_s
+    return [
+        (t0 + m.settling_time_s, (i + 1) * period)
+        for i, (t0, _, _, m) in enumerate(_steps(quiet_record, scenario))
+    ]
 
 
 def _steps_text(scenario) -> str:

@@ -121,6 +121,14 @@ def gps_week(t_s: float) -> tuple[int, int]:
     return week, int(round((gps_s - week * SECONDS_PER_WEEK) * 1000.0))
 
 
+def _fix_geodetic(position_ned_m: Sequence[float], origin) -> tuple[float, float, float]:
+    """(lat [deg], lon [deg], alt [m AMSL]) of a fix ``position_ned_m`` [m] from the NED
+    ``origin`` (lat, lon [deg], alt [m AMSL])."""
+    north, east, down = (float(x) for x in position_ned_m)
+    lat, lon = flat_earth_lat_lon(north, east, *origin)
+    return lat, lon, origin[2] - down
+
+
 def gps_input_fields(
     t_s: float,
     position_ned_m: Sequence[float],
@@ -139,8 +147,7 @@ def gps_input_fields(
     (:data:`USBL_IGNORE_FLAGS`).
     """
     sigma_v = sigma_h_m if sigma_v_m is None else sigma_v_m
-    north, east, down = (float(x) for x in position_ned_m)
-    lat, lon = flat_earth_lat_lon(north, east, *origin)
+    lat, lon, alt_m = _fix_geodetic(position_ned_m, origin)
     week, week_ms = gps_week(t_s)
     return {
         "time_usec": time_usec(t_s, time_offset_s),
@@ -151,7 +158,7 @@ def gps_input_fields(
         "fix_type": 3,
         "lat": deg_e7(lat),
         "lon": deg_e7(lon),
-        "alt": float(origin[2] - down),
+        "alt": float(alt_m),
         "hdop": max(1.0, float(sigma_h_m)),
         "vdop": max(1.0, float(sigma_v)),
         "vn": 0.0,
@@ -209,14 +216,13 @@ def usbl_hil_gps_fields(
     """HIL_GPS keyword arguments of an acoustic fix (a degraded GPS for PX4): ``eph`` /
     ``epv`` = sigma [cm], velocity unknown (0 and ``vel`` = ``cog`` = 65535)."""
     sigma_v = sigma_h_m if sigma_v_m is None else sigma_v_m
-    north, east, down = (float(x) for x in position_ned_m)
-    lat, lon = flat_earth_lat_lon(north, east, *origin)
+    lat, lon, alt_m = _fix_geodetic(position_ned_m, origin)
     return {
         "time_usec": time_usec(t_s, time_offset_s),
         "fix_type": 3,
         "lat": deg_e7(lat),
         "lon": deg_e7(lon),
-        "alt": int(round((origin[2] - down) * 1000.0)),
+        "alt": int(round(alt_m * 1000.0)),
         "eph": int(min(65534, round(sigma_h_m * 100.0))),
         "epv": int(min(65534, round(sigma_v * 100.0))),
         "vel": 65535,
