@@ -10,7 +10,7 @@ failsafes (:mod:`auvsim.runs.vehicle_failsafes`), and parameters that re-synthes
 laws (:mod:`auvsim.runs.vehicle_params`).
 :func:`run_vehicle` paces it against the wall clock (``speed_factor`` times real time) and
 serves a :class:`telemetry.gcs.vehicle_endpoint.VehicleEndpoint` every control step, until
-stopped; the record is saved whatever ends it (:class:`auvsim.runs.record.RecordedRun`).
+stopped; the record is saved whatever ends it (:class:`auvsim.runs.record.RecordKeeper`).
 
 Per control step (``sim.control_period_s``), armed:
 
