@@ -27,6 +27,7 @@ import time
 from pathlib import Path
 
 from auvsim.physics import inertial_sensors, navigation_sensors
+from auvsim.physics.ocean import OceanConfig, SeafloorConfig
 from auvsim.physics.simulator import Simulator
 from auvsim.physics.start import VehicleStart
 from auvsim.runs.hil import run_hil
@@ -47,9 +48,13 @@ SEAFLOOR_M = 30.0
 ARDUSUB_SPEEDUP = 100.0
 
 
+#: The world of the runs: a flat seafloor SEAFLOOR_M down, which the DVL locks on.
+OCEAN = OceanConfig(seafloor=SeafloorConfig(depth_m=SEAFLOOR_M))
+
+
 def _navigation(seed: int = 0) -> navigation_sensors.NavigationSuite:
     return navigation_sensors.NavigationSuite(
-        SEAFLOOR_M, seed, dvl=navigation_sensors.DVL_A50, usbl=navigation_sensors.USBL_UGPS_G2
+        seed, dvl=navigation_sensors.DVL_A50, usbl=navigation_sensors.USBL_UGPS_G2
     )
 
 
@@ -100,7 +105,7 @@ def run_px4(peer: str, sim_s: float, scratch: Path, px4_dir: Path | None = None)
     else:
         process = _echo("px4", bridge.link.local_port, sim_s + 60.0, log)
     period = 1.0 / PX4_RATE_HZ
-    sim = Simulator(control_period_s=period, timestep_s=period)
+    sim = Simulator(control_period_s=period, timestep_s=period, ocean=OCEAN)
     try:
         record = run_hil(bridge, sim_s, sim=sim, start=VehicleStart(at_rest=True))
     finally:
@@ -137,7 +142,7 @@ def run_ardusub(peer: str, sim_s: float, scratch: Path, ardusub_dir: Path | None
     """One ArduSub lockstep run against ``peer`` ("ardusub": the SITL in ``ardusub_dir``,
     "echo": the echo peer); returns the record's metadata."""
     dt = 1.0 / ARDUSUB_RATE_HZ
-    sim = Simulator(timestep_s=dt, control_period_s=dt)
+    sim = Simulator(timestep_s=dt, control_period_s=dt, ocean=OCEAN)
     log = _log(scratch / f"{peer}-ardusub.log")
     listener = None
     if peer == "ardusub":

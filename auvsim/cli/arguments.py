@@ -339,7 +339,8 @@ def add_navigation_arguments(parser, link: bool = False) -> None:
         "--seafloor-depth",
         type=positive_float,
         metavar="M",
-        help="depth of the (flat) seafloor [m], for the DVL's altitude range",
+        help="a flat seafloor this deep [m] in the world (replaces [ocean.seafloor]): the "
+        "DVL locks on it",
     )
     if link:
         parser.add_argument(
@@ -355,7 +356,6 @@ def navigation_flags(args):
     return NavigationSettings(
         dvl=args.dvl,
         usbl=args.usbl,
-        seafloor_depth_m=args.seafloor_depth,
         url=getattr(args, "nav_link", None),
     )
 
@@ -370,6 +370,14 @@ def bridged_flags(args, command: str, kind: str, channels, gps=None) -> BridgedS
     )  # fmt: skip
     return BridgedScenario(command, kind, autopilot, start_flags(args), sensor_flags(args),
                            channels, gps or GpsSettings(), navigation_flags(args))  # fmt: skip
+
+
+def with_seafloor_flag(args, settings: BridgedScenario) -> BridgedScenario:
+    """``settings`` with ``--seafloor-depth`` (if given) as the world's seafloor."""
+    from auvsim.scenarios.bridged import with_seafloor
+
+    ocean = with_seafloor(settings.ocean, args.seafloor_depth)
+    return dataclasses.replace(settings, ocean=ocean)
 
 
 def sensor_flags(args) -> SensorSettings:
@@ -403,7 +411,7 @@ def bridged_settings(args, defaults: BridgedScenario, flags: BridgedScenario, co
         scenario = load_bridged_scenario(args.scenario)
         check_kind(scenario, command)
         settings = dataclasses.replace(merged(settings, scenario), name=scenario.name)
-    return merged(settings, flags)
+    return with_seafloor_flag(args, merged(settings, flags))
 
 
 def print_profile(profile) -> None:

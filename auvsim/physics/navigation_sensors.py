@@ -8,7 +8,9 @@ makers' datasheets, cited per value; where a datasheet is silent the value is ma
 assumption. Frames (docs/design.md §2): world NED, body FRD.
 
 - **DVL** (:class:`DvlModel`): bottom-track velocity in the body frame, gated by the
-  altitude above the seafloor (:func:`altitude_m`) and the speed, with noise and dropouts.
+  altitude above the world's seafloor
+  (:meth:`auvsim.physics.simulator.Simulator.altitude_m`) and the speed, with noise and
+  dropouts.
 - **USBL** (:class:`UsblModel`): position fixes every interval, delivered after the
   acoustic travel time.
 """
@@ -19,16 +21,6 @@ import math
 from dataclasses import dataclass, fields
 
 import numpy as np
-
-
-def altitude_m(down_m: float, seafloor_depth_m: float) -> float:
-    """Height of the vehicle above the seafloor [m] (negative: below it).
-
-    A flat seafloor at ``seafloor_depth_m`` [m, NED down] for now (the scenario key
-    ``seafloor_depth_m``); the one place to swap for the ocean's bathymetry
-    (``altitude_m`` of the seafloor model) when it lands.
-    """
-    return float(seafloor_depth_m) - float(down_m)
 
 
 def _check_spec(spec) -> None:
@@ -136,7 +128,7 @@ class DvlModel:
 
     def measure(self, t_s: float, velocity_body_m_s, altitude: float) -> DvlReading:
         """One sample now: ``velocity_body_m_s`` the true velocity over ground, body FRD
-        [m/s]; ``altitude`` above the seafloor [m] (:func:`altitude_m`)."""
+        [m/s]; ``altitude`` above the seafloor [m] (``inf``: no seafloor in range)."""
         s = self.spec
         v = np.asarray(velocity_body_m_s, dtype=float)
         speed = float(np.linalg.norm(v))
@@ -295,10 +287,12 @@ class NavigationReadings:
 class NavigationSuite:
     """DVL + USBL from one seed (independent streams), read from a state row.
 
+    The DVL's bottom lock sees the row's ``altitude_m``, the hull's height above the world's
+    seafloor (:meth:`auvsim.physics.simulator.Simulator.altitude_m`; absent, None or NaN:
+    no seafloor, so no lock).
+
     Parameters
     ----------
-    seafloor_depth_m : float
-        Depth of a flat seafloor [m] (:func:`altitude_m`).
     seed : int
     dvl : DvlSpec or None
         None: no DVL.
@@ -311,7 +305,6 @@ class NavigationSuite:
 
     def __init__(
         self,
-        seafloor_depth_m: float,
         seed: int = 0,
         *,
         dvl: DvlSpec | None = DVL_A50,
@@ -319,9 +312,6 @@ class NavigationSuite:
         usbl_transceiver_ned_m=(0.0, 0.0, 0.0),
         gps_max_depth_m: float = 0.3,
     ):
-        if not (math.isfinite(seafloor_depth_m) and seafloor_depth_m > 0):
-            raise ValueError(f"seafloor_depth_m = {seafloor_depth_m!r}: expected a depth > 0 m")
-        self.seafloor_depth_m = float(seafloor_depth_m)
         self.seed = int(seed)
         self.dvl_spec, self.usbl_spec = dvl, usbl
         self.usbl_transceiver_ned_m = tuple(float(v) for v in usbl_transceiver_ned_m)
@@ -342,12 +332,15 @@ class NavigationSuite:
 
     def sample(self, t_s: float, row) -> NavigationReadings:
         """Read the instruments at sim time ``t_s`` [s] and a state row (``north_m`` ...,
-        ``u_m_s`` ...; the DVL sees the body velocity over ground, no current)."""
+        ``u_m_s`` ..., ``altitude_m``; the DVL sees the body velocity over ground)."""
         down = float(row["down_m"])
         reading = None
         if self.dvl is not None:
             velocity = (row["u_m_s"], row["v_m_s"], row["w_m_s"])
-            reading = self.dvl.sample(t_s, velocity, altitude_m(down, self.seafloor_depth_m))
+            altitude = row.get("altitude_m")
+            if altitude is None or altitude != altitude:  # no seafloor (None or NaN)
+                altitude = math.inf
+            reading = self.dvl.sample(t_s, velocity, altitude)
         fixes = []
         if self.usbl is not None:
             fixes = self.usbl.update(t_s, (row["north_m"], row["east_m"], down))

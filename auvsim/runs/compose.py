@@ -339,7 +339,7 @@ def compose_hil(
         channel_map = HilChannelMap(*c.outputs, *c.signs)
     except ValueError as exc:
         raise ConfigError(f"[channels] (--channels/--signs): {exc}") from None
-    navigation = settings.navigation.suite(s.seed)
+    navigation = settings.navigation.suite(s.seed, world.ocean)
     try:
         bridge = HilBridge(
             a.url, timeout_s=a.timeout_s, lockstep=not hitl, connect_timeout_s=connect_timeout_s,
@@ -404,7 +404,7 @@ def compose_sitl(
         endpoint = JsonSitlEndpoint(url.host, url.port, timeout_s=a.timeout_s)
     except SitlEndpointError as exc:
         raise ConfigError(f"{autopilot_field} {a.url}: {exc}") from None
-    navigation = settings.navigation.suite(s.seed)
+    navigation = settings.navigation.suite(s.seed, world.ocean)
     navigation_link = None
     if navigation is not None:
         from telemetry.autopilots.navigation import ArduSubNavigationLink

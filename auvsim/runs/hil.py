@@ -139,6 +139,8 @@ class HilExchange:
         row = dict(zip(STATE_CHANNELS, state_row(state)))
         if self.world.measures_noise:  # the compass reads the world's measured yaw
             row["yaw_rad"] = self.world.measured_yaw_rad(row["yaw_rad"])
+        if bridge.navigation is not None:  # the DVL's bottom lock: the world's seafloor
+            row["altitude_m"] = sim.altitude_m()
         ax, ay, az = sim.sensor("accelerometer").tolist()  # imu site at the CG, body axes
         row.update(acc_x_m_s2=ax, acc_y_m_s2=ay, acc_z_m_s2=az)
         command = bridge.exchange(state.time_s, row, sim.control_period_s)

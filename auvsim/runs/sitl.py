@@ -246,6 +246,7 @@ class SitlExchange:
             row["yaw_rad"] = self.world.measured_yaw_rad(row["yaw_rad"])
         self.endpoint.reply(self.state_frame(state, dict(row)), self.sender)
         if self.navigation is not None:
+            row["altitude_m"] = self.sim.altitude_m()  # the DVL's bottom lock: the world's floor
             readings = self.navigation.sample(state.time_s, row)
             profile.lap("sensors")
             self.navigation_link.send(state.time_s, readings, row)

@@ -24,7 +24,7 @@ command line wins over the file. Tables and keys (units in the names):
   depth the DVL's bottom lock sees). Without them: no disturbance, still water.
 - ``[navigation]`` the underwater navigation instruments (:mod:`auvsim.physics.navigation_sensors`,
   fed as :mod:`telemetry.autopilots.navigation` says): ``dvl`` ("a50" | "off"),
-  ``usbl`` ("ugps_g2" | "off"), ``seafloor_depth_m`` (a flat seafloor, for the DVL's
+  ``usbl`` ("ugps_g2" | "off") (the DVL locks on the world's seafloor, ``[ocean.seafloor]``
   altitude gate) and (ardusub) ``url``, the MAVLink port of SITL they go to
   (``tcp:127.0.0.1:5762``, SERIAL1).
 
@@ -42,7 +42,7 @@ from pathlib import Path
 
 from auvsim.errors import ConfigError
 from auvsim.physics.inertial_sensors import SensorNoise
-from auvsim.physics.ocean import OceanConfig
+from auvsim.physics.ocean import OceanConfig, SeafloorConfig
 from auvsim.scenarios.scenario import QUIET, DisturbanceConfig, parse_disturbance, parse_ocean
 from auvsim.scenarios.tomlconfig import (
     Section,
@@ -147,33 +147,30 @@ class GpsSettings:
 
 @dataclass(frozen=True)
 class NavigationSettings:
-    """``[navigation]``: DVL and USBL models (``"off"``: none), the seafloor depth [m] and,
-    for ArduSub, the MAVLink URL the readings go to."""
+    """``[navigation]``: DVL and USBL models (``"off"``: none) and, for ArduSub, the MAVLink
+    URL the readings go to. The DVL locks on the world's seafloor (``[ocean.seafloor]``)."""
 
     dvl: str | None = None
     usbl: str | None = None
-    seafloor_depth_m: float | None = None
     url: str | None = None
 
     @property
     def enabled(self) -> bool:
         return (self.dvl or "off") != "off" or (self.usbl or "off") != "off"
 
-    def suite(self, seed: int, gps_max_depth_m: float = 0.3):
-        """The :class:`auvsim.physics.navigation_sensors.NavigationSuite` of these settings (None if
-        both instruments are off)."""
+    def suite(self, seed: int, ocean: OceanConfig | None, gps_max_depth_m: float = 0.3):
+        """The :class:`auvsim.physics.navigation_sensors.NavigationSuite` of these settings
+        (None if both instruments are off); a DVL needs the world's seafloor (``ocean``)."""
         from auvsim.physics import navigation_sensors
 
         if not self.enabled:
             return None
-        depth = self.seafloor_depth_m
-        if depth is None or not (math.isfinite(depth) and depth > 0):
+        if self.dvl == "a50" and (ocean is None or ocean.seafloor is None):
             raise ConfigError(
-                f"[navigation] seafloor_depth_m = {depth!r}: expected the seafloor depth > 0 m "
-                "(--seafloor-depth) when a DVL or USBL is on"
+                f"[navigation] dvl = {self.dvl!r} locks on the seafloor: set [ocean.seafloor] "
+                "depth_m (or --seafloor-depth M)"
             )
         return navigation_sensors.NavigationSuite(
-            depth,
             seed,
             dvl=navigation_sensors.DVL_A50 if self.dvl == "a50" else None,
             usbl=navigation_sensors.USBL_UGPS_G2 if self.usbl == "ugps_g2" else None,
@@ -220,6 +217,17 @@ def merged(base, override):
         elif value is not None:
             changes[f.name] = value
     return dataclasses.replace(base, **changes)
+
+
+def with_seafloor(ocean: OceanConfig | None, depth_m: float | None) -> OceanConfig | None:
+    """``ocean`` with a flat seafloor at ``depth_m`` [m] (None: unchanged; no ocean: one
+    with only that seafloor)."""
+    if depth_m is None:
+        return ocean
+    if not (math.isfinite(depth_m) and depth_m > 0):
+        raise ConfigError(f"seafloor depth {depth_m!r}: expected a depth > 0 m")
+    floor = SeafloorConfig(depth_m=float(depth_m))
+    return dataclasses.replace(ocean or OceanConfig(), seafloor=floor)
 
 
 def shipped_names() -> list[str]:
@@ -297,12 +305,16 @@ def parse_bridged_scenario(text: str, name: str = "scenario", source: str = "<st
         mode=g.choice("mode", "surface", GPS_MODES) if "mode" in g.table else None,
         rate_hz=_positive(g, "rate_hz"),
     )
-    keys = ("dvl", "usbl", "seafloor_depth_m", *(("url",) if kind == "ardusub" else ()))
+    if "seafloor_depth_m" in data.get("navigation", {}):
+        raise ConfigError(
+            f"{source}: [navigation] seafloor_depth_m: the seafloor is the world's; set "
+            "[ocean.seafloor] depth_m instead"
+        )
+    keys = ("dvl", "usbl", *(("url",) if kind == "ardusub" else ()))
     v = Section(source, "navigation", data.get("navigation", {}), keys)
     navigation = NavigationSettings(
         dvl=v.choice("dvl", "off", DVL_MODELS) if "dvl" in v.table else None,
         usbl=v.choice("usbl", "off", USBL_MODELS) if "usbl" in v.table else None,
-        seafloor_depth_m=_positive(v, "seafloor_depth_m"),
         url=_string(v, "url") if "url" in v.table else None,
     )
     disturbance = None

@@ -509,6 +509,7 @@ class ReactivePx4(threading.Thread):
 
 
 def _hil_run(steps=500):
+    from auvsim.physics.ocean import OceanConfig, SeafloorConfig
     from auvsim.physics.start import VehicleStart
     from auvsim.runs.hil import run_hil
     from telemetry.autopilots.px4_hil import HilBridge
@@ -518,15 +519,17 @@ def _hil_run(steps=500):
         sensors=inertial_sensors.SensorSuite(
             inertial_sensors.TYPICAL, inertial_sensors.wmm_field_ned_gauss(38.69, -9.22), 7
         ),
-        navigation=navigation_sensors.NavigationSuite(30.0, 7), send_ground_truth=True,
+        navigation=navigation_sensors.NavigationSuite(7), send_ground_truth=True,
     )  # fmt: skip
     peer = ReactivePx4(bridge.link.local_port)
     peer.start()
     bridge.connect()
     bridge.link.transport.wait(2.0)  # the first reply is waiting: started at the first step
     period = 1.0 / 250.0
+    floor = OceanConfig(seafloor=SeafloorConfig(depth_m=30.0))  # the DVL locks on it
+    sim = Simulator(control_period_s=period, timestep_s=period, ocean=floor)
     record = run_hil(
-        bridge, steps * period, sim=Simulator(control_period_s=period, timestep_s=period),
+        bridge, steps * period, sim=sim,
         start=VehicleStart(position_ned_m=(0.0, 0.0, 0.2), yaw_rad=2.5), connect=False,
     )  # fmt: skip
     peer.join(2.0)

@@ -23,7 +23,6 @@ from auvsim.physics.navigation_sensors import (
     NavigationSuite,
     UsblModel,
     UsblSpec,
-    altitude_m,
 )
 from auvsim.scenarios.bridged import load_bridged_scenario, parse_bridged_scenario
 from telemetry.autopilots import navigation as nav
@@ -41,8 +40,22 @@ def make_row(**changes) -> dict:
 
 
 # ============================================================================ DVL
-def test_altitude_is_the_seafloor_depth_minus_the_depth():
-    assert altitude_m(7.0, 30.0) == 23.0 and altitude_m(31.0, 30.0) == -1.0
+def test_the_dvl_locks_on_the_worlds_seafloor_only():
+    """The suite reads the row's altitude (the simulator's, over the world's floor): a
+    sample in range is valid, one with no floor (None or NaN) or out of range is not."""
+    from auvsim.physics.ocean import OceanConfig, SeafloorConfig
+    from auvsim.physics.simulator import Simulator
+
+    sim = Simulator(ocean=OceanConfig(seafloor=SeafloorConfig(depth_m=30.0)))
+    sim.reset(position_ned_m=(0.0, 0.0, 7.0))
+    assert sim.altitude_m() == pytest.approx(23.0, abs=1e-12)  # floor depth - depth
+    quiet = NavigationSuite(0, dvl=QUIET, usbl=None)
+    for k, (altitude, valid) in enumerate(((sim.altitude_m(), True), (None, False),
+                                           (math.nan, False), (60.0, False))):  # fmt: skip
+        reading = quiet.sample(k * 1.0, make_row(down_m=7.0, u_m_s=2.0, altitude_m=altitude))
+        assert reading.dvl.valid is valid, altitude
+    reading = quiet.sample(10.0, make_row(down_m=7.0, u_m_s=2.0))  # a row without altitude
+    assert not reading.dvl.valid
 
 
 def test_dvl_noise_is_a_fraction_of_speed_plus_a_floor():
@@ -127,10 +140,10 @@ def test_usbl_dropouts_at_the_stated_rate():
 
 def test_navigation_suite_is_seeded_and_gates_gps_at_the_surface():
     def readings(seed):
-        suite = NavigationSuite(30.0, seed)
+        suite = NavigationSuite(seed)
         out = []
         for k in range(400):
-            row = make_row(north_m=2.0 * k * 0.01, down_m=6.0, u_m_s=2.0)
+            row = make_row(north_m=2.0 * k * 0.01, down_m=6.0, u_m_s=2.0, altitude_m=24.0)
             r = suite.sample(k * 0.01, row)
             if r.dvl is not None:
                 out.append(r.dvl.velocity_body_m_s.tolist())
@@ -139,11 +152,9 @@ def test_navigation_suite_is_seeded_and_gates_gps_at_the_surface():
 
     np.testing.assert_array_equal(readings(4), readings(4))  # NaN (a dropout) equals NaN
     assert readings(4).shape == readings(5).shape and not np.allclose(readings(4), readings(5))
-    suite = NavigationSuite(30.0, 0)
+    suite = NavigationSuite(0)
     assert suite.sample(0.0, make_row(down_m=0.2)).gps_surface
     assert not suite.sample(0.01, make_row(down_m=5.0)).gps_surface
-    with pytest.raises(ValueError, match="seafloor_depth_m"):
-        NavigationSuite(0.0)
 
 
 # ============================================================================ encodings
@@ -234,8 +245,8 @@ def test_ardusub_navigation_link_sends_dvl_and_usbl_to_a_mavlink_port():
     lazily, sends VISION_POSITION_DELTA at the DVL's rate and GPS_INPUT at 5 Hz."""
     port = free_port()
     link = nav.ArduSubNavigationLink(f"tcp:127.0.0.1:{port}")
-    suite = NavigationSuite(30.0, 1, usbl=UsblSpec(1.0, 0.01, 0.1, 300.0, 1500.0, 0.2, 0.0))
-    row = make_row(north_m=40.0, down_m=6.0, u_m_s=2.0, yaw_rad=1.0)
+    suite = NavigationSuite(1, usbl=UsblSpec(1.0, 0.01, 0.1, 300.0, 1500.0, 0.2, 0.0))
+    row = make_row(north_m=40.0, down_m=6.0, u_m_s=2.0, yaw_rad=1.0, altitude_m=24.0)
     link.send(0.0, suite.sample(0.0, row), row)  # no server yet: nothing, no error
     assert not link.connected
     server = MavlinkLink(f"tcpin:127.0.0.1:{port}")
@@ -262,23 +273,27 @@ def test_ardusub_navigation_link_sends_dvl_and_usbl_to_a_mavlink_port():
 
 
 # ============================================================================ scenarios
-def test_shipped_scenarios_turn_the_navigation_on():
-    for name in ("px4_infante", "ardusub_infante"):
-        n = load_bridged_scenario(name).navigation
-        assert n.dvl == "a50" and n.usbl == "ugps_g2" and n.seafloor_depth_m > 10.0
+def test_shipped_scenarios_turn_the_navigation_on_over_the_worlds_floor():
+    for name in ("px4_infante", "ardusub_infante", "ardusub_mission"):
+        s = load_bridged_scenario(name)
+        assert s.navigation.dvl == "a50" and s.navigation.usbl == "ugps_g2"
+        assert s.ocean.seafloor.depth_m == 30.0  # [ocean.seafloor] of the file
 
 
 def test_navigation_table_refuses_bad_values():
     base = '[autopilot]\nkind = "px4"\n[navigation]\n'
     with pytest.raises(ConfigError, match=r"\[navigation\] dvl"):
         parse_bridged_scenario(base + 'dvl = "a500"\n')
-    with pytest.raises(ConfigError, match="seafloor_depth_m"):
-        parse_bridged_scenario(base + "seafloor_depth_m = -3\n")
+    with pytest.raises(ConfigError, match=r"seafloor_depth_m: the seafloor is the world's; set "
+                                          r"\[ocean.seafloor\] depth_m"):
+        parse_bridged_scenario(base + "seafloor_depth_m = 30\n")  # the old key, moved
     with pytest.raises(ConfigError, match="url"):
         parse_bridged_scenario(base + 'url = "tcp:127.0.0.1:5762"\n')  # px4: its HIL link
     settings = parse_bridged_scenario(base + 'dvl = "a50"\n').navigation
-    with pytest.raises(ConfigError, match="seafloor_depth_m"):
-        settings.suite(0)
+    with pytest.raises(ConfigError, match=r"locks on the seafloor: set \[ocean.seafloor\]"):
+        settings.suite(0, None)
+    usbl_only = parse_bridged_scenario(base + 'usbl = "ugps_g2"\n').navigation
+    assert usbl_only.suite(0, None).dvl is None  # a USBL needs no floor
 
 
 def test_cli_refuses_a_dvl_without_a_seafloor_before_opening_any_port(tmp_path, capsys):
@@ -286,5 +301,5 @@ def test_cli_refuses_a_dvl_without_a_seafloor_before_opening_any_port(tmp_path, 
 
     assert main(["hil", "--dvl", "a50", "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "seafloor_depth_m" in err[0] and "--seafloor-depth" in err[0]
-    assert err[0].startswith("auvsim hil: error: [navigation]")
+    assert len(err) == 1 and "[ocean.seafloor] depth_m" in err[0] and "--seafloor-depth" in err[0]
+    assert err[0].startswith("auvsim hil: error: [navigation] dvl")
