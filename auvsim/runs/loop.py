@@ -20,6 +20,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -29,7 +30,7 @@ from auvsim.physics.start import VehicleStart
 from auvsim.physics.trim import trim_thrust_n
 from auvsim.runs.core import Command, Composition, SteppingCore
 from auvsim.runs.record import STATE_CHANNELS
-from auvsim.runs.tasks import PathGuidance, YawSchedule
+from auvsim.runs.tasks import GuidanceStep, PathGuidance, YawSchedule
 from auvsim.runs.world import World
 from auvsim.scenarios.scenario import QUIET
 from controllers.angles import wrap_angle
@@ -47,6 +48,30 @@ STEERING_CHANNELS = (*STATE_CHANNELS, *HEAD_CHANNELS, *YawSchedule.channels, *TA
                      *World.channels)  # fmt: skip
 PATH_FOLLOWING_CHANNELS = (*STATE_CHANNELS, *HEAD_CHANNELS, *PathGuidance.channels,
                            *TAIL_CHANNELS, *World.channels)  # fmt: skip
+
+
+class LawInputs(NamedTuple):
+    """What the onboard laws see in one cycle (:meth:`OnboardLaws.inputs`).
+
+    Attributes
+    ----------
+    guidance : GuidanceStep
+        The guidance's output at the cycle's state.
+    yaw_measured_rad : float
+        psi_m = psi + C_s3 w2 [rad].
+    steering_x : numpy.ndarray, shape (3,)
+        ``[v, r, wrap(psi_m - psi_d)]`` (shifted by the turn feedforward's steady turn).
+    rudder_ff_rad : float
+        The turn feedforward's rudder (0 without one) [rad].
+    depth_x : numpy.ndarray, shape (4,), or None
+        ``[w, q, theta, z - z_D]``; None when the guidance has no depth reference.
+    """
+
+    guidance: GuidanceStep
+    yaw_measured_rad: float
+    steering_x: np.ndarray
+    rudder_ff_rad: float
+    depth_x: np.ndarray | None
 
 
 class OnboardLaws:
@@ -94,27 +119,42 @@ class OnboardLaws:
         if self.depth is not None:
             self.depth.reset()
 
-    def command(self, k: int, state, final: bool) -> Command:
-        t_s = state.time_s
-        u, v, w, _, q, r = state.nu.tolist()
-        g = self.guidance(k, t_s, state)
+    def inputs(self, k: int, state) -> LawInputs:
+        """What the laws see at cycle ``k`` (the guidance is called once per cycle)."""
+        _, v, w, _, q, r = state.nu.tolist()
+        g = self.guidance(k, state.time_s, state)
         yaw_measured = self.world.measured_yaw_rad(state.yaw_rad)
         x = np.array([v, r, wrap_angle(yaw_measured - g.yaw_desired_rad)])
         rudder_ff = 0.0
         if self.feedforward is not None:
             v_ss, rudder_ff = self.feedforward.trim(g.yaw_rate_desired_rad_s)
             x -= (v_ss, g.yaw_rate_desired_rad_s, 0.0)
-        rudder_cmd = saturate(rudder_ff + self.steering(t_s, x), self.fin_limit_rad)
+        depth_x = None
+        if g.depth_error_m is not None:
+            depth_x = np.array([w, q, state.euler_rad[1], g.depth_error_m])
+        return LawInputs(g, yaw_measured, x, rudder_ff, depth_x)
+
+    def command(self, k: int, state, final: bool) -> Command:
+        inputs = self.inputs(k, state)
+        t_s = state.time_s
+        rudder_law = self.steering(t_s, inputs.steering_x)
         stern_cmd = 0.0
         if self.depth is not None:
-            if g.depth_error_m is None:
+            if inputs.depth_x is None:
                 raise ConfigError(f"depth_controller: {self.guidance.kind} has no depth reference")
-            stern_cmd = self.depth(t_s, np.array([w, q, state.euler_rad[1], g.depth_error_m]))
-        thrust_cmd = self.speed_hold(t_s, u)
+            stern_cmd = self.depth(t_s, inputs.depth_x)
+        return self.decide(inputs, state, rudder_law, stern_cmd)
+
+    def decide(self, inputs: LawInputs, state, rudder_law_rad: float, stern_cmd_rad: float):
+        """The cycle's :class:`Command` from the laws' outputs: the rudder is
+        ``sat(feedforward + rudder_law_rad)``, the thrust the speed hold's."""
+        g = inputs.guidance
+        rudder_cmd = saturate(inputs.rudder_ff_rad + rudder_law_rad, self.fin_limit_rad)
+        thrust_cmd = self.speed_hold(state.time_s, float(state.nu[0]))
         return Command(
-            rudder_cmd, stern_cmd, thrust_cmd,
-            values=(g.yaw_desired_rad, yaw_measured, *g.values, rudder_cmd, stern_cmd,
-                    thrust_cmd),
+            rudder_cmd, stern_cmd_rad, thrust_cmd,
+            values=(g.yaw_desired_rad, inputs.yaw_measured_rad, *g.values, rudder_cmd,
+                    stern_cmd_rad, thrust_cmd),
             stop="path end" if self.guidance.finished else None,
         )  # fmt: skip
 
