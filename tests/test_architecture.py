@@ -1,8 +1,8 @@
 """The dependency direction of docs/design.md §1, checked on the sources (lazy imports too).
 
 controllers/ and telemetry/ import nothing from auvsim/; inside auvsim/ each sub-package
-imports only those below it: physics < scenarios < runs < experiments < cli (bench may use
-all but cli). One rotation library: no hand-written rotation, quaternion, Euler or angle-wrap
+imports only those below it: physics < scenarios < runs < envs < experiments < cli (bench
+may use all but cli). One rotation library: no hand-written rotation, quaternion, Euler or angle-wrap
 helper outside the one angle wrap (controllers.angles) and the free-joint conversions
 (auvsim/physics/frames.py).
 """
@@ -18,9 +18,10 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 #: Sub-packages of auvsim/, lowest first, and what each may not import.
 FORBIDDEN = {
-    "physics": ("scenarios", "runs", "experiments", "cli", "bench"),
-    "scenarios": ("runs", "experiments", "cli", "bench"),
-    "runs": ("experiments", "cli", "bench"),
+    "physics": ("scenarios", "runs", "envs", "experiments", "cli", "bench"),
+    "scenarios": ("runs", "envs", "experiments", "cli", "bench"),
+    "runs": ("envs", "experiments", "cli", "bench"),
+    "envs": ("experiments", "cli", "bench"),
     "experiments": ("cli", "bench"),
     "bench": ("cli",),
 }
