@@ -40,15 +40,27 @@ from controllers.angles import wrap_angle
 from controllers.paths import PathError
 from controllers.waypoint_path import WaypointPath
 
-INF = math.inf
-STEERING_OBS = (("v_m_s", -INF, INF), ("r_rad_s", -INF, INF), ("yaw_error_rad", -math.pi, math.pi))
-DEPTH_OBS = (("w_m_s", -INF, INF), ("q_rad_s", -INF, INF), ("pitch_rad", -math.pi / 2, math.pi / 2),
-             ("depth_error_m", -INF, INF))  # fmt: skip
-PATH_OBS = (*STEERING_OBS, *DEPTH_OBS, ("x_error_m", -INF, INF), ("y_error_m", -INF, INF))
-#: The instruments of the ``sensors`` observation, before the task's reference.
-SENSOR_OBS = tuple((name, -INF, INF) for name in (
-    "gyro_p_rad_s", "gyro_q_rad_s", "gyro_r_rad_s", "accel_x_m_s2", "accel_y_m_s2",
-    "accel_z_m_s2", "mag_x_gauss", "mag_y_gauss", "mag_z_gauss", "depth_m"))  # fmt: skip
+#: Bounds of the observations: beyond anything the hull does (the paper's runs stay below
+#: 0.5 m/s of sway and 0.2 rad/s of yaw rate); an observation outside them ends the episode
+#: as diverging (:meth:`auvsim.envs.tracking.TrackingEnv.step`).
+SPEED_M_S, RATE_RAD_S, DISTANCE_M = 5.0, math.pi, 1.0e4
+STEERING_OBS = (("v_m_s", -SPEED_M_S, SPEED_M_S), ("r_rad_s", -RATE_RAD_S, RATE_RAD_S),
+                ("yaw_error_rad", -math.pi, math.pi))  # fmt: skip
+DEPTH_OBS = (("w_m_s", -SPEED_M_S, SPEED_M_S), ("q_rad_s", -RATE_RAD_S, RATE_RAD_S),
+             ("pitch_rad", -math.pi / 2, math.pi / 2),
+             ("depth_error_m", -DISTANCE_M, DISTANCE_M))  # fmt: skip
+PATH_OBS = (*STEERING_OBS, *DEPTH_OBS, ("x_error_m", -DISTANCE_M, DISTANCE_M),
+            ("y_error_m", -DISTANCE_M, DISTANCE_M))  # fmt: skip
+#: The instruments of the ``sensors`` observation, before the task's reference: gyro
+#: [rad/s], accelerometer [m/s^2] (10 g), magnetometer [gauss], depth [m].
+SENSOR_OBS = (
+    *((f"gyro_{a}_rad_s", -RATE_RAD_S, RATE_RAD_S) for a in "pqr"),
+    *((f"accel_{a}_m_s2", -100.0, 100.0) for a in "xyz"),
+    *((f"mag_{a}_gauss", -1.0, 1.0) for a in "xyz"),
+    ("depth_m", -DISTANCE_M, DISTANCE_M),
+)
+_ERRORS = (("x_error_m", -DISTANCE_M, DISTANCE_M), ("y_error_m", -DISTANCE_M, DISTANCE_M),
+           ("depth_error_m", -DISTANCE_M, DISTANCE_M))  # fmt: skip
 
 
 class Task:
@@ -152,7 +164,7 @@ class DepthTask(Task):
     name, env_id = "depth", "auvsim/Depth-v0"
     actions = ("stern_rad",)
     law_observation = DEPTH_OBS
-    reference_observation = (("depth_desired_m", -INF, INF),)
+    reference_observation = (("depth_desired_m", -DISTANCE_M, DISTANCE_M),)
 
     def check(self, scenario, config):
         super().check(scenario, config)
@@ -186,8 +198,7 @@ class PathTask(Task):
     name, env_id = "path", "auvsim/PathFollowing-v0"
     actions = ("rudder_rad", "stern_rad")
     law_observation = PATH_OBS
-    reference_observation = (("x_error_m", -INF, INF), ("y_error_m", -INF, INF),
-                             ("depth_error_m", -INF, INF), ("sin_yaw_desired", -1.0, 1.0),
+    reference_observation = (*_ERRORS, ("sin_yaw_desired", -1.0, 1.0),
                              ("cos_yaw_desired", -1.0, 1.0))  # fmt: skip
 
     def check(self, scenario, config):

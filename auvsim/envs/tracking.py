@@ -235,24 +235,26 @@ class TrackingEnv(gym.Env):
         fins = self._controlled((command.rudder_rad, command.stern_rad))
         thrust, surge = state.thrust_n, float(state.nu[0])
         self._action = a
-        outcome = None
         try:
             new = core.step(command)
         except SimulationDiverged as exc:
-            new, inputs, outcome = state, inputs, f"diverged: {exc.reason}"
+            new, outcome = state, f"diverged: {exc.reason}"
             self.record = exc.record
             self._core = None
+            self._state = new
+            observation = self._observation()
         else:
             inputs = laws.inputs(core.k, new)
-            outcome = self.task.outside(inputs, new, self.config.termination)
-            if outcome is None and laws.guidance.finished:
-                outcome = "path end"
+            self._state, self._inputs = new, inputs
+            observation = self._observation()
+            outcome = (self._outside_space(observation)
+                       or self.task.outside(inputs, new, self.config.termination)
+                       or ("path end" if laws.guidance.finished else None))  # fmt: skip
         error = self.task.error(inputs, new)
         terms = rewards.cost_terms(error, fins, self._fins, thrust, surge,
                                    self.control_period_s, self.config.reward,
                                    self.tracking_weight)  # fmt: skip
         self._fins = fins
-        self._state, self._inputs = new, inputs
         terminated = outcome is not None
         truncated = not terminated and new.time_s >= self._end_s
         info = {"t_s": new.time_s, "seed": self.episode_seed, "error": error,
@@ -263,7 +265,7 @@ class TrackingEnv(gym.Env):
         self._outcome = info.get("outcome")
         if self.render_mode == "rerun" and self._done:
             self._sink.flush()
-        return self._observation(), float(rewards.reward(terms)), terminated, truncated, info
+        return observation, float(rewards.reward(terms)), terminated, truncated, info
 
     def finish_record(self, action=None) -> RunRecord | None:
         """Close the episode's record with its last row: the state it ended in and the
@@ -309,6 +311,16 @@ class TrackingEnv(gym.Env):
     def _close_episode(self) -> None:
         if self._core is not None and self.record is None:
             self.finish_record()
+
+    def _outside_space(self, observation: np.ndarray) -> str | None:
+        """Why ``observation`` is outside the observation space (diverging), or None."""
+        space = self.observation_space
+        out = ~((observation >= space.low) & (observation <= space.high))
+        if not out.any():
+            return None
+        i = int(np.argmax(out))
+        return (f"diverging: {self.observation_names[i]} = {observation[i]:.4g} outside "
+                f"[{space.low[i]:.4g}, {space.high[i]:.4g}]")  # fmt: skip
 
     def _controlled(self, rudder_stern) -> np.ndarray:
         """The fins the policy commands, from ``(rudder, stern)`` [rad]."""
