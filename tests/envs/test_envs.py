@@ -12,12 +12,13 @@ import pytest
 
 gym = pytest.importorskip("gymnasium")
 
+from gymnasium.utils.env_checker import check_env  # noqa: E402
+
 import auvsim.envs  # noqa: E402,F401 - registers the ids
 from auvsim.envs import ENVIRONMENTS  # noqa: E402
 from auvsim.envs.spaces import ActionError  # noqa: E402
 from auvsim.envs.tracking import DepthEnv, HeadingEnv, PathFollowingEnv, WaypointsEnv  # noqa: E402
 from auvsim.errors import ConfigError  # noqa: E402
-from gymnasium.utils.env_checker import check_env  # noqa: E402
 
 IDS = [env_id for env_id, _, _ in ENVIRONMENTS]
 
