@@ -284,6 +284,36 @@ class FleetSimulator:
             o.reset()
         self.forward()
 
+    def reset_vehicles(self, rows, *, position_ned_m, quat_wxyz, nu_world, act,
+                       params: Sequence[VehicleParams] | None = None) -> None:  # fmt: skip
+        """Restart the vehicles ``rows`` (indices) at the given states (arrays of
+        ``len(rows)`` rows, as :meth:`reset`), their oceans' processes from their seeds,
+        optionally with new hydrodynamic ``params``; the others and the time go on
+        untouched. A diverged vehicle restarted is active again."""
+        rows = np.asarray(rows, dtype=np.intp)
+        if params is not None:
+            for k, p in zip(rows, params, strict=True):
+                if p.rigid_mass_tuple != self.vehicle.params.rigid_mass_tuple:
+                    raise ConfigError(
+                        f"vehicle {k}: rigid mass/inertia {p.rigid_mass_tuple} differ from "
+                        f"the model's {self.vehicle.params.rigid_mass_tuple} (perturb added "
+                        "mass instead)"
+                    )
+                self.params[k] = p
+                self._params[k] = pack_params(p)  # read in place by the C side
+        self.external[rows] = 0.0
+        self._active[rows] = 1
+        self.diverged[rows] = False
+        self.diverged_at_s[rows] = np.nan
+        self.qpos[rows, :3] = position_ned_m
+        self.qpos[rows, 3:] = quat_wxyz
+        self.qvel[rows] = nu_world
+        self.act[rows] = act
+        self.ctrl[rows] = act
+        for k in rows if self.oceans is not None else ():
+            self.oceans[k].reset()
+        self.forward()
+
     def forward(self) -> None:
         self._configure()
         with passive_callback(self._callback):

@@ -13,11 +13,12 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
 from auvsim.errors import ConfigError
-from auvsim.physics.fleet import FleetSimulator
+from auvsim.physics.fleet import FleetSimulator, FleetState
 from auvsim.physics.ocean import OceanConfig
 from auvsim.physics.start import VehicleStart
 from auvsim.physics.vehicle import Vehicle, VehicleParams
@@ -88,6 +89,164 @@ class FleetResult:
     extra: dict = field(default_factory=dict)
 
 
+class FleetObservation(NamedTuple):
+    """What the steering laws of a fleet see at one control step (arrays of N rows).
+
+    Attributes
+    ----------
+    state : FleetState
+    t_s : numpy.ndarray, shape (N,)
+        Each vehicle's time since its start [s] (accumulated as MuJoCo's own clock).
+    yaw_desired_rad, yaw_measured_rad, w1, w2, thrust_cmd_n : numpy.ndarray, shape (N,)
+        The reference psi_d(t), psi + C_s3 w2, the world's disturbance samples and the speed
+        holds' thrust.
+    x : numpy.ndarray, shape (N, 3)
+        ``[v, r, wrap(psi_m - psi_d)]``, the state the steering law gets.
+    """
+
+    state: FleetState
+    t_s: np.ndarray
+    yaw_desired_rad: np.ndarray
+    yaw_measured_rad: np.ndarray
+    w1: np.ndarray
+    w2: np.ndarray
+    thrust_cmd_n: np.ndarray
+    x: np.ndarray
+
+
+class SteeringFleet:
+    """The steering closed loop of N vehicles stepped one control period at a time: the
+    same cycle as :func:`auvsim.runs.loop.run_steering`, every quantity an array over the
+    vehicles. :meth:`observe` gives what the laws see, :meth:`step` advances every vehicle
+    one control period under the given rudder commands, :meth:`restart` puts some vehicles
+    back at their (new) start while the others go on (each vehicle keeps its own clock,
+    reference and noise streams). :func:`run_fleet` is this in a loop with the laws; the
+    vector environment (:mod:`auvsim.envs.vector`) steps it with a policy.
+
+    Parameters
+    ----------
+    setups : sequence of VehicleSetup
+        One per vehicle (N >= 1); ``controller`` is not used here.
+    scenario : Scenario
+        Timing, reference and disturbance shared by all.
+    vehicle : Vehicle
+    steps : int, optional
+        Longest episode in control steps (the noise tables' length); default the
+        scenario's duration.
+    """
+
+    def __init__(self, setups: Sequence[VehicleSetup], scenario: Scenario, vehicle: Vehicle,
+                 *, steps: int | None = None):  # fmt: skip
+        n = len(setups)
+        if n < 1:
+            raise ConfigError("run_fleet: expected at least one vehicle (N >= 1)")
+        run = scenario.run
+        self.scenario, self.vehicle, self.n = scenario, vehicle, n
+        self.setups = list(setups)
+        self.disturbance = dist = scenario.disturbance
+        self.sim = sim = FleetSimulator(
+            vehicle,
+            [s.params for s in setups],
+            timestep_s=run.timestep_s,
+            control_period_s=run.control_period_s,
+            current_ned_m_s=[s.current_ned_m_s for s in setups],
+            oceans=[s.ocean for s in setups],
+        )
+        self.dt = sim.control_period_s
+        self.steps = round(run.duration_s / self.dt) if steps is None else int(steps)
+        speed = np.array([s.speed_m_s for s in setups], dtype=float)
+        self.holds = SpeedHolds(speed, np.array([s.start.thrust_n(s.params) for s in setups]))
+        starts = [s.start.free_joint(s.params) for s in setups]
+        position, quat, qvel, act = (np.array(column) for column in zip(*starts, strict=True))
+        sim.reset(position_ned_m=position, quat_wxyz=quat, nu_world=qvel, act=act)
+        self.time_s = np.zeros(n)
+        # Noise: each vehicle's held samples, precomputed; all share the hold time.
+        self._count = int(np.floor((self.steps + 1) * self.dt / dist.sample_time_s)) + 2
+        self.w1_table = np.zeros((n, self._count))
+        self.w2_table = np.zeros((n, self._count))
+        self._clock = None
+        self._noises(range(n))
+        self._rows = np.arange(n)
+        self._last: FleetObservation | None = None
+
+    def _noises(self, rows) -> None:
+        """Each of ``rows``' w1, w2 tables from its setup's noise seed."""
+        for k in rows:
+            a, b = self.disturbance.make_noises(int(self.setups[k].noise_seed))
+            self.w1_table[k] = 0.0 if a is None else a.samples(self._count)
+            self.w2_table[k] = 0.0 if b is None else b.samples(self._count)
+            self._clock = self._clock or a or b
+
+    def restart(self, rows, setups: Sequence[VehicleSetup] | None = None) -> None:
+        """Put the vehicles ``rows`` (indices) back at the start of their setups (``setups``:
+        new ones, one per row: plant, noise seed, speed, start, current), at time 0 of
+        their own clocks; the other vehicles are untouched.
+
+        Raises
+        ------
+        ConfigError
+            A new setup's ocean differs from the vehicle's (the fleet's oceans are fixed).
+        """
+        rows = np.asarray(rows, dtype=np.intp)
+        if setups is not None:
+            for k, setup in zip(rows, setups, strict=True):
+                if setup.ocean != self.setups[k].ocean:
+                    raise ConfigError(
+                        f"vehicle {k}: a restart cannot change its ocean (the fleet's oceans "
+                        "are built with it); randomise the constant current instead"
+                    )
+                self.setups[k] = setup
+        chosen = [self.setups[k] for k in rows]
+        starts = [s.start.free_joint(s.params) for s in chosen]
+        position, quat, qvel, act = (np.array(column) for column in zip(*starts, strict=True))
+        sim = self.sim
+        params = None if setups is None else [s.params for s in chosen]
+        sim.reset_vehicles(rows, position_ned_m=position, quat_wxyz=quat, nu_world=qvel,
+                           act=act, params=params)  # fmt: skip
+        if sim.oceans is None:
+            sim.current_ned_m_s[rows] = [s.current_ned_m_s for s in chosen]
+        self.holds.speed_m_s[rows] = [s.speed_m_s for s in chosen]
+        self.holds.trim_thrust_n[rows] = [s.start.thrust_n(s.params) for s in chosen]
+        self.time_s[rows] = 0.0
+        self._noises(rows)
+        self._last = None
+
+    def observe(self) -> FleetObservation:
+        """What the laws see now (and what :meth:`step` applies: thrust, w1)."""
+        state = self.sim.state()
+        t = self.time_s
+        yaw_desired = self.scenario.reference.desired_yaw_rad(t.copy())
+        if self._clock is None:
+            w1 = w2 = np.zeros(self.n)
+        else:
+            i = self._clock.index(t)
+            w1, w2 = self.w1_table[self._rows, i], self.w2_table[self._rows, i]
+        yaw = state.euler_rad[:, 2]
+        yaw_measured = yaw + self.disturbance.c_s3 * w2
+        x = np.column_stack([state.nu[:, 1], state.nu[:, 5],
+                             wrap_angle(yaw_measured - yaw_desired)])  # fmt: skip
+        self._last = FleetObservation(state, t.copy(), yaw_desired, yaw_measured, w1, w2,
+                                      self.holds(state.nu[:, 0]), x)  # fmt: skip
+        return self._last
+
+    def step(self, rudder_cmd_rad: np.ndarray) -> np.ndarray:
+        """One control period of every vehicle under ``rudder_cmd_rad`` (N,) [rad] (the
+        stern plane held at 0, the thrust and w1 of the last :meth:`observe`); returns
+        the mask of the vehicles that diverged in it (frozen from then on)."""
+        obs = self._last or self.observe()
+        sim, dist = self.sim, self.disturbance
+        sim.ctrl[:, 0] = rudder_cmd_rad
+        sim.ctrl[:, 1] = 0.0
+        sim.ctrl[:, 2] = obs.thrust_cmd_n
+        sim.external[:, 1] = dist.c_s1 * obs.w1
+        sim.external[:, 5] = dist.c_s2 * obs.w1
+        newly = sim.step()
+        for _ in range(sim.substeps):  # each vehicle's clock, as MuJoCo accumulates its own
+            self.time_s += sim.timestep_s
+        self._last = None
+        return newly
+
+
 def run_fleet(
     setups: Sequence[VehicleSetup],
     scenario: Scenario,
@@ -97,7 +256,8 @@ def run_fleet(
     settle_band_fraction: float = 0.05,
     trace_every: int = 0,
 ) -> FleetResult:
-    """Run the scenario's steering experiment for every vehicle of ``setups`` together.
+    """Run the scenario's steering experiment for every vehicle of ``setups`` together
+    (:class:`SteeringFleet` with each setup's law).
 
     Parameters
     ----------
@@ -128,37 +288,11 @@ def run_fleet(
         diverged vehicle are NaN.
     """
     started = time.perf_counter()
-    n = len(setups)
-    if n < 1:
+    if len(setups) < 1:
         raise ConfigError("run_fleet: expected at least one vehicle (N >= 1)")
-    run = scenario.run
-    dist = scenario.disturbance
-    c_s1, c_s2, c_s3 = dist.c_s1, dist.c_s2, dist.c_s3
-    speed = np.array([s.speed_m_s for s in setups], dtype=float)
-    sim = FleetSimulator(
-        vehicle,
-        [s.params for s in setups],
-        timestep_s=run.timestep_s,
-        control_period_s=run.control_period_s,
-        current_ned_m_s=[s.current_ned_m_s for s in setups],
-        oceans=[s.ocean for s in setups],
-    )
     laws = PolynomialLaws([s.controller for s in setups])
-    holds = SpeedHolds(speed, np.array([s.start.thrust_n(s.params) for s in setups]))
-    steps = round(run.duration_s / sim.control_period_s)
-    dt = sim.control_period_s
-
-    starts = [s.start.free_joint(s.params) for s in setups]
-    position, quat, qvel, act = (np.array(column) for column in zip(*starts, strict=True))
-    sim.reset(position_ned_m=position, quat_wxyz=quat, nu_world=qvel, act=act)
-
-    # Noise: each vehicle's held samples, precomputed; all share the hold time.
-    noises = [dist.make_noises(int(s.noise_seed)) for s in setups]
-    count = int(np.floor((steps + 1) * dt / dist.sample_time_s)) + 2
-    w1_table = np.array([np.zeros(count) if a is None else a.samples(count) for a, _ in noises])
-    w2_table = np.array([np.zeros(count) if b is None else b.samples(count) for _, b in noises])
-    clock = next((x for pair in noises for x in pair if x is not None), None)
-
+    fleet = SteeringFleet(setups, scenario, vehicle)
+    n, sim, steps, dt = fleet.n, fleet.sim, fleet.steps, fleet.dt
     wsu = np.array([s.wsu for s in setups], dtype=float)
     yaw0 = np.array([s.yaw_rad for s in setups])
     metrics = SteeringMetrics(yaw0, wsu, laws.limit_rad, dt, settle_band_fraction)
@@ -170,24 +304,16 @@ def run_fleet(
     t_buf, ref_buf = np.empty(rows), np.empty(rows)
     buf = np.empty((7, rows, n))  # yaw, v, r, rudder, rudder_cmd, w1, w2
     used = 0
-    zeros = np.zeros(n)
 
-    state = sim.state()
     loop_started = time.perf_counter()
     for k in range(steps + 1):
-        t_s = state.time_s
-        yaw_desired = scenario.reference.desired_yaw_rad(t_s)
-        if clock is None:
-            w1 = w2 = zeros
-        else:
-            i = int(clock.index(t_s))
-            w1, w2 = w1_table[:, i], w2_table[:, i]
+        obs = fleet.observe()
+        state = obs.state
+        t_s, yaw_desired = float(obs.t_s[0]), float(obs.yaw_desired_rad[0])  # one clock
+        w1, w2, yaw_measured, thrust_cmd = obs.w1, obs.w2, obs.yaw_measured_rad, obs.thrust_cmd_n
         yaw = state.euler_rad[:, 2]
         v, r = state.nu[:, 1], state.nu[:, 5]
-        yaw_measured = yaw + c_s3 * w2
-        x = np.column_stack([v, r, wrap_angle(yaw_measured - yaw_desired)])
-        rudder_cmd = laws(x)
-        thrust_cmd = holds(state.nu[:, 0])
+        rudder_cmd = laws(obs.x)
         t_buf[used], ref_buf[used] = t_s, yaw_desired
         for row, value in zip(buf, (yaw, v, r, state.actuators[:, 0], rudder_cmd, w1, w2)):
             row[used] = value
@@ -208,14 +334,7 @@ def run_fleet(
                 )  # fmt: skip
         if k == steps:
             break
-        sim.ctrl[:, 0] = rudder_cmd
-        sim.ctrl[:, 1] = 0.0
-        sim.ctrl[:, 2] = thrust_cmd
-        sim.external[:, 1] = c_s1 * w1
-        sim.external[:, 5] = c_s2 * w1
-        newly = sim.step()
-        alive &= ~newly
-        state = sim.state()
+        alive &= ~fleet.step(rudder_cmd)
 
     dead = sim.diverged
     metrics = metrics.result()
@@ -229,7 +348,8 @@ def run_fleet(
         for j, rec in enumerate(recorders):
             outcome = f"diverged at t = {sim.diverged_at_s[j]:.1f} s" if dead[j] else "completed"
             meta = {"kind": "steering", "fleet_index": j, "outcome": outcome,
-                    "speed_m_s": float(speed[j]), "duration_s": run.duration_s}  # fmt: skip
+                    "speed_m_s": float(setups[j].speed_m_s),
+                    "duration_s": scenario.run.duration_s}  # fmt: skip
             records.append(rec.to_record(meta))
     timing = {"setup_s": loop_started - started, "loop_s": time.perf_counter() - loop_started}
     if trace_every > 0:
