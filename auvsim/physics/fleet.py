@@ -312,7 +312,13 @@ class FleetSimulator:
         self.ctrl[rows] = act
         for k in rows if self.oceans is not None else ():
             self.oceans[k].reset()
+        # MuJoCo's pose of a body after mj_step is its last stage's (what state() reads, as
+        # the single simulator does); the others keep theirs through the forward pass.
+        d, others = self.data, np.setdiff1d(np.arange(self.n), rows) + 1
+        kept = [(a, a[others].copy()) for a in (d.xpos, d.xquat, d.xmat)]
         self.forward()
+        for a, values in kept:
+            a[others] = values
 
     def forward(self) -> None:
         self._configure()

@@ -219,7 +219,8 @@ class SteeringFleet:
         if self._clock is None:
             w1 = w2 = np.zeros(self.n)
         else:
-            i = self._clock.index(t)
+            # a vehicle kept going past its episode (its rows unused) holds the last sample
+            i = np.minimum(self._clock.index(t), self._count - 1)
             w1, w2 = self.w1_table[self._rows, i], self.w2_table[self._rows, i]
         yaw = state.euler_rad[:, 2]
         yaw_measured = yaw + self.disturbance.c_s3 * w2
