@@ -9,7 +9,14 @@ with e the task's tracking error at the new state (heading: wrap(psi - psi_d) [r
 yaw; depth: z - z_D [m]; path: sqrt(y_b/r^2 + (z - z_D)^2) [m]), delta the fin commands the
 policy gave [rad], delta_prev those of the step before (the fins' state at the start of an
 episode), thrust [N] and surge u [m/s] at the start of the step (propulsive work [kJ]).
-The weights are the scenario's ``[env.reward]``
+An episode that ends early (terminated: divergence, envelope; not the path's end) also
+costs what staying at the envelope's bound would have cost until its time limit,
+
+    cost_end = w_track bound^2 (T_episode - t)
+
+(bound: the task's envelope, :meth:`auvsim.envs.tasks.Task.bound`), so that leaving the
+envelope early never pays better than staying inside it. The weights are the scenario's
+``[env.reward]``
 (:class:`auvsim.scenarios.env_table.RewardWeights`). The same arithmetic, elementwise, for a
 scalar vehicle and for arrays over a fleet: the vector environment's rewards are the
 single environments' bit for bit.
@@ -50,6 +57,11 @@ def cost_terms(error, fins, fins_prev, thrust_n, surge_m_s, dt_s: float,
     fin_rate = weights.fin_rate * np.sum(rate * rate, axis=-1) * dt_s
     energy = weights.energy * (thrust_n * surge_m_s * dt_s) / 1000.0
     return tracking, fin, fin_rate, energy
+
+
+def termination_cost(bound, remaining_s, tracking_weight: float):
+    """``w_track bound^2 remaining`` (see the module docstring); arrays or scalars."""
+    return tracking_weight * (bound * bound) * remaining_s
 
 
 def reward(terms: tuple):

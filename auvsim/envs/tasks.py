@@ -111,6 +111,10 @@ class Task:
         """``(rudder law output, stern command)`` [rad] for :meth:`OnboardLaws.decide`."""
         raise NotImplementedError
 
+    def bound(self, envelope: Envelope) -> float:
+        """The envelope's bound on the tracking error [rad or m] (the termination cost's)."""
+        return envelope.depth_error_m
+
 
 def _needs_path(task: str, scenario: Scenario, env_id: str) -> None:
     if not scenario.follows_path:
@@ -152,6 +156,9 @@ class HeadingTask(Task):
         if e > envelope.yaw_error_deg:
             return f"yaw error {e:.1f} deg > {envelope.yaw_error_deg:g} deg"
         return None
+
+    def bound(self, envelope):
+        return math.radians(envelope.yaw_error_deg)
 
     def fins(self, action, inputs, state, laws):
         stern = 0.0
@@ -230,6 +237,9 @@ class PathTask(Task):
         if distance > envelope.distance_m:
             return f"distance to the target {distance:.1f} m > {envelope.distance_m:g} m"
         return None
+
+    def bound(self, envelope):
+        return math.hypot(envelope.distance_m, envelope.depth_error_m)
 
     def fins(self, action, inputs, state, laws):
         return float(action[0]), float(action[1])

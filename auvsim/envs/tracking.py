@@ -143,6 +143,7 @@ class TrackingEnv(gym.Env):
         self.fin_limit_rad = self.scenario.controller.fin_limit_rad
         self.tracking_weight = (task.default_tracking_weight if config.reward.tracking is None
                                 else config.reward.tracking)  # fmt: skip
+        self._bound = task.bound(config.termination)
         self.vehicle = load_vehicle()
         self._laws = scenario_controllers(self.scenario, self.vehicle.params)
         self._rows = None
@@ -257,6 +258,10 @@ class TrackingEnv(gym.Env):
         self._fins = fins
         terminated = outcome is not None
         truncated = not terminated and new.time_s >= self._end_s
+        value = rewards.reward(terms)
+        if terminated and outcome != "path end":
+            value -= rewards.termination_cost(self._bound, max(self.episode_s - new.time_s, 0.0),
+                                              self.tracking_weight)  # fmt: skip
         info = {"t_s": new.time_s, "seed": self.episode_seed, "error": error,
                 "cost_terms": dict(zip(rewards.TERMS, terms, strict=True))}  # fmt: skip
         if terminated or truncated:
@@ -265,7 +270,7 @@ class TrackingEnv(gym.Env):
         self._outcome = info.get("outcome")
         if self.render_mode == "rerun" and self._done:
             self._sink.flush()
-        return observation, float(rewards.reward(terms)), terminated, truncated, info
+        return observation, float(value), terminated, truncated, info
 
     def finish_record(self, action=None) -> RunRecord | None:
         """Close the episode's record with its last row: the state it ended in and the

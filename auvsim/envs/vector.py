@@ -185,6 +185,10 @@ class HeadingVectorEnv(VectorEnv):
                                    before.state.nu[:, 0], self.dt, single.config.reward,
                                    single.tracking_weight)  # fmt: skip
         reward = rewards.reward(terms)
+        bound = single._bound
+        remaining = np.maximum(single.episode_s - after.t_s, 0.0)
+        reward = np.where(terminated, reward - rewards.termination_cost(
+            bound, remaining, single.tracking_weight), reward)  # fmt: skip
         self._prev_fins = fins
         if restart.size:  # next-step autoreset: these vehicles start again, action unused
             self._restart(restart, [None] * restart.size)

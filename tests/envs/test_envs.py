@@ -71,6 +71,9 @@ def test_divergence_of_the_envelope_terminates():
     env.reset(seed=0)  # the first reference step is +30 deg: outside at once
     obs, reward, terminated, truncated, info = env.step(np.zeros(1))
     assert terminated and not truncated and info["outcome"].startswith("yaw error 30")
+    # ... and costs the envelope's bound for the rest of the episode: leaving never pays
+    staying = math.radians(20.0) ** 2 * (200.0 - 0.1)
+    assert reward == pytest.approx(-sum(info["cost_terms"].values()) - staying, rel=1e-12)
     with pytest.raises(gym.error.ResetNeeded, match="call reset"):
         env.step(np.zeros(1))
     record = env.finish_record()
