@@ -85,13 +85,14 @@ def _returns(venv: HeadingVectorEnv, policy: PolynomialPolicy, weights: np.ndarr
 
 def train(
     scenario,
-    settings: ArsSettings = ArsSettings(),
+    settings: ArsSettings | None = None,
     *,
     progress: Callable[[int, float], object] | None = None,
     **env,
 ) -> TrainingResult:
     """Train a heading policy on ``scenario`` (as :class:`HeadingVectorEnv`, ``env`` its
     ``[env]`` overrides); ``progress(iteration, mean return)`` after each iteration."""
+    settings = settings or ArsSettings()
     settings.check()
     d, e = settings.directions, settings.episodes
     venv = HeadingVectorEnv((2 * d + 1) * e, scenario, autoreset=False, **env)
