@@ -46,6 +46,12 @@ def register(subparsers) -> None:
         help="vehicle-steps/s for N = 1, 10, 100, 1000 vehicles per step beside bare stepping",
     )
     mode.add_argument(
+        "--env",
+        action="store_true",
+        help="Gymnasium env steps/s (single; vector N = 1, 64, 1000) beside the core's and "
+        "the fleet's own step",
+    )
+    mode.add_argument(
         "--convergence",
         action="store_true",
         help="trajectory error of the 600 s steering run per integrator and physics step "
@@ -97,7 +103,7 @@ def register(subparsers) -> None:
 
 
 def _bench(args) -> int:
-    modes = ("synthesis", "rerun", "fleet", "convergence", "campaign_steps", "lockstep")
+    modes = ("synthesis", "rerun", "fleet", "env", "convergence", "campaign_steps", "lockstep")
     mode = next((m for m in modes if getattr(args, m)), None)
     if mode == "convergence" and args.steps is not None:
         raise ConfigError("--steps: only for the physics step benchmark, not --convergence")
@@ -128,6 +134,11 @@ def _bench(args) -> int:
         from auvsim.bench.campaign_steps import print_report
 
         print_report(args.campaign_steps)
+        return 0
+    if args.env:
+        from auvsim.bench.env import print_report
+
+        print_report()
         return 0
     if args.fleet:
         from auvsim.bench.fleet import print_report

@@ -202,7 +202,7 @@ class HeadingVectorEnv(VectorEnv):
             reward[ended] = 0.0
             terminated[ended], truncated[ended] = self._final[1][ended], self._final[2][ended]
         self._obs = after
-        self._done = self._done & ~np.isin(np.arange(self.num_envs), restart)
+        self._done[restart] = False
         self._done |= terminated | truncated
         if not self.autoreset:
             self._final = (obs.copy(), terminated.copy(), truncated.copy())
