@@ -2,9 +2,9 @@
 
 controllers/ and telemetry/ import nothing from auvsim/; inside auvsim/ each sub-package
 imports only those below it: physics < scenarios < runs < envs < experiments < cli (bench
-may use all but cli). One rotation library: no hand-written rotation, quaternion, Euler or angle-wrap
-helper outside the one angle wrap (controllers.angles) and the free-joint conversions
-(auvsim/physics/frames.py).
+may use all but cli). One rotation library: no hand-written rotation, quaternion, Euler or
+angle-wrap helper outside the one angle wrap (controllers.angles) and the free-joint
+conversions (auvsim/physics/frames.py).
 """
 
 from __future__ import annotations

@@ -175,3 +175,10 @@ def test_installed_wheel_runs_steering_from_any_directory(wheel, tmp_path):
     assert list(cache.glob("libauvsim_hydro_*.so")), sorted(cache.rglob("*"))
     assert "native hydrodynamics unavailable" not in done.stderr
     assert sorted(p for p in purelib.rglob("*") if "__pycache__" not in p.parts) == installed
+    # gymnasium.make from the wheel, on a scenario shipped for the environments
+    made = (
+        "import gymnasium, auvsim.envs; env = gymnasium.make('auvsim/Depth-v0', "
+        "episode_s=1.0); print(env.reset(seed=0)[0].shape, env.unwrapped.scenario.source)"
+    )
+    shape, source = _run([str(python), "-c", made], cwd=work, env=env).stdout.split()
+    assert shape == "(4,)" and Path(source).is_relative_to(purelib)

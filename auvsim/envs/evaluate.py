@@ -14,7 +14,6 @@ import math
 
 import numpy as np
 
-from auvsim.errors import SimulationDiverged
 from auvsim.runs.metrics import RUDDER_PERCENTILE, rudder_amplitude, yaw_error_rad
 
 #: Columns of :func:`table`.
@@ -33,12 +32,9 @@ def episode_record(env, policy, seed: int):
         obs, _, terminated, truncated, info = env.step(policy(obs, info["t_s"]))
         if terminated or truncated:
             break
-    if info["outcome"].startswith("diverged"):
+    if info["outcome"].startswith("diverged"):  # closed by the core at the last good state
         return env.unwrapped.record
-    try:
-        return env.unwrapped.finish_record(policy(obs, info["t_s"]))
-    except SimulationDiverged as exc:  # pragma: no cover - finish does not step
-        return exc.record
+    return env.unwrapped.finish_record(policy(obs, info["t_s"]))
 
 
 def score(env, policy, seeds) -> dict[str, np.ndarray]:

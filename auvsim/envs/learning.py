@@ -38,7 +38,8 @@ def verdict(rows: list[dict]) -> str:
     return (
         f"learned {word} NHSF as measured: |yaw error| median {mine['yaw_error_median_deg']:.3f}"
         f" vs {nhsf['yaw_error_median_deg']:.3f} deg, p95 {mine['yaw_error_p95_deg']:.3f} vs "
-        f"{nhsf['yaw_error_p95_deg']:.3f} deg, rudder rate RMS "
+        f"{nhsf['yaw_error_p95_deg']:.3f} deg; fin activity: rudder p99 "
+        f"{mine['rudder_p99_deg']:.2f} vs {nhsf['rudder_p99_deg']:.2f} deg, rate RMS "
         f"{mine['rudder_rate_rms_deg_s']:.2f} vs {nhsf['rudder_rate_rms_deg_s']:.2f} deg/s, "
         f"diverged {mine['diverged']} vs {nhsf['diverged']} of {mine['episodes']}"
     )
@@ -64,6 +65,7 @@ def plot_curve(curve: list[float], path: Path, title: str) -> Path:
     ax.plot(range(1, len(curve) + 1), curve, marker="o", markersize=3)
     ax.set_xlabel("ARS iteration")
     ax.set_ylabel("mean episode return of W")
+    ax.set_yscale("symlog", linthresh=1.0)
     ax.set_title(title, fontsize=9)
     ax.grid(alpha=0.3)
     fig.tight_layout()

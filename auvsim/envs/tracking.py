@@ -167,8 +167,8 @@ class TrackingEnv(gym.Env):
         self.episode_seed: int | None = None
 
     # ------------------------------------------------------------------ composition
-    def _compose(self, row: dict | None) -> Composition:
-        """The scenario composed for an episode (a randomised one: its campaign row)."""
+    def _compose(self, row: dict | None) -> tuple[Composition, Scenario]:
+        """The scenario of an episode (a randomised one: its campaign row), composed."""
         scenario, vehicle, current = self.scenario, self.vehicle, (0.0, 0.0, 0.0)
         if row is not None:
             given = run_inputs(row, scenario, vehicle.params, self._rows_source)
@@ -182,8 +182,8 @@ class TrackingEnv(gym.Env):
             current = given.current_ned_m_s
         composition = compose_run(scenario, duration_s=self.episode_s, vehicle=vehicle,
                                   controllers=self._laws, current_ned_m_s=current)  # fmt: skip
-        composition.metadata.update(env=self.task.env_id, episode_scenario=scenario)
-        return composition
+        composition.metadata["env"] = self.task.env_id
+        return composition, scenario
 
     # ------------------------------------------------------------------ gymnasium API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -196,18 +196,15 @@ class TrackingEnv(gym.Env):
         else:
             episode_seed = int(self.np_random.integers(SEED_BOUND))
         self.episode_seed = episode_seed
-        composition = self._composition
-        if self._rows is not None:
-            composition = self._compose(self._rows[episode_seed % len(self._rows)])
-        metadata = dict(composition.metadata)
-        scenario = metadata.pop("episode_scenario")
+        composition, scenario = self._composition or self._compose(
+            self._rows[episode_seed % len(self._rows)])  # fmt: skip
         core, laws = composition.core, composition.source
         laws.guidance = task_for(scenario)  # a fresh virtual target every episode
         observers = []
         if self.render_mode == "rerun":
             observers.append(self._rerun_sink().log_row)
         state = core.reset(episode_seed, channels=laws.channels, observers=observers,
-                           metadata={**metadata, "seed": episode_seed})  # fmt: skip
+                           metadata={**composition.metadata, "seed": episode_seed})  # fmt: skip
         laws.begin(core)
         self._core, self._source, self._sim = core, laws, core.sim
         self._state = state

@@ -2,27 +2,18 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 pytest.importorskip("gymnasium")
 
+from auvsim.envs.evaluate import episode_record as episode  # noqa: E402
 from auvsim.envs.policies import PolynomialPolicy, baseline_policy, monomial_exponents  # noqa: E402
 from auvsim.envs.tracking import DepthEnv, HeadingEnv, PathFollowingEnv  # noqa: E402
 from auvsim.runs.compose import run_scenario  # noqa: E402
 from auvsim.scenarios.scenario import load_scenario  # noqa: E402
-
-
-def episode(env, policy, seed):
-    """Run ``policy`` through ``env`` from ``reset(seed)`` and close the record with the
-    policy's action at the final state (as ``auvsim run`` records its last row)."""
-    policy.reset()
-    obs, info = env.reset(seed=seed)
-    while True:
-        obs, _, terminated, truncated, info = env.step(policy(obs, info["t_s"]))
-        if terminated or truncated:
-            break
-    return env.finish_record(policy(obs, info["t_s"]))
 
 
 @pytest.mark.parametrize(
@@ -38,11 +29,7 @@ def test_the_nhsf_policys_episode_is_the_record_of_auvsim_run(env_class, scenari
     env = env_class(scenario, episode_s=15.0)
     seed = env.scenario.run.seed
     record = episode(env, baseline_policy(env, **options), seed)
-    composed = env.scenario if not options else None
-    if composed is None:
-        from dataclasses import replace
-
-        composed = replace(env.scenario, controller=replace(env.scenario.controller, **options))
+    composed = replace(env.scenario, controller=replace(env.scenario.controller, **options))
     want = run_scenario(composed, duration_s=15.0)
     assert record.channels.keys() == want.channels.keys()
     assert len(record["t_s"]) == len(want["t_s"]) == 151
@@ -62,8 +49,6 @@ def test_the_afpid_and_a_plugin_law_are_policies_of_the_same_episodes():
 
 
 def _with_kind(name, kind):
-    from dataclasses import replace
-
     s = load_scenario(name)
     return replace(s, controller=replace(s.controller, kind=kind))
 
