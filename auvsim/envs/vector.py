@@ -87,7 +87,7 @@ class HeadingVectorEnv(VectorEnv):
         self._steps = math.ceil(single.episode_s / self.dt) + 1
         self._rngs: list[np.random.Generator | None] = [None] * num_envs
         self.seeds = np.zeros(num_envs, dtype=np.int64)
-        self._fleet: SteeringFleet | None = None
+        self._loop: SteeringFleet | None = None
 
     # ------------------------------------------------------------------ episodes
     def _setup(self, seed: int) -> VehicleSetup:
@@ -130,7 +130,7 @@ class HeadingVectorEnv(VectorEnv):
             if len(seeds) != n:
                 raise ConfigError(f"seed: {len(seeds)} seeds for {n} vehicles; expected {n}")
         mask = None if options is None else options.get("reset_mask")
-        if mask is not None and self._fleet is not None:
+        if mask is not None and self._loop is not None:
             mask = np.asarray(mask, dtype=bool)
             if mask.shape != (n,):
                 raise ConfigError(f"reset_mask of shape {mask.shape}; expected ({n},) booleans")
@@ -139,38 +139,38 @@ class HeadingVectorEnv(VectorEnv):
             for i in range(n):
                 self.seeds[i] = self._episode_seed(i, seeds[i])
             setups = [self._setup(int(s)) for s in self.seeds]
-            self._fleet = SteeringFleet(setups, self.scenario, self.single.vehicle,
+            self._loop = SteeringFleet(setups, self.scenario, self.single.vehicle,
                                         steps=self._steps)  # fmt: skip
             self._done = np.zeros(n, dtype=bool)
             self._final = None
             self._prev_fins = np.zeros((n, 1))
-        self._obs = self._fleet.observe()
+        self._obs = self._loop.observe()
         return self._obs.x.copy(), {"seed": self.seeds.copy(), "t_s": self._obs.t_s.copy()}
 
     def _restart(self, rows: np.ndarray, seeds) -> None:
         for i, seed in zip(rows, seeds, strict=True):
             self.seeds[i] = self._episode_seed(int(i), seed)
-        self._fleet.restart(rows, [self._setup(int(self.seeds[i])) for i in rows])
+        self._loop.restart(rows, [self._setup(int(self.seeds[i])) for i in rows])
         self._done[rows] = False
         self._prev_fins[rows] = 0.0
 
     def step(self, actions):
         """One control period of every vehicle (row i: vehicle i's rudder command [rad])."""
-        if self._fleet is None:
+        if self._loop is None:
             from gymnasium.error import ResetNeeded
 
             raise ResetNeeded("auvsim/Heading-v0 vector environment: call reset() before step()")
         single = self.single
         a = check_actions(actions, self.num_envs, single.task.actions, single.fin_limit_rad,
                           f"{single.task.env_id} vector environment")  # fmt: skip
-        fleet, before = self._fleet, self._obs
+        loop, before = self._loop, self._obs
         restart = np.flatnonzero(self._done) if self.autoreset else np.empty(0, dtype=np.intp)
         rudder = np.clip(0.0 + a[:, 0], -single.fin_limit_rad, single.fin_limit_rad)
-        newly = fleet.step(rudder)
-        after = fleet.observe()
+        newly = loop.step(rudder)
+        after = loop.observe()
         obs = after.x.copy()
         error = wrap_angle(after.state.euler_rad[:, 2] - after.yaw_desired_rad)
-        diverged = newly | fleet.sim.diverged
+        diverged = newly | loop.sim.diverged
         if diverged.any():  # the single environment keeps its last good observation
             obs[diverged] = before.x[diverged]
             error[diverged] = wrap_angle(before.state.euler_rad[diverged, 2]
@@ -192,7 +192,7 @@ class HeadingVectorEnv(VectorEnv):
         self._prev_fins = fins
         if restart.size:  # next-step autoreset: these vehicles start again, action unused
             self._restart(restart, [None] * restart.size)
-            after = fleet.observe()
+            after = loop.observe()
             obs[restart] = after.x[restart]
             reward[restart] = 0.0
             terminated[restart] = truncated[restart] = False
@@ -211,4 +211,4 @@ class HeadingVectorEnv(VectorEnv):
 
     def close_extras(self, **kwargs):
         self.single.close()
-        self._fleet = None
+        self._loop = None
