@@ -53,6 +53,7 @@ nav:
       - Controllers: controllers.md
       - The paper's experiments: reproduce.md
       - Campaigns: campaigns.md
+      - Learning controllers: learning.md
   - MAVLink and autopilots:
       - Ground stations: ground-stations.md
       - Autopilots in the loop: autopilots.md

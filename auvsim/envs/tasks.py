@@ -20,7 +20,7 @@ The law observation is what the designed laws get from :meth:`OnboardLaws.inputs
 pitch theta [rad], depth error [m], positive too deep; the Serret-Frenet errors of eq. 10
 [m]); on a path with the turn feedforward, v and r are relative to the steady turn and the
 rudder action is added to the feedforward rudder, as the laws' output is. The ``sensors``
-observation is the instruments (:class:`auvsim.physics.sensors.SensorSuite`: gyro
+observation is the instruments (:class:`auvsim.physics.inertial_sensors.SensorSuite`: gyro
 [rad/s], accelerometer [m/s^2], magnetometer [gauss], depth [m]; the compass sees the
 world's yaw noise) followed by the task's reference (:meth:`Task.reference`).
 """

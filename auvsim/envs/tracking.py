@@ -40,7 +40,7 @@ from auvsim.envs import rewards
 from auvsim.envs.spaces import check_action, fin_box, observation_box
 from auvsim.envs.tasks import SENSOR_OBS, TASKS, Task
 from auvsim.errors import ConfigError, SimulationDiverged
-from auvsim.physics.sensors import SensorSuite, field_from_angles_gauss, noise_preset
+from auvsim.physics.inertial_sensors import SensorSuite, field_from_angles_gauss, noise_preset
 from auvsim.physics.vehicle import Vehicle, load_vehicle
 from auvsim.runs.compose import compose_run, task_for
 from auvsim.runs.controller_factory import scenario_controllers
@@ -213,8 +213,10 @@ class TrackingEnv(gym.Env):
         self._fins = self._controlled((state.rudder_rad, state.stern_rad))
         self._end_s = self.episode_s - 0.5 * core.sim.timestep_s
         self._done = False
-        if self.config.observation == "sensors":
-            self._suite = SensorSuite(self._noise, FIELD_NED_GAUSS, episode_seed)
+        if self.config.observation == "sensors":  # the world's instruments, as it measures
+            world = core.world
+            world.sensor_noise, world.sensor_seed = self._noise, episode_seed
+            self._suite = SensorSuite(world.sensor_noise, FIELD_NED_GAUSS, world.sensor_seed)
         self.record = None
         return self._observation(), {"t_s": state.time_s, "seed": episode_seed}
 

@@ -12,7 +12,7 @@ what only an environment needs; every key is optional::
     observation = "law"        # "law": what the designed laws see; "sensors": the raw
                                # instruments (IMU, compass, depth) and the task's reference
     sensors = "off"            # noise of the "sensors" observation: "off" | "typical"
-                               # (auvsim.physics.sensors presets)
+                               # (auvsim.physics.inertial_sensors presets)
     randomise = "campaign.toml"  # a campaign spec (relative to this file): each episode's
                                # plant, ocean and start are the row (episode seed mod runs)
                                # of its sampler (Latin hypercube, grid, list)
