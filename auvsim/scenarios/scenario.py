@@ -749,7 +749,7 @@ def parse_ocean(source: str, table) -> OceanConfig:
 
 
 _TOP_KEYS = ("description", "run", "controller", "reference", "disturbance", "path",
-             "guidance", "start", "ocean")  # fmt: skip
+             "guidance", "start", "ocean", "env")  # fmt: skip
 #: Sections that only one kind of scenario has.
 _STEERING_ONLY, _PATH_ONLY = ("reference",), ("guidance",)
 
@@ -761,6 +761,11 @@ def scenario_from_dict(data: dict, name: str = "scenario", source: str = "<dict>
             raise ConfigError(
                 f"{source}: unknown section or key '{key}'; {nearest(key, _TOP_KEYS)}"
             )
+    if "env" in data:  # the learning environments' table: checked here, read by auvsim.envs
+        from auvsim.scenarios.env_table import parse_env_table
+
+        parse_env_table(source, data["env"], None if source.startswith("<") else
+                        FilePath(source).parent)  # fmt: skip
     description = data.get("description", "")
     if not isinstance(description, str):
         raise ConfigError(f"{source}: description = {description!r}: expected a string")
