@@ -24,7 +24,7 @@ from pymavlink import mavutil
 
 from auvsim.experiments import missions
 from telemetry.record import RunRecord
-from tests import sitl_helpers as h
+from tests.telemetry.autopilots import sitl_helpers as h
 
 PX4 = os.environ.get("AUVSIM_PX4_SITL")
 ARDUSUB = os.environ.get("AUVSIM_ARDUSUB_SITL")

@@ -1,7 +1,7 @@
 """Start the real autopilot SITL binaries against auvsim and talk to them as a ground station.
 
-Used by tests/test_autopilots_sitl.py (skipped unless AUVSIM_PX4_SITL / AUVSIM_ARDUSUB_SITL
-point at the binaries) and by the measurements in the notes. Every process started here is
+Used by tests/telemetry/autopilots/test_*_sitl.py (skipped unless AUVSIM_PX4_SITL /
+AUVSIM_ARDUSUB_SITL point at the binaries) and by the measurements in the notes. Every process started here is
 ended by its own handle.
 """
 
@@ -20,7 +20,7 @@ from pathlib import Path
 
 from pymavlink import mavutil
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[3]
 
 
 class Process:
