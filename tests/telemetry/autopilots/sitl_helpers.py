@@ -1,12 +1,15 @@
 """Start the real autopilot SITL binaries against auvsim and talk to them as a ground station.
 
-Used by tests/telemetry/autopilots/test_*_sitl.py (skipped unless AUVSIM_PX4_SITL /
-AUVSIM_ARDUSUB_SITL point at the binaries) and by the measurements in the notes. Every process started here is
-ended by its own handle.
+One boot helper per autopilot (:func:`boot_px4`, :func:`boot_ardusub`) on one shared boot
+sequence; the fixtures of ``conftest.py`` bind them to the builds that AUVSIM_PX4_SITL /
+AUVSIM_ARDUSUB_SITL point at (the tests skip without them). Used by
+``tests/telemetry/autopilots/test_*_sitl.py`` and by the measurements in the notes. Every
+process started here is ended by its own handle.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import signal
@@ -18,9 +21,18 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 from pymavlink import mavutil
 
+from telemetry.mavlink.geodesy import DEFAULT_ORIGIN, flat_earth_north_east_m
+from telemetry.mavlink.messages import ned_velocity_m_s
+from telemetry.record import RunRecord
+
 REPO = Path(__file__).resolve().parents[3]
+#: Autopilot attitude against auvsim's truth, RMS per axis [deg]
+RMS_LIMIT_DEG = 2.0
+#: The shipped mission (telemetry/autopilots/ardusub/infante_mission.waypoints), NED [m].
+MISSION_NED_M = ((60.0, 0.0, 6.0), (60.0, 60.0, 8.0), (0.0, 60.0, 6.0))
 
 
 class Process:
@@ -126,8 +138,6 @@ class GroundStation(threading.Thread):
         self.position_target: tuple[int, float, float, float, float] | None = None
         #: PARAM_VALUE by name, as the autopilot reported it
         self.params: dict[str, float] = {}
-        self.mission_requests: list[int] = []
-        self.mission_acks: list[int] = []
         self.lock = threading.Lock()
         self.last_message = {}
         #: (name, Process) that must run while :meth:`wait_for` waits
@@ -282,6 +292,11 @@ class GroundStation(threading.Thread):
     def set_interval(self, message_id: int, rate_hz: float):
         self.command(mavutil.mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, message_id, 1e6 / rate_hz)
 
+    def stream_attitude(self, rate_hz: float, what: str):
+        """Ask for ATTITUDE at ``rate_hz``; wait (40 s) until more than 10 have come."""
+        self.set_interval(mavutil.mavlink.MAVLINK_MSG_ID_ATTITUDE, rate_hz)
+        self.wait_for(lambda: len(self.attitude) > 10, 40, what)
+
     @property
     def armed(self) -> bool:
         return bool(
@@ -295,38 +310,85 @@ class GroundStation(threading.Thread):
 
 
 @dataclass
-class ArduSubSession:
-    """What :func:`boot_ardusub` started: auvsim, ArduSub SITL and the ground station."""
+class Session:
+    """What a boot helper started: auvsim, the autopilot's SITL and the ground station."""
 
     sim: Process
-    sub: Process
+    autopilot: Process
     gcs: GroundStation
+    #: where auvsim saves its record
+    record_path: Path
+
+    def finished(self, timeout_s: float) -> RunRecord:
+        """auvsim's record, once it has ended (within ``timeout_s`` [s]) with exit status 0."""
+        assert self.sim.wait(timeout_s) == 0, self.sim.output()
+        return RunRecord.load(self.record_path)
+
+
+@contextmanager
+def _boot(name, sim_args, scratch: Path, start_autopilot, gcs_url: str, gcs_after_s: float,
+          record_path: Path):  # fmt: skip
+    """The boot sequence of both autopilots: ``auvsim *sim_args`` in ``scratch``, 1 s later
+    ``start_autopilot()`` (a :class:`Process`), ``gcs_after_s`` [s] later a ground station on
+    ``gcs_url`` that watches both and has heard the autopilot's heartbeat (within 40 s).
+    Yields a :class:`Session`; every process is ended on exit."""
+    sim = auvsim(sim_args, scratch, scratch / "auvsim.log")
+    autopilot = gcs = None
+    try:
+        time.sleep(1.0)
+        autopilot = start_autopilot()
+        if gcs_after_s:
+            time.sleep(gcs_after_s)
+        gcs = GroundStation(gcs_url)
+        gcs.watch("auvsim", sim)
+        gcs.watch(f"{name} SITL", autopilot)
+        gcs.start()
+        gcs.wait_for(lambda: gcs.conn.target_system, 40, f"{name} heartbeat")
+        yield Session(sim, autopilot, gcs, record_path)
+    finally:
+        if gcs is not None:
+            gcs.close()
+        if autopilot is not None:
+            autopilot.stop()
+        sim.stop()
+
+
+@contextmanager
+def boot_px4(px4_dir, scratch: Path, hil_args, *, attitude_hz: float = 20.0, params=None):
+    """``auvsim hil px4_infante *hil_args`` (record ``scratch/hil.npz``, 30 s for PX4 to
+    connect) and PX4 SITL from a scratch copy in ``scratch``, a ground station on UDP 14550
+    that heard its heartbeat and receives ATTITUDE at ``attitude_hz``; then ``params``
+    ({name: value}) set over MAVLink. Yields a :class:`Session`; every process is ended on
+    exit."""
+    sim_args = ["hil", "px4_infante", *hil_args, "--out", str(scratch), "--connect-timeout", "30"]
+    px4 = _boot("PX4", sim_args, scratch, lambda: start_px4(px4_dir, scratch),
+                "udpin:127.0.0.1:14550", 0.0, scratch / "hil.npz")  # fmt: skip
+    with px4 as run:
+        run.gcs.stream_attitude(attitude_hz, "PX4 attitude")
+        for name, value in (params or {}).items():
+            run.gcs.set_param(name, value)
+        yield run
 
 
 @contextmanager
 def boot_ardusub(
-    ardusub_dir, scratch: Path, auvsim_args, *, speedup: float = 4.0, mode: int | None = 0,
-    attitude_hz: float = 20.0, arm_timeout_s: float = 60.0, params=(),
+    ardusub_dir, scratch: Path, scenario: str, sitl_args=(), *, speedup: float = 4.0,
+    mode: int | None = 0, attitude_hz: float = 20.0, arm_timeout_s: float = 60.0, params=(),
 ):  # fmt: skip
-    """``auvsim sitl *auvsim_args`` and ArduSub SITL in ``scratch``, a ground station on TCP
-    5760 that heard its heartbeat; with ``mode`` (ArduSub mode number, 0 STABILIZE) it also
-    waits for ATTITUDE at ``attitude_hz``, centres the sticks (RC override 1500), sets the
-    mode and arms; ``params``: parameter files loaded after infante.parm. Yields an
-    :class:`ArduSubSession`; every process is ended on exit."""
-    sim = auvsim(auvsim_args, scratch, scratch / "auvsim.log")
-    sub = gcs = None
-    try:
-        time.sleep(1.0)
-        sub = start_ardusub(ardusub_dir, scratch, speedup, params)
-        time.sleep(1.0)
-        gcs = GroundStation("tcp:127.0.0.1:5760")
-        gcs.watch("auvsim", sim)
-        gcs.watch("ArduSub SITL", sub)
-        gcs.start()
-        gcs.wait_for(lambda: gcs.conn.target_system, 40, "ArduSub heartbeat")
+    """``auvsim sitl scenario *sitl_args`` (record ``scratch/sitl.npz``, ends 6 s after SITL
+    falls silent) and ArduSub SITL in ``scratch``, a ground station on TCP 5760 that heard its
+    heartbeat; with ``mode`` (ArduSub mode number, 0 STABILIZE) it also receives ATTITUDE at
+    ``attitude_hz``, centres the sticks (RC override 1500), sets the mode and arms;
+    ``params``: parameter files loaded after infante.parm. Yields a :class:`Session`; every
+    process is ended on exit."""
+    sim_args = ["sitl", scenario, *sitl_args, "--out", str(scratch), "--timeout", "6"]
+    sub = _boot("ArduSub", sim_args, scratch,
+                lambda: start_ardusub(ardusub_dir, scratch, speedup, params),
+                "tcp:127.0.0.1:5760", 1.0, scratch / "sitl.npz")  # fmt: skip
+    with sub as run:
+        gcs = run.gcs
         if mode is not None:
-            gcs.set_interval(mavutil.mavlink.MAVLINK_MSG_ID_ATTITUDE, attitude_hz)
-            gcs.wait_for(lambda: len(gcs.attitude) > 10, 40, "ArduSub attitude")
+            gcs.stream_attitude(attitude_hz, "ArduSub attitude")
             with gcs.lock:
                 gcs.rc_override = [1500] * 8
             gcs.command_until_accepted(mavutil.mavlink.MAV_CMD_DO_SET_MODE, 1, mode, what="mode")
@@ -334,13 +396,7 @@ def boot_ardusub(
                 mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, timeout_s=arm_timeout_s,
                 what="arm",
             )  # fmt: skip
-        yield ArduSubSession(sim, sub, gcs)
-    finally:
-        if gcs is not None:
-            gcs.close()
-        if sub is not None:
-            sub.stop()
-        sim.stop()
+        yield run
 
 
 def pause(process: Process, gcs, after_s: float, for_s: float) -> int:
@@ -357,16 +413,12 @@ def pause(process: Process, gcs, after_s: float, for_s: float) -> int:
 def attitude_error_rms_deg(attitude, record, time_offset_s: float, t_from_s: float):
     """RMS of autopilot minus truth [deg] for roll, pitch, yaw, at the autopilot's samples
     with sim time >= ``t_from_s`` (``time_boot_ms`` = (sim time + offset) * 1000)."""
-    import numpy as np
-
     errs = attitude_errors_deg(attitude, record, time_offset_s, t_from_s)
     return np.sqrt(np.mean(errs**2, axis=0)), len(errs)
 
 
 def attitude_errors_deg(attitude, record, time_offset_s: float, t_from_s: float):
     """Autopilot minus truth [deg], one row (roll, pitch, yaw) per autopilot sample."""
-    import numpy as np
-
     t = record["t_s"]
     errs = []
     for ms, roll, pitch, yaw in attitude:
@@ -378,3 +430,46 @@ def attitude_errors_deg(attitude, record, time_offset_s: float, t_from_s: float)
         d = [roll - truth[0], pitch - truth[1], yaw - yaw_t]
         errs.append([math.degrees((x + math.pi) % (2 * math.pi) - math.pi) for x in d])
     return np.array(errs).reshape(-1, 3)
+
+
+def write_summary(scratch: Path, name, record, rms, n, errors=None, **extra):
+    """What an attitude test measured, as ``scratch/summary.json`` beside its record (quoted
+    in the notes)."""
+    keep = ("replies", "silent_steps", "startup_steps", "started_at_s", "gps_messages", "steps")
+    keep += ("frames", "duplicates", "drained", "lost_frames", "frame_rate_hz", "surface_breaches")
+    keep += ("lockstep_sim_s", "lockstep_wall_s")
+    meta = {k: record.metadata[k] for k in keep if k in record.metadata}
+    text = {"test": name, "rms_roll_pitch_yaw_deg": [float(x) for x in rms], "samples": n}
+    if errors is not None and len(errors):
+        text["mean_roll_pitch_yaw_deg"] = [float(x) for x in errors.mean(axis=0)]
+    (scratch / "summary.json").write_text(json.dumps({**text, **meta, **extra}, indent=1))
+
+
+def navigation_errors(gcs, record, time_offset_s, t_from_s):
+    """Autopilot estimate minus truth at the autopilot's GLOBAL_POSITION_INT samples after
+    ``t_from_s``: rows (sim time, north error [m], east error [m], v_north error, v_east
+    error [m/s])."""
+    t = record["t_s"]
+    rows = []
+    for ms, lat, lon, vx, vy in gcs.positions:
+        ts = ms / 1000.0 - time_offset_s
+        if ts < t_from_s or ts > t[-1]:
+            continue
+        north, east = flat_earth_north_east_m(lat * 1e-7, lon * 1e-7, *DEFAULT_ORIGIN)
+        truth = {k: float(np.interp(ts, t, record[k])) for k in record.channels if k != "t_s"}
+        v = ned_velocity_m_s(truth)
+        rows.append(
+            (ts, north - truth["north_m"], east - truth["east_m"], vx / 100 - v[0], vy / 100 - v[1])
+        )
+    return np.array(rows).reshape(-1, 5)
+
+
+def write_navigation_summary(scratch: Path, name, errors, record, **extra):
+    """The RMS of :func:`navigation_errors` (north, east [m], v_north, v_east [m/s]), also
+    written as ``scratch/summary.json``."""
+    meta = {k: record.metadata.get(k) for k in ("navigation", "odometry_messages", "usbl_messages")}
+    rms = np.sqrt(np.mean(errors[:, 1:] ** 2, axis=0)) if len(errors) else [math.nan] * 4
+    text = {"test": name, "samples": len(errors)}
+    text["rms_north_east_m_vn_ve_m_s"] = [float(x) for x in rms]
+    (scratch / "summary.json").write_text(json.dumps({**text, **meta, **extra}, indent=1))
+    return rms
