@@ -133,3 +133,39 @@ def test_unknown_name_suggests_the_shipped_ones():
 def test_a_scenario_file_that_cannot_be_read_is_named(tmp_path):
     with pytest.raises(ConfigError, match=r"none\.toml: cannot read the scenario file"):
         load_bridged_scenario(tmp_path / "none.toml")
+
+
+# ============================================================================ navigation
+def test_shipped_scenarios_turn_the_navigation_on_over_the_worlds_floor():
+    for name in ("px4_infante", "ardusub_infante", "ardusub_mission"):
+        s = load_bridged_scenario(name)
+        assert s.navigation.dvl == "a50" and s.navigation.usbl == "ugps_g2"
+        assert s.ocean.seafloor.depth_m == 30.0  # [ocean.seafloor] of the file
+
+
+def test_navigation_table_refuses_bad_values():
+    base = '[autopilot]\nkind = "px4"\n[navigation]\n'
+    with pytest.raises(ConfigError, match=r"\[navigation\] dvl"):
+        parse_bridged_scenario(base + 'dvl = "a500"\n')
+    with pytest.raises(
+        ConfigError,
+        match=r"seafloor_depth_m: the seafloor is the world's; set "
+        r"\[ocean.seafloor\] depth_m",
+    ):
+        parse_bridged_scenario(base + "seafloor_depth_m = 30\n")  # the old key, moved
+    with pytest.raises(ConfigError, match="url"):
+        parse_bridged_scenario(base + 'url = "tcp:127.0.0.1:5762"\n')  # px4: its HIL link
+    settings = parse_bridged_scenario(base + 'dvl = "a50"\n').navigation
+    with pytest.raises(ConfigError, match=r"locks on the seafloor: set \[ocean.seafloor\]"):
+        settings.suite(0, None)
+    usbl_only = parse_bridged_scenario(base + 'usbl = "ugps_g2"\n').navigation
+    assert usbl_only.suite(0, None).dvl is None  # a USBL needs no floor
+
+
+def test_cli_refuses_a_dvl_without_a_seafloor_before_opening_any_port(tmp_path, capsys):
+    from auvsim.cli import main
+
+    assert main(["hil", "--dvl", "a50", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "[ocean.seafloor] depth_m" in err[0] and "--seafloor-depth" in err[0]
+    assert err[0].startswith("auvsim hil: error: [navigation] dvl")

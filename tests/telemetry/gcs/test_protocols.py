@@ -1,17 +1,14 @@
-"""The vehicle's MAVLink protocols as pure state machines: mission, parameters, commands,
-identity, and the waypoint path. No sockets, no physics."""
+"""The vehicle's MAVLink protocols (telemetry.gcs) as pure state machines: mission,
+parameters, commands and identity. No sockets, no physics."""
 
 from __future__ import annotations
 
 import json
 import math
 
-import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from controllers.paths import PathError
-from controllers.waypoint_path import WaypointPath
 from telemetry.gcs import commands as cmds
 from telemetry.gcs import identity as ident
 from telemetry.gcs.mission import (
@@ -388,26 +385,6 @@ def test_autopilot_version_announces_the_capabilities():
     for flag in ("MISSION_INT", "PARAM_FLOAT", "MAVLINK2", "COMMAND_INT"):
         assert caps & getattr(M, f"MAV_PROTOCOL_CAPABILITY_{flag}"), flag
     assert not caps & M.MAV_PROTOCOL_CAPABILITY_FTP
-
-
-# ------------------------------------------------------------------------- waypoint path
-def test_waypoint_path_passes_through_every_waypoint_without_depth_overshoot():
-    points = np.array([(0.0, 0.0, 5.0), *SQUARE])
-    path = WaypointPath(points, start_heading_rad=0.0)
-    assert path.position(path.knots_m) == pytest.approx(points, abs=1e-9)
-    assert path.point(0.0).psi_r_rad == pytest.approx(0.0, abs=1e-12)
-    s = np.linspace(*path.s_range, 4001)
-    z = path.position(s)[:, 2]
-    assert z.min() >= 5.0 - 1e-9 and z.max() <= 10.0 + 1e-9  # PCHIP: within the waypoints
-    curvature = np.abs(path.curvature(s))
-    assert np.all(np.isfinite(curvature)) and curvature.max() < 0.2  # no corner
-
-
-def test_waypoint_path_refuses_degenerate_legs():
-    with pytest.raises(PathError, match="waypoints 1 and 2"):
-        WaypointPath([(0, 0, 5), (100, 0, 5), (100.2, 0, 5)])
-    with pytest.raises(PathError, match="degenerate"):
-        WaypointPath([(0, 0, 5), (100, 0, 5), (100, 0, 30), (200, 0, 5)])
 
 
 def test_mission_check_dataclass():

@@ -1,4 +1,5 @@
-"""MAVLink telemetry sink and HIL bridge: pure message mapping, loopback round trips.
+"""PX4 HIL bridge (telemetry.autopilots.px4_hil): the HIL message mapping, and ``auvsim hil``
+in lockstep on loopback against a fake PX4.
 
 Network: loopback only, socket timeouts <= 2 s. The fake autopilot is a thread speaking
 MAVLink 2 through pymavlink's own parser, independent of telemetry.mavlink.transport.
@@ -14,13 +15,11 @@ import warnings
 
 import numpy as np
 import pytest
-from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
 from auvsim.cli.main import main
 from auvsim.physics.simulator import Simulator
-from auvsim.runs.hil import VehicleStart, run_hil
-from auvsim.runs.pacing import Pacer
+from auvsim.runs.hil import run_hil
 from auvsim.runs.record import STATE_CHANNELS
 from telemetry.autopilots.px4_hil import (
     AutopilotNotHeardError,
@@ -38,18 +37,12 @@ from telemetry.autopilots.px4_hil_messages import (
     hil_sensor_fields,
     hil_state_quaternion_fields,
 )
-from telemetry.gcs.stream import MavlinkSink
-from telemetry.mavlink.geodesy import depth_from_pressure_m, flat_earth_lat_lon, isa_pressure_pa
+from telemetry.mavlink.geodesy import isa_pressure_pa
 from telemetry.mavlink.messages import (
     ActuatorScaling,
-    attitude_fields,
-    global_position_int_fields,
-    local_position_ned_fields,
-    scaled_pressure_fields,
     servo_output_raw_fields,
-    vfr_hud_fields,
 )
-from telemetry.mavlink.transport import MavlinkUnavailableWarning, MavlinkUrlError, parse_url
+from telemetry.mavlink.transport import MavlinkUnavailableWarning
 from telemetry.record import RunRecord
 from tests.oracles import fossen_rotation, quat_xyzw_to_matrix
 
@@ -68,121 +61,6 @@ def free_port(kind=socket.SOCK_DGRAM) -> int:
     with socket.socket(socket.AF_INET, kind) as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
-
-
-# ============================================================================ mapping
-def test_attitude_fields_carry_euler_angles_and_body_rates():
-    row = make_row(roll_rad=0.1, pitch_rad=-0.2, yaw_rad=3.5, p_rad_s=0.01, q_rad_s=-0.02)
-    row["r_rad_s"] = 0.03
-    f = attitude_fields(12.345, row)
-    assert f["time_boot_ms"] == 12345
-    assert (f["roll"], f["pitch"], f["rollspeed"], f["pitchspeed"], f["yawspeed"]) == (
-        0.1,
-        -0.2,
-        0.01,
-        -0.02,
-        0.03,
-    )
-    assert f["yaw"] == pytest.approx(3.5 - 2 * math.pi)  # MAVLink yaw in [-pi, pi)
-
-
-def test_local_position_ned_rotates_body_velocity_into_ned():
-    # Heading east (yaw 90 deg) at u = 2 m/s: velocity 2 m/s east.
-    f = local_position_ned_fields(
-        0.0, make_row(north_m=5, east_m=-3, down_m=7, yaw_rad=math.pi / 2, u_m_s=2.0)
-    )
-    assert (f["x"], f["y"], f["z"]) == (5, -3, 7)
-    assert (f["vx"], f["vy"], f["vz"]) == pytest.approx((0.0, 2.0, 0.0), abs=1e-12)
-    # Nose up 30 deg at u = 1 m/s: climbing, v_down = -sin 30 deg; sway v = 1 heads east.
-    f = local_position_ned_fields(0.0, make_row(pitch_rad=math.radians(30), u_m_s=1.0, v_m_s=1.0))
-    assert (f["vx"], f["vy"], f["vz"]) == pytest.approx((math.cos(math.radians(30)), 1.0, -0.5))
-
-
-# Independent reference: exact WGS84 geodetic <-> ECEF, the NED offset taken on the
-# tangent plane at the origin (Hofmann-Wellenhof et al., GNSS, eqs. 10.x; Bowring iteration).
-A, E2 = 6378137.0, 6.69437999014e-3
-
-
-def geodetic_to_ecef(lat, lon, h):
-    lat, lon = math.radians(lat), math.radians(lon)
-    n = A / math.sqrt(1 - E2 * math.sin(lat) ** 2)
-    return np.array(
-        [
-            (n + h) * math.cos(lat) * math.cos(lon),
-            (n + h) * math.cos(lat) * math.sin(lon),
-            (n * (1 - E2) + h) * math.sin(lat),
-        ]
-    )
-
-
-def ecef_to_geodetic(xyz):
-    x, y, z = xyz
-    lon = math.atan2(y, x)
-    p = math.hypot(x, y)
-    lat = math.atan2(z, p * (1 - E2))
-    for _ in range(10):
-        n = A / math.sqrt(1 - E2 * math.sin(lat) ** 2)
-        h = p / math.cos(lat) - n
-        lat = math.atan2(z, p * (1 - E2 * n / (n + h)))
-    return math.degrees(lat), math.degrees(lon), h
-
-
-def ned_to_geodetic(north, east, down, lat0, lon0, h0):
-    la, lo = math.radians(lat0), math.radians(lon0)
-    # Columns: north, east, down unit vectors in ECEF.
-    rot = np.array(
-        [
-            [-math.sin(la) * math.cos(lo), -math.sin(lo), -math.cos(la) * math.cos(lo)],
-            [-math.sin(la) * math.sin(lo), math.cos(lo), -math.cos(la) * math.sin(lo)],
-            [math.cos(la), 0.0, -math.sin(la)],
-        ]
-    )
-    return ecef_to_geodetic(geodetic_to_ecef(lat0, lon0, h0) + rot @ [north, east, down])
-
-
-@pytest.mark.parametrize("origin", [ORIGIN, (-45.0, 170.0, 10.0), (0.0, 0.0, 0.0)])
-@pytest.mark.parametrize("north, east", [(300.0, 0.0), (0.0, -300.0), (-212.0, 212.0)])
-def test_flat_earth_lat_lon_matches_exact_wgs84_to_1e7_deg(origin, north, east):
-    lat, lon = flat_earth_lat_lon(north, east, *origin)
-    ref_lat, ref_lon, _ = ned_to_geodetic(north, east, 0.0, *origin)
-    assert abs(lat - ref_lat) < 1e-7 and abs(lon - ref_lon) < 1e-7
-    # ... and the integer degE7 fields of GLOBAL_POSITION_INT round the same value.
-    f = global_position_int_fields(0.0, make_row(north_m=north, east_m=east), origin)
-    assert abs(f["lat"] - ref_lat * 1e7) <= 1.5 and abs(f["lon"] - ref_lon * 1e7) <= 1.5
-
-
-def test_global_position_depth_is_negative_altitude_and_heading_in_cdeg():
-    f = global_position_int_fields(0.0, make_row(down_m=12.5, yaw_rad=-math.pi / 2), (0, 0, 3.0))
-    assert f["alt"] == -9500 and f["relative_alt"] == -12500  # mm: 3 m AMSL origin
-    assert f["hdg"] == 27000  # yaw -90 deg = heading 270 deg
-    hud = vfr_hud_fields(make_row(down_m=12.5, u_m_s=1.5, thrust_n=750.0), 3.0)
-    assert hud["alt"] == -9.5 and hud["heading"] == 0 and hud["throttle"] == 50
-    assert hud["airspeed"] == hud["groundspeed"] == 1.5
-
-
-def test_servo_output_scaling_of_fins_and_thrust():
-    row = make_row(rudder_rad=math.radians(45), stern_rad=math.radians(-22.5), thrust_n=-250.0)
-    f = servo_output_raw_fields(0.0, row)
-    # 1500 us + 500 us * angle / 45 deg; thrust / 1500 N forward, / 500 N reverse.
-    assert (f["servo1_raw"], f["servo2_raw"], f["servo3_raw"]) == (2000, 1250, 1250)
-    f = servo_output_raw_fields(0.0, make_row(rudder_rad=math.radians(60), thrust_n=1200.0))
-    assert (f["servo1_raw"], f["servo2_raw"], f["servo3_raw"]) == (2000, 1500, 1900)
-
-
-def test_scaled_pressure_is_hydrostatic_and_inverts_to_depth():
-    f = scaled_pressure_fields(0.0, make_row(down_m=10.0))
-    assert f["press_abs"] == pytest.approx((101325.0 + 1025.0 * 9.81 * 10.0) / 100.0)
-    assert depth_from_pressure_m(f["press_abs"] * 100.0) == pytest.approx(10.0)
-    assert scaled_pressure_fields(0.0, make_row(down_m=-1.0))["press_abs"] == 1013.25
-
-
-def test_bad_url_names_url_and_accepted_forms():
-    for url in ("udp:127.0.0.1", "serial:/dev/ttyACM0", "udpout:127.0.0.1:99999", "tcp::5"):
-        with pytest.raises(MavlinkUrlError, match="accepted forms") as info:
-            parse_url(url)
-        message = str(info.value)
-        assert repr(url) in message and "udpout:HOST:PORT" in message and "tcp:HOST:PORT" in message
-    assert str(parse_url("udpin:0.0.0.0:14550")) == "udpin:0.0.0.0:14550"
 
 
 # ============================================================================ HIL mapping
@@ -238,87 +116,6 @@ def test_actuator_messages_map_through_channel_map_and_scaling():
     echo = mav.servo_output_raw_encode(0, 0, *[out[f"servo{i}_raw"] for i in range(1, 9)])
     back = command_from_controls(*controls_from_message(echo), cmap, scaling)
     assert back == pytest.approx((0.3, -0.2, 600.0), abs=scaling.fin_limit_rad / 500)
-
-
-# ============================================================================ loopback
-def listener(port):
-    return mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", dialect="common")
-
-
-def drain(connection, timeout_s=0.5):
-    messages = []
-    while (m := connection.recv_match(blocking=True, timeout=timeout_s)) is not None:
-        messages.append(m)
-    return messages
-
-
-def test_sink_udp_round_trip_decodes_the_row_at_the_configured_rate():
-    port = free_port()
-    gcs = listener(port)
-    row = make_row(
-        north_m=12.0, east_m=-7.5, down_m=4.25, roll_rad=0.05, pitch_rad=-0.1, yaw_rad=1.2
-    )
-    row.update(u_m_s=1.9, v_m_s=0.1, w_m_s=-0.05, r_rad_s=0.02, rudder_rad=0.1, thrust_n=300.0)
-    try:
-        with MavlinkSink(f"udpout:127.0.0.1:{port}", system_id=7, rate_hz=5.0) as sink:
-            for k in range(150):  # 1.5 s of sim time at 100 Hz
-                sink.log_row(k * 0.01, row)
-        messages = drain(gcs)
-    finally:
-        gcs.close()
-    kinds = [m.get_type() for m in messages]
-    assert kinds.count("HEARTBEAT") == 2  # t = 0 and 1 s
-    assert kinds.count("ATTITUDE") == 8  # 5 Hz over [0, 1.5) s
-    assert {m.get_srcSystem() for m in messages} == {7}
-    by_type = {m.get_type(): m for m in messages}
-    hb = by_type["HEARTBEAT"]
-    assert hb.type == mavlink.MAV_TYPE_SUBMARINE
-    att = by_type["ATTITUDE"]
-    assert (att.roll, att.pitch, att.yaw) == pytest.approx((0.05, -0.1, 1.2), rel=1e-6)
-    assert att.time_boot_ms == 1400
-    lp = by_type["LOCAL_POSITION_NED"]
-    assert (lp.x, lp.y, lp.z) == pytest.approx((12.0, -7.5, 4.25), rel=1e-6)
-    gp = by_type["GLOBAL_POSITION_INT"]
-    assert gp.relative_alt == -4250
-    ref_lat, ref_lon, _ = ned_to_geodetic(12.0, -7.5, 0.0, *ORIGIN)
-    assert abs(gp.lat / 1e7 - ref_lat) < 1e-7 and abs(gp.lon / 1e7 - ref_lon) < 1e-7
-    servo = by_type["SERVO_OUTPUT_RAW"]
-    assert (servo.servo1_raw, servo.servo3_raw) == (1500 + round(500 * 0.1 / (math.pi / 4)), 1600)
-    assert depth_from_pressure_m(by_type["SCALED_PRESSURE"].press_abs * 100) == pytest.approx(
-        4.25, abs=1e-3
-    )
-
-
-def test_sink_udpin_answers_the_ground_station_that_spoke_first():
-    port = free_port()
-    with MavlinkSink(f"udpin:127.0.0.1:{port}") as sink:
-        sink.log_row(0.0, make_row())  # nobody to send to yet: dropped
-        gcs = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", dialect="common")
-        try:
-            gcs.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
-            time.sleep(0.05)
-            sink.log_row(0.1, make_row(down_m=3.0))
-            messages = drain(gcs)
-        finally:
-            gcs.close()
-    assert [m.get_type() for m in sink.received] == ["HEARTBEAT"]
-    assert [m.z for m in messages if m.get_type() == "LOCAL_POSITION_NED"] == [3.0]
-
-
-def test_sink_unreachable_endpoint_warns_once_and_keeps_going():
-    port = free_port()  # nobody listens: ICMP port unreachable on loopback
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        with MavlinkSink(f"udpout:127.0.0.1:{port}") as sink:
-            for k in range(40):
-                sink.log_row(k * 0.1, make_row())
-        with MavlinkSink(f"tcp:127.0.0.1:{free_port(socket.SOCK_STREAM)}") as sink:
-            for k in range(5):
-                sink.log_row(k * 0.1, make_row())
-    unavailable = [w for w in caught if issubclass(w.category, MavlinkUnavailableWarning)]
-    assert len(unavailable) == 2, [str(w.message) for w in caught]
-    assert "udpout:127.0.0.1" in str(unavailable[0].message)
-    assert unavailable[0].filename == __file__  # points at the caller, not at pymavlink
 
 
 class FakePx4(threading.Thread):
@@ -523,32 +320,6 @@ def test_never_heard_or_never_answering_autopilot_exits_non_zero(tmp_path, capsy
     with pytest.raises(AutopilotNotHeardError), warnings.catch_warnings():
         warnings.simplefilter("ignore", MavlinkUnavailableWarning)  # nobody on that port
         HilBridge(f"udpout:127.0.0.1:{free_port()}").connect(0.2)
-
-
-def test_start_options_and_pacer():
-    sim = Simulator()
-    state, command = VehicleStart((0, 0, 7.0), math.radians(30), 2.0, at_rest=True).reset(sim)
-    assert state.position_ned_m[2] == 7.0 and state.nu[0] == 0.0 and command == (0, 0, 0)
-    assert state.euler_rad[2] == pytest.approx(math.radians(30))
-    _, command = VehicleStart(speed_m_s=2.0).reset(sim)
-    assert command[2] > 0  # trim thrust
-    wall = [0.0]
-    slept = []
-
-    def sleep(dt):
-        slept.append(dt)
-        wall[0] += dt
-
-    pacer = Pacer(4.0, clock=lambda: wall[0], sleep=sleep)
-    pacer.rebase(10.0)
-    pacer.wait(12.0)  # 2 s of sim time at 4x: 0.5 s of wall time
-    assert wall[0] == pytest.approx(0.5)
-    wall[0] += 1.0  # the loop stalled for 1 s: no sleep, and no catching up afterwards
-    assert pacer.wait(13.0) == 0.0
-    assert pacer.wait(14.0) == pytest.approx(0.25)  # paced at 4x from where it is
-    assert Pacer(None).wait(100.0) == 0.0
-    with pytest.raises(ValueError, match="speed factor"):
-        Pacer(0.0)
 
 
 class ManualClock:
