@@ -15,7 +15,6 @@ import math
 import numpy as np
 import pytest
 
-from auvsim.physics.vehicle import load_vehicle
 from controllers import nhsf
 from controllers.angles import wrap_angle
 from controllers.base import saturate
@@ -55,11 +54,6 @@ def _states(n: int, law: nhsf.NHSFController, rng) -> np.ndarray:
     special[0, 0], special[1, 0], special[2, 0] = math.nan, math.inf, -math.inf
     rows.append(special)
     return np.vstack(rows)
-
-
-@pytest.fixture(scope="module")
-def params():
-    return load_vehicle().params
 
 
 LAWS = [("steering", 1), ("steering", 2), ("steering", 3), ("diving", 2), ("diving", 3)]

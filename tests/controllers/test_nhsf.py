@@ -10,7 +10,6 @@ import pytest
 
 from auvsim.physics.simulator import Simulator
 from auvsim.physics.trim import trim_thrust_n
-from auvsim.physics.vehicle import load_vehicle
 from auvsim.runs.loop import run_steering
 from controllers import synthesis_cache
 from controllers.angles import wrap_angle
@@ -27,11 +26,6 @@ LIMIT = math.radians(45)
 def private_cache(tmp_path, monkeypatch):
     monkeypatch.setenv("AUVSIM_CACHE_DIR", str(tmp_path / "cache"))
     return tmp_path / "cache" / "synthesis"
-
-
-@pytest.fixture(scope="module")
-def params():
-    return load_vehicle().params
 
 
 # ----------------------------------------------------------------------------- runtime

@@ -44,13 +44,6 @@ DESIGNS = {
 }
 
 
-@pytest.fixture(scope="module")
-def vehicle():
-    from auvsim.physics.vehicle import load_vehicle
-
-    return load_vehicle()
-
-
 def _loop(syn):
     """(A, B, C) of the linear closed loop w1 -> p = [H z; l12 K z], built from the model."""
     f_mat, g1, g2, _, chi = linear_part(syn.model)

@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from auvsim.physics.vehicle import load_vehicle
 from controllers.hinf_synthesis import (
     SynthesisError,
     hji_values,
@@ -21,11 +20,6 @@ from controllers.hinf_synthesis import (
     taylor_model,
 )
 from controllers.planes import diving_model, steering_model
-
-
-@pytest.fixture(scope="module")
-def params():
-    return load_vehicle().params
 
 
 def design(plane, order, gamma=1.0, model_order=None):

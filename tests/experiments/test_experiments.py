@@ -11,18 +11,12 @@ import pytest
 from auvsim.experiments import analysis
 from auvsim.experiments import steering as experiments
 from auvsim.physics.linearize import straight_flight
-from auvsim.physics.vehicle import load_vehicle
 from auvsim.runs.compose import run_scenario
 from auvsim.scenarios.scenario import load_scenario
 from controllers.base import LinearStateFeedback
 
 #: Paper eq. (29a), u[1] = -1.35 v + 1.95 r + 1.0 (psi - psi_d), in the paper's sign.
 PAPER_U1 = np.array([-1.35, 1.95, 1.0])
-
-
-@pytest.fixture(scope="module")
-def vehicle():
-    return load_vehicle()
 
 
 def _paper_linear_law():

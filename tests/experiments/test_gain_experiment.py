@@ -16,13 +16,7 @@ from scipy import signal
 from scipy.optimize import minimize_scalar
 
 from auvsim.experiments import gain as ge
-from auvsim.physics.vehicle import load_vehicle
 from auvsim.runs.controller_factory import synthesised
-
-
-@pytest.fixture(scope="module")
-def vehicle():
-    return load_vehicle()
 
 
 @pytest.fixture(scope="module")

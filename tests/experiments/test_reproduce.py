@@ -125,15 +125,21 @@ def test_the_default_run_is_the_papers_sections_and_beyond_is_asked_for():
     assert PAPER_SECTIONS == ("synthesis", "steering", "frequency", "robustness", "paths", "gain")
 
 
-def test_a_steps_first_row_is_where_the_schedule_switched_on_an_accumulated_clock():
-    from auvsim.experiments.reproduce import _segment_index
-
+def _summed_clock(rows: int) -> np.ndarray:
+    """Record times [s] of ``rows`` rows after 0: 10 ms steps, 10 per record row, summed as
+    MuJoCo sums its time (so a row lands a little early on a whole second)."""
     t, times = 0.0, [0.0]
-    for _ in range(6000):  # 10 ms steps, 10 per record row, summed as MuJoCo sums its time
+    for _ in range(rows):
         for _ in range(10):
             t += 0.01
         times.append(t)
-    times = np.array(times)
+    return np.array(times)
+
+
+def test_a_steps_first_row_is_where_the_schedule_switched_on_an_accumulated_clock():
+    from auvsim.experiments.reproduce import _segment_index
+
+    times = _summed_clock(6000)
     assert times[4000] < 400.0  # the row of the 400 s step comes a little early
     index = _segment_index(times, 200.0)
     assert [int(np.flatnonzero(index == i)[0]) for i in range(3)] == [0, 2000, 4000]
@@ -145,12 +151,7 @@ def test_a_window_that_ends_at_a_step_leaves_out_the_steps_first_command():
     count as the window's steady-state rudder activity."""
     from auvsim.experiments.reproduce import _schedule_time
 
-    t, times = 0.0, [0.0]
-    for _ in range(3000):
-        for _ in range(10):
-            t += 0.01
-        times.append(t)
-    times = np.array(times)
+    times = _summed_clock(3000)
     assert times[2000] < 200.0  # the step's row, early
     command = np.zeros(times.size)
     command[2000] = 0.5  # the step's first command [rad]

@@ -17,19 +17,12 @@ from auvsim.physics.navigation_sensors import (
     UsblModel,
     UsblSpec,
 )
-from telemetry.record import STATE_CHANNELS
 
 QUIET = DvlSpec(0.5, 50.0, 3.0, 5.0, 0.01, 0.002, 0.0)  # A50 geometry, no dropouts
 
 
-def make_row(**changes) -> dict:
-    row = dict.fromkeys(STATE_CHANNELS, 0.0)
-    row.update(changes)
-    return row
-
-
 # ============================================================================ DVL
-def test_the_dvl_locks_on_the_worlds_seafloor_only():
+def test_the_dvl_locks_on_the_worlds_seafloor_only(make_row):
     """The suite reads the row's altitude (the simulator's, over the world's floor): a
     sample in range is valid, one with no floor (None or NaN) or out of range is not."""
     from auvsim.physics.ocean import OceanConfig, SeafloorConfig
@@ -127,7 +120,7 @@ def test_usbl_dropouts_at_the_stated_rate():
     assert lost == pytest.approx(USBL_UGPS_G2.dropout_probability, abs=4 * sigma)
 
 
-def test_navigation_suite_is_seeded_and_gates_gps_at_the_surface():
+def test_navigation_suite_is_seeded_and_gates_gps_at_the_surface(make_row):
     def readings(seed):
         suite = NavigationSuite(seed)
         out = []

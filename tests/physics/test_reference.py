@@ -166,11 +166,6 @@ def mujoco_trajectory(sim: Simulator, sample_times_s, duration_s=DURATION_S):
 
 
 @pytest.fixture(scope="module")
-def vehicle():
-    return load_vehicle()
-
-
-@pytest.fixture(scope="module")
 def reference(vehicle):
     times = np.arange(0.0, DURATION_S + 1e-9, 1.0)
     return times, reference_trajectory(vehicle, times)

@@ -61,15 +61,15 @@ def _error(rec):
     return np.sqrt(rec["x_error_m"] ** 2 + rec["y_error_m"] ** 2 + rec["z_error_m"] ** 2)
 
 
+#: The shipped path scenarios of the module-scoped runs and how long each is flown [s].
+PATH_RUN_S = {"path_straight": 150.0, "path_spline": 250.0, "path_circle": 200.0}
+
+
 @pytest.fixture(scope="module")
 def linear_runs():
     """The paper's structure: eq. (29a) on x = [v, r, psi - psi_d], no turn feedforward."""
     runs = {}
-    for name, duration in (
-        ("path_straight", 150.0),
-        ("path_spline", 250.0),
-        ("path_circle", 200.0),
-    ):
+    for name, duration in PATH_RUN_S.items():
         sc = _without_feedforward(_short(name, duration))
         runs[name] = run_scenario(sc, controllers=_linear(sc))
     return runs
@@ -85,7 +85,7 @@ def _without_feedforward(sc):
 def test_turn_feedforward_removes_the_curved_path_offset(name, limit_s):
     # Same law, regulating about the steady turn (controllers.guidance.TurnFeedforward):
     # the standing offset of the test below goes, the 0.5 m criterion is met and kept.
-    sc = _short(name, 250.0 if name == "path_spline" else 200.0)
+    sc = _short(name, PATH_RUN_S[name])
     rec = run_scenario(sc, controllers=_linear(sc))
     assert rec.metadata["turn_feedforward"] is True
     t_conv = convergence_time_s(rec["t_s"], _error(rec))
@@ -96,11 +96,7 @@ def test_turn_feedforward_removes_the_curved_path_offset(name, limit_s):
 @pytest.fixture(scope="module")
 def afpid_runs():
     runs = {}
-    for name, duration in (
-        ("path_straight", 150.0),
-        ("path_spline", 250.0),
-        ("path_circle", 200.0),
-    ):
+    for name, duration in PATH_RUN_S.items():
         sc = _short(name, duration)
         runs[name] = run_scenario(
             sc, controllers=scenario_controllers(_with_kind(sc, "afpid"), None)

@@ -27,7 +27,7 @@ from pymavlink.dialects.v20 import common as M
 from auvsim.runs.gcs_vehicle import SimulatedVehicle, run_vehicle, vehicle_endpoint
 from telemetry.gcs.mission import load_plan, wpl_text
 from telemetry.mavlink.geodesy import DEFAULT_ORIGIN, flat_earth_lat_lon
-from tests.runs.test_vehicle_mavproxy import MAVPROXY, Lines, needs_mavproxy
+from tests.runs.test_vehicle_mavproxy import mavproxy_ground_station, needs_mavproxy
 
 SPEED_FACTOR = 40.0
 PLAN_POINTS = {0: (80.0, 0.0, 6.0), 2: (80.0, 120.0, 10.0), 3: (160.0, 160.0, 10.0),
@@ -193,7 +193,6 @@ def test_mavproxy_flies_the_qgc_plan_and_shows_the_mission_complete(tmp_path):
     """MAVProxy reads no ``.plan``: the plan goes through :func:`load_plan` into the
     ``QGC WPL 110`` file ``wp load`` reads (the same five items)."""
     import signal
-    import subprocess
 
     plan = write_plan(tmp_path / "qgc.plan")
     wpl = tmp_path / "qgc.waypoints"
@@ -201,16 +200,9 @@ def test_mavproxy_flies_the_qgc_plan_and_shows_the_mission_complete(tmp_path):
     fly = Flying(tmp_path)
     mavproxy = None
     try:
-        mavproxy = Lines(
-            [MAVPROXY, f"--master=udpout:127.0.0.1:{fly.endpoint.port}",
-             f"--state-basedir={tmp_path}", "--aircraft=infante", "--nowait"],
-            stdin=subprocess.PIPE, cwd=tmp_path,
-            env={**os.environ, "PYTHONUNBUFFERED": "1"},
-        )  # fmt: skip
-
-        def send(command):
-            mavproxy.proc.stdin.write(command + "\n")
-            mavproxy.proc.stdin.flush()
+        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        mavproxy = mavproxy_ground_station(fly.endpoint.port, tmp_path, env)
+        send = mavproxy.send
 
         mavproxy.expect(r"Detected vehicle 1:1", 60)
         send(f"wp load {wpl}")

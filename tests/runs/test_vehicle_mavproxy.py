@@ -63,6 +63,11 @@ class Lines:
         tail = "\n".join(self.seen[-30:])
         raise AssertionError(f"no line matching {pattern!r} within {timeout_s} s:\n{tail}")
 
+    def send(self, line: str):
+        """Write ``line`` to the process's stdin (started with ``stdin=subprocess.PIPE``)."""
+        self.proc.stdin.write(line + "\n")
+        self.proc.stdin.flush()
+
     def stop(self, sig=signal.SIGTERM, timeout_s=20.0):
         if self.proc.poll() is None:
             self.proc.send_signal(sig)
@@ -72,6 +77,14 @@ class Lines:
                 self.proc.kill()
                 self.proc.wait(5)
         return self.proc.returncode
+
+
+def mavproxy_ground_station(port: int, state_dir, env) -> Lines:
+    """MAVProxy, non-interactive (commands through :meth:`Lines.send`), as the ground station
+    of a vehicle listening on UDP ``port`` of loopback; its state files in ``state_dir``."""
+    argv = [MAVPROXY, f"--master=udpout:127.0.0.1:{port}", f"--state-basedir={state_dir}",
+            "--aircraft=infante", "--nowait"]  # fmt: skip
+    return Lines(argv, stdin=subprocess.PIPE, cwd=state_dir, env=env)
 
 
 @needs_mavproxy
@@ -88,15 +101,8 @@ def test_mavproxy_flies_a_three_waypoint_mission(tmp_path):
     mavproxy = None
     try:
         port = int(vehicle.expect(r"MAVLink udpin:127\.0\.0\.1:(\d+)", 60).group(1))
-        mavproxy = Lines(
-            [MAVPROXY, f"--master=udpout:127.0.0.1:{port}", f"--state-basedir={tmp_path}",
-             "--aircraft=infante", "--nowait"],
-            stdin=subprocess.PIPE, cwd=tmp_path, env=env,
-        )  # fmt: skip
-
-        def send(command):
-            mavproxy.proc.stdin.write(command + "\n")
-            mavproxy.proc.stdin.flush()
+        mavproxy = mavproxy_ground_station(port, tmp_path, env)
+        send = mavproxy.send
 
         mavproxy.expect(r"Detected vehicle 1:1", 60)
         send("status HEARTBEAT")

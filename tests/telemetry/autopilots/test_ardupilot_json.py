@@ -38,6 +38,7 @@ from telemetry.autopilots.ardupilot_json import (
     state_json,
 )
 from telemetry.autopilots.autopilot_io import ChannelMap
+from telemetry.mavlink.transport import free_port
 from telemetry.record import RunRecord
 
 SOCKET_TIMEOUT_S = 2.0
@@ -48,18 +49,6 @@ def packet(frame_rate, frame_count, pwm):
     """SITL's servo packet, packed independently of telemetry.autopilots.ardupilot_json."""
     magic = 18458 if len(pwm) == 16 else 29569
     return struct.pack(f"<HHI{len(pwm)}H", magic, frame_rate, frame_count, *pwm)
-
-
-def make_row(**changes) -> dict:
-    row = dict.fromkeys(STATE_CHANNELS, 0.0)
-    row.update(changes)
-    return row
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 # ============================================================================ codec
@@ -86,7 +75,7 @@ def test_bad_magic_and_bad_length_name_what_was_found_and_expected():
         parse_servo_packet(b"\x1a")
 
 
-def test_state_json_fields_against_an_independent_rotation():
+def test_state_json_fields_against_an_independent_rotation(make_row):
     roll, pitch, yaw = 0.2, -0.3, 2.4
     u, v, w = 1.8, -0.4, 0.25
     row = make_row(north_m=12.0, east_m=-7.5, down_m=30.0, roll_rad=roll, pitch_rad=pitch)
@@ -196,7 +185,7 @@ def test_sitl_command_closes_the_lockstep_loop(tmp_path, capsys):
     # 100 frames, SITL re-sends frame 99, 50 more, SITL restarts (32 outputs), 25 frames.
     script = [(k, PWM) for k in range(100)] + [(99, PWM, False)]
     script += [(k, PWM) for k in range(100, 150)] + [(k, PWM32) for k in range(25)]
-    port = free_port()
+    port = free_port(kind=socket.SOCK_DGRAM)
     with FakeSitl(port, script) as sitl:
         argv = ["sitl", "--autopilot", f"udpin:127.0.0.1:{port}", "--timeout", "0.5"]
         argv += ["--startup-timeout", "30"]

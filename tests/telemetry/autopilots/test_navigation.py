@@ -21,13 +21,7 @@ from auvsim.physics.navigation_sensors import (
 from telemetry.autopilots import navigation as nav
 from telemetry.mavlink.geodesy import DEFAULT_ORIGIN
 from telemetry.mavlink.transport import MavlinkLink, free_port
-from telemetry.record import STATE_CHANNELS
-
-
-def make_row(**changes) -> dict:
-    row = dict.fromkeys(STATE_CHANNELS, 0.0)
-    row.update(changes)
-    return row
+from tests.oracles import WGS84_A_M, WGS84_E2
 
 
 # ============================================================================ encodings
@@ -59,7 +53,7 @@ def test_gps_input_carries_the_fix_as_ap_gps_mav_reads_it():
     fields = nav.gps_input_fields(100.0, (north, east, down), 1.2, origin=DEFAULT_ORIGIN)
     msg = _decode(mavlink.MAVLink_gps_input_message(**fields))
     # WGS84 radii of curvature at the origin (meridian M, prime vertical N), written out here.
-    a, e2 = 6378137.0, 6.69437999014e-3
+    a, e2 = WGS84_A_M, WGS84_E2
     phi = math.radians(DEFAULT_ORIGIN[0])
     w = 1.0 - e2 * math.sin(phi) ** 2
     meridian, prime = a * (1 - e2) / w**1.5, a / math.sqrt(w)
@@ -113,7 +107,7 @@ def test_fix_repeater_resends_the_latest_fix_at_its_rate_until_stale():
     assert np.diff(sent) == pytest.approx(np.full(10, 0.2), abs=0.011)
 
 
-def test_ardusub_navigation_link_sends_dvl_and_usbl_to_a_mavlink_port():
+def test_ardusub_navigation_link_sends_dvl_and_usbl_to_a_mavlink_port(make_row):
     """auvsim's companion link against a MAVLink TCP server (as SITL's SERIAL1): it connects
     lazily, sends VISION_POSITION_DELTA at the DVL's rate and GPS_INPUT at 5 Hz."""
     port = free_port()

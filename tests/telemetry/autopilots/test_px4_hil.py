@@ -20,7 +20,6 @@ from pymavlink.dialects.v20 import common as mavlink
 from auvsim.cli.main import main
 from auvsim.physics.simulator import Simulator
 from auvsim.runs.hil import run_hil
-from auvsim.runs.record import STATE_CHANNELS
 from telemetry.autopilots.px4_hil import (
     AutopilotNotHeardError,
     HilBridge,
@@ -42,7 +41,7 @@ from telemetry.mavlink.messages import (
     ActuatorScaling,
     servo_output_raw_fields,
 )
-from telemetry.mavlink.transport import MavlinkUnavailableWarning
+from telemetry.mavlink.transport import MavlinkUnavailableWarning, free_port
 from telemetry.record import RunRecord
 from tests.oracles import fossen_rotation, quat_xyzw_to_matrix
 
@@ -51,20 +50,8 @@ ACCEPT_TIMEOUT_S = 30.0
 SOCKET_TIMEOUT_S = 2.0
 
 
-def make_row(**changes) -> dict:
-    row = dict.fromkeys(STATE_CHANNELS, 0.0)
-    row.update(changes)
-    return row
-
-
-def free_port(kind=socket.SOCK_DGRAM) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 # ============================================================================ HIL mapping
-def test_hil_sensor_level_vehicle_heading_east():
+def test_hil_sensor_level_vehicle_heading_east(make_row):
     row = make_row(yaw_rad=math.pi / 2, down_m=10.0, q_rad_s=0.05)
     f = hil_sensor_fields(1.5, row, ORIGIN, (0.27, -0.01, 0.34))
     assert f["time_usec"] == 1_500_000
@@ -78,13 +65,13 @@ def test_hil_sensor_level_vehicle_heading_east():
     assert isa_pressure_pa(11000.0) == pytest.approx(22632, rel=1e-3)  # ICAO table
 
 
-def test_hil_gps_velocity_and_course():
+def test_hil_gps_velocity_and_course(make_row):
     f = hil_gps_fields(0.0, make_row(yaw_rad=math.radians(135), u_m_s=2.0), ORIGIN)
     assert f["fix_type"] == 3 and f["vel"] == 200 and f["cog"] == 13500
     assert (f["vn"], f["ve"], f["vd"]) == (-141, 141, 0)
 
 
-def test_hil_quaternion_is_fossen_rotation():
+def test_hil_quaternion_is_fossen_rotation(make_row):
     angles = (0.3, -0.4, 2.5)
     row = make_row(roll_rad=angles[0], pitch_rad=angles[1], yaw_rad=angles[2])
     w, x, y, z = hil_state_quaternion_fields(0.0, row)["attitude_quaternion"]
@@ -92,7 +79,7 @@ def test_hil_quaternion_is_fossen_rotation():
     np.testing.assert_allclose(rot, fossen_rotation(*angles), atol=1e-12)
 
 
-def test_actuator_messages_map_through_channel_map_and_scaling():
+def test_actuator_messages_map_through_channel_map_and_scaling(make_row):
     mav = mavlink.MAVLink(None)
     controls = [0.0] * 16
     controls[1], controls[2], controls[3] = 0.5, 0.2, -0.4  # elevator, rudder, throttle
@@ -204,7 +191,7 @@ class FakePx4(threading.Thread):
 def test_hil_listens_holds_the_start_command_until_px4_answers_then_lockstep(tmp_path, capsys):
     controls = [0.0] * 16
     controls[1], controls[2], controls[3] = -0.1, 0.2, 0.5  # elevator, rudder, motor
-    port = free_port(socket.SOCK_STREAM)
+    port = free_port(kind=socket.SOCK_STREAM)
     with FakePx4(port, controls, boot=5) as px4:
         argv = ["hil", "--autopilot", f"tcpin:127.0.0.1:{port}", "--duration", "3"]
         argv += [
@@ -251,7 +238,7 @@ def test_hil_listens_holds_the_start_command_until_px4_answers_then_lockstep(tmp
     assert "HEARTBEAT" in px4.received
 
 
-def test_gps_only_at_the_surface_at_its_rate_and_schedule_follows_requests():
+def test_gps_only_at_the_surface_at_its_rate_and_schedule_follows_requests(make_row):
     schedule = MessageSchedule({1: 0.1, 2: None})
     due = [t for t in np.arange(0, 0.5, 0.004) if schedule.due(1, t)]
     assert due == pytest.approx([0.0, 0.1, 0.2, 0.3, 0.4], abs=0.004)
@@ -264,7 +251,7 @@ def test_gps_only_at_the_surface_at_its_rate_and_schedule_follows_requests():
     assert schedule.set_interval(mavlink.MAVLINK_MSG_ID_HIL_GPS, -1)
     assert not schedule.due(mavlink.MAVLINK_MSG_ID_HIL_GPS, 1.0)
     # Submerged, no GPS; surfaced, GPS again.
-    port = free_port(socket.SOCK_STREAM)
+    port = free_port(kind=socket.SOCK_STREAM)
     with FakePx4(port) as px4:
         bridge = HilBridge(f"tcpin:127.0.0.1:{port}", connect_timeout_s=20)
         bridge.connect()
@@ -278,7 +265,7 @@ def test_gps_only_at_the_surface_at_its_rate_and_schedule_follows_requests():
 def test_silent_autopilot_gives_one_warning_fail_safe_and_a_complete_record(tmp_path):
     controls = [0.0] * 16
     controls[2], controls[3] = 0.2, 0.5
-    port = free_port(socket.SOCK_STREAM)
+    port = free_port(kind=socket.SOCK_STREAM)
     with FakePx4(port, controls, answers=5):
         bridge = HilBridge(f"tcpin:127.0.0.1:{port}", timeout_s=0.3, connect_timeout_s=20)
         with pytest.warns(HilTimeoutWarning, match="silent") as caught:
@@ -302,7 +289,7 @@ def test_silent_autopilot_gives_one_warning_fail_safe_and_a_complete_record(tmp_
 
 
 def test_never_heard_or_never_answering_autopilot_exits_non_zero(tmp_path, capsys):
-    port = free_port(socket.SOCK_STREAM)
+    port = free_port(kind=socket.SOCK_STREAM)
     argv = ["hil", "--autopilot", f"tcpin:127.0.0.1:{port}", "--duration", "1"]
     assert main([*argv, "--connect-timeout", "0.3", "--out", str(tmp_path)]) == 1
     out = capsys.readouterr().out
@@ -319,7 +306,7 @@ def test_never_heard_or_never_answering_autopilot_exits_non_zero(tmp_path, capsy
     assert "sent no actuator message within" in out and "PWM_MAIN_FUNC" in out
     with pytest.raises(AutopilotNotHeardError), warnings.catch_warnings():
         warnings.simplefilter("ignore", MavlinkUnavailableWarning)  # nobody on that port
-        HilBridge(f"udpout:127.0.0.1:{free_port()}").connect(0.2)
+        HilBridge(f"udpout:127.0.0.1:{free_port(kind=socket.SOCK_DGRAM)}").connect(0.2)
 
 
 class ManualClock:
@@ -330,7 +317,7 @@ class ManualClock:
         return self.now
 
 
-def test_non_lockstep_timeout_holds_last_command_and_recovers():
+def test_non_lockstep_timeout_holds_last_command_and_recovers(make_row):
     """A real board in real time on UDP; the test plays the autopilot, the clock is fake."""
     autopilot = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     autopilot.bind(("127.0.0.1", 0))
@@ -401,7 +388,7 @@ def test_depth_hold_split_puts_the_nhsf_diving_law_on_the_stern_plane(tmp_path, 
 
     controls = [0.0] * 16
     controls[1], controls[2], controls[3] = -0.1, 0.2, 0.5  # elevator, rudder, motor
-    port = free_port(socket.SOCK_STREAM)
+    port = free_port(kind=socket.SOCK_STREAM)
     with FakePx4(port, controls, boot=3):
         argv = ["hil", "--autopilot", f"tcpin:127.0.0.1:{port}", "--duration", "3", "--rate",
                 "10", "--timeout", "1", "--out", str(tmp_path), "--connect-timeout", "20",

@@ -15,25 +15,12 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
-from auvsim.runs.record import STATE_CHANNELS
 from telemetry.gcs.stream import MavlinkSink
 from telemetry.mavlink.geodesy import depth_from_pressure_m
-from telemetry.mavlink.transport import MavlinkUnavailableWarning
+from telemetry.mavlink.transport import MavlinkUnavailableWarning, free_port
 from tests.oracles import ned_to_geodetic
 
 ORIGIN = (38.6916, -9.2160, 0.0)
-
-
-def make_row(**changes) -> dict:
-    row = dict.fromkeys(STATE_CHANNELS, 0.0)
-    row.update(changes)
-    return row
-
-
-def free_port(kind=socket.SOCK_DGRAM) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 # ============================================================================ loopback
@@ -48,8 +35,8 @@ def drain(connection, timeout_s=0.5):
     return messages
 
 
-def test_sink_udp_round_trip_decodes_the_row_at_the_configured_rate():
-    port = free_port()
+def test_sink_udp_round_trip_decodes_the_row_at_the_configured_rate(make_row):
+    port = free_port(kind=socket.SOCK_DGRAM)
     gcs = listener(port)
     row = make_row(
         north_m=12.0, east_m=-7.5, down_m=4.25, roll_rad=0.05, pitch_rad=-0.1, yaw_rad=1.2
@@ -85,8 +72,8 @@ def test_sink_udp_round_trip_decodes_the_row_at_the_configured_rate():
     )
 
 
-def test_sink_udpin_answers_the_ground_station_that_spoke_first():
-    port = free_port()
+def test_sink_udpin_answers_the_ground_station_that_spoke_first(make_row):
+    port = free_port(kind=socket.SOCK_DGRAM)
     with MavlinkSink(f"udpin:127.0.0.1:{port}") as sink:
         sink.log_row(0.0, make_row())  # nobody to send to yet: dropped
         gcs = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", dialect="common")
@@ -101,14 +88,14 @@ def test_sink_udpin_answers_the_ground_station_that_spoke_first():
     assert [m.z for m in messages if m.get_type() == "LOCAL_POSITION_NED"] == [3.0]
 
 
-def test_sink_unreachable_endpoint_warns_once_and_keeps_going():
-    port = free_port()  # nobody listens: ICMP port unreachable on loopback
+def test_sink_unreachable_endpoint_warns_once_and_keeps_going(make_row):
+    port = free_port(kind=socket.SOCK_DGRAM)  # nobody listens: ICMP port unreachable on loopback
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         with MavlinkSink(f"udpout:127.0.0.1:{port}") as sink:
             for k in range(40):
                 sink.log_row(k * 0.1, make_row())
-        with MavlinkSink(f"tcp:127.0.0.1:{free_port(socket.SOCK_STREAM)}") as sink:
+        with MavlinkSink(f"tcp:127.0.0.1:{free_port(kind=socket.SOCK_STREAM)}") as sink:
             for k in range(5):
                 sink.log_row(k * 0.1, make_row())
     unavailable = [w for w in caught if issubclass(w.category, MavlinkUnavailableWarning)]

@@ -7,7 +7,6 @@ import math
 
 import pytest
 
-from auvsim.runs.record import STATE_CHANNELS
 from telemetry.mavlink.geodesy import depth_from_pressure_m, flat_earth_lat_lon
 from telemetry.mavlink.messages import (
     attitude_fields,
@@ -23,14 +22,8 @@ from tests.oracles import ned_to_geodetic
 ORIGIN = (38.6916, -9.2160, 0.0)
 
 
-def make_row(**changes) -> dict:
-    row = dict.fromkeys(STATE_CHANNELS, 0.0)
-    row.update(changes)
-    return row
-
-
 # ============================================================================ mapping
-def test_attitude_fields_carry_euler_angles_and_body_rates():
+def test_attitude_fields_carry_euler_angles_and_body_rates(make_row):
     row = make_row(roll_rad=0.1, pitch_rad=-0.2, yaw_rad=3.5, p_rad_s=0.01, q_rad_s=-0.02)
     row["r_rad_s"] = 0.03
     f = attitude_fields(12.345, row)
@@ -45,7 +38,7 @@ def test_attitude_fields_carry_euler_angles_and_body_rates():
     assert f["yaw"] == pytest.approx(3.5 - 2 * math.pi)  # MAVLink yaw in [-pi, pi)
 
 
-def test_local_position_ned_rotates_body_velocity_into_ned():
+def test_local_position_ned_rotates_body_velocity_into_ned(make_row):
     # Heading east (yaw 90 deg) at u = 2 m/s: velocity 2 m/s east.
     f = local_position_ned_fields(
         0.0, make_row(north_m=5, east_m=-3, down_m=7, yaw_rad=math.pi / 2, u_m_s=2.0)
@@ -59,7 +52,7 @@ def test_local_position_ned_rotates_body_velocity_into_ned():
 
 @pytest.mark.parametrize("origin", [ORIGIN, (-45.0, 170.0, 10.0), (0.0, 0.0, 0.0)])
 @pytest.mark.parametrize("north, east", [(300.0, 0.0), (0.0, -300.0), (-212.0, 212.0)])
-def test_flat_earth_lat_lon_matches_exact_wgs84_to_1e7_deg(origin, north, east):
+def test_flat_earth_lat_lon_matches_exact_wgs84_to_1e7_deg(origin, north, east, make_row):
     lat, lon = flat_earth_lat_lon(north, east, *origin)
     ref_lat, ref_lon, _ = ned_to_geodetic(north, east, 0.0, *origin)
     assert abs(lat - ref_lat) < 1e-7 and abs(lon - ref_lon) < 1e-7
@@ -68,7 +61,7 @@ def test_flat_earth_lat_lon_matches_exact_wgs84_to_1e7_deg(origin, north, east):
     assert abs(f["lat"] - ref_lat * 1e7) <= 1.5 and abs(f["lon"] - ref_lon * 1e7) <= 1.5
 
 
-def test_global_position_depth_is_negative_altitude_and_heading_in_cdeg():
+def test_global_position_depth_is_negative_altitude_and_heading_in_cdeg(make_row):
     f = global_position_int_fields(0.0, make_row(down_m=12.5, yaw_rad=-math.pi / 2), (0, 0, 3.0))
     assert f["alt"] == -9500 and f["relative_alt"] == -12500  # mm: 3 m AMSL origin
     assert f["hdg"] == 27000  # yaw -90 deg = heading 270 deg
@@ -77,7 +70,7 @@ def test_global_position_depth_is_negative_altitude_and_heading_in_cdeg():
     assert hud["airspeed"] == hud["groundspeed"] == 1.5
 
 
-def test_servo_output_scaling_of_fins_and_thrust():
+def test_servo_output_scaling_of_fins_and_thrust(make_row):
     row = make_row(rudder_rad=math.radians(45), stern_rad=math.radians(-22.5), thrust_n=-250.0)
     f = servo_output_raw_fields(0.0, row)
     # 1500 us + 500 us * angle / 45 deg; thrust / 1500 N forward, / 500 N reverse.
@@ -86,7 +79,7 @@ def test_servo_output_scaling_of_fins_and_thrust():
     assert (f["servo1_raw"], f["servo2_raw"], f["servo3_raw"]) == (2000, 1500, 1900)
 
 
-def test_scaled_pressure_is_hydrostatic_and_inverts_to_depth():
+def test_scaled_pressure_is_hydrostatic_and_inverts_to_depth(make_row):
     f = scaled_pressure_fields(0.0, make_row(down_m=10.0))
     assert f["press_abs"] == pytest.approx((101325.0 + 1025.0 * 9.81 * 10.0) / 100.0)
     assert depth_from_pressure_m(f["press_abs"] * 100.0) == pytest.approx(10.0)
