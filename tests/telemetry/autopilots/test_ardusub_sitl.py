@@ -166,6 +166,58 @@ def test_ardusub_holds_the_heading_and_settles_after_a_yaw_stick(boot_ardusub, t
     assert settle <= 30.0 and tail_std < 1.0, (settle, tail_std)
 
 
+@pytest.mark.slow
+def test_ardusub_holds_the_heading_against_the_papers_disturbance(boot_ardusub, tmp_path):
+    """The world's w1 reaches the hull under a real autopilot: ``auvsim sitl`` with the
+    paper's [disturbance] (steering.toml: band-limited w1, PSD 10, and w2, PSD 1e-5, on the
+    yaw ArduSub's compass is computed from) records the streams of its seed at every frame,
+    and ArduSub's STABILIZE at 2 m/s, sticks centred, holds the heading within 2 deg of its
+    mean for 60 s (the disturbance's sway force and yaw moment have a standard deviation of
+    sqrt(10 / 0.1) = 10 N and 10 N m: the heading loop absorbs them)."""
+    from importlib import resources
+
+    from auvsim.scenarios.scenario import load_scenario
+
+    shipped = resources.files("auvsim.scenarios") / "autopilot" / "ardusub_infante.toml"
+    paper = load_scenario("steering").disturbance
+    scenario = tmp_path / "ardusub_disturbed.toml"
+    scenario.write_text(shipped.read_text(encoding="utf-8") + """
+[disturbance]               # the paper's (auvsim/scenarios/steering.toml)
+c_s1 = 1.0
+c_s2 = 1.0
+c_s3 = 0.1
+sample_time_s = 0.1
+[disturbance.process]
+kind = "band_limited"
+psd = 10.0
+[disturbance.measurement]
+kind = "band_limited"
+psd = 1e-5
+""", encoding="utf-8")  # fmt: skip
+    centred = [1500, 1500, 1500, 1500, 1600, 1500, 1500, 1500]
+    with boot_ardusub(str(scenario), ["--duration", "90"], mode=SUB_STABILIZE) as run:
+        gcs = run.gcs
+        with gcs.lock:
+            gcs.rc_override = centred
+        armed = gcs.attitude[-1][0] / 1000.0
+        record = run.finished(120.0)
+    t = record["t_s"]
+    w1, w2 = paper.make_noises(0)  # the scenario's [sensors] seed = 0
+    np.testing.assert_array_equal(record["w1_n"], [w1(x) for x in t])
+    np.testing.assert_array_equal(record["w2_rad"], [w2(x) for x in t])
+    assert record["w1_n"].std() == pytest.approx(math.sqrt(10.0 / 0.1), rel=0.2)
+    yaw = np.degrees(np.unwrap(record["yaw_rad"]))
+    hold = (t > armed + 20.0) & (t < armed + 80.0)
+    deviation = float(np.abs(yaw[hold] - yaw[hold].mean()).max())
+    (tmp_path / "summary.json").write_text(json.dumps({
+        "test": "ardusub_heading_disturbed", "hold_s": float(t[hold][-1] - t[hold][0]),
+        "hold_max_deviation_deg": deviation,
+        "max_rudder_deg": float(np.degrees(np.abs(record["rudder_cmd_rad"][hold])).max()),
+    }, indent=1))  # fmt: skip
+    assert t[hold][-1] - t[hold][0] > 59.0
+    assert deviation < 2.0, deviation
+
+
 # ============================================================================ depth hold
 @pytest.mark.slow
 def test_ardusub_alt_hold_holds_the_depth_through_the_stern_plane(boot_ardusub, tmp_path):
