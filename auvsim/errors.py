@@ -41,3 +41,18 @@ class SimulationDiverged(AuvsimError):
             f"(last good qpos = {np.array2string(self.qpos, precision=4)}, "
             f"qvel = {np.array2string(self.qvel, precision=4)})"
         )
+
+
+class Terminated(KeyboardInterrupt):
+    """A signal other than Ctrl-C (SIGTERM, SIGHUP) asked the program to stop.
+
+    A :class:`KeyboardInterrupt`, so that every path that keeps a run's record on Ctrl-C
+    keeps it here too; ``signal_name`` (e.g. ``"SIGTERM"``) and ``signal_number`` say
+    which signal, and the command's exit status is ``128 + signal_number`` (as a shell
+    reports a process killed by it).
+    """
+
+    def __init__(self, signal_number: int, signal_name: str):
+        super().__init__(signal_name)
+        self.signal_number = int(signal_number)
+        self.signal_name = signal_name

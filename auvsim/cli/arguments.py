@@ -23,7 +23,7 @@ import os
 import tempfile
 from pathlib import Path
 
-from auvsim.errors import ConfigError
+from auvsim.errors import ConfigError, Terminated
 from auvsim.physics.vehicle import DEFAULT_MODEL
 from auvsim.scenarios.bridged import (
     NOISE_KEYS,
@@ -41,10 +41,49 @@ from auvsim.scenarios.tomlconfig import nearest
 from telemetry.mavlink.transport import MavlinkUrl, MavlinkUrlError, parse_url
 
 MAX_SPEED = "max"
-#: Exit status of a command ended by Ctrl-C (128 + SIGINT, as a shell reports it).
-EXIT_INTERRUPTED = 130
+# Exit status, one convention for every command (docs/faults.md): 0 done; 1 the autopilot
+# of a bridged run never connected or never answered; 2 bad input or an error (one line on
+# stderr); 128 + N ended by signal N, the record kept: 130 Ctrl-C (SIGINT), 143 SIGTERM.
 #: Exit status of a bridged run whose autopilot never connected or never answered.
 EXIT_AUTOPILOT_ABSENT = 1
+#: Exit status of bad input or an auvsim error.
+EXIT_ERROR = 2
+#: Exit status of a command ended by Ctrl-C (128 + SIGINT, as a shell reports it).
+EXIT_INTERRUPTED = 130
+#: Exit status of a command ended by SIGTERM (128 + SIGTERM).
+EXIT_TERMINATED = 143
+
+
+def interrupt_status(exc: BaseException | None = None, signal_name: str | None = None) -> int:
+    """The exit status of a command stopped by a signal: ``128 + N`` of the
+    :class:`~auvsim.errors.Terminated` in ``exc`` (or its context: a campaign re-raises
+    its own), or of ``signal_name`` ("SIGTERM"); Ctrl-C otherwise (130)."""
+    import signal
+
+    if signal_name is not None:
+        return 128 + int(signal.Signals[signal_name])
+    while exc is not None:
+        if isinstance(exc, Terminated):
+            return 128 + exc.signal_number
+        exc = exc.__cause__ or exc.__context__
+    return EXIT_INTERRUPTED
+
+
+def interrupt_name(exc: BaseException | None) -> str:
+    """``"SIGTERM"`` (or the other signal) of a :class:`~auvsim.errors.Terminated` in
+    ``exc``, else ``"Ctrl-C"``."""
+    while exc is not None:
+        if isinstance(exc, Terminated):
+            return exc.signal_name
+        exc = exc.__cause__ or exc.__context__
+    return "Ctrl-C"
+
+
+def interrupted_how(exc: BaseException | None) -> str:
+    """What a command says when a signal stopped it: ``"interrupted"`` (Ctrl-C) or
+    ``"stopped (SIGTERM)"`` (as ``auvsim vehicle`` says)."""
+    name = interrupt_name(exc)
+    return "interrupted" if name == "Ctrl-C" else f"stopped ({name})"
 
 
 def positive_int(text: str) -> int:

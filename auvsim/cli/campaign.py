@@ -17,12 +17,10 @@ import sys
 import time
 from pathlib import Path
 
-from auvsim.cli.arguments import positive_float, positive_int
+from auvsim.cli.arguments import interrupt_status, interrupted_how, positive_float, positive_int
 from auvsim.errors import ConfigError
 from auvsim.physics.vehicle import DEFAULT_MODEL
 
-#: Exit status of a campaign stopped by Ctrl-C (128 + SIGINT, as shells report it).
-INTERRUPTED_STATUS = 130
 #: Runs of a seed campaign when ``--runs`` is not given.
 DEFAULT_RUNS = 20
 #: Vehicles per chunk of a seed campaign when ``--chunk-size`` is not given.
@@ -122,7 +120,6 @@ def _spec_of(args):
         load_campaign_spec,
         seed_campaign_spec,
     )
-    from auvsim.scenarios.scenario import load_scenario
 
     if is_campaign_spec(args.scenario):
         for flag, key in (("--runs", "runs"), ("--seed0", "seed0"), ("--duration", "duration"),
@@ -133,13 +130,7 @@ def _spec_of(args):
                 )
         spec, _ = load_campaign_spec(args.scenario)
         return spec, args.out / Path(args.scenario).stem
-    scenario = load_scenario(args.scenario)
-    if scenario.follows_path:
-        raise ConfigError(
-            f"campaign {args.scenario}: a path-following scenario (it has a [path] table); "
-            "the campaign's metrics (yaw MSE, R_a) are those of a steering scenario"
-        )
-    spec, _ = seed_campaign_spec(
+    spec, scenario = seed_campaign_spec(
         args.scenario,
         getattr(args, "runs", DEFAULT_RUNS),
         seed0=getattr(args, "seed0", 0),
@@ -150,10 +141,16 @@ def _spec_of(args):
 
 
 def _run(args) -> int:
-    from auvsim.experiments.campaign import CampaignInterrupted, format_summary, run_campaign
+    from auvsim.experiments.campaign import (
+        CampaignInterrupted,
+        done_chunks,
+        format_summary,
+        run_campaign,
+    )
 
     spec, out = _spec_of(args)
     start = time.perf_counter()
+    fresh = not out.exists()
     try:
         path = run_campaign(
             spec, out, engine=args.engine, workers=args.workers,
@@ -161,12 +158,27 @@ def _run(args) -> int:
             results_format=args.results_format,
         )  # fmt: skip
     except CampaignInterrupted as stop:
-        print(f"\rauvsim campaign: interrupted; {stop}; resume with: {_resume_command(args)}",
-              file=sys.stderr)  # fmt: skip
-        return INTERRUPTED_STATUS
+        print(f"\rauvsim campaign: {interrupted_how(stop)}; {stop}; resume with: "
+              f"{_resume_command(args)}", file=sys.stderr)  # fmt: skip
+        return interrupt_status(stop)
+    except BaseException:
+        if fresh and out.is_dir() and not done_chunks(out):
+            _remove_empty_campaign(out)  # nothing was run: nothing to resume, nothing kept
+        raise
     summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
     print(f"{Path(args.scenario).name}: {spec.runs} runs ({spec.design}) on {args.engine} in "
           f"{time.perf_counter() - start:.1f} s")  # fmt: skip
     print(format_summary(summary))
     print(f"  results {path}")
     return 0
+
+
+def _remove_empty_campaign(out: Path) -> None:
+    """Remove a campaign directory this command created and no chunk finished in: its
+    ``campaign.json`` and empty ``parts/`` (anything else found there is kept)."""
+    (out / "campaign.json").unlink(missing_ok=True)
+    for directory in (out / "parts", out):
+        try:
+            directory.rmdir()
+        except OSError:  # not empty or gone: keep what is there
+            return

@@ -5,7 +5,7 @@ auvsim listens on TCP 127.0.0.1:4560 (PX4 SITL's ``simulator_mavlink`` connects 
 sends sensors holding the initial command until PX4's first actuator message, then runs
 lockstep (:mod:`auvsim.runs.hil`, :class:`telemetry.autopilots.px4_hil.HilBridge`). Exit
 status 0 when the run completes, 1 when the autopilot never connects or never sends an
-actuator message (the record is saved either way), 130 on Ctrl-C.
+actuator message (the record is saved either way), 130 on Ctrl-C, 143 on SIGTERM.
 """
 
 from __future__ import annotations
@@ -228,9 +228,9 @@ def _run(args) -> int:
         except (AutopilotNotHeardError, AutopilotSilentError) as exc:
             print(f"hil: error: {exc}; record saved to {path}")
             return cli.EXIT_AUTOPILOT_ABSENT
-        except KeyboardInterrupt:
-            print(f"hil: interrupted; record saved to {path}")
-            return cli.EXIT_INTERRUPTED
+        except KeyboardInterrupt as exc:
+            print(f"hil: {cli.interrupted_how(exc)}; record saved to {path}")
+            return cli.interrupt_status(exc)
     for warning in caught:
         print(f"hil: warning: {warning.message}")
     meta = record.metadata

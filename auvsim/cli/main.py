@@ -1,10 +1,13 @@
 """The ``auvsim`` command line.
 
 Every module in :mod:`auvsim.cli` that defines ``register(subparsers)`` adds one
-subcommand; its handler returns the process exit code. Errors from auvsim are printed as
-one line on stderr with exit code 2, never a traceback; Ctrl-C ends a command with exit
-code 130. ``--out`` is created before the command runs and removed again if the command
-wrote nothing there.
+subcommand; its handler returns the process exit code. One convention for every command
+(:mod:`auvsim.cli.arguments`, docs/faults.md): 0 done; 1 the autopilot of a bridged run
+never connected or never answered; 2 bad input or an error, printed as one line on stderr,
+never a traceback; 128 + N when signal N ended it, the record kept and where it is said:
+130 Ctrl-C, 143 SIGTERM (delivered as :class:`auvsim.errors.Terminated`, a
+``KeyboardInterrupt``, so that it takes Ctrl-C's path). ``--out`` is created before the
+command runs and removed again if the command wrote nothing there.
 """
 
 from __future__ import annotations
@@ -13,14 +16,24 @@ import argparse
 import importlib
 import os
 import pkgutil
+import signal
 import sys
+import threading
 import warnings
 from pathlib import Path
 
 import auvsim
 import auvsim.cli
-from auvsim.cli.arguments import EXIT_INTERRUPTED, prepare_output_dir, remove_empty_dirs
-from auvsim.errors import AuvsimError
+from auvsim.cli.arguments import (
+    EXIT_ERROR,
+    interrupt_status,
+    prepare_output_dir,
+    remove_empty_dirs,
+)
+from auvsim.errors import AuvsimError, Terminated
+
+#: Signals that end a command as Ctrl-C does (the record kept), with exit status 128 + N.
+TERMINATING_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
 
 
 class HelpFormatter(argparse.HelpFormatter):
@@ -65,6 +78,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"auvsim {args.command}: warning: {message}", file=sys.stderr)
 
     created: list[Path] = []
+    previous = _terminate_on_signals()
     try:
         with warnings.catch_warnings():
             warnings.showwarning = one_line
@@ -73,18 +87,34 @@ def main(argv: list[str] | None = None) -> int:
             return int(args.func(args) or 0)
     except AuvsimError as exc:
         print(f"auvsim {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:  # commands that keep a record say where (e.g. run)
-        print(f"auvsim {args.command}: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return EXIT_ERROR
+    except KeyboardInterrupt as exc:  # commands that keep a record say where (e.g. run)
+        what = exc.signal_name if isinstance(exc, Terminated) else "interrupted"
+        print(f"auvsim {args.command}: {what}", file=sys.stderr)
+        return interrupt_status(exc)
     except BrokenPipeError:  # `auvsim synth | head`: the reader left (an OSError, so first)
         sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - no flush error at exit
         return 0
     except OSError as exc:  # an output directory that cannot be written, a full disk
         print(f"auvsim {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_ERROR
     finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
         remove_empty_dirs(created)
+
+
+def _raise_terminated(signum, frame) -> None:
+    raise Terminated(signum, signal.Signals(signum).name)
+
+
+def _terminate_on_signals() -> dict:
+    """Deliver :data:`TERMINATING_SIGNALS` as :class:`~auvsim.errors.Terminated` (main
+    thread only: elsewhere, e.g. a test runner's thread, signals stay as they are);
+    returns the previous handlers."""
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+    return {s: signal.signal(s, _raise_terminated) for s in TERMINATING_SIGNALS}
 
 
 if __name__ == "__main__":

@@ -8,6 +8,7 @@ table (``DIR/missions.md``) and a figure of the tracks (``DIR/tracks.png``).
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from auvsim.errors import ConfigError
@@ -15,10 +16,13 @@ from auvsim.experiments import missions
 
 
 def _waypoint(text: str) -> tuple[float, float, float]:
+    expected = "expected NORTH,EAST,DEPTH: finite metres, DEPTH >= 0"
     try:
         north, east, depth = (float(v) for v in text.split(","))
     except ValueError:
-        raise ConfigError(f"--waypoint {text!r}: expected NORTH,EAST,DEPTH in metres") from None
+        raise ConfigError(f"--waypoint {text!r}: {expected}") from None
+    if not all(math.isfinite(v) for v in (north, east, depth)) or depth < 0:
+        raise ConfigError(f"--waypoint {text!r}: {expected}")
     return north, east, depth
 
 
@@ -50,8 +54,12 @@ def _missions(args) -> int:
         if args.waypoint is None
         else tuple(_waypoint(w) for w in args.waypoint)
     )
-    if args.max_duration <= 0:
-        raise ConfigError(f"--max-duration {args.max_duration}: expected > 0 s")
+    if not (math.isfinite(args.max_duration) and args.max_duration > 0):
+        raise ConfigError(f"--max-duration {args.max_duration}: expected a finite value > 0 s")
+    if not (math.isfinite(args.depth) and args.depth >= 0):
+        raise ConfigError(f"--depth {args.depth}: expected a start depth >= 0 m")
+    if not math.isfinite(args.speed):
+        raise ConfigError(f"--speed {args.speed}: expected a finite speed [m/s]")
     others = [missions.load_flight(path) for path in args.flights]
     own, record = missions.fly_with_auvsim(
         waypoints, start_depth_m=args.depth, speed_m_s=args.speed,

@@ -9,13 +9,14 @@ from contextlib import ExitStack
 from pathlib import Path
 
 from auvsim.cli.arguments import (
-    EXIT_INTERRUPTED,
     add_model_argument,
     add_out_argument,
     add_speed_factor_argument,
     check_writable_file,
     describe_speed,
     endpoint_option,
+    interrupt_status,
+    interrupted_how,
     model_path,
     positive_float,
     write_rerun_recording,
@@ -42,7 +43,8 @@ def register(subparsers) -> None:
         "run",
         help="run one scenario headless and record it",
         description="Run a shipped scenario (see --list) or a TOML file; the record (NPZ) is "
-        "written to --out even if the run diverges or is interrupted (Ctrl-C: exit 130).",
+        "written to --out even if the run diverges or is interrupted (Ctrl-C: exit 130, SIGTERM: "
+        "143).",
     )
     parser.add_argument(
         "scenario", nargs="?", metavar="SCENARIO", help="scenario name or path to a TOML file"
@@ -107,6 +109,13 @@ def _rerun_option(args) -> tuple[str | None, str | None]:
         )
     if mode == "connect" and not rest:
         raise ConfigError("--rerun connect: expected a URL, e.g. rerun+http://127.0.0.1:9876/proxy")
+    if mode == "connect":
+        from telemetry.rerun.viewer import parse_grpc_url
+
+        try:
+            parse_grpc_url(rest[0])
+        except ValueError as exc:
+            raise ConfigError(f"--rerun {exc}") from None
     return mode, (rest[0] if rest else None)
 
 
@@ -183,19 +192,18 @@ def _run(args) -> int:
             )
         except KeyboardInterrupt as exc:
             record = getattr(exc, "record", None)
+            how = interrupted_how(exc)
             if record is None:
-                print(
-                    "auvsim run: interrupted before the run started; nothing saved", file=sys.stderr
-                )
+                print(f"auvsim run: {how} before the run started; nothing saved", file=sys.stderr)
             else:
                 t_s = record["t_s"][-1] if len(record) else 0.0
                 print(
-                    f"auvsim run: interrupted at t = {t_s:.1f} s of {scenario.run.duration_s:g} "
+                    f"auvsim run: {how} at t = {t_s:.1f} s of {scenario.run.duration_s:g} "
                     f"s; the partial record is saved at {path}",
                     file=sys.stderr,
                 )
                 _write_recording(record, rrd_path, vehicle, scenario, path)
-            return EXIT_INTERRUPTED
+            return interrupt_status(exc)
         except AuvsimError as exc:
             record = getattr(exc, "record", None)
             if record is not None:  # a diverged run still leaves its recording

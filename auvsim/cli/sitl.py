@@ -6,7 +6,7 @@ parameters (``telemetry/autopilots/ardusub/infante.parm``: SimpleROV-3 frame, de
 :class:`telemetry.autopilots.ardupilot_json.SubMixer`); ``--frame direct`` for Rover / Plane (SERVO1
 rudder, SERVO2 stern plane, SERVO3 thrust). The loop is :mod:`auvsim.runs.sitl`. Exit
 status 0 when SITL was served, 1 when it never sent a packet (the record is saved either
-way), 130 on Ctrl-C.
+way), 130 on Ctrl-C, 143 on SIGTERM.
 """
 
 from __future__ import annotations
@@ -73,6 +73,12 @@ def register(subparsers) -> None:
         type=cli.positive_float,
         default=120.0,
         help="wait for SITL's first packet [s]",
+    )
+    parser.add_argument(
+        "--adopt-running-sitl",
+        action="store_true",
+        help="also serve a SITL that is already flying with another physics backend (its "
+        "first packet past frame 100); default: only one started for this run",
     )
     cli.add_out_argument(parser)
     cli.add_model_argument(parser)
@@ -162,6 +168,7 @@ def _run(args) -> int:
         startup_timeout_s=args.startup_timeout, speed_factor=cli.pacing(a.speed_factor),
         metadata={"scenario": args.scenario and settings.name},
         autopilot_field=cli.autopilot_field(args, settings),
+        adopt_running_sitl=args.adopt_running_sitl,
     )  # fmt: skip
     sim, endpoint = composition.sim, composition.source.endpoint
     path = args.out / "sitl.npz"
@@ -176,9 +183,9 @@ def _run(args) -> int:
         warnings.simplefilter("always")
         try:
             record = composition.run(record_path=path)
-        except KeyboardInterrupt:
-            print(f"sitl: interrupted; record saved to {path}")
-            return cli.EXIT_INTERRUPTED
+        except KeyboardInterrupt as exc:
+            print(f"sitl: {cli.interrupted_how(exc)}; record saved to {path}")
+            return cli.interrupt_status(exc)
     for warning in caught:
         print(f"sitl: warning: {warning.message}")
     meta = record.metadata
@@ -186,8 +193,8 @@ def _run(args) -> int:
         print(
             f"sitl: error: no SITL packet on udp:{endpoint.address[0]}:{endpoint.port} within "
             f"--startup-timeout {args.startup_timeout:g} s (start ArduPilot SITL with "
-            f"--model JSON:{host}: see docs/ardusub.md); record saved to "
-            f"{path}"
+            f"--model JSON:{host}: see docs/ardusub.md){_ignored(meta)}; "
+            f"record saved to {path}"
         )
         return cli.EXIT_AUTOPILOT_ABSENT
     print(f"sitl: {meta['frames']} frames, {len(record)} samples, ended by {meta['end']}")
@@ -195,6 +202,7 @@ def _run(args) -> int:
     print(f"  physics per frame    {meta['steps_per_frame']} x {sim.timestep_s * 1000:g} ms")
     print(f"  duplicates / resets  {meta['duplicates']} / {meta['resets']}")
     print(f"  drained / lost       {meta['drained']} / {meta['lost_frames']}")
+    print(f"  ignored bad/foreign  {meta['bad_packets']} / {meta['foreign_packets']}")
     print(f"  surface breaches     {meta['surface_breaches']}")
     if meta.get("navigation"):
         nav = meta["navigation"]
@@ -209,3 +217,15 @@ def _run(args) -> int:
         cli.write_rerun_recording(last_episode(record), rrd, vehicle, settings.name, path)
         print(f"  rerun recording      {rrd}")
     return 0
+
+
+def _ignored(meta) -> str:
+    """What the endpoint refused, for the no-SITL error (nothing when it refused nothing)."""
+    bad, foreign = meta["bad_packets"], meta["foreign_packets"]
+    text = ""
+    if bad:
+        text += f"; {bad} UDP packet(s) ignored as no ArduPilot servo packet (another program?)"
+    if foreign:
+        text += (f"; {foreign} servo packet(s) ignored from a SITL already flying with another "
+                 "physics backend (--adopt-running-sitl serves it)")  # fmt: skip
+    return text

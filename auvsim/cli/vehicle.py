@@ -2,8 +2,9 @@
 
 It flies its own NHSF autopilot (:mod:`auvsim.runs.gcs_vehicle`) in real time (at most
 ``--speed-factor`` times real time when asked, ``max``: as fast as it computes) until
-stopped with Ctrl-C or SIGTERM, answering ground stations (:mod:`telemetry.gcs.vehicle_endpoint`),
-and saves ``OUT/vehicle.npz`` and ``OUT/vehicle.tlog``.
+stopped with Ctrl-C or SIGTERM (exit status 130, 143: the convention of every command),
+answering ground stations (:mod:`telemetry.gcs.vehicle_endpoint`), and saves
+``OUT/vehicle.npz`` and ``OUT/vehicle.tlog``.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from auvsim.cli.arguments import (
     describe_speed,
     endpoint_option,
     finite_float,
+    interrupt_status,
     model_path,
     pacing,
     positive_float,
@@ -160,7 +162,7 @@ def _vehicle(args) -> int:
         f"{link.get('commands', 0)} commands"
     )
     print(f"  record {record_path}\n  tlog   {args.out / 'vehicle.tlog'}", flush=True)
-    return 0
+    return 0 if stop["signal"] is None else interrupt_status(signal_name=stop["signal"])
 
 
 def _where(gcs, local_port: int) -> str:

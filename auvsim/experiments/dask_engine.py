@@ -47,6 +47,13 @@ def dask_client(workers: int, address: str | None, timeout_s: float) -> Iterator
             client.run(_quiet_worker_log)  # the embedded workers are ours: errors only
         else:
             client = Client(address, timeout=f"{timeout_s}s")
+    except ValueError as exc:  # distributed's parse of a malformed address
+        if address is None:
+            raise
+        raise ConfigError(
+            f"campaign address = {address!r}: not a Dask scheduler address ({exc}); expected "
+            "e.g. tcp://HOST:8786"
+        ) from None
     except (OSError, TimeoutError) as exc:
         if cluster is not None:
             cluster.close()

@@ -80,6 +80,16 @@ class VehicleState(NamedTuple):
         return np.array([self.nu[1], self.nu[5], wrap_angle(self.euler_rad[2] - yaw_desired_rad)])
 
 
+def _no_mujoco_log_file() -> None:
+    """Stop MuJoCo writing ``MUJOCO_LOG.TXT`` into the working directory on a warning: the
+    simulator reads MuJoCo's warning counters itself and says what happened
+    (:class:`~auvsim.errors.SimulationDiverged`). Process-wide, set once."""
+    config = mujoco.MjLogConfig.get()
+    if config.logto_file:
+        config.logto_file = False
+        config.set()
+
+
 class Simulator:
     """INFANTE in MuJoCo with the exact callback hydrodynamics.
 
@@ -116,6 +126,7 @@ class Simulator:
         ocean: OceanConfig | None = None,
     ):
         vehicle = vehicle or load_vehicle()
+        _no_mujoco_log_file()
         self.vehicle = vehicle
         self.params = vehicle.params
         seafloor = None

@@ -376,6 +376,7 @@ def compose_sitl(
     speed_factor: float | None = None,
     metadata: dict | None = None,
     autopilot_field: str = "[autopilot] url",
+    adopt_running_sitl: bool = False,
 ) -> Composition:
     """The vehicle as the physics backend of ArduPilot SITL (JSON) in the world of
     ``settings`` (``auvsim sitl``); ``settings``, ``vehicle``, ``metadata`` and
@@ -389,9 +390,18 @@ def compose_sitl(
         Wait for SITL's first packet [s].
     speed_factor : float, optional
         At most this many times real time (None: as fast as SITL asks).
+    adopt_running_sitl : bool
+        Serve a SITL already flying with another backend (its first packet past frame
+        :data:`~telemetry.autopilots.ardupilot_json.FRESH_SITL_MAX_FRAME`); default: serve
+        only one started for this run, the first sender (the endpoint's ``max_first_frame``
+        and ``lock_peer``).
     """
     from auvsim.runs.sitl import SITL_RATE_HZ, sitl_composition
-    from telemetry.autopilots.ardupilot_json import JsonSitlEndpoint, SitlEndpointError
+    from telemetry.autopilots.ardupilot_json import (
+        FRESH_SITL_MAX_FRAME,
+        JsonSitlEndpoint,
+        SitlEndpointError,
+    )
     from telemetry.mavlink.transport import MavlinkUrlError, parse_url
 
     a, s = settings.autopilot, settings.sensors
@@ -401,7 +411,10 @@ def compose_sitl(
     mixer = sitl_mixer(settings.channels)
     url = parse_url(a.url)
     try:
-        endpoint = JsonSitlEndpoint(url.host, url.port, timeout_s=a.timeout_s)
+        endpoint = JsonSitlEndpoint(
+            url.host, url.port, timeout_s=a.timeout_s,
+            max_first_frame=None if adopt_running_sitl else FRESH_SITL_MAX_FRAME,
+        )  # fmt: skip
     except SitlEndpointError as exc:
         raise ConfigError(f"{autopilot_field} {a.url}: {exc}") from None
     navigation = settings.navigation.suite(s.seed, world.ocean)

@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple, Protocol
 
-from auvsim.errors import ConfigError
+from auvsim.errors import ConfigError, SimulationDiverged, Terminated
 from auvsim.physics.simulator import Simulator, VehicleState
 from auvsim.physics.start import VehicleStart
 from auvsim.runs.pacing import Pacer
@@ -177,8 +177,10 @@ class SteppingCore:
         record_path : path, optional
             NPZ file, written however the episode ends (:meth:`finish`, divergence, Ctrl-C).
         metadata : dict, optional
-            The record's metadata (``stopped``: ``"duration"`` unless changed; ``outcome``:
-            see :class:`~auvsim.runs.record.RecordKeeper`).
+            The record's metadata (``stopped``: ``"duration"`` unless changed, and how an
+            exception ended the episode: ``"interrupted"`` (Ctrl-C), ``"signal"`` (SIGTERM,
+            named in ``signal``), ``"diverged"``, ``"error"``; ``outcome``: see
+            :class:`~auvsim.runs.record.RecordedRun`).
         observers : sequence of callable
             Called with every row as ``observer(t_s, {channel: value})``.
         resume : bool
@@ -266,6 +268,10 @@ class SteppingCore:
             for hook in self._before_close:
                 hook()
             episode.metadata["surface_breaches"] = self.surface_breaches
+            if exc is not None:  # not "duration": the run did not get there
+                episode.metadata["stopped"] = _stopped_by(exc)
+                if isinstance(exc, Terminated):
+                    episode.metadata["signal"] = exc.signal_name
             episode.close(exc)
         return episode.record
 
@@ -291,8 +297,8 @@ class SteppingCore:
             Simulated time [s]: the last row is the first at or after it.
             None: until the source stops the run, ``should_stop()`` or Ctrl-C.
         record_path, metadata, observers, resume, seed
-            As :meth:`reset` (``stopped``: ``"duration"``, ``"signal"`` or the source's
-            reason).
+            As :meth:`reset` (``stopped``: ``"duration"``, ``"signal"``, the source's
+            reason, or the exception's as there).
         should_stop : callable, optional
             Checked before every cycle; True ends the run (``stopped = "signal"``).
 
@@ -392,6 +398,17 @@ class Composition:
         finally:
             for close in self.closers:
                 close()
+
+
+def _stopped_by(exc: BaseException) -> str:
+    """The record's ``stopped`` of a run ended by ``exc``: ``"signal"`` (SIGTERM and the
+    like, :class:`~auvsim.errors.Terminated`; the record's ``signal`` names it),
+    ``"interrupted"`` (Ctrl-C), ``"diverged"`` or ``"error"``."""
+    if isinstance(exc, Terminated):
+        return "signal"
+    if isinstance(exc, KeyboardInterrupt):
+        return "interrupted"
+    return "diverged" if isinstance(exc, SimulationDiverged) else "error"
 
 
 def _ocean_row(sim: Simulator, state: VehicleState, fraction: float | None) -> list[float]:

@@ -233,8 +233,10 @@ class SimulatedVehicle(MissionFlying, Failsafes):
         """ParamProtocol callback: synthesise a design change now, apply it next step."""
         if name in DESIGN_PARAMS:
             return self._try_design({**self.params.values, name: value})
-        if name == "GUID_XI_M" and self._run is not None:
-            self._run.follower.lookahead_m = float(value)
+        if name == "GUID_XI_M" and self._run is not None:  # the leg and loiter being flown
+            for follower in (self._run.leg and self._run.leg.follower, self._run.loiter):
+                if follower is not None:
+                    follower.lookahead_m = float(value)
         return None
 
     def _change_speed(self, speed_m_s: float) -> str | None:

@@ -408,6 +408,11 @@ def parse_campaign_spec(text: str, source: str = "<string>", base_dir: Path | No
     if duration is not None:
         duration = _number(f"{source}: duration_s", duration, positive=True)
     scenario = with_duration(load_scenario(name), duration, f"{source}: duration_s")
+    if scenario.follows_path:
+        raise ConfigError(
+            f"{source}: scenario = {name!r}: a path-following scenario (it has a [path] table); "
+            "the campaign's metrics (yaw MSE, R_a) are those of a steering scenario"
+        )
     timestep = data.get("timestep_s")
     if timestep is not None:
         timestep = _number(f"{source}: timestep_s", timestep, positive=True)

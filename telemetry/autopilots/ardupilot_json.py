@@ -84,6 +84,16 @@ PACKET_FORMATS = {
     MAGIC_32: struct.Struct("<HHI32H"),
 }
 _PWM_UNUSED = (0, 65535)
+#: The PWM an ArduPilot output can carry [us] (SERVOn_MIN/MAX and RCn_MIN/MAX are bounded
+#: well inside it), besides 0 and 65535 (output off): a packet with any other value is not
+#: ArduPilot's, whatever its magic and length.
+PWM_PLAUSIBLE_US = (400, 2600)
+#: The highest frame rate (``SIM_RATE_HZ``) a servo packet may ask for [Hz].
+MAX_FRAME_RATE_HZ = 10_000
+#: A SITL started for a physics backend sends frame 0 until its first state frame comes
+#: back (``frame_counter`` counts the state frames received): the highest first frame
+#: count of a SITL that is not already flying with another backend (``max_first_frame``).
+FRESH_SITL_MAX_FRAME = 100
 #: SERVO1 rudder, SERVO2 stern plane, SERVO3 thrust (module docstring).
 SITL_CHANNEL_MAP = ChannelMap(rudder=0, stern=1, thrust=2)
 
@@ -294,6 +304,17 @@ def parse_servo_packet(data: bytes) -> ServoPacket:
             f"servo packet magic {magic} has {len(data)} bytes: expected {layout.size} bytes"
         )
     _, frame_rate, frame_count, *pwm = layout.unpack(data)
+    if frame_rate > MAX_FRAME_RATE_HZ:
+        raise ValueError(
+            f"servo packet frame rate {frame_rate} Hz: expected at most {MAX_FRAME_RATE_HZ} Hz"
+        )
+    low, high = PWM_PLAUSIBLE_US
+    for i, value in enumerate(pwm):
+        if not (low <= value <= high or value in _PWM_UNUSED):
+            raise ValueError(
+                f"servo packet SERVO{i + 1} = {value} us: expected {low}..{high} us, or 0 / "
+                "65535 (output off)"
+            )
     return ServoPacket(frame_rate, frame_count, tuple(pwm))
 
 
@@ -436,23 +457,53 @@ class JsonSitlEndpoint:
     timeout_s : float
         Wall-clock silence after which :meth:`receive` gives up [s].
 
+    lock_peer : bool
+        Answer only the first sender of a valid servo packet (:attr:`peer`): packets from
+        any other address are ignored and counted in :attr:`foreign_packets` (another
+        SITL sending to the same port, e.g. a shared machine's default 9002). A SITL's
+        socket keeps its address while it runs; a restarted one at a new address is served
+        after the old one's silence ends the run.
+    max_first_frame : int, optional
+        Adopt as :attr:`peer` only a sender whose packet has at most this ``frame_count``.
+        SITL counts the state frames it has received (``frame_counter``, incremented in
+        ``SIM_JSON.cpp``'s ``recv_fdm``), so a SITL started for this endpoint begins at 0;
+        one already at frame 10 000 is flying with another physics backend and is
+        ignored (:attr:`foreign_packets`). None: adopt any.
+
     Attributes
     ----------
     bad_packets : int
-        Datagrams ignored because they were no servo packet (one
-        :class:`SitlPacketWarning` for the first).
+        Datagrams ignored because they were no servo packet: wrong magic or length, a
+        frame rate or a PWM value ArduPilot never sends (one :class:`SitlPacketWarning`
+        for the first).
+    foreign_packets : int
+        Valid servo packets from another address than :attr:`peer`, ignored (one warning).
+    peer : tuple or None
+        ``(host, port)`` of the SITL being served (None before its first packet).
     profile : telemetry.step_profile.StepProfile
         Laps ``wait`` (the blocking read of the next packet), ``decode``, ``receive`` (the
         drain) and ``encode`` / ``send`` of each reply.
     """
 
-    def __init__(self, bind: str = DEFAULT_BIND, port: int = DEFAULT_PORT, timeout_s: float = 1.0):
+    def __init__(
+        self,
+        bind: str = DEFAULT_BIND,
+        port: int = DEFAULT_PORT,
+        timeout_s: float = 1.0,
+        *,
+        lock_peer: bool = True,
+        max_first_frame: int | None = None,
+    ):
         if not (math.isfinite(timeout_s) and timeout_s > 0):
             raise SitlEndpointError(f"timeout_s = {timeout_s!r}: expected a finite value > 0 s")
         if not (isinstance(port, int) and 0 <= port <= 65535):
             raise SitlEndpointError(f"port = {port!r}: expected an integer in 0..65535")
         self.timeout_s = float(timeout_s)
+        self.lock_peer = bool(lock_peer)
+        self.max_first_frame = max_first_frame
+        self.peer: tuple | None = None
         self.bad_packets = 0
+        self.foreign_packets = 0
         self.drained = 0
         self.replies = 0
         self.profile = StepProfile()
@@ -493,18 +544,39 @@ class JsonSitlEndpoint:
             except (BlockingIOError, ConnectionResetError):  # ICMP error of a reply (Windows)
                 continue
             self.profile.lap("wait")
-            try:
-                packet = parse_servo_packet(data)
+            packet = self._accepted(data, sender, 2)
+            if packet is not None:
                 self.profile.lap("decode")
                 return packet, sender
-            except ValueError as exc:
-                self.bad_packets += 1
-                if self.bad_packets == 1:
-                    warnings.warn(
-                        f"ignored a UDP packet from {sender}: {exc}",
-                        SitlPacketWarning,
-                        stacklevel=2,
-                    )
+
+    def _accepted(self, data: bytes, sender, stacklevel: int) -> ServoPacket | None:
+        """The servo packet in ``data`` if it is one, from the SITL being served; else None,
+        counted (:attr:`bad_packets`, :attr:`foreign_packets`; the first of each warns)."""
+        try:
+            packet = parse_servo_packet(data)
+        except ValueError as exc:
+            self.bad_packets += 1
+            if self.bad_packets == 1:
+                warnings.warn(f"ignored a UDP packet from {sender}: {exc}", SitlPacketWarning,
+                              stacklevel=stacklevel + 1)  # fmt: skip
+            return None
+        why = None
+        if self.peer is None or not self.lock_peer:
+            limit = self.max_first_frame
+            if self.peer is None and limit is not None and packet.frame_count > limit:
+                why = (f"it is at frame {packet.frame_count} (> {limit}): a SITL flying with "
+                       "another physics backend")  # fmt: skip
+            else:
+                self.peer = sender
+        elif sender != self.peer:
+            why = f"this run serves the SITL at {self.peer} (another SITL on port {self.port}?)"
+        if why is None:
+            return packet
+        self.foreign_packets += 1
+        if self.foreign_packets == 1:
+            warnings.warn(f"ignored a servo packet from {sender}: {why}", SitlPacketWarning,
+                          stacklevel=stacklevel + 1)  # fmt: skip
+        return None
 
     def receive_latest(self, timeout_s: float | None = None) -> tuple[ServoPacket, tuple] | None:
         """Like :meth:`receive`, then drain the packets already queued and return the newest
@@ -518,11 +590,10 @@ class JsonSitlEndpoint:
             except (BlockingIOError, ConnectionResetError):
                 self.profile.lap("receive")
                 return received
-            try:
-                received = (parse_servo_packet(data), sender)
+            packet = self._accepted(data, sender, 2)
+            if packet is not None:
+                received = (packet, sender)
                 self.drained += 1
-            except ValueError:
-                self.bad_packets += 1
 
     def reply(self, data: bytes, address) -> None:
         """Send one state frame to ``address`` (the servo packet's sender)."""

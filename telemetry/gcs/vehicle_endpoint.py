@@ -214,7 +214,7 @@ class VehicleEndpoint:
         self.intervals_s: dict[int, float | None] = dict(DEFAULT_STREAMS)
         self._next_due: dict[int, float] = {}
         self.peers: dict[tuple, _Peer] = {}
-        self._tlog = open(tlog_path, "wb") if tlog_path is not None else None  # noqa: SIM115
+        self._tlog = None
         self._row: Mapping[str, float] | None = None
         self._t_s = 0.0
         self._last_gcs_s: float | None = None  # wall clock of the last good frame
@@ -229,6 +229,12 @@ class VehicleEndpoint:
             on_error=lambda address, reason: self._forget(address),
         )
         self._target = self.transport.target
+        # Opened once the socket is bound: a port in use leaves no empty .tlog behind.
+        try:
+            self._tlog = open(tlog_path, "wb") if tlog_path is not None else None  # noqa: SIM115
+        except OSError:
+            self.transport.close()
+            raise
 
     @property
     def port(self) -> int:

@@ -213,7 +213,10 @@ class Transport:
     def _listen(self, host: str, port: int) -> None:
         kind = socket.SOCK_STREAM if self.stream else socket.SOCK_DGRAM
         sock = socket.socket(socket.AF_INET, kind)
-        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        if self.stream:  # a TCP port in TIME_WAIT may be bound again; a UDP port held by
+            # another process may not (SO_REUSEADDR would share it, silently: each datagram
+            # goes to one of the two)
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             sock.bind((host, port))
             if self.stream:
