@@ -70,6 +70,7 @@ from auvsim.scenarios.campaign_spec import (
     run_inputs,
     sample,
 )
+from auvsim.scenarios.faults_table import FAULT_PARAMETERS
 
 ENGINES = ("serial", "process", "dask")
 #: Formats of the joined results table.
@@ -212,7 +213,9 @@ def _single(row, scenario, vehicle, source, every) -> dict:
     start = replace(scenario.start, position_ned_m=given.position_ned_m,
                     yaw_deg=math.degrees(given.yaw_rad))  # fmt: skip
     config = replace(scenario.controller, order=given.order, wsu=given.wsu, gamma=given.gamma)
-    this = replace(scenario, run=run, start=start, controller=config, ocean=given.ocean)
+    this = replace(
+        scenario, run=run, start=start, controller=config, ocean=given.ocean, faults=given.faults
+    )
     plant = Vehicle(vehicle.model, given.params, vehicle.path)
     law = _controller(this, vehicle, given.order, given.wsu, given.gamma)
     samples = round(run.duration_s / run.control_period_s) // every + 1  # as the fleet's
@@ -251,7 +254,9 @@ def rows_results(rows: list[dict], scenario, vehicle, source: str = "campaign") 
     """Results of sampled ``rows`` on ``scenario`` (one batch or single runs, as a chunk):
     one dict per run, its row + :data:`auvsim.runs.metrics.METRICS` + its yaw-error trace."""
     every = max(1, round(TRACE_PERIOD_S / scenario.run.control_period_s))
-    if scenario.controller.kind in BATCHED_KINDS and not scenario.controller.stateful:
+    faulty = scenario.faults is not None or any(k in FAULT_PARAMETERS for k in rows[0])
+    batched = scenario.controller.kind in BATCHED_KINDS and not scenario.controller.stateful
+    if batched and not faulty:  # the fleet has no faults: a faulty run is a single run
         results = _batched(rows, scenario, vehicle, source, every)
     else:
         results = [_single(row, scenario, vehicle, source, every) for row in rows]

@@ -50,9 +50,9 @@ def scenario_of(scenario: Scenario | str | Path) -> Scenario:
 
 def world_for(scenario: Scenario, seed: int | None = None) -> World:
     """The world of ``scenario``: its ``[disturbance]`` streams from ``seed`` (default its
-    ``[run] seed``) and its ``[ocean]``."""
+    ``[run] seed``), its ``[ocean]`` and its ``[faults]``."""
     seed = scenario.run.seed if seed is None else int(seed)
-    return World(scenario.disturbance, seed, scenario.ocean)
+    return World(scenario.disturbance, seed, scenario.ocean, faults=scenario.faults)
 
 
 def simulator_for(
@@ -269,12 +269,13 @@ def compose_vehicle(
 def bridged_world(settings) -> World:
     """The world of a bridged scenario (:class:`auvsim.scenarios.bridged.BridgedScenario`):
     its ``[disturbance]`` (none without one) with streams from its ``[sensors] seed``, its
-    ``[ocean]`` and its instruments' ``[sensors]`` noise."""
+    ``[ocean]``, its instruments' ``[sensors]`` noise and its ``[faults]``."""
     from auvsim.scenarios.scenario import QUIET
 
     s = settings.sensors
     return World(settings.disturbance or QUIET, s.seed or 0, settings.ocean,
-                 sensor_noise=s.noise("[sensors]"), sensor_seed=s.seed or 0)  # fmt: skip
+                 sensor_noise=s.noise("[sensors]"), sensor_seed=s.seed or 0,
+                 faults=settings.faults)  # fmt: skip
 
 
 def compose_hil(
@@ -339,14 +340,15 @@ def compose_hil(
         channel_map = HilChannelMap(*c.outputs, *c.signs)
     except ValueError as exc:
         raise ConfigError(f"[channels] (--channels/--signs): {exc}") from None
-    navigation = settings.navigation.suite(s.seed, world.ocean)
+    navigation = world.faulty_navigation(settings.navigation.suite(s.seed, world.ocean))
     try:
         bridge = HilBridge(
             a.url, timeout_s=a.timeout_s, lockstep=not hitl, connect_timeout_s=connect_timeout_s,
             startup_timeout_s=startup_timeout_s, failsafe=failsafe, channel_map=channel_map,
             origin=origin,
-            sensors=SensorSuite(world.sensor_noise, wmm_field_ned_gauss(*origin),
-                                world.sensor_seed),
+            sensors=world.faulty_sensors(
+                SensorSuite(world.sensor_noise, wmm_field_ned_gauss(*origin), world.sensor_seed)
+            ),
             navigation=navigation, gps=settings.gps.mode,
             gps_rate_hz=settings.gps.rate_hz, send_ground_truth=ground_truth,
         )  # fmt: skip
@@ -417,7 +419,7 @@ def compose_sitl(
         )  # fmt: skip
     except SitlEndpointError as exc:
         raise ConfigError(f"{autopilot_field} {a.url}: {exc}") from None
-    navigation = settings.navigation.suite(s.seed, world.ocean)
+    navigation = world.faulty_navigation(settings.navigation.suite(s.seed, world.ocean))
     navigation_link = None
     if navigation is not None:
         from telemetry.autopilots.navigation import ArduSubNavigationLink

@@ -12,8 +12,9 @@ loop); :meth:`SteppingCore.run` is that step in a loop. Each cycle::
     command = source.command(k, state, final)   # the source decides (and may block)
     stop if final, or if the source said so (the row is recorded)
     step(command):
-        record  [state, *command.values, w1, w2]    # observers see the row
-        ctrl <- command; physics <- command.physics_steps (default: one control period)
+        record  [state, *command.values, w1, w2, (ocean), (faults)]   # observers see it
+        ctrl <- command (through the world's actuator faults, if any)
+        physics <- command.physics_steps (default: one control period)
         pace; state <- physics; the world samples w1, w2 at the new time
     source.after_step(state)
 
@@ -151,6 +152,7 @@ class SteppingCore:
         self.metadata: dict = {}
         self.state: VehicleState | None = None
         self.k = 0  # control periods stepped in this episode
+        self._faults = None  # the world's, from reset
         self._episode: RecordKeeper | None = None
         self._before_close: list[Callable[[], object]] = []
 
@@ -180,7 +182,7 @@ class SteppingCore:
             The record's metadata (``stopped``: ``"duration"`` unless changed, and how an
             exception ended the episode: ``"interrupted"`` (Ctrl-C), ``"signal"`` (SIGTERM,
             named in ``signal``), ``"diverged"``, ``"error"``; ``outcome``: see
-            :class:`~auvsim.runs.record.RecordedRun`).
+            :class:`~auvsim.runs.record.RecordKeeper`).
         observers : sequence of callable
             Called with every row as ``observer(t_s, {channel: value})``.
         resume : bool
@@ -192,6 +194,8 @@ class SteppingCore:
         self._ocean = sim.ocean is not None
         if self._ocean:
             names = (*names, *OCEAN_CHANNELS)
+        self._faults = self.world.faults  # None: no [faults], nothing applied or recorded
+        names = (*names, *self.world.fault_channels)
         self._episode = RecordKeeper(
             names, {"stopped": "duration", **(metadata or {})}, record_path, observers
         )
@@ -214,9 +218,15 @@ class SteppingCore:
             The record so far is kept (saved, and carried as the error's ``record``).
         """
         try:
-            self._record(command)
             sim = self.sim
-            sim.set_command(command.rudder_rad, command.stern_rad, command.thrust_n)
+            faults = self._faults
+            if faults is None:
+                self._record(command)
+                sim.set_command(command.rudder_rad, command.stern_rad, command.thrust_n)
+            else:  # the world's actuator faults, on every command whatever its source
+                applied = self._actuated(command)
+                self._record(command)
+                sim.set_command(*applied)
             sim.step(command.physics_steps)
             if self._watch_surface:
                 fraction = self._fraction = sim.submerged_fraction()
@@ -238,6 +248,8 @@ class SteppingCore:
         and return the record (saved to the episode's ``record_path``); ``stopped``
         overrides the metadata's ``"stopped"``."""
         if command is not None:
+            if self._faults is not None:  # what the final command would reach
+                self._actuated(command)
             self._record(command)
         if stopped is not None:
             self.metadata["stopped"] = stopped
@@ -251,14 +263,22 @@ class SteppingCore:
         self._sample_world()
         return self.state
 
+    def _actuated(self, command: Command) -> tuple[float, float, float]:
+        """What reaches the actuators of ``command`` under the world's faults."""
+        s, c = self.state, command
+        fins = (s.rudder_rad, s.stern_rad)
+        return self._faults.actuate(s.time_s, c.rudder_rad, c.stern_rad, c.thrust_n, fins)
+
     def _sample_world(self) -> None:
-        self._world_values = self.world.sample(self.sim, self.state.time_s)
+        self._world_values = self.world.sample(self.sim, self.state.time_s, self.state)
 
     def _record(self, command: Command) -> None:
         state = self.state
         row = [*state_row(state), *command.values, *self._world_values]
         if self._ocean:
             row += _ocean_row(self.sim, state, self._fraction)
+        if self._faults is not None:
+            row += self._faults.values()
         self._episode.append(state.time_s, row)
 
     def _close(self, exc: BaseException | None) -> RunRecord:
@@ -268,6 +288,8 @@ class SteppingCore:
             for hook in self._before_close:
                 hook()
             episode.metadata["surface_breaches"] = self.surface_breaches
+            if self._faults is not None and self._faults.counts:
+                episode.metadata["fault_counts"] = dict(self._faults.counts)
             if exc is not None:  # not "duration": the run did not get there
                 episode.metadata["stopped"] = _stopped_by(exc)
                 if isinstance(exc, Terminated):
@@ -318,6 +340,7 @@ class SteppingCore:
             steps = math.ceil(duration_s / sim.control_period_s - 1e-9)
             width = len(STATE_CHANNELS) + len(source.channels) + len(World.channels)
             width += len(OCEAN_CHANNELS) if sim.ocean is not None else 0
+            width += len(self.world.fault_channels)
             _check_record_size(duration_s, steps, width, sim.control_period_s)
             end_s = t0_s + duration_s - 0.5 * sim.timestep_s  # t_s accumulates rounding
         meta = {"stopped": "duration" if duration_s is not None else "signal", **(metadata or {})}

@@ -399,7 +399,15 @@ class SimulatedVehicle(MissionFlying, Failsafes):
             if rudder_ff:
                 rudder = saturate(rudder_ff + rudder, self.design.fin_limit_rad)
             stern = self.diving(
-                t_s, np.array([w, q, state.euler_rad[1], state.position_ned_m[2] - depth_d])
+                t_s,
+                np.array(
+                    [
+                        w,
+                        q,
+                        state.euler_rad[1],
+                        self.world.measured_depth_m(state.position_ned_m[2]) - depth_d,
+                    ]
+                ),
             )
             thrust = self.speed_hold(t_s, u)
         else:

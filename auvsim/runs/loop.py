@@ -131,7 +131,8 @@ class OnboardLaws:
             x -= (v_ss, g.yaw_rate_desired_rad_s, 0.0)
         depth_x = None
         if g.depth_error_m is not None:
-            depth_x = np.array([w, q, state.euler_rad[1], g.depth_error_m])
+            depth_error = self.world.measured_depth_m(g.depth_error_m)  # + a depth fault's drift
+            depth_x = np.array([w, q, state.euler_rad[1], depth_error])
         return LawInputs(g, yaw_measured, x, rudder_ff, depth_x)
 
     def command(self, k: int, state, final: bool) -> Command:

@@ -244,7 +244,10 @@ class SitlExchange:
         row = dict(zip(STATE_CHANNELS, state_row(state)))
         if self.world.measures_noise:  # SITL's compass comes from the attitude sent
             row["yaw_rad"] = self.world.measured_yaw_rad(row["yaw_rad"])
-        self.endpoint.reply(self.state_frame(state, dict(row)), self.sender)
+        frame_row = dict(row)
+        if self.world.faults is not None:  # SITL's barometer reads the JSON position's depth
+            frame_row["down_m"] = self.world.measured_depth_m(frame_row["down_m"])
+        self.endpoint.reply(self.state_frame(state, frame_row), self.sender)
         if self.navigation is not None:
             row["altitude_m"] = self.sim.altitude_m()  # the DVL's bottom lock: the world's floor
             readings = self.navigation.sample(state.time_s, row)

@@ -27,8 +27,10 @@ noise in radians (C_s3 dimensionless: the yaw error C_s3 w2 [rad]).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
+from auvsim.physics.faults import Faults, FaultsConfig, FaultyNavigation, FaultySensorSuite
 from auvsim.physics.inertial_sensors import OFF, SensorNoise
 from auvsim.physics.ocean import OceanConfig
 from auvsim.scenarios.scenario import QUIET, DisturbanceConfig
@@ -56,6 +58,9 @@ class World:
         Noise and biases of the instruments a bridged autopilot reads (default none).
     sensor_seed : int
         Seed of the instruments' noise streams.
+    faults : FaultsConfig, optional
+        The scenario's ``[faults]`` (:mod:`auvsim.physics.faults`): its runtime is
+        :attr:`faults` (None without), its record channels :attr:`fault_channels`.
     """
 
     #: Record channels of the world, after the command source's.
@@ -71,6 +76,7 @@ class World:
         w2: Callable[[float], float] | None = None,
         sensor_noise: SensorNoise = OFF,
         sensor_seed: int = 0,
+        faults: FaultsConfig | None = None,
     ):
         self.disturbance = disturbance
         self.sensor_noise, self.sensor_seed = sensor_noise, int(sensor_seed)
@@ -79,6 +85,8 @@ class World:
         self.c_s1, self.c_s2, self.c_s3 = disturbance.c_s1, disturbance.c_s2, disturbance.c_s3
         self.seed = int(seed)
         self.w1 = self.w2 = 0.0
+        self.faults = None if faults is None else Faults(faults)
+        self.fault_channels = () if self.faults is None else self.faults.channels
         self.reset(seed)
 
     @property
@@ -88,8 +96,10 @@ class World:
 
     @property
     def measures_noise(self) -> bool:
-        """The yaw measurement carries noise (w2 is not identically zero)."""
-        return self._w2 is not None
+        """The yaw measurement carries noise or a compass fault (the measured yaw is not
+        the true one)."""
+        compass = self.faults is not None and self.faults.config.compass is not None
+        return self._w2 is not None or compass
 
     def reset(self, seed: int | None = None) -> None:
         """Start the disturbance streams again (from ``seed`` when given)."""
@@ -99,10 +109,15 @@ class World:
         self._w1 = self._signals[0] or w1
         self._w2 = self._signals[1] or w2
         self.w1 = self.w2 = 0.0
+        if self.faults is not None:
+            self.faults.reset(self.seed)
 
-    def sample(self, sim, t_s: float) -> tuple[float, float]:
+    def sample(self, sim, t_s: float, state=None) -> tuple[float, float]:
         """Draw ``(w1, w2)`` at ``t_s`` [s] and put the w1 wrench on ``sim``'s hull for the
-        coming control period."""
+        coming control period; the faults' sensor biases and navigation health at ``t_s``
+        (``state``: the vehicle's, for its speed)."""
+        if self.faults is not None:
+            self._sample_faults(sim, t_s, state)
         w1 = 0.0 if self._w1 is None else self._w1(t_s)
         self.w2 = 0.0 if self._w2 is None else self._w2(t_s)
         if self._w1 is not None:
@@ -110,9 +125,39 @@ class World:
         self.w1 = w1
         return w1, self.w2
 
+    def _sample_faults(self, sim, t_s: float, state) -> None:
+        altitude = speed = None
+        if self.faults.config.dvl is not None:
+            altitude = sim.altitude_m()  # over the ocean's seafloor (None: no seafloor)
+            speed = 0.0 if state is None else math.hypot(*state.nu.tolist()[:3])
+        self.faults.sample(t_s, altitude, speed or 0.0)
+
     def measured_yaw_rad(self, yaw_rad: float) -> float:
-        """The yaw a source reads [rad]: ``psi + C_s3 w2`` at the last :meth:`sample`."""
-        return yaw_rad + self.c_s3 * self.w2
+        """The yaw a source reads [rad]: ``psi + C_s3 w2`` at the last :meth:`sample`, plus
+        a compass fault's bias."""
+        if self.faults is None:
+            return yaw_rad + self.c_s3 * self.w2
+        return yaw_rad + self.c_s3 * self.w2 + self.faults.compass_bias_rad
+
+    def faulty_navigation(self, suite):
+        """``suite`` (a :class:`~auvsim.physics.navigation_sensors.NavigationSuite`, or
+        None) with the faults' DVL and USBL faults
+        (:class:`~auvsim.physics.faults.FaultyNavigation`); as it is without faults."""
+        if suite is None or self.faults is None:
+            return suite
+        return FaultyNavigation(suite, self.faults)
+
+    def faulty_sensors(self, suite):
+        """``suite`` (a :class:`~auvsim.physics.inertial_sensors.SensorSuite`) with a depth
+        fault's drift (:class:`~auvsim.physics.faults.FaultySensorSuite`); as it is
+        without."""
+        if self.faults is None or self.faults.config.depth is None:
+            return suite
+        return FaultySensorSuite(suite, self.faults)
+
+    def measured_depth_m(self, down_m: float) -> float:
+        """The depth a source reads [m]: the true one plus a depth fault's drift."""
+        return down_m if self.faults is None else down_m + self.faults.depth_drift_m
 
     def describe(self) -> dict:
         """What the record's metadata says of the world."""
@@ -127,4 +172,5 @@ class World:
             "ocean": self.ocean is not None,
             "sensor_noise": {"seed": self.sensor_seed,
                              **{k: v for k, v in vars(self.sensor_noise).items() if v}},
+            **({} if self.faults is None else {"faults": self.faults.config.describe()}),
         }  # fmt: skip

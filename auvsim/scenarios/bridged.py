@@ -22,6 +22,8 @@ command line wins over the file. Tables and keys (units in the names):
   (:mod:`auvsim.scenarios.scenario`): the paper's w1 on the hull and w2 in the yaw the
   autopilot's compass reads; currents, waves, the free surface and the seafloor (whose
   depth the DVL's bottom lock sees). Without them: no disturbance, still water.
+- ``[faults]``: what breaks and when (:mod:`auvsim.scenarios.faults_table`), as in every
+  scenario: the world applies it to the autopilot's commands and instruments.
 - ``[navigation]`` the underwater navigation instruments (:mod:`auvsim.physics.navigation_sensors`,
   fed as :mod:`telemetry.autopilots.navigation` says): ``dvl`` ("a50" | "off"),
   ``usbl`` ("ugps_g2" | "off") (the DVL locks on the world's seafloor, ``[ocean.seafloor]``
@@ -41,8 +43,10 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 from auvsim.errors import ConfigError
+from auvsim.physics.faults import FaultsConfig
 from auvsim.physics.inertial_sensors import SensorNoise
 from auvsim.physics.ocean import OceanConfig, SeafloorConfig
+from auvsim.scenarios.faults_table import parse_faults
 from auvsim.scenarios.scenario import QUIET, DisturbanceConfig, parse_disturbance, parse_ocean
 from auvsim.scenarios.tomlconfig import (
     Section,
@@ -192,10 +196,11 @@ class BridgedScenario:
     navigation: NavigationSettings = NavigationSettings()
     disturbance: DisturbanceConfig | None = None
     ocean: OceanConfig | None = None
+    faults: FaultsConfig | None = None
 
 
 #: Settings replaced as a whole by a later layer (not merged key by key).
-_WHOLE = ("disturbance", "ocean")
+_WHOLE = ("disturbance", "ocean", "faults")
 
 
 def merged(base, override):
@@ -270,7 +275,7 @@ def parse_bridged_scenario(text: str, name: str = "scenario", source: str = "<st
     check_keys(
         source, "the file", data,
         ("description", "autopilot", "start", "sensors", "channels", "gps", "navigation",
-         "disturbance", "ocean"),
+         "disturbance", "ocean", "faults"),
     )  # fmt: skip
     table = data.get("autopilot", {})
     kind = table.get("kind") if isinstance(table, dict) else None
@@ -321,8 +326,9 @@ def parse_bridged_scenario(text: str, name: str = "scenario", source: str = "<st
     if "disturbance" in data:
         disturbance = parse_disturbance(source, data["disturbance"], QUIET)
     ocean = parse_ocean(source, data["ocean"]) if "ocean" in data else None
+    faults = parse_faults(source, data["faults"]) if "faults" in data else None
     return BridgedScenario(name, kind, autopilot, start, sensors, channels, gps, navigation,
-                           disturbance, ocean)  # fmt: skip
+                           disturbance, ocean, faults)  # fmt: skip
 
 
 def _channels(c: Section) -> ChannelSettings:

@@ -48,6 +48,13 @@ set its (Gauss-Markov mean) speed and direction; ``current_sigma_m_s``,
 a Gauss-Markov process, a power-law profile or a flat floor appear where the scenario
 has none).
 
+Fault parameters (:data:`auvsim.scenarios.faults_table.FAULT_PARAMETERS`; the nominal
+value is the scenario's ``[faults]``, or no fault): ``fault_rudder_stuck_deg`` and
+``fault_rudder_stuck_onset_s`` (the same for ``stern``), ``fault_rudder_rate_deg_s``,
+``fault_rudder_effectiveness``, ``fault_thrust_loss`` (and ``_onset_s``),
+``fault_compass_bias_deg`` (and ``fault_compass_onset_s``), ``fault_depth_drift_m_s``. A
+run with a fault is a single run (the fleet has no faults).
+
 A parameter's table has exactly one of: ``relative = x`` (uniform, nominal ·(1 ± x)),
 ``low``/``high`` (uniform), ``distribution = "normal"`` with ``sigma`` or
 ``sigma_relative`` (and optional ``mean``, default the nominal), or ``values = [...]``. On a
@@ -75,6 +82,7 @@ from pathlib import Path
 import numpy as np
 
 from auvsim.errors import ConfigError
+from auvsim.physics.faults import FaultsConfig
 from auvsim.physics.native_hydro import COEFFICIENT_ORDER
 from auvsim.physics.ocean import (
     CurrentConfig,
@@ -84,6 +92,7 @@ from auvsim.physics.ocean import (
     WavesConfig,
 )
 from auvsim.physics.vehicle import TOTAL_INERTIA, VehicleParams
+from auvsim.scenarios.faults_table import FAULT_PARAMETERS, fault_nominal, faults_with
 from auvsim.scenarios.tomlconfig import nearest, parse_toml
 
 DESIGNS = ("seeds", "latin_hypercube", "grid", "list")
@@ -98,7 +107,8 @@ OCEAN_PARAMETERS = (
     "wave_hs_m", "wave_tp_s", "wave_gamma", "wave_direction_deg", "wave_spreading",
     "wave_seed", "seafloor_depth_m", "ocean_seed",
 )  # fmt: skip
-PARAMETERS = (*COEFFICIENT_ORDER, *ADDED_MASS, *RUN_PARAMETERS, *OCEAN_PARAMETERS)
+PARAMETERS = (*COEFFICIENT_ORDER, *ADDED_MASS, *RUN_PARAMETERS, *OCEAN_PARAMETERS,
+              *FAULT_PARAMETERS)  # fmt: skip
 INTEGER_PARAMETERS = ("noise_seed", "order", "wave_seed", "ocean_seed")
 _TOP_KEYS = ("scenario", "design", "runs", "seed", "noise_seed0", "duration_s", "timestep_s",
              "chunk_size", "parameters", "description")  # fmt: skip
@@ -181,6 +191,8 @@ def nominal_value(name: str, params: VehicleParams, scenario) -> float:
         return float(params.added_mass_tuple[i])
     if name in OCEAN_PARAMETERS:
         return _ocean_nominal(name, scenario.ocean)
+    if name in FAULT_PARAMETERS:
+        return fault_nominal(name, scenario.faults)
     if name in ("current_speed_m_s", "current_direction_deg") and scenario.ocean is not None:
         current = scenario.ocean.current or CurrentConfig()
         if name == "current_speed_m_s":
@@ -580,6 +592,9 @@ class RunInputs:
     ocean : OceanConfig or None
         The run's ocean (:func:`ocean_for`); its current replaces ``current_ned_m_s``
         (then zero).
+    faults : FaultsConfig or None
+        The run's faults: the scenario's ``[faults]`` with the row's fault parameters
+        (:func:`auvsim.scenarios.faults_table.faults_with`).
     """
 
     params: VehicleParams
@@ -592,6 +607,7 @@ class RunInputs:
     wsu: float
     gamma: float
     ocean: OceanConfig | None = None
+    faults: FaultsConfig | None = None
 
 
 def run_inputs(row: dict, scenario, nominal: VehicleParams, source: str = "campaign") -> RunInputs:
@@ -617,4 +633,5 @@ def run_inputs(row: dict, scenario, nominal: VehicleParams, source: str = "campa
         wsu=float(row.get("wsu", c.wsu)),
         gamma=float(row.get("gamma", c.gamma)),
         ocean=ocean,
+        faults=faults_with(row, scenario.faults, source),
     )

@@ -109,6 +109,12 @@ a user file needs only what it changes::
     grid = "bathymetry.npz"     # ... or a grid (relative to this file; see load_bathymetry)
     contact = true              # the hull collides with it
 
+    [faults]                    # optional: what breaks and when (auvsim.scenarios.faults_table)
+    [faults.stuck_fin]
+    fin = "rudder"              # "rudder" | "stern"
+    onset_s = 60.0              # from then on [s]
+    angle_deg = 10.0            # default: where the fin is then
+
 Keys per noise kind: band_limited: ``psd`` (default 10 for the process channel, 1e-5 for
 the measurement channel), ``mean`` (default 0); gaussian: ``mean``, ``variance``
 (required); non_gaussian: ``mean``, ``variance``, ``skewness``, ``kurtosis`` (non-excess,
@@ -129,6 +135,7 @@ from pathlib import Path as FilePath
 import numpy as np
 
 from auvsim.errors import ConfigError
+from auvsim.physics.faults import FaultsConfig
 from auvsim.physics.noise import (
     INTERVAL_GUARD,
     Gaussian,
@@ -147,6 +154,7 @@ from auvsim.physics.ocean import (
     WavesConfig,
 )
 from auvsim.physics.simulator import control_substeps
+from auvsim.scenarios.faults_table import parse_faults
 from auvsim.scenarios.tomlconfig import (
     Section,
     check_keys,
@@ -386,6 +394,7 @@ class Scenario:
     guidance: GuidanceConfig = field(default_factory=GuidanceConfig)
     start: StartConfig = field(default_factory=StartConfig)
     ocean: OceanConfig | None = None
+    faults: FaultsConfig | None = None
 
     @property
     def follows_path(self) -> bool:
@@ -749,7 +758,7 @@ def parse_ocean(source: str, table) -> OceanConfig:
 
 
 _TOP_KEYS = ("description", "run", "controller", "reference", "disturbance", "path",
-             "guidance", "start", "ocean", "env")  # fmt: skip
+             "guidance", "start", "ocean", "env", "faults")  # fmt: skip
 #: Sections that only one kind of scenario has.
 _STEERING_ONLY, _PATH_ONLY = ("reference",), ("guidance",)
 
@@ -785,6 +794,7 @@ def scenario_from_dict(data: dict, name: str = "scenario", source: str = "<dict>
         ),
         start=_start(source, data.get("start", {})),
         ocean=parse_ocean(source, data["ocean"]) if "ocean" in data else None,
+        faults=parse_faults(source, data["faults"]) if "faults" in data else None,
     )
     if follows_path:
         path, spec = _path(source, data["path"])
