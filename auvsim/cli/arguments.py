@@ -181,6 +181,28 @@ def endpoint_option(text: str, forms: dict[str, str], option: str) -> MavlinkUrl
         raise ConfigError(f"{option} {exc}") from None
 
 
+def link_impairment(text: str):
+    """``--link-impair SPEC``: :func:`telemetry.mavlink.impairment.parse_impairment`."""
+    from telemetry.mavlink.impairment import ImpairmentError, parse_impairment
+
+    try:
+        return parse_impairment(text)
+    except ImpairmentError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def add_link_impair_argument(parser, link: str) -> None:
+    """``--link-impair SPEC``: latency, jitter, loss, duplication, reordering of ``link``."""
+    parser.add_argument(
+        "--link-impair",
+        type=link_impairment,
+        metavar="SPEC",
+        help=f"impair {link}: KEY=VALUE,... with latency_ms, jitter_ms, loss, duplicate, "
+        "reorder (probabilities 0..1), each for both directions or prefixed out./in. (what "
+        "auvsim sends / receives), and seed; e.g. loss=0.05,jitter_ms=50 (docs/faults.md)",
+    )
+
+
 def add_model_argument(parser) -> None:
     parser.add_argument(
         "--model",

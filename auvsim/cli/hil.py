@@ -77,6 +77,7 @@ def register(subparsers) -> None:
     )
     cli.add_out_argument(parser)
     cli.add_model_argument(parser)
+    cli.add_link_impair_argument(parser, "the HIL link to PX4")
     cli.add_rerun_save_argument(parser, "hil")
     cli.add_start_arguments(parser, d.start)
     parser.add_argument(
@@ -215,6 +216,7 @@ def _run(args) -> int:
             origin=_check_origin(args.origin), ground_truth=args.ground_truth,
             depth_hold_m=args.depth_hold, speed_factor=cli.pacing(speed),
             metadata={"scenario": args.scenario and settings.name},
+            link_impairment=args.link_impair,
         autopilot_field=cli.autopilot_field(args, settings),
         )  # fmt: skip
         depth_hold = composition.source.depth_hold

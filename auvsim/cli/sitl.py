@@ -82,6 +82,7 @@ def register(subparsers) -> None:
     )
     cli.add_out_argument(parser)
     cli.add_model_argument(parser)
+    cli.add_link_impair_argument(parser, "the JSON link to ArduPilot SITL")
     cli.add_rerun_save_argument(parser, "sitl")
     cli.add_start_arguments(parser, d.start)
     parser.add_argument(
@@ -169,6 +170,7 @@ def _run(args) -> int:
         metadata={"scenario": args.scenario and settings.name},
         autopilot_field=cli.autopilot_field(args, settings),
         adopt_running_sitl=args.adopt_running_sitl,
+        link_impairment=args.link_impair,
     )  # fmt: skip
     sim, endpoint = composition.sim, composition.source.endpoint
     path = args.out / "sitl.npz"

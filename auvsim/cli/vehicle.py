@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 from auvsim.cli.arguments import (
+    add_link_impair_argument,
     add_model_argument,
     add_out_argument,
     add_speed_factor_argument,
@@ -98,6 +99,7 @@ def register(subparsers) -> None:
         "FENCE_ENABLE=1, FS_GCS_ACTION=2, BATT_CAPACITY_WH=500)",
     )
     parser.add_argument("--system-id", type=int, default=1, help="MAVLink system id (1..255)")
+    add_link_impair_argument(parser, "the ground-station link")
     add_model_argument(parser)
     parser.set_defaults(func=_vehicle)
 
@@ -127,7 +129,8 @@ def _vehicle(args) -> int:
         system_id=args.system_id, armed=not args.disarmed, params=_params(args.param),
         params_field="--param", mission_items=items, mission_what=f"--mission {args.mission}",
         task=args.task, gcs_url=str(gcs),
-        endpoint_options={"signing_key": key, "tlog_path": args.out / "vehicle.tlog"},
+        endpoint_options={"signing_key": key, "tlog_path": args.out / "vehicle.tlog",
+                          "impairment": args.link_impair},
         speed_factor=pacing(factor), duration_s=args.duration,
     )  # fmt: skip
     endpoint = composition.source.endpoint

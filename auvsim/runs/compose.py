@@ -292,6 +292,7 @@ def compose_hil(
     speed_factor: float | None = None,
     metadata: dict | None = None,
     autopilot_field: str = "[autopilot] url",
+    link_impairment=None,
 ) -> Composition:
     """PX4 (SITL, or a board with ``hitl``) flies the vehicle over MAVLink HIL in the world
     of ``settings`` (``auvsim hil``).
@@ -318,6 +319,9 @@ def compose_hil(
         Lockstep at most this many times real time (None: as fast as PX4 answers).
     autopilot_field : str
         Where the autopilot URL came from, for errors (e.g. ``--autopilot``).
+    link_impairment : telemetry.mavlink.impairment.LinkImpairment, optional
+        Latency, jitter, loss, duplication and reordering of the autopilot link
+        (``--link-impair``; :mod:`telemetry.mavlink.impairment`).
     """
     from auvsim.physics.inertial_sensors import SensorSuite, wmm_field_ned_gauss
     from auvsim.runs.hil import hil_composition
@@ -351,6 +355,7 @@ def compose_hil(
             ),
             navigation=navigation, gps=settings.gps.mode,
             gps_rate_hz=settings.gps.rate_hz, send_ground_truth=ground_truth,
+            impairment=link_impairment,
         )  # fmt: skip
     except (MavlinkBindError, ValueError) as exc:
         raise ConfigError(f"{autopilot_field} {a.url}: {exc}") from None
@@ -379,6 +384,7 @@ def compose_sitl(
     metadata: dict | None = None,
     autopilot_field: str = "[autopilot] url",
     adopt_running_sitl: bool = False,
+    link_impairment=None,
 ) -> Composition:
     """The vehicle as the physics backend of ArduPilot SITL (JSON) in the world of
     ``settings`` (``auvsim sitl``); ``settings``, ``vehicle``, ``metadata`` and
@@ -397,6 +403,8 @@ def compose_sitl(
         :data:`~telemetry.autopilots.ardupilot_json.FRESH_SITL_MAX_FRAME`); default: serve
         only one started for this run, the first sender (the endpoint's ``max_first_frame``
         and ``lock_peer``).
+    link_impairment : telemetry.mavlink.impairment.LinkImpairment, optional
+        As :func:`compose_hil`'s, on the JSON link (re-sent frames are then answered).
     """
     from auvsim.runs.sitl import SITL_RATE_HZ, sitl_composition
     from telemetry.autopilots.ardupilot_json import (
@@ -416,6 +424,7 @@ def compose_sitl(
         endpoint = JsonSitlEndpoint(
             url.host, url.port, timeout_s=a.timeout_s,
             max_first_frame=None if adopt_running_sitl else FRESH_SITL_MAX_FRAME,
+            impairment=link_impairment,
         )  # fmt: skip
     except SitlEndpointError as exc:
         raise ConfigError(f"{autopilot_field} {a.url}: {exc}") from None

@@ -438,6 +438,8 @@ class SimulatedVehicle(MissionFlying, Failsafes):
                 "frames_received": s.frames_received, "bad_frames": s.bad_frames,
                 "signature_rejects": s.signature_rejects, "commands": s.commands,
                 "uploads_abandoned": self.mission.uploads_abandoned,
+                "impairment": getattr(getattr(self.endpoint, "transport", None),
+                                      "impairment_counts", {}),
             }  # fmt: skip
         return summary
 

@@ -172,6 +172,9 @@ class HilExchange:
             started_at_s=b.started_at_s, gps_messages=b.gps_messages, steps=self.rows,
             odometry_messages=b.odometry_messages, usbl_messages=b.usbl_messages,
         )  # fmt: skip
+        transport = b.link.transport
+        if transport is not None and transport.impairment_counts:
+            summary["link_impairment"] = transport.impairment_counts
         if self.lockstep_from is not None and self.state is not None:
             t0, wall0 = self.lockstep_from
             summary.update(lockstep_sim_s=self.state.time_s - t0,

@@ -277,6 +277,8 @@ class SitlExchange:
             "lost_frames": self.tracker.lost,
             "bad_packets": self.endpoint.bad_packets,
             "foreign_packets": getattr(self.endpoint, "foreign_packets", 0),
+            "resent_replies": getattr(self.endpoint, "resent_replies", 0),
+            "link_impairment": getattr(self.endpoint, "impairment_counts", {}),
             "frame_rate_hz": self.frame_rate_hz,
             "steps_per_frame": self.steps_per_frame,
             "sitl_address": None if self.sender is None else f"{self.sender[0]}:{self.sender[1]}",

@@ -66,6 +66,7 @@ from telemetry.autopilots.autopilot_io import (
     command_from_controls,
     specific_force_body,
 )
+from telemetry.mavlink.impairment import bounded_wait
 from telemetry.mavlink.messages import (
     DEFAULT_SCALING,
     check_row,
@@ -469,6 +470,16 @@ class JsonSitlEndpoint:
         ``SIM_JSON.cpp``'s ``recv_fdm``), so a SITL started for this endpoint begins at 0;
         one already at frame 10 000 is flying with another physics backend and is
         ignored (:attr:`foreign_packets`). None: adopt any.
+    impairment : telemetry.mavlink.impairment.LinkImpairment, optional
+        Latency, jitter, loss, duplication and reordering of the servo packets received
+        (``incoming``) and the state frames sent (``outgoing``), seeded
+        (:mod:`telemetry.mavlink.impairment`); :attr:`impairment_counts`.
+    answer_duplicates : bool, optional
+        Answer a re-sent frame (SITL re-sends after a second without a reply) with the
+        reply already sent for it (:attr:`resent_replies`) instead of ignoring it, so that a
+        lost reply costs SITL one second instead of stalling the lockstep for good (a
+        duplicate is never stepped). Default: on with an impairment, else off (ArduPilot's
+        example backends ignore re-sends).
 
     Attributes
     ----------
@@ -493,6 +504,8 @@ class JsonSitlEndpoint:
         *,
         lock_peer: bool = True,
         max_first_frame: int | None = None,
+        impairment=None,
+        answer_duplicates: bool | None = None,
     ):
         if not (math.isfinite(timeout_s) and timeout_s > 0):
             raise SitlEndpointError(f"timeout_s = {timeout_s!r}: expected a finite value > 0 s")
@@ -504,6 +517,16 @@ class JsonSitlEndpoint:
         self.peer: tuple | None = None
         self.bad_packets = 0
         self.foreign_packets = 0
+        self._out = self._in = None
+        if impairment is not None and impairment.active:
+            self._out, self._in = impairment.queues()
+        if answer_duplicates is None:
+            answer_duplicates = self._out is not None or self._in is not None
+        self.answer_duplicates = bool(answer_duplicates)
+        self.resent_replies = 0
+        self._ready: list = []  # (data, sender) received and due, not yet read
+        self._given: int | None = None  # frame count of the packet last handed out
+        self._answer: tuple | None = None  # (frame count, reply, address) last sent
         self.drained = 0
         self.replies = 0
         self.profile = StepProfile()
@@ -535,19 +558,51 @@ class JsonSitlEndpoint:
         """
         timeout = self.timeout_s if timeout_s is None else timeout_s
         deadline = time.monotonic() + timeout
+        impaired = self._in is not None or self._out is not None
         while True:
-            remaining = deadline - time.monotonic()
-            if remaining <= 0 or not select.select([self.sock], [], [], remaining)[0]:
-                return None
-            try:
-                data, sender = self.sock.recvfrom(65535)
-            except (BlockingIOError, ConnectionResetError):  # ICMP error of a reply (Windows)
+            if not impaired:  # as fast as it goes: one select, one read per packet
+                remaining = deadline - time.monotonic()
+                if remaining <= 0 or not select.select([self.sock], [], [], remaining)[0]:
+                    return None
+            datagram = self._poll()
+            if datagram is None:
+                if impaired:  # wait for the socket or the next delayed unit
+                    remaining = deadline - time.monotonic()
+                    if remaining <= 0:
+                        return None
+                    wait = bounded_wait(remaining, self._out, self._in)
+                    select.select([self.sock], [], [], wait)
                 continue
             self.profile.lap("wait")
+            data, sender = datagram
             packet = self._accepted(data, sender, 2)
             if packet is not None:
                 self.profile.lap("decode")
                 return packet, sender
+
+    def _poll(self) -> tuple[bytes, tuple] | None:
+        """The next datagram that has arrived (through the impairment, if any), without
+        waiting; the delayed replies that are due go out first."""
+        if self._out is not None:
+            for data, address in self._out.due():
+                self.sock.sendto(data, address)
+        while True:
+            try:
+                datagram = self.sock.recvfrom(65535)
+            except (BlockingIOError, ConnectionResetError):  # ICMP error of a reply (Windows)
+                break
+            if self._in is None:
+                return datagram
+            self._in.push(datagram)
+        if self._in is not None:
+            self._ready += self._in.due()
+        return self._ready.pop(0) if self._ready else None
+
+    @property
+    def impairment_counts(self) -> dict:
+        """What the impairment did to each direction (empty without one)."""
+        return {name: dict(q.counts) for name, q in (("out", self._out), ("in", self._in))
+                if q is not None}  # fmt: skip
 
     def _accepted(self, data: bytes, sender, stacklevel: int) -> ServoPacket | None:
         """The servo packet in ``data`` if it is one, from the SITL being served; else None,
@@ -571,6 +626,13 @@ class JsonSitlEndpoint:
         elif sender != self.peer:
             why = f"this run serves the SITL at {self.peer} (another SITL on port {self.port}?)"
         if why is None:
+            if self.answer_duplicates and packet.frame_count == self._given:
+                answer = self._answer
+                if answer is not None and answer[0] == packet.frame_count:  # a re-send
+                    self._send(answer[1], answer[2])
+                    self.resent_replies += 1
+                return None  # the same frame again: never stepped twice
+            self._given = packet.frame_count
             return packet
         self.foreign_packets += 1
         if self.foreign_packets == 1:
@@ -585,22 +647,30 @@ class JsonSitlEndpoint:
         if received is None:
             return None
         while True:
-            try:
-                data, sender = self.sock.recvfrom(65535)
-            except (BlockingIOError, ConnectionResetError):
+            datagram = self._poll()
+            if datagram is None:
                 self.profile.lap("receive")
                 return received
-            packet = self._accepted(data, sender, 2)
+            packet = self._accepted(*datagram, 2)
             if packet is not None:
-                received = (packet, sender)
+                received = (packet, datagram[1])
                 self.drained += 1
 
     def reply(self, data: bytes, address) -> None:
         """Send one state frame to ``address`` (the servo packet's sender)."""
         self.profile.lap("encode")
-        self.sock.sendto(data, address)
+        self._send(data, address)
+        self._answer = (self._given, data, address)
         self.replies += 1
         self.profile.lap("send")
+
+    def _send(self, data: bytes, address) -> None:
+        if self._out is None:
+            self.sock.sendto(data, address)
+            return
+        self._out.push((data, address))
+        for due, to in self._out.due():
+            self.sock.sendto(due, to)
 
     def close(self) -> None:
         self.sock.close()

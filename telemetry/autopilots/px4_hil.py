@@ -206,6 +206,9 @@ class HilBridge:
     system_id, component_id : int
     clock : callable
         Monotonic wall clock [s] (replaceable in tests).
+    impairment : telemetry.mavlink.impairment.LinkImpairment, optional
+        The HIL link's latency and jitter (TCP: what PX4 sends arrives in order; loss,
+        duplication and reordering only of what this side sends).
 
     Attributes
     ----------
@@ -245,6 +248,7 @@ class HilBridge:
         system_id: int = 1,
         component_id: int = mavlink.MAV_COMP_ID_USER1,
         clock: Callable[[], float] = time.monotonic,
+        impairment=None,
     ):
         for name, value in (
             ("timeout_s", timeout_s),
@@ -282,7 +286,8 @@ class HilBridge:
             }
         )
         self._clock = clock
-        self.link = MavlinkLink(url, system_id=system_id, component_id=component_id)
+        self.link = MavlinkLink(url, system_id=system_id, component_id=component_id,
+                                impairment=impairment)  # fmt: skip
         self.heard = False
         self.reset()
 

@@ -171,6 +171,9 @@ class VehicleEndpoint:
     speed_range_m_s, max_depth_m : command limits (see :func:`decode_command`).
     clock : callable
         Wall clock [s] (``time.monotonic``); the tlog uses ``time.time``.
+    impairment : telemetry.mavlink.impairment.LinkImpairment, optional
+        Latency, jitter, loss, duplication, reordering of the ground-station link
+        (:class:`~telemetry.mavlink.transport.Transport`); its counts in :attr:`stats`.
     """
 
     def __init__(
@@ -190,6 +193,7 @@ class VehicleEndpoint:
         max_depth_m: float | Callable[[], float] = cmds.DEFAULT_MAX_DEPTH_M,
         peer_timeout_s: float = PEER_TIMEOUT_S,
         clock: Callable[[], float] = time.monotonic,
+        impairment=None,
     ):
         self.url = parse_endpoint_url(url)
         if signing_key is not None and len(signing_key) != 32:
@@ -227,6 +231,8 @@ class VehicleEndpoint:
             many_peers=True,
             send_timeout_s=TCP_SEND_TIMEOUT_S,
             on_error=lambda address, reason: self._forget(address),
+            impairment=impairment,
+            clock=clock,
         )
         self._target = self.transport.target
         # Opened once the socket is bound: a port in use leaves no empty .tlog behind.

@@ -40,6 +40,7 @@ from dataclasses import dataclass
 from pymavlink.dialects.v20 import common as mavlink
 
 from telemetry.mavlink.fast_frames import FramePacker, split_frames
+from telemetry.mavlink.impairment import bounded_wait
 from telemetry.step_profile import StepProfile
 from telemetry.warn_once import WarnOnce
 
@@ -161,6 +162,14 @@ class Transport:
         ``on_error(address, reason)``: a TCP connection was closed or failed (it has been
         dropped; ``address`` is its key) or a UDP socket reported an error (``address``
         None, e.g. ECONNREFUSED). Default: ignore.
+    impairment : telemetry.mavlink.impairment.LinkImpairment, optional
+        Latency, jitter, loss, duplication and reordering of what this endpoint sends
+        (``outgoing``: datagrams, or frames written to TCP) and receives (``incoming``:
+        datagrams; a TCP stream takes latency and jitter only), seeded. Delayed units
+        leave or arrive at the next :meth:`send`, :meth:`receive` or :meth:`flush` on or
+        after their time (:meth:`wait` wakes for them); :attr:`impairment_counts`.
+    clock : callable
+        Wall clock of the impairment [s].
 
     Raises
     ------
@@ -178,6 +187,8 @@ class Transport:
         connect_timeout_s: float = CONNECT_TIMEOUT_S,
         send_timeout_s: float = CONNECT_TIMEOUT_S,
         on_error: Callable[[Address | None, str], None] | None = None,
+        impairment=None,
+        clock: Callable[[], float] = time.monotonic,
     ):
         self.url = url
         self.many_peers = bool(many_peers)
@@ -190,6 +201,9 @@ class Transport:
         self.connections: dict[Address, socket.socket] = {}
         self.listener: socket.socket | None = None
         self.sock: socket.socket | None = None  # the UDP socket
+        self._out = self._in = None  # impaired queues (None: that direction as it is)
+        if impairment is not None and impairment.active:
+            self._out, self._in = impairment.queues(clock, stream_in=self.stream)
         host, port = url.host, url.port
         if url.scheme in ("udpin", "tcpin"):
             self._listen(host, port)
@@ -273,14 +287,37 @@ class Transport:
         if conn is not None:
             conn.close()
 
+    # ------------------------------------------------------------------ impairment
+    @property
+    def impairment_counts(self) -> dict:
+        """What the impairment did to each direction (empty without one)."""
+        return {name: dict(q.counts) for name, q in (("out", self._out), ("in", self._in))
+                if q is not None}  # fmt: skip
+
+    def flush(self) -> None:
+        """Send the delayed outgoing units that are due (no-op without impairment)."""
+        if self._out is not None:
+            for data, address in self._out.due():
+                self._send_now(data, address)
+
     # ------------------------------------------------------------------ bytes
     def send(self, data: bytes, address: Address | None = None) -> None:
         """Send ``data`` to ``address`` or, with None, to the default peer (``udpout``: the
         target, ``udpin``: the last sender, TCP: the connection); nothing if there is none.
+        With an outgoing impairment it leaves when it is due (:meth:`flush`).
 
         Errors never raise: a TCP connection that fails is dropped and reported, a UDP
         error is reported (:attr:`on_error`), a full UDP buffer drops the datagram.
         """
+        if self._out is not None:
+            if address is None:  # the peer of now, not of when it leaves
+                address = self.target if not self.stream else next(iter(self.connections), None)
+            self._out.push((data, address))
+            self.flush()
+            return
+        self._send_now(data, address)
+
+    def _send_now(self, data: bytes, address: Address | None) -> None:
         if address is None:
             address = self.target if not self.stream else next(iter(self.connections), None)
             if address is None:
@@ -328,8 +365,17 @@ class Transport:
         datagram (whole frames) or per TCP read (a byte stream: frames may span reads).
 
         At most ``max_reads`` reads per socket. A TCP connection closed by its peer is
-        dropped and reported (:attr:`on_error`).
+        dropped and reported (:attr:`on_error`). With an incoming impairment: what is due
+        of what arrived (and the outgoing units due are sent first).
         """
+        self.flush()
+        if self._in is None:
+            return self._read(max_reads)
+        for unit in self._read(max_reads):
+            self._in.push(unit)
+        return self._in.due()
+
+    def _read(self, max_reads: int) -> list[tuple[Address, bytes]]:
         out: list[tuple[Address, bytes]] = []
         if self.sock is not None:
             for _ in range(max_reads):
@@ -362,10 +408,14 @@ class Transport:
         return out
 
     def wait(self, timeout_s: float) -> None:
-        """Block up to ``timeout_s`` [s] until a socket is readable (or nothing to wait on)."""
+        """Block up to ``timeout_s`` [s] until a socket is readable (or nothing to wait on),
+        or a delayed unit of the impairment is due."""
+        timeout_s = bounded_wait(timeout_s, self._out, self._in)
         sockets = [s for s in (self.sock, *self.connections.values()) if s is not None]
         if sockets:
             select.select(sockets, [], [], max(0.0, timeout_s))
+        elif timeout_s > 0 and (self._out or self._in):
+            time.sleep(timeout_s)
 
     def close(self) -> None:
         for address in list(self.connections):
@@ -387,6 +437,8 @@ class MavlinkLink:
         Our MAVLink source ids.
     connect_timeout_s : float
         TCP connect timeout [s] (wall clock); also bounds TCP sends.
+    impairment : telemetry.mavlink.impairment.LinkImpairment, optional
+        The link's impairment (:class:`Transport`).
 
     Attributes
     ----------
@@ -406,6 +458,7 @@ class MavlinkLink:
         system_id: int = 1,
         component_id: int = 1,
         connect_timeout_s: float = CONNECT_TIMEOUT_S,
+        impairment=None,
     ):
         self.url = parse_url(url)
         for name, value in (("system_id", system_id), ("component_id", component_id)):
@@ -423,6 +476,7 @@ class MavlinkLink:
                 connect_timeout_s=connect_timeout_s,
                 send_timeout_s=connect_timeout_s,
                 on_error=lambda address, reason: self._unavailable(reason),
+                impairment=impairment,
             )
         except MavlinkBindError as exc:
             if self.url.scheme == "tcpin":

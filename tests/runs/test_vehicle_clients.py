@@ -63,12 +63,13 @@ def write_plan(path):
 class Flying:
     """The vehicle flying in a thread (disarmed at rest at 5 m, as a user starts it)."""
 
-    def __init__(self, tmp_path, **vehicle_kw):
+    def __init__(self, tmp_path, endpoint_kw=None, **vehicle_kw):
         self.vehicle = SimulatedVehicle(start_position_ned_m=(0.0, 0.0, 5.0), armed=False,
                                         **vehicle_kw)  # fmt: skip
         self.endpoint = vehicle_endpoint(
-            self.vehicle, "udpin:127.0.0.1:0", tlog_path=tmp_path / "vehicle.tlog"
-        )
+            self.vehicle, "udpin:127.0.0.1:0", tlog_path=tmp_path / "vehicle.tlog",
+            **(endpoint_kw or {}),
+        )  # fmt: skip
         self.stop = threading.Event()
         self.box = SimpleNamespace(record=None, error=None)
         self.thread = threading.Thread(target=self._fly, daemon=True)
