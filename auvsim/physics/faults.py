@@ -138,7 +138,8 @@ class ThrustLoss:
 @dataclass(frozen=True)
 class DvlFault:
     """No bottom lock above ``max_altitude_m`` [m] over the seafloor (None: the DVL's
-    datasheet range, :data:`auvsim.physics.navigation_sensors.DVL_A50`) nor inside ``dropouts_s``."""
+    datasheet range, :data:`auvsim.physics.navigation_sensors.DVL_A50`) nor inside
+    ``dropouts_s``."""
 
     max_altitude_m: float | None = None
     dropouts_s: Windows = ()
@@ -268,10 +269,11 @@ class Faults:
         Record channels of these faults (the core appends :meth:`values` to each row):
         ``rudder_applied_rad``, ``stern_applied_rad``, ``thrust_applied_n`` (what reached
         the actuators) with an actuator fault; ``compass_bias_rad``, ``depth_drift_m``,
-        ``dvl_locked`` (1/0: bottom lock of the DVL, :data:`~auvsim.physics.navigation_sensors.DVL_A50`
-        with this fault's range and dropouts) and ``usbl_fix_age_s`` (since the last fix the
-        USBL would give, :data:`~auvsim.physics.navigation_sensors.USBL_UGPS_G2` with the dropouts;
-        inf before the first) with those faults.
+        ``dvl_locked`` (1/0: bottom lock of the DVL,
+        :data:`~auvsim.physics.navigation_sensors.DVL_A50` with this fault's range and
+        dropouts) and ``usbl_fix_age_s`` (since the newest fix of the USBL,
+        :data:`~auvsim.physics.navigation_sensors.USBL_UGPS_G2` with the dropouts; inf
+        before the first) with those faults.
     """
 
     def __init__(self, config: FaultsConfig):
