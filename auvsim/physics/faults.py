@@ -312,6 +312,7 @@ class Faults:
         self._fix_available_s = -math.inf  # when the newest fix came [s]
         self._pending_s: list[float] = []  # fixes of pings made, on their way [s]
         self._next_ping_s = 0.0
+        self._last_aid_s = 0.0  # the last time a DVL lock or a USBL fix aided navigation [s]
 
     # ------------------------------------------------------------------ world clock
     def sample(self, t_s: float, altitude_m: float | None = None, speed_m_s: float = 0.0) -> None:
@@ -333,6 +334,20 @@ class Faults:
                 self._next_ping_s += USBL_UGPS_G2.interval_s
             while self._pending_s and self._pending_s[0] <= t_s + 1e-9:
                 self._fix_available_s = self._pending_s.pop(0)
+        if c.dvl is not None and self.dvl_locked:
+            self._last_aid_s = self.t_s
+        if c.usbl is not None:
+            self._last_aid_s = max(self._last_aid_s, self._fix_available_s)
+
+    @property
+    def navigation_age_s(self) -> float | None:
+        """Seconds without aiding [s]: since the DVL last had bottom lock or the USBL last
+        gave a fix, of the instruments the faults name (a ``dvl`` or ``usbl`` table says
+        the vehicle carries it); None if they name neither (navigation is not modelled)."""
+        c = self.config
+        if c.dvl is None and c.usbl is None:
+            return None
+        return self.t_s - self._last_aid_s
 
     @property
     def usbl_fix_age_s(self) -> float:

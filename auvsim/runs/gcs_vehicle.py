@@ -43,7 +43,10 @@ event with a STATUSTEXT and an action (0 none, 1 HOLD, 2 SURFACE, 3 RTL): the ba
 ``BATT_LOW_PCT`` (``FS_BATT_ACTION``); the geofence (``FENCE_ENABLE``: deeper than
 ``FENCE_DEPTH_MAX`` or farther than ``FENCE_RADIUS`` from home; ``FENCE_ACTION``); no
 frame from any ground station for ``FS_GCS_TIMEOUT`` s of wall-clock time after one was
-heard (``FS_GCS_ACTION``, default 0: the mission goes on).
+heard (``FS_GCS_ACTION``, default 0: the mission goes on); navigation lost, no DVL lock
+nor USBL fix of the instruments the world's ``[faults]`` names for ``FS_NAV_TIMEOUT`` s of
+simulated time below the surface (``FS_NAV_ACTION``, default 2: SURFACE, where GPS is;
+:mod:`auvsim.runs.vehicle_failsafes`).
 
 A parameter change (or DO_CHANGE_SPEED) is synthesised when it arrives (the synthesis
 cache makes a repeat free); a design the synthesis refuses (gamma < gamma_min) is refused

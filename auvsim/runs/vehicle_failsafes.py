@@ -1,11 +1,18 @@
 """The ground-station vehicle's energy and failsafes: the battery's state of charge, the
-geofence and the ground-station link, each raised once per event with a STATUSTEXT and an
-action (:data:`~auvsim.runs.vehicle_params.FAILSAFE_MODES`).
+geofence, the ground-station link and the navigation, each raised once per event with a
+STATUSTEXT and an action (:data:`~auvsim.runs.vehicle_params.FAILSAFE_MODES`).
+
+Navigation is lost when the instruments the world's ``[faults]`` names (a ``dvl`` or
+``usbl`` table: the vehicle carries that instrument) have not aided it for
+``FS_NAV_TIMEOUT`` s of simulated time: no bottom lock of the DVL, no USBL fix
+(:meth:`auvsim.runs.world.World.navigation_age_s`); at the surface (GPS) it never is. The
+action is ``FS_NAV_ACTION`` (default 2: SURFACE, where GPS is); the failsafe clears when
+aiding comes back (or the vehicle is at the surface).
 
 :class:`Failsafes` is mixed into :class:`auvsim.runs.gcs_vehicle.SimulatedVehicle`; it uses
 the vehicle's ``params``, ``state``, ``armed``, ``consumed_wh``, ``power_w``,
-``link_silence_s``, ``events``, ``_outbox``, ``_alarms``, ``depth_setpoint_m`` and its
-``_end_task``, ``_set_mode``.
+``link_silence_s``, ``world``, ``events``, ``_outbox``, ``_alarms``, ``depth_setpoint_m``
+and its ``_end_task``, ``_set_mode``.
 """
 
 from __future__ import annotations
@@ -14,6 +21,10 @@ import math
 
 from auvsim.runs.vehicle_params import FAILSAFE_MODES
 from telemetry.gcs import identity as ident
+
+#: At or above this depth [m] the vehicle's GPS antenna is out of the water: navigation
+#: is aided whatever the DVL and USBL do (the bridges' ``gps_max_depth_m``).
+GPS_MAX_DEPTH_M = 0.3
 
 
 class Failsafes:
@@ -51,10 +62,16 @@ class Failsafes:
         lost = silence is not None and silence > self.params["FS_GCS_TIMEOUT"]
         breach = self._fence_breach()
         low = 100.0 * self.battery_remaining <= self.params["BATT_LOW_PCT"]
+        unaided = self.world.navigation_age_s()
+        at_surface = float(self.state.position_ned_m[2]) <= GPS_MAX_DEPTH_M
+        nav_lost = unaided is not None and unaided > self.params["FS_NAV_TIMEOUT"]
+        nav_lost = nav_lost and not at_surface
+        nav_text = f"nav lost {unaided or 0:.0f} s: no DVL lock/USBL fix"  # + action: <= 50
         for name, on, action, text in (
             ("battery", low, "FS_BATT_ACTION", f"battery low {100 * self.battery_remaining:.0f}%"),
             ("fence", breach is not None, "FENCE_ACTION", f"fence: {breach}"),
             ("link", lost, "FS_GCS_ACTION", f"ground station lost ({silence or 0:.0f} s)"),
+            ("navigation", nav_lost, "FS_NAV_ACTION", nav_text),
         ):
             if on and name not in self._alarms:
                 self._alarms.add(name)

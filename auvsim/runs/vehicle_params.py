@@ -29,6 +29,10 @@ PARAM_SPECS = (
     ParamSpec(
         "FS_GCS_ACTION", 0, 0, 3, "link lost: 0 continue 1 HOLD 2 SURFACE 3 RTL", integer=True
     ),
+    ParamSpec("FS_NAV_TIMEOUT", 10.0, 1.0, 600.0, "no DVL lock nor USBL fix = lost [s, sim]"),
+    ParamSpec(
+        "FS_NAV_ACTION", 2, 0, 3, "navigation lost: 0 none 1 HOLD 2 SURFACE 3 RTL", integer=True
+    ),
     ParamSpec("FENCE_ENABLE", 0, 0, 1, "geofence on (1) or off (0)", integer=True),
     ParamSpec("FENCE_ACTION", 2, 0, 3, "fence breach: 0 none 1 HOLD 2 SURFACE 3 RTL", integer=True),
     ParamSpec("FENCE_RADIUS", 1000.0, 10.0, 10_000.0, "geofence radius from home [m]"),

@@ -155,6 +155,11 @@ class World:
             return suite
         return FaultySensorSuite(suite, self.faults)
 
+    def navigation_age_s(self) -> float | None:
+        """Seconds since a DVL lock or a USBL fix aided navigation, of the instruments the
+        world's faults name (None: navigation not modelled, no such fault)."""
+        return None if self.faults is None else self.faults.navigation_age_s
+
     def measured_depth_m(self, down_m: float) -> float:
         """The depth a source reads [m]: the true one plus a depth fault's drift."""
         return down_m if self.faults is None else down_m + self.faults.depth_drift_m
