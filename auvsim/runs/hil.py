@@ -172,6 +172,7 @@ class HilExchange:
             started_at_s=b.started_at_s, gps_messages=b.gps_messages, steps=self.rows,
             odometry_messages=b.odometry_messages, usbl_messages=b.usbl_messages,
         )  # fmt: skip
+        summary.update(bad_frames=b.link.bad_frames, unknown_frames=b.link.unknown_frames)
         transport = b.link.transport
         if transport is not None and transport.impairment_counts:
             summary["link_impairment"] = transport.impairment_counts

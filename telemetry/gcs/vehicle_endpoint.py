@@ -52,6 +52,7 @@ from telemetry.gcs import identity as ident
 from telemetry.gcs.mission import MissionProtocol
 from telemetry.gcs.params import ParamProtocol
 from telemetry.mavlink import messages as fields
+from telemetry.mavlink.fast_frames import reset_parser
 from telemetry.mavlink.geodesy import DEFAULT_ORIGIN
 from telemetry.mavlink.transport import (
     MAX_READS,
@@ -312,8 +313,7 @@ class VehicleEndpoint:
                 out += self._parse(peer, data)
                 continue
             parser = peer.parser  # each datagram holds whole frames: drop any leftover
-            parser.buf, parser.buf_index = bytearray(), 0
-            parser.expected_length = mavlink.HEADER_LEN_V1 + 2
+            reset_parser(parser)
             out += self._parse(peer, data)
             if parser.buf_len() > 0:
                 self.stats.bad_frames += 1  # a truncated frame at the end of the datagram

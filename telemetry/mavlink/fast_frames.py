@@ -152,3 +152,10 @@ def split_frames(mav: mavlink.MAVLink, data: bytes) -> list:
     if start < n:
         messages.extend(mav.parse_buffer(data[start:]) or [])
     return messages
+
+
+def reset_parser(mav: mavlink.MAVLink) -> None:
+    """Drop a partial frame ``mav`` holds (each UDP datagram holds whole frames: what is left
+    of one is a truncated frame, not the start of the next datagram's)."""
+    mav.buf, mav.buf_index = bytearray(), 0
+    mav.expected_length = mavlink.HEADER_LEN_V1 + 2

@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from telemetry.mavlink.fast_frames import FramePacker, split_frames
+from telemetry.mavlink.fast_frames import FramePacker, reset_parser, split_frames
 from telemetry.mavlink.impairment import bounded_wait
 from telemetry.step_profile import StepProfile
 from telemetry.warn_once import WarnOnce
@@ -449,6 +449,11 @@ class MavlinkLink:
     profile : telemetry.step_profile.StepProfile
         Laps ``encode`` (whatever preceded a send), ``send``, ``receive``, ``decode`` and
         ``wait`` (the lockstep profile of a bridge on this link).
+    bad_frames, unknown_frames : int
+        Frames dropped by :meth:`receive`: garbage, CRC errors and truncated frames
+        (pymavlink's BAD_DATA), and frames of message ids the common dialect does not know
+        (``UNKNOWN_<id>``: on a byte stream, what a truncated frame and the bytes after it
+        can decode as).
     """
 
     def __init__(
@@ -467,6 +472,7 @@ class MavlinkLink:
         self.mav = mavlink.MAVLink(self, int(system_id), int(component_id))
         self.mav.robust_parsing = True
         self.available = True
+        self.bad_frames = self.unknown_frames = 0
         self.profile = StepProfile()
         self._warn = WarnOnce()
         self.transport: Transport | None = None
@@ -539,7 +545,8 @@ class MavlinkLink:
     def receive(self, timeout_s: float = 0.0) -> list:
         """Messages that arrive within ``timeout_s`` [s, wall clock] (0: only those waiting).
 
-        Returns as soon as at least one message has been decoded, or at the timeout.
+        Returns as soon as at least one message has been decoded, or at the timeout; bad and
+        unknown frames are dropped and counted (:attr:`bad_frames`, :attr:`unknown_frames`).
         """
         deadline = time.monotonic() + max(0.0, timeout_s)
         messages: list = []
@@ -553,11 +560,27 @@ class MavlinkLink:
                 received = self.transport.receive()
                 lap("receive")
                 for _, data in received:
-                    messages.extend(split_frames(self.mav, data))
+                    messages.extend(self._good(split_frames(self.mav, data)))
+                    if not self.transport.stream and self.mav.buf_len():
+                        self.bad_frames += 1  # a datagram ending in a truncated frame
+                        reset_parser(self.mav)
                 lap("decode")
             remaining = deadline - time.monotonic()
             if messages or remaining <= 0 or not live or not self.available:
-                return [m for m in messages if m.get_type() != "BAD_DATA"]
+                return messages
+
+    def _good(self, messages: list) -> list:
+        """``messages`` without the bad and unknown frames, counted."""
+        good = []
+        for message in messages:
+            kind = message.get_type()
+            if kind == "BAD_DATA":
+                self.bad_frames += 1
+            elif kind.startswith("UNKNOWN_"):
+                self.unknown_frames += 1
+            else:
+                good.append(message)
+        return good
 
     def close(self) -> None:
         if self.transport is not None:
