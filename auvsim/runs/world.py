@@ -23,6 +23,13 @@ Both are recorded in every run (:data:`World.channels`): ``w1_n``, the process d
 in newtons (C_s1 is dimensionless and C_s2 a lever arm [m]: the sway force C_s1 w1 [N], the
 yaw moment C_s2 w1 [N m]; C_s1 = C_s2 = 1 in the paper), and ``w2_rad``, the measurement
 noise in radians (C_s3 dimensionless: the yaw error C_s3 w2 [rad]).
+
+The faults are the world's too (:attr:`World.faults`, a scenario's ``[faults]``,
+:mod:`auvsim.physics.faults`): the core passes every command through their actuator faults
+(:meth:`auvsim.runs.core.SteppingCore.step`), the measured yaw and depth carry their compass
+bias and depth drift, the bridges' instruments their DVL, USBL and pressure faults
+(:meth:`World.faulty_navigation`, :meth:`World.faulty_sensors`), and their channels
+(:attr:`World.fault_channels`) close every row. Without ``[faults]`` nothing of this runs.
 """
 
 from __future__ import annotations

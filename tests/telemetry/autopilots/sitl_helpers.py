@@ -354,13 +354,16 @@ def _boot(name, sim_args, scratch: Path, start_autopilot, gcs_url: str, gcs_afte
 
 
 @contextmanager
-def boot_px4(px4_dir, scratch: Path, hil_args, *, attitude_hz: float = 20.0, params=None):
-    """``auvsim hil px4_infante *hil_args`` (record ``scratch/hil.npz``, 30 s for PX4 to
+def boot_px4(
+    px4_dir, scratch: Path, hil_args, *, attitude_hz: float = 20.0, params=None,
+    scenario: str = "px4_infante",
+):  # fmt: skip
+    """``auvsim hil scenario *hil_args`` (record ``scratch/hil.npz``, 30 s for PX4 to
     connect) and PX4 SITL from a scratch copy in ``scratch``, a ground station on UDP 14550
     that heard its heartbeat and receives ATTITUDE at ``attitude_hz``; then ``params``
     ({name: value}) set over MAVLink. Yields a :class:`Session`; every process is ended on
     exit."""
-    sim_args = ["hil", "px4_infante", *hil_args, "--out", str(scratch), "--connect-timeout", "30"]
+    sim_args = ["hil", str(scenario), *hil_args, "--out", str(scratch), "--connect-timeout", "30"]
     px4 = _boot("PX4", sim_args, scratch, lambda: start_px4(px4_dir, scratch),
                 "udpin:127.0.0.1:14550", 0.0, scratch / "hil.npz")  # fmt: skip
     with px4 as run:
@@ -397,6 +400,20 @@ def boot_ardusub(
                 what="arm",
             )  # fmt: skip
         yield run
+
+
+def start_shipped_mission(gcs) -> float:
+    """Upload the shipped mission to ArduSub, wait for EKF3 to use the (USBL) GPS, set AUTO
+    (mode 3); returns the sim time of AUTO [s] (GLOBAL_POSITION_INT at 10 Hz from now)."""
+    from telemetry.autopilots import ARDUSUB_MISSION
+    from telemetry.gcs.mission import load_wpl
+
+    mav = mavutil.mavlink
+    gcs.set_interval(mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 10)
+    gcs.upload_mission(load_wpl(ARDUSUB_MISSION))
+    gcs.wait_for(lambda: any("is using GPS" in x for x in gcs.texts), 120, "EKF3 GPS")
+    gcs.command_until_accepted(mav.MAV_CMD_DO_SET_MODE, 1, 3, what="AUTO")
+    return gcs.attitude[-1][0] / 1000.0
 
 
 def pause(process: Process, gcs, after_s: float, for_s: float) -> int:

@@ -268,18 +268,13 @@ def test_ardusub_flies_the_mission_on_its_own_mission_engine(boot_ardusub, tmp_p
     to ArduSub SITL, arms at the surface in ALT_HOLD and, once EKF3 uses the (USBL) GPS,
     sets AUTO. ArduSub's AP_Mission reports MISSION_ITEM_REACHED for each waypoint and
     auvsim's truth passes within 5 m horizontally and 1 m in depth of each."""
-    from telemetry.autopilots import ARDUSUB_MISSION, ARDUSUB_MISSION_PARAMS
-    from telemetry.gcs.mission import load_wpl
+    from telemetry.autopilots import ARDUSUB_MISSION_PARAMS
 
     marks = {}
     mission_params = [ARDUSUB_MISSION_PARAMS]
     with boot_ardusub("ardusub_mission", mode=SUB_ALT_HOLD, params=mission_params) as run:
         gcs = run.gcs
-        gcs.set_interval(MAV.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 10)
-        gcs.upload_mission(load_wpl(ARDUSUB_MISSION))
-        gcs.wait_for(lambda: any("is using GPS" in x for x in gcs.texts), 120, "EKF3 GPS")
-        gcs.command_until_accepted(MAV.MAV_CMD_DO_SET_MODE, 1, SUB_AUTO, what="AUTO")
-        marks["auto_s"] = gcs.attitude[-1][0] / 1000.0
+        marks["auto_s"] = h.start_shipped_mission(gcs)
         gcs.wait_for(lambda: len(gcs.reached) >= 3, 400, "MISSION_ITEM_REACHED 1..3")
         run.autopilot.stop()  # auvsim ends on SITL's silence (--timeout) and saves its record
         assert run.sim.wait(60.0) is not None, run.sim.output()
