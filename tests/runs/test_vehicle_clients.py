@@ -91,6 +91,16 @@ class Flying:
         return self.box.record
 
 
+def mavsdk_ground_station(mavsdk, port: int, timeout_s: float):
+    """``(client, system)``: a MAVSDK ground station that found the vehicle on ``port``."""
+    config = mavsdk.Configuration.create_with_component_type(mavsdk.ComponentType.GROUND_STATION)
+    client = mavsdk.Mavsdk(config)
+    client.add_any_connection(f"udpout://127.0.0.1:{port}")
+    system = client.first_autopilot(timeout_s)
+    assert system is not None, "MAVSDK found no autopilot"
+    return client, system
+
+
 def check_flight(record, events):
     """What both clients must have produced: every item done in order, the speed change
     flown, the loiter held for 60 s near its point and depth."""
@@ -142,13 +152,7 @@ def test_mavsdk_flies_a_qgc_plan_and_reports_it_finished(tmp_path):
     fly = Flying(tmp_path)
     finished_at = None
     try:
-        config = mavsdk.Configuration.create_with_component_type(
-            mavsdk.ComponentType.GROUND_STATION
-        )
-        client = mavsdk.Mavsdk(config)
-        client.add_any_connection(f"udpout://127.0.0.1:{fly.endpoint.port}")
-        system = client.first_autopilot(20.0)
-        assert system is not None, "MAVSDK found no autopilot"
+        client, system = mavsdk_ground_station(mavsdk, fly.endpoint.port, 20.0)
         mission, action, telemetry = MissionRaw(system), Action(system), Telemetry(system)
         imported = mission.import_qgroundcontrol_mission(str(plan))
         mission.upload_mission(imported.mission_items)

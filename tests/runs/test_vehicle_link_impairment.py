@@ -15,7 +15,7 @@ import pytest
 
 from telemetry.gcs.mission import MissionState, load_plan, wpl_text
 from telemetry.mavlink.impairment import parse_impairment
-from tests.runs.test_vehicle_clients import Flying, check_flight, write_plan
+from tests.runs.test_vehicle_clients import Flying, check_flight, mavsdk_ground_station, write_plan
 from tests.runs.test_vehicle_mavproxy import MAVPROXY, Lines, needs_mavproxy
 
 IMPAIRED = "loss=0.05,jitter_ms=50"
@@ -54,13 +54,7 @@ def test_mavsdk_uploads_and_flies_the_plan_through_loss_and_jitter(tmp_path):
     plan = write_plan(tmp_path / "qgc.plan")
     fly = _impaired(tmp_path, seed=1)
     try:
-        config = mavsdk.Configuration.create_with_component_type(
-            mavsdk.ComponentType.GROUND_STATION
-        )
-        client = mavsdk.Mavsdk(config)
-        client.add_any_connection(f"udpout://127.0.0.1:{fly.endpoint.port}")
-        system = client.first_autopilot(30.0)
-        assert system is not None, "MAVSDK found no autopilot"
+        client, system = mavsdk_ground_station(mavsdk, fly.endpoint.port, 30.0)
         mission, action = MissionRaw(system), Action(system)
         imported = mission.import_qgroundcontrol_mission(str(plan))
         mission.upload_mission(imported.mission_items)
