@@ -51,7 +51,8 @@ same point as the previous item    ``MAV_MISSION_INVALID_PARAM5_X`` (closer than
                                    ``min_leg_m``: the leg has no direction)
 =================================  =========================================================
 
-A refused upload changes nothing: the previous mission stays.
+A refused upload changes nothing: the previous mission stays. The final MISSION_ACK of an
+upload is sent again when its last item comes again (the ground station did not get it).
 """
 
 from __future__ import annotations
@@ -468,6 +469,9 @@ class MissionProtocol:
         self.items: tuple[MissionItem, ...] = ()
         self.current_seq = 0
         self.upload: _Upload | None = None
+        #: (partner ids, item count, MAV_MISSION_RESULT) of the last upload completed: its
+        #: ACK is sent again if its last item comes again (the ACK was lost on the way).
+        self._done: tuple | None = None
         self.uploads_abandoned = 0
         self.last_result: MissionCheck | None = None
 
@@ -562,7 +566,12 @@ class MissionProtocol:
 
     def _item(self, msg, src, partner, now_s) -> list:
         up = self.upload
-        if up is None or src != (up.system_id, up.component_id):
+        if up is None:
+            done = self._done  # the last item again: its ACK was lost, send it again
+            if done is not None and done[:2] == (src, msg.seq + 1):
+                return [(partner, self._ack(src, done[2]))]
+            return []
+        if src != (up.system_id, up.component_id):
             return []
         up.partner, up.last_s, up.retries = partner, now_s, 0
         if msg.seq != len(up.items):
@@ -573,6 +582,7 @@ class MissionProtocol:
         self.upload = None
         result = self.check(up.items)
         self.last_result = result
+        self._done = (src, up.count, result.result)
         replies = [(partner, self._ack(src, result.result))]
         if result.accepted:
             self.set_items(tuple(up.items))
