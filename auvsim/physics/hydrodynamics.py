@@ -14,10 +14,12 @@ to cancel the rigid-body term that ``C_RB`` (and MuJoCo) supplies; likewise ``C_
 includes ``+m`` in heave.
 
 With an ocean (:mod:`auvsim.physics.ocean`) the water velocity varies in space and time;
-its :class:`OceanTerms` add the rate of the water velocity along the hull's path to the
-added-mass term, the Froude-Krylov force of the waves' acceleration, and scale buoyancy and
-the hydrodynamic wrench by the submerged fraction of the hull (the centre of buoyancy moves
-to the submerged part's centroid).
+its :class:`OceanTerms` carry the water's material acceleration ``a_f = Dc/Dt`` (local and
+convective), which enters both the added-mass term, ``M_A nu_c_dot`` with
+``nu_c_dot = R^T a_f - omega x nu_c`` (the body-frame rate of the water velocity), and the
+Froude-Krylov force ``(B/g) R^T a_f``; they also scale buoyancy and the hydrodynamic wrench
+by the submerged fraction of the hull (the centre of buoyancy moves to the submerged part's
+centroid).
 
 All angles in rad, velocities in m/s and rad/s, forces in N, moments in N m.
 """
@@ -39,18 +41,18 @@ class OceanTerms(NamedTuple):
 
     Attributes
     ----------
-    cdot : 3 floats
-        Rate of the water velocity along the hull's path, R^T dc/dt [m/s^2] (added to the
-        rotation term -omega x nu_c of the body-frame current's derivative).
+    accel : 3 floats
+        The water's material acceleration in body axes, R^T Dc/Dt [m/s^2] (added to the
+        rotation term -omega x nu_c of the body-frame rate of the water velocity).
     fk : 3 floats
-        Froude-Krylov force of the fluid acceleration, (B/g) f R^T a_f [N].
+        Froude-Krylov force of that acceleration, (B/g) f R^T Dc/Dt [N].
     fraction : float
         Submerged fraction f of the hull (scales buoyancy and tau_h).
     cb : 3 floats
         Offset of the submerged part's centroid from the centre of buoyancy [m].
     """
 
-    cdot: tuple
+    accel: tuple
     fk: tuple
     fraction: float
     cb: tuple
@@ -231,7 +233,7 @@ def _body_acceleration(
     cdot = (-(q * cw - r * cv), -(r * cu - p * cw), -(p * cv - q * cu))
     hydro = hydrodynamic_wrench(params, nu_r, rudder, stern)
     if terms is not None:
-        cdot = tuple(c + x for c, x in zip(cdot, terms.cdot))
+        cdot = tuple(c + x for c, x in zip(cdot, terms.accel))
         hydro = tuple(h * terms.fraction for h in hydro)
         e = external
         external = (e[0] + terms.fk[0], e[1] + terms.fk[1], e[2] + terms.fk[2], *e[3:])

@@ -148,7 +148,7 @@ def load_library() -> ctypes.CDLL:
     ]  # fmt: skip
     library.auvsim_external_slot.restype = _PD
     library.auvsim_set_ocean.argtypes = [ctypes.POINTER(OceanStruct)]
-    library.auvsim_ocean_wrench.argtypes = [_PD, _PD, _PD, ctypes.c_double, _PD,
+    library.auvsim_ocean_wrench.argtypes = [_PD, _PD, ctypes.c_double, _PD,
                                             ctypes.c_double, ctypes.c_double, ctypes.c_double,
                                             _PD, _PD, _PD, _PD]  # fmt: skip
     return library
@@ -207,14 +207,15 @@ def solver_wrench(nu, down_b, rudder, stern, thrust, current_b, external) -> lis
     return list(out)
 
 
-def ocean_wrench(rot_nb, position, velocity, t_s, qvel, rudder, stern, thrust, external):
+def ocean_wrench(rot_nb, position, t_s, qvel, rudder, stern, thrust, external):
     """The C ocean terms and solver wrench of the last activated configuration (for tests):
-    ``(current_b (3), terms (10: cdot, fk, fraction, cb), wrench (6))``."""
+    ``(current_b (3), terms (10: accel, fk, fraction, cb), wrench (6))``; ``qvel`` is the
+    free joint's (world linear, body angular)."""
     d = ctypes.c_double
     current_b, terms, out = _D3(), (d * 10)(), _D6()
     load_library().auvsim_ocean_wrench(
         (d * 9)(*np.ravel(rot_nb).tolist()),
-        _D3(*position), _D3(*velocity), t_s, _D6(*qvel), rudder, stern, thrust,
+        _D3(*position), t_s, _D6(*qvel), rudder, stern, thrust,
         _D6(*external), current_b, terms, out,
     )  # fmt: skip
     return list(current_b), list(terms), list(out)

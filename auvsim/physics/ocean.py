@@ -1,7 +1,7 @@
 """The ocean around the hull: currents that vary, Airy waves, the free surface, the seafloor.
 
 Everything here is the Python reference of what the compiled callback
-(``auvsim/physics/native/hydro.c``) evaluates per physics step; ``tests/test_ocean.py``
+(``auvsim/physics/native/hydro.c``) evaluates per physics step; ``tests/physics/test_ocean.py``
 pins the two equal. World frame NED (z = depth, positive down), SI units, angles in rad
 inside (directions are given in degrees at the user's edge, *towards* which the water or
 the waves go, clockwise from north).
@@ -16,6 +16,13 @@ Water velocity at a point p = (n, e, d) and time t::
 - ``G``: an optional horizontal gradient (2 x 2, [1/s]) about the NED origin;
 - ``u_w``: the orbital velocity of linear (Airy) deep-water waves (:class:`WaveField`),
   decaying as ``exp(-k d)``.
+
+The hull feels the fluid's material acceleration ``Dc/Dt = dc/dt + (c . grad) c``
+(:meth:`Ocean.water`): it is the acceleration of the water itself, which the Froude-Krylov
+force and the added-mass force follow (Auton, Hunt and Prud'homme, J. Fluid Mech. 197,
+1988), so a neutrally buoyant hull rides the orbits of the water at a constant mean depth.
+The local part of the Gauss-Markov current (its steps between control periods) is not in
+it.
 
 The free surface is the wave elevation eta(n, e, t) (up positive). The hull is an
 ellipsoid (semi-axes ``a, b, c``, body FRD, centred on the centre of gravity); the fraction
@@ -289,7 +296,7 @@ class WaveField:
 
     ``amplitude_m`` a_i, ``omega_rad_s`` w_i, ``wavenumber_rad_m`` k_i = w_i^2 / g,
     ``direction_rad`` beta_i (towards, from north), ``phase_rad`` phi_i. Phase at (n, e, t)
-    is ``k (n cos beta + e sin beta) - w t + phi``; elevation ``eta = sum a cos(phase)``.
+    is ``theta = k (n cos beta + e sin beta) - w t + phi``; elevation ``eta = sum a cos(theta)``.
     """
 
     amplitude_m: np.ndarray
@@ -351,39 +358,45 @@ class WaveField:
         """Surface elevation eta (up positive) [m]."""
         return np.sum(self.amplitude_m * np.cos(self._phase(north_m, east_m, t_s)), axis=-1)
 
-    def orbital(self, position_ned_m, t_s: float):
-        """Orbital velocity and its local time derivative at NED points, (…, 3) each.
+    def depth_profiles(self, depth_m):
+        """Horizontal and vertical depth factors C, S of each component at ``depth_m``
+        (…, N) [m/s]: deep water, ``C = S = w a e^{-k d}`` with d clipped at 0 (above the
+        mean surface the velocity is that at it)."""
+        d = np.maximum(np.asarray(depth_m, dtype=float), 0.0)[..., None]
+        decay = self.omega_rad_s * self.amplitude_m * np.exp(-self.wavenumber_rad_m * d)
+        return decay, decay
 
-        Deep water, depth d = max(z, 0) below the mean surface: horizontal speed
-        ``w a e^{-k d} cos(phase)`` along beta, vertical (down) ``-w a e^{-k d} sin(phase)``
-        [m/s]; accelerations ``w^2 a e^{-k d} sin(phase)`` and ``w^2 a e^{-k d} cos(phase)``
-        [m/s^2].
+    def kinematics(self, position_ned_m, t_s: float):
+        """Orbital velocity, its local time derivative and its gradient at NED points.
+
+        Returns
+        -------
+        velocity : (…, 3)
+            ``sum [C cos(theta) cos beta, C cos(theta) sin beta, -S sin(theta)]`` [m/s]
+            (NED: the vertical component is down; C, S of :meth:`depth_profiles`).
+        local : (…, 3)
+            d/dt at a fixed point [m/s^2].
+        jacobian : (…, 3, 3)
+            d(velocity_i) / d(n, e, d)_j [1/s] (at the clipped depth): symmetric and
+            traceless, as the flow is irrotational and incompressible.
         """
         p = np.asarray(position_ned_m, dtype=float)
         theta = self._phase(p[..., 0], p[..., 1], t_s)
-        decay = np.exp(-self.wavenumber_rad_m * np.maximum(p[..., 2], 0.0)[..., None])
-        w = self.omega_rad_s
-        speed = w * self.amplitude_m * decay
+        horizontal, vertical = self.depth_profiles(p[..., 2])
+        w, k = self.omega_rad_s, self.wavenumber_rad_m
         cos_t, sin_t = np.cos(theta), np.sin(theta)
         cb, sb = np.cos(self.direction_rad), np.sin(self.direction_rad)
-        velocity = np.stack(
-            [
-                np.sum(speed * cos_t * cb, -1),
-                np.sum(speed * cos_t * sb, -1),
-                np.sum(-speed * sin_t, -1),
-            ],
-            -1,
-        )
-        accel = w * speed
-        acceleration = np.stack(
-            [
-                np.sum(accel * sin_t * cb, -1),
-                np.sum(accel * sin_t * sb, -1),
-                np.sum(accel * cos_t, -1),
-            ],
-            -1,
-        )
-        return velocity, acceleration
+        hc, hs = horizontal * cos_t, horizontal * sin_t
+        velocity = np.stack([np.sum(hc * cb, -1), np.sum(hc * sb, -1),
+                             np.sum(-vertical * sin_t, -1)], -1)  # fmt: skip
+        local = np.stack([np.sum(w * hs * cb, -1), np.sum(w * hs * sb, -1),
+                          np.sum(w * vertical * cos_t, -1)], -1)  # fmt: skip
+        kh, kv = k * hs, k * vertical * cos_t
+        a1, a2, a3 = np.sum(kh * cb * cb, -1), np.sum(kh * cb * sb, -1), np.sum(kh * sb * sb, -1)
+        b1, b2 = np.sum(kv * cb, -1), np.sum(kv * sb, -1)
+        jacobian = np.stack([np.stack([-a1, -a2, -b1], -1), np.stack([-a2, -a3, -b2], -1),
+                             np.stack([-b1, -b2, a1 + a3], -1)], -2)  # fmt: skip
+        return velocity, local, jacobian
 
 
 # ---------------------------------------------------------------------------------------
@@ -606,39 +619,40 @@ class Ocean:
         self.base[2] = self.vertical_m_s
 
     # -- the water at a point ----------------------------------------------------------
-    def water(self, position_ned_m, velocity_ned_m_s, t_s: float):
-        """Water velocity, its rate along the hull's path and the fluid acceleration.
+    def water(self, position_ned_m, t_s: float):
+        """Water velocity and the water's material acceleration at a point.
 
         Parameters
         ----------
-        position_ned_m, velocity_ned_m_s : (3,)
-            The hull's centre and its velocity, NED [m, m/s].
+        position_ned_m : (3,)
+            The point (the hull's centre), NED [m].
         t_s : float
 
         Returns
         -------
-        velocity : (3,) c(p, t), NED [m/s]
-        path_rate : (3,) d/dt c(p(t), t) = dc/dt + J v, NED [m/s^2]
-        fluid_acceleration : (3,) dc/dt of the waves (Froude-Krylov), NED [m/s^2]
+        velocity : (3,)
+            c(p, t), NED [m/s].
+        acceleration : (3,)
+            ``Dc/Dt = dc/dt + J c`` with ``J = dc/dp`` (the profile's slope and the
+            gradient of the current, the waves' orbital gradient), NED [m/s^2].
         """
         p = np.asarray(position_ned_m, dtype=float)
-        v = np.asarray(velocity_ned_m_s, dtype=float)
         velocity = np.array([0.0, 0.0, self.base[2]])
-        rate = np.zeros(3)
-        accel = np.zeros(3)
+        local = np.zeros(3)
+        jacobian = np.zeros((3, 3))
         c = self.config.current
         if c is not None:
             f, df = (float(x) for x in c.profile_factor(p[2]))
             g = c.gradient_per_s
             velocity[:2] = self._current_horizontal(f, float(p[0]), float(p[1]))
-            rate[0] = self.base[0] * df * v[2] + (g[0][0] * v[0] + g[0][1] * v[1])
-            rate[1] = self.base[1] * df * v[2] + (g[1][0] * v[0] + g[1][1] * v[1])
+            jacobian[0] = [g[0][0], g[0][1], self.base[0] * df]
+            jacobian[1] = [g[1][0], g[1][1], self.base[1] * df]
         if self.waves is not None:
-            orbital, local = self.waves.orbital(p, t_s)
+            orbital, wave_local, wave_jacobian = self.waves.kinematics(p, t_s)
             velocity += orbital
-            rate += local
-            accel += local
-        return velocity, rate, accel
+            local += wave_local
+            jacobian += wave_jacobian
+        return velocity, local + jacobian @ velocity
 
     def _current_horizontal(self, factor: float, north_m: float, east_m: float) -> tuple:
         """The current's (north, east) velocity at a point whose depth gives the profile
@@ -654,7 +668,7 @@ class Ocean:
         without arrays (it is recorded every control step)."""
         c = self.config.current
         if self.waves is not None or (c is not None and c.profile != "uniform"):
-            return self.water(position_ned_m, np.zeros(3), t_s)[0].tolist()
+            return self.water(position_ned_m, t_s)[0].tolist()
         vertical = float(self.base[2])
         if c is None:
             return [0.0, 0.0, vertical]
@@ -676,17 +690,18 @@ class Ocean:
         eta = 0.0 if self.waves is None else float(self.elevation_m(p[0], p[1], t_s))
         return submerged_ellipsoid(self.hull_semi_axes_m, down_b, float(p[2]) + eta)
 
-    def terms(self, rot_nb, position_ned_m, velocity_ned_m_s, t_s: float):
+    def terms(self, rot_nb, position_ned_m, t_s: float):
         """The water velocity in body axes and the :class:`~auvsim.physics.hydrodynamics.
         OceanTerms` of a hull at this pose (``rot_nb``: FRD -> NED, 3 x 3) [SI]."""
         from auvsim.physics.hydrodynamics import OceanTerms
 
         rot = np.asarray(rot_nb, dtype=float).reshape(3, 3)
-        velocity, rate, accel = self.water(position_ned_m, velocity_ned_m_s, t_s)
+        velocity, accel = self.water(position_ned_m, t_s)
         fraction, centroid = self.submerged(position_ned_m, rot[2], t_s)
-        fk = self.displaced_mass_kg * fraction * (rot.T @ accel)
+        accel_b = rot.T @ accel
+        fk = self.displaced_mass_kg * fraction * accel_b
         terms = OceanTerms(
-            tuple((rot.T @ rate).tolist()), tuple(fk.tolist()), float(fraction),
+            tuple(accel_b.tolist()), tuple(fk.tolist()), float(fraction),
             tuple(float(x) for x in centroid),
         )  # fmt: skip
         return (rot.T @ velocity).tolist(), terms

@@ -211,7 +211,7 @@ class Simulator:
                     rot[2] * cn + rot[5] * ce + rot[8] * cd,
                 ]
             else:
-                current_b, terms = ocean.terms(rot, d.xpos[body], (vx, vy, vz), float(d.time))
+                current_b, terms = ocean.terms(rot, d.xpos[body], float(d.time))
             a = d.act
             fx, fy, fz, mx, my, mz = hydrodynamics.solver_wrench_from_state(
                 params,

@@ -162,7 +162,7 @@ def test_depth_profiles_and_gradient():
     np.testing.assert_allclose(f, [0.75, 0.25, 0.0])
     np.testing.assert_allclose(df, [-0.05, -0.025, 0.0])
     grad = OceanConfig(CurrentConfig(speed_m_s=0.2, gradient_per_s=((0.0, 0.01), (0.0, 0.0))))
-    velocity = Ocean(grad).water([0.0, 30.0, 5.0], np.zeros(3), 0.0)[0]
+    velocity = Ocean(grad).water([0.0, 30.0, 5.0], 0.0)[0]
     np.testing.assert_allclose(velocity, [0.2 + 0.3, 0.0, 0.0])
 
 
@@ -185,7 +185,7 @@ def test_water_velocity_is_the_first_value_of_water_bit_for_bit(config):
     for _ in range(200):
         p = rng.uniform([-500, -500, -1], [500, 500, 60]).tolist()
         t_s = float(rng.uniform(0, 600))
-        reference = ocean.water(np.array(p), np.zeros(3), t_s)[0]
+        reference = ocean.water(np.array(p), t_s)[0]
         fast = ocean.water_velocity(p, t_s)
         assert type(fast) is list and np.array_equal(fast, reference)
 
@@ -211,7 +211,7 @@ def test_orbital_velocity_of_one_component(depth):
     field = WaveField(*(np.array([x]) for x in (a, omega, k, beta, 0.3)))
     expected = omega * a * math.exp(-k * depth)
     times = np.linspace(0, 7.0, 71)
-    vel = np.array([field.orbital([10.0, -4.0, depth], s)[0] for s in times])
+    vel = np.array([field.kinematics([10.0, -4.0, depth], s)[0] for s in times])
     np.testing.assert_allclose(np.linalg.norm(vel, axis=1), expected, rtol=1e-6, atol=0)
     horizontal = vel[:, 0] * math.cos(beta) + vel[:, 1] * math.sin(beta)
     eta = np.array([field.elevation_m(10.0, -4.0, s) for s in times])
@@ -223,9 +223,9 @@ def test_orbital_velocity_of_one_component(depth):
                                          sim._act_adr, (0, 0, 0), ocean)  # fmt: skip
     native.activate([0.0] * 6)
     for s in times[:10]:
-        current_b, _, _ = native_hydro.ocean_wrench(np.eye(3), [10.0, -4.0, depth], [0, 0, 0], s,
+        current_b, _, _ = native_hydro.ocean_wrench(np.eye(3), [10.0, -4.0, depth], s,
                                                     [0] * 6, 0, 0, 0, [0] * 6)  # fmt: skip
-        np.testing.assert_allclose(current_b, field.orbital([10.0, -4.0, depth], s)[0],
+        np.testing.assert_allclose(current_b, field.kinematics([10.0, -4.0, depth], s)[0],
                                    rtol=1e-12, atol=1e-15)  # fmt: skip
 
 
@@ -243,7 +243,7 @@ def test_wave_forces_fade_below_half_a_wavelength():
     def wave_wrench(depth, t):
         out = []
         for o in (ocean, still):
-            current_b, terms = o.terms(np.eye(3), [0, 0, depth], [2.0, 0, 0], t)
+            current_b, terms = o.terms(np.eye(3), [0, 0, depth], t)
             out.append(hydrodynamics.solver_wrench_from_state(
                 params, nu, down, 0, 0, 400, current_b, (0,) * 6, terms))  # fmt: skip
         return np.abs(np.subtract(*out)).max()
@@ -288,7 +288,7 @@ def test_simulator_surface_readings_are_the_oceans_own(waves):
         fraction, _ = submerged_ellipsoid(HULL, rot[2], float(position[2]) + eta)
         assert sim.submerged_fraction() == fraction
         assert sim.surface_elevation_m(position[0], position[1]) == eta
-        water = ocean.water(position, np.zeros(3), t_s)[0]
+        water = ocean.water(position, t_s)[0]
         assert np.array_equal(sim.water_velocity_ned_m_s(), water)
         assert sim.water_velocity_list() == water.tolist()
 
@@ -446,10 +446,10 @@ def test_native_ocean_terms_equal_the_python_twin():
         t = rng.uniform(0, 500)
         ext = rng.uniform(-50, 50, 6)
         fins = rng.uniform(-0.5, 0.5, 2)
-        cb, terms, wrench = native_hydro.ocean_wrench(rot, pos, vel, t, qv, *fins, 500.0, ext)
-        current_b, py_terms = ocean.terms(rot, pos, vel, t)
+        cb, terms, wrench = native_hydro.ocean_wrench(rot, pos, t, qv, *fins, 500.0, ext)
+        current_b, py_terms = ocean.terms(rot, pos, t)
         np.testing.assert_allclose(cb, current_b, rtol=1e-10, atol=1e-12)
-        flat = [*py_terms.cdot, *py_terms.fk, py_terms.fraction, *py_terms.cb]
+        flat = [*py_terms.accel, *py_terms.fk, py_terms.fraction, *py_terms.cb]
         np.testing.assert_allclose(terms, flat, rtol=1e-10, atol=1e-10)
         nu = [*(rot.T @ vel), *qv[3:]]
         py = hydrodynamics.solver_wrench_from_state(

@@ -11,9 +11,10 @@
  *
  * The ocean (auvsim/physics/ocean.py, its Python reference): a current with a depth profile
  * and a horizontal gradient around a base vector that Python's Gauss-Markov processes
- * update between steps, Airy wave components, the free surface (submerged fraction of the
- * ellipsoid hull, closed form). Without an Ocean (NULL) the arithmetic is the still-water
- * code's, operation for operation.
+ * update between steps, Airy wave components, the water's material acceleration (local and
+ * convective) in the Froude-Krylov and added-mass terms, the free surface (submerged
+ * fraction of the ellipsoid hull, closed form). Without an Ocean (NULL) the arithmetic is
+ * the still-water code's, operation for operation.
  */
 #include <math.h>
 #include <string.h>
@@ -53,10 +54,10 @@ typedef struct {
   double displaced_mass;   /* B / g [kg] (Froude-Krylov) */
 } Ocean;
 
-/* What the ocean adds to one body's wrench: body-frame extra rate of the water velocity
- * along the path, Froude-Krylov force, submerged fraction and centroid offset. */
+/* What the ocean adds to one body's wrench: the water's material acceleration in body
+ * axes, its Froude-Krylov force, the submerged fraction and its centroid offset. */
 typedef struct {
-  double cdot[3], fk[3], fraction, cb[3];
+  double accel[3], fk[3], fraction, cb[3];
 } Terms;
 
 #define POWER_LAW_FLOOR 1e-3
@@ -137,7 +138,7 @@ static void solver_wrench(const Params* P, const double* nu, const double* down,
   double rigid[6] = {m, m, m, ix, iy, iz};
   double cdot[3] = {-(q * cw - r * cv), -(r * cu - p * cw), -(p * cv - q * cu)};
   if (T) {
-    for (int i = 0; i < 3; i++) cdot[i] += T->cdot[i];
+    for (int i = 0; i < 3; i++) cdot[i] += T->accel[i];
   }
 
   for (int i = 0; i < 6; i++) {
@@ -183,42 +184,55 @@ static void profile_factor(const Ocean* O, double d, double* f, double* df) {
   }
 }
 
-/* Water velocity c (NED) at position pos and time t, the hull moving at vel (NED); the
- * terms the body's wrench needs (body frame via R, FRD -> NED row-major). */
-static void ocean_terms(const Ocean* O, const mjtNum* R, const mjtNum* pos, const mjtNum* vel,
-                        double t, double* current_b, Terms* T) {
-  double c[3] = {0, 0, O->base[2]}, rate[3] = {0, 0, 0}, acc[3] = {0, 0, 0}, eta = 0.0;
+/* Water velocity c (NED) at position pos and time t, and the terms the body's wrench needs
+ * (body frame via R, FRD -> NED row-major): the water's material acceleration
+ * Dc/Dt = dc/dt + J c (J = dc/dp: the current's profile slope and gradient, the waves'
+ * orbital gradient, symmetric and traceless), the submerged fraction and its centroid. */
+static void ocean_terms(const Ocean* O, const mjtNum* R, const mjtNum* pos, double t,
+                        double* current_b, Terms* T) {
+  double c[3] = {0, 0, O->base[2]}, acc[3] = {0, 0, 0}, eta = 0.0;
   double n = pos[0], e = pos[1], d = pos[2];
   double f, df;
   profile_factor(O, d, &f, &df);
   const double* g = O->gradient;
   c[0] = O->base[0] * f + (g[0] * n + g[1] * e);
   c[1] = O->base[1] * f + (g[2] * n + g[3] * e);
-  rate[0] = O->base[0] * df * vel[2] + (g[0] * vel[0] + g[1] * vel[1]);
-  rate[1] = O->base[1] * df * vel[2] + (g[2] * vel[0] + g[3] * vel[1]);
+  /* J row-major over (n, e, d): the current's part */
+  double J[9] = {g[0], g[1], O->base[0] * df, g[2], g[3], O->base[1] * df, 0, 0, 0};
   double dpos = d > 0 ? d : 0.0;
+  double a1 = 0, a2 = 0, a3 = 0, b1 = 0, b2 = 0;
   for (int i = 0; i < O->nwaves; i++) {
     const double* W = O->waves + 6 * i;
     double a = W[0], w = W[1], k = W[2], cb = W[3], sb = W[4];
     double theta = k * (n * cb + e * sb) - (w * t - W[5]);
     double ct = cos(theta), st = sin(theta);
-    double s = w * a * exp(-k * dpos), sa = w * s;
-    c[0] += s * ct * cb;
-    c[1] += s * ct * sb;
+    double s = w * a * exp(-k * dpos);
+    double hc = s * ct, hs = s * st;
+    c[0] += hc * cb;
+    c[1] += hc * sb;
     c[2] -= s * st;
-    acc[0] += sa * st * cb;
-    acc[1] += sa * st * sb;
-    acc[2] += sa * ct;
+    acc[0] += w * hs * cb;
+    acc[1] += w * hs * sb;
+    acc[2] += w * s * ct;
+    double kh = k * hs, kv = k * s * ct;
+    a1 += kh * cb * cb;
+    a2 += kh * cb * sb;
+    a3 += kh * sb * sb;
+    b1 += kv * cb;
+    b2 += kv * sb;
     eta += a * ct;
   }
-  for (int i = 0; i < 3; i++) rate[i] += acc[i];
+  J[0] -= a1; J[1] -= a2; J[2] -= b1;
+  J[3] -= a2; J[4] -= a3; J[5] -= b2;
+  J[6] -= b1; J[7] -= b2; J[8] += a1 + a3;
+  for (int i = 0; i < 3; i++) acc[i] += J[3 * i] * c[0] + J[3 * i + 1] * c[1] + J[3 * i + 2] * c[2];
   double fraction = 1.0;
   for (int i = 0; i < 3; i++) T->cb[i] = 0.0;
   if (O->free_surface) {
-    double w2 = 0.0, a2[3];
+    double w2 = 0.0, a2s[3];
     for (int i = 0; i < 3; i++) {
-      a2[i] = O->semi[i] * O->semi[i];
-      w2 += a2[i] * R[6 + i] * R[6 + i];
+      a2s[i] = O->semi[i] * O->semi[i];
+      w2 += a2s[i] * R[6 + i] * R[6 + i];
     }
     double w = sqrt(w2), tt = (d + eta) / w;
     if (tt > 1.0) tt = 1.0;
@@ -226,28 +240,27 @@ static void ocean_terms(const Ocean* O, const mjtNum* R, const mjtNum* pos, cons
     double volume = 2.0 + 3.0 * tt - tt * tt * tt;
     fraction = volume / 4.0;
     double zbar = volume <= 0 ? 0.0 : 3.0 * (1.0 - tt * tt) * (1.0 - tt * tt) / (4.0 * volume);
-    for (int i = 0; i < 3; i++) T->cb[i] = zbar * a2[i] * R[6 + i] / w;
+    for (int i = 0; i < 3; i++) T->cb[i] = zbar * a2s[i] * R[6 + i] / w;
   }
   T->fraction = fraction;
   double mfk = O->displaced_mass * fraction;
   for (int i = 0; i < 3; i++) {
     current_b[i] = R[i] * c[0] + R[3 + i] * c[1] + R[6 + i] * c[2];
-    T->cdot[i] = R[i] * rate[0] + R[3 + i] * rate[1] + R[6 + i] * rate[2];
-    T->fk[i] = mfk * (R[i] * acc[0] + R[3 + i] * acc[1] + R[6 + i] * acc[2]);
+    T->accel[i] = R[i] * acc[0] + R[3 + i] * acc[1] + R[6 + i] * acc[2];
+    T->fk[i] = mfk * T->accel[i];
   }
 }
 
 void auvsim_set_ocean(const Ocean* ocean) { config.ocean = ocean; }
 
 /* For tests: the ocean terms and the solver wrench of the active configuration's ocean at a
- * given pose (R row-major FRD -> NED), position, world velocity, time. */
-void auvsim_ocean_wrench(const double* R, const double* pos, const double* vel, double t,
-                         const double* qv, double rudder, double stern, double thrust,
-                         const double* external, double* current_b, double* terms,
-                         double* out) {
+ * given pose (R row-major FRD -> NED), position, time and free-joint velocity qv. */
+void auvsim_ocean_wrench(const double* R, const double* pos, double t, const double* qv,
+                         double rudder, double stern, double thrust, const double* external,
+                         double* current_b, double* terms, double* out) {
   double nu[6], down[3] = {R[6], R[7], R[8]};
   Terms T;
-  ocean_terms(config.ocean, R, pos, vel, t, current_b, &T);
+  ocean_terms(config.ocean, R, pos, t, current_b, &T);
   for (int i = 0; i < 3; i++) {
     nu[i] = R[i] * qv[0] + R[3 + i] * qv[1] + R[6 + i] * qv[2];
     nu[3 + i] = qv[3 + i];
@@ -271,7 +284,7 @@ static int apply_body(const Params* P, const mjtNum* R, const mjtNum* qv, double
     nu[3 + i] = qv[3 + i];
   }
   if (ocean) {
-    ocean_terms(ocean, R, pos, qv, time, current_b, &terms);
+    ocean_terms(ocean, R, pos, time, current_b, &terms);
     T = &terms;
   }
   solver_wrench(P, nu, down, rudder, stern, thrust, current_b, external, T, out);

@@ -1,0 +1,65 @@
+"""What a hull does in the ocean, against analytic references (issue 29): a neutrally
+buoyant hull rides the orbits of a regular Airy wave."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from auvsim.physics import native_hydro
+from auvsim.physics.ocean import OceanConfig, WaveField, WavesConfig
+from auvsim.physics.simulator import Simulator
+
+G = 9.81  # model/infante.xml <option gravity="0 0 9.81">
+
+
+def _regular_wave_sim(height_m: float, period_s: float, **ocean) -> tuple[Simulator, float, float]:
+    """A simulator in one deep-water Airy wave travelling north: (sim, omega, k)."""
+    omega = 2 * math.pi / period_s
+    k = omega**2 / G
+    field = WaveField(*(np.array([x]) for x in (height_m / 2, omega, k, 0.0, 0.0)))
+    sim = Simulator(ocean=OceanConfig(waves=WavesConfig(components=1), **ocean))
+    sim.ocean.waves = field
+    sim._native = native_hydro.NativeCallback(sim.params, sim.model, sim._body, sim._qvel_adr,
+                                              sim._act_adr, (0, 0, 0), sim.ocean)  # fmt: skip
+    sim._callback = sim._native.function
+    return sim, omega, k
+
+
+def _airy_velocity(a, omega, k, position, t_s):
+    """Deep-water Airy orbital velocity, NED, of a wave travelling north (crest at the
+    origin at t = 0): u_n = w a e^{-kd} cos(k n - w t), u_d = -w a e^{-kd} sin(k n - w t)."""
+    n, d = position[..., 0], position[..., 2]
+    speed = omega * a * np.exp(-k * d)
+    phase = k * n - omega * t_s
+    return np.stack([speed * np.cos(phase), 0 * n, -speed * np.sin(phase)], -1)
+
+
+@pytest.mark.slow
+def test_neutral_hull_rides_the_orbits_of_a_regular_wave():
+    """Zero thrust, 10 m deep, one 1 m / 9 s wave, the hull released with the water's
+    velocity: over 300 s its mean depth stays within 0.1 m (no sinking: the convective
+    part of the water's acceleration is upward on average) and its velocity is the Airy
+    orbital velocity at its position (amplitude within 2 %, phase within 3 deg)."""
+    a, period = 0.5, 9.0
+    sim, omega, k = _regular_wave_sim(2 * a, period)
+    start = np.array([0.0, 0.0, 10.0])
+    sim.reset(position_ned_m=start, nu=(*_airy_velocity(a, omega, k, start, 0.0), 0, 0, 0))
+    t, position, velocity = [], [], []
+    for _ in range(3000):
+        sim.step()
+        t.append(sim.data.time)
+        position.append(sim.data.qpos[:3].copy())
+        velocity.append(sim.data.qvel[:3].copy())  # world frame
+    t, position, velocity = np.array(t), np.array(position), np.array(velocity)
+    per = round(period / 0.1)
+    means = [position[i : i + per, 2].mean() for i in range(0, 3000 - per, per)]
+    assert max(means) - min(means) < 0.1, (min(means), max(means))
+    reference = _airy_velocity(a, omega, k, position, t)
+    for axis in (0, 2):  # north, down
+        hull = np.mean(velocity[:, axis] * np.exp(1j * omega * t))
+        airy = np.mean(reference[:, axis] * np.exp(1j * omega * t))
+        assert abs(hull) / abs(airy) == pytest.approx(1.0, abs=0.02)
+        assert abs(math.degrees(np.angle(hull / airy))) < 3.0
