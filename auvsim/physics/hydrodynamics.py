@@ -17,9 +17,11 @@ With an ocean (:mod:`auvsim.physics.ocean`) the water velocity varies in space a
 its :class:`OceanTerms` carry the water's material acceleration ``a_f = Dc/Dt`` (local and
 convective), which enters both the added-mass term, ``M_A nu_c_dot`` with
 ``nu_c_dot = R^T a_f - omega x nu_c`` (the body-frame rate of the water velocity), and the
-Froude-Krylov force ``(B/g) R^T a_f``; they also scale buoyancy and the hydrodynamic wrench
-by the submerged fraction of the hull (the centre of buoyancy moves to the submerged part's
-centroid).
+Froude-Krylov force ``(B/g) R^T a_f``; they also scale buoyancy, the added mass ``M_A``
+(in the inertia and in that term) and the hydrodynamic wrench by the submerged fraction f
+of the hull (the centre of buoyancy moves to the submerged part's centroid): out of the
+water (f = 0) the hull falls at g. The rate of change of f (the momentum of the water a
+hull picks up as it enters, slamming) is not modelled.
 
 All angles in rad, velocities in m/s and rad/s, forces in N, moments in N m.
 """
@@ -242,6 +244,9 @@ def _body_acceleration(
     weight = params.weight_n
     added = params.added_mass_tuple
     total = params.total_mass_tuple
+    if terms is not None and terms.fraction != 1.0:  # the water entrained by the wet part
+        added = tuple(a * terms.fraction for a in added)
+        total = tuple(m + a for m, a in zip(params.rigid_mass_tuple, added))
     e = external
     tau = (
         hydro[0] + thrust + buoy[0] + weight * down_b[0] - coriolis[0] + added[0] * cdot[0] + e[0],

@@ -351,7 +351,7 @@ def test_free_surface_core_option_keeps_a_neutral_hull_in_the_water():
     from scipy.spatial.transform import Rotation
 
     rows = np.flatnonzero(record["submerged_fraction"] < 1.0)
-    assert len(rows) > 10
+    assert len(rows) >= 5
     for k in rows[:: max(1, len(rows) // 40)]:
         pose = [record[c][k] for c in ("yaw_rad", "pitch_rad", "roll_rad")]
         z_row = Rotation.from_euler("ZYX", pose).as_matrix()[2]

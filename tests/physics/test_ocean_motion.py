@@ -63,3 +63,25 @@ def test_neutral_hull_rides_the_orbits_of_a_regular_wave():
         airy = np.mean(reference[:, axis] * np.exp(1j * omega * t))
         assert abs(hull) / abs(airy) == pytest.approx(1.0, abs=0.02)
         assert abs(math.degrees(np.angle(hull / airy))) < 3.0
+
+
+def test_hull_released_in_air_falls_at_g_until_it_meets_the_water():
+    """Out of the water there is no buoyancy, no added mass, no damping: released at rest
+    3 m above a flat sea (free surface on), the hull falls as z0 + g t^2 / 2 until its
+    keel reaches the surface, then the water slows it."""
+    sim = Simulator(ocean=OceanConfig(free_surface=True), control_period_s=0.01)
+    z0 = -3.0
+    sim.reset(position_ned_m=(0.0, 0.0, z0))
+    half_height = sim.ocean.hull_semi_axes_m[2]
+    contact_s = math.sqrt(2 * (-z0 - half_height) / G)
+    falling = 0
+    while sim.data.time < contact_s + 0.3:
+        sim.step()
+        t, z = sim.data.time, sim.data.qpos[2]
+        if t < contact_s - 1e-9:
+            falling += 1
+            assert z == pytest.approx(z0 + G * t * t / 2, abs=1e-9)
+            assert sim.data.qvel[2] == pytest.approx(G * t, abs=1e-9)
+    assert falling > 50
+    assert sim.submerged_fraction() > 0
+    assert sim.data.qvel[2] < G * sim.data.time - 0.05  # in the water: slower than a fall

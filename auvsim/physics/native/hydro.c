@@ -141,12 +141,24 @@ static void solver_wrench(const Params* P, const double* nu, const double* down,
     for (int i = 0; i < 3; i++) cdot[i] += T->accel[i];
   }
 
+  double added[6], mass[6];
+  for (int i = 0; i < 6; i++) {
+    added[i] = P->total[i] - rigid[i];
+    mass[i] = P->total[i];
+  }
+  if (T && T->fraction != 1.0) {  /* the water entrained by the wet part */
+    for (int i = 0; i < 6; i++) {
+      added[i] *= T->fraction;
+      mass[i] = rigid[i] + added[i];
+    }
+  }
+
   for (int i = 0; i < 6; i++) {
     double tau = hydro[i] + buoy[i] - cor[i] + external[i];
-    if (i < 3) tau += P->weight * down[i] + (P->total[i] - rigid[i]) * cdot[i];
+    if (i < 3) tau += P->weight * down[i] + added[i] * cdot[i];
     if (i == 0) tau += thrust;
     if (T && i < 3) tau += T->fk[i];
-    double nu_dot = tau / P->total[i];
+    double nu_dot = tau / mass[i];
     out[i] = rigid[i] * nu_dot + cor[i] - (i < 3 ? P->weight * down[i] : 0.0);
   }
 }
