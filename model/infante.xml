@@ -107,7 +107,10 @@
       <!-- Assumed: m = 2000 kg; inertia of a solid ellipsoid with semi-axes 2.25, 0.55, 0.30 m. -->
       <inertial pos="0 0 0" mass="2000" diaginertia="157.0 2061.0 2146.0"/>
 
-      <geom name="hull" class="hull" size="2.25 0.55 0.30"/>
+      <!-- The hull shape the water sees (model/README.md §8): INFANTE's length and beam,
+           the height that displaces the 2000 kg at rho_kg_m3 (4/3 pi a b c rho = m),
+           centred on the centre of buoyancy r_cb_m. -->
+      <geom name="hull" class="hull" pos="0 0 -0.05" size="2.25 0.55 0.37641967"/>
       <geom name="rudder_port" class="fin" pos="-2.05 -0.45 0" size="0.18 0.015 0.25"/>
       <geom name="rudder_starboard" class="fin" pos="-2.05 0.45 0" size="0.18 0.015 0.25"/>
       <geom name="stern_plane_port" class="fin" pos="-2.05 -0.65 0" size="0.18 0.20 0.015"/>

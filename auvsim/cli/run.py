@@ -121,11 +121,13 @@ def _live_sink(args, mode: str, target, name: str, vehicle, ocean=None):
     )  # fmt: skip
 
 
-def _ocean_drawing(scenario):
+def _ocean_drawing(scenario, vehicle):
     """The sink's ``ocean=`` for a scenario's ``[ocean]`` (None without one)."""
     from auvsim.physics.ocean import Ocean, ocean_drawing
 
-    return None if scenario.ocean is None else ocean_drawing(Ocean(scenario.ocean))
+    if scenario.ocean is None:
+        return None
+    return ocean_drawing(Ocean(scenario.ocean, vehicle.params.gravity_m_s2))
 
 
 def _run(args) -> int:
@@ -162,7 +164,9 @@ def _run(args) -> int:
         sink = None
         if mode not in (None, "save"):
             sink = stack.enter_context(
-                _live_sink(args, mode, target, scenario.name, vehicle, _ocean_drawing(scenario))
+                _live_sink(
+                    args, mode, target, scenario.name, vehicle, _ocean_drawing(scenario, vehicle)
+                )
             )
         observers = [sink.log_row] if sink is not None else []
         if gcs:
@@ -231,7 +235,7 @@ class _OnFirstRow:
 def _write_recording(record, rrd_path, vehicle, scenario, record_path) -> None:
     if rrd_path is not None:
         write_rerun_recording(record, rrd_path, vehicle, scenario.name, record_path,
-                              ocean=_ocean_drawing(scenario))  # fmt: skip
+                              ocean=_ocean_drawing(scenario, vehicle))  # fmt: skip
 
 
 def _gcs_sink(url: str):

@@ -17,7 +17,9 @@ With an ocean (:mod:`auvsim.physics.ocean`) the water velocity varies in space a
 its :class:`OceanTerms` carry the water's material acceleration ``a_f = Dc/Dt`` (local and
 convective), which enters both the added-mass term, ``M_A nu_c_dot`` with
 ``nu_c_dot = R^T a_f - omega x nu_c`` (the body-frame rate of the water velocity), and the
-Froude-Krylov force ``(B/g) R^T a_f``; they also scale buoyancy, the added mass ``M_A``
+Froude-Krylov force ``f (B/g) R^T a_f`` (at the centroid of the submerged part, with the
+buoyancy ``f B``: the two are the force of the undisturbed pressure field). They also
+scale buoyancy, the added mass ``M_A``
 (in the inertia and in that term) and the hydrodynamic wrench by the submerged fraction f
 of the hull (the centre of buoyancy moves to the submerged part's centroid): out of the
 water (f = 0) the hull falls at g. The rate of change of f (the momentum of the water a
@@ -47,11 +49,13 @@ class OceanTerms(NamedTuple):
         The water's material acceleration in body axes, R^T Dc/Dt [m/s^2] (added to the
         rotation term -omega x nu_c of the body-frame rate of the water velocity).
     fk : 3 floats
-        Froude-Krylov force of that acceleration, (B/g) f R^T Dc/Dt [N].
+        Froude-Krylov force of that acceleration, (B/g) f R^T Dc/Dt [N], at the centroid
+        of the submerged part.
     fraction : float
         Submerged fraction f of the hull (scales buoyancy and tau_h).
     cb : 3 floats
-        Offset of the submerged part's centroid from the centre of buoyancy [m].
+        Offset of the submerged part's centroid from the centre of buoyancy (the hull
+        shape's centre) [m].
     """
 
     accel: tuple
@@ -140,12 +144,18 @@ def buoyancy_wrench(params: VehicleParams, rot_nb) -> np.ndarray:
 
 
 def _buoyancy(params: VehicleParams, down_b, terms: OceanTerms | None = None) -> tuple[float, ...]:
+    """Buoyancy at the centre of buoyancy; with ``terms``, rho g V_sub = f B and the
+    Froude-Krylov force, both at the submerged part's centroid (they are the one force of
+    the undisturbed pressure field, rho V_sub (a_f - g))."""
     b = params.buoyancy_n
     xb, yb, zb = params.r_cb_m
-    if terms is not None:
+    if terms is None:
+        fx, fy, fz = -b * down_b[0], -b * down_b[1], -b * down_b[2]
+    else:
         b *= terms.fraction
         xb, yb, zb = xb + terms.cb[0], yb + terms.cb[1], zb + terms.cb[2]
-    fx, fy, fz = -b * down_b[0], -b * down_b[1], -b * down_b[2]
+        fk = terms.fk
+        fx, fy, fz = fk[0] - b * down_b[0], fk[1] - b * down_b[1], fk[2] - b * down_b[2]
     return (fx, fy, fz, yb * fz - zb * fy, zb * fx - xb * fz, xb * fy - yb * fx)
 
 
@@ -237,8 +247,6 @@ def _body_acceleration(
     if terms is not None:
         cdot = tuple(c + x for c, x in zip(cdot, terms.accel))
         hydro = tuple(h * terms.fraction for h in hydro)
-        e = external
-        external = (e[0] + terms.fk[0], e[1] + terms.fk[1], e[2] + terms.fk[2], *e[3:])
     buoy = _buoyancy(params, down_b, terms)
     coriolis = _rigid_body_coriolis(params, u, v, w, p, q, r)
     weight = params.weight_n

@@ -61,6 +61,7 @@ class OceanStruct(ctypes.Structure):
         ("free_surface", ctypes.c_int),
         ("waves", _PD),
         ("semi", ctypes.c_double * 3),
+        ("centre", ctypes.c_double * 3),
         ("displaced_mass", ctypes.c_double),
     ]
 
@@ -89,7 +90,9 @@ def fill_ocean_struct(struct: OceanStruct, ocean) -> list:
         struct.nwaves = waves.shape[0]
         struct.waves = waves.ctypes.data_as(_PD)
     struct.free_surface = int(ocean.config.free_surface)
-    struct.semi[:] = list(ocean.hull_semi_axes_m)
+    if ocean.hull is not None:
+        struct.semi[:] = list(ocean.hull.semi_axes_m)
+        struct.centre[:] = list(ocean.hull.centre_m)
     struct.displaced_mass = ocean.displaced_mass_kg
     return keep
 

@@ -4,7 +4,8 @@ Everything here is the Python reference of what the compiled callback
 (``auvsim/physics/native/hydro.c``) evaluates per physics step; ``tests/physics/test_ocean.py``
 pins the two equal. World frame NED (z = depth, positive down), SI units, angles in rad
 inside (directions are given in degrees at the user's edge, *towards* which the water or
-the waves go, clockwise from north).
+the waves go, clockwise from north). Gravity is the model's (``<option gravity>``, handed
+in by :func:`auvsim.physics.simulator.make_ocean`), never a constant here.
 
 Water velocity at a point p = (n, e, d) and time t::
 
@@ -24,11 +25,12 @@ force and the added-mass force follow (Auton, Hunt and Prud'homme, J. Fluid Mech
 The local part of the Gauss-Markov current (its steps between control periods) is not in
 it.
 
-The free surface is the wave elevation eta(n, e, t) (up positive). The hull is an
-ellipsoid (semi-axes ``a, b, c``, body FRD, centred on the centre of gravity); the fraction
-of it below the surface and the centroid of that part are closed form for any attitude
-(:func:`submerged_ellipsoid`). The seafloor (:class:`Seafloor`) is a flat depth or a
-regular bathymetry grid; :func:`altitude_m` is the reading a DVL takes.
+The free surface is the wave elevation eta(n, e, t) (up positive). The hull is the
+ellipsoid of :mod:`auvsim.physics.hull_shape` (centred on the centre of buoyancy, its volume
+the displaced volume); the fraction of it below the surface and the centroid of that part
+are closed form for any attitude (:func:`submerged_ellipsoid`). The seafloor
+(:class:`Seafloor`) is a flat depth or a regular bathymetry grid; :func:`altitude_m` is
+the reading a DVL takes.
 """
 
 from __future__ import annotations
@@ -40,9 +42,8 @@ from pathlib import Path
 import numpy as np
 
 from auvsim.errors import ConfigError
+from auvsim.physics.hull_shape import HullShape, submerged_ellipsoid
 
-#: Standard gravity for the deep-water dispersion omega^2 = g k [m/s^2].
-GRAVITY_M_S2 = 9.81
 #: Floor of (D - d) / D where the power-law profile's derivative is evaluated (it is
 #: singular at the reference depth D).
 POWER_LAW_FLOOR = 1e-3
@@ -306,12 +307,13 @@ class WaveField:
     phase_rad: np.ndarray
 
     @classmethod
-    def from_config(cls, cfg: WavesConfig) -> WaveField:
+    def from_config(cls, cfg: WavesConfig, gravity_m_s2: float) -> WaveField:
         """Equal frequency bins over [0.5, 4] wp, one random direction and phase each.
 
         Bin i's frequency is drawn uniformly inside its bin (so the record does not repeat
         with period 2 pi / dw), its amplitude is sqrt(2 S(w_i) dw); directions follow
-        cos^(2s)(beta - beta_0) on (-pi/2, pi/2) by rejection sampling.
+        cos^(2s)(beta - beta_0) on (-pi/2, pi/2) by rejection sampling. ``gravity_m_s2``:
+        the model's g (dispersion w^2 = g k).
         """
         rng = np.random.default_rng(cfg.seed)
         n = cfg.components
@@ -329,7 +331,7 @@ class WaveField:
                     if rng.uniform() <= math.cos(x) ** (2 * cfg.spreading):
                         spread[i] = x
                         break
-        return cls(amplitude, omega, omega**2 / GRAVITY_M_S2, cfg.direction_rad + spread, phase)
+        return cls(amplitude, omega, omega**2 / gravity_m_s2, cfg.direction_rad + spread, phase)
 
     def packed(self) -> np.ndarray:
         """(N, 6) rows (a, w, k, cos beta, sin beta, phi): the C side's layout."""
@@ -397,44 +399,6 @@ class WaveField:
         jacobian = np.stack([np.stack([-a1, -a2, -b1], -1), np.stack([-a2, -a3, -b2], -1),
                              np.stack([-b1, -b2, a1 + a3], -1)], -2)  # fmt: skip
         return velocity, local, jacobian
-
-
-# ---------------------------------------------------------------------------------------
-# free surface
-
-
-def submerged_ellipsoid(semi_axes_m, down_b, depth_below_surface_m):
-    """Submerged fraction of an ellipsoid and the centroid of its submerged part.
-
-    An ellipsoid is the affine image ``x = A s`` (A = diag(a, b, c)) of the unit ball, and a
-    plane stays a plane, so the fraction below a horizontal surface is that of a ball cut at
-    signed distance t = h / w, with h the centre's depth below the surface and
-    w = |A d_b| the ellipsoid's half-height along the vertical (d_b: NED down in body)::
-
-        f = (2 + 3 t - t^3) / 4,   centroid = zbar A^2 d_b / w,
-        zbar = 3 (1 - t^2)^2 / (4 (2 + 3 t - t^3))   (t clipped to [-1, 1])
-
-    Parameters
-    ----------
-    semi_axes_m : (a, b, c) [m], body FRD.
-    down_b : (3,) NED down axis in body.
-    depth_below_surface_m : float
-        Depth of the centre below the local surface (negative: above it) [m].
-
-    Returns
-    -------
-    fraction : float in [0, 1]
-    centroid_b : (3,) offset of the submerged part's centroid from the centre, body [m].
-    """
-    a, b, c = semi_axes_m
-    a2, b2, c2 = a * a, b * b, c * c
-    dx, dy, dz = down_b
-    w = math.sqrt(a2 * dx * dx + b2 * dy * dy + c2 * dz * dz)
-    t = min(1.0, max(-1.0, depth_below_surface_m / w))
-    volume = 2.0 + 3.0 * t - t * t * t
-    fraction = volume / 4.0
-    zbar = 0.0 if volume <= 0 else 3.0 * (1.0 - t * t) ** 2 / (4.0 * volume)
-    return fraction, [zbar * a2 * dx / w, zbar * b2 * dy / w, zbar * c2 * dz / w]
 
 
 # ---------------------------------------------------------------------------------------
@@ -572,20 +536,35 @@ class Ocean:
     profile factor 1, its vertical part :attr:`vertical_m_s` constant), which the compiled
     callback reads in place; :meth:`reset` restarts it from the seed, :meth:`advance` moves
     it on by ``dt``.
+
+    Attributes
+    ----------
+    config : OceanConfig
+    gravity_m_s2 : float
+        The model's g [m/s^2] (wave dispersion).
+    hull : HullShape, optional
+        The hull's shape (needed by the free surface).
+    displaced_mass_kg : float
+        rho V = B / g of the whole hull [kg] (Froude-Krylov).
     """
 
     config: OceanConfig
-    hull_semi_axes_m: tuple[float, float, float] = (2.25, 0.55, 0.30)
+    gravity_m_s2: float
+    hull: HullShape | None = None
+    displaced_mass_kg: float = 0.0
     waves: WaveField | None = None
     seafloor: Seafloor | None = None
-    displaced_mass_kg: float = 0.0
     base: np.ndarray = field(default_factory=lambda: np.zeros(3))
     vertical_m_s: float = 0.0
 
     def __post_init__(self):
         cfg = self.config
+        if not (math.isfinite(self.gravity_m_s2) and self.gravity_m_s2 > 0):
+            raise ConfigError(f"ocean: gravity_m_s2 = {self.gravity_m_s2!r}: expected > 0")
+        if cfg.free_surface and self.hull is None:
+            raise ConfigError("ocean.free_surface: needs the hull's shape (Ocean(hull=...))")
         if cfg.waves is not None and self.waves is None:
-            self.waves = WaveField.from_config(cfg.waves)
+            self.waves = WaveField.from_config(cfg.waves, self.gravity_m_s2)
         if cfg.seafloor is not None and self.seafloor is None:
             self.seafloor = Seafloor.from_config(cfg.seafloor)
         self.reset()
@@ -682,13 +661,17 @@ class Ocean:
         return self.waves.elevation_m(north_m, east_m, t_s)
 
     def submerged(self, position_ned_m, down_b, t_s: float):
-        """``(fraction, centroid_b)`` of the hull under the local surface (1, 0 if the
-        free surface is off)."""
+        """``(fraction, centroid_b)`` of the hull under the local surface: the submerged
+        fraction of its shape and the offset of that part's centroid from the shape's
+        centre, body [m] (1, 0 if the free surface is off). ``position_ned_m``: the centre
+        of gravity; ``down_b``: NED down in body."""
         if not self.config.free_surface:
             return 1.0, [0.0, 0.0, 0.0]
         p = position_ned_m
         eta = 0.0 if self.waves is None else float(self.elevation_m(p[0], p[1], t_s))
-        return submerged_ellipsoid(self.hull_semi_axes_m, down_b, float(p[2]) + eta)
+        depth = self.hull.centre_depth_m(float(p[2]), down_b) + eta
+        fraction, centroid, _ = submerged_ellipsoid(self.hull.semi_axes_m, down_b, depth)
+        return fraction, centroid
 
     def terms(self, rot_nb, position_ned_m, t_s: float):
         """The water velocity in body axes and the :class:`~auvsim.physics.hydrodynamics.

@@ -21,6 +21,7 @@ import numpy as np
 
 from auvsim.errors import ConfigError, SimulationDiverged
 from auvsim.physics import frames, hydrodynamics, native_hydro
+from auvsim.physics.hull_shape import HULL_GEOM, hull_shape
 from auvsim.physics.ocean import CurrentConfig, Ocean, OceanConfig, Seafloor
 from auvsim.physics.vehicle import ACTUATORS, BODY_NAME, JOINT_NAME, Vehicle, load_vehicle
 from controllers.angles import wrap_angle
@@ -442,27 +443,15 @@ class Simulator:
         raise SimulationDiverged(reason, self._good_time_s, qpos, qvel, act)
 
 
-#: The hull geom whose ellipsoid is the free-surface shape and collides with the seafloor.
-HULL_GEOM = "hull"
 #: Seafloor friction (sliding, torsional [m], rolling [m]): assumed, a muddy bottom.
 SEAFLOOR_FRICTION = [0.8, 0.05, 0.05]
 #: Thickness of the seafloor height field's base below its deepest point [m].
 HFIELD_BASE_M = 1.0
 
 
-def hull_semi_axes(model: mujoco.MjModel) -> tuple[float, float, float]:
-    """Semi-axes (a, b, c) of the model's hull ellipsoid, body FRD [m]."""
-    geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, HULL_GEOM)
-    if geom < 0 or model.geom_type[geom] != mujoco.mjtGeom.mjGEOM_ELLIPSOID:
-        raise ConfigError(
-            f"ocean: the model needs an ellipsoid geom named {HULL_GEOM!r} (the hull shape "
-            "for the free surface and the seafloor contact)"
-        )
-    return tuple(float(x) for x in model.geom_size[geom])
-
-
 def make_ocean(config: OceanConfig, current, model, params, seafloor) -> Ocean:
-    """The runtime :class:`Ocean` of a vehicle: its hull shape and displaced mass from the
+    """The runtime :class:`Ocean` of a vehicle: its hull shape
+    (:func:`~auvsim.physics.hull_shape.hull_shape`), displaced mass and gravity from the
     model, a constant ``current`` (NED [m/s]) folded in when the ocean has no current."""
     if config.current is not None and np.any(current != 0):
         raise ConfigError(
@@ -477,7 +466,8 @@ def make_ocean(config: OceanConfig, current, model, params, seafloor) -> Ocean:
         )  # fmt: skip
     return Ocean(
         config,
-        hull_semi_axes_m=hull_semi_axes(model),
+        params.gravity_m_s2,
+        hull=hull_shape(model, params),
         displaced_mass_kg=params.buoyancy_n / params.gravity_m_s2,
         seafloor=seafloor,
         vertical_m_s=float(current[2]),

@@ -27,16 +27,11 @@ from auvsim.physics.ocean import (
     submerged_ellipsoid,
 )
 from auvsim.physics.simulator import Simulator
-from auvsim.physics.vehicle import Vehicle, load_vehicle
+from auvsim.physics.vehicle import load_vehicle
 from auvsim.scenarios.scenario import parse_scenario
+from tests.physics.ocean_models import HULL, HULL_CENTRE, hull_semi_axes, vehicle_with_buoyancy
 
-HULL = (2.25, 0.55, 0.30)  # model/infante.xml geom "hull"
-
-
-def _vehicle(buoyancy_to_weight: float) -> Vehicle:
-    v = load_vehicle()
-    return Vehicle(v.model, v.params.with_coefficients(buoyancy_to_weight=buoyancy_to_weight),
-                   v.path)  # fmt: skip
+G = 9.81  # model/infante.xml <option gravity="0 0 9.81">
 
 
 # ----------------------------------------------------------------------- Galilean check
@@ -96,7 +91,7 @@ def test_gauss_markov_statistics_within_their_95_percent_intervals():
     var(s^2) = 2 s^4 (1+phi^2)/(N(1-phi^2)), var(phi_hat) = (1-phi^2)/N."""
     mean, sigma, tau, dt, n = 0.3, 0.05, 20.0, 1.0, 200_000
     process = GaussMarkov(mean, sigma, tau)
-    ocean = Ocean(OceanConfig(CurrentConfig(speed_m_s=mean, speed_process=process), seed=7))
+    ocean = Ocean(OceanConfig(CurrentConfig(speed_m_s=mean, speed_process=process), seed=7), G)
     x = np.empty(n)
     for i in range(n):
         ocean.advance(dt)
@@ -162,7 +157,7 @@ def test_depth_profiles_and_gradient():
     np.testing.assert_allclose(f, [0.75, 0.25, 0.0])
     np.testing.assert_allclose(df, [-0.05, -0.025, 0.0])
     grad = OceanConfig(CurrentConfig(speed_m_s=0.2, gradient_per_s=((0.0, 0.01), (0.0, 0.0))))
-    velocity = Ocean(grad).water([0.0, 30.0, 5.0], 0.0)[0]
+    velocity = Ocean(grad, G).water([0.0, 30.0, 5.0], 0.0)[0]
     np.testing.assert_allclose(velocity, [0.2 + 0.3, 0.0, 0.0])
 
 
@@ -180,7 +175,7 @@ def test_depth_profiles_and_gradient():
     ids=["still", "uniform", "gradient", "power", "waves"],
 )  # fmt: skip
 def test_water_velocity_is_the_first_value_of_water_bit_for_bit(config):
-    ocean = Ocean(config, vertical_m_s=-0.05)
+    ocean = Ocean(config, G, vertical_m_s=-0.05)
     rng = np.random.default_rng(3)
     for _ in range(200):
         p = rng.uniform([-500, -500, -1], [500, 500, 60]).tolist()
@@ -194,7 +189,7 @@ def test_water_velocity_is_the_first_value_of_water_bit_for_bit(config):
 def test_significant_height_of_the_sampled_elevation():
     """4 sqrt(m0) of a 3-hour elevation record at one point within 5 % of Hs."""
     hs = 2.0
-    field = WaveField.from_config(WavesConfig(hs_m=hs, tp_s=8.0, gamma=3.3, components=50))
+    field = WaveField.from_config(WavesConfig(hs_m=hs, tp_s=8.0, gamma=3.3, components=50), G)
     t = np.arange(0.0, 3 * 3600.0, 0.25)
     phase = field.omega_rad_s[None, :] * t[:, None] - field.phase_rad
     eta = (field.amplitude_m * np.cos(-phase)).sum(axis=1)  # at the origin
@@ -216,7 +211,7 @@ def test_orbital_velocity_of_one_component(depth):
     horizontal = vel[:, 0] * math.cos(beta) + vel[:, 1] * math.sin(beta)
     eta = np.array([field.elevation_m(10.0, -4.0, s) for s in times])
     np.testing.assert_allclose(horizontal, omega * math.exp(-k * depth) * eta, atol=1e-12)
-    ocean = Ocean(OceanConfig(waves=WavesConfig()), waves=field)
+    ocean = Ocean(OceanConfig(waves=WavesConfig()), G, waves=field)
     sim = Simulator(ocean=OceanConfig(waves=WavesConfig()), backend="native")
     sim.ocean.waves = field
     native = native_hydro.NativeCallback(sim.params, sim.model, sim._body, sim._qvel_adr,
@@ -232,10 +227,10 @@ def test_orbital_velocity_of_one_component(depth):
 def test_wave_forces_fade_below_half_a_wavelength():
     """Below lambda/2 the wave-induced wrench is under 5 % of its value at the surface
     (exp(-pi) = 4.3 % for one component)."""
-    field = WaveField.from_config(WavesConfig(hs_m=2.0, tp_s=8.0, components=1))
+    field = WaveField.from_config(WavesConfig(hs_m=2.0, tp_s=8.0, components=1), G)
     lam = 2 * math.pi / field.wavenumber_rad_m[0]
-    ocean = Ocean(OceanConfig(waves=WavesConfig()), waves=field, displaced_mass_kg=2000.0)
-    still = Ocean(OceanConfig(), displaced_mass_kg=2000.0)
+    ocean = Ocean(OceanConfig(waves=WavesConfig()), G, waves=field, displaced_mass_kg=2000.0)
+    still = Ocean(OceanConfig(), G, displaced_mass_kg=2000.0)
     params = load_vehicle().params
     down = (0.0, 0.0, 1.0)
     nu = [2.0, 0, 0, 0, 0, 0]
@@ -265,7 +260,7 @@ def test_submerged_ellipsoid_fraction_against_a_sampled_volume():
     down /= np.linalg.norm(down)
     h = 0.2
     below = x @ down >= -h  # points deeper than the surface, centre h below it
-    fraction, centroid = submerged_ellipsoid(HULL, down, h)
+    fraction, centroid, _ = submerged_ellipsoid(HULL, down, h)
     assert fraction == pytest.approx(below.mean(), abs=3e-3)
     np.testing.assert_allclose(centroid, x[below].mean(axis=0), atol=5e-3)
 
@@ -285,7 +280,8 @@ def test_simulator_surface_readings_are_the_oceans_own(waves):
         t_s = float(sim.data.time)
         rot = sim.data.xmat[sim._body].reshape(3, 3)
         eta = float(ocean.elevation_m(position[0], position[1], t_s))
-        fraction, _ = submerged_ellipsoid(HULL, rot[2], float(position[2]) + eta)
+        centre_depth = float(position[2]) + float(rot[2] @ HULL_CENTRE)
+        fraction, _, _ = submerged_ellipsoid(HULL, rot[2], centre_depth + eta)
         assert sim.submerged_fraction() == fraction
         assert sim.surface_elevation_m(position[0], position[1]) == eta
         water = ocean.water(position, t_s)[0]
@@ -293,13 +289,14 @@ def test_simulator_surface_readings_are_the_oceans_own(waves):
         assert sim.water_velocity_list() == water.tolist()
 
 
-def test_positively_buoyant_hull_floats_at_its_waterline():
-    """B = 1.01 W: the ellipsoid floats where (2 + 3t - t^3)/4 = 1/1.01, t = depth / c; the
-    net vertical force is zero there and the hull settles at it."""
+def test_positively_buoyant_hull_floats_at_its_waterline(tmp_path):
+    """B = 1.01 W: the ellipsoid floats where (2 + 3t - t^3)/4 = 1/1.01, t = its centre's
+    depth / c (the centre 5 cm above the centre of gravity); the net vertical force is zero
+    there and the hull settles at it."""
     ratio = 1.01
     t = brentq(lambda t: (2 + 3 * t - t**3) / 4 - 1 / ratio, -1, 1)
-    waterline = t * HULL[2]
-    sim = Simulator(_vehicle(ratio), ocean=OceanConfig(free_surface=True))
+    waterline = t * hull_semi_axes(ratio)[2] - HULL_CENTRE[2]  # of the centre of gravity
+    sim = Simulator(vehicle_with_buoyancy(tmp_path, ratio), ocean=OceanConfig(free_surface=True))
     sim.reset(position_ned_m=(0, 0, waterline))
     assert abs(sim.data.qacc[2]) < 1e-9  # net vertical force zero at the closed form
     sim.reset(position_ned_m=(0, 0, waterline - 0.1))
@@ -345,7 +342,7 @@ def test_free_surface_core_option_keeps_a_neutral_hull_in_the_water():
     record = core.run(Up(), 120.0, resume=True)
     assert record.metadata["surface_breaches"] >= 1
     assert sim.submerged_fraction() == 1.0
-    assert sim.state().depth_m >= HULL[2] - 1e-3
+    assert sim.state().depth_m + HULL_CENTRE[2] >= HULL[2] - 1e-3
     # the recorded fraction is the one of each row's own state (the core reuses the value it
     # computed for the breach count): recomputed from the recorded pose
     from scipy.spatial.transform import Rotation
@@ -361,9 +358,11 @@ def test_free_surface_core_option_keeps_a_neutral_hull_in_the_water():
 
 
 # ----------------------------------------------------------------------- seafloor
-def test_sinking_hull_rests_on_a_flat_floor_and_altitude():
+def test_sinking_hull_rests_on_a_flat_floor_and_altitude(tmp_path):
     floor = 20.0
-    sim = Simulator(_vehicle(0.98), ocean=OceanConfig(seafloor=SeafloorConfig(depth_m=floor)))
+    c = hull_semi_axes(0.98)[2]
+    sim = Simulator(vehicle_with_buoyancy(tmp_path, 0.98),
+                    ocean=OceanConfig(seafloor=SeafloorConfig(depth_m=floor)))  # fmt: skip
     sim.reset(position_ned_m=(0, 0, 15.0))
     deepest = 0.0
     for _ in range(3000):
@@ -371,8 +370,9 @@ def test_sinking_hull_rests_on_a_flat_floor_and_altitude():
         deepest = max(deepest, sim.state().depth_m)
         assert sim.altitude_m() == pytest.approx(floor - sim.state().depth_m, abs=1e-12)
     s = sim.state()
-    assert deepest + HULL[2] < floor + 0.02  # never through it (soft contact: < 2 cm)
-    assert s.depth_m == pytest.approx(floor - HULL[2], abs=0.02)
+    keel = HULL_CENTRE[2] + c  # below the centre of gravity
+    assert deepest + keel < floor + 0.02  # never through it (soft contact: < 2 cm)
+    assert s.depth_m == pytest.approx(floor - keel, abs=0.02)
     assert np.abs(s.nu).max() < 1e-3
     assert sim.altitude_m((0, 0, 12.5)) == pytest.approx(7.5)
 
@@ -391,7 +391,8 @@ def test_bathymetry_grid_is_the_height_field_mujoco_collides_with(tmp_path):
     on it; the altitude is the grid depth minus the sensor's depth."""
     path, depth = _sloped_grid(tmp_path)
     floor = Seafloor.from_config(SeafloorConfig(grid=path))
-    sim = Simulator(_vehicle(0.98), ocean=OceanConfig(seafloor=SeafloorConfig(grid=path)))
+    sim = Simulator(vehicle_with_buoyancy(tmp_path, 0.98),
+                    ocean=OceanConfig(seafloor=SeafloorConfig(grid=path)))  # fmt: skip
     geomid = np.array([-1], dtype=np.int32)
     for n, e in [(0.0, 0.0), (20.0, 10.0), (-35.0, -22.0), (41.0, 5.5)]:
         sim.reset(position_ned_m=(n, e, 0.0))
@@ -407,7 +408,7 @@ def test_bathymetry_grid_is_the_height_field_mujoco_collides_with(tmp_path):
     under = depth(*s.position_ned_m[:2])
     assert s.depth_m < under  # above the bottom, resting on it (tilted with the slope)
     assert sim.altitude_m() == pytest.approx(under - s.depth_m, abs=1e-12)
-    assert sim.altitude_m() < HULL[2] + 0.05
+    assert sim.altitude_m() < hull_semi_axes(0.98)[2] + 0.05
     assert np.abs(s.nu[:3]).max() < 0.05
 
 
@@ -546,7 +547,7 @@ def test_rerun_draws_the_sea_surface_the_seafloor_and_the_current(tmp_path):
     from telemetry.rerun.geometry import grid_mesh, wave_elevation
     from telemetry.rerun.sink import save_recording
 
-    field = WaveField.from_config(WavesConfig(components=10))
+    field = WaveField.from_config(WavesConfig(components=10), G)
     north, east = np.array([0.0, 3.0, 7.0]), np.array([-1.0, 2.0])
     np.testing.assert_allclose(
         wave_elevation(field.packed(), north[:, None], east[None, :], 12.5),
@@ -554,7 +555,8 @@ def test_rerun_draws_the_sea_surface_the_seafloor_and_the_current(tmp_path):
     )  # fmt: skip
     vertices, triangles = grid_mesh(north, east, np.ones((3, 2)))
     assert vertices.shape == (6, 3) and triangles.shape == (4, 3) and triangles.max() == 5
-    ocean = Ocean(OceanConfig(waves=WavesConfig(components=10), seafloor=SeafloorConfig(30.0)))
+    ocean = Ocean(OceanConfig(waves=WavesConfig(components=10), seafloor=SeafloorConfig(30.0)),
+                  G)  # fmt: skip
     drawing = ocean_drawing(ocean)
     t = np.arange(0.0, 5.0, 0.1)
     zero = 0 * t

@@ -11,6 +11,7 @@ import pytest
 from auvsim.physics import native_hydro
 from auvsim.physics.ocean import OceanConfig, WaveField, WavesConfig
 from auvsim.physics.simulator import Simulator
+from tests.physics.ocean_models import HULL, HULL_CENTRE
 
 G = 9.81  # model/infante.xml <option gravity="0 0 9.81">
 
@@ -72,8 +73,8 @@ def test_hull_released_in_air_falls_at_g_until_it_meets_the_water():
     sim = Simulator(ocean=OceanConfig(free_surface=True), control_period_s=0.01)
     z0 = -3.0
     sim.reset(position_ned_m=(0.0, 0.0, z0))
-    half_height = sim.ocean.hull_semi_axes_m[2]
-    contact_s = math.sqrt(2 * (-z0 - half_height) / G)
+    keel = HULL_CENTRE[2] + HULL[2]  # below the centre of gravity
+    contact_s = math.sqrt(2 * (-z0 - keel) / G)
     falling = 0
     while sim.data.time < contact_s + 0.3:
         sim.step()

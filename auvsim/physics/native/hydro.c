@@ -51,6 +51,7 @@ typedef struct {
   int free_surface;
   const double* waves;     /* 6 nwaves: a, omega, k, cos beta, sin beta, phase */
   double semi[3];          /* hull ellipsoid semi-axes, body [m] */
+  double centre[3];        /* its centre from the centre of gravity, body [m] (= r_cb) */
   double displaced_mass;   /* B / g [kg] (Froude-Krylov) */
 } Ocean;
 
@@ -61,7 +62,6 @@ typedef struct {
 } Terms;
 
 #define POWER_LAW_FLOOR 1e-3
-#define GRAVITY 9.81
 
 typedef struct {
   Params p;
@@ -131,6 +131,11 @@ static void solver_wrench(const Params* P, const double* nu, const double* down,
     zb += T->cb[2];
   }
   double fx = -b * down[0], fy = -b * down[1], fz = -b * down[2];
+  if (T) {  /* Froude-Krylov at the same centroid: the undisturbed pressure's force */
+    fx = T->fk[0] - b * down[0];
+    fy = T->fk[1] - b * down[1];
+    fz = T->fk[2] - b * down[2];
+  }
   double buoy[6] = {fx, fy, fz, yb * fz - zb * fy, zb * fx - xb * fz, xb * fy - yb * fx};
 
   double cor[6] = {m * (q * w - r * v), m * (r * u - p * w), m * (p * v - q * u),
@@ -157,7 +162,6 @@ static void solver_wrench(const Params* P, const double* nu, const double* down,
     double tau = hydro[i] + buoy[i] - cor[i] + external[i];
     if (i < 3) tau += P->weight * down[i] + added[i] * cdot[i];
     if (i == 0) tau += thrust;
-    if (T && i < 3) tau += T->fk[i];
     double nu_dot = tau / mass[i];
     out[i] = rigid[i] * nu_dot + cor[i] - (i < 3 ? P->weight * down[i] : 0.0);
   }
@@ -246,7 +250,8 @@ static void ocean_terms(const Ocean* O, const mjtNum* R, const mjtNum* pos, doub
       a2s[i] = O->semi[i] * O->semi[i];
       w2 += a2s[i] * R[6 + i] * R[6 + i];
     }
-    double w = sqrt(w2), tt = (d + eta) / w;
+    double depth = d + R[6] * O->centre[0] + R[7] * O->centre[1] + R[8] * O->centre[2];
+    double w = sqrt(w2), tt = (depth + eta) / w;
     if (tt > 1.0) tt = 1.0;
     if (tt < -1.0) tt = -1.0;
     double volume = 2.0 + 3.0 * tt - tt * tt * tt;

@@ -1,0 +1,139 @@
+"""The hull as the water sees it: an ellipsoid whose volume is the displaced volume.
+
+The model's geom ``hull`` (an ellipsoid, body FRD) is the shape: centred on the centre of
+buoyancy ``r_cb_m`` (the centroid of the whole shape), its volume ``4/3 pi a b c`` times
+the water density ``rho_kg_m3`` equal to the displaced mass ``B / g``
+(``buoyancy_to_weight`` times the mass); :func:`hull_shape` reads it and refuses a model
+where either does not hold. Below a horizontal surface the submerged fraction and its
+centroid are closed form for any attitude (:func:`submerged_ellipsoid`): buoyancy is
+``rho g V_sub``, acting at that centroid.
+
+SI units; body frame FRD, world NED (z down).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+
+from auvsim.errors import ConfigError
+
+#: The geom whose ellipsoid is the hull shape (free surface, waves, seafloor contact).
+HULL_GEOM = "hull"
+#: Relative tolerance of rho V against the displaced mass, and of the geom centre against
+#: r_cb_m [m].
+VOLUME_TOLERANCE = 1e-4
+CENTRE_TOLERANCE_M = 1e-9
+
+
+@dataclass(frozen=True)
+class HullShape:
+    """An ellipsoid hull (body FRD).
+
+    Attributes
+    ----------
+    semi_axes_m : (a, b, c)
+        Semi-axes along body x, y, z [m].
+    centre_m : (x, y, z)
+        Its centre relative to the centre of gravity [m] (the centre of buoyancy).
+    """
+
+    semi_axes_m: tuple[float, float, float]
+    centre_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    @property
+    def volume_m3(self) -> float:
+        a, b, c = self.semi_axes_m
+        return 4.0 / 3.0 * math.pi * a * b * c
+
+    @property
+    def waterplane_area_m2(self) -> float:
+        """Area of the level waterplane through the centre, pi a b [m^2]."""
+        a, b, _ = self.semi_axes_m
+        return math.pi * a * b
+
+    @property
+    def waterplane_inertia_m4(self) -> float:
+        """Second moment of that waterplane about body y, pi a^3 b / 4 [m^4]."""
+        a, b, _ = self.semi_axes_m
+        return math.pi * a**3 * b / 4.0
+
+    def centre_depth_m(self, depth_m: float, down_b) -> float:
+        """Depth of the shape's centre when the centre of gravity is at ``depth_m`` [m]."""
+        x, y, z = self.centre_m
+        return depth_m + down_b[0] * x + down_b[1] * y + down_b[2] * z
+
+
+def submerged_ellipsoid(semi_axes_m, down_b, depth_below_surface_m):
+    """Submerged fraction of an ellipsoid, the centroid of its submerged part, and the
+    normalised depth of its centre.
+
+    An ellipsoid is the affine image ``x = A s`` (A = diag(a, b, c)) of the unit ball, and a
+    plane stays a plane, so the fraction below a horizontal surface is that of a ball cut at
+    signed distance t = h / w, with h the centre's depth below the surface and
+    w = |A d_b| the ellipsoid's half-height along the vertical (d_b: NED down in body)::
+
+        f = (2 + 3 t - t^3) / 4,   centroid = zbar A^2 d_b / w,
+        zbar = 3 (1 - t^2)^2 / (4 (2 + 3 t - t^3))   (t clipped to [-1, 1])
+
+    Parameters
+    ----------
+    semi_axes_m : (a, b, c) [m], body FRD.
+    down_b : (3,) NED down axis in body.
+    depth_below_surface_m : float
+        Depth of the centre below the local surface (negative: above it) [m].
+
+    Returns
+    -------
+    fraction : float in [0, 1]
+    centroid_b : (3,) offset of the submerged part's centroid from the centre, body [m].
+    t : float in [-1, 1]
+        h / w, clipped.
+    """
+    a, b, c = semi_axes_m
+    a2, b2, c2 = a * a, b * b, c * c
+    dx, dy, dz = down_b
+    w = math.sqrt(a2 * dx * dx + b2 * dy * dy + c2 * dz * dz)
+    t = min(1.0, max(-1.0, depth_below_surface_m / w))
+    volume = 2.0 + 3.0 * t - t * t * t
+    fraction = volume / 4.0
+    zbar = 0.0 if volume <= 0 else 3.0 * (1.0 - t * t) ** 2 / (4.0 * volume)
+    return fraction, [zbar * a2 * dx / w, zbar * b2 * dy / w, zbar * c2 * dz / w], t
+
+
+def hull_shape(model: mujoco.MjModel, params) -> HullShape:
+    """The hull shape of a model: its ellipsoid geom :data:`HULL_GEOM`.
+
+    Raises
+    ------
+    ConfigError
+        No such ellipsoid, a centre other than ``r_cb_m``, or ``rho_kg_m3`` times its volume
+        not the displaced mass ``buoyancy_to_weight * mass``.
+    """
+    geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, HULL_GEOM)
+    if geom < 0 or model.geom_type[geom] != mujoco.mjtGeom.mjGEOM_ELLIPSOID:
+        raise ConfigError(
+            f"{params.source}: ocean: the model needs an ellipsoid geom named {HULL_GEOM!r} "
+            "(the hull shape for the free surface, the waves and the seafloor contact)"
+        )
+    shape = HullShape(
+        tuple(float(x) for x in model.geom_size[geom]),
+        tuple(float(x) for x in model.geom_pos[geom]),
+    )
+    if max(abs(x - y) for x, y in zip(shape.centre_m, params.r_cb_m)) > CENTRE_TOLERANCE_M:
+        raise ConfigError(
+            f"{params.source}: geom {HULL_GEOM!r} pos = {list(shape.centre_m)} m: expected the "
+            f"centre of buoyancy r_cb_m = {list(params.r_cb_m)} (the shape's centroid)"
+        )
+    displaced_kg = params.buoyancy_n / params.gravity_m_s2
+    rho = params["rho_kg_m3"]
+    if abs(rho * shape.volume_m3 - displaced_kg) > VOLUME_TOLERANCE * displaced_kg:
+        raise ConfigError(
+            f"{params.source}: geom {HULL_GEOM!r} size = {list(shape.semi_axes_m)} m: rho V = "
+            f"{rho * shape.volume_m3:.6g} kg, expected the displaced mass buoyancy_to_weight x "
+            f"mass = {displaced_kg:.6g} kg (semi-axes with 4/3 pi a b c = "
+            f"{displaced_kg / rho:.6g} m^3)"
+        )
+    return shape
