@@ -8,6 +8,24 @@ where either does not hold. Below a horizontal surface the submerged fraction an
 centroid are closed form for any attitude (:func:`submerged_ellipsoid`): buoyancy is
 ``rho g V_sub``, acting at that centroid.
 
+Wave radiation near the surface (:class:`RadiationDamping`) is a frequency-independent
+approximation: the heave and pitch damping of the hull floating half-submerged, from the
+Haskind-Newman relation (Newman, J. Ship Res. 6(3), 1962; e.g. Falnes, *Ocean Waves and
+Oscillating Systems*, 2002, ch. 5), in deep water
+``B_jj = k / (8 pi rho g V_g) integral_0^2pi |X_j(beta)|^2 d beta``, ``V_g = g / (2 omega)``,
+with the Froude-Krylov exciting force of the incident wave on the half ellipsoid (pressure
+``rho g e^{-k z}`` on its bottom, integrated over the elliptical waterplane; diffraction
+neglected), evaluated at the undamped natural frequency of that mode
+(``omega^2 = rho g A_wp / (m + A_33 / 2)`` in heave, ``rho g I_wp / (I_y + A_55 / 2)`` in
+pitch; half the deep-water added mass, as the free surface halves it for a body half out
+of the water). It fades as ``e^{-2 k h}`` with the depth h of the shape's centre below the
+surface (Haskind: a body's exciting force, hence the wave it radiates, falls as
+``e^{-k h}``) and as the squared waterplane area ``(1 - t^2)^2`` when the centre is above
+the surface (t: the centre's depth over the shape's half-height along the vertical). It
+acts on the hull's motion relative to the water: its vertical velocity (a force along the
+vertical) and its pitch rate. For INFANTE: B_33 = 7.35 kN s/m at 3.34 rad/s, B_55 =
+8.16 kN m s at 4.22 rad/s (damping ratios 0.31 and 0.35 half-submerged).
+
 SI units; body frame FRD, world NED (z down).
 """
 
@@ -15,8 +33,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cache
 
 import mujoco
+import numpy as np
 
 from auvsim.errors import ConfigError
 
@@ -137,3 +157,88 @@ def hull_shape(model: mujoco.MjModel, params) -> HullShape:
             f"{displaced_kg / rho:.6g} m^3)"
         )
     return shape
+
+
+# ---------------------------------------------------------------------------------------
+# wave radiation
+
+
+@dataclass(frozen=True)
+class RadiationDamping:
+    """Frequency-independent heave and pitch radiation damping (see the module docstring).
+
+    Attributes
+    ----------
+    heave_n_s_m, pitch_n_m_s : float
+        B_33 [N s/m] and B_55 [N m s/rad] of the hull floating half-submerged.
+    heave_wavenumber_rad_m, pitch_wavenumber_rad_m : float
+        k = omega^2 / g at the modes' natural frequencies (depth decay e^{-2 k h}).
+    heave_omega_rad_s, pitch_omega_rad_s : float
+        Those natural frequencies.
+    """
+
+    heave_n_s_m: float
+    pitch_n_m_s: float
+    heave_wavenumber_rad_m: float
+    pitch_wavenumber_rad_m: float
+    heave_omega_rad_s: float
+    pitch_omega_rad_s: float
+
+    def coefficients(self, centre_depth_m: float, t: float) -> tuple[float, float]:
+        """(heave [N s/m], pitch [N m s/rad]) damping with the shape's centre at
+        ``centre_depth_m`` below the surface, ``t`` its normalised depth."""
+        if centre_depth_m >= 0.0:
+            heave = math.exp(-2.0 * self.heave_wavenumber_rad_m * centre_depth_m)
+            pitch = math.exp(-2.0 * self.pitch_wavenumber_rad_m * centre_depth_m)
+        else:
+            heave = pitch = (1.0 - t * t) ** 2
+        return self.heave_n_s_m * heave, self.pitch_n_m_s * pitch
+
+
+def radiation_damping(
+    shape: HullShape, density_kg_m3: float, gravity_m_s2: float, heave_mass_kg: float,
+    pitch_inertia_kg_m2: float,
+) -> RadiationDamping:  # fmt: skip
+    """:class:`RadiationDamping` of ``shape`` (see the module docstring).
+
+    Parameters
+    ----------
+    heave_mass_kg, pitch_inertia_kg_m2 : float
+        m + A_33 / 2 [kg] and I_y + A_55 / 2 [kg m^2], the inertia of the half-submerged
+        hull in each mode.
+    """
+    return _radiation_damping(tuple(shape.semi_axes_m), float(density_kg_m3),
+                              float(gravity_m_s2), float(heave_mass_kg),
+                              float(pitch_inertia_kg_m2))  # fmt: skip
+
+
+@cache
+def _radiation_damping(semi_axes, rho, g, heave_mass, pitch_inertia) -> RadiationDamping:
+    a, b, c = semi_axes
+    shape = HullShape(semi_axes)
+    omega3 = math.sqrt(rho * g * shape.waterplane_area_m2 / heave_mass)
+    omega5 = math.sqrt(rho * g * shape.waterplane_inertia_m4 / pitch_inertia)
+    b33 = _haskind_damping(a, b, c, rho, g, omega3, lever=False)
+    b55 = _haskind_damping(a, b, c, rho, g, omega5, lever=True)
+    return RadiationDamping(b33, b55, omega3**2 / g, omega5**2 / g, omega3, omega5)
+
+
+def _haskind_damping(a, b, c, rho, g, omega, lever: bool, nodes: int = 48) -> float:
+    """Haskind's deep-water damping of heave (``lever`` False) or pitch (True) from the
+    Froude-Krylov exciting force on the half ellipsoid below its waterplane."""
+    k = omega * omega / g
+    r, wr = np.polynomial.legendre.leggauss(nodes)
+    r, wr = 0.5 * (r + 1.0), 0.5 * wr
+    phi = np.linspace(0.0, 2 * math.pi, 2 * nodes, endpoint=False)
+    beta = np.linspace(0.0, 2 * math.pi, 2 * nodes, endpoint=False)
+    rr, pp = r[:, None], phi[None, :]
+    x, y = a * rr * np.cos(pp), b * rr * np.sin(pp)
+    pressure = np.exp(-k * c * np.sqrt(1.0 - rr * rr))  # at the bottom, per unit amplitude
+    weight = a * b * rr * wr[:, None] * (2 * math.pi / phi.size)  # dA
+    if lever:
+        weight = weight * x
+    kx = k * (x[None] * np.cos(beta)[:, None, None] + y[None] * np.sin(beta)[:, None, None])
+    force = rho * g * np.sum(weight * pressure * np.exp(1j * kx), axis=(1, 2))
+    group_velocity = g / (2.0 * omega)
+    integral = np.sum(np.abs(force) ** 2) * (2 * math.pi / beta.size)
+    return float(k / (8 * math.pi * rho * g * group_velocity) * integral)

@@ -23,7 +23,8 @@ scale buoyancy, the added mass ``M_A``
 (in the inertia and in that term) and the hydrodynamic wrench by the submerged fraction f
 of the hull (the centre of buoyancy moves to the submerged part's centroid): out of the
 water (f = 0) the hull falls at g. The rate of change of f (the momentum of the water a
-hull picks up as it enters, slamming) is not modelled.
+hull picks up as it enters, slamming) is not modelled. Near the surface the hull radiates
+waves: heave and pitch damping of :mod:`auvsim.physics.hull_shape`.
 
 All angles in rad, velocities in m/s and rad/s, forces in N, moments in N m.
 """
@@ -56,12 +57,19 @@ class OceanTerms(NamedTuple):
     cb : 3 floats
         Offset of the submerged part's centroid from the centre of buoyancy (the hull
         shape's centre) [m].
+    heave_damping, pitch_damping : float
+        Wave radiation damping at this depth [N s/m, N m s/rad]
+        (:class:`~auvsim.physics.hull_shape.RadiationDamping`): a force ``-B_33 w_r``
+        along the vertical (w_r: the vertical velocity relative to the water) and a pitch
+        moment ``-B_55 q``.
     """
 
     accel: tuple
     fk: tuple
     fraction: float
     cb: tuple
+    heave_damping: float = 0.0
+    pitch_damping: float = 0.0
 
 
 def hydrodynamic_wrench(
@@ -247,6 +255,12 @@ def _body_acceleration(
     if terms is not None:
         cdot = tuple(c + x for c, x in zip(cdot, terms.accel))
         hydro = tuple(h * terms.fraction for h in hydro)
+        if terms.heave_damping or terms.pitch_damping:
+            d0, d1, d2 = down_b
+            heave = -terms.heave_damping * (d0 * nu_r[0] + d1 * nu_r[1] + d2 * nu_r[2])
+            h = hydro
+            hydro = (h[0] + heave * d0, h[1] + heave * d1, h[2] + heave * d2, h[3],
+                     h[4] - terms.pitch_damping * q, h[5])  # fmt: skip
     buoy = _buoyancy(params, down_b, terms)
     coriolis = _rigid_body_coriolis(params, u, v, w, p, q, r)
     weight = params.weight_n

@@ -63,6 +63,7 @@ class OceanStruct(ctypes.Structure):
         ("semi", ctypes.c_double * 3),
         ("centre", ctypes.c_double * 3),
         ("displaced_mass", ctypes.c_double),
+        ("radiation", ctypes.c_double * 4),
     ]
 
 
@@ -94,6 +95,10 @@ def fill_ocean_struct(struct: OceanStruct, ocean) -> list:
         struct.semi[:] = list(ocean.hull.semi_axes_m)
         struct.centre[:] = list(ocean.hull.centre_m)
     struct.displaced_mass = ocean.displaced_mass_kg
+    r = ocean.radiation
+    if r is not None:
+        struct.radiation[:] = [r.heave_n_s_m, r.pitch_n_m_s, r.heave_wavenumber_rad_m,
+                               r.pitch_wavenumber_rad_m]  # fmt: skip
     return keep
 
 
@@ -212,10 +217,11 @@ def solver_wrench(nu, down_b, rudder, stern, thrust, current_b, external) -> lis
 
 def ocean_wrench(rot_nb, position, t_s, qvel, rudder, stern, thrust, external):
     """The C ocean terms and solver wrench of the last activated configuration (for tests):
-    ``(current_b (3), terms (10: accel, fk, fraction, cb), wrench (6))``; ``qvel`` is the
+    ``(current_b (3), terms (12: accel, fk, fraction, cb, heave and pitch damping),
+    wrench (6))``; ``qvel`` is the
     free joint's (world linear, body angular)."""
     d = ctypes.c_double
-    current_b, terms, out = _D3(), (d * 10)(), _D6()
+    current_b, terms, out = _D3(), (d * 12)(), _D6()
     load_library().auvsim_ocean_wrench(
         (d * 9)(*np.ravel(rot_nb).tolist()),
         _D3(*position), t_s, _D6(*qvel), rudder, stern, thrust,

@@ -42,7 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from auvsim.errors import ConfigError
-from auvsim.physics.hull_shape import HullShape, submerged_ellipsoid
+from auvsim.physics.hull_shape import HullShape, RadiationDamping, submerged_ellipsoid
 
 #: Floor of (D - d) / D where the power-law profile's derivative is evaluated (it is
 #: singular at the reference depth D).
@@ -546,12 +546,15 @@ class Ocean:
         The hull's shape (needed by the free surface).
     displaced_mass_kg : float
         rho V = B / g of the whole hull [kg] (Froude-Krylov).
+    radiation : RadiationDamping, optional
+        Wave radiation damping near the surface (with the free surface).
     """
 
     config: OceanConfig
     gravity_m_s2: float
     hull: HullShape | None = None
     displaced_mass_kg: float = 0.0
+    radiation: RadiationDamping | None = None
     waves: WaveField | None = None
     seafloor: Seafloor | None = None
     base: np.ndarray = field(default_factory=lambda: np.zeros(3))
@@ -665,13 +668,19 @@ class Ocean:
         fraction of its shape and the offset of that part's centroid from the shape's
         centre, body [m] (1, 0 if the free surface is off). ``position_ned_m``: the centre
         of gravity; ``down_b``: NED down in body."""
+        return self._surface(position_ned_m, down_b, t_s)[:2]
+
+    def _surface(self, position_ned_m, down_b, t_s: float):
+        """:meth:`submerged` and the radiation damping (heave [N s/m], pitch [N m s]) at
+        the hull's depth (0, 0 without the free surface or a radiation model)."""
         if not self.config.free_surface:
-            return 1.0, [0.0, 0.0, 0.0]
+            return 1.0, [0.0, 0.0, 0.0], (0.0, 0.0)
         p = position_ned_m
         eta = 0.0 if self.waves is None else float(self.elevation_m(p[0], p[1], t_s))
         depth = self.hull.centre_depth_m(float(p[2]), down_b) + eta
-        fraction, centroid, _ = submerged_ellipsoid(self.hull.semi_axes_m, down_b, depth)
-        return fraction, centroid
+        fraction, centroid, t = submerged_ellipsoid(self.hull.semi_axes_m, down_b, depth)
+        damping = (0.0, 0.0) if self.radiation is None else self.radiation.coefficients(depth, t)
+        return fraction, centroid, damping
 
     def terms(self, rot_nb, position_ned_m, t_s: float):
         """The water velocity in body axes and the :class:`~auvsim.physics.hydrodynamics.
@@ -680,12 +689,12 @@ class Ocean:
 
         rot = np.asarray(rot_nb, dtype=float).reshape(3, 3)
         velocity, accel = self.water(position_ned_m, t_s)
-        fraction, centroid = self.submerged(position_ned_m, rot[2], t_s)
+        fraction, centroid, damping = self._surface(position_ned_m, rot[2], t_s)
         accel_b = rot.T @ accel
         fk = self.displaced_mass_kg * fraction * accel_b
         terms = OceanTerms(
             tuple(accel_b.tolist()), tuple(fk.tolist()), float(fraction),
-            tuple(float(x) for x in centroid),
+            tuple(float(x) for x in centroid), *damping,
         )  # fmt: skip
         return (rot.T @ velocity).tolist(), terms
 

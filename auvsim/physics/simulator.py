@@ -21,7 +21,7 @@ import numpy as np
 
 from auvsim.errors import ConfigError, SimulationDiverged
 from auvsim.physics import frames, hydrodynamics, native_hydro
-from auvsim.physics.hull_shape import HULL_GEOM, hull_shape
+from auvsim.physics.hull_shape import HULL_GEOM, hull_shape, radiation_damping
 from auvsim.physics.ocean import CurrentConfig, Ocean, OceanConfig, Seafloor
 from auvsim.physics.vehicle import ACTUATORS, BODY_NAME, JOINT_NAME, Vehicle, load_vehicle
 from controllers.angles import wrap_angle
@@ -451,8 +451,9 @@ HFIELD_BASE_M = 1.0
 
 def make_ocean(config: OceanConfig, current, model, params, seafloor) -> Ocean:
     """The runtime :class:`Ocean` of a vehicle: its hull shape
-    (:func:`~auvsim.physics.hull_shape.hull_shape`), displaced mass and gravity from the
-    model, a constant ``current`` (NED [m/s]) folded in when the ocean has no current."""
+    (:func:`~auvsim.physics.hull_shape.hull_shape`), displaced mass, gravity and (with the
+    free surface) wave radiation damping from the model, a constant ``current`` (NED [m/s])
+    folded in when the ocean has no current."""
     if config.current is not None and np.any(current != 0):
         raise ConfigError(
             f"current_ned_m_s = {current.tolist()} and an [ocean.current]: give the current "
@@ -464,11 +465,21 @@ def make_ocean(config: OceanConfig, current, model, params, seafloor) -> Ocean:
             CurrentConfig(speed_m_s=speed, direction_rad=math.atan2(current[1], current[0])),
             config.waves, config.seafloor, config.free_surface, config.seed,
         )  # fmt: skip
+    hull = hull_shape(model, params)
+    radiation = None
+    if config.free_surface:  # the half-submerged hull's inertia in heave and pitch
+        m, iy = params.mass_kg, params.inertia_kg_m2[1]
+        radiation = radiation_damping(
+            hull, params["rho_kg_m3"], params.gravity_m_s2,
+            m + 0.5 * (params["m_minus_Z_wdot_kg"] - m),
+            iy + 0.5 * (params["Iy_minus_M_qdot_kg_m2"] - iy),
+        )  # fmt: skip
     return Ocean(
         config,
         params.gravity_m_s2,
-        hull=hull_shape(model, params),
+        hull=hull,
         displaced_mass_kg=params.buoyancy_n / params.gravity_m_s2,
+        radiation=radiation,
         seafloor=seafloor,
         vertical_m_s=float(current[2]),
     )

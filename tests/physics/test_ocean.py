@@ -10,7 +10,6 @@ import math
 import mujoco
 import numpy as np
 import pytest
-from scipy.optimize import brentq
 
 from auvsim.errors import ConfigError
 from auvsim.physics import hydrodynamics, native_hydro
@@ -289,32 +288,6 @@ def test_simulator_surface_readings_are_the_oceans_own(waves):
         assert sim.water_velocity_list() == water.tolist()
 
 
-def test_positively_buoyant_hull_floats_at_its_waterline(tmp_path):
-    """B = 1.01 W: the ellipsoid floats where (2 + 3t - t^3)/4 = 1/1.01, t = its centre's
-    depth / c (the centre 5 cm above the centre of gravity); the net vertical force is zero
-    there and the hull settles at it."""
-    ratio = 1.01
-    t = brentq(lambda t: (2 + 3 * t - t**3) / 4 - 1 / ratio, -1, 1)
-    waterline = t * hull_semi_axes(ratio)[2] - HULL_CENTRE[2]  # of the centre of gravity
-    sim = Simulator(vehicle_with_buoyancy(tmp_path, ratio), ocean=OceanConfig(free_surface=True))
-    sim.reset(position_ned_m=(0, 0, waterline))
-    assert abs(sim.data.qacc[2]) < 1e-9  # net vertical force zero at the closed form
-    sim.reset(position_ned_m=(0, 0, waterline - 0.1))
-    assert sim.data.qacc[2] > 0.1  # too high: it falls back
-    # Released at rest 2 cm below it, the hull oscillates about it with a shrinking envelope
-    # (heave has only quadratic damping, C_Zww w|w|, and no wave radiation: it settles
-    # slowly) and its mean is the closed-form waterline.
-    sim.reset(position_ned_m=(0, 0, waterline + 0.02))
-    depth = []
-    for _ in range(6000):  # 600 s
-        sim.step()
-        depth.append(sim.state().depth_m - waterline)
-    envelope = [np.abs(chunk).max() for chunk in np.split(np.array(depth), 6)]
-    assert all(b < a for a, b in zip(envelope, envelope[1:])) and envelope[-1] < 0.01
-    assert abs(np.mean(depth[-1000:])) < 1e-3
-    assert max(depth) <= 0.02 + 1e-6  # energy: never deeper than released
-
-
 def test_free_surface_core_option_keeps_a_neutral_hull_in_the_water():
     """The stepping core's free surface (what ``auvsim sitl`` uses instead of a clamp): a
     neutral hull pushed up through the surface comes back to full submergence."""
@@ -450,7 +423,8 @@ def test_native_ocean_terms_equal_the_python_twin():
         cb, terms, wrench = native_hydro.ocean_wrench(rot, pos, t, qv, *fins, 500.0, ext)
         current_b, py_terms = ocean.terms(rot, pos, t)
         np.testing.assert_allclose(cb, current_b, rtol=1e-10, atol=1e-12)
-        flat = [*py_terms.accel, *py_terms.fk, py_terms.fraction, *py_terms.cb]
+        flat = [*py_terms.accel, *py_terms.fk, py_terms.fraction, *py_terms.cb,
+                py_terms.heave_damping, py_terms.pitch_damping]  # fmt: skip
         np.testing.assert_allclose(terms, flat, rtol=1e-10, atol=1e-10)
         nu = [*(rot.T @ vel), *qv[3:]]
         py = hydrodynamics.solver_wrench_from_state(

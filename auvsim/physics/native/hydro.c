@@ -53,12 +53,13 @@ typedef struct {
   double semi[3];          /* hull ellipsoid semi-axes, body [m] */
   double centre[3];        /* its centre from the centre of gravity, body [m] (= r_cb) */
   double displaced_mass;   /* B / g [kg] (Froude-Krylov) */
+  double radiation[4];     /* B33 [N s/m], B55 [N m s], k3, k5 [rad/m]; zeros: none */
 } Ocean;
 
 /* What the ocean adds to one body's wrench: the water's material acceleration in body
  * axes, its Froude-Krylov force, the submerged fraction and its centroid offset. */
 typedef struct {
-  double accel[3], fk[3], fraction, cb[3];
+  double accel[3], fk[3], fraction, cb[3], heave_damping, pitch_damping;
 } Terms;
 
 #define POWER_LAW_FLOOR 1e-3
@@ -125,6 +126,11 @@ static void solver_wrench(const Params* P, const double* nu, const double* down,
   double b = P->buoyancy, xb = P->r_cb[0], yb = P->r_cb[1], zb = P->r_cb[2];
   if (T) {
     for (int i = 0; i < 6; i++) hydro[i] *= T->fraction;
+    if (T->heave_damping != 0.0 || T->pitch_damping != 0.0) {  /* wave radiation */
+      double heave = -T->heave_damping * (down[0] * ur + down[1] * vr + down[2] * wr);
+      for (int i = 0; i < 3; i++) hydro[i] += heave * down[i];
+      hydro[4] -= T->pitch_damping * q;
+    }
     b *= T->fraction;
     xb += T->cb[0];
     yb += T->cb[1];
@@ -244,6 +250,7 @@ static void ocean_terms(const Ocean* O, const mjtNum* R, const mjtNum* pos, doub
   for (int i = 0; i < 3; i++) acc[i] += J[3 * i] * c[0] + J[3 * i + 1] * c[1] + J[3 * i + 2] * c[2];
   double fraction = 1.0;
   for (int i = 0; i < 3; i++) T->cb[i] = 0.0;
+  T->heave_damping = T->pitch_damping = 0.0;
   if (O->free_surface) {
     double w2 = 0.0, a2s[3];
     for (int i = 0; i < 3; i++) {
@@ -258,6 +265,16 @@ static void ocean_terms(const Ocean* O, const mjtNum* R, const mjtNum* pos, doub
     fraction = volume / 4.0;
     double zbar = volume <= 0 ? 0.0 : 3.0 * (1.0 - tt * tt) * (1.0 - tt * tt) / (4.0 * volume);
     for (int i = 0; i < 3; i++) T->cb[i] = zbar * a2s[i] * R[6 + i] / w;
+    const double* rad = O->radiation;
+    double h = depth + eta, heave, pitch;
+    if (h >= 0.0) {
+      heave = exp(-2.0 * rad[2] * h);
+      pitch = exp(-2.0 * rad[3] * h);
+    } else {
+      heave = pitch = (1.0 - tt * tt) * (1.0 - tt * tt);
+    }
+    T->heave_damping = rad[0] * heave;
+    T->pitch_damping = rad[1] * pitch;
   }
   T->fraction = fraction;
   double mfk = O->displaced_mass * fraction;
