@@ -31,6 +31,7 @@ All angles in rad, velocities in m/s and rad/s, forces in N, moments in N m.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -77,6 +78,20 @@ def hydrodynamic_wrench(
 ) -> np.ndarray:
     """Hydrodynamic wrench tau_h on the hull from the relative velocity and fin angles.
 
+    The paper's forward-speed forms (eqs. 1, 3, 5), written so that they stay physical at
+    low and reverse relative surge u and equal the paper's, bit for bit, for u > 0 at
+    incidences below 45 deg:
+
+    - the damping terms C_Yv, C_Zw, C_Kp, C_Mq, C_Nr scale with |u| (they dissipate in
+      either direction; the cross terms C_Yr, C_Zq, C_Mw, C_Nv, whose Munk and added-mass
+      parts are odd in u, keep u);
+    - the fin forces scale with u|u| (the flow over a fin reverses with u);
+    - the axial-drag increments of incidence and turning (C_Xvv, C_Xww, C_Xrr, C_Xqq) take
+      the share ``phi = u / max(|u|, V_x)`` of the axial flow, V_x the rms cross-flow speed
+      over the hull, ``sqrt(v^2 + w^2 + (I_y q^2 + I_z r^2) / m)`` (radii of gyration): 1 up
+      to 45 deg of incidence, -1 astern, 0 in pure cross-flow, where a fore-aft symmetric
+      hull feels no axial force.
+
     Parameters
     ----------
     params : VehicleParams
@@ -93,45 +108,57 @@ def hydrodynamic_wrench(
     c = params.coefficients
     m = params.mass_kg
     u, v, w, p, q, r = nu_r
-    uu = u * u
+    uu = u * abs(u)  # fin lift and drag: odd in u (the flow over the fins reverses)
+    au = abs(u)  # damping: dissipative both ways
+    phi = _axial_share(params, u, v, w, q, r)
     x_force = (
         c["C_Xuu"] * u * abs(u)
-        + c["C_Xvv"] * v * v
-        + c["C_Xww"] * w * w
-        + c["C_Xrr"] * r * r
-        + c["C_Xqq"] * q * q
+        + c["C_Xvv"] * v * v * phi
+        + c["C_Xww"] * w * w * phi
+        + c["C_Xrr"] * r * r * phi
+        + c["C_Xqq"] * q * q * phi
         + uu * (c["C_Xdrdr"] * rudder_rad * rudder_rad + c["C_Xdsds"] * stern_rad * stern_rad)
     )
     y_force = (
-        c["C_Yv"] * u * v
+        c["C_Yv"] * au * v
         + (c["C_Yr"] + m) * u * r
         + c["C_Yvv"] * v * abs(v)
         + c["C_Yrr"] * r * abs(r)
         + c["C_Ydr"] * uu * rudder_rad
     )
     z_force = (
-        c["C_Zw"] * u * w
+        c["C_Zw"] * au * w
         + (c["C_Zq"] - m) * u * q
         + c["C_Zww"] * w * abs(w)
         + c["C_Zqq"] * q * abs(q)
         + c["C_Zds"] * uu * stern_rad
     )
-    k_moment = c["C_Kp"] * u * p + c["C_Kpp"] * p * abs(p)
+    k_moment = c["C_Kp"] * au * p + c["C_Kpp"] * p * abs(p)
     m_moment = (
         c["C_Mw"] * u * w
-        + c["C_Mq"] * u * q
+        + c["C_Mq"] * au * q
         + c["C_Mww"] * w * abs(w)
         + c["C_Mqq"] * q * abs(q)
         + c["C_Mds"] * uu * stern_rad
     )
     n_moment = (
         c["C_Nv"] * u * v
-        + c["C_Nr"] * u * r
+        + c["C_Nr"] * au * r
         + c["C_Nvv"] * v * abs(v)
         + c["C_Nrr"] * r * abs(r)
         + c["C_Ndr"] * uu * rudder_rad
     )
     return (x_force, y_force, z_force, k_moment, m_moment, n_moment)
+
+
+def _axial_share(params: VehicleParams, u, v, w, q, r) -> float:
+    """phi of :func:`hydrodynamic_wrench`: +-1 while the axial flow |u| exceeds the rms
+    cross-flow speed, u / that speed beyond."""
+    _, iy, iz = params.inertia_kg_m2
+    cross2 = v * v + w * w + (iy * q * q + iz * r * r) / params.mass_kg
+    if u * u >= cross2:
+        return 1.0 if u >= 0 else -1.0
+    return u / math.sqrt(cross2)
 
 
 def _down_axis_in_body(rot_nb) -> tuple[float, float, float]:

@@ -16,12 +16,14 @@ from tests.physics.ocean_models import HULL, HULL_CENTRE
 G = 9.81  # model/infante.xml <option gravity="0 0 9.81">
 
 
-def _regular_wave_sim(height_m: float, period_s: float, **ocean) -> tuple[Simulator, float, float]:
-    """A simulator in one deep-water Airy wave travelling north: (sim, omega, k)."""
+def regular_wave_sim(height_m: float, period_s: float, direction_rad: float = 0.0,
+                     vehicle=None, **ocean) -> tuple[Simulator, float, float]:  # fmt: skip
+    """A simulator in one deep-water Airy wave travelling towards ``direction_rad`` (crest at
+    the origin at t = 0): (sim, omega, k)."""
     omega = 2 * math.pi / period_s
     k = omega**2 / G
-    field = WaveField(*(np.array([x]) for x in (height_m / 2, omega, k, 0.0, 0.0)))
-    sim = Simulator(ocean=OceanConfig(waves=WavesConfig(components=1), **ocean))
+    field = WaveField(*(np.array([x]) for x in (height_m / 2, omega, k, direction_rad, 0.0)))
+    sim = Simulator(vehicle, ocean=OceanConfig(waves=WavesConfig(components=1), **ocean))
     sim.ocean.waves = field
     sim._native = native_hydro.NativeCallback(sim.params, sim.model, sim._body, sim._qvel_adr,
                                               sim._act_adr, (0, 0, 0), sim.ocean)  # fmt: skip
@@ -45,7 +47,7 @@ def test_neutral_hull_rides_the_orbits_of_a_regular_wave():
     part of the water's acceleration is upward on average) and its velocity is the Airy
     orbital velocity at its position (amplitude within 2 %, phase within 3 deg)."""
     a, period = 0.5, 9.0
-    sim, omega, k = _regular_wave_sim(2 * a, period)
+    sim, omega, k = regular_wave_sim(2 * a, period)
     start = np.array([0.0, 0.0, 10.0])
     sim.reset(position_ned_m=start, nu=(*_airy_velocity(a, omega, k, start, 0.0), 0, 0, 0))
     t, position, velocity = [], [], []

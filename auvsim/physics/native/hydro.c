@@ -107,20 +107,29 @@ static void solver_wrench(const Params* P, const double* nu, const double* down,
   const double m = P->mass, ix = P->inertia[0], iy = P->inertia[1], iz = P->inertia[2];
   double u = nu[0], v = nu[1], w = nu[2], p = nu[3], q = nu[4], r = nu[5];
   double cu = current_b[0], cv = current_b[1], cw = current_b[2];
-  double ur = u - cu, vr = v - cv, wr = w - cw, uu = ur * ur;
+  double ur = u - cu, vr = v - cv, wr = w - cw;
+  /* The paper's forms, physical at low and reverse u and bit for bit the paper's for u > 0
+   * below 45 deg of incidence (hydrodynamics.hydrodynamic_wrench): fins u|u|, damping |u|,
+   * the axial-drag increments the axial share phi of the flow. */
+  double uu = sgnsq(ur), au = fabs(ur), phi;
+  double cross2 = vr * vr + wr * wr + (iy * q * q + iz * r * r) / m;
+  if (ur * ur >= cross2)
+    phi = ur >= 0 ? 1.0 : -1.0;
+  else
+    phi = ur / sqrt(cross2);
 
   double hydro[6];
-  hydro[0] = c[C_Xuu] * sgnsq(ur) + c[C_Xvv] * vr * vr + c[C_Xww] * wr * wr
-           + c[C_Xrr] * r * r + c[C_Xqq] * q * q
+  hydro[0] = c[C_Xuu] * sgnsq(ur) + c[C_Xvv] * vr * vr * phi + c[C_Xww] * wr * wr * phi
+           + c[C_Xrr] * r * r * phi + c[C_Xqq] * q * q * phi
            + uu * (c[C_Xdrdr] * rudder * rudder + c[C_Xdsds] * stern * stern);
-  hydro[1] = c[C_Yv] * ur * vr + (c[C_Yr] + m) * ur * r + c[C_Yvv] * sgnsq(vr)
+  hydro[1] = c[C_Yv] * au * vr + (c[C_Yr] + m) * ur * r + c[C_Yvv] * sgnsq(vr)
            + c[C_Yrr] * sgnsq(r) + c[C_Ydr] * uu * rudder;
-  hydro[2] = c[C_Zw] * ur * wr + (c[C_Zq] - m) * ur * q + c[C_Zww] * sgnsq(wr)
+  hydro[2] = c[C_Zw] * au * wr + (c[C_Zq] - m) * ur * q + c[C_Zww] * sgnsq(wr)
            + c[C_Zqq] * sgnsq(q) + c[C_Zds] * uu * stern;
-  hydro[3] = c[C_Kp] * ur * p + c[C_Kpp] * sgnsq(p);
-  hydro[4] = c[C_Mw] * ur * wr + c[C_Mq] * ur * q + c[C_Mww] * sgnsq(wr)
+  hydro[3] = c[C_Kp] * au * p + c[C_Kpp] * sgnsq(p);
+  hydro[4] = c[C_Mw] * ur * wr + c[C_Mq] * au * q + c[C_Mww] * sgnsq(wr)
            + c[C_Mqq] * sgnsq(q) + c[C_Mds] * uu * stern;
-  hydro[5] = c[C_Nv] * ur * vr + c[C_Nr] * ur * r + c[C_Nvv] * sgnsq(vr)
+  hydro[5] = c[C_Nv] * ur * vr + c[C_Nr] * au * r + c[C_Nvv] * sgnsq(vr)
            + c[C_Nrr] * sgnsq(r) + c[C_Ndr] * uu * rudder;
 
   double b = P->buoyancy, xb = P->r_cb[0], yb = P->r_cb[1], zb = P->r_cb[2];
