@@ -60,6 +60,7 @@ class OceanStruct(ctypes.Structure):
         ("nwaves", ctypes.c_int),
         ("free_surface", ctypes.c_int),
         ("waves", _PD),
+        ("water_depth", ctypes.c_double),
         ("semi", ctypes.c_double * 3),
         ("centre", ctypes.c_double * 3),
         ("displaced_mass", ctypes.c_double),
@@ -86,10 +87,11 @@ def fill_ocean_struct(struct: OceanStruct, ocean) -> list:
         struct.table = table.ctypes.data_as(_PD) if table.size else None
         struct.gradient[:] = [x for row in c.gradient_per_s for x in row]
     if ocean.waves is not None:
-        waves = ocean.waves.packed()
+        waves = ocean.waves.native_rows()
         keep.append(waves)
         struct.nwaves = waves.shape[0]
         struct.waves = waves.ctypes.data_as(_PD)
+        struct.water_depth = ocean.waves.water_depth_m or 0.0
     struct.free_surface = int(ocean.config.free_surface)
     if ocean.hull is not None:
         struct.semi[:] = list(ocean.hull.semi_axes_m)

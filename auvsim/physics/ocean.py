@@ -15,8 +15,11 @@ Water velocity at a point p = (n, e, d) and time t::
   Gauss-Markov process (:class:`GaussMarkov`) advanced once per :meth:`Ocean.advance`;
 - ``f(d)``: the depth profile (:class:`CurrentConfig`: uniform, power law, table);
 - ``G``: an optional horizontal gradient (2 x 2, [1/s]) about the NED origin;
-- ``u_w``: the orbital velocity of linear (Airy) deep-water waves (:class:`WaveField`),
-  decaying as ``exp(-k d)``.
+- ``u_w``: the orbital velocity of linear (Airy) waves (:class:`WaveField`): deep water
+  (``e^{-k d}``, ``omega^2 = g k``) without a seafloor, finite depth h over one
+  (``cosh k(h - d) / sinh kh`` horizontally, ``sinh k(h - d) / sinh kh`` vertically,
+  ``omega^2 = g k tanh kh``; h the flat floor's depth or a grid's mean depth: the waves do
+  not refract or shoal over bathymetry).
 
 The hull feels the fluid's material acceleration ``Dc/Dt = dc/dt + (c . grad) c``
 (:meth:`Ocean.water`): it is the acceleration of the water itself, which the Froude-Krylov
@@ -291,13 +294,33 @@ def wave_spectrum(omega_rad_s, hs_m: float, tp_s: float, gamma: float = 3.3):
     return (1 - 0.287 * math.log(gamma)) * s_pm * peak
 
 
+def wavenumber(omega_rad_s, gravity_m_s2: float, water_depth_m: float | None = None):
+    """Wavenumber k [rad/m] of linear waves of angular frequency ``omega_rad_s``: the root of
+    ``omega^2 = g k tanh(k h)`` (h = ``water_depth_m``; deep water ``k = omega^2 / g`` when
+    None), by Newton's method from above the root (where it converges monotonically)."""
+    omega = np.asarray(omega_rad_s, dtype=float)
+    k = omega**2 / gravity_m_s2
+    if water_depth_m is None:
+        return k
+    h = float(water_depth_m)
+    k = np.maximum(k, omega / math.sqrt(gravity_m_s2 * h))  # >= the root
+    for _ in range(100):
+        th = np.tanh(k * h)
+        step = (gravity_m_s2 * k * th - omega**2) / (gravity_m_s2 * (th + k * h * (1 - th * th)))
+        k = k - step
+        if np.all(np.abs(step) <= 1e-15 * k):
+            break
+    return k
+
+
 @dataclass(frozen=True)
 class WaveField:
     """Discrete Airy components; arrays of length N.
 
-    ``amplitude_m`` a_i, ``omega_rad_s`` w_i, ``wavenumber_rad_m`` k_i = w_i^2 / g,
-    ``direction_rad`` beta_i (towards, from north), ``phase_rad`` phi_i. Phase at (n, e, t)
-    is ``theta = k (n cos beta + e sin beta) - w t + phi``; elevation ``eta = sum a cos(theta)``.
+    ``amplitude_m`` a_i, ``omega_rad_s`` w_i, ``wavenumber_rad_m`` k_i (the dispersion root
+    of :func:`wavenumber`), ``direction_rad`` beta_i (towards, from north), ``phase_rad``
+    phi_i; ``water_depth_m`` h (None: deep water). Phase at (n, e, t) is
+    ``theta = k (n cos beta + e sin beta) - w t + phi``; elevation ``eta = sum a cos(theta)``.
     """
 
     amplitude_m: np.ndarray
@@ -305,15 +328,18 @@ class WaveField:
     wavenumber_rad_m: np.ndarray
     direction_rad: np.ndarray
     phase_rad: np.ndarray
+    water_depth_m: float | None = None
 
     @classmethod
-    def from_config(cls, cfg: WavesConfig, gravity_m_s2: float) -> WaveField:
+    def from_config(
+        cls, cfg: WavesConfig, gravity_m_s2: float, water_depth_m: float | None = None
+    ) -> WaveField:
         """Equal frequency bins over [0.5, 4] wp, one random direction and phase each.
 
         Bin i's frequency is drawn uniformly inside its bin (so the record does not repeat
         with period 2 pi / dw), its amplitude is sqrt(2 S(w_i) dw); directions follow
         cos^(2s)(beta - beta_0) on (-pi/2, pi/2) by rejection sampling. ``gravity_m_s2``:
-        the model's g (dispersion w^2 = g k).
+        the model's g; ``water_depth_m``: h of the dispersion (None: deep water).
         """
         rng = np.random.default_rng(cfg.seed)
         n = cfg.components
@@ -331,10 +357,18 @@ class WaveField:
                     if rng.uniform() <= math.cos(x) ** (2 * cfg.spreading):
                         spread[i] = x
                         break
-        return cls(amplitude, omega, omega**2 / gravity_m_s2, cfg.direction_rad + spread, phase)
+        k = wavenumber(omega, gravity_m_s2, water_depth_m)
+        return cls(amplitude, omega, k, cfg.direction_rad + spread, phase, water_depth_m)
+
+    @property
+    def bed_factor(self) -> np.ndarray:
+        """E = e^{-2 k h} of each component (0 in deep water)."""
+        if self.water_depth_m is None:
+            return np.zeros_like(self.wavenumber_rad_m)
+        return np.exp(-2.0 * self.wavenumber_rad_m * self.water_depth_m)
 
     def packed(self) -> np.ndarray:
-        """(N, 6) rows (a, w, k, cos beta, sin beta, phi): the C side's layout."""
+        """(N, 6) rows (a, w, k, cos beta, sin beta, phi): what the rerun sink draws."""
         return np.ascontiguousarray(
             np.column_stack(
                 [
@@ -347,6 +381,12 @@ class WaveField:
                 ]
             )
         )
+
+    def native_rows(self) -> np.ndarray:
+        """(N, 8) rows of ``hydro.c``: (a, w, k, cos beta, sin beta, phi, E, 1 / (1 - E)),
+        E = :attr:`bed_factor`."""
+        e = self.bed_factor
+        return np.ascontiguousarray(np.column_stack([self.packed(), e, 1.0 / (1.0 - e)]))
 
     def _phase(self, north_m, east_m, t_s):
         n = np.asarray(north_m, dtype=float)[..., None]
@@ -362,11 +402,24 @@ class WaveField:
 
     def depth_profiles(self, depth_m):
         """Horizontal and vertical depth factors C, S of each component at ``depth_m``
-        (…, N) [m/s]: deep water, ``C = S = w a e^{-k d}`` with d clipped at 0 (above the
-        mean surface the velocity is that at it)."""
+        (…, N) [m/s]::
+
+            C = w a cosh k(h - d) / sinh kh = w a (e^{-kd} + E e^{kd}) / (1 - E)
+            S = w a sinh k(h - d) / sinh kh = w a (e^{-kd} - E e^{kd}) / (1 - E)
+
+        (E = e^{-2kh}; deep water C = S = w a e^{-kd}), d clipped to [0, h]: above the mean
+        surface the velocity is that at it, and S = 0 at the bed."""
         d = np.maximum(np.asarray(depth_m, dtype=float), 0.0)[..., None]
-        decay = self.omega_rad_s * self.amplitude_m * np.exp(-self.wavenumber_rad_m * d)
-        return decay, decay
+        k = self.wavenumber_rad_m
+        speed = self.omega_rad_s * self.amplitude_m
+        if self.water_depth_m is None:
+            decay = speed * np.exp(-k * d)
+            return decay, decay
+        d = np.minimum(d, self.water_depth_m)
+        down = np.exp(-k * d)
+        up = np.exp(-k * (2.0 * self.water_depth_m - d))  # E e^{kd}
+        scale = speed / (1.0 - self.bed_factor)
+        return scale * (down + up), scale * (down - up)
 
     def kinematics(self, position_ned_m, t_s: float):
         """Orbital velocity, its local time derivative and its gradient at NED points.
@@ -379,8 +432,9 @@ class WaveField:
         local : (…, 3)
             d/dt at a fixed point [m/s^2].
         jacobian : (…, 3, 3)
-            d(velocity_i) / d(n, e, d)_j [1/s] (at the clipped depth): symmetric and
-            traceless, as the flow is irrotational and incompressible.
+            d(velocity_i) / d(n, e, d)_j [1/s] (at the clipped depth; dC/dd = -k S,
+            dS/dd = -k C): symmetric and traceless, as the flow is irrotational and
+            incompressible.
         """
         p = np.asarray(position_ned_m, dtype=float)
         theta = self._phase(p[..., 0], p[..., 1], t_s)
@@ -435,6 +489,11 @@ class Seafloor:
     @property
     def flat(self) -> bool:
         return self.depth_m.size == 1
+
+    @property
+    def wave_depth_m(self) -> float:
+        """The water depth the waves see [m]: the flat floor's, or a grid's mean."""
+        return float(np.mean(self.depth_m))
 
     def depth_at(self, north_m, east_m):
         """Bottom depth under (north, east) [m] (arrays broadcast)."""
@@ -566,10 +625,11 @@ class Ocean:
             raise ConfigError(f"ocean: gravity_m_s2 = {self.gravity_m_s2!r}: expected > 0")
         if cfg.free_surface and self.hull is None:
             raise ConfigError("ocean.free_surface: needs the hull's shape (Ocean(hull=...))")
-        if cfg.waves is not None and self.waves is None:
-            self.waves = WaveField.from_config(cfg.waves, self.gravity_m_s2)
         if cfg.seafloor is not None and self.seafloor is None:
             self.seafloor = Seafloor.from_config(cfg.seafloor)
+        if cfg.waves is not None and self.waves is None:
+            depth = None if self.seafloor is None else self.seafloor.wave_depth_m
+            self.waves = WaveField.from_config(cfg.waves, self.gravity_m_s2, depth)
         self.reset()
 
     def reset(self) -> None:

@@ -398,11 +398,15 @@ def test_bad_bathymetry_files(tmp_path):
 
 
 # ----------------------------------------------------------------------- C == Python
-def test_native_ocean_terms_equal_the_python_twin():
+@pytest.mark.parametrize(
+    "floor", [None, SeafloorConfig(30.0, contact=False)], ids=["deep", "floor"]
+)
+def test_native_ocean_terms_equal_the_python_twin(floor):
     ocean_cfg = OceanConfig(
         CurrentConfig(speed_m_s=0.4, direction_rad=0.7, profile="power", reference_depth_m=40,
                       gradient_per_s=((0.001, -0.002), (0.003, 0.0005))),
-        WavesConfig(hs_m=2.0, tp_s=8.0, components=30, spreading=3.0), free_surface=True, seed=2,
+        WavesConfig(hs_m=2.0, tp_s=8.0, components=30, spreading=3.0), floor, free_surface=True,
+        seed=2,
     )  # fmt: skip
     sim = Simulator(ocean=ocean_cfg, backend="native")
     ocean = sim.ocean

@@ -49,7 +49,8 @@ typedef struct {
   double gradient[4];      /* d(cn, ce)/d(n, e), row-major [1/s] */
   int nwaves;
   int free_surface;
-  const double* waves;     /* 6 nwaves: a, omega, k, cos beta, sin beta, phase */
+  const double* waves;     /* 8 nwaves: a, omega, k, cos beta, sin beta, phase, E, 1/(1-E) */
+  double water_depth;      /* h of the waves [m] (E = e^{-2kh}); 0: deep water */
   double semi[3];          /* hull ellipsoid semi-axes, body [m] */
   double centre[3];        /* its centre from the centre of gravity, body [m] (= r_cb) */
   double displaced_mass;   /* B / g [kg] (Froude-Krylov) */
@@ -231,21 +232,30 @@ static void ocean_terms(const Ocean* O, const mjtNum* R, const mjtNum* pos, doub
   /* J row-major over (n, e, d): the current's part */
   double J[9] = {g[0], g[1], O->base[0] * df, g[2], g[3], O->base[1] * df, 0, 0, 0};
   double dpos = d > 0 ? d : 0.0;
+  if (O->water_depth > 0 && dpos > O->water_depth) dpos = O->water_depth;
   double a1 = 0, a2 = 0, a3 = 0, b1 = 0, b2 = 0;
   for (int i = 0; i < O->nwaves; i++) {
-    const double* W = O->waves + 6 * i;
+    const double* W = O->waves + 8 * i;
     double a = W[0], w = W[1], k = W[2], cb = W[3], sb = W[4];
     double theta = k * (n * cb + e * sb) - (w * t - W[5]);
     double ct = cos(theta), st = sin(theta);
-    double s = w * a * exp(-k * dpos);
-    double hc = s * ct, hs = s * st;
+    /* depth factors: deep e^{-kd}; finite depth cosh k(h-d), sinh k(h-d) over sinh kh */
+    double down = exp(-k * dpos), hor, ver;
+    if (W[6] > 0) {
+      double up = W[6] / down, scale = w * a * W[7];
+      hor = scale * (down + up);
+      ver = scale * (down - up);
+    } else {
+      hor = ver = w * a * down;
+    }
+    double hc = hor * ct, hs = hor * st;
     c[0] += hc * cb;
     c[1] += hc * sb;
-    c[2] -= s * st;
+    c[2] -= ver * st;
     acc[0] += w * hs * cb;
     acc[1] += w * hs * sb;
-    acc[2] += w * s * ct;
-    double kh = k * hs, kv = k * s * ct;
+    acc[2] += w * ver * ct;
+    double kh = k * hs, kv = k * ver * ct;
     a1 += kh * cb * cb;
     a2 += kh * cb * sb;
     a3 += kh * sb * sb;
