@@ -52,6 +52,7 @@ from auvsim.physics.hull_shape import HullShape, RadiationDamping, submerged_ell
 POWER_LAW_FLOOR = 1e-3
 PROFILES = ("uniform", "power", "table")
 SPECTRA = ("jonswap", "pierson_moskowitz")
+WAVE_KINDS = ("spectrum", "regular")
 
 
 # ---------------------------------------------------------------------------------------
@@ -181,10 +182,15 @@ class CurrentConfig:
 
 @dataclass(frozen=True)
 class WavesConfig:
-    """[ocean.waves]: a linear sea from a JONSWAP or Pierson-Moskowitz spectrum.
+    """[ocean.waves]: a linear sea, from a JONSWAP or Pierson-Moskowitz spectrum or one
+    regular wave.
 
     Attributes
     ----------
+    kind : {"spectrum", "regular"}
+        ``"spectrum"``: ``components`` random-phase components of the spectrum (``hs_m``,
+        ``tp_s``, ``gamma``, ``spectrum``, ``spreading``, ``seed``); ``"regular"``: one
+        Airy wave of ``height_m`` and ``period_s`` (crest at the origin at t = 0).
     hs_m : float
         Significant wave height Hs [m].
     tp_s : float
@@ -192,13 +198,15 @@ class WavesConfig:
     gamma : float
         JONSWAP peak enhancement (1 = Pierson-Moskowitz).
     direction_rad : float
-        Mean direction the waves travel towards, clockwise from north [rad].
+        (Mean) direction the waves travel towards, clockwise from north [rad].
     spreading : float
         Exponent s of the cos^(2s) directional spreading; 0 = long-crested.
     components : int
         Number of frequencies (one direction each).
     seed : int
         Seed of the random phases and directions.
+    height_m, period_s : float
+        Regular wave: crest-to-trough height H [m] (amplitude H / 2) and period T [s].
     """
 
     hs_m: float = 1.0
@@ -209,14 +217,23 @@ class WavesConfig:
     spreading: float = 0.0
     components: int = 50
     seed: int = 0
+    kind: str = "spectrum"
+    height_m: float = 1.0
+    period_s: float = 8.0
 
     def __post_init__(self):
+        if self.kind not in WAVE_KINDS:
+            raise ConfigError(f"wave kind {self.kind!r}: expected one of {WAVE_KINDS}")
         if self.spectrum not in SPECTRA:
             raise ConfigError(f"wave spectrum {self.spectrum!r}: expected one of {SPECTRA}")
         if not (self.hs_m >= 0 and self.tp_s > 0 and self.gamma >= 1 and self.components >= 1):
             raise ConfigError(
                 f"waves {self!r}: expected hs_m >= 0, tp_s > 0, gamma >= 1, components >= 1"
             )
+        if not (math.isfinite(self.height_m) and self.height_m >= 0):
+            raise ConfigError(f"regular wave height_m = {self.height_m!r}: expected >= 0 m")
+        if not (math.isfinite(self.period_s) and self.period_s > 0):
+            raise ConfigError(f"regular wave period_s = {self.period_s!r}: expected > 0 s")
 
     @property
     def peak_gamma(self) -> float:
@@ -334,13 +351,21 @@ class WaveField:
     def from_config(
         cls, cfg: WavesConfig, gravity_m_s2: float, water_depth_m: float | None = None
     ) -> WaveField:
-        """Equal frequency bins over [0.5, 4] wp, one random direction and phase each.
+        """The components of ``cfg`` in water of depth ``water_depth_m`` (None: deep).
 
-        Bin i's frequency is drawn uniformly inside its bin (so the record does not repeat
-        with period 2 pi / dw), its amplitude is sqrt(2 S(w_i) dw); directions follow
-        cos^(2s)(beta - beta_0) on (-pi/2, pi/2) by rejection sampling. ``gravity_m_s2``:
-        the model's g; ``water_depth_m``: h of the dispersion (None: deep water).
+        Regular: one component, a = H / 2, w = 2 pi / T, phase 0 (a crest at the origin at
+        t = 0). Spectrum: equal frequency bins over [0.5, 4] wp, one random direction and
+        phase each; bin i's frequency is drawn uniformly inside its bin (so the record does
+        not repeat with period 2 pi / dw), its amplitude is sqrt(2 S(w_i) dw); directions
+        follow cos^(2s)(beta - beta_0) on (-pi/2, pi/2) by rejection sampling (a spectrum of
+        ``components = 1`` is one random draw of it, not a regular wave).
+        ``gravity_m_s2``: the model's g.
         """
+        if cfg.kind == "regular":
+            omega = np.array([2 * math.pi / cfg.period_s])
+            k = wavenumber(omega, gravity_m_s2, water_depth_m)
+            return cls(np.array([cfg.height_m / 2]), omega, k, np.array([cfg.direction_rad]),
+                       np.zeros(1), water_depth_m)  # fmt: skip
         rng = np.random.default_rng(cfg.seed)
         n = cfg.components
         wp = 2 * math.pi / cfg.tp_s

@@ -2,8 +2,11 @@
 
 The keys and their meaning are listed in :mod:`auvsim.scenarios.scenario`'s docstring
 (``[ocean]``, ``[ocean.current]`` with its Gauss-Markov ``speed`` and ``direction``,
-``[ocean.waves]``, ``[ocean.seafloor]``). Every error is an
-:class:`auvsim.errors.ConfigError` naming the file, the table and the key.
+``[ocean.waves]``, ``[ocean.seafloor]``). ``[ocean.waves]`` is a spectrum by default
+(``kind = "spectrum"``: ``hs_m``, ``tp_s``, ``spectrum``, ``gamma``, ``spreading``,
+``components``, ``seed``) or one Airy wave (``kind = "regular"``: ``height_m`` crest to
+trough [m], ``period_s`` [s]); both take ``direction_deg`` (towards, clockwise from north).
+Every error is an :class:`auvsim.errors.ConfigError` naming the file, the table and the key.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from auvsim.errors import ConfigError
 from auvsim.physics.ocean import (
     PROFILES,
     SPECTRA,
+    WAVE_KINDS,
     CurrentConfig,
     GaussMarkov,
     OceanConfig,
@@ -99,10 +103,29 @@ def _current(source: str, table) -> CurrentConfig:
     )
 
 
+#: [ocean.waves] keys of each kind (besides ``kind`` and ``direction_deg``).
+WAVE_KEYS = {
+    "spectrum": ("hs_m", "tp_s", "spectrum", "gamma", "spreading", "components", "seed"),
+    "regular": ("height_m", "period_s"),
+}
+
+
 def _waves(source: str, table) -> WavesConfig:
-    fields_ = ("hs_m", "tp_s", "spectrum", "gamma", "direction_deg", "spreading", "components",
-               "seed")  # fmt: skip
-    s = Section(source, "ocean.waves", table, fields_)
+    every = ("kind", "direction_deg", *WAVE_KEYS["spectrum"], *WAVE_KEYS["regular"])
+    s = Section(source, "ocean.waves", table, every)
+    kind = s.choice("kind", "spectrum", WAVE_KINDS)
+    for other, keys in WAVE_KEYS.items():
+        for key in keys:
+            if other != kind and key in s.table:
+                raise ConfigError(f"{s.where(key)}: only for kind '{other}' (this one: '{kind}')")
+    direction = math.radians(s.number("direction_deg", 0.0))
+    if kind == "regular":
+        height = s.number("height_m", 1.0)
+        if height < 0:
+            raise ConfigError(f"{s.where('height_m')} = {height!r}: expected >= 0 m")
+        period = s.positive("period_s", 8.0, " s")
+        return WavesConfig(kind="regular", height_m=height, period_s=period,
+                           direction_rad=direction)  # fmt: skip
     hs = s.number("hs_m", 1.0)
     if hs < 0:
         raise ConfigError(f"{s.where('hs_m')} = {hs!r}: expected >= 0 m")
@@ -117,7 +140,7 @@ def _waves(source: str, table) -> WavesConfig:
         tp_s=s.positive("tp_s", 8.0, " s"),
         gamma=gamma,
         spectrum=s.choice("spectrum", "jonswap", SPECTRA),
-        direction_rad=math.radians(s.number("direction_deg", 0.0)),
+        direction_rad=direction,
         spreading=spreading,
         components=s.integer("components", 50, 1),
         seed=s.integer("seed", 0, 0),

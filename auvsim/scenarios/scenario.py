@@ -95,6 +95,7 @@ a user file needs only what it changes::
     max_deg = 120.0
 
     [ocean.waves]
+    kind = "spectrum"           # "spectrum" | "regular" (one Airy wave: height_m, period_s)
     hs_m = 2.0                  # significant height >= 0 [m]
     tp_s = 8.0                  # peak period > 0 [s]
     spectrum = "jonswap"        # "jonswap" | "pierson_moskowitz"
@@ -103,6 +104,8 @@ a user file needs only what it changes::
     spreading = 0.0             # cos^(2s) spreading exponent s >= 0 (0: long-crested)
     components = 50             # integer >= 1
     seed = 0                    # phases and directions
+    height_m = 1.0              # regular: crest-to-trough height >= 0 [m]
+    period_s = 9.0              # regular: period > 0 [s]
 
     [ocean.seafloor]
     depth_m = 40.0              # flat bottom > 0 [m] ...

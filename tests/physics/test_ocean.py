@@ -484,6 +484,14 @@ depth_m = 40.0
     assert s.ocean.current.speed_process == GaussMarkov(0.3, 0.05, 60.0, 0.0, 1.0)
     assert s.ocean.waves.tp_s == 9.0 and s.ocean.seafloor.depth_m == 40.0
     assert parse_scenario("").ocean is None
+    regular = parse_scenario('[ocean.waves]\nkind = "regular"\nheight_m = 1.0\nperiod_s = 9.0\n'
+                             "direction_deg = 90.0").ocean.waves  # fmt: skip
+    assert (regular.kind, regular.height_m, regular.period_s) == ("regular", 1.0, 9.0)
+    assert regular.direction_rad == pytest.approx(math.pi / 2)
+    field = WaveField.from_config(regular, G, water_depth_m=20.0)
+    w, k = field.omega_rad_s[0], field.wavenumber_rad_m[0]
+    assert (field.amplitude_m.tolist(), w) == ([0.5], 2 * math.pi / 9.0)  # one wave, a = H/2
+    assert w**2 == pytest.approx(G * k * math.tanh(k * 20.0), rel=1e-13)
     for bad, match in [
         ('[ocean.current]\nprofile = "log"', r"\[ocean.current\] profile"),
         ("[ocean.current]\nexponent = 0.2", r"\[ocean.current\] exponent: only for profile"),
@@ -492,6 +500,10 @@ depth_m = 40.0
          r"\[ocean.current.speed\] min"),
         ('[ocean.seafloor]\ngrid = "nothere.npz"', "not found"),
         ("[ocean]\nwavez = 1", "did you mean 'waves'"),
+        ('[ocean.waves]\nkind = "regular"\nhs_m = 2.0', r"hs_m: only for kind 'spectrum'"),
+        ("[ocean.waves]\nperiod_s = 9.0", r"period_s: only for kind 'regular'"),
+        ('[ocean.waves]\nkind = "regular"\nperiod_s = 0.0', r"\[ocean.waves\] period_s"),
+        ('[ocean.waves]\nkind = "swell"', r"\[ocean.waves\] kind"),
     ]:  # fmt: skip
         with pytest.raises(ConfigError, match=match):
             parse_scenario(bad)

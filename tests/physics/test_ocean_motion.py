@@ -8,8 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from auvsim.physics import native_hydro
-from auvsim.physics.ocean import OceanConfig, WaveField, WavesConfig
+from auvsim.physics.ocean import OceanConfig, WavesConfig
 from auvsim.physics.simulator import Simulator
 from tests.physics.ocean_models import HULL, HULL_CENTRE
 
@@ -18,17 +17,14 @@ G = 9.81  # model/infante.xml <option gravity="0 0 9.81">
 
 def regular_wave_sim(height_m: float, period_s: float, direction_rad: float = 0.0,
                      vehicle=None, **ocean) -> tuple[Simulator, float, float]:  # fmt: skip
-    """A simulator in one deep-water Airy wave travelling towards ``direction_rad`` (crest at
-    the origin at t = 0): (sim, omega, k)."""
+    """A simulator in one deep-water regular wave travelling towards ``direction_rad``
+    (``[ocean.waves] kind = "regular"``: a crest at the origin at t = 0): (sim, omega, k),
+    omega and k from the deep-water dispersion omega^2 = g k."""
     omega = 2 * math.pi / period_s
-    k = omega**2 / G
-    field = WaveField(*(np.array([x]) for x in (height_m / 2, omega, k, direction_rad, 0.0)))
-    sim = Simulator(vehicle, ocean=OceanConfig(waves=WavesConfig(components=1), **ocean))
-    sim.ocean.waves = field
-    sim._native = native_hydro.NativeCallback(sim.params, sim.model, sim._body, sim._qvel_adr,
-                                              sim._act_adr, (0, 0, 0), sim.ocean)  # fmt: skip
-    sim._callback = sim._native.function
-    return sim, omega, k
+    waves = WavesConfig(kind="regular", height_m=height_m, period_s=period_s,
+                        direction_rad=direction_rad)  # fmt: skip
+    sim = Simulator(vehicle, ocean=OceanConfig(waves=waves, **ocean))
+    return sim, omega, omega**2 / G
 
 
 def _airy_velocity(a, omega, k, position, t_s):
