@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import math
 import os
 import shutil
 import subprocess
@@ -59,7 +60,10 @@ class OceanStruct(ctypes.Structure):
         ("gradient", ctypes.c_double * 4),
         ("nwaves", ctypes.c_int),
         ("free_surface", ctypes.c_int),
+        ("nblocks", ctypes.c_int),
         ("waves", _PD),
+        ("anchor", _PD),
+        ("cell", ctypes.c_double * 3),
         ("water_depth", ctypes.c_double),
         ("semi", ctypes.c_double * 3),
         ("centre", ctypes.c_double * 3),
@@ -87,10 +91,13 @@ def fill_ocean_struct(struct: OceanStruct, ocean) -> list:
         struct.table = table.ctypes.data_as(_PD) if table.size else None
         struct.gradient[:] = [x for row in c.gradient_per_s for x in row]
     if ocean.waves is not None:
-        waves = ocean.waves.native_rows()
-        keep.append(waves)
-        struct.nwaves = waves.shape[0]
+        waves, anchor = wave_arrays(ocean.waves)
+        keep += [waves, anchor]
+        struct.nwaves = ocean.waves.omega_rad_s.size
+        struct.nblocks = waves.shape[1] // 4
         struct.waves = waves.ctypes.data_as(_PD)
+        struct.anchor = anchor.ctypes.data_as(_PD)
+        struct.cell[:] = wave_lattice(ocean.waves)
         struct.water_depth = ocean.waves.water_depth_m or 0.0
     struct.free_surface = int(ocean.config.free_surface)
     if ocean.hull is not None:
@@ -102,6 +109,40 @@ def fill_ocean_struct(struct: OceanStruct, ocean) -> list:
         struct.radiation[:] = [r.heave_n_s_m, r.pitch_n_m_s, r.heave_wavenumber_rad_m,
                                r.pitch_wavenumber_rad_m]  # fmt: skip
     return keep
+
+
+#: Bounds of the remainders the C wave kernel sums as Taylor series: the phase [rad] (0.3
+#: from the position, 0.2 from the time) and k times the depth.
+PHASE_REMAINDER, DEPTH_REMAINDER = 0.5, 0.1
+
+
+def wave_lattice(waves) -> tuple[float, float, float]:
+    """Spacing (horizontal [m], depth [m], time [s]) of the lattice where hydro.c evaluates
+    the waves' phases and depth factors exactly: a call's remainder from the nearest point
+    is then below :data:`PHASE_REMAINDER` in phase (|k (dn cos b + de sin b)| <=
+    k dx / sqrt(2) <= 0.3, w dt / 2 <= 0.2) and :data:`DEPTH_REMAINDER` in k dd."""
+    k_max = float(np.max(waves.wavenumber_rad_m))
+    w_max = float(np.max(waves.omega_rad_s))
+    return (0.3 * math.sqrt(2.0) / k_max, 2 * DEPTH_REMAINDER / k_max, 2 * 0.2 / w_max)
+
+
+def wave_arrays(waves) -> tuple[np.ndarray, np.ndarray]:
+    """The C kernel's wave table (fields A, W, K, KC, KS, PH, E, VN, VE, VD, AN, AE, AD,
+    J1..J5 of hydro.c, one row each, the components padded with zeros to a multiple of 4)
+    and its anchor buffer."""
+    n = waves.omega_rad_s.size
+    width = 4 * ((n + 3) // 4)
+    a, w, k = waves.amplitude_m, waves.omega_rad_s, waves.wavenumber_rad_m
+    cb, sb, bed = np.cos(waves.direction_rad), np.sin(waves.direction_rad), waves.bed_factor
+    speed = w * a / (1.0 - bed)
+    table = np.zeros((18, width))
+    table[:, :n] = [
+        a, w, k, k * cb, k * sb, waves.phase_rad, bed,
+        speed * cb, speed * sb, speed, w * speed * cb, w * speed * sb, w * speed,
+        k * speed * cb * cb, k * speed * cb * sb, k * speed * sb * sb, k * speed * cb,
+        k * speed * sb,
+    ]  # fmt: skip
+    return np.ascontiguousarray(table), np.zeros(4 * width + 8)
 
 
 class NativeUnavailable(AuvsimError, RuntimeError):

@@ -105,10 +105,20 @@ class GaussMarkov:
 
     def step(self, value: float, dt_s: float, rng: np.random.Generator) -> float:
         """The value ``dt_s`` later (one normal draw from ``rng``)."""
+        return self.next(value, *self.factors(dt_s), float(rng.standard_normal()))
+
+    def factors(self, dt_s: float) -> tuple[float, float]:
+        """``(phi, sigma sqrt(1 - phi^2))`` of a step of ``dt_s`` [s]."""
         phi = math.exp(-dt_s / self.correlation_time_s)
-        noise = self.sigma * math.sqrt(max(0.0, 1.0 - phi * phi)) * float(rng.standard_normal())
-        x = self.mean + phi * (value - self.mean) + noise
-        return min(self.high, max(self.low, x))
+        return phi, self.sigma * math.sqrt(max(0.0, 1.0 - phi * phi))
+
+    def next(self, value: float, phi: float, scale: float, normal: float) -> float:
+        """The value one step later with the step's :meth:`factors` and a standard normal
+        draw ``normal``."""
+        x = self.mean + phi * (value - self.mean) + scale * normal
+        if x > self.high:  # (a clamp without min/max: this runs every control period)
+            return self.high
+        return self.low if x < self.low else x
 
 
 # ---------------------------------------------------------------------------------------
@@ -407,12 +417,6 @@ class WaveField:
             )
         )
 
-    def native_rows(self) -> np.ndarray:
-        """(N, 8) rows of ``hydro.c``: (a, w, k, cos beta, sin beta, phi, E, 1 / (1 - E)),
-        E = :attr:`bed_factor`."""
-        e = self.bed_factor
-        return np.ascontiguousarray(np.column_stack([self.packed(), e, 1.0 / (1.0 - e)]))
-
     def _phase(self, north_m, east_m, t_s):
         n = np.asarray(north_m, dtype=float)[..., None]
         e = np.asarray(east_m, dtype=float)[..., None]
@@ -667,23 +671,39 @@ class Ocean:
             self.speed_m_s = c.speed_process.mean
         if c is not None and c.direction_process is not None:
             self.direction_rad = c.direction_process.mean
+        self._normals: list[float] = []  # the stream's next draws, last first
+        self._factors: dict[float, tuple] = {}  # by dt: each process's GaussMarkov.factors
         self._write_base()
 
     def advance(self, dt_s: float) -> None:
-        """Advance the Gauss-Markov processes by ``dt_s`` [s]."""
+        """Advance the Gauss-Markov processes by ``dt_s`` [s] (speed first, then direction,
+        one normal draw each from the ocean's stream)."""
         c = self.config.current
         if c is None:
             return
-        if c.speed_process is not None:
-            self.speed_m_s = c.speed_process.step(self.speed_m_s, dt_s, self._rng)
-        if c.direction_process is not None:
-            self.direction_rad = c.direction_process.step(self.direction_rad, dt_s, self._rng)
-        self._write_base()
+        speed, direction = c.speed_process, c.direction_process
+        factors = self._factors.get(dt_s)
+        if factors is None:
+            factors = self._factors[dt_s] = tuple(
+                None if g is None else g.factors(dt_s) for g in (speed, direction)
+            )
+        if speed is not None:
+            self.speed_m_s = speed.next(self.speed_m_s, *factors[0], self._normal())
+        if direction is not None:
+            self.direction_rad = direction.next(self.direction_rad, *factors[1], self._normal())
+        self._write_base(vertical=False)
 
-    def _write_base(self) -> None:
+    def _normal(self) -> float:
+        """The stream's next standard normal (drawn 256 at a time: the same numbers)."""
+        if not self._normals:
+            self._normals = self._rng.standard_normal(256).tolist()[::-1]
+        return self._normals.pop()
+
+    def _write_base(self, vertical: bool = True) -> None:
         self.base[0] = self.speed_m_s * math.cos(self.direction_rad)
         self.base[1] = self.speed_m_s * math.sin(self.direction_rad)
-        self.base[2] = self.vertical_m_s
+        if vertical:  # constant: written at reset
+            self.base[2] = self.vertical_m_s
 
     # -- the water at a point ----------------------------------------------------------
     def water(self, position_ned_m, t_s: float):

@@ -592,3 +592,35 @@ def test_campaign_samples_the_ocean_and_the_fleet_runs_it_as_the_single_vehicle(
         np.testing.assert_allclose(fleet_result["yaw_error_trace_rad"],
                                    single["yaw_error_trace_rad"], atol=1e-9)  # fmt: skip
     assert batched[0]["yaw_error_trace_rad"] != batched[1]["yaw_error_trace_rad"]
+
+
+def test_native_waves_depend_on_position_and_time_only():
+    """The compiled wave kernel evaluates phases exactly on a lattice and sums the rest as
+    Taylor series (native_hydro.wave_lattice): a run is the same bit for bit whatever other
+    evaluations happen in between (forward() after each control step, a far-away query),
+    and equals the exact Python field to 1e-12 near the origin."""
+    cfg = OceanConfig(
+        CurrentConfig(speed_m_s=0.2), WavesConfig(hs_m=2.0, tp_s=7.0), free_surface=True
+    )
+    runs = []
+    for meddle in (False, True):
+        sim = Simulator(ocean=cfg, backend="native")
+        sim.reset(position_ned_m=(0, 0, 1.0), nu=(2, 0, 0, 0, 0, 0), thrust_n=400)
+        for k in range(200):
+            sim.set_command(0.1 * math.sin(0.05 * k), -0.05, 400)
+            sim.step()
+            if meddle:
+                sim.forward()
+                with sim.hydrodynamics_installed():
+                    native_hydro.ocean_wrench(np.eye(3), [500.0, -300.0, 3.0], 77.0, [0] * 6,
+                                              0, 0, 0, [0] * 6)  # fmt: skip
+        runs.append(np.concatenate([sim.data.qpos, sim.data.qvel]))
+    np.testing.assert_array_equal(runs[0], runs[1])
+    sim._native.activate([0.0] * 6)
+    rng = np.random.default_rng(2)
+    for _ in range(300):
+        p, t = [*rng.uniform(-5, 5, 2), rng.uniform(-0.5, 20)], float(rng.uniform(0, 5))
+        current_b, terms, _ = native_hydro.ocean_wrench(np.eye(3), p, t, [0] * 6, 0, 0, 0, [0] * 6)
+        velocity, accel = sim.ocean.water(p, t)
+        np.testing.assert_allclose(current_b, velocity, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(terms[:3], accel, rtol=1e-12, atol=1e-14)

@@ -49,7 +49,10 @@ typedef struct {
   double gradient[4];      /* d(cn, ce)/d(n, e), row-major [1/s] */
   int nwaves;
   int free_surface;
-  const double* waves;     /* 8 nwaves: a, omega, k, cos beta, sin beta, phase, E, 1/(1-E) */
+  int nblocks;             /* wave components in blocks of 4 (the last padded with zeros) */
+  const double* waves;     /* WAVE_FIELDS x 4 nblocks, field-major (see enum below) */
+  double* anchor;          /* ANCHOR_FIELDS x 4 nblocks + 8: the lattice anchor (mutable) */
+  double cell[3];          /* lattice spacing: horizontal [m], depth [m], time [s] */
   double water_depth;      /* h of the waves [m] (E = e^{-2kh}); 0: deep water */
   double semi[3];          /* hull ellipsoid semi-axes, body [m] */
   double centre[3];        /* its centre from the centre of gravity, body [m] (= r_cb) */
@@ -64,6 +67,142 @@ typedef struct {
 } Terms;
 
 #define POWER_LAW_FLOOR 1e-3
+
+/* ---------------------------------------------------------------- waves: the kernel
+ * Per component i (native_hydro.wave_arrays): A amplitude, W omega, K k, KC k cos beta,
+ * KS k sin beta, PH phase, E e^{-2kh} (0 in deep water); with s = omega a / (1 - E): VN
+ * s cos beta, VE s sin beta, VD s; AN, AE, AD the same times omega; J1..J5 the same times
+ * k times cos^2, cos sin, sin^2, cos, sin of beta. */
+enum { WA, WW, WK, WKC, WKS, WPH, WE, WVN, WVE, WVD, WAN, WAE, WAD, WJ1, WJ2, WJ3, WJ4, WJ5,
+       WAVE_FIELDS };
+/* The anchor: cos and sin of the phase and the depth factors e^{-kd}, E e^{kd} at the
+ * lattice point nearest the call (north, east, time; depth), then its keys. */
+enum { ACA, ASA, ADA, AUA, ANCHOR_FIELDS };
+
+/* The wave phase and depth factors are evaluated exactly (sincos, exp) only at the points
+ * of a lattice in (north, east, time) and depth, whose spacing Python chooses so that the
+ * phase lies within 0.5 rad and k times the depth within 0.1 of the nearest point
+ * (native_hydro.wave_lattice); from there the remainder is a Taylor series, summed to
+ * below 1e-16 (sin to x^15, cos to x^16 on |x| <= 0.5, e^x to x^9 on |x| <= 0.1). The
+ * anchor is a pure function of the lattice point, so a call's result depends on its
+ * position and time only, not on the calls before it. */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#define WAVE_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+#else
+#define WAVE_CLONES
+#endif
+typedef double v4d __attribute__((vector_size(32)));
+typedef double v4du __attribute__((vector_size(32), aligned(8)));  /* unaligned loads */
+#define V4(x) ((v4d){(x), (x), (x), (x)})
+#define LOAD4(ptr) ((v4d)(*(const v4du*)(ptr)))
+
+/* sin x, cos x for |x| <= 0.5 (Taylor to x^15, x^16) */
+static inline __attribute__((always_inline)) void sincos_small(v4d x, v4d* s, v4d* c) {
+  v4d x2 = x * x;
+  v4d ps = V4(-1.0 / 1307674368000.0);
+  ps = V4(1.0 / 6227020800.0) + x2 * ps;
+  ps = V4(-1.0 / 39916800.0) + x2 * ps;
+  ps = V4(1.0 / 362880.0) + x2 * ps;
+  ps = V4(-1.0 / 5040.0) + x2 * ps;
+  ps = V4(1.0 / 120.0) + x2 * ps;
+  ps = V4(-1.0 / 6.0) + x2 * ps;
+  *s = x + x * x2 * ps;
+  v4d pc = V4(1.0 / 20922789888000.0);
+  pc = V4(-1.0 / 87178291200.0) + x2 * pc;
+  pc = V4(1.0 / 479001600.0) + x2 * pc;
+  pc = V4(-1.0 / 3628800.0) + x2 * pc;
+  pc = V4(1.0 / 40320.0) + x2 * pc;
+  pc = V4(-1.0 / 720.0) + x2 * pc;
+  pc = V4(1.0 / 24.0) + x2 * pc;
+  pc = V4(-0.5) + x2 * pc;
+  *c = V4(1.0) + x2 * pc;
+}
+
+/* even and odd parts of e^x for |x| <= 0.1 (Taylor to x^9): e^{+-x} = even +- odd */
+static inline __attribute__((always_inline)) void exp_parts(v4d x, v4d* even, v4d* odd) {
+  v4d x2 = x * x;
+  v4d pe = V4(1.0 / 40320.0);
+  pe = V4(1.0 / 720.0) + x2 * pe;
+  pe = V4(1.0 / 24.0) + x2 * pe;
+  pe = V4(0.5) + x2 * pe;
+  *even = V4(1.0) + x2 * pe;
+  v4d po = V4(1.0 / 362880.0);
+  po = V4(1.0 / 5040.0) + x2 * po;
+  po = V4(1.0 / 120.0) + x2 * po;
+  po = V4(1.0 / 6.0) + x2 * po;
+  *odd = x + x * x2 * po;
+}
+
+/* Sums over the components at (dn, de, dt, dd) from the anchor: out[0..2] velocity (NED),
+ * [3..5] its local time derivative, [6..10] the gradient sums a1, a2, a3, b1, b2, [11] the
+ * elevation. */
+WAVE_CLONES
+static void wave_sums(int nblocks, const double* W, const double* anchor, double dn, double de,
+                      double dt, double dd, double* out) {
+  const int stride = 4 * nblocks;
+  v4d sum[12];
+  for (int j = 0; j < 12; j++) sum[j] = V4(0.0);
+  for (int b = 0; b < nblocks; b++) {
+    const int i = 4 * b;
+#define F(field) LOAD4(W + (field) * stride + i)
+#define AF(field) LOAD4(anchor + (field) * stride + i)
+    v4d sd, cd, even, odd;
+    sincos_small(F(WKC) * V4(dn) + F(WKS) * V4(de) - F(WW) * V4(dt), &sd, &cd);
+    v4d ca = AF(ACA), sa = AF(ASA);
+    v4d ct = ca * cd - sa * sd, st = sa * cd + ca * sd;
+    exp_parts(F(WK) * V4(dd), &even, &odd);
+    v4d down = AF(ADA) * (even - odd), up = AF(AUA) * (even + odd);
+    v4d plus = down + up, minus = down - up;  /* cosh, sinh k(h - d) profiles */
+    v4d pc = plus * ct, ps = plus * st, ms = minus * st, mc = minus * ct;
+    sum[0] += F(WVN) * pc;
+    sum[1] += F(WVE) * pc;
+    sum[2] -= F(WVD) * ms;
+    sum[3] += F(WAN) * ps;
+    sum[4] += F(WAE) * ps;
+    sum[5] += F(WAD) * mc;
+    sum[6] += F(WJ1) * ps;
+    sum[7] += F(WJ2) * ps;
+    sum[8] += F(WJ3) * ps;
+    sum[9] += F(WJ4) * mc;
+    sum[10] += F(WJ5) * mc;
+    sum[11] += F(WA) * ct;
+#undef F
+#undef AF
+  }
+  for (int j = 0; j < 12; j++) out[j] = (sum[j][0] + sum[j][1]) + (sum[j][2] + sum[j][3]);
+}
+
+/* The anchor of the lattice point nearest (n, e, t) and depth d (recomputed when the point
+ * changes); returns the offsets from it in dn, de, dt, dd. */
+static void wave_anchor(const Ocean* O, double n, double e, double t, double d, double* dn,
+                        double* de, double* dt, double* dd) {
+  const int stride = 4 * O->nblocks;
+  const double* W = O->waves;
+  double* A = O->anchor;
+  double* key = A + ANCHOR_FIELDS * stride;  /* jn, je, jt, valid, jd, valid */
+  double jn = floor(n / O->cell[0] + 0.5), je = floor(e / O->cell[0] + 0.5);
+  double jt = floor(t / O->cell[2] + 0.5), jd = floor(d / O->cell[1] + 0.5);
+  double na = jn * O->cell[0], ea = je * O->cell[0], ta = jt * O->cell[2];
+  double da = jd * O->cell[1];
+  if (!(key[3] == 1.0 && key[0] == jn && key[1] == je && key[2] == jt)) {
+    for (int i = 0; i < stride; i++) {
+      double theta = W[WKC * stride + i] * na + W[WKS * stride + i] * ea
+                   - W[WW * stride + i] * ta + W[WPH * stride + i];
+      A[ACA * stride + i] = cos(theta);
+      A[ASA * stride + i] = sin(theta);
+    }
+    key[0] = jn; key[1] = je; key[2] = jt; key[3] = 1.0;
+  }
+  if (!(key[5] == 1.0 && key[4] == jd)) {
+    for (int i = 0; i < stride; i++) {
+      double down = exp(-W[WK * stride + i] * da), bed = W[WE * stride + i];
+      A[ADA * stride + i] = down;
+      A[AUA * stride + i] = bed > 0 ? bed / down : 0.0;
+    }
+    key[4] = jd; key[5] = 1.0;
+  }
+  *dn = n - na; *de = e - ea; *dt = t - ta; *dd = d - da;
+}
 
 typedef struct {
   Params p;
@@ -234,34 +373,16 @@ static void ocean_terms(const Ocean* O, const mjtNum* R, const mjtNum* pos, doub
   double dpos = d > 0 ? d : 0.0;
   if (O->water_depth > 0 && dpos > O->water_depth) dpos = O->water_depth;
   double a1 = 0, a2 = 0, a3 = 0, b1 = 0, b2 = 0;
-  for (int i = 0; i < O->nwaves; i++) {
-    const double* W = O->waves + 8 * i;
-    double a = W[0], w = W[1], k = W[2], cb = W[3], sb = W[4];
-    double theta = k * (n * cb + e * sb) - (w * t - W[5]);
-    double ct = cos(theta), st = sin(theta);
-    /* depth factors: deep e^{-kd}; finite depth cosh k(h-d), sinh k(h-d) over sinh kh */
-    double down = exp(-k * dpos), hor, ver;
-    if (W[6] > 0) {
-      double up = W[6] / down, scale = w * a * W[7];
-      hor = scale * (down + up);
-      ver = scale * (down - up);
-    } else {
-      hor = ver = w * a * down;
+  if (O->nwaves) {
+    double dn, de, dt, dd, sums[12];
+    wave_anchor(O, n, e, t, dpos, &dn, &de, &dt, &dd);
+    wave_sums(O->nblocks, O->waves, O->anchor, dn, de, dt, dd, sums);
+    for (int i = 0; i < 3; i++) {
+      c[i] += sums[i];
+      acc[i] += sums[3 + i];
     }
-    double hc = hor * ct, hs = hor * st;
-    c[0] += hc * cb;
-    c[1] += hc * sb;
-    c[2] -= ver * st;
-    acc[0] += w * hs * cb;
-    acc[1] += w * hs * sb;
-    acc[2] += w * ver * ct;
-    double kh = k * hs, kv = k * ver * ct;
-    a1 += kh * cb * cb;
-    a2 += kh * cb * sb;
-    a3 += kh * sb * sb;
-    b1 += kv * cb;
-    b2 += kv * sb;
-    eta += a * ct;
+    a1 = sums[6]; a2 = sums[7]; a3 = sums[8]; b1 = sums[9]; b2 = sums[10];
+    eta = sums[11];
   }
   J[0] -= a1; J[1] -= a2; J[2] -= b1;
   J[3] -= a2; J[4] -= a3; J[5] -= b2;
