@@ -223,22 +223,29 @@ def _radiation_damping(semi_axes, rho, g, heave_mass, pitch_inertia) -> Radiatio
     return RadiationDamping(b33, b55, omega3**2 / g, omega5**2 / g, omega3, omega5)
 
 
-def _haskind_damping(a, b, c, rho, g, omega, lever: bool, nodes: int = 48) -> float:
+def _haskind_damping(a, b, c, rho, g, omega, lever: bool, nodes: int = 16) -> float:
     """Haskind's deep-water damping of heave (``lever`` False) or pitch (True) from the
-    Froude-Krylov exciting force on the half ellipsoid below its waterplane."""
+    Froude-Krylov exciting force on the half ellipsoid below its waterplane.
+
+    The waterplane is the ellipse x = a r cos(phi), y = b r sin(phi) with r = sin(s) (the
+    bottom's depth c sqrt(1 - r^2) = c cos(s) is then smooth: Gauss-Legendre in s), the
+    trapezoid rule in phi; the force is real in heave and imaginary in pitch (the shape is
+    symmetric), and |X(beta)|^2 has the symmetries of the ellipse (midpoints of a quarter
+    turn)."""
     k = omega * omega / g
-    r, wr = np.polynomial.legendre.leggauss(nodes)
-    r, wr = 0.5 * (r + 1.0), 0.5 * wr
+    s, ws = np.polynomial.legendre.leggauss(nodes)
+    s, ws = (s + 1.0) * math.pi / 4, ws * math.pi / 4
     phi = np.linspace(0.0, 2 * math.pi, 2 * nodes, endpoint=False)
-    beta = np.linspace(0.0, 2 * math.pi, 2 * nodes, endpoint=False)
-    rr, pp = r[:, None], phi[None, :]
-    x, y = a * rr * np.cos(pp), b * rr * np.sin(pp)
-    pressure = np.exp(-k * c * np.sqrt(1.0 - rr * rr))  # at the bottom, per unit amplitude
-    weight = a * b * rr * wr[:, None] * (2 * math.pi / phi.size)  # dA
-    if lever:
-        weight = weight * x
+    beta = (np.arange(nodes // 2) + 0.5) * (math.pi / 2) / (nodes // 2)
+    r = np.sin(s)[:, None]
+    x, y = a * r * np.cos(phi), b * r * np.sin(phi)
+    area = a * b * (r * np.cos(s)[:, None]) * ws[:, None] * (2 * math.pi / phi.size)  # dA
+    weight = area * np.exp(-k * c * np.cos(s))[:, None]  # pressure at the bottom
     kx = k * (x[None] * np.cos(beta)[:, None, None] + y[None] * np.sin(beta)[:, None, None])
-    force = rho * g * np.sum(weight * pressure * np.exp(1j * kx), axis=(1, 2))
+    if lever:
+        force = rho * g * np.sum(weight * x * np.sin(kx), axis=(1, 2))
+    else:
+        force = rho * g * np.sum(weight * np.cos(kx), axis=(1, 2))
+    integral = 2 * math.pi * np.mean(force**2)
     group_velocity = g / (2.0 * omega)
-    integral = np.sum(np.abs(force) ** 2) * (2 * math.pi / beta.size)
     return float(k / (8 * math.pi * rho * g * group_velocity) * integral)

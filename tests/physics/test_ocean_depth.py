@@ -20,8 +20,13 @@ SEA = WavesConfig(hs_m=2.0, tp_s=8.0, components=50, spreading=2.0, seed=3)
 
 def airy_finite_depth(a, omega, beta, phase, h, n, e, d, t):
     """Orbital velocity (north, east, down) of one component over a flat bed at depth h."""
-    k = brentq(lambda k: G * k * math.tanh(k * h) - omega**2, 1e-9, 10 * omega**2 / G + 1,
-               xtol=1e-15, rtol=1e-15)
+    k = brentq(
+        lambda k: G * k * math.tanh(k * h) - omega**2,
+        1e-9,
+        10 * omega**2 / G + 1,
+        xtol=1e-15,
+        rtol=1e-15,
+    )
     theta = k * (n * math.cos(beta) + e * math.sin(beta)) - omega * t + phase
     horizontal = omega * a * math.cosh(k * (h - d)) / math.sinh(k * h) * math.cos(theta)
     up = omega * a * math.sinh(k * (h - d)) / math.sinh(k * h) * math.sin(theta)

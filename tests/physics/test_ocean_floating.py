@@ -58,7 +58,7 @@ def test_stated_radiation_damping_is_haskinds_and_has_the_long_wave_limit():
     omega = stated.heave_omega_rad_s
     assert omega == pytest.approx(math.sqrt(rho * g * math.pi * a * b / 3500.0))
     assert stated.heave_n_s_m == pytest.approx(haskind_heave_damping(a, b, c, rho, g, omega),
-                                               rel=1e-5)  # fmt: skip
+                                               rel=1e-9)  # fmt: skip
     # a body small against the wavelength: B_33 -> rho w^3 A_wp^2 / (2 g)
     tiny = radiation_damping(HullShape((0.01 * a, 0.01 * b, 0.01 * c)), rho, g, 3500.0, 2780.5)
     area = math.pi * 1e-4 * a * b
