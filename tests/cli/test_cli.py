@@ -53,7 +53,7 @@ def test_diverging_run_keeps_its_record_and_rerun_recording(tmp_path, capsys):
     scenario = tmp_path / "blowup.toml"
     scenario.write_text(
         '[controller]\nkind = "afpid"\n[run]\nduration_s = 100\n'
-        '[disturbance.process]\nkind = "band_limited"\npsd = 1e14\n'
+        '[disturbance.process]\nkind = "band_limited"\npsd = 4e14\n'
     )
     assert main(["run", str(scenario), "--out", str(tmp_path), "--rerun", "save"]) == 2
     assert "diverged" in capsys.readouterr().err

@@ -221,7 +221,7 @@ def test_a_failed_run_keeps_the_out_it_wrote_into(tmp_path, capsys):
     scenario = tmp_path / "blowup.toml"  # diverges within seconds (test_cli.py)
     scenario.write_text(
         '[controller]\nkind = "afpid"\n[run]\nduration_s = 100\n'
-        '[disturbance.process]\nkind = "band_limited"\npsd = 1e14\n'
+        '[disturbance.process]\nkind = "band_limited"\npsd = 4e14\n'
     )
     assert main(["run", str(scenario), "--out", str(out)]) == 2
     assert (out / "blowup.npz").is_file()
