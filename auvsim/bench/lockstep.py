@@ -30,6 +30,7 @@ from auvsim.physics import inertial_sensors, navigation_sensors
 from auvsim.physics.ocean import OceanConfig, SeafloorConfig
 from auvsim.physics.simulator import Simulator
 from auvsim.physics.start import VehicleStart
+from auvsim.physics.vehicle import load_vehicle
 from auvsim.runs.hil import run_hil
 from auvsim.runs.sitl import DEFAULT_START, run_sitl
 from telemetry.autopilots import ARDUSUB_PARAMS, px4_launch
@@ -91,7 +92,10 @@ def run_px4(peer: str, sim_s: float, scratch: Path, px4_dir: Path | None = None)
         startup_timeout_s=60.0,
         origin=DEFAULT_ORIGIN,
         sensors=inertial_sensors.SensorSuite(
-            inertial_sensors.TYPICAL, inertial_sensors.wmm_field_ned_gauss(*DEFAULT_ORIGIN), 0
+            inertial_sensors.TYPICAL,
+            inertial_sensors.wmm_field_ned_gauss(*DEFAULT_ORIGIN),
+            0,
+            **load_vehicle().params.water,
         ),
         navigation=_navigation(),
     )

@@ -170,7 +170,7 @@ def _run(args) -> int:
             )
         observers = [sink.log_row] if sink is not None else []
         if gcs:
-            observers.append(stack.enter_context(_gcs_sink(str(gcs))).log_row)
+            observers.append(stack.enter_context(_gcs_sink(str(gcs), vehicle)).log_row)
         if not math.isinf(factor):
             from auvsim.runs import pacing
 
@@ -238,11 +238,13 @@ def _write_recording(record, rrd_path, vehicle, scenario, record_path) -> None:
                               ocean=_ocean_drawing(scenario, vehicle))  # fmt: skip
 
 
-def _gcs_sink(url: str):
+def _gcs_sink(url: str, vehicle):
     from telemetry.gcs.stream import MavlinkSink
 
+    water = vehicle.params.water
     try:
-        return MavlinkSink(url)
+        return MavlinkSink(url, water_density_kg_m3=water["density_kg_m3"],
+                           gravity_m_s2=water["gravity_m_s2"])  # fmt: skip
     except ValueError as exc:
         raise ConfigError(f"--gcs: {exc}") from exc
 

@@ -216,7 +216,8 @@ class TrackingEnv(gym.Env):
         if self.config.observation == "sensors":  # the world's instruments, as it measures
             world = core.world
             world.sensor_noise, world.sensor_seed = self._noise, episode_seed
-            self._suite = SensorSuite(world.sensor_noise, FIELD_NED_GAUSS, world.sensor_seed)
+            self._suite = SensorSuite(world.sensor_noise, FIELD_NED_GAUSS, world.sensor_seed,
+                                      **core.sim.params.water)  # fmt: skip
         self.record = None
         return self._observation(), {"t_s": state.time_s, "seed": episode_seed}
 

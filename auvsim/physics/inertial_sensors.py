@@ -37,8 +37,6 @@ from scipy.spatial.transform import Rotation
 from telemetry.attitude import attitude_matrix
 from telemetry.mavlink.geodesy import (
     ATMOSPHERE_PA,
-    GRAVITY_M_S2,
-    SEA_WATER_DENSITY_KG_M3,
     depth_from_pressure_m,
     water_pressure_pa,
 )
@@ -344,8 +342,11 @@ class PressureDepthSensor:
         ``pressure_noise_pa``, ``pressure_resolution_pa``.
     rng : int, numpy.random.SeedSequence or numpy.random.Generator
         :class:`NormalStream`.
-    density_kg_m3, atmosphere_pa, gravity_m_s2 : float
-        Water density, pressure at the surface, gravity.
+    density_kg_m3, gravity_m_s2 : float
+        Water density [kg/m^3] and gravity [m/s^2]: the model's (``rho_kg_m3``,
+        ``<option gravity>``).
+    atmosphere_pa : float
+        Pressure at the surface [Pa].
     """
 
     def __init__(
@@ -353,9 +354,9 @@ class PressureDepthSensor:
         noise: SensorNoise = OFF,
         rng=0,
         *,
-        density_kg_m3: float = SEA_WATER_DENSITY_KG_M3,
+        density_kg_m3: float,
+        gravity_m_s2: float,
         atmosphere_pa: float = ATMOSPHERE_PA,
-        gravity_m_s2: float = GRAVITY_M_S2,
     ):
         self.noise = noise
         self.normals = NormalStream(rng)
@@ -405,10 +406,15 @@ class SensorSuite:
     field_ned_gauss : array_like, shape (3,)
         Earth field [gauss], e.g. :func:`wmm_field_ned_gauss` at the origin.
     seed : int
+    density_kg_m3, gravity_m_s2 : float
+        The depth sensor's water density and gravity: the model's
+        (:meth:`~auvsim.physics.vehicle.VehicleParams.water`).
     """
 
-    def __init__(self, noise: SensorNoise, field_ned_gauss, seed: int = 0):
+    def __init__(self, noise: SensorNoise, field_ned_gauss, seed: int = 0, *,
+                 density_kg_m3: float, gravity_m_s2: float):  # fmt: skip
         self.noise = noise
+        self.water = {"density_kg_m3": float(density_kg_m3), "gravity_m_s2": float(gravity_m_s2)}
         self.seed = int(seed)
         self.field_ned_gauss = np.asarray(field_ned_gauss, dtype=float)
         self.reset()
@@ -418,7 +424,7 @@ class SensorSuite:
         imu, mag, depth = np.random.SeedSequence(self.seed).spawn(3)  # each its own stream
         self.imu = ImuModel(self.noise, imu)
         self.magnetometer = MagnetometerModel(self.field_ned_gauss, self.noise, mag)
-        self.depth = PressureDepthSensor(self.noise, depth)
+        self.depth = PressureDepthSensor(self.noise, depth, **self.water)
 
     def sample(self, row, accel_m_s2, dt_s: float) -> SensorSample:
         """Read every sensor at a state row (``roll_rad`` ... ``r_rad_s``, ``down_m``)."""

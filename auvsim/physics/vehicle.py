@@ -143,6 +143,12 @@ class VehicleParams:
     def buoyancy_n(self) -> float:
         return self.coefficients["buoyancy_to_weight"] * self.weight_n
 
+    @property
+    def water(self) -> dict[str, float]:
+        """The model's water density and gravity, ``{"density_kg_m3": rho_kg_m3,
+        "gravity_m_s2": g}``: what the depth sensor and the MAVLink pressure take."""
+        return {"density_kg_m3": self.coefficients["rho_kg_m3"], "gravity_m_s2": self.gravity_m_s2}
+
     def with_coefficients(self, **changes: float) -> VehicleParams:
         """A copy with some coefficients replaced (for studies and tests)."""
         unknown = set(changes) - set(self.coefficients)

@@ -346,7 +346,7 @@ def compose_hil(
             startup_timeout_s=startup_timeout_s, failsafe=failsafe, channel_map=channel_map,
             origin=origin,
             sensors=SensorSuite(world.sensor_noise, wmm_field_ned_gauss(*origin),
-                                world.sensor_seed),
+                                world.sensor_seed, **sim.params.water),
             navigation=navigation, gps=settings.gps.mode,
             gps_rate_hz=settings.gps.rate_hz, send_ground_truth=ground_truth,
         )  # fmt: skip

@@ -504,7 +504,8 @@ def vehicle_endpoint(vehicle: SimulatedVehicle, url: str, **options):
             system_id=vehicle.params.system_id, component_id=vehicle.params.component_id,
             telemetry_rate_hz=lambda: vehicle.params["SR_TELEM_HZ"],
             max_depth_m=lambda: vehicle.params["DEPTH_MAX_M"], speed_range_m_s=SPEED_RANGE_M_S,
-            **options,
+            water_density_kg_m3=vehicle.sim.params["rho_kg_m3"],
+            gravity_m_s2=vehicle.sim.params.gravity_m_s2, **options,
         )  # fmt: skip
     except (MavlinkUrlError, ValueError) as exc:
         raise ConfigError(f"--gcs: {exc}") from exc

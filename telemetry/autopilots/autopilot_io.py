@@ -16,11 +16,11 @@ from typing import ClassVar
 import numpy as np
 
 from telemetry.attitude import attitude_matrix
-from telemetry.mavlink.geodesy import GRAVITY_M_S2
+from telemetry.mavlink.geodesy import STANDARD_GRAVITY_M_S2
 from telemetry.mavlink.messages import DEFAULT_SCALING
 
 ACCEL_CHANNELS = ("acc_x_m_s2", "acc_y_m_s2", "acc_z_m_s2")
-_GRAVITY_NED = np.array([0.0, 0.0, GRAVITY_M_S2])
+_GRAVITY_NED = np.array([0.0, 0.0, STANDARD_GRAVITY_M_S2])
 
 
 # ============================================================================ IMU
@@ -28,7 +28,8 @@ def specific_force_body(row: Mapping[str, float]) -> np.ndarray:
     """Accelerometer reading, body FRD [m/s^2].
 
     The row's ``acc_x_m_s2``, ``acc_y_m_s2``, ``acc_z_m_s2`` if present (e.g. MuJoCo's
-    accelerometer), else the quasi-static value ``-R^T g`` (level and still: (0, 0, -9.81)).
+    accelerometer), else the quasi-static value ``-R^T g`` with standard gravity (level and still:
+    (0, 0, -9.80665)).
     """
     if all(name in row for name in ACCEL_CHANNELS):
         return np.array([row[name] for name in ACCEL_CHANNELS], dtype=float)

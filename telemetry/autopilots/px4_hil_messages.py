@@ -31,7 +31,7 @@ from telemetry.attitude import attitude_matrix, attitude_quaternion
 from telemetry.autopilots.autopilot_io import specific_force_body
 from telemetry.mavlink.geodesy import (
     DEFAULT_ORIGIN,
-    GRAVITY_M_S2,
+    STANDARD_GRAVITY_M_S2,
     flat_earth_lat_lon,
     isa_pressure_pa,
 )
@@ -142,7 +142,7 @@ def hil_state_quaternion_fields(
     lat, lon = flat_earth_lat_lon(row["north_m"], row["east_m"], *origin)
     vn, ve, vd = ned_velocity_m_s(row).tolist()
     speed = math.sqrt(row["u_m_s"] ** 2 + row["v_m_s"] ** 2 + row["w_m_s"] ** 2)
-    acc_mg = specific_force_body(row) / GRAVITY_M_S2 * 1000.0
+    acc_mg = specific_force_body(row) / STANDARD_GRAVITY_M_S2 * 1000.0  # mG: standard g
     x, y, z, w = attitude_quaternion(row)
     return {
         "time_usec": time_usec(t_s, time_offset_s),

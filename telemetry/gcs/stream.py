@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 
-from telemetry.mavlink.geodesy import DEFAULT_ORIGIN, SEA_WATER_DENSITY_KG_M3
+from telemetry.mavlink.geodesy import DEFAULT_ORIGIN
 from telemetry.mavlink.messages import (
     ActuatorScaling,
     attitude_fields,
@@ -48,8 +48,8 @@ class MavlinkSink:
         Geodetic position of the NED origin (WGS84 [deg], [m AMSL]).
     scaling : ActuatorScaling
         Fin/thrust -> PWM scaling of SERVO_OUTPUT_RAW.
-    water_density_kg_m3 : float
-        For SCALED_PRESSURE.
+    water_density_kg_m3, gravity_m_s2 : float
+        For SCALED_PRESSURE: the model's water density [kg/m^3] and gravity [m/s^2].
     """
 
     def __init__(
@@ -63,7 +63,8 @@ class MavlinkSink:
         origin_lon_deg: float = DEFAULT_ORIGIN[1],
         origin_alt_m: float = DEFAULT_ORIGIN[2],
         scaling: ActuatorScaling | None = None,
-        water_density_kg_m3: float = SEA_WATER_DENSITY_KG_M3,
+        water_density_kg_m3: float,
+        gravity_m_s2: float,
     ):
         if not (math.isfinite(rate_hz) and rate_hz > 0):
             raise ValueError(f"rate_hz = {rate_hz!r}: expected a finite value > 0 Hz")
@@ -76,6 +77,7 @@ class MavlinkSink:
         self.origin = (float(origin_lat_deg), float(origin_lon_deg), float(origin_alt_m))
         self.scaling = scaling or ActuatorScaling()
         self.water_density_kg_m3 = float(water_density_kg_m3)
+        self.gravity_m_s2 = float(gravity_m_s2)
         self.link = MavlinkLink(url, system_id=system_id, component_id=component_id)
         self._last_tick = -1
         self._last_heartbeat = -1
@@ -119,7 +121,9 @@ class MavlinkSink:
         mav.global_position_int_send(**global_position_int_fields(t_s, row, self.origin))
         mav.vfr_hud_send(**vfr_hud_fields(row, self.origin[2], self.scaling))
         mav.servo_output_raw_send(**servo_output_raw_fields(t_s, row, self.scaling))
-        mav.scaled_pressure_send(**scaled_pressure_fields(t_s, row, self.water_density_kg_m3))
+        mav.scaled_pressure_send(
+            **scaled_pressure_fields(t_s, row, self.water_density_kg_m3, self.gravity_m_s2)
+        )
         self.rows_sent += 1
 
     def close(self) -> None:

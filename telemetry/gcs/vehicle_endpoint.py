@@ -171,6 +171,8 @@ class VehicleEndpoint:
     speed_range_m_s, max_depth_m : command limits (see :func:`decode_command`).
     clock : callable
         Wall clock [s] (``time.monotonic``); the tlog uses ``time.time``.
+    water_density_kg_m3, gravity_m_s2 : float
+        For SCALED_PRESSURE: the model's water density [kg/m^3] and gravity [m/s^2].
     """
 
     def __init__(
@@ -190,6 +192,8 @@ class VehicleEndpoint:
         max_depth_m: float | Callable[[], float] = cmds.DEFAULT_MAX_DEPTH_M,
         peer_timeout_s: float = PEER_TIMEOUT_S,
         clock: Callable[[], float] = time.monotonic,
+        water_density_kg_m3: float,
+        gravity_m_s2: float,
     ):
         self.url = parse_endpoint_url(url)
         if signing_key is not None and len(signing_key) != 32:
@@ -202,6 +206,7 @@ class VehicleEndpoint:
         self.speed_range_m_s = speed_range_m_s
         self.peer_timeout_s = float(peer_timeout_s)
         self.clock = clock
+        self.water = (float(water_density_kg_m3), float(gravity_m_s2))  # SCALED_PRESSURE
         self.stats = EndpointStats()
         self.signing = mavlink.MAVLinkSigning()
         if signing_key is not None:
@@ -457,7 +462,9 @@ class VehicleEndpoint:
         if message_id == M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW:
             return M.MAVLink_servo_output_raw_message(**fields.servo_output_raw_fields(t, row))
         if message_id == M.MAVLINK_MSG_ID_SCALED_PRESSURE:
-            return M.MAVLink_scaled_pressure_message(**fields.scaled_pressure_fields(t, row))
+            return M.MAVLink_scaled_pressure_message(
+                **fields.scaled_pressure_fields(t, row, *self.water)
+            )
         return None
 
     def _send_due(self, now_s: float) -> None:

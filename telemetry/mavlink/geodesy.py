@@ -3,8 +3,9 @@
 Imports nothing from :mod:`auvsim`. The one flat-earth map of :mod:`telemetry` (the GCS
 stream, the vehicle endpoint's missions, the PX4 HIL bridge's GPS) and the hydrostatic
 pressure that the GCS stream sends and the depth sensor model
-(``auvsim.physics.inertial_sensors``) reads. Frames (docs/design.md §2): world NED, z down; depth is
-``down_m``.
+(``auvsim.physics.inertial_sensors``) reads. Frames (docs/design.md §2): world NED, z down;
+depth is ``down_m``. The water's density and gravity come from the caller (the model's
+``rho_kg_m3`` and ``<option gravity>``: this package imports nothing from :mod:`auvsim`).
 """
 
 from __future__ import annotations
@@ -18,8 +19,9 @@ DEFAULT_ORIGIN = (38.6916, -9.2160, 0.0)
 #: WGS84 semi-major axis [m] and first eccentricity squared.
 WGS84_A_M = 6378137.0
 WGS84_E2 = 6.69437999014e-3
-SEA_WATER_DENSITY_KG_M3 = 1025.0
-GRAVITY_M_S2 = 9.81  # model/infante.xml <option gravity="0 0 9.81">
+#: Standard gravity [m/s^2] (CGPM 1901): the g of the units g and mG on the wire and of a
+#: still, level accelerometer's nominal reading, not the simulated world's gravity.
+STANDARD_GRAVITY_M_S2 = 9.80665
 #: Mean sea-level pressure [Pa] (ICAO standard atmosphere).
 ATMOSPHERE_PA = 101325.0
 
@@ -67,8 +69,8 @@ def flat_earth_north_east_m(
 
 def water_pressure_pa(
     depth_m: float,
-    density_kg_m3: float = SEA_WATER_DENSITY_KG_M3,
-    gravity_m_s2: float = GRAVITY_M_S2,
+    density_kg_m3: float,
+    gravity_m_s2: float,
     surface_pa: float = ATMOSPHERE_PA,
 ) -> float:
     """Absolute hydrostatic pressure at ``depth_m`` below the surface [Pa] (p0 + rho g z)."""
@@ -77,8 +79,8 @@ def water_pressure_pa(
 
 def depth_from_pressure_m(
     pressure_pa: float,
-    density_kg_m3: float = SEA_WATER_DENSITY_KG_M3,
-    gravity_m_s2: float = GRAVITY_M_S2,
+    density_kg_m3: float,
+    gravity_m_s2: float,
     surface_pa: float = ATMOSPHERE_PA,
 ) -> float:
     """Depth below the surface [m] of an absolute pressure [Pa]; inverse of

@@ -42,7 +42,6 @@ from pymavlink.dialects.v20 import common as mavlink
 from telemetry.attitude import attitude_matrix
 from telemetry.mavlink.geodesy import (
     DEFAULT_ORIGIN,
-    SEA_WATER_DENSITY_KG_M3,
     flat_earth_lat_lon,
     heading_deg,
     water_pressure_pa,
@@ -247,13 +246,14 @@ def servo_output_raw_fields(t_s: float, row: Mapping[str, float], scaling=DEFAUL
 
 
 def scaled_pressure_fields(
-    t_s: float, row: Mapping[str, float], density_kg_m3: float = SEA_WATER_DENSITY_KG_M3
+    t_s: float, row: Mapping[str, float], density_kg_m3: float, gravity_m_s2: float
 ) -> dict:
-    """SCALED_PRESSURE: absolute water pressure at the depth [hPa], 15 degC.
+    """SCALED_PRESSURE: absolute water pressure at the depth [hPa], 15 degC, in water of
+    ``density_kg_m3`` under ``gravity_m_s2`` (the model's).
 
     Depth is clipped at 0 (above the surface the sensor reads the atmosphere).
     """
-    pressure = water_pressure_pa(max(0.0, float(row["down_m"])), density_kg_m3)
+    pressure = water_pressure_pa(max(0.0, float(row["down_m"])), density_kg_m3, gravity_m_s2)
     return {
         "time_boot_ms": time_boot_ms(t_s),
         "press_abs": pressure / 100.0,

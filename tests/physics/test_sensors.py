@@ -18,6 +18,9 @@ from auvsim.physics.inertial_sensors import (
     SensorSuite,
 )
 
+#: The model's water: model/infante.xml rho_kg_m3 and <option gravity>.
+WATER = {"density_kg_m3": 1025.0, "gravity_m_s2": 9.81}
+
 DT = 0.004  # 250 Hz, PX4's IMU rate
 
 
@@ -25,7 +28,7 @@ def test_off_is_the_truth():
     imu = ImuModel(OFF, 1)
     gyro, accel = imu.measure([0.1, -0.2, 0.3], [0.0, 0.5, -9.81], DT)
     assert gyro.tolist() == [0.1, -0.2, 0.3] and accel.tolist() == [0.0, 0.5, -9.81]
-    sensor = PressureDepthSensor(OFF)
+    sensor = PressureDepthSensor(OFF, **WATER)
     assert sensor.measure(10.0) == (101325.0 + 1025.0 * 9.81 * 10.0, pytest.approx(10.0))
 
 
@@ -76,11 +79,11 @@ def test_same_seed_same_samples_bit_for_bit():
         roll_rad=0.1, pitch_rad=0.0, yaw_rad=1.0, p_rad_s=0, q_rad_s=0, r_rad_s=0.1, down_m=3.0
     )
     field = inertial_sensors.field_from_angles_gauss(-1.3, 52.6, 0.44)
-    a = [SensorSuite(TYPICAL, field, 5).sample(row, [0, 0, -9.81], DT) for _ in range(2)]
+    a = [SensorSuite(TYPICAL, field, 5, **WATER).sample(row, [0, 0, -9.81], DT) for _ in range(2)]
     assert a[0].gyro_rad_s.tolist() == a[1].gyro_rad_s.tolist()
     assert a[0].mag_gauss.tolist() == a[1].mag_gauss.tolist()
     assert a[0].pressure_pa == a[1].pressure_pa
-    b = SensorSuite(TYPICAL, field, 6).sample(row, [0, 0, -9.81], DT)
+    b = SensorSuite(TYPICAL, field, 6, **WATER).sample(row, [0, 0, -9.81], DT)
     assert b.gyro_rad_s.tolist() != a[0].gyro_rad_s.tolist()
 
 
@@ -116,7 +119,7 @@ def test_magnetometer_sees_the_field_in_the_body():
 
 def test_pressure_is_quantised_noisy_and_unbiased():
     noise = SensorNoise(pressure_noise_pa=20.0, pressure_resolution_pa=2.0)
-    sensor = PressureDepthSensor(noise, 4)
+    sensor = PressureDepthSensor(noise, 4, **WATER)
     readings = [sensor.measure(5.0) for _ in range(5000)]
     pressures = np.array([p for p, _ in readings])
     assert np.all(np.abs(pressures / 2.0 - np.round(pressures / 2.0)) < 1e-9)
@@ -183,7 +186,7 @@ def every_channel_error() -> dict:
     pressure_true = 101325.0 + 1025.0 * 9.81 * r["down_m"]  # p_atm + rho g z
     out = {name: [] for name in ("gyro", "accel", "mag", "pressure", "depth")}
     for seed in range(SUITE_SEEDS):
-        suite = SensorSuite(SUITE_NOISE, SUITE_FIELD, seed)
+        suite = SensorSuite(SUITE_NOISE, SUITE_FIELD, seed, **WATER)
         samples = [suite.sample(SUITE_ROW, SUITE_ACCEL, SUITE_DT) for _ in range(SUITE_STEPS)]
         out["gyro"].append([s.gyro_rad_s - gyro_true for s in samples])
         out["accel"].append([s.accel_m_s2 - SUITE_ACCEL for s in samples])

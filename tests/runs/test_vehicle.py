@@ -138,7 +138,9 @@ def test_identity_messages_and_water_pressure_at_depth():
         assert np.all(np.diff(seqs) % 256 == 1), seqs
         pressure = gcs.wait("SCALED_PRESSURE")
         depth = gcs.wait("LOCAL_POSITION_NED").z
-        assert pressure.press_abs == pytest.approx(water_pressure_pa(depth) / 100, abs=0.05)
+        assert pressure.press_abs == pytest.approx(
+            water_pressure_pa(depth, 1025.0, 9.81) / 100, abs=0.05
+        )
         assert pressure.press_abs == pytest.approx(1013.25 + 1025 * 9.81 * 10 / 100, abs=0.5)
         gcs.close()
 

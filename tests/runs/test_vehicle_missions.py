@@ -23,6 +23,9 @@ from telemetry.gcs import identity as ident
 from telemetry.gcs.mission import MissionItem, MissionState, item_from_ned_m
 from tests.runs.test_vehicle import Gcs, flying
 
+#: The model's water (model/infante.xml) for SCALED_PRESSURE.
+ENDPOINT_WATER = {"water_density_kg_m3": 1025.0, "gravity_m_s2": 9.81}
+
 FAST = 1e6  # speed factor: as fast as it computes
 
 
@@ -214,7 +217,8 @@ def test_every_path_to_one_intent_lands_in_the_same_mode(mode, path):
     vehicle = vehicle_at()
     vehicle.mission.set_items([item_from_ned_m(0, (200.0, 0.0, 10.0), vehicle.origin)])
     command, params = path
-    with VehicleEndpoint("udpin:127.0.0.1:0", vehicle, vehicle.params, vehicle.mission) as ep:
+    with VehicleEndpoint("udpin:127.0.0.1:0", vehicle, vehicle.params, vehicle.mission,
+                         **ENDPOINT_WATER) as ep:  # fmt: skip
         if command == "SET_MODE":
             ep._handle(("127.0.0.1", 1), wire(M.MAVLink_set_mode_message(1, *params)), 0.0)
         else:
@@ -276,7 +280,7 @@ def test_link_silence_is_measured_from_the_last_good_frame():
     now = [100.0]
     vehicle = vehicle_at()
     with VehicleEndpoint("udpin:127.0.0.1:0", vehicle, vehicle.params, vehicle.mission,
-                         clock=lambda: now[0]) as ep:  # fmt: skip
+                         clock=lambda: now[0], **ENDPOINT_WATER) as ep:  # fmt: skip
         assert ep.silence_s() is None  # nobody heard yet: no failsafe
         gcs = Gcs(ep.port)  # sends a heartbeat
         for _ in range(100):

@@ -42,6 +42,9 @@ from telemetry.mavlink.messages import ned_velocity_m_s
 from telemetry.record import STATE_CHANNELS
 from telemetry.step_profile import PHASES, StepProfile
 
+#: The model's water: model/infante.xml rho_kg_m3 and <option gravity>.
+WATER = {"density_kg_m3": 1025.0, "gravity_m_s2": 9.81}
+
 RNG_SEED = 21
 
 
@@ -145,8 +148,8 @@ class ReferenceMagnetometer(inertial_sensors.MagnetometerModel):
 class ReferenceDepth(inertial_sensors.PressureDepthSensor):
     """The depth sensor as first written: one scalar draw per sample."""
 
-    def __init__(self, noise, rng):
-        super().__init__(noise)
+    def __init__(self, noise, rng, **water):
+        super().__init__(noise, **water)
         self.rng = np.random.default_rng(rng)
 
     def measure(self, depth_m):
@@ -198,11 +201,11 @@ def test_sensor_suite_reads_what_the_reference_models_read(monkeypatch):
     field = inertial_sensors.wmm_field_ned_gauss(38.6916, -9.2160, 0.0)
     rows = list(_rows(500))  # 500 x 12 IMU deviates: several of NormalStream's blocks
     fast = _suite_readings(
-        inertial_sensors.SensorSuite(inertial_sensors.TYPICAL, field, seed=3), rows
+        inertial_sensors.SensorSuite(inertial_sensors.TYPICAL, field, seed=3, **WATER), rows
     )
     _use_reference_sensors(monkeypatch)
     reference = _suite_readings(
-        inertial_sensors.SensorSuite(inertial_sensors.TYPICAL, field, seed=3), rows
+        inertial_sensors.SensorSuite(inertial_sensors.TYPICAL, field, seed=3, **WATER), rows
     )
     assert fast.tobytes() == reference.tobytes()
     assert np.ptp(fast[:, 9]) > 0  # the pressure noise is there
@@ -222,7 +225,8 @@ def test_a_stream_on_a_shared_generator_draws_only_what_is_asked():
 # ============================================================================ MAVLink out
 def _fields_of_every_message(n=300):
     """(packer, fields) of the messages the PX4 bridge sends, from random rows."""
-    suite = inertial_sensors.SensorSuite(inertial_sensors.TYPICAL, (0.27, -0.01, 0.34), seed=1)
+    suite = inertial_sensors.SensorSuite(inertial_sensors.TYPICAL, (0.27, -0.01, 0.34), seed=1,
+                                           **WATER)  # fmt: skip
     packers = {
         "HIL_SENSOR": FramePacker(mavlink.MAVLink_hil_sensor_message),
         "HIL_GPS": FramePacker(mavlink.MAVLink_hil_gps_message),
@@ -517,7 +521,8 @@ def _hil_run(steps=500):
     bridge = HilBridge(
         "tcpin:127.0.0.1:0", timeout_s=2.0, connect_timeout_s=2.0, startup_timeout_s=2.0,
         sensors=inertial_sensors.SensorSuite(
-            inertial_sensors.TYPICAL, inertial_sensors.wmm_field_ned_gauss(38.69, -9.22), 7
+            inertial_sensors.TYPICAL, inertial_sensors.wmm_field_ned_gauss(38.69, -9.22), 7,
+            **WATER,
         ),
         navigation=navigation_sensors.NavigationSuite(7), send_ground_truth=True,
     )  # fmt: skip

@@ -94,8 +94,8 @@ def test_state_json_fields_against_an_independent_rotation(make_row):
     assert fields["velocity"] == pytest.approx(rot.apply([u, v, w]), abs=1e-12)
     x, y, z, qw = rot.as_quat()
     assert fields["quaternion"] == pytest.approx(np.sign(qw) * np.array([qw, x, y, z]))
-    # No accelerometer in the row: quasi-static specific force -R^T g.
-    assert fields["imu"]["accel_body"] == pytest.approx(-rot.inv().apply([0, 0, 9.81]))
+    # No accelerometer in the row: quasi-static specific force -R^T g (standard gravity).
+    assert fields["imu"]["accel_body"] == pytest.approx(-rot.inv().apply([0, 0, 9.80665]))
     # An accelerometer reading is passed through as it is.
     row.update(acc_x_m_s2=0.5, acc_y_m_s2=-0.1, acc_z_m_s2=-9.7)
     assert json.loads(state_json(0.0, row))["imu"]["accel_body"] == [0.5, -0.1, -9.7]

@@ -55,7 +55,7 @@ def test_hil_sensor_level_vehicle_heading_east(make_row):
     row = make_row(yaw_rad=math.pi / 2, down_m=10.0, q_rad_s=0.05)
     f = hil_sensor_fields(1.5, row, ORIGIN, (0.27, -0.01, 0.34))
     assert f["time_usec"] == 1_500_000
-    assert (f["xacc"], f["yacc"], f["zacc"]) == pytest.approx((0, 0, -9.81), abs=1e-12)
+    assert (f["xacc"], f["yacc"], f["zacc"]) == pytest.approx((0, 0, -9.80665), abs=1e-12)
     assert f["ygyro"] == 0.05
     # Body x points east, body y south: field (N, E, D) = (0.27, -0.01, 0.34) -> (E, -N, D).
     assert (f["xmag"], f["ymag"], f["zmag"]) == pytest.approx((-0.01, -0.27, 0.34))

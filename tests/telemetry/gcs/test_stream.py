@@ -20,6 +20,10 @@ from telemetry.mavlink.geodesy import depth_from_pressure_m
 from telemetry.mavlink.transport import MavlinkUnavailableWarning, free_port
 from tests.oracles import ned_to_geodetic
 
+#: The model's water (model/infante.xml rho_kg_m3, <option gravity>) for SCALED_PRESSURE.
+RHO_G = (1025.0, 9.81)
+WATER = {"water_density_kg_m3": RHO_G[0], "gravity_m_s2": RHO_G[1]}
+
 ORIGIN = (38.6916, -9.2160, 0.0)
 
 
@@ -43,7 +47,7 @@ def test_sink_udp_round_trip_decodes_the_row_at_the_configured_rate(make_row):
     )
     row.update(u_m_s=1.9, v_m_s=0.1, w_m_s=-0.05, r_rad_s=0.02, rudder_rad=0.1, thrust_n=300.0)
     try:
-        with MavlinkSink(f"udpout:127.0.0.1:{port}", system_id=7, rate_hz=5.0) as sink:
+        with MavlinkSink(f"udpout:127.0.0.1:{port}", system_id=7, rate_hz=5.0, **WATER) as sink:
             for k in range(150):  # 1.5 s of sim time at 100 Hz
                 sink.log_row(k * 0.01, row)
         messages = drain(gcs)
@@ -67,14 +71,14 @@ def test_sink_udp_round_trip_decodes_the_row_at_the_configured_rate(make_row):
     assert abs(gp.lat / 1e7 - ref_lat) < 1e-7 and abs(gp.lon / 1e7 - ref_lon) < 1e-7
     servo = by_type["SERVO_OUTPUT_RAW"]
     assert (servo.servo1_raw, servo.servo3_raw) == (1500 + round(500 * 0.1 / (math.pi / 4)), 1600)
-    assert depth_from_pressure_m(by_type["SCALED_PRESSURE"].press_abs * 100) == pytest.approx(
-        4.25, abs=1e-3
-    )
+    assert depth_from_pressure_m(
+        by_type["SCALED_PRESSURE"].press_abs * 100, *RHO_G
+    ) == pytest.approx(4.25, abs=1e-3)
 
 
 def test_sink_udpin_answers_the_ground_station_that_spoke_first(make_row):
     port = free_port(kind=socket.SOCK_DGRAM)
-    with MavlinkSink(f"udpin:127.0.0.1:{port}") as sink:
+    with MavlinkSink(f"udpin:127.0.0.1:{port}", **WATER) as sink:
         sink.log_row(0.0, make_row())  # nobody to send to yet: dropped
         gcs = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", dialect="common")
         try:
@@ -92,10 +96,10 @@ def test_sink_unreachable_endpoint_warns_once_and_keeps_going(make_row):
     port = free_port(kind=socket.SOCK_DGRAM)  # nobody listens: ICMP port unreachable on loopback
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        with MavlinkSink(f"udpout:127.0.0.1:{port}") as sink:
+        with MavlinkSink(f"udpout:127.0.0.1:{port}", **WATER) as sink:
             for k in range(40):
                 sink.log_row(k * 0.1, make_row())
-        with MavlinkSink(f"tcp:127.0.0.1:{free_port(kind=socket.SOCK_STREAM)}") as sink:
+        with MavlinkSink(f"tcp:127.0.0.1:{free_port(kind=socket.SOCK_STREAM)}", **WATER) as sink:
             for k in range(5):
                 sink.log_row(k * 0.1, make_row())
     unavailable = [w for w in caught if issubclass(w.category, MavlinkUnavailableWarning)]

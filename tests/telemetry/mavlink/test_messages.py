@@ -19,6 +19,9 @@ from telemetry.mavlink.messages import (
 from telemetry.mavlink.transport import MavlinkUrlError, parse_url
 from tests.oracles import ned_to_geodetic
 
+#: The model's water: model/infante.xml rho_kg_m3 and <option gravity>.
+RHO_G = (1025.0, 9.81)
+
 ORIGIN = (38.6916, -9.2160, 0.0)
 
 
@@ -80,10 +83,10 @@ def test_servo_output_scaling_of_fins_and_thrust(make_row):
 
 
 def test_scaled_pressure_is_hydrostatic_and_inverts_to_depth(make_row):
-    f = scaled_pressure_fields(0.0, make_row(down_m=10.0))
+    f = scaled_pressure_fields(0.0, make_row(down_m=10.0), *RHO_G)
     assert f["press_abs"] == pytest.approx((101325.0 + 1025.0 * 9.81 * 10.0) / 100.0)
-    assert depth_from_pressure_m(f["press_abs"] * 100.0) == pytest.approx(10.0)
-    assert scaled_pressure_fields(0.0, make_row(down_m=-1.0))["press_abs"] == 1013.25
+    assert depth_from_pressure_m(f["press_abs"] * 100.0, *RHO_G) == pytest.approx(10.0)
+    assert scaled_pressure_fields(0.0, make_row(down_m=-1.0), *RHO_G)["press_abs"] == 1013.25
 
 
 def test_bad_url_names_url_and_accepted_forms():

@@ -159,7 +159,8 @@ def test_visual_geometry_reads_the_infante_geoms(infante_geoms):
     }  # fmt: skip
     hull = by_name["hull"]
     assert hull["type"] == "ellipsoid" and hull["fin"] is None
-    np.testing.assert_allclose(hull["size"], (2.25, 0.55, 0.30))
+    np.testing.assert_allclose(hull["size"], (2.25, 0.55, 0.37641967))  # model/README.md §8
+    np.testing.assert_allclose(hull["pos"], (0.0, 0.0, -0.05))  # on the centre of buoyancy
     np.testing.assert_allclose(hull["rgba"], (*HULL_RGB, 1.0), atol=1e-6)
     assert by_name["rudder_port"]["fin"] == "rudder"
     assert by_name["stern_plane_starboard"]["fin"] == "stern_plane"
