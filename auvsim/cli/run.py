@@ -130,11 +130,13 @@ def _live_sink(args, mode: str, target, name: str, vehicle, ocean=None):
     )  # fmt: skip
 
 
-def _ocean_drawing(scenario):
+def _ocean_drawing(scenario, vehicle):
     """The sink's ``ocean=`` for a scenario's ``[ocean]`` (None without one)."""
     from auvsim.physics.ocean import Ocean, ocean_drawing
 
-    return None if scenario.ocean is None else ocean_drawing(Ocean(scenario.ocean))
+    if scenario.ocean is None:
+        return None
+    return ocean_drawing(Ocean(scenario.ocean, vehicle.params.gravity_m_s2))
 
 
 def _run(args) -> int:
@@ -171,11 +173,13 @@ def _run(args) -> int:
         sink = None
         if mode not in (None, "save"):
             sink = stack.enter_context(
-                _live_sink(args, mode, target, scenario.name, vehicle, _ocean_drawing(scenario))
+                _live_sink(
+                    args, mode, target, scenario.name, vehicle, _ocean_drawing(scenario, vehicle)
+                )
             )
         observers = [sink.log_row] if sink is not None else []
         if gcs:
-            observers.append(stack.enter_context(_gcs_sink(str(gcs))).log_row)
+            observers.append(stack.enter_context(_gcs_sink(str(gcs), vehicle)).log_row)
         if not math.isinf(factor):
             from auvsim.runs import pacing
 
@@ -239,14 +243,16 @@ class _OnFirstRow:
 def _write_recording(record, rrd_path, vehicle, scenario, record_path) -> None:
     if rrd_path is not None:
         write_rerun_recording(record, rrd_path, vehicle, scenario.name, record_path,
-                              ocean=_ocean_drawing(scenario))  # fmt: skip
+                              ocean=_ocean_drawing(scenario, vehicle))  # fmt: skip
 
 
-def _gcs_sink(url: str):
+def _gcs_sink(url: str, vehicle):
     from telemetry.gcs.stream import MavlinkSink
 
+    water = vehicle.params.water
     try:
-        return MavlinkSink(url)
+        return MavlinkSink(url, water_density_kg_m3=water["density_kg_m3"],
+                           gravity_m_s2=water["gravity_m_s2"])  # fmt: skip
     except ValueError as exc:
         raise ConfigError(f"--gcs: {exc}") from exc
 

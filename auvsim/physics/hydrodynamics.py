@@ -14,16 +14,24 @@ to cancel the rigid-body term that ``C_RB`` (and MuJoCo) supplies; likewise ``C_
 includes ``+m`` in heave.
 
 With an ocean (:mod:`auvsim.physics.ocean`) the water velocity varies in space and time;
-its :class:`OceanTerms` add the rate of the water velocity along the hull's path to the
-added-mass term, the Froude-Krylov force of the waves' acceleration, and scale buoyancy and
-the hydrodynamic wrench by the submerged fraction of the hull (the centre of buoyancy moves
-to the submerged part's centroid).
+its :class:`OceanTerms` carry the water's material acceleration ``a_f = Dc/Dt`` (local and
+convective), which enters both the added-mass term, ``M_A nu_c_dot`` with
+``nu_c_dot = R^T a_f - omega x nu_c`` (the body-frame rate of the water velocity), and the
+Froude-Krylov force ``f (B/g) R^T a_f`` (at the centroid of the submerged part, with the
+buoyancy ``f B``: the two are the force of the undisturbed pressure field). They also
+scale buoyancy, the added mass ``M_A``
+(in the inertia and in that term) and the hydrodynamic wrench by the submerged fraction f
+of the hull (the centre of buoyancy moves to the submerged part's centroid): out of the
+water (f = 0) the hull falls at g. The rate of change of f (the momentum of the water a
+hull picks up as it enters, slamming) is not modelled. Near the surface the hull radiates
+waves: heave and pitch damping of :mod:`auvsim.physics.hull_shape`.
 
 All angles in rad, velocities in m/s and rad/s, forces in N, moments in N m.
 """
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -39,27 +47,50 @@ class OceanTerms(NamedTuple):
 
     Attributes
     ----------
-    cdot : 3 floats
-        Rate of the water velocity along the hull's path, R^T dc/dt [m/s^2] (added to the
-        rotation term -omega x nu_c of the body-frame current's derivative).
+    accel : 3 floats
+        The water's material acceleration in body axes, R^T Dc/Dt [m/s^2] (added to the
+        rotation term -omega x nu_c of the body-frame rate of the water velocity).
     fk : 3 floats
-        Froude-Krylov force of the fluid acceleration, (B/g) f R^T a_f [N].
+        Froude-Krylov force of that acceleration, (B/g) f R^T Dc/Dt [N], at the centroid
+        of the submerged part.
     fraction : float
         Submerged fraction f of the hull (scales buoyancy and tau_h).
     cb : 3 floats
-        Offset of the submerged part's centroid from the centre of buoyancy [m].
+        Offset of the submerged part's centroid from the centre of buoyancy (the hull
+        shape's centre) [m].
+    heave_damping, pitch_damping : float
+        Wave radiation damping at this depth [N s/m, N m s/rad]
+        (:class:`~auvsim.physics.hull_shape.RadiationDamping`): a force ``-B_33 w_r``
+        along the vertical (w_r: the vertical velocity relative to the water) and a pitch
+        moment ``-B_55 q``.
     """
 
-    cdot: tuple
+    accel: tuple
     fk: tuple
     fraction: float
     cb: tuple
+    heave_damping: float = 0.0
+    pitch_damping: float = 0.0
 
 
 def hydrodynamic_wrench(
     params: VehicleParams, nu_r, rudder_rad: float, stern_rad: float
 ) -> np.ndarray:
     """Hydrodynamic wrench tau_h on the hull from the relative velocity and fin angles.
+
+    The paper's forward-speed forms (eqs. 1, 3, 5), written so that they stay physical at
+    low and reverse relative surge u and equal the paper's, bit for bit, for u > 0 at
+    incidences below 45 deg:
+
+    - the damping terms C_Yv, C_Zw, C_Kp, C_Mq, C_Nr scale with |u| (they dissipate in
+      either direction; the cross terms C_Yr, C_Zq, C_Mw, C_Nv, whose Munk and added-mass
+      parts are odd in u, keep u);
+    - the fin forces scale with u|u| (the flow over a fin reverses with u);
+    - the axial-drag increments of incidence and turning (C_Xvv, C_Xww, C_Xrr, C_Xqq) take
+      the share ``phi = u / max(|u|, V_x)`` of the axial flow, V_x the rms cross-flow speed
+      over the hull, ``sqrt(v^2 + w^2 + (I_y q^2 + I_z r^2) / m)`` (radii of gyration): 1 up
+      to 45 deg of incidence, -1 astern, 0 in pure cross-flow, where a fore-aft symmetric
+      hull feels no axial force.
 
     Parameters
     ----------
@@ -77,45 +108,57 @@ def hydrodynamic_wrench(
     c = params.coefficients
     m = params.mass_kg
     u, v, w, p, q, r = nu_r
-    uu = u * u
+    uu = u * abs(u)  # fin lift and drag: odd in u (the flow over the fins reverses)
+    au = abs(u)  # damping: dissipative both ways
+    phi = _axial_share(params, u, v, w, q, r)
     x_force = (
         c["C_Xuu"] * u * abs(u)
-        + c["C_Xvv"] * v * v
-        + c["C_Xww"] * w * w
-        + c["C_Xrr"] * r * r
-        + c["C_Xqq"] * q * q
+        + c["C_Xvv"] * v * v * phi
+        + c["C_Xww"] * w * w * phi
+        + c["C_Xrr"] * r * r * phi
+        + c["C_Xqq"] * q * q * phi
         + uu * (c["C_Xdrdr"] * rudder_rad * rudder_rad + c["C_Xdsds"] * stern_rad * stern_rad)
     )
     y_force = (
-        c["C_Yv"] * u * v
+        c["C_Yv"] * au * v
         + (c["C_Yr"] + m) * u * r
         + c["C_Yvv"] * v * abs(v)
         + c["C_Yrr"] * r * abs(r)
         + c["C_Ydr"] * uu * rudder_rad
     )
     z_force = (
-        c["C_Zw"] * u * w
+        c["C_Zw"] * au * w
         + (c["C_Zq"] - m) * u * q
         + c["C_Zww"] * w * abs(w)
         + c["C_Zqq"] * q * abs(q)
         + c["C_Zds"] * uu * stern_rad
     )
-    k_moment = c["C_Kp"] * u * p + c["C_Kpp"] * p * abs(p)
+    k_moment = c["C_Kp"] * au * p + c["C_Kpp"] * p * abs(p)
     m_moment = (
         c["C_Mw"] * u * w
-        + c["C_Mq"] * u * q
+        + c["C_Mq"] * au * q
         + c["C_Mww"] * w * abs(w)
         + c["C_Mqq"] * q * abs(q)
         + c["C_Mds"] * uu * stern_rad
     )
     n_moment = (
         c["C_Nv"] * u * v
-        + c["C_Nr"] * u * r
+        + c["C_Nr"] * au * r
         + c["C_Nvv"] * v * abs(v)
         + c["C_Nrr"] * r * abs(r)
         + c["C_Ndr"] * uu * rudder_rad
     )
     return (x_force, y_force, z_force, k_moment, m_moment, n_moment)
+
+
+def _axial_share(params: VehicleParams, u, v, w, q, r) -> float:
+    """phi of :func:`hydrodynamic_wrench`: +-1 while the axial flow |u| exceeds the rms
+    cross-flow speed, u / that speed beyond."""
+    _, iy, iz = params.inertia_kg_m2
+    cross2 = v * v + w * w + (iy * q * q + iz * r * r) / params.mass_kg
+    if u * u >= cross2:
+        return 1.0 if u >= 0 else -1.0
+    return u / math.sqrt(cross2)
 
 
 def _down_axis_in_body(rot_nb) -> tuple[float, float, float]:
@@ -136,12 +179,18 @@ def buoyancy_wrench(params: VehicleParams, rot_nb) -> np.ndarray:
 
 
 def _buoyancy(params: VehicleParams, down_b, terms: OceanTerms | None = None) -> tuple[float, ...]:
+    """Buoyancy at the centre of buoyancy; with ``terms``, rho g V_sub = f B and the
+    Froude-Krylov force, both at the submerged part's centroid (they are the one force of
+    the undisturbed pressure field, rho V_sub (a_f - g))."""
     b = params.buoyancy_n
     xb, yb, zb = params.r_cb_m
-    if terms is not None:
+    if terms is None:
+        fx, fy, fz = -b * down_b[0], -b * down_b[1], -b * down_b[2]
+    else:
         b *= terms.fraction
         xb, yb, zb = xb + terms.cb[0], yb + terms.cb[1], zb + terms.cb[2]
-    fx, fy, fz = -b * down_b[0], -b * down_b[1], -b * down_b[2]
+        fk = terms.fk
+        fx, fy, fz = fk[0] - b * down_b[0], fk[1] - b * down_b[1], fk[2] - b * down_b[2]
     return (fx, fy, fz, yb * fz - zb * fy, zb * fx - xb * fz, xb * fy - yb * fx)
 
 
@@ -231,15 +280,22 @@ def _body_acceleration(
     cdot = (-(q * cw - r * cv), -(r * cu - p * cw), -(p * cv - q * cu))
     hydro = hydrodynamic_wrench(params, nu_r, rudder, stern)
     if terms is not None:
-        cdot = tuple(c + x for c, x in zip(cdot, terms.cdot))
+        cdot = tuple(c + x for c, x in zip(cdot, terms.accel))
         hydro = tuple(h * terms.fraction for h in hydro)
-        e = external
-        external = (e[0] + terms.fk[0], e[1] + terms.fk[1], e[2] + terms.fk[2], *e[3:])
+        if terms.heave_damping or terms.pitch_damping:
+            d0, d1, d2 = down_b
+            heave = -terms.heave_damping * (d0 * nu_r[0] + d1 * nu_r[1] + d2 * nu_r[2])
+            h = hydro
+            hydro = (h[0] + heave * d0, h[1] + heave * d1, h[2] + heave * d2, h[3],
+                     h[4] - terms.pitch_damping * q, h[5])  # fmt: skip
     buoy = _buoyancy(params, down_b, terms)
     coriolis = _rigid_body_coriolis(params, u, v, w, p, q, r)
     weight = params.weight_n
     added = params.added_mass_tuple
     total = params.total_mass_tuple
+    if terms is not None and terms.fraction != 1.0:  # the water entrained by the wet part
+        added = tuple(a * terms.fraction for a in added)
+        total = tuple(m + a for m, a in zip(params.rigid_mass_tuple, added))
     e = external
     tau = (
         hydro[0] + thrust + buoy[0] + weight * down_b[0] - coriolis[0] + added[0] * cdot[0] + e[0],

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import math
 import os
 import shutil
 import subprocess
@@ -59,9 +60,15 @@ class OceanStruct(ctypes.Structure):
         ("gradient", ctypes.c_double * 4),
         ("nwaves", ctypes.c_int),
         ("free_surface", ctypes.c_int),
+        ("nblocks", ctypes.c_int),
         ("waves", _PD),
+        ("anchor", _PD),
+        ("cell", ctypes.c_double * 3),
+        ("water_depth", ctypes.c_double),
         ("semi", ctypes.c_double * 3),
+        ("centre", ctypes.c_double * 3),
         ("displaced_mass", ctypes.c_double),
+        ("radiation", ctypes.c_double * 4),
     ]
 
 
@@ -84,14 +91,58 @@ def fill_ocean_struct(struct: OceanStruct, ocean) -> list:
         struct.table = table.ctypes.data_as(_PD) if table.size else None
         struct.gradient[:] = [x for row in c.gradient_per_s for x in row]
     if ocean.waves is not None:
-        waves = ocean.waves.packed()
-        keep.append(waves)
-        struct.nwaves = waves.shape[0]
+        waves, anchor = wave_arrays(ocean.waves)
+        keep += [waves, anchor]
+        struct.nwaves = ocean.waves.omega_rad_s.size
+        struct.nblocks = waves.shape[1] // 4
         struct.waves = waves.ctypes.data_as(_PD)
+        struct.anchor = anchor.ctypes.data_as(_PD)
+        struct.cell[:] = wave_lattice(ocean.waves)
+        struct.water_depth = ocean.waves.water_depth_m or 0.0
     struct.free_surface = int(ocean.config.free_surface)
-    struct.semi[:] = list(ocean.hull_semi_axes_m)
+    if ocean.hull is not None:
+        struct.semi[:] = list(ocean.hull.semi_axes_m)
+        struct.centre[:] = list(ocean.hull.centre_m)
     struct.displaced_mass = ocean.displaced_mass_kg
+    r = ocean.radiation
+    if r is not None:
+        struct.radiation[:] = [r.heave_n_s_m, r.pitch_n_m_s, r.heave_wavenumber_rad_m,
+                               r.pitch_wavenumber_rad_m]  # fmt: skip
     return keep
+
+
+#: Bounds of the remainders the C wave kernel sums as Taylor series: the phase [rad] (0.3
+#: from the position, 0.2 from the time) and k times the depth.
+PHASE_REMAINDER, DEPTH_REMAINDER = 0.5, 0.1
+
+
+def wave_lattice(waves) -> tuple[float, float, float]:
+    """Spacing (horizontal [m], depth [m], time [s]) of the lattice where hydro.c evaluates
+    the waves' phases and depth factors exactly: a call's remainder from the nearest point
+    is then below :data:`PHASE_REMAINDER` in phase (|k (dn cos b + de sin b)| <=
+    k dx / sqrt(2) <= 0.3, w dt / 2 <= 0.2) and :data:`DEPTH_REMAINDER` in k dd."""
+    k_max = float(np.max(waves.wavenumber_rad_m))
+    w_max = float(np.max(waves.omega_rad_s))
+    return (0.3 * math.sqrt(2.0) / k_max, 2 * DEPTH_REMAINDER / k_max, 2 * 0.2 / w_max)
+
+
+def wave_arrays(waves) -> tuple[np.ndarray, np.ndarray]:
+    """The C kernel's wave table (fields A, W, K, KC, KS, PH, E, VN, VE, VD, AN, AE, AD,
+    J1..J5 of hydro.c, one row each, the components padded with zeros to a multiple of 4)
+    and its anchor buffer."""
+    n = waves.omega_rad_s.size
+    width = 4 * ((n + 3) // 4)
+    a, w, k = waves.amplitude_m, waves.omega_rad_s, waves.wavenumber_rad_m
+    cb, sb, bed = np.cos(waves.direction_rad), np.sin(waves.direction_rad), waves.bed_factor
+    speed = w * a / (1.0 - bed)
+    table = np.zeros((18, width))
+    table[:, :n] = [
+        a, w, k, k * cb, k * sb, waves.phase_rad, bed,
+        speed * cb, speed * sb, speed, w * speed * cb, w * speed * sb, w * speed,
+        k * speed * cb * cb, k * speed * cb * sb, k * speed * sb * sb, k * speed * cb,
+        k * speed * sb,
+    ]  # fmt: skip
+    return np.ascontiguousarray(table), np.zeros(4 * width + 8)
 
 
 class NativeUnavailable(AuvsimError, RuntimeError):
@@ -148,7 +199,7 @@ def load_library() -> ctypes.CDLL:
     ]  # fmt: skip
     library.auvsim_external_slot.restype = _PD
     library.auvsim_set_ocean.argtypes = [ctypes.POINTER(OceanStruct)]
-    library.auvsim_ocean_wrench.argtypes = [_PD, _PD, _PD, ctypes.c_double, _PD,
+    library.auvsim_ocean_wrench.argtypes = [_PD, _PD, ctypes.c_double, _PD,
                                             ctypes.c_double, ctypes.c_double, ctypes.c_double,
                                             _PD, _PD, _PD, _PD]  # fmt: skip
     return library
@@ -207,14 +258,16 @@ def solver_wrench(nu, down_b, rudder, stern, thrust, current_b, external) -> lis
     return list(out)
 
 
-def ocean_wrench(rot_nb, position, velocity, t_s, qvel, rudder, stern, thrust, external):
+def ocean_wrench(rot_nb, position, t_s, qvel, rudder, stern, thrust, external):
     """The C ocean terms and solver wrench of the last activated configuration (for tests):
-    ``(current_b (3), terms (10: cdot, fk, fraction, cb), wrench (6))``."""
+    ``(current_b (3), terms (12: accel, fk, fraction, cb, heave and pitch damping),
+    wrench (6))``; ``qvel`` is the
+    free joint's (world linear, body angular)."""
     d = ctypes.c_double
-    current_b, terms, out = _D3(), (d * 10)(), _D6()
+    current_b, terms, out = _D3(), (d * 12)(), _D6()
     load_library().auvsim_ocean_wrench(
         (d * 9)(*np.ravel(rot_nb).tolist()),
-        _D3(*position), _D3(*velocity), t_s, _D6(*qvel), rudder, stern, thrust,
+        _D3(*position), t_s, _D6(*qvel), rudder, stern, thrust,
         _D6(*external), current_b, terms, out,
     )  # fmt: skip
     return list(current_b), list(terms), list(out)

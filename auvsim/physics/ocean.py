@@ -1,10 +1,11 @@
 """The ocean around the hull: currents that vary, Airy waves, the free surface, the seafloor.
 
 Everything here is the Python reference of what the compiled callback
-(``auvsim/physics/native/hydro.c``) evaluates per physics step; ``tests/test_ocean.py``
+(``auvsim/physics/native/hydro.c``) evaluates per physics step; ``tests/physics/test_ocean.py``
 pins the two equal. World frame NED (z = depth, positive down), SI units, angles in rad
 inside (directions are given in degrees at the user's edge, *towards* which the water or
-the waves go, clockwise from north).
+the waves go, clockwise from north). Gravity is the model's (``<option gravity>``, handed
+in by :func:`auvsim.physics.simulator.make_ocean`), never a constant here.
 
 Water velocity at a point p = (n, e, d) and time t::
 
@@ -14,14 +15,25 @@ Water velocity at a point p = (n, e, d) and time t::
   Gauss-Markov process (:class:`GaussMarkov`) advanced once per :meth:`Ocean.advance`;
 - ``f(d)``: the depth profile (:class:`CurrentConfig`: uniform, power law, table);
 - ``G``: an optional horizontal gradient (2 x 2, [1/s]) about the NED origin;
-- ``u_w``: the orbital velocity of linear (Airy) deep-water waves (:class:`WaveField`),
-  decaying as ``exp(-k d)``.
+- ``u_w``: the orbital velocity of linear (Airy) waves (:class:`WaveField`): deep water
+  (``e^{-k d}``, ``omega^2 = g k``) without a seafloor, finite depth h over one
+  (``cosh k(h - d) / sinh kh`` horizontally, ``sinh k(h - d) / sinh kh`` vertically,
+  ``omega^2 = g k tanh kh``; h the flat floor's depth or a grid's mean depth: the waves do
+  not refract or shoal over bathymetry).
 
-The free surface is the wave elevation eta(n, e, t) (up positive). The hull is an
-ellipsoid (semi-axes ``a, b, c``, body FRD, centred on the centre of gravity); the fraction
-of it below the surface and the centroid of that part are closed form for any attitude
-(:func:`submerged_ellipsoid`). The seafloor (:class:`Seafloor`) is a flat depth or a
-regular bathymetry grid; :func:`altitude_m` is the reading a DVL takes.
+The hull feels the fluid's material acceleration ``Dc/Dt = dc/dt + (c . grad) c``
+(:meth:`Ocean.water`): it is the acceleration of the water itself, which the Froude-Krylov
+force and the added-mass force follow (Auton, Hunt and Prud'homme, J. Fluid Mech. 197,
+1988), so a neutrally buoyant hull rides the orbits of the water at a constant mean depth.
+The local part of the Gauss-Markov current (its steps between control periods) is not in
+it.
+
+The free surface is the wave elevation eta(n, e, t) (up positive). The hull is the
+ellipsoid of :mod:`auvsim.physics.hull_shape` (centred on the centre of buoyancy, its volume
+the displaced volume); the fraction of it below the surface and the centroid of that part
+are closed form for any attitude (:func:`submerged_ellipsoid`). The seafloor
+(:class:`Seafloor`) is a flat depth or a regular bathymetry grid; :func:`altitude_m` is
+the reading a DVL takes.
 """
 
 from __future__ import annotations
@@ -33,14 +45,14 @@ from pathlib import Path
 import numpy as np
 
 from auvsim.errors import ConfigError
+from auvsim.physics.hull_shape import HullShape, RadiationDamping, submerged_ellipsoid
 
-#: Standard gravity for the deep-water dispersion omega^2 = g k [m/s^2].
-GRAVITY_M_S2 = 9.81
 #: Floor of (D - d) / D where the power-law profile's derivative is evaluated (it is
 #: singular at the reference depth D).
 POWER_LAW_FLOOR = 1e-3
 PROFILES = ("uniform", "power", "table")
 SPECTRA = ("jonswap", "pierson_moskowitz")
+WAVE_KINDS = ("spectrum", "regular")
 
 
 # ---------------------------------------------------------------------------------------
@@ -93,10 +105,20 @@ class GaussMarkov:
 
     def step(self, value: float, dt_s: float, rng: np.random.Generator) -> float:
         """The value ``dt_s`` later (one normal draw from ``rng``)."""
+        return self.next(value, *self.factors(dt_s), float(rng.standard_normal()))
+
+    def factors(self, dt_s: float) -> tuple[float, float]:
+        """``(phi, sigma sqrt(1 - phi^2))`` of a step of ``dt_s`` [s]."""
         phi = math.exp(-dt_s / self.correlation_time_s)
-        noise = self.sigma * math.sqrt(max(0.0, 1.0 - phi * phi)) * float(rng.standard_normal())
-        x = self.mean + phi * (value - self.mean) + noise
-        return min(self.high, max(self.low, x))
+        return phi, self.sigma * math.sqrt(max(0.0, 1.0 - phi * phi))
+
+    def next(self, value: float, phi: float, scale: float, normal: float) -> float:
+        """The value one step later with the step's :meth:`factors` and a standard normal
+        draw ``normal``."""
+        x = self.mean + phi * (value - self.mean) + scale * normal
+        if x > self.high:  # (a clamp without min/max: this runs every control period)
+            return self.high
+        return self.low if x < self.low else x
 
 
 # ---------------------------------------------------------------------------------------
@@ -170,10 +192,15 @@ class CurrentConfig:
 
 @dataclass(frozen=True)
 class WavesConfig:
-    """[ocean.waves]: a linear sea from a JONSWAP or Pierson-Moskowitz spectrum.
+    """[ocean.waves]: a linear sea, from a JONSWAP or Pierson-Moskowitz spectrum or one
+    regular wave.
 
     Attributes
     ----------
+    kind : {"spectrum", "regular"}
+        ``"spectrum"``: ``components`` random-phase components of the spectrum (``hs_m``,
+        ``tp_s``, ``gamma``, ``spectrum``, ``spreading``, ``seed``); ``"regular"``: one
+        Airy wave of ``height_m`` and ``period_s`` (crest at the origin at t = 0).
     hs_m : float
         Significant wave height Hs [m].
     tp_s : float
@@ -181,13 +208,15 @@ class WavesConfig:
     gamma : float
         JONSWAP peak enhancement (1 = Pierson-Moskowitz).
     direction_rad : float
-        Mean direction the waves travel towards, clockwise from north [rad].
+        (Mean) direction the waves travel towards, clockwise from north [rad].
     spreading : float
         Exponent s of the cos^(2s) directional spreading; 0 = long-crested.
     components : int
         Number of frequencies (one direction each).
     seed : int
         Seed of the random phases and directions.
+    height_m, period_s : float
+        Regular wave: crest-to-trough height H [m] (amplitude H / 2) and period T [s].
     """
 
     hs_m: float = 1.0
@@ -198,14 +227,23 @@ class WavesConfig:
     spreading: float = 0.0
     components: int = 50
     seed: int = 0
+    kind: str = "spectrum"
+    height_m: float = 1.0
+    period_s: float = 8.0
 
     def __post_init__(self):
+        if self.kind not in WAVE_KINDS:
+            raise ConfigError(f"wave kind {self.kind!r}: expected one of {WAVE_KINDS}")
         if self.spectrum not in SPECTRA:
             raise ConfigError(f"wave spectrum {self.spectrum!r}: expected one of {SPECTRA}")
         if not (self.hs_m >= 0 and self.tp_s > 0 and self.gamma >= 1 and self.components >= 1):
             raise ConfigError(
                 f"waves {self!r}: expected hs_m >= 0, tp_s > 0, gamma >= 1, components >= 1"
             )
+        if not (math.isfinite(self.height_m) and self.height_m >= 0):
+            raise ConfigError(f"regular wave height_m = {self.height_m!r}: expected >= 0 m")
+        if not (math.isfinite(self.period_s) and self.period_s > 0):
+            raise ConfigError(f"regular wave period_s = {self.period_s!r}: expected > 0 s")
 
     @property
     def peak_gamma(self) -> float:
@@ -283,13 +321,33 @@ def wave_spectrum(omega_rad_s, hs_m: float, tp_s: float, gamma: float = 3.3):
     return (1 - 0.287 * math.log(gamma)) * s_pm * peak
 
 
+def wavenumber(omega_rad_s, gravity_m_s2: float, water_depth_m: float | None = None):
+    """Wavenumber k [rad/m] of linear waves of angular frequency ``omega_rad_s``: the root of
+    ``omega^2 = g k tanh(k h)`` (h = ``water_depth_m``; deep water ``k = omega^2 / g`` when
+    None), by Newton's method from above the root (where it converges monotonically)."""
+    omega = np.asarray(omega_rad_s, dtype=float)
+    k = omega**2 / gravity_m_s2
+    if water_depth_m is None:
+        return k
+    h = float(water_depth_m)
+    k = np.maximum(k, omega / math.sqrt(gravity_m_s2 * h))  # >= the root
+    for _ in range(100):
+        th = np.tanh(k * h)
+        step = (gravity_m_s2 * k * th - omega**2) / (gravity_m_s2 * (th + k * h * (1 - th * th)))
+        k = k - step
+        if np.all(np.abs(step) <= 1e-15 * k):
+            break
+    return k
+
+
 @dataclass(frozen=True)
 class WaveField:
     """Discrete Airy components; arrays of length N.
 
-    ``amplitude_m`` a_i, ``omega_rad_s`` w_i, ``wavenumber_rad_m`` k_i = w_i^2 / g,
-    ``direction_rad`` beta_i (towards, from north), ``phase_rad`` phi_i. Phase at (n, e, t)
-    is ``k (n cos beta + e sin beta) - w t + phi``; elevation ``eta = sum a cos(phase)``.
+    ``amplitude_m`` a_i, ``omega_rad_s`` w_i, ``wavenumber_rad_m`` k_i (the dispersion root
+    of :func:`wavenumber`), ``direction_rad`` beta_i (towards, from north), ``phase_rad``
+    phi_i; ``water_depth_m`` h (None: deep water). Phase at (n, e, t) is
+    ``theta = k (n cos beta + e sin beta) - w t + phi``; elevation ``eta = sum a cos(theta)``.
     """
 
     amplitude_m: np.ndarray
@@ -297,15 +355,27 @@ class WaveField:
     wavenumber_rad_m: np.ndarray
     direction_rad: np.ndarray
     phase_rad: np.ndarray
+    water_depth_m: float | None = None
 
     @classmethod
-    def from_config(cls, cfg: WavesConfig) -> WaveField:
-        """Equal frequency bins over [0.5, 4] wp, one random direction and phase each.
+    def from_config(
+        cls, cfg: WavesConfig, gravity_m_s2: float, water_depth_m: float | None = None
+    ) -> WaveField:
+        """The components of ``cfg`` in water of depth ``water_depth_m`` (None: deep).
 
-        Bin i's frequency is drawn uniformly inside its bin (so the record does not repeat
-        with period 2 pi / dw), its amplitude is sqrt(2 S(w_i) dw); directions follow
-        cos^(2s)(beta - beta_0) on (-pi/2, pi/2) by rejection sampling.
+        Regular: one component, a = H / 2, w = 2 pi / T, phase 0 (a crest at the origin at
+        t = 0). Spectrum: equal frequency bins over [0.5, 4] wp, one random direction and
+        phase each; bin i's frequency is drawn uniformly inside its bin (so the record does
+        not repeat with period 2 pi / dw), its amplitude is sqrt(2 S(w_i) dw); directions
+        follow cos^(2s)(beta - beta_0) on (-pi/2, pi/2) by rejection sampling (a spectrum of
+        ``components = 1`` is one random draw of it, not a regular wave).
+        ``gravity_m_s2``: the model's g.
         """
+        if cfg.kind == "regular":
+            omega = np.array([2 * math.pi / cfg.period_s])
+            k = wavenumber(omega, gravity_m_s2, water_depth_m)
+            return cls(np.array([cfg.height_m / 2]), omega, k, np.array([cfg.direction_rad]),
+                       np.zeros(1), water_depth_m)  # fmt: skip
         rng = np.random.default_rng(cfg.seed)
         n = cfg.components
         wp = 2 * math.pi / cfg.tp_s
@@ -322,10 +392,18 @@ class WaveField:
                     if rng.uniform() <= math.cos(x) ** (2 * cfg.spreading):
                         spread[i] = x
                         break
-        return cls(amplitude, omega, omega**2 / GRAVITY_M_S2, cfg.direction_rad + spread, phase)
+        k = wavenumber(omega, gravity_m_s2, water_depth_m)
+        return cls(amplitude, omega, k, cfg.direction_rad + spread, phase, water_depth_m)
+
+    @property
+    def bed_factor(self) -> np.ndarray:
+        """E = e^{-2 k h} of each component (0 in deep water)."""
+        if self.water_depth_m is None:
+            return np.zeros_like(self.wavenumber_rad_m)
+        return np.exp(-2.0 * self.wavenumber_rad_m * self.water_depth_m)
 
     def packed(self) -> np.ndarray:
-        """(N, 6) rows (a, w, k, cos beta, sin beta, phi): the C side's layout."""
+        """(N, 6) rows (a, w, k, cos beta, sin beta, phi): what the rerun sink draws."""
         return np.ascontiguousarray(
             np.column_stack(
                 [
@@ -351,77 +429,59 @@ class WaveField:
         """Surface elevation eta (up positive) [m]."""
         return np.sum(self.amplitude_m * np.cos(self._phase(north_m, east_m, t_s)), axis=-1)
 
-    def orbital(self, position_ned_m, t_s: float):
-        """Orbital velocity and its local time derivative at NED points, (…, 3) each.
+    def depth_profiles(self, depth_m):
+        """Horizontal and vertical depth factors C, S of each component at ``depth_m``
+        (…, N) [m/s]::
 
-        Deep water, depth d = max(z, 0) below the mean surface: horizontal speed
-        ``w a e^{-k d} cos(phase)`` along beta, vertical (down) ``-w a e^{-k d} sin(phase)``
-        [m/s]; accelerations ``w^2 a e^{-k d} sin(phase)`` and ``w^2 a e^{-k d} cos(phase)``
-        [m/s^2].
+            C = w a cosh k(h - d) / sinh kh = w a (e^{-kd} + E e^{kd}) / (1 - E)
+            S = w a sinh k(h - d) / sinh kh = w a (e^{-kd} - E e^{kd}) / (1 - E)
+
+        (E = e^{-2kh}; deep water C = S = w a e^{-kd}), d clipped to [0, h]: above the mean
+        surface the velocity is that at it, and S = 0 at the bed."""
+        d = np.maximum(np.asarray(depth_m, dtype=float), 0.0)[..., None]
+        k = self.wavenumber_rad_m
+        speed = self.omega_rad_s * self.amplitude_m
+        if self.water_depth_m is None:
+            decay = speed * np.exp(-k * d)
+            return decay, decay
+        d = np.minimum(d, self.water_depth_m)
+        down = np.exp(-k * d)
+        up = np.exp(-k * (2.0 * self.water_depth_m - d))  # E e^{kd}
+        scale = speed / (1.0 - self.bed_factor)
+        return scale * (down + up), scale * (down - up)
+
+    def kinematics(self, position_ned_m, t_s: float):
+        """Orbital velocity, its local time derivative and its gradient at NED points.
+
+        Returns
+        -------
+        velocity : (…, 3)
+            ``sum [C cos(theta) cos beta, C cos(theta) sin beta, -S sin(theta)]`` [m/s]
+            (NED: the vertical component is down; C, S of :meth:`depth_profiles`).
+        local : (…, 3)
+            d/dt at a fixed point [m/s^2].
+        jacobian : (…, 3, 3)
+            d(velocity_i) / d(n, e, d)_j [1/s] (at the clipped depth; dC/dd = -k S,
+            dS/dd = -k C): symmetric and traceless, as the flow is irrotational and
+            incompressible.
         """
         p = np.asarray(position_ned_m, dtype=float)
         theta = self._phase(p[..., 0], p[..., 1], t_s)
-        decay = np.exp(-self.wavenumber_rad_m * np.maximum(p[..., 2], 0.0)[..., None])
-        w = self.omega_rad_s
-        speed = w * self.amplitude_m * decay
+        horizontal, vertical = self.depth_profiles(p[..., 2])
+        w, k = self.omega_rad_s, self.wavenumber_rad_m
         cos_t, sin_t = np.cos(theta), np.sin(theta)
         cb, sb = np.cos(self.direction_rad), np.sin(self.direction_rad)
-        velocity = np.stack(
-            [
-                np.sum(speed * cos_t * cb, -1),
-                np.sum(speed * cos_t * sb, -1),
-                np.sum(-speed * sin_t, -1),
-            ],
-            -1,
-        )
-        accel = w * speed
-        acceleration = np.stack(
-            [
-                np.sum(accel * sin_t * cb, -1),
-                np.sum(accel * sin_t * sb, -1),
-                np.sum(accel * cos_t, -1),
-            ],
-            -1,
-        )
-        return velocity, acceleration
-
-
-# ---------------------------------------------------------------------------------------
-# free surface
-
-
-def submerged_ellipsoid(semi_axes_m, down_b, depth_below_surface_m):
-    """Submerged fraction of an ellipsoid and the centroid of its submerged part.
-
-    An ellipsoid is the affine image ``x = A s`` (A = diag(a, b, c)) of the unit ball, and a
-    plane stays a plane, so the fraction below a horizontal surface is that of a ball cut at
-    signed distance t = h / w, with h the centre's depth below the surface and
-    w = |A d_b| the ellipsoid's half-height along the vertical (d_b: NED down in body)::
-
-        f = (2 + 3 t - t^3) / 4,   centroid = zbar A^2 d_b / w,
-        zbar = 3 (1 - t^2)^2 / (4 (2 + 3 t - t^3))   (t clipped to [-1, 1])
-
-    Parameters
-    ----------
-    semi_axes_m : (a, b, c) [m], body FRD.
-    down_b : (3,) NED down axis in body.
-    depth_below_surface_m : float
-        Depth of the centre below the local surface (negative: above it) [m].
-
-    Returns
-    -------
-    fraction : float in [0, 1]
-    centroid_b : (3,) offset of the submerged part's centroid from the centre, body [m].
-    """
-    a, b, c = semi_axes_m
-    a2, b2, c2 = a * a, b * b, c * c
-    dx, dy, dz = down_b
-    w = math.sqrt(a2 * dx * dx + b2 * dy * dy + c2 * dz * dz)
-    t = min(1.0, max(-1.0, depth_below_surface_m / w))
-    volume = 2.0 + 3.0 * t - t * t * t
-    fraction = volume / 4.0
-    zbar = 0.0 if volume <= 0 else 3.0 * (1.0 - t * t) ** 2 / (4.0 * volume)
-    return fraction, [zbar * a2 * dx / w, zbar * b2 * dy / w, zbar * c2 * dz / w]
+        hc, hs = horizontal * cos_t, horizontal * sin_t
+        velocity = np.stack([np.sum(hc * cb, -1), np.sum(hc * sb, -1),
+                             np.sum(-vertical * sin_t, -1)], -1)  # fmt: skip
+        local = np.stack([np.sum(w * hs * cb, -1), np.sum(w * hs * sb, -1),
+                          np.sum(w * vertical * cos_t, -1)], -1)  # fmt: skip
+        kh, kv = k * hs, k * vertical * cos_t
+        a1, a2, a3 = np.sum(kh * cb * cb, -1), np.sum(kh * cb * sb, -1), np.sum(kh * sb * sb, -1)
+        b1, b2 = np.sum(kv * cb, -1), np.sum(kv * sb, -1)
+        jacobian = np.stack([np.stack([-a1, -a2, -b1], -1), np.stack([-a2, -a3, -b2], -1),
+                             np.stack([-b1, -b2, a1 + a3], -1)], -2)  # fmt: skip
+        return velocity, local, jacobian
 
 
 # ---------------------------------------------------------------------------------------
@@ -458,6 +518,11 @@ class Seafloor:
     @property
     def flat(self) -> bool:
         return self.depth_m.size == 1
+
+    @property
+    def wave_depth_m(self) -> float:
+        """The water depth the waves see [m]: the flat floor's, or a grid's mean."""
+        return float(np.mean(self.depth_m))
 
     def depth_at(self, north_m, east_m):
         """Bottom depth under (north, east) [m] (arrays broadcast)."""
@@ -559,22 +624,41 @@ class Ocean:
     profile factor 1, its vertical part :attr:`vertical_m_s` constant), which the compiled
     callback reads in place; :meth:`reset` restarts it from the seed, :meth:`advance` moves
     it on by ``dt``.
+
+    Attributes
+    ----------
+    config : OceanConfig
+    gravity_m_s2 : float
+        The model's g [m/s^2] (wave dispersion).
+    hull : HullShape, optional
+        The hull's shape (needed by the free surface).
+    displaced_mass_kg : float
+        rho V = B / g of the whole hull [kg] (Froude-Krylov).
+    radiation : RadiationDamping, optional
+        Wave radiation damping near the surface (with the free surface).
     """
 
     config: OceanConfig
-    hull_semi_axes_m: tuple[float, float, float] = (2.25, 0.55, 0.30)
+    gravity_m_s2: float
+    hull: HullShape | None = None
+    displaced_mass_kg: float = 0.0
+    radiation: RadiationDamping | None = None
     waves: WaveField | None = None
     seafloor: Seafloor | None = None
-    displaced_mass_kg: float = 0.0
     base: np.ndarray = field(default_factory=lambda: np.zeros(3))
     vertical_m_s: float = 0.0
 
     def __post_init__(self):
         cfg = self.config
-        if cfg.waves is not None and self.waves is None:
-            self.waves = WaveField.from_config(cfg.waves)
+        if not (math.isfinite(self.gravity_m_s2) and self.gravity_m_s2 > 0):
+            raise ConfigError(f"ocean: gravity_m_s2 = {self.gravity_m_s2!r}: expected > 0")
+        if cfg.free_surface and self.hull is None:
+            raise ConfigError("ocean.free_surface: needs the hull's shape (Ocean(hull=...))")
         if cfg.seafloor is not None and self.seafloor is None:
             self.seafloor = Seafloor.from_config(cfg.seafloor)
+        if cfg.waves is not None and self.waves is None:
+            depth = None if self.seafloor is None else self.seafloor.wave_depth_m
+            self.waves = WaveField.from_config(cfg.waves, self.gravity_m_s2, depth)
         self.reset()
 
     def reset(self) -> None:
@@ -587,58 +671,75 @@ class Ocean:
             self.speed_m_s = c.speed_process.mean
         if c is not None and c.direction_process is not None:
             self.direction_rad = c.direction_process.mean
+        self._normals: list[float] = []  # the stream's next draws, last first
+        self._factors: dict[float, tuple] = {}  # by dt: each process's GaussMarkov.factors
         self._write_base()
 
     def advance(self, dt_s: float) -> None:
-        """Advance the Gauss-Markov processes by ``dt_s`` [s]."""
+        """Advance the Gauss-Markov processes by ``dt_s`` [s] (speed first, then direction,
+        one normal draw each from the ocean's stream)."""
         c = self.config.current
         if c is None:
             return
-        if c.speed_process is not None:
-            self.speed_m_s = c.speed_process.step(self.speed_m_s, dt_s, self._rng)
-        if c.direction_process is not None:
-            self.direction_rad = c.direction_process.step(self.direction_rad, dt_s, self._rng)
-        self._write_base()
+        speed, direction = c.speed_process, c.direction_process
+        factors = self._factors.get(dt_s)
+        if factors is None:
+            factors = self._factors[dt_s] = tuple(
+                None if g is None else g.factors(dt_s) for g in (speed, direction)
+            )
+        if speed is not None:
+            self.speed_m_s = speed.next(self.speed_m_s, *factors[0], self._normal())
+        if direction is not None:
+            self.direction_rad = direction.next(self.direction_rad, *factors[1], self._normal())
+        self._write_base(vertical=False)
 
-    def _write_base(self) -> None:
+    def _normal(self) -> float:
+        """The stream's next standard normal (drawn 256 at a time: the same numbers)."""
+        if not self._normals:
+            self._normals = self._rng.standard_normal(256).tolist()[::-1]
+        return self._normals.pop()
+
+    def _write_base(self, vertical: bool = True) -> None:
         self.base[0] = self.speed_m_s * math.cos(self.direction_rad)
         self.base[1] = self.speed_m_s * math.sin(self.direction_rad)
-        self.base[2] = self.vertical_m_s
+        if vertical:  # constant: written at reset
+            self.base[2] = self.vertical_m_s
 
     # -- the water at a point ----------------------------------------------------------
-    def water(self, position_ned_m, velocity_ned_m_s, t_s: float):
-        """Water velocity, its rate along the hull's path and the fluid acceleration.
+    def water(self, position_ned_m, t_s: float):
+        """Water velocity and the water's material acceleration at a point.
 
         Parameters
         ----------
-        position_ned_m, velocity_ned_m_s : (3,)
-            The hull's centre and its velocity, NED [m, m/s].
+        position_ned_m : (3,)
+            The point (the hull's centre), NED [m].
         t_s : float
 
         Returns
         -------
-        velocity : (3,) c(p, t), NED [m/s]
-        path_rate : (3,) d/dt c(p(t), t) = dc/dt + J v, NED [m/s^2]
-        fluid_acceleration : (3,) dc/dt of the waves (Froude-Krylov), NED [m/s^2]
+        velocity : (3,)
+            c(p, t), NED [m/s].
+        acceleration : (3,)
+            ``Dc/Dt = dc/dt + J c`` with ``J = dc/dp`` (the profile's slope and the
+            gradient of the current, the waves' orbital gradient), NED [m/s^2].
         """
         p = np.asarray(position_ned_m, dtype=float)
-        v = np.asarray(velocity_ned_m_s, dtype=float)
         velocity = np.array([0.0, 0.0, self.base[2]])
-        rate = np.zeros(3)
-        accel = np.zeros(3)
+        local = np.zeros(3)
+        jacobian = np.zeros((3, 3))
         c = self.config.current
         if c is not None:
             f, df = (float(x) for x in c.profile_factor(p[2]))
             g = c.gradient_per_s
             velocity[:2] = self._current_horizontal(f, float(p[0]), float(p[1]))
-            rate[0] = self.base[0] * df * v[2] + (g[0][0] * v[0] + g[0][1] * v[1])
-            rate[1] = self.base[1] * df * v[2] + (g[1][0] * v[0] + g[1][1] * v[1])
+            jacobian[0] = [g[0][0], g[0][1], self.base[0] * df]
+            jacobian[1] = [g[1][0], g[1][1], self.base[1] * df]
         if self.waves is not None:
-            orbital, local = self.waves.orbital(p, t_s)
+            orbital, wave_local, wave_jacobian = self.waves.kinematics(p, t_s)
             velocity += orbital
-            rate += local
-            accel += local
-        return velocity, rate, accel
+            local += wave_local
+            jacobian += wave_jacobian
+        return velocity, local + jacobian @ velocity
 
     def _current_horizontal(self, factor: float, north_m: float, east_m: float) -> tuple:
         """The current's (north, east) velocity at a point whose depth gives the profile
@@ -654,7 +755,7 @@ class Ocean:
         without arrays (it is recorded every control step)."""
         c = self.config.current
         if self.waves is not None or (c is not None and c.profile != "uniform"):
-            return self.water(position_ned_m, np.zeros(3), t_s)[0].tolist()
+            return self.water(position_ned_m, t_s)[0].tolist()
         vertical = float(self.base[2])
         if c is None:
             return [0.0, 0.0, vertical]
@@ -668,26 +769,37 @@ class Ocean:
         return self.waves.elevation_m(north_m, east_m, t_s)
 
     def submerged(self, position_ned_m, down_b, t_s: float):
-        """``(fraction, centroid_b)`` of the hull under the local surface (1, 0 if the
-        free surface is off)."""
+        """``(fraction, centroid_b)`` of the hull under the local surface: the submerged
+        fraction of its shape and the offset of that part's centroid from the shape's
+        centre, body [m] (1, 0 if the free surface is off). ``position_ned_m``: the centre
+        of gravity; ``down_b``: NED down in body."""
+        return self._surface(position_ned_m, down_b, t_s)[:2]
+
+    def _surface(self, position_ned_m, down_b, t_s: float):
+        """:meth:`submerged` and the radiation damping (heave [N s/m], pitch [N m s]) at
+        the hull's depth (0, 0 without the free surface or a radiation model)."""
         if not self.config.free_surface:
-            return 1.0, [0.0, 0.0, 0.0]
+            return 1.0, [0.0, 0.0, 0.0], (0.0, 0.0)
         p = position_ned_m
         eta = 0.0 if self.waves is None else float(self.elevation_m(p[0], p[1], t_s))
-        return submerged_ellipsoid(self.hull_semi_axes_m, down_b, float(p[2]) + eta)
+        depth = self.hull.centre_depth_m(float(p[2]), down_b) + eta
+        fraction, centroid, t = submerged_ellipsoid(self.hull.semi_axes_m, down_b, depth)
+        damping = (0.0, 0.0) if self.radiation is None else self.radiation.coefficients(depth, t)
+        return fraction, centroid, damping
 
-    def terms(self, rot_nb, position_ned_m, velocity_ned_m_s, t_s: float):
+    def terms(self, rot_nb, position_ned_m, t_s: float):
         """The water velocity in body axes and the :class:`~auvsim.physics.hydrodynamics.
         OceanTerms` of a hull at this pose (``rot_nb``: FRD -> NED, 3 x 3) [SI]."""
         from auvsim.physics.hydrodynamics import OceanTerms
 
         rot = np.asarray(rot_nb, dtype=float).reshape(3, 3)
-        velocity, rate, accel = self.water(position_ned_m, velocity_ned_m_s, t_s)
-        fraction, centroid = self.submerged(position_ned_m, rot[2], t_s)
-        fk = self.displaced_mass_kg * fraction * (rot.T @ accel)
+        velocity, accel = self.water(position_ned_m, t_s)
+        fraction, centroid, damping = self._surface(position_ned_m, rot[2], t_s)
+        accel_b = rot.T @ accel
+        fk = self.displaced_mass_kg * fraction * accel_b
         terms = OceanTerms(
-            tuple((rot.T @ rate).tolist()), tuple(fk.tolist()), float(fraction),
-            tuple(float(x) for x in centroid),
+            tuple(accel_b.tolist()), tuple(fk.tolist()), float(fraction),
+            tuple(float(x) for x in centroid), *damping,
         )  # fmt: skip
         return (rot.T @ velocity).tolist(), terms
 

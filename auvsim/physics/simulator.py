@@ -21,6 +21,7 @@ import numpy as np
 
 from auvsim.errors import ConfigError, SimulationDiverged
 from auvsim.physics import frames, hydrodynamics, native_hydro
+from auvsim.physics.hull_shape import HULL_GEOM, hull_shape, radiation_damping
 from auvsim.physics.ocean import CurrentConfig, Ocean, OceanConfig, Seafloor
 from auvsim.physics.vehicle import ACTUATORS, BODY_NAME, JOINT_NAME, Vehicle, load_vehicle
 from controllers.angles import wrap_angle
@@ -222,7 +223,7 @@ class Simulator:
                     rot[2] * cn + rot[5] * ce + rot[8] * cd,
                 ]
             else:
-                current_b, terms = ocean.terms(rot, d.xpos[body], (vx, vy, vz), float(d.time))
+                current_b, terms = ocean.terms(rot, d.xpos[body], float(d.time))
             a = d.act
             fx, fy, fz, mx, my, mz = hydrodynamics.solver_wrench_from_state(
                 params,
@@ -453,28 +454,17 @@ class Simulator:
         raise SimulationDiverged(reason, self._good_time_s, qpos, qvel, act)
 
 
-#: The hull geom whose ellipsoid is the free-surface shape and collides with the seafloor.
-HULL_GEOM = "hull"
 #: Seafloor friction (sliding, torsional [m], rolling [m]): assumed, a muddy bottom.
 SEAFLOOR_FRICTION = [0.8, 0.05, 0.05]
 #: Thickness of the seafloor height field's base below its deepest point [m].
 HFIELD_BASE_M = 1.0
 
 
-def hull_semi_axes(model: mujoco.MjModel) -> tuple[float, float, float]:
-    """Semi-axes (a, b, c) of the model's hull ellipsoid, body FRD [m]."""
-    geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, HULL_GEOM)
-    if geom < 0 or model.geom_type[geom] != mujoco.mjtGeom.mjGEOM_ELLIPSOID:
-        raise ConfigError(
-            f"ocean: the model needs an ellipsoid geom named {HULL_GEOM!r} (the hull shape "
-            "for the free surface and the seafloor contact)"
-        )
-    return tuple(float(x) for x in model.geom_size[geom])
-
-
 def make_ocean(config: OceanConfig, current, model, params, seafloor) -> Ocean:
-    """The runtime :class:`Ocean` of a vehicle: its hull shape and displaced mass from the
-    model, a constant ``current`` (NED [m/s]) folded in when the ocean has no current."""
+    """The runtime :class:`Ocean` of a vehicle: its hull shape
+    (:func:`~auvsim.physics.hull_shape.hull_shape`), displaced mass, gravity and (with the
+    free surface) wave radiation damping from the model, a constant ``current`` (NED [m/s])
+    folded in when the ocean has no current."""
     if config.current is not None and np.any(current != 0):
         raise ConfigError(
             f"current_ned_m_s = {current.tolist()} and an [ocean.current]: give the current "
@@ -486,10 +476,21 @@ def make_ocean(config: OceanConfig, current, model, params, seafloor) -> Ocean:
             CurrentConfig(speed_m_s=speed, direction_rad=math.atan2(current[1], current[0])),
             config.waves, config.seafloor, config.free_surface, config.seed,
         )  # fmt: skip
+    hull = hull_shape(model, params)
+    radiation = None
+    if config.free_surface:  # the half-submerged hull's inertia in heave and pitch
+        m, iy = params.mass_kg, params.inertia_kg_m2[1]
+        radiation = radiation_damping(
+            hull, params["rho_kg_m3"], params.gravity_m_s2,
+            m + 0.5 * (params["m_minus_Z_wdot_kg"] - m),
+            iy + 0.5 * (params["Iy_minus_M_qdot_kg_m2"] - iy),
+        )  # fmt: skip
     return Ocean(
         config,
-        hull_semi_axes_m=hull_semi_axes(model),
+        params.gravity_m_s2,
+        hull=hull,
         displaced_mass_kg=params.buoyancy_n / params.gravity_m_s2,
+        radiation=radiation,
         seafloor=seafloor,
         vertical_m_s=float(current[2]),
     )

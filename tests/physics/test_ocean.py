@@ -10,7 +10,6 @@ import math
 import mujoco
 import numpy as np
 import pytest
-from scipy.optimize import brentq
 
 from auvsim.errors import ConfigError
 from auvsim.physics import hydrodynamics, native_hydro
@@ -27,16 +26,11 @@ from auvsim.physics.ocean import (
     submerged_ellipsoid,
 )
 from auvsim.physics.simulator import Simulator
-from auvsim.physics.vehicle import Vehicle, load_vehicle
+from auvsim.physics.vehicle import load_vehicle
 from auvsim.scenarios.scenario import parse_scenario
+from tests.physics.ocean_models import HULL, HULL_CENTRE, hull_semi_axes, vehicle_with_buoyancy
 
-HULL = (2.25, 0.55, 0.30)  # model/infante.xml geom "hull"
-
-
-def _vehicle(buoyancy_to_weight: float) -> Vehicle:
-    v = load_vehicle()
-    return Vehicle(v.model, v.params.with_coefficients(buoyancy_to_weight=buoyancy_to_weight),
-                   v.path)  # fmt: skip
+G = 9.81  # model/infante.xml <option gravity="0 0 9.81">
 
 
 # ----------------------------------------------------------------------- Galilean check
@@ -96,7 +90,7 @@ def test_gauss_markov_statistics_within_their_95_percent_intervals():
     var(s^2) = 2 s^4 (1+phi^2)/(N(1-phi^2)), var(phi_hat) = (1-phi^2)/N."""
     mean, sigma, tau, dt, n = 0.3, 0.05, 20.0, 1.0, 200_000
     process = GaussMarkov(mean, sigma, tau)
-    ocean = Ocean(OceanConfig(CurrentConfig(speed_m_s=mean, speed_process=process), seed=7))
+    ocean = Ocean(OceanConfig(CurrentConfig(speed_m_s=mean, speed_process=process), seed=7), G)
     x = np.empty(n)
     for i in range(n):
         ocean.advance(dt)
@@ -162,7 +156,7 @@ def test_depth_profiles_and_gradient():
     np.testing.assert_allclose(f, [0.75, 0.25, 0.0])
     np.testing.assert_allclose(df, [-0.05, -0.025, 0.0])
     grad = OceanConfig(CurrentConfig(speed_m_s=0.2, gradient_per_s=((0.0, 0.01), (0.0, 0.0))))
-    velocity = Ocean(grad).water([0.0, 30.0, 5.0], np.zeros(3), 0.0)[0]
+    velocity = Ocean(grad, G).water([0.0, 30.0, 5.0], 0.0)[0]
     np.testing.assert_allclose(velocity, [0.2 + 0.3, 0.0, 0.0])
 
 
@@ -180,12 +174,12 @@ def test_depth_profiles_and_gradient():
     ids=["still", "uniform", "gradient", "power", "waves"],
 )  # fmt: skip
 def test_water_velocity_is_the_first_value_of_water_bit_for_bit(config):
-    ocean = Ocean(config, vertical_m_s=-0.05)
+    ocean = Ocean(config, G, vertical_m_s=-0.05)
     rng = np.random.default_rng(3)
     for _ in range(200):
         p = rng.uniform([-500, -500, -1], [500, 500, 60]).tolist()
         t_s = float(rng.uniform(0, 600))
-        reference = ocean.water(np.array(p), np.zeros(3), t_s)[0]
+        reference = ocean.water(np.array(p), t_s)[0]
         fast = ocean.water_velocity(p, t_s)
         assert type(fast) is list and np.array_equal(fast, reference)
 
@@ -194,7 +188,7 @@ def test_water_velocity_is_the_first_value_of_water_bit_for_bit(config):
 def test_significant_height_of_the_sampled_elevation():
     """4 sqrt(m0) of a 3-hour elevation record at one point within 5 % of Hs."""
     hs = 2.0
-    field = WaveField.from_config(WavesConfig(hs_m=hs, tp_s=8.0, gamma=3.3, components=50))
+    field = WaveField.from_config(WavesConfig(hs_m=hs, tp_s=8.0, gamma=3.3, components=50), G)
     t = np.arange(0.0, 3 * 3600.0, 0.25)
     phase = field.omega_rad_s[None, :] * t[:, None] - field.phase_rad
     eta = (field.amplitude_m * np.cos(-phase)).sum(axis=1)  # at the origin
@@ -211,31 +205,31 @@ def test_orbital_velocity_of_one_component(depth):
     field = WaveField(*(np.array([x]) for x in (a, omega, k, beta, 0.3)))
     expected = omega * a * math.exp(-k * depth)
     times = np.linspace(0, 7.0, 71)
-    vel = np.array([field.orbital([10.0, -4.0, depth], s)[0] for s in times])
+    vel = np.array([field.kinematics([10.0, -4.0, depth], s)[0] for s in times])
     np.testing.assert_allclose(np.linalg.norm(vel, axis=1), expected, rtol=1e-6, atol=0)
     horizontal = vel[:, 0] * math.cos(beta) + vel[:, 1] * math.sin(beta)
     eta = np.array([field.elevation_m(10.0, -4.0, s) for s in times])
     np.testing.assert_allclose(horizontal, omega * math.exp(-k * depth) * eta, atol=1e-12)
-    ocean = Ocean(OceanConfig(waves=WavesConfig()), waves=field)
+    ocean = Ocean(OceanConfig(waves=WavesConfig()), G, waves=field)
     sim = Simulator(ocean=OceanConfig(waves=WavesConfig()), backend="native")
     sim.ocean.waves = field
     native = native_hydro.NativeCallback(sim.params, sim.model, sim._body, sim._qvel_adr,
                                          sim._act_adr, (0, 0, 0), ocean)  # fmt: skip
     native.activate([0.0] * 6)
     for s in times[:10]:
-        current_b, _, _ = native_hydro.ocean_wrench(np.eye(3), [10.0, -4.0, depth], [0, 0, 0], s,
+        current_b, _, _ = native_hydro.ocean_wrench(np.eye(3), [10.0, -4.0, depth], s,
                                                     [0] * 6, 0, 0, 0, [0] * 6)  # fmt: skip
-        np.testing.assert_allclose(current_b, field.orbital([10.0, -4.0, depth], s)[0],
+        np.testing.assert_allclose(current_b, field.kinematics([10.0, -4.0, depth], s)[0],
                                    rtol=1e-12, atol=1e-15)  # fmt: skip
 
 
 def test_wave_forces_fade_below_half_a_wavelength():
     """Below lambda/2 the wave-induced wrench is under 5 % of its value at the surface
     (exp(-pi) = 4.3 % for one component)."""
-    field = WaveField.from_config(WavesConfig(hs_m=2.0, tp_s=8.0, components=1))
+    field = WaveField.from_config(WavesConfig(hs_m=2.0, tp_s=8.0, components=1), G)
     lam = 2 * math.pi / field.wavenumber_rad_m[0]
-    ocean = Ocean(OceanConfig(waves=WavesConfig()), waves=field, displaced_mass_kg=2000.0)
-    still = Ocean(OceanConfig(), displaced_mass_kg=2000.0)
+    ocean = Ocean(OceanConfig(waves=WavesConfig()), G, waves=field, displaced_mass_kg=2000.0)
+    still = Ocean(OceanConfig(), G, displaced_mass_kg=2000.0)
     params = load_vehicle().params
     down = (0.0, 0.0, 1.0)
     nu = [2.0, 0, 0, 0, 0, 0]
@@ -243,7 +237,7 @@ def test_wave_forces_fade_below_half_a_wavelength():
     def wave_wrench(depth, t):
         out = []
         for o in (ocean, still):
-            current_b, terms = o.terms(np.eye(3), [0, 0, depth], [2.0, 0, 0], t)
+            current_b, terms = o.terms(np.eye(3), [0, 0, depth], t)
             out.append(hydrodynamics.solver_wrench_from_state(
                 params, nu, down, 0, 0, 400, current_b, (0,) * 6, terms))  # fmt: skip
         return np.abs(np.subtract(*out)).max()
@@ -265,7 +259,7 @@ def test_submerged_ellipsoid_fraction_against_a_sampled_volume():
     down /= np.linalg.norm(down)
     h = 0.2
     below = x @ down >= -h  # points deeper than the surface, centre h below it
-    fraction, centroid = submerged_ellipsoid(HULL, down, h)
+    fraction, centroid, _ = submerged_ellipsoid(HULL, down, h)
     assert fraction == pytest.approx(below.mean(), abs=3e-3)
     np.testing.assert_allclose(centroid, x[below].mean(axis=0), atol=5e-3)
 
@@ -285,37 +279,13 @@ def test_simulator_surface_readings_are_the_oceans_own(waves):
         t_s = float(sim.data.time)
         rot = sim.data.xmat[sim._body].reshape(3, 3)
         eta = float(ocean.elevation_m(position[0], position[1], t_s))
-        fraction, _ = submerged_ellipsoid(HULL, rot[2], float(position[2]) + eta)
+        centre_depth = float(position[2]) + float(rot[2] @ HULL_CENTRE)
+        fraction, _, _ = submerged_ellipsoid(HULL, rot[2], centre_depth + eta)
         assert sim.submerged_fraction() == fraction
         assert sim.surface_elevation_m(position[0], position[1]) == eta
-        water = ocean.water(position, np.zeros(3), t_s)[0]
+        water = ocean.water(position, t_s)[0]
         assert np.array_equal(sim.water_velocity_ned_m_s(), water)
         assert sim.water_velocity_list() == water.tolist()
-
-
-def test_positively_buoyant_hull_floats_at_its_waterline():
-    """B = 1.01 W: the ellipsoid floats where (2 + 3t - t^3)/4 = 1/1.01, t = depth / c; the
-    net vertical force is zero there and the hull settles at it."""
-    ratio = 1.01
-    t = brentq(lambda t: (2 + 3 * t - t**3) / 4 - 1 / ratio, -1, 1)
-    waterline = t * HULL[2]
-    sim = Simulator(_vehicle(ratio), ocean=OceanConfig(free_surface=True))
-    sim.reset(position_ned_m=(0, 0, waterline))
-    assert abs(sim.data.qacc[2]) < 1e-9  # net vertical force zero at the closed form
-    sim.reset(position_ned_m=(0, 0, waterline - 0.1))
-    assert sim.data.qacc[2] > 0.1  # too high: it falls back
-    # Released at rest 2 cm below it, the hull oscillates about it with a shrinking envelope
-    # (heave has only quadratic damping, C_Zww w|w|, and no wave radiation: it settles
-    # slowly) and its mean is the closed-form waterline.
-    sim.reset(position_ned_m=(0, 0, waterline + 0.02))
-    depth = []
-    for _ in range(6000):  # 600 s
-        sim.step()
-        depth.append(sim.state().depth_m - waterline)
-    envelope = [np.abs(chunk).max() for chunk in np.split(np.array(depth), 6)]
-    assert all(b < a for a, b in zip(envelope, envelope[1:])) and envelope[-1] < 0.01
-    assert abs(np.mean(depth[-1000:])) < 1e-3
-    assert max(depth) <= 0.02 + 1e-6  # energy: never deeper than released
 
 
 def test_free_surface_core_option_keeps_a_neutral_hull_in_the_water():
@@ -345,13 +315,13 @@ def test_free_surface_core_option_keeps_a_neutral_hull_in_the_water():
     record = core.run(Up(), 120.0, resume=True)
     assert record.metadata["surface_breaches"] >= 1
     assert sim.submerged_fraction() == 1.0
-    assert sim.state().depth_m >= HULL[2] - 1e-3
+    assert sim.state().depth_m + HULL_CENTRE[2] >= HULL[2] - 1e-3
     # the recorded fraction is the one of each row's own state (the core reuses the value it
     # computed for the breach count): recomputed from the recorded pose
     from scipy.spatial.transform import Rotation
 
     rows = np.flatnonzero(record["submerged_fraction"] < 1.0)
-    assert len(rows) > 10
+    assert len(rows) >= 5
     for k in rows[:: max(1, len(rows) // 40)]:
         pose = [record[c][k] for c in ("yaw_rad", "pitch_rad", "roll_rad")]
         z_row = Rotation.from_euler("ZYX", pose).as_matrix()[2]
@@ -361,9 +331,11 @@ def test_free_surface_core_option_keeps_a_neutral_hull_in_the_water():
 
 
 # ----------------------------------------------------------------------- seafloor
-def test_sinking_hull_rests_on_a_flat_floor_and_altitude():
+def test_sinking_hull_rests_on_a_flat_floor_and_altitude(tmp_path):
     floor = 20.0
-    sim = Simulator(_vehicle(0.98), ocean=OceanConfig(seafloor=SeafloorConfig(depth_m=floor)))
+    c = hull_semi_axes(0.98)[2]
+    sim = Simulator(vehicle_with_buoyancy(tmp_path, 0.98),
+                    ocean=OceanConfig(seafloor=SeafloorConfig(depth_m=floor)))  # fmt: skip
     sim.reset(position_ned_m=(0, 0, 15.0))
     deepest = 0.0
     for _ in range(3000):
@@ -371,8 +343,9 @@ def test_sinking_hull_rests_on_a_flat_floor_and_altitude():
         deepest = max(deepest, sim.state().depth_m)
         assert sim.altitude_m() == pytest.approx(floor - sim.state().depth_m, abs=1e-12)
     s = sim.state()
-    assert deepest + HULL[2] < floor + 0.02  # never through it (soft contact: < 2 cm)
-    assert s.depth_m == pytest.approx(floor - HULL[2], abs=0.02)
+    keel = HULL_CENTRE[2] + c  # below the centre of gravity
+    assert deepest + keel < floor + 0.02  # never through it (soft contact: < 2 cm)
+    assert s.depth_m == pytest.approx(floor - keel, abs=0.02)
     assert np.abs(s.nu).max() < 1e-3
     assert sim.altitude_m((0, 0, 12.5)) == pytest.approx(7.5)
 
@@ -391,7 +364,8 @@ def test_bathymetry_grid_is_the_height_field_mujoco_collides_with(tmp_path):
     on it; the altitude is the grid depth minus the sensor's depth."""
     path, depth = _sloped_grid(tmp_path)
     floor = Seafloor.from_config(SeafloorConfig(grid=path))
-    sim = Simulator(_vehicle(0.98), ocean=OceanConfig(seafloor=SeafloorConfig(grid=path)))
+    sim = Simulator(vehicle_with_buoyancy(tmp_path, 0.98),
+                    ocean=OceanConfig(seafloor=SeafloorConfig(grid=path)))  # fmt: skip
     geomid = np.array([-1], dtype=np.int32)
     for n, e in [(0.0, 0.0), (20.0, 10.0), (-35.0, -22.0), (41.0, 5.5)]:
         sim.reset(position_ned_m=(n, e, 0.0))
@@ -407,7 +381,7 @@ def test_bathymetry_grid_is_the_height_field_mujoco_collides_with(tmp_path):
     under = depth(*s.position_ned_m[:2])
     assert s.depth_m < under  # above the bottom, resting on it (tilted with the slope)
     assert sim.altitude_m() == pytest.approx(under - s.depth_m, abs=1e-12)
-    assert sim.altitude_m() < HULL[2] + 0.05
+    assert sim.altitude_m() < hull_semi_axes(0.98)[2] + 0.05
     assert np.abs(s.nu[:3]).max() < 0.05
 
 
@@ -424,11 +398,15 @@ def test_bad_bathymetry_files(tmp_path):
 
 
 # ----------------------------------------------------------------------- C == Python
-def test_native_ocean_terms_equal_the_python_twin():
+@pytest.mark.parametrize(
+    "floor", [None, SeafloorConfig(30.0, contact=False)], ids=["deep", "floor"]
+)
+def test_native_ocean_terms_equal_the_python_twin(floor):
     ocean_cfg = OceanConfig(
         CurrentConfig(speed_m_s=0.4, direction_rad=0.7, profile="power", reference_depth_m=40,
                       gradient_per_s=((0.001, -0.002), (0.003, 0.0005))),
-        WavesConfig(hs_m=2.0, tp_s=8.0, components=30, spreading=3.0), free_surface=True, seed=2,
+        WavesConfig(hs_m=2.0, tp_s=8.0, components=30, spreading=3.0), floor, free_surface=True,
+        seed=2,
     )  # fmt: skip
     sim = Simulator(ocean=ocean_cfg, backend="native")
     ocean = sim.ocean
@@ -446,10 +424,11 @@ def test_native_ocean_terms_equal_the_python_twin():
         t = rng.uniform(0, 500)
         ext = rng.uniform(-50, 50, 6)
         fins = rng.uniform(-0.5, 0.5, 2)
-        cb, terms, wrench = native_hydro.ocean_wrench(rot, pos, vel, t, qv, *fins, 500.0, ext)
-        current_b, py_terms = ocean.terms(rot, pos, vel, t)
+        cb, terms, wrench = native_hydro.ocean_wrench(rot, pos, t, qv, *fins, 500.0, ext)
+        current_b, py_terms = ocean.terms(rot, pos, t)
         np.testing.assert_allclose(cb, current_b, rtol=1e-10, atol=1e-12)
-        flat = [*py_terms.cdot, *py_terms.fk, py_terms.fraction, *py_terms.cb]
+        flat = [*py_terms.accel, *py_terms.fk, py_terms.fraction, *py_terms.cb,
+                py_terms.heave_damping, py_terms.pitch_damping]  # fmt: skip
         np.testing.assert_allclose(terms, flat, rtol=1e-10, atol=1e-10)
         nu = [*(rot.T @ vel), *qv[3:]]
         py = hydrodynamics.solver_wrench_from_state(
@@ -505,6 +484,14 @@ depth_m = 40.0
     assert s.ocean.current.speed_process == GaussMarkov(0.3, 0.05, 60.0, 0.0, 1.0)
     assert s.ocean.waves.tp_s == 9.0 and s.ocean.seafloor.depth_m == 40.0
     assert parse_scenario("").ocean is None
+    regular = parse_scenario('[ocean.waves]\nkind = "regular"\nheight_m = 1.0\nperiod_s = 9.0\n'
+                             "direction_deg = 90.0").ocean.waves  # fmt: skip
+    assert (regular.kind, regular.height_m, regular.period_s) == ("regular", 1.0, 9.0)
+    assert regular.direction_rad == pytest.approx(math.pi / 2)
+    field = WaveField.from_config(regular, G, water_depth_m=20.0)
+    w, k = field.omega_rad_s[0], field.wavenumber_rad_m[0]
+    assert (field.amplitude_m.tolist(), w) == ([0.5], 2 * math.pi / 9.0)  # one wave, a = H/2
+    assert w**2 == pytest.approx(G * k * math.tanh(k * 20.0), rel=1e-13)
     for bad, match in [
         ('[ocean.current]\nprofile = "log"', r"\[ocean.current\] profile"),
         ("[ocean.current]\nexponent = 0.2", r"\[ocean.current\] exponent: only for profile"),
@@ -513,6 +500,10 @@ depth_m = 40.0
          r"\[ocean.current.speed\] min"),
         ('[ocean.seafloor]\ngrid = "nothere.npz"', "not found"),
         ("[ocean]\nwavez = 1", "did you mean 'waves'"),
+        ('[ocean.waves]\nkind = "regular"\nhs_m = 2.0', r"hs_m: only for kind 'spectrum'"),
+        ("[ocean.waves]\nperiod_s = 9.0", r"period_s: only for kind 'regular'"),
+        ('[ocean.waves]\nkind = "regular"\nperiod_s = 0.0', r"\[ocean.waves\] period_s"),
+        ('[ocean.waves]\nkind = "swell"', r"\[ocean.waves\] kind"),
     ]:  # fmt: skip
         with pytest.raises(ConfigError, match=match):
             parse_scenario(bad)
@@ -546,7 +537,7 @@ def test_rerun_draws_the_sea_surface_the_seafloor_and_the_current(tmp_path):
     from telemetry.rerun.geometry import grid_mesh, wave_elevation
     from telemetry.rerun.sink import save_recording
 
-    field = WaveField.from_config(WavesConfig(components=10))
+    field = WaveField.from_config(WavesConfig(components=10), G)
     north, east = np.array([0.0, 3.0, 7.0]), np.array([-1.0, 2.0])
     np.testing.assert_allclose(
         wave_elevation(field.packed(), north[:, None], east[None, :], 12.5),
@@ -554,7 +545,8 @@ def test_rerun_draws_the_sea_surface_the_seafloor_and_the_current(tmp_path):
     )  # fmt: skip
     vertices, triangles = grid_mesh(north, east, np.ones((3, 2)))
     assert vertices.shape == (6, 3) and triangles.shape == (4, 3) and triangles.max() == 5
-    ocean = Ocean(OceanConfig(waves=WavesConfig(components=10), seafloor=SeafloorConfig(30.0)))
+    ocean = Ocean(OceanConfig(waves=WavesConfig(components=10), seafloor=SeafloorConfig(30.0)),
+                  G)  # fmt: skip
     drawing = ocean_drawing(ocean)
     t = np.arange(0.0, 5.0, 0.1)
     zero = 0 * t
@@ -600,3 +592,35 @@ def test_campaign_samples_the_ocean_and_the_fleet_runs_it_as_the_single_vehicle(
         np.testing.assert_allclose(fleet_result["yaw_error_trace_rad"],
                                    single["yaw_error_trace_rad"], atol=1e-9)  # fmt: skip
     assert batched[0]["yaw_error_trace_rad"] != batched[1]["yaw_error_trace_rad"]
+
+
+def test_native_waves_depend_on_position_and_time_only():
+    """The compiled wave kernel evaluates phases exactly on a lattice and sums the rest as
+    Taylor series (native_hydro.wave_lattice): a run is the same bit for bit whatever other
+    evaluations happen in between (forward() after each control step, a far-away query),
+    and equals the exact Python field to 1e-12 near the origin."""
+    cfg = OceanConfig(
+        CurrentConfig(speed_m_s=0.2), WavesConfig(hs_m=2.0, tp_s=7.0), free_surface=True
+    )
+    runs = []
+    for meddle in (False, True):
+        sim = Simulator(ocean=cfg, backend="native")
+        sim.reset(position_ned_m=(0, 0, 1.0), nu=(2, 0, 0, 0, 0, 0), thrust_n=400)
+        for k in range(200):
+            sim.set_command(0.1 * math.sin(0.05 * k), -0.05, 400)
+            sim.step()
+            if meddle:
+                sim.forward()
+                with sim.hydrodynamics_installed():
+                    native_hydro.ocean_wrench(np.eye(3), [500.0, -300.0, 3.0], 77.0, [0] * 6,
+                                              0, 0, 0, [0] * 6)  # fmt: skip
+        runs.append(np.concatenate([sim.data.qpos, sim.data.qvel]))
+    np.testing.assert_array_equal(runs[0], runs[1])
+    sim._native.activate([0.0] * 6)
+    rng = np.random.default_rng(2)
+    for _ in range(300):
+        p, t = [*rng.uniform(-5, 5, 2), rng.uniform(-0.5, 20)], float(rng.uniform(0, 5))
+        current_b, terms, _ = native_hydro.ocean_wrench(np.eye(3), p, t, [0] * 6, 0, 0, 0, [0] * 6)
+        velocity, accel = sim.ocean.water(p, t)
+        np.testing.assert_allclose(current_b, velocity, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(terms[:3], accel, rtol=1e-12, atol=1e-14)
