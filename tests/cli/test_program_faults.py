@@ -213,10 +213,10 @@ def test_missions_refuses_a_start_above_the_surface_and_names_a_bad_waypoint(tmp
 def test_a_diverged_run_leaves_no_mujoco_log_in_the_working_directory(
     tmp_path, monkeypatch, capsys
 ):
-    scenario = tmp_path / "blowup.toml"  # PSD 1e14: the hull blows up within seconds
+    scenario = tmp_path / "blowup.toml"  # PSD 4e14: the hull blows up within seconds
     scenario.write_text(
         '[controller]\nkind = "afpid"\n[run]\nduration_s = 100\n'
-        '[disturbance.process]\nkind = "band_limited"\npsd = 1e14\n'
+        '[disturbance.process]\nkind = "band_limited"\npsd = 4e14\n'
     )
     monkeypatch.chdir(tmp_path)
     assert main(["run", str(scenario), "--out", str(tmp_path / "out")]) == 2
