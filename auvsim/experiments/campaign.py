@@ -61,7 +61,7 @@ import numpy as np
 
 from auvsim.errors import ConfigError, SimulationDiverged
 from auvsim.experiments import statistics
-from auvsim.experiments.dask_engine import dask_client
+from auvsim.experiments.dask_engine import dask_client, sigint_ignored
 from auvsim.runs.metrics import METRICS, VALUE_METRICS, steering_metrics
 from auvsim.scenarios.campaign_spec import (
     INTEGER_PARAMETERS,
@@ -460,7 +460,10 @@ def process_pool(workers: int):
     close it with ``pool.close(); pool.join()`` (a ``with`` block terminates it on exit)."""
     from multiprocessing import get_context
 
-    return get_context("spawn").Pool(workers, initializer=_ignore_sigint)
+    # ignored while the workers start, so they inherit it from birth: a Ctrl-C while one is
+    # still importing (before its initializer) leaves no traceback
+    with sigint_ignored():
+        return get_context("spawn").Pool(workers, initializer=_ignore_sigint)
 
 
 def _pool_chunks(args, todo, workers, finished, given=None) -> None:

@@ -36,7 +36,7 @@ def dask_client(workers: int, address: str | None, timeout_s: float) -> Iterator
     cluster = None
     try:
         if address is None:
-            with _sigint_ignored():  # inherited by the worker processes started here
+            with sigint_ignored():  # inherited by the worker processes started here
                 cluster = LocalCluster(
                     n_workers=workers, threads_per_worker=1, processes=True,
                     # None does not disable it (distributed 2026.11): an ephemeral loopback
@@ -71,7 +71,7 @@ def _quiet_worker_log() -> None:
 
 
 @contextmanager
-def _sigint_ignored() -> Iterator[None]:
+def sigint_ignored() -> Iterator[None]:
     """SIGINT ignored for the block (main thread only; elsewhere a no-op)."""
     if threading.current_thread() is not threading.main_thread():
         yield

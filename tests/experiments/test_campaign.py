@@ -478,3 +478,25 @@ def test_a_spec_without_timestep_s_keeps_the_digest_it_had_before_the_key():
     spec, _ = load_campaign_spec(REPO / "auvsim" / "scenarios" / "campaigns" / "robustness.toml")
     assert spec.timestep_s is None
     assert spec.digest == "9ab69cc9a6a5bb6b3f287d1bcf8e00cbc7bb67b2c99a6e671efb63346e3e813f"
+
+
+def test_process_pool_workers_ignore_ctrl_c_from_birth():
+    """A Ctrl-C that reaches a worker while it still imports (before the pool's initializer
+    runs; seconds under load) neither kills it nor prints its traceback: the pool's workers
+    inherit SIGINT ignored. Regression: CI's Ctrl-C test caught a worker's spawn_main
+    traceback."""
+    import multiprocessing
+
+    before = {p.pid for p in multiprocessing.active_children()}
+    pool = process_pool(2)
+    try:
+        workers = {p.pid for p in multiprocessing.active_children()} - before
+        assert len(workers) == 2
+        for pid in workers:
+            os.kill(pid, signal.SIGINT)  # spawned an instant ago: still in its imports
+        assert pool.map(abs, [-1, -2, -3]) == [1, 2, 3]
+        # a worker killed by the signal would have been replaced by one with a new pid
+        assert {p.pid for p in multiprocessing.active_children()} - before == workers
+    finally:
+        pool.close()
+        pool.join()
