@@ -65,7 +65,6 @@ class _MissionRun:
     closest_m: dict | None = None
 
 
-
 class MissionFlying:
     """The mission part of the vehicle (see the module docstring)."""
 

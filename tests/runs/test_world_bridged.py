@@ -49,7 +49,7 @@ def _fly(tmp_path, command: str, scenario_text: str, seconds: float) -> np.lib.n
     url = f"tcpin:127.0.0.1:{port}" if kind == "px4" else f"udpin:127.0.0.1:{port}"
     scenario.write_text(
         f'[autopilot]\nkind = "{kind}"\nurl = "{url}"\nduration_s = {seconds}\n'
-        '[start]\ndepth_m = 5.0\nyaw_deg = 0.0\nspeed_m_s = 2.0\nat_rest = false\n'
+        "[start]\ndepth_m = 5.0\nyaw_deg = 0.0\nspeed_m_s = 2.0\nat_rest = false\n"
         '[sensors]\npreset = "typical"\nseed = 3\n' + scenario_text,
         encoding="utf-8",
     )
