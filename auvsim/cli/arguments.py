@@ -86,37 +86,32 @@ def interrupted_how(exc: BaseException | None) -> str:
     return "interrupted" if name == "Ctrl-C" else f"stopped ({name})"
 
 
+def _number(text: str, convert, accept, expected: str):
+    """``convert(text)`` when ``accept`` takes it, else an argparse error naming ``expected``."""
+    try:
+        value = convert(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}") from None
+    if not accept(value):
+        raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
+    return value
+
+
 def positive_int(text: str) -> int:
     """An integer >= 1 (``--steps``, ``--repeats``, ``--runs``)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
-    return value
+    return _number(text, int, lambda value: value >= 1, "an integer >= 1")
 
 
 def positive_float(text: str) -> float:
     """A finite number > 0 (rates, durations [s])."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
-    return value
+    return _number(
+        text, float, lambda value: math.isfinite(value) and value > 0, "a finite number > 0"
+    )
 
 
 def finite_float(text: str) -> float:
     """Any finite number (angles, depths, signs)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
-    return value
+    return _number(text, float, math.isfinite, "a finite number")
 
 
 def speed_factor(text: str) -> float:
@@ -320,6 +315,50 @@ def add_bridged_scenario_argument(parser, example: str) -> None:
         metavar="SCENARIO",
         help=f"autopilot scenario: a shipped name ({example}) or a TOML path; flags given "
         "here win over its keys (default: none; each option as below)",
+    )
+
+
+def add_bridged_parser(
+    subparsers, defaults: BridgedScenario, text: str, *, example: str, autopilot: str,
+    duration: str, speed: str, link: str,
+):  # fmt: skip
+    """The parser of a bridged command (``defaults.name``) with what every one takes: the
+    scenario (``example``), ``--autopilot`` (``autopilot`` help), ``--duration``,
+    ``--speed-factor`` (``speed``: its default), ``--out``, ``--model``, ``--link-impair``
+    (on ``link``), ``--rerun-save`` and the start (defaults: ``defaults``)."""
+    parser = subparsers.add_parser(defaults.name, help=text)
+    add_bridged_scenario_argument(parser, example)
+    parser.add_argument("--autopilot", metavar="URL", help=autopilot)
+    parser.add_argument("--duration", type=positive_float, help=duration)
+    add_speed_factor_argument(parser, speed)
+    add_out_argument(parser)
+    add_model_argument(parser)
+    add_link_impair_argument(parser, link)
+    add_rerun_save_argument(parser, defaults.name)
+    add_start_arguments(parser, defaults.start)
+    return parser
+
+
+#: The three actuator channels of a bridged command's per-channel options.
+CHANNEL_NAMES = ("RUDDER", "STERN", "THRUST")
+
+
+def add_channel_triple(parser, flag: str, kind, text: str, metavar=CHANNEL_NAMES) -> None:
+    """A three-valued option (``--signs``, ``--scales``, ``--channels``, ``--pwm-range``)."""
+    parser.add_argument(flag, type=kind, nargs=3, metavar=metavar, help=text)
+
+
+def triple(values) -> tuple | None:
+    """A three-valued option as a tuple, None when it is absent."""
+    return None if values is None else tuple(values)
+
+
+def add_profile_argument(parser) -> None:
+    parser.add_argument(
+        "--profile",
+        action="store_true",
+        help="print where the wall time of the lockstep steps went: auvsim (physics, "
+        "sensors, encoding, decoding), the link (socket calls) and the wait for the autopilot",
     )
 
 

@@ -26,6 +26,28 @@ DEFAULT_RUNS = 20
 #: Vehicles per chunk of a seed campaign when ``--chunk-size`` is not given.
 DEFAULT_SEED_CHUNK = 10
 
+#: The seed form's options (a spec sets its own): flag -> (type, help); absent unless given.
+SEED_OPTIONS = {
+    "--runs": (
+        positive_int,
+        f"seed campaign: number of seeds, >= 1 (default: {DEFAULT_RUNS}; a spec sets its own)",
+    ),
+    "--seed0": (int, "seed campaign: noise seed of the first run (default: 0)"),
+    "--duration": (
+        positive_float,
+        "seed campaign: simulated time per run [s] (default: the scenario's)",
+    ),
+    "--chunk-size": (
+        positive_int,
+        f"seed campaign: runs per chunk, one batch or task (default: {DEFAULT_SEED_CHUNK})",
+    ),
+}
+
+
+def _key(flag: str) -> str:
+    """The ``args`` attribute of ``flag`` (``--chunk-size`` -> ``chunk_size``)."""
+    return flag.removeprefix("--").replace("-", "_")
+
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
@@ -46,28 +68,8 @@ def register(subparsers) -> None:
         "scenario",
         help="steering scenario name or TOML path (a seed campaign), or a campaign spec TOML",
     )
-    parser.add_argument(
-        "--runs",
-        type=positive_int,
-        default=argparse.SUPPRESS,
-        help=f"seed campaign: number of seeds, >= 1 (default: {DEFAULT_RUNS}; a spec sets its own)",
-    )
-    parser.add_argument(
-        "--seed0", type=int, default=argparse.SUPPRESS,
-        help="seed campaign: noise seed of the first run (default: 0)",
-    )  # fmt: skip
-    parser.add_argument(
-        "--duration",
-        type=positive_float,
-        default=argparse.SUPPRESS,
-        help="seed campaign: simulated time per run [s] (default: the scenario's)",
-    )
-    parser.add_argument(
-        "--chunk-size",
-        type=positive_int,
-        default=argparse.SUPPRESS,
-        help=f"seed campaign: runs per chunk, one batch or task (default: {DEFAULT_SEED_CHUNK})",
-    )
+    for flag, (kind, text) in SEED_OPTIONS.items():
+        parser.add_argument(flag, type=kind, default=argparse.SUPPRESS, help=text)
     parser.add_argument(
         "--engine",
         choices=("serial", "process", "dask"),
@@ -101,8 +103,8 @@ def register(subparsers) -> None:
 def _resume_command(args) -> str:
     """The command line that resumes this campaign."""
     words = ["auvsim", "campaign", args.scenario]
-    for flag, key in (("--runs", "runs"), ("--seed0", "seed0"), ("--duration", "duration"),
-                      ("--chunk-size", "chunk_size"), ("--address", "address")):  # fmt: skip
+    for flag in [*SEED_OPTIONS, "--address"]:
+        key = _key(flag)
         if hasattr(args, key):
             words += [flag, str(getattr(args, key))]
     words += ["--engine", args.engine, "--workers", str(args.workers), "--out", str(args.out)]
@@ -122,9 +124,8 @@ def _spec_of(args):
     )
 
     if is_campaign_spec(args.scenario):
-        for flag, key in (("--runs", "runs"), ("--seed0", "seed0"), ("--duration", "duration"),
-                          ("--chunk-size", "chunk_size")):  # fmt: skip
-            if hasattr(args, key):
+        for flag in SEED_OPTIONS:
+            if hasattr(args, _key(flag)):
                 raise ConfigError(
                     f"{flag}: a campaign spec sets it ({args.scenario}); edit the spec"
                 )

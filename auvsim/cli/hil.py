@@ -53,33 +53,23 @@ AUTOPILOT_FORMS = {
 
 def register(subparsers) -> None:
     d = DEFAULTS
-    parser = subparsers.add_parser(
-        "hil", help="hardware in the loop: PX4 (SITL or a board) steers the simulated vehicle"
-    )
-    cli.add_bridged_scenario_argument(parser, "px4_infante")
-    parser.add_argument(
-        "--autopilot",
-        metavar="URL",
-        help="where PX4 is: "
+    parser = cli.add_bridged_parser(
+        subparsers,
+        d,
+        "hardware in the loop: PX4 (SITL or a board) steers the simulated vehicle",
+        example="px4_infante",
+        autopilot="where PX4 is: "
         + ", ".join(f"{s}:HOST:PORT ({m})" for s, m in AUTOPILOT_FORMS.items())
         + f" (default: {d.autopilot.url})",
+        duration=f"simulated time [s] (default: {d.autopilot.duration_s:g})",
+        speed="max: lockstep as fast as PX4 answers",
+        link="the HIL link to PX4",
     )
-    parser.add_argument(
-        "--duration",
-        type=cli.positive_float,
-        help=f"simulated time [s] (default: {d.autopilot.duration_s:g})",
-    )
-    cli.add_speed_factor_argument(parser, "max: lockstep as fast as PX4 answers")
     parser.add_argument(
         "--hitl",
         action="store_true",
         help="a real board (PX4 HITL): no lockstep, never wait for replies, run in real time",
     )
-    cli.add_out_argument(parser)
-    cli.add_model_argument(parser)
-    cli.add_link_impair_argument(parser, "the HIL link to PX4")
-    cli.add_rerun_save_argument(parser, "hil")
-    cli.add_start_arguments(parser, d.start)
     parser.add_argument(
         "--rate",
         type=cli.positive_float,
@@ -117,19 +107,14 @@ def register(subparsers) -> None:
         default="zero",
         help="command when the autopilot falls silent: zero fins and thrust, or hold the last",
     )
-    parser.add_argument(
-        "--channels",
-        type=int,
-        nargs=3,
-        metavar=("RUDDER", "STERN", "THRUST"),
-        help="0-based output indices (default: 2 1 3, the shipped INFANTE airframe)",
+    cli.add_channel_triple(
+        parser, "--channels", int, "0-based output indices (default: 2 1 3, the shipped airframe)"
     )
-    parser.add_argument(
+    cli.add_channel_triple(
+        parser,
         "--signs",
-        type=cli.finite_float,
-        nargs=3,
-        metavar=("RUDDER", "STERN", "THRUST"),
-        help="per-channel signs (default: -1 1 1, positive output = nose to starboard)",
+        cli.finite_float,
+        "per-channel signs (default: -1 1 1, positive output = nose to starboard)",
     )
     parser.add_argument(
         "--gps",
@@ -156,21 +141,13 @@ def register(subparsers) -> None:
         + " ".join(f"{v:g}" for v in DEFAULT_ORIGIN)
         + ")",
     )
-    parser.add_argument(
-        "--profile",
-        action="store_true",
-        help="print where the wall time of the lockstep steps went: auvsim (physics, "
-        "sensors, encoding, decoding), the link (socket calls) and the wait for the autopilot",
-    )
+    cli.add_profile_argument(parser)
     parser.set_defaults(func=_run)
 
 
 def _flags(args) -> BridgedScenario:
     """The settings given on the command line (None where a flag is absent)."""
-    channels = ChannelSettings(
-        outputs=None if args.channels is None else tuple(args.channels),
-        signs=None if args.signs is None else tuple(args.signs),
-    )
+    channels = ChannelSettings(outputs=cli.triple(args.channels), signs=cli.triple(args.signs))
     return cli.bridged_flags(args, "hil", "px4", channels, GpsSettings(args.gps, args.gps_rate))
 
 

@@ -15,6 +15,22 @@ import sys
 from auvsim.cli.arguments import add_out_argument, positive_float, positive_int
 from auvsim.errors import ConfigError
 
+#: :class:`auvsim.envs.ars.ArsSettings` fields as options: name -> (type, default, help).
+ARS_OPTIONS = {
+    "iterations": (positive_int, 40, "ARS iterations"),
+    "directions": (positive_int, 16, "ARS directions D per iteration"),
+    "best": (positive_int, 8, "ARS best directions b <= D used in the step"),
+    "episodes": (
+        positive_int,
+        2,
+        "seeds per direction and iteration (vehicles: (2D + 1) x this)",
+    ),
+    "step_size": (positive_float, 0.02, "ARS alpha"),
+    "noise": (positive_float, 0.03, "ARS nu"),
+    "degree": (positive_int, 1, "policy degree: 1 linear, 2 quadratic in the observation"),
+    "seed": (int, 0, "trainer seed"),
+}
+
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
@@ -32,28 +48,8 @@ def register(subparsers) -> None:
         help="also score on a campaign spec's rows, e.g. "
         "auvsim/scenarios/campaigns/robustness.toml",
     )
-    parser.add_argument("--iterations", type=positive_int, default=40, help="ARS iterations")
-    parser.add_argument(
-        "--directions", type=positive_int, default=16, help="ARS directions D per iteration"
-    )
-    parser.add_argument(
-        "--best", type=positive_int, default=8, help="ARS best directions b <= D used in the step"
-    )
-    parser.add_argument(
-        "--episodes",
-        type=positive_int,
-        default=2,
-        help="seeds per direction and iteration (vehicles: (2D + 1) x this)",
-    )
-    parser.add_argument("--step-size", type=positive_float, default=0.02, help="ARS alpha")
-    parser.add_argument("--noise", type=positive_float, default=0.03, help="ARS nu")
-    parser.add_argument(
-        "--degree",
-        type=positive_int,
-        default=1,
-        help="policy degree: 1 linear, 2 quadratic in the observation",
-    )
-    parser.add_argument("--seed", type=int, default=0, help="trainer seed")
+    for name, (kind, default, text) in ARS_OPTIONS.items():
+        parser.add_argument("--" + name.replace("_", "-"), type=kind, default=default, help=text)
     parser.add_argument("--seeds", type=positive_int, default=10, help="held-out episodes")
     parser.add_argument(
         "--episode",
@@ -71,16 +67,7 @@ def _learn(args) -> int:
         from auvsim.envs.learning import learn
     except ModuleNotFoundError as exc:
         raise ConfigError(f"auvsim learn: {exc}") from exc
-    settings = ArsSettings(
-        iterations=args.iterations,
-        directions=args.directions,
-        best=args.best,
-        step_size=args.step_size,
-        noise=args.noise,
-        episodes=args.episodes,
-        degree=args.degree,
-        seed=args.seed,
-    )
+    settings = ArsSettings(**{name: getattr(args, name) for name in ARS_OPTIONS})
     settings.check()
     env = {} if args.episode is None else {"episode_s": args.episode}
 

@@ -47,22 +47,17 @@ AUTOPILOT_FORMS = {"udpin": "listen there for SITL's servo packets"}
 
 def register(subparsers) -> None:
     d = DEFAULTS
-    parser = subparsers.add_parser(
-        "sitl", help="physics backend of ArduPilot SITL (ArduSub --model JSON)"
+    parser = cli.add_bridged_parser(
+        subparsers,
+        d,
+        "physics backend of ArduPilot SITL (ArduSub --model JSON)",
+        example="ardusub_infante",
+        autopilot="where SITL sends to: udpin:HOST:PORT, 0.0.0.0 for every interface, port 0 "
+        f"for any free port (default: {d.autopilot.url}, ArduSub's --sim-port-out)",
+        duration="simulated time [s] of an episode (default: until SITL stops)",
+        speed="max: as fast as SITL asks",
+        link="the JSON link to ArduPilot SITL",
     )
-    cli.add_bridged_scenario_argument(parser, "ardusub_infante")
-    parser.add_argument(
-        "--autopilot",
-        metavar="URL",
-        help="where SITL sends to: udpin:HOST:PORT, 0.0.0.0 for every interface, port 0 for "
-        f"any free port (default: {d.autopilot.url}, ArduSub's --sim-port-out)",
-    )
-    parser.add_argument(
-        "--duration",
-        type=cli.positive_float,
-        help="simulated time [s] of an episode (default: until SITL stops)",
-    )
-    cli.add_speed_factor_argument(parser, "max: as fast as SITL asks")
     parser.add_argument(
         "--timeout",
         type=cli.positive_float,
@@ -80,11 +75,6 @@ def register(subparsers) -> None:
         help="also serve a SITL that is already flying with another physics backend (its "
         "first packet past frame 100); default: only one started for this run",
     )
-    cli.add_out_argument(parser)
-    cli.add_model_argument(parser)
-    cli.add_link_impair_argument(parser, "the JSON link to ArduPilot SITL")
-    cli.add_rerun_save_argument(parser, "sitl")
-    cli.add_start_arguments(parser, d.start)
     parser.add_argument(
         "--timestep",
         type=cli.positive_float,
@@ -97,47 +87,39 @@ def register(subparsers) -> None:
         "actuator for Rover/Plane "
         f"(default: {d.channels.frame})",
     )
-    parser.add_argument(
+    cli.add_channel_triple(
+        parser,
         "--signs",
-        type=cli.finite_float,
-        nargs=3,
-        metavar=("RUDDER", "STERN", "THRUST"),
-        help="simplerov5/3: signs of the demixed yaw, climb, forward (default: -1 1 1)",
+        cli.finite_float,
+        "simplerov5/3: signs of the demixed yaw, climb, forward (default: -1 1 1)",
     )
-    parser.add_argument(
+    cli.add_channel_triple(
+        parser,
         "--scales",
-        type=cli.positive_float,
-        nargs=3,
-        metavar=("RUDDER", "STERN", "THRUST"),
-        help="simplerov5/3: scales of the demixed yaw, climb, forward (default: 1 1 1)",
+        cli.positive_float,
+        "simplerov5/3: scales of the demixed yaw, climb, forward (default: 1 1 1)",
     )
-    parser.add_argument(
+    cli.add_channel_triple(
+        parser,
         "--pwm-range",
-        type=cli.positive_float,
-        nargs=3,
+        cli.positive_float,
+        "simplerov5/3: motor PWM range [us], ArduSub's MOT_PWM_MIN/MAX (default: 1100 1500 1900)",
         metavar=("MIN", "TRIM", "MAX"),
-        help="simplerov5/3: motor PWM range [us], ArduSub's MOT_PWM_MIN/MAX (default: "
-        "1100 1500 1900)",
     )
     cli.add_sensor_arguments(parser, d.sensors, "SITL adds its own noise")
     cli.add_navigation_arguments(parser, link=True)
-    parser.add_argument(
-        "--profile",
-        action="store_true",
-        help="print where the wall time of the lockstep steps went: auvsim (physics, "
-        "sensors, encoding, decoding), the link (socket calls) and the wait for the autopilot",
-    )
+    cli.add_profile_argument(parser)
     parser.set_defaults(func=_run)
 
 
 def _flags(args) -> BridgedScenario:
     """The settings given on the command line (None where a flag is absent)."""
-
-    def triple(values):
-        return None if values is None else tuple(values)
-
-    channels = ChannelSettings(signs=triple(args.signs), scales=triple(args.scales),
-                               pwm_range_us=triple(args.pwm_range), frame=args.frame)  # fmt: skip
+    channels = ChannelSettings(
+        signs=cli.triple(args.signs),
+        scales=cli.triple(args.scales),
+        pwm_range_us=cli.triple(args.pwm_range),
+        frame=args.frame,
+    )
     return cli.bridged_flags(args, "sitl", "ardusub", channels)
 
 

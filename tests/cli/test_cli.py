@@ -199,3 +199,14 @@ def test_library_warnings_are_one_line_naming_the_command(tmp_path, capsys):
     lines = [line for line in err.splitlines() if "warning" in line]
     assert code == 0 and lines and all(line.startswith("auvsim run: warning:") for line in lines)
     assert ".py:" not in err
+
+
+def test_learn_options_are_the_ars_settings_with_their_defaults():
+    pytest.importorskip("gymnasium")
+    import dataclasses
+
+    from auvsim.cli.learn import ARS_OPTIONS
+    from auvsim.envs.ars import ArsSettings
+
+    fields = {f.name: f.default for f in dataclasses.fields(ArsSettings)}
+    assert {name: default for name, (_, default, _) in ARS_OPTIONS.items()} == fields
