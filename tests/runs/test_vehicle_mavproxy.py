@@ -20,6 +20,7 @@ import time
 import numpy as np
 import pytest
 
+from auvsim.runs.vehicle_params import PARAM_SPECS
 from telemetry.gcs import identity as ident
 from telemetry.gcs.mission import item_from_ned_m, wpl_text
 from telemetry.mavlink.geodesy import DEFAULT_ORIGIN
@@ -108,7 +109,7 @@ def test_mavproxy_flies_a_three_waypoint_mission(tmp_path):
         send("status HEARTBEAT")
         mavproxy.expect(r"HEARTBEAT \{type : 12,", 20)  # MAV_TYPE_SUBMARINE
         send("param fetch")
-        mavproxy.expect(r"Received 21 parameters", 30)
+        mavproxy.expect(rf"Received {len(PARAM_SPECS)} parameters", 30)  # every one
         send("param show NHSF_GAMMA")
         mavproxy.expect(r"NHSF_GAMMA\s+1\.0", 10)
         send(f"wp load {mission}")
@@ -125,7 +126,8 @@ def test_mavproxy_flies_a_three_waypoint_mission(tmp_path):
     finally:
         if mavproxy is not None:
             mavproxy.stop(signal.SIGTERM)
-        assert vehicle.stop(signal.SIGTERM) == 0, "\n".join(vehicle.seen[-20:])
+        # 128 + 15: every command's exit status for SIGTERM (docs/faults.md)
+        assert vehicle.stop(signal.SIGTERM) == 143, "\n".join(vehicle.seen[-20:])
     vehicle.expect(r"stopped \(SIGTERM\)", 10)
     record = RunRecord.load(tmp_path / "out" / "vehicle.npz")
     assert record.metadata["outcome"] == "completed"
@@ -152,7 +154,7 @@ def test_ctrl_c_stops_the_vehicle_and_saves_its_record(tmp_path):
         time.sleep(1.0)  # let it fly ~20 s of simulated time
     finally:
         code = vehicle.stop(signal.SIGINT)
-    assert code == 0
+    assert code == 130  # 128 + 2: Ctrl-C, as run and campaign give (docs/faults.md)
     vehicle.expect(r"stopped \(SIGINT\) after", 10)
     record = RunRecord.load(out / "vehicle.npz")
     assert record.metadata["outcome"] == "completed" and record.metadata["stopped"] == "signal"
