@@ -234,7 +234,7 @@ class TrackingEnv(gym.Env):
         rudder_law, stern = self.task.fins(a, inputs, state, laws)
         command = laws.decide(inputs, state, rudder_law, stern)
         fins = self._controlled((command.rudder_rad, command.stern_rad))
-        thrust, surge = state.thrust_n, float(state.nu[0])
+        thrust, surge = state.thrust_n, float(state.nu_water[0])  # through the water
         self._action = a
         try:
             new = core.step(command)

@@ -182,7 +182,7 @@ class HeadingVectorEnv(VectorEnv):
         truncated = ~terminated & (after.t_s >= self._end_s)
         fins = rudder[:, None]
         terms = rewards.cost_terms(error, fins, self._prev_fins, before.state.actuators[:, 2],
-                                   before.state.nu[:, 0], self.dt, single.config.reward,
+                                   before.nu_water[:, 0], self.dt, single.config.reward,
                                    single.tracking_weight)  # fmt: skip
         reward = rewards.reward(terms)
         bound = single._bound

@@ -762,6 +762,18 @@ class Ocean:
         north, east = float(position_ned_m[0]), float(position_ned_m[1])
         return [*self._current_horizontal(1.0, north, east), vertical]
 
+    def current_velocity(self, position_ned_m) -> list[float]:
+        """The current alone (no wave orbital velocity) at a point now, NED [m/s], as
+        floats: what a speed log filtered over the wave periods reads against, and what the
+        built-in laws hold their speed through (``Simulator.state().nu_water``)."""
+        vertical = float(self.base[2])
+        c = self.config.current
+        if c is None:
+            return [0.0, 0.0, vertical]
+        north, east, down = (float(x) for x in position_ned_m[:3])
+        factor = 1.0 if c.profile == "uniform" else float(c.profile_factor(down)[0])
+        return [*self._current_horizontal(factor, north, east), vertical]
+
     def elevation_m(self, north_m, east_m, t_s: float):
         """Free-surface elevation (up positive) [m]; 0 without waves."""
         if self.waves is None:

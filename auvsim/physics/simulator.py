@@ -53,11 +53,16 @@ class VehicleState(NamedTuple):
     euler_rad : numpy.ndarray
         ZYX Euler angles (roll, pitch, yaw) [rad].
     nu : numpy.ndarray
-        Body velocity (u, v, w, p, q, r), FRD [m/s, rad/s].
+        Body velocity over ground (u, v, w, p, q, r), FRD [m/s, rad/s].
     rudder_rad, stern_rad : float
         Actual fin angles (servo outputs) [rad].
     thrust_n : float
         Actual thrust [N].
+    nu_water : numpy.ndarray
+        Body velocity through the water (u_r, v_r, w_r, p, q, r): ``nu`` less the ocean's
+        current at the hull in body axes (:meth:`auvsim.physics.ocean.Ocean.
+        current_velocity`: the current, not the waves' orbital velocity), FRD
+        [m/s, rad/s]; the very array ``nu`` without a current.
     """
 
     time_s: float
@@ -67,6 +72,7 @@ class VehicleState(NamedTuple):
     rudder_rad: float
     stern_rad: float
     thrust_n: float
+    nu_water: np.ndarray
 
     @property
     def yaw_rad(self) -> float:
@@ -103,15 +109,18 @@ class Simulator:
     control_period_s : float, optional
         Control step [s]; must be an integer multiple of ``timestep_s``. Default 0.1 s.
     current_ned_m_s : array_like, shape (3,)
-        Ocean current, constant in NED [m/s].
+        A uniform current, NED [m/s]: shorthand for an ocean whose ``[ocean.current]`` is
+        uniform at this velocity (folded into ``ocean``; the simulator has one current, the
+        ocean's).
     backend : {"auto", "native", "python"}
         Hydrodynamics callback: the compiled twin (``auvsim/native/hydro.c``, about ten
         times faster), the pure-Python one, or native when a C compiler is available.
     ocean : OceanConfig, optional
         Currents that vary, waves, the free surface, the seafloor
-        (:mod:`auvsim.physics.ocean`); None (default): still water with the constant
-        ``current_ned_m_s``. With an ocean that has no current, ``current_ned_m_s`` becomes
-        its uniform current; with one that has, ``current_ned_m_s`` must be zero. The
+        (:mod:`auvsim.physics.ocean`); None (default): still water, or an ocean of the
+        uniform ``current_ned_m_s`` alone if that is not zero. With an ocean that has no
+        current, ``current_ned_m_s`` becomes its uniform current; with one that has,
+        ``current_ned_m_s`` must be zero. The
         ocean's state (Gauss-Markov processes) advances with :meth:`step` and restarts with
         :meth:`reset`; a seafloor adds a MuJoCo plane or height field that the hull hits.
     """
@@ -151,10 +160,13 @@ class Simulator:
                 f"current_ned_m_s = {current_ned_m_s!r}: expected 3 finite values [m/s]"
             )
         self.ocean: Ocean | None = None
+        if ocean is None and np.any(current != 0):
+            ocean = OceanConfig()  # the current alone: one current, the ocean's
         if ocean is not None:
             self.ocean = make_ocean(ocean, current, self.model, self.params, seafloor)
-            current = np.zeros(3)
-        self.current_ned_m_s = current
+        self._current = self.ocean is not None and (
+            self.ocean.config.current is not None or self.ocean.vertical_m_s != 0
+        )  # the state's nu_water differs from nu
         self.data = mujoco.MjData(self.model)
 
         self._body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, BODY_NAME)
@@ -184,7 +196,7 @@ class Simulator:
         self._native = None
         if self.backend == "native":
             self._native = native_hydro.NativeCallback(
-                self.params, self.model, self._body, self._qvel_adr, self._act_adr, current,
+                self.params, self.model, self._body, self._qvel_adr, self._act_adr, (0, 0, 0),
                 self.ocean,
             )  # fmt: skip
             self._callback = self._native.function
@@ -195,11 +207,11 @@ class Simulator:
     # ------------------------------------------------------------------ callback
     def _make_callback(self) -> Callable:
         params = self.params
-        cn, ce, cd = self.current_ned_m_s.tolist()
         external = self._external_wrench
         body, qv, act = self._body, self._qvel_adr, self._act_adr
         model = self.model
         ocean = self.ocean
+        still = [0.0, 0.0, 0.0]
 
         def hydrodynamics_callback(m: mujoco.MjModel, d: mujoco.MjData) -> None:
             if m is not model:  # another model stepping while ours is installed
@@ -217,11 +229,7 @@ class Simulator:
             ]
             terms = None
             if ocean is None:
-                current_b = [
-                    rot[0] * cn + rot[3] * ce + rot[6] * cd,
-                    rot[1] * cn + rot[4] * ce + rot[7] * cd,
-                    rot[2] * cn + rot[5] * ce + rot[8] * cd,
-                ]
+                current_b = still
             else:
                 current_b, terms = ocean.terms(rot, d.xpos[body], float(d.time))
             a = d.act
@@ -256,13 +264,18 @@ class Simulator:
         rudder_rad: float = 0.0,
         stern_rad: float = 0.0,
         thrust_n: float = 0.0,
+        through_water: bool = False,
     ) -> VehicleState:
-        """Reset time to 0 and set the state; commands are set equal to the actuator states."""
+        """Reset time to 0 and set the state; commands are set equal to the actuator states.
+        ``nu`` is over ground, or with ``through_water`` relative to the ocean's current at
+        ``position_ned_m`` at time 0 (the same in still water)."""
         mujoco.mj_resetData(self.model, self.data)
         self._external_wrench[:] = [0.0] * 6
         if self.ocean is not None:
             self.ocean.reset()
         quat_wxyz, qvel = frames.free_joint_pose(euler_rad, nu)
+        if through_water and self._current:
+            qvel[:3] += self.ocean.current_velocity(position_ned_m)
         qp, qv = self._qpos_adr, self._qvel_adr
         self.data.qpos[qp : qp + 3] = position_ned_m
         self.data.qpos[qp + 3 : qp + 7] = quat_wxyz
@@ -281,24 +294,23 @@ class Simulator:
         ctrl[self._ctrl_id[2]] = thrust_n
 
     def enable_free_surface(self) -> None:
-        """Turn the free surface on (keeping the rest of the ocean, or still water with the
-        constant current): buoyancy and tau_h then scale with the submerged hull fraction,
+        """Turn the free surface on (keeping the rest of the ocean, or still water):
+        buoyancy and tau_h then scale with the submerged hull fraction,
         so the hull floats at its waterline instead of flying out of the water."""
         if self.ocean is not None and self.ocean.config.free_surface:
             return
         if self._installed:
             raise RuntimeError("enable_free_surface() while the hydrodynamics are installed")
         config = self.ocean.config if self.ocean is not None else OceanConfig()
-        config = dataclasses.replace(config, current=None) if self.ocean is None else config
         config = dataclasses.replace(config, free_surface=True)
-        current = self.current_ned_m_s if self.ocean is None else np.zeros(3)
+        vertical = 0.0 if self.ocean is None else self.ocean.vertical_m_s
         seafloor = None if self.ocean is None else self.ocean.seafloor
-        self.ocean = make_ocean(config, current, self.model, self.params, seafloor)
-        self.current_ned_m_s = np.zeros(3)
+        self.ocean = make_ocean(config, np.array([0.0, 0.0, vertical]), self.model,
+                                self.params, seafloor)  # fmt: skip
         if self._native is not None:
             self._native = native_hydro.NativeCallback(
                 self.params, self.model, self._body, self._qvel_adr, self._act_adr,
-                self.current_ned_m_s, self.ocean,
+                (0, 0, 0), self.ocean,
             )  # fmt: skip
             self._callback = self._native.function
         else:
@@ -336,7 +348,7 @@ class Simulator:
     def water_velocity_list(self, position_ned_m=None) -> list[float]:
         """:meth:`water_velocity_ned_m_s` as floats (recorded every control step)."""
         if self.ocean is None:
-            return self.current_ned_m_s.tolist()
+            return [0.0, 0.0, 0.0]
         p = self._position.tolist() if position_ned_m is None else position_ned_m
         return self.ocean.water_velocity(p, float(self.data.time))
 
@@ -358,14 +370,22 @@ class Simulator:
         rot = self._xmat_body.tolist()  # row-major, body FRD -> NED
         act = d.act.tolist()
         rudder, stern, thrust = self._act_adr
+        qvel = self._qvel_free.tolist()
+        nu = np.array(frames.body_velocity_row_major(qvel, rot))
+        nu_water = nu
+        if self._current:
+            c = self.ocean.current_velocity(self._position.tolist())
+            relative = [qvel[0] - c[0], qvel[1] - c[1], qvel[2] - c[2], *qvel[3:]]
+            nu_water = np.array(frames.body_velocity_row_major(relative, rot))
         return VehicleState(
             float(d.time),
             self._position.copy(),
             np.array(frames.euler_from_matrix_row_major(rot)),
-            np.array(frames.body_velocity_row_major(self._qvel_free.tolist(), rot)),
+            nu,
             act[rudder],
             act[stern],
             act[thrust],
+            nu_water,
         )
 
     def sensor(self, name: str) -> np.ndarray:

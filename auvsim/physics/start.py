@@ -29,9 +29,11 @@ class VehicleStart:
     yaw_rad : float
         Heading [rad].
     speed_m_s : float
-        Initial surge speed [m/s]; the initial thrust holds it (trim), unless ``at_rest``.
+        Initial surge speed through the water [m/s] (the ocean's current at the start point
+        added over ground); the initial thrust holds it (trim), unless ``at_rest``.
     at_rest : bool
-        Start still with zero thrust (e.g. an autopilot that boots on a quiet vehicle).
+        Start still in the water (drifting with its current) with zero thrust (e.g. an
+        autopilot that boots on a quiet vehicle).
     """
 
     position_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -58,11 +60,14 @@ class VehicleStart:
         """Thrust at t = 0 [N]: the trim of :attr:`initial_speed_m_s`."""
         return trim_thrust_n(params, self.initial_speed_m_s)
 
-    def free_joint(self, params: VehicleParams):
+    def free_joint(self, params: VehicleParams, current_ned_m_s=(0.0, 0.0, 0.0)):
         """``(position_ned_m (3,), quat_wxyz (4,), qvel (6,), act (3,))`` of the free joint
-        and the (rudder, stern, thrust) actuator states at t = 0."""
+        and the (rudder, stern, thrust) actuator states at t = 0, in the water's
+        ``current_ned_m_s`` at the start point (NED [m/s], added to qvel's linear part)."""
         nu = (self.initial_speed_m_s, 0.0, 0.0, 0.0, 0.0, 0.0)
         quat, qvel = frames.free_joint_pose((0.0, 0.0, self.yaw_rad), nu)
+        if any(current_ned_m_s):
+            qvel[:3] += current_ned_m_s
         act = np.array([0.0, 0.0, self.thrust_n(params)])
         return np.array(self.position_ned_m), quat, qvel, act
 
@@ -75,5 +80,6 @@ class VehicleStart:
             euler_rad=(0.0, 0.0, self.yaw_rad),
             nu=(self.initial_speed_m_s, 0, 0, 0, 0, 0),
             thrust_n=thrust,
+            through_water=True,
         )
         return state, (0.0, 0.0, thrust)

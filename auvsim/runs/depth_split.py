@@ -57,7 +57,7 @@ class NhsfDepthHold:
 
     def stern_rad(self, state) -> float:
         """The stern-plane command [rad] at ``state`` (a :class:`VehicleState`)."""
-        w, q = state.nu[2], state.nu[4]
+        w, q = state.nu_water[2], state.nu[4]  # heave through the water
         x = np.array([w, q, state.euler_rad[1], state.position_ned_m[2] - self.depth_m])
         return float(self.law(state.time_s, x))
 

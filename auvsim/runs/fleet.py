@@ -46,9 +46,11 @@ class VehicleSetup:
     noise_seed : int
         Seed of the scenario's w1/w2 streams (:meth:`DisturbanceConfig.make_noises`).
     speed_m_s : float
-        Surge speed held [m/s]; the vehicle starts at it with the trim thrust.
+        Surge speed through the water held [m/s]; the vehicle starts at it with the trim
+        thrust.
     current_ned_m_s : tuple of 3 float
-        Constant current, NED [m/s].
+        A uniform current, NED [m/s] (an ocean current without an ocean: the fleet's
+        restarts may change it; with ``ocean`` it is folded into that ocean).
     position_ned_m : tuple of 3 float
         Initial position [m].
     yaw_rad : float
@@ -101,7 +103,10 @@ class FleetObservation(NamedTuple):
         The reference psi_d(t), psi + C_s3 w2, the world's disturbance samples and the speed
         holds' thrust.
     x : numpy.ndarray, shape (N, 3)
-        ``[v, r, wrap(psi_m - psi_d)]``, the state the steering law gets.
+        ``[v_r, r, wrap(psi_m - psi_d)]``, the state the steering law gets (v_r the sway
+        through the water, as the single vehicle's laws; the holds hold u_r).
+    nu_water : numpy.ndarray, shape (N, 6)
+        Body velocities through the water (:meth:`SteeringFleet.nu_water`).
     """
 
     state: FleetState
@@ -112,6 +117,7 @@ class FleetObservation(NamedTuple):
     w2: np.ndarray
     thrust_cmd_n: np.ndarray
     x: np.ndarray
+    nu_water: np.ndarray
 
 
 class SteeringFleet:
@@ -156,7 +162,7 @@ class SteeringFleet:
         self.steps = round(run.duration_s / self.dt) if steps is None else int(steps)
         speed = np.array([s.speed_m_s for s in setups], dtype=float)
         self.holds = SpeedHolds(speed, np.array([s.start.thrust_n(s.params) for s in setups]))
-        starts = [s.start.free_joint(s.params) for s in setups]
+        starts = self._starts(range(n), setups)
         position, quat, qvel, act = (np.array(column) for column in zip(*starts, strict=True))
         sim.reset(position_ned_m=position, quat_wxyz=quat, nu_world=qvel, act=act)
         self.time_s = np.zeros(n)
@@ -197,19 +203,49 @@ class SteeringFleet:
                     )
                 self.setups[k] = setup
         chosen = [self.setups[k] for k in rows]
-        starts = [s.start.free_joint(s.params) for s in chosen]
-        position, quat, qvel, act = (np.array(column) for column in zip(*starts, strict=True))
         sim = self.sim
+        if sim.oceans is None:
+            sim.current_ned_m_s[rows] = [s.current_ned_m_s for s in chosen]
+        starts = self._starts(rows, chosen)
+        position, quat, qvel, act = (np.array(column) for column in zip(*starts, strict=True))
         params = None if setups is None else [s.params for s in chosen]
         sim.reset_vehicles(rows, position_ned_m=position, quat_wxyz=quat, nu_world=qvel,
                            act=act, params=params)  # fmt: skip
-        if sim.oceans is None:
-            sim.current_ned_m_s[rows] = [s.current_ned_m_s for s in chosen]
         self.holds.speed_m_s[rows] = [s.speed_m_s for s in chosen]
         self.holds.trim_thrust_n[rows] = [s.start.thrust_n(s.params) for s in chosen]
         self.time_s[rows] = 0.0
         self._noises(rows)
         self._last = None
+
+    def _starts(self, rows, setups) -> list:
+        """Each of ``rows``' free-joint start (:meth:`VehicleStart.free_joint`) at its speed
+        through the water: in the current at its start point at time 0."""
+        oceans = self.sim.oceans
+        for k in rows if oceans is not None else ():
+            oceans[k].reset()  # time 0's current (the fleet's reset restarts it again)
+        currents = self.currents_ned_m_s(rows, [s.start.position_ned_m for s in setups])
+        return [s.start.free_joint(s.params, c) for s, c in zip(setups, currents, strict=True)]
+
+    def currents_ned_m_s(self, rows, positions_ned_m) -> np.ndarray:
+        """The current at vehicles ``rows`` at these positions now, NED (len(rows), 3)
+        [m/s]: their oceans' (:meth:`~auvsim.physics.ocean.Ocean.current_velocity`, the
+        waves apart) or the fleet's uniform ones."""
+        sim = self.sim
+        if sim.oceans is None:
+            return sim.current_ned_m_s[np.asarray(rows, dtype=np.intp)].copy()
+        return np.array([sim.oceans[k].current_velocity(p)
+                         for k, p in zip(rows, positions_ned_m, strict=True)])  # fmt: skip
+
+    def nu_water(self, state: FleetState) -> np.ndarray:
+        """Body velocities through the water (N, 6): ``state.nu`` less each vehicle's
+        current in body axes (the very array ``state.nu`` where no vehicle has one)."""
+        sim = self.sim
+        if sim.oceans is None and not sim.current_ned_m_s.any():
+            return state.nu
+        current = self.currents_ned_m_s(range(self.n), state.position_ned_m)
+        relative = state.nu.copy()
+        relative[:, :3] -= np.einsum("kji,kj->ki", sim.xmat, current)
+        return relative
 
     def observe(self) -> FleetObservation:
         """What the laws see now (and what :meth:`step` applies: thrust, w1)."""
@@ -224,10 +260,11 @@ class SteeringFleet:
             w1, w2 = self.w1_table[self._rows, i], self.w2_table[self._rows, i]
         yaw = state.euler_rad[:, 2]
         yaw_measured = yaw + self.disturbance.c_s3 * w2
-        x = np.column_stack([state.nu[:, 1], state.nu[:, 5],
+        nu_water = self.nu_water(state)
+        x = np.column_stack([nu_water[:, 1], state.nu[:, 5],
                              wrap_angle(yaw_measured - yaw_desired)])  # fmt: skip
         self._last = FleetObservation(state, t.copy(), yaw_desired, yaw_measured, w1, w2,
-                                      self.holds(state.nu[:, 0]), x)  # fmt: skip
+                                      self.holds(nu_water[:, 0]), x, nu_water)  # fmt: skip
         return self._last
 
     def step(self, rudder_cmd_rad: np.ndarray) -> np.ndarray:

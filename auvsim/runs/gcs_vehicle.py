@@ -381,6 +381,7 @@ class SimulatedVehicle(MissionFlying, Failsafes):
         self.state = state
         t_s = state.time_s
         u, v, w, _, q, r = state.nu.tolist()
+        u_r, v_r, w_r = state.nu_water.tolist()[:3]  # what the laws hold: through the water
         self._failsafes()
         if self.custom_mode == ident.MODE_SURFACE:
             self.depth_setpoint_m = 0.0
@@ -393,7 +394,7 @@ class SimulatedVehicle(MissionFlying, Failsafes):
             yaw_d, depth_d = self.yaw_setpoint_rad, self.depth_setpoint_m
         if self.armed:
             yaw_measured = self.world.measured_yaw_rad(state.yaw_rad)
-            x = np.array([v, r, wrap_angle(yaw_measured - yaw_d)])
+            x = np.array([v_r, r, wrap_angle(yaw_measured - yaw_d)])
             rudder_ff = 0.0
             if self.feedforward is not None and self._yaw_rate_desired is not None:
                 v_ss, rudder_ff = self.feedforward.trim(self._yaw_rate_desired)
@@ -405,14 +406,14 @@ class SimulatedVehicle(MissionFlying, Failsafes):
                 t_s,
                 np.array(
                     [
-                        w,
+                        w_r,
                         q,
                         state.euler_rad[1],
                         self.world.measured_depth_m(state.position_ned_m[2]) - depth_d,
                     ]
                 ),
             )
-            thrust = self.speed_hold(t_s, u)
+            thrust = self.speed_hold(t_s, u_r)
         else:
             rudder = stern = thrust = 0.0
         dt = 0.0 if self._t_prev is None else t_s - self._t_prev

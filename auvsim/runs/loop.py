@@ -6,8 +6,12 @@ error z - z_D); the steering law gets ``x = [v, r, wrap(psi_m - psi_d)]`` with t
 as the world's measurement model gives it (``psi_m = psi + C_s3 w2``,
 :meth:`auvsim.runs.world.World.measured_yaw_rad`) and returns the rudder; an optional
 depth law gets ``[w, q, theta, z - z_D]`` and returns the stern plane;
-:class:`controllers.speed.SpeedHold` the thrust. The disturbances are the world's
-(:mod:`auvsim.runs.world`), applied by the core whatever commands the actuators.
+:class:`controllers.speed.SpeedHold` the thrust. The laws' velocities are through the
+water (``state.nu_water``: u_r, v_r, w_r, the ocean's current at the hull taken off; over
+ground in still water, the same numbers), so the speed held is the speed through the water,
+and a run starts at it (:meth:`auvsim.physics.start.VehicleStart.reset`); the guidance's
+kinematics (:mod:`auvsim.runs.tasks`) use the velocity over ground. The disturbances are
+the world's (:mod:`auvsim.runs.world`), applied by the core whatever commands the actuators.
 
 The record is kept whatever happens: a diverging or interrupted run still returns (and
 saves) what was recorded until then, with ``metadata["outcome"]`` saying why it stopped
@@ -60,11 +64,13 @@ class LawInputs(NamedTuple):
     yaw_measured_rad : float
         psi_m = psi + C_s3 w2 [rad].
     steering_x : numpy.ndarray, shape (3,)
-        ``[v, r, wrap(psi_m - psi_d)]`` (shifted by the turn feedforward's steady turn).
+        ``[v_r, r, wrap(psi_m - psi_d)]``, v_r the sway through the water (shifted by the
+        turn feedforward's steady turn).
     rudder_ff_rad : float
         The turn feedforward's rudder (0 without one) [rad].
     depth_x : numpy.ndarray, shape (4,), or None
-        ``[w, q, theta, z - z_D]``; None when the guidance has no depth reference.
+        ``[w_r, q, theta, z - z_D]``, w_r through the water; None when the guidance has no
+        depth reference.
     """
 
     guidance: GuidanceStep
@@ -121,7 +127,7 @@ class OnboardLaws:
 
     def inputs(self, k: int, state) -> LawInputs:
         """What the laws see at cycle ``k`` (the guidance is called once per cycle)."""
-        _, v, w, _, q, r = state.nu.tolist()
+        _, v, w, _, q, r = state.nu_water.tolist()
         g = self.guidance(k, state.time_s, state)
         yaw_measured = self.world.measured_yaw_rad(state.yaw_rad)
         x = np.array([v, r, wrap_angle(yaw_measured - g.yaw_desired_rad)])
@@ -151,7 +157,7 @@ class OnboardLaws:
         ``sat(feedforward + rudder_law_rad)``, the thrust the speed hold's."""
         g = inputs.guidance
         rudder_cmd = saturate(inputs.rudder_ff_rad + rudder_law_rad, self.fin_limit_rad)
-        thrust_cmd = self.speed_hold(state.time_s, float(state.nu[0]))
+        thrust_cmd = self.speed_hold(state.time_s, float(state.nu_water[0]))
         return Command(
             rudder_cmd, stern_cmd_rad, thrust_cmd,
             values=(g.yaw_desired_rad, inputs.yaw_measured_rad, *g.values, rudder_cmd,
@@ -193,12 +199,13 @@ def closed_loop(
     guidance : YawSchedule or PathGuidance
         What the vehicle steers towards (:mod:`auvsim.runs.tasks`).
     steering : Controller
-        Called as ``steering(t_s, [v, r, wrap(psi_m - psi_d)])`` (m/s, rad/s, rad); returns
-        the rudder command [rad].
+        Called as ``steering(t_s, [v_r, r, wrap(psi_m - psi_d)])`` (m/s, rad/s, rad; v_r the
+        sway through the water); returns the rudder command [rad].
     duration_s : float
         Simulated time [s] (> 0).
     depth_controller : Controller, optional
-        Called as ``depth_controller(t_s, [w, q, theta, z - z_D])`` (m/s, rad/s, rad, m);
+        Called as ``depth_controller(t_s, [w_r, q, theta, z - z_D])`` (m/s, rad/s, rad, m;
+        w_r the heave through the water);
         returns the stern-plane command [rad]. ``None``: stern plane held at 0.
     sim : Simulator, optional
         Default: a new simulator on ``model/infante.xml``.
@@ -206,7 +213,8 @@ def closed_loop(
         The disturbances (:class:`auvsim.runs.world.World`); default one of
         ``process_disturbance``, ``measurement_noise`` and ``input_coefficients``.
     speed_m_s : float
-        Surge speed held by :class:`controllers.speed.SpeedHold`; the vehicle starts at it.
+        Surge speed through the water held by :class:`controllers.speed.SpeedHold`; the
+        vehicle starts at it.
     start_position_ned_m : array_like, shape (3,)
         Initial position [m].
     start_yaw_rad : float, optional

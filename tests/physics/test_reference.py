@@ -208,7 +208,7 @@ class LaggedAddedMassSimulator(Simulator):
                 previous["nu_dot"] = (nu - previous["nu"]) / (d.time - previous["time"])
             previous["time"], previous["nu"] = d.time, nu
             full = hydrodynamics.body_acceleration(
-                params, nu, rot, d.act[0], d.act[1], d.act[2], self.current_ned_m_s
+                params, nu, rot, d.act[0], d.act[1], d.act[2], CURRENT_NED
             )
             # Everything but the added-mass inertia, then the lagged -M_A nu_dot.
             force = full * np.array(params.total_mass_tuple) - added * previous["nu_dot"]
@@ -231,7 +231,7 @@ class WorldFrameForceSimulator(Simulator):
             rot = d.xmat[body].reshape(3, 3)
             nu = frames.body_velocity_from_qvel(d.qvel[:6], rot)
             nu_dot = hydrodynamics.body_acceleration(
-                params, nu, rot, d.act[0], d.act[1], d.act[2], self.current_ned_m_s
+                params, nu, rot, d.act[0], d.act[1], d.act[2], CURRENT_NED
             )
             tau = hydrodynamics.rigid_body_solver_wrench(params, nu, rot, nu_dot)
             d.qfrc_passive[:6] += tau  # missing rot @ for the force
