@@ -169,7 +169,7 @@ class TrackingEnv(gym.Env):
     # ------------------------------------------------------------------ composition
     def _compose(self, row: dict | None) -> tuple[Composition, Scenario]:
         """The scenario of an episode (a randomised one: its campaign row), composed."""
-        scenario, vehicle, current = self.scenario, self.vehicle, (0.0, 0.0, 0.0)
+        scenario, vehicle = self.scenario, self.vehicle
         if row is not None:
             given = run_inputs(row, scenario, vehicle.params, self._rows_source)
             yaw = scenario.start.yaw_deg
@@ -179,9 +179,9 @@ class TrackingEnv(gym.Env):
             scenario = replace(scenario, run=replace(scenario.run, speed_m_s=given.speed_m_s),
                                start=start, ocean=given.ocean)  # fmt: skip
             vehicle = Vehicle(vehicle.model, given.params, vehicle.path)
-            current = given.current_ned_m_s
-        composition = compose_run(scenario, duration_s=self.episode_s, vehicle=vehicle,
-                                  controllers=self._laws, current_ned_m_s=current)  # fmt: skip
+        composition = compose_run(
+            scenario, duration_s=self.episode_s, vehicle=vehicle, controllers=self._laws
+        )
         composition.metadata["env"] = self.task.env_id
         return composition, scenario
 

@@ -33,7 +33,7 @@ from auvsim.envs import rewards
 from auvsim.envs.spaces import check_actions
 from auvsim.envs.tracking import SEED_BOUND, HeadingEnv
 from auvsim.errors import ConfigError
-from auvsim.runs.fleet import SteeringFleet, VehicleSetup
+from auvsim.runs.fleet import SteeringFleet, VehicleSetup, fleet_ocean
 from auvsim.scenarios.campaign_spec import run_inputs
 from controllers.angles import wrap_angle
 
@@ -97,7 +97,12 @@ class HeadingVectorEnv(VectorEnv):
         row = None if single._rows is None else single._rows[seed % len(single._rows)]
         given = run_inputs(row or {"run": 0, "noise_seed": seed}, scenario, nominal,
                            getattr(single, "_rows_source", "randomise"))  # fmt: skip
-        if row is not None and given.ocean is not scenario.ocean:
+        current = fleet_ocean(given.ocean).get("current_ned_m_s", (0.0, 0.0, 0.0))
+        if (
+            row is not None
+            and given.ocean is not scenario.ocean
+            and (scenario.ocean is not None or given.ocean.uniform_current_ned_m_s is None)
+        ):  # a uniform current of its own is the fleet's per-vehicle current
             raise ConfigError(
                 f"{single._rows_source}: run {row['run']} samples the ocean; the fleet cannot "
                 "restart a vehicle in another ocean (use single environments)"
@@ -107,7 +112,7 @@ class HeadingVectorEnv(VectorEnv):
             yaw = given.yaw_rad
         return VehicleSetup(
             params=given.params, controller=None, noise_seed=seed, speed_m_s=given.speed_m_s,
-            current_ned_m_s=given.current_ned_m_s, position_ned_m=given.position_ned_m,
+            current_ned_m_s=current, position_ned_m=given.position_ned_m,
             yaw_rad=yaw, wsu=given.wsu, ocean=scenario.ocean,
         )  # fmt: skip
 

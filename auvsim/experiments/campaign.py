@@ -165,7 +165,7 @@ def _controller(scenario, vehicle, order: int, wsu: float, gamma: float):
 
 def setups_for(rows: list[dict], scenario, vehicle, source: str = "campaign"):
     """A :class:`auvsim.runs.fleet.VehicleSetup` per sampled row (batched kinds)."""
-    from auvsim.runs.fleet import VehicleSetup
+    from auvsim.runs.fleet import VehicleSetup, fleet_ocean
 
     setups = []
     for row in rows:
@@ -176,11 +176,10 @@ def setups_for(rows: list[dict], scenario, vehicle, source: str = "campaign"):
                 controller=_controller(scenario, vehicle, given.order, given.wsu, given.gamma),
                 noise_seed=given.noise_seed,
                 speed_m_s=given.speed_m_s,
-                current_ned_m_s=given.current_ned_m_s,
                 position_ned_m=given.position_ned_m,
                 yaw_rad=given.yaw_rad,
                 wsu=given.wsu,
-                ocean=given.ocean,
+                **fleet_ocean(given.ocean),
             )
         )
     return setups
@@ -219,8 +218,7 @@ def _single(row, scenario, vehicle, source, every) -> dict:
     plant = Vehicle(vehicle.model, given.params, vehicle.path)
     law = _controller(this, vehicle, given.order, given.wsu, given.gamma)
     samples = round(run.duration_s / run.control_period_s) // every + 1  # as the fleet's
-    composed = compose_run(this, seed=given.noise_seed, vehicle=plant, controllers=(law, None),
-                           current_ned_m_s=given.current_ned_m_s)  # fmt: skip
+    composed = compose_run(this, seed=given.noise_seed, vehicle=plant, controllers=(law, None))
     try:
         record = composed.run()
     except SimulationDiverged as exc:

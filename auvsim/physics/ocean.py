@@ -299,6 +299,17 @@ class OceanConfig:
             )
         )
 
+    @property
+    def uniform_current_ned_m_s(self) -> tuple[float, float, float] | None:
+        """The NED velocity [m/s] of an ocean that is a constant uniform current and
+        nothing else (no waves, seafloor or free surface); None for any other ocean. A
+        fleet steps such an ocean as its per-vehicle constant current (the same water)."""
+        c = self.current
+        if c is None or self.varies or self.seafloor is not None or self.free_surface:
+            return None
+        return (c.speed_m_s * math.cos(c.direction_rad), c.speed_m_s * math.sin(c.direction_rad),
+                0.0)  # fmt: skip
+
 
 # ---------------------------------------------------------------------------------------
 # waves

@@ -61,12 +61,11 @@ def simulator_for(
     *,
     timestep_s: float | None = None,
     control_period_s: float = 0.1,
-    current_ned_m_s=(0.0, 0.0, 0.0),
 ) -> Simulator:
     """The model (default ``model/infante.xml``) in ``world``'s ocean at these rates [s]."""
     return Simulator(
         vehicle or load_vehicle(), timestep_s=timestep_s, control_period_s=control_period_s,
-        current_ned_m_s=current_ned_m_s, ocean=world.ocean,
+        ocean=world.ocean,
     )  # fmt: skip
 
 
@@ -88,7 +87,6 @@ def compose_run(
     vehicle: Vehicle | None = None,
     sim: Simulator | None = None,
     controllers: tuple[Controller, Controller | None] | None = None,
-    current_ned_m_s=(0.0, 0.0, 0.0),
 ) -> Composition:
     """The onboard laws of ``scenario`` in its world (``auvsim run``, reproduce, campaigns).
 
@@ -116,8 +114,7 @@ def compose_run(
     world = world_for(scenario, seed)
     if sim is None:
         sim = simulator_for(world, vehicle, timestep_s=run.timestep_s,
-                            control_period_s=run.control_period_s,
-                            current_ned_m_s=current_ned_m_s)  # fmt: skip
+                            control_period_s=run.control_period_s)  # fmt: skip
     steering, depth = controllers or scenario_controllers(scenario, sim.params)
     feedforward = None
     if scenario.follows_path and scenario.guidance.turn_feedforward:

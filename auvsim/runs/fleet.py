@@ -77,6 +77,14 @@ class VehicleSetup:
         return VehicleStart(self.position_ned_m, self.yaw_rad, self.speed_m_s)
 
 
+def fleet_ocean(ocean: OceanConfig | None) -> dict:
+    """A vehicle's ocean as :class:`VehicleSetup` keywords: a constant uniform current and
+    nothing else as the fleet's per-vehicle current (``current_ned_m_s``, which a restart
+    may change), any other ocean as itself (``ocean``); the same water either way."""
+    current = None if ocean is None else ocean.uniform_current_ned_m_s
+    return {"ocean": ocean} if current is None else {"current_ned_m_s": current}
+
+
 @dataclass
 class FleetResult:
     """Per-vehicle metrics (arrays of N, :data:`auvsim.runs.metrics.METRICS`) and, with

@@ -230,11 +230,17 @@ def _ocean_nominal(name: str, ocean: OceanConfig | None) -> float:
 
 def ocean_for(row: dict, scenario, source: str = "campaign") -> OceanConfig | None:
     """The ocean of one run: the scenario's ``[ocean]`` with the row's ocean parameters
-    (and, when the scenario has an ``[ocean.current]``, its speed and direction) applied;
-    None if neither has an ocean."""
+    applied, the row's ``current_speed_m_s`` and ``current_direction_deg`` among them (a
+    row's current is the ocean's current: its mean speed and direction, a uniform current
+    where the scenario has none); None if neither has an ocean (a row's current of speed 0
+    alone is still water)."""
     ocean = scenario.ocean
     given = [k for k in OCEAN_PARAMETERS if k in row]
-    if ocean is not None and ocean.current is not None:
+    if (
+        (ocean is not None and ocean.current is not None)
+        or any(k.startswith("current_") for k in given)
+        or float(row.get("current_speed_m_s", 0.0)) != 0.0
+    ):
         given += [k for k in ("current_speed_m_s", "current_direction_deg") if k in row]
     if not given:
         return ocean
@@ -579,10 +585,7 @@ class RunInputs:
     noise_seed : int
         Seed of the scenario's w1/w2 streams.
     speed_m_s : float
-        Surge speed held [m/s].
-    current_ned_m_s : tuple of 3 float
-        Constant current, NED [m/s]: ``current_speed_m_s`` towards
-        ``current_direction_deg`` (clockwise from north), horizontal.
+        Surge speed through the water held [m/s].
     position_ned_m : tuple of 3 float
         Initial position, NED [m] (the scenario's ``[start]`` unless sampled).
     yaw_rad : float
@@ -590,8 +593,8 @@ class RunInputs:
     order, wsu, gamma : int, float, float
         Controller setting (the scenario's ``[controller]`` unless sampled).
     ocean : OceanConfig or None
-        The run's ocean (:func:`ocean_for`); its current replaces ``current_ned_m_s``
-        (then zero).
+        The run's ocean (:func:`ocean_for`), the row's current in it
+        (``current_speed_m_s`` towards ``current_direction_deg``, clockwise from north).
     faults : FaultsConfig or None
         The run's faults: the scenario's ``[faults]`` with the row's fault parameters
         (:func:`auvsim.scenarios.faults_table.faults_with`).
@@ -600,7 +603,6 @@ class RunInputs:
     params: VehicleParams
     noise_seed: int
     speed_m_s: float
-    current_ned_m_s: tuple[float, float, float]
     position_ned_m: tuple[float, float, float]
     yaw_rad: float
     order: int
@@ -615,14 +617,10 @@ def run_inputs(row: dict, scenario, nominal: VehicleParams, source: str = "campa
     c, start = scenario.controller, scenario.start
     north, east, down = start.position_ned_m
     ocean = ocean_for(row, scenario, source)
-    in_ocean = ocean is not None and ocean.current is not None
-    speed = 0.0 if in_ocean else float(row.get("current_speed_m_s", 0.0))
-    towards = math.radians(float(row.get("current_direction_deg", 0.0)))
     return RunInputs(
         params=plant_params(row, nominal, source),
         noise_seed=int(row["noise_seed"]),
         speed_m_s=float(row.get("speed_m_s", scenario.run.speed_m_s)),
-        current_ned_m_s=(speed * math.cos(towards), speed * math.sin(towards), 0.0),
         position_ned_m=(
             float(row.get("initial_north_m", north)),
             float(row.get("initial_east_m", east)),

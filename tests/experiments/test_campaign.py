@@ -186,8 +186,12 @@ def test_a_row_becomes_the_vehicle_inputs_computed_by_hand():
            "gamma": 1.5}  # fmt: skip
     given = run_inputs(row, scenario, vehicle.params)
     # 0.3 m/s towards 120 deg clockwise from north: north 0.3 cos 120 = -0.15,
-    # east 0.3 sin 120 = 0.3 sqrt(3)/2 = 0.259808, no vertical component
-    assert given.current_ned_m_s == pytest.approx((-0.15, 0.3 * math.sqrt(3) / 2, 0.0), abs=1e-15)
+    # east 0.3 sin 120 = 0.3 sqrt(3)/2 = 0.259808, no vertical component: an ocean current
+    current = given.ocean.current
+    assert (current.speed_m_s, current.direction_rad) == (0.3, math.radians(120.0))
+    assert given.ocean.uniform_current_ned_m_s == pytest.approx(
+        (-0.15, 0.3 * math.sqrt(3) / 2, 0.0), abs=1e-15
+    )
     assert given.position_ned_m == (0.0, -4.0, 0.0)  # north and down from [start]
     assert given.yaw_rad == pytest.approx(10.0 * math.pi / 180.0, abs=1e-15)
     assert given.speed_m_s == 1.5 and given.noise_seed == 41
@@ -197,7 +201,8 @@ def test_a_row_becomes_the_vehicle_inputs_computed_by_hand():
     assert given.params["m_minus_Y_vdot_kg"] == pytest.approx(vehicle.params.mass_kg + 1000.0)
     # and the fleet's setup is what run_inputs says
     (setup,) = setups_for([row], scenario, vehicle)
-    assert setup.current_ned_m_s == given.current_ned_m_s and setup.noise_seed == 41
+    assert setup.current_ned_m_s == given.ocean.uniform_current_ned_m_s  # the fleet's form
+    assert setup.ocean is None and setup.noise_seed == 41
     assert setup.position_ned_m == given.position_ned_m and setup.yaw_rad == given.yaw_rad
     assert setup.speed_m_s == 1.5 and setup.wsu == 1.0 and setup.params["C_Nr"] == row["C_Nr"]
 
@@ -206,7 +211,7 @@ def test_a_current_towards_east_is_the_ned_vector_0_1_0():
     given = run_inputs({"run": 0, "noise_seed": 0, "current_speed_m_s": 0.2,
                         "current_direction_deg": 90.0}, load_scenario("steering"),
                        load_vehicle().params)  # fmt: skip
-    assert given.current_ned_m_s == pytest.approx((0.0, 0.2, 0.0), abs=1e-15)
+    assert given.ocean.uniform_current_ned_m_s == pytest.approx((0.0, 0.2, 0.0), abs=1e-15)
 
 
 def test_an_unsampled_row_keeps_the_scenario_start(tmp_path):
@@ -215,7 +220,7 @@ def test_an_unsampled_row_keeps_the_scenario_start(tmp_path):
     given = run_inputs({"run": 0, "noise_seed": 0}, load_scenario(path), load_vehicle().params)
     assert given.position_ned_m == (5.0, -3.0, 2.0)
     assert given.yaw_rad == pytest.approx(math.radians(15.0))
-    assert given.current_ned_m_s == (0.0, 0.0, 0.0)
+    assert given.ocean is None  # still water
 
 
 def test_a_listed_values_design_takes_row_i_of_every_list():

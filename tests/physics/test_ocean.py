@@ -585,7 +585,7 @@ def test_campaign_samples_the_ocean_and_the_fleet_runs_it_as_the_single_vehicle(
     assert [g.ocean.current.speed_process.sigma for g in given] == [0.02, 0.1]
     assert [g.ocean.current.speed_m_s for g in given] == [0.1, 0.4]
     assert [g.ocean.seed for g in given] == [1, 2] and given[0].ocean.free_surface
-    assert all(g.current_ned_m_s == (0.0, 0.0, 0.0) for g in given)  # the ocean carries it
+    assert all(g.ocean.uniform_current_ned_m_s is None for g in given)  # not uniform alone
     batched = _batched(rows, sc, vehicle, "spec", 1)
     for row, fleet_result in zip(rows, batched, strict=True):
         single = _single(row, sc, vehicle, "spec", 1)

@@ -132,3 +132,34 @@ def test_still_water_is_bit_for_bit_what_it_was(name, backend):
                     control_period_s=sc.run.control_period_s, backend=backend)  # fmt: skip
     record = run_scenario(sc, sim=sim)
     assert tuple(float(record[c][-1]) for c in LAST_ROW) == STILL_WATER_60_S[name, backend]
+
+
+# ----------------------------------------------------------------------- one current
+def test_a_campaign_rows_current_is_the_oceans_current():
+    from auvsim.scenarios.campaign_spec import run_inputs
+
+    sc, nominal = load_scenario("steering"), load_vehicle().params  # no [ocean]
+    given = run_inputs({"run": 0, "noise_seed": 0, "current_speed_m_s": 0.3,
+                        "current_direction_deg": 60.0}, sc, nominal)  # fmt: skip
+    assert given.ocean == _in_current(sc).ocean  # uniform 0.3 m/s towards 60 deg
+    # with a Gauss-Markov speed of its own the row's speed is the process's mean (it was
+    # lost before: a constant current of 0 beside an ocean current of mean 0)
+    given = run_inputs({"run": 0, "noise_seed": 0, "current_speed_m_s": 0.3,
+                        "current_sigma_m_s": 0.05}, sc, nominal)  # fmt: skip
+    assert given.ocean.current.speed_process.mean == 0.3
+    assert given.ocean.current.speed_process.sigma == 0.05
+    assert run_inputs({"run": 0, "noise_seed": 0, "current_speed_m_s": 0.0}, sc,
+                      nominal).ocean is None  # fmt: skip
+
+
+def test_a_simulators_constant_current_is_an_ocean_current():
+    sim = Simulator(current_ned_m_s=tuple(CURRENT))
+    assert sim.ocean.config.current == _in_current(load_scenario("steering")).ocean.current
+    np.testing.assert_allclose(sim.water_velocity_ned_m_s(), CURRENT, rtol=0, atol=1e-16)
+    state = sim.reset(euler_rad=(0.0, 0.0, 0.4), nu=(2.0, 0, 0, 0, 0, 0), through_water=True)
+    np.testing.assert_allclose(state.nu_water, [2.0, 0, 0, 0, 0, 0], rtol=0, atol=1e-15)
+    yaw = 0.4  # over ground: 2 m/s ahead plus the current in body axes
+    c_b = [CURRENT[0] * math.cos(yaw) + CURRENT[1] * math.sin(yaw),
+           -CURRENT[0] * math.sin(yaw) + CURRENT[1] * math.cos(yaw)]  # fmt: skip
+    np.testing.assert_allclose(state.nu[:2], [2.0 + c_b[0], c_b[1]], rtol=0, atol=1e-15)
+    assert Simulator().reset(nu=(2.0, 0, 0, 0, 0, 0)).nu_water[0] == 2.0  # still water
