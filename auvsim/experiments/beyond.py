@@ -225,7 +225,8 @@ def _current_rows(checks: dict) -> list[Row]:
     for label, rec in checks["heading"].items():
         t, yaw = np.asarray(rec["t_s"]), np.degrees(np.asarray(rec["yaw_rad"]))
         late = float(np.max(np.abs(yaw[t >= HEADING_DEADLINE_S])))
-        target = "< 0.5 (issue 19)" if "integral" in label else "24.7 (issue 19, measured)"
+        target = ("< 0.5 (issue 19)" if "integral" in label
+                  else "0: v through the water (24.7 with v over ground, issue 19)")  # fmt: skip
         rows.append(
             Row(
                 sec,
@@ -239,7 +240,8 @@ def _current_rows(checks: dict) -> list[Row]:
     for label, rec in checks["path"].items():
         t, y = np.asarray(rec["t_s"]), np.asarray(rec["y_error_m"])
         late = float(np.max(np.abs(y[t >= t[-1] - PATH_STEADY_S])))
-        target = "< 0.5 (issue 19)" if "integral" in label else "4.8 (issue 19, measured)"
+        target = ("< 0.5 (issue 19)" if "integral" in label
+                  else "0: v through the water (4.8 with v over ground, issue 19)")  # fmt: skip
         crab = math.degrees(float(np.mean(rec["yaw_rad"][-100:])) - math.pi / 4)
         rows.append(
             Row(

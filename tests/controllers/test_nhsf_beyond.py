@@ -163,9 +163,14 @@ def _steady_heading(vehicle, **opts):
     return np.degrees(np.abs(np.asarray(rec["yaw_rad"])[t >= 120.0])).max(), rec
 
 
-def test_integral_action_removes_the_heading_error_of_a_cross_current(vehicle):
-    paper, _ = _steady_heading(vehicle)
-    assert paper == pytest.approx(24.7, abs=0.1)  # issue 19's measurement
+def test_a_cross_current_biases_no_heading_held_through_the_water(vehicle):
+    # The laws get the sway through the water (issue 29 item 8): a uniform current moves the
+    # whole loop with the water (Galilean), so the paper's law holds psi = 0 exactly, drifting
+    # at the current's 0.5 m/s. Issue 19 measured 24.7 deg when the law fed back the sway over
+    # ground (v = 0.5 cos psi, the law's equilibrium u([v, 0, e]) = 0).
+    paper, rec = _steady_heading(vehicle)
+    assert paper < 1e-9
+    assert rec["v_m_s"][-1] == pytest.approx(0.5, abs=1e-9)  # over ground: the drift
     err, rec = _steady_heading(vehicle, integral=True)
     assert err < 0.5  # measured 0.0023°
     assert abs(rec["rudder_rad"][-1]) < 1e-3  # no drag to hold: the rudder back at 0
@@ -181,13 +186,16 @@ def _straight_in_current(name):
     return float(np.abs(y[t >= 300.0]).max()), rec
 
 
-def test_integral_law_and_integral_los_crab_into_a_cross_current():
-    paper, _ = _straight_in_current("path_straight")
-    assert paper > 4.0  # issue 19: 4.8 m (a slow oscillation 4.1-5.6 m, measured)
-    err, rec = _straight_in_current(f"{BEYOND}/path_straight_integral.toml")
-    assert err < 0.5  # measured < 1e-3 m
-    crab = math.degrees(float(rec["yaw_rad"][-1])) - 45.0
-    assert crab == pytest.approx(-math.degrees(math.asin(0.5 / 2.0)), abs=1.5)  # into it
+def test_the_paper_law_and_the_integral_one_crab_into_a_cross_current():
+    # eq. (26)'s sideslip term atan(v/u) over ground crabs the paper's guidance into the
+    # current once the law no longer fights the drift's sway (issue 19: 4.1-5.6 m off the
+    # path when it did); the integral law with integral LOS does the same
+    into_it = -math.degrees(math.asin(0.5 / 2.0))  # held 2 m/s through the water
+    for name in ("path_straight", f"{BEYOND}/path_straight_integral.toml"):
+        err, rec = _straight_in_current(name)
+        assert err < 1e-3, name  # measured 3e-7 m and 5e-5 m
+        crab = math.degrees(float(rec["yaw_rad"][-1])) - 45.0
+        assert crab == pytest.approx(into_it, abs=0.01), name  # measured -14.4775 deg
 
 
 def test_servo_aware_dissipation_in_mujoco_within_half_a_percent(vehicle):
