@@ -39,6 +39,7 @@ the reading a DVL takes.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -627,6 +628,10 @@ def altitude_m(seafloor: Seafloor, position_ned_m):
 # runtime state
 
 
+def _no_step() -> None:
+    """:meth:`Ocean.advance` of a constant current (or none)."""
+
+
 @dataclass
 class Ocean:
     """The ocean of one vehicle (or one fleet member) as it advances with simulated time.
@@ -683,26 +688,44 @@ class Ocean:
         if c is not None and c.direction_process is not None:
             self.direction_rad = c.direction_process.mean
         self._normals: list[float] = []  # the stream's next draws, last first
-        self._factors: dict[float, tuple] = {}  # by dt: each process's GaussMarkov.factors
+        self._steps: dict[float, Callable[[], None]] = {}  # by dt: _stepper's
         self._write_base()
 
     def advance(self, dt_s: float) -> None:
         """Advance the Gauss-Markov processes by ``dt_s`` [s] (speed first, then direction,
         one normal draw each from the ocean's stream)."""
+        step = self._steps.get(dt_s)
+        if step is None:
+            step = self._steps[dt_s] = self._stepper(dt_s)
+        step()
+
+    def _stepper(self, dt_s: float) -> Callable[[], None]:
+        """:meth:`advance` by ``dt_s`` as one function of locals (it runs every control
+        period): :meth:`GaussMarkov.next` inlined, the same operations in the same order."""
         c = self.config.current
-        if c is None:
-            return
-        speed, direction = c.speed_process, c.direction_process
-        factors = self._factors.get(dt_s)
-        if factors is None:
-            factors = self._factors[dt_s] = tuple(
-                None if g is None else g.factors(dt_s) for g in (speed, direction)
-            )
-        if speed is not None:
-            self.speed_m_s = speed.next(self.speed_m_s, *factors[0], self._normal())
-        if direction is not None:
-            self.direction_rad = direction.next(self.direction_rad, *factors[1], self._normal())
-        self._write_base(vertical=False)
+        if c is None or (c.speed_process is None and c.direction_process is None):
+            return _no_step  # a constant current: nothing moves
+        processes = [(g.mean, *g.factors(dt_s), g.low, g.high) if g is not None else None
+                     for g in (c.speed_process, c.direction_process)]  # fmt: skip
+        speed, direction = processes
+        base, normal, cos, sin = self.base, self._normal, math.cos, math.sin
+
+        def step() -> None:
+            s, d = self.speed_m_s, self.direction_rad
+            if speed is not None:
+                mean, phi, scale, low, high = speed
+                s = mean + phi * (s - mean) + scale * normal()
+                s = high if s > high else (low if s < low else s)
+                self.speed_m_s = s
+            if direction is not None:
+                mean, phi, scale, low, high = direction
+                d = mean + phi * (d - mean) + scale * normal()
+                d = high if d > high else (low if d < low else d)
+                self.direction_rad = d
+            base[0] = s * cos(d)
+            base[1] = s * sin(d)
+
+        return step
 
     def _normal(self) -> float:
         """The stream's next standard normal (drawn 256 at a time: the same numbers)."""

@@ -135,10 +135,10 @@ static inline __attribute__((always_inline)) void exp_parts(v4d x, v4d* even, v4
 
 /* Sums over the components at (dn, de, dt, dd) from the anchor: out[0..2] velocity (NED),
  * [3..5] its local time derivative, [6..10] the gradient sums a1, a2, a3, b1, b2, [11] the
- * elevation. */
+ * elevation (summed only if `elevation`: the free surface alone reads it; 0 otherwise). */
 WAVE_CLONES
 static void wave_sums(int nblocks, const double* W, const double* anchor, double dn, double de,
-                      double dt, double dd, double* out) {
+                      double dt, double dd, int elevation, double* out) {
   const int stride = 4 * nblocks;
   v4d sum[12];
   for (int j = 0; j < 12; j++) sum[j] = V4(0.0);
@@ -165,7 +165,7 @@ static void wave_sums(int nblocks, const double* W, const double* anchor, double
     sum[8] += F(WJ3) * ps;
     sum[9] += F(WJ4) * mc;
     sum[10] += F(WJ5) * mc;
-    sum[11] += F(WA) * ct;
+    if (elevation) sum[11] += F(WA) * ct;
 #undef F
 #undef AF
   }
@@ -376,7 +376,7 @@ static void ocean_terms(const Ocean* O, const mjtNum* R, const mjtNum* pos, doub
   if (O->nwaves) {
     double dn, de, dt, dd, sums[12];
     wave_anchor(O, n, e, t, dpos, &dn, &de, &dt, &dd);
-    wave_sums(O->nblocks, O->waves, O->anchor, dn, de, dt, dd, sums);
+    wave_sums(O->nblocks, O->waves, O->anchor, dn, de, dt, dd, O->free_surface, sums);
     for (int i = 0; i < 3; i++) {
       c[i] += sums[i];
       acc[i] += sums[3 + i];
