@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 import time
@@ -136,7 +137,9 @@ def _ocean_drawing(scenario, vehicle):
 
     if scenario.ocean is None:
         return None
-    return ocean_drawing(Ocean(scenario.ocean, vehicle.params.gravity_m_s2))
+    # the drawing needs the water and the floor, not the hull that the free surface needs
+    water = dataclasses.replace(scenario.ocean, free_surface=False)
+    return ocean_drawing(Ocean(water, vehicle.params.gravity_m_s2))
 
 
 def _run(args) -> int:
