@@ -83,6 +83,12 @@ TRACE_PERIOD_S = 1.0
 SETTLE_BAND_FRACTION = 0.05
 #: Metrics of the summary and the figures.
 SUMMARY_METRICS = VALUE_METRICS
+#: Summary metrics that cannot be negative (an MSE, |rudder| percentiles, times, R_a): their
+#: mean's interval is the log-scale one (:func:`auvsim.experiments.statistics.describe`).
+NON_NEGATIVE_METRICS = frozenset(
+    ("yaw_mse_rad2", "rudder_max_deg", "rudder_p99_deg", "saturation_time_s",
+     "settling_time_s", "attenuation_max")
+)  # fmt: skip
 _CACHE: dict = {}  # per process: spec -> (spec, scenario, rows); model -> Vehicle; laws
 _DESIGNS = [0]  # laws designed by this process (each a synthesis, or a disk-cache lookup)
 
@@ -611,9 +617,9 @@ def write_figures(rows: list[dict], parameters, out_dir: str | Path) -> list[Pat
 def summarise(rows: list[dict]) -> dict:
     """Runs, completed and diverged runs, the failure rate with its Wilson 95 % interval and,
     per metric over the runs that did not diverge,
-    :func:`auvsim.experiments.statistics.describe` (n, mean with its Student-t 95 %
-    interval ``(lo, hi)``, std (NaN for one run), median, 5th/95th percentiles, min, max;
-    infinite values, a step that never settled, count in ``n_infinite``)."""
+    :func:`auvsim.experiments.statistics.describe` (n, mean with its 95 % interval
+    ``(lo, hi)``: log-scale t for :data:`NON_NEGATIVE_METRICS`, Student t otherwise, std
+    (NaN for one run), median, 5th/95th percentiles, min, max; infinite values, a step that never settled, count in ``n_infinite``)."""
     n = len(rows)
     failures = sum(bool(r["diverged"]) for r in rows)
     alive = [r for r in rows if not r["diverged"]]
@@ -624,7 +630,10 @@ def summarise(rows: list[dict]) -> dict:
         "failure_rate": failures / n if n else math.nan,
         "failure_rate_ci95": statistics.wilson_interval(failures, n),
         "metrics": {
-            name: statistics.describe([r[name] for r in alive]) for name in SUMMARY_METRICS
+            name: statistics.describe(
+                [r[name] for r in alive], non_negative=name in NON_NEGATIVE_METRICS
+            )
+            for name in SUMMARY_METRICS
         },
     }
 
@@ -642,7 +651,8 @@ def format_summary(summary: dict) -> str:
             continue
         a, b = s["mean_ci95"]
         lines.append(
-            f"  {name:18s} mean {s['mean']:.4g} [{a:.4g}, {b:.4g}] (95 % t), median "
+            f"  {name:18s} mean {s['mean']:.4g} [{a:.4g}, {b:.4g}] (95 % "
+            f"{s['mean_ci95_method']}), median "
             f"{s['median']:.4g}, 5-95 % [{s['p05']:.4g}, {s['p95']:.4g}]"
             + (f", {s['n_infinite']} never settled" if s["n_infinite"] else "")
         )

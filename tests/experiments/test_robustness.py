@@ -148,12 +148,13 @@ def test_results_have_one_row_per_run(uninterrupted, tmp_path):
     assert summary["runs"] == 8 and summary["failure_rate"] == 0.0
     lo, hi = summary["failure_rate_ci95"]
     assert lo == 0.0 and 0.2 < hi < 0.45  # Wilson: 0 of 8 is still up to ~32 %
-    # independent: the t interval from its textbook formula, t_0.975(7) = 2.3646 (tables)
+    # independent: the MSE cannot be negative, so its interval is the log-scale t one,
+    # mean exp(± t s / (sqrt(n) mean)), t_0.975(7) = 2.3646 (tables)
     x = np.array([r["yaw_mse_rad2"] for r in rows])
-    half = 2.3646 * x.std(ddof=1) / np.sqrt(8)
+    factor = np.exp(2.3646 * x.std(ddof=1) / (np.sqrt(8) * x.mean()))
     a, b = summary["metrics"]["yaw_mse_rad2"]["mean_ci95"]
-    assert a == pytest.approx(x.mean() - half, rel=1e-4)
-    assert b == pytest.approx(x.mean() + half, rel=1e-4)
+    assert a == pytest.approx(x.mean() / factor, rel=1e-4)
+    assert b == pytest.approx(x.mean() * factor, rel=1e-4)
     paths = write_figures(rows, ["C_Nr", "gamma"], tmp_path)
     assert [p.name for p in paths] == ["histograms.png", "envelope.png", "sensitivity.png"]
     assert all(len(r["yaw_error_trace_rad"]) == 41 for r in rows)  # 40 s at 1 s, both ends

@@ -101,3 +101,69 @@ def test_the_summary_counts_diverged_runs_as_failures():
     assert s["failure_rate"] == 0.2
     assert s["failure_rate_ci95"] == wilson_interval(1, 5)
     assert s["metrics"]["yaw_mse_rad2"]["mean"] == 1.5
+
+
+# A right-skewed non-negative sample whose Student-t interval reaches below 0:
+# mean 2, s = sqrt(20) = 4.472, t_0.975(4) = 2.776 (any t table), half-width 5.552.
+SKEWED = [0.0, 0.0, 0.0, 0.0, 10.0]
+
+
+def test_the_t_interval_of_a_skewed_sample_goes_negative():
+    lo, hi = mean_interval(SKEWED)
+    assert lo == pytest.approx(2.0 - 2.776 * math.sqrt(20.0) / math.sqrt(5.0), rel=5e-4)
+    assert lo < 0  # the defect: an MSE or a time cannot be negative
+
+
+def test_the_log_scale_interval_by_hand():
+    """mean · exp(± t s / (sqrt(n) mean)) with the table's t_0.975(4) = 2.776."""
+    from auvsim.experiments.statistics import log_mean_interval
+
+    factor = math.exp(2.776 * math.sqrt(20.0) / (math.sqrt(5.0) * 2.0))
+    lo, hi = log_mean_interval(SKEWED)
+    assert (lo, hi) == pytest.approx((2.0 / factor, 2.0 * factor), rel=2e-3)
+    assert 0 < lo < 2.0 < hi
+    # independent: the t interval of log(mean), standard error s / (sqrt(n) mean), by scipy
+    x = np.random.default_rng(7).lognormal(0.0, 1.0, 12)
+    se_log = x.std(ddof=1) / (math.sqrt(x.size) * x.mean())
+    want = stats.t.interval(0.9, x.size - 1, loc=math.log(x.mean()), scale=se_log)
+    assert log_mean_interval(x, 0.9) == pytest.approx(tuple(np.exp(want)), rel=1e-12)
+    assert log_mean_interval([0.0, 0.0, 0.0]) == (0.0, 0.0)
+    assert all(math.isnan(v) for v in log_mean_interval([3.0]))
+    with pytest.raises(ConfigError, match="cannot be negative"):
+        log_mean_interval([1.0, -0.5])
+
+
+def test_describe_says_which_interval_and_a_non_negative_one_stays_non_negative():
+    signed, positive = describe(SKEWED), describe(SKEWED, non_negative=True)
+    assert signed["mean_ci95_method"] == "Student t" and signed["mean_ci95"][0] < 0
+    assert positive["mean_ci95_method"] == "log-scale t (delta method)"
+    assert positive["mean_ci95"][0] > 0 and positive["mean"] == 2.0
+
+
+def test_the_log_scale_interval_covers_a_skewed_mean_at_its_level():
+    """Coverage by simulation of exponential samples of n = 10 (true mean 1): the log-scale
+    interval's lower end is never negative and it covers at least as often as the t one
+    (a few hundred draws; the measured rates are on docs/campaigns.md)."""
+    from auvsim.experiments.statistics import log_mean_interval
+
+    rng = np.random.default_rng(11)
+    hits_log = hits_t = 0
+    draws = 400
+    for _ in range(draws):
+        x = rng.exponential(1.0, 10)
+        lo, hi = log_mean_interval(x)
+        assert lo >= 0
+        hits_log += lo <= 1.0 <= hi
+        a, b = mean_interval(x)
+        hits_t += a <= 1.0 <= b
+    assert hits_log >= hits_t and 0.88 <= hits_log / draws <= 0.99
+
+
+def test_every_campaign_summary_metric_is_non_negative_and_gets_the_log_interval():
+    from auvsim.experiments.campaign import NON_NEGATIVE_METRICS, SUMMARY_METRICS
+
+    assert set(SUMMARY_METRICS) == NON_NEGATIVE_METRICS  # each metric classified
+    rows = [{"diverged": False, **dict.fromkeys(SUMMARY_METRICS, v)} for v in SKEWED]
+    for s in summarise(rows)["metrics"].values():
+        assert s["mean_ci95_method"] == "log-scale t (delta method)"
+        assert s["mean_ci95"][0] > 0
