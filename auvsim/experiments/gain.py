@@ -574,6 +574,7 @@ def report_rows(s: GainStudy) -> list:
                 f"synthesis's polynomial model {_fmt(model.relative_slack)} (0 for an exact V "
                 "along its worst case: the integrated HJI residual)")
         )  # fmt: skip
+    rows += _gain_claims(s)
     if s.fast_servo:
         tau, fast = s.fast_servo
         rows.append(
@@ -585,3 +586,50 @@ def report_rows(s: GainStudy) -> list:
                 "which the synthesis does not model")
         )  # fmt: skip
     return rows
+
+
+def _gain_claims(s: GainStudy) -> list:
+    """The verdicts of eq. (14) (fins free), of the order's effect and of the dissipation
+    inequality at the paper's design (:class:`auvsim.experiments.report.Claim`)."""
+    from auvsim.experiments.report import AT_LEAST, AT_MOST, Claim
+
+    free = [p for p in s.points if not p.saturated]
+    worst = max(free, key=lambda p: p.ratio_over_gamma_sq)
+    orders = sorted({p.order for p in free})
+    near = s.gammas[-1]
+
+    def worst_of(order):
+        return max(p.ratio_over_gamma_sq for p in free if p.order == order and p.gamma == near)
+
+    low, high = worst_of(orders[0]), worst_of(orders[-1])
+    paper = {order: mj for (gamma, order), (mj, _) in s.dissipation.items() if gamma == 1.0}
+    least = min(paper, key=lambda o: paper[o].relative_slack)
+    claims = [
+        Claim("With the fins free the closed loop has L2 gain ≤ γ: ∫‖p‖² ≤ γ² ∫‖w‖² from "
+              "x(0) = 0.", "§3, eq. (14); §5.1 'Disturbance attenuation'",
+              f"max ∫‖p‖²/∫‖w‖² ÷ γ² over {len(free)} unsaturated runs "
+              f"({_design(worst.gamma, s.gamma_min)}, order {worst.order}, {worst.signal}, "
+              f"{worst.amplitude_n:g} N)", worst.ratio_over_gamma_sq, AT_MOST, 1.0, 0.02,
+              "finite-energy w1 through the MuJoCo loop; near γ_min the bound is tight, at γ = 1 "
+              f"it is ~{1 / max(p.ratio_over_gamma_sq for p in free if p.gamma == 1.0):.0e} "
+              "times above; saturated runs (eq. 14 assumes free fins) exceed it"),
+        Claim("A higher Taylor order attenuates disturbances better.",
+              "§5.1 'Disturbance attenuation'; §1",
+              f"(worst ratio order {orders[0]} − order {orders[-1]}) / order {orders[0]}, "
+              f"fins free, {_design(near, s.gamma_min)}", (low - high) / low, AT_LEAST, 0.0,
+              0.02, f"worst unsaturated ratio ÷ γ²: order {orders[0]} {_fmt(low)}, order "
+              f"{orders[-1]} {_fmt(high)}; the linear term sets it near x = 0"),
+    ]  # fmt: skip
+    if paper:
+        claims.append(
+            Claim("The storage function of the HJI solution satisfies the dissipation "
+                  "inequality V(x(T)) − V(x(0)) ≤ ∫(γ²‖w‖² − ‖p‖²) along w*(x).",
+                  "§3, eqs. (13)–(24)",
+                  f"least (supply − ΔV) / V(x(0)) in MuJoCo, γ = 1, order {least}, "
+                  f"x(0) = [0, 0, {math.degrees(paper[least].x0[2]):g}°], {DISSIPATION_S:g} s",
+                  paper[least].relative_slack, AT_LEAST, 0.0, 0.005,
+                  "on the synthesis's own polynomial model the slack is ~0 (equality along "
+                  "w*); MuJoCo's deficit is mostly the fin servo's lag, which the synthesis "
+                  "does not model (see the dissipation rows)")
+        )  # fmt: skip
+    return claims

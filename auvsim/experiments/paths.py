@@ -26,7 +26,7 @@ from pathlib import Path as FilePath
 
 import numpy as np
 
-from auvsim.experiments.report import Row, fmt_number
+from auvsim.experiments.report import AT_LEAST, Claim, Row, fmt_number, judge
 from auvsim.physics.simulator import Simulator
 from auvsim.runs.compose import run_scenario
 from auvsim.runs.controller_factory import scenario_controllers
@@ -47,6 +47,7 @@ NOISE_MARGIN = 0.02
 #: What the paper's text (§5.2.1-5.2.3) says about each comparison; Table 4 values are not
 #: in our copy. Each claim: (description, metric of :func:`path_metrics`, the kind the
 #: paper says is lower, the other kind, whether it is compared after convergence too).
+#: The whole-run comparison (Table 4's sense) is the claim's verdict in the report's table.
 PAPER_CLAIMS = {
     "straight": [
         ("MSE of y_b/r lower for AFPID than NHSF (§5.2.1)", "mse_y_m2", "afpid", "nhsf", True),
@@ -70,7 +71,8 @@ def verdict(claimed_lower: float | None, other: float | None, margin: float = NO
     are "not comparable".
 
     The relative difference is ``(other - claimed_lower) / max(|claimed_lower|, |other|)``
-    (> 0 when the claim holds); under ``margin`` in magnitude the verdict is "within noise".
+    (> 0 when the claim holds); up to ``margin`` in magnitude the verdict is "within noise"
+    (:func:`auvsim.experiments.report.judge` of ``rel >= 0``).
     """
     a = math.inf if claimed_lower is None else float(claimed_lower)
     b = math.inf if other is None else float(other)
@@ -80,11 +82,8 @@ def verdict(claimed_lower: float | None, other: float | None, margin: float = NO
         return "within noise", 0.0
     if math.isinf(a) or math.isinf(b):
         return ("holds" if a < b else "does not hold"), math.copysign(1.0, b - a)
-    scale = max(abs(a), abs(b))
-    rel = (b - a) / scale
-    if abs(rel) < margin:
-        return "within noise", rel
-    return ("holds" if rel > 0 else "does not hold"), rel
+    rel = (b - a) / max(abs(a), abs(b))
+    return judge(rel, AT_LEAST, 0.0, margin), rel
 
 
 def convergence_time_s(t_s, error_m, threshold_m: float = CONVERGENCE_THRESHOLD_M):
@@ -220,6 +219,23 @@ def comparison_windows(records: dict) -> tuple[float, float | None]:
     return end, (None if any(t is None for t in times) else max(times))
 
 
+#: The "paper" cell of a Table 4 row: what the paper's text says of that path's MSE (our
+#: copy has the text of §5.2, not the table's numbers).
+TABLE4_TEXT = {
+    "straight": "AFPID's y MSE lower (§5.2.1 text; numbers not in our copy)",
+    "spline": "NHSF's MSE lower (§5.2.2 text; numbers not in our copy)",
+    "circle": "NHSF's MSE lower (§5.2.3 text; numbers not in our copy)",
+}
+#: The axes each of those sentences is about (the straight path's is y only).
+TABLE4_AXES = {"straight": ("y_b/r",), "spline": ("x_b/r", "y_b/r"), "circle": ("x_b/r", "y_b/r", "z")}
+
+
+def _sentence(claim: str) -> str:
+    """``"MSE ... (§5.2.1)"`` -> ``("MSE ...", "§5.2.1")``-style split for the verdict table."""
+    text, _, where = claim.partition(" (")
+    return text, where.rstrip(")")
+
+
 def table4_rows(results: dict, labels: dict | None = None) -> list[Row]:
     """Table 4 (MSE of the path errors per controller per path) over the same duration for
     both controllers, whole run and after convergence; convergence times; the paper's
@@ -242,7 +258,8 @@ def table4_rows(results: dict, labels: dict | None = None) -> list[Row]:
             for axis, key in (("x_b/r", "mse_x_m2"), ("y_b/r", "mse_y_m2"), ("z", "mse_z_m2")):
                 rows.append(
                     Row("Path following: Table 4 (MSE)", f"MSE {axis} [m²], {who}",
-                        "— (Table 4 values not in our copy)", fmt_number(m[key]),
+                        TABLE4_TEXT[name] if axis in TABLE4_AXES[name] else "—",
+                        fmt_number(m[key]),
                         f"whole run 0–{end:.1f} s (both controllers), transient included")
                 )  # fmt: skip
                 if after is not None:
@@ -284,13 +301,29 @@ def table4_rows(results: dict, labels: dict | None = None) -> list[Row]:
                 a, b = metrics[lower][key], metrics[other][key]
                 result, rel = verdict(a, b)
                 unit = "s" if key == "convergence_time_s" else "m²"
+                if label == "whole run" and a is not None and b is not None:
+                    text, where = _sentence(claim)
+                    later = ""
+                    if windowed and after is not None:
+                        la, lb = after[lower][key], after[other][key]
+                        r2, rel2 = verdict(la, lb)
+                        later = (f"; after both converge ({start:.1f}–{end:.1f} s): {r2}, "
+                                 f"{100 * rel2:+.2f} %")  # fmt: skip
+                    rows.append(
+                        Claim(f"{name.capitalize()} path: {text}.", where,
+                              f"({labels.get(other, other)} − {labels.get(lower, lower)}) / "
+                              "larger, whole run", rel, AT_LEAST, 0.0, NOISE_MARGIN,
+                              f"{labels.get(lower, lower)} {_fmt_value(a)} vs "
+                              f"{labels.get(other, other)} {_fmt_value(b)} {unit} over 0–"
+                              f"{end:.1f} s{later}")
+                    )  # fmt: skip
                 rows.append(
                     Row("Path following: paper's comparison", f"{name}: {claim}, {label}",
                         "claimed", result,
                         f"{labels.get(lower, lower)} {_fmt_value(a)} vs "
-                        f"{labels.get(other, other)} {_fmt_value(b)} {unit} "
-                        f"({100 * rel:+.2f} %; within noise = under "
-                        f"{100 * NOISE_MARGIN:g} % of the larger); window {window}")
+                        f"{labels.get(other, other)} {_fmt_value(b)} {unit}: relative "
+                        f"difference {100 * rel:+.2f} % of the larger (verdict within noise "
+                        f"below ±{100 * NOISE_MARGIN:g} %); window {window}")
                 )  # fmt: skip
     return rows
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from auvsim.experiments import analysis, figures
 from auvsim.experiments import steering as experiments
-from auvsim.experiments.report import Row, fmt_number, write_report
+from auvsim.experiments.report import AT_LEAST, AT_MOST, Claim, Row, fmt_number, write_report
 from auvsim.physics.linearize import straight_flight
 from auvsim.physics.noise import INTERVAL_GUARD
 from auvsim.physics.vehicle import Vehicle, load_vehicle
@@ -57,6 +57,13 @@ ROBUST_CASES = {
 SWEEP_AMPLITUDE_DEG = 5.0
 SWEEP_OMEGAS_RAD_S = (0.03, 0.1, 0.3)
 STATE_NAMES = ("v", "r", "ψ−ψ_d")
+#: Tolerances of the verdicts (docs/reproduce.md): Θ_s to 0.1 % (docs/design.md §4: the
+#: paper rounded F), the printed gains to 1 % (3 digits printed), a ratio or a bound of a
+#: noisy run to 2 % (as the path comparisons), a number printed in the paper's text to 10 %.
+THETA_TOLERANCE_PCT = 0.1
+GAIN_TOLERANCE_PCT = 1.0
+NOISE_FRACTION = 0.02
+PRINTED_VALUE_TOLERANCE_PCT = 10.0
 
 
 @dataclass
@@ -107,9 +114,7 @@ def synthesis(ctx: Context) -> list[Row]:
     ):
         for exponent, value in paper.items():
             ours = poly.coefficient(exponent)
-            term = "·".join(
-                f"x{k + 1}" + ("²" if e == 2 else "") for k, e in enumerate(exponent) if e
-            )
+            term = _term(exponent)
             note = _pct(ours, value) if abs(value) > 1e-6 else f"abs. diff {ours - value:+.2e}"
             rows.append(Row("Synthesis (W_su = 1, γ = 1)", f"{label} coefficient of {term}",
                             f"{value:g}", f"{ours:.4g}", note))  # fmt: skip
@@ -117,12 +122,54 @@ def synthesis(ctx: Context) -> list[Row]:
         Row("Synthesis (W_su = 1, γ = 1)", "γ_min (smallest γ with a stabilising Riccati)",
             "—", f"{syn.gamma_min:.4f}", "paper designs at γ = 1")
     )  # fmt: skip
-    return rows
+    return rows + _synthesis_claims(syn, theta)
+
+
+def _term(exponent) -> str:
+    """``(1, 1, 0)`` -> ``"x1·x2"``."""
+    return "·".join(f"x{k + 1}" + ("²" if e == 2 else "") for k, e in enumerate(exponent) if e)
+
+
+def _largest_deviation_pct(pairs) -> tuple[float, str]:
+    """``(max |ours − paper| / |paper| [%], label of the largest)`` over ``(label, paper,
+    ours)`` triples."""
+    worst = max(pairs, key=lambda p: abs(p[2] - p[1]) / abs(p[1]))
+    return 100 * abs(worst[2] - worst[1]) / abs(worst[1]), worst[0]
+
+
+def _synthesis_claims(syn, theta) -> list[Claim]:
+    ij = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+    theta_dev, theta_at = _largest_deviation_pct(
+        [(f"Θ_s[{i + 1},{j + 1}]", PAPER_THETA[i, j], theta[i, j]) for i, j in ij]
+    )
+
+    def deviation(*terms):
+        return _largest_deviation_pct(
+            [(f"{label} {_term(e)}", value, poly.coefficient(e))
+             for label, paper, poly in terms for e, value in paper.items()]
+        )  # fmt: skip
+
+    first, first_at = deviation(("u[1]", PAPER_U1, syn.u[0]), ("w1[1]", PAPER_W1, syn.w[0]))
+    second, second_at = deviation(("u[2]", PAPER_U2, syn.u[0]), ("w1[2]", PAPER_W2, syn.w[0]))
+    where = "§4 (Table 2's parameters)"
+    return [
+        Claim("The game Riccati equation (28) at W_su = 1, γ = 1 has the printed solution Θ_s.",
+              f"{where}, eq. (28)", f"largest |Δ| of the 6 entries [%], {theta_at}",
+              theta_dev, AT_MOST, THETA_TOLERANCE_PCT, 0.0,
+              "our exact solve; the paper rounded F (docs/design.md §4)"),
+        Claim("The first-order law and worst case are u[1], w1[1] as printed.",
+              f"{where}, eqs. (29a), (29b)", f"largest |Δ| of 6 coefficients [%], {first_at}",
+              first, AT_MOST, GAIN_TOLERANCE_PCT, 0.0, "the paper prints 3 digits"),
+        Claim("The second-order terms u[2], w1[2] (HJI eq. 30) are as printed.",
+              "§4, eqs. (30), (31a), (31b)", f"largest |Δ| of 12 coefficients [%], {second_at}",
+              second, AT_MOST, GAIN_TOLERANCE_PCT, 0.0,
+              "degree-3 storage term solved from the linear equations of eq. (30)"),
+    ]  # fmt: skip
 
 
 def steering_sweep(ctx: Context) -> list[Row]:
     """Figs 6-9: the three-step yaw run for W_su = 1, 2, 5, 10; R_a (eq. 32)."""
-    rows = []
+    rows, peak_ra, settling = [], {}, {}
     for i, (wsu, name) in enumerate(WSU_SCENARIOS.items()):
         scenario = load_scenario(name)
         record = run_scenario(scenario, vehicle=ctx.vehicle)
@@ -134,7 +181,32 @@ def steering_sweep(ctx: Context) -> list[Row]:
             )
         )
         rows += steering_rows(f"Yaw steps, W_su = {wsu:g} (Fig. {6 + i})", record, scenario, wsu)
-    return rows
+        peak_ra[wsu] = float(np.nanmax(ratio))
+        settling[wsu] = float(np.mean([m.settling_time_s for *_, m in _steps(record, scenario)]))
+    return rows + _steering_claims(peak_ra, settling)
+
+
+def _steering_claims(peak_ra: dict, settling: dict) -> list[Claim]:
+    """R_a ≤ 1 for every W_su; the transient faster for a smaller W_su."""
+    worst = max(peak_ra, key=peak_ra.get)
+    wsus = sorted(settling)
+    growth = [(settling[b] - settling[a]) / settling[b] for a, b in zip(wsus, wsus[1:])]
+    slowest = int(np.argmin(growth))
+    times = ", ".join(f"{settling[w]:.1f}" for w in wsus)
+    return [
+        Claim("The attenuation ratio R_a of eq. (32) stays below γ² = 1 for W_su = 1, 2, 5, 10.",
+              "§5.1 'Disturbance attenuation', eq. (32), Figs 6d–9d",
+              f"max R_a(t) over the four runs, at W_su = {worst:g}", peak_ra[worst], AT_MOST,
+              1.0, NOISE_FRACTION,
+              "with the paper's noise (w1 PSD 10, w2 PSD 1e-5) and yaw steps; nearly all of "
+              "R_a's numerator accrues in the step transients, so this does not test the L2 "
+              "gain: see the eq. (14) row"),
+        Claim("The transient is faster when W_su is smaller.", "§5.1, Figs 6a–9a",
+              f"least relative rise of the mean 2 % settling time from one W_su to the next "
+              f"(W_su {wsus[slowest]:g} → {wsus[slowest + 1]:g})", growth[slowest], AT_LEAST,
+              0.0, NOISE_FRACTION, f"mean settling of the three steps: {times} s for W_su = "
+              + ", ".join(f"{w:g}" for w in wsus)),
+    ]  # fmt: skip
 
 
 def steering_rows(section: str, record: RunRecord, scenario, wsu: float) -> list[Row]:
@@ -224,11 +296,12 @@ def frequency_response(ctx: Context) -> list[Row]:
     a3[2, 1] = 1.0
     b3 = np.append(lin.block(["v", "r"], ["rudder"]).ravel(), 0.0)
     omega = np.geomspace(1e-3, 3.0, 300)
-    responses, rows = {}, []
+    responses, rows, bandwidths = {}, [], {}
     for wsu in WSU_SCENARIOS:
         law = synthesised("steering", ctx.vehicle.params, order=1, wsu=wsu)
         gain = law.synthesis.linear_gain
         bw = analysis.bandwidth_rad_s(a3, b3, gain)
+        bandwidths[wsu] = bw
         responses[f"W_su = {wsu:g}"] = analysis.closed_loop_yaw_response(a3, b3, gain, omega)
         rows.append(
             Row("Frequency response (Fig. 10)", f"−3 dB bandwidth ψ_d→ψ, W_su = {wsu:g} [rad/s]",
@@ -256,7 +329,15 @@ def frequency_response(ctx: Context) -> list[Row]:
             ctx.out_dir / "fig10_frequency_response.png",
         )
     )  # fmt: skip
-    return rows
+    widest = max(bandwidths, key=bandwidths.get)
+    return rows + [
+        Claim("The closed loop's bandwidth ψ_d → ψ is within 0.1 rad/s for all four W_su.",
+              "§5.1 'Closed-loop frequency response', Fig. 10",
+              f"largest −3 dB bandwidth [rad/s], W_su = {widest:g}", bandwidths[widest],
+              AT_MOST, 0.1, NOISE_FRACTION * 0.1,
+              "linear closed loop of each design; per W_su: " + ", ".join(
+                  f"{w:g}: {b:.3f}" for w, b in bandwidths.items()) + " rad/s"),
+    ]  # fmt: skip
 
 
 def _quiet(scenario):
@@ -316,6 +397,24 @@ def robustness(ctx: Context) -> list[Row]:
         through_servo = analysis.held_noise_through_lag(dist.sample_time_s, servo_tau)
         windows_text = ", ".join(f"{a:.1f}–{b:.0f} s" for a, b in windows)
         sec = f"Robustness {label} (Fig. 12)"
+        swept = max(fin.half_ranges_rad)
+        rows += [
+            Claim(f"With {'Gaussian' if label == 'case I' else 'non-Gaussian'} measurement "
+                  f"noise ({label}) the yaw MSE is {paper_mse}.",
+                  f"§5.1 'Robustness analysis', {label}, Fig. 12", "|ours − paper| / paper [%]",
+                  100 * abs(mse - paper_mse) / paper_mse, AT_MOST, PRINTED_VALUE_TOLERANCE_PCT,
+                  0.0, f"ours {_fmt(mse)} rad², noise-free {_fmt(quiet_mse)}: most of it is the "
+                  f"step transients, and the paper's yaw steps are not given (ours "
+                  f"{_steps_text(scenario)})"),
+            Claim(f"The rudder moves about ±{paper_rudder_deg:g}° ({label}).",
+                  f"§5.1 'Robustness analysis', {label}, Fig. 12b/d",
+                  "|ours − paper| / paper [%] of the steady-state range swept (± half "
+                  "peak-to-peak, widest window)",
+                  100 * abs(math.degrees(swept) - paper_rudder_deg) / paper_rudder_deg,
+                  AT_MOST, PRINTED_VALUE_TOLERANCE_PCT, 0.0,
+                  f"ours ±{math.degrees(swept):.2f}° at the fin between steps (std "
+                  f"{math.degrees(fin.std_rad):.2f}°); the paper does not say which measure"),
+        ]  # fmt: skip
         rows += [
             Row(sec, "yaw MSE [rad²]", f"{paper_mse}", _fmt(mse),
                 _pct(mse, paper_mse) + "; the paper's yaw steps are not given (ours "
