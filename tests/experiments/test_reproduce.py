@@ -160,3 +160,93 @@ def test_a_window_that_ends_at_a_step_leaves_out_the_steps_first_command():
     assert sweep.half_ranges_rad == (pytest.approx(0.01),)
     later = metrics.rudder_sweep(_schedule_time(times, 200.0), command, [(200.0, 300.0)])
     assert later.half_ranges_rad == (pytest.approx(0.25),)  # it opens the next window
+
+
+def _independent_verdict(measured: float, sense: str, bound: float, tolerance: float) -> str:
+    """The report's rule written again (docs/reproduce.md): distance to the bound on the
+    claimed side; within the tolerance it is noise."""
+    on_claimed_side = measured < bound if sense == "<=" else measured > bound
+    if abs(measured - bound) <= tolerance:
+        return "within noise"
+    return "holds" if on_claimed_side else "does not hold"
+
+
+def _verdict_table(report: str) -> list[list[str]]:
+    """Rows of the report's first table (the paper's verdicts), as cells."""
+    lines = report.split("## Verdicts: the paper's claims", 1)[1].split("\n## ", 1)[0]
+    rows = [line for line in lines.splitlines() if line.startswith("| ") and "---" not in line]
+    return [[c.strip() for c in re.split(r"(?<!\\)\|", r)[1:-1]] for r in rows[1:]]
+
+
+def test_the_report_opens_with_verdicts_each_a_function_of_its_number(tmp_path):
+    import json
+
+    report = reproduce(tmp_path, only=("synthesis", "frequency"), rerun=False).read_text()
+    first_section = report.split("\n## ", 2)[1]
+    assert first_section.startswith("Verdicts: the paper's claims")
+    claims = json.loads((tmp_path / "verdicts.json").read_text())
+    table = _verdict_table(report)
+    assert len(table) == len(claims) == 4
+    for cells, c in zip(table, claims, strict=True):
+        want = _independent_verdict(c["measured"], c["sense"], c["bound"], c["tolerance"])
+        assert c["verdict"] == want and cells[5] == f"**{want}**"
+        assert cells[1] == c["claim"] and cells[2] == c["where"]
+        # the printed number and criterion are the ones in the json
+        assert float(cells[3].split()[0]) == pytest.approx(c["measured"], rel=1e-5)
+        sign, bound, tol = re.match(r"([≤≥]) (\S+) \(noise ±(\S+)\)", cells[4]).groups()
+        assert (sign == "≤") == (c["sense"] == "<=") and float(bound) == c["bound"]
+        assert float(tol) == c["tolerance"]
+        assert "does not hold (within noise" not in report
+    # the measured numbers are those of the details: Θ_s (docs/design.md §4) and bandwidths
+    rows = _rows(report)
+    theta = max(abs(float(rows[("Synthesis (W_su = 1, γ = 1)", f"Θ_s[{i + 1},{j + 1}]")][1])
+                    - PAPER_THETA[i, j]) / abs(PAPER_THETA[i, j])
+                for i, j in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)))  # fmt: skip
+    assert claims[0]["measured"] == pytest.approx(100 * theta, abs=2e-3)  # 4-digit cells
+    assert claims[0]["verdict"] == "holds"  # 0.03 % against the paper's 0.1 % rounding
+    widest = max(float(rows[("Frequency response (Fig. 10)",
+                             f"−3 dB bandwidth ψ_d→ψ, W_su = {w} [rad/s]")][1])
+                 for w in (1, 2, 5, 10))  # fmt: skip
+    assert claims[3]["measured"] == pytest.approx(widest, abs=5e-4)
+    assert claims[3]["verdict"] == "does not hold"  # 0.234 rad/s (docs/design.md §4)
+
+
+@pytest.mark.parametrize(
+    ("measured", "sense", "bound", "tolerance", "want"),
+    [(0.5, "<=", 1.0, 0.02, "holds"), (0.99, "<=", 1.0, 0.02, "within noise"),
+     (1.03, "<=", 1.0, 0.02, "does not hold"), (-0.05, ">=", 0.0, 0.02, "does not hold"),
+     (0.02, ">=", 0.0, 0.02, "within noise"), (0.3, ">=", 0.0, 0.02, "holds"),
+     (0.1, "<=", 0.1, 0.0, "within noise")],
+)  # fmt: skip
+def test_judge_is_the_documented_rule(measured, sense, bound, tolerance, want):
+    from auvsim.experiments.report import judge
+
+    assert judge(measured, sense, bound, tolerance) == want
+    assert _independent_verdict(measured, sense, bound, tolerance) == want
+
+
+def test_path_verdicts_are_recomputed_from_the_saved_records(tmp_path):
+    """Each §5.2 MSE claim: the relative difference of the two controllers' MSEs over the
+    stated window, from the records, and its verdict by the documented rule (2 % noise)."""
+    import json
+
+    reproduce(tmp_path, only=("paths",), rerun=False)
+    claims = [c for c in json.loads((tmp_path / "verdicts.json").read_text())
+              if "MSE" in c["claim"]]  # fmt: skip
+    assert len(claims) == 3
+    channels = {"straight": ("y_error_m",), "spline": ("x_error_m", "y_error_m"),
+                "circle": ("x_error_m", "y_error_m", "z_error_m")}  # fmt: skip
+    lower = {"straight": "afpid", "spline": "nhsf", "circle": "nhsf"}  # the paper's text
+    for c in claims:
+        path = c["claim"].split()[0].lower()
+        end = float(re.search(r"over 0–([\d.]+) s", c["why"]).group(1))
+        mse = {}
+        for kind in ("nhsf", "afpid"):
+            rec = RunRecord.load(tmp_path / "runs" / f"path_{path}_{kind}.npz")
+            keep = rec["t_s"] <= end + 1e-9
+            mse[kind] = sum(np.mean(rec[ch][keep] ** 2) for ch in channels[path])
+        a = mse[lower[path]]
+        b = mse["afpid" if lower[path] == "nhsf" else "nhsf"]
+        rel = (b - a) / max(a, b)
+        assert c["measured"] == pytest.approx(rel, rel=1e-9, abs=1e-12), path
+        assert c["verdict"] == _independent_verdict(rel, ">=", 0.0, 0.02), path
