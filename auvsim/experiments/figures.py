@@ -6,6 +6,7 @@ a file path, draws with the non-interactive Agg backend and returns the path wri
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import matplotlib
@@ -19,11 +20,14 @@ DPI = 110
 ZERO_BELOW = 1e-12
 
 
-def save_figure(fig, path: str | Path, dpi: int = DPI) -> Path:
-    """Lay out ``fig``, write it to ``path`` (PNG; folders made) and close it."""
+def save_figure(fig, path: str | Path, dpi: int = DPI, *, layout: bool = True) -> Path:
+    """Lay out ``fig`` (unless ``layout`` is false: the caller did), write it to ``path``
+    (PNG; folders made) and close it."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
+    if layout:
+        top = 0.94 if fig.get_suptitle() else 1.0  # room for the figure's title
+        fig.tight_layout(rect=(0, 0, 1, top))
     fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path
@@ -48,6 +52,8 @@ def steering_response(record, attenuation_ratio, wsu: float, path) -> Path:
     ax[1, 1].legend(loc="best")
     for a in ax.flat:
         a.grid(alpha=0.3)
+    fig.suptitle(f"Yaw steps with the paper's noise, NHSF order 2, W_su = {wsu:g} "
+                 "(paper Figs 6-9)")  # fmt: skip
     return save_figure(fig, path)
 
 
@@ -74,6 +80,8 @@ def frequency_response(omega_rad_s, responses: dict, sweep: dict, path) -> Path:
     mag.legend(fontsize=8, loc="lower left")
     for a in (mag, ph):
         a.grid(alpha=0.3, which="both")
+    fig.suptitle("Closed-loop ψ_d → ψ per W_su: linear loop (lines), MuJoCo sine sweep "
+                 "(circles) (paper Fig. 10)")  # fmt: skip
     return save_figure(fig, path)
 
 
@@ -91,6 +99,7 @@ def noise_signals_figure(signals: dict, sample_time_s: float, seconds: float = 6
                        ylabel="probability density")  # fmt: skip
         for a in ax[row]:
             a.grid(alpha=0.3)
+    fig.suptitle("Measurement noise w2 of the robustness cases: signal and PDF (paper Fig. 11)")
     return fig
 
 
@@ -112,6 +121,8 @@ def robustness(records: dict, path) -> Path:
         ax[row, 1].set(title=f"{label}: rudder", ylabel="δ_r [deg]", xlabel="t [s]")
         for a in ax[row]:
             a.grid(alpha=0.3)
+    fig.suptitle("Yaw tracking and rudder under Gaussian (case I) and non-Gaussian (case II) "
+                 "noise (paper Fig. 12)")  # fmt: skip
     return save_figure(fig, path)
 
 
@@ -133,80 +144,166 @@ def _numerically_zero_as_zero(values) -> np.ndarray:
     return np.where(np.abs(values) < ZERO_BELOW, 0.0, values)
 
 
+#: Channels of the path figure's time panels: (channel, y label, panel title).
+PATH_PANELS = (
+    ("rudder_rad", "rudder [deg]", "rudder angle"),
+    ("stern_rad", "stern plane [deg]", "stern plane angle"),
+    ("x_error_m", "x_b/r [m]", "along-track error"),
+    ("y_error_m", "y_b/r [m]", "cross-track error"),
+    ("z_error_m", "z - z_D [m]", "depth error"),
+)
+
+
+def _has(record, channel: str) -> bool:
+    return channel in getattr(record, "channels", record)
+
+
+#: A time panel whose channel stays below this in every run is left out (1 µm, 1 µrad:
+#: round-off of a planar run's depth, a stern plane never used).
+NEGLIGIBLE = 1e-6
+
+
+def _all_zero(records: dict, channel: str) -> bool:
+    return all(
+        not _has(rec, channel) or np.max(np.abs(rec[channel])) < NEGLIGIBLE
+        for rec in records.values()
+    )
+
+
+def desired_extent(records: dict) -> np.ndarray:
+    """Mask of the desired path's preview points (``path_*_m``) within the runs' extent:
+    the box of the vehicles' (and virtual targets') positions, padded by 5 % (the preview
+    of an unbounded path runs on far past where the runs end)."""
+    any_rec = next(iter(records.values()))
+    path = np.column_stack([any_rec[c] for c in ("path_x_m", "path_y_m", "path_z_m")])
+    seen = [np.column_stack([rec[c] for c in ("north_m", "east_m", "down_m")])
+            for rec in records.values()]  # fmt: skip
+    seen += [np.column_stack([rec[c] for c in ("target_north_m", "target_east_m",
+                                                "target_down_m")])
+             for rec in records.values() if _has(rec, "target_north_m")]  # fmt: skip
+    points = np.concatenate(seen)
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    pad = 0.05 * max(float(np.max(hi - lo)), 1.0)
+    return np.all((path >= lo - pad) & (path <= hi + pad), axis=1)
+
+
 def path_following_figure(records: dict, *, title: str, three_d: bool = False):
-    """The Figure of :func:`path_following` (titled panels; no legend on the 3-D axis)."""
+    """The Figure of :func:`path_following`: the path (3-D when asked or when its depth
+    varies), then a time panel per channel of :data:`PATH_PANELS` that is not zero in every
+    run (their absence is said in the figure's title); one legend for the figure."""
     any_rec = next(iter(records.values()))
     three_d = three_d or any(np.ptp(r["path_z_m"]) > 1e-9 for r in records.values())
-    fig = plt.figure(figsize=(12, 9 if three_d else 8))
+    panels = [p for p in PATH_PANELS if _has(any_rec, p[0]) and not _all_zero(records, p[0])]
+    zero = [p[2] for p in PATH_PANELS if _has(any_rec, p[0]) and _all_zero(records, p[0])]
+    n = len(panels) + 1
+    cols = 2
+    rows = (n + 1) // 2
+    fig = plt.figure(figsize=(12, 3.6 * rows + 0.8))
+    keep = desired_extent(records)
+    desired = [any_rec[c][keep] for c in ("path_y_m", "path_x_m", "path_z_m")]
     if three_d:
-        ax_path = fig.add_subplot(3, 2, 1, projection="3d")
-        axes = [fig.add_subplot(3, 2, i) for i in range(2, 7)]
-        panels = [("rudder_rad", "rudder [deg]", "rudder angle"),
-                  ("stern_rad", "stern plane [deg]", "stern plane angle"),
-                  ("x_error_m", "x_b/r [m]", "along-track error"),
-                  ("y_error_m", "y_b/r [m]", "cross-track error"),
-                  ("z_error_m", "z - z_D [m]", "depth error")]  # fmt: skip
-        ax_path.plot(any_rec["path_y_m"], any_rec["path_x_m"], any_rec["path_z_m"], "k--",
-                     label="desired")  # fmt: skip
+        from matplotlib.ticker import MaxNLocator
+
+        ax_path = fig.add_subplot(rows, cols, 1, projection="3d")
+        ax_path.plot(*desired, "k--", label="desired path")
         for label, rec in records.items():
             ax_path.plot(rec["east_m"], rec["north_m"], rec["down_m"], label=label)
         ax_path.set(xlabel="east [m]", ylabel="north [m]", zlabel="depth [m]")
+        for axis in (ax_path.xaxis, ax_path.yaxis, ax_path.zaxis):
+            axis.set_major_locator(MaxNLocator(4))
+        ax_path.tick_params(labelsize=8)
         ax_path.invert_zaxis()
     else:
-        ax_path = fig.add_subplot(2, 2, 1)
-        axes = [fig.add_subplot(2, 2, i) for i in range(2, 5)]
-        panels = [("rudder_rad", "rudder [deg]", "rudder angle"),
-                  ("x_error_m", "x_b/r [m]", "along-track error"),
-                  ("y_error_m", "y_b/r [m]", "cross-track error")]  # fmt: skip
-        ax_path.plot(any_rec["path_y_m"], any_rec["path_x_m"], "k--", label="desired")
+        ax_path = fig.add_subplot(rows, cols, 1)
+        ax_path.plot(*desired[:2], "k--", label="desired path")
         for label, rec in records.items():
             ax_path.plot(rec["east_m"], rec["north_m"], label=label)
         ax_path.set(xlabel="east [m]", ylabel="north [m]")
         ax_path.set_aspect("equal", adjustable="datalim")
         ax_path.grid(alpha=0.3)
     ax_path.set_title(title)
-    for ax, (channel, ylabel, panel_title) in zip(axes, panels, strict=True):
+    for i, (channel, ylabel, panel_title) in enumerate(panels, 2):
+        ax = fig.add_subplot(rows, cols, i)
         for label, rec in records.items():
             values = _numerically_zero_as_zero(rec[channel])
             ax.plot(rec["t_s"], np.degrees(values) if channel.endswith("_rad") else values,
                     label=label)  # fmt: skip
         ax.set(xlabel="t [s]", ylabel=ylabel, title=panel_title)
         ax.grid(alpha=0.3)
-    if three_d:  # a legend would hide part of the 3-D view: the path's lines go on panel 2
-        handles, labels = ax_path.get_legend_handles_labels()
-        axes[0].legend(handles, labels, fontsize="small")
-    else:
-        ax_path.legend(fontsize="small")
-        axes[0].legend(fontsize="small")
+    # one legend for every panel, of the lines the path panel draws
+    handles, labels = ax_path.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper right", ncol=len(labels), fontsize="small")
+    what = ", ".join(LABELS_OF_PATH.get(title.split()[0], [title.split()[0]]))
+    suffix = f"; {' and '.join(zero)} stay 0 (not drawn)" if zero else ""
+    fig.suptitle(f"{what} path following, " + " vs ".join(records) + suffix, x=0.02,
+                 ha="left")  # fmt: skip
     return fig
 
 
-def l2_gain(study, path) -> Path:
-    """L2-gain experiment: ∫‖p‖²/∫‖w‖² ÷ γ² against the amplitude of w1, one panel per
-    design (γ = 1; γ near γ_min), a line per order and signal; hollow markers: fins
-    saturated; the bound (1) dashed. Colour: the order; marker: the signal."""
+#: The figure title's name of each §5.2 path.
+LABELS_OF_PATH = {"straight": ["Straight"], "spline": ["Spline"], "circle": ["3-D circle"]}
+
+
+#: Marker of each L2-gain signal kind; the colour is the signal, the panel the order.
+GAIN_MARKERS = {"peak": "o", "chirp": "s", "pulse": "^"}
+
+
+def l2_gain_figure(study):
+    """The Figure of :func:`l2_gain`: ∫‖p‖²/∫‖w‖² ÷ γ² against |w1|, a row per design
+    (γ = 1; γ near γ_min), a panel per Taylor order, a line per signal; each row's y axis
+    fits its data (at γ = 1 the bound γ² is far above and said in the panel's title); runs
+    with the fins at their limit ringed (eq. 14 assumes free fins); one legend."""
     gammas = study.gammas
-    fig, axes = plt.subplots(1, len(gammas), figsize=(6.5 * len(gammas), 6.5), squeeze=False)
-    markers = {"peak": "o", "chirp": "s", "pulse": "^"}
-    for ax, gamma in zip(axes[0], gammas, strict=True):
-        pts = [p for p in study.points if p.gamma == gamma]
-        for order in sorted({p.order for p in pts}):
-            for sig in dict.fromkeys(p.signal for p in pts):
-                line = [p for p in pts if p.order == order and p.signal == sig]
+    orders = sorted({p.order for p in study.points})
+    signals = list(dict.fromkeys(p.signal for p in study.points))
+    colour = {sig: f"C{i}" for i, sig in enumerate(signals)}
+    fig, axes = plt.subplots(len(gammas), len(orders), figsize=(4.2 * len(orders),
+                             3.6 * len(gammas) + 1.2), squeeze=False, sharey="row")  # fmt: skip
+    for row, gamma in zip(axes, gammas, strict=True):
+        design = "γ = 1 (paper)" if gamma == 1.0 else f"γ = {gamma / study.gamma_min:g} γ_min"
+        ratios = [p.ratio_over_gamma_sq for p in study.points if p.gamma == gamma]
+        for ax, order in zip(row, orders, strict=True):
+            ringed = False
+            for sig in signals:
+                line = [p for p in study.points
+                        if (p.gamma, p.order, p.signal) == (gamma, order, sig)]  # fmt: skip
                 if not line:
                     continue
                 amp = np.abs([p.amplitude_n for p in line])
                 ratio = np.array([p.ratio_over_gamma_sq for p in line])
-                marker = "v" if line[0].amplitude_n < 0 else markers.get(line[0].kind, "o")
-                (h,) = ax.loglog(amp, ratio, marker=marker, lw=1, color=f"C{order - 1}",
-                                 label=f"order {order}, {sig}")  # fmt: skip
+                negative = line[0].amplitude_n < 0
+                ax.plot(amp, ratio, marker=GAIN_MARKERS.get(line[0].kind, "o"), ms=5, lw=1,
+                        ls="--" if negative else "-", color=colour[sig], label=sig)  # fmt: skip
                 sat = np.array([p.saturated for p in line])
-                ax.loglog(amp[sat], ratio[sat], ls="none", marker="o", ms=11, mfc="none",
-                          color=h.get_color())  # fmt: skip
-        ax.axhline(1.0, color="r", ls="--", lw=1, label="γ² (eq. 14)")
-        label = "γ = 1 (paper)" if gamma == 1.0 else f"γ = {gamma / study.gamma_min:g} γ_min"
-        ax.set(title=f"L2 gain, {label}", xlabel="|amplitude| of w1 [N]",
-               ylabel="∫‖p‖² dt / ∫‖w‖² dt ÷ γ²")  # fmt: skip
-        ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
-    return save_figure(fig, path)
+                if sat.any():
+                    ax.plot(amp[sat], ratio[sat], ls="none", marker="o", ms=12, mfc="none",
+                            mec="k", mew=0.8, label=None if ringed else
+                            "fins at the 45° limit (outside eq. 14)")  # fmt: skip
+                    ringed = True
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            top = max(ratios)
+            if top >= 0.1:  # the bound is within the data's decade: draw it
+                ax.axhline(1.0, color="r", ls=":", lw=1.2, label="γ² (eq. 14)")
+                ax.set_title(f"{design}, order {order}", fontsize=10)
+            else:
+                ax.set_title(f"{design}, order {order}\n(bound γ² = 1 is {1 / top:.0e} × "
+                             "above)", fontsize=10)  # fmt: skip
+            ax.set_xlabel("|amplitude| of w1 [N]")
+            ax.grid(alpha=0.3, which="both")
+        row[0].set_ylabel("∫‖p‖²dt / ∫‖w‖²dt ÷ γ²")
+    handles = {}
+    for ax in axes.flat:
+        for h, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            handles.setdefault(label, h)
+    fig.legend(list(handles.values()), list(handles), loc="lower center",
+               ncol=min(3, len(handles)), fontsize="small")  # fmt: skip
+    fig.suptitle("L2 gain of the MuJoCo loop from rest: finite-energy w1 against the bound "
+                 "γ² (eq. 14); dashed lines: negative amplitudes")  # fmt: skip
+    fig.tight_layout(rect=(0, 0.05 + 0.03 * math.ceil(len(handles) / 3), 1, 0.94))
+    return fig
+
+
+def l2_gain(study, path) -> Path:
+    """L2-gain experiment figure (:func:`l2_gain_figure`) written to ``path``."""
+    return save_figure(l2_gain_figure(study), path, layout=False)
