@@ -389,6 +389,8 @@ def _figures(out_dir: Path, campaigns, checks, diss, equilibrium) -> list[Path]:
         axes[0].axvline(1.0, color="k", lw=0.8, ls="--")
         axes[1].set(yscale="log", xlabel="current speed [m/s]", ylabel="steady yaw error [deg]")
         axes[0].legend(fontsize=8)
+        fig.suptitle("Cross-current campaign: steady yaw error per law (Latin hypercube over "
+                     "current and ±20 % coefficients)")  # fmt: skip
         paths.append(save_figure(fig, out_dir / "fig_beyond_campaign.png"))
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for label, rec in checks["heading"].items():
@@ -405,6 +407,8 @@ def _figures(out_dir: Path, campaigns, checks, diss, equilibrium) -> list[Path]:
     for ax in axes:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
+    fig.suptitle(f"A {CURRENT_M_S:g} m/s cross current: the paper's law against integral "
+                 "action (heading hold, straight path)")  # fmt: skip
     paths.append(save_figure(fig, out_dir / "fig_beyond_current.png"))
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     orders = sorted({k[0] for k in diss})
@@ -420,6 +424,8 @@ def _figures(out_dir: Path, campaigns, checks, diss, equilibrium) -> list[Path]:
             axes[1].plot(rec["t_s"], rec["r_rad_s"], label=f"{label}, q={order}, {force:+g} N")
     axes[1].set(xlabel="t [s]", ylabel="r [rad/s]", title="±600 N constant sway force")
     axes[1].legend(fontsize=6)
+    fig.suptitle("The fin servo in the synthesis model (dissipation along w*) and the odd "
+                 "surrogate of v|v| (±600 N sway force)")  # fmt: skip
     paths.append(save_figure(fig, out_dir / "fig_beyond_servo_vv.png"))
     return paths
 
@@ -437,4 +443,70 @@ def section(ctx, *, campaign: bool = True, runs: int = CAMPAIGN_RUNS) -> list[Ro
     if campaign:
         campaigns = cross_current_campaigns(ctx.out_dir / "beyond_campaign", runs=runs)
     ctx.figures += _figures(ctx.out_dir, campaigns, checks, diss, equilibrium)
-    return head + (_campaign_rows(campaigns) if campaigns else []) + tail
+    summary = _summary_claims(checks, diss, campaigns)
+    return summary + head + (_campaign_rows(campaigns) if campaigns else []) + tail
+
+
+#: Goals of the design beyond the paper (issue 19) and the noise band of their verdicts.
+HEADING_GOAL_DEG = 0.5
+PATH_GOAL_M = 0.5
+SERVO_SLACK_GOAL = 0.005
+CAMPAIGN_STEADY_GOAL_DEG = 1.0
+GOAL_NOISE_FRACTION = 0.05
+
+
+def _summary_claims(checks: dict, diss: dict, campaigns: list) -> list:
+    """The beyond-the-paper summary of the report: each goal of issue 19 with its verdict
+    (:class:`auvsim.experiments.report.Claim`, ``group = "beyond"``)."""
+    from auvsim.experiments.report import AT_MOST, Claim
+
+    def late_yaw(rec):
+        t, yaw = np.asarray(rec["t_s"]), np.degrees(np.asarray(rec["yaw_rad"]))
+        return float(np.max(np.abs(yaw[t >= HEADING_DEADLINE_S])))
+
+    def late_y(rec):
+        t, y = np.asarray(rec["t_s"]), np.asarray(rec["y_error_m"])
+        return float(np.max(np.abs(y[t >= t[-1] - PATH_STEADY_S])))
+
+    heading, path = checks["heading"], checks["path"]
+    servo = {order: mj.relative_slack for (order, with_servo), (mj, _) in diss.items()
+             if with_servo}  # fmt: skip
+    worst = max(servo, key=lambda o: abs(servo[o]))
+    claims = [
+        Claim(f"Integral action holds the heading in a {CURRENT_M_S:g} m/s current across "
+              "the hull.", "issue 19 (beyond the paper)",
+              f"max |ψ| after {HEADING_DEADLINE_S:g} s [deg], order 2 + integral",
+              late_yaw(heading["order 2 + integral"]), AT_MOST, HEADING_GOAL_DEG,
+              GOAL_NOISE_FRACTION * HEADING_GOAL_DEG,
+              f"the paper's law: {late_yaw(heading['paper order 2']):.3g}° (no integral "
+              "action: a steady offset)", "beyond"),
+        Claim(f"Integral action and integral LOS keep the straight path in a {CURRENT_M_S:g} "
+              "m/s cross current.", "issue 19 (beyond the paper)",
+              f"max |y_b/r| over the last {PATH_STEADY_S:g} s [m]",
+              late_y(path["integral + integral LOS"]), AT_MOST, PATH_GOAL_M,
+              GOAL_NOISE_FRACTION * PATH_GOAL_M,
+              f"the paper's law: {late_y(path['paper order 2']):.3g} m", "beyond"),
+        Claim("With the fin servo in the synthesis model, MuJoCo's dissipation slack along "
+              f"w*(x) is within ±{SERVO_SLACK_GOAL:g} V(x(0)): tight, as on the synthesis's "
+              "own model.", "issue 19 (beyond the paper); paper eq. (24)",
+              f"largest |(supply − ΔV) / V(x(0))|, order {worst}", abs(servo[worst]), AT_MOST,
+              SERVO_SLACK_GOAL, 0.0,
+              "per order: " + ", ".join(f"{o}: {v:+.4f}" for o, v in sorted(servo.items()))
+              + " (the paper's model leaves −0.015 … −0.05)", "beyond"),
+    ]  # fmt: skip
+    for res in campaigns:
+        if "integral" not in res.label:
+            continue
+        steady = res.steady_deg[np.isfinite(res.steady_deg)]
+        claims.append(
+            Claim("In the cross-current campaign the integral law's steady yaw error stays "
+                  f"under {CAMPAIGN_STEADY_GOAL_DEG:g}° in 95 % of runs.",
+                  "issue 19 (beyond the paper)",
+                  f"95th percentile of the steady yaw error [deg], {len(res.rows)} runs",
+                  float(np.percentile(steady, 95)), AT_MOST, CAMPAIGN_STEADY_GOAL_DEG,
+                  GOAL_NOISE_FRACTION * CAMPAIGN_STEADY_GOAL_DEG,
+                  "; ".join(f"{c.label}: 95th pct "
+                            f"{np.percentile(c.steady_deg[np.isfinite(c.steady_deg)], 95):.3g}°"
+                            for c in campaigns), "beyond")
+        )  # fmt: skip
+    return claims
