@@ -301,7 +301,7 @@ def profile_lines(costs: dict[str, float], tree: dict = PROFILE_TREE,
 
     settle(root)
     total = shown[root]
-    lines = [f"python callback profile (per call; timed in turn, best of each; each part "
+    lines = ["python callback profile (per call; timed in turn, best of each; each part "
              "includes the parts under it):"]  # fmt: skip
 
     def emit(name: str, depth: int) -> None:

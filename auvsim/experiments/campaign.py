@@ -619,7 +619,8 @@ def summarise(rows: list[dict]) -> dict:
     per metric over the runs that did not diverge,
     :func:`auvsim.experiments.statistics.describe` (n, mean with its 95 % interval
     ``(lo, hi)``: log-scale t for :data:`NON_NEGATIVE_METRICS`, Student t otherwise, std
-    (NaN for one run), median, 5th/95th percentiles, min, max; infinite values, a step that never settled, count in ``n_infinite``)."""
+    (NaN for one run), median, 5th/95th percentiles, min, max; infinite values, a step that
+    never settled, count in ``n_infinite``)."""
     n = len(rows)
     failures = sum(bool(r["diverged"]) for r in rows)
     alive = [r for r in rows if not r["diverged"]]

@@ -227,7 +227,11 @@ TABLE4_TEXT = {
     "circle": "NHSF's MSE lower (§5.2.3 text; numbers not in our copy)",
 }
 #: The axes each of those sentences is about (the straight path's is y only).
-TABLE4_AXES = {"straight": ("y_b/r",), "spline": ("x_b/r", "y_b/r"), "circle": ("x_b/r", "y_b/r", "z")}
+TABLE4_AXES = {
+    "straight": ("y_b/r",),
+    "spline": ("x_b/r", "y_b/r"),
+    "circle": ("x_b/r", "y_b/r", "z"),
+}
 
 
 def _sentence(claim: str) -> str:

@@ -60,9 +60,12 @@ MAX_LEGEND_ENTRIES = 8
 
 
 def _drawn(ax) -> bool:
-    lines = [ln for ln in ax.get_lines() if np.isfinite(np.asarray(ln.get_ydata(), float)).sum() > 1]
-    return bool(lines or ax.patches or any(len(c.get_offsets()) or c.get_paths()
-                                           for c in ax.collections))
+    lines = [
+        ln for ln in ax.get_lines() if np.isfinite(np.asarray(ln.get_ydata(), float)).sum() > 1
+    ]
+    return bool(
+        lines or ax.patches or any(len(c.get_offsets()) or c.get_paths() for c in ax.collections)
+    )
 
 
 def _fits(ax) -> bool:
@@ -162,7 +165,10 @@ def test_the_straight_paths_desired_line_ends_where_the_runs_end():
         assert desired.get_label() == "desired path"
         assert np.max(desired.get_ydata()) <= 1.1 * np.max(rec["north_m"])
         assert [ax.get_title() for ax in fig.axes[1:]] == [
-            "rudder angle", "along-track error", "cross-track error"]  # zero panels left out
+            "rudder angle",
+            "along-track error",
+            "cross-track error",
+        ]  # zero panels left out
         assert "stern plane angle and depth error stay 0" in fig.get_suptitle()
         assert _problems(fig, "straight") == []
     finally:

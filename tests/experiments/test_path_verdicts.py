@@ -49,7 +49,8 @@ def _straight(afpid_scale: float, nhsf_extra_s: float = 0.0):
 
 
 def _claims(rows):
-    return {r.quantity: r for r in rows if r.section == "Path following: paper's comparison"}
+    return {r.quantity: r for r in rows
+            if getattr(r, "section", None) == "Path following: paper's comparison"}  # fmt: skip
 
 
 def test_straight_path_claim_afpid_lower_holds_when_afpid_is_lower():
@@ -98,3 +99,17 @@ def test_numerically_zero_mse_prints_as_zero():
     rows = table4_rows(_straight(0.8))
     z = [r for r in rows if r.quantity.startswith("MSE z")]
     assert z and all(r.ours == "0" for r in z)
+
+
+def test_the_verdict_tables_claim_is_the_whole_runs_relative_difference():
+    """AFPID's error 0.8x NHSF's at every instant: MSEs 0.64 : 1, so (NHSF − AFPID) / NHSF
+    = 0.36 > 2 %: holds; 1.005x: (1 − 1.005²) / 1.005² = −0.99 %: within noise."""
+    from auvsim.experiments.report import Claim
+
+    for scale, verdict_text in ((0.8, "holds"), (1.005, "within noise")):
+        claims = [c for c in table4_rows(_straight(scale)) if isinstance(c, Claim)]
+        mse = [c for c in claims if "MSE" in c.claim]
+        assert len(mse) == 1 and mse[0].claim.startswith("Straight path")
+        rel = (1.0 - scale**2) / max(1.0, scale**2)  # MSEs 1 : scale² (NHSF : AFPID)
+        assert mse[0].measured == pytest.approx(rel, rel=1e-3)
+        assert mse[0].verdict == verdict_text
