@@ -131,7 +131,7 @@ VERDICT_COLUMNS = ("#", "claim", "where", "measured", "criterion", "verdict", "w
 def _verdict_table(claims: list[Claim]) -> list[str]:
     lines = ["| " + " | ".join(VERDICT_COLUMNS) + " |", "|" + "---|" * len(VERDICT_COLUMNS)]
     for i, c in enumerate(claims, 1):
-        cells = (str(i), c.claim, c.where, f"{fmt_number(c.measured, 6)} ({c.quantity})",
+        cells = (str(i), c.claim, c.where, f"{fmt_number(c.measured)} ({c.quantity})",
                  c.criterion(), f"**{c.verdict}**", c.why)  # fmt: skip
         lines.append("| " + " | ".join(_cell(x) for x in cells) + " |")
     return lines

@@ -59,11 +59,13 @@ SWEEP_OMEGAS_RAD_S = (0.03, 0.1, 0.3)
 STATE_NAMES = ("v", "r", "ψ−ψ_d")
 #: Tolerances of the verdicts (docs/reproduce.md): Θ_s to 0.1 % (docs/design.md §4: the
 #: paper rounded F), the printed gains to 1 % (3 digits printed), a ratio or a bound of a
-#: noisy run to 2 % (as the path comparisons), a number printed in the paper's text to 10 %.
+#: noisy run to 2 % (as the path comparisons), a number printed in the paper's text to 10 %
+#: with a noise band of 2 points (a value read from a figure: ±6° is not exact).
 THETA_TOLERANCE_PCT = 0.1
 GAIN_TOLERANCE_PCT = 1.0
 NOISE_FRACTION = 0.02
 PRINTED_VALUE_TOLERANCE_PCT = 10.0
+PRINTED_VALUE_NOISE_PCT = 2.0
 
 
 @dataclass
@@ -403,15 +405,15 @@ def robustness(ctx: Context) -> list[Row]:
                   f"noise ({label}) the yaw MSE is {paper_mse}.",
                   f"§5.1 'Robustness analysis', {label}, Fig. 12", "|ours − paper| / paper [%]",
                   100 * abs(mse - paper_mse) / paper_mse, AT_MOST, PRINTED_VALUE_TOLERANCE_PCT,
-                  0.0, f"ours {_fmt(mse)} rad², noise-free {_fmt(quiet_mse)}: most of it is the "
-                  f"step transients, and the paper's yaw steps are not given (ours "
-                  f"{_steps_text(scenario)})"),
+                  PRINTED_VALUE_NOISE_PCT, f"ours {_fmt(mse)} rad², noise-free {_fmt(quiet_mse)}: "
+                  "most of it is the step transients, and the paper's yaw steps are not given "
+                  f"(ours {_steps_text(scenario)})"),
             Claim(f"The rudder moves about ±{paper_rudder_deg:g}° ({label}).",
                   f"§5.1 'Robustness analysis', {label}, Fig. 12b/d",
                   "|ours − paper| / paper [%] of the steady-state range swept (± half "
                   "peak-to-peak, widest window)",
                   100 * abs(math.degrees(swept) - paper_rudder_deg) / paper_rudder_deg,
-                  AT_MOST, PRINTED_VALUE_TOLERANCE_PCT, 0.0,
+                  AT_MOST, PRINTED_VALUE_TOLERANCE_PCT, PRINTED_VALUE_NOISE_PCT,
                   f"ours ±{math.degrees(swept):.2f}° at the fin between steps (std "
                   f"{math.degrees(fin.std_rad):.2f}°); the paper does not say which measure"),
         ]  # fmt: skip

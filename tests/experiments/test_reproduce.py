@@ -192,7 +192,7 @@ def test_the_report_opens_with_verdicts_each_a_function_of_its_number(tmp_path):
         assert c["verdict"] == want and cells[5] == f"**{want}**"
         assert cells[1] == c["claim"] and cells[2] == c["where"]
         # the printed number and criterion are the ones in the json
-        assert float(cells[3].split()[0]) == pytest.approx(c["measured"], rel=1e-5)
+        assert float(cells[3].split()[0]) == pytest.approx(c["measured"], rel=1e-3)  # 4 digits
         sign, bound, tol = re.match(r"([≤≥]) (\S+) \(noise ±(\S+)\)", cells[4]).groups()
         assert (sign == "≤") == (c["sense"] == "<=") and float(bound) == c["bound"]
         assert float(tol) == c["tolerance"]
