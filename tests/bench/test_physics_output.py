@@ -74,7 +74,7 @@ def test_no_profile_part_is_printed_larger_than_its_whole():
     # timings as the issue saw them: a nested part timed above the whole
     tree = _tree(_profile(whole=40.0, read=4.3, solver=43.4, hydro=18.2))
     for parent, children in PROFILE_TREE.items():
-        assert sum(tree[c][1] for c in children) <= tree[parent][1] + 0.01
+        assert sum(tree[c][1] for c in children) <= tree[parent][1] + 0.02  # 2-decimal rounding
         for c in children:
             assert tree[c][0] > tree[parent][0]  # printed under its parent
     assert all(v >= 0 for _, v in tree.values())  # "the rest" lines included
@@ -92,3 +92,17 @@ def test_floor_of_names_the_least_timing():
     assert floor_of({"bare": 1.0, "native": 2.0}) == (1.0, "")
     floor, note = floor_of({"bare": 2.0, "native": 1.5})
     assert floor == 1.5 and "native" in note
+
+
+def test_the_measured_timings_feed_the_same_lines():
+    """A tiny real measurement (20 steps, one round) has the keys the lines read; the floor
+    is printed at or below every step, whatever the machine's noise."""
+    from auvsim.bench.physics import callback_profile, step_costs
+
+    costs = step_costs(20, 1)
+    lines = step_lines(costs, integrator="mjINT_RK4", calls=4, steps=20, repeats=1)
+    floor = _us(lines[1])
+    assert all(_us(line) >= floor for line in lines if line.startswith("mj_step +"))
+    tree = _tree(profile_lines(callback_profile(costs["python_sim"], calls=50, repeats=1)))
+    for parent, children in PROFILE_TREE.items():
+        assert sum(tree[c][1] for c in children) <= tree[parent][1] + 0.02  # 2-decimal rounding
