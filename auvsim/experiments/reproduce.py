@@ -1,8 +1,11 @@
 """``auvsim reproduce``: every experiment of the paper's §5, figures and ``report.md``.
 
-Each experiment is a function ``(context) -> list[Row]`` that runs what it needs, writes its
-figures and run records into the output directory and returns report rows (paper value,
-ours, note). :func:`reproduce` runs them in order with a progress line per experiment.
+Each experiment is a function ``(context) -> list[Row | Claim]`` that runs what it needs,
+writes its figures and run records into the output directory and returns report rows
+(paper value, ours, note) and the paper's claims it decides
+(:class:`auvsim.experiments.report.Claim`: the number, the bound, the tolerance; the report
+opens with their verdicts). :func:`reproduce` runs them in order with a progress line per
+experiment.
 """
 
 from __future__ import annotations
@@ -528,7 +531,7 @@ def beyond_paper(ctx: Context) -> list[Row]:
     return beyond.section(ctx)
 
 
-EXPERIMENTS: dict[str, Callable[[Context], list[Row]]] = {
+EXPERIMENTS: dict[str, Callable[[Context], list[Row | Claim]]] = {
     "synthesis": synthesis,
     "steering": steering_sweep,
     "frequency": frequency_response,
@@ -559,8 +562,9 @@ def reproduce(
     """Run the experiments (the paper's, :data:`PAPER_SECTIONS`, or the names in ``only``)
     and write ``OUT/report.md``.
 
-    Returns the report's path. Figures (PNG), run records (``runs/*.npz``) and rerun
-    recordings (``rrd/*.rrd``) are written beside it.
+    Returns the report's path. ``verdicts.json`` (the claims and their verdicts), figures
+    (PNG), run records (``runs/*.npz``) and rerun recordings (``rrd/*.rrd``) are written
+    beside it.
     """
     names = PAPER_SECTIONS if only is None else only
     unknown = [n for n in names if n not in EXPERIMENTS]
@@ -569,7 +573,7 @@ def reproduce(
 
         raise ConfigError(f"experiment {unknown[0]!r}: expected one of {', '.join(EXPERIMENTS)}")
     ctx = Context(Path(out_dir), vehicle or load_vehicle(), rerun=rerun)
-    rows: list[Row] = []
+    rows: list[Row | Claim] = []
     start = time.perf_counter()
     for i, name in enumerate(names):
         progress(i, len(names), name, None)
