@@ -430,8 +430,9 @@ def _figures(out_dir: Path, campaigns, checks, diss, equilibrium) -> list[Path]:
     return paths
 
 
-def section(ctx, *, campaign: bool = True, runs: int = CAMPAIGN_RUNS) -> list[Row]:
-    """All rows of the section; figures into ``ctx.out_dir`` (``ctx.figures`` extended)."""
+def section(ctx, *, campaign: bool = True, runs: int = CAMPAIGN_RUNS) -> list:
+    """The summary's claims (:func:`_summary_claims`) and all rows of the section; figures
+    into ``ctx.out_dir`` (``ctx.figures`` extended)."""
     vehicle = ctx.vehicle
     head = synthesis_rows(vehicle)
     checks = current_checks(vehicle)
