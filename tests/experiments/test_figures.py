@@ -69,9 +69,11 @@ def _drawn(ax) -> bool:
 
 
 def _fits(ax) -> bool:
-    """The y data of the panel's lines span at least a fifth of its y axis (a decade
-    fraction on a log axis)."""
-    ys = [np.asarray(ln.get_ydata(), float) for ln in ax.get_lines()]
+    """The y data of the panel's data lines (reference lines such as axhline are drawn in
+    axes coordinates and left out) span at least a fifth of its y axis (a fifth of the
+    decades on a log axis)."""
+    ys = [np.asarray(ln.get_ydata(), float) for ln in ax.get_lines()
+          if ln.get_transform() == ax.transData]  # fmt: skip
     ys = np.concatenate([y[np.isfinite(y)] for y in ys]) if ys else np.array([])
     if ys.size < 2 or ax.name == "3d":
         return True
@@ -87,7 +89,7 @@ def _problems(fig, name: str) -> list[str]:
         out.append(f"{name}: no figure title")
     axes = [a for a in fig.axes if a.get_visible()]
     labelled = {a.get_label() for ax in axes for a in [*ax.get_lines(), *ax.collections,
-                                                        *ax.patches]}  # fmt: skip
+                                                        *ax.patches, *ax.containers]}  # fmt: skip
     for i, ax in enumerate(axes):
         if not _drawn(ax):
             out.append(f"{name}: panel {i} ({ax.get_title()!r}) is empty")
@@ -173,3 +175,47 @@ def test_the_straight_paths_desired_line_ends_where_the_runs_end():
         assert _problems(fig, "straight") == []
     finally:
         plt.close(fig)
+
+
+def test_the_beyond_sections_figures_pass_the_same_checks(tmp_path, monkeypatch):
+    """``reproduce --only beyond`` writes three more figures (minutes of runs): drawn here
+    from small stand-in results of the same shapes, checked as the paper's are."""
+    from types import SimpleNamespace
+
+    from auvsim.experiments import beyond
+
+    rng = np.random.default_rng(5)
+    t = np.arange(0.0, 150.0, 0.5)
+    campaigns = [
+        beyond.CampaignResult(label, [{"current_speed_m_s": float(v)} for v in rng.random(40)],
+                              rng.lognormal(np.log(scale), 1.0, 40))
+        for label, scale in (("NHSF order 2 (paper)", 5.0), ("NHSF order 2 + integral", 0.05))
+    ]  # fmt: skip
+    checks = {
+        "heading": {k: RunRecord({"t_s": t, "yaw_rad": a * (1 - np.exp(-t / 20))})
+                    for k, a in (("paper order 2", 0.4), ("order 2 + integral", 0.0 + 1e-3))},
+        "path": {k: RunRecord({"t_s": t, "y_error_m": 40 * np.exp(-t / 20) + a})
+                 for k, a in (("paper order 2", 5.0), ("integral + integral LOS", 0.0))},
+    }  # fmt: skip
+    slacks = {(1, False): -0.015, (2, False): -0.023, (3, False): -0.023,
+              (1, True): 0.009, (2, True): 0.0003, (3, True): 0.0004}  # fmt: skip
+    diss = {key: (SimpleNamespace(relative_slack=s), None) for key, s in slacks.items()}
+    equilibrium = {
+        (label, order, force): RunRecord({"t_s": t, "r_rad_s": 0.1 * np.exp(-t / 5) * (
+            1 + (label.startswith("v|v|") and force > 0) * t / 50)})
+        for label in ("v|v| = v² (paper)", "odd surrogate ε = 1")
+        for order in (2, 3) for force in (600.0, -600.0)
+    }  # fmt: skip
+    seen, problems = [], []
+    original = figures.save_figure
+
+    def checked(fig, path, *args, **kwargs):
+        seen.append(Path(path).name)
+        problems.extend(_problems(fig, Path(path).name))
+        return original(fig, path, *args, **kwargs)
+
+    monkeypatch.setattr(figures, "save_figure", checked)
+    beyond._figures(tmp_path, campaigns, checks, diss, equilibrium)
+    assert seen == ["fig_beyond_campaign.png", "fig_beyond_current.png",
+                    "fig_beyond_servo_vv.png"]  # fmt: skip
+    assert problems == []
