@@ -9,8 +9,10 @@ single-vehicle pipeline (``experiments.run_scenario``), the fleet loop with N = 
 stepping of the single model. Then the engines of :mod:`auvsim.experiments.campaign` on
 this machine's cores: N = 1000 vehicles as one fleet in this process against the same N
 split into a chunk per worker process (the process pool and an embedded Dask cluster, both
-kept warm over the rounds), and a 200 x 60 s campaign, serial against both. Only ratios
-are meaningful (shared machines); printed, never asserted.
+kept warm over the rounds), and a 200 x 60 s campaign, serial against both. First, the
+fleet on every core (:func:`every_core`): at N = 1000, each way of stepping the fleet
+against the cores' bare capacity measured in the same rounds. Only ratios are meaningful
+(shared machines); printed, never asserted.
 """
 
 from __future__ import annotations
@@ -182,7 +184,96 @@ def split_fleet(n: int = 1000, duration_s: float = 30.0, workers: int = 2, round
     return vehicle_steps, walls
 
 
+def every_core(n: int = 1000, workers: int = 2, duration_s: float = 30.0, rounds: int = 3):
+    """Vehicle-steps/s of ``n`` vehicles of the steering scenario, each way, timed in turn
+    ``rounds`` times (best kept), against the cores' bare capacity: ``workers`` times bare
+    ``mj_step`` of the n-body model in this process (no callback, no Python between steps).
+
+    The ways: the fleet's closed loop (:func:`auvsim.runs.fleet.run_fleet`, set-up
+    excluded), the vector environment in this process
+    (:class:`auvsim.envs.vector.HeadingVectorEnv`, the NHSF law's actions) and split over
+    ``workers`` processes (:class:`auvsim.envs.split.SplitVectorEnv`; both built before
+    the timing, episodes going on over the rounds), and the campaign engine on the fleet
+    path (a campaign of n runs x ``duration_s``, wall to its last chunk on disk, set-up
+    included): one chunk of n in this process, and chunks of n / ``workers`` on a warm
+    process pool of ``workers``. Returns ``{name: vehicle-steps/s}`` and ``"capacity"``.
+    """
+    from auvsim.envs.split import SplitVectorEnv
+    from auvsim.envs.vector import HeadingVectorEnv
+    from auvsim.experiments.campaign import process_pool
+    from auvsim.runs.controller_factory import scenario_controllers
+    from auvsim.runs.fleet_laws import PolynomialLaws
+    from auvsim.scenarios.campaign_spec import seed_campaign_spec
+    from auvsim.scenarios.scenario import load_scenario
+
+    vehicle = load_vehicle()
+    scenario = load_scenario("steering")
+    controller, _ = scenario_controllers(scenario, vehicle.params)
+    sim = FleetSimulator(vehicle, [vehicle.params] * n)
+    control_steps = max(1, round(duration_s / 3 / sim.control_period_s))
+    steps = control_steps * sim.substeps
+    short = replace(scenario, run=replace(scenario.run, duration_s=steps * sim.timestep_s))
+    setups = nominal_setups(short, vehicle, controller, range(n))
+    laws = PolynomialLaws([controller] * n)
+    whole, _ = seed_campaign_spec("steering", n, duration_s=duration_s, chunk_size=n)
+    split, _ = seed_campaign_spec("steering", n, duration_s=duration_s,
+                                  chunk_size=math.ceil(n / workers))  # fmt: skip
+    campaign_steps = n * round(duration_s / sim.timestep_s)
+    env = {"scenario": "steering", "episode_s": 600.0}
+    best: dict[str, float] = {}
+
+    def keep(name: str, rate: float) -> None:
+        best[name] = max(best.get(name, 0.0), rate)
+
+    with ExitStack() as stack:
+        venv = HeadingVectorEnv(n, **env)
+        stack.callback(venv.close)
+        venv_split = SplitVectorEnv(n, workers, **env)
+        stack.callback(venv_split.close)
+        pool = stack.enter_context(process_pool(workers))
+        last = {id(e): e.reset(seed=0)[0] for e in (venv, venv_split)}
+
+        def env_rate(e) -> float:
+            obs = last[id(e)]
+            start = time.perf_counter()
+            for _ in range(control_steps):
+                obs, *_ = e.step(laws(obs)[:, None])
+            wall = time.perf_counter() - start
+            last[id(e)] = obs
+            return n * steps / wall
+
+        for _ in range(rounds):
+            keep("bare", _stepping_rate(sim, steps, None))
+            result = run_fleet(setups, short, vehicle)
+            keep("closed loop", result.physics_steps / result.extra["loop_s"])
+            keep("vector env", env_rate(venv))
+            keep(f"vector env, {workers} workers", env_rate(venv_split))
+            keep("campaign, serial chunk", campaign_steps / _campaign_seconds(whole, "serial"))
+            seconds = _campaign_seconds(split, "process", workers=workers, pool=pool)
+            keep(f"campaign, {workers} workers", campaign_steps / seconds)
+    best["capacity"] = workers * best["bare"]
+    return best
+
+
+def print_every_core(n: int = 1000, workers: int = 2, duration_s: float = 30.0,
+                     rounds: int = 3) -> None:  # fmt: skip
+    """Print :func:`every_core` with each rate's fraction of the cores' bare capacity."""
+    import os
+
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"fleet on every core: N = {n}, best of {rounds} in turn (load average {load:.2f}); "
+          f"capacity = {workers} x bare mj_step of the {n}-body model in one process")  # fmt: skip
+    rates = every_core(n, workers, duration_s, rounds)
+    capacity = rates.pop("capacity")
+    print(f"  {'capacity':28s} {capacity:11.3g} vehicle-steps/s")
+    for name, rate in rates.items():
+        print(f"  {name:28s} {rate:11.3g} vehicle-steps/s  {rate / capacity:5.2f} of capacity")
+    print("  (goal: the vector environment and the campaign engine at >= 0.7 of capacity)")
+
+
 def print_report(sizes=SIZES, vehicle_steps: float = 5e5, workers: bool = True) -> None:
+    if workers:
+        print_every_core()
     print(f"fleet: N vehicles per mj_step (RK4, 10 ms), ~{vehicle_steps:.0e} vehicle-steps each")
     print(f"{'N':>6} {'rollout':>11} {'bare':>11} {'+hydro':>11} {'closed loop':>12} "
           f"{'loop/bare':>10} {'hydro/bare':>10} {'600 s runs/s':>13} {'set-up s':>9}")  # fmt: skip

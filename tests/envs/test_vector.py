@@ -52,14 +52,18 @@ def _singles(seeds, steps, autoreset, **env):
     return rows
 
 
-def _vector(seeds, steps, autoreset, **env):
-    venv = HeadingVectorEnv(len(seeds), autoreset=autoreset, **env)
-    obs, info = venv.reset(seed=list(seeds))
-    assert info["seed"].tolist() == list(seeds)
-    rows = []
-    for k in range(steps):
-        obs, reward, term, trunc, _ = venv.step(_actions(obs, k))
-        rows.append((obs, reward, term, trunc))
+def _vector(seeds, steps, autoreset, make=HeadingVectorEnv, **env):
+    """Rows of a fleet vector environment ``make(N, autoreset=..., **env)``."""
+    venv = make(len(seeds), autoreset=autoreset, **env)
+    try:
+        obs, info = venv.reset(seed=list(seeds))
+        assert info["seed"].tolist() == list(seeds)
+        rows = []
+        for k in range(steps):
+            obs, reward, term, trunc, _ = venv.step(_actions(obs, k))
+            rows.append((obs, reward, term, trunc))
+    finally:
+        venv.close()
     return rows
 
 

@@ -1,0 +1,56 @@
+"""The fleet split over worker processes: row for row the one-process fleet and N singles."""
+
+from __future__ import annotations
+
+from functools import partial
+
+import numpy as np
+import pytest
+
+pytest.importorskip("gymnasium")
+
+from auvsim.envs.spaces import ActionError  # noqa: E402
+from auvsim.envs.split import SplitVectorEnv  # noqa: E402
+from auvsim.errors import ConfigError  # noqa: E402
+from tests.envs.test_vector import _assert_rows_equal, _singles, _vector  # noqa: E402
+
+ENV = {"episode_s": 4.0, "termination": {"yaw_error_deg": 40.0}}
+
+
+@pytest.mark.parametrize("autoreset", [True, False])
+def test_a_split_fleet_is_the_one_process_fleet_and_n_single_environments(autoreset):
+    seeds, steps = [3, 4, 9, 10, 11], 95  # 3 + 2 vehicles; the hard turn on vehicle 2
+    split = _vector(seeds, steps, autoreset, make=partial(SplitVectorEnv, workers=2), **ENV)
+    whole = _vector(seeds, steps, autoreset, **ENV)
+    for k, (a, b) in enumerate(zip(split, whole, strict=True)):
+        for x, y in zip(a, b, strict=True):  # bit for bit: the vehicles are independent
+            np.testing.assert_array_equal(x, y, err_msg=f"step {k}")
+    ended = _assert_rows_equal(split, _singles(seeds, steps, autoreset, **ENV))
+    assert ended.min() >= 1
+    terminated = np.array([row[2] for row in split])
+    assert terminated[:, 2].any() and not terminated[:, 0].any()
+
+
+def test_seeds_masks_and_errors_cross_the_workers():
+    venv = SplitVectorEnv(3, workers=2, episode_s=5.0)
+    try:
+        first, info = venv.reset(seed=7)
+        assert info["seed"].tolist() == [7, 8, 9]
+        for _ in range(10):
+            moved, *_ = venv.step(np.zeros((3, 1)))
+        obs, info = venv.reset(seed=[0, 8, 9], options={"reset_mask": [False, True, True]})
+        np.testing.assert_array_equal(obs[1:], first[1:])  # vehicle 2 is in worker 1
+        np.testing.assert_array_equal(obs[0], moved[0])
+        with pytest.raises(ActionError, match="vehicle 2's rudder_rad = -2 rad is outside"):
+            venv.step(np.array([[0.0], [0.0], [-2.0]]))
+        obs, reward, *_ = venv.step(np.zeros((3, 1)))  # the workers go on after an error
+        assert obs.shape == (3, 3) and reward.shape == (3,)
+    finally:
+        venv.close()
+
+
+def test_what_a_split_fleet_cannot_do_is_refused_in_the_parent():
+    with pytest.raises(ConfigError, match="workers = 3: expected an integer from 1 to"):
+        SplitVectorEnv(2, workers=3)
+    with pytest.raises(ConfigError, match="needs a steering scenario"):
+        SplitVectorEnv(2, workers=1, scenario="path_straight")
