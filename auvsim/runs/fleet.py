@@ -114,6 +114,20 @@ class FleetObservation(NamedTuple):
     x: np.ndarray
 
 
+def _starts(setups: Sequence[VehicleSetup]) -> tuple[np.ndarray, ...]:
+    """Free-joint starts (position, quaternion, velocity, servo states) and trim thrusts of
+    ``setups``, one row each; computed once per distinct start and plant (a campaign's
+    vehicles mostly share one: the pose's rotation costs 0.5 ms a vehicle)."""
+    made: dict = {}
+    rows = []
+    for s in setups:
+        key = (s.start, id(s.params))
+        if key not in made:
+            made[key] = (*s.start.free_joint(s.params), s.start.thrust_n(s.params))
+        rows.append(made[key])
+    return tuple(np.array(column) for column in zip(*rows, strict=True))
+
+
 class SteeringFleet:
     """The steering closed loop of N vehicles stepped one control period at a time: the
     same cycle as :func:`auvsim.runs.loop.run_steering`, every quantity an array over the
@@ -155,9 +169,8 @@ class SteeringFleet:
         self.dt = sim.control_period_s
         self.steps = round(run.duration_s / self.dt) if steps is None else int(steps)
         speed = np.array([s.speed_m_s for s in setups], dtype=float)
-        self.holds = SpeedHolds(speed, np.array([s.start.thrust_n(s.params) for s in setups]))
-        starts = [s.start.free_joint(s.params) for s in setups]
-        position, quat, qvel, act = (np.array(column) for column in zip(*starts, strict=True))
+        position, quat, qvel, act, thrust = _starts(setups)
+        self.holds = SpeedHolds(speed, thrust)
         sim.reset(position_ned_m=position, quat_wxyz=quat, nu_world=qvel, act=act)
         self.time_s = np.zeros(n)
         # Noise: each vehicle's held samples, precomputed; all share the hold time.
@@ -197,8 +210,7 @@ class SteeringFleet:
                     )
                 self.setups[k] = setup
         chosen = [self.setups[k] for k in rows]
-        starts = [s.start.free_joint(s.params) for s in chosen]
-        position, quat, qvel, act = (np.array(column) for column in zip(*starts, strict=True))
+        position, quat, qvel, act, thrust = _starts(chosen)
         sim = self.sim
         params = None if setups is None else [s.params for s in chosen]
         sim.reset_vehicles(rows, position_ned_m=position, quat_wxyz=quat, nu_world=qvel,
@@ -206,7 +218,7 @@ class SteeringFleet:
         if sim.oceans is None:
             sim.current_ned_m_s[rows] = [s.current_ned_m_s for s in chosen]
         self.holds.speed_m_s[rows] = [s.speed_m_s for s in chosen]
-        self.holds.trim_thrust_n[rows] = [s.start.thrust_n(s.params) for s in chosen]
+        self.holds.trim_thrust_n[rows] = thrust
         self.time_s[rows] = 0.0
         self._noises(rows)
         self._last = None
