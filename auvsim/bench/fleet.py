@@ -184,6 +184,18 @@ def split_fleet(n: int = 1000, duration_s: float = 30.0, workers: int = 2, round
     return vehicle_steps, walls
 
 
+def bare_rate_task(n: int, steps: int) -> tuple[float, float, float]:
+    """``(start, end, vehicle-steps/s)`` of bare stepping of an ``n``-body fleet model in
+    this process (a pool worker's task: ``time.time()`` bounds, to check the workers ran at
+    once)."""
+    vehicle = load_vehicle()
+    sim = FleetSimulator(vehicle, [vehicle.params] * n)
+    _stepping_rate(sim, sim.substeps, None)  # compile and warm outside the timing
+    start = time.time()
+    rate = _stepping_rate(sim, steps, None)
+    return start, time.time(), rate
+
+
 def every_core(n: int = 1000, workers: int = 2, duration_s: float = 30.0, rounds: int = 3):
     """Vehicle-steps/s of ``n`` vehicles of the steering scenario, each way, timed in turn
     ``rounds`` times (best kept), against the cores' bare capacity: ``workers`` times bare
@@ -196,7 +208,9 @@ def every_core(n: int = 1000, workers: int = 2, duration_s: float = 30.0, rounds
     the timing, episodes going on over the rounds), and the campaign engine on the fleet
     path (a campaign of n runs x ``duration_s``, wall to its last chunk on disk, set-up
     included): one chunk of n in this process, and chunks of n / ``workers`` on a warm
-    process pool of ``workers``. Returns ``{name: vehicle-steps/s}`` and ``"capacity"``.
+    process pool of ``workers``; and, what the shared machine gives at that moment, bare
+    stepping of n / ``workers`` vehicles in each pool worker at once (the sum of their
+    rates). Returns ``{name: vehicle-steps/s}`` and ``"capacity"``.
     """
     from auvsim.envs.split import SplitVectorEnv
     from auvsim.envs.vector import HeadingVectorEnv
@@ -251,6 +265,11 @@ def every_core(n: int = 1000, workers: int = 2, duration_s: float = 30.0, rounds
             keep("campaign, serial chunk", campaign_steps / _campaign_seconds(whole, "serial"))
             seconds = _campaign_seconds(split, "process", workers=workers, pool=pool)
             keep(f"campaign, {workers} workers", campaign_steps / seconds)
+            share = math.ceil(n / workers)
+            timed = pool.starmap(bare_rate_task, [(share, steps)] * workers)
+            starts, ends, rates = zip(*timed, strict=True)
+            if min(ends) > max(starts):  # the workers' timings overlapped
+                keep(f"bare, {workers} processes at once", sum(rates))
     best["capacity"] = workers * best["bare"]
     return best
 
