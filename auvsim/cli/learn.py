@@ -61,6 +61,12 @@ def register(subparsers) -> None:
         metavar="S",
         help="training episode [s] (default: the scenario's [env] episode_s)",
     )
+    parser.add_argument(
+        "--workers",
+        type=positive_int,
+        default=1,
+        help="processes the training fleet is split over (the same policy; default 1)",
+    )
     add_out_argument(parser, "learn")
     parser.set_defaults(func=_learn)
 
@@ -100,6 +106,7 @@ def _learn(args) -> int:
         seeds=args.seeds,
         robustness=args.robustness,
         progress=progress,
+        workers=args.workers,
         **env,
     )
     print(summary["text"], end="")

@@ -66,7 +66,7 @@ class TrainingResult:
     vehicle_steps: int = 0
 
 
-def _returns(venv: HeadingVectorEnv, policy: PolynomialPolicy, weights: np.ndarray,
+def _returns(venv, policy: PolynomialPolicy, weights: np.ndarray,
              seeds: list[int]) -> tuple[np.ndarray, int]:  # fmt: skip
     """Episode return of every vehicle (row i with weights[i]) until its episode ends."""
     obs, _ = venv.reset(seed=seeds)
@@ -88,15 +88,24 @@ def train(
     settings: ArsSettings | None = None,
     *,
     progress: Callable[[int, float], object] | None = None,
+    workers: int = 1,
     **env,
 ) -> TrainingResult:
     """Train a heading policy on ``scenario`` (as :class:`HeadingVectorEnv`, ``env`` its
-    ``[env]`` overrides); ``progress(iteration, mean return)`` after each iteration."""
+    ``[env]`` overrides); ``progress(iteration, mean return)`` after each iteration.
+    ``workers`` > 1: the fleet split over that many processes
+    (:class:`auvsim.envs.split.SplitVectorEnv`; the same rows, so the same policy)."""
     settings = settings or ArsSettings()
     settings.check()
     d, e = settings.directions, settings.episodes
-    venv = HeadingVectorEnv((2 * d + 1) * e, scenario, autoreset=False, **env)
-    limit = venv.single.fin_limit_rad
+    n = (2 * d + 1) * e
+    if workers > 1:
+        from auvsim.envs.split import SplitVectorEnv
+
+        venv = SplitVectorEnv(n, workers, scenario=scenario, autoreset=False, **env)
+    else:
+        venv = HeadingVectorEnv(n, scenario, autoreset=False, **env)
+    limit = float(venv.single_action_space.high[0])
     terms = len(monomial_exponents(len(HEADING_SCALE), settings.degree))
     policy = PolynomialPolicy(np.zeros((1, terms)), HEADING_SCALE, settings.degree, limit)
     rng = np.random.default_rng(settings.seed)

@@ -76,10 +76,11 @@ def plot_curve(curve: list[float], path: Path, title: str) -> Path:
 
 def learn(scenario, out: Path, settings: ArsSettings | None = None, *,
           evaluate: str | None = None, seeds: int = 10, robustness: str | None = None,
-          progress=None, **env) -> dict:  # fmt: skip
-    """Train, score and write (see the module docstring); returns the summary dict."""
+          progress=None, workers: int = 1, **env) -> dict:  # fmt: skip
+    """Train (on ``workers`` processes, :func:`auvsim.envs.ars.train`), score and write (see
+    the module docstring); returns the summary dict."""
     out, settings = Path(out), settings or ArsSettings()
-    result = train(scenario, settings, progress=progress, **env)
+    result = train(scenario, settings, progress=progress, workers=workers, **env)
     held_out = [HELD_OUT_SEED0 + i for i in range(seeds)]
     target = evaluate or scenario
     rows = compare(result.policy, target, held_out, episode_s=_full(target))

@@ -25,8 +25,10 @@ def test_ars_improves_the_return_from_a_zero_policy():
     assert result.curve[-1] > result.curve[0] + 1.0  # the +30 deg step is tracked better
     w = result.policy.weights[0]
     assert w[2] > 0  # a positive yaw error asks for a positive rudder, as the NHSF law's
-    again = train("heading_learn", settings, episode_s=12.0)
-    np.testing.assert_array_equal(again.policy.weights, result.policy.weights)  # seeded
+    # seeded, and the fleet split over 2 processes gives the same rows, so the same policy
+    again = train("heading_learn", settings, episode_s=12.0, workers=2)
+    np.testing.assert_array_equal(again.policy.weights, result.policy.weights)
+    assert again.curve == result.curve and again.vehicle_steps == result.vehicle_steps
 
 
 def test_bad_settings_are_named():
