@@ -12,7 +12,9 @@ hits both alike):
   observe, law, step; no metrics), in vehicle-steps per second (control periods).
 
 The ratio printed is the loop's rate over the environment's (1.0: the environment costs
-nothing; the goal at N = 1000 is <= 1.3). Printed, never asserted.
+nothing; the goal at N = 1000 is <= 1.3). At N = 1000 also the vector environment split
+over 2 processes (:class:`auvsim.envs.split.SplitVectorEnv`) against the same one-process
+fleet step (below 1.0: faster than one core). Printed, never asserted.
 """
 
 from __future__ import annotations
@@ -53,12 +55,16 @@ def single_rates(duration_s: float = 60.0, rounds: int = 3) -> dict[str, float]:
     return {name: steps / wall for name, wall in best.items()}
 
 
-def vector_rates(sizes=SIZES, rounds: int = 3) -> list[dict]:
-    """Per N: vehicle-steps/s of the vector environment and of the fleet's own step."""
-    return [_vector_rate(n, STEPS.get(n, max(100, 64_000 // n)), rounds) for n in sizes]
+def vector_rates(sizes=SIZES, rounds: int = 3, split: dict | None = None) -> list[dict]:
+    """Per N: vehicle-steps/s of the vector environment and of the fleet's own step; for
+    the N in ``split`` (``{N: workers}``, default ``{1000: 2}``) also of the environment
+    split over that many processes (``"split"``, ``"workers"``)."""
+    split = {1000: 2} if split is None else split
+    return [_vector_rate(n, STEPS.get(n, max(100, 64_000 // n)), rounds, split.get(n, 0))
+            for n in sizes]  # fmt: skip
 
 
-def _vector_rate(n: int, steps: int, rounds: int) -> dict:
+def _vector_rate(n: int, steps: int, rounds: int, workers: int = 0) -> dict:
     from auvsim.envs.vector import HeadingVectorEnv
     from auvsim.runs.fleet import SteeringFleet, nominal_setups
     from auvsim.runs.fleet_laws import PolynomialLaws
@@ -74,17 +80,29 @@ def _vector_rate(n: int, steps: int, rounds: int) -> dict:
         for _ in range(steps):
             fleet.step(laws(fleet.observe().x))
 
-    last = [venv.reset(seed=0)[0]]  # the reset (a new fleet) is not timed; episodes go on
+    envs = {"env": venv}
+    if workers > 1:
+        from auvsim.envs.split import SplitVectorEnv
 
-    def env_step():
-        obs = last[0]
-        for _ in range(steps):
-            obs, *_ = venv.step(laws(obs)[:, None])
-        last[0] = obs
+        envs["split"] = SplitVectorEnv(n, workers, scenario="steering", episode_s=600.0)
+    # the resets (new fleets) are not timed; episodes go on over the rounds
+    last = {name: e.reset(seed=0)[0] for name, e in envs.items()}
 
-    best = _best({"fleet": own_step, "env": env_step}, rounds)
-    venv.close()
-    return {"n": n, "steps": steps, **{name: n * steps / wall for name, wall in best.items()}}
+    def env_step(name):
+        def run():
+            obs, e = last[name], envs[name]
+            for _ in range(steps):
+                obs, *_ = e.step(laws(obs)[:, None])
+            last[name] = obs
+
+        return run
+
+    cases = {"fleet": own_step, **{name: env_step(name) for name in envs}}
+    best = _best(cases, rounds)
+    for e in envs.values():
+        e.close()
+    rates = {name: n * steps / wall for name, wall in best.items()}
+    return {"n": n, "steps": steps, "workers": workers, **rates}
 
 
 def print_report(rounds: int = 3) -> None:
@@ -99,5 +117,8 @@ def print_report(rounds: int = 3) -> None:
     print(f"{'N':>6} {'vector env':>14} {'fleet step':>14} {'fleet/env':>10}")
     for r in vector_rates(rounds=rounds):
         print(f"{r['n']:6d} {r['env']:14.4g} {r['fleet']:14.4g} {r['fleet'] / r['env']:9.2f}x")
+        if "split" in r:
+            print(f"{'':6s} {r['split']:14.4g} {'':14s} {r['fleet'] / r['split']:9.2f}x  "
+                  f"(split over {r['workers']} processes)")  # fmt: skip
     print("  (vehicle-steps/s, one step = one control period of 0.1 s = 10 physics steps; "
           "goal at N = 1000: <= 1.3x)")  # fmt: skip
