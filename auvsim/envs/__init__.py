@@ -13,7 +13,8 @@ id                          class                                default scenari
 
 ``auvsim/Heading-v0`` also has the fleet as its vector environment
 (:class:`~.vector.HeadingVectorEnv`, ``gymnasium.make_vec(..., vectorization_mode=
-"vector_entry_point")``). Make one with ``gymnasium.make("auvsim/Heading-v0",
+"vector_entry_point")``; split over worker processes, one sub-fleet each:
+:class:`~.split.SplitVectorEnv`). Make one with ``gymnasium.make("auvsim/Heading-v0",
 scenario=..., episode_s=...)`` after ``import auvsim.envs``, or in one call as
 ``gymnasium.make("auvsim.envs:auvsim/Heading-v0")``. docs/learning.md has the spaces,
 rewards, termination and the learner.
