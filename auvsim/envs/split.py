@@ -26,6 +26,7 @@ from gymnasium.vector import VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from auvsim.envs.spaces import check_actions
+from auvsim.envs.vector import reset_arguments
 from auvsim.errors import ConfigError
 
 #: Seconds a worker gets to stop after ``close`` before it is terminated.
@@ -150,18 +151,7 @@ class SplitVectorEnv(VectorEnv):
 
     def reset(self, *, seed=None, options: dict | None = None):
         """Start episodes (as the sub-environment's ``reset``, over all N vehicles)."""
-        n = self.num_envs
-        if seed is None or isinstance(seed, int | np.integer):
-            seeds = [None if seed is None else int(seed) + i for i in range(n)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != n:
-                raise ConfigError(f"seed: {len(seeds)} seeds for {n} vehicles; expected {n}")
-        mask = None if options is None else options.get("reset_mask")
-        if mask is not None:
-            mask = np.asarray(mask, dtype=bool)
-            if mask.shape != (n,):
-                raise ConfigError(f"reset_mask of shape {mask.shape}; expected ({n},) booleans")
+        seeds, mask = reset_arguments(seed, options, self.num_envs)
         for w, conn in enumerate(self._conns):
             lo, hi = self._bounds[w], self._bounds[w + 1]
             part = None if seed is None else seeds[lo:hi]

@@ -38,6 +38,24 @@ from auvsim.scenarios.campaign_spec import run_inputs
 from controllers.angles import wrap_angle
 
 
+def reset_arguments(seed, options: dict | None, n: int) -> tuple[list, np.ndarray | None]:
+    """``(seeds, mask)`` of a vector ``reset`` of ``n`` vehicles: one seed (or None) per
+    vehicle (an int s: vehicle i gets s + i), and ``options["reset_mask"]`` as ``n``
+    booleans (None without one); ConfigError naming what was expected otherwise."""
+    if seed is None or isinstance(seed, int | np.integer):
+        seeds = [None if seed is None else int(seed) + i for i in range(n)]
+    else:
+        seeds = list(seed)
+        if len(seeds) != n:
+            raise ConfigError(f"seed: {len(seeds)} seeds for {n} vehicles; expected {n}")
+    mask = None if options is None else options.get("reset_mask")
+    if mask is not None:
+        mask = np.asarray(mask, dtype=bool)
+        if mask.shape != (n,):
+            raise ConfigError(f"reset_mask of shape {mask.shape}; expected ({n},) booleans")
+    return seeds, mask
+
+
 class HeadingVectorEnv(VectorEnv):
     """N heading-tracking vehicles stepped as one fleet (see the module docstring).
 
@@ -123,17 +141,8 @@ class HeadingVectorEnv(VectorEnv):
     def reset(self, *, seed=None, options: dict | None = None):
         """Start episodes: every vehicle, or those of ``options["reset_mask"]``."""
         n = self.num_envs
-        if seed is None or isinstance(seed, int | np.integer):
-            seeds = [None if seed is None else int(seed) + i for i in range(n)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != n:
-                raise ConfigError(f"seed: {len(seeds)} seeds for {n} vehicles; expected {n}")
-        mask = None if options is None else options.get("reset_mask")
+        seeds, mask = reset_arguments(seed, options, n)
         if mask is not None and self._loop is not None:
-            mask = np.asarray(mask, dtype=bool)
-            if mask.shape != (n,):
-                raise ConfigError(f"reset_mask of shape {mask.shape}; expected ({n},) booleans")
             self._restart(np.flatnonzero(mask), [seeds[i] for i in np.flatnonzero(mask)])
         else:
             for i in range(n):
