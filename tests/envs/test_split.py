@@ -54,3 +54,14 @@ def test_what_a_split_fleet_cannot_do_is_refused_in_the_parent():
         SplitVectorEnv(2, workers=3)
     with pytest.raises(ConfigError, match="needs a steering scenario"):
         SplitVectorEnv(2, workers=1, scenario="path_straight")
+
+
+def test_the_every_core_bench_times_each_way_at_a_small_n():
+    from auvsim.bench.fleet import every_core
+
+    rates = every_core(n=4, workers=2, duration_s=0.6, rounds=1)
+    ways = {"bare", "closed loop", "vector env", "vector env, 2 workers",
+            "campaign, serial chunk", "campaign, 2 workers", "capacity"}  # fmt: skip
+    assert ways <= set(rates)
+    assert rates["capacity"] == 2 * rates["bare"]
+    assert all(np.isfinite(r) and r > 0 for r in rates.values())  # no speed is asserted
