@@ -11,8 +11,11 @@ process.
 Row i is vehicle i of the one-process fleet: the vehicles of a fleet are independent, so
 the same seeds give the same rows (``tests/envs/test_split.py``); ``reset(seed=s)`` gives
 vehicle i the seed ``s + i`` across the workers, ``options={"reset_mask": mask}``
-restarts some, autoreset is the sub-environments'. An error in a worker (a bad scenario,
-an action outside its space) is raised in the parent as it was raised there.
+restarts some, autoreset is the sub-environments'. Actions are checked in the parent,
+before any worker steps (an error names the vehicle of the whole fleet); an error raised
+in a worker (a bad scenario, a MuJoCo warning) is raised in the parent as it was raised
+there, and after one in ``step`` the other sub-fleets have stepped: ``reset`` before
+stepping again.
 """
 
 from __future__ import annotations
