@@ -169,9 +169,8 @@ class SteeringFleet:
         self.dt = sim.control_period_s
         self.steps = round(run.duration_s / self.dt) if steps is None else int(steps)
         speed = np.array([s.speed_m_s for s in setups], dtype=float)
-        self.holds = SpeedHolds(speed, np.array([s.start.thrust_n(s.params) for s in setups]))
-        starts = self._starts(range(n), setups)
-        position, quat, qvel, act = (np.array(column) for column in zip(*starts, strict=True))
+        position, quat, qvel, act, thrust = self._starts(range(n), setups)
+        self.holds = SpeedHolds(speed, thrust)
         sim.reset(position_ned_m=position, quat_wxyz=quat, nu_world=qvel, act=act)
         self.time_s = np.zeros(n)
         # Noise: each vehicle's held samples, precomputed; all share the hold time.
@@ -214,25 +213,33 @@ class SteeringFleet:
         sim = self.sim
         if sim.oceans is None:
             sim.current_ned_m_s[rows] = [s.current_ned_m_s for s in chosen]
-        starts = self._starts(rows, chosen)
-        position, quat, qvel, act = (np.array(column) for column in zip(*starts, strict=True))
+        position, quat, qvel, act, thrust = self._starts(rows, chosen)
         params = None if setups is None else [s.params for s in chosen]
         sim.reset_vehicles(rows, position_ned_m=position, quat_wxyz=quat, nu_world=qvel,
                            act=act, params=params)  # fmt: skip
         self.holds.speed_m_s[rows] = [s.speed_m_s for s in chosen]
-        self.holds.trim_thrust_n[rows] = [s.start.thrust_n(s.params) for s in chosen]
+        self.holds.trim_thrust_n[rows] = thrust
         self.time_s[rows] = 0.0
         self._noises(rows)
         self._last = None
 
-    def _starts(self, rows, setups) -> list:
-        """Each of ``rows``' free-joint start (:meth:`VehicleStart.free_joint`) at its speed
-        through the water: in the current at its start point at time 0."""
+    def _starts(self, rows, setups) -> tuple[np.ndarray, ...]:
+        """Free-joint starts (position, quaternion, velocity, servo states) and trim thrusts
+        of ``rows``, one row each, at their speed through the water: in the current at their
+        start point at time 0. Computed once per distinct start, plant and current (a
+        campaign's vehicles mostly share one: the pose's rotation costs 0.5 ms a vehicle)."""
         oceans = self.sim.oceans
         for k in rows if oceans is not None else ():
             oceans[k].reset()  # time 0's current (the fleet's reset restarts it again)
         currents = self.currents_ned_m_s(rows, [s.start.position_ned_m for s in setups])
-        return [s.start.free_joint(s.params, c) for s, c in zip(setups, currents, strict=True)]
+        made: dict = {}
+        starts = []
+        for s, current in zip(setups, currents, strict=True):
+            key = (s.start, id(s.params), tuple(current))
+            if key not in made:
+                made[key] = (*s.start.free_joint(s.params, current), s.start.thrust_n(s.params))
+            starts.append(made[key])
+        return tuple(np.array(column) for column in zip(*starts, strict=True))
 
     def currents_ned_m_s(self, rows, positions_ned_m) -> np.ndarray:
         """The current at vehicles ``rows`` at these positions now, NED (len(rows), 3)
