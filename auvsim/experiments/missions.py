@@ -22,14 +22,32 @@ from pathlib import Path
 import numpy as np
 
 from auvsim.errors import ConfigError
+from telemetry.mavlink.messages import ActuatorScaling
 from telemetry.record import RunRecord
 
-#: The mission issue 17 names: three waypoints 5-10 m deep, 60 m legs, NED [m].
+#: The mission issue 17 names: three waypoints 5-10 m deep, 60 m legs, NED [m]; from a
+#: start at the origin heading north its corners are 90 deg.
 DEFAULT_WAYPOINTS_NED_M = ((60.0, 0.0, 6.0), (60.0, 60.0, 8.0), (0.0, 60.0, 6.0))
+
+#: The shipped missions by name (issue 28): ``square`` is issue 17's; ``corner135`` turns
+#: 135 deg at its second waypoint (east, then back south-west), a waypoint behind the hull.
+MISSIONS = {
+    "square": DEFAULT_WAYPOINTS_NED_M,
+    "corner135": ((60.0, 0.0, 6.0), (60.0, 60.0, 8.0), (20.0, 20.0, 6.0)),
+}
 
 #: Issue 17's acceptance: the truth passes within these of every waypoint [m].
 HORIZONTAL_TOLERANCE_M = 5.0
 DEPTH_TOLERANCE_M = 1.0
+
+#: The rudder's travel [rad] (the servo's ``ctrlrange`` in ``model/infante.xml``); a rudder
+#: within 1 % of it counts as at its limit.
+RUDDER_LIMIT_RAD = ActuatorScaling().fin_limit_rad
+AT_LIMIT_FRACTION = 0.99
+
+#: Issue 28's acceptance per corner: overshoot and time with the rudder at its limit.
+CORNER_OVERSHOOT_LIMIT_M = 10.0
+CORNER_RUDDER_LIMIT_S = 10.0
 
 
 @dataclass(frozen=True)
@@ -46,6 +64,8 @@ class MissionFlight:
         (waypoint index 0.., record time [s]) as the flier reported them.
     estimate : dict of numpy.ndarray, optional
         The flier's own navigation, ``t_s``, ``north_m``, ``east_m``, ``down_m``.
+    waypoints_ned_m : tuple of (north, east, down), optional
+        The mission it flew, when known.
     """
 
     name: str
@@ -57,13 +77,16 @@ class MissionFlight:
     stern_rad: np.ndarray
     reached: tuple[tuple[int, float], ...] = ()
     estimate: dict | None = field(default=None)
+    waypoints_ned_m: tuple[tuple[float, float, float], ...] | None = None
 
 
 def flight_from_record(
-    name: str, record: RunRecord, reached=(), estimate=None, start_s: float | None = None
-) -> MissionFlight:
+    name: str, record: RunRecord, reached=(), estimate=None, start_s: float | None = None,
+    waypoints_ned_m=None,
+) -> MissionFlight:  # fmt: skip
     """A :class:`MissionFlight` from a run record (any of ``auvsim run/vehicle/hil/sitl``),
-    from ``start_s`` (record time [s]: when the mission was started; default the first row)."""
+    from ``start_s`` (record time [s]: when the mission was started; default the first row);
+    ``waypoints_ned_m``: the mission flown, if known."""
     t = np.asarray(record["t_s"], dtype=float)
     keep = slice(None) if start_s is None else t >= start_s
     if t[keep].size == 0:
@@ -75,25 +98,32 @@ def flight_from_record(
         reached=tuple((int(i), float(t)) for i, t in reached),
         estimate=None if estimate is None else {k: np.asarray(v, float)
                                                 for k, v in estimate.items()},
+        waypoints_ned_m=None if waypoints_ned_m is None else tuple(
+            tuple(float(v) for v in wp) for wp in waypoints_ned_m),
     )  # fmt: skip
 
 
 def load_flight(path: str | Path) -> MissionFlight:
     """A flight from a JSON file: ``{"name", "record": NPZ (relative to the file),
     "start_s": mission start (record time), "reached": [[index, t_s], ...],
-    "estimate": {"t_s": [...], "north_m": [...], ...}}``."""
+    "estimate": {"t_s": [...], "north_m": [...], ...}, "waypoints_ned_m": [[n, e, d], ...]}``
+    (``estimate`` and ``waypoints_ned_m`` optional)."""
     path = Path(path)
     try:
         spec = json.loads(path.read_text())
         record = RunRecord.load(path.parent / spec["record"])
+        waypoints = spec.get("waypoints_ned_m")
+        if waypoints is not None and not all(len(wp) == 3 for wp in waypoints):
+            raise ValueError(f"waypoints_ned_m {waypoints!r} are not [north, east, down] each")
         return flight_from_record(
             spec["name"], record, spec.get("reached", ()), spec.get("estimate"),
-            spec.get("start_s"),
+            spec.get("start_s"), waypoints,
         )  # fmt: skip
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise ConfigError(
             f"{path}: not a mission flight ({exc}); expected JSON with 'name', 'record' "
-            "(a run record .npz beside it), 'reached' [[index, t_s]] and optional 'estimate'"
+            "(a run record .npz beside it), 'reached' [[index, t_s]], optional 'estimate' "
+            "and 'waypoints_ned_m'"
         ) from None
 
 
@@ -107,6 +137,8 @@ def save_flight(flight: MissionFlight, record: RunRecord, path: str | Path) -> P
             "reached": [list(r) for r in flight.reached]}  # fmt: skip
     if flight.estimate is not None:
         spec["estimate"] = {k: v.tolist() for k, v in flight.estimate.items()}
+    if flight.waypoints_ned_m is not None:
+        spec["waypoints_ned_m"] = [list(wp) for wp in flight.waypoints_ned_m]
     path.write_text(json.dumps(spec))
     return path
 
@@ -161,6 +193,52 @@ def closest_approaches(flight: MissionFlight, waypoints_ned_m):
     return out
 
 
+def corner_metrics(flight: MissionFlight, waypoints_ned_m, rudder_limit_rad=RUDDER_LIMIT_RAD):
+    """Per corner -- every waypoint with a leg after it -- a dict of ``turn_deg`` (the
+    heading change of the planned legs there), ``overshoot_m`` and ``rudder_at_limit_s``.
+
+    The legs are those of :func:`track_errors` (from the flight's first position). The
+    overshoot is the farthest the truth goes outside the corner between its closest passes
+    of the corner and of the next waypoint (:func:`closest_approaches`): the distance to
+    the outgoing leg of the points on the far side of that leg's line from the incoming
+    leg -- flying straight on past the corner, or a loop; cutting the corner inside is no
+    overshoot. The time with ``|rudder| >= 0.99 rudder_limit_rad`` is counted over the
+    corner's share of the flight: from halfway (in time) between the previous closest pass
+    (or the start) and the corner's, to halfway to the next one.
+    """
+    wps = np.asarray(waypoints_ned_m, dtype=float)[:, :2]
+    start = np.array([[flight.north_m[0], flight.east_m[0]]])
+    corners = np.vstack([start, wps])
+    xy = np.column_stack([flight.north_m, flight.east_m])
+    t = flight.t_s
+    passes = [tp for _, _, tp in closest_approaches(flight, waypoints_ned_m)]
+    bounds = [t[0], *passes]
+    dt = np.append(np.diff(t), 0.0)
+    at_limit = np.abs(flight.rudder_rad) >= AT_LIMIT_FRACTION * rudder_limit_rad
+    out = []
+    for k in range(len(wps) - 1):
+        before, corner, after = corners[k], corners[k + 1], corners[k + 2]
+        d_in, d_out = corner - before, after - corner
+        cosine = float(d_in @ d_out) / max(float(np.hypot(*d_in) * np.hypot(*d_out)), 1e-12)
+        side_of_start = _cross(d_out, before - corner)
+        window = (t >= passes[k]) & (t <= passes[k + 1])
+        outside = window & (_cross(d_out, xy - corner) * side_of_start <= 0.0)
+        distance, _ = _segment_distances(xy[outside], corner, after)
+        share = (t >= (bounds[k] + bounds[k + 1]) / 2) & (t < (bounds[k + 1] + bounds[k + 2]) / 2)
+        out.append({
+            "turn_deg": math.degrees(math.acos(max(-1.0, min(1.0, cosine)))),
+            "overshoot_m": float(distance.max()) if len(distance) else 0.0,
+            "rudder_at_limit_s": float(dt[share & at_limit].sum()),
+        })  # fmt: skip
+    return out
+
+
+def _cross(a, b):
+    """z of the 2-D cross product of ``a`` (2,) with each row of ``b`` (n, 2) or (2,)."""
+    b = np.asarray(b, dtype=float)
+    return a[0] * b[..., 1] - a[1] * b[..., 0]
+
+
 def _rms(x) -> float:
     x = np.asarray(x, dtype=float)
     return float(np.sqrt(np.mean(x * x))) if len(x) else math.nan
@@ -179,7 +257,10 @@ def flight_metrics(flight: MissionFlight, waypoints_ned_m=DEFAULT_WAYPOINTS_NED_
         waypoint: horizontal m, depth m, t_s), ``all_within_tolerance`` (every closest pass
         within 5 m horizontally and 1 m in depth), ``rudder_rms_deg``,
         ``rudder_rate_rms_deg_s``, ``stern_rms_deg``, ``stern_rate_rms_deg_s`` (activity),
-        ``navigation_rms_m`` (horizontal |estimate - truth|; NaN without an estimate).
+        ``navigation_rms_m`` (horizontal |estimate - truth|; NaN without an estimate),
+        ``corners`` (:func:`corner_metrics`), ``corners_within_limits`` (every corner's
+        overshoot <= 10 m and rudder at its limit <= 10 s), ``rudder_at_limit_s`` (the
+        whole flight).
     """
     n_wp = len(waypoints_ned_m)
     reported = {i for i, _ in flight.reached}
@@ -204,6 +285,8 @@ def flight_metrics(flight: MissionFlight, waypoints_ned_m=DEFAULT_WAYPOINTS_NED_
         north = est["north_m"][inside] - np.interp(tn, flight.t_s, flight.north_m)
         east = est["east_m"][inside] - np.interp(tn, flight.t_s, flight.east_m)
         nav = _rms(np.hypot(north, east))
+    corners = corner_metrics(flight, waypoints_ned_m)
+    at_limit = np.abs(flight.rudder_rad) >= AT_LIMIT_FRACTION * RUDDER_LIMIT_RAD
     return {
         "finished": finished,
         "time_to_finish_s": float(t_finish_from_start),
@@ -218,23 +301,34 @@ def flight_metrics(flight: MissionFlight, waypoints_ned_m=DEFAULT_WAYPOINTS_NED_
         "stern_rms_deg": stern_rms,
         "stern_rate_rms_deg_s": stern_rate,
         "navigation_rms_m": nav,
+        "corners": corners,
+        "corners_within_limits": all(
+            c["overshoot_m"] <= CORNER_OVERSHOOT_LIMIT_M
+            and c["rudder_at_limit_s"] <= CORNER_RUDDER_LIMIT_S
+            for c in corners
+        ),
+        "rudder_at_limit_s": float(np.append(dt, 0.0)[at_limit].sum()),
     }
 
 
 def comparison_table(flights, waypoints_ned_m=DEFAULT_WAYPOINTS_NED_M) -> str:
-    """A Markdown table, one row per flight, of :func:`flight_metrics`."""
+    """A Markdown table, one row per flight, of :func:`flight_metrics` (per corner: the
+    overshoot and the time with the rudder at its limit, :func:`corner_metrics`)."""
     head = ("| flier | reached | finish [s] | closest pass per waypoint: horizontal / depth [m] "
-            "| cross-track RMS [m] | depth RMS [m] | rudder RMS [°] / rate RMS [°/s] "
+            "| cross-track RMS [m] | depth RMS [m] | corner overshoot [m] "
+            "| rudder at its limit per corner [s] | rudder RMS [°] / rate RMS [°/s] "
             "| stern RMS [°] / rate RMS [°/s] | navigation RMS [m] |")  # fmt: skip
-    lines = [head, "|" + "---|" * 9]
+    lines = [head, "|" + "---|" * 11]
     for flight in flights:
         m = flight_metrics(flight, waypoints_ned_m)
         passes = ", ".join(f"{h:.1f} / {d:.2f}" for h, d, _ in m["closest"])
+        overshoot = ", ".join(f"{c['overshoot_m']:.1f}" for c in m["corners"])
+        at_limit = ", ".join(f"{c['rudder_at_limit_s']:.1f}" for c in m["corners"])
         nav = "truth" if math.isnan(m["navigation_rms_m"]) else f"{m['navigation_rms_m']:.2f}"
         lines.append(
             f"| {flight.name} | {len({i for i, _ in flight.reached})}/{len(waypoints_ned_m)} "
             f"| {m['time_to_finish_s']:.1f} | {passes} | {m['cross_track_rms_m']:.2f} "
-            f"| {m['depth_rms_m']:.2f} "
+            f"| {m['depth_rms_m']:.2f} | {overshoot} | {at_limit} "
             f"| {m['rudder_rms_deg']:.1f} / {m['rudder_rate_rms_deg_s']:.1f} "
             f"| {m['stern_rms_deg']:.1f} / {m['stern_rate_rms_deg_s']:.1f} | {nav} |"
         )
@@ -297,4 +391,7 @@ def fly_with_auvsim(
         should_stop=lambda: vehicle.mission_state == MissionState.COMPLETE,
     )  # fmt: skip
     reached = [(e["seq"], e["t_s"]) for e in record.metadata["events"] if e["event"] == "reached"]
-    return flight_from_record("auvsim NHSF (auvsim vehicle)", record, reached), record
+    flight = flight_from_record(
+        "auvsim NHSF (auvsim vehicle)", record, reached, waypoints_ned_m=waypoints_ned_m
+    )
+    return flight, record

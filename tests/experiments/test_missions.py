@@ -123,3 +123,56 @@ def test_auvsim_vehicle_flies_issue_17s_mission_within_its_tolerances(tmp_path, 
 def test_a_bad_waypoint_is_named(tmp_path, capsys):
     assert main(["missions", "--waypoint", "60,0", "--out", str(tmp_path / "o")]) == 2
     assert "--waypoint '60,0': expected NORTH,EAST,DEPTH" in capsys.readouterr().err
+
+
+def _polyline_flight(points, speed=2.0, dt=0.1, depth=6.0):
+    """A record flown at ``speed`` along straight segments through ``points`` (N, E)."""
+    rows, t = [], 0.0
+    for a, b in zip(points[:-1], points[1:], strict=True):
+        a, b = np.asarray(a, float), np.asarray(b, float)
+        steps = max(1, int(round(np.hypot(*(b - a)) / speed / dt)))
+        for k in range(steps):
+            rows.append((t, *(a + (b - a) * k / steps)))
+            t += dt
+    rows.append((t, *points[-1]))
+    a = np.array(rows)
+    n = len(a)
+    return RunRecord({"t_s": a[:, 0], "north_m": a[:, 1], "east_m": a[:, 2],
+                      "down_m": np.full(n, depth), "rudder_rad": np.zeros(n),
+                      "stern_rad": np.zeros(n)})  # fmt: skip
+
+
+def test_corner_overshoot_is_how_far_the_track_goes_outside_the_corner():
+    # 7 m straight on past the 90 deg corner at (60, 0), back to the outgoing leg 7 m along
+    # it, then on: the farthest point outside is (67, 0), 7 m from the outgoing leg.
+    record = _polyline_flight([(0, 0), (67, 0), (60, 7), (60, 60), (0, 60)])
+    flight = missions.flight_from_record("x", record)
+    corners = missions.corner_metrics(flight, WAYPOINTS)
+    assert [c["turn_deg"] for c in corners] == pytest.approx([90.0, 90.0])
+    assert corners[0]["overshoot_m"] == pytest.approx(7.0, abs=0.05)
+    assert corners[1]["overshoot_m"] == pytest.approx(0.0, abs=1e-9)
+    # cutting a corner inside is no overshoot
+    cut = missions.flight_from_record("cut", _polyline_flight([(0, 0), (50, 0), (60, 10),
+                                                               (60, 60), (0, 60)]))  # fmt: skip
+    assert missions.corner_metrics(cut, WAYPOINTS)[0]["overshoot_m"] < 1e-9
+
+
+def test_time_at_the_rudder_limit_is_counted_per_corner():
+    record = _polyline_flight([(0, 0), (60, 0), (60, 60), (0, 60)])
+    t = record["t_s"]
+    rudder = np.zeros(len(t))
+    rudder[(t >= 28.0) & (t < 32.0)] = -missions.RUDDER_LIMIT_RAD  # 4 s at the first corner
+    rudder[(t >= 58.0) & (t < 60.0)] = 0.995 * missions.RUDDER_LIMIT_RAD  # 2 s at the second
+    rudder[(t >= 80.0) & (t < 81.0)] = 0.9 * missions.RUDDER_LIMIT_RAD  # below the limit
+    record = RunRecord({**{k: record[k] for k in record.channels}, "rudder_rad": rudder})
+    m = missions.flight_metrics(missions.flight_from_record("x", record), WAYPOINTS)
+    assert [c["rudder_at_limit_s"] for c in m["corners"]] == pytest.approx([4.0, 2.0], abs=0.11)
+    assert m["rudder_at_limit_s"] == pytest.approx(6.0, abs=0.2) and m["corners_within_limits"]
+
+
+def test_the_shipped_missions_turn_90_and_135_deg():
+    for name, turns in (("square", [90.0, 90.0]), ("corner135", [90.0, 135.0])):
+        record = _polyline_flight([(0, 0), *(wp[:2] for wp in missions.MISSIONS[name])])
+        flight = missions.flight_from_record(name, record)
+        corners = missions.corner_metrics(flight, missions.MISSIONS[name])
+        assert [c["turn_deg"] for c in corners] == pytest.approx(turns), name
