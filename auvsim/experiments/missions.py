@@ -193,25 +193,39 @@ def closest_approaches(flight: MissionFlight, waypoints_ned_m):
     return out
 
 
+def arrivals(flight: MissionFlight, waypoints_ned_m) -> list[float]:
+    """Record time [s] the truth arrives at each waypoint: the first row within
+    :data:`HORIZONTAL_TOLERANCE_M` of it after the arrival at the one before, else (never
+    that close) its closest pass after that arrival."""
+    out, k0 = [], 0
+    for n, e, _ in np.asarray(waypoints_ned_m, dtype=float):
+        horizontal = np.hypot(flight.north_m[k0:] - n, flight.east_m[k0:] - e)
+        inside = np.flatnonzero(horizontal <= HORIZONTAL_TOLERANCE_M)
+        k = k0 + int(inside[0] if len(inside) else np.argmin(horizontal))
+        out.append(float(flight.t_s[k]))
+        k0 = k
+    return out
+
+
 def corner_metrics(flight: MissionFlight, waypoints_ned_m, rudder_limit_rad=RUDDER_LIMIT_RAD):
     """Per corner -- every waypoint with a leg after it -- a dict of ``turn_deg`` (the
     heading change of the planned legs there), ``overshoot_m`` and ``rudder_at_limit_s``.
 
     The legs are those of :func:`track_errors` (from the flight's first position). The
-    overshoot is the farthest the truth goes outside the corner between its closest passes
-    of the corner and of the next waypoint (:func:`closest_approaches`): the distance to
-    the outgoing leg of the points on the far side of that leg's line from the incoming
-    leg -- flying straight on past the corner, or a loop; cutting the corner inside is no
-    overshoot. The time with ``|rudder| >= 0.99 rudder_limit_rad`` is counted over the
-    corner's share of the flight: from halfway (in time) between the previous closest pass
-    (or the start) and the corner's, to halfway to the next one.
+    overshoot is the farthest the truth goes outside the corner between its arrivals at
+    the corner and at the next waypoint (:func:`arrivals`): the distance to the outgoing
+    leg of the points on the far side of that leg's line from the incoming leg -- flying
+    straight on past the corner, or a loop; cutting the corner inside is no overshoot. The
+    time with ``|rudder| >= 0.99 rudder_limit_rad`` is counted over the corner's share of
+    the flight: from halfway (in time) between the previous arrival (or the start) and the
+    corner's, to halfway to the next one.
     """
     wps = np.asarray(waypoints_ned_m, dtype=float)[:, :2]
     start = np.array([[flight.north_m[0], flight.east_m[0]]])
     corners = np.vstack([start, wps])
     xy = np.column_stack([flight.north_m, flight.east_m])
     t = flight.t_s
-    passes = [tp for _, _, tp in closest_approaches(flight, waypoints_ned_m)]
+    passes = arrivals(flight, waypoints_ned_m)
     bounds = [t[0], *passes]
     dt = np.append(np.diff(t), 0.0)
     at_limit = np.abs(flight.rudder_rad) >= AT_LIMIT_FRACTION * rudder_limit_rad

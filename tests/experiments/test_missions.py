@@ -176,3 +176,15 @@ def test_the_shipped_missions_turn_90_and_135_deg():
         flight = missions.flight_from_record(name, record)
         corners = missions.corner_metrics(flight, missions.MISSIONS[name])
         assert [c["turn_deg"] for c in corners] == pytest.approx(turns), name
+
+
+def test_a_loop_back_to_a_corner_keeps_the_overshoot_of_the_first_arrival():
+    # Past the corner by 12 m, a loop back that passes closer (0.5 m) than the first
+    # arrival, then on: the overshoot counts from the arrival (within 5 m), not the
+    # closer pass on the way back.
+    record = _polyline_flight([(0, 0), (59, 0), (72, 0), (72, 6), (60.2, 0.5), (60, 60), (0, 60)])
+    flight = missions.flight_from_record("loop", record)
+    assert missions.closest_approaches(flight, WAYPOINTS)[0][0] < 0.6
+    assert missions.corner_metrics(flight, WAYPOINTS)[0]["overshoot_m"] == pytest.approx(
+        12.0, abs=0.05
+    )
