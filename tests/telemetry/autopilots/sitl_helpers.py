@@ -402,18 +402,86 @@ def boot_ardusub(
         yield run
 
 
-def start_shipped_mission(gcs) -> float:
-    """Upload the shipped mission to ArduSub, wait for EKF3 to use the (USBL) GPS, set AUTO
-    (mode 3); returns the sim time of AUTO [s] (GLOBAL_POSITION_INT at 10 Hz from now)."""
-    from telemetry.autopilots import ARDUSUB_MISSION
-    from telemetry.gcs.mission import load_wpl
+def ardusub_mission_items(waypoints_ned_m):
+    """ArduSub's mission of ``waypoints_ned_m`` (NED [m] from the default origin): item 0
+    home (ArduPilot overwrites it), then one fast waypoint (no hold) per point, its depth
+    relative to home (:func:`telemetry.gcs.mission.item_from_ned_m`)."""
+    from telemetry.gcs.mission import MissionItem, item_from_ned_m
 
     mav = mavutil.mavlink
+    home = MissionItem(0, mav.MAV_FRAME_GLOBAL, mav.MAV_CMD_NAV_WAYPOINT, *DEFAULT_ORIGIN[:2],
+                       0.0, (0.0, 0.0, 0.0, 0.0))  # fmt: skip
+    return [home] + [item_from_ned_m(i + 1, wp, DEFAULT_ORIGIN)
+                     for i, wp in enumerate(waypoints_ned_m)]  # fmt: skip
+
+
+def start_mission(gcs, items) -> float:
+    """Upload ``items`` to ArduSub, wait for EKF3 to use the (USBL) GPS, set AUTO (mode 3);
+    returns the sim time of AUTO [s] (GLOBAL_POSITION_INT at 10 Hz from now)."""
+    mav = mavutil.mavlink
     gcs.set_interval(mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 10)
-    gcs.upload_mission(load_wpl(ARDUSUB_MISSION))
+    gcs.upload_mission(items)
     gcs.wait_for(lambda: any("is using GPS" in x for x in gcs.texts), 120, "EKF3 GPS")
     gcs.command_until_accepted(mav.MAV_CMD_DO_SET_MODE, 1, 3, what="AUTO")
     return gcs.attitude[-1][0] / 1000.0
+
+
+def start_shipped_mission(gcs) -> float:
+    """:func:`start_mission` with the shipped mission file (``ARDUSUB_MISSION``)."""
+    from telemetry.autopilots import ARDUSUB_MISSION
+    from telemetry.gcs.mission import load_wpl
+
+    return start_mission(gcs, load_wpl(ARDUSUB_MISSION))
+
+
+def mission_flight(name, record, gcs, t_from_s, *, time_offset_s=0.0, seq_offset=1,
+                   waypoints_ned_m=None):  # fmt: skip
+    """An autopilot's flight as ``auvsim missions`` reads it
+    (:class:`auvsim.experiments.missions.MissionFlight`), from ``t_from_s`` [sim s] (the
+    mission start) on: auvsim's truth, the first MISSION_ITEM_REACHED of each item (item
+    ``seq`` is waypoint ``seq - seq_offset``: 1 for ArduPilot, whose item 0 is home; 0 for
+    PX4) and the autopilot's GLOBAL_POSITION_INT in the origin's NED. ``time_offset_s``:
+    the autopilot's ``time_boot_ms`` / 1000 minus sim time (0 for ArduSub, whose clock is
+    auvsim's)."""
+    from auvsim.experiments import missions
+
+    def sim_s(ms):
+        return ms / 1000.0 - time_offset_s
+
+    positions = [row for row in gcs.positions if sim_s(row[0]) >= t_from_s]
+    ne = [flat_earth_north_east_m(lat / 1e7, lon / 1e7, *DEFAULT_ORIGIN[:2])
+          for _, lat, lon, *_ in positions]  # fmt: skip
+    t_alt = np.array([sim_s(row[0]) for row in gcs.altitudes])
+    t_pos = np.array([sim_s(row[0]) for row in positions])
+    estimate = {
+        "t_s": t_pos,
+        "north_m": np.array([n for n, _ in ne]),
+        "east_m": np.array([e for _, e in ne]),
+        "down_m": np.interp(t_pos, t_alt, [-row[1] / 1000.0 for row in gcs.altitudes]),
+    }
+    first: dict[int, float] = {}
+    for ms, seq in gcs.reached:
+        first.setdefault(seq - seq_offset, sim_s(ms))
+    reached = [(i, t) for i, t in first.items() if i >= 0]
+    return missions.flight_from_record(
+        name, record, reached, estimate, t_from_s, waypoints_ned_m
+    )  # fmt: skip
+
+
+def save_mission_flight(flight, record, path: Path) -> Path:
+    """Write ``flight`` (and its record beside it) to ``path``
+    (:func:`auvsim.experiments.missions.save_flight`), and copy both to
+    ``$AUVSIM_FLIGHTS_DIR`` when that is set (``auvsim missions`` then reads them there)."""
+    import shutil
+
+    from auvsim.experiments import missions
+
+    path = missions.save_flight(flight, record, path)
+    if out := os.environ.get("AUVSIM_FLIGHTS_DIR"):
+        Path(out).mkdir(parents=True, exist_ok=True)
+        for f in (path, path.with_suffix(".npz")):
+            shutil.copy(f, Path(out) / f.name)
+    return path
 
 
 def pause(process: Process, gcs, after_s: float, for_s: float) -> int:

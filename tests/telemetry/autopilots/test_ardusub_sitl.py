@@ -15,7 +15,6 @@ from __future__ import annotations
 import json
 import math
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -262,60 +261,64 @@ def test_shipped_mission_file_is_the_three_waypoints():
         assert waypoint_ned_m(item, DEFAULT_ORIGIN) == pytest.approx(ned, abs=0.01)
 
 
+#: The shipped missions flown (auvsim.experiments.missions.MISSIONS): square's corners are
+#: 90 deg, corner135's second one 135 deg (its next waypoint behind the hull).
+MISSION_NAMES = ("square", "corner135")
+ARDUSUB_FLIGHT_NAME = "ArduSub AUTO (SimpleROV-5 fin mixer)"
+
+
 @pytest.mark.slow
-def test_ardusub_flies_the_mission_on_its_own_mission_engine(boot_ardusub, tmp_path):
-    """A ground station uploads the shipped three-waypoint mission (5-10 m deep, 60 m legs)
-    to ArduSub SITL, arms at the surface in ALT_HOLD and, once EKF3 uses the (USBL) GPS,
-    sets AUTO. ArduSub's AP_Mission reports MISSION_ITEM_REACHED for each waypoint and
-    auvsim's truth passes within 5 m horizontally and 1 m in depth of each."""
+@pytest.mark.parametrize("mission", MISSION_NAMES)
+def test_ardusub_flies_the_mission_on_its_own_mission_engine(boot_ardusub, tmp_path, mission):
+    """A ground station uploads the mission (5-10 m deep, 56-60 m legs; square from the
+    shipped file) to ArduSub SITL, arms at the surface in ALT_HOLD and, once EKF3 uses the
+    (USBL) GPS, sets AUTO. ArduSub's AP_Mission reports MISSION_ITEM_REACHED for each
+    waypoint, in order and once each; auvsim's truth passes within 5 m horizontally and 1 m
+    in depth of each, and at every corner goes at most 10 m outside it with the rudder at
+    its limit for at most 10 s (issue 28; docs/ardusub.md, "Corners")."""
     from telemetry.autopilots import ARDUSUB_MISSION_PARAMS
 
-    marks = {}
+    waypoints = missions.MISSIONS[mission]
+    items = h.ardusub_mission_items(waypoints)
     mission_params = [ARDUSUB_MISSION_PARAMS]
     with boot_ardusub("ardusub_mission", mode=SUB_ALT_HOLD, params=mission_params) as run:
         gcs = run.gcs
-        marks["auto_s"] = h.start_shipped_mission(gcs)
-        gcs.wait_for(lambda: len(gcs.reached) >= 3, 400, "MISSION_ITEM_REACHED 1..3")
+        if mission == "square":
+            auto_s = h.start_shipped_mission(gcs)
+        else:
+            auto_s = h.start_mission(gcs, items)
+        n = len(waypoints)
+        gcs.wait_for(lambda: len(gcs.reached) >= n, 500, f"MISSION_ITEM_REACHED 1..{n}")
+        # 10 s more of ArduSub's time: a repeated or late report would show
+        last_s = gcs.attitude[-1][0] / 1000.0
+        gcs.wait_for(lambda: gcs.attitude[-1][0] / 1000.0 > last_s + 10.0, 60, "10 s more")
         run.autopilot.stop()  # auvsim ends on SITL's silence (--timeout) and saves its record
         assert run.sim.wait(60.0) is not None, run.sim.output()
     record = RunRecord.load(run.record_path)
-    flight = _save_mission_flight(tmp_path, record, gcs, marks["auto_s"])
-    assert [seq for _, seq in gcs.reached[:3]] == [1, 2, 3], gcs.reached
-    passes = missions.closest_approaches(flight, MISSION_NED_M)
-    for ned, (horizontal, depth_error, _) in zip(MISSION_NED_M, passes, strict=True):
-        assert horizontal < 5.0 and depth_error < 1.0, (ned, horizontal, depth_error)
+    flight = _save_mission_flight(tmp_path, record, gcs, auto_s, waypoints, mission)
+    metrics = missions.flight_metrics(flight, waypoints)
+    summary = {k: metrics[k] for k in ("closest", "corners", "time_to_finish_s",
+                                       "cross_track_rms_m", "navigation_rms_m")}  # fmt: skip
+    (tmp_path / "summary.json").write_text(json.dumps(
+        {"mission": mission, "reached": gcs.reached, "auto_s": auto_s, **summary},
+        indent=1, default=float))  # fmt: skip
+    assert [seq for _, seq in gcs.reached] == list(range(1, n + 1)), (gcs.reached, summary)
+    for ned, (horizontal, depth_error, _) in zip(waypoints, metrics["closest"], strict=True):
+        assert horizontal < missions.HORIZONTAL_TOLERANCE_M, (ned, summary)
+        assert depth_error < missions.DEPTH_TOLERANCE_M, (ned, summary)
+    for corner in metrics["corners"]:
+        assert corner["overshoot_m"] <= missions.CORNER_OVERSHOOT_LIMIT_M, summary
+        assert corner["rudder_at_limit_s"] <= missions.CORNER_RUDDER_LIMIT_S, summary
     # ArduSub's own navigation (DVL + USBL through EKF3) against the truth, from AUTO on
-    nav = missions.flight_metrics(flight, MISSION_NED_M)["navigation_rms_m"]
-    assert nav < 1.0, nav
+    assert metrics["navigation_rms_m"] < 1.0, summary
 
 
-def _save_mission_flight(tmp_path, record, gcs, t_from_s):
-    """The flight as ``auvsim missions`` reads it (``tmp_path/ardusub.json`` + its record),
-    also copied to ``$AUVSIM_FLIGHTS_DIR`` when set: the truth, the waypoints ArduSub
-    reported (its seq 1.. is waypoint 0..; seq 0 is home) and its GLOBAL_POSITION_INT in the
-    origin's NED from ``t_from_s`` on (time_boot_ms = record time: SITL's clock is
-    auvsim's)."""
-    import os
-    import shutil
-
-    from telemetry.mavlink.geodesy import DEFAULT_ORIGIN, flat_earth_north_east_m
-
-    positions = [row for row in gcs.positions if row[0] / 1000.0 >= t_from_s]
-    ne = [flat_earth_north_east_m(lat / 1e7, lon / 1e7, *DEFAULT_ORIGIN[:2])
-          for _, lat, lon, *_ in positions]  # fmt: skip
-    t_alt = np.array([row[0] for row in gcs.altitudes]) / 1000.0
-    t_pos = np.array([row[0] for row in positions]) / 1000.0
-    estimate = {
-        "t_s": t_pos,
-        "north_m": np.array([n for n, _ in ne]),
-        "east_m": np.array([e for _, e in ne]),
-        "down_m": np.interp(t_pos, t_alt, [-row[1] / 1000.0 for row in gcs.altitudes]),
-    }
-    reached = [(seq - 1, ms / 1000.0) for ms, seq in gcs.reached]
-    flight = missions.flight_from_record("ArduSub (AUTO)", record, reached, estimate, t_from_s)
-    path = missions.save_flight(flight, record, tmp_path / "flight" / "ardusub.json")
-    if out := os.environ.get("AUVSIM_FLIGHTS_DIR"):
-        Path(out).mkdir(parents=True, exist_ok=True)
-        for f in (path, path.with_suffix(".npz")):
-            shutil.copy(f, Path(out) / f.name)
+def _save_mission_flight(tmp_path, record, gcs, t_from_s, waypoints=MISSION_NED_M, mission=""):
+    """The flight as ``auvsim missions`` reads it (``tmp_path/flight/ardusub[_MISSION].json``
+    + its record, :func:`sitl_helpers.mission_flight`), also copied to
+    ``$AUVSIM_FLIGHTS_DIR`` when set; returns the flight."""
+    flight = h.mission_flight(ARDUSUB_FLIGHT_NAME, record, gcs, t_from_s,
+                              waypoints_ned_m=waypoints)  # fmt: skip
+    name = f"ardusub_{mission}" if mission else "ardusub"
+    h.save_mission_flight(flight, record, tmp_path / "flight" / f"{name}.json")
     return flight
