@@ -32,7 +32,7 @@ only thruster frames, so auvsim demixes one. With ``FRAME_CONFIG 4`` (SimpleROV-
 rudder (sign -1: ArduSub's yaw right turns the nose to starboard) and climb ``-n3`` ->
 stern plane (sign +1: climb = nose up), each with its own sign and scale. The shipped
 ``infante.parm`` uses SimpleROV-5 (``FRAME_CONFIG`` 6, :class:`SubFinMixer`): the same three
-plus AUTO's lateral request on motor 5, turned into rudder and propeller.
+plus AUTO's lateral request on motor 5, which keeps the propeller ahead there.
 
 Channel map for Rover / Plane (:data:`SITL_CHANNEL_MAP`, 0-based index ``i`` =
 ``SERVO{i+1}``): SERVO1 rudder, SERVO2 stern plane, SERVO3 thrust (the order of
@@ -194,38 +194,37 @@ class SubMixer:
 @dataclass(frozen=True)
 class SubFinMixer(SubMixer):
     """INFANTE's fins and propeller from ArduSub SimpleROV-5 motor outputs (``FRAME_CONFIG``
-    6), for AUTO and GUIDED, whose position controller asks for lateral force.
+    6), for AUTO and GUIDED as well as the pilot modes.
 
     SimpleROV-5 (``AP_Motors6DOF.cpp``): motor 1 = forward - yaw, motor 2 = forward + yaw,
-    motors 3 and 4 = -throttle +- roll, motor 5 = lateral. A fin-steered hull makes a
-    lateral force only by turning toward it while it moves, so with ``g`` =
-    ``lateral_gain``, ``lat`` = n5 and ``fwd`` = (n1 + n2) / 2 (all in [-1, 1]):
+    motors 3 and 4 = -throttle +- roll, motor 5 = lateral. With ``lat`` = n5 and ``fwd`` =
+    (n1 + n2) / 2 (all in [-1, 1]):
 
-    - yaw = (n2 - n1) / 2 + g lat -> rudder (clipped to [-1, 1]);
+    - yaw = (n2 - n1) / 2 -> rudder: ArduSub's own yaw loop steers. In AUTO its heading
+      target (``WP_YAW_BEHAVIOR 4``, ``infante_mission.parm``) points from the hull at the
+      position controller's target, so the turn at a corner and the cross-track
+      correction are in it; the lateral request is not made into rudder (a fin-steered hull
+      has no lateral force, and rudder from it was cancelled by that yaw loop);
     - climb = -(n3 + n4) / 2 -> stern plane (the roll difference has no actuator);
-    - forward = hypot(max(fwd, 0), lat) while a lateral force is asked for, else fwd ->
-      propeller: ahead with the magnitude of the requested horizontal force, so that the
-      hull keeps the way it needs to turn (ArduSub's request at a 90 deg corner is all
-      lateral), and never astern then: an astern request with a lateral part (braking
-      after the hull overshot a waypoint, the next one abeam or behind) would stop the
-      hull, and a stopped hull cannot turn (its fins need way on), so the request would
-      never be met (test flights: stuck at a waypoint in 2 of 6).
+    - forward = max(fwd, ``min_forward``) while motor 5 is off its centre (only a position
+      controller, AUTO or GUIDED, moves it), else fwd -> propeller: ArduSub brakes astern
+      when its target stops at a waypoint or lies behind the hull, and a hull without way
+      on cannot turn (its fins need flow), so in those modes the propeller keeps it moving.
+      ``min_forward`` 0.12 (180 N): 1.3 m/s straight ahead, and with 15 deg of rudder a
+      9 deg/s turn, above ``ATC_RATE_Y_MAX`` 8 (``infante.parm``; docs/ardusub.md,
+      "Corners").
 
     With ``lat`` = 0 (every pilot mode: STABILIZE, ALT_HOLD) it is :class:`SubMixer`,
-    astern included.
-    ``motors`` are the 0-based SERVO indices of motors 1..5. ``lateral_gain`` 4: against
-    ArduSub's yaw loop of ``infante.parm`` (angle P 1.3, rate P 6, no rate integrator in
-    ``infante_mission.parm``) a full lateral request holds the heading 4 / (6 * 1.3) = 0.51
-    rad off the track direction (docs/ardusub.md, "Missions").
+    astern included. ``motors`` are the 0-based SERVO indices of motors 1..5.
     """
 
     motors: tuple[int, int, int, int, int] = (0, 1, 2, 3, 4)
-    lateral_gain: float = 4.0
+    min_forward: float = 0.12
 
     def __post_init__(self):
         super().__post_init__()
-        if not (math.isfinite(self.lateral_gain) and self.lateral_gain >= 0):
-            raise ValueError(f"SubFinMixer.lateral_gain = {self.lateral_gain!r}: expected >= 0")
+        if not (math.isfinite(self.min_forward) and 0.0 <= self.min_forward <= 1.0):
+            raise ValueError(f"SubFinMixer.min_forward = {self.min_forward!r}: expected 0..1")
 
     def demix(self, pwm: Sequence[int]) -> tuple[float, float, float]:
         """(yaw, climb, forward) in [-1, 1] of the motor PWM outputs (NaN: output off)."""
@@ -233,13 +232,8 @@ class SubFinMixer(SubMixer):
         normalised = self.pwm.normalised
         n1, n2, n3, n4, lat = [normalised(pwm[i]) for i in self.motors]
         fwd = (n1 + n2) / 2.0
-        yaw = (n2 - n1) / 2.0 + self.lateral_gain * lat
-        forward = math.hypot(max(fwd, 0.0), lat) if lat != 0.0 else fwd
-        return _clip1(yaw), -(n3 + n4) / 2.0, _clip1(forward)
-
-
-def _clip1(x: float) -> float:
-    return x if not math.isfinite(x) else max(-1.0, min(1.0, x))
+        forward = max(fwd, self.min_forward) if lat != 0.0 else fwd
+        return (n2 - n1) / 2.0, -(n3 + n4) / 2.0, forward
 
 
 @dataclass(frozen=True)

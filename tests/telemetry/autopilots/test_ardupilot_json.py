@@ -257,8 +257,8 @@ def test_submixer_demixes_simplerov3_motor_outputs():
         mixer.demix([1500, 1500])
 
 
-def test_subfinmixer_turns_lateral_requests_into_rudder_and_keeps_the_propeller():
-    mixer = SubFinMixer(lateral_gain=2.0)
+def test_subfinmixer_steers_by_ardusubs_yaw_and_keeps_way_on_under_a_position_controller():
+    mixer = SubFinMixer()
 
     def pwm(fwd, yaw, climb, roll, lat):  # AP_Motors6DOF SimpleROV-5 factors, 400 us scale
         motors = (fwd - yaw, fwd + yaw, -climb + roll, -climb - roll, lat)
@@ -266,22 +266,22 @@ def test_subfinmixer_turns_lateral_requests_into_rudder_and_keeps_the_propeller(
 
     # No lateral request (every pilot mode): SimpleROV-3's demix; roll has no actuator.
     assert mixer.demix(pwm(0.5, 0.25, 0.5, 0.2, 0.0)) == pytest.approx((0.25, 0.5, 0.5))
-    # A request to the right at rest (a 90 deg corner in AUTO): yaw right g * lat, and the
-    # propeller pushes ahead with the request's magnitude so that the rudder can act.
-    assert mixer.demix(pwm(0.0, 0.0, 0.0, 0.0, 0.1)) == pytest.approx((0.2, 0.0, 0.1))
-    rudder, _, thrust = mixer.command(pwm(0.0, 0.0, 0.0, 0.0, 0.1))
-    assert rudder == pytest.approx(math.radians(-45 * 0.2)) and thrust == pytest.approx(150.0)
-    # Ahead 0.3 and left 0.4: |(0.3, 0.4)| = 0.5 ahead; yaw clipped at full left.
-    assert mixer.demix(pwm(0.3, -0.5, 0.0, 0.0, -0.4)) == pytest.approx((-1.0, 0.0, 0.5))
     # Astern (braking) stays astern without a lateral request (the pilot modes')...
     assert mixer.demix(pwm(-0.5, 0.0, 0.0, 0.0, 0.0))[2] == pytest.approx(-0.5)
-    # ...but with one the propeller pushes ahead with at least its magnitude: a stopped hull
-    # cannot turn toward a waypoint abeam or behind it.
-    assert mixer.demix(pwm(-0.5, 0.0, 0.0, 0.0, 0.2))[2] == pytest.approx(0.2)
-    assert mixer.demix(pwm(-0.5, 0.0, 0.0, 0.0, -0.2))[2] == pytest.approx(0.2)
-    assert mixer.demix(pwm(-0.1, 0.0, 0.0, 0.0, 0.4))[2] == pytest.approx(0.4)  # not 0.3
-    with pytest.raises(ValueError, match="lateral_gain"):
-        SubFinMixer(lateral_gain=-1.0)
+    # ...but under a position controller (AUTO: motor 5 off centre) the propeller keeps at
+    # least min_forward ahead, whichever way the lateral request points: a hull without way
+    # on cannot turn toward a waypoint abeam or behind it.
+    for lat in (0.2, -0.2, 1.0):
+        assert mixer.demix(pwm(-0.5, 0.0, 0.0, 0.0, lat))[2] == pytest.approx(0.12)
+    assert mixer.demix(pwm(0.4, 0.0, 0.0, 0.0, 0.3))[2] == pytest.approx(0.4)  # ahead: as asked
+    # The lateral request makes no rudder: ArduSub's yaw output alone steers.
+    assert mixer.demix(pwm(0.3, -0.2, 0.0, 0.0, -0.9))[0] == pytest.approx(-0.2)
+    rudder, _, thrust = mixer.command(pwm(-0.3, 0.1, 0.0, 0.0, 0.5))
+    assert rudder == pytest.approx(math.radians(-45 * 0.1)) and thrust == pytest.approx(180.0)
+    assert SubFinMixer(min_forward=0.0).demix(pwm(-0.5, 0.0, 0.0, 0.0, 0.2))[2] == 0.0
+    for bad in (-0.1, 1.5, math.nan):
+        with pytest.raises(ValueError, match="min_forward"):
+            SubFinMixer(min_forward=bad)
     with pytest.raises(ValueError, match="5 different SERVO indices"):
         SubFinMixer(motors=(0, 1, 2, 3, 3))
     with pytest.raises(ValueError, match="SERVO5"):
