@@ -188,3 +188,51 @@ def test_a_loop_back_to_a_corner_keeps_the_overshoot_of_the_first_arrival():
     assert missions.corner_metrics(flight, WAYPOINTS)[0]["overshoot_m"] == pytest.approx(
         12.0, abs=0.05
     )
+
+
+def _ground_station(record, reached_seq_ms, time_offset_s):
+    """What a ground station heard of a flight along ``record``: GLOBAL_POSITION_INT at
+    5 Hz (the truth, ``time_boot_ms`` = (sim time + offset) * 1000) and the
+    MISSION_ITEM_REACHED rows given."""
+    from types import SimpleNamespace
+
+    from telemetry.mavlink.geodesy import DEFAULT_ORIGIN, flat_earth_lat_lon
+
+    positions, altitudes = [], []
+    for k in range(0, len(record["t_s"]), 2):
+        ms = int(round((record["t_s"][k] + time_offset_s) * 1000))
+        lat, lon = flat_earth_lat_lon(record["north_m"][k], record["east_m"][k],
+                                      *DEFAULT_ORIGIN[:2])  # fmt: skip
+        positions.append((ms, int(round(lat * 1e7)), int(round(lon * 1e7)), 0, 0))
+        altitudes.append((ms, int(round(-record["down_m"][k] * 1000)), 0))
+    return SimpleNamespace(positions=positions, altitudes=altitudes, reached=reached_seq_ms)
+
+
+def test_both_autopilots_flights_are_saved_and_put_beside_auvsims_in_one_table(tmp_path):
+    """The SITL tests' flight format (tests/telemetry/autopilots/sitl_helpers.py) for
+    ArduSub (item 0 is home, its clock is auvsim's; a repeated report keeps the first) and
+    PX4 (item 0 is the first waypoint, time_boot_ms 1 s ahead): ``auvsim missions`` reads
+    both into one table with auvsim's NHSF row, each 3/3 at the reported times."""
+    from tests.telemetry.autopilots.sitl_helpers import mission_flight, save_mission_flight
+
+    record, reached = _along_legs(offset_m=1.0)
+    ms = [int(t * 1000) for _, t in reached]
+    sub = _ground_station(record, [(ms[0], 1), (ms[1], 2), (ms[2], 3), (ms[2] + 900, 3)], 0.0)
+    px4 = _ground_station(record, [(m + 1000, i) for i, m in enumerate(ms)], 1.0)
+    paths = []
+    for name, gcs, offsets in (
+        ("ArduSub AUTO", sub, (0.0, 1)),
+        ("PX4 AUTO.MISSION", px4, (1.0, 0)),
+    ):
+        flight = mission_flight(name, record, gcs, 0.0, time_offset_s=offsets[0],
+                                seq_offset=offsets[1], waypoints_ned_m=WAYPOINTS)  # fmt: skip
+        assert flight.reached == tuple((i, pytest.approx(t, abs=1e-3)) for i, t in reached)
+        assert missions.flight_metrics(flight, WAYPOINTS)["navigation_rms_m"] < 0.05
+        paths.append(save_mission_flight(flight, record, tmp_path / f"{name[:3]}.json"))
+    out = tmp_path / "table"
+    assert main(["missions", "--mission", "square", *map(str, paths), "--out", str(out)]) == 0
+    rows = [r for r in (out / "missions.md").read_text().splitlines()[2:] if r.startswith("| ")]
+    assert [r.split(" | ")[0][2:] for r in rows] == [
+        "auvsim NHSF (auvsim vehicle)", "ArduSub AUTO", "PX4 AUTO.MISSION"
+    ]  # fmt: skip
+    assert all(r.split(" | ")[1] == "3/3" for r in rows)
