@@ -93,7 +93,7 @@ def register(subparsers) -> None:
     parser.add_argument(
         "--frame",
         choices=FRAMES,
-        help="ArduSub's SimpleROV-5 (lateral -> rudder) or SimpleROV-3 demixer, or one servo per "
+        help="ArduSub's SimpleROV-5 (lateral: way on) or SimpleROV-3 demixer, or one servo per "
         "actuator for Rover/Plane "
         f"(default: {d.channels.frame})",
     )
