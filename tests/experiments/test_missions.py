@@ -123,3 +123,116 @@ def test_auvsim_vehicle_flies_issue_17s_mission_within_its_tolerances(tmp_path, 
 def test_a_bad_waypoint_is_named(tmp_path, capsys):
     assert main(["missions", "--waypoint", "60,0", "--out", str(tmp_path / "o")]) == 2
     assert "--waypoint '60,0': expected NORTH,EAST,DEPTH" in capsys.readouterr().err
+
+
+def _polyline_flight(points, speed=2.0, dt=0.1, depth=6.0):
+    """A record flown at ``speed`` along straight segments through ``points`` (N, E)."""
+    rows, t = [], 0.0
+    for a, b in zip(points[:-1], points[1:], strict=True):
+        a, b = np.asarray(a, float), np.asarray(b, float)
+        steps = max(1, int(round(np.hypot(*(b - a)) / speed / dt)))
+        for k in range(steps):
+            rows.append((t, *(a + (b - a) * k / steps)))
+            t += dt
+    rows.append((t, *points[-1]))
+    a = np.array(rows)
+    n = len(a)
+    return RunRecord({"t_s": a[:, 0], "north_m": a[:, 1], "east_m": a[:, 2],
+                      "down_m": np.full(n, depth), "rudder_rad": np.zeros(n),
+                      "stern_rad": np.zeros(n)})  # fmt: skip
+
+
+def test_corner_overshoot_is_how_far_the_track_goes_outside_the_corner():
+    # 7 m straight on past the 90 deg corner at (60, 0), back to the outgoing leg 7 m along
+    # it, then on: the farthest point outside is (67, 0), 7 m from the outgoing leg.
+    record = _polyline_flight([(0, 0), (67, 0), (60, 7), (60, 60), (0, 60)])
+    flight = missions.flight_from_record("x", record)
+    corners = missions.corner_metrics(flight, WAYPOINTS)
+    assert [c["turn_deg"] for c in corners] == pytest.approx([90.0, 90.0])
+    assert corners[0]["overshoot_m"] == pytest.approx(7.0, abs=0.05)
+    assert corners[1]["overshoot_m"] == pytest.approx(0.0, abs=1e-9)
+    # cutting a corner inside is no overshoot
+    cut = missions.flight_from_record("cut", _polyline_flight([(0, 0), (50, 0), (60, 10),
+                                                               (60, 60), (0, 60)]))  # fmt: skip
+    assert missions.corner_metrics(cut, WAYPOINTS)[0]["overshoot_m"] < 1e-9
+
+
+def test_time_at_the_rudder_limit_is_counted_per_corner():
+    record = _polyline_flight([(0, 0), (60, 0), (60, 60), (0, 60)])
+    t = record["t_s"]
+    rudder = np.zeros(len(t))
+    rudder[(t >= 28.0) & (t < 32.0)] = -missions.RUDDER_LIMIT_RAD  # 4 s at the first corner
+    rudder[(t >= 58.0) & (t < 60.0)] = 0.995 * missions.RUDDER_LIMIT_RAD  # 2 s at the second
+    rudder[(t >= 80.0) & (t < 81.0)] = 0.9 * missions.RUDDER_LIMIT_RAD  # below the limit
+    record = RunRecord({**{k: record[k] for k in record.channels}, "rudder_rad": rudder})
+    m = missions.flight_metrics(missions.flight_from_record("x", record), WAYPOINTS)
+    assert [c["rudder_at_limit_s"] for c in m["corners"]] == pytest.approx([4.0, 2.0], abs=0.11)
+    assert m["rudder_at_limit_s"] == pytest.approx(6.0, abs=0.2) and m["corners_within_limits"]
+
+
+def test_the_shipped_missions_turn_90_and_135_deg():
+    for name, turns in (("square", [90.0, 90.0]), ("corner135", [90.0, 135.0])):
+        record = _polyline_flight([(0, 0), *(wp[:2] for wp in missions.MISSIONS[name])])
+        flight = missions.flight_from_record(name, record)
+        corners = missions.corner_metrics(flight, missions.MISSIONS[name])
+        assert [c["turn_deg"] for c in corners] == pytest.approx(turns), name
+
+
+def test_a_loop_back_to_a_corner_keeps_the_overshoot_of_the_first_arrival():
+    # Past the corner by 12 m, a loop back that passes closer (0.5 m) than the first
+    # arrival, then on: the overshoot counts from the arrival (within 5 m), not the
+    # closer pass on the way back.
+    record = _polyline_flight([(0, 0), (59, 0), (72, 0), (72, 6), (60.2, 0.5), (60, 60), (0, 60)])
+    flight = missions.flight_from_record("loop", record)
+    assert missions.closest_approaches(flight, WAYPOINTS)[0][0] < 0.6
+    assert missions.corner_metrics(flight, WAYPOINTS)[0]["overshoot_m"] == pytest.approx(
+        12.0, abs=0.05
+    )
+
+
+def _ground_station(record, reached_seq_ms, time_offset_s):
+    """What a ground station heard of a flight along ``record``: GLOBAL_POSITION_INT at
+    5 Hz (the truth, ``time_boot_ms`` = (sim time + offset) * 1000) and the
+    MISSION_ITEM_REACHED rows given."""
+    from types import SimpleNamespace
+
+    from telemetry.mavlink.geodesy import DEFAULT_ORIGIN, flat_earth_lat_lon
+
+    positions, altitudes = [], []
+    for k in range(0, len(record["t_s"]), 2):
+        ms = int(round((record["t_s"][k] + time_offset_s) * 1000))
+        lat, lon = flat_earth_lat_lon(record["north_m"][k], record["east_m"][k],
+                                      *DEFAULT_ORIGIN[:2])  # fmt: skip
+        positions.append((ms, int(round(lat * 1e7)), int(round(lon * 1e7)), 0, 0))
+        altitudes.append((ms, int(round(-record["down_m"][k] * 1000)), 0))
+    return SimpleNamespace(positions=positions, altitudes=altitudes, reached=reached_seq_ms)
+
+
+def test_both_autopilots_flights_are_saved_and_put_beside_auvsims_in_one_table(tmp_path):
+    """The SITL tests' flight format (tests/telemetry/autopilots/sitl_helpers.py) for
+    ArduSub (item 0 is home, its clock is auvsim's; a repeated report keeps the first) and
+    PX4 (item 0 is the first waypoint, time_boot_ms 1 s ahead): ``auvsim missions`` reads
+    both into one table with auvsim's NHSF row, each 3/3 at the reported times."""
+    from tests.telemetry.autopilots.sitl_helpers import mission_flight, save_mission_flight
+
+    record, reached = _along_legs(offset_m=1.0)
+    ms = [int(t * 1000) for _, t in reached]
+    sub = _ground_station(record, [(ms[0], 1), (ms[1], 2), (ms[2], 3), (ms[2] + 900, 3)], 0.0)
+    px4 = _ground_station(record, [(m + 1000, i) for i, m in enumerate(ms)], 1.0)
+    paths = []
+    for name, gcs, offsets in (
+        ("ArduSub AUTO", sub, (0.0, 1)),
+        ("PX4 AUTO.MISSION", px4, (1.0, 0)),
+    ):
+        flight = mission_flight(name, record, gcs, 0.0, time_offset_s=offsets[0],
+                                seq_offset=offsets[1], waypoints_ned_m=WAYPOINTS)  # fmt: skip
+        assert flight.reached == tuple((i, pytest.approx(t, abs=1e-3)) for i, t in reached)
+        assert missions.flight_metrics(flight, WAYPOINTS)["navigation_rms_m"] < 0.05
+        paths.append(save_mission_flight(flight, record, tmp_path / f"{name[:3]}.json"))
+    out = tmp_path / "table"
+    assert main(["missions", "--mission", "square", *map(str, paths), "--out", str(out)]) == 0
+    rows = [r for r in (out / "missions.md").read_text().splitlines()[2:] if r.startswith("| ")]
+    assert [r.split(" | ")[0][2:] for r in rows] == [
+        "auvsim NHSF (auvsim vehicle)", "ArduSub AUTO", "PX4 AUTO.MISSION"
+    ]  # fmt: skip
+    assert all(r.split(" | ")[1] == "3/3" for r in rows)
