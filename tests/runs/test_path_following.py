@@ -24,6 +24,7 @@ from auvsim.experiments.paths import (
     run_all,
     table4_rows,
 )
+from auvsim.experiments.report import Claim
 from auvsim.physics.linearize import linearize
 from auvsim.physics.simulator import Simulator
 from auvsim.physics.trim import trim_thrust_n
@@ -323,15 +324,28 @@ def test_table4_rows_and_figures(tmp_path):
     }
     assert len(messages) == 12
     rows = table4_rows(results, labels={"nhsf": "linear stand-in"})
+    claims = [r for r in rows if isinstance(r, Claim)]
+    rows = [r for r in rows if not isinstance(r, Claim)]
     mse = [r for r in rows if r.section.endswith("(MSE)")]
     assert len(mse) == 18  # 3 paths x 2 controllers x (x, y, z)
     m = path_metrics(results[("straight", "nhsf")])
     assert any(r.ours == f"{m['mse_y_m2']:.4g}" and "straight" in r.quantity for r in mse)
-    claims = [r for r in rows if r.section.endswith("comparison")]
+    # the verdict table's path claims (§5.2) that 20 s can measure: the three MSE claims
+    # (neither controller converges within 20 s, so the two convergence claims have no
+    # number and stay detail rows, "not comparable")
+    assert [c.claim.split(":")[0] for c in claims] == [
+        "Straight path",
+        "Spline path",
+        "Circle path",
+    ]
+    assert all("MSE" in c.claim for c in claims)
+    assert all(c.verdict in ("holds", "does not hold", "within noise") for c in claims)
+    comparison = [r for r in rows if r.section.endswith("comparison")]
     # 5 claims over the whole run, the 3 MSE claims again after convergence
-    assert len(claims) == 8
+    assert len(comparison) == 8
     assert all(r.ours in ("holds", "does not hold", "within noise", "not comparable")
-               for r in claims)  # fmt: skip
+               for r in comparison)  # fmt: skip
+    assert [r.ours for r in comparison if "faster" in r.quantity] == ["not comparable"] * 2
     figures = plot_all(results, tmp_path, labels={"nhsf": "linear stand-in"})
     assert [f.name for f in figures] == ["path_straight.png", "path_spline.png", "path_circle.png"]
     assert all(f.stat().st_size > 10_000 for f in figures)

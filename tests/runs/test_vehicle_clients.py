@@ -18,6 +18,7 @@ import json
 import os
 import threading
 import time
+from contextlib import contextmanager
 from types import SimpleNamespace
 
 import numpy as np
@@ -91,14 +92,17 @@ class Flying:
         return self.box.record
 
 
+@contextmanager
 def mavsdk_ground_station(mavsdk, port: int, timeout_s: float):
-    """``(client, system)``: a MAVSDK ground station that found the vehicle on ``port``."""
+    """A MAVSDK ground station that found the vehicle on ``port``: its system, for the
+    block. The client is destroyed when the block ends however it ends (left to the
+    garbage collector, MAVSDK's C library aborts the whole test process later)."""
     config = mavsdk.Configuration.create_with_component_type(mavsdk.ComponentType.GROUND_STATION)
-    client = mavsdk.Mavsdk(config)
-    client.add_any_connection(f"udpout://127.0.0.1:{port}")
-    system = client.first_autopilot(timeout_s)
-    assert system is not None, "MAVSDK found no autopilot"
-    return client, system
+    with mavsdk.Mavsdk(config) as client:
+        client.add_any_connection(f"udpout://127.0.0.1:{port}")
+        system = client.first_autopilot(timeout_s)
+        assert system is not None, "MAVSDK found no autopilot"
+        yield system
 
 
 def check_flight(record, events):
@@ -152,30 +156,31 @@ def test_mavsdk_flies_a_qgc_plan_and_reports_it_finished(tmp_path):
     fly = Flying(tmp_path)
     finished_at = None
     try:
-        client, system = mavsdk_ground_station(mavsdk, fly.endpoint.port, 20.0)
-        mission, action, telemetry = MissionRaw(system), Action(system), Telemetry(system)
-        imported = mission.import_qgroundcontrol_mission(str(plan))
-        mission.upload_mission(imported.mission_items)
-        assert [i.command for i in fly.vehicle.mission.items] == [16, 178, 16, 19, 16]
-        action.arm()
-        mission.start_mission()  # MAVSDK on PX4: DO_SET_MODE AUTO / MISSION
-        deadline = time.monotonic() + 120.0
-        modes = set()
-        while time.monotonic() < deadline:
-            progress = mission.mission_progress()
-            modes.add(telemetry.flight_mode().name)
-            if progress.total == 5 and progress.current == progress.total:
-                finished_at = fly.vehicle.state.time_s
-                break
-            time.sleep(0.05)
-        assert finished_at is not None, f"MAVSDK never saw the mission finish: {progress}"
-        landed = telemetry.landed_state().name
-        health = telemetry.health()
-        battery = telemetry.battery()
-        until = time.monotonic() + 10.0  # the next HEARTBEAT (1 Hz) shows the mode after it
-        while (final_mode := telemetry.flight_mode().name) != "HOLD" and time.monotonic() < until:
-            time.sleep(0.05)
-        client.destroy()
+        with mavsdk_ground_station(mavsdk, fly.endpoint.port, 20.0) as system:
+            mission, action, telemetry = MissionRaw(system), Action(system), Telemetry(system)
+            imported = mission.import_qgroundcontrol_mission(str(plan))
+            mission.upload_mission(imported.mission_items)
+            assert [i.command for i in fly.vehicle.mission.items] == [16, 178, 16, 19, 16]
+            action.arm()
+            mission.start_mission()  # MAVSDK on PX4: DO_SET_MODE AUTO / MISSION
+            deadline = time.monotonic() + 120.0
+            modes = set()
+            while time.monotonic() < deadline:
+                progress = mission.mission_progress()
+                modes.add(telemetry.flight_mode().name)
+                if progress.total == 5 and progress.current == progress.total:
+                    finished_at = fly.vehicle.state.time_s
+                    break
+                time.sleep(0.05)
+            assert finished_at is not None, f"MAVSDK never saw the mission finish: {progress}"
+            landed = telemetry.landed_state().name
+            health = telemetry.health()
+            battery = telemetry.battery()
+            until = time.monotonic() + 10.0  # the next HEARTBEAT (1 Hz) shows the mode after it
+            while (final_mode := telemetry.flight_mode().name) != "HOLD":
+                if time.monotonic() > until:
+                    break
+                time.sleep(0.05)
     finally:
         record = fly.close()
     sent = set_modes_in_tlog(tmp_path / "vehicle.tlog")

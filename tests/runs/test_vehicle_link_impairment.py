@@ -54,15 +54,14 @@ def test_mavsdk_uploads_and_flies_the_plan_through_loss_and_jitter(tmp_path):
     plan = write_plan(tmp_path / "qgc.plan")
     fly = _impaired(tmp_path, seed=1)
     try:
-        client, system = mavsdk_ground_station(mavsdk, fly.endpoint.port, 30.0)
-        mission, action = MissionRaw(system), Action(system)
-        imported = mission.import_qgroundcontrol_mission(str(plan))
-        mission.upload_mission(imported.mission_items)
-        assert [i.command for i in fly.vehicle.mission.items] == PLAN_COMMANDS
-        action.arm()
-        mission.start_mission()
-        done = _until(lambda: fly.vehicle.mission_state == MissionState.COMPLETE, 180.0)
-        client.destroy()
+        with mavsdk_ground_station(mavsdk, fly.endpoint.port, 30.0) as system:
+            mission, action = MissionRaw(system), Action(system)
+            imported = mission.import_qgroundcontrol_mission(str(plan))
+            mission.upload_mission(imported.mission_items)
+            assert [i.command for i in fly.vehicle.mission.items] == PLAN_COMMANDS
+            action.arm()
+            mission.start_mission()
+            done = _until(lambda: fly.vehicle.mission_state == MissionState.COMPLETE, 180.0)
     finally:
         record = fly.close()
     assert done, "the mission did not complete"
