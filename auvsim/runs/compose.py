@@ -212,7 +212,8 @@ def compose_vehicle(
         Fly the scenario's yaw schedule or path until a ground station takes over.
     gcs_url : str, optional
         The ground-station endpoint (:func:`~auvsim.runs.gcs_vehicle.vehicle_endpoint`
-        with ``endpoint_options``); None: no link (closed with the run).
+        with ``endpoint_options``; its ``impairment`` by default the scenario's ``[link.gcs]``,
+        :mod:`auvsim.scenarios.link_table`); None: no link (closed with the run).
     speed_factor : float
         At most this many times real time (``math.inf``: as fast as it computes).
     duration_s : float, optional
@@ -255,7 +256,10 @@ def compose_vehicle(
         simulated.fly_task(task_for(scenario))
     endpoint = None
     if gcs_url is not None:
-        endpoint = vehicle_endpoint(simulated, gcs_url, **(endpoint_options or {}))
+        options = dict(endpoint_options or {})
+        if options.get("impairment") is None:  # the scenario's [link.gcs] unless given
+            options["impairment"] = scenario.link.get("gcs")
+        endpoint = vehicle_endpoint(simulated, gcs_url, **options)
     composition = vehicle_composition(
         simulated, endpoint, world=world, speed_factor=speed_factor, duration_s=duration_s,
         metadata={"scenario": scenario.name, "source": scenario.source,
@@ -321,7 +325,8 @@ def compose_hil(
         Where the autopilot URL came from, for errors (e.g. ``--autopilot``).
     link_impairment : telemetry.mavlink.impairment.LinkImpairment, optional
         Latency, jitter, loss, duplication and reordering of the autopilot link
-        (``--link-impair``; :mod:`telemetry.mavlink.impairment`).
+        (``--link-impair``; :mod:`telemetry.mavlink.impairment`); default: the scenario's
+        ``[link.autopilot]`` (:mod:`auvsim.scenarios.link_table`), if any.
     """
     from auvsim.physics.inertial_sensors import SensorSuite, wmm_field_ned_gauss
     from auvsim.runs.hil import hil_composition
@@ -345,6 +350,8 @@ def compose_hil(
     except ValueError as exc:
         raise ConfigError(f"[channels] (--channels/--signs): {exc}") from None
     navigation = world.faulty_navigation(settings.navigation.suite(s.seed, world.ocean))
+    if link_impairment is None:  # the scenario's [link.autopilot] unless given
+        link_impairment = (settings.link or {}).get("autopilot")
     try:
         bridge = HilBridge(
             a.url, timeout_s=a.timeout_s, lockstep=not hitl, connect_timeout_s=connect_timeout_s,
@@ -421,6 +428,8 @@ def compose_sitl(
     sim = simulator_for(world, vehicle, timestep_s=timestep_s, control_period_s=timestep_s)
     mixer = sitl_mixer(settings.channels)
     url = parse_url(a.url)
+    if link_impairment is None:  # the scenario's [link.autopilot] unless given
+        link_impairment = (settings.link or {}).get("autopilot")
     try:
         endpoint = JsonSitlEndpoint(
             url.host, url.port, timeout_s=a.timeout_s,

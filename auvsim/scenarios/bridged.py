@@ -24,6 +24,8 @@ command line wins over the file. Tables and keys (units in the names):
   depth the DVL's bottom lock sees). Without them: no disturbance, still water.
 - ``[faults]``: what breaks and when (:mod:`auvsim.scenarios.faults_table`), as in every
   scenario: the world applies it to the autopilot's commands and instruments.
+- ``[link.autopilot]``: the autopilot link's impairment (:mod:`auvsim.scenarios.link_table`),
+  as ``--link-impair``, which replaces it.
 - ``[navigation]`` the underwater navigation instruments (:mod:`auvsim.physics.navigation_sensors`,
   fed as :mod:`telemetry.autopilots.navigation` says): ``dvl`` ("a50" | "off"),
   ``usbl`` ("ugps_g2" | "off") (the DVL locks on the world's seafloor, ``[ocean.seafloor]``
@@ -47,6 +49,7 @@ from auvsim.physics.faults import FaultsConfig
 from auvsim.physics.inertial_sensors import SensorNoise
 from auvsim.physics.ocean import OceanConfig, SeafloorConfig
 from auvsim.scenarios.faults_table import parse_faults
+from auvsim.scenarios.link_table import AUTOPILOT_LINKS, parse_link
 from auvsim.scenarios.scenario import QUIET, DisturbanceConfig, parse_disturbance, parse_ocean
 from auvsim.scenarios.tomlconfig import (
     Section,
@@ -197,10 +200,11 @@ class BridgedScenario:
     disturbance: DisturbanceConfig | None = None
     ocean: OceanConfig | None = None
     faults: FaultsConfig | None = None
+    link: dict | None = None  # {"autopilot": LinkImpairment} (scenarios.link_table)
 
 
 #: Settings replaced as a whole by a later layer (not merged key by key).
-_WHOLE = ("disturbance", "ocean", "faults")
+_WHOLE = ("disturbance", "ocean", "faults", "link")
 
 
 def merged(base, override):
@@ -275,7 +279,7 @@ def parse_bridged_scenario(text: str, name: str = "scenario", source: str = "<st
     check_keys(
         source, "the file", data,
         ("description", "autopilot", "start", "sensors", "channels", "gps", "navigation",
-         "disturbance", "ocean", "faults"),
+         "disturbance", "ocean", "faults", "link"),
     )  # fmt: skip
     table = data.get("autopilot", {})
     kind = table.get("kind") if isinstance(table, dict) else None
@@ -327,8 +331,9 @@ def parse_bridged_scenario(text: str, name: str = "scenario", source: str = "<st
         disturbance = parse_disturbance(source, data["disturbance"], QUIET)
     ocean = parse_ocean(source, data["ocean"]) if "ocean" in data else None
     faults = parse_faults(source, data["faults"]) if "faults" in data else None
+    link = parse_link(source, data["link"], AUTOPILOT_LINKS) if "link" in data else None
     return BridgedScenario(name, kind, autopilot, start, sensors, channels, gps, navigation,
-                           disturbance, ocean, faults)  # fmt: skip
+                           disturbance, ocean, faults, link)  # fmt: skip
 
 
 def _channels(c: Section) -> ChannelSettings:

@@ -118,6 +118,9 @@ a user file needs only what it changes::
     onset_s = 60.0              # from then on [s]
     angle_deg = 10.0            # default: where the fin is then
 
+    [link.gcs]                  # optional: the ground-station link's impairment, as
+    loss = 0.05                 # --link-impair (auvsim.scenarios.link_table)
+
 Keys per noise kind: band_limited: ``psd`` (default 10 for the process channel, 1e-5 for
 the measurement channel), ``mean`` (default 0); gaussian: ``mean``, ``variance``
 (required); non_gaussian: ``mean``, ``variance``, ``skewness``, ``kurtosis`` (non-excess,
@@ -150,6 +153,7 @@ from auvsim.physics.noise import (
 from auvsim.physics.ocean import OceanConfig
 from auvsim.physics.simulator import control_substeps
 from auvsim.scenarios.faults_table import parse_faults
+from auvsim.scenarios.link_table import VEHICLE_LINKS, parse_link
 from auvsim.scenarios.ocean_tables import parse_ocean
 from auvsim.scenarios.tomlconfig import (
     Section,
@@ -391,6 +395,7 @@ class Scenario:
     start: StartConfig = field(default_factory=StartConfig)
     ocean: OceanConfig | None = None
     faults: FaultsConfig | None = None
+    link: dict = field(default_factory=dict)  # {"gcs": LinkImpairment} (scenarios.link_table)
 
     @property
     def follows_path(self) -> bool:
@@ -620,7 +625,7 @@ def _start(source: str, table) -> StartConfig:
 
 
 _TOP_KEYS = ("description", "run", "controller", "reference", "disturbance", "path",
-             "guidance", "start", "ocean", "env", "faults")  # fmt: skip
+             "guidance", "start", "ocean", "env", "faults", "link")  # fmt: skip
 #: Sections that only one kind of scenario has.
 _STEERING_ONLY, _PATH_ONLY = ("reference",), ("guidance",)
 
@@ -657,6 +662,7 @@ def scenario_from_dict(data: dict, name: str = "scenario", source: str = "<dict>
         start=_start(source, data.get("start", {})),
         ocean=parse_ocean(source, data["ocean"]) if "ocean" in data else None,
         faults=parse_faults(source, data["faults"]) if "faults" in data else None,
+        link=parse_link(source, data.get("link", {}), VEHICLE_LINKS),
     )
     if follows_path:
         path, spec = _path(source, data["path"])

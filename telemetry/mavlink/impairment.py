@@ -108,36 +108,92 @@ def parse_impairment(text: str) -> LinkImpairment:
     ImpairmentError
         Quoting the spec and naming the bad key or value.
     """
-    values = {d: {} for d in DIRECTIONS}
-    seed = 0
+    pairs = []
     for part in (p.strip() for p in str(text).split(",")):
         if not part:
             continue
         key, sep, value = part.partition("=")
-        key = key.strip()
         if not sep:
             raise ImpairmentError(f"link impairment {text!r}: {part!r}: expected KEY=VALUE")
+        pairs.append((key.strip(), value.strip()))
+    return _link(pairs, f"link impairment {text!r}", _number_text)
+
+
+def impairment_from_table(table, where: str = "link impairment") -> LinkImpairment:
+    """The :class:`LinkImpairment` of a TOML table, the spec's keys as a table's: the five
+    keys for both directions, sub-tables ``out`` and ``in`` with the five keys for one
+    (``[link.gcs.out]``), ``seed``; e.g. ``{"loss": 0.05, "jitter_ms": 50, "out":
+    {"latency_ms": 200}}`` is the spec ``loss=0.05,jitter_ms=50,out.latency_ms=200``.
+
+    Raises
+    ------
+    ImpairmentError
+        ``where`` and the bad key or value.
+    """
+    if not isinstance(table, dict):
+        raise ImpairmentError(f"{where}: expected a table of {', '.join(KEYS)}, out, in, seed")
+    pairs = []
+    for key, value in table.items():
+        if key in DIRECTIONS:
+            if not isinstance(value, dict):
+                raise ImpairmentError(
+                    f"{where}: {key} = {value!r}: expected a table of {', '.join(KEYS)}"
+                )
+            pairs += [(f"{key}.{k}", v) for k, v in value.items()]
+        else:
+            pairs.append((key, value))
+    return _link(pairs, where, _number_value)
+
+
+def _number_text(value: str) -> float:
+    return float(value)
+
+
+def _number_value(value) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError(value)
+    return float(value)
+
+
+def _seed(value) -> int | None:
+    if isinstance(value, str):
+        return int(value) if value.isdigit() else None
+    if isinstance(value, int) and not isinstance(value, bool) and value >= 0:
+        return value
+    return None
+
+
+def _link(pairs, where: str, number) -> LinkImpairment:
+    """The :class:`LinkImpairment` of ``(key, value)`` pairs (``out.``/``in.`` prefixed or
+    not, and ``seed``), a later pair over an earlier; ``number`` reads a value."""
+    values = {d: {} for d in DIRECTIONS}
+    seed = 0
+    for key, value in pairs:
         if key == "seed":
-            if not value.strip().isdigit():
-                raise ImpairmentError(f"link impairment {text!r}: seed = {value!r}: an integer")
-            seed = int(value)
+            seed = _seed(value)
+            if seed is None:
+                raise ImpairmentError(f"{where}: seed = {value!r}: an integer >= 0")
             continue
         direction, dot, name = key.partition(".")
         targets = (direction,) if dot else DIRECTIONS
         name = name if dot else key
         if (dot and direction not in DIRECTIONS) or name not in KEYS:
             raise ImpairmentError(
-                f"link impairment {text!r}: unknown key {key!r}; expected "
+                f"{where}: unknown key {key!r}; expected "
                 f"{', '.join(KEYS)}, each optionally prefixed out. or in., and seed"
             )
         try:
-            number = float(value)
+            value = number(value)
         except ValueError:
-            raise ImpairmentError(
-                f"link impairment {text!r}: {key} = {value!r}: not a number"
-            ) from None
+            raise ImpairmentError(f"{where}: {key} = {value!r}: not a number") from None
+        delay = name.endswith("_ms")
+        high = math.inf if delay else (1.0 if name != "loss" else math.nextafter(1.0, 0.0))
+        if not (math.isfinite(value) and 0.0 <= value <= high):
+            what = "a delay >= 0 ms" if delay else "a probability in 0..1"
+            what += " (below 1: a link that loses everything is no link)" * (name == "loss")
+            raise ImpairmentError(f"{where}: {key} = {value!r}: expected {what}")
         for target in targets:
-            values[target][name] = number
+            values[target][name] = value
     return LinkImpairment(*(_impairment(values[d]) for d in DIRECTIONS), seed)
 
 

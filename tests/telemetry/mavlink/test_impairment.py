@@ -49,9 +49,9 @@ def test_spec_text_sets_each_direction_and_names_a_bad_key():
     for text, message in (
         ("lost=0.1", "unknown key 'lost'"),
         ("up.loss=0.1", "unknown key 'up.loss'"),
-        ("loss=1.0", "loss = 1.0: expected < 1"),
+        ("loss=1.0", "loss = 1.0: expected a probability in 0..1 .below 1"),
         ("loss=2", "expected a probability in 0..1"),
-        ("latency_ms=-5", "expected a delay >= 0 s"),
+        ("latency_ms=-5", "latency_ms = -5.0: expected a delay >= 0 ms"),
         ("jitter_ms=abc", "'abc': not a number"),
         ("loss", "expected KEY=VALUE"),
         ("seed=x", "seed = 'x'"),
