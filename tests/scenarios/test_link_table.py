@@ -49,7 +49,7 @@ def test_unequal_directions_stay_apart():
         ("[link.gcs]\nloss = 1.0", r"\[link.gcs\]: loss = 1.0: expected a probability in 0..1 "),
         ("[link.gcs]\nloss = -0.1", r"loss = -0.1: expected a probability"),
         ("[link.gcs]\nloss = true", r"loss = True: not a number"),
-        ("[link.gcs]\nloss = \"0.1\"", r"loss = '0.1': not a number"),
+        ('[link.gcs]\nloss = "0.1"', r"loss = '0.1': not a number"),
         ("[link.gcs]\nlatency_ms = -5", r"latency_ms = -5.0: expected a delay >= 0 ms"),
         ("[link.gcs]\nseed = -1", r"seed = -1: an integer >= 0"),
         ("[link.gcs]\nseed = 1.5", r"seed = 1.5: an integer >= 0"),
