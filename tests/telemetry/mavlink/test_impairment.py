@@ -226,3 +226,27 @@ def test_json_lockstep_tolerates_latency_and_jitter_in_order():
     frames = record["frame_count"][:-1]
     assert np.array_equal(frames, np.arange(len(frames)))
     assert math.isclose(record["t_s"][len(frames) - 1], (len(frames) - 1) / 400, abs_tol=1e-9)
+
+
+def test_zero_length_datagrams_are_units_like_any_other():
+    """An empty datagram (a zero payload) takes its draws and is delivered or lost as any
+    other, in the counts exactly; the one after it is unaffected."""
+    link = LinkImpairment(outgoing=Impairment(loss=0.5), seed=9)
+    receiver = Transport(parse_url("udpin:127.0.0.1:0"))
+    sender = Transport(parse_url(f"udpout:127.0.0.1:{receiver.local_port}"), impairment=link)
+    units = [b"" if k % 2 else struct.pack("<I", k) for k in range(40)]
+    got = []
+    try:
+        for unit in units:
+            sender.send(unit)
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline and len(got) < sender._out.counts["delivered"]:
+            sender.flush()
+            got += [data for _, data in receiver.receive()]
+            time.sleep(0.005)
+    finally:
+        sender.close()
+        receiver.close()
+    lost = _draws(np.random.SeedSequence([9, 2]).spawn(2)[0], 40)[:, 0] < 0.5
+    assert got == [u for u, gone in zip(units, lost, strict=True) if not gone]
+    assert b"" in got and sender.impairment_counts["out"]["lost"] == int(lost.sum())
