@@ -78,9 +78,11 @@ def test_every_onset_and_window_boundary():
 
 
 def test_a_usbl_dropout_is_judged_at_the_ping_not_at_the_fix():
-    """A ping at 9 s whose fix comes (late) at 11.5 s, inside a dropout from 10 s, is kept;
-    the ping at 10 s is lost, its fix never comes."""
-    fault = f.UsblFault(latency_s=2.3, dropouts_s=((10.0, 11.0),))
+    """Pings every second, the transceiver's fix 0.2 s after (2.5 s with the fault's 2.3 s):
+    a dropout over [10, 12.1) s loses the pings at 10, 11 and 12 s (the one at 12 s with its
+    transceiver fix at 12.2 s, outside the window) and keeps the one at 9 s (whose fix comes
+    at 11.5 s, inside it)."""
+    fault = f.UsblFault(latency_s=2.3, dropouts_s=((10.0, 12.1),))
     faulty = f.FaultyNavigation(NavigationSuite(3), _faults(usbl=fault))
     faulty.reset()
     got = []
@@ -89,11 +91,11 @@ def test_a_usbl_dropout_is_judged_at_the_ping_not_at_the_fix():
         row = {"north_m": 0.0, "east_m": 0.0, "down_m": 10.0, "u_m_s": 2.0, "v_m_s": 0.0,
                "w_m_s": 0.0, "altitude_m": 30.0}  # fmt: skip
         got += faulty.sample(t, row).usbl
-    pings = [round(fix.t_s, 6) for fix in got]
-    assert 9.0 in pings and 10.0 not in pings
-    assert faulty.faults.counts["usbl_lost_fixes"] == sum(
-        1 for p in range(20) if 10.0 <= p * USBL_UGPS_G2.interval_s < 11.0
-    )
+    pings = {round(fix.t_s, 6): round(fix.available_s, 6) for fix in got}
+    # (the clean fix also waits for the sound to travel: 13 ms here)
+    assert pings[9.0] == pytest.approx(11.5, abs=0.05) and 13.0 in pings
+    assert not {10.0, 11.0, 12.0} & set(pings)
+    assert faulty.faults.counts["usbl_lost_fixes"] == 3
 
 
 def test_an_invalid_dvl_sample_stays_invalid_and_is_not_counted_as_the_faults():
