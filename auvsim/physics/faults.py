@@ -31,7 +31,7 @@ runtime :class:`Faults` and applies
 
 Everything random draws from one generator seeded by ``FaultsConfig.seed``; the same seed
 gives the same faults, bit for bit. Times are simulated time [s] from the start of the run;
-angles in radians (the table takes degrees); frames NED / body FRD (DESIGN.md §2).
+angles in radians (the table takes degrees); frames NED / body FRD (docs/design.md §2).
 """
 
 from __future__ import annotations

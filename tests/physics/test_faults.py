@@ -237,7 +237,7 @@ onset_s = 500.0
 
 
 def test_a_rudder_stuck_at_10_deg_turns_the_hull_to_port_against_the_law():
-    """Positive rudder gives a negative yaw moment (C_Ndr < 0, DESIGN.md §2): stuck at +10
+    """Positive rudder gives a negative yaw moment (C_Ndr < 0, docs/design.md §2): stuck at +10
     deg from 5 s, the hull turns to port at the steady rate of that rudder, whatever the
     NHSF law commands (it saturates at -45 deg, the other way, to no effect)."""
     record = compose_run(_steering(60.0, """
