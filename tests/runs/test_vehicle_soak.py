@@ -11,9 +11,10 @@ Checked:
   what the ground station sent equals what the vehicle's impairment took in; every frame
   that got through decoded (no bad frames) and nothing else was lost (no uncounted loss:
   the equalities are exact);
-- memory stays flat: the process's resident memory less the record's own array (which grows
-  by design, a row per control step) grows by less than :data:`MEMORY_BOUND_MB` from the end
-  of the first tenth of the run to its end (see the constant for why that bound);
+- memory stays flat: the process's resident memory less what grows by design (the record's
+  array, a row per control step, and the disturbance streams' history: :func:`_by_design_bytes`)
+  grows by less than :data:`MEMORY_BOUND_MB` from the end of the first tenth of the run to
+  its end (see the constant for why that bound);
 - the mission loops: every lap's waypoints reached in order, the DO_JUMP taken each lap.
 """
 
