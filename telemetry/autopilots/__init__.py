@@ -3,6 +3,8 @@
 - ``px4/22001_auvsim_infante``: a PX4 SITL airframe for INFANTE (fixed-wing control
   allocation: stern plane on output 2, rudder on output 3, propeller on output 4), the
   outputs :class:`telemetry.autopilots.px4_hil_actuators.HilChannelMap` expects by default.
+- ``px4/22002_auvsim_infante_fw``: the same outputs on PX4's fixed-wing modules, so that
+  PX4's own mission engine flies missions (docs/px4.md, "Missions").
 - ``ardusub/infante.parm``: ArduSub parameters (SimpleROV-5 frame, demixed by
   :class:`telemetry.autopilots.ardupilot_json.SubFinMixer`).
 - ``ardusub/infante_mission.parm``: ArduSub's yaw and horizontal position gains for AUTO,
@@ -20,6 +22,9 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 PX4_AIRFRAME = HERE / "px4" / "22001_auvsim_infante"
 PX4_AUTOSTART = 22001
+#: The airframe for missions (fixed-wing guidance), installed beside PX4_AIRFRAME.
+PX4_MISSION_AIRFRAME = HERE / "px4" / "22002_auvsim_infante_fw"
+PX4_MISSION_AUTOSTART = 22002
 ARDUSUB_PARAMS = HERE / "ardusub" / "infante.parm"
 #: Parameters for AUTO missions, loaded after ARDUSUB_PARAMS.
 ARDUSUB_MISSION_PARAMS = HERE / "ardusub" / "infante_mission.parm"
@@ -28,7 +33,7 @@ ARDUSUB_MISSION = HERE / "ardusub" / "infante_mission.waypoints"
 
 
 def install_px4_airframe(px4_etc: str | Path, dest: str | Path) -> Path:
-    """Copy PX4's ROMFS ``etc`` to ``dest/etc`` and add the INFANTE airframe to it.
+    """Copy PX4's ROMFS ``etc`` to ``dest/etc`` and add the INFANTE airframes to it.
 
     Returns the new ``etc`` directory.
 
@@ -48,7 +53,8 @@ def install_px4_airframe(px4_etc: str | Path, dest: str | Path) -> Path:
         shutil.rmtree(etc)
     shutil.copytree(source, etc)
     _writable(etc)
-    shutil.copy(PX4_AIRFRAME, etc / "init.d-posix" / "airframes" / PX4_AIRFRAME.name)
+    for airframe in (PX4_AIRFRAME, PX4_MISSION_AIRFRAME):
+        shutil.copy(airframe, etc / "init.d-posix" / "airframes" / airframe.name)
     return etc
 
 
@@ -86,16 +92,19 @@ def _writable(root: Path) -> None:
             path.chmod(path.stat().st_mode | 0o200)
 
 
-def px4_launch(px4_dir: str | Path, scratch: str | Path) -> tuple[list[str], Path, dict]:
-    """How to start PX4 SITL with the INFANTE airframe from a scratch installation in
-    ``scratch`` (:func:`prepare_px4`): ``(argv, cwd, env)`` for :class:`subprocess.Popen`
-    (``cwd`` = ``scratch/work``, where PX4 writes its parameters and logs)."""
+def px4_launch(
+    px4_dir: str | Path, scratch: str | Path, autostart: int = PX4_AUTOSTART
+) -> tuple[list[str], Path, dict]:
+    """How to start PX4 SITL with the INFANTE airframe ``autostart`` (:data:`PX4_AUTOSTART`
+    or :data:`PX4_MISSION_AUTOSTART`) from a scratch installation in ``scratch``
+    (:func:`prepare_px4`): ``(argv, cwd, env)`` for :class:`subprocess.Popen` (``cwd`` =
+    ``scratch/work``, where PX4 writes its parameters and logs)."""
     bin_dir, etc = prepare_px4(px4_dir, scratch)
     work = Path(scratch) / "work"
     work.mkdir(exist_ok=True)
     env = {
         **os.environ,
         "PATH": f"{bin_dir}:{os.environ.get('PATH', '')}",
-        "PX4_SYS_AUTOSTART": str(PX4_AUTOSTART),
+        "PX4_SYS_AUTOSTART": str(autostart),
     }
     return [str(bin_dir / "px4"), "-d", str(etc)], work, env

@@ -1,11 +1,12 @@
 """``python -m telemetry.autopilots PX4_DIR DEST``: a scratch PX4 SITL with the INFANTE
-airframe in DEST; prints how to start it."""
+airframes in DEST; prints how to start it (22001; 22002 flies missions on a build with the
+fixed-wing modules, docs/px4.md "Missions")."""
 
 from __future__ import annotations
 
 import sys
 
-from telemetry.autopilots import PX4_AUTOSTART, prepare_px4
+from telemetry.autopilots import PX4_AUTOSTART, PX4_MISSION_AUTOSTART, prepare_px4
 
 
 def main(argv: list[str]) -> int:
@@ -19,6 +20,7 @@ def main(argv: list[str]) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(f"cd {argv[1]} && PATH={bin_dir}:$PATH PX4_SYS_AUTOSTART={PX4_AUTOSTART} px4 -d {etc}")
+    print(f"# missions (px4-full, fixed wing): PX4_SYS_AUTOSTART={PX4_MISSION_AUTOSTART}")
     return 0
 
 

@@ -1,5 +1,6 @@
 """Fixtures of the real-autopilot tests: the SITL builds that AUVSIM_PX4_SITL (a folder with
 bin/px4 and etc/) and AUVSIM_ARDUSUB_SITL (a folder with ardusub and sub.parm) point at
+and AUVSIM_PX4_FULL_SITL (PX4 with the default modules)
 (a test that asks for one is skipped, with the reason, when its variable is unset or not a
 folder; ``.ci/run`` sets both when ../shared/autopilots/ exists), and the boot helpers of
 :mod:`tests.telemetry.autopilots.sitl_helpers` bound to them and to the test's tmp_path."""
@@ -31,6 +32,13 @@ def px4_sitl() -> Path:
 
 
 @pytest.fixture
+def px4_full_sitl() -> Path:
+    """The PX4 SITL build with the upstream default modules, fixed wing among them
+    (AUVSIM_PX4_FULL_SITL, ``../shared/autopilots/px4-full``); skips the test without it."""
+    return _sitl_build("AUVSIM_PX4_FULL_SITL", "PX4 (default modules, px4-full)")
+
+
+@pytest.fixture
 def ardusub_sitl() -> Path:
     """The ArduSub SITL build (AUVSIM_ARDUSUB_SITL); skips the test without it."""
     return _sitl_build("AUVSIM_ARDUSUB_SITL", "ArduSub")
@@ -50,17 +58,30 @@ def boot_ardusub(ardusub_sitl, tmp_path):
     return functools.partial(sitl_helpers.boot_ardusub, ardusub_sitl, tmp_path)
 
 
-@pytest.fixture
-def fly_px4(boot_px4):
-    """``fly_px4(hil_args, body, params=None, attitude_hz=20, wait_s=240)``: boot PX4 and
-    auvsim (:func:`sitl_helpers.boot_px4`), let ``body(gcs, marks, px4)`` fly them, give
-    auvsim ``wait_s`` [s] to end with exit status 0; returns (record, gcs, marks)."""
-
+def _flier(boot, **boot_kwargs):
     def fly(hil_args, body, params=None, attitude_hz=20, wait_s=240.0):
         marks = {}
-        with boot_px4(hil_args, attitude_hz=attitude_hz, params=params) as run:
+        with boot(hil_args, attitude_hz=attitude_hz, params=params, **boot_kwargs) as run:
             body(run.gcs, marks, run.autopilot)
             record = run.finished(wait_s)
         return record, run.gcs, marks
 
     return fly
+
+
+@pytest.fixture
+def fly_px4(boot_px4):
+    """``fly_px4(hil_args, body, params=None, attitude_hz=20, wait_s=240)``: boot PX4 and
+    auvsim (:func:`sitl_helpers.boot_px4`), let ``body(gcs, marks, px4)`` fly them, give
+    auvsim ``wait_s`` [s] to end with exit status 0; returns (record, gcs, marks)."""
+    return _flier(boot_px4)
+
+
+@pytest.fixture
+def fly_px4_missions(px4_full_sitl, tmp_path):
+    """``fly_px4`` on the px4-full build with the mission airframe 22002 (fixed-wing
+    guidance; docs/px4.md "Missions")."""
+    from telemetry.autopilots import PX4_MISSION_AUTOSTART
+
+    boot = functools.partial(sitl_helpers.boot_px4, px4_full_sitl, tmp_path)
+    return _flier(boot, autostart=PX4_MISSION_AUTOSTART)

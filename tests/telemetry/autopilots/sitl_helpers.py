@@ -79,11 +79,12 @@ def auvsim(args, cwd, log_path) -> Process:
     return Process([sys.executable, "-m", "auvsim", *args], cwd, log_path, env)
 
 
-def start_px4(px4_dir, scratch: Path) -> Process:
-    """PX4 SITL with the shipped INFANTE airframe, from a scratch copy in ``scratch``."""
-    from telemetry.autopilots import px4_launch
+def start_px4(px4_dir, scratch: Path, autostart: int | None = None) -> Process:
+    """PX4 SITL with the shipped INFANTE airframe ``autostart`` (default 22001), from a
+    scratch copy in ``scratch``."""
+    from telemetry.autopilots import PX4_AUTOSTART, px4_launch
 
-    argv, work, env = px4_launch(px4_dir, scratch)
+    argv, work, env = px4_launch(px4_dir, scratch, autostart or PX4_AUTOSTART)
     return Process(argv, work, scratch / "px4.log", env)
 
 
@@ -356,15 +357,15 @@ def _boot(name, sim_args, scratch: Path, start_autopilot, gcs_url: str, gcs_afte
 @contextmanager
 def boot_px4(
     px4_dir, scratch: Path, hil_args, *, attitude_hz: float = 20.0, params=None,
-    scenario: str = "px4_infante",
+    scenario: str = "px4_infante", autostart: int | None = None,
 ):  # fmt: skip
     """``auvsim hil scenario *hil_args`` (record ``scratch/hil.npz``, 30 s for PX4 to
-    connect) and PX4 SITL from a scratch copy in ``scratch``, a ground station on UDP 14550
-    that heard its heartbeat and receives ATTITUDE at ``attitude_hz``; then ``params``
-    ({name: value}) set over MAVLink. Yields a :class:`Session`; every process is ended on
-    exit."""
+    connect) and PX4 SITL (airframe ``autostart``, default 22001) from a scratch copy in
+    ``scratch``, a ground station on UDP 14550 that heard its heartbeat and receives
+    ATTITUDE at ``attitude_hz``; then ``params`` ({name: value}) set over MAVLink. Yields a
+    :class:`Session`; every process is ended on exit."""
     sim_args = ["hil", str(scenario), *hil_args, "--out", str(scratch), "--connect-timeout", "30"]
-    px4 = _boot("PX4", sim_args, scratch, lambda: start_px4(px4_dir, scratch),
+    px4 = _boot("PX4", sim_args, scratch, lambda: start_px4(px4_dir, scratch, autostart),
                 "udpin:127.0.0.1:14550", 0.0, scratch / "hil.npz")  # fmt: skip
     with px4 as run:
         run.gcs.stream_attitude(attitude_hz, "PX4 attitude")

@@ -17,13 +17,13 @@ import pytest
 import scipy.signal
 
 from auvsim.physics.linearize import straight_flight
-from telemetry.autopilots import PX4_AIRFRAME
+from telemetry.autopilots import PX4_AIRFRAME, PX4_MISSION_AIRFRAME
 
 RUDDER_RAD_PER_OUTPUT = math.radians(45.0)
 
 
-def _airframe_params() -> dict[str, float]:
-    text = PX4_AIRFRAME.read_text()
+def _airframe_params(airframe=PX4_AIRFRAME) -> dict[str, float]:
+    text = airframe.read_text()
     return {k: float(v) for k, v in re.findall(r"param set-default (\w+) (\S+)", text)}
 
 
@@ -64,3 +64,26 @@ def test_previous_gains_leave_the_slow_oscillation_the_run_showed(yaw_plant):
     poles = _poles(yaw_plant, 1.0, 2.0)
     slow = poles[np.argmax(poles.real)]
     assert -0.06 < slow.real < -0.03 and abs(slow.imag) == pytest.approx(0.242, abs=0.01)
+
+
+#: fw_lat_lon_control's heading controller: lateral acceleration = gain x airspeed x sin(heading
+#: error) [rad/s] (PX4 src/lib/npfg/AirspeedDirectionController.hpp, p_gain_, at 02e73e3b6f).
+PX4_HEADING_GAIN_RAD_S = 0.8885
+GRAVITY_M_S2 = 9.80665  # PX4's CONSTANTS_ONE_G
+
+
+def test_mission_airframe_turns_with_the_heading_gains_of_22001(yaw_plant):
+    """22002 (fixed-wing guidance): near the course the rudder output is -P e - D r with
+    P = FW_RLL_TO_YAW_FF FW_RR_FF / FW_R_TC x gain V / g (roll_sp = atan(a / g), the roll
+    output fed to yaw) and D = FW_YR_P (the yaw-rate damper): the same well-damped poles."""
+    fw = _airframe_params(PX4_MISSION_AIRFRAME)
+    assert fw["FW_RR_P"] == 0.0 and fw["FW_RR_I"] == 0.0 and fw["FW_YR_FF"] == 0.0
+    speed = fw["FW_AIRSPD_TRIM"]
+    p = fw["FW_RLL_TO_YAW_FF"] * fw["FW_RR_FF"] / fw["FW_R_TC"]
+    p *= PX4_HEADING_GAIN_RAD_S * speed / GRAVITY_M_S2
+    poles = _poles(yaw_plant, p, fw["FW_YR_P"])
+    damping = min(-z.real / abs(z) for z in poles)
+    assert poles.real.max() < -0.7 and damping >= 0.7, (p, poles)
+    uuv = _airframe_params()
+    assert p == pytest.approx(uuv["UUV_YAW_P"], rel=0.01)
+    assert fw["FW_YR_P"] == uuv["UUV_YAW_D"]

@@ -403,3 +403,87 @@ def test_px4_steers_while_auvsim_holds_the_depth_split(fly_px4, tmp_path):
     assert m["hold_max_error_m"] < 0.3, m
     assert m["hold_max_stern_deg"] < 10.0, m  # far from the 45 deg limit
     assert m["hold_surge_m_s"] > 1.5, m  # PX4's propeller kept the speed
+
+
+# ============================================================================ missions (px4-full)
+#: issue 28's second mission, with a 135 deg corner at waypoint 1 (east, then back south-west);
+#: the waypoints of ``corner135`` in auvsim/experiments/missions.py on the autopilots branch.
+CORNER135_NED_M = ((60.0, 0.0, 6.0), (60.0, 60.0, 8.0), (20.0, 20.0, 6.0))
+
+
+def px4_fly_mission(fly, waypoints_ned_m, mission_s, params=None):
+    """PX4's own mission engine, started as a ground station does: at the surface at 2 m/s
+    heading north (GPS fix), upload ``waypoints_ned_m`` (MISSION_ITEM_INT, NAV_WAYPOINT at
+    altitude -depth), set AUTO.MISSION, arm; fly until every waypoint is reported reached or
+    auvsim's run (``60 + mission_s`` of sim time) ends. marks: mission_ack, start [sim s],
+    modes."""
+    from telemetry.gcs.mission import item_from_ned_m
+    from telemetry.mavlink.geodesy import DEFAULT_ORIGIN
+
+    items = [item_from_ned_m(seq, ned, DEFAULT_ORIGIN, radius_m=3.0)
+             for seq, ned in enumerate(waypoints_ned_m)]  # fmt: skip
+
+    def body(gcs, marks, px4):
+        gcs.set_interval(MAV.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 5)
+        gcs.set_interval(MAV.MAVLINK_MSG_ID_MISSION_CURRENT, 2)
+        with gcs.lock:
+            gcs.manual = (0, 0, 0, 0)  # sticks centred, throttle low: no stick input in AUTO
+        gcs.wait_for(lambda: gcs.positions and gcs.positions[-1][1] != 0, 120, "global position")
+        marks["mission_ack"] = gcs.upload_mission(items)
+        deadline = time.monotonic() + 30.0
+        while gcs.heartbeats[-1][2] != PX4_MISSION_MODE and time.monotonic() < deadline:
+            gcs.command(MAV.MAV_CMD_DO_SET_MODE, 1, PX4_AUTO, PX4_AUTO_MISSION)
+            time.sleep(1.0)
+        gcs.command_until_accepted(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, what="arming")
+        marks["start"] = _sim_s(gcs)
+        done = set(range(len(items)))
+        sim = dict(gcs.watched)["auvsim"]  # ends at its --duration: then the mission has too
+        gcs.wait_for(lambda: {s for _, s in gcs.reached} >= done or sim.proc.poll() is not None,
+                     900.0, "mission")  # fmt: skip
+        marks["modes"] = sorted({(b, c) for _, b, c in gcs.heartbeats})
+
+    # PX4 arms when its preflight passes, 20-60 s into the run (measured): room for that.
+    argv = ["--duration", str(60 + mission_s), "--depth", "0", "--no-at-rest", "--speed", "2"]
+    return fly([*argv, "--speed-factor", "8"], body, params, wait_s=900.0)
+
+
+def _px4_flight(record, gcs, marks, waypoints_ned_m):
+    """The flight as auvsim/experiments/missions.py scores it, from the mission start, with
+    PX4's MISSION_ITEM_REACHED in record time (time_boot = sim time + 1 s)."""
+    from auvsim.experiments.missions import flight_from_record
+
+    reached = [(seq, ms / 1000.0 - 1.0) for ms, seq in gcs.reached]
+    return flight_from_record("PX4", record, reached, start_s=marks["start"])
+
+
+def _check_px4_flew_the_mission(fly_px4_missions, tmp_path, name, waypoints_ned_m, mission_s):
+    from auvsim.experiments.missions import flight_metrics
+
+    record, gcs, marks = px4_fly_mission(fly_px4_missions, waypoints_ned_m, mission_s)
+    _check_px4_lockstep(record)
+    flight = _px4_flight(record, gcs, marks, waypoints_ned_m)
+    m = flight_metrics(flight, waypoints_ned_m)
+    summary = {"test": name, "reached": gcs.reached, "start_s": marks["start"], **m}
+    (tmp_path / "summary.json").write_text(json.dumps(summary, indent=1, default=str))
+    assert marks["mission_ack"] == MAV.MAV_MISSION_ACCEPTED, marks
+    armed = MAV.MAV_MODE_FLAG_SAFETY_ARMED
+    assert any(c == PX4_MISSION_MODE and b & armed for b, c in marks["modes"]), marks["modes"]
+    # PX4 reported every waypoint, once each, in order.
+    assert [seq for _, seq in gcs.reached] == list(range(len(waypoints_ned_m))), gcs.reached
+    # auvsim's truth passed each within 5 m horizontally and 1 m in depth.
+    assert m["all_within_tolerance"], m["closest"]
+    return record, gcs, marks, m
+
+
+@pytest.mark.slow
+def test_px4_flies_the_shipped_mission_with_its_own_mission_engine(fly_px4_missions, tmp_path):
+    """px4-full, airframe 22002 (docs/px4.md "Missions"): the ground station uploads the
+    shipped mission (6-8 m deep, 60 m legs, 90 deg corners), sets AUTO.MISSION and arms;
+    navigator, NPFG and TECS fly it on the rudder, stern plane and propeller."""
+    _check_px4_flew_the_mission(fly_px4_missions, tmp_path, "px4_mission", MISSION_NED_M, 150.0)
+
+
+@pytest.mark.slow
+def test_px4_flies_a_135_deg_corner_with_its_own_mission_engine(fly_px4_missions, tmp_path):
+    """As the shipped mission, with the 135 deg corner of ``CORNER135_NED_M`` at waypoint 1."""
+    _check_px4_flew_the_mission(fly_px4_missions, tmp_path, "px4_corner135", CORNER135_NED_M, 150.0)
