@@ -1,8 +1,8 @@
 """Fixtures of the real-autopilot tests: the SITL builds that AUVSIM_PX4_SITL (a folder with
-bin/px4 and etc/) and AUVSIM_ARDUSUB_SITL (a folder with ardusub and sub.parm) point at
-and AUVSIM_PX4_FULL_SITL (PX4 with the default modules)
-(a test that asks for one is skipped, with the reason, when its variable is unset or not a
-folder; ``.ci/run`` sets both when ../shared/autopilots/ exists), and the boot helpers of
+bin/px4 and etc/), AUVSIM_PX4_FULL_SITL (the same with PX4's default modules, fixed wing
+among them) and AUVSIM_ARDUSUB_SITL (a folder with ardusub and sub.parm) point at (a test
+that asks for one is skipped, with the reason, when its variable is unset or not a folder;
+``.ci/run`` sets them when ../shared/autopilots/ has the builds), and the boot helpers of
 :mod:`tests.telemetry.autopilots.sitl_helpers` bound to them and to the test's tmp_path."""
 
 from __future__ import annotations
