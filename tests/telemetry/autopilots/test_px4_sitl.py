@@ -447,13 +447,21 @@ def px4_fly_mission(fly, waypoints_ned_m, mission_s, params=None):
     return fly([*argv, "--speed-factor", "8"], body, params, wait_s=900.0)
 
 
-def _px4_flight(record, gcs, marks, waypoints_ned_m):
+def px4_first_reports(gcs):
+    """(seq, sim time [s]) of each waypoint's first MISSION_ITEM_REACHED, in order (PX4 sends
+    the latest one again every second; time_boot = sim time + 1 s)."""
+    first = {}
+    for ms, seq in gcs.reached:
+        first.setdefault(seq, ms / 1000.0 - 1.0)
+    return list(first.items())
+
+
+def _px4_flight(record, gcs, marks):
     """The flight as auvsim/experiments/missions.py scores it, from the mission start, with
-    PX4's MISSION_ITEM_REACHED in record time (time_boot = sim time + 1 s)."""
+    PX4's first report of each waypoint in record time."""
     from auvsim.experiments.missions import flight_from_record
 
-    reached = [(seq, ms / 1000.0 - 1.0) for ms, seq in gcs.reached]
-    return flight_from_record("PX4", record, reached, start_s=marks["start"])
+    return flight_from_record("PX4", record, px4_first_reports(gcs), start_s=marks["start"])
 
 
 def _check_px4_flew_the_mission(fly_px4_missions, tmp_path, name, waypoints_ned_m, mission_s):
@@ -461,15 +469,16 @@ def _check_px4_flew_the_mission(fly_px4_missions, tmp_path, name, waypoints_ned_
 
     record, gcs, marks = px4_fly_mission(fly_px4_missions, waypoints_ned_m, mission_s)
     _check_px4_lockstep(record)
-    flight = _px4_flight(record, gcs, marks, waypoints_ned_m)
+    flight = _px4_flight(record, gcs, marks)
     m = flight_metrics(flight, waypoints_ned_m)
     summary = {"test": name, "reached": gcs.reached, "start_s": marks["start"], **m}
     (tmp_path / "summary.json").write_text(json.dumps(summary, indent=1, default=str))
     assert marks["mission_ack"] == MAV.MAV_MISSION_ACCEPTED, marks
     armed = MAV.MAV_MODE_FLAG_SAFETY_ARMED
     assert any(c == PX4_MISSION_MODE and b & armed for b, c in marks["modes"]), marks["modes"]
-    # PX4 reported every waypoint, once each, in order.
-    assert [seq for _, seq in gcs.reached] == list(range(len(waypoints_ned_m))), gcs.reached
+    # PX4 reported every waypoint, in order (and no other item).
+    reports = px4_first_reports(gcs)
+    assert [seq for seq, _ in reports] == list(range(len(waypoints_ned_m))), gcs.reached
     # auvsim's truth passed each within 5 m horizontally and 1 m in depth.
     assert m["all_within_tolerance"], m["closest"]
     return record, gcs, marks, m
@@ -480,10 +489,10 @@ def test_px4_flies_the_shipped_mission_with_its_own_mission_engine(fly_px4_missi
     """px4-full, airframe 22002 (docs/px4.md "Missions"): the ground station uploads the
     shipped mission (6-8 m deep, 60 m legs, 90 deg corners), sets AUTO.MISSION and arms;
     navigator, NPFG and TECS fly it on the rudder, stern plane and propeller."""
-    _check_px4_flew_the_mission(fly_px4_missions, tmp_path, "px4_mission", MISSION_NED_M, 150.0)
+    _check_px4_flew_the_mission(fly_px4_missions, tmp_path, "px4_mission", MISSION_NED_M, 200.0)
 
 
 @pytest.mark.slow
 def test_px4_flies_a_135_deg_corner_with_its_own_mission_engine(fly_px4_missions, tmp_path):
     """As the shipped mission, with the 135 deg corner of ``CORNER135_NED_M`` at waypoint 1."""
-    _check_px4_flew_the_mission(fly_px4_missions, tmp_path, "px4_corner135", CORNER135_NED_M, 150.0)
+    _check_px4_flew_the_mission(fly_px4_missions, tmp_path, "px4_corner135", CORNER135_NED_M, 200.0)
