@@ -456,12 +456,26 @@ def px4_first_reports(gcs):
     return list(first.items())
 
 
+#: The flight is scored up to this long after PX4's last waypoint report [s]: then PX4
+#: loiters (NAV_LOITER_RAD) and may pass an earlier waypoint closer than the mission did.
+SCORED_AFTER_LAST_REPORT_S = 10.0
+
+
 def _px4_flight(record, gcs, marks):
-    """The flight as auvsim/experiments/missions.py scores it, from the mission start, with
-    PX4's first report of each waypoint in record time."""
+    """The flight as auvsim/experiments/missions.py scores it, from the mission start to
+    :data:`SCORED_AFTER_LAST_REPORT_S` after PX4's last first report (or the record's end),
+    with PX4's first report of each waypoint in record time."""
+    import dataclasses
+
     from auvsim.experiments.missions import flight_from_record
 
-    return flight_from_record("PX4", record, px4_first_reports(gcs), start_s=marks["start"])
+    reports = px4_first_reports(gcs)
+    flight = flight_from_record("PX4", record, reports, start_s=marks["start"])
+    if not reports:
+        return flight
+    keep = flight.t_s <= max(t for _, t in reports) + SCORED_AFTER_LAST_REPORT_S
+    cut = ("t_s", "north_m", "east_m", "down_m", "rudder_rad", "stern_rad")
+    return dataclasses.replace(flight, **{k: getattr(flight, k)[keep] for k in cut})
 
 
 def _check_px4_flew_the_mission(fly_px4_missions, tmp_path, name, waypoints_ned_m, mission_s):
