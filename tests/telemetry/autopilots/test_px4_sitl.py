@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 from pymavlink import mavutil
 
+from auvsim.experiments.missions import MISSIONS
 from tests.telemetry.autopilots import sitl_helpers as h
 from tests.telemetry.autopilots.sitl_helpers import MISSION_NED_M, RMS_LIMIT_DEG
 
@@ -406,9 +407,9 @@ def test_px4_steers_while_auvsim_holds_the_depth_split(fly_px4, tmp_path):
 
 
 # ============================================================================ missions (px4-full)
-#: issue 28's second mission, with a 135 deg corner at waypoint 1 (east, then back south-west);
-#: the waypoints of ``corner135`` in auvsim/experiments/missions.py on the autopilots branch.
-CORNER135_NED_M = ((60.0, 0.0, 6.0), (60.0, 60.0, 8.0), (20.0, 20.0, 6.0))
+#: issue 28's second mission, with a 135 deg corner at waypoint 1 (east, then back south-west):
+#: the shipped ``corner135`` (auvsim/experiments/missions.py), as ArduSub's test flies it.
+CORNER135_NED_M = MISSIONS["corner135"]
 
 
 def px4_fly_mission(fly, waypoints_ned_m, mission_s, params=None):
