@@ -83,6 +83,21 @@ def _fits(ax) -> bool:
     return np.ptp(ys) >= 0.2 * abs(hi - lo)
 
 
+def _check_every_save(monkeypatch) -> tuple[list, list]:
+    """``(seen, problems)``: every figure :func:`figures.save_figure` writes from now on,
+    by file name, and what :func:`_problems` finds in it just before it is written."""
+    seen, problems = [], []
+    original = figures.save_figure
+
+    def checked(fig, path, *args, **kwargs):
+        seen.append(Path(path).name)
+        problems.extend(_problems(fig, Path(path).name))
+        return original(fig, path, *args, **kwargs)
+
+    monkeypatch.setattr(figures, "save_figure", checked)
+    return seen, problems
+
+
 def _problems(fig, name: str) -> list[str]:
     out = []
     if not fig.get_suptitle():
@@ -114,15 +129,7 @@ def test_every_figure_reproduce_writes_has_a_title_data_in_every_panel_and_short
 
     monkeypatch.setattr(gain, "AMPLITUDES_N", (10.0, 2000.0))
     monkeypatch.setattr(gain, "ORDERS", (1, 2))
-    seen, problems = [], []
-    original = figures.save_figure
-
-    def checked(fig, path, *args, **kwargs):
-        seen.append(Path(path).name)
-        problems.extend(_problems(fig, Path(path).name))
-        return original(fig, path, *args, **kwargs)
-
-    monkeypatch.setattr(figures, "save_figure", checked)
+    seen, problems = _check_every_save(monkeypatch)
     report = reproduce(tmp_path, only=PAPER_SECTIONS, rerun=False).read_text()
     assert problems == []
     written = sorted(p.name for p in tmp_path.glob("*.png"))
@@ -206,15 +213,7 @@ def test_the_beyond_sections_figures_pass_the_same_checks(tmp_path, monkeypatch)
         for label in ("v|v| = v² (paper)", "odd surrogate ε = 1")
         for order in (2, 3) for force in (600.0, -600.0)
     }  # fmt: skip
-    seen, problems = [], []
-    original = figures.save_figure
-
-    def checked(fig, path, *args, **kwargs):
-        seen.append(Path(path).name)
-        problems.extend(_problems(fig, Path(path).name))
-        return original(fig, path, *args, **kwargs)
-
-    monkeypatch.setattr(figures, "save_figure", checked)
+    seen, problems = _check_every_save(monkeypatch)
     beyond._figures(tmp_path, campaigns, checks, diss, equilibrium)
     assert seen == ["fig_beyond_campaign.png", "fig_beyond_current.png",
                     "fig_beyond_servo_vv.png"]  # fmt: skip
