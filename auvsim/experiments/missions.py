@@ -338,7 +338,9 @@ def comparison_table(flights, waypoints_ned_m=DEFAULT_WAYPOINTS_NED_M) -> str:
         passes = ", ".join(f"{h:.1f} / {d:.2f}" for h, d, _ in m["closest"])
         overshoot = ", ".join(f"{c['overshoot_m']:.1f}" for c in m["corners"])
         at_limit = ", ".join(f"{c['rudder_at_limit_s']:.1f}" for c in m["corners"])
-        nav = "truth" if math.isnan(m["navigation_rms_m"]) else f"{m['navigation_rms_m']:.2f}"
+        # no estimate in the flight: auvsim's vehicle flies on the truth; an autopilot's
+        # flight may have been saved without its estimate
+        nav = "—" if math.isnan(m["navigation_rms_m"]) else f"{m['navigation_rms_m']:.2f}"
         lines.append(
             f"| {flight.name} | {len({i for i, _ in flight.reached})}/{len(waypoints_ned_m)} "
             f"| {m['time_to_finish_s']:.1f} | {passes} | {m['cross_track_rms_m']:.2f} "

@@ -236,3 +236,7 @@ def test_both_autopilots_flights_are_saved_and_put_beside_auvsims_in_one_table(t
         "auvsim NHSF (auvsim vehicle)", "ArduSub AUTO", "PX4 AUTO.MISSION"
     ]  # fmt: skip
     assert all(r.split(" | ")[1] == "3/3" for r in rows)
+    # the last column: auvsim's vehicle carries no estimate ("—"), the autopilots' flights
+    # theirs (a few centimetres here: the estimate is the record's own track)
+    navigation = [r.rstrip(" |").split(" | ")[-1] for r in rows]
+    assert navigation[0] == "—" and all(float(n) < 0.05 for n in navigation[1:])
