@@ -20,6 +20,8 @@ Checked:
 
 from __future__ import annotations
 
+import ctypes
+import gc
 import math
 import os
 import sys
@@ -47,8 +49,9 @@ JUMP_REPEAT = 100
 #: (:func:`_by_design_bytes`) from the end of the first tenth to the end [MB]. Measured over
 #: the two hours: 3.0 MB (184.1 MB at 864 s, 187.1 MB at 7057 s, about 0.5 kB per second of
 #: simulated time, in steps of 0.1-0.6 MB; not found by tracemalloc in a run without the
-#: ground station, whose only growth is the record and the noise); over the half hour of CI
-#: the same rate gives 0.8 MB. A leak of one small object per frame (17 000 frames in 2 h
+#: ground station, whose only growth is the record and the noise). The half hour of CI, each
+#: reading after a collection and an allocator trim (:func:`_rss_bytes`): 2.8 MB in each of
+#: four runs (2026-12-22; without the trim 0.9-4.4 MB, so the bound was flaky). A leak of one small object per frame (17 000 frames in 2 h
 #: both ways, 200 bytes each: 3.4 MB on top) or of a boxed float per control step (72 000
 #: steps, 32 bytes: 2.3 MB on top) would exceed it over the two hours; the CI length only
 #: catches leaks ten times bigger.
@@ -60,7 +63,17 @@ WALL_LIMIT_S = 1800.0  # the soak's own bound (a stalled vehicle fails, never ha
 FLOAT_BYTES = sys.getsizeof(1.0)
 
 
+#: glibc's malloc_trim, where there is one: what the allocator holds freed is handed back
+#: before each reading, so the reading is what is live (freed arenas made it jump by up to
+#: 4.4 MB between half-hour runs of the same code).
+_MALLOC_TRIM = getattr(ctypes.CDLL(None), "malloc_trim", None)
+
+
 def _rss_bytes() -> int:
+    """Resident memory [bytes] after a full collection and a trim of the allocator."""
+    gc.collect()
+    if _MALLOC_TRIM is not None:
+        _MALLOC_TRIM(0)
     with open("/proc/self/statm") as f:
         return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
 
@@ -256,8 +269,12 @@ def test_soak_max_speed_with_a_ground_station_and_a_looping_mission():
     # the mission looped: the lap's waypoints in order, the jump taken each lap
     reached = [e["seq"] for e in record.metadata["events"] if e["event"] == "reached"]
     laps = len(reached) // (len(LAP) + 1)
-    # a lap of 480 m at 2 m/s with its four turns: about 277 s (26 laps in 2 h, measured)
-    assert laps >= max(1, int(SOAK_S / 320.0) - 1), reached
+    # a lap of 480 m at 2 m/s with its four turns: about 277 s (26 laps in 2 h, measured),
+    # counted from the mission's start (the vehicle steps unpaced while the ground station
+    # uploads, so under load the start comes later in simulated time)
+    events = record.metadata["events"]
+    start_s = next(e["t_s"] for e in events if e["event"] == "mission start")
+    assert laps >= max(1, int((SOAK_S - start_s) / 320.0) - 1), (start_s, reached)
     assert reached[: laps * (len(LAP) + 1)] == list(range(len(LAP) + 1)) * laps
     assert record.metadata["stopped"] == "duration"
     assert float(record["t_s"][-1]) >= SOAK_S - 0.1
