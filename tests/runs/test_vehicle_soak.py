@@ -51,7 +51,8 @@ JUMP_REPEAT = 100
 #: simulated time, in steps of 0.1-0.6 MB; not found by tracemalloc in a run without the
 #: ground station, whose only growth is the record and the noise). The half hour of CI, each
 #: reading after a collection and an allocator trim (:func:`_rss_bytes`): 2.8 MB in each of
-#: four runs (2026-12-22; without the trim 0.9-4.4 MB, so the bound was flaky). A leak of one small object per frame (17 000 frames in 2 h
+#: four runs (2026-12-22; without the trim 0.9-4.4 MB, so the bound was flaky). A leak of
+#: one small object per frame (17 000 frames in 2 h
 #: both ways, 200 bytes each: 3.4 MB on top) or of a boxed float per control step (72 000
 #: steps, 32 bytes: 2.3 MB on top) would exceed it over the two hours; the CI length only
 #: catches leaks ten times bigger.
