@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import socket
+import shlex
 
 import pytest
 from rerun.chunk import RrdReader
@@ -210,3 +211,43 @@ def test_learn_options_are_the_ars_settings_with_their_defaults():
 
     fields = {f.name: f.default for f in dataclasses.fields(ArsSettings)}
     assert {name: default for name, (_, default, _) in ARS_OPTIONS.items()} == fields
+
+
+def test_the_number_types_accept_their_edges_and_refuse_just_past_them():
+    """``--runs 1`` is a campaign of one run; 0 is not; a rate must be > 0; a finite
+    number is any but inf and nan (values by the help texts, not by the code)."""
+    import argparse
+
+    from auvsim.cli.arguments import finite_float, positive_float, positive_int
+
+    assert positive_int("1") == 1 and positive_float("1e-9") == 1e-9
+    assert finite_float("-0.5") == -0.5 and finite_float("0") == 0.0
+    for kind, text in [(positive_int, "0"), (positive_int, "-1"), (positive_int, "1.5"),
+                       (positive_float, "0"), (positive_float, "inf"), (finite_float, "inf"),
+                       (finite_float, "-inf"), (finite_float, "nan"), (finite_float, "x")]:  # fmt: skip
+        with pytest.raises(argparse.ArgumentTypeError, match=f"got '{text}'$"):
+            kind(text)
+
+
+def test_a_seed_campaigns_resume_command_repeats_every_option_given():
+    """The resume line of a seed campaign, written out by hand: every seed option given
+    (``--chunk-size`` as typed, not as its attribute name), the Dask address, the format;
+    and parsed again it is the same command."""
+    from auvsim.cli.campaign import _resume_command
+    from auvsim.cli.main import build_parser
+
+    argv = ["campaign", "steering", "--runs", "3", "--seed0", "5", "--duration", "2.5",
+            "--chunk-size", "2", "--engine", "dask", "--address", "tcp://127.0.0.1:8786",
+            "--workers", "3", "--format", "csv", "--out", "out dir"]  # fmt: skip
+    args = build_parser().parse_args(argv)
+    want = ("auvsim campaign steering --runs 3 --seed0 5 --duration 2.5 --chunk-size 2 "
+            "--address tcp://127.0.0.1:8786 --engine dask --workers 3 --out 'out dir' "
+            "--format csv")  # fmt: skip
+    assert _resume_command(args) == want
+    again = build_parser().parse_args(shlex.split(want)[1:])
+    assert vars(again) == vars(args)
+    # only what was given: the seed options absent stay absent
+    bare = build_parser().parse_args(["campaign", "steering"])
+    assert _resume_command(bare) == (
+        "auvsim campaign steering --engine process --workers 2 --out campaigns"
+    )

@@ -65,3 +65,27 @@ def test_the_every_core_bench_times_each_way_at_a_small_n():
     assert ways <= set(rates)
     assert rates["capacity"] == 2 * rates["bare"]
     assert all(np.isfinite(r) and r > 0 for r in rates.values())  # no speed is asserted
+
+
+def test_a_reset_mask_restarts_exactly_its_vehicles_whichever_worker_holds_them():
+    """Mask [T, F, F, T] over two workers of two: each worker must get its own slice (a
+    mask shifted by one vehicle restarts vehicle 2 instead of 3, or neither)."""
+    venv = SplitVectorEnv(4, workers=2, episode_s=5.0)
+    try:
+        first, _ = venv.reset(seed=7)
+        for _ in range(10):
+            moved, *_ = venv.step(np.zeros((4, 1)))
+        assert not np.array_equal(moved, first)
+        obs, info = venv.reset(seed=7, options={"reset_mask": [True, False, False, True]})
+        for i, restarted in enumerate([True, False, False, True]):
+            np.testing.assert_array_equal(obs[i], (first if restarted else moved)[i], f"{i}")
+        assert info["seed"].tolist() == [7, 8, 9, 10]
+    finally:
+        venv.close()
+
+
+def test_a_worker_that_dies_is_named_with_the_vehicles_it_held():
+    """``os._exit(n_w)`` as the entry point: worker 0 of 3 vehicles over 2 holds vehicles
+    0 and 1 and exits with code 2 (its number of vehicles)."""
+    with pytest.raises(RuntimeError, match=r"worker 0 \(vehicles 0 to 1\) exited with code 2$"):
+        SplitVectorEnv(3, workers=2, entry_point="os:_exit")
