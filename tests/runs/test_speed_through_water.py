@@ -163,3 +163,43 @@ def test_a_simulators_constant_current_is_an_ocean_current():
            -CURRENT[0] * math.sin(yaw) + CURRENT[1] * math.cos(yaw)]  # fmt: skip
     np.testing.assert_allclose(state.nu[:2], [2.0 + c_b[0], c_b[1]], rtol=0, atol=1e-15)
     assert Simulator().reset(nu=(2.0, 0, 0, 0, 0, 0)).nu_water[0] == 2.0  # still water
+
+
+def test_a_restarted_vehicle_starts_at_its_speed_through_the_water_of_time_0():
+    """A Gauss-Markov current has wandered by the time a vehicle is restarted: its start
+    must be made in the current of time 0 (where its restarted ocean is), so it starts at
+    (2, 0, 0) m/s through the water, as it did at first; made in the wandered current it
+    starts off by the wander."""
+    from auvsim.physics.ocean import GaussMarkov
+    from auvsim.runs.fleet import SteeringFleet
+
+    sc = _steering(10.0)
+    vehicle = load_vehicle()
+    law, _ = scenario_controllers(sc, vehicle.params)
+    current = CurrentConfig(speed_m_s=0.3, direction_rad=TOWARDS_RAD,
+                            speed_process=GaussMarkov(0.3, 0.2, 1.0))  # fmt: skip
+    setups = [VehicleSetup(vehicle.params, law, 3, ocean=OceanConfig(current, seed=4))]
+    fleet = SteeringFleet(setups, sc, vehicle)
+    start = np.array([2.0, 0.0, 0.0, 0.0, 0.0, 0.0])  # u = the setup's speed, the rest 0
+    np.testing.assert_allclose(fleet.observe().nu_water[0], start, rtol=0, atol=1e-12)
+    for _ in range(40):  # 4 s: four correlation times
+        fleet.observe()
+        fleet.step(np.zeros(1))
+    wandered = fleet.currents_ned_m_s([0], fleet.sim.state().position_ned_m)[0]
+    assert np.linalg.norm(wandered[:2] - CURRENT[:2]) > 0.01  # it did wander
+    fleet.restart([0])
+    np.testing.assert_allclose(fleet.observe().nu_water[0], start, rtol=0, atol=1e-12)
+
+
+def test_the_state_through_the_water_takes_every_component_of_a_current():
+    """A uniform current with a vertical part, the hull yawed and pitched: ``nu_water`` is
+    ``nu`` less the current in body axes, the rotation written out here (Fossen's ZYX)."""
+    current = np.array([0.2, -0.3, 0.15])
+    sim = Simulator(load_vehicle(), current_ned_m_s=current)
+    yaw, pitch = math.radians(30.0), math.radians(10.0)
+    state = sim.reset(euler_rad=(0.0, pitch, yaw), nu=(1.5, 0.1, -0.05, 0.0, 0.0, 0.0))
+    cy, sy, cp, sp = math.cos(yaw), math.sin(yaw), math.cos(pitch), math.sin(pitch)
+    rot = np.array([[cy * cp, -sy, cy * sp], [sy * cp, cy, sy * sp], [-sp, 0.0, cp]])
+    want = np.concatenate([np.array([1.5, 0.1, -0.05]) - rot.T @ current, np.zeros(3)])
+    np.testing.assert_allclose(sim.state().nu_water, want, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(state.nu[:3], [1.5, 0.1, -0.05], rtol=0, atol=1e-12)
