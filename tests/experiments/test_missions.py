@@ -240,3 +240,43 @@ def test_both_autopilots_flights_are_saved_and_put_beside_auvsims_in_one_table(t
     # theirs (a few centimetres here: the estimate is the record's own track)
     navigation = [r.rstrip(" |").split(" | ")[-1] for r in rows]
     assert navigation[0] == "—" and all(float(n) < 0.05 for n in navigation[1:])
+
+
+def _flight(t, north, east, rudder=None):
+    n = len(t)
+    rudder = np.zeros(n) if rudder is None else rudder
+    return missions.flight_from_record("x", RunRecord({
+        "t_s": np.asarray(t, dtype=float), "north_m": np.asarray(north, dtype=float),
+        "east_m": np.asarray(east, dtype=float), "down_m": np.zeros(n),
+        "rudder_rad": rudder, "stern_rad": np.zeros(n)}))  # fmt: skip
+
+
+def test_a_pass_exactly_at_the_tolerance_is_the_arrival():
+    """Rows 0 m, then exactly 5 m (hypot(3, 4)) from the waypoint, then 3.2 m: the arrival
+    is the 5 m row, the tolerance being inclusive (docs: "within 5 m")."""
+    flight = _flight([0.0, 1.0, 2.0], [0.0, 57.0, 61.0], [0.0, 4.0, 3.0])
+    assert missions.arrivals(flight, [(60.0, 0.0, 0.0)]) == [1.0]
+
+
+def test_the_corners_shares_of_the_flight_do_not_overlap():
+    """Rudder at its limit throughout, 1 s rows along legs of 100 m at 1 m/s: arrivals at
+    95, 195, 295 s (5 m short); corner 1 owns [47.5, 145) s = rows 48..144 = 97 s, corner 2
+    [145, 245) s = 100 s (a row on a boundary counted once)."""
+    t = np.arange(0.0, 301.0)
+    north = np.where(t <= 100, t, np.where(t <= 200, 100.0, 300.0 - t))
+    east = np.clip(t - 100.0, 0.0, 100.0)
+    rudder = np.full(len(t), missions.RUDDER_LIMIT_RAD)
+    flight = _flight(t, north, east, rudder)
+    waypoints = [(100.0, 0.0, 0.0), (100.0, 100.0, 0.0), (0.0, 100.0, 0.0)]
+    assert missions.arrivals(flight, waypoints) == [95.0, 195.0, 295.0]
+    corners = missions.corner_metrics(flight, waypoints)
+    assert [c["rudder_at_limit_s"] for c in corners] == [97.0, 100.0]
+
+
+def test_the_arrival_row_itself_can_be_the_overshoot():
+    """A coarse log: the row that arrives at corner (100, 0) is already 3 m past it (103, 0),
+    outside the corner, 3 m from the outgoing leg; the overshoot is those 3 m."""
+    flight = _flight([0.0, 1.0, 2.0, 3.0], [0.0, 103.0, 100.0, 100.0], [0.0, 0.0, 50.0, 100.0])
+    waypoints = [(100.0, 0.0, 0.0), (100.0, 100.0, 0.0)]
+    assert missions.arrivals(flight, waypoints) == [1.0, 3.0]
+    assert missions.corner_metrics(flight, waypoints)[0]["overshoot_m"] == 3.0

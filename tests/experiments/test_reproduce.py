@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import re
 
 import numpy as np
@@ -250,3 +251,11 @@ def test_path_verdicts_are_recomputed_from_the_saved_records(tmp_path):
         rel = (b - a) / max(a, b)
         assert c["measured"] == pytest.approx(rel, rel=1e-9, abs=1e-12), path
         assert c["verdict"] == _independent_verdict(rel, ">=", 0.0, 0.02), path
+
+
+@pytest.mark.parametrize("measured", [math.nan, math.inf, -math.inf])
+def test_judge_refuses_a_measurement_that_is_not_a_number(measured):
+    from auvsim.experiments.report import judge
+
+    with pytest.raises(ValueError, match="expected a finite measurement"):
+        judge(measured, "<=", 1.0, 0.02)

@@ -167,3 +167,13 @@ def test_every_campaign_summary_metric_is_non_negative_and_gets_the_log_interval
     for s in summarise(rows)["metrics"].values():
         assert s["mean_ci95_method"] == "log-scale t (delta method)"
         assert s["mean_ci95"][0] > 0
+
+
+def test_the_log_scale_interval_leaves_out_what_is_not_finite():
+    """[1, nan, 2, inf, 3] is [1, 2, 3]: mean 2, s = 1, t_0.975(2) = 4.303 (table)."""
+    from auvsim.experiments.statistics import log_mean_interval
+
+    factor = math.exp(4.303 * 1.0 / (math.sqrt(3.0) * 2.0))
+    lo, hi = log_mean_interval([1.0, math.nan, 2.0, math.inf, 3.0])
+    assert (lo, hi) == pytest.approx((2.0 / factor, 2.0 * factor), rel=1e-3)
+    assert all(math.isnan(v) for v in log_mean_interval([math.nan, 4.0, -math.inf]))
