@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import math
-import socket
 import shlex
+import socket
 
 import pytest
 from rerun.chunk import RrdReader
@@ -222,9 +222,10 @@ def test_the_number_types_accept_their_edges_and_refuse_just_past_them():
 
     assert positive_int("1") == 1 and positive_float("1e-9") == 1e-9
     assert finite_float("-0.5") == -0.5 and finite_float("0") == 0.0
-    for kind, text in [(positive_int, "0"), (positive_int, "-1"), (positive_int, "1.5"),
-                       (positive_float, "0"), (positive_float, "inf"), (finite_float, "inf"),
-                       (finite_float, "-inf"), (finite_float, "nan"), (finite_float, "x")]:  # fmt: skip
+    refused = [(positive_int, "0"), (positive_int, "-1"), (positive_int, "1.5"),
+               (positive_float, "0"), (positive_float, "inf"), (finite_float, "inf"),
+               (finite_float, "-inf"), (finite_float, "nan"), (finite_float, "x")]  # fmt: skip
+    for kind, text in refused:
         with pytest.raises(argparse.ArgumentTypeError, match=f"got '{text}'$"):
             kind(text)
 
@@ -251,3 +252,17 @@ def test_a_seed_campaigns_resume_command_repeats_every_option_given():
     assert _resume_command(bare) == (
         "auvsim campaign steering --engine process --workers 2 --out campaigns"
     )
+
+
+def test_the_channel_triples_parse_to_numbers():
+    """``--signs``, ``--scales``, ``--pwm-range`` are three numbers each, of their types."""
+    from auvsim.cli.main import build_parser
+    from auvsim.cli.sitl import _flags
+
+    args = build_parser().parse_args(["sitl", "--signs", "1", "-1", "1", "--scales", "0.5", "1",
+                                      "2", "--pwm-range", "1000", "1500", "2000"])  # fmt: skip
+    channels = _flags(args).channels
+    assert channels.signs == (1.0, -1.0, 1.0) and channels.scales == (0.5, 1.0, 2.0)
+    assert channels.pwm_range_us == (1000.0, 1500.0, 2000.0)
+    assert all(type(x) is float for x in (*channels.signs, *channels.pwm_range_us))
+    assert _flags(build_parser().parse_args(["sitl"])).channels.signs is None
