@@ -35,6 +35,7 @@ from pymavlink.dialects.v20 import common as M
 from auvsim.runs.compose import compose_vehicle
 from telemetry.gcs.mission import MissionItem, item_from_ned_m
 from telemetry.mavlink.impairment import parse_impairment
+from tests.fresh_process import in_fresh_process
 from tests.runs.test_vehicle import Gcs
 
 #: The soak's length in CI [s of simulated time]; the two-hour one by the environment.
@@ -186,7 +187,9 @@ def _lap_items(origin):
 
 
 @pytest.mark.slow
-def test_soak_max_speed_with_a_ground_station_and_a_looping_mission():
+def test_soak_max_speed_with_a_ground_station_and_a_looping_mission(request):
+    if not in_fresh_process(request):  # its memory is its own process's
+        return
     composition = compose_vehicle(
         "steering", depth_m=10.0, gcs_url="udpin:127.0.0.1:0", speed_factor=math.inf,
         duration_s=SOAK_S, endpoint_options={"impairment": parse_impairment(IMPAIRMENT)},
