@@ -105,6 +105,19 @@ def mavsdk_ground_station(mavsdk, port: int, timeout_s: float):
         yield system
 
 
+def mavproxy_mission_state(mavproxy, tries: int, period_s: float):
+    """MAVProxy's ``status MISSION_CURRENT`` asked up to ``tries`` times, ``period_s`` [s]
+    apart, until it shows the mission complete (MISSION_CURRENT comes at 1 Hz, some may be
+    lost); the last ``mission_state`` match."""
+    for _ in range(tries):
+        mavproxy.send("status MISSION_CURRENT")
+        state = mavproxy.expect(r"mission_state : (\d+)", 20)
+        if int(state.group(1)) == M.MISSION_STATE_COMPLETE:
+            break
+        time.sleep(period_s)
+    return state
+
+
 def check_flight(record, events):
     """What both clients must have produced: every item done in order, the speed change
     flown, the loiter held for 60 s near its point and depth."""
@@ -227,12 +240,7 @@ def test_mavproxy_flies_the_qgc_plan_and_shows_the_mission_complete(tmp_path):
         mavproxy.expect(r"MISSION_START: ACCEPTED", 20)
         mavproxy.expect(r"mission complete", 120)  # the vehicle's STATUSTEXT, shown by MAVProxy
         t_seen = fly.vehicle.state.time_s
-        for _ in range(20):  # MISSION_CURRENT comes at 1 Hz: ask until MAVProxy has the new one
-            send("status MISSION_CURRENT")
-            state = mavproxy.expect(r"mission_state : (\d+)", 20)
-            if int(state.group(1)) == M.MISSION_STATE_COMPLETE:
-                break
-            time.sleep(0.25)
+        state = mavproxy_mission_state(mavproxy, tries=20, period_s=0.25)
         send("status HEARTBEAT")
         hb = mavproxy.expect(r"custom_mode : (\d+)", 20)
         send("exit")

@@ -15,7 +15,13 @@ import pytest
 
 from telemetry.gcs.mission import MissionState, load_plan, wpl_text
 from telemetry.mavlink.impairment import parse_impairment
-from tests.runs.test_vehicle_clients import Flying, check_flight, mavsdk_ground_station, write_plan
+from tests.runs.test_vehicle_clients import (
+    Flying,
+    check_flight,
+    mavproxy_mission_state,
+    mavsdk_ground_station,
+    write_plan,
+)
 from tests.runs.test_vehicle_mavproxy import MAVPROXY, Lines, needs_mavproxy
 
 IMPAIRED = "loss=0.05,jitter_ms=50"
@@ -104,13 +110,7 @@ def test_mavproxy_uploads_and_flies_the_plan_through_loss_and_jitter(tmp_path):
         assert _until(lambda: vehicle.mission_state == MissionState.ACTIVE, 30.0,
                       lambda: send("long MISSION_START 0 0"), 2.0)  # fmt: skip
         assert _until(lambda: vehicle.mission_state == MissionState.COMPLETE, 180.0)
-        seen = None
-        for _ in range(30):  # MAVProxy sees it too: MISSION_CURRENT at 1 Hz, some lost
-            send("status MISSION_CURRENT")
-            seen = mavproxy.expect(r"mission_state : (\d+)", 20)
-            if int(seen.group(1)) == MissionState.COMPLETE:
-                break
-            time.sleep(0.5)
+        seen = mavproxy_mission_state(mavproxy, tries=30, period_s=0.5)  # MAVProxy sees it too
         send("exit")
     finally:
         if mavproxy is not None:
